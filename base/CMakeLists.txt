@@ -1,0 +1,1 @@
+efase_add_library(base SOURCES text.cc)

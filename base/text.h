@@ -1,0 +1,34 @@
+#pragma once
+
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace efase {
+
+// Parses a whole field as a decimal number, independent of the process locale (a comma-decimal
+// locale does not change what "1.5" means). Accepts a leading '+', E-notation, and "nan"/"inf" in
+// any case. Returns nullopt when the field is empty or has anything else in it.
+std::optional<double> ParseDouble(std::string_view field);
+
+// Parses a whole field as a base-10 integer (leading '+' or '-' allowed); nullopt otherwise.
+std::optional<long long> ParseInt(std::string_view field);
+
+// The field without leading and trailing spaces, tabs, CR and LF.
+std::string_view Trim(std::string_view text);
+
+// Splits at every `separator`, keeping empty fields ("a\t\tb" gives "a", "", "b").
+std::vector<std::string_view> SplitFields(std::string_view line, char separator);
+
+// Splits at runs of spaces and tabs, dropping empty fields.
+std::vector<std::string_view> SplitWhitespace(std::string_view line);
+
+// True when every byte is printable ASCII (0x20..0x7E).
+bool IsPrintableAscii(std::string_view text);
+
+// A printable rendering of `text` for error messages: non-printable bytes become \xNN, and
+// the result is cut to at most `max_chars` characters.
+std::string Printable(std::string_view text, size_t max_chars = 40);
+
+}  // namespace efase

@@ -1,0 +1,41 @@
+# Helpers that give every module the same shape: one static library per folder
+# (efase_<folder>, alias efase::<folder>), one GoogleTest executable per tested folder.
+
+function(efase_set_warnings_and_sanitizers)
+  add_compile_options(-Wall -Wextra -Werror)
+  set(san "")
+  if(EFASE_ASAN)
+    list(APPEND san address)
+  endif()
+  if(EFASE_UBSAN)
+    list(APPEND san undefined)
+  endif()
+  if(EFASE_TSAN)
+    list(APPEND san thread)
+  endif()
+  if(san)
+    list(JOIN san "," san_list)
+    add_compile_options(-fsanitize=${san_list} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+    add_link_options(-fsanitize=${san_list})
+  endif()
+endfunction()
+
+# efase_add_library(<folder> SOURCES a.cc b.cc PUBLIC_DEPS ... PRIVATE_DEPS ...)
+function(efase_add_library folder)
+  cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
+  set(target efase_${folder})
+  add_library(${target} STATIC ${ARG_SOURCES})
+  add_library(efase::${folder} ALIAS ${target})
+  target_include_directories(${target} PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(${target} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
+endfunction()
+
+# efase_add_test(<folder> SOURCES a_test.cc ... DEPS ...): tests/<folder> -> <folder>_test.
+function(efase_add_test folder)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  set(target ${folder}_test)
+  add_executable(${target} ${ARG_SOURCES})
+  target_link_libraries(${target} PRIVATE ${ARG_DEPS} efase_test_support GTest::gtest GTest::gtest_main)
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60
+                       PROPERTIES ENVIRONMENT "EFASE_SHARED_DATA=${EFASE_SHARED_DATA}")
+endfunction()

@@ -1,0 +1,593 @@
+#include "devices/c3d_reader.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <limits>
+
+#include "base/text.h"
+
+namespace efase::devices {
+namespace {
+
+constexpr int64_t kBlock = 512;
+constexpr size_t kChunkBytes = 1 << 20;  // raw bytes decoded per read
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+// Header word n (1-based, as the C3D spec counts) starts at byte 2(n-1).
+constexpr int Word(int n) { return 2 * (n - 1); }
+
+// The fields of the 512-byte header block that the reader uses.
+struct Header {
+  int parameter_block = 0;
+  int points = 0;
+  int analog_per_frame = 0;  // channels × samples per frame
+  int first_frame = 0;
+  int last_frame = 0;
+  float scale = 0;
+  int data_start_block = 0;
+  int analog_samples_per_frame = 0;
+  float rate = 0;
+  std::vector<Event> events;
+};
+
+Header DecodeHeader(const uint8_t* h, C3dProcessor proc) {
+  Header out;
+  out.parameter_block = h[0];
+  out.points = c3d::LoadU16(h + Word(2), proc);
+  out.analog_per_frame = c3d::LoadU16(h + Word(3), proc);
+  out.first_frame = c3d::LoadU16(h + Word(4), proc);
+  out.last_frame = c3d::LoadU16(h + Word(5), proc);
+  out.scale = c3d::LoadF32(h + Word(7), proc);
+  out.data_start_block = c3d::LoadU16(h + Word(9), proc);
+  out.analog_samples_per_frame = c3d::LoadU16(h + Word(10), proc);
+  out.rate = c3d::LoadF32(h + Word(11), proc);
+  // Words 150..234: key 12345 when event labels are 4 characters, event count, 18 times
+  // (seconds, words 153..188), 18 display flags, 18 four-character labels (words 199..234).
+  const int count = c3d::LoadU16(h + Word(151), proc);
+  if (count > 0 && count <= 18) {
+    for (int i = 0; i < count; ++i) {
+      Event e;
+      e.time_s = c3d::LoadF32(h + Word(153) + 4 * i, proc);
+      std::string label(reinterpret_cast<const char*>(h + Word(199) + 4 * i), 4);
+      e.label = std::string(Trim(label));
+      if (!IsPrintableAscii(e.label) || !std::isfinite(e.time_s)) continue;
+      out.events.push_back(std::move(e));
+    }
+  }
+  return out;
+}
+
+// Concatenates PREFIX, PREFIX2, PREFIX3, ... (labels beyond 255 points continue that way).
+std::vector<std::string> ChainedStrings(const C3dParameters& p,
+                                        std::string_view group,
+                                        std::string_view name) {
+  std::vector<std::string> out = p.Strings(group, name);
+  for (int k = 2;; ++k) {
+    const C3dParameter* more = p.Find(group, std::string(name) + std::to_string(k));
+    if (more == nullptr) break;
+    for (std::string& s : more->Strings()) out.push_back(std::move(s));
+  }
+  return out;
+}
+
+// Resizes `names` to n, naming the unnamed ones "<prefix>N" (1-based), the way vendors do.
+void FillNames(std::vector<std::string>& names, int n, const std::string& prefix) {
+  names.resize(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    if (names[i].empty()) names[i] = prefix + std::to_string(i + 1);
+  }
+}
+
+// A count that a parameter gives as int16 (unsigned beyond 32767) or as float.
+std::optional<int64_t> CountParameter(const C3dParameters& p,
+                                      std::string_view group,
+                                      std::string_view name) {
+  const C3dParameter* param = p.Find(group, name);
+  if (param == nullptr) return std::nullopt;
+  const std::optional<double> v = param->Number(0);
+  if (!v || !std::isfinite(*v) || *v < 0 || *v > 4.0e9) return std::nullopt;
+  if (param->type == C3dType::kInt16) return param->Unsigned(0);
+  return static_cast<int64_t>(std::llround(*v));
+}
+
+// TRIAL:ACTUAL_START_FIELD / ACTUAL_END_FIELD: two int16 words, low then high, making one
+// 32-bit frame number: how files with more than 65535 frames give their range.
+std::optional<int64_t> TrialField(const C3dParameters& p, std::string_view name) {
+  const C3dParameter* param = p.Find("TRIAL", name);
+  if (param == nullptr || param->type != C3dType::kInt16 || param->values.size() < 2) {
+    return std::nullopt;
+  }
+  return *param->Unsigned(0) + (*param->Unsigned(1) << 16);
+}
+
+std::vector<Event> EventsFromGroup(const C3dParameters& p) {
+  std::vector<Event> events;
+  const C3dParameter* times = p.Find("EVENT", "TIMES");
+  if (times == nullptr || times->type != C3dType::kFloat) return events;
+  const std::vector<std::string> labels = p.Strings("EVENT", "LABELS");
+  const std::vector<std::string> contexts = p.Strings("EVENT", "CONTEXTS");
+  int64_t used = static_cast<int64_t>(times->values.size()) / 2;
+  if (const std::optional<int64_t> n = CountParameter(p, "EVENT", "USED")) {
+    used = std::min(used, *n);
+  }
+  // TIMES is 2 × n: minutes, then seconds, per event.
+  for (int64_t i = 0; i < used; ++i) {
+    Event e;
+    e.time_s = times->values[2 * i] * 60.0 + times->values[2 * i + 1];
+    if (i < static_cast<int64_t>(labels.size())) e.label = labels[i];
+    if (i < static_cast<int64_t>(contexts.size())) e.context = contexts[i];
+    events.push_back(std::move(e));
+  }
+  return events;
+}
+
+std::vector<float> PerChannel(const C3dParameters& p,
+                              std::string_view name,
+                              int channels,
+                              float fallback) {
+  std::vector<float> out(static_cast<size_t>(channels), fallback);
+  std::vector<double> values = p.Numbers("ANALOG", name);
+  // ANALOG:SCALE and OFFSET continue in SCALE2, OFFSET2, ... past 255 channels.
+  for (int k = 2;; ++k) {
+    const std::vector<double> more = p.Numbers("ANALOG", std::string(name) + std::to_string(k));
+    if (more.empty()) break;
+    values.insert(values.end(), more.begin(), more.end());
+  }
+  for (size_t i = 0; i < out.size() && i < values.size(); ++i) {
+    out[i] = static_cast<float>(values[i]);
+  }
+  return out;
+}
+
+// Decodes `frames` frames of points from `src` (frame stride `stride` bytes) into `dst`.
+template <C3dProcessor P, bool kFloat>
+void DecodePoints(
+    const uint8_t* src, int64_t frames, int points, int64_t stride, float scale, float* dst) {
+  for (int64_t f = 0; f < frames; ++f) {
+    const uint8_t* s = src + f * stride;
+    for (int m = 0; m < points; ++m, dst += 3) {
+      float x, y, z;
+      bool missing;
+      if constexpr (kFloat) {
+        const uint8_t* q = s + 16 * m;
+        x = c3d::LoadF32(q, P);
+        y = c3d::LoadF32(q + 4, P);
+        z = c3d::LoadF32(q + 8, P);
+        missing = c3d::LoadF32(q + 12, P) < 0;
+      } else {
+        const uint8_t* q = s + 8 * m;
+        x = static_cast<float>(c3d::LoadI16(q, P)) * scale;
+        y = static_cast<float>(c3d::LoadI16(q + 2, P)) * scale;
+        z = static_cast<float>(c3d::LoadI16(q + 4, P)) * scale;
+        missing = c3d::LoadI16(q + 6, P) < 0;
+      }
+      dst[0] = missing ? kNaN : x;
+      dst[1] = missing ? kNaN : y;
+      dst[2] = missing ? kNaN : z;
+    }
+  }
+}
+
+template <C3dProcessor P>
+void DecodePointsFor(bool is_float,
+                     const uint8_t* src,
+                     int64_t frames,
+                     int points,
+                     int64_t stride,
+                     float scale,
+                     float* dst) {
+  if (is_float) {
+    DecodePoints<P, true>(src, frames, points, stride, scale, dst);
+  } else {
+    DecodePoints<P, false>(src, frames, points, stride, scale, dst);
+  }
+}
+
+}  // namespace
+
+namespace {
+
+Status ReadAt(
+    std::istream& in, int64_t offset, size_t bytes, uint8_t* out, const std::string& name) {
+  in.clear();
+  in.seekg(offset);
+  in.read(reinterpret_cast<char*>(out), static_cast<std::streamsize>(bytes));
+  if (static_cast<size_t>(in.gcount()) != bytes) {
+    return Status::Error(name + ": cannot read " + std::to_string(bytes) + " bytes at byte " +
+                         std::to_string(offset) + "; truncated file?");
+  }
+  return Status::Ok();
+}
+
+// The bytes of the parameter section: from its first block up to the data (or, when the
+// header's data start is not after it, the block count the section itself gives).
+Status ReadParameterSection(std::istream& in,
+                            const std::string& name,
+                            int64_t file_bytes,
+                            int parameter_block,
+                            std::vector<uint8_t>& section) {
+  const int64_t start = (parameter_block - 1) * kBlock;
+  uint8_t head[4];
+  EFASE_RETURN_IF_ERROR(ReadAt(in, start, 4, head, name));
+  const auto processor = static_cast<C3dProcessor>(head[3]);
+  const int64_t blocks = head[2];
+  int64_t end = start + std::max<int64_t>(blocks, 1) * kBlock;
+  // The header's data start word, decoded with the section's processor type.
+  uint8_t word[2];
+  EFASE_RETURN_IF_ERROR(ReadAt(in, Word(9), 2, word, name));
+  const int64_t data_block = c3d::LoadU16(word, processor);
+  if (data_block > parameter_block) end = std::max(end, (data_block - 1) * kBlock);
+  end = std::min(end, file_bytes);
+  section.resize(static_cast<size_t>(end - start));
+  return ReadAt(in, start, section.size(), section.data(), name);
+}
+
+struct Layout {
+  int64_t frames = 0;
+  int64_t first_frame = 1;
+};
+
+// Frame count and first frame number: header words 4 and 5, overridden by TRIAL's 32-bit
+// fields (files over 65535 frames) or, where the header saturated, by POINT:FRAMES.
+Layout FrameLayout(const Header& h, const C3dParameters& p, std::vector<std::string>& warnings) {
+  Layout l;
+  l.first_frame = h.first_frame;
+  l.frames = h.last_frame >= h.first_frame ? h.last_frame - h.first_frame + 1 : 0;
+  const std::optional<int64_t> start = TrialField(p, "ACTUAL_START_FIELD");
+  const std::optional<int64_t> end = TrialField(p, "ACTUAL_END_FIELD");
+  if (start && end && *end >= *start && *start > 0) {
+    if (*end - *start + 1 != l.frames || *start != l.first_frame) {
+      warnings.push_back("TRIAL:ACTUAL_START_FIELD/END_FIELD give frames " +
+                         std::to_string(*start) + ".." + std::to_string(*end) +
+                         ", header words 4-5 give " + std::to_string(h.first_frame) + ".." +
+                         std::to_string(h.last_frame) + "; using TRIAL");
+    }
+    l.first_frame = *start;
+    l.frames = *end - *start + 1;
+    return l;
+  }
+  const std::optional<int64_t> frames = CountParameter(p, "POINT", "FRAMES");
+  if (frames && *frames > l.frames && h.last_frame == 65535) {
+    warnings.push_back("header frame range saturated at 65535; POINT:FRAMES gives " +
+                       std::to_string(*frames));
+    l.frames = *frames;
+  }
+  return l;
+}
+
+Status AnalogLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
+  const std::optional<int64_t> used = CountParameter(p, "ANALOG", "USED");
+  int64_t channels = 0;
+  int64_t spf = 0;
+  if (used && *used > 0 && h.analog_per_frame == 0) {
+    info.warnings.push_back("ANALOG:USED is " + std::to_string(*used) +
+                            " but header word 3 gives no analog samples; analog ignored");
+  } else if (used) {
+    channels = *used;
+    if (channels > 0 && h.analog_per_frame % channels == 0) {
+      spf = h.analog_per_frame / channels;
+    } else if (channels > 0 && info.rate_hz > 0) {
+      const std::optional<double> rate = p.Number("ANALOG", "RATE");
+      spf = rate ? std::llround(*rate / info.rate_hz) : 0;
+      info.warnings.push_back("header word 3 (" + std::to_string(h.analog_per_frame) +
+                              ") is not a multiple of ANALOG:USED (" + std::to_string(channels) +
+                              "); samples per frame from ANALOG:RATE");
+    }
+  } else if (h.analog_samples_per_frame > 0) {
+    spf = h.analog_samples_per_frame;
+    channels = h.analog_per_frame / spf;
+    if (channels > 0) info.warnings.push_back("no ANALOG group; analog layout from the header");
+  } else if (h.analog_per_frame > 0) {
+    info.warnings.push_back("no ANALOG group; header word 3 (" +
+                            std::to_string(h.analog_per_frame) + ") taken as single-rate channels");
+    channels = h.analog_per_frame;
+    spf = 1;
+  }
+  if (channels > 65535 || spf > 65535 || (channels > 0 && spf <= 0)) {
+    return Status::Error("analog layout of " + std::to_string(channels) + " channels x " +
+                         std::to_string(spf) + " samples per frame is not valid");
+  }
+  if (channels == 0) spf = 0;
+  info.analog_channels = static_cast<int>(channels);
+  info.analog_samples_per_frame = static_cast<int>(spf);
+  info.analog_rate_hz = info.rate_hz * static_cast<double>(spf);
+  if (const std::optional<double> rate = p.Number("ANALOG", "RATE"); rate && channels > 0) {
+    info.analog_rate_hz = *rate;
+  }
+  const int n = info.analog_channels;
+  info.analog_labels = ChainedStrings(p, "ANALOG", "LABELS");
+  FillNames(info.analog_labels, n, "Channel");
+  info.analog_units = ChainedStrings(p, "ANALOG", "UNITS");
+  info.analog_units.resize(static_cast<size_t>(n));
+  info.analog_scale = PerChannel(p, "SCALE", n, 1.0f);
+  info.analog_offset = PerChannel(p, "OFFSET", n, 0.0f);
+  info.analog_gen_scale = static_cast<float>(p.Number("ANALOG", "GEN_SCALE").value_or(1.0));
+  info.analog_unsigned = p.String("ANALOG", "FORMAT") == "UNSIGNED";
+  if (info.analog_unsigned) {
+    for (float& o : info.analog_offset) o = static_cast<uint16_t>(static_cast<int16_t>(o));
+  }
+  return Status::Ok();
+}
+
+// Fills the point layout of `info` from the header and the POINT group.
+Status PointLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
+  auto& warnings = info.warnings;
+  info.points = h.points;
+  if (const std::optional<int64_t> used = CountParameter(p, "POINT", "USED")) {
+    if (*used != h.points) {
+      warnings.push_back("POINT:USED is " + std::to_string(*used) + ", header word 2 is " +
+                         std::to_string(h.points) + "; using POINT:USED");
+    }
+    info.points = static_cast<int>(*used);
+  }
+  double scale = h.scale;
+  if (const std::optional<double> s = p.Number("POINT", "SCALE")) {
+    if (*s != h.scale) {
+      warnings.push_back("POINT:SCALE is " + std::to_string(*s) + ", header scale is " +
+                         std::to_string(h.scale) + "; using POINT:SCALE");
+    }
+    scale = *s;
+  }
+  if (!std::isfinite(scale)) return Status::Error("POINT:SCALE is not a finite number");
+  info.float_storage = scale < 0;
+  info.point_scale = std::abs(scale);
+  info.rate_hz = p.Number("POINT", "RATE").value_or(h.rate);
+  if (!std::isfinite(info.rate_hz) || info.rate_hz < 0 || info.rate_hz > 1e6) {
+    return Status::Error("frame rate " + std::to_string(info.rate_hz) + " Hz is not valid");
+  }
+  info.units = p.String("POINT", "UNITS");
+  if (info.units.empty()) info.units = "mm";
+  info.labels = ChainedStrings(p, "POINT", "LABELS");
+  if (static_cast<int>(info.labels.size()) < info.points) {
+    warnings.push_back("POINT:LABELS names " + std::to_string(info.labels.size()) + " of " +
+                       std::to_string(info.points) + " points; the rest named Point<N>");
+  }
+  FillNames(info.labels, info.points, "Point");
+  info.descriptions = ChainedStrings(p, "POINT", "DESCRIPTIONS");
+  info.descriptions.resize(static_cast<size_t>(info.points));
+  return Status::Ok();
+}
+
+Status DataLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
+  int64_t data_block = h.data_start_block;
+  if (const std::optional<int64_t> ds = CountParameter(p, "POINT", "DATA_START")) {
+    if (*ds != data_block) {
+      info.warnings.push_back("POINT:DATA_START is " + std::to_string(*ds) + ", header word 9 is " +
+                              std::to_string(data_block) + "; using POINT:DATA_START");
+    }
+    data_block = *ds;
+  }
+  if (data_block <= h.parameter_block) {
+    return Status::Error("data start block " + std::to_string(data_block) +
+                         " is not after the parameter block " + std::to_string(h.parameter_block));
+  }
+  info.data_start = (data_block - 1) * kBlock;
+  const Layout frames = FrameLayout(h, p, info.warnings);
+  info.frames = frames.frames;
+  info.first_frame = frames.first_frame;
+  const int64_t word = info.float_storage ? 4 : 2;
+  info.frame_bytes = word * (4 * int64_t{info.points} +
+                             int64_t{info.analog_channels} * info.analog_samples_per_frame);
+  const int64_t available = std::max<int64_t>(0, info.file_bytes - info.data_start);
+  if (info.frame_bytes == 0) {
+    if (info.frames > 0) info.warnings.push_back("frames carry neither points nor analog");
+    return Status::Ok();
+  }
+  const int64_t whole = available / info.frame_bytes;
+  if (info.frames > whole) {
+    return Status::Error("header gives " + std::to_string(info.frames) + " frames of " +
+                         std::to_string(info.frame_bytes) + " bytes (" +
+                         std::to_string(info.points) + " points, " +
+                         std::to_string(info.analog_channels) + " analog channels) from byte " +
+                         std::to_string(info.data_start) + ", but the file has room for " +
+                         std::to_string(whole) + "; truncated file?");
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+C3dReader::C3dReader(std::istream& in, std::string name) : in_(&in), name_(std::move(name)) {}
+C3dReader::~C3dReader() = default;
+
+Result<std::unique_ptr<C3dReader>> C3dReader::OpenFile(const std::string& path) {
+  auto file = std::make_unique<std::ifstream>(path, std::ios::binary);
+  if (!file->is_open()) return Status::Error(path + ": cannot open file");
+  Result<std::unique_ptr<C3dReader>> reader = Open(*file, path);
+  if (reader.ok()) (*reader)->owned_ = std::move(file);
+  return reader;
+}
+
+Result<std::unique_ptr<C3dReader>> C3dReader::Open(std::istream& in, const std::string& name) {
+  std::unique_ptr<C3dReader> r(new C3dReader(in, name));
+  C3dInfo& info = r->info_;
+  in.clear();
+  in.seekg(0, std::ios::end);
+  info.file_bytes = static_cast<int64_t>(in.tellg());
+  if (info.file_bytes < kBlock) {
+    return Status::Error(name + ": file is " +
+                         std::to_string(std::max<int64_t>(info.file_bytes, 0)) +
+                         " bytes, shorter than the 512-byte C3D header");
+  }
+  uint8_t head[kBlock];
+  EFASE_RETURN_IF_ERROR(ReadAt(in, 0, kBlock, head, name));
+  if (head[1] != 0x50) {
+    return Status::Error(name + ": not a C3D file (byte 2 is " + std::to_string(head[1]) +
+                         ", expected 80)");
+  }
+  const int parameter_block = head[0];
+  if (parameter_block < 1 || (parameter_block - 1) * kBlock + 4 > info.file_bytes) {
+    return Status::Error(name + ": parameter section at block " + std::to_string(parameter_block) +
+                         " is outside the file");
+  }
+  std::vector<uint8_t> section;
+  EFASE_RETURN_IF_ERROR(ReadParameterSection(in, name, info.file_bytes, parameter_block, section));
+  const uint8_t proc = section[3];
+  if (proc < 84 || proc > 86) {
+    return Status::Error(name + ": unknown processor type " + std::to_string(proc) + " at byte " +
+                         std::to_string((parameter_block - 1) * kBlock + 3) +
+                         " (expected 84 Intel, 85 DEC or 86 MIPS)");
+  }
+  info.processor = static_cast<C3dProcessor>(proc);
+  const Header header = DecodeHeader(head, info.processor);
+  Result<C3dParameters> params =
+      ParseC3dParameters(section, info.processor, name, (parameter_block - 1) * kBlock);
+  if (!params.ok()) return params.status();
+  r->parameters_ = std::move(params).value();
+  const C3dParameters& p = r->parameters_;
+  info.warnings = p.warnings;
+  Status layout = PointLayout(header, p, info);
+  if (layout.ok()) layout = AnalogLayout(header, p, info);
+  if (layout.ok()) layout = DataLayout(header, p, info);
+  if (!layout.ok()) return layout.WithContext(name);
+  info.events = EventsFromGroup(p);
+  if (info.events.empty()) info.events = header.events;
+  return r;
+}
+
+Status C3dReader::CheckRange(int64_t first, int64_t count) const {
+  if (first < 0 || count < 0 || first > info_.frames || count > info_.frames - first) {
+    return Status::Error(name_ + ": frames " + std::to_string(first) + ".." +
+                         std::to_string(first + count - 1) + " requested, file has 0.." +
+                         std::to_string(info_.frames - 1));
+  }
+  return Status::Ok();
+}
+
+Status C3dReader::ReadChunk(int64_t first, int64_t count) {
+  const auto bytes = static_cast<size_t>(count * info_.frame_bytes);
+  if (buffer_.size() < bytes) buffer_.resize(bytes);
+  return ReadAt(*in_, info_.data_start + first * info_.frame_bytes, bytes, buffer_.data(), name_);
+}
+
+// Frames per chunk: about kChunkBytes of raw data, at least one frame.
+static int64_t ChunkFrames(int64_t frame_bytes) {
+  return std::max<int64_t>(1,
+                           static_cast<int64_t>(kChunkBytes) / std::max<int64_t>(frame_bytes, 1));
+}
+
+Status C3dReader::ReadPoints(int64_t first, int64_t count, std::vector<float>& xyz) {
+  EFASE_RETURN_IF_ERROR(CheckRange(first, count));
+  const int points = info_.points;
+  xyz.resize(static_cast<size_t>(count * points * 3));
+  if (points == 0) return Status::Ok();
+  const int64_t step = ChunkFrames(info_.frame_bytes);
+  const auto scale = static_cast<float>(info_.point_scale);
+  for (int64_t done = 0; done < count; done += step) {
+    const int64_t n = std::min(step, count - done);
+    EFASE_RETURN_IF_ERROR(ReadChunk(first + done, n));
+    float* dst = xyz.data() + done * points * 3;
+    const uint8_t* src = buffer_.data();
+    const int64_t stride = info_.frame_bytes;
+    switch (info_.processor) {
+      case C3dProcessor::kIntel:
+        DecodePointsFor<C3dProcessor::kIntel>(
+            info_.float_storage, src, n, points, stride, scale, dst);
+        break;
+      case C3dProcessor::kDec:
+        DecodePointsFor<C3dProcessor::kDec>(
+            info_.float_storage, src, n, points, stride, scale, dst);
+        break;
+      case C3dProcessor::kMips:
+        DecodePointsFor<C3dProcessor::kMips>(
+            info_.float_storage, src, n, points, stride, scale, dst);
+        break;
+    }
+  }
+  return Status::Ok();
+}
+
+Status C3dReader::ReadAnalog(int64_t first, int64_t count, std::vector<float>& analog) {
+  EFASE_RETURN_IF_ERROR(CheckRange(first, count));
+  const int channels = info_.analog_channels;
+  const int spf = info_.analog_samples_per_frame;
+  analog.resize(static_cast<size_t>(count * spf * channels));
+  if (channels == 0) return Status::Ok();
+  const int64_t word = info_.float_storage ? 4 : 2;
+  const int64_t analog_start = word * 4 * info_.points;
+  const int64_t step = ChunkFrames(info_.frame_bytes);
+  const C3dProcessor proc = info_.processor;
+  for (int64_t done = 0; done < count; done += step) {
+    const int64_t n = std::min(step, count - done);
+    EFASE_RETURN_IF_ERROR(ReadChunk(first + done, n));
+    float* dst = analog.data() + done * spf * channels;
+    for (int64_t f = 0; f < n; ++f) {
+      const uint8_t* s = buffer_.data() + f * info_.frame_bytes + analog_start;
+      for (int k = 0; k < spf * channels; ++k, s += word) {
+        const int c = k % channels;
+        float raw;
+        if (info_.float_storage) {
+          raw = c3d::LoadF32(s, proc);
+        } else if (info_.analog_unsigned) {
+          raw = c3d::LoadU16(s, proc);
+        } else {
+          raw = c3d::LoadI16(s, proc);
+        }
+        *dst++ = (raw - info_.analog_offset[c]) * info_.analog_scale[c] * info_.analog_gen_scale;
+      }
+    }
+  }
+  return Status::Ok();
+}
+
+namespace {
+
+// The EFASE group that the writer adds: the take's tags, so that a take exported by efase comes
+// back with its metadata.
+// A tag may span rows of 255 characters: the raw characters, trimmed at the end.
+std::string Text(const C3dParameters& p, std::string_view name) {
+  const C3dParameter* param = p.Find("EFASE", name);
+  if (param == nullptr || param->type != C3dType::kChar) return {};
+  return std::string(Trim(param->chars));
+}
+
+void ReadTakeTags(const C3dParameters& p, TakeMetadata& meta) {
+  meta.id = Text(p, "TAKE_ID");
+  meta.actor = Text(p, "ACTOR");
+  meta.session = Text(p, "SESSION");
+  meta.sentence_id = Text(p, "SENTENCE");
+  meta.text = Text(p, "TEXT");
+  meta.start_time = Text(p, "START_TIME");
+  const std::string emotion = Text(p, "EMOTION");
+  if (Result<Emotion> e = ParseEmotion(emotion); e.ok()) meta.emotion = *e;
+  if (meta.actor.empty()) meta.actor = p.String("SUBJECTS", "NAMES");
+}
+
+Result<Take> ReadWholeTake(C3dReader& reader) {
+  const C3dInfo& info = reader.info();
+  Take take;
+  take.layout.names = info.labels;
+  take.units = info.units;
+  take.first_frame = info.first_frame;
+  take.meta.rate_hz = info.rate_hz;
+  ReadTakeTags(reader.parameters(), take.meta);
+  EFASE_RETURN_IF_ERROR(reader.ReadPoints(0, info.frames, take.xyz));
+  if (info.analog_channels > 0) {
+    take.analog.labels = info.analog_labels;
+    take.analog.units = info.analog_units;
+    take.analog.rate_hz = info.analog_rate_hz;
+    take.analog.samples_per_frame = info.analog_samples_per_frame;
+    EFASE_RETURN_IF_ERROR(reader.ReadAnalog(0, info.frames, take.analog.samples));
+  }
+  take.events = info.events;
+  return take;
+}
+
+}  // namespace
+
+Result<Take> ReadC3d(std::istream& in, const std::string& name) {
+  Result<std::unique_ptr<C3dReader>> reader = C3dReader::Open(in, name);
+  if (!reader.ok()) return reader.status();
+  return ReadWholeTake(**reader);
+}
+
+Result<Take> ReadC3dFile(const std::string& path) {
+  Result<std::unique_ptr<C3dReader>> reader = C3dReader::OpenFile(path);
+  if (!reader.ok()) return reader.status();
+  Result<Take> take = ReadWholeTake(**reader);
+  if (take.ok()) take->meta.source_path = path;
+  return take;
+}
+
+}  // namespace efase::devices

@@ -1,0 +1,9 @@
+efase_add_test(devices
+  SOURCES
+    take_test.cc
+    c3d_reader_test.cc
+    c3d_writer_test.cc
+    trc_test.cc
+    motion_file_test.cc
+  DEPS efase::devices
+)

@@ -1,0 +1,30 @@
+# libFuzzer targets, one per reader. Built only with -DEFASE_FUZZ=ON and clang. Each is also a
+# CTest test that runs the fuzzer for a short bounded time on a seed corpus of real files;
+# longer runs by hand: build-fuzz/tests/fuzz/<name> -max_total_time=600 <corpus dirs>.
+if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "EFASE_FUZZ needs clang (-DCMAKE_CXX_COMPILER=clang++)")
+endif()
+set(EFASE_FUZZ_SECONDS 20 CACHE STRING "Seconds each fuzzer runs in the test suite")
+
+# efase_add_fuzzer(<name> SOURCE <file> DEPS <libs> SEEDS <dirs or files...>)
+function(efase_add_fuzzer name)
+  cmake_parse_arguments(ARG "" "SOURCE" "DEPS;SEEDS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCE})
+  target_compile_options(${name} PRIVATE -fsanitize=fuzzer)
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS})
+  # A scratch corpus per run (seeded from the real files), so the source tree stays untouched.
+  set(corpus "${CMAKE_CURRENT_BINARY_DIR}/${name}_corpus")
+  add_test(NAME ${name}
+           COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=1
+                   "$<TARGET_FILE:${name}>" -max_total_time=${EFASE_FUZZ_SECONDS} -rss_limit_mb=2048
+                   -malloc_limit_mb=1024 -timeout=10 -print_final_stats=1 "${corpus}" ${ARG_SEEDS})
+  set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED ${name}_corpus TIMEOUT 300)
+  add_test(NAME ${name}_corpus_setup COMMAND ${CMAKE_COMMAND} -E make_directory "${corpus}")
+  set_tests_properties(${name}_corpus_setup PROPERTIES FIXTURES_SETUP ${name}_corpus)
+endfunction()
+
+efase_add_fuzzer(c3d_fuzz SOURCE c3d_fuzz.cc DEPS efase::devices
+                 SEEDS "${EFASE_SHARED_DATA}/c3d" "${CMAKE_CURRENT_SOURCE_DIR}/seeds/c3d")
+efase_add_fuzzer(trc_fuzz SOURCE trc_fuzz.cc DEPS efase::devices
+                 SEEDS "${EFASE_SHARED_DATA}/trc" "${CMAKE_CURRENT_SOURCE_DIR}/seeds/trc")

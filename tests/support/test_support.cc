@@ -1,0 +1,45 @@
+#include "tests/support/test_support.h"
+
+#include <cstdlib>
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+namespace efase::testing {
+
+std::filesystem::path SharedDataDir() {
+  // The environment wins; the build's configured folder is the fallback (test discovery runs
+  // the binaries without the test environment).
+  const char* dir = std::getenv("EFASE_SHARED_DATA");
+  std::filesystem::path path = dir ? dir : EFASE_SHARED_DATA_DEFAULT;
+  EXPECT_TRUE(std::filesystem::is_directory(path)) << path << " is not a directory";
+  return path;
+}
+
+nlohmann::json LoadExpected(const std::string& folder) {
+  const std::filesystem::path path = SharedDataDir() / folder / "EXPECTED.json";
+  std::ifstream in(path);
+  EXPECT_TRUE(in.good()) << "cannot open " << path;
+  return nlohmann::json::parse(in);
+}
+
+std::filesystem::path CreateTestDir() {
+  const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  std::string name = info ? std::string(info->test_suite_name()) + "." + info->name() : "efase";
+  for (char& c : name) {
+    if (c == '/') c = '_';
+  }
+  static std::string last_name;
+  static std::filesystem::path last_dir;
+  if (name == last_name) return last_dir;
+  std::filesystem::path dir = std::filesystem::temp_directory_path() /
+                              ("efase_test_" + std::to_string(::getpid()) + "_" + name);
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  last_name = name;
+  last_dir = dir;
+  return dir;
+}
+
+}  // namespace efase::testing

@@ -1,0 +1,22 @@
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace efase::testing {
+
+// The shared folder of real files written by other tools (../shared/data), from the
+// EFASE_SHARED_DATA environment variable, or else the folder the build was configured with.
+// Fails the test when it is not a directory.
+std::filesystem::path SharedDataDir();
+
+// Parses `<SharedDataDir()>/<folder>/EXPECTED.json`.
+nlohmann::json LoadExpected(const std::string& folder);
+
+// A fresh, empty directory for the running test alone, named after it, under the system
+// temporary directory. Each call of one test returns the same directory.
+std::filesystem::path CreateTestDir();
+
+}  // namespace efase::testing
