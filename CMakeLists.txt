@@ -21,6 +21,11 @@ set(EFASE_SHARED_DATA "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
 list(APPEND CMAKE_MODULE_PATH "${PROJECT_SOURCE_DIR}/cmake")
 include(EfaseHelpers)
 efase_set_warnings_and_sanitizers()
+if(EFASE_FUZZ)
+  # Coverage instrumentation and sanitizers for every library the fuzzers link.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 find_package(Threads REQUIRED)
 find_package(fmt REQUIRED)
@@ -30,13 +35,17 @@ find_package(CLI11 REQUIRED)
 
 include_directories("${PROJECT_SOURCE_DIR}")
 
-if(EFASE_TESTS)
+if(EFASE_TESTS OR EFASE_FUZZ)
   enable_testing()
+endif()
+if(EFASE_TESTS)
   find_package(GTest REQUIRED)
   include(GoogleTest)
 endif()
 
 add_subdirectory(base)
 add_subdirectory(devices)
-add_subdirectory(app)
+if(NOT EFASE_FUZZ)
+  add_subdirectory(app)  # the fuzz build holds the libraries and fuzzers only
+endif()
 add_subdirectory(tests)

@@ -3,6 +3,11 @@
 
 function(efase_set_warnings_and_sanitizers)
   add_compile_options(-Wall -Wextra -Werror)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+    # GCC 12 reports -Wrestrict inside libstdc++'s std::string concatenation at -O3 (GCC bug
+    # 105329, fixed in 13), a false positive on correct code.
+    add_compile_options(-Wno-restrict)
+  endif()
   set(san "")
   if(EFASE_ASAN)
     list(APPEND san address)

@@ -1,0 +1,91 @@
+#include "base/text.h"
+
+#include <clocale>
+#include <cmath>
+#include <locale>
+
+#include <gtest/gtest.h>
+
+namespace efase {
+namespace {
+
+TEST(ParseDouble, Nominal) {
+  EXPECT_EQ(ParseDouble("1.5"), 1.5);
+  EXPECT_EQ(ParseDouble("-2e3"), -2000.0);
+  EXPECT_EQ(ParseDouble("+0.25"), 0.25);
+  EXPECT_EQ(ParseDouble("1.2345E-02"), 0.012345);
+  EXPECT_TRUE(std::isnan(*ParseDouble("NaN")));
+  EXPECT_TRUE(std::isnan(*ParseDouble("nan")));
+  EXPECT_TRUE(std::isinf(*ParseDouble("-inf")));
+}
+
+TEST(ParseDouble, RejectsPartialAndEmptyFields) {
+  EXPECT_FALSE(ParseDouble(""));
+  EXPECT_FALSE(ParseDouble("1.5x"));
+  EXPECT_FALSE(ParseDouble("1,5"));
+  EXPECT_FALSE(ParseDouble(" 1.5"));
+  EXPECT_FALSE(ParseDouble("++1"));
+  EXPECT_FALSE(ParseDouble("abc"));
+}
+
+// A numpunct with a comma decimal point and dot grouping, as a German locale has.
+struct CommaDecimal : std::numpunct<char> {
+  char do_decimal_point() const override { return ','; }
+  char do_thousands_sep() const override { return '.'; }
+  std::string do_grouping() const override { return "\3"; }
+};
+
+TEST(ParseDouble, IgnoresACommaDecimalLocale) {
+  const std::locale saved =
+      std::locale::global(std::locale(std::locale::classic(), new CommaDecimal));
+  // A C-library comma locale too, where one is installed.
+  const std::string saved_c = std::setlocale(LC_NUMERIC, nullptr);
+  for (const char* name : {"de_DE.UTF-8", "de_DE.utf8", "fr_FR.UTF-8"}) {
+    if (std::setlocale(LC_NUMERIC, name) != nullptr) break;
+  }
+  EXPECT_EQ(ParseDouble("1.5"), 1.5);
+  EXPECT_EQ(ParseDouble("-1234.5e1"), -12345.0);
+  EXPECT_FALSE(ParseDouble("1,5"));
+  std::setlocale(LC_NUMERIC, saved_c.c_str());
+  std::locale::global(saved);
+}
+
+TEST(ParseInt, Nominal) {
+  EXPECT_EQ(ParseInt("42"), 42);
+  EXPECT_EQ(ParseInt("-7"), -7);
+  EXPECT_EQ(ParseInt("+7"), 7);
+  EXPECT_FALSE(ParseInt("4.0"));
+  EXPECT_FALSE(ParseInt(""));
+  EXPECT_FALSE(ParseInt("99999999999999999999999"));
+}
+
+TEST(Trim, RemovesSpacesTabsAndLineEnds) {
+  EXPECT_EQ(Trim("  a b \t\r\n"), "a b");
+  EXPECT_EQ(Trim(" \t "), "");
+  EXPECT_EQ(Trim("x"), "x");
+}
+
+TEST(SplitFields, KeepsEmptyFields) {
+  const std::vector<std::string_view> f = SplitFields("a\t\tb\t", '\t');
+  ASSERT_EQ(f.size(), 4u);
+  EXPECT_EQ(f[0], "a");
+  EXPECT_EQ(f[1], "");
+  EXPECT_EQ(f[2], "b");
+  EXPECT_EQ(f[3], "");
+}
+
+TEST(SplitWhitespace, DropsRuns) {
+  const std::vector<std::string_view> f = SplitWhitespace("  a \t b  c ");
+  ASSERT_EQ(f.size(), 3u);
+  EXPECT_EQ(f[2], "c");
+}
+
+TEST(Printable, EscapesControlBytesAndCuts) {
+  EXPECT_EQ(Printable("a\x01z"), "a\\x01z");
+  EXPECT_EQ(Printable(std::string(50, 'q'), 5), "qqqqq...");
+  EXPECT_TRUE(IsPrintableAscii("Frame# Time"));
+  EXPECT_FALSE(IsPrintableAscii("caf\xc3\xa9"));
+}
+
+}  // namespace
+}  // namespace efase

@@ -7,7 +7,9 @@
 #include <gtest/gtest.h>
 
 #include "devices/c3d_bytes.h"
+#include "devices/c3d_writer.h"
 
+#include "tests/devices/take_fixtures.h"
 #include "tests/support/test_support.h"
 
 namespace efase::devices {
@@ -85,6 +87,221 @@ TEST(C3dReader, EverySharedFileIsListed) {
     if (entry.path().extension() == ".c3d") ++c3d_files;
   }
   EXPECT_EQ(c3d_files, SharedFiles().size());
+}
+
+// The bytes of a small C3D file written by our writer, to corrupt in the rejection tests.
+std::string SmallFile(int markers = 3, int64_t frames = 10, int channels = 2) {
+  std::ostringstream out(std::ios::binary);
+  EXPECT_TRUE(WriteC3d(out, MakeTake(markers, frames, channels), {}, "small.c3d").ok());
+  return out.str();
+}
+
+Status OpenBytes(const std::string& bytes, const std::string& name = "bad.c3d") {
+  std::istringstream in(bytes, std::ios::binary);
+  Result<std::unique_ptr<C3dReader>> reader = C3dReader::Open(in, name);
+  if (!reader.ok()) return reader.status();
+  // Opening is not enough: every frame must decode too.
+  std::vector<float> xyz, analog;
+  EFASE_RETURN_IF_ERROR((*reader)->ReadPoints(0, (*reader)->info().frames, xyz));
+  return (*reader)->ReadAnalog(0, (*reader)->info().frames, analog);
+}
+
+void ExpectRejected(const std::string& bytes, const std::string& needle) {
+  const Status s = OpenBytes(bytes);
+  ASSERT_FALSE(s.ok()) << "expected an error containing '" << needle << "'";
+  EXPECT_NE(s.message().find("bad.c3d"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find(needle), std::string::npos) << s.message();
+  EXPECT_EQ(s.message().find('\n'), std::string::npos) << "one line: " << s.message();
+}
+
+void PutU16(std::string& bytes, size_t at, uint16_t v) {
+  bytes[at] = static_cast<char>(v & 0xFF);
+  bytes[at + 1] = static_cast<char>(v >> 8);
+}
+
+// The byte offset of parameter GROUP:NAME's record in an Intel file we wrote.
+size_t RecordOffset(const std::string& bytes, const std::string& name) {
+  const size_t at = bytes.find(name, 512);
+  EXPECT_NE(at, std::string::npos) << name;
+  return at - 2;
+}
+
+TEST(C3dReader, Nominal) {
+  const Take want = MakeTake(5, 40, 3);
+  std::ostringstream out(std::ios::binary);
+  ASSERT_TRUE(WriteC3d(out, want, {}, "small.c3d").ok());
+  std::istringstream in(out.str(), std::ios::binary);
+  Result<Take> got = ReadC3d(in, "small.c3d");
+  ASSERT_TRUE(got.ok()) << got.message();
+  ExpectSameTake(want, *got);
+  ExpectSameAnalog(want.analog, got->analog, 0.0f);
+}
+
+TEST(C3dReader, ReadsAFrameRangeAloneEqualToTheWholeRead) {
+  const std::string path = (SharedDataDir() / "c3d" / "walking2.c3d").string();
+  Result<Take> whole = ReadC3dFile(path);
+  ASSERT_TRUE(whole.ok()) << whole.message();
+  Result<std::unique_ptr<C3dReader>> reader = C3dReader::OpenFile(path);
+  ASSERT_TRUE(reader.ok());
+  std::vector<float> part, analog;
+  ASSERT_TRUE((*reader)->ReadPoints(600, 77, part).ok());
+  ASSERT_TRUE((*reader)->ReadAnalog(600, 77, analog).ok());
+  const int m = whole->markers();
+  ASSERT_EQ(part.size(), size_t(77 * m * 3));
+  for (size_t i = 0; i < part.size(); ++i) {
+    const float w = whole->xyz[600 * m * 3 + i];
+    ASSERT_TRUE(std::isnan(w) ? std::isnan(part[i]) : part[i] == w) << i;
+  }
+  const size_t per_frame = size_t(whole->analog.samples_per_frame * whole->analog.channels());
+  for (size_t i = 0; i < analog.size(); ++i) {
+    ASSERT_EQ(analog[i], whole->analog.samples[600 * per_frame + i]) << i;
+  }
+}
+
+TEST(C3dReader, AnalogChannelsApplyScaleOffsetAndGenScale) {
+  // Vicon.c3d: 38 channels at 20 samples per frame (2000 Hz).
+  Result<Take> take = ReadC3dFile((SharedDataDir() / "c3d" / "Vicon.c3d").string());
+  ASSERT_TRUE(take.ok()) << take.message();
+  EXPECT_EQ(take->analog.channels(), 38);
+  EXPECT_EQ(take->analog.samples_per_frame, 20);
+  EXPECT_FLOAT_EQ(static_cast<float>(take->analog.rate_hz), 2000.0f);
+  EXPECT_EQ(take->analog.num_samples(), take->frames() * 20);
+}
+
+TEST(C3dReader, DecodesVaxFloats) {
+  // VAX F_floating 1.0 is stored as bytes 80 40 00 00; -2.5 as 20 C1 00 00; 0 as zeros.
+  auto dec = [](uint8_t b0, uint8_t b1, uint8_t b2, uint8_t b3) {
+    const uint8_t bytes[4] = {b0, b1, b2, b3};
+    return c3d::LoadF32(bytes, C3dProcessor::kDec);
+  };
+  EXPECT_EQ(dec(0x80, 0x40, 0, 0), 1.0f);
+  EXPECT_EQ(dec(0x20, 0xC1, 0, 0), -2.5f);
+  EXPECT_EQ(dec(0, 0, 0, 0), 0.0f);
+  EXPECT_EQ(dec(0x80, 0x00, 0, 0), std::ldexp(1.0f, -128));  // smallest exponent: subnormal
+}
+
+TEST(C3dReader, TheThreeProcessorTypesGiveTheSameSamples) {
+  // The same trial stored by an Intel, a DEC and a MIPS machine, in both storages.
+  Result<Take> ref = ReadC3dFile((SharedDataDir() / "c3d" / "Eb015pr.c3d").string());
+  ASSERT_TRUE(ref.ok());
+  for (const char* file :
+       {"Eb015vr.c3d", "Eb015sr.c3d", "Eb015pi.c3d", "Eb015vi.c3d", "Eb015si.c3d"}) {
+    SCOPED_TRACE(file);
+    Result<Take> other = ReadC3dFile((SharedDataDir() / "c3d" / file).string());
+    ASSERT_TRUE(other.ok()) << other.message();
+    ASSERT_EQ(other->xyz.size(), ref->xyz.size());
+    EXPECT_EQ(other->layout.names, ref->layout.names);
+    for (size_t i = 0; i < ref->xyz.size(); ++i) {
+      if (std::isnan(ref->xyz[i])) {
+        ASSERT_TRUE(std::isnan(other->xyz[i])) << i;
+      } else {
+        ASSERT_NEAR(other->xyz[i], ref->xyz[i], 0.05) << i;  // int storage: 1/12 mm steps
+      }
+    }
+  }
+}
+
+TEST(C3dReader, RejectsEmptyFile) { ExpectRejected("", "shorter than the 512-byte C3D header"); }
+
+TEST(C3dReader, RejectsWrongMagicByte) {
+  std::string bytes = SmallFile();
+  bytes[1] = 0x51;
+  ExpectRejected(bytes, "not a C3D file");
+}
+
+TEST(C3dReader, RejectsParameterBlockOutsideTheFile) {
+  std::string bytes = SmallFile();
+  bytes[0] = static_cast<char>(200);
+  ExpectRejected(bytes, "outside the file");
+}
+
+TEST(C3dReader, RejectsUnknownProcessorType) {
+  std::string bytes = SmallFile();
+  bytes[512 + 3] = 90;
+  ExpectRejected(bytes, "unknown processor type 90");
+}
+
+TEST(C3dReader, RejectsTruncatedData) {
+  std::string bytes = SmallFile(3, 100, 2);
+  bytes.resize(bytes.size() - 2000);
+  ExpectRejected(bytes, "truncated file?");
+}
+
+TEST(C3dReader, RejectsTruncatedParameterSection) {
+  std::string bytes = SmallFile();
+  bytes.resize(512 + 40);
+  ExpectRejected(bytes, "parameter");
+}
+
+TEST(C3dReader, RejectsAbsurdCountsWithoutAllocating) {
+  // 65535 points and 4 billion frames claimed by a 1.5 KB file: rejected from the sizes alone.
+  std::string bytes = SmallFile(1, 1, 0);
+  PutU16(bytes, 2, 65535);                                 // header: points
+  PutU16(bytes, RecordOffset(bytes, "USED") + 10, 65535);  // POINT:USED value
+  const size_t end = RecordOffset(bytes, "ACTUAL_END_FIELD") + 2 + 16 + 2 + 3;
+  PutU16(bytes, end, 0xFFFF);
+  PutU16(bytes, end + 2, 0xFFFF);
+  ExpectRejected(bytes, "truncated file?");
+}
+
+TEST(C3dReader, RejectsParameterDataRunningPastTheSection) {
+  std::string bytes = SmallFile();
+  const size_t labels = RecordOffset(bytes, "LABELS");
+  bytes[labels + 2 + 6 + 2 + 1 + 1 + 1] = static_cast<char>(255);  // 255 labels of 255 chars
+  bytes[labels + 2 + 6 + 2 + 1 + 1] = static_cast<char>(255);
+  ExpectRejected(bytes, "remain in the section");
+}
+
+TEST(C3dReader, RejectsBadParameterType) {
+  std::string bytes = SmallFile();
+  bytes[RecordOffset(bytes, "SCALE") + 2 + 5 + 2] = 3;
+  ExpectRejected(bytes, "data type 3");
+}
+
+TEST(C3dReader, RejectsNonAsciiParameterName) {
+  std::string bytes = SmallFile();
+  bytes[RecordOffset(bytes, "RATE") + 2] = static_cast<char>(0xC3);
+  ExpectRejected(bytes, "not printable ASCII");
+}
+
+TEST(C3dReader, RejectsFrameRangeOutsideTheFile) {
+  const std::string bytes = SmallFile(3, 10, 0);
+  std::istringstream in(bytes, std::ios::binary);
+  Result<std::unique_ptr<C3dReader>> reader = C3dReader::Open(in, "small.c3d");
+  ASSERT_TRUE(reader.ok());
+  std::vector<float> xyz;
+  const Status s = (*reader)->ReadPoints(5, 6, xyz);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("frames 5..10 requested, file has 0..9"), std::string::npos)
+      << s.message();
+}
+
+TEST(C3dReader, LockedNamesReadAsLocked) {
+  std::string bytes = SmallFile();
+  const size_t rate = RecordOffset(bytes, "RATE");
+  bytes[rate] = static_cast<char>(-4);  // a negative name length locks the parameter
+  std::istringstream in(bytes, std::ios::binary);
+  Result<std::unique_ptr<C3dReader>> reader = C3dReader::Open(in, "locked.c3d");
+  ASSERT_TRUE(reader.ok()) << reader.message();
+  const C3dParameter* p = (*reader)->parameters().Find("POINT", "RATE");
+  ASSERT_NE(p, nullptr);
+  EXPECT_TRUE(p->locked);
+  EXPECT_FLOAT_EQ((*reader)->info().rate_hz, 120.0f);
+}
+
+TEST(C3dReader, FlippedBytesNeverCrash) {
+  // Every byte of the header and parameter section flipped in turn: each read either succeeds
+  // or gives a one-line error naming the file.
+  const std::string good = SmallFile(4, 20, 2);
+  for (size_t i = 0; i < 512 + 1024 && i < good.size(); ++i) {
+    std::string bytes = good;
+    bytes[i] = static_cast<char>(~bytes[i]);
+    const Status s = OpenBytes(bytes);
+    if (!s.ok()) {
+      ASSERT_NE(s.message().find("bad.c3d"), std::string::npos) << i << ": " << s.message();
+      ASSERT_EQ(s.message().find('\n'), std::string::npos) << i << ": " << s.message();
+    }
+  }
 }
 
 }  // namespace

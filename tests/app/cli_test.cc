@@ -1,0 +1,212 @@
+// The command line as scripts use it: the real efase binary, run as a child process.
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include "tests/support/test_support.h"
+
+namespace efase {
+namespace {
+
+using efase::testing::CreateTestDir;
+using efase::testing::LoadExpected;
+using efase::testing::SharedDataDir;
+using nlohmann::json;
+
+struct CommandRun {
+  int exit_code = -1;
+  std::string out;
+  std::string err;
+};
+
+std::string Quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+std::string Slurp(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+CommandRun Efase(const std::vector<std::string>& args) {
+  const std::filesystem::path err_path = CreateTestDir() / "stderr.txt";
+  std::string command = Quote(EFASE_BINARY);
+  for (const std::string& a : args) command += " " + Quote(a);
+  command += " 2>" + Quote(err_path.string()) + " </dev/null";
+  CommandRun run;
+  FILE* pipe = popen(command.c_str(), "r");
+  EXPECT_NE(pipe, nullptr);
+  char buf[65536];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, pipe)) > 0) run.out.append(buf, n);
+  const int status = pclose(pipe);
+  run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  run.err = Slurp(err_path);
+  return run;
+}
+
+void ExpectOneErrorLine(const CommandRun& run, const std::string& input) {
+  EXPECT_EQ(run.exit_code, 2);
+  EXPECT_TRUE(run.out.empty()) << run.out;
+  EXPECT_EQ(run.err.rfind("efase: ", 0), 0u) << run.err;
+  EXPECT_NE(run.err.find(input), std::string::npos) << run.err;
+  EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
+}
+
+void ExpectMatchesExpected(const json& got, const json& want, const std::string& format) {
+  EXPECT_EQ(got["format"], format);
+  EXPECT_EQ(got["points"], want["points"]);
+  EXPECT_EQ(got["frames"], want["frames"]);
+  EXPECT_NEAR(got["rate"].get<double>(), want["rate"].get<double>(), 1e-3);
+  EXPECT_EQ(got["labels"], want["labels"]);
+  if (format == "c3d") {
+    EXPECT_EQ(got["processor"], want["processor"]);
+    EXPECT_EQ(got["storage"], want["storage"]);
+    EXPECT_EQ(got["first_frame"], want["first_frame"]);
+    EXPECT_EQ(got["analog_channels"], want["analog_channels"]);
+  } else {
+    EXPECT_TRUE(got["processor"].is_null());
+    EXPECT_EQ(got["units"], want["units"]);
+  }
+}
+
+void ExpectFrame(const json& got_xyz, const json& want_xyz) {
+  ASSERT_EQ(got_xyz.size(), want_xyz.size());
+  for (size_t m = 0; m < want_xyz.size(); ++m) {
+    if (want_xyz[m].is_null()) {
+      EXPECT_TRUE(got_xyz[m].is_null()) << "point " << m;
+      continue;
+    }
+    ASSERT_FALSE(got_xyz[m].is_null()) << "point " << m;
+    for (int k = 0; k < 3; ++k) {
+      const double w = want_xyz[m][k].get<double>();
+      EXPECT_NEAR(got_xyz[m][k].get<double>(), w, 1e-3 + 1e-6 * std::abs(w)) << "point " << m;
+    }
+  }
+}
+
+void CheckFolder(const std::string& folder) {
+  const json expected = LoadExpected(folder);
+  for (const auto& [file, want] : expected.items()) {
+    SCOPED_TRACE(file);
+    const std::string path = (SharedDataDir() / folder / file).string();
+    if (want.value("error", false)) {
+      ExpectOneErrorLine(Efase({"inspect", path, "--json"}), path);
+      continue;
+    }
+    for (const auto& [frame, xyz] : want["samples"].items()) {
+      const CommandRun run = Efase({"inspect", path, "--json", "--frame", frame});
+      ASSERT_EQ(run.exit_code, 0) << run.err;
+      const json got = json::parse(run.out);  // one JSON document and nothing else
+      ExpectMatchesExpected(got, want, folder);
+      EXPECT_EQ(got["frame"].get<int>(), std::stoi(frame));
+      ExpectFrame(got["xyz"], xyz);
+    }
+  }
+}
+
+TEST(CliInspect, EverySharedC3dFile) { CheckFolder("c3d"); }
+TEST(CliInspect, EverySharedTrcFile) { CheckFolder("trc"); }
+
+TEST(CliInspect, HumanOutputNamesTheFormatAndPoints) {
+  const CommandRun run = Efase({"inspect", (SharedDataDir() / "c3d" / "Eb015si.c3d").string()});
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.out.find("c3d (mips, int storage)"), std::string::npos) << run.out;
+  EXPECT_NE(run.out.find("RFT1"), std::string::npos);
+}
+
+TEST(CliInspect, RejectsFrameOutOfRange) {
+  const std::string path = (SharedDataDir() / "c3d" / "pc_real.c3d").string();
+  const CommandRun run = Efase({"inspect", path, "--frame", "89"});
+  ExpectOneErrorLine(run, "--frame 89 is out of range");
+}
+
+TEST(CliInspect, RejectsMissingFile) {
+  ExpectOneErrorLine(Efase({"inspect", "/nonexistent/take.c3d"}), "/nonexistent/take.c3d");
+}
+
+TEST(CliConvert, C3dToTrcToC3dKeepsLabelsRateAndSamples) {
+  const std::filesystem::path dir = CreateTestDir();
+  const std::string in = (SharedDataDir() / "c3d" / "gait-pig-nz.c3d").string();
+  const std::string trc = (dir / "gait.trc").string();
+  const std::string back = (dir / "gait back.c3d").string();
+  ASSERT_EQ(Efase({"convert", in, trc}).exit_code, 0);
+  ASSERT_EQ(Efase({"convert", trc, back}).exit_code, 0);
+  for (const char* frame : {"0", "150", "300"}) {
+    const json a = json::parse(Efase({"inspect", in, "--json", "--frame", frame}).out);
+    const json b = json::parse(Efase({"inspect", back, "--json", "--frame", frame}).out);
+    EXPECT_EQ(a["labels"], b["labels"]);
+    EXPECT_EQ(a["rate"], b["rate"]);
+    EXPECT_EQ(a["first_frame"], b["first_frame"]);
+    EXPECT_EQ(a["frames"], b["frames"]);
+    EXPECT_EQ(a["xyz"], b["xyz"]);  // shortest float text both ways: identical samples
+  }
+}
+
+TEST(CliConvert, WritesCsv) {
+  const std::filesystem::path dir = CreateTestDir();
+  const std::string csv = (dir / "knee.csv").string();
+  const CommandRun run =
+      Efase({"convert", (SharedDataDir() / "trc" / "exampleFormat.trc").string(), csv});
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  std::istringstream lines(Slurp(csv));
+  std::string header, row;
+  std::getline(lines, header);
+  std::getline(lines, row);
+  EXPECT_EQ(header,
+            "frame,time_s,marker1_x,marker1_y,marker1_z,marker2_x,marker2_y,marker2_z,"
+            "marker3_x,marker3_y,marker3_z");
+  EXPECT_EQ(row.substr(0, 7), "1,0,,,,");  // marker1 missing in the first row
+}
+
+TEST(CliConvert, IntegerStorageOnRequest) {
+  const std::filesystem::path dir = CreateTestDir();
+  const std::string out = (dir / "int.c3d").string();
+  ASSERT_EQ(Efase({"convert", (SharedDataDir() / "c3d" / "pc_real.c3d").string(), out, "--int"})
+                .exit_code,
+            0);
+  const json j = json::parse(Efase({"inspect", out, "--json"}).out);
+  EXPECT_EQ(j["storage"], "int");
+  EXPECT_EQ(j["processor"], "intel");
+}
+
+TEST(CliConvert, RejectsUnknownOutputType) {
+  const std::string in = (SharedDataDir() / "c3d" / "pc_real.c3d").string();
+  ExpectOneErrorLine(Efase({"convert", in, (CreateTestDir() / "x.fbx").string()}),
+                     "unknown file type '.fbx'");
+}
+
+TEST(CliConvert, RejectsUnreadableInputAndWritesNothing) {
+  const std::filesystem::path out = CreateTestDir() / "never.trc";
+  const std::string in = (SharedDataDir() / "trc" / "Truncated.trc").string();
+  ExpectOneErrorLine(Efase({"convert", in, out.string()}), "Truncated.trc");
+  EXPECT_FALSE(std::filesystem::exists(out));
+}
+
+TEST(CliHelp, ListsTheCommands) {
+  const CommandRun run = Efase({"help"});
+  EXPECT_EQ(run.exit_code, 0);
+  EXPECT_NE(run.out.find("inspect"), std::string::npos);
+  EXPECT_NE(run.out.find("convert"), std::string::npos);
+  const CommandRun one = Efase({"help", "convert"});
+  EXPECT_EQ(one.exit_code, 0);
+  EXPECT_NE(one.out.find("usage: efase convert IN OUT"), std::string::npos) << one.out;
+}
+
+TEST(CliHelp, RejectsUnknownCommandAndMissingArguments) {
+  ExpectOneErrorLine(Efase({"frobnicate"}), "frobnicate: no such command");
+  ExpectOneErrorLine(Efase({"inspect"}), "FILE is required");
+  ExpectOneErrorLine(Efase({"inspect", "a.c3d", "--frame", "x"}), "--frame");
+}
+
+}  // namespace
+}  // namespace efase
