@@ -416,8 +416,8 @@ std::vector<uint8_t> SerializeC3dParameters(const C3dParameters& parameters) {
   }
   if (last_offset_pos != 0) c3d::StoreU16(&out[last_offset_pos], 0);  // marks the last record
   out.resize((out.size() + 511) / 512 * 512, 0);
-  EFASE_CHECK(out.size() / 512 <= 255) << "C3D parameter section over 255 blocks";
-  out[2] = static_cast<uint8_t>(out.size() / 512);
+  // The block count is one byte; a larger section (which the caller rejects) says 255.
+  out[2] = static_cast<uint8_t>(std::min<size_t>(out.size() / 512, 255));
   return out;
 }
 

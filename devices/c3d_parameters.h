@@ -103,7 +103,8 @@ Result<C3dParameters> ParseC3dParameters(std::span<const uint8_t> section,
                                          int64_t section_offset);
 
 // Serializes parameters as an Intel parameter section (processor byte 84), padded to whole
-// 512-byte blocks, with the block count filled in. Names longer than 127 characters or values
+// 512-byte blocks, with the block count filled in (a section over 255 blocks does not fit the
+// format: callers check the size). Names longer than 127 characters or values
 // too large for the format are an internal error (the writer builds only valid sets).
 std::vector<uint8_t> SerializeC3dParameters(const C3dParameters& parameters);
 

@@ -226,6 +226,7 @@ Status ReadParameterSection(std::istream& in,
 struct Layout {
   int64_t frames = 0;
   int64_t first_frame = 1;
+  std::optional<int64_t> larger_count;  // POINT:FRAMES where it exceeds the header's count
 };
 
 // Frame count and first frame number: header words 4 and 5, overridden by TRIAL's 32-bit
@@ -247,12 +248,10 @@ Layout FrameLayout(const Header& h, const C3dParameters& p, std::vector<std::str
     l.frames = *end - *start + 1;
     return l;
   }
+  // A header whose 16-bit last frame saturated or wrapped (files over 65535 frames from writers
+  // that set no TRIAL fields): POINT:FRAMES, when larger, is the candidate DataLayout checks.
   const std::optional<int64_t> frames = CountParameter(p, "POINT", "FRAMES");
-  if (frames && *frames > l.frames && h.last_frame == 65535) {
-    warnings.push_back("header frame range saturated at 65535; POINT:FRAMES gives " +
-                       std::to_string(*frames));
-    l.frames = *frames;
-  }
+  if (frames && *frames > l.frames) l.larger_count = *frames;
   return l;
 }
 
@@ -375,6 +374,13 @@ Status DataLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
     return Status::Ok();
   }
   const int64_t whole = available / info.frame_bytes;
+  if (frames.larger_count && *frames.larger_count <= whole) {
+    info.warnings.push_back("header frame range " + std::to_string(h.first_frame) + ".." +
+                            std::to_string(h.last_frame) + " is shorter than POINT:FRAMES (" +
+                            std::to_string(*frames.larger_count) +
+                            ", which the file holds); using POINT:FRAMES");
+    info.frames = *frames.larger_count;
+  }
   if (info.frames > whole) {
     return Status::Error("header gives " + std::to_string(info.frames) + " frames of " +
                          std::to_string(info.frame_bytes) + " bytes (" +

@@ -11,12 +11,40 @@ namespace efase::devices {
 namespace {
 
 constexpr size_t kBlock = 512;
-constexpr size_t kMaxLabel = 255;   // a char dimension is one byte
-constexpr size_t kPerParam = 255;   // strings per LABELS parameter before LABELS2
+constexpr size_t kMaxLabel = 255;         // a char dimension is one byte
+constexpr size_t kPerParam = 255;         // entries per LABELS parameter before LABELS2
+constexpr size_t kMaxRecordData = 32000;  // data bytes in one parameter record
+constexpr size_t kMaxEvents = 255;
 constexpr float kIntRange = 32000;  // int16 steps used, leaving headroom below 32767
 
 // Header word n (1-based, as the C3D spec counts) starts at byte 2(n-1).
 constexpr size_t Word(int n) { return 2 * static_cast<size_t>(n - 1); }
+
+// What a C3D parameter section can hold: events (one dimension byte) and tag lengths (rows of
+// 255 characters within one record).
+Status CheckFits(const Take& take) {
+  if (take.events.size() > kMaxEvents) {
+    return Status::Error(std::to_string(take.events.size()) + " events; a C3D file holds 255");
+  }
+  std::vector<std::string> event_text;
+  for (const Event& e : take.events) {
+    event_text.push_back(e.label);
+    event_text.push_back(e.context);
+  }
+  for (const std::string& t : event_text) {
+    if (t.size() > kMaxLabel)
+      return Status::Error("event text '" + t.substr(0, 40) + "...' is longer than 255 characters");
+  }
+  const TakeMetadata& m = take.meta;
+  for (const std::string* t :
+       {&m.id, &m.actor, &m.session, &m.sentence_id, &m.text, &m.start_time}) {
+    if (t->size() > kMaxRecordData) {
+      return Status::Error("take tag of " + std::to_string(t->size()) +
+                           " characters; a C3D parameter holds " + std::to_string(kMaxRecordData));
+    }
+  }
+  return Status::Ok();
+}
 
 Status CheckLabels(const std::vector<std::string>& labels, const std::string& what) {
   for (const std::string& l : labels) {
@@ -27,18 +55,43 @@ Status CheckLabels(const std::vector<std::string>& labels, const std::string& wh
   return Status::Ok();
 }
 
-// LABELS, LABELS2, LABELS3 ...: 255 strings each.
+// LABELS, LABELS2, LABELS3 ...: at most 255 strings each (a dimension is one byte), and at most
+// kMaxRecordData bytes each (a record's next-record offset is a signed 16-bit word).
 void SetChainedStrings(C3dParameters& p,
                        std::string_view group,
                        std::string_view name,
                        const std::vector<std::string>& strings) {
-  for (size_t start = 0, k = 1; start == 0 || start < strings.size(); start += kPerParam, ++k) {
-    const auto end = std::min(strings.size(), start + kPerParam);
-    std::vector<std::string> part(strings.begin() + static_cast<long>(start),
-                                  strings.begin() + static_cast<long>(end));
-    const std::string key = k == 1 ? std::string(name) : std::string(name) + std::to_string(k);
-    p.SetStrings(group, key, part);
-    if (strings.empty()) break;
+  size_t start = 0;
+  for (int k = 1; k == 1 || start < strings.size(); ++k) {
+    size_t end = start;
+    size_t longest = 1;
+    while (end < strings.size() && end - start < kPerParam &&
+           (end - start + 1) * std::max(longest, strings[end].size()) <= kMaxRecordData) {
+      longest = std::max(longest, strings[end].size());
+      ++end;
+    }
+    const std::vector<std::string> part(strings.begin() + static_cast<long>(start),
+                                        strings.begin() + static_cast<long>(end));
+    p.SetStrings(group, k == 1 ? std::string(name) : std::string(name) + std::to_string(k), part);
+    start = end;
+  }
+}
+
+// SCALE, SCALE2, ...: 255 values each, as the reader and other tools continue them.
+void SetChainedNumbers(C3dParameters& p,
+                       std::string_view group,
+                       std::string_view name,
+                       const std::vector<float>& values,
+                       C3dType type) {
+  for (size_t start = 0, k = 1; k == 1 || start < values.size(); start += kPerParam, ++k) {
+    const size_t end = std::min(values.size(), start + kPerParam);
+    C3dParameter param;
+    param.name = k == 1 ? std::string(name) : std::string(name) + std::to_string(k);
+    param.type = type;
+    param.values.assign(values.begin() + static_cast<long>(start),
+                        values.begin() + static_cast<long>(end));
+    param.dims = {static_cast<int>(end - start)};
+    p.Set(group, std::move(param));
   }
 }
 
@@ -138,11 +191,15 @@ C3dParameters MakeParameters(const Take& take, const Plan& plan, int64_t data_st
     std::vector<std::string> units = take.analog.units;
     units.resize(static_cast<size_t>(plan.channels));
     SetChainedStrings(p, "ANALOG", "UNITS", units);
-    std::vector<float> scale = plan.float_storage
-                                   ? std::vector<float>(static_cast<size_t>(plan.channels), 1.0f)
-                                   : plan.analog_scale;
-    p.SetFloat("ANALOG", "SCALE", scale);
-    p.SetInt("ANALOG", "OFFSET", std::vector<int>(static_cast<size_t>(plan.channels), 0));
+    const std::vector<float> scale =
+        plan.float_storage ? std::vector<float>(static_cast<size_t>(plan.channels), 1.0f)
+                           : plan.analog_scale;
+    SetChainedNumbers(p, "ANALOG", "SCALE", scale, C3dType::kFloat);
+    SetChainedNumbers(p,
+                      "ANALOG",
+                      "OFFSET",
+                      std::vector<float>(static_cast<size_t>(plan.channels), 0.0f),
+                      C3dType::kInt16);
     p.SetStrings("ANALOG", "FORMAT", {"SIGNED"}, /*scalar=*/true);
     p.SetInt("ANALOG", "BITS", {16});
   }
@@ -273,12 +330,19 @@ Status WriteC3d(std::ostream& out,
   EFASE_RETURN_IF_ERROR(CheckShape(take).WithContext(name));
   EFASE_RETURN_IF_ERROR(CheckLabels(take.layout.names, "marker label").WithContext(name));
   EFASE_RETURN_IF_ERROR(CheckLabels(take.analog.labels, "analog label").WithContext(name));
+  EFASE_RETURN_IF_ERROR(CheckLabels(take.analog.units, "analog unit").WithContext(name));
+  EFASE_RETURN_IF_ERROR(CheckLabels({take.units}, "unit").WithContext(name));
+  EFASE_RETURN_IF_ERROR(CheckFits(take).WithContext(name));
   Plan plan;
   EFASE_RETURN_IF_ERROR(MakePlan(take, options, plan).WithContext(name));
   // DATA_START depends on the parameter section's size, which does not depend on its value.
   std::vector<uint8_t> section = SerializeC3dParameters(MakeParameters(take, plan, 0));
   const int64_t data_start_block = 2 + static_cast<int64_t>(section.size() / kBlock);
-  if (data_start_block > 65535) return Status::Error(name + ": parameter section too large");
+  if (section.size() / kBlock > 255) {
+    return Status::Error(name + ": the parameters (labels, tags) need " +
+                         std::to_string(section.size() / kBlock) +
+                         " blocks; a C3D parameter section holds 255");
+  }
   section = SerializeC3dParameters(MakeParameters(take, plan, data_start_block));
   uint8_t header[kBlock];
   MakeHeader(take, plan, data_start_block, header);

@@ -110,6 +110,32 @@ TEST(C3dWriter, MoreThan255PointsGoToLabels2) {
   ExpectSameTake(take, back);
 }
 
+TEST(C3dWriter, MoreThan255AnalogChannelsChainScaleAndOffset) {
+  const Take take = MakeTake(2, 3, 300);
+  for (bool float_storage : {true, false}) {
+    C3dWriteOptions options;
+    options.float_storage = float_storage;
+    const Take back = WriteAndRead(take, options);
+    ExpectSameAnalog(take.analog, back.analog, float_storage ? 0.0f : 1.0f / 32000);
+  }
+}
+
+TEST(C3dWriter, LongLabelsSplitByRecordSize) {
+  Take take = MakeTake(200, 2, 0);
+  for (std::string& name : take.layout.names) name += std::string(200, '_');
+  const Take back = WriteAndRead(take);
+  EXPECT_EQ(back.layout.names, take.layout.names);
+}
+
+TEST(C3dWriter, RejectsMoreThan255Events) {
+  Take take = MakeTake(1, 2, 0);
+  take.events.assign(256, Event{"E", "General", 0.0});
+  std::stringstream out;
+  const Status s = WriteC3d(out, take, {}, "events.c3d");
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("256 events"), std::string::npos) << s.message();
+}
+
 TEST(C3dWriter, MoreThan65535FramesUseTrialFields) {
   Take take = MakeTake(1, 70000, 1);
   take.first_frame = 65000;  // the last frame number needs the TRIAL fields' high word
@@ -122,6 +148,28 @@ TEST(C3dWriter, MoreThan65535FramesUseTrialFields) {
   const Take back = WriteAndRead(take);
   ExpectSameTake(take, back);
   ExpectSameAnalog(take.analog, back.analog, 0.0f);
+}
+
+TEST(C3dReader, UsesPointFramesWhenTheHeaderWrapped) {
+  // A writer that sets no TRIAL fields and lets the 16-bit last frame wrap: POINT:FRAMES
+  // (a float here, as such writers store counts over 32767) gives the real count.
+  Take take = MakeTake(1, 70000, 0);
+  std::stringstream buffer;
+  ASSERT_TRUE(WriteC3d(buffer, take, {}, "wrapped.c3d").ok());
+  std::string bytes = buffer.str();
+  const size_t trial = bytes.find("ACTUAL_START_FIELD");
+  ASSERT_NE(trial, std::string::npos);
+  bytes[trial] = 'X';  // hide the TRIAL fields
+  bytes[bytes.find("ACTUAL_END_FIELD")] = 'X';
+  const uint16_t wrapped = (70000 & 0xFFFF);
+  bytes[8] = static_cast<char>(wrapped & 0xFF);
+  bytes[9] = static_cast<char>(wrapped >> 8);
+  std::istringstream in(bytes, std::ios::binary);
+  Result<std::unique_ptr<C3dReader>> reader = C3dReader::Open(in, "wrapped.c3d");
+  ASSERT_TRUE(reader.ok()) << reader.message();
+  EXPECT_EQ((*reader)->info().frames, 70000);
+  ASSERT_FALSE((*reader)->info().warnings.empty());
+  EXPECT_NE((*reader)->info().warnings.back().find("POINT:FRAMES"), std::string::npos);
 }
 
 TEST(C3dWriter, TagsRoundTripThroughTheEfaseGroup) {

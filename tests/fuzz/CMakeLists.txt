@@ -6,9 +6,10 @@ if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
 endif()
 set(EFASE_FUZZ_SECONDS 20 CACHE STRING "Seconds each fuzzer runs in the test suite")
 
-# efase_add_fuzzer(<name> SOURCE <file> DEPS <libs> SEEDS <dirs or files...>)
+# efase_add_fuzzer(<name> SOURCE <file> DEPS <libs> SEEDS <dirs...> [SEED_COMMAND <cmd...>])
+# SEED_COMMAND runs before the fuzzer with the scratch corpus folder as its first argument.
 function(efase_add_fuzzer name)
-  cmake_parse_arguments(ARG "" "SOURCE" "DEPS;SEEDS" ${ARGN})
+  cmake_parse_arguments(ARG "" "SOURCE" "DEPS;SEEDS;SEED_COMMAND" ${ARGN})
   add_executable(${name} ${ARG_SOURCE})
   target_compile_options(${name} PRIVATE -fsanitize=fuzzer)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer)
@@ -18,13 +19,22 @@ function(efase_add_fuzzer name)
   add_test(NAME ${name}
            COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=1
                    "$<TARGET_FILE:${name}>" -max_total_time=${EFASE_FUZZ_SECONDS} -rss_limit_mb=2048
-                   -malloc_limit_mb=1024 -timeout=10 -print_final_stats=1 "${corpus}" ${ARG_SEEDS})
+                   -malloc_limit_mb=1024 -max_len=65536 -timeout=10 -print_final_stats=1
+                   "${corpus}" ${ARG_SEEDS})
   set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED ${name}_corpus TIMEOUT 300)
-  add_test(NAME ${name}_corpus_setup COMMAND ${CMAKE_COMMAND} -E make_directory "${corpus}")
+  if(ARG_SEED_COMMAND)
+    add_test(NAME ${name}_corpus_setup COMMAND ${ARG_SEED_COMMAND} "${corpus}")
+  else()
+    add_test(NAME ${name}_corpus_setup COMMAND ${CMAKE_COMMAND} -E make_directory "${corpus}")
+  endif()
   set_tests_properties(${name}_corpus_setup PROPERTIES FIXTURES_SETUP ${name}_corpus)
 endfunction()
 
+add_executable(make_c3d_seeds make_c3d_seeds.cc)
+target_link_libraries(make_c3d_seeds PRIVATE efase::devices)
+file(GLOB shared_c3d_files "${EFASE_SHARED_DATA}/c3d/*.c3d")  # data, not sources
 efase_add_fuzzer(c3d_fuzz SOURCE c3d_fuzz.cc DEPS efase::devices
-                 SEEDS "${EFASE_SHARED_DATA}/c3d" "${CMAKE_CURRENT_SOURCE_DIR}/seeds/c3d")
+                 SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/c3d"
+                 SEED_COMMAND "$<TARGET_FILE:make_c3d_seeds>" ${shared_c3d_files})
 efase_add_fuzzer(trc_fuzz SOURCE trc_fuzz.cc DEPS efase::devices
                  SEEDS "${EFASE_SHARED_DATA}/trc" "${CMAKE_CURRENT_SOURCE_DIR}/seeds/trc")
