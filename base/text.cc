@@ -1,23 +1,53 @@
 #include "base/text.h"
 
 #include <charconv>
+#include <cmath>
+#include <limits>
 #include <cstdio>
 #include <system_error>
 
 namespace efase {
 
-std::optional<double> ParseDouble(std::string_view field) {
+namespace {
+
+// from_chars leaves the value untouched when the magnitude is out of T's range. Such a field is
+// still a number: overflow gives ±infinity and underflow ±0, as strtod does. long double's wider
+// range tells the two apart for all but absurd exponents, where the exponent's sign does.
+template <typename T>
+T OutOfRange(std::string_view field) {
+  const bool negative = field.front() == '-';
+  long double wide = 0;
+  const auto [ptr, ec] = std::from_chars(field.data(), field.data() + field.size(), wide);
+  bool overflow;
+  if (ec == std::errc() && ptr == field.data() + field.size()) {
+    overflow = std::fabs(wide) > static_cast<long double>(std::numeric_limits<T>::max());
+    if (!overflow) return static_cast<T>(wide);  // in range: rounds to the nearest T
+  } else {
+    const size_t e = field.find_first_of("eE");
+    overflow = e == std::string_view::npos || e + 1 >= field.size() || field[e + 1] != '-';
+  }
+  const T magnitude = overflow ? std::numeric_limits<T>::infinity() : T(0);
+  return negative ? -magnitude : magnitude;
+}
+
+template <typename T>
+std::optional<T> ParseNumber(std::string_view field) {
   if (!field.empty() && field.front() == '+') field.remove_prefix(1);
   if (field.empty() || field.front() == '+') return std::nullopt;
-  double value = 0;
+  T value = 0;
   const char* end = field.data() + field.size();
-  auto [ptr, ec] = std::from_chars(field.data(), end, value);
+  const auto [ptr, ec] = std::from_chars(field.data(), end, value);
   if (ptr != end) return std::nullopt;
-  // from_chars reports out-of-range for subnormal and huge magnitudes; a number of that size in
-  // a text file is still a number, so only a malformed field is rejected.
-  if (ec != std::errc() && ec != std::errc::result_out_of_range) return std::nullopt;
+  if (ec == std::errc::result_out_of_range) return OutOfRange<T>(field);
+  if (ec != std::errc()) return std::nullopt;
   return value;
 }
+
+}  // namespace
+
+std::optional<double> ParseDouble(std::string_view field) { return ParseNumber<double>(field); }
+
+std::optional<float> ParseFloat(std::string_view field) { return ParseNumber<float>(field); }
 
 std::optional<long long> ParseInt(std::string_view field) {
   if (!field.empty() && field.front() == '+') field.remove_prefix(1);

@@ -9,8 +9,14 @@ namespace efase {
 
 // Parses a whole field as a decimal number, independent of the process locale (a comma-decimal
 // locale does not change what "1.5" means). Accepts a leading '+', E-notation, and "nan"/"inf" in
-// any case. Returns nullopt when the field is empty or has anything else in it.
+// any case. A magnitude beyond the type's range gives ±infinity, one below it ±0 (as strtod).
+// Returns nullopt when the field is empty or has anything else in it.
 std::optional<double> ParseDouble(std::string_view field);
+
+// The same, correctly rounded straight to float: "7.038531e-26" is the float 0x15AE43FD, which
+// parsing to double and then narrowing would miss (double rounding). Beyond float's range:
+// ±infinity.
+std::optional<float> ParseFloat(std::string_view field);
 
 // Parses a whole field as a base-10 integer (leading '+' or '-' allowed); nullopt otherwise.
 std::optional<long long> ParseInt(std::string_view field);

@@ -4,7 +4,9 @@ efase_add_library(devices
     c3d_parameters.cc
     c3d_reader.cc
     c3d_writer.cc
-    trc.cc
+    trc_format.cc
+    trc_reader.cc
+    trc_writer.cc
     motion_file.cc
   PUBLIC_DEPS efase::base
 )

@@ -1,6 +1,9 @@
 #include "base/text.h"
 
+#include <bit>
 #include <clocale>
+#include <cstdint>
+#include <limits>
 #include <cmath>
 #include <locale>
 
@@ -17,6 +20,26 @@ TEST(ParseDouble, Nominal) {
   EXPECT_TRUE(std::isnan(*ParseDouble("NaN")));
   EXPECT_TRUE(std::isnan(*ParseDouble("nan")));
   EXPECT_TRUE(std::isinf(*ParseDouble("-inf")));
+}
+
+TEST(ParseDouble, OutOfRangeGivesInfinityOrZero) {
+  EXPECT_EQ(ParseDouble("1e999"), std::numeric_limits<double>::infinity());
+  EXPECT_EQ(ParseDouble("-1e999"), -std::numeric_limits<double>::infinity());
+  EXPECT_EQ(ParseDouble("1e-999"), 0.0);
+  EXPECT_TRUE(std::signbit(*ParseDouble("-1e-999")));
+  EXPECT_EQ(ParseDouble("1e99999"), std::numeric_limits<double>::infinity());
+  EXPECT_EQ(ParseDouble("1e-99999"), 0.0);
+}
+
+TEST(ParseFloat, RoundsOnceStraightToFloat) {
+  EXPECT_EQ(ParseFloat("1.5"), 1.5f);
+  EXPECT_EQ(std::bit_cast<uint32_t>(*ParseFloat("7.038531e-26")), 0x15AE43FDu);
+  EXPECT_EQ(ParseFloat("1e40"), std::numeric_limits<float>::infinity());
+  EXPECT_EQ(ParseFloat("-3.4028236e38"), -std::numeric_limits<float>::infinity());
+  EXPECT_EQ(ParseFloat("3.4028234e38"), std::numeric_limits<float>::max());
+  EXPECT_EQ(ParseFloat("1e-50"), 0.0f);
+  EXPECT_EQ(ParseFloat("1e-40"), 1e-40f);  // subnormal
+  EXPECT_FALSE(ParseFloat("1.5f"));
 }
 
 TEST(ParseDouble, RejectsPartialAndEmptyFields) {
