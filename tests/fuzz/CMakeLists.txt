@@ -7,7 +7,8 @@ endif()
 set(EFASE_FUZZ_SECONDS 20 CACHE STRING "Seconds each fuzzer runs in the test suite")
 
 # efase_add_fuzzer(<name> SOURCE <file> DEPS <libs> SEEDS <dirs...> [SEED_COMMAND <cmd...>])
-# SEED_COMMAND runs before the fuzzer with the scratch corpus folder as its first argument.
+# SEED_COMMAND (a program, then its arguments) runs before the fuzzer with the scratch corpus
+# folder inserted as its first argument.
 function(efase_add_fuzzer name)
   cmake_parse_arguments(ARG "" "SOURCE" "DEPS;SEEDS;SEED_COMMAND" ${ARGN})
   add_executable(${name} ${ARG_SOURCE})
@@ -23,7 +24,8 @@ function(efase_add_fuzzer name)
                    "${corpus}" ${ARG_SEEDS})
   set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED ${name}_corpus TIMEOUT 300)
   if(ARG_SEED_COMMAND)
-    add_test(NAME ${name}_corpus_setup COMMAND ${ARG_SEED_COMMAND} "${corpus}")
+    list(POP_FRONT ARG_SEED_COMMAND seed_program)
+    add_test(NAME ${name}_corpus_setup COMMAND ${seed_program} "${corpus}" ${ARG_SEED_COMMAND})
   else()
     add_test(NAME ${name}_corpus_setup COMMAND ${CMAKE_COMMAND} -E make_directory "${corpus}")
   endif()
