@@ -55,7 +55,7 @@ struct Summary {
   std::vector<devices::Event> events;
   std::vector<std::string> warnings;
   int64_t frame = 0;
-  std::vector<float> xyz;  // frame `frame`: points × 3
+  FloatBuffer xyz;  // frame `frame`: points × 3
 };
 
 Summary Inspect(const std::string& path, int64_t frame) {

@@ -255,33 +255,31 @@ Layout FrameLayout(const Header& h, const C3dParameters& p, std::vector<std::str
   return l;
 }
 
+// The analog layout. Header word 3 counts the analog words in every frame (channels × samples
+// per frame), so it fixes the data layout; ANALOG:USED names the channels when it divides that
+// count, and header word 10 (samples per frame) otherwise.
 Status AnalogLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
   const std::optional<int64_t> used = CountParameter(p, "ANALOG", "USED");
+  const int64_t total = h.analog_per_frame;
   int64_t channels = 0;
   int64_t spf = 0;
-  if (used && *used > 0 && h.analog_per_frame == 0) {
-    info.warnings.push_back("ANALOG:USED is " + std::to_string(*used) +
-                            " but header word 3 gives no analog samples; analog ignored");
-  } else if (used) {
-    channels = *used;
-    if (channels > 0 && h.analog_per_frame % channels == 0) {
-      spf = h.analog_per_frame / channels;
-    } else if (channels > 0 && info.rate_hz > 0) {
-      const std::optional<double> rate = p.Number("ANALOG", "RATE");
-      spf = rate ? std::llround(*rate / info.rate_hz) : 0;
-      info.warnings.push_back("header word 3 (" + std::to_string(h.analog_per_frame) +
-                              ") is not a multiple of ANALOG:USED (" + std::to_string(channels) +
-                              "); samples per frame from ANALOG:RATE");
+  if (total == 0) {
+    if (used && *used > 0) {
+      info.warnings.push_back("ANALOG:USED is " + std::to_string(*used) +
+                              " but header word 3 gives no analog samples; analog ignored");
     }
-  } else if (h.analog_samples_per_frame > 0) {
-    spf = h.analog_samples_per_frame;
-    channels = h.analog_per_frame / spf;
-    if (channels > 0) info.warnings.push_back("no ANALOG group; analog layout from the header");
-  } else if (h.analog_per_frame > 0) {
-    info.warnings.push_back("no ANALOG group; header word 3 (" +
-                            std::to_string(h.analog_per_frame) + ") taken as single-rate channels");
-    channels = h.analog_per_frame;
-    spf = 1;
+  } else if (used && *used > 0 && total % *used == 0) {
+    channels = *used;
+    spf = total / channels;
+  } else {
+    const int64_t word10 = h.analog_samples_per_frame;
+    spf = word10 > 0 && total % word10 == 0 ? word10 : 1;
+    channels = total / spf;
+    info.warnings.push_back((used ? "ANALOG:USED (" + std::to_string(*used) + ") does not divide"
+                                  : std::string("no ANALOG:USED for")) +
+                            " header word 3 (" + std::to_string(total) +
+                            " analog samples per frame); read as " + std::to_string(channels) +
+                            " channels x " + std::to_string(spf) + " samples");
   }
   if (channels > 65535 || spf > 65535 || (channels > 0 && spf <= 0)) {
     return Status::Error("analog layout of " + std::to_string(channels) + " channels x " +
@@ -350,7 +348,12 @@ Status PointLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
 
 Status DataLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
   int64_t data_block = h.data_start_block;
-  if (const std::optional<int64_t> ds = CountParameter(p, "POINT", "DATA_START")) {
+  const std::optional<int64_t> ds = CountParameter(p, "POINT", "DATA_START");
+  if (ds && *ds <= h.parameter_block && data_block > h.parameter_block) {
+    info.warnings.push_back("POINT:DATA_START is " + std::to_string(*ds) +
+                            ", not after the parameters; using header word 9 (" +
+                            std::to_string(data_block) + ")");
+  } else if (ds) {
     if (*ds != data_block) {
       info.warnings.push_back("POINT:DATA_START is " + std::to_string(*ds) + ", header word 9 is " +
                               std::to_string(data_block) + "; using POINT:DATA_START");
@@ -473,7 +476,7 @@ static int64_t ChunkFrames(int64_t frame_bytes) {
                            static_cast<int64_t>(kChunkBytes) / std::max<int64_t>(frame_bytes, 1));
 }
 
-Status C3dReader::ReadPoints(int64_t first, int64_t count, std::vector<float>& xyz) {
+Status C3dReader::ReadPoints(int64_t first, int64_t count, FloatBuffer& xyz) {
   EFASE_RETURN_IF_ERROR(CheckRange(first, count));
   const int points = info_.points;
   xyz.resize(static_cast<size_t>(count * points * 3));
@@ -504,7 +507,7 @@ Status C3dReader::ReadPoints(int64_t first, int64_t count, std::vector<float>& x
   return Status::Ok();
 }
 
-Status C3dReader::ReadAnalog(int64_t first, int64_t count, std::vector<float>& analog) {
+Status C3dReader::ReadAnalog(int64_t first, int64_t count, FloatBuffer& analog) {
   EFASE_RETURN_IF_ERROR(CheckRange(first, count));
   const int channels = info_.analog_channels;
   const int spf = info_.analog_samples_per_frame;

@@ -62,10 +62,10 @@ class C3dReader {
   // Decodes frames [first, first + count) (0-based within the file) into `xyz`:
   // count × points × 3, in the file's units, NaN where the residual word marks a sample missing.
   // `xyz` is resized; its capacity is reused.
-  Status ReadPoints(int64_t first, int64_t count, std::vector<float>& xyz);
+  Status ReadPoints(int64_t first, int64_t count, FloatBuffer& xyz);
   // Decodes the analog samples of frames [first, first + count) into `analog`:
   // (count × samples_per_frame) × channels, physical units ((raw - offset) × scale × gen_scale).
-  Status ReadAnalog(int64_t first, int64_t count, std::vector<float>& analog);
+  Status ReadAnalog(int64_t first, int64_t count, FloatBuffer& analog);
 
   ~C3dReader();
   C3dReader(const C3dReader&) = delete;

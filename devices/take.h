@@ -6,6 +6,7 @@
 #include <string_view>
 #include <vector>
 
+#include "base/frame_buffer.h"
 #include "base/status.h"
 
 namespace efase::devices {
@@ -61,7 +62,7 @@ struct AnalogData {
   int samples_per_frame = 0;        // analog samples per marker frame
   // (frames · samples_per_frame) × channels, row-major (all channels of one sample together),
   // in physical units (offset removed, scales applied).
-  std::vector<float> samples;
+  FloatBuffer samples;
 
   int channels() const { return static_cast<int>(labels.size()); }
   int64_t num_samples() const {
@@ -84,7 +85,7 @@ struct Take {
   int64_t first_frame = 1;   // number of the first frame in the source's own count (C3D: 1-based)
   // frames × markers × 3, row-major per frame (x, y, z of marker 0, then marker 1, ...), in
   // `units`, in the capture volume's frame; a missing sample is NaN in all three coordinates.
-  std::vector<float> xyz;
+  FloatBuffer xyz;
   AnalogData analog;
   std::vector<Event> events;
 

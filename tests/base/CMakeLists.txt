@@ -1,1 +1,1 @@
-efase_add_test(base SOURCES text_test.cc status_test.cc DEPS efase::base)
+efase_add_test(base SOURCES frame_buffer_test.cc status_test.cc text_test.cc DEPS efase::base)

@@ -2,9 +2,9 @@
 
 #include <bit>
 #include <clocale>
+#include <cmath>
 #include <cstdint>
 #include <limits>
-#include <cmath>
 #include <locale>
 
 #include <gtest/gtest.h>

@@ -4,7 +4,7 @@
 //   DecodePoints: frames decoded from a file in the page cache into a reused buffer; bytes/s
 //                 counts the file's point data (16 bytes a marker in float storage, 8 in int).
 //   WholeLoad:    ReadC3dFile into a new Take each time: opening, parsing, allocating and first
-//                 touching the frames' memory, decoding.
+//                 touching the frames' memory (a FloatBuffer: huge pages), decoding.
 //   Write:        WriteC3d of the whole take to a file.
 //
 // Run: build/tests/bench/c3d_bench [--benchmark_filter=...]
@@ -62,7 +62,7 @@ void DecodePoints(benchmark::State& state) {
     state.SkipWithError(reader.message().c_str());
     return;
   }
-  std::vector<float> xyz;
+  FloatBuffer xyz;
   xyz.reserve(static_cast<size_t>(kFrames) * kMarkers * 3);
   for (auto _ : state) {
     const Status s = (*reader)->ReadPoints(0, kFrames, xyz);

@@ -1,5 +1,6 @@
 #include "devices/c3d_reader.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -54,7 +55,7 @@ TEST_P(SharedC3dFile, MatchesExpected) {
   EXPECT_NEAR(info.rate_hz, want["rate"].get<double>(), 1e-4);
   EXPECT_EQ(info.analog_channels, want["analog_channels"].get<int>());
   EXPECT_EQ(info.labels, want["labels"].get<std::vector<std::string>>());
-  std::vector<float> xyz;
+  FloatBuffer xyz;
   for (const auto& [frame, points] : want["samples"].items()) {
     const int64_t f = std::stoll(frame);
     ASSERT_TRUE((*reader)->ReadPoints(f, 1, xyz).ok());
@@ -89,11 +90,15 @@ TEST(C3dReader, EverySharedFileIsListed) {
   EXPECT_EQ(c3d_files, SharedFiles().size());
 }
 
-// The bytes of a small C3D file written by our writer, to corrupt in the rejection tests.
-std::string SmallFile(int markers = 3, int64_t frames = 10, int channels = 2) {
+// The bytes of `take` written by our writer, to corrupt in the rejection tests.
+std::string Bytes(const Take& take) {
   std::ostringstream out(std::ios::binary);
-  EXPECT_TRUE(WriteC3d(out, MakeTake(markers, frames, channels), {}, "small.c3d").ok());
+  EXPECT_TRUE(WriteC3d(out, take, {}, "small.c3d").ok());
   return out.str();
+}
+
+std::string SmallFile(int markers = 3, int64_t frames = 10, int channels = 2) {
+  return Bytes(MakeTake(markers, frames, channels));
 }
 
 Status OpenBytes(const std::string& bytes, const std::string& name = "bad.c3d") {
@@ -101,7 +106,7 @@ Status OpenBytes(const std::string& bytes, const std::string& name = "bad.c3d") 
   Result<std::unique_ptr<C3dReader>> reader = C3dReader::Open(in, name);
   if (!reader.ok()) return reader.status();
   // Opening is not enough: every frame must decode too.
-  std::vector<float> xyz, analog;
+  FloatBuffer xyz, analog;
   EFASE_RETURN_IF_ERROR((*reader)->ReadPoints(0, (*reader)->info().frames, xyz));
   return (*reader)->ReadAnalog(0, (*reader)->info().frames, analog);
 }
@@ -143,7 +148,7 @@ TEST(C3dReader, ReadsAFrameRangeAloneEqualToTheWholeRead) {
   ASSERT_TRUE(whole.ok()) << whole.message();
   Result<std::unique_ptr<C3dReader>> reader = C3dReader::OpenFile(path);
   ASSERT_TRUE(reader.ok());
-  std::vector<float> part, analog;
+  FloatBuffer part, analog;
   ASSERT_TRUE((*reader)->ReadPoints(600, 77, part).ok());
   ASSERT_TRUE((*reader)->ReadAnalog(600, 77, analog).ok());
   const int m = whole->markers();
@@ -199,6 +204,53 @@ TEST(C3dReader, TheThreeProcessorTypesGiveTheSameSamples) {
       }
     }
   }
+}
+
+// Reads `bytes` whole, expecting success and a warning containing `warning`.
+Take ExpectReadWithWarning(const std::string& bytes, const std::string& warning) {
+  std::istringstream in(bytes, std::ios::binary);
+  Result<std::unique_ptr<C3dReader>> reader = C3dReader::Open(in, "quirk.c3d");
+  EXPECT_TRUE(reader.ok()) << reader.message();
+  if (!reader.ok()) return {};
+  const std::vector<std::string>& w = (*reader)->info().warnings;
+  EXPECT_TRUE(
+      std::any_of(w.begin(),
+                  w.end(),
+                  [&](const std::string& s) { return s.find(warning) != std::string::npos; }))
+      << "no warning with '" << warning << "'";
+  std::istringstream again(bytes, std::ios::binary);
+  Result<Take> take = ReadC3d(again, "quirk.c3d");
+  EXPECT_TRUE(take.ok()) << take.message();
+  return take.ok() ? std::move(take).value() : Take{};
+}
+
+TEST(C3dReader, PointDataStartWinsOverTheHeaderWord) {
+  const Take want = MakeTake(3, 10, 2);
+  std::string bytes = Bytes(want);
+  PutU16(bytes, 16, 77);  // header word 9: a wrong data start block
+  const Take got = ExpectReadWithWarning(bytes, "using POINT:DATA_START");
+  ExpectSameTake(want, got);
+}
+
+TEST(C3dReader, HeaderDataStartServesWhenTheParameterIsInvalid) {
+  const Take want = MakeTake(3, 10, 2);
+  std::string bytes = Bytes(want);
+  PutU16(bytes, RecordOffset(bytes, "DATA_START") + 2 + 10 + 2 + 2, 1);
+  const Take got = ExpectReadWithWarning(bytes, "using header word 9");
+  ExpectSameTake(want, got);
+}
+
+TEST(C3dReader, AnalogLayoutFollowsTheHeaderWhenAnalogUsedDisagrees) {
+  // ANALOG:USED says 0 channels while every frame holds 2 x 4 analog words: the points after the
+  // first frame must still decode where they are.
+  const Take want = MakeTake(3, 10, 2);
+  std::string bytes = Bytes(want);
+  const size_t analog = bytes.find("ANALOG", 512);
+  PutU16(bytes, bytes.find("USED", analog) + 4 + 2 + 2, 0);
+  const Take got = ExpectReadWithWarning(bytes, "read as 2 channels x 4 samples");
+  ExpectSameTake(want, got);
+  EXPECT_EQ(got.analog.channels(), 2);
+  EXPECT_EQ(got.analog.samples, want.analog.samples);
 }
 
 TEST(C3dReader, RejectsEmptyFile) { ExpectRejected("", "shorter than the 512-byte C3D header"); }
@@ -269,7 +321,7 @@ TEST(C3dReader, RejectsFrameRangeOutsideTheFile) {
   std::istringstream in(bytes, std::ios::binary);
   Result<std::unique_ptr<C3dReader>> reader = C3dReader::Open(in, "small.c3d");
   ASSERT_TRUE(reader.ok());
-  std::vector<float> xyz;
+  FloatBuffer xyz;
   const Status s = (*reader)->ReadPoints(5, 6, xyz);
   ASSERT_FALSE(s.ok());
   EXPECT_NE(s.message().find("frames 5..10 requested, file has 0..9"), std::string::npos)
