@@ -185,7 +185,10 @@ CommandSpec InspectCommand() {
             return [=] {
               const Summary s = Inspect(*file, *frame);
               if (*json) {
-                std::cout << SummaryJson(s).dump() << "\n";
+                // Labels are bytes from the file: invalid UTF-8 is replaced, not an error.
+                std::cout << SummaryJson(s).dump(
+                                 -1, ' ', false, nlohmann::json::error_handler_t::replace)
+                          << "\n";
               } else {
                 PrintSummary(s);
               }

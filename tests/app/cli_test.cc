@@ -8,6 +8,8 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include "devices/c3d_writer.h"
+
 #include "tests/support/test_support.h"
 
 namespace efase {
@@ -122,6 +124,21 @@ TEST(CliInspect, HumanOutputNamesTheFormatAndPoints) {
   ASSERT_EQ(run.exit_code, 0) << run.err;
   EXPECT_NE(run.out.find("c3d (mips, int storage)"), std::string::npos) << run.out;
   EXPECT_NE(run.out.find("RFT1"), std::string::npos);
+}
+
+TEST(CliInspect, NonAsciiLabelsGiveValidJson) {
+  devices::Take take;
+  take.meta.rate_hz = 120;
+  take.layout.names = {"l\xc3\xa8vre", "joue\xe9", "plain"};  // UTF-8, Latin-1, ASCII
+  take.xyz.assign(3 * 3 * 2, 1.0f);
+  const std::string path = (CreateTestDir() / "labels.c3d").string();
+  ASSERT_TRUE(devices::WriteC3dFile(path, take).ok());
+  const CommandRun run = Efase({"inspect", path, "--json"});
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const json got = json::parse(run.out);
+  EXPECT_EQ(got["labels"][0], "l\xc3\xa8vre");
+  EXPECT_EQ(got["labels"][1], "joue\xef\xbf\xbd");  // the invalid byte becomes U+FFFD
+  EXPECT_EQ(got["labels"][2], "plain");
 }
 
 TEST(CliInspect, RejectsFrameOutOfRange) {
