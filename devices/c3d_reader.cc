@@ -45,7 +45,7 @@ Header DecodeHeader(const uint8_t* h, C3dProcessor proc) {
   // Words 150..234: key 12345 when event labels are 4 characters, event count, 18 times
   // (seconds, words 153..188), 18 display flags, 18 four-character labels (words 199..234).
   const int count = c3d::LoadU16(h + Word(151), proc);
-  if (count > 0 && count <= 18) {
+  if (c3d::LoadU16(h + Word(150), proc) == 12345 && count > 0 && count <= 18) {
     for (int i = 0; i < count; ++i) {
       Event e;
       e.time_s = c3d::LoadF32(h + Word(153) + 4 * i, proc);
@@ -79,15 +79,30 @@ void FillNames(std::vector<std::string>& names, int n, const std::string& prefix
   }
 }
 
+// Labels are printable ASCII (the C3D spec's character set): a byte outside it is a corrupt or
+// foreign-encoded file, named with its entry rather than passed on.
+Status CheckLabels(const std::vector<std::string>& labels, const std::string& parameter) {
+  for (size_t i = 0; i < labels.size(); ++i) {
+    if (!IsPrintableAscii(labels[i])) {
+      return Status::Error(parameter + " entry " + std::to_string(i + 1) + " '" +
+                           Printable(labels[i]) +
+                           "' is not printable ASCII; C3D labels are ASCII (foreign encoding or "
+                           "corrupt file?)");
+    }
+  }
+  return Status::Ok();
+}
+
 // A count that a parameter gives as int16 (unsigned beyond 32767) or as float.
 std::optional<int64_t> CountParameter(const C3dParameters& p,
                                       std::string_view group,
                                       std::string_view name) {
   const C3dParameter* param = p.Find(group, name);
   if (param == nullptr) return std::nullopt;
+  // An int16 count above 32767 is stored as its unsigned bit pattern (negative when read signed).
+  if (param->type == C3dType::kInt16) return param->Unsigned(0);
   const std::optional<double> v = param->Number(0);
   if (!v || !std::isfinite(*v) || *v < 0 || *v > 4.0e9) return std::nullopt;
-  if (param->type == C3dType::kInt16) return param->Unsigned(0);
   return static_cast<int64_t>(std::llround(*v));
 }
 
@@ -223,36 +238,46 @@ Status ReadParameterSection(std::istream& in,
   return ReadAt(in, start, section.size(), section.data(), name);
 }
 
-struct Layout {
+// One reading of how many frames the file has, and where it says so.
+struct FrameCount {
   int64_t frames = 0;
   int64_t first_frame = 1;
-  std::optional<int64_t> larger_count;  // POINT:FRAMES where it exceeds the header's count
+  std::string source;
 };
 
-// Frame count and first frame number: header words 4 and 5, overridden by TRIAL's 32-bit
-// fields (files over 65535 frames) or, where the header saturated, by POINT:FRAMES.
-Layout FrameLayout(const Header& h, const C3dParameters& p, std::vector<std::string>& warnings) {
-  Layout l;
-  l.first_frame = h.first_frame;
-  l.frames = h.last_frame >= h.first_frame ? h.last_frame - h.first_frame + 1 : 0;
+// The frame counts a file gives, most authoritative first (c3d.org, "Reading the frame count"):
+// POINT:FRAMES (int16, read unsigned, or float); where it saturated at 65535, POINT:LONG_FRAMES
+// and TRIAL's 32-bit ACTUAL_START_FIELD / ACTUAL_END_FIELD; then TRIAL and the header's words
+// 4-5 (the capture's first and last frame numbers, 16 bits each), for files without POINT:FRAMES.
+std::vector<FrameCount> FrameCandidates(const Header& h, const C3dParameters& p) {
+  std::vector<FrameCount> out;
+  const FrameCount header{h.last_frame >= h.first_frame ? h.last_frame - h.first_frame + 1 : 0,
+                          h.first_frame,
+                          "header words 4-5 (frames " + std::to_string(h.first_frame) + ".." +
+                              std::to_string(h.last_frame) + ")"};
+  std::optional<FrameCount> trial;
   const std::optional<int64_t> start = TrialField(p, "ACTUAL_START_FIELD");
   const std::optional<int64_t> end = TrialField(p, "ACTUAL_END_FIELD");
   if (start && end && *end >= *start && *start > 0) {
-    if (*end - *start + 1 != l.frames || *start != l.first_frame) {
-      warnings.push_back("TRIAL:ACTUAL_START_FIELD/END_FIELD give frames " +
-                         std::to_string(*start) + ".." + std::to_string(*end) +
-                         ", header words 4-5 give " + std::to_string(h.first_frame) + ".." +
-                         std::to_string(h.last_frame) + "; using TRIAL");
-    }
-    l.first_frame = *start;
-    l.frames = *end - *start + 1;
-    return l;
+    trial = FrameCount{*end - *start + 1,
+                       *start,
+                       "TRIAL:ACTUAL_START_FIELD/END_FIELD (frames " + std::to_string(*start) +
+                           ".." + std::to_string(*end) + ")"};
   }
-  // A header whose 16-bit last frame saturated or wrapped (files over 65535 frames from writers
-  // that set no TRIAL fields): POINT:FRAMES, when larger, is the candidate DataLayout checks.
+  const int64_t first = trial ? trial->first_frame : h.first_frame;
   const std::optional<int64_t> frames = CountParameter(p, "POINT", "FRAMES");
-  if (frames && *frames > l.frames) l.larger_count = *frames;
-  return l;
+  if (frames) {
+    if (*frames == 65535) {
+      if (const std::optional<int64_t> long_frames = CountParameter(p, "POINT", "LONG_FRAMES")) {
+        out.push_back({*long_frames, first, "POINT:LONG_FRAMES"});
+      }
+      if (trial) out.push_back(*trial);
+    }
+    out.push_back({*frames, first, "POINT:FRAMES"});
+  }
+  if (trial) out.push_back(*trial);
+  out.push_back(header);
+  return out;
 }
 
 // The analog layout. Header word 3 counts the analog words in every frame (channels × samples
@@ -295,14 +320,19 @@ Status AnalogLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
   const int n = info.analog_channels;
   info.analog_labels = ChainedStrings(p, "ANALOG", "LABELS");
   FillNames(info.analog_labels, n, "Channel");
+  EFASE_RETURN_IF_ERROR(CheckLabels(info.analog_labels, "ANALOG:LABELS"));
   info.analog_units = ChainedStrings(p, "ANALOG", "UNITS");
   info.analog_units.resize(static_cast<size_t>(n));
   info.analog_scale = PerChannel(p, "SCALE", n, 1.0f);
   info.analog_offset = PerChannel(p, "OFFSET", n, 0.0f);
   info.analog_gen_scale = static_cast<float>(p.Number("ANALOG", "GEN_SCALE").value_or(1.0));
   info.analog_unsigned = p.String("ANALOG", "FORMAT") == "UNSIGNED";
-  if (info.analog_unsigned) {
-    for (float& o : info.analog_offset) o = static_cast<uint16_t>(static_cast<int16_t>(o));
+  // Offsets of unsigned data are stored as int16 words holding 0..65535.
+  const C3dParameter* offset = p.Find("ANALOG", "OFFSET");
+  if (info.analog_unsigned && offset != nullptr && offset->type == C3dType::kInt16) {
+    for (float& o : info.analog_offset) {
+      o = static_cast<float>(static_cast<uint16_t>(static_cast<int16_t>(o)));
+    }
   }
   return Status::Ok();
 }
@@ -315,6 +345,10 @@ Status PointLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
     if (*used != h.points) {
       warnings.push_back("POINT:USED is " + std::to_string(*used) + ", header word 2 is " +
                          std::to_string(h.points) + "; using POINT:USED");
+    }
+    if (*used > 65535) {
+      return Status::Error("POINT:USED is " + std::to_string(*used) +
+                           "; a C3D file holds at most 65535 points");
     }
     info.points = static_cast<int>(*used);
   }
@@ -341,6 +375,7 @@ Status PointLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
                        std::to_string(info.points) + " points; the rest named Point<N>");
   }
   FillNames(info.labels, info.points, "Point");
+  EFASE_RETURN_IF_ERROR(CheckLabels(info.labels, "POINT:LABELS"));
   info.descriptions = ChainedStrings(p, "POINT", "DESCRIPTIONS");
   info.descriptions.resize(static_cast<size_t>(info.points));
   return Status::Ok();
@@ -365,34 +400,40 @@ Status DataLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
                          " is not after the parameter block " + std::to_string(h.parameter_block));
   }
   info.data_start = (data_block - 1) * kBlock;
-  const Layout frames = FrameLayout(h, p, info.warnings);
-  info.frames = frames.frames;
-  info.first_frame = frames.first_frame;
   const int64_t word = info.float_storage ? 4 : 2;
   info.frame_bytes = word * (4 * int64_t{info.points} +
                              int64_t{info.analog_channels} * info.analog_samples_per_frame);
   const int64_t available = std::max<int64_t>(0, info.file_bytes - info.data_start);
-  if (info.frame_bytes == 0) {
-    if (info.frames > 0) info.warnings.push_back("frames carry neither points nor analog");
+  const int64_t whole =
+      info.frame_bytes > 0 ? available / info.frame_bytes : std::numeric_limits<int64_t>::max();
+  // The most authoritative count that the file holds; where that is not the first one, or
+  // disagrees with the header, say so.
+  const std::vector<FrameCount> candidates = FrameCandidates(h, p);
+  const FrameCount& best = candidates.front();
+  for (const FrameCount& c : candidates) {
+    if (c.frames > whole) continue;
+    if (&c != &best) {
+      info.warnings.push_back(best.source + " gives " + std::to_string(best.frames) +
+                              " frames but the file holds " + std::to_string(whole) + "; using " +
+                              c.source + ": " + std::to_string(c.frames));
+    } else if (c.frames != candidates.back().frames) {
+      info.warnings.push_back(c.source + " gives " + std::to_string(c.frames) + " frames, " +
+                              candidates.back().source + " " +
+                              std::to_string(candidates.back().frames) + "; using " + c.source);
+    }
+    info.frames = c.frames;
+    info.first_frame = c.first_frame;
+    if (info.frame_bytes == 0 && info.frames > 0) {
+      info.warnings.push_back("frames carry neither points nor analog");
+    }
     return Status::Ok();
   }
-  const int64_t whole = available / info.frame_bytes;
-  if (frames.larger_count && *frames.larger_count <= whole) {
-    info.warnings.push_back("header frame range " + std::to_string(h.first_frame) + ".." +
-                            std::to_string(h.last_frame) + " is shorter than POINT:FRAMES (" +
-                            std::to_string(*frames.larger_count) +
-                            ", which the file holds); using POINT:FRAMES");
-    info.frames = *frames.larger_count;
-  }
-  if (info.frames > whole) {
-    return Status::Error("header gives " + std::to_string(info.frames) + " frames of " +
-                         std::to_string(info.frame_bytes) + " bytes (" +
-                         std::to_string(info.points) + " points, " +
-                         std::to_string(info.analog_channels) + " analog channels) from byte " +
-                         std::to_string(info.data_start) + ", but the file has room for " +
-                         std::to_string(whole) + "; truncated file?");
-  }
-  return Status::Ok();
+  return Status::Error(best.source + " gives " + std::to_string(best.frames) + " frames of " +
+                       std::to_string(info.frame_bytes) + " bytes (" + std::to_string(info.points) +
+                       " points, " + std::to_string(info.analog_channels) +
+                       " analog channels) from byte " + std::to_string(info.data_start) +
+                       ", but the file has room for " + std::to_string(whole) +
+                       "; truncated file?");
 }
 
 }  // namespace
@@ -450,8 +491,8 @@ Result<std::unique_ptr<C3dReader>> C3dReader::Open(std::istream& in, const std::
   if (layout.ok()) layout = AnalogLayout(header, p, info);
   if (layout.ok()) layout = DataLayout(header, p, info);
   if (!layout.ok()) return layout.WithContext(name);
-  info.events = EventsFromGroup(p);
-  if (info.events.empty()) info.events = header.events;
+  // The EVENT group, where the file has one, is the full list (even when it says none).
+  info.events = p.Find("EVENT", "USED") != nullptr ? EventsFromGroup(p) : header.events;
   return r;
 }
 

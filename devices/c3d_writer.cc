@@ -4,6 +4,7 @@
 #include <cmath>
 #include <fstream>
 
+#include "base/text.h"
 #include "devices/c3d_bytes.h"
 #include "devices/c3d_parameters.h"
 
@@ -31,9 +32,18 @@ Status CheckFits(const Take& take) {
     event_text.push_back(e.label);
     event_text.push_back(e.context);
   }
+  size_t longest = 0;
   for (const std::string& t : event_text) {
-    if (t.size() > kMaxLabel)
+    if (t.size() > kMaxLabel) {
       return Status::Error("event text '" + t.substr(0, 40) + "...' is longer than 255 characters");
+    }
+    longest = std::max(longest, t.size());
+  }
+  // EVENT:LABELS and CONTEXTS are one record each, every entry padded to the longest.
+  if (longest * take.events.size() > kMaxRecordData) {
+    return Status::Error(std::to_string(take.events.size()) + " events with labels of up to " +
+                         std::to_string(longest) + " characters do not fit one C3D parameter (" +
+                         std::to_string(kMaxRecordData) + " bytes)");
   }
   const TakeMetadata& m = take.meta;
   for (const std::string* t :
@@ -46,8 +56,13 @@ Status CheckFits(const Take& take) {
   return Status::Ok();
 }
 
-Status CheckLabels(const std::vector<std::string>& labels, const std::string& what) {
+// Strings of a char parameter: 255 characters at most (a dimension is one byte); labels also
+// printable ASCII, which C3D readers expect.
+Status CheckStrings(const std::vector<std::string>& labels, const std::string& what, bool ascii) {
   for (const std::string& l : labels) {
+    if (ascii && !IsPrintableAscii(l)) {
+      return Status::Error(what + " '" + Printable(l) + "' is not printable ASCII, as C3D needs");
+    }
     if (l.size() > kMaxLabel) {
       return Status::Error(what + " '" + l.substr(0, 40) + "...' is longer than 255 characters");
     }
@@ -112,9 +127,10 @@ void SetText(C3dParameters& p, std::string_view name, const std::string& text) {
   p.Set("EFASE", std::move(param));
 }
 
-float MaxAbs(const float* v, size_t n, size_t stride) {
+// The largest finite |v[i]| for i = start, start + stride, ... < n; 0 when there is none.
+float MaxAbs(const FloatBuffer& v, size_t start, size_t stride) {
   float m = 0;
-  for (size_t i = 0; i < n; i += stride) {
+  for (size_t i = start; i < v.size(); i += stride) {
     if (std::isfinite(v[i])) m = std::max(m, std::abs(v[i]));
   }
   return m;
@@ -149,7 +165,7 @@ Status MakePlan(const Take& take, const C3dWriteOptions& options, Plan& plan) {
   const size_t word = plan.float_storage ? 4 : 2;
   plan.frame_bytes = word * (4 * size_t(plan.points) + size_t(plan.channels) * size_t(plan.spf));
   if (plan.float_storage) return Status::Ok();
-  const float max_xyz = MaxAbs(take.xyz.data(), take.xyz.size(), 1);
+  const float max_xyz = MaxAbs(take.xyz, 0, 1);
   plan.point_scale = options.int_scale > 0 ? static_cast<float>(options.int_scale)
                                            : (max_xyz > 0 ? max_xyz / kIntRange : 1.0f);
   if (max_xyz / plan.point_scale > 32767) {
@@ -158,9 +174,8 @@ Status MakePlan(const Take& take, const C3dWriteOptions& options, Plan& plan) {
                          "; use a larger int_scale or float storage");
   }
   for (int c = 0; c < plan.channels; ++c) {
-    const float m = MaxAbs(take.analog.samples.data() + c,
-                           take.analog.samples.size() - c,
-                           static_cast<size_t>(plan.channels));
+    const float m =
+        MaxAbs(take.analog.samples, static_cast<size_t>(c), static_cast<size_t>(plan.channels));
     plan.analog_scale.push_back(m > 0 ? m / kIntRange : 1.0f);
   }
   return Status::Ok();
@@ -173,10 +188,11 @@ C3dParameters MakeParameters(const Take& take, const Plan& plan, int64_t data_st
   p.SetFloat("POINT", "SCALE", {plan.float_storage ? -1.0f : plan.point_scale});
   p.SetFloat("POINT", "RATE", {static_cast<float>(take.meta.rate_hz)});
   p.SetInt("POINT", "DATA_START", {static_cast<int>(data_start_block)});
-  if (plan.frames <= 65535) {
-    p.SetInt("POINT", "FRAMES", {static_cast<int>(plan.frames)});
-  } else {
-    p.SetFloat("POINT", "FRAMES", {static_cast<float>(plan.frames)});
+  // Over 65535 frames, POINT:FRAMES saturates and LONG_FRAMES (a float: exact to 2^24) and the
+  // TRIAL fields carry the count, as c3d.org describes.
+  p.SetInt("POINT", "FRAMES", {static_cast<int>(std::min<int64_t>(plan.frames, 65535))});
+  if (plan.frames >= 65535) {
+    p.SetFloat("POINT", "LONG_FRAMES", {static_cast<float>(plan.frames)});
   }
   SetChainedStrings(p, "POINT", "LABELS", take.layout.names);
   p.SetStrings("POINT", "UNITS", {take.units}, /*scalar=*/true);
@@ -290,7 +306,9 @@ void EncodeFrames(const Take& take, const Plan& plan, int64_t first, int64_t n, 
         d += 16;
       } else {
         for (int k = 0; k < 3; ++k) {
-          const float steps = missing ? 0.0f : std::nearbyint(xyz[k] * inv_scale);
+          // The range was checked by division; the product may still round one step over.
+          const float steps =
+              missing ? 0.0f : std::clamp(std::nearbyint(xyz[k] * inv_scale), -32767.0f, 32767.0f);
           c3d::StoreI16(d + 2 * k, static_cast<int16_t>(steps));
         }
         c3d::StoreI16(d + 6, missing ? -1 : 0);
@@ -328,10 +346,10 @@ Status WriteC3d(std::ostream& out,
                 const std::string& name) {
   EFASE_RETURN_IF_ERROR(options.Check());
   EFASE_RETURN_IF_ERROR(CheckShape(take).WithContext(name));
-  EFASE_RETURN_IF_ERROR(CheckLabels(take.layout.names, "marker label").WithContext(name));
-  EFASE_RETURN_IF_ERROR(CheckLabels(take.analog.labels, "analog label").WithContext(name));
-  EFASE_RETURN_IF_ERROR(CheckLabels(take.analog.units, "analog unit").WithContext(name));
-  EFASE_RETURN_IF_ERROR(CheckLabels({take.units}, "unit").WithContext(name));
+  EFASE_RETURN_IF_ERROR(CheckStrings(take.layout.names, "marker label", true).WithContext(name));
+  EFASE_RETURN_IF_ERROR(CheckStrings(take.analog.labels, "analog label", true).WithContext(name));
+  EFASE_RETURN_IF_ERROR(CheckStrings(take.analog.units, "analog unit", false).WithContext(name));
+  EFASE_RETURN_IF_ERROR(CheckStrings({take.units}, "unit", false).WithContext(name));
   EFASE_RETURN_IF_ERROR(CheckFits(take).WithContext(name));
   Plan plan;
   EFASE_RETURN_IF_ERROR(MakePlan(take, options, plan).WithContext(name));

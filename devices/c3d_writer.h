@@ -25,8 +25,11 @@ struct C3dWriteOptions {
 // MANUFACTURER and an EFASE group with the take's tags), then the frames. Point labels over 255
 // continue in POINT:LABELS2, LABELS3 ...; more than 65535 frames go in TRIAL:ACTUAL_*_FIELD.
 // Analog channels are written in physical units (float storage: SCALE 1, OFFSET 0; integer
-// storage: a per-channel scale). Errors: an invalid take (Validate), a label over 255 characters,
-// a coordinate that does not fit the integer scale, a stream failure.
+// storage: a per-channel scale). Only the take is written: parameter groups of a source file
+// (FORCE_PLATFORM, SUBJECTS, ...) are not carried over. Errors: a take whose sizes disagree
+// (CheckShape), a label that is not printable ASCII or is over 255 characters, more events or
+// longer tags than a parameter holds, a coordinate that does not fit the integer scale, a
+// stream failure. Repeated labels are written as they are (files from other tools have them).
 Status WriteC3d(std::ostream& out,
                 const Take& take,
                 const C3dWriteOptions& options,

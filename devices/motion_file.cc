@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 
 #include "devices/c3d_reader.h"
@@ -44,6 +45,9 @@ std::string_view MotionFormatName(MotionFormat format) {
 
 Result<MotionFormat> FormatFromExtension(const std::string& path) {
   const std::string ext = LowerExtension(path);
+  if (ext.empty()) {
+    return Status::Error(path + ": no file extension (expected .c3d, .trc or .csv)");
+  }
   if (ext == "c3d") return MotionFormat::kC3d;
   if (ext == "trc") return MotionFormat::kTrc;
   if (ext == "csv") return MotionFormat::kCsv;
@@ -51,6 +55,8 @@ Result<MotionFormat> FormatFromExtension(const std::string& path) {
 }
 
 Result<MotionFormat> DetectMotionFormat(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) return Status::Error(path + ": is a directory");
   std::ifstream in(path, std::ios::binary);
   if (!in.is_open()) return Status::Error(path + ": cannot open file");
   char head[16] = {};
@@ -103,7 +109,7 @@ Status WriteCsv(std::ostream& out, const Take& take, const std::string& name) {
     for (const char* axis : {"_x", "_y", "_z"}) {
       // A name with a comma or quote is quoted, as RFC 4180 says.
       std::string field = marker + axis;
-      if (field.find_first_of(",\"") != std::string::npos) {
+      if (field.find_first_of(",\"\r\n") != std::string::npos) {
         std::string quoted = "\"";
         for (char c : field) quoted += c == '"' ? std::string("\"\"") : std::string(1, c);
         field = quoted + "\"";

@@ -90,8 +90,11 @@ struct Take {
   std::vector<Event> events;
 
   int markers() const { return layout.size(); }
+  // Frames: from the samples, or from the analog samples when there are no markers (a
+  // force-plate or EMG-only recording).
   int64_t frames() const {
-    return layout.names.empty() ? 0 : static_cast<int64_t>(xyz.size()) / (3 * markers());
+    if (!layout.names.empty()) return static_cast<int64_t>(xyz.size()) / (3 * markers());
+    return analog.samples_per_frame > 0 ? analog.num_samples() / analog.samples_per_frame : 0;
   }
   // Pointer to frame f's markers × 3 values.
   const float* frame(int64_t f) const { return xyz.data() + f * 3 * markers(); }

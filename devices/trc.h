@@ -16,7 +16,8 @@
 //   by runs of spaces. Header values padded with spaces or doubled tabs, CRLF line endings, a
 //   UTF-8 byte order mark, trailing tabs, blank lines anywhere after line 5.
 // - Marker names are the non-blank fields of line 4 after Frame# and Time, trimmed (inner spaces
-//   kept), wherever their columns fall; they must be unique, UTF-8, and as many as NumMarkers.
+//   kept), wherever their columns fall; they must be unique, ASCII (as C3D labels are), and as many
+//   as NumMarkers.
 // - Values in E-notation; NaN in any spelling ("nan", "NaN", "-nan", "nan(ind)", and MSVC's
 //   "1.#QNAN" and "-1.#IND"). A marker is either fully present or missing: three blank fields or
 //   any NaN coordinate make the whole sample missing (NaN in all three coordinates).

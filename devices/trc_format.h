@@ -37,8 +37,9 @@ inline std::string HeaderKeys(char separator) {
 std::string Quoted(std::string_view text);
 
 // What makes `text` unfit for a header: a control byte other than tab (a NUL usually means a
-// binary or UTF-16 file), or, with `utf8`, a byte that is not valid UTF-8. Nullopt when fit.
-std::optional<std::string> HeaderTextProblem(std::string_view text, bool utf8);
+// binary or UTF-16 file), or, with `ascii`, a byte above 0x7F: marker names and units are ASCII
+// so that they carry over to C3D, whose labels are. Nullopt when fit.
+std::optional<std::string> HeaderTextProblem(std::string_view text, bool ascii);
 
 // The text of the last system error, for "cannot open" messages.
 inline std::string ErrnoText() { return std::error_code(errno, std::generic_category()).message(); }

@@ -71,7 +71,7 @@ Status LineError(const std::string& name, int64_t line, const std::string& what)
 Status NextHeaderLine(LineReader& reader,
                       const std::string& name,
                       const std::string& expected,
-                      bool utf8) {
+                      bool ascii) {
   if (!reader.Next()) {
     if (reader.bad()) return LineError(name, reader.number() + 1, "read error");
     if (reader.number() == 0) return LineError(name, 1, "empty file; expected " + expected);
@@ -80,7 +80,7 @@ Status NextHeaderLine(LineReader& reader,
                      "file ends after line " + std::to_string(reader.number()) + "; expected " +
                          expected + "; truncated file?");
   }
-  if (auto problem = HeaderTextProblem(reader.line(), utf8)) {
+  if (auto problem = HeaderTextProblem(reader.line(), ascii)) {
     return LineError(name, reader.number(), *problem);
   }
   return Status::Ok();
@@ -120,7 +120,7 @@ Status ReadFirstLine(LineReader& reader, const std::string& name) {
   if (line.find('\r') != std::string_view::npos) {
     return LineError(name, 1, "lines end in a lone CR (classic Mac OS); expected LF or CRLF");
   }
-  if (auto problem = HeaderTextProblem(line, /*utf8=*/false)) {
+  if (auto problem = HeaderTextProblem(line, /*ascii=*/false)) {
     return LineError(name, 1, *problem);
   }
   return Status::Ok();

@@ -47,7 +47,7 @@ std::optional<std::string> UnwritableText(std::string_view text) {
   if (text.empty()) return "is empty";
   if (Trim(text) != text) return "has spaces at an end (ReadTrc trims them)";
   if (text.find_first_of("\t\r\n") != std::string_view::npos) return "has a tab or line break";
-  return HeaderTextProblem(text, /*utf8=*/true);
+  return HeaderTextProblem(text, /*ascii=*/true);
 }
 
 Status CheckNamesAndUnits(const Take& take) {

@@ -126,19 +126,18 @@ TEST(CliInspect, HumanOutputNamesTheFormatAndPoints) {
   EXPECT_NE(run.out.find("RFT1"), std::string::npos);
 }
 
-TEST(CliInspect, NonAsciiLabelsGiveValidJson) {
+TEST(CliInspect, RejectsNonAsciiLabels) {
   devices::Take take;
   take.meta.rate_hz = 120;
-  take.layout.names = {"l\xc3\xa8vre", "joue\xe9", "plain"};  // UTF-8, Latin-1, ASCII
+  take.layout.names = {"levre", "joueX", "plain"};
   take.xyz.assign(3 * 3 * 2, 1.0f);
-  const std::string path = (CreateTestDir() / "labels.c3d").string();
+  const std::filesystem::path dir = CreateTestDir();
+  const std::string path = (dir / "labels.c3d").string();
   ASSERT_TRUE(devices::WriteC3dFile(path, take).ok());
-  const CommandRun run = Efase({"inspect", path, "--json"});
-  ASSERT_EQ(run.exit_code, 0) << run.err;
-  const json got = json::parse(run.out);
-  EXPECT_EQ(got["labels"][0], "l\xc3\xa8vre");
-  EXPECT_EQ(got["labels"][1], "joue\xef\xbf\xbd");  // the invalid byte becomes U+FFFD
-  EXPECT_EQ(got["labels"][2], "plain");
+  std::string bytes = Slurp(path);
+  bytes[bytes.find("joueX") + 4] = static_cast<char>(0xE9);  // Latin-1 e-acute
+  std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+  ExpectOneErrorLine(Efase({"inspect", path, "--json"}), "POINT:LABELS entry 2 'joue\\xE9'");
 }
 
 TEST(CliInspect, RejectsFrameOutOfRange) {

@@ -150,26 +150,112 @@ TEST(C3dWriter, MoreThan65535FramesUseTrialFields) {
   ExpectSameAnalog(take.analog, back.analog, 0.0f);
 }
 
-TEST(C3dReader, UsesPointFramesWhenTheHeaderWrapped) {
-  // A writer that sets no TRIAL fields and lets the 16-bit last frame wrap: POINT:FRAMES
-  // (a float here, as such writers store counts over 32767) gives the real count.
-  Take take = MakeTake(1, 70000, 0);
+// The bytes of `take` as our writer writes it, with the records named in `hide` renamed so the
+// reader does not find them, and header words 4-5 (first and last frame) set.
+std::string Rewritten(const Take& take,
+                      const std::vector<std::string>& hide,
+                      uint16_t first,
+                      uint16_t last) {
   std::stringstream buffer;
-  ASSERT_TRUE(WriteC3d(buffer, take, {}, "wrapped.c3d").ok());
+  EXPECT_TRUE(WriteC3d(buffer, take, {}, "t.c3d").ok());
   std::string bytes = buffer.str();
-  const size_t trial = bytes.find("ACTUAL_START_FIELD");
-  ASSERT_NE(trial, std::string::npos);
-  bytes[trial] = 'X';  // hide the TRIAL fields
-  bytes[bytes.find("ACTUAL_END_FIELD")] = 'X';
-  const uint16_t wrapped = (70000 & 0xFFFF);
-  bytes[8] = static_cast<char>(wrapped & 0xFF);
-  bytes[9] = static_cast<char>(wrapped >> 8);
+  for (const std::string& name : hide) {
+    const size_t at = bytes.find(name, 512);
+    EXPECT_NE(at, std::string::npos) << name;
+    bytes[at] = 'X';
+  }
+  bytes[6] = static_cast<char>(first & 0xFF);
+  bytes[7] = static_cast<char>(first >> 8);
+  bytes[8] = static_cast<char>(last & 0xFF);
+  bytes[9] = static_cast<char>(last >> 8);
+  return bytes;
+}
+
+C3dInfo OpenInfo(const std::string& bytes) {
   std::istringstream in(bytes, std::ios::binary);
-  Result<std::unique_ptr<C3dReader>> reader = C3dReader::Open(in, "wrapped.c3d");
-  ASSERT_TRUE(reader.ok()) << reader.message();
-  EXPECT_EQ((*reader)->info().frames, 70000);
-  ASSERT_FALSE((*reader)->info().warnings.empty());
-  EXPECT_NE((*reader)->info().warnings.back().find("POINT:FRAMES"), std::string::npos);
+  Result<std::unique_ptr<C3dReader>> reader = C3dReader::Open(in, "t.c3d");
+  EXPECT_TRUE(reader.ok()) << reader.message();
+  return reader.ok() ? (*reader)->info() : C3dInfo{};
+}
+
+TEST(C3dReader, LongFramesGiveTheCountWhenPointFramesSaturated) {
+  // Over 65535 frames without TRIAL fields: POINT:FRAMES says 65535, LONG_FRAMES the count.
+  const std::string bytes =
+      Rewritten(MakeTake(1, 70000, 0), {"ACTUAL_START_FIELD", "ACTUAL_END_FIELD"}, 1, 65535);
+  EXPECT_EQ(OpenInfo(bytes).frames, 70000);
+}
+
+TEST(C3dReader, PointFramesWinsOverTheHeaderRange) {
+  // The header's words 4-5 are the capture's frame numbers, not the count: a trimmed trial may
+  // keep them while POINT:FRAMES gives what the file holds.
+  const std::string bytes =
+      Rewritten(MakeTake(2, 200, 0), {"ACTUAL_START_FIELD", "ACTUAL_END_FIELD"}, 1, 500);
+  const C3dInfo info = OpenInfo(bytes);
+  EXPECT_EQ(info.frames, 200);
+  ASSERT_FALSE(info.warnings.empty());
+  EXPECT_NE(info.warnings.back().find("using POINT:FRAMES"), std::string::npos)
+      << info.warnings.back();
+}
+
+TEST(C3dReader, ReadsInt16CountsAbove32767AsUnsigned) {
+  // 40000 frames: POINT:FRAMES is the int16 word 0x9C40 (negative when read signed).
+  const std::string bytes =
+      Rewritten(MakeTake(1, 40000, 0), {"ACTUAL_START_FIELD", "ACTUAL_END_FIELD"}, 30001, 65535);
+  const C3dInfo info = OpenInfo(bytes);
+  EXPECT_EQ(info.frames, 40000);
+  EXPECT_EQ(info.first_frame, 30001);
+}
+
+TEST(C3dReader, FallsBackToACountTheFileHoldsAndSaysSo) {
+  // TRIAL claims frames 1..200 while POINT:FRAMES and the data have 100.
+  Take take = MakeTake(1, 100, 0);
+  std::stringstream buffer;
+  ASSERT_TRUE(WriteC3d(buffer, take, {}, "t.c3d").ok());
+  std::string bytes = buffer.str();
+  const size_t end = bytes.find("ACTUAL_END_FIELD", 512) + 16 + 2 + 3;
+  bytes[end] = static_cast<char>(200);
+  bytes[end + 1] = 0;
+  // POINT:FRAMES (100) is first in line and fits: TRIAL's disagreement is only noted.
+  EXPECT_EQ(OpenInfo(bytes).frames, 100);
+}
+
+TEST(C3dReader, AnalogOnlyFilesRoundTrip) {
+  Take take = MakeTake(0, 0, 2);
+  take.analog.samples.assign(3 * 4 * 2, 0.5f);  // 3 frames of 4 samples, 2 channels
+  ASSERT_EQ(take.frames(), 3);
+  const Take back = WriteAndRead(take);
+  EXPECT_EQ(back.frames(), 3);
+  ExpectSameAnalog(take.analog, back.analog, 0.0f);
+  C3dWriteOptions int_storage;
+  int_storage.float_storage = false;
+  EXPECT_EQ(WriteAndRead(take, int_storage).frames(), 3);
+}
+
+TEST(C3dWriter, IntStorageOfAnEmptyTakeWithAnalogChannels) {
+  // No frames at all, two channels: nothing to scale, nothing read out of bounds.
+  Take take = MakeTake(1, 0, 2);
+  C3dWriteOptions options;
+  options.float_storage = false;
+  const Take back = WriteAndRead(take, options);
+  EXPECT_EQ(back.frames(), 0);
+}
+
+TEST(C3dWriter, RejectsNonAsciiLabels) {
+  Take take = MakeTake(2, 2, 0);
+  take.layout.names[0] = "l\xc3\xa8vre";
+  std::stringstream out;
+  const Status s = WriteC3d(out, take, {}, "utf8.c3d");
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("not printable ASCII"), std::string::npos) << s.message();
+}
+
+TEST(C3dWriter, RejectsEventsThatDoNotFitOneRecord) {
+  Take take = MakeTake(1, 2, 0);
+  take.events.assign(255, Event{std::string(130, 'e'), "General", 0.0});
+  std::stringstream out;
+  const Status s = WriteC3d(out, take, {}, "events.c3d");
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("do not fit one C3D parameter"), std::string::npos) << s.message();
 }
 
 TEST(C3dWriter, TagsRoundTripThroughTheEfaseGroup) {

@@ -416,15 +416,14 @@ TEST(TrcReader, ReadsAHeaderWithoutRowsAsAnEmptyTake) {
   EXPECT_EQ(take->markers(), 2);
 }
 
-TEST(TrcReader, AcceptsUtf8LabelsAndByteOrderMark) {
+TEST(TrcReader, AcceptsAByteOrderMark) {
   const std::string text = "\xEF\xBB\xBF" + HeaderLines("1") +
-                           "Frame#\tTime\tl\xC3\xA8vre sup\t\t\t\xE7\x9C\x89\xF0\x9F\x98\x80\t\t\n"
+                           "Frame#\tTime\tlevre sup\t\t\tchin\t\t\n"
                            "\t\tX1\tY1\tZ1\tX2\tY2\tZ2\n"
                            "1\t0\t1\t2\t3\t4\t5\t6\n";
   const Result<Take> take = ReadText(text);
   ASSERT_TRUE(take.ok()) << take.message();
-  EXPECT_EQ(take->layout.names,
-            (std::vector<std::string>{"l\xC3\xA8vre sup", "\xE7\x9C\x89\xF0\x9F\x98\x80"}));
+  EXPECT_EQ(take->layout.names, (std::vector<std::string>{"levre sup", "chin"}));
 }
 
 TEST(TrcReader, ParsesTheSameUnderACommaDecimalLocale) {
@@ -596,12 +595,12 @@ TEST(TrcReader, RejectsControlBytesInTheHeader) {
               {"test.trc:2:", "control byte \\x07"});
 }
 
-TEST(TrcReader, RejectsInvalidUtf8Labels) {
-  for (const std::string bad :
-       {"\xC3\x28", "\xC0\xAF", "\xFF", "\xED\xA0\x80", "\xF4\x90\x80\x80", "\xE7\x9C"}) {
+TEST(TrcReader, RejectsNonAsciiLabels) {
+  // UTF-8 and Latin-1 alike: names must carry over to C3D, whose labels are ASCII.
+  for (const std::string bad : {"\xC3\xA8", "\xE8", "\xFF", "\xE7\x9C\x89"}) {
     SCOPED_TRACE(Printable(bad));
     ExpectError(ReadText(HeaderLines("1") + "Frame#\tTime\tA" + bad + "\t\t\tB\t\t\n"),
-                {"test.trc:4:", "column 14 is not valid UTF-8", "must be UTF-8"});
+                {"test.trc:4:", "column 14 is not ASCII", "must be ASCII"});
   }
 }
 
@@ -816,7 +815,7 @@ TEST(TrcWriter, RejectsTakesTrcCannotHold) {
       {"outer space", [](Take& t) { t.layout.names[0] = " A"; }, "spaces at an end"},
       {"empty name", [](Take& t) { t.layout.names[0] = ""; }, "empty name"},
       {"duplicate", [](Take& t) { t.layout.names[1] = "A"; }, "marker name 'A' repeats"},
-      {"bad utf8", [](Take& t) { t.layout.names[0] = "\xFF"; }, "not valid UTF-8"},
+      {"non-ascii", [](Take& t) { t.layout.names[0] = "\xC3\xA8"; }, "not ASCII"},
       {"ragged xyz", [](Take& t) { t.xyz.pop_back(); }, "not a multiple of 3 x 2 markers"},
       {"zero rate", [](Take& t) { t.meta.rate_hz = 0; }, "rate_hz must be positive and finite"},
       {"nan rate", [](Take& t) { t.meta.rate_hz = NAN; }, "rate_hz must be positive"},
