@@ -45,6 +45,7 @@ endif()
 
 add_subdirectory(base)
 add_subdirectory(devices)
+add_subdirectory(sim)
 if(NOT EFASE_FUZZ)
   add_subdirectory(app)  # the fuzz build holds the libraries and fuzzers only
 endif()

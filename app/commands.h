@@ -24,5 +24,6 @@ struct CommandSpec {
 
 // The commands of each group, one file per group.
 std::vector<CommandSpec> FileCommands();  // inspect, convert
+CommandSpec SimCommand();                 // sim session, sim stream
 
 }  // namespace efase::app

@@ -17,6 +17,7 @@ using efase::app::CommandSpec;
 std::vector<CommandSpec> AllCommands() {
   std::vector<CommandSpec> all;
   for (auto& c : efase::app::FileCommands()) all.push_back(std::move(c));
+  all.push_back(efase::app::SimCommand());
   return all;
 }
 

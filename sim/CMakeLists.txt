@@ -1,0 +1,13 @@
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+efase_add_library(sim
+  SOURCES
+    articulation.cc
+    face.cc
+    festival.cc
+    phones.cc
+    sentences.cc
+    session.cc
+    stage.cc
+  PUBLIC_DEPS efase::devices
+  PRIVATE_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json
+)

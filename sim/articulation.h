@@ -1,0 +1,39 @@
+#pragma once
+
+#include <cstdint>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "base/status.h"
+#include "sim/face.h"
+
+namespace efase::sim {
+
+// One phone of an utterance on the take's clock.
+struct Segment {
+  std::string phone;  // Festival's US English set
+  double start_s = 0;
+  double end_s = 0;
+};
+
+struct ArticulationOptions {
+  double rate_hz = 120;         // frames per second
+  double decay_per_s = 28;      // how fast a phone's dominance falls off outside its interval, 1/s
+  double amplitude = 1.0;       // scales jaw, opening, rounding, spreading (emotion: sad < 1)
+  double target_jitter = 0.06;  // relative spread of each phone's targets between repetitions
+
+  Status Check() const;
+};
+
+// Articulation over time: each phone's targets blended by its dominance (Cohen-Massaro: a
+// phone holds its shape most inside its interval and its influence decays exponentially
+// outside it, so every shape depends on the neighbours). Returns `frames` controls, frame i at
+// i / rate_hz seconds; expression fields are left at zero. `rng` draws the repetition's target
+// variation. Errors: an unknown phone, invalid options.
+Result<std::vector<FaceControls>> Articulate(const std::vector<Segment>& segments,
+                                             int64_t frames,
+                                             const ArticulationOptions& options,
+                                             std::mt19937_64& rng);
+
+}  // namespace efase::sim

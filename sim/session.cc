@@ -1,0 +1,192 @@
+#include "sim/session.h"
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "devices/c3d_writer.h"
+#include "sim/festival.h"
+#include "sim/sentences.h"
+
+namespace efase::sim {
+namespace {
+
+namespace fs = std::filesystem;
+using devices::Emotion;
+
+struct TakePlan {
+  std::string id, sentence_id, text;
+  Emotion emotion = Emotion::kNeutral;
+};
+
+std::vector<TakePlan> PlanTakes(const SessionOptions& o) {
+  const std::vector<std::string> sentences = MakeSentences(o.sentences, o.seed);
+  std::vector<TakePlan> plans;
+  for (int s = 0; s < o.sentences; ++s) {
+    char sid[16];
+    std::snprintf(sid, sizeof sid, "s%03d", s + 1);
+    for (Emotion e : o.emotions) {
+      plans.push_back({std::string(sid) + "_" + std::string(devices::EmotionName(e)),
+                       sid,
+                       sentences[static_cast<size_t>(s)],
+                       e});
+    }
+  }
+  return plans;
+}
+
+Status WritePose(const std::string& path, const std::vector<HeadPose>& poses) {
+  std::ofstream out(path, std::ios::trunc);
+  out << "frame,qw,qx,qy,qz,tx,ty,tz\n";
+  char buf[256];
+  for (size_t f = 0; f < poses.size(); ++f) {
+    const HeadPose& p = poses[f];
+    std::snprintf(buf,
+                  sizeof buf,
+                  "%zu,%.9f,%.9f,%.9f,%.9f,%.4f,%.4f,%.4f\n",
+                  f,
+                  p.q[0],
+                  p.q[1],
+                  p.q[2],
+                  p.q[3],
+                  p.t[0],
+                  p.t[1],
+                  p.t[2]);
+    out << buf;
+  }
+  out.close();
+  return out ? Status::Ok() : Status::Error(path + ": write failed");
+}
+
+devices::Take MakeTake(const TakePlan& plan, double rate_hz, FloatBuffer xyz) {
+  devices::Take take;
+  take.meta.id = plan.id;
+  take.meta.sentence_id = plan.sentence_id;
+  take.meta.text = plan.text;
+  take.meta.emotion = plan.emotion;
+  take.meta.actor = "simulated actor";
+  take.meta.session = "sim";
+  take.meta.rate_hz = rate_hz;
+  take.layout = DefaultFace().Layout();
+  take.xyz = std::move(xyz);
+  return take;
+}
+
+// Simulates one take whose true alignment Festival wrote; returns its swaps.
+Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
+                                       const TakePlan& plan,
+                                       uint64_t take_seed,
+                                       const fs::path& dir,
+                                       int64_t& frames) {
+  std::mt19937_64 rng(take_seed);
+  const std::string truth_lab = (dir / "truth" / (plan.id + ".lab")).string();
+  Result<std::vector<Segment>> segments = ReadFestivalLabels(truth_lab);
+  if (!segments.ok()) return segments.status();
+  frames = static_cast<int64_t>(std::ceil(segments->back().end_s * o.rate_hz));
+  ArticulationOptions articulation;
+  articulation.rate_hz = o.rate_hz;
+  articulation.amplitude = StyleFor(plan.emotion).amplitude;
+  Result<std::vector<FaceControls>> controls = Articulate(*segments, frames, articulation, rng);
+  if (!controls.ok()) return controls.status();
+  AddExpression(plan.emotion, o.rate_hz, *controls, rng);
+  const FaceModel& face = DefaultFace();
+  const size_t per_frame = 3 * face.markers.size();
+  FloatBuffer clean(static_cast<size_t>(frames) * per_frame);
+  for (int64_t f = 0; f < frames; ++f) {
+    DeformFace(face, (*controls)[static_cast<size_t>(f)], clean.data() + f * per_frame);
+  }
+  const std::vector<HeadPose> poses = MakeHeadMotion(*controls, o.rate_hz, rng);
+  std::vector<Swap> swaps;
+  FloatBuffer raw = RecordStage(face, clean, poses, o.faults, rng, swaps);
+  EFASE_RETURN_IF_ERROR(WriteFestivalLabels((dir / "takes" / (plan.id + ".lab")).string(),
+                                            AutomaticAlignment(*segments, rng)));
+  EFASE_RETURN_IF_ERROR(WritePose((dir / "truth" / (plan.id + ".pose.csv")).string(), poses));
+  EFASE_RETURN_IF_ERROR(devices::WriteC3dFile((dir / "truth" / (plan.id + ".c3d")).string(),
+                                              MakeTake(plan, o.rate_hz, std::move(clean))));
+  EFASE_RETURN_IF_ERROR(devices::WriteC3dFile((dir / "takes" / (plan.id + ".c3d")).string(),
+                                              MakeTake(plan, o.rate_hz, std::move(raw))));
+  return swaps;
+}
+
+nlohmann::json TakeJson(const TakePlan& p, const std::vector<Swap>& swaps) {
+  nlohmann::json swap_list = nlohmann::json::array();
+  for (const Swap& s : swaps) {
+    swap_list.push_back({{"a", s.a}, {"b", s.b}, {"first", s.first}, {"last", s.last}});
+  }
+  return {{"id", p.id},
+          {"sentence", p.sentence_id},
+          {"text", p.text},
+          {"emotion", std::string(devices::EmotionName(p.emotion))},
+          {"c3d", "takes/" + p.id + ".c3d"},
+          {"wav", "takes/" + p.id + ".wav"},
+          {"lab", "takes/" + p.id + ".lab"},
+          {"truth",
+           {{"c3d", "truth/" + p.id + ".c3d"},
+            {"pose", "truth/" + p.id + ".pose.csv"},
+            {"lab", "truth/" + p.id + ".lab"},
+            {"swaps", swap_list}}}};
+}
+
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+}  // namespace
+
+Status SessionOptions::Check() const {
+  if (out_dir.empty()) return Status::Error("SessionOptions.out_dir is empty");
+  if (sentences < 1 || sentences > 10000) {
+    return Status::Error("SessionOptions.sentences must be 1..10000, got " +
+                         std::to_string(sentences));
+  }
+  if (emotions.empty()) return Status::Error("SessionOptions.emotions is empty");
+  if (!(rate_hz > 0)) return Status::Error("SessionOptions.rate_hz must be > 0");
+  return Status::Ok();
+}
+
+Result<SessionSummary> GenerateSession(const SessionOptions& o,
+                                       const std::function<void(int, int)>& progress) {
+  EFASE_RETURN_IF_ERROR(o.Check());
+  const auto start = std::chrono::steady_clock::now();
+  const fs::path dir = o.out_dir;
+  std::error_code ec;
+  fs::create_directories(dir / "takes", ec);
+  fs::create_directories(dir / "truth", ec);
+  if (ec) return Status::Error(o.out_dir + ": cannot create: " + ec.message());
+  const std::vector<TakePlan> plans = PlanTakes(o);
+  std::vector<SpeechRequest> speech;
+  for (const TakePlan& p : plans) {
+    speech.push_back({p.text,
+                      p.emotion,
+                      (dir / "takes" / (p.id + ".wav")).string(),
+                      (dir / "truth" / (p.id + ".lab")).string()});
+  }
+  SessionSummary summary;
+  EFASE_RETURN_IF_ERROR(SpeakAll(speech, (dir / "festival.scm").string()));
+  summary.festival_s = Seconds(start);
+  nlohmann::json takes = nlohmann::json::array();
+  for (size_t i = 0; i < plans.size(); ++i) {
+    int64_t frames = 0;
+    // Each take's randomness depends on the seed and its place only: same seed, same bytes.
+    Result<std::vector<Swap>> swaps =
+        SimulateTake(o, plans[i], o.seed * 1000003u + i * 7919u + 17u, dir, frames);
+    if (!swaps.ok()) return swaps.status().WithContext(plans[i].id);
+    takes.push_back(TakeJson(plans[i], *swaps));
+    summary.frames += frames;
+    summary.swaps += static_cast<int>(swaps->size());
+    if (progress) progress(static_cast<int>(i + 1), static_cast<int>(plans.size()));
+  }
+  nlohmann::json session = {
+      {"rate", o.rate_hz}, {"markers", DefaultFace().Layout().names}, {"takes", takes}};
+  std::ofstream out(dir / "session.json", std::ios::trunc);
+  out << session.dump(1) << "\n";
+  if (!out) return Status::Error((dir / "session.json").string() + ": write failed");
+  summary.takes = static_cast<int>(plans.size());
+  summary.total_s = Seconds(start);
+  return summary;
+}
+
+}  // namespace efase::sim

@@ -1,0 +1,45 @@
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "base/status.h"
+#include "devices/take.h"
+#include "sim/stage.h"
+
+namespace efase::sim {
+
+struct SessionOptions {
+  std::string out_dir;  // created when missing
+  int sentences = 4;    // each spoken once in every emotion
+  std::vector<devices::Emotion> emotions = {devices::Emotion::kNeutral,
+                                            devices::Emotion::kHappy,
+                                            devices::Emotion::kAngry,
+                                            devices::Emotion::kSad};
+  uint64_t seed = 1;
+  double rate_hz = 120;
+  StageFaults faults;
+
+  Status Check() const;
+};
+
+struct SessionSummary {
+  int takes = 0;
+  int64_t frames = 0;
+  int swaps = 0;
+  double festival_s = 0;  // wall time spent in Festival
+  double total_s = 0;
+};
+
+// Generates a simulated capture session into options.out_dir (CLI.md, `efase sim session`):
+// session.json; takes/<id>.c3d (102 markers, raw: head motion, noise, gaps, swaps), .wav (16 kHz)
+// and .lab (the automatic alignment); truth/<id>.c3d (clean, head-motion-free), .pose.csv
+// (frame, qw, qx, qy, qz, tx, ty, tz: world_from_head), .lab (Festival's own segment times).
+// Festival runs once for the whole session. The same options give the same bytes. `progress`
+// is called after each take with (done, total). Errors: options, Festival, file writes.
+Result<SessionSummary> GenerateSession(const SessionOptions& options,
+                                       const std::function<void(int, int)>& progress = {});
+
+}  // namespace efase::sim
