@@ -85,11 +85,11 @@ TEST(Session, SameSeedGivesTheSameBytes) {
   Generate(b, 1, 11);
   for (const auto& take : session["takes"]) {
     for (const std::string f : {take["c3d"],
-                                 take["wav"],
-                                 take["lab"],
-                                 take["truth"]["c3d"],
-                                 take["truth"]["pose"],
-                                 take["truth"]["lab"]}) {
+                                take["wav"],
+                                take["lab"],
+                                take["truth"]["c3d"],
+                                take["truth"]["pose"],
+                                take["truth"]["lab"]}) {
       EXPECT_EQ(Slurp(a / f), Slurp(b / f)) << f;
     }
   }
