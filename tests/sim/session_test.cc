@@ -147,12 +147,17 @@ double Distance(const FloatBuffer& xyz, size_t frame, int a, int b) {
   return std::sqrt(d);
 }
 
+// A stage that only moves the head, with `swaps` label swaps per take.
+StageFaults HeadMotionOnly(double swaps = 0) {
+  StageFaults f;
+  f.noise_mm = 0;
+  f.gaps_per_s_unreliable = f.gaps_per_s_other = 0;
+  f.swaps_per_take = swaps;
+  return f;
+}
+
 TEST(Stage, SkullMarkersStayRigidUnderHeadMotion) {
-  StageFaults none;
-  none.noise_mm = 0;
-  none.gaps_per_s_unreliable = none.gaps_per_s_other = 0;
-  none.swaps_per_take = 0;
-  const Staged s = Stage(none, 4);
+  const Staged s = Stage(HeadMotionOnly(), 4);
   std::vector<int> rigid;
   for (size_t i = 0; i < DefaultFace().markers.size(); ++i) {
     if (DefaultFace().markers[i].role == devices::MarkerRole::kRigid)
@@ -175,16 +180,10 @@ TEST(Stage, SkullMarkersStayRigidUnderHeadMotion) {
 }
 
 TEST(Stage, SwapLogMatchesTheData) {
-  StageFaults swaps_only;
-  swaps_only.noise_mm = 0;
-  swaps_only.gaps_per_s_unreliable = swaps_only.gaps_per_s_other = 0;
-  swaps_only.swaps_per_take = 4;
-  const Staged s = Stage(swaps_only, 9);
-  StageFaults none = swaps_only;
-  none.swaps_per_take = 0;
+  const Staged s = Stage(HeadMotionOnly(4), 9);
   ASSERT_FALSE(s.swaps.empty());
   // Without the swaps, the same head motion: compare marker by marker.
-  const Staged clean = Stage(none, 9);
+  const Staged clean = Stage(HeadMotionOnly(), 9);
   const FaceModel& face = DefaultFace();
   const size_t m = face.markers.size();
   std::vector<std::vector<bool>> swapped(s.poses.size(), std::vector<bool>(m, false));
