@@ -33,9 +33,9 @@ std::string Script(const std::vector<SpeechRequest>& requests) {
        "    (utt.save.segs u lab)))\n";
   for (const SpeechRequest& r : requests) {
     const Prosody p = ProsodyFor(r.emotion);
-    s << "(efase_say " << SchemeString(r.text) << " " << p.duration_stretch << " " << p.f0_mean_hz
-      << " " << p.f0_std_hz << " " << SchemeString(r.wav_path) << " " << SchemeString(r.lab_path)
-      << ")\n";
+    s << "(efase_say " << SchemeString(r.text) << " " << p.duration_stretch * r.tempo << " "
+      << p.f0_mean_hz << " " << p.f0_std_hz << " " << SchemeString(r.wav_path) << " "
+      << SchemeString(r.lab_path) << ")\n";
   }
   return s.str();
 }

@@ -21,6 +21,7 @@ Prosody ProsodyFor(devices::Emotion emotion);
 struct SpeechRequest {
   std::string text;
   devices::Emotion emotion = devices::Emotion::kNeutral;
+  double tempo = 1.0;    // this repetition's own pace: multiplies the emotion's duration stretch
   std::string wav_path;  // 16 kHz mono RIFF
   std::string lab_path;  // Festival's segment file: "end_time 100 phone" lines after "#"
 };

@@ -1,5 +1,6 @@
 #include "sim/session.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -158,9 +159,13 @@ Result<SessionSummary> GenerateSession(const SessionOptions& o,
   if (ec) return Status::Error(o.out_dir + ": cannot create: " + ec.message());
   const std::vector<TakePlan> plans = PlanTakes(o);
   std::vector<SpeechRequest> speech;
+  // Each repetition has its own pace, within a few percent.
+  std::mt19937_64 tempo_rng(o.seed ^ 0x7e3a5c1du);
+  std::normal_distribution<double> tempo(1.0, 0.03);
   for (const TakePlan& p : plans) {
     speech.push_back({p.text,
                       p.emotion,
+                      std::clamp(tempo(tempo_rng), 0.92, 1.08),
                       (dir / "takes" / (p.id + ".wav")).string(),
                       (dir / "truth" / (p.id + ".lab")).string()});
   }
