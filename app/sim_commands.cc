@@ -1,13 +1,20 @@
 // efase sim session / stream: the simulated capture stage.
 
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <filesystem>
 #include <iostream>
 #include <sstream>
+#include <thread>
 
 #include <unistd.h>
 
 #include "app/commands.h"
 #include "base/text.h"
+#include "devices/motion_file.h"
 #include "sim/session.h"
+#include "sim/stream_server.h"
 
 namespace efase::app {
 namespace {
@@ -37,6 +44,81 @@ int RunSession(const sim::SessionOptions& options) {
   return 0;
 }
 
+std::atomic<bool> g_stop{false};
+extern "C" void OnSignal(int) { g_stop = true; }
+
+// What the stream sends: the takes of a small simulated session (one sentence in the four
+// emotions) one after another, or a marker file given with --take.
+devices::Take StreamTake(const std::string& file, uint64_t seed) {
+  if (!file.empty()) {
+    Result<devices::Take> take = devices::ReadMotionFile(file);
+    if (!take.ok()) throw UsageError{take.message()};
+    if (!devices::ConvertToMillimetres(*take).ok()) throw UsageError{file + ": unknown units"};
+    return std::move(take).value();
+  }
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("efase_stream_" + std::to_string(::getpid()));
+  sim::SessionOptions options;
+  options.out_dir = dir.string();
+  options.sentences = 1;
+  options.seed = seed;
+  Result<sim::SessionSummary> summary = sim::GenerateSession(options);
+  if (!summary.ok()) throw UsageError{summary.message()};
+  devices::Take all;
+  for (devices::Emotion e : options.emotions) {
+    const std::string path =
+        (dir / "takes" / ("s001_" + std::string(devices::EmotionName(e)) + ".c3d")).string();
+    Result<devices::Take> take = devices::ReadMotionFile(path);
+    if (!take.ok()) throw UsageError{take.message()};
+    if (all.layout.names.empty())
+      all = *take;
+    else
+      all.xyz.insert(all.xyz.end(), take->xyz.begin(), take->xyz.end());
+  }
+  std::filesystem::remove_all(dir);
+  return all;
+}
+
+struct StreamArgs {
+  sim::StreamServerOptions server;
+  std::string faults;
+  std::string take_file;
+  double duration_s = 0;  // 0: until interrupted
+};
+
+int RunStream(const StreamArgs& args) {
+  sim::StreamServerOptions options = args.server;
+  Result<sim::FaultSpec> faults = sim::ParseFaultSpec(args.faults);
+  if (!faults.ok()) throw UsageError{"--faults: " + faults.message()};
+  options.faults = *faults;
+  const devices::Take take = StreamTake(args.take_file, options.seed);
+  Result<std::unique_ptr<sim::StreamServer>> server = sim::StreamServer::Start(options, take);
+  if (!server.ok()) throw UsageError{"sim stream: " + server.message()};
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  std::cerr << "efase: sim stream: " << take.markers() << " markers at " << take.meta.rate_hz
+            << " Hz on tcp://" << options.bind_address << ":" << (*server)->port()
+            << " (faults: " << sim::FormatFaultSpec(options.faults) << "); Ctrl-C stops\n";
+  const auto start = std::chrono::steady_clock::now();
+  auto next_report = start + std::chrono::seconds(5);
+  while (!g_stop && (*server)->running()) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    const auto now = std::chrono::steady_clock::now();
+    if (args.duration_s > 0 && now - start >= std::chrono::duration<double>(args.duration_s)) break;
+    if (now >= next_report) {
+      std::cerr << "efase: sim stream: " << sim::FormatStats((*server)->stats(), take.meta.rate_hz)
+                << "\n";
+      next_report += std::chrono::seconds(5);
+    }
+  }
+  (*server)->Stop();
+  const Status status = (*server)->status();
+  std::cerr << "efase: sim stream: stopped: "
+            << sim::FormatStats((*server)->stats(), take.meta.rate_hz) << "\n";
+  if (!status.ok()) throw UsageError{"sim stream: " + status.message()};
+  return 0;
+}
+
 }  // namespace
 
 CommandSpec SimCommand() {
@@ -49,7 +131,13 @@ CommandSpec SimCommand() {
           "  --seed S         the same seed gives the same files (default 1)\n"
           "Takes: 102-marker 120 Hz C3D (raw: head motion, noise, occlusions, label swaps),\n"
           "16 kHz WAV from Festival, and the automatic alignment; truth/ holds the clean\n"
-          "head-motion-free markers, the head pose per frame and Festival's true alignment.\n",
+          "head-motion-free markers, the head pose per frame and Festival's true alignment.\n"
+          "\n"
+          "usage: efase sim stream [--port P] [--bind 127.0.0.1] [--seed S] [--faults SPEC]\n"
+          "                        [--take FILE] [--duration SECONDS]\n"
+          "  sends a simulated face (or FILE, looped) live at its rate over TCP in the efase\n"
+          "  marker stream format (devices/STREAM.md); port 0 picks a free one. SPEC: e.g.\n"
+          "  drop:5,stall:2@10,jitter:3,burst:0.5@3,missing:0.05 (see devices/STREAM.md)\n",
           [](CLI::App& cmd) -> std::function<int()> {
             cmd.require_subcommand(1);
             CLI::App* session = cmd.add_subcommand("session", "generate a simulated session");
@@ -59,7 +147,17 @@ CommandSpec SimCommand() {
             session->add_option("--sentences", options->sentences);
             session->add_option("--emotions", *emotions);
             session->add_option("--seed", options->seed);
+            CLI::App* stream = cmd.add_subcommand("stream", "send a live marker stream");
+            auto stream_args = std::make_shared<StreamArgs>();
+            stream_args->server.port = 8765;
+            stream->add_option("--port", stream_args->server.port);
+            stream->add_option("--bind", stream_args->server.bind_address);
+            stream->add_option("--seed", stream_args->server.seed);
+            stream->add_option("--faults", stream_args->faults);
+            stream->add_option("--take", stream_args->take_file);
+            stream->add_option("--duration", stream_args->duration_s);
             return [=] {
+              if (stream->parsed()) return RunStream(*stream_args);
               options->emotions = ParseEmotions(*emotions);
               const Status check = options->Check();
               if (!check.ok()) throw UsageError{"sim session: " + check.message()};

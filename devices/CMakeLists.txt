@@ -8,5 +8,8 @@ efase_add_library(devices
     trc_reader.cc
     trc_writer.cc
     motion_file.cc
+    marker_stream.cc
+    marker_source.cc
+    tcp_marker_source.cc
   PUBLIC_DEPS efase::base
 )

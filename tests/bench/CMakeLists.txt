@@ -1,3 +1,5 @@
 find_package(benchmark REQUIRED)
 add_executable(c3d_bench c3d_bench.cc)
 target_link_libraries(c3d_bench PRIVATE efase::devices benchmark::benchmark)
+add_executable(stream_bench stream_bench.cc)
+target_link_libraries(stream_bench PRIVATE efase::sim efase::devices benchmark::benchmark)

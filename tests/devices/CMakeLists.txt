@@ -5,5 +5,7 @@ efase_add_test(devices
     c3d_writer_test.cc
     trc_test.cc
     motion_file_test.cc
+    marker_stream_test.cc
+    marker_source_test.cc
   DEPS efase::devices
 )

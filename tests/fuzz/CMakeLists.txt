@@ -40,3 +40,5 @@ efase_add_fuzzer(c3d_fuzz SOURCE c3d_fuzz.cc DEPS efase::devices
                  SEED_COMMAND "$<TARGET_FILE:make_c3d_seeds>" ${shared_c3d_files})
 efase_add_fuzzer(trc_fuzz SOURCE trc_fuzz.cc DEPS efase::devices
                  SEEDS "${EFASE_SHARED_DATA}/trc" "${CMAKE_CURRENT_SOURCE_DIR}/seeds/trc")
+efase_add_fuzzer(marker_stream_fuzz SOURCE marker_stream_fuzz.cc DEPS efase::devices
+                 SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/marker_stream")

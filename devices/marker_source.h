@@ -1,0 +1,123 @@
+#pragma once
+
+// A live source of marker frames: a file replayed in real time, or a network stream (the wire
+// format is in devices/marker_stream.h and devices/STREAM.md).
+//
+// How to add a kind of source:
+//   1. Add a value to MarkerSourceKind and its name to MarkerSourceKindName.
+//   2. Add the options it needs to MarkerSourceOptions, with units and defaults, and their
+//      constraints to MarkerSourceOptions::Check.
+//   3. Write the concrete class in its own .cc, behind a factory declared in `internal` below.
+//   4. Call the factory from CreateMarkerSource's switch, and test it like the others.
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+
+#include "base/frame_buffer.h"
+#include "base/status.h"
+#include "devices/take.h"
+
+namespace efase::devices {
+
+// One frame from a source.
+struct StreamFrame {
+  // The sender's frame counter: consecutive frames differ by 1, a jump of k means k - 1 frames
+  // were lost (or dropped because the consumer fell behind); a decrease means the sender
+  // restarted. A file source counts from 0 at its first frame and keeps counting when it loops.
+  int64_t index = 0;
+  double time_s = 0;      // sender's clock, seconds (file source: index / rate)
+  double received_s = 0;  // when the frame arrived: steady clock (CLOCK_MONOTONIC), seconds
+  FloatBuffer xyz;        // markers × 3, mm, capture volume's frame, NaN = missing
+};
+
+// What a source has been doing, for a status line or a test.
+struct SourceStatus {
+  bool connected = false;         // a connection is up (file source: playing, not ended)
+  bool ended = false;             // a file source without `loop` has delivered its last frame
+  int64_t frames_received = 0;    // frames that arrived from the sender
+  int64_t frames_lost = 0;        // sender indices that never arrived (gaps in the index)
+  int64_t frames_overflowed = 0;  // arrived, then dropped because the consumer fell behind
+  int64_t connections = 0;        // connections established (TCP), including the first
+  int64_t reconnects = 0;         // connections after the first
+  double nominal_rate_hz = 0;     // the sender's announced rate (the take's rate for a file)
+  double rate_hz = 0;             // measured arrival rate over the last second, Hz
+  std::string last_error;         // the latest connection or decoding problem; empty if none
+};
+
+// A source of frames. Next() and layout() are for one consumer thread; status() may be called
+// from any thread at any time.
+class MarkerSource {
+ public:
+  virtual ~MarkerSource() = default;
+
+  // The markers of the frames. A file source knows it on creation; a network source from its
+  // first hello, which is before Next() returns its first frame (empty until then). It does not
+  // change afterwards: a sender that comes back with another layout makes Next() fail.
+  virtual const MarkerLayout& layout() const = 0;
+
+  // The next frame, waiting at most `timeout_s` seconds (<= 0 or NaN: do not wait); nullopt when
+  // none came in time, also while disconnected or at the end of a file. Frames come in the order
+  // they were received. Errors are permanent (the layout changed under the source): recreate it.
+  virtual Result<std::optional<StreamFrame>> Next(double timeout_s) = 0;
+
+  virtual SourceStatus status() const = 0;
+};
+
+enum class MarkerSourceKind {
+  kFile,  // replays a C3D or TRC file at its rate, in real time
+  kTcp,   // receives the marker stream from a server over TCP, reconnecting when it drops
+};
+
+// "file", "tcp".
+std::string_view MarkerSourceKindName(MarkerSourceKind kind);
+
+struct MarkerSourceOptions {
+  MarkerSourceKind kind = MarkerSourceKind::kTcp;
+
+  // kTcp: "tcp://A.B.C.D:PORT", a numeric IPv4 address ("localhost" means 127.0.0.1) and a
+  // port 1 to 65535.
+  std::string address;
+  // kTcp: seconds between the end of a connection (or a failed attempt) and the next attempt.
+  double reconnect_interval_s = 0.2;
+  // kTcp: seconds a connection attempt may take.
+  double connect_timeout_s = 1.0;
+  // kTcp: a connection that delivers no byte for this long is closed and reopened; 0: never.
+  double idle_timeout_s = 5.0;
+  // Frames kept for a consumer that falls behind; beyond it the oldest are dropped (counted in
+  // SourceStatus::frames_overflowed). Default 2 s at 120 Hz.
+  int queue_frames = 240;
+
+  // kFile: a .c3d or .trc file.
+  std::string path;
+  // kFile: start again from the first frame after the last (the index keeps counting).
+  bool loop = false;
+
+  // Names the first field that is out of range for `kind`; fields of other kinds are ignored.
+  Status Check() const;
+};
+
+// A TCP endpoint.
+struct TcpEndpoint {
+  std::string host;  // numeric IPv4, "127.0.0.1"
+  int port = 0;      // 1 to 65535
+};
+
+// Parses "tcp://A.B.C.D:PORT" (see MarkerSourceOptions::address). The error names the address
+// and what is wrong with it.
+Result<TcpEndpoint> ParseTcpAddress(std::string_view address);
+
+// Creates the source `options` describe; checks the options first. A file source reads its file
+// here (errors: unreadable, no markers, no frames, no rate); a TCP source starts connecting in
+// the background and does not fail when no server is up yet.
+Result<std::unique_ptr<MarkerSource>> CreateMarkerSource(const MarkerSourceOptions& options);
+
+namespace internal {
+// Backends of CreateMarkerSource; `options` are already checked.
+Result<std::unique_ptr<MarkerSource>> CreateFileMarkerSource(const MarkerSourceOptions& options);
+Result<std::unique_ptr<MarkerSource>> CreateTcpMarkerSource(const MarkerSourceOptions& options);
+}  // namespace internal
+
+}  // namespace efase::devices
