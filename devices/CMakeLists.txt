@@ -12,4 +12,5 @@ efase_add_library(devices
     marker_source.cc
     tcp_marker_source.cc
   PUBLIC_DEPS efase::base
+  PRIVATE_DEPS Threads::Threads
 )

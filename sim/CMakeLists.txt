@@ -8,6 +8,7 @@ efase_add_library(sim
     sentences.cc
     session.cc
     stage.cc
+    fault_spec.cc
     stream_server.cc
   PUBLIC_DEPS efase::devices
   PRIVATE_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json
