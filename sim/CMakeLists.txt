@@ -5,6 +5,7 @@ efase_add_library(sim
     face.cc
     festival.cc
     phones.cc
+    plot.cc
     sentences.cc
     session.cc
     stage.cc

@@ -10,6 +10,7 @@
 
 #include "devices/c3d_writer.h"
 #include "sim/festival.h"
+#include "sim/plot.h"
 #include "sim/sentences.h"
 
 namespace efase::sim {
@@ -77,11 +78,38 @@ devices::Take MakeTake(const TakePlan& plan, double rate_hz, FloatBuffer xyz) {
 }
 
 // Simulates one take whose true alignment Festival wrote; returns its swaps.
+// What the generator wrote into a raw take, in the layout of shared/data's EXPECTED.json
+// (frames 0, middle and last; points [x, y, z] or null), so the C3D checks that run on the real
+// files run on the simulator's too, against values that never went through our reader.
+nlohmann::json ExpectedEntry(const FloatBuffer& raw, int64_t frames, double rate_hz) {
+  const std::vector<std::string>& names = DefaultFace().Layout().names;
+  const auto markers = static_cast<int64_t>(names.size());
+  nlohmann::json samples = nlohmann::json::object();
+  for (int64_t f : {int64_t{0}, frames / 2, frames - 1}) {
+    nlohmann::json points = nlohmann::json::array();
+    for (int64_t m = 0; m < markers; ++m) {
+      const float* p = raw.data() + (f * markers + m) * 3;
+      points.push_back(std::isnan(p[0]) ? nlohmann::json() : nlohmann::json{p[0], p[1], p[2]});
+    }
+    samples[std::to_string(f)] = points;
+  }
+  return {{"processor", "intel"},
+          {"storage", "float"},
+          {"points", markers},
+          {"frames", frames},
+          {"first_frame", 1},
+          {"rate", rate_hz},
+          {"analog_channels", 0},
+          {"labels", names},
+          {"samples", samples}};
+}
+
 Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
                                        const TakePlan& plan,
                                        uint64_t take_seed,
                                        const fs::path& dir,
-                                       int64_t& frames) {
+                                       int64_t& frames,
+                                       nlohmann::json& expected) {
   std::mt19937_64 rng(take_seed);
   const std::string truth_lab = (dir / "truth" / (plan.id + ".lab")).string();
   Result<std::vector<Segment>> segments = ReadFestivalLabels(truth_lab);
@@ -105,8 +133,14 @@ Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
   EFASE_RETURN_IF_ERROR(WriteFestivalLabels((dir / "takes" / (plan.id + ".lab")).string(),
                                             AutomaticAlignment(*segments, rng)));
   EFASE_RETURN_IF_ERROR(WritePose((dir / "truth" / (plan.id + ".pose.csv")).string(), poses));
+  // A picture of the first sentence's mouth in every emotion, for people to look at.
+  if (plan.sentence_id == "s001") {
+    EFASE_RETURN_IF_ERROR(
+        PlotMouth((dir / "preview" / (plan.id + ".png")).string(), clean, *segments, o.rate_hz));
+  }
   EFASE_RETURN_IF_ERROR(devices::WriteC3dFile((dir / "truth" / (plan.id + ".c3d")).string(),
                                               MakeTake(plan, o.rate_hz, std::move(clean))));
+  expected[plan.id + ".c3d"] = ExpectedEntry(raw, frames, o.rate_hz);
   EFASE_RETURN_IF_ERROR(devices::WriteC3dFile((dir / "takes" / (plan.id + ".c3d")).string(),
                                               MakeTake(plan, o.rate_hz, std::move(raw))));
   return swaps;
@@ -156,6 +190,7 @@ Result<SessionSummary> GenerateSession(const SessionOptions& o,
   std::error_code ec;
   fs::create_directories(dir / "takes", ec);
   fs::create_directories(dir / "truth", ec);
+  fs::create_directories(dir / "preview", ec);
   if (ec) return Status::Error(o.out_dir + ": cannot create: " + ec.message());
   const std::vector<TakePlan> plans = PlanTakes(o);
   std::vector<SpeechRequest> speech;
@@ -173,11 +208,12 @@ Result<SessionSummary> GenerateSession(const SessionOptions& o,
   EFASE_RETURN_IF_ERROR(SpeakAll(speech, (dir / "festival.scm").string()));
   summary.festival_s = Seconds(start);
   nlohmann::json takes = nlohmann::json::array();
+  nlohmann::json expected = nlohmann::json::object();
   for (size_t i = 0; i < plans.size(); ++i) {
     int64_t frames = 0;
     // Each take's randomness depends on the seed and its place only: same seed, same bytes.
     Result<std::vector<Swap>> swaps =
-        SimulateTake(o, plans[i], o.seed * 1000003u + i * 7919u + 17u, dir, frames);
+        SimulateTake(o, plans[i], o.seed * 1000003u + i * 7919u + 17u, dir, frames, expected);
     if (!swaps.ok()) return swaps.status().WithContext(plans[i].id);
     takes.push_back(TakeJson(plans[i], *swaps));
     summary.frames += frames;
@@ -186,6 +222,7 @@ Result<SessionSummary> GenerateSession(const SessionOptions& o,
   }
   nlohmann::json session = {
       {"rate", o.rate_hz}, {"markers", DefaultFace().Layout().names}, {"takes", takes}};
+  std::ofstream(dir / "takes" / "EXPECTED.json", std::ios::trunc) << expected.dump(1) << "\n";
   std::ofstream out(dir / "session.json", std::ios::trunc);
   out << session.dump(1) << "\n";
   if (!out) return Status::Error((dir / "session.json").string() + ": write failed");

@@ -16,7 +16,6 @@ namespace efase {
 namespace {
 
 using efase::testing::CreateTestDir;
-using efase::testing::LoadExpected;
 using efase::testing::SharedDataDir;
 using nlohmann::json;
 
@@ -96,11 +95,15 @@ void ExpectFrame(const json& got_xyz, const json& want_xyz) {
   }
 }
 
-void CheckFolder(const std::string& folder) {
-  const json expected = LoadExpected(folder);
+// Every entry of `dir`/EXPECTED.json against `efase inspect --json`; `format` is "c3d" or "trc".
+void CheckFolder(const std::filesystem::path& dir, const std::string& format) {
+  std::ifstream in(dir / "EXPECTED.json");
+  ASSERT_TRUE(in.good()) << dir;
+  const json expected = json::parse(in);
+  ASSERT_FALSE(expected.empty());
   for (const auto& [file, want] : expected.items()) {
     SCOPED_TRACE(file);
-    const std::string path = (SharedDataDir() / folder / file).string();
+    const std::string path = (dir / file).string();
     if (want.value("error", false)) {
       ExpectOneErrorLine(Efase({"inspect", path, "--json"}), path);
       continue;
@@ -109,15 +112,23 @@ void CheckFolder(const std::string& folder) {
       const CommandRun run = Efase({"inspect", path, "--json", "--frame", frame});
       ASSERT_EQ(run.exit_code, 0) << run.err;
       const json got = json::parse(run.out);  // one JSON document and nothing else
-      ExpectMatchesExpected(got, want, folder);
+      ExpectMatchesExpected(got, want, format);
       EXPECT_EQ(got["frame"].get<int>(), std::stoi(frame));
       ExpectFrame(got["xyz"], xyz);
     }
   }
 }
 
-TEST(CliInspect, EverySharedC3dFile) { CheckFolder("c3d"); }
-TEST(CliInspect, EverySharedTrcFile) { CheckFolder("trc"); }
+TEST(CliInspect, EverySharedC3dFile) { CheckFolder(SharedDataDir() / "c3d", "c3d"); }
+TEST(CliInspect, EverySharedTrcFile) { CheckFolder(SharedDataDir() / "trc", "trc"); }
+
+TEST(CliInspect, EverySimulatedTakeMatchesWhatTheSimulatorWrote) {
+  // The same checks as for the real files, against the generator's own record of its takes.
+  const std::filesystem::path dir = CreateTestDir() / "session";
+  const CommandRun run = Efase({"sim", "session", "--out", dir.string(), "--sentences", "1"});
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  CheckFolder(dir / "takes", "c3d");
+}
 
 TEST(CliInspect, HumanOutputNamesTheFormatAndPoints) {
   const CommandRun run = Efase({"inspect", (SharedDataDir() / "c3d" / "Eb015si.c3d").string()});
