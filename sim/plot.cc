@@ -59,9 +59,10 @@ Status PlotMouth(const std::string& path,
       {{200, 30, 30}, {30, 150, 30}, {30, 60, 200}}};
   const double band = static_cast<double>(kHeight) / kBands;
   for (int k = 0; k < kBands; ++k) {
-    const auto [lo, hi] = std::minmax_element(traces[k].begin(), traces[k].end());
-    const double span = std::max(*hi - *lo, 1e-6);
-    auto y_of = [&](double v) { return band * (k + 0.9) - (v - *lo) / span * band * 0.8; };
+    const auto range = std::minmax_element(traces[k].begin(), traces[k].end());
+    const double lo = *range.first;
+    const double span = std::max(*range.second - lo, 1e-6);
+    auto y_of = [&](double v) { return band * (k + 0.9) - (v - lo) / span * band * 0.8; };
     for (size_t f = 1; f < frames; ++f) {
       img.Line(x_of((f - 1) / rate_hz),
                y_of(traces[k][f - 1]),
