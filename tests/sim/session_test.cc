@@ -2,6 +2,7 @@
 
 #include "sim/session.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <set>
@@ -69,6 +70,14 @@ TEST(Session, Nominal) {
     EXPECT_EQ(raw->meta.text, take["text"].get<std::string>());
     EXPECT_EQ(raw->meta.emotion, devices::ParseEmotion(take["emotion"].get<std::string>()).value());
     EXPECT_TRUE(devices::Validate(*raw).ok());
+    // The truth: the same markers, head-motion-free, none missing.
+    Result<devices::Take> clean =
+        devices::ReadC3dFile((dir / take["truth"]["c3d"].get<std::string>()).string());
+    ASSERT_TRUE(clean.ok()) << clean.message();
+    EXPECT_EQ(clean->layout.names, raw->layout.names);
+    EXPECT_EQ(clean->frames(), raw->frames());
+    EXPECT_TRUE(
+        std::none_of(clean->xyz.begin(), clean->xyz.end(), [](float v) { return std::isnan(v); }));
     // Audio, motion and the true alignment share one clock: the motion lasts as the speech.
     Result<std::vector<Segment>> truth =
         ReadFestivalLabels((dir / take["truth"]["lab"].get<std::string>()).string());
