@@ -15,9 +15,9 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double NowSeconds() {
-  return std::chrono::duration<double>(Clock::now().time_since_epoch()).count();
-}
+using internal::MonotonicSeconds;
+
+double NowSeconds() { return MonotonicSeconds(); }
 
 void SleepUntilSeconds(double t_s) {
   std::this_thread::sleep_until(Clock::time_point(
@@ -94,8 +94,7 @@ class FileMarkerSource : public MarkerSource {
     std::lock_guard<std::mutex> lock(mutex_);
     SourceStatus s = status_;
     const double now = NowSeconds();
-    s.rate_hz = static_cast<double>(
-        std::count_if(arrivals_.begin(), arrivals_.end(), [&](double t) { return t > now - 1; }));
+    s.rate_hz = arrivals_.PerSecond(now);
     return s;
   }
 
@@ -122,8 +121,7 @@ class FileMarkerSource : public MarkerSource {
     ++next_;
     std::lock_guard<std::mutex> lock(mutex_);
     ++status_.frames_received;
-    arrivals_.push_back(frame.received_s);
-    while (!arrivals_.empty() && arrivals_.front() < frame.received_s - 1) arrivals_.pop_front();
+    arrivals_.Add(frame.received_s);
     return frame;
   }
 
@@ -141,7 +139,7 @@ class FileMarkerSource : public MarkerSource {
 
   mutable std::mutex mutex_;  // guards status_ and arrivals_ (status() is for any thread)
   SourceStatus status_;
-  std::deque<double> arrivals_;  // receive times of the last second
+  internal::ArrivalCounter arrivals_;  // receive times of the last second
 };
 
 }  // namespace
@@ -230,4 +228,22 @@ Result<std::unique_ptr<MarkerSource>> CreateFileMarkerSource(const MarkerSourceO
 }
 
 }  // namespace internal
+namespace internal {
+
+double MonotonicSeconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+void ArrivalCounter::Add(double received_s) {
+  times_.push_back(received_s);
+  while (!times_.empty() && times_.front() < received_s - 1) times_.pop_front();
+}
+
+double ArrivalCounter::PerSecond(double now_s) const {
+  return static_cast<double>(
+      std::count_if(times_.begin(), times_.end(), [&](double t) { return t > now_s - 1; }));
+}
+
+}  // namespace internal
+
 }  // namespace efase::devices

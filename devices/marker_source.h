@@ -11,6 +11,7 @@
 //   4. Call the factory from CreateMarkerSource's switch, and test it like the others.
 
 #include <cstdint>
+#include <deque>
 #include <memory>
 #include <optional>
 #include <string>
@@ -115,6 +116,20 @@ Result<TcpEndpoint> ParseTcpAddress(std::string_view address);
 Result<std::unique_ptr<MarkerSource>> CreateMarkerSource(const MarkerSourceOptions& options);
 
 namespace internal {
+// Seconds on the steady clock (StreamFrame::received_s's clock).
+double MonotonicSeconds();
+
+// Receive times of the last second, for SourceStatus::rate_hz. Not thread-safe.
+class ArrivalCounter {
+ public:
+  void Add(double received_s);
+  // Arrivals within one second before `now_s`.
+  double PerSecond(double now_s) const;
+
+ private:
+  std::deque<double> times_;
+};
+
 // Backends of CreateMarkerSource; `options` are already checked.
 Result<std::unique_ptr<MarkerSource>> CreateFileMarkerSource(const MarkerSourceOptions& options);
 Result<std::unique_ptr<MarkerSource>> CreateTcpMarkerSource(const MarkerSourceOptions& options);

@@ -36,9 +36,9 @@ using Clock = std::chrono::steady_clock;
 
 constexpr size_t kReadBytes = size_t{64} << 10;  // bytes asked of one recv()
 
-double NowSeconds() {
-  return std::chrono::duration<double>(Clock::now().time_since_epoch()).count();
-}
+using internal::MonotonicSeconds;
+
+double NowSeconds() { return MonotonicSeconds(); }
 
 int TimeoutMs(double seconds) {
   return seconds <= 0 ? 0 : static_cast<int>(std::min(std::ceil(seconds * 1000), 3.6e6));
@@ -107,8 +107,7 @@ class TcpMarkerSource : public MarkerSource {
     std::lock_guard<std::mutex> lock(mutex_);
     SourceStatus s = status_;
     const double now = NowSeconds();
-    s.rate_hz = static_cast<double>(
-        std::count_if(arrivals_.begin(), arrivals_.end(), [&](double t) { return t > now - 1; }));
+    s.rate_hz = arrivals_.PerSecond(now);
     return s;
   }
 
@@ -265,8 +264,7 @@ class TcpMarkerSource : public MarkerSource {
       ++status_.frames_overflowed;
     }
     queue_.push_back(std::move(frame));
-    arrivals_.push_back(received_s);
-    while (!arrivals_.empty() && arrivals_.front() < received_s - 1) arrivals_.pop_front();
+    arrivals_.Add(received_s);
     cv_.notify_one();
   }
 
@@ -296,7 +294,7 @@ class TcpMarkerSource : public MarkerSource {
   mutable std::mutex mutex_;
   std::condition_variable cv_;  // a frame was queued, or fatal_ was set
   std::deque<StreamFrame> queue_;
-  std::deque<double> arrivals_;  // receive times of the last second
+  internal::ArrivalCounter arrivals_;  // receive times of the last second
   SourceStatus status_;
   std::optional<MarkerLayout> known_layout_;  // from the first hello
   std::optional<Status> fatal_;
