@@ -46,6 +46,8 @@ endif()
 add_subdirectory(base)
 add_subdirectory(devices)
 add_subdirectory(sim)
+add_subdirectory(ingest)
+add_subdirectory(database)
 if(NOT EFASE_FUZZ)
   add_subdirectory(app)  # the fuzz build holds the libraries and fuzzers only
 endif()

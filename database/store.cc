@@ -1,0 +1,1 @@
+namespace efase::database {}  // namespace efase::database

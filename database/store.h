@@ -1,0 +1,164 @@
+#pragma once
+
+// The motion database's store: one SQLite file (WAL mode, foreign keys on, a versioned schema
+// migrated on open). Takes keep their metadata, raw frames as captured (capture layout, mm),
+// clean frames (the database layout, head motion removed, mm), the head pose of every frame,
+// attached files (audio, the stage's alignment) and a log of what was done to them.
+//
+// Every write is one transaction: a process killed at any moment leaves the database as it was
+// before the write or with all of it. SQLite itself is private to store.cc.
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "base/frame_buffer.h"
+#include "base/status.h"
+#include "devices/take.h"
+#include "ingest/edits.h"
+
+namespace efase::database {
+
+using ingest::EditKind;
+using ingest::HeadPose;
+using ingest::SampleEdit;
+
+// One line of a take's log: what was done, when, by which step.
+struct LogEntry {
+  std::string time;     // ISO 8601 UTC, set by the store when empty
+  std::string step;     // "import", "clean", "head_motion", "record", ...
+  std::string message;  // one line for a person
+};
+
+// A file kept with a take.
+struct Attachment {
+  std::string kind;  // "audio" (WAV bytes), "alignment" (the stage's label file)
+  std::string name;  // the file's name where it came from ("s001_happy.wav")
+  std::vector<uint8_t> bytes;
+};
+
+// Where a take stands in the pipeline.
+enum class TakeState { kRaw, kClean };
+std::string_view TakeStateName(TakeState state);  // "raw", "clean"
+
+// Everything stored for a take.
+struct TakeRecord {
+  devices::TakeMetadata meta;  // id (unique), sentence, text, emotion, actor, session, rate, source
+  std::string content_hash;    // SHA-256 hex of the source content; unique when not empty
+  TakeState state = TakeState::kRaw;
+  int64_t first_frame = 1;           // the source's number of frame 0
+  devices::MarkerLayout raw_layout;  // the capture layout
+  FloatBuffer raw;                   // frames × raw markers × 3, mm, NaN = missing
+  // kClean: frames × database-layout markers × 3, mm, head motion removed; empty when kRaw.
+  FloatBuffer clean;
+  std::vector<HeadPose> poses;    // kClean: one per frame; empty when kRaw
+  std::vector<SampleEdit> edits;  // marker indices in raw_layout
+  std::vector<Attachment> attachments;
+  std::vector<LogEntry> log;
+
+  int64_t frames() const;  // raw.size() / (3 · raw markers); 0 without markers
+};
+
+// A take as listed (no frames).
+struct TakeSummary {
+  devices::TakeMetadata meta;
+  std::string content_hash;
+  TakeState state = TakeState::kRaw;
+  int64_t frames = 0;
+  int raw_markers = 0;
+  int64_t edited_samples = 0;            // samples covered by fill, spike and swap edits
+  std::vector<std::string> attachments;  // kinds
+  std::string created;                   // ISO 8601 UTC
+};
+
+// Which parts LoadTake reads (frames are large).
+struct LoadParts {
+  bool raw = true;
+  bool clean = true;
+  bool poses = true;
+  bool attachments = true;
+};
+
+// A recording in progress or interrupted: frames appended while the take is being recorded.
+struct RecordingSummary {
+  int64_t id = 0;
+  devices::TakeMetadata meta;
+  std::string state;    // "recording", "stopped", "ingested"
+  int64_t frames = 0;   // frames stored so far (including the missing ones of gaps)
+  int64_t gaps = 0;     // gaps marked
+  std::string started;  // ISO 8601 UTC
+};
+
+// A run of frames a recording lost (a dropped connection, frames the sender skipped).
+struct RecordingGap {
+  int64_t first = 0;  // first missing frame, 0-based in the recording
+  int64_t frames = 0;
+  std::string reason;
+};
+
+class Store {
+ public:
+  // Opens (creating when absent) the database at `path` and migrates it to the current schema.
+  // Errors: not an SQLite file, a schema newer than this program, an unwritable place.
+  static Result<std::unique_ptr<Store>> Open(const std::string& path);
+  virtual ~Store() = default;
+
+  // The schema version this program writes, and the one the file has.
+  static int CurrentSchemaVersion();
+  virtual int schema_version() const = 0;
+  // The path the store was opened with.
+  virtual const std::string& path() const = 0;
+  // PRAGMA integrity_check: "ok", or the problems it found (one per line).
+  virtual Result<std::string> IntegrityCheck() = 0;
+
+  // The database layout: the markers every clean take has, in order; nullopt until set. Set
+  // once (by the first ingest); setting a different one later is an error.
+  virtual Result<std::optional<devices::MarkerLayout>> Layout() = 0;
+  virtual Status SetLayout(const devices::MarkerLayout& layout) = 0;
+
+  // A small key-value table for models the ingest keeps (the head-motion reference shape, as
+  // JSON text). Empty optional when absent.
+  virtual Result<std::optional<std::string>> GetSetting(const std::string& key) = 0;
+  virtual Status PutSetting(const std::string& key, const std::string& value) = 0;
+
+  // The id of the take with this content hash, if any.
+  virtual Result<std::optional<std::string>> FindByHash(const std::string& content_hash) = 0;
+  virtual Result<bool> HasTake(const std::string& id) = 0;
+
+  // Writes a whole take in one transaction. Errors: the id or the hash is already there, clean
+  // frames that do not match the database layout, sizes that do not fit (poses per frame, ...).
+  virtual Status InsertTake(const TakeRecord& take) = 0;
+  // Replaces the clean frames, poses and edits of a stored take and appends `log`, in one
+  // transaction (a re-clean).
+  virtual Status UpdateClean(const std::string& id,
+                             const FloatBuffer& clean,
+                             const std::vector<HeadPose>& poses,
+                             const std::vector<SampleEdit>& edits,
+                             const std::vector<LogEntry>& log) = 0;
+  virtual Status DeleteTake(const std::string& id) = 0;
+
+  virtual Result<std::vector<TakeSummary>> ListTakes() = 0;
+  virtual Result<TakeRecord> LoadTake(const std::string& id, const LoadParts& parts = {}) = 0;
+  virtual Result<std::vector<LogEntry>> TakeLog(const std::string& id) = 0;
+  virtual Status AppendLog(const std::string& id, const LogEntry& entry) = 0;
+
+  // Recording: frames are appended as they arrive, each call its own transaction, so a crash
+  // loses only what was not yet appended.
+  virtual Result<int64_t> BeginRecording(const devices::TakeMetadata& meta,
+                                         const devices::MarkerLayout& layout) = 0;
+  // Appends `frames` frames (frames × layout markers × 3 floats, mm) at the end of the recording.
+  virtual Status AppendRecordingFrames(int64_t recording, const float* xyz, int64_t frames) = 0;
+  // Appends `gap.frames` missing frames (NaN) and records the gap; gap.first must be the current
+  // end of the recording.
+  virtual Status AppendRecordingGap(int64_t recording, const RecordingGap& gap) = 0;
+  virtual Status SetRecordingState(int64_t recording, const std::string& state) = 0;
+  virtual Result<std::vector<RecordingSummary>> ListRecordings() = 0;
+  // The recording's frames as a take (meta, layout, xyz in mm, first_frame 0) and its gaps.
+  virtual Result<devices::Take> LoadRecording(int64_t recording,
+                                              std::vector<RecordingGap>* gaps = nullptr) = 0;
+};
+
+}  // namespace efase::database

@@ -1,0 +1,3 @@
+#include "ingest/gap_fill.h"
+
+namespace efase::ingest {}  // namespace efase::ingest

@@ -1,0 +1,1 @@
+namespace efase::ingest {}  // namespace efase::ingest

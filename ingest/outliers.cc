@@ -1,0 +1,3 @@
+#include "ingest/outliers.h"
+
+namespace efase::ingest {}  // namespace efase::ingest

@@ -1,0 +1,1 @@
+efase_add_test(database SOURCES store_test.cc DEPS efase::database)
