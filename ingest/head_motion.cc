@@ -1,1 +1,556 @@
-namespace efase::ingest {}  // namespace efase::ingest
+#include "ingest/head_motion.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <optional>
+#include <unordered_map>
+
+#include <Eigen/Dense>
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+
+namespace efase::ingest {
+namespace {
+
+using Eigen::Matrix3d;
+using Eigen::Quaterniond;
+using Eigen::Vector3d;
+
+constexpr int kMaxRigid = 32;
+
+bool Present(const float* p) { return !std::isnan(p[0]); }
+
+// x_world = r · p + t.
+struct Rigid {
+  Matrix3d r = Matrix3d::Identity();
+  Vector3d t = Vector3d::Zero();
+};
+
+// The weighted least-squares rigid motion taking `p` onto `q` (Kabsch); false when the weights
+// leave fewer than three points or the points are (nearly) on a line.
+bool FitWeighted(const Vector3d* p, const Vector3d* q, const double* w, int n, Rigid& out) {
+  double total = 0;
+  int used = 0;
+  Vector3d pc = Vector3d::Zero(), qc = Vector3d::Zero();
+  for (int i = 0; i < n; ++i) {
+    if (w[i] <= 0) continue;
+    total += w[i];
+    pc += w[i] * p[i];
+    qc += w[i] * q[i];
+    ++used;
+  }
+  if (used < 3 || total <= 0) return false;
+  pc /= total;
+  qc /= total;
+  Matrix3d h = Matrix3d::Zero();
+  for (int i = 0; i < n; ++i) {
+    if (w[i] <= 0) continue;
+    h.noalias() += w[i] * (p[i] - pc) * (q[i] - qc).transpose();
+  }
+  const Eigen::JacobiSVD<Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Vector3d s = svd.singularValues();
+  if (s[1] <= 1e-9 * std::max(1.0, s[0])) return false;  // collinear
+  Matrix3d d = Matrix3d::Identity();
+  if ((svd.matrixV() * svd.matrixU().transpose()).determinant() < 0) d(2, 2) = -1;
+  out.r = svd.matrixV() * d * svd.matrixU().transpose();
+  out.t = qc - out.r * pc;
+  return true;
+}
+
+double CauchyWeight(double residual, double scale) {
+  const double u = residual / scale;
+  return 1.0 / (1.0 + u * u);
+}
+
+// A robust fit of `p` onto `q` for the points with valid[i]: iteratively reweighted least
+// squares from `start` (or from an unweighted fit), and when too many points stay outliers, the
+// best fit through three of them. Fills residual[i] (infinity where not valid). Returns false
+// when no pose could be fitted.
+bool FitRobust(const Vector3d* p,
+               const Vector3d* q,
+               const bool* valid,
+               int n,
+               const Rigid* start,
+               const PoseFitOptions& o,
+               Rigid& out,
+               double* residual) {
+  double w[kMaxRigid];
+  int seen = 0;
+  for (int i = 0; i < n; ++i) seen += valid[i] ? 1 : 0;
+  if (seen < 3) return false;
+  auto residuals = [&](const Rigid& pose) {
+    for (int i = 0; i < n; ++i) {
+      residual[i] = valid[i] ? (pose.r * p[i] + pose.t - q[i]).norm()
+                             : std::numeric_limits<double>::infinity();
+    }
+  };
+  auto inliers = [&]() {
+    int k = 0;
+    for (int i = 0; i < n; ++i) k += residual[i] <= o.outlier_mm ? 1 : 0;
+    return k;
+  };
+  Rigid pose;
+  if (start != nullptr) {
+    pose = *start;
+    residuals(pose);
+    // The previous frame's pose is close: weigh by its residuals with a wider scale first.
+    for (int i = 0; i < n; ++i) w[i] = valid[i] ? CauchyWeight(residual[i], 4 * o.scale_mm) : 0;
+    if (!FitWeighted(p, q, w, n, pose)) return false;
+  } else {
+    for (int i = 0; i < n; ++i) w[i] = valid[i] ? 1 : 0;
+    if (!FitWeighted(p, q, w, n, pose)) return false;
+  }
+  for (int it = 0; it < o.max_iterations; ++it) {
+    residuals(pose);
+    for (int i = 0; i < n; ++i) w[i] = valid[i] ? CauchyWeight(residual[i], o.scale_mm) : 0;
+    Rigid next;
+    if (!FitWeighted(p, q, w, n, next)) break;
+    const double change = (next.t - pose.t).norm() + 100.0 * (next.r - pose.r).norm();
+    pose = next;
+    if (change < 1e-4) break;
+  }
+  residuals(pose);
+  if (inliers() < std::min(seen, std::max(3, seen - 2))) {
+    // Several outliers (two swapped rigid markers at a take's first frame): try every triple.
+    Rigid best = pose;
+    int best_inliers = inliers();
+    for (int a = 0; a < n; ++a) {
+      for (int b = a + 1; b < n; ++b) {
+        for (int c = b + 1; c < n; ++c) {
+          if (!valid[a] || !valid[b] || !valid[c]) continue;
+          for (int i = 0; i < n; ++i) w[i] = (i == a || i == b || i == c) ? 1 : 0;
+          Rigid trial;
+          if (!FitWeighted(p, q, w, n, trial)) continue;
+          residuals(trial);
+          for (int i = 0; i < n; ++i) w[i] = residual[i] <= o.outlier_mm ? 1 : 0;
+          if (!FitWeighted(p, q, w, n, trial)) continue;
+          residuals(trial);
+          const int k = inliers();
+          if (k > best_inliers) best = trial, best_inliers = k;
+        }
+      }
+    }
+    pose = best;
+    residuals(pose);
+  }
+  out = pose;
+  return true;
+}
+
+HeadPose ToPose(const Rigid& r) {
+  Quaterniond q(r.r);
+  q.normalize();
+  if (q.w() < 0) q.coeffs() = -q.coeffs();
+  return {{q.w(), q.x(), q.y(), q.z()}, {r.t[0], r.t[1], r.t[2]}};
+}
+
+Rigid FromPose(const HeadPose& p) {
+  Rigid r;
+  r.r = Quaterniond(p.q[0], p.q[1], p.q[2], p.q[3]).normalized().toRotationMatrix();
+  r.t = Vector3d(p.t[0], p.t[1], p.t[2]);
+  return r;
+}
+
+HeadPose Interpolate(const HeadPose& a, const HeadPose& b, double s) {
+  const Quaterniond qa(a.q[0], a.q[1], a.q[2], a.q[3]);
+  const Quaterniond qb(b.q[0], b.q[1], b.q[2], b.q[3]);
+  const Quaterniond q = qa.slerp(s, qb).normalized();
+  HeadPose out{{q.w(), q.x(), q.y(), q.z()}, {}};
+  for (int k = 0; k < 3; ++k) out.t[k] = (1 - s) * a.t[k] + s * b.t[k];
+  return out;
+}
+
+// The robust spread of a sample: 1.4826 × median absolute deviation.
+double RobustSpread(std::vector<double>& v) {
+  if (v.size() < 8) return std::numeric_limits<double>::infinity();
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  const double median = *mid;
+  for (double& x : v) x = std::abs(x - median);
+  std::nth_element(v.begin(), mid, v.end());
+  return 1.4826 * *mid;
+}
+
+}  // namespace
+
+Status HeadModelOptions::Check() const {
+  if (max_frames < 10) {
+    return Status::Error("HeadModelOptions.max_frames must be at least 10, got " +
+                         std::to_string(max_frames));
+  }
+  if (min_rigid < 3 || max_rigid < min_rigid || max_rigid > kMaxRigid) {
+    return Status::Error(
+        "HeadModelOptions needs 3 <= min_rigid <= max_rigid <= " + std::to_string(kMaxRigid) +
+        ", got " + std::to_string(min_rigid) + " and " + std::to_string(max_rigid));
+  }
+  if (!(rigid_ratio >= 1) || !(rigid_floor_mm >= 0) || !(max_spread_mm > 0)) {
+    return Status::Error(
+        "HeadModelOptions.rigid_ratio must be >= 1, rigid_floor_mm >= 0, max_spread_mm > 0");
+  }
+  if (gpa_iterations < 1) return Status::Error("HeadModelOptions.gpa_iterations must be >= 1");
+  return Status::Ok();
+}
+
+Status PoseFitOptions::Check() const {
+  if (!(scale_mm > 0) || !(outlier_mm > 0)) {
+    return Status::Error("PoseFitOptions.scale_mm and outlier_mm must be positive");
+  }
+  if (max_iterations < 1) return Status::Error("PoseFitOptions.max_iterations must be >= 1");
+  if (min_markers < 3) {
+    return Status::Error("PoseFitOptions.min_markers must be at least 3, got " +
+                         std::to_string(min_markers));
+  }
+  return Status::Ok();
+}
+
+std::string HeadModel::ToJson() const {
+  nlohmann::json j;
+  j["rigid"] = rigid;
+  j["reference"] = reference;
+  j["spread_mm"] = spread_mm;
+  j["origin"] = origin;
+  j["frames_used"] = frames_used;
+  return j.dump();
+}
+
+Result<HeadModel> HeadModel::FromJson(const std::string& text) {
+  try {
+    const nlohmann::json j = nlohmann::json::parse(text);
+    HeadModel m;
+    m.rigid = j.at("rigid").get<std::vector<std::string>>();
+    m.reference = j.at("reference").get<std::vector<std::array<double, 3>>>();
+    m.spread_mm = j.at("spread_mm").get<std::vector<double>>();
+    m.origin = j.at("origin").get<std::string>();
+    m.frames_used = j.at("frames_used").get<int>();
+    if (m.rigid.size() < 3 || m.reference.size() != m.rigid.size() ||
+        m.spread_mm.size() != m.rigid.size() || m.rigid.size() > kMaxRigid) {
+      return Status::Error("head model: needs 3 to " + std::to_string(kMaxRigid) +
+                           " rigid markers, each with a reference position and a spread");
+    }
+    return m;
+  } catch (const nlohmann::json::exception& e) {
+    return Status::Error(std::string("head model: ") + e.what());
+  }
+}
+
+Result<HeadModel> BuildHeadModel(const std::vector<const devices::Take*>& takes,
+                                 const HeadModelOptions& o) {
+  EFASE_RETURN_IF_ERROR(o.Check());
+  if (takes.empty()) return Status::Error("head model: no takes");
+  // Markers in every take, in the first take's order, and where each take has them.
+  std::vector<std::string> names;
+  std::vector<std::vector<int>> where(takes.size());
+  for (const std::string& name : takes[0]->layout.names) {
+    bool everywhere = true;
+    for (const devices::Take* t : takes) everywhere = everywhere && t->layout.Find(name);
+    if (!everywhere) continue;
+    names.push_back(name);
+    for (size_t k = 0; k < takes.size(); ++k) where[k].push_back(*takes[k]->layout.Find(name));
+  }
+  const int m = static_cast<int>(names.size());
+  if (m < o.min_rigid) {
+    return Status::Error("head model: the takes share " + std::to_string(m) +
+                         " markers, fewer than the " + std::to_string(o.min_rigid) +
+                         " a head pose needs");
+  }
+  int64_t total = 0;
+  for (const devices::Take* t : takes) total += t->frames();
+  if (total == 0) return Status::Error("head model: the takes have no frames");
+  // Sampled frames, markers × 3 each.
+  const int64_t step = std::max<int64_t>(1, total / o.max_frames);
+  std::vector<float> samples;
+  int64_t n = 0;
+  {
+    int64_t global = 0;
+    for (size_t k = 0; k < takes.size(); ++k) {
+      const devices::Take& t = *takes[k];
+      for (int64_t f = 0; f < t.frames(); ++f, ++global) {
+        if (global % step != 0) continue;
+        const float* row = t.frame(f);
+        for (int i = 0; i < m; ++i) {
+          const float* x = row + 3 * where[k][static_cast<size_t>(i)];
+          samples.insert(samples.end(), x, x + 3);
+        }
+        ++n;
+      }
+    }
+  }
+  auto at = [&](int64_t s, int i) { return samples.data() + (s * m + i) * 3; };
+  // Spread of every pair's distance.
+  std::vector<double> spread(static_cast<size_t>(m) * static_cast<size_t>(m),
+                             std::numeric_limits<double>::infinity());
+  std::vector<double> d;
+  d.reserve(static_cast<size_t>(n));
+  for (int i = 0; i < m; ++i) {
+    for (int j = i + 1; j < m; ++j) {
+      d.clear();
+      for (int64_t s = 0; s < n; ++s) {
+        const float* a = at(s, i);
+        const float* b = at(s, j);
+        if (!Present(a) || !Present(b)) continue;
+        const double dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
+        d.push_back(std::sqrt(dx * dx + dy * dy + dz * dz));
+      }
+      const double v = RobustSpread(d);
+      spread[static_cast<size_t>(i * m + j)] = spread[static_cast<size_t>(j * m + i)] = v;
+    }
+  }
+  auto pair = [&](int i, int j) { return spread[static_cast<size_t>(i * m + j)]; };
+  // Greedy growth from the steadiest pair.
+  int sa = -1, sb = -1;
+  double seed = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < m; ++i) {
+    for (int j = i + 1; j < m; ++j) {
+      if (pair(i, j) < seed) seed = pair(i, j), sa = i, sb = j;
+    }
+  }
+  if (sa < 0) return Status::Error("head model: no two markers are seen together often enough");
+  const double limit = std::min(o.max_spread_mm, std::max(o.rigid_ratio * seed, o.rigid_floor_mm));
+  std::vector<int> set = {sa, sb};
+  if (seed > limit) set.clear();
+  while (!set.empty() && static_cast<int>(set.size()) < o.max_rigid) {
+    int best = -1;
+    double best_worst = std::numeric_limits<double>::infinity();
+    for (int c = 0; c < m; ++c) {
+      if (std::find(set.begin(), set.end(), c) != set.end()) continue;
+      double worst = 0;
+      for (int s : set) worst = std::max(worst, pair(c, s));
+      if (worst < best_worst) best_worst = worst, best = c;
+    }
+    if (best < 0 || best_worst > limit) break;
+    set.push_back(best);
+  }
+  if (static_cast<int>(set.size()) < o.min_rigid) {
+    return Status::Error("head model: only " + std::to_string(set.size()) +
+                         " markers move rigidly together (distance spread within " +
+                         std::to_string(limit) + " mm); a head pose needs " +
+                         std::to_string(o.min_rigid));
+  }
+  const int r = static_cast<int>(set.size());
+  HeadModel model;
+  for (int i : set) {
+    model.rigid.push_back(names[static_cast<size_t>(i)]);
+    double worst = 0;
+    for (int j : set) {
+      if (j != i) worst = std::max(worst, pair(i, j));
+    }
+    model.spread_mm.push_back(worst);
+  }
+  // Generalized Procrustes analysis over the sampled frames that see enough rigid markers.
+  std::vector<Vector3d> obs(static_cast<size_t>(n * r));
+  std::vector<char> seen(static_cast<size_t>(n * r));
+  std::vector<int64_t> usable;
+  int64_t start = -1;
+  int start_seen = 0;
+  for (int64_t s = 0; s < n; ++s) {
+    int k = 0;
+    for (int i = 0; i < r; ++i) {
+      const float* x = at(s, set[static_cast<size_t>(i)]);
+      const bool ok = Present(x);
+      seen[static_cast<size_t>(s * r + i)] = ok;
+      if (ok) obs[static_cast<size_t>(s * r + i)] = Vector3d(x[0], x[1], x[2]), ++k;
+    }
+    if (k >= 3) usable.push_back(s);
+    if (k > start_seen) start_seen = k, start = s;
+  }
+  if (start_seen < r) {
+    return Status::Error("head model: no sampled frame shows all " + std::to_string(r) +
+                         " rigid markers");
+  }
+  std::vector<Vector3d> mean(obs.begin() + start * r, obs.begin() + (start + 1) * r);
+  const std::vector<Vector3d> first = mean;
+  PoseFitOptions fit;
+  std::vector<Vector3d> sum(static_cast<size_t>(r));
+  std::vector<double> weight(static_cast<size_t>(r));
+  double residual[kMaxRigid];
+  bool valid[kMaxRigid];
+  for (int it = 0; it < o.gpa_iterations; ++it) {
+    std::fill(sum.begin(), sum.end(), Vector3d::Zero());
+    std::fill(weight.begin(), weight.end(), 0.0);
+    for (int64_t s : usable) {
+      for (int i = 0; i < r; ++i) valid[i] = seen[static_cast<size_t>(s * r + i)];
+      Rigid pose;
+      if (!FitRobust(mean.data(),
+                     &obs[static_cast<size_t>(s * r)],
+                     valid,
+                     r,
+                     nullptr,
+                     fit,
+                     pose,
+                     residual)) {
+        continue;
+      }
+      for (int i = 0; i < r; ++i) {
+        if (!valid[i] || residual[i] > fit.outlier_mm) continue;
+        // Into the mean's coordinates.
+        sum[static_cast<size_t>(i)] +=
+            pose.r.transpose() * (obs[static_cast<size_t>(s * r + i)] - pose.t);
+        weight[static_cast<size_t>(i)] += 1;
+      }
+    }
+    std::vector<Vector3d> next(static_cast<size_t>(r));
+    for (int i = 0; i < r; ++i) {
+      if (weight[static_cast<size_t>(i)] == 0) {
+        return Status::Error("head model: rigid marker \"" + model.rigid[static_cast<size_t>(i)] +
+                             "\" fits no sampled frame");
+      }
+      next[static_cast<size_t>(i)] = sum[static_cast<size_t>(i)] / weight[static_cast<size_t>(i)];
+    }
+    // Keep the shape where the first frame put it (GPA fixes the shape, not its placement).
+    double ones[kMaxRigid];
+    std::fill(ones, ones + r, 1.0);
+    Rigid back;
+    if (FitWeighted(next.data(), first.data(), ones, r, back)) {
+      for (Vector3d& v : next) v = back.r * v + back.t;
+    }
+    mean = next;
+  }
+  // The origin.
+  int origin = -1;
+  if (!o.origin.empty()) {
+    for (int i = 0; i < r; ++i) {
+      if (model.rigid[static_cast<size_t>(i)] == o.origin) origin = i;
+    }
+    if (origin < 0) {
+      return Status::Error("head model: origin marker \"" + o.origin +
+                           "\" is not one of the rigid markers");
+    }
+  } else {
+    double best = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < r; ++i) {
+      double total_spread = 0;
+      for (int j = 0; j < r; ++j) {
+        if (j != i) total_spread += pair(set[static_cast<size_t>(i)], set[static_cast<size_t>(j)]);
+      }
+      if (total_spread < best) best = total_spread, origin = i;
+    }
+  }
+  model.origin = model.rigid[static_cast<size_t>(origin)];
+  for (int i = 0; i < r; ++i) {
+    const Vector3d v = mean[static_cast<size_t>(i)] - mean[static_cast<size_t>(origin)];
+    model.reference.push_back({v[0], v[1], v[2]});
+  }
+  model.frames_used = static_cast<int>(usable.size());
+  return model;
+}
+
+Result<std::vector<HeadPose>> RemoveHeadMotion(const devices::Take& take,
+                                               const HeadModel& model,
+                                               const PoseFitOptions& o,
+                                               FloatBuffer& head,
+                                               std::vector<SampleEdit>& edits,
+                                               PoseFitStats* stats) {
+  EFASE_RETURN_IF_ERROR(o.Check());
+  const int r = static_cast<int>(model.rigid.size());
+  if (r < 3 || r > kMaxRigid || model.reference.size() != model.rigid.size()) {
+    return Status::Error("head model: needs 3 to " + std::to_string(kMaxRigid) +
+                         " rigid markers with reference positions");
+  }
+  int index[kMaxRigid];
+  Vector3d ref[kMaxRigid];
+  for (int i = 0; i < r; ++i) {
+    const std::optional<int> at = take.layout.Find(model.rigid[static_cast<size_t>(i)]);
+    if (!at) {
+      return Status::Error("rigid marker \"" + model.rigid[static_cast<size_t>(i)] +
+                           "\" of the head model is not in the take");
+    }
+    index[i] = *at;
+    const auto& p = model.reference[static_cast<size_t>(i)];
+    ref[i] = Vector3d(p[0], p[1], p[2]);
+  }
+  const int64_t frames = take.frames();
+  const int markers = take.markers();
+  std::vector<HeadPose> poses(static_cast<size_t>(frames));
+  std::vector<char> fitted(static_cast<size_t>(frames), 0);
+  PoseFitStats st;
+  double sq = 0;
+  int64_t sq_n = 0;
+  Vector3d obs[kMaxRigid];
+  bool valid[kMaxRigid];
+  double residual[kMaxRigid];
+  std::optional<Rigid> previous;
+  for (int64_t f = 0; f < frames; ++f) {
+    const float* row = take.frame(f);
+    int k = 0;
+    for (int i = 0; i < r; ++i) {
+      const float* x = row + 3 * index[i];
+      valid[i] = Present(x);
+      if (valid[i]) obs[i] = Vector3d(x[0], x[1], x[2]), ++k;
+    }
+    if (k < o.min_markers) continue;
+    Rigid pose;
+    if (!FitRobust(ref, obs, valid, r, previous ? &*previous : nullptr, o, pose, residual)) {
+      continue;
+    }
+    int inliers = 0;
+    for (int i = 0; i < r; ++i) {
+      if (!valid[i]) continue;
+      if (residual[i] > o.outlier_mm) {
+        ++st.outliers;
+      } else {
+        ++inliers;
+        sq += residual[i] * residual[i];
+        ++sq_n;
+      }
+    }
+    if (inliers < o.min_markers) continue;
+    poses[static_cast<size_t>(f)] = ToPose(pose);
+    fitted[static_cast<size_t>(f)] = 1;
+    previous = pose;
+    ++st.fitted;
+  }
+  if (st.fitted == 0) {
+    return Status::Error("no frame of the take shows " + std::to_string(o.min_markers) +
+                         " of the head's rigid markers");
+  }
+  // Frames without a pose of their own: interpolated between the fitted ones around them.
+  for (int64_t f = 0; f < frames;) {
+    if (fitted[static_cast<size_t>(f)]) {
+      ++f;
+      continue;
+    }
+    int64_t end = f;
+    while (end < frames && !fitted[static_cast<size_t>(end)]) ++end;
+    const int64_t before = f - 1;
+    for (int64_t g = f; g < end; ++g) {
+      if (before < 0) {
+        poses[static_cast<size_t>(g)] = poses[static_cast<size_t>(end)];
+      } else if (end >= frames) {
+        poses[static_cast<size_t>(g)] = poses[static_cast<size_t>(before)];
+      } else {
+        const double s = static_cast<double>(g - before) / static_cast<double>(end - before);
+        poses[static_cast<size_t>(g)] =
+            Interpolate(poses[static_cast<size_t>(before)], poses[static_cast<size_t>(end)], s);
+      }
+    }
+    edits.push_back({EditKind::kPoseInterpolated, -1, -1, f, end - 1});
+    st.interpolated += end - f;
+    f = end;
+  }
+  // Every marker into head coordinates.
+  head.resize(take.xyz.size());
+  for (int64_t f = 0; f < frames; ++f) {
+    const Rigid pose = FromPose(poses[static_cast<size_t>(f)]);
+    const Eigen::Matrix3f rt = pose.r.transpose().cast<float>();
+    const Eigen::Vector3f t = pose.t.cast<float>();
+    const float* in = take.frame(f);
+    float* out = head.data() + f * 3 * markers;
+    for (int i = 0; i < markers; ++i) {
+      const float* x = in + 3 * i;
+      float* y = out + 3 * i;
+      if (!Present(x)) {
+        y[0] = y[1] = y[2] = std::numeric_limits<float>::quiet_NaN();
+        continue;
+      }
+      const Eigen::Vector3f v = rt * (Eigen::Vector3f(x[0], x[1], x[2]) - t);
+      y[0] = v[0], y[1] = v[1], y[2] = v[2];
+    }
+  }
+  st.rms_mm = sq_n > 0 ? std::sqrt(sq / static_cast<double>(sq_n)) : 0;
+  if (stats != nullptr) *stats = st;
+  return poses;
+}
+
+}  // namespace efase::ingest

@@ -3,6 +3,10 @@ if(EFASE_TESTS)
   target_link_libraries(efase_test_support PUBLIC nlohmann_json::nlohmann_json GTest::gtest)
   target_compile_definitions(efase_test_support
                              PRIVATE EFASE_SHARED_DATA_DEFAULT="${EFASE_SHARED_DATA}")
+  add_library(efase_test_sim STATIC support/sim_session.cc)
+  target_link_libraries(efase_test_sim PUBLIC efase::sim GTest::gtest)
+  target_compile_definitions(efase_test_sim
+                             PRIVATE EFASE_TEST_CACHE_DIR="${CMAKE_BINARY_DIR}/test-cache")
   add_subdirectory(base)
   add_subdirectory(devices)
   add_subdirectory(app)

@@ -1,3 +1,4 @@
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 efase_add_test(ingest
   SOURCES
     gap_fill_test.cc
@@ -5,5 +6,7 @@ efase_add_test(ingest
     head_motion_test.cc
     clean_test.cc
     recorder_test.cc
-  DEPS efase::ingest efase::sim
+    session_truth.cc
+    session_metrics.cc
+  DEPS efase::ingest efase::sim efase_test_sim Eigen3::Eigen
 )

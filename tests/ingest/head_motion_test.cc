@@ -1,1 +1,263 @@
+// Head-motion removal on simulated sessions, measured against their ground truth.
+
+#include "ingest/head_motion.h"
+
+#include <cmath>
+#include <set>
+
 #include <gtest/gtest.h>
+
+#include "tests/ingest/session_metrics.h"
+#include "tests/ingest/session_truth.h"
+#include "tests/support/sim_session.h"
+
+namespace efase::ingest {
+namespace {
+
+using testing::Percentile;
+using testing::ReadSessionTakes;
+using testing::SessionTake;
+
+const std::vector<SessionTake>& Session() {
+  static const std::vector<SessionTake> takes =
+      ReadSessionTakes(efase::testing::CachedSession(3, 11));
+  return takes;
+}
+
+std::vector<const devices::Take*> RawTakes() {
+  std::vector<const devices::Take*> out;
+  for (const SessionTake& t : Session()) out.push_back(&t.raw);
+  return out;
+}
+
+TEST(HeadModel, FindsTheSkullMarkers) {
+  Result<HeadModel> model = BuildHeadModel(RawTakes(), {});
+  ASSERT_TRUE(model.ok()) << model.message();
+  // Every chosen marker really is still in the head's frame: its true position varies little.
+  EXPECT_GE(model->rigid.size(), 4u);
+  for (const std::string& name : model->rigid) {
+    double worst = 0;
+    for (const SessionTake& t : Session()) {
+      const int i = *t.truth.layout.Find(name);
+      for (int k = 0; k < 3; ++k) {
+        double lo = 1e9, hi = -1e9;
+        for (int64_t f = 0; f < t.truth.frames(); ++f) {
+          lo = std::min<double>(lo, t.truth.frame(f)[3 * i + k]);
+          hi = std::max<double>(hi, t.truth.frame(f)[3 * i + k]);
+        }
+        worst = std::max(worst, hi - lo);
+      }
+    }
+    std::printf("rigid marker %s: true range %.3f mm\n", name.c_str(), worst);
+    EXPECT_LT(worst, 0.5) << name;
+  }
+  const std::set<std::string> skull = {"FH_C", "FH_L", "FH_R", "NB", "TMP_L", "TMP_R"};
+  int on_skull = 0;
+  for (const std::string& name : model->rigid) on_skull += skull.count(name) ? 1 : 0;
+  EXPECT_GE(on_skull, 3);
+  EXPECT_TRUE(skull.count(model->origin));
+  const size_t origin = static_cast<size_t>(
+      std::find(model->rigid.begin(), model->rigid.end(), model->origin) - model->rigid.begin());
+  for (int k = 0; k < 3; ++k) EXPECT_EQ(model->reference[origin][k], 0.0);
+  for (double s : model->spread_mm) EXPECT_LT(s, 0.5);
+  EXPECT_GT(model->frames_used, 1000);
+}
+
+TEST(HeadModel, JsonRoundTrip) {
+  Result<HeadModel> model = BuildHeadModel(RawTakes(), {});
+  ASSERT_TRUE(model.ok()) << model.message();
+  Result<HeadModel> back = HeadModel::FromJson(model->ToJson());
+  ASSERT_TRUE(back.ok()) << back.message();
+  EXPECT_EQ(back->rigid, model->rigid);
+  EXPECT_EQ(back->reference, model->reference);
+  EXPECT_EQ(back->origin, model->origin);
+  EXPECT_FALSE(HeadModel::FromJson("{\"rigid\": []}").ok());
+  EXPECT_FALSE(HeadModel::FromJson("not json").ok());
+}
+
+TEST(HeadModel, ChosenOrigin) {
+  HeadModelOptions o;
+  o.origin = "NB";
+  Result<HeadModel> model = BuildHeadModel(RawTakes(), o);
+  ASSERT_TRUE(model.ok()) << model.message();
+  EXPECT_EQ(model->origin, "NB");
+  o.origin = "LIP_U";
+  Result<HeadModel> bad = BuildHeadModel(RawTakes(), o);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("LIP_U"), std::string::npos) << bad.message();
+}
+
+TEST(HeadModel, Errors) {
+  EXPECT_FALSE(BuildHeadModel({}, {}).ok());
+  devices::Take empty = Session()[0].raw;
+  empty.xyz.clear();
+  EXPECT_FALSE(BuildHeadModel({&empty}, {}).ok());
+  HeadModelOptions o;
+  o.min_rigid = 2;
+  EXPECT_FALSE(BuildHeadModel(RawTakes(), o).ok());
+  // The middle of both lips and a corner, which move against each other: no rigid set.
+  devices::Take lips = Session()[0].raw;
+  std::vector<int> keep;
+  for (int m = 0; m < lips.markers(); ++m) {
+    const std::string& name = lips.layout.names[static_cast<size_t>(m)];
+    if (name == "ULO_C" || name == "LLO_C" || name == "LC_L") {
+      keep.push_back(m);
+    }
+  }
+  ASSERT_EQ(keep.size(), 3u);
+  devices::Take only;
+  only.meta = lips.meta;
+  for (int m : keep) only.layout.names.push_back(lips.layout.names[static_cast<size_t>(m)]);
+  for (int64_t f = 0; f < lips.frames(); ++f) {
+    for (int m : keep)
+      only.xyz.insert(only.xyz.end(), lips.frame(f) + 3 * m, lips.frame(f) + 3 * m + 3);
+  }
+  Result<HeadModel> none = BuildHeadModel({&only}, {});
+  ASSERT_FALSE(none.ok());
+  EXPECT_NE(none.message().find("rigid"), std::string::npos) << none.message();
+}
+
+struct Removed {
+  std::vector<std::vector<HeadPose>> poses;
+  std::vector<FloatBuffer> head;
+  std::vector<PoseFitStats> stats;
+};
+
+Removed RemoveAll(const HeadModel& model) {
+  Removed out;
+  for (const SessionTake& t : Session()) {
+    FloatBuffer head;
+    std::vector<SampleEdit> edits;
+    PoseFitStats stats;
+    Result<std::vector<HeadPose>> poses = RemoveHeadMotion(t.raw, model, {}, head, edits, &stats);
+    EXPECT_TRUE(poses.ok()) << poses.message();
+    if (!poses.ok()) continue;
+    out.poses.push_back(std::move(*poses));
+    out.head.push_back(std::move(head));
+    out.stats.push_back(stats);
+  }
+  return out;
+}
+
+TEST(RemoveHeadMotion, RotationMatchesTruth) {
+  Result<HeadModel> model = BuildHeadModel(RawTakes(), {});
+  ASSERT_TRUE(model.ok()) << model.message();
+  const Removed r = RemoveAll(*model);
+  ASSERT_EQ(r.poses.size(), Session().size());
+  std::vector<const std::vector<HeadPose>*> est, truth;
+  for (size_t k = 0; k < r.poses.size(); ++k) {
+    est.push_back(&r.poses[k]);
+    truth.push_back(&Session()[k].poses);
+  }
+  const std::vector<double> errors = testing::RotationErrorsDeg(est, truth);
+  const double median = Percentile(errors, 50), p99 = Percentile(errors, 99);
+  std::printf("head rotation error over %zu frames: median %.4f deg, p99 %.4f deg, max %.4f deg\n",
+              errors.size(),
+              median,
+              p99,
+              Percentile(errors, 100));
+  RecordProperty("rotation_median_deg", std::to_string(median));
+  RecordProperty("rotation_p99_deg", std::to_string(p99));
+  EXPECT_LT(median, 0.3);
+  EXPECT_LT(p99, 1.0);
+}
+
+TEST(RemoveHeadMotion, HeadFrameMarkersMatchTruth) {
+  Result<HeadModel> model = BuildHeadModel(RawTakes(), {});
+  ASSERT_TRUE(model.ok()) << model.message();
+  const Removed r = RemoveAll(*model);
+  ASSERT_EQ(r.head.size(), Session().size());
+  std::vector<const FloatBuffer*> est;
+  std::vector<const devices::Take*> truth;
+  for (size_t k = 0; k < r.head.size(); ++k) {
+    est.push_back(&r.head[k]);
+    truth.push_back(&Session()[k].truth);
+  }
+  const devices::MarkerLayout& layout = Session()[0].raw.layout;
+  const testing::Alignment a = testing::AlignToTruth(est, layout, truth);
+  std::vector<double> errors;
+  for (size_t k = 0; k < r.head.size(); ++k) {
+    const SessionTake& t = Session()[k];
+    for (int m = 0; m < layout.size(); ++m) {
+      const std::string& name = layout.names[static_cast<size_t>(m)];
+      if (!testing::Reliable(name)) continue;
+      for (int64_t f = 0; f < t.raw.frames(); ++f) {
+        bool swapped = false;
+        for (const testing::TruthSwap& s : t.swaps) {
+          swapped = swapped || ((s.a == name || s.b == name) && f >= s.first && f <= s.last);
+        }
+        if (swapped) continue;
+        const double e = testing::ErrorMm(a, r.head[k], layout, f, m, t.truth);
+        if (!std::isnan(e)) errors.push_back(e);
+      }
+    }
+  }
+  const double rms = testing::Rms(errors);
+  std::printf("head-frame marker error (raw noise included) over %zu samples: RMS %.3f mm\n",
+              errors.size(),
+              rms);
+  EXPECT_LT(rms, 0.5);
+}
+
+TEST(RemoveHeadMotion, ToleratesMissingAndSwappedRigidMarkers) {
+  Result<HeadModel> model = BuildHeadModel(RawTakes(), {});
+  ASSERT_TRUE(model.ok()) << model.message();
+  const SessionTake& t = Session()[1];
+  devices::Take take = t.raw;
+  const int m = take.markers();
+  const int a = *take.layout.Find(model->rigid[0]);
+  const int b = *take.layout.Find(model->rigid[1]);
+  const int c = *take.layout.Find(model->rigid[2]);
+  // Frames 20..39: two rigid markers exchanged; frames 60..69: all rigid markers missing.
+  for (int64_t f = 20; f < 40; ++f) {
+    for (int k = 0; k < 3; ++k)
+      std::swap(take.xyz[(f * m + a) * 3 + k], take.xyz[(f * m + b) * 3 + k]);
+  }
+  for (int64_t f = 60; f < 70; ++f) {
+    for (const std::string& name : model->rigid) {
+      const int i = *take.layout.Find(name);
+      for (int k = 0; k < 3; ++k) take.xyz[(f * m + i) * 3 + k] = NAN;
+    }
+  }
+  // Frame 0: another pair exchanged, with no previous frame to start from.
+  for (int k = 0; k < 3; ++k) std::swap(take.xyz[a * 3 + k], take.xyz[c * 3 + k]);
+  FloatBuffer head;
+  std::vector<SampleEdit> edits;
+  PoseFitStats stats;
+  Result<std::vector<HeadPose>> poses = RemoveHeadMotion(take, *model, {}, head, edits, &stats);
+  ASSERT_TRUE(poses.ok()) << poses.message();
+  ASSERT_EQ(edits.size(), 1u);
+  EXPECT_EQ(edits[0].kind, EditKind::kPoseInterpolated);
+  EXPECT_EQ(edits[0].first, 60);
+  EXPECT_EQ(edits[0].last, 69);
+  EXPECT_EQ(stats.interpolated, 10);
+  EXPECT_GE(stats.outliers, 40);
+  // Compared with the untouched take's poses: the same within noise.
+  FloatBuffer head0;
+  std::vector<SampleEdit> edits0;
+  Result<std::vector<HeadPose>> reference = RemoveHeadMotion(t.raw, *model, {}, head0, edits0);
+  ASSERT_TRUE(reference.ok());
+  const std::vector<double> errors = testing::RotationErrorsDeg({&*poses}, {&*reference});
+  EXPECT_LT(Percentile(errors, 100), 0.5);
+}
+
+TEST(RemoveHeadMotion, Errors) {
+  Result<HeadModel> model = BuildHeadModel(RawTakes(), {});
+  ASSERT_TRUE(model.ok()) << model.message();
+  devices::Take take = Session()[0].raw;
+  take.layout.names[static_cast<size_t>(*take.layout.Find(model->rigid[0]))] = "OTHER";
+  FloatBuffer head;
+  std::vector<SampleEdit> edits;
+  Result<std::vector<HeadPose>> missing = RemoveHeadMotion(take, *model, {}, head, edits);
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.message().find(model->rigid[0]), std::string::npos) << missing.message();
+  devices::Take blind = Session()[0].raw;
+  for (float& v : blind.xyz) v = NAN;
+  EXPECT_FALSE(RemoveHeadMotion(blind, *model, {}, head, edits).ok());
+  PoseFitOptions bad;
+  bad.min_markers = 2;
+  EXPECT_FALSE(RemoveHeadMotion(Session()[0].raw, *model, bad, head, edits).ok());
+}
+
+}  // namespace
+}  // namespace efase::ingest

@@ -1,0 +1,14 @@
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+
+namespace efase::testing {
+
+// A simulated session (sim::GenerateSession with default faults, all four emotions) of
+// `sentences` sentences and `seed`, generated once per build tree and shared by every test that
+// asks for the same one (test processes may run in parallel: it is generated beside its place and
+// renamed into it). Returns the folder holding session.json; fails the test on an error.
+std::filesystem::path CachedSession(int sentences, uint64_t seed);
+
+}  // namespace efase::testing
