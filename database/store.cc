@@ -1,1 +1,214 @@
-namespace efase::database {}  // namespace efase::database
+#include "database/store.h"
+
+#include <bit>
+#include <string>
+#include <utility>
+
+#include "database/sqlite_connection.h"
+#include "database/store_impl.h"
+#include "database/store_rows.h"
+#include "database/store_schema.h"
+
+namespace efase::database {
+
+// Blobs hold float32 and float64 values in little-endian order and are copied with memcpy.
+static_assert(std::endian::native == std::endian::little,
+              "the store's blobs are little-endian; a big-endian host needs byte swapping");
+
+std::string_view TakeStateName(TakeState state) {
+  return state == TakeState::kClean ? "clean" : "raw";
+}
+
+int64_t TakeRecord::frames() const {
+  if (raw_layout.names.empty()) return 0;
+  return static_cast<int64_t>(raw.size()) / (3 * static_cast<int64_t>(raw_layout.size()));
+}
+
+int Store::CurrentSchemaVersion() { return internal::SchemaVersion(); }
+
+namespace {
+
+constexpr int kBusyTimeoutMs = 5000;
+
+// PRAGMAs that cannot run in a transaction and hold per connection (foreign_keys, synchronous)
+// or per file (journal_mode). synchronous=FULL makes every commit durable on return, which the
+// recording API promises; WAL lets readers go on while a recording appends.
+Status ConfigureConnection(internal::Connection& db) {
+  // Frames are large blobs: 32 KiB pages (SQLite's default is 4 KiB) make inserting a long take
+  // about twice and loading it about ten times faster (measured on 3000 frames x 102 markers), at a
+  // few ms per small write. Only a new, empty file takes it; an existing one keeps its size.
+  EFASE_RETURN_IF_ERROR(db.Exec("PRAGMA page_size = 32768"));
+  {
+    internal::Query q = db.Prepare("PRAGMA journal_mode = WAL");
+    if (!q.Next()) {
+      return q.status().ok() ? Status::Error(db.path() + ": no journal mode") : q.status();
+    }
+    const std::string mode = q.Text(0);
+    // An in-memory database keeps its "memory" journal.
+    if (mode != "wal" && db.path() != ":memory:") {
+      return Status::Error(db.path() + ": cannot use write-ahead logging (journal mode is \"" +
+                           mode + "\"); is the file on a network or read-only file system?");
+    }
+  }
+  EFASE_RETURN_IF_ERROR(db.Exec("PRAGMA synchronous = FULL"));
+  // After a checkpoint, give back the space a big transaction grew the WAL file to.
+  EFASE_RETURN_IF_ERROR(db.Exec("PRAGMA journal_size_limit = 67108864"));
+  EFASE_RETURN_IF_ERROR(db.Exec("PRAGMA foreign_keys = ON"));
+  internal::Query q = db.Prepare("PRAGMA foreign_keys");
+  if (!q.Next() || q.Int(0) != 1) {
+    return q.status().ok() ? Status::Error(db.path() + ": SQLite without foreign key support")
+                           : q.status();
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<std::unique_ptr<Store>> Store::Open(const std::string& path) {
+  if (path.empty()) return Status::Error("empty database path");
+  Result<std::unique_ptr<internal::Connection>> db =
+      internal::Connection::Open(path, kBusyTimeoutMs);
+  if (!db.ok()) return db.status();
+  // Check before the journal mode changes anything in a file that is not ours.
+  const Result<int> found = internal::CheckSchema(**db);
+  if (!found.ok()) return found.status();
+  EFASE_RETURN_IF_ERROR(ConfigureConnection(**db));
+  const Result<int> version = internal::MigrateSchema(**db);
+  if (!version.ok()) return version.status();
+  return std::unique_ptr<Store>(new internal::SqliteStore(std::move(*db), *version));
+}
+
+}  // namespace efase::database
+
+namespace efase::database::internal {
+
+Result<std::string> SqliteStore::IntegrityCheck() {
+  std::lock_guard lock(mutex_);
+  std::string report;
+  Query q = db_->Prepare("PRAGMA integrity_check");
+  while (q.Next()) {
+    if (!report.empty()) report += '\n';
+    report += q.Text(0);
+  }
+  EFASE_RETURN_IF_ERROR(q.status());
+  // Rows whose parent is gone: integrity_check does not look at foreign keys.
+  Query fk = db_->Prepare("PRAGMA foreign_key_check");
+  bool first_violation = true;
+  while (fk.Next()) {
+    if (first_violation && report == "ok") report.clear();
+    first_violation = false;
+    if (!report.empty()) report += '\n';
+    // WITHOUT ROWID tables report no rowid.
+    const std::string row = fk.IsNull(1) ? "a row" : "row " + std::to_string(fk.Int(1));
+    report += fk.Text(0) + " " + row + ": no parent row in " + fk.Text(2);
+  }
+  EFASE_RETURN_IF_ERROR(fk.status());
+  return report;
+}
+
+Result<std::optional<devices::MarkerLayout>> SqliteStore::LayoutLocked() {
+  Query q = db_->Prepare("SELECT idx, name, role FROM database_layout ORDER BY idx");
+  Result<devices::MarkerLayout> layout = ReadMarkers(q, db_->path() + ": database layout");
+  if (!layout.ok()) return layout.status();
+  if (layout->names.empty()) return std::optional<devices::MarkerLayout>();
+  return std::optional<devices::MarkerLayout>(std::move(*layout));
+}
+
+Result<std::optional<devices::MarkerLayout>> SqliteStore::Layout() {
+  std::lock_guard lock(mutex_);
+  return LayoutLocked();
+}
+
+namespace {
+
+std::string DescribeMarker(const devices::MarkerLayout& layout, int i) {
+  return "\"" + layout.names[i] + "\" (" + std::string(devices::MarkerRoleName(layout.role(i))) +
+         ")";
+}
+
+// Ok when `given` is `stored`; otherwise names the first marker where they differ. Roles
+// compare through MarkerLayout::role, so "no roles" equals "all unknown".
+Status CompareLayouts(const devices::MarkerLayout& stored, const devices::MarkerLayout& given) {
+  const int common = std::min(stored.size(), given.size());
+  for (int i = 0; i < common; ++i) {
+    if (stored.names[i] != given.names[i] || stored.role(i) != given.role(i)) {
+      return Status::Error("the database layout differs at marker " + std::to_string(i) + ": " +
+                           DescribeMarker(stored, i) + " in the database, " +
+                           DescribeMarker(given, i) + " given");
+    }
+  }
+  if (stored.size() == given.size()) return Status::Ok();
+  const std::string sizes = "the database layout has " + std::to_string(stored.size()) +
+                            " markers, the given one " + std::to_string(given.size());
+  if (given.size() > stored.size()) {
+    return Status::Error(sizes + ": marker " + std::to_string(common) + " " +
+                         DescribeMarker(given, common) + " is extra");
+  }
+  return Status::Error(sizes + ": marker " + std::to_string(common) + " " +
+                       DescribeMarker(stored, common) + " is missing");
+}
+
+}  // namespace
+
+Status SqliteStore::SetLayout(const devices::MarkerLayout& layout) {
+  if (layout.names.empty()) return Status::Error("the database layout needs at least one marker");
+  EFASE_RETURN_IF_ERROR(CheckLayout(layout, "database layout"));
+  std::lock_guard lock(mutex_);
+  Transaction txn(*db_);
+  EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kWrite));
+  const Result<std::optional<devices::MarkerLayout>> stored = LayoutLocked();
+  if (!stored.ok()) return stored.status();
+  if (stored->has_value()) return CompareLayouts(**stored, layout);
+  EFASE_RETURN_IF_ERROR(InsertMarkers(layout, 1, [&] {
+    return db_->Prepare("INSERT INTO database_layout (idx, name, role) VALUES (?1, ?2, ?3)");
+  }));
+  return txn.Commit();
+}
+
+Result<std::optional<std::string>> SqliteStore::GetSetting(const std::string& key) {
+  std::lock_guard lock(mutex_);
+  Query q = db_->Prepare("SELECT value FROM settings WHERE key = ?1");
+  q.BindText(1, key);
+  if (q.Next()) return std::optional<std::string>(q.Text(0));
+  EFASE_RETURN_IF_ERROR(q.status());
+  return std::optional<std::string>();
+}
+
+Status SqliteStore::PutSetting(const std::string& key, const std::string& value) {
+  if (key.empty()) return Status::Error("a setting needs a key");
+  std::lock_guard lock(mutex_);
+  Query q = db_->Prepare(
+      "INSERT INTO settings (key, value) VALUES (?1, ?2) "
+      "ON CONFLICT (key) DO UPDATE SET value = excluded.value");
+  q.BindText(1, key).BindText(2, value);
+  return q.Run().WithContext("setting \"" + key + "\"");
+}
+
+Result<std::optional<std::string>> SqliteStore::FindByHashLocked(const std::string& content_hash) {
+  if (content_hash.empty()) return std::optional<std::string>();
+  Query q = db_->Prepare("SELECT id FROM takes WHERE content_hash = ?1");
+  q.BindText(1, content_hash);
+  if (q.Next()) return std::optional<std::string>(q.Text(0));
+  EFASE_RETURN_IF_ERROR(q.status());
+  return std::optional<std::string>();
+}
+
+Result<std::optional<std::string>> SqliteStore::FindByHash(const std::string& content_hash) {
+  std::lock_guard lock(mutex_);
+  return FindByHashLocked(content_hash);
+}
+
+Result<bool> SqliteStore::HasTakeLocked(const std::string& id) {
+  Query q = db_->Prepare("SELECT 1 FROM takes WHERE id = ?1");
+  q.BindText(1, id);
+  if (q.Next()) return true;
+  EFASE_RETURN_IF_ERROR(q.status());
+  return false;
+}
+
+Result<bool> SqliteStore::HasTake(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  return HasTakeLocked(id);
+}
+
+}  // namespace efase::database::internal

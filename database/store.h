@@ -6,7 +6,10 @@
 // attached files (audio, the stage's alignment) and a log of what was done to them.
 //
 // Every write is one transaction: a process killed at any moment leaves the database as it was
-// before the write or with all of it. SQLite itself is private to store.cc.
+// before the write or with all of it. SQLite itself is private to the store's .cc files.
+//
+// A Store is thread-safe (its calls are serialized), and several Stores, in one process or in
+// several, may open the same file: writers wait for each other up to 5 s, readers never wait.
 
 #include <array>
 #include <cstdint>
@@ -74,7 +77,8 @@ struct TakeSummary {
   std::string created;                   // ISO 8601 UTC
 };
 
-// Which parts LoadTake reads (frames are large).
+// Which parts LoadTake reads (frames are large). Metadata, the raw layout, edits and the log are
+// always read. A record read without `raw` has frames() == 0; TakeSummary::frames has the count.
 struct LoadParts {
   bool raw = true;
   bool clean = true;
@@ -111,7 +115,8 @@ class Store {
   virtual int schema_version() const = 0;
   // The path the store was opened with.
   virtual const std::string& path() const = 0;
-  // PRAGMA integrity_check: "ok", or the problems it found (one per line).
+  // PRAGMA integrity_check, then PRAGMA foreign_key_check: "ok", or the problems they found (one
+  // per line).
   virtual Result<std::string> IntegrityCheck() = 0;
 
   // The database layout: the markers every clean take has, in order; nullopt until set. Set

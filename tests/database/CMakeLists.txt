@@ -1,1 +1,16 @@
-efase_add_test(database SOURCES store_test.cc DEPS efase::database)
+find_package(SQLite3 REQUIRED)
+
+# Writes to a store until the kill test kills it.
+add_executable(store_crash_writer store_crash_writer.cc)
+target_link_libraries(store_crash_writer PRIVATE efase::database)
+
+efase_add_test(database
+  SOURCES
+    store_test.cc
+    store_recordings_test.cc
+    store_crash_test.cc
+  DEPS efase::database SQLite::SQLite3
+)
+target_compile_definitions(database_test
+                           PRIVATE EFASE_STORE_CRASH_WRITER="$<TARGET_FILE:store_crash_writer>")
+add_dependencies(database_test store_crash_writer)

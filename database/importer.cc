@@ -1,0 +1,534 @@
+#include "database/importer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <map>
+#include <set>
+
+#include <nlohmann/json.hpp>
+
+#include "base/sha256.h"
+#include "devices/motion_file.h"
+
+namespace efase::database {
+namespace {
+
+namespace fs = std::filesystem;
+using ingest::HeadModel;
+
+constexpr const char* kHeadModelKey = "head_model";
+// Takes kept from the check pass to choose the layout and the head model (enough frames for both
+// without holding a whole session in memory).
+constexpr size_t kModelTakes = 60;
+
+double Now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+std::string Lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+bool IsMotionFile(const fs::path& p) {
+  const std::string ext = Lower(p.extension().string());
+  return ext == ".c3d" || ext == ".trc";
+}
+
+Result<std::vector<uint8_t>> ReadBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Status::Error(path + ": cannot open");
+  std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)),
+                             std::istreambuf_iterator<char>());
+  if (in.bad()) return Status::Error(path + ": read error");
+  return bytes;
+}
+
+// Reads a motion file into millimetres and checks what the store and cleaning rely on.
+Result<devices::Take> ReadTake(const std::string& path) {
+  Result<devices::Take> take = devices::ReadMotionFile(path);
+  if (!take.ok()) return take.status().WithContext(path);
+  EFASE_RETURN_IF_ERROR(devices::ConvertToMillimetres(*take).WithContext(path));
+  EFASE_RETURN_IF_ERROR(devices::Validate(*take).WithContext(path));
+  if (take->markers() == 0) return Status::Error(path + ": the file has no markers");
+  if (take->frames() == 0) return Status::Error(path + ": the take has no frames");
+  if (!(take->meta.rate_hz > 0)) return Status::Error(path + ": the file gives no frame rate");
+  return take;
+}
+
+// Tags from the item over what the file says.
+void ApplyTags(const ImportItem& item, const ImportOptions& o, devices::Take& take) {
+  devices::TakeMetadata& m = take.meta;
+  const devices::TakeMetadata& t = item.tags;
+  m.id = t.id.empty() ? fs::path(item.motion_path).stem().string() : t.id;
+  if (!t.sentence_id.empty()) m.sentence_id = t.sentence_id;
+  if (!t.text.empty()) m.text = t.text;
+  if (t.emotion) m.emotion = t.emotion;
+  if (!t.actor.empty()) m.actor = t.actor;
+  if (!t.session.empty()) m.session = t.session;
+  if (m.actor.empty()) m.actor = o.actor;
+  if (m.session.empty()) m.session = o.session;
+  m.source_path = item.motion_path;
+}
+
+std::string CleanSummary(const ingest::CleanStats& s) {
+  char line[512];
+  std::snprintf(line,
+                sizeof line,
+                "%lld frames; head pose fitted to rigid markers (RMS %.3f mm, %lld frames "
+                "interpolated, %lld rigid samples discounted); %lld swaps repaired; %lld spike "
+                "samples removed; %lld samples filled by spline, %lld from neighbours; %lld left "
+                "missing",
+                static_cast<long long>(s.frames),
+                s.pose_rms_mm,
+                static_cast<long long>(s.pose_interpolated),
+                static_cast<long long>(s.rigid_outliers),
+                static_cast<long long>(s.swaps_repaired),
+                static_cast<long long>(s.spike_samples),
+                static_cast<long long>(s.spline_samples),
+                static_cast<long long>(s.neighbour_samples),
+                static_cast<long long>(s.excluded_samples));
+  return line;
+}
+
+// The database layout and head model: stored ones, or chosen now from `sample` and stored.
+Status EnsureModel(Store& store,
+                   const std::vector<const devices::Take*>& sample,
+                   const ImportOptions& o,
+                   ImportReport& report) {
+  Result<std::optional<devices::MarkerLayout>> layout = store.Layout();
+  if (!layout.ok()) return layout.status();
+  Result<std::optional<std::string>> model_json = store.GetSetting(kHeadModelKey);
+  if (!model_json.ok()) return model_json.status();
+  if (layout->has_value() && model_json->has_value()) {
+    Result<HeadModel> model = HeadModel::FromJson(**model_json);
+    if (!model.ok()) return model.status().WithContext(store.path());
+    report.layout = **layout;
+    report.head_model = std::move(*model);
+    return Status::Ok();
+  }
+  Result<HeadModel> model = ingest::BuildHeadModel(sample, o.head);
+  if (!model.ok()) return model.status();
+  ingest::MarkerSelectionOptions select = o.markers;
+  select.always_keep.insert(select.always_keep.end(), model->rigid.begin(), model->rigid.end());
+  Result<ingest::MarkerSelection> chosen = ingest::SelectMarkers(sample, select);
+  if (!chosen.ok()) return chosen.status();
+  EFASE_RETURN_IF_ERROR(store.SetLayout(chosen->layout));
+  EFASE_RETURN_IF_ERROR(store.PutSetting(kHeadModelKey, model->ToJson()));
+  report.created_layout = true;
+  report.markers = chosen->markers;
+  report.layout = chosen->layout;
+  report.head_model = std::move(*model);
+  return Status::Ok();
+}
+
+// Checks that a take can be cleaned into the stored layout with the stored model.
+Status CheckAgainstModel(const devices::Take& take,
+                         const devices::MarkerLayout& layout,
+                         const HeadModel& model) {
+  Result<std::vector<int>> mapped = ingest::MapLayout(layout, take);
+  if (!mapped.ok()) return mapped.status();
+  for (const std::string& name : model.rigid) {
+    if (!take.layout.Find(name)) {
+      return Status::Error("rigid marker \"" + name + "\" of the head model is not in the take");
+    }
+  }
+  return Status::Ok();
+}
+
+// Cleans a take and makes its record.
+Result<TakeRecord> MakeRecord(devices::Take take,
+                              const std::string& hash,
+                              const ImportReport& model,
+                              const ImportOptions& o,
+                              ingest::CleanScratch& scratch,
+                              ingest::CleanStats& stats) {
+  Result<ingest::CleanTake> clean =
+      ingest::Clean(take, model.layout, model.head_model, o.clean, &scratch);
+  if (!clean.ok()) return clean.status();
+  TakeRecord r;
+  r.meta = take.meta;
+  r.content_hash = hash;
+  r.state = TakeState::kClean;
+  r.first_frame = take.first_frame;
+  r.raw_layout = take.layout;
+  r.raw = std::move(take.xyz);
+  r.clean = std::move(clean->clean);
+  r.poses = std::move(clean->poses);
+  r.edits = std::move(clean->edits);
+  stats = clean->stats;
+  r.log.push_back({"", "clean", CleanSummary(stats)});
+  return r;
+}
+
+}  // namespace
+
+Result<std::vector<ImportItem>> ItemsFromSession(const std::string& session_json) {
+  std::ifstream in(session_json);
+  if (!in) return Status::Error(session_json + ": cannot open");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    return Status::Error(session_json + ": not valid JSON (" + e.what() + ")");
+  }
+  const fs::path dir = fs::path(session_json).parent_path();
+  std::vector<ImportItem> items;
+  std::vector<std::string> missing;
+  try {
+    const nlohmann::json& takes = j.at("takes");
+    if (!takes.is_array()) return Status::Error(session_json + ": \"takes\" is not a list");
+    for (const nlohmann::json& t : takes) {
+      ImportItem item;
+      item.tags.id = t.at("id").get<std::string>();
+      item.tags.sentence_id = t.value("sentence", "");
+      item.tags.text = t.value("text", "");
+      if (t.contains("emotion")) {
+        Result<devices::Emotion> e = devices::ParseEmotion(t.at("emotion").get<std::string>());
+        if (!e.ok()) return e.status().WithContext(session_json + ": take " + item.tags.id);
+        item.tags.emotion = *e;
+      }
+      auto resolve = [&](const char* key, bool required, std::string& out) {
+        if (!t.contains(key)) {
+          if (required) missing.push_back(item.tags.id + " has no \"" + key + "\"");
+          return;
+        }
+        const fs::path p = dir / t.at(key).get<std::string>();
+        if (!fs::is_regular_file(p)) missing.push_back(p.string());
+        out = p.string();
+      };
+      resolve("c3d", true, item.motion_path);
+      resolve("wav", false, item.audio_path);
+      resolve("lab", false, item.alignment_path);
+      items.push_back(std::move(item));
+    }
+  } catch (const nlohmann::json::exception& e) {
+    return Status::Error(session_json + ": " + e.what());
+  }
+  if (!missing.empty()) {
+    std::string list = missing[0];
+    for (size_t i = 1; i < std::min<size_t>(missing.size(), 5); ++i) list += ", " + missing[i];
+    if (missing.size() > 5) list += ", ...";
+    return Status::Error(session_json + ": " + std::to_string(missing.size()) +
+                         " file(s) it names are missing: " + list);
+  }
+  if (items.empty()) return Status::Error(session_json + ": the session has no takes");
+  return items;
+}
+
+Result<std::vector<ImportItem>> ItemsFromFolder(const std::string& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return Status::Error(dir + ": not a folder");
+  if (fs::is_regular_file(fs::path(dir) / "session.json")) {
+    return ItemsFromSession((fs::path(dir) / "session.json").string());
+  }
+  std::vector<fs::path> files;
+  for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
+    if (e.is_regular_file() && IsMotionFile(e.path())) files.push_back(e.path());
+  }
+  if (ec) return Status::Error(dir + ": " + ec.message());
+  std::sort(files.begin(), files.end());
+  if (files.empty()) return Status::Error(dir + ": no .c3d or .trc files in the folder");
+  std::vector<ImportItem> items;
+  for (const fs::path& p : files) {
+    ImportItem item;
+    item.motion_path = p.string();
+    fs::path wav = p, lab = p;
+    wav.replace_extension(".wav");
+    lab.replace_extension(".lab");
+    if (fs::is_regular_file(wav)) item.audio_path = wav.string();
+    if (fs::is_regular_file(lab)) item.alignment_path = lab.string();
+    items.push_back(std::move(item));
+  }
+  return items;
+}
+
+Result<std::vector<ImportItem>> ItemsFromPaths(const std::vector<std::string>& paths,
+                                               const devices::TakeMetadata& tags,
+                                               const std::string& audio_path,
+                                               const std::string& alignment_path) {
+  if (paths.empty())
+    return Status::Error("nothing to ingest: give a session.json, a folder or files");
+  std::vector<ImportItem> items;
+  int singles = 0;
+  for (const std::string& p : paths) {
+    std::error_code ec;
+    if (fs::is_directory(p, ec)) {
+      Result<std::vector<ImportItem>> more = ItemsFromFolder(p);
+      if (!more.ok()) return more.status();
+      items.insert(items.end(), more->begin(), more->end());
+    } else if (Lower(fs::path(p).extension().string()) == ".json") {
+      Result<std::vector<ImportItem>> more = ItemsFromSession(p);
+      if (!more.ok()) return more.status();
+      items.insert(items.end(), more->begin(), more->end());
+    } else {
+      if (!fs::is_regular_file(p, ec)) return Status::Error(p + ": no such file");
+      ImportItem item;
+      item.motion_path = p;
+      item.tags = tags;
+      item.audio_path = audio_path;
+      item.alignment_path = alignment_path;
+      items.push_back(std::move(item));
+      ++singles;
+    }
+  }
+  if (singles > 1 && (!tags.id.empty() || !audio_path.empty() || !alignment_path.empty())) {
+    return Status::Error("--id, --audio and --alignment name one take; " + std::to_string(singles) +
+                         " files were given");
+  }
+  if (singles == 0 && (!audio_path.empty() || !alignment_path.empty())) {
+    return Status::Error("--audio and --alignment go with a single motion file");
+  }
+  for (const std::string& extra : {audio_path, alignment_path}) {
+    if (!extra.empty() && !fs::is_regular_file(extra))
+      return Status::Error(extra + ": no such file");
+  }
+  return items;
+}
+
+Result<ImportReport> ImportTakes(Store& store,
+                                 const std::vector<ImportItem>& items,
+                                 const ImportOptions& o,
+                                 const ImportProgress& progress) {
+  EFASE_RETURN_IF_ERROR(o.clean.Check());
+  ImportReport report;
+  const double start = Now();
+  if (items.empty()) return Status::Error("nothing to ingest");
+  // Check pass: every file read and checked before anything is written.
+  Result<std::optional<devices::MarkerLayout>> stored_layout = store.Layout();
+  if (!stored_layout.ok()) return stored_layout.status();
+  Result<std::optional<std::string>> stored_model = store.GetSetting(kHeadModelKey);
+  if (!stored_model.ok()) return stored_model.status();
+  std::optional<HeadModel> model;
+  if (stored_model->has_value()) {
+    Result<HeadModel> m = HeadModel::FromJson(**stored_model);
+    if (!m.ok()) return m.status().WithContext(store.path());
+    model = std::move(*m);
+  }
+  std::vector<std::string> hashes(items.size());
+  std::vector<devices::Take> sample;
+  const size_t every = std::max<size_t>(1, (items.size() + kModelTakes - 1) / kModelTakes);
+  std::set<std::string> ids;
+  for (size_t i = 0; i < items.size(); ++i) {
+    const ImportItem& item = items[i];
+    Result<devices::Take> take = ReadTake(item.motion_path);
+    if (!take.ok()) return Status::Error(take.message() + "; nothing was written");
+    ApplyTags(item, o, *take);
+    if (!ids.insert(take->meta.id).second) {
+      return Status::Error(item.motion_path + ": take id \"" + take->meta.id +
+                           "\" is given twice; nothing was written");
+    }
+    if (stored_layout->has_value() && model) {
+      const Status fits = CheckAgainstModel(*take, **stored_layout, *model);
+      if (!fits.ok()) {
+        return Status::Error(item.motion_path + ": " + fits.message() +
+                             " (the database's layout); nothing was written");
+      }
+    }
+    for (const std::string& extra : {item.audio_path, item.alignment_path}) {
+      std::error_code ec;
+      if (!extra.empty() && !fs::is_regular_file(extra, ec)) {
+        return Status::Error(extra + ": no such file; nothing was written");
+      }
+    }
+    Result<std::string> hash = Sha256OfFile(item.motion_path);
+    if (!hash.ok()) return hash.status();
+    hashes[i] = *hash;
+    if (i % every == 0) sample.push_back(std::move(*take));
+  }
+  report.check_s = Now() - start;
+  std::vector<const devices::Take*> sample_ptrs;
+  for (const devices::Take& t : sample) sample_ptrs.push_back(&t);
+  {
+    const Status s = EnsureModel(store, sample_ptrs, o, report);
+    if (!s.ok()) return s.WithContext("choosing the database layout");
+  }
+  sample.clear();
+  // Write pass: each take cleaned and written in its own transaction.
+  ingest::CleanScratch scratch;
+  for (size_t i = 0; i < items.size(); ++i) {
+    const ImportItem& item = items[i];
+    ImportOutcome outcome;
+    outcome.path = item.motion_path;
+    auto finish = [&](ImportOutcome::What what, std::string message) {
+      outcome.what = what;
+      outcome.message = std::move(message);
+      switch (what) {
+        case ImportOutcome::What::kIngested:
+          ++report.ingested;
+          break;
+        case ImportOutcome::What::kSkipped:
+          ++report.skipped;
+          break;
+        case ImportOutcome::What::kFailed:
+          ++report.failed;
+          break;
+      }
+      report.takes.push_back(outcome);
+      if (progress) progress(static_cast<int>(i + 1), static_cast<int>(items.size()), outcome);
+    };
+    double t0 = Now();
+    Result<devices::Take> take = ReadTake(item.motion_path);
+    if (!take.ok()) {
+      finish(ImportOutcome::What::kFailed, take.message());
+      continue;
+    }
+    ApplyTags(item, o, *take);
+    outcome.id = take->meta.id;
+    Result<std::optional<std::string>> same = store.FindByHash(hashes[i]);
+    if (!same.ok()) return same.status();
+    if (same->has_value()) {
+      finish(ImportOutcome::What::kSkipped,
+             "same content as take \"" + **same + "\" already in the database; skipped");
+      continue;
+    }
+    Result<bool> used = store.HasTake(take->meta.id);
+    if (!used.ok()) return used.status();
+    if (*used) {
+      finish(ImportOutcome::What::kFailed,
+             "take id \"" + take->meta.id + "\" is already in the database with other content");
+      continue;
+    }
+    double t1 = Now();
+    report.read_s += t1 - t0;
+    Result<TakeRecord> record =
+        MakeRecord(std::move(*take), hashes[i], report, o, scratch, outcome.stats);
+    double t2 = Now();
+    report.clean_s += t2 - t1;
+    if (!record.ok()) {
+      finish(ImportOutcome::What::kFailed, record.status().WithContext(item.motion_path).message());
+      continue;
+    }
+    record->log.insert(record->log.begin(),
+                       {"", "import", "from " + item.motion_path + " (sha256 " + hashes[i] + ")"});
+    bool attachments_ok = true;
+    for (const auto& [kind, path] :
+         {std::pair<std::string, std::string>{"audio", item.audio_path},
+          std::pair<std::string, std::string>{"alignment", item.alignment_path}}) {
+      if (path.empty()) continue;
+      Result<std::vector<uint8_t>> bytes = ReadBytes(path);
+      if (!bytes.ok()) {
+        finish(ImportOutcome::What::kFailed, bytes.message());
+        attachments_ok = false;
+        break;
+      }
+      record->attachments.push_back({kind, fs::path(path).filename().string(), std::move(*bytes)});
+    }
+    if (!attachments_ok) continue;
+    const int64_t frames = record->frames();
+    const Status written = store.InsertTake(*record);
+    report.write_s += Now() - t2;
+    if (!written.ok()) {
+      finish(ImportOutcome::What::kFailed, written.message());
+      continue;
+    }
+    report.frames += frames;
+    finish(ImportOutcome::What::kIngested, "");
+  }
+  report.total_s = Now() - start;
+  return report;
+}
+
+Result<ImportOutcome> ImportRecording(Store& store, int64_t recording, const ImportOptions& o) {
+  std::vector<RecordingGap> gaps;
+  Result<devices::Take> take = store.LoadRecording(recording, &gaps);
+  if (!take.ok()) return take.status();
+  Result<std::vector<RecordingSummary>> list = store.ListRecordings();
+  if (!list.ok()) return list.status();
+  for (const RecordingSummary& r : *list) {
+    if (r.id == recording && r.state == "ingested") {
+      return Status::Error("recording " + std::to_string(recording) + " is already ingested");
+    }
+  }
+  if (take->frames() == 0) {
+    return Status::Error("recording " + std::to_string(recording) + " has no frames");
+  }
+  if (take->meta.id.empty()) take->meta.id = "rec" + std::to_string(recording);
+  if (take->meta.source_path.empty())
+    take->meta.source_path = "recording " + std::to_string(recording);
+  ImportReport model;
+  EFASE_RETURN_IF_ERROR(EnsureModel(store, {&*take}, o, model));
+  EFASE_RETURN_IF_ERROR(CheckAgainstModel(*take, model.layout, model.head_model));
+  const std::string hash = Sha256Hex(take->xyz.data(), take->xyz.size() * sizeof(float));
+  Result<std::optional<std::string>> same = store.FindByHash(hash);
+  if (!same.ok()) return same.status();
+  ImportOutcome outcome;
+  outcome.id = take->meta.id;
+  outcome.path = take->meta.source_path;
+  if (same->has_value()) {
+    outcome.what = ImportOutcome::What::kSkipped;
+    outcome.message = "same content as take \"" + **same + "\" already in the database; skipped";
+    return outcome;
+  }
+  ingest::CleanScratch scratch;
+  Result<TakeRecord> record = MakeRecord(std::move(*take), hash, model, o, scratch, outcome.stats);
+  if (!record.ok()) return record.status();
+  std::string gap_text = std::to_string(gaps.size()) + " gap(s)";
+  for (const RecordingGap& g : gaps) {
+    gap_text += "; frames " + std::to_string(g.first) + ".." +
+                std::to_string(g.first + g.frames - 1) + " missing: " + g.reason;
+  }
+  record->log.insert(
+      record->log.begin(),
+      {"", "record", "recorded live (recording " + std::to_string(recording) + "), " + gap_text});
+  EFASE_RETURN_IF_ERROR(store.InsertTake(*record));
+  EFASE_RETURN_IF_ERROR(store.SetRecordingState(recording, "ingested"));
+  outcome.what = ImportOutcome::What::kIngested;
+  return outcome;
+}
+
+Result<devices::Take> ExportTake(Store& store, const std::string& id, bool clean) {
+  LoadParts parts;
+  parts.raw = !clean;
+  parts.clean = clean;
+  parts.poses = false;
+  parts.attachments = false;
+  Result<TakeRecord> r = store.LoadTake(id, parts);
+  if (!r.ok()) return r.status();
+  devices::Take take;
+  take.meta = r->meta;
+  take.units = "mm";
+  take.first_frame = r->first_frame;
+  if (clean) {
+    if (r->state != TakeState::kClean || r->clean.empty()) {
+      return Status::Error("take \"" + id + "\" has no clean frames");
+    }
+    Result<std::optional<devices::MarkerLayout>> layout = store.Layout();
+    if (!layout.ok()) return layout.status();
+    if (!layout->has_value()) return Status::Error("the database has no layout");
+    take.layout = **layout;
+    take.xyz = std::move(r->clean);
+  } else {
+    take.layout = r->raw_layout;
+    take.xyz = std::move(r->raw);
+  }
+  return take;
+}
+
+Status WritePoseCsv(const std::string& path, const std::vector<ingest::HeadPose>& poses) {
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (f == nullptr) return Status::Error(path + ": cannot write");
+  std::fprintf(f, "frame,qw,qx,qy,qz,tx,ty,tz\n");
+  for (size_t i = 0; i < poses.size(); ++i) {
+    const ingest::HeadPose& p = poses[i];
+    std::fprintf(f,
+                 "%zu,%.9f,%.9f,%.9f,%.9f,%.4f,%.4f,%.4f\n",
+                 i,
+                 p.q[0],
+                 p.q[1],
+                 p.q[2],
+                 p.q[3],
+                 p.t[0],
+                 p.t[1],
+                 p.t[2]);
+  }
+  const bool ok = std::ferror(f) == 0;
+  if (std::fclose(f) != 0 || !ok) return Status::Error(path + ": write error");
+  return Status::Ok();
+}
+
+}  // namespace efase::database

@@ -1,0 +1,105 @@
+#pragma once
+
+// Bringing takes into the store: from a simulated session's session.json, a folder of C3D/TRC
+// files, single files with tags, or a recording. Each take is read, converted to millimetres,
+// checked, cleaned (ingest/clean.h) and written in one transaction with its raw frames, audio and
+// alignment. The first ingest into an empty database chooses the database layout (marker
+// selection) and the head model (rigid markers and their reference shape) from all its takes;
+// later ingests use the stored ones.
+
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "base/status.h"
+#include "database/store.h"
+#include "ingest/clean.h"
+#include "ingest/head_motion.h"
+#include "ingest/markers.h"
+
+namespace efase::database {
+
+// One take to import.
+struct ImportItem {
+  std::string motion_path;     // .c3d or .trc (by content)
+  devices::TakeMetadata tags;  // id, sentence, text, emotion, actor, session; id empty: the stem
+  std::string audio_path;      // .wav, optional
+  std::string alignment_path;  // the stage's phone alignment (Festival labels), optional
+};
+
+// The takes of a session.json (`efase sim session`'s format, CLI.md); paths relative to its
+// folder; ids, sentences, texts and emotions kept. Errors: unreadable or malformed JSON, a take
+// entry without its fields, a file it names that does not exist (all named in one message).
+Result<std::vector<ImportItem>> ItemsFromSession(const std::string& session_json);
+
+// Every .c3d and .trc file in `dir` (not recursive, sorted by name), each with <stem>.wav and
+// <stem>.lab beside it when present; id = stem. A folder holding session.json is read as that
+// session. Errors: not a folder, no motion files in it.
+Result<std::vector<ImportItem>> ItemsFromFolder(const std::string& dir);
+
+// Items from command-line paths: session.json files, folders, or single motion files (which get
+// `tags`; with several files, tags.id must be empty). Errors name the path.
+Result<std::vector<ImportItem>> ItemsFromPaths(const std::vector<std::string>& paths,
+                                               const devices::TakeMetadata& tags,
+                                               const std::string& audio_path,
+                                               const std::string& alignment_path);
+
+struct ImportOptions {
+  ingest::MarkerSelectionOptions markers;
+  ingest::HeadModelOptions head;
+  ingest::CleanOptions clean;
+  std::string actor;    // recorded with every take that has none
+  std::string session;  // likewise
+};
+
+// What happened to one item.
+struct ImportOutcome {
+  enum class What { kIngested, kSkipped, kFailed };
+  What what = What::kIngested;
+  std::string path;
+  std::string id;
+  std::string message;  // kSkipped/kFailed: why, one line
+  ingest::CleanStats stats;
+};
+
+struct ImportReport {
+  std::vector<ImportOutcome> takes;
+  int ingested = 0, skipped = 0, failed = 0;
+  int64_t frames = 0;                        // frames ingested
+  bool created_layout = false;               // this import chose the database layout and head model
+  std::vector<ingest::MarkerStats> markers;  // when created_layout: every marker's missing share
+  ingest::HeadModel head_model;
+  devices::MarkerLayout layout;
+  // Seconds: reading and checking every file, cleaning, writing, all of it.
+  double check_s = 0, read_s = 0, clean_s = 0, write_s = 0, total_s = 0;
+};
+
+// Progress: (items done, items in all, the last outcome).
+using ImportProgress = std::function<void(int, int, const ImportOutcome&)>;
+
+// Imports `items` into `store`. First every file is read and checked (readable, frames, a rate,
+// the database layout's markers when there is one, tags): any problem is an error naming the
+// file and nothing is written. Then each take is written in its own transaction; content already
+// in the store (same SHA-256) is skipped with a message, an id already used by other content
+// fails that take (reported, the others go on).
+Result<ImportReport> ImportTakes(Store& store,
+                                 const std::vector<ImportItem>& items,
+                                 const ImportOptions& options,
+                                 const ImportProgress& progress = {});
+
+// Turns a stopped or interrupted recording into a clean take (its gaps stay missing or are
+// filled as cleaning decides, and the log says where they were) and marks it "ingested".
+Result<ImportOutcome> ImportRecording(Store& store,
+                                      int64_t recording,
+                                      const ImportOptions& options);
+
+// A stored take as a marker take for export: `clean` selects the clean frames in the database
+// layout, otherwise the raw ones in the capture layout. Errors: no clean frames.
+Result<devices::Take> ExportTake(Store& store, const std::string& id, bool clean);
+
+// Writes poses as CSV (frame, qw, qx, qy, qz, tx, ty, tz), the format of truth.pose in CLI.md.
+Status WritePoseCsv(const std::string& path, const std::vector<ingest::HeadPose>& poses);
+
+}  // namespace efase::database

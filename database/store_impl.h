@@ -1,0 +1,90 @@
+#pragma once
+
+// Private to efase_database: the SQLite Store. Its methods are spread over store.cc (opening,
+// layout, settings, lookups), store_takes.cc and store_recordings.cc.
+
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "database/sqlite_connection.h"
+#include "database/store.h"
+
+namespace efase::database::internal {
+
+// Thread-safe: every public call holds mutex_, so a recorder thread may append frames while
+// another thread lists takes. Methods named ...Locked expect the caller to hold it.
+class SqliteStore final : public Store {
+ public:
+  SqliteStore(std::unique_ptr<Connection> db, int schema_version)
+      : db_(std::move(db)), schema_version_(schema_version) {}
+
+  int schema_version() const override { return schema_version_; }
+  const std::string& path() const override { return db_->path(); }
+  Result<std::string> IntegrityCheck() override;
+
+  Result<std::optional<devices::MarkerLayout>> Layout() override;
+  Status SetLayout(const devices::MarkerLayout& layout) override;
+  Result<std::optional<std::string>> GetSetting(const std::string& key) override;
+  Status PutSetting(const std::string& key, const std::string& value) override;
+  Result<std::optional<std::string>> FindByHash(const std::string& content_hash) override;
+  Result<bool> HasTake(const std::string& id) override;
+
+  Status InsertTake(const TakeRecord& take) override;
+  Status UpdateClean(const std::string& id,
+                     const FloatBuffer& clean,
+                     const std::vector<HeadPose>& poses,
+                     const std::vector<SampleEdit>& edits,
+                     const std::vector<LogEntry>& log) override;
+  Status DeleteTake(const std::string& id) override;
+  Result<std::vector<TakeSummary>> ListTakes() override;
+  Result<TakeRecord> LoadTake(const std::string& id, const LoadParts& parts) override;
+  Result<std::vector<LogEntry>> TakeLog(const std::string& id) override;
+  Status AppendLog(const std::string& id, const LogEntry& entry) override;
+
+  Result<int64_t> BeginRecording(const devices::TakeMetadata& meta,
+                                 const devices::MarkerLayout& layout) override;
+  Status AppendRecordingFrames(int64_t recording, const float* xyz, int64_t frames) override;
+  Status AppendRecordingGap(int64_t recording, const RecordingGap& gap) override;
+  Status SetRecordingState(int64_t recording, const std::string& state) override;
+  Result<std::vector<RecordingSummary>> ListRecordings() override;
+  Result<devices::Take> LoadRecording(int64_t recording, std::vector<RecordingGap>* gaps) override;
+
+ private:
+  // Shared by the public calls, which hold mutex_ (and a transaction where they write).
+  Result<std::optional<devices::MarkerLayout>> LayoutLocked();
+  Result<std::optional<std::string>> FindByHashLocked(const std::string& content_hash);
+  Result<bool> HasTakeLocked(const std::string& id);
+  Status InsertTakeRowsLocked(const TakeRecord& take, int database_markers);
+  Status WriteTakeFramesLocked(
+      const std::string& id, const char* stage, const float* xyz, int64_t frames, int markers);
+  Status WritePosesLocked(const std::string& id, const std::vector<HeadPose>& poses);
+  Status WriteEditsLocked(const std::string& id, const std::vector<SampleEdit>& edits);
+  Status WriteLogLocked(const std::string& id, const std::vector<LogEntry>& log);
+  // Everything of a take but its takes row and log, into `take` (meta.id and state set).
+  Status LoadTakeBodyLocked(const LoadParts& parts,
+                            int64_t frames,
+                            int raw_markers,
+                            TakeRecord& take);
+  Status ReadFramesLocked(
+      const std::string& id, const char* stage, int64_t frames, int markers, FloatBuffer& xyz);
+  Status ReadPosesLocked(const std::string& id, int64_t frames, std::vector<HeadPose>& poses);
+  Status LoadEditsLocked(TakeRecord& take);
+  Status LoadAttachmentsLocked(TakeRecord& take);
+  Result<std::vector<LogEntry>> TakeLogLocked(const std::string& id);
+  // Copies the recording's chunks into take.xyz (sized already) and adds their (first frame,
+  // frames) runs to `runs`.
+  Status ReadRecordingChunksLocked(int64_t recording,
+                                   int64_t frames,
+                                   devices::Take& take,
+                                   std::vector<std::pair<int64_t, int64_t>>& runs);
+
+  std::mutex mutex_;
+  std::unique_ptr<Connection> db_;
+  const int schema_version_;
+};
+
+}  // namespace efase::database::internal

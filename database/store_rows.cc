@@ -1,0 +1,154 @@
+#include "database/store_rows.h"
+
+#include <cstring>
+#include <ctime>
+#include <unordered_map>
+
+namespace efase::database::internal {
+
+std::string NowUtc() {
+  const std::time_t now = std::time(nullptr);
+  std::tm utc{};
+  gmtime_r(&now, &utc);
+  char text[32];
+  std::strftime(text, sizeof(text), "%Y-%m-%dT%H:%M:%SZ", &utc);
+  return text;
+}
+
+Result<devices::MarkerRole> ParseMarkerRole(std::string_view name) {
+  using devices::MarkerRole;
+  for (MarkerRole role :
+       {MarkerRole::kUnknown, MarkerRole::kFace, MarkerRole::kRigid, MarkerRole::kUnreliable}) {
+    if (name == devices::MarkerRoleName(role)) return role;
+  }
+  return Status::Error("unknown marker role \"" + std::string(name) +
+                       "\" (expected unknown, face, rigid or unreliable)");
+}
+
+void BindMetadata(Query& q, int first, const devices::TakeMetadata& meta) {
+  q.BindText(first, meta.sentence_id).BindText(first + 1, meta.text);
+  if (meta.emotion) {
+    q.BindText(first + 2, devices::EmotionName(*meta.emotion));
+  } else {
+    q.BindNull(first + 2);
+  }
+  q.BindText(first + 3, meta.actor)
+      .BindText(first + 4, meta.session)
+      .BindDouble(first + 5, meta.rate_hz)
+      .BindText(first + 6, meta.start_time)
+      .BindText(first + 7, meta.source_path);
+}
+
+Status ReadMetadata(const Query& q,
+                    int first,
+                    const std::string& what,
+                    devices::TakeMetadata& meta) {
+  meta.sentence_id = q.Text(first);
+  meta.text = q.Text(first + 1);
+  meta.emotion.reset();
+  if (!q.IsNull(first + 2)) {
+    const Result<devices::Emotion> emotion = devices::ParseEmotion(q.Text(first + 2));
+    if (!emotion.ok()) return emotion.status().WithContext(what);
+    meta.emotion = *emotion;
+  }
+  meta.actor = q.Text(first + 3);
+  meta.session = q.Text(first + 4);
+  meta.rate_hz = q.Double(first + 5);
+  meta.start_time = q.Text(first + 6);
+  meta.source_path = q.Text(first + 7);
+  return Status::Ok();
+}
+
+Status CheckLayout(const devices::MarkerLayout& layout, const std::string& what) {
+  if (!layout.roles.empty() && layout.roles.size() != layout.names.size()) {
+    return Status::Error(what + ": " + std::to_string(layout.roles.size()) + " roles for " +
+                         std::to_string(layout.names.size()) + " markers");
+  }
+  std::unordered_map<std::string_view, int> seen;
+  for (int i = 0; i < layout.size(); ++i) {
+    const std::string& name = layout.names[i];
+    if (name.empty()) return Status::Error(what + ": marker " + std::to_string(i) + " has no name");
+    const auto [it, inserted] = seen.emplace(name, i);
+    if (!inserted) {
+      return Status::Error(what + ": marker name \"" + name + "\" appears twice (markers " +
+                           std::to_string(it->second) + " and " + std::to_string(i) + ")");
+    }
+  }
+  return Status::Ok();
+}
+
+Result<devices::MarkerLayout> ReadMarkers(Query& q, const std::string& what) {
+  devices::MarkerLayout layout;
+  int with_role = 0;
+  while (q.Next()) {
+    const int64_t idx = q.Int(0);
+    if (idx != layout.size()) {
+      return Status::Error(what + ": marker " + std::to_string(layout.size()) +
+                           " is missing (found marker " + std::to_string(idx) + ")");
+    }
+    layout.names.push_back(q.Text(1));
+    if (q.IsNull(2)) {
+      layout.roles.push_back(devices::MarkerRole::kUnknown);
+      continue;
+    }
+    const Result<devices::MarkerRole> role = ParseMarkerRole(q.Text(2));
+    if (!role.ok()) return role.status().WithContext(what);
+    layout.roles.push_back(*role);
+    ++with_role;
+  }
+  EFASE_RETURN_IF_ERROR(q.status());
+  if (with_role == 0) {
+    layout.roles.clear();
+  } else if (with_role != layout.size()) {
+    return Status::Error(what + ": " + std::to_string(with_role) + " of " +
+                         std::to_string(layout.size()) + " markers have a role");
+  }
+  return layout;
+}
+
+Status ReadChunks(
+    Query& q, int64_t frames, size_t bytes_per_frame, void* out, const std::string& what) {
+  int64_t chunk = 0;
+  int64_t next_frame = 0;
+  while (q.Next()) {
+    const std::string where = what + ", chunk " + std::to_string(chunk);
+    if (q.Int(0) != chunk) {
+      return Status::Error(where + " is missing (found chunk " + std::to_string(q.Int(0)) + ")");
+    }
+    const int64_t first = q.Int(1);
+    const int64_t count = q.Int(2);
+    if (first != next_frame || count <= 0 || count > frames - next_frame) {
+      return Status::Error(where + " holds frames " + std::to_string(first) + " to " +
+                           std::to_string(first + count - 1) + ", expected a run from frame " +
+                           std::to_string(next_frame) + " within " + std::to_string(frames) +
+                           " frames");
+    }
+    const std::span<const uint8_t> blob = q.Blob(3);
+    const size_t expected = static_cast<size_t>(count) * bytes_per_frame;
+    if (blob.size() != expected) {
+      return Status::Error(where + " has " + std::to_string(blob.size()) + " bytes, expected " +
+                           std::to_string(expected) + " (" + std::to_string(count) + " frames)");
+    }
+    if (expected > 0) {
+      std::memcpy(static_cast<uint8_t*>(out) + static_cast<size_t>(first) * bytes_per_frame,
+                  blob.data(),
+                  expected);
+    }
+    next_frame += count;
+    ++chunk;
+  }
+  EFASE_RETURN_IF_ERROR(q.status());
+  if (next_frame != frames) {
+    return Status::Error(what + ": chunks hold " + std::to_string(next_frame) +
+                         " frames, expected " + std::to_string(frames));
+  }
+  return Status::Ok();
+}
+
+std::string TakeName(const std::string& id) { return "take \"" + id + "\""; }
+
+Status NoSuchTake(const std::string& id) {
+  return Status::Error("no take \"" + id + "\" in the database");
+}
+
+}  // namespace efase::database::internal

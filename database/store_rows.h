@@ -1,0 +1,82 @@
+#pragma once
+
+// Private to efase_database: how the store's structs become rows and blobs, shared by the take
+// and recording code.
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+#include "base/status.h"
+#include "database/sqlite_connection.h"
+#include "devices/take.h"
+
+namespace efase::database::internal {
+
+// Frames per row of take_frames, take_poses and recording_frames.
+inline constexpr int64_t kChunkFrames = 1200;
+// Bytes of one frame of `markers` markers in a frames blob (float32 x y z).
+inline constexpr size_t FrameBytes(int64_t markers) {
+  return static_cast<size_t>(markers) * 3 * sizeof(float);
+}
+// float64 values per frame in a poses blob: qw qx qy qz tx ty tz.
+inline constexpr int kPoseValues = 7;
+
+// The current time, ISO 8601 UTC to the second: "2026-12-13T10:15:00Z".
+std::string NowUtc();
+
+// "unknown", "face", "rigid", "unreliable" back to the role; an error names the text otherwise.
+Result<devices::MarkerRole> ParseMarkerRole(std::string_view name);
+
+// The TakeMetadata columns but id, in the order of kMetadataColumns (takes and recordings have
+// them alike).
+inline constexpr const char* kMetadataColumns =
+    "sentence_id, text, emotion, actor, session, rate_hz, start_time, source_path";
+inline constexpr int kMetadataColumnCount = 8;
+// Binds them to parameters first .. first + 7.
+void BindMetadata(Query& q, int first, const devices::TakeMetadata& meta);
+// Reads them from columns first .. first + 7 into `meta` (id untouched); `what` names the row
+// in errors (an unknown emotion).
+Status ReadMetadata(const Query& q,
+                    int first,
+                    const std::string& what,
+                    devices::TakeMetadata& meta);
+
+// Names non-empty and unique, roles empty or one per marker; `what` starts the message.
+Status CheckLayout(const devices::MarkerLayout& layout, const std::string& what);
+
+// Inserts the markers of `layout` with `q_for_marker(i)`, a Query whose parameters `first`,
+// `first` + 1, `first` + 2 take idx, name and role (NULL when the layout has no roles); the
+// owner's parameters before them are bound by the caller.
+template <typename MakeQuery>
+Status InsertMarkers(const devices::MarkerLayout& layout, int first, MakeQuery q_for_marker) {
+  for (int i = 0; i < layout.size(); ++i) {
+    Query q = q_for_marker();
+    q.BindInt(first, i).BindText(first + 1, layout.names[i]);
+    if (layout.roles.empty()) {
+      q.BindNull(first + 2);
+    } else {
+      q.BindText(first + 2, devices::MarkerRoleName(layout.roles[i]));
+    }
+    EFASE_RETURN_IF_ERROR(q.Run());
+  }
+  return Status::Ok();
+}
+
+// Reads a layout from `q`, whose rows are (idx, name, role) ordered by idx. `what` names the
+// owner in errors (gaps in idx, a role for some markers only, an unknown role).
+Result<devices::MarkerLayout> ReadMarkers(Query& q, const std::string& what);
+
+// Copies chunk rows into `out` (frames × bytes_per_frame bytes): `q`'s rows are (chunk,
+// first_frame, frames, data) ordered by chunk, and must tile frames 0 .. frames - 1 exactly, each
+// blob frames × bytes_per_frame bytes. `what` names the rows in errors ("take \"x\" raw frames").
+Status ReadChunks(
+    Query& q, int64_t frames, size_t bytes_per_frame, void* out, const std::string& what);
+
+// `take "s001_happy"`, for messages.
+std::string TakeName(const std::string& id);
+// `no take "s001_happy" in the database`.
+Status NoSuchTake(const std::string& id);
+
+}  // namespace efase::database::internal

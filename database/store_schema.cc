@@ -1,0 +1,249 @@
+#include "database/store_schema.h"
+
+#include <cstdint>
+#include <span>
+#include <string>
+
+namespace efase::database::internal {
+namespace {
+
+// PRAGMA application_id of an efase database: "EFAS" in ASCII. The file header keeps it (offset
+// 68), so other tools (`file`, the sqlite3 shell) can tell our files from other SQLite files.
+constexpr int64_t kApplicationId = 0x45464153;
+
+// Version 1, the initial schema. Conventions:
+// - Frames are float32 little-endian blobs, frame after frame, x y z of marker 0, then marker 1,
+//   ...; a missing sample is NaN. They are split into chunks of at most 1200 frames (about
+//   1.5 MB for 100 markers): a long take stays far below SQLite's blob limit, and no row holds a
+//   single sample.
+// - Poses are float64 little-endian blobs, 7 per frame: qw qx qy qz (unit quaternion,
+//   world_from_head) and tx ty tz (mm), in chunks like the frames.
+// - first_frame of a chunk, an edit or a gap is a 0-based frame index in its take or recording;
+//   takes.first_frame is the source's own number of frame 0.
+// - Empty strings are stored as they are, except the optional ones: NULL for a take without a
+//   content hash (so that UNIQUE ignores it), a take without emotion, and a layout without roles.
+// - Timestamps are ISO 8601 UTC text ("2026-12-13T10:15:00Z").
+constexpr const char* kSchemaV1 = R"sql(
+CREATE TABLE takes (
+  id TEXT PRIMARY KEY NOT NULL,
+  sentence_id TEXT NOT NULL,
+  text TEXT NOT NULL,
+  emotion TEXT,
+  actor TEXT NOT NULL,
+  session TEXT NOT NULL,
+  rate_hz REAL NOT NULL,
+  start_time TEXT NOT NULL,
+  source_path TEXT NOT NULL,
+  content_hash TEXT UNIQUE,
+  state TEXT NOT NULL CHECK (state IN ('raw', 'clean')),
+  first_frame INTEGER NOT NULL,
+  frames INTEGER NOT NULL CHECK (frames >= 0),
+  raw_markers INTEGER NOT NULL CHECK (raw_markers >= 0),
+  created TEXT NOT NULL
+) STRICT;
+CREATE INDEX takes_by_created ON takes (created, id);
+
+CREATE TABLE take_markers (
+  take_id TEXT NOT NULL REFERENCES takes (id) ON DELETE CASCADE,
+  idx INTEGER NOT NULL,
+  name TEXT NOT NULL,
+  role TEXT,
+  PRIMARY KEY (take_id, idx),
+  UNIQUE (take_id, name)
+) STRICT, WITHOUT ROWID;
+
+CREATE TABLE take_frames (
+  take_id TEXT NOT NULL REFERENCES takes (id) ON DELETE CASCADE,
+  stage TEXT NOT NULL CHECK (stage IN ('raw', 'clean')),
+  chunk INTEGER NOT NULL,
+  first_frame INTEGER NOT NULL,
+  frames INTEGER NOT NULL CHECK (frames > 0),
+  data BLOB NOT NULL,
+  PRIMARY KEY (take_id, stage, chunk)
+) STRICT;
+
+CREATE TABLE take_poses (
+  take_id TEXT NOT NULL REFERENCES takes (id) ON DELETE CASCADE,
+  chunk INTEGER NOT NULL,
+  first_frame INTEGER NOT NULL,
+  frames INTEGER NOT NULL CHECK (frames > 0),
+  data BLOB NOT NULL,
+  PRIMARY KEY (take_id, chunk)
+) STRICT;
+
+CREATE TABLE take_edits (
+  take_id TEXT NOT NULL REFERENCES takes (id) ON DELETE CASCADE,
+  idx INTEGER NOT NULL,
+  kind TEXT NOT NULL,
+  marker INTEGER NOT NULL,
+  other_marker INTEGER NOT NULL,
+  first_frame INTEGER NOT NULL,
+  last_frame INTEGER NOT NULL,
+  PRIMARY KEY (take_id, idx)
+) STRICT, WITHOUT ROWID;
+
+CREATE TABLE take_attachments (
+  take_id TEXT NOT NULL REFERENCES takes (id) ON DELETE CASCADE,
+  kind TEXT NOT NULL,
+  name TEXT NOT NULL,
+  data BLOB NOT NULL,
+  UNIQUE (take_id, kind)
+) STRICT;
+
+CREATE TABLE take_log (
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  take_id TEXT NOT NULL REFERENCES takes (id) ON DELETE CASCADE,
+  time TEXT NOT NULL,
+  step TEXT NOT NULL,
+  message TEXT NOT NULL
+) STRICT;
+CREATE INDEX take_log_by_take ON take_log (take_id, id);
+
+CREATE TABLE database_layout (
+  idx INTEGER PRIMARY KEY,
+  name TEXT NOT NULL UNIQUE,
+  role TEXT
+) STRICT;
+
+CREATE TABLE settings (
+  key TEXT PRIMARY KEY NOT NULL,
+  value TEXT NOT NULL
+) STRICT, WITHOUT ROWID;
+
+CREATE TABLE recordings (
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  take_id TEXT NOT NULL,
+  sentence_id TEXT NOT NULL,
+  text TEXT NOT NULL,
+  emotion TEXT,
+  actor TEXT NOT NULL,
+  session TEXT NOT NULL,
+  rate_hz REAL NOT NULL,
+  start_time TEXT NOT NULL,
+  source_path TEXT NOT NULL,
+  markers INTEGER NOT NULL CHECK (markers > 0),
+  state TEXT NOT NULL,
+  frames INTEGER NOT NULL CHECK (frames >= 0),
+  gaps INTEGER NOT NULL CHECK (gaps >= 0),
+  started TEXT NOT NULL
+) STRICT;
+
+CREATE TABLE recording_markers (
+  recording_id INTEGER NOT NULL REFERENCES recordings (id) ON DELETE CASCADE,
+  idx INTEGER NOT NULL,
+  name TEXT NOT NULL,
+  role TEXT,
+  PRIMARY KEY (recording_id, idx),
+  UNIQUE (recording_id, name)
+) STRICT, WITHOUT ROWID;
+
+-- A gap has a row here and no frames: LoadRecording fills its frames with NaN, so a lost
+-- connection of a minute costs one row, not megabytes of NaN.
+CREATE TABLE recording_frames (
+  recording_id INTEGER NOT NULL REFERENCES recordings (id) ON DELETE CASCADE,
+  first_frame INTEGER NOT NULL,
+  frames INTEGER NOT NULL CHECK (frames > 0),
+  data BLOB NOT NULL,
+  PRIMARY KEY (recording_id, first_frame)
+) STRICT;
+
+CREATE TABLE recording_gaps (
+  recording_id INTEGER NOT NULL REFERENCES recordings (id) ON DELETE CASCADE,
+  first_frame INTEGER NOT NULL,
+  frames INTEGER NOT NULL CHECK (frames > 0),
+  reason TEXT NOT NULL,
+  PRIMARY KEY (recording_id, first_frame)
+) STRICT, WITHOUT ROWID;
+)sql";
+
+// The migrations, in order: entry i takes a database from version i to version i + 1.
+//
+// How to add one:
+//   1. Write the SQL that takes the newest schema one step further (ALTER TABLE, CREATE TABLE,
+//      data moves); it runs inside a transaction, so no BEGIN/COMMIT and no PRAGMA that cannot
+//      run in one (journal_mode, foreign_keys).
+//   2. Append it here; SchemaVersion() grows by one and Store::Open migrates older files.
+//   3. Add a test that opens a file of the previous version, with rows, and reads them back.
+constexpr const char* kMigrations[] = {
+    kSchemaV1,
+};
+
+Result<int64_t> ReadPragma(Connection& db, const std::string& name) {
+  Query q = db.Prepare("PRAGMA " + name);
+  if (!q.Next()) {
+    if (!q.status().ok()) return q.status();
+    return Status::Error(db.path() + ": PRAGMA " + name + " returned no value");
+  }
+  return q.Int(0);
+}
+
+Status CheckIsOurs(Connection& db, int64_t version) {
+  const Result<int64_t> application_id = ReadPragma(db, "application_id");
+  if (!application_id.ok()) return application_id.status();
+  if (*application_id != 0 && *application_id != kApplicationId) {
+    return Status::Error(db.path() + " is not an efase database (it belongs to another program: " +
+                         "application id " + std::to_string(*application_id) + ")");
+  }
+  if (version > SchemaVersion()) {
+    return Status::Error(db.path() + " has schema version " + std::to_string(version) +
+                         ", newer than this program's version " + std::to_string(SchemaVersion()) +
+                         "; open it with a newer efase");
+  }
+  if (version == 0) {
+    // A fresh file has no schema objects; an SQLite file of another program has some.
+    Query q = db.Prepare("SELECT count(*) FROM sqlite_schema");
+    if (!q.Next()) return q.status();
+    if (q.Int(0) != 0) {
+      return Status::Error(db.path() +
+                           " is not an efase database (an SQLite file with tables but no efase "
+                           "schema version)");
+    }
+  }
+  return Status::Ok();
+}
+
+// Applies migration `index` unless another connection did it while we waited for the lock.
+Status ApplyMigration(Connection& db, int index) {
+  Transaction txn(db);
+  EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kWrite));
+  const Result<int64_t> version = ReadPragma(db, "user_version");
+  if (!version.ok()) return version.status();
+  if (*version > index) return Status::Ok();
+  EFASE_RETURN_IF_ERROR(db.Exec(kMigrations[index]));
+  if (index == 0) {
+    EFASE_RETURN_IF_ERROR(db.Exec("PRAGMA application_id = " + std::to_string(kApplicationId)));
+  }
+  EFASE_RETURN_IF_ERROR(db.Exec("PRAGMA user_version = " + std::to_string(index + 1)));
+  return txn.Commit();
+}
+
+}  // namespace
+
+int SchemaVersion() { return static_cast<int>(std::size(kMigrations)); }
+
+Result<int> CheckSchema(Connection& db) {
+  // The first read of the file: an SQLite error here (SQLITE_NOTADB) means the file is not an
+  // SQLite database at all.
+  const Result<int64_t> version = ReadPragma(db, "user_version");
+  if (!version.ok()) {
+    const std::string prefix = db.path() + ": ";
+    std::string sqlite_message = version.message();
+    if (sqlite_message.rfind(prefix, 0) == 0) sqlite_message.erase(0, prefix.size());
+    return Status::Error(db.path() + " is not an efase database: " + sqlite_message);
+  }
+  EFASE_RETURN_IF_ERROR(CheckIsOurs(db, *version));
+  return static_cast<int>(*version);
+}
+
+Result<int> MigrateSchema(Connection& db) {
+  Result<int> version = CheckSchema(db);
+  if (!version.ok()) return version.status();
+  for (int index = *version; index < SchemaVersion(); ++index) {
+    EFASE_RETURN_IF_ERROR(ApplyMigration(db, index).WithContext("migrating to schema version " +
+                                                                std::to_string(index + 1)));
+  }
+  // Another program may have migrated the file further while we waited for the lock.
+  return CheckSchema(db);
+}
+
+}  // namespace efase::database::internal

@@ -1,0 +1,40 @@
+#pragma once
+
+// What the kill test's writer (store_crash_writer) writes, so that the test can check it.
+
+#include <cstdint>
+#include <cstdio>
+#include <limits>
+#include <string>
+
+#include "base/frame_buffer.h"
+#include "devices/take.h"
+
+namespace efase::database {
+
+inline devices::MarkerLayout CrashLayout(int markers) {
+  devices::MarkerLayout layout;
+  for (int m = 0; m < markers; ++m) layout.names.push_back("C" + std::to_string(m));
+  return layout;
+}
+
+inline std::string CrashTakeId(const std::string& prefix, int n) {
+  char suffix[16];
+  std::snprintf(suffix, sizeof(suffix), "_%04d", n);
+  return prefix + suffix;
+}
+
+// Value i of take n: exact small integers in float, every 13th missing.
+inline float CrashTakeValue(int64_t n, size_t i) {
+  if (i % 13 == 6) return std::numeric_limits<float>::quiet_NaN();
+  return static_cast<float>((static_cast<int64_t>(i) + n * 7919) % 4000037);
+}
+
+inline void FillCrashTake(int64_t n, FloatBuffer& xyz) {
+  for (size_t i = 0; i < xyz.size(); ++i) xyz[i] = CrashTakeValue(n, i);
+}
+
+// Value i of a recording (counted over all its frames, gaps included).
+inline float CrashRecordingValue(int64_t i) { return static_cast<float>(i % 8000009); }
+
+}  // namespace efase::database

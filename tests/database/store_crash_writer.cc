@@ -1,0 +1,115 @@
+// A writer for the store's kill test: it writes to a store in a loop and reports on stdout each
+// write that returned, until it is killed.
+//
+//   store_crash_writer <db> takes <prefix> <frames> <markers>
+//     inserts takes "<prefix>_0000", "<prefix>_0001", ... (raw and clean), printing
+//     "inserting <id>" as it calls InsertTake and "inserted <id>" once it returned OK.
+//   store_crash_writer <db> recording <markers> <frames per append>
+//     begins a recording, prints "recording <id>", then appends frames and now and then a gap,
+//     printing "frames <end>" or "gap <first> <frames>" once each call returned OK.
+//
+// Frame values come from tests/database/store_crash_values.h, so the test can check them.
+
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "database/store.h"
+
+#include "tests/database/store_crash_values.h"
+
+namespace efase::database {
+namespace {
+
+int Fail(const std::string& message) {
+  std::fprintf(stderr, "store_crash_writer: %s\n", message.c_str());
+  return 1;
+}
+
+void Say(const std::string& line) {
+  std::fputs((line + "\n").c_str(), stdout);
+  std::fflush(stdout);
+}
+
+int WriteTakes(Store& store, const std::string& prefix, int64_t frames, int markers) {
+  if (!store.Layout()->has_value()) {
+    const Status status = store.SetLayout(CrashLayout(markers));
+    if (!status.ok()) return Fail(status.message());
+  }
+  TakeRecord take;
+  take.meta.rate_hz = 120;
+  take.raw_layout = CrashLayout(markers);
+  take.state = TakeState::kClean;
+  take.raw.resize(static_cast<size_t>(frames) * markers * 3);
+  take.clean.resize(take.raw.size());
+  take.poses.resize(static_cast<size_t>(frames));
+  for (int n = 0; n < 100000; ++n) {
+    take.meta.id = CrashTakeId(prefix, n);
+    take.content_hash = take.meta.id;
+    FillCrashTake(n, take.raw);
+    FillCrashTake(n + 1000000, take.clean);
+    for (int64_t f = 0; f < frames; ++f) take.poses[f].t = {static_cast<double>(n), 0, 0};
+    Say("inserting " + take.meta.id);
+    const Status status = store.InsertTake(take);
+    if (!status.ok()) return Fail(status.message());
+    Say("inserted " + take.meta.id);
+  }
+  return 0;
+}
+
+int WriteRecording(Store& store, int markers, int64_t batch) {
+  devices::TakeMetadata meta;
+  meta.id = "crash_recording";
+  meta.rate_hz = 120;
+  const Result<int64_t> id = store.BeginRecording(meta, CrashLayout(markers));
+  if (!id.ok()) return Fail(id.message());
+  Say("recording " + std::to_string(*id));
+  std::vector<float> xyz;
+  int64_t end = 0;
+  for (int n = 0; n < 1000000; ++n) {
+    if (n % 5 == 4) {
+      const int64_t gap = 1 + n % 3;
+      const Status status = store.AppendRecordingGap(*id, {end, gap, "test gap"});
+      if (!status.ok()) return Fail(status.message());
+      Say("gap " + std::to_string(end) + " " + std::to_string(gap));
+      end += gap;
+      continue;
+    }
+    xyz.resize(static_cast<size_t>(batch) * markers * 3);
+    for (size_t i = 0; i < xyz.size(); ++i) {
+      xyz[i] = CrashRecordingValue(end * markers * 3 + static_cast<int64_t>(i));
+    }
+    const Status status = store.AppendRecordingFrames(*id, xyz.data(), batch);
+    if (!status.ok()) return Fail(status.message());
+    end += batch;
+    Say("frames " + std::to_string(end));
+  }
+  return 0;
+}
+
+int Main(int argc, char** argv) {
+  if (argc < 3) return Fail("usage: store_crash_writer <db> takes|recording ...");
+  Result<std::unique_ptr<Store>> store = Store::Open(argv[1]);
+  if (!store.ok()) return Fail(store.message());
+  const std::string mode = argv[2];
+  if (mode == "takes" && argc == 6) {
+    return WriteTakes(**store, argv[3], std::atoll(argv[4]), std::atoi(argv[5]));
+  }
+  if (mode == "recording" && argc == 5) {
+    return WriteRecording(**store, std::atoi(argv[3]), std::atoll(argv[4]));
+  }
+  return Fail("bad arguments");
+}
+
+}  // namespace
+}  // namespace efase::database
+
+int main(int argc, char** argv) {
+  try {
+    return efase::database::Main(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "store_crash_writer: %s\n", e.what());
+    return 1;
+  }
+}
