@@ -6,12 +6,24 @@
 
 #include <CLI/CLI.hpp>
 
+#include "base/status.h"
+
 namespace efase::app {
 
 // Thrown by a command for bad input or usage: main prints "efase: <message>" and exits 2.
 struct UsageError {
   std::string message;
 };
+
+// Bad input becomes a UsageError (exit 2) with the Status's one line.
+template <typename T>
+T OrFail(Result<T> result) {
+  if (!result.ok()) throw UsageError{result.message()};
+  return std::move(result).value();
+}
+inline void OrFail(const Status& status) {
+  if (!status.ok()) throw UsageError{status.message()};
+}
 
 // One subcommand: its name, a one-line summary for `efase help`, the usage lines, and how to
 // register its flags. `setup` adds options to `command` and returns the action to run.
@@ -23,7 +35,8 @@ struct CommandSpec {
 };
 
 // The commands of each group, one file per group.
-std::vector<CommandSpec> FileCommands();  // inspect, convert
-CommandSpec SimCommand();                 // sim session, sim stream
+std::vector<CommandSpec> FileCommands();   // inspect, convert
+CommandSpec SimCommand();                  // sim session, sim stream
+std::vector<CommandSpec> StoreCommands();  // ingest, record, recordings, takes, export, pose
 
 }  // namespace efase::app

@@ -20,16 +20,6 @@ using devices::C3dReader;
 using devices::MotionFormat;
 using devices::Take;
 
-// Bad input becomes a UsageError (exit 2) with the Status's one line.
-template <typename T>
-T OrFail(Result<T> result) {
-  if (!result.ok()) throw UsageError{result.message()};
-  return std::move(result).value();
-}
-void OrFail(const Status& status) {
-  if (!status.ok()) throw UsageError{status.message()};
-}
-
 // A float as JSON with its shortest decimal form (1.5f prints 1.5, not 1.5000000000000000).
 nlohmann::json FloatJson(float v) {
   char buf[32];

@@ -18,7 +18,7 @@ using Eigen::Matrix3d;
 using Eigen::Quaterniond;
 using Eigen::Vector3d;
 
-constexpr int kMaxRigid = 32;
+constexpr int kMaxRigid = 32;  // rigid markers a head model may have
 
 bool Present(const float* p) { return !std::isnan(p[0]); }
 
@@ -49,12 +49,29 @@ bool FitWeighted(const Vector3d* p, const Vector3d* q, const double* w, int n, R
     if (w[i] <= 0) continue;
     h.noalias() += w[i] * (p[i] - pc) * (q[i] - qc).transpose();
   }
-  const Eigen::JacobiSVD<Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  const Vector3d s = svd.singularValues();
-  if (s[1] <= 1e-9 * std::max(1.0, s[0])) return false;  // collinear
-  Matrix3d d = Matrix3d::Identity();
-  if ((svd.matrixV() * svd.matrixU().transpose()).determinant() < 0) d(2, 2) = -1;
-  out.r = svd.matrixV() * d * svd.matrixU().transpose();
+  // The rotation is the orthogonal polar factor of hᵀ. When det(h) is safely positive, the
+  // scaled Newton iteration finds it in a few steps (much cheaper than an SVD); otherwise (a
+  // reflection or nearly collinear points) the SVD decides.
+  const double scale = h.norm();
+  if (h.determinant() > 1e-6 * scale * scale * scale) {
+    Matrix3d x = h.transpose();
+    for (int it = 0; it < 30; ++it) {
+      const Matrix3d inv_t = x.inverse().transpose();
+      const double g = std::sqrt(inv_t.norm() / x.norm());
+      const Matrix3d next = 0.5 * (g * x + inv_t / g);
+      const double step = (next - x).squaredNorm();
+      x = next;
+      if (step < 1e-20) break;
+    }
+    out.r = x;
+  } else {
+    const Eigen::JacobiSVD<Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    const Vector3d s = svd.singularValues();
+    if (s[1] <= 1e-9 * std::max(1.0, s[0])) return false;  // collinear
+    Matrix3d d = Matrix3d::Identity();
+    if ((svd.matrixV() * svd.matrixU().transpose()).determinant() < 0) d(2, 2) = -1;
+    out.r = svd.matrixV() * d * svd.matrixU().transpose();
+  }
   out.t = qc - out.r * pc;
   return true;
 }
@@ -109,7 +126,7 @@ bool FitRobust(const Vector3d* p,
     if (!FitWeighted(p, q, w, n, next)) break;
     const double change = (next.t - pose.t).norm() + 100.0 * (next.r - pose.r).norm();
     pose = next;
-    if (change < 1e-4) break;
+    if (change < 1e-3) break;
   }
   residuals(pose);
   if (inliers() < std::min(seen, std::max(3, seen - 2))) {
@@ -298,29 +315,83 @@ Result<HeadModel> BuildHeadModel(const std::vector<const devices::Take*>& takes,
     }
   }
   auto pair = [&](int i, int j) { return spread[static_cast<size_t>(i * m + j)]; };
-  // Greedy growth from the steadiest pair.
-  int sa = -1, sb = -1;
+  // Groups of markers that keep their distances: each grown greedily from the steadiest pair of
+  // markers not yet in a group. Several can exist (cheeks that a smile lifts together stay a
+  // rigid group too); the skull's is the one most markers belong to, with the widest extent to
+  // break ties.
   double seed = std::numeric_limits<double>::infinity();
   for (int i = 0; i < m; ++i) {
-    for (int j = i + 1; j < m; ++j) {
-      if (pair(i, j) < seed) seed = pair(i, j), sa = i, sb = j;
+    for (int j = i + 1; j < m; ++j) seed = std::min(seed, pair(i, j));
+  }
+  if (!std::isfinite(seed)) {
+    return Status::Error("head model: no two markers are seen together often enough");
+  }
+  const double limit =
+      std::min(o.max_spread_mm, std::max(o.rigid_ratio * seed, o.rigid_floor_mm));
+  std::vector<char> grouped(static_cast<size_t>(m), 0);
+  std::vector<int> set;
+  double set_extent = 0;
+  for (int group = 0; group < 16; ++group) {
+    int sa = -1, sb = -1;
+    double best_pair = limit;
+    for (int i = 0; i < m; ++i) {
+      for (int j = i + 1; j < m; ++j) {
+        if (grouped[static_cast<size_t>(i)] || grouped[static_cast<size_t>(j)]) continue;
+        if (pair(i, j) <= best_pair) best_pair = pair(i, j), sa = i, sb = j;
+      }
+    }
+    if (sa < 0) break;
+    std::vector<int> members = {sa, sb};
+    for (;;) {
+      int best = -1;
+      double best_worst = std::numeric_limits<double>::infinity();
+      for (int c = 0; c < m; ++c) {
+        if (grouped[static_cast<size_t>(c)] ||
+            std::find(members.begin(), members.end(), c) != members.end()) {
+          continue;
+        }
+        double worst = 0;
+        for (int x : members) worst = std::max(worst, pair(c, x));
+        if (worst < best_worst) best_worst = worst, best = c;
+      }
+      if (best < 0 || best_worst > limit) break;
+      members.push_back(best);
+    }
+    for (int x : members) grouped[static_cast<size_t>(x)] = 1;
+    // Extent: the largest distance between two members in the first sample that shows both.
+    double extent = 0;
+    for (int a : members) {
+      for (int b : members) {
+        for (int64_t s = 0; s < n; ++s) {
+          const float* p = at(s, a);
+          const float* q = at(s, b);
+          if (!Present(p) || !Present(q)) continue;
+          const double dx = p[0] - q[0], dy = p[1] - q[1], dz = p[2] - q[2];
+          extent = std::max(extent, std::sqrt(dx * dx + dy * dy + dz * dz));
+          break;
+        }
+      }
+    }
+    if (members.size() > set.size() || (members.size() == set.size() && extent > set_extent)) {
+      set = members;
+      set_extent = extent;
     }
   }
-  if (sa < 0) return Status::Error("head model: no two markers are seen together often enough");
-  const double limit = std::min(o.max_spread_mm, std::max(o.rigid_ratio * seed, o.rigid_floor_mm));
-  std::vector<int> set = {sa, sb};
-  if (seed > limit) set.clear();
-  while (!set.empty() && static_cast<int>(set.size()) < o.max_rigid) {
-    int best = -1;
-    double best_worst = std::numeric_limits<double>::infinity();
-    for (int c = 0; c < m; ++c) {
-      if (std::find(set.begin(), set.end(), c) != set.end()) continue;
-      double worst = 0;
-      for (int s : set) worst = std::max(worst, pair(c, s));
-      if (worst < best_worst) best_worst = worst, best = c;
+  // The group's max_rigid most often seen markers, the steadiest first among equals.
+  if (static_cast<int>(set.size()) > o.max_rigid) {
+    std::vector<std::pair<double, int>> rank;
+    for (int i : set) {
+      int64_t missing = 0;
+      for (int64_t s = 0; s < n; ++s) missing += Present(at(s, i)) ? 0 : 1;
+      double total = 0;
+      for (int j : set) total += j == i ? 0 : pair(i, j);
+      // Missing in more than 1 % of the frames counts before any spread.
+      const double often = static_cast<double>(missing) > 0.01 * static_cast<double>(n) ? 1e6 : 0;
+      rank.push_back({often + total, i});
     }
-    if (best < 0 || best_worst > limit) break;
-    set.push_back(best);
+    std::sort(rank.begin(), rank.end());
+    set.clear();
+    for (int k = 0; k < o.max_rigid; ++k) set.push_back(rank[static_cast<size_t>(k)].second);
   }
   if (static_cast<int>(set.size()) < o.min_rigid) {
     return Status::Error("head model: only " + std::to_string(set.size()) +

@@ -25,10 +25,11 @@ struct HeadModelOptions {
   int max_frames = 4000;
   // How many rigid markers to look for: at least 3 (a pose needs 3 points not on a line).
   int min_rigid = 3;
-  int max_rigid = 8;
-  // A marker joins the rigid set while its largest distance spread (robust standard deviation
-  // over the sampled frames) to the markers already in it stays within max(rigid_ratio × the
-  // spread of the seed pair, rigid_floor_mm).
+  int max_rigid = 16;
+  // Markers form a rigid group while each one's largest distance spread (robust standard
+  // deviation over the sampled frames) to the others stays within max(rigid_ratio × the spread
+  // of the steadiest pair, rigid_floor_mm). Of several groups, the one with the most markers is
+  // the skull's; its steadiest max_rigid markers are used.
   double rigid_ratio = 2.5;
   double rigid_floor_mm = 0.25;
   // ...and never beyond this: markers whose distances vary more do not move rigidly, whatever

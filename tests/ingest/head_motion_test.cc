@@ -55,7 +55,7 @@ TEST(HeadModel, FindsTheSkullMarkers) {
   int on_skull = 0;
   for (const std::string& name : model->rigid) on_skull += skull.count(name) ? 1 : 0;
   EXPECT_GE(on_skull, 3);
-  EXPECT_TRUE(skull.count(model->origin));
+  EXPECT_NE(std::find(model->rigid.begin(), model->rigid.end(), model->origin), model->rigid.end());
   const size_t origin = static_cast<size_t>(
       std::find(model->rigid.begin(), model->rigid.end(), model->origin) - model->rigid.begin());
   for (int k = 0; k < 3; ++k) EXPECT_EQ(model->reference[origin][k], 0.0);

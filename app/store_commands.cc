@@ -1,0 +1,520 @@
+// efase ingest, record, recordings, takes, export, pose: the capture technician's commands on
+// the motion database's store.
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+#include <poll.h>
+#include <unistd.h>
+
+#include "app/commands.h"
+#include "database/importer.h"
+#include "database/store.h"
+#include "database/store_recording_sink.h"
+#include "devices/motion_file.h"
+#include "ingest/recorder.h"
+
+namespace efase::app {
+namespace {
+
+using database::ImportOutcome;
+using database::Store;
+
+std::unique_ptr<Store> OpenStore(const std::string& path) {
+  if (path.empty()) throw UsageError{"--db: give the database file"};
+  return OrFail(Store::Open(path));
+}
+
+std::string Fixed(double v, int digits) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+  return buf;
+}
+
+// Tags given on the command line.
+struct TagArgs {
+  std::string id, sentence, text, emotion, actor, session;
+
+  devices::TakeMetadata Metadata() const {
+    devices::TakeMetadata m;
+    m.id = id;
+    m.sentence_id = sentence;
+    m.text = text;
+    m.actor = actor;
+    m.session = session;
+    if (!emotion.empty()) {
+      Result<devices::Emotion> e = devices::ParseEmotion(emotion);
+      if (!e.ok()) throw UsageError{"--emotion: " + e.message()};
+      m.emotion = *e;
+    }
+    return m;
+  }
+  void Add(CLI::App& cmd) {
+    cmd.add_option("--id", id);
+    cmd.add_option("--sentence", sentence);
+    cmd.add_option("--text", text);
+    cmd.add_option("--emotion", emotion);
+    cmd.add_option("--actor", actor);
+    cmd.add_option("--session", session);
+  }
+};
+
+nlohmann::json StatsJson(const ingest::CleanStats& s) {
+  return {{"frames", s.frames},
+          {"swaps_repaired", s.swaps_repaired},
+          {"spike_samples", s.spike_samples},
+          {"spline_samples", s.spline_samples},
+          {"neighbour_samples", s.neighbour_samples},
+          {"excluded_samples", s.excluded_samples},
+          {"pose_interpolated", s.pose_interpolated},
+          {"rigid_outliers", s.rigid_outliers},
+          {"pose_rms_mm", s.pose_rms_mm}};
+}
+
+const char* WhatName(ImportOutcome::What w) {
+  switch (w) {
+    case ImportOutcome::What::kIngested:
+      return "ingested";
+    case ImportOutcome::What::kSkipped:
+      return "skipped";
+    case ImportOutcome::What::kFailed:
+      return "failed";
+  }
+  return "?";
+}
+
+void PrintModel(const database::ImportReport& r) {
+  if (!r.created_layout) return;
+  std::string dropped;
+  int kept = 0;
+  for (const ingest::MarkerStats& m : r.markers) {
+    if (m.kept) {
+      ++kept;
+      continue;
+    }
+    dropped +=
+        (dropped.empty() ? "" : ", ") + m.name + " " + Fixed(100 * m.missing_fraction, 1) + " %";
+  }
+  std::cout << "database layout: kept " << kept << " of " << r.markers.size() << " markers"
+            << (dropped.empty() ? "" : " (dropped, missing too often: " + dropped + ")") << "\n";
+  std::string rigid;
+  for (size_t i = 0; i < r.head_model.rigid.size(); ++i) {
+    rigid +=
+        (i ? ", " : "") + r.head_model.rigid[i] + " " + Fixed(r.head_model.spread_mm[i], 2) + " mm";
+  }
+  std::cout << "head model: rigid markers " << rigid << "; origin " << r.head_model.origin
+            << "; reference shape from " << r.head_model.frames_used << " frames\n";
+}
+
+int RunIngest(const std::string& db,
+              const std::vector<std::string>& paths,
+              const TagArgs& tags,
+              const std::string& audio,
+              const std::string& alignment,
+              bool json) {
+  std::unique_ptr<Store> store = OpenStore(db);
+  const std::vector<database::ImportItem> items =
+      OrFail(database::ItemsFromPaths(paths, tags.Metadata(), audio, alignment));
+  database::ImportOptions options;
+  options.actor = tags.actor;
+  options.session = tags.session;
+  const bool tty = isatty(2) != 0;
+  int last_shown = -1;
+  const database::ImportReport report = OrFail(database::ImportTakes(
+      *store, items, options, [&](int done, int total, const ImportOutcome& o) {
+        if (o.what == ImportOutcome::What::kSkipped) {
+          std::cerr << (tty ? "\r\033[K" : "") << "efase: " << o.path << ": " << o.message << "\n";
+        } else if (o.what == ImportOutcome::What::kFailed) {
+          std::cerr << (tty ? "\r\033[K" : "") << "efase: " << o.path << ": " << o.message << "\n";
+        }
+        const int step = std::max(1, total / 20);
+        if (tty || done == total || done / step != last_shown) {
+          last_shown = done / step;
+          std::cerr << (tty ? "\r\033[K" : "") << "efase: ingest: " << done << "/" << total
+                    << " takes (" << o.id << ")" << (tty && done < total ? "" : "\n") << std::flush;
+        }
+      }));
+  if (json) {
+    nlohmann::json takes = nlohmann::json::array();
+    for (const ImportOutcome& o : report.takes) {
+      nlohmann::json t = {{"id", o.id}, {"path", o.path}, {"result", WhatName(o.what)}};
+      if (!o.message.empty()) t["message"] = o.message;
+      if (o.what == ImportOutcome::What::kIngested) t["clean"] = StatsJson(o.stats);
+      takes.push_back(t);
+    }
+    nlohmann::json out = {{"ingested", report.ingested},
+                          {"skipped", report.skipped},
+                          {"failed", report.failed},
+                          {"frames", report.frames},
+                          {"layout", report.layout.names},
+                          {"rigid", report.head_model.rigid},
+                          {"origin", report.head_model.origin},
+                          {"created_layout", report.created_layout},
+                          {"timings",
+                           {{"check_s", report.check_s},
+                            {"read_s", report.read_s},
+                            {"clean_s", report.clean_s},
+                            {"write_s", report.write_s},
+                            {"total_s", report.total_s}}},
+                          {"takes", takes}};
+    std::cout << out.dump(2) << "\n";
+  } else {
+    PrintModel(report);
+    ingest::CleanStats sum;
+    for (const ImportOutcome& o : report.takes) {
+      sum.swaps_repaired += o.stats.swaps_repaired;
+      sum.spike_samples += o.stats.spike_samples;
+      sum.spline_samples += o.stats.spline_samples;
+      sum.neighbour_samples += o.stats.neighbour_samples;
+      sum.excluded_samples += o.stats.excluded_samples;
+      sum.pose_interpolated += o.stats.pose_interpolated;
+    }
+    const double fps = report.clean_s > 0 ? static_cast<double>(report.frames) / report.clean_s : 0;
+    std::cout << "ingested " << report.ingested << " takes (" << report.frames
+              << " frames), skipped " << report.skipped << ", failed " << report.failed << " into "
+              << db << " in " << Fixed(report.total_s, 2) << " s (check "
+              << Fixed(report.check_s, 2) << " s, read " << Fixed(report.read_s, 2) << " s, clean "
+              << Fixed(report.clean_s, 2) << " s = " << Fixed(fps, 0) << " frames/s, write "
+              << Fixed(report.write_s, 2) << " s)\n"
+              << "cleaning: " << sum.swaps_repaired << " label swaps repaired, "
+              << sum.spike_samples << " spike samples removed, " << sum.spline_samples
+              << " samples filled by spline, " << sum.neighbour_samples << " from neighbours, "
+              << sum.excluded_samples << " left missing, " << sum.pose_interpolated
+              << " head poses interpolated\n";
+  }
+  return report.failed > 0 ? 2 : 0;
+}
+
+std::string StateName(database::TakeState s) { return std::string(database::TakeStateName(s)); }
+
+int RunTakes(const std::string& db, bool json) {
+  std::unique_ptr<Store> store = OpenStore(db);
+  const std::vector<database::TakeSummary> takes = OrFail(store->ListTakes());
+  if (json) {
+    nlohmann::json out = nlohmann::json::array();
+    for (const database::TakeSummary& t : takes) {
+      out.push_back(
+          {{"id", t.meta.id},
+           {"sentence", t.meta.sentence_id},
+           {"text", t.meta.text},
+           {"emotion",
+            t.meta.emotion ? nlohmann::json(std::string(devices::EmotionName(*t.meta.emotion)))
+                           : nlohmann::json(nullptr)},
+           {"actor", t.meta.actor},
+           {"session", t.meta.session},
+           {"rate", t.meta.rate_hz},
+           {"frames", t.frames},
+           {"markers", t.raw_markers},
+           {"state", StateName(t.state)},
+           {"edited_samples", t.edited_samples},
+           {"attachments", t.attachments},
+           {"source", t.meta.source_path},
+           {"content_hash", t.content_hash},
+           {"created", t.created}});
+    }
+    std::cout << out.dump(2) << "\n";
+    return 0;
+  }
+  std::printf("%-20s %-8s %-8s %7s %7s %-6s %8s  %s\n",
+              "take",
+              "sentence",
+              "emotion",
+              "frames",
+              "seconds",
+              "state",
+              "edited",
+              "attached");
+  int64_t frames = 0;
+  for (const database::TakeSummary& t : takes) {
+    std::string attached;
+    for (const std::string& a : t.attachments) attached += (attached.empty() ? "" : ",") + a;
+    std::printf("%-20s %-8s %-8s %7lld %7.2f %-6s %8lld  %s\n",
+                t.meta.id.c_str(),
+                t.meta.sentence_id.c_str(),
+                t.meta.emotion ? std::string(devices::EmotionName(*t.meta.emotion)).c_str() : "-",
+                static_cast<long long>(t.frames),
+                t.meta.rate_hz > 0 ? static_cast<double>(t.frames) / t.meta.rate_hz : 0.0,
+                StateName(t.state).c_str(),
+                static_cast<long long>(t.edited_samples),
+                attached.c_str());
+    frames += t.frames;
+  }
+  std::printf("%zu takes, %lld frames\n", takes.size(), static_cast<long long>(frames));
+  return 0;
+}
+
+int RunExport(const std::string& db,
+              const std::string& id,
+              const std::string& stage,
+              const std::string& out) {
+  if (stage != "raw" && stage != "clean") throw UsageError{"--stage: raw or clean, not " + stage};
+  std::unique_ptr<Store> store = OpenStore(db);
+  const devices::Take take = OrFail(database::ExportTake(*store, id, stage == "clean"));
+  OrFail(devices::WriteMotionFile(out, take));
+  std::cerr << "efase: export: take " << id << " (" << stage << ", " << take.markers()
+            << " markers, " << take.frames() << " frames) written to " << out << "\n";
+  return 0;
+}
+
+int RunPose(const std::string& db, const std::string& id, const std::string& out) {
+  std::unique_ptr<Store> store = OpenStore(db);
+  database::LoadParts parts;
+  parts.raw = parts.clean = parts.attachments = false;
+  const database::TakeRecord take = OrFail(store->LoadTake(id, parts));
+  if (take.poses.empty()) throw UsageError{"take \"" + id + "\" has no head poses (not cleaned)"};
+  OrFail(database::WritePoseCsv(out, take.poses));
+  std::cerr << "efase: pose: " << take.poses.size() << " head poses of take " << id
+            << " written to " << out << "\n";
+  return 0;
+}
+
+std::atomic<bool> g_stop{false};
+extern "C" void OnStopSignal(int) { g_stop = true; }
+
+// Whether Enter was pressed on a terminal.
+bool EnterPressed() {
+  if (isatty(0) == 0) return false;
+  pollfd p{0, POLLIN, 0};
+  if (poll(&p, 1, 0) <= 0) return false;
+  char buf[256];
+  return read(0, buf, sizeof buf) > 0;
+}
+
+void PrintOutcome(const ImportOutcome& o) {
+  if (o.what == ImportOutcome::What::kIngested) {
+    std::cout << "take " << o.id << " cleaned and added: " << o.stats.frames << " frames, "
+              << o.stats.swaps_repaired << " swaps repaired, "
+              << o.stats.spline_samples + o.stats.neighbour_samples << " samples filled, "
+              << o.stats.excluded_samples << " left missing\n";
+  } else {
+    std::cout << "take " << o.id << ": " << o.message << "\n";
+  }
+}
+
+struct RecordArgs {
+  std::string db, source, notes;
+  TagArgs tags;
+  double seconds = 0;
+};
+
+int RunRecord(const RecordArgs& a) {
+  std::unique_ptr<Store> store = OpenStore(a.db);
+  devices::TakeMetadata meta = a.tags.Metadata();
+  if (meta.id.empty()) throw UsageError{"--id: a recorded take needs an id"};
+  if (OrFail(store->HasTake(meta.id))) {
+    throw UsageError{"take \"" + meta.id + "\" is already in the database"};
+  }
+  devices::MarkerSourceOptions so;
+  if (a.source.rfind("tcp://", 0) == 0) {
+    so.kind = devices::MarkerSourceKind::kTcp;
+    so.address = a.source;
+  } else {
+    so.kind = devices::MarkerSourceKind::kFile;
+    so.path = a.source;
+  }
+  std::unique_ptr<devices::MarkerSource> source = OrFail(devices::CreateMarkerSource(so));
+  std::unique_ptr<ingest::Recorder> recorder = OrFail(ingest::Recorder::Create(*source));
+  if (!recorder->WaitForLayout(10)) {
+    throw UsageError{a.source + ": no marker stream came within 10 s"};
+  }
+  meta.rate_hz = recorder->rate_hz();
+  const int64_t id = OrFail(store->BeginRecording(meta, recorder->layout()));
+  database::StoreRecordingSink sink(store.get(), id);
+  std::signal(SIGINT, OnStopSignal);
+  std::signal(SIGTERM, OnStopSignal);
+  OrFail(recorder->Start(sink));
+  const bool tty = isatty(2) != 0;
+  std::cerr << "efase: record: recording " << meta.id << " (recording " << id << ", "
+            << recorder->layout().size() << " markers at " << meta.rate_hz << " Hz) from "
+            << a.source << "; "
+            << (a.seconds > 0 ? "stops after " + Fixed(a.seconds, 1) + " s"
+                              : std::string(isatty(0) ? "Enter or Ctrl-C stops" : "Ctrl-C stops"))
+            << "\n";
+  const auto start = std::chrono::steady_clock::now();
+  auto next_report = start + std::chrono::seconds(1);
+  while (!g_stop) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    const auto now = std::chrono::steady_clock::now();
+    if (a.seconds > 0 && now - start >= std::chrono::duration<double>(a.seconds)) break;
+    if (EnterPressed()) break;
+    if (now >= next_report) {
+      const ingest::RecorderStatus st = recorder->status();
+      const devices::SourceStatus ss = source->status();
+      std::cerr << (tty ? "\r\033[K" : "") << "efase: record: " << meta.id << ": "
+                << Fixed(st.seconds, 1) << " s, " << st.frames << " frames (" << st.gaps
+                << " gaps, " << st.gap_frames << " frames missing), " << Fixed(ss.rate_hz, 1)
+                << " Hz, " << (ss.connected ? "connected" : "disconnected") << (tty ? "" : "\n")
+                << std::flush;
+      next_report += std::chrono::seconds(1);
+    }
+  }
+  Result<ingest::RecorderStatus> done = recorder->Stop();
+  if (tty) std::cerr << "\n";
+  if (!done.ok()) {
+    (void)store->SetRecordingState(id, "stopped");
+    throw UsageError{"record: " + done.message() +
+                     " (frames up to the failure are kept in recording " + std::to_string(id) +
+                     ")"};
+  }
+  OrFail(store->SetRecordingState(id, "stopped"));
+  std::cerr << "efase: record: stopped " << meta.id << ": " << Fixed(done->seconds, 2) << " s, "
+            << done->frames << " frames, " << done->gaps << " gaps (" << done->gap_frames
+            << " frames missing)\n";
+  const ImportOutcome outcome = OrFail(database::ImportRecording(*store, id, {}));
+  if (!a.notes.empty()) OrFail(store->AppendLog(outcome.id, {"", "notes", a.notes}));
+  PrintOutcome(outcome);
+  return 0;
+}
+
+int RunRecordings(const std::string& db, int64_t ingest_id, bool json) {
+  std::unique_ptr<Store> store = OpenStore(db);
+  if (ingest_id > 0) {
+    const ImportOutcome outcome = OrFail(database::ImportRecording(*store, ingest_id, {}));
+    PrintOutcome(outcome);
+    return 0;
+  }
+  const std::vector<database::RecordingSummary> list = OrFail(store->ListRecordings());
+  if (json) {
+    nlohmann::json out = nlohmann::json::array();
+    for (const database::RecordingSummary& r : list) {
+      out.push_back({{"id", r.id},
+                     {"take", r.meta.id},
+                     {"state", r.state},
+                     {"frames", r.frames},
+                     {"gaps", r.gaps},
+                     {"rate", r.meta.rate_hz},
+                     {"started", r.started}});
+    }
+    std::cout << out.dump(2) << "\n";
+    return 0;
+  }
+  std::printf("%-6s %-20s %-10s %8s %5s  %s\n", "id", "take", "state", "frames", "gaps", "started");
+  for (const database::RecordingSummary& r : list) {
+    std::printf("%-6lld %-20s %-10s %8lld %5lld  %s\n",
+                static_cast<long long>(r.id),
+                r.meta.id.c_str(),
+                r.state.c_str(),
+                static_cast<long long>(r.frames),
+                static_cast<long long>(r.gaps),
+                r.started.c_str());
+  }
+  return 0;
+}
+
+}  // namespace
+
+std::vector<CommandSpec> StoreCommands() {
+  std::vector<CommandSpec> all;
+  all.push_back(
+      {"ingest",
+       "bring takes into the database: read, clean, remove head motion, store",
+       "usage: efase ingest --db DB PATH... [--emotion E --sentence ID --text T --id ID]\n"
+       "                    [--audio WAV --alignment LAB] [--actor A --session S] [--json]\n"
+       "  PATH: a session.json, a folder of takes (.c3d/.trc with .wav/.lab beside), or single\n"
+       "  C3D/TRC files (tagged with the options). Every file is read and checked first; any\n"
+       "  problem stops the ingest before anything is written. Each take is then cleaned\n"
+       "  (label swaps, spikes, gaps, head motion) and stored in one transaction. Content\n"
+       "  already in the database is skipped. The first ingest chooses the database layout\n"
+       "  (markers missing in more than 2 % of frames are dropped) and the head model.\n"
+       "  Exit 2 when a take failed (the others are stored).\n",
+       [](CLI::App& cmd) -> std::function<int()> {
+         auto db = std::make_shared<std::string>();
+         auto paths = std::make_shared<std::vector<std::string>>();
+         auto tags = std::make_shared<TagArgs>();
+         auto audio = std::make_shared<std::string>();
+         auto alignment = std::make_shared<std::string>();
+         auto json = std::make_shared<bool>(false);
+         cmd.add_option("--db", *db)->required();
+         cmd.add_option("paths", *paths)->required();
+         tags->Add(cmd);
+         cmd.add_option("--audio", *audio);
+         cmd.add_option("--alignment", *alignment);
+         cmd.add_flag("--json", *json);
+         return [=] { return RunIngest(*db, *paths, *tags, *audio, *alignment, *json); };
+       }});
+  all.push_back(
+      {"record",
+       "record a take from a live marker stream into the database",
+       "usage: efase record --db DB --source ADDR --id ID [--sentence S --text T --emotion E]\n"
+       "                    [--notes TEXT] [--actor A --session S] [--seconds N]\n"
+       "  ADDR: tcp://HOST:PORT (a stage's marker stream, e.g. efase sim stream) or a C3D/TRC\n"
+       "  file replayed in real time. Records until N seconds have passed, Enter (on a\n"
+       "  terminal) or Ctrl-C. Frames are appended to the database every quarter second, so a\n"
+       "  crash or a lost connection loses at most that; frames that did not come are kept as\n"
+       "  marked gaps. Then the take is cleaned and added like an ingested one.\n",
+       [](CLI::App& cmd) -> std::function<int()> {
+         auto a = std::make_shared<RecordArgs>();
+         cmd.add_option("--db", a->db)->required();
+         cmd.add_option("--source", a->source)->required();
+         cmd.add_option("--notes", a->notes);
+         cmd.add_option("--seconds", a->seconds);
+         a->tags.Add(cmd);
+         return [=] { return RunRecord(*a); };
+       }});
+  all.push_back(
+      {"recordings",
+       "list live recordings (also interrupted ones) and turn one into a take",
+       "usage: efase recordings --db DB [--json]\n"
+       "       efase recordings --db DB --ingest ID   # clean and add an interrupted recording\n",
+       [](CLI::App& cmd) -> std::function<int()> {
+         auto db = std::make_shared<std::string>();
+         auto id = std::make_shared<int64_t>(0);
+         auto json = std::make_shared<bool>(false);
+         cmd.add_option("--db", *db)->required();
+         cmd.add_option("--ingest", *id);
+         cmd.add_flag("--json", *json);
+         return [=] { return RunRecordings(*db, *id, *json); };
+       }});
+  all.push_back({"takes",
+                 "list the takes in the database",
+                 "usage: efase takes --db DB [--json]\n"
+                 "  JSON: [{id, sentence, text, emotion, actor, session, rate, frames, markers,\n"
+                 "  state, edited_samples, attachments, source, content_hash, created}]\n",
+                 [](CLI::App& cmd) -> std::function<int()> {
+                   auto db = std::make_shared<std::string>();
+                   auto json = std::make_shared<bool>(false);
+                   cmd.add_option("--db", *db)->required();
+                   cmd.add_flag("--json", *json);
+                   return [=] { return RunTakes(*db, *json); };
+                 }});
+  all.push_back({"export",
+                 "write a stored take's raw or clean markers to a file",
+                 "usage: efase export --db DB --take ID --stage raw|clean --out FILE\n"
+                 "  FILE by extension: .c3d .trc .csv; clean: the database layout, head motion\n"
+                 "  removed, millimetres\n",
+                 [](CLI::App& cmd) -> std::function<int()> {
+                   auto db = std::make_shared<std::string>();
+                   auto id = std::make_shared<std::string>();
+                   auto stage = std::make_shared<std::string>("clean");
+                   auto out = std::make_shared<std::string>();
+                   cmd.add_option("--db", *db)->required();
+                   cmd.add_option("--take", *id)->required();
+                   cmd.add_option("--stage", *stage);
+                   cmd.add_option("--out", *out)->required();
+                   return [=] { return RunExport(*db, *id, *stage, *out); };
+                 }});
+  all.push_back({"pose",
+                 "write a stored take's head pose per frame as CSV",
+                 "usage: efase pose --db DB --take ID --out FILE.csv\n"
+                 "  columns: frame, qw, qx, qy, qz, tx, ty, tz (world_from_head: a clean marker x\n"
+                 "  is at R(q) x + t in the capture volume, mm)\n",
+                 [](CLI::App& cmd) -> std::function<int()> {
+                   auto db = std::make_shared<std::string>();
+                   auto id = std::make_shared<std::string>();
+                   auto out = std::make_shared<std::string>();
+                   cmd.add_option("--db", *db)->required();
+                   cmd.add_option("--take", *id)->required();
+                   cmd.add_option("--out", *out)->required();
+                   return [=] { return RunPose(*db, *id, *out); };
+                 }});
+  return all;
+}
+
+}  // namespace efase::app

@@ -1,0 +1,490 @@
+// efase ingest / takes / export / pose / record / recordings: the real binary on simulated
+// sessions, bad input, and kill -9 in the middle of an ingest or a recording.
+
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <set>
+#include <thread>
+
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "database/store.h"
+#include "devices/c3d_reader.h"
+#include "devices/c3d_writer.h"
+#include "sim/stream_server.h"
+
+#include "tests/app/cli_support.h"
+#include "tests/support/sim_session.h"
+#include "tests/support/test_support.h"
+
+extern char** environ;
+
+namespace efase {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using testing::CachedSession;
+using testing::CreateTestDir;
+using testing::Efase;
+using testing::ExpectOneErrorLine;
+
+fs::path Session() { return CachedSession(3, 11); }
+
+json SessionJson() {
+  std::ifstream in(Session() / "session.json");
+  return json::parse(in);
+}
+
+json Takes(const fs::path& db) {
+  const testing::CommandRun run = Efase({"takes", "--db", db.string(), "--json"});
+  EXPECT_EQ(run.exit_code, 0) << run.err;
+  return json::parse(run.out);
+}
+
+// A child efase whose stderr the test reads line by line.
+struct Child {
+  pid_t pid = -1;
+  int err_fd = -1;
+  std::string buffered;
+
+  // The next line of stderr (without '\n'); false at its end.
+  bool ReadLine(std::string& line) {
+    for (;;) {
+      const size_t nl = buffered.find('\n');
+      if (nl != std::string::npos) {
+        line = buffered.substr(0, nl);
+        buffered.erase(0, nl + 1);
+        return true;
+      }
+      char buf[4096];
+      const ssize_t n = read(err_fd, buf, sizeof buf);
+      if (n <= 0) return false;
+      buffered.append(buf, static_cast<size_t>(n));
+    }
+  }
+  int Kill() {
+    kill(pid, SIGKILL);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    close(err_fd);
+    return status;
+  }
+};
+
+Child Spawn(const std::vector<std::string>& args) {
+  int fds[2];
+  EXPECT_EQ(pipe(fds), 0);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_adddup2(&actions, fds[1], 2);
+  posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addclose(&actions, fds[0]);
+  std::vector<std::string> all = {EFASE_BINARY};
+  all.insert(all.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& a : all) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  Child c;
+  EXPECT_EQ(posix_spawn(&c.pid, EFASE_BINARY, &actions, nullptr, argv.data(), environ), 0);
+  posix_spawn_file_actions_destroy(&actions);
+  close(fds[1]);
+  c.err_fd = fds[0];
+  return c;
+}
+
+TEST(IngestCli, IngestsASimulatedSession) {
+  const fs::path db = CreateTestDir() / "stage.sqlite";
+  const testing::CommandRun run =
+      Efase({"ingest", "--db", db.string(), (Session() / "session.json").string()});
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.out.find("ingested 12 takes"), std::string::npos) << run.out;
+  EXPECT_NE(run.out.find("database layout: kept 90 of 102 markers"), std::string::npos) << run.out;
+  EXPECT_NE(run.out.find("head model: rigid markers"), std::string::npos) << run.out;
+  EXPECT_NE(run.err.find("12/12 takes"), std::string::npos) << run.err;  // progress
+  const json takes = Takes(db);
+  const json session = SessionJson();
+  ASSERT_EQ(takes.size(), session["takes"].size());
+  std::set<std::string> ids;
+  for (const json& t : takes) {
+    ids.insert(t["id"].get<std::string>());
+    EXPECT_EQ(t["state"], "clean");
+    EXPECT_EQ(t["markers"], 102);
+    EXPECT_EQ(t["rate"], 120.0);
+    EXPECT_EQ(t["attachments"], json({"audio", "alignment"})) << t.dump();
+    EXPECT_EQ(t["content_hash"].get<std::string>().size(), 64u);
+  }
+  for (const json& t : session["takes"]) {
+    EXPECT_TRUE(ids.count(t["id"].get<std::string>())) << t["id"];
+    for (const json& s : takes) {
+      if (s["id"] != t["id"]) continue;
+      EXPECT_EQ(s["emotion"], t["emotion"]);
+      EXPECT_EQ(s["sentence"], t["sentence"]);
+      EXPECT_EQ(s["text"], t["text"]);
+    }
+  }
+  // The same content again: reported and skipped, nothing added.
+  const testing::CommandRun again = Efase({"ingest", "--db", db.string(), Session().string()});
+  EXPECT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_NE(again.out.find("ingested 0 takes"), std::string::npos) << again.out;
+  EXPECT_NE(again.out.find("skipped 12"), std::string::npos) << again.out;
+  EXPECT_NE(again.err.find("same content as take"), std::string::npos) << again.err;
+  EXPECT_EQ(Takes(db).size(), 12u);
+  // Human-readable list.
+  const testing::CommandRun list = Efase({"takes", "--db", db.string()});
+  EXPECT_EQ(list.exit_code, 0);
+  EXPECT_NE(list.out.find("s001_happy"), std::string::npos) << list.out;
+  EXPECT_NE(list.out.find("12 takes"), std::string::npos) << list.out;
+
+  // Export: clean markers in the database layout, raw ones as captured.
+  const fs::path clean = CreateTestDir() / "clean.c3d";
+  ASSERT_EQ(Efase({"export",
+                   "--db",
+                   db.string(),
+                   "--take",
+                   "s002_sad",
+                   "--stage",
+                   "clean",
+                   "--out",
+                   clean.string()})
+                .exit_code,
+            0);
+  Result<devices::Take> exported = devices::ReadC3dFile(clean.string());
+  ASSERT_TRUE(exported.ok()) << exported.message();
+  EXPECT_EQ(exported->markers(), 90);
+  size_t missing = 0;
+  for (float v : exported->xyz) missing += std::isnan(v) ? 1 : 0;
+  EXPECT_LT(missing, exported->xyz.size() / 1000);
+  const fs::path raw = CreateTestDir() / "raw.trc";
+  ASSERT_EQ(Efase({"export",
+                   "--db",
+                   db.string(),
+                   "--take",
+                   "s002_sad",
+                   "--stage",
+                   "raw",
+                   "--out",
+                   raw.string()})
+                .exit_code,
+            0);
+  Result<devices::Take> original =
+      devices::ReadC3dFile((Session() / "takes/s002_sad.c3d").string());
+  ASSERT_TRUE(original.ok());
+  const testing::CommandRun inspect = Efase({"inspect", raw.string(), "--json"});
+  ASSERT_EQ(inspect.exit_code, 0) << inspect.err;
+  EXPECT_EQ(json::parse(inspect.out)["frames"], original->frames());
+  EXPECT_EQ(json::parse(inspect.out)["points"], 102);
+  const fs::path csv = CreateTestDir() / "clean.csv";
+  EXPECT_EQ(
+      Efase({"export", "--db", db.string(), "--take", "s002_sad", "--out", csv.string()}).exit_code,
+      0);
+  EXPECT_TRUE(fs::file_size(csv) > 1000);
+
+  // Pose: one row per frame, unit quaternions, translation where the truth's head is.
+  const fs::path pose = CreateTestDir() / "pose.csv";
+  ASSERT_EQ(
+      Efase({"pose", "--db", db.string(), "--take", "s002_sad", "--out", pose.string()}).exit_code,
+      0);
+  std::ifstream in(pose);
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "frame,qw,qx,qy,qz,tx,ty,tz");
+  int64_t rows = 0;
+  while (std::getline(in, line)) {
+    double q[4], t[3];
+    long f = 0;
+    ASSERT_EQ(std::sscanf(line.c_str(),
+                          "%ld,%lf,%lf,%lf,%lf,%lf,%lf,%lf",
+                          &f,
+                          &q[0],
+                          &q[1],
+                          &q[2],
+                          &q[3],
+                          &t[0],
+                          &t[1],
+                          &t[2]),
+              8);
+    EXPECT_EQ(f, rows);
+    EXPECT_NEAR(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3], 1.0, 1e-6);
+    ++rows;
+  }
+  EXPECT_EQ(rows, original->frames());
+
+  // Errors name the input.
+  ExpectOneErrorLine(
+      Efase({"export", "--db", db.string(), "--take", "nope", "--out", csv.string()}), "nope");
+  ExpectOneErrorLine(Efase({"export",
+                            "--db",
+                            db.string(),
+                            "--take",
+                            "s002_sad",
+                            "--stage",
+                            "cooked",
+                            "--out",
+                            csv.string()}),
+                     "cooked");
+  ExpectOneErrorLine(Efase({"pose", "--db", db.string(), "--take", "nope", "--out", csv.string()}),
+                     "nope");
+}
+
+TEST(IngestCli, BadInputWritesNothing) {
+  const fs::path dir = CreateTestDir();
+  const fs::path db = dir / "bad.sqlite";
+  // A session.json naming a file that is not there.
+  json session = SessionJson();
+  for (json& t : session["takes"]) {
+    for (const char* key : {"c3d", "wav", "lab"}) {
+      t[key] = (Session() / t[key].get<std::string>()).string();
+    }
+  }
+  session["takes"][3]["c3d"] = (dir / "gone.c3d").string();
+  std::ofstream(dir / "session.json") << session.dump();
+  ExpectOneErrorLine(Efase({"ingest", "--db", db.string(), (dir / "session.json").string()}),
+                     "gone.c3d");
+  EXPECT_EQ(Takes(db).size(), 0u);
+  // A file that fails to parse.
+  std::ofstream(dir / "broken.c3d") << "this is not a C3D file at all, just text";
+  ExpectOneErrorLine(Efase({"ingest", "--db", db.string(), (dir / "broken.c3d").string()}),
+                     "broken.c3d");
+  // A take without frames.
+  Result<devices::Take> take = devices::ReadC3dFile((Session() / "takes/s001_happy.c3d").string());
+  ASSERT_TRUE(take.ok());
+  devices::Take empty = *take;
+  empty.xyz.clear();
+  ASSERT_TRUE(devices::WriteC3dFile((dir / "empty.c3d").string(), empty).ok());
+  ExpectOneErrorLine(Efase({"ingest", "--db", db.string(), (dir / "empty.c3d").string()}),
+                     "no frames");
+  EXPECT_EQ(Takes(db).size(), 0u);
+  // A take whose markers do not match the database's layout.
+  ASSERT_EQ(Efase({"ingest",
+                   "--db",
+                   db.string(),
+                   (Session() / "takes/s001_happy.c3d").string(),
+                   "--emotion",
+                   "happy"})
+                .exit_code,
+            0);
+  devices::Take renamed = *take;
+  renamed.layout.names[40] = "SOMETHING_ELSE";
+  renamed.xyz[0] += 1;  // other content
+  ASSERT_TRUE(devices::WriteC3dFile((dir / "renamed.c3d").string(), renamed).ok());
+  const testing::CommandRun mismatch =
+      Efase({"ingest", "--db", db.string(), (dir / "renamed.c3d").string()});
+  ExpectOneErrorLine(mismatch, take->layout.names[40]);
+  EXPECT_NE(mismatch.err.find("nothing was written"), std::string::npos);
+  EXPECT_EQ(Takes(db).size(), 1u);
+  // A real file from another tool, with other markers.
+  const fs::path trc = testing::SharedDataDir() / "trc";
+  for (const auto& e : fs::directory_iterator(trc)) {
+    if (e.path().extension() != ".trc") continue;
+    const testing::CommandRun other = Efase({"ingest", "--db", db.string(), e.path().string()});
+    EXPECT_EQ(other.exit_code, 2) << e.path();
+    break;
+  }
+  EXPECT_EQ(Takes(db).size(), 1u);
+  // Usage.
+  ExpectOneErrorLine(Efase({"ingest",
+                            "--db",
+                            db.string(),
+                            (Session() / "takes/s001_sad.c3d").string(),
+                            "--emotion",
+                            "bored"}),
+                     "bored");
+  ExpectOneErrorLine(Efase({"ingest",
+                            "--db",
+                            (dir / "nodir/x/y.sqlite").string(),
+                            (Session() / "takes/s001_sad.c3d").string()}),
+                     "y.sqlite");
+}
+
+TEST(IngestCli, TagsASingleFile) {
+  const fs::path db = CreateTestDir() / "single.sqlite";
+  const testing::CommandRun run = Efase({"ingest",
+                                         "--db",
+                                         db.string(),
+                                         (Session() / "takes/s003_angry.c3d").string(),
+                                         "--id",
+                                         "take7",
+                                         "--emotion",
+                                         "angry",
+                                         "--sentence",
+                                         "s003",
+                                         "--text",
+                                         "Spoken in anger.",
+                                         "--audio",
+                                         (Session() / "takes/s003_angry.wav").string(),
+                                         "--alignment",
+                                         (Session() / "takes/s003_angry.lab").string(),
+                                         "--actor",
+                                         "A. Actor"});
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const json takes = Takes(db);
+  ASSERT_EQ(takes.size(), 1u);
+  EXPECT_EQ(takes[0]["id"], "take7");
+  EXPECT_EQ(takes[0]["emotion"], "angry");
+  EXPECT_EQ(takes[0]["sentence"], "s003");
+  EXPECT_EQ(takes[0]["text"], "Spoken in anger.");
+  EXPECT_EQ(takes[0]["actor"], "A. Actor");
+  EXPECT_EQ(takes[0]["attachments"], json({"audio", "alignment"}));
+  // The stored audio is the file's bytes.
+  Result<std::unique_ptr<database::Store>> store = database::Store::Open(db.string());
+  ASSERT_TRUE(store.ok());
+  Result<database::TakeRecord> r = (*store)->LoadTake("take7");
+  ASSERT_TRUE(r.ok()) << r.message();
+  std::string audio;
+  for (const database::Attachment& a : r->attachments) {
+    if (a.kind == "audio") audio.assign(a.bytes.begin(), a.bytes.end());
+  }
+  EXPECT_EQ(audio, testing::Slurp(Session() / "takes/s003_angry.wav"));
+  Result<std::vector<database::LogEntry>> log = (*store)->TakeLog("take7");
+  ASSERT_TRUE(log.ok());
+  ASSERT_GE(log->size(), 2u);
+  EXPECT_EQ((*log)[0].step, "import");
+  EXPECT_EQ((*log)[1].step, "clean");
+}
+
+TEST(IngestCli, KilledIngestLeavesWholeTakes) {
+  const fs::path db = CreateTestDir() / "killed.sqlite";
+  const std::vector<std::string> args = {
+      "ingest", "--db", db.string(), (Session() / "session.json").string()};
+  for (int round = 0; round < 3; ++round) {
+    // Kill after the (2 + 3·round)-th progress line, or as soon as the ingest has begun.
+    Child child = Spawn(args);
+    std::string line;
+    int lines = 0;
+    while (child.ReadLine(line)) {
+      if (line.find("efase: ingest:") != std::string::npos && ++lines >= 2 + 3 * round) break;
+    }
+    child.Kill();
+    Result<std::unique_ptr<database::Store>> store = database::Store::Open(db.string());
+    ASSERT_TRUE(store.ok()) << store.message();
+    Result<std::string> integrity = (*store)->IntegrityCheck();
+    ASSERT_TRUE(integrity.ok());
+    EXPECT_EQ(*integrity, "ok");
+    Result<std::vector<database::TakeSummary>> takes = (*store)->ListTakes();
+    ASSERT_TRUE(takes.ok());
+    for (const database::TakeSummary& t : *takes) {
+      Result<database::TakeRecord> r = (*store)->LoadTake(t.meta.id);
+      ASSERT_TRUE(r.ok()) << r.message();
+      EXPECT_EQ(r->frames(), t.frames);
+      EXPECT_EQ(static_cast<int64_t>(r->poses.size()), t.frames);
+      EXPECT_EQ(r->clean.size(), static_cast<size_t>(t.frames) * 90 * 3);
+    }
+  }
+  // Finishing the ingest adds exactly the takes that were not committed.
+  const testing::CommandRun rest = Efase(args);
+  EXPECT_EQ(rest.exit_code, 0) << rest.err;
+  EXPECT_EQ(Takes(db).size(), 12u);
+}
+
+std::unique_ptr<sim::StreamServer> StreamSessionTake() {
+  Result<devices::Take> take =
+      devices::ReadC3dFile((Session() / "takes/s001_neutral.c3d").string());
+  EXPECT_TRUE(take.ok());
+  EXPECT_TRUE(devices::ConvertToMillimetres(*take).ok());
+  Result<std::unique_ptr<sim::StreamServer>> server = sim::StreamServer::Start({}, *take);
+  EXPECT_TRUE(server.ok()) << server.message();
+  return server.ok() ? std::move(*server) : nullptr;
+}
+
+TEST(IngestCli, RecordsFromALiveStream) {
+  const fs::path db = CreateTestDir() / "live.sqlite";
+  ASSERT_EQ(Efase({"ingest", "--db", db.string(), Session().string()}).exit_code, 0);
+  std::unique_ptr<sim::StreamServer> server = StreamSessionTake();
+  ASSERT_TRUE(server);
+  const std::string source = "tcp://127.0.0.1:" + std::to_string(server->port());
+  const testing::CommandRun run = Efase({"record",
+                                         "--db",
+                                         db.string(),
+                                         "--source",
+                                         source,
+                                         "--id",
+                                         "live1",
+                                         "--emotion",
+                                         "happy",
+                                         "--sentence",
+                                         "s001",
+                                         "--text",
+                                         "Live.",
+                                         "--notes",
+                                         "first live take",
+                                         "--seconds",
+                                         "1.5"});
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.out.find("take live1 cleaned and added"), std::string::npos) << run.out;
+  const json takes = Takes(db);
+  bool found = false;
+  for (const json& t : takes) {
+    if (t["id"] != "live1") continue;
+    found = true;
+    EXPECT_EQ(t["emotion"], "happy");
+    EXPECT_EQ(t["state"], "clean");
+    EXPECT_NEAR(t["frames"].get<double>(), 180, 25);
+  }
+  EXPECT_TRUE(found);
+  const testing::CommandRun recordings = Efase({"recordings", "--db", db.string(), "--json"});
+  ASSERT_EQ(recordings.exit_code, 0);
+  const json list = json::parse(recordings.out);
+  ASSERT_EQ(list.size(), 1u);
+  EXPECT_EQ(list[0]["state"], "ingested");
+  // A second take with the same id is refused before recording.
+  ExpectOneErrorLine(
+      Efase(
+          {"record", "--db", db.string(), "--source", source, "--id", "live1", "--seconds", "0.2"}),
+      "live1");
+}
+
+TEST(IngestCli, KilledRecordingKeepsItsFrames) {
+  const fs::path db = CreateTestDir() / "crash.sqlite";
+  ASSERT_EQ(Efase({"ingest", "--db", db.string(), Session().string()}).exit_code, 0);
+  std::unique_ptr<sim::StreamServer> server = StreamSessionTake();
+  ASSERT_TRUE(server);
+  Child child = Spawn({"record",
+                       "--db",
+                       db.string(),
+                       "--source",
+                       "tcp://127.0.0.1:" + std::to_string(server->port()),
+                       "--id",
+                       "crashed",
+                       "--seconds",
+                       "30"});
+  std::string line;
+  ASSERT_TRUE(child.ReadLine(line));  // "recording crashed ..."
+  EXPECT_NE(line.find("recording crashed"), std::string::npos) << line;
+  const auto started = std::chrono::steady_clock::now();
+  std::this_thread::sleep_for(std::chrono::milliseconds(2000));
+  child.Kill();
+  const double recorded =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  const testing::CommandRun recordings = Efase({"recordings", "--db", db.string(), "--json"});
+  ASSERT_EQ(recordings.exit_code, 0) << recordings.err;
+  const json list = json::parse(recordings.out);
+  ASSERT_EQ(list.size(), 1u);
+  EXPECT_EQ(list[0]["state"], "recording");
+  // At most the last second is lost.
+  EXPECT_GE(list[0]["frames"].get<double>(), (recorded - 1.0) * 120) << list.dump();
+  EXPECT_LE(list[0]["frames"].get<double>(), (recorded + 0.2) * 120) << list.dump();
+  const testing::CommandRun ingest = Efase(
+      {"recordings", "--db", db.string(), "--ingest", std::to_string(list[0]["id"].get<int>())});
+  ASSERT_EQ(ingest.exit_code, 0) << ingest.err;
+  bool found = false;
+  for (const json& t : Takes(db)) found = found || t["id"] == "crashed";
+  EXPECT_TRUE(found);
+  ExpectOneErrorLine(Efase({"recordings",
+                            "--db",
+                            db.string(),
+                            "--ingest",
+                            std::to_string(list[0]["id"].get<int>())}),
+                     "already ingested");
+}
+
+}  // namespace
+}  // namespace efase
