@@ -16,6 +16,7 @@
 
 #include "app/commands.h"
 #include "database/importer.h"
+#include "database/pictures.h"
 #include "database/store.h"
 #include "database/store_recording_sink.h"
 #include "devices/motion_file.h"
@@ -256,6 +257,12 @@ int RunExport(const std::string& db,
               const std::string& out) {
   if (stage != "raw" && stage != "clean") throw UsageError{"--stage: raw or clean, not " + stage};
   std::unique_ptr<Store> store = OpenStore(db);
+  if (std::filesystem::path(out).extension() == ".png") {
+    OrFail(database::PlotCleaning(*store, id, out));
+    std::cerr << "efase: export: a picture of how take " << id << " was cleaned written to " << out
+              << "\n";
+    return 0;
+  }
   const devices::Take take = OrFail(database::ExportTake(*store, id, stage == "clean"));
   OrFail(devices::WriteMotionFile(out, take));
   std::cerr << "efase: export: take " << id << " (" << stage << ", " << take.markers()
@@ -263,13 +270,17 @@ int RunExport(const std::string& db,
   return 0;
 }
 
-int RunPose(const std::string& db, const std::string& id, const std::string& out) {
+int RunPose(const std::string& db,
+            const std::string& id,
+            const std::string& out,
+            const std::string& png) {
   std::unique_ptr<Store> store = OpenStore(db);
   database::LoadParts parts;
   parts.raw = parts.clean = parts.attachments = false;
   const database::TakeRecord take = OrFail(store->LoadTake(id, parts));
   if (take.poses.empty()) throw UsageError{"take \"" + id + "\" has no head poses (not cleaned)"};
   OrFail(database::WritePoseCsv(out, take.poses));
+  if (!png.empty()) OrFail(database::PlotPose(take.poses, take.edits, png));
   std::cerr << "efase: pose: " << take.poses.size() << " head poses of take " << id
             << " written to " << out << "\n";
   return 0;
@@ -488,7 +499,9 @@ std::vector<CommandSpec> StoreCommands() {
                  "write a stored take's raw or clean markers to a file",
                  "usage: efase export --db DB --take ID --stage raw|clean --out FILE\n"
                  "  FILE by extension: .c3d .trc .csv; clean: the database layout, head motion\n"
-                 "  removed, millimetres\n",
+                 "  removed, millimetres. FILE.png: a picture of how the take was cleaned (the\n"
+                 "  markers cleaning changed most: raw light, clean dark; fills, swap repairs and\n"
+                 "  spikes shaded)\n",
                  [](CLI::App& cmd) -> std::function<int()> {
                    auto db = std::make_shared<std::string>();
                    auto id = std::make_shared<std::string>();
@@ -502,17 +515,20 @@ std::vector<CommandSpec> StoreCommands() {
                  }});
   all.push_back({"pose",
                  "write a stored take's head pose per frame as CSV",
-                 "usage: efase pose --db DB --take ID --out FILE.csv\n"
+                 "usage: efase pose --db DB --take ID --out FILE.csv [--png FILE.png]\n"
                  "  columns: frame, qw, qx, qy, qz, tx, ty, tz (world_from_head: a clean marker x\n"
-                 "  is at R(q) x + t in the capture volume, mm)\n",
+                 "  is at R(q) x + t in the capture volume, mm); --png: a picture of the head's\n"
+                 "  rotation (degrees) and translation (mm) over time\n",
                  [](CLI::App& cmd) -> std::function<int()> {
                    auto db = std::make_shared<std::string>();
                    auto id = std::make_shared<std::string>();
                    auto out = std::make_shared<std::string>();
+                   auto png = std::make_shared<std::string>();
                    cmd.add_option("--db", *db)->required();
                    cmd.add_option("--take", *id)->required();
                    cmd.add_option("--out", *out)->required();
-                   return [=] { return RunPose(*db, *id, *out); };
+                   cmd.add_option("--png", *png);
+                   return [=] { return RunPose(*db, *id, *out, *png); };
                  }});
   return all;
 }

@@ -10,6 +10,7 @@ efase_add_library(database
     store_take_reads.cc
     store_takes.cc
     importer.cc
+    pictures.cc
   PUBLIC_DEPS efase::devices efase::ingest
-  PRIVATE_DEPS SQLite::SQLite3 nlohmann_json::nlohmann_json
+  PRIVATE_DEPS SQLite::SQLite3 nlohmann_json::nlohmann_json Threads::Threads
 )

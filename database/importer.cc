@@ -2,12 +2,16 @@
 
 #include <algorithm>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
+#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <map>
+#include <mutex>
 #include <set>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -313,11 +317,13 @@ Result<ImportReport> ImportTakes(Store& store,
   std::vector<devices::Take> sample;
   const size_t every = std::max<size_t>(1, (items.size() + kModelTakes - 1) / kModelTakes);
   std::set<std::string> ids;
+  std::vector<std::string> ids_in_order(items.size());
   for (size_t i = 0; i < items.size(); ++i) {
     const ImportItem& item = items[i];
     Result<devices::Take> take = ReadTake(item.motion_path);
     if (!take.ok()) return Status::Error(take.message() + "; nothing was written");
     ApplyTags(item, o, *take);
+    ids_in_order[i] = take->meta.id;
     if (!ids.insert(take->meta.id).second) {
       return Status::Error(item.motion_path + ": take id \"" + take->meta.id +
                            "\" is given twice; nothing was written");
@@ -348,87 +354,144 @@ Result<ImportReport> ImportTakes(Store& store,
     if (!s.ok()) return s.WithContext("choosing the database layout");
   }
   sample.clear();
-  // Write pass: each take cleaned and written in its own transaction.
-  ingest::CleanScratch scratch;
+  // What happens to each item: content or ids already in the store are settled now.
+  std::vector<std::optional<ImportOutcome>> settled(items.size());
+  std::map<std::string, std::string> batch_hashes;  // hash -> id, within this import
   for (size_t i = 0; i < items.size(); ++i) {
-    const ImportItem& item = items[i];
-    ImportOutcome outcome;
-    outcome.path = item.motion_path;
-    auto finish = [&](ImportOutcome::What what, std::string message) {
-      outcome.what = what;
-      outcome.message = std::move(message);
-      switch (what) {
-        case ImportOutcome::What::kIngested:
-          ++report.ingested;
-          break;
-        case ImportOutcome::What::kSkipped:
-          ++report.skipped;
-          break;
-        case ImportOutcome::What::kFailed:
-          ++report.failed;
-          break;
-      }
-      report.takes.push_back(outcome);
-      if (progress) progress(static_cast<int>(i + 1), static_cast<int>(items.size()), outcome);
-    };
-    double t0 = Now();
-    Result<devices::Take> take = ReadTake(item.motion_path);
-    if (!take.ok()) {
-      finish(ImportOutcome::What::kFailed, take.message());
-      continue;
-    }
-    ApplyTags(item, o, *take);
-    outcome.id = take->meta.id;
+    ImportOutcome o2;
+    o2.path = items[i].motion_path;
+    o2.id = ids_in_order[i];
     Result<std::optional<std::string>> same = store.FindByHash(hashes[i]);
     if (!same.ok()) return same.status();
-    if (same->has_value()) {
-      finish(ImportOutcome::What::kSkipped,
-             "same content as take \"" + **same + "\" already in the database; skipped");
+    const auto twin = batch_hashes.find(hashes[i]);
+    if (same->has_value() || twin != batch_hashes.end()) {
+      o2.what = ImportOutcome::What::kSkipped;
+      o2.message = "same content as take \"" + (same->has_value() ? **same : twin->second) + "\"" +
+                   (same->has_value() ? " already in the database" : "") + "; skipped";
+      settled[i] = o2;
       continue;
     }
-    Result<bool> used = store.HasTake(take->meta.id);
+    batch_hashes[hashes[i]] = o2.id;
+    Result<bool> used = store.HasTake(o2.id);
     if (!used.ok()) return used.status();
     if (*used) {
-      finish(ImportOutcome::What::kFailed,
-             "take id \"" + take->meta.id + "\" is already in the database with other content");
-      continue;
+      o2.what = ImportOutcome::What::kFailed;
+      o2.message = "take id \"" + o2.id + "\" is already in the database with other content";
+      settled[i] = o2;
     }
-    double t1 = Now();
-    report.read_s += t1 - t0;
-    Result<TakeRecord> record =
-        MakeRecord(std::move(*take), hashes[i], report, o, scratch, outcome.stats);
-    double t2 = Now();
-    report.clean_s += t2 - t1;
-    if (!record.ok()) {
-      finish(ImportOutcome::What::kFailed, record.status().WithContext(item.motion_path).message());
-      continue;
-    }
-    record->log.insert(record->log.begin(),
-                       {"", "import", "from " + item.motion_path + " (sha256 " + hashes[i] + ")"});
-    bool attachments_ok = true;
-    for (const auto& [kind, path] :
-         {std::pair<std::string, std::string>{"audio", item.audio_path},
-          std::pair<std::string, std::string>{"alignment", item.alignment_path}}) {
-      if (path.empty()) continue;
-      Result<std::vector<uint8_t>> bytes = ReadBytes(path);
-      if (!bytes.ok()) {
-        finish(ImportOutcome::What::kFailed, bytes.message());
-        attachments_ok = false;
-        break;
-      }
-      record->attachments.push_back({kind, fs::path(path).filename().string(), std::move(*bytes)});
-    }
-    if (!attachments_ok) continue;
-    const int64_t frames = record->frames();
-    const Status written = store.InsertTake(*record);
-    report.write_s += Now() - t2;
-    if (!written.ok()) {
-      finish(ImportOutcome::What::kFailed, written.message());
-      continue;
-    }
-    report.frames += frames;
-    finish(ImportOutcome::What::kIngested, "");
   }
+  // Write pass, two stages: a worker reads and cleans the takes (and reads their attachments)
+  // while this thread writes the previous ones, each in its own transaction.
+  struct Prepared {
+    size_t index = 0;
+    Result<TakeRecord> record = Status::Error("not prepared");
+    ingest::CleanStats stats;
+    double read_s = 0, clean_s = 0;
+  };
+  std::mutex mu;
+  std::condition_variable cv;
+  std::deque<Prepared> ready;
+  bool cancelled = false;
+  constexpr size_t kQueue = 3;
+  std::thread worker([&] {
+    ingest::CleanScratch scratch;
+    for (size_t i = 0; i < items.size(); ++i) {
+      if (settled[i]) continue;
+      const ImportItem& item = items[i];
+      Prepared p;
+      p.index = i;
+      const double t0 = Now();
+      Result<devices::Take> take = ReadTake(item.motion_path);
+      const double t1 = Now();
+      p.read_s = t1 - t0;
+      if (!take.ok()) {
+        p.record = take.status();
+      } else {
+        ApplyTags(item, o, *take);
+        p.record = MakeRecord(std::move(*take), hashes[i], report, o, scratch, p.stats);
+        if (!p.record.ok()) p.record = p.record.status().WithContext(item.motion_path);
+      }
+      p.clean_s = Now() - t1;
+      if (p.record.ok()) {
+        p.record->log.insert(
+            p.record->log.begin(),
+            {"", "import", "from " + item.motion_path + " (sha256 " + hashes[i] + ")"});
+        for (const auto& [kind, path] :
+             {std::pair<std::string, std::string>{"audio", item.audio_path},
+              std::pair<std::string, std::string>{"alignment", item.alignment_path}}) {
+          if (path.empty()) continue;
+          Result<std::vector<uint8_t>> bytes = ReadBytes(path);
+          if (!bytes.ok()) {
+            p.record = bytes.status();
+            break;
+          }
+          p.record->attachments.push_back(
+              {kind, fs::path(path).filename().string(), std::move(*bytes)});
+        }
+      }
+      std::unique_lock<std::mutex> lock(mu);
+      cv.wait(lock, [&] { return ready.size() < kQueue || cancelled; });
+      if (cancelled) return;
+      ready.push_back(std::move(p));
+      cv.notify_all();
+    }
+  });
+  for (size_t i = 0; i < items.size(); ++i) {
+    ImportOutcome outcome;
+    if (settled[i]) {
+      outcome = *settled[i];
+    } else {
+      Prepared p;
+      {
+        std::unique_lock<std::mutex> lock(mu);
+        cv.wait(lock, [&] { return !ready.empty(); });
+        p = std::move(ready.front());
+        ready.pop_front();
+        cv.notify_all();
+      }
+      EFASE_CHECK(p.index == i) << "prepared take " << p.index << " out of order at " << i;
+      report.read_s += p.read_s;
+      report.clean_s += p.clean_s;
+      outcome.path = items[i].motion_path;
+      outcome.id = ids_in_order[i];
+      outcome.stats = p.stats;
+      if (!p.record.ok()) {
+        outcome.what = ImportOutcome::What::kFailed;
+        outcome.message = p.record.message();
+      } else {
+        const double t = Now();
+        const int64_t frames = p.record->frames();
+        const Status written = store.InsertTake(*p.record);
+        report.write_s += Now() - t;
+        if (written.ok()) {
+          outcome.what = ImportOutcome::What::kIngested;
+          report.frames += frames;
+        } else {
+          outcome.what = ImportOutcome::What::kFailed;
+          outcome.message = written.message();
+        }
+      }
+    }
+    switch (outcome.what) {
+      case ImportOutcome::What::kIngested:
+        ++report.ingested;
+        break;
+      case ImportOutcome::What::kSkipped:
+        ++report.skipped;
+        break;
+      case ImportOutcome::What::kFailed:
+        ++report.failed;
+        break;
+    }
+    report.takes.push_back(outcome);
+    if (progress) progress(static_cast<int>(i + 1), static_cast<int>(items.size()), outcome);
+  }
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    cancelled = true;
+    cv.notify_all();
+  }
+  worker.join();
   report.total_s = Now() - start;
   return report;
 }

@@ -4,7 +4,7 @@
 #include <array>
 #include <cmath>
 
-#include "base/png.h"
+#include "base/plot.h"
 #include "sim/face.h"
 #include "sim/phones.h"
 
@@ -29,12 +29,6 @@ std::array<std::vector<double>, kBands> Traces(const FloatBuffer& clean) {
   return t;
 }
 
-void Shade(Image& img, double x0, double x1, uint8_t r, uint8_t g, uint8_t b) {
-  for (int x = static_cast<int>(x0); x < static_cast<int>(x1); ++x) {
-    for (int y = 0; y < kHeight; ++y) img.Set(x, y, r, g, b);
-  }
-}
-
 }  // namespace
 
 Status PlotMouth(const std::string& path,
@@ -44,36 +38,25 @@ Status PlotMouth(const std::string& path,
   const auto traces = Traces(clean);
   const size_t frames = traces[0].size();
   if (frames < 2) return Status::Error(path + ": a take of " + std::to_string(frames) + " frames");
-  Image img(kWidth, kHeight);
-  const double seconds = static_cast<double>(frames) / rate_hz;
-  auto x_of = [&](double t) { return t / seconds * (kWidth - 1); };
+  Plot plot;
+  plot.band_height = kHeight / kBands;
+  plot.width = kWidth;
   for (const Segment& s : segments) {
     const PhoneTarget* target = FindPhone(s.phone);
-    if (target != nullptr && target->viseme == "bilabial")
-      Shade(img, x_of(s.start_s), x_of(s.end_s), 205, 225, 250);
-    if (target != nullptr && target->round_dominance > 1.4)
-      Shade(img, x_of(s.start_s), x_of(s.end_s), 250, 240, 200);
-    img.Line(x_of(s.start_s), 0, x_of(s.start_s), kHeight - 1, 200, 200, 200);
-  }
-  const std::array<std::array<uint8_t, 3>, kBands> colors = {
-      {{200, 30, 30}, {30, 150, 30}, {30, 60, 200}}};
-  const double band = static_cast<double>(kHeight) / kBands;
-  for (int k = 0; k < kBands; ++k) {
-    const auto range = std::minmax_element(traces[k].begin(), traces[k].end());
-    const double lo = *range.first;
-    const double span = std::max(*range.second - lo, 1e-6);
-    auto y_of = [&](double v) { return band * (k + 0.9) - (v - lo) / span * band * 0.8; };
-    for (size_t f = 1; f < frames; ++f) {
-      img.Line(x_of((f - 1) / rate_hz),
-               y_of(traces[k][f - 1]),
-               x_of(f / rate_hz),
-               y_of(traces[k][f]),
-               colors[k][0],
-               colors[k][1],
-               colors[k][2]);
+    const double first = s.start_s * rate_hz, last = s.end_s * rate_hz - 1;
+    if (target != nullptr && target->viseme == "bilabial") {
+      plot.spans.push_back({first, last, {205, 225, 250}});
     }
+    if (target != nullptr && target->round_dominance > 1.4) {
+      plot.spans.push_back({first, last, {250, 240, 200}});
+    }
+    plot.marks.push_back(first);
   }
-  return WritePng(path, img);
+  const std::array<PlotColor, kBands> colors = {{{200, 30, 30}, {30, 150, 30}, {30, 60, 200}}};
+  for (int k = 0; k < kBands; ++k) {
+    plot.bands.push_back({{{traces[static_cast<size_t>(k)], colors[static_cast<size_t>(k)]}}, {}});
+  }
+  return WritePlot(path, plot);
 }
 
 }  // namespace efase::sim
