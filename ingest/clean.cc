@@ -9,24 +9,32 @@
 namespace efase::ingest {
 namespace {
 
-// The per-marker median position over the take (NaN when never seen): the face at rest, for
-// choosing which markers are neighbours.
-void MedianShape(const FloatBuffer& xyz, int64_t frames, int markers, std::vector<float>& out) {
-  out.assign(static_cast<size_t>(markers) * 3, std::numeric_limits<float>::quiet_NaN());
-  std::vector<float> v;
-  const int64_t step = std::max<int64_t>(1, frames / 400);
-  for (int m = 0; m < markers; ++m) {
-    for (int k = 0; k < 3; ++k) {
-      v.clear();
-      for (int64_t f = 0; f < frames; f += step) {
-        const float x = xyz[static_cast<size_t>((f * markers + m) * 3 + k)];
-        if (!std::isnan(x)) v.push_back(x);
-      }
-      if (v.empty()) continue;
-      auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-      std::nth_element(v.begin(), mid, v.end());
-      out[static_cast<size_t>(m * 3 + k)] = *mid;
-    }
+// The per-marker median position over up to 63 frames spread over the take (NaN when never
+// seen there): the face at rest, for choosing which markers are neighbours. Frames are read in
+// order, each whole, so the cost is a small fraction of the take's.
+void MedianShape(const FloatBuffer& xyz,
+                 int64_t frames,
+                 int markers,
+                 std::vector<float>& samples,
+                 std::vector<float>& out) {
+  constexpr int64_t kSamples = 63;
+  const int64_t step = std::max<int64_t>(1, frames / kSamples);
+  const int64_t n = (frames + step - 1) / step;
+  const size_t values = static_cast<size_t>(markers) * 3;
+  samples.resize(values * static_cast<size_t>(n));
+  for (int64_t s = 0; s < n; ++s) {
+    const float* row = xyz.data() + s * step * static_cast<int64_t>(values);
+    for (size_t v = 0; v < values; ++v)
+      samples[v * static_cast<size_t>(n) + static_cast<size_t>(s)] = row[v];
+  }
+  out.assign(values, std::numeric_limits<float>::quiet_NaN());
+  for (size_t v = 0; v < values; ++v) {
+    float* begin = samples.data() + v * static_cast<size_t>(n);
+    float* end = std::remove_if(begin, begin + n, [](float x) { return std::isnan(x); });
+    if (end == begin) continue;
+    float* mid = begin + (end - begin) / 2;
+    std::nth_element(begin, mid, end);
+    out[v] = *mid;
   }
 }
 
@@ -60,7 +68,7 @@ Result<CleanTake> Clean(const devices::Take& take,
   if (!poses.ok()) return poses.status();
   out.poses = std::move(*poses);
   float* head = s.head.data();
-  MedianShape(s.head, frames, markers, s.reference);
+  MedianShape(s.head, frames, markers, s.samples, s.reference);
   RepairSwaps(head, frames, markers, s.reference.data(), o.swaps, out.edits);
   RemoveSpikes(head, frames, markers, *kept, o.spikes, out.edits);
   FillGaps(head, frames, markers, *kept, o.gaps, out.edits);

@@ -51,6 +51,7 @@ struct CleanTake {
 // Reusable buffers for cleaning many takes without allocating per take.
 struct CleanScratch {
   FloatBuffer head;
+  std::vector<float> samples;
   std::vector<float> reference;
 };
 

@@ -12,8 +12,10 @@
 namespace efase::ingest {
 
 struct SwapOptions {
-  // Pairs of markers closer than this on the reference shape are checked for swaps.
-  double max_pair_distance_mm = 30.0;
+  // Pairs of markers closer than this on the reference shape are checked for swaps. A little
+  // more than the largest nearest-neighbour distance of the layout (the simulated face's is
+  // 29.8 mm, forehead centre to brow).
+  double max_pair_distance_mm = 40.0;
   // A frame-to-frame jump must be at least this long for a swap to start or end there.
   double min_jump_mm = 2.0;
   // Relabelling must explain the motion this much better (swapped cost / kept cost below it).
