@@ -114,16 +114,24 @@ void PrintModel(const database::ImportReport& r) {
             << "; reference shape from " << r.head_model.frames_used << " frames\n";
 }
 
-int RunIngest(const std::string& db,
-              const std::vector<std::string>& paths,
-              const TagArgs& tags,
-              const std::string& audio,
-              const std::string& alignment,
-              bool json) {
+struct IngestArgs {
+  std::string db, audio, alignment, origin;
+  std::vector<std::string> paths;
+  TagArgs tags;
+  double max_missing = 0.02;
+  bool json = false;
+};
+
+int RunIngest(const IngestArgs& a) {
+  const std::string& db = a.db;
+  const TagArgs& tags = a.tags;
+  const bool json = a.json;
   std::unique_ptr<Store> store = OpenStore(db);
   const std::vector<database::ImportItem> items =
-      OrFail(database::ItemsFromPaths(paths, tags.Metadata(), audio, alignment));
+      OrFail(database::ItemsFromPaths(a.paths, tags.Metadata(), a.audio, a.alignment));
   database::ImportOptions options;
+  options.head.origin = a.origin;
+  options.markers.max_missing_fraction = a.max_missing;
   options.actor = tags.actor;
   options.session = tags.session;
   const bool tty = isatty(2) != 0;
@@ -428,27 +436,27 @@ std::vector<CommandSpec> StoreCommands() {
        "bring takes into the database: read, clean, remove head motion, store",
        "usage: efase ingest --db DB PATH... [--emotion E --sentence ID --text T --id ID]\n"
        "                    [--audio WAV --alignment LAB] [--actor A --session S] [--json]\n"
+       "                    [--max-missing FRACTION] [--origin MARKER]\n"
        "  PATH: a session.json, a folder of takes (.c3d/.trc with .wav/.lab beside), or single\n"
        "  C3D/TRC files (tagged with the options). Every file is read and checked first; any\n"
        "  problem stops the ingest before anything is written. Each take is then cleaned\n"
        "  (label swaps, spikes, gaps, head motion) and stored in one transaction. Content\n"
        "  already in the database is skipped. The first ingest chooses the database layout\n"
-       "  (markers missing in more than 2 % of frames are dropped) and the head model.\n"
+       "  (markers missing in more than --max-missing of the frames, default 0.02, are\n"
+       "  dropped) and the head model (the rigid markers; --origin names the one at the head\n"
+       "  frame's origin, default the steadiest); later ingests keep them.\n"
        "  Exit 2 when a take failed (the others are stored).\n",
        [](CLI::App& cmd) -> std::function<int()> {
-         auto db = std::make_shared<std::string>();
-         auto paths = std::make_shared<std::vector<std::string>>();
-         auto tags = std::make_shared<TagArgs>();
-         auto audio = std::make_shared<std::string>();
-         auto alignment = std::make_shared<std::string>();
-         auto json = std::make_shared<bool>(false);
-         cmd.add_option("--db", *db)->required();
-         cmd.add_option("paths", *paths)->required();
-         tags->Add(cmd);
-         cmd.add_option("--audio", *audio);
-         cmd.add_option("--alignment", *alignment);
-         cmd.add_flag("--json", *json);
-         return [=] { return RunIngest(*db, *paths, *tags, *audio, *alignment, *json); };
+         auto a = std::make_shared<IngestArgs>();
+         cmd.add_option("--db", a->db)->required();
+         cmd.add_option("paths", a->paths)->required();
+         a->tags.Add(cmd);
+         cmd.add_option("--audio", a->audio);
+         cmd.add_option("--alignment", a->alignment);
+         cmd.add_option("--origin", a->origin);
+         cmd.add_option("--max-missing", a->max_missing);
+         cmd.add_flag("--json", a->json);
+         return [=] { return RunIngest(*a); };
        }});
   all.push_back(
       {"record",

@@ -3,7 +3,8 @@ efase_add_library(ingest
   SOURCES
     edits.cc
     gap_fill.cc
-    outliers.cc
+    swaps.cc
+    spikes.cc
     head_motion.cc
     markers.cc
     clean.cc

@@ -1,5 +1,6 @@
-# libFuzzer targets, one per reader. Built only with -DEFASE_FUZZ=ON and clang. Each is also a
-# CTest test that runs the fuzzer for a short bounded time on a seed corpus of real files;
+# libFuzzer targets, one per reader (C3D, TRC, the marker stream, the ingest's JSON). Built
+# only with -DEFASE_FUZZ=ON and clang. Each is also a CTest test that runs the fuzzer for a
+# short bounded time on a seed corpus of real files;
 # longer runs by hand: build-fuzz/tests/fuzz/<name> -max_total_time=600 <corpus dirs>.
 if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   message(FATAL_ERROR "EFASE_FUZZ needs clang (-DCMAKE_CXX_COMPILER=clang++)")
@@ -42,3 +43,5 @@ efase_add_fuzzer(trc_fuzz SOURCE trc_fuzz.cc DEPS efase::devices
                  SEEDS "${EFASE_SHARED_DATA}/trc" "${CMAKE_CURRENT_SOURCE_DIR}/seeds/trc")
 efase_add_fuzzer(marker_stream_fuzz SOURCE marker_stream_fuzz.cc DEPS efase::devices
                  SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/marker_stream")
+efase_add_fuzzer(session_fuzz SOURCE session_fuzz.cc DEPS efase::database
+                 SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/session")
