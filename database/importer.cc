@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <set>
@@ -25,9 +26,57 @@ namespace fs = std::filesystem;
 using ingest::HeadModel;
 
 constexpr const char* kHeadModelKey = "head_model";
-// Takes kept from the check pass to choose the layout and the head model (enough frames for both
-// without holding a whole session in memory).
-constexpr size_t kModelTakes = 60;
+// Frames kept from the check pass to choose the layout and the head model: enough for both,
+// from every take (so every emotion's expressions are in), without holding a session in memory.
+constexpr int64_t kModelFrames = 8000;
+
+// Every `stride`-th frame of all takes seen, in the first take's layout (a marker a take lacks
+// is missing there); when it holds 2 × kModelFrames, every other frame goes and the stride
+// doubles, so it stays an even sample of everything added.
+class FrameSample {
+ public:
+  void Add(const devices::Take& take) {
+    if (sample_.layout.names.empty()) {
+      sample_.layout = take.layout;
+      sample_.meta.rate_hz = take.meta.rate_hz;
+    }
+    const int m = sample_.layout.size();
+    std::vector<int> where(static_cast<size_t>(m), -1);
+    for (int i = 0; i < m; ++i) {
+      const std::optional<int> at = take.layout.Find(sample_.layout.names[static_cast<size_t>(i)]);
+      if (at) where[static_cast<size_t>(i)] = *at;
+    }
+    for (int64_t f = 0; f < take.frames(); ++f, ++seen_) {
+      if (seen_ % stride_ != 0) continue;
+      const float* row = take.frame(f);
+      for (int i = 0; i < m; ++i) {
+        const int at = where[static_cast<size_t>(i)];
+        for (int k = 0; k < 3; ++k) {
+          sample_.xyz.push_back(at < 0 ? std::numeric_limits<float>::quiet_NaN() : row[3 * at + k]);
+        }
+      }
+      if (sample_.frames() >= 2 * kModelFrames) Halve();
+    }
+  }
+  const devices::Take& take() const { return sample_; }
+
+ private:
+  void Halve() {
+    const size_t per = static_cast<size_t>(sample_.markers()) * 3;
+    const int64_t n = sample_.frames();
+    for (int64_t f = 0; 2 * f < n; ++f) {
+      std::copy_n(sample_.xyz.begin() + static_cast<std::ptrdiff_t>(2 * f * per),
+                  per,
+                  sample_.xyz.begin() + static_cast<std::ptrdiff_t>(f * per));
+    }
+    sample_.xyz.resize(static_cast<size_t>((n + 1) / 2) * per);
+    stride_ *= 2;
+  }
+
+  devices::Take sample_;
+  int64_t stride_ = 1;
+  int64_t seen_ = 0;
+};
 
 double Now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -314,8 +363,7 @@ Result<ImportReport> ImportTakes(Store& store,
     model = std::move(*m);
   }
   std::vector<std::string> hashes(items.size());
-  std::vector<devices::Take> sample;
-  const size_t every = std::max<size_t>(1, (items.size() + kModelTakes - 1) / kModelTakes);
+  FrameSample sample;
   std::set<std::string> ids;
   std::vector<std::string> ids_in_order(items.size());
   for (size_t i = 0; i < items.size(); ++i) {
@@ -344,16 +392,14 @@ Result<ImportReport> ImportTakes(Store& store,
     Result<std::string> hash = Sha256OfFile(item.motion_path);
     if (!hash.ok()) return hash.status();
     hashes[i] = *hash;
-    if (i % every == 0) sample.push_back(std::move(*take));
+    sample.Add(*take);
   }
   report.check_s = Now() - start;
-  std::vector<const devices::Take*> sample_ptrs;
-  for (const devices::Take& t : sample) sample_ptrs.push_back(&t);
+  std::vector<const devices::Take*> sample_ptrs = {&sample.take()};
   {
     const Status s = EnsureModel(store, sample_ptrs, o, report);
     if (!s.ok()) return s.WithContext("choosing the database layout");
   }
-  sample.clear();
   // What happens to each item: content or ids already in the store are settled now.
   std::vector<std::optional<ImportOutcome>> settled(items.size());
   std::map<std::string, std::string> batch_hashes;  // hash -> id, within this import

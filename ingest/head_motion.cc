@@ -130,13 +130,19 @@ bool FitRobust(const Vector3d* p,
   }
   residuals(pose);
   if (inliers() < std::min(seen, std::max(3, seen - 2))) {
-    // Several outliers (two swapped rigid markers at a take's first frame): try every triple.
+    // Several outliers (two swapped rigid markers at a take's first frame): try the triples of
+    // the first eight markers seen (at most 56 fits), each refitted to all its inliers.
     Rigid best = pose;
     int best_inliers = inliers();
-    for (int a = 0; a < n; ++a) {
-      for (int b = a + 1; b < n; ++b) {
-        for (int c = b + 1; c < n; ++c) {
-          if (!valid[a] || !valid[b] || !valid[c]) continue;
+    int candidates[8];
+    int c_n = 0;
+    for (int i = 0; i < n && c_n < 8; ++i) {
+      if (valid[i]) candidates[c_n++] = i;
+    }
+    for (int ia = 0; ia < c_n; ++ia) {
+      for (int ib = ia + 1; ib < c_n; ++ib) {
+        for (int ic = ib + 1; ic < c_n; ++ic) {
+          const int a = candidates[ia], b = candidates[ib], c = candidates[ic];
           for (int i = 0; i < n; ++i) w[i] = (i == a || i == b || i == c) ? 1 : 0;
           Rigid trial;
           if (!FitWeighted(p, q, w, n, trial)) continue;
@@ -326,8 +332,7 @@ Result<HeadModel> BuildHeadModel(const std::vector<const devices::Take*>& takes,
   if (!std::isfinite(seed)) {
     return Status::Error("head model: no two markers are seen together often enough");
   }
-  const double limit =
-      std::min(o.max_spread_mm, std::max(o.rigid_ratio * seed, o.rigid_floor_mm));
+  const double limit = std::min(o.max_spread_mm, std::max(o.rigid_ratio * seed, o.rigid_floor_mm));
   std::vector<char> grouped(static_cast<size_t>(m), 0);
   std::vector<int> set;
   double set_extent = 0;
