@@ -100,11 +100,15 @@ void PrintModel(const database::ImportReport& r) {
       ++kept;
       continue;
     }
-    dropped +=
-        (dropped.empty() ? "" : ", ") + m.name + " " + Fixed(100 * m.missing_fraction, 1) + " %";
+    dropped += (dropped.empty() ? "" : ", ") + m.name + " " + Fixed(m.gaps_per_s, 2) + "/s " +
+               Fixed(100 * m.missing_fraction, 1) + " %";
   }
   std::cout << "database layout: kept " << kept << " of " << r.markers.size() << " markers"
-            << (dropped.empty() ? "" : " (dropped, missing too often: " + dropped + ")") << "\n";
+            << (dropped.empty() ? ""
+                                : " (dropped, occluded too often: gaps per second, share of "
+                                  "frames missing: " +
+                                      dropped + ")")
+            << "\n";
   std::string rigid;
   for (size_t i = 0; i < r.head_model.rigid.size(); ++i) {
     rigid +=
@@ -118,7 +122,8 @@ struct IngestArgs {
   std::string db, audio, alignment, origin;
   std::vector<std::string> paths;
   TagArgs tags;
-  double max_missing = 0.02;
+  double max_missing = 0.05;
+  double max_gaps = 0.1;
   bool json = false;
 };
 
@@ -132,6 +137,7 @@ int RunIngest(const IngestArgs& a) {
   database::ImportOptions options;
   options.head.origin = a.origin;
   options.markers.max_missing_fraction = a.max_missing;
+  options.markers.max_gaps_per_s = a.max_gaps;
   options.actor = tags.actor;
   options.session = tags.session;
   const bool tty = isatty(2) != 0;
@@ -436,15 +442,16 @@ std::vector<CommandSpec> StoreCommands() {
        "bring takes into the database: read, clean, remove head motion, store",
        "usage: efase ingest --db DB PATH... [--emotion E --sentence ID --text T --id ID]\n"
        "                    [--audio WAV --alignment LAB] [--actor A --session S] [--json]\n"
-       "                    [--max-missing FRACTION] [--origin MARKER]\n"
+       "                    [--max-gaps PER_S] [--max-missing FRACTION] [--origin MARKER]\n"
        "  PATH: a session.json, a folder of takes (.c3d/.trc with .wav/.lab beside), or single\n"
        "  C3D/TRC files (tagged with the options). Every file is read and checked first; any\n"
        "  problem stops the ingest before anything is written. Each take is then cleaned\n"
        "  (label swaps, spikes, gaps, head motion) and stored in one transaction. Content\n"
        "  already in the database is skipped. The first ingest chooses the database layout\n"
-       "  (markers missing in more than --max-missing of the frames, default 0.02, are\n"
-       "  dropped) and the head model (the rigid markers; --origin names the one at the head\n"
-       "  frame's origin, default the steadiest); later ingests keep them.\n"
+       "  (markers occluded more than --max-gaps times a second, default 0.1, or missing in\n"
+       "  more than --max-missing of the frames, default 0.05, are dropped) and the head\n"
+       "  model (the rigid markers; --origin names the one at the head frame's origin,\n"
+       "  default the steadiest); later ingests keep them.\n"
        "  Exit 2 when a take failed (the others are stored).\n",
        [](CLI::App& cmd) -> std::function<int()> {
          auto a = std::make_shared<IngestArgs>();
@@ -455,6 +462,7 @@ std::vector<CommandSpec> StoreCommands() {
          cmd.add_option("--alignment", a->alignment);
          cmd.add_option("--origin", a->origin);
          cmd.add_option("--max-missing", a->max_missing);
+         cmd.add_option("--max-gaps", a->max_gaps);
          cmd.add_flag("--json", a->json);
          return [=] { return RunIngest(*a); };
        }});

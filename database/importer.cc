@@ -151,6 +151,7 @@ std::string CleanSummary(const ingest::CleanStats& s) {
 // The database layout and head model: stored ones, or chosen now from `sample` and stored.
 Status EnsureModel(Store& store,
                    const std::vector<const devices::Take*>& sample,
+                   const ingest::MarkerCounter& counter,
                    const ImportOptions& o,
                    ImportReport& report) {
   Result<std::optional<devices::MarkerLayout>> layout = store.Layout();
@@ -168,7 +169,7 @@ Status EnsureModel(Store& store,
   if (!model.ok()) return model.status();
   ingest::MarkerSelectionOptions select = o.markers;
   select.always_keep.insert(select.always_keep.end(), model->rigid.begin(), model->rigid.end());
-  Result<ingest::MarkerSelection> chosen = ingest::SelectMarkers(sample, select);
+  Result<ingest::MarkerSelection> chosen = counter.Select(select);
   if (!chosen.ok()) return chosen.status();
   EFASE_RETURN_IF_ERROR(store.SetLayout(chosen->layout));
   EFASE_RETURN_IF_ERROR(store.PutSetting(kHeadModelKey, model->ToJson()));
@@ -364,6 +365,7 @@ Result<ImportReport> ImportTakes(Store& store,
   }
   std::vector<std::string> hashes(items.size());
   FrameSample sample;
+  ingest::MarkerCounter counter;
   std::set<std::string> ids;
   std::vector<std::string> ids_in_order(items.size());
   for (size_t i = 0; i < items.size(); ++i) {
@@ -393,11 +395,12 @@ Result<ImportReport> ImportTakes(Store& store,
     if (!hash.ok()) return hash.status();
     hashes[i] = *hash;
     sample.Add(*take);
+    counter.Add(*take);
   }
   report.check_s = Now() - start;
   std::vector<const devices::Take*> sample_ptrs = {&sample.take()};
   {
-    const Status s = EnsureModel(store, sample_ptrs, o, report);
+    const Status s = EnsureModel(store, sample_ptrs, counter, o, report);
     if (!s.ok()) return s.WithContext("choosing the database layout");
   }
   // What happens to each item: content or ids already in the store are settled now.
@@ -560,7 +563,9 @@ Result<ImportOutcome> ImportRecording(Store& store, int64_t recording, const Imp
   if (take->meta.source_path.empty())
     take->meta.source_path = "recording " + std::to_string(recording);
   ImportReport model;
-  EFASE_RETURN_IF_ERROR(EnsureModel(store, {&*take}, o, model));
+  ingest::MarkerCounter counter;
+  counter.Add(*take);
+  EFASE_RETURN_IF_ERROR(EnsureModel(store, {&*take}, counter, o, model));
   EFASE_RETURN_IF_ERROR(CheckAgainstModel(*take, model.layout, model.head_model));
   const std::string hash = Sha256Hex(take->xyz.data(), take->xyz.size() * sizeof(float));
   Result<std::optional<std::string>> same = store.FindByHash(hash);

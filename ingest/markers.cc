@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 
 namespace efase::ingest {
 
@@ -11,50 +10,70 @@ Status MarkerSelectionOptions::Check() const {
     return Status::Error("MarkerSelectionOptions.max_missing_fraction must be 0..1, got " +
                          std::to_string(max_missing_fraction));
   }
+  if (!(max_gaps_per_s >= 0)) {
+    return Status::Error("MarkerSelectionOptions.max_gaps_per_s must be >= 0, got " +
+                         std::to_string(max_gaps_per_s));
+  }
   return Status::Ok();
 }
 
-Result<MarkerSelection> SelectMarkers(const std::vector<const devices::Take*>& takes,
-                                      const MarkerSelectionOptions& o) {
-  EFASE_RETURN_IF_ERROR(o.Check());
-  if (takes.empty()) return Status::Error("marker selection: no takes");
-  const devices::MarkerLayout& first = takes[0]->layout;
-  std::vector<int64_t> missing(first.names.size(), 0);
-  int64_t frames = 0;
-  for (const devices::Take* t : takes) {
-    const int64_t n = t->frames();
-    frames += n;
-    for (size_t m = 0; m < first.names.size(); ++m) {
-      const std::optional<int> at = t->layout.Find(first.names[m]);
-      if (!at) {
-        missing[m] += n;
-        continue;
-      }
-      for (int64_t f = 0; f < n; ++f) missing[m] += std::isnan(t->frame(f)[3 * *at]) ? 1 : 0;
+void MarkerCounter::Add(const devices::Take& take) {
+  if (layout_.names.empty()) {
+    layout_ = take.layout;
+    missing_.assign(layout_.names.size(), 0);
+    gaps_.assign(layout_.names.size(), 0);
+  }
+  const int64_t n = take.frames();
+  frames_ += n;
+  if (take.meta.rate_hz > 0) seconds_ += static_cast<double>(n) / take.meta.rate_hz;
+  for (size_t m = 0; m < layout_.names.size(); ++m) {
+    const std::optional<int> at = take.layout.Find(layout_.names[m]);
+    if (!at) {
+      missing_[m] += n;
+      gaps_[m] += n > 0 ? 1 : 0;
+      continue;
+    }
+    bool was_missing = false;
+    for (int64_t f = 0; f < n; ++f) {
+      const bool missing = std::isnan(take.frame(f)[3 * *at]);
+      missing_[m] += missing ? 1 : 0;
+      gaps_[m] += missing && !was_missing ? 1 : 0;
+      was_missing = missing;
     }
   }
-  if (frames == 0) return Status::Error("marker selection: the takes have no frames");
+}
+
+Result<MarkerSelection> MarkerCounter::Select(const MarkerSelectionOptions& o) const {
+  EFASE_RETURN_IF_ERROR(o.Check());
+  if (layout_.names.empty()) return Status::Error("marker selection: no takes");
+  if (frames_ == 0) return Status::Error("marker selection: the takes have no frames");
   MarkerSelection out;
-  for (size_t m = 0; m < first.names.size(); ++m) {
+  for (size_t m = 0; m < layout_.names.size(); ++m) {
     MarkerStats s;
-    s.name = first.names[m];
-    s.missing_fraction = static_cast<double>(missing[m]) / static_cast<double>(frames);
+    s.name = layout_.names[m];
+    s.missing_fraction = static_cast<double>(missing_[m]) / static_cast<double>(frames_);
+    s.gaps_per_s = seconds_ > 0 ? static_cast<double>(gaps_[m]) / seconds_ : 0;
     const bool forced =
         std::find(o.always_keep.begin(), o.always_keep.end(), s.name) != o.always_keep.end();
-    s.kept = forced || s.missing_fraction <= o.max_missing_fraction;
+    s.kept = forced ||
+             (s.missing_fraction <= o.max_missing_fraction && s.gaps_per_s <= o.max_gaps_per_s);
     if (s.kept) {
       out.layout.names.push_back(s.name);
-      if (!first.roles.empty()) out.layout.roles.push_back(first.roles[m]);
+      if (!layout_.roles.empty()) out.layout.roles.push_back(layout_.roles[m]);
     }
     out.markers.push_back(s);
   }
   if (out.layout.names.empty()) {
-    char limit[32];
-    std::snprintf(limit, sizeof limit, "%.1f", 100 * o.max_missing_fraction);
-    return Status::Error("marker selection: every marker is missing in more than " +
-                         std::string(limit) + " % of the frames");
+    return Status::Error("marker selection: every marker is missing too often");
   }
   return out;
+}
+
+Result<MarkerSelection> SelectMarkers(const std::vector<const devices::Take*>& takes,
+                                      const MarkerSelectionOptions& o) {
+  MarkerCounter counter;
+  for (const devices::Take* t : takes) counter.Add(*t);
+  return counter.Select(o);
 }
 
 Result<std::vector<int>> MapLayout(const devices::MarkerLayout& layout, const devices::Take& take) {

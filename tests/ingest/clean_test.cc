@@ -270,7 +270,7 @@ TEST(SelectMarkers, DropsMarkersMissingTooOften) {
   for (const MarkerStats& m : s.selection.markers) {
     EXPECT_EQ(
         m.kept,
-        m.missing_fraction <= 0.02 ||
+        (m.missing_fraction <= 0.05 && m.gaps_per_s <= 0.1) ||
             std::find(s.model.rigid.begin(), s.model.rigid.end(), m.name) != s.model.rigid.end())
         << m.name;
   }
