@@ -352,6 +352,13 @@ int RunRecord(const RecordArgs& a) {
   meta.rate_hz = recorder->rate_hz();
   const int64_t id = OrFail(store->BeginRecording(meta, recorder->layout()));
   database::StoreRecordingSink sink(store.get(), id);
+  // Stops the recorder before the sink goes, however this function ends.
+  struct StopRecorder {
+    ingest::Recorder& recorder;
+    ~StopRecorder() {
+      if (recorder.status().recording) (void)recorder.Stop();
+    }
+  } stop_recorder{*recorder};
   std::signal(SIGINT, OnStopSignal);
   std::signal(SIGTERM, OnStopSignal);
   OrFail(recorder->Start(sink));
@@ -369,6 +376,8 @@ int RunRecord(const RecordArgs& a) {
     const auto now = std::chrono::steady_clock::now();
     if (a.seconds > 0 && now - start >= std::chrono::duration<double>(a.seconds)) break;
     if (EnterPressed()) break;
+    if (!recorder->status().last_error.empty()) break;  // Stop reports it
+    if (source->status().ended) break;                  // a file source played to its end
     if (now >= next_report) {
       const ingest::RecorderStatus st = recorder->status();
       const devices::SourceStatus ss = source->status();
@@ -393,7 +402,9 @@ int RunRecord(const RecordArgs& a) {
             << done->frames << " frames, " << done->gaps << " gaps (" << done->gap_frames
             << " frames missing)\n";
   const ImportOutcome outcome = OrFail(database::ImportRecording(*store, id, {}));
-  if (!a.notes.empty()) OrFail(store->AppendLog(outcome.id, {"", "notes", a.notes}));
+  if (!a.notes.empty() && outcome.what == ImportOutcome::What::kIngested) {
+    OrFail(store->AppendLog(outcome.id, {"", "notes", a.notes}));
+  }
   PrintOutcome(outcome);
   return 0;
 }

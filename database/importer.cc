@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <cstdio>
 #include <deque>
@@ -110,6 +111,13 @@ Result<devices::Take> ReadTake(const std::string& path) {
   if (take->markers() == 0) return Status::Error(path + ": the file has no markers");
   if (take->frames() == 0) return Status::Error(path + ": the take has no frames");
   if (!(take->meta.rate_hz > 0)) return Status::Error(path + ": the file gives no frame rate");
+  // A sample with any coordinate not finite is missing as a whole (NaN = missing, in all three).
+  for (size_t i = 0; i < take->xyz.size(); i += 3) {
+    float* v = take->xyz.data() + i;
+    if (!std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2])) {
+      v[0] = v[1] = v[2] = std::numeric_limits<float>::quiet_NaN();
+    }
+  }
   return take;
 }
 
@@ -148,46 +156,62 @@ std::string CleanSummary(const ingest::CleanStats& s) {
   return line;
 }
 
-// The database layout and head model: stored ones, or chosen now from `sample` and stored.
-Status EnsureModel(Store& store,
+// The database layout and head model: the stored ones, or chosen now from `sample` and `counter`
+// (in memory: SaveModel stores them once every take is known to fit). A database left with one
+// of the two (a process stopped between the two writes) gets the other.
+Status ChooseModel(Store& store,
                    const std::vector<const devices::Take*>& sample,
                    const ingest::MarkerCounter& counter,
                    const ImportOptions& o,
-                   ImportReport& report) {
+                   ImportReport& report,
+                   bool& save) {
   Result<std::optional<devices::MarkerLayout>> layout = store.Layout();
   if (!layout.ok()) return layout.status();
   Result<std::optional<std::string>> model_json = store.GetSetting(kHeadModelKey);
   if (!model_json.ok()) return model_json.status();
-  if (layout->has_value() && model_json->has_value()) {
+  save = !layout->has_value() || !model_json->has_value();
+  if (model_json->has_value()) {
     Result<HeadModel> model = HeadModel::FromJson(**model_json);
     if (!model.ok()) return model.status().WithContext(store.path());
-    report.layout = **layout;
     report.head_model = std::move(*model);
-    return Status::Ok();
+  } else {
+    Result<HeadModel> model = ingest::BuildHeadModel(sample, o.head);
+    if (!model.ok()) return model.status();
+    report.head_model = std::move(*model);
   }
-  Result<HeadModel> model = ingest::BuildHeadModel(sample, o.head);
-  if (!model.ok()) return model.status();
-  ingest::MarkerSelectionOptions select = o.markers;
-  select.always_keep.insert(select.always_keep.end(), model->rigid.begin(), model->rigid.end());
-  Result<ingest::MarkerSelection> chosen = counter.Select(select);
-  if (!chosen.ok()) return chosen.status();
-  EFASE_RETURN_IF_ERROR(store.SetLayout(chosen->layout));
-  EFASE_RETURN_IF_ERROR(store.PutSetting(kHeadModelKey, model->ToJson()));
-  report.created_layout = true;
-  report.markers = chosen->markers;
-  report.layout = chosen->layout;
-  report.head_model = std::move(*model);
+  if (layout->has_value()) {
+    report.layout = **layout;
+  } else {
+    ingest::MarkerSelectionOptions select = o.markers;
+    select.always_keep.insert(
+        select.always_keep.end(), report.head_model.rigid.begin(), report.head_model.rigid.end());
+    Result<ingest::MarkerSelection> chosen = counter.Select(select);
+    if (!chosen.ok()) return chosen.status();
+    report.created_layout = true;
+    report.markers = chosen->markers;
+    report.layout = chosen->layout;
+  }
   return Status::Ok();
 }
 
-// Checks that a take can be cleaned into the stored layout with the stored model.
-Status CheckAgainstModel(const devices::Take& take,
+Status SaveModel(Store& store, const ImportReport& report) {
+  EFASE_RETURN_IF_ERROR(store.SetLayout(report.layout));
+  return store.PutSetting(kHeadModelKey, report.head_model.ToJson());
+}
+
+// Checks that a take with markers `take` can be cleaned into `layout` with `model`.
+Status CheckAgainstModel(const devices::MarkerLayout& take,
                          const devices::MarkerLayout& layout,
                          const HeadModel& model) {
-  Result<std::vector<int>> mapped = ingest::MapLayout(layout, take);
-  if (!mapped.ok()) return mapped.status();
+  for (const std::string& name : layout.names) {
+    if (!take.Find(name)) {
+      return Status::Error("marker \"" + name +
+                           "\" of the database layout is not in the take (it has " +
+                           std::to_string(take.size()) + " markers)");
+    }
+  }
   for (const std::string& name : model.rigid) {
-    if (!take.layout.Find(name)) {
+    if (!take.Find(name)) {
       return Status::Error("rigid marker \"" + name + "\" of the head model is not in the take");
     }
   }
@@ -252,7 +276,8 @@ Result<std::vector<ImportItem>> ItemsFromSession(const std::string& session_json
           return;
         }
         const fs::path p = dir / t.at(key).get<std::string>();
-        if (!fs::is_regular_file(p)) missing.push_back(p.string());
+        std::error_code ec;
+        if (!fs::is_regular_file(p, ec)) missing.push_back(p.string());
         out = p.string();
       };
       resolve("c3d", true, item.motion_path);
@@ -277,12 +302,14 @@ Result<std::vector<ImportItem>> ItemsFromSession(const std::string& session_json
 Result<std::vector<ImportItem>> ItemsFromFolder(const std::string& dir) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) return Status::Error(dir + ": not a folder");
-  if (fs::is_regular_file(fs::path(dir) / "session.json")) {
+  if (fs::is_regular_file(fs::path(dir) / "session.json", ec)) {
     return ItemsFromSession((fs::path(dir) / "session.json").string());
   }
   std::vector<fs::path> files;
-  for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
-    if (e.is_regular_file() && IsMotionFile(e.path())) files.push_back(e.path());
+  fs::directory_iterator it(dir, ec);
+  for (; !ec && it != fs::directory_iterator(); it.increment(ec)) {
+    std::error_code type_ec;
+    if (it->is_regular_file(type_ec) && IsMotionFile(it->path())) files.push_back(it->path());
   }
   if (ec) return Status::Error(dir + ": " + ec.message());
   std::sort(files.begin(), files.end());
@@ -294,8 +321,8 @@ Result<std::vector<ImportItem>> ItemsFromFolder(const std::string& dir) {
     fs::path wav = p, lab = p;
     wav.replace_extension(".wav");
     lab.replace_extension(".lab");
-    if (fs::is_regular_file(wav)) item.audio_path = wav.string();
-    if (fs::is_regular_file(lab)) item.alignment_path = lab.string();
+    if (fs::is_regular_file(wav, ec)) item.audio_path = wav.string();
+    if (fs::is_regular_file(lab, ec)) item.alignment_path = lab.string();
     items.push_back(std::move(item));
   }
   return items;
@@ -338,8 +365,10 @@ Result<std::vector<ImportItem>> ItemsFromPaths(const std::vector<std::string>& p
     return Status::Error("--audio and --alignment go with a single motion file");
   }
   for (const std::string& extra : {audio_path, alignment_path}) {
-    if (!extra.empty() && !fs::is_regular_file(extra))
+    std::error_code ec;
+    if (!extra.empty() && !fs::is_regular_file(extra, ec)) {
       return Status::Error(extra + ": no such file");
+    }
   }
   return items;
 }
@@ -353,21 +382,12 @@ Result<ImportReport> ImportTakes(Store& store,
   const double start = Now();
   if (items.empty()) return Status::Error("nothing to ingest");
   // Check pass: every file read and checked before anything is written.
-  Result<std::optional<devices::MarkerLayout>> stored_layout = store.Layout();
-  if (!stored_layout.ok()) return stored_layout.status();
-  Result<std::optional<std::string>> stored_model = store.GetSetting(kHeadModelKey);
-  if (!stored_model.ok()) return stored_model.status();
-  std::optional<HeadModel> model;
-  if (stored_model->has_value()) {
-    Result<HeadModel> m = HeadModel::FromJson(**stored_model);
-    if (!m.ok()) return m.status().WithContext(store.path());
-    model = std::move(*m);
-  }
   std::vector<std::string> hashes(items.size());
   FrameSample sample;
   ingest::MarkerCounter counter;
   std::set<std::string> ids;
   std::vector<std::string> ids_in_order(items.size());
+  std::vector<devices::MarkerLayout> layouts(items.size());
   for (size_t i = 0; i < items.size(); ++i) {
     const ImportItem& item = items[i];
     Result<devices::Take> take = ReadTake(item.motion_path);
@@ -378,13 +398,7 @@ Result<ImportReport> ImportTakes(Store& store,
       return Status::Error(item.motion_path + ": take id \"" + take->meta.id +
                            "\" is given twice; nothing was written");
     }
-    if (stored_layout->has_value() && model) {
-      const Status fits = CheckAgainstModel(*take, **stored_layout, *model);
-      if (!fits.ok()) {
-        return Status::Error(item.motion_path + ": " + fits.message() +
-                             " (the database's layout); nothing was written");
-      }
-    }
+    layouts[i] = take->layout;
     for (const std::string& extra : {item.audio_path, item.alignment_path}) {
       std::error_code ec;
       if (!extra.empty() && !fs::is_regular_file(extra, ec)) {
@@ -399,10 +413,19 @@ Result<ImportReport> ImportTakes(Store& store,
   }
   report.check_s = Now() - start;
   std::vector<const devices::Take*> sample_ptrs = {&sample.take()};
+  bool save_model = false;
   {
-    const Status s = EnsureModel(store, sample_ptrs, counter, o, report);
+    const Status s = ChooseModel(store, sample_ptrs, counter, o, report, save_model);
     if (!s.ok()) return s.WithContext("choosing the database layout");
   }
+  for (size_t i = 0; i < items.size(); ++i) {
+    const Status fits = CheckAgainstModel(layouts[i], report.layout, report.head_model);
+    if (!fits.ok()) {
+      return Status::Error(items[i].motion_path + ": " + fits.message() +
+                           " (the database's layout); nothing was written");
+    }
+  }
+  if (save_model) EFASE_RETURN_IF_ERROR(SaveModel(store, report));
   // What happens to each item: content or ids already in the store are settled now.
   std::vector<std::optional<ImportOutcome>> settled(items.size());
   std::map<std::string, std::string> batch_hashes;  // hash -> id, within this import
@@ -416,18 +439,20 @@ Result<ImportReport> ImportTakes(Store& store,
     if (same->has_value() || twin != batch_hashes.end()) {
       o2.what = ImportOutcome::What::kSkipped;
       o2.message = "same content as take \"" + (same->has_value() ? **same : twin->second) + "\"" +
-                   (same->has_value() ? " already in the database" : "") + "; skipped";
+                   (same->has_value() ? " already in the database" : " in this ingest") +
+                   "; skipped";
       settled[i] = o2;
       continue;
     }
-    batch_hashes[hashes[i]] = o2.id;
     Result<bool> used = store.HasTake(o2.id);
     if (!used.ok()) return used.status();
     if (*used) {
       o2.what = ImportOutcome::What::kFailed;
       o2.message = "take id \"" + o2.id + "\" is already in the database with other content";
       settled[i] = o2;
+      continue;
     }
+    batch_hashes[hashes[i]] = o2.id;
   }
   // Write pass, two stages: a worker reads and cleans the takes (and reads their attachments)
   // while this thread writes the previous ones, each in its own transaction.
@@ -442,41 +467,61 @@ Result<ImportReport> ImportTakes(Store& store,
   std::deque<Prepared> ready;
   bool cancelled = false;
   constexpr size_t kQueue = 3;
-  std::thread worker([&] {
+  // However this function ends, the worker is told to stop and joined.
+  std::thread worker;
+  struct JoinWorker {
+    std::mutex& mu;
+    std::condition_variable& cv;
+    bool& cancelled;
+    std::thread& worker;
+    ~JoinWorker() {
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        cancelled = true;
+        cv.notify_all();
+      }
+      if (worker.joinable()) worker.join();
+    }
+  } join_worker{mu, cv, cancelled, worker};
+  worker = std::thread([&] {
     ingest::CleanScratch scratch;
     for (size_t i = 0; i < items.size(); ++i) {
       if (settled[i]) continue;
       const ImportItem& item = items[i];
       Prepared p;
       p.index = i;
-      const double t0 = Now();
-      Result<devices::Take> take = ReadTake(item.motion_path);
-      const double t1 = Now();
-      p.read_s = t1 - t0;
-      if (!take.ok()) {
-        p.record = take.status();
-      } else {
-        ApplyTags(item, o, *take);
-        p.record = MakeRecord(std::move(*take), hashes[i], report, o, scratch, p.stats);
-        if (!p.record.ok()) p.record = p.record.status().WithContext(item.motion_path);
-      }
-      p.clean_s = Now() - t1;
-      if (p.record.ok()) {
-        p.record->log.insert(
-            p.record->log.begin(),
-            {"", "import", "from " + item.motion_path + " (sha256 " + hashes[i] + ")"});
-        for (const auto& [kind, path] :
-             {std::pair<std::string, std::string>{"audio", item.audio_path},
-              std::pair<std::string, std::string>{"alignment", item.alignment_path}}) {
-          if (path.empty()) continue;
-          Result<std::vector<uint8_t>> bytes = ReadBytes(path);
-          if (!bytes.ok()) {
-            p.record = bytes.status();
-            break;
-          }
-          p.record->attachments.push_back(
-              {kind, fs::path(path).filename().string(), std::move(*bytes)});
+      try {
+        const double t0 = Now();
+        Result<devices::Take> take = ReadTake(item.motion_path);
+        const double t1 = Now();
+        p.read_s = t1 - t0;
+        if (!take.ok()) {
+          p.record = take.status();
+        } else {
+          ApplyTags(item, o, *take);
+          p.record = MakeRecord(std::move(*take), hashes[i], report, o, scratch, p.stats);
+          if (!p.record.ok()) p.record = p.record.status().WithContext(item.motion_path);
         }
+        p.clean_s = Now() - t1;
+        if (p.record.ok()) {
+          p.record->log.insert(
+              p.record->log.begin(),
+              {"", "import", "from " + item.motion_path + " (sha256 " + hashes[i] + ")"});
+          for (const auto& [kind, path] :
+               {std::pair<std::string, std::string>{"audio", item.audio_path},
+                std::pair<std::string, std::string>{"alignment", item.alignment_path}}) {
+            if (path.empty()) continue;
+            Result<std::vector<uint8_t>> bytes = ReadBytes(path);
+            if (!bytes.ok()) {
+              p.record = bytes.status();
+              break;
+            }
+            p.record->attachments.push_back(
+                {kind, fs::path(path).filename().string(), std::move(*bytes)});
+          }
+        }
+      } catch (const std::exception& e) {  // out of memory on a huge take, say
+        p.record = Status::Error(item.motion_path + ": " + e.what());
       }
       std::unique_lock<std::mutex> lock(mu);
       cv.wait(lock, [&] { return ready.size() < kQueue || cancelled; });
@@ -535,12 +580,6 @@ Result<ImportReport> ImportTakes(Store& store,
     report.takes.push_back(outcome);
     if (progress) progress(static_cast<int>(i + 1), static_cast<int>(items.size()), outcome);
   }
-  {
-    std::lock_guard<std::mutex> lock(mu);
-    cancelled = true;
-    cv.notify_all();
-  }
-  worker.join();
   report.total_s = Now() - start;
   return report;
 }
@@ -563,10 +602,16 @@ Result<ImportOutcome> ImportRecording(Store& store, int64_t recording, const Imp
   if (take->meta.source_path.empty())
     take->meta.source_path = "recording " + std::to_string(recording);
   ImportReport model;
+  EFASE_RETURN_IF_ERROR(devices::Validate(*take));
+  if (!(take->meta.rate_hz > 0)) {
+    return Status::Error("recording " + std::to_string(recording) + " has no frame rate");
+  }
   ingest::MarkerCounter counter;
   counter.Add(*take);
-  EFASE_RETURN_IF_ERROR(EnsureModel(store, {&*take}, counter, o, model));
-  EFASE_RETURN_IF_ERROR(CheckAgainstModel(*take, model.layout, model.head_model));
+  bool save_model = false;
+  EFASE_RETURN_IF_ERROR(ChooseModel(store, {&*take}, counter, o, model, save_model));
+  EFASE_RETURN_IF_ERROR(CheckAgainstModel(take->layout, model.layout, model.head_model));
+  if (save_model) EFASE_RETURN_IF_ERROR(SaveModel(store, model));
   const std::string hash = Sha256Hex(take->xyz.data(), take->xyz.size() * sizeof(float));
   Result<std::optional<std::string>> same = store.FindByHash(hash);
   if (!same.ok()) return same.status();
@@ -574,7 +619,10 @@ Result<ImportOutcome> ImportRecording(Store& store, int64_t recording, const Imp
   outcome.id = take->meta.id;
   outcome.path = take->meta.source_path;
   if (same->has_value()) {
+    // Already there (an earlier ingest of this recording stopped before marking it).
+    EFASE_RETURN_IF_ERROR(store.SetRecordingState(recording, "ingested"));
     outcome.what = ImportOutcome::What::kSkipped;
+    outcome.id = **same;
     outcome.message = "same content as take \"" + **same + "\" already in the database; skipped";
     return outcome;
   }

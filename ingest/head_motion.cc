@@ -560,18 +560,21 @@ Result<std::vector<HeadPose>> RemoveHeadMotion(const devices::Take& take,
     if (!FitRobust(ref, obs, valid, r, previous ? &*previous : nullptr, o, pose, residual)) {
       continue;
     }
-    int inliers = 0;
+    int inliers = 0, outliers = 0;
+    double frame_sq = 0;
     for (int i = 0; i < r; ++i) {
       if (!valid[i]) continue;
       if (residual[i] > o.outlier_mm) {
-        ++st.outliers;
+        ++outliers;
       } else {
         ++inliers;
-        sq += residual[i] * residual[i];
-        ++sq_n;
+        frame_sq += residual[i] * residual[i];
       }
     }
-    if (inliers < o.min_markers) continue;
+    if (inliers < o.min_markers) continue;  // counted with the interpolated frames instead
+    st.outliers += outliers;
+    sq += frame_sq;
+    sq_n += inliers;
     poses[static_cast<size_t>(f)] = ToPose(pose);
     fitted[static_cast<size_t>(f)] = 1;
     previous = pose;

@@ -20,6 +20,8 @@ struct Recorder::State {
   double rate_hz = 0;                          // under mu
   std::optional<devices::StreamFrame> latest;  // under mu
   RecordingSink* sink = nullptr;               // under mu; non-null while recording
+  bool sink_failed = false;                    // under mu: the sink refused a write this take
+  bool source_failed = false;                  // under mu: the source failed for good
   RecorderStatus status;                       // under mu
   double started_s = 0;                        // under mu: when Start came (steady clock)
 
@@ -39,6 +41,7 @@ struct Recorder::State {
 };
 
 void Recorder::State::AddFrame(const float* xyz, int markers) {
+  if (sink_failed) return;  // nothing more reaches the sink this take
   pending.insert(pending.end(), xyz, xyz + 3 * markers);
   ++pending_frames;
   ++status.frames;
@@ -48,9 +51,10 @@ void Recorder::State::AddGap(int64_t frames, const std::string& reason) {
   if (frames <= 0) return;
   // Frames before the gap go first, so the gap sits at the right place.
   Flush();
-  if (sink == nullptr) return;
+  if (sink == nullptr || sink_failed) return;
   const Status s = sink->AppendGap(frames, reason);
   if (!s.ok()) {
+    sink_failed = true;
     status.last_error = s.message();
     return;
   }
@@ -61,11 +65,12 @@ void Recorder::State::AddGap(int64_t frames, const std::string& reason) {
 }
 
 void Recorder::State::Flush() {
-  if (sink != nullptr && pending_frames > 0 && status.last_error.empty()) {
+  if (sink != nullptr && pending_frames > 0 && !sink_failed) {
     const Status s = sink->Append(pending.data(), pending_frames);
     if (s.ok()) {
       status.frames_flushed += pending_frames;
     } else {
+      sink_failed = true;
       status.last_error = s.message();
     }
   }
@@ -79,8 +84,11 @@ void Recorder::State::Run() {
     Result<std::optional<devices::StreamFrame>> next = source->Next(options.poll_s);
     std::unique_lock<std::mutex> lock(mu);
     if (!next.ok()) {
-      // A permanent error (the sender's layout changed): keep answering, take no more frames.
-      status.last_error = next.message();
+      // A permanent error (the sender's layout changed): what came before is kept, no more
+      // frames are taken, and the recorder keeps answering.
+      Flush();
+      source_failed = true;
+      if (status.last_error.empty()) status.last_error = next.message();
       lock.unlock();
       std::this_thread::sleep_for(std::chrono::duration<double>(options.poll_s));
       continue;
@@ -97,15 +105,19 @@ void Recorder::State::Run() {
           static_cast<int>(frame.xyz.size()) == 3 * markers) {
         if (last_index) {
           const int64_t jump = frame.index - *last_index;
-          if (jump > 1) {
+          // Frames missing by the arrival times, with a second's slack for bursts.
+          const auto by_time = static_cast<int64_t>(
+              std::llround((frame.received_s - last_received_s) * rate_hz) - 1);
+          if (jump > 1 && jump - 1 <= std::max<int64_t>(by_time, 0) + std::llround(rate_hz)) {
             AddGap(jump - 1,
                    "the sender's frames " + std::to_string(*last_index + 1) + " to " +
                        std::to_string(frame.index - 1) + " did not arrive");
-          } else if (jump <= 0 && rate_hz > 0) {
-            // The sender restarted its count: the gap is the time nothing came.
-            const auto lost = static_cast<int64_t>(
-                std::llround((frame.received_s - last_received_s) * rate_hz) - 1);
-            AddGap(lost, "the sender restarted");
+          } else if (jump > 1 || jump <= 0) {
+            // The sender restarted (or its count jumped beyond what the time allows): the gap
+            // is the time nothing came.
+            AddGap(by_time,
+                   "the sender's frame count went from " + std::to_string(*last_index) + " to " +
+                       std::to_string(frame.index) + "; gap taken from arrival times");
           }
         }
         AddFrame(frame.xyz.data(), markers);
@@ -176,10 +188,12 @@ Status Recorder::Start(RecordingSink& sink) {
   std::lock_guard<std::mutex> lock(state_->mu);
   State& s = *state_;
   if (s.sink != nullptr) return Status::Error("already recording");
+  if (s.source_failed) return Status::Error("the source failed: " + s.status.last_error);
   if (s.layout.names.empty() || !(s.rate_hz > 0)) {
     return Status::Error("the source has not announced its markers and rate yet");
   }
   s.sink = &sink;
+  s.sink_failed = false;
   s.status = {};
   s.status.recording = true;
   s.started_s = devices::internal::MonotonicSeconds();
@@ -197,7 +211,8 @@ Result<RecorderStatus> Recorder::Stop() {
   if (s.sink == nullptr) return Status::Error("not recording");
   // Nothing has come for a while (the connection is down): the take still lasts until now.
   const double now = devices::internal::MonotonicSeconds();
-  if (s.last_index && now - s.last_received_s > s.options.trailing_gap_s) {
+  if (s.last_index && !s.source_failed && !s.source->status().ended &&
+      now - s.last_received_s > s.options.trailing_gap_s) {
     const auto lost = static_cast<int64_t>(std::floor((now - s.last_received_s) * s.rate_hz)) - 1;
     s.AddGap(lost,
              "no frames came in the last " + std::to_string(now - s.last_received_s) +

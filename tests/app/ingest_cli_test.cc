@@ -305,6 +305,44 @@ TEST(IngestCli, BadInputWritesNothing) {
                      "y.sqlite");
 }
 
+TEST(IngestCli, FirstIngestChecksEveryTakeAgainstTheLayoutItChooses) {
+  const fs::path dir = CreateTestDir();
+  const fs::path db = dir / "first.sqlite";
+  // The session's takes and one more whose marker 40 has another name: kept in the layout
+  // (--max-missing 0.5), that take cannot be cleaned into it, so nothing is written.
+  const fs::path takes = dir / "takes";
+  fs::create_directories(takes);
+  const json session = SessionJson();
+  for (const json& t : session["takes"]) {
+    fs::copy_file(Session() / t["c3d"].get<std::string>(),
+                  takes / (t["id"].get<std::string>() + ".c3d"));
+  }
+  Result<devices::Take> take = devices::ReadC3dFile((Session() / "takes/s001_happy.c3d").string());
+  ASSERT_TRUE(take.ok());
+  const std::string lost = take->layout.names[40];
+  take->layout.names[40] = "SOMETHING_ELSE";
+  ASSERT_TRUE(devices::WriteC3dFile((takes / "z_renamed.c3d").string(), *take).ok());
+  const testing::CommandRun run =
+      Efase({"ingest", "--db", db.string(), takes.string(), "--max-missing", "0.5"});
+  ExpectOneErrorLine(run, "z_renamed.c3d");
+  EXPECT_NE(run.err.find(lost), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("nothing was written"), std::string::npos) << run.err;
+  EXPECT_EQ(Takes(db).size(), 0u);
+  Result<std::unique_ptr<database::Store>> store = database::Store::Open(db.string());
+  ASSERT_TRUE(store.ok());
+  Result<std::optional<devices::MarkerLayout>> layout = (*store)->Layout();
+  ASSERT_TRUE(layout.ok());
+  EXPECT_FALSE(layout->has_value());  // no layout chosen either
+  // The same content twice in one ingest: the second is skipped.
+  fs::remove(takes / "z_renamed.c3d");
+  fs::copy_file(takes / "s001_sad.c3d", takes / "z_copy.c3d");
+  const testing::CommandRun twice = Efase({"ingest", "--db", db.string(), takes.string()});
+  EXPECT_EQ(twice.exit_code, 0) << twice.err;
+  EXPECT_NE(twice.out.find("ingested 12 takes"), std::string::npos) << twice.out;
+  EXPECT_NE(twice.err.find("same content as take \"s001_sad\" in this ingest"), std::string::npos)
+      << twice.err;
+}
+
 TEST(IngestCli, TagsASingleFile) {
   const fs::path db = CreateTestDir() / "single.sqlite";
   const testing::CommandRun run = Efase({"ingest",

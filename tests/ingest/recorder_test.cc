@@ -214,3 +214,108 @@ TEST(Recorder, RefusesToStartBeforeTheSourceIsKnown) {
 
 }  // namespace
 }  // namespace efase::ingest
+
+namespace efase::ingest {
+namespace {
+
+// A source that plays a fixed list of frames (index, arrival time) or errors, for sequences a
+// network sender only makes by accident: huge jumps of the frame count, a permanent failure.
+class ScriptedSource : public devices::MarkerSource {
+ public:
+  struct Step {
+    int64_t index = 0;
+    double received_s = 0;  // relative to the source's creation
+    bool error = false;
+  };
+  explicit ScriptedSource(std::vector<Step> steps) : steps_(std::move(steps)) {
+    for (int m = 0; m < kMarkers; ++m) layout_.names.push_back("M" + std::to_string(m));
+    start_ = devices::internal::MonotonicSeconds() + 0.2;
+  }
+  const devices::MarkerLayout& layout() const override { return layout_; }
+  Result<std::optional<devices::StreamFrame>> Next(double timeout_s) override {
+    std::this_thread::sleep_for(std::chrono::duration<double>(std::min(timeout_s, 0.005)));
+    std::lock_guard<std::mutex> lock(mu_);
+    if (next_ >= steps_.size() || devices::internal::MonotonicSeconds() < start_) {
+      return std::optional<devices::StreamFrame>();
+    }
+    const Step& s = steps_[next_++];
+    if (s.error) return Status::Error("the sender's layout changed");
+    devices::StreamFrame f;
+    f.index = s.index;
+    f.received_s = start_ + s.received_s;
+    for (int m = 0; m < kMarkers; ++m) {
+      f.xyz.push_back(static_cast<float>(s.index % kFrames));
+      f.xyz.push_back(static_cast<float>(m));
+      f.xyz.push_back(1);
+    }
+    return std::optional<devices::StreamFrame>(std::move(f));
+  }
+  devices::SourceStatus status() const override {
+    devices::SourceStatus st;
+    st.connected = true;
+    st.nominal_rate_hz = 120;
+    return st;
+  }
+  bool done() const {
+    std::lock_guard<std::mutex> lock(mu_);
+    return next_ >= steps_.size();
+  }
+
+ private:
+  devices::MarkerLayout layout_;
+  std::vector<Step> steps_;
+  mutable std::mutex mu_;
+  size_t next_ = 0;
+  double start_ = 0;
+};
+
+void WaitUntilDone(const ScriptedSource& source) {
+  for (int i = 0; i < 400 && !source.done(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+}
+
+TEST(Recorder, GapsFollowTheClockWhenTheCountJumps) {
+  // Frames 0..9, then the count jumps by 2^50 a tenth of a second later, then goes on.
+  std::vector<ScriptedSource::Step> steps;
+  for (int i = 0; i < 10; ++i) steps.push_back({i, i / 120.0});
+  const int64_t far = int64_t{1} << 50;
+  for (int i = 0; i < 10; ++i) steps.push_back({far + i, (21 + i) / 120.0});
+  ScriptedSource source(steps);
+  Result<std::unique_ptr<Recorder>> recorder = Recorder::Create(source);
+  ASSERT_TRUE(recorder.ok());
+  ASSERT_TRUE((*recorder)->WaitForLayout(1));
+  MemorySink sink;
+  ASSERT_TRUE((*recorder)->Start(sink).ok());
+  WaitUntilDone(source);
+  Result<RecorderStatus> done = (*recorder)->Stop();
+  ASSERT_TRUE(done.ok()) << done.message();
+  ASSERT_EQ(sink.gaps().size(), 1u);
+  EXPECT_EQ(sink.gaps()[0].first, 10);
+  EXPECT_EQ(sink.gaps()[0].second, 11);  // frames 10..20 by the clock, not 2^50
+  EXPECT_EQ(sink.frames(), 31);
+}
+
+TEST(Recorder, KeepsTheFramesBeforeASourceFailure) {
+  std::vector<ScriptedSource::Step> steps;
+  for (int i = 0; i < 5; ++i) steps.push_back({i, i / 120.0});
+  steps.push_back({0, 0, true});
+  ScriptedSource source(steps);
+  Result<std::unique_ptr<Recorder>> recorder = Recorder::Create(source);
+  ASSERT_TRUE(recorder.ok());
+  ASSERT_TRUE((*recorder)->WaitForLayout(1));
+  MemorySink sink;
+  ASSERT_TRUE((*recorder)->Start(sink).ok());
+  WaitUntilDone(source);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_FALSE((*recorder)->status().last_error.empty());
+  Result<RecorderStatus> done = (*recorder)->Stop();
+  ASSERT_FALSE(done.ok());
+  EXPECT_NE(done.message().find("layout changed"), std::string::npos) << done.message();
+  EXPECT_EQ(sink.frames(), 5);  // the frames that came, and no gap padded after them
+  EXPECT_TRUE(sink.gaps().empty());
+  EXPECT_FALSE((*recorder)->Start(sink).ok());  // the source is gone for good
+}
+
+}  // namespace
+}  // namespace efase::ingest
