@@ -102,6 +102,14 @@ Result<std::vector<uint8_t>> ReadBytes(const std::string& path) {
   return bytes;
 }
 
+// A file's size and modification time, to notice a file rewritten while it is ingested.
+std::pair<uintmax_t, fs::file_time_type> Stamp(const std::string& path) {
+  std::error_code ec;
+  const uintmax_t size = fs::file_size(path, ec);
+  const fs::file_time_type time = fs::last_write_time(path, ec);
+  return {size, time};
+}
+
 // Reads a motion file into millimetres and checks what the store and cleaning rely on.
 Result<devices::Take> ReadTake(const std::string& path) {
   Result<devices::Take> take = devices::ReadMotionFile(path);
@@ -383,6 +391,7 @@ Result<ImportReport> ImportTakes(Store& store,
   if (items.empty()) return Status::Error("nothing to ingest");
   // Check pass: every file read and checked before anything is written.
   std::vector<std::string> hashes(items.size());
+  std::vector<std::pair<uintmax_t, fs::file_time_type>> stamps(items.size());
   FrameSample sample;
   ingest::MarkerCounter counter;
   std::set<std::string> ids;
@@ -408,6 +417,7 @@ Result<ImportReport> ImportTakes(Store& store,
     Result<std::string> hash = Sha256OfFile(item.motion_path);
     if (!hash.ok()) return hash.status();
     hashes[i] = *hash;
+    stamps[i] = Stamp(item.motion_path);
     sample.Add(*take);
     counter.Add(*take);
   }
@@ -493,6 +503,11 @@ Result<ImportReport> ImportTakes(Store& store,
       try {
         const double t0 = Now();
         Result<devices::Take> take = ReadTake(item.motion_path);
+        if (take.ok() && Stamp(item.motion_path) != stamps[i]) {
+          // The hash is of what the check pass read: a file rewritten since is not that.
+          take = Status::Error(item.motion_path +
+                               ": the file changed during the ingest; ingest it again");
+        }
         const double t1 = Now();
         p.read_s = t1 - t0;
         if (!take.ok()) {
