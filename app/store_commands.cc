@@ -19,6 +19,7 @@
 #include "database/pictures.h"
 #include "database/store.h"
 #include "database/store_recording_sink.h"
+#include "devices/head_pose.h"
 #include "devices/motion_file.h"
 #include "ingest/recorder.h"
 
@@ -293,7 +294,7 @@ int RunPose(const std::string& db,
   parts.raw = parts.clean = parts.attachments = false;
   const database::TakeRecord take = OrFail(store->LoadTake(id, parts));
   if (take.poses.empty()) throw UsageError{"take \"" + id + "\" has no head poses (not cleaned)"};
-  OrFail(database::WritePoseCsv(out, take.poses));
+  OrFail(devices::WritePoseCsv(out, take.poses));
   if (!png.empty()) OrFail(database::PlotPose(take.poses, take.edits, png));
   std::cerr << "efase: pose: " << take.poses.size() << " head poses of take " << id
             << " written to " << out << "\n";

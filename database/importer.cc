@@ -686,26 +686,4 @@ Result<devices::Take> ExportTake(Store& store, const std::string& id, bool clean
   return take;
 }
 
-Status WritePoseCsv(const std::string& path, const std::vector<ingest::HeadPose>& poses) {
-  std::FILE* f = std::fopen(path.c_str(), "w");
-  if (f == nullptr) return Status::Error(path + ": cannot write");
-  std::fprintf(f, "frame,qw,qx,qy,qz,tx,ty,tz\n");
-  for (size_t i = 0; i < poses.size(); ++i) {
-    const ingest::HeadPose& p = poses[i];
-    std::fprintf(f,
-                 "%zu,%.9f,%.9f,%.9f,%.9f,%.4f,%.4f,%.4f\n",
-                 i,
-                 p.q[0],
-                 p.q[1],
-                 p.q[2],
-                 p.q[3],
-                 p.t[0],
-                 p.t[1],
-                 p.t[2]);
-  }
-  const bool ok = std::ferror(f) == 0;
-  if (std::fclose(f) != 0 || !ok) return Status::Error(path + ": write error");
-  return Status::Ok();
-}
-
 }  // namespace efase::database

@@ -99,7 +99,4 @@ Result<ImportOutcome> ImportRecording(Store& store,
 // layout, otherwise the raw ones in the capture layout. Errors: no clean frames.
 Result<devices::Take> ExportTake(Store& store, const std::string& id, bool clean);
 
-// Writes poses as CSV (frame, qw, qx, qy, qz, tx, ty, tz), the format of truth.pose in CLI.md.
-Status WritePoseCsv(const std::string& path, const std::vector<ingest::HeadPose>& poses);
-
 }  // namespace efase::database

@@ -4,6 +4,7 @@ efase_add_library(devices
     c3d_parameters.cc
     c3d_reader.cc
     c3d_writer.cc
+    head_pose.cc
     trc_format.cc
     trc_reader.cc
     trc_writer.cc

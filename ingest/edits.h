@@ -3,21 +3,18 @@
 // What cleaning produces besides the clean frames: the head pose of every frame and a record of
 // every sample it filled, removed or repaired, so that nothing is invented silently.
 
-#include <array>
 #include <cstdint>
 #include <string_view>
 #include <vector>
 
 #include "base/status.h"
+#include "devices/head_pose.h"
 
 namespace efase::ingest {
 
 // Head pose of one frame: world_from_head, x_world = R(q) · x_head + t, with x_head in the clean
 // frames' coordinates.
-struct HeadPose {
-  std::array<double, 4> q{1, 0, 0, 0};  // qw, qx, qy, qz (unit)
-  std::array<double, 3> t{};            // mm
-};
+using devices::HeadPose;
 
 // What cleaning did to a run of samples of one marker.
 enum class EditKind {

@@ -40,29 +40,6 @@ std::vector<TakePlan> PlanTakes(const SessionOptions& o) {
   return plans;
 }
 
-Status WritePose(const std::string& path, const std::vector<HeadPose>& poses) {
-  std::ofstream out(path, std::ios::trunc);
-  out << "frame,qw,qx,qy,qz,tx,ty,tz\n";
-  char buf[256];
-  for (size_t f = 0; f < poses.size(); ++f) {
-    const HeadPose& p = poses[f];
-    std::snprintf(buf,
-                  sizeof buf,
-                  "%zu,%.9f,%.9f,%.9f,%.9f,%.4f,%.4f,%.4f\n",
-                  f,
-                  p.q[0],
-                  p.q[1],
-                  p.q[2],
-                  p.q[3],
-                  p.t[0],
-                  p.t[1],
-                  p.t[2]);
-    out << buf;
-  }
-  out.close();
-  return out ? Status::Ok() : Status::Error(path + ": write failed");
-}
-
 devices::Take MakeTake(const TakePlan& plan, double rate_hz, FloatBuffer xyz) {
   devices::Take take;
   take.meta.id = plan.id;
@@ -132,7 +109,8 @@ Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
   FloatBuffer raw = RecordStage(face, clean, poses, o.faults, rng, swaps);
   EFASE_RETURN_IF_ERROR(WriteFestivalLabels((dir / "takes" / (plan.id + ".lab")).string(),
                                             AutomaticAlignment(*segments, rng)));
-  EFASE_RETURN_IF_ERROR(WritePose((dir / "truth" / (plan.id + ".pose.csv")).string(), poses));
+  EFASE_RETURN_IF_ERROR(
+      devices::WritePoseCsv((dir / "truth" / (plan.id + ".pose.csv")).string(), poses));
   // A picture of the first sentence's mouth in every emotion, for people to look at.
   if (plan.sentence_id == "s001") {
     EFASE_RETURN_IF_ERROR(

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "base/frame_buffer.h"
+#include "devices/head_pose.h"
 #include "devices/take.h"
 #include "sim/articulation.h"
 #include "sim/face.h"
@@ -14,10 +15,7 @@
 namespace efase::sim {
 
 // Head pose of one frame: world_from_head, a unit quaternion and a translation (mm).
-struct HeadPose {
-  std::array<double, 4> q{1, 0, 0, 0};  // qw, qx, qy, qz
-  std::array<double, 3> t{};            // mm
-};
+using devices::HeadPose;
 
 // How an emotion looks at rest and how it moves the face while speaking.
 struct EmotionStyle {

@@ -18,6 +18,7 @@
 #include "database/store.h"
 #include "devices/c3d_reader.h"
 #include "devices/c3d_writer.h"
+#include "devices/head_pose.h"
 #include "sim/stream_server.h"
 
 #include "tests/app/cli_support.h"
@@ -193,30 +194,12 @@ TEST(IngestCli, IngestsASimulatedSession) {
   ASSERT_EQ(
       Efase({"pose", "--db", db.string(), "--take", "s002_sad", "--out", pose.string()}).exit_code,
       0);
-  std::ifstream in(pose);
-  std::string line;
-  std::getline(in, line);
-  EXPECT_EQ(line, "frame,qw,qx,qy,qz,tx,ty,tz");
-  int64_t rows = 0;
-  while (std::getline(in, line)) {
-    double q[4], t[3];
-    long f = 0;
-    ASSERT_EQ(std::sscanf(line.c_str(),
-                          "%ld,%lf,%lf,%lf,%lf,%lf,%lf,%lf",
-                          &f,
-                          &q[0],
-                          &q[1],
-                          &q[2],
-                          &q[3],
-                          &t[0],
-                          &t[1],
-                          &t[2]),
-              8);
-    EXPECT_EQ(f, rows);
-    EXPECT_NEAR(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3], 1.0, 1e-6);
-    ++rows;
+  Result<std::vector<devices::HeadPose>> poses = devices::ReadPoseCsv(pose.string());
+  ASSERT_TRUE(poses.ok()) << poses.message();
+  EXPECT_EQ(static_cast<int64_t>(poses->size()), original->frames());
+  for (const devices::HeadPose& p : *poses) {
+    EXPECT_NEAR(p.q[0] * p.q[0] + p.q[1] * p.q[1] + p.q[2] * p.q[2] + p.q[3] * p.q[3], 1.0, 1e-6);
   }
-  EXPECT_EQ(rows, original->frames());
 
   // Errors name the input.
   ExpectOneErrorLine(

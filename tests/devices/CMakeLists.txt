@@ -1,6 +1,7 @@
 efase_add_test(devices
   SOURCES
     take_test.cc
+    head_pose_test.cc
     c3d_reader_test.cc
     c3d_writer_test.cc
     trc_test.cc

@@ -6,35 +6,16 @@
 #include <nlohmann/json.hpp>
 
 #include "devices/c3d_reader.h"
+#include "devices/head_pose.h"
 
 namespace efase::ingest::testing {
 
 namespace {
 
 std::vector<HeadPose> ReadPoses(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  EXPECT_TRUE(in.good()) << path;
-  std::string line;
-  std::getline(in, line);  // header
-  std::vector<HeadPose> poses;
-  while (std::getline(in, line)) {
-    HeadPose p;
-    long frame = 0;
-    EXPECT_EQ(std::sscanf(line.c_str(),
-                          "%ld,%lf,%lf,%lf,%lf,%lf,%lf,%lf",
-                          &frame,
-                          &p.q[0],
-                          &p.q[1],
-                          &p.q[2],
-                          &p.q[3],
-                          &p.t[0],
-                          &p.t[1],
-                          &p.t[2]),
-              8)
-        << line;
-    poses.push_back(p);
-  }
-  return poses;
+  Result<std::vector<HeadPose>> poses = devices::ReadPoseCsv(path.string());
+  EXPECT_TRUE(poses.ok()) << poses.message();
+  return poses.ok() ? std::move(*poses) : std::vector<HeadPose>{};
 }
 
 devices::Take ReadMm(const std::filesystem::path& path) {
