@@ -20,14 +20,12 @@
 namespace efase::ingest {
 namespace {
 
+using testing::Cut;
+using testing::LongTake;
 using testing::ReadSessionTakes;
 using testing::SessionTake;
 
-const std::vector<SessionTake>& Session() {
-  static const std::vector<SessionTake> takes =
-      ReadSessionTakes(efase::testing::CachedSession(3, 11));
-  return takes;
-}
+const std::vector<SessionTake>& Session() { return testing::SmallSession(); }
 
 // frames × markers × 3 samples of a small synthetic face: every marker a different mix of two
 // smooth signals around its own rest position, so each one is predicted exactly by the others.
@@ -45,12 +43,6 @@ std::vector<float> Synthetic(int64_t frames, int markers) {
     }
   }
   return xyz;
-}
-
-void Cut(std::vector<float>& xyz, int markers, int marker, int64_t first, int64_t last) {
-  for (int64_t f = first; f <= last; ++f) {
-    for (int k = 0; k < 3; ++k) xyz[static_cast<size_t>((f * markers + marker) * 3 + k)] = NAN;
-  }
 }
 
 std::vector<int> AllMarkers(int markers) {
@@ -383,21 +375,6 @@ TEST(GapFillAccuracy, LongGapsByNeighbours) {
   EXPECT_LT(neighbour["lips"].Rms(), 1.2);
   EXPECT_LT(neighbour["cheeks"].Rms(), 0.4);
   EXPECT_LT(neighbour["all"].Rms(), 0.6);
-}
-
-// The session's takes end to end, each followed by itself backwards so that the motion stays
-// continuous where they join: one long 102-marker take.
-std::vector<float> LongTake(int& markers) {
-  std::vector<float> xyz;
-  for (const SessionTake& take : Session()) {
-    markers = take.truth.markers();
-    const size_t per_frame = static_cast<size_t>(3 * markers);
-    xyz.insert(xyz.end(), take.truth.xyz.begin(), take.truth.xyz.end());
-    for (int64_t f = take.truth.frames() - 1; f >= 0; --f) {
-      xyz.insert(xyz.end(), take.truth.frame(f), take.truth.frame(f) + per_frame);
-    }
-  }
-  return xyz;
 }
 
 TEST(GapFillAccuracy, Speed) {

@@ -18,11 +18,7 @@ using testing::Percentile;
 using testing::ReadSessionTakes;
 using testing::SessionTake;
 
-const std::vector<SessionTake>& Session() {
-  static const std::vector<SessionTake> takes =
-      ReadSessionTakes(efase::testing::CachedSession(3, 11));
-  return takes;
-}
+const std::vector<SessionTake>& Session() { return testing::SmallSession(); }
 
 std::vector<const devices::Take*> RawTakes() {
   std::vector<const devices::Take*> out;

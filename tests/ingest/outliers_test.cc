@@ -20,14 +20,12 @@
 namespace efase::ingest {
 namespace {
 
+using testing::Cut;
+using testing::LongTake;
 using testing::ReadSessionTakes;
 using testing::SessionTake;
 
-const std::vector<SessionTake>& Session() {
-  static const std::vector<SessionTake> takes =
-      ReadSessionTakes(efase::testing::CachedSession(3, 11));
-  return takes;
-}
+const std::vector<SessionTake>& Session() { return testing::SmallSession(); }
 
 // The longest take of the session.
 const devices::Take& LongestTake() {
@@ -97,10 +95,6 @@ void Swap(std::vector<float>& xyz, int markers, int a, int b, int64_t first, int
   for (int64_t f = first; f <= last; ++f) {
     std::swap_ranges(At(xyz, markers, f, a), At(xyz, markers, f, a) + 3, At(xyz, markers, f, b));
   }
-}
-
-void Cut(std::vector<float>& xyz, int markers, int m, int64_t first, int64_t last) {
-  for (int64_t f = first; f <= last; ++f) std::fill_n(At(xyz, markers, f, m), 3, NAN);
 }
 
 // Cuts `gaps` random occlusions of 1..30 frames into random markers of the take.
@@ -685,21 +679,6 @@ TEST(SpikeOptions, CheckNamesTheField) {
 }
 
 // --- Speed -------------------------------------------------------------------------------------
-
-// The session's takes end to end, each followed by itself backwards so that the motion stays
-// continuous where they join: one long 102-marker take.
-std::vector<float> LongTake(int& markers) {
-  std::vector<float> xyz;
-  for (const SessionTake& take : Session()) {
-    markers = take.truth.markers();
-    const size_t per_frame = static_cast<size_t>(3 * markers);
-    xyz.insert(xyz.end(), take.truth.xyz.begin(), take.truth.xyz.end());
-    for (int64_t f = take.truth.frames() - 1; f >= 0; --f) {
-      xyz.insert(xyz.end(), take.truth.frame(f), take.truth.frame(f) + per_frame);
-    }
-  }
-  return xyz;
-}
 
 // One long take with the stage's noise and occlusions, its reference shape, every marker.
 struct SpeedCase {

@@ -1,5 +1,6 @@
 #include "tests/ingest/session_truth.h"
 
+#include <cmath>
 #include <fstream>
 
 #include <gtest/gtest.h>
@@ -7,6 +8,8 @@
 
 #include "devices/c3d_reader.h"
 #include "devices/head_pose.h"
+
+#include "tests/support/sim_session.h"
 
 namespace efase::ingest::testing {
 
@@ -51,6 +54,31 @@ std::vector<SessionTake> ReadSessionTakes(const std::filesystem::path& dir) {
     out.push_back(std::move(take));
   }
   return out;
+}
+
+const std::vector<SessionTake>& SmallSession() {
+  static const std::vector<SessionTake> takes =
+      ReadSessionTakes(efase::testing::CachedSession(3, 11));
+  return takes;
+}
+
+void Cut(std::vector<float>& xyz, int markers, int marker, int64_t first, int64_t last) {
+  for (int64_t f = first; f <= last; ++f) {
+    for (int k = 0; k < 3; ++k) xyz[static_cast<size_t>((f * markers + marker) * 3 + k)] = NAN;
+  }
+}
+
+std::vector<float> LongTake(int& markers) {
+  std::vector<float> xyz;
+  for (const SessionTake& take : SmallSession()) {
+    markers = take.truth.markers();
+    const size_t per_frame = static_cast<size_t>(3 * markers);
+    xyz.insert(xyz.end(), take.truth.xyz.begin(), take.truth.xyz.end());
+    for (int64_t f = take.truth.frames() - 1; f >= 0; --f) {
+      xyz.insert(xyz.end(), take.truth.frame(f), take.truth.frame(f) + per_frame);
+    }
+  }
+  return xyz;
 }
 
 }  // namespace efase::ingest::testing

@@ -28,4 +28,14 @@ struct SessionTake {
 // error.
 std::vector<SessionTake> ReadSessionTakes(const std::filesystem::path& dir);
 
+// The small session most ingest tests share (3 sentences × 4 emotions, seed 11), read once.
+const std::vector<SessionTake>& SmallSession();
+
+// Sets frames first..last of `marker` missing in `xyz` (frames × markers × 3).
+void Cut(std::vector<float>& xyz, int markers, int marker, int64_t first, int64_t last);
+
+// The small session's truth takes end to end, each followed by itself backwards so that the
+// motion stays continuous where they join: one long 102-marker take. Sets `markers`.
+std::vector<float> LongTake(int& markers);
+
 }  // namespace efase::ingest::testing
