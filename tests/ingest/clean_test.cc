@@ -53,6 +53,17 @@ const Cleaned& Session() {
   return c;
 }
 
+// The one rigid transform from the clean frames' head coordinates onto the truth's.
+testing::Alignment AlignAll(const Cleaned& s) {
+  std::vector<const FloatBuffer*> est;
+  std::vector<const devices::Take*> truth;
+  for (size_t k = 0; k < s.clean.size(); ++k) {
+    est.push_back(&s.clean[k].clean);
+    truth.push_back(&s.takes[k].truth);
+  }
+  return testing::AlignToTruth(est, s.selection.layout, truth);
+}
+
 bool Covered(const std::vector<SampleEdit>& edits,
              int marker,
              int64_t f,
@@ -98,13 +109,7 @@ TEST(Clean, HeadRotationMatchesTruth) {
 TEST(Clean, CleanMarkersMatchTruth) {
   const Cleaned& s = Session();
   const devices::MarkerLayout& layout = s.selection.layout;
-  std::vector<const FloatBuffer*> est;
-  std::vector<const devices::Take*> truth;
-  for (size_t k = 0; k < s.clean.size(); ++k) {
-    est.push_back(&s.clean[k].clean);
-    truth.push_back(&s.takes[k].truth);
-  }
-  const testing::Alignment a = testing::AlignToTruth(est, layout, truth);
+  const testing::Alignment a = AlignAll(s);
   std::vector<double> all, measured, short_fill, long_fill;
   int64_t missing = 0;
   for (size_t k = 0; k < s.clean.size(); ++k) {
@@ -156,13 +161,7 @@ TEST(Clean, CleanMarkersMatchTruth) {
 TEST(Clean, RepairsInjectedSwaps) {
   const Cleaned& s = Session();
   const devices::MarkerLayout& layout = s.selection.layout;
-  std::vector<const FloatBuffer*> est;
-  std::vector<const devices::Take*> truth;
-  for (size_t k = 0; k < s.clean.size(); ++k) {
-    est.push_back(&s.clean[k].clean);
-    truth.push_back(&s.takes[k].truth);
-  }
-  const testing::Alignment a = testing::AlignToTruth(est, layout, truth);
+  const testing::Alignment a = AlignAll(s);
   int injected = 0, detected = 0, left = 0;
   double worst = 0;
   for (size_t k = 0; k < s.clean.size(); ++k) {
