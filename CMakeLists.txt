@@ -47,6 +47,7 @@ add_subdirectory(base)
 add_subdirectory(devices)
 add_subdirectory(sim)
 add_subdirectory(ingest)
+add_subdirectory(align)
 add_subdirectory(database)
 if(NOT EFASE_FUZZ)
   add_subdirectory(app)  # the fuzz build holds the libraries and fuzzers only

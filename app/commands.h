@@ -37,6 +37,7 @@ struct CommandSpec {
 // The commands of each group, one file per group.
 std::vector<CommandSpec> FileCommands();   // inspect, convert
 CommandSpec SimCommand();                  // sim session, sim stream
+CommandSpec AlignCommand();                // align check, align convert
 std::vector<CommandSpec> StoreCommands();  // ingest, record, recordings, takes, export, pose
 
 }  // namespace efase::app

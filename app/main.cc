@@ -19,6 +19,7 @@ std::vector<CommandSpec> AllCommands() {
   for (auto& c : efase::app::FileCommands()) all.push_back(std::move(c));
   all.push_back(efase::app::SimCommand());
   for (auto& c : efase::app::StoreCommands()) all.push_back(std::move(c));
+  all.push_back(efase::app::AlignCommand());
   return all;
 }
 

@@ -3,6 +3,7 @@ efase_add_library(database
   SOURCES
     sqlite_connection.cc
     store.cc
+    store_alignments.cc
     store_recording_sink.cc
     store_recordings.cc
     store_rows.cc

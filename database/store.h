@@ -75,6 +75,19 @@ struct TakeSummary {
   int64_t edited_samples = 0;            // samples covered by fill, spike and swap edits
   std::vector<std::string> attachments;  // kinds
   std::string created;                   // ISO 8601 UTC
+  bool nodes_stale = true;               // the take's motion nodes must be rebuilt
+  int64_t alignment_revision = 0;        // the latest alignment revision; 0 when none
+};
+
+// One saved version of a take's phoneme alignment. Revisions of a take are numbered 1, 2, 3, ...
+// in the order they were saved, and never change once written.
+struct AlignmentRevision {
+  int64_t revision = 0;
+  std::optional<int64_t> parent;  // the revision the save was based on; nullopt for the first
+  std::string author;             // who saved it (one line, not empty)
+  std::string created;            // ISO 8601 UTC, set by the store
+  std::string description;        // one line for a person, not empty
+  std::string alignment;          // the whole alignment, JSON text (the store does not parse it)
 };
 
 // Which parts LoadTake reads (frames are large). Metadata, the raw layout, edits and the log are
@@ -149,6 +162,42 @@ class Store {
   virtual Result<TakeRecord> LoadTake(const std::string& id, const LoadParts& parts = {}) = 0;
   virtual Result<std::vector<LogEntry>> TakeLog(const std::string& id) = 0;
   virtual Status AppendLog(const std::string& id, const LogEntry& entry) = 0;
+
+  // Alignment revisions: a take's alignment with its whole history. An editor loads the latest
+  // revision, remembers its number as `base` and saves on top of it; a save whose base is no
+  // longer the latest (someone else saved in between, from another Store or process) is refused,
+  // so no correction is lost silently.
+  //
+  // Saves `alignment` (JSON text, not empty) as the take's next revision, based on `base` (the
+  // revision the editor started from; 0 when the take had none), and marks the take's nodes
+  // stale, in one transaction that holds the write lock from the check to the insert. Returns
+  // the new revision's number. A conflict (`base` is not the take's latest revision) writes
+  // nothing and says who saved what since: `take "s001_happy": the alignment was saved as
+  // revision 4 by "ana" at 2026-12-13T10:15:00Z after revision 3 this save started from; reload
+  // it or save again on top of it`. Other errors: no such take, an empty or multi-line author or
+  // description, an empty alignment.
+  virtual Result<int64_t> SaveAlignment(const std::string& take,
+                                        int64_t base,
+                                        const std::string& author,
+                                        const std::string& description,
+                                        const std::string& alignment) = 0;
+  // Every revision of the take, oldest first, with all fields. Error: no such take.
+  virtual Result<std::vector<AlignmentRevision>> AlignmentHistory(const std::string& take) = 0;
+  // Revision `revision` of the take, or its latest with 0; nullopt when the take has no revision
+  // yet (and `revision` is 0). Errors: no such take, no such revision.
+  virtual Result<std::optional<AlignmentRevision>> LoadAlignment(const std::string& take,
+                                                                 int64_t revision = 0) = 0;
+  // Restores an old revision: saves a copy of its alignment as a new revision by `author`,
+  // described "restored revision N: <its description>", based on `base` under the same conflict
+  // rule as SaveAlignment. Returns the new revision's number. Errors: as SaveAlignment, and no
+  // such revision.
+  virtual Result<int64_t> RestoreAlignment(const std::string& take,
+                                           int64_t revision,
+                                           int64_t base,
+                                           const std::string& author) = 0;
+  // Marks the take's motion nodes stale (to rebuild) or fresh (rebuilt from the latest
+  // alignment). Error: no such take.
+  virtual Status SetNodesStale(const std::string& take, bool stale) = 0;
 
   // Recording: frames are appended as they arrive, each call its own transaction, so a crash
   // loses only what was not yet appended.

@@ -1,7 +1,8 @@
 #pragma once
 
 // Private to efase_database: the SQLite Store. Its methods are spread over store.cc (opening,
-// layout, settings, lookups), store_takes.cc and store_recordings.cc.
+// layout, settings, lookups), store_takes.cc, store_take_reads.cc, store_alignments.cc and
+// store_recordings.cc.
 
 #include <memory>
 #include <mutex>
@@ -45,6 +46,20 @@ class SqliteStore final : public Store {
   Result<std::vector<LogEntry>> TakeLog(const std::string& id) override;
   Status AppendLog(const std::string& id, const LogEntry& entry) override;
 
+  Result<int64_t> SaveAlignment(const std::string& take,
+                                int64_t base,
+                                const std::string& author,
+                                const std::string& description,
+                                const std::string& alignment) override;
+  Result<std::vector<AlignmentRevision>> AlignmentHistory(const std::string& take) override;
+  Result<std::optional<AlignmentRevision>> LoadAlignment(const std::string& take,
+                                                         int64_t revision) override;
+  Result<int64_t> RestoreAlignment(const std::string& take,
+                                   int64_t revision,
+                                   int64_t base,
+                                   const std::string& author) override;
+  Status SetNodesStale(const std::string& take, bool stale) override;
+
   Result<int64_t> BeginRecording(const devices::TakeMetadata& meta,
                                  const devices::MarkerLayout& layout) override;
   Status AppendRecordingFrames(int64_t recording, const float* xyz, int64_t frames) override;
@@ -75,6 +90,16 @@ class SqliteStore final : public Store {
   Status LoadEditsLocked(TakeRecord& take);
   Status LoadAttachmentsLocked(TakeRecord& take);
   Result<std::vector<LogEntry>> TakeLogLocked(const std::string& id);
+  // Inside a write transaction: the conflict check, the insert of the next revision and the
+  // take's nodes_stale; the arguments are checked already.
+  Result<int64_t> SaveAlignmentLocked(const std::string& take,
+                                      int64_t base,
+                                      const std::string& author,
+                                      const std::string& description,
+                                      const std::string& alignment);
+  // Revision `revision` (> 0) of the take, or its latest with 0; nullopt when absent.
+  Result<std::optional<AlignmentRevision>> FindAlignmentLocked(const std::string& take,
+                                                               int64_t revision);
   // Copies the recording's chunks into take.xyz (sized already) and adds their (first frame,
   // frames) runs to `runs`.
   Status ReadRecordingChunksLocked(int64_t recording,

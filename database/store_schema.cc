@@ -156,6 +156,26 @@ CREATE TABLE recording_gaps (
 ) STRICT, WITHOUT ROWID;
 )sql";
 
+// Version 2: alignment revisions. A take's phoneme alignment, as linguists correct it, is kept
+// whole at every save: revision 1, 2, 3, ... per take, each naming the revision it was based on
+// (parent, NULL for the first), its author, its time and a one-line description. The alignment
+// is JSON text the store does not read. takes.nodes_stale = 1 says the take's motion nodes must
+// be rebuilt from its latest alignment; every take starts stale.
+constexpr const char* kSchemaV2 = R"sql(
+CREATE TABLE alignment_revisions (
+  take_id TEXT NOT NULL REFERENCES takes (id) ON DELETE CASCADE,
+  revision INTEGER NOT NULL CHECK (revision > 0),
+  parent INTEGER CHECK (parent > 0 AND parent < revision),
+  author TEXT NOT NULL,
+  created TEXT NOT NULL,
+  description TEXT NOT NULL,
+  alignment TEXT NOT NULL,
+  PRIMARY KEY (take_id, revision)
+) STRICT;
+
+ALTER TABLE takes ADD COLUMN nodes_stale INTEGER NOT NULL DEFAULT 1;
+)sql";
+
 // The migrations, in order: entry i takes a database from version i to version i + 1.
 //
 // How to add one:
@@ -166,6 +186,7 @@ CREATE TABLE recording_gaps (
 //   3. Add a test that opens a file of the previous version, with rows, and reads them back.
 constexpr const char* kMigrations[] = {
     kSchemaV1,
+    kSchemaV2,
 };
 
 Result<int64_t> ReadPragma(Connection& db, const std::string& name) {
@@ -220,6 +241,14 @@ Status ApplyMigration(Connection& db, int index) {
 }  // namespace
 
 int SchemaVersion() { return static_cast<int>(std::size(kMigrations)); }
+
+const char* MigrationSql(int index) {
+  EFASE_CHECK(index >= 0 && index < SchemaVersion())
+      << "no migration " << index << " (there are " << SchemaVersion() << ")";
+  return kMigrations[index];
+}
+
+int64_t ApplicationId() { return kApplicationId; }
 
 Result<int> CheckSchema(Connection& db) {
   // The first read of the file: an SQLite error here (SQLITE_NOTADB) means the file is not an

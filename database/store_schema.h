@@ -2,6 +2,8 @@
 
 // Private to efase_database: the store's schema and its migrations.
 
+#include <cstdint>
+
 #include "base/status.h"
 #include "database/sqlite_connection.h"
 
@@ -9,6 +11,12 @@ namespace efase::database::internal {
 
 // The schema version this program writes (the number of migrations).
 int SchemaVersion();
+
+// The SQL of migration `index` (0-based: it takes a file from version `index` to `index` + 1),
+// and the PRAGMA application_id the first one sets with it. For tests that build a file of an
+// older version; an index outside 0 .. SchemaVersion() - 1 is a bug (EFASE_CHECK).
+const char* MigrationSql(int index);
+int64_t ApplicationId();
 
 // Checks, before anything writes to it, that the file at `db` is an efase database this program
 // can use or an empty one; returns its schema version (0 for an empty file). Errors: not an

@@ -32,11 +32,14 @@ Result<std::vector<TakeSummary>> SqliteStore::ListTakes() {
     EFASE_RETURN_IF_ERROR(q.status());
   }
   // Edits that leave a sample missing (kExcluded) or touch the pose only do not count.
-  Query q = db_->Prepare(std::string("SELECT id, ") + kMetadataColumns +
-                         ", content_hash, state, frames, raw_markers, created, "
-                         "(SELECT coalesce(sum(e.last_frame - e.first_frame + 1), 0) "
-                         "FROM take_edits e WHERE e.take_id = takes.id AND e.kind NOT IN (?1, ?2)) "
-                         "FROM takes ORDER BY created, id");
+  Query q =
+      db_->Prepare(std::string("SELECT id, ") + kMetadataColumns +
+                   ", content_hash, state, frames, raw_markers, created, "
+                   "(SELECT coalesce(sum(e.last_frame - e.first_frame + 1), 0) "
+                   "FROM take_edits e WHERE e.take_id = takes.id AND e.kind NOT IN (?1, ?2)), "
+                   "nodes_stale, (SELECT coalesce(max(a.revision), 0) "
+                   "FROM alignment_revisions a WHERE a.take_id = takes.id) "
+                   "FROM takes ORDER BY created, id");
   q.BindText(1, ingest::EditKindName(EditKind::kExcluded))
       .BindText(2, ingest::EditKindName(EditKind::kPoseInterpolated));
   std::vector<TakeSummary> takes;
@@ -53,6 +56,8 @@ Result<std::vector<TakeSummary>> SqliteStore::ListTakes() {
     t.raw_markers = static_cast<int>(q.Int(12));
     t.created = q.Text(13);
     t.edited_samples = q.Int(14);
+    t.nodes_stale = q.Int(15) != 0;
+    t.alignment_revision = q.Int(16);
     if (auto it = attachments.find(t.meta.id); it != attachments.end()) {
       t.attachments = std::move(it->second);
     }

@@ -7,6 +7,7 @@ target_link_libraries(store_crash_writer PRIVATE efase::database)
 efase_add_test(database
   SOURCES
     store_test.cc
+    store_alignments_test.cc
     store_recordings_test.cc
     store_crash_test.cc
   DEPS efase::database SQLite::SQLite3

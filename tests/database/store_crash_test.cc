@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <iterator>
@@ -317,6 +318,88 @@ TEST(StoreCrash, KilledRecordingKeepsAPrefix) {
       }
     }
   }
+}
+
+// The revisions of the alignment writer's take: 1 .. the last one printed, or one more when the
+// kill came between a commit and its line; each whole, with the text the writer sent.
+int64_t ExpectWholeRevisions(Store& store, const std::string& take, int64_t printed, size_t bytes) {
+  const Result<std::vector<AlignmentRevision>> history = store.AlignmentHistory(take);
+  EXPECT_TRUE(history.ok()) << history.message();
+  if (!history.ok()) return 0;
+  const int64_t stored = static_cast<int64_t>(history->size());
+  EXPECT_TRUE(stored == printed || stored == printed + 1)
+      << printed << " revisions printed, " << stored << " stored";
+  for (int64_t r = 0; r < stored; ++r) {
+    const AlignmentRevision& revision = (*history)[r];
+    EXPECT_EQ(revision.revision, r + 1);
+    if (r == 0) {
+      EXPECT_FALSE(revision.parent.has_value());
+    } else {
+      EXPECT_EQ(revision.parent, r);
+    }
+    EXPECT_EQ(revision.description, "revision " + std::to_string(r + 1));
+    EXPECT_TRUE(revision.alignment == CrashAlignmentText(r + 1, bytes))
+        << "revision " << r + 1 << " differs from what was saved (" << revision.alignment.size()
+        << " bytes)";
+  }
+  const Result<std::optional<AlignmentRevision>> latest = store.LoadAlignment(take);
+  EXPECT_TRUE(latest.ok() && latest->has_value() == (stored > 0));
+  if (stored > 0 && latest.ok() && latest->has_value()) {
+    EXPECT_EQ((*latest)->revision, stored);
+    EXPECT_TRUE((*latest)->alignment == CrashAlignmentText(stored, bytes));
+  }
+  return stored;
+}
+
+TEST(StoreCrash, KilledAlignmentWriterKeepsWholeRevisions) {
+  // About 13 pages of 32 KiB: a save spills pages to the WAL before its commit.
+  constexpr size_t kBytes = 400000;
+  const std::string take = "crash_alignment";
+  const std::string path = (testing::CreateTestDir() / "alignments.db").string();
+  // A repeated run (--gtest_repeat) gets the same directory: start from no file.
+  for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(path + suffix);
+  struct Round {
+    int saved;     // revisions to see saved before the kill
+    bool inside;   // then also wait for the next "saving": the kill lands in SaveAlignment
+    int delay_us;  // then wait this long
+  };
+  const Round rounds[] = {
+      {2, true, 0}, {1, true, 300}, {3, true, 1500}, {1, false, 0}, {2, true, 4000}};
+  int64_t stored = 0;
+  int inside_transaction = 0;
+  for (size_t r = 0; r < std::size(rounds); ++r) {
+    SCOPED_TRACE("round " + std::to_string(r));
+    int64_t printed = stored;
+    int saved = 0;
+    {
+      Writer writer({path, "alignments", take, std::to_string(kBytes)});
+      const std::optional<std::string> first = writer.ReadLine();
+      ASSERT_TRUE(first) << "the writer did not start";
+      ASSERT_EQ(*first, "latest " + std::to_string(stored));
+      const auto record = [&](const std::string& line) {
+        if (line.rfind("saved ", 0) != 0) return;
+        printed = std::stoll(line.substr(6));
+        ++saved;
+      };
+      while (saved < rounds[r].saved) {
+        std::optional<std::string> line = writer.ReadLine();
+        ASSERT_TRUE(line) << "the writer stopped after " << saved << " saves";
+        record(*line);
+      }
+      if (rounds[r].inside) {
+        std::optional<std::string> line = writer.ReadLine();
+        ASSERT_TRUE(line && line->rfind("saving ", 0) == 0);
+      }
+      std::this_thread::sleep_for(std::chrono::microseconds(rounds[r].delay_us));
+      for (const std::string& line : writer.Kill()) record(line);
+    }
+    if (UncommittedWalFrames(path + "-wal") > 0) ++inside_transaction;
+    std::unique_ptr<Store> store = Reopen(path);
+    ASSERT_TRUE(store);
+    stored = ExpectWholeRevisions(*store, take, printed, kBytes);
+  }
+  std::cout << inside_transaction << " of " << std::size(rounds)
+            << " kills left a transaction's pages in the WAL\n";
 }
 
 }  // namespace

@@ -34,6 +34,19 @@ inline void FillCrashTake(int64_t n, FloatBuffer& xyz) {
   for (size_t i = 0; i < xyz.size(); ++i) xyz[i] = CrashTakeValue(n, i);
 }
 
+// The alignment the writer saves as revision `revision`: JSON text of about `bytes` bytes, its
+// phonemes numbered from the revision so that every revision differs throughout.
+inline std::string CrashAlignmentText(int64_t revision, size_t bytes) {
+  std::string text = "{\"revision\": " + std::to_string(revision) + ", \"phonemes\": [";
+  for (int64_t i = 0; text.size() < bytes; ++i) {
+    if (i > 0) text += ", ";
+    const int64_t v = (revision * 7919 + i * 31) % 100003;
+    text += "{\"label\": \"p" + std::to_string(v) + "\", \"start_ms\": " + std::to_string(i * 10) +
+            ", \"end_ms\": " + std::to_string(i * 10 + 10) + "}";
+  }
+  return text + "]}";
+}
+
 // Value i of a recording (counted over all its frames, gaps included).
 inline float CrashRecordingValue(int64_t i) { return static_cast<float>(i % 8000009); }
 

@@ -7,11 +7,17 @@
 //   store_crash_writer <db> recording <markers> <frames per append>
 //     begins a recording, prints "recording <id>", then appends frames and now and then a gap,
 //     printing "frames <end>" or "gap <first> <frames>" once each call returned OK.
+//   store_crash_writer <db> alignments <take> <bytes>
+//     inserts the take (raw, no frames) unless it is there, prints "latest <revision>", then
+//     saves revisions of about <bytes> bytes on top of each other, printing "saving <revision>"
+//     as it calls SaveAlignment and "saved <revision>" once it returned OK.
 //
-// Frame values come from tests/database/store_crash_values.h, so the test can check them.
+// Frame values and alignment texts come from tests/database/store_crash_values.h, so the test can
+// check them.
 
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -88,8 +94,34 @@ int WriteRecording(Store& store, int markers, int64_t batch) {
   return 0;
 }
 
+int WriteAlignments(Store& store, const std::string& take, size_t bytes) {
+  const Result<bool> exists = store.HasTake(take);
+  if (!exists.ok()) return Fail(exists.message());
+  if (!*exists) {
+    TakeRecord record;
+    record.meta.id = take;
+    record.meta.rate_hz = 120;
+    const Status status = store.InsertTake(record);
+    if (!status.ok()) return Fail(status.message());
+  }
+  const Result<std::optional<AlignmentRevision>> latest = store.LoadAlignment(take);
+  if (!latest.ok()) return Fail(latest.message());
+  int64_t base = latest->has_value() ? (*latest)->revision : 0;
+  Say("latest " + std::to_string(base));
+  for (int n = 0; n < 1000000; ++n) {
+    const std::string text = CrashAlignmentText(base + 1, bytes);
+    Say("saving " + std::to_string(base + 1));
+    const Result<int64_t> saved =
+        store.SaveAlignment(take, base, "crash", "revision " + std::to_string(base + 1), text);
+    if (!saved.ok()) return Fail(saved.message());
+    base = *saved;
+    Say("saved " + std::to_string(base));
+  }
+  return 0;
+}
+
 int Main(int argc, char** argv) {
-  if (argc < 3) return Fail("usage: store_crash_writer <db> takes|recording ...");
+  if (argc < 3) return Fail("usage: store_crash_writer <db> takes|recording|alignments ...");
   Result<std::unique_ptr<Store>> store = Store::Open(argv[1]);
   if (!store.ok()) return Fail(store.message());
   const std::string mode = argv[2];
@@ -98,6 +130,9 @@ int Main(int argc, char** argv) {
   }
   if (mode == "recording" && argc == 5) {
     return WriteRecording(**store, std::atoi(argv[3]), std::atoll(argv[4]));
+  }
+  if (mode == "alignments" && argc == 5) {
+    return WriteAlignments(**store, argv[3], static_cast<size_t>(std::atoll(argv[4])));
   }
   return Fail("bad arguments");
 }

@@ -1,5 +1,5 @@
-# libFuzzer targets, one per reader (C3D, TRC, the marker stream, the ingest's JSON). Built
-# only with -DEFASE_FUZZ=ON and clang. Each is also a CTest test that runs the fuzzer for a
+# libFuzzer targets, one per reader (C3D, TRC, the marker stream, the ingest's JSON, alignments).
+# Built only with -DEFASE_FUZZ=ON and clang. Each is also a CTest test that runs the fuzzer for a
 # short bounded time on a seed corpus of real files;
 # longer runs by hand: build-fuzz/tests/fuzz/<name> -max_total_time=600 <corpus dirs>.
 if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
@@ -45,3 +45,6 @@ efase_add_fuzzer(marker_stream_fuzz SOURCE marker_stream_fuzz.cc DEPS efase::dev
                  SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/marker_stream")
 efase_add_fuzzer(session_fuzz SOURCE session_fuzz.cc DEPS efase::database
                  SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/session")
+efase_add_fuzzer(align_fuzz SOURCE align_fuzz.cc DEPS efase::align
+                 SEEDS "${EFASE_SHARED_DATA}/festival" "${EFASE_SHARED_DATA}/textgrid"
+                       "${CMAKE_CURRENT_SOURCE_DIR}/seeds/align")

@@ -1,0 +1,102 @@
+// efase align check / convert on the real files in shared/data (Festival labels, Praat TextGrids
+// in long, short and UTF-16 form, an MFA-style TextGrid), through the real binary.
+
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "tests/app/cli_support.h"
+#include "tests/support/test_support.h"
+
+namespace efase {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using testing::CreateTestDir;
+using testing::Efase;
+using testing::SharedDataDir;
+
+// What the file's label means in Festival's phone set, by the rule an aligner's user expects:
+// silence ("") is pau, ARPAbet loses its stress digit and its case.
+std::string Festival(std::string label) {
+  if (label.empty() || label == "sil" || label == "sp") return "pau";
+  while (!label.empty() && label.back() >= '0' && label.back() <= '2') label.pop_back();
+  for (char& c : label) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return label;
+}
+
+void ExpectIntervals(const json& got, const json& want, const char* key, bool map) {
+  ASSERT_EQ(got.size(), want.size()) << got.dump();
+  for (size_t i = 0; i < want.size(); ++i) {
+    const std::string label = want[i][0].get<std::string>();
+    EXPECT_EQ(got[i][key], map ? Festival(label) : label) << i;
+    EXPECT_NEAR(got[i]["start"].get<double>(), want[i][1].get<double>(), 1e-9) << i;
+    EXPECT_NEAR(got[i]["end"].get<double>(), want[i][2].get<double>(), 1e-9) << i;
+  }
+}
+
+TEST(AlignCli, ChecksEverySharedFile) {
+  int checked = 0;
+  for (const char* folder : {"textgrid", "festival"}) {
+    const json expected = testing::LoadExpected(folder);
+    for (const auto& [name, want] : expected.items()) {
+      const fs::path path = SharedDataDir() / folder / name;
+      const testing::CommandRun run = Efase({"align", "check", path.string(), "--json"});
+      ASSERT_EQ(run.exit_code, 0) << name << ": " << run.err;
+      const json got = json::parse(run.out);
+      EXPECT_EQ(got["format"], std::string(folder) == "festival" ? "festival" : "textgrid");
+      ExpectIntervals(got["phones"], want["phones"], "phone", true);
+      if (want.contains("words")) ExpectIntervals(got["words"], want["words"], "word", false);
+      EXPECT_TRUE(got["problems"].empty()) << got["problems"].dump();
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 16);
+}
+
+TEST(AlignCli, ConvertsBetweenFormats) {
+  const fs::path dir = CreateTestDir();
+  const fs::path in = SharedDataDir() / "textgrid" / "s01_short.TextGrid";  // UTF-16
+  const testing::CommandRun original = Efase({"align", "check", in.string(), "--json"});
+  ASSERT_EQ(original.exit_code, 0) << original.err;
+  const json want = json::parse(original.out);
+  for (const char* out : {"a.lab", "a.json", "a.TextGrid", "a.htk"}) {
+    const fs::path path = dir / out;
+    std::vector<std::string> args = {"align", "convert", in.string(), path.string()};
+    if (std::string(out) == "a.htk") args.insert(args.end(), {"--format", "htk"});
+    const testing::CommandRun run = Efase(args);
+    ASSERT_EQ(run.exit_code, 0) << out << ": " << run.err;
+    const testing::CommandRun back = Efase({"align", "check", path.string(), "--json"});
+    ASSERT_EQ(back.exit_code, 0) << out << ": " << back.err;
+    const json got = json::parse(back.out);
+    ASSERT_EQ(got["phones"].size(), want["phones"].size()) << out;
+    for (size_t i = 0; i < got["phones"].size(); ++i) {
+      EXPECT_EQ(got["phones"][i]["phone"], want["phones"][i]["phone"]) << out;
+      EXPECT_NEAR(
+          got["phones"][i]["end"].get<double>(), want["phones"][i]["end"].get<double>(), 1e-6)
+          << out;
+    }
+  }
+  testing::ExpectOneErrorLine(Efase({"align", "convert", in.string(), (dir / "x.doc").string()}),
+                              "x.doc");
+}
+
+TEST(AlignCli, InvalidFilesExitTwoWithTheirLines) {
+  const fs::path dir = CreateTestDir();
+  std::ofstream(dir / "bad.lab") << "#\n0.20 100 pau\n0.35 100 ay\n0.30 100 zz\n";
+  const testing::CommandRun run = Efase({"align", "check", (dir / "bad.lab").string()});
+  EXPECT_EQ(run.exit_code, 2);
+  EXPECT_NE(run.err.find("bad.lab:4"), std::string::npos) << run.err;
+  std::ofstream(dir / "junk.bin", std::ios::binary)
+      << std::string("\x01\x02\x7f\xff\xfe\x00garbage", 12);
+  const testing::CommandRun junk = Efase({"align", "check", (dir / "junk.bin").string()});
+  EXPECT_EQ(junk.exit_code, 2);
+  EXPECT_NE(junk.err.find("junk.bin"), std::string::npos) << junk.err;
+  testing::ExpectOneErrorLine(Efase({"align", "check", (dir / "missing.lab").string()}),
+                              "missing.lab");
+}
+
+}  // namespace
+}  // namespace efase
