@@ -1,5 +1,6 @@
 // efase align check / convert: phoneme-alignment files, without a database.
 
+#include <cstdio>
 #include <filesystem>
 #include <iostream>
 
@@ -7,6 +8,8 @@
 
 #include "align/formats.h"
 #include "app/commands.h"
+#include "database/alignments.h"
+#include "database/store.h"
 
 namespace efase::app {
 namespace {
@@ -77,46 +80,156 @@ int RunConvert(const std::string& in, const std::string& out, const std::string&
   return 0;
 }
 
+std::unique_ptr<database::Store> Open(const std::string& db) {
+  return OrFail(database::Store::Open(db));
+}
+
+int RunImport(const std::string& db,
+              const std::string& take,
+              const std::string& file,
+              const std::string& format,
+              const std::string& author) {
+  std::unique_ptr<database::Store> store = Open(db);
+  if (!format.empty() && format != "auto") {
+    const AlignFormat want = OrFail(align::ParseAlignFormat(format));
+    const align::ReadResult r = OrFail(align::ReadAlignmentFile(file));
+    if (r.format != want) {
+      throw UsageError{file + ": is a " + std::string(align::AlignFormatName(r.format)) +
+                       " file, not " + format};
+    }
+  }
+  const int64_t revision = OrFail(database::ImportAlignmentFile(*store, take, file, author));
+  std::cout << "take " << take << ": alignment revision " << revision << " imported from " << file
+            << "\n";
+  return 0;
+}
+
+int RunExport(const std::string& db,
+              const std::string& take,
+              const std::string& out,
+              const std::string& format,
+              int64_t revision) {
+  const AlignFormat to = FormatFor(out, format);
+  std::unique_ptr<database::Store> store = Open(db);
+  const align::Alignment a = OrFail(database::LoadAlignmentRevision(*store, take, revision));
+  OrFail(align::WriteAlignmentFile(out, a, to));
+  std::cerr << "efase: align export: take " << take << " (" << a.phones.size()
+            << " phones) written to " << out << " (" << align::AlignFormatName(to) << ")\n";
+  return 0;
+}
+
+int RunShow(const std::string& db, const std::string& take, int64_t revision, bool json) {
+  std::unique_ptr<database::Store> store = Open(db);
+  const align::Alignment a = OrFail(database::LoadAlignmentRevision(*store, take, revision));
+  const std::vector<database::AlignmentRevision> history = OrFail(store->AlignmentHistory(take));
+  if (json) {
+    nlohmann::json h = nlohmann::json::array();
+    for (const database::AlignmentRevision& r : history) {
+      h.push_back({{"revision", r.revision},
+                   {"parent", r.parent ? nlohmann::json(*r.parent) : nlohmann::json(nullptr)},
+                   {"author", r.author},
+                   {"created", r.created},
+                   {"description", r.description}});
+    }
+    nlohmann::json out = {{"take", take},
+                          {"revision", revision > 0 ? revision : history.back().revision},
+                          {"intervals", IntervalsJson(a.phones, "phone")},
+                          {"history", h}};
+    if (!a.words.empty()) out["words"] = IntervalsJson(a.words, "word");
+    std::cout << out.dump(2) << "\n";
+    return 0;
+  }
+  for (const database::AlignmentRevision& r : history) {
+    std::printf("revision %lld%s  %s  %s  %s\n",
+                static_cast<long long>(r.revision),
+                r.parent ? (" (on " + std::to_string(*r.parent) + ")").c_str() : "",
+                r.created.c_str(),
+                r.author.c_str(),
+                r.description.c_str());
+  }
+  for (const align::Interval& i : a.phones) {
+    std::printf("%9.4f %9.4f  %s\n", i.start, i.end, i.label.c_str());
+  }
+  return 0;
+}
+
 }  // namespace
 
 CommandSpec AlignCommand() {
-  return {"align",
-          "phoneme alignments: check and convert files (Festival, HTK, TextGrid, JSON)",
-          "usage: efase align check FILE [--tier NAME] [--json]\n"
-          "  parses and validates an alignment file, no database. The format (festival, htk,\n"
-          "  textgrid, json) is found from the content. Phones are mapped onto Festival's US\n"
-          "  English set (ARPAbet with stress digits, any case; silence as pau). JSON: format,\n"
-          "  phones [{phone, start, end}], words [{word, start, end}] where the file has them,\n"
-          "  problems [{line, message}]. An invalid file exits 2 and lists its problems on\n"
-          "  stderr, one line each (FILE:LINE: what).\n"
-          "  --tier NAME: the TextGrid tier holding the phones (default \"phones\", else the\n"
-          "  last interval tier)\n"
-          "\n"
-          "usage: efase align convert IN OUT [--format textgrid|festival|htk|json]\n"
-          "  writes IN (any format, valid) as OUT; the format from --format or OUT's extension\n"
-          "  (.TextGrid, .lab: Festival, .json). TextGrid: long text format, tiers phones and\n"
-          "  words.\n",
-          [](CLI::App& cmd) -> std::function<int()> {
-            cmd.require_subcommand(1);
-            CLI::App* check = cmd.add_subcommand("check", "parse and validate a file");
-            auto file = std::make_shared<std::string>();
-            auto tier = std::make_shared<std::string>();
-            auto json = std::make_shared<bool>(false);
-            check->add_option("file", *file)->required();
-            check->add_option("--tier", *tier);
-            check->add_flag("--json", *json);
-            CLI::App* convert = cmd.add_subcommand("convert", "convert a file");
-            auto in = std::make_shared<std::string>();
-            auto out = std::make_shared<std::string>();
-            auto format = std::make_shared<std::string>();
-            convert->add_option("in", *in)->required();
-            convert->add_option("out", *out)->required();
-            convert->add_option("--format", *format);
-            return [=] {
-              if (check->parsed()) return RunCheck(*file, *tier, *json);
-              return RunConvert(*in, *out, *format);
-            };
-          }};
+  return {
+      "align",
+      "phoneme alignments: check and convert files (Festival, HTK, TextGrid, JSON)",
+      "usage: efase align check FILE [--tier NAME] [--json]\n"
+      "  parses and validates an alignment file, no database. The format (festival, htk,\n"
+      "  textgrid, json) is found from the content. Phones are mapped onto Festival's US\n"
+      "  English set (ARPAbet with stress digits, any case; silence as pau). JSON: format,\n"
+      "  phones [{phone, start, end}], words [{word, start, end}] where the file has them,\n"
+      "  problems [{line, message}]. An invalid file exits 2 and lists its problems on\n"
+      "  stderr, one line each (FILE:LINE: what).\n"
+      "  --tier NAME: the TextGrid tier holding the phones (default \"phones\", else the\n"
+      "  last interval tier)\n"
+      "\n"
+      "usage: efase align convert IN OUT [--format textgrid|festival|htk|json]\n"
+      "  writes IN (any format, valid) as OUT; the format from --format or OUT's extension\n"
+      "  (.TextGrid, .lab: Festival, .json). TextGrid: long text format, tiers phones and\n"
+      "  words.\n"
+      "\n"
+      "usage: efase align import --db DB --take ID FILE [--format "
+      "auto|festival|htk|textgrid|json]\n"
+      "                          [--author NAME]\n"
+      "  validates FILE against the take (its phones, its duration) and saves it as the\n"
+      "  take's next alignment revision; a problem stores nothing\n"
+      "usage: efase align export --db DB --take ID --out FILE [--format textgrid|festival|json]\n"
+      "                          [--revision R]\n"
+      "usage: efase align show --db DB --take ID [--revision R] [--json]\n"
+      "  the revision's intervals and the take's revision history; JSON: take, revision,\n"
+      "  intervals [{phone, start, end}], words, history [{revision, parent, author,\n"
+      "  created, description}]\n",
+      [](CLI::App& cmd) -> std::function<int()> {
+        cmd.require_subcommand(1);
+        CLI::App* check = cmd.add_subcommand("check", "parse and validate a file");
+        auto file = std::make_shared<std::string>();
+        auto tier = std::make_shared<std::string>();
+        auto json = std::make_shared<bool>(false);
+        check->add_option("file", *file)->required();
+        check->add_option("--tier", *tier);
+        check->add_flag("--json", *json);
+        CLI::App* convert = cmd.add_subcommand("convert", "convert a file");
+        auto in = std::make_shared<std::string>();
+        auto out = std::make_shared<std::string>();
+        auto format = std::make_shared<std::string>();
+        convert->add_option("in", *in)->required();
+        convert->add_option("out", *out)->required();
+        convert->add_option("--format", *format);
+        auto db = std::make_shared<std::string>();
+        auto take = std::make_shared<std::string>();
+        auto author = std::make_shared<std::string>("efase align import");
+        auto revision = std::make_shared<int64_t>(0);
+        CLI::App* import = cmd.add_subcommand("import", "import a file as a new revision");
+        import->add_option("--db", *db)->required();
+        import->add_option("--take", *take)->required();
+        import->add_option("file", *file)->required();
+        import->add_option("--format", *format);
+        import->add_option("--author", *author);
+        CLI::App* exp = cmd.add_subcommand("export", "write a revision to a file");
+        exp->add_option("--db", *db)->required();
+        exp->add_option("--take", *take)->required();
+        exp->add_option("--out", *out)->required();
+        exp->add_option("--format", *format);
+        exp->add_option("--revision", *revision);
+        CLI::App* show = cmd.add_subcommand("show", "show a revision and the history");
+        show->add_option("--db", *db)->required();
+        show->add_option("--take", *take)->required();
+        show->add_option("--revision", *revision);
+        show->add_flag("--json", *json);
+        return [=] {
+          if (check->parsed()) return RunCheck(*file, *tier, *json);
+          if (import->parsed()) return RunImport(*db, *take, *file, *format, *author);
+          if (exp->parsed()) return RunExport(*db, *take, *out, *format, *revision);
+          if (show->parsed()) return RunShow(*db, *take, *revision, *json);
+          return RunConvert(*in, *out, *format);
+        };
+      }};
 }
 
 }  // namespace efase::app

@@ -11,7 +11,8 @@ efase_add_library(database
     store_take_reads.cc
     store_takes.cc
     importer.cc
+    alignments.cc
     pictures.cc
-  PUBLIC_DEPS efase::devices efase::ingest
+  PUBLIC_DEPS efase::devices efase::ingest efase::align
   PRIVATE_DEPS SQLite::SQLite3 nlohmann_json::nlohmann_json Threads::Threads
 )

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tests/app/cli_support.h"
+#include "tests/support/sim_session.h"
 #include "tests/support/test_support.h"
 
 namespace efase {
@@ -96,6 +97,101 @@ TEST(AlignCli, InvalidFilesExitTwoWithTheirLines) {
   EXPECT_NE(junk.err.find("junk.bin"), std::string::npos) << junk.err;
   testing::ExpectOneErrorLine(Efase({"align", "check", (dir / "missing.lab").string()}),
                               "missing.lab");
+}
+
+TEST(AlignCli, ImportsRevisionsIntoTheDatabase) {
+  const fs::path dir = CreateTestDir();
+  const fs::path db = dir / "align.sqlite";
+  const fs::path session = testing::CachedSession(3, 11);
+  ASSERT_EQ(Efase({"ingest",
+                   "--db",
+                   db.string(),
+                   (session / "takes/s001_happy.c3d").string(),
+                   "--emotion",
+                   "happy"})
+                .exit_code,
+            0);
+  const std::string lab = (session / "takes/s001_happy.lab").string();
+  const testing::CommandRun first = Efase(
+      {"align", "import", "--db", db.string(), "--take", "s001_happy", lab, "--author", "ana"});
+  ASSERT_EQ(first.exit_code, 0) << first.err;
+  EXPECT_NE(first.out.find("revision 1"), std::string::npos) << first.out;
+  const testing::CommandRun shown =
+      Efase({"align", "show", "--db", db.string(), "--take", "s001_happy", "--json"});
+  ASSERT_EQ(shown.exit_code, 0) << shown.err;
+  const json got = json::parse(shown.out);
+  const json want = json::parse(Efase({"align", "check", lab, "--json"}).out);
+  ASSERT_EQ(got["intervals"].size(), want["phones"].size());
+  for (size_t i = 0; i < got["intervals"].size(); ++i) {
+    EXPECT_EQ(got["intervals"][i]["phone"], want["phones"][i]["phone"]);
+    EXPECT_NEAR(
+        got["intervals"][i]["end"].get<double>(), want["phones"][i]["end"].get<double>(), 1e-9);
+  }
+  EXPECT_EQ(got["history"][0]["author"], "ana");
+  // The true alignment as revision 2, exported as a TextGrid and back.
+  const std::string truth = (session / "truth/s001_happy.lab").string();
+  ASSERT_EQ(
+      Efase({"align", "import", "--db", db.string(), "--take", "s001_happy", truth}).exit_code, 0);
+  const fs::path grid = dir / "s001_happy.TextGrid";
+  ASSERT_EQ(
+      Efase(
+          {"align", "export", "--db", db.string(), "--take", "s001_happy", "--out", grid.string()})
+          .exit_code,
+      0);
+  EXPECT_EQ(Efase({"align", "check", grid.string()}).exit_code, 0);
+  const json history =
+      json::parse(Efase({"align", "show", "--db", db.string(), "--take", "s001_happy", "--json"})
+                      .out)["history"];
+  ASSERT_EQ(history.size(), 2u);
+  EXPECT_EQ(history[1]["parent"], 1);
+  // An alignment longer than the take, an unknown phone, a wrong --format: nothing stored.
+  std::ofstream(dir / "long.lab") << "#\n0.5 100 pau\n60.0 100 aa\n";
+  testing::ExpectOneErrorLine(Efase({"align",
+                                     "import",
+                                     "--db",
+                                     db.string(),
+                                     "--take",
+                                     "s001_happy",
+                                     (dir / "long.lab").string()}),
+                              "long.lab:3");
+  std::ofstream(dir / "zz.lab") << "#\n0.5 100 pau\n0.9 100 zz\n";
+  testing::ExpectOneErrorLine(Efase({"align",
+                                     "import",
+                                     "--db",
+                                     db.string(),
+                                     "--take",
+                                     "s001_happy",
+                                     (dir / "zz.lab").string()}),
+                              "zz");
+  testing::ExpectOneErrorLine(Efase({"align",
+                                     "import",
+                                     "--db",
+                                     db.string(),
+                                     "--take",
+                                     "s001_happy",
+                                     lab,
+                                     "--format",
+                                     "textgrid"}),
+                              "not textgrid");
+  testing::ExpectOneErrorLine(
+      Efase({"align", "import", "--db", db.string(), "--take", "nope", lab}), "nope");
+  EXPECT_EQ(
+      json::parse(Efase({"align", "show", "--db", db.string(), "--take", "s001_happy", "--json"})
+                      .out)["history"]
+          .size(),
+      2u);
+  // An older revision on request.
+  const json one = json::parse(Efase({"align",
+                                      "show",
+                                      "--db",
+                                      db.string(),
+                                      "--take",
+                                      "s001_happy",
+                                      "--revision",
+                                      "1",
+                                      "--json"})
+                                   .out);
+  EXPECT_EQ(one["revision"], 1);
 }
 
 }  // namespace
