@@ -233,6 +233,8 @@ int RunTakes(const std::string& db, bool json) {
            {"attachments", t.attachments},
            {"source", t.meta.source_path},
            {"content_hash", t.content_hash},
+           {"alignment_revision", t.alignment_revision},
+           {"nodes_stale", t.nodes_stale},
            {"created", t.created}});
     }
     std::cout << out.dump(2) << "\n";
@@ -515,7 +517,8 @@ std::vector<CommandSpec> StoreCommands() {
                  "list the takes in the database",
                  "usage: efase takes --db DB [--json]\n"
                  "  JSON: [{id, sentence, text, emotion, actor, session, rate, frames, markers,\n"
-                 "  state, edited_samples, attachments, source, content_hash, created}]\n",
+                 "  state, edited_samples, attachments, source, content_hash,\n"
+                 "  alignment_revision (0: none), nodes_stale, created}]\n",
                  [](CLI::App& cmd) -> std::function<int()> {
                    auto db = std::make_shared<std::string>();
                    auto json = std::make_shared<bool>(false);

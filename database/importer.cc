@@ -17,6 +17,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "align/formats.h"
 #include "base/sha256.h"
 #include "devices/motion_file.h"
 
@@ -224,6 +225,36 @@ Status CheckAgainstModel(const devices::MarkerLayout& take,
     }
   }
   return Status::Ok();
+}
+
+// The stage's alignment file of a take, read and validated against the take's duration: JSON
+// text for the first revision, or why not.
+void StageAlignment(const std::vector<uint8_t>& bytes,
+                    const std::string& path,
+                    const TakeRecord& take,
+                    std::string& json,
+                    std::string& note) {
+  Result<align::ReadResult> r = align::ReadAlignment(
+      std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()), path);
+  std::vector<align::Problem> problems;
+  if (r.ok()) {
+    problems = r->problems;
+    if (problems.empty() && take.meta.rate_hz > 0) {
+      align::ValidateOptions v;
+      v.duration_s = static_cast<double>(take.frames()) / take.meta.rate_hz;
+      v.tolerance_s = 1.0 / take.meta.rate_hz;
+      problems = align::Validate(r->alignment, v);
+    }
+  }
+  if (!r.ok()) {
+    note = "the stage's alignment was not read: " + r.message();
+  } else if (!problems.empty()) {
+    note = "the stage's alignment was not kept as a revision: " +
+           align::FormatProblems(path, problems);
+    if (const size_t nl = note.find('\n'); nl != std::string::npos) note.resize(nl);
+  } else {
+    json = align::WriteAlignment(r->alignment, align::AlignFormat::kJson);
+  }
 }
 
 // Cleans a take and makes its record.
@@ -471,6 +502,8 @@ Result<ImportReport> ImportTakes(Store& store,
     Result<TakeRecord> record = Status::Error("not prepared");
     ingest::CleanStats stats;
     double read_s = 0, clean_s = 0;
+    std::string alignment;       // the stage's alignment as JSON, when it reads and validates
+    std::string alignment_note;  // why it did not, for the take's log
   };
   std::mutex mu;
   std::condition_variable cv;
@@ -531,6 +564,8 @@ Result<ImportReport> ImportTakes(Store& store,
               p.record = bytes.status();
               break;
             }
+            if (kind == "alignment")
+              StageAlignment(*bytes, path, *p.record, p.alignment, p.alignment_note);
             p.record->attachments.push_back(
                 {kind, fs::path(path).filename().string(), std::move(*bytes)});
           }
@@ -575,6 +610,21 @@ Result<ImportReport> ImportTakes(Store& store,
         if (written.ok()) {
           outcome.what = ImportOutcome::What::kIngested;
           report.frames += frames;
+          // The stage's alignment becomes the take's first revision for the linguists.
+          const std::string& id = p.record->meta.id;
+          if (!p.alignment.empty()) {
+            Result<int64_t> revision =
+                store.SaveAlignment(id,
+                                    0,
+                                    "ingest",
+                                    "the stage's automatic alignment (" +
+                                        fs::path(items[i].alignment_path).filename().string() + ")",
+                                    p.alignment);
+            if (!revision.ok()) p.alignment_note = revision.message();
+          }
+          if (!p.alignment_note.empty()) {
+            (void)store.AppendLog(id, {"", "alignment", p.alignment_note});
+          }
         } else {
           outcome.what = ImportOutcome::What::kFailed;
           outcome.message = written.message();

@@ -122,6 +122,8 @@ TEST(IngestCli, IngestsASimulatedSession) {
     EXPECT_EQ(t["rate"], 120.0);
     EXPECT_EQ(t["attachments"], json({"audio", "alignment"})) << t.dump();
     EXPECT_EQ(t["content_hash"].get<std::string>().size(), 64u);
+    EXPECT_EQ(t["alignment_revision"], 1);  // the stage's alignment, for the linguists
+    EXPECT_EQ(t["nodes_stale"], true);
   }
   for (const json& t : session["takes"]) {
     EXPECT_TRUE(ids.count(t["id"].get<std::string>())) << t["id"];
