@@ -1,3 +1,7 @@
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
+pkg_check_modules(FFTW REQUIRED IMPORTED_TARGET fftw3f)
+
 efase_add_library(align
   SOURCES
     alignment.cc
@@ -8,6 +12,9 @@ efase_add_library(align
     json_alignment.cc
     textgrid.cc
     emotion_modifiers.cc
+    corrections.cc
+    audio.cc
+    spectrogram.cc
   PUBLIC_DEPS efase::base
-  PRIVATE_DEPS nlohmann_json::nlohmann_json
+  PRIVATE_DEPS nlohmann_json::nlohmann_json PkgConfig::SNDFILE PkgConfig::FFTW
 )

@@ -1,8 +1,14 @@
+# The audio test writes its WAV fixtures with libsndfile.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
+
 efase_add_test(align
   SOURCES
     alignment_test.cc
     labels_test.cc
     textgrid_test.cc
     emotion_modifiers_test.cc
-  DEPS efase::align
+    corrections_test.cc
+    audio_test.cc
+  DEPS efase::align PkgConfig::SNDFILE
 )

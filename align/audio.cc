@@ -1,0 +1,168 @@
+#include "align/audio.h"
+
+#include <algorithm>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <sndfile.h>
+
+namespace efase::align {
+namespace {
+
+// A read-only view of bytes in memory behind libsndfile's virtual I/O callbacks.
+struct MemoryFile {
+  const std::vector<uint8_t>* bytes = nullptr;
+  sf_count_t position = 0;
+};
+
+sf_count_t MemoryLength(void* user) {
+  return static_cast<sf_count_t>(static_cast<MemoryFile*>(user)->bytes->size());
+}
+
+sf_count_t MemorySeek(sf_count_t offset, int whence, void* user) {
+  auto* file = static_cast<MemoryFile*>(user);
+  const auto size = static_cast<sf_count_t>(file->bytes->size());
+  sf_count_t target = offset;
+  if (whence == SEEK_CUR) {
+    target += file->position;
+  } else if (whence == SEEK_END) {
+    target += size;
+  }
+  if (target < 0 || target > size) {
+    return -1;
+  }
+  file->position = target;
+  return target;
+}
+
+sf_count_t MemoryRead(void* destination, sf_count_t count, void* user) {
+  auto* file = static_cast<MemoryFile*>(user);
+  const auto size = static_cast<sf_count_t>(file->bytes->size());
+  const sf_count_t n =
+      std::clamp<sf_count_t>(size - file->position, 0, std::max<sf_count_t>(count, 0));
+  if (n > 0) {
+    std::memcpy(destination, file->bytes->data() + file->position, static_cast<size_t>(n));
+  }
+  file->position += n;
+  return n;
+}
+
+sf_count_t MemoryWrite(const void*, sf_count_t, void*) { return 0; }  // read-only
+
+sf_count_t MemoryTell(void* user) { return static_cast<MemoryFile*>(user)->position; }
+
+struct SndfileCloser {
+  void operator()(SNDFILE* file) const { sf_close(file); }
+};
+using SndfilePtr = std::unique_ptr<SNDFILE, SndfileCloser>;
+
+// libsndfile reads a WAV whose data chunk was cut short without complaint: it shortens the frame
+// count to the bytes present and logs "data : <declared> (should be <present>)". We reject that
+// line, except for a declared size of 0 or 0xFFFFFFFF, which streaming writers leave in place
+// when they cannot seek back to patch the header (tolerated on purpose).
+Status CheckDataChunk(SNDFILE* file, const std::string& name) {
+  std::string log(8192, '\0');
+  sf_command(file, SFC_GET_LOG_INFO, log.data(), static_cast<int>(log.size()));
+  log.resize(log.find('\0'));
+  const size_t start = log.find("\ndata : ");
+  if (start == std::string::npos) {
+    return Status::Ok();
+  }
+  const size_t end = log.find('\n', start + 1);
+  const std::string line = log.substr(start + 1, end == std::string::npos ? end : end - start - 1);
+  if (line.find("should be") == std::string::npos) {
+    return Status::Ok();
+  }
+  const unsigned long long declared = std::strtoull(line.c_str() + 7, nullptr, 10);
+  if (declared == 0 || declared == 0xFFFFFFFFull) {
+    return Status::Ok();
+  }
+  return Status::Error(name + ": truncated: the data chunk declares " + std::to_string(declared) +
+                       " bytes, the file holds fewer (libsndfile: \"" + line + "\")");
+}
+
+// Decodes every frame of an opened file. libsndfile scales PCM to -1..1 (SFC_SET_NORM_FLOAT is
+// on by default).
+Result<Audio> Decode(SNDFILE* file, const SF_INFO& info, const std::string& name) {
+  if (info.channels <= 0 || info.samplerate <= 0 || info.frames < 0) {
+    return Status::Error(name + ": invalid header: " + std::to_string(info.channels) +
+                         " channels at " + std::to_string(info.samplerate) + " Hz, " +
+                         std::to_string(info.frames) + " frames");
+  }
+  EFASE_RETURN_IF_ERROR(CheckDataChunk(file, name));
+  if (info.frames == 0) {
+    return Status::Error(name + ": no audio frames");
+  }
+  Audio audio;
+  audio.rate_hz = info.samplerate;
+  audio.channels = info.channels;
+  audio.samples.resize(static_cast<size_t>(info.frames) * info.channels);
+  const sf_count_t read = sf_readf_float(file, audio.samples.data(), info.frames);
+  if (sf_error(file) != SF_ERR_NO_ERROR) {
+    return Status::Error(name + ": libsndfile: " + sf_strerror(file));
+  }
+  if (read != info.frames) {
+    return Status::Error(name + ": truncated: the header declares " + std::to_string(info.frames) +
+                         " frames, the data holds " + std::to_string(read));
+  }
+  return audio;
+}
+
+}  // namespace
+
+std::vector<float> Audio::Mono() const {
+  if (channels <= 1) {
+    return samples;
+  }
+  const size_t frames = samples.size() / channels;
+  std::vector<float> mono(frames);
+  const float scale = 1.0f / static_cast<float>(channels);
+  for (size_t f = 0; f < frames; ++f) {
+    float sum = 0;
+    for (int c = 0; c < channels; ++c) {
+      sum += samples[f * channels + c];
+    }
+    mono[f] = sum * scale;
+  }
+  return mono;
+}
+
+double Audio::seconds() const {
+  if (rate_hz <= 0 || channels <= 0) {
+    return 0;
+  }
+  return static_cast<double>(samples.size() / channels) / rate_hz;
+}
+
+Result<Audio> ReadWav(const std::string& path) {
+  SF_INFO info{};
+  SndfilePtr file(sf_open(path.c_str(), SFM_READ, &info));
+  if (!file) {
+    // sf_strerror(nullptr) reports the last failed open: libsndfile keeps it in a global.
+    return Status::Error(path + ": cannot read audio: libsndfile: " + sf_strerror(nullptr));
+  }
+  return Decode(file.get(), info, path);
+}
+
+Result<Audio> ReadWavBytes(const std::vector<uint8_t>& bytes) {
+  static const std::string kName = "<memory>";
+  SF_VIRTUAL_IO io{};
+  io.get_filelen = MemoryLength;
+  io.seek = MemorySeek;
+  io.read = MemoryRead;
+  io.write = MemoryWrite;
+  io.tell = MemoryTell;
+  MemoryFile memory{&bytes, 0};
+  SF_INFO info{};
+  SndfilePtr file(sf_open_virtual(&io, SFM_READ, &info, &memory));
+  if (!file) {
+    return Status::Error(kName + " (" + std::to_string(bytes.size()) +
+                         " bytes): cannot read audio: libsndfile: " + sf_strerror(nullptr));
+  }
+  return Decode(file.get(), info, kName);
+}
+
+}  // namespace efase::align
