@@ -6,7 +6,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "align/audio.h"
 #include "align/formats.h"
+#include "align/spectrogram.h"
 #include "app/commands.h"
 #include "database/alignments.h"
 #include "database/store.h"
@@ -153,6 +155,52 @@ int RunShow(const std::string& db, const std::string& take, int64_t revision, bo
   return 0;
 }
 
+int RunRestore(const std::string& db,
+               const std::string& take,
+               int64_t revision,
+               const std::string& author) {
+  std::unique_ptr<database::Store> store = Open(db);
+  const std::optional<database::AlignmentRevision> latest = OrFail(store->LoadAlignment(take));
+  if (!latest) throw UsageError{"take \"" + take + "\" has no alignment yet"};
+  const int64_t made = OrFail(store->RestoreAlignment(take, revision, latest->revision, author));
+  std::cout << "take " << take << ": revision " << revision << " restored as revision " << made
+            << "\n";
+  return 0;
+}
+
+int RunSpectrogram(const std::string& wav,
+                   const std::string& db,
+                   const std::string& take,
+                   const std::string& out,
+                   const align::SpectrogramOptions& options) {
+  align::Audio audio;
+  std::string source = wav;
+  if (!wav.empty()) {
+    audio = OrFail(align::ReadWav(wav));
+  } else {
+    if (db.empty() || take.empty())
+      throw UsageError{"align spectrogram: give a WAV or --db and --take"};
+    std::unique_ptr<database::Store> store = Open(db);
+    database::LoadParts parts;
+    parts.raw = parts.clean = parts.poses = false;
+    const database::TakeRecord r = OrFail(store->LoadTake(take, parts));
+    const database::Attachment* a = nullptr;
+    for (const database::Attachment& x : r.attachments) {
+      if (x.kind == "audio") a = &x;
+    }
+    if (a == nullptr) throw UsageError{"take \"" + take + "\" has no audio"};
+    audio = OrFail(align::ReadWavBytes(a->bytes));
+    source = "take " + take;
+  }
+  const align::Spectrogram sg =
+      OrFail(align::ComputeSpectrogram(audio.Mono(), audio.rate_hz, options));
+  OrFail(align::WriteSpectrogramPng(out, sg));
+  std::cerr << "efase: align spectrogram: " << source << " (" << audio.seconds() << " s at "
+            << audio.rate_hz << " Hz): " << sg.frames << " frames x " << sg.bins
+            << " bins written to " << out << "\n";
+  return 0;
+}
+
 }  // namespace
 
 CommandSpec AlignCommand() {
@@ -184,7 +232,13 @@ CommandSpec AlignCommand() {
       "usage: efase align show --db DB --take ID [--revision R] [--json]\n"
       "  the revision's intervals and the take's revision history; JSON: take, revision,\n"
       "  intervals [{phone, start, end}], words, history [{revision, parent, author,\n"
-      "  created, description}]\n",
+      "  created, description}]\n"
+      "usage: efase align restore --db DB --take ID --revision R [--author NAME]\n"
+      "  saves a copy of revision R as the take's newest revision\n"
+      "usage: efase align spectrogram (WAV | --db DB --take ID) --out FILE.png\n"
+      "                               [--window N] [--hop N]\n"
+      "  a picture of the audio's spectrogram (Hann window, default 512 samples, hop 128;\n"
+      "  dB, low frequencies at the bottom)\n",
       [](CLI::App& cmd) -> std::function<int()> {
         cmd.require_subcommand(1);
         CLI::App* check = cmd.add_subcommand("check", "parse and validate a file");
@@ -222,8 +276,24 @@ CommandSpec AlignCommand() {
         show->add_option("--take", *take)->required();
         show->add_option("--revision", *revision);
         show->add_flag("--json", *json);
+        CLI::App* restore = cmd.add_subcommand("restore", "restore an old revision");
+        restore->add_option("--db", *db)->required();
+        restore->add_option("--take", *take)->required();
+        restore->add_option("--revision", *revision)->required();
+        restore->add_option("--author", *author);
+        CLI::App* spectrogram = cmd.add_subcommand("spectrogram", "a picture of the audio");
+        auto wav = std::make_shared<std::string>();
+        auto sg = std::make_shared<align::SpectrogramOptions>();
+        spectrogram->add_option("wav", *wav);
+        spectrogram->add_option("--db", *db);
+        spectrogram->add_option("--take", *take);
+        spectrogram->add_option("--out", *out)->required();
+        spectrogram->add_option("--window", sg->window);
+        spectrogram->add_option("--hop", sg->hop);
         return [=] {
           if (check->parsed()) return RunCheck(*file, *tier, *json);
+          if (restore->parsed()) return RunRestore(*db, *take, *revision, *author);
+          if (spectrogram->parsed()) return RunSpectrogram(*wav, *db, *take, *out, *sg);
           if (import->parsed()) return RunImport(*db, *take, *file, *format, *author);
           if (exp->parsed()) return RunExport(*db, *take, *out, *format, *revision);
           if (show->parsed()) return RunShow(*db, *take, *revision, *json);

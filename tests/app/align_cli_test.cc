@@ -192,6 +192,52 @@ TEST(AlignCli, ImportsRevisionsIntoTheDatabase) {
                                       "--json"})
                                    .out);
   EXPECT_EQ(one["revision"], 1);
+  // Restore revision 1 as revision 3.
+  const testing::CommandRun restored =
+      Efase({"align", "restore", "--db", db.string(), "--take", "s001_happy", "--revision", "1"});
+  ASSERT_EQ(restored.exit_code, 0) << restored.err;
+  const json latest = json::parse(
+      Efase({"align", "show", "--db", db.string(), "--take", "s001_happy", "--json"}).out);
+  EXPECT_EQ(latest["history"].size(), 3u);
+  EXPECT_EQ(latest["intervals"], one["intervals"]);
+  testing::ExpectOneErrorLine(
+      Efase({"align", "restore", "--db", db.string(), "--take", "s001_happy", "--revision", "9"}),
+      "9");
+}
+
+TEST(AlignCli, DrawsSpectrograms) {
+  const fs::path dir = CreateTestDir();
+  const fs::path png = dir / "s01.png";
+  const testing::CommandRun run = Efase({"align",
+                                         "spectrogram",
+                                         (SharedDataDir() / "festival" / "s01.wav").string(),
+                                         "--out",
+                                         png.string()});
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_EQ(testing::Slurp(png).substr(1, 3), "PNG");
+  const fs::path db = dir / "audio.sqlite";
+  const fs::path session = testing::CachedSession(3, 11);
+  ASSERT_EQ(Efase({"ingest", "--db", db.string(), session.string()}).exit_code, 0);
+  const fs::path take_png = dir / "take.png";
+  ASSERT_EQ(Efase({"align",
+                   "spectrogram",
+                   "--db",
+                   db.string(),
+                   "--take",
+                   "s002_angry",
+                   "--out",
+                   take_png.string(),
+                   "--window",
+                   "256",
+                   "--hop",
+                   "64"})
+                .exit_code,
+            0);
+  EXPECT_GT(fs::file_size(take_png), 1000u);
+  testing::ExpectOneErrorLine(
+      Efase(
+          {"align", "spectrogram", (dir / "s01.png").string(), "--out", (dir / "x.png").string()}),
+      "s01.png");
 }
 
 }  // namespace
