@@ -206,6 +206,12 @@ Result<bool> SqliteStore::HasTakeLocked(const std::string& id) {
   return false;
 }
 
+Status SqliteStore::RequireTakeLocked(const std::string& id) {
+  const Result<bool> exists = HasTakeLocked(id);
+  if (!exists.ok()) return exists.status();
+  return *exists ? Status::Ok() : NoSuchTake(id);
+}
+
 Result<bool> SqliteStore::HasTake(const std::string& id) {
   std::lock_guard lock(mutex_);
   return HasTakeLocked(id);

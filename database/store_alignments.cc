@@ -133,9 +133,7 @@ Result<int64_t> SqliteStore::SaveAlignment(const std::string& take,
   // BEGIN IMMEDIATE: no other connection can commit a revision between the check and the insert.
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kWrite));
-  const Result<bool> exists = HasTakeLocked(take);
-  if (!exists.ok()) return exists.status();
-  if (!*exists) return NoSuchTake(take);
+  EFASE_RETURN_IF_ERROR(RequireTakeLocked(take));
   const Result<int64_t> revision = SaveAlignmentLocked(take, base, author, description, alignment);
   if (!revision.ok()) return revision.status();
   EFASE_RETURN_IF_ERROR(txn.Commit().WithContext("saving the alignment of " + TakeName(take)));
@@ -154,9 +152,7 @@ Result<int64_t> SqliteStore::RestoreAlignment(const std::string& take,
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kWrite));
-  const Result<bool> exists = HasTakeLocked(take);
-  if (!exists.ok()) return exists.status();
-  if (!*exists) return NoSuchTake(take);
+  EFASE_RETURN_IF_ERROR(RequireTakeLocked(take));
   const Result<std::optional<AlignmentRevision>> old = FindAlignmentLocked(take, revision);
   if (!old.ok()) return old.status();
   if (!old->has_value()) {
@@ -177,9 +173,7 @@ Result<std::vector<AlignmentRevision>> SqliteStore::AlignmentHistory(const std::
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kRead));
-  const Result<bool> exists = HasTakeLocked(take);
-  if (!exists.ok()) return exists.status();
-  if (!*exists) return NoSuchTake(take);
+  EFASE_RETURN_IF_ERROR(RequireTakeLocked(take));
   std::vector<AlignmentRevision> history;
   {
     Query q = db_->Prepare(std::string("SELECT ") + kRevisionColumns +
@@ -201,9 +195,7 @@ Result<std::optional<AlignmentRevision>> SqliteStore::LoadAlignment(const std::s
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kRead));
-  const Result<bool> exists = HasTakeLocked(take);
-  if (!exists.ok()) return exists.status();
-  if (!*exists) return NoSuchTake(take);
+  EFASE_RETURN_IF_ERROR(RequireTakeLocked(take));
   Result<std::optional<AlignmentRevision>> found = FindAlignmentLocked(take, revision);
   if (!found.ok()) return found.status();
   if (revision != 0 && !found->has_value()) {

@@ -73,6 +73,8 @@ class SqliteStore final : public Store {
   Result<std::optional<devices::MarkerLayout>> LayoutLocked();
   Result<std::optional<std::string>> FindByHashLocked(const std::string& content_hash);
   Result<bool> HasTakeLocked(const std::string& id);
+  // Ok when the take exists; otherwise NoSuchTake (or the query's error).
+  Status RequireTakeLocked(const std::string& id);
   Status InsertTakeRowsLocked(const TakeRecord& take, int database_markers);
   Status WriteTakeFramesLocked(
       const std::string& id, const char* stage, const float* xyz, int64_t frames, int markers);

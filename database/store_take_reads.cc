@@ -186,9 +186,7 @@ Result<std::vector<LogEntry>> SqliteStore::TakeLog(const std::string& id) {
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kRead));
-  const Result<bool> exists = HasTakeLocked(id);
-  if (!exists.ok()) return exists.status();
-  if (!*exists) return NoSuchTake(id);
+  EFASE_RETURN_IF_ERROR(RequireTakeLocked(id));
   Result<std::vector<LogEntry>> log = TakeLogLocked(id);
   if (!log.ok()) return log.status();
   EFASE_RETURN_IF_ERROR(txn.Commit());

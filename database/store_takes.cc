@@ -305,9 +305,7 @@ Status SqliteStore::AppendLog(const std::string& id, const LogEntry& entry) {
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kWrite));
-  const Result<bool> exists = HasTakeLocked(id);
-  if (!exists.ok()) return exists.status();
-  if (!*exists) return NoSuchTake(id);
+  EFASE_RETURN_IF_ERROR(RequireTakeLocked(id));
   const std::string context = "logging to " + TakeName(id);
   EFASE_RETURN_IF_ERROR(WriteLogLocked(id, {entry}).WithContext(context));
   return txn.Commit().WithContext(context);
