@@ -80,6 +80,11 @@ std::vector<Interval> FillGaps(const std::vector<Interval>& phones) {
       out.push_back({"pau", previous_end, it.start, it.line});
     }
     out.push_back(it);
+    // A boundary that differs from the previous end by rounding only is the same boundary.
+    if (out.size() > 1 && std::abs(it.start - previous_end) <= kContiguityEps &&
+        it.end > previous_end) {
+      out.back().start = previous_end;
+    }
     if (std::isfinite(it.end)) previous_end = std::max(previous_end, it.end);
   }
   return out;

@@ -35,7 +35,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     Require(!a.phones.empty(), "a valid alignment has phones");
     for (size_t i = 0; i < a.phones.size(); ++i) {
       Require(a.phones[i].end > a.phones[i].start, "positive durations");
-      Require(i == 0 || a.phones[i].start >= a.phones[i - 1].end - 1e-9, "time order");
+      // Validation treats boundaries within a microsecond as one (HTK counts 100 ns).
+      Require(i == 0 || a.phones[i].start >= a.phones[i - 1].end - 1e-6, "time order");
     }
     for (AlignFormat f :
          {AlignFormat::kFestival, AlignFormat::kHtk, AlignFormat::kTextGrid, AlignFormat::kJson}) {
