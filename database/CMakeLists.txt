@@ -1,4 +1,7 @@
 find_package(SQLite3 REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(CGAL REQUIRED)
+find_package(EfaseOpenCV REQUIRED)
 efase_add_library(database
   SOURCES
     sqlite_connection.cc
@@ -13,6 +16,11 @@ efase_add_library(database
     importer.cc
     alignments.cc
     pictures.cc
-  PUBLIC_DEPS efase::devices efase::ingest efase::align
+    isomap.cc
+    map_image.cc
+    triangulation.cc
+  PUBLIC_DEPS efase::devices efase::ingest efase::align Eigen3::Eigen
   PRIVATE_DEPS SQLite::SQLite3 nlohmann_json::nlohmann_json Threads::Threads
 )
+# CGAL and OpenCV are needed by one .cc each; their headers stay there.
+target_link_libraries(efase_database PRIVATE CGAL::CGAL EfaseOpenCV::opencv)

@@ -1,4 +1,5 @@
 find_package(SQLite3 REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 
 # Writes to a store until the kill test kills it.
 add_executable(store_crash_writer store_crash_writer.cc)
@@ -10,6 +11,9 @@ efase_add_test(database
     store_alignments_test.cc
     store_recordings_test.cc
     store_crash_test.cc
+    isomap_test.cc
+    map_image_test.cc
+    triangulation_test.cc
   DEPS efase::database SQLite::SQLite3
 )
 target_compile_definitions(database_test

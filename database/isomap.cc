@@ -1,0 +1,3 @@
+#include "database/isomap.h"
+
+namespace efase::database {}  // namespace efase::database

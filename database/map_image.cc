@@ -1,0 +1,3 @@
+#include "database/map_image.h"
+
+namespace efase::database {}  // namespace efase::database

@@ -1,0 +1,3 @@
+#include "database/triangulation.h"
+
+namespace efase::database {}  // namespace efase::database

@@ -1,0 +1,3 @@
+#include "database/isomap.h"
+
+#include <gtest/gtest.h>

@@ -1,0 +1,3 @@
+#include "database/map_image.h"
+
+#include <gtest/gtest.h>

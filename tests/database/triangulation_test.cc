@@ -1,0 +1,3 @@
+#include "database/triangulation.h"
+
+#include <gtest/gtest.h>
