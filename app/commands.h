@@ -39,5 +39,6 @@ std::vector<CommandSpec> FileCommands();   // inspect, convert
 CommandSpec SimCommand();                  // sim session, sim stream
 CommandSpec AlignCommand();                // align check, align convert
 std::vector<CommandSpec> StoreCommands();  // ingest, record, recordings, takes, export, pose
+CommandSpec DbCommand();                   // db rebuild, stats, export, image, pick, nodes, ...
 
 }  // namespace efase::app

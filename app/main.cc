@@ -20,6 +20,7 @@ std::vector<CommandSpec> AllCommands() {
   all.push_back(efase::app::SimCommand());
   for (auto& c : efase::app::StoreCommands()) all.push_back(std::move(c));
   all.push_back(efase::app::AlignCommand());
+  all.push_back(efase::app::DbCommand());
   return all;
 }
 

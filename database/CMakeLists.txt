@@ -17,8 +17,21 @@ efase_add_library(database
     alignments.cc
     pictures.cc
     isomap.cc
+    isomap_graph.cc
+    isomap_mds.cc
+    isomap_paths.cc
+    isomap_tools.cc
     map_image.cc
     triangulation.cc
+    point_locator.cc
+    motion_nodes.cc
+    pca.cc
+    store_model.cc
+    store_nodes.cc
+    store_maps.cc
+    rebuild.cc
+    rebuild_maps.cc
+    motion_model.cc
   PUBLIC_DEPS efase::devices efase::ingest efase::align Eigen3::Eigen
   PRIVATE_DEPS SQLite::SQLite3 nlohmann_json::nlohmann_json Threads::Threads
 )

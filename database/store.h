@@ -20,6 +20,7 @@
 
 #include "base/frame_buffer.h"
 #include "base/status.h"
+#include "database/model_types.h"
 #include "devices/take.h"
 #include "ingest/edits.h"
 
@@ -77,6 +78,7 @@ struct TakeSummary {
   std::string created;                   // ISO 8601 UTC
   bool nodes_stale = true;               // the take's motion nodes must be rebuilt
   int64_t alignment_revision = 0;        // the latest alignment revision; 0 when none
+  int64_t clean_revision = 1;            // grows whenever the clean frames are replaced
 };
 
 // One saved version of a take's phoneme alignment. Revisions of a take are numbered 1, 2, 3, ...
@@ -198,6 +200,49 @@ class Store {
   // Marks the take's motion nodes stale (to rebuild) or fresh (rebuilt from the latest
   // alignment). Error: no such take.
   virtual Status SetNodesStale(const std::string& take, bool stale) = 0;
+
+  // The motion model (database/model_types.h): the rebuild (database/rebuild.h) computes it,
+  // the store keeps it. LoadModel reads its small parts; the large ones have calls of their own.
+  virtual Result<ModelState> LoadModel() = 0;
+  // The retired clean frames of a take (deleted or cleaned again since the model summed them),
+  // in frame order as one block; empty when there are none.
+  virtual Result<RetiredFrames> LoadRetired(const std::string& take) = 0;
+  // The coefficients of a take's clean frames in the basis of ModelTake::basis_version: frames
+  // × dims floats; empty when the model does not hold the take.
+  virtual Result<std::vector<float>> LoadCoefficients(const std::string& take) = 0;
+  // Writes a rebuild's results in one transaction and moves the generation on. Refused,
+  // writing nothing, when the generation is no longer commit.base_generation ("the motion
+  // model changed during the rebuild (...); rebuild again"), or when a take it adds changed
+  // or vanished meanwhile.
+  virtual Status CommitModel(const ModelCommit& commit) = 0;
+  // Reserves `count` node ids that are never handed out again; returns the first of them.
+  virtual Result<int64_t> ReserveNodeIds(int64_t count) = 0;
+
+  // Motion nodes, by id: every node, or those of one phone; deleted nodes included.
+  virtual Result<std::vector<MotionNode>> ListNodes(const std::string& phone = "") = 0;
+  virtual Result<std::optional<MotionNode>> FindNode(int64_t id) = 0;
+  // Deletes (a contaminated node: out of synthesis and the maps) or restores a node, records
+  // the edit and moves the generation, in one transaction. Errors: no such node, a node that
+  // is already in that state, an empty or multi-line author.
+  virtual Result<NodeEdit> SetNodeDeleted(int64_t node,
+                                          bool deleted,
+                                          const std::string& author,
+                                          const std::string& note) = 0;
+  // Stores a node drawn on a map (origin kDrawn, its id reserved already) with its frames,
+  // records the edit and moves the generation. Errors: frames that do not match the database
+  // layout or the node, an id in use.
+  virtual Status InsertDrawnNode(const MotionNode& node,
+                                 const DrawnFrames& frames,
+                                 const std::string& author,
+                                 const std::string& note) = 0;
+  virtual Result<DrawnFrames> LoadDrawnFrames(int64_t node) = 0;
+  // Every node edit, oldest first.
+  virtual Result<std::vector<NodeEdit>> NodeEdits() = 0;
+
+  // The phoneme-Isomaps: listed, or one whole (with its picture when `with_png`); nullopt when
+  // the phone has no map.
+  virtual Result<std::vector<PhonemeMapSummary>> ListMaps() = 0;
+  virtual Result<std::optional<PhonemeMap>> LoadMap(const std::string& phone, bool with_png) = 0;
 
   // Recording: frames are appended as they arrive, each call its own transaction, so a crash
   // loses only what was not yet appended.

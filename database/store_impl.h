@@ -60,6 +60,26 @@ class SqliteStore final : public Store {
                                    const std::string& author) override;
   Status SetNodesStale(const std::string& take, bool stale) override;
 
+  Result<ModelState> LoadModel() override;
+  Result<RetiredFrames> LoadRetired(const std::string& take) override;
+  Result<std::vector<float>> LoadCoefficients(const std::string& take) override;
+  Status CommitModel(const ModelCommit& commit) override;
+  Result<int64_t> ReserveNodeIds(int64_t count) override;
+  Result<std::vector<MotionNode>> ListNodes(const std::string& phone) override;
+  Result<std::optional<MotionNode>> FindNode(int64_t id) override;
+  Result<NodeEdit> SetNodeDeleted(int64_t node,
+                                  bool deleted,
+                                  const std::string& author,
+                                  const std::string& note) override;
+  Status InsertDrawnNode(const MotionNode& node,
+                         const DrawnFrames& frames,
+                         const std::string& author,
+                         const std::string& note) override;
+  Result<DrawnFrames> LoadDrawnFrames(int64_t node) override;
+  Result<std::vector<NodeEdit>> NodeEdits() override;
+  Result<std::vector<PhonemeMapSummary>> ListMaps() override;
+  Result<std::optional<PhonemeMap>> LoadMap(const std::string& phone, bool with_png) override;
+
   Result<int64_t> BeginRecording(const devices::TakeMetadata& meta,
                                  const devices::MarkerLayout& layout) override;
   Status AppendRecordingFrames(int64_t recording, const float* xyz, int64_t frames) override;
@@ -108,6 +128,16 @@ class SqliteStore final : public Store {
                                    int64_t frames,
                                    devices::Take& take,
                                    std::vector<std::pair<int64_t, int64_t>>& runs);
+
+  // The motion model (store_model.cc, store_nodes.cc, store_maps.cc).
+  Status CheckGenerationLocked(int64_t base);
+  Status BumpGenerationLocked();
+  Status WritePcaLocked(const PcaState& pca);
+  Status WriteModelTakesLocked(const ModelCommit& commit);
+  Status WriteTakeNodesLocked(const TakeNodes& nodes);
+  Status InsertNodeLocked(const MotionNode& node);
+  Status WriteMapLocked(const PhonemeMap& map);
+  Status InsertNodeEditLocked(const NodeEdit& edit);
 
   std::mutex mutex_;
   std::unique_ptr<Connection> db_;

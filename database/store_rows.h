@@ -5,8 +5,11 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
+#include <span>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "base/status.h"
 #include "database/sqlite_connection.h"
@@ -78,5 +81,29 @@ Status ReadChunks(
 std::string TakeName(const std::string& id);
 // `no take "s001_happy" in the database`.
 Status NoSuchTake(const std::string& id);
+
+}  // namespace efase::database::internal
+
+namespace efase::database::internal {
+
+// Values of a blob of `T`s (float, double, int32_t, int64_t: little-endian, as this machine
+// writes them). Errors: a size that is not a whole number of values, or not `expected` values
+// when expected ≥ 0; `what` names the blob.
+template <typename T>
+Status BlobValues(std::span<const uint8_t> blob,
+                  int64_t expected,
+                  const std::string& what,
+                  std::vector<T>& out) {
+  if (blob.size() % sizeof(T) != 0 ||
+      (expected >= 0 && blob.size() != static_cast<size_t>(expected) * sizeof(T))) {
+    return Status::Error(
+        what + ": a blob of " + std::to_string(blob.size()) + " bytes where " +
+        (expected >= 0 ? std::to_string(expected) + " values of " : std::string("values of ")) +
+        std::to_string(sizeof(T)) + " bytes were expected");
+  }
+  out.resize(blob.size() / sizeof(T));
+  if (!blob.empty()) std::memcpy(out.data(), blob.data(), blob.size());
+  return Status::Ok();
+}
 
 }  // namespace efase::database::internal

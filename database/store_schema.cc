@@ -176,6 +176,140 @@ CREATE TABLE alignment_revisions (
 ALTER TABLE takes ADD COLUMN nodes_stale INTEGER NOT NULL DEFAULT 1;
 )sql";
 
+// Version 3: the motion model. model_state has one row: the generation (grows with every
+// change to the model, so a rebuild can tell that someone changed it meanwhile), the PCA's
+// running sums and basis (float64 blobs: vectors, and matrices row after row) and the last
+// rebuild's report. model_takes: which takes' clean frames the sums hold (the takes'
+// clean_revision then; no foreign key, so a deleted take's row stays until a rebuild takes its
+// frames out) and their coefficients (float32, frames × dims). Whenever clean frames of a take
+// the model holds are deleted (the take deleted, or cleaned again), the triggers copy them to
+// model_retired first, so the next rebuild can subtract exactly those frames from the sums.
+// motion_nodes: ids come from counters ('node'), never reused; pred/succ are node ids (0 = none).
+// phoneme_maps: one row per phone, points as blobs (int64 nodes, int32 frames, float64 x y,
+// int32 triangles), the picture as PNG, the build summary as JSON.
+constexpr const char* kSchemaV3 = R"sql(
+ALTER TABLE takes ADD COLUMN clean_revision INTEGER NOT NULL DEFAULT 1;
+
+CREATE TABLE counters (
+  name TEXT PRIMARY KEY NOT NULL,
+  value INTEGER NOT NULL
+) STRICT, WITHOUT ROWID;
+INSERT INTO counters (name, value) VALUES ('node', 0);
+
+CREATE TABLE model_state (
+  id INTEGER PRIMARY KEY CHECK (id = 1),
+  generation INTEGER NOT NULL,
+  pca_count INTEGER,
+  pca_reference BLOB,
+  pca_sum BLOB,
+  pca_scatter BLOB,
+  basis_version INTEGER,
+  basis_mean BLOB,
+  basis_components BLOB,
+  basis_dims INTEGER,
+  basis_eigenvalues BLOB,
+  basis_variance_kept REAL,
+  option_variance REAL,
+  option_fixed_dims INTEGER,
+  last_report TEXT NOT NULL
+) STRICT;
+INSERT INTO model_state (id, generation, last_report) VALUES (1, 0, '');
+
+CREATE TABLE model_takes (
+  take_id TEXT PRIMARY KEY NOT NULL,
+  clean_revision INTEGER NOT NULL,
+  frames INTEGER NOT NULL CHECK (frames >= 0),
+  frames_summed INTEGER NOT NULL CHECK (frames_summed >= 0),
+  basis_version INTEGER NOT NULL,
+  alignment_revision INTEGER NOT NULL,
+  coefficients BLOB NOT NULL
+) STRICT;
+
+CREATE TABLE model_retired (
+  take_id TEXT NOT NULL,
+  chunk INTEGER NOT NULL,
+  first_frame INTEGER NOT NULL,
+  frames INTEGER NOT NULL CHECK (frames > 0),
+  data BLOB NOT NULL,
+  PRIMARY KEY (take_id, chunk)
+) STRICT;
+
+CREATE TRIGGER retire_clean_frames BEFORE DELETE ON take_frames
+WHEN OLD.stage = 'clean' AND EXISTS (
+  SELECT 1 FROM model_takes m JOIN takes t ON t.id = m.take_id
+  WHERE m.take_id = OLD.take_id AND m.clean_revision = t.clean_revision)
+BEGIN
+  INSERT INTO model_retired (take_id, chunk, first_frame, frames, data)
+  VALUES (OLD.take_id, OLD.chunk, OLD.first_frame, OLD.frames, OLD.data);
+END;
+
+CREATE TRIGGER retire_deleted_take BEFORE DELETE ON takes
+BEGIN
+  DELETE FROM take_frames WHERE take_id = OLD.id AND stage = 'clean';
+  UPDATE model_takes SET clean_revision = -1 WHERE take_id = OLD.id;
+END;
+
+CREATE TABLE motion_nodes (
+  id INTEGER PRIMARY KEY,
+  origin TEXT NOT NULL CHECK (origin IN ('capture', 'drawn')),
+  take_id TEXT REFERENCES takes (id) ON DELETE CASCADE,
+  sentence_id TEXT NOT NULL,
+  phone TEXT NOT NULL,
+  prev_phone TEXT NOT NULL,
+  next_phone TEXT NOT NULL,
+  emotion TEXT NOT NULL,
+  first_frame INTEGER NOT NULL CHECK (first_frame >= 0),
+  frames INTEGER NOT NULL CHECK (frames > 0),
+  start_s REAL NOT NULL,
+  end_s REAL NOT NULL,
+  sub_sentence INTEGER NOT NULL,
+  position INTEGER NOT NULL,
+  pred INTEGER NOT NULL,
+  succ INTEGER NOT NULL,
+  deleted INTEGER NOT NULL CHECK (deleted IN (0, 1)),
+  alignment_revision INTEGER NOT NULL
+) STRICT;
+CREATE INDEX motion_nodes_by_phone ON motion_nodes (phone, id);
+CREATE INDEX motion_nodes_by_take ON motion_nodes (take_id, first_frame);
+
+CREATE TABLE drawn_nodes (
+  node_id INTEGER PRIMARY KEY REFERENCES motion_nodes (id) ON DELETE CASCADE,
+  rate_hz REAL NOT NULL,
+  markers BLOB NOT NULL,
+  trajectory BLOB NOT NULL,
+  coefficients BLOB NOT NULL,
+  basis_version INTEGER NOT NULL
+) STRICT;
+
+CREATE TABLE node_edits (
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  time TEXT NOT NULL,
+  kind TEXT NOT NULL CHECK (kind IN ('delete', 'restore', 'draw')),
+  node_id INTEGER NOT NULL,
+  phone TEXT NOT NULL,
+  take_id TEXT,
+  first_frame INTEGER NOT NULL,
+  frames INTEGER NOT NULL,
+  author TEXT NOT NULL,
+  note TEXT NOT NULL
+) STRICT;
+
+CREATE TABLE phoneme_maps (
+  phone TEXT PRIMARY KEY NOT NULL,
+  version INTEGER NOT NULL,
+  basis_version INTEGER NOT NULL,
+  points INTEGER NOT NULL CHECK (points >= 0),
+  nodes BLOB NOT NULL,
+  frames BLOB NOT NULL,
+  coordinates BLOB NOT NULL,
+  triangles BLOB NOT NULL,
+  view TEXT NOT NULL,
+  png BLOB NOT NULL,
+  summary TEXT NOT NULL,
+  built TEXT NOT NULL
+) STRICT;
+)sql";
+
 // The migrations, in order: entry i takes a database from version i to version i + 1.
 //
 // How to add one:
@@ -187,6 +321,7 @@ ALTER TABLE takes ADD COLUMN nodes_stale INTEGER NOT NULL DEFAULT 1;
 constexpr const char* kMigrations[] = {
     kSchemaV1,
     kSchemaV2,
+    kSchemaV3,
 };
 
 Result<int64_t> ReadPragma(Connection& db, const std::string& name) {

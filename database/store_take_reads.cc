@@ -38,7 +38,7 @@ Result<std::vector<TakeSummary>> SqliteStore::ListTakes() {
                    "(SELECT coalesce(sum(e.last_frame - e.first_frame + 1), 0) "
                    "FROM take_edits e WHERE e.take_id = takes.id AND e.kind NOT IN (?1, ?2)), "
                    "nodes_stale, (SELECT coalesce(max(a.revision), 0) "
-                   "FROM alignment_revisions a WHERE a.take_id = takes.id) "
+                   "FROM alignment_revisions a WHERE a.take_id = takes.id), clean_revision "
                    "FROM takes ORDER BY created, id");
   q.BindText(1, ingest::EditKindName(EditKind::kExcluded))
       .BindText(2, ingest::EditKindName(EditKind::kPoseInterpolated));
@@ -58,6 +58,7 @@ Result<std::vector<TakeSummary>> SqliteStore::ListTakes() {
     t.edited_samples = q.Int(14);
     t.nodes_stale = q.Int(15) != 0;
     t.alignment_revision = q.Int(16);
+    t.clean_revision = q.Int(17);
     if (auto it = attachments.find(t.meta.id); it != attachments.end()) {
       t.attachments = std::move(it->second);
     }

@@ -276,10 +276,11 @@ Status SqliteStore::UpdateClean(const std::string& id,
   EFASE_RETURN_IF_ERROR(CheckEdits(id, edits, raw_markers, frames));
 
   const std::string context = "re-cleaning " + TakeName(id);
-  for (const char* sql : {"DELETE FROM take_frames WHERE take_id = ?1 AND stage = 'clean'",
-                          "DELETE FROM take_poses WHERE take_id = ?1",
-                          "DELETE FROM take_edits WHERE take_id = ?1",
-                          "UPDATE takes SET state = 'clean' WHERE id = ?1"}) {
+  for (const char* sql :
+       {"DELETE FROM take_frames WHERE take_id = ?1 AND stage = 'clean'",
+        "DELETE FROM take_poses WHERE take_id = ?1",
+        "DELETE FROM take_edits WHERE take_id = ?1",
+        "UPDATE takes SET state = 'clean', clean_revision = clean_revision + 1 WHERE id = ?1"}) {
     Query q = db_->Prepare(sql);
     q.BindText(1, id);
     EFASE_RETURN_IF_ERROR(q.Run().WithContext(context));

@@ -14,7 +14,11 @@ efase_add_test(database
     isomap_test.cc
     map_image_test.cc
     triangulation_test.cc
-  DEPS efase::database SQLite::SQLite3
+    motion_nodes_test.cc
+    pca_test.cc
+    model_fixture.cc
+    rebuild_test.cc
+  DEPS efase::database efase_test_sim SQLite::SQLite3
 )
 target_compile_definitions(database_test
                            PRIVATE EFASE_STORE_CRASH_WRITER="$<TARGET_FILE:store_crash_writer>")

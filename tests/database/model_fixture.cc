@@ -1,0 +1,85 @@
+#include "tests/database/model_fixture.h"
+
+#include <algorithm>
+#include <map>
+#include <mutex>
+
+#include <unistd.h>
+
+#include "database/importer.h"
+
+#include "tests/support/sim_session.h"
+
+namespace efase::database {
+namespace {
+
+// Six sentences in four emotions: 24 takes, every phone of the corpus sentences many times.
+constexpr int kSentences = 6;
+constexpr uint64_t kSeed = 17;
+
+std::string Join(const std::vector<std::string>& ids) {
+  std::string s;
+  for (const auto& id : ids) s += id + ",";
+  return s;
+}
+
+}  // namespace
+
+std::filesystem::path ModelSession() { return testing::CachedSession(kSentences, kSeed); }
+
+std::filesystem::path TestDir() {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("efase_model_" + std::to_string(::getpid()) + "_" +
+                                                info->test_suite_name() + "_" + info->name());
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+std::unique_ptr<Store> OpenOrDie(const std::string& path) {
+  auto store = Store::Open(path);
+  EXPECT_TRUE(store.ok()) << store.message();
+  return store.ok() ? std::move(*store) : nullptr;
+}
+
+std::string IngestedCopy(const std::filesystem::path& dir,
+                         const std::vector<std::string>& leave_out) {
+  static std::mutex mutex;
+  static std::map<std::string, std::filesystem::path> made;
+  std::lock_guard lock(mutex);
+  const std::string key = Join(leave_out);
+  auto it = made.find(key);
+  if (it == made.end()) {
+    const auto base =
+        std::filesystem::temp_directory_path() / ("efase_model_base_" + std::to_string(::getpid()) +
+                                                  "_" + std::to_string(made.size()) + ".sqlite");
+    std::filesystem::remove(base);
+    auto items = ItemsFromSession((ModelSession() / "session.json").string());
+    EXPECT_TRUE(items.ok()) << items.message();
+    std::vector<ImportItem> kept;
+    for (const auto& item : *items) {
+      if (std::find(leave_out.begin(), leave_out.end(), item.tags.id) == leave_out.end()) {
+        kept.push_back(item);
+      }
+    }
+    {
+      auto store = OpenOrDie(base.string());
+      auto report = ImportTakes(*store, kept, {});
+      EXPECT_TRUE(report.ok()) << report.message();
+      EXPECT_EQ(report->failed, 0);
+    }
+    it = made.emplace(key, base).first;
+  }
+  const auto copy = dir / "model.sqlite";
+  std::filesystem::copy_file(it->second, copy, std::filesystem::copy_options::overwrite_existing);
+  return copy.string();
+}
+
+RebuildReport RebuildOrDie(Store& store, const RebuildOptions& options) {
+  auto report = Rebuild(store, options);
+  EXPECT_TRUE(report.ok()) << report.message();
+  return report.ok() ? *report : RebuildReport{};
+}
+
+}  // namespace efase::database

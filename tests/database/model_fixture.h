@@ -1,0 +1,35 @@
+#pragma once
+
+// A motion database of a small simulated session, ingested once per test binary, and copies of
+// it for each test.
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "database/rebuild.h"
+#include "database/store.h"
+
+namespace efase::database {
+
+// The ingested session: every take of CachedSession(sentences, seed) but those in `leave_out`
+// (take ids), with the stage's alignments, in a fresh database file in `dir`. The first call for
+// a given set ingests; later ones copy the file.
+std::string IngestedCopy(const std::filesystem::path& dir,
+                         const std::vector<std::string>& leave_out = {});
+
+// The folder of the session the copies come from (session.json, takes/, truth/).
+std::filesystem::path ModelSession();
+
+// Rebuilds and fails the test on an error.
+RebuildReport RebuildOrDie(Store& store, const RebuildOptions& options = {});
+
+// A fresh temporary folder for one test.
+std::filesystem::path TestDir();
+
+std::unique_ptr<Store> OpenOrDie(const std::string& path);
+
+}  // namespace efase::database
