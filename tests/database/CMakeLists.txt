@@ -18,6 +18,7 @@ efase_add_test(database
     pca_test.cc
     model_fixture.cc
     rebuild_test.cc
+    store_model_test.cc
   DEPS efase::database efase_test_sim SQLite::SQLite3
 )
 target_compile_definitions(database_test

@@ -52,7 +52,7 @@ TEST(AlignmentStore, Nominal) {
   const std::string path = DbPath();
   std::unique_ptr<Store> store = OpenWithTake(path);
   ASSERT_TRUE(store);
-  EXPECT_EQ(Store::CurrentSchemaVersion(), 2);
+  EXPECT_EQ(Store::CurrentSchemaVersion(), 3);
   const Result<std::optional<AlignmentRevision>> none = store->LoadAlignment(kTake);
   ASSERT_TRUE(none.ok()) << none.message();
   EXPECT_FALSE(none->has_value());
@@ -361,8 +361,8 @@ TEST(AlignmentStore, MigratesVersion1File) {
   }
   std::unique_ptr<Store> store = OpenOrDie(path);
   ASSERT_TRUE(store);
-  EXPECT_EQ(store->schema_version(), 2);
-  EXPECT_EQ(RawDb(path).Int("PRAGMA user_version"), 2);
+  EXPECT_EQ(store->schema_version(), Store::CurrentSchemaVersion());
+  EXPECT_EQ(RawDb(path).Int("PRAGMA user_version"), Store::CurrentSchemaVersion());
   const Result<std::vector<TakeSummary>> list = store->ListTakes();
   ASSERT_TRUE(list.ok()) << list.message();
   ASSERT_EQ(list->size(), 2u);
