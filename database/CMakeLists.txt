@@ -19,6 +19,7 @@ efase_add_library(database
     isomap.cc
     isomap_graph.cc
     isomap_mds.cc
+    isomap_neighbours.cc
     isomap_paths.cc
     isomap_tools.cc
     map_image.cc
@@ -35,5 +36,17 @@ efase_add_library(database
   PUBLIC_DEPS efase::devices efase::ingest efase::align Eigen3::Eigen
   PRIVATE_DEPS SQLite::SQLite3 nlohmann_json::nlohmann_json Threads::Threads
 )
-# CGAL and OpenCV are needed by one .cc each; their headers stay there.
-target_link_libraries(efase_database PRIVATE CGAL::CGAL EfaseOpenCV::opencv)
+# CGAL and OpenCV are needed by one .cc each; their headers stay there. CGAL's target would
+# compile every source of the library with its flags (-frounding-math, which slows the numeric
+# code of the other files): only triangulation.cc gets them, the library gets CGAL's links.
+target_link_libraries(efase_database PRIVATE EfaseOpenCV::opencv)
+foreach(property COMPILE_DEFINITIONS COMPILE_OPTIONS)  # its headers are in /usr/include
+  get_target_property(cgal_values CGAL::CGAL INTERFACE_${property})
+  if(cgal_values)
+    set_property(SOURCE triangulation.cc APPEND PROPERTY ${property} ${cgal_values})
+  endif()
+endforeach()
+get_target_property(cgal_links CGAL::CGAL INTERFACE_LINK_LIBRARIES)
+if(cgal_links)
+  target_link_libraries(efase_database PRIVATE ${cgal_links})
+endif()

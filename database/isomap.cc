@@ -1,10 +1,13 @@
 #include "database/isomap.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <limits>
 #include <memory>
+#include <mutex>
 #include <new>
 #include <random>
 #include <sstream>
@@ -20,22 +23,12 @@
 #include "base/check.h"
 #include "database/isomap_internal.h"
 
-// The pipeline is split by concern: isomap_graph.cc builds the neighbour graph, isomap_paths.cc
-// runs the shortest paths, isomap_mds.cc the eigensolver; this file puts them together and holds
-// isomap_tools.cc the small tools (Procrustes, placing new points, neighbour accuracy).
+// Isomap put together from its parts, split by concern: isomap_graph.cc builds the neighbour
+// graph, isomap_paths.cc runs the shortest paths, isomap_mds.cc the eigensolver, and
+// isomap_tools.cc holds the small tools (Procrustes, placing new points, neighbour accuracy).
 
-#include <cstdio>
-#include <cstdlib>
 namespace efase::database {
 namespace {
-// TEMP_TRACE
-inline void Trace(const char* what) {
-  static const bool on = std::getenv("ISO_TRACE") != nullptr;
-  static auto last = std::chrono::steady_clock::now();
-  const auto now = std::chrono::steady_clock::now();
-  if (on) std::fprintf(stderr, "  %-12s %8.2f ms\n", what, std::chrono::duration<double>(now - last).count() * 1e3);
-  last = now;
-}
 
 using isomap_internal::CsrGraph;
 using isomap_internal::TopEigenpairs;
@@ -68,6 +61,29 @@ Status CheckFinite(const PointMatrix& points) {
 // sqrt of an MDS eigenvalue; 0 for the non-positive ones (no Euclidean axis there).
 double AxisScale(double eigenvalue) { return eigenvalue > 0 ? std::sqrt(eigenvalue) : 0; }
 
+// The neighbour graph of `points`, joined like scikit-learn's when it falls apart, renumbered
+// in breadth-first order into buffers->ordered_graph. Returns the order (order[new] = old).
+std::vector<int32_t> NeighbourGraph(const PointMatrix& points,
+                                    int k,
+                                    int threads,
+                                    IsomapWorkspace::Buffers* buffers,
+                                    IsomapSummary* summary) {
+  const int n = static_cast<int>(points.rows());
+  isomap_internal::NearestNeighbours(
+      points, points, k, /*exclude_self=*/true, threads, &buffers->knn, &buffers->neighbours);
+  isomap_internal::BuildGraph(buffers->neighbours, n, {}, &buffers->graph);
+  summary->components = isomap_internal::LabelComponents(buffers->graph, &buffers->labels);
+  if (summary->components > 1) {
+    const std::vector<isomap_internal::WeightedEdge> joining =
+        isomap_internal::JoiningEdges(points, buffers->labels, summary->components, threads);
+    isomap_internal::BuildGraph(buffers->neighbours, n, joining, &buffers->graph);
+    summary->joined_edges = static_cast<int>(joining.size());
+  }
+  std::vector<int32_t> order = isomap_internal::BreadthFirstOrder(buffers->graph);
+  isomap_internal::Renumber(buffers->graph, order, &buffers->ordered_graph);
+  return order;
+}
+
 // Exact Isomap on the renumbered graph: all-pairs squared geodesics, then MDS.
 Embedding ExactEmbedding(const CsrGraph& graph,
                          const IsomapOptions& options,
@@ -78,13 +94,9 @@ Embedding ExactEmbedding(const CsrGraph& graph,
   float* rows = buffers->distances.Reserve(static_cast<size_t>(n) * n);
   std::vector<int32_t> sources(n);
   for (int i = 0; i < n; ++i) sources[i] = i;
-  Trace("reserve");
   isomap_internal::SquaredGeodesics(graph, sources, threads, &buffers->paths, rows);
-  Trace("dijkstra");
   const TopEigenpairs top =
       isomap_internal::CentredTopEigenpairs(rows, n, threads, options.seed, &buffers->mds);
-  Trace("mds");
-  if (std::getenv("ISO_TRACE")) std::fprintf(stderr, "  passes %d\n", top.products);
   Embedding coordinates(n, 2);
   for (int c = 0; c < 2; ++c) {
     summary->eigenvalues[c] = top.values[c];
@@ -93,50 +105,43 @@ Embedding ExactEmbedding(const CsrGraph& graph,
   return coordinates;
 }
 
-// Landmark Isomap (de Silva & Tenenbaum 2003): MDS of the landmarks' squared geodesics Δ, then
-// every point x placed from its squared geodesics δ_x to the landmarks by distance-based
-// triangulation, y = −½ L♯ (δ_x − δ̄), L♯ rows v_c / √λ_c, δ̄ the mean column of Δ.
-Embedding LandmarkEmbedding(const CsrGraph& graph,
-                            int32_t first,
-                            const IsomapOptions& options,
-                            int threads,
-                            IsomapWorkspace::Buffers* buffers,
-                            IsomapSummary* summary) {
-  const int n = graph.nodes();
-  const std::vector<int32_t> landmarks =
-      isomap_internal::MaxMinLandmarks(graph, options.landmarks, first);
-  Trace("maxmin");
-  const int count = static_cast<int>(landmarks.size());
-  float* rows = buffers->distances.Reserve(static_cast<size_t>(count) * n);
-  isomap_internal::SquaredGeodesics(graph, landmarks, threads, &buffers->paths, rows);
-  Trace("dijkstra");
-  std::vector<float>& delta = buffers->landmark_distances;
-  delta.resize(static_cast<size_t>(count) * count);
-  for (int a = 0; a < count; ++a) {
-    for (int b = 0; b < count; ++b) {
-      delta[static_cast<size_t>(a) * count + b] = rows[static_cast<size_t>(a) * n + landmarks[b]];
-    }
+// The landmarks' squared geodesics among themselves: landmarks × landmarks, row a from rows[a].
+void LandmarkMatrix(const float* rows,
+                    int n,
+                    const std::vector<int32_t>& landmarks,
+                    std::vector<float>* delta) {
+  const size_t count = landmarks.size();
+  delta->resize(count * count);
+  for (size_t a = 0; a < count; ++a) {
+    for (size_t b = 0; b < count; ++b) (*delta)[a * count + b] = rows[a * n + landmarks[b]];
   }
-  const TopEigenpairs top = isomap_internal::CentredTopEigenpairs(
-      delta.data(), count, threads, options.seed, &buffers->mds);
-  // weights(a, c) = −½ v_c(a) / √λ_c; offset(c) = −Σ_a weights(a, c) δ̄(a).
+}
+
+// Distance-based triangulation of every node from its squared geodesics to the landmarks
+// (column v of rows, landmarks × n): y = −½ L♯ (δ_v − δ̄), L♯ rows v_c / √λ_c, δ̄ the mean
+// of the landmark matrix's columns. An axis without a positive eigenvalue stays 0.
+Embedding Triangulate(const float* rows,
+                      int n,
+                      const std::vector<float>& delta,
+                      const TopEigenpairs& top,
+                      int threads) {
+  const int count = static_cast<int>(top.vectors.rows());
+  // y = offset + Σ_a weights(a) δ_v(a), weights(a, c) = −½ v_c(a) / √λ_c and
+  // offset(c) = −Σ_a weights(a, c) δ̄(a).
   Eigen::Matrix<double, Eigen::Dynamic, 2> weights(count, 2);
-  Eigen::RowVector2d offset = Eigen::RowVector2d::Zero();
   for (int c = 0; c < 2; ++c) {
-    summary->eigenvalues[c] = top.values[c];
     const double scale = AxisScale(top.values[c]);
     weights.col(c) = scale > 0 ? Eigen::VectorXd(-0.5 * top.vectors.col(c) / scale)
                                : Eigen::VectorXd::Zero(count);
   }
+  Eigen::RowVector2d offset = Eigen::RowVector2d::Zero();
   for (int a = 0; a < count; ++a) {
     double mean = 0;
-    for (int b = 0; b < count; ++b) mean += delta[static_cast<size_t>(b) * count + a];
+    for (int b = 0; b < count; ++b) mean += delta[static_cast<size_t>(a) * count + b];
     offset -= weights.row(a) * (mean / count);
   }
-  Trace("mds");
-  if (std::getenv("ISO_TRACE")) std::fprintf(stderr, "  passes %d\n", top.products);
   Embedding coordinates(n, 2);
-  constexpr int kChunk = 2048;
+  constexpr int kChunk = 2048;  // nodes per task: their sums stay in the first-level cache
   isomap_internal::ParallelFor(threads, (n + kChunk - 1) / kChunk, [&](int64_t task, int) {
     const int v0 = static_cast<int>(task) * kChunk;
     const int v1 = std::min(n, v0 + kChunk);
@@ -153,8 +158,31 @@ Embedding LandmarkEmbedding(const CsrGraph& graph,
     }
     for (int v = v0; v < v1; ++v) coordinates.row(v) << x[v - v0], y[v - v0];
   });
-  summary->landmarks = count;
   return coordinates;
+}
+
+// Landmark Isomap (de Silva & Tenenbaum 2003) on the renumbered graph: max-min landmarks from
+// `first`, their squared geodesics to every node, MDS of the landmarks' own, and every node
+// triangulated from its distances to the landmarks.
+Embedding LandmarkEmbedding(const CsrGraph& graph,
+                            int32_t first,
+                            const IsomapOptions& options,
+                            int threads,
+                            IsomapWorkspace::Buffers* buffers,
+                            IsomapSummary* summary) {
+  const int n = graph.nodes();
+  const std::vector<int32_t> landmarks =
+      isomap_internal::MaxMinLandmarks(graph, options.landmarks, first);
+  const int count = static_cast<int>(landmarks.size());
+  float* rows = buffers->distances.Reserve(static_cast<size_t>(count) * n);
+  isomap_internal::SquaredGeodesics(graph, landmarks, threads, &buffers->paths, rows);
+  LandmarkMatrix(rows, n, landmarks, &buffers->landmark_distances);
+  const TopEigenpairs top = isomap_internal::CentredTopEigenpairs(
+      buffers->landmark_distances.data(), count, threads, options.seed, &buffers->mds);
+  summary->landmarks = count;
+  summary->eigenvalues[0] = top.values[0];
+  summary->eigenvalues[1] = top.values[1];
+  return Triangulate(rows, n, buffers->landmark_distances, top, threads);
 }
 
 // Centres the columns and makes each column's coordinate of largest magnitude (the lowest index
@@ -173,6 +201,41 @@ void Normalize(Embedding* coordinates) {
 }  // namespace
 
 namespace isomap_internal {
+
+bool HasAvx2Fma() {
+#if EFASE_ISOMAP_X86_DISPATCH
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has;
+#else
+  return false;
+#endif
+}
+
+void ParallelFor(int threads, int64_t tasks, const std::function<void(int64_t, int)>& body) {
+  const int workers = static_cast<int>(std::clamp<int64_t>(tasks, 1, std::max(threads, 1)));
+  if (workers == 1) {
+    for (int64_t t = 0; t < tasks; ++t) body(t, 0);
+    return;
+  }
+  std::atomic<int64_t> next{0};
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  const auto work = [&](int thread) {
+    try {
+      for (int64_t t = next++; t < tasks; t = next++) body(t, thread);
+    } catch (...) {
+      std::lock_guard lock(error_mutex);
+      if (!error) error = std::current_exception();
+      next = tasks;  // the others stop at their next task
+    }
+  };
+  std::vector<std::thread> pool;
+  pool.reserve(workers - 1);
+  for (int w = 1; w < workers; ++w) pool.emplace_back(work, w);
+  work(0);
+  for (std::thread& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+}
 
 HugeFloatArray::~HugeFloatArray() { Release(); }
 
@@ -249,34 +312,21 @@ Result<IsomapResult> Isomap(const PointMatrix& points,
   }
   IsomapWorkspace::Buffers& buffers = workspace->buffers();
   const int threads = ThreadCount(options.threads);
-  Trace("start");
 
   IsomapResult result;
   IsomapSummary& summary = result.summary;
   summary.points = n;
-  isomap_internal::NearestNeighbours(
-      points, points, k, /*exclude_self=*/true, threads, &buffers.knn, &buffers.neighbours);
-  Trace("knn");
-  isomap_internal::BuildGraph(buffers.neighbours, n, {}, &buffers.graph);
-  summary.components = isomap_internal::LabelComponents(buffers.graph, &buffers.labels);
-  if (summary.components > 1) {
-    const std::vector<isomap_internal::WeightedEdge> joining = isomap_internal::JoiningEdges(
-        points, buffers.knn.reference, buffers.labels, summary.components, threads);
-    isomap_internal::BuildGraph(buffers.neighbours, n, joining, &buffers.graph);
-    summary.joined_edges = static_cast<int>(joining.size());
-  }
-  const std::vector<int32_t> order = isomap_internal::BreadthFirstOrder(buffers.graph);
-  isomap_internal::Renumber(buffers.graph, order, &buffers.ordered_graph);
-  Trace("graph");
-
+  const std::vector<int32_t> order = NeighbourGraph(points, k, threads, &buffers, &summary);
   Embedding ordered;
   if (n <= options.exact_limit) {
     summary.method = "exact";
     ordered = ExactEmbedding(buffers.ordered_graph, options, threads, &buffers, &summary);
   } else {
     summary.method = "landmark";
+    // The first landmark: a seeded random point (mt19937_64 is the same on every platform;
+    // the standard distributions are not).
     std::mt19937_64 rng(options.seed);
-    const int32_t first_point = std::uniform_int_distribution<int32_t>(0, n - 1)(rng);
+    const int32_t first_point = static_cast<int32_t>(rng() % static_cast<uint64_t>(n));
     const int32_t first =
         static_cast<int32_t>(std::find(order.begin(), order.end(), first_point) - order.begin());
     ordered = LandmarkEmbedding(buffers.ordered_graph, first, options, threads, &buffers, &summary);
@@ -284,7 +334,6 @@ Result<IsomapResult> Isomap(const PointMatrix& points,
   result.coordinates.resize(n, 2);
   for (int i = 0; i < n; ++i) result.coordinates.row(order[i]) = ordered.row(i);
   Normalize(&result.coordinates);
-  Trace("finish");
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
 }

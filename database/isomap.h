@@ -51,7 +51,8 @@ struct IsomapResult {
 };
 
 // Reusable scratch memory (the n × n distance matrix and the graph): a caller embedding many
-// clusters keeps one and passes it to every call, so large buffers are allocated once.
+// clusters keeps one and passes it to every call, so large buffers are allocated once. Buffers
+// only grow (up to 4·n² bytes for the largest exact cluster). One call at a time per workspace.
 class IsomapWorkspace {
  public:
   IsomapWorkspace();
@@ -69,7 +70,10 @@ class IsomapWorkspace {
 // the way scikit-learn does: for every pair of components the shortest edge between them is
 // added (summary.components and summary.joined_edges say so). Errors: fewer than
 // neighbours + 1 points ("a cluster of 9 frames is too small for Isomap with k = 12: it needs at
-// least 13"), a non-finite coordinate, options that fail Check().
+// least 13"), a non-finite coordinate, options that fail Check(). The coordinates are never
+// NaN: an axis without a positive eigenvalue (e.g. points on a line) is 0. Deterministic for
+// given points, options and processor (the thread count does not change the result). Calls on
+// different workspaces may run concurrently; `options.threads` threads each.
 Result<IsomapResult> Isomap(const PointMatrix& points,
                             const IsomapOptions& options,
                             IsomapWorkspace* workspace = nullptr);
@@ -86,7 +90,8 @@ struct Transform2 {
 struct ProcrustesResult {
   Transform2 transform;  // moves `moving` onto `target`
   // sqrt(mean squared distance after the fit) / sqrt(mean squared distance of `target` from its
-  // centroid): 0 for a perfect fit, 1 when the fit explains nothing.
+  // centroid): 0 for a perfect fit, 1 when the fit explains nothing (infinity for a target of
+  // one repeated point that the fit misses).
   double relative_residual = 0;
 };
 
@@ -98,7 +103,9 @@ ProcrustesResult ProcrustesAlign(const Embedding& moving, const Embedding& targe
 // Places new points into an existing embedding: each new point is written as the affine
 // combination of its `neighbours` nearest known points that best reconstructs it (regularized
 // locally linear weights, summing to 1), and gets the same combination of their coordinates.
-// known: m × d with known_coordinates m × 2; fresh: q × d. Returns q × 2.
+// known: m × d (m ≥ 1, finite) with known_coordinates m × 2; fresh: q × d. Returns q × 2; a
+// fresh point equal to a known one gets its coordinates exactly, a non-finite one NaN. Fewer
+// known points than `neighbours` use them all. Mismatched shapes are a bug (EFASE_CHECK).
 Embedding PlaceByNeighbours(const PointMatrix& known,
                             const Embedding& known_coordinates,
                             const PointMatrix& fresh,
@@ -108,7 +115,8 @@ Embedding PlaceByNeighbours(const PointMatrix& known,
 // each point's label is voted by its k nearest points whose group differs from its own (frames
 // of the same take are excluded, or neighbouring frames would vote for each other). Ties go to
 // the nearest of the tied labels. Points with no eligible neighbour are skipped. Returns the
-// share of correctly voted points (0…1), or NaN when no point could vote.
+// share of correctly voted points (0…1), or NaN when no point could vote. Brute force,
+// O(n²) over the hardware threads.
 double NeighbourAccuracy(const Embedding& coordinates,
                          const std::vector<int>& labels,
                          const std::vector<int>& groups,

@@ -1,14 +1,10 @@
-// The neighbour graph of Isomap: brute-force k nearest neighbours, the symmetric graph, its
-// connected components and the edges scikit-learn adds to join them, and a cache-friendly
-// numbering of its nodes.
+// The neighbour graph of Isomap: the symmetric graph of the neighbour lists, its connected
+// components and the edges scikit-learn adds to join them, and a cache-friendly numbering of
+// its nodes.
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <exception>
 #include <limits>
-#include <mutex>
-#include <thread>
 #include <vector>
 
 #include "base/check.h"
@@ -19,186 +15,13 @@ namespace {
 
 using RowMajorF = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
-// Query rows and reference columns per block of products: 128 × 512 floats (256 KiB) stay in
-// the second-level cache while they are scanned.
+// Rows and columns per block of products in JoiningEdges.
 constexpr int kRowBlock = 128;
 constexpr int kColumnBlock = 512;
-// Candidates kept beyond k on the approximate distances before the exact re-ranking: the
-// expansion |q|² + |r|² − 2 q·r loses a few bits, enough to swap near-equal neighbours.
-constexpr int kCandidateMargin = 4;
 
 constexpr float kInfinity = std::numeric_limits<float>::infinity();
 
-// `points` less the column means (accumulated in double), and each row's squared norm.
-void Centre(const PointMatrix& points,
-            const Eigen::RowVectorXd& mean,
-            PointMatrix* out,
-            std::vector<float>* norms) {
-  out->resize(points.rows(), points.cols());
-  norms->resize(points.rows());
-  for (Eigen::Index i = 0; i < points.rows(); ++i) {
-    double norm = 0;
-    for (Eigen::Index c = 0; c < points.cols(); ++c) {
-      const float v = static_cast<float>(points(i, c) - mean(c));
-      (*out)(i, c) = v;
-      norm += double{v} * v;
-    }
-    (*norms)[i] = static_cast<float>(norm);
-  }
-}
-
-Eigen::RowVectorXd ColumnMeans(const PointMatrix& points) {
-  Eigen::RowVectorXd mean = Eigen::RowVectorXd::Zero(points.cols());
-  for (Eigen::Index i = 0; i < points.rows(); ++i) mean += points.row(i).cast<double>();
-  return points.rows() > 0 ? Eigen::RowVectorXd(mean / static_cast<double>(points.rows())) : mean;
-}
-
-double ExactSquaredDistance(const PointMatrix& a,
-                            Eigen::Index i,
-                            const PointMatrix& b,
-                            Eigen::Index j) {
-  double sum = 0;
-  for (Eigen::Index c = 0; c < a.cols(); ++c) {
-    const double d = double{a(i, c)} - double{b(j, c)};
-    sum += d * d;
-  }
-  return sum;
-}
-
-// Inserts (d2, index) into the ascending list of `count` ≤ capacity entries; equal distances
-// keep the earlier (lower) index first.
-inline void InsertCandidate(
-    float d2, int32_t index, int capacity, int* count, float* ds, int32_t* is) {
-  int pos = *count < capacity ? (*count)++ : capacity - 1;
-  while (pos > 0 && ds[pos - 1] > d2) {
-    ds[pos] = ds[pos - 1];
-    is[pos] = is[pos - 1];
-    --pos;
-  }
-  ds[pos] = d2;
-  is[pos] = index;
-}
-
-// The exact re-ranking of one query row's candidates into its k neighbours.
-void RankExactly(const PointMatrix& query,
-                 const PointMatrix& reference,
-                 Eigen::Index row,
-                 int count,
-                 const int32_t* candidates,
-                 int k,
-                 int32_t* index,
-                 float* distance,
-                 std::vector<std::pair<double, int32_t>>* buffer) {
-  EFASE_CHECK(count >= k) << "row " << row << " has " << count << " finite candidates, needs " << k;
-  std::vector<std::pair<double, int32_t>>& ranked = *buffer;
-  ranked.resize(count);
-  for (int c = 0; c < count; ++c) {
-    ranked[c] = {ExactSquaredDistance(query, row, reference, candidates[c]), candidates[c]};
-  }
-  std::sort(ranked.begin(), ranked.end());
-  for (int c = 0; c < k; ++c) {
-    index[c] = ranked[c].second;
-    distance[c] = static_cast<float>(std::sqrt(ranked[c].first));
-  }
-}
-
 }  // namespace
-
-void ParallelFor(int threads, int64_t tasks, const std::function<void(int64_t, int)>& body) {
-  const int workers = static_cast<int>(std::clamp<int64_t>(tasks, 1, std::max(threads, 1)));
-  if (workers == 1) {
-    for (int64_t t = 0; t < tasks; ++t) body(t, 0);
-    return;
-  }
-  std::atomic<int64_t> next{0};
-  std::exception_ptr error;
-  std::mutex error_mutex;
-  const auto work = [&](int thread) {
-    try {
-      for (int64_t t = next++; t < tasks; t = next++) body(t, thread);
-    } catch (...) {
-      std::lock_guard lock(error_mutex);
-      if (!error) error = std::current_exception();
-      next = tasks;  // the others stop at their next task
-    }
-  };
-  std::vector<std::thread> pool;
-  pool.reserve(workers - 1);
-  for (int w = 1; w < workers; ++w) pool.emplace_back(work, w);
-  work(0);
-  for (std::thread& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
-}
-
-void NearestNeighbours(const PointMatrix& query,
-                       const PointMatrix& reference,
-                       int k,
-                       bool exclude_self,
-                       int threads,
-                       KnnScratch* scratch,
-                       NeighbourLists* out) {
-  const int nq = static_cast<int>(query.rows());
-  const int nr = static_cast<int>(reference.rows());
-  EFASE_CHECK(query.cols() == reference.cols()) << "query and reference dimensions differ";
-  EFASE_CHECK(!exclude_self || nq == nr) << "exclude_self needs one matrix";
-  EFASE_CHECK(k >= 1 && k <= nr - (exclude_self ? 1 : 0)) << "k = " << k << ", points " << nr;
-  const int capacity = std::min(k + kCandidateMargin, nr - (exclude_self ? 1 : 0));
-
-  const Eigen::RowVectorXd mean = ColumnMeans(reference);
-  Centre(reference, mean, &scratch->reference, &scratch->reference_norms);
-  if (!exclude_self) Centre(query, mean, &scratch->query, &scratch->query_norms);
-  const PointMatrix& cq = exclude_self ? scratch->reference : scratch->query;
-  const std::vector<float>& qn = exclude_self ? scratch->reference_norms : scratch->query_norms;
-  const PointMatrix& cr = scratch->reference;
-  const std::vector<float>& rn = scratch->reference_norms;
-
-  out->k = k;
-  out->index.resize(static_cast<size_t>(nq) * k);
-  out->distance.resize(static_cast<size_t>(nq) * k);
-  const int workers = std::max(threads, 1);
-  if (static_cast<int>(scratch->threads.size()) < workers) scratch->threads.resize(workers);
-  const int64_t blocks = (nq + kRowBlock - 1) / kRowBlock;
-  ParallelFor(workers, blocks, [&](int64_t block, int thread) {
-    KnnScratch::Thread& t = scratch->threads[thread];
-    const int r0 = static_cast<int>(block) * kRowBlock;
-    const int rows = std::min(kRowBlock, nq - r0);
-    t.d2.resize(static_cast<size_t>(kRowBlock) * capacity);
-    t.index.resize(static_cast<size_t>(kRowBlock) * capacity);
-    int counts[kRowBlock] = {};
-    for (int c0 = 0; c0 < nr; c0 += kColumnBlock) {
-      const int columns = std::min(kColumnBlock, nr - c0);
-      t.products.resize(rows, columns);
-      t.products.noalias() = cq.middleRows(r0, rows) * cr.middleRows(c0, columns).transpose();
-      for (int r = 0; r < rows; ++r) {
-        const int i = r0 + r;
-        float* ds = t.d2.data() + static_cast<size_t>(r) * capacity;
-        int32_t* is = t.index.data() + static_cast<size_t>(r) * capacity;
-        const float* p = t.products.data() + static_cast<size_t>(r) * columns;
-        const float base = qn[i];
-        float worst = counts[r] < capacity ? kInfinity : ds[capacity - 1];
-        for (int c = 0; c < columns; ++c) {
-          const float d2 = base + rn[c0 + c] - 2 * p[c];
-          if (d2 < worst && !(exclude_self && c0 + c == i)) {
-            InsertCandidate(d2, c0 + c, capacity, &counts[r], ds, is);
-            worst = counts[r] < capacity ? kInfinity : ds[capacity - 1];
-          }
-        }
-      }
-    }
-    for (int r = 0; r < rows; ++r) {
-      const size_t at = static_cast<size_t>(r0 + r) * k;
-      RankExactly(query,
-                  reference,
-                  r0 + r,
-                  counts[r],
-                  t.index.data() + static_cast<size_t>(r) * capacity,
-                  k,
-                  out->index.data() + at,
-                  out->distance.data() + at,
-                  &t.ranked);
-    }
-  });
-}
 
 void BuildGraph(const NeighbourLists& neighbours,
                 int n,
@@ -277,7 +100,6 @@ int LabelComponents(const CsrGraph& graph, std::vector<int32_t>* labels) {
 }
 
 std::vector<WeightedEdge> JoiningEdges(const PointMatrix& points,
-                                       const PointMatrix& centred,
                                        const std::vector<int32_t>& labels,
                                        int components,
                                        int threads) {
@@ -291,12 +113,13 @@ std::vector<WeightedEdge> JoiningEdges(const PointMatrix& points,
   std::vector<int> start(components + 1, 0);
   for (int i = 0; i < n; ++i) ++start[labels[i] + 1];
   for (int c = 0; c < components; ++c) start[c + 1] += start[c];
-  RowMajorF x(n, centred.cols());
-  std::vector<float> norms(n);
-  for (int p = 0; p < n; ++p) {
-    x.row(p) = centred.row(sorted[p]);
-    norms[p] = x.row(p).squaredNorm();
-  }
+  PointMatrix ordered(n, points.cols());
+  for (int p = 0; p < n; ++p) ordered.row(p) = points.row(sorted[p]);
+  const Eigen::RowVectorXd mean = ColumnMeans(points);
+  RowMajorF xq;
+  RowMajorF xr;
+  Augment(ordered, mean, /*query=*/true, &xq);
+  Augment(ordered, mean, /*query=*/false, &xr);
   // best[a·(a−1)/2 + b] for components b < a: the closest pair so far, in sorted positions.
   struct Best {
     float d2 = kInfinity;
@@ -313,12 +136,12 @@ std::vector<WeightedEdge> JoiningEdges(const PointMatrix& points,
       const int rows = std::min(kRowBlock, start[a + 1] - r0);
       for (int c0 = 0; c0 < start[a]; c0 += kColumnBlock) {
         const int columns = std::min(kColumnBlock, start[a] - c0);
-        products.noalias() = x.middleRows(r0, rows) * x.middleRows(c0, columns).transpose();
+        products.noalias() = xq.middleRows(r0, rows) * xr.middleRows(c0, columns).transpose();
         for (int r = 0; r < rows; ++r) {
           for (int c = 0; c < columns; ++c) {
             const int p = r0 + r;
             const int q = c0 + c;
-            const float d2 = norms[p] + norms[q] - 2 * products(r, c);
+            const float d2 = products(r, c);
             Best& b = row[labels[sorted[q]]];
             if (d2 < b.d2 || (d2 == b.d2 && (p < b.p || (p == b.p && q < b.q)))) b = {d2, p, q};
           }

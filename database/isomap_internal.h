@@ -1,7 +1,8 @@
 #pragma once
 
-// Internals of database/isomap.cc shared by its parts: isomap_graph.cc (neighbours, the graph,
-// its components), isomap_paths.cc (shortest paths) and isomap_mds.cc (classical MDS). Not part
+// Internals of Isomap shared by its parts: isomap.cc (the pipeline, threads, memory),
+// isomap_neighbours.cc (k nearest neighbours), isomap_graph.cc (the graph and its components),
+// isomap_paths.cc (shortest paths), isomap_mds.cc (classical MDS) and isomap_tools.cc. Not part
 // of the module's interface: include it from those files only.
 
 #include <cstddef>
@@ -15,7 +16,18 @@
 
 #include "database/isomap.h"
 
+// x86-64 builds compile the hot loops twice, for the baseline and for AVX2 + FMA, and pick one
+// at run time (the build's flags stay portable).
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define EFASE_ISOMAP_X86_DISPATCH 1
+#else
+#define EFASE_ISOMAP_X86_DISPATCH 0
+#endif
+
 namespace efase::database::isomap_internal {
+
+// Whether this processor runs AVX2 and FMA instructions (false off x86-64).
+bool HasAvx2Fma();
 
 // Runs body(task, thread) for every task in [0, tasks) on up to `threads` threads (thread in
 // [0, threads)), handing tasks out in order as threads become free. Rethrows the first exception
@@ -39,8 +51,23 @@ class HugeFloatArray {
   void Release();
   void* data_ = nullptr;
   size_t bytes_ = 0;
-  bool mapped_ = false;
 };
+
+// `points` less `mean`, augmented for the product expansion: query rows [x, 1, |x|²] against
+// reference rows [−2 y, |y|², 1] multiply to |x|² + |y|² − 2 x·y, the squared distance.
+void Augment(const PointMatrix& points,
+             const Eigen::RowVectorXd& mean,
+             bool query,
+             Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>* out);
+
+// The column means of `points`, accumulated in double.
+Eigen::RowVectorXd ColumnMeans(const PointMatrix& points);
+
+// |a_i − b_j|² in double.
+double ExactSquaredDistance(const PointMatrix& a,
+                            Eigen::Index i,
+                            const PointMatrix& b,
+                            Eigen::Index j);
 
 // The k nearest neighbours of each query point: row i holds indices and Euclidean distances
 // in rows [i·k, i·k + k), nearest first, ties by lower index.
@@ -50,17 +77,17 @@ struct NeighbourLists {
   std::vector<float> distance;
 };
 
-// Scratch memory for NearestNeighbours: centred copies, squared norms, and per thread a block
-// of products and the candidate lists.
+// Scratch memory for NearestNeighbours: centred copies augmented for the product expansion,
+// and per thread a block of products and the candidate lists.
 struct KnnScratch {
-  PointMatrix query;
-  PointMatrix reference;
-  std::vector<float> query_norms;
-  std::vector<float> reference_norms;
+  using Matrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  Matrix query;
+  Matrix reference;
   struct Thread {
-    Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> products;
+    Matrix products;
     std::vector<float> d2;
     std::vector<int32_t> index;
+    std::vector<int> counts;
     std::vector<std::pair<double, int32_t>> ranked;
   };
   std::vector<Thread> threads;
@@ -112,9 +139,7 @@ int LabelComponents(const CsrGraph& graph, std::vector<int32_t>* labels);
 // scikit-learn's _fix_connected_components (1.2): for every pair of components, the shortest
 // Euclidean edge between them (ties to the lowest index of the higher-numbered component, then
 // of the lower-numbered one).
-// `centred` is `points` less their mean (the product expansion is accurate near the origin).
 std::vector<WeightedEdge> JoiningEdges(const PointMatrix& points,
-                                       const PointMatrix& centred,
                                        const std::vector<int32_t>& labels,
                                        int components,
                                        int threads);
@@ -135,9 +160,9 @@ struct PathScratchDeleter {
 using PathScratchPtr = std::unique_ptr<PathScratch, PathScratchDeleter>;
 
 // Squared shortest-path distances from each of `sources` to every node: row r of `rows`
-// (stride graph.nodes() floats) receives those of sources[r]. The graph must be connected
-// with finite, non-negative weights. Multi-threaded over sources; exact (Dijkstra's order,
-// sixteen sources at a time).
+// (stride graph.nodes() floats) receives those of sources[r]; sources are distinct. The graph
+// must be connected with finite, non-negative weights. Exact; multi-threaded over groups of
+// nearby sources searched together (see isomap_paths.cc); each thread writes its own rows.
 void SquaredGeodesics(const CsrGraph& graph,
                       const std::vector<int32_t>& sources,
                       int threads,

@@ -20,6 +20,25 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 int HardwareThreads() { return std::max(1, static_cast<int>(std::thread::hardware_concurrency())); }
 
+// The coordinates of `point` as the regularized locally linear combination of its k nearest
+// known points index[0..k): min ‖Σ w_j (known_j − point)‖² + reg ‖w‖² with Σ w_j = 1 and
+// reg = 1e-3 tr(G) (scikit-learn's LLE regularization), from G w = 1 normalized.
+Eigen::RowVector2d LocallyLinear(const PointMatrix& known,
+                                 const Embedding& known_coordinates,
+                                 const Eigen::Ref<const Eigen::RowVectorXf>& point,
+                                 const int32_t* index,
+                                 int k) {
+  Eigen::MatrixXd z(k, known.cols());
+  for (int j = 0; j < k; ++j) z.row(j) = (known.row(index[j]) - point).cast<double>();
+  Eigen::MatrixXd gram = z * z.transpose();
+  gram.diagonal().array() += 1e-3 * gram.trace();
+  Eigen::VectorXd w = gram.ldlt().solve(Eigen::VectorXd::Ones(k));
+  w /= w.sum();
+  Eigen::RowVector2d y = Eigen::RowVector2d::Zero();
+  for (int j = 0; j < k; ++j) y += w(j) * known_coordinates.row(index[j]);
+  return y;
+}
+
 }  // namespace
 
 Embedding Transform2::Apply(const Embedding& points) const {
@@ -81,28 +100,64 @@ Embedding PlaceByNeighbours(const PointMatrix& known,
   isomap_internal::NeighbourLists lists;
   isomap_internal::NearestNeighbours(
       queries, known, k, /*exclude_self=*/false, HardwareThreads(), &scratch, &lists);
-  Eigen::MatrixXd z(k, known.cols());
   for (size_t r = 0; r < rows.size(); ++r) {
     const int32_t* index = lists.index.data() + r * k;
     if (lists.distance[r * k] == 0) {  // a copy of a known point (the lowest-numbered one)
       placed.row(rows[r]) = known_coordinates.row(index[0]);
-      continue;
+    } else {
+      placed.row(rows[r]) = LocallyLinear(known, known_coordinates, queries.row(r), index, k);
     }
-    for (int j = 0; j < k; ++j) {
-      z.row(j) = (known.row(index[j]) - queries.row(r)).cast<double>();
-    }
-    // Locally linear weights: min ‖Σ w_j z_j‖² + reg ‖w‖² with Σ w_j = 1, reg = 1e-3 tr(G)
-    // (scikit-learn's LLE regularization), from G w = 1 normalized.
-    Eigen::MatrixXd gram = z * z.transpose();
-    gram.diagonal().array() += 1e-3 * gram.trace();
-    Eigen::VectorXd w = gram.ldlt().solve(Eigen::VectorXd::Ones(k));
-    w /= w.sum();
-    Eigen::RowVector2d y = Eigen::RowVector2d::Zero();
-    for (int j = 0; j < k; ++j) y += w(j) * known_coordinates.row(index[j]);
-    placed.row(rows[r]) = y;
   }
   return placed;
 }
+
+namespace {
+
+// The 2-D points on a uniform grid of about two points per cell, for nearest-neighbour queries.
+struct PointGrid {
+  double x0 = 0, y0 = 0, cell = 1;
+  int columns = 1, rows = 1;
+  std::vector<int> start;   // cell c holds points[start[c] .. start[c + 1])
+  std::vector<int> points;  // point indices, by cell
+
+  explicit PointGrid(const Embedding& xy) {
+    const int n = static_cast<int>(xy.rows());
+    double x1 = 0, y1 = 0;
+    bool any = false;
+    for (int i = 0; i < n; ++i) {
+      if (!std::isfinite(xy(i, 0)) || !std::isfinite(xy(i, 1))) continue;
+      if (!any) x0 = x1 = xy(i, 0), y0 = y1 = xy(i, 1), any = true;
+      x0 = std::min(x0, xy(i, 0)), x1 = std::max(x1, xy(i, 0));
+      y0 = std::min(y0, xy(i, 1)), y1 = std::max(y1, xy(i, 1));
+    }
+    const double area = std::max((x1 - x0) * (y1 - y0), 1e-300);
+    cell =
+        std::max(std::sqrt(2.0 * area / std::max(n, 1)), 1e-12 + 1e-9 * std::max(x1 - x0, y1 - y0));
+    columns = std::clamp(static_cast<int>((x1 - x0) / cell) + 1, 1, 4096);
+    rows = std::clamp(static_cast<int>((y1 - y0) / cell) + 1, 1, 4096);
+    cell = std::max((x1 - x0) / columns, (y1 - y0) / rows) * (1 + 1e-9) + 1e-300;
+    start.assign(static_cast<size_t>(columns) * rows + 1, 0);
+    std::vector<int> cell_of(n, -1);
+    for (int i = 0; i < n; ++i) {
+      if (!std::isfinite(xy(i, 0)) || !std::isfinite(xy(i, 1))) continue;
+      cell_of[i] = Cell(Column(xy(i, 0)), Row(xy(i, 1)));
+      ++start[cell_of[i] + 1];
+    }
+    for (size_t c = 1; c < start.size(); ++c) start[c] += start[c - 1];
+    points.resize(start.back());
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (int i = 0; i < n; ++i) {
+      if (cell_of[i] >= 0) points[fill[cell_of[i]]++] = i;
+    }
+  }
+  int Column(double x) const {
+    return std::clamp(static_cast<int>((x - x0) / cell), 0, columns - 1);
+  }
+  int Row(double y) const { return std::clamp(static_cast<int>((y - y0) / cell), 0, rows - 1); }
+  int Cell(int column, int row) const { return row * columns + column; }
+};
+
+}  // namespace
 
 double NeighbourAccuracy(const Embedding& coordinates,
                          const std::vector<int>& labels,
@@ -112,6 +167,7 @@ double NeighbourAccuracy(const Embedding& coordinates,
   EFASE_CHECK(static_cast<int>(labels.size()) == n && static_cast<int>(groups.size()) == n)
       << n << " points, " << labels.size() << " labels, " << groups.size() << " groups";
   EFASE_CHECK(k >= 1) << "k = " << k;
+  const PointGrid grid(coordinates);
   // vote[i]: 1 voted right, 0 voted wrong, −1 no eligible neighbour.
   std::vector<int8_t> vote(n, -1);
   constexpr int kChunk = 256;
@@ -122,18 +178,42 @@ double NeighbourAccuracy(const Embedding& coordinates,
         std::vector<std::pair<int, int>> tally;  // (label, votes) in order of first vote
         const int i1 = std::min(n, static_cast<int>(task + 1) * kChunk);
         for (int i = static_cast<int>(task) * kChunk; i < i1; ++i) {
+          const double qx = coordinates(i, 0), qy = coordinates(i, 1);
+          if (!std::isfinite(qx) || !std::isfinite(qy)) continue;
           int count = 0;
-          for (int j = 0; j < n; ++j) {
-            if (groups[j] == groups[i]) continue;
+          // The k nearest of other groups, ordered by (distance, index) as a scan in index order
+          // would find them; rings of cells around the query's cell until no nearer point can
+          // be left.
+          auto consider = [&](int j) {
+            if (groups[j] == groups[i]) return;
             const double d = (coordinates.row(j) - coordinates.row(i)).squaredNorm();
-            if (std::isnan(d) || (count == k && !(d < d2[k - 1]))) continue;
+            if (count == k && (d > d2[k - 1] || (d == d2[k - 1] && j > index[k - 1]))) return;
             int at = count < k ? count++ : k - 1;
-            for (; at > 0 && d2[at - 1] > d; --at) {
+            for (; at > 0 && (d2[at - 1] > d || (d2[at - 1] == d && index[at - 1] > j)); --at) {
               d2[at] = d2[at - 1];
               index[at] = index[at - 1];
             }
             d2[at] = d;
             index[at] = j;
+          };
+          const int c0 = grid.Column(qx), r0 = grid.Row(qy);
+          const int max_ring = std::max(grid.columns, grid.rows);
+          for (int ring = 0; ring <= max_ring; ++ring) {
+            for (int r = r0 - ring; r <= r0 + ring; ++r) {
+              if (r < 0 || r >= grid.rows) continue;
+              const bool edge_row = r == r0 - ring || r == r0 + ring;
+              for (int c = c0 - ring; c <= c0 + ring; c += edge_row ? 1 : 2 * ring) {
+                if (c >= 0 && c < grid.columns) {
+                  const int cell = grid.Cell(c, r);
+                  for (int p = grid.start[cell]; p < grid.start[cell + 1]; ++p)
+                    consider(grid.points[p]);
+                }
+                if (ring == 0) break;
+              }
+            }
+            // Points beyond this ring are at least `ring` cells away.
+            const double reach = static_cast<double>(ring) * grid.cell;
+            if (count == k && d2[k - 1] < reach * reach) break;
           }
           if (count == 0) continue;
           tally.clear();

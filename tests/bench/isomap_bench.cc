@@ -87,8 +87,8 @@ double SklearnSeconds(int n) {
   WriteNpy(in, Points(n));
   const std::filesystem::path script =
       std::filesystem::path(__FILE__).parent_path() / "sklearn_isomap_time.py";
-  const std::string command = "/usr/bin/python3 '" + script.string() + "' '" + in.string() +
-                              "' > '" + out.string() + "'";
+  const std::string command =
+      "/usr/bin/python3 '" + script.string() + "' '" + in.string() + "' > '" + out.string() + "'";
   double seconds = std::nan("");
   if (std::system(command.c_str()) == 0) std::ifstream(out) >> seconds;
   std::filesystem::remove_all(dir);
@@ -113,7 +113,12 @@ void BM_Isomap(benchmark::State& state) {
   state.counters["sklearn_s"] = sklearn;
   state.counters["speedup"] = sklearn / ours;
 }
-BENCHMARK(BM_Isomap)->Arg(2600)->Arg(8000)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Isomap)
+    ->Arg(2600)
+    ->Arg(8000)
+    ->MinTime(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 void BM_IsomapCold(benchmark::State& state) {
   const PointMatrix& points = Points(static_cast<int>(state.range(0)));
@@ -123,7 +128,12 @@ void BM_IsomapCold(benchmark::State& state) {
     benchmark::DoNotOptimize(result);
   }
 }
-BENCHMARK(BM_IsomapCold)->Arg(2600)->Arg(8000)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_IsomapCold)
+    ->Arg(2600)
+    ->Arg(8000)
+    ->MinTime(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 void BM_IsomapLandmark(benchmark::State& state) {
   const PointMatrix& points = Points(static_cast<int>(state.range(0)));

@@ -98,27 +98,37 @@ Embedding ReadCsv(const std::filesystem::path& path) {
   return e;
 }
 
-// scikit-learn's Isomap(n_neighbors=12, n_components=2) of `points`, through
-// sklearn_isomap.py beside this file (the system Python has scikit-learn).
-Embedding SklearnIsomap(const PointMatrix& points) {
+// scikit-learn's Isomap(n_neighbors=12, n_components=2) of each of `clouds`, through
+// sklearn_isomap.py beside this file (the system Python has scikit-learn; one run for all).
+std::vector<Embedding> SklearnIsomap(const std::vector<PointMatrix>& clouds) {
   const std::filesystem::path dir = testing::CreateTestDir();
   const std::filesystem::path script =
       std::filesystem::path(__FILE__).parent_path() / "sklearn_isomap.py";
-  const std::filesystem::path in = dir / "points.npy";
-  const std::filesystem::path out = dir / "sklearn.csv";
-  WriteNpy(in, points);
-  const std::string command =
-      "/usr/bin/python3 '" + script.string() + "' '" + in.string() + "' '" + out.string() + "'";
+  std::string command = "/usr/bin/python3 '" + script.string() + "'";
+  for (size_t c = 0; c < clouds.size(); ++c) {
+    const std::filesystem::path in = dir / ("points" + std::to_string(c) + ".npy");
+    WriteNpy(in, clouds[c]);
+    command += " '" + in.string() + "' '" +
+               (dir / ("sklearn" + std::to_string(c) + ".csv")).string() + "'";
+  }
   EXPECT_EQ(std::system(command.c_str()), 0) << command;
-  return ReadCsv(out);
+  std::vector<Embedding> embeddings;
+  for (size_t c = 0; c < clouds.size(); ++c) {
+    embeddings.push_back(ReadCsv(dir / ("sklearn" + std::to_string(c) + ".csv")));
+  }
+  return embeddings;
 }
 
 bool AllFinite(const Embedding& e) { return e.allFinite(); }
 
+// 2,000 points (the iterative eigensolver) and 150 (the dense one).
 TEST(Isomap, MatchesScikitLearn) {
   const PointMatrix points = FaceLikeCluster(2000, 11);
+  const PointMatrix small = FaceLikeCluster(150, 44);
   const Result<IsomapResult> ours = Isomap(points, IsomapOptions{});
+  const Result<IsomapResult> ours_small = Isomap(small, IsomapOptions{});
   ASSERT_TRUE(ours.ok()) << ours.message();
+  ASSERT_TRUE(ours_small.ok()) << ours_small.message();
   EXPECT_EQ(ours->summary.method, "exact");
   EXPECT_EQ(ours->summary.points, 2000);
   EXPECT_EQ(ours->summary.components, 1);
@@ -126,20 +136,28 @@ TEST(Isomap, MatchesScikitLearn) {
   EXPECT_GT(ours->summary.eigenvalues[0], ours->summary.eigenvalues[1]);
   EXPECT_GT(ours->summary.eigenvalues[1], 0);
   ASSERT_TRUE(AllFinite(ours->coordinates));
+  ASSERT_TRUE(AllFinite(ours_small->coordinates));
   EXPECT_NEAR(ours->coordinates.col(0).mean(), 0, 1e-9 * ours->coordinates.norm());
   EXPECT_NEAR(ours->coordinates.col(1).mean(), 0, 1e-9 * ours->coordinates.norm());
   // Column 0 is the larger MDS axis.
   EXPECT_GT(ours->coordinates.col(0).squaredNorm(), ours->coordinates.col(1).squaredNorm());
-  const Embedding sklearn = SklearnIsomap(points);
-  ASSERT_EQ(sklearn.rows(), 2000);
-  const ProcrustesResult fit = ProcrustesAlign(ours->coordinates, sklearn, /*with_scale=*/true);
+  const std::vector<Embedding> sklearn = SklearnIsomap({points, small});
+  ASSERT_EQ(sklearn.size(), 2u);
+  ASSERT_EQ(sklearn[0].rows(), 2000);
+  ASSERT_EQ(sklearn[1].rows(), 150);
+  const ProcrustesResult fit = ProcrustesAlign(ours->coordinates, sklearn[0], /*with_scale=*/true);
+  const ProcrustesResult fit_small =
+      ProcrustesAlign(ours_small->coordinates, sklearn[1], /*with_scale=*/true);
   RecordProperty("relative_residual", std::to_string(fit.relative_residual));
-  std::printf("2000 points vs scikit-learn: relative residual %.5f, scale %.5f, ours %.3f s\n",
+  RecordProperty("relative_residual_150", std::to_string(fit_small.relative_residual));
+  std::printf("vs scikit-learn: relative residual %.2e (2000 points, %.3f s), %.2e (150)\n",
               fit.relative_residual,
-              fit.transform.scale,
-              ours->summary.seconds);
+              ours->summary.seconds,
+              fit_small.relative_residual);
   EXPECT_LT(fit.relative_residual, 0.01);
+  EXPECT_LT(fit_small.relative_residual, 0.01);
   EXPECT_NEAR(fit.transform.scale, 1, 0.01);  // the same units, not just the same shape
+  EXPECT_NEAR(fit_small.transform.scale, 1, 0.01);
 }
 
 TEST(Isomap, JoinsComponentsLikeScikitLearn) {
@@ -149,11 +167,11 @@ TEST(Isomap, JoinsComponentsLikeScikitLearn) {
   EXPECT_EQ(ours->summary.components, 3);
   EXPECT_EQ(ours->summary.joined_edges, 3);
   ASSERT_TRUE(AllFinite(ours->coordinates));
-  const Embedding sklearn = SklearnIsomap(points);
+  const Embedding sklearn = SklearnIsomap({points}).at(0);
   ASSERT_EQ(sklearn.rows(), points.rows());
   const ProcrustesResult fit = ProcrustesAlign(ours->coordinates, sklearn, /*with_scale=*/true);
   RecordProperty("relative_residual", std::to_string(fit.relative_residual));
-  std::printf("three clusters vs scikit-learn: relative residual %.5f\n", fit.relative_residual);
+  std::printf("three clusters vs scikit-learn: relative residual %.2e\n", fit.relative_residual);
   EXPECT_LT(fit.relative_residual, 0.01);
   // Within each cluster too, not only the clusters' places.
   for (int b = 0; b < 3; ++b) {
@@ -188,6 +206,21 @@ TEST(Isomap, LandmarksApproximateExact) {
   EXPECT_EQ(again->coordinates, landmark->coordinates);
 }
 
+TEST(Isomap, LandmarksOnJoinedComponents) {
+  const PointMatrix points = ThreeClusters(600, 51);
+  const Result<IsomapResult> exact = Isomap(points, IsomapOptions{});
+  IsomapOptions options;
+  options.exact_limit = 1000;
+  options.landmarks = 300;
+  const Result<IsomapResult> landmark = Isomap(points, options);
+  ASSERT_TRUE(exact.ok() && landmark.ok());
+  EXPECT_EQ(landmark->summary.components, 3);
+  EXPECT_EQ(landmark->summary.joined_edges, 3);
+  ASSERT_TRUE(AllFinite(landmark->coordinates));
+  EXPECT_LT(ProcrustesAlign(landmark->coordinates, exact->coordinates, true).relative_residual,
+            0.02);
+}
+
 TEST(Isomap, ReusesWorkspace) {
   IsomapWorkspace workspace;
   const PointMatrix big = FaceLikeCluster(1200, 41);
@@ -209,15 +242,6 @@ TEST(Isomap, DeterministicAcrossThreads) {
   const Result<IsomapResult> b = Isomap(points, three);
   ASSERT_TRUE(a.ok() && b.ok());
   EXPECT_EQ(a->coordinates, b->coordinates);
-}
-
-TEST(Isomap, SmallClusterUsesDenseSolver) {
-  const PointMatrix points = FaceLikeCluster(150, 44);
-  const Result<IsomapResult> ours = Isomap(points, IsomapOptions{});
-  ASSERT_TRUE(ours.ok()) << ours.message();
-  ASSERT_TRUE(AllFinite(ours->coordinates));
-  const Embedding sklearn = SklearnIsomap(points);
-  EXPECT_LT(ProcrustesAlign(ours->coordinates, sklearn, true).relative_residual, 0.01);
 }
 
 TEST(Isomap, NeverReturnsNaN) {
@@ -354,6 +378,10 @@ TEST(PlaceByNeighbours, FollowsLinearMap) {
   const Embedding expected = fresh_parameters * map;
   // Neighbours are ~0.2 apart; the regularization costs a small part of that.
   EXPECT_LT((placed - expected).rowwise().norm().maxCoeff(), 0.01);
+  // Fewer known points than neighbours: all five of them, still (nearly) the linear map.
+  const Embedding few =
+      PlaceByNeighbours(known.topRows(5), known_coordinates.topRows(5), fresh.topRows(20), 12);
+  EXPECT_LT((few - expected.topRows(20)).rowwise().norm().maxCoeff(), 0.1);
 }
 
 TEST(PlaceByNeighbours, CopyOfKnownPointGetsItsCoordinates) {
@@ -422,6 +450,63 @@ TEST(NeighbourAccuracy, NaNWhenNothingCanVote) {
   e << 0, 0, 1, 0, 2, 0, 3, 0;
   EXPECT_TRUE(std::isnan(NeighbourAccuracy(e, {0, 1, 0, 1}, {5, 5, 5, 5}, 3)));
   EXPECT_TRUE(std::isnan(NeighbourAccuracy(Embedding(0, 2), {}, {}, 3)));
+}
+
+}  // namespace
+}  // namespace efase::database
+
+namespace efase::database {
+namespace {
+
+// The k-NN vote by a plain scan over all points, the definition the fast search must match.
+double ScanAccuracy(const Embedding& xy,
+                    const std::vector<int>& labels,
+                    const std::vector<int>& groups,
+                    int k) {
+  int voters = 0, right = 0;
+  for (Eigen::Index i = 0; i < xy.rows(); ++i) {
+    std::vector<std::pair<double, int>> near;
+    for (Eigen::Index j = 0; j < xy.rows(); ++j) {
+      if (groups[j] != groups[i])
+        near.emplace_back((xy.row(j) - xy.row(i)).squaredNorm(), static_cast<int>(j));
+    }
+    if (near.empty()) continue;
+    std::sort(near.begin(), near.end());
+    near.resize(std::min<size_t>(near.size(), k));
+    std::vector<std::pair<int, int>> tally;
+    for (const auto& [d, j] : near) {
+      auto it = std::find_if(
+          tally.begin(), tally.end(), [&](const auto& t) { return t.first == labels[j]; });
+      if (it == tally.end())
+        tally.emplace_back(labels[j], 1);
+      else
+        ++it->second;
+    }
+    auto winner = tally.begin();
+    for (auto it = tally.begin(); it != tally.end(); ++it)
+      if (it->second > winner->second) winner = it;
+    ++voters;
+    right += winner->first == labels[i];
+  }
+  return static_cast<double>(right) / voters;
+}
+
+TEST(NeighbourAccuracy, MatchesAPlainScan) {
+  std::mt19937 rng(3);
+  std::normal_distribution<double> normal;
+  for (int n : {50, 700, 3000}) {
+    Embedding xy(n, 2);
+    std::vector<int> labels(n), groups(n);
+    for (int i = 0; i < n; ++i) {
+      labels[i] = i % 4;
+      groups[i] = i / 17;
+      // Clumps of every label, overlapping, on a grid of exact coordinates (many ties).
+      xy(i, 0) = std::round(4 * (labels[i] + 1.5 * normal(rng))) / 4;
+      xy(i, 1) = std::round(4 * (0.5 * labels[i] + normal(rng))) / 4;
+    }
+    EXPECT_DOUBLE_EQ(NeighbourAccuracy(xy, labels, groups, 5), ScanAccuracy(xy, labels, groups, 5))
+        << n;
+  }
 }
 
 }  // namespace
