@@ -358,10 +358,12 @@ CommandSpec DbCommand() {
       "db",
       "the motion database: rebuild, stats, export, image, pick, nodes, node edits",
       "usage: efase db rebuild --db DB [--full] [--json] [--variance V | --dims N]\n"
+      "                        [--exact-limit N]\n"
       "  builds the motion model: motion nodes from the takes' alignments, the PCA of all\n"
       "  clean frames (the fewest dimensions keeping V of the variance, default 0.985, or N),\n"
       "  a phoneme-Isomap per phone with its triangulation and picture. Incremental: only what\n"
       "  changed since the last rebuild is recomputed; --full recomputes everything.\n"
+      "  Clusters of more than N frames (default 10000) get a landmark Isomap.\n"
       "usage: efase db stats --db DB --json\n"
       "  takes, frames, nodes, phonemes, PCA dims and variance, per-phoneme cluster sizes and\n"
       "  maps, emotion separation (k-NN accuracy) in 2-D Isomap versus 2-D PCA, the last\n"
@@ -398,6 +400,7 @@ CommandSpec DbCommand() {
         rebuild->add_flag("--json", *json_out);
         rebuild->add_option("--variance", options->pca.variance);
         rebuild->add_option("--dims", *dims);
+        rebuild->add_option("--exact-limit", options->isomap.exact_limit);
         CLI::App* stats = cmd.add_subcommand("stats", "the model's figures");
         stats->add_option("--db", *db)->required();
         stats->add_flag("--json", *json_out);
