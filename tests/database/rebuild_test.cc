@@ -273,6 +273,56 @@ TEST(Rebuild, NewFramesArePlacedNextToTheirNeighbours) {
   EXPECT_LT(p90, 4.0);
 }
 
+TEST(Rebuild, AReembeddedMapKeepsItsOrientation) {
+  const auto dir = TestDir();
+  const std::string last = "s002_sad";
+  auto store = OpenOrDie(IngestedCopy(dir, {last}));
+  RebuildOrDie(*store);
+  std::map<std::string, PhonemeMap> before;
+  const auto maps = store->ListMaps().value();
+  for (const auto& m : maps) before[m.phone] = store->LoadMap(m.phone, false).value().value();
+  auto items = ItemsFromSession((ModelSession() / "session.json").string()).value();
+  items.erase(
+      std::remove_if(
+          items.begin(), items.end(), [&](const ImportItem& i) { return i.tags.id != last; }),
+      items.end());
+  ASSERT_TRUE(ImportTakes(*store, items, {}).ok());
+  const RebuildReport r = RebuildOrDie(*store);
+  EXPECT_GT(r.maps_embedded, 10);
+  // On the frames both maps have, the new map lies over the old one as it is (no fit): a flip
+  // or a turn would put them a whole spread apart.
+  int compared = 0;
+  for (const auto& [phone, old] : before) {
+    const auto now = store->LoadMap(phone, false).value().value();
+    if (now.version == old.version) continue;
+    std::map<std::pair<int64_t, int32_t>, int> old_row;
+    for (int64_t i = 0; i < old.points(); ++i)
+      old_row[{old.nodes[i], old.frames[i]}] = static_cast<int>(i);
+    Embedding a(0, 2), b(0, 2);
+    std::vector<Eigen::RowVector2d> pa, pb;
+    for (int64_t i = 0; i < now.points(); ++i) {
+      auto it = old_row.find({now.nodes[i], now.frames[i]});
+      if (it == old_row.end()) continue;
+      pa.push_back(now.coordinates.row(i));
+      pb.push_back(old.coordinates.row(it->second));
+    }
+    a.resize(static_cast<Eigen::Index>(pa.size()), 2);
+    b.resize(a.rows(), 2);
+    for (size_t i = 0; i < pa.size(); ++i) {
+      a.row(static_cast<Eigen::Index>(i)) = pa[i];
+      b.row(static_cast<Eigen::Index>(i)) = pb[i];
+    }
+    const double spread =
+        std::sqrt((b.rowwise() - b.colwise().mean()).rowwise().squaredNorm().mean());
+    const double apart = std::sqrt((a - b).rowwise().squaredNorm().mean());
+    const double fitted = ProcrustesAlign(a, b, false).relative_residual;
+    // As close as the best rigid fit could put it.
+    EXPECT_LT(apart / spread, fitted + 1e-6) << phone;
+    ++compared;
+  }
+  EXPECT_GT(compared, 10);
+}
+
 TEST(Rebuild, RemovingATakeIsExact) {
   const auto dir = TestDir();
   const std::string path = IngestedCopy(dir);
