@@ -27,31 +27,12 @@
 
 #include "database/isomap.h"
 
+#include "tests/support/face_like_cluster.h"
+
 namespace efase::database {
 namespace {
 
-// The test's generator: a curved sheet (bend of radius 30 over 4 rad, 45 straight, 7.5 thick,
-// gentle ripples) mapped into 25-D by a random orthonormal map, plus noise σ = 0.3.
-PointMatrix FaceLikeCluster(int n, uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> uniform(0, 1);
-  std::normal_distribution<double> normal(0, 1);
-  const Eigen::MatrixXd random = Eigen::MatrixXd::NullaryExpr(25, 5, [&] { return normal(rng); });
-  const Eigen::MatrixXd map = Eigen::HouseholderQR<Eigen::MatrixXd>(random).householderQ() *
-                              Eigen::MatrixXd::Identity(25, 5);
-  PointMatrix points(n, 25);
-  for (int i = 0; i < n; ++i) {
-    const double u = 4 * uniform(rng);
-    const double v = 1.5 * uniform(rng);
-    const double w = 0.25 * uniform(rng);
-    Eigen::VectorXd f(5);
-    f << (1 + w) * std::cos(u), (1 + w) * std::sin(u), v, 0.2 * std::sin(2 * v) * std::cos(u),
-        0.1 * std::sin(3 * u);
-    const Eigen::VectorXd x = 30 * (map * f);
-    for (int c = 0; c < 25; ++c) points(i, c) = static_cast<float>(x(c) + 0.3 * normal(rng));
-  }
-  return points;
-}
+using testing::FaceLikeCluster;
 
 const PointMatrix& Points(int n) {
   static std::map<int, PointMatrix> cache;

@@ -76,6 +76,17 @@ std::string IngestedCopy(const std::filesystem::path& dir,
   return copy.string();
 }
 
+void IngestOne(Store& store, const std::string& id) {
+  auto items = ItemsFromSession((ModelSession() / "session.json").string()).value();
+  items.erase(std::remove_if(
+                  items.begin(), items.end(), [&](const ImportItem& i) { return i.tags.id != id; }),
+              items.end());
+  ASSERT_EQ(items.size(), 1u) << id;
+  auto report = ImportTakes(store, items, {});
+  ASSERT_TRUE(report.ok()) << report.message();
+  EXPECT_EQ(report->ingested, 1);
+}
+
 RebuildReport RebuildOrDie(Store& store, const RebuildOptions& options) {
   auto report = Rebuild(store, options);
   EXPECT_TRUE(report.ok()) << report.message();

@@ -24,6 +24,9 @@ std::string IngestedCopy(const std::filesystem::path& dir,
 // The folder of the session the copies come from (session.json, takes/, truth/).
 std::filesystem::path ModelSession();
 
+// Ingests the one take `id` of the session into `store`; fails the test on an error.
+void IngestOne(Store& store, const std::string& id);
+
 // Rebuilds and fails the test on an error.
 RebuildReport RebuildOrDie(Store& store, const RebuildOptions& options = {});
 

@@ -177,13 +177,7 @@ TEST(Rebuild, AddingOneTakeMatchesAFullRebuild) {
   {
     auto store = OpenOrDie(path);
     RebuildOrDie(*store);
-    auto items = ItemsFromSession((ModelSession() / "session.json").string()).value();
-    items.erase(
-        std::remove_if(
-            items.begin(), items.end(), [&](const ImportItem& i) { return i.tags.id != last; }),
-        items.end());
-    ASSERT_EQ(items.size(), 1u);
-    ASSERT_TRUE(ImportTakes(*store, items, {}).ok());
+    IngestOne(*store, last);
     const RebuildReport r = RebuildOrDie(*store);
     EXPECT_FALSE(r.full);
     EXPECT_EQ(r.takes_added, 1);
@@ -214,12 +208,7 @@ TEST(Rebuild, NewFramesArePlacedNextToTheirNeighbours) {
   std::map<std::string, PhonemeMap> before;
   const auto maps = store->ListMaps().value();
   for (const auto& m : maps) before[m.phone] = store->LoadMap(m.phone, false).value().value();
-  auto items = ItemsFromSession((ModelSession() / "session.json").string()).value();
-  items.erase(
-      std::remove_if(
-          items.begin(), items.end(), [&](const ImportItem& i) { return i.tags.id != last; }),
-      items.end());
-  ASSERT_TRUE(ImportTakes(*store, items, {}).ok());
+  IngestOne(*store, last);
   const RebuildReport r = RebuildOrDie(*store, incremental);
   EXPECT_FALSE(r.basis_changed);
   EXPECT_GT(r.basis_change_mm, 0);
@@ -281,12 +270,7 @@ TEST(Rebuild, AReembeddedMapKeepsItsOrientation) {
   std::map<std::string, PhonemeMap> before;
   const auto maps = store->ListMaps().value();
   for (const auto& m : maps) before[m.phone] = store->LoadMap(m.phone, false).value().value();
-  auto items = ItemsFromSession((ModelSession() / "session.json").string()).value();
-  items.erase(
-      std::remove_if(
-          items.begin(), items.end(), [&](const ImportItem& i) { return i.tags.id != last; }),
-      items.end());
-  ASSERT_TRUE(ImportTakes(*store, items, {}).ok());
+  IngestOne(*store, last);
   const RebuildReport r = RebuildOrDie(*store);
   EXPECT_GT(r.maps_embedded, 10);
   // On the frames both maps have, the new map lies over the old one as it is (no fit): a flip
