@@ -170,6 +170,22 @@ void ExpectSameModel(Store& a, Store& b, double map_tolerance) {
   }
 }
 
+// Copies the database at `path` (closing `store` meanwhile), rebuilds the copy with --full and
+// expects the same model as `store` has.
+void ExpectFullRebuildAgrees(std::unique_ptr<Store>& store,
+                             const std::string& path,
+                             const std::filesystem::path& dir) {
+  store.reset();
+  const auto full_path = dir / "full.sqlite";
+  std::filesystem::copy_file(path, full_path);
+  store = OpenOrDie(path);
+  auto full = OpenOrDie(full_path.string());
+  RebuildOptions options;
+  options.full = true;
+  RebuildOrDie(*full, options);
+  ExpectSameModel(*store, *full, 1e-6);
+}
+
 TEST(Rebuild, AddingOneTakeMatchesAFullRebuild) {
   const auto dir = TestDir();
   const std::string last = "s006_sad";
@@ -320,15 +336,7 @@ TEST(Rebuild, RemovingATakeIsExact) {
   EXPECT_TRUE(store->LoadModel()->retired.empty());
   const auto list5 = store->ListNodes("").value();
   for (const auto& n : list5) EXPECT_NE(n.take, "s002_happy");
-  const auto full_path = dir / "full.sqlite";
-  store.reset();
-  std::filesystem::copy_file(path, full_path);
-  store = OpenOrDie(path);
-  auto full = OpenOrDie(full_path.string());
-  RebuildOptions options;
-  options.full = true;
-  RebuildOrDie(*full, options);
-  ExpectSameModel(*store, *full, 1e-6);
+  ExpectFullRebuildAgrees(store, path, dir);
 }
 
 TEST(Rebuild, CleaningATakeAgainReplacesItsFrames) {
@@ -343,15 +351,7 @@ TEST(Rebuild, CleaningATakeAgainReplacesItsFrames) {
   const RebuildReport r = RebuildOrDie(*store);
   EXPECT_EQ(r.takes_removed, 1);
   EXPECT_EQ(r.takes_added, 1);
-  store.reset();
-  const auto full_path = dir / "full.sqlite";
-  std::filesystem::copy_file(path, full_path);
-  store = OpenOrDie(path);
-  auto full = OpenOrDie(full_path.string());
-  RebuildOptions options;
-  options.full = true;
-  RebuildOrDie(*full, options);
-  ExpectSameModel(*store, *full, 1e-6);
+  ExpectFullRebuildAgrees(store, path, dir);
 }
 
 TEST(Rebuild, ARevisedAlignmentRechopsThatTakeOnly) {
