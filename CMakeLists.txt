@@ -49,6 +49,7 @@ add_subdirectory(sim)
 add_subdirectory(ingest)
 add_subdirectory(align)
 add_subdirectory(database)
+add_subdirectory(synth)
 if(NOT EFASE_FUZZ)
   add_subdirectory(app)  # the fuzz build holds the libraries and fuzzers only
 endif()

@@ -6,6 +6,7 @@ efase_add_library(align
   SOURCES
     alignment.cc
     phone_set.cc
+    phone_features.cc
     formats.cc
     festival_labels.cc
     htk_labels.cc
@@ -15,6 +16,7 @@ efase_add_library(align
     corrections.cc
     audio.cc
     spectrogram.cc
+    speech.cc
   PUBLIC_DEPS efase::base
   PRIVATE_DEPS nlohmann_json::nlohmann_json PkgConfig::SNDFILE PkgConfig::FFTW
 )

@@ -40,5 +40,7 @@ CommandSpec SimCommand();                  // sim session, sim stream
 CommandSpec AlignCommand();                // align check, align convert
 std::vector<CommandSpec> StoreCommands();  // ingest, record, recordings, takes, export, pose
 CommandSpec DbCommand();                   // db rebuild, stats, export, image, pick, nodes, ...
+CommandSpec SynthCommand();                // synth
+CommandSpec EvalCommand();                 // eval
 
 }  // namespace efase::app

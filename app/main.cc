@@ -21,6 +21,7 @@ std::vector<CommandSpec> AllCommands() {
   for (auto& c : efase::app::StoreCommands()) all.push_back(std::move(c));
   all.push_back(efase::app::AlignCommand());
   all.push_back(efase::app::DbCommand());
+  all.push_back(efase::app::SynthCommand());
   return all;
 }
 

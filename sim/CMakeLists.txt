@@ -12,5 +12,5 @@ efase_add_library(sim
     fault_spec.cc
     stream_server.cc
   PUBLIC_DEPS efase::devices
-  PRIVATE_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json
+  PRIVATE_DEPS efase::align Eigen3::Eigen nlohmann_json::nlohmann_json
 )

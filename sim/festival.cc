@@ -2,45 +2,11 @@
 
 #include <cstdio>
 #include <fstream>
-#include <sstream>
 
+#include "align/speech.h"
 #include "base/text.h"
 
 namespace efase::sim {
-namespace {
-
-// A Scheme string literal.
-std::string SchemeString(const std::string& text) {
-  std::string out = "\"";
-  for (char c : text) {
-    if (c == '"' || c == '\\') out += '\\';
-    out += c;
-  }
-  return out + "\"";
-}
-
-std::string Script(const std::vector<SpeechRequest>& requests) {
-  std::ostringstream s;
-  s.imbue(std::locale::classic());
-  s << "(voice_kal_diphone)\n"
-       ";; Utterance quotes its arguments, so the text goes in through eval.\n"
-       "(define (efase_say text stretch f0mean f0std wav lab)\n"
-       "  (Parameter.set 'Duration_Stretch stretch)\n"
-       "  (set! int_lr_params (list (list 'target_f0_mean f0mean) (list 'target_f0_std f0std)\n"
-       "                            (list 'model_f0_mean 170) (list 'model_f0_std 34)))\n"
-       "  (let ((u (utt.synth (eval (list 'Utterance 'Text text)))))\n"
-       "    (utt.save.wave u wav 'riff)\n"
-       "    (utt.save.segs u lab)))\n";
-  for (const SpeechRequest& r : requests) {
-    const Prosody p = ProsodyFor(r.emotion);
-    s << "(efase_say " << SchemeString(r.text) << " " << p.duration_stretch * r.tempo << " "
-      << p.f0_mean_hz << " " << p.f0_std_hz << " " << SchemeString(r.wav_path) << " "
-      << SchemeString(r.lab_path) << ")\n";
-  }
-  return s.str();
-}
-
-}  // namespace
 
 Prosody ProsodyFor(devices::Emotion emotion) {
   switch (emotion) {
@@ -57,29 +23,19 @@ Prosody ProsodyFor(devices::Emotion emotion) {
 }
 
 Status SpeakAll(const std::vector<SpeechRequest>& requests, const std::string& script_path) {
-  {
-    std::ofstream script(script_path, std::ios::trunc);
-    script << Script(requests);
-    if (!script) return Status::Error(script_path + ": cannot write the Festival script");
-  }
-  const std::string command = "festival -b '" + script_path + "' 2>&1";
-  FILE* pipe = popen(command.c_str(), "r");
-  if (pipe == nullptr) return Status::Error("cannot start festival");
-  std::string output, line;
-  char buf[4096];
-  while (fgets(buf, sizeof buf, pipe) != nullptr) output += buf;
-  const int status = pclose(pipe);
+  std::vector<align::SpeechRequest> spoken;
+  spoken.reserve(requests.size());
   for (const SpeechRequest& r : requests) {
-    std::ifstream wav(r.wav_path, std::ios::binary);
-    if (status != 0 || !wav.good() || !std::ifstream(r.lab_path).good()) {
-      std::string last = output.substr(output.find_last_of('\n', output.size() - 2) + 1);
-      return Status::Error("festival did not speak '" + r.text + "' (" + r.wav_path +
-                           "; exit status " + std::to_string(status) +
-                           "): " + std::string(Trim(last)) +
-                           " (is Debian's festival with festvox-kallpc16k installed?)");
-    }
+    const Prosody p = ProsodyFor(r.emotion);
+    align::SpeechRequest& s = spoken.emplace_back();
+    s.text = r.text;
+    s.duration_stretch = p.duration_stretch * r.tempo;
+    s.f0_mean_hz = p.f0_mean_hz;
+    s.f0_std_hz = p.f0_std_hz;
+    s.wav_path = r.wav_path;
+    s.lab_path = r.lab_path;
   }
-  return Status::Ok();
+  return align::SpeakAll(spoken, script_path);
 }
 
 Result<std::vector<Segment>> ReadFestivalLabels(const std::string& path) {

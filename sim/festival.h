@@ -27,7 +27,9 @@ struct SpeechRequest {
 };
 
 // Speaks every request with one Festival process (voice kal_diphone), writing each WAV and
-// segment file. `script_path` is where the Scheme script is kept (for reproducing a run).
+// segment file: each request's emotion becomes its prosody (ProsodyFor), the duration stretch
+// times its tempo, and the rest is align::SpeakAll (align/speech.h), whose errors it returns.
+// `script_path` is where the Scheme script is kept (for reproducing a run).
 // Errors: festival missing or failing (its last line of output is quoted), a file not written.
 Status SpeakAll(const std::vector<SpeechRequest>& requests, const std::string& script_path);
 

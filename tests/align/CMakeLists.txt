@@ -10,5 +10,7 @@ efase_add_test(align
     emotion_modifiers_test.cc
     corrections_test.cc
     audio_test.cc
+    phone_features_test.cc
+    speech_test.cc
   DEPS efase::align PkgConfig::SNDFILE
 )

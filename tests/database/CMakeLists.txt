@@ -5,6 +5,10 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 add_executable(store_crash_writer store_crash_writer.cc)
 target_link_libraries(store_crash_writer PRIVATE efase::database)
 
+# A small simulated session's motion database, shared by the database and synthesis tests.
+add_library(efase_test_model STATIC model_fixture.cc)
+target_link_libraries(efase_test_model PUBLIC efase::database efase_test_sim GTest::gtest)
+
 efase_add_test(database
   SOURCES
     store_test.cc
@@ -16,10 +20,9 @@ efase_add_test(database
     triangulation_test.cc
     motion_nodes_test.cc
     pca_test.cc
-    model_fixture.cc
     rebuild_test.cc
     store_model_test.cc
-  DEPS efase::database efase_test_sim SQLite::SQLite3
+  DEPS efase::database efase_test_model SQLite::SQLite3
 )
 target_compile_definitions(database_test
                            PRIVATE EFASE_STORE_CRASH_WRITER="$<TARGET_FILE:store_crash_writer>")

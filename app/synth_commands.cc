@@ -1,0 +1,150 @@
+// efase synth: new animation from phonemes (or text), emotion modifiers and constraints.
+// efase eval: synthesis of held-out takes measured against their captured motion.
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "app/commands.h"
+#include "database/store.h"
+#include "devices/motion_file.h"
+#include "synth/export.h"
+#include "synth/input.h"
+#include "synth/library.h"
+#include "synth/synthesizer.h"
+
+namespace efase::app {
+namespace {
+
+struct SynthArgs {
+  std::string db, phonemes, emotions, constraints, text, emotion = "neutral", out, audio;
+  std::string method = "best";
+  double rate = 0;
+  uint64_t seed = 1;
+  bool json = false;
+};
+
+synth::SearchMethod MethodOf(const std::string& name) {
+  if (name == "best") return synth::SearchMethod::kBest;
+  if (name == "greedy") return synth::SearchMethod::kGreedy;
+  if (name == "random") return synth::SearchMethod::kRandom;
+  throw UsageError{"--method " + name + ": expected best, greedy or random"};
+}
+
+std::unique_ptr<database::Store> OpenExisting(const std::string& path) {
+  if (path.empty()) throw UsageError{"--db: give the database file"};
+  if (!std::filesystem::exists(path)) throw UsageError{path + ": no such database"};
+  return OrFail(database::Store::Open(path));
+}
+
+int RunSynth(const SynthArgs& a) {
+  if (a.phonemes.empty() == a.text.empty()) {
+    throw UsageError{"give either --phonemes FILE or --text \"...\""};
+  }
+  if (a.out.empty()) throw UsageError{"--out: give the file to write (.c3d, .trc or .csv)"};
+  if (auto f = devices::FormatFromExtension(a.out); !f.ok()) throw UsageError{f.message()};
+  if (!a.phonemes.empty() && !a.audio.empty()) {
+    throw UsageError{"--audio: goes with --text (where Festival's speech is written)"};
+  }
+  const auto start = std::chrono::steady_clock::now();
+  std::unique_ptr<database::Store> store = OpenExisting(a.db);
+  synth::SynthesisInput input;
+  if (!a.text.empty()) {
+    const std::string wav =
+        a.audio.empty() ? std::filesystem::path(a.out).replace_extension(".wav").string() : a.audio;
+    input = OrFail(synth::InputFromText(a.text, a.emotion, wav));
+  } else {
+    input.phones = OrFail(synth::ReadPhonemeFile(a.phonemes));
+    if (!a.emotions.empty()) input.emotions = OrFail(synth::ReadEmotionFile(a.emotions));
+  }
+  if (!a.constraints.empty()) input.constraints = OrFail(synth::ReadConstraintFile(a.constraints));
+  const auto load_start = std::chrono::steady_clock::now();
+  auto library = OrFail(synth::NodeLibrary::Load(*store));
+  const double load_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - load_start)
+          .count();
+  synth::SynthesisOptions options;
+  options.method = MethodOf(a.method);
+  options.seed = a.seed;
+  options.concat.rate_hz = a.rate;
+  synth::Synthesizer synthesizer(library, options);
+  synth::Synthesis s = OrFail(synthesizer.Synthesize(input));
+  s.timings.load_ms = load_ms;
+  OrFail(synth::WriteSynthesis(a.out, s));
+  for (const std::string& w : s.warnings) std::cerr << "efase: synth: " << w << "\n";
+  if (a.json) {
+    std::cout << synth::SynthesisJson(s, a.out) << "\n";
+    return 0;
+  }
+  int spoken = 0, constrained = 0;
+  for (const auto& c : s.path) {
+    spoken += c.node != 0;
+    constrained += c.constrained;
+  }
+  const double wall =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  char line[512];
+  std::snprintf(
+      line,
+      sizeof line,
+      "synthesized %zu phones (%d with motion nodes, %d constrained; %lld candidates): "
+      "%lld frames at %g Hz, cost %.3f (transition %.3f, observation %.3f, emotion "
+      "%.3f); search %.1f ms, synthesis %.1f ms, database load %.0f ms, all %.0f ms -> %s",
+      s.path.size(),
+      spoken,
+      constrained,
+      static_cast<long long>(s.candidates),
+      static_cast<long long>(s.take.frames()),
+      s.rate_hz,
+      s.cost.total,
+      s.cost.transition,
+      s.cost.observation,
+      s.cost.emotion,
+      s.timings.search_ms,
+      s.timings.total_ms,
+      load_ms,
+      wall,
+      a.out.c_str());
+  std::cout << line << "\n";
+  if (!input.audio_path.empty()) std::cout << "speech: " << input.audio_path << "\n";
+  return 0;
+}
+
+}  // namespace
+
+CommandSpec SynthCommand() {
+  return {
+      "synth",
+      "synthesize facial animation from phonemes or text, emotions and node constraints",
+      "usage: efase synth --db DB --phonemes FILE [--emotions FILE] [--constraints FILE]\n"
+      "                   --out FILE [--json] [--method best|greedy|random] [--rate HZ]\n"
+      "usage: efase synth --db DB --text \"...\" [--emotion E] [--constraints FILE] --out FILE\n"
+      "                   [--audio OUT.wav] [--json]\n"
+      "  FILE formats: phonemes as Festival labels (\"end_time phone\" lines; HTK, TextGrid and\n"
+      "  JSON alignments too), emotions as \"end_time emotion\" lines (neutral, happy, angry,\n"
+      "  sad; default neutral throughout), constraints as \"phone_index node_id\" lines (phone\n"
+      "  indices from 0, pauses counted). --text: Festival speaks the line (into --audio, by\n"
+      "  default beside --out) and gives the phones and their timing. --out: .c3d, .trc or .csv\n"
+      "  (the database's markers, mm, head motion removed). --json: path [{index, phone, node,\n"
+      "  emotion, start, end, ...}], cost {total, transition, observation, emotion, ...},\n"
+      "  timings {search_ms, total_ms, ...}, candidates. --method greedy|random: baselines.\n",
+      [](CLI::App& cmd) -> std::function<int()> {
+        auto a = std::make_shared<SynthArgs>();
+        cmd.add_option("--db", a->db, "the motion database")->required();
+        cmd.add_option("--phonemes", a->phonemes, "phone file (Festival labels, ...)");
+        cmd.add_option("--emotions", a->emotions, "emotion modifiers: end_time emotion lines");
+        cmd.add_option("--constraints", a->constraints, "phone_index node_id lines");
+        cmd.add_option("--text", a->text, "a line for Festival to speak");
+        cmd.add_option("--emotion", a->emotion, "the emotion of --text (default neutral)");
+        cmd.add_option("--out", a->out, "the animation: .c3d, .trc or .csv")->required();
+        cmd.add_option("--audio", a->audio, "with --text: where the speech WAV goes");
+        cmd.add_option("--method", a->method, "best (default), greedy or random");
+        cmd.add_option("--seed", a->seed, "for --method random");
+        cmd.add_option("--rate", a->rate, "output frame rate (default: the database's)");
+        cmd.add_flag("--json", a->json, "print the report as JSON");
+        return [a] { return RunSynth(*a); };
+      }};
+}
+
+}  // namespace efase::app

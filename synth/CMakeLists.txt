@@ -1,0 +1,13 @@
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+efase_add_library(synth
+  SOURCES
+    library.cc
+    costs.cc
+    search.cc
+    input.cc
+    concatenate.cc
+    synthesizer.cc
+    export.cc
+  PUBLIC_DEPS efase::database efase::align efase::devices
+  PRIVATE_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
+)

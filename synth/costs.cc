@@ -1,0 +1,188 @@
+#include "synth/costs.h"
+
+#include <algorithm>
+#include <cmath>
+#include <unordered_map>
+
+#include <Eigen/Core>
+
+#include "align/phone_features.h"
+#include "align/phone_set.h"
+
+namespace efase::synth {
+namespace {
+
+double SquaredDistance(const float* a, const float* b, int n) {
+  double s = 0;
+  for (int i = 0; i < n; ++i) {
+    const double d = double(a[i]) - b[i];
+    s += d * d;
+  }
+  return s;
+}
+
+using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+}  // namespace
+
+Status CostOptions::Check() const {
+  const double weights[] = {
+      smoothing, no_predecessor_cost, position, velocity, context, duration, substitute, emotion};
+  for (double w : weights) {
+    if (!std::isfinite(w) || w < 0) {
+      return Status::Error("cost weights must be finite and not negative");
+    }
+  }
+  return Status::Ok();
+}
+
+bool CostOptions::SameTransitions(const CostOptions& other) const {
+  return smoothing == other.smoothing && no_predecessor_cost == other.no_predecessor_cost &&
+         position == other.position && velocity == other.velocity;
+}
+
+double DirectSmoothingCost(const NodeLibrary& library, int from, int to, const CostOptions& o) {
+  const int pre = library.node(to).predecessor;
+  if (pre < 0) return o.no_predecessor_cost;
+  if (pre == from) return 0;
+  return SquaredDistance(library.signature(from), library.signature(pre), library.signature_size());
+}
+
+double PositionVelocityCost(const NodeLibrary& library, int from, int to, const CostOptions& o) {
+  const int k = library.dims();
+  return o.position * SquaredDistance(library.first(to), library.predicted(from), k) +
+         o.velocity * SquaredDistance(library.first_velocity(to), library.last_velocity(from), k);
+}
+
+double TransitionCost(const NodeLibrary& library, int from, int to, const CostOptions& o) {
+  return o.smoothing * DirectSmoothingCost(library, from, to, o) +
+         PositionVelocityCost(library, from, to, o);
+}
+
+int PhoneIndex(std::string_view phone) {
+  static const std::unordered_map<std::string_view, int> index = [] {
+    std::unordered_map<std::string_view, int> m;
+    const std::vector<std::string>& phones = align::FestivalPhones();
+    for (size_t i = 0; i < phones.size(); ++i) m.emplace(phones[i], static_cast<int>(i));
+    return m;
+  }();
+  auto it = index.find(phone);
+  return it == index.end() ? -1 : it->second;
+}
+
+double PhoneSimilarity(int a, int b) {
+  static const std::vector<std::vector<float>> table = [] {
+    const std::vector<std::string>& phones = align::FestivalPhones();
+    std::vector<std::vector<float>> t(phones.size(), std::vector<float>(phones.size()));
+    for (size_t i = 0; i < phones.size(); ++i) {
+      for (size_t j = 0; j < phones.size(); ++j)
+        t[i][j] = static_cast<float>(align::PhoneSimilarity(phones[i], phones[j]));
+    }
+    return t;
+  }();
+  if (a < 0 || b < 0) return 0;
+  return table[a][b];
+}
+
+double ObservationCost(const Utterance& u,
+                       const MotionNode& node,
+                       bool substitute,
+                       const CostOptions& o) {
+  return ObservationCost(u,
+                         PhoneIndex(u.prev),
+                         PhoneIndex(u.next),
+                         node,
+                         PhoneIndex(node.prev_phone),
+                         PhoneIndex(node.next_phone),
+                         substitute,
+                         o);
+}
+
+double ObservationCost(const Utterance& u,
+                       int u_prev,
+                       int u_next,
+                       const MotionNode& node,
+                       int node_prev,
+                       int node_next,
+                       bool substitute,
+                       const CostOptions& o) {
+  double cost = substitute ? o.substitute : 0.0;
+  cost += o.context *
+          ((1.0 - PhoneSimilarity(u_prev, node_prev)) + (1.0 - PhoneSimilarity(u_next, node_next)));
+  const double target = u.end_s - u.start_s;
+  const double have = node.end_s - node.start_s;
+  if (target > 0 && have > 0) {
+    const double r = std::log(target / have);
+    cost += o.duration * r * r;
+  }
+  return cost;
+}
+
+double EmotionPenalty(const Utterance& u, const MotionNode& node, const CostOptions& o) {
+  return node.emotion == u.emotion ? 0.0 : o.emotion;
+}
+
+void TransitionMatrix(const NodeLibrary& library,
+                      const std::vector<int>& from,
+                      const std::vector<int>& to,
+                      const CostOptions& o,
+                      float* out) {
+  const int s = library.signature_size();
+  const int k = library.dims();
+  const int width = s + 2 * k;
+  const int rows = static_cast<int>(from.size());
+  const int cols = static_cast<int>(to.size());
+  if (rows == 0 || cols == 0) return;
+  const float ws = static_cast<float>(std::sqrt(o.smoothing));
+  const float wp = static_cast<float>(std::sqrt(o.position));
+  const float wv = static_cast<float>(std::sqrt(o.velocity));
+  // Left rows: [ws·sig(a), wp·predicted(a), wv·v_last(a)]; right rows: [ws·sig(pre(b)) or 0,
+  // wp·first(b), wv·v_first(b)].
+  RowMatrix left(rows, width), right(cols, width);
+  Eigen::VectorXf left_all(rows), left_junction(rows), right_norm(cols);
+  for (int r = 0; r < rows; ++r) {
+    const int a = from[r];
+    float* row = left.row(r).data();
+    for (int i = 0; i < s; ++i) row[i] = ws * library.signature(a)[i];
+    for (int i = 0; i < k; ++i) row[s + i] = wp * library.predicted(a)[i];
+    for (int i = 0; i < k; ++i) row[s + k + i] = wv * library.last_velocity(a)[i];
+    left_all[r] = left.row(r).squaredNorm();
+    left_junction[r] = left.row(r).tail(2 * k).squaredNorm();
+  }
+  std::vector<bool> has_pre(cols);
+  for (int c = 0; c < cols; ++c) {
+    const int b = to[c];
+    const int pre = library.node(b).predecessor;
+    has_pre[c] = pre >= 0;
+    float* row = right.row(c).data();
+    for (int i = 0; i < s; ++i) row[i] = pre >= 0 ? ws * library.signature(pre)[i] : 0.0f;
+    for (int i = 0; i < k; ++i) row[s + i] = wp * library.first(b)[i];
+    for (int i = 0; i < k; ++i) row[s + k + i] = wv * library.first_velocity(b)[i];
+    right_norm[c] = right.row(c).squaredNorm();
+  }
+  Eigen::Map<RowMatrix> m(out, rows, cols);
+  m.noalias() = left * right.transpose();
+  const float no_pre = static_cast<float>(o.smoothing * o.no_predecessor_cost);
+  for (int r = 0; r < rows; ++r) {
+    float* row = out + static_cast<size_t>(r) * cols;
+    const float full = left_all[r];
+    const float junction = left_junction[r] + no_pre;
+    for (int c = 0; c < cols; ++c) {
+      const float v = (has_pre[c] ? full : junction) + right_norm[c] - 2.0f * row[c];
+      row[c] = std::max(v, 0.0f);
+    }
+  }
+  // Where `from` holds a node's captured predecessor the smoothing cost is exactly zero.
+  for (int c = 0; c < cols; ++c) {
+    const int pre = library.node(to[c]).predecessor;
+    if (pre < 0) continue;
+    auto it = std::lower_bound(from.begin(), from.end(), pre);
+    if (it != from.end() && *it == pre) {
+      const int r = static_cast<int>(it - from.begin());
+      out[static_cast<size_t>(r) * cols + c] =
+          static_cast<float>(PositionVelocityCost(library, pre, to[c], o));
+    }
+  }
+}
+
+}  // namespace efase::synth

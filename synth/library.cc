@@ -1,0 +1,295 @@
+#include "synth/library.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <set>
+
+#include "base/check.h"
+#include "synth/costs.h"
+
+namespace efase::synth {
+namespace {
+
+// Linear interpolation of a node's trajectory at relative time r, by its frames' relative times.
+void SampleAt(
+    const LibraryNode& n, const std::vector<double>& times, double r, int dims, float* out) {
+  const float* c = n.coefficients;
+  const int frames = static_cast<int>(times.size());
+  if (frames == 1 || r <= times.front()) {
+    std::copy(c, c + dims, out);
+    return;
+  }
+  if (r >= times.back()) {
+    std::copy(
+        c + static_cast<size_t>(frames - 1) * dims, c + static_cast<size_t>(frames) * dims, out);
+    return;
+  }
+  const int k = static_cast<int>(std::upper_bound(times.begin(), times.end(), r) - times.begin());
+  const double w = (r - times[k - 1]) / (times[k] - times[k - 1]);
+  const float* a = c + static_cast<size_t>(k - 1) * dims;
+  const float* b = a + dims;
+  for (int d = 0; d < dims; ++d) out[d] = static_cast<float>(a[d] + w * (b[d] - a[d]));
+}
+
+bool AllFinite(const float* p, size_t count) {
+  for (size_t i = 0; i < count; ++i) {
+    if (!std::isfinite(p[i])) return false;
+  }
+  return true;
+}
+
+const std::vector<int> kNone;
+
+}  // namespace
+
+Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Load(database::Store& store,
+                                                             const LibraryOptions& options) {
+  Result<database::ModelState> model = store.LoadModel();
+  if (!model.ok()) return model.status();
+  if (!model.value().pca || !model.value().pca->basis) {
+    return Status::Error("the motion database has no model yet; run `efase db rebuild` first");
+  }
+  Result<std::optional<devices::MarkerLayout>> layout = store.Layout();
+  if (!layout.ok()) return layout.status();
+  Result<std::vector<database::TakeSummary>> takes = store.ListTakes();
+  if (!takes.ok()) return takes.status();
+  Result<std::vector<MotionNode>> nodes = store.ListNodes();
+  if (!nodes.ok()) return nodes.status();
+
+  std::shared_ptr<NodeLibrary> lib(new NodeLibrary());
+  lib->basis_ = *model.value().pca->basis;
+  lib->dims_ = lib->basis_.dims();
+  lib->layout_ = layout.value().value_or(devices::MarkerLayout{});
+  lib->generation_ = model.value().generation;
+  std::map<std::string, double> rates;
+  for (const database::TakeSummary& t : takes.value()) rates[t.meta.id] = t.meta.rate_hz;
+
+  // Coefficient blocks of the takes the model holds, and the rest frames between their nodes.
+  std::map<std::string, std::vector<const MotionNode*>> by_take;
+  for (const MotionNode& n : nodes.value()) {
+    if (n.origin == database::NodeOrigin::kCapture) by_take[n.take].push_back(&n);
+  }
+  std::map<std::string, int> block_of;
+  std::map<std::string, std::pair<std::vector<double>, int64_t>> rest_sums;
+  const int dims = lib->dims_;
+  for (const database::ModelTake& t : model.value().takes) {
+    if (t.frames == 0) continue;
+    if (t.basis_version != lib->basis_.version) {
+      return Status::Error("take \"" + t.take +
+                           "\": its coefficients are in an older PCA basis than the model's; run "
+                           "`efase db rebuild` first");
+    }
+    Result<std::vector<float>> c = store.LoadCoefficients(t.take);
+    if (!c.ok()) return c.status();
+    if (static_cast<int64_t>(c.value().size()) != t.frames * dims) {
+      return Status::Error("take \"" + t.take + "\": coefficients do not match its frames");
+    }
+    if (lib->rate_hz_ == 0 && rates.count(t.take)) lib->rate_hz_ = rates[t.take];
+    std::vector<bool> covered(t.frames, false);
+    std::string emotion;
+    for (const MotionNode* n : by_take[t.take]) {
+      emotion = n->emotion;
+      for (int64_t f = n->first_frame; f < std::min(t.frames, n->first_frame + n->frames); ++f)
+        covered[f] = true;
+    }
+    auto& [sum, count] = rest_sums[emotion];
+    sum.resize(dims, 0.0);
+    for (int64_t f = 0; f < t.frames; ++f) {
+      const float* row = &c.value()[f * dims];
+      if (covered[f] || !AllFinite(row, dims)) continue;
+      for (int d = 0; d < dims; ++d) sum[d] += row[d];
+      ++count;
+    }
+    block_of[t.take] = static_cast<int>(lib->blocks_.size());
+    lib->blocks_.push_back(std::move(c).value());
+  }
+  std::vector<double> all(dims, 0.0);
+  int64_t all_count = 0;
+  for (const auto& [emotion, sc] : rest_sums) {
+    if (sc.second == 0) continue;
+    std::vector<float> mean(dims);
+    for (int d = 0; d < dims; ++d) {
+      mean[d] = static_cast<float>(sc.first[d] / sc.second);
+      all[d] += sc.first[d];
+    }
+    all_count += sc.second;
+    if (!emotion.empty()) lib->rest_.by_emotion[emotion] = std::move(mean);
+  }
+  lib->rest_.overall.assign(dims, 0.0f);
+  if (all_count > 0) {
+    for (int d = 0; d < dims; ++d) lib->rest_.overall[d] = static_cast<float>(all[d] / all_count);
+  }
+
+  for (const MotionNode& n : nodes.value()) {
+    LibraryNode ln;
+    ln.node = n;
+    if (n.origin == database::NodeOrigin::kCapture) {
+      auto b = block_of.find(n.take);
+      if (b == block_of.end()) continue;  // the model does not hold its take (yet)
+      const std::vector<float>& block = lib->blocks_[b->second];
+      if ((n.first_frame + n.frames) * dims > static_cast<int64_t>(block.size())) continue;
+      ln.coefficients = block.data() + n.first_frame * dims;
+    } else {
+      Result<database::DrawnFrames> drawn = store.LoadDrawnFrames(n.id);
+      if (!drawn.ok()) return drawn.status();
+      if (drawn.value().basis_version != lib->basis_.version ||
+          static_cast<int64_t>(drawn.value().coefficients.size()) != n.frames * dims) {
+        continue;  // not projected into the current basis yet: the next rebuild does it
+      }
+      lib->blocks_.push_back(std::move(drawn.value().coefficients));
+      ln.coefficients = lib->blocks_.back().data();
+    }
+    lib->nodes_.push_back(std::move(ln));
+  }
+  if (lib->rate_hz_ <= 0) lib->rate_hz_ = 120;
+  EFASE_RETURN_IF_ERROR(lib->Finish(options));
+  return std::shared_ptr<const NodeLibrary>(std::move(lib));
+}
+
+Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Build(Source source,
+                                                              const LibraryOptions& options) {
+  if (source.nodes.size() != source.coefficients.size()) {
+    return Status::Error("a library source needs coefficients for every node");
+  }
+  if (source.rate_hz <= 0) return Status::Error("a library source needs a positive rate");
+  std::shared_ptr<NodeLibrary> lib(new NodeLibrary());
+  lib->basis_ = std::move(source.basis);
+  lib->dims_ = lib->basis_.dims();
+  lib->layout_ = std::move(source.layout);
+  lib->rate_hz_ = source.rate_hz;
+  lib->rest_ = std::move(source.rest);
+  if (lib->rest_.overall.empty()) lib->rest_.overall.assign(lib->dims_, 0.0f);
+  lib->blocks_ = std::move(source.coefficients);
+  for (size_t i = 0; i < source.nodes.size(); ++i) {
+    const MotionNode& n = source.nodes[i];
+    if (static_cast<int64_t>(lib->blocks_[i].size()) != n.frames * lib->dims_ || n.frames < 1) {
+      return Status::Error("node " + std::to_string(n.id) + ": coefficients do not match " +
+                           std::to_string(n.frames) + " frames of " + std::to_string(lib->dims_) +
+                           " dimensions");
+    }
+    LibraryNode ln;
+    ln.node = n;
+    ln.coefficients = lib->blocks_[i].data();
+    lib->nodes_.push_back(std::move(ln));
+  }
+  EFASE_RETURN_IF_ERROR(lib->Finish(options));
+  return std::shared_ptr<const NodeLibrary>(std::move(lib));
+}
+
+Status NodeLibrary::Finish(const LibraryOptions& options) {
+  if (options.signature_samples < 1) return Status::Error("signature_samples must be at least 1");
+  if (dims_ < 1) return Status::Error("the PCA basis has no dimensions");
+  samples_ = options.signature_samples;
+  stride_ = static_cast<size_t>(samples_ * dims_ + 5 * dims_);
+  const std::set<std::string> excluded(options.exclude_sentences.begin(),
+                                       options.exclude_sentences.end());
+  std::sort(nodes_.begin(), nodes_.end(), [](const LibraryNode& a, const LibraryNode& b) {
+    return a.node.id < b.node.id;
+  });
+  slots_.clear();
+  for (int s = 0; s < size(); ++s) {
+    if (!slots_.emplace(nodes_[s].node.id, s).second) {
+      return Status::Error("node id " + std::to_string(nodes_[s].node.id) + " appears twice");
+    }
+  }
+  // Scales: σ² is the variance the basis keeps; σ_v² the mean squared frame velocity.
+  double variance = 0;
+  for (int d = 0; d < dims_ && d < basis_.eigenvalues.size(); ++d)
+    variance += basis_.eigenvalues[d];
+  double velocity = 0;
+  int64_t steps = 0;
+  for (LibraryNode& n : nodes_) {
+    const size_t values = static_cast<size_t>(n.node.frames) * dims_;
+    const bool finite = AllFinite(n.coefficients, values);
+    n.candidate = !n.node.deleted && finite && !excluded.count(n.node.sentence);
+    if (!finite) continue;
+    for (int64_t f = 1; f < n.node.frames; ++f) {
+      const float* a = n.coefficients + (f - 1) * dims_;
+      for (int d = 0; d < dims_; ++d) {
+        const double v = (a[dims_ + d] - a[d]) * rate_hz_;
+        velocity += v * v;
+      }
+      ++steps;
+    }
+  }
+  if (!(variance > 0)) {
+    // A basis without eigenvalues (a library built by hand): the coefficients' own spread.
+    double sum = 0;
+    int64_t count = 0;
+    for (const LibraryNode& n : nodes_) {
+      for (int64_t i = 0; i < n.node.frames * dims_; ++i) {
+        if (std::isfinite(n.coefficients[i])) sum += double(n.coefficients[i]) * n.coefficients[i];
+      }
+      count += n.node.frames;
+    }
+    variance = count > 0 && sum > 0 ? sum / count : 1.0;
+  }
+  variance_ = variance;
+  velocity_variance_ = steps > 0 && velocity > 0 ? velocity / steps : variance * rate_hz_;
+
+  features_.assign(stride_ * nodes_.size(), 0.0f);
+  by_phone_.clear();
+  candidate_count_ = 0;
+  const float sig_scale = static_cast<float>(1.0 / std::sqrt(samples_ * variance_));
+  const float pos_scale = static_cast<float>(1.0 / std::sqrt(variance_));
+  const float vel_scale = static_cast<float>(1.0 / std::sqrt(velocity_variance_));
+  std::vector<double> times;
+  for (int s = 0; s < size(); ++s) {
+    LibraryNode& n = nodes_[s];
+    auto pred = n.node.pred != 0 ? slots_.find(n.node.pred) : slots_.end();
+    n.predecessor = pred != slots_.end() ? pred->second : -1;
+    n.prev_phone = PhoneIndex(n.node.prev_phone);
+    n.next_phone = PhoneIndex(n.node.next_phone);
+    if (n.candidate) {
+      by_phone_[n.node.phone].push_back(s);
+      ++candidate_count_;
+    }
+    if (!AllFinite(n.coefficients, static_cast<size_t>(n.node.frames) * dims_)) continue;
+    times.resize(n.node.frames);
+    for (int64_t j = 0; j < n.node.frames; ++j)
+      times[j] = database::RelativeTime(n.node, j, rate_hz_);
+    float* sig = &features_[Offset(s)];
+    for (int k = 0; k < samples_; ++k) {
+      SampleAt(n, times, (k + 0.5) / samples_, dims_, sig + k * dims_);
+    }
+    for (int i = 0; i < samples_ * dims_; ++i) sig[i] *= sig_scale;
+    const int64_t f = n.node.frames;
+    const float* c = n.coefficients;
+    const float* c_last = c + (f - 1) * dims_;
+    float* first = sig + samples_ * dims_;
+    float* last = first + dims_;
+    float* predicted = last + dims_;
+    float* v_first = predicted + dims_;
+    float* v_last = v_first + dims_;
+    const float* c_before_last = f > 1 ? c_last - dims_ : c_last;
+    const float* c_second = f > 1 ? c + dims_ : c;
+    for (int d = 0; d < dims_; ++d) {
+      first[d] = c[d] * pos_scale;
+      last[d] = c_last[d] * pos_scale;
+      predicted[d] = (2.0f * c_last[d] - c_before_last[d]) * pos_scale;
+      v_first[d] = static_cast<float>((c_second[d] - c[d]) * rate_hz_) * vel_scale;
+      v_last[d] = static_cast<float>((c_last[d] - c_before_last[d]) * rate_hz_) * vel_scale;
+    }
+  }
+  return Status::Ok();
+}
+
+int NodeLibrary::SlotOf(int64_t id) const {
+  auto it = slots_.find(id);
+  return it == slots_.end() ? -1 : it->second;
+}
+
+const std::vector<int>& NodeLibrary::Candidates(std::string_view phone) const {
+  auto it = by_phone_.find(std::string(phone));
+  return it == by_phone_.end() ? kNone : it->second;
+}
+
+std::vector<std::string> NodeLibrary::Phones() const {
+  std::vector<std::string> phones;
+  for (const auto& [phone, slots] : by_phone_) phones.push_back(phone);
+  std::sort(phones.begin(), phones.end());
+  return phones;
+}
+
+}  // namespace efase::synth

@@ -1,0 +1,136 @@
+#pragma once
+
+// The motion database as synthesis reads it (paper section 6): every motion node with its
+// frames' PCA coefficients, and what the costs need of each node, computed once at load:
+//
+//   signature: the node's coefficient trajectory sampled at `signature_samples` evenly spaced
+//              relative times ((s + ½) / S, linear interpolation between the node's frames by
+//              their relative times), so nodes of any duration compare sample by sample. It is
+//              stored scaled by 1 / √(S · σ²), σ² the total variance the basis keeps, so that
+//              |sig(a) − sig(b)|² is the mean squared distance of the two trajectories in units
+//              of the database's own spread (two unrelated frames are about 2 apart);
+//   junction:  the first and last frame, the frame the last one's velocity predicts next
+//              (last + velocity / rate), scaled by 1/σ, and the velocity at either end
+//              (coefficients per second, from the node's first and last two frames), scaled by
+//              1/σ_v (σ_v² the mean squared velocity of every node frame).
+//
+// Deleted nodes are kept (a kept node's captured predecessor may be one, and the direct
+// smoothing cost compares against it) but are never candidates.
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <unordered_map>
+#include <vector>
+
+#include "base/frame_buffer.h"
+#include "base/status.h"
+#include "database/motion_nodes.h"
+#include "database/pca.h"
+#include "database/store.h"
+#include "devices/take.h"
+
+namespace efase::synth {
+
+using database::MotionNode;
+using database::PcaBasis;
+
+struct LibraryOptions {
+  // Nodes of these sentences (sentence ids) are left out (evaluation on held-out sentences).
+  std::vector<std::string> exclude_sentences;
+  int signature_samples = 5;  // S, ≥ 1
+};
+
+// One node with its frames and features. Indices into NodeLibrary's arrays are "slots".
+struct LibraryNode {
+  MotionNode node;
+  const float* coefficients = nullptr;   // frames × dims, the node's frames in order
+  int predecessor = -1;                  // slot of node.pred, −1 when none (or left out)
+  int prev_phone = -1, next_phone = -1;  // the context as phone indices (synth/costs.h)
+  bool candidate = false;                // not deleted, not left out
+};
+
+// The frames of a take's pauses (frames no node covers), averaged per emotion: where a
+// synthesized pause rests.
+struct RestPoses {
+  std::unordered_map<std::string, std::vector<float>> by_emotion;  // emotion → dims
+  std::vector<float> overall;                                      // dims
+};
+
+class NodeLibrary {
+ public:
+  // Reads the model from the store: the PCA basis, every node, the coefficients of every take
+  // the model holds and of drawn nodes. Errors: no model yet (rebuild first), a take whose
+  // coefficients are in an older basis than the model's (rebuild first), a store error.
+  static Result<std::shared_ptr<const NodeLibrary>> Load(database::Store& store,
+                                                         const LibraryOptions& options = {});
+
+  // A library from nodes in memory (tests, drawn databases): node i's frames are the `frames`
+  // rows of `coefficients[i]`. Node ids must be unique and pred ids refer to ids in `nodes`.
+  struct Source {
+    PcaBasis basis;
+    devices::MarkerLayout layout;
+    double rate_hz = 120;
+    std::vector<MotionNode> nodes;
+    std::vector<std::vector<float>> coefficients;  // per node: frames × dims
+    RestPoses rest;                                // empty: the basis mean (zero coefficients)
+  };
+  static Result<std::shared_ptr<const NodeLibrary>> Build(Source source,
+                                                          const LibraryOptions& options = {});
+
+  int dims() const { return dims_; }
+  int signature_samples() const { return samples_; }
+  int signature_size() const { return samples_ * dims_; }
+  double rate_hz() const { return rate_hz_; }
+  const PcaBasis& basis() const { return basis_; }
+  const devices::MarkerLayout& layout() const { return layout_; }
+  int64_t generation() const { return generation_; }  // the model generation it was read from
+  const RestPoses& rest() const { return rest_; }
+  // σ² and σ_v² of the header comment.
+  double variance() const { return variance_; }
+  double velocity_variance() const { return velocity_variance_; }
+
+  int size() const { return static_cast<int>(nodes_.size()); }
+  const LibraryNode& node(int slot) const { return nodes_[slot]; }
+  // The slot of a node id, −1 when the library does not have it.
+  int SlotOf(int64_t id) const;
+  // Candidate slots (not deleted, not left out) of a phone, by node id; empty when none.
+  const std::vector<int>& Candidates(std::string_view phone) const;
+  // Phones with at least one candidate, sorted.
+  std::vector<std::string> Phones() const;
+  int candidates() const { return candidate_count_; }
+
+  // Features, scaled as the header says: signature (S · dims), first and last frame, predicted
+  // next frame, first and last velocity (dims each).
+  const float* signature(int slot) const { return &features_[Offset(slot)]; }
+  const float* first(int slot) const { return signature(slot) + signature_size(); }
+  const float* last(int slot) const { return first(slot) + dims_; }
+  const float* predicted(int slot) const { return last(slot) + dims_; }
+  const float* first_velocity(int slot) const { return predicted(slot) + dims_; }
+  const float* last_velocity(int slot) const { return first_velocity(slot) + dims_; }
+
+ private:
+  NodeLibrary() = default;
+  Status Finish(const LibraryOptions& options);
+  size_t Offset(int slot) const { return static_cast<size_t>(slot) * stride_; }
+
+  int dims_ = 0;
+  int samples_ = 0;
+  size_t stride_ = 0;
+  double rate_hz_ = 0;
+  double variance_ = 1;
+  double velocity_variance_ = 1;
+  int64_t generation_ = 0;
+  int candidate_count_ = 0;
+  PcaBasis basis_;
+  devices::MarkerLayout layout_;
+  RestPoses rest_;
+  std::vector<LibraryNode> nodes_;
+  std::vector<std::vector<float>> blocks_;  // coefficient storage the nodes point into
+  std::unordered_map<int64_t, int> slots_;
+  std::unordered_map<std::string, std::vector<int>> by_phone_;
+  FloatBuffer features_;
+};
+
+}  // namespace efase::synth

@@ -1,0 +1,175 @@
+#include "synth/synthesizer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace efase::synth {
+namespace {
+
+double MillisecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
+}
+
+}  // namespace
+
+Synthesizer::Synthesizer(std::shared_ptr<const NodeLibrary> library,
+                         const SynthesisOptions& options)
+    : library_(std::move(library)), options_(options), cache_(library_, options.costs) {}
+
+void Synthesizer::SetOptions(const SynthesisOptions& options) {
+  options_ = options;
+  cache_.SetOptions(options.costs);
+}
+
+Result<std::pair<Plan, Path>> Synthesizer::Search(const SynthesisInput& input,
+                                                  SynthesisTimings* timings) {
+  const auto start = std::chrono::steady_clock::now();
+  Result<PlanInput> plan_input = ToPlanInput(input);
+  if (!plan_input.ok()) return plan_input.status();
+  Result<Plan> plan = MakePlan(library_, plan_input.value(), options_.costs);
+  if (!plan.ok()) return plan.status();
+  const auto planned = std::chrono::steady_clock::now();
+  const int computed = cache_.Prepare(plan.value(), options_.threads);
+  const double matrices_ms = MillisecondsSince(planned);
+  Path path;
+  switch (options_.method) {
+    case SearchMethod::kBest:
+      path = SearchBest(plan.value(), cache_, options_.costs);
+      break;
+    case SearchMethod::kGreedy:
+      path = SearchGreedy(plan.value(), cache_, options_.costs);
+      break;
+    case SearchMethod::kRandom:
+      path = ChooseRandom(plan.value(), options_.seed, options_.costs);
+      break;
+  }
+  if (timings != nullptr) {
+    timings->plan_ms = std::chrono::duration<double, std::milli>(planned - start).count();
+    timings->matrices_ms = computed > 0 ? matrices_ms : 0.0;
+    timings->matrices_computed = computed;
+    timings->search_ms = MillisecondsSince(planned);
+  }
+  return std::make_pair(std::move(plan).value(), std::move(path));
+}
+
+Result<Synthesis> Synthesizer::Synthesize(const SynthesisInput& input) {
+  const auto start = std::chrono::steady_clock::now();
+  Synthesis out;
+  Result<std::pair<Plan, Path>> searched = Search(input, &out.timings);
+  if (!searched.ok()) return searched.status();
+  const Plan& plan = searched.value().first;
+  const Path& path = searched.value().second;
+  const auto concat_start = std::chrono::steady_clock::now();
+  out.cost = path.cost;
+  out.candidates = plan.candidates();
+  out.warnings = plan.warnings;
+  out.rate_hz = options_.concat.rate_hz > 0 ? options_.concat.rate_hz : library_->rate_hz();
+
+  Result<std::vector<std::string>> emotions = PhoneEmotions(input);
+  if (!emotions.ok()) return emotions.status();
+  std::vector<Piece> pieces;
+  size_t t = 0;
+  for (size_t i = 0; i < input.phones.size(); ++i) {
+    const align::Interval& p = input.phones[i];
+    ChosenNode c;
+    c.index = static_cast<int>(i);
+    c.phone = p.label;
+    c.start_s = p.start;
+    c.end_s = p.end;
+    c.target_emotion = emotions.value()[i];
+    Piece piece{p.start, p.end, -1, c.target_emotion};
+    if (t < plan.steps.size() && plan.steps[t].index == c.index) {
+      const PlanStep& s = plan.steps[t];
+      const int slot = plan.set(static_cast<int>(t)).slots[path.choice[t]];
+      const MotionNode& n = library_->node(slot).node;
+      c.node = n.id;
+      c.node_phone = n.phone;
+      c.emotion = n.emotion;
+      c.take = n.take;
+      c.first_frame = n.first_frame;
+      c.frames = n.frames;
+      c.constrained = s.constrained >= 0;
+      c.observation = s.observation[path.choice[t]];
+      c.emotion_cost = s.emotion[path.choice[t]];
+      if (t > 0 && !s.starts_segment) {
+        const int prev = plan.set(static_cast<int>(t) - 1).slots[path.choice[t - 1]];
+        c.transition = TransitionCost(*library_, prev, slot, options_.costs);
+      }
+      piece.slot = slot;
+      ++t;
+    }
+    out.path.push_back(std::move(c));
+    pieces.push_back(piece);
+  }
+  ConcatOptions concat = options_.concat;
+  concat.rate_hz = out.rate_hz;
+  out.coefficients = Concatenate(*library_, pieces, concat);
+  out.take = ToTake(*library_, out.coefficients, out.rate_hz);
+  out.take.meta.text = input.text;
+  if (!input.emotions.empty() &&
+      std::all_of(input.emotions.begin(), input.emotions.end(), [&](const align::Interval& e) {
+        return e.label == input.emotions[0].label;
+      })) {
+    Result<devices::Emotion> e = devices::ParseEmotion(input.emotions[0].label);
+    if (e.ok()) out.take.meta.emotion = e.value();
+  }
+  out.take.meta.id = "synthesized";
+  out.timings.concat_ms = MillisecondsSince(concat_start);
+  out.timings.total_ms = MillisecondsSince(start);
+  return out;
+}
+
+Result<Recommendations> Synthesizer::Recommend(const SynthesisInput& input,
+                                               int index,
+                                               double relative_time) {
+  SynthesisTimings timings;
+  Result<std::pair<Plan, Path>> searched = Search(input, &timings);
+  if (!searched.ok()) return searched.status();
+  const Plan& plan = searched.value().first;
+  const Path& path = searched.value().second;
+  int step = -1;
+  for (size_t t = 0; t < plan.steps.size(); ++t) {
+    if (plan.steps[t].index == index) step = static_cast<int>(t);
+  }
+  if (step < 0) {
+    return Status::Error("phone " + std::to_string(index) +
+                         " is not a phone of the input that has motion nodes (a pause, or out "
+                         "of range)");
+  }
+  const double r = std::clamp(relative_time, 0.0, 1.0);
+  const std::vector<double> costs = MinMarginals(plan, cache_, step);
+  const PlanStep& s = plan.steps[step];
+  const CandidateSet& set = plan.set(step);
+  Recommendations out;
+  out.index = index;
+  out.phone = s.utterance.phone;
+  out.relative_time = r;
+  out.best_cost = *std::min_element(costs.begin(), costs.end());
+  for (size_t j = 0; j < set.slots.size(); ++j) {
+    const MotionNode& n = library_->node(set.slots[j]).node;
+    Recommendation rec;
+    rec.node = n.id;
+    rec.cost = costs[j];
+    rec.context_correct = n.prev_phone == s.utterance.prev && n.next_phone == s.utterance.next;
+    double best = 2.0;
+    for (int64_t f = 0; f < n.frames; ++f) {
+      const double d = std::abs(database::RelativeTime(n, f, library_->rate_hz()) - r);
+      if (d < best) {
+        best = d;
+        rec.time_correct_frame = static_cast<int>(f);
+      }
+    }
+    rec.emotion = n.emotion;
+    rec.chosen = static_cast<int>(j) == path.choice[step];
+    out.nodes.push_back(std::move(rec));
+  }
+  std::stable_sort(
+      out.nodes.begin(), out.nodes.end(), [](const Recommendation& a, const Recommendation& b) {
+        return a.cost < b.cost;
+      });
+  return out;
+}
+
+}  // namespace efase::synth

@@ -1,0 +1,116 @@
+#pragma once
+
+// The animator's engine: input → plan → search → concatenation → markers, with the transition
+// matrices kept between calls so that synthesizing again with other emotions or constraints
+// only searches again; and the recommendations of paper section 6.1 for a phone utterance.
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "base/status.h"
+#include "devices/take.h"
+#include "synth/concatenate.h"
+#include "synth/costs.h"
+#include "synth/input.h"
+#include "synth/library.h"
+#include "synth/search.h"
+
+namespace efase::synth {
+
+enum class SearchMethod {
+  kBest,    // the constrained dynamic programming (eq. 2–10)
+  kGreedy,  // the best next node only (a baseline)
+  kRandom,  // any node of the phone (a baseline)
+};
+
+struct SynthesisOptions {
+  CostOptions costs;
+  ConcatOptions concat;
+  SearchMethod method = SearchMethod::kBest;
+  uint64_t seed = 1;  // kRandom
+  int threads = 0;    // for the transition matrices; 0: the machine's cores
+};
+
+// One phone of the result.
+struct ChosenNode {
+  int index = 0;  // input phone index (pauses counted)
+  std::string phone;
+  double start_s = 0, end_s = 0;
+  std::string target_emotion;
+  int64_t node = 0;        // the node chosen (0 for a pause)
+  std::string node_phone;  // its phone (another one for a substitute)
+  std::string emotion;     // its emotion
+  std::string take;        // where it was captured ("" for drawn)
+  int64_t first_frame = 0;
+  int64_t frames = 0;
+  bool constrained = false;
+  double observation = 0, emotion_cost = 0, transition = 0;  // transition: into this node
+};
+
+struct SynthesisTimings {
+  double load_ms = 0;  // reading the database (set by whoever loaded it; 0 when it was loaded)
+  double plan_ms = 0;
+  double matrices_ms = 0;  // transition matrices computed (0 when all were cached)
+  double search_ms = 0;    // matrices + dynamic programming
+  double concat_ms = 0;    // concatenation and markers
+  double total_ms = 0;
+  int matrices_computed = 0;
+};
+
+struct Synthesis {
+  std::vector<ChosenNode> path;  // every input phone, pauses included
+  PathCost cost;
+  int64_t candidates = 0;
+  std::vector<std::string> warnings;
+  SynthesisTimings timings;
+  double rate_hz = 0;
+  std::vector<float> coefficients;  // frames × dims
+  devices::Take take;               // the markers (database layout, mm, head frame)
+};
+
+// A candidate node of one utterance as the preview shows it (section 6.1).
+struct Recommendation {
+  int64_t node = 0;
+  double cost = 0;               // the best complete path through it
+  bool context_correct = false;  // same triphone context as the utterance
+  int time_correct_frame = 0;    // its frame nearest the relative time (0-based in the node)
+  std::string emotion;
+  bool chosen = false;  // on the current best path
+};
+
+struct Recommendations {
+  int index = 0;
+  std::string phone;
+  double relative_time = 0;
+  std::vector<Recommendation> nodes;  // every candidate, cheapest first
+  double best_cost = 0;
+};
+
+class Synthesizer {
+ public:
+  explicit Synthesizer(std::shared_ptr<const NodeLibrary> library,
+                       const SynthesisOptions& options = {});
+
+  void SetOptions(const SynthesisOptions& options);
+  const SynthesisOptions& options() const { return options_; }
+  const NodeLibrary& library() const { return *library_; }
+
+  // Errors: bad input (input.h, search.h), with a message that names it.
+  Result<Synthesis> Synthesize(const SynthesisInput& input);
+  // The path only (no concatenation): for baselines and tests.
+  Result<std::pair<Plan, Path>> Search(const SynthesisInput& input, SynthesisTimings* timings);
+  // The recommendations for input phone `index` at relative time `relative_time` ∈ [0, 1].
+  // Errors: the input's, an index that is not an utterance.
+  Result<Recommendations> Recommend(const SynthesisInput& input, int index, double relative_time);
+
+  const TransitionCache& cache() const { return cache_; }
+
+ private:
+  std::shared_ptr<const NodeLibrary> library_;
+  SynthesisOptions options_;
+  TransitionCache cache_;
+};
+
+}  // namespace efase::synth

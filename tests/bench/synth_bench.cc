@@ -1,0 +1,181 @@
+// Synthesis speed on a motion database of the paper's size (225 sentences × 4 emotions, as
+// scripts/bench-synth builds it), for the four phrases of the paper's Table 2:
+//   cold         a new synthesizer for every iteration: no transition matrix computed yet
+//                (the database is loaded once, outside the timing: BM_LoadDatabase times it);
+//   emotions     synthesized again with other emotion modifiers (matrices cached);
+//   constraint   synthesized again with a new motion-node constraint;
+//   recommend    the min-marginal costs of every candidate of one utterance.
+// The database is EFASE_SYNTH_BENCH_DB (default build/bench-rebuild/stage.sqlite).
+
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+
+#include "align/speech.h"
+#include "database/store.h"
+#include "synth/synthesizer.h"
+
+namespace {
+
+using namespace efase;
+
+const char* kPhrases[] = {
+    "I know you meant it",
+    "And so you just abandoned them?",
+    "Please go on, because Jeff's father has no idea",
+    "It is a fact that long words are difficult to articulate unless you concentrate",
+};
+
+struct Fixture {
+  std::unique_ptr<database::Store> store;
+  std::shared_ptr<const synth::NodeLibrary> library;
+  std::vector<synth::SynthesisInput> inputs;
+  std::string error;
+};
+
+std::string DatabasePath() {
+  const char* env = std::getenv("EFASE_SYNTH_BENCH_DB");
+  return env != nullptr ? env : "build/bench-rebuild/stage.sqlite";
+}
+
+Fixture& Get() {
+  static Fixture f = [] {
+    Fixture f;
+    const std::string path = DatabasePath();
+    if (!std::filesystem::exists(path)) {
+      f.error = path + ": no database (run scripts/bench-synth, or set EFASE_SYNTH_BENCH_DB)";
+      return f;
+    }
+    auto store = database::Store::Open(path);
+    if (!store.ok()) {
+      f.error = store.message();
+      return f;
+    }
+    f.store = std::move(store).value();
+    auto library = synth::NodeLibrary::Load(*f.store);
+    if (!library.ok()) {
+      f.error = library.message();
+      return f;
+    }
+    f.library = library.value();
+    const auto dir = std::filesystem::temp_directory_path() / "efase_synth_bench";
+    std::filesystem::create_directories(dir);
+    for (size_t i = 0; i < std::size(kPhrases); ++i) {
+      auto speech = align::Speak(kPhrases[i], (dir / (std::to_string(i) + ".wav")).string());
+      if (!speech.ok()) {
+        f.error = speech.message();
+        return f;
+      }
+      synth::SynthesisInput in;
+      in.text = kPhrases[i];
+      in.phones = speech.value().phones;
+      in.emotions = {{"neutral", 0, in.phones.back().end}};
+      f.inputs.push_back(std::move(in));
+    }
+    return f;
+  }();
+  return f;
+}
+
+bool Ready(benchmark::State& state) {
+  if (!Get().error.empty()) {
+    state.SkipWithError(Get().error.c_str());
+    return false;
+  }
+  return true;
+}
+
+void Label(benchmark::State& state, const synth::Synthesis& s, const synth::SynthesisInput& in) {
+  state.counters["phones"] = static_cast<double>(in.phones.size());
+  state.counters["candidates"] = static_cast<double>(s.candidates);
+  state.SetLabel(in.text);
+}
+
+void BM_Cold(benchmark::State& state) {
+  if (!Ready(state)) return;
+  const synth::SynthesisInput& in = Get().inputs[state.range(0)];
+  synth::Synthesis s;
+  for (auto _ : state) {
+    synth::Synthesizer synthesizer(Get().library);
+    s = synthesizer.Synthesize(in).value();
+    benchmark::DoNotOptimize(s.coefficients.data());
+  }
+  state.counters["matrices_ms"] = s.timings.matrices_ms;
+  Label(state, s, in);
+}
+
+// Emotion intervals alternate between two splits of the phrase.
+void BM_WarmEmotions(benchmark::State& state) {
+  if (!Ready(state)) return;
+  synth::SynthesisInput in = Get().inputs[state.range(0)];
+  synth::Synthesizer synthesizer(Get().library);
+  synth::Synthesis s = synthesizer.Synthesize(in).value();
+  const double end = in.phones.back().end;
+  int k = 0;
+  for (auto _ : state) {
+    const char* a = (k & 1) ? "angry" : "sad";
+    const char* b = (k & 1) ? "happy" : "neutral";
+    in.emotions = {{a, 0, end * (0.3 + 0.1 * (k % 4))}, {b, end * (0.3 + 0.1 * (k % 4)), end}};
+    ++k;
+    s = synthesizer.Synthesize(in).value();
+    benchmark::DoNotOptimize(s.coefficients.data());
+  }
+  state.counters["matrices_computed"] = s.timings.matrices_computed;
+  Label(state, s, in);
+}
+
+// A constraint on the middle utterance, another candidate node every iteration.
+void BM_WarmConstraint(benchmark::State& state) {
+  if (!Ready(state)) return;
+  synth::SynthesisInput in = Get().inputs[state.range(0)];
+  synth::Synthesizer synthesizer(Get().library);
+  synth::Synthesis s = synthesizer.Synthesize(in).value();
+  int index = static_cast<int>(in.phones.size()) / 2;
+  while (in.phones[index].label == "pau") ++index;
+  const std::vector<int>& candidates = Get().library->Candidates(in.phones[index].label);
+  size_t k = 0;
+  for (auto _ : state) {
+    in.constraints = {{index, Get().library->node(candidates[k++ % candidates.size()]).node.id}};
+    s = synthesizer.Synthesize(in).value();
+    benchmark::DoNotOptimize(s.coefficients.data());
+  }
+  state.counters["matrices_computed"] = s.timings.matrices_computed;
+  Label(state, s, in);
+}
+
+void BM_Recommend(benchmark::State& state) {
+  if (!Ready(state)) return;
+  const synth::SynthesisInput& in = Get().inputs[state.range(0)];
+  synth::Synthesizer synthesizer(Get().library);
+  synth::Synthesis s = synthesizer.Synthesize(in).value();
+  int index = static_cast<int>(in.phones.size()) / 2;
+  while (in.phones[index].label == "pau") ++index;
+  for (auto _ : state) {
+    auto r = synthesizer.Recommend(in, index, 0.5).value();
+    benchmark::DoNotOptimize(r.nodes.data());
+  }
+  Label(state, s, in);
+}
+
+void BM_LoadDatabase(benchmark::State& state) {
+  if (!Ready(state)) return;
+  for (auto _ : state) {
+    auto library = synth::NodeLibrary::Load(*Get().store).value();
+    benchmark::DoNotOptimize(library.get());
+    state.counters["nodes"] = library->size();
+  }
+}
+
+BENCHMARK(BM_LoadDatabase)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_Cold)->DenseRange(0, 3)->Unit(benchmark::kMillisecond)->MinTime(1.0);
+BENCHMARK(BM_WarmEmotions)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_WarmConstraint)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Recommend)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();

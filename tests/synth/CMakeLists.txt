@@ -1,0 +1,6 @@
+efase_add_test(synth
+  SOURCES
+    small_library.cc
+    search_test.cc
+  DEPS efase::synth efase_test_model
+)

@@ -1,0 +1,231 @@
+#include "synth/search.h"
+
+#include <cmath>
+#include <functional>
+#include <limits>
+
+#include <gtest/gtest.h>
+
+#include "synth/input.h"
+
+#include "tests/synth/small_library.h"
+
+namespace efase::synth {
+namespace {
+
+// An input of phones with 0.08 s each (pauses 0.1 s) and emotion intervals.
+SynthesisInput Phrase(const std::vector<std::string>& phones,
+                      std::vector<align::Interval> emotions = {}) {
+  SynthesisInput in;
+  double t = 0;
+  for (const std::string& p : phones) {
+    const double d = p == "pau" ? 0.1 : 0.06 + 0.01 * (in.phones.size() % 4);
+    in.phones.push_back({p, t, t + d});
+    t += d;
+  }
+  in.emotions = std::move(emotions);
+  return in;
+}
+
+Plan PlanOf(std::shared_ptr<const NodeLibrary> lib,
+            const SynthesisInput& in,
+            const CostOptions& o = {}) {
+  auto pi = ToPlanInput(in);
+  EXPECT_TRUE(pi.ok()) << pi.message();
+  auto plan = MakePlan(lib, pi.value(), o);
+  EXPECT_TRUE(plan.ok()) << plan.message();
+  return std::move(plan).value();
+}
+
+// Every path of the plan (constrained steps fixed, except `free_step`'s), by the scalar costs.
+struct Enumerated {
+  double best = std::numeric_limits<double>::infinity();
+  std::vector<int> best_choice;
+  std::vector<std::vector<double>> through;  // per step, per candidate: best path through it
+};
+
+Enumerated Enumerate(const Plan& plan, const CostOptions& o, int free_step = -1) {
+  Enumerated e;
+  const size_t steps = plan.steps.size();
+  e.through.resize(steps);
+  for (size_t t = 0; t < steps; ++t)
+    e.through[t].assign(plan.set(t).slots.size(), std::numeric_limits<double>::infinity());
+  std::vector<int> choice(steps, 0);
+  std::function<void(size_t)> go = [&](size_t t) {
+    if (t == steps) {
+      const double c = CostOf(plan, choice, o).total;
+      if (c < e.best) {
+        e.best = c;
+        e.best_choice = choice;
+      }
+      for (size_t s = 0; s < steps; ++s)
+        e.through[s][choice[s]] = std::min(e.through[s][choice[s]], c);
+      return;
+    }
+    const PlanStep& s = plan.steps[t];
+    for (int j = 0; j < static_cast<int>(plan.set(t).slots.size()); ++j) {
+      if (s.constrained >= 0 && j != s.constrained && static_cast<int>(t) != free_step) continue;
+      choice[t] = j;
+      go(t + 1);
+    }
+  };
+  go(0);
+  return e;
+}
+
+TEST(SearchTest, MatchesBruteForceOnSmallDatabases) {
+  for (uint64_t seed = 1; seed <= 12; ++seed) {
+    SmallLibrarySpec spec;
+    spec.seed = seed;
+    spec.dims = 1 + static_cast<int>(seed % 3);
+    auto lib = SmallLibrary(spec);
+    const SynthesisInput in = Phrase({"pau", "ay", "n", "ow", "m", "pau", "n", "ay", "m", "pau"},
+                                     {{"happy", 0, 0.3}, {"sad", 0.3, 2.0}});
+    CostOptions o;
+    o.velocity = 0.3;
+    const Plan plan = PlanOf(lib, in, o);
+    ASSERT_EQ(plan.steps.size(), 7u);
+    TransitionCache cache(lib, o);
+    EXPECT_EQ(cache.Prepare(plan), 5);  // ay|n n|ow ow|m n|ay ay|m
+    const Path best = SearchBest(plan, cache, o);
+    const Enumerated all = Enumerate(plan, o);
+    EXPECT_NEAR(best.cost.total, all.best, 1e-4 * (1 + all.best)) << "seed " << seed;
+    EXPECT_NEAR(CostOf(plan, all.best_choice, o).total, best.cost.total, 1e-4 * (1 + all.best));
+    const Path greedy = SearchGreedy(plan, cache, o);
+    EXPECT_GE(greedy.cost.total, best.cost.total - 1e-6);
+    for (size_t t = 0; t < plan.steps.size(); ++t) {
+      const std::vector<double> m = MinMarginals(plan, cache, static_cast<int>(t));
+      ASSERT_EQ(m.size(), all.through[t].size());
+      for (size_t j = 0; j < m.size(); ++j)
+        EXPECT_NEAR(m[j], all.through[t][j], 1e-4 * (1 + all.through[t][j])) << t << " " << j;
+    }
+  }
+}
+
+TEST(SearchTest, ConstraintsHoldAndMarginalsIgnoreTheirOwnStep) {
+  auto lib = SmallLibrary();
+  SynthesisInput in = Phrase({"pau", "ay", "n", "ow", "m", "n", "pau"});
+  CostOptions o;
+  const Plan free_plan = PlanOf(lib, in, o);
+  TransitionCache cache(lib, o);
+  cache.Prepare(free_plan);
+  const Path free_path = SearchBest(free_plan, cache, o);
+  // Constrain phone 3 (/ow/) to the node the free optimum did not take there.
+  const CandidateSet& ow = free_plan.set(2);
+  ASSERT_EQ(ow.slots.size(), 2u);
+  const int other = 1 - free_path.choice[2];
+  in.constraints[3] = lib->node(ow.slots[other]).node.id;
+  const Plan plan = PlanOf(lib, in, o);
+  EXPECT_EQ(cache.Prepare(plan), 0);  // the same matrices
+  const Path path = SearchBest(plan, cache, o);
+  EXPECT_EQ(path.choice[2], other);
+  EXPECT_GE(path.cost.total, free_path.cost.total - 1e-6);
+  const Enumerated all = Enumerate(plan, o);
+  EXPECT_NEAR(path.cost.total, all.best, 1e-4 * (1 + all.best));
+  EXPECT_EQ(ChooseRandom(plan, 3, o).choice[2], other);
+  EXPECT_EQ(SearchGreedy(plan, cache, o).choice[2], other);
+  // The constrained step's marginals are those of the free search at that step.
+  const Enumerated loose = Enumerate(plan, o, 2);
+  const std::vector<double> m = MinMarginals(plan, cache, 2);
+  for (size_t j = 0; j < m.size(); ++j) EXPECT_NEAR(m[j], loose.through[2][j], 1e-4 * (1 + m[j]));
+  EXPECT_NEAR(m[other], path.cost.total, 1e-4 * (1 + m[other]));
+}
+
+TEST(SearchTest, CapturedSuccessionHasNoSmoothingCost) {
+  auto lib = SmallLibrary();
+  CostOptions o;
+  for (int s = 0; s < lib->size(); ++s) {
+    const int pre = lib->node(s).predecessor;
+    if (pre < 0) {
+      EXPECT_EQ(DirectSmoothingCost(*lib, 0, s, o), o.no_predecessor_cost);
+      continue;
+    }
+    EXPECT_EQ(DirectSmoothingCost(*lib, pre, s, o), 0.0);
+    for (int other = 0; other < lib->size(); ++other) {
+      if (other != pre) {
+        EXPECT_GT(DirectSmoothingCost(*lib, other, s, o), 0.0);
+      }
+    }
+  }
+}
+
+TEST(SearchTest, TransitionMatrixMatchesTheScalarCost) {
+  SmallLibrarySpec spec;
+  spec.phones = {{"ay", 9}, {"n", 11}};
+  spec.takes = 4;
+  spec.dims = 3;
+  auto lib = SmallLibrary(spec);
+  CostOptions o;
+  o.smoothing = 0.7;
+  o.position = 1.3;
+  o.velocity = 0.4;
+  o.no_predecessor_cost = 0.9;
+  for (const auto& [a, b] : {std::pair{"ay", "n"}, {"n", "ay"}, {"n", "n"}}) {
+    const std::vector<int>& from = lib->Candidates(a);
+    const std::vector<int>& to = lib->Candidates(b);
+    std::vector<float> m(from.size() * to.size());
+    TransitionMatrix(*lib, from, to, o, m.data());
+    for (size_t i = 0; i < from.size(); ++i) {
+      for (size_t j = 0; j < to.size(); ++j) {
+        const double want = TransitionCost(*lib, from[i], to[j], o);
+        EXPECT_NEAR(m[i * to.size() + j], want, 1e-4 * (1 + want)) << a << b << i << j;
+        if (lib->node(to[j]).predecessor == from[i]) {
+          EXPECT_FLOAT_EQ(m[i * to.size() + j], PositionVelocityCost(*lib, from[i], to[j], o));
+        }
+      }
+    }
+  }
+}
+
+TEST(SearchTest, BadPlansAreClearErrors) {
+  SmallLibrarySpec spec;
+  spec.deleted = {2};
+  auto lib = SmallLibrary(spec);
+  const CostOptions o;
+  auto plan_error = [&](const SynthesisInput& in) {
+    auto pi = ToPlanInput(in);
+    if (!pi.ok()) return pi.message();
+    auto plan = MakePlan(lib, pi.value(), o);
+    return plan.ok() ? std::string() : plan.message();
+  };
+  SynthesisInput in = Phrase({"pau", "ay", "n", "pau"});
+  in.constraints[7] = 1;
+  EXPECT_EQ(plan_error(in), "constraint on phone 7: the input has 4 phones (0 to 3)");
+  in.constraints = {{0, 1}};
+  EXPECT_EQ(plan_error(in),
+            "constraint on phone 0: it is a pause, and a pause has no motion nodes");
+  in.constraints = {{1, 9999}};
+  EXPECT_EQ(plan_error(in), "constraint on phone 1: node 9999 is not in the motion database");
+  in.constraints = {{1, 2}};
+  EXPECT_EQ(plan_error(in), "constraint on phone 1: node 2 is deleted");
+  const int n_slot = lib->Candidates("n")[0];
+  in.constraints = {{1, lib->node(n_slot).node.id}};
+  EXPECT_EQ(plan_error(in),
+            "constraint on phone 1: node " + std::to_string(lib->node(n_slot).node.id) +
+                " is /n/, but phone 1 is /ay/");
+  // /p/ is missing but /m/ (its viseme class) is there: a substitute and a warning.
+  in = Phrase({"pau", "p", "ay", "pau"});
+  auto pi = ToPlanInput(in);
+  ASSERT_TRUE(pi.ok());
+  auto plan = MakePlan(lib, pi.value(), o);
+  ASSERT_TRUE(plan.ok()) << plan.message();
+  EXPECT_TRUE(plan->sets[plan->steps[0].set].substitute);
+  ASSERT_EQ(plan->warnings.size(), 1u);
+  EXPECT_NE(plan->warnings[0].find("/m/"), std::string::npos) << plan->warnings[0];
+  // /k/: nothing of its class (velar) at all.
+  in = Phrase({"pau", "k", "ay", "pau"});
+  EXPECT_EQ(plan_error(in),
+            "phone 1 /k/: the motion database has no node of it nor of its "
+            "viseme class \"velar\"");
+  in = Phrase({"pau", "ay", "pau"}, {{"sad", 0, 0.1}});
+  EXPECT_NE(plan_error(in).find("the emotion intervals end at 0.1 s, but the phrase speaks until"),
+            std::string::npos)
+      << plan_error(in);
+  in = Phrase({"pau", "pau"});
+  EXPECT_EQ(plan_error(in), "the input has only pauses, no phone to speak");
+  in = Phrase({"pau", "xx", "pau"});
+  EXPECT_EQ(plan_error(in), "phone 1 /xx/: not a phone of Festival's US English set");
+}
+
+}  // namespace
+}  // namespace efase::synth
