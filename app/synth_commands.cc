@@ -7,8 +7,10 @@
 #include <iostream>
 
 #include "app/commands.h"
+#include "base/text.h"
 #include "database/store.h"
 #include "devices/motion_file.h"
+#include "synth/evaluate.h"
 #include "synth/export.h"
 #include "synth/input.h"
 #include "synth/library.h"
@@ -20,6 +22,7 @@ namespace {
 struct SynthArgs {
   std::string db, phonemes, emotions, constraints, text, emotion = "neutral", out, audio;
   std::string method = "best";
+  std::string weights;
   double rate = 0;
   uint64_t seed = 1;
   bool json = false;
@@ -68,6 +71,9 @@ int RunSynth(const SynthArgs& a) {
   options.method = MethodOf(a.method);
   options.seed = a.seed;
   options.concat.rate_hz = a.rate;
+  if (auto w = synth::ParseCostWeights(a.weights, options.costs); !w.ok()) {
+    throw UsageError{"--weights: " + w.message()};
+  }
   synth::Synthesizer synthesizer(library, options);
   synth::Synthesis s = OrFail(synthesizer.Synthesize(input));
   s.timings.load_ms = load_ms;
@@ -111,7 +117,86 @@ int RunSynth(const SynthArgs& a) {
   return 0;
 }
 
+struct EvalArgs {
+  std::string db, session, takes, plot, markers, weights;
+  bool json = false;
+};
+
+int RunEval(const EvalArgs& a) {
+  std::unique_ptr<database::Store> store = OpenExisting(a.db);
+  synth::EvalOptions options;
+  options.session_path = a.session;
+  for (std::string_view id : SplitFields(a.takes, ',')) {
+    if (!Trim(id).empty()) options.takes.emplace_back(Trim(id));
+  }
+  if (!a.markers.empty()) {
+    const std::vector<std::string_view> m = SplitFields(a.markers, ',');
+    if (m.size() != 2) throw UsageError{"--markers: give CHEEK,LIP (two marker names)"};
+    options.cheek_marker = std::string(Trim(m[0]));
+    options.lip_marker = std::string(Trim(m[1]));
+  }
+  options.plot_dir = a.plot;
+  if (auto w = synth::ParseCostWeights(a.weights, options.synthesis.costs); !w.ok()) {
+    throw UsageError{"--weights: " + w.message()};
+  }
+  std::cerr << "efase: eval: " << options.takes.size() << " held-out takes, 5 methods each...\n";
+  const synth::EvalReport r = OrFail(synth::Evaluate(*store, options));
+  if (a.json) {
+    std::cout << synth::EvalJson(r) << "\n";
+    return 0;
+  }
+  std::printf("held out %zu takes (%zu sentences left out, %lld nodes searched) in %.1f s\n",
+              r.takes.size(),
+              r.excluded_sentences.size(),
+              static_cast<long long>(r.library_nodes),
+              r.seconds);
+  std::printf("%-13s %10s %12s %14s %16s\n",
+              "method",
+              "rmse mm",
+              "lip rmse mm",
+              "lip vert corr",
+              "cheek vert corr");
+  for (const synth::MethodScore& s : r.mean) {
+    std::printf("%-13s %10.3f %12.3f %14.3f %16.3f\n",
+                s.method.c_str(),
+                s.rmse_mm,
+                s.lip_rmse_mm,
+                s.lip_vertical_correlation,
+                s.cheek_vertical_correlation);
+  }
+  for (const synth::TakeEval& t : r.takes) {
+    if (!t.plot.empty()) std::printf("plot: %s\n", t.plot.c_str());
+  }
+  return 0;
+}
+
 }  // namespace
+
+CommandSpec EvalCommand() {
+  return {
+      "eval",
+      "synthesize held-out takes and measure them against their captured motion",
+      "usage: efase eval --db DB --takes ID,ID,... [--session session.json] [--plot DIR]\n"
+      "                  [--markers CHEEK,LIP] [--weights NAME=V,...] [--json]\n"
+      "  each take is synthesized from its own alignment and emotion with a database that\n"
+      "  leaves out the takes' sentences, and compared with its captured motion (the clean\n"
+      "  frames in the database; for a take only in the session, its ground truth): RMSE per\n"
+      "  marker and over the lip markers, correlation of the lip and cheek markers' vertical\n"
+      "  trajectories, for the search (dp) and the baselines dp_no_pvc (without the position-\n"
+      "  velocity cost), greedy, random and average_face (motionless). --plot: a PNG per take\n"
+      "  of the cheek and lip markers (default CHK3a_R, LLO_C), synthesized against captured.\n",
+      [](CLI::App& cmd) -> std::function<int()> {
+        auto a = std::make_shared<EvalArgs>();
+        cmd.add_option("--db", a->db, "the motion database")->required();
+        cmd.add_option("--session", a->session, "session.json (for takes not in the database)");
+        cmd.add_option("--takes", a->takes, "held-out take ids, comma-separated")->required();
+        cmd.add_option("--plot", a->plot, "folder for one trajectory PNG per take");
+        cmd.add_option("--markers", a->markers, "the plotted cheek and lip markers");
+        cmd.add_option("--weights", a->weights, "cost weights: name=value,... (synth/costs.h)");
+        cmd.add_flag("--json", a->json, "print the report as JSON");
+        return [a] { return RunEval(*a); };
+      }};
+}
 
 CommandSpec SynthCommand() {
   return {
@@ -119,6 +204,7 @@ CommandSpec SynthCommand() {
       "synthesize facial animation from phonemes or text, emotions and node constraints",
       "usage: efase synth --db DB --phonemes FILE [--emotions FILE] [--constraints FILE]\n"
       "                   --out FILE [--json] [--method best|greedy|random] [--rate HZ]\n"
+      "                   [--weights NAME=V,...]\n"
       "usage: efase synth --db DB --text \"...\" [--emotion E] [--constraints FILE] --out FILE\n"
       "                   [--audio OUT.wav] [--json]\n"
       "  FILE formats: phonemes as Festival labels (\"end_time phone\" lines; HTK, TextGrid and\n"
@@ -142,6 +228,7 @@ CommandSpec SynthCommand() {
         cmd.add_option("--method", a->method, "best (default), greedy or random");
         cmd.add_option("--seed", a->seed, "for --method random");
         cmd.add_option("--rate", a->rate, "output frame rate (default: the database's)");
+        cmd.add_option("--weights", a->weights, "cost weights: name=value,... (synth/costs.h)");
         cmd.add_flag("--json", a->json, "print the report as JSON");
         return [a] { return RunSynth(*a); };
       }};

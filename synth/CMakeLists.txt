@@ -8,6 +8,7 @@ efase_add_library(synth
     concatenate.cc
     synthesizer.cc
     export.cc
+    evaluate.cc
   PUBLIC_DEPS efase::database efase::align efase::devices
   PRIVATE_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
 )

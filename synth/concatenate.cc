@@ -117,18 +117,16 @@ std::vector<float> Concatenate(const NodeLibrary& library,
     const double boundary = r.piece.start_s;
     value(i, l.piece.end_s, left.data());
     value(i + 1, boundary, right.data());
-    const double reach = std::min({options.blend_s,
-                                   0.5 * (l.piece.end_s - l.piece.start_s),
-                                   0.5 * (r.piece.end_s - r.piece.start_s)});
+    const double reach = options.blend_s;
     if (!(reach > 0)) continue;
-    for (int64_t k = l.frames.first; k < r.frames.end; ++k) {
+    const int64_t span = static_cast<int64_t>(std::ceil(reach * rate)) + 1;
+    const int64_t first = std::max<int64_t>(0, r.frames.first - span);
+    const int64_t end = std::min<int64_t>(frames, r.frames.first + span);
+    for (int64_t k = first; k < end; ++k) {
       const double time = k / rate;
       const bool before = k < r.frames.first;
-      const double distance = before ? l.piece.end_s - time : time - boundary;
-      if (distance >= reach) {
-        if (before) continue;
-        break;
-      }
+      const double distance = before ? boundary - time : time - boundary;
+      if (distance >= reach) continue;
       const double w = 0.5 * Smoothstep(1.0 - std::max(distance, 0.0) / reach);
       float* v = &out[static_cast<size_t>(k) * dims];
       for (int d = 0; d < dims; ++d) {

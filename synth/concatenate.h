@@ -14,10 +14,12 @@
 // pose of its emotion (the average pause frame of the database), and it moves towards the next
 // phone's first value as the pause ends, both with time constant `rest_time_constant_s`.
 //
-// At every junction the two sides' values at the boundary differ by d; the side before gets
-// + d/2 and the side after − d/2 at the boundary, fading smoothly (smoothstep) to nothing over
-// `blend_s` on either side (at most half of either phone), so the curve is continuous and each
-// node keeps its own shape away from its ends.
+// At every junction the two sides' values at the boundary differ by d; the frames before it get
+// + d/2 and the frames after − d/2 at the boundary, fading smoothly (smoothstep) to nothing
+// `blend_s` away on either side, so the curve is continuous and each node keeps its own shape
+// away from its ends. One junction's correction is continuous everywhere but at its own
+// boundary, so the corrections of close junctions (around a phone shorter than the window) add
+// up without making a jump of their own.
 
 #include <cstdint>
 #include <string>

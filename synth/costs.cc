@@ -8,6 +8,7 @@
 
 #include "align/phone_features.h"
 #include "align/phone_set.h"
+#include "base/text.h"
 
 namespace efase::synth {
 namespace {
@@ -39,6 +40,40 @@ Status CostOptions::Check() const {
 bool CostOptions::SameTransitions(const CostOptions& other) const {
   return smoothing == other.smoothing && no_predecessor_cost == other.no_predecessor_cost &&
          position == other.position && velocity == other.velocity;
+}
+
+Status ParseCostWeights(std::string_view spec, CostOptions& options) {
+  CostOptions o = options;
+  const std::pair<const char*, double*> fields[] = {{"smoothing", &o.smoothing},
+                                                    {"no_predecessor_cost", &o.no_predecessor_cost},
+                                                    {"position", &o.position},
+                                                    {"velocity", &o.velocity},
+                                                    {"context", &o.context},
+                                                    {"duration", &o.duration},
+                                                    {"substitute", &o.substitute},
+                                                    {"emotion", &o.emotion}};
+  for (std::string_view item : SplitFields(spec, ',')) {
+    item = Trim(item);
+    if (item.empty()) continue;
+    const size_t eq = item.find('=');
+    const std::string_view name = Trim(item.substr(0, eq));
+    const std::optional<double> value =
+        eq == std::string_view::npos ? std::nullopt : ParseDouble(Trim(item.substr(eq + 1)));
+    double* field = nullptr;
+    for (const auto& [n, f] : fields) {
+      if (name == n) field = f;
+    }
+    if (field == nullptr) {
+      return Status::Error("cost weight \"" + Printable(name) +
+                           "\": expected smoothing, no_predecessor_cost, position, velocity, "
+                           "context, duration, substitute or emotion");
+    }
+    if (!value) return Status::Error("cost weight " + std::string(name) + ": expected =NUMBER");
+    *field = *value;
+  }
+  EFASE_RETURN_IF_ERROR(o.Check());
+  options = o;
+  return Status::Ok();
 }
 
 double DirectSmoothingCost(const NodeLibrary& library, int from, int to, const CostOptions& o) {

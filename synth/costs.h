@@ -38,7 +38,7 @@ struct CostOptions {
   double position = 1.0;             // PVC: the jump in position at the junction
   double velocity = 0.1;             // PVC: the jump in velocity
   // Observation cost.
-  double context = 0.5;     // per side, times (1 − phone similarity)
+  double context = 1.0;     // per side, times (1 − phone similarity)
   double duration = 0.5;    // times ln(target / node duration)²
   double substitute = 2.0;  // a node of another phone of the same viseme class
   // Emotion mismatch penalty.
@@ -49,6 +49,11 @@ struct CostOptions {
   // Whether two options give the same transition costs (so cached matrices stay valid).
   bool SameTransitions(const CostOptions& other) const;
 };
+
+// Sets weights from "name=value,name=value" (names as the fields above: smoothing,
+// no_predecessor_cost, position, velocity, context, duration, substitute, emotion). Errors: an
+// unknown name, a value that is not a number, a weight that fails Check().
+Status ParseCostWeights(std::string_view spec, CostOptions& options);
 
 // One phone of the input: what the observation and emotion costs compare a node with.
 struct Utterance {

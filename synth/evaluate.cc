@@ -1,0 +1,501 @@
+#include "synth/evaluate.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include <Eigen/Dense>
+#include <nlohmann/json.hpp>
+
+#include "align/formats.h"
+#include "base/plot.h"
+#include "database/alignments.h"
+#include "devices/motion_file.h"
+
+namespace efase::synth {
+namespace {
+
+using nlohmann::json;
+
+// A held-out take: what synthesis gets and what it is measured against.
+struct HeldOut {
+  std::string take, sentence, emotion;
+  std::vector<align::Interval> phones;
+  std::vector<float> captured;  // frames × database markers × 3, mm, database head frame
+  int64_t frames = 0;
+};
+
+bool IsLip(const std::string& name) {
+  return name.rfind("ULO", 0) == 0 || name.rfind("LLO", 0) == 0 || name.rfind("LC", 0) == 0;
+}
+
+// The session's entry for a take, or null.
+Result<json> SessionEntry(const std::string& session_path, const std::string& take) {
+  if (session_path.empty()) return json();
+  std::ifstream in(session_path);
+  if (!in) return Status::Error(session_path + ": cannot open");
+  json session;
+  try {
+    session = json::parse(in);
+  } catch (const json::exception& e) {
+    return Status::Error(session_path + ": not JSON (" + std::string(e.what()) + ")");
+  }
+  if (!session.contains("takes") || !session["takes"].is_array()) {
+    return Status::Error(session_path + ": no \"takes\" list");
+  }
+  for (const json& t : session["takes"]) {
+    if (t.value("id", "") == take) return t;
+  }
+  return json();
+}
+
+// The rigid motion (R, t) that best maps `from` onto `to` (points × 3, rows), Kabsch.
+void RigidFit(const Eigen::MatrixX3d& from,
+              const Eigen::MatrixX3d& to,
+              Eigen::Matrix3d& r,
+              Eigen::RowVector3d& t) {
+  const Eigen::RowVector3d a = from.colwise().mean();
+  const Eigen::RowVector3d b = to.colwise().mean();
+  const Eigen::Matrix3d h = (from.rowwise() - a).transpose() * (to.rowwise() - b);
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  if ((svd.matrixV() * svd.matrixU().transpose()).determinant() < 0) d(2, 2) = -1;
+  r = svd.matrixV() * d * svd.matrixU().transpose();
+  t = b - a * r.transpose();
+}
+
+Result<HeldOut> FromSession(const json& entry,
+                            const std::string& session_path,
+                            const NodeLibrary& library) {
+  HeldOut h;
+  h.take = entry.value("id", "");
+  h.sentence = entry.value("sentence", "");
+  h.emotion = entry.value("emotion", "neutral");
+  const std::filesystem::path dir = std::filesystem::path(session_path).parent_path();
+  const json truth = entry.value("truth", json::object());
+  const std::string lab = truth.value("lab", entry.value("lab", ""));
+  const std::string c3d = truth.value("c3d", "");
+  if (lab.empty() || c3d.empty()) {
+    return Status::Error(session_path + ": take \"" + h.take +
+                         "\" has no truth.c3d and alignment to measure against");
+  }
+  Result<align::ReadResult> read = align::ReadAlignmentFile((dir / lab).string());
+  if (!read.ok()) return read.status();
+  h.phones = read.value().alignment.phones;
+  Result<devices::Take> take = devices::ReadMotionFile((dir / c3d).string());
+  if (!take.ok()) return take.status();
+  EFASE_RETURN_IF_ERROR(devices::ConvertToMillimetres(take.value()));
+  const devices::MarkerLayout& layout = library.layout();
+  const int m = layout.size();
+  h.frames = take.value().frames();
+  h.captured.assign(static_cast<size_t>(h.frames) * m * 3, 0.0f);
+  std::vector<int> source(m);
+  for (int k = 0; k < m; ++k) {
+    std::optional<int> s = take.value().layout.Find(layout.names[k]);
+    if (!s) return Status::Error((dir / c3d).string() + ": no marker " + layout.names[k]);
+    source[k] = *s;
+  }
+  // Into the database's head frame: the mean shape fitted rigidly onto the database's mean.
+  Eigen::MatrixX3d mean_shape = Eigen::MatrixX3d::Zero(m, 3), db_mean(m, 3);
+  std::vector<int> counts(m, 0);
+  for (int64_t f = 0; f < h.frames; ++f) {
+    const float* p = take.value().frame(f);
+    for (int k = 0; k < m; ++k) {
+      const float* q = p + 3 * source[k];
+      if (!std::isfinite(q[0])) continue;
+      mean_shape.row(k) += Eigen::RowVector3d(q[0], q[1], q[2]);
+      ++counts[k];
+    }
+  }
+  for (int k = 0; k < m; ++k) {
+    mean_shape.row(k) /= std::max(counts[k], 1);
+    db_mean.row(k) = library.basis().mean.segment<3>(3 * k).transpose();
+  }
+  Eigen::Matrix3d r;
+  Eigen::RowVector3d t;
+  RigidFit(mean_shape, db_mean, r, t);
+  for (int64_t f = 0; f < h.frames; ++f) {
+    const float* p = take.value().frame(f);
+    for (int k = 0; k < m; ++k) {
+      const float* q = p + 3 * source[k];
+      const Eigen::RowVector3d x = Eigen::RowVector3d(q[0], q[1], q[2]) * r.transpose() + t;
+      for (int c = 0; c < 3; ++c)
+        h.captured[(static_cast<size_t>(f) * m + k) * 3 + c] = static_cast<float>(x[c]);
+    }
+  }
+  return h;
+}
+
+Result<HeldOut> FromStore(database::Store& store, const database::TakeSummary& summary) {
+  HeldOut h;
+  h.take = summary.meta.id;
+  h.sentence = summary.meta.sentence_id;
+  h.emotion =
+      summary.meta.emotion ? std::string(devices::EmotionName(*summary.meta.emotion)) : "neutral";
+  Result<align::Alignment> alignment = database::LoadAlignmentRevision(store, h.take, 0);
+  if (!alignment.ok()) return alignment.status();
+  h.phones = alignment.value().phones;
+  database::LoadParts parts;
+  parts.raw = false;
+  parts.poses = false;
+  parts.attachments = false;
+  Result<database::TakeRecord> record = store.LoadTake(h.take, parts);
+  if (!record.ok()) return record.status();
+  if (record.value().state != database::TakeState::kClean) {
+    return Status::Error("take \"" + h.take + "\" is not cleaned yet");
+  }
+  h.captured.assign(record.value().clean.begin(), record.value().clean.end());
+  h.frames = summary.frames;
+  return h;
+}
+
+double Correlation(const std::vector<double>& a, const std::vector<double>& b) {
+  const size_t n = std::min(a.size(), b.size());
+  if (n < 2) return 0;
+  double ma = 0, mb = 0;
+  for (size_t i = 0; i < n; ++i) {
+    ma += a[i];
+    mb += b[i];
+  }
+  ma /= n;
+  mb /= n;
+  double sab = 0, saa = 0, sbb = 0;
+  for (size_t i = 0; i < n; ++i) {
+    sab += (a[i] - ma) * (b[i] - mb);
+    saa += (a[i] - ma) * (a[i] - ma);
+    sbb += (b[i] - mb) * (b[i] - mb);
+  }
+  return saa > 0 && sbb > 0 ? sab / std::sqrt(saa * sbb) : 0.0;
+}
+
+// Squared-error sums, kept so that means over takes weigh every frame alike.
+struct Sums {
+  std::vector<double> squared;  // per marker
+  std::vector<int64_t> count;   // per marker
+};
+
+MethodScore Score(const std::string& method,
+                  const std::vector<float>& synthesized,
+                  int64_t synth_frames,
+                  const HeldOut& h,
+                  int markers,
+                  const std::vector<bool>& lip,
+                  int lip_marker,
+                  int cheek_marker,
+                  Sums& sums) {
+  MethodScore s;
+  s.method = method;
+  const int64_t frames = std::min(synth_frames, h.frames);
+  s.marker_rmse_mm.assign(markers, 0.0);
+  s.marker_correlation.assign(markers, 0.0);
+  sums.squared.assign(markers, 0.0);
+  sums.count.assign(markers, 0);
+  double all = 0, lips = 0;
+  int64_t all_n = 0, lips_n = 0;
+  std::vector<double> lip_syn, lip_cap, cheek_syn, cheek_cap;
+  for (int k = 0; k < markers; ++k) {
+    std::vector<double> a, b;  // 3-D trajectories about their means, flattened
+    for (int64_t f = 0; f < frames; ++f) {
+      const float* p = &synthesized[(static_cast<size_t>(f) * markers + k) * 3];
+      const float* q = &h.captured[(static_cast<size_t>(f) * markers + k) * 3];
+      if (!std::isfinite(q[0]) || !std::isfinite(p[0])) continue;
+      double d2 = 0;
+      for (int c = 0; c < 3; ++c) d2 += (double(p[c]) - q[c]) * (double(p[c]) - q[c]);
+      sums.squared[k] += d2;
+      ++sums.count[k];
+      for (int c = 0; c < 3; ++c) {
+        a.push_back(p[c]);
+        b.push_back(q[c]);
+      }
+      if (k == lip_marker) {
+        lip_syn.push_back(p[1]);
+        lip_cap.push_back(q[1]);
+      }
+      if (k == cheek_marker) {
+        cheek_syn.push_back(p[1]);
+        cheek_cap.push_back(q[1]);
+      }
+    }
+    // Correlation of the 3-D trajectory about its own mean (per coordinate, pooled).
+    double sab = 0, saa = 0, sbb = 0;
+    for (int c = 0; c < 3; ++c) {
+      double ma = 0, mb = 0;
+      const size_t n = a.size() / 3;
+      for (size_t i = 0; i < n; ++i) {
+        ma += a[3 * i + c];
+        mb += b[3 * i + c];
+      }
+      if (n == 0) break;
+      ma /= n;
+      mb /= n;
+      for (size_t i = 0; i < n; ++i) {
+        sab += (a[3 * i + c] - ma) * (b[3 * i + c] - mb);
+        saa += (a[3 * i + c] - ma) * (a[3 * i + c] - ma);
+        sbb += (b[3 * i + c] - mb) * (b[3 * i + c] - mb);
+      }
+    }
+    s.marker_correlation[k] = saa > 0 && sbb > 0 ? sab / std::sqrt(saa * sbb) : 0.0;
+    s.marker_rmse_mm[k] = sums.count[k] > 0 ? std::sqrt(sums.squared[k] / sums.count[k]) : 0.0;
+    all += sums.squared[k];
+    all_n += sums.count[k];
+    if (lip[k]) {
+      lips += sums.squared[k];
+      lips_n += sums.count[k];
+    }
+  }
+  s.rmse_mm = all_n > 0 ? std::sqrt(all / all_n) : 0.0;
+  s.lip_rmse_mm = lips_n > 0 ? std::sqrt(lips / lips_n) : 0.0;
+  s.lip_vertical_correlation = Correlation(lip_syn, lip_cap);
+  s.cheek_vertical_correlation = Correlation(cheek_syn, cheek_cap);
+  return s;
+}
+
+Status PlotTake(const std::string& path,
+                const HeldOut& h,
+                const std::vector<float>& synthesized,
+                int64_t synth_frames,
+                int markers,
+                int cheek,
+                int lip,
+                double rate) {
+  Plot plot;
+  plot.width = 1200;
+  const int64_t frames = std::min(synth_frames, h.frames);
+  for (int k : {cheek, lip}) {
+    PlotBand band;
+    PlotTrace captured{{}, {90, 90, 90}}, synth{{}, {200, 40, 40}};
+    for (int64_t f = 0; f < frames; ++f) {
+      captured.values.push_back(h.captured[(static_cast<size_t>(f) * markers + k) * 3 + 1]);
+      synth.values.push_back(synthesized[(static_cast<size_t>(f) * markers + k) * 3 + 1]);
+    }
+    band.traces = {captured, synth};
+    band.min_range = 2.0;
+    plot.bands.push_back(std::move(band));
+  }
+  for (const align::Interval& p : h.phones) {
+    if (p.label == "pau") {
+      plot.spans.push_back({p.start * rate, p.end * rate, {235, 235, 235}});
+    } else {
+      plot.marks.push_back(p.start * rate);
+    }
+  }
+  return WritePlot(path, plot);
+}
+
+json ScoreJson(const MethodScore& s) {
+  return {{"rmse_mm", s.rmse_mm},
+          {"lip_rmse_mm", s.lip_rmse_mm},
+          {"lip_vertical_correlation", s.lip_vertical_correlation},
+          {"cheek_vertical_correlation", s.cheek_vertical_correlation},
+          {"cost", s.cost}};
+}
+
+}  // namespace
+
+Result<EvalReport> Evaluate(database::Store& store, const EvalOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  if (options.takes.empty()) return Status::Error("--takes: give the held-out takes");
+  Result<std::vector<database::TakeSummary>> summaries = store.ListTakes();
+  if (!summaries.ok()) return summaries.status();
+  std::map<std::string, database::TakeSummary> in_store;
+  for (const database::TakeSummary& s : summaries.value()) in_store[s.meta.id] = s;
+
+  // The sentences to leave out, first: the library is read once without them.
+  std::vector<json> entries(options.takes.size());
+  std::set<std::string> sentences;
+  for (size_t i = 0; i < options.takes.size(); ++i) {
+    const std::string& id = options.takes[i];
+    auto s = in_store.find(id);
+    if (s != in_store.end()) {
+      sentences.insert(s->second.meta.sentence_id);
+      continue;
+    }
+    Result<json> entry = SessionEntry(options.session_path, id);
+    if (!entry.ok()) return entry.status();
+    if (entry.value().is_null()) {
+      return Status::Error("take \"" + id + "\" is neither in the database nor in the session");
+    }
+    entries[i] = entry.value();
+    sentences.insert(entry.value().value("sentence", ""));
+  }
+  LibraryOptions lib_options;
+  lib_options.exclude_sentences.assign(sentences.begin(), sentences.end());
+  Result<std::shared_ptr<const NodeLibrary>> loaded = NodeLibrary::Load(store, lib_options);
+  if (!loaded.ok()) return loaded.status();
+  const std::shared_ptr<const NodeLibrary> library = loaded.value();
+  const devices::MarkerLayout& layout = library->layout();
+  const int markers = layout.size();
+
+  EvalReport report;
+  report.markers = layout.names;
+  report.excluded_sentences = lib_options.exclude_sentences;
+  report.library_nodes = library->candidates();
+  std::vector<bool> lip(markers);
+  for (int k = 0; k < markers; ++k) {
+    lip[k] = IsLip(layout.names[k]);
+    if (lip[k]) report.lip_markers.push_back(layout.names[k]);
+  }
+  const std::optional<int> cheek = layout.Find(options.cheek_marker);
+  const std::optional<int> lip_marker = layout.Find(options.lip_marker);
+  if (!cheek || !lip_marker) {
+    return Status::Error("the database has no marker " +
+                         (!cheek ? options.cheek_marker : options.lip_marker));
+  }
+
+  struct Method {
+    std::string name;
+    SynthesisOptions options;
+  };
+  std::vector<Method> methods;
+  methods.push_back({"dp", options.synthesis});
+  SynthesisOptions no_pvc = options.synthesis;
+  no_pvc.costs.position = 0;
+  no_pvc.costs.velocity = 0;
+  methods.push_back({"dp_no_pvc", no_pvc});
+  SynthesisOptions greedy = options.synthesis;
+  greedy.method = SearchMethod::kGreedy;
+  methods.push_back({"greedy", greedy});
+  SynthesisOptions random = options.synthesis;
+  random.method = SearchMethod::kRandom;
+  methods.push_back({"random", random});
+  std::vector<std::unique_ptr<Synthesizer>> synthesizers;
+  for (const Method& m : methods) {
+    synthesizers.push_back(std::make_unique<Synthesizer>(library, m.options));
+  }
+  // The motionless average face: the database's mean frame.
+  std::vector<float> average(static_cast<size_t>(markers) * 3);
+  for (int i = 0; i < markers * 3; ++i) average[i] = static_cast<float>(library->basis().mean[i]);
+
+  std::vector<std::vector<Sums>> totals(methods.size() + 1);
+  for (size_t i = 0; i < options.takes.size(); ++i) {
+    const std::string& id = options.takes[i];
+    Result<HeldOut> held = in_store.count(id)
+                               ? FromStore(store, in_store[id])
+                               : FromSession(entries[i], options.session_path, *library);
+    if (!held.ok()) return held.status();
+    const HeldOut& h = held.value();
+    TakeEval te;
+    te.take = h.take;
+    te.sentence = h.sentence;
+    te.emotion = h.emotion;
+    te.frames = h.frames;
+    SynthesisInput input;
+    input.phones = h.phones;
+    input.emotions = {{h.emotion, 0, h.phones.empty() ? 0.0 : h.phones.back().end}};
+    std::vector<float> dp_markers;
+    int64_t dp_frames = 0;
+    for (size_t m = 0; m < methods.size(); ++m) {
+      Result<Synthesis> s = synthesizers[m]->Synthesize(input);
+      if (!s.ok()) return s.status().WithContext("take \"" + id + "\"");
+      Sums sums;
+      MethodScore score = Score(methods[m].name,
+                                {s.value().take.xyz.begin(), s.value().take.xyz.end()},
+                                s.value().take.frames(),
+                                h,
+                                markers,
+                                lip,
+                                *lip_marker,
+                                *cheek,
+                                sums);
+      score.cost = s.value().cost.total;
+      te.methods.push_back(std::move(score));
+      totals[m].push_back(std::move(sums));
+      if (m == 0) {
+        dp_markers.assign(s.value().take.xyz.begin(), s.value().take.xyz.end());
+        dp_frames = s.value().take.frames();
+      }
+    }
+    std::vector<float> still;
+    for (int64_t f = 0; f < h.frames; ++f)
+      still.insert(still.end(), average.begin(), average.end());
+    Sums sums;
+    te.methods.push_back(
+        Score("average_face", still, h.frames, h, markers, lip, *lip_marker, *cheek, sums));
+    totals[methods.size()].push_back(std::move(sums));
+    if (!options.plot_dir.empty()) {
+      std::filesystem::create_directories(options.plot_dir);
+      te.plot = (std::filesystem::path(options.plot_dir) / (h.take + ".png")).string();
+      EFASE_RETURN_IF_ERROR(PlotTake(
+          te.plot, h, dp_markers, dp_frames, markers, *cheek, *lip_marker, library->rate_hz()));
+    }
+    report.takes.push_back(std::move(te));
+  }
+  // Means: RMSE over every frame of every take, correlations and costs averaged over takes.
+  for (size_t m = 0; m < totals.size(); ++m) {
+    MethodScore mean;
+    mean.method = report.takes[0].methods[m].method;
+    mean.marker_rmse_mm.assign(markers, 0.0);
+    mean.marker_correlation.assign(markers, 0.0);
+    double all = 0, lips = 0;
+    int64_t all_n = 0, lips_n = 0;
+    for (int k = 0; k < markers; ++k) {
+      double sq = 0;
+      int64_t n = 0;
+      for (const Sums& s : totals[m]) {
+        sq += s.squared[k];
+        n += s.count[k];
+      }
+      mean.marker_rmse_mm[k] = n > 0 ? std::sqrt(sq / n) : 0.0;
+      all += sq;
+      all_n += n;
+      if (lip[k]) {
+        lips += sq;
+        lips_n += n;
+      }
+    }
+    mean.rmse_mm = all_n > 0 ? std::sqrt(all / all_n) : 0.0;
+    mean.lip_rmse_mm = lips_n > 0 ? std::sqrt(lips / lips_n) : 0.0;
+    for (const TakeEval& te : report.takes) {
+      const MethodScore& s = te.methods[m];
+      const double n = static_cast<double>(report.takes.size());
+      mean.lip_vertical_correlation += s.lip_vertical_correlation / n;
+      mean.cheek_vertical_correlation += s.cheek_vertical_correlation / n;
+      mean.cost += s.cost / n;
+      for (int k = 0; k < markers; ++k) mean.marker_correlation[k] += s.marker_correlation[k] / n;
+    }
+    report.mean.push_back(std::move(mean));
+  }
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return report;
+}
+
+std::string EvalJson(const EvalReport& r) {
+  json takes = json::array();
+  for (const TakeEval& t : r.takes) {
+    json methods = json::object();
+    for (const MethodScore& s : t.methods) methods[s.method] = ScoreJson(s);
+    takes.push_back({{"take", t.take},
+                     {"sentence", t.sentence},
+                     {"emotion", t.emotion},
+                     {"frames", t.frames},
+                     {"plot", t.plot.empty() ? json(nullptr) : json(t.plot)},
+                     {"methods", methods}});
+  }
+  json mean = json::object();
+  for (const MethodScore& s : r.mean) mean[s.method] = ScoreJson(s);
+  json per_marker = json::array();
+  for (size_t k = 0; k < r.markers.size(); ++k) {
+    json rmse = json::object(), corr = json::object();
+    for (const MethodScore& s : r.mean) {
+      rmse[s.method] = s.marker_rmse_mm[k];
+      corr[s.method] = s.marker_correlation[k];
+    }
+    per_marker.push_back({{"marker", r.markers[k]}, {"rmse_mm", rmse}, {"correlation", corr}});
+  }
+  return json{{"markers", r.markers},
+              {"lip_markers", r.lip_markers},
+              {"excluded_sentences", r.excluded_sentences},
+              {"library_nodes", r.library_nodes},
+              {"takes", takes},
+              {"mean", mean},
+              {"per_marker", per_marker},
+              {"seconds", r.seconds}}
+      .dump();
+}
+
+}  // namespace efase::synth

@@ -1,0 +1,71 @@
+#pragma once
+
+// Evaluation (paper section 7, Figs. 10–11): held-out takes are synthesized from their own
+// alignment and emotion with a database that leaves out their sentences, and the result is
+// measured against the captured motion, marker by marker. Baselines in the same run show what
+// each part is worth: greedy search, random nodes, the search without the position-velocity
+// cost, and a motionless average face.
+//
+// A take the database holds is read from it (its latest alignment, its clean frames); a take
+// only in the session file is read from there (its stage alignment, its ground-truth clean
+// markers, brought into the database's head frame by the rigid fit of their mean shape onto the
+// database's mean face).
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "base/status.h"
+#include "database/store.h"
+#include "synth/synthesizer.h"
+
+namespace efase::synth {
+
+struct EvalOptions {
+  std::vector<std::string> takes;        // the held-out takes' ids
+  std::string session_path;              // session.json (takes not in the database); may be empty
+  SynthesisOptions synthesis;            // for the search ("dp"); the baselines derive from it
+  std::string cheek_marker = "CHK3a_R";  // the plotted markers (the paper's #48 and #79)
+  std::string lip_marker = "LLO_C";
+  std::string plot_dir;  // one PNG per take when not empty
+};
+
+// How one method did on one take (or on average).
+struct MethodScore {
+  std::string method;                      // "dp", "dp_no_pvc", "greedy", "random", "average_face"
+  double rmse_mm = 0;                      // RMS over markers and frames of the 3-D distance
+  double lip_rmse_mm = 0;                  // the same over the lip markers (ULO*, LLO*, LC*)
+  double lip_vertical_correlation = 0;     // of the lip marker's vertical trajectory
+  double cheek_vertical_correlation = 0;   // of the cheek marker's
+  double cost = 0;                         // the path's cost (0 for the average face)
+  std::vector<double> marker_rmse_mm;      // per database marker
+  std::vector<double> marker_correlation;  // per marker: of its 3-D trajectory about its mean
+};
+
+struct TakeEval {
+  std::string take, sentence, emotion;
+  int64_t frames = 0;
+  std::string plot;  // the PNG written, if any
+  std::vector<MethodScore> methods;
+};
+
+struct EvalReport {
+  std::vector<std::string> markers;
+  std::vector<std::string> lip_markers;
+  std::vector<std::string> excluded_sentences;
+  int64_t library_nodes = 0;  // candidates left after leaving the sentences out
+  std::vector<TakeEval> takes;
+  std::vector<MethodScore> mean;  // per method, over the takes' frames
+  double seconds = 0;
+};
+
+// Errors: no takes, a take neither in the database nor in the session, markers the database
+// lacks, and the synthesis errors.
+Result<EvalReport> Evaluate(database::Store& store, const EvalOptions& options);
+
+// The report as JSON: markers, lip_markers, excluded_sentences, library_nodes, takes [{take,
+// sentence, emotion, frames, plot, methods {name: {rmse_mm, lip_rmse_mm, ...}}}], mean {...},
+// per_marker [{marker, rmse_mm {method: v}, correlation {method: v}}], seconds.
+std::string EvalJson(const EvalReport& report);
+
+}  // namespace efase::synth

@@ -1,0 +1,339 @@
+// Synthesis on a real motion database: a simulated session of ten sentences in four emotions,
+// ingested and rebuilt once for this binary.
+
+#include "synth/synthesizer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <set>
+
+#include <gtest/gtest.h>
+
+#include "database/alignments.h"
+#include "database/importer.h"
+#include "devices/motion_file.h"
+#include "synth/evaluate.h"
+#include "synth/export.h"
+
+#include "tests/database/model_fixture.h"
+#include "tests/support/sim_session.h"
+
+namespace efase::synth {
+namespace {
+
+namespace fs = std::filesystem;
+using database::OpenOrDie;
+using database::Store;
+
+// The session's folder in this process' temporary space, removed at exit.
+struct Scratch {
+  fs::path dir = fs::temp_directory_path() / ("efase_synth_" + std::to_string(::getpid()));
+  Scratch() { fs::create_directories(dir); }
+  ~Scratch() {
+    std::error_code ignored;
+    fs::remove_all(dir, ignored);
+  }
+};
+
+// The rebuilt database, shared read-only by the tests.
+const std::string& BuiltPath() {
+  static Scratch scratch;
+  static const std::string path = [] {
+    const fs::path& dir = scratch.dir;
+    const std::string db = (dir / "stage.sqlite").string();
+    auto store = OpenOrDie(db);
+    const fs::path session = testing::CachedSession(10, 3) / "session.json";
+    auto items = database::ItemsFromSession(session.string());
+    EXPECT_TRUE(items.ok()) << items.message();
+    auto report = database::ImportTakes(*store, items.value(), {});
+    EXPECT_TRUE(report.ok()) << report.message();
+    database::RebuildOrDie(*store);
+    return db;
+  }();
+  return path;
+}
+
+struct Built {
+  std::unique_ptr<Store> store;
+  std::shared_ptr<const NodeLibrary> library;
+};
+
+Built Open(const LibraryOptions& options = {}) {
+  Built b;
+  b.store = OpenOrDie(BuiltPath());
+  auto lib = NodeLibrary::Load(*b.store, options);
+  EXPECT_TRUE(lib.ok()) << lib.message();
+  if (lib.ok()) b.library = lib.value();
+  return b;
+}
+
+// A take's own alignment and emotion as synthesis input.
+SynthesisInput InputOf(Store& store, const std::string& take) {
+  SynthesisInput in;
+  in.phones = database::LoadAlignmentRevision(store, take, 0).value().phones;
+  const auto summaries = store.ListTakes().value();
+  for (const auto& s : summaries) {
+    if (s.meta.id == take && s.meta.emotion) {
+      in.emotions = {{std::string(devices::EmotionName(*s.meta.emotion)), 0, in.phones.back().end}};
+    }
+  }
+  return in;
+}
+
+std::string FirstTake(Store& store) {
+  const std::vector<database::TakeSummary> takes = store.ListTakes().value();
+  return takes.front().meta.id;
+}
+
+TEST(SynthesizerTest, HeldOutSentencesComeCloseToTheirCapture) {
+  Built b = Open();
+  // Every sentence in turn, its four takes held out.
+  const std::vector<database::TakeSummary> takes = b.store->ListTakes().value();
+  std::set<std::string> sentences;
+  for (const auto& t : takes) sentences.insert(t.meta.sentence_id);
+  ASSERT_GE(sentences.size(), 3u);
+  int checked = 0;
+  for (const std::string& sentence : sentences) {
+    EvalOptions options;
+    for (const auto& t : takes) {
+      if (t.meta.sentence_id == sentence) options.takes.push_back(t.meta.id);
+    }
+    auto report = Evaluate(*b.store, options);
+    ASSERT_TRUE(report.ok()) << report.message();
+    ASSERT_EQ(report->excluded_sentences, std::vector<std::string>{sentence});
+    std::map<std::string, MethodScore> m;
+    for (const MethodScore& s : report->mean) m[s.method] = s;
+    SCOPED_TRACE(sentence);
+    EXPECT_LT(m["dp"].lip_rmse_mm, 0.6 * m["average_face"].lip_rmse_mm);
+    EXPECT_LT(m["dp"].lip_rmse_mm, m["random"].lip_rmse_mm);
+    EXPECT_LT(m["dp"].lip_rmse_mm, m["greedy"].lip_rmse_mm);
+    EXPECT_GT(m["dp"].lip_vertical_correlation, 0.8);
+    EXPECT_LE(m["dp"].cost, m["greedy"].cost + 1e-6);  // the optimum costs no more
+    ++checked;
+    if (checked == 3) break;
+  }
+}
+
+TEST(SynthesizerTest, ATakeOnlyInTheSessionIsMeasuredAgainstItsGroundTruth) {
+  // The same take evaluated from the database and, with the take deleted from a copy, from
+  // the session's ground truth (brought into the database's head frame): the figures agree.
+  Built b = Open();
+  EvalOptions options;
+  options.takes = {"s002_sad"};
+  auto from_db = Evaluate(*b.store, options);
+  ASSERT_TRUE(from_db.ok()) << from_db.message();
+  const fs::path dir = database::TestDir();
+  fs::copy_file(BuiltPath(), dir / "copy.sqlite");
+  auto copy = OpenOrDie((dir / "copy.sqlite").string());
+  ASSERT_TRUE(copy->DeleteTake("s002_sad").ok());
+  database::RebuildOrDie(*copy);
+  options.session_path = (testing::CachedSession(10, 3) / "session.json").string();
+  options.plot_dir = (dir / "plots").string();
+  auto from_session = Evaluate(*copy, options);
+  ASSERT_TRUE(from_session.ok()) << from_session.message();
+  EXPECT_TRUE(fs::exists(dir / "plots" / "s002_sad.png"));
+  const MethodScore& a = from_db->mean[0];
+  const MethodScore& c = from_session->mean[0];
+  ASSERT_EQ(a.method, "dp");
+  EXPECT_NEAR(c.lip_rmse_mm, a.lip_rmse_mm, 0.2 * a.lip_rmse_mm);
+  EXPECT_NEAR(c.lip_vertical_correlation, a.lip_vertical_correlation, 0.05);
+  EXPECT_LT(c.lip_rmse_mm, 0.6 * from_session->mean[4].lip_rmse_mm);  // the average face
+  options.takes = {"nosuch"};
+  auto missing = Evaluate(*copy, options);
+  ASSERT_FALSE(missing.ok());
+  EXPECT_EQ(missing.message(), "take \"nosuch\" is neither in the database nor in the session");
+}
+
+TEST(SynthesizerTest, ConstraintsAppearAtTheirIndexAndReuseTheMatrices) {
+  Built b = Open();
+  SynthesisInput in = InputOf(*b.store, FirstTake(*b.store));
+  Synthesizer synth(b.library);
+  auto free = synth.Synthesize(in);
+  ASSERT_TRUE(free.ok()) << free.message();
+  EXPECT_GT(free->timings.matrices_computed, 0);
+  // Constrain three utterances to the most expensive-to-reach node of their phone.
+  std::vector<int> indices;
+  for (const ChosenNode& c : free->path) {
+    if (c.node != 0 && indices.size() < 3 && c.index % 3 == 1) indices.push_back(c.index);
+  }
+  ASSERT_EQ(indices.size(), 3u);
+  for (int index : indices) {
+    const std::vector<int>& slots = b.library->Candidates(in.phones[index].label);
+    ASSERT_GE(slots.size(), 2u);
+    int64_t other = b.library->node(slots.back()).node.id;
+    if (other == free->path[index].node) other = b.library->node(slots.front()).node.id;
+    in.constraints[index] = other;
+  }
+  auto constrained = synth.Synthesize(in);
+  ASSERT_TRUE(constrained.ok()) << constrained.message();
+  EXPECT_EQ(constrained->timings.matrices_computed, 0);
+  for (const auto& [index, node] : in.constraints) {
+    EXPECT_EQ(constrained->path[index].node, node);
+    EXPECT_TRUE(constrained->path[index].constrained);
+  }
+  EXPECT_GE(constrained->cost.total, free->cost.total - 1e-6);
+  // A node of another phone cannot stand for the utterance.
+  const int index = indices[0];
+  for (int slot = 0; slot < b.library->size(); ++slot) {
+    if (b.library->node(slot).node.phone != in.phones[index].label) {
+      in.constraints[index] = b.library->node(slot).node.id;
+      break;
+    }
+  }
+  auto wrong = synth.Synthesize(in);
+  ASSERT_FALSE(wrong.ok());
+  EXPECT_NE(wrong.message().find("but phone " + std::to_string(index) + " is /"), std::string::npos)
+      << wrong.message();
+}
+
+TEST(SynthesizerTest, EmotionModifiersChooseNodesOfTheirEmotion) {
+  Built b = Open();
+  SynthesisInput in = InputOf(*b.store, FirstTake(*b.store));
+  const double end = in.phones.back().end;
+  in.emotions = {{"angry", 0, end / 2}, {"sad", end / 2, end}};
+  Synthesizer synth(b.library);
+  auto s = synth.Synthesize(in);
+  ASSERT_TRUE(s.ok()) << s.message();
+  int matched = 0, spoken = 0;
+  for (const ChosenNode& c : s->path) {
+    if (c.node == 0) continue;
+    ++spoken;
+    const double middle = 0.5 * (c.start_s + c.end_s);
+    EXPECT_EQ(c.target_emotion, middle < end / 2 ? "angry" : "sad");
+    matched += c.emotion == c.target_emotion;
+  }
+  EXPECT_GE(matched, spoken * 9 / 10);
+  // Synthesized again with other emotions: no transition matrix computed again.
+  in.emotions = {{"happy", 0, end}};
+  auto again = synth.Synthesize(in);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(again->timings.matrices_computed, 0);
+  // Intervals that stop before the phrase does are refused.
+  in.emotions = {{"happy", 0, end / 2}};
+  auto short_intervals = synth.Synthesize(in);
+  ASSERT_FALSE(short_intervals.ok());
+  EXPECT_NE(short_intervals.message().find("extend the last interval"), std::string::npos);
+}
+
+TEST(SynthesizerTest, RecommendationsRankEveryCandidateByItsBestPath) {
+  Built b = Open();
+  SynthesisInput in = InputOf(*b.store, FirstTake(*b.store));
+  Synthesizer synth(b.library);
+  auto s = synth.Synthesize(in);
+  ASSERT_TRUE(s.ok());
+  int index = 0;
+  while (s->path[index].node == 0) ++index;
+  ++index;
+  while (s->path[index].node == 0) ++index;
+  auto r = synth.Recommend(in, index, 0.5);
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_EQ(r->nodes.size(), b.library->Candidates(in.phones[index].label).size());
+  EXPECT_NEAR(r->best_cost, s->cost.total, 1e-3 * (1 + s->cost.total));
+  EXPECT_TRUE(r->nodes.front().chosen);
+  EXPECT_EQ(r->nodes.front().node, s->path[index].node);
+  for (size_t i = 1; i < r->nodes.size(); ++i) EXPECT_GE(r->nodes[i].cost, r->nodes[i - 1].cost);
+  // Constraining a recommended node gives exactly its recommended cost.
+  const Recommendation& pick = r->nodes[r->nodes.size() / 2];
+  in.constraints[index] = pick.node;
+  auto constrained = synth.Synthesize(in);
+  ASSERT_TRUE(constrained.ok());
+  EXPECT_NEAR(constrained->cost.total, pick.cost, 1e-3 * (1 + pick.cost));
+  // Context-correct and time-correct, checked against the nodes themselves.
+  const std::string prev = in.phones[index - 1].label, next = in.phones[index + 1].label;
+  for (const Recommendation& rec : r->nodes) {
+    const MotionNode& n = b.library->node(b.library->SlotOf(rec.node)).node;
+    EXPECT_EQ(rec.context_correct, n.prev_phone == prev && n.next_phone == next);
+    const double t = database::RelativeTime(n, rec.time_correct_frame, b.library->rate_hz());
+    for (int64_t f = 0; f < n.frames; ++f) {
+      EXPECT_LE(std::abs(t - 0.5),
+                std::abs(database::RelativeTime(n, f, b.library->rate_hz()) - 0.5) + 1e-12);
+    }
+  }
+  EXPECT_FALSE(synth.Recommend(in, 0, 0.5).ok());  // a pause
+}
+
+TEST(SynthesizerTest, DeletedNodesAreNeverChosen) {
+  const fs::path dir = database::TestDir();
+  const fs::path db = dir / "copy.sqlite";
+  fs::copy_file(BuiltPath(), db);
+  auto store = OpenOrDie(db.string());
+  SynthesisInput in = InputOf(*store, FirstTake(*store));
+  auto lib = NodeLibrary::Load(*store).value();
+  Synthesizer synth(lib);
+  const Synthesis before = synth.Synthesize(in).value();
+  std::set<int64_t> gone;
+  for (const ChosenNode& c : before.path) {
+    if (c.node != 0 && gone.size() < 4) gone.insert(c.node);
+  }
+  for (int64_t id : gone) ASSERT_TRUE(store->SetNodeDeleted(id, true, "test", "contaminated").ok());
+  auto reloaded = NodeLibrary::Load(*store).value();
+  Synthesizer again(reloaded);
+  const Synthesis after = again.Synthesize(in).value();
+  for (const ChosenNode& c : after.path) EXPECT_EQ(gone.count(c.node), 0u) << c.node;
+  // Constraining a deleted node is a clear error.
+  in.constraints[before.path[1].index] = *gone.begin();
+  int index = 0;
+  for (const ChosenNode& c : before.path) {
+    if (c.node == *gone.begin()) index = c.index;
+  }
+  in.constraints = {{index, *gone.begin()}};
+  auto refused = again.Synthesize(in);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.message().find("is deleted"), std::string::npos) << refused.message();
+}
+
+TEST(SynthesizerTest, OutputIsTimedToThePhonesAndExports) {
+  Built b = Open();
+  SynthesisInput in = InputOf(*b.store, FirstTake(*b.store));
+  Synthesizer synth(b.library);
+  const Synthesis s = synth.Synthesize(in).value();
+  const double end = in.phones.back().end;
+  EXPECT_EQ(s.take.frames(), static_cast<int64_t>(std::ceil(end * 120 - 1e-6)));
+  EXPECT_EQ(s.take.layout.names, b.library->layout().names);
+  EXPECT_EQ(s.path.size(), in.phones.size());
+  for (float v : s.take.xyz) ASSERT_TRUE(std::isfinite(v));
+  const fs::path dir = database::TestDir();
+  for (const char* ext : {".c3d", ".trc", ".csv"}) {
+    const fs::path out = dir / (std::string("out") + ext);
+    ASSERT_TRUE(WriteSynthesis(out.string(), s).ok());
+    EXPECT_GT(fs::file_size(out), 1000u);
+  }
+  auto back = devices::ReadMotionFile((dir / "out.c3d").string());
+  ASSERT_TRUE(back.ok()) << back.message();
+  EXPECT_EQ(back->frames(), s.take.frames());
+  EXPECT_EQ(back->layout.names, s.take.layout.names);
+  EXPECT_NEAR(back->frame(10)[4], s.take.frame(10)[4], 1e-3);
+  // Another output rate gives the same motion on another grid.
+  SynthesisOptions o;
+  o.concat.rate_hz = 60;
+  Synthesizer at60(b.library, o);
+  const Synthesis s60 = at60.Synthesize(in).value();
+  EXPECT_EQ(s60.take.frames(), static_cast<int64_t>(std::ceil(end * 60 - 1e-6)));
+  EXPECT_EQ(s60.path.size(), s.path.size());
+}
+
+TEST(SynthesizerTest, AnEmptyDatabaseIsAClearError) {
+  const fs::path dir = database::TestDir();
+  auto store = OpenOrDie((dir / "empty.sqlite").string());
+  auto lib = NodeLibrary::Load(*store);
+  ASSERT_FALSE(lib.ok());
+  EXPECT_NE(lib.message().find("efase db rebuild"), std::string::npos) << lib.message();
+}
+
+TEST(SynthesizerTest, TextIsSpokenByFestivalAndSynthesized) {
+  Built b = Open();
+  const fs::path dir = database::TestDir();
+  auto in = InputFromText("I know you meant it.", "happy", (dir / "line.wav").string());
+  ASSERT_TRUE(in.ok()) << in.message();
+  EXPECT_TRUE(fs::exists(dir / "line.wav"));
+  EXPECT_EQ(in->phones.front().label, "pau");
+  Synthesizer synth(b.library);
+  auto s = synth.Synthesize(in.value());
+  ASSERT_TRUE(s.ok()) << s.message();
+  for (const ChosenNode& c : s->path) EXPECT_EQ(c.target_emotion, "happy");
+  EXPECT_FALSE(InputFromText("hello", "bored", (dir / "x.wav").string()).ok());
+}
+
+}  // namespace
+}  // namespace efase::synth
