@@ -2,6 +2,7 @@
 // efase eval: synthesis of held-out takes measured against their captured motion.
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -50,8 +51,17 @@ int RunSynth(const SynthArgs& a) {
   if (!a.phonemes.empty() && !a.audio.empty()) {
     throw UsageError{"--audio: goes with --text (where Festival's speech is written)"};
   }
+  if (!(a.rate == 0 || (std::isfinite(a.rate) && a.rate > 0 && a.rate <= 10000))) {
+    throw UsageError{"--rate " + std::to_string(a.rate) + ": expected a frame rate in Hz (> 0)"};
+  }
   const auto start = std::chrono::steady_clock::now();
   std::unique_ptr<database::Store> store = OpenExisting(a.db);
+  // The database first, so that a database without a model writes no speech file.
+  const auto load_start = std::chrono::steady_clock::now();
+  auto library = OrFail(synth::NodeLibrary::Load(*store));
+  const double load_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - load_start)
+          .count();
   synth::SynthesisInput input;
   if (!a.text.empty()) {
     const std::string wav =
@@ -62,11 +72,6 @@ int RunSynth(const SynthArgs& a) {
     if (!a.emotions.empty()) input.emotions = OrFail(synth::ReadEmotionFile(a.emotions));
   }
   if (!a.constraints.empty()) input.constraints = OrFail(synth::ReadConstraintFile(a.constraints));
-  const auto load_start = std::chrono::steady_clock::now();
-  auto library = OrFail(synth::NodeLibrary::Load(*store));
-  const double load_ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - load_start)
-          .count();
   synth::SynthesisOptions options;
   options.method = MethodOf(a.method);
   options.seed = a.seed;
@@ -139,7 +144,6 @@ int RunEval(const EvalArgs& a) {
   if (auto w = synth::ParseCostWeights(a.weights, options.synthesis.costs); !w.ok()) {
     throw UsageError{"--weights: " + w.message()};
   }
-  std::cerr << "efase: eval: " << options.takes.size() << " held-out takes, 5 methods each...\n";
   const synth::EvalReport r = OrFail(synth::Evaluate(*store, options));
   if (a.json) {
     std::cout << synth::EvalJson(r) << "\n";

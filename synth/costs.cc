@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <unordered_map>
 
 #include <Eigen/Core>
@@ -27,11 +28,20 @@ using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::Ro
 }  // namespace
 
 Status CostOptions::Check() const {
-  const double weights[] = {
-      smoothing, no_predecessor_cost, position, velocity, context, duration, substitute, emotion};
-  for (double w : weights) {
+  const std::pair<const char*, double> weights[] = {{"smoothing", smoothing},
+                                                    {"no_predecessor_cost", no_predecessor_cost},
+                                                    {"position", position},
+                                                    {"velocity", velocity},
+                                                    {"context", context},
+                                                    {"duration", duration},
+                                                    {"substitute", substitute},
+                                                    {"emotion", emotion}};
+  for (const auto& [name, w] : weights) {
     if (!std::isfinite(w) || w < 0) {
-      return Status::Error("cost weights must be finite and not negative");
+      char buf[160];
+      std::snprintf(
+          buf, sizeof buf, "cost weight %s = %g: must be finite and not negative", name, w);
+      return Status::Error(buf);
     }
   }
   return Status::Ok();
@@ -174,7 +184,7 @@ void TransitionMatrix(const NodeLibrary& library,
   // Left rows: [ws·sig(a), wp·predicted(a), wv·v_last(a)]; right rows: [ws·sig(pre(b)) or 0,
   // wp·first(b), wv·v_first(b)].
   RowMatrix left(rows, width), right(cols, width);
-  Eigen::VectorXf left_all(rows), left_junction(rows), right_norm(cols);
+  Eigen::VectorXf left_all(rows), left_junction(rows);
   for (int r = 0; r < rows; ++r) {
     const int a = from[r];
     float* row = left.row(r).data();
@@ -184,26 +194,28 @@ void TransitionMatrix(const NodeLibrary& library,
     left_all[r] = left.row(r).squaredNorm();
     left_junction[r] = left.row(r).tail(2 * k).squaredNorm();
   }
-  std::vector<bool> has_pre(cols);
+  const float no_pre = static_cast<float>(o.smoothing * o.no_predecessor_cost);
+  // Per column: 1 when the node has a captured predecessor (its smoothing part counts), else 0
+  // and the constant smoothing cost instead.
+  std::vector<float> has_pre(cols), column(cols);
   for (int c = 0; c < cols; ++c) {
     const int b = to[c];
     const int pre = library.node(b).predecessor;
-    has_pre[c] = pre >= 0;
+    has_pre[c] = pre >= 0 ? 1.0f : 0.0f;
     float* row = right.row(c).data();
     for (int i = 0; i < s; ++i) row[i] = pre >= 0 ? ws * library.signature(pre)[i] : 0.0f;
     for (int i = 0; i < k; ++i) row[s + i] = wp * library.first(b)[i];
     for (int i = 0; i < k; ++i) row[s + k + i] = wv * library.first_velocity(b)[i];
-    right_norm[c] = right.row(c).squaredNorm();
+    column[c] = right.row(c).squaredNorm() + (pre >= 0 ? 0.0f : no_pre);
   }
   Eigen::Map<RowMatrix> m(out, rows, cols);
   m.noalias() = left * right.transpose();
-  const float no_pre = static_cast<float>(o.smoothing * o.no_predecessor_cost);
   for (int r = 0; r < rows; ++r) {
     float* row = out + static_cast<size_t>(r) * cols;
-    const float full = left_all[r];
-    const float junction = left_junction[r] + no_pre;
+    const float junction = left_junction[r];
+    const float smoothing = left_all[r] - left_junction[r];
     for (int c = 0; c < cols; ++c) {
-      const float v = (has_pre[c] ? full : junction) + right_norm[c] - 2.0f * row[c];
+      const float v = junction + has_pre[c] * smoothing + column[c] - 2.0f * row[c];
       row[c] = std::max(v, 0.0f);
     }
   }

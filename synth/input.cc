@@ -32,13 +32,23 @@ std::string Seconds(double s) {
   return buf;
 }
 
+// The first problem of a file, and how many more there are, on one line.
+Status FirstProblem(const std::string& path, const std::vector<align::Problem>& problems) {
+  std::string message = align::FormatProblems(path, {problems.front()});
+  if (problems.size() > 1) {
+    message += " (and " + std::to_string(problems.size() - 1) + " more problem" +
+               (problems.size() > 2 ? "s" : "") + ")";
+  }
+  return Status::Error(message);
+}
+
 }  // namespace
 
 Result<std::vector<align::Interval>> ReadPhonemeFile(const std::string& path) {
   Result<align::ReadResult> read = align::ReadAlignmentFile(path);
   if (!read.ok()) return read.status();
   if (!read.value().problems.empty()) {
-    return Status::Error(align::FormatProblems(path, read.value().problems));
+    return FirstProblem(path, read.value().problems);
   }
   if (read.value().alignment.phones.empty()) return Status::Error(path + ": no phones");
   return read.value().alignment.phones;
@@ -49,7 +59,7 @@ Result<std::vector<align::Interval>> ReadEmotionFile(const std::string& path) {
   if (!text.ok()) return text.status();
   std::vector<align::Problem> problems;
   std::vector<align::Interval> intervals = align::ParseEmotionModifiers(text.value(), problems);
-  if (!problems.empty()) return Status::Error(align::FormatProblems(path, problems));
+  if (!problems.empty()) return FirstProblem(path, problems);
   return intervals;
 }
 

@@ -45,8 +45,21 @@ std::unique_ptr<Store> OpenOrDie(const std::string& path) {
 
 std::string IngestedCopy(const std::filesystem::path& dir,
                          const std::vector<std::string>& leave_out) {
+  // The ingested bases, one per set of left-out takes, removed when the test program ends.
+  struct Bases {
+    std::map<std::string, std::filesystem::path> paths;
+    ~Bases() {
+      std::error_code ignored;
+      for (const auto& [key, path] : paths) {
+        for (const char* suffix : {"", "-wal", "-shm"}) {
+          std::filesystem::remove(path.string() + suffix, ignored);
+        }
+      }
+    }
+  };
   static std::mutex mutex;
-  static std::map<std::string, std::filesystem::path> made;
+  static Bases bases;
+  auto& made = bases.paths;
   std::lock_guard lock(mutex);
   const std::string key = Join(leave_out);
   auto it = made.find(key);

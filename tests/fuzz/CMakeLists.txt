@@ -1,4 +1,5 @@
-# libFuzzer targets, one per reader (C3D, TRC, the marker stream, the ingest's JSON, alignments).
+# libFuzzer targets, one per reader (C3D, TRC, the marker stream, the ingest's JSON, alignments,
+# synthesis input).
 # Built only with -DEFASE_FUZZ=ON and clang. Each is also a CTest test that runs the fuzzer for a
 # short bounded time on a seed corpus of real files;
 # longer runs by hand: build-fuzz/tests/fuzz/<name> -max_total_time=600 <corpus dirs>.
@@ -48,3 +49,5 @@ efase_add_fuzzer(session_fuzz SOURCE session_fuzz.cc DEPS efase::database
 efase_add_fuzzer(align_fuzz SOURCE align_fuzz.cc DEPS efase::align
                  SEEDS "${EFASE_SHARED_DATA}/festival" "${EFASE_SHARED_DATA}/textgrid"
                        "${CMAKE_CURRENT_SOURCE_DIR}/seeds/align")
+efase_add_fuzzer(synth_input_fuzz SOURCE synth_input_fuzz.cc DEPS efase::synth
+                 SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/synth" "${EFASE_SHARED_DATA}/festival")
