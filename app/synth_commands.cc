@@ -168,8 +168,17 @@ int RunEval(const EvalArgs& a) {
                 s.lip_vertical_correlation,
                 s.cheek_vertical_correlation);
   }
+  bool plots = false;
   for (const synth::TakeEval& t : r.takes) {
     if (!t.plot.empty()) std::printf("plot: %s\n", t.plot.c_str());
+    plots = plots || !t.plot.empty();
+  }
+  if (plots) {
+    std::printf(
+        "plots: vertical trajectories of %s (top) and %s (bottom), captured in gray, "
+        "synthesized (dp) in red; pauses shaded, phone boundaries as lines\n",
+        options.cheek_marker.c_str(),
+        options.lip_marker.c_str());
   }
   return 0;
 }

@@ -4,16 +4,10 @@
 #include <cmath>
 #include <fstream>
 
+#include <zlib.h>
+
 namespace efase {
 namespace {
-
-uint32_t Crc32(const uint8_t* data, size_t n, uint32_t crc = 0xFFFFFFFFu) {
-  for (size_t i = 0; i < n; ++i) {
-    crc ^= data[i];
-    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
-  }
-  return crc;
-}
 
 void Put32(std::vector<uint8_t>& out, uint32_t v) {
   for (int s = 24; s >= 0; s -= 8) out.push_back(static_cast<uint8_t>(v >> s));
@@ -25,30 +19,15 @@ void Chunk(std::vector<uint8_t>& out, const char* type, const std::vector<uint8_
   const size_t start = out.size();
   out.insert(out.end(), type, type + 4);
   out.insert(out.end(), data.begin(), data.end());
-  Put32(out, Crc32(&out[start], out.size() - start) ^ 0xFFFFFFFFu);
+  Put32(out, static_cast<uint32_t>(crc32(0, &out[start], static_cast<uInt>(out.size() - start))));
 }
 
-// zlib stream (RFC 1950) of stored deflate blocks (RFC 1951 section 3.2.4).
-std::vector<uint8_t> ZlibStored(const std::vector<uint8_t>& raw) {
-  std::vector<uint8_t> z = {0x78, 0x01};
-  size_t pos = 0;
-  do {
-    const size_t n = std::min<size_t>(65535, raw.size() - pos);
-    z.push_back(pos + n == raw.size() ? 1 : 0);
-    z.push_back(static_cast<uint8_t>(n & 0xFF));
-    z.push_back(static_cast<uint8_t>(n >> 8));
-    z.push_back(static_cast<uint8_t>(~n & 0xFF));
-    z.push_back(static_cast<uint8_t>((~n >> 8) & 0xFF));
-    z.insert(
-        z.end(), raw.begin() + static_cast<long>(pos), raw.begin() + static_cast<long>(pos + n));
-    pos += n;
-  } while (pos < raw.size());
-  uint32_t a = 1, b = 0;
-  for (uint8_t c : raw) {
-    a = (a + c) % 65521;
-    b = (b + a) % 65521;
-  }
-  Put32(z, (b << 16) | a);
+// The zlib stream (RFC 1950) of `raw`, or an empty vector when zlib fails.
+std::vector<uint8_t> Deflate(const std::vector<uint8_t>& raw) {
+  uLongf size = compressBound(static_cast<uLong>(raw.size()));
+  std::vector<uint8_t> z(size);
+  if (compress2(z.data(), &size, raw.data(), static_cast<uLong>(raw.size()), 6) != Z_OK) return {};
+  z.resize(size);
   return z;
 }
 
@@ -88,7 +67,9 @@ Status WritePng(const std::string& path, const Image& image) {
   Put32(header, static_cast<uint32_t>(image.height));
   header.insert(header.end(), {8, 2, 0, 0, 0});  // 8-bit RGB, deflate, no filter set, no interlace
   Chunk(png, "IHDR", header);
-  Chunk(png, "IDAT", ZlibStored(raw));
+  const std::vector<uint8_t> deflated = Deflate(raw);
+  if (deflated.empty()) return Status::Error(path + ": cannot compress the picture");
+  Chunk(png, "IDAT", deflated);
   Chunk(png, "IEND", {});
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   out.write(reinterpret_cast<const char*>(png.data()), static_cast<long>(png.size()));

@@ -22,7 +22,7 @@ struct Image {
   void Line(double x0, double y0, double x1, double y1, uint8_t r, uint8_t g, uint8_t b);
 };
 
-// Writes `image` as a PNG file (uncompressed deflate blocks: any PNG reader opens it).
+// Writes `image` as a PNG file (8-bit RGB, deflate-compressed by zlib).
 Status WritePng(const std::string& path, const Image& image);
 
 }  // namespace efase
