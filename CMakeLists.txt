@@ -52,6 +52,7 @@ add_subdirectory(align)
 add_subdirectory(database)
 add_subdirectory(synth)
 if(NOT EFASE_FUZZ)
+  add_subdirectory(preview)
   add_subdirectory(app)  # the fuzz build holds the libraries and fuzzers only
 endif()
 add_subdirectory(tests)

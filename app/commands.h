@@ -42,5 +42,6 @@ std::vector<CommandSpec> StoreCommands();  // ingest, record, recordings, takes,
 CommandSpec DbCommand();                   // db rebuild, stats, export, image, pick, nodes, ...
 CommandSpec SynthCommand();                // synth
 CommandSpec EvalCommand();                 // eval
+CommandSpec ServeCommand();                // serve
 
 }  // namespace efase::app

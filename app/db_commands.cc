@@ -17,6 +17,7 @@
 #include "database/map_image.h"
 #include "database/motion_model.h"
 #include "database/rebuild.h"
+#include "database/reports.h"
 #include "database/store.h"
 
 namespace efase::app {
@@ -30,8 +31,6 @@ std::unique_ptr<Store> Open(const std::string& path) {
   if (!std::filesystem::exists(path)) throw UsageError{path + ": no such database"};
   return OrFail(Store::Open(path));
 }
-
-json Figure(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 void WriteBytes(const std::string& path, const std::vector<uint8_t>& bytes) {
   std::ofstream out(path, std::ios::binary);
@@ -100,78 +99,7 @@ int RunRebuild(const std::string& db, database::RebuildOptions options, bool jso
 
 int RunStats(const std::string& db) {
   std::unique_ptr<Store> store = Open(db);
-  const auto takes = OrFail(store->ListTakes());
-  const auto state = OrFail(store->LoadModel());
-  const auto nodes = OrFail(store->ListNodes(""));
-  const auto maps = OrFail(store->ListMaps());
-  std::map<std::string, std::array<int64_t, 3>> clusters;  // nodes, frames, deleted nodes
-  int64_t deleted = 0, drawn = 0;
-  for (const auto& n : nodes) {
-    auto& c = clusters[n.phone];
-    if (n.deleted) {
-      ++c[2];
-      ++deleted;
-      continue;
-    }
-    ++c[0];
-    c[1] += n.frames;
-    drawn += n.origin == database::NodeOrigin::kDrawn ? 1 : 0;
-  }
-  std::map<std::string, const database::PhonemeMapSummary*> map_of;
-  for (const auto& m : maps) map_of.emplace(m.phone, &m);
-  json phonemes = json::array();
-  double isomap_sum = 0, pca_sum = 0;
-  int measured = 0, isomap_better = 0;
-  for (const auto& [phone, c] : clusters) {
-    json p = {{"phoneme", phone}, {"nodes", c[0]}, {"frames", c[1]}, {"deleted_nodes", c[2]}};
-    auto m = map_of.find(phone);
-    if (m != map_of.end()) {
-      p["map"] = {{"points", m->second->points},
-                  {"method", m->second->method},
-                  {"version", m->second->version},
-                  {"isomap_emotion_accuracy", Figure(m->second->isomap_emotion_accuracy)},
-                  {"pca_emotion_accuracy", Figure(m->second->pca_emotion_accuracy)}};
-      if (std::isfinite(m->second->isomap_emotion_accuracy) &&
-          std::isfinite(m->second->pca_emotion_accuracy)) {
-        isomap_sum += m->second->isomap_emotion_accuracy;
-        pca_sum += m->second->pca_emotion_accuracy;
-        isomap_better += m->second->isomap_emotion_accuracy > m->second->pca_emotion_accuracy;
-        ++measured;
-      }
-    } else {
-      p["map"] = nullptr;
-    }
-    phonemes.push_back(p);
-  }
-  int64_t frames = 0;
-  for (const auto& t : takes) frames += t.frames;
-  json pca = nullptr;
-  if (state.pca && state.pca->basis) {
-    pca = {{"dims", state.pca->basis->dims()},
-           {"variance", state.pca->basis->variance_kept},
-           {"frame_dims", state.pca->basis->frame_dims()},
-           {"frames", state.pca->sums.count},
-           {"basis_version", state.pca->basis->version}};
-  }
-  json out = {
-      {"takes", takes.size()},
-      {"frames", frames},
-      {"nodes", nodes.size() - deleted},
-      {"nodes_deleted", deleted},
-      {"nodes_drawn", drawn},
-      {"phonemes", clusters.size()},
-      {"maps", maps.size()},
-      {"pca", pca},
-      {"clusters", phonemes},
-      {"emotion_separation",
-       {{"method", "leave-one-take-out 5-NN emotion accuracy in 2-D, per cluster"},
-        {"clusters", measured},
-        {"isomap_mean", measured ? json(isomap_sum / measured) : json(nullptr)},
-        {"pca_mean", measured ? json(pca_sum / measured) : json(nullptr)},
-        {"isomap_better", isomap_better}}},
-      {"generation", state.generation},
-      {"last_rebuild", state.last_report.empty() ? json(nullptr) : json::parse(state.last_report)}};
-  std::cout << out.dump() << "\n";
+  std::cout << OrFail(database::StatsJson(*store)).dump() << "\n";
   return 0;
 }
 
@@ -288,32 +216,9 @@ int RunPick(const std::string& db, const std::string& phone, double x, double y,
   return 0;
 }
 
-json NodeJson(const database::MotionNode& n) {
-  return {{"id", n.id},
-          {"origin", database::NodeOriginName(n.origin)},
-          {"take", n.take.empty() ? json(nullptr) : json(n.take)},
-          {"sentence", n.sentence},
-          {"phoneme", n.phone},
-          {"prev", n.pred ? json(n.pred) : json(nullptr)},
-          {"next", n.succ ? json(n.succ) : json(nullptr)},
-          {"prev_phoneme", n.prev_phone},
-          {"next_phoneme", n.next_phone},
-          {"emotion", n.emotion},
-          {"first_frame", n.first_frame},
-          {"frames", n.frames},
-          {"start", n.start_s},
-          {"end", n.end_s},
-          {"sub_sentence", n.sub_sentence},
-          {"position", n.position},
-          {"deleted", n.deleted},
-          {"alignment_revision", n.alignment_revision}};
-}
-
 int RunNodes(const std::string& db, const std::string& phone) {
   std::unique_ptr<Store> store = Open(db);
-  json out = json::array();
-  for (const auto& n : OrFail(store->ListNodes(phone))) out.push_back(NodeJson(n));
-  std::cout << out.dump() << "\n";
+  std::cout << OrFail(database::NodesJson(*store, phone)).dump() << "\n";
   return 0;
 }
 

@@ -23,6 +23,7 @@ std::vector<CommandSpec> AllCommands() {
   all.push_back(efase::app::DbCommand());
   all.push_back(efase::app::SynthCommand());
   all.push_back(efase::app::EvalCommand());
+  all.push_back(efase::app::ServeCommand());
   return all;
 }
 

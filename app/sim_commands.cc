@@ -56,27 +56,9 @@ devices::Take StreamTake(const std::string& file, uint64_t seed) {
     if (!devices::ConvertToMillimetres(*take).ok()) throw UsageError{file + ": unknown units"};
     return std::move(take).value();
   }
-  const std::filesystem::path dir =
-      std::filesystem::temp_directory_path() / ("efase_stream_" + std::to_string(::getpid()));
-  sim::SessionOptions options;
-  options.out_dir = dir.string();
-  options.sentences = 1;
-  options.seed = seed;
-  Result<sim::SessionSummary> summary = sim::GenerateSession(options);
-  if (!summary.ok()) throw UsageError{summary.message()};
-  devices::Take all;
-  for (devices::Emotion e : options.emotions) {
-    const std::string path =
-        (dir / "takes" / ("s001_" + std::string(devices::EmotionName(e)) + ".c3d")).string();
-    Result<devices::Take> take = devices::ReadMotionFile(path);
-    if (!take.ok()) throw UsageError{take.message()};
-    if (all.layout.names.empty())
-      all = *take;
-    else
-      all.xyz.insert(all.xyz.end(), take->xyz.begin(), take->xyz.end());
-  }
-  std::filesystem::remove_all(dir);
-  return all;
+  Result<devices::Take> take = sim::LiveStageTake(seed);
+  if (!take.ok()) throw UsageError{take.message()};
+  return std::move(take).value();
 }
 
 struct StreamArgs {

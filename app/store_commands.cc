@@ -17,6 +17,7 @@
 #include "app/commands.h"
 #include "database/importer.h"
 #include "database/pictures.h"
+#include "database/reports.h"
 #include "database/store.h"
 #include "database/store_recording_sink.h"
 #include "devices/head_pose.h"
@@ -214,30 +215,7 @@ int RunTakes(const std::string& db, bool json) {
   std::unique_ptr<Store> store = OpenStore(db);
   const std::vector<database::TakeSummary> takes = OrFail(store->ListTakes());
   if (json) {
-    nlohmann::json out = nlohmann::json::array();
-    for (const database::TakeSummary& t : takes) {
-      out.push_back(
-          {{"id", t.meta.id},
-           {"sentence", t.meta.sentence_id},
-           {"text", t.meta.text},
-           {"emotion",
-            t.meta.emotion ? nlohmann::json(std::string(devices::EmotionName(*t.meta.emotion)))
-                           : nlohmann::json(nullptr)},
-           {"actor", t.meta.actor},
-           {"session", t.meta.session},
-           {"rate", t.meta.rate_hz},
-           {"frames", t.frames},
-           {"markers", t.raw_markers},
-           {"state", StateName(t.state)},
-           {"edited_samples", t.edited_samples},
-           {"attachments", t.attachments},
-           {"source", t.meta.source_path},
-           {"content_hash", t.content_hash},
-           {"alignment_revision", t.alignment_revision},
-           {"nodes_stale", t.nodes_stale},
-           {"created", t.created}});
-    }
-    std::cout << out.dump(2) << "\n";
+    std::cout << OrFail(database::TakesJson(*store)).dump(2) << "\n";
     return 0;
   }
   std::printf("%-20s %-8s %-8s %7s %7s %-6s %8s  %s\n",
@@ -422,15 +400,7 @@ int RunRecordings(const std::string& db, int64_t ingest_id, bool json) {
   const std::vector<database::RecordingSummary> list = OrFail(store->ListRecordings());
   if (json) {
     nlohmann::json out = nlohmann::json::array();
-    for (const database::RecordingSummary& r : list) {
-      out.push_back({{"id", r.id},
-                     {"take", r.meta.id},
-                     {"state", r.state},
-                     {"frames", r.frames},
-                     {"gaps", r.gaps},
-                     {"rate", r.meta.rate_hz},
-                     {"started", r.started}});
-    }
+    for (const database::RecordingSummary& r : list) out.push_back(database::RecordingJson(r));
     std::cout << out.dump(2) << "\n";
     return 0;
   }

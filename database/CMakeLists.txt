@@ -33,8 +33,9 @@ efase_add_library(database
     rebuild.cc
     rebuild_maps.cc
     motion_model.cc
-  PUBLIC_DEPS efase::devices efase::ingest efase::align Eigen3::Eigen
-  PRIVATE_DEPS SQLite::SQLite3 nlohmann_json::nlohmann_json Threads::Threads
+    reports.cc
+  PUBLIC_DEPS efase::devices efase::ingest efase::align Eigen3::Eigen nlohmann_json::nlohmann_json
+  PRIVATE_DEPS SQLite::SQLite3 Threads::Threads
 )
 # CGAL and OpenCV are needed by one .cc each; their headers stay there. CGAL's target would
 # compile every source of the library with its flags (-frounding-math, which slows the numeric

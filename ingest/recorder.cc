@@ -82,6 +82,7 @@ void Recorder::State::Flush() {
 void Recorder::State::Run() {
   while (!quit.load()) {
     Result<std::optional<devices::StreamFrame>> next = source->Next(options.poll_s);
+    if (options.on_frame && next.ok() && next->has_value()) options.on_frame(**next);
     std::unique_lock<std::mutex> lock(mu);
     if (!next.ok()) {
       // A permanent error (the sender's layout changed): what came before is kept, no more

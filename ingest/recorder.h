@@ -8,6 +8,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -29,6 +30,9 @@ struct RecorderOptions {
   // A gap after the last frame longer than this when Stop comes (the connection is down) is
   // appended as missing frames up to the stop, seconds.
   double trailing_gap_s = 0.1;
+  // Called on the recorder's thread with every frame that arrives (recording or not), before it
+  // becomes latest(): a live view's feed. It must return quickly and not call the recorder.
+  std::function<void(const devices::StreamFrame&)> on_frame;
 
   Status Check() const;
 };

@@ -1,14 +1,17 @@
 #include "sim/session.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 
 #include <nlohmann/json.hpp>
+#include <unistd.h>
 
 #include "devices/c3d_writer.h"
+#include "devices/motion_file.h"
 #include "sim/festival.h"
 #include "sim/plot.h"
 #include "sim/sentences.h"
@@ -207,6 +210,38 @@ Result<SessionSummary> GenerateSession(const SessionOptions& o,
   summary.takes = static_cast<int>(plans.size());
   summary.total_s = Seconds(start);
   return summary;
+}
+
+Result<devices::Take> LiveStageTake(uint64_t seed) {
+  static std::atomic<int> serial{0};
+  const fs::path dir = fs::temp_directory_path() / ("efase_stage_" + std::to_string(::getpid()) +
+                                                    "_" + std::to_string(serial++));
+  SessionOptions options;
+  options.out_dir = dir.string();
+  options.sentences = 1;
+  options.seed = seed;
+  Result<SessionSummary> summary = GenerateSession(options);
+  devices::Take all;
+  Status status = summary.status();
+  for (size_t i = 0; status.ok() && i < options.emotions.size(); ++i) {
+    const std::string path =
+        (dir / "takes" /
+         ("s001_" + std::string(devices::EmotionName(options.emotions[i])) + ".c3d"))
+            .string();
+    Result<devices::Take> take = devices::ReadMotionFile(path);
+    if (!take.ok()) {
+      status = take.status();
+    } else if (all.layout.names.empty()) {
+      all = std::move(take).value();
+    } else {
+      all.xyz.insert(all.xyz.end(), take->xyz.begin(), take->xyz.end());
+    }
+  }
+  std::error_code ignored;
+  fs::remove_all(dir, ignored);
+  if (!status.ok()) return status;
+  all.meta.id = "live";
+  return all;
 }
 
 }  // namespace efase::sim

@@ -44,4 +44,10 @@ struct SessionSummary {
 Result<SessionSummary> GenerateSession(const SessionOptions& options,
                                        const std::function<void(int, int)>& progress = {});
 
+// What the simulated stage streams live when no take is given: one simulated sentence (the
+// seed's session's first) spoken in the four emotions one after another, as one raw take (the
+// stage's markers, head motion and faults of a capture included). Generated in a temporary
+// folder that is removed. Errors: Festival, file writes.
+Result<devices::Take> LiveStageTake(uint64_t seed);
+
 }  // namespace efase::sim

@@ -1,0 +1,10 @@
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
+efase_add_library(preview
+  SOURCES events.cc jobs.cc stage.cc server.cc
+  PUBLIC_DEPS efase::synth efase::database efase::ingest efase::devices nlohmann_json::nlohmann_json
+  PRIVATE_DEPS efase::sim efase::align PkgConfig::HTTPLIB Threads::Threads
+)
+# The UI folder the server serves by default: this source tree's preview/web.
+set_source_files_properties(server.cc PROPERTIES
+  COMPILE_DEFINITIONS "EFASE_WEB_ROOT=\"${CMAKE_CURRENT_SOURCE_DIR}/web\"")

@@ -1,0 +1,665 @@
+#include "preview/server.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include <arpa/inet.h>
+#include <httplib.h>
+#include <sys/socket.h>
+// <resolv.h>, which httplib.h includes, defines _res: a name Eigen's headers use.
+#undef _res
+#include <nlohmann/json.hpp>
+
+#include "align/emotion_modifiers.h"
+#include "align/formats.h"
+#include "database/importer.h"
+#include "database/rebuild.h"
+#include "database/reports.h"
+#include "database/store.h"
+#include "preview/events.h"
+#include "preview/jobs.h"
+#include "preview/stage.h"
+#include "synth/export.h"
+#include "synth/input.h"
+#include "synth/synthesizer.h"
+
+#ifndef EFASE_WEB_ROOT
+#define EFASE_WEB_ROOT "preview/web"
+#endif
+
+namespace efase::preview {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+// An answer that is not 200: {"error": message}.
+struct HttpError {
+  int status;
+  std::string message;
+};
+
+void SendJson(httplib::Response& res, const json& body, int status = 200) {
+  res.status = status;
+  res.set_content(body.dump(), "application/json");
+}
+
+void SendError(httplib::Response& res, int status, const std::string& message) {
+  SendJson(res, json{{"error", message}}, status);
+}
+
+template <typename T>
+T OrHttp(Result<T> r, int status = 400) {
+  if (!r.ok()) throw HttpError{status, r.message()};
+  return std::move(r).value();
+}
+
+json ParseBody(const httplib::Request& req) {
+  if (req.body.empty()) return json::object();
+  try {
+    json body = json::parse(req.body);
+    if (!body.is_object()) throw HttpError{400, "the request body must be a JSON object"};
+    return body;
+  } catch (const json::parse_error& e) {
+    throw HttpError{400, std::string("the request body is not JSON: ") + e.what()};
+  }
+}
+
+std::string StringField(const json& body, const char* name, bool required = false) {
+  if (!body.contains(name) || body[name].is_null()) {
+    if (required) throw HttpError{400, std::string(name) + ": required"};
+    return "";
+  }
+  if (!body[name].is_string()) throw HttpError{400, std::string(name) + ": expected a string"};
+  return body[name].get<std::string>();
+}
+
+bool IsLoopback(const std::string& address) {
+  in_addr a{};
+  return inet_pton(AF_INET, address.c_str(), &a) == 1 && (ntohl(a.s_addr) >> 24) == 127;
+}
+
+bool TokenCharacters(const std::string& t) {
+  return !t.empty() && std::all_of(t.begin(), t.end(), [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '~' ||
+           c == '-';
+  });
+}
+
+// Compares without an early exit, so the time taken says nothing about the token.
+bool SameToken(const std::string& a, const std::string& b) {
+  if (a.size() != b.size()) return false;
+  unsigned char diff = 0;
+  for (size_t i = 0; i < a.size(); ++i) diff |= static_cast<unsigned char>(a[i] ^ b[i]);
+  return diff == 0;
+}
+
+std::string CookieToken(const httplib::Request& req) {
+  const std::string cookies = req.get_header_value("Cookie");
+  const std::string key = "efase_token=";
+  size_t at = 0;
+  while ((at = cookies.find(key, at)) != std::string::npos) {
+    if (at == 0 || cookies[at - 1] == ' ' || cookies[at - 1] == ';') {
+      const size_t start = at + key.size();
+      return cookies.substr(start, cookies.find(';', start) - start);
+    }
+    at += key.size();
+  }
+  return "";
+}
+
+std::string ContentType(const fs::path& p) {
+  static const std::map<std::string, std::string> types = {
+      {".html", "text/html; charset=utf-8"},
+      {".js", "text/javascript; charset=utf-8"},
+      {".mjs", "text/javascript; charset=utf-8"},
+      {".css", "text/css; charset=utf-8"},
+      {".json", "application/json"},
+      {".png", "image/png"},
+      {".svg", "image/svg+xml"},
+      {".wav", "audio/wav"},
+      {".ico", "image/x-icon"},
+      {".map", "application/json"}};
+  auto it = types.find(p.extension().string());
+  return it == types.end() ? "application/octet-stream" : it->second;
+}
+
+std::string ReadFileBytes(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// One synthesis kept for the page to fetch its frames and audio.
+struct SynthResult {
+  int64_t id = 0;
+  std::vector<float> xyz;  // frames × markers × 3
+  int markers = 0;
+  double rate = 0;
+  std::string wav_path;
+};
+
+}  // namespace
+
+std::string DefaultWebRoot() { return EFASE_WEB_ROOT; }
+
+Status ServerOptions::Check() const {
+  in_addr a{};
+  if (inet_pton(AF_INET, bind.c_str(), &a) != 1) {
+    return Status::Error("--bind " + bind + ": expected a numeric IPv4 address");
+  }
+  if (port < 0 || port > 65535)
+    return Status::Error("--port " + std::to_string(port) + ": expected 0 to 65535");
+  if (!token.empty() && !TokenCharacters(token)) {
+    return Status::Error("--token: use letters, digits and . _ ~ - only");
+  }
+  if (!IsLoopback(bind) && token.size() < 16) {
+    return Status::Error("--bind " + bind +
+                         ": an address other than loopback needs --token (16 characters or more)");
+  }
+  if (db.empty()) return Status::Error("--db: give the database file");
+  if (max_body_bytes == 0 || max_upload_bytes == 0 || event_queue_bytes == 0 || threads < 4) {
+    return Status::Error("server limits must be positive (threads at least 4)");
+  }
+  return Status::Ok();
+}
+
+struct Server::State {
+  ServerOptions options;
+  fs::path web_root;
+  EventHub hub;
+  std::unique_ptr<Jobs> jobs;
+  std::unique_ptr<Stage> stage;
+  httplib::Server http;
+  std::thread thread;
+  int port = 0;
+  std::atomic<bool> stopped{false};
+
+  // Synthesis: one synthesizer per model generation, its transition matrices kept between
+  // requests; the latest results.
+  std::mutex synth_mu;
+  int64_t synth_generation = -1;
+  std::unique_ptr<synth::Synthesizer> synthesizer;
+  std::deque<SynthResult> results;
+  int64_t next_result = 1;
+  fs::path scratch;  // speech of typed lines
+
+  explicit State(const ServerOptions& o) : options(o), hub(o.event_queue_bytes) {}
+
+  std::unique_ptr<database::Store> OpenStore() {
+    return OrHttp(database::Store::Open(options.db), 500);
+  }
+  void Routes();
+  void ServeStatic(const httplib::Request& req, httplib::Response& res);
+  void Events(const httplib::Request& req, httplib::Response& res);
+  json Synthesize(const json& body);
+};
+
+void Server::State::ServeStatic(const httplib::Request& req, httplib::Response& res) {
+  std::string path = req.path;
+  if (path.empty() || path.back() == '/') path += "index.html";
+  // Only plain relative paths inside the UI folder: no "..", no backslashes, no NUL.
+  const fs::path rel = fs::path(path.substr(1)).lexically_normal();
+  if (path.find('\0') != std::string::npos || path.find('\\') != std::string::npos || rel.empty() ||
+      rel.is_absolute() || *rel.begin() == "..") {
+    SendError(res, 404, "not found");
+    return;
+  }
+  std::error_code ec;
+  const fs::path file = fs::weakly_canonical(web_root / rel, ec);
+  const std::string root = web_root.string() + "/";
+  if (ec || file.string().compare(0, root.size(), root) != 0 || !fs::is_regular_file(file, ec)) {
+    SendError(res, 404, "not found: " + req.path);
+    return;
+  }
+  res.set_header("Cache-Control", "no-cache");
+  res.set_content(ReadFileBytes(file), ContentType(file).c_str());
+}
+
+void Server::State::Events(const httplib::Request& req, httplib::Response& res) {
+  std::vector<std::string> names;
+  if (req.has_param("names")) {
+    std::stringstream ss(req.get_param_value("names"));
+    for (std::string n; std::getline(ss, n, ',');) {
+      if (!n.empty()) names.push_back(n);
+    }
+  }
+  std::shared_ptr<Subscription> sub = hub.Subscribe(names);
+  res.set_header("Cache-Control", "no-cache");
+  res.set_header("X-Accel-Buffering", "no");
+  // The first bytes go at once (a comment), so the client knows the stream is open.
+  auto opened = std::make_shared<bool>(false);
+  res.set_chunked_content_provider(
+      "text/event-stream",
+      [sub, opened](size_t, httplib::DataSink& sink) {
+        std::string chunk;
+        if (!*opened) {
+          *opened = true;
+          chunk = ": efase events\nretry: 1000\n\n";
+        } else if (!sub->Take(chunk, 5.0, size_t{256} << 10)) {
+          sink.done();
+          return true;
+        }
+        if (chunk.empty()) chunk = ": keep-alive\n\n";
+        return sink.write(chunk.data(), chunk.size());
+      },
+      [sub](bool) { sub->Close(); });
+}
+
+json Server::State::Synthesize(const json& body) {
+  synth::SynthesisInput input;
+  const std::string text = StringField(body, "text");
+  const std::string phonemes = StringField(body, "phonemes");
+  if (text.empty() == phonemes.empty()) {
+    throw HttpError{400, "give either text (Festival speaks it) or phonemes (a label file's text)"};
+  }
+  std::lock_guard lock(synth_mu);
+  auto store = OpenStore();
+  const database::ModelState model = OrHttp(store->LoadModel(), 500);
+  if (!synthesizer || synth_generation != model.generation) {
+    auto library = OrHttp(synth::NodeLibrary::Load(*store), 409);
+    synthesizer = std::make_unique<synth::Synthesizer>(library);
+    synth_generation = model.generation;
+  }
+  const int64_t id = next_result++;
+  if (!text.empty()) {
+    const std::string emotion = body.contains("emotion") ? StringField(body, "emotion") : "neutral";
+    fs::create_directories(scratch);
+    const std::string wav = (scratch / ("synth_" + std::to_string(id) + ".wav")).string();
+    input = OrHttp(synth::InputFromText(text, emotion, wav));
+  } else {
+    align::ReadResult read = OrHttp(align::ReadAlignment(phonemes, "phonemes"));
+    if (!read.problems.empty()) {
+      throw HttpError{400, align::FormatProblems("phonemes", {read.problems.front()})};
+    }
+    input.phones = read.alignment.phones;
+  }
+  if (const std::string e = StringField(body, "emotions"); !e.empty()) {
+    std::vector<align::Problem> problems;
+    input.emotions = align::ParseEmotionModifiers(e, problems);
+    if (!problems.empty())
+      throw HttpError{400, align::FormatProblems("emotions", {problems.front()})};
+  }
+  if (const std::string c = StringField(body, "constraints"); !c.empty()) {
+    input.constraints = OrHttp(synth::ParseConstraints(c, "constraints"));
+  }
+  synth::SynthesisOptions options;
+  if (const std::string w = StringField(body, "weights"); !w.empty()) {
+    if (Status s = synth::ParseCostWeights(w, options.costs); !s.ok())
+      throw HttpError{400, "weights: " + s.message()};
+  }
+  synthesizer->SetOptions(options);
+  const synth::Synthesis s = OrHttp(synthesizer->Synthesize(input));
+  SynthResult r;
+  r.id = id;
+  r.markers = s.take.markers();
+  r.rate = s.rate_hz;
+  r.xyz.assign(s.take.xyz.begin(), s.take.xyz.end());
+  r.wav_path = input.audio_path;
+  results.push_back(std::move(r));
+  while (results.size() > 16) {
+    if (!results.front().wav_path.empty()) fs::remove(results.front().wav_path);
+    results.pop_front();
+  }
+  json report = json::parse(synth::SynthesisJson(s, ""));
+  report.erase("out");
+  report["id"] = id;
+  report["markers"] = s.take.layout.names;
+  report["frames_url"] = "/api/synth/" + std::to_string(id) + "/frames";
+  report["audio_url"] = input.audio_path.empty()
+                            ? json(nullptr)
+                            : json("/api/synth/" + std::to_string(id) + "/audio");
+  return report;
+}
+
+void Server::State::Routes() {
+  // Every handler: errors thrown as HttpError become {"error"} answers; anything else a 500.
+  auto wrap = [](auto handler) {
+    return [handler](const httplib::Request& req, httplib::Response& res) {
+      try {
+        handler(req, res);
+      } catch (const HttpError& e) {
+        SendError(res, e.status, e.message);
+      } catch (const std::exception& e) {
+        SendError(res, 500, std::string("internal error: ") + e.what());
+      }
+    };
+  };
+  auto take_id = [](const httplib::Request& req) { return std::string(req.matches[1]); };
+  auto known_take = [this](database::Store& store, const std::string& id) {
+    if (!OrHttp(store.HasTake(id), 500)) throw HttpError{404, "take \"" + id + "\": no such take"};
+  };
+
+  http.Get("/api/status", wrap([this](const httplib::Request&, httplib::Response& res) {
+             json s = stage->Report();
+             s["db"] = options.db;
+             s["jobs"] = jobs->List();
+             SendJson(res, s);
+           }));
+  http.Get("/api/layout", wrap([this](const httplib::Request&, httplib::Response& res) {
+             SendJson(res, stage->Layout());
+           }));
+  http.Get("/api/events",
+           [this](const httplib::Request& req, httplib::Response& res) { Events(req, res); });
+  http.Get("/api/takes", wrap([this](const httplib::Request&, httplib::Response& res) {
+             auto store = OpenStore();
+             SendJson(res, OrHttp(database::TakesJson(*store), 500));
+           }));
+  http.Get(R"(/api/takes/([A-Za-z0-9._~-]+))",
+           wrap([this, take_id, known_take](const httplib::Request& req, httplib::Response& res) {
+             auto store = OpenStore();
+             const std::string id = take_id(req);
+             known_take(*store, id);
+             database::LoadParts parts;
+             parts.raw = parts.clean = parts.poses = parts.attachments = false;
+             const database::TakeRecord t = OrHttp(store->LoadTake(id, parts), 500);
+             json out;
+             for (const database::TakeSummary& s : OrHttp(store->ListTakes(), 500)) {
+               if (s.meta.id == id) out = database::TakeJson(s);
+             }
+             out["raw_markers"] = t.raw_layout.names;
+             auto layout = OrHttp(store->Layout(), 500);
+             out["clean_markers"] = layout ? json(layout->names) : json::array();
+             json log = json::array();
+             for (const database::LogEntry& e : t.log)
+               log.push_back({{"step", e.step}, {"message", e.message}});
+             out["log"] = log;
+             SendJson(res, out);
+           }));
+  http.Get(R"(/api/takes/([A-Za-z0-9._~-]+)/frames)",
+           wrap([this, take_id, known_take](const httplib::Request& req, httplib::Response& res) {
+             auto store = OpenStore();
+             const std::string id = take_id(req);
+             known_take(*store, id);
+             const std::string stage_name =
+                 req.has_param("stage") ? req.get_param_value("stage") : "clean";
+             if (stage_name != "clean" && stage_name != "raw") {
+               throw HttpError{400, "stage " + stage_name + ": expected clean or raw"};
+             }
+             const devices::Take take =
+                 OrHttp(database::ExportTake(*store, id, stage_name == "clean"), 409);
+             res.set_header("X-Efase-Frames", std::to_string(take.frames()));
+             res.set_header("X-Efase-Markers", std::to_string(take.markers()));
+             res.set_header("X-Efase-Rate", std::to_string(take.meta.rate_hz));
+             res.set_content(std::string(reinterpret_cast<const char*>(take.xyz.data()),
+                                         take.xyz.size() * sizeof(float)),
+                             "application/octet-stream");
+           }));
+  http.Get(R"(/api/takes/([A-Za-z0-9._~-]+)/audio)",
+           wrap([this, take_id, known_take](const httplib::Request& req, httplib::Response& res) {
+             auto store = OpenStore();
+             const std::string id = take_id(req);
+             known_take(*store, id);
+             database::LoadParts parts;
+             parts.raw = parts.clean = parts.poses = false;
+             const database::TakeRecord t = OrHttp(store->LoadTake(id, parts), 500);
+             for (const database::Attachment& a : t.attachments) {
+               if (a.kind == "audio") {
+                 res.set_content(std::string(a.bytes.begin(), a.bytes.end()), "audio/wav");
+                 return;
+               }
+             }
+             throw HttpError{404, "take \"" + id + "\" has no audio"};
+           }));
+  http.Get(R"(/api/takes/([A-Za-z0-9._~-]+)/alignment)",
+           wrap([this, take_id, known_take](const httplib::Request& req, httplib::Response& res) {
+             auto store = OpenStore();
+             const std::string id = take_id(req);
+             known_take(*store, id);
+             auto a = OrHttp(store->LoadAlignment(id), 500);
+             if (!a) throw HttpError{404, "take \"" + id + "\" has no alignment"};
+             SendJson(res,
+                      {{"take", id},
+                       {"revision", a->revision},
+                       {"author", a->author},
+                       {"created", a->created},
+                       {"description", a->description},
+                       {"alignment", json::parse(a->alignment)}});
+           }));
+  http.Get("/api/recordings", wrap([this](const httplib::Request&, httplib::Response& res) {
+             auto store = OpenStore();
+             SendJson(res, OrHttp(database::RecordingsJson(*store), 500));
+           }));
+  http.Post(
+      "/api/record/start", wrap([this](const httplib::Request& req, httplib::Response& res) {
+        const json body = ParseBody(req);
+        RecordRequest r;
+        r.meta.id = StringField(body, "id", true);
+        if (!std::all_of(r.meta.id.begin(), r.meta.id.end(), [](char c) {
+              return std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' ||
+                     c == '-';
+            })) {
+          throw HttpError{400, "id \"" + r.meta.id + "\": use letters, digits and . _ - only"};
+        }
+        r.meta.sentence_id = StringField(body, "sentence");
+        r.meta.text = StringField(body, "text");
+        r.meta.actor = StringField(body, "actor");
+        r.meta.session = StringField(body, "session");
+        r.notes = StringField(body, "notes");
+        if (const std::string e = StringField(body, "emotion"); !e.empty()) {
+          auto emotion = devices::ParseEmotion(e);
+          if (!emotion.ok()) throw HttpError{400, "emotion: " + emotion.message()};
+          r.meta.emotion = emotion.value();
+        }
+        Result<json> started = stage->StartRecording(r);
+        if (!started.ok()) throw HttpError{409, started.message()};
+        SendJson(res, started.value());
+      }));
+  http.Post("/api/record/stop", wrap([this](const httplib::Request&, httplib::Response& res) {
+              Result<json> stopped = stage->StopRecording();
+              if (!stopped.ok()) throw HttpError{409, stopped.message()};
+              SendJson(res, stopped.value());
+            }));
+  http.Get("/api/db/stats", wrap([this](const httplib::Request&, httplib::Response& res) {
+             auto store = OpenStore();
+             SendJson(res, OrHttp(database::StatsJson(*store), 500));
+           }));
+  http.Get("/api/db/nodes", wrap([this](const httplib::Request& req, httplib::Response& res) {
+             auto store = OpenStore();
+             SendJson(res,
+                      OrHttp(database::NodesJson(*store, req.get_param_value("phoneme")), 500));
+           }));
+  http.Post("/api/db/rebuild", wrap([this](const httplib::Request& req, httplib::Response& res) {
+              const json body = ParseBody(req);
+              const bool full = body.value("full", false);
+              if (jobs->Pending("rebuild"))
+                throw HttpError{409, "a rebuild is already queued or running"};
+              const std::string db = options.db;
+              const int64_t id =
+                  jobs->Submit("rebuild",
+                               full ? "full" : "incremental",
+                               [db, full](JobContext& c) -> Result<std::string> {
+                                 auto store = database::Store::Open(db);
+                                 if (!store.ok()) return store.status();
+                                 database::RebuildOptions ro;
+                                 ro.full = full;
+                                 auto r = database::Rebuild(
+                                     *store.value(), ro, [&](const database::RebuildProgress& p) {
+                                       c.progress({p.stage, p.done, p.total, p.item});
+                                     });
+                                 if (!r.ok()) return r.status();
+                                 c.hub->Publish("model", r->ToJson());
+                                 return std::string(full ? "full" : "incremental") +
+                                        " rebuild: " + std::to_string(r->nodes) + " nodes, " +
+                                        std::to_string(r->maps) + " maps";
+                               });
+              SendJson(res, {{"job", id}}, 202);
+            }));
+  http.Get("/api/jobs", wrap([this](const httplib::Request&, httplib::Response& res) {
+             SendJson(res, jobs->List());
+           }));
+  http.Post("/api/synth", wrap([this](const httplib::Request& req, httplib::Response& res) {
+              SendJson(res, Synthesize(ParseBody(req)));
+            }));
+  http.Get(R"(/api/synth/(\d+)/(frames|audio))",
+           wrap([this](const httplib::Request& req, httplib::Response& res) {
+             const int64_t id = std::stoll(std::string(req.matches[1]));
+             std::lock_guard lock(synth_mu);
+             for (const SynthResult& r : results) {
+               if (r.id != id) continue;
+               if (req.matches[2] == "frames") {
+                 res.set_header("X-Efase-Frames",
+                                std::to_string(r.xyz.size() / (3 * std::max(1, r.markers))));
+                 res.set_header("X-Efase-Markers", std::to_string(r.markers));
+                 res.set_header("X-Efase-Rate", std::to_string(r.rate));
+                 res.set_content(std::string(reinterpret_cast<const char*>(r.xyz.data()),
+                                             r.xyz.size() * sizeof(float)),
+                                 "application/octet-stream");
+               } else {
+                 if (r.wav_path.empty())
+                   throw HttpError{404, "synthesis " + std::to_string(id) + " has no audio"};
+                 res.set_content(ReadFileBytes(r.wav_path), "audio/wav");
+               }
+               return;
+             }
+             throw HttpError{
+                 404,
+                 "synthesis " + std::to_string(id) + ": no such result (the latest 16 are kept)"};
+           }));
+  http.Get(R"(/api/.*)", [](const httplib::Request& req, httplib::Response& res) {
+    SendError(res, 404, "no such endpoint: GET " + req.path);
+  });
+  http.Get(R"(/.*)",
+           [this](const httplib::Request& req, httplib::Response& res) { ServeStatic(req, res); });
+}
+
+Server::Server(std::unique_ptr<State> state) : state_(std::move(state)) {}
+
+Server::~Server() { Stop(); }
+
+Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
+  EFASE_RETURN_IF_ERROR(options.Check());
+  if (!fs::exists(options.db)) return Status::Error(options.db + ": no such database");
+  {
+    auto store = database::Store::Open(options.db);
+    if (!store.ok()) return store.status();
+  }
+  auto state = std::make_unique<State>(options);
+  State& s = *state;
+  std::error_code ec;
+  s.web_root =
+      fs::weakly_canonical(options.web_root.empty() ? DefaultWebRoot() : options.web_root, ec);
+  if (ec || !fs::is_directory(s.web_root)) {
+    return Status::Error("the UI folder " + s.web_root.string() + " is missing");
+  }
+  s.scratch = fs::temp_directory_path() / ("efase_serve_" + std::to_string(::getpid()));
+  s.jobs = std::make_unique<Jobs>(s.hub);
+  StageOptions so;
+  so.db = options.db;
+  so.device = options.device;
+  so.seed = options.seed;
+  auto stage = Stage::Open(so, s.hub, *s.jobs);
+  if (!stage.ok()) return stage.status();
+  s.stage = std::move(stage).value();
+
+  const int threads = options.threads;
+  s.http.new_task_queue = [threads] {
+    return new httplib::ThreadPool(static_cast<size_t>(threads));
+  };
+  s.http.set_payload_max_length(std::max(options.max_body_bytes, options.max_upload_bytes));
+  s.http.set_read_timeout(10, 0);
+  s.http.set_write_timeout(10, 0);
+  s.http.set_keep_alive_max_count(1000);
+  // SO_REUSEADDR only (httplib's default adds SO_REUSEPORT, which would let a second server
+  // bind a port that is in use).
+  s.http.set_socket_options([](int sock) {
+    int yes = 1;
+    setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+  });
+  const std::string token = options.token;
+  const size_t max_body = options.max_body_bytes;
+  s.http.set_pre_routing_handler([token, max_body](const httplib::Request& req,
+                                                   httplib::Response& res) {
+    if (!token.empty()) {
+      std::string given;
+      const std::string auth = req.get_header_value("Authorization");
+      if (auth.rfind("Bearer ", 0) == 0) given = auth.substr(7);
+      if (given.empty() && req.has_param("token")) given = req.get_param_value("token");
+      if (given.empty()) given = CookieToken(req);
+      if (!SameToken(given, token)) {
+        SendError(
+            res, 401, "this server needs its token (Authorization: Bearer TOKEN, or ?token=)");
+        return httplib::Server::HandlerResponse::Handled;
+      }
+      if (req.has_param("token")) {
+        res.set_header("Set-Cookie",
+                       "efase_token=" + token + "; Path=/; HttpOnly; SameSite=Strict");
+      }
+    }
+    // JSON bodies have their own, smaller limit (uploads have the larger one), checked by the
+    // announced length before the body is read.
+    const std::string length = req.get_header_value("Content-Length");
+    const bool digits =
+        !length.empty() && length.size() < 19 &&
+        std::all_of(length.begin(), length.end(), [](char c) { return c >= '0' && c <= '9'; });
+    if (digits && std::stoull(length) > max_body &&
+        req.get_header_value("Content-Type").rfind("application/json", 0) == 0) {
+      SendError(res, 413, "the request body is larger than " + std::to_string(max_body) + " bytes");
+      return httplib::Server::HandlerResponse::Handled;
+    }
+    return httplib::Server::HandlerResponse::Unhandled;
+  });
+  s.http.set_error_handler([](const httplib::Request&, httplib::Response& res) {
+    if (res.body.empty()) {
+      const std::string what = res.status == 413   ? "the request body is too large"
+                               : res.status == 404 ? "not found"
+                                                   : "HTTP " + std::to_string(res.status);
+      SendError(res, res.status, what);
+    }
+  });
+  s.http.set_exception_handler(
+      [](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
+        std::string what = "internal error";
+        try {
+          if (ep) std::rethrow_exception(ep);
+        } catch (const std::exception& e) {
+          what += std::string(": ") + e.what();
+        } catch (...) {
+        }
+        SendError(res, 500, what);
+      });
+  s.Routes();
+  if (options.port == 0) {
+    s.port = s.http.bind_to_any_port(options.bind);
+    if (s.port <= 0) return Status::Error("--bind " + options.bind + ": cannot listen");
+  } else {
+    if (!s.http.bind_to_port(options.bind, options.port)) {
+      return Status::Error("--port " + std::to_string(options.port) + ": cannot listen on " +
+                           options.bind + " (in use?)");
+    }
+    s.port = options.port;
+  }
+  State* sp = state.get();
+  state->thread = std::thread([sp] { sp->http.listen_after_bind(); });
+  return std::unique_ptr<Server>(new Server(std::move(state)));
+}
+
+int Server::port() const { return state_->port; }
+
+std::string Server::url() const {
+  std::string u = "http://" + state_->options.bind + ":" + std::to_string(state_->port) + "/";
+  if (!state_->options.token.empty()) u += "?token=" + state_->options.token;
+  return u;
+}
+
+void Server::Stop() {
+  State& s = *state_;
+  if (s.stopped.exchange(true)) return;
+  s.hub.Close();  // event streams end, so their connections let go
+  s.http.stop();
+  if (s.thread.joinable()) s.thread.join();
+  s.stage.reset();
+  s.jobs.reset();
+  std::error_code ec;
+  fs::remove_all(s.scratch, ec);
+}
+
+}  // namespace efase::preview

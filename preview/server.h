@@ -1,0 +1,66 @@
+#pragma once
+
+// The stage server (`efase serve`): an HTTP server on one database with a JSON API over the
+// modules, a live event stream (Server-Sent Events at /api/events) and the browser UI's static
+// files (preview/web/). Handlers are thin: they parse the request, call a module function and
+// serialize its result; long work (ingest, rebuild) runs as background jobs (jobs.h).
+//
+// Security: it binds to 127.0.0.1 unless told otherwise, and any other address needs a token,
+// which every request must then carry (an "Authorization: Bearer TOKEN" header, a "token" query
+// parameter, or the cookie the server sets when a page is opened with ?token=); only files
+// inside the UI folder are served; request bodies have a size limit (413 beyond it); malformed
+// JSON gets a 400 with a message. The API is listed in the README.
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "base/status.h"
+
+namespace efase::preview {
+
+struct ServerOptions {
+  std::string db;                           // the motion database (must exist)
+  std::string device = "sim";               // the stage device: sim, tcp://A.B.C.D:PORT or none
+  std::string bind = "127.0.0.1";           // numeric IPv4 address
+  int port = 8080;                          // 0: any free port (Server::port() tells)
+  std::string token;                        // required when `bind` is not a loopback address
+  std::string web_root;                     // the UI folder; empty: the one built in (preview/web)
+  size_t max_body_bytes = size_t{1} << 20;  // JSON request bodies
+  size_t max_upload_bytes = size_t{64} << 20;  // file uploads (audio, alignments)
+  size_t event_queue_bytes = size_t{4} << 20;  // per event-stream client
+  int threads = 48;   // connections served at once (event streams hold one each)
+  uint64_t seed = 1;  // the simulated stage's sentence
+
+  // Errors name the option: a non-numeric address, a port out of range, a non-loopback address
+  // without a token, a token with characters outside [A-Za-z0-9._~-], no database, limits ≤ 0.
+  Status Check() const;
+};
+
+class Server {
+ public:
+  // Opens the database, starts the device and binds; serves on a thread of its own once it
+  // returns. Errors: Check(), a database that is missing or not an efase database, the device,
+  // an address in use.
+  static Result<std::unique_ptr<Server>> Start(const ServerOptions& options);
+  ~Server();  // Stop()
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  int port() const;
+  // http://ADDRESS:PORT/ (with ?token=... when there is a token).
+  std::string url() const;
+  // Ends the event streams, stops accepting and waits for the running requests; idempotent.
+  void Stop();
+
+ private:
+  struct State;
+  explicit Server(std::unique_ptr<State> state);
+  std::unique_ptr<State> state_;
+};
+
+// The UI folder compiled in (the source tree's preview/web).
+std::string DefaultWebRoot();
+
+}  // namespace efase::preview

@@ -1,0 +1,317 @@
+#include "preview/stage.h"
+
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <cstdio>
+#include <mutex>
+#include <optional>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "database/importer.h"
+#include "database/rebuild.h"
+#include "database/store.h"
+#include "database/store_recording_sink.h"
+#include "devices/marker_source.h"
+#include "ingest/recorder.h"
+#include "sim/session.h"
+#include "sim/stream_server.h"
+
+namespace efase::preview {
+namespace {
+
+using nlohmann::json;
+
+double WallMs() {
+  return std::chrono::duration<double, std::milli>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// The wall-clock time of a steady-clock instant (seconds).
+double WallMsOf(double steady_s) {
+  return WallMs() - (devices::internal::MonotonicSeconds() - steady_s) * 1000.0;
+}
+
+}  // namespace
+
+std::string FrameEventJson(int64_t index, double wall_ms, const float* xyz, int markers) {
+  std::string s;
+  s.reserve(64 + static_cast<size_t>(markers) * 24);
+  char buf[48];
+  std::snprintf(
+      buf, sizeof buf, "{\"i\":%lld,\"t\":%.3f,\"m\":[", static_cast<long long>(index), wall_ms);
+  s += buf;
+  for (int k = 0; k < 3 * markers; ++k) {
+    if (k > 0) s += ',';
+    if (std::isfinite(xyz[k])) {
+      std::snprintf(buf, sizeof buf, "%.2f", static_cast<double>(xyz[k]));
+      s += buf;
+    } else {
+      s += "null";
+    }
+  }
+  s += "]}";
+  return s;
+}
+
+struct Stage::State {
+  StageOptions options;
+  EventHub* hub = nullptr;
+  Jobs* jobs = nullptr;
+  std::unique_ptr<sim::StreamServer> sim_server;
+  std::unique_ptr<devices::MarkerSource> source;
+  std::unique_ptr<ingest::Recorder> recorder;
+  std::string address;
+
+  mutable std::mutex mu;  // the recording below
+  std::unique_ptr<database::Store> store;
+  std::unique_ptr<database::StoreRecordingSink> sink;
+  std::optional<RecordRequest> recording;
+  int64_t recording_id = 0;
+
+  std::thread status_thread;
+  std::mutex status_mu;
+  std::condition_variable status_cv;
+  bool quit = false;
+};
+
+Stage::Stage(std::unique_ptr<State> state) : state_(std::move(state)) {}
+
+Stage::~Stage() {
+  State& s = *state_;
+  {
+    std::lock_guard lock(s.status_mu);
+    s.quit = true;
+  }
+  s.status_cv.notify_all();
+  if (s.status_thread.joinable()) s.status_thread.join();
+  {
+    std::lock_guard lock(s.mu);
+    if (s.recording && s.recorder) {
+      (void)s.recorder->Stop();
+      if (s.store) (void)s.store->SetRecordingState(s.recording_id, "stopped");
+    }
+  }
+  s.recorder.reset();  // before the source it drains
+  s.source.reset();
+  s.sim_server.reset();
+}
+
+Result<std::unique_ptr<Stage>> Stage::Open(const StageOptions& options, EventHub& hub, Jobs& jobs) {
+  auto state = std::make_unique<State>();
+  State& s = *state;
+  s.options = options;
+  s.hub = &hub;
+  s.jobs = &jobs;
+  if (options.device == "sim") {
+    Result<devices::Take> take = sim::LiveStageTake(options.seed);
+    if (!take.ok()) return Status::Error("the simulated stage: " + take.message());
+    sim::StreamServerOptions so;
+    so.seed = options.seed;
+    auto server = sim::StreamServer::Start(so, take.value());
+    if (!server.ok()) return Status::Error("the simulated stage: " + server.message());
+    s.sim_server = std::move(server).value();
+    s.address = "tcp://127.0.0.1:" + std::to_string(s.sim_server->port());
+  } else if (options.device.rfind("tcp://", 0) == 0) {
+    s.address = options.device;
+  } else if (options.device != "none") {
+    return Status::Error("--device " + options.device +
+                         ": expected sim, tcp://A.B.C.D:PORT or none");
+  }
+  if (!s.address.empty()) {
+    devices::MarkerSourceOptions mo;
+    mo.kind = devices::MarkerSourceKind::kTcp;
+    mo.address = s.address;
+    auto source = devices::CreateMarkerSource(mo);
+    if (!source.ok()) return Status::Error("--device " + options.device + ": " + source.message());
+    s.source = std::move(source).value();
+    ingest::RecorderOptions ro;
+    EventHub* h = &hub;
+    ro.on_frame = [h](const devices::StreamFrame& f) {
+      const int markers = static_cast<int>(f.xyz.size() / 3);
+      h->Publish("frame", FrameEventJson(f.index, WallMsOf(f.received_s), f.xyz.data(), markers));
+    };
+    auto recorder = ingest::Recorder::Create(*s.source, ro);
+    if (!recorder.ok()) return recorder.status();
+    s.recorder = std::move(recorder).value();
+  }
+  std::unique_ptr<Stage> stage(new Stage(std::move(state)));
+  Stage* self = stage.get();
+  self->state_->status_thread = std::thread([self] {
+    State& st = *self->state_;
+    std::unique_lock lock(st.status_mu);
+    while (!st.quit) {
+      st.status_cv.wait_for(lock, std::chrono::duration<double>(st.options.status_interval_s));
+      if (st.quit) break;
+      lock.unlock();
+      st.hub->Publish("status", self->Report().dump());
+      lock.lock();
+    }
+  });
+  return stage;
+}
+
+json Stage::Report() const {
+  const State& s = *state_;
+  json device = {{"kind", s.options.device}, {"address", s.address}};
+  if (s.source) {
+    const devices::SourceStatus ss = s.source->status();
+    int missing = 0, markers = 0;
+    if (auto latest = s.recorder->latest()) {
+      markers = static_cast<int>(latest->xyz.size() / 3);
+      for (int k = 0; k < markers; ++k) missing += std::isnan(latest->xyz[3 * k]) ? 1 : 0;
+    }
+    device.update({{"connected", ss.connected},
+                   {"rate_hz", ss.rate_hz},
+                   {"nominal_rate_hz", ss.nominal_rate_hz},
+                   {"frames_received", ss.frames_received},
+                   {"frames_lost", ss.frames_lost},
+                   {"frames_dropped", ss.frames_overflowed},
+                   {"reconnects", ss.reconnects},
+                   {"markers", markers},
+                   {"missing_markers", missing},
+                   {"last_error", ss.last_error}});
+  } else {
+    device.update({{"connected", false}, {"markers", 0}});
+  }
+  json recording = {{"active", false}};
+  {
+    std::lock_guard lock(s.mu);
+    if (s.recording && s.recorder) {
+      const ingest::RecorderStatus rs = s.recorder->status();
+      recording = {{"active", true},
+                   {"take", s.recording->meta.id},
+                   {"recording", s.recording_id},
+                   {"frames", rs.frames},
+                   {"seconds", rs.seconds},
+                   {"gaps", rs.gaps},
+                   {"gap_frames", rs.gap_frames}};
+    }
+  }
+  const EventHubStats hs = s.hub->stats();
+  return {{"device", device},
+          {"recording", recording},
+          {"events",
+           {{"clients", hs.subscribers}, {"published", hs.published}, {"dropped", hs.dropped}}}};
+}
+
+json Stage::Layout() const {
+  const State& s = *state_;
+  json out = {{"markers", json::array()}, {"frame", json::array()}};
+  if (!s.recorder) return out;
+  const devices::MarkerLayout layout = s.recorder->layout();
+  out["markers"] = layout.names;
+  if (auto latest = s.recorder->latest()) {
+    json frame = json::array();
+    for (float v : latest->xyz) frame.push_back(std::isfinite(v) ? json(v) : json(nullptr));
+    out["frame"] = std::move(frame);
+  }
+  out["rate"] = s.recorder->rate_hz();
+  return out;
+}
+
+Result<json> Stage::StartRecording(const RecordRequest& request) {
+  State& s = *state_;
+  if (!s.recorder)
+    return Status::Error("there is no stage device (the server runs with --device none)");
+  if (request.meta.id.empty()) return Status::Error("id: a take needs an id");
+  std::lock_guard lock(s.mu);
+  if (s.recording) return Status::Error("already recording take \"" + s.recording->meta.id + "\"");
+  if (!s.recorder->WaitForLayout(2.0)) {
+    return Status::Error("the stage device " + s.address + " is not streaming");
+  }
+  if (!s.store) {
+    auto store = database::Store::Open(s.options.db);
+    if (!store.ok()) return store.status();
+    s.store = std::move(store).value();
+  }
+  auto has = s.store->HasTake(request.meta.id);
+  if (!has.ok()) return has.status();
+  if (has.value())
+    return Status::Error("take \"" + request.meta.id + "\" is already in the database");
+  auto recordings = s.store->ListRecordings();
+  if (!recordings.ok()) return recordings.status();
+  for (const database::RecordingSummary& r : recordings.value()) {
+    if (r.meta.id == request.meta.id && r.state != "ingested") {
+      return Status::Error("take \"" + request.meta.id + "\" is already a recording (" + r.state +
+                           ")");
+    }
+  }
+  devices::TakeMetadata meta = request.meta;
+  meta.rate_hz = s.recorder->rate_hz();
+  auto id = s.store->BeginRecording(meta, s.recorder->layout());
+  if (!id.ok()) return id.status();
+  s.sink = std::make_unique<database::StoreRecordingSink>(s.store.get(), id.value());
+  if (efase::Status st = s.recorder->Start(*s.sink); !st.ok()) {
+    (void)s.store->SetRecordingState(id.value(), "stopped");
+    s.sink.reset();
+    return st;
+  }
+  s.recording = request;
+  s.recording->meta = meta;
+  s.recording_id = id.value();
+  s.hub->Publish("recording",
+                 json{{"state", "recording"}, {"take", meta.id}, {"recording", id.value()}}.dump());
+  return json{{"take", meta.id}, {"recording", id.value()}, {"rate", meta.rate_hz}};
+}
+
+Result<json> Stage::StopRecording() {
+  State& s = *state_;
+  std::lock_guard lock(s.mu);
+  if (!s.recording) return Status::Error("not recording");
+  Result<ingest::RecorderStatus> done = s.recorder->Stop();
+  const RecordRequest request = *s.recording;
+  const int64_t id = s.recording_id;
+  s.recording.reset();
+  s.sink.reset();
+  const efase::Status state = s.store->SetRecordingState(id, "stopped");
+  if (!done.ok()) {
+    return Status::Error(done.message() + " (frames up to the failure are kept in recording " +
+                         std::to_string(id) + ")");
+  }
+  if (!state.ok()) return state;
+  const std::string db = s.options.db;
+  const int64_t job = s.jobs->Submit(
+      "ingest", request.meta.id, [db, id, request](JobContext& c) -> Result<std::string> {
+        auto store = database::Store::Open(db);
+        if (!store.ok()) return store.status();
+        c.progress({"clean", 0, 1, request.meta.id});
+        auto outcome = database::ImportRecording(*store.value(), id, {});
+        if (!outcome.ok()) return outcome.status();
+        if (outcome->what != database::ImportOutcome::What::kIngested) {
+          return Status::Error("take \"" + request.meta.id + "\": " + outcome->message);
+        }
+        if (!request.notes.empty()) {
+          (void)store.value()->AppendLog(outcome->id, {"", "notes", request.notes});
+        }
+        c.progress({"clean", 1, 1, request.meta.id});
+        c.hub->Publish("takes", json{{"take", outcome->id}, {"state", "clean"}}.dump());
+        auto report =
+            database::Rebuild(*store.value(), {}, [&](const database::RebuildProgress& p) {
+              c.progress({p.stage, p.done, p.total, p.item});
+            });
+        if (!report.ok()) {
+          return std::string(
+              "take " + outcome->id +
+              " cleaned and added; the database was not rebuilt: " + report.message());
+        }
+        c.hub->Publish("model", report->ToJson());
+        c.hub->Publish("takes", json{{"take", outcome->id}, {"state", "in_database"}}.dump());
+        return "take " + outcome->id + " cleaned and added (" +
+               std::to_string(outcome->stats.frames) + " frames); the database is up to date (" +
+               std::to_string(report->nodes) + " nodes)";
+      });
+  s.hub->Publish("recording",
+                 json{{"state", "stopped"}, {"take", request.meta.id}, {"recording", id}}.dump());
+  return json{{"take", request.meta.id},
+              {"recording", id},
+              {"frames", done->frames},
+              {"seconds", done->seconds},
+              {"gaps", done->gaps},
+              {"job", job}};
+}
+
+}  // namespace efase::preview

@@ -1,0 +1,55 @@
+// Talking to the stage server: JSON requests whose errors carry the server's message, binary
+// frame downloads, and the live event stream.
+
+export class ApiError extends Error {
+  constructor(status, message) {
+    super(message);
+    this.status = status;
+  }
+}
+
+async function answer(response) {
+  const type = response.headers.get("Content-Type") || "";
+  const body = type.startsWith("application/json") ? await response.json() : await response.text();
+  if (!response.ok) {
+    throw new ApiError(response.status, body && body.error ? body.error : `HTTP ${response.status}`);
+  }
+  return body;
+}
+
+export async function getJson(url) {
+  return answer(await fetch(url, { credentials: "same-origin" }));
+}
+
+export async function postJson(url, body = {}) {
+  return answer(
+    await fetch(url, {
+      method: "POST",
+      credentials: "same-origin",
+      headers: { "Content-Type": "application/json" },
+      body: JSON.stringify(body),
+    }),
+  );
+}
+
+// Frames as the server sends them: float32 markers × 3 per frame, with the counts in headers.
+export async function getFrames(url) {
+  const response = await fetch(url, { credentials: "same-origin" });
+  if (!response.ok) await answer(response);
+  const frames = Number(response.headers.get("X-Efase-Frames"));
+  const markers = Number(response.headers.get("X-Efase-Markers"));
+  const rate = Number(response.headers.get("X-Efase-Rate"));
+  const xyz = new Float32Array(await response.arrayBuffer());
+  return { frames, markers, rate, xyz };
+}
+
+// Subscribes to the named events; `handlers` maps a name to a function of the parsed data.
+export function subscribe(names, handlers, onOpenChange = () => {}) {
+  const source = new EventSource(`/api/events?names=${names.join(",")}`);
+  for (const name of names) {
+    source.addEventListener(name, (e) => handlers[name](JSON.parse(e.data)));
+  }
+  source.onopen = () => onOpenChange(true);
+  source.onerror = () => onOpenChange(false);
+  return source;
+}

@@ -1,0 +1,443 @@
+// The stage server on loopback, through real sockets: every endpoint with good and bad requests,
+// the live event stream from the simulated stage, recording a take into the database,
+// synthesis, path traversal attempts, oversized and malformed bodies, and the token.
+
+#include "preview/server.h"
+
+#include <atomic>
+#include <chrono>
+#include <fstream>
+#include <thread>
+
+#include <gtest/gtest.h>
+#include <httplib.h>
+// <resolv.h>, which httplib.h includes, defines _res: a name Eigen's headers use.
+#undef _res
+#include <nlohmann/json.hpp>
+
+#include "database/rebuild.h"
+
+#include "tests/database/model_fixture.h"
+
+namespace efase::preview {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+// The ingested, rebuilt six-sentence session, once per test binary (tests copy it when they
+// write).
+const std::string& RebuiltDatabase() {
+  static const std::string path = [] {
+    static const fs::path dir = [] {
+      const fs::path d =
+          fs::temp_directory_path() / ("efase_preview_test_" + std::to_string(::getpid()));
+      fs::remove_all(d);
+      fs::create_directories(d);
+      return d;
+    }();
+    const std::string db = database::IngestedCopy(dir);
+    auto store = database::OpenOrDie(db);
+    database::RebuildOrDie(*store);
+    return db;
+  }();
+  return path;
+}
+
+std::string CopyOfDatabase(const fs::path& dir) {
+  const fs::path copy = dir / "stage.sqlite";
+  fs::copy_file(RebuiltDatabase(), copy, fs::copy_options::overwrite_existing);
+  return copy.string();
+}
+
+std::unique_ptr<Server> StartOrDie(ServerOptions o) {
+  o.port = 0;
+  auto server = Server::Start(o);
+  EXPECT_TRUE(server.ok()) << server.message();
+  return server.ok() ? std::move(server).value() : nullptr;
+}
+
+json Json(const httplib::Result& r) {
+  EXPECT_TRUE(r) << "no answer";
+  if (!r) return json();
+  EXPECT_EQ(r->get_header_value("Content-Type"), "application/json") << r->body;
+  return json::parse(r->body, nullptr, false);
+}
+
+// An error answer: the status and a JSON message that mentions `what`.
+void ExpectError(const httplib::Result& r, int status, const std::string& what) {
+  ASSERT_TRUE(r) << "no answer";
+  EXPECT_EQ(r->status, status) << r->body;
+  const json body = json::parse(r->body, nullptr, false);
+  ASSERT_TRUE(body.is_object()) << r->body;
+  ASSERT_TRUE(body.contains("error")) << r->body;
+  EXPECT_NE(body["error"].get<std::string>().find(what), std::string::npos) << r->body;
+}
+
+// Waits until `done` holds, polling; false after `timeout_s`.
+template <typename F>
+bool WaitFor(F done, double timeout_s) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  while (std::chrono::steady_clock::now() < end) {
+    if (done()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return done();
+}
+
+TEST(ServerTest, TakesAndTheDatabase) {
+  ServerOptions o;
+  o.db = RebuiltDatabase();
+  o.device = "none";
+  auto server = StartOrDie(o);
+  ASSERT_TRUE(server);
+  httplib::Client c("127.0.0.1", server->port());
+  const json takes = Json(c.Get("/api/takes"));
+  ASSERT_EQ(takes.size(), 24u);
+  const std::string id = takes[0]["id"];
+  EXPECT_EQ(takes[0]["state"], "clean");
+
+  const json take = Json(c.Get("/api/takes/" + id));
+  EXPECT_EQ(take["id"], id);
+  EXPECT_EQ(take["clean_markers"].size(), 90u);
+  EXPECT_EQ(take["raw_markers"].size(), 102u);
+  EXPECT_FALSE(take["log"].empty());
+  const int64_t frames = take["frames"];
+
+  auto clean = c.Get("/api/takes/" + id + "/frames");
+  ASSERT_TRUE(clean);
+  EXPECT_EQ(clean->status, 200);
+  EXPECT_EQ(clean->get_header_value("X-Efase-Markers"), "90");
+  EXPECT_EQ(clean->get_header_value("X-Efase-Frames"), std::to_string(frames));
+  EXPECT_EQ(clean->body.size(), static_cast<size_t>(frames) * 90 * 3 * sizeof(float));
+  auto raw = c.Get("/api/takes/" + id + "/frames?stage=raw");
+  ASSERT_TRUE(raw);
+  EXPECT_EQ(raw->body.size(), static_cast<size_t>(frames) * 102 * 3 * sizeof(float));
+  auto audio = c.Get("/api/takes/" + id + "/audio");
+  ASSERT_TRUE(audio);
+  EXPECT_EQ(audio->status, 200);
+  EXPECT_EQ(audio->get_header_value("Content-Type"), "audio/wav");
+  EXPECT_EQ(audio->body.substr(0, 4), "RIFF");
+  const json alignment = Json(c.Get("/api/takes/" + id + "/alignment"));
+  EXPECT_GE(alignment["revision"].get<int>(), 1);
+  EXPECT_FALSE(alignment["alignment"]["phones"].empty());
+
+  const json stats = Json(c.Get("/api/db/stats"));
+  EXPECT_EQ(stats["takes"], 24);
+  EXPECT_GT(stats["nodes"].get<int>(), 100);
+  const json aa = Json(c.Get("/api/db/nodes?phoneme=aa"));
+  ASSERT_FALSE(aa.empty());
+  for (const json& n : aa) EXPECT_EQ(n["phoneme"], "aa");
+  const json status = Json(c.Get("/api/status"));
+  EXPECT_EQ(status["device"]["kind"], "none");
+  EXPECT_EQ(status["recording"]["active"], false);
+
+  ExpectError(c.Get("/api/takes/nosuch"), 404, "nosuch");
+  ExpectError(c.Get("/api/takes/nosuch/frames"), 404, "nosuch");
+  ExpectError(c.Get("/api/takes/" + id + "/frames?stage=cooked"), 400, "cooked");
+  ExpectError(c.Get("/api/nothing"), 404, "/api/nothing");
+  ExpectError(
+      c.Post("/api/record/start", R"({"id":"x"})", "application/json"), 409, "no stage device");
+  ExpectError(c.Post("/api/record/stop", "", "application/json"), 409, "not recording");
+}
+
+TEST(ServerTest, LiveFramesFromTheSimulatedStage) {
+  ServerOptions o;
+  o.db = RebuiltDatabase();
+  auto server = StartOrDie(o);
+  ASSERT_TRUE(server);
+  httplib::Client c("127.0.0.1", server->port());
+  std::string received;
+  std::vector<int64_t> indices;
+  std::vector<double> times;
+  const auto start = std::chrono::steady_clock::now();
+  auto r = c.Get("/api/events?names=frame,status", [&](const char* data, size_t n) {
+    received.append(data, n);
+    size_t end;
+    while ((end = received.find("\n\n")) != std::string::npos) {
+      const std::string event = received.substr(0, end);
+      received.erase(0, end + 2);
+      const size_t d = event.find("data: ");
+      if (event.rfind("event: frame", 0) == 0 && d != std::string::npos) {
+        const json f = json::parse(event.substr(d + 6));
+        indices.push_back(f["i"]);
+        times.push_back(f["t"]);
+        EXPECT_EQ(f["m"].size(), 102u * 3);
+      }
+    }
+    return std::chrono::steady_clock::now() - start < std::chrono::seconds(3);
+  });
+  ASSERT_GT(indices.size(), 120u) << "frames in 3 s";
+  for (size_t i = 1; i < indices.size(); ++i) ASSERT_EQ(indices[i], indices[i - 1] + 1) << i;
+  // Stamped with the wall clock when they arrived: at 120 Hz.
+  const double rate =
+      1000.0 * static_cast<double>(indices.size() - 1) / (times.back() - times.front());
+  EXPECT_NEAR(rate, 120.0, 6.0);
+  const json status = Json(c.Get("/api/status"));
+  EXPECT_EQ(status["device"]["connected"], true);
+  EXPECT_EQ(status["device"]["markers"], 102);
+  EXPECT_NEAR(status["device"]["nominal_rate_hz"].get<double>(), 120.0, 1e-6);
+  const json layout = Json(c.Get("/api/layout"));
+  EXPECT_EQ(layout["markers"].size(), 102u);
+  EXPECT_EQ(layout["frame"].size(), 102u * 3);
+}
+
+TEST(ServerTest, RecordsATakeIntoTheDatabase) {
+  const fs::path dir = database::TestDir();
+  ServerOptions o;
+  o.db = CopyOfDatabase(dir);
+  auto server = StartOrDie(o);
+  ASSERT_TRUE(server);
+  httplib::Client c("127.0.0.1", server->port());
+  ASSERT_TRUE(
+      WaitFor([&] { return Json(c.Get("/api/status"))["device"]["connected"] == true; }, 10));
+  const std::string body =
+      R"({"id":"live_001","sentence":"s900","text":"A live line.","emotion":"happy","notes":"first"})";
+  auto started = c.Post("/api/record/start", body, "application/json");
+  ASSERT_TRUE(started);
+  ASSERT_EQ(started->status, 200) << started->body;
+  ExpectError(c.Post("/api/record/start", R"({"id":"live_002"})", "application/json"),
+              409,
+              "already recording");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  const json during = Json(c.Get("/api/status"));
+  EXPECT_EQ(during["recording"]["active"], true);
+  EXPECT_EQ(during["recording"]["take"], "live_001");
+  const json stopped = Json(c.Post("/api/record/stop", "", "application/json"));
+  EXPECT_EQ(stopped["take"], "live_001");
+  EXPECT_NEAR(stopped["frames"].get<double>(), 180, 30);
+  const int64_t job = stopped["job"];
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        for (const json& j : Json(c.Get("/api/jobs"))) {
+          if (j["id"] == job && (j["state"] == "done" || j["state"] == "failed")) return true;
+        }
+        return false;
+      },
+      60));
+  for (const json& j : Json(c.Get("/api/jobs"))) {
+    if (j["id"] == job) {
+      EXPECT_EQ(j["state"], "done") << j.dump();
+    }
+  }
+  bool found = false;
+  for (const json& t : Json(c.Get("/api/takes"))) {
+    if (t["id"] != "live_001") continue;
+    found = true;
+    EXPECT_EQ(t["state"], "clean");
+    EXPECT_EQ(t["emotion"], "happy");
+    EXPECT_EQ(t["sentence"], "s900");
+    EXPECT_EQ(t["frames"], stopped["frames"]);
+  }
+  EXPECT_TRUE(found);
+  const json recordings = Json(c.Get("/api/recordings"));
+  ASSERT_EQ(recordings.size(), 1u);
+  EXPECT_EQ(recordings[0]["state"], "ingested");
+  // The same id again is refused: it is a take now.
+  ExpectError(c.Post("/api/record/start", R"({"id":"live_001"})", "application/json"),
+              409,
+              "already in the database");
+}
+
+TEST(ServerTest, SynthesisAndRebuildJobs) {
+  const fs::path dir = database::TestDir();
+  ServerOptions o;
+  o.db = CopyOfDatabase(dir);
+  o.device = "none";
+  auto server = StartOrDie(o);
+  ASSERT_TRUE(server);
+  httplib::Client c("127.0.0.1", server->port());
+  c.set_read_timeout(60, 0);
+  const json alignment = Json(c.Get("/api/takes/s002_sad/alignment"));
+  std::string lab = "#\n";
+  for (const json& p : alignment["alignment"]["phones"]) {
+    lab += std::to_string(p["end"].get<double>()) + " 100 " + p["phone"].get<std::string>() + "\n";
+  }
+  json request = {{"phonemes", lab}, {"emotions", "0.5 angry\n10 sad\n"}};
+  const json r = Json(c.Post("/api/synth", request.dump(), "application/json"));
+  ASSERT_TRUE(r.contains("path")) << r.dump();
+  EXPECT_EQ(r["path"].size(), alignment["alignment"]["phones"].size());
+  EXPECT_GT(r["candidates"].get<int>(), 0);
+  EXPECT_EQ(r["markers"].size(), 90u);
+  auto frames = c.Get(r["frames_url"].get<std::string>());
+  ASSERT_TRUE(frames);
+  EXPECT_EQ(frames->body.size(), r["frames"].get<size_t>() * 90 * 3 * sizeof(float));
+  EXPECT_TRUE(r["audio_url"].is_null());
+  // Again with a constraint: the node is there.
+  int index = -1;
+  int64_t node = 0;
+  for (const json& p : r["path"]) {
+    if (!p["node"].is_null()) {
+      index = p["index"];
+      node = p["node"];
+    }
+  }
+  request["constraints"] = std::to_string(index) + " " + std::to_string(node) + "\n";
+  const json again = Json(c.Post("/api/synth", request.dump(), "application/json"));
+  EXPECT_EQ(again["path"][index]["node"], node);
+  EXPECT_EQ(again["path"][index]["constrained"], true);
+  EXPECT_EQ(again["timings"]["matrices_computed"], 0);
+  // Bad input: 400 with the reason.
+  ExpectError(
+      c.Post("/api/synth", R"({"phonemes":"#\n0.5 100 qq\n"})", "application/json"), 400, "qq");
+  ExpectError(c.Post("/api/synth", R"({})", "application/json"), 400, "either text");
+  ExpectError(c.Post("/api/synth", R"({"phonemes":1})", "application/json"), 400, "phonemes");
+  request["constraints"] = "999 1\n";
+  ExpectError(c.Post("/api/synth", request.dump(), "application/json"), 400, "999");
+  ExpectError(c.Get("/api/synth/12345/frames"), 404, "12345");
+
+  auto rebuild = c.Post("/api/db/rebuild", R"({"full":true})", "application/json");
+  ASSERT_TRUE(rebuild);
+  EXPECT_EQ(rebuild->status, 202) << rebuild->body;
+  const int64_t job = json::parse(rebuild->body)["job"];
+  // The API answers while the rebuild runs.
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_EQ(Json(c.Get("/api/takes")).size(), 24u);
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(2));
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        for (const json& j : Json(c.Get("/api/jobs"))) {
+          if (j["id"] == job) return j["state"] == "done";
+        }
+        return false;
+      },
+      120));
+}
+
+TEST(ServerTest, BadRequestsGetClearAnswers) {
+  ServerOptions o;
+  o.db = RebuiltDatabase();
+  o.device = "none";
+  o.max_body_bytes = 4096;
+  auto server = StartOrDie(o);
+  ASSERT_TRUE(server);
+  httplib::Client c("127.0.0.1", server->port());
+  ExpectError(c.Post("/api/synth", "{not json", "application/json"), 400, "not JSON");
+  ExpectError(c.Post("/api/synth", "[1,2]", "application/json"), 400, "JSON object");
+  ExpectError(c.Post("/api/record/start", R"({"sentence":"s1"})", "application/json"), 400, "id");
+  ExpectError(c.Post("/api/record/start", R"({"id":"../x"})", "application/json"), 400, "id");
+  ExpectError(c.Post("/api/record/start", R"({"id":"x","emotion":"bored"})", "application/json"),
+              400,
+              "bored");
+  ExpectError(c.Post("/api/db/rebuild", "{\"full\":", "application/json"), 400, "not JSON");
+  const std::string big = "{\"phonemes\":\"" + std::string(8000, 'a') + "\"}";
+  ExpectError(c.Post("/api/synth", big, "application/json"), 413, "larger");
+  // The server is still there.
+  EXPECT_EQ(Json(c.Get("/api/takes")).size(), 24u);
+}
+
+TEST(ServerTest, ServesOnlyTheUiFolder) {
+  const fs::path dir = database::TestDir();
+  const fs::path web = dir / "web";
+  fs::create_directories(web / "js");
+  std::ofstream(web / "index.html") << "<!doctype html><title>stage</title>";
+  std::ofstream(web / "js" / "app.js") << "export const x = 1;";
+  std::ofstream(dir / "secret.txt") << "secret";
+  ServerOptions o;
+  o.db = RebuiltDatabase();
+  o.device = "none";
+  o.web_root = web.string();
+  auto server = StartOrDie(o);
+  ASSERT_TRUE(server);
+  httplib::Client c("127.0.0.1", server->port());
+  auto index = c.Get("/");
+  ASSERT_TRUE(index);
+  EXPECT_EQ(index->status, 200);
+  EXPECT_EQ(index->get_header_value("Content-Type"), "text/html; charset=utf-8");
+  auto js = c.Get("/js/app.js");
+  ASSERT_TRUE(js);
+  EXPECT_EQ(js->get_header_value("Content-Type"), "text/javascript; charset=utf-8");
+  EXPECT_EQ(js->body, "export const x = 1;");
+  for (const char* path : {"/../secret.txt",
+                           "/js/../../secret.txt",
+                           "/%2e%2e/secret.txt",
+                           "/js/%2e%2e/%2e%2e/secret.txt",
+                           "/..%2fsecret.txt",
+                           "/%2e%2e%2fsecret.txt",
+                           "//etc/passwd",
+                           "/js/..%5c..%5csecret.txt",
+                           "/nothing.html",
+                           "/%00secret.txt"}) {
+    auto r = c.Get(path);
+    ASSERT_TRUE(r) << path;
+    EXPECT_EQ(r->status, 404) << path;
+    EXPECT_EQ(r->body.find("secret\""), std::string::npos) << path;
+    EXPECT_EQ(r->body.find("root:"), std::string::npos) << path;
+    EXPECT_NE(r->body, "secret") << path;
+  }
+  // A symbolic link inside the folder that leads out of it is not followed.
+  fs::create_symlink(dir / "secret.txt", web / "link.txt");
+  auto link = c.Get("/link.txt");
+  ASSERT_TRUE(link);
+  EXPECT_EQ(link->status, 404);
+}
+
+TEST(ServerTest, ATokenGuardsEveryRequest) {
+  ServerOptions o;
+  o.db = RebuiltDatabase();
+  o.device = "none";
+  o.token = "0123456789abcdefXYZ";
+  auto server = StartOrDie(o);
+  ASSERT_TRUE(server);
+  EXPECT_NE(server->url().find("?token=0123456789abcdefXYZ"), std::string::npos);
+  httplib::Client c("127.0.0.1", server->port());
+  ExpectError(c.Get("/api/takes"), 401, "token");
+  ExpectError(c.Get("/"), 401, "token");
+  ExpectError(c.Get("/api/takes", {{"Authorization", "Bearer wrong-token-0000000"}}), 401, "token");
+  auto with_header = c.Get("/api/takes", {{"Authorization", "Bearer 0123456789abcdefXYZ"}});
+  ASSERT_TRUE(with_header);
+  EXPECT_EQ(with_header->status, 200);
+  auto with_query = c.Get("/?token=0123456789abcdefXYZ");
+  ASSERT_TRUE(with_query);
+  EXPECT_EQ(with_query->status, 200);
+  const std::string cookie = with_query->get_header_value("Set-Cookie");
+  EXPECT_NE(cookie.find("efase_token=0123456789abcdefXYZ"), std::string::npos);
+  EXPECT_NE(cookie.find("HttpOnly"), std::string::npos);
+  auto with_cookie = c.Get("/api/takes", {{"Cookie", "efase_token=0123456789abcdefXYZ"}});
+  ASSERT_TRUE(with_cookie);
+  EXPECT_EQ(with_cookie->status, 200);
+}
+
+TEST(ServerTest, OptionsAreChecked) {
+  ServerOptions o;
+  o.db = RebuiltDatabase();
+  o.device = "none";
+  o.bind = "0.0.0.0";
+  EXPECT_NE(o.Check().message().find("--token"), std::string::npos);
+  o.token = "short";
+  EXPECT_NE(o.Check().message().find("--token"), std::string::npos);
+  o.token = "0123456789abcdef";
+  EXPECT_TRUE(o.Check().ok());
+  o.token = "0123456789abcdef/";
+  EXPECT_NE(o.Check().message().find("--token"), std::string::npos);
+  ServerOptions p;
+  p.db = RebuiltDatabase();
+  p.bind = "localhost";
+  EXPECT_NE(p.Check().message().find("--bind localhost"), std::string::npos);
+  p.bind = "127.0.0.1";
+  p.port = 70000;
+  EXPECT_NE(p.Check().message().find("--port"), std::string::npos);
+  p.port = 0;
+  p.device = "camera";
+  auto bad_device = Server::Start(p);
+  ASSERT_FALSE(bad_device.ok());
+  EXPECT_NE(bad_device.message().find("camera"), std::string::npos);
+  p.device = "none";
+  p.db = (database::TestDir() / "missing.sqlite").string();
+  auto missing = Server::Start(p);
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.message().find("missing.sqlite"), std::string::npos);
+  // A port in use.
+  ServerOptions q;
+  q.db = RebuiltDatabase();
+  q.device = "none";
+  auto first = StartOrDie(q);
+  ASSERT_TRUE(first);
+  q.port = first->port();
+  auto second = Server::Start(q);
+  ASSERT_FALSE(second.ok());
+  EXPECT_NE(second.message().find(std::to_string(first->port())), std::string::npos);
+}
+
+}  // namespace
+}  // namespace efase::preview
