@@ -16,6 +16,12 @@ if(EFASE_TESTS)
   add_subdirectory(database)
   add_subdirectory(synth)
   add_subdirectory(preview)
+  # Browser tests: node drives Debian's Chromium through playwright-core (scripts/setup installs
+  # both); each saves its screenshots in build/browser/<name>/.
+  add_test(NAME Browser.StagePage
+           COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/stage_test.mjs $<TARGET_FILE:efase>
+                   ${CMAKE_BINARY_DIR}/browser/stage)
+  set_tests_properties(Browser.StagePage PROPERTIES TIMEOUT 300)
 endif()
 if(EFASE_BENCHMARKS)
   add_subdirectory(bench)

@@ -122,12 +122,27 @@ export class FaceView {
       this.surface.frustumCulled = false;
       this.triangles = triangles.length / 3;
       this.scene.add(this.surface);
-      // The camera looks at the face from its front, at a distance that shows all of it.
-      const normal = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
+      // The camera looks at the face from its front (the side the nose tip is on), the forehead
+      // up, at a distance that shows all of it; without those markers, along the least spread.
+      let normal = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
+      const at = (name) => {
+        const k = names.indexOf(name);
+        return k >= 0 && index.includes(k) ? [rest[3 * k] - mean[0], rest[3 * k + 1] - mean[1], rest[3 * k + 2] - mean[2]] : null;
+      };
+      const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+      const nose = at("NOSE_TIP");
+      if (nose && dot(nose, normal) < 0) normal = normal.map((x) => -x);
+      let up = v;
+      const brow = at("FH_C");
+      if (brow) {
+        const inPlane = [0, 1, 2].map((i) => brow[i] - dot(brow, normal) * normal[i]);
+        const l = Math.hypot(...inPlane);
+        if (l > 0) up = inPlane.map((x) => x / l);
+      }
       const radius = Math.max(...flat.map((p) => Math.hypot(p[0], p[1])));
       const distance = (radius / Math.tan((this.camera.fov * Math.PI) / 360)) * 1.3;
       this.camera.position.set(mean[0] + normal[0] * distance, mean[1] + normal[1] * distance, mean[2] + normal[2] * distance);
-      this.camera.up.set(v[0], v[1], v[2]);
+      this.camera.up.set(up[0], up[1], up[2]);
       this.controls.target.set(mean[0], mean[1], mean[2]);
       this.controls.update();
     }

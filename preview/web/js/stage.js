@@ -30,7 +30,7 @@ async function ensureLayout(frame) {
   live.loading = true;
   try {
     const layout = await getJson("/api/layout");
-    if (layout.markers.length * 3 === frame.m.length) {
+    if (mode === "live" && layout.markers.length * 3 === frame.m.length) {
       view.setLayout(layout.markers, frame.m);
       live.layoutKnown = true;
     }
@@ -43,11 +43,12 @@ function onFrame(f) {
   if (live.last >= 0 && f.i !== live.last + 1) live.gaps += 1;
   live.last = f.i;
   live.received += 1;
+  if (mode !== "live") return;
   if (!live.layoutKnown) {
     ensureLayout(f);
     return;
   }
-  if (mode === "live") view.setFrame(f.m, { kind: "live", t: f.t, i: f.i });
+  view.setFrame(f.m, { kind: "live", t: f.t, i: f.i });
 }
 
 function showStatus(s) {
@@ -122,7 +123,7 @@ async function playTake(id) {
     }
     mode = id;
     playback = { frames, names };
-    live.layoutKnown = false;
+    live.layoutKnown = false; // the live layout comes back with the first frame after playback
     view.setLayout(names, frames.xyz.subarray(0, names.length * 3));
     player.load({
       frames: frames.frames,
@@ -152,7 +153,6 @@ $("back-to-live").addEventListener("click", () => {
   player.pause();
   mode = "live";
   playback = null;
-  live.layoutKnown = false; // the live layout comes back with the next frame
   $("mode").textContent = "live";
   $("back-to-live").hidden = true;
   refreshTakes();

@@ -64,6 +64,9 @@ export class Player {
     this.playing = true;
     this.button.textContent = "Pause";
     this.started = performance.now() - this.time * 1000;
+    this.audioSeen = performance.now();
+    this.playedAt = this.audioSeen;
+    this.audioTime = -1;
     if (this.hasAudio) {
       this.audio.currentTime = this.time;
       this.audio.play().catch(() => {
@@ -87,7 +90,25 @@ export class Player {
 
   tick() {
     if (this.playing) {
-      const t = this.hasAudio && !this.audio.paused ? this.audio.currentTime : (performance.now() - this.started) / 1000;
+      const now = performance.now();
+      let t = (now - this.started) / 1000;
+      if (this.hasAudio && !this.audio.paused && this.audio.readyState < 3 && now - this.playedAt < 1000) {
+        // The sound is still loading: face and sound start together (for up to a second).
+        t = this.time;
+        this.started = now - t * 1000;
+        this.audioSeen = now;
+      } else if (this.hasAudio && !this.audio.paused) {
+        // The audio clock leads while it runs; when it stalls (no sound device) for a quarter
+        // second the wall clock goes on, so the face never freezes.
+        if (this.audio.currentTime !== this.audioTime) {
+          this.audioTime = this.audio.currentTime;
+          this.audioSeen = now;
+        }
+        if (now - (this.audioSeen ?? now) < 250) {
+          t = this.audio.currentTime;
+          this.started = now - t * 1000;
+        }
+      }
       this.time = Math.min(t, this.duration());
       if (this.time >= this.duration()) this.pause();
       this.show();

@@ -1,0 +1,72 @@
+// Browser test of the stage page (playwright-core driving Debian's Chromium, headless): a
+// fresh database from a simulated session, `efase serve` on it with the simulated stage; the
+// page shows live frames, records a take that then appears in the list and reaches the
+// database, and plays a take back with its audio. Saves a screenshot of the page.
+//   node tests/browser/stage_test.mjs EFASE_BINARY OUT_DIR
+
+import { execFileSync } from "node:child_process";
+import fs from "node:fs";
+import path from "node:path";
+import { launch, serve, fail, check } from "./support.mjs";
+
+const [efase, out] = process.argv.slice(2);
+fs.rmSync(out, { recursive: true, force: true });
+fs.mkdirSync(out, { recursive: true });
+const db = path.join(out, "stage.sqlite");
+execFileSync(efase, ["sim", "session", "--out", path.join(out, "session"), "--sentences", "2", "--seed", "5"], { stdio: "ignore" });
+execFileSync(efase, ["ingest", "--db", db, path.join(out, "session", "session.json")], { stdio: "ignore" });
+execFileSync(efase, ["db", "rebuild", "--db", db], { stdio: "ignore" });
+
+const server = await serve(efase, ["--db", db]);
+const browser = await launch();
+try {
+  const page = await browser.newPage({ viewport: { width: 1280, height: 900 } });
+  const errors = [];
+  page.on("pageerror", (e) => errors.push(e.message));
+  await page.goto(server.url);
+
+  // Live frames from the simulated stage are drawn, none missing.
+  await page.waitForFunction(() => window.efase && window.efase.live.drawn >= 60, null, { timeout: 20000 });
+  const live = await page.evaluate(() => window.efase.live);
+  check(live.gaps === 0, `live frames arrive without gaps (${live.gaps} gaps in ${live.received})`);
+  await page.waitForFunction(() => document.getElementById("device-state").textContent === "streaming");
+  check((await page.textContent("#device-markers")) === "102", "the device's 102 markers are shown");
+
+  // Record a take with its tags.
+  await page.fill("#take-id", "browser_take");
+  await page.fill("#take-sentence", "s777");
+  await page.fill("#take-text", "Recorded from the browser.");
+  await page.selectOption("#take-emotion", "angry");
+  const startedAt = Date.now();
+  await page.click("#record-start");
+  await page.waitForFunction(() => document.getElementById("record-state").textContent.startsWith("recording browser_take"), null, { timeout: 5000 });
+  await page.waitForTimeout(2000);
+  await page.click("#record-stop");
+  const recordedFor = (Date.now() - startedAt) / 1000;
+  await page.waitForSelector('tr[data-take="browser_take"] .tag.cleaned', { timeout: 60000 });
+  const takes = await page.evaluate(async () => (await fetch("/api/takes")).json());
+  const recorded = takes.find((t) => t.id === "browser_take");
+  check(recorded && recorded.state === "clean", "the recorded take is in the database, cleaned");
+  check(recorded && recorded.emotion === "angry" && recorded.sentence === "s777", "with its tags");
+  check(recorded && Math.abs(recorded.frames / 120 - recordedFor) < 0.3,
+        `the frames of the ${recordedFor.toFixed(2)} s between Record and Stop (${recorded && recorded.frames})`);
+
+  // Play a take with its audio: the face moves through its frames.
+  await page.click('tr[data-take="s001_happy"] button.play-take');
+  await page.waitForFunction(() => window.efase.mode() === "s001_happy", null, { timeout: 10000 });
+  check((await page.textContent("#mode")).includes("with its audio"), "the take plays with its audio");
+  await page.waitForFunction(() => window.efase.player.time > 0.05, null, { timeout: 5000 });
+  const first = await page.evaluate(() => window.efase.player.lastFrame);
+  await page.waitForTimeout(700);
+  const later = await page.evaluate(() => window.efase.player.lastFrame);
+  check(later > first + 30, `playback advances (frame ${first} -> ${later})`);
+  await page.screenshot({ path: path.join(out, "stage.png") });
+  check(errors.length === 0, `no page errors (${errors.join("; ")})`);
+} catch (e) {
+  if (!process.exitCode) console.error(`FAIL: ${e.stack || e}`);
+  process.exitCode = 1;
+} finally {
+  await browser.close();
+  server.stop();
+}
+if (!process.exitCode) console.log(`stage page: ok (screenshot ${path.join(out, "stage.png")})`);
