@@ -17,8 +17,6 @@
 #undef _res
 #include <nlohmann/json.hpp>
 
-#include "align/emotion_modifiers.h"
-#include "align/formats.h"
 #include "database/importer.h"
 #include "database/rebuild.h"
 #include "database/reports.h"
@@ -26,9 +24,7 @@
 #include "preview/events.h"
 #include "preview/jobs.h"
 #include "preview/stage.h"
-#include "synth/export.h"
-#include "synth/input.h"
-#include "synth/synthesizer.h"
+#include "preview/synth_session.h"
 
 #ifndef EFASE_WEB_ROOT
 #define EFASE_WEB_ROOT "preview/web"
@@ -53,6 +49,16 @@ void SendJson(httplib::Response& res, const json& body, int status = 200) {
 
 void SendError(httplib::Response& res, int status, const std::string& message) {
   SendJson(res, json{{"error", message}}, status);
+}
+
+// Frames as float32 (frames × markers × 3), the counts in X-Efase-* headers.
+void SendFrames(httplib::Response& res, const float* xyz, size_t values, int markers, double rate) {
+  const size_t frames = markers > 0 ? values / (3 * static_cast<size_t>(markers)) : 0;
+  res.set_header("X-Efase-Frames", std::to_string(frames));
+  res.set_header("X-Efase-Markers", std::to_string(markers));
+  res.set_header("X-Efase-Rate", std::to_string(rate));
+  res.set_content(std::string(reinterpret_cast<const char*>(xyz), values * sizeof(float)),
+                  "application/octet-stream");
 }
 
 template <typename T>
@@ -138,15 +144,6 @@ std::string ReadFileBytes(const fs::path& p) {
   return s.str();
 }
 
-// One synthesis kept for the page to fetch its frames and audio.
-struct SynthResult {
-  int64_t id = 0;
-  std::vector<float> xyz;  // frames × markers × 3
-  int markers = 0;
-  double rate = 0;
-  std::string wav_path;
-};
-
 }  // namespace
 
 std::string DefaultWebRoot() { return EFASE_WEB_ROOT; }
@@ -183,14 +180,7 @@ struct Server::State {
   int port = 0;
   std::atomic<bool> stopped{false};
 
-  // Synthesis: one synthesizer per model generation, its transition matrices kept between
-  // requests; the latest results.
-  std::mutex synth_mu;
-  int64_t synth_generation = -1;
-  std::unique_ptr<synth::Synthesizer> synthesizer;
-  std::deque<SynthResult> results;
-  int64_t next_result = 1;
-  fs::path scratch;  // speech of typed lines
+  std::unique_ptr<SynthSession> synthesis;
 
   explicit State(const ServerOptions& o) : options(o), hub(o.event_queue_bytes) {}
 
@@ -200,7 +190,6 @@ struct Server::State {
   void Routes();
   void ServeStatic(const httplib::Request& req, httplib::Response& res);
   void Events(const httplib::Request& req, httplib::Response& res);
-  json Synthesize(const json& body);
 };
 
 void Server::State::ServeStatic(const httplib::Request& req, httplib::Response& res) {
@@ -252,72 +241,6 @@ void Server::State::Events(const httplib::Request& req, httplib::Response& res) 
         return sink.write(chunk.data(), chunk.size());
       },
       [sub](bool) { sub->Close(); });
-}
-
-json Server::State::Synthesize(const json& body) {
-  synth::SynthesisInput input;
-  const std::string text = StringField(body, "text");
-  const std::string phonemes = StringField(body, "phonemes");
-  if (text.empty() == phonemes.empty()) {
-    throw HttpError{400, "give either text (Festival speaks it) or phonemes (a label file's text)"};
-  }
-  std::lock_guard lock(synth_mu);
-  auto store = OpenStore();
-  const database::ModelState model = OrHttp(store->LoadModel(), 500);
-  if (!synthesizer || synth_generation != model.generation) {
-    auto library = OrHttp(synth::NodeLibrary::Load(*store), 409);
-    synthesizer = std::make_unique<synth::Synthesizer>(library);
-    synth_generation = model.generation;
-  }
-  const int64_t id = next_result++;
-  if (!text.empty()) {
-    const std::string emotion = body.contains("emotion") ? StringField(body, "emotion") : "neutral";
-    fs::create_directories(scratch);
-    const std::string wav = (scratch / ("synth_" + std::to_string(id) + ".wav")).string();
-    input = OrHttp(synth::InputFromText(text, emotion, wav));
-  } else {
-    align::ReadResult read = OrHttp(align::ReadAlignment(phonemes, "phonemes"));
-    if (!read.problems.empty()) {
-      throw HttpError{400, align::FormatProblems("phonemes", {read.problems.front()})};
-    }
-    input.phones = read.alignment.phones;
-  }
-  if (const std::string e = StringField(body, "emotions"); !e.empty()) {
-    std::vector<align::Problem> problems;
-    input.emotions = align::ParseEmotionModifiers(e, problems);
-    if (!problems.empty())
-      throw HttpError{400, align::FormatProblems("emotions", {problems.front()})};
-  }
-  if (const std::string c = StringField(body, "constraints"); !c.empty()) {
-    input.constraints = OrHttp(synth::ParseConstraints(c, "constraints"));
-  }
-  synth::SynthesisOptions options;
-  if (const std::string w = StringField(body, "weights"); !w.empty()) {
-    if (Status s = synth::ParseCostWeights(w, options.costs); !s.ok())
-      throw HttpError{400, "weights: " + s.message()};
-  }
-  synthesizer->SetOptions(options);
-  const synth::Synthesis s = OrHttp(synthesizer->Synthesize(input));
-  SynthResult r;
-  r.id = id;
-  r.markers = s.take.markers();
-  r.rate = s.rate_hz;
-  r.xyz.assign(s.take.xyz.begin(), s.take.xyz.end());
-  r.wav_path = input.audio_path;
-  results.push_back(std::move(r));
-  while (results.size() > 16) {
-    if (!results.front().wav_path.empty()) fs::remove(results.front().wav_path);
-    results.pop_front();
-  }
-  json report = json::parse(synth::SynthesisJson(s, ""));
-  report.erase("out");
-  report["id"] = id;
-  report["markers"] = s.take.layout.names;
-  report["frames_url"] = "/api/synth/" + std::to_string(id) + "/frames";
-  report["audio_url"] = input.audio_path.empty()
-                            ? json(nullptr)
-                            : json("/api/synth/" + std::to_string(id) + "/audio");
-  return report;
 }
 
 void Server::State::Routes() {
@@ -386,12 +309,7 @@ void Server::State::Routes() {
              }
              const devices::Take take =
                  OrHttp(database::ExportTake(*store, id, stage_name == "clean"), 409);
-             res.set_header("X-Efase-Frames", std::to_string(take.frames()));
-             res.set_header("X-Efase-Markers", std::to_string(take.markers()));
-             res.set_header("X-Efase-Rate", std::to_string(take.meta.rate_hz));
-             res.set_content(std::string(reinterpret_cast<const char*>(take.xyz.data()),
-                                         take.xyz.size() * sizeof(float)),
-                             "application/octet-stream");
+             SendFrames(res, take.xyz.data(), take.xyz.size(), take.markers(), take.meta.rate_hz);
            }));
   http.Get(R"(/api/takes/([A-Za-z0-9._~-]+)/audio)",
            wrap([this, take_id, known_take](const httplib::Request& req, httplib::Response& res) {
@@ -497,32 +415,32 @@ void Server::State::Routes() {
              SendJson(res, jobs->List());
            }));
   http.Post("/api/synth", wrap([this](const httplib::Request& req, httplib::Response& res) {
-              SendJson(res, Synthesize(ParseBody(req)));
+              const json body = ParseBody(req);
+              SynthRequest r;
+              r.text = StringField(body, "text");
+              r.phonemes = StringField(body, "phonemes");
+              r.emotions = StringField(body, "emotions");
+              r.constraints = StringField(body, "constraints");
+              r.weights = StringField(body, "weights");
+              if (body.contains("emotion")) r.emotion = StringField(body, "emotion");
+              int status = 400;
+              Result<json> report = synthesis->Synthesize(r, status);
+              if (!report.ok()) throw HttpError{status, report.message()};
+              SendJson(res, report.value());
             }));
   http.Get(R"(/api/synth/(\d+)/(frames|audio))",
            wrap([this](const httplib::Request& req, httplib::Response& res) {
              const int64_t id = std::stoll(std::string(req.matches[1]));
-             std::lock_guard lock(synth_mu);
-             for (const SynthResult& r : results) {
-               if (r.id != id) continue;
-               if (req.matches[2] == "frames") {
-                 res.set_header("X-Efase-Frames",
-                                std::to_string(r.xyz.size() / (3 * std::max(1, r.markers))));
-                 res.set_header("X-Efase-Markers", std::to_string(r.markers));
-                 res.set_header("X-Efase-Rate", std::to_string(r.rate));
-                 res.set_content(std::string(reinterpret_cast<const char*>(r.xyz.data()),
-                                             r.xyz.size() * sizeof(float)),
-                                 "application/octet-stream");
-               } else {
-                 if (r.wav_path.empty())
-                   throw HttpError{404, "synthesis " + std::to_string(id) + " has no audio"};
-                 res.set_content(ReadFileBytes(r.wav_path), "audio/wav");
-               }
-               return;
+             std::shared_ptr<const SynthFrames> r = synthesis->Find(id);
+             const std::string name = "synthesis " + std::to_string(id);
+             if (!r) throw HttpError{404, name + ": no such result (the latest 16 are kept)"};
+             if (req.matches[2] == "frames") {
+               SendFrames(res, r->xyz.data(), r->xyz.size(), r->markers, r->rate);
+             } else if (r->wav_path.empty()) {
+               throw HttpError{404, name + " has no audio"};
+             } else {
+               res.set_content(ReadFileBytes(r->wav_path), "audio/wav");
              }
-             throw HttpError{
-                 404,
-                 "synthesis " + std::to_string(id) + ": no such result (the latest 16 are kept)"};
            }));
   http.Get(R"(/api/.*)", [](const httplib::Request& req, httplib::Response& res) {
     SendError(res, 404, "no such endpoint: GET " + req.path);
@@ -550,7 +468,8 @@ Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   if (ec || !fs::is_directory(s.web_root)) {
     return Status::Error("the UI folder " + s.web_root.string() + " is missing");
   }
-  s.scratch = fs::temp_directory_path() / ("efase_serve_" + std::to_string(::getpid()));
+  s.synthesis = std::make_unique<SynthSession>(
+      options.db, fs::temp_directory_path() / ("efase_serve_" + std::to_string(::getpid())));
   s.jobs = std::make_unique<Jobs>(s.hub);
   StageOptions so;
   so.db = options.db;
@@ -658,8 +577,7 @@ void Server::Stop() {
   if (s.thread.joinable()) s.thread.join();
   s.stage.reset();
   s.jobs.reset();
-  std::error_code ec;
-  fs::remove_all(s.scratch, ec);
+  s.synthesis.reset();
 }
 
 }  // namespace efase::preview

@@ -44,23 +44,37 @@ Status FirstProblem(const std::string& path, const std::vector<align::Problem>& 
 
 }  // namespace
 
-Result<std::vector<align::Interval>> ReadPhonemeFile(const std::string& path) {
-  Result<align::ReadResult> read = align::ReadAlignmentFile(path);
+namespace {
+
+Result<std::vector<align::Interval>> PhonesOf(Result<align::ReadResult> read,
+                                              const std::string& name) {
   if (!read.ok()) return read.status();
-  if (!read.value().problems.empty()) {
-    return FirstProblem(path, read.value().problems);
-  }
-  if (read.value().alignment.phones.empty()) return Status::Error(path + ": no phones");
+  if (!read.value().problems.empty()) return FirstProblem(name, read.value().problems);
+  if (read.value().alignment.phones.empty()) return Status::Error(name + ": no phones");
   return read.value().alignment.phones;
+}
+
+}  // namespace
+
+Result<std::vector<align::Interval>> ReadPhonemeFile(const std::string& path) {
+  return PhonesOf(align::ReadAlignmentFile(path), path);
+}
+
+Result<std::vector<align::Interval>> ParsePhonemes(std::string_view text, const std::string& name) {
+  return PhonesOf(align::ReadAlignment(text, name), name);
+}
+
+Result<std::vector<align::Interval>> ParseEmotions(std::string_view text, const std::string& name) {
+  std::vector<align::Problem> problems;
+  std::vector<align::Interval> intervals = align::ParseEmotionModifiers(text, problems);
+  if (!problems.empty()) return FirstProblem(name, problems);
+  return intervals;
 }
 
 Result<std::vector<align::Interval>> ReadEmotionFile(const std::string& path) {
   Result<std::string> text = ReadText(path);
   if (!text.ok()) return text.status();
-  std::vector<align::Problem> problems;
-  std::vector<align::Interval> intervals = align::ParseEmotionModifiers(text.value(), problems);
-  if (!problems.empty()) return FirstProblem(path, problems);
-  return intervals;
+  return ParseEmotions(text.value(), path);
 }
 
 Result<std::map<int, int64_t>> ParseConstraints(std::string_view text, const std::string& name) {

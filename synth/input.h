@@ -34,6 +34,10 @@ struct SynthesisInput {
 Result<std::vector<align::Interval>> ReadPhonemeFile(const std::string& path);
 Result<std::vector<align::Interval>> ReadEmotionFile(const std::string& path);
 Result<std::map<int, int64_t>> ParseConstraints(std::string_view text, const std::string& name);
+// The phoneme and emotion files' contents given as text (`name` for messages), as a request
+// carries them.
+Result<std::vector<align::Interval>> ParsePhonemes(std::string_view text, const std::string& name);
+Result<std::vector<align::Interval>> ParseEmotions(std::string_view text, const std::string& name);
 Result<std::map<int, int64_t>> ReadConstraintFile(const std::string& path);
 
 // Festival speaks `text` into `wav_path`; its phones and their timing become the input, with

@@ -11,3 +11,8 @@ add_executable(isomap_bench isomap_bench.cc)
 target_link_libraries(isomap_bench PRIVATE efase::database benchmark::benchmark)
 add_executable(synth_bench synth_bench.cc)
 target_link_libraries(synth_bench PRIVATE efase::synth efase::align benchmark::benchmark)
+add_executable(serve_bench serve_bench.cc)
+target_link_libraries(serve_bench PRIVATE efase::database benchmark::benchmark PkgConfig::HTTPLIB
+                      nlohmann_json::nlohmann_json)
+target_compile_definitions(serve_bench PRIVATE EFASE_BINARY="$<TARGET_FILE:efase>")
+add_dependencies(serve_bench efase)

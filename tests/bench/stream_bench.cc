@@ -28,6 +28,8 @@
 #include "devices/marker_source.h"
 #include "sim/stream_server.h"
 
+#include "tests/bench/bench_flags.h"
+
 namespace efase {
 namespace {
 
@@ -122,31 +124,12 @@ void LiveStream(benchmark::State& state) {
 }
 BENCHMARK(LiveStream)->Iterations(1)->UseRealTime()->Unit(benchmark::kSecond);
 
-// Removes --stream_seconds=N from argv (benchmark::Initialize rejects unknown flags).
-void ParseDuration(int& argc, char** argv) {
-  // Read in main, before any thread starts.
-  // NOLINTNEXTLINE(concurrency-mt-unsafe)
-  if (const char* env = std::getenv("EFASE_STREAM_BENCH_SECONDS")) {
-    if (std::optional<double> s = ParseDouble(env); s && *s > 0) g_duration_s = *s;
-  }
-  constexpr const char kFlag[] = "--stream_seconds=";
-  int out = 1;
-  for (int i = 1; i < argc; ++i) {
-    if (std::strncmp(argv[i], kFlag, sizeof(kFlag) - 1) == 0) {
-      const std::optional<double> s = ParseDouble(argv[i] + sizeof(kFlag) - 1);
-      if (s && *s > 0) g_duration_s = *s;
-      continue;
-    }
-    argv[out++] = argv[i];
-  }
-  argc = out;
-}
-
 }  // namespace
 }  // namespace efase
 
 int main(int argc, char** argv) {
-  efase::ParseDuration(argc, argv);
+  efase::g_duration_s =
+      efase::DurationFlag(argc, argv, "stream_seconds", "EFASE_STREAM_BENCH_SECONDS", 60);
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();

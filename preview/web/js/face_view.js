@@ -37,8 +37,9 @@ function frontalProjection(points) {
 export class FaceView {
   constructor(container) {
     this.container = container;
-    this.renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
-    this.renderer.setPixelRatio(window.devicePixelRatio || 1);
+    // No multisampling: a live view redraws up to the display's rate, on software GL too.
+    this.renderer = new THREE.WebGLRenderer({ antialias: false, powerPreference: "high-performance" });
+    this.renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
     container.appendChild(this.renderer.domElement);
     this.scene = new THREE.Scene();
     this.scene.background = new THREE.Color(0x1e2226);
@@ -158,8 +159,7 @@ export class FaceView {
       const x = xyz[i];
       if (x !== null && Number.isFinite(x)) a[i] = x;
     }
-    positions.needsUpdate = true;
-    if (this.surface) this.surface.geometry.computeVertexNormals();
+    positions.needsUpdate = true; // flat shading needs no vertex normals
     this.pendingTag = tag;
     this.dirty = true;
   }
