@@ -1,6 +1,7 @@
 #include "align/audio.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <memory>
@@ -163,6 +164,39 @@ Result<Audio> ReadWavBytes(const std::vector<uint8_t>& bytes) {
                          " bytes): cannot read audio: libsndfile: " + sf_strerror(nullptr));
   }
   return Decode(file.get(), info, kName);
+}
+
+std::vector<uint8_t> EncodeWav(const Audio& audio) {
+  const uint32_t channels = static_cast<uint32_t>(std::max(1, audio.channels));
+  const auto rate = static_cast<uint32_t>(audio.rate_hz);
+  const auto data_bytes = static_cast<uint32_t>(audio.samples.size() * 2);
+  std::vector<uint8_t> out(44 + static_cast<size_t>(data_bytes));
+  size_t at = 0;
+  const auto text = [&](const char* t) {
+    for (int k = 0; k < 4; ++k) out[at++] = static_cast<uint8_t>(t[k]);
+  };
+  const auto put = [&](uint32_t v, int bytes) {
+    for (int k = 0; k < bytes; ++k) out[at++] = static_cast<uint8_t>(v >> (8 * k));
+  };
+  // RIFF header, "fmt " chunk (PCM), "data" chunk; little-endian throughout.
+  text("RIFF");
+  put(36 + data_bytes, 4);
+  text("WAVE");
+  text("fmt ");
+  put(16, 4);
+  put(1, 2);
+  put(channels, 2);
+  put(rate, 4);
+  put(rate * channels * 2, 4);
+  put(channels * 2, 2);
+  put(16, 2);
+  text("data");
+  put(data_bytes, 4);
+  for (float x : audio.samples) {
+    const float c = std::isfinite(x) ? std::clamp(x, -1.0f, 1.0f) : 0.0f;
+    put(static_cast<uint16_t>(static_cast<int16_t>(std::lround(c * 32767.0f))), 2);
+  }
+  return out;
 }
 
 }  // namespace efase::align

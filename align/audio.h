@@ -31,4 +31,7 @@ Result<Audio> ReadWav(const std::string& path);
 // "<memory>".
 Result<Audio> ReadWavBytes(const std::vector<uint8_t>& bytes);
 
+// `audio` as a WAV file's bytes: 16-bit PCM, its channels and rate (samples clipped to -1..1).
+std::vector<uint8_t> EncodeWav(const Audio& audio);
+
 }  // namespace efase::align

@@ -56,9 +56,9 @@ devices::Take StreamTake(const std::string& file, uint64_t seed) {
     if (!devices::ConvertToMillimetres(*take).ok()) throw UsageError{file + ": unknown units"};
     return std::move(take).value();
   }
-  Result<devices::Take> take = sim::LiveStageTake(seed);
-  if (!take.ok()) throw UsageError{take.message()};
-  return std::move(take).value();
+  Result<sim::LiveStage> stage = sim::LiveStageTake(seed);
+  if (!stage.ok()) throw UsageError{stage.message()};
+  return std::move(stage->take);
 }
 
 struct StreamArgs {

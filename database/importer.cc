@@ -649,7 +649,10 @@ Result<ImportReport> ImportTakes(Store& store,
   return report;
 }
 
-Result<ImportOutcome> ImportRecording(Store& store, int64_t recording, const ImportOptions& o) {
+Result<ImportOutcome> ImportRecording(Store& store,
+                                      int64_t recording,
+                                      const ImportOptions& o,
+                                      std::vector<Attachment> attachments) {
   std::vector<RecordingGap> gaps;
   Result<devices::Take> take = store.LoadRecording(recording, &gaps);
   if (!take.ok()) return take.status();
@@ -702,6 +705,7 @@ Result<ImportOutcome> ImportRecording(Store& store, int64_t recording, const Imp
   record->log.insert(
       record->log.begin(),
       {"", "record", "recorded live (recording " + std::to_string(recording) + "), " + gap_text});
+  for (Attachment& a : attachments) record->attachments.push_back(std::move(a));
   EFASE_RETURN_IF_ERROR(store.InsertTake(*record));
   EFASE_RETURN_IF_ERROR(store.SetRecordingState(recording, "ingested"));
   outcome.what = ImportOutcome::What::kIngested;

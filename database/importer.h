@@ -91,9 +91,11 @@ Result<ImportReport> ImportTakes(Store& store,
 
 // Turns a stopped or interrupted recording into a clean take (its gaps stay missing or are
 // filled as cleaning decides, and the log says where they were) and marks it "ingested".
+// `attachments` (the stage's audio of the take, say) are stored with it.
 Result<ImportOutcome> ImportRecording(Store& store,
                                       int64_t recording,
-                                      const ImportOptions& options);
+                                      const ImportOptions& options,
+                                      std::vector<Attachment> attachments = {});
 
 // A stored take as a marker take for export: `clean` selects the clean frames in the database
 // layout, otherwise the raw ones in the capture layout. Errors: no clean frames.

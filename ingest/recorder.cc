@@ -121,6 +121,7 @@ void Recorder::State::Run() {
                        std::to_string(frame.index) + "; gap taken from arrival times");
           }
         }
+        if (!last_index) status.first_index = frame.index;
         AddFrame(frame.xyz.data(), markers);
         last_index = frame.index;
         last_received_s = frame.received_s;

@@ -44,6 +44,7 @@ struct RecorderStatus {
   int64_t gaps = 0;            // gaps marked
   int64_t frames_flushed = 0;  // frames the sink holds durably
   double seconds = 0;          // frames / rate
+  int64_t first_index = -1;    // the sender's index of the take's first frame; -1 before it
   std::string last_error;      // the sink's or the source's latest error; empty if none
 };
 

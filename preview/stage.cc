@@ -10,6 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "align/audio.h"
 #include "database/importer.h"
 #include "database/rebuild.h"
 #include "database/store.h"
@@ -62,6 +63,15 @@ struct Stage::State {
   EventHub* hub = nullptr;
   Jobs* jobs = nullptr;
   std::unique_ptr<sim::StreamServer> sim_server;
+  // The simulated stage's microphone: its speech on the stream's clock (stream frame i is
+  // program frame i mod program_frames).
+  std::vector<float> audio;
+  int audio_rate_hz = 0;
+  int64_t program_frames = 0;
+  double rate_hz = 0;
+
+  // The microphone's recording of the stream frames first .. first + frames - 1, as a WAV.
+  std::vector<uint8_t> AudioOf(int64_t first, int64_t frames) const;
   std::unique_ptr<devices::MarkerSource> source;
   std::unique_ptr<ingest::Recorder> recorder;
   std::string address;
@@ -77,6 +87,22 @@ struct Stage::State {
   std::condition_variable status_cv;
   bool quit = false;
 };
+
+std::vector<uint8_t> Stage::State::AudioOf(int64_t first, int64_t frames) const {
+  align::Audio a;
+  a.rate_hz = audio_rate_hz;
+  a.channels = 1;
+  const auto at = [&](int64_t frame) {
+    return static_cast<int64_t>(std::llround(static_cast<double>(frame) / rate_hz * audio_rate_hz));
+  };
+  const int64_t start = at(first % program_frames);
+  const int64_t count = at(frames);
+  const auto n = static_cast<int64_t>(audio.size());
+  a.samples.resize(static_cast<size_t>(count));
+  for (int64_t k = 0; k < count; ++k)
+    a.samples[static_cast<size_t>(k)] = audio[static_cast<size_t>((start + k) % n)];
+  return align::EncodeWav(a);
+}
 
 Stage::Stage(std::unique_ptr<State> state) : state_(std::move(state)) {}
 
@@ -107,11 +133,15 @@ Result<std::unique_ptr<Stage>> Stage::Open(const StageOptions& options, EventHub
   s.hub = &hub;
   s.jobs = &jobs;
   if (options.device == "sim") {
-    Result<devices::Take> take = sim::LiveStageTake(options.seed);
-    if (!take.ok()) return Status::Error("the simulated stage: " + take.message());
+    Result<sim::LiveStage> program = sim::LiveStageTake(options.seed);
+    if (!program.ok()) return Status::Error("the simulated stage: " + program.message());
     sim::StreamServerOptions so;
     so.seed = options.seed;
-    auto server = sim::StreamServer::Start(so, take.value());
+    auto server = sim::StreamServer::Start(so, program->take);
+    s.audio = std::move(program->audio);
+    s.audio_rate_hz = program->audio_rate_hz;
+    s.program_frames = program->take.frames();
+    s.rate_hz = program->take.meta.rate_hz;
     if (!server.ok()) return Status::Error("the simulated stage: " + server.message());
     s.sim_server = std::move(server).value();
     s.address = "tcp://127.0.0.1:" + std::to_string(s.sim_server->port());
@@ -274,12 +304,20 @@ Result<json> Stage::StopRecording() {
   }
   if (!state.ok()) return state;
   const std::string db = s.options.db;
+  std::vector<database::Attachment> attachments;
+  if (!s.audio.empty() && s.audio_rate_hz > 0 && s.program_frames > 0 && done->first_index >= 0) {
+    attachments.push_back(
+        {"audio", request.meta.id + ".wav", s.AudioOf(done->first_index, done->frames)});
+  }
   const int64_t job = s.jobs->Submit(
-      "ingest", request.meta.id, [db, id, request](JobContext& c) -> Result<std::string> {
+      "ingest",
+      request.meta.id,
+      [db, id, request, attachments = std::move(attachments)](
+          JobContext& c) -> Result<std::string> {
         auto store = database::Store::Open(db);
         if (!store.ok()) return store.status();
         c.progress({"clean", 0, 1, request.meta.id});
-        auto outcome = database::ImportRecording(*store.value(), id, {});
+        auto outcome = database::ImportRecording(*store.value(), id, {}, attachments);
         if (!outcome.ok()) return outcome.status();
         if (outcome->what != database::ImportOutcome::What::kIngested) {
           return Status::Error("take \"" + request.meta.id + "\": " + outcome->message);

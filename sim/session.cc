@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -10,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
+#include "align/audio.h"
 #include "devices/c3d_writer.h"
 #include "devices/motion_file.h"
 #include "sim/festival.h"
@@ -212,7 +214,7 @@ Result<SessionSummary> GenerateSession(const SessionOptions& o,
   return summary;
 }
 
-Result<devices::Take> LiveStageTake(uint64_t seed) {
+Result<LiveStage> LiveStageTake(uint64_t seed) {
   static std::atomic<int> serial{0};
   const fs::path dir = fs::temp_directory_path() / ("efase_stage_" + std::to_string(::getpid()) +
                                                     "_" + std::to_string(serial++));
@@ -221,17 +223,30 @@ Result<devices::Take> LiveStageTake(uint64_t seed) {
   options.sentences = 1;
   options.seed = seed;
   Result<SessionSummary> summary = GenerateSession(options);
-  devices::Take all;
+  LiveStage stage;
+  devices::Take& all = stage.take;
   Status status = summary.status();
   for (size_t i = 0; status.ok() && i < options.emotions.size(); ++i) {
-    const std::string path =
-        (dir / "takes" /
-         ("s001_" + std::string(devices::EmotionName(options.emotions[i])) + ".c3d"))
-            .string();
-    Result<devices::Take> take = devices::ReadMotionFile(path);
+    const fs::path stem =
+        dir / "takes" / ("s001_" + std::string(devices::EmotionName(options.emotions[i])));
+    Result<devices::Take> take = devices::ReadMotionFile(stem.string() + ".c3d");
+    Result<align::Audio> audio = align::ReadWav(stem.string() + ".wav");
     if (!take.ok()) {
       status = take.status();
-    } else if (all.layout.names.empty()) {
+      break;
+    }
+    if (!audio.ok()) {
+      status = audio.status();
+      break;
+    }
+    // The take's speech, cut or padded to exactly its frames' time.
+    stage.audio_rate_hz = audio->rate_hz;
+    std::vector<float> mono = audio->Mono();
+    mono.resize(static_cast<size_t>(std::llround(static_cast<double>(take->frames()) /
+                                                 take->meta.rate_hz * audio->rate_hz)),
+                0.0f);
+    stage.audio.insert(stage.audio.end(), mono.begin(), mono.end());
+    if (all.layout.names.empty()) {
       all = std::move(take).value();
     } else {
       all.xyz.insert(all.xyz.end(), take->xyz.begin(), take->xyz.end());
@@ -241,7 +256,7 @@ Result<devices::Take> LiveStageTake(uint64_t seed) {
   fs::remove_all(dir, ignored);
   if (!status.ok()) return status;
   all.meta.id = "live";
-  return all;
+  return stage;
 }
 
 }  // namespace efase::sim

@@ -46,8 +46,14 @@ Result<SessionSummary> GenerateSession(const SessionOptions& options,
 
 // What the simulated stage streams live when no take is given: one simulated sentence (the
 // seed's session's first) spoken in the four emotions one after another, as one raw take (the
-// stage's markers, head motion and faults of a capture included). Generated in a temporary
-// folder that is removed. Errors: Festival, file writes.
-Result<devices::Take> LiveStageTake(uint64_t seed);
+// stage's markers, head motion and faults of a capture included), and its speech on the same
+// clock (the stage's microphone). Generated in a temporary folder that is removed. Errors:
+// Festival, file writes.
+struct LiveStage {
+  devices::Take take;
+  std::vector<float> audio;  // mono, -1..1; frame i of the take is at sample i / rate · audio_rate
+  int audio_rate_hz = 0;
+};
+Result<LiveStage> LiveStageTake(uint64_t seed);
 
 }  // namespace efase::sim

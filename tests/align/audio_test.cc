@@ -114,6 +114,28 @@ TEST(Audio, ReadsFloatWavFromBytes) {
   EXPECT_EQ(audio->Mono(), sine);
 }
 
+// Our WAV encoder read back by libsndfile: the same rate, channels and samples to 16 bits.
+TEST(Audio, EncodedWavReadsBack) {
+  Audio a;
+  a.rate_hz = 16000;
+  a.channels = 2;
+  for (int i = 0; i < 16000; ++i) {
+    a.samples.push_back(
+        static_cast<float>(0.5 * std::sin(2 * std::numbers::pi * 440 * i / 16000.0)));
+    a.samples.push_back(i % 2 == 0 ? 1.5f : -0.25f);  // 1.5 clips to full scale
+  }
+  const std::vector<uint8_t> bytes = EncodeWav(a);
+  EXPECT_EQ(bytes.size(), 44u + a.samples.size() * 2);
+  Result<Audio> back = ReadWavBytes(bytes);
+  ASSERT_TRUE(back.ok()) << back.message();
+  EXPECT_EQ(back->rate_hz, 16000);
+  EXPECT_EQ(back->channels, 2);
+  ASSERT_EQ(back->samples.size(), a.samples.size());
+  for (size_t i = 0; i < a.samples.size(); ++i) {
+    EXPECT_NEAR(back->samples[i], std::clamp(a.samples[i], -1.0f, 1.0f), 1.0 / 32000) << i;
+  }
+}
+
 TEST(Audio, RejectsJunkBytes) {
   const std::vector<uint8_t> junk(1000, 0x5a);
   const Result<Audio> audio = ReadWavBytes(junk);

@@ -37,29 +37,40 @@ try {
   await page.fill("#take-sentence", "s777");
   await page.fill("#take-text", "Recorded from the browser.");
   await page.selectOption("#take-emotion", "angry");
-  const startedAt = Date.now();
+  // When the start and stop requests left and were answered: the take holds the frames between.
+  const at = {};
+  const stamp = (what) => (r) => {
+    const m = r.url().match(/\/api\/record\/(start|stop)$/);
+    if (m) at[`${m[1]}${what}`] = Date.now();
+  };
+  page.on("request", stamp("Sent"));
+  page.on("response", (r) => stamp("Done")(r.request()));
   await page.click("#record-start");
   await page.waitForFunction(() => document.getElementById("record-state").textContent.startsWith("recording browser_take"), null, { timeout: 5000 });
   await page.waitForTimeout(2000);
   await page.click("#record-stop");
-  const recordedFor = (Date.now() - startedAt) / 1000;
   await page.waitForSelector('tr[data-take="browser_take"] .tag.cleaned', { timeout: 60000 });
   const takes = await page.evaluate(async () => (await fetch("/api/takes")).json());
   const recorded = takes.find((t) => t.id === "browser_take");
   check(recorded && recorded.state === "clean", "the recorded take is in the database, cleaned");
   check(recorded && recorded.emotion === "angry" && recorded.sentence === "s777", "with its tags");
-  check(recorded && Math.abs(recorded.frames / 120 - recordedFor) < 0.3,
-        `the frames of the ${recordedFor.toFixed(2)} s between Record and Stop (${recorded && recorded.frames})`);
+  const shortest = (at.stopSent - at.startDone) / 1000;
+  const longest = (at.stopDone - at.startSent) / 1000;
+  const seconds = recorded ? recorded.frames / 120 : 0;
+  check(seconds > shortest - 0.2 && seconds < longest + 0.2,
+        `the frames between Record and Stop: ${seconds.toFixed(2)} s, between ${shortest.toFixed(2)} and ${longest.toFixed(2)} s`);
 
-  // Play a take with its audio: the face moves through its frames.
-  await page.click('tr[data-take="s001_happy"] button.play-take');
-  await page.waitForFunction(() => window.efase.mode() === "s001_happy", null, { timeout: 10000 });
+  // Play the recorded take back with its audio (the simulated stage's microphone): the face
+  // moves through its frames.
+  await page.click('tr[data-take="browser_take"] button.play-take');
+  await page.waitForFunction(() => window.efase.mode() === "browser_take", null, { timeout: 10000 });
   check((await page.textContent("#mode")).includes("with its audio"), "the take plays with its audio");
   await page.waitForFunction(() => window.efase.player.time > 0.05, null, { timeout: 5000 });
   const first = await page.evaluate(() => window.efase.player.lastFrame);
   await page.waitForTimeout(700);
   const later = await page.evaluate(() => window.efase.player.lastFrame);
   check(later > first + 30, `playback advances (frame ${first} -> ${later})`);
+  await page.evaluate(() => window.scrollTo(0, 0));
   await page.screenshot({ path: path.join(out, "stage.png") });
   check(errors.length === 0, `no page errors (${errors.join("; ")})`);
 } catch (e) {

@@ -230,6 +230,19 @@ TEST(ServerTest, RecordsATakeIntoTheDatabase) {
     EXPECT_EQ(t["frames"], stopped["frames"]);
   }
   EXPECT_TRUE(found);
+  // The simulated stage's microphone: the take's speech, as long as its frames.
+  auto audio = c.Get("/api/takes/live_001/audio");
+  ASSERT_TRUE(audio);
+  ASSERT_EQ(audio->status, 200) << audio->body;
+  ASSERT_GE(audio->body.size(), 44u);
+  EXPECT_EQ(audio->body.substr(0, 4), "RIFF");
+  const auto u32 = [&](size_t at) {
+    uint32_t v = 0;
+    for (int k = 3; k >= 0; --k) v = (v << 8) | static_cast<uint8_t>(audio->body[at + k]);
+    return v;
+  };
+  const double audio_s = u32(40) / 2.0 / u32(24);
+  EXPECT_NEAR(audio_s, stopped["frames"].get<double>() / 120.0, 1e-3);
   const json recordings = Json(c.Get("/api/recordings"));
   ASSERT_EQ(recordings.size(), 1u);
   EXPECT_EQ(recordings[0]["state"], "ingested");
