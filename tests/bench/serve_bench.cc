@@ -12,6 +12,7 @@
 //   rss_max_mb,        over the run (sampled every second) and at the end
 //   rss_end_mb
 //   stalled_dropped    events the server dropped from the stalled client's queue
+//   stalled_closed     1 when the server had closed the stalled client's connection by the end
 //   server_lost        frames the server's device adapter lost on the way from the stage
 //
 // Run: build/tests/bench/serve_bench [--serve_seconds=N] (or EFASE_SERVE_BENCH_SECONDS=N).
@@ -28,6 +29,7 @@
 
 #include <arpa/inet.h>
 #include <benchmark/benchmark.h>
+#include <fcntl.h>
 #include <httplib.h>
 #include <netinet/in.h>
 #include <signal.h>
@@ -184,6 +186,13 @@ void ServeEvents(benchmark::State& state) {
       httplib::Client c("127.0.0.1", server.port);
       if (auto r = c.Get("/api/status")) status = nlohmann::json::parse(r->body, nullptr, false);
     }
+    // Whether the server let go of the stalled client (its writes time out): its socket ends.
+    fcntl(stalled, F_SETFL, O_NONBLOCK);
+    char sink[65536];
+    ssize_t got;
+    while ((got = recv(stalled, sink, sizeof sink, 0)) > 0) {
+    }
+    const bool stalled_closed = got == 0;
     close(stalled);
     kill(server.pid, SIGTERM);
     waitpid(server.pid, nullptr, 0);
@@ -204,6 +213,7 @@ void ServeEvents(benchmark::State& state) {
     state.counters["rss_start_mb"] = rss_start;
     state.counters["rss_max_mb"] = rss_max;
     state.counters["rss_end_mb"] = rss_end;
+    state.counters["stalled_closed"] = stalled_closed ? 1 : 0;
     if (status.is_object()) {
       state.counters["stalled_dropped"] = status["events"].value("dropped", 0.0);
       state.counters["server_lost"] = status["device"].value("frames_lost", 0.0);
