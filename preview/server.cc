@@ -17,6 +17,7 @@
 #undef _res
 #include <nlohmann/json.hpp>
 
+#include "align/phone_set.h"
 #include "database/importer.h"
 #include "database/rebuild.h"
 #include "database/reports.h"
@@ -380,11 +381,15 @@ void Server::State::Routes() {
              auto store = OpenStore();
              SendJson(res, OrHttp(database::StatsJson(*store), 500));
            }));
-  http.Get("/api/db/nodes", wrap([this](const httplib::Request& req, httplib::Response& res) {
-             auto store = OpenStore();
-             SendJson(res,
-                      OrHttp(database::NodesJson(*store, req.get_param_value("phoneme")), 500));
-           }));
+  http.Get(
+      "/api/db/nodes", wrap([this](const httplib::Request& req, httplib::Response& res) {
+        const std::string phone = req.get_param_value("phoneme");
+        if (!phone.empty() && !align::IsFestivalPhone(phone)) {
+          throw HttpError{400, "phoneme " + phone + ": not a phone of Festival's US English set"};
+        }
+        auto store = OpenStore();
+        SendJson(res, OrHttp(database::NodesJson(*store, phone), 500));
+      }));
   http.Post("/api/db/rebuild", wrap([this](const httplib::Request& req, httplib::Response& res) {
               const json body = ParseBody(req);
               const bool full = body.value("full", false);

@@ -132,6 +132,12 @@ TEST(ServerTest, TakesAndTheDatabase) {
   EXPECT_EQ(status["device"]["kind"], "none");
   EXPECT_EQ(status["recording"]["active"], false);
 
+  ExpectError(c.Get("/api/db/nodes?phoneme=qq"), 400, "qq");
+  const json layout = Json(c.Get("/api/layout"));  // no device: nothing announced
+  EXPECT_TRUE(layout["markers"].empty());
+  EXPECT_TRUE(layout["frame"].empty());
+  EXPECT_TRUE(Json(c.Get("/api/jobs")).empty());
+  EXPECT_TRUE(Json(c.Get("/api/recordings")).empty());
   ExpectError(c.Get("/api/takes/nosuch"), 404, "nosuch");
   ExpectError(c.Get("/api/takes/nosuch/frames"), 404, "nosuch");
   ExpectError(c.Get("/api/takes/" + id + "/frames?stage=cooked"), 400, "cooked");
