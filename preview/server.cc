@@ -164,7 +164,7 @@ Status ServerOptions::Check() const {
                          ": an address other than loopback needs --token (16 characters or more)");
   }
   if (db.empty()) return Status::Error("--db: give the database file");
-  if (max_body_bytes == 0 || max_upload_bytes == 0 || event_queue_bytes == 0 || threads < 4) {
+  if (max_body_bytes == 0 || event_queue_bytes == 0 || threads < 4) {
     return Status::Error("server limits must be positive (threads at least 4)");
   }
   return Status::Ok();
@@ -189,9 +189,67 @@ struct Server::State {
     return OrHttp(database::Store::Open(options.db), 500);
   }
   void Routes();
+  // Whether a request may go on to its handler; otherwise the answer is set.
+  bool Admit(const httplib::Request& req, httplib::Response& res) const;
   void ServeStatic(const httplib::Request& req, httplib::Response& res);
   void Events(const httplib::Request& req, httplib::Response& res);
 };
+
+bool Server::State::Admit(const httplib::Request& req, httplib::Response& res) const {
+  const std::string& token = options.token;
+  if (token.empty()) {
+    // Loopback without a token: only requests addressed to this server by a loopback name, so
+    // that a page from elsewhere cannot reach it through DNS rebinding.
+    const std::string host = req.get_header_value("Host");
+    const std::string p = ":" + std::to_string(port);
+    if (host != "127.0.0.1" + p && host != "localhost" + p && host != "[::1]" + p &&
+        host != options.bind + p) {
+      SendError(res, 403, "Host \"" + host + "\": not this server's address");
+      return false;
+    }
+  } else {
+    std::string given;
+    const std::string auth = req.get_header_value("Authorization");
+    if (auth.rfind("Bearer ", 0) == 0) given = auth.substr(7);
+    if (given.empty() && req.has_param("token")) given = req.get_param_value("token");
+    if (given.empty()) given = CookieToken(req);
+    if (!SameToken(given, token)) {
+      SendError(res, 401, "this server needs its token (Authorization: Bearer TOKEN, or ?token=)");
+      return false;
+    }
+    if (req.has_param("token")) {
+      res.set_header("Set-Cookie", "efase_token=" + token + "; Path=/; HttpOnly; SameSite=Strict");
+    }
+  }
+  if (req.method == "POST") {
+    // JSON only (a form or text/plain post from another site is refused: browsers must ask
+    // first for application/json), with its length announced and within the limit, checked
+    // before the body is read.
+    std::string type = req.get_header_value("Content-Type");
+    std::transform(
+        type.begin(), type.end(), type.begin(), [](unsigned char c) { return std::tolower(c); });
+    if (type.rfind("application/json", 0) != 0) {
+      SendError(res, 415, "POST bodies are JSON: Content-Type: application/json");
+      return false;
+    }
+    const std::string length = req.get_header_value("Content-Length");
+    const bool digits =
+        !length.empty() && length.size() < 19 &&
+        std::all_of(length.begin(), length.end(), [](char c) { return c >= '0' && c <= '9'; });
+    if (!digits) {
+      SendError(res, 411, "a POST needs its Content-Length");
+      return false;
+    }
+    if (std::stoull(length) > options.max_body_bytes) {
+      SendError(
+          res,
+          413,
+          "the request body is larger than " + std::to_string(options.max_body_bytes) + " bytes");
+      return false;
+    }
+  }
+  return true;
+}
 
 void Server::State::ServeStatic(const httplib::Request& req, httplib::Response& res) {
   std::string path = req.path;
@@ -392,6 +450,9 @@ void Server::State::Routes() {
       }));
   http.Post("/api/db/rebuild", wrap([this](const httplib::Request& req, httplib::Response& res) {
               const json body = ParseBody(req);
+              if (body.contains("full") && !body["full"].is_boolean()) {
+                throw HttpError{400, "full: expected true or false"};
+              }
               const bool full = body.value("full", false);
               if (jobs->Pending("rebuild"))
                 throw HttpError{409, "a rebuild is already queued or running"};
@@ -435,7 +496,8 @@ void Server::State::Routes() {
             }));
   http.Get(R"(/api/synth/(\d+)/(frames|audio))",
            wrap([this](const httplib::Request& req, httplib::Response& res) {
-             const int64_t id = std::stoll(std::string(req.matches[1]));
+             const std::string digits = req.matches[1];
+             const int64_t id = digits.size() <= 18 ? std::stoll(digits) : -1;
              std::shared_ptr<const SynthFrames> r = synthesis->Find(id);
              const std::string name = "synthesis " + std::to_string(id);
              if (!r) throw HttpError{404, name + ": no such result (the latest 16 are kept)"};
@@ -444,7 +506,9 @@ void Server::State::Routes() {
              } else if (r->wav_path.empty()) {
                throw HttpError{404, name + " has no audio"};
              } else {
-               res.set_content(ReadFileBytes(r->wav_path), "audio/wav");
+               std::string wav = ReadFileBytes(r->wav_path);
+               if (wav.empty()) throw HttpError{404, name + ": its audio is no longer kept"};
+               res.set_content(std::move(wav), "audio/wav");
              }
            }));
   http.Get(R"(/api/.*)", [](const httplib::Request& req, httplib::Response& res) {
@@ -473,8 +537,7 @@ Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   if (ec || !fs::is_directory(s.web_root)) {
     return Status::Error("the UI folder " + s.web_root.string() + " is missing");
   }
-  s.synthesis = std::make_unique<SynthSession>(
-      options.db, fs::temp_directory_path() / ("efase_serve_" + std::to_string(::getpid())));
+  s.synthesis = std::make_unique<SynthSession>(options.db, fs::temp_directory_path());
   s.jobs = std::make_unique<Jobs>(s.hub);
   StageOptions so;
   so.db = options.db;
@@ -488,7 +551,7 @@ Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   s.http.new_task_queue = [threads] {
     return new httplib::ThreadPool(static_cast<size_t>(threads));
   };
-  s.http.set_payload_max_length(std::max(options.max_body_bytes, options.max_upload_bytes));
+  s.http.set_payload_max_length(options.max_body_bytes);
   s.http.set_read_timeout(10, 0);
   s.http.set_write_timeout(10, 0);
   s.http.set_keep_alive_max_count(1000);
@@ -498,39 +561,11 @@ Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
     int yes = 1;
     setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
   });
-  const std::string token = options.token;
-  const size_t max_body = options.max_body_bytes;
-  s.http.set_pre_routing_handler([token, max_body](const httplib::Request& req,
-                                                   httplib::Response& res) {
-    if (!token.empty()) {
-      std::string given;
-      const std::string auth = req.get_header_value("Authorization");
-      if (auth.rfind("Bearer ", 0) == 0) given = auth.substr(7);
-      if (given.empty() && req.has_param("token")) given = req.get_param_value("token");
-      if (given.empty()) given = CookieToken(req);
-      if (!SameToken(given, token)) {
-        SendError(
-            res, 401, "this server needs its token (Authorization: Bearer TOKEN, or ?token=)");
-        return httplib::Server::HandlerResponse::Handled;
-      }
-      if (req.has_param("token")) {
-        res.set_header("Set-Cookie",
-                       "efase_token=" + token + "; Path=/; HttpOnly; SameSite=Strict");
-      }
-    }
-    // JSON bodies have their own, smaller limit (uploads have the larger one), checked by the
-    // announced length before the body is read.
-    const std::string length = req.get_header_value("Content-Length");
-    const bool digits =
-        !length.empty() && length.size() < 19 &&
-        std::all_of(length.begin(), length.end(), [](char c) { return c >= '0' && c <= '9'; });
-    if (digits && std::stoull(length) > max_body &&
-        req.get_header_value("Content-Type").rfind("application/json", 0) == 0) {
-      SendError(res, 413, "the request body is larger than " + std::to_string(max_body) + " bytes");
-      return httplib::Server::HandlerResponse::Handled;
-    }
-    return httplib::Server::HandlerResponse::Unhandled;
-  });
+  s.http.set_pre_routing_handler(
+      [sp = state.get()](const httplib::Request& req, httplib::Response& res) {
+        return sp->Admit(req, res) ? httplib::Server::HandlerResponse::Unhandled
+                                   : httplib::Server::HandlerResponse::Handled;
+      });
   s.http.set_error_handler([](const httplib::Request&, httplib::Response& res) {
     if (res.body.empty()) {
       const std::string what = res.status == 413   ? "the request body is too large"
@@ -563,6 +598,10 @@ Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   }
   State* sp = state.get();
   state->thread = std::thread([sp] { sp->http.listen_after_bind(); });
+  // Until the listening loop runs, httplib's stop() would not end it: wait for it here.
+  for (int i = 0; i < 500 && !sp->http.is_running(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
   return std::unique_ptr<Server>(new Server(std::move(state)));
 }
 

@@ -7,9 +7,11 @@
 //
 // Security: it binds to 127.0.0.1 unless told otherwise, and any other address needs a token,
 // which every request must then carry (an "Authorization: Bearer TOKEN" header, a "token" query
-// parameter, or the cookie the server sets when a page is opened with ?token=); only files
-// inside the UI folder are served; request bodies have a size limit (413 beyond it); malformed
-// JSON gets a 400 with a message. The API is listed in the README.
+// parameter, or the cookie the server sets when a page is opened with ?token=); without a token
+// only requests addressed to a loopback name are answered (no DNS rebinding); a POST must be
+// JSON (so another site's page cannot post to it without asking), with its length announced
+// and within the limit (411, 413); only files inside the UI folder are served; malformed JSON
+// gets a 400 with a message. The API is listed in the README.
 
 #include <cstddef>
 #include <cstdint>
@@ -27,8 +29,7 @@ struct ServerOptions {
   int port = 8080;                          // 0: any free port (Server::port() tells)
   std::string token;                        // required when `bind` is not a loopback address
   std::string web_root;                     // the UI folder; empty: the one built in (preview/web)
-  size_t max_body_bytes = size_t{1} << 20;  // JSON request bodies
-  size_t max_upload_bytes = size_t{64} << 20;  // file uploads (audio, alignments)
+  size_t max_body_bytes = size_t{1} << 20;  // request bodies (JSON)
   size_t event_queue_bytes = size_t{4} << 20;  // per event-stream client
   int threads = 48;   // connections served at once (event streams hold one each)
   uint64_t seed = 1;  // the simulated stage's sentence

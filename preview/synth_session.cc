@@ -1,5 +1,7 @@
 #include "preview/synth_session.h"
 
+#include <cstdlib>
+
 #include <nlohmann/json.hpp>
 
 #include "database/store.h"
@@ -10,12 +12,12 @@ namespace efase::preview {
 
 using nlohmann::json;
 
-SynthSession::SynthSession(std::string db, std::filesystem::path scratch, size_t keep)
-    : db_(std::move(db)), scratch_(std::move(scratch)), keep_(keep) {}
+SynthSession::SynthSession(std::string db, std::filesystem::path temp, size_t keep)
+    : db_(std::move(db)), temp_(std::move(temp)), keep_(keep) {}
 
 SynthSession::~SynthSession() {
   std::error_code ignored;
-  std::filesystem::remove_all(scratch_, ignored);
+  if (!scratch_.empty()) std::filesystem::remove_all(scratch_, ignored);
 }
 
 Result<json> SynthSession::Synthesize(const SynthRequest& request, int& http_status) {
@@ -51,11 +53,26 @@ Result<json> SynthSession::Synthesize(const SynthRequest& request, int& http_sta
   }
   const int64_t id = next_id_++;
   synth::SynthesisInput input;
+  // The speech file of a typed line goes when anything after Festival fails.
+  struct Speech {
+    std::string path;
+    bool keep = false;
+    ~Speech() {
+      std::error_code ignored;
+      if (!keep && !path.empty()) std::filesystem::remove(path, ignored);
+    }
+  } speech;
   if (!request.text.empty()) {
-    std::error_code ec;
-    std::filesystem::create_directories(scratch_, ec);
-    const std::string wav = (scratch_ / ("synth_" + std::to_string(id) + ".wav")).string();
-    auto spoken = synth::InputFromText(request.text, request.emotion, wav);
+    if (scratch_.empty()) {
+      std::string dir = (temp_ / "efase_synth_XXXXXX").string();
+      if (mkdtemp(dir.data()) == nullptr) {
+        http_status = 500;
+        return Status::Error(temp_.string() + ": cannot make a folder for speech");
+      }
+      scratch_ = dir;
+    }
+    speech.path = (scratch_ / ("synth_" + std::to_string(id) + ".wav")).string();
+    auto spoken = synth::InputFromText(request.text, request.emotion, speech.path);
     if (!spoken.ok()) return spoken.status();
     input = std::move(spoken).value();
   } else {
@@ -82,6 +99,7 @@ Result<json> SynthSession::Synthesize(const SynthRequest& request, int& http_sta
   frames->rate = s->rate_hz;
   frames->xyz.assign(s->take.xyz.begin(), s->take.xyz.end());
   frames->wav_path = input.audio_path;
+  speech.keep = true;
   results_.push_back(std::move(frames));
   while (results_.size() > keep_) {
     std::error_code ignored;

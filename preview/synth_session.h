@@ -38,8 +38,9 @@ struct SynthFrames {
 
 class SynthSession {
  public:
-  // `scratch`: where speech files go (removed with the session); `keep`: results kept.
-  SynthSession(std::string db, std::filesystem::path scratch, size_t keep = 16);
+  // Speech files go to a folder of the session's own under `temp` (removed with the session);
+  // `keep`: results kept.
+  SynthSession(std::string db, std::filesystem::path temp, size_t keep = 16);
   ~SynthSession();
   SynthSession(const SynthSession&) = delete;
   SynthSession& operator=(const SynthSession&) = delete;
@@ -53,7 +54,8 @@ class SynthSession {
 
  private:
   std::string db_;
-  std::filesystem::path scratch_;
+  std::filesystem::path temp_;
+  std::filesystem::path scratch_;  // made on first need
   size_t keep_;
   mutable std::mutex mu_;
   int64_t generation_ = -1;

@@ -161,7 +161,8 @@ void ServeEvents(benchmark::State& state) {
     int small = 4096;
     setsockopt(stalled, SOL_SOCKET, SO_RCVBUF, &small, sizeof small);
     if (connect(stalled, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0) {
-      const std::string request = "GET /api/events HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n";
+      const std::string request =
+          "GET /api/events HTTP/1.1\r\nHost: 127.0.0.1:" + std::to_string(server.port) + "\r\n\r\n";
       (void)!write(stalled, request.data(), request.size());
     }
     const auto end = std::chrono::steady_clock::now() +

@@ -34,7 +34,7 @@ try {
 
   // Record a take with its tags.
   await page.fill("#take-id", "browser_take");
-  await page.fill("#take-sentence", "s777");
+  await page.fill("#take-sentence", "s777 <i>tagged</i>");
   await page.fill("#take-text", "Recorded from the browser.");
   await page.selectOption("#take-emotion", "angry");
   // When the start and stop requests left and were answered: the take holds the frames between.
@@ -53,7 +53,11 @@ try {
   const takes = await page.evaluate(async () => (await fetch("/api/takes")).json());
   const recorded = takes.find((t) => t.id === "browser_take");
   check(recorded && recorded.state === "clean", "the recorded take is in the database, cleaned");
-  check(recorded && recorded.emotion === "angry" && recorded.sentence === "s777", "with its tags");
+  check(recorded && recorded.emotion === "angry" && recorded.sentence === "s777 <i>tagged</i>", "with its tags");
+  // Tags are shown as text, never as markup.
+  const cell = await page.textContent('tr[data-take="browser_take"] td:nth-child(2)');
+  check(cell === "s777 <i>tagged</i>", `the sentence shows as typed (${cell})`);
+  check((await page.$$("#takes i")).length === 0, "no markup from a tag in the take list");
   const shortest = (at.stopSent - at.startDone) / 1000;
   const longest = (at.stopDone - at.startSent) / 1000;
   const seconds = recorded ? recorded.frames / 120 : 0;

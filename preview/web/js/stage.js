@@ -92,8 +92,17 @@ async function refreshTakes() {
     tr.dataset.take = t.id;
     if (t.id === mode) tr.classList.add("selected");
     const seconds = t.rate > 0 ? (t.frames / t.rate).toFixed(2) : "–";
-    tr.innerHTML = `<td>${t.id}</td><td>${t.sentence || ""}</td><td>${t.emotion || "–"}</td><td>${seconds}</td>` +
-      `<td><span class="tag ${t.shown}">${STATE_LABEL[t.shown]}</span></td><td></td>`;
+    // Text only (tags come from whoever recorded the take).
+    for (const text of [t.id, t.sentence || "", t.emotion || "–", seconds]) {
+      const td = document.createElement("td");
+      td.textContent = text;
+      tr.appendChild(td);
+    }
+    const state = document.createElement("span");
+    state.className = `tag ${t.shown}`;
+    state.textContent = STATE_LABEL[t.shown];
+    tr.appendChild(document.createElement("td")).appendChild(state);
+    tr.appendChild(document.createElement("td"));
     if (!t.recording) {
       const play = document.createElement("button");
       play.type = "button";
@@ -107,8 +116,11 @@ async function refreshTakes() {
   $("take-count").textContent = `(${rows.length})`;
 }
 
+let playRequest = 0; // the latest Play or Back to live click wins
+
 async function playTake(id) {
   message("");
+  const request = ++playRequest;
   try {
     const info = await getJson(`/api/takes/${encodeURIComponent(id)}`);
     const clean = info.state === "clean";
@@ -121,6 +133,7 @@ async function playTake(id) {
     } catch {
       intervals = []; // a take without an alignment plays without its phones
     }
+    if (request !== playRequest) return; // another take, or live, was asked for meanwhile
     mode = id;
     playback = { frames, names };
     live.layoutKnown = false; // the live layout comes back with the first frame after playback
@@ -150,6 +163,7 @@ const player = new Player($("player"), {
 window.efase.player = player;
 
 $("back-to-live").addEventListener("click", () => {
+  ++playRequest;
   player.pause();
   mode = "live";
   playback = null;

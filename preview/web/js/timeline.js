@@ -52,6 +52,7 @@ export class Player {
     this.rate = rate;
     this.intervals = intervals;
     this.hasAudio = Boolean(audioUrl);
+    this.clip = (this.clip || 0) + 1;
     if (audioUrl) this.audio.src = audioUrl;
     else this.audio.removeAttribute("src");
     this.button.disabled = frames === 0;
@@ -69,8 +70,11 @@ export class Player {
     this.audioTime = -1;
     if (this.hasAudio) {
       this.audio.currentTime = this.time;
-      this.audio.play().catch(() => {
-        this.hasAudio = false; // no sound device: the wall clock plays on
+      const clip = this.clip;
+      this.audio.play().catch((e) => {
+        // A pause or another clip interrupts a pending play (AbortError): nothing is wrong. Any
+        // other refusal (no sound device, autoplay rules): this clip plays on the wall clock.
+        if (e.name !== "AbortError" && clip === this.clip) this.hasAudio = false;
       });
     }
   }
