@@ -68,7 +68,15 @@ T OrHttp(Result<T> r, int status = 400) {
   return std::move(r).value();
 }
 
+// A POST's body: JSON only (a form or text/plain post from another site is refused, 415:
+// browsers must ask first before they send application/json elsewhere).
 json ParseBody(const httplib::Request& req) {
+  std::string type = req.get_header_value("Content-Type");
+  std::transform(
+      type.begin(), type.end(), type.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (type.rfind("application/json", 0) != 0) {
+    throw HttpError{415, "POST bodies are JSON: Content-Type: application/json"};
+  }
   if (req.body.empty()) return json::object();
   try {
     json body = json::parse(req.body);
@@ -222,29 +230,22 @@ bool Server::State::Admit(const httplib::Request& req, httplib::Response& res) c
     }
   }
   if (req.method == "POST") {
-    // JSON only (a form or text/plain post from another site is refused: browsers must ask
-    // first for application/json), with its length announced and within the limit, checked
-    // before the body is read.
-    std::string type = req.get_header_value("Content-Type");
-    std::transform(
-        type.begin(), type.end(), type.begin(), [](unsigned char c) { return std::tolower(c); });
-    if (type.rfind("application/json", 0) != 0) {
-      SendError(res, 415, "POST bodies are JSON: Content-Type: application/json");
-      return false;
-    }
+    // Its length announced and within the limit, checked before the body is read; the body
+    // stays unread, so the connection is closed after the answer.
     const std::string length = req.get_header_value("Content-Length");
     const bool digits =
         !length.empty() && length.size() < 19 &&
         std::all_of(length.begin(), length.end(), [](char c) { return c >= '0' && c <= '9'; });
-    if (!digits) {
-      SendError(res, 411, "a POST needs its Content-Length");
-      return false;
-    }
-    if (std::stoull(length) > options.max_body_bytes) {
-      SendError(
-          res,
-          413,
-          "the request body is larger than " + std::to_string(options.max_body_bytes) + " bytes");
+    if (!digits || std::stoull(length) > options.max_body_bytes) {
+      res.set_header("Connection", "close");
+      if (!digits) {
+        SendError(res, 411, "a POST needs its Content-Length");
+      } else {
+        SendError(
+            res,
+            413,
+            "the request body is larger than " + std::to_string(options.max_body_bytes) + " bytes");
+      }
       return false;
     }
   }
@@ -430,7 +431,8 @@ void Server::State::Routes() {
         if (!started.ok()) throw HttpError{409, started.message()};
         SendJson(res, started.value());
       }));
-  http.Post("/api/record/stop", wrap([this](const httplib::Request&, httplib::Response& res) {
+  http.Post("/api/record/stop", wrap([this](const httplib::Request& req, httplib::Response& res) {
+              (void)ParseBody(req);  // no fields, but JSON like every post
               Result<json> stopped = stage->StopRecording();
               if (!stopped.ok()) throw HttpError{409, stopped.message()};
               SendJson(res, stopped.value());

@@ -339,8 +339,12 @@ TEST(ServerTest, BadRequestsGetClearAnswers) {
               400,
               "bored");
   ExpectError(c.Post("/api/db/rebuild", "{\"full\":", "application/json"), 400, "not JSON");
+  // Answered before the body is read, and the connection closed after it: a client of its own.
   const std::string big = "{\"phonemes\":\"" + std::string(8000, 'a') + "\"}";
-  ExpectError(c.Post("/api/synth", big, "application/json"), 413, "larger");
+  ExpectError(
+      httplib::Client("127.0.0.1", server->port()).Post("/api/synth", big, "application/json"),
+      413,
+      "larger");
   ExpectError(c.Post("/api/db/rebuild", R"({"full":"yes"})", "application/json"), 400, "full");
   ExpectError(c.Get("/api/synth/99999999999999999999/frames"), 404, "no such result");
   // Only JSON posts, with their length announced: a form or text/plain post (which another
@@ -349,14 +353,15 @@ TEST(ServerTest, BadRequestsGetClearAnswers) {
   ExpectError(c.Post("/api/record/stop", "id=x", "application/x-www-form-urlencoded"),
               415,
               "application/json");
-  auto chunked = c.Post(
-      "/api/synth",
-      [](size_t, httplib::DataSink& sink) {
-        sink.write("{}", 2);
-        sink.done();
-        return true;
-      },
-      "application/json");
+  auto chunked = httplib::Client("127.0.0.1", server->port())
+                     .Post(
+                         "/api/synth",
+                         [](size_t, httplib::DataSink& sink) {
+                           sink.write("{}", 2);
+                           sink.done();
+                           return true;
+                         },
+                         "application/json");
   ExpectError(chunked, 411, "Content-Length");
   // A request addressed to another host name (DNS rebinding) is refused.
   ExpectError(c.Get("/api/takes", {{"Host", "attacker.example:8080"}}), 403, "attacker.example");
