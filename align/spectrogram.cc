@@ -17,6 +17,9 @@
 namespace efase::align {
 namespace {
 
+// The largest transform accepted: far beyond any useful resolution, small enough to allocate.
+constexpr int kMaxFftSize = 1 << 20;
+
 // FFTW's planner keeps global state: creating and destroying plans must be serialized, while
 // executing a plan on its own buffers is thread-safe (FFTW manual, 5.4 "Thread safety").
 std::mutex& PlannerMutex() {
@@ -65,6 +68,23 @@ std::vector<float> HannWindow(int size) {
   return window;
 }
 
+// The frames, bins and their spacing of the spectrogram of `samples` samples (no values yet).
+Spectrogram Shape(const SpectrogramOptions& options, int rate_hz, int64_t samples) {
+  const int n = options.window;
+  const int points = options.fft_size == 0 ? n : options.fft_size;
+  Spectrogram shape;
+  shape.frames = samples <= n ? 1 : static_cast<int>(1 + (samples - n) / options.hop);
+  shape.bins = points / 2 + 1;
+  shape.hop_s = static_cast<double>(options.hop) / rate_hz;
+  shape.bin_hz = static_cast<double>(rate_hz) / points;
+  if (options.max_hz > 0) {
+    // A tolerance on the ratio, so that a limit on a bin (5000 Hz / 31.25 Hz = 160) keeps it.
+    const double last = std::ceil(options.max_hz / shape.bin_hz - 1e-9);
+    shape.bins = static_cast<int>(std::min<double>(last, shape.bins - 1)) + 1;
+  }
+  return shape;
+}
+
 // Maps t in 0..1 to black → blue → red → yellow → white.
 void Ramp(double t, uint8_t* rgb) {
   static constexpr double kStops[5][3] = {
@@ -89,6 +109,17 @@ Status SpectrogramOptions::Check() const {
     return Status::Error("SpectrogramOptions.hop: expected 1..window (" + std::to_string(window) +
                          "), found " + std::to_string(hop));
   }
+  if (fft_size != 0 && (fft_size < window || fft_size % 2 != 0 || fft_size > kMaxFftSize)) {
+    return Status::Error("SpectrogramOptions.fft_size: expected 0 (the window) or an even number " +
+                         std::to_string(window) + ".." + std::to_string(kMaxFftSize) + ", found " +
+                         std::to_string(fft_size));
+  }
+  if (!(max_hz >= 0) || !std::isfinite(max_hz)) {
+    return Status::Error(
+        "SpectrogramOptions.max_hz: expected 0 (up to Nyquist) or a frequency in "
+        "Hz, found " +
+        std::to_string(max_hz));
+  }
   if (!(floor_db < 0)) {
     return Status::Error("SpectrogramOptions.floor_db: expected a negative dB level, found " +
                          std::to_string(floor_db));
@@ -108,35 +139,34 @@ Result<Spectrogram> ComputeSpectrogram(const std::vector<float>& mono,
     return Status::Error("ComputeSpectrogram: empty signal");
   }
   const int n = options.window;
+  const int points = options.fft_size == 0 ? n : options.fft_size;
   const auto samples = static_cast<int64_t>(mono.size());
-  Spectrogram result;
-  result.frames = samples <= n ? 1 : static_cast<int>(1 + (samples - n) / options.hop);
-  result.bins = n / 2 + 1;
-  result.hop_s = static_cast<double>(options.hop) / rate_hz;
-  result.bin_hz = static_cast<double>(rate_hz) / n;
+  Spectrogram result = Shape(options, rate_hz, samples);
   result.db.resize(static_cast<size_t>(result.frames) * result.bins);
 
   const std::vector<float> window = HannWindow(n);
   double window_sum = 0;
   for (float w : window) window_sum += w;
-  // A sine of amplitude A puts A · sum(w) / 2 in its bin: this scale reads 0 dB at full scale.
-  const double scale = 2 / window_sum;
+  // A sine of amplitude A puts A · sum(w) / 2 in its bin (zero padding adds nothing to the sum):
+  // this scale reads 0 dB at full scale. Levels come from the squared magnitude, one logarithm
+  // a bin: 20 log10(|X| · scale) = 10 log10(|X|²) + 20 log10(scale).
+  const auto offset_db = static_cast<float>(20 * std::log10(2 / window_sum));
   const auto floor_db = static_cast<float>(options.floor_db);
 
-  RealFft fft(n);
+  RealFft fft(points);
   for (int f = 0; f < result.frames; ++f) {
     const int64_t start = static_cast<int64_t>(f) * options.hop;
     const int64_t available = std::min<int64_t>(n, samples - start);
     float* in = fft.in();
     for (int64_t i = 0; i < available; ++i) in[i] = mono[start + i] * window[i];
-    std::fill(in + available, in + n, 0.0f);
+    std::fill(in + available, in + points, 0.0f);
     fft.Execute();
     const fftwf_complex* out = fft.out();
     float* row = &result.db[static_cast<size_t>(f) * result.bins];
     for (int b = 0; b < result.bins; ++b) {
-      const double magnitude = std::hypot(out[b][0], out[b][1]) * scale;
-      const double db = magnitude > 0 ? 20 * std::log10(magnitude) : options.floor_db;
-      row[b] = std::max(static_cast<float>(db), floor_db);
+      const float power = out[b][0] * out[b][0] + out[b][1] * out[b][1];
+      const float db = power > 0 ? 10 * std::log10(power) + offset_db : floor_db;
+      row[b] = std::max(db, floor_db);
     }
   }
   return result;

@@ -106,9 +106,14 @@ int RunStream(const StreamArgs& args) {
 CommandSpec SimCommand() {
   return {"sim",
           "the simulated capture stage: sessions of takes, a live marker stream",
-          "usage: efase sim session --out DIR [--sentences N] [--emotions LIST] [--seed S]\n"
+          "usage: efase sim session --out DIR [--sentences N] [--sentences-per-take K]\n"
+          "                         [--emotions LIST] [--seed S]\n"
           "  --out DIR        where session.json, takes/ and truth/ are written\n"
-          "  --sentences N    sentences, each spoken once in every emotion (default 4)\n"
+          "  --sentences N    sentences (paragraphs with K > 1), each spoken once in every\n"
+          "                   emotion (default 4)\n"
+          "  --sentences-per-take K\n"
+          "                   generated sentences a take speaks as one paragraph, 1..100\n"
+          "                   (default 1; 24 make a take of about a minute)\n"
           "  --emotions LIST  comma-separated: neutral,happy,angry,sad (default all four)\n"
           "  --seed S         the same seed gives the same files (default 1)\n"
           "Takes: 102-marker 120 Hz C3D (raw: head motion, noise, occlusions, label swaps),\n"
@@ -127,6 +132,7 @@ CommandSpec SimCommand() {
             auto emotions = std::make_shared<std::string>("neutral,happy,angry,sad");
             session->add_option("--out", options->out_dir)->required();
             session->add_option("--sentences", options->sentences);
+            session->add_option("--sentences-per-take", options->sentences_per_take);
             session->add_option("--emotions", *emotions);
             session->add_option("--seed", options->seed);
             CLI::App* stream = cmd.add_subcommand("stream", "send a live marker stream");

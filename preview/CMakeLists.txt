@@ -1,7 +1,17 @@
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 efase_add_library(preview
-  SOURCES events.cc jobs.cc stage.cc synth_session.cc server.cc
+  SOURCES
+    events.cc
+    jobs.cc
+    stage.cc
+    synth_session.cc
+    http_common.cc
+    rebuild_job.cc
+    audio_views.cc
+    alignment_edit.cc
+    editor_routes.cc
+    server.cc
   PUBLIC_DEPS efase::synth efase::database efase::ingest efase::devices nlohmann_json::nlohmann_json
   PRIVATE_DEPS efase::sim efase::align PkgConfig::HTTPLIB Threads::Threads
 )

@@ -35,10 +35,27 @@ Jobs::~Jobs() {
   worker_.join();
 }
 
+int64_t Jobs::SubmitUnlessQueued(std::string kind,
+                                 std::string what,
+                                 std::function<Result<std::string>(JobContext&)> run) {
+  std::unique_lock lock(mu_);
+  for (const Job& j : jobs_) {
+    if (j.kind == kind && j.state == "queued") return j.id;
+  }
+  return Add(lock, std::move(kind), std::move(what), std::move(run));
+}
+
 int64_t Jobs::Submit(std::string kind,
                      std::string what,
                      std::function<Result<std::string>(JobContext&)> run) {
   std::unique_lock lock(mu_);
+  return Add(lock, std::move(kind), std::move(what), std::move(run));
+}
+
+int64_t Jobs::Add(std::unique_lock<std::mutex>& lock,
+                  std::string kind,
+                  std::string what,
+                  std::function<Result<std::string>(JobContext&)> run) {
   Job job;
   job.id = next_id_++;
   job.kind = std::move(kind);

@@ -47,6 +47,12 @@ class Jobs {
   int64_t Submit(std::string kind,
                  std::string what,
                  std::function<Result<std::string>(JobContext&)> run);
+  // The id of a job of `kind` that is queued and has not started, if there is one (it will see
+  // every change made before this call); otherwise queues `run` as Submit does. One step, so
+  // two callers at once queue one job.
+  int64_t SubmitUnlessQueued(std::string kind,
+                             std::string what,
+                             std::function<Result<std::string>(JobContext&)> run);
   // Whether a job of `kind` is queued or running.
   bool Pending(const std::string& kind) const;
   // The recent jobs (at most 50), newest last: id, kind, what, state (queued, running, done,
@@ -58,6 +64,11 @@ class Jobs {
  private:
   void Run();
   void Publish(const Job& job);
+  // Queues a job with `lock` (on mu_) held, releases it, and wakes the worker.
+  int64_t Add(std::unique_lock<std::mutex>& lock,
+              std::string kind,
+              std::string what,
+              std::function<Result<std::string>(JobContext&)> run);
 
   EventHub& hub_;
   mutable std::mutex mu_;

@@ -11,19 +11,17 @@
 #include <thread>
 
 #include <arpa/inet.h>
-#include <httplib.h>
 #include <sys/socket.h>
-// <resolv.h>, which httplib.h includes, defines _res: a name Eigen's headers use.
-#undef _res
-#include <nlohmann/json.hpp>
 
 #include "align/phone_set.h"
 #include "database/importer.h"
-#include "database/rebuild.h"
 #include "database/reports.h"
 #include "database/store.h"
+#include "preview/editor_routes.h"
 #include "preview/events.h"
+#include "preview/http_common.h"
 #include "preview/jobs.h"
+#include "preview/rebuild_job.h"
 #include "preview/stage.h"
 #include "preview/synth_session.h"
 
@@ -36,65 +34,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
-
-// An answer that is not 200: {"error": message}.
-struct HttpError {
-  int status;
-  std::string message;
-};
-
-void SendJson(httplib::Response& res, const json& body, int status = 200) {
-  res.status = status;
-  res.set_content(body.dump(), "application/json");
-}
-
-void SendError(httplib::Response& res, int status, const std::string& message) {
-  SendJson(res, json{{"error", message}}, status);
-}
-
-// Frames as float32 (frames × markers × 3), the counts in X-Efase-* headers.
-void SendFrames(httplib::Response& res, const float* xyz, size_t values, int markers, double rate) {
-  const size_t frames = markers > 0 ? values / (3 * static_cast<size_t>(markers)) : 0;
-  res.set_header("X-Efase-Frames", std::to_string(frames));
-  res.set_header("X-Efase-Markers", std::to_string(markers));
-  res.set_header("X-Efase-Rate", std::to_string(rate));
-  res.set_content(std::string(reinterpret_cast<const char*>(xyz), values * sizeof(float)),
-                  "application/octet-stream");
-}
-
-template <typename T>
-T OrHttp(Result<T> r, int status = 400) {
-  if (!r.ok()) throw HttpError{status, r.message()};
-  return std::move(r).value();
-}
-
-// A POST's body: JSON only (a form or text/plain post from another site is refused, 415:
-// browsers must ask first before they send application/json elsewhere).
-json ParseBody(const httplib::Request& req) {
-  std::string type = req.get_header_value("Content-Type");
-  std::transform(
-      type.begin(), type.end(), type.begin(), [](unsigned char c) { return std::tolower(c); });
-  if (type.rfind("application/json", 0) != 0) {
-    throw HttpError{415, "POST bodies are JSON: Content-Type: application/json"};
-  }
-  if (req.body.empty()) return json::object();
-  try {
-    json body = json::parse(req.body);
-    if (!body.is_object()) throw HttpError{400, "the request body must be a JSON object"};
-    return body;
-  } catch (const json::parse_error& e) {
-    throw HttpError{400, std::string("the request body is not JSON: ") + e.what()};
-  }
-}
-
-std::string StringField(const json& body, const char* name, bool required = false) {
-  if (!body.contains(name) || body[name].is_null()) {
-    if (required) throw HttpError{400, std::string(name) + ": required"};
-    return "";
-  }
-  if (!body[name].is_string()) throw HttpError{400, std::string(name) + ": expected a string"};
-  return body[name].get<std::string>();
-}
 
 bool IsLoopback(const std::string& address) {
   in_addr a{};
@@ -193,9 +132,7 @@ struct Server::State {
 
   explicit State(const ServerOptions& o) : options(o), hub(o.event_queue_bytes) {}
 
-  std::unique_ptr<database::Store> OpenStore() {
-    return OrHttp(database::Store::Open(options.db), 500);
-  }
+  std::unique_ptr<database::Store> OpenStore() const { return preview::OpenStore(options.db); }
   void Routes();
   // Whether a request may go on to its handler; otherwise the answer is set.
   bool Admit(const httplib::Request& req, httplib::Response& res) const;
@@ -270,7 +207,7 @@ void Server::State::ServeStatic(const httplib::Request& req, httplib::Response& 
     return;
   }
   res.set_header("Cache-Control", "no-cache");
-  res.set_content(ReadFileBytes(file), ContentType(file).c_str());
+  SendBody(res, ReadFileBytes(file), ContentType(file));
 }
 
 void Server::State::Events(const httplib::Request& req, httplib::Response& res) {
@@ -304,43 +241,26 @@ void Server::State::Events(const httplib::Request& req, httplib::Response& res) 
 }
 
 void Server::State::Routes() {
-  // Every handler: errors thrown as HttpError become {"error"} answers; anything else a 500.
-  auto wrap = [](auto handler) {
-    return [handler](const httplib::Request& req, httplib::Response& res) {
-      try {
-        handler(req, res);
-      } catch (const HttpError& e) {
-        SendError(res, e.status, e.message);
-      } catch (const std::exception& e) {
-        SendError(res, 500, std::string("internal error: ") + e.what());
-      }
-    };
-  };
-  auto take_id = [](const httplib::Request& req) { return std::string(req.matches[1]); };
-  auto known_take = [this](database::Store& store, const std::string& id) {
-    if (!OrHttp(store.HasTake(id), 500)) throw HttpError{404, "take \"" + id + "\": no such take"};
-  };
-
-  http.Get("/api/status", wrap([this](const httplib::Request&, httplib::Response& res) {
+  http.Get("/api/status", Wrap([this](const httplib::Request&, httplib::Response& res) {
              json s = stage->Report();
              s["db"] = options.db;
              s["jobs"] = jobs->List();
              SendJson(res, s);
            }));
-  http.Get("/api/layout", wrap([this](const httplib::Request&, httplib::Response& res) {
+  http.Get("/api/layout", Wrap([this](const httplib::Request&, httplib::Response& res) {
              SendJson(res, stage->Layout());
            }));
   http.Get("/api/events",
            [this](const httplib::Request& req, httplib::Response& res) { Events(req, res); });
-  http.Get("/api/takes", wrap([this](const httplib::Request&, httplib::Response& res) {
+  http.Get("/api/takes", Wrap([this](const httplib::Request&, httplib::Response& res) {
              auto store = OpenStore();
              SendJson(res, OrHttp(database::TakesJson(*store), 500));
            }));
   http.Get(R"(/api/takes/([A-Za-z0-9._~-]+))",
-           wrap([this, take_id, known_take](const httplib::Request& req, httplib::Response& res) {
+           Wrap([this](const httplib::Request& req, httplib::Response& res) {
              auto store = OpenStore();
-             const std::string id = take_id(req);
-             known_take(*store, id);
+             const std::string id = TakeId(req);
+             RequireTake(*store, id);
              database::LoadParts parts;
              parts.raw = parts.clean = parts.poses = parts.attachments = false;
              const database::TakeRecord t = OrHttp(store->LoadTake(id, parts), 500);
@@ -358,10 +278,10 @@ void Server::State::Routes() {
              SendJson(res, out);
            }));
   http.Get(R"(/api/takes/([A-Za-z0-9._~-]+)/frames)",
-           wrap([this, take_id, known_take](const httplib::Request& req, httplib::Response& res) {
+           Wrap([this](const httplib::Request& req, httplib::Response& res) {
              auto store = OpenStore();
-             const std::string id = take_id(req);
-             known_take(*store, id);
+             const std::string id = TakeId(req);
+             RequireTake(*store, id);
              const std::string stage_name =
                  req.has_param("stage") ? req.get_param_value("stage") : "clean";
              if (stage_name != "clean" && stage_name != "raw") {
@@ -372,10 +292,10 @@ void Server::State::Routes() {
              SendFrames(res, take.xyz.data(), take.xyz.size(), take.markers(), take.meta.rate_hz);
            }));
   http.Get(R"(/api/takes/([A-Za-z0-9._~-]+)/audio)",
-           wrap([this, take_id, known_take](const httplib::Request& req, httplib::Response& res) {
+           Wrap([this](const httplib::Request& req, httplib::Response& res) {
              auto store = OpenStore();
-             const std::string id = take_id(req);
-             known_take(*store, id);
+             const std::string id = TakeId(req);
+             RequireTake(*store, id);
              database::LoadParts parts;
              parts.raw = parts.clean = parts.poses = false;
              const database::TakeRecord t = OrHttp(store->LoadTake(id, parts), 500);
@@ -387,27 +307,12 @@ void Server::State::Routes() {
              }
              throw HttpError{404, "take \"" + id + "\" has no audio"};
            }));
-  http.Get(R"(/api/takes/([A-Za-z0-9._~-]+)/alignment)",
-           wrap([this, take_id, known_take](const httplib::Request& req, httplib::Response& res) {
-             auto store = OpenStore();
-             const std::string id = take_id(req);
-             known_take(*store, id);
-             auto a = OrHttp(store->LoadAlignment(id), 500);
-             if (!a) throw HttpError{404, "take \"" + id + "\" has no alignment"};
-             SendJson(res,
-                      {{"take", id},
-                       {"revision", a->revision},
-                       {"author", a->author},
-                       {"created", a->created},
-                       {"description", a->description},
-                       {"alignment", json::parse(a->alignment)}});
-           }));
-  http.Get("/api/recordings", wrap([this](const httplib::Request&, httplib::Response& res) {
+  http.Get("/api/recordings", Wrap([this](const httplib::Request&, httplib::Response& res) {
              auto store = OpenStore();
              SendJson(res, OrHttp(database::RecordingsJson(*store), 500));
            }));
   http.Post(
-      "/api/record/start", wrap([this](const httplib::Request& req, httplib::Response& res) {
+      "/api/record/start", Wrap([this](const httplib::Request& req, httplib::Response& res) {
         const json body = ParseBody(req);
         RecordRequest r;
         r.meta.id = StringField(body, "id", true);
@@ -431,18 +336,18 @@ void Server::State::Routes() {
         if (!started.ok()) throw HttpError{409, started.message()};
         SendJson(res, started.value());
       }));
-  http.Post("/api/record/stop", wrap([this](const httplib::Request& req, httplib::Response& res) {
+  http.Post("/api/record/stop", Wrap([this](const httplib::Request& req, httplib::Response& res) {
               (void)ParseBody(req);  // no fields, but JSON like every post
               Result<json> stopped = stage->StopRecording();
               if (!stopped.ok()) throw HttpError{409, stopped.message()};
               SendJson(res, stopped.value());
             }));
-  http.Get("/api/db/stats", wrap([this](const httplib::Request&, httplib::Response& res) {
+  http.Get("/api/db/stats", Wrap([this](const httplib::Request&, httplib::Response& res) {
              auto store = OpenStore();
              SendJson(res, OrHttp(database::StatsJson(*store), 500));
            }));
   http.Get(
-      "/api/db/nodes", wrap([this](const httplib::Request& req, httplib::Response& res) {
+      "/api/db/nodes", Wrap([this](const httplib::Request& req, httplib::Response& res) {
         const std::string phone = req.get_param_value("phoneme");
         if (!phone.empty() && !align::IsFestivalPhone(phone)) {
           throw HttpError{400, "phoneme " + phone + ": not a phone of Festival's US English set"};
@@ -450,7 +355,7 @@ void Server::State::Routes() {
         auto store = OpenStore();
         SendJson(res, OrHttp(database::NodesJson(*store, phone), 500));
       }));
-  http.Post("/api/db/rebuild", wrap([this](const httplib::Request& req, httplib::Response& res) {
+  http.Post("/api/db/rebuild", Wrap([this](const httplib::Request& req, httplib::Response& res) {
               const json body = ParseBody(req);
               if (body.contains("full") && !body["full"].is_boolean()) {
                 throw HttpError{400, "full: expected true or false"};
@@ -458,31 +363,14 @@ void Server::State::Routes() {
               const bool full = body.value("full", false);
               if (jobs->Pending("rebuild"))
                 throw HttpError{409, "a rebuild is already queued or running"};
-              const std::string db = options.db;
               const int64_t id =
-                  jobs->Submit("rebuild",
-                               full ? "full" : "incremental",
-                               [db, full](JobContext& c) -> Result<std::string> {
-                                 auto store = database::Store::Open(db);
-                                 if (!store.ok()) return store.status();
-                                 database::RebuildOptions ro;
-                                 ro.full = full;
-                                 auto r = database::Rebuild(
-                                     *store.value(), ro, [&](const database::RebuildProgress& p) {
-                                       c.progress({p.stage, p.done, p.total, p.item});
-                                     });
-                                 if (!r.ok()) return r.status();
-                                 c.hub->Publish("model", r->ToJson());
-                                 return std::string(full ? "full" : "incremental") +
-                                        " rebuild: " + std::to_string(r->nodes) + " nodes, " +
-                                        std::to_string(r->maps) + " maps";
-                               });
+                  SubmitRebuild(*jobs, options.db, full, full ? "full" : "incremental");
               SendJson(res, {{"job", id}}, 202);
             }));
-  http.Get("/api/jobs", wrap([this](const httplib::Request&, httplib::Response& res) {
+  http.Get("/api/jobs", Wrap([this](const httplib::Request&, httplib::Response& res) {
              SendJson(res, jobs->List());
            }));
-  http.Post("/api/synth", wrap([this](const httplib::Request& req, httplib::Response& res) {
+  http.Post("/api/synth", Wrap([this](const httplib::Request& req, httplib::Response& res) {
               const json body = ParseBody(req);
               SynthRequest r;
               r.text = StringField(body, "text");
@@ -497,7 +385,7 @@ void Server::State::Routes() {
               SendJson(res, report.value());
             }));
   http.Get(R"(/api/synth/(\d+)/(frames|audio))",
-           wrap([this](const httplib::Request& req, httplib::Response& res) {
+           Wrap([this](const httplib::Request& req, httplib::Response& res) {
              const std::string digits = req.matches[1];
              const int64_t id = digits.size() <= 18 ? std::stoll(digits) : -1;
              std::shared_ptr<const SynthFrames> r = synthesis->Find(id);
@@ -513,6 +401,7 @@ void Server::State::Routes() {
                res.set_content(std::move(wav), "audio/wav");
              }
            }));
+  AddEditorRoutes(http, {options.db, &hub, jobs.get()});
   http.Get(R"(/api/.*)", [](const httplib::Request& req, httplib::Response& res) {
     SendError(res, 404, "no such endpoint: GET " + req.path);
   });

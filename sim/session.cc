@@ -30,16 +30,20 @@ struct TakePlan {
 };
 
 std::vector<TakePlan> PlanTakes(const SessionOptions& o) {
-  const std::vector<std::string> sentences = MakeSentences(o.sentences, o.seed);
+  const int per_take = o.sentences_per_take;
+  const std::vector<std::string> sentences = MakeSentences(o.sentences * per_take, o.seed);
   std::vector<TakePlan> plans;
   for (int s = 0; s < o.sentences; ++s) {
     char sid[16];
     std::snprintf(sid, sizeof sid, "s%03d", s + 1);
+    std::string text;
+    for (int k = 0; k < per_take; ++k) {
+      if (k > 0) text += ' ';
+      text += sentences[static_cast<size_t>(s * per_take + k)];
+    }
     for (Emotion e : o.emotions) {
-      plans.push_back({std::string(sid) + "_" + std::string(devices::EmotionName(e)),
-                       sid,
-                       sentences[static_cast<size_t>(s)],
-                       e});
+      plans.push_back(
+          {std::string(sid) + "_" + std::string(devices::EmotionName(e)), sid, text, e});
     }
   }
   return plans;
@@ -159,6 +163,16 @@ Status SessionOptions::Check() const {
   if (sentences < 1 || sentences > 10000) {
     return Status::Error("SessionOptions.sentences must be 1..10000, got " +
                          std::to_string(sentences));
+  }
+  if (sentences_per_take < 1 || sentences_per_take > 100) {
+    return Status::Error("SessionOptions.sentences_per_take must be 1..100, got " +
+                         std::to_string(sentences_per_take));
+  }
+  if (static_cast<int64_t>(sentences) * sentences_per_take > 10000) {
+    return Status::Error(
+        "SessionOptions: sentences × sentences_per_take must be at most 10000, "
+        "got " +
+        std::to_string(static_cast<int64_t>(sentences) * sentences_per_take));
   }
   if (emotions.empty()) return Status::Error("SessionOptions.emotions is empty");
   if (!(rate_hz > 0)) return Status::Error("SessionOptions.rate_hz must be > 0");

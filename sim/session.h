@@ -14,6 +14,9 @@ namespace efase::sim {
 struct SessionOptions {
   std::string out_dir;  // created when missing
   int sentences = 4;    // each spoken once in every emotion
+  // Generated sentences a take speaks, joined by a space into one paragraph: 1..100 (24 make
+  // a take of about a minute).
+  int sentences_per_take = 1;
   std::vector<devices::Emotion> emotions = {devices::Emotion::kNeutral,
                                             devices::Emotion::kHappy,
                                             devices::Emotion::kAngry,

@@ -22,6 +22,11 @@ if(EFASE_TESTS)
            COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/stage_test.mjs $<TARGET_FILE:efase>
                    ${CMAKE_BINARY_DIR}/browser/stage)
   set_tests_properties(Browser.StagePage PROPERTIES TIMEOUT 300)
+  add_test(NAME Web.AlignModel COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/align_model_test.mjs)
+  add_test(NAME Browser.AlignmentEditor
+           COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/editor_test.mjs $<TARGET_FILE:efase>
+                   ${CMAKE_BINARY_DIR}/browser/editor)
+  set_tests_properties(Browser.AlignmentEditor PROPERTIES TIMEOUT 300)
 endif()
 if(EFASE_BENCHMARKS)
   add_subdirectory(bench)

@@ -196,6 +196,69 @@ TEST(Spectrogram, PeakOfSineAtItsFrequency) {
       spectrogram->db.begin(), spectrogram->db.end(), [](float db) { return db >= -100; }));
 }
 
+TEST(Spectrogram, ZeroPaddingRefinesTheBins) {
+  // A 10 ms window at 16 kHz padded to 512 points: 31.25 Hz bins, 1000 Hz on bin 32.
+  SpectrogramOptions options;
+  options.window = 160;
+  options.hop = 32;
+  options.fft_size = 512;
+  for (const double hz : {1000.0, 1010.0, 2500.0}) {
+    const Result<Spectrogram> spectrogram =
+        ComputeSpectrogram(Sine(hz, 0.5, 16000, 4000), 16000, options);
+    ASSERT_TRUE(spectrogram.ok()) << spectrogram.message();
+    EXPECT_EQ(spectrogram->bins, 257);
+    EXPECT_EQ(spectrogram->frames, 1 + (4000 - 160) / 32);
+    EXPECT_DOUBLE_EQ(spectrogram->bin_hz, 31.25);
+    EXPECT_DOUBLE_EQ(spectrogram->hop_s, 0.002);
+    for (int f = 0; f < spectrogram->frames; f += 7) {
+      const auto row = spectrogram->db.begin() + static_cast<std::ptrdiff_t>(f) * spectrogram->bins;
+      const auto peak = std::max_element(row, row + spectrogram->bins);
+      EXPECT_EQ(peak - row, std::lround(hz / 31.25)) << hz << " Hz, frame " << f;
+      // Full-scale scaling survives the padding: amplitude 0.5 reads -6 dB (a sine between two
+      // bins loses a little to the window's scalloping).
+      EXPECT_NEAR(*peak, 20 * std::log10(0.5), hz == 1010 ? 0.3 : 0.05) << hz << " Hz, frame " << f;
+    }
+  }
+}
+
+TEST(Spectrogram, KeepsTheBinsUpToMaxHz) {
+  SpectrogramOptions options;
+  options.window = 160;
+  options.hop = 32;
+  options.fft_size = 512;
+  const std::vector<float> sine = Sine(1000, 0.5, 16000, 2000);
+  const Result<Spectrogram> all = ComputeSpectrogram(sine, 16000, options);
+  ASSERT_TRUE(all.ok()) << all.message();
+  // 5000 Hz is bin 160 exactly, 5001 Hz rounds up to bin 161; past Nyquist keeps them all.
+  for (const auto& [max_hz, bins] : {std::pair{5000.0, 161}, {5001.0, 162}, {1e6, 257}}) {
+    options.max_hz = max_hz;
+    const Result<Spectrogram> some = ComputeSpectrogram(sine, 16000, options);
+    ASSERT_TRUE(some.ok()) << some.message();
+    ASSERT_EQ(some->bins, bins) << max_hz;
+    ASSERT_EQ(some->frames, all->frames);
+    for (int f = 0; f < all->frames; ++f) {
+      for (int b = 0; b < bins; ++b) {
+        ASSERT_EQ(some->db[static_cast<size_t>(f) * bins + b],
+                  all->db[static_cast<size_t>(f) * all->bins + b]);
+      }
+    }
+  }
+  options.max_hz = -1;
+  EXPECT_NE(options.Check().message().find("max_hz"), std::string::npos);
+}
+
+TEST(Spectrogram, RejectsBadFftSizes) {
+  SpectrogramOptions options;
+  options.window = 160;
+  options.hop = 32;
+  options.fft_size = 160;
+  EXPECT_TRUE(options.Check().ok());
+  for (const int bad : {158, 511, -2, 1 << 22}) {
+    options.fft_size = bad;
+    EXPECT_NE(options.Check().message().find("fft_size"), std::string::npos) << bad;
+  }
+}
+
 TEST(Spectrogram, SilenceSitsAtTheFloor) {
   SpectrogramOptions options;
   options.floor_db = -80;

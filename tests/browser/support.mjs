@@ -5,15 +5,7 @@ import { spawn } from "node:child_process";
 
 const playwright = await import(new URL("../../preview/web/node_modules/playwright-core/index.mjs", import.meta.url));
 
-export function fail(message) {
-  console.error(`FAIL: ${message}`);
-  process.exitCode = 1;
-  throw new Error(message);
-}
-
-export function check(condition, what) {
-  if (!condition) fail(what);
-}
+export { fail, check } from "./support-checks.mjs";
 
 export async function launch() {
   return playwright.chromium.launch({

@@ -1,4 +1,4 @@
 efase_add_test(preview
-  SOURCES events_test.cc server_test.cc
-  DEPS efase::preview efase_test_model PkgConfig::HTTPLIB
+  SOURCES preview_fixture.cc events_test.cc jobs_test.cc server_test.cc editor_routes_test.cc editor_audio_test.cc
+  DEPS efase::preview efase::align efase_test_model PkgConfig::HTTPLIB
 )

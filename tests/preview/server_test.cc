@@ -9,15 +9,17 @@
 #include <fstream>
 #include <thread>
 
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <httplib.h>
+#include <sys/socket.h>
+#include <unistd.h>
 // <resolv.h>, which httplib.h includes, defines _res: a name Eigen's headers use.
 #undef _res
 #include <nlohmann/json.hpp>
 
-#include "database/rebuild.h"
-
 #include "tests/database/model_fixture.h"
+#include "tests/preview/preview_fixture.h"
 
 namespace efase::preview {
 namespace {
@@ -25,64 +27,33 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-// The ingested, rebuilt six-sentence session, once per test binary (tests copy it when they
-// write).
-const std::string& RebuiltDatabase() {
-  static const std::string path = [] {
-    static const fs::path dir = [] {
-      const fs::path d =
-          fs::temp_directory_path() / ("efase_preview_test_" + std::to_string(::getpid()));
-      fs::remove_all(d);
-      fs::create_directories(d);
-      return d;
-    }();
-    const std::string db = database::IngestedCopy(dir);
-    auto store = database::OpenOrDie(db);
-    database::RebuildOrDie(*store);
-    return db;
-  }();
-  return path;
-}
-
-std::string CopyOfDatabase(const fs::path& dir) {
-  const fs::path copy = dir / "stage.sqlite";
-  fs::copy_file(RebuiltDatabase(), copy, fs::copy_options::overwrite_existing);
-  return copy.string();
-}
-
-std::unique_ptr<Server> StartOrDie(ServerOptions o) {
-  o.port = 0;
-  auto server = Server::Start(o);
-  EXPECT_TRUE(server.ok()) << server.message();
-  return server.ok() ? std::move(server).value() : nullptr;
-}
-
-json Json(const httplib::Result& r) {
-  EXPECT_TRUE(r) << "no answer";
-  if (!r) return json();
-  EXPECT_EQ(r->get_header_value("Content-Type"), "application/json") << r->body;
-  return json::parse(r->body, nullptr, false);
-}
-
-// An error answer: the status and a JSON message that mentions `what`.
-void ExpectError(const httplib::Result& r, int status, const std::string& what) {
-  ASSERT_TRUE(r) << "no answer";
-  EXPECT_EQ(r->status, status) << r->body;
-  const json body = json::parse(r->body, nullptr, false);
-  ASSERT_TRUE(body.is_object()) << r->body;
-  ASSERT_TRUE(body.contains("error")) << r->body;
-  EXPECT_NE(body["error"].get<std::string>().find(what), std::string::npos) << r->body;
-}
-
-// Waits until `done` holds, polling; false after `timeout_s`.
-template <typename F>
-bool WaitFor(F done, double timeout_s) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-  while (std::chrono::steady_clock::now() < end) {
-    if (done()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+// Sends `request` (raw HTTP) on a connection of its own; returns the answer (up to the end of
+// its Content-Length body, or whatever came until the server closed the connection).
+std::string RawExchange(int port, const std::string& request) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  EXPECT_GE(fd, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_port = htons(static_cast<uint16_t>(port));
+  inet_pton(AF_INET, "127.0.0.1", &address.sin_addr);
+  EXPECT_EQ(connect(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address), 0);
+  timeval timeout{10, 0};
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
+  EXPECT_EQ(send(fd, request.data(), request.size(), MSG_NOSIGNAL),
+            static_cast<ssize_t>(request.size()));
+  std::string answer;
+  char buffer[4096];
+  for (ssize_t n; (n = recv(fd, buffer, sizeof buffer, 0)) > 0;) {
+    answer.append(buffer, n);
+    const size_t end = answer.find("\r\n\r\n");
+    const size_t length = answer.find("Content-Length: ");
+    if (end != std::string::npos && length != std::string::npos && length < end &&
+        answer.size() >= end + 4 + std::stoul(answer.substr(length + 16))) {
+      break;
+    }
   }
-  return done();
+  close(fd);
+  return answer;
 }
 
 TEST(ServerTest, TakesAndTheDatabase) {
@@ -353,16 +324,15 @@ TEST(ServerTest, BadRequestsGetClearAnswers) {
   ExpectError(c.Post("/api/record/stop", "id=x", "application/x-www-form-urlencoded"),
               415,
               "application/json");
-  auto chunked = httplib::Client("127.0.0.1", server->port())
-                     .Post(
-                         "/api/synth",
-                         [](size_t, httplib::DataSink& sink) {
-                           sink.write("{}", 2);
-                           sink.done();
-                           return true;
-                         },
-                         "application/json");
-  ExpectError(chunked, 411, "Content-Length");
+  // A chunked one is answered as soon as its headers arrive, before any of its body is sent
+  // (sent later, the body would race the server's closing of the connection).
+  const std::string chunked =
+      RawExchange(server->port(),
+                  "POST /api/synth HTTP/1.1\r\nHost: 127.0.0.1:" + std::to_string(server->port()) +
+                      "\r\nContent-Type: application/json\r\n"
+                      "Transfer-Encoding: chunked\r\n\r\n");
+  EXPECT_EQ(chunked.rfind("HTTP/1.1 411", 0), 0u) << chunked;
+  EXPECT_NE(chunked.find("a POST needs its Content-Length"), std::string::npos) << chunked;
   // A request addressed to another host name (DNS rebinding) is refused.
   ExpectError(c.Get("/api/takes", {{"Host", "attacker.example:8080"}}), 403, "attacker.example");
   // The server is still there.

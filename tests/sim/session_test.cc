@@ -109,6 +109,54 @@ TEST(Session, SameSeedGivesTheSameBytes) {
             Slurp(c / other["takes"][0]["c3d"].get<std::string>()));
 }
 
+TEST(Session, ParagraphTakesSpeakEverySentence) {
+  const fs::path dir = CreateTestDir() / "paragraphs";
+  SessionOptions o;
+  o.out_dir = dir.string();
+  o.sentences = 2;
+  o.sentences_per_take = 3;
+  o.seed = 5;
+  o.emotions = {devices::Emotion::kNeutral};
+  Result<SessionSummary> summary = GenerateSession(o);
+  ASSERT_TRUE(summary.ok()) << summary.message();
+  const nlohmann::json session = nlohmann::json::parse(Slurp(dir / "session.json"));
+  ASSERT_EQ(session["takes"].size(), 2u);
+  // The six sentences of a one-sentence-a-take session with the same seed, three a take.
+  const nlohmann::json single = Generate(CreateTestDir() / "single", 6, 5, {o.emotions[0]});
+  for (size_t t = 0; t < 2; ++t) {
+    std::string text;
+    for (size_t k = 0; k < 3; ++k) {
+      text += (k > 0 ? " " : "") + single["takes"][3 * t + k]["text"].get<std::string>();
+    }
+    const nlohmann::json& take = session["takes"][t];
+    EXPECT_EQ(take["text"], text);
+    // Festival speaks the whole paragraph: the take lasts about as long as its sentences.
+    Result<std::vector<Segment>> truth =
+        ReadFestivalLabels((dir / take["truth"]["lab"].get<std::string>()).string());
+    ASSERT_TRUE(truth.ok()) << truth.message();
+    double sentences_s = 0;
+    for (size_t k = 0; k < 3; ++k) {
+      Result<std::vector<Segment>> one =
+          ReadFestivalLabels((CreateTestDir() / "single" /
+                              single["takes"][3 * t + k]["truth"]["lab"].get<std::string>())
+                                 .string());
+      ASSERT_TRUE(one.ok()) << one.message();
+      sentences_s += one->back().end_s;
+    }
+    EXPECT_GT(truth->back().end_s, 0.8 * sentences_s);
+    Result<devices::Take> raw =
+        devices::ReadC3dFile((dir / take["c3d"].get<std::string>()).string());
+    ASSERT_TRUE(raw.ok()) << raw.message();
+    EXPECT_NEAR(static_cast<double>(raw->frames()) / 120.0, truth->back().end_s, 1.0 / 120);
+    const auto wav_bytes = fs::file_size(dir / take["wav"].get<std::string>());
+    EXPECT_NEAR((static_cast<double>(wav_bytes) - 44) / 32000.0, truth->back().end_s, 0.05);
+  }
+  o.sentences_per_take = 0;
+  EXPECT_NE(o.Check().message().find("sentences_per_take"), std::string::npos);
+  o.sentences_per_take = 101;
+  EXPECT_NE(o.Check().message().find("sentences_per_take"), std::string::npos);
+}
+
 TEST(Session, EveryPhoneOccursInASixteenSentenceSession) {
   const fs::path dir = CreateTestDir() / "phones";
   const nlohmann::json session = Generate(dir, 16, 2, {devices::Emotion::kNeutral});

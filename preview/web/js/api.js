@@ -2,9 +2,10 @@
 // frame downloads, and the live event stream.
 
 export class ApiError extends Error {
-  constructor(status, message) {
+  constructor(status, message, body = null) {
     super(message);
     this.status = status;
+    this.body = body; // the server's whole answer (a conflict carries the latest revision)
   }
 }
 
@@ -12,7 +13,7 @@ async function answer(response) {
   const type = response.headers.get("Content-Type") || "";
   const body = type.startsWith("application/json") ? await response.json() : await response.text();
   if (!response.ok) {
-    throw new ApiError(response.status, body && body.error ? body.error : `HTTP ${response.status}`);
+    throw new ApiError(response.status, body && body.error ? body.error : `HTTP ${response.status}`, body);
   }
   return body;
 }
@@ -21,15 +22,35 @@ export async function getJson(url) {
   return answer(await fetch(url, { credentials: "same-origin" }));
 }
 
+function post(url, body) {
+  return fetch(url, {
+    method: "POST",
+    credentials: "same-origin",
+    headers: { "Content-Type": "application/json" },
+    body: JSON.stringify(body),
+  });
+}
+
 export async function postJson(url, body = {}) {
-  return answer(
-    await fetch(url, {
-      method: "POST",
-      credentials: "same-origin",
-      headers: { "Content-Type": "application/json" },
-      body: JSON.stringify(body),
-    }),
-  );
+  return answer(await post(url, body));
+}
+
+// A post whose answer is a text file (an alignment written in some format).
+export async function postForText(url, body = {}) {
+  const response = await post(url, body);
+  if (!response.ok) await answer(response);
+  return response.text();
+}
+
+// A binary answer with its X-Efase-* headers as numbers: {headers: {name: value}, bytes}.
+export async function getBinary(url) {
+  const response = await fetch(url, { credentials: "same-origin" });
+  if (!response.ok) await answer(response);
+  const headers = {};
+  for (const [name, value] of response.headers) {
+    if (name.startsWith("x-efase-")) headers[name.slice(8)] = value;
+  }
+  return { headers, bytes: await response.arrayBuffer() };
 }
 
 // Frames as the server sends them: float32 markers × 3 per frame, with the counts in headers.

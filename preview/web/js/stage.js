@@ -111,6 +111,13 @@ async function refreshTakes() {
       play.addEventListener("click", () => playTake(t.id));
       tr.lastChild.appendChild(play);
     }
+    if (t.state === "clean") {
+      const editLink = document.createElement("a");
+      editLink.href = `/editor.html?take=${encodeURIComponent(t.id)}`;
+      editLink.className = "edit-take";
+      editLink.textContent = "Edit alignment";
+      tr.lastChild.appendChild(editLink);
+    }
     body.appendChild(tr);
   }
   $("take-count").textContent = `(${rows.length})`;

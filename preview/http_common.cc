@@ -1,0 +1,85 @@
+#include "preview/http_common.h"
+
+#include <algorithm>
+#include <cctype>
+
+namespace efase::preview {
+
+using nlohmann::json;
+
+void SendBody(httplib::Response& res, std::string body, const std::string& type) {
+  if (res.status >= 400 || body.empty()) {
+    res.set_content(std::move(body), type.c_str());
+    return;
+  }
+  // A provider of known length is never compressed by httplib.
+  auto shared = std::make_shared<const std::string>(std::move(body));
+  res.set_content_provider(shared->size(),
+                           type.c_str(),
+                           [shared](size_t offset, size_t length, httplib::DataSink& sink) {
+                             return sink.write(shared->data() + offset, length);
+                           });
+}
+
+void SendJson(httplib::Response& res, const json& body, int status) {
+  res.status = status;
+  SendBody(res, body.dump(), "application/json");
+}
+
+void SendError(httplib::Response& res, int status, const std::string& message) {
+  SendJson(res, json{{"error", message}}, status);
+}
+
+void SendError(httplib::Response& res, const HttpError& error) {
+  json body = {{"error", error.message}};
+  if (error.extra.is_object()) body.update(error.extra);
+  SendJson(res, body, error.status);
+}
+
+void SendFrames(httplib::Response& res, const float* xyz, size_t values, int markers, double rate) {
+  const size_t frames = markers > 0 ? values / (3 * static_cast<size_t>(markers)) : 0;
+  res.set_header("X-Efase-Frames", std::to_string(frames));
+  res.set_header("X-Efase-Markers", std::to_string(markers));
+  res.set_header("X-Efase-Rate", std::to_string(rate));
+  SendBody(res,
+           std::string(reinterpret_cast<const char*>(xyz), values * sizeof(float)),
+           "application/octet-stream");
+}
+
+json ParseBody(const httplib::Request& req) {
+  std::string type = req.get_header_value("Content-Type");
+  std::transform(
+      type.begin(), type.end(), type.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (type.rfind("application/json", 0) != 0) {
+    throw HttpError{415, "POST bodies are JSON: Content-Type: application/json"};
+  }
+  if (req.body.empty()) return json::object();
+  try {
+    json body = json::parse(req.body);
+    if (!body.is_object()) throw HttpError{400, "the request body must be a JSON object"};
+    return body;
+  } catch (const json::parse_error& e) {
+    throw HttpError{400, std::string("the request body is not JSON: ") + e.what()};
+  }
+}
+
+std::string StringField(const json& body, const char* name, bool required) {
+  if (!body.contains(name) || body[name].is_null()) {
+    if (required) throw HttpError{400, std::string(name) + ": required"};
+    return "";
+  }
+  if (!body[name].is_string()) throw HttpError{400, std::string(name) + ": expected a string"};
+  return body[name].get<std::string>();
+}
+
+std::string TakeId(const httplib::Request& req) { return std::string(req.matches[1]); }
+
+std::unique_ptr<database::Store> OpenStore(const std::string& db) {
+  return OrHttp(database::Store::Open(db), 500);
+}
+
+void RequireTake(database::Store& store, const std::string& id) {
+  if (!OrHttp(store.HasTake(id), 500)) throw HttpError{404, "take \"" + id + "\": no such take"};
+}
+
+}  // namespace efase::preview

@@ -1,0 +1,29 @@
+#include "preview/rebuild_job.h"
+
+#include "database/rebuild.h"
+#include "database/store.h"
+
+namespace efase::preview {
+
+int64_t SubmitRebuild(
+    Jobs& jobs, const std::string& db, bool full, const std::string& what, bool reuse_queued) {
+  auto run = [db, full](JobContext& c) -> Result<std::string> {
+    auto store = database::Store::Open(db);
+    if (!store.ok()) return store.status();
+    database::RebuildOptions options;
+    options.full = full;
+    auto report =
+        database::Rebuild(*store.value(), options, [&](const database::RebuildProgress& p) {
+          c.progress({p.stage, p.done, p.total, p.item});
+        });
+    if (!report.ok()) return report.status();
+    c.hub->Publish("model", report->ToJson());
+    return std::string(full ? "full" : "incremental") +
+           " rebuild: " + std::to_string(report->nodes) + " nodes, " +
+           std::to_string(report->maps) + " maps";
+  };
+  return reuse_queued ? jobs.SubmitUnlessQueued("rebuild", what, run)
+                      : jobs.Submit("rebuild", what, run);
+}
+
+}  // namespace efase::preview

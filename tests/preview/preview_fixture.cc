@@ -1,0 +1,88 @@
+#include "tests/preview/preview_fixture.h"
+
+#include <unistd.h>
+
+#include "database/rebuild.h"
+#include "database/store.h"
+
+#include "tests/database/model_fixture.h"
+
+namespace efase::preview {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+const std::string& RebuiltDatabase() {
+  static const std::string path = [] {
+    static const fs::path dir = [] {
+      const fs::path d =
+          fs::temp_directory_path() / ("efase_preview_test_" + std::to_string(::getpid()));
+      fs::remove_all(d);
+      fs::create_directories(d);
+      return d;
+    }();
+    const std::string db = database::IngestedCopy(dir);
+    auto store = database::OpenOrDie(db);
+    database::RebuildOrDie(*store);
+    return db;
+  }();
+  return path;
+}
+
+std::string CopyOfDatabase(const fs::path& dir) {
+  const fs::path copy = dir / "stage.sqlite";
+  fs::copy_file(RebuiltDatabase(), copy, fs::copy_options::overwrite_existing);
+  return copy.string();
+}
+
+std::unique_ptr<Server> StartOrDie(ServerOptions o) {
+  o.port = 0;
+  auto server = Server::Start(o);
+  EXPECT_TRUE(server.ok()) << server.message();
+  return server.ok() ? std::move(server).value() : nullptr;
+}
+
+std::unique_ptr<Server> StartOn(const std::string& db) {
+  ServerOptions o;
+  o.db = db;
+  o.device = "none";
+  return StartOrDie(o);
+}
+
+httplib::Result PostJson(httplib::Client& c, const std::string& path, const json& body) {
+  return c.Post(path.c_str(), body.dump(), "application/json");
+}
+
+void CopyTake(const std::string& db,
+              const std::string& from,
+              const std::string& to,
+              const std::vector<uint8_t>& audio) {
+  auto store = database::OpenOrDie(db);
+  Result<database::TakeRecord> take = store->LoadTake(from);
+  ASSERT_TRUE(take.ok()) << take.message();
+  take->meta.id = to;
+  take->content_hash.clear();
+  take->attachments.clear();
+  if (!audio.empty()) take->attachments.push_back({"audio", to + ".wav", audio});
+  const Status inserted = store->InsertTake(*take);
+  ASSERT_TRUE(inserted.ok()) << inserted.message();
+}
+
+json Json(const httplib::Result& r) {
+  EXPECT_TRUE(r) << "no answer";
+  if (!r) return json();
+  EXPECT_EQ(r->get_header_value("Content-Type"), "application/json") << r->body;
+  return json::parse(r->body, nullptr, false);
+}
+
+void ExpectError(const httplib::Result& r, int status, const std::string& what) {
+  ASSERT_TRUE(r) << "no answer (" << httplib::to_string(r.error()) << "), expected " << status
+                 << " about \"" << what << "\"";
+  EXPECT_EQ(r->status, status) << r->body;
+  const json body = json::parse(r->body, nullptr, false);
+  ASSERT_TRUE(body.is_object()) << r->body;
+  ASSERT_TRUE(body.contains("error")) << r->body;
+  EXPECT_NE(body["error"].get<std::string>().find(what), std::string::npos) << r->body;
+}
+
+}  // namespace efase::preview
