@@ -1,8 +1,9 @@
 // Speed of the alignment editor, measured in the browser (headless Chromium through
-// playwright-core): three simulated takes of about a minute (a paragraph of sentences each),
+// playwright-core): four simulated takes of about a minute (a paragraph of sentences each),
 // `efase serve` on them; opening a take (from the request of its description to the first
-// picture with waveform, spectrogram and tiers, and the answers' times): as a fresh page, and
-// in the open editor a take the server has not analysed yet and one it has; then boundary drags at two zooms (a 2 s window, and the whole take
+// picture with waveform, spectrogram and tiers, and the answers' times): as the first page of a
+// freshly started browser, as a new page of the running browser, and in the open editor a take
+// the server has not analysed yet and one it has; then boundary drags at two zooms (a 2 s window, and the whole take
 // with all its boundaries): for every frame drawn during a drag the time from the pointer move
 // to the end of its drawing, the drawing's own time, and the intervals between the browser's
 // animation frames meanwhile.
@@ -19,9 +20,9 @@ const perTake = Number(perTakeArg || 20);
 const moves = Number(movesArg || 200);
 const dir = fs.mkdtempSync(path.join(os.tmpdir(), "efase_editor_"));
 const db = path.join(dir, "editor.sqlite");
-execFileSync(efase, ["sim", "session", "--out", path.join(dir, "session"), "--sentences", "3", "--sentences-per-take", String(perTake), "--emotions", "neutral"], { stdio: "ignore" });
+execFileSync(efase, ["sim", "session", "--out", path.join(dir, "session"), "--sentences", "4", "--sentences-per-take", String(perTake), "--emotions", "neutral"], { stdio: "ignore" });
 execFileSync(efase, ["ingest", "--db", db, path.join(dir, "session", "session.json")], { stdio: "ignore" });
-const [TAKE, OTHER, THIRD] = ["s001_neutral", "s002_neutral", "s003_neutral"];
+const [TAKE, OTHER, THIRD, FOURTH] = ["s001_neutral", "s002_neutral", "s003_neutral", "s004_neutral"];
 const server = await serve(efase, ["--db", db, "--device", "none"]);
 const browser = await launch();
 const stats = (xs) => {
@@ -31,7 +32,7 @@ const stats = (xs) => {
 };
 const ms = (x) => `${x.toFixed(1)} ms`;
 try {
-  const page = await browser.newPage({ viewport: { width: 1400, height: 950 } });
+  let page = await browser.newPage({ viewport: { width: 1400, height: 950 } });
   const report = () =>
     page.evaluate(() => {
       const res = (name) => performance.getEntriesByType("resource").filter((e) => e.name.includes(`${window.efase.state.perf.take}/${name}`)).pop();
@@ -63,10 +64,24 @@ try {
   await choose(OTHER);
   const again = await choose(TAKE);
   const cold = await choose(THIRD);
+  // A new page of the running browser, as a linguist opens the editor's link.
+  const first = page;
+  page = await browser.newPage({ viewport: { width: 1400, height: 950 } });
+  await page.goto(new URL(`/editor.html?take=${FOURTH}`, server.url).href);
+  await opened(FOURTH);
+  const newPage = await report();
+  await page.close();
+  page = first;
   console.log(`take: ${again.seconds.toFixed(1)} s, ${again.phones} phones, spectrogram ${again.spectrum} (frames x bins)`);
-  for (const [name, o] of [["first page, take not analysed yet", page0], ["in the editor, take not analysed yet", cold], ["in the editor, analysed before", again]]) {
+  const cases = [
+    ["the browser's first page, take not analysed yet", page0],
+    ["a new page of the running browser, take not analysed yet", newPage],
+    ["in the editor, take not analysed yet", cold],
+    ["in the editor, analysed before", again],
+  ];
+  for (const [name, o] of cases) {
     console.log(`open (${name}): ${ms(o.openMs)} to the first picture (answers in ${ms(o.fetchedMs)}, drawing ${ms(o.drawMs)}` +
-                `${name.startsWith("first") ? `; ${ms(o.sinceNavigation)} from navigation` : ""}); ` +
+                `${name.includes("page") ? `; ${ms(o.sinceNavigation)} from navigation` : ""}); ` +
                 `waveform answer ${ms(o.waveform)}, spectrogram answer ${ms(o.spectrogram)}`);
   }
   await page.selectOption("#take", TAKE);

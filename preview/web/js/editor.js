@@ -416,16 +416,23 @@ function parseSpectrogram({ headers, bytes }) {
 }
 
 // The take's latest alignment, or one silent interval when it has none yet.
-async function loadAlignment(id, duration) {
-  try {
-    const a = await getJson(`/api/takes/${encodeURIComponent(id)}/alignment`);
-    return { revision: a.revision, doc: AlignmentDoc.fromJson(a.alignment, duration, state.phoneSet), about: a };
-  } catch (e) {
-    if (e.status !== 404) throw e;
-    const doc = new AlignmentDoc({ phones: [{ label: SILENCE, start: 0, end: duration }], words: [] }, state.phoneSet);
-    return { revision: 0, doc, about: null };
-  }
+function alignedDoc(a, duration) {
+  if (a) return { revision: a.revision, doc: AlignmentDoc.fromJson(a.alignment, duration, state.phoneSet), about: a };
+  const doc = new AlignmentDoc({ phones: [{ label: SILENCE, start: 0, end: duration }], words: [] }, state.phoneSet);
+  return { revision: 0, doc, about: null };
 }
+
+// The phone set, asked for once at the start.
+const phonesReady = getJson("/api/phones").then((p) => {
+  state.phoneSet = new Set(p.phones);
+});
+
+// An answer that may not exist (a take without audio or without an alignment): null for 404.
+const orNone = (promise) =>
+  promise.catch((e) => {
+    if (e.status === 404) return null;
+    throw e;
+  });
 
 // Puts `doc` (revision `revision` of the take) into the editor as a fresh, saved document.
 export function startDoc(doc, revision, about) {
@@ -447,16 +454,19 @@ async function openTake(id) {
   sound.forget();
   message("");
   const enc = encodeURIComponent(id);
-  const info = await getJson(`/api/takes/${enc}`);
+  // Everything the first picture needs, asked for at once.
+  const [info, peaks, spectrogram, alignment] = await Promise.all([
+    getJson(`/api/takes/${enc}`),
+    orNone(getBinary(`/api/takes/${enc}/waveform`).then(parsePeaks)),
+    orNone(getBinary(`/api/takes/${enc}/spectrogram`).then(parseSpectrogram)),
+    orNone(getJson(`/api/takes/${enc}/alignment`)),
+    phonesReady,
+  ]);
+  if (!current()) return;
   const rate = info.rate;
   const duration0 = info.frames / rate;
   const hasAudio = info.attachments.includes("audio");
-  const [peaks, spectrogram, aligned] = await Promise.all([
-    hasAudio ? getBinary(`/api/takes/${enc}/waveform`).then(parsePeaks) : null,
-    hasAudio ? getBinary(`/api/takes/${enc}/spectrogram`).then(parseSpectrogram) : null,
-    loadAlignment(id, duration0),
-  ]);
-  if (!current()) return;
+  const aligned = alignedDoc(alignment, duration0);
   state.perf.fetchedMs = performance.now() - started;
   const duration = peaks ? Math.max(peaks.samples / peaks.rate, duration0) : duration0;
   state.take = { id, info, rate: peaks ? peaks.rate : rate, duration, frames: null, names: info.clean_markers };
@@ -513,8 +523,9 @@ async function chooseTake(id) {
 const saving = new Saving({ state, view, message, startDoc, edit, showDoc, reopen: (id) => chooseTake(id) });
 
 async function start() {
-  const phones = await getJson("/api/phones");
-  state.phoneSet = new Set(phones.phones);
+  // The take the link names is opened while the take list loads.
+  const wanted = new URL(window.location.href).searchParams.get("take");
+  const early = wanted ? chooseTake(wanted) : null;
   const takes = (await getJson("/api/takes")).filter((t) => t.state === "clean");
   const select = $("take");
   for (const t of takes) {
@@ -533,15 +544,19 @@ async function start() {
   window.addEventListener("beforeunload", (e) => {
     if (state.history && state.history.dirty()) e.preventDefault();
   });
-  const wanted = new URL(window.location.href).searchParams.get("take");
   const first = takes.find((t) => t.id === wanted) || takes.find((t) => t.alignment_revision > 0) || takes[0];
   if (!first) {
     message("the database has no takes yet");
     return;
   }
-  if (wanted && first.id !== wanted) message(`take "${wanted}": no such take`);
   select.value = first.id;
+  if (first.id === wanted) {
+    await early;
+    return;
+  }
+  await early;
   await chooseTake(first.id);
+  if (wanted) message(`take "${wanted}": no such take`);
 }
 
 subscribe(
