@@ -67,14 +67,17 @@ Status SpectrogramViewOptions::Check() const {
   if (!(range_db >= 10 && range_db <= 150)) {
     return Status::Error("range_db: expected 10 to 150 dB, found " + Number(range_db));
   }
+  if (!(hop_ms >= 1 && hop_ms <= 50)) {
+    return Status::Error("hop_ms: expected 1 to 50 ms, found " + Number(hop_ms));
+  }
   return Status::Ok();
 }
 
-align::SpectrogramOptions EditorSpectrogramOptions(int rate_hz) {
+align::SpectrogramOptions EditorSpectrogramOptions(int rate_hz, double hop_s) {
   align::SpectrogramOptions options;
   const auto window = static_cast<int>(std::lround(0.010 * rate_hz));
   options.window = std::max(16, window + window % 2);
-  options.hop = std::clamp(static_cast<int>(std::lround(0.002 * rate_hz)), 1, options.window);
+  options.hop = std::clamp(static_cast<int>(std::lround(hop_s * rate_hz)), 1, options.window);
   options.fft_size = static_cast<int>(std::bit_ceil(static_cast<unsigned>(2 * options.window)));
   options.floor_db = kAnalysisFloorDb;
   return options;
@@ -84,7 +87,7 @@ Result<AudioView> SpectrogramView(const std::vector<float>& mono,
                                   int rate_hz,
                                   const SpectrogramViewOptions& options) {
   EFASE_RETURN_IF_ERROR(options.Check());
-  align::SpectrogramOptions analysis = EditorSpectrogramOptions(rate_hz);
+  align::SpectrogramOptions analysis = EditorSpectrogramOptions(rate_hz, options.hop_ms / 1000);
   analysis.max_hz = options.max_hz;
   Result<align::Spectrogram> s = align::ComputeSpectrogram(mono, rate_hz, analysis);
   if (!s.ok()) return s.status();

@@ -32,13 +32,14 @@ struct AudioView {
 AudioView WaveformView(const std::vector<float>& mono, int rate_hz);
 
 // The editor's spectrogram analysis at `rate_hz`: a Hann window of 10 ms (rounded up to an even
-// number of samples, at least 16), a hop of 2 ms (at least one sample), transforms of the next
-// power of two at or above twice the window, levels down to -300 dB.
-align::SpectrogramOptions EditorSpectrogramOptions(int rate_hz);
+// number of samples, at least 16), a hop of `hop_s` (2 ms by default; at least one sample),
+// transforms of the next power of two at or above twice the window, levels down to -300 dB.
+align::SpectrogramOptions EditorSpectrogramOptions(int rate_hz, double hop_s = 0.002);
 
 struct SpectrogramViewOptions {
   double max_hz = 5000;  // highest frequency wanted, Hz; > 0 (clamped to the Nyquist frequency)
   double range_db = 70;  // levels from the loudest down to this far below it; 10..150
+  double hop_ms = 2;     // time between frames, ms; 1..50 (a coarse first picture of a long take)
 
   // Ok, or an error naming the field and the violated constraint.
   Status Check() const;

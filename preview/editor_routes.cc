@@ -144,12 +144,19 @@ void Spectrogram(Editor& editor, const httplib::Request& req, httplib::Response&
   SpectrogramViewOptions options;
   options.max_hz = NumberParam(req, "max_hz", options.max_hz);
   options.range_db = NumberParam(req, "range_db", options.range_db);
+  options.hop_ms = NumberParam(req, "hop_ms", options.hop_ms);
   if (const Status check = options.Check(); !check.ok()) throw HttpError{400, check.message()};
   // To 10 Hz and 1 dB, so that near-equal requests share one cached analysis.
   options.max_hz = std::max(10.0, std::round(options.max_hz / 10) * 10);
   options.range_db = std::round(options.range_db);
-  char kind[64];
-  std::snprintf(kind, sizeof kind, "spectrogram %.9g %.9g", options.max_hz, options.range_db);
+  options.hop_ms = std::round(options.hop_ms);
+  char kind[80];
+  std::snprintf(kind,
+                sizeof kind,
+                "spectrogram %.9g %.9g %.9g",
+                options.max_hz,
+                options.range_db,
+                options.hop_ms);
   ServeView(editor, req, res, kind, [&](const align::Audio& audio) {
     return OrHttp(SpectrogramView(audio.Mono(), audio.rate_hz, options), 500);
   });

@@ -43,7 +43,8 @@ try {
         drawMs: p.drawMs,
         sinceNavigation: p.openedAt,
         waveform: res("waveform").duration,
-        spectrogram: res("spectrogram").duration,
+        spectrogram: res("spectrogram?hop_ms=8").duration,
+        fine: (res("spectrogram?hop_ms=2") || { duration: NaN }).duration,
         seconds: window.efase.state.take.duration,
         phones: window.efase.state.history.doc.tiers.phones.length,
         spectrum: `${window.efase.view.spectrogram.frames} x ${window.efase.view.spectrogram.bins}`,
@@ -82,7 +83,7 @@ try {
   for (const [name, o] of cases) {
     console.log(`open (${name}): ${ms(o.openMs)} to the first picture (answers in ${ms(o.fetchedMs)}, drawing ${ms(o.drawMs)}` +
                 `${name.includes("page") ? `; ${ms(o.sinceNavigation)} from navigation` : ""}); ` +
-                `waveform answer ${ms(o.waveform)}, spectrogram answer ${ms(o.spectrogram)}`);
+                `waveform answer ${ms(o.waveform)}, spectrogram answers ${ms(o.spectrogram)} (8 ms hop), ${ms(o.fine)} (2 ms, after the picture)`);
   }
   await page.selectOption("#take", TAKE);
   await opened(TAKE);

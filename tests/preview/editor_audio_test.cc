@@ -145,7 +145,17 @@ TEST(EditorRoutes, SpectrogramIsTheAnalysisInBytes) {
   auto nyquist = c.Get(std::string("/api/takes/") + kTake + "/spectrogram?max_hz=1e6");
   ASSERT_TRUE(nyquist);
   EXPECT_EQ(nyquist->get_header_value("X-Efase-Bins"), "257");
-  for (const char* bad : {"max_hz=abc", "max_hz=0", "max_hz=-5", "max_hz=", "range_db=5"}) {
+  // A coarser first picture: 8 ms between frames, the same window.
+  auto coarse = c.Get(std::string("/api/takes/") + kTake + "/spectrogram?hop_ms=8");
+  ASSERT_TRUE(coarse);
+  ASSERT_EQ(coarse->status, 200) << coarse->body;
+  EXPECT_EQ(coarse->get_header_value("X-Efase-Cache"), "miss");
+  EXPECT_DOUBLE_EQ(std::stod(coarse->get_header_value("X-Efase-Hop-S")), 0.008);
+  EXPECT_EQ(std::stoi(coarse->get_header_value("X-Efase-Frames")),
+            static_cast<int>(1 + (mono.size() - 160) / 128));
+  EXPECT_EQ(coarse->get_header_value("X-Efase-Window-S"), r->get_header_value("X-Efase-Window-S"));
+  for (const char* bad :
+       {"max_hz=abc", "max_hz=0", "max_hz=-5", "max_hz=", "range_db=5", "hop_ms=0", "hop_ms=51"}) {
     ExpectError(c.Get(std::string("/api/takes/") + kTake + "/spectrogram?" + bad),
                 400,
                 std::string(bad).substr(0, std::string(bad).find('=')));

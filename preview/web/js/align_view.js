@@ -92,6 +92,13 @@ export class AlignView {
     this.showAll();
   }
 
+  // A finer spectrogram of the same take, replacing the one shown.
+  setSpectrogram(spectrogram) {
+    this.spectrogram = spectrogram;
+    this.layerKey = "";
+    this.requestDraw();
+  }
+
   setDoc(doc) {
     this.doc = doc;
     this.requestDraw();

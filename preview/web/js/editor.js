@@ -454,11 +454,12 @@ async function openTake(id) {
   sound.forget();
   message("");
   const enc = encodeURIComponent(id);
-  // Everything the first picture needs, asked for at once.
+  // Everything the first picture needs, asked for at once; the spectrogram first with 8 ms
+  // between frames (a quarter of the bytes and the work), the full one with 2 ms after it.
   const [info, peaks, spectrogram, alignment] = await Promise.all([
     getJson(`/api/takes/${enc}`),
     orNone(getBinary(`/api/takes/${enc}/waveform`).then(parsePeaks)),
-    orNone(getBinary(`/api/takes/${enc}/spectrogram`).then(parseSpectrogram)),
+    orNone(getBinary(`/api/takes/${enc}/spectrogram?hop_ms=8`).then(parseSpectrogram)),
     orNone(getJson(`/api/takes/${enc}/alignment`)),
     phonesReady,
   ]);
@@ -490,8 +491,13 @@ async function openTake(id) {
   saving.openTake(id);
   loadFace();
   const clean = info.state === "clean";
-  const [frames, samples] = await Promise.all([
+  const fine = spectrogram ? getBinary(`/api/takes/${enc}/spectrogram?hop_ms=2`).then(parseSpectrogram) : null;
+  if (fine) {
+    fine.then((s) => current() && view.setSpectrogram(s)).catch((e) => message(e.message));
+  }
+  const [frames, , samples] = await Promise.all([
     getFrames(`/api/takes/${enc}/frames?stage=${clean ? "clean" : "raw"}`),
+    fine && fine.catch(() => null),
     hasAudio ? sound.load(`/api/takes/${enc}/audio`, state.take.rate, current).catch(() => null) : null,
   ]);
   if (!current()) return;
