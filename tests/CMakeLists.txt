@@ -21,12 +21,13 @@ if(EFASE_TESTS)
   add_test(NAME Browser.StagePage
            COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/stage_test.mjs $<TARGET_FILE:efase>
                    ${CMAKE_BINARY_DIR}/browser/stage)
-  set_tests_properties(Browser.StagePage PROPERTIES TIMEOUT 300)
+  # One browser at a time: two Chromiums and their servers on two cores starve the live stream.
+  set_tests_properties(Browser.StagePage PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
   add_test(NAME Web.AlignModel COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/align_model_test.mjs)
   add_test(NAME Browser.AlignmentEditor
            COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/editor_test.mjs $<TARGET_FILE:efase>
                    ${CMAKE_BINARY_DIR}/browser/editor)
-  set_tests_properties(Browser.AlignmentEditor PROPERTIES TIMEOUT 300)
+  set_tests_properties(Browser.AlignmentEditor PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
 endif()
 if(EFASE_BENCHMARKS)
   add_subdirectory(bench)

@@ -18,8 +18,13 @@ async function answer(response) {
   return body;
 }
 
-export async function getJson(url) {
-  return answer(await fetch(url, { credentials: "same-origin" }));
+// A GET of `url`, or the answer of one already on its way (`pending`, a fetch's promise).
+function get(url, pending) {
+  return pending || fetch(url, { credentials: "same-origin" });
+}
+
+export async function getJson(url, pending = null) {
+  return answer(await get(url, pending));
 }
 
 function post(url, body) {
@@ -43,8 +48,8 @@ export async function postForText(url, body = {}) {
 }
 
 // A binary answer with its X-Efase-* headers as numbers: {headers: {name: value}, bytes}.
-export async function getBinary(url) {
-  const response = await fetch(url, { credentials: "same-origin" });
+export async function getBinary(url, pending = null) {
+  const response = await get(url, pending);
   if (!response.ok) await answer(response);
   const headers = {};
   for (const [name, value] of response.headers) {

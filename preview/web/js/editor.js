@@ -422,8 +422,20 @@ function alignedDoc(a, duration) {
   return { revision: 0, doc, about: null };
 }
 
+// An answer the page asked for before its modules loaded (editor.html), taken once; else null.
+function early(url) {
+  const answers = window.efaseEarly || {};
+  const pending = answers[url] || null;
+  delete answers[url];
+  return pending;
+}
+
+// GETs through the early answers.
+const getJsonEarly = (url) => getJson(url, early(url));
+const getBinaryEarly = (url) => getBinary(url, early(url));
+
 // The phone set, asked for once at the start.
-const phonesReady = getJson("/api/phones").then((p) => {
+const phonesReady = getJsonEarly("/api/phones").then((p) => {
   state.phoneSet = new Set(p.phones);
 });
 
@@ -457,10 +469,10 @@ async function openTake(id) {
   // Everything the first picture needs, asked for at once; the spectrogram first with 8 ms
   // between frames (a quarter of the bytes and the work), the full one with 2 ms after it.
   const [info, peaks, spectrogram, alignment] = await Promise.all([
-    getJson(`/api/takes/${enc}`),
-    orNone(getBinary(`/api/takes/${enc}/waveform`).then(parsePeaks)),
-    orNone(getBinary(`/api/takes/${enc}/spectrogram?hop_ms=8`).then(parseSpectrogram)),
-    orNone(getJson(`/api/takes/${enc}/alignment`)),
+    getJsonEarly(`/api/takes/${enc}`),
+    orNone(getBinaryEarly(`/api/takes/${enc}/waveform`).then(parsePeaks)),
+    orNone(getBinaryEarly(`/api/takes/${enc}/spectrogram?hop_ms=8`).then(parseSpectrogram)),
+    orNone(getJsonEarly(`/api/takes/${enc}/alignment`)),
     phonesReady,
   ]);
   if (!current()) return;
@@ -480,14 +492,14 @@ async function openTake(id) {
   const drawing = performance.now();
   view.draw();
   state.perf.drawMs = performance.now() - drawing;
-  // The first picture with the signals: how long opening took.
-  requestAnimationFrame(() =>
-    requestAnimationFrame(() => {
-      state.perf.openMs = performance.now() - started;
-      state.perf.openedAt = performance.now();
-      state.perf.take = id;
-    }),
-  );
+  // The first picture with the signals: how long opening took. What it does not need (the full
+  // spectrogram, the frames, the sound, the face's three.js) is asked for once it is on screen,
+  // so that none of it delays that picture.
+  await new Promise((resolve) => requestAnimationFrame(() => requestAnimationFrame(resolve)));
+  state.perf.openMs = performance.now() - started;
+  state.perf.openedAt = performance.now();
+  state.perf.take = id;
+  if (!current()) return;
   saving.openTake(id);
   loadFace();
   const clean = info.state === "clean";
@@ -532,7 +544,7 @@ async function start() {
   // The take the link names is opened while the take list loads.
   const wanted = new URL(window.location.href).searchParams.get("take");
   const early = wanted ? chooseTake(wanted) : null;
-  const takes = (await getJson("/api/takes")).filter((t) => t.state === "clean");
+  const takes = (await getJsonEarly("/api/takes")).filter((t) => t.state === "clean");
   const select = $("take");
   for (const t of takes) {
     const o = document.createElement("option");
