@@ -30,10 +30,6 @@ struct Editor {
   AudioViewCache views{8, size_t{96} << 20};
 };
 
-std::string TakeRoute(const char* rest) {
-  return std::string("/api/takes/") + kTakeIdPattern + rest;
-}
-
 std::string Quoted(const std::string& id) { return "take \"" + id + "\""; }
 
 // The revision number of a route's second group; -1 when it has too many digits to be one.

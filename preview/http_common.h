@@ -76,6 +76,11 @@ httplib::Server::Handler Wrap(Handler handler) {
 // The take-id pattern of every /api/takes/ID route, a regex group.
 inline constexpr const char* kTakeIdPattern = "([A-Za-z0-9._~-]+)";
 
+// The route /api/takes/ID followed by `rest` (a regex), the take id its first group.
+inline std::string TakeRoute(const char* rest) {
+  return std::string("/api/takes/") + kTakeIdPattern + rest;
+}
+
 // The take id of a route matched with kTakeIdPattern as its first group.
 std::string TakeId(const httplib::Request& req);
 

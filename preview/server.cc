@@ -256,8 +256,7 @@ void Server::State::Routes() {
              auto store = OpenStore();
              SendJson(res, OrHttp(database::TakesJson(*store), 500));
            }));
-  http.Get(R"(/api/takes/([A-Za-z0-9._~-]+))",
-           Wrap([this](const httplib::Request& req, httplib::Response& res) {
+  http.Get(TakeRoute(""), Wrap([this](const httplib::Request& req, httplib::Response& res) {
              auto store = OpenStore();
              const std::string id = TakeId(req);
              RequireTake(*store, id);
@@ -277,8 +276,7 @@ void Server::State::Routes() {
              out["log"] = log;
              SendJson(res, out);
            }));
-  http.Get(R"(/api/takes/([A-Za-z0-9._~-]+)/frames)",
-           Wrap([this](const httplib::Request& req, httplib::Response& res) {
+  http.Get(TakeRoute("/frames"), Wrap([this](const httplib::Request& req, httplib::Response& res) {
              auto store = OpenStore();
              const std::string id = TakeId(req);
              RequireTake(*store, id);
@@ -291,8 +289,7 @@ void Server::State::Routes() {
                  OrHttp(database::ExportTake(*store, id, stage_name == "clean"), 409);
              SendFrames(res, take.xyz.data(), take.xyz.size(), take.markers(), take.meta.rate_hz);
            }));
-  http.Get(R"(/api/takes/([A-Za-z0-9._~-]+)/audio)",
-           Wrap([this](const httplib::Request& req, httplib::Response& res) {
+  http.Get(TakeRoute("/audio"), Wrap([this](const httplib::Request& req, httplib::Response& res) {
              auto store = OpenStore();
              const std::string id = TakeId(req);
              RequireTake(*store, id);

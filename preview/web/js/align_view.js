@@ -356,7 +356,6 @@ export class AlignView {
       g.fillText("0 Hz", w - 4, r.top + r.height - 4);
       g.textAlign = "left";
     }
-    this.drawSignalsDone = performance.now();
   }
 
   drawWave(g, w) {

@@ -538,7 +538,7 @@ async function chooseTake(id) {
   }
 }
 
-const saving = new Saving({ state, view, message, startDoc, edit, showDoc, reopen: (id) => chooseTake(id) });
+const saving = new Saving({ state, view, message, startDoc, edit, showDoc });
 
 async function start() {
   // The take the link names is opened while the take list loads.
@@ -578,10 +578,9 @@ async function start() {
 }
 
 subscribe(
-  ["job", "model", "alignment"],
+  ["job", "alignment"],
   {
     job: (j) => saving.onJob(j),
-    model: (m) => saving.onModel(m),
     alignment: (a) => saving.onAlignment(a),
   },
   (open) => {

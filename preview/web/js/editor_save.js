@@ -295,8 +295,6 @@ export class Saving {
     }
   }
 
-  onModel() {}
-
   // Someone saved this take meanwhile: a save now would meet a conflict.
   onAlignment(a) {
     const { state, message } = this.e;
