@@ -14,6 +14,10 @@ namespace {
 // round times (Festival to 0.1 ms, HTK to 100 ns) and TextGrids store decimal text.
 constexpr double kContiguityEps = 1e-6;
 
+// The latest time an alignment may name: about 11.6 days, far beyond any take, and well inside
+// what every format writes exactly (HTK counts 100 ns in 64-bit integers).
+constexpr double kMaxTimeSeconds = 1e6;
+
 std::string Seconds(double t) {
   char buffer[32];
   std::snprintf(buffer, sizeof(buffer), "%.6g s", t);
@@ -44,6 +48,13 @@ void CheckTier(const char* kind,
     }
     if (!std::isfinite(it.start) || !std::isfinite(it.end)) {
       Add(problems, it, name + ": times must be finite numbers");
+      continue;
+    }
+    if (std::fabs(it.start) > kMaxTimeSeconds || std::fabs(it.end) > kMaxTimeSeconds) {
+      Add(problems,
+          it,
+          name + ": times must lie within " + Seconds(kMaxTimeSeconds) + ", found start " +
+              Seconds(it.start) + ", end " + Seconds(it.end));
       continue;
     }
     if (it.end <= it.start) {

@@ -121,6 +121,15 @@ TEST(Validate, ReportsEndBeyondDuration) {
   EXPECT_TRUE(AnyMentions(problems, "after the take's end"));
 }
 
+TEST(Validate, ReportsTimesBeyondAnyTake) {
+  // 1.2e119 s cannot be written as HTK's 64-bit count of 100 ns: refused, not wrapped around.
+  const std::vector<Problem> problems = Validate(Phones({{"ae", 0, 1.2e119, 2}}));
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_EQ(problems[0].line, 2);
+  EXPECT_TRUE(AnyMentions(problems, "times must lie within 1e+06 s")) << problems[0].message;
+  EXPECT_TRUE(Validate(Phones({{"ae", 0, 9.9e5, 1}})).empty());
+}
+
 TEST(Validate, ReportsUnknownPhone) {
   const std::vector<Problem> problems = Validate(Phones({{"ay", 0, 0.2, 1}, {"AY1", 0.2, 0.4, 2}}));
   ASSERT_EQ(problems.size(), 1u);
