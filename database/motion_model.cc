@@ -1,5 +1,6 @@
 #include "database/motion_model.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace efase::database {
@@ -51,55 +52,81 @@ Result<std::unique_ptr<MapPicker>> MapPicker::Load(Store& store, const std::stri
   if (!state.ok()) return state.status();
   if (!layout->has_value() || !state->pca || !state->pca->basis) return NoMap(phone);
   std::unique_ptr<MapPicker> picker(new MapPicker(store, std::move(**map)));
-  picker->dims_ = state->pca->basis->dims();
-  picker->markers_ = (*layout)->size();
+  MapPicker& p = *picker;
+  p.dims_ = state->pca->basis->dims();
+  p.markers_ = (*layout)->size();
   Result<std::vector<MotionNode>> nodes = store.ListNodes(phone);
   if (!nodes.ok()) return nodes.status();
-  for (MotionNode& n : *nodes) picker->nodes_.emplace(n.id, std::move(n));
+  for (MotionNode& n : *nodes) p.nodes_.emplace(n.id, std::move(n));
+  const size_t points = static_cast<size_t>(p.map_.points());
+  std::unordered_map<std::string, int32_t> source_of;
+  p.point_source_.assign(points, -1);
+  for (size_t i = 0; i < points; ++i) {
+    auto n = p.nodes_.find(p.map_.nodes[i]);
+    if (n == p.nodes_.end()) continue;
+    const bool drawn = n->second.origin == NodeOrigin::kDrawn;
+    const std::string key = drawn ? "#" + std::to_string(n->first) : n->second.take;
+    auto [it, added] = source_of.emplace(key, static_cast<int32_t>(p.sources_.size()));
+    if (added) {
+      p.sources_.push_back(key);
+      p.source_points_.emplace_back();
+    }
+    p.point_source_[i] = it->second;
+    p.source_points_[it->second].push_back(static_cast<int32_t>(i));
+  }
+  p.source_loaded_.assign(p.sources_.size(), 0);
+  // Not initialized: pages are touched only as sources load.
+  p.coefficients_.reset(new float[points * p.dims_]);
+  p.markers_xyz_.reset(new float[points * p.markers_ * 3]);
   return picker;
 }
 
-Status MapPicker::Vertex(int64_t node,
-                         int32_t frame,
-                         const float*& coefficients,
-                         const float*& markers) {
-  auto n = nodes_.find(node);
-  if (n == nodes_.end()) {
-    return Status::Error("the map of /" + map_.phone + "/ names motion node " +
-                         std::to_string(node) + ", which is gone; rebuild (efase db rebuild)");
+Status MapPicker::LoadSource(int32_t source) {
+  const std::string& key = sources_[source];
+  std::vector<float> coefficients;
+  FloatBuffer markers;
+  if (key[0] == '#') {
+    Result<DrawnFrames> d = store_.LoadDrawnFrames(std::stoll(key.substr(1)));
+    if (!d.ok()) return d.status();
+    coefficients = std::move(d->coefficients);
+    markers = std::move(d->markers);
+  } else {
+    Result<std::vector<float>> c = store_.LoadCoefficients(key);
+    if (!c.ok()) return c.status();
+    coefficients = std::move(*c);
+    LoadParts parts;
+    parts.raw = parts.poses = parts.attachments = false;
+    Result<TakeRecord> take = store_.LoadTake(key, parts);
+    if (!take.ok()) return take.status();
+    markers = std::move(take->clean);
   }
-  const bool drawn = n->second.origin == NodeOrigin::kDrawn;
-  const std::string key = drawn ? "#" + std::to_string(node) : n->second.take;
-  auto it = frames_.find(key);
-  if (it == frames_.end()) {
-    Frames f;
-    if (drawn) {
-      Result<DrawnFrames> d = store_.LoadDrawnFrames(node);
-      if (!d.ok()) return d.status();
-      f.coefficients = std::move(d->coefficients);
-      f.markers = std::move(d->markers);
-    } else {
-      Result<std::vector<float>> c = store_.LoadCoefficients(key);
-      if (!c.ok()) return c.status();
-      f.coefficients = std::move(*c);
-      LoadParts parts;
-      parts.raw = parts.poses = parts.attachments = false;
-      Result<TakeRecord> take = store_.LoadTake(key, parts);
-      if (!take.ok()) return take.status();
-      f.markers = std::move(take->clean);
+  const size_t values = static_cast<size_t>(markers_) * 3;
+  for (int32_t point : source_points_[source]) {
+    const int32_t frame = map_.frames[point];
+    const size_t c_at = static_cast<size_t>(frame) * dims_;
+    const size_t m_at = static_cast<size_t>(frame) * values;
+    if (frame < 0 || c_at + dims_ > coefficients.size() || m_at + values > markers.size()) {
+      return Status::Error("the map of /" + map_.phone + "/ names frame " + std::to_string(frame) +
+                           " of node " + std::to_string(map_.nodes[point]) +
+                           ", which its take does not have; rebuild");
     }
-    it = frames_.emplace(key, std::move(f)).first;
+    std::copy_n(coefficients.data() + c_at, dims_, coefficients_.get() + point * dims_);
+    std::copy_n(markers.data() + m_at, values, markers_xyz_.get() + point * values);
   }
-  const size_t c_at = static_cast<size_t>(frame) * dims_;
-  const size_t m_at = static_cast<size_t>(frame) * markers_ * 3;
-  if (c_at + dims_ > it->second.coefficients.size() ||
-      m_at + 3 * markers_ > it->second.markers.size()) {
-    return Status::Error("the map of /" + map_.phone + "/ names frame " + std::to_string(frame) +
-                         " of node " + std::to_string(node) +
-                         ", which its take does not have; rebuild");
+  source_loaded_[source] = 1;
+  return Status::Ok();
+}
+
+Status MapPicker::Vertex(int32_t point, const float*& coefficients, const float*& markers) {
+  const int32_t source = point_source_[point];
+  if (source < 0) {
+    return Status::Error("the map of /" + map_.phone + "/ names motion node " +
+                         std::to_string(map_.nodes[point]) +
+                         ", which is gone; rebuild (efase db rebuild)");
   }
-  coefficients = it->second.coefficients.data() + c_at;
-  markers = it->second.markers.data() + m_at;
+  if (!source_loaded_[source]) EFASE_RETURN_IF_ERROR(LoadSource(source));
+  coefficients = coefficients_.get() + static_cast<size_t>(point) * dims_;
+  markers = markers_xyz_.get() + static_cast<size_t>(point) * markers_ * 3;
   return Status::Ok();
 }
 
@@ -120,7 +147,7 @@ Result<PickedFrame> MapPicker::Pick(double x, double y) {
     out.frames[k] = map_.frames[v];
     const float* c = nullptr;
     const float* m = nullptr;
-    EFASE_RETURN_IF_ERROR(Vertex(out.nodes[k], out.frames[k], c, m));
+    EFASE_RETURN_IF_ERROR(Vertex(v, c, m));
     for (int i = 0; i < dims_; ++i) out.coefficients[i] += static_cast<float>(w * c[i]);
     for (int i = 0; i < 3 * markers_; ++i) out.markers[i] += static_cast<float>(w * m[i]);
   }

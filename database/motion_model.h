@@ -29,7 +29,9 @@ struct PickedFrame {
 };
 
 // One phoneme-Isomap loaded for picking many points (a preview hovering over a map). Loads the
-// map, its triangulation and, as needed, the vertices' frames (cached per take).
+// map, its triangulation and, as needed, the vertices' frames: when a point of a take (or a drawn
+// node) is first needed, the frames of all the map's points from there are kept, and nothing
+// else of it, so a picker holds at most the map's own frames.
 class MapPicker {
  public:
   // Errors: no map for the phone (with a hint to rebuild), a store error.
@@ -38,10 +40,14 @@ class MapPicker {
   // The frame at map point (x, y) (map coordinates, PhonemeMap::view converts from pixels).
   Result<PickedFrame> Pick(double x, double y);
   const PhonemeMap& map() const { return map_; }
+  // The phone's nodes (deleted ones included), by id.
+  const std::unordered_map<int64_t, MotionNode>& nodes() const { return nodes_; }
 
  private:
   MapPicker(Store& store, PhonemeMap map);
-  Status Vertex(int64_t node, int32_t frame, const float*& coefficients, const float*& markers);
+  // Point `point`'s coefficients and markers, loading its source on first need.
+  Status Vertex(int32_t point, const float*& coefficients, const float*& markers);
+  Status LoadSource(int32_t source);
 
   Store& store_;
   PhonemeMap map_;
@@ -49,12 +55,15 @@ class MapPicker {
   int dims_ = 0;
   int markers_ = 0;
   std::unordered_map<int64_t, MotionNode> nodes_;
-  // Per take or drawn node: coefficients and clean frames.
-  struct Frames {
-    std::vector<float> coefficients;
-    FloatBuffer markers;
-  };
-  std::unordered_map<std::string, Frames> frames_;
+  // Where the points' frames come from: takes, and drawn nodes ("#id"). Per point its source
+  // (−1: its node is gone) and per source its points; a source is read once, on first need.
+  std::vector<std::string> sources_;
+  std::vector<int32_t> point_source_;
+  std::vector<std::vector<int32_t>> source_points_;
+  std::vector<char> source_loaded_;
+  // Per point: dims coefficients and markers × 3 values (filled as sources load).
+  std::unique_ptr<float[]> coefficients_;
+  std::unique_ptr<float[]> markers_xyz_;
 };
 
 // A node drawn on a map: the points of a free-form trajectory (map coordinates, in order),

@@ -176,6 +176,7 @@ Result<NodeEdit> SqliteStore::SetNodeDeleted(int64_t node,
   edit.author = author;
   edit.note = note;
   EFASE_RETURN_IF_ERROR(InsertNodeEditLocked(edit));
+  edit.id = db_->LastInsertRowId();
   EFASE_RETURN_IF_ERROR(BumpGenerationLocked());
   EFASE_RETURN_IF_ERROR(txn.Commit());
   return edit;

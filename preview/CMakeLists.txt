@@ -11,6 +11,9 @@ efase_add_library(preview
     audio_views.cc
     alignment_edit.cc
     editor_routes.cc
+    map_cache.cc
+    map_routes.cc
+    synth_routes.cc
     server.cc
   PUBLIC_DEPS efase::synth efase::database efase::ingest efase::devices nlohmann_json::nlohmann_json
   PRIVATE_DEPS efase::sim efase::align PkgConfig::HTTPLIB Threads::Threads

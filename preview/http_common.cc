@@ -2,10 +2,19 @@
 
 #include <algorithm>
 #include <cctype>
+#include <fstream>
+#include <sstream>
 
 namespace efase::preview {
 
 using nlohmann::json;
+
+std::string ReadFileBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
 
 void SendBody(httplib::Response& res, std::string body, const std::string& type) {
   if (res.status >= 400 || body.empty()) {

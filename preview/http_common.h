@@ -73,6 +73,17 @@ httplib::Server::Handler Wrap(Handler handler) {
   };
 }
 
+// `handler(context, req, res)` as a Wrap-ped httplib handler; `context` is copied into it.
+template <typename Context, typename Handler>
+httplib::Server::Handler Bound(const Context& context, Handler handler) {
+  return Wrap([context, handler](const httplib::Request& req, httplib::Response& res) {
+    handler(context, req, res);
+  });
+}
+
+// A whole file's bytes ("" when it cannot be read).
+std::string ReadFileBytes(const std::string& path);
+
 // The take-id pattern of every /api/takes/ID route, a regex group.
 inline constexpr const char* kTakeIdPattern = "([A-Za-z0-9._~-]+)";
 

@@ -17,10 +17,12 @@
 #include "database/importer.h"
 #include "database/reports.h"
 #include "database/store.h"
+#include "preview/animator_routes.h"
 #include "preview/editor_routes.h"
 #include "preview/events.h"
 #include "preview/http_common.h"
 #include "preview/jobs.h"
+#include "preview/map_cache.h"
 #include "preview/rebuild_job.h"
 #include "preview/stage.h"
 #include "preview/synth_session.h"
@@ -85,13 +87,6 @@ std::string ContentType(const fs::path& p) {
   return it == types.end() ? "application/octet-stream" : it->second;
 }
 
-std::string ReadFileBytes(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 }  // namespace
 
 std::string DefaultWebRoot() { return EFASE_WEB_ROOT; }
@@ -129,6 +124,7 @@ struct Server::State {
   std::atomic<bool> stopped{false};
 
   std::unique_ptr<SynthSession> synthesis;
+  std::unique_ptr<MapCache> maps;
 
   explicit State(const ServerOptions& o) : options(o), hub(o.event_queue_bytes) {}
 
@@ -207,7 +203,7 @@ void Server::State::ServeStatic(const httplib::Request& req, httplib::Response& 
     return;
   }
   res.set_header("Cache-Control", "no-cache");
-  SendBody(res, ReadFileBytes(file), ContentType(file));
+  SendBody(res, ReadFileBytes(file.string()), ContentType(file));
 }
 
 void Server::State::Events(const httplib::Request& req, httplib::Response& res) {
@@ -367,38 +363,10 @@ void Server::State::Routes() {
   http.Get("/api/jobs", Wrap([this](const httplib::Request&, httplib::Response& res) {
              SendJson(res, jobs->List());
            }));
-  http.Post("/api/synth", Wrap([this](const httplib::Request& req, httplib::Response& res) {
-              const json body = ParseBody(req);
-              SynthRequest r;
-              r.text = StringField(body, "text");
-              r.phonemes = StringField(body, "phonemes");
-              r.emotions = StringField(body, "emotions");
-              r.constraints = StringField(body, "constraints");
-              r.weights = StringField(body, "weights");
-              if (body.contains("emotion")) r.emotion = StringField(body, "emotion");
-              int status = 400;
-              Result<json> report = synthesis->Synthesize(r, status);
-              if (!report.ok()) throw HttpError{status, report.message()};
-              SendJson(res, report.value());
-            }));
-  http.Get(R"(/api/synth/(\d+)/(frames|audio))",
-           Wrap([this](const httplib::Request& req, httplib::Response& res) {
-             const std::string digits = req.matches[1];
-             const int64_t id = digits.size() <= 18 ? std::stoll(digits) : -1;
-             std::shared_ptr<const SynthFrames> r = synthesis->Find(id);
-             const std::string name = "synthesis " + std::to_string(id);
-             if (!r) throw HttpError{404, name + ": no such result (the latest 16 are kept)"};
-             if (req.matches[2] == "frames") {
-               SendFrames(res, r->xyz.data(), r->xyz.size(), r->markers, r->rate);
-             } else if (r->wav_path.empty()) {
-               throw HttpError{404, name + " has no audio"};
-             } else {
-               std::string wav = ReadFileBytes(r->wav_path);
-               if (wav.empty()) throw HttpError{404, name + ": its audio is no longer kept"};
-               res.set_content(std::move(wav), "audio/wav");
-             }
-           }));
   AddEditorRoutes(http, {options.db, &hub, jobs.get()});
+  const AnimatorContext animator{options.db, &hub, jobs.get(), maps.get(), synthesis.get()};
+  AddMapRoutes(http, animator);
+  AddSynthRoutes(http, animator);
   http.Get(R"(/api/.*)", [](const httplib::Request& req, httplib::Response& res) {
     SendError(res, 404, "no such endpoint: GET " + req.path);
   });
@@ -426,6 +394,7 @@ Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
     return Status::Error("the UI folder " + s.web_root.string() + " is missing");
   }
   s.synthesis = std::make_unique<SynthSession>(options.db, fs::temp_directory_path());
+  s.maps = std::make_unique<MapCache>(options.db);
   s.jobs = std::make_unique<Jobs>(s.hub);
   StageOptions so;
   so.db = options.db;

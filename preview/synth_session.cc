@@ -1,6 +1,8 @@
 #include "preview/synth_session.h"
 
 #include <cstdlib>
+#include <fstream>
+#include <sstream>
 
 #include <nlohmann/json.hpp>
 
@@ -12,19 +14,149 @@ namespace efase::preview {
 
 using nlohmann::json;
 
+SpeechFile::~SpeechFile() {
+  std::error_code ignored;
+  if (!path.empty()) std::filesystem::remove(path, ignored);
+}
+
 SynthSession::SynthSession(std::string db, std::filesystem::path temp, size_t keep)
     : db_(std::move(db)), temp_(std::move(temp)), keep_(keep) {}
 
 SynthSession::~SynthSession() {
+  results_.clear();
   std::error_code ignored;
   if (!scratch_.empty()) std::filesystem::remove_all(scratch_, ignored);
 }
 
+Result<std::filesystem::path> SynthSession::Scratch() {
+  if (scratch_.empty()) {
+    std::string dir = (temp_ / "efase_synth_XXXXXX").string();
+    if (mkdtemp(dir.data()) == nullptr) {
+      return Status::Error(temp_.string() + ": cannot make a folder for speech");
+    }
+    scratch_ = dir;
+  }
+  return scratch_;
+}
+
+Status SynthSession::Current(database::Store& store, int& http_status) {
+  http_status = 500;
+  Result<database::ModelState> model = store.LoadModel();
+  if (!model.ok()) return model.status();
+  if (!synthesizer_ || generation_ != model->generation) {
+    auto library = synth::NodeLibrary::Load(store);
+    if (!library.ok()) {
+      http_status = 409;
+      return library.status();
+    }
+    synthesizer_ = std::make_unique<synth::Synthesizer>(library.value());
+    generation_ = model->generation;
+  }
+  return Status::Ok();
+}
+
+Status SynthSession::Phrase(const SynthRequest& request,
+                            int64_t id,
+                            database::Store& store,
+                            SynthResult& out,
+                            int& http_status) {
+  http_status = 400;
+  const int given = !request.text.empty() + !request.phonemes.empty() + !request.take.empty() +
+                    (request.from != 0);
+  if (given != 1) {
+    return Status::Error(
+        "give one of text (Festival speaks it), phonemes (a label file's text), take (a captured "
+        "take's alignment and speech) or from (a result's phrase)");
+  }
+  std::string emotion = request.emotion;
+  if (request.from != 0) {
+    std::shared_ptr<const SynthResult> base;
+    for (const auto& r : results_) {
+      if (r->id == request.from) base = r;
+    }
+    if (!base) {
+      http_status = 404;
+      return Status::Error("from: synthesis " + std::to_string(request.from) +
+                           ": no such result (the latest " + std::to_string(keep_) + " are kept)");
+    }
+    out.input.phones = base->input.phones;
+    out.input.text = base->input.text;
+    out.input.audio_path = base->input.audio_path;
+    out.speech = base->speech;
+  } else if (!request.text.empty()) {
+    Result<std::filesystem::path> dir = Scratch();
+    if (!dir.ok()) {
+      http_status = 500;
+      return dir.status();
+    }
+    auto speech = std::make_shared<SpeechFile>();
+    speech->path = (*dir / ("synth_" + std::to_string(id) + ".wav")).string();
+    out.speech = speech;  // removed when anything after Festival fails
+    auto spoken = synth::InputFromText(request.text, emotion, speech->path);
+    if (!spoken.ok()) return spoken.status();
+    out.input = std::move(spoken).value();
+  } else if (!request.phonemes.empty()) {
+    auto phones = synth::ParsePhonemes(request.phonemes, "phonemes");
+    if (!phones.ok()) return phones.status();
+    out.input.phones = std::move(phones).value();
+  } else {
+    const std::string name = "take \"" + request.take + "\"";
+    Result<bool> has = store.HasTake(request.take);
+    if (!has.ok() || !*has) {
+      http_status = has.ok() ? 404 : 500;
+      return has.ok() ? Status::Error(name + ": no such take") : has.status();
+    }
+    Result<std::optional<database::AlignmentRevision>> revision = store.LoadAlignment(request.take);
+    if (!revision.ok() || !*revision) {
+      http_status = revision.ok() ? 409 : 500;
+      return revision.ok() ? Status::Error(name + " has no alignment") : revision.status();
+    }
+    auto phones = synth::ParsePhonemes((*revision)->alignment, name);
+    if (!phones.ok()) return phones.status();
+    out.input.phones = std::move(phones).value();
+    database::LoadParts parts;
+    parts.raw = parts.clean = parts.poses = false;
+    Result<database::TakeRecord> record = store.LoadTake(request.take, parts);
+    if (!record.ok()) {
+      http_status = 500;
+      return record.status();
+    }
+    out.input.text = record->meta.text;
+    if (emotion.empty() && record->meta.emotion) {
+      emotion = std::string(devices::EmotionName(*record->meta.emotion));
+    }
+    for (const database::Attachment& a : record->attachments) {
+      if (a.kind != "audio") continue;
+      Result<std::filesystem::path> dir = Scratch();
+      if (!dir.ok()) return dir.status();
+      auto speech = std::make_shared<SpeechFile>();
+      speech->path = (*dir / ("take_" + std::to_string(id) + ".wav")).string();
+      std::ofstream(speech->path, std::ios::binary)
+          .write(reinterpret_cast<const char*>(a.bytes.data()),
+                 static_cast<std::streamsize>(a.bytes.size()));
+      out.speech = speech;
+    }
+  }
+  if (out.speech) out.input.audio_path = out.speech->path;
+  out.input.emotions.clear();
+  if (!request.emotions.empty()) {
+    auto emotions = synth::ParseEmotions(request.emotions, "emotions");
+    if (!emotions.ok()) return emotions.status();
+    out.input.emotions = std::move(emotions).value();
+  } else if (!out.input.phones.empty()) {
+    out.input.emotions.push_back(
+        {emotion.empty() ? "neutral" : emotion, 0.0, out.input.phones.back().end});
+  }
+  if (!request.constraints.empty()) {
+    auto constraints = synth::ParseConstraints(request.constraints, "constraints");
+    if (!constraints.ok()) return constraints.status();
+    out.input.constraints = std::move(constraints).value();
+  }
+  return Status::Ok();
+}
+
 Result<json> SynthSession::Synthesize(const SynthRequest& request, int& http_status) {
   http_status = 400;
-  if (request.text.empty() == request.phonemes.empty()) {
-    return Status::Error("give either text (Festival speaks it) or phonemes (a label file's text)");
-  }
   synth::SynthesisOptions options;
   if (!request.weights.empty()) {
     if (Status s = synth::ParseCostWeights(request.weights, options.costs); !s.ok()) {
@@ -37,92 +169,97 @@ Result<json> SynthSession::Synthesize(const SynthRequest& request, int& http_sta
     http_status = 500;
     return store.status();
   }
-  auto model = store.value()->LoadModel();
-  if (!model.ok()) {
-    http_status = 500;
-    return model.status();
-  }
-  if (!synthesizer_ || generation_ != model->generation) {
-    auto library = synth::NodeLibrary::Load(*store.value());
-    if (!library.ok()) {
-      http_status = 409;
-      return library.status();
-    }
-    synthesizer_ = std::make_unique<synth::Synthesizer>(library.value());
-    generation_ = model->generation;
-  }
-  const int64_t id = next_id_++;
-  synth::SynthesisInput input;
-  // The speech file of a typed line goes when anything after Festival fails.
-  struct Speech {
-    std::string path;
-    bool keep = false;
-    ~Speech() {
-      std::error_code ignored;
-      if (!keep && !path.empty()) std::filesystem::remove(path, ignored);
-    }
-  } speech;
-  if (!request.text.empty()) {
-    if (scratch_.empty()) {
-      std::string dir = (temp_ / "efase_synth_XXXXXX").string();
-      if (mkdtemp(dir.data()) == nullptr) {
-        http_status = 500;
-        return Status::Error(temp_.string() + ": cannot make a folder for speech");
-      }
-      scratch_ = dir;
-    }
-    speech.path = (scratch_ / ("synth_" + std::to_string(id) + ".wav")).string();
-    auto spoken = synth::InputFromText(request.text, request.emotion, speech.path);
-    if (!spoken.ok()) return spoken.status();
-    input = std::move(spoken).value();
-  } else {
-    auto phones = synth::ParsePhonemes(request.phonemes, "phonemes");
-    if (!phones.ok()) return phones.status();
-    input.phones = std::move(phones).value();
-  }
-  if (!request.emotions.empty()) {
-    auto emotions = synth::ParseEmotions(request.emotions, "emotions");
-    if (!emotions.ok()) return emotions.status();
-    input.emotions = std::move(emotions).value();
-  }
-  if (!request.constraints.empty()) {
-    auto constraints = synth::ParseConstraints(request.constraints, "constraints");
-    if (!constraints.ok()) return constraints.status();
-    input.constraints = std::move(constraints).value();
-  }
+  EFASE_RETURN_IF_ERROR(Current(*store.value(), http_status));
+  auto result = std::make_shared<SynthResult>();
+  result->id = next_id_++;
+  EFASE_RETURN_IF_ERROR(Phrase(request, result->id, *store.value(), *result, http_status));
+  http_status = 400;
   synthesizer_->SetOptions(options);
-  Result<synth::Synthesis> s = synthesizer_->Synthesize(input);
+  Result<synth::Synthesis> s = synthesizer_->Synthesize(result->input);
   if (!s.ok()) return s.status();
-  auto frames = std::make_shared<SynthFrames>();
-  frames->id = id;
-  frames->markers = s->take.markers();
-  frames->rate = s->rate_hz;
-  frames->xyz.assign(s->take.xyz.begin(), s->take.xyz.end());
-  frames->wav_path = input.audio_path;
-  speech.keep = true;
-  results_.push_back(std::move(frames));
-  while (results_.size() > keep_) {
-    std::error_code ignored;
-    if (!results_.front()->wav_path.empty())
-      std::filesystem::remove(results_.front()->wav_path, ignored);
-    results_.pop_front();
-  }
-  json report = json::parse(synth::SynthesisJson(s.value(), ""));
+  result->synthesis = std::move(s).value();
+  json report = json::parse(synth::SynthesisJson(result->synthesis, ""));
   report.erase("out");
-  const std::string url = "/api/synth/" + std::to_string(id);
-  report["id"] = id;
-  report["markers"] = s->take.layout.names;
+  const std::string url = "/api/synth/" + std::to_string(result->id);
+  report["id"] = result->id;
+  report["from"] = request.from ? json(request.from) : json(nullptr);
+  report["text"] = result->input.text;
+  report["markers"] = result->synthesis.take.layout.names;
   report["frames_url"] = url + "/frames";
-  report["audio_url"] = input.audio_path.empty() ? json(nullptr) : json(url + "/audio");
+  report["audio_url"] = result->speech ? json(url + "/audio") : json(nullptr);
+  results_.push_back(std::move(result));
+  while (results_.size() > keep_) results_.pop_front();
   return report;
 }
 
-std::shared_ptr<const SynthFrames> SynthSession::Find(int64_t id) const {
+std::shared_ptr<const SynthResult> SynthSession::Find(int64_t id) const {
   std::lock_guard lock(mu_);
   for (const auto& r : results_) {
     if (r->id == id) return r;
   }
   return nullptr;
+}
+
+Result<synth::Recommendations> SynthSession::Recommend(int64_t id,
+                                                       int index,
+                                                       double relative_time,
+                                                       int& http_status) {
+  std::shared_ptr<const SynthResult> result = Find(id);
+  if (!result) {
+    http_status = 404;
+    return Status::Error("synthesis " + std::to_string(id) + ": no such result");
+  }
+  std::lock_guard lock(mu_);
+  auto store = database::Store::Open(db_);
+  if (!store.ok()) {
+    http_status = 500;
+    return store.status();
+  }
+  EFASE_RETURN_IF_ERROR(Current(*store.value(), http_status));
+  http_status = 400;
+  return synthesizer_->Recommend(result->input, index, relative_time);
+}
+
+Result<std::string> SynthSession::Export(int64_t id, const std::string& format, int& http_status) {
+  std::shared_ptr<const SynthResult> result = Find(id);
+  http_status = 404;
+  if (!result) return Status::Error("synthesis " + std::to_string(id) + ": no such result");
+  http_status = 400;
+  if (format != "c3d" && format != "trc" && format != "csv") {
+    return Status::Error("format " + format + ": expected c3d, trc or csv");
+  }
+  // A folder per export, so the file has a plain name (a TRC writes it into its header).
+  std::filesystem::path folder;
+  {
+    std::lock_guard lock(mu_);
+    Result<std::filesystem::path> dir = Scratch();
+    http_status = 500;
+    if (!dir.ok()) return dir.status();
+    folder = *dir / ("export_" + std::to_string(next_export_++));
+  }
+  std::error_code ec;
+  std::filesystem::create_directory(folder, ec);
+  if (ec) return Status::Error(folder.string() + ": " + ec.message());
+  struct Folder {
+    std::filesystem::path path;
+    ~Folder() {
+      std::error_code ignored;
+      std::filesystem::remove_all(path, ignored);
+    }
+  } written{folder};
+  const std::filesystem::path path = folder / ("synthesis_" + std::to_string(id) + "." + format);
+  EFASE_RETURN_IF_ERROR(synth::WriteSynthesis(path.string(), result->synthesis));
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream bytes;
+  bytes << in.rdbuf();
+  return bytes.str();
+}
+
+std::string SynthSession::NodePhone(int64_t id) const {
+  std::lock_guard lock(mu_);
+  if (!synthesizer_) return "";
+  const int slot = synthesizer_->library().SlotOf(id);
+  return slot < 0 ? "" : synthesizer_->library().node(slot).node.phone;
 }
 
 }  // namespace efase::preview

@@ -2,8 +2,9 @@
 
 // Synthesis for the stage server's requests: one synthesizer per model generation, so its
 // transition matrices are kept between requests (another emotion or constraint only searches
-// again) and dropped when a rebuild changes the model; the latest results are kept for the page
-// to fetch their frames and speech.
+// again) and dropped when a rebuild changes the model; the latest results are kept, with their
+// input, for the pages to fetch their frames and speech, ask for recommendations, synthesize
+// again from them with other emotions or constraints, and export them.
 
 #include <cstdint>
 #include <deque>
@@ -18,22 +19,36 @@
 #include "base/status.h"
 #include "synth/synthesizer.h"
 
+namespace efase::database {
+class Store;
+}
+
 namespace efase::preview {
 
-// What a request asks for: `text` (Festival speaks it) or `phonemes` (an alignment file's
-// text), emotion modifiers and constraints as their files' text, cost weights as
-// `efase synth --weights` takes them.
+// What a request asks for. The phrase is one of: `text` (Festival speaks it, `emotion` over the
+// whole of it), `phonemes` (an alignment file's text), `take` (a captured take's latest
+// alignment and its speech) or `from` (the phrase and speech of a kept result). `emotions` and
+// `constraints` are their files' text, `weights` as `efase synth --weights` takes them. Without
+// `emotions`, `emotion` holds over the whole phrase (for a take, its own emotion when `emotion`
+// is empty).
 struct SynthRequest {
   std::string text, emotion = "neutral", phonemes, emotions, constraints, weights;
+  std::string take;
+  int64_t from = 0;
 };
 
-// One result's frames (frames × markers × 3, mm, head frame) and speech.
-struct SynthFrames {
+// A speech file the session wrote; removed with the last result that plays it.
+struct SpeechFile {
+  std::string path;
+  ~SpeechFile();
+};
+
+// A kept result: its input and what came of it.
+struct SynthResult {
   int64_t id = 0;
-  std::vector<float> xyz;
-  int markers = 0;
-  double rate = 0;
-  std::string wav_path;  // empty without speech
+  synth::SynthesisInput input;  // audio_path as speech->path
+  std::shared_ptr<const SpeechFile> speech;
+  synth::Synthesis synthesis;  // take: the markers (frames × markers × 3, mm, head frame)
 };
 
 class SynthSession {
@@ -45,23 +60,45 @@ class SynthSession {
   SynthSession(const SynthSession&) = delete;
   SynthSession& operator=(const SynthSession&) = delete;
 
-  // The `efase synth --json` report with `id`, `markers`, `frames_url` and `audio_url`. On an
-  // error `http_status` says whose it is: 400 the request's, 409 a database without a model,
-  // 500 the store's.
+  // The `efase synth --json` report with `id`, `markers`, `frames_url`, `audio_url`, `text`
+  // and `from`. On an error `http_status` says whose it is: 400 the request's, 404 an unknown
+  // result or take, 409 a database without a model, 500 the store's.
   Result<nlohmann::json> Synthesize(const SynthRequest& request, int& http_status);
   // A kept result, or null.
-  std::shared_ptr<const SynthFrames> Find(int64_t id) const;
+  std::shared_ptr<const SynthResult> Find(int64_t id) const;
+  // The recommendations (synth::Synthesizer::Recommend) for input phone `index` of result `id`
+  // at `relative_time`, by the model of now. Errors as Synthesize's.
+  Result<synth::Recommendations> Recommend(int64_t id,
+                                           int index,
+                                           double relative_time,
+                                           int& http_status);
+  // The result's markers as a motion file of `format` ("c3d", "trc", "csv"): its bytes.
+  Result<std::string> Export(int64_t id, const std::string& format, int& http_status);
+  // The phone of node `id` in the synthesizer's library ("" when it has none such).
+  std::string NodePhone(int64_t id) const;
 
  private:
+  // The synthesizer of the model's generation now (made again after a rebuild). Holds mu_.
+  Status Current(database::Store& store, int& http_status);
+  // The folder for speech and exports, made on first need. Holds mu_.
+  Result<std::filesystem::path> Scratch();
+  // The phrase of `request` (phones, text, speech). Holds mu_.
+  Status Phrase(const SynthRequest& request,
+                int64_t id,
+                database::Store& store,
+                SynthResult& out,
+                int& http_status);
+
   std::string db_;
   std::filesystem::path temp_;
-  std::filesystem::path scratch_;  // made on first need
+  std::filesystem::path scratch_;
   size_t keep_;
   mutable std::mutex mu_;
   int64_t generation_ = -1;
   std::unique_ptr<synth::Synthesizer> synthesizer_;
-  std::deque<std::shared_ptr<const SynthFrames>> results_;
+  std::deque<std::shared_ptr<const SynthResult>> results_;
   int64_t next_id_ = 1;
+  int64_t next_export_ = 1;
 };
 
 }  // namespace efase::preview

@@ -50,62 +50,6 @@ void ExpectSamePhones(const align::Alignment& a, const align::Alignment& b, doub
   }
 }
 
-// Reads the event stream on a thread of its own until an event named `name` arrives.
-class EventReader {
- public:
-  EventReader(int port, const std::string& name) : name_(name) {
-    thread_ = std::thread([this, port] {
-      httplib::Client c("127.0.0.1", port);
-      const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-      c.Get("/api/events?names=" + name_, [&](const char* data, size_t n) {
-        std::lock_guard lock(mu_);
-        received_.append(data, n);
-        opened_ = true;
-        const size_t at = received_.find("event: " + name_ + "\n");
-        if (at != std::string::npos && received_.find("\n\n", at) != std::string::npos) {
-          event_ = received_.substr(at, received_.find("\n\n", at) - at);
-          return false;
-        }
-        return std::chrono::steady_clock::now() < end;
-      });
-    });
-    EXPECT_TRUE(WaitFor(
-        [this] {
-          std::lock_guard lock(mu_);
-          return opened_;
-        },
-        10));
-  }
-  ~EventReader() {
-    if (thread_.joinable()) thread_.join();
-  }
-  // The event's data, once it came (waits for the stream to end).
-  json Data() {
-    if (thread_.joinable()) thread_.join();
-    const size_t d = event_.find("data: ");
-    return d == std::string::npos ? json() : json::parse(event_.substr(d + 6), nullptr, false);
-  }
-
- private:
-  std::string name_;
-  std::mutex mu_;
-  std::string received_, event_;
-  bool opened_ = false;
-  std::thread thread_;
-};
-
-// Waits until every job is done or failed; false after `timeout_s`.
-bool JobsFinish(httplib::Client& c, double timeout_s) {
-  return WaitFor(
-      [&] {
-        for (const json& j : Json(c.Get("/api/jobs"))) {
-          if (j["state"] == "queued" || j["state"] == "running") return false;
-        }
-        return true;
-      },
-      timeout_s);
-}
-
 // `alignment` with the boundary between phones `k` and k + 1 moved 10 ms later.
 json MoveBoundary(json alignment, size_t k) {
   json& phones = alignment["phones"];

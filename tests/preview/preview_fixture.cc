@@ -85,4 +85,49 @@ void ExpectError(const httplib::Result& r, int status, const std::string& what) 
   EXPECT_NE(body["error"].get<std::string>().find(what), std::string::npos) << r->body;
 }
 
+EventReader::EventReader(int port, const std::string& name) : name_(name) {
+  thread_ = std::thread([this, port] {
+    httplib::Client c("127.0.0.1", port);
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    c.Get("/api/events?names=" + name_, [&](const char* data, size_t n) {
+      std::lock_guard lock(mu_);
+      received_.append(data, n);
+      opened_ = true;
+      const size_t at = received_.find("event: " + name_ + "\n");
+      if (at != std::string::npos && received_.find("\n\n", at) != std::string::npos) {
+        event_ = received_.substr(at, received_.find("\n\n", at) - at);
+        return false;
+      }
+      return std::chrono::steady_clock::now() < end;
+    });
+  });
+  EXPECT_TRUE(WaitFor(
+      [this] {
+        std::lock_guard lock(mu_);
+        return opened_;
+      },
+      10));
+}
+
+EventReader::~EventReader() {
+  if (thread_.joinable()) thread_.join();
+}
+
+json EventReader::Data() {
+  if (thread_.joinable()) thread_.join();
+  const size_t d = event_.find("data: ");
+  return d == std::string::npos ? json() : json::parse(event_.substr(d + 6), nullptr, false);
+}
+
+bool JobsFinish(httplib::Client& c, double timeout_s) {
+  return WaitFor(
+      [&] {
+        for (const json& j : Json(c.Get("/api/jobs"))) {
+          if (j["state"] == "queued" || j["state"] == "running") return false;
+        }
+        return true;
+      },
+      timeout_s);
+}
+
 }  // namespace efase::preview

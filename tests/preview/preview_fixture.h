@@ -6,6 +6,7 @@
 #include <chrono>
 #include <filesystem>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -58,5 +59,25 @@ bool WaitFor(F done, double timeout_s) {
   }
   return done();
 }
+
+// Reads the event stream on a thread of its own until an event named `name` arrives (for up
+// to 60 s).
+class EventReader {
+ public:
+  EventReader(int port, const std::string& name);
+  ~EventReader();
+  // The event's data, once it came (waits for the stream to end); discarded JSON when none.
+  nlohmann::json Data();
+
+ private:
+  std::string name_;
+  std::mutex mu_;
+  std::string received_, event_;
+  bool opened_ = false;
+  std::thread thread_;
+};
+
+// Waits until every job of the server is done or failed; false after `timeout_s`.
+bool JobsFinish(httplib::Client& c, double timeout_s);
 
 }  // namespace efase::preview

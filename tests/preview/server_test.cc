@@ -270,7 +270,7 @@ TEST(ServerTest, SynthesisAndRebuildJobs) {
   // Bad input: 400 with the reason.
   ExpectError(
       c.Post("/api/synth", R"({"phonemes":"#\n0.5 100 qq\n"})", "application/json"), 400, "qq");
-  ExpectError(c.Post("/api/synth", R"({})", "application/json"), 400, "either text");
+  ExpectError(c.Post("/api/synth", R"({})", "application/json"), 400, "give one of text");
   ExpectError(c.Post("/api/synth", R"({"phonemes":1})", "application/json"), 400, "phonemes");
   request["constraints"] = "999 1\n";
   ExpectError(c.Post("/api/synth", request.dump(), "application/json"), 400, "999");

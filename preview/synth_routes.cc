@@ -1,0 +1,157 @@
+// The synthesis routes of animator_routes.h.
+
+#include <cmath>
+#include <memory>
+#include <string>
+
+#include "preview/animator_routes.h"
+#include "preview/http_common.h"
+#include "preview/map_cache.h"
+#include "preview/synth_session.h"
+
+namespace efase::preview {
+namespace {
+
+using nlohmann::json;
+
+int64_t ResultIdOf(const httplib::Request& req) {
+  const std::string digits = req.matches[1];
+  return digits.size() <= 18 ? std::stoll(digits) : -1;
+}
+
+void Synthesize(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+  const json body = ParseBody(req);
+  SynthRequest r;
+  r.text = StringField(body, "text");
+  r.phonemes = StringField(body, "phonemes");
+  r.take = StringField(body, "take");
+  r.emotions = StringField(body, "emotions");
+  r.constraints = StringField(body, "constraints");
+  r.weights = StringField(body, "weights");
+  if (body.contains("emotion")) {
+    r.emotion = StringField(body, "emotion");
+  } else if (!r.take.empty()) {
+    r.emotion = "";  // the take's own
+  }
+  if (body.contains("from")) {
+    if (!body["from"].is_number_integer() || body["from"].get<int64_t>() < 1) {
+      throw HttpError{400, "from: expected the id of a result"};
+    }
+    r.from = body["from"].get<int64_t>();
+  }
+  int status = 400;
+  Result<json> report = c.synthesis->Synthesize(r, status);
+  if (!report.ok()) throw HttpError{status, report.message()};
+  SendJson(res, report.value());
+}
+
+std::shared_ptr<const SynthResult> RequireResult(const AnimatorContext& c, int64_t id) {
+  std::shared_ptr<const SynthResult> r = c.synthesis->Find(id);
+  if (!r) {
+    throw HttpError{
+        404, "synthesis " + std::to_string(id) + ": no such result (the latest 16 are kept)"};
+  }
+  return r;
+}
+
+void Frames(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+  std::shared_ptr<const SynthResult> r = RequireResult(c, ResultIdOf(req));
+  const devices::Take& take = r->synthesis.take;
+  SendFrames(res, take.xyz.data(), take.xyz.size(), take.markers(), r->synthesis.rate_hz);
+}
+
+void Audio(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+  std::shared_ptr<const SynthResult> r = RequireResult(c, ResultIdOf(req));
+  const std::string name = "synthesis " + std::to_string(r->id);
+  if (!r->speech) throw HttpError{404, name + " has no audio"};
+  std::string wav = ReadFileBytes(r->speech->path);
+  if (wav.empty()) throw HttpError{404, name + ": its audio is no longer kept"};
+  SendBody(res, std::move(wav), "audio/wav");
+}
+
+void Export(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+  const int64_t id = ResultIdOf(req);
+  const std::string format = req.has_param("format") ? req.get_param_value("format") : "c3d";
+  int status = 400;
+  Result<std::string> bytes = c.synthesis->Export(id, format, status);
+  if (!bytes.ok()) throw HttpError{status, bytes.message()};
+  res.set_header("Content-Disposition",
+                 "attachment; filename=\"synthesis_" + std::to_string(id) + "." + format + "\"");
+  SendBody(res,
+           std::move(bytes).value(),
+           format == "c3d" ? "application/octet-stream" : "text/plain; charset=utf-8");
+}
+
+void Recommend(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+  const int64_t id = ResultIdOf(req);
+  const json body = ParseBody(req);
+  if (!body.contains("index") || !body["index"].is_number_integer()) {
+    throw HttpError{400, "index: expected the input phone's index (from 0, pauses counted)"};
+  }
+  const int64_t index = body["index"].get<int64_t>();
+  double relative_time = 0.5;
+  if (body.contains("relative_time")) {
+    if (!body["relative_time"].is_number() || !(body["relative_time"].get<double>() >= 0) ||
+        body["relative_time"].get<double>() > 1) {
+      throw HttpError{400, "relative_time: expected a number from 0 to 1"};
+    }
+    relative_time = body["relative_time"].get<double>();
+  }
+  if (index < 0 || index > 1000000) throw HttpError{400, "index: out of range"};
+  int status = 400;
+  Result<synth::Recommendations> r =
+      c.synthesis->Recommend(id, static_cast<int>(index), relative_time, status);
+  if (!r.ok()) throw HttpError{status, r.message()};
+  // Where each candidate's time-correct frame lies on its phone's map (a substitute of another
+  // phone lies on that phone's map).
+  std::map<std::string, std::shared_ptr<MapEntry>> maps;
+  auto map_of = [&](const std::string& phone) -> MapEntry* {
+    auto it = maps.find(phone);
+    if (it == maps.end()) {
+      Result<std::shared_ptr<MapEntry>> m = c.maps->Get(phone);
+      it = maps.emplace(phone, m.ok() ? m.value() : nullptr).first;
+    }
+    return it->second.get();
+  };
+  json nodes = json::array();
+  for (const synth::Recommendation& n : r->nodes) {
+    const std::string phone = c.synthesis->NodePhone(n.node);
+    json j = {{"node", n.node},
+              {"phone", phone},
+              {"cost", n.cost},
+              {"context_correct", n.context_correct},
+              {"time_correct_frame", n.time_correct_frame},
+              {"emotion", n.emotion},
+              {"chosen", n.chosen},
+              {"x", nullptr},
+              {"y", nullptr}};
+    if (MapEntry* m = map_of(phone)) {
+      if (auto at = m->Where(n.node, n.time_correct_frame)) {
+        j["x"] = (*at)[0];
+        j["y"] = (*at)[1];
+      }
+    }
+    nodes.push_back(std::move(j));
+  }
+  MapEntry* own = map_of(r->phone);
+  SendJson(res,
+           {{"index", r->index},
+            {"phone", r->phone},
+            {"relative_time", r->relative_time},
+            {"best_cost", r->best_cost},
+            {"map_version", own ? json(own->version()) : json(nullptr)},
+            {"nodes", std::move(nodes)}});
+}
+
+}  // namespace
+
+void AddSynthRoutes(httplib::Server& http, const AnimatorContext& context) {
+  auto on = [&context](auto handler) { return Bound(context, handler); };
+  http.Post("/api/synth", on(Synthesize));
+  http.Get(R"(/api/synth/(\d+)/frames)", on(Frames));
+  http.Get(R"(/api/synth/(\d+)/audio)", on(Audio));
+  http.Get(R"(/api/synth/(\d+)/export)", on(Export));
+  http.Post(R"(/api/synth/(\d+)/recommend)", on(Recommend));
+}
+
+}  // namespace efase::preview
