@@ -31,11 +31,13 @@ Result<std::shared_ptr<MapEntry>> MapEntry::Load(const std::string& db, const st
   entry->picker_ = std::move(picker).value();
   entry->phone_ = phone;
   entry->version_ = entry->picker_->map().version;
-  entry->MakeJson();
+  Result<std::optional<devices::MarkerLayout>> layout = entry->store_->Layout();
+  if (!layout.ok()) return layout.status();
+  entry->MakeJson(*layout ? (*layout)->names : std::vector<std::string>());
   return entry;
 }
 
-void MapEntry::MakeJson() {
+void MapEntry::MakeJson(const std::vector<std::string>& markers) {
   const database::PhonemeMap& map = picker_->map();
   const database::MapView& v = map.view;
   // A ten-thousandth of the view's extent, or finer: enough for any picture.
@@ -86,6 +88,7 @@ void MapEntry::MakeJson() {
         {"y1", v.y1},
         {"width", v.width},
         {"height", v.height}}},
+      {"markers", markers},
       {"x", std::move(x)},
       {"y", std::move(y)},
       {"node", std::move(node)},

@@ -13,6 +13,7 @@
 #include <optional>
 #include <string>
 #include <unordered_map>
+#include <vector>
 
 #include "base/status.h"
 #include "database/motion_model.h"
@@ -29,7 +30,7 @@ class MapEntry {
   const std::string& phone() const { return phone_; }
   int64_t version() const { return version_; }
   // The map as the pages draw it: {phone, version, built, method, points, accuracies, view,
-  // x, y (map coordinates per point), node (index into nodes per point), frame (the point's
+  // markers (the database layout's names, as a picked frame has them), x, y (map coordinates per point), node (index into nodes per point), frame (the point's
   // frame in its node, 0-based), nodes [node JSON with "first_point" and "point_count"]}.
   const std::string& json_text() const { return json_; }
   // The density picture `width` pixels wide (the height as the view's aspect), emotion colours,
@@ -43,7 +44,7 @@ class MapEntry {
 
  private:
   MapEntry() = default;
-  void MakeJson();
+  void MakeJson(const std::vector<std::string>& markers);
 
   std::string phone_;
   int64_t version_ = 0;

@@ -217,7 +217,10 @@ Result<synth::Recommendations> SynthSession::Recommend(int64_t id,
   }
   EFASE_RETURN_IF_ERROR(Current(*store.value(), http_status));
   http_status = 400;
-  return synthesizer_->Recommend(result->input, index, relative_time);
+  // Every candidate of the utterance, also when it is constrained now.
+  synth::SynthesisInput input = result->input;
+  input.constraints.erase(index);
+  return synthesizer_->Recommend(input, index, relative_time);
 }
 
 Result<std::string> SynthSession::Export(int64_t id, const std::string& format, int& http_status) {

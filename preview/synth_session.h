@@ -67,7 +67,8 @@ class SynthSession {
   // A kept result, or null.
   std::shared_ptr<const SynthResult> Find(int64_t id) const;
   // The recommendations (synth::Synthesizer::Recommend) for input phone `index` of result `id`
-  // at `relative_time`, by the model of now. Errors as Synthesize's.
+  // at `relative_time`, by the model of now, with the result's other constraints (not one on
+  // the utterance itself, so that all its candidates are there). Errors as Synthesize's.
   Result<synth::Recommendations> Recommend(int64_t id,
                                            int index,
                                            double relative_time,

@@ -56,6 +56,7 @@ export class Player {
     if (audioUrl) this.audio.src = audioUrl;
     else this.audio.removeAttribute("src");
     this.button.disabled = frames === 0;
+    this.lastFrame = -1; // the new clip's first frame is shown even at the same index
     this.seek(0);
   }
 

@@ -1,0 +1,323 @@
+// The phoneme-Isomap browser (animator, paper sections 4–5): a phone's map with its nodes'
+// trajectories; hovering or clicking a point shows its interpolated face; clicking a node selects
+// it to play its clip or delete it (with undo); draw mode turns a dragged trajectory into a new
+// node. The map is loaded again when a rebuild rewrites it (its orientation is kept by the
+// rebuild). `window.efase` exposes the page's state for tests and benchmarks.
+
+import { getJson, getBinary, getFrames, postJson, subscribe } from "./api.js";
+import { MapView } from "./map_view.js";
+import { Player } from "./timeline.js";
+
+const $ = (id) => document.getElementById(id);
+const early = window.efaseEarly || {};
+const state = {
+  phone: null,
+  map: null, // the map JSON
+  picks: 0, // frames picked and shown
+  lastPick: null, // {x, y, nodes, weights, xyz}
+  selected: null, // the selected node's JSON
+  clip: null, // {node, frames, rate, xyz}
+  undo: [], // [{node, phone}] deleted here, the last first to restore
+  ready: false,
+  mapsLoaded: 0,
+};
+let face = null;
+let faceReady = null;
+window.efase = { state };
+
+function message(text, kind = "bad") {
+  const m = $("message");
+  m.textContent = text || "";
+  m.className = `message ${kind}`;
+}
+
+function dbState(text, kind = "") {
+  const p = $("db-state");
+  p.textContent = text;
+  p.className = `db-state ${kind}`;
+}
+
+// The face (three.js) loads after the first map is drawn.
+function loadFace() {
+  faceReady ??= import("./face_view.js").then(({ FaceView }) => {
+    face = new FaceView($("face"));
+    window.efase.face = face;
+  });
+  faceReady.catch((e) => message(`the face view: ${e.message}`));
+  return faceReady;
+}
+
+function showFace(xyz, tag) {
+  if (!face) return;
+  if (!face.points) face.setLayout(state.map.markers, xyz);
+  face.setFrame(xyz, tag);
+}
+
+const player = new Player($("player"), {
+  onFrame: (i) => {
+    const c = state.clip;
+    if (!c) return;
+    const n = c.markers * 3;
+    showFace(c.xyz.subarray(i * n, (i + 1) * n), { clip: c.node, frame: i });
+    $("face-what").textContent = `node ${c.node}, frame ${i + 1} of ${c.frames}`;
+  },
+});
+
+// --- picking ----------------------------------------------------------------------------------
+// One pick request at a time; a move while one is on its way asks again for the latest point.
+let picking = false;
+let wanted = null;
+async function pick(x, y) {
+  if (picking) {
+    wanted = [x, y];
+    return;
+  }
+  picking = true;
+  try {
+    const phone = state.phone;
+    const r = await getBinary(`/api/db/maps/${phone}/pick?x=${x}&y=${y}`);
+    if (phone !== state.phone) return;
+    const xyz = new Float32Array(r.bytes);
+    const nodes = r.headers.nodes.split(",").map(Number);
+    const weights = r.headers.weights.split(",").map(Number);
+    state.lastPick = { x, y, nodes, weights, xyz, snapped: r.headers.snapped === "1" };
+    state.picks += 1;
+    await loadFace();
+    showFace(xyz, { pick: state.picks });
+    const mix = nodes.map((n, k) => `${Math.round(weights[k] * 100)}% node ${n}`).join(", ");
+    $("face-what").textContent = `(${x.toFixed(2)}, ${y.toFixed(2)}): ${mix}${state.lastPick.snapped ? " (nearest point of the map)" : ""}`;
+  } catch (e) {
+    message(`pick: ${e.message}`);
+  } finally {
+    picking = false;
+    if (wanted) {
+      const [wx, wy] = wanted;
+      wanted = null;
+      pick(wx, wy);
+    }
+  }
+}
+
+const mapView = new MapView($("map"), {
+  onHover: (x, y) => {
+    $("where").textContent = `(${x.toFixed(2)}, ${y.toFixed(2)})`;
+    pick(x, y);
+  },
+  onClick: ({ x, y, node }) => {
+    pick(x, y);
+    select(node);
+  },
+  onDrawn: (line) => drawNode(line),
+});
+window.efase.mapView = mapView;
+
+// --- the selected node ------------------------------------------------------------------------
+function select(n) {
+  mapView.selected = n;
+  mapView.draw();
+  const node = n >= 0 ? state.map.nodes[n] : null;
+  state.selected = node;
+  $("node-panel").hidden = !node;
+  if (!node) return;
+  $("node-id").textContent = node.id;
+  const rows = [
+    ["take", node.take ?? "drawn"],
+    ["sentence", node.sentence || "–"],
+    ["emotion", node.emotion],
+    ["context", `/${node.prev_phoneme}/ ${state.phone} /${node.next_phoneme}/`],
+    ["frames", `${node.frames}${node.take ? ` from ${node.first_frame}` : ""}`],
+    ["time", node.take ? `${node.start.toFixed(3)}–${node.end.toFixed(3)} s` : `${node.end.toFixed(3)} s`],
+  ];
+  $("node-info").innerHTML = rows.map(([k, v]) => `<dt>${k}</dt><dd></dd>`).join("");
+  $("node-info").querySelectorAll("dd").forEach((dd, k) => (dd.textContent = rows[k][1]));
+}
+
+async function playNode() {
+  const node = state.selected;
+  if (!node) return;
+  try {
+    const f = await getFrames(`/api/db/nodes/${node.id}/frames`);
+    await loadFace();
+    state.clip = { node: node.id, ...f };
+    player.load({ frames: f.frames, rate: f.rate, audioUrl: node.take ? `/api/db/nodes/${node.id}/audio` : null });
+    player.play();
+  } catch (e) {
+    message(`play: ${e.message}`);
+  }
+}
+
+function author() {
+  const a = $("author").value.trim();
+  if (!a) {
+    $("author").focus();
+    throw new Error("give your name as the author first");
+  }
+  localStorage.setItem("efase.author", a);
+  return a;
+}
+
+async function setDeleted(node, deleted, note = "") {
+  const verb = deleted ? "delete" : "restore";
+  const r = await postJson(`/api/db/nodes/${node}/${verb}`, { author: author(), note });
+  state.job = r.job;
+  dbState(`${deleted ? "deleted" : "restored"} node ${node}; rebuilding the map…`, "busy");
+  return r;
+}
+
+async function deleteSelected() {
+  const node = state.selected;
+  if (!node) return;
+  try {
+    await setDeleted(node.id, true, "contaminated");
+    state.undo.push({ node: node.id, phone: state.phone });
+    mapView.hide([...mapView.hidden, node.id]);
+    select(-1);
+    $("undo").disabled = false;
+    message(`deleted node ${node.id}: out of synthesis; Undo brings it back`, "ok");
+    showEdits();
+  } catch (e) {
+    message(`not deleted: ${e.message}`);
+  }
+}
+
+async function undo() {
+  const last = state.undo[state.undo.length - 1];
+  if (!last) return;
+  try {
+    await setDeleted(last.node, false);
+    state.undo.pop();
+    $("undo").disabled = state.undo.length === 0;
+    message(`restored node ${last.node}`, "ok");
+    showEdits();
+  } catch (e) {
+    message(`not restored: ${e.message}`);
+  }
+}
+
+async function drawNode(line) {
+  try {
+    const r = await postJson(`/api/db/maps/${state.phone}/draw`, {
+      trajectory: line,
+      duration_s: Number($("draw-duration").value),
+      emotion: $("draw-emotion").value,
+      prev_phone: $("draw-prev").value.trim(),
+      next_phone: $("draw-next").value.trim(),
+      author: author(),
+      note: `drawn on the /${state.phone}/ map`,
+    });
+    state.drawn = r.node;
+    state.job = r.job;
+    message(`drew node ${r.node.id} (${r.node.frames} frames); it joins the map after the rebuild`, "ok");
+    dbState("rebuilding the map with the new node…", "busy");
+    showEdits();
+  } catch (e) {
+    message(`not drawn: ${e.message}`);
+  }
+}
+
+async function showEdits() {
+  const edits = await getJson("/api/db/edits");
+  const last = new Map();
+  for (const e of edits) last.set(e.node, e.kind);
+  const body = $("edits").querySelector("tbody");
+  body.innerHTML = "";
+  for (const e of edits.slice(-12).reverse()) {
+    const tr = document.createElement("tr");
+    tr.innerHTML = "<td></td><td></td><td></td><td></td>";
+    const [kind, node, who, act] = tr.children;
+    kind.textContent = e.kind;
+    node.textContent = `${e.node} /${e.phone}/`;
+    who.textContent = e.author;
+    if (e.kind === "delete" && last.get(e.node) === "delete") {
+      const b = document.createElement("button");
+      b.textContent = "Restore";
+      b.onclick = () => setDeleted(e.node, false).then(showEdits).catch((err) => message(err.message));
+      act.appendChild(b);
+    }
+    body.appendChild(tr);
+  }
+}
+
+// --- maps -------------------------------------------------------------------------------------
+async function loadMap(phone, keepSelection = false) {
+  const url = `/api/db/maps/${phone}`;
+  const pending = early[url];
+  delete early[url];
+  const map = await getJson(url, pending);
+  const width = Math.min(2048, Math.max(256, Math.round(($("map").clientWidth || 512) * (window.devicePixelRatio || 1))));
+  const keep = keepSelection && state.selected ? state.selected.id : null;
+  state.phone = phone;
+  state.map = map;
+  await mapView.setMap(map, `${url}/image.png?width=${width}&v=${map.version}.${state.mapsLoaded}`);
+  mapView.hide(map.nodes.filter((n) => n.deleted).map((n) => n.id));
+  const deleted = map.nodes.filter((n) => n.deleted).length;
+  $("map-info").textContent = `${map.points} frames of ${map.nodes.length - deleted} nodes · version ${map.version} · ${map.method}` +
+    (map.isomap_emotion_accuracy !== null ? ` · emotion separation ${(map.isomap_emotion_accuracy * 100).toFixed(0)} % (PCA ${(map.pca_emotion_accuracy * 100).toFixed(0)} %)` : "");
+  select(keep === null ? -1 : map.nodes.findIndex((n) => n.id === keep));
+  state.mapsLoaded += 1;
+  history.replaceState(null, "", `?phone=${phone}`);
+}
+
+async function start() {
+  $("author").value = localStorage.getItem("efase.author") || "";
+  const pending = early["/api/db/maps"];
+  const maps = await getJson("/api/db/maps", pending);
+  const select = $("phone");
+  for (const m of maps) {
+    const o = document.createElement("option");
+    o.value = m.phone;
+    o.textContent = `/${m.phone}/ · ${m.points} frames`;
+    select.appendChild(o);
+  }
+  $("phones").innerHTML = maps.map((m) => `<option value="${m.phone}">`).join("") + '<option value="pau">';
+  if (maps.length === 0) {
+    message("the database has no phoneme-Isomaps yet: rebuild it (efase db rebuild)");
+    return;
+  }
+  const asked = new URL(location.href).searchParams.get("phone");
+  const phone = maps.some((m) => m.phone === asked) ? asked : maps.reduce((a, b) => (b.points > a.points ? b : a)).phone;
+  select.value = phone;
+  await loadMap(phone);
+  state.ready = true;
+  loadFace();
+  showEdits().catch(() => {});
+}
+
+$("phone").addEventListener("change", (e) => loadMap(e.target.value).catch((err) => message(err.message)));
+$("node-play").addEventListener("click", playNode);
+$("node-delete").addEventListener("click", deleteSelected);
+$("undo").addEventListener("click", undo);
+const mode = (draw) => {
+  mapView.drawMode = draw;
+  $("mode-draw").classList.toggle("on", draw);
+  $("mode-browse").classList.toggle("on", !draw);
+  $("draw-panel").hidden = !draw;
+  $("map").classList.toggle("drawing", draw);
+};
+$("mode-browse").addEventListener("click", () => mode(false));
+$("mode-draw").addEventListener("click", () => mode(true));
+
+subscribe(
+  ["job", "model", "nodes"],
+  {
+    job: (j) => {
+      if (j.id !== state.job) return;
+      if (j.state === "failed") dbState(`the rebuild failed: ${j.message}`, "bad");
+      else if (j.state !== "done") dbState(`rebuilding${j.progress && j.progress.total ? ` (${j.progress.stage} ${j.progress.done}/${j.progress.total})` : ""}…`, "busy");
+    },
+    model: () => {
+      if (!state.phone) return;
+      loadMap(state.phone, true)
+        .then(() => dbState(`the map is up to date (version ${state.map.version})`, "good"))
+        .catch((e) => message(e.message));
+    },
+    nodes: (e) => {
+      if (e.phone === state.phone && e.kind !== "draw") loadMap(state.phone, true).catch(() => {});
+    },
+  },
+  (open) => {
+    $("connection").textContent = open ? "connected" : "reconnecting";
+    $("connection").className = `pill ${open ? "on" : "off"}`;
+  },
+);
+start().catch((e) => message(e.message));

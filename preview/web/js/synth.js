@@ -1,0 +1,389 @@
+// The synthesis page (animator, paper section 6 and Figs. 8–11): a phrase typed (Festival speaks
+// it), a captured take's sentence, or a phoneme file with audio; an emotion timeline whose
+// intervals are dragged and labelled; per phone utterance the recommendations on its
+// phoneme-Isomap (time-correct frames coloured by the cost of the best path through them,
+// context-correct nodes drawn), a click on one constrains the utterance and the animation
+// updates at once; the face plays with the sound; one marker's trajectory is plotted against a
+// captured take; export as C3D, TRC or CSV. `window.efase` exposes the state for tests and
+// benchmarks.
+
+import { getJson, getFrames, postJson, subscribe } from "./api.js";
+import { EmotionTrack } from "./emotion_track.js";
+import { MapView, costColour } from "./map_view.js";
+import { SynthTimeline } from "./synth_timeline.js";
+import { TrajectoryPlot } from "./trajectory_plot.js";
+import { Player } from "./timeline.js";
+
+const $ = (id) => document.getElementById(id);
+const early = window.efaseEarly || {};
+const state = {
+  result: null, // the last synthesis report
+  frames: null, // its frames {frames, markers, rate, xyz}
+  track: null, // EmotionTrack
+  constraints: new Map(), // input phone index → node id
+  chosen: null, // {index, relative_time}: the utterance whose recommendations are shown
+  recs: null,
+  map: null,
+  audioUrl: null, // the audio file loaded here, for a phoneme file's phrase
+  takes: [],
+  captured: new Map(), // take id → its clean frames
+  synths: 0,
+  perf: { constrain: [] }, // per constraint click: ms to the updated face on screen
+  pendingPerf: null,
+  plotted: null, // {series: [{label, frames}]}
+  ready: false,
+};
+window.efase = { state };
+let face = null;
+let faceReady = null;
+
+function message(text, kind = "bad") {
+  const m = $("message");
+  m.textContent = text || "";
+  m.className = `message ${kind}`;
+}
+
+function loadFace() {
+  faceReady ??= import("./face_view.js").then(({ FaceView }) => {
+    face = new FaceView($("face"));
+    face.onDraw = (tag) => faceDrawn(tag);
+    window.efase.face = face;
+    if (state.frames) showFrame(player.lastFrame >= 0 ? player.lastFrame : 0);
+  });
+  faceReady.catch((e) => message(`the face view: ${e.message}`));
+  return faceReady;
+}
+
+// A constraint click is done when the face shows a frame of its result.
+function faceDrawn(tag) {
+  const p = state.pendingPerf;
+  if (!p || !tag || tag.result !== p.result) return;
+  state.pendingPerf = null;
+  const ms = performance.now() - p.t0;
+  state.perf.constrain.push({ ms, post_ms: p.post_ms, frames_ms: p.frames_ms, server_ms: p.server_ms });
+  $("summary").textContent += ` · updated on screen in ${ms.toFixed(0)} ms`;
+}
+
+function showFrame(i) {
+  const f = state.frames;
+  if (!f || !face) return;
+  const n = f.markers * 3;
+  const xyz = f.xyz.subarray(i * n, (i + 1) * n);
+  if (!face.points) face.setLayout(state.result.markers, xyz);
+  face.setFrame(xyz, { result: state.result.id, frame: i });
+}
+
+const player = new Player($("player"), {
+  onFrame: (i) => {
+    showFrame(i);
+    timeline.time = i / (state.frames ? state.frames.rate : 120);
+    timeline.draw();
+    const p = state.result && state.result.path.find((q) => timeline.time >= q.start && timeline.time < q.end);
+    $("face-what").textContent = p ? `${timeline.time.toFixed(2)} s · /${p.phone}/${p.node !== null ? ` node ${p.node} (${p.emotion})` : ""}` : "–";
+  },
+});
+
+const timeline = new SynthTimeline($("timeline"), {
+  onSeek: (t) => player.seek(t),
+  onChoosePhone: (index, rel) => choose(index, rel),
+  onMoveBoundary: (k, t, done) => {
+    try {
+      state.track = state.track.moveBoundary(k, t);
+      timeline.set({ track: state.track });
+      if (done) resynthesize("moved an emotion boundary");
+    } catch (e) {
+      if (done) message(`refused: ${e.message}`);
+    }
+  },
+  onSelectEmotion: (k) => {
+    $("emotion-label").disabled = k < 0;
+    if (k >= 0) $("emotion-label").value = state.track.intervals[k].label;
+  },
+});
+window.efase.timeline = timeline;
+
+const mapView = new MapView($("map"), {
+  onClick: ({ px, py }) => {
+    const r = nearestRecommendation(px, py);
+    if (r) constrain(state.chosen.index, r.node);
+  },
+});
+window.efase.mapView = mapView;
+const plot = new TrajectoryPlot($("plot"));
+
+// --- synthesis --------------------------------------------------------------------------------
+function constraintsText() {
+  return [...state.constraints].map(([i, n]) => `${i} ${n}`).join("\n");
+}
+
+// A new phrase: `input` is {text, emotion} | {take} | {phonemes}.
+async function synthesizePhrase(input, what) {
+  message(`${what}…`, "warn");
+  state.constraints = new Map();
+  state.chosen = null;
+  const r = await postJson("/api/synth", input);
+  const end = r.path.length ? r.path[r.path.length - 1].end : 0;
+  const first = r.path.find((p) => p.node !== null);
+  state.track = EmotionTrack.whole(end, first ? first.target_emotion : "neutral");
+  await show(r, true);
+  message(`${what}: done`, "ok");
+}
+
+// The same phrase again with the emotions and constraints of now.
+async function resynthesize(what, perf = null) {
+  if (!state.result) return;
+  try {
+    const t1 = performance.now();
+    const r = await postJson("/api/synth", { from: state.result.id, emotions: state.track.text(), constraints: constraintsText() });
+    if (perf) {
+      perf.post_ms = performance.now() - t1;
+      perf.server_ms = r.timings.total_ms;
+      perf.result = r.id;
+    }
+    await show(r, false, perf);
+    message(what, "ok");
+  } catch (e) {
+    if (perf) state.pendingPerf = null;
+    message(`refused: ${e.message}`);
+  }
+}
+
+async function show(r, fresh, perf = null) {
+  const t2 = performance.now();
+  const frames = await getFrames(r.frames_url);
+  if (perf) {
+    perf.frames_ms = performance.now() - t2;
+    state.pendingPerf = perf;
+  }
+  const time = fresh ? 0 : player.time;
+  const playing = player.playing;
+  state.result = r;
+  state.frames = frames;
+  state.synths += 1;
+  const audioUrl = r.audio_url || state.audioUrl;
+  player.load({ frames: frames.frames, rate: frames.rate, audioUrl, intervals: [] });
+  if (time > 0) player.seek(time);
+  if (playing) player.play();
+  timeline.chosen = state.chosen ? state.chosen.index : -1;
+  timeline.set({ path: r.path, track: state.track, duration: frames.frames / frames.rate });
+  const spoken = r.path.filter((p) => p.node !== null).length;
+  $("summary").textContent = `${r.path.length} phones, ${spoken} with nodes, ${state.constraints.size} constrained · cost ${r.cost.total.toFixed(3)} · search ${r.timings.search_ms.toFixed(1)} ms, synthesis ${r.timings.total_ms.toFixed(1)} ms`;
+  for (const f of ["c3d", "trc", "csv"]) $(`export-${f}`).href = `/api/synth/${r.id}/export?format=${f}`;
+  showConstraints();
+  if (fresh) fillPlotChoices(r);
+  drawPlot().catch((e) => message(`plot: ${e.message}`));
+  loadFace();
+  if (state.chosen) recommend().catch((e) => message(e.message));
+}
+
+function showConstraints() {
+  const box = $("constraints");
+  box.innerHTML = "";
+  for (const [index, node] of state.constraints) {
+    const p = state.result.path[index];
+    const chip = document.createElement("span");
+    chip.className = "chip";
+    chip.textContent = `#${index} /${p ? p.phone : "?"}/ → node ${node} `;
+    const x = document.createElement("button");
+    x.textContent = "✕";
+    x.title = "remove the constraint";
+    x.onclick = () => {
+      state.constraints.delete(index);
+      resynthesize(`removed the constraint on phone ${index}`);
+    };
+    chip.appendChild(x);
+    box.appendChild(chip);
+  }
+}
+
+// --- recommendations --------------------------------------------------------------------------
+async function choose(index, rel) {
+  state.chosen = { index, relative_time: Math.max(0, Math.min(1, rel)) };
+  timeline.chosen = index;
+  timeline.draw();
+  await recommend();
+}
+
+async function recommend() {
+  const { index, relative_time } = state.chosen;
+  const recs = await postJson(`/api/synth/${state.result.id}/recommend`, { index, relative_time });
+  if (!state.map || state.map.phone !== recs.phone || state.map.version !== recs.map_version) {
+    const map = await getJson(`/api/db/maps/${recs.phone}`);
+    const width = Math.round(($("map").clientWidth || 480) * (window.devicePixelRatio || 1));
+    await mapView.setMap(map, `/api/db/maps/${recs.phone}/image.png?width=${Math.min(2048, Math.max(256, width))}&v=${map.version}`);
+    state.map = map;
+  }
+  state.recs = recs;
+  const costs = recs.nodes.map((n) => n.cost).sort((a, b) => a - b);
+  const span = Math.max(1e-9, costs[Math.floor(0.9 * (costs.length - 1))] - recs.best_cost);
+  const constrained = state.constraints.get(index);
+  const own = recs.nodes.filter((n) => n.phone === recs.phone);
+  mapView.recommendations = own.map((n) => ({
+    ...n,
+    colour: costColour((n.cost - recs.best_cost) / span),
+    ring: n.context_correct,
+    chosen: constrained !== undefined ? n.node === constrained : n.chosen,
+  }));
+  const indexOf = new Map(state.map.nodes.map((n, k) => [n.id, k]));
+  mapView.highlight = new Set(own.filter((n) => n.context_correct && indexOf.has(n.node)).map((n) => indexOf.get(n.node)));
+  mapView.selected = constrained !== undefined && indexOf.has(constrained) ? indexOf.get(constrained) : -1;
+  mapView.draw();
+  const p = state.result.path[index];
+  $("map-title").textContent = `Recommendations for #${index} /${p.phone}/ at ${(relative_time * 100).toFixed(0)} % of it (${recs.nodes.length} candidates)`;
+  showRecommendations(recs, span, constrained);
+}
+
+function showRecommendations(recs, span, constrained) {
+  const body = $("recommendations").querySelector("tbody");
+  body.innerHTML = "";
+  const byId = new Map(state.map.nodes.map((n) => [n.id, n]));
+  for (const n of recs.nodes.slice(0, 14)) {
+    const node = byId.get(n.node);
+    const tr = document.createElement("tr");
+    tr.innerHTML = "<td></td><td></td><td></td><td></td><td></td>";
+    const [id, cost, emotion, context, act] = tr.children;
+    id.textContent = n.node;
+    cost.textContent = n.cost.toFixed(3);
+    cost.style.color = costColour((n.cost - recs.best_cost) / span);
+    emotion.textContent = n.emotion;
+    context.textContent = node ? `${node.prev_phoneme}–${node.next_phoneme}${n.context_correct ? " ✓" : ""}` : n.phone;
+    const use = document.createElement("button");
+    const on = constrained === n.node;
+    use.textContent = on ? "constrained" : n.chosen && constrained === undefined ? "chosen" : "Use";
+    use.disabled = on;
+    use.onclick = () => constrain(recs.index, n.node);
+    act.appendChild(use);
+    body.appendChild(tr);
+  }
+}
+
+function nearestRecommendation(px, py) {
+  let best = null;
+  let bestD = 12 * 12;
+  for (const r of mapView.recommendations) {
+    if (r.x === null) continue;
+    const [qx, qy] = mapView.toPixel(r.x, r.y);
+    const d = (qx - px) ** 2 + (qy - py) ** 2;
+    if (d < bestD) {
+      bestD = d;
+      best = r;
+    }
+  }
+  return best;
+}
+
+function constrain(index, node) {
+  const perf = { t0: performance.now() };
+  state.constraints.set(index, node);
+  return resynthesize(`phone ${index} constrained to node ${node}`, perf);
+}
+
+// --- the trajectory plot ----------------------------------------------------------------------
+function fillPlotChoices(r) {
+  const marker = $("plot-marker");
+  const keep = marker.value;
+  marker.innerHTML = r.markers.map((m) => `<option>${m}</option>`).join("");
+  marker.value = r.markers.includes(keep) ? keep : r.markers.includes("LLO_C") ? "LLO_C" : r.markers[0];
+  const text = (t) => (t || "").toLowerCase().replace(/[^a-z0-9 ]/g, "").trim();
+  const same = state.takes.filter((t) => text(t.text) && text(t.text) === text(r.text));
+  const select = $("plot-take");
+  select.innerHTML = '<option value="">none</option>' + state.takes.map((t) => `<option value="${t.id}">${t.id}${same.includes(t) ? " (same sentence)" : ""}</option>`).join("");
+  const used = state.usedTake && state.takes.some((t) => t.id === state.usedTake) ? state.usedTake : null;
+  select.value = used || (same[0] ? same[0].id : "");
+}
+
+async function drawPlot() {
+  const f = state.frames;
+  if (!f) return;
+  const k = state.result.markers.indexOf($("plot-marker").value);
+  const axis = Number($("plot-axis").value);
+  if (k < 0) return;
+  const series = [];
+  const take = $("plot-take").value;
+  if (take) {
+    if (!state.captured.has(take)) state.captured.set(take, await getFrames(`/api/takes/${encodeURIComponent(take)}/frames`));
+    const c = state.captured.get(take);
+    series.push({ label: `captured ${take}`, colour: "#9aa3ab", rate: c.rate, values: TrajectoryPlot.values(c.xyz, c.markers, k, axis) });
+  }
+  series.push({ label: "synthesized", colour: "#ff6b57", width: 2, rate: f.rate, values: TrajectoryPlot.values(f.xyz, f.markers, k, axis) });
+  const boundaries = state.result.path.slice(1).map((p) => p.start);
+  plot.set({ series, boundaries, title: `${$("plot-marker").value} ${"xyz"[axis]} (mm)` });
+  state.plotted = { marker: $("plot-marker").value, axis, series: series.map((s) => ({ label: s.label, frames: s.values.length })) };
+  $("plot-info").textContent = take ? "" : "choose a captured take to compare";
+}
+
+// --- inputs -----------------------------------------------------------------------------------
+async function start() {
+  state.takes = await getJson("/api/takes", early["/api/takes"]);
+  $("take").innerHTML = state.takes.map((t) => `<option value="${t.id}">${t.id} — ${t.text || t.sentence || ""}</option>`).join("");
+  state.ready = true;
+}
+
+const guard = (f) => (...a) => f(...a).catch((e) => message(e.message));
+$("text-form").addEventListener("submit", guard(async (e) => {
+  e.preventDefault();
+  const text = $("text").value.trim();
+  if (!text) throw new Error("type a sentence first");
+  state.usedTake = null;
+  state.audioUrl = null;
+  await synthesizePhrase({ text, emotion: $("text-emotion").value }, `speaking and synthesizing "${text}"`);
+}));
+$("use-take").addEventListener("click", guard(async () => {
+  const take = $("take").value;
+  state.usedTake = take;
+  state.audioUrl = null;
+  await synthesizePhrase({ take }, `synthesizing the sentence of ${take}`);
+}));
+$("phonemes-file").addEventListener("change", guard(async (e) => {
+  const file = e.target.files[0];
+  if (!file) return;
+  state.usedTake = null;
+  $("files").textContent = file.name + (state.audioUrl ? " with audio" : "");
+  await synthesizePhrase({ phonemes: await file.text() }, `synthesizing ${file.name}`);
+}));
+$("audio-file").addEventListener("change", (e) => {
+  const file = e.target.files[0];
+  if (!file) return;
+  if (state.audioUrl) URL.revokeObjectURL(state.audioUrl);
+  state.audioUrl = URL.createObjectURL(file);
+  $("files").textContent = `${$("files").textContent} audio ${file.name}`.trim();
+  if (state.result && !state.result.audio_url) player.load({ frames: state.frames.frames, rate: state.frames.rate, audioUrl: state.audioUrl });
+});
+$("emotion-label").addEventListener("change", (e) => {
+  const k = timeline.selectedEmotion;
+  if (k < 0 || !state.track) return;
+  state.track = state.track.label(k, e.target.value);
+  timeline.set({ track: state.track });
+  resynthesize(`emotion interval ${k + 1} is ${e.target.value}`);
+});
+$("emotion-split").addEventListener("click", () => {
+  if (!state.track) return;
+  try {
+    state.track = state.track.split(player.time);
+    timeline.selectedEmotion = state.track.indexAt(player.time);
+    timeline.set({ track: state.track });
+    $("emotion-label").disabled = false;
+    $("emotion-label").value = state.track.intervals[timeline.selectedEmotion].label;
+    message(`split the emotion track at ${player.time.toFixed(2)} s: choose the second interval's emotion`, "ok");
+  } catch (e) {
+    message(`refused: ${e.message}`);
+  }
+});
+$("emotion-merge").addEventListener("click", () => {
+  const k = timeline.selectedEmotion;
+  if (!state.track || k < 0) return;
+  try {
+    state.track = state.track.mergeNext(k);
+    timeline.set({ track: state.track });
+    resynthesize("merged two emotion intervals");
+  } catch (e) {
+    message(`refused: ${e.message}`);
+  }
+});
+for (const id of ["plot-marker", "plot-axis", "plot-take"]) $(id).addEventListener("change", () => drawPlot().catch((e) => message(e.message)));
+
+subscribe(["model"], { model: () => state.result && resynthesize("the database was rebuilt: synthesized again") }, (open) => {
+  $("connection").textContent = open ? "connected" : "reconnecting";
+  $("connection").className = `pill ${open ? "on" : "off"}`;
+});
+start().catch((e) => message(e.message));
