@@ -204,6 +204,9 @@ class Store {
   // The motion model (database/model_types.h): the rebuild (database/rebuild.h) computes it,
   // the store keeps it. LoadModel reads its small parts; the large ones have calls of their own.
   virtual Result<ModelState> LoadModel() = 0;
+  // ModelState::generation alone (one small read), for callers that keep what they built from
+  // the model until it changes.
+  virtual Result<int64_t> ModelGeneration() = 0;
   // The retired clean frames of a take (deleted or cleaned again since the model summed them),
   // in frame order as one block; empty when there are none.
   virtual Result<RetiredFrames> LoadRetired(const std::string& take) = 0;

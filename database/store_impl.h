@@ -61,6 +61,7 @@ class SqliteStore final : public Store {
   Status SetNodesStale(const std::string& take, bool stale) override;
 
   Result<ModelState> LoadModel() override;
+  Result<int64_t> ModelGeneration() override;
   Result<RetiredFrames> LoadRetired(const std::string& take) override;
   Result<std::vector<float>> LoadCoefficients(const std::string& take) override;
   Status CommitModel(const ModelCommit& commit) override;

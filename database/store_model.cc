@@ -110,6 +110,16 @@ Result<ModelState> SqliteStore::LoadModel() {
   return state;
 }
 
+Result<int64_t> SqliteStore::ModelGeneration() {
+  std::lock_guard lock(mutex_);
+  Query q = db_->Prepare("SELECT generation FROM model_state WHERE id = 1");
+  if (!q.Next()) {
+    return q.status().ok() ? Status::Error(db_->path() + ": the model_state row is missing")
+                           : q.status();
+  }
+  return q.Int(0);
+}
+
 Result<RetiredFrames> SqliteStore::LoadRetired(const std::string& take) {
   std::lock_guard lock(mutex_);
   const Result<std::optional<devices::MarkerLayout>> layout = LayoutLocked();

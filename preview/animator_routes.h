@@ -20,7 +20,9 @@
 //   GET  /api/db/edits                       every node edit, oldest first
 //
 //   POST /api/synth                          {text, emotion | phonemes | take | from, emotions,
-//                                            constraints, weights}: the report, with id, URLs
+//                                            constraints, weights}: the report, with id, URLs;
+//                                            with ?frames=1 the report and the frames in one
+//                                            binary answer (u32 length, JSON, float32 frames)
 //   GET  /api/synth/N/frames, /audio         a kept result's markers and speech
 //   GET  /api/synth/N/export?format=c3d|trc|csv   the markers as a motion file
 //   POST /api/synth/N/recommend              {index, relative_time}: the utterance's candidates

@@ -11,6 +11,8 @@
 #include <thread>
 
 #include <arpa/inet.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <sys/socket.h>
 
 #include "align/phone_set.h"
@@ -413,10 +415,14 @@ Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   s.http.set_write_timeout(10, 0);
   s.http.set_keep_alive_max_count(1000);
   // SO_REUSEADDR only (httplib's default adds SO_REUSEPORT, which would let a second server
-  // bind a port that is in use).
+  // bind a port that is in use). TCP_NODELAY, which accepted sockets inherit: an answer's
+  // headers and body go as separate writes, and with Nagle's algorithm the body would wait for
+  // the client's delayed acknowledgement of the headers (tens of milliseconds a request).
+  s.http.set_tcp_nodelay(true);
   s.http.set_socket_options([](int sock) {
     int yes = 1;
     setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+    setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof yes);
   });
   s.http.set_pre_routing_handler(
       [sp = state.get()](const httplib::Request& req, httplib::Response& res) {

@@ -42,7 +42,27 @@ void Synthesize(const AnimatorContext& c, const httplib::Request& req, httplib::
   int status = 400;
   Result<json> report = c.synthesis->Synthesize(r, status);
   if (!report.ok()) throw HttpError{status, report.message()};
-  SendJson(res, report.value());
+  if (req.get_param_value("frames") != "1") {
+    SendJson(res, report.value());
+    return;
+  }
+  // The report and the frames in one answer (one round trip less for a page that shows them at
+  // once): the report's length (uint32, little-endian), the report (JSON, padded with spaces to
+  // a multiple of 4 bytes), then the frames as /frames sends them.
+  std::shared_ptr<const SynthResult> kept = c.synthesis->Find(report.value()["id"]);
+  if (!kept) throw HttpError{500, "the result was not kept"};
+  const devices::Take& take = kept->synthesis.take;
+  std::string text = report.value().dump();
+  text.append((4 - text.size() % 4) % 4, ' ');
+  std::string answer(4, '\0');
+  const uint32_t length = static_cast<uint32_t>(text.size());
+  for (int k = 0; k < 4; ++k) answer[k] = static_cast<char>((length >> (8 * k)) & 0xff);
+  answer += text;
+  answer.append(reinterpret_cast<const char*>(take.xyz.data()), take.xyz.size() * sizeof(float));
+  res.set_header("X-Efase-Frames", std::to_string(take.frames()));
+  res.set_header("X-Efase-Markers", std::to_string(take.markers()));
+  res.set_header("X-Efase-Rate", std::to_string(kept->synthesis.rate_hz));
+  SendBody(res, std::move(answer), "application/octet-stream");
 }
 
 std::shared_ptr<const SynthResult> RequireResult(const AnimatorContext& c, int64_t id) {

@@ -39,20 +39,25 @@ Result<std::filesystem::path> SynthSession::Scratch() {
   return scratch_;
 }
 
-Status SynthSession::Current(database::Store& store, int& http_status) {
+Result<database::Store*> SynthSession::Current(int& http_status) {
   http_status = 500;
-  Result<database::ModelState> model = store.LoadModel();
-  if (!model.ok()) return model.status();
-  if (!synthesizer_ || generation_ != model->generation) {
-    auto library = synth::NodeLibrary::Load(store);
+  if (!store_) {
+    auto store = database::Store::Open(db_);
+    if (!store.ok()) return store.status();
+    store_ = std::move(store).value();
+  }
+  Result<int64_t> generation = store_->ModelGeneration();
+  if (!generation.ok()) return generation.status();
+  if (!synthesizer_ || generation_ != *generation) {
+    auto library = synth::NodeLibrary::Load(*store_);
     if (!library.ok()) {
       http_status = 409;
       return library.status();
     }
     synthesizer_ = std::make_unique<synth::Synthesizer>(library.value());
-    generation_ = model->generation;
+    generation_ = library.value()->generation();
   }
-  return Status::Ok();
+  return store_.get();
 }
 
 Status SynthSession::Phrase(const SynthRequest& request,
@@ -164,15 +169,11 @@ Result<json> SynthSession::Synthesize(const SynthRequest& request, int& http_sta
     }
   }
   std::lock_guard lock(mu_);
-  auto store = database::Store::Open(db_);
-  if (!store.ok()) {
-    http_status = 500;
-    return store.status();
-  }
-  EFASE_RETURN_IF_ERROR(Current(*store.value(), http_status));
+  Result<database::Store*> store = Current(http_status);
+  if (!store.ok()) return store.status();
   auto result = std::make_shared<SynthResult>();
   result->id = next_id_++;
-  EFASE_RETURN_IF_ERROR(Phrase(request, result->id, *store.value(), *result, http_status));
+  EFASE_RETURN_IF_ERROR(Phrase(request, result->id, **store, *result, http_status));
   http_status = 400;
   synthesizer_->SetOptions(options);
   Result<synth::Synthesis> s = synthesizer_->Synthesize(result->input);
@@ -210,12 +211,8 @@ Result<synth::Recommendations> SynthSession::Recommend(int64_t id,
     return Status::Error("synthesis " + std::to_string(id) + ": no such result");
   }
   std::lock_guard lock(mu_);
-  auto store = database::Store::Open(db_);
-  if (!store.ok()) {
-    http_status = 500;
-    return store.status();
-  }
-  EFASE_RETURN_IF_ERROR(Current(*store.value(), http_status));
+  Result<database::Store*> store = Current(http_status);
+  if (!store.ok()) return store.status();
   http_status = 400;
   // Every candidate of the utterance, also when it is constrained now.
   synth::SynthesisInput input = result->input;

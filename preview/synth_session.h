@@ -17,11 +17,8 @@
 #include <nlohmann/json_fwd.hpp>
 
 #include "base/status.h"
+#include "database/store.h"
 #include "synth/synthesizer.h"
-
-namespace efase::database {
-class Store;
-}
 
 namespace efase::preview {
 
@@ -79,8 +76,9 @@ class SynthSession {
   std::string NodePhone(int64_t id) const;
 
  private:
-  // The synthesizer of the model's generation now (made again after a rebuild). Holds mu_.
-  Status Current(database::Store& store, int& http_status);
+  // The session's store, with the synthesizer of the model's generation now (made again after
+  // a rebuild). Holds mu_.
+  Result<database::Store*> Current(int& http_status);
   // The folder for speech and exports, made on first need. Holds mu_.
   Result<std::filesystem::path> Scratch();
   // The phrase of `request` (phones, text, speech). Holds mu_.
@@ -95,6 +93,7 @@ class SynthSession {
   std::filesystem::path scratch_;
   size_t keep_;
   mutable std::mutex mu_;
+  std::unique_ptr<database::Store> store_;
   int64_t generation_ = -1;
   std::unique_ptr<synth::Synthesizer> synthesizer_;
   std::deque<std::shared_ptr<const SynthResult>> results_;

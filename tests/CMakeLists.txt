@@ -28,6 +28,15 @@ if(EFASE_TESTS)
            COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/editor_test.mjs $<TARGET_FILE:efase>
                    ${CMAKE_BINARY_DIR}/browser/editor)
   set_tests_properties(Browser.AlignmentEditor PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
+  add_test(NAME Web.EmotionTrack COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/emotion_track_test.mjs)
+  add_test(NAME Browser.IsomapBrowser
+           COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/isomap_test.mjs $<TARGET_FILE:efase>
+                   ${CMAKE_BINARY_DIR}/browser/isomap)
+  set_tests_properties(Browser.IsomapBrowser PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
+  add_test(NAME Browser.SynthesisPage
+           COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/synth_test.mjs $<TARGET_FILE:efase>
+                   ${CMAKE_BINARY_DIR}/browser/synth)
+  set_tests_properties(Browser.SynthesisPage PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
 endif()
 if(EFASE_BENCHMARKS)
   add_subdirectory(bench)

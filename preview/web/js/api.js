@@ -69,6 +69,22 @@ export async function getFrames(url) {
   return { frames, markers, rate, xyz };
 }
 
+// A synthesis with its frames in one answer (POST /api/synth?frames=1): {report, frames}.
+export async function postSynthesis(body) {
+  const response = await post("/api/synth?frames=1", body);
+  if (!response.ok) await answer(response);
+  const bytes = await response.arrayBuffer();
+  const length = new DataView(bytes).getUint32(0, true);
+  const report = JSON.parse(new TextDecoder().decode(new Uint8Array(bytes, 4, length)));
+  const frames = {
+    frames: Number(response.headers.get("X-Efase-Frames")),
+    markers: Number(response.headers.get("X-Efase-Markers")),
+    rate: Number(response.headers.get("X-Efase-Rate")),
+    xyz: new Float32Array(bytes, 4 + length),
+  };
+  return { report, frames };
+}
+
 // Subscribes to the named events; `handlers` maps a name to a function of the parsed data.
 export function subscribe(names, handlers, onOpenChange = () => {}) {
   const source = new EventSource(`/api/events?names=${names.join(",")}`);

@@ -73,6 +73,7 @@ async function pick(x, y) {
     return;
   }
   picking = true;
+  state.picking = true;
   try {
     const phone = state.phone;
     const r = await getBinary(`/api/db/maps/${phone}/pick?x=${x}&y=${y}`);
@@ -84,12 +85,15 @@ async function pick(x, y) {
     state.picks += 1;
     await loadFace();
     showFace(xyz, { pick: state.picks });
-    const mix = nodes.map((n, k) => `${Math.round(weights[k] * 100)}% node ${n}`).join(", ");
+    const share = new Map();
+    nodes.forEach((n, k) => share.set(n, (share.get(n) || 0) + weights[k]));
+    const mix = [...share].filter(([, w]) => w >= 0.005).map(([n, w]) => `${Math.round(w * 100)} % node ${n}`).join(", ");
     $("face-what").textContent = `(${x.toFixed(2)}, ${y.toFixed(2)}): ${mix}${state.lastPick.snapped ? " (nearest point of the map)" : ""}`;
   } catch (e) {
     message(`pick: ${e.message}`);
   } finally {
     picking = false;
+    state.picking = Boolean(wanted);
     if (wanted) {
       const [wx, wy] = wanted;
       wanted = null;
@@ -254,6 +258,8 @@ async function loadMap(phone, keepSelection = false) {
   $("map-info").textContent = `${map.points} frames of ${map.nodes.length - deleted} nodes · version ${map.version} · ${map.method}` +
     (map.isomap_emotion_accuracy !== null ? ` · emotion separation ${(map.isomap_emotion_accuracy * 100).toFixed(0)} % (PCA ${(map.pca_emotion_accuracy * 100).toFixed(0)} %)` : "");
   select(keep === null ? -1 : map.nodes.findIndex((n) => n.id === keep));
+  const option = [...$("phone").options].find((o) => o.value === phone);
+  if (option) option.textContent = `/${phone}/ · ${map.points} frames`;
   state.mapsLoaded += 1;
   history.replaceState(null, "", `?phone=${phone}`);
 }

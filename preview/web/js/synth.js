@@ -7,7 +7,7 @@
 // captured take; export as C3D, TRC or CSV. `window.efase` exposes the state for tests and
 // benchmarks.
 
-import { getJson, getFrames, postJson, subscribe } from "./api.js";
+import { getJson, getFrames, postJson, postSynthesis, subscribe } from "./api.js";
 import { EmotionTrack } from "./emotion_track.js";
 import { MapView, costColour } from "./map_view.js";
 import { SynthTimeline } from "./synth_timeline.js";
@@ -60,7 +60,7 @@ function faceDrawn(tag) {
   if (!p || !tag || tag.result !== p.result) return;
   state.pendingPerf = null;
   const ms = performance.now() - p.t0;
-  state.perf.constrain.push({ ms, post_ms: p.post_ms, frames_ms: p.frames_ms, server_ms: p.server_ms });
+  state.perf.constrain.push({ ms, post_ms: p.post_ms, server_ms: p.server_ms, applied_ms: p.applied_ms });
   $("summary").textContent += ` · updated on screen in ${ms.toFixed(0)} ms`;
 }
 
@@ -121,11 +121,12 @@ async function synthesizePhrase(input, what) {
   message(`${what}…`, "warn");
   state.constraints = new Map();
   state.chosen = null;
-  const r = await postJson("/api/synth", input);
+  const { report: r, frames } = await postSynthesis(input);
   const end = r.path.length ? r.path[r.path.length - 1].end : 0;
   const first = r.path.find((p) => p.node !== null);
   state.track = EmotionTrack.whole(end, first ? first.target_emotion : "neutral");
-  await show(r, true);
+  state.audio = r.audio_url || state.audioUrl;
+  show(r, frames, true);
   message(`${what}: done`, "ok");
 }
 
@@ -134,13 +135,14 @@ async function resynthesize(what, perf = null) {
   if (!state.result) return;
   try {
     const t1 = performance.now();
-    const r = await postJson("/api/synth", { from: state.result.id, emotions: state.track.text(), constraints: constraintsText() });
+    const { report: r, frames } = await postSynthesis({ from: state.result.id, emotions: state.track.text(), constraints: constraintsText() });
     if (perf) {
       perf.post_ms = performance.now() - t1;
       perf.server_ms = r.timings.total_ms;
       perf.result = r.id;
+      state.pendingPerf = perf;
     }
-    await show(r, false, perf);
+    show(r, frames, false, perf);
     message(what, "ok");
   } catch (e) {
     if (perf) state.pendingPerf = null;
@@ -148,20 +150,15 @@ async function resynthesize(what, perf = null) {
   }
 }
 
-async function show(r, fresh, perf = null) {
-  const t2 = performance.now();
-  const frames = await getFrames(r.frames_url);
-  if (perf) {
-    perf.frames_ms = performance.now() - t2;
-    state.pendingPerf = perf;
-  }
+// Shows result `r` with its frames; `fresh`: a new phrase (else the same one again, whose speech
+// stays loaded).
+function show(r, frames, fresh, perf = null) {
   const time = fresh ? 0 : player.time;
   const playing = player.playing;
   state.result = r;
   state.frames = frames;
   state.synths += 1;
-  const audioUrl = r.audio_url || state.audioUrl;
-  player.load({ frames: frames.frames, rate: frames.rate, audioUrl, intervals: [] });
+  player.load({ frames: frames.frames, rate: frames.rate, audioUrl: state.audio, intervals: [] });
   if (time > 0) player.seek(time);
   if (playing) player.play();
   timeline.chosen = state.chosen ? state.chosen.index : -1;
@@ -171,9 +168,18 @@ async function show(r, fresh, perf = null) {
   for (const f of ["c3d", "trc", "csv"]) $(`export-${f}`).href = `/api/synth/${r.id}/export?format=${f}`;
   showConstraints();
   if (fresh) fillPlotChoices(r);
-  drawPlot().catch((e) => message(`plot: ${e.message}`));
   loadFace();
-  if (state.chosen) recommend().catch((e) => message(e.message));
+  if (perf) perf.applied_ms = performance.now() - perf.t0;
+  // The plot and the recommendations (which the server computes on the cores the browser draws
+  // with) wait until the face shows the new result.
+  afterPaint(() => {
+    drawPlot().catch((e) => message(`plot: ${e.message}`));
+    if (state.chosen) recommend().catch((e) => message(e.message));
+  });
+}
+
+function afterPaint(f) {
+  requestAnimationFrame(() => setTimeout(f, 0));
 }
 
 function showConstraints() {
@@ -214,6 +220,7 @@ async function recommend() {
     state.map = map;
   }
   state.recs = recs;
+  state.recsFor = state.result.id;
   const costs = recs.nodes.map((n) => n.cost).sort((a, b) => a - b);
   const span = Math.max(1e-9, costs[Math.floor(0.9 * (costs.length - 1))] - recs.best_cost);
   const constrained = state.constraints.get(index);
@@ -347,7 +354,10 @@ $("audio-file").addEventListener("change", (e) => {
   if (state.audioUrl) URL.revokeObjectURL(state.audioUrl);
   state.audioUrl = URL.createObjectURL(file);
   $("files").textContent = `${$("files").textContent} audio ${file.name}`.trim();
-  if (state.result && !state.result.audio_url) player.load({ frames: state.frames.frames, rate: state.frames.rate, audioUrl: state.audioUrl });
+  if (state.result && !state.result.audio_url) {
+    state.audio = state.audioUrl;
+    player.load({ frames: state.frames.frames, rate: state.frames.rate, audioUrl: state.audio });
+  }
 });
 $("emotion-label").addEventListener("change", (e) => {
   const k = timeline.selectedEmotion;

@@ -53,8 +53,10 @@ export class Player {
     this.intervals = intervals;
     this.hasAudio = Boolean(audioUrl);
     this.clip = (this.clip || 0) + 1;
-    if (audioUrl) this.audio.src = audioUrl;
-    else this.audio.removeAttribute("src");
+    // The same sound again (another take of a phrase) is not loaded again.
+    if (audioUrl && audioUrl !== this.audioUrl) this.audio.src = audioUrl;
+    else if (!audioUrl) this.audio.removeAttribute("src");
+    this.audioUrl = audioUrl;
     this.button.disabled = frames === 0;
     this.lastFrame = -1; // the new clip's first frame is shown even at the same index
     this.seek(0);
