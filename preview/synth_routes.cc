@@ -1,5 +1,6 @@
 // The synthesis routes of animator_routes.h.
 
+#include <chrono>
 #include <cmath>
 #include <memory>
 #include <string>
@@ -20,6 +21,7 @@ int64_t ResultIdOf(const httplib::Request& req) {
 }
 
 void Synthesize(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+  const auto start = std::chrono::steady_clock::now();
   const json body = ParseBody(req);
   SynthRequest r;
   r.text = StringField(body, "text");
@@ -62,6 +64,10 @@ void Synthesize(const AnimatorContext& c, const httplib::Request& req, httplib::
   res.set_header("X-Efase-Frames", std::to_string(take.frames()));
   res.set_header("X-Efase-Markers", std::to_string(take.markers()));
   res.set_header("X-Efase-Rate", std::to_string(kept->synthesis.rate_hz));
+  // The whole request's time in the server (a page tells it from its own time on the network).
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  res.set_header("Server-Timing", "synth;dur=" + std::to_string(ms));
   SendBody(res, std::move(answer), "application/octet-stream");
 }
 

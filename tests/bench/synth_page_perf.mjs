@@ -3,8 +3,8 @@
 // result (the page's own measure: pointer event → the face view's first picture of the new
 // result), for the paper's Table 2 phrases on a database (by default the paper-sized one that
 // scripts/bench-rebuild builds). Prints per phrase the median, 95th percentile and maximum, and
-// the parts: the synthesis request (with its frames; of it the synthesis itself, by the server's
-// report), the page applying them.
+// the parts: the synthesis request (with its frames), of it the time in the server (its
+// Server-Timing) and the synthesis itself (its report), and the page applying them.
 //   node tests/bench/synth_page_perf.mjs EFASE_BINARY [DB] [CLICKS]
 
 import path from "node:path";
@@ -34,7 +34,7 @@ try {
   await page.goto(new URL("/synth.html", server.url).href);
   await page.waitForFunction(() => window.efase && window.efase.state.ready, null, { timeout: 60000 });
   console.log(`database ${db}; ${clicks} clicks per phrase`);
-  console.log("phrase | phones | candidates | median ms | p95 ms | max ms | request and frames | of it synthesis | applied");
+  console.log("phrase | phones | candidates | first ms | then median ms | p95 ms | max ms | request and frames | headers came | in the server | of it synthesis | applied");
   for (const phrase of PHRASES) {
     const synths = await page.evaluate(() => window.efase.state.synths);
     await page.fill("#text", phrase);
@@ -61,13 +61,17 @@ try {
       await page.waitForFunction((n) => window.efase.state.perf.constrain.length > n, before + k, { timeout: 30000 });
       // The recommendations of the new result are shown before the next click.
       await page.waitForFunction((id) => window.efase.state.result.id !== id && window.efase.state.recsFor === window.efase.state.result.id, target.result, { timeout: 30000 });
+      // ... and drawn: an animator looks at them before the next click (no one clicks within a
+      // quarter second).
+      await page.waitForTimeout(250);
     }
     const perf = (await page.evaluate(() => window.efase.state.perf.constrain)).slice(before);
-    const ms = perf.map((p) => p.ms);
+    // The first click on a phrase's map apart: its map was just loaded and drawn.
+    const ms = perf.slice(1).map((p) => p.ms);
     const part = (name) => median(perf.map((p) => p[name])).toFixed(1);
     const candidates = (await page.evaluate(() => window.efase.state.result)).candidates;
     console.log(
-      `${phrase} | ${r.path.length} | ${candidates} | ${median(ms).toFixed(1)} | ${quantile(ms, 0.95).toFixed(1)} | ${Math.max(...ms).toFixed(1)} | ${part("post_ms")} | ${part("server_ms")} | ${part("applied_ms")}`,
+      `${phrase} | ${r.path.length} | ${candidates} | ${perf[0].ms.toFixed(1)} | ${median(ms).toFixed(1)} | ${quantile(ms, 0.95).toFixed(1)} | ${Math.max(...ms).toFixed(1)} | ${part("post_ms")} | ${part("headers_ms")} | ${part("handler_ms")} | ${part("server_ms")} | ${part("applied_ms")}`,
     );
   }
 } finally {

@@ -36,13 +36,22 @@ const onCanvas = (page, x, y) =>
   }, [x, y]);
 const facePositions = (page) => page.evaluate(() => Array.from(window.efase.face.points.geometry.getAttribute("position").array));
 
+// page.waitForFunction that says what it waited for when it times out.
+async function until(page, what, fn, arg, timeout = 10000) {
+  try {
+    await page.waitForFunction(fn, arg, { timeout });
+  } catch (e) {
+    throw new Error(`waiting for ${what}: ${e.message.split("\n")[0]}`);
+  }
+}
+
 const browser = await launch();
 try {
   const page = await (await browser.newContext({ viewport: { width: 1400, height: 950 } })).newPage();
   const errors = [];
   page.on("pageerror", (e) => errors.push(e.message));
   await page.goto(new URL("/isomap.html", server.url).href);
-  await page.waitForFunction(() => window.efase && window.efase.state.ready && window.efase.face, null, { timeout: 30000 });
+  await until(page, "the page and its face view", () => window.efase && window.efase.state.ready && window.efase.face, null, 30000);
   const map = await page.evaluate(() => window.efase.state.map);
   const phone = map.phone;
   check(map.points > 50, `the biggest map is shown (/${phone}/, ${map.points} frames)`);
@@ -56,7 +65,7 @@ try {
     const picks = await page.evaluate(() => window.efase.state.picks);
     const at = await onCanvas(page, map.x[i], map.y[i]);
     await page.mouse.move(at.x, at.y);
-    await page.waitForFunction((n) => window.efase.state.picks > n && !window.efase.state.picking, picks, { timeout: 10000 });
+    await until(page, "the face of the hovered point", (n) => window.efase.state.picks > n && !window.efase.state.picking, picks, 10000);
     const shown = await facePositions(page);
     const last = await page.evaluate(() => ({ x: window.efase.state.lastPick.x, y: window.efase.state.lastPick.y, xyz: Array.from(window.efase.state.lastPick.xyz) }));
     const served = new Float32Array(await (await fetch(new URL(`/api/db/maps/${phone}/pick?x=${last.x}&y=${last.y}`, server.url))).arrayBuffer());
@@ -72,19 +81,21 @@ try {
   const target = map.nodes[map.node[b]];
   let at = await onCanvas(page, map.x[b], map.y[b]);
   await page.mouse.click(at.x, at.y);
-  await page.waitForFunction((id) => window.efase.state.selected && window.efase.state.selected.id === id, target.id, { timeout: 5000 });
+  await until(page, "the clicked node to be selected", (id) => window.efase.state.selected && window.efase.state.selected.id === id, target.id, 5000);
   await page.click("#node-play");
-  await page.waitForFunction((id) => window.efase.state.clip && window.efase.state.clip.node === id, target.id, { timeout: 10000 });
+  await until(page, "the node's clip", (id) => window.efase.state.clip && window.efase.state.clip.node === id, target.id, 10000);
   check((await page.evaluate(() => window.efase.state.clip.frames)) === target.frames, "the clip has the node's frames");
 
   // 3. Delete it: gone from the map after the rebuild, and from synthesis; then undo.
   await page.fill("#author", "ana");
   const loads = await page.evaluate(() => window.efase.state.mapsLoaded);
   await page.click("#node-delete");
-  await page.waitForFunction(
+  await until(
+    page,
+    "the map without the deleted node after the rebuild",
     ([id, n]) => window.efase.state.mapsLoaded > n && window.efase.state.map.nodes.every((x) => x.id !== id) && /up to date/.test(document.querySelector("#db-state").textContent),
     [target.id, loads],
-    { timeout: 60000 },
+    60000,
   );
   const after = await page.evaluate(() => window.efase.state.map);
   check(after.points === map.points - target.point_count, `the map lost the node's ${target.point_count} frames (${map.points} → ${after.points})`);
@@ -96,7 +107,7 @@ try {
   const refused = await api("/api/synth", { from: synth.json.id, constraints: `${utterance.index} ${target.id}` });
   check(refused.status === 400 && /deleted/.test(refused.json.error), `a constraint on the deleted node is refused (${refused.json.error})`);
   await page.click("#undo");
-  await page.waitForFunction((id) => window.efase.state.map.nodes.some((x) => x.id === id) && /up to date/.test(document.querySelector("#db-state").textContent), target.id, { timeout: 60000 });
+  await until(page, "the restored node back on the map", (id) => window.efase.state.map.nodes.some((x) => x.id === id) && /up to date/.test(document.querySelector("#db-state").textContent), target.id, 60000);
   check((await api(`/api/db/nodes/${target.id}`)).json.deleted === false, "undo restored the node");
 
   // 4. Draw a node: a drag across the map in draw mode.
@@ -108,10 +119,10 @@ try {
   await page.mouse.down();
   for (let k = 1; k <= 15; ++k) await page.mouse.move(from.x + ((to.x - from.x) * k) / 15, from.y + ((to.y - from.y) * k) / 15 + 20 * Math.sin((Math.PI * k) / 15));
   await page.mouse.up();
-  await page.waitForFunction(() => window.efase.state.drawn, null, { timeout: 10000 });
+  await until(page, "the drawn node", () => window.efase.state.drawn, null, 10000);
   const drawn = await page.evaluate(() => window.efase.state.drawn);
   check(drawn.origin === "drawn" && drawn.emotion === "happy" && drawn.phoneme === phone, "the drawn node has the map's phone and the chosen emotion");
-  await page.waitForFunction((id) => window.efase.state.map.nodes.some((x) => x.id === id), drawn.id, { timeout: 60000 });
+  await until(page, "the drawn node on the map after the rebuild", (id) => window.efase.state.map.nodes.some((x) => x.id === id), drawn.id, 60000);
   await page.click("#mode-browse");
   // The drawn node selected (on the map as rebuilt: the points may have moved a little).
   const now = await page.evaluate(() => window.efase.state.map);
@@ -119,7 +130,7 @@ try {
   const middle = mine.first_point + Math.floor(mine.point_count / 2);
   at = await onCanvas(page, now.x[middle], now.y[middle]);
   await page.mouse.click(at.x, at.y);
-  await page.waitForFunction(() => window.efase.state.selected, null, { timeout: 5000 });
+  await until(page, "the drawn node to be selected", () => window.efase.state.selected, null, 5000);
   await page.waitForTimeout(500);
   await page.screenshot({ path: path.join(out, "isomap.png") });
   check(errors.length === 0, `no page errors (${errors.join("; ")})`);

@@ -408,8 +408,12 @@ TEST(Rebuild, ADeletedNodeLeavesTheMapsAndComesBack) {
   ASSERT_FALSE(nodes.empty());
   const MotionNode victim = nodes[1];
   const auto before = store->LoadMap("ay", false).value().value();
+  const int64_t generation = store->ModelGeneration().value();
+  EXPECT_EQ(generation, store->LoadModel().value().generation);
   auto edit = store->SetNodeDeleted(victim.id, true, "ana", "lips smeared");
   ASSERT_TRUE(edit.ok()) << edit.message();
+  EXPECT_GT(edit->id, 0) << "the edit's row";
+  EXPECT_EQ(store->ModelGeneration().value(), generation + 1) << "a node edit moves the model on";
   EXPECT_EQ(store->SetNodeDeleted(victim.id, true, "ana", "").message(),
             "motion node " + std::to_string(victim.id) + " (/ay/) is deleted already");
   RebuildReport r = RebuildOrDie(*store);

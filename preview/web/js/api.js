@@ -69,9 +69,12 @@ export async function getFrames(url) {
   return { frames, markers, rate, xyz };
 }
 
-// A synthesis with its frames in one answer (POST /api/synth?frames=1): {report, frames}.
+// A synthesis with its frames in one answer (POST /api/synth?frames=1): {report, frames,
+// serverMs (the request's time in the server), headersMs (until the answer's headers came)}.
 export async function postSynthesis(body) {
+  const t0 = performance.now();
   const response = await post("/api/synth?frames=1", body);
+  const headersMs = performance.now() - t0;
   if (!response.ok) await answer(response);
   const bytes = await response.arrayBuffer();
   const length = new DataView(bytes).getUint32(0, true);
@@ -82,7 +85,8 @@ export async function postSynthesis(body) {
     rate: Number(response.headers.get("X-Efase-Rate")),
     xyz: new Float32Array(bytes, 4 + length),
   };
-  return { report, frames };
+  const timing = /dur=([0-9.]+)/.exec(response.headers.get("Server-Timing") || "");
+  return { report, frames, serverMs: timing ? Number(timing[1]) : null, headersMs };
 }
 
 // Subscribes to the named events; `handlers` maps a name to a function of the parsed data.

@@ -243,16 +243,22 @@ async function showEdits() {
 }
 
 // --- maps -------------------------------------------------------------------------------------
+// Loads the phone's map; of loads that overlap (a node edit's and its rebuild's) the last one
+// asked for wins.
+let mapRequest = 0;
 async function loadMap(phone, keepSelection = false) {
   const url = `/api/db/maps/${phone}`;
   const pending = early[url];
   delete early[url];
+  const request = ++mapRequest;
   const map = await getJson(url, pending);
+  if (request !== mapRequest) return;
   const width = Math.min(2048, Math.max(256, Math.round(($("map").clientWidth || 512) * (window.devicePixelRatio || 1))));
   const keep = keepSelection && state.selected ? state.selected.id : null;
   state.phone = phone;
   state.map = map;
-  await mapView.setMap(map, `${url}/image.png?width=${width}&v=${map.version}.${state.mapsLoaded}`);
+  await mapView.setMap(map, `${url}/image.png?width=${width}&v=${map.version}.${request}`);
+  if (request !== mapRequest) return;
   mapView.hide(map.nodes.filter((n) => n.deleted).map((n) => n.id));
   const deleted = map.nodes.filter((n) => n.deleted).length;
   $("map-info").textContent = `${map.points} frames of ${map.nodes.length - deleted} nodes · version ${map.version} · ${map.method}` +

@@ -21,8 +21,10 @@ export function costColour(share) {
 }
 
 export class MapView {
-  constructor(container, { onHover = () => {}, onClick = () => {}, onDrawn = () => {} } = {}) {
+  // `hover`: mark the point under the pointer (the Isomap browser's face follows it).
+  constructor(container, { onHover = () => {}, onClick = () => {}, onDrawn = () => {}, hover = true } = {}) {
     this.container = container;
+    this.showHover = hover;
     this.onHover = onHover;
     this.onClick = onClick;
     this.onDrawn = onDrawn;
@@ -222,9 +224,11 @@ export class MapView {
       const [x, y] = this.toMap(px, py);
       if (this.drawing) {
         this.drawing.push([x, y]);
-      } else {
+      } else if (this.showHover) {
         this.hover = { x, y };
         this.onHover(x, y, e);
+      } else {
+        return;
       }
       this.draw();
     });

@@ -60,7 +60,7 @@ function faceDrawn(tag) {
   if (!p || !tag || tag.result !== p.result) return;
   state.pendingPerf = null;
   const ms = performance.now() - p.t0;
-  state.perf.constrain.push({ ms, post_ms: p.post_ms, server_ms: p.server_ms, applied_ms: p.applied_ms });
+  state.perf.constrain.push({ ms, post_ms: p.post_ms, server_ms: p.server_ms, handler_ms: p.handler_ms, headers_ms: p.headers_ms, applied_ms: p.applied_ms });
   $("summary").textContent += ` · updated on screen in ${ms.toFixed(0)} ms`;
 }
 
@@ -103,6 +103,7 @@ const timeline = new SynthTimeline($("timeline"), {
 window.efase.timeline = timeline;
 
 const mapView = new MapView($("map"), {
+  hover: false,
   onClick: ({ px, py }) => {
     const r = nearestRecommendation(px, py);
     if (r) constrain(state.chosen.index, r.node);
@@ -135,10 +136,12 @@ async function resynthesize(what, perf = null) {
   if (!state.result) return;
   try {
     const t1 = performance.now();
-    const { report: r, frames } = await postSynthesis({ from: state.result.id, emotions: state.track.text(), constraints: constraintsText() });
+    const { report: r, frames, serverMs, headersMs } = await postSynthesis({ from: state.result.id, emotions: state.track.text(), constraints: constraintsText() });
     if (perf) {
       perf.post_ms = performance.now() - t1;
       perf.server_ms = r.timings.total_ms;
+      perf.handler_ms = serverMs;
+      perf.headers_ms = headersMs;
       perf.result = r.id;
       state.pendingPerf = perf;
     }
