@@ -30,8 +30,9 @@ class MapEntry {
   const std::string& phone() const { return phone_; }
   int64_t version() const { return version_; }
   // The map as the pages draw it: {phone, version, built, method, points, accuracies, view,
-  // markers (the database layout's names, as a picked frame has them), x, y (map coordinates per point), node (index into nodes per point), frame (the point's
-  // frame in its node, 0-based), nodes [node JSON with "first_point" and "point_count"]}.
+  // markers (the database layout's names, as a picked frame has them), x, y (map coordinates
+  // per point), node (index into nodes per point), frame (the point's frame in its node,
+  // 0-based), nodes [node JSON with "first_point" and "point_count"]}.
   const std::string& json_text() const { return json_; }
   // The density picture `width` pixels wide (the height as the view's aspect), emotion colours,
   // no trajectories (the pages draw those), deleted nodes left out. Cached per width.
