@@ -6,7 +6,8 @@
 //
 //   GET  /api/db/maps                        [{phone, version, points, method, accuracies}]
 //   GET  /api/db/maps/P                      the map: view, points (x, y, node, frame), nodes
-//   GET  /api/db/maps/P/image.png[?width=W]  the density picture (W 64-2048, default 512)
+//   GET  /api/db/maps/P/image.png[?width=W]  the density picture (W 64-2048; default the
+//                                            width of the map's stored view)
 //   GET  /api/db/maps/P/pick?x=&y=           the frame at that map point: float32 markers × 3,
 //                                            with X-Efase-Nodes, -Frames-In (the vertices'),
 //                                            -Weights, -X, -Y (where it landed), -Snapped

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <memory>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "align/audio.h"
@@ -32,9 +33,11 @@ std::string PhoneOf(const httplib::Request& req) {
   return phone;
 }
 
+// The node id of a node route; HttpError 404 for more digits than any id has.
 int64_t NodeIdOf(const httplib::Request& req) {
   const std::string digits = req.matches[1];
-  return digits.size() <= 18 ? std::stoll(digits) : -1;
+  if (digits.size() > 18) throw HttpError{404, "motion node " + digits + ": no such node"};
+  return std::stoll(digits);
 }
 
 std::shared_ptr<MapEntry> RequireMap(MapCache& maps, const std::string& phone) {
@@ -81,13 +84,19 @@ json EditJson(const database::NodeEdit& e) {
           {"note", e.note}};
 }
 
-std::string Joined(const auto& values) {
+// Comma-separated: integers exactly, other numbers to 9 significant digits.
+template <typename T>
+std::string Joined(const std::vector<T>& values) {
   std::string out;
-  for (const auto& v : values) {
+  for (const T& v : values) {
     if (!out.empty()) out += ",";
-    char buffer[32];
-    std::snprintf(buffer, sizeof(buffer), "%.9g", static_cast<double>(v));
-    out += buffer;
+    if constexpr (std::is_integral_v<T>) {
+      out += std::to_string(v);
+    } else {
+      char buffer[32];
+      std::snprintf(buffer, sizeof(buffer), "%.9g", static_cast<double>(v));
+      out += buffer;
+    }
   }
   return out;
 }
@@ -188,7 +197,12 @@ void Draw(const AnimatorContext& c, const httplib::Request& req, httplib::Respon
   spec.author = LineField(body, "author", kMaxAuthorBytes);
   spec.note = OptionalLine(body, "note", kMaxNoteBytes);
   auto store = OpenStore(c.db);
-  const int64_t id = OrHttp(database::DrawNode(*store, spec));
+  Result<int64_t> made = database::DrawNode(*store, spec);
+  if (!made.ok()) {
+    const bool no_map = made.message().find("has no phoneme-Isomap") != std::string::npos;
+    throw HttpError{no_map ? 404 : 400, made.message()};
+  }
+  const int64_t id = made.value();
   json out = Edited(c, "draw", id, phone);
   out["node"] = database::NodeJson(RequireNode(*store, id));
   SendJson(res, out, 201);
@@ -209,7 +223,14 @@ void SetDeleted(const AnimatorContext& c,
                     "motion node " + std::to_string(id) + " is " +
                         (deleted ? "deleted already" : "not deleted")};
   }
-  const database::NodeEdit edit = OrHttp(store->SetNodeDeleted(id, deleted, author, note), 500);
+  Result<database::NodeEdit> edited = store->SetNodeDeleted(id, deleted, author, note);
+  if (!edited.ok()) {
+    // Another request may have made the same edit since the check above.
+    const bool same =
+        edited.message().find(deleted ? "deleted already" : "not deleted") != std::string::npos;
+    throw HttpError{same ? 409 : 500, edited.message()};
+  }
+  const database::NodeEdit edit = std::move(edited).value();
   json out = Edited(c, deleted ? "delete" : "restore", id, node.phone);
   out["edit"] = EditJson(edit);
   SendJson(res, out);

@@ -42,7 +42,8 @@ void Synthesize(const AnimatorContext& c, const httplib::Request& req, httplib::
     r.from = body["from"].get<int64_t>();
   }
   int status = 400;
-  Result<json> report = c.synthesis->Synthesize(r, status);
+  std::shared_ptr<const SynthResult> kept;
+  Result<json> report = c.synthesis->Synthesize(r, status, &kept);
   if (!report.ok()) throw HttpError{status, report.message()};
   if (req.get_param_value("frames") != "1") {
     SendJson(res, report.value());
@@ -51,8 +52,6 @@ void Synthesize(const AnimatorContext& c, const httplib::Request& req, httplib::
   // The report and the frames in one answer (one round trip less for a page that shows them at
   // once): the report's length (uint32, little-endian), the report (JSON, padded with spaces to
   // a multiple of 4 bytes), then the frames as /frames sends them.
-  std::shared_ptr<const SynthResult> kept = c.synthesis->Find(report.value()["id"]);
-  if (!kept) throw HttpError{500, "the result was not kept"};
   const devices::Take& take = kept->synthesis.take;
   std::string text = report.value().dump();
   text.append((4 - text.size() % 4) % 4, ' ');
@@ -87,10 +86,14 @@ void Frames(const AnimatorContext& c, const httplib::Request& req, httplib::Resp
 }
 
 void Audio(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
-  std::shared_ptr<const SynthResult> r = RequireResult(c, ResultIdOf(req));
-  const std::string name = "synthesis " + std::to_string(r->id);
-  if (!r->speech) throw HttpError{404, name + " has no audio"};
-  std::string wav = ReadFileBytes(r->speech->path);
+  const int64_t id = ResultIdOf(req);
+  std::shared_ptr<const SpeechFile> speech = c.synthesis->FindSpeech(id);
+  const std::string name = "synthesis " + std::to_string(id);
+  if (!speech) {
+    RequireResult(c, id);
+    throw HttpError{404, name + " has no audio"};
+  }
+  std::string wav = ReadFileBytes(speech->path);
   if (wav.empty()) throw HttpError{404, name + ": its audio is no longer kept"};
   SendBody(res, std::move(wav), "audio/wav");
 }
@@ -125,9 +128,10 @@ void Recommend(const AnimatorContext& c, const httplib::Request& req, httplib::R
   }
   if (index < 0 || index > 1000000) throw HttpError{400, "index: out of range"};
   int status = 400;
-  Result<synth::Recommendations> r =
+  Result<Recommended> recommended =
       c.synthesis->Recommend(id, static_cast<int>(index), relative_time, status);
-  if (!r.ok()) throw HttpError{status, r.message()};
+  if (!recommended.ok()) throw HttpError{status, recommended.message()};
+  const synth::Recommendations* r = &recommended->recommendations;
   // Where each candidate's time-correct frame lies on its phone's map (a substitute of another
   // phone lies on that phone's map).
   std::map<std::string, std::shared_ptr<MapEntry>> maps;
@@ -140,8 +144,9 @@ void Recommend(const AnimatorContext& c, const httplib::Request& req, httplib::R
     return it->second.get();
   };
   json nodes = json::array();
-  for (const synth::Recommendation& n : r->nodes) {
-    const std::string phone = c.synthesis->NodePhone(n.node);
+  for (size_t k = 0; k < r->nodes.size(); ++k) {
+    const synth::Recommendation& n = r->nodes[k];
+    const std::string& phone = recommended->phones[k];
     json j = {{"node", n.node},
               {"phone", phone},
               {"cost", n.cost},

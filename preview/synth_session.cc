@@ -64,6 +64,7 @@ Status SynthSession::Phrase(const SynthRequest& request,
                             int64_t id,
                             database::Store& store,
                             SynthResult& out,
+                            std::unique_lock<std::mutex>& lock,
                             int& http_status) {
   http_status = 400;
   const int given = !request.text.empty() + !request.phonemes.empty() + !request.take.empty() +
@@ -95,9 +96,13 @@ Status SynthSession::Phrase(const SynthRequest& request,
       return dir.status();
     }
     auto speech = std::make_shared<SpeechFile>();
+    speech->id = id;
     speech->path = (*dir / ("synth_" + std::to_string(id) + ".wav")).string();
     out.speech = speech;  // removed when anything after Festival fails
+    // Festival takes a second or so: other requests (frames, speech, exports) go on meanwhile.
+    lock.unlock();
     auto spoken = synth::InputFromText(request.text, emotion, speech->path);
+    lock.lock();
     if (!spoken.ok()) return spoken.status();
     out.input = std::move(spoken).value();
   } else if (!request.phonemes.empty()) {
@@ -132,14 +137,18 @@ Status SynthSession::Phrase(const SynthRequest& request,
     }
     for (const database::Attachment& a : record->attachments) {
       if (a.kind != "audio") continue;
+      http_status = 500;
       Result<std::filesystem::path> dir = Scratch();
       if (!dir.ok()) return dir.status();
       auto speech = std::make_shared<SpeechFile>();
+      speech->id = id;
       speech->path = (*dir / ("take_" + std::to_string(id) + ".wav")).string();
-      std::ofstream(speech->path, std::ios::binary)
-          .write(reinterpret_cast<const char*>(a.bytes.data()),
-                 static_cast<std::streamsize>(a.bytes.size()));
       out.speech = speech;
+      std::ofstream file(speech->path, std::ios::binary);
+      file.write(reinterpret_cast<const char*>(a.bytes.data()),
+                 static_cast<std::streamsize>(a.bytes.size()));
+      if (!file.flush()) return Status::Error(speech->path + ": cannot write the take's speech");
+      http_status = 400;
     }
   }
   if (out.speech) out.input.audio_path = out.speech->path;
@@ -160,7 +169,9 @@ Status SynthSession::Phrase(const SynthRequest& request,
   return Status::Ok();
 }
 
-Result<json> SynthSession::Synthesize(const SynthRequest& request, int& http_status) {
+Result<json> SynthSession::Synthesize(const SynthRequest& request,
+                                      int& http_status,
+                                      std::shared_ptr<const SynthResult>* kept) {
   http_status = 400;
   synth::SynthesisOptions options;
   if (!request.weights.empty()) {
@@ -168,12 +179,16 @@ Result<json> SynthSession::Synthesize(const SynthRequest& request, int& http_sta
       return Status::Error("weights: " + s.message());
     }
   }
-  std::lock_guard lock(mu_);
+  std::unique_lock lock(mu_);
   Result<database::Store*> store = Current(http_status);
   if (!store.ok()) return store.status();
   auto result = std::make_shared<SynthResult>();
   result->id = next_id_++;
-  EFASE_RETURN_IF_ERROR(Phrase(request, result->id, **store, *result, http_status));
+  result->options = options;
+  EFASE_RETURN_IF_ERROR(Phrase(request, result->id, **store, *result, lock, http_status));
+  // Festival ran without the lock: a rebuild may have moved the model on meanwhile.
+  store = Current(http_status);
+  if (!store.ok()) return store.status();
   http_status = 400;
   synthesizer_->SetOptions(options);
   Result<synth::Synthesis> s = synthesizer_->Synthesize(result->input);
@@ -187,7 +202,11 @@ Result<json> SynthSession::Synthesize(const SynthRequest& request, int& http_sta
   report["text"] = result->input.text;
   report["markers"] = result->synthesis.take.layout.names;
   report["frames_url"] = url + "/frames";
-  report["audio_url"] = result->speech ? json(url + "/audio") : json(nullptr);
+  // The speech by the id of the result that made it: one URL for every result of the phrase.
+  report["audio_url"] = result->speech
+                            ? json("/api/synth/" + std::to_string(result->speech->id) + "/audio")
+                            : json(nullptr);
+  if (kept) *kept = result;
   results_.push_back(std::move(result));
   while (results_.size() > keep_) results_.pop_front();
   return report;
@@ -201,10 +220,18 @@ std::shared_ptr<const SynthResult> SynthSession::Find(int64_t id) const {
   return nullptr;
 }
 
-Result<synth::Recommendations> SynthSession::Recommend(int64_t id,
-                                                       int index,
-                                                       double relative_time,
-                                                       int& http_status) {
+std::shared_ptr<const SpeechFile> SynthSession::FindSpeech(int64_t id) const {
+  std::lock_guard lock(mu_);
+  for (const auto& r : results_) {
+    if (r->speech && r->speech->id == id) return r->speech;
+  }
+  return nullptr;
+}
+
+Result<Recommended> SynthSession::Recommend(int64_t id,
+                                            int index,
+                                            double relative_time,
+                                            int& http_status) {
   std::shared_ptr<const SynthResult> result = Find(id);
   if (!result) {
     http_status = 404;
@@ -214,10 +241,20 @@ Result<synth::Recommendations> SynthSession::Recommend(int64_t id,
   Result<database::Store*> store = Current(http_status);
   if (!store.ok()) return store.status();
   http_status = 400;
-  // Every candidate of the utterance, also when it is constrained now.
+  // Every candidate of the utterance, also when it is constrained now; the result's own weights.
   synth::SynthesisInput input = result->input;
   input.constraints.erase(index);
-  return synthesizer_->Recommend(input, index, relative_time);
+  synthesizer_->SetOptions(result->options);
+  Result<synth::Recommendations> recs = synthesizer_->Recommend(input, index, relative_time);
+  if (!recs.ok()) return recs.status();
+  Recommended out;
+  out.recommendations = std::move(recs).value();
+  const synth::NodeLibrary& library = synthesizer_->library();
+  for (const synth::Recommendation& n : out.recommendations.nodes) {
+    const int slot = library.SlotOf(n.node);
+    out.phones.push_back(slot < 0 ? "" : library.node(slot).node.phone);
+  }
+  return out;
 }
 
 Result<std::string> SynthSession::Export(int64_t id, const std::string& format, int& http_status) {
@@ -253,13 +290,6 @@ Result<std::string> SynthSession::Export(int64_t id, const std::string& format, 
   std::ostringstream bytes;
   bytes << in.rdbuf();
   return bytes.str();
-}
-
-std::string SynthSession::NodePhone(int64_t id) const {
-  std::lock_guard lock(mu_);
-  if (!synthesizer_) return "";
-  const int slot = synthesizer_->library().SlotOf(id);
-  return slot < 0 ? "" : synthesizer_->library().node(slot).node.phone;
 }
 
 }  // namespace efase::preview

@@ -34,8 +34,10 @@ struct SynthRequest {
   int64_t from = 0;
 };
 
-// A speech file the session wrote; removed with the last result that plays it.
+// A speech file the session wrote; removed with the last result that plays it. `id`: the result
+// that made it (its /api/synth/ID/audio serves it while any result plays it).
 struct SpeechFile {
+  int64_t id = 0;
   std::string path;
   ~SpeechFile();
 };
@@ -45,7 +47,14 @@ struct SynthResult {
   int64_t id = 0;
   synth::SynthesisInput input;  // audio_path as speech->path
   std::shared_ptr<const SpeechFile> speech;
-  synth::Synthesis synthesis;  // take: the markers (frames × markers × 3, mm, head frame)
+  synth::Synthesis synthesis;       // take: the markers (frames × markers × 3, mm, head frame)
+  synth::SynthesisOptions options;  // its cost weights, for its recommendations
+};
+
+// Recommendations with the phone of every candidate (a substitute may have another).
+struct Recommended {
+  synth::Recommendations recommendations;
+  std::vector<std::string> phones;  // per recommendations.nodes entry
 };
 
 class SynthSession {
@@ -60,20 +69,20 @@ class SynthSession {
   // The `efase synth --json` report with `id`, `markers`, `frames_url`, `audio_url`, `text`
   // and `from`. On an error `http_status` says whose it is: 400 the request's, 404 an unknown
   // result or take, 409 a database without a model, 500 the store's.
-  Result<nlohmann::json> Synthesize(const SynthRequest& request, int& http_status);
+  // `kept`, when given, receives the result.
+  Result<nlohmann::json> Synthesize(const SynthRequest& request,
+                                    int& http_status,
+                                    std::shared_ptr<const SynthResult>* kept = nullptr);
   // A kept result, or null.
   std::shared_ptr<const SynthResult> Find(int64_t id) const;
+  // The speech made by result `id`, while a kept result plays it; null otherwise.
+  std::shared_ptr<const SpeechFile> FindSpeech(int64_t id) const;
   // The recommendations (synth::Synthesizer::Recommend) for input phone `index` of result `id`
   // at `relative_time`, by the model of now, with the result's other constraints (not one on
   // the utterance itself, so that all its candidates are there). Errors as Synthesize's.
-  Result<synth::Recommendations> Recommend(int64_t id,
-                                           int index,
-                                           double relative_time,
-                                           int& http_status);
+  Result<Recommended> Recommend(int64_t id, int index, double relative_time, int& http_status);
   // The result's markers as a motion file of `format` ("c3d", "trc", "csv"): its bytes.
   Result<std::string> Export(int64_t id, const std::string& format, int& http_status);
-  // The phone of node `id` in the synthesizer's library ("" when it has none such).
-  std::string NodePhone(int64_t id) const;
 
  private:
   // The session's store, with the synthesizer of the model's generation now (made again after
@@ -82,10 +91,12 @@ class SynthSession {
   // The folder for speech and exports, made on first need. Holds mu_.
   Result<std::filesystem::path> Scratch();
   // The phrase of `request` (phones, text, speech). Holds mu_.
+  // Festival runs with `lock` (on mu_) released.
   Status Phrase(const SynthRequest& request,
                 int64_t id,
                 database::Store& store,
                 SynthResult& out,
+                std::unique_lock<std::mutex>& lock,
                 int& http_status);
 
   std::string db_;

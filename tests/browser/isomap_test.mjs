@@ -103,7 +103,7 @@ try {
   check(synth.status === 200, "the node's take still synthesizes");
   const utterance = synth.json.path.find((p) => p.phone === phone);
   const recs = await api(`/api/synth/${synth.json.id}/recommend`, { index: utterance.index });
-  check(recs.status === 200 && recs.json.nodes.every((n) => n.node !== target.id), "the deleted node is not a candidate of synthesis");
+  check(recs.status === 200 && recs.json.nodes.length > 0 && recs.json.nodes.every((n) => n.node !== target.id), "the deleted node is not a candidate of synthesis (the others are)");
   const refused = await api("/api/synth", { from: synth.json.id, constraints: `${utterance.index} ${target.id}` });
   check(refused.status === 400 && /deleted/.test(refused.json.error), `a constraint on the deleted node is refused (${refused.json.error})`);
   await page.click("#undo");

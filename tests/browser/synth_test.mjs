@@ -4,7 +4,8 @@
 // set to angry; an utterance is chosen and one of its recommended nodes (not the chosen one)
 // clicked on the map: the result holds the constraint and the two emotions, its cost is the
 // recommendation's, and it plays with the face moving; the trajectory plot shows the synthesized
-// and the captured curve; the TRC export has the result's frames. Saves a screenshot.
+// and the captured curve; the TRC export has the result's frames; a phoneme file and its audio
+// loaded from files are synthesized with the page's own sound. Saves a screenshot.
 //   node tests/browser/synth_test.mjs EFASE_BINARY OUT_DIR
 
 import { execFileSync } from "node:child_process";
@@ -109,6 +110,21 @@ try {
   await page.evaluate(() => window.efase.timeline.h.onSeek(window.efase.state.result.path[4].start));
   await page.waitForTimeout(400);
   await page.screenshot({ path: path.join(out, "synth.png"), fullPage: true });
+
+  // 7. A phoneme file and its audio, loaded from files: the file's phones, the page's own sound.
+  const lab = path.join(out, `${sentence.id}.lab`);
+  execFileSync(efase, ["align", "export", "--db", db, "--take", sentence.id, "--out", lab, "--format", "festival"], { stdio: "ignore" });
+  const wav = path.join(out, `${sentence.id}.wav`);
+  fs.writeFileSync(wav, Buffer.from(await (await fetch(new URL(`/api/takes/${sentence.id}/audio`, server.url))).arrayBuffer()));
+  const exported = JSON.parse(execFileSync(efase, ["align", "show", "--db", db, "--take", sentence.id, "--json"], { encoding: "utf8" }));
+  const count = await page.evaluate(() => window.efase.state.synths);
+  await page.setInputFiles("#audio-file", wav);
+  await page.setInputFiles("#phonemes-file", lab);
+  await page.waitForFunction((n) => window.efase.state.synths > n, count, { timeout: 30000 });
+  const fromFile = await result(page);
+  const phones = exported.intervals.map((p) => p.phone);
+  check(fromFile.path.map((p) => p.phone).join(" ") === phones.join(" "), "the phoneme file's phones are synthesized");
+  check(fromFile.audio_url === null && (await page.evaluate(() => window.efase.state.audio.startsWith("blob:"))), "with the audio file loaded in the page");
   check(errors.length === 0, `no page errors (${errors.join("; ")})`);
 } catch (e) {
   if (!process.exitCode) console.error(`FAIL: ${e.stack || e}`);

@@ -138,7 +138,10 @@ TEST(MapRoutes, PickGivesTheFramesOfTheMap) {
     // The map's coordinates are rounded in the JSON: the picked frame is that point's, or a
     // blend that lies within the node's neighbourhood; the vertex nearest is named first.
     const std::string nodes = r->get_header_value("X-Efase-Nodes");
-    EXPECT_NE(nodes.find(std::to_string(node["id"].get<int64_t>())), std::string::npos) << nodes;
+    std::vector<int64_t> ids;
+    std::stringstream list(nodes);
+    for (std::string id; std::getline(list, id, ',');) ids.push_back(std::stoll(id));
+    EXPECT_NE(std::find(ids.begin(), ids.end(), node["id"].get<int64_t>()), ids.end()) << nodes;
     const int64_t f = map["frame"][i];
     double worst = 0;
     for (int k = 0; k < 3 * markers; ++k) {
@@ -219,6 +222,8 @@ TEST(MapRoutes, DeleteRestoreAndDraw) {
       Json(PostJson(c,
                     "/api/synth/" + std::to_string(r["id"].get<int64_t>()) + "/recommend",
                     {{"index", index}}));
+  ASSERT_TRUE(rec.contains("nodes")) << rec.dump();
+  EXPECT_FALSE(rec["nodes"].empty()) << "the utterance has other candidates";
   for (const json& n : rec["nodes"]) EXPECT_NE(n["node"], id);
   ExpectError(PostJson(c,
                        "/api/synth",
@@ -306,8 +311,28 @@ TEST(SynthRoutes, RecommendationsConstrainAndExport) {
         (second["path"][i]["start"].get<double>() + second["path"][i]["end"].get<double>()) / 2;
     EXPECT_EQ(second["path"][i]["target_emotion"], middle < end / 2 ? "happy" : "angry");
   }
-  EXPECT_EQ(c.Get(second["audio_url"].get<std::string>())->body,
-            c.Get(first["audio_url"].get<std::string>())->body);
+  EXPECT_EQ(second["audio_url"], first["audio_url"]) << "one speech, one URL";
+  auto speech = c.Get(second["audio_url"].get<std::string>());
+  ASSERT_TRUE(speech && speech->status == 200);
+  EXPECT_EQ(speech->body.substr(0, 4), "RIFF");
+
+  // With ?frames=1: the report and the frames in one answer, as /frames sends them.
+  auto both = c.Post("/api/synth?frames=1",
+                     json{{"from", first["id"]}, {"emotions", emotions}}.dump(),
+                     "application/json");
+  ASSERT_TRUE(both && both->status == 200);
+  ASSERT_GE(both->body.size(), 4u);
+  const auto* b = reinterpret_cast<const unsigned char*>(both->body.data());
+  const size_t length = b[0] | (b[1] << 8) | (b[2] << 16) | (size_t{b[3]} << 24);
+  ASSERT_EQ(length % 4, 0u);
+  ASSERT_LE(4 + length, both->body.size());
+  const json report = json::parse(both->body.substr(4, length));
+  EXPECT_EQ(report["path"], second["path"]);
+  auto separate = c.Get(report["frames_url"].get<std::string>());
+  ASSERT_TRUE(separate && separate->status == 200);
+  EXPECT_EQ(both->body.substr(4 + length), separate->body);
+  EXPECT_EQ(both->get_header_value("X-Efase-Frames"), std::to_string(report["frames"].get<int>()));
+  EXPECT_NE(both->get_header_value("Server-Timing").find("synth;dur="), std::string::npos);
 
   // The recommendations of a spoken phone: cheapest first, the chosen one at the best cost,
   // those of its own phone placed on its map.

@@ -255,10 +255,11 @@ async function loadMap(phone, keepSelection = false) {
   if (request !== mapRequest) return;
   const width = Math.min(2048, Math.max(256, Math.round(($("map").clientWidth || 512) * (window.devicePixelRatio || 1))));
   const keep = keepSelection && state.selected ? state.selected.id : null;
+  const shown = await mapView.setMap(map, `${url}/image.png?width=${width}&v=${map.version}.${request}`);
+  if (!shown || request !== mapRequest) return;
+  // The page's state changes only with the map on the canvas (picks and clicks use both).
   state.phone = phone;
   state.map = map;
-  await mapView.setMap(map, `${url}/image.png?width=${width}&v=${map.version}.${request}`);
-  if (request !== mapRequest) return;
   mapView.hide(map.nodes.filter((n) => n.deleted).map((n) => n.id));
   const deleted = map.nodes.filter((n) => n.deleted).length;
   $("map-info").textContent = `${map.points} frames of ${map.nodes.length - deleted} nodes · version ${map.version} · ${map.method}` +

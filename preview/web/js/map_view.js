@@ -48,17 +48,21 @@ export class MapView {
     new ResizeObserver(() => this.resize()).observe(container);
   }
 
-  // The map JSON of /api/db/maps/P and the URL of its picture; resolves once drawn.
+  // The map JSON of /api/db/maps/P and the URL of its picture; resolves once drawn with true,
+  // or with false when a later call took its place meanwhile (the later map is shown).
   async setMap(map, imageUrl) {
+    const load = (this.loads = (this.loads || 0) + 1);
     const image = new Image();
     image.src = imageUrl;
     await image.decode();
+    if (load !== this.loads) return false;
     this.map = map;
     this.image = image;
     this.selected = -1;
     this.highlight = new Set();
     this.recommendations = [];
     this.resize();
+    return true;
   }
 
   resize() {

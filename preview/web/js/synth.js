@@ -106,7 +106,7 @@ const mapView = new MapView($("map"), {
   hover: false,
   onClick: ({ px, py }) => {
     const r = nearestRecommendation(px, py);
-    if (r) constrain(state.chosen.index, r.node);
+    if (r && state.recs) constrain(state.recs.index, r.node);
   },
 });
 window.efase.mapView = mapView;
@@ -117,16 +117,23 @@ function constraintsText() {
   return [...state.constraints].map(([i, n]) => `${i} ${n}`).join("\n");
 }
 
+// Of synthesis requests that overlap (quick clicks) the last one asked for is shown.
+let synthRequest = 0;
+
 // A new phrase: `input` is {text, emotion} | {take} | {phonemes}.
 async function synthesizePhrase(input, what) {
   message(`${what}…`, "warn");
+  const n = ++synthRequest;
+  const { report: r, frames } = await postSynthesis(input);
+  if (n !== synthRequest) return;
   state.constraints = new Map();
   state.chosen = null;
-  const { report: r, frames } = await postSynthesis(input);
+  state.recs = null;
+  mapView.recommendations = [];
+  mapView.draw();
   const end = r.path.length ? r.path[r.path.length - 1].end : 0;
   const first = r.path.find((p) => p.node !== null);
   state.track = EmotionTrack.whole(end, first ? first.target_emotion : "neutral");
-  state.audio = r.audio_url || state.audioUrl;
   show(r, frames, true);
   message(`${what}: done`, "ok");
 }
@@ -136,7 +143,9 @@ async function resynthesize(what, perf = null) {
   if (!state.result) return;
   try {
     const t1 = performance.now();
+    const n = ++synthRequest;
     const { report: r, frames, serverMs, headersMs } = await postSynthesis({ from: state.result.id, emotions: state.track.text(), constraints: constraintsText() });
+    if (n !== synthRequest) return;
     if (perf) {
       perf.post_ms = performance.now() - t1;
       perf.server_ms = r.timings.total_ms;
@@ -158,6 +167,9 @@ async function resynthesize(what, perf = null) {
 function show(r, frames, fresh, perf = null) {
   const time = fresh ? 0 : player.time;
   const playing = player.playing;
+  // The speech of the phrase (one URL for all its results, so it is not loaded again), or the
+  // audio file loaded here.
+  state.audio = r.audio_url || state.audioUrl;
   state.result = r;
   state.frames = frames;
   state.synths += 1;
@@ -210,16 +222,25 @@ async function choose(index, rel) {
   state.chosen = { index, relative_time: Math.max(0, Math.min(1, rel)) };
   timeline.chosen = index;
   timeline.draw();
+  // The dots of another utterance go at once: a click on one would constrain this one.
+  state.recs = null;
+  mapView.recommendations = [];
+  mapView.draw();
   await recommend();
 }
 
+// Of recommendations asked for one after the other the last one asked for is shown.
+let recRequest = 0;
 async function recommend() {
   const { index, relative_time } = state.chosen;
+  const n = ++recRequest;
   const recs = await postJson(`/api/synth/${state.result.id}/recommend`, { index, relative_time });
+  if (n !== recRequest) return;
   if (!state.map || state.map.phone !== recs.phone || state.map.version !== recs.map_version) {
     const map = await getJson(`/api/db/maps/${recs.phone}`);
     const width = Math.round(($("map").clientWidth || 480) * (window.devicePixelRatio || 1));
-    await mapView.setMap(map, `/api/db/maps/${recs.phone}/image.png?width=${Math.min(2048, Math.max(256, width))}&v=${map.version}`);
+    const shown = await mapView.setMap(map, `/api/db/maps/${recs.phone}/image.png?width=${Math.min(2048, Math.max(256, width))}&v=${map.version}`);
+    if (!shown || n !== recRequest) return;
     state.map = map;
   }
   state.recs = recs;
