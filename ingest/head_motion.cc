@@ -246,7 +246,13 @@ Result<HeadModel> HeadModel::FromJson(const std::string& text) {
     m.reference = j.at("reference").get<std::vector<std::array<double, 3>>>();
     m.spread_mm = j.at("spread_mm").get<std::vector<double>>();
     m.origin = j.at("origin").get<std::string>();
-    m.frames_used = j.at("frames_used").get<int>();
+    const nlohmann::json& used = j.at("frames_used");
+    if (!used.is_number_integer() || used.get<int64_t>() < 0 ||
+        used.get<int64_t>() > std::numeric_limits<int>::max()) {
+      return Status::Error("head model: frames_used must be a count of frames, found " +
+                           used.dump().substr(0, 40));
+    }
+    m.frames_used = used.get<int>();
     if (m.rigid.size() < 3 || m.reference.size() != m.rigid.size() ||
         m.spread_mm.size() != m.rigid.size() || m.rigid.size() > kMaxRigid) {
       return Status::Error("head model: needs 3 to " + std::to_string(kMaxRigid) +

@@ -6,6 +6,7 @@
 #include <set>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "tests/ingest/session_metrics.h"
 #include "tests/ingest/session_truth.h"
@@ -69,6 +70,17 @@ TEST(HeadModel, JsonRoundTrip) {
   EXPECT_EQ(back->origin, model->origin);
   EXPECT_FALSE(HeadModel::FromJson("{\"rigid\": []}").ok());
   EXPECT_FALSE(HeadModel::FromJson("not json").ok());
+  // A frame count that is no int is refused, not converted (the session fuzzer's finding).
+  nlohmann::json j = nlohmann::json::parse(model->ToJson());
+  for (const nlohmann::json& bad : {nlohmann::json(2.2e128),
+                                    nlohmann::json(2.5),
+                                    nlohmann::json(-1),
+                                    nlohmann::json(uint64_t{1} << 63)}) {
+    j["frames_used"] = bad;
+    const Result<HeadModel> refused = HeadModel::FromJson(j.dump());
+    ASSERT_FALSE(refused.ok()) << bad;
+    EXPECT_NE(refused.message().find("frames_used"), std::string::npos) << refused.message();
+  }
 }
 
 TEST(HeadModel, ChosenOrigin) {
