@@ -18,6 +18,24 @@ constexpr double kContiguityEps = 1e-6;
 // what every format writes exactly (HTK counts 100 ns in 64-bit integers).
 constexpr double kMaxTimeSeconds = 1e6;
 
+// Two boundaries that differ by rounding only: the same boundary. Validation and FillGaps ask
+// the same question, so an alignment that validates is contiguous exactly once fixed.
+bool SameBoundary(double a, double b) { return std::abs(a - b) <= kContiguityEps; }
+
+// Where an interval starts once fixed, after an interval (or the take's start) ending at
+// `previous_end`: a start within rounding of that end, or after it by less than the shortest
+// interval, is that end; any other start stays.
+double FixedStart(double start, double previous_end) {
+  const double gap = start - previous_end;
+  if (SameBoundary(start, previous_end) || (gap > 0 && gap < kMinIntervalSeconds)) {
+    return previous_end;
+  }
+  return start;
+}
+
+// Shorter than the shortest interval, with slack for the rounding of its two boundaries.
+bool TooShort(double start, double end) { return end - start < kMinIntervalSeconds * (1 - 1e-9); }
+
 std::string Seconds(double t) {
   char buffer[32];
   std::snprintf(buffer, sizeof(buffer), "%.6g s", t);
@@ -40,6 +58,7 @@ void CheckTier(const char* kind,
                const std::vector<Interval>& tier,
                const ValidateOptions& options,
                std::vector<Problem>& problems) {
+  double previous_end = 0;  // the latest end so far
   for (size_t i = 0; i < tier.size(); ++i) {
     const Interval& it = tier[i];
     const std::string name = Name(kind, i, it);
@@ -57,21 +76,30 @@ void CheckTier(const char* kind,
               Seconds(it.start) + ", end " + Seconds(it.end));
       continue;
     }
+    // The duration the interval has once fixed (its start joined to the previous end).
+    const double start = FixedStart(it.start, previous_end);
     if (it.end <= it.start) {
       Add(problems,
           it,
           name + ": duration must be positive, found start " + Seconds(it.start) + ", end " +
               Seconds(it.end));
+    } else if (TooShort(start, it.end)) {
+      Add(problems,
+          it,
+          name + ": lasts " + Seconds(it.end - start) + ", less than " +
+              Seconds(kMinIntervalSeconds) + " (under one audio sample)");
     }
     if (i == 0 && it.start < -kContiguityEps) {
       Add(problems, it, name + ": starts before 0 (" + Seconds(it.start) + ")");
     }
-    if (i > 0 && std::isfinite(tier[i - 1].end) && it.start < tier[i - 1].end - kContiguityEps) {
+    if (i > 0 && std::isfinite(tier[i - 1].end) && it.start < tier[i - 1].end &&
+        !SameBoundary(it.start, tier[i - 1].end)) {
       Add(problems,
           it,
           name + ": starts at " + Seconds(it.start) + ", before " + Name(kind, i - 1, tier[i - 1]) +
               " ends (" + Seconds(tier[i - 1].end) + "); intervals overlap or are out of order");
     }
+    if (std::isfinite(it.end)) previous_end = std::max(previous_end, it.end);
     if (options.duration_s >= 0 && it.end > options.duration_s + options.tolerance_s) {
       Add(problems,
           it,
@@ -81,21 +109,18 @@ void CheckTier(const char* kind,
   }
 }
 
-// The phones with every gap (also one before the first phone) filled by a "pau" interval.
-std::vector<Interval> FillGaps(const std::vector<Interval>& phones) {
+// The tier with every start that differs from the previous end by rounding only (or by a gap
+// shorter than the shortest interval) joined to it; with `fill`, every other gap (also one
+// before the first interval) filled by a "pau" interval.
+std::vector<Interval> Contiguous(const std::vector<Interval>& tier, bool fill) {
   std::vector<Interval> out;
-  out.reserve(phones.size());
+  out.reserve(tier.size());
   double previous_end = 0;
-  for (const Interval& it : phones) {
-    if (it.start > previous_end + kContiguityEps) {
-      out.push_back({"pau", previous_end, it.start, it.line});
-    }
+  for (const Interval& it : tier) {
+    const double start = FixedStart(it.start, previous_end);
+    if (fill && start > previous_end) out.push_back({"pau", previous_end, start, it.line});
     out.push_back(it);
-    // A boundary that differs from the previous end by rounding only is the same boundary.
-    if (out.size() > 1 && std::abs(it.start - previous_end) <= kContiguityEps &&
-        it.end > previous_end) {
-      out.back().start = previous_end;
-    }
+    if (start == previous_end && it.end > previous_end) out.back().start = previous_end;
     if (std::isfinite(it.end)) previous_end = std::max(previous_end, it.end);
   }
   return out;
@@ -131,8 +156,8 @@ std::vector<Problem> Validate(const Alignment& alignment,
   CheckTier("word", alignment.words, options, problems);
   if (fixed != nullptr) {
     Alignment result;
-    result.phones = FillGaps(alignment.phones);
-    result.words = alignment.words;
+    result.phones = Contiguous(alignment.phones, /*fill=*/true);
+    result.words = Contiguous(alignment.words, /*fill=*/false);
     *fixed = std::move(result);
   }
   return problems;

@@ -41,11 +41,17 @@ struct ValidateOptions {
   double tolerance_s = 1.0 / 120.0;
 };
 
-// Checks an alignment: phones known (Festival set), positive durations, increasing and
-// contiguous (a gap between phones becomes a "pau" interval, which `fixed` gets; an overlap is a
-// problem), within the take's duration, at least one phone that is not silence. Words: in order,
-// not overlapping. Returns the problems (empty when valid); `fixed` (when not null) receives the
-// alignment with gaps filled by silence.
+// The shortest interval an alignment may have, seconds: 10 µs, under one audio sample at 48 kHz.
+// Boundaries that differ by at most 1 µs (label files round times; HTK counts 100 ns) are one
+// boundary, and so are an end and a start less than the shortest interval apart.
+inline constexpr double kMinIntervalSeconds = 1e-5;
+
+// Checks an alignment: phones known (Festival set), intervals of kMinIntervalSeconds or more,
+// increasing and contiguous (a gap between phones becomes a "pau" interval, which `fixed` gets;
+// an overlap is a problem), within the take's duration, at least one phone that is not silence.
+// Words: in order, not overlapping. Returns the problems (empty when valid); `fixed` (when not
+// null) receives the alignment with boundaries that differ by rounding joined and gaps between
+// phones filled by silence, which every format writes and reads back as it is.
 std::vector<Problem> Validate(const Alignment& alignment,
                               const ValidateOptions& options = {},
                               Alignment* fixed = nullptr);

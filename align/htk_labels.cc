@@ -1,6 +1,7 @@
 #include "align/htk_labels.h"
 
 #include <cmath>
+#include <limits>
 #include <optional>
 
 #include "base/text.h"
@@ -49,14 +50,29 @@ Result<std::vector<Interval>> ParseHtkLabels(std::string_view text,
 }
 
 std::string WriteHtkLabels(const std::vector<Interval>& intervals) {
+  // Times in whole 100 ns units, each boundary rounded to the nearest. Rounding can take a unit
+  // from an interval: one that lasted the shortest interval or more keeps it, its end moved on
+  // by that unit (and a contiguous next interval starts there), so what is written validates.
+  const auto units = [](double t) { return std::llround(t * kHtkUnitsPerSecond); };
+  const int64_t shortest = std::llround(kMinIntervalSeconds * kHtkUnitsPerSecond);
   std::string out;
+  int64_t previous_end = std::numeric_limits<int64_t>::min();
+  double previous_end_s = 0;
   for (const Interval& it : intervals) {
     std::string label = it.label.empty() ? std::string("pau") : it.label;
     for (char& c : label) {
       if (c == ' ' || c == '\t' || c == '\r' || c == '\n') c = '_';
     }
-    out += std::to_string(std::llround(it.start * kHtkUnitsPerSecond)) + " " +
-           std::to_string(std::llround(it.end * kHtkUnitsPerSecond)) + " " + label + "\n";
+    int64_t start = units(it.start);
+    if (it.start == previous_end_s && previous_end != std::numeric_limits<int64_t>::min()) {
+      start = previous_end;
+    }
+    int64_t end = units(it.end);
+    const bool long_enough = it.end - it.start >= kMinIntervalSeconds * (1 - 1e-9);
+    if (long_enough && end - start < shortest) end = start + shortest;
+    out += std::to_string(start) + " " + std::to_string(end) + " " + label + "\n";
+    previous_end = end;
+    previous_end_s = it.end;
   }
   return out;
 }

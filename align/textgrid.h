@@ -16,7 +16,7 @@ namespace efase::align {
 
 struct TextGridTier {
   std::string name;
-  bool points = false;  // a TextTier: each item is a point, start == end == its time
+  bool points = false;          // a TextTier: each item is a point, start == end == its time
   std::vector<Interval> items;  // label (UTF-8), start, end, line of the item in the file
 };
 

@@ -130,6 +130,32 @@ TEST(Validate, ReportsTimesBeyondAnyTake) {
   EXPECT_TRUE(Validate(Phones({{"ae", 0, 9.9e5, 1}})).empty());
 }
 
+TEST(Validate, ShortestIntervalAndRoundedBoundaries) {
+  // Under 10 µs: refused, with what it lasts.
+  const std::vector<Problem> problems =
+      Validate(Phones({{"pau", 0, 0.2, 1}, {"ay", 0.2, 0.200005, 2}, {"m", 0.200005, 0.4, 3}}));
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_EQ(problems[0].line, 2);
+  EXPECT_TRUE(AnyMentions(problems, "less than 1e-05 s")) << problems[0].message;
+  // A gap under 10 µs and an overlap within 1 µs are rounding: one boundary once fixed.
+  Alignment fixed;
+  EXPECT_TRUE(
+      Validate(Phones({{"ay", 0, 0.2, 1}, {"m", 0.200004, 0.3, 2}, {"t", 0.2999995, 0.4, 3}}),
+               {},
+               &fixed)
+          .empty());
+  ASSERT_EQ(fixed.phones.size(), 3u);
+  EXPECT_EQ(fixed.phones[1].start, fixed.phones[0].end);
+  EXPECT_EQ(fixed.phones[2].start, fixed.phones[1].end);
+  // A gap of 20 µs is silence.
+  EXPECT_TRUE(Validate(Phones({{"ay", 0, 0.2, 1}, {"m", 0.20002, 0.3, 2}}), {}, &fixed).empty());
+  ASSERT_EQ(fixed.phones.size(), 3u);
+  EXPECT_EQ(fixed.phones[1].label, "pau");
+  // An overlap of just over 1 µs is one.
+  EXPECT_TRUE(
+      AnyMentions(Validate(Phones({{"ay", 0, 0.220001, 1}, {"m", 0.22, 0.3, 2}})), "overlap"));
+}
+
 TEST(Validate, ReportsUnknownPhone) {
   const std::vector<Problem> problems = Validate(Phones({{"ay", 0, 0.2, 1}, {"AY1", 0.2, 0.4, 2}}));
   ASSERT_EQ(problems.size(), 1u);

@@ -1,6 +1,8 @@
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -201,6 +203,52 @@ TEST(HtkLabels, RoundTrip) {
   EXPECT_EQ(read->format, AlignFormat::kHtk);
   EXPECT_TRUE(read->problems.empty()) << FormatProblems("a.lab", read->problems);
   ExpectSamePhones(sample.phones, read->alignment.phones, 1e-9);
+}
+
+TEST(HtkLabels, RoundingNeverMakesAnIntervalTooShort) {
+  // Intervals from just at the shortest length up, at boundaries anywhere between two 100 ns
+  // units: each valid alignment written as HTK reads back valid, every boundary within a unit
+  // or two of where it was.
+  {
+    // At the edge: 0.01000005 s rounds up to 100001 units, its end 9.999999995 µs later
+    // (within the check's slack) rounds down to 100100: 99 units unless the writer gives one back.
+    Alignment a;
+    a.phones = {{"pau", 0, 0.01000005, 1},
+                {"ay", 0.01000005, 0.010010049999995, 2},
+                {"pau", 0.010010049999995, 0.1, 3}};
+    Alignment fixed;
+    ASSERT_TRUE(Validate(a, {}, &fixed).empty());
+    const std::string text = WriteHtkLabels(fixed.phones);
+    EXPECT_NE(text.find("100001 100101 ay"), std::string::npos) << text;
+    const Result<ReadResult> read = ReadAlignment(text, "a.lab");
+    ASSERT_TRUE(read.ok()) << read.message();
+    EXPECT_TRUE(read->problems.empty()) << FormatProblems("a.lab", read->problems) << "\n" << text;
+  }
+  std::mt19937_64 random(7);
+  std::uniform_real_distribution<double> length(kMinIntervalSeconds * (1 - 1e-10),
+                                                kMinIntervalSeconds * 1.3);
+  for (int trial = 0; trial < 200; ++trial) {
+    Alignment a;
+    double t = std::uniform_real_distribution<double>(0.01, 0.02)(random);
+    a.phones.push_back({"pau", 0, t, 1});
+    for (int k = 0; k < 6; ++k) {
+      const double end = t + length(random);
+      a.phones.push_back({k % 2 ? "m" : "ay", t, end, k + 2});
+      t = end;
+    }
+    a.phones.push_back({"pau", t, t + 0.1, 8});
+    Alignment fixed;
+    const std::vector<Problem> problems = Validate(a, {}, &fixed);
+    if (!problems.empty()) continue;  // just under the shortest once its start was joined
+    const std::string text = WriteHtkLabels(fixed.phones);
+    const Result<ReadResult> read = ReadAlignment(text, "a.lab");
+    ASSERT_TRUE(read.ok()) << read.message();
+    ASSERT_TRUE(read->problems.empty()) << FormatProblems("a.lab", read->problems) << "\n" << text;
+    ASSERT_EQ(read->alignment.phones.size(), fixed.phones.size());
+    for (size_t k = 0; k < fixed.phones.size(); ++k) {
+      EXPECT_NEAR(read->alignment.phones[k].end, fixed.phones[k].end, 1e-6) << text;
+    }
+  }
 }
 
 TEST(HtkLabels, IgnoresExtraColumnsAndMapsArpabet) {
