@@ -171,7 +171,7 @@ Status ReadMarker(Reader& r,
 }
 
 Status ReadHelloFixed(Reader& r, HelloMessage& hello, uint64_t& count) {
-  if (!r.Has(13)) return Status::Error(Truncated(r, 13, "hello"));
+  if (!r.Has(21)) return Status::Error(Truncated(r, 21, "hello"));
   const std::string rate_at = r.At();
   hello.rate_hz = r.F64();
   if (!(hello.rate_hz > 0 && hello.rate_hz <= kMaxStreamRateHz)) {
@@ -184,6 +184,7 @@ Status ReadHelloFixed(Reader& r, HelloMessage& hello, uint64_t& count) {
     return Status::Error(count_at + "marker count " + std::to_string(count) + " is not 1 to " +
                          std::to_string(kMaxStreamMarkers));
   }
+  hello.run_id = r.Uint(8);
   const std::string id_at = r.At();
   const size_t id_length = r.Uint(1);
   if (!r.Has(id_length)) return Status::Error(Truncated(r, id_length, "take id"));
@@ -220,6 +221,7 @@ Result<std::vector<uint8_t>> EncodeHello(const HelloMessage& hello) {
   std::vector<uint8_t> payload;
   PutU64(payload, std::bit_cast<uint64_t>(hello.rate_hz));
   PutU32(payload, static_cast<uint32_t>(hello.layout.size()));
+  PutU64(payload, hello.run_id);
   PutString(payload, hello.take_id);
   for (int m = 0; m < hello.layout.size(); ++m) {
     PutU8(payload, static_cast<uint8_t>(hello.layout.role(m)));

@@ -4,13 +4,13 @@
 // connection. Pure encode/decode functions; no sockets here (see devices/marker_source.h for the
 // receiver and sim/stream_server.h for a sender). The same text is in devices/STREAM.md.
 //
-// Protocol version 1. All integers and floats are little-endian; floats are IEEE 754.
+// Protocol version 2. All integers and floats are little-endian; floats are IEEE 754.
 //
 // A connection carries a sequence of messages. Every message is a 12-byte header and a payload:
 //
 //   byte  size  field
 //   0     4     magic: the ASCII bytes "EFMS" (45 46 4D 53)
-//   4     2     u16 protocol version (1)
+//   4     2     u16 protocol version (2)
 //   6     2     u16 message type: 1 = hello, 2 = frame
 //   8     4     u32 payload length in bytes, at most kMaxPayloadBytes (2 MiB)
 //   12    ...   payload
@@ -21,8 +21,10 @@
 //
 //   0     8     f64 nominal frame rate, Hz (finite, > 0, <= 100000)
 //   8     4     u32 marker count M (1 .. kMaxStreamMarkers = 4096)
-//   12    1     u8 take id length L (0 .. 255), then L bytes of printable ASCII
-//   13+L  ...   M markers, each: u8 role (0 unknown, 1 face, 2 rigid, 3 unreliable),
+//   12    8     u64 run id: chosen anew each time the sender starts counting frames from 0 (its
+//               start time in nanoseconds will do); 0 = not known
+//   20    1     u8 take id length L (0 .. 255), then L bytes of printable ASCII
+//   21+L  ...   M markers, each: u8 role (0 unknown, 1 face, 2 rigid, 3 unreliable),
 //               u8 name length n (1 .. 255), n bytes of printable ASCII; names are unique
 //
 // The payload ends exactly after the last marker.
@@ -30,8 +32,8 @@
 // Frame payload (type 2): one sample of every marker, exactly 20 + 12·M bytes.
 //
 //   0     8     i64 frame index (>= 0): the sender's frame counter; consecutive frames differ by
-//               1, so a jump of k means k - 1 frames were lost; a decrease means the sender
-//               restarted
+//               1, so a jump of k means k - 1 frames were lost; a decrease, or a hello with
+//               another run id than the last connection's, means the sender restarted
 //   8     8     f64 sender timestamp, seconds on the sender's clock (finite)
 //   16    4     u32 marker count (must equal the hello's M)
 //   20    12·M  M × (x, y, z) f32, millimetres, in the capture volume's frame; NaN = missing
@@ -60,7 +62,7 @@
 namespace efase::devices {
 
 inline constexpr uint8_t kStreamMagic[4] = {'E', 'F', 'M', 'S'};
-inline constexpr int kStreamVersion = 1;
+inline constexpr int kStreamVersion = 2;
 inline constexpr size_t kStreamHeaderBytes = 12;
 inline constexpr size_t kMaxPayloadBytes = size_t{2} << 20;  // 2 MiB
 inline constexpr int kMaxStreamMarkers = 4096;
@@ -85,6 +87,7 @@ struct HelloMessage {
   std::string take_id;  // may be empty
   // Names in frame order; roles empty when the sender knows none (all kUnknown decode as empty).
   MarkerLayout layout;
+  uint64_t run_id = 0;  // new each time the sender starts counting from 0; 0 = not known
 };
 
 // One frame.

@@ -243,6 +243,11 @@ class TcpMarkerSource : public MarkerSource {
     }
     if (!known_layout_) known_layout_ = hello.layout;
     status_.nominal_rate_hz = hello.rate_hz;
+    // Another run id than the last connection's: the sender started counting from 0 again, so
+    // its first frame is a new baseline, not a gap, even when it has counted past the old index.
+    // (Two senders that both say 0, "not known", leave only a decreasing index to tell.)
+    if (hello.run_id != run_id_) last_index_.reset();
+    run_id_ = hello.run_id;
     return true;
   }
 
@@ -252,7 +257,7 @@ class TcpMarkerSource : public MarkerSource {
     frame.time_s = message.time_s;
     frame.received_s = received_s;
     frame.xyz = std::move(message.xyz);
-    // A decreasing index is a restarted sender: a new baseline, nothing lost.
+    // A decreasing index is a restarted sender too: a new baseline, nothing lost.
     const int64_t lost =
         last_index_ && frame.index > *last_index_ ? frame.index - *last_index_ - 1 : 0;
     last_index_ = frame.index;
@@ -289,6 +294,7 @@ class TcpMarkerSource : public MarkerSource {
 
   // Receiver thread only.
   std::optional<int64_t> last_index_;
+  uint64_t run_id_ = 0;  // from the last hello
 
   // Shared between the receiver thread and the consumer; guarded by mutex_.
   mutable std::mutex mutex_;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <mutex>
+#include <random>
 #include <span>
 #include <system_error>
 #include <thread>
@@ -101,6 +102,16 @@ struct Client {
   int fd = -1;
   std::vector<uint8_t> pending;  // bytes the socket did not take yet
 };
+
+// A number no earlier start of a server is likely to have had: the wall clock in nanoseconds
+// mixed with the system's random source; never 0 (which means "not known").
+uint64_t NewRunId() {
+  const uint64_t now = static_cast<uint64_t>(std::chrono::system_clock::now().time_since_epoch() /
+                                             std::chrono::nanoseconds(1));
+  std::random_device random;
+  const uint64_t id = now ^ (uint64_t{random()} << 32 | random());
+  return id == 0 ? 1 : id;
+}
 
 }  // namespace
 
@@ -374,7 +385,10 @@ Result<std::unique_ptr<StreamServer>> StreamServer::Start(const StreamServerOpti
                          " Hz: needs markers, frames and a rate of "
                          "up to 10000 Hz");
   }
-  Result<std::vector<uint8_t>> hello = devices::EncodeHello({t.meta.rate_hz, t.meta.id, t.layout});
+  // Every start counts from frame 0 again: a new run id tells receivers so.
+  const uint64_t run_id = NewRunId();
+  Result<std::vector<uint8_t>> hello =
+      devices::EncodeHello({t.meta.rate_hz, t.meta.id, t.layout, run_id});
   if (!hello.ok()) return hello.status();
   state->hello = std::move(hello).value();
   state->port = options.port;

@@ -1,5 +1,6 @@
 #include "devices/marker_source.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -15,6 +16,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include "devices/marker_stream.h"
 #include "devices/motion_file.h"
 
 #include "tests/devices/take_fixtures.h"
@@ -179,9 +181,13 @@ TEST(MarkerSource, TcpSourceWithoutServerTimesOutAndReports) {
 
 // A server on 127.0.0.1 (a free port) that answers every connection with fixed bytes, then
 // closes it or, with `keep_open`, leaves it silent: what a broken or stalled sender does.
+// Connection k gets replies[k], the last reply once they run out.
 class RawServer {
  public:
-  RawServer(std::string reply, bool keep_open) : reply_(std::move(reply)), keep_open_(keep_open) {
+  RawServer(std::string reply, bool keep_open)
+      : RawServer(std::vector{std::move(reply)}, keep_open) {}
+  RawServer(std::vector<std::string> replies, bool keep_open)
+      : replies_(std::move(replies)), keep_open_(keep_open) {
     fd_ = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
     sockaddr_in addr{};
     addr.sin_family = AF_INET;
@@ -209,8 +215,9 @@ class RawServer {
       if (poll(&p, 1, 20) <= 0) continue;
       const int client = accept(fd_, nullptr, nullptr);
       if (client < 0) continue;
+      const std::string& reply = replies_[std::min<size_t>(accepted_, replies_.size() - 1)];
       ++accepted_;
-      [[maybe_unused]] const ssize_t n = send(client, reply_.data(), reply_.size(), MSG_NOSIGNAL);
+      [[maybe_unused]] const ssize_t n = send(client, reply.data(), reply.size(), MSG_NOSIGNAL);
       if (keep_open_) {
         open_.push_back(client);
       } else {
@@ -219,7 +226,7 @@ class RawServer {
     }
   }
 
-  const std::string reply_;
+  const std::vector<std::string> replies_;
   const bool keep_open_;
   int fd_ = -1;
   int port_ = 0;
@@ -254,6 +261,43 @@ TEST(TcpMarkerSource, RejectsGarbageAndReconnects) {
   EXPECT_EQ(status.frames_received, 0);
   EXPECT_NE(status.last_error.find("byte 0: bad magic 'HTTP'"), std::string::npos)
       << status.last_error;
+}
+
+// A hello with run id `run`, then frames first .. first + count - 1 of two markers.
+std::string Stream(uint64_t run, int64_t first, int count) {
+  HelloMessage hello;
+  hello.rate_hz = 120;
+  hello.layout.names = {"A", "B"};
+  hello.run_id = run;
+  Result<std::vector<uint8_t>> bytes = EncodeHello(hello);
+  EXPECT_TRUE(bytes.ok()) << bytes.message();
+  std::vector<uint8_t> out = bytes.ok() ? *bytes : std::vector<uint8_t>{};
+  const std::vector<float> xyz = {1, 2, 3, 4, 5, 6};
+  for (int64_t i = first; i < first + count; ++i) EncodeFrame(i, i / 120.0, xyz, out);
+  return std::string(out.begin(), out.end());
+}
+
+TEST(TcpMarkerSource, RunIdTellsARestartFromADroppedConnection) {
+  // Run 7 sends frames 0-4; run 8 (a restarted sender) has counted to 100 when the receiver is
+  // back: a new baseline. Run 8 again from 110 is the same sender after a dropped connection:
+  // frames 105-109 were lost. Later connections repeat 110-114: a decrease, a new baseline.
+  RawServer server(std::vector{Stream(7, 0, 5), Stream(8, 100, 5), Stream(8, 110, 5)},
+                   /*keep_open=*/false);
+  auto source = ConnectTo(server.port(), 5);
+  std::vector<int64_t> indices;
+  const double end = Seconds() + 3;
+  while (indices.size() < 20 && Seconds() < end) {
+    Result<std::optional<StreamFrame>> frame = source->Next(0.05);
+    ASSERT_TRUE(frame.ok()) << frame.message();
+    if (frame->has_value()) indices.push_back((*frame)->index);
+  }
+  ASSERT_EQ(indices.size(), 20u);
+  EXPECT_EQ(indices[4], 4);
+  EXPECT_EQ(indices[5], 100);
+  EXPECT_EQ(indices[10], 110);
+  EXPECT_EQ(indices[15], 110);
+  EXPECT_EQ(source->status().frames_lost, 5);
+  EXPECT_GE(source->status().reconnects, 3);
 }
 
 TEST(TcpMarkerSource, SilentServerDoesNotBlockNext) {

@@ -49,12 +49,19 @@ void ExpectError(const Status& status, const std::string& needle) {
 TEST(MarkerStream, Nominal) {
   HelloMessage hello = MakeHello(3);
   hello.layout.roles = {MarkerRole::kFace, MarkerRole::kRigid, MarkerRole::kUnreliable};
+  hello.run_id = 0x0102030405060708;
   const std::vector<uint8_t> bytes = EncodeHello(hello).value();
   EXPECT_EQ(std::memcmp(bytes.data(), "EFMS", 4), 0);
+  EXPECT_EQ(bytes[4], 2);           // protocol version 2
+  EXPECT_EQ(bytes[12 + 12], 0x08);  // the run id, little-endian, after the marker count
+  EXPECT_EQ(bytes[12 + 19], 0x01);
+  EXPECT_EQ(bytes[12 + 20], 10);  // then the take id's length
+  EXPECT_EQ(bytes.size(), 12u + 21 + 10 + 3 * 4);
   const Result<HelloMessage> back = DecodeHello(bytes);
   ASSERT_TRUE(back.ok()) << back.message();
   EXPECT_EQ(back->rate_hz, 120);
   EXPECT_EQ(back->take_id, "s001_happy");
+  EXPECT_EQ(back->run_id, 0x0102030405060708u);
   EXPECT_EQ(back->layout.names, hello.layout.names);
   EXPECT_EQ(back->layout.roles, hello.layout.roles);
 }
@@ -86,7 +93,7 @@ TEST(MarkerStream, FrameRoundTripKeepsEveryBit) {
 
 TEST(MarkerStream, FramesAreLittleEndian) {
   const std::vector<uint8_t> bytes = Frame(0x0102, 0, 1);
-  EXPECT_EQ(bytes[4], 1);  // version 1, low byte first
+  EXPECT_EQ(bytes[4], 2);  // version 2, low byte first
   EXPECT_EQ(bytes[6], 2);  // type frame
   EXPECT_EQ(bytes[12], 0x02);
   EXPECT_EQ(bytes[13], 0x01);
@@ -145,6 +152,8 @@ TEST(MarkerStream, RejectsWrongVersion) {
   std::vector<uint8_t> bytes = Frame(0, 0, 2);
   bytes[4] = 7;
   ExpectError(DecodeFrame(bytes, 2).status(), "byte 4: protocol version 7");
+  bytes[4] = 1;  // version 1 had no run id in its hello
+  ExpectError(DecodeFrame(bytes, 2).status(), "protocol version 1, this build speaks version 2");
 }
 
 TEST(MarkerStream, RejectsUnknownType) {
@@ -184,7 +193,7 @@ TEST(MarkerStream, RejectsHelloWhoseNamesOverrunThePayload) {
 TEST(MarkerStream, RejectsMarkerCountTheHelloCannotHold) {
   std::vector<uint8_t> bytes = Hello(2);
   PutU32At(bytes, 12 + 8, 4000);  // 4000 markers announced in a few bytes
-  ExpectError(DecodeHello(bytes).status(), "byte 35: truncated marker list");
+  ExpectError(DecodeHello(bytes).status(), "byte 43: truncated marker list");
   PutU32At(bytes, 12 + 8, 5000);
   ExpectError(DecodeHello(bytes).status(), "byte 20: marker count 5000 is not 1 to 4096");
 }
