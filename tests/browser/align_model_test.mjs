@@ -2,7 +2,7 @@
 // small alignment with words, the refusals, undo and the saved mark, zero crossings.
 //   node tests/browser/align_model_test.mjs
 
-import { AlignmentDoc, EditError, History, nearestZeroCrossing } from "../../preview/web/js/align_model.js";
+import { AlignmentDoc, EditError, History, MIN_INTERVAL_S, nearestZeroCrossing } from "../../preview/web/js/align_model.js";
 import { check } from "./support-checks.mjs";
 
 const phoneSet = new Set(["pau", "hh", "ay", "aa", "t", "d"]);
@@ -44,6 +44,9 @@ refused(() => doc.moveBoundary("phones", 2, 0.2), "cannot pass its neighbour at 
 refused(() => doc.moveBoundary("phones", 1, 0.35), "cannot pass its neighbour at 0.300 s");
 refused(() => doc.moveBoundary("words", 1, 0.6), "cannot pass");
 refused(() => doc.moveBoundary("phones", 4, 0.9), "no boundary 4");
+// Nor closer to it than the shortest interval the server takes.
+refused(() => doc.moveBoundary("phones", 2, 0.2 + MIN_INTERVAL_S / 2), "cannot pass its neighbour at 0.200 s");
+check(doc.moveBoundary("phones", 2, 0.2 + 2 * MIN_INTERVAL_S).tiers.phones[1].end === 0.2 + 2 * MIN_INTERVAL_S, "10 µs from its neighbour is allowed");
 
 // Adding, removing, relabelling, splitting and merging.
 const added = doc.addBoundary("phones", 0.4);

@@ -1,12 +1,14 @@
 // The alignment being edited: a phones tier and a words tier of contiguous labelled intervals,
 // and the edits a linguist makes on them. Every edit returns a new document (the old one stays
 // as it was, for undo) or throws an EditError whose message says why it was refused. The rules
-// are the alignment module's (align/corrections.h): each interval keeps a positive duration,
+// are the alignment module's (align/corrections.h): each interval lasts 10 µs or more,
 // phones are Festival's US English set, and at least one phone is not silence. A phone
 // boundary and a word boundary at the same time move together.
 
 export const SILENCE = "pau";
 const SAME_TIME_S = 1e-9;
+// The shortest interval the server takes (align/alignment.h kMinIntervalSeconds).
+export const MIN_INTERVAL_S = 1e-5;
 
 export class EditError extends Error {}
 
@@ -123,10 +125,10 @@ export class AlignmentDoc {
       if (k < 1) continue;
       const prev = other[k - 1];
       const next = other[k];
-      if (t <= prev.start) {
+      if (t < prev.start + MIN_INTERVAL_S) {
         throw new EditError(`the boundary cannot pass its neighbour at ${fmt(prev.start)} (${tname} "${prev.label}" would vanish)`);
       }
-      if (t >= next.end) {
+      if (t > next.end - MIN_INTERVAL_S) {
         throw new EditError(`the boundary cannot pass its neighbour at ${fmt(next.end)} (${tname} "${next.label}" would vanish)`);
       }
       const copy = copyTier(other);
