@@ -11,16 +11,11 @@ import { execFileSync } from "node:child_process";
 import fs from "node:fs";
 import path from "node:path";
 import { AlignmentDoc } from "../../preview/web/js/align_model.js";
-import { launch, serve, check } from "./support.mjs";
+import { launch, serve, check, freshDatabase } from "./support.mjs";
 
 const [efase, out] = process.argv.slice(2);
-fs.rmSync(out, { recursive: true, force: true });
-fs.mkdirSync(out, { recursive: true });
-const db = path.join(out, "editor.sqlite");
+const db = freshDatabase(efase, out, "editor", 2, 5);
 const TAKE = "s001_neutral";
-execFileSync(efase, ["sim", "session", "--out", path.join(out, "session"), "--sentences", "2", "--seed", "5"], { stdio: "ignore" });
-execFileSync(efase, ["ingest", "--db", db, path.join(out, "session", "session.json")], { stdio: "ignore" });
-execFileSync(efase, ["db", "rebuild", "--db", db], { stdio: "ignore" });
 
 const efaseJson = (...args) => JSON.parse(execFileSync(efase, [...args, "--json"], { encoding: "utf8" }));
 // A revision as the database holds it: {revision, phones, words, history}.

@@ -10,15 +10,10 @@
 import { execFileSync } from "node:child_process";
 import fs from "node:fs";
 import path from "node:path";
-import { launch, serve, check } from "./support.mjs";
+import { launch, serve, check, freshDatabase } from "./support.mjs";
 
 const [efase, out] = process.argv.slice(2);
-fs.rmSync(out, { recursive: true, force: true });
-fs.mkdirSync(out, { recursive: true });
-const db = path.join(out, "isomap.sqlite");
-execFileSync(efase, ["sim", "session", "--out", path.join(out, "session"), "--sentences", "3", "--seed", "7"], { stdio: "ignore" });
-execFileSync(efase, ["ingest", "--db", db, path.join(out, "session", "session.json")], { stdio: "ignore" });
-execFileSync(efase, ["db", "rebuild", "--db", db], { stdio: "ignore" });
+const db = freshDatabase(efase, out, "isomap", 3, 7);
 
 const server = await serve(efase, ["--db", db, "--device", "none"]);
 const api = async (p, body) => {

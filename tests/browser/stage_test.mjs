@@ -7,15 +7,10 @@
 import { execFileSync } from "node:child_process";
 import fs from "node:fs";
 import path from "node:path";
-import { launch, serve, fail, check } from "./support.mjs";
+import { launch, serve, fail, check, freshDatabase } from "./support.mjs";
 
 const [efase, out] = process.argv.slice(2);
-fs.rmSync(out, { recursive: true, force: true });
-fs.mkdirSync(out, { recursive: true });
-const db = path.join(out, "stage.sqlite");
-execFileSync(efase, ["sim", "session", "--out", path.join(out, "session"), "--sentences", "2", "--seed", "5"], { stdio: "ignore" });
-execFileSync(efase, ["ingest", "--db", db, path.join(out, "session", "session.json")], { stdio: "ignore" });
-execFileSync(efase, ["db", "rebuild", "--db", db], { stdio: "ignore" });
+const db = freshDatabase(efase, out, "stage", 2, 5);
 
 const server = await serve(efase, ["--db", db]);
 const browser = await launch();

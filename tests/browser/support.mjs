@@ -1,7 +1,9 @@
 // What the browser tests share: Chromium through playwright-core (from preview/web's npm
 // packages), `efase serve` started on a free port, and checks that end the test with a message.
 
-import { spawn } from "node:child_process";
+import { execFileSync, spawn } from "node:child_process";
+import fs from "node:fs";
+import path from "node:path";
 
 const playwright = await import(new URL("../../preview/web/node_modules/playwright-core/index.mjs", import.meta.url));
 
@@ -32,4 +34,17 @@ export function serve(efase, args) {
     child.stderr.on("data", (d) => (err += d));
     child.on("exit", (code) => reject(new Error(`efase serve exited (${code}): ${err}`)));
   });
+}
+
+// An emptied `out` folder with a fresh database in it (`name`.sqlite): a simulated session of
+// `sentences` sentences (seed `seed`) ingested and rebuilt. Returns the database's path.
+export function freshDatabase(efase, out, name, sentences, seed) {
+  fs.rmSync(out, { recursive: true, force: true });
+  fs.mkdirSync(out, { recursive: true });
+  const db = path.join(out, `${name}.sqlite`);
+  const run = (...args) => execFileSync(efase, args, { stdio: "ignore" });
+  run("sim", "session", "--out", path.join(out, "session"), "--sentences", String(sentences), "--seed", String(seed));
+  run("ingest", "--db", db, path.join(out, "session", "session.json"));
+  run("db", "rebuild", "--db", db);
+  return db;
 }
