@@ -8,12 +8,6 @@
 namespace efase::align {
 namespace {
 
-std::string Lower(std::string_view text) {
-  std::string out(text);
-  for (char& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return out;
-}
-
 bool IsSilenceLabel(const std::string& lower) {
   static const char* const kSilence[] = {"", "sil", "sp", "spn", "<sil>", "h#"};
   return std::any_of(

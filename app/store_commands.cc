@@ -15,8 +15,11 @@
 #include <unistd.h>
 
 #include "app/commands.h"
+#include "base/text.h"
+#include "database/folder_ingest.h"
 #include "database/importer.h"
 #include "database/pictures.h"
+#include "database/rebuild.h"
 #include "database/reports.h"
 #include "database/store.h"
 #include "database/store_recording_sink.h"
@@ -121,15 +124,24 @@ void PrintModel(const database::ImportReport& r) {
 }
 
 struct IngestArgs {
-  std::string db, audio, alignment, origin;
+  std::string db, audio, alignment, origin, watch;
   std::vector<std::string> paths;
   TagArgs tags;
   double max_missing = 0.05;
   double max_gaps = 0.1;
+  double settle = 1.0;
+  double seconds = 0;
+  bool flat = false;
+  bool rebuild = false;
   bool json = false;
 };
 
+int RunWatch(const IngestArgs& a);
+
 int RunIngest(const IngestArgs& a) {
+  if (!a.watch.empty()) return RunWatch(a);
+  if (a.paths.empty())
+    throw UsageError{"nothing to ingest: give a session.json, a folder or files"};
   const std::string& db = a.db;
   const TagArgs& tags = a.tags;
   const bool json = a.json;
@@ -209,6 +221,173 @@ int RunIngest(const IngestArgs& a) {
   return report.failed > 0 ? 2 : 0;
 }
 
+std::atomic<bool> g_stop{false};
+extern "C" void OnStopSignal(int) { g_stop = true; }
+
+std::string Clock(double seconds) {
+  const long long s = static_cast<long long>(seconds);
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%lld:%02lld:%02lld", s / 3600, s / 60 % 60, s % 60);
+  return buf;
+}
+
+// What came with a take: "audio, alignment, tags" (those present, in that order).
+std::string CompanionKinds(const std::vector<std::string>& companions) {
+  bool audio = false, alignment = false, tags = false;
+  for (const std::string& c : companions) {
+    const std::string lower = Lower(std::filesystem::path(c).filename().string());
+    if (lower.ends_with(".wav")) {
+      audio = true;
+    } else if (lower.ends_with(".tags.json")) {
+      tags = true;
+    } else {
+      alignment = true;
+    }
+  }
+  std::string kinds;
+  for (const auto& [present, kind] :
+       {std::pair{audio, "audio"}, std::pair{alignment, "alignment"}, std::pair{tags, "tags"}}) {
+    if (present) kinds += (kinds.empty() ? "" : ", ") + std::string(kind);
+  }
+  return kinds;
+}
+
+int RunWatch(const IngestArgs& a) {
+  if (!a.paths.empty()) throw UsageError{"--watch: give the folder alone, no other paths"};
+  if (!a.audio.empty() || !a.alignment.empty() || !a.tags.id.empty()) {
+    throw UsageError{
+        "--watch: --id, --audio and --alignment name one take; put <stem>.wav, "
+        "<stem>.lab and <stem>.tags.json beside each take instead"};
+  }
+  if (!(a.seconds >= 0)) throw UsageError{"--seconds: must be >= 0"};
+  std::unique_ptr<Store> store = OpenStore(a.db);
+  database::FolderIngestOptions options;
+  options.folder.dir = a.watch;
+  options.folder.recursive = !a.flat;
+  options.folder.settle_s = a.settle;
+  options.import.head.origin = a.origin;
+  options.import.markers.max_missing_fraction = a.max_missing;
+  options.import.markers.max_gaps_per_s = a.max_gaps;
+  options.import.actor = a.tags.actor;
+  options.import.session = a.tags.session;
+  options.tags = a.tags.Metadata();
+  std::unique_ptr<database::FolderIngest> watch =
+      OrFail(database::FolderIngest::Start(*store, options));
+  std::signal(SIGINT, OnStopSignal);
+  std::signal(SIGTERM, OnStopSignal);
+  const bool tty = isatty(2) != 0;
+  std::cerr << "efase: ingest: watching " << watch->folder()
+            << (a.flat ? "" : " and its subfolders") << " into " << a.db << " (a file is taken "
+            << Fixed(a.settle, 1) << " s after its last write); "
+            << (a.seconds > 0 ? "stops after " + Fixed(a.seconds, 0) + " s" : "Ctrl-C stops")
+            << "\n";
+  const auto start = std::chrono::steady_clock::now();
+  const auto elapsed = [&] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  };
+  nlohmann::json events = nlohmann::json::array();
+  std::vector<std::string> failed;
+  bool stale = false;  // takes were ingested since the last rebuild
+  int rebuilds = 0;
+  std::string error;
+  // With --json, stdout holds the one document at the end; what happens goes to stderr.
+  std::ostream& out = a.json ? std::cerr : std::cout;
+  while (!g_stop && (a.seconds <= 0 || elapsed() < a.seconds)) {
+    const double wait = a.seconds > 0 ? std::min(0.25, std::max(0.0, a.seconds - elapsed())) : 0.25;
+    Result<std::optional<database::FolderIngestEvent>> next = watch->Next(wait);
+    if (!next.ok()) {
+      error = next.message();
+      break;
+    }
+    if (tty) std::cerr << "\r\033[K";
+    if (next->has_value()) {
+      const database::FolderIngestEvent& e = **next;
+      const ImportOutcome& o = e.outcome;
+      const std::string relative =
+          std::filesystem::path(o.path).lexically_relative(watch->folder()).string();
+      const std::string with = CompanionKinds(e.companions);
+      if (o.what == ImportOutcome::What::kIngested) {
+        stale = true;
+        out << "take " << o.id << " ingested from " << relative
+            << (with.empty() ? "" : " with " + with) << ": " << o.stats.frames << " frames, "
+            << o.stats.swaps_repaired << " swaps repaired, "
+            << o.stats.spline_samples + o.stats.neighbour_samples << " samples filled ("
+            << Fixed(e.seconds, 2) << " s)" << std::endl;
+      } else if (o.what == ImportOutcome::What::kSkipped) {
+        out << relative << ": skipped: " << o.message << std::endl;
+      } else {
+        failed.push_back(relative);
+        // The message names the file already; the line starts with it.
+        std::string why = o.message;
+        if (why.rfind(o.path + ": ", 0) == 0) why.erase(0, o.path.size() + 2);
+        out << relative << ": failed, left in place: " << why << std::endl;
+      }
+      nlohmann::json j = {{"path", o.path},
+                          {"id", o.id},
+                          {"result", WhatName(o.what)},
+                          {"companions", e.companions},
+                          {"seconds", e.seconds}};
+      if (!o.message.empty()) j["message"] = o.message;
+      if (o.what == ImportOutcome::What::kIngested) j["clean"] = StatsJson(o.stats);
+      events.push_back(j);
+    } else if (a.rebuild && stale) {
+      // Quiet for a moment after new takes: bring the motion database up to date.
+      stale = false;
+      Result<database::RebuildReport> r = database::Rebuild(*store, {});
+      if (!r.ok()) {
+        out << "rebuild failed: " << r.message() << std::endl;
+      } else {
+        ++rebuilds;
+        out << "motion database rebuilt (" << (r->full ? "full" : "incremental") << ", "
+            << Fixed(r->seconds, 2) << " s): " << r->takes << " takes, " << r->nodes << " nodes, "
+            << r->maps << " phoneme maps" << std::endl;
+      }
+    }
+    if (tty) {
+      const database::FolderIngestCounts c = watch->counts();
+      const devices::WatchStatus w = watch->watch_status();
+      std::cerr << "efase: ingest: watching " << Clock(elapsed()) << ": " << c.ingested
+                << " ingested, " << c.failed << " failed, " << w.pending << " being written"
+                << std::flush;
+    }
+  }
+  if (tty) std::cerr << "\r\033[K";
+  const database::FolderIngestCounts c = watch->counts();
+  const devices::WatchStatus w = watch->watch_status();
+  watch.reset();  // the folder is marked as no longer watched
+  std::string summary = "watched " + w.dir + " for " + Clock(elapsed()) + ": " +
+                        std::to_string(c.ingested) + " takes ingested, " +
+                        std::to_string(c.skipped) + " skipped (content already there), " +
+                        std::to_string(c.failed) + " failed";
+  if (!failed.empty()) {
+    summary += " (left in place:";
+    for (size_t i = 0; i < failed.size() && i < 5; ++i) summary += " " + failed[i];
+    summary += failed.size() > 5 ? " ...)" : ")";
+  }
+  summary += "; " + std::to_string(c.done_before) + " files done before left alone";
+  if (c.failed_before > 0) summary += " (" + std::to_string(c.failed_before) + " had failed)";
+  summary += "; " + std::to_string(w.pending) + " still being written";
+  if (a.rebuild) summary += "; " + std::to_string(rebuilds) + " rebuilds";
+  if (a.json) {
+    std::cout << nlohmann::json({{"folder", w.dir},
+                                 {"seconds", elapsed()},
+                                 {"ingested", c.ingested},
+                                 {"skipped", c.skipped},
+                                 {"failed", c.failed},
+                                 {"done_before", c.done_before},
+                                 {"failed_before", c.failed_before},
+                                 {"pending", w.pending},
+                                 {"rebuilds", rebuilds},
+                                 {"error", error},
+                                 {"files", events}})
+                     .dump(2)
+              << "\n";
+  }
+  std::cerr << "efase: ingest: " << summary << "\n";
+  if (!error.empty()) throw UsageError{error};
+  return c.failed > 0 ? 2 : 0;
+}
+
 std::string StateName(database::TakeState s) { return std::string(database::TakeStateName(s)); }
 
 int RunTakes(const std::string& db, bool json) {
@@ -280,9 +459,6 @@ int RunPose(const std::string& db,
             << " written to " << out << "\n";
   return 0;
 }
-
-std::atomic<bool> g_stop{false};
-extern "C" void OnStopSignal(int) { g_stop = true; }
 
 // Whether Enter was pressed on a terminal.
 bool EnterPressed() {
@@ -436,11 +612,30 @@ std::vector<CommandSpec> StoreCommands() {
        "  more than --max-missing of the frames, default 0.05, are dropped) and the head\n"
        "  model (the rigid markers; --origin names the one at the head frame's origin,\n"
        "  default the steadiest); later ingests keep them.\n"
-       "  Exit 2 when a take failed (the others are stored).\n",
+       "  Exit 2 when a take failed (the others are stored).\n"
+       "\n"
+       "       efase ingest --db DB --watch DIR [--settle S] [--flat] [--rebuild] [--seconds N]\n"
+       "                    [--sentence ID --text T --emotion E --actor A --session S] [--json]\n"
+       "  Watches DIR (and its subfolders, unless --flat) where capture software writes its\n"
+       "  takes, and ingests each .c3d/.trc once it is complete: closed after writing, or\n"
+       "  renamed into the folder, and unchanged for S seconds (default 1). <stem>.wav,\n"
+       "  <stem>.lab or <stem>.TextGrid and <stem>.tags.json ({id, sentence, text, emotion,\n"
+       "  actor, session}) beside a take come with it. Temporary names (.tmp, .part, ~, dot\n"
+       "  files) wait for their rename. A file that fails is reported and left in place; the\n"
+       "  database's ledger keeps what was done with each file, so a restart does not ingest\n"
+       "  one twice. --rebuild brings the motion database up to date whenever new takes have\n"
+       "  come and the folder is quiet. Runs until Ctrl-C (or N seconds); exit 2 when a take\n"
+       "  failed. JSON at the end: {folder, ingested, skipped, failed, done_before, pending,\n"
+       "  files: [{path, id, result, companions, message, clean}]}.\n",
        [](CLI::App& cmd) -> std::function<int()> {
          auto a = std::make_shared<IngestArgs>();
          cmd.add_option("--db", a->db)->required();
-         cmd.add_option("paths", a->paths)->required();
+         cmd.add_option("paths", a->paths);
+         cmd.add_option("--watch", a->watch);
+         cmd.add_option("--settle", a->settle);
+         cmd.add_option("--seconds", a->seconds);
+         cmd.add_flag("--flat", a->flat);
+         cmd.add_flag("--rebuild", a->rebuild);
          a->tags.Add(cmd);
          cmd.add_option("--audio", a->audio);
          cmd.add_option("--alignment", a->alignment);

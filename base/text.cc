@@ -93,6 +93,14 @@ std::vector<std::string_view> SplitWhitespace(std::string_view line) {
   return fields;
 }
 
+std::string Lower(std::string_view text) {
+  std::string out(text);
+  for (char& c : out) {
+    if (c >= 'A' && c <= 'Z') c = static_cast<char>(c - 'A' + 'a');
+  }
+  return out;
+}
+
 bool IsPrintableAscii(std::string_view text) {
   for (unsigned char c : text) {
     if (c < 0x20 || c > 0x7E) return false;

@@ -21,6 +21,9 @@ std::optional<float> ParseFloat(std::string_view field);
 // Parses a whole field as a base-10 integer (leading '+' or '-' allowed); nullopt otherwise.
 std::optional<long long> ParseInt(std::string_view field);
 
+// The text with ASCII letters in lower case (other bytes as they are).
+std::string Lower(std::string_view text);
+
 // The field without leading and trailing spaces, tabs, CR and LF.
 std::string_view Trim(std::string_view text);
 

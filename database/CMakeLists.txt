@@ -9,11 +9,13 @@ efase_add_library(database
     store_alignments.cc
     store_recording_sink.cc
     store_recordings.cc
+    store_watch.cc
     store_rows.cc
     store_schema.cc
     store_take_reads.cc
     store_takes.cc
     importer.cc
+    folder_ingest.cc
     alignments.cc
     pictures.cc
     isomap.cc

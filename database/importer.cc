@@ -19,6 +19,7 @@
 
 #include "align/formats.h"
 #include "base/sha256.h"
+#include "base/text.h"
 #include "devices/motion_file.h"
 
 namespace efase::database {
@@ -82,11 +83,6 @@ class FrameSample {
 
 double Now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-
-std::string Lower(std::string s) {
-  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
 }
 
 bool IsMotionFile(const fs::path& p) {

@@ -92,6 +92,28 @@ struct AlignmentRevision {
   std::string alignment;          // the whole alignment, JSON text (the store does not parse it)
 };
 
+// A motion file a folder watcher dealt with: the version it saw and what came of it.
+struct WatchedFile {
+  std::string path;     // absolute
+  std::string folder;   // the watched folder it was found in, absolute
+  int64_t size = 0;     // bytes
+  int64_t mtime_ns = 0; // modification time, ns since the epoch
+  std::string outcome;  // "ingested", "skipped" (its content was there already), "failed"
+  std::string take;     // the take it became or already was; empty when it failed
+  std::string message;  // one line: why it was skipped or failed
+  std::string seen;     // ISO 8601 UTC, set by the store
+};
+
+// A folder being watched, or watched last, and by whom.
+struct WatchFolderRecord {
+  std::string folder;     // absolute
+  std::string host;       // the watcher's host name
+  int64_t pid = 0;        // the watcher's process
+  std::string started;    // ISO 8601 UTC
+  std::string heartbeat;  // ISO 8601 UTC, renewed while watching (set by the store)
+  std::string stopped;    // ISO 8601 UTC; empty while watching
+};
+
 // Which parts LoadTake reads (frames are large). Metadata, the raw layout, edits and the log are
 // always read. A record read without `raw` has frames() == 0; TakeSummary::frames has the count.
 struct LoadParts {
@@ -261,6 +283,16 @@ class Store {
   // The recording's frames as a take (meta, layout, xyz in mm, first_frame 0) and its gaps.
   virtual Result<devices::Take> LoadRecording(int64_t recording,
                                               std::vector<RecordingGap>* gaps = nullptr) = 0;
+
+  // The folder watcher's ledger: what it did with each file (one row per path: recording a file
+  // again replaces its row), and the folders watched. nullopt: the file is not in the ledger.
+  virtual Result<std::optional<WatchedFile>> FindWatchedFile(const std::string& path) = 0;
+  virtual Status RecordWatchedFile(const WatchedFile& file) = 0;
+  // The files of `folder` (all when empty), by path.
+  virtual Result<std::vector<WatchedFile>> ListWatchedFiles(const std::string& folder = "") = 0;
+  // Inserts or replaces the folder's row; the heartbeat is set to now.
+  virtual Status RecordWatchFolder(const WatchFolderRecord& folder) = 0;
+  virtual Result<std::vector<WatchFolderRecord>> ListWatchFolders() = 0;
 };
 
 }  // namespace efase::database

@@ -1,8 +1,8 @@
 #pragma once
 
 // Private to efase_database: the SQLite Store. Its methods are spread over store.cc (opening,
-// layout, settings, lookups), store_takes.cc, store_take_reads.cc, store_alignments.cc and
-// store_recordings.cc.
+// layout, settings, lookups), store_takes.cc, store_take_reads.cc, store_alignments.cc,
+// store_recordings.cc and store_watch.cc.
 
 #include <memory>
 #include <mutex>
@@ -88,6 +88,12 @@ class SqliteStore final : public Store {
   Status SetRecordingState(int64_t recording, const std::string& state) override;
   Result<std::vector<RecordingSummary>> ListRecordings() override;
   Result<devices::Take> LoadRecording(int64_t recording, std::vector<RecordingGap>* gaps) override;
+
+  Result<std::optional<WatchedFile>> FindWatchedFile(const std::string& path) override;
+  Status RecordWatchedFile(const WatchedFile& file) override;
+  Result<std::vector<WatchedFile>> ListWatchedFiles(const std::string& folder) override;
+  Status RecordWatchFolder(const WatchFolderRecord& folder) override;
+  Result<std::vector<WatchFolderRecord>> ListWatchFolders() override;
 
  private:
   // Shared by the public calls, which hold mutex_ (and a transaction where they write).

@@ -310,6 +310,34 @@ CREATE TABLE phoneme_maps (
 ) STRICT;
 )sql";
 
+// Version 4: the folder watcher's ledger. watched_files: one row per motion file a watcher
+// dealt with (its absolute path), the version of it dealt with (size, modification time) and
+// what came of it, so a watcher started again leaves alone what it did. watch_folders: the
+// folders being watched or watched last, by which process on which host, with a heartbeat the
+// watcher renews; stopped is '' while it runs.
+constexpr const char* kSchemaV4 = R"sql(
+CREATE TABLE watched_files (
+  path TEXT PRIMARY KEY NOT NULL,
+  folder TEXT NOT NULL,
+  size INTEGER NOT NULL CHECK (size >= 0),
+  mtime_ns INTEGER NOT NULL,
+  outcome TEXT NOT NULL CHECK (outcome IN ('ingested', 'skipped', 'failed')),
+  take_id TEXT NOT NULL,
+  message TEXT NOT NULL,
+  seen TEXT NOT NULL
+) STRICT;
+CREATE INDEX watched_files_by_folder ON watched_files (folder);
+
+CREATE TABLE watch_folders (
+  folder TEXT PRIMARY KEY NOT NULL,
+  host TEXT NOT NULL,
+  pid INTEGER NOT NULL,
+  started TEXT NOT NULL,
+  heartbeat TEXT NOT NULL,
+  stopped TEXT NOT NULL
+) STRICT;
+)sql";
+
 // The migrations, in order: entry i takes a database from version i to version i + 1.
 //
 // How to add one:
@@ -322,6 +350,7 @@ constexpr const char* kMigrations[] = {
     kSchemaV1,
     kSchemaV2,
     kSchemaV3,
+    kSchemaV4,
 };
 
 Result<int64_t> ReadPragma(Connection& db, const std::string& name) {

@@ -12,6 +12,7 @@ efase_add_library(devices
     marker_stream.cc
     marker_source.cc
     tcp_marker_source.cc
+    watch_folder.cc
   PUBLIC_DEPS efase::base
   PRIVATE_DEPS Threads::Threads
 )

@@ -509,5 +509,54 @@ TEST(IngestCli, KilledRecordingKeepsItsFrames) {
                      "already ingested");
 }
 
+TEST(IngestCli, WatchesAFolderAndDoesNotIngestTwice) {
+  const fs::path dir = CreateTestDir() / "vicon";
+  fs::create_directories(dir);
+  const fs::path db = CreateTestDir() / "watch.db";
+  for (const char* t : {"s001_neutral", "s002_happy"}) {
+    for (const char* ext : {".c3d", ".wav", ".lab"}) {
+      fs::copy_file(Session() / "takes" / (std::string(t) + ext), dir / (std::string(t) + ext));
+    }
+  }
+  std::ofstream(dir / "s002_happy.tags.json") << R"({"sentence": "s002", "emotion": "happy"})";
+  std::ofstream(dir / "cut.c3d") << "not a c3d file";
+  const std::vector<std::string> args = {"ingest", "--db",       db.string(), "--watch",
+                                         dir.string(), "--settle", "0.2",     "--seconds",
+                                         "2",          "--json"};
+  const testing::CommandRun first = Efase(args);
+  EXPECT_EQ(first.exit_code, 2) << "a take failed: " << first.err;
+  const json report = json::parse(first.out);
+  EXPECT_EQ(report["ingested"], 2);
+  EXPECT_EQ(report["failed"], 1);
+  ASSERT_EQ(report["files"].size(), 3u);
+  for (const json& f : report["files"]) {
+    if (f["id"] == "cut") {
+      EXPECT_EQ(f["result"], "failed");
+      EXPECT_NE(f["message"].get<std::string>().find("cut.c3d"), std::string::npos) << f;
+    } else {
+      EXPECT_EQ(f["result"], "ingested") << f;
+      EXPECT_EQ(f["companions"].size(), f["id"] == "s002_happy" ? 3u : 2u) << f;
+    }
+  }
+  EXPECT_NE(first.err.find("cut.c3d: failed, left in place"), std::string::npos) << first.err;
+  EXPECT_NE(first.err.find("2 takes ingested"), std::string::npos) << first.err;
+  EXPECT_TRUE(fs::exists(dir / "cut.c3d"));
+  const json takes = Takes(db);
+  ASSERT_EQ(takes.size(), 2u);
+
+  const testing::CommandRun again = Efase(args);
+  EXPECT_EQ(again.exit_code, 0) << again.err;
+  const json second = json::parse(again.out);
+  EXPECT_EQ(second["ingested"], 0);
+  EXPECT_EQ(second["done_before"], 3);
+  EXPECT_EQ(second["failed_before"], 1);
+  EXPECT_EQ(Takes(db).size(), 2u);
+
+  ExpectOneErrorLine(Efase({"ingest", "--db", db.string(), "--watch", dir.string(), "x.c3d"}),
+                     "--watch");
+  ExpectOneErrorLine(Efase({"ingest", "--db", db.string(), "--watch", (dir / "nope").string()}),
+                     "nope");
+}
+
 }  // namespace
 }  // namespace efase

@@ -22,6 +22,7 @@ efase_add_test(database
     pca_test.cc
     rebuild_test.cc
     store_model_test.cc
+    folder_ingest_test.cc
   DEPS efase::database efase_test_model SQLite::SQLite3
 )
 target_compile_definitions(database_test

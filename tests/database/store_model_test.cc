@@ -256,7 +256,7 @@ TEST(ModelStore, MigratesVersion2File) {
   }
   auto store = Store::Open(path);
   ASSERT_TRUE(store.ok()) << store.message();
-  EXPECT_EQ((*store)->schema_version(), 3);
+  EXPECT_EQ((*store)->schema_version(), Store::CurrentSchemaVersion());
   const auto takes = (*store)->ListTakes().value();
   ASSERT_EQ(takes.size(), 1u);
   EXPECT_EQ(takes[0].clean_revision, 1);
@@ -266,6 +266,49 @@ TEST(ModelStore, MigratesVersion2File) {
   EXPECT_TRUE((*store)->ListNodes("").value().empty());
   EXPECT_TRUE((*store)->ListMaps().value().empty());
   EXPECT_EQ(*(*store)->IntegrityCheck(), "ok");
+}
+
+TEST(WatchLedger, MigratesVersion3FileAndKeepsOneRowPerFile) {
+  const auto dir = testing::CreateTestDir();
+  const std::string path = (dir / "v3.db").string();
+  {
+    RawDb raw(path);
+    raw.Exec("BEGIN");
+    for (int i = 0; i < 3; ++i) raw.Exec(internal::MigrationSql(i));
+    raw.Exec("PRAGMA application_id = " + std::to_string(internal::ApplicationId()));
+    raw.Exec("PRAGMA user_version = 3");
+    raw.Exec("COMMIT");
+  }
+  auto store = Store::Open(path);
+  ASSERT_TRUE(store.ok()) << store.message();
+  EXPECT_EQ((*store)->schema_version(), 4);
+  Store& s = **store;
+  EXPECT_TRUE(s.ListWatchedFiles().value().empty());
+  EXPECT_FALSE(s.FindWatchedFile("/stage/a.c3d").value().has_value());
+  WatchedFile f{"/stage/a.c3d", "/stage", 1200, 77, "failed", "", "truncated", ""};
+  ASSERT_TRUE(s.RecordWatchedFile(f).ok());
+  f.size = 2400;
+  f.outcome = "ingested";
+  f.take = "a";
+  f.message = "";
+  ASSERT_TRUE(s.RecordWatchedFile(f).ok());  // the file written again: its row replaced
+  ASSERT_TRUE(s.RecordWatchedFile({"/other/b.c3d", "/other", 5, 6, "skipped", "b", "", ""}).ok());
+  const std::optional<WatchedFile> back = s.FindWatchedFile("/stage/a.c3d").value();
+  ASSERT_TRUE(back.has_value());
+  EXPECT_EQ(back->size, 2400);
+  EXPECT_EQ(back->outcome, "ingested");
+  EXPECT_EQ(back->take, "a");
+  EXPECT_FALSE(back->seen.empty());
+  EXPECT_EQ(s.ListWatchedFiles("/stage").value().size(), 1u);
+  EXPECT_EQ(s.ListWatchedFiles().value().size(), 2u);
+  f.outcome = "lost";
+  EXPECT_FALSE(s.RecordWatchedFile(f).ok());
+  ASSERT_TRUE(s.RecordWatchFolder({"/stage", "host", 42, "2026-12-18T06:00:00Z", "", ""}).ok());
+  const std::vector<WatchFolderRecord> folders = s.ListWatchFolders().value();
+  ASSERT_EQ(folders.size(), 1u);
+  EXPECT_EQ(folders[0].pid, 42);
+  EXPECT_FALSE(folders[0].heartbeat.empty());
+  EXPECT_EQ(*s.IntegrityCheck(), "ok");
 }
 
 }  // namespace

@@ -49,7 +49,7 @@ TEST(Store, Nominal) {
   std::unique_ptr<Store> store = OpenOrDie(path);
   ASSERT_TRUE(store);
   EXPECT_EQ(store->path(), path);
-  EXPECT_EQ(Store::CurrentSchemaVersion(), 3);
+  EXPECT_EQ(Store::CurrentSchemaVersion(), 4);
   EXPECT_EQ(store->schema_version(), Store::CurrentSchemaVersion());
   ASSERT_TRUE(store->SetLayout(MakeLayout(5)).ok());
   const TakeRecord take = MakeCleanTake("s001_happy", 7, 5, 40);
@@ -101,11 +101,11 @@ TEST(Store, MigratesEmptyFile) {
   ASSERT_EQ(std::filesystem::file_size(path), 0u);
   std::unique_ptr<Store> store = OpenOrDie(path);
   ASSERT_TRUE(store);
-  EXPECT_EQ(store->schema_version(), 3);
+  EXPECT_EQ(store->schema_version(), 4);
   RawDb raw(path);
   EXPECT_EQ(raw.Int("SELECT count(*) FROM sqlite_schema WHERE type = 'table' AND name = 'takes'"),
             1);
-  EXPECT_EQ(raw.Int("PRAGMA user_version"), 3);
+  EXPECT_EQ(raw.Int("PRAGMA user_version"), 4);
 }
 
 TEST(Store, RefusesNewerSchema) {
@@ -116,7 +116,7 @@ TEST(Store, RefusesNewerSchema) {
   ASSERT_FALSE(store.ok());
   EXPECT_EQ(store.message(),
             path +
-                " has schema version 7, newer than this program's version 3; open it with a "
+                " has schema version 7, newer than this program's version 4; open it with a "
                 "newer efase");
 }
 

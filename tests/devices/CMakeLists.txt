@@ -8,5 +8,6 @@ efase_add_test(devices
     motion_file_test.cc
     marker_stream_test.cc
     marker_source_test.cc
+    watch_folder_test.cc
   DEPS efase::devices
 )

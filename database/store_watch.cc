@@ -1,0 +1,107 @@
+// The folder watcher's ledger in the SQLite store.
+
+#include <string>
+#include <vector>
+
+#include "database/sqlite_connection.h"
+#include "database/store_impl.h"
+#include "database/store_rows.h"
+
+namespace efase::database::internal {
+namespace {
+
+constexpr const char* kFileColumns =
+    "path, folder, size, mtime_ns, outcome, take_id, message, seen";
+constexpr const char* kFolderColumns = "folder, host, pid, started, heartbeat, stopped";
+
+WatchedFile ReadFile(Query& q) {
+  WatchedFile f;
+  f.path = q.Text(0);
+  f.folder = q.Text(1);
+  f.size = q.Int(2);
+  f.mtime_ns = q.Int(3);
+  f.outcome = q.Text(4);
+  f.take = q.Text(5);
+  f.message = q.Text(6);
+  f.seen = q.Text(7);
+  return f;
+}
+
+}  // namespace
+
+Result<std::optional<WatchedFile>> SqliteStore::FindWatchedFile(const std::string& path) {
+  std::lock_guard lock(mutex_);
+  Query q =
+      db_->Prepare(std::string("SELECT ") + kFileColumns + " FROM watched_files WHERE path = ?1");
+  q.BindText(1, path);
+  if (q.Next()) return std::optional<WatchedFile>(ReadFile(q));
+  EFASE_RETURN_IF_ERROR(q.status());
+  return std::optional<WatchedFile>();
+}
+
+Status SqliteStore::RecordWatchedFile(const WatchedFile& file) {
+  if (file.path.empty() || file.folder.empty()) {
+    return Status::Error("a watched file needs its path and folder");
+  }
+  if (file.outcome != "ingested" && file.outcome != "skipped" && file.outcome != "failed") {
+    return Status::Error("unknown outcome \"" + file.outcome +
+                         "\" of a watched file (expected ingested, skipped or failed)");
+  }
+  std::lock_guard lock(mutex_);
+  Query q = db_->Prepare(std::string("INSERT OR REPLACE INTO watched_files (") + kFileColumns +
+                         ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)");
+  q.BindText(1, file.path)
+      .BindText(2, file.folder)
+      .BindInt(3, file.size)
+      .BindInt(4, file.mtime_ns)
+      .BindText(5, file.outcome)
+      .BindText(6, file.take)
+      .BindText(7, file.message)
+      .BindText(8, NowUtc());
+  return q.Run().WithContext("recording watched file " + file.path);
+}
+
+Result<std::vector<WatchedFile>> SqliteStore::ListWatchedFiles(const std::string& folder) {
+  std::lock_guard lock(mutex_);
+  Query q = db_->Prepare(std::string("SELECT ") + kFileColumns +
+                         " FROM watched_files WHERE ?1 = '' OR folder = ?1 ORDER BY path");
+  q.BindText(1, folder);
+  std::vector<WatchedFile> files;
+  while (q.Next()) files.push_back(ReadFile(q));
+  EFASE_RETURN_IF_ERROR(q.status());
+  return files;
+}
+
+Status SqliteStore::RecordWatchFolder(const WatchFolderRecord& folder) {
+  if (folder.folder.empty()) return Status::Error("a watch folder needs its path");
+  std::lock_guard lock(mutex_);
+  Query q = db_->Prepare(std::string("INSERT OR REPLACE INTO watch_folders (") + kFolderColumns +
+                         ") VALUES (?1, ?2, ?3, ?4, ?5, ?6)");
+  q.BindText(1, folder.folder)
+      .BindText(2, folder.host)
+      .BindInt(3, folder.pid)
+      .BindText(4, folder.started)
+      .BindText(5, NowUtc())
+      .BindText(6, folder.stopped);
+  return q.Run().WithContext("recording watch folder " + folder.folder);
+}
+
+Result<std::vector<WatchFolderRecord>> SqliteStore::ListWatchFolders() {
+  std::lock_guard lock(mutex_);
+  Query q =
+      db_->Prepare(std::string("SELECT ") + kFolderColumns + " FROM watch_folders ORDER BY folder");
+  std::vector<WatchFolderRecord> folders;
+  while (q.Next()) {
+    WatchFolderRecord& f = folders.emplace_back();
+    f.folder = q.Text(0);
+    f.host = q.Text(1);
+    f.pid = q.Int(2);
+    f.started = q.Text(3);
+    f.heartbeat = q.Text(4);
+    f.stopped = q.Text(5);
+  }
+  EFASE_RETURN_IF_ERROR(q.status());
+  return folders;
+}
+
+}  // namespace efase::database::internal
