@@ -16,3 +16,11 @@ if(EfaseOpenCV_FOUND AND NOT TARGET EfaseOpenCV::opencv)
   target_include_directories(EfaseOpenCV::opencv SYSTEM INTERFACE "${EFASE_OPENCV_INCLUDE_DIR}")
   target_link_libraries(EfaseOpenCV::opencv INTERFACE ${efase_opencv_libs})
 endif()
+# OpenCV's videoio (from libopencv-videoio-dev) for the reference camera's video files: a target
+# of its own, so only the library that writes and reads video links it.
+find_library(EFASE_OPENCV_videoio_LIBRARY opencv_videoio)
+if(EfaseOpenCV_FOUND AND EFASE_OPENCV_videoio_LIBRARY AND NOT TARGET EfaseOpenCV::videoio)
+  add_library(EfaseOpenCV::videoio INTERFACE IMPORTED)
+  target_link_libraries(EfaseOpenCV::videoio INTERFACE EfaseOpenCV::opencv
+                        "${EFASE_OPENCV_videoio_LIBRARY}")
+endif()

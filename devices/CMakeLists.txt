@@ -1,3 +1,4 @@
+find_package(EfaseOpenCV REQUIRED)
 efase_add_library(devices
   SOURCES
     take.cc
@@ -13,6 +14,9 @@ efase_add_library(devices
     marker_source.cc
     tcp_marker_source.cc
     watch_folder.cc
+    camera.cc
+    v4l2_camera.cc
+    video_codec.cc
   PUBLIC_DEPS efase::base
-  PRIVATE_DEPS Threads::Threads
+  PRIVATE_DEPS Threads::Threads EfaseOpenCV::videoio
 )

@@ -9,6 +9,7 @@ efase_add_library(ingest
     markers.cc
     clean.cc
     recorder.cc
+    take_video.cc
   PUBLIC_DEPS efase::devices
   PRIVATE_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
 )

@@ -157,6 +157,7 @@ struct StreamServer::State {
   int port = 0;
   std::atomic<bool> stop{false};
   std::atomic<bool> running{false};
+  std::atomic<int64_t> start_ns_shared{0};  // Loop's start, for start_s()
   std::thread thread;
   std::mutex stop_mutex;  // serializes Stop()
 
@@ -204,6 +205,7 @@ void StreamServer::State::Loop() {
   constexpr double kMaxLagS = 0.5;  // beyond this the schedule skips ahead instead of bursting
   const double period_s = 1.0 / take.meta.rate_hz;
   const int64_t start_ns = MonotonicNs();
+  start_ns_shared = start_ns;
   int64_t index = 0;
   while (!stop) {
     const double deadline_s = static_cast<double>(index) * period_s;
@@ -404,6 +406,10 @@ Result<std::unique_ptr<StreamServer>> StreamServer::Start(const StreamServerOpti
 StreamServer::StreamServer(std::unique_ptr<State> state) : state_(std::move(state)) {}
 
 StreamServer::~StreamServer() { Stop(); }
+
+double StreamServer::start_s() const {
+  return static_cast<double>(state_->start_ns_shared.load()) * 1e-9;
+}
 
 int StreamServer::port() const { return state_->port; }
 

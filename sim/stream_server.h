@@ -67,6 +67,9 @@ class StreamServer {
   StreamServer& operator=(const StreamServer&) = delete;
 
   int port() const;
+  // When frame 0 was scheduled, CLOCK_MONOTONIC seconds (frame i: start_s() + i / rate); 0
+  // until the sending thread has begun. What a simulated camera filming the stage needs.
+  double start_s() const;
   // Stops sending and closes every connection; idempotent. Returns within about one frame
   // period (plus the jitter fault's delay, at most 1 s).
   void Stop();

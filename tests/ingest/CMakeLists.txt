@@ -6,6 +6,7 @@ efase_add_test(ingest
     head_motion_test.cc
     clean_test.cc
     recorder_test.cc
+    take_video_test.cc
     session_truth.cc
     session_metrics.cc
   DEPS efase::ingest efase::sim efase_test_sim Eigen3::Eigen

@@ -1,0 +1,50 @@
+#pragma once
+
+// Pictures and video files for the reference camera, behind a small interface (OpenCV stays in
+// video_codec.cc): JPEG in and out, and a take's video as an MJPEG AVI file, written frame by
+// frame and read back frame by frame as JPEGs (what a browser shows).
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "base/status.h"
+
+namespace efase::devices {
+
+// BGR pixels (width × height × 3 bytes, row after row) as a JPEG of `quality` (1-100).
+Result<std::vector<uint8_t>> EncodeJpeg(const uint8_t* bgr, int width, int height, int quality);
+
+// A JPEG's pixels as BGR into `bgr`; `width` and `height` are set. Errors: not a JPEG.
+Status DecodeJpeg(const std::vector<uint8_t>& jpeg,
+                  std::vector<uint8_t>& bgr,
+                  int& width,
+                  int& height);
+
+// Writes an MJPEG AVI file a frame at a time.
+class VideoFileWriter {
+ public:
+  // Errors: the file cannot be created, a size or rate out of range.
+  static Result<std::unique_ptr<VideoFileWriter>> Create(const std::string& path,
+                                                         int width,
+                                                         int height,
+                                                         double fps);
+  virtual ~VideoFileWriter() = default;
+  // A BGR frame of the writer's size (other sizes are scaled to it).
+  virtual Status Add(const uint8_t* bgr, int width, int height) = 0;
+  // Finishes the file (its index); further Adds fail.
+  virtual Status Close() = 0;
+  virtual int64_t frames() const = 0;
+};
+
+// The frames of a video file, each as a JPEG of `quality`, and the file's nominal rate.
+struct VideoFrames {
+  double fps = 0;
+  int width = 0;
+  int height = 0;
+  std::vector<std::vector<uint8_t>> jpegs;
+};
+Result<VideoFrames> ReadVideoFrames(const std::string& path, int quality = 85);
+
+}  // namespace efase::devices
