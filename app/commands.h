@@ -43,5 +43,6 @@ CommandSpec DbCommand();                   // db rebuild, stats, export, image, 
 CommandSpec SynthCommand();                // synth
 CommandSpec EvalCommand();                 // eval
 CommandSpec ServeCommand();                // serve
+CommandSpec DevicesCommand();              // devices
 
 }  // namespace efase::app

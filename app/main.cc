@@ -24,6 +24,7 @@ std::vector<CommandSpec> AllCommands() {
   all.push_back(efase::app::SynthCommand());
   all.push_back(efase::app::EvalCommand());
   all.push_back(efase::app::ServeCommand());
+  all.push_back(efase::app::DevicesCommand());
   return all;
 }
 

@@ -3,6 +3,7 @@
 #include <atomic>
 #include <chrono>
 #include <csignal>
+#include <cstdio>
 #include <iostream>
 #include <memory>
 #include <thread>
@@ -42,7 +43,11 @@ CommandSpec ServeCommand() {
           "the stage server: HTTP API, live event stream and the browser UI",
           "usage: efase serve --db DB [--device sim|tcp://HOST:PORT|none] [--bind 127.0.0.1]\n"
           "                   [--port 8080] [--token TOKEN] [--web DIR] [--seconds N]\n"
+          "                   [--camera none|sim|/dev/videoN] [--camera-format auto|YUYV|MJPG]\n"
+          "                   [--camera-size 640x480] [--camera-fps 30]\n"
           "  --device: the stage's marker stream (sim: the simulated stage, on loopback).\n"
+          "  --camera: the reference camera; each recorded take keeps its video, timed to its\n"
+          "  markers, shown beside the face in take playback (sim films the simulated stage).\n"
           "  --bind: any address but loopback needs --token (16 characters or more), and every\n"
           "  request then carries it. --port 0 picks a free port. Prints the URL to open.\n",
           [](CLI::App& cmd) -> std::function<int()> {
@@ -56,7 +61,23 @@ CommandSpec ServeCommand() {
             cmd.add_option("--web", o->web_root, "the UI folder (default: the built-in one)");
             cmd.add_option("--seed", o->seed, "the simulated stage's sentence");
             cmd.add_option("--seconds", *seconds, "stop after this long (default: until Ctrl-C)");
-            return [o, seconds] { return RunServe(*o, *seconds); };
+            cmd.add_option("--camera", o->camera, "none, sim or /dev/videoN (default none)");
+            cmd.add_option("--camera-format", o->camera_format, "auto, YUYV or MJPG");
+            auto size = std::make_shared<std::string>();
+            cmd.add_option("--camera-size", *size, "WIDTHxHEIGHT to ask the camera for");
+            cmd.add_option("--camera-fps", o->camera_fps, "frames a second to ask for");
+            return [o, seconds, size] {
+              if (!size->empty()) {
+                int w = 0, h = 0;
+                char extra = 0;
+                if (std::sscanf(size->c_str(), "%dx%d%c", &w, &h, &extra) != 2) {
+                  throw UsageError{"--camera-size " + *size + ": expected WIDTHxHEIGHT"};
+                }
+                o->camera_width = w;
+                o->camera_height = h;
+              }
+              return RunServe(*o, *seconds);
+            };
           }};
 }
 

@@ -32,6 +32,7 @@ struct TakeVideoRecorder::State {
 
   mutable std::mutex mu;  // everything below
   devices::CameraInfo info;
+  devices::CameraFormat format;
   devices::CameraStatus status;
   std::optional<devices::CameraFrame> latest;
   std::unique_ptr<devices::VideoFileWriter> writer;
@@ -57,6 +58,7 @@ struct TakeVideoRecorder::State {
         camera = std::move(opened).value();
         std::lock_guard lock(mu);
         info = camera->info();
+        format = camera->format();
         status = camera->status();
       }
       Result<bool> got = camera->Next(0.05, frame);
@@ -82,7 +84,8 @@ struct TakeVideoRecorder::State {
   void Deliver() {
     std::lock_guard lock(mu);
     status = camera->status();
-    if (take && writer && write_error.ok()) {
+    // After the camera was lost mid-take the video stays ended: the take's gap runs to its end.
+    if (take && take->ended.empty() && writer && write_error.ok()) {
       Status decoded = Status::Ok();
       int w = frame.width, h = frame.height;
       if (frame.fourcc == "MJPG") {
@@ -116,6 +119,7 @@ Result<std::unique_ptr<TakeVideoRecorder>> TakeVideoRecorder::Create(CameraOpene
   if (!camera.ok()) return camera.status();
   state->camera = std::move(camera).value();
   state->info = state->camera->info();
+  state->format = state->camera->format();
   state->status = state->camera->status();
   state->open = std::move(open);
   std::unique_ptr<TakeVideoRecorder> recorder(new TakeVideoRecorder(std::move(state)));
@@ -129,13 +133,9 @@ Status TakeVideoRecorder::Start(const std::string& path) {
   std::lock_guard lock(s.mu);
   if (s.take) return Status::Error("the camera is recording already");
   // The size of what the camera sends now; a camera that is away gets the size it had.
-  int width = s.latest ? s.latest->width : 0, height = s.latest ? s.latest->height : 0;
-  double fps = 30;
-  if (!s.info.formats.empty()) {
-    if (width == 0) width = s.info.formats.front().width;
-    if (height == 0) height = s.info.formats.front().height;
-    if (s.info.formats.front().fps > 0) fps = s.info.formats.front().fps;
-  }
+  const int width = s.latest ? s.latest->width : s.format.width;
+  const int height = s.latest ? s.latest->height : s.format.height;
+  const double fps = s.format.fps > 0 ? s.format.fps : 30;
   Result<std::unique_ptr<devices::VideoFileWriter>> writer =
       devices::VideoFileWriter::Create(path, width, height, fps);
   if (!writer.ok()) return writer.status();
@@ -192,6 +192,11 @@ std::optional<std::vector<uint8_t>> TakeVideoRecorder::LatestJpeg() const {
 devices::CameraInfo TakeVideoRecorder::info() const {
   std::lock_guard lock(state_->mu);
   return state_->info;
+}
+
+devices::CameraFormat TakeVideoRecorder::format() const {
+  std::lock_guard lock(state_->mu);
+  return state_->format;
 }
 
 devices::CameraStatus TakeVideoRecorder::camera_status() const {

@@ -4,8 +4,9 @@
 // latest frame is there for a live view) and, between Start and Stop, writes the frames to an
 // MJPEG AVI file and keeps each frame's capture time (CLOCK_MONOTONIC, the clock marker arrivals
 // are stamped with). When the camera fails mid-take (unplugged), the video ends cleanly at its
-// last frame, why and when are kept, and the markers go on; the recorder opens the camera again
-// once a second, so a camera plugged back in serves the next take.
+// last frame, why and when are kept (the gap runs from then to the take's end), and the markers
+// go on; the recorder opens the camera again once a second, so a camera plugged back in serves
+// the next take.
 
 #include <cstdint>
 #include <functional>
@@ -54,6 +55,7 @@ class TakeVideoRecorder {
   // The latest frame as a JPEG, for a live view; nullopt before the first.
   std::optional<std::vector<uint8_t>> LatestJpeg() const;
   devices::CameraInfo info() const;
+  devices::CameraFormat format() const;  // what the camera negotiated when it was last opened
   devices::CameraStatus camera_status() const;
 
  private:

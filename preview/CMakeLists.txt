@@ -12,6 +12,7 @@ efase_add_library(preview
     alignment_edit.cc
     editor_routes.cc
     map_cache.cc
+    video_routes.cc
     map_routes.cc
     synth_routes.cc
     server.cc

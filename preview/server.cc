@@ -28,6 +28,7 @@
 #include "preview/rebuild_job.h"
 #include "preview/stage.h"
 #include "preview/synth_session.h"
+#include "preview/video_routes.h"
 
 #ifndef EFASE_WEB_ROOT
 #define EFASE_WEB_ROOT "preview/web"
@@ -127,6 +128,7 @@ struct Server::State {
 
   std::unique_ptr<SynthSession> synthesis;
   std::unique_ptr<MapCache> maps;
+  std::unique_ptr<VideoCache> videos;
 
   explicit State(const ServerOptions& o) : options(o), hub(o.event_queue_bytes) {}
 
@@ -369,6 +371,7 @@ void Server::State::Routes() {
   const AnimatorContext animator{options.db, &hub, jobs.get(), maps.get(), synthesis.get()};
   AddMapRoutes(http, animator);
   AddSynthRoutes(http, animator);
+  AddVideoRoutes(http, {options.db, stage.get(), videos.get()});
   http.Get(R"(/api/.*)", [](const httplib::Request& req, httplib::Response& res) {
     SendError(res, 404, "no such endpoint: GET " + req.path);
   });
@@ -397,11 +400,17 @@ Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   }
   s.synthesis = std::make_unique<SynthSession>(options.db, fs::temp_directory_path());
   s.maps = std::make_unique<MapCache>(options.db);
+  s.videos = std::make_unique<VideoCache>();
   s.jobs = std::make_unique<Jobs>(s.hub);
   StageOptions so;
   so.db = options.db;
   so.device = options.device;
   so.seed = options.seed;
+  so.camera = options.camera;
+  so.camera_format = options.camera_format;
+  so.camera_width = options.camera_width;
+  so.camera_height = options.camera_height;
+  so.camera_fps = options.camera_fps;
   auto stage = Stage::Open(so, s.hub, *s.jobs);
   if (!stage.ok()) return stage.status();
   s.stage = std::move(stage).value();

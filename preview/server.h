@@ -33,6 +33,12 @@ struct ServerOptions {
   size_t event_queue_bytes = size_t{4} << 20;  // per event-stream client
   int threads = 48;   // connections served at once (event streams hold one each)
   uint64_t seed = 1;  // the simulated stage's sentence
+  // The reference camera (StageOptions): none, sim or /dev/videoN, and what to ask it for.
+  std::string camera = "none";
+  std::string camera_format = "auto";
+  int camera_width = 640;
+  int camera_height = 480;
+  double camera_fps = 30;
 
   // Errors name the option: a non-numeric address, a port out of range, a non-loopback address
   // without a token, a token with characters outside [A-Za-z0-9._~-], no database, limits ≤ 0.

@@ -4,6 +4,9 @@
 #include <cmath>
 #include <condition_variable>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -11,12 +14,14 @@
 #include <nlohmann/json.hpp>
 
 #include "align/audio.h"
+#include "base/text.h"
 #include "database/importer.h"
 #include "database/rebuild.h"
 #include "database/store.h"
 #include "database/store_recording_sink.h"
 #include "devices/marker_source.h"
 #include "ingest/recorder.h"
+#include "ingest/take_video.h"
 #include "sim/session.h"
 #include "sim/stream_server.h"
 
@@ -69,6 +74,7 @@ struct Stage::State {
   int audio_rate_hz = 0;
   int64_t program_frames = 0;
   double rate_hz = 0;
+  devices::Take program;  // what the simulated stage performs, for the simulated camera
 
   // The microphone's recording of the stream frames first .. first + frames - 1, as a WAV.
   std::vector<uint8_t> AudioOf(int64_t first, int64_t frames) const;
@@ -81,6 +87,13 @@ struct Stage::State {
   std::unique_ptr<database::StoreRecordingSink> sink;
   std::optional<RecordRequest> recording;
   int64_t recording_id = 0;
+
+  // The reference camera, and the marker arrivals of the take being recorded (to time its video).
+  std::unique_ptr<ingest::TakeVideoRecorder> video;
+  std::string video_path;  // the take's AVI while recording
+  std::mutex arrivals_mu;
+  bool keep_arrivals = false;
+  std::vector<std::pair<int64_t, double>> arrivals;  // (stream index, received_s)
 
   std::thread status_thread;
   std::mutex status_mu;
@@ -104,6 +117,96 @@ std::vector<uint8_t> Stage::State::AudioOf(int64_t first, int64_t frames) const 
   return align::EncodeWav(a);
 }
 
+namespace {
+
+// The simulated camera's picture of the simulated stage: the program frame performed when the
+// picture is exposed, its markers from the front as dots, and that stream frame's number as a
+// frame code in the top rows.
+devices::SimulatedScene FilmStage(const sim::StreamServer* server, const devices::Take* program) {
+  // The front view: the two axes along which the face spreads most, from the first frame.
+  int ax = 0, ay = 1;
+  float lo[3] = {1e30f, 1e30f, 1e30f}, hi[3] = {-1e30f, -1e30f, -1e30f};
+  for (int m = 0; m < program->markers(); ++m) {
+    for (int k = 0; k < 3; ++k) {
+      const float v = program->frame(0)[3 * m + k];
+      if (std::isfinite(v)) lo[k] = std::min(lo[k], v), hi[k] = std::max(hi[k], v);
+    }
+  }
+  int order[3] = {0, 1, 2};
+  std::sort(order, order + 3, [&](int a, int b) { return hi[a] - lo[a] > hi[b] - lo[b]; });
+  ax = std::min(order[0], order[1]);
+  ay = std::max(order[0], order[1]);
+  const float cx = (lo[ax] + hi[ax]) / 2, cy = (lo[ay] + hi[ay]) / 2;
+  const float span = std::max(hi[ax] - lo[ax], hi[ay] - lo[ay]) * 1.3f + 1e-3f;
+  return [server, program, ax, ay, cx, cy, span](
+             int64_t, double time_s, int width, int height, uint8_t* bgr) {
+    std::fill(bgr, bgr + static_cast<size_t>(width) * height * 3, 28);
+    const double rate = program->meta.rate_hz;
+    const auto performed =
+        static_cast<int64_t>(std::max(0.0, std::floor((time_s - server->start_s()) * rate)));
+    const float* xyz = program->frame(performed % program->frames());
+    const float scale = static_cast<float>(std::min(width, height - 16)) / span;
+    for (int m = 0; m < program->markers(); ++m) {
+      const float x = xyz[3 * m + ax], y = xyz[3 * m + ay];
+      if (!std::isfinite(x) || !std::isfinite(y)) continue;
+      const int px = static_cast<int>(width / 2.0f + (x - cx) * scale);
+      const int py = static_cast<int>(16 + (height - 16) / 2.0f - (y - cy) * scale);
+      for (int dy = -2; dy <= 2; ++dy) {
+        for (int dx = -2; dx <= 2; ++dx) {
+          const int qx = px + dx, qy = py + dy;
+          if (qx < 0 || qy < 16 || qx >= width || qy >= height) continue;
+          uint8_t* p = bgr + 3 * (static_cast<size_t>(qy) * width + qx);
+          p[0] = 120, p[1] = 220, p[2] = 250;
+        }
+      }
+    }
+    devices::DrawFrameCode(static_cast<uint32_t>(performed), width, height, bgr);
+  };
+}
+
+}  // namespace
+
+Status Stage::OpenCamera(State& s) {
+  const StageOptions& o = s.options;
+  if (o.camera == "none" || o.camera.empty()) return Status::Ok();
+  ingest::CameraOpener open;
+  if (o.camera == "sim" || o.camera.rfind("sim:", 0) == 0) {
+    if (!s.sim_server) {
+      return Status::Error("--camera sim films the simulated stage: it needs --device sim");
+    }
+    devices::SimulatedCameraOptions co;
+    co.width = 320;
+    co.height = 240;
+    co.fps = o.camera_fps;
+    if (o.camera != "sim") {
+      // sim:unplug=N: each time it is plugged in, the camera is lost after N frames (and the
+      // stage opens it again a second later), as a loose USB cable does.
+      const std::string fault = o.camera.substr(4);
+      const std::optional<long long> n =
+          fault.rfind("unplug=", 0) == 0 ? ParseInt(fault.substr(7)) : std::nullopt;
+      if (!n || *n < 1) {
+        return Status::Error("--camera " + o.camera + ": expected sim or sim:unplug=FRAMES");
+      }
+      co.unplug_after_frames = *n;
+    }
+    co.scene = FilmStage(s.sim_server.get(), &s.program);
+    open = [co] { return devices::OpenSimulatedCamera(co); };
+  } else {
+    devices::CameraOptions co;
+    co.device = o.camera;
+    co.fourcc = o.camera_format;
+    co.width = o.camera_width;
+    co.height = o.camera_height;
+    co.fps = o.camera_fps;
+    EFASE_RETURN_IF_ERROR(co.Check().WithContext("--camera " + o.camera));
+    open = [co] { return devices::OpenV4l2Camera(co); };
+  }
+  auto video = ingest::TakeVideoRecorder::Create(std::move(open));
+  if (!video.ok()) return Status::Error("--camera " + o.camera + ": " + video.message());
+  s.video = std::move(video).value();
+  return Status::Ok();
+}
+
 Stage::Stage(std::unique_ptr<State> state) : state_(std::move(state)) {}
 
 Stage::~Stage() {
@@ -121,6 +224,7 @@ Stage::~Stage() {
       if (s.store) (void)s.store->SetRecordingState(s.recording_id, "stopped");
     }
   }
+  s.video.reset();
   s.recorder.reset();  // before the source it drains
   s.source.reset();
   s.sim_server.reset();
@@ -140,6 +244,7 @@ Result<std::unique_ptr<Stage>> Stage::Open(const StageOptions& options, EventHub
     auto server = sim::StreamServer::Start(so, program->take);
     s.audio = std::move(program->audio);
     s.audio_rate_hz = program->audio_rate_hz;
+    s.program = program->take;
     s.program_frames = program->take.frames();
     s.rate_hz = program->take.meta.rate_hz;
     if (!server.ok()) return Status::Error("the simulated stage: " + server.message());
@@ -160,14 +265,18 @@ Result<std::unique_ptr<Stage>> Stage::Open(const StageOptions& options, EventHub
     s.source = std::move(source).value();
     ingest::RecorderOptions ro;
     EventHub* h = &hub;
-    ro.on_frame = [h](const devices::StreamFrame& f) {
+    State* st = &s;
+    ro.on_frame = [h, st](const devices::StreamFrame& f) {
       const int markers = static_cast<int>(f.xyz.size() / 3);
       h->Publish("frame", FrameEventJson(f.index, WallMsOf(f.received_s), f.xyz.data(), markers));
+      std::lock_guard lock(st->arrivals_mu);
+      if (st->keep_arrivals) st->arrivals.emplace_back(f.index, f.received_s);
     };
     auto recorder = ingest::Recorder::Create(*s.source, ro);
     if (!recorder.ok()) return recorder.status();
     s.recorder = std::move(recorder).value();
   }
+  EFASE_RETURN_IF_ERROR(OpenCamera(s));
   std::unique_ptr<Stage> stage(new Stage(std::move(state)));
   Stage* self = stage.get();
   self->state_->status_thread = std::thread([self] {
@@ -221,8 +330,24 @@ json Stage::Report() const {
                    {"gap_frames", rs.gap_frames}};
     }
   }
+  json camera = {{"kind", s.options.camera}};
+  if (s.video) {
+    const devices::CameraInfo info = s.video->info();
+    const devices::CameraFormat format = s.video->format();
+    const devices::CameraStatus cs = s.video->camera_status();
+    camera.update({{"name", info.name},
+                   {"streaming", cs.streaming},
+                   {"format", format.fourcc},
+                   {"width", format.width},
+                   {"height", format.height},
+                   {"fps", format.fps},
+                   {"frames", cs.frames},
+                   {"dropped", cs.dropped},
+                   {"last_error", cs.last_error}});
+  }
   const EventHubStats hs = s.hub->stats();
   return {{"device", device},
+          {"camera", camera},
           {"recording", recording},
           {"events",
            {{"clients", hs.subscribers}, {"published", hs.published}, {"dropped", hs.dropped}}}};
@@ -241,6 +366,11 @@ json Stage::Layout() const {
   }
   out["rate"] = s.recorder->rate_hz();
   return out;
+}
+
+std::optional<std::vector<uint8_t>> Stage::CameraJpeg() const {
+  if (!state_->video) return std::nullopt;
+  return state_->video->LatestJpeg();
 }
 
 Result<json> Stage::StartRecording(const RecordRequest& request) {
@@ -275,10 +405,25 @@ Result<json> Stage::StartRecording(const RecordRequest& request) {
   auto id = s.store->BeginRecording(meta, s.recorder->layout());
   if (!id.ok()) return id.status();
   s.sink = std::make_unique<database::StoreRecordingSink>(s.store.get(), id.value());
+  {
+    std::lock_guard arrivals_lock(s.arrivals_mu);
+    s.arrivals.clear();
+    s.keep_arrivals = true;
+  }
   if (efase::Status st = s.recorder->Start(*s.sink); !st.ok()) {
     (void)s.store->SetRecordingState(id.value(), "stopped");
     s.sink.reset();
+    std::lock_guard arrivals_lock(s.arrivals_mu);
+    s.keep_arrivals = false;
     return st;
+  }
+  if (s.video) {
+    // Beside the database while recording; kept with the take once it is ingested.
+    s.video_path = s.options.db + ".recording-" + std::to_string(id.value()) + ".avi";
+    if (efase::Status st = s.video->Start(s.video_path); !st.ok()) {
+      s.video_path.clear();
+      s.hub->Publish("log", json{{"message", "no video for this take: " + st.message()}}.dump());
+    }
   }
   s.recording = request;
   s.recording->meta = meta;
@@ -293,6 +438,16 @@ Result<json> Stage::StopRecording() {
   std::lock_guard lock(s.mu);
   if (!s.recording) return Status::Error("not recording");
   Result<ingest::RecorderStatus> done = s.recorder->Stop();
+  std::optional<Result<ingest::TakeVideo>> video;
+  if (s.video && !s.video_path.empty()) video = s.video->Stop();
+  std::vector<std::pair<int64_t, double>> arrivals;
+  {
+    std::lock_guard arrivals_lock(s.arrivals_mu);
+    s.keep_arrivals = false;
+    arrivals.swap(s.arrivals);
+  }
+  const std::string video_path = s.video_path;
+  s.video_path.clear();
   const RecordRequest request = *s.recording;
   const int64_t id = s.recording_id;
   s.recording.reset();
@@ -309,10 +464,54 @@ Result<json> Stage::StopRecording() {
     attachments.push_back(
         {"audio", request.meta.id + ".wav", s.AudioOf(done->first_index, done->frames)});
   }
+  // The video, timed against the take's frame 0 (estimated from the frames' arrivals).
+  std::string video_note;
+  if (video && !video->ok()) {
+    video_note = "video: not kept: " + video->message();
+  } else if (video) {
+    const ingest::TakeVideo& v = video->value();
+    const double rate = s.recorder->rate_hz();
+    ingest::TakeClock clock;
+    for (const auto& [index, received] : arrivals) {
+      const int64_t k = index - done->first_index;
+      if (k >= 0 && k < done->frames) clock.Add(k, received, rate);
+    }
+    std::ifstream in(video_path, std::ios::binary);
+    std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)),
+                               std::istreambuf_iterator<char>());
+    if (clock.known() && v.frames() > 0 && !bytes.empty()) {
+      attachments.push_back({"video", request.meta.id + ".avi", std::move(bytes)});
+      const std::string times = ingest::VideoTimesJson(v, clock.start_s(), rate);
+      attachments.push_back({"video_times",
+                             request.meta.id + ".video.json",
+                             std::vector<uint8_t>(times.begin(), times.end())});
+      char line[256];
+      std::snprintf(line,
+                    sizeof line,
+                    "video: %lld frames of %dx%d from %s, %lld dropped",
+                    static_cast<long long>(v.frames()),
+                    v.width,
+                    v.height,
+                    v.camera.c_str(),
+                    static_cast<long long>(v.dropped));
+      video_note = line;
+      if (!v.ended.empty()) {
+        std::snprintf(line,
+                      sizeof line,
+                      "; the video ends at %.2f s of the take: ",
+                      v.ended_s - clock.start_s());
+        video_note += line + v.ended;
+      }
+    } else {
+      video_note = "video: no frames were recorded" + (v.ended.empty() ? "" : " (" + v.ended + ")");
+    }
+  }
+  std::error_code ec;
+  if (!video_path.empty()) std::filesystem::remove(video_path, ec);
   const int64_t job = s.jobs->Submit(
       "ingest",
       request.meta.id,
-      [db, id, request, attachments = std::move(attachments)](
+      [db, id, request, video_note, attachments = std::move(attachments)](
           JobContext& c) -> Result<std::string> {
         auto store = database::Store::Open(db);
         if (!store.ok()) return store.status();
@@ -325,6 +524,8 @@ Result<json> Stage::StopRecording() {
         if (!request.notes.empty()) {
           (void)store.value()->AppendLog(outcome->id, {"", "notes", request.notes});
         }
+        if (!video_note.empty())
+          (void)store.value()->AppendLog(outcome->id, {"", "video", video_note});
         c.progress({"clean", 1, 1, request.meta.id});
         c.hub->Publish("takes", json{{"take", outcome->id}, {"state", "clean"}}.dump());
         auto report =
@@ -349,6 +550,7 @@ Result<json> Stage::StopRecording() {
               {"frames", done->frames},
               {"seconds", done->seconds},
               {"gaps", done->gaps},
+              {"video", video_note},
               {"job", job}};
 }
 

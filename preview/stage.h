@@ -5,10 +5,14 @@
 // published live as a "frame" event, the device's status once a second as a "status" event,
 // and recording: Start opens a live recording in the database with the take's tags, Stop closes
 // it and queues a job that cleans it into a take and brings the motion database up to date.
+// With a reference camera, each take also gets its video (attachment "video", an MJPEG AVI) and
+// the video's frame times against the take's markers ("video_times", ingest/take_video.h).
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json_fwd.hpp>
 
@@ -24,6 +28,14 @@ struct StageOptions {
   std::string device = "sim";  // "sim", "tcp://A.B.C.D:PORT" or "none"
   uint64_t seed = 1;           // the simulated stage's sentence
   double status_interval_s = 1.0;
+  // The reference camera: "none", "sim" (films the simulated stage: its markers from the front,
+  // each picture stamped with the stream frame it shows; "sim:unplug=N": lost after N frames
+  // each time it is plugged in, and opened again a second later) or a V4L2 device "/dev/videoN".
+  std::string camera = "none";
+  std::string camera_format = "auto";  // V4L2: YUYV, MJPG or auto
+  int camera_width = 640;
+  int camera_height = 480;
+  double camera_fps = 30;
 };
 
 // The tags of a take to record.
@@ -45,11 +57,14 @@ class Stage {
 
   // device {kind, address, connected, rate_hz, nominal_rate_hz, frames_received, frames_lost,
   // frames_dropped, markers, missing_markers, last_error}, recording {active, take, recording,
-  // frames, seconds, gaps, gap_frames} — what the stage page shows.
+  // frames, seconds, gaps, gap_frames}, camera {kind, name, streaming, width, height, fps,
+  // format, frames, dropped, last_error} — what the stage page shows.
   nlohmann::json Report() const;
   // The device's markers: names and the latest frame (null samples where missing); empty when
   // the device has not announced itself.
   nlohmann::json Layout() const;
+  // The camera's latest picture as a JPEG; nullopt without a camera or before its first frame.
+  std::optional<std::vector<uint8_t>> CameraJpeg() const;
 
   // Errors (for a 4xx answer): no device, already recording, a take id in use, no id, the
   // device not streaming yet.
@@ -61,6 +76,7 @@ class Stage {
  private:
   struct State;
   explicit Stage(std::unique_ptr<State> state);
+  static Status OpenCamera(State& state);
   std::unique_ptr<State> state_;
 };
 

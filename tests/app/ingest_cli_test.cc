@@ -520,9 +520,16 @@ TEST(IngestCli, WatchesAFolderAndDoesNotIngestTwice) {
   }
   std::ofstream(dir / "s002_happy.tags.json") << R"({"sentence": "s002", "emotion": "happy"})";
   std::ofstream(dir / "cut.c3d") << "not a c3d file";
-  const std::vector<std::string> args = {"ingest", "--db",       db.string(), "--watch",
-                                         dir.string(), "--settle", "0.2",     "--seconds",
-                                         "2",          "--json"};
+  const std::vector<std::string> args = {"ingest",
+                                         "--db",
+                                         db.string(),
+                                         "--watch",
+                                         dir.string(),
+                                         "--settle",
+                                         "0.2",
+                                         "--seconds",
+                                         "2",
+                                         "--json"};
   const testing::CommandRun first = Efase(args);
   EXPECT_EQ(first.exit_code, 2) << "a take failed: " << first.err;
   const json report = json::parse(first.out);
@@ -551,6 +558,18 @@ TEST(IngestCli, WatchesAFolderAndDoesNotIngestTwice) {
   EXPECT_EQ(second["done_before"], 3);
   EXPECT_EQ(second["failed_before"], 1);
   EXPECT_EQ(Takes(db).size(), 2u);
+
+  // efase devices lists the folder, no longer watched, and what came of its files.
+  const testing::CommandRun devices = Efase({"devices", "--db", db.string(), "--json"});
+  ASSERT_EQ(devices.exit_code, 0) << devices.err;
+  const json listed = json::parse(devices.out);
+  ASSERT_EQ(listed["watch_folders"].size(), 1u);
+  const json& folder = listed["watch_folders"][0];
+  EXPECT_EQ(folder["folder"], fs::absolute(dir).lexically_normal().string());
+  EXPECT_EQ(folder["state"], "stopped");
+  EXPECT_EQ(folder["files"]["ingested"], 2);
+  EXPECT_EQ(folder["files"]["failed"], 1);
+  EXPECT_TRUE(listed["cameras"].is_array());
 
   ExpectOneErrorLine(Efase({"ingest", "--db", db.string(), "--watch", dir.string(), "x.c3d"}),
                      "--watch");

@@ -1,7 +1,8 @@
 // Browser test of the stage page (playwright-core driving Debian's Chromium, headless): a
 // fresh database from a simulated session, `efase serve` on it with the simulated stage; the
-// page shows live frames, records a take that then appears in the list and reaches the
-// database, and plays a take back with its audio. Saves a screenshot of the page.
+// page shows live frames and the simulated reference camera, records a take that then appears
+// in the list and reaches the database, and plays a take back with its audio and its video
+// (each video frame the one timed to the marker frame shown). Saves a screenshot of the page.
 //   node tests/browser/stage_test.mjs EFASE_BINARY OUT_DIR
 
 import { execFileSync } from "node:child_process";
@@ -12,7 +13,7 @@ import { launch, serve, fail, check, freshDatabase } from "./support.mjs";
 const [efase, out] = process.argv.slice(2);
 const db = freshDatabase(efase, out, "stage", 2, 5);
 
-const server = await serve(efase, ["--db", db]);
+const server = await serve(efase, ["--db", db, "--camera", "sim"]);
 const browser = await launch();
 try {
   const page = await browser.newPage({ viewport: { width: 1280, height: 900 } });
@@ -26,6 +27,13 @@ try {
   check(live.gaps === 0, `live frames arrive without gaps (${live.gaps} gaps in ${live.received})`);
   await page.waitForFunction(() => document.getElementById("device-state").textContent === "streaming");
   check((await page.textContent("#device-markers")) === "102", "the device's 102 markers are shown");
+  // The camera, live, beside the face.
+  await page.waitForFunction(() => {
+    const img = document.querySelector("#video img");
+    return !document.getElementById("video").hidden && img.complete && img.naturalWidth === 320;
+  }, null, { timeout: 10000 });
+  check((await page.textContent("#camera-state")).startsWith("simulated reference camera: MJPG 320×240"),
+        `the camera's state is shown (${await page.textContent("#camera-state")})`);
 
   // Record a take with its tags.
   await page.fill("#take-id", "browser_take");
@@ -63,12 +71,25 @@ try {
   // moves through its frames.
   await page.click('tr[data-take="browser_take"] button.play-take');
   await page.waitForFunction(() => window.efase.mode() === "browser_take", null, { timeout: 10000 });
-  check((await page.textContent("#mode")).includes("with its audio"), "the take plays with its audio");
+  check((await page.textContent("#mode")).includes("with its audio and its video"),
+        `the take plays with its audio and video (${await page.textContent("#mode")})`);
   await page.waitForFunction(() => window.efase.player.time > 0.05, null, { timeout: 5000 });
   const first = await page.evaluate(() => window.efase.player.lastFrame);
   await page.waitForTimeout(700);
   const later = await page.evaluate(() => window.efase.player.lastFrame);
   check(later > first + 30, `playback advances (frame ${first} -> ${later})`);
+  // The video frame shown is the last one captured at or before the marker frame on screen.
+  const shownVideo = await page.evaluate(() => {
+    const v = window.efase.video;
+    return { shown: v.shown, frame: window.efase.player.lastFrame, times: v.take.times,
+             src: document.querySelector("#video img").src };
+  });
+  const t = shownVideo.frame / 120;
+  const n = shownVideo.shown;
+  check(n >= 0 && shownVideo.times[n] <= t + 1e-9 && (n + 1 >= shownVideo.times.length || shownVideo.times[n + 1] > t),
+        `video frame ${n} goes with marker frame ${shownVideo.frame} (${t.toFixed(3)} s)`);
+  check(shownVideo.src.endsWith(`/api/takes/browser_take/video/${n}.jpg`), `and is the picture shown (${shownVideo.src})`);
+  check(shownVideo.times.length > 45, `the take has its video (${shownVideo.times.length} frames in about 2 s)`);
   await page.evaluate(() => window.scrollTo(0, 0));
   await page.screenshot({ path: path.join(out, "stage.png") });
   check(errors.length === 0, `no page errors (${errors.join("; ")})`);

@@ -9,5 +9,6 @@ efase_add_test(devices
     marker_stream_test.cc
     marker_source_test.cc
     watch_folder_test.cc
+    v4l2_camera_test.cc
   DEPS efase::devices
 )

@@ -229,6 +229,58 @@ TEST(ServerTest, RecordsATakeIntoTheDatabase) {
               "already in the database");
 }
 
+TEST(ServerTest, RecordsTheCameraAndKeepsTheTakeWhenTheCameraIsLost) {
+  const fs::path dir = database::TestDir();
+  ServerOptions o;
+  o.db = CopyOfDatabase(dir);
+  o.camera = "sim:unplug=75";  // each plug-in lasts 2.5 s at 30 fps
+  auto server = StartOrDie(o);
+  ASSERT_TRUE(server);
+  httplib::Client c("127.0.0.1", server->port());
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        const json s = Json(c.Get("/api/status"));
+        return s["device"]["connected"] == true && s["camera"]["frames"].get<int>() >= 30;
+      },
+      10));
+  auto live = c.Get("/api/stage/camera.jpg");
+  ASSERT_TRUE(live);
+  EXPECT_EQ(live->status, 200);
+  EXPECT_EQ(live->get_header_value("Content-Type"), "image/jpeg");
+  ASSERT_EQ(c.Post("/api/record/start", R"({"id":"cam_001"})", "application/json")->status, 200);
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));  // the camera is lost meanwhile
+  const json stopped = Json(c.Post("/api/record/stop", "", "application/json"));
+  EXPECT_NEAR(stopped["frames"].get<double>(), 300, 40) << "the take keeps its markers";
+  EXPECT_NE(stopped["video"].get<std::string>().find("the video ends at"), std::string::npos)
+      << stopped.dump();
+  ASSERT_TRUE(JobsFinish(c, 60));
+  const json times = Json(c.Get("/api/takes/cam_001/video"));
+  ASSERT_TRUE(times.is_object()) << times.dump();
+  const int frames = times["frames"];
+  EXPECT_GT(frames, 10);
+  EXPECT_LT(frames, 60);
+  EXPECT_EQ(times["decoded_frames"], frames) << "the video file ends cleanly";
+  EXPECT_NE(times["ended"].get<std::string>().find("disappeared"), std::string::npos);
+  const double ended_at = times["ended_at_s"];
+  EXPECT_GT(ended_at, 0.2);
+  EXPECT_LT(ended_at, 2.4);
+  EXPECT_LE(times["time_s"][frames - 1].get<double>(), ended_at);
+  auto picture = c.Get("/api/takes/cam_001/video/0.jpg");
+  ASSERT_TRUE(picture);
+  EXPECT_EQ(picture->status, 200);
+  EXPECT_EQ(picture->body.substr(0, 2), std::string("\xFF\xD8"));
+  ExpectError(
+      c.Get("/api/takes/cam_001/video/" + std::to_string(frames) + ".jpg"), 404, "video frames");
+  const json take = Json(c.Get("/api/takes/cam_001"));
+  bool logged = false;
+  for (const json& e : take["log"]) logged = logged || e["step"] == "video";
+  EXPECT_TRUE(logged) << take.dump();
+  // The camera is back a second after it was lost: the status says it streams.
+  EXPECT_TRUE(
+      WaitFor([&] { return Json(c.Get("/api/status"))["camera"]["streaming"] == true; }, 5));
+  ExpectError(c.Get("/api/takes/s001_happy/video"), 404, "has no video");
+}
+
 TEST(ServerTest, SynthesisAndRebuildJobs) {
   const fs::path dir = database::TestDir();
   ServerOptions o;

@@ -5,6 +5,7 @@
 import { getJson, postJson, getFrames, subscribe } from "./api.js";
 import { FaceView } from "./face_view.js";
 import { Player } from "./timeline.js";
+import { VideoWindow } from "./video_window.js";
 
 const $ = (id) => document.getElementById(id);
 const view = new FaceView($("face"));
@@ -69,7 +70,19 @@ function showStatus(s) {
   $("record-state").classList.toggle("recording", Boolean(recording));
   $("record-start").disabled = Boolean(recording) || !d.connected;
   $("record-stop").disabled = !recording;
+  const c = s.camera || { kind: "none" };
+  hasCamera = c.kind !== "none";
+  $("camera-state").textContent = !hasCamera
+    ? "no camera"
+    : c.streaming
+      ? `${c.name}: ${c.format} ${c.width}×${c.height} at ${c.fps} fps, ${c.dropped} dropped`
+      : `${c.name || c.kind}: not streaming${c.last_error ? ` (${c.last_error})` : ""}`;
+  if (mode === "live") video.live(hasCamera);
 }
+
+let hasCamera = false;
+const video = new VideoWindow($("video"));
+window.efase.video = video;
 
 function takeState(t) {
   if (t.state !== "clean") return "recorded";
@@ -145,13 +158,16 @@ async function playTake(id) {
     playback = { frames, names };
     live.layoutKnown = false; // the live layout comes back with the first frame after playback
     view.setLayout(names, frames.xyz.subarray(0, names.length * 3));
+    const withVideo = await video.load(id);
+    if (request !== playRequest) return;
     player.load({
       frames: frames.frames,
       rate: frames.rate,
       audioUrl: info.attachments.includes("audio") ? `/api/takes/${encodeURIComponent(id)}/audio` : null,
       intervals,
     });
-    $("mode").textContent = `playing ${id}` + (info.attachments.includes("audio") ? " with its audio" : "");
+    const extras = [info.attachments.includes("audio") ? "its audio" : "", withVideo ? "its video" : ""].filter(Boolean);
+    $("mode").textContent = `playing ${id}` + (extras.length ? ` with ${extras.join(" and ")}` : "");
     $("back-to-live").hidden = false;
     refreshTakes();
     player.play();
@@ -165,6 +181,7 @@ const player = new Player($("player"), {
     if (!playback) return;
     const n = playback.names.length * 3;
     view.setFrame(playback.frames.xyz.subarray(k * n, (k + 1) * n), { kind: "playback", frame: k });
+    video.showFrame(k, playback.frames.rate);
   },
 });
 window.efase.player = player;
@@ -174,6 +191,8 @@ $("back-to-live").addEventListener("click", () => {
   player.pause();
   mode = "live";
   playback = null;
+  video.hide();
+  video.live(hasCamera);
   $("mode").textContent = "live";
   $("back-to-live").hidden = true;
   refreshTakes();
