@@ -19,6 +19,7 @@
 #include "database/store.h"
 #include "devices/camera.h"
 #include "devices/marker_source.h"
+#include "devices/trigger.h"
 
 namespace efase::app {
 namespace {
@@ -119,10 +120,31 @@ int RunDevices(const DevicesArgs& a) {
   }
   json streams = json::array();
   for (const std::string& s : a.streams) streams.push_back(StreamJson(s));
+  // USB HID devices: the pedals and button boxes a record trigger can be (--trigger usb:VID:PID).
+  json triggers = json::array();
+  std::string usb_error;
+  if (Result<std::vector<devices::UsbDeviceInfo>> usb = devices::ListUsbDevices(); usb.ok()) {
+    for (const devices::UsbDeviceInfo& d : *usb) {
+      if (!d.hid) continue;
+      char ids[16];
+      std::snprintf(ids, sizeof ids, "%04x:%04x", d.vendor_id, d.product_id);
+      triggers.push_back({{"usb", ids},
+                          {"bus", d.bus},
+                          {"address", d.address},
+                          {"manufacturer", d.manufacturer},
+                          {"product", d.product}});
+    }
+  } else {
+    usb_error = usb.message();
+  }
   if (a.json) {
-    std::cout
-        << json({{"cameras", cameras}, {"watch_folders", folders}, {"streams", streams}}).dump(2)
-        << "\n";
+    std::cout << json({{"cameras", cameras},
+                       {"triggers", triggers},
+                       {"usb_error", usb_error},
+                       {"watch_folders", folders},
+                       {"streams", streams}})
+                     .dump(2)
+              << "\n";
     return 0;
   }
   std::cout << "cameras (V4L2):";
@@ -142,6 +164,16 @@ int RunDevices(const DevicesArgs& a) {
               ? (" up to " + std::to_string(std::lround(f["fps"].get<double>())) + " fps").c_str()
               : "");
     }
+  }
+  std::cout << "USB HID devices (record triggers):"
+            << (!usb_error.empty() ? " unknown (" + usb_error + ")"
+                : triggers.empty() ? " none"
+                                   : "")
+            << "\n";
+  for (const json& t : triggers) {
+    std::cout << "  usb:" << t["usb"].get<std::string>() << "  bus " << t["bus"] << " address "
+              << t["address"] << "  " << t["manufacturer"].get<std::string>() << " "
+              << t["product"].get<std::string>() << "\n";
   }
   if (!a.db.empty()) {
     std::cout << "watch folders of " << a.db << ":" << (folders.empty() ? " none" : "") << "\n";
@@ -170,24 +202,27 @@ int RunDevices(const DevicesArgs& a) {
 }  // namespace
 
 CommandSpec DevicesCommand() {
-  return {"devices",
-          "list the stage's devices: cameras, watch folders, network streams, and their state",
-          "usage: efase devices [--db DB] [--stream tcp://HOST:PORT ...] [--json]\n"
-          "  Cameras: every /dev/videoN that answers, with its formats (pixel format, size,\n"
-          "  largest rate). --db: the database's watch folders (efase ingest --watch): watching,\n"
-          "  stopped or not responding, and what came of their files. --stream: connects to a\n"
-          "  marker stream for up to 2 s and says what it sends.\n"
-          "  JSON: {cameras: [{path, name, driver, bus, capture, formats: [{fourcc, width,\n"
-          "  height, fps}]}], watch_folders: [{folder, host, pid, started, heartbeat, stopped,\n"
-          "  state, files: {ingested, skipped, failed}}], streams: [{address, connected,\n"
-          "  markers, rate_hz, frames_received, error}]}\n",
-          [](CLI::App& cmd) -> std::function<int()> {
-            auto a = std::make_shared<DevicesArgs>();
-            cmd.add_option("--db", a->db);
-            cmd.add_option("--stream", a->streams);
-            cmd.add_flag("--json", a->json);
-            return [a] { return RunDevices(*a); };
-          }};
+  return {
+      "devices",
+      "list the stage's devices: cameras, USB triggers, watch folders, streams, and their state",
+      "usage: efase devices [--db DB] [--stream tcp://HOST:PORT ...] [--json]\n"
+      "  Cameras: every /dev/videoN that answers, with its formats (pixel format, size,\n"
+      "  largest rate). USB HID devices: what --trigger usb:VID:PID can name. --db: the\n"
+      "  database's watch folders (efase ingest --watch): watching, stopped or not\n"
+      "  responding, and what came of their files. --stream: connects to a marker stream\n"
+      "  for up to 2 s and says what it sends.\n"
+      "  JSON: {cameras: [{path, name, driver, bus, capture, formats: [{fourcc, width,\n"
+      "  height, fps}]}], triggers: [{usb, bus, address, manufacturer, product}],\n"
+      "  usb_error, watch_folders: [{folder, host, pid, started, heartbeat, stopped,\n"
+      "  state, files: {ingested, skipped, failed}}], streams: [{address, connected,\n"
+      "  markers, rate_hz, frames_received, error}]}\n",
+      [](CLI::App& cmd) -> std::function<int()> {
+        auto a = std::make_shared<DevicesArgs>();
+        cmd.add_option("--db", a->db);
+        cmd.add_option("--stream", a->streams);
+        cmd.add_flag("--json", a->json);
+        return [a] { return RunDevices(*a); };
+      }};
 }
 
 }  // namespace efase::app

@@ -45,9 +45,14 @@ CommandSpec ServeCommand() {
           "                   [--port 8080] [--token TOKEN] [--web DIR] [--seconds N]\n"
           "                   [--camera none|sim|/dev/videoN] [--camera-format auto|YUYV|MJPG]\n"
           "                   [--camera-size 640x480] [--camera-fps 30]\n"
+          "                   [--trigger none|sim|usb:VID:PID[,keys=K,..][,actions=A,..]]\n"
           "  --device: the stage's marker stream (sim: the simulated stage, on loopback).\n"
           "  --camera: the reference camera; each recorded take keeps its video, timed to its\n"
           "  markers, shown beside the face in take playback (sim films the simulated stage).\n"
+          "  --trigger: a USB foot pedal or button box (HID; ids in hex): button 1 starts and\n"
+          "  stops recording the take armed on the stage page, button 2 marks a moment of it,\n"
+          "  button 3 stops (or as actions= says: toggle, start, stop, mark); a pedal that acts\n"
+          "  as a keyboard: keys= gives its keycodes. It may be plugged in and out while serving.\n"
           "  --bind: any address but loopback needs --token (16 characters or more), and every\n"
           "  request then carries it. --port 0 picks a free port. Prints the URL to open.\n",
           [](CLI::App& cmd) -> std::function<int()> {
@@ -66,6 +71,7 @@ CommandSpec ServeCommand() {
             auto size = std::make_shared<std::string>();
             cmd.add_option("--camera-size", *size, "WIDTHxHEIGHT to ask the camera for");
             cmd.add_option("--camera-fps", o->camera_fps, "frames a second to ask for");
+            cmd.add_option("--trigger", o->trigger, "none, sim or usb:VID:PID (default none)");
             return [o, seconds, size] {
               if (!size->empty()) {
                 int w = 0, h = 0;

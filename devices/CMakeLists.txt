@@ -1,4 +1,6 @@
 find_package(EfaseOpenCV REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
 efase_add_library(devices
   SOURCES
     take.cc
@@ -17,6 +19,8 @@ efase_add_library(devices
     camera.cc
     v4l2_camera.cc
     video_codec.cc
+    trigger.cc
+    usb_trigger.cc
   PUBLIC_DEPS efase::base
-  PRIVATE_DEPS Threads::Threads EfaseOpenCV::videoio
+  PRIVATE_DEPS Threads::Threads EfaseOpenCV::videoio PkgConfig::LIBUSB
 )

@@ -240,6 +240,33 @@ void Server::State::Events(const httplib::Request& req, httplib::Response& res) 
       [sub](bool) { sub->Close(); });
 }
 
+namespace {
+
+// The tags of a take to record from a request body: id (letters, digits, . _ -), sentence,
+// text, actor, session, notes, emotion.
+RecordRequest RecordRequestOf(const json& body, bool id_required) {
+  RecordRequest r;
+  r.meta.id = StringField(body, "id", id_required);
+  if (!std::all_of(r.meta.id.begin(), r.meta.id.end(), [](char c) {
+        return std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-';
+      })) {
+    throw HttpError{400, "id \"" + r.meta.id + "\": use letters, digits and . _ - only"};
+  }
+  r.meta.sentence_id = StringField(body, "sentence");
+  r.meta.text = StringField(body, "text");
+  r.meta.actor = StringField(body, "actor");
+  r.meta.session = StringField(body, "session");
+  r.notes = StringField(body, "notes");
+  if (const std::string e = StringField(body, "emotion"); !e.empty()) {
+    auto emotion = devices::ParseEmotion(e);
+    if (!emotion.ok()) throw HttpError{400, "emotion: " + emotion.message()};
+    r.meta.emotion = emotion.value();
+  }
+  return r;
+}
+
+}  // namespace
+
 void Server::State::Routes() {
   http.Get("/api/status", Wrap([this](const httplib::Request&, httplib::Response& res) {
              json s = stage->Report();
@@ -308,31 +335,17 @@ void Server::State::Routes() {
              auto store = OpenStore();
              SendJson(res, OrHttp(database::RecordingsJson(*store), 500));
            }));
-  http.Post(
-      "/api/record/start", Wrap([this](const httplib::Request& req, httplib::Response& res) {
-        const json body = ParseBody(req);
-        RecordRequest r;
-        r.meta.id = StringField(body, "id", true);
-        if (!std::all_of(r.meta.id.begin(), r.meta.id.end(), [](char c) {
-              return std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' ||
-                     c == '-';
-            })) {
-          throw HttpError{400, "id \"" + r.meta.id + "\": use letters, digits and . _ - only"};
-        }
-        r.meta.sentence_id = StringField(body, "sentence");
-        r.meta.text = StringField(body, "text");
-        r.meta.actor = StringField(body, "actor");
-        r.meta.session = StringField(body, "session");
-        r.notes = StringField(body, "notes");
-        if (const std::string e = StringField(body, "emotion"); !e.empty()) {
-          auto emotion = devices::ParseEmotion(e);
-          if (!emotion.ok()) throw HttpError{400, "emotion: " + emotion.message()};
-          r.meta.emotion = emotion.value();
-        }
-        Result<json> started = stage->StartRecording(r);
-        if (!started.ok()) throw HttpError{409, started.message()};
-        SendJson(res, started.value());
-      }));
+  http.Post("/api/record/start", Wrap([this](const httplib::Request& req, httplib::Response& res) {
+              const RecordRequest r = RecordRequestOf(ParseBody(req), true);
+              Result<json> started = stage->StartRecording(r);
+              if (!started.ok()) throw HttpError{409, started.message()};
+              SendJson(res, started.value());
+            }));
+  http.Post("/api/record/arm", Wrap([this](const httplib::Request& req, httplib::Response& res) {
+              const RecordRequest r = RecordRequestOf(ParseBody(req), false);
+              stage->Arm(r);
+              SendJson(res, {{"armed", r.meta.id}});
+            }));
   http.Post("/api/record/stop", Wrap([this](const httplib::Request& req, httplib::Response& res) {
               (void)ParseBody(req);  // no fields, but JSON like every post
               Result<json> stopped = stage->StopRecording();
@@ -411,6 +424,7 @@ Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   so.camera_width = options.camera_width;
   so.camera_height = options.camera_height;
   so.camera_fps = options.camera_fps;
+  so.trigger = options.trigger;
   auto stage = Stage::Open(so, s.hub, *s.jobs);
   if (!stage.ok()) return stage.status();
   s.stage = std::move(stage).value();

@@ -39,6 +39,7 @@ struct ServerOptions {
   int camera_width = 640;
   int camera_height = 480;
   double camera_fps = 30;
+  std::string trigger = "none";  // the record trigger (StageOptions): none, sim or usb:VID:PID
 
   // Errors name the option: a non-numeric address, a port out of range, a non-loopback address
   // without a token, a token with characters outside [A-Za-z0-9._~-], no database, limits ≤ 0.

@@ -1,9 +1,11 @@
 #include "preview/stage.h"
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
 #include <cstdio>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -94,6 +96,14 @@ struct Stage::State {
   std::mutex arrivals_mu;
   bool keep_arrivals = false;
   std::vector<std::pair<int64_t, double>> arrivals;  // (stream index, received_s)
+
+  // The record trigger, its thread, the armed take's tags and the marks of the take recorded.
+  std::unique_ptr<devices::Trigger> trigger;
+  devices::SimulatedTrigger* sim_trigger = nullptr;
+  std::thread trigger_thread;
+  std::atomic<bool> trigger_quit{false};
+  std::optional<RecordRequest> armed;  // guarded by mu
+  std::vector<double> marks;           // CLOCK_MONOTONIC seconds of the take's marks; by mu
 
   std::thread status_thread;
   std::mutex status_mu;
@@ -217,6 +227,8 @@ Stage::~Stage() {
   }
   s.status_cv.notify_all();
   if (s.status_thread.joinable()) s.status_thread.join();
+  s.trigger_quit = true;
+  if (s.trigger_thread.joinable()) s.trigger_thread.join();
   {
     std::lock_guard lock(s.mu);
     if (s.recording && s.recorder) {
@@ -277,8 +289,23 @@ Result<std::unique_ptr<Stage>> Stage::Open(const StageOptions& options, EventHub
     s.recorder = std::move(recorder).value();
   }
   EFASE_RETURN_IF_ERROR(OpenCamera(s));
+  if (options.trigger == "sim") {
+    auto sim = std::make_unique<devices::SimulatedTrigger>();
+    s.sim_trigger = sim.get();
+    s.trigger = std::move(sim);
+  } else if (options.trigger != "none" && !options.trigger.empty()) {
+    Result<devices::UsbTriggerOptions> usb = devices::ParseUsbTrigger(options.trigger);
+    if (!usb.ok()) return Status::Error("--trigger: " + usb.message());
+    auto trigger = devices::OpenUsbTrigger(*usb);
+    if (!trigger.ok())
+      return Status::Error("--trigger " + options.trigger + ": " + trigger.message());
+    s.trigger = std::move(trigger).value();
+  }
   std::unique_ptr<Stage> stage(new Stage(std::move(state)));
   Stage* self = stage.get();
+  if (self->state_->trigger) {
+    self->state_->trigger_thread = std::thread([self] { self->RunTrigger(); });
+  }
   self->state_->status_thread = std::thread([self] {
     State& st = *self->state_;
     std::unique_lock lock(st.status_mu);
@@ -327,7 +354,8 @@ json Stage::Report() const {
                    {"frames", rs.frames},
                    {"seconds", rs.seconds},
                    {"gaps", rs.gaps},
-                   {"gap_frames", rs.gap_frames}};
+                   {"gap_frames", rs.gap_frames},
+                   {"marks", s.marks.size()}};
     }
   }
   json camera = {{"kind", s.options.camera}};
@@ -345,9 +373,22 @@ json Stage::Report() const {
                    {"dropped", cs.dropped},
                    {"last_error", cs.last_error}});
   }
+  json trigger = {{"kind", s.options.trigger}};
+  if (s.trigger) {
+    const devices::TriggerStatus ts = s.trigger->status();
+    trigger.update({{"name", ts.name},
+                    {"attached", ts.attached},
+                    {"presses", ts.presses},
+                    {"attaches", ts.attaches},
+                    {"detaches", ts.detaches},
+                    {"last_error", ts.last_error}});
+    std::lock_guard lock(s.mu);
+    trigger["armed"] = s.armed ? json(s.armed->meta.id) : json(nullptr);
+  }
   const EventHubStats hs = s.hub->stats();
   return {{"device", device},
           {"camera", camera},
+          {"trigger", trigger},
           {"recording", recording},
           {"events",
            {{"clients", hs.subscribers}, {"published", hs.published}, {"dropped", hs.dropped}}}};
@@ -366,6 +407,73 @@ json Stage::Layout() const {
   }
   out["rate"] = s.recorder->rate_hz();
   return out;
+}
+
+void Stage::Arm(const RecordRequest& request) {
+  std::lock_guard lock(state_->mu);
+  state_->armed = request;
+}
+
+devices::SimulatedTrigger* Stage::simulated_trigger() const { return state_->sim_trigger; }
+
+namespace {
+
+std::string UtcStamp() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y%m%d_%H%M%S", &tm);
+  return buf;
+}
+
+}  // namespace
+
+// What the trigger's buttons do: start and stop recording the armed take, mark moments.
+void Stage::RunTrigger() {
+  State& s = *state_;
+  bool was_attached = s.trigger->status().attached;
+  while (!s.trigger_quit) {
+    const std::optional<devices::TriggerEvent> e = s.trigger->Next(0.1);
+    const bool attached = s.trigger->status().attached;
+    if (attached != was_attached) {
+      was_attached = attached;
+      s.hub->Publish("trigger", json{{"attached", attached}}.dump());
+    }
+    if (!e) continue;
+    bool recording = false;
+    std::optional<RecordRequest> armed;
+    {
+      std::lock_guard lock(s.mu);
+      recording = s.recording.has_value();
+      armed = s.armed;
+      if (recording && e->action == devices::TriggerAction::kMark) s.marks.push_back(e->time_s);
+    }
+    json event = {{"button", e->button}, {"action", devices::TriggerActionName(e->action)}};
+    const bool start = !recording && (e->action == devices::TriggerAction::kToggle ||
+                                      e->action == devices::TriggerAction::kStart);
+    const bool stop = recording && (e->action == devices::TriggerAction::kToggle ||
+                                    e->action == devices::TriggerAction::kStop);
+    if (start) {
+      RecordRequest r = armed.value_or(RecordRequest{});
+      const std::string base = r.meta.id.empty() ? "take_" + UtcStamp() : r.meta.id;
+      Result<json> started = Status::Error("no free take id");
+      for (int n = 1; n < 1000; ++n) {
+        r.meta.id = n == 1 ? base : base + "_" + std::to_string(n);
+        started = StartRecording(r);
+        if (started.ok() || started.message().find("already") == std::string::npos) break;
+      }
+      event["result"] = started.ok() ? "recording " + r.meta.id : started.message();
+    } else if (stop) {
+      Result<json> stopped = StopRecording();
+      event["result"] = stopped.ok() ? "stopped" : stopped.message();
+    } else if (e->action == devices::TriggerAction::kMark) {
+      event["result"] = recording ? "marked" : "not recording: nothing to mark";
+    } else {
+      event["result"] = recording ? "recording already" : "not recording";
+    }
+    s.hub->Publish("trigger", event.dump());
+  }
 }
 
 std::optional<std::vector<uint8_t>> Stage::CameraJpeg() const {
@@ -428,6 +536,7 @@ Result<json> Stage::StartRecording(const RecordRequest& request) {
   s.recording = request;
   s.recording->meta = meta;
   s.recording_id = id.value();
+  s.marks.clear();
   s.hub->Publish("recording",
                  json{{"state", "recording"}, {"take", meta.id}, {"recording", id.value()}}.dump());
   return json{{"take", meta.id}, {"recording", id.value()}, {"rate", meta.rate_hz}};
@@ -508,10 +617,29 @@ Result<json> Stage::StopRecording() {
   }
   std::error_code ec;
   if (!video_path.empty()) std::filesystem::remove(video_path, ec);
+  // The trigger's marks, as seconds of the take.
+  std::vector<std::string> mark_notes;
+  {
+    const double rate = s.recorder->rate_hz();
+    ingest::TakeClock clock;
+    for (const auto& [index, received] : arrivals) {
+      const int64_t k = index - done->first_index;
+      if (k >= 0 && k < done->frames) clock.Add(k, received, rate);
+    }
+    for (double m : s.marks) {
+      char line[96];
+      std::snprintf(line,
+                    sizeof line,
+                    "marked at %.2f s (the record trigger)",
+                    clock.known() ? m - clock.start_s() : 0.0);
+      mark_notes.push_back(line);
+    }
+    s.marks.clear();
+  }
   const int64_t job = s.jobs->Submit(
       "ingest",
       request.meta.id,
-      [db, id, request, video_note, attachments = std::move(attachments)](
+      [db, id, request, video_note, mark_notes, attachments = std::move(attachments)](
           JobContext& c) -> Result<std::string> {
         auto store = database::Store::Open(db);
         if (!store.ok()) return store.status();
@@ -526,6 +654,9 @@ Result<json> Stage::StopRecording() {
         }
         if (!video_note.empty())
           (void)store.value()->AppendLog(outcome->id, {"", "video", video_note});
+        for (const std::string& m : mark_notes) {
+          (void)store.value()->AppendLog(outcome->id, {"", "mark", m});
+        }
         c.progress({"clean", 1, 1, request.meta.id});
         c.hub->Publish("takes", json{{"take", outcome->id}, {"state", "clean"}}.dump());
         auto report =

@@ -18,6 +18,7 @@
 
 #include "base/status.h"
 #include "devices/take.h"
+#include "devices/trigger.h"
 #include "preview/events.h"
 #include "preview/jobs.h"
 
@@ -32,6 +33,10 @@ struct StageOptions {
   // each picture stamped with the stream frame it shows; "sim:unplug=N": lost after N frames
   // each time it is plugged in, and opened again a second later) or a V4L2 device "/dev/videoN".
   std::string camera = "none";
+  // The record trigger: "none", "sim" (a simulated pedal, pressed through simulated_trigger())
+  // or "usb:VID:PID[,keys=..][,actions=..]" (devices/trigger.h). Its buttons start and stop
+  // recording the armed take (Arm) and mark moments of it.
+  std::string trigger = "none";
   std::string camera_format = "auto";  // V4L2: YUYV, MJPG or auto
   int camera_width = 640;
   int camera_height = 480;
@@ -57,8 +62,9 @@ class Stage {
 
   // device {kind, address, connected, rate_hz, nominal_rate_hz, frames_received, frames_lost,
   // frames_dropped, markers, missing_markers, last_error}, recording {active, take, recording,
-  // frames, seconds, gaps, gap_frames}, camera {kind, name, streaming, width, height, fps,
-  // format, frames, dropped, last_error} — what the stage page shows.
+  // frames, seconds, gaps, gap_frames, marks}, camera {kind, name, streaming, width, height,
+  // fps, format, frames, dropped, last_error}, trigger {kind, name, attached, presses,
+  // attaches, detaches, last_error, armed} — what the stage page shows.
   nlohmann::json Report() const;
   // The device's markers: names and the latest frame (null samples where missing); empty when
   // the device has not announced itself.
@@ -69,6 +75,12 @@ class Stage {
   // Errors (for a 4xx answer): no device, already recording, a take id in use, no id, the
   // device not streaming yet.
   Result<nlohmann::json> StartRecording(const RecordRequest& request);
+  // The tags the trigger records its next take with (the stage page sends its form's); when
+  // the id is taken already, the next free "<id>_2", "<id>_3", ... is used. Without one, the
+  // trigger's takes are named take_<UTC date and time>.
+  void Arm(const RecordRequest& request);
+  // The simulated pedal when the trigger is "sim" (null otherwise), for tests and demos.
+  devices::SimulatedTrigger* simulated_trigger() const;
   // Stops and queues the ingest job; returns {take, recording, frames, seconds, gaps, job}.
   // Error when not recording.
   Result<nlohmann::json> StopRecording();
@@ -77,6 +89,7 @@ class Stage {
   struct State;
   explicit Stage(std::unique_ptr<State> state);
   static Status OpenCamera(State& state);
+  void RunTrigger();
   std::unique_ptr<State> state_;
 };
 

@@ -13,7 +13,7 @@ import { launch, serve, fail, check, freshDatabase } from "./support.mjs";
 const [efase, out] = process.argv.slice(2);
 const db = freshDatabase(efase, out, "stage", 2, 5);
 
-const server = await serve(efase, ["--db", db, "--camera", "sim"]);
+const server = await serve(efase, ["--db", db, "--camera", "sim", "--trigger", "sim"]);
 const browser = await launch();
 try {
   const page = await browser.newPage({ viewport: { width: 1280, height: 900 } });
@@ -40,6 +40,9 @@ try {
   await page.fill("#take-sentence", "s777 <i>tagged</i>");
   await page.fill("#take-text", "Recorded from the browser.");
   await page.selectOption("#take-emotion", "angry");
+  // The form's tags are armed for the record trigger (the simulated pedal here).
+  await page.waitForFunction(() => document.getElementById("trigger-state").textContent.includes("next take browser_take"),
+                             null, { timeout: 5000 });
   // When the start and stop requests left and were answered: the take holds the frames between.
   const at = {};
   const stamp = (what) => (r) => {
@@ -71,8 +74,8 @@ try {
   // moves through its frames.
   await page.click('tr[data-take="browser_take"] button.play-take');
   await page.waitForFunction(() => window.efase.mode() === "browser_take", null, { timeout: 10000 });
-  check((await page.textContent("#mode")).includes("with its audio and its video"),
-        `the take plays with its audio and video (${await page.textContent("#mode")})`);
+  await page.waitForFunction(() => document.getElementById("mode").textContent.includes("with its audio and its video"),
+                             null, { timeout: 10000 });
   await page.waitForFunction(() => window.efase.player.time > 0.05, null, { timeout: 5000 });
   const first = await page.evaluate(() => window.efase.player.lastFrame);
   await page.waitForTimeout(700);

@@ -78,7 +78,32 @@ function showStatus(s) {
       ? `${c.name}: ${c.format} ${c.width}×${c.height} at ${c.fps} fps, ${c.dropped} dropped`
       : `${c.name || c.kind}: not streaming${c.last_error ? ` (${c.last_error})` : ""}`;
   if (mode === "live") video.live(hasCamera);
+  const t = s.trigger || { kind: "none" };
+  $("trigger-state").textContent =
+    t.kind === "none"
+      ? "no trigger"
+      : `${t.name}: ${t.attached ? "attached" : "unplugged"}, ${t.presses} presses` +
+        (t.armed ? `; next take ${t.armed}` : "");
 }
+
+// The form's tags are the take the record trigger records next.
+function formTags() {
+  return {
+    id: $("take-id").value.trim(),
+    sentence: $("take-sentence").value.trim(),
+    text: $("take-text").value.trim(),
+    emotion: $("take-emotion").value,
+    notes: $("take-notes").value.trim(),
+  };
+}
+let armTimer = 0;
+$("record-form").addEventListener("input", () => {
+  clearTimeout(armTimer);
+  armTimer = setTimeout(() => {
+    const tags = formTags();
+    if (/^[A-Za-z0-9._-]*$/.test(tags.id)) postJson("/api/record/arm", tags).catch((e) => message(e.message));
+  }, 300);
+});
 
 let hasCamera = false;
 const video = new VideoWindow($("video"));
@@ -202,13 +227,7 @@ $("record-form").addEventListener("submit", async (e) => {
   e.preventDefault();
   message("");
   try {
-    await postJson("/api/record/start", {
-      id: $("take-id").value.trim(),
-      sentence: $("take-sentence").value.trim(),
-      text: $("take-text").value.trim(),
-      emotion: $("take-emotion").value,
-      notes: $("take-notes").value.trim(),
-    });
+    await postJson("/api/record/start", formTags());
     $("record-start").disabled = true;
     $("record-stop").disabled = false;
     refreshTakes();
@@ -237,9 +256,12 @@ function showJob(j) {
 }
 
 subscribe(
-  ["frame", "status", "job", "takes", "recording"],
+  ["frame", "status", "job", "takes", "recording", "trigger"],
   {
     frame: onFrame,
+    trigger: (e) => {
+      if (e.result) $("jobs").textContent = `trigger button ${e.button + 1} (${e.action}): ${e.result}`;
+    },
     status: showStatus,
     job: showJob,
     takes: () => refreshTakes(),
