@@ -71,7 +71,7 @@ Result<devices::TakeMetadata> ReadTagsFile(const std::string& path) {
   devices::TakeMetadata m;
   for (const auto& [key, value] : j.items()) {
     if (!value.is_string()) {
-      return Status::Error(path + ": tag \"" + key + "\" must be a string");
+      return Status::Error(path + ": tag \"" + Printable(key) + "\" must be a string");
     }
     const std::string v = value.get<std::string>();
     if (key == "id") {
@@ -86,10 +86,10 @@ Result<devices::TakeMetadata> ReadTagsFile(const std::string& path) {
       m.session = v;
     } else if (key == "emotion") {
       Result<devices::Emotion> e = devices::ParseEmotion(v);
-      if (!e.ok()) return Status::Error(path + ": " + e.message());
+      if (!e.ok()) return Status::Error(path + ": " + Printable(e.message(), 120));
       m.emotion = *e;
     } else {
-      return Status::Error(path + ": unknown tag \"" + key +
+      return Status::Error(path + ": unknown tag \"" + Printable(key) +
                            "\" (known: id, sentence, text, emotion, actor, session)");
     }
   }
@@ -223,6 +223,9 @@ Result<std::optional<FolderIngestEvent>> FolderIngest::Next(double timeout_s) {
     if (const size_t nl = outcome.message.find('\n'); nl != std::string::npos) {
       outcome.message.resize(nl);
     }
+    // The reader and the import both name the file: once is enough.
+    const std::string twice = file.path + ": " + file.path;
+    while (outcome.message.rfind(twice, 0) == 0) outcome.message.erase(0, file.path.size() + 2);
     event.seconds = Now() - start;
     WatchedFile ledger;
     ledger.path = file.path;

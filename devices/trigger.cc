@@ -58,7 +58,7 @@ Result<TriggerAction> ParseTriggerAction(std::string_view name) {
                           TriggerAction::kMark}) {
     if (name == TriggerActionName(a)) return a;
   }
-  return Status::Error("trigger action '" + std::string(name) +
+  return Status::Error("trigger action '" + Printable(name) +
                        "' (expected toggle, start, stop or mark)");
 }
 
@@ -79,7 +79,7 @@ Status UsbTriggerOptions::Check() const {
 
 Result<UsbTriggerOptions> ParseUsbTrigger(const std::string& spec) {
   const auto bad = [&](const std::string& why) {
-    return Status::Error("trigger " + spec + ": " + why +
+    return Status::Error("trigger " + Printable(spec, 80) + ": " + Printable(why, 120) +
                          " (expected usb:VID:PID[,keys=K,K..][,actions=A,A..], ids in hex)");
   };
   if (spec.rfind("usb:", 0) != 0) return bad("not a USB trigger");
@@ -114,14 +114,14 @@ Result<UsbTriggerOptions> ParseUsbTrigger(const std::string& spec) {
       if (!a.ok()) return bad(a.message());
       actions.push_back(*a);
     } else {
-      return bad("unknown option '" + item + "'");
+      return bad("unknown option '" + Printable(item) + "'");
     }
   }
   if (!actions.empty()) o.actions = actions;
   if (!o.keycodes.empty() && actions.empty()) {
     o.actions.resize(o.keycodes.size(), TriggerAction::kMark);
   }
-  EFASE_RETURN_IF_ERROR(o.Check().WithContext("trigger " + spec));
+  EFASE_RETURN_IF_ERROR(o.Check().WithContext("trigger " + Printable(spec, 80)));
   return o;
 }
 

@@ -47,7 +47,7 @@ HidEndpoint FindHidEndpoint(libusb_device* device) {
             (ep.bmAttributes & 0x3) == LIBUSB_TRANSFER_TYPE_INTERRUPT) {
           found.interface = d.bInterfaceNumber;
           found.endpoint = ep.bEndpointAddress;
-          found.packet = std::clamp<int>(ep.wMaxPacketSize, 1, 64);
+          found.packet = std::clamp<int>(ep.wMaxPacketSize & 0x7ff, 1, 1024);
           break;
         }
       }
@@ -105,7 +105,7 @@ class UsbTrigger final : public Trigger {
   // Looks for the device every half second while it is away (a scan works where libusb has no
   // hotplug events), reads its reports while it is there.
   void Run() {
-    std::vector<unsigned char> report(64), last(64, 0);
+    std::vector<unsigned char> report(1024), last(1024, 0);
     while (!quit_) {
       if (!handle_) {
         if (!Attach()) {

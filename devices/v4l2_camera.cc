@@ -207,6 +207,7 @@ class V4l2Camera final : public Camera {
     format_.fourcc = FourccName(fmt.fmt.pix.pixelformat);
     format_.width = static_cast<int>(fmt.fmt.pix.width);
     format_.height = static_cast<int>(fmt.fmt.pix.height);
+    bytes_per_line_ = fmt.fmt.pix.bytesperline;
     if (format_.fourcc != want) {
       return Status::Error(path_ + ": asked for " + want + ", the driver chose " + format_.fourcc);
     }
@@ -265,7 +266,19 @@ class V4l2Camera final : public Camera {
       return false;
     }
     const auto* bytes = static_cast<const uint8_t*>(buffers_[buf.index].start);
-    frame.data.assign(bytes, bytes + std::min<size_t>(buf.bytesused, buffers_[buf.index].length));
+    const size_t used = std::min<size_t>(buf.bytesused, buffers_[buf.index].length);
+    if (format_.fourcc == "YUYV") {
+      // Rows may be padded (bytesperline); a short buffer is a broken frame, not a picture.
+      const size_t row = static_cast<size_t>(format_.width) * 2;
+      const size_t stride = std::max(row, bytes_per_line_);
+      if (used < stride * (format_.height - 1) + row) return false;
+      frame.data.resize(row * format_.height);
+      for (int y = 0; y < format_.height; ++y) {
+        std::memcpy(frame.data.data() + row * y, bytes + stride * y, row);
+      }
+    } else {
+      frame.data.assign(bytes, bytes + used);
+    }
     frame.width = format_.width;
     frame.height = format_.height;
     frame.fourcc = format_.fourcc;
@@ -317,6 +330,7 @@ class V4l2Camera final : public Camera {
   bool streaming_ = false;
   CameraInfo info_;
   CameraFormat format_;
+  size_t bytes_per_line_ = 0;
   std::vector<Mapped> buffers_;
   std::optional<Status> failed_;
   int64_t last_sequence_ = 0;

@@ -205,26 +205,55 @@ struct FolderWatcher::State {
     std::erase_if(reported, [&](const auto& c) { return c.first.rfind(prefix, 0) == 0; });
   }
 
+  // The kernel's queue overflowed: events were lost. Every candidate waits a settling time
+  // again from a fresh look, folders created meanwhile get their watches (and their files are
+  // taken), folders gone are forgotten, and files not seen yet become candidates.
   void Rescan(double now) {
     ++overflows;
-    std::vector<std::string> all;
-    for (const auto& [wd, dir] : dirs) all.push_back(dir);
-    for (const std::string& dir : all) {
-      std::error_code ec;
-      fs::directory_iterator it(dir, ec);
-      for (; !ec && it != fs::directory_iterator(); it.increment(ec)) {
-        const std::string name = it->path().filename().string();
-        std::error_code type_ec;
-        if (!it->is_regular_file(type_ec) || !Tracked(name)) continue;
-        const std::string path = it->path().string();
-        const std::optional<Stamp> stamp = StatFile(path);
-        if (!stamp) continue;
-        auto done = reported.find(path);
-        if (done != reported.end() && done->second == *stamp) continue;
-        auto c = candidates.find(path);
-        // Events may have been lost: anything not known settled waits a settling time again.
-        if (c == candidates.end() || !(c->second.stamp == *stamp)) Changed(path, true, now);
+    std::vector<std::string> known;
+    for (const auto& [path, c] : candidates) known.push_back(path);
+    for (const std::string& path : known) {
+      if (StatFile(path)) {
+        Changed(path, true, now);
+      } else {
+        candidates.erase(path);
       }
+    }
+    std::error_code ec;
+    for (auto it = dirs.begin(); it != dirs.end();) {
+      if (it->first != root_wd && !fs::is_directory(it->second, ec)) {
+        inotify_rm_watch(fd, it->first);
+        it = dirs.erase(it);
+      } else {
+        ++it;
+      }
+    }
+    ScanTree(root, now);
+  }
+
+  // Files of `dir` (and its subfolders when recursive) not known yet become candidates, and
+  // subfolders without a watch get one.
+  void ScanTree(const std::string& dir, double now) {
+    std::error_code ec;
+    fs::directory_iterator it(dir, ec);
+    for (; !ec && it != fs::directory_iterator(); it.increment(ec)) {
+      const std::string name = it->path().filename().string();
+      const std::string path = it->path().string();
+      std::error_code type_ec;
+      if (it->is_directory(type_ec) && !it->is_symlink(type_ec)) {
+        if (!options.recursive || name[0] == '.') continue;
+        bool watched = false;
+        for (const auto& [wd, d] : dirs) watched = watched || d == path;
+        if (!watched) (void)AddWatch(path, false);
+        ScanTree(path, now);
+        continue;
+      }
+      if (!it->is_regular_file(type_ec) || !Tracked(name) || candidates.count(path)) continue;
+      const std::optional<Stamp> stamp = StatFile(path);
+      if (!stamp) continue;
+      auto done = reported.find(path);
+      if (done != reported.end() && done->second == *stamp) continue;
+      Changed(path, true, now);
     }
   }
 
@@ -236,8 +265,8 @@ struct FolderWatcher::State {
     }
     auto dir = dirs.find(wd);
     if (dir == dirs.end()) return;
-    if (wd == root_wd && (mask & (IN_DELETE_SELF | IN_MOVE_SELF))) {
-      gone = Status::Error(root + ": the watched folder was removed or moved away");
+    if (wd == root_wd && (mask & (IN_DELETE_SELF | IN_MOVE_SELF | IN_IGNORED | IN_UNMOUNT))) {
+      gone = Status::Error(root + ": the watched folder was removed, moved away or unmounted");
       return;
     }
     if (mask & IN_IGNORED) {
@@ -370,6 +399,10 @@ struct FolderWatcher::State {
       if (!(*stamp == c.stamp)) {  // written since the last event (by a writer we did not see)
         c.stamp = *stamp;
         c.last_change = now;
+        continue;
+      }
+      if (auto done = reported.find(path); done != reported.end() && done->second == *stamp) {
+        candidates.erase(path);  // closed again without a change: that version was reported
         continue;
       }
       double blocked_until = 0;

@@ -38,6 +38,7 @@ struct TakeVideoRecorder::State {
   std::unique_ptr<devices::VideoFileWriter> writer;
   std::optional<TakeVideo> take;  // while recording
   int64_t dropped_at_start = 0;
+  int64_t dropped_before = 0;  // frames dropped by the cameras opened before this one
   Status write_error;
 
   void Run() {
@@ -60,11 +61,14 @@ struct TakeVideoRecorder::State {
         info = camera->info();
         format = camera->format();
         status = camera->status();
+        status.dropped += dropped_before;
       }
       Result<bool> got = camera->Next(0.05, frame);
       if (!got.ok()) {
         std::lock_guard lock(mu);
         status = camera->status();
+        dropped_before += status.dropped;  // a camera opened again counts from 0
+        status.dropped = dropped_before;
         status.streaming = false;
         status.last_error = got.message();
         if (take && take->ended.empty()) {
@@ -84,14 +88,17 @@ struct TakeVideoRecorder::State {
   void Deliver() {
     std::lock_guard lock(mu);
     status = camera->status();
+    status.dropped += dropped_before;
     // After the camera was lost mid-take the video stays ended: the take's gap runs to its end.
     if (take && take->ended.empty() && writer && write_error.ok()) {
       Status decoded = Status::Ok();
       int w = frame.width, h = frame.height;
       if (frame.fourcc == "MJPG") {
         decoded = devices::DecodeJpeg(frame.data, bgr, w, h);
-      } else {
+      } else if (frame.data.size() >= static_cast<size_t>(frame.width) * frame.height * 2) {
         devices::YuyvToBgr(frame.data.data(), frame.width, frame.height, bgr);
+      } else {
+        decoded = Status::Error("a short YUYV frame");
       }
       // A corrupt JPEG from the device is skipped; the video goes on with the next frame.
       if (decoded.ok()) {
@@ -182,6 +189,7 @@ std::optional<std::vector<uint8_t>> TakeVideoRecorder::LatestJpeg() const {
   if (!state_->latest) return std::nullopt;
   const devices::CameraFrame& f = *state_->latest;
   if (f.fourcc == "MJPG") return f.data;
+  if (f.data.size() < static_cast<size_t>(f.width) * f.height * 2) return std::nullopt;
   std::vector<uint8_t> bgr;
   devices::YuyvToBgr(f.data.data(), f.width, f.height, bgr);
   Result<std::vector<uint8_t>> jpeg = devices::EncodeJpeg(bgr.data(), f.width, f.height, 80);

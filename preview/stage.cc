@@ -109,6 +109,17 @@ struct Stage::State {
   std::mutex status_mu;
   std::condition_variable status_cv;
   bool quit = false;
+
+  // The threads that call back into this state stop first, whatever the members' order (Open
+  // may fail after the recorder started).
+  ~State() {
+    trigger_quit = true;
+    if (trigger_thread.joinable()) trigger_thread.join();
+    video.reset();
+    recorder.reset();
+    source.reset();
+    sim_server.reset();
+  }
 };
 
 std::vector<uint8_t> Stage::State::AudioOf(int64_t first, int64_t frames) const {
@@ -234,6 +245,11 @@ Stage::~Stage() {
     if (s.recording && s.recorder) {
       (void)s.recorder->Stop();
       if (s.store) (void)s.store->SetRecordingState(s.recording_id, "stopped");
+    }
+    if (s.video && !s.video_path.empty()) {
+      (void)s.video->Stop();
+      std::error_code ec;
+      std::filesystem::remove(s.video_path, ec);
     }
   }
   s.video.reset();
@@ -461,7 +477,11 @@ void Stage::RunTrigger() {
       for (int n = 1; n < 1000; ++n) {
         r.meta.id = n == 1 ? base : base + "_" + std::to_string(n);
         started = StartRecording(r);
-        if (started.ok() || started.message().find("already") == std::string::npos) break;
+        // Only an id in use sends it to the next one; any other refusal ends the search.
+        const std::string& why = started.message();
+        const bool taken = why.find("is already in the database") != std::string::npos ||
+                           why.find("is already a recording") != std::string::npos;
+        if (started.ok() || !taken) break;
       }
       event["result"] = started.ok() ? "recording " + r.meta.id : started.message();
     } else if (stop) {
@@ -557,6 +577,14 @@ Result<json> Stage::StopRecording() {
   }
   const std::string video_path = s.video_path;
   s.video_path.clear();
+  // The AVI beside the database goes however this ends: its bytes are read into the take.
+  struct RemoveFile {
+    const std::string& path;
+    ~RemoveFile() {
+      std::error_code ec;
+      if (!path.empty()) std::filesystem::remove(path, ec);
+    }
+  } remove_video{video_path};
   const RecordRequest request = *s.recording;
   const int64_t id = s.recording_id;
   s.recording.reset();
@@ -615,8 +643,6 @@ Result<json> Stage::StopRecording() {
       video_note = "video: no frames were recorded" + (v.ended.empty() ? "" : " (" + v.ended + ")");
     }
   }
-  std::error_code ec;
-  if (!video_path.empty()) std::filesystem::remove(video_path, ec);
   // The trigger's marks, as seconds of the take.
   std::vector<std::string> mark_notes;
   {

@@ -20,7 +20,14 @@ namespace fs = std::filesystem;
 // The take's video, decoded (from the cache when it holds this version).
 std::shared_ptr<const VideoCache::Entry> LoadVideo(const VideoContext& c, const std::string& id) {
   auto store = OpenStore(c.db);
-  RequireTake(*store, id);
+  std::string version;
+  for (const database::TakeSummary& t : OrHttp(store->ListTakes(), 500)) {
+    if (t.meta.id == id) version = t.content_hash + "@" + t.created;
+  }
+  if (version.empty()) throw HttpError{404, "no take \"" + id + "\" in the database"};
+  if (auto hit = c.cache->Find(id, version)) return hit;
+  std::lock_guard loading(c.cache->loading());
+  if (auto hit = c.cache->Find(id, version)) return hit;  // decoded while this one waited
   database::LoadParts parts;
   parts.raw = parts.clean = parts.poses = false;
   const database::TakeRecord t = OrHttp(store->LoadTake(id, parts), 500);
@@ -31,7 +38,6 @@ std::shared_ptr<const VideoCache::Entry> LoadVideo(const VideoContext& c, const 
     if (a.kind == "video_times") times = &a;
   }
   if (!video || !times) throw HttpError{404, "take \"" + id + "\" has no video"};
-  if (auto hit = c.cache->Find(id, video->bytes.size())) return hit;
   // OpenCV reads video from files only: the bytes go through a temporary one.
   char path[] = "/tmp/efase-video-XXXXXX";
   const int fd = mkstemp(path);
@@ -48,7 +54,7 @@ std::shared_ptr<const VideoCache::Entry> LoadVideo(const VideoContext& c, const 
   if (!frames.ok()) throw HttpError{500, "take \"" + id + "\": " + frames.message()};
   auto entry = std::make_shared<VideoCache::Entry>();
   entry->take = id;
-  entry->bytes = video->bytes.size();
+  entry->version = version;
   entry->times.assign(times->bytes.begin(), times->bytes.end());
   entry->jpegs = std::move(frames->jpegs);
   c.cache->Put(entry);
@@ -92,10 +98,11 @@ void Live(const VideoContext& c, const httplib::Request&, httplib::Response& res
 
 }  // namespace
 
-std::shared_ptr<const VideoCache::Entry> VideoCache::Find(const std::string& take, size_t bytes) {
+std::shared_ptr<const VideoCache::Entry> VideoCache::Find(const std::string& take,
+                                                          const std::string& version) {
   std::lock_guard lock(mu_);
   auto it = std::find_if(entries_.begin(), entries_.end(), [&](const auto& e) {
-    return e->take == take && e->bytes == bytes;
+    return e->take == take && e->version == version;
   });
   if (it == entries_.end()) return nullptr;
   std::shared_ptr<const Entry> found = *it;

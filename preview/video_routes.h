@@ -25,21 +25,25 @@ namespace efase::preview {
 
 class Stage;
 
-// The decoded videos of the takes asked for last: (take, its video's size) -> JPEGs.
+// The decoded videos of the takes asked for last, by take and version (its content hash and
+// creation time: a take recorded again under its id has another).
 class VideoCache {
  public:
   struct Entry {
     std::string take;
-    size_t bytes = 0;  // the stored video's size: a take recorded again has another
+    std::string version;
     std::string times;
     std::vector<std::vector<uint8_t>> jpegs;
   };
-  std::shared_ptr<const Entry> Find(const std::string& take, size_t bytes);
+  std::shared_ptr<const Entry> Find(const std::string& take, const std::string& version);
   void Put(std::shared_ptr<const Entry> entry);
+  // Held while a take is decoded: one at a time, and a second request for it waits and finds it.
+  std::mutex& loading() { return loading_; }
 
  private:
   static constexpr size_t kTakes = 4;
   std::mutex mu_;
+  std::mutex loading_;
   std::vector<std::shared_ptr<const Entry>> entries_;  // most recent last
 };
 

@@ -1,5 +1,6 @@
 #include "devices/watch_folder.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -139,11 +140,11 @@ TEST(WatchFolder, FilesThereBeforeAreReportedOldestFirst) {
   auto w = Watch(dir, 5);  // old files need not wait the settling time
   ASSERT_TRUE(w);
   const double start = Seconds();
-  const std::vector<Seen> seen = CollectFor(*w, 0.5);
+  const std::vector<Seen> seen = CollectFor(*w, 2.0);
   ASSERT_EQ(seen.size(), 2u);
   EXPECT_EQ(seen[0].file.relative, "a.c3d");
   EXPECT_EQ(seen[1].file.relative, "b.trc");
-  EXPECT_LT(seen[1].at - start, 0.4);
+  EXPECT_LT(seen[1].at - start, 2.0) << "not the settling time (5 s)";
 }
 
 TEST(WatchFolder, WaitsForACompanionStillBeingWritten) {
@@ -226,6 +227,33 @@ TEST(WatchFolder, FlatWatchIgnoresSubfolders) {
   EXPECT_EQ(seen[0].file.relative, "y.c3d");
 }
 
+TEST(WatchFolder, AnOverflowingEventQueueLosesNothing) {
+  const fs::path dir = CreateTestDir();
+  auto w = Watch(dir, 0.2);
+  ASSERT_TRUE(w);
+  // More events than the kernel queues (max_queued_events, 16384 by default) while nobody
+  // reads them: two files written in turns (so that no two events in a row are alike), and a
+  // session folder with a take made meanwhile.
+  int limit = 16384;
+  if (std::FILE* f = std::fopen("/proc/sys/fs/inotify/max_queued_events", "r")) {
+    if (std::fscanf(f, "%d", &limit) != 1) limit = 16384;
+    std::fclose(f);
+  }
+  fs::create_directories(dir / "late");
+  Append(dir / "late" / "x.c3d", "late");
+  for (int i = 0; i < limit / 2 + 2000; ++i) {
+    Append(dir / "a.c3d", "a");
+    Append(dir / "b.trc", "b");
+  }
+  const std::vector<Seen> seen = CollectFor(*w, 2.0);
+  std::vector<std::string> names;
+  for (const Seen& s : seen) names.push_back(s.file.relative);
+  std::sort(names.begin(), names.end());
+  EXPECT_EQ(names, (std::vector<std::string>{"a.c3d", "b.trc", "late/x.c3d"}));
+  EXPECT_GE(w->status().overflows, 1);
+  EXPECT_EQ(w->status().folders, 2);
+}
+
 TEST(WatchFolder, RemovedFolderIsAnError) {
   const fs::path dir = CreateTestDir() / "stage";
   fs::create_directories(dir);
@@ -234,7 +262,8 @@ TEST(WatchFolder, RemovedFolderIsAnError) {
   fs::remove_all(dir);
   Result<std::optional<ReadyFile>> next = w->Next(1.0);
   ASSERT_FALSE(next.ok());
-  EXPECT_NE(next.message().find("the watched folder was removed or moved away"), std::string::npos)
+  EXPECT_NE(next.message().find("the watched folder was removed, moved away or unmounted"),
+            std::string::npos)
       << next.message();
 }
 

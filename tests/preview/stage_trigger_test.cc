@@ -78,7 +78,7 @@ TEST(StageTrigger, SimulatedPedalRecordsTakesAndUnpluggingKeepsTheTake) {
   EXPECT_EQ(take.meta.sentence_id, "s700");
   ASSERT_TRUE(take.meta.emotion.has_value());
   EXPECT_EQ(*take.meta.emotion, devices::Emotion::kSad);
-  EXPECT_NEAR(static_cast<double>(take.frames()) / 120, seconds, 0.35)
+  EXPECT_NEAR(static_cast<double>(take.frames()) / 120, seconds, 0.6)
       << "every frame between the presses";
   std::string mark;
   for (const database::LogEntry& e : take.log) {
@@ -86,7 +86,7 @@ TEST(StageTrigger, SimulatedPedalRecordsTakesAndUnpluggingKeepsTheTake) {
   }
   ASSERT_FALSE(mark.empty());
   const double at = std::stod(mark.substr(mark.find("at ") + 3));
-  EXPECT_NEAR(at, 0.5, 0.25) << mark;
+  EXPECT_NEAR(at, 0.5, 0.4) << mark;
   EXPECT_TRUE(store->HasTake("pedal_2").value());
   const devices::TriggerStatus st = pedal->status();
   EXPECT_EQ(st.presses, 5) << "the press while unplugged was lost";

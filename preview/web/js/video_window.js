@@ -53,6 +53,7 @@ export class VideoWindow {
     this.live(false);
     this.take = null;
     this.shown = -1;
+    this.lost = false;
     let v;
     try {
       const r = await fetch(`/api/takes/${encodeURIComponent(id)}/video`);
@@ -65,15 +66,26 @@ export class VideoWindow {
     if (request !== this.request) return false;
     const url = (n) => v.frame_url.replace("{n}", String(n));
     this.take = { id, times: v.time_s, url, ended: v.ended, endedAt: v.ended_at_s };
-    // Fetch every picture now, so that playback shows them without waiting.
-    this.preload = v.time_s.map((_, n) => {
-      const im = new Image();
-      im.src = url(n);
-      return im;
-    });
+    this.preloaded = new Map();
+    this.preloadFrom(0);
     this.root.hidden = false;
     this.caption.textContent = `${id}: ${v.frames} video frames`;
     return true;
+  }
+
+  // Asks for the pictures of the next second or so from video frame `n` on, so that playback
+  // finds them loaded (a few at a time, not the whole take at once).
+  preloadFrom(n) {
+    const t = this.take;
+    for (let j = Math.max(0, n); j < Math.min(t.times.length, n + 32); ++j) {
+      if (this.preloaded.has(j)) continue;
+      const im = new Image();
+      im.src = t.url(j);
+      this.preloaded.set(j, im);
+    }
+    if (this.preloaded.size > 256) {
+      for (const j of this.preloaded.keys()) if (j < n - 8) this.preloaded.delete(j);
+    }
   }
 
   // Shows the video frame of marker frame `k` at `rate` Hz.
@@ -81,14 +93,16 @@ export class VideoWindow {
     if (!this.take) return;
     const t = k / rate;
     const n = videoFrameAt(this.take.times, t);
-    if (n === this.shown) return;
+    const lost = Boolean(this.take.ended) && t > this.take.endedAt;
+    if (n === this.shown && lost === this.lost) return;
     this.shown = n;
+    this.lost = lost;
     if (n < 0) {
       this.caption.textContent = `${this.take.id}: before the first video frame`;
       return;
     }
+    this.preloadFrom(n + 1);
     this.img.src = this.take.url(n);
-    const lost = this.take.ended && t > this.take.endedAt;
     this.caption.textContent = lost
       ? `${this.take.id}: no video after ${this.take.endedAt.toFixed(2)} s (${this.take.ended})`
       : `${this.take.id}: video frame ${n}`;
