@@ -51,6 +51,7 @@ add_subdirectory(ingest)
 add_subdirectory(align)
 add_subdirectory(database)
 add_subdirectory(synth)
+add_subdirectory(face)
 if(NOT EFASE_FUZZ)
   add_subdirectory(preview)
   add_subdirectory(app)  # the fuzz build holds the libraries and fuzzers only

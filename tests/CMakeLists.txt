@@ -15,6 +15,7 @@ if(EFASE_TESTS)
   add_subdirectory(align)
   add_subdirectory(database)
   add_subdirectory(synth)
+  add_subdirectory(face)
   add_subdirectory(preview)
   # Browser tests: node drives Debian's Chromium through playwright-core (scripts/setup installs
   # both); each saves its screenshots in build/browser/<name>/.

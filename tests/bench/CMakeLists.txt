@@ -16,3 +16,5 @@ target_link_libraries(serve_bench PRIVATE efase::database benchmark::benchmark P
                       nlohmann_json::nlohmann_json)
 target_compile_definitions(serve_bench PRIVATE EFASE_BINARY="$<TARGET_FILE:efase>")
 add_dependencies(serve_bench efase)
+add_executable(deform_bench deform_bench.cc)
+target_link_libraries(deform_bench PRIVATE efase::face benchmark::benchmark)

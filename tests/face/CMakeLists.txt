@@ -1,0 +1,4 @@
+efase_add_test(face
+  SOURCES mesh_test.cc deformation_test.cc
+  DEPS efase::face
+)
