@@ -3,6 +3,7 @@ efase_add_library(face
   SOURCES
     mesh.cc
     deformation.cc
+    correspondence.cc
   PUBLIC_DEPS efase::base
-  PRIVATE_DEPS Eigen3::Eigen
+  PRIVATE_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json
 )

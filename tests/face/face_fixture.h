@@ -10,17 +10,18 @@
 namespace efase::face {
 
 // A (cols + 1) × (rows + 1) vertex grid from x, y in [-80, 80] × [-100, 100] mm, z on an
-// ellipsoid's front; two triangles a cell.
+// ellipsoid's front with a nose and lips (the simulator's face shape); two triangles a cell.
 inline Mesh GridFace(int cols, int rows) {
   Mesh m;
   for (int r = 0; r <= rows; ++r) {
     for (int c = 0; c <= cols; ++c) {
       const double x = -80 + 160.0 * c / cols, y = -100 + 200.0 * r / rows;
       const double e = 1 - (x / 90) * (x / 90) - (y / 120) * (y / 120);
+      double z = 95 * std::sqrt(std::max(e, 0.05));
+      z += 24 * std::exp(-(x / 11) * (x / 11) - ((y - 2) / 22) * ((y - 2) / 22));
+      z += 7 * std::exp(-(x / 26) * (x / 26) - ((y + 45) / 9) * ((y + 45) / 9));
       m.vertices.insert(m.vertices.end(),
-                        {static_cast<float>(x),
-                         static_cast<float>(y),
-                         static_cast<float>(95 * std::sqrt(std::max(e, 0.05)))});
+                        {static_cast<float>(x), static_cast<float>(y), static_cast<float>(z)});
     }
   }
   for (int r = 0; r < rows; ++r) {
