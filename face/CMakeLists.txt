@@ -4,6 +4,7 @@ efase_add_library(face
     mesh.cc
     deformation.cc
     correspondence.cc
+    gltf.cc
   PUBLIC_DEPS efase::base
   PRIVATE_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json
 )
