@@ -1,4 +1,4 @@
 efase_add_test(face
-  SOURCES mesh_test.cc deformation_test.cc correspondence_test.cc gltf_test.cc
+  SOURCES mesh_test.cc deformation_test.cc correspondence_test.cc gltf_test.cc blendshapes_test.cc
   DEPS efase::face
 )
