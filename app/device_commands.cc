@@ -16,6 +16,7 @@
 #include <unistd.h>
 
 #include "app/commands.h"
+#include "base/clock.h"
 #include "database/store.h"
 #include "devices/camera.h"
 #include "devices/marker_source.h"
@@ -31,11 +32,6 @@ double SecondsSince(const std::string& iso) {
   std::tm tm{};
   if (strptime(iso.c_str(), "%Y-%m-%dT%H:%M:%SZ", &tm) == nullptr) return -1;
   return std::difftime(std::time(nullptr), timegm(&tm));
-}
-
-std::string HostName() {
-  char name[256] = {};
-  return gethostname(name, sizeof name - 1) == 0 ? name : "";
 }
 
 json CameraJson(const devices::CameraInfo& c) {

@@ -4,16 +4,11 @@
 #include <ctime>
 #include <unordered_map>
 
+#include "base/clock.h"
+
 namespace efase::database::internal {
 
-std::string NowUtc() {
-  const std::time_t now = std::time(nullptr);
-  std::tm utc{};
-  gmtime_r(&now, &utc);
-  char text[32];
-  std::strftime(text, sizeof(text), "%Y-%m-%dT%H:%M:%SZ", &utc);
-  return text;
-}
+std::string NowUtc() { return UtcNow(); }
 
 Result<devices::MarkerRole> ParseMarkerRole(std::string_view name) {
   using devices::MarkerRole;

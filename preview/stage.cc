@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "align/audio.h"
+#include "base/clock.h"
 #include "base/text.h"
 #include "database/importer.h"
 #include "database/rebuild.h"
@@ -432,19 +433,6 @@ void Stage::Arm(const RecordRequest& request) {
 
 devices::SimulatedTrigger* Stage::simulated_trigger() const { return state_->sim_trigger; }
 
-namespace {
-
-std::string UtcStamp() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y%m%d_%H%M%S", &tm);
-  return buf;
-}
-
-}  // namespace
-
 // What the trigger's buttons do: start and stop recording the armed take, mark moments.
 void Stage::RunTrigger() {
   State& s = *state_;
@@ -472,7 +460,7 @@ void Stage::RunTrigger() {
                                     e->action == devices::TriggerAction::kStop);
     if (start) {
       RecordRequest r = armed.value_or(RecordRequest{});
-      const std::string base = r.meta.id.empty() ? "take_" + UtcStamp() : r.meta.id;
+      const std::string base = r.meta.id.empty() ? "take_" + UtcNow("%Y%m%d_%H%M%S") : r.meta.id;
       Result<json> started = Status::Error("no free take id");
       for (int n = 1; n < 1000; ++n) {
         r.meta.id = n == 1 ? base : base + "_" + std::to_string(n);

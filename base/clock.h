@@ -1,0 +1,16 @@
+#pragma once
+
+// The wall clock and the machine, as text for records and names.
+
+#include <string>
+
+namespace efase {
+
+// The current UTC time in strftime `format`, to the second; by default ISO 8601
+// ("2026-12-18T06:00:00Z").
+std::string UtcNow(const char* format = "%Y-%m-%dT%H:%M:%SZ");
+
+// This machine's host name; empty when it cannot be read.
+std::string HostName();
+
+}  // namespace efase
