@@ -46,12 +46,12 @@ endif()
 
 add_subdirectory(base)
 add_subdirectory(devices)
+add_subdirectory(face)
 add_subdirectory(sim)
 add_subdirectory(ingest)
 add_subdirectory(align)
 add_subdirectory(database)
 add_subdirectory(synth)
-add_subdirectory(face)
 if(NOT EFASE_FUZZ)
   add_subdirectory(preview)
   add_subdirectory(app)  # the fuzz build holds the libraries and fuzzers only

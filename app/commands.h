@@ -44,5 +44,6 @@ CommandSpec SynthCommand();                // synth
 CommandSpec EvalCommand();                 // eval
 CommandSpec ServeCommand();                // serve
 CommandSpec DevicesCommand();              // devices
+CommandSpec FaceCommand();                 // face add, list, remove, export
 
 }  // namespace efase::app

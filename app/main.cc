@@ -22,6 +22,7 @@ std::vector<CommandSpec> AllCommands() {
   all.push_back(efase::app::AlignCommand());
   all.push_back(efase::app::DbCommand());
   all.push_back(efase::app::SynthCommand());
+  all.push_back(efase::app::FaceCommand());
   all.push_back(efase::app::EvalCommand());
   all.push_back(efase::app::ServeCommand());
   all.push_back(efase::app::DevicesCommand());

@@ -10,6 +10,8 @@ efase_add_library(database
     store_recording_sink.cc
     store_recordings.cc
     store_watch.cc
+    store_faces.cc
+    face_models.cc
     store_rows.cc
     store_schema.cc
     store_take_reads.cc
@@ -36,7 +38,7 @@ efase_add_library(database
     rebuild_maps.cc
     motion_model.cc
     reports.cc
-  PUBLIC_DEPS efase::devices efase::ingest efase::align Eigen3::Eigen nlohmann_json::nlohmann_json
+  PUBLIC_DEPS efase::devices efase::ingest efase::align efase::face Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE_DEPS SQLite::SQLite3 Threads::Threads
 )
 # CGAL and OpenCV are needed by one .cc each; their headers stay there. CGAL's target would

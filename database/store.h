@@ -94,14 +94,14 @@ struct AlignmentRevision {
 
 // A motion file a folder watcher dealt with: the version it saw and what came of it.
 struct WatchedFile {
-  std::string path;     // absolute
-  std::string folder;   // the watched folder it was found in, absolute
-  int64_t size = 0;     // bytes
-  int64_t mtime_ns = 0; // modification time, ns since the epoch
-  std::string outcome;  // "ingested", "skipped" (its content was there already), "failed"
-  std::string take;     // the take it became or already was; empty when it failed
-  std::string message;  // one line: why it was skipped or failed
-  std::string seen;     // ISO 8601 UTC, set by the store
+  std::string path;      // absolute
+  std::string folder;    // the watched folder it was found in, absolute
+  int64_t size = 0;      // bytes
+  int64_t mtime_ns = 0;  // modification time, ns since the epoch
+  std::string outcome;   // "ingested", "skipped" (its content was there already), "failed"
+  std::string take;      // the take it became or already was; empty when it failed
+  std::string message;   // one line: why it was skipped or failed
+  std::string seen;      // ISO 8601 UTC, set by the store
 };
 
 // A folder being watched, or watched last, and by whom.
@@ -112,6 +112,22 @@ struct WatchFolderRecord {
   std::string started;    // ISO 8601 UTC
   std::string heartbeat;  // ISO 8601 UTC, renewed while watching (set by the store)
   std::string stopped;    // ISO 8601 UTC; empty while watching
+};
+
+// A face model for the preview and for export: a mesh (with its blendshapes when it has them)
+// kept as binary glTF, the correspondence of the database's markers to it (JSON text,
+// face/correspondence.h) and the database's neutral marker positions the correspondence was
+// made from.
+struct FaceModelRecord {
+  std::string name;            // letters, digits, '_', '-', '.'; 1..64 characters
+  std::string source;          // the mesh file it was made from (for people)
+  std::vector<uint8_t> glb;    // the mesh
+  std::string correspondence;  // JSON text
+  std::vector<float> neutral;  // correspondence markers × 3, mm, head frame, in its order
+  double fit_rms_mm = -1;      // markers to the surface after the fit; -1 when not fitted here
+  int vertices = 0;
+  int blendshapes = 0;
+  std::string created;  // ISO 8601 UTC, set by the store
 };
 
 // Which parts LoadTake reads (frames are large). Metadata, the raw layout, edits and the log are
@@ -293,6 +309,14 @@ class Store {
   // Inserts or replaces the folder's row; the heartbeat is set to now.
   virtual Status RecordWatchFolder(const WatchFolderRecord& folder) = 0;
   virtual Result<std::vector<WatchFolderRecord>> ListWatchFolders() = 0;
+
+  // Face models, by name. Putting one under a name that is taken replaces it.
+  virtual Status PutFaceModel(const FaceModelRecord& model) = 0;
+  // Every model without its glb and neutral (the rest filled in), by name.
+  virtual Result<std::vector<FaceModelRecord>> ListFaceModels() = 0;
+  virtual Result<std::optional<FaceModelRecord>> LoadFaceModel(const std::string& name) = 0;
+  // Errors: no model of that name.
+  virtual Status DeleteFaceModel(const std::string& name) = 0;
 };
 
 }  // namespace efase::database

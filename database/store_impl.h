@@ -95,6 +95,11 @@ class SqliteStore final : public Store {
   Status RecordWatchFolder(const WatchFolderRecord& folder) override;
   Result<std::vector<WatchFolderRecord>> ListWatchFolders() override;
 
+  Status PutFaceModel(const FaceModelRecord& model) override;
+  Result<std::vector<FaceModelRecord>> ListFaceModels() override;
+  Result<std::optional<FaceModelRecord>> LoadFaceModel(const std::string& name) override;
+  Status DeleteFaceModel(const std::string& name) override;
+
  private:
   // Shared by the public calls, which hold mutex_ (and a transaction where they write).
   Result<std::optional<devices::MarkerLayout>> LayoutLocked();

@@ -338,6 +338,23 @@ CREATE TABLE watch_folders (
 ) STRICT;
 )sql";
 
+// Version 5: face models. Each a mesh as binary glTF (with its blendshapes as morph targets),
+// the markers' correspondence to it (JSON) and the neutral marker positions it was made from
+// (float32 × 3 per correspondence marker, little-endian).
+constexpr const char* kSchemaV5 = R"sql(
+CREATE TABLE face_models (
+  name TEXT PRIMARY KEY NOT NULL,
+  source TEXT NOT NULL,
+  glb BLOB NOT NULL,
+  correspondence TEXT NOT NULL,
+  neutral BLOB NOT NULL,
+  fit_rms_mm REAL NOT NULL,
+  vertices INTEGER NOT NULL CHECK (vertices > 0),
+  blendshapes INTEGER NOT NULL CHECK (blendshapes >= 0),
+  created TEXT NOT NULL
+) STRICT;
+)sql";
+
 // The migrations, in order: entry i takes a database from version i to version i + 1.
 //
 // How to add one:
@@ -351,6 +368,7 @@ constexpr const char* kMigrations[] = {
     kSchemaV2,
     kSchemaV3,
     kSchemaV4,
+    kSchemaV5,
 };
 
 Result<int64_t> ReadPragma(Connection& db, const std::string& name) {

@@ -103,7 +103,8 @@ Result<Correspondence> ParseCorrespondence(std::string_view text,
   const json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
   const auto bad = [&](const std::string& why) { return Status::Error(name + ": " + why); };
   if (j.is_discarded()) return bad("not valid JSON");
-  if (!j.is_object() || j.value("format", "") != "efase-face-correspondence") {
+  if (!j.is_object() || !j.contains("format") || !j["format"].is_string() ||
+      j["format"].get<std::string>() != "efase-face-correspondence") {
     return bad("not a face correspondence (format \"efase-face-correspondence\")");
   }
   if (!j.contains("version") || j["version"] != 1) return bad("only version 1 is known");
@@ -144,7 +145,9 @@ Result<Correspondence> ParseCorrespondence(std::string_view text,
     }
     const std::string marker = m["name"].get<std::string>();
     const std::string what = "marker " + Printable(marker);
-    if (!layout.count(marker)) return bad(what + " is not one of the database layout's markers");
+    if (!known.empty() && !layout.count(marker)) {
+      return bad(what + " is not one of the database layout's markers");
+    }
     if (!seen.insert(marker).second) return bad(what + " is given twice");
     SurfacePoint s;
     if (m.contains("vertex")) {
@@ -214,6 +217,40 @@ Status FitOptions::Check() const {
   return Status::Ok();
 }
 
+namespace {
+
+// The similarity (or rigid motion) taking the markers named in both to the guide's points:
+// Umeyama's closed form.
+Status GuessFromGuide(const Mesh& mesh,
+                      const std::vector<std::string>& names,
+                      const Eigen::Matrix3Xd& source,
+                      const FitOptions& options,
+                      Eigen::Matrix4d& transform) {
+  const std::vector<float> guide = SurfacePositions(mesh, *options.guide);
+  std::vector<int> from, to;
+  for (size_t i = 0; i < names.size(); ++i) {
+    const auto at =
+        std::find(options.guide->markers.begin(), options.guide->markers.end(), names[i]);
+    if (at == options.guide->markers.end()) continue;
+    from.push_back(static_cast<int>(i));
+    to.push_back(static_cast<int>(at - options.guide->markers.begin()));
+  }
+  if (from.size() < 3) {
+    return Status::Error("fit: the guide names " + std::to_string(from.size()) +
+                         " of the markers; at least 3 are needed to place the layout");
+  }
+  Eigen::Matrix3Xd a(3, from.size()), b(3, from.size());
+  for (size_t k = 0; k < from.size(); ++k) {
+    a.col(k) = source.col(from[k]);
+    b.col(k) = Eigen::Vector3d(guide[3 * to[k]], guide[3 * to[k] + 1], guide[3 * to[k] + 2]);
+  }
+  transform = Eigen::umeyama(a, b, options.scale);
+  if (!transform.allFinite()) return Status::Error("fit: the guide's markers are on a line");
+  return Status::Ok();
+}
+
+}  // namespace
+
 Result<Correspondence> FitCorrespondence(const Mesh& mesh,
                                          const std::vector<std::string>& names,
                                          const std::vector<float>& neutral,
@@ -240,6 +277,7 @@ Result<Correspondence> FitCorrespondence(const Mesh& mesh,
   // scale, rotation and translation against the tangent planes at the closest points): it
   // converges in a few steps where point-to-point creeps along the surface.
   Eigen::Matrix4d transform = Eigen::Matrix4d::Identity();
+  if (options.guide) EFASE_RETURN_IF_ERROR(GuessFromGuide(mesh, names, source, options, transform));
   const int unknowns = options.scale ? 7 : 6;
   double last_rms = 1e300;
   int iteration = 0;

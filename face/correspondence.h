@@ -45,9 +45,9 @@ struct Correspondence {
 };
 
 // Parses a correspondence file for `mesh`; every marker must be one of `known` (the database
-// layout's names). Errors, one line each: not JSON or not this format, a marker named twice or
-// not in the layout, a vertex or triangle out of range, a barycentric point outside its
-// triangle (the marker would be off the mesh), a rotation that is not one.
+// layout's names; empty: any names). Errors, one line each: not JSON or not this format, a marker
+// named twice or not in the layout, a vertex or triangle out of range, a barycentric point outside
+// its triangle (the marker would be off the mesh), a rotation that is not one.
 Result<Correspondence> ParseCorrespondence(std::string_view text,
                                            const std::string& name,
                                            const Mesh& mesh,
@@ -63,6 +63,10 @@ SurfacePoint NearestOnTriangle(const Mesh& mesh, int t, const float* p, double* 
 struct FitOptions {
   bool scale = true;     // a similarity; false: rigid
   int iterations = 100;  // of closest points and refits, at most
+  // Where some of the markers are on this mesh (another layout's correspondence, say): the
+  // markers named in both place the layout before the closest-point iterations begin. Without
+  // one, the layout starts where its coordinates put it.
+  const Correspondence* guide = nullptr;
   Status Check() const;
 };
 

@@ -39,6 +39,11 @@ class FeatureDeformer {
   // missing point (NaN) counts as not displaced. `out` must hold V × 3 floats.
   void Deform(const float* positions, float* out) const;
 
+  // Each vertex's share of each point's displacement: V × P, row-major (a viewer that deforms
+  // the mesh itself needs these and the neutral positions).
+  const std::vector<float>& weights() const { return weights_; }
+  const std::vector<float>& neutral_points() const { return neutral_points_; }
+
   int point_count() const { return points_; }
   int vertex_count() const { return vertices_; }
 

@@ -87,7 +87,7 @@ Result<Mesh> ReadObj(const std::string& path) {
 std::string WriteObj(const Mesh& mesh) {
   std::string out;
   out.reserve(mesh.vertices.size() * 12 + mesh.triangles.size() * 8);
-  char line[128];
+  char line[192];  // three floats of up to 39 digits and 4 decimals each fit
   for (int v = 0; v < mesh.vertex_count(); ++v) {
     std::snprintf(line,
                   sizeof line,

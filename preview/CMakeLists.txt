@@ -15,6 +15,7 @@ efase_add_library(preview
     video_routes.cc
     map_routes.cc
     synth_routes.cc
+    face_routes.cc
     server.cc
   PUBLIC_DEPS efase::synth efase::database efase::ingest efase::devices nlohmann_json::nlohmann_json
   PRIVATE_DEPS efase::sim efase::align PkgConfig::HTTPLIB Threads::Threads

@@ -22,6 +22,7 @@
 #include "preview/animator_routes.h"
 #include "preview/editor_routes.h"
 #include "preview/events.h"
+#include "preview/face_routes.h"
 #include "preview/http_common.h"
 #include "preview/jobs.h"
 #include "preview/map_cache.h"
@@ -129,6 +130,7 @@ struct Server::State {
   std::unique_ptr<SynthSession> synthesis;
   std::unique_ptr<MapCache> maps;
   std::unique_ptr<VideoCache> videos;
+  std::unique_ptr<FaceRigCache> rigs;
 
   explicit State(const ServerOptions& o) : options(o), hub(o.event_queue_bytes) {}
 
@@ -385,6 +387,7 @@ void Server::State::Routes() {
   AddMapRoutes(http, animator);
   AddSynthRoutes(http, animator);
   AddVideoRoutes(http, {options.db, stage.get(), videos.get()});
+  AddFaceRoutes(http, {options.db, rigs.get(), synthesis.get()});
   http.Get(R"(/api/.*)", [](const httplib::Request& req, httplib::Response& res) {
     SendError(res, 404, "no such endpoint: GET " + req.path);
   });
@@ -414,6 +417,7 @@ Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   s.synthesis = std::make_unique<SynthSession>(options.db, fs::temp_directory_path());
   s.maps = std::make_unique<MapCache>(options.db);
   s.videos = std::make_unique<VideoCache>();
+  s.rigs = std::make_unique<FaceRigCache>();
   s.jobs = std::make_unique<Jobs>(s.hub);
   StageOptions so;
   so.db = options.db;

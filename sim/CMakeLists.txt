@@ -3,6 +3,7 @@ efase_add_library(sim
   SOURCES
     articulation.cc
     face.cc
+    face_mesh.cc
     festival.cc
     phones.cc
     plot.cc
@@ -11,6 +12,6 @@ efase_add_library(sim
     stage.cc
     fault_spec.cc
     stream_server.cc
-  PUBLIC_DEPS efase::devices
+  PUBLIC_DEPS efase::devices efase::face
   PRIVATE_DEPS efase::align Eigen3::Eigen nlohmann_json::nlohmann_json
 )

@@ -8,15 +8,19 @@ namespace {
 
 using devices::MarkerRole;
 
-// The front of the head: an ellipsoid (half-axes 80 mm across, 115 mm up, 95 mm deep) with a
-// nose and slightly protruding lips. Returns z (mm, forward) at (x, y).
-double SurfaceZ(double x, double y) {
+}  // namespace
+
+// An ellipsoid (half-axes 80 mm across, 115 mm up, 95 mm deep) with a nose and slightly
+// protruding lips.
+double FaceSurfaceZ(double x, double y) {
   const double e = 1.0 - (x / 80.0) * (x / 80.0) - (y / 115.0) * (y / 115.0);
   double z = 95.0 * std::sqrt(std::max(e, 0.05));
   z += 24.0 * std::exp(-(x / 11.0) * (x / 11.0) - ((y - 2.0) / 22.0) * ((y - 2.0) / 22.0));
   z += 7.0 * std::exp(-(x / 26.0) * (x / 26.0) - ((y + 45.0) / 9.0) * ((y + 45.0) / 9.0));
   return z;
 }
+
+namespace {
 
 class FaceBuilder {
  public:
@@ -29,7 +33,7 @@ class FaceBuilder {
     m.name = name;
     m.region = region;
     m.role = role;
-    m.neutral = {x, y, SurfaceZ(x, y)};
+    m.neutral = {x, y, FaceSurfaceZ(x, y)};
     m.side = x > 0.5 ? 1.0 : (x < -0.5 ? -1.0 : 0.0);
     m.jaw_weight = JawWeight(region, y);
     m.lip_weight = LipWeight(region, x);
@@ -254,36 +258,104 @@ void AddLipShape(const FaceMarker& m, const FaceControls& c, Vec& p) {
   }
 }
 
+Vec MoveBeforeClosure(const FaceModel& face,
+                      const FaceMarker& m,
+                      const FaceControls& controls,
+                      Vec p) {
+  AddExpression(m, controls, p);
+  AddLipShape(m, controls, p);
+  // The jaw is a rotation about its hinge: each marker follows its share of the angle.
+  if (m.jaw_weight > 0) p = RotateAboutHinge(p, face.jaw_hinge, m.jaw_weight * controls.jaw_deg);
+  return p;
+}
+
+double ClosureGap(const FaceModel& face, const FaceControls& controls) {
+  const FaceMarker& upper = face.markers[face.upper_inner_lip];
+  const FaceMarker& lower = face.markers[face.lower_inner_lip];
+  const double rest_gap = upper.neutral[1] - lower.neutral[1];
+  const Vec u = MoveBeforeClosure(face, upper, controls, upper.neutral);
+  const Vec l = MoveBeforeClosure(face, lower, controls, lower.neutral);
+  return std::max(0.0, u[1] - l[1] - rest_gap);
+}
+
+void AddClosure(const FaceMarker& m, const FaceControls& controls, double gap, Vec& p) {
+  // The lips seal before the closure command is complete (they are soft): 0.85 seals them.
+  const double seal = std::clamp((controls.closure - 0.1) / 0.75, 0.0, 1.0);
+  const double w = m.lip_weight * seal * gap;
+  if (IsLowerLip(m.region) || m.region == FaceRegion::kMentolabial) p[1] += 0.75 * w;
+  if (IsUpperLip(m.region)) p[1] -= 0.25 * w;
+  if (m.region == FaceRegion::kLipCorner) p[1] += 0.25 * w;
+}
+
 }  // namespace
 
 void DeformFace(const FaceModel& face, const FaceControls& controls, float* out) {
-  const size_t n = face.markers.size();
-  std::vector<Vec> p(n);
-  for (size_t i = 0; i < n; ++i) {
-    const FaceMarker& m = face.markers[i];
-    p[i] = m.neutral;
-    AddExpression(m, controls, p[i]);
-    AddLipShape(m, controls, p[i]);
-    // The jaw is a rotation about its hinge: each marker follows its share of the angle.
-    if (m.jaw_weight > 0)
-      p[i] = RotateAboutHinge(p[i], face.jaw_hinge, m.jaw_weight * controls.jaw_deg);
-  }
   // Bilabial closure: the gap between the inner lips' middles closes, mostly by the lower lip.
-  const int upper = face.upper_inner_lip;
-  const int lower = face.lower_inner_lip;
-  const double rest_gap = face.markers[upper].neutral[1] - face.markers[lower].neutral[1];
-  const double gap = std::max(0.0, p[upper][1] - p[lower][1] - rest_gap);
-  for (size_t i = 0; i < n; ++i) {
+  const double gap = ClosureGap(face, controls);
+  for (size_t i = 0; i < face.markers.size(); ++i) {
     const FaceMarker& m = face.markers[i];
-    // The lips seal before the closure command is complete (they are soft): 0.85 seals them.
-    const double seal = std::clamp((controls.closure - 0.1) / 0.75, 0.0, 1.0);
-    const double w = m.lip_weight * seal * gap;
-    if (IsLowerLip(m.region) || m.region == FaceRegion::kMentolabial) p[i][1] += 0.75 * w;
-    if (IsUpperLip(m.region)) p[i][1] -= 0.25 * w;
-    if (m.region == FaceRegion::kLipCorner) p[i][1] += 0.25 * w;
+    Vec p = MoveBeforeClosure(face, m, controls, m.neutral);
+    AddClosure(m, controls, gap, p);
+    for (int k = 0; k < 3; ++k) out[3 * i + k] = static_cast<float>(p[k]);
   }
+}
+
+namespace {
+
+// A marker's share of a point's motion: a Gaussian fall-off (markers beyond a few spacings do
+// not count) over the squared distance (a marker at the point itself outweighs all others, so
+// markers move exactly by their own rule).
+constexpr double kFalloffMm = 12.0;
+constexpr double kNearMm = 0.001;
+double Closeness(double d2) {
+  return std::exp(-d2 / (2 * kFalloffMm * kFalloffMm)) / (d2 + kNearMm * kNearMm);
+}
+// The skull's share: as much as a marker this far away would have.
+constexpr double kSkullMm = 20.0;
+
+}  // namespace
+
+SurfaceMotion::SurfaceMotion(const FaceModel& face, std::vector<float> points)
+    : face_(&face), points_(std::move(points)) {
+  const size_t n = points_.size() / 3;
+  const double skull = Closeness(kSkullMm * kSkullMm);
+  offsets_.reserve(n + 1);
+  offsets_.push_back(0);
+  std::vector<double> w(face.markers.size());
   for (size_t i = 0; i < n; ++i) {
-    for (int k = 0; k < 3; ++k) out[3 * i + k] = static_cast<float>(p[i][k]);
+    const float* p = &points_[3 * i];
+    double total = skull;
+    for (size_t m = 0; m < face.markers.size(); ++m) {
+      double d2 = 0;
+      for (int k = 0; k < 3; ++k) {
+        const double d = p[k] - face.markers[m].neutral[k];
+        d2 += d * d;
+      }
+      w[m] = Closeness(d2);
+      total += w[m];
+    }
+    for (size_t m = 0; m < face.markers.size(); ++m) {
+      const double share = w[m] / total;
+      if (share < 1e-5) continue;
+      markers_.push_back(static_cast<uint16_t>(m));
+      weights_.push_back(static_cast<float>(share));
+    }
+    offsets_.push_back(static_cast<uint32_t>(markers_.size()));
+  }
+}
+
+void SurfaceMotion::Move(const FaceControls& controls, float* out) const {
+  const double gap = ClosureGap(*face_, controls);
+  for (size_t i = 0; i + 1 < offsets_.size(); ++i) {
+    const Vec p = {points_[3 * i], points_[3 * i + 1], points_[3 * i + 2]};
+    Vec moved = p;
+    for (uint32_t j = offsets_[i]; j < offsets_[i + 1]; ++j) {
+      const FaceMarker& m = face_->markers[markers_[j]];
+      Vec q = MoveBeforeClosure(*face_, m, controls, p);
+      AddClosure(m, controls, gap, q);
+      for (int k = 0; k < 3; ++k) moved[k] += weights_[j] * (q[k] - p[k]);
+    }
+    for (int k = 0; k < 3; ++k) out[3 * i + k] = static_cast<float>(moved[k]);
   }
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -76,5 +77,30 @@ struct FaceControls {
 
 // The markers' positions for `controls`: markers × 3 floats, mm, head frame, into `out`.
 void DeformFace(const FaceModel& face, const FaceControls& controls, float* out);
+
+// The front of the head the markers lie on: z (mm, forward) at (x, y), head frame.
+double FaceSurfaceZ(double x, double y);
+
+// The simulator's motion of any point of the face, not only of its markers: each marker's own
+// rule (its region, side, jaw and lip shares) applied at the point, blended by weights that
+// fall off with distance and in which a marker at the point outweighs all others. So markers
+// move as DeformFace moves them, the skin between them moves the way the markers around it do,
+// and far from every marker the face stays with the skull.
+class SurfaceMotion {
+ public:
+  // `points`: N × 3, mm, head frame (on the face's surface). `face` must outlive this.
+  SurfaceMotion(const FaceModel& face, std::vector<float> points);
+
+  // The points' positions for `controls`: N × 3 floats into `out`.
+  void Move(const FaceControls& controls, float* out) const;
+  size_t size() const { return points_.size() / 3; }
+
+ private:
+  const FaceModel* face_;
+  std::vector<float> points_;
+  std::vector<uint32_t> offsets_;  // point i's markers are markers_[offsets_[i] .. offsets_[i+1])
+  std::vector<uint16_t> markers_;
+  std::vector<float> weights_;  // their shares (the rest is the skull's: no motion)
+};
 
 }  // namespace efase::sim

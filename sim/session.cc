@@ -14,6 +14,7 @@
 #include "align/audio.h"
 #include "devices/c3d_writer.h"
 #include "devices/motion_file.h"
+#include "sim/face_mesh.h"
 #include "sim/festival.h"
 #include "sim/plot.h"
 #include "sim/sentences.h"
@@ -217,8 +218,17 @@ Result<SessionSummary> GenerateSession(const SessionOptions& o,
     summary.swaps += static_cast<int>(swaps->size());
     if (progress) progress(static_cast<int>(i + 1), static_cast<int>(plans.size()));
   }
-  nlohmann::json session = {
-      {"rate", o.rate_hz}, {"markers", DefaultFace().Layout().names}, {"takes", takes}};
+  // The face the markers lie on, as a face model (efase face add).
+  fs::create_directories(dir / "face", ec);
+  if (ec) return Status::Error((dir / "face").string() + ": cannot create: " + ec.message());
+  EFASE_RETURN_IF_ERROR(WriteDefaultFaceModel((dir / "face").string()));
+  nlohmann::json session = {{"rate", o.rate_hz},
+                            {"markers", DefaultFace().Layout().names},
+                            {"takes", takes},
+                            {"face",
+                             {{"obj", "face/face.obj"},
+                              {"glb", "face/face.glb"},
+                              {"correspondence", "face/face.correspondence.json"}}}};
   std::ofstream(dir / "takes" / "EXPECTED.json", std::ios::trunc) << expected.dump(1) << "\n";
   std::ofstream out(dir / "session.json", std::ios::trunc);
   out << session.dump(1) << "\n";

@@ -38,6 +38,10 @@ if(EFASE_TESTS)
            COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/synth_test.mjs $<TARGET_FILE:efase>
                    ${CMAKE_BINARY_DIR}/browser/synth)
   set_tests_properties(Browser.SynthesisPage PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
+  add_test(NAME Browser.FaceModel
+           COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/face_test.mjs $<TARGET_FILE:efase>
+                   ${CMAKE_BINARY_DIR}/browser/face)
+  set_tests_properties(Browser.FaceModel PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
 endif()
 if(EFASE_BENCHMARKS)
   add_subdirectory(bench)

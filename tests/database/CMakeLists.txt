@@ -23,7 +23,8 @@ efase_add_test(database
     rebuild_test.cc
     store_model_test.cc
     folder_ingest_test.cc
-  DEPS efase::database efase_test_model SQLite::SQLite3
+    face_models_test.cc
+  DEPS efase::database efase_test_model efase::sim SQLite::SQLite3
 )
 target_compile_definitions(database_test
                            PRIVATE EFASE_STORE_CRASH_WRITER="$<TARGET_FILE:store_crash_writer>")

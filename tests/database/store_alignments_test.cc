@@ -52,7 +52,7 @@ TEST(AlignmentStore, Nominal) {
   const std::string path = DbPath();
   std::unique_ptr<Store> store = OpenWithTake(path);
   ASSERT_TRUE(store);
-  EXPECT_EQ(Store::CurrentSchemaVersion(), 4);
+  EXPECT_EQ(Store::CurrentSchemaVersion(), 5);
   const Result<std::optional<AlignmentRevision>> none = store->LoadAlignment(kTake);
   ASSERT_TRUE(none.ok()) << none.message();
   EXPECT_FALSE(none->has_value());

@@ -281,7 +281,7 @@ TEST(WatchLedger, MigratesVersion3FileAndKeepsOneRowPerFile) {
   }
   auto store = Store::Open(path);
   ASSERT_TRUE(store.ok()) << store.message();
-  EXPECT_EQ((*store)->schema_version(), 4);
+  EXPECT_EQ((*store)->schema_version(), Store::CurrentSchemaVersion());
   Store& s = **store;
   EXPECT_TRUE(s.ListWatchedFiles().value().empty());
   EXPECT_FALSE(s.FindWatchedFile("/stage/a.c3d").value().has_value());

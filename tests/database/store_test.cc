@@ -101,7 +101,7 @@ TEST(Store, MigratesEmptyFile) {
   ASSERT_EQ(std::filesystem::file_size(path), 0u);
   std::unique_ptr<Store> store = OpenOrDie(path);
   ASSERT_TRUE(store);
-  EXPECT_EQ(store->schema_version(), 4);
+  EXPECT_EQ(store->schema_version(), 5);
   RawDb raw(path);
   EXPECT_EQ(raw.Int("SELECT count(*) FROM sqlite_schema WHERE type = 'table' AND name = 'takes'"),
             1);
@@ -116,7 +116,7 @@ TEST(Store, RefusesNewerSchema) {
   ASSERT_FALSE(store.ok());
   EXPECT_EQ(store.message(),
             path +
-                " has schema version 7, newer than this program's version 4; open it with a "
+                " has schema version 7, newer than this program's version 5; open it with a "
                 "newer efase");
 }
 

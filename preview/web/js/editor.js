@@ -521,7 +521,7 @@ async function openTake(id) {
   view.layerKey = "";
   await loadFace();
   if (!current()) return;
-  face.setLayout(state.take.names, frames.xyz.subarray(0, state.take.names.length * 3));
+  face.setLayout(state.take.names, frames.xyz.subarray(0, state.take.names.length * 3), { headFrame: clean });
   showFace(view.cursor);
   state.ready = true;
 }

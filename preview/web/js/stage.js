@@ -32,7 +32,7 @@ async function ensureLayout(frame) {
   try {
     const layout = await getJson("/api/layout");
     if (mode === "live" && layout.markers.length * 3 === frame.m.length) {
-      view.setLayout(layout.markers, frame.m);
+      view.setLayout(layout.markers, frame.m, { headFrame: false });
       live.layoutKnown = true;
     }
   } finally {
@@ -182,7 +182,7 @@ async function playTake(id) {
     mode = id;
     playback = { frames, names };
     live.layoutKnown = false; // the live layout comes back with the first frame after playback
-    view.setLayout(names, frames.xyz.subarray(0, names.length * 3));
+    view.setLayout(names, frames.xyz.subarray(0, names.length * 3), { headFrame: clean });
     const withVideo = await video.load(id);
     if (request !== playRequest) return;
     player.load({

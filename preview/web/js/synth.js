@@ -37,6 +37,16 @@ window.efase = { state };
 let face = null;
 let faceReady = null;
 
+// The result on the face model the face view shows, as glTF and Live Link Face CSV.
+function faceExports() {
+  const model = face && face.model ? face.model.name : "";
+  for (const f of ["glb", "livelink"]) {
+    const a = $(`export-${f}`);
+    a.hidden = !model || !state.result;
+    if (!a.hidden) a.href = `/api/synth/${state.result.id}/face?model=${encodeURIComponent(model)}&format=${f}`;
+  }
+}
+
 function message(text, kind = "bad") {
   const m = $("message");
   m.textContent = text || "";
@@ -47,6 +57,7 @@ function loadFace() {
   faceReady ??= import("./face_view.js").then(({ FaceView }) => {
     face = new FaceView($("face"));
     face.onDraw = (tag) => faceDrawn(tag);
+    face.onModel = () => faceExports();
     window.efase.face = face;
     if (state.frames) showFrame(player.lastFrame >= 0 ? player.lastFrame : 0);
   });
@@ -181,6 +192,7 @@ function show(r, frames, fresh, perf = null) {
   const spoken = r.path.filter((p) => p.node !== null).length;
   $("summary").textContent = `${r.path.length} phones, ${spoken} with nodes, ${state.constraints.size} constrained · cost ${r.cost.total.toFixed(3)} · search ${r.timings.search_ms.toFixed(1)} ms, synthesis ${r.timings.total_ms.toFixed(1)} ms`;
   for (const f of ["c3d", "trc", "csv"]) $(`export-${f}`).href = `/api/synth/${r.id}/export?format=${f}`;
+  faceExports();
   showConstraints();
   if (fresh) fillPlotChoices(r);
   loadFace();

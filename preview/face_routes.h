@@ -1,0 +1,63 @@
+#pragma once
+
+// Face models in the stage server: what the 3D view of every page needs to show the deformed
+// mesh instead of the marker surface, and exports of takes and synthesis results on a model.
+//
+//   GET /api/face/models                  [{name, source, vertices, blendshapes, fit_rms_mm,
+//                                         created}]
+//   GET /api/face/models/NAME/mesh.glb    the model's mesh as binary glTF (metres; its
+//                                         blendshapes as morph targets)
+//   GET /api/face/models/NAME/rig         {name, vertices, markers (names), neutral (markers × 3,
+//                                         mm, head frame), transform {scale, rotation,
+//                                         translation}: head frame -> mesh, weights_url}
+//   GET /api/face/models/NAME/weights     float32 vertices × markers, row-major: vertex v moves
+//                                         by sum_p w[v][p] · s R (x_p - neutral_p)
+//   GET /api/takes/ID/face?model=NAME&format=glb|livelink[&rate=HZ]
+//   GET /api/synth/N/face?model=NAME&format=glb|livelink[&rate=HZ]
+//                                         a clean take or a kept synthesis result on the model:
+//                                         the deformed mesh as glTF, or ARKit blendshape curves as
+//                                         a Live Link Face CSV (attachments)
+//
+// Rigs (the solved deformation) are kept per model until the model changes.
+
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "database/face_models.h"
+
+namespace httplib {
+class Server;
+}  // namespace httplib
+
+namespace efase::preview {
+
+class SynthSession;
+
+class FaceRigCache {
+ public:
+  struct Entry {
+    std::string name;
+    std::string created;  // the model's version
+    std::unique_ptr<database::FaceRig> rig;
+    std::mutex deforming;  // FaceRig::Deform is one caller at a time
+  };
+  // The rig of model `name` as stored now; building it once per version. Errors: as
+  // database::FaceRig::Load.
+  Result<std::shared_ptr<Entry>> Get(database::Store& store, const std::string& name);
+
+ private:
+  std::mutex mu_;
+  std::vector<std::shared_ptr<Entry>> entries_;
+};
+
+struct FaceContext {
+  std::string db;
+  FaceRigCache* rigs = nullptr;
+  SynthSession* synthesis = nullptr;
+};
+
+void AddFaceRoutes(httplib::Server& http, const FaceContext& context);
+
+}  // namespace efase::preview
