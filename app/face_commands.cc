@@ -81,7 +81,7 @@ int RunList(const std::string& db, bool json_out) {
                      {"source", m.source},
                      {"vertices", m.vertices},
                      {"blendshapes", m.blendshapes},
-                     {"fit_rms_mm", m.fit_rms_mm >= 0 ? json(m.fit_rms_mm) : json(nullptr)},
+                     {"fit_rms_mm", m.fit_rms_mm ? json(*m.fit_rms_mm) : json(nullptr)},
                      {"created", m.created}});
     }
     std::cout << out.dump() << "\n";
@@ -129,13 +129,9 @@ int RunExport(const ExportArgs& a) {
   int64_t frames = animation.frames;
   double rate = animation.rate_hz;
   if (ext == ".glb") {
-    const std::vector<uint8_t> glb = OrFail(database::ExportGlb(*rig, animation, a.rate));
+    const std::vector<uint8_t> glb = OrFail(database::ExportGlb(*rig, animation, a.rate, &frames));
     bytes.assign(glb.begin(), glb.end());
-    if (a.rate > 0) {
-      rate = a.rate;
-      frames = std::max<int64_t>(
-          1, static_cast<int64_t>(animation.frames * a.rate / animation.rate_hz + 1e-9));
-    }
+    if (a.rate > 0) rate = a.rate;
   } else {
     if (a.rate > 0) throw UsageError{"face export: --rate is for glTF; the CSV keeps every frame"};
     bytes = OrFail(database::ExportLiveLink(*rig, animation));

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -15,6 +16,12 @@ namespace efase::database {
 namespace {
 
 constexpr double kNeutralSeconds = 0.05;
+
+std::string FormatRate(double hz) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", hz);
+  return text;
+}
 
 float Median(std::vector<float>& values) {
   const size_t mid = values.size() / 2;
@@ -85,6 +92,7 @@ Result<NeutralFace> EstimateNeutralFace(Store& store) {
     Result<TakeRecord> take = store.LoadTake(id, parts);
     if (!take.ok()) return take.status();
     const int64_t frames = static_cast<int64_t>(take->clean.size() / (3 * markers));
+    if (frames < 1) continue;
     const int64_t use =
         std::clamp<int64_t>(std::llround(kNeutralSeconds * take->meta.rate_hz), 1, frames);
     for (int64_t f = 0; f < use; ++f) {
@@ -125,6 +133,7 @@ Result<MeshFile> ReadMeshFile(const std::string& path) {
 }
 
 Result<MadeFaceModel> MakeFaceModel(Store& store, const FaceModelSource& source) {
+  EFASE_RETURN_IF_ERROR(CheckFaceModelName(source.name));
   Result<MeshFile> file = ReadMeshFile(source.mesh_path);
   if (!file.ok()) return file.status();
   Result<NeutralFace> neutral = EstimateNeutralFace(store);
@@ -154,7 +163,9 @@ Result<MadeFaceModel> MakeFaceModel(Store& store, const FaceModelSource& source)
     }
     Result<face::Correspondence> c =
         face::FitCorrespondence(file->mesh, names, neutral->positions, options, &made.fit);
-    if (!c.ok()) return c.status();
+    if (!c.ok()) {
+      return source.guide_path.empty() ? c.status() : c.status().WithContext(source.guide_path);
+    }
     correspondence = std::move(*c);
     made.fitted = true;
   }
@@ -162,7 +173,7 @@ Result<MadeFaceModel> MakeFaceModel(Store& store, const FaceModelSource& source)
   if (!glb.ok()) return glb.status();
   FaceModelRecord& r = made.record;
   r.name = source.name;
-  r.source = std::filesystem::path(source.mesh_path).filename().string();
+  r.source = Printable(std::filesystem::path(source.mesh_path).filename().string(), 200);
   r.glb = std::move(*glb);
   r.correspondence = face::WriteCorrespondence(correspondence);
   for (const std::string& marker : correspondence.markers) {
@@ -170,7 +181,7 @@ Result<MadeFaceModel> MakeFaceModel(Store& store, const FaceModelSource& source)
         static_cast<size_t>(std::find(names.begin(), names.end(), marker) - names.begin());
     r.neutral.insert(r.neutral.end(), &neutral->positions[3 * i], &neutral->positions[3 * i + 3]);
   }
-  r.fit_rms_mm = made.fitted ? made.fit.rms_mm : -1;
+  if (made.fitted) r.fit_rms_mm = made.fit.rms_mm;
   r.vertices = file->mesh.vertex_count();
   r.blendshapes = static_cast<int>(file->blendshapes.names.size());
   // A model that does not load back is refused now, not when it is used.
@@ -186,6 +197,8 @@ Result<std::unique_ptr<FaceRig>> FaceRig::Create(const FaceModelRecord& record,
   if (!model.ok()) return model.status();
   auto rig = std::make_unique<FaceRig>();
   rig->name_ = record.name;
+  rig->version_ = record.version;
+  rig->layout_markers_ = layout.size();
   rig->mesh_ = std::move(model->mesh);
   rig->blendshapes_ = std::move(model->blendshapes);
   Result<face::Correspondence> c =
@@ -206,6 +219,19 @@ Result<std::unique_ptr<FaceRig>> FaceRig::Create(const FaceModelRecord& record,
     moving.push_back(i >= layout.roles.size() || layout.roles[i] != devices::MarkerRole::kRigid);
   }
   rig->points_ = face::SurfacePositions(rig->mesh_, rig->correspondence_);
+  // Two markers on one point cannot move apart (the mesh may not reach where they are).
+  for (size_t a = 0; a < points; ++a) {
+    for (size_t b = a + 1; b < points; ++b) {
+      double d2 = 0;
+      for (int k = 0; k < 3; ++k)
+        d2 += std::pow(rig->points_[3 * a + k] - rig->points_[3 * b + k], 2);
+      if (d2 < 1e-6) {
+        return Status::Error(what + ": markers " + rig->correspondence_.markers[a] + " and " +
+                             rig->correspondence_.markers[b] +
+                             " are at the same point of the mesh (does the mesh cover them?)");
+      }
+    }
+  }
   Result<face::FeatureDeformer> deformer =
       face::FeatureDeformer::Create(rig->mesh_, rig->points_, moving);
   if (!deformer.ok()) return Status::Error(what + ": " + deformer.status().message());
@@ -303,10 +329,24 @@ Result<MarkerAnimation> MotionFileAnimation(const std::string& path,
   return a;
 }
 
+namespace {
+
+Status CheckAnimation(const FaceRig& rig, const MarkerAnimation& a) {
+  if (a.frames < 1) return Status::Error(a.name + ": the animation has no frames");
+  if (a.xyz.size() != static_cast<size_t>(a.frames) * 3 * rig.layout_markers()) {
+    return Status::Error(a.name + ": its frames are not of the database layout's " +
+                         std::to_string(rig.layout_markers()) + " markers");
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 Result<std::vector<uint8_t>> ExportGlb(const FaceRig& rig,
                                        const MarkerAnimation& animation,
-                                       double rate_hz) {
-  if (animation.frames < 1) return Status::Error("glTF export: the animation has no frames");
+                                       double rate_hz,
+                                       int64_t* frames_out) {
+  EFASE_RETURN_IF_ERROR(CheckAnimation(rig, animation));
   if (!(animation.rate_hz > 0)) return Status::Error("glTF export: the animation has no rate");
   if (rate_hz < 0 || !std::isfinite(rate_hz)) {
     return Status::Error("glTF export: the rate must be positive (0: the animation's own)");
@@ -316,10 +356,9 @@ Result<std::vector<uint8_t>> ExportGlb(const FaceRig& rig,
   const int64_t frames = std::max<int64_t>(1, std::llround(std::floor(seconds * rate + 1e-9)));
   const size_t per_frame = animation.xyz.size() / static_cast<size_t>(animation.frames);
   const size_t v3 = rig.mesh().vertices.size();
-  if (frames > 10000) {
-    return Status::Error("glTF export: " + std::to_string(frames) +
-                         " frames are too many (at most 10,000: choose a lower rate)");
-  }
+  EFASE_RETURN_IF_ERROR(face::CheckGltfAnimationSize(frames, rig.mesh().vertex_count())
+                            .WithContext(animation.name + " at " + FormatRate(rate) + " Hz"));
+  if (frames_out) *frames_out = frames;
   face::GltfAnimation out;
   out.name = animation.name;
   out.rate_hz = rate;
@@ -348,7 +387,7 @@ Result<std::string> ExportLiveLink(const FaceRig& rig, const MarkerAnimation& an
                          " has no ARKit blendshapes (morph targets named like JawOpen in a glTF "
                          "mesh), so its curves cannot be fitted");
   }
-  if (animation.frames < 1) return Status::Error("Live Link export: the animation has no frames");
+  EFASE_RETURN_IF_ERROR(CheckAnimation(rig, animation));
   const size_t per_frame = animation.xyz.size() / static_cast<size_t>(animation.frames);
   const std::vector<float>& neutral = rig.mesh().vertices;
   std::vector<float> vertices(neutral.size()), displacement(neutral.size());

@@ -83,9 +83,14 @@ class FaceRig {
   const std::vector<int>& layout_index() const { return layout_index_; }
   // The neutral marker positions (correspondence markers × 3, mm, head frame).
   const std::vector<float>& neutral() const { return neutral_; }
+  // Markers in a frame: the layout's.
+  int layout_markers() const { return layout_markers_; }
+  const std::string& version() const { return version_; }
 
  private:
   std::string name_;
+  std::string version_;
+  int layout_markers_ = 0;
   face::Mesh mesh_;
   face::BlendshapeSet blendshapes_;
   face::Correspondence correspondence_;
@@ -113,10 +118,13 @@ Result<MarkerAnimation> MotionFileAnimation(const std::string& path,
                                             const devices::MarkerLayout& layout);
 
 // The deformed mesh as binary glTF (face/gltf.h), resampled to `rate_hz` (0: the animation's
-// own rate; each output frame is the input frame at or before its time).
+// own rate; each output frame is the input frame at or before its time); the frame count into
+// `frames` when given. Errors: frames not of the rig's layout, more frames or coordinates than
+// one file holds (face::CheckGltfAnimationSize), checked before anything is made.
 Result<std::vector<uint8_t>> ExportGlb(const FaceRig& rig,
                                        const MarkerAnimation& animation,
-                                       double rate_hz);
+                                       double rate_hz,
+                                       int64_t* frames = nullptr);
 
 // ARKit blendshape curves fitted per frame against the model's blendshapes (face/blendshapes.h),
 // as a Live Link Face CSV at the animation's rate; head rotations from the poses. Errors: a

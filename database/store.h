@@ -119,16 +119,20 @@ struct WatchFolderRecord {
 // face/correspondence.h) and the database's neutral marker positions the correspondence was
 // made from.
 struct FaceModelRecord {
-  std::string name;            // letters, digits, '_', '-', '.'; 1..64 characters
-  std::string source;          // the mesh file it was made from (for people)
-  std::vector<uint8_t> glb;    // the mesh
-  std::string correspondence;  // JSON text
-  std::vector<float> neutral;  // correspondence markers × 3, mm, head frame, in its order
-  double fit_rms_mm = -1;      // markers to the surface after the fit; -1 when not fitted here
+  std::string name;                  // letters, digits, '_', '-', '.'; 1..64 characters
+  std::string source;                // the mesh file it was made from (for people)
+  std::vector<uint8_t> glb;          // the mesh
+  std::string correspondence;        // JSON text
+  std::vector<float> neutral;        // correspondence markers × 3, mm, head frame, in its order
+  std::optional<double> fit_rms_mm;  // markers to the surface after the fit; none when given
   int vertices = 0;
   int blendshapes = 0;
   std::string created;  // ISO 8601 UTC, set by the store
+  std::string version;  // set by the store: a digest of the mesh, correspondence and neutral
 };
+
+// Errors: a face model name that is not 1 to 64 letters, digits, '_', '-' or '.'.
+Status CheckFaceModelName(const std::string& name);
 
 // Which parts LoadTake reads (frames are large). Metadata, the raw layout, edits and the log are
 // always read. A record read without `raw` has frames() == 0; TakeSummary::frames has the count.

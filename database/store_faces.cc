@@ -4,15 +4,15 @@
 #include <string>
 #include <vector>
 
+#include "base/sha256.h"
 #include "base/text.h"
 #include "database/sqlite_connection.h"
 #include "database/store_impl.h"
 #include "database/store_rows.h"
 
-namespace efase::database::internal {
-namespace {
+namespace efase::database {
 
-Status CheckName(const std::string& name) {
+Status CheckFaceModelName(const std::string& name) {
   const bool ok = !name.empty() && name.size() <= 64 &&
                   name.find_first_not_of(
                       "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
@@ -24,25 +24,38 @@ Status CheckName(const std::string& name) {
   return Status::Ok();
 }
 
+namespace internal {
+namespace {
+
 constexpr const char* kSummaryColumns =
-    "name, source, correspondence, fit_rms_mm, vertices, blendshapes, created";
+    "name, source, correspondence, fit_rms_mm, vertices, blendshapes, created, version";
+
+// The digest a model's version is: of its mesh, correspondence and neutral positions.
+std::string ModelVersion(const FaceModelRecord& m) {
+  Sha256 h;
+  h.Update(m.glb.data(), m.glb.size());
+  h.Update(m.correspondence.data(), m.correspondence.size());
+  h.Update(m.neutral.data(), m.neutral.size() * sizeof(float));
+  return h.HexDigest().substr(0, 16);
+}
 
 FaceModelRecord ReadSummary(Query& q) {
   FaceModelRecord m;
   m.name = q.Text(0);
   m.source = q.Text(1);
   m.correspondence = q.Text(2);
-  m.fit_rms_mm = q.Double(3);
+  if (!q.IsNull(3)) m.fit_rms_mm = q.Double(3);
   m.vertices = static_cast<int>(q.Int(4));
   m.blendshapes = static_cast<int>(q.Int(5));
   m.created = q.Text(6);
+  m.version = q.Text(7);
   return m;
 }
 
 }  // namespace
 
 Status SqliteStore::PutFaceModel(const FaceModelRecord& model) {
-  EFASE_RETURN_IF_ERROR(CheckName(model.name));
+  EFASE_RETURN_IF_ERROR(CheckFaceModelName(model.name));
   if (model.glb.empty()) return Status::Error("face model " + model.name + " has no mesh");
   if (model.vertices <= 0 || model.blendshapes < 0) {
     return Status::Error("face model " + model.name + ": vertex and blendshape counts are needed");
@@ -53,16 +66,19 @@ Status SqliteStore::PutFaceModel(const FaceModelRecord& model) {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare(
       "INSERT OR REPLACE INTO face_models (name, source, glb, correspondence, neutral, "
-      "fit_rms_mm, vertices, blendshapes, created) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)");
+      "fit_rms_mm, vertices, blendshapes, created, version) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, "
+      "?8, ?9, ?10)");
   q.BindText(1, model.name)
       .BindText(2, model.source)
       .BindBlob(3, model.glb.data(), model.glb.size())
       .BindText(4, model.correspondence)
       .BindBlob(5, model.neutral.data(), model.neutral.size() * sizeof(float))
-      .BindDouble(6, model.fit_rms_mm)
+      .BindNull(6)
       .BindInt(7, model.vertices)
       .BindInt(8, model.blendshapes)
-      .BindText(9, NowUtc());
+      .BindText(9, NowUtc())
+      .BindText(10, ModelVersion(model));
+  if (model.fit_rms_mm) q.BindDouble(6, *model.fit_rms_mm);
   return q.Run().WithContext("saving face model " + model.name);
 }
 
@@ -86,9 +102,9 @@ Result<std::optional<FaceModelRecord>> SqliteStore::LoadFaceModel(const std::str
     return std::optional<FaceModelRecord>();
   }
   FaceModelRecord m = ReadSummary(q);
-  const std::span<const uint8_t> glb = q.Blob(7);
+  const std::span<const uint8_t> glb = q.Blob(8);
   m.glb.assign(glb.begin(), glb.end());
-  const std::span<const uint8_t> neutral = q.Blob(8);
+  const std::span<const uint8_t> neutral = q.Blob(9);
   m.neutral.resize(neutral.size() / sizeof(float));
   if (!neutral.empty())
     std::memcpy(m.neutral.data(), neutral.data(), m.neutral.size() * sizeof(float));
@@ -105,4 +121,5 @@ Status SqliteStore::DeleteFaceModel(const std::string& name) {
   return Status::Ok();
 }
 
-}  // namespace efase::database::internal
+}  // namespace internal
+}  // namespace efase::database

@@ -340,7 +340,9 @@ CREATE TABLE watch_folders (
 
 // Version 5: face models. Each a mesh as binary glTF (with its blendshapes as morph targets),
 // the markers' correspondence to it (JSON) and the neutral marker positions it was made from
-// (float32 × 3 per correspondence marker, little-endian).
+// (float32 × 3 per correspondence marker, little-endian); fit_rms_mm is NULL when the
+// correspondence was given, not fitted; version is a SHA-256 of the mesh, correspondence and
+// neutral positions, so a viewer can tell a model put again under its name.
 constexpr const char* kSchemaV5 = R"sql(
 CREATE TABLE face_models (
   name TEXT PRIMARY KEY NOT NULL,
@@ -348,10 +350,11 @@ CREATE TABLE face_models (
   glb BLOB NOT NULL,
   correspondence TEXT NOT NULL,
   neutral BLOB NOT NULL,
-  fit_rms_mm REAL NOT NULL,
+  fit_rms_mm REAL,
   vertices INTEGER NOT NULL CHECK (vertices > 0),
   blendshapes INTEGER NOT NULL CHECK (blendshapes >= 0),
-  created TEXT NOT NULL
+  created TEXT NOT NULL,
+  version TEXT NOT NULL
 ) STRICT;
 )sql";
 

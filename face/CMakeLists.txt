@@ -5,6 +5,7 @@ efase_add_library(face
     deformation.cc
     correspondence.cc
     gltf.cc
+    gltf_reader.cc
     blendshapes.cc
   PUBLIC_DEPS efase::base
   PRIVATE_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json

@@ -244,6 +244,15 @@ Status GuessFromGuide(const Mesh& mesh,
     a.col(k) = source.col(from[k]);
     b.col(k) = Eigen::Vector3d(guide[3 * to[k]], guide[3 * to[k] + 1], guide[3 * to[k] + 2]);
   }
+  // Three points not on a line fix a rotation: the centred guide points must spread in two
+  // directions at least.
+  const Eigen::Matrix3Xd centred = b.colwise() - b.rowwise().mean();
+  const Eigen::Vector3d spread = Eigen::JacobiSVD<Eigen::Matrix3Xd>(centred).singularValues();
+  if (!(spread(1) > 1e-3 * spread(0))) {
+    return Status::Error(
+        "fit: the markers the guide names are on a line; they cannot place the "
+        "layout");
+  }
   transform = Eigen::umeyama(a, b, options.scale);
   if (!transform.allFinite()) return Status::Error("fit: the guide's markers are on a line");
   return Status::Ok();
@@ -312,7 +321,8 @@ Result<Correspondence> FitCorrespondence(const Mesh& mesh,
       rhs -= row * r;
     }
     const double rms = std::sqrt(sum / n);
-    (void)last_rms;
+    // Converged: the last step changed the residual by less than a nanometre.
+    if (iteration > 0 && std::abs(last_rms - rms) < 1e-6) break;
     last_rms = rms;
     // A little damping: directions the surface does not pin (sliding along it, scale against
     // depth on a patch seen from the front) stay where they are instead of running off.

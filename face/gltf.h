@@ -28,10 +28,19 @@ struct GltfAnimation {
   std::vector<float> vertices;  // frames × V × 3, mm: the deformed mesh at each frame
 };
 
+// At most this many frames: a morph target a frame, and the weights animation holds every
+// target's weight at every frame (frames² numbers).
+inline constexpr int kMaxGltfFrames = 3000;
+// At most this many deformed-vertex coordinates (frames × V × 3) in one file (about 256 MB).
+inline constexpr int64_t kMaxGltfValues = int64_t{1} << 26;
+
 // The animation as .glb bytes. Errors: no frames, a vertex count that does not match the mesh, a
-// rate that is not positive, more than 10,000 frames (morph targets are one per frame), non-finite
-// vertices.
+// rate that is not positive, more than kMaxGltfFrames frames or kMaxGltfValues coordinates,
+// non-finite vertices.
 Result<std::vector<uint8_t>> WriteGlb(const Mesh& neutral, const GltfAnimation& animation);
+
+// The checks of frame count and size WriteGlb makes, before the frames are made.
+Status CheckGltfAnimationSize(int64_t frames, int vertices);
 
 // The neutral mesh and its blendshapes (shape k displaces every vertex by its deltas, in mm) as
 // a .glb: POSITION, NORMAL and indices, one morph target per shape, the shapes' names in

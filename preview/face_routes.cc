@@ -17,12 +17,6 @@ std::string ModelRoute(const char* rest) {
   return std::string("/api/face/models/") + kModelPattern + rest;
 }
 
-Result<std::shared_ptr<FaceRigCache::Entry>> RigOf(const FaceContext& c,
-                                                   database::Store& store,
-                                                   const std::string& name) {
-  return c.rigs->Get(store, name);
-}
-
 void Models(const FaceContext& c, const httplib::Request&, httplib::Response& res) {
   std::unique_ptr<database::Store> store = OpenStore(c.db);
   json out = json::array();
@@ -31,28 +25,35 @@ void Models(const FaceContext& c, const httplib::Request&, httplib::Response& re
                    {"source", m.source},
                    {"vertices", m.vertices},
                    {"blendshapes", m.blendshapes},
-                   {"fit_rms_mm", m.fit_rms_mm >= 0 ? json(m.fit_rms_mm) : json(nullptr)},
+                   {"fit_rms_mm", m.fit_rms_mm ? json(*m.fit_rms_mm) : json(nullptr)},
+                   {"version", m.version},
                    {"created", m.created}});
   }
   SendJson(res, out);
 }
 
-database::FaceModelRecord RequireModel(database::Store& store, const std::string& name) {
-  std::optional<database::FaceModelRecord> m = OrHttp(store.LoadFaceModel(name), 500);
-  if (!m) throw HttpError{404, "no face model \"" + name + "\""};
-  return std::move(*m);
-}
-
-void Mesh(const FaceContext& c, const httplib::Request& req, httplib::Response& res) {
-  std::unique_ptr<database::Store> store = OpenStore(c.db);
-  database::FaceModelRecord m = RequireModel(*store, req.matches[1]);
-  SendBody(res, std::string(m.glb.begin(), m.glb.end()), "model/gltf-binary");
+// The request's `version`, when given, must be the model's: a page that loaded a model's rig
+// must not get the mesh or weights of another version of it.
+void CheckVersion(const httplib::Request& req, const std::string& version) {
+  if (req.has_param("version") && req.get_param_value("version") != version) {
+    throw HttpError{409, "the face model changed since its rig was loaded: load it again"};
+  }
 }
 
 std::shared_ptr<FaceRigCache::Entry> RequireRig(const FaceContext& c, const std::string& name) {
   std::unique_ptr<database::Store> store = OpenStore(c.db);
-  RequireModel(*store, name);
-  return OrHttp(RigOf(c, *store, name), 500);
+  std::shared_ptr<FaceRigCache::Entry> e = OrHttp(c.rigs->Get(*store, name), 500);
+  if (!e) throw HttpError{404, "no face model \"" + name + "\""};
+  return e;
+}
+
+void Mesh(const FaceContext& c, const httplib::Request& req, httplib::Response& res) {
+  std::unique_ptr<database::Store> store = OpenStore(c.db);
+  const std::string name = req.matches[1];
+  std::optional<database::FaceModelRecord> m = OrHttp(store->LoadFaceModel(name), 500);
+  if (!m) throw HttpError{404, "no face model \"" + name + "\""};
+  CheckVersion(req, m->version);
+  SendBody(res, std::string(m->glb.begin(), m->glb.end()), "model/gltf-binary");
 }
 
 void Rig(const FaceContext& c, const httplib::Request& req, httplib::Response& res) {
@@ -60,20 +61,22 @@ void Rig(const FaceContext& c, const httplib::Request& req, httplib::Response& r
   std::shared_ptr<FaceRigCache::Entry> e = RequireRig(c, name);
   const database::FaceRig& rig = *e->rig;
   const face::Similarity& t = rig.correspondence().transform;
+  const std::string query = "?version=" + e->version;
   SendJson(res,
            {{"name", name},
-            {"version", e->created},
+            {"version", e->version},
             {"vertices", rig.mesh().vertex_count()},
             {"markers", rig.correspondence().markers},
             {"neutral", rig.neutral()},
             {"transform",
              {{"scale", t.scale}, {"rotation", t.rotation}, {"translation", t.translation}}},
-            {"mesh_url", "/api/face/models/" + name + "/mesh.glb"},
-            {"weights_url", "/api/face/models/" + name + "/weights"}});
+            {"mesh_url", "/api/face/models/" + name + "/mesh.glb" + query},
+            {"weights_url", "/api/face/models/" + name + "/weights" + query}});
 }
 
 void Weights(const FaceContext& c, const httplib::Request& req, httplib::Response& res) {
   std::shared_ptr<FaceRigCache::Entry> e = RequireRig(c, req.matches[1]);
+  CheckVersion(req, e->version);
   const std::vector<float>& w = e->rig->deformer().weights();
   res.set_header("X-Efase-Vertices", std::to_string(e->rig->mesh().vertex_count()));
   res.set_header("X-Efase-Markers", std::to_string(e->rig->deformer().point_count()));
@@ -95,6 +98,9 @@ void SendFace(const FaceContext& c,
     throw HttpError{400, "format: glb (the deformed mesh) or livelink (Live Link Face CSV)"};
   }
   double rate = 0;
+  if (req.has_param("rate") && format == "livelink") {
+    throw HttpError{400, "rate: for glb only; the Live Link CSV keeps every frame"};
+  }
   if (req.has_param("rate")) {
     char* end = nullptr;
     const std::string text = req.get_param_value("rate");
@@ -147,25 +153,36 @@ void SynthFace(const FaceContext& c, const httplib::Request& req, httplib::Respo
 
 Result<std::shared_ptr<FaceRigCache::Entry>> FaceRigCache::Get(database::Store& store,
                                                                const std::string& name) {
-  // The model's version: its creation time (a model put again under its name gets a new one).
-  std::string created;
-  for (const database::FaceModelRecord& m : OrHttp(store.ListFaceModels(), 500)) {
-    if (m.name == name) created = m.created;
-  }
-  {
+  Result<std::vector<database::FaceModelRecord>> models = store.ListFaceModels();
+  if (!models.ok()) return models.status();
+  const auto model =
+      std::find_if(models->begin(), models->end(), [&](const auto& m) { return m.name == name; });
+  const auto find = [&]() -> std::shared_ptr<Entry> {
     std::lock_guard lock(mu_);
+    // Rigs of models removed or put again are dropped.
+    std::erase_if(entries_, [&](const std::shared_ptr<Entry>& e) {
+      return e->name == name && (model == models->end() || e->version != model->version);
+    });
     for (const std::shared_ptr<Entry>& e : entries_) {
-      if (e->name == name && e->created == created) return e;
+      if (e->name == name) return e;
     }
+    return nullptr;
+  };
+  if (model == models->end()) {
+    find();
+    return std::shared_ptr<Entry>();
   }
+  if (std::shared_ptr<Entry> e = find()) return e;
+  // One build at a time: a second request for the same rig waits and finds it.
+  std::lock_guard building(building_);
+  if (std::shared_ptr<Entry> e = find()) return e;
   Result<std::unique_ptr<database::FaceRig>> rig = database::FaceRig::Load(store, name);
   if (!rig.ok()) return rig.status();
   auto entry = std::make_shared<Entry>();
   entry->name = name;
-  entry->created = created;
+  entry->version = (*rig)->version();
   entry->rig = std::move(*rig);
   std::lock_guard lock(mu_);
-  std::erase_if(entries_, [&](const std::shared_ptr<Entry>& e) { return e->name == name; });
   entries_.push_back(entry);
   return entry;
 }

@@ -84,14 +84,19 @@ try {
         moved = Math.max(moved, Math.abs(shown[i] - view.model.neutralMesh[i]));
       }
     }
+    // The page's per-frame cost (for the record, not a bound): deforming and drawing.
+    const t0 = performance.now();
+    for (let k = 0; k < 60; ++k) view.setFrame(xyz.subarray((k % frames) * markers * 3, ((k % frames) + 1) * markers * 3));
+    const deformMs = (performance.now() - t0) / 60;
     const clip = gltf.animations[0];
-    return { frames, rate, morphs: morphs.length, duration: clip ? clip.duration : -1, tracks: clip ? clip.tracks.length : 0, worst, moved, disposition };
+    return { deformMs, frames, rate, morphs: morphs.length, duration: clip ? clip.duration : -1, tracks: clip ? clip.tracks.length : 0, worst, moved, disposition };
   }, take);
   check(compared.morphs === compared.frames, `the glTF has a morph target a frame (${compared.morphs} for ${compared.frames})`);
   check(Math.abs(compared.duration - (compared.frames - 1) / compared.rate) < 1e-3 && compared.tracks === 1, `its animation lasts the take (${compared.duration} s)`);
   check(compared.moved > 2, `the mesh moves with the take (${compared.moved.toFixed(2)} mm at most)`);
   check(compared.worst < 0.01, `the page deforms the mesh as the export does (${compared.worst.toFixed(4)} mm apart at most)`);
   check(/\.glb"$/.test(compared.disposition || ""), "the export is an attachment");
+  console.log(`the page deforms the ${added.vertices}-vertex mesh in ${compared.deformMs.toFixed(2)} ms a frame`);
   await page.locator("#face").screenshot({ path: path.join(out, "face_mesh.png") });
 
   // The chooser: the marker surface, then the model again.

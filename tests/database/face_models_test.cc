@@ -56,7 +56,9 @@ TEST(FaceModelStore, PutListLoadReplaceDelete) {
   ASSERT_TRUE(back.has_value());
   EXPECT_EQ(back->glb, (std::vector<uint8_t>{1, 2, 3, 4}));
   EXPECT_EQ(back->neutral, (std::vector<float>{0, 1, 2, 3, 4, 5}));
-  EXPECT_DOUBLE_EQ(back->fit_rms_mm, 0.25);
+  ASSERT_TRUE(back->fit_rms_mm.has_value());
+  EXPECT_DOUBLE_EQ(*back->fit_rms_mm, 0.25);
+  EXPECT_EQ(back->version.size(), 16u);
   EXPECT_FALSE(store->LoadFaceModel("nobody").value().has_value());
   ASSERT_TRUE(store->DeleteFaceModel("actor_a").ok());
   const Status gone = store->DeleteFaceModel("actor_a");

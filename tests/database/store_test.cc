@@ -49,7 +49,7 @@ TEST(Store, Nominal) {
   std::unique_ptr<Store> store = OpenOrDie(path);
   ASSERT_TRUE(store);
   EXPECT_EQ(store->path(), path);
-  EXPECT_EQ(Store::CurrentSchemaVersion(), 4);
+  EXPECT_EQ(Store::CurrentSchemaVersion(), 5);
   EXPECT_EQ(store->schema_version(), Store::CurrentSchemaVersion());
   ASSERT_TRUE(store->SetLayout(MakeLayout(5)).ok());
   const TakeRecord take = MakeCleanTake("s001_happy", 7, 5, 40);
@@ -105,7 +105,7 @@ TEST(Store, MigratesEmptyFile) {
   RawDb raw(path);
   EXPECT_EQ(raw.Int("SELECT count(*) FROM sqlite_schema WHERE type = 'table' AND name = 'takes'"),
             1);
-  EXPECT_EQ(raw.Int("PRAGMA user_version"), 4);
+  EXPECT_EQ(raw.Int("PRAGMA user_version"), 5);
 }
 
 TEST(Store, RefusesNewerSchema) {

@@ -64,6 +64,49 @@ TEST(FaceCorrespondence, AFitRecoversASimilarityAndTheSurfacePoints) {
   for (int k = 0; k < 3; ++k) EXPECT_NEAR(q[k], r[k], 1e-4);
 }
 
+// A guide (another correspondence on the same mesh) places a layout far from where its
+// coordinates are: here turned half a turn, which closest points alone do not undo.
+TEST(FaceCorrespondence, AGuidePlacesTheLayoutFirst) {
+  const Mesh mesh = GridFace(30, 36);
+  const Layout l = MarkersOn(mesh, 23);
+  std::vector<float> turned(l.on_mesh.size());
+  for (size_t i = 0; i < l.names.size(); ++i) {
+    const float* p = &l.on_mesh[3 * i];
+    turned[3 * i] = -p[0] + 40;
+    turned[3 * i + 1] = p[1];
+    turned[3 * i + 2] = -p[2] - 300;
+  }
+  Correspondence guide;
+  for (size_t i = 0; i < 5; ++i) {  // a few markers of it are enough
+    double d2 = 0;
+    guide.markers.push_back(l.names[4 * i]);
+    guide.points.push_back(NearestOnTriangle(mesh, 0, &l.on_mesh[12 * i], &d2));
+    for (int t = 1; t < mesh.triangle_count(); ++t) {
+      double e2 = 0;
+      const SurfacePoint s = NearestOnTriangle(mesh, t, &l.on_mesh[12 * i], &e2);
+      if (e2 < d2) d2 = e2, guide.points.back() = s;
+    }
+  }
+  FitOptions options;
+  options.guide = &guide;
+  FitReport report;
+  Result<Correspondence> c = FitCorrespondence(mesh, l.names, turned, options, &report);
+  ASSERT_TRUE(c.ok()) << c.message();
+  EXPECT_LT(report.rms_mm, 0.01);
+  const std::vector<float> at = SurfacePositions(mesh, *c);
+  for (size_t i = 0; i < at.size(); ++i) EXPECT_NEAR(at[i], l.on_mesh[i], 0.02) << i;
+  // Markers on a line cannot place it.
+  Correspondence line;
+  for (int i = 0; i < 3; ++i) {
+    line.markers.push_back(l.names[i]);
+    line.points.push_back(guide.points[0]);
+  }
+  options.guide = &line;
+  const Result<Correspondence> bad = FitCorrespondence(mesh, l.names, turned, options, &report);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("on a line"), std::string::npos) << bad.message();
+}
+
 TEST(FaceCorrespondence, BadFilesAreRefusedWithTheReason) {
   const Mesh mesh = GridFace(4, 4);
   const std::vector<std::string> known = {"A", "B", "C", "D", "E"};

@@ -132,6 +132,14 @@ TEST(GltfExport, RefusesWhatItCannotWrite) {
   a.vertices.assign(2 * mesh.vertices.size(), 1);
   a.rate_hz = 0;
   EXPECT_FALSE(WriteGlb(mesh, a).ok());
+  // Sizes are refused before any frame is made: too many frames, or too much for one file.
+  EXPECT_TRUE(CheckGltfAnimationSize(kMaxGltfFrames, 1000).ok());
+  const Status frames = CheckGltfAnimationSize(kMaxGltfFrames + 1, 1000);
+  EXPECT_NE(frames.message().find("choose a lower rate"), std::string::npos) << frames.message();
+  const Status large = CheckGltfAnimationSize(2000, 20000);
+  EXPECT_NE(large.message().find("too large for one file (at most 1118 frames of it)"),
+            std::string::npos)
+      << large.message();
 }
 
 // ---- Reading ----

@@ -22,7 +22,10 @@ async function loadModel(name) {
   });
   const [gltf, weights] = await Promise.all([
     new GLTFLoader().loadAsync(rig.mesh_url),
-    fetch(rig.weights_url).then((r) => r.arrayBuffer()).then((b) => new Float32Array(b)),
+    fetch(rig.weights_url).then(async (r) => {
+      if (!r.ok) throw new Error(`face model ${name}: its weights: ${r.status}`);
+      return new Float32Array(await r.arrayBuffer());
+    }),
   ]);
   let source = null;
   gltf.scene.traverse((o) => {
@@ -190,6 +193,8 @@ export class FaceView {
     box.hidden = true;
     this.container.appendChild(box);
     this.chooser = { box, select, check, note };
+    // Models added since the page loaded show up when the chooser is opened.
+    select.addEventListener("focus", () => this.refreshModels(false));
     select.addEventListener("change", () => {
       localStorage.setItem(kModelKey, select.value);
       this.useModel(select.value);
@@ -201,8 +206,9 @@ export class FaceView {
     this.modelsReady = this.refreshModels();
   }
 
-  // The database's face models into the chooser; the one chosen last (or the first) shown.
-  async refreshModels() {
+  // The database's face models into the chooser; the one chosen last (or the first) shown
+  // (`show` false: the list only).
+  async refreshModels(show = true) {
     const { select } = this.chooser;
     let models = [];
     try {
@@ -211,18 +217,23 @@ export class FaceView {
     } catch {
       models = [];
     }
+    const current = select.value;
     select.replaceChildren(new Option("marker surface", ""));
     for (const m of models) select.append(new Option(`face: ${m.name}`, m.name));
+    this.chooser.box.hidden = models.length === 0;
+    if (!show) {
+      select.value = models.some((m) => m.name === current) ? current : "";
+      return;
+    }
     const wanted = localStorage.getItem(kModelKey);
     const initial = wanted !== null ? wanted : models.length ? models[0].name : "";
     select.value = models.some((m) => m.name === initial) ? initial : "";
-    this.chooser.box.hidden = models.length === 0;
     await this.useModel(select.value);
   }
 
   // Shows face model `name` ("" for the marker surface).
   async useModel(name) {
-    this.wantedModel = name;
+    const token = (this.loadToken = (this.loadToken || 0) + 1);
     if (this.model && this.model.name !== name) {
       this.scene.remove(this.model.group);
       this.model = null;
@@ -230,7 +241,8 @@ export class FaceView {
     if (name && !this.model) {
       try {
         const model = await loadModel(name);
-        if (this.wantedModel !== name) return;
+        if (token !== this.loadToken) return; // another choice was made meanwhile
+        if (this.model) this.scene.remove(this.model.group);
         this.model = model;
         this.scene.add(model.group);
         this.chooser.note.textContent = "";
