@@ -35,12 +35,20 @@ function(efase_add_library folder)
   target_link_libraries(${target} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
 endfunction()
 
-# efase_add_test(<folder> SOURCES a_test.cc ... DEPS ...): tests/<folder> -> <folder>_test.
+# efase_add_test(<folder> [POSTGRES] SOURCES a_test.cc ... DEPS ...): tests/<folder> ->
+# <folder>_test. POSTGRES: its tests need the test run's private PostgreSQL server (the CTest
+# fixture `postgres` of tests/CMakeLists.txt; its URL in EFASE_TEST_POSTGRES).
 function(efase_add_test folder)
-  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "POSTGRES" "" "SOURCES;DEPS" ${ARGN})
   set(target ${folder}_test)
   add_executable(${target} ${ARG_SOURCES})
   target_link_libraries(${target} PRIVATE ${ARG_DEPS} efase_test_support GTest::gtest GTest::gtest_main)
-  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60
-                       PROPERTIES ENVIRONMENT "EFASE_SHARED_DATA=${EFASE_SHARED_DATA}")
+  if(ARG_POSTGRES)
+    gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60
+                         PROPERTIES ENVIRONMENT "EFASE_TEST_POSTGRES=${EFASE_TEST_POSTGRES_URL}"
+                                    FIXTURES_REQUIRED postgres)
+  else()
+    gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60
+                         PROPERTIES ENVIRONMENT "EFASE_SHARED_DATA=${EFASE_SHARED_DATA}")
+  endif()
 endfunction()

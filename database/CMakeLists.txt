@@ -1,10 +1,13 @@
 find_package(SQLite3 REQUIRED)
+find_package(PostgreSQL REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(CGAL REQUIRED)
 find_package(EfaseOpenCV REQUIRED)
 efase_add_library(database
   SOURCES
+    sql_connection.cc
     sqlite_connection.cc
+    postgres_connection.cc
     store.cc
     store_alignments.cc
     store_recording_sink.cc
@@ -39,7 +42,7 @@ efase_add_library(database
     motion_model.cc
     reports.cc
   PUBLIC_DEPS efase::devices efase::ingest efase::align efase::face Eigen3::Eigen nlohmann_json::nlohmann_json
-  PRIVATE_DEPS SQLite::SQLite3 Threads::Threads
+  PRIVATE_DEPS SQLite::SQLite3 PostgreSQL::PostgreSQL Threads::Threads
 )
 # CGAL and OpenCV are needed by one .cc each; their headers stay there. CGAL's target would
 # compile every source of the library with its flags (-frounding-math, which slows the numeric

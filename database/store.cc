@@ -66,8 +66,8 @@ Status ConfigureConnection(internal::Connection& db) {
 
 Result<std::unique_ptr<Store>> Store::Open(const std::string& path) {
   if (path.empty()) return Status::Error("empty database path");
-  Result<std::unique_ptr<internal::Connection>> db =
-      internal::Connection::Open(path, kBusyTimeoutMs);
+  Result<std::unique_ptr<internal::SqliteConnection>> db =
+      internal::SqliteConnection::Open(path, kBusyTimeoutMs);
   if (!db.ok()) return db.status();
   // Check before the journal mode changes anything in a file that is not ours.
   const Result<int> found = internal::CheckSchema(**db);

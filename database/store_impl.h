@@ -149,7 +149,7 @@ class SqliteStore final : public Store {
   Status WriteTakeNodesLocked(const TakeNodes& nodes);
   Status InsertNodeLocked(const MotionNode& node);
   Status WriteMapLocked(const PhonemeMap& map);
-  Status InsertNodeEditLocked(const NodeEdit& edit);
+  Result<int64_t> InsertNodeEditLocked(const NodeEdit& edit);  // the edit's id
 
   std::mutex mutex_;
   std::unique_ptr<Connection> db_;

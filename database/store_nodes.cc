@@ -124,10 +124,10 @@ Result<std::optional<MotionNode>> SqliteStore::FindNode(int64_t id) {
   return std::optional<MotionNode>(ReadNode(q));
 }
 
-Status SqliteStore::InsertNodeEditLocked(const NodeEdit& e) {
+Result<int64_t> SqliteStore::InsertNodeEditLocked(const NodeEdit& e) {
   Query q = db_->Prepare(
       "INSERT INTO node_edits (time, kind, node_id, phone, take_id, first_frame, frames, "
-      "author, note) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)");
+      "author, note) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9) RETURNING id");
   q.BindText(1, e.time.empty() ? NowUtc() : e.time)
       .BindText(2, e.kind)
       .BindInt(3, e.node)
@@ -137,7 +137,13 @@ Status SqliteStore::InsertNodeEditLocked(const NodeEdit& e) {
       .BindInt(7, e.frames)
       .BindText(8, e.author)
       .BindText(9, e.note);
-  return q.Run();
+  if (!q.Next()) {
+    EFASE_RETURN_IF_ERROR(q.status());
+    return Status::Error(db_->path() + ": a node edit got no id");
+  }
+  const int64_t id = q.Int(0);
+  EFASE_RETURN_IF_ERROR(q.Run());
+  return id;
 }
 
 Result<NodeEdit> SqliteStore::SetNodeDeleted(int64_t node,
@@ -175,8 +181,9 @@ Result<NodeEdit> SqliteStore::SetNodeDeleted(int64_t node,
   edit.frames = n.frames;
   edit.author = author;
   edit.note = note;
-  EFASE_RETURN_IF_ERROR(InsertNodeEditLocked(edit));
-  edit.id = db_->LastInsertRowId();
+  Result<int64_t> id = InsertNodeEditLocked(edit);
+  if (!id.ok()) return id.status();
+  edit.id = *id;
   EFASE_RETURN_IF_ERROR(BumpGenerationLocked());
   EFASE_RETURN_IF_ERROR(txn.Commit());
   return edit;
@@ -219,7 +226,7 @@ Status SqliteStore::InsertDrawnNode(const MotionNode& node,
   edit.frames = node.frames;
   edit.author = author;
   edit.note = note;
-  EFASE_RETURN_IF_ERROR(InsertNodeEditLocked(edit));
+  EFASE_RETURN_IF_ERROR(InsertNodeEditLocked(edit).status());
   EFASE_RETURN_IF_ERROR(BumpGenerationLocked());
   return txn.Commit();
 }

@@ -85,17 +85,18 @@ Result<int64_t> SqliteStore::BeginRecording(const devices::TakeMetadata& meta,
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kWrite));
+  int64_t id = 0;
   {
     Query q = db_->Prepare(std::string("INSERT INTO recordings (take_id, ") + kMetadataColumns +
                            ", markers, state, frames, gaps, started) "
                            "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, 'recording', 0, 0, "
-                           "?11)");
+                           "?11) RETURNING id");
     q.BindText(1, meta.id);
     BindMetadata(q, 2, meta);
     q.BindInt(10, layout.size()).BindText(11, NowUtc());
+    if (q.Next()) id = q.Int(0);
     EFASE_RETURN_IF_ERROR(q.Run().WithContext("beginning a recording"));
   }
-  const int64_t id = db_->LastInsertRowId();
   EFASE_RETURN_IF_ERROR(InsertMarkers(layout, 2, [&] {
     Query q = db_->Prepare(
         "INSERT INTO recording_markers (recording_id, idx, name, role) VALUES (?1, ?2, ?3, ?4)");

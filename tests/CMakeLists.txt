@@ -1,4 +1,19 @@
 if(EFASE_TESTS)
+  # The test run's private PostgreSQL server: a fresh cluster in a short folder of /tmp (a Unix
+  # socket's path must stay under 108 bytes), started before the tests that need it, stopped
+  # after them.
+  string(MD5 build_hash "${CMAKE_BINARY_DIR}")
+  string(SUBSTRING "${build_hash}" 0 10 build_hash)
+  set(EFASE_TEST_POSTGRES_DIR "/tmp/efase-pg-${build_hash}")
+  set(EFASE_TEST_POSTGRES_URL "postgresql:///postgres?host=${EFASE_TEST_POSTGRES_DIR}&user=efase"
+      PARENT_SCOPE)
+  set(EFASE_TEST_POSTGRES_URL "postgresql:///postgres?host=${EFASE_TEST_POSTGRES_DIR}&user=efase")
+  add_test(NAME postgres_server_start
+           COMMAND ${PROJECT_SOURCE_DIR}/scripts/pg-test-server start ${EFASE_TEST_POSTGRES_DIR})
+  set_tests_properties(postgres_server_start PROPERTIES FIXTURES_SETUP postgres TIMEOUT 120)
+  add_test(NAME postgres_server_stop
+           COMMAND ${PROJECT_SOURCE_DIR}/scripts/pg-test-server stop ${EFASE_TEST_POSTGRES_DIR})
+  set_tests_properties(postgres_server_stop PROPERTIES FIXTURES_CLEANUP postgres)
   add_library(efase_test_support STATIC support/test_support.cc)
   target_link_libraries(efase_test_support PUBLIC nlohmann_json::nlohmann_json GTest::gtest)
   target_compile_definitions(efase_test_support

@@ -26,6 +26,14 @@ efase_add_test(database
     face_models_test.cc
   DEPS efase::database efase_test_model efase::sim SQLite::SQLite3
 )
+# The same store on PostgreSQL: the test run's private server.
+add_library(efase_test_postgres STATIC ../support/postgres.cc)
+target_link_libraries(efase_test_postgres PUBLIC efase::database GTest::gtest)
+efase_add_test(database_pg POSTGRES
+  SOURCES postgres_connection_test.cc
+  DEPS efase::database efase_test_postgres
+)
+
 target_compile_definitions(database_test
                            PRIVATE EFASE_STORE_CRASH_WRITER="$<TARGET_FILE:store_crash_writer>")
 add_dependencies(database_test store_crash_writer)

@@ -1,0 +1,306 @@
+#include "database/postgres_connection.h"
+
+#include <cstdio>
+#include <cstring>
+#include <utility>
+
+#include <libpq-fe.h>
+
+#include "base/check.h"
+
+namespace efase::database::internal {
+namespace {
+
+// Type oids of the columns the store reads (fixed in every PostgreSQL: pg_type.dat).
+constexpr Oid kBool = 16, kBytea = 17, kInt8 = 20, kInt2 = 21, kInt4 = 23, kText = 25,
+              kFloat4 = 700, kFloat8 = 701, kVarchar = 1043;
+
+// The first line of a libpq message, without its "ERROR:  " prefix.
+std::string FirstLine(const char* message) {
+  std::string m = message != nullptr ? message : "";
+  if (const size_t end = m.find('\n'); end != std::string::npos) m.resize(end);
+  for (const char* prefix : {"ERROR:  ", "FATAL:  "}) {
+    if (m.rfind(prefix, 0) == 0) m.erase(0, std::strlen(prefix));
+  }
+  return m.empty() ? "no message from the server" : m;
+}
+
+uint64_t BigEndian(const char* p, int bytes) {
+  uint64_t v = 0;
+  for (int i = 0; i < bytes; ++i) v = (v << 8) | static_cast<uint8_t>(p[i]);
+  return v;
+}
+
+struct ResultDeleter {
+  void operator()(PGresult* r) const { PQclear(r); }
+};
+using ResultPtr = std::unique_ptr<PGresult, ResultDeleter>;
+
+class PostgresQuery final : public QueryImpl {
+ public:
+  PostgresQuery(PostgresConnection* db, const std::string* statement, int params, bool* in_use)
+      : db_(db),
+        statement_(statement),
+        in_use_(in_use),
+        values_(params),
+        null_(params, true),
+        blob_(params, nullptr),
+        lengths_(params, 0),
+        formats_(params, 0) {}
+  ~PostgresQuery() override { *in_use_ = false; }
+
+  Status BindInt(int index, int64_t value) override { return Set(index, std::to_string(value)); }
+  Status BindDouble(int index, double value) override {
+    char text[40];
+    std::snprintf(text, sizeof text, "%.17g", value);
+    return Set(index, text);
+  }
+  Status BindText(int index, std::string_view text) override {
+    return Set(index, std::string(text));
+  }
+  Status BindNull(int index) override {
+    EFASE_RETURN_IF_ERROR(CheckIndex(index));
+    null_[index - 1] = true;
+    return Status::Ok();
+  }
+  Status BindBlob(int index, const void* data, size_t bytes) override {
+    EFASE_RETURN_IF_ERROR(CheckIndex(index));
+    if (bytes > static_cast<size_t>(db_->MaxLength())) {
+      return Status::Error(db_->path() + ": a value of " + std::to_string(bytes) +
+                           " bytes is larger than the server takes");
+    }
+    const size_t i = static_cast<size_t>(index - 1);
+    null_[i] = false;
+    blob_[i] = bytes == 0 ? "" : static_cast<const char*>(data);
+    lengths_[i] = static_cast<int>(bytes);
+    formats_[i] = 1;
+    return Status::Ok();
+  }
+
+  Status Step(bool* row) override {
+    if (!result_) {
+      std::vector<const char*> values(values_.size());
+      for (size_t i = 0; i < values_.size(); ++i) {
+        values[i] = null_[i] ? nullptr : blob_[i] != nullptr ? blob_[i] : values_[i].c_str();
+      }
+      result_.reset(PQexecPrepared(db_->handle(),
+                                   statement_->c_str(),
+                                   static_cast<int>(values.size()),
+                                   values.data(),
+                                   lengths_.data(),
+                                   formats_.data(),
+                                   /*resultFormat=*/1));
+      const ExecStatusType s = result_ ? PQresultStatus(result_.get()) : PGRES_FATAL_ERROR;
+      if (s != PGRES_COMMAND_OK && s != PGRES_TUPLES_OK) {
+        const std::string message = FirstLine(result_ ? PQresultErrorMessage(result_.get())
+                                                      : PQerrorMessage(db_->handle()));
+        *row = false;
+        return Status::Error(db_->path() + ": " + message);
+      }
+      const char* changed = PQcmdTuples(result_.get());
+      db_->set_changes(changed != nullptr && *changed ? std::atoll(changed) : 0);
+      rows_ = PQntuples(result_.get());
+      next_ = 0;
+    }
+    *row = next_ < rows_;
+    if (*row) current_ = next_++;
+    return Status::Ok();
+  }
+
+  bool IsNull(int column) const override { return PQgetisnull(result_.get(), current_, column); }
+  int64_t Int(int column) const override {
+    if (IsNull(column)) return 0;
+    const char* p = PQgetvalue(result_.get(), current_, column);
+    switch (PQftype(result_.get(), column)) {
+      case kInt8:
+        return static_cast<int64_t>(BigEndian(p, 8));
+      case kInt4:
+        return static_cast<int32_t>(BigEndian(p, 4));
+      case kInt2:
+        return static_cast<int16_t>(BigEndian(p, 2));
+      case kBool:
+        return p[0] != 0;
+      case kFloat8:
+      case kFloat4:
+        return static_cast<int64_t>(Double(column));
+      default:
+        return 0;
+    }
+  }
+  double Double(int column) const override {
+    if (IsNull(column)) return 0;
+    const char* p = PQgetvalue(result_.get(), current_, column);
+    switch (PQftype(result_.get(), column)) {
+      case kFloat8: {
+        const uint64_t bits = BigEndian(p, 8);
+        double d;
+        std::memcpy(&d, &bits, sizeof d);
+        return d;
+      }
+      case kFloat4: {
+        const uint32_t bits = static_cast<uint32_t>(BigEndian(p, 4));
+        float f;
+        std::memcpy(&f, &bits, sizeof f);
+        return f;
+      }
+      default:
+        return static_cast<double>(Int(column));
+    }
+  }
+  std::string Text(int column) const override {
+    if (IsNull(column)) return {};
+    const Oid type = PQftype(result_.get(), column);
+    if (type == kInt8 || type == kInt4 || type == kInt2) return std::to_string(Int(column));
+    (void)kText;
+    (void)kVarchar;
+    return std::string(PQgetvalue(result_.get(), current_, column),
+                       static_cast<size_t>(PQgetlength(result_.get(), current_, column)));
+  }
+  std::span<const uint8_t> Blob(int column) const override {
+    if (IsNull(column)) return {};
+    (void)kBytea;
+    return {reinterpret_cast<const uint8_t*>(PQgetvalue(result_.get(), current_, column)),
+            static_cast<size_t>(PQgetlength(result_.get(), current_, column))};
+  }
+
+ private:
+  Status CheckIndex(int index) const {
+    if (index < 1 || index > static_cast<int>(values_.size())) {
+      return Status::Error(db_->path() + ": parameter " + std::to_string(index) +
+                           " is not one of the statement's " + std::to_string(values_.size()));
+    }
+    return Status::Ok();
+  }
+  Status Set(int index, std::string text) {
+    EFASE_RETURN_IF_ERROR(CheckIndex(index));
+    const size_t i = static_cast<size_t>(index - 1);
+    values_[i] = std::move(text);
+    null_[i] = false;
+    blob_[i] = nullptr;
+    lengths_[i] = 0;
+    formats_[i] = 0;
+    return Status::Ok();
+  }
+
+  PostgresConnection* db_;
+  const std::string* statement_;
+  bool* in_use_;
+  std::vector<std::string> values_;
+  std::vector<bool> null_;
+  std::vector<const char*> blob_;
+  std::vector<int> lengths_;
+  std::vector<int> formats_;
+  ResultPtr result_;
+  int rows_ = 0, next_ = 0, current_ = 0;
+};
+
+}  // namespace
+
+std::string PostgresConnection::Redacted(const std::string& url) {
+  // postgresql://user:password@host/... -> postgresql://user@host/...
+  const size_t scheme = url.find("://");
+  if (scheme == std::string::npos) return url;
+  const size_t at = url.find('@', scheme + 3);
+  const size_t slash = url.find('/', scheme + 3);
+  if (at == std::string::npos || (slash != std::string::npos && slash < at)) return url;
+  const size_t colon = url.find(':', scheme + 3);
+  if (colon == std::string::npos || colon > at) return url;
+  return url.substr(0, colon) + url.substr(at);
+}
+
+std::string PostgresConnection::Placeholders(const std::string& sql) {
+  std::string out;
+  out.reserve(sql.size());
+  char quote = 0;
+  for (char c : sql) {
+    if (quote) {
+      if (c == quote) quote = 0;
+      out += c;
+    } else if (c == '\'' || c == '"') {
+      quote = c;
+      out += c;
+    } else {
+      out += c == '?' ? '$' : c;
+    }
+  }
+  return out;
+}
+
+Result<std::unique_ptr<PostgresConnection>> PostgresConnection::Open(const std::string& url) {
+  const std::string name = Redacted(url);
+  PGconn* conn = PQconnectdb(url.c_str());
+  if (conn == nullptr) return Status::Error("cannot connect to " + name + ": out of memory");
+  if (PQstatus(conn) != CONNECTION_OK) {
+    const std::string message = FirstLine(PQerrorMessage(conn));
+    PQfinish(conn);
+    return Status::Error("cannot connect to " + name + ": " + message);
+  }
+  auto db = std::unique_ptr<PostgresConnection>(new PostgresConnection(name, conn));
+  // Quiet notices ("relation already exists, skipping") and UTC timestamps in messages.
+  EFASE_RETURN_IF_ERROR(db->Exec("SET client_min_messages = warning; SET TIME ZONE 'UTC'"));
+  return db;
+}
+
+PostgresConnection::~PostgresConnection() { PQfinish(conn_); }
+
+Status PostgresConnection::Error(const std::string& what) const {
+  return Status::Error(name_ + ": " + what + ": " + FirstLine(PQerrorMessage(conn_)));
+}
+
+Query PostgresConnection::Prepare(const std::string& sql) {
+  auto it = cache_.find(sql);
+  if (it == cache_.end()) {
+    const std::string text = Placeholders(sql);
+    // The parameters: the largest $N.
+    int params = 0;
+    for (size_t i = 0; i < text.size(); ++i) {
+      if (text[i] != '$') continue;
+      int n = 0;
+      size_t j = i + 1;
+      while (j < text.size() && text[j] >= '0' && text[j] <= '9') n = 10 * n + (text[j++] - '0');
+      params = std::max(params, n);
+    }
+    auto cached = std::make_unique<Cached>();
+    cached->statement = "efase_" + std::to_string(cache_.size() + 1);
+    cached->params = params;
+    ResultPtr r(PQprepare(conn_, cached->statement.c_str(), text.c_str(), 0, nullptr));
+    if (!r || PQresultStatus(r.get()) != PGRES_COMMAND_OK) {
+      const std::string message =
+          FirstLine(r ? PQresultErrorMessage(r.get()) : PQerrorMessage(conn_));
+      return Query(nullptr, Status::Error(name_ + ": " + message));
+    }
+    it = cache_.emplace(sql, std::move(cached)).first;
+  }
+  Cached& cached = *it->second;
+  EFASE_CHECK(!cached.in_use) << "statement used twice at once: " << sql;
+  cached.in_use = true;
+  return Query(
+      std::make_unique<PostgresQuery>(this, &cached.statement, cached.params, &cached.in_use),
+      Status::Ok());
+}
+
+Status PostgresConnection::Exec(const std::string& sql) {
+  ResultPtr r(PQexec(conn_, sql.c_str()));
+  const ExecStatusType s = r ? PQresultStatus(r.get()) : PGRES_FATAL_ERROR;
+  if (s != PGRES_COMMAND_OK && s != PGRES_TUPLES_OK) {
+    return Status::Error(name_ + ": " +
+                         FirstLine(r ? PQresultErrorMessage(r.get()) : PQerrorMessage(conn_)));
+  }
+  return Status::Ok();
+}
+
+bool PostgresConnection::AutoCommit() const { return PQtransactionStatus(conn_) == PQTRANS_IDLE; }
+
+Status PostgresConnection::Begin(Mode mode) {
+  if (mode == Mode::kRead) return Exec("BEGIN ISOLATION LEVEL REPEATABLE READ");
+  return Exec("BEGIN; SELECT pg_advisory_xact_lock(" + std::to_string(kWriteLockKey) + ")");
+}
+
+Status PostgresConnection::Commit() { return Exec("COMMIT"); }
+
+Status PostgresConnection::Rollback() {
+  if (AutoCommit()) return Status::Ok();
+  return Exec("ROLLBACK");
+}
+
+}  // namespace efase::database::internal

@@ -1,0 +1,68 @@
+#pragma once
+
+// Private to efase_database: the SQL connection (sql_connection.h) to a PostgreSQL server, over
+// libpq. Statements are prepared on the server once per connection (named by their text's place
+// in a cache), parameters sent as text except blobs (binary bytea), results read in binary.
+// A write transaction takes the store's advisory lock, so writers queue as SQLite's do and a
+// check followed by an insert sees no other writer in between.
+
+#include <memory>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "database/sql_connection.h"
+
+struct pg_conn;
+
+namespace efase::database::internal {
+
+// The advisory lock key every write transaction holds ("EFAS" "writ").
+inline constexpr int64_t kWriteLockKey = 0x4546415377726974;
+
+class PostgresConnection final : public Connection {
+ public:
+  // Connects with the libpq connection URI `url` (postgresql://user@host:port/db?...). Errors:
+  // the server cannot be reached, the credentials are refused, the database does not exist —
+  // each one line naming the server without the password.
+  static Result<std::unique_ptr<PostgresConnection>> Open(const std::string& url);
+  ~PostgresConnection() override;
+  PostgresConnection(const PostgresConnection&) = delete;
+  PostgresConnection& operator=(const PostgresConnection&) = delete;
+
+  Engine engine() const override { return Engine::kPostgres; }
+  Query Prepare(const std::string& sql) override;
+  Status Exec(const std::string& sql) override;
+  int64_t Changes() const override { return changes_; }
+  bool AutoCommit() const override;
+  int64_t MaxLength() const override { return int64_t{1} << 30; }  // bytea's limit
+  const std::string& path() const override { return name_; }
+  Status Begin(Mode mode) override;
+  Status Commit() override;
+  Status Rollback() override;
+
+  // Internal to the connection's queries.
+  pg_conn* handle() const { return conn_; }
+  void set_changes(int64_t n) { changes_ = n; }
+  Status Error(const std::string& what) const;
+
+  // `sql` with ?N parameters written $N (outside quoted strings and identifiers).
+  static std::string Placeholders(const std::string& sql);
+  // The URL without its password, for messages.
+  static std::string Redacted(const std::string& url);
+
+ private:
+  PostgresConnection(std::string name, pg_conn* conn) : name_(std::move(name)), conn_(conn) {}
+
+  struct Cached {
+    std::string statement;  // the server-side name
+    int params = 0;
+    bool in_use = false;
+  };
+  std::string name_;
+  pg_conn* conn_;
+  std::unordered_map<std::string, std::unique_ptr<Cached>> cache_;
+  int64_t changes_ = 0;
+};
+
+}  // namespace efase::database::internal
