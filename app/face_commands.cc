@@ -23,7 +23,9 @@ using nlohmann::json;
 
 std::unique_ptr<Store> Open(const std::string& path) {
   if (path.empty()) throw UsageError{"--db: give the database file"};
-  if (!std::filesystem::exists(path)) throw UsageError{path + ": no such database"};
+  if (!database::Store::IsServer(path) && !std::filesystem::exists(path)) {
+    throw UsageError{path + ": no such database"};
+  }
   return OrFail(Store::Open(path));
 }
 

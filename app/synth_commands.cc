@@ -38,7 +38,9 @@ synth::SearchMethod MethodOf(const std::string& name) {
 
 std::unique_ptr<database::Store> OpenExisting(const std::string& path) {
   if (path.empty()) throw UsageError{"--db: give the database file"};
-  if (!std::filesystem::exists(path)) throw UsageError{path + ": no such database"};
+  if (!database::Store::IsServer(path) && !std::filesystem::exists(path)) {
+    throw UsageError{path + ": no such database"};
+  }
   return OrFail(database::Store::Open(path));
 }
 

@@ -4,6 +4,7 @@
 #include <string>
 #include <utility>
 
+#include "database/postgres_connection.h"
 #include "database/sqlite_connection.h"
 #include "database/store_impl.h"
 #include "database/store_rows.h"
@@ -62,10 +63,29 @@ Status ConfigureConnection(internal::Connection& db) {
   return Status::Ok();
 }
 
+bool IsPostgresUrl(const std::string& path) {
+  return path.rfind("postgresql://", 0) == 0 || path.rfind("postgres://", 0) == 0;
+}
+
+Result<std::unique_ptr<Store>> OpenPostgres(const std::string& url) {
+  Result<std::unique_ptr<internal::PostgresConnection>> db =
+      internal::PostgresConnection::Open(url);
+  if (!db.ok()) return db.status();
+  const Result<int> version = internal::MigrateSchema(**db);
+  if (!version.ok()) return version.status();
+  return std::unique_ptr<Store>(new internal::SqliteStore(std::move(*db), *version));
+}
+
 }  // namespace
 
-Result<std::unique_ptr<Store>> Store::Open(const std::string& path) {
-  if (path.empty()) return Status::Error("empty database path");
+bool Store::IsServer(const std::string& path) { return IsPostgresUrl(path); }
+
+Result<std::unique_ptr<Store>> Store::Open(const std::string& location) {
+  if (location.empty()) return Status::Error("empty database path");
+  if (IsPostgresUrl(location)) return OpenPostgres(location);
+  // sqlite:PATH names a file as plainly as PATH does.
+  const std::string path = location.rfind("sqlite:", 0) == 0 ? location.substr(7) : location;
+  if (path.empty()) return Status::Error("sqlite: give the database file's path after it");
   Result<std::unique_ptr<internal::SqliteConnection>> db =
       internal::SqliteConnection::Open(path, kBusyTimeoutMs);
   if (!db.ok()) return db.status();
@@ -84,6 +104,8 @@ namespace efase::database::internal {
 
 Result<std::string> SqliteStore::IntegrityCheck() {
   std::lock_guard lock(mutex_);
+  // The server keeps its own pages and enforces the foreign keys as it writes.
+  if (db_->engine() == internal::Engine::kPostgres) return std::string("ok");
   std::string report;
   Query q = db_->Prepare("PRAGMA integrity_check");
   while (q.Next()) {

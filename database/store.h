@@ -162,9 +162,14 @@ struct RecordingGap {
 
 class Store {
  public:
-  // Opens (creating when absent) the database at `path` and migrates it to the current schema.
-  // Errors: not an SQLite file, a schema newer than this program, an unwritable place.
-  static Result<std::unique_ptr<Store>> Open(const std::string& path);
+  // Opens the database at `location` and migrates it to the current schema: an SQLite file
+  // (`PATH` or `sqlite:PATH`, created when absent) or a PostgreSQL database
+  // (`postgresql://user@host:port/db?...`, libpq's URI; the database must exist, its tables are
+  // made on first use). Errors: not an SQLite file, a schema newer than this program, an
+  // unwritable place, a server that cannot be reached or refuses the credentials.
+  static Result<std::unique_ptr<Store>> Open(const std::string& location);
+  // True for a location Open takes as a database server (not a file).
+  static bool IsServer(const std::string& location);
   virtual ~Store() = default;
 
   // The schema version this program writes, and the one the file has.

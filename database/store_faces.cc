@@ -65,9 +65,12 @@ Status SqliteStore::PutFaceModel(const FaceModelRecord& model) {
   }
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare(
-      "INSERT OR REPLACE INTO face_models (name, source, glb, correspondence, neutral, "
+      "INSERT INTO face_models (name, source, glb, correspondence, neutral, "
       "fit_rms_mm, vertices, blendshapes, created, version) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, "
-      "?8, ?9, ?10)");
+      "?8, ?9, ?10) ON CONFLICT (name) DO UPDATE SET source = excluded.source, glb = "
+      "excluded.glb, correspondence = excluded.correspondence, neutral = excluded.neutral, "
+      "fit_rms_mm = excluded.fit_rms_mm, vertices = excluded.vertices, blendshapes = "
+      "excluded.blendshapes, created = excluded.created, version = excluded.version");
   q.BindText(1, model.name)
       .BindText(2, model.source)
       .BindBlob(3, model.glb.data(), model.glb.size())

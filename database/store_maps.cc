@@ -93,10 +93,10 @@ Status SqliteStore::WriteMapLocked(const PhonemeMap& map) {
   for (Eigen::Index i = 0; i < map.coordinates.size(); ++i) {
     EFASE_CHECK(std::isfinite(map.coordinates.data()[i])) << "a NaN in the map of " << map.phone;
   }
-  Query q = db_->Prepare(
-      "INSERT OR REPLACE INTO phoneme_maps (phone, version, basis_version, points, nodes, "
-      "frames, coordinates, triangles, view, png, summary, built) "
-      "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)");
+  Query q = db_->Prepare(UpsertSql("phoneme_maps",
+                                   "phone, version, basis_version, points, nodes, frames, "
+                                   "coordinates, triangles, view, png, summary, built",
+                                   "phone"));
   q.BindText(1, map.phone)
       .BindInt(2, map.version)
       .BindInt(3, map.basis_version)

@@ -243,9 +243,10 @@ Status SqliteStore::WriteModelTakesLocked(const ModelCommit& commit) {
     Query q = db_->Prepare(
         c.empty() ? "UPDATE model_takes SET clean_revision = ?2, frames = ?3, frames_summed = ?4, "
                     "basis_version = ?5, alignment_revision = ?6 WHERE take_id = ?1"
-                  : "INSERT OR REPLACE INTO model_takes (take_id, clean_revision, frames, "
-                    "frames_summed, basis_version, alignment_revision, coefficients) "
-                    "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)");
+                  : UpsertSql("model_takes",
+                              "take_id, clean_revision, frames, frames_summed, basis_version, "
+                              "alignment_revision, coefficients",
+                              "take_id"));
     q.BindText(1, t.take)
         .BindInt(2, t.clean_revision)
         .BindInt(3, t.frames)

@@ -90,8 +90,8 @@ Status SqliteStore::WriteTakeNodesLocked(const TakeNodes& nodes) {
   }
   // The take's nodes are fresh when they come from its latest alignment.
   Query q = db_->Prepare(
-      "UPDATE takes SET nodes_stale = (?2 IS NOT (SELECT max(revision) FROM alignment_revisions "
-      "WHERE take_id = ?1)) WHERE id = ?1");
+      "UPDATE takes SET nodes_stale = CASE WHEN ?2 IS DISTINCT FROM (SELECT max(revision) FROM "
+      "alignment_revisions WHERE take_id = ?1) THEN 1 ELSE 0 END WHERE id = ?1");
   q.BindText(1, nodes.take);
   if (nodes.alignment_revision > 0) {
     q.BindInt(2, nodes.alignment_revision);

@@ -1,10 +1,12 @@
 #include "database/store_rows.h"
 
+#include <algorithm>
 #include <cstring>
 #include <ctime>
 #include <unordered_map>
 
 #include "base/clock.h"
+#include "base/text.h"
 
 namespace efase::database::internal {
 
@@ -144,6 +146,36 @@ std::string TakeName(const std::string& id) { return "take \"" + id + "\""; }
 
 Status NoSuchTake(const std::string& id) {
   return Status::Error("no take \"" + id + "\" in the database");
+}
+
+std::string UpsertSql(const std::string& table,
+                      const std::string& columns,
+                      const std::string& key) {
+  std::vector<std::string> names;
+  for (size_t at = 0; at <= columns.size();) {
+    size_t end = columns.find(',', at);
+    if (end == std::string::npos) end = columns.size();
+    std::string name(Trim(std::string_view(columns).substr(at, end - at)));
+    if (!name.empty()) names.push_back(std::move(name));
+    at = end + 1;
+  }
+  std::vector<std::string> keys;
+  for (size_t at = 0; at <= key.size();) {
+    size_t end = key.find(',', at);
+    if (end == std::string::npos) end = key.size();
+    keys.emplace_back(Trim(std::string_view(key).substr(at, end - at)));
+    at = end + 1;
+  }
+  std::string sql = "INSERT INTO " + table + " (" + columns + ") VALUES (";
+  for (size_t i = 0; i < names.size(); ++i) sql += (i ? ", ?" : "?") + std::to_string(i + 1);
+  sql += ") ON CONFLICT (" + key + ") DO UPDATE SET ";
+  bool first = true;
+  for (const std::string& n : names) {
+    if (std::find(keys.begin(), keys.end(), n) != keys.end()) continue;
+    sql += (first ? "" : ", ") + n + " = excluded." + n;
+    first = false;
+  }
+  return sql;
 }
 
 }  // namespace efase::database::internal

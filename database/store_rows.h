@@ -106,4 +106,9 @@ Status BlobValues(std::span<const uint8_t> blob,
   return Status::Ok();
 }
 
+// "INSERT INTO `table` (`columns`) VALUES (?1, ..., ?N) ON CONFLICT (`key`) DO UPDATE SET" every
+// other column to its new value: an insert that replaces the row of the same key, on SQLite
+// and PostgreSQL alike. `columns` and `key` are comma-separated column names.
+std::string UpsertSql(const std::string& table, const std::string& columns, const std::string& key);
+
 }  // namespace efase::database::internal

@@ -35,7 +35,7 @@ Result<std::vector<TakeSummary>> SqliteStore::ListTakes() {
   Query q =
       db_->Prepare(std::string("SELECT id, ") + kMetadataColumns +
                    ", content_hash, state, frames, raw_markers, created, "
-                   "(SELECT coalesce(sum(e.last_frame - e.first_frame + 1), 0) "
+                   "(SELECT CAST(coalesce(sum(e.last_frame - e.first_frame + 1), 0) AS BIGINT) "
                    "FROM take_edits e WHERE e.take_id = takes.id AND e.kind NOT IN (?1, ?2)), "
                    "nodes_stale, (SELECT coalesce(max(a.revision), 0) "
                    "FROM alignment_revisions a WHERE a.take_id = takes.id), clean_revision "

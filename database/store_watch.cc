@@ -48,8 +48,7 @@ Status SqliteStore::RecordWatchedFile(const WatchedFile& file) {
                          "\" of a watched file (expected ingested, skipped or failed)");
   }
   std::lock_guard lock(mutex_);
-  Query q = db_->Prepare(std::string("INSERT OR REPLACE INTO watched_files (") + kFileColumns +
-                         ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)");
+  Query q = db_->Prepare(UpsertSql("watched_files", kFileColumns, "path"));
   q.BindText(1, file.path)
       .BindText(2, file.folder)
       .BindInt(3, file.size)
@@ -75,8 +74,7 @@ Result<std::vector<WatchedFile>> SqliteStore::ListWatchedFiles(const std::string
 Status SqliteStore::RecordWatchFolder(const WatchFolderRecord& folder) {
   if (folder.folder.empty()) return Status::Error("a watch folder needs its path");
   std::lock_guard lock(mutex_);
-  Query q = db_->Prepare(std::string("INSERT OR REPLACE INTO watch_folders (") + kFolderColumns +
-                         ") VALUES (?1, ?2, ?3, ?4, ?5, ?6)");
+  Query q = db_->Prepare(UpsertSql("watch_folders", kFolderColumns, "folder"));
   q.BindText(1, folder.folder)
       .BindText(2, folder.host)
       .BindInt(3, folder.pid)

@@ -401,7 +401,9 @@ Server::~Server() { Stop(); }
 
 Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   EFASE_RETURN_IF_ERROR(options.Check());
-  if (!fs::exists(options.db)) return Status::Error(options.db + ": no such database");
+  if (!database::Store::IsServer(options.db) && !fs::exists(options.db)) {
+    return Status::Error(options.db + ": no such database");
+  }
   {
     auto store = database::Store::Open(options.db);
     if (!store.ok()) return store.status();

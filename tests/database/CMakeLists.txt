@@ -30,8 +30,8 @@ efase_add_test(database
 add_library(efase_test_postgres STATIC ../support/postgres.cc)
 target_link_libraries(efase_test_postgres PUBLIC efase::database GTest::gtest)
 efase_add_test(database_pg POSTGRES
-  SOURCES postgres_connection_test.cc
-  DEPS efase::database efase_test_postgres
+  SOURCES postgres_connection_test.cc postgres_store_test.cc
+  DEPS efase::database efase_test_postgres efase_test_model
 )
 
 target_compile_definitions(database_test

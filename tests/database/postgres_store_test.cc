@@ -1,0 +1,179 @@
+// The store on PostgreSQL (the test run's private server): the schema made on first use and
+// recognized after, refusals (a newer schema, another program's tables), and the whole ingest
+// and rebuild of a simulated session giving what they give on SQLite.
+
+#include <cstring>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "database/importer.h"
+#include "database/postgres_connection.h"
+#include "database/rebuild.h"
+#include "database/reports.h"
+#include "database/store.h"
+#include "database/store_schema.h"
+
+#include "tests/database/model_fixture.h"
+#include "tests/support/postgres.h"
+
+namespace efase::database {
+namespace {
+
+std::unique_ptr<Store> OpenPg(const std::string& url) {
+  auto store = Store::Open(url);
+  EXPECT_TRUE(store.ok()) << store.message();
+  return store.ok() ? std::move(*store) : nullptr;
+}
+
+TEST(PostgresStore, MakesTheSchemaAndKnowsItAgain) {
+  const std::string url = testing::FreshPostgresDatabase();
+  EXPECT_TRUE(Store::IsServer(url));
+  EXPECT_FALSE(Store::IsServer("stage.sqlite"));
+  {
+    auto store = OpenPg(url);
+    ASSERT_TRUE(store);
+    EXPECT_EQ(store->schema_version(), Store::CurrentSchemaVersion());
+    EXPECT_EQ(store->path(), url);
+    EXPECT_TRUE(store->ListTakes().value().empty());
+    EXPECT_EQ(*store->IntegrityCheck(), "ok");
+  }
+  auto again = OpenPg(url);
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->schema_version(), Store::CurrentSchemaVersion());
+  // A newer schema is refused, and so is a database of another program.
+  auto raw = internal::PostgresConnection::Open(url).value();
+  ASSERT_TRUE(raw->Exec("UPDATE efase_schema SET version = 99").ok());
+  auto newer = Store::Open(url);
+  ASSERT_FALSE(newer.ok());
+  EXPECT_NE(newer.message().find("schema version 99, newer than this program's"), std::string::npos)
+      << newer.message();
+  const std::string other = testing::FreshPostgresDatabase();
+  ASSERT_TRUE(internal::PostgresConnection::Open(other)
+                  .value()
+                  ->Exec("CREATE TABLE invoices (n INT)")
+                  .ok());
+  auto foreign = Store::Open(other);
+  ASSERT_FALSE(foreign.ok());
+  EXPECT_NE(foreign.message().find("is not an efase database"), std::string::npos)
+      << foreign.message();
+}
+
+TEST(PostgresStore, UnreachableServerIsOneClearLine) {
+  auto store = Store::Open("postgresql://ana:secret@/efase?host=/nonexistent&connect_timeout=2");
+  ASSERT_FALSE(store.ok());
+  EXPECT_NE(store.message().find("cannot connect to postgresql://ana@/efase"), std::string::npos)
+      << store.message();
+  EXPECT_EQ(store.message().find('\n'), std::string::npos);
+}
+
+// The session ingested and rebuilt on both engines: the same takes, nodes, model and maps.
+TEST(PostgresStore, IngestAndRebuildGiveWhatSqliteGives) {
+  const auto dir = TestDir();
+  auto lite = OpenOrDie((dir / "stage.sqlite").string());
+  auto pg = OpenPg(testing::FreshPostgresDatabase());
+  ASSERT_TRUE(lite && pg);
+  const auto items = ItemsFromSession((ModelSession() / "session.json").string()).value();
+  for (Store* s : {lite.get(), pg.get()}) {
+    const Result<ImportReport> report = ImportTakes(*s, items, {});
+    ASSERT_TRUE(report.ok()) << report.message();
+    RebuildOrDie(*s);
+  }
+  nlohmann::json a = StatsJson(*lite).value(), b = StatsJson(*pg).value();
+  for (nlohmann::json* j : {&a, &b}) {
+    j->erase("last_rebuild");  // timings differ
+    j->erase("path");
+  }
+  EXPECT_EQ(a.dump(), b.dump());
+  const auto ta = lite->ListTakes().value(), tb = pg->ListTakes().value();
+  ASSERT_EQ(ta.size(), tb.size());
+  for (size_t i = 0; i < ta.size(); ++i) {
+    EXPECT_EQ(ta[i].meta.id, tb[i].meta.id);
+    EXPECT_EQ(ta[i].content_hash, tb[i].content_hash);
+    EXPECT_EQ(ta[i].attachments, tb[i].attachments);
+    const TakeRecord ra = lite->LoadTake(ta[i].meta.id).value();
+    const TakeRecord rb = pg->LoadTake(tb[i].meta.id).value();
+    ASSERT_EQ(ra.clean.size(), rb.clean.size());
+    EXPECT_EQ(0, std::memcmp(ra.clean.data(), rb.clean.data(), ra.clean.size() * sizeof(float)))
+        << ta[i].meta.id;
+  }
+  EXPECT_EQ(lite->ListNodes("").value().size(), pg->ListNodes("").value().size());
+  // Ingesting again finds everything there on both.
+  const Result<ImportReport> again = ImportTakes(*pg, items, {});
+  ASSERT_TRUE(again.ok()) << again.message();
+  EXPECT_EQ(again->ingested, 0);
+}
+
+// What the other users of a shared database do, on PostgreSQL: linguists' revisions (a conflict
+// refused), recordings, node edits, the watch ledger, face models.
+TEST(PostgresStore, RevisionsRecordingsEditsLedgerAndFaces) {
+  const std::string url = testing::FreshPostgresDatabase();
+  auto pg = OpenPg(url);
+  auto other = OpenPg(url);
+  ASSERT_TRUE(pg && other);
+  IngestOne(*pg, "s001_happy");
+  RebuildOrDie(*pg);
+  // Two linguists start from the same revision: the second save is refused.
+  const int64_t base = pg->ListTakes().value()[0].alignment_revision;
+  const std::string text = pg->LoadAlignment("s001_happy", base).value()->alignment;
+  ASSERT_TRUE(pg->SaveAlignment("s001_happy", base, "ana", "moved a boundary", text).ok());
+  const Result<int64_t> late = other->SaveAlignment("s001_happy", base, "ben", "late", text);
+  ASSERT_FALSE(late.ok());
+  EXPECT_NE(late.message().find("ana"), std::string::npos) << late.message();
+  EXPECT_EQ(other->AlignmentHistory("s001_happy").value().size(), 2u);
+
+  // A recording with a gap, read back.
+  devices::TakeMetadata meta;
+  meta.id = "live_001";
+  meta.rate_hz = 120;
+  devices::MarkerLayout layout;
+  layout.names = {"A", "B"};
+  const int64_t rec = pg->BeginRecording(meta, layout).value();
+  const std::vector<float> frames(2 * 2 * 3, 1.5f);
+  ASSERT_TRUE(pg->AppendRecordingFrames(rec, frames.data(), 2).ok());
+  ASSERT_TRUE(pg->AppendRecordingGap(rec, {2, 3, "link lost"}).ok());
+  ASSERT_TRUE(pg->AppendRecordingFrames(rec, frames.data(), 2).ok());
+  ASSERT_TRUE(pg->SetRecordingState(rec, "stopped").ok());
+  std::vector<RecordingGap> gaps;
+  const devices::Take back = other->LoadRecording(rec, &gaps).value();
+  EXPECT_EQ(back.frames(), 7);
+  ASSERT_EQ(gaps.size(), 1u);
+  EXPECT_EQ(gaps[0].reason, "link lost");
+
+  // A node deleted and restored: the edits numbered by the server.
+  const int64_t node = pg->ListNodes("").value()[0].id;
+  const NodeEdit deleted = pg->SetNodeDeleted(node, true, "ana", "jumps").value();
+  const NodeEdit restored = other->SetNodeDeleted(node, false, "ben", "fine").value();
+  EXPECT_GT(restored.id, deleted.id);
+  EXPECT_EQ(pg->NodeEdits().value().size(), 2u);
+
+  // The watch ledger and face models.
+  ASSERT_TRUE(
+      pg->RecordWatchedFile({"/stage/a.c3d", "/stage", 10, 20, "failed", "", "cut", ""}).ok());
+  ASSERT_TRUE(
+      pg->RecordWatchedFile({"/stage/a.c3d", "/stage", 11, 21, "ingested", "a", "", ""}).ok());
+  const auto files = other->ListWatchedFiles("/stage").value();
+  ASSERT_EQ(files.size(), 1u);
+  EXPECT_EQ(files[0].outcome, "ingested");
+  FaceModelRecord face;
+  face.name = "sim";
+  face.source = "face.glb";
+  face.glb = {1, 2, 3};
+  face.correspondence = "{}";
+  face.neutral = {1, 2, 3};
+  face.vertices = 3;
+  ASSERT_TRUE(pg->PutFaceModel(face).ok());
+  face.vertices = 4;
+  ASSERT_TRUE(pg->PutFaceModel(face).ok());
+  const auto faces = other->ListFaceModels().value();
+  ASSERT_EQ(faces.size(), 1u);
+  EXPECT_EQ(faces[0].vertices, 4);
+  EXPECT_FALSE(faces[0].fit_rms_mm.has_value());
+  // A take deleted: its clean frames retired for the model, its rows gone.
+  ASSERT_TRUE(pg->DeleteTake("s001_happy").ok());
+  EXPECT_TRUE(other->ListTakes().value().empty());
+  EXPECT_GT(pg->LoadRetired("s001_happy").value().frames, 0);
+}
+
+}  // namespace
+}  // namespace efase::database
