@@ -99,6 +99,47 @@ int RunRebuild(const std::string& db, database::RebuildOptions options, bool jso
   return 0;
 }
 
+int RunCopy(const std::string& from, const std::string& to, bool json_out) {
+  std::unique_ptr<Store> source = Open(from);
+  std::unique_ptr<Store> destination = OrFail(Store::Open(to));
+  const bool tty = isatty(2) != 0;
+  const database::CopyReport r =
+      OrFail(source->CopyTo(*destination, [&](const std::string& table, int64_t rows) {
+        if (tty) std::cerr << "\r\033[Kefase: db copy: " << table << " " << rows << std::flush;
+      }));
+  if (tty) std::cerr << "\r\033[K";
+  if (json_out) {
+    json tables = json::array();
+    for (const auto& t : r.tables) {
+      char digest[17];
+      std::snprintf(digest, sizeof digest, "%016llx", static_cast<unsigned long long>(t.digest));
+      tables.push_back({{"table", t.name}, {"rows", t.rows}, {"digest", digest}});
+    }
+    std::cout << json({{"from", source->path()},
+                       {"to", destination->path()},
+                       {"rows", r.rows},
+                       {"seconds", r.seconds},
+                       {"verified", true},
+                       {"tables", tables}})
+                     .dump()
+              << "\n";
+    return 0;
+  }
+  for (const auto& t : r.tables) {
+    if (t.rows > 0)
+      std::printf("  %-20s %8lld rows\n", t.name.c_str(), static_cast<long long>(t.rows));
+  }
+  std::printf(
+      "copied %lld rows of %zu tables from %s to %s in %.2f s; every table read back "
+      "with the same rows and digest\n",
+      static_cast<long long>(r.rows),
+      r.tables.size(),
+      source->path().c_str(),
+      destination->path().c_str(),
+      r.seconds);
+  return 0;
+}
+
 int RunStats(const std::string& db) {
   std::unique_ptr<Store> store = Open(db);
   std::cout << OrFail(database::StatsJson(*store)).dump() << "\n";
@@ -265,12 +306,13 @@ CommandSpec DbCommand() {
       "db",
       "the motion database: rebuild, stats, export, image, pick, nodes, node edits",
       "usage: efase db rebuild --db DB [--full] [--json] [--variance V | --dims N]\n"
-      "                        [--exact-limit N]\n"
+      "                        [--exact-limit N] [--wait]\n"
       "  builds the motion model: motion nodes from the takes' alignments, the PCA of all\n"
       "  clean frames (the fewest dimensions keeping V of the variance, default 0.985, or N),\n"
       "  a phoneme-Isomap per phone with its triangulation and picture. Incremental: only what\n"
       "  changed since the last rebuild is recomputed; --full recomputes everything.\n"
-      "  Clusters of more than N frames (default 10000) get a landmark Isomap.\n"
+      "  Clusters of more than N frames (default 10000) get a landmark Isomap. One rebuild of a\n"
+      "  database runs at a time: another one running is an error naming it (--wait: after it).\n"
       "usage: efase db stats --db DB --json\n"
       "  takes, frames, nodes, phonemes, PCA dims and variance, per-phoneme cluster sizes and\n"
       "  maps, emotion separation (k-NN accuracy) in 2-D Isomap versus 2-D PCA, the last\n"
@@ -290,6 +332,10 @@ CommandSpec DbCommand() {
       "  first_frame, frames, start, end, deleted, ...\n"
       "usage: efase db delete-node --db DB --node ID [--restore] [--author NAME] [--note TEXT]\n"
       "  deletes a contaminated node (out of synthesis and the maps) or restores it\n"
+      "usage: efase db copy --from SRC --to DST [--json]\n"
+      "  every table of SRC into DST (SQLite file or postgresql:// URL either way; DST must have\n"
+      "  no takes), in one transaction checked before it commits: each table's rows and a\n"
+      "  digest of them read back the same\n"
       "usage: efase db draw-node --db DB --phoneme P --points \"X,Y;X,Y;...\" --emotion E\n"
       "                          [--duration S] [--prev P] [--next P] [--author NAME]\n"
       "  a new node from a trajectory drawn on the map, S seconds long (default 0.1)\n",
@@ -304,6 +350,7 @@ CommandSpec DbCommand() {
         CLI::App* rebuild = cmd.add_subcommand("rebuild", "build the motion model");
         rebuild->add_option("--db", *db)->required();
         rebuild->add_flag("--full", options->full);
+        rebuild->add_flag("--wait", options->wait_for_other);
         rebuild->add_flag("--json", *json_out);
         rebuild->add_option("--variance", options->pca.variance);
         rebuild->add_option("--dims", *dims);
@@ -339,6 +386,12 @@ CommandSpec DbCommand() {
         nodes->add_option("--db", *db)->required();
         nodes->add_option("--phoneme", *phone);
         nodes->add_flag("--json", *json_out);
+        auto from = std::make_shared<std::string>();
+        auto to = std::make_shared<std::string>();
+        CLI::App* copy = cmd.add_subcommand("copy", "copy a whole database to another engine");
+        copy->add_option("--from", *from)->required();
+        copy->add_option("--to", *to)->required();
+        copy->add_flag("--json", *json_out);
         CLI::App* del = cmd.add_subcommand("delete-node", "delete or restore a node");
         auto node = std::make_shared<int64_t>(0);
         auto restore = std::make_shared<bool>(false);
@@ -375,6 +428,7 @@ CommandSpec DbCommand() {
           if (pick->parsed()) return RunPick(*db, *phone, *x, *y, *pixel);
           if (nodes->parsed()) return RunNodes(*db, *phone);
           if (del->parsed()) return RunDeleteNode(*db, *node, *restore, *author, *note);
+          if (copy->parsed()) return RunCopy(*from, *to, *json_out);
           database::DrawnNodeSpec s = *spec;
           s.author = *author;
           s.note = *note;

@@ -14,6 +14,8 @@ efase_add_library(database
     store_recordings.cc
     store_watch.cc
     store_faces.cc
+    store_locks.cc
+    store_copy.cc
     face_models.cc
     store_rows.cc
     store_schema.cc

@@ -5,8 +5,10 @@
 #include <utility>
 
 #include <libpq-fe.h>
+#include <unistd.h>
 
 #include "base/check.h"
+#include "base/clock.h"
 
 namespace efase::database::internal {
 namespace {
@@ -236,8 +238,16 @@ Result<std::unique_ptr<PostgresConnection>> PostgresConnection::Open(const std::
     return Status::Error("cannot connect to " + name + ": " + message);
   }
   auto db = std::unique_ptr<PostgresConnection>(new PostgresConnection(name, conn));
-  // Quiet notices ("relation already exists, skipping") and UTC timestamps in messages.
+  // Quiet notices ("relation already exists, skipping"), UTC timestamps in messages, and who we
+  // are for other sessions (a lock's holder is named by it).
+  const std::string who = "efase on " + HostName() + ", process " + std::to_string(::getpid()) +
+                          ", since " + UtcNow("%Y-%m-%dT%H:%M:%SZ");
   EFASE_RETURN_IF_ERROR(db->Exec("SET client_min_messages = warning; SET TIME ZONE 'UTC'"));
+  {
+    Query q = db->Prepare("SELECT set_config('application_name', ?1, false)");
+    q.BindText(1, who.substr(0, 63));
+    EFASE_RETURN_IF_ERROR(q.Run());
+  }
   return db;
 }
 

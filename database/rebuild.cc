@@ -589,6 +589,10 @@ std::string RebuildReport::ToJson() const {
 Result<RebuildReport> Rebuild(Store& store,
                               const RebuildOptions& options,
                               const RebuildProgressFn& progress) {
+  // One rebuild at a time, whoever starts it: a second would compute the same model and then
+  // find the first one's commit in its way.
+  Result<std::unique_ptr<StoreLock>> lock = store.Lock("rebuild", options.wait_for_other);
+  if (!lock.ok()) return lock.status();
   return Rebuilder(store, options, progress).Run();
 }
 

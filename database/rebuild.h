@@ -47,6 +47,8 @@ struct RebuildOptions {
   double incremental_share = 0.05;   // of a map's points changed before it is re-embedded; [0, 1]
   int64_t always_full_below = 2000;  // clusters up to this size are re-embedded at any change
   int image_size = 512;              // map pictures are image_size² pixels; 64 … 4096
+  // Another process rebuilding the same database: wait for it (true), or fail saying who it is.
+  bool wait_for_other = false;
   MapImageOptions image;
   Status Check() const;
 };

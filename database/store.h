@@ -13,6 +13,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -159,6 +160,28 @@ struct RecordingGap {
   int64_t frames = 0;
   std::string reason;
 };
+
+// A lock one process holds at a time among all that use a database (held until destroyed; it
+// must not outlive the Store that gave it).
+class StoreLock {
+ public:
+  virtual ~StoreLock() = default;
+};
+
+// What a copy of a whole database did: the rows of each table, and a digest of them that the
+// copy read back equal.
+struct CopyReport {
+  struct Table {
+    std::string name;
+    int64_t rows = 0;
+    uint64_t digest = 0;
+  };
+  std::vector<Table> tables;
+  int64_t rows = 0;
+  double seconds = 0;
+};
+// Called as a copy goes: the table and its rows so far.
+using CopyProgress = std::function<void(const std::string& table, int64_t rows)>;
 
 class Store {
  public:
@@ -318,6 +341,17 @@ class Store {
   // Inserts or replaces the folder's row; the heartbeat is set to now.
   virtual Status RecordWatchFolder(const WatchFolderRecord& folder) = 0;
   virtual Result<std::vector<WatchFolderRecord>> ListWatchFolders() = 0;
+
+  // Takes lock `name` (letters and '_'; "rebuild": the motion model's rebuild) for this process:
+  // on SQLite a lock on the file `<path>.<name>.lock`, on PostgreSQL a session advisory lock.
+  // `wait`: until the holder lets go; else, when another process holds it, an error that says
+  // who (host, process, since when).
+  virtual Result<std::unique_ptr<StoreLock>> Lock(const std::string& name, bool wait) = 0;
+
+  // Copies everything into `destination` (of either engine; it must have no takes) in one
+  // transaction of it, and checks that every table reads back with the same rows and digest
+  // before committing. Errors: a destination with takes, a difference found (nothing written).
+  virtual Result<CopyReport> CopyTo(Store& destination, const CopyProgress& progress = {}) = 0;
 
   // Face models, by name. Putting one under a name that is taken replaces it.
   virtual Status PutFaceModel(const FaceModelRecord& model) = 0;

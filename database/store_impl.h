@@ -95,6 +95,9 @@ class SqliteStore final : public Store {
   Status RecordWatchFolder(const WatchFolderRecord& folder) override;
   Result<std::vector<WatchFolderRecord>> ListWatchFolders() override;
 
+  Result<std::unique_ptr<StoreLock>> Lock(const std::string& name, bool wait) override;
+  Result<CopyReport> CopyTo(Store& destination, const CopyProgress& progress) override;
+
   Status PutFaceModel(const FaceModelRecord& model) override;
   Result<std::vector<FaceModelRecord>> ListFaceModels() override;
   Result<std::optional<FaceModelRecord>> LoadFaceModel(const std::string& name) override;

@@ -6,6 +6,9 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <vector>
+
+#include "base/text.h"
 
 namespace efase::database::internal {
 namespace {
@@ -605,6 +608,57 @@ Result<int> MigrateSchema(Connection& db) {
   }
   // Another program may have migrated the file further while we waited for the lock.
   return CheckSchema(db);
+}
+
+std::vector<SchemaTable> SchemaTables() {
+  std::vector<SchemaTable> tables;
+  for (int index = 0; index < SchemaVersion(); ++index) {
+    const std::string sql = kMigrations[index];
+    for (size_t at = sql.find("CREATE TABLE "); at != std::string::npos;
+         at = sql.find("CREATE TABLE ", at + 1)) {
+      SchemaTable t;
+      const size_t name = at + std::strlen("CREATE TABLE ");
+      const size_t open = sql.find('(', name);
+      t.name = std::string(Trim(std::string_view(sql).substr(name, open - name)));
+      const size_t close = sql.find("\n)", open);
+      const std::string tail = sql.substr(close, sql.find(';', close) - close);
+      const std::string body = sql.substr(open + 1, close - open - 1);
+      t.rowid = tail.find("WITHOUT ROWID") == std::string::npos &&
+                body.find("INTEGER PRIMARY KEY") == std::string::npos;
+      for (size_t line = 0; line < body.size();) {
+        size_t end = body.find('\n', line);
+        if (end == std::string::npos) end = body.size();
+        const std::vector<std::string_view> words =
+            SplitWhitespace(std::string_view(body).substr(line, end - line));
+        line = end + 1;
+        if (words.size() < 2) continue;
+        const std::string first(words[0]);
+        if (first == "PRIMARY" || first == "UNIQUE" || first == "CHECK" || first == "FOREIGN" ||
+            first.rfind("--", 0) == 0) {
+          continue;
+        }
+        std::string type(words[1]);
+        while (!type.empty() && (type.back() == ',' || type.back() == ')')) type.pop_back();
+        t.columns.push_back({first, type});
+        if (body.find(first + " INTEGER PRIMARY KEY AUTOINCREMENT") != std::string::npos) {
+          t.identity.push_back(first);
+        }
+      }
+      tables.push_back(std::move(t));
+    }
+    // Columns added later.
+    for (size_t at = sql.find("ALTER TABLE "); at != std::string::npos;
+         at = sql.find("ALTER TABLE ", at + 1)) {
+      const std::vector<std::string_view> words =
+          SplitWhitespace(std::string_view(sql).substr(at, sql.find(';', at) - at));
+      // ALTER TABLE <table> ADD COLUMN <name> <type> ...
+      if (words.size() < 7 || words[3] != "ADD" || words[4] != "COLUMN") continue;
+      for (SchemaTable& t : tables) {
+        if (t.name == words[2]) t.columns.push_back({std::string(words[5]), std::string(words[6])});
+      }
+    }
+  }
+  return tables;
 }
 
 }  // namespace efase::database::internal

@@ -3,6 +3,8 @@
 // Private to efase_database: the store's schema and its migrations.
 
 #include <cstdint>
+#include <string>
+#include <vector>
 
 #include "base/status.h"
 #include "database/sqlite_connection.h"
@@ -22,6 +24,20 @@ int64_t ApplicationId();
 // can use or an empty one; returns its schema version (0 for an empty file). Errors: not an
 // SQLite file, an SQLite file of another program, a version newer than SchemaVersion().
 Result<int> CheckSchema(Connection& db);
+
+// The tables of the current schema in the order they were made (parents before children), each
+// with its columns and declared types (INTEGER, REAL, TEXT, BLOB), as the migrations define them.
+struct SchemaColumn {
+  std::string name;
+  std::string type;
+};
+struct SchemaTable {
+  std::string name;
+  std::vector<SchemaColumn> columns;
+  bool rowid = false;                 // SQLite keeps a rowid (PostgreSQL: a rowid column)
+  std::vector<std::string> identity;  // columns the database numbers itself (AUTOINCREMENT)
+};
+std::vector<SchemaTable> SchemaTables();
 
 // Applies the migrations the file lacks, each in its own transaction that also sets PRAGMA
 // user_version. Returns the version afterwards (SchemaVersion()).

@@ -12,6 +12,8 @@ int64_t SubmitRebuild(
     if (!store.ok()) return store.status();
     database::RebuildOptions options;
     options.full = full;
+    // A rebuild someone else started (another preview, the command line) finishes first.
+    options.wait_for_other = true;
     auto report =
         database::Rebuild(*store.value(), options, [&](const database::RebuildProgress& p) {
           c.progress({p.stage, p.done, p.total, p.item});

@@ -8,7 +8,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "base/clock.h"
 #include "database/isomap.h"
+#include "database/store.h"
 
 #include "tests/app/cli_support.h"
 #include "tests/support/sim_session.h"
@@ -200,6 +202,36 @@ TEST(DbCli, ImagePickNodesDeleteAndDraw) {
   EXPECT_EQ(after.back()["origin"], "drawn");
   EXPECT_EQ(after.back()["frames"], 6);
   EXPECT_EQ(after.back()["emotion"], "sad");
+}
+
+// efase db copy between two SQLite files (the PostgreSQL directions are in database_pg_test):
+// every table's rows, checked; a destination with takes refused; and the rebuild lock.
+TEST(DbCli, CopyAndOneRebuildAtATime) {
+  const fs::path dir = testing::CreateTestDir();
+  const fs::path db = BuiltDatabase(dir);
+  ASSERT_EQ(Efase({"db", "rebuild", "--db", db.string()}).exit_code, 0);
+  const std::string copy = (dir / "copy.sqlite").string();
+  const json report = RunJson({"db", "copy", "--from", db.string(), "--to", copy, "--json"});
+  EXPECT_TRUE(report["verified"].get<bool>());
+  EXPECT_GT(report["rows"].get<int64_t>(), 1000);
+  bool frames = false;
+  for (const json& t : report["tables"]) {
+    if (t["table"] == "take_frames") frames = t["rows"].get<int64_t>() > 0;
+  }
+  EXPECT_TRUE(frames);
+  json a = RunJson({"db", "stats", "--db", db.string(), "--json"});
+  json b = RunJson({"db", "stats", "--db", copy, "--json"});
+  EXPECT_EQ(a, b);
+  ExpectOneErrorLine(Efase({"db", "copy", "--from", db.string(), "--to", copy}),
+                     "already has takes");
+  // While another process holds the rebuild lock (this test), a rebuild says who holds it.
+  auto store = database::Store::Open(db.string()).value();
+  {
+    auto lock = store->Lock("rebuild", false).value();
+    ExpectOneErrorLine(Efase({"db", "rebuild", "--db", db.string()}),
+                       "is running (" + std::string(HostName()));
+  }
+  EXPECT_EQ(Efase({"db", "rebuild", "--db", db.string()}).exit_code, 0);
 }
 
 TEST(DbCli, BadInput) {

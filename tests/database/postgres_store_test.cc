@@ -2,7 +2,11 @@
 // recognized after, refusals (a newer schema, another program's tables), and the whole ingest
 // and rebuild of a simulated session giving what they give on SQLite.
 
+#include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cstring>
+#include <thread>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -85,7 +89,13 @@ TEST(PostgresStore, IngestAndRebuildGiveWhatSqliteGives) {
     j->erase("path");
   }
   EXPECT_EQ(a.dump(), b.dump());
-  const auto ta = lite->ListTakes().value(), tb = pg->ListTakes().value();
+  // Listed by creation time: the two ingests ran seconds apart, so compare by id.
+  auto ta = lite->ListTakes().value(), tb = pg->ListTakes().value();
+  const auto by_id = [](const TakeSummary& x, const TakeSummary& y) {
+    return x.meta.id < y.meta.id;
+  };
+  std::sort(ta.begin(), ta.end(), by_id);
+  std::sort(tb.begin(), tb.end(), by_id);
   ASSERT_EQ(ta.size(), tb.size());
   for (size_t i = 0; i < ta.size(); ++i) {
     EXPECT_EQ(ta[i].meta.id, tb[i].meta.id);
@@ -173,6 +183,81 @@ TEST(PostgresStore, RevisionsRecordingsEditsLedgerAndFaces) {
   ASSERT_TRUE(pg->DeleteTake("s001_happy").ok());
   EXPECT_TRUE(other->ListTakes().value().empty());
   EXPECT_GT(pg->LoadRetired("s001_happy").value().frames, 0);
+}
+
+// Two rebuilds at once on one database: the second says who runs the first, or waits for it.
+TEST(PostgresStore, OneRebuildAtATime) {
+  const std::string url = testing::FreshPostgresDatabase();
+  auto a = OpenPg(url);
+  auto b = OpenPg(url);
+  ASSERT_TRUE(a && b);
+  IngestOne(*a, "s001_happy");
+  std::unique_ptr<StoreLock> held = a->Lock("rebuild", false).value();
+  const Result<RebuildReport> refused = Rebuild(*b, {});
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.message().find("another rebuild of"), std::string::npos) << refused.message();
+  EXPECT_NE(refused.message().find("efase on"), std::string::npos) << refused.message();
+  std::atomic<bool> released{false}, done{false};
+  std::thread waiter([&] {
+    RebuildOptions o;
+    o.wait_for_other = true;
+    const Result<RebuildReport> r = Rebuild(*b, o);
+    EXPECT_TRUE(r.ok()) << r.message();
+    EXPECT_TRUE(released.load()) << "the waiting rebuild ran before the first let go";
+    done = true;
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_FALSE(done.load());
+  released = true;
+  held.reset();
+  waiter.join();
+  EXPECT_TRUE(done.load());
+}
+
+// A studio's SQLite database moved to the server and back: the same takes, frames, revisions,
+// model, maps and edits, and the server numbers new rows after the copied ones.
+TEST(PostgresStore, CopiesBetweenEnginesBothWays) {
+  const auto dir = TestDir();
+  auto lite = OpenOrDie(IngestedCopy(dir));
+  RebuildOrDie(*lite);
+  const int64_t node = lite->ListNodes("").value()[0].id;
+  ASSERT_TRUE(lite->SetNodeDeleted(node, true, "ana", "jumps").ok());
+  const std::string take = lite->ListTakes().value()[0].meta.id;
+  const int64_t base = lite->ListTakes().value()[0].alignment_revision;
+  const std::string text = lite->LoadAlignment(take, base).value()->alignment;
+  ASSERT_TRUE(lite->SaveAlignment(take, base, "ana", "fixed", text).ok());
+
+  const std::string url = testing::FreshPostgresDatabase();
+  auto pg = OpenPg(url);
+  ASSERT_TRUE(pg);
+  const Result<CopyReport> there = lite->CopyTo(*pg);
+  ASSERT_TRUE(there.ok()) << there.message();
+  EXPECT_GT(there->rows, 1000);
+  auto back = OpenOrDie((dir / "back.sqlite").string());
+  const Result<CopyReport> home = pg->CopyTo(*back);
+  ASSERT_TRUE(home.ok()) << home.message();
+  EXPECT_EQ(home->rows, there->rows);
+  for (size_t i = 0; i < there->tables.size(); ++i) {
+    EXPECT_EQ(there->tables[i].digest, home->tables[i].digest) << there->tables[i].name;
+  }
+  for (Store* s : {pg.get(), back.get()}) {
+    nlohmann::json a = StatsJson(*lite).value(), b = StatsJson(*s).value();
+    a.erase("path");
+    b.erase("path");
+    EXPECT_EQ(a, b);
+    EXPECT_EQ(s->AlignmentHistory(take).value().size(), 2u);
+    EXPECT_EQ(s->NodeEdits().value().size(), 1u);
+    const auto ta = lite->ListTakes().value(), tb = s->ListTakes().value();
+    ASSERT_EQ(ta.size(), tb.size());
+    for (size_t i = 0; i < ta.size(); ++i) EXPECT_EQ(ta[i].attachments, tb[i].attachments);
+  }
+  // New rows after the copied ones on the server.
+  const NodeEdit next = pg->SetNodeDeleted(node, false, "ben", "fine").value();
+  EXPECT_GT(next.id, lite->NodeEdits().value()[0].id);
+  // Into a database that has takes: refused, nothing written.
+  const Result<CopyReport> again = lite->CopyTo(*pg);
+  ASSERT_FALSE(again.ok());
+  EXPECT_NE(again.message().find("already has takes"), std::string::npos) << again.message();
 }
 
 }  // namespace

@@ -1,11 +1,15 @@
 #include "database/rebuild.h"
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <fstream>
 #include <map>
 #include <set>
+#include <thread>
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include "align/formats.h"
 #include "database/alignments.h"
@@ -29,6 +33,38 @@ int64_t PhonesOf(Store& store, const std::string& take) {
 void ExpectNoNaN(const PhonemeMap& map) {
   EXPECT_TRUE(map.coordinates.allFinite()) << map.phone;
   EXPECT_FALSE(map.png.empty() && map.points() > 0) << map.phone;
+}
+
+// Two rebuilds of one file at once: the second says who runs the first (host, process), or
+// waits for it; the lock goes with the first.
+TEST(Rebuild, OneAtATimePerDatabase) {
+  const auto dir = TestDir();
+  const std::string path = IngestedCopy(dir);
+  auto a = OpenOrDie(path);
+  auto b = OpenOrDie(path);
+  std::unique_ptr<StoreLock> held = a->Lock("rebuild", false).value();
+  const Result<RebuildReport> refused = Rebuild(*b, {});
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.message().find("another rebuild of " + path + " is running ("),
+            std::string::npos)
+      << refused.message();
+  EXPECT_NE(refused.message().find("process " + std::to_string(::getpid())), std::string::npos)
+      << refused.message();
+  EXPECT_FALSE(a->Lock("Bad name", false).ok());
+  std::atomic<bool> released{false};
+  std::thread waiter([&] {
+    RebuildOptions o;
+    o.wait_for_other = true;
+    const Result<RebuildReport> r = Rebuild(*b, o);
+    EXPECT_TRUE(r.ok()) << r.message();
+    EXPECT_TRUE(released.load()) << "the waiting rebuild ran before the first let go";
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  released = true;
+  held.reset();
+  waiter.join();
+  // Let go: the next takes it at once.
+  EXPECT_TRUE(a->Lock("rebuild", false).ok());
 }
 
 TEST(Rebuild, FullBuildsNodesPcaAndMaps) {
