@@ -1,12 +1,14 @@
 #pragma once
 
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include <CLI/CLI.hpp>
 
 #include "base/status.h"
+#include "database/store.h"
 
 namespace efase::app {
 
@@ -24,6 +26,10 @@ T OrFail(Result<T> result) {
 inline void OrFail(const Status& status) {
   if (!status.ok()) throw UsageError{status.message()};
 }
+
+// The store at `--db` PATH, which must exist (a file) or be a server's URL; opening errors as
+// UsageError.
+std::unique_ptr<database::Store> OpenExistingStore(const std::string& path);
 
 // One subcommand: its name, a one-line summary for `efase help`, the usage lines, and how to
 // register its flags. `setup` adds options to `command` and returns the action to run.

@@ -26,14 +26,6 @@ namespace {
 using database::Store;
 using nlohmann::json;
 
-std::unique_ptr<Store> Open(const std::string& path) {
-  if (path.empty()) throw UsageError{"--db: give the database file"};
-  if (!database::Store::IsServer(path) && !std::filesystem::exists(path)) {
-    throw UsageError{path + ": no such database"};
-  }
-  return OrFail(Store::Open(path));
-}
-
 void WriteBytes(const std::string& path, const std::vector<uint8_t>& bytes) {
   std::ofstream out(path, std::ios::binary);
   out.write(reinterpret_cast<const char*>(bytes.data()),
@@ -60,7 +52,7 @@ class ProgressLine {
 };
 
 int RunRebuild(const std::string& db, database::RebuildOptions options, bool json_out) {
-  std::unique_ptr<Store> store = Open(db);
+  std::unique_ptr<Store> store = OpenExistingStore(db);
   ProgressLine progress;
   const database::RebuildReport r =
       OrFail(database::Rebuild(*store, options, [&](const auto& p) { progress(p); }));
@@ -100,7 +92,7 @@ int RunRebuild(const std::string& db, database::RebuildOptions options, bool jso
 }
 
 int RunCopy(const std::string& from, const std::string& to, bool json_out) {
-  std::unique_ptr<Store> source = Open(from);
+  std::unique_ptr<Store> source = OpenExistingStore(from);
   std::unique_ptr<Store> destination = OrFail(Store::Open(to));
   const bool tty = isatty(2) != 0;
   const database::CopyReport r =
@@ -141,13 +133,13 @@ int RunCopy(const std::string& from, const std::string& to, bool json_out) {
 }
 
 int RunStats(const std::string& db) {
-  std::unique_ptr<Store> store = Open(db);
+  std::unique_ptr<Store> store = OpenExistingStore(db);
   std::cout << OrFail(database::StatsJson(*store)).dump() << "\n";
   return 0;
 }
 
 int RunExport(const std::string& db, const std::string& phone, const std::string& dir) {
-  std::unique_ptr<Store> store = Open(db);
+  std::unique_ptr<Store> store = OpenExistingStore(db);
   const auto rows = OrFail(database::ExportCluster(*store, phone));
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
@@ -192,7 +184,7 @@ int RunImage(const std::string& db,
              const std::string& highlight,
              int size,
              bool no_trajectories) {
-  std::unique_ptr<Store> store = Open(db);
+  std::unique_ptr<Store> store = OpenExistingStore(db);
   auto map = OrFail(store->LoadMap(phone, true));
   if (!map) throw UsageError{"/" + phone + "/ has no phoneme-Isomap (efase db rebuild first)"};
   if (highlight.empty() && size == 0 && !no_trajectories) {
@@ -220,7 +212,7 @@ int RunImage(const std::string& db,
 }
 
 int RunPick(const std::string& db, const std::string& phone, double x, double y, bool pixel) {
-  std::unique_ptr<Store> store = Open(db);
+  std::unique_ptr<Store> store = OpenExistingStore(db);
   auto picker = OrFail(database::MapPicker::Load(*store, phone));
   if (pixel) {
     const database::MapView& v = picker->map().view;
@@ -260,7 +252,7 @@ int RunPick(const std::string& db, const std::string& phone, double x, double y,
 }
 
 int RunNodes(const std::string& db, const std::string& phone) {
-  std::unique_ptr<Store> store = Open(db);
+  std::unique_ptr<Store> store = OpenExistingStore(db);
   std::cout << OrFail(database::NodesJson(*store, phone)).dump() << "\n";
   return 0;
 }
@@ -272,7 +264,7 @@ int RunDeleteNode(const std::string& db,
                   bool restore,
                   const std::string& author,
                   const std::string& note) {
-  std::unique_ptr<Store> store = Open(db);
+  std::unique_ptr<Store> store = OpenExistingStore(db);
   const auto edit = OrFail(store->SetNodeDeleted(node, !restore, author, note));
   const auto r = Catchup(*store);
   std::cout << (restore ? "restored" : "deleted") << " motion node " << node << " (/" << edit.phone
@@ -284,7 +276,7 @@ int RunDeleteNode(const std::string& db,
 }
 
 int RunDrawNode(const std::string& db, database::DrawnNodeSpec spec, const std::string& points) {
-  std::unique_ptr<Store> store = Open(db);
+  std::unique_ptr<Store> store = OpenExistingStore(db);
   for (std::string_view pair : SplitFields(points, ';')) {
     const auto xy = SplitFields(Trim(pair), ',');
     const auto x = xy.size() == 2 ? ParseDouble(Trim(xy[0])) : std::nullopt;
@@ -300,6 +292,14 @@ int RunDrawNode(const std::string& db, database::DrawnNodeSpec spec, const std::
 }
 
 }  // namespace
+
+std::unique_ptr<Store> OpenExistingStore(const std::string& path) {
+  if (path.empty()) throw UsageError{"--db: give the database file"};
+  if (!Store::IsServer(path) && !std::filesystem::exists(path)) {
+    throw UsageError{path + ": no such database"};
+  }
+  return OrFail(Store::Open(path));
+}
 
 CommandSpec DbCommand() {
   return {

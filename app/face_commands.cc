@@ -21,21 +21,13 @@ namespace {
 using database::Store;
 using nlohmann::json;
 
-std::unique_ptr<Store> Open(const std::string& path) {
-  if (path.empty()) throw UsageError{"--db: give the database file"};
-  if (!database::Store::IsServer(path) && !std::filesystem::exists(path)) {
-    throw UsageError{path + ": no such database"};
-  }
-  return OrFail(Store::Open(path));
-}
-
 int RunAdd(const std::string& db, const database::FaceModelSource& source, bool json_out) {
   if (!source.correspondence_path.empty() && !source.guide_path.empty()) {
     throw UsageError{
         "face add: give --correspondence (used as it is) or --guide (for the fit), "
         "not both"};
   }
-  std::unique_ptr<Store> store = Open(db);
+  std::unique_ptr<Store> store = OpenExistingStore(db);
   const database::MadeFaceModel made = OrFail(database::MakeFaceModel(*store, source));
   OrFail(store->PutFaceModel(made.record));
   const database::FaceModelRecord& r = made.record;
@@ -74,7 +66,7 @@ int RunAdd(const std::string& db, const database::FaceModelSource& source, bool 
 }
 
 int RunList(const std::string& db, bool json_out) {
-  std::unique_ptr<Store> store = Open(db);
+  std::unique_ptr<Store> store = OpenExistingStore(db);
   const std::vector<database::FaceModelRecord> models = OrFail(store->ListFaceModels());
   if (json_out) {
     json out = json::array();
@@ -118,7 +110,7 @@ int RunExport(const ExportArgs& a) {
         "Link Face blendshape curves)"};
   }
   const auto start = std::chrono::steady_clock::now();
-  std::unique_ptr<Store> store = Open(a.db);
+  std::unique_ptr<Store> store = OpenExistingStore(a.db);
   std::unique_ptr<database::FaceRig> rig = OrFail(database::FaceRig::Load(*store, a.model));
   database::MarkerAnimation animation;
   if (!a.take.empty()) {
@@ -226,7 +218,7 @@ CommandSpec FaceCommand() {
           if (add->parsed()) return RunAdd(*db, *source, *json_out);
           if (list->parsed()) return RunList(*db, *json_out);
           if (remove->parsed()) {
-            std::unique_ptr<Store> store = Open(*db);
+            std::unique_ptr<Store> store = OpenExistingStore(*db);
             OrFail(store->DeleteFaceModel(*name));
             std::printf("removed face model %s\n", name->c_str());
             return 0;

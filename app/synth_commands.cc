@@ -36,14 +36,6 @@ synth::SearchMethod MethodOf(const std::string& name) {
   throw UsageError{"--method " + name + ": expected best, greedy or random"};
 }
 
-std::unique_ptr<database::Store> OpenExisting(const std::string& path) {
-  if (path.empty()) throw UsageError{"--db: give the database file"};
-  if (!database::Store::IsServer(path) && !std::filesystem::exists(path)) {
-    throw UsageError{path + ": no such database"};
-  }
-  return OrFail(database::Store::Open(path));
-}
-
 int RunSynth(const SynthArgs& a) {
   if (a.phonemes.empty() == a.text.empty()) {
     throw UsageError{"give either --phonemes FILE or --text \"...\""};
@@ -57,7 +49,7 @@ int RunSynth(const SynthArgs& a) {
     throw UsageError{"--rate " + std::to_string(a.rate) + ": expected a frame rate in Hz (> 0)"};
   }
   const auto start = std::chrono::steady_clock::now();
-  std::unique_ptr<database::Store> store = OpenExisting(a.db);
+  std::unique_ptr<database::Store> store = OpenExistingStore(a.db);
   // The database first, so that a database without a model writes no speech file.
   const auto load_start = std::chrono::steady_clock::now();
   auto library = OrFail(synth::NodeLibrary::Load(*store));
@@ -130,7 +122,7 @@ struct EvalArgs {
 };
 
 int RunEval(const EvalArgs& a) {
-  std::unique_ptr<database::Store> store = OpenExisting(a.db);
+  std::unique_ptr<database::Store> store = OpenExistingStore(a.db);
   synth::EvalOptions options;
   options.session_path = a.session;
   for (std::string_view id : SplitFields(a.takes, ',')) {

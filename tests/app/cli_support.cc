@@ -50,4 +50,10 @@ void ExpectOneErrorLine(const CommandRun& run, const std::string& input) {
   EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
 }
 
+nlohmann::json RunJson(const std::vector<std::string>& args) {
+  const CommandRun run = Efase(args);
+  EXPECT_EQ(run.exit_code, 0) << run.err;
+  return run.exit_code == 0 ? nlohmann::json::parse(run.out) : nlohmann::json();
+}
+
 }  // namespace efase::testing

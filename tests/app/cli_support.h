@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 namespace efase::testing {
 
 struct CommandRun {
@@ -20,6 +22,9 @@ std::string Quote(const std::string& s);
 std::string Slurp(const std::filesystem::path& path);
 // Runs `efase args...` with stdin from /dev/null; stdout and stderr captured.
 CommandRun Efase(const std::vector<std::string>& args);
+// Runs `efase args...`, expects exit 0 and returns its stdout as JSON (null, and a test failure,
+// otherwise).
+nlohmann::json RunJson(const std::vector<std::string>& args);
 // Exit 2, nothing on stdout, one line on stderr starting "efase: " that mentions `input`.
 void ExpectOneErrorLine(const CommandRun& run, const std::string& input);
 

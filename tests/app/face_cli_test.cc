@@ -20,12 +20,7 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 using testing::Efase;
 using testing::ExpectOneErrorLine;
-
-json RunJson(const std::vector<std::string>& args) {
-  const testing::CommandRun run = Efase(args);
-  EXPECT_EQ(run.exit_code, 0) << run.err;
-  return run.exit_code == 0 ? json::parse(run.out) : json();
-}
+using testing::RunJson;
 
 TEST(FaceCli, AddListExportRemove) {
   const fs::path dir = testing::CreateTestDir();

@@ -29,12 +29,6 @@ fs::path SharedDir() {
 
 }  // namespace
 
-json RunJson(const std::vector<std::string>& args) {
-  const CommandRun run = Efase(args);
-  EXPECT_EQ(run.exit_code, 0) << run.err;
-  return run.exit_code == 0 ? json::parse(run.out) : json();
-}
-
 void WriteFile(const fs::path& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);
   out << text;

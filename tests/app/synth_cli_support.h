@@ -11,10 +11,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include "tests/app/cli_support.h"
+
 namespace efase::testing {
 
-// Runs `efase args...`, expects exit 0 and returns its stdout as JSON (null on failure).
-nlohmann::json RunJson(const std::vector<std::string>& args);
 void WriteFile(const std::filesystem::path& path, const std::string& text);
 
 // The session's folder, its session.json, one take's entry, the takes of one sentence (in

@@ -10,7 +10,7 @@
 
 import { execFileSync } from "node:child_process";
 import path from "node:path";
-import { launch, serve, check, freshDatabase } from "./support.mjs";
+import { launch, serve, check, freshDatabase, until } from "./support.mjs";
 
 const [efase, out] = process.argv.slice(2);
 const db = freshDatabase(efase, out, "face", 2, 5);
@@ -22,14 +22,6 @@ const added = JSON.parse(
 check(added.fitted && added.fit.rms_mm < 0.5 && added.blendshapes === 23, `the simulator's face fits the database (${JSON.stringify(added)})`);
 
 const server = await serve(efase, ["--db", db, "--device", "none"]);
-
-async function until(page, what, fn, arg, timeout = 15000) {
-  try {
-    await page.waitForFunction(fn, arg, { timeout });
-  } catch (e) {
-    throw new Error(`waiting for ${what}: ${e.message.split("\n")[0]}`);
-  }
-}
 
 const browser = await launch();
 try {

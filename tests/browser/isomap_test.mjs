@@ -10,7 +10,7 @@
 import { execFileSync } from "node:child_process";
 import fs from "node:fs";
 import path from "node:path";
-import { launch, serve, check, freshDatabase } from "./support.mjs";
+import { launch, serve, check, freshDatabase, until } from "./support.mjs";
 
 const [efase, out] = process.argv.slice(2);
 const db = freshDatabase(efase, out, "isomap", 3, 7);
@@ -30,15 +30,6 @@ const onCanvas = (page, x, y) =>
     return { x: b.left + px, y: b.top + py };
   }, [x, y]);
 const facePositions = (page) => page.evaluate(() => Array.from(window.efase.face.points.geometry.getAttribute("position").array));
-
-// page.waitForFunction that says what it waited for when it times out.
-async function until(page, what, fn, arg, timeout = 10000) {
-  try {
-    await page.waitForFunction(fn, arg, { timeout });
-  } catch (e) {
-    throw new Error(`waiting for ${what}: ${e.message.split("\n")[0]}`);
-  }
-}
 
 const browser = await launch();
 try {

@@ -9,6 +9,15 @@ const playwright = await import(new URL("../../preview/web/node_modules/playwrig
 
 export { fail, check } from "./support-checks.mjs";
 
+// page.waitForFunction that says what it waited for when it times out.
+export async function until(page, what, fn, arg, timeout = 15000) {
+  try {
+    await page.waitForFunction(fn, arg, { timeout });
+  } catch (e) {
+    throw new Error(`waiting for ${what}: ${e.message.split("\n")[0]}`);
+  }
+}
+
 export async function launch() {
   return playwright.chromium.launch({
     executablePath: process.env.EFASE_CHROMIUM || "/usr/bin/chromium",
