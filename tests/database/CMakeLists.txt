@@ -9,8 +9,14 @@ target_link_libraries(store_crash_writer PRIVATE efase::database)
 add_library(efase_test_model STATIC model_fixture.cc)
 target_link_libraries(efase_test_model PUBLIC efase::database efase_test_sim GTest::gtest)
 
-efase_add_test(database
+# Fresh databases on the test run's private PostgreSQL server.
+add_library(efase_test_postgres STATIC ../support/postgres.cc)
+target_link_libraries(efase_test_postgres PUBLIC efase::database GTest::gtest)
+
+# The store's suites run on both engines (engines.h), so the whole program needs the server.
+efase_add_test(database POSTGRES
   SOURCES
+    engines.cc
     store_test.cc
     store_alignments_test.cc
     store_recordings_test.cc
@@ -24,11 +30,9 @@ efase_add_test(database
     store_model_test.cc
     folder_ingest_test.cc
     face_models_test.cc
-  DEPS efase::database efase_test_model efase::sim SQLite::SQLite3
+  DEPS efase::database efase_test_model efase_test_postgres efase::sim SQLite::SQLite3
 )
-# The same store on PostgreSQL: the test run's private server.
-add_library(efase_test_postgres STATIC ../support/postgres.cc)
-target_link_libraries(efase_test_postgres PUBLIC efase::database GTest::gtest)
+# What is PostgreSQL's own: its connection, refusals, and whole sessions compared with SQLite.
 efase_add_test(database_pg POSTGRES
   SOURCES postgres_connection_test.cc postgres_store_test.cc
   DEPS efase::database efase_test_postgres efase_test_model

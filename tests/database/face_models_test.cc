@@ -37,9 +37,11 @@ FaceModelRecord SmallRecord(const std::string& name) {
   return r;
 }
 
-TEST(FaceModelStore, PutListLoadReplaceDelete) {
-  const fs::path dir = TestDir();
-  std::unique_ptr<Store> store = OpenOrDie((dir / "faces.sqlite").string());
+class FaceModelStore : public OnEachEngine {};
+EFASE_ON_EACH_ENGINE(FaceModelStore);
+
+TEST_P(FaceModelStore, PutListLoadReplaceDelete) {
+  std::unique_ptr<Store> store = OpenOrDie(NewDatabase());
   EXPECT_TRUE(store->ListFaceModels().value().empty());
   ASSERT_TRUE(store->PutFaceModel(SmallRecord("actor_a")).ok());
   ASSERT_TRUE(store->PutFaceModel(SmallRecord("sim")).ok());
@@ -71,7 +73,7 @@ TEST(FaceModelStore, PutListLoadReplaceDelete) {
   EXPECT_EQ(*store->IntegrityCheck(), "ok");
 }
 
-TEST(FaceModelStore, MigratesVersion4File) {
+TEST(FaceModelStoreFile, MigratesVersion4File) {
   const fs::path dir = TestDir();
   const std::string path = (dir / "v4.db").string();
   {

@@ -16,6 +16,7 @@
 #include "database/importer.h"
 #include "database/motion_model.h"
 
+#include "tests/database/engines.h"
 #include "tests/database/model_fixture.h"
 
 namespace efase::database {
@@ -35,11 +36,13 @@ void ExpectNoNaN(const PhonemeMap& map) {
   EXPECT_FALSE(map.png.empty() && map.points() > 0) << map.phone;
 }
 
+class Rebuilds : public OnEachEngine {};
+EFASE_ON_EACH_ENGINE(Rebuilds);
+
 // Two rebuilds of one file at once: the second says who runs the first (host, process), or
 // waits for it; the lock goes with the first.
-TEST(Rebuild, OneAtATimePerDatabase) {
-  const auto dir = TestDir();
-  const std::string path = IngestedCopy(dir);
+TEST_P(Rebuilds, OneAtATimePerDatabase) {
+  const std::string path = IngestedDatabase();
   auto a = OpenOrDie(path);
   auto b = OpenOrDie(path);
   std::unique_ptr<StoreLock> held = a->Lock("rebuild", false).value();
@@ -67,9 +70,8 @@ TEST(Rebuild, OneAtATimePerDatabase) {
   EXPECT_TRUE(a->Lock("rebuild", false).ok());
 }
 
-TEST(Rebuild, FullBuildsNodesPcaAndMaps) {
-  const auto dir = TestDir();
-  auto store = OpenOrDie(IngestedCopy(dir));
+TEST_P(Rebuilds, FullBuildsNodesPcaAndMaps) {
+  auto store = OpenOrDie(IngestedDatabase());
   const RebuildReport r = RebuildOrDie(*store);
   const auto takes = store->ListTakes().value();
   EXPECT_EQ(r.takes, static_cast<int>(takes.size()));
@@ -121,9 +123,8 @@ TEST(Rebuild, FullBuildsNodesPcaAndMaps) {
   }
 }
 
-TEST(Rebuild, NodesFollowTheTrueAlignment) {
-  const auto dir = TestDir();
-  auto store = OpenOrDie(IngestedCopy(dir));
+TEST_P(Rebuilds, NodesFollowTheTrueAlignment) {
+  auto store = OpenOrDie(IngestedDatabase());
   // Save Festival's own segment times (the simulator's truth) as every take's alignment.
   std::map<std::string, align::Alignment> truth;
   const auto list2 = store->ListTakes().value();
@@ -210,22 +211,20 @@ void ExpectSameModel(Store& a, Store& b, double map_tolerance) {
 // expects the same model as `store` has.
 void ExpectFullRebuildAgrees(std::unique_ptr<Store>& store,
                              const std::string& path,
-                             const std::filesystem::path& dir) {
+                             OnEachEngine& engine) {
   store.reset();
-  const auto full_path = dir / "full.sqlite";
-  std::filesystem::copy_file(path, full_path);
+  const std::string full_path = engine.CopyDatabase(path);
   store = OpenOrDie(path);
-  auto full = OpenOrDie(full_path.string());
+  auto full = OpenOrDie(full_path);
   RebuildOptions options;
   options.full = true;
   RebuildOrDie(*full, options);
   ExpectSameModel(*store, *full, 1e-6);
 }
 
-TEST(Rebuild, AddingOneTakeMatchesAFullRebuild) {
-  const auto dir = TestDir();
+TEST_P(Rebuilds, AddingOneTakeMatchesAFullRebuild) {
   const std::string last = "s006_sad";
-  const std::string path = IngestedCopy(dir, {last});
+  const std::string path = IngestedDatabase({last});
   {
     auto store = OpenOrDie(path);
     RebuildOrDie(*store);
@@ -236,10 +235,9 @@ TEST(Rebuild, AddingOneTakeMatchesAFullRebuild) {
     EXPECT_EQ(r.takes_chopped, 1);
     EXPECT_GT(r.maps_embedded + r.maps_updated, 0);
   }
-  const auto full_path = dir / "full.sqlite";
-  std::filesystem::copy_file(path, full_path);
+  const std::string full_path = CopyDatabase(path);
   auto incremental = OpenOrDie(path);
-  auto full = OpenOrDie(full_path.string());
+  auto full = OpenOrDie(full_path);
   RebuildOptions options;
   options.full = true;
   const RebuildReport r = RebuildOrDie(*full, options);
@@ -247,10 +245,9 @@ TEST(Rebuild, AddingOneTakeMatchesAFullRebuild) {
   ExpectSameModel(*incremental, *full, 1e-6);
 }
 
-TEST(Rebuild, NewFramesArePlacedNextToTheirNeighbours) {
-  const auto dir = TestDir();
+TEST_P(Rebuilds, NewFramesArePlacedNextToTheirNeighbours) {
   const std::string last = "s003_angry";
-  const std::string path = IngestedCopy(dir, {last});
+  const std::string path = IngestedDatabase({last});
   RebuildOptions incremental;
   incremental.always_full_below = 0;  // update every map in place
   incremental.incremental_share = 1;
@@ -314,10 +311,9 @@ TEST(Rebuild, NewFramesArePlacedNextToTheirNeighbours) {
   EXPECT_LT(p90, 4.0);
 }
 
-TEST(Rebuild, AReembeddedMapKeepsItsOrientation) {
-  const auto dir = TestDir();
+TEST_P(Rebuilds, AReembeddedMapKeepsItsOrientation) {
   const std::string last = "s002_sad";
-  auto store = OpenOrDie(IngestedCopy(dir, {last}));
+  auto store = OpenOrDie(IngestedDatabase({last}));
   RebuildOrDie(*store);
   std::map<std::string, PhonemeMap> before;
   const auto maps = store->ListMaps().value();
@@ -359,9 +355,8 @@ TEST(Rebuild, AReembeddedMapKeepsItsOrientation) {
   EXPECT_GT(compared, 10);
 }
 
-TEST(Rebuild, RemovingATakeIsExact) {
-  const auto dir = TestDir();
-  const std::string path = IngestedCopy(dir);
+TEST_P(Rebuilds, RemovingATakeIsExact) {
+  const std::string path = IngestedDatabase();
   auto store = OpenOrDie(path);
   RebuildOrDie(*store);
   ASSERT_TRUE(store->DeleteTake("s002_happy").ok());
@@ -372,12 +367,11 @@ TEST(Rebuild, RemovingATakeIsExact) {
   EXPECT_TRUE(store->LoadModel()->retired.empty());
   const auto list5 = store->ListNodes("").value();
   for (const auto& n : list5) EXPECT_NE(n.take, "s002_happy");
-  ExpectFullRebuildAgrees(store, path, dir);
+  ExpectFullRebuildAgrees(store, path, *this);
 }
 
-TEST(Rebuild, CleaningATakeAgainReplacesItsFrames) {
-  const auto dir = TestDir();
-  const std::string path = IngestedCopy(dir);
+TEST_P(Rebuilds, CleaningATakeAgainReplacesItsFrames) {
+  const std::string path = IngestedDatabase();
   auto store = OpenOrDie(path);
   RebuildOrDie(*store);
   auto take = store->LoadTake("s004_neutral").value();
@@ -387,12 +381,11 @@ TEST(Rebuild, CleaningATakeAgainReplacesItsFrames) {
   const RebuildReport r = RebuildOrDie(*store);
   EXPECT_EQ(r.takes_removed, 1);
   EXPECT_EQ(r.takes_added, 1);
-  ExpectFullRebuildAgrees(store, path, dir);
+  ExpectFullRebuildAgrees(store, path, *this);
 }
 
-TEST(Rebuild, ARevisedAlignmentRechopsThatTakeOnly) {
-  const auto dir = TestDir();
-  auto store = OpenOrDie(IngestedCopy(dir));
+TEST_P(Rebuilds, ARevisedAlignmentRechopsThatTakeOnly) {
+  auto store = OpenOrDie(IngestedDatabase());
   RebuildOrDie(*store);
   const auto before = store->ListNodes("").value();
   auto alignment = LoadAlignmentRevision(*store, "s001_angry", 0).value();
@@ -436,9 +429,8 @@ TEST(Rebuild, ARevisedAlignmentRechopsThatTakeOnly) {
   for (const auto& t : list6) EXPECT_FALSE(t.nodes_stale) << t.meta.id;
 }
 
-TEST(Rebuild, ADeletedNodeLeavesTheMapsAndComesBack) {
-  const auto dir = TestDir();
-  auto store = OpenOrDie(IngestedCopy(dir));
+TEST_P(Rebuilds, ADeletedNodeLeavesTheMapsAndComesBack) {
+  auto store = OpenOrDie(IngestedDatabase());
   RebuildOrDie(*store);
   const auto nodes = store->ListNodes("ay").value();
   ASSERT_FALSE(nodes.empty());
@@ -476,22 +468,21 @@ TEST(Rebuild, ADeletedNodeLeavesTheMapsAndComesBack) {
   EXPECT_EQ(edits[1].kind, "restore");
 }
 
-TEST(Rebuild, AnEmptyDatabaseIsAClearError) {
-  const auto dir = TestDir();
-  auto store = OpenOrDie((dir / "empty.sqlite").string());
+TEST_P(Rebuilds, AnEmptyDatabaseIsAClearError) {
+  const std::string location = NewDatabase("empty.sqlite");
+  auto store = OpenOrDie(location);
   auto r = Rebuild(*store, {});
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.message(),
-            (dir / "empty.sqlite").string() +
+            location +
                 ": the database has no clean takes yet; ingest some first (efase "
                 "ingest)");
   EXPECT_FALSE(store->LoadModel()->pca.has_value());
 }
 
-TEST(Rebuild, ATakeWithoutAlignmentHasFramesButNoNodes) {
-  const auto dir = TestDir();
+TEST_P(Rebuilds, ATakeWithoutAlignmentHasFramesButNoNodes) {
   const auto session = ModelSession();
-  auto store = OpenOrDie((dir / "one.sqlite").string());
+  auto store = OpenOrDie(NewDatabase("one.sqlite"));
   auto items = ItemsFromSession((session / "session.json").string()).value();
   items.resize(3);
   items[2].alignment_path.clear();
@@ -513,9 +504,8 @@ TEST(Rebuild, ATakeWithoutAlignmentHasFramesButNoNodes) {
   for (const auto& n : list8) EXPECT_NE(n.take, id);
 }
 
-TEST(Rebuild, AClusterTooSmallForIsomapHasNoMap) {
-  const auto dir = TestDir();
-  auto store = OpenOrDie(IngestedCopy(dir));
+TEST_P(Rebuilds, AClusterTooSmallForIsomapHasNoMap) {
+  auto store = OpenOrDie(IngestedDatabase());
   RebuildOptions options;
   options.isomap.neighbours = 150;  // most clusters of this small session are smaller
   options.isomap.exact_limit = 10000;
@@ -534,9 +524,8 @@ TEST(Rebuild, AClusterTooSmallForIsomapHasNoMap) {
   EXPECT_GT(again.maps, r.maps);
 }
 
-TEST(Rebuild, AChangeDuringTheRebuildIsRefusedAndLosesNothing) {
-  const auto dir = TestDir();
-  const std::string path = IngestedCopy(dir);
+TEST_P(Rebuilds, AChangeDuringTheRebuildIsRefusedAndLosesNothing) {
+  const std::string path = IngestedDatabase();
   auto store = OpenOrDie(path);
   RebuildOrDie(*store);
   const auto before = store->LoadModel().value();

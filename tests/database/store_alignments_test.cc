@@ -48,8 +48,11 @@ std::optional<TakeSummary> Summary(Store& store, const std::string& id) {
   return std::nullopt;
 }
 
-TEST(AlignmentStore, Nominal) {
-  const std::string path = DbPath();
+class AlignmentStore : public OnEachEngine {};
+EFASE_ON_EACH_ENGINE(AlignmentStore);
+
+TEST_P(AlignmentStore, Nominal) {
+  const std::string path = NewDatabase();
   std::unique_ptr<Store> store = OpenWithTake(path);
   ASSERT_TRUE(store);
   EXPECT_EQ(Store::CurrentSchemaVersion(), 5);
@@ -99,8 +102,8 @@ TEST(AlignmentStore, Nominal) {
   EXPECT_EQ(*store->IntegrityCheck(), "ok");
 }
 
-TEST(AlignmentStore, ConflictBetweenTwoStores) {
-  const std::string path = DbPath();
+TEST_P(AlignmentStore, ConflictBetweenTwoStores) {
+  const std::string path = NewDatabase();
   std::unique_ptr<Store> ana = OpenWithTake(path);
   std::unique_ptr<Store> bo = OpenOrDie(path);
   ASSERT_TRUE(ana && bo);
@@ -135,8 +138,8 @@ TEST(AlignmentStore, ConflictBetweenTwoStores) {
   EXPECT_EQ(history[2].parent, 2);
 }
 
-TEST(AlignmentStore, ConflictFromNoneAndFromTheFuture) {
-  std::unique_ptr<Store> store = OpenWithTake(DbPath());
+TEST_P(AlignmentStore, ConflictFromNoneAndFromTheFuture) {
+  std::unique_ptr<Store> store = OpenWithTake(NewDatabase());
   ASSERT_TRUE(store);
   const Result<int64_t> beyond = store->SaveAlignment(kTake, 1, "ana", "first", "{}");
   ASSERT_FALSE(beyond.ok());
@@ -160,8 +163,8 @@ TEST(AlignmentStore, ConflictFromNoneAndFromTheFuture) {
 
 // Two clients (a Store each, as two processes would have) save from the same base at the same
 // moment, round after round: BEGIN IMMEDIATE lets exactly one of them through each time.
-TEST(AlignmentStore, ConcurrentSavesFromOneBaseOneWins) {
-  const std::string path = DbPath();
+TEST_P(AlignmentStore, ConcurrentSavesFromOneBaseOneWins) {
+  const std::string path = NewDatabase();
   std::unique_ptr<Store> first = OpenWithTake(path);
   std::unique_ptr<Store> second = OpenOrDie(path);
   ASSERT_TRUE(first && second);
@@ -201,8 +204,8 @@ TEST(AlignmentStore, ConcurrentSavesFromOneBaseOneWins) {
   }
 }
 
-TEST(AlignmentStore, Restore) {
-  std::unique_ptr<Store> store = OpenWithTake(DbPath());
+TEST_P(AlignmentStore, Restore) {
+  std::unique_ptr<Store> store = OpenWithTake(NewDatabase());
   ASSERT_TRUE(store);
   ASSERT_EQ(*store->SaveAlignment(kTake, 0, "stage", "from the stage", Json("a")), 1);
   ASSERT_EQ(*store->SaveAlignment(kTake, 1, "ana", "fixed /a/", Json("b")), 2);
@@ -236,8 +239,8 @@ TEST(AlignmentStore, Restore) {
   EXPECT_EQ(store->AlignmentHistory(kTake)->size(), 4u);
 }
 
-TEST(AlignmentStore, SaveMarksNodesStale) {
-  std::unique_ptr<Store> store = OpenWithTake(DbPath());
+TEST_P(AlignmentStore, SaveMarksNodesStale) {
+  std::unique_ptr<Store> store = OpenWithTake(NewDatabase());
   ASSERT_TRUE(store);
   EXPECT_TRUE(Summary(*store, kTake)->nodes_stale) << "a new take has no nodes yet";
   ASSERT_TRUE(store->SetNodesStale(kTake, false).ok());
@@ -255,8 +258,8 @@ TEST(AlignmentStore, SaveMarksNodesStale) {
   EXPECT_TRUE(Summary(*store, kTake)->nodes_stale);
 }
 
-TEST(AlignmentStore, RejectsBadSaves) {
-  std::unique_ptr<Store> store = OpenWithTake(DbPath());
+TEST_P(AlignmentStore, RejectsBadSaves) {
+  std::unique_ptr<Store> store = OpenWithTake(NewDatabase());
   ASSERT_TRUE(store);
   struct Case {
     std::string author, description, alignment;
@@ -303,8 +306,8 @@ TEST(AlignmentStore, RejectsBadSaves) {
   EXPECT_TRUE(store->AlignmentHistory(kTake)->empty());
 }
 
-TEST(AlignmentStore, RejectsUnknownTakeAndRevision) {
-  std::unique_ptr<Store> store = OpenWithTake(DbPath());
+TEST_P(AlignmentStore, RejectsUnknownTakeAndRevision) {
+  std::unique_ptr<Store> store = OpenWithTake(NewDatabase());
   ASSERT_TRUE(store);
   const std::string no_take = "no take \"nope\" in the database";
   EXPECT_EQ(store->SaveAlignment("nope", 0, "ana", "first", "{}").message(), no_take);
@@ -323,8 +326,8 @@ TEST(AlignmentStore, RejectsUnknownTakeAndRevision) {
             "number");
 }
 
-TEST(AlignmentStore, DeleteTakeDeletesItsRevisions) {
-  const std::string path = DbPath();
+TEST_P(AlignmentStore, DeleteTakeDeletesItsRevisions) {
+  const std::string path = NewDatabase();
   std::unique_ptr<Store> store = OpenWithTake(path);
   ASSERT_TRUE(store);
   ASSERT_TRUE(store->SaveAlignment(kTake, 0, "ana", "first", "{}").ok());
@@ -338,7 +341,7 @@ TEST(AlignmentStore, DeleteTakeDeletesItsRevisions) {
 
 // A file as version 1 wrote it, with takes in it, migrates on open: every take stale, no
 // revisions, everything else as it was.
-TEST(AlignmentStore, MigratesVersion1File) {
+TEST(AlignmentStoreFile, MigratesVersion1File) {
   const std::string path = DbPath();
   {
     RawDb raw(path);

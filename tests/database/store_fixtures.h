@@ -1,6 +1,6 @@
 #pragma once
 
-// Takes, layouts and a raw SQLite connection for the store's tests.
+// Takes and layouts for the store's tests, and what they share (engines.h).
 
 #include <cmath>
 #include <cstdint>
@@ -9,9 +9,10 @@
 #include <string>
 
 #include <gtest/gtest.h>
-#include <sqlite3.h>
 
 #include "database/store.h"
+
+#include "tests/database/engines.h"
 
 namespace efase::database {
 
@@ -161,44 +162,5 @@ inline void ExpectSameRecord(const TakeRecord& want, const TakeRecord& got) {
     EXPECT_EQ(got.log[i].message, want.log[i].message);
   }
 }
-
-// A second connection to a store's file, outside the Store, to look at and tamper with rows.
-class RawDb {
- public:
-  explicit RawDb(const std::string& path) {
-    EXPECT_EQ(sqlite3_open(path.c_str(), &db_), SQLITE_OK) << path;
-    sqlite3_busy_timeout(db_, 5000);
-  }
-  ~RawDb() { sqlite3_close(db_); }
-  RawDb(const RawDb&) = delete;
-  RawDb& operator=(const RawDb&) = delete;
-
-  void Exec(const std::string& sql) {
-    char* error = nullptr;
-    EXPECT_EQ(sqlite3_exec(db_, sql.c_str(), nullptr, nullptr, &error), SQLITE_OK)
-        << sql << ": " << (error ? error : "");
-    sqlite3_free(error);
-  }
-  // The first column of the first row as text ("" without a row).
-  std::string Text(const std::string& sql) {
-    sqlite3_stmt* stmt = nullptr;
-    EXPECT_EQ(sqlite3_prepare_v2(db_, sql.c_str(), -1, &stmt, nullptr), SQLITE_OK)
-        << sql << ": " << sqlite3_errmsg(db_);
-    std::string text;
-    if (stmt != nullptr && sqlite3_step(stmt) == SQLITE_ROW) {
-      const unsigned char* t = sqlite3_column_text(stmt, 0);
-      if (t != nullptr) text = reinterpret_cast<const char*>(t);
-    }
-    sqlite3_finalize(stmt);
-    return text;
-  }
-  int64_t Int(const std::string& sql) {
-    const std::string text = Text(sql);
-    return text.empty() ? -1 : std::stoll(text);
-  }
-
- private:
-  sqlite3* db_ = nullptr;
-};
 
 }  // namespace efase::database

@@ -37,9 +37,11 @@ ModelCommit HoldTake(Store& store, const TakeSummary& take, int dims) {
   return c;
 }
 
-TEST(ModelStore, DeletedFramesTheModelHoldsAreRetired) {
-  const auto dir = testing::CreateTestDir();
-  auto store = OpenCleanStore((dir / "m.db").string(), 4);
+class ModelStore : public OnEachEngine {};
+EFASE_ON_EACH_ENGINE(ModelStore);
+
+TEST_P(ModelStore, DeletedFramesTheModelHoldsAreRetired) {
+  auto store = OpenCleanStore(NewDatabase(), 4);
   const TakeRecord a = MakeCleanTake("a", 6, 4, 30, 1);
   const TakeRecord b = MakeCleanTake("b", 6, 4, 20, 2);
   ASSERT_TRUE(store->InsertTake(a).ok());
@@ -61,9 +63,8 @@ TEST(ModelStore, DeletedFramesTheModelHoldsAreRetired) {
   EXPECT_EQ(*store->IntegrityCheck(), "ok");
 }
 
-TEST(ModelStore, CleaningAgainRetiresTheSummedFramesOnce) {
-  const auto dir = testing::CreateTestDir();
-  auto store = OpenCleanStore((dir / "m.db").string(), 4);
+TEST_P(ModelStore, CleaningAgainRetiresTheSummedFramesOnce) {
+  auto store = OpenCleanStore(NewDatabase(), 4);
   const TakeRecord a = MakeCleanTake("a", 6, 4, 30, 1);
   ASSERT_TRUE(store->InsertTake(a).ok());
   ASSERT_TRUE(store->CommitModel(HoldTake(*store, store->ListTakes()->at(0), 12)).ok());
@@ -77,9 +78,8 @@ TEST(ModelStore, CleaningAgainRetiresTheSummedFramesOnce) {
   EXPECT_TRUE(SameBits(retired.clean, a.clean));  // the first cleaning: the one the model summed
 }
 
-TEST(ModelStore, ACommitFromAnOldGenerationWritesNothing) {
-  const auto dir = testing::CreateTestDir();
-  auto store = OpenCleanStore((dir / "m.db").string(), 4);
+TEST_P(ModelStore, ACommitFromAnOldGenerationWritesNothing) {
+  auto store = OpenCleanStore(NewDatabase(), 4);
   ASSERT_TRUE(store->InsertTake(MakeCleanTake("a", 6, 4, 30)).ok());
   const auto take = store->ListTakes()->at(0);
   const ModelCommit first = HoldTake(*store, take, 12);
@@ -97,21 +97,20 @@ TEST(ModelStore, ACommitFromAnOldGenerationWritesNothing) {
   EXPECT_EQ(store->LoadModel()->generation, 1);
 }
 
-TEST(ModelStore, NodeIdsAreNeverHandedOutTwice) {
-  const auto dir = testing::CreateTestDir();
-  auto store = OpenCleanStore((dir / "m.db").string(), 4);
+TEST_P(ModelStore, NodeIdsAreNeverHandedOutTwice) {
+  const std::string location = NewDatabase();
+  auto store = OpenCleanStore(location, 4);
   const int64_t a = store->ReserveNodeIds(10).value();
   const int64_t b = store->ReserveNodeIds(1).value();
-  auto other = Store::Open((dir / "m.db").string());
+  auto other = Store::Open(location);
   const int64_t c = (*other)->ReserveNodeIds(5).value();
   EXPECT_EQ(a, 1);
   EXPECT_EQ(b, 11);
   EXPECT_EQ(c, 12);
 }
 
-TEST(ModelStore, NodesEditsAndDrawnNodes) {
-  const auto dir = testing::CreateTestDir();
-  auto store = OpenCleanStore((dir / "m.db").string(), 4);
+TEST_P(ModelStore, NodesEditsAndDrawnNodes) {
+  auto store = OpenCleanStore(NewDatabase(), 4);
   ASSERT_TRUE(store->InsertTake(MakeCleanTake("a", 6, 4, 30)).ok());
   const auto take = store->ListTakes()->at(0);
   ModelCommit commit = HoldTake(*store, take, 12);
@@ -186,9 +185,8 @@ TEST(ModelStore, NodesEditsAndDrawnNodes) {
   EXPECT_EQ(*store->IntegrityCheck(), "ok");
 }
 
-TEST(ModelStore, MapsRoundTrip) {
-  const auto dir = testing::CreateTestDir();
-  auto store = OpenCleanStore((dir / "m.db").string(), 4);
+TEST_P(ModelStore, MapsRoundTrip) {
+  auto store = OpenCleanStore(NewDatabase(), 4);
   EXPECT_FALSE(store->LoadMap("ay", true).value().has_value());
   ModelCommit commit;
   commit.pca.sums = EmptySums(12);
@@ -237,7 +235,7 @@ TEST(ModelStore, MapsRoundTrip) {
 
 // A file as version 2 wrote it, with a clean take, migrates on open: the take at clean
 // revision 1, an empty model, every model table there.
-TEST(ModelStore, MigratesVersion2File) {
+TEST(ModelStoreFile, MigratesVersion2File) {
   const auto dir = testing::CreateTestDir();
   const std::string path = (dir / "v2.db").string();
   {

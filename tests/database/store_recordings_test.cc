@@ -17,9 +17,8 @@ namespace {
 
 constexpr int kMarkers = 5;
 
-std::unique_ptr<Store> OpenTestStore() {
-  Result<std::unique_ptr<Store>> store =
-      Store::Open((testing::CreateTestDir() / "efase.db").string());
+std::unique_ptr<Store> OpenTestStore(const std::string& location) {
+  Result<std::unique_ptr<Store>> store = Store::Open(location);
   EXPECT_TRUE(store.ok()) << store.message();
   return std::move(*store);
 }
@@ -46,8 +45,11 @@ std::vector<float> Frames(int64_t first, int64_t count) {
   return xyz;
 }
 
-TEST(StoreRecordings, Nominal) {
-  std::unique_ptr<Store> store = OpenTestStore();
+class StoreRecordings : public OnEachEngine {};
+EFASE_ON_EACH_ENGINE(StoreRecordings);
+
+TEST_P(StoreRecordings, Nominal) {
+  std::unique_ptr<Store> store = OpenTestStore(NewDatabase());
   const devices::MarkerLayout layout = MakeLayout(kMarkers);
   const Result<int64_t> id = store->BeginRecording(RecordingMeta(), layout);
   ASSERT_TRUE(id.ok()) << id.message();
@@ -101,8 +103,8 @@ TEST(StoreRecordings, Nominal) {
   EXPECT_EQ(*store->IntegrityCheck(), "ok");
 }
 
-TEST(StoreRecordings, RejectsBadAppends) {
-  std::unique_ptr<Store> store = OpenTestStore();
+TEST_P(StoreRecordings, RejectsBadAppends) {
+  std::unique_ptr<Store> store = OpenTestStore(NewDatabase());
   const Result<int64_t> id = store->BeginRecording(RecordingMeta(), MakeLayout(kMarkers));
   ASSERT_TRUE(id.ok());
   const std::vector<float> xyz = Frames(0, 3);
@@ -135,8 +137,8 @@ TEST(StoreRecordings, RejectsBadAppends) {
             "no recording " + std::to_string(*id + 1) + " in the database");
 }
 
-TEST(StoreRecordings, EmptyRecording) {
-  std::unique_ptr<Store> store = OpenTestStore();
+TEST_P(StoreRecordings, EmptyRecording) {
+  std::unique_ptr<Store> store = OpenTestStore(NewDatabase());
   const Result<int64_t> id = store->BeginRecording({}, MakeLayout(2));
   ASSERT_TRUE(id.ok()) << id.message();
   const Result<devices::Take> take = store->LoadRecording(*id);
@@ -145,8 +147,8 @@ TEST(StoreRecordings, EmptyRecording) {
   EXPECT_FALSE(take->meta.emotion.has_value());
 }
 
-TEST(StoreRecordingSink, AppendsFramesAndGapsAtTheEnd) {
-  std::unique_ptr<Store> store = OpenTestStore();
+TEST_P(StoreRecordings, SinkAppendsFramesAndGapsAtTheEnd) {
+  std::unique_ptr<Store> store = OpenTestStore(NewDatabase());
   const Result<int64_t> id = store->BeginRecording(RecordingMeta(), MakeLayout(kMarkers));
   ASSERT_TRUE(id.ok());
   StoreRecordingSink sink(store.get(), *id);

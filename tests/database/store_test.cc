@@ -44,8 +44,11 @@ int64_t TakeRows(RawDb& raw, const std::string& id) {
   return rows + raw.Int("SELECT count(*) FROM takes WHERE id = '" + id + "'");
 }
 
-TEST(Store, Nominal) {
-  const std::string path = DbPath();
+class TakeStore : public OnEachEngine {};
+EFASE_ON_EACH_ENGINE(TakeStore);
+
+TEST_P(TakeStore, Nominal) {
+  const std::string path = NewDatabase();
   std::unique_ptr<Store> store = OpenOrDie(path);
   ASSERT_TRUE(store);
   EXPECT_EQ(store->path(), path);
@@ -154,8 +157,8 @@ TEST(Store, RefusesUnopenablePath) {
   EXPECT_FALSE(Store::Open("").ok());
 }
 
-TEST(Store, LoadPartsSkipsFrames) {
-  std::unique_ptr<Store> store = OpenOrDie(DbPath());
+TEST_P(TakeStore, LoadPartsSkipsFrames) {
+  std::unique_ptr<Store> store = OpenOrDie(NewDatabase());
   ASSERT_TRUE(store->SetLayout(MakeLayout(4)).ok());
   const TakeRecord take = MakeCleanTake("a", 6, 4, 30);
   ASSERT_TRUE(store->InsertTake(take).ok());
@@ -178,8 +181,8 @@ TEST(Store, LoadPartsSkipsFrames) {
   EXPECT_TRUE(clean_only->raw.empty());
 }
 
-TEST(Store, LongTakeSpansChunks) {
-  const std::string path = DbPath();
+TEST_P(TakeStore, LongTakeSpansChunks) {
+  const std::string path = NewDatabase();
   std::unique_ptr<Store> store = OpenOrDie(path);
   ASSERT_TRUE(store->SetLayout(MakeLayout(102)).ok());
   const TakeRecord take = MakeCleanTake("long", 102, 102, 3000);
@@ -190,8 +193,8 @@ TEST(Store, LongTakeSpansChunks) {
   std::cout << "InsertTake, 3000 frames x 102 markers, raw + clean + poses: " << insert_ms
             << " ms\n";
   RawDb raw(path);
-  EXPECT_EQ(raw.Text("SELECT group_concat(frames) FROM (SELECT frames FROM take_frames WHERE "
-                     "take_id = 'long' AND stage = 'raw' ORDER BY chunk)"),
+  EXPECT_EQ(raw.Column("SELECT frames FROM take_frames WHERE take_id = 'long' AND stage = 'raw' "
+                       "ORDER BY chunk"),
             "1200,1200,600");
   EXPECT_EQ(raw.Int("SELECT count(*) FROM take_poses WHERE take_id = 'long'"), 3);
   EXPECT_EQ(raw.Int("SELECT max(length(data)) FROM take_frames"), 1200 * 102 * 3 * 4);
@@ -219,8 +222,8 @@ TEST(Store, InsertIsFast) {
   EXPECT_LT(best_ms, 250);
 }
 
-TEST(Store, RejectsDuplicateId) {
-  const std::string path = DbPath();
+TEST_P(TakeStore, RejectsDuplicateId) {
+  const std::string path = NewDatabase();
   std::unique_ptr<Store> store = OpenOrDie(path);
   const TakeRecord first = MakeRawTake("s001_happy", 4, 20, 1);
   ASSERT_TRUE(store->InsertTake(first).ok());
@@ -236,8 +239,8 @@ TEST(Store, RejectsDuplicateId) {
   EXPECT_EQ(store->ListTakes()->size(), 1u);
 }
 
-TEST(Store, RejectsDuplicateHash) {
-  const std::string path = DbPath();
+TEST_P(TakeStore, RejectsDuplicateHash) {
+  const std::string path = NewDatabase();
   std::unique_ptr<Store> store = OpenOrDie(path);
   TakeRecord first = MakeRawTake("s001_happy", 4, 20);
   first.content_hash = "abc123";
@@ -262,8 +265,8 @@ TEST(Store, RejectsDuplicateHash) {
   EXPECT_EQ(store->LoadTake("b")->content_hash, "");
 }
 
-TEST(Store, RejectsCleanTakeWithoutLayout) {
-  const std::string path = DbPath();
+TEST_P(TakeStore, RejectsCleanTakeWithoutLayout) {
+  const std::string path = NewDatabase();
   std::unique_ptr<Store> store = OpenOrDie(path);
   const Status status = store->InsertTake(MakeCleanTake("a", 4, 4, 10));
   ASSERT_FALSE(status.ok());
@@ -272,8 +275,8 @@ TEST(Store, RejectsCleanTakeWithoutLayout) {
   EXPECT_FALSE(*store->HasTake("a"));
 }
 
-TEST(Store, RejectsBadTakes) {
-  const std::string path = DbPath();
+TEST_P(TakeStore, RejectsBadTakes) {
+  const std::string path = NewDatabase();
   std::unique_ptr<Store> store = OpenOrDie(path);
   ASSERT_TRUE(store->SetLayout(MakeLayout(4)).ok());
   struct Case {
@@ -332,8 +335,8 @@ TEST(Store, RejectsBadTakes) {
   EXPECT_TRUE(store->ListTakes()->empty());
 }
 
-TEST(Store, LayoutIsSetOnce) {
-  std::unique_ptr<Store> store = OpenOrDie(DbPath());
+TEST_P(TakeStore, LayoutIsSetOnce) {
+  std::unique_ptr<Store> store = OpenOrDie(NewDatabase());
   EXPECT_FALSE(store->Layout()->has_value());
   const devices::MarkerLayout layout = MakeLayout(4);
   ASSERT_TRUE(store->SetLayout(layout).ok());
@@ -359,15 +362,15 @@ TEST(Store, LayoutIsSetOnce) {
   ExpectSameLayout(layout, **store->Layout());
 
   // A layout without roles round-trips as one without roles.
-  std::unique_ptr<Store> other = OpenOrDie(DbPath("other.db"));
+  std::unique_ptr<Store> other = OpenOrDie(NewDatabase("other.db"));
   devices::MarkerLayout plain;
   plain.names = {"a", "b"};
   ASSERT_TRUE(other->SetLayout(plain).ok());
   ExpectSameLayout(plain, **other->Layout());
 }
 
-TEST(Store, CleanTakeWithDifferentLayoutIsRefused) {
-  std::unique_ptr<Store> store = OpenOrDie(DbPath());
+TEST_P(TakeStore, CleanTakeWithDifferentLayoutIsRefused) {
+  std::unique_ptr<Store> store = OpenOrDie(NewDatabase());
   ASSERT_TRUE(store->SetLayout(MakeLayout(4)).ok());
   const Status status = store->InsertTake(MakeCleanTake("a", 6, 5, 10));
   ASSERT_FALSE(status.ok());
@@ -376,8 +379,8 @@ TEST(Store, CleanTakeWithDifferentLayoutIsRefused) {
             "= 120");
 }
 
-TEST(Store, UpdateClean) {
-  const std::string path = DbPath();
+TEST_P(TakeStore, UpdateClean) {
+  const std::string path = NewDatabase();
   std::unique_ptr<Store> store = OpenOrDie(path);
   ASSERT_TRUE(store->SetLayout(MakeLayout(4)).ok());
   const TakeRecord raw_take = MakeRawTake("a", 6, 20);
@@ -427,8 +430,8 @@ TEST(Store, UpdateClean) {
             "no take \"b\" in the database");
 }
 
-TEST(Store, DeleteTakeCascades) {
-  const std::string path = DbPath();
+TEST_P(TakeStore, DeleteTakeCascades) {
+  const std::string path = NewDatabase();
   std::unique_ptr<Store> store = OpenOrDie(path);
   ASSERT_TRUE(store->SetLayout(MakeLayout(4)).ok());
   ASSERT_TRUE(store->InsertTake(MakeCleanTake("a", 6, 4, 2500)).ok());
@@ -446,8 +449,8 @@ TEST(Store, DeleteTakeCascades) {
   EXPECT_TRUE(store->InsertTake(MakeCleanTake("a", 6, 4, 10)).ok());
 }
 
-TEST(Store, ListTakes) {
-  std::unique_ptr<Store> store = OpenOrDie(DbPath());
+TEST_P(TakeStore, ListTakes) {
+  std::unique_ptr<Store> store = OpenOrDie(NewDatabase());
   ASSERT_TRUE(store->SetLayout(MakeLayout(4)).ok());
   EXPECT_TRUE(store->ListTakes()->empty());
   TakeRecord b = MakeCleanTake("b", 6, 4, 30);
@@ -483,8 +486,8 @@ TEST(Store, ListTakes) {
   EXPECT_EQ(sb.attachments, (std::vector<std::string>{"alignment", "audio"}));
 }
 
-TEST(Store, Logs) {
-  std::unique_ptr<Store> store = OpenOrDie(DbPath());
+TEST_P(TakeStore, Logs) {
+  std::unique_ptr<Store> store = OpenOrDie(NewDatabase());
   ASSERT_TRUE(store->InsertTake(MakeRawTake("a", 3, 10)).ok());
   ASSERT_TRUE(store->AppendLog("a", {"2027-01-01T00:00:00Z", "head_motion", "rms 0.3 mm"}).ok());
   ASSERT_TRUE(store->AppendLog("a", {"", "clean", "3 gaps filled"}).ok());
@@ -501,8 +504,8 @@ TEST(Store, Logs) {
   EXPECT_EQ(store->LoadTake("b").message(), "no take \"b\" in the database");
 }
 
-TEST(Store, Settings) {
-  const std::string path = DbPath();
+TEST_P(TakeStore, Settings) {
+  const std::string path = NewDatabase();
   std::unique_ptr<Store> store = OpenOrDie(path);
   EXPECT_FALSE(store->GetSetting("reference_shape")->has_value());
   ASSERT_TRUE(store->PutSetting("reference_shape", R"({"markers": 3})").ok());
@@ -514,13 +517,14 @@ TEST(Store, Settings) {
   EXPECT_EQ(**OpenOrDie(path)->GetSetting("reference_shape"), "");
 }
 
-TEST(Store, CorruptRowsAreErrors) {
-  const std::string path = DbPath();
+TEST_P(TakeStore, CorruptRowsAreErrors) {
+  const std::string path = NewDatabase();
   std::unique_ptr<Store> store = OpenOrDie(path);
   ASSERT_TRUE(store->InsertTake(MakeRawTake("a", 3, 2000)).ok());
   ASSERT_TRUE(store->InsertTake(MakeRawTake("b", 3, 10, 2)).ok());
   RawDb raw(path);
-  raw.Exec("UPDATE take_frames SET data = x'0000' WHERE take_id = 'a' AND chunk = 1");
+  raw.Exec("UPDATE take_frames SET data = " + BlobLiteral({0, 0}) +
+           " WHERE take_id = 'a' AND chunk = 1");
   Result<TakeRecord> loaded = store->LoadTake("a");
   ASSERT_FALSE(loaded.ok());
   EXPECT_EQ(loaded.message(),
@@ -550,8 +554,8 @@ TEST(Store, IntegrityCheckReportsOrphans) {
   EXPECT_TRUE(Contains(*report, "take_frames row 1: no parent row in takes")) << *report;
 }
 
-TEST(Store, TwoStoresOnOneFile) {
-  const std::string path = DbPath();
+TEST_P(TakeStore, TwoStoresOnOneFile) {
+  const std::string path = NewDatabase();
   std::unique_ptr<Store> writer = OpenOrDie(path);
   std::unique_ptr<Store> reader = OpenOrDie(path);
   ASSERT_TRUE(writer->InsertTake(MakeRawTake("a", 3, 10)).ok());
@@ -560,8 +564,8 @@ TEST(Store, TwoStoresOnOneFile) {
             "take \"a\" is already in the database");
 }
 
-TEST(Store, ConcurrentCallsAreSerialized) {
-  std::unique_ptr<Store> store = OpenOrDie(DbPath());
+TEST_P(TakeStore, ConcurrentCallsAreSerialized) {
+  std::unique_ptr<Store> store = OpenOrDie(NewDatabase());
   const Result<int64_t> recording =
       store->BeginRecording(MakeRawTake("r", 1, 0).meta, MakeLayout(10));
   ASSERT_TRUE(recording.ok()) << recording.message();

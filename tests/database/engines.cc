@@ -1,0 +1,121 @@
+#include "tests/database/engines.h"
+
+#include <filesystem>
+
+#include "database/postgres_connection.h"
+#include "database/sqlite_connection.h"
+
+#include "tests/database/model_fixture.h"
+#include "tests/support/postgres.h"
+#include "tests/support/test_support.h"
+
+namespace efase::database {
+
+std::string EngineName(const ::testing::TestParamInfo<TestEngine>& info) {
+  return info.param == TestEngine::kSqlite ? "sqlite" : "postgres";
+}
+
+std::string OnEachEngine::NewDatabase(const std::string& file) {
+  if (OnPostgres()) return testing::FreshPostgresDatabase();
+  return (NewFolder() / file).string();
+}
+
+std::filesystem::path OnEachEngine::NewFolder() {
+  const std::filesystem::path dir = testing::CreateTestDir() / std::to_string(++folders_);
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+std::string OnEachEngine::IngestedDatabase(const std::vector<std::string>& leave_out) {
+  const std::string copy = IngestedCopy(NewFolder(), leave_out);
+  return OnPostgres() ? CopiedToServer(copy) : copy;
+}
+
+std::string OnEachEngine::CopyDatabase(const std::string& location) {
+  if (OnPostgres()) return CopiedToServer(location);
+  const std::filesystem::path copy = NewFolder() / std::filesystem::path(location).filename();
+  std::filesystem::copy_file(location, copy);
+  return copy.string();
+}
+
+std::string OnEachEngine::CopiedToServer(const std::string& location) {
+  const std::string url = testing::FreshPostgresDatabase();
+  auto from = OpenOrDie(location);
+  auto to = OpenOrDie(url);
+  if (from && to) {
+    const auto copied = from->CopyTo(*to);
+    EXPECT_TRUE(copied.ok()) << copied.message();
+  }
+  return url;
+}
+
+std::string OnEachEngine::BlobLiteral(const std::vector<uint8_t>& bytes) const {
+  static const char* hex = "0123456789abcdef";
+  std::string digits;
+  for (uint8_t b : bytes) {
+    digits += hex[b >> 4];
+    digits += hex[b & 15];
+  }
+  return OnPostgres() ? "'\\x" + digits + "'::bytea" : "x'" + digits + "'";
+}
+
+struct RawDb::Impl {
+  std::unique_ptr<internal::Connection> db;
+};
+
+RawDb::RawDb(const std::string& location) : impl_(std::make_unique<Impl>()) {
+  if (Store::IsServer(location)) {
+    auto db = internal::PostgresConnection::Open(location);
+    EXPECT_TRUE(db.ok()) << db.message();
+    if (db.ok()) impl_->db = std::move(*db);
+  } else {
+    auto db = internal::SqliteConnection::Open(location, 5000);
+    EXPECT_TRUE(db.ok()) << db.message();
+    if (db.ok()) impl_->db = std::move(*db);
+  }
+}
+
+RawDb::~RawDb() = default;
+
+void RawDb::Exec(const std::string& sql) {
+  ASSERT_TRUE(impl_->db) << sql;
+  const Status s = impl_->db->Exec(sql);
+  EXPECT_TRUE(s.ok()) << sql << ": " << s.message();
+}
+
+std::string RawDb::Text(const std::string& sql) {
+  if (!impl_->db) {
+    ADD_FAILURE() << sql;
+    return "";
+  }
+  std::string text;
+  {
+    internal::Query q = impl_->db->Prepare(sql);
+    if (q.Next() && !q.IsNull(0)) text = q.Text(0);
+    EXPECT_TRUE(q.status().ok()) << sql << ": " << q.status().message();
+  }
+  return text;
+}
+
+std::string RawDb::Column(const std::string& sql) {
+  if (!impl_->db) {
+    ADD_FAILURE() << sql;
+    return "";
+  }
+  std::string column;
+  {
+    internal::Query q = impl_->db->Prepare(sql);
+    for (bool first = true; q.Next(); first = false) {
+      column += (first ? "" : ",") + (q.IsNull(0) ? std::string() : q.Text(0));
+    }
+    EXPECT_TRUE(q.status().ok()) << sql << ": " << q.status().message();
+  }
+  return column;
+}
+
+int64_t RawDb::Int(const std::string& sql) {
+  const std::string text = Text(sql);
+  return text.empty() ? -1 : std::stoll(text);
+}
+
+}  // namespace efase::database
