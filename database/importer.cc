@@ -601,26 +601,26 @@ Result<ImportReport> ImportTakes(Store& store,
       } else {
         const double t = Now();
         const int64_t frames = p.record->frames();
+        // The stage's alignment becomes the take's first revision for the linguists, written
+        // with the take.
+        if (!p.alignment.empty()) {
+          p.record->first_alignment = TakeRecord::FirstAlignment{
+              "ingest",
+              "the stage's automatic alignment (" +
+                  fs::path(items[i].alignment_path).filename().string() + ")",
+              p.alignment};
+        }
+        if (!p.alignment_note.empty()) p.record->log.push_back({"", "alignment", p.alignment_note});
         const Status written = store.InsertTake(*p.record);
         report.write_s += Now() - t;
         if (written.ok()) {
           outcome.what = ImportOutcome::What::kIngested;
           report.frames += frames;
-          // The stage's alignment becomes the take's first revision for the linguists.
-          const std::string& id = p.record->meta.id;
-          if (!p.alignment.empty()) {
-            Result<int64_t> revision =
-                store.SaveAlignment(id,
-                                    0,
-                                    "ingest",
-                                    "the stage's automatic alignment (" +
-                                        fs::path(items[i].alignment_path).filename().string() + ")",
-                                    p.alignment);
-            if (!revision.ok()) p.alignment_note = revision.message();
-          }
-          if (!p.alignment_note.empty()) {
-            (void)store.AppendLog(id, {"", "alignment", p.alignment_note});
-          }
+        } else if (const auto twin = store.FindByHash(hashes[i]); twin.ok() && twin->has_value()) {
+          // Another ingest (another stage, say) wrote the same content since the check pass.
+          outcome.what = ImportOutcome::What::kSkipped;
+          outcome.message = "same content as take \"" + **twin +
+                            "\", written meanwhile by another ingest; skipped";
         } else {
           outcome.what = ImportOutcome::What::kFailed;
           outcome.message = written.message();

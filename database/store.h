@@ -63,6 +63,11 @@ struct TakeRecord {
   std::vector<SampleEdit> edits;  // marker indices in raw_layout
   std::vector<Attachment> attachments;
   std::vector<LogEntry> log;
+  // Saved as the take's alignment revision 1 in the same transaction as the take, when set.
+  struct FirstAlignment {
+    std::string author, description, alignment;
+  };
+  std::optional<FirstAlignment> first_alignment;
 
   int64_t frames() const;  // raw.size() / (3 · raw markers); 0 without markers
 };
@@ -218,8 +223,9 @@ class Store {
   virtual Result<std::optional<std::string>> FindByHash(const std::string& content_hash) = 0;
   virtual Result<bool> HasTake(const std::string& id) = 0;
 
-  // Writes a whole take in one transaction. Errors: the id or the hash is already there, clean
-  // frames that do not match the database layout, sizes that do not fit (poses per frame, ...).
+  // Writes a whole take in one transaction (with its first alignment revision when it has one).
+  // Errors: the id or the hash is already there, clean frames that do not match the database
+  // layout, sizes that do not fit (poses per frame, ...), a bad first alignment.
   virtual Status InsertTake(const TakeRecord& take) = 0;
   // Replaces the clean frames, poses and edits of a stored take and appends `log`, in one
   // transaction (a re-clean).

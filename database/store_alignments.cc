@@ -98,6 +98,9 @@ Result<int64_t> SqliteStore::SaveAlignmentLocked(const std::string& take,
                                                  const std::string& author,
                                                  const std::string& description,
                                                  const std::string& alignment) {
+  EFASE_RETURN_IF_ERROR(CheckBaseAndAuthor(take, base, author));
+  EFASE_RETURN_IF_ERROR(CheckLine(take, "description", description));
+  if (alignment.empty()) return Status::Error(TakeName(take) + ": empty alignment text");
   const Result<std::optional<AlignmentRevision>> latest = FindAlignmentLocked(take, 0);
   if (!latest.ok()) return latest.status();
   const int64_t latest_revision = latest->has_value() ? (*latest)->revision : 0;
@@ -126,9 +129,6 @@ Result<int64_t> SqliteStore::SaveAlignment(const std::string& take,
                                            const std::string& author,
                                            const std::string& description,
                                            const std::string& alignment) {
-  EFASE_RETURN_IF_ERROR(CheckBaseAndAuthor(take, base, author));
-  EFASE_RETURN_IF_ERROR(CheckLine(take, "description", description));
-  if (alignment.empty()) return Status::Error(TakeName(take) + ": empty alignment text");
   std::lock_guard lock(mutex_);
   // BEGIN IMMEDIATE: no other connection can commit a revision between the check and the insert.
   Transaction txn(*db_);

@@ -129,6 +129,12 @@ Status SqliteStore::InsertTake(const TakeRecord& take) {
   }
   const std::string context = "inserting " + TakeName(id);
   EFASE_RETURN_IF_ERROR(InsertTakeRowsLocked(take, database_markers).WithContext(context));
+  if (take.first_alignment) {
+    const TakeRecord::FirstAlignment& a = *take.first_alignment;
+    const Result<int64_t> revision =
+        SaveAlignmentLocked(id, 0, a.author, a.description, a.alignment);
+    if (!revision.ok()) return revision.status().WithContext(context);
+  }
   return txn.Commit().WithContext(context);
 }
 

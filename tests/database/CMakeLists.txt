@@ -21,6 +21,7 @@ efase_add_test(database POSTGRES
     store_alignments_test.cc
     store_recordings_test.cc
     store_crash_test.cc
+    store_concurrency_test.cc
     isomap_test.cc
     map_image_test.cc
     triangulation_test.cc

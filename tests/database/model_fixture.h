@@ -30,6 +30,10 @@ void IngestOne(Store& store, const std::string& id);
 // Rebuilds and fails the test on an error.
 RebuildReport RebuildOrDie(Store& store, const RebuildOptions& options = {});
 
+// The model of two stores is the same: nodes, PCA sums, basis (to the rebuild's tolerance) and
+// maps (to `map_tolerance` of their spread after a similarity fit).
+void ExpectSameModel(Store& a, Store& b, double map_tolerance);
+
 // A fresh temporary folder for one test.
 std::filesystem::path TestDir();
 

@@ -162,51 +162,6 @@ TEST_P(Rebuilds, NodesFollowTheTrueAlignment) {
   }
 }
 
-// The model of two stores is the same: nodes, PCA sums, basis (to the rebuild's tolerance) and
-// maps (to `map_tolerance` of their spread after a similarity fit).
-void ExpectSameModel(Store& a, Store& b, double map_tolerance) {
-  const auto na = a.ListNodes("").value();
-  const auto nb = b.ListNodes("").value();
-  ASSERT_EQ(na.size(), nb.size());
-  for (size_t i = 0; i < na.size(); ++i) {
-    EXPECT_EQ(na[i].id, nb[i].id);
-    EXPECT_EQ(na[i].take, nb[i].take);
-    EXPECT_EQ(na[i].phone, nb[i].phone);
-    EXPECT_EQ(na[i].first_frame, nb[i].first_frame);
-    EXPECT_EQ(na[i].frames, nb[i].frames);
-    EXPECT_EQ(na[i].pred, nb[i].pred);
-    EXPECT_EQ(na[i].succ, nb[i].succ);
-    EXPECT_EQ(na[i].deleted, nb[i].deleted);
-  }
-  const auto sa = a.LoadModel().value();
-  const auto sb = b.LoadModel().value();
-  ASSERT_TRUE(sa.pca && sb.pca);
-  EXPECT_EQ(sa.pca->sums.count, sb.pca->sums.count);
-  const double scale = sb.pca->sums.scatter.cwiseAbs().maxCoeff();
-  // Sums around different reference frames differ; compare the covariance they give.
-  auto covariance = [](const PcaSums& s) {
-    const Eigen::VectorXd c = s.sum / static_cast<double>(s.count);
-    return Eigen::MatrixXd(s.scatter / static_cast<double>(s.count) - c * c.transpose());
-  };
-  EXPECT_LT((covariance(sa.pca->sums) - covariance(sb.pca->sums)).cwiseAbs().maxCoeff(),
-            1e-9 * scale / static_cast<double>(sb.pca->sums.count) + 1e-9);
-  EXPECT_EQ(sa.pca->basis->dims(), sb.pca->basis->dims());
-  EXPECT_LE(ReconstructionChangeMm(*sa.pca->basis, *sb.pca->basis, sb.pca->sums), 0.0100001);
-  const auto ma = a.ListMaps().value();
-  const auto mb = b.ListMaps().value();
-  ASSERT_EQ(ma.size(), mb.size());
-  for (size_t i = 0; i < ma.size(); ++i) {
-    const auto pa = a.LoadMap(ma[i].phone, false).value();
-    const auto pb = b.LoadMap(mb[i].phone, false).value();
-    ASSERT_TRUE(pa && pb);
-    ASSERT_EQ(pa->nodes, pb->nodes) << ma[i].phone;
-    ASSERT_EQ(pa->frames, pb->frames) << ma[i].phone;
-    const double residual =
-        ProcrustesAlign(pa->coordinates, pb->coordinates, true).relative_residual;
-    EXPECT_LT(residual, map_tolerance) << ma[i].phone;
-  }
-}
-
 // Copies the database at `path` (closing `store` meanwhile), rebuilds the copy with --full and
 // expects the same model as `store` has.
 void ExpectFullRebuildAgrees(std::unique_ptr<Store>& store,

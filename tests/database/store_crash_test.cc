@@ -17,95 +17,18 @@
 #include <thread>
 #include <vector>
 
-#include <fcntl.h>
 #include <gtest/gtest.h>
-#include <poll.h>
 #include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include "database/store.h"
 
 #include "tests/database/store_crash_values.h"
+#include "tests/database/writer_process.h"
 #include "tests/support/test_support.h"
-
-extern char** environ;
 
 namespace efase::database {
 namespace {
-
-constexpr int kLineTimeoutMs = 20000;
-
-// The writer, its stdout read through a pipe.
-class Writer {
- public:
-  explicit Writer(const std::vector<std::string>& args) {
-    int fds[2];
-    EXPECT_EQ(pipe(fds), 0);
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    posix_spawn_file_actions_addclose(&actions, fds[0]);
-    posix_spawn_file_actions_adddup2(&actions, fds[1], STDOUT_FILENO);
-    posix_spawn_file_actions_addclose(&actions, fds[1]);
-    std::vector<char*> argv;
-    argv.push_back(const_cast<char*>(EFASE_STORE_CRASH_WRITER));
-    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    const int rc =
-        posix_spawn(&pid_, EFASE_STORE_CRASH_WRITER, &actions, nullptr, argv.data(), environ);
-    posix_spawn_file_actions_destroy(&actions);
-    EXPECT_EQ(rc, 0) << "cannot start " << EFASE_STORE_CRASH_WRITER << ": " << std::strerror(rc);
-    close(fds[1]);
-    out_ = fds[0];
-    if (rc != 0) pid_ = -1;
-  }
-  ~Writer() {
-    if (pid_ > 0) Kill();
-    if (out_ >= 0) close(out_);
-  }
-  Writer(const Writer&) = delete;
-  Writer& operator=(const Writer&) = delete;
-
-  // The next line the writer printed; nullopt when it ended or said nothing for too long.
-  std::optional<std::string> ReadLine() {
-    while (true) {
-      const size_t end = buffer_.find('\n');
-      if (end != std::string::npos) {
-        std::string line = buffer_.substr(0, end);
-        buffer_.erase(0, end + 1);
-        return line;
-      }
-      pollfd p{out_, POLLIN, 0};
-      if (poll(&p, 1, kLineTimeoutMs) <= 0) return std::nullopt;
-      char chunk[4096];
-      const ssize_t n = read(out_, chunk, sizeof(chunk));
-      if (n <= 0) return std::nullopt;
-      buffer_.append(chunk, static_cast<size_t>(n));
-    }
-  }
-
-  // SIGKILL; returns the lines the writer printed that were not read yet (all of them reached
-  // the pipe before it died). Fails the test when the writer had already ended by itself.
-  std::vector<std::string> Kill() {
-    kill(pid_, SIGKILL);
-    int status = 0;
-    waitpid(pid_, &status, 0);
-    pid_ = -1;
-    EXPECT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL)
-        << "the writer ended by itself (exit status " << WEXITSTATUS(status)
-        << "); see its message above";
-    std::vector<std::string> lines;
-    while (std::optional<std::string> line = ReadLine()) lines.push_back(*line);
-    // A line cut short by the kill would be in buffer_: it did not count as printed.
-    return lines;
-  }
-
- private:
-  pid_t pid_ = -1;
-  int out_ = -1;
-  std::string buffer_;
-};
 
 // Frames after the last commit frame in the WAL file `path` (SQLite file format, section 4.1:
 // a 32-byte header with the salts, then frames of a 24-byte header and a page; a frame whose

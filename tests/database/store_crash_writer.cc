@@ -1,5 +1,5 @@
-// A writer for the store's kill test: it writes to a store in a loop and reports on stdout each
-// write that returned, until it is killed.
+// A writer for the store's kill and concurrency tests: it writes to a store (a file or a server)
+// and reports on stdout each write that returned, until it is done or killed.
 //
 //   store_crash_writer <db> takes <prefix> <frames> <markers>
 //     inserts takes "<prefix>_0000", "<prefix>_0001", ... (raw and clean), printing
@@ -11,16 +11,28 @@
 //     inserts the take (raw, no frames) unless it is there, prints "latest <revision>", then
 //     saves revisions of about <bytes> bytes on top of each other, printing "saving <revision>"
 //     as it calls SaveAlignment and "saved <revision>" once it returned OK.
+//   store_crash_writer <db> ingest <session.json> <id>,<id>,...
+//     ingests those takes of the session one by one, printing "ingesting <id>" as it starts one and
+//     "ingested <id>" or "skipped <id>" (the content was already there) once it returned.
+//   store_crash_writer <db> revise <take> <count>
+//     saves <count> revisions of the take's alignment (its latest text again, described
+//     "revision <n>"), printing "saving <n>" and "saved <n>".
+//   store_crash_writer <db> rebuild <count>
+//     rebuilds <count> times, waiting for any other rebuild, printing "rebuilt" or "refused"
+//     (the model changed meanwhile: a rebuild says so and writes nothing).
 //
 // Frame values and alignment texts come from tests/database/store_crash_values.h, so the test can
 // check them.
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "database/importer.h"
+#include "database/rebuild.h"
 #include "database/store.h"
 
 #include "tests/database/store_crash_values.h"
@@ -120,8 +132,64 @@ int WriteAlignments(Store& store, const std::string& take, size_t bytes) {
   return 0;
 }
 
+int Ingest(Store& store, const std::string& session, const std::string& ids) {
+  const Result<std::vector<ImportItem>> items = ItemsFromSession(session);
+  if (!items.ok()) return Fail(items.message());
+  for (size_t at = 0; at < ids.size();) {
+    const size_t comma = std::min(ids.find(',', at), ids.size());
+    const std::string id = ids.substr(at, comma - at);
+    at = comma + 1;
+    std::vector<ImportItem> one;
+    for (const ImportItem& item : *items) {
+      if (item.tags.id == id) one.push_back(item);
+    }
+    if (one.size() != 1) return Fail("no take " + id + " in " + session);
+    Say("ingesting " + id);
+    const Result<ImportReport> report = ImportTakes(store, one, {});
+    if (!report.ok()) return Fail(report.message());
+    if (report->failed > 0) return Fail(report->takes[0].message);
+    Say((report->ingested == 1 ? "ingested " : "skipped ") + id);
+  }
+  return 0;
+}
+
+int Revise(Store& store, const std::string& take, int count) {
+  const Result<std::optional<AlignmentRevision>> latest = store.LoadAlignment(take);
+  if (!latest.ok()) return Fail(latest.message());
+  if (!latest->has_value()) return Fail("take " + take + " has no alignment");
+  int64_t base = (*latest)->revision;
+  for (int n = 0; n < count; ++n) {
+    Say("saving " + std::to_string(base + 1));
+    const Result<int64_t> saved = store.SaveAlignment(
+        take, base, "linguist", "revision " + std::to_string(base + 1), (*latest)->alignment);
+    if (!saved.ok()) return Fail(saved.message());
+    base = *saved;
+    Say("saved " + std::to_string(base));
+  }
+  return 0;
+}
+
+int RebuildTimes(Store& store, int count) {
+  RebuildOptions options;
+  options.wait_for_other = true;
+  for (int n = 0; n < count; ++n) {
+    const Result<RebuildReport> report = Rebuild(store, options);
+    if (report.ok()) {
+      Say("rebuilt");
+    } else if (report.message().find("changed during the rebuild") != std::string::npos) {
+      Say("refused");
+    } else {
+      return Fail(report.message());
+    }
+  }
+  return 0;
+}
+
 int Main(int argc, char** argv) {
-  if (argc < 3) return Fail("usage: store_crash_writer <db> takes|recording|alignments ...");
+  if (argc < 3) {
+    return Fail(
+        "usage: store_crash_writer <db> takes|recording|alignments|ingest|revise|rebuild ...");
+  }
   Result<std::unique_ptr<Store>> store = Store::Open(argv[1]);
   if (!store.ok()) return Fail(store.message());
   const std::string mode = argv[2];
@@ -134,6 +202,9 @@ int Main(int argc, char** argv) {
   if (mode == "alignments" && argc == 5) {
     return WriteAlignments(**store, argv[3], static_cast<size_t>(std::atoll(argv[4])));
   }
+  if (mode == "ingest" && argc == 5) return Ingest(**store, argv[3], argv[4]);
+  if (mode == "revise" && argc == 5) return Revise(**store, argv[3], std::atoi(argv[4]));
+  if (mode == "rebuild" && argc == 4) return RebuildTimes(**store, std::atoi(argv[3]));
   return Fail("bad arguments");
 }
 
