@@ -13,6 +13,7 @@ efase_add_library(database
     store_recording_sink.cc
     store_recordings.cc
     store_watch.cc
+    store_changes.cc
     store_faces.cc
     store_locks.cc
     store_copy.cc

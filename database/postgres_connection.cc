@@ -1,10 +1,14 @@
 #include "database/postgres_connection.h"
 
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <utility>
 
 #include <libpq-fe.h>
+#include <poll.h>
 #include <unistd.h>
 
 #include "base/check.h"
@@ -237,7 +241,7 @@ Result<std::unique_ptr<PostgresConnection>> PostgresConnection::Open(const std::
     PQfinish(conn);
     return Status::Error("cannot connect to " + name + ": " + message);
   }
-  auto db = std::unique_ptr<PostgresConnection>(new PostgresConnection(name, conn));
+  auto db = std::unique_ptr<PostgresConnection>(new PostgresConnection(url, conn));
   // Quiet notices ("relation already exists, skipping"), UTC timestamps in messages, and who we
   // are for other sessions (a lock's holder is named by it).
   const std::string who = "efase on " + HostName() + ", process " + std::to_string(::getpid()) +
@@ -311,6 +315,52 @@ Status PostgresConnection::Commit() { return Exec("COMMIT"); }
 Status PostgresConnection::Rollback() {
   if (AutoCommit()) return Status::Ok();
   return Exec("ROLLBACK");
+}
+
+namespace {
+
+bool IsIdentifier(const std::string& name) {
+  if (name.empty() || name.size() > 63) return false;
+  for (char c : name) {
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_')) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+Status PostgresConnection::Notify(const std::string& channel) {
+  EFASE_CHECK(IsIdentifier(channel)) << "channel " << channel;
+  return Exec("NOTIFY " + channel);
+}
+
+Result<std::unique_ptr<Connection>> PostgresConnection::OpenListener(const std::string& channel) {
+  EFASE_CHECK(IsIdentifier(channel)) << "channel " << channel;
+  Result<std::unique_ptr<PostgresConnection>> listener = Open(url_);
+  if (!listener.ok()) return listener.status();
+  EFASE_RETURN_IF_ERROR((*listener)->Exec("LISTEN " + channel));
+  return std::unique_ptr<Connection>(std::move(*listener));
+}
+
+Result<bool> PostgresConnection::WaitForNotification(double timeout_s) {
+  const auto take_all = [&] {
+    bool any = false;
+    while (PGnotify* n = PQnotifies(conn_)) {
+      any = true;
+      PQfreemem(n);
+    }
+    return any;
+  };
+  if (PQconsumeInput(conn_) == 0) return Error("waiting for notifications");
+  if (take_all()) return true;
+  pollfd p{PQsocket(conn_), POLLIN, 0};
+  const int ready = ::poll(&p, 1, static_cast<int>(std::max(0.0, timeout_s) * 1000));
+  if (ready < 0 && errno != EINTR) {
+    return Status::Error(name_ + ": waiting for notifications: " + std::strerror(errno));
+  }
+  if (ready <= 0) return false;
+  if (PQconsumeInput(conn_) == 0) return Error("waiting for notifications");
+  return take_all();
 }
 
 }  // namespace efase::database::internal

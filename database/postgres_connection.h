@@ -40,6 +40,10 @@ class PostgresConnection final : public Connection {
   Status Begin(Mode mode) override;
   Status Commit() override;
   Status Rollback() override;
+  // NOTIFY/LISTEN; channels are SQL identifiers (letters, digits, _).
+  Status Notify(const std::string& channel) override;
+  Result<std::unique_ptr<Connection>> OpenListener(const std::string& channel) override;
+  Result<bool> WaitForNotification(double timeout_s) override;
 
   // Internal to the connection's queries.
   pg_conn* handle() const { return conn_; }
@@ -52,13 +56,15 @@ class PostgresConnection final : public Connection {
   static std::string Redacted(const std::string& url);
 
  private:
-  PostgresConnection(std::string name, pg_conn* conn) : name_(std::move(name)), conn_(conn) {}
+  PostgresConnection(std::string url, pg_conn* conn)
+      : url_(std::move(url)), name_(Redacted(url_)), conn_(conn) {}
 
   struct Cached {
     std::string statement;  // the server-side name
     int params = 0;
     bool in_use = false;
   };
+  std::string url_;  // with any password: for OpenListener only, never in a message
   std::string name_;
   pg_conn* conn_;
   std::unordered_map<std::string, std::unique_ptr<Cached>> cache_;

@@ -65,4 +65,19 @@ Status Transaction::Commit() {
   return Status::Ok();
 }
 
+Status Connection::Notify(const std::string& channel) {
+  (void)channel;
+  return Status::Ok();
+}
+
+Result<std::unique_ptr<Connection>> Connection::OpenListener(const std::string& channel) {
+  (void)channel;
+  return std::unique_ptr<Connection>();
+}
+
+Result<bool> Connection::WaitForNotification(double timeout_s) {
+  (void)timeout_s;
+  return false;
+}
+
 }  // namespace efase::database::internal

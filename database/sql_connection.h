@@ -119,6 +119,15 @@ class Connection {
   virtual Status Begin(Mode mode) = 0;
   virtual Status Commit() = 0;
   virtual Status Rollback() = 0;
+
+  // Notifications between connections (PostgreSQL's NOTIFY and LISTEN; an engine without them
+  // does nothing and opens no listener). Notify: one on `channel`, delivered when the current
+  // transaction commits. OpenListener: another connection to the same database, listening on
+  // `channel`; nullptr without notifications. WaitForNotification, on a listener: up to
+  // `timeout_s` for one; true when one came (all that came are taken).
+  virtual Status Notify(const std::string& channel);
+  virtual Result<std::unique_ptr<Connection>> OpenListener(const std::string& channel);
+  virtual Result<bool> WaitForNotification(double timeout_s);
 };
 
 // A transaction that rolls back when it goes out of scope uncommitted.

@@ -98,6 +98,22 @@ struct AlignmentRevision {
   std::string alignment;          // the whole alignment, JSON text (the store does not parse it)
 };
 
+// A committed write, as the change log has it (Store::ChangesSince), for the other processes on
+// the database: a preview server shows takes another stage ingested, revisions another linguist
+// saved, models another machine rebuilt.
+struct StoreChange {
+  int64_t id = 0;  // grows with every change
+  // "take" (ingested or cleaned again), "take_deleted", "alignment" (a revision saved),
+  // "model" (a rebuild committed), "nodes" (a node deleted, restored or drawn).
+  std::string kind;
+  std::string subject;  // the take's id; the phone for "nodes"; "" for "model"
+  // A JSON object: {"revision", "author", "description"} for "alignment", the rebuild's report
+  // for "model", {"kind", "node"} for "nodes", {"state", "frames"} for "take".
+  std::string detail;
+  std::string origin;  // the writing process, as Store::Origin() names it
+  std::string time;    // ISO 8601 UTC
+};
+
 // A motion file a folder watcher dealt with: the version it saw and what came of it.
 struct WatchedFile {
   std::string path;      // absolute
@@ -358,6 +374,19 @@ class Store {
   // transaction of it, and checks that every table reads back with the same rows and digest
   // before committing. Errors: a destination with takes, a difference found (nothing written).
   virtual Result<CopyReport> CopyTo(Store& destination, const CopyProgress& progress = {}) = 0;
+
+  // The change log (StoreChange). Every write of a take, an alignment revision, the model or a
+  // node adds its change in its own transaction; the log keeps the last 10,000.
+  // LastChange: the newest change's id (0 when none). ChangesSince: those after `after`, oldest
+  // first, at most `limit`. WaitForChange: until a change after `after` is committed or
+  // `timeout_s` passed; true when there is one. PostgreSQL tells a waiter at once (NOTIFY and
+  // LISTEN on a connection of its own), an SQLite file is looked at every 100 ms. One waiter at
+  // a time per Store; the other calls go on meanwhile.
+  virtual Result<int64_t> LastChange() = 0;
+  virtual Result<std::vector<StoreChange>> ChangesSince(int64_t after, int limit = 1000) = 0;
+  virtual Result<bool> WaitForChange(int64_t after, double timeout_s) = 0;
+  // This process as changes name it: "HOST process PID".
+  static std::string Origin();
 
   // Face models, by name. Putting one under a name that is taken replaces it.
   virtual Status PutFaceModel(const FaceModelRecord& model) = 0;

@@ -6,6 +6,8 @@
 #include <utility>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "database/sqlite_connection.h"
 #include "database/store_impl.h"
 #include "database/store_rows.h"
@@ -118,9 +120,16 @@ Result<int64_t> SqliteStore::SaveAlignmentLocked(const std::string& take,
     q.BindText(4, author).BindText(5, NowUtc()).BindText(6, description).BindText(7, alignment);
     EFASE_RETURN_IF_ERROR(q.Run().WithContext("revision " + std::to_string(revision)));
   }
-  Query q = db_->Prepare("UPDATE takes SET nodes_stale = 1 WHERE id = ?1");
-  q.BindText(1, take);
-  EFASE_RETURN_IF_ERROR(q.Run().WithContext("nodes_stale"));
+  {
+    Query q = db_->Prepare("UPDATE takes SET nodes_stale = 1 WHERE id = ?1");
+    q.BindText(1, take);
+    EFASE_RETURN_IF_ERROR(q.Run().WithContext("nodes_stale"));
+  }
+  EFASE_RETURN_IF_ERROR(RecordChangeLocked(
+      "alignment",
+      take,
+      nlohmann::json{{"revision", revision}, {"author", author}, {"description", description}}
+          .dump()));
   return revision;
 }
 

@@ -98,6 +98,10 @@ class SqliteStore final : public Store {
   Result<std::unique_ptr<StoreLock>> Lock(const std::string& name, bool wait) override;
   Result<CopyReport> CopyTo(Store& destination, const CopyProgress& progress) override;
 
+  Result<int64_t> LastChange() override;
+  Result<std::vector<StoreChange>> ChangesSince(int64_t after, int limit) override;
+  Result<bool> WaitForChange(int64_t after, double timeout_s) override;
+
   Status PutFaceModel(const FaceModelRecord& model) override;
   Result<std::vector<FaceModelRecord>> ListFaceModels() override;
   Result<std::optional<FaceModelRecord>> LoadFaceModel(const std::string& name) override;
@@ -153,10 +157,17 @@ class SqliteStore final : public Store {
   Status InsertNodeLocked(const MotionNode& node);
   Status WriteMapLocked(const PhonemeMap& map);
   Result<int64_t> InsertNodeEditLocked(const NodeEdit& edit);  // the edit's id
+  // Adds a change to the log, in the current write transaction.
+  Status RecordChangeLocked(const char* kind,
+                            const std::string& subject,
+                            const std::string& detail);
+  Result<int64_t> LastChangeLocked();
 
   std::mutex mutex_;
   std::unique_ptr<Connection> db_;
   const int schema_version_;
+  std::mutex wait_mutex_;                 // one WaitForChange at a time
+  std::unique_ptr<Connection> listener_;  // WaitForChange's, where the engine notifies
 };
 
 }  // namespace efase::database::internal

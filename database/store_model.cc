@@ -302,6 +302,8 @@ Status SqliteStore::CommitModel(const ModelCommit& commit) {
     EFASE_RETURN_IF_ERROR(q.Run().WithContext(context));
   }
   EFASE_RETURN_IF_ERROR(BumpGenerationLocked().WithContext(context));
+  const bool json_report = !commit.report.empty() && commit.report.front() == '{';
+  EFASE_RETURN_IF_ERROR(RecordChangeLocked("model", "", json_report ? commit.report : "{}"));
   return txn.Commit().WithContext(context);
 }
 

@@ -2,6 +2,8 @@
 
 #include <mutex>
 
+#include <nlohmann/json.hpp>
+
 #include "base/text.h"
 #include "database/store_impl.h"
 #include "database/store_rows.h"
@@ -143,6 +145,8 @@ Result<int64_t> SqliteStore::InsertNodeEditLocked(const NodeEdit& e) {
   }
   const int64_t id = q.Int(0);
   EFASE_RETURN_IF_ERROR(q.Run());
+  EFASE_RETURN_IF_ERROR(RecordChangeLocked(
+      "nodes", e.phone, nlohmann::json{{"kind", e.kind}, {"node", e.node}}.dump()));
   return id;
 }
 

@@ -364,6 +364,21 @@ CREATE TABLE face_models (
 ) STRICT;
 )sql";
 
+// Version 6: the change log. One row per committed write another process may want to know of
+// (efase serve shows other stages' takes, other linguists' revisions, other machines' rebuilds):
+// what changed, its subject (a take id, a phone, '' for the model), details as JSON, and which
+// process wrote it. Old rows are pruned as new ones come; ids only grow.
+constexpr const char* kSchemaV6 = R"sql(
+CREATE TABLE changes (
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  kind TEXT NOT NULL CHECK (kind IN ('take', 'take_deleted', 'alignment', 'model', 'nodes')),
+  subject TEXT NOT NULL,
+  detail TEXT NOT NULL,
+  origin TEXT NOT NULL,
+  time TEXT NOT NULL
+) STRICT;
+)sql";
+
 // The migrations, in order: entry i takes a database from version i to version i + 1.
 //
 // How to add one:
@@ -378,6 +393,7 @@ constexpr const char* kMigrations[] = {
     kSchemaV3,
     kSchemaV4,
     kSchemaV5,
+    kSchemaV6,
 };
 
 Result<int64_t> ReadPragma(Connection& db, const std::string& name);

@@ -9,6 +9,8 @@
 #include <utility>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "database/sqlite_connection.h"
 #include "database/store_impl.h"
 #include "database/store_rows.h"
@@ -129,6 +131,10 @@ Status SqliteStore::InsertTake(const TakeRecord& take) {
   }
   const std::string context = "inserting " + TakeName(id);
   EFASE_RETURN_IF_ERROR(InsertTakeRowsLocked(take, database_markers).WithContext(context));
+  EFASE_RETURN_IF_ERROR(RecordChangeLocked(
+      "take",
+      id,
+      nlohmann::json{{"state", TakeStateName(take.state)}, {"frames", take.frames()}}.dump()));
   if (take.first_alignment) {
     const TakeRecord::FirstAlignment& a = *take.first_alignment;
     const Result<int64_t> revision =
@@ -296,16 +302,27 @@ Status SqliteStore::UpdateClean(const std::string& id,
   EFASE_RETURN_IF_ERROR(WritePosesLocked(id, poses).WithContext(context));
   EFASE_RETURN_IF_ERROR(WriteEditsLocked(id, edits).WithContext(context));
   EFASE_RETURN_IF_ERROR(WriteLogLocked(id, log).WithContext(context));
+  EFASE_RETURN_IF_ERROR(RecordChangeLocked(
+      "take",
+      id,
+      nlohmann::json{{"state", "clean"}, {"frames", frames}, {"cleaned_again", true}}.dump()));
   return txn.Commit().WithContext(context);
 }
 
 Status SqliteStore::DeleteTake(const std::string& id) {
   std::lock_guard lock(mutex_);
-  // One statement is one transaction; the foreign keys delete the take's rows with it.
-  Query q = db_->Prepare("DELETE FROM takes WHERE id = ?1");
-  q.BindText(1, id);
-  EFASE_RETURN_IF_ERROR(q.Run().WithContext("deleting " + TakeName(id)));
-  return db_->Changes() == 0 ? NoSuchTake(id) : Status::Ok();
+  Transaction txn(*db_);
+  EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kWrite));
+  const std::string context = "deleting " + TakeName(id);
+  {
+    // The foreign keys delete the take's rows with it.
+    Query q = db_->Prepare("DELETE FROM takes WHERE id = ?1");
+    q.BindText(1, id);
+    EFASE_RETURN_IF_ERROR(q.Run().WithContext(context));
+  }
+  if (db_->Changes() == 0) return NoSuchTake(id);
+  EFASE_RETURN_IF_ERROR(RecordChangeLocked("take_deleted", id, "{}").WithContext(context));
+  return txn.Commit().WithContext(context);
 }
 
 Status SqliteStore::AppendLog(const std::string& id, const LogEntry& entry) {

@@ -3,6 +3,7 @@ pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 efase_add_library(preview
   SOURCES
     events.cc
+    change_feed.cc
     jobs.cc
     stage.cc
     synth_session.cc

@@ -20,6 +20,7 @@
 #include "database/reports.h"
 #include "database/store.h"
 #include "preview/animator_routes.h"
+#include "preview/change_feed.h"
 #include "preview/editor_routes.h"
 #include "preview/events.h"
 #include "preview/face_routes.h"
@@ -131,6 +132,7 @@ struct Server::State {
   std::unique_ptr<MapCache> maps;
   std::unique_ptr<VideoCache> videos;
   std::unique_ptr<FaceRigCache> rigs;
+  std::unique_ptr<ChangeFeed> changes;  // other processes' writes, published to the pages
 
   explicit State(const ServerOptions& o) : options(o), hub(o.event_queue_bytes) {}
 
@@ -490,6 +492,8 @@ Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   }
   State* sp = state.get();
   state->thread = std::thread([sp] { sp->http.listen_after_bind(); });
+  s.changes = std::make_unique<ChangeFeed>(
+      options.db, s.hub, [sp](const std::string& phone) { sp->maps->Drop(phone); });
   // Until the listening loop runs, httplib's stop() would not end it: wait for it here.
   for (int i = 0; i < 500 && !sp->http.is_running(); ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
@@ -508,6 +512,7 @@ std::string Server::url() const {
 void Server::Stop() {
   State& s = *state_;
   if (s.stopped.exchange(true)) return;
+  s.changes.reset();
   s.hub.Close();  // event streams end, so their connections let go
   s.http.stop();
   if (s.thread.joinable()) s.thread.join();

@@ -13,15 +13,19 @@ target_link_libraries(efase_test_model PUBLIC efase::database efase_test_sim GTe
 add_library(efase_test_postgres STATIC ../support/postgres.cc)
 target_link_libraries(efase_test_postgres PUBLIC efase::database GTest::gtest)
 
-# The store's suites run on both engines (engines.h), so the whole program needs the server.
+# The store's suites run on both engines (engines.h).
+add_library(efase_test_engines STATIC engines.cc)
+target_link_libraries(efase_test_engines PUBLIC efase_test_model efase_test_postgres)
+
+# The whole program needs the server.
 efase_add_test(database POSTGRES
   SOURCES
-    engines.cc
     store_test.cc
     store_alignments_test.cc
     store_recordings_test.cc
     store_crash_test.cc
     store_concurrency_test.cc
+    store_changes_test.cc
     isomap_test.cc
     map_image_test.cc
     triangulation_test.cc
@@ -31,7 +35,7 @@ efase_add_test(database POSTGRES
     store_model_test.cc
     folder_ingest_test.cc
     face_models_test.cc
-  DEPS efase::database efase_test_model efase_test_postgres efase::sim SQLite::SQLite3
+  DEPS efase::database efase_test_engines efase::sim SQLite::SQLite3
 )
 # What is PostgreSQL's own: its connection, refusals, and whole sessions compared with SQLite.
 efase_add_test(database_pg POSTGRES

@@ -41,9 +41,12 @@ class OnEachEngine : public ::testing::TestWithParam<TestEngine> {
   int folders_ = 0;
 };
 
-#define EFASE_ON_EACH_ENGINE(Suite) \
-  INSTANTIATE_TEST_SUITE_P(         \
-      , Suite, ::testing::Values(TestEngine::kSqlite, TestEngine::kPostgres), EngineName)
+#define EFASE_ON_EACH_ENGINE(Suite)                                                     \
+  INSTANTIATE_TEST_SUITE_P(,                                                            \
+                           Suite,                                                       \
+                           ::testing::Values(::efase::database::TestEngine::kSqlite,    \
+                                             ::efase::database::TestEngine::kPostgres), \
+                           ::efase::database::EngineName)
 
 // A second connection to a store's database, outside the Store, to look at and tamper with
 // rows: SQL the engine runs as written.

@@ -55,7 +55,7 @@ TEST_P(AlignmentStore, Nominal) {
   const std::string path = NewDatabase();
   std::unique_ptr<Store> store = OpenWithTake(path);
   ASSERT_TRUE(store);
-  EXPECT_EQ(Store::CurrentSchemaVersion(), 5);
+  EXPECT_EQ(Store::CurrentSchemaVersion(), 6);
   const Result<std::optional<AlignmentRevision>> none = store->LoadAlignment(kTake);
   ASSERT_TRUE(none.ok()) << none.message();
   EXPECT_FALSE(none->has_value());

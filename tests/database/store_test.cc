@@ -52,7 +52,7 @@ TEST_P(TakeStore, Nominal) {
   std::unique_ptr<Store> store = OpenOrDie(path);
   ASSERT_TRUE(store);
   EXPECT_EQ(store->path(), path);
-  EXPECT_EQ(Store::CurrentSchemaVersion(), 5);
+  EXPECT_EQ(Store::CurrentSchemaVersion(), 6);
   EXPECT_EQ(store->schema_version(), Store::CurrentSchemaVersion());
   ASSERT_TRUE(store->SetLayout(MakeLayout(5)).ok());
   const TakeRecord take = MakeCleanTake("s001_happy", 7, 5, 40);
@@ -104,22 +104,22 @@ TEST(Store, MigratesEmptyFile) {
   ASSERT_EQ(std::filesystem::file_size(path), 0u);
   std::unique_ptr<Store> store = OpenOrDie(path);
   ASSERT_TRUE(store);
-  EXPECT_EQ(store->schema_version(), 5);
+  EXPECT_EQ(store->schema_version(), 6);
   RawDb raw(path);
   EXPECT_EQ(raw.Int("SELECT count(*) FROM sqlite_schema WHERE type = 'table' AND name = 'takes'"),
             1);
-  EXPECT_EQ(raw.Int("PRAGMA user_version"), 5);
+  EXPECT_EQ(raw.Int("PRAGMA user_version"), 6);
 }
 
 TEST(Store, RefusesNewerSchema) {
   const std::string path = DbPath();
   OpenOrDie(path).reset();
-  RawDb(path).Exec("PRAGMA user_version = 7");
+  RawDb(path).Exec("PRAGMA user_version = 8");
   const Result<std::unique_ptr<Store>> store = Store::Open(path);
   ASSERT_FALSE(store.ok());
   EXPECT_EQ(store.message(),
             path +
-                " has schema version 7, newer than this program's version 5; open it with a "
+                " has schema version 8, newer than this program's version 6; open it with a "
                 "newer efase");
 }
 

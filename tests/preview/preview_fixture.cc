@@ -96,6 +96,7 @@ EventReader::EventReader(int port, const std::string& name) : name_(name) {
       const size_t at = received_.find("event: " + name_ + "\n");
       if (at != std::string::npos && received_.find("\n\n", at) != std::string::npos) {
         event_ = received_.substr(at, received_.find("\n\n", at) - at);
+        arrived_ = std::chrono::steady_clock::now();
         return false;
       }
       return std::chrono::steady_clock::now() < end;

@@ -68,12 +68,15 @@ class EventReader {
   ~EventReader();
   // The event's data, once it came (waits for the stream to end); discarded JSON when none.
   nlohmann::json Data();
+  // When it came (after Data()).
+  std::chrono::steady_clock::time_point arrived() const { return arrived_; }
 
  private:
   std::string name_;
   std::mutex mu_;
   std::string received_, event_;
   bool opened_ = false;
+  std::chrono::steady_clock::time_point arrived_;
   std::thread thread_;
 };
 

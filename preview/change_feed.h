@@ -1,0 +1,45 @@
+#pragma once
+
+// Other processes' writes to the server's database — another stage's takes, another linguist's
+// revisions, a rebuild on another machine — read from the store's change log and published to
+// the pages as the events the server's own writes publish: "takes", "alignment", "model" and
+// "nodes", each with "from" naming the process. The server's own changes are left out (it
+// published them as it made them).
+
+#include <atomic>
+#include <functional>
+#include <string>
+#include <thread>
+#include <utility>
+
+#include <nlohmann/json.hpp>
+
+#include "database/store.h"
+#include "preview/events.h"
+
+namespace efase::preview {
+
+// The event the pages get for `change`: its name ("" for none) and data.
+std::pair<std::string, nlohmann::json> ChangeEvent(const database::StoreChange& change);
+
+class ChangeFeed {
+ public:
+  // Follows the database `db` from its newest change on, on a thread of its own, publishing to
+  // `hub`; `on_nodes(phone)` runs before a "nodes" event goes out (the server forgets that map).
+  // A database it cannot reach is tried again every second.
+  ChangeFeed(std::string db, EventHub& hub, std::function<void(const std::string&)> on_nodes);
+  ~ChangeFeed();  // stops within a quarter of a second
+  ChangeFeed(const ChangeFeed&) = delete;
+  ChangeFeed& operator=(const ChangeFeed&) = delete;
+
+ private:
+  void Run();
+
+  const std::string db_;
+  EventHub& hub_;
+  const std::function<void(const std::string&)> on_nodes_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+}  // namespace efase::preview

@@ -1,0 +1,135 @@
+// The change log: every write of a take, a revision, the model and a node leaves its change, in
+// its own transaction (a refused write leaves none), and a waiter on another connection hears of
+// another process's write within a second.
+
+#include <chrono>
+#include <future>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "database/rebuild.h"
+#include "database/store.h"
+
+#include "tests/database/engines.h"
+#include "tests/database/model_fixture.h"
+#include "tests/database/store_fixtures.h"
+#include "tests/database/writer_process.h"
+
+namespace efase::database {
+namespace {
+
+using nlohmann::json;
+
+class StoreChanges : public OnEachEngine {};
+EFASE_ON_EACH_ENGINE(StoreChanges);
+
+std::vector<StoreChange> After(Store& store, int64_t after) {
+  Result<std::vector<StoreChange>> changes = store.ChangesSince(after);
+  EXPECT_TRUE(changes.ok()) << changes.message();
+  return changes.ok() ? *changes : std::vector<StoreChange>{};
+}
+
+TEST_P(StoreChanges, EveryWriteLeavesItsChange) {
+  auto store = OpenOrDie(NewDatabase());
+  ASSERT_TRUE(store);
+  EXPECT_EQ(*store->LastChange(), 0);
+  ASSERT_TRUE(store->SetLayout(MakeLayout(4)).ok());
+  ASSERT_TRUE(store->InsertTake(MakeRawTake("a", 6, 20)).ok());
+  ASSERT_TRUE(store->SaveAlignment("a", 0, "ana", "first pass", "{}").ok());
+  const TakeRecord clean = MakeCleanTake("a", 6, 4, 20, 3);
+  ASSERT_TRUE(store->UpdateClean("a", clean.clean, clean.poses, {}, {}).ok());
+  // Refused writes leave nothing.
+  EXPECT_FALSE(store->InsertTake(MakeRawTake("a", 6, 20)).ok());
+  EXPECT_FALSE(store->SaveAlignment("a", 0, "ben", "stale", "{}").ok());
+  ASSERT_TRUE(store->DeleteTake("a").ok());
+  EXPECT_FALSE(store->DeleteTake("a").ok());
+
+  const std::vector<StoreChange> changes = After(*store, 0);
+  ASSERT_EQ(changes.size(), 4u);
+  const char* kinds[] = {"take", "alignment", "take", "take_deleted"};
+  for (size_t i = 0; i < changes.size(); ++i) {
+    EXPECT_EQ(changes[i].kind, kinds[i]) << i;
+    EXPECT_EQ(changes[i].subject, "a") << i;
+    EXPECT_EQ(changes[i].origin, Store::Origin());
+    EXPECT_EQ(changes[i].time.size(), 20u);
+    if (i > 0) {
+      EXPECT_GT(changes[i].id, changes[i - 1].id);
+    }
+  }
+  EXPECT_EQ(json::parse(changes[0].detail), json({{"state", "raw"}, {"frames", 20}}));
+  EXPECT_EQ(json::parse(changes[1].detail),
+            json({{"revision", 1}, {"author", "ana"}, {"description", "first pass"}}));
+  EXPECT_EQ(json::parse(changes[2].detail)["cleaned_again"], true);
+  EXPECT_EQ(*store->LastChange(), changes.back().id);
+  EXPECT_EQ(After(*store, changes[1].id).size(), 2u);
+  EXPECT_TRUE(After(*store, changes.back().id).empty());
+  EXPECT_EQ(store->ChangesSince(0, 1)->size(), 1u);
+}
+
+TEST_P(StoreChanges, RebuildsAndNodeEditsLeaveTheirs) {
+  auto store = OpenOrDie(IngestedDatabase());
+  ASSERT_TRUE(store);
+  const int64_t before = *store->LastChange();
+  // Each ingested take and its stage alignment.
+  const std::vector<StoreChange> ingested = After(*store, 0);
+  EXPECT_EQ(ingested.size(), 2 * store->ListTakes()->size());
+  const RebuildReport report = RebuildOrDie(*store);
+  std::vector<StoreChange> changes = After(*store, before);
+  ASSERT_EQ(changes.size(), 1u);
+  EXPECT_EQ(changes[0].kind, "model");
+  EXPECT_EQ(json::parse(changes[0].detail)["nodes"], report.nodes);
+  const MotionNode node = store->ListNodes("ay").value().at(0);
+  ASSERT_TRUE(store->SetNodeDeleted(node.id, true, "ana", "a blink").ok());
+  changes = After(*store, changes[0].id);
+  ASSERT_EQ(changes.size(), 1u);
+  EXPECT_EQ(changes[0].kind, "nodes");
+  EXPECT_EQ(changes[0].subject, "ay");
+  EXPECT_EQ(json::parse(changes[0].detail), json({{"kind", "delete"}, {"node", node.id}}));
+}
+
+// Another process inserts takes; a store waiting on its own connection wakes within a second of
+// each insert (PostgreSQL: notified; SQLite: it looks every 100 ms).
+TEST_P(StoreChanges, AWaiterHearsOfAnotherProcessWithinASecond) {
+  using Clock = std::chrono::steady_clock;
+  const std::string db = NewDatabase();
+  auto store = OpenOrDie(db);
+  ASSERT_TRUE(store);
+  // Nothing happens: the wait ends at its timeout.
+  const auto quiet = Clock::now();
+  EXPECT_FALSE(*store->WaitForChange(0, 0.3));
+  EXPECT_GE(std::chrono::duration<double>(Clock::now() - quiet).count(), 0.29);
+
+  int64_t last = 0;
+  Writer writer({db, "takes", "w", "50", "10"});
+  for (int n = 0; n < 3; ++n) {
+    auto woke = std::async(std::launch::async, [&] {
+      const Result<bool> changed = store->WaitForChange(last, 10);
+      EXPECT_TRUE(changed.ok()) << changed.message();
+      return Clock::now();
+    });
+    Clock::time_point inserted;
+    while (true) {
+      const std::optional<std::string> line = writer.ReadLine();
+      ASSERT_TRUE(line) << "the writer stopped";
+      if (line->rfind("inserted ", 0) == 0) {
+        inserted = Clock::now();
+        break;
+      }
+    }
+    const double late_s = std::chrono::duration<double>(woke.get() - inserted).count();
+    std::cout << "change " << n << " heard " << late_s * 1000 << " ms after the writer said so\n";
+    EXPECT_LT(late_s, 1.0);
+    const std::vector<StoreChange> changes = After(*store, last);
+    ASSERT_FALSE(changes.empty());
+    EXPECT_EQ(changes[0].kind, "take");
+    EXPECT_NE(changes[0].origin, Store::Origin());
+    last = changes.back().id;
+  }
+}
+
+}  // namespace
+}  // namespace efase::database
