@@ -203,15 +203,26 @@ class PostgresQuery final : public QueryImpl {
 }  // namespace
 
 std::string PostgresConnection::Redacted(const std::string& url) {
-  // postgresql://user:password@host/... -> postgresql://user@host/...
-  const size_t scheme = url.find("://");
-  if (scheme == std::string::npos) return url;
-  const size_t at = url.find('@', scheme + 3);
-  const size_t slash = url.find('/', scheme + 3);
-  if (at == std::string::npos || (slash != std::string::npos && slash < at)) return url;
-  const size_t colon = url.find(':', scheme + 3);
-  if (colon == std::string::npos || colon > at) return url;
-  return url.substr(0, colon) + url.substr(at);
+  // postgresql://user:password@host/...?password=...&x=y -> postgresql://user@host/...?x=y
+  std::string out = url;
+  const size_t scheme = out.find("://");
+  if (scheme == std::string::npos) return out;
+  const size_t at = out.find('@', scheme + 3);
+  const size_t slash = out.find('/', scheme + 3);
+  if (at != std::string::npos && (slash == std::string::npos || at < slash)) {
+    const size_t colon = out.find(':', scheme + 3);
+    if (colon != std::string::npos && colon < at) out.erase(colon, at - colon);
+  }
+  const size_t query = out.find('?');
+  if (query == std::string::npos) return out;
+  std::string kept;
+  for (size_t from = query + 1; from <= out.size();) {
+    const size_t end = std::min(out.find('&', from), out.size());
+    const std::string item = out.substr(from, end - from);
+    if (!item.empty() && item.rfind("password=", 0) != 0) kept += (kept.empty() ? "" : "&") + item;
+    from = end + 1;
+  }
+  return out.substr(0, query) + (kept.empty() ? "" : "?" + kept);
 }
 
 std::string PostgresConnection::Placeholders(const std::string& sql) {
@@ -242,17 +253,43 @@ Result<std::unique_ptr<PostgresConnection>> PostgresConnection::Open(const std::
     return Status::Error("cannot connect to " + name + ": " + message);
   }
   auto db = std::unique_ptr<PostgresConnection>(new PostgresConnection(url, conn));
+  EFASE_RETURN_IF_ERROR(db->Setup());
+  return db;
+}
+
+Status PostgresConnection::Setup() {
   // Quiet notices ("relation already exists, skipping"), UTC timestamps in messages, and who we
   // are for other sessions (a lock's holder is named by it).
   const std::string who = "efase on " + HostName() + ", process " + std::to_string(::getpid()) +
                           ", since " + UtcNow("%Y-%m-%dT%H:%M:%SZ");
-  EFASE_RETURN_IF_ERROR(db->Exec("SET client_min_messages = warning; SET TIME ZONE 'UTC'"));
-  {
-    Query q = db->Prepare("SELECT set_config('application_name', ?1, false)");
-    q.BindText(1, who.substr(0, 63));
-    EFASE_RETURN_IF_ERROR(q.Run());
+  EFASE_RETURN_IF_ERROR(Exec("SET client_min_messages = warning; SET TIME ZONE 'UTC'"));
+  Query q = Prepare("SELECT set_config('application_name', ?1, false)");
+  q.BindText(1, who.substr(0, 63));
+  return q.Run();
+}
+
+Status PostgresConnection::EnsureConnected() {
+  if (PQstatus(conn_) == CONNECTION_OK) return Status::Ok();
+  if (in_transaction_) {
+    return Status::Error(name_ +
+                         ": the connection to the server was lost in a transaction; "
+                         "nothing of it was written");
   }
-  return db;
+  if (session_locks_ > 0) {
+    return Status::Error(name_ +
+                         ": the connection to the server was lost, and with it a lock "
+                         "this process held; start again");
+  }
+  for (auto& [sql, cached] : cache_) {
+    EFASE_CHECK(!cached->in_use) << "a statement in use on a lost connection: " << sql;
+  }
+  cache_.clear();  // the server forgot them
+  PQreset(conn_);
+  if (PQstatus(conn_) != CONNECTION_OK) {
+    return Status::Error("cannot connect to " + name_ +
+                         " again: " + FirstLine(PQerrorMessage(conn_)));
+  }
+  return Setup();
 }
 
 PostgresConnection::~PostgresConnection() { PQfinish(conn_); }
@@ -262,6 +299,9 @@ Status PostgresConnection::Error(const std::string& what) const {
 }
 
 Query PostgresConnection::Prepare(const std::string& sql) {
+  if (Status connected = EnsureConnected(); !connected.ok()) {
+    return Query(nullptr, std::move(connected));
+  }
   auto it = cache_.find(sql);
   if (it == cache_.end()) {
     const std::string text = Placeholders(sql);
@@ -294,6 +334,7 @@ Query PostgresConnection::Prepare(const std::string& sql) {
 }
 
 Status PostgresConnection::Exec(const std::string& sql) {
+  EFASE_RETURN_IF_ERROR(EnsureConnected());
   ResultPtr r(PQexec(conn_, sql.c_str()));
   const ExecStatusType s = r ? PQresultStatus(r.get()) : PGRES_FATAL_ERROR;
   if (s != PGRES_COMMAND_OK && s != PGRES_TUPLES_OK) {
@@ -306,15 +347,38 @@ Status PostgresConnection::Exec(const std::string& sql) {
 bool PostgresConnection::AutoCommit() const { return PQtransactionStatus(conn_) == PQTRANS_IDLE; }
 
 Status PostgresConnection::Begin(Mode mode) {
-  if (mode == Mode::kRead) return Exec("BEGIN ISOLATION LEVEL REPEATABLE READ");
-  return Exec("BEGIN; SELECT pg_advisory_xact_lock(" + std::to_string(kWriteLockKey) + ")");
+  EFASE_RETURN_IF_ERROR(EnsureConnected());
+  const Status begun = Exec(mode == Mode::kRead ? "BEGIN ISOLATION LEVEL REPEATABLE READ"
+                                                : "BEGIN; SELECT pg_advisory_xact_lock(" +
+                                                      std::to_string(kWriteLockKey) + ")");
+  in_transaction_ = !AutoCommit();
+  return begun;
 }
 
-Status PostgresConnection::Commit() { return Exec("COMMIT"); }
+Status PostgresConnection::Commit() {
+  if (PQstatus(conn_) != CONNECTION_OK) {
+    in_transaction_ = false;
+    return Status::Error(name_ +
+                         ": the connection to the server was lost before the commit; "
+                         "nothing of the transaction was written");
+  }
+  const Status committed = Exec("COMMIT");
+  in_transaction_ = !AutoCommit();
+  return committed;
+}
 
 Status PostgresConnection::Rollback() {
-  if (AutoCommit()) return Status::Ok();
-  return Exec("ROLLBACK");
+  if (PQstatus(conn_) != CONNECTION_OK) {
+    in_transaction_ = false;  // the server rolled it back when the connection went
+    return Status::Ok();
+  }
+  if (AutoCommit()) {
+    in_transaction_ = false;
+    return Status::Ok();
+  }
+  const Status rolled_back = Exec("ROLLBACK");
+  in_transaction_ = false;
+  return rolled_back;
 }
 
 namespace {

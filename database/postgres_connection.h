@@ -24,7 +24,8 @@ class PostgresConnection final : public Connection {
  public:
   // Connects with the libpq connection URI `url` (postgresql://user@host:port/db?...). Errors:
   // the server cannot be reached, the credentials are refused, the database does not exist —
-  // each one line naming the server without the password.
+  // each one line naming the server without the password. A connection lost later (the server
+  // restarted, a network cut) fails the transaction it was in, and the next one connects again.
   static Result<std::unique_ptr<PostgresConnection>> Open(const std::string& url);
   ~PostgresConnection() override;
   PostgresConnection(const PostgresConnection&) = delete;
@@ -40,6 +41,7 @@ class PostgresConnection final : public Connection {
   Status Begin(Mode mode) override;
   Status Commit() override;
   Status Rollback() override;
+  void CountSessionLock(int delta) override { session_locks_ += delta; }
   // NOTIFY/LISTEN; channels are SQL identifiers (letters, digits, _).
   Status Notify(const std::string& channel) override;
   Result<std::unique_ptr<Connection>> OpenListener(const std::string& channel) override;
@@ -69,6 +71,14 @@ class PostgresConnection final : public Connection {
   pg_conn* conn_;
   std::unordered_map<std::string, std::unique_ptr<Cached>> cache_;
   int64_t changes_ = 0;
+  int session_locks_ = 0;
+  bool in_transaction_ = false;  // between Begin and Commit/Rollback
+
+  // The session's settings, after connecting.
+  Status Setup();
+  // A connection lost between transactions is opened again (its statements prepared again as
+  // they are used); lost inside one, or while a session lock is held, it is an error.
+  Status EnsureConnected();
 };
 
 }  // namespace efase::database::internal

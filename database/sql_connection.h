@@ -126,6 +126,9 @@ class Connection {
   // `channel`; nullptr without notifications. WaitForNotification, on a listener: up to
   // `timeout_s` for one; true when one came (all that came are taken).
   virtual Status Notify(const std::string& channel);
+  // A lock that lives as long as the session was taken (+1) or let go (-1): a connection to a
+  // server is not opened again after a loss while one is held.
+  virtual void CountSessionLock(int delta) { (void)delta; }
   virtual Result<std::unique_ptr<Connection>> OpenListener(const std::string& channel);
   virtual Result<bool> WaitForNotification(double timeout_s);
 };

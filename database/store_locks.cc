@@ -45,13 +45,15 @@ class FileLock final : public StoreLock {
 
 class AdvisoryLock final : public StoreLock {
  public:
-  AdvisoryLock(Connection& db, std::mutex& mutex, int32_t key)
-      : db_(db), mutex_(mutex), key_(key) {}
+  AdvisoryLock(Connection& db, std::mutex& mutex, int32_t key) : db_(db), mutex_(mutex), key_(key) {
+    db_.CountSessionLock(1);
+  }
   ~AdvisoryLock() override {
     std::lock_guard lock(mutex_);
     Query q = db_.Prepare("SELECT pg_advisory_unlock(?1, ?2)");
     q.BindInt(1, kLockSpace).BindInt(2, key_);
     (void)q.Run();
+    db_.CountSessionLock(-1);
   }
 
  private:

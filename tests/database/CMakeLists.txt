@@ -40,7 +40,7 @@ efase_add_test(database POSTGRES
 # What is PostgreSQL's own: its connection, refusals, and whole sessions compared with SQLite.
 efase_add_test(database_pg POSTGRES
   SOURCES postgres_connection_test.cc postgres_store_test.cc
-  DEPS efase::database efase_test_postgres efase_test_model
+  DEPS efase::database efase_test_engines
 )
 
 target_compile_definitions(database_test

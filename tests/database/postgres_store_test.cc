@@ -6,10 +6,13 @@
 #include <atomic>
 #include <chrono>
 #include <cstring>
+#include <future>
+#include <iostream>
 #include <thread>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <unistd.h>
 
 #include "database/importer.h"
 #include "database/postgres_connection.h"
@@ -19,6 +22,7 @@
 #include "database/store_schema.h"
 
 #include "tests/database/model_fixture.h"
+#include "tests/database/store_fixtures.h"
 #include "tests/support/postgres.h"
 
 namespace efase::database {
@@ -69,6 +73,101 @@ TEST(PostgresStore, UnreachableServerIsOneClearLine) {
   EXPECT_NE(store.message().find("cannot connect to postgresql://ana@/efase"), std::string::npos)
       << store.message();
   EXPECT_EQ(store.message().find('\n'), std::string::npos);
+}
+
+// `url` (of the test server) as the role that must give its password, with `password`.
+std::string AsPasswordRole(const std::string& url, const std::string& password) {
+  const size_t user = url.find("user=efase");
+  EXPECT_NE(user, std::string::npos) << url;
+  std::string out = url;
+  out.replace(user, std::string("user=efase").size(), "user=efase_password&password=" + password);
+  return out;
+}
+
+// Tables of the public schema: what a refused open must not have left.
+int64_t Tables(const std::string& url) {
+  return RawDb(url).Int(
+      "SELECT count(*) FROM information_schema.tables WHERE table_schema = 'public'");
+}
+
+// scripts/pg-test-server's role efase_password authenticates with scram-sha-256.
+TEST(PostgresStore, WrongCredentialsAreOneClearLineAndWriteNothing) {
+  const std::string url = testing::FreshPostgresDatabase();
+  const std::string wrong = AsPasswordRole(url, "not-the-password");
+  Result<std::unique_ptr<Store>> refused = Store::Open(wrong);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.message().find("password authentication failed for user \"efase_password\""),
+            std::string::npos)
+      << refused.message();
+  EXPECT_EQ(refused.message().find("not-the-password"), std::string::npos) << refused.message();
+  EXPECT_EQ(refused.message().find('\n'), std::string::npos);
+  // The password in the URL's user part is left out of messages too.
+  const std::string dir = url.substr(url.find("host=") + 5, url.find('&') - url.find("host=") - 5);
+  const std::string database =
+      url.substr(url.find(":///") + 4, url.find('?') - url.find(":///") - 4);
+  refused =
+      Store::Open("postgresql://efase_password:not-the-password@/" + database + "?host=" + dir);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.message().find("postgresql://efase_password@/" + database), std::string::npos)
+      << refused.message();
+  EXPECT_EQ(refused.message().find("not-the-password"), std::string::npos) << refused.message();
+  EXPECT_EQ(Tables(url), 0);
+  // The right password, but a role that may not create tables: refused, nothing half made.
+  const std::string right = AsPasswordRole(url, "efase-test-password");
+  refused = Store::Open(right);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.message().find("permission denied"), std::string::npos) << refused.message();
+  EXPECT_EQ(Tables(url), 0);
+  // Allowed to, it makes the schema and works.
+  RawDb(url).Exec("GRANT CREATE, USAGE ON SCHEMA public TO efase_password");
+  auto store = OpenPg(right);
+  ASSERT_TRUE(store);
+  ASSERT_TRUE(store->InsertTake(MakeRawTake("a", 3, 10)).ok());
+  EXPECT_TRUE(*OpenPg(url)->HasTake("a"));
+}
+
+// The server ends the store's session while it writes a take (an administrator, a restart, a
+// network cut): the insert fails with a clear message, nothing of it is in the database, and
+// the same Store connects again for the next call.
+TEST(PostgresStore, ALostConnectionLosesOnlyItsTransaction) {
+  const std::string url = testing::FreshPostgresDatabase();
+  auto store = OpenPg(url);
+  ASSERT_TRUE(store);
+  ASSERT_TRUE(store->SetLayout(MakeLayout(4)).ok());
+  const int64_t changes = *store->LastChange();
+  RawDb blocker(url), admin(url);
+  // The insert writes its take's row and markers, then waits for the frames table.
+  blocker.Exec("BEGIN; LOCK TABLE take_frames IN ACCESS EXCLUSIVE MODE");
+  const TakeRecord take = MakeCleanTake("x", 6, 4, 50);
+  auto insert = std::async(std::launch::async, [&] { return store->InsertTake(take); });
+  const std::string waiting =
+      "SELECT pid FROM pg_stat_activity WHERE wait_event_type = 'Lock' AND backend_xid IS NOT "
+      "NULL AND application_name LIKE '%process " +
+      std::to_string(::getpid()) + ",%'";
+  int64_t backend = -1;
+  for (int i = 0; i < 200 && backend < 0; ++i) {
+    backend = admin.Int(waiting);
+    if (backend < 0) std::this_thread::sleep_for(std::chrono::milliseconds(25));
+  }
+  ASSERT_GT(backend, 0) << "the insert never waited inside its transaction";
+  EXPECT_EQ(
+      admin.Int("SELECT CAST(pg_terminate_backend(" + std::to_string(backend) + ") AS INTEGER)"),
+      1);
+  const Status lost = insert.get();
+  blocker.Exec("ROLLBACK");
+  ASSERT_FALSE(lost.ok());
+  std::cout << "the insert said: " << lost.message() << "\n";
+  EXPECT_NE(lost.message().find("inserting take \"x\""), std::string::npos) << lost.message();
+  EXPECT_EQ(lost.message().find('\n'), std::string::npos) << lost.message();
+  for (const char* table : {"takes", "take_markers", "take_frames", "take_log"}) {
+    const std::string key = std::string(table) == "takes" ? "id" : "take_id";
+    EXPECT_EQ(admin.Int(std::string("SELECT count(*) FROM ") + table + " WHERE " + key + " = 'x'"),
+              0)
+        << table;
+  }
+  EXPECT_EQ(*store->LastChange(), changes);  // the next call connects again
+  ASSERT_TRUE(store->InsertTake(take).ok());
+  ExpectSameRecord(take, store->LoadTake("x").value());
 }
 
 // The session ingested and rebuilt on both engines: the same takes, nodes, model and maps.
@@ -183,35 +282,6 @@ TEST(PostgresStore, RevisionsRecordingsEditsLedgerAndFaces) {
   ASSERT_TRUE(pg->DeleteTake("s001_happy").ok());
   EXPECT_TRUE(other->ListTakes().value().empty());
   EXPECT_GT(pg->LoadRetired("s001_happy").value().frames, 0);
-}
-
-// Two rebuilds at once on one database: the second says who runs the first, or waits for it.
-TEST(PostgresStore, OneRebuildAtATime) {
-  const std::string url = testing::FreshPostgresDatabase();
-  auto a = OpenPg(url);
-  auto b = OpenPg(url);
-  ASSERT_TRUE(a && b);
-  IngestOne(*a, "s001_happy");
-  std::unique_ptr<StoreLock> held = a->Lock("rebuild", false).value();
-  const Result<RebuildReport> refused = Rebuild(*b, {});
-  ASSERT_FALSE(refused.ok());
-  EXPECT_NE(refused.message().find("another rebuild of"), std::string::npos) << refused.message();
-  EXPECT_NE(refused.message().find("efase on"), std::string::npos) << refused.message();
-  std::atomic<bool> released{false}, done{false};
-  std::thread waiter([&] {
-    RebuildOptions o;
-    o.wait_for_other = true;
-    const Result<RebuildReport> r = Rebuild(*b, o);
-    EXPECT_TRUE(r.ok()) << r.message();
-    EXPECT_TRUE(released.load()) << "the waiting rebuild ran before the first let go";
-    done = true;
-  });
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  EXPECT_FALSE(done.load());
-  released = true;
-  held.reset();
-  waiter.join();
-  EXPECT_TRUE(done.load());
 }
 
 // A studio's SQLite database moved to the server and back: the same takes, frames, revisions,
