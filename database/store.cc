@@ -181,9 +181,8 @@ Status SqliteStore::SetLayout(const devices::MarkerLayout& layout) {
   const Result<std::optional<devices::MarkerLayout>> stored = LayoutLocked();
   if (!stored.ok()) return stored.status();
   if (stored->has_value()) return CompareLayouts(**stored, layout);
-  EFASE_RETURN_IF_ERROR(InsertMarkers(layout, 1, [&] {
-    return db_->Prepare("INSERT INTO database_layout (idx, name, role) VALUES (?1, ?2, ?3)");
-  }));
+  EFASE_RETURN_IF_ERROR(
+      InsertMarkers(*db_, layout, "database_layout (idx, name, role)", 0, [](BatchInsert&) {}));
   return txn.Commit();
 }
 

@@ -97,12 +97,10 @@ Result<int64_t> SqliteStore::BeginRecording(const devices::TakeMetadata& meta,
     if (q.Next()) id = q.Int(0);
     EFASE_RETURN_IF_ERROR(q.Run().WithContext("beginning a recording"));
   }
-  EFASE_RETURN_IF_ERROR(InsertMarkers(layout, 2, [&] {
-    Query q = db_->Prepare(
-        "INSERT INTO recording_markers (recording_id, idx, name, role) VALUES (?1, ?2, ?3, ?4)");
-    q.BindInt(1, id);
-    return q;
-  }));
+  EFASE_RETURN_IF_ERROR(InsertMarkers(
+      *db_, layout, "recording_markers (recording_id, idx, name, role)", 1, [&](BatchInsert& row) {
+        row.Int(id);
+      }));
   EFASE_RETURN_IF_ERROR(txn.Commit().WithContext("beginning a recording"));
   return id;
 }

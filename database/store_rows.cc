@@ -178,4 +178,79 @@ std::string UpsertSql(const std::string& table,
   return sql;
 }
 
+BatchInsert::BatchInsert(Connection& db, std::string into, int columns, std::string what)
+    : db_(db), into_(std::move(into)), columns_(columns), what_(std::move(what)) {
+  values_.reserve(static_cast<size_t>(kRows * columns_));
+}
+
+void BatchInsert::Add(Value v) {
+  values_.push_back(std::move(v));
+  if (values_.size() == static_cast<size_t>(kRows * columns_)) {
+    if (status_.ok()) status_ = Write(0, kRows);
+    values_.clear();
+  }
+}
+
+BatchInsert& BatchInsert::Int(int64_t v) {
+  Add({Value::Kind::kInt, v, {}});
+  return *this;
+}
+
+BatchInsert& BatchInsert::Text(std::string_view v) {
+  Add({Value::Kind::kText, 0, std::string(v)});
+  return *this;
+}
+
+BatchInsert& BatchInsert::TextOrNull(std::string_view v) { return v.empty() ? Null() : Text(v); }
+
+BatchInsert& BatchInsert::Null() {
+  Add({Value::Kind::kNull, 0, {}});
+  return *this;
+}
+
+Status BatchInsert::Finish() {
+  EFASE_CHECK(values_.size() % static_cast<size_t>(columns_) == 0)
+      << what_ << ": a row of " << values_.size() % columns_ << " values of " << columns_;
+  // What is left goes in statements of 32, 16, ... 1 rows: few statement texts to prepare.
+  size_t row = 0;
+  size_t left = values_.size() / static_cast<size_t>(columns_);
+  for (size_t rows = kRows / 2; rows > 0 && status_.ok(); rows /= 2) {
+    if (left >= rows) {
+      status_ = Write(row, rows);
+      row += rows;
+      left -= rows;
+    }
+  }
+  values_.clear();
+  return status_;
+}
+
+Status BatchInsert::Write(size_t first_row, size_t rows) {
+  std::string sql = "INSERT INTO " + into_ + " VALUES ";
+  int param = 1;
+  for (size_t r = 0; r < rows; ++r) {
+    sql += r == 0 ? "(" : ", (";
+    for (int c = 0; c < columns_; ++c) sql += (c == 0 ? "?" : ", ?") + std::to_string(param++);
+    sql += ")";
+  }
+  Query q = db_.Prepare(sql);
+  const size_t first = first_row * static_cast<size_t>(columns_);
+  for (size_t k = 0; k < rows * static_cast<size_t>(columns_); ++k) {
+    const Value& v = values_[first + k];
+    const int index = static_cast<int>(k + 1);
+    switch (v.kind) {
+      case Value::Kind::kInt:
+        q.BindInt(index, v.i);
+        break;
+      case Value::Kind::kText:
+        q.BindText(index, v.text);
+        break;
+      case Value::Kind::kNull:
+        q.BindNull(index);
+        break;
+    }
+  }
+  return q.Run().WithContext(what_);
+}
+
 }  // namespace efase::database::internal

@@ -49,22 +49,59 @@ Status ReadMetadata(const Query& q,
 // Names non-empty and unique, roles empty or one per marker; `what` starts the message.
 Status CheckLayout(const devices::MarkerLayout& layout, const std::string& what);
 
-// Inserts the markers of `layout` with `q_for_marker(i)`, a Query whose parameters `first`,
-// `first` + 1, `first` + 2 take idx, name and role (NULL when the layout has no roles); the
-// owner's parameters before them are bound by the caller.
-template <typename MakeQuery>
-Status InsertMarkers(const devices::MarkerLayout& layout, int first, MakeQuery q_for_marker) {
+// Rows inserted in multi-row statements (INSERT INTO t (a, b) VALUES (?1, ?2), (?3, ?4), ...):
+// one round trip to a server for many rows. Values are given in column order, row after row;
+// the rows go in statements of up to kRows rows (and fewer at the end) as they fill, and what is
+// left at Finish().
+class BatchInsert {
+ public:
+  static constexpr int kRows = 64;
+  // `into`: "table (column, ...)" with `columns` columns; `what` names the rows in errors.
+  BatchInsert(Connection& db, std::string into, int columns, std::string what);
+  BatchInsert& Int(int64_t v);
+  BatchInsert& Text(std::string_view v);
+  BatchInsert& TextOrNull(std::string_view v);  // NULL when empty
+  BatchInsert& Null();
+  // Writes the rows not written yet; the first error of any write.
+  Status Finish();
+
+ private:
+  struct Value {
+    enum class Kind { kInt, kText, kNull } kind;
+    int64_t i = 0;
+    std::string text;
+  };
+  void Add(Value v);
+  Status Write(size_t first_row, size_t rows);
+
+  Connection& db_;
+  const std::string into_;
+  const int columns_;
+  const std::string what_;
+  std::vector<Value> values_;
+  Status status_;
+};
+
+// Inserts the markers of `layout` into `into` ("table (owner..., idx, name, role)"), each row
+// starting with what `owner(rows)` adds (the owner's key), then idx, name and role (NULL when
+// the layout has no roles).
+template <typename Owner>
+Status InsertMarkers(Connection& db,
+                     const devices::MarkerLayout& layout,
+                     const std::string& into,
+                     int owner_columns,
+                     Owner owner) {
+  BatchInsert rows(db, into, owner_columns + 3, "markers");
   for (int i = 0; i < layout.size(); ++i) {
-    Query q = q_for_marker();
-    q.BindInt(first, i).BindText(first + 1, layout.names[i]);
+    owner(rows);
+    rows.Int(i).Text(layout.names[i]);
     if (layout.roles.empty()) {
-      q.BindNull(first + 2);
+      rows.Null();
     } else {
-      q.BindText(first + 2, devices::MarkerRoleName(layout.roles[i]));
+      rows.Text(devices::MarkerRoleName(layout.roles[i]));
     }
-    EFASE_RETURN_IF_ERROR(q.Run());
   }
-  return Status::Ok();
+  return rows.Finish();
 }
 
 // Reads a layout from `q`, whose rows are (idx, name, role) ordered by idx. `what` names the

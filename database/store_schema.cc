@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <cstring>
 #include <span>
+#include <sstream>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -449,6 +450,30 @@ void ReplaceWord(std::string& s, std::string_view from, std::string_view to) {
   }
 }
 
+// Frames, poses and audio do not compress, and PostgreSQL's compression of large values costs
+// more time than it saves space: ALTER statements that store the BYTEA columns of the tables
+// `converted` creates as they are.
+std::string UncompressedBlobs(const std::string& converted) {
+  std::string alters;
+  for (size_t at = converted.find("CREATE TABLE "); at != std::string::npos;
+       at = converted.find("CREATE TABLE ", at + 1)) {
+    const size_t name_at = at + std::strlen("CREATE TABLE ");
+    const std::string table = converted.substr(name_at, converted.find(' ', name_at) - name_at);
+    const size_t open = converted.find('(', at);
+    const size_t close = converted.find("\n)", open);
+    std::istringstream body(converted.substr(open + 1, close - open - 1));
+    for (std::string line; std::getline(body, line);) {
+      std::istringstream words(line);
+      std::string column, type;
+      words >> column >> type;
+      if (type.rfind("BYTEA", 0) == 0) {
+        alters += "ALTER TABLE " + table + " ALTER COLUMN " + column + " SET STORAGE EXTERNAL;\n";
+      }
+    }
+  }
+  return alters;
+}
+
 std::string ToPostgres(const std::string& sqlite, int index) {
   std::string s = sqlite;
   // Comments go first: they may name types.
@@ -485,6 +510,14 @@ std::string ToPostgres(const std::string& sqlite, int index) {
   ReplaceWord(s, "BLOB", "BYTEA");
   ReplaceWord(s, "TEXT", "TEXT COLLATE \"C\"");
   if (index == 2) s += kPostgresTriggersV3;
+  s += UncompressedBlobs(s);
+  // Version 6 stores the blobs of the earlier versions' tables uncompressed too (new values; a
+  // database made before keeps its old ones as they are).
+  if (index == 5) {
+    for (int earlier = 0; earlier < 5; ++earlier) {
+      s += UncompressedBlobs(ToPostgres(kMigrations[earlier], earlier));
+    }
+  }
   return s;
 }
 
@@ -615,10 +648,11 @@ Result<int> CheckSchema(Connection& db) {
   return static_cast<int>(*version);
 }
 
-Result<int> MigrateSchema(Connection& db) {
+Result<int> MigrateSchema(Connection& db, int up_to) {
+  EFASE_CHECK(up_to >= 1 && up_to <= SchemaVersion()) << "migrating to version " << up_to;
   Result<int> version = CheckSchema(db);
   if (!version.ok()) return version.status();
-  for (int index = *version; index < SchemaVersion(); ++index) {
+  for (int index = *version; index < up_to; ++index) {
     EFASE_RETURN_IF_ERROR(ApplyMigration(db, index).WithContext("migrating to schema version " +
                                                                 std::to_string(index + 1)));
   }

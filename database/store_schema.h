@@ -39,8 +39,9 @@ struct SchemaTable {
 };
 std::vector<SchemaTable> SchemaTables();
 
-// Applies the migrations the file lacks, each in its own transaction that also sets PRAGMA
-// user_version. Returns the version afterwards (SchemaVersion()).
-Result<int> MigrateSchema(Connection& db);
+// Applies the migrations the database lacks up to version `up_to` (an older one only for tests
+// that build a database of that version), each in its own transaction that also records the
+// version. Returns the version afterwards.
+Result<int> MigrateSchema(Connection& db, int up_to = SchemaVersion());
 
 }  // namespace efase::database::internal

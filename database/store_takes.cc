@@ -161,12 +161,10 @@ Status SqliteStore::InsertTakeRowsLocked(const TakeRecord& take, int database_ma
         .BindText(15, NowUtc());
     EFASE_RETURN_IF_ERROR(q.Run());
   }
-  EFASE_RETURN_IF_ERROR(InsertMarkers(take.raw_layout, 2, [&] {
-    Query q =
-        db_->Prepare("INSERT INTO take_markers (take_id, idx, name, role) VALUES (?1, ?2, ?3, ?4)");
-    q.BindText(1, id);
-    return q;
-  }));
+  EFASE_RETURN_IF_ERROR(InsertMarkers(
+      *db_, take.raw_layout, "take_markers (take_id, idx, name, role)", 1, [&](BatchInsert& row) {
+        row.Text(id);
+      }));
   EFASE_RETURN_IF_ERROR(
       WriteTakeFramesLocked(id, "raw", take.raw.data(), take.frames(), take.raw_layout.size()));
   if (take.state == TakeState::kClean) {
@@ -228,36 +226,31 @@ Status SqliteStore::WritePosesLocked(const std::string& id, const std::vector<He
 }
 
 Status SqliteStore::WriteEditsLocked(const std::string& id, const std::vector<SampleEdit>& edits) {
+  BatchInsert rows(*db_,
+                   "take_edits (take_id, idx, kind, marker, other_marker, first_frame, last_frame)",
+                   7,
+                   "edits");
   for (size_t i = 0; i < edits.size(); ++i) {
     const SampleEdit& e = edits[i];
-    Query q = db_->Prepare(
-        "INSERT INTO take_edits (take_id, idx, kind, marker, other_marker, first_frame, "
-        "last_frame) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)");
-    q.BindText(1, id)
-        .BindInt(2, static_cast<int64_t>(i))
-        .BindText(3, ingest::EditKindName(e.kind))
-        .BindInt(4, e.marker)
-        .BindInt(5, e.other_marker)
-        .BindInt(6, e.first)
-        .BindInt(7, e.last);
-    EFASE_RETURN_IF_ERROR(q.Run().WithContext("edits"));
+    rows.Text(id)
+        .Int(static_cast<int64_t>(i))
+        .Text(ingest::EditKindName(e.kind))
+        .Int(e.marker)
+        .Int(e.other_marker)
+        .Int(e.first)
+        .Int(e.last);
   }
-  return Status::Ok();
+  return rows.Finish();
 }
 
 Status SqliteStore::WriteLogLocked(const std::string& id, const std::vector<LogEntry>& log) {
   std::string now;
+  BatchInsert rows(*db_, "take_log (take_id, time, step, message)", 4, "log");
   for (const LogEntry& entry : log) {
     if (entry.time.empty() && now.empty()) now = NowUtc();
-    Query q =
-        db_->Prepare("INSERT INTO take_log (take_id, time, step, message) VALUES (?1, ?2, ?3, ?4)");
-    q.BindText(1, id)
-        .BindText(2, entry.time.empty() ? now : entry.time)
-        .BindText(3, entry.step)
-        .BindText(4, entry.message);
-    EFASE_RETURN_IF_ERROR(q.Run().WithContext("log"));
+    rows.Text(id).Text(entry.time.empty() ? now : entry.time).Text(entry.step).Text(entry.message);
   }
-  return Status::Ok();
+  return rows.Finish();
 }
 
 Status SqliteStore::UpdateClean(const std::string& id,

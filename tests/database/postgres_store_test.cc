@@ -67,6 +67,29 @@ TEST(PostgresStore, MakesTheSchemaAndKnowsItAgain) {
       << foreign.message();
 }
 
+// A database of schema version 5 (before the change log) on the server, with a row, opened by
+// this program: migrated to the current version, the row kept, blobs stored uncompressed.
+TEST(PostgresStore, MigratesAVersion5Database) {
+  const std::string url = testing::FreshPostgresDatabase();
+  {
+    auto db = internal::PostgresConnection::Open(url).value();
+    ASSERT_EQ(*internal::MigrateSchema(*db, 5), 5);
+    ASSERT_TRUE(db->Exec("INSERT INTO settings (key, value) VALUES ('stage', 'B')").ok());
+    ASSERT_TRUE(db->Exec("ALTER TABLE take_frames ALTER COLUMN data SET STORAGE MAIN").ok());
+  }
+  RawDb raw(url);
+  EXPECT_EQ(raw.Int("SELECT count(*) FROM information_schema.tables WHERE table_name = 'changes'"),
+            0);
+  auto store = OpenPg(url);
+  ASSERT_TRUE(store);
+  EXPECT_EQ(store->schema_version(), Store::CurrentSchemaVersion());
+  EXPECT_EQ(**store->GetSetting("stage"), "B");
+  EXPECT_EQ(*store->LastChange(), 0);
+  EXPECT_EQ(raw.Text("SELECT attstorage FROM pg_attribute WHERE attrelid = 'take_frames'::regclass "
+                     "AND attname = 'data'"),
+            "e");
+}
+
 TEST(PostgresStore, UnreachableServerIsOneClearLine) {
   auto store = Store::Open("postgresql://ana:secret@/efase?host=/nonexistent&connect_timeout=2");
   ASSERT_FALSE(store.ok());
