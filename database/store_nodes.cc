@@ -54,29 +54,40 @@ Status NoSuchNode(int64_t id) {
 
 }  // namespace
 
+namespace {
+
+constexpr int kNodeColumnCount = 18;
+
+void AddNode(BatchInsert& rows, const MotionNode& n) {
+  rows.Int(n.id)
+      .Text(NodeOriginName(n.origin))
+      .TextOrNull(n.take)
+      .Text(n.sentence)
+      .Text(n.phone)
+      .Text(n.prev_phone)
+      .Text(n.next_phone)
+      .Text(n.emotion)
+      .Int(n.first_frame)
+      .Int(n.frames)
+      .Double(n.start_s)
+      .Double(n.end_s)
+      .Int(n.sub_sentence)
+      .Int(n.position)
+      .Int(n.pred)
+      .Int(n.succ)
+      .Int(n.deleted ? 1 : 0)
+      .Int(n.alignment_revision);
+}
+
+}  // namespace
+
 Status SqliteStore::InsertNodeLocked(const MotionNode& n) {
-  Query q = db_->Prepare(std::string("INSERT INTO motion_nodes (") + kNodeColumns +
-                         ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, "
-                         "?14, ?15, ?16, ?17, ?18)");
-  q.BindInt(1, n.id)
-      .BindText(2, NodeOriginName(n.origin))
-      .BindTextOrNull(3, n.take)
-      .BindText(4, n.sentence)
-      .BindText(5, n.phone)
-      .BindText(6, n.prev_phone)
-      .BindText(7, n.next_phone)
-      .BindText(8, n.emotion)
-      .BindInt(9, n.first_frame)
-      .BindInt(10, n.frames)
-      .BindDouble(11, n.start_s)
-      .BindDouble(12, n.end_s)
-      .BindInt(13, n.sub_sentence)
-      .BindInt(14, n.position)
-      .BindInt(15, n.pred)
-      .BindInt(16, n.succ)
-      .BindInt(17, n.deleted ? 1 : 0)
-      .BindInt(18, n.alignment_revision);
-  return q.Run().WithContext("motion node " + std::to_string(n.id));
+  BatchInsert row(*db_,
+                  std::string("motion_nodes (") + kNodeColumns + ")",
+                  kNodeColumnCount,
+                  "motion node " + std::to_string(n.id));
+  AddNode(row, n);
+  return row.Finish();
 }
 
 Status SqliteStore::WriteTakeNodesLocked(const TakeNodes& nodes) {
@@ -85,11 +96,16 @@ Status SqliteStore::WriteTakeNodesLocked(const TakeNodes& nodes) {
     q.BindText(1, nodes.take);
     EFASE_RETURN_IF_ERROR(q.Run());
   }
+  BatchInsert rows(*db_,
+                   std::string("motion_nodes (") + kNodeColumns + ")",
+                   kNodeColumnCount,
+                   "motion nodes of " + TakeName(nodes.take));
   for (const MotionNode& n : nodes.nodes) {
     EFASE_CHECK(n.take == nodes.take && n.origin == NodeOrigin::kCapture && n.id > 0)
         << "node " << n.id << " of take " << n.take << " filed under " << nodes.take;
-    EFASE_RETURN_IF_ERROR(InsertNodeLocked(n));
+    AddNode(rows, n);
   }
+  EFASE_RETURN_IF_ERROR(rows.Finish());
   // The take's nodes are fresh when they come from its latest alignment.
   Query q = db_->Prepare(
       "UPDATE takes SET nodes_stale = CASE WHEN ?2 IS DISTINCT FROM (SELECT max(revision) FROM "

@@ -192,19 +192,24 @@ void BatchInsert::Add(Value v) {
 }
 
 BatchInsert& BatchInsert::Int(int64_t v) {
-  Add({Value::Kind::kInt, v, {}});
+  Add({Value::Kind::kInt, v, 0, {}});
+  return *this;
+}
+
+BatchInsert& BatchInsert::Double(double v) {
+  Add({Value::Kind::kDouble, 0, v, {}});
   return *this;
 }
 
 BatchInsert& BatchInsert::Text(std::string_view v) {
-  Add({Value::Kind::kText, 0, std::string(v)});
+  Add({Value::Kind::kText, 0, 0, std::string(v)});
   return *this;
 }
 
 BatchInsert& BatchInsert::TextOrNull(std::string_view v) { return v.empty() ? Null() : Text(v); }
 
 BatchInsert& BatchInsert::Null() {
-  Add({Value::Kind::kNull, 0, {}});
+  Add({Value::Kind::kNull, 0, 0, {}});
   return *this;
 }
 
@@ -241,6 +246,9 @@ Status BatchInsert::Write(size_t first_row, size_t rows) {
     switch (v.kind) {
       case Value::Kind::kInt:
         q.BindInt(index, v.i);
+        break;
+      case Value::Kind::kDouble:
+        q.BindDouble(index, v.d);
         break;
       case Value::Kind::kText:
         q.BindText(index, v.text);

@@ -59,6 +59,7 @@ class BatchInsert {
   // `into`: "table (column, ...)" with `columns` columns; `what` names the rows in errors.
   BatchInsert(Connection& db, std::string into, int columns, std::string what);
   BatchInsert& Int(int64_t v);
+  BatchInsert& Double(double v);
   BatchInsert& Text(std::string_view v);
   BatchInsert& TextOrNull(std::string_view v);  // NULL when empty
   BatchInsert& Null();
@@ -67,8 +68,9 @@ class BatchInsert {
 
  private:
   struct Value {
-    enum class Kind { kInt, kText, kNull } kind;
+    enum class Kind { kInt, kDouble, kText, kNull } kind;
     int64_t i = 0;
+    double d = 0;
     std::string text;
   };
   void Add(Value v);
