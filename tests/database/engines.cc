@@ -1,5 +1,6 @@
 #include "tests/database/engines.h"
 
+#include <cstdint>
 #include <filesystem>
 
 #include "database/postgres_connection.h"
@@ -49,6 +50,19 @@ std::string OnEachEngine::CopiedToServer(const std::string& location) {
   return url;
 }
 
+void OnEachEngine::ExpectFullRebuildAgrees(std::unique_ptr<Store>& store,
+                                           const std::string& location) {
+  store.reset();
+  const std::string copy = CopyDatabase(location);
+  store = OpenOrDie(location);
+  auto full = OpenOrDie(copy);
+  ASSERT_TRUE(store && full);
+  RebuildOptions options;
+  options.full = true;
+  RebuildOrDie(*full, options);
+  ExpectSameModel(*store, *full, 1e-6);
+}
+
 std::string OnEachEngine::BlobLiteral(const std::vector<uint8_t>& bytes) const {
   static const char* hex = "0123456789abcdef";
   std::string digits;
@@ -83,33 +97,27 @@ void RawDb::Exec(const std::string& sql) {
   EXPECT_TRUE(s.ok()) << sql << ": " << s.message();
 }
 
-std::string RawDb::Text(const std::string& sql) {
+std::vector<std::string> RawDb::FirstColumn(const std::string& sql, size_t most) {
+  std::vector<std::string> values;
   if (!impl_->db) {
     ADD_FAILURE() << sql;
-    return "";
+    return values;
   }
-  std::string text;
-  {
-    internal::Query q = impl_->db->Prepare(sql);
-    if (q.Next() && !q.IsNull(0)) text = q.Text(0);
-    EXPECT_TRUE(q.status().ok()) << sql << ": " << q.status().message();
-  }
-  return text;
+  internal::Query q = impl_->db->Prepare(sql);
+  while (values.size() < most && q.Next()) values.push_back(q.IsNull(0) ? "" : q.Text(0));
+  EXPECT_TRUE(q.status().ok()) << sql << ": " << q.status().message();
+  return values;
+}
+
+std::string RawDb::Text(const std::string& sql) {
+  const std::vector<std::string> first = FirstColumn(sql, 1);
+  return first.empty() ? "" : first[0];
 }
 
 std::string RawDb::Column(const std::string& sql) {
-  if (!impl_->db) {
-    ADD_FAILURE() << sql;
-    return "";
-  }
+  const std::vector<std::string> values = FirstColumn(sql, SIZE_MAX);
   std::string column;
-  {
-    internal::Query q = impl_->db->Prepare(sql);
-    for (bool first = true; q.Next(); first = false) {
-      column += (first ? "" : ",") + (q.IsNull(0) ? std::string() : q.Text(0));
-    }
-    EXPECT_TRUE(q.status().ok()) << sql << ": " << q.status().message();
-  }
+  for (size_t i = 0; i < values.size(); ++i) column += (i == 0 ? "" : ",") + values[i];
   return column;
 }
 

@@ -32,6 +32,9 @@ class OnEachEngine : public ::testing::TestWithParam<TestEngine> {
   std::filesystem::path NewFolder();
   // A copy of the database at `location` (an SQLite file must be closed), as a new database.
   std::string CopyDatabase(const std::string& location);
+  // Copies the database at `location` (closing `store` meanwhile and opening it again),
+  // rebuilds the copy in full and expects the same model as `store` has.
+  void ExpectFullRebuildAgrees(std::unique_ptr<Store>& store, const std::string& location);
   // An SQL literal of `bytes` as a blob, in this engine's spelling.
   std::string BlobLiteral(const std::vector<uint8_t>& bytes) const;
 
@@ -62,6 +65,8 @@ class RawDb {
   std::string Text(const std::string& sql);
   // The first column of every row as text, joined by commas.
   std::string Column(const std::string& sql);
+  // The first column of the first `most` rows as text ("" for NULL).
+  std::vector<std::string> FirstColumn(const std::string& sql, size_t most);
   // Text as an integer (-1 without a row).
   int64_t Int(const std::string& sql);
 

@@ -162,21 +162,6 @@ TEST_P(Rebuilds, NodesFollowTheTrueAlignment) {
   }
 }
 
-// Copies the database at `path` (closing `store` meanwhile), rebuilds the copy with --full and
-// expects the same model as `store` has.
-void ExpectFullRebuildAgrees(std::unique_ptr<Store>& store,
-                             const std::string& path,
-                             OnEachEngine& engine) {
-  store.reset();
-  const std::string full_path = engine.CopyDatabase(path);
-  store = OpenOrDie(path);
-  auto full = OpenOrDie(full_path);
-  RebuildOptions options;
-  options.full = true;
-  RebuildOrDie(*full, options);
-  ExpectSameModel(*store, *full, 1e-6);
-}
-
 TEST_P(Rebuilds, AddingOneTakeMatchesAFullRebuild) {
   const std::string last = "s006_sad";
   const std::string path = IngestedDatabase({last});
@@ -322,7 +307,7 @@ TEST_P(Rebuilds, RemovingATakeIsExact) {
   EXPECT_TRUE(store->LoadModel()->retired.empty());
   const auto list5 = store->ListNodes("").value();
   for (const auto& n : list5) EXPECT_NE(n.take, "s002_happy");
-  ExpectFullRebuildAgrees(store, path, *this);
+  ExpectFullRebuildAgrees(store, path);
 }
 
 TEST_P(Rebuilds, CleaningATakeAgainReplacesItsFrames) {
@@ -336,7 +321,7 @@ TEST_P(Rebuilds, CleaningATakeAgainReplacesItsFrames) {
   const RebuildReport r = RebuildOrDie(*store);
   EXPECT_EQ(r.takes_removed, 1);
   EXPECT_EQ(r.takes_added, 1);
-  ExpectFullRebuildAgrees(store, path, *this);
+  ExpectFullRebuildAgrees(store, path);
 }
 
 TEST_P(Rebuilds, ARevisedAlignmentRechopsThatTakeOnly) {

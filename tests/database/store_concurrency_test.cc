@@ -182,14 +182,7 @@ TEST_P(Concurrency, TwoStagesALinguistAndRebuildsAtOnceLoseNothing) {
 
   // The model, brought up to date, equals a full rebuild of a copy.
   RebuildOrDie(*store);
-  store.reset();
-  const std::string copy = CopyDatabase(db);
-  store = OpenOrDie(db);
-  auto full = OpenOrDie(copy);
-  RebuildOptions options;
-  options.full = true;
-  RebuildOrDie(*full, options);
-  ExpectSameModel(*store, *full, 1e-6);
+  ExpectFullRebuildAgrees(store, db);
 }
 
 }  // namespace
