@@ -172,7 +172,8 @@ int RunDevices(const DevicesArgs& a) {
               << t["product"].get<std::string>() << "\n";
   }
   if (!a.db.empty()) {
-    std::cout << "watch folders of " << a.db << ":" << (folders.empty() ? " none" : "") << "\n";
+    std::cout << "watch folders of " << database::Store::Redacted(a.db) << ":"
+              << (folders.empty() ? " none" : "") << "\n";
     for (const json& f : folders) {
       std::cout << "  " << f["folder"].get<std::string>() << "  " << f["state"].get<std::string>()
                 << " (process " << f["pid"] << " on " << f["host"].get<std::string>() << ", since "

@@ -208,7 +208,7 @@ int RunIngest(const IngestArgs& a) {
     const double fps = report.clean_s > 0 ? static_cast<double>(report.frames) / report.clean_s : 0;
     std::cout << "ingested " << report.ingested << " takes (" << report.frames
               << " frames), skipped " << report.skipped << ", failed " << report.failed << " into "
-              << db << " in " << Fixed(report.total_s, 2) << " s (check "
+              << database::Store::Redacted(db) << " in " << Fixed(report.total_s, 2) << " s (check "
               << Fixed(report.check_s, 2) << " s, read " << Fixed(report.read_s, 2) << " s, clean "
               << Fixed(report.clean_s, 2) << " s = " << Fixed(fps, 0) << " frames/s, write "
               << Fixed(report.write_s, 2) << " s)\n"
@@ -277,8 +277,8 @@ int RunWatch(const IngestArgs& a) {
   std::signal(SIGTERM, OnStopSignal);
   const bool tty = isatty(2) != 0;
   std::cerr << "efase: ingest: watching " << watch->folder()
-            << (a.flat ? "" : " and its subfolders") << " into " << a.db << " (a file is taken "
-            << Fixed(a.settle, 1) << " s after its last write); "
+            << (a.flat ? "" : " and its subfolders") << " into " << database::Store::Redacted(a.db)
+            << " (a file is taken " << Fixed(a.settle, 1) << " s after its last write); "
             << (a.seconds > 0 ? "stops after " + Fixed(a.seconds, 0) + " s" : "Ctrl-C stops")
             << "\n";
   const auto start = std::chrono::steady_clock::now();

@@ -604,10 +604,11 @@ Result<ImportReport> ImportTakes(Store& store,
         // The stage's alignment becomes the take's first revision for the linguists, written
         // with the take.
         if (!p.alignment.empty()) {
+          // (The file's name as one printable line: a description is one line.)
           p.record->first_alignment = TakeRecord::FirstAlignment{
               "ingest",
               "the stage's automatic alignment (" +
-                  fs::path(items[i].alignment_path).filename().string() + ")",
+                  Printable(fs::path(items[i].alignment_path).filename().string(), 200) + ")",
               p.alignment};
         }
         if (!p.alignment_note.empty()) p.record->log.push_back({"", "alignment", p.alignment_note});
@@ -616,7 +617,12 @@ Result<ImportReport> ImportTakes(Store& store,
         if (written.ok()) {
           outcome.what = ImportOutcome::What::kIngested;
           report.frames += frames;
-        } else if (const auto twin = store.FindByHash(hashes[i]); twin.ok() && twin->has_value()) {
+        } else if (const auto twin = store.FindByHash(hashes[i]);
+                   twin.ok() && twin->has_value() && **twin == p.record->meta.id) {
+          // The commit went through but its answer was lost (a dropped connection).
+          outcome.what = ImportOutcome::What::kIngested;
+          report.frames += frames;
+        } else if (twin.ok() && twin->has_value()) {
           // Another ingest (another stage, say) wrote the same content since the check pass.
           outcome.what = ImportOutcome::What::kSkipped;
           outcome.message = "same content as take \"" + **twin +

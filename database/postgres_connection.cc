@@ -219,7 +219,21 @@ std::string PostgresConnection::Redacted(const std::string& url) {
   for (size_t from = query + 1; from <= out.size();) {
     const size_t end = std::min(out.find('&', from), out.size());
     const std::string item = out.substr(from, end - from);
-    if (!item.empty() && item.rfind("password=", 0) != 0) kept += (kept.empty() ? "" : "&") + item;
+    // The key as libpq reads it (percent-decoded): password and sslpassword are left out.
+    std::string key;
+    for (size_t i = 0; i < item.size() && item[i] != '='; ++i) {
+      if (item[i] == '%' && i + 2 < item.size() &&
+          std::isxdigit(static_cast<unsigned char>(item[i + 1])) &&
+          std::isxdigit(static_cast<unsigned char>(item[i + 2]))) {
+        key += static_cast<char>(std::stoi(item.substr(i + 1, 2), nullptr, 16));
+        i += 2;
+      } else {
+        key += item[i];
+      }
+    }
+    if (!item.empty() && key != "password" && key != "sslpassword") {
+      kept += (kept.empty() ? "" : "&") + item;
+    }
     from = end + 1;
   }
   return out.substr(0, query) + (kept.empty() ? "" : "?" + kept);
@@ -243,8 +257,13 @@ std::string PostgresConnection::Placeholders(const std::string& sql) {
   return out;
 }
 
-Result<std::unique_ptr<PostgresConnection>> PostgresConnection::Open(const std::string& url) {
-  const std::string name = Redacted(url);
+Result<std::unique_ptr<PostgresConnection>> PostgresConnection::Open(const std::string& given) {
+  // A server that does not answer is given up on after 10 s, unless the URL says otherwise.
+  std::string url = given;
+  if (url.find("connect_timeout=") == std::string::npos) {
+    url += (url.find('?') == std::string::npos ? "?" : "&") + std::string("connect_timeout=10");
+  }
+  const std::string name = Redacted(given);
   PGconn* conn = PQconnectdb(url.c_str());
   if (conn == nullptr) return Status::Error("cannot connect to " + name + ": out of memory");
   if (PQstatus(conn) != CONNECTION_OK) {
@@ -252,24 +271,28 @@ Result<std::unique_ptr<PostgresConnection>> PostgresConnection::Open(const std::
     PQfinish(conn);
     return Status::Error("cannot connect to " + name + ": " + message);
   }
-  auto db = std::unique_ptr<PostgresConnection>(new PostgresConnection(url, conn));
-  EFASE_RETURN_IF_ERROR(db->Setup());
+  auto db = std::unique_ptr<PostgresConnection>(new PostgresConnection(url, name, conn));
+  EFASE_RETURN_IF_ERROR(db->EnsureConnected());  // sets the session up
   return db;
 }
 
 Status PostgresConnection::Setup() {
   // Quiet notices ("relation already exists, skipping"), UTC timestamps in messages, and who we
-  // are for other sessions (a lock's holder is named by it).
-  const std::string who = "efase on " + HostName() + ", process " + std::to_string(::getpid()) +
+  // are for other sessions (a lock's holder is named by it; the process first, as the name is
+  // cut at 63 bytes).
+  const std::string who = "efase process " + std::to_string(::getpid()) + " on " + HostName() +
                           ", since " + UtcNow("%Y-%m-%dT%H:%M:%SZ");
+  set_up_ = false;
   EFASE_RETURN_IF_ERROR(Exec("SET client_min_messages = warning; SET TIME ZONE 'UTC'"));
   Query q = Prepare("SELECT set_config('application_name', ?1, false)");
   q.BindText(1, who.substr(0, 63));
-  return q.Run();
+  EFASE_RETURN_IF_ERROR(q.Run());
+  set_up_ = true;
+  return Status::Ok();
 }
 
 Status PostgresConnection::EnsureConnected() {
-  if (PQstatus(conn_) == CONNECTION_OK) return Status::Ok();
+  if (PQstatus(conn_) == CONNECTION_OK && (set_up_ || setting_up_)) return Status::Ok();
   if (in_transaction_) {
     return Status::Error(name_ +
                          ": the connection to the server was lost in a transaction; "
@@ -280,16 +303,21 @@ Status PostgresConnection::EnsureConnected() {
                          ": the connection to the server was lost, and with it a lock "
                          "this process held; start again");
   }
-  for (auto& [sql, cached] : cache_) {
-    EFASE_CHECK(!cached->in_use) << "a statement in use on a lost connection: " << sql;
+  for (const auto& [sql, cached] : cache_) {
+    if (cached->in_use) {
+      return Status::Error(name_ + ": the connection to the server was lost");
+    }
   }
   cache_.clear();  // the server forgot them
-  PQreset(conn_);
+  if (PQstatus(conn_) != CONNECTION_OK) PQreset(conn_);
   if (PQstatus(conn_) != CONNECTION_OK) {
     return Status::Error("cannot connect to " + name_ +
                          " again: " + FirstLine(PQerrorMessage(conn_)));
   }
-  return Setup();
+  setting_up_ = true;
+  const Status set_up = Setup();
+  setting_up_ = false;
+  return set_up;
 }
 
 PostgresConnection::~PostgresConnection() { PQfinish(conn_); }
@@ -347,12 +375,24 @@ Status PostgresConnection::Exec(const std::string& sql) {
 bool PostgresConnection::AutoCommit() const { return PQtransactionStatus(conn_) == PQTRANS_IDLE; }
 
 Status PostgresConnection::Begin(Mode mode) {
-  EFASE_RETURN_IF_ERROR(EnsureConnected());
-  const Status begun = Exec(mode == Mode::kRead ? "BEGIN ISOLATION LEVEL REPEATABLE READ"
+  const std::string begin = mode == Mode::kRead ? "BEGIN ISOLATION LEVEL REPEATABLE READ"
                                                 : "BEGIN; SELECT pg_advisory_xact_lock(" +
-                                                      std::to_string(kWriteLockKey) + ")");
-  in_transaction_ = !AutoCommit();
-  return begun;
+                                                      std::to_string(kWriteLockKey) + ")";
+  // A connection lost since the last call shows only now: connect again and begin once more.
+  for (int attempt = 0;; ++attempt) {
+    EFASE_RETURN_IF_ERROR(EnsureConnected());
+    const Status begun = Exec(begin);
+    if (begun.ok()) {
+      in_transaction_ = true;
+      return begun;
+    }
+    in_transaction_ = false;
+    if (PQstatus(conn_) == CONNECTION_OK) {
+      if (!AutoCommit()) (void)Exec("ROLLBACK");  // the lock's wait failed, say
+      return begun;
+    }
+    if (attempt > 0 || session_locks_ > 0) return begun;
+  }
 }
 
 Status PostgresConnection::Commit() {
@@ -363,17 +403,19 @@ Status PostgresConnection::Commit() {
                          "nothing of the transaction was written");
   }
   const Status committed = Exec("COMMIT");
+  if (!committed.ok() && PQstatus(conn_) != CONNECTION_OK) {
+    in_transaction_ = false;
+    return Status::Error(name_ +
+                         ": the connection to the server was lost during the commit; the "
+                         "transaction may or may not have been written");
+  }
   in_transaction_ = !AutoCommit();
   return committed;
 }
 
 Status PostgresConnection::Rollback() {
-  if (PQstatus(conn_) != CONNECTION_OK) {
-    in_transaction_ = false;  // the server rolled it back when the connection went
-    return Status::Ok();
-  }
-  if (AutoCommit()) {
-    in_transaction_ = false;
+  if (PQstatus(conn_) != CONNECTION_OK || AutoCommit()) {
+    in_transaction_ = false;  // a lost connection's transaction the server rolled back
     return Status::Ok();
   }
   const Status rolled_back = Exec("ROLLBACK");
@@ -402,6 +444,7 @@ Result<std::unique_ptr<Connection>> PostgresConnection::OpenListener(const std::
   EFASE_CHECK(IsIdentifier(channel)) << "channel " << channel;
   Result<std::unique_ptr<PostgresConnection>> listener = Open(url_);
   if (!listener.ok()) return listener.status();
+  (*listener)->name_ = name_;
   EFASE_RETURN_IF_ERROR((*listener)->Exec("LISTEN " + channel));
   return std::unique_ptr<Connection>(std::move(*listener));
 }

@@ -24,8 +24,10 @@ class PostgresConnection final : public Connection {
  public:
   // Connects with the libpq connection URI `url` (postgresql://user@host:port/db?...). Errors:
   // the server cannot be reached, the credentials are refused, the database does not exist —
-  // each one line naming the server without the password. A connection lost later (the server
-  // restarted, a network cut) fails the transaction it was in, and the next one connects again.
+  // each one line naming the server without the password. Without connect_timeout in the URL,
+  // a server that does not answer is given up on after 10 s. A connection lost later (the
+  // server restarted, a network cut) fails the transaction it was in; a transaction begun
+  // after it connects again.
   static Result<std::unique_ptr<PostgresConnection>> Open(const std::string& url);
   ~PostgresConnection() override;
   PostgresConnection(const PostgresConnection&) = delete;
@@ -58,8 +60,8 @@ class PostgresConnection final : public Connection {
   static std::string Redacted(const std::string& url);
 
  private:
-  PostgresConnection(std::string url, pg_conn* conn)
-      : url_(std::move(url)), name_(Redacted(url_)), conn_(conn) {}
+  PostgresConnection(std::string url, std::string name, pg_conn* conn)
+      : url_(std::move(url)), name_(std::move(name)), conn_(conn) {}
 
   struct Cached {
     std::string statement;  // the server-side name
@@ -73,6 +75,8 @@ class PostgresConnection final : public Connection {
   int64_t changes_ = 0;
   int session_locks_ = 0;
   bool in_transaction_ = false;  // between Begin and Commit/Rollback
+  bool set_up_ = false;          // Setup() went through on this connection
+  bool setting_up_ = false;      // Setup() runs (its statements need no check)
 
   // The session's settings, after connecting.
   Status Setup();

@@ -123,7 +123,8 @@ class Connection {
   // Notifications between connections (PostgreSQL's NOTIFY and LISTEN; an engine without them
   // does nothing and opens no listener). Notify: one on `channel`, delivered when the current
   // transaction commits. OpenListener: another connection to the same database, listening on
-  // `channel`; nullptr without notifications. WaitForNotification, on a listener: up to
+  // `channel`; nullptr without notifications (it only reads how to connect, so another thread
+  // may use this connection meanwhile). WaitForNotification, on a listener: up to
   // `timeout_s` for one; true when one came (all that came are taken).
   virtual Status Notify(const std::string& channel);
   // A lock that lives as long as the session was taken (+1) or let go (-1): a connection to a

@@ -80,6 +80,10 @@ Result<std::unique_ptr<Store>> OpenPostgres(const std::string& url) {
 
 bool Store::IsServer(const std::string& path) { return IsPostgresUrl(path); }
 
+std::string Store::Redacted(const std::string& location) {
+  return IsPostgresUrl(location) ? internal::PostgresConnection::Redacted(location) : location;
+}
+
 Result<std::unique_ptr<Store>> Store::Open(const std::string& location) {
   if (location.empty()) return Status::Error("empty database path");
   if (IsPostgresUrl(location)) return OpenPostgres(location);

@@ -214,6 +214,8 @@ class Store {
   static Result<std::unique_ptr<Store>> Open(const std::string& location);
   // True for a location Open takes as a database server (not a file).
   static bool IsServer(const std::string& location);
+  // `location` as messages show it: a server's URL without its password.
+  static std::string Redacted(const std::string& location);
   virtual ~Store() = default;
 
   // The schema version this program writes, and the one the file has.
@@ -385,7 +387,7 @@ class Store {
   virtual Result<int64_t> LastChange() = 0;
   virtual Result<std::vector<StoreChange>> ChangesSince(int64_t after, int limit = 1000) = 0;
   virtual Result<bool> WaitForChange(int64_t after, double timeout_s) = 0;
-  // This process as changes name it: "HOST process PID".
+  // This process as changes name it: "HOST process PID (RANDOM)".
   static std::string Origin();
 
   // Face models, by name. Putting one under a name that is taken replaces it.

@@ -128,8 +128,8 @@ Result<int64_t> SqliteStore::SaveAlignmentLocked(const std::string& take,
   EFASE_RETURN_IF_ERROR(RecordChangeLocked(
       "alignment",
       take,
-      nlohmann::json{{"revision", revision}, {"author", author}, {"description", description}}
-          .dump()));
+      JsonText(nlohmann::json{
+          {"revision", revision}, {"author", author}, {"description", description}})));
   return revision;
 }
 

@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
+#include <random>
 #include <string>
 #include <thread>
 #include <vector>
@@ -15,7 +17,16 @@
 
 namespace efase::database {
 
-std::string Store::Origin() { return HostName() + " process " + std::to_string(::getpid()); }
+std::string Store::Origin() {
+  // A random part tells apart two processes of one host name and pid (containers, say).
+  static const std::string origin = [] {
+    std::random_device random;
+    char token[16];
+    std::snprintf(token, sizeof token, "%08x", static_cast<unsigned>(random()));
+    return HostName() + " process " + std::to_string(::getpid()) + " (" + token + ")";
+  }();
+  return origin;
+}
 
 namespace internal {
 namespace {
@@ -96,8 +107,8 @@ Result<bool> SqliteStore::WaitForChange(int64_t after, double timeout_s) {
                          std::chrono::duration<double>(std::max(0.0, timeout_s)));
   if (!listener_) {
     // Listening starts before the first look, so a commit in between is not missed. (SQLite
-    // has no listener: the loop looks every kPollSeconds.)
-    std::lock_guard lock(mutex_);
+    // has no listener: the loop looks every kPollSeconds.) Connecting needs only the URL, not
+    // the store's connection: other calls go on meanwhile.
     Result<std::unique_ptr<Connection>> listener = db_->OpenListener(kChannel);
     if (!listener.ok()) return listener.status();
     listener_ = std::move(*listener);

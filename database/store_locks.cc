@@ -26,7 +26,7 @@ int32_t LockKey(const std::string& name) {
 }
 
 std::string Holder() {
-  return HostName() + ", process " + std::to_string(::getpid()) + ", since " +
+  return "efase process " + std::to_string(::getpid()) + " on " + HostName() + ", since " +
          UtcNow("%Y-%m-%dT%H:%M:%SZ");
 }
 

@@ -162,7 +162,7 @@ Result<int64_t> SqliteStore::InsertNodeEditLocked(const NodeEdit& e) {
   const int64_t id = q.Int(0);
   EFASE_RETURN_IF_ERROR(q.Run());
   EFASE_RETURN_IF_ERROR(RecordChangeLocked(
-      "nodes", e.phone, nlohmann::json{{"kind", e.kind}, {"node", e.node}}.dump()));
+      "nodes", e.phone, JsonText(nlohmann::json{{"kind", e.kind}, {"node", e.node}})));
   return id;
 }
 

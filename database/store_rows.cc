@@ -5,6 +5,8 @@
 #include <ctime>
 #include <unordered_map>
 
+#include <nlohmann/json.hpp>
+
 #include "base/clock.h"
 #include "base/text.h"
 
@@ -176,6 +178,10 @@ std::string UpsertSql(const std::string& table,
     first = false;
   }
   return sql;
+}
+
+std::string JsonText(const nlohmann::json& j) {
+  return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
 BatchInsert::BatchInsert(Connection& db, std::string into, int columns, std::string what)

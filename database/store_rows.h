@@ -11,6 +11,8 @@
 #include <string_view>
 #include <vector>
 
+#include <nlohmann/json_fwd.hpp>
+
 #include "base/status.h"
 #include "database/sqlite_connection.h"
 #include "devices/take.h"
@@ -25,6 +27,10 @@ inline constexpr size_t FrameBytes(int64_t markers) {
 }
 // float64 values per frame in a poses blob: qw qx qy qz tx ty tz.
 inline constexpr int kPoseValues = 7;
+
+// `j` as one line of JSON; bytes that are not UTF-8 (a Latin-1 file name in a take id, say)
+// become U+FFFD instead of an exception.
+std::string JsonText(const nlohmann::json& j);
 
 // The current time, ISO 8601 UTC to the second: "2026-12-13T10:15:00Z".
 std::string NowUtc();

@@ -134,7 +134,7 @@ Status SqliteStore::InsertTake(const TakeRecord& take) {
   EFASE_RETURN_IF_ERROR(RecordChangeLocked(
       "take",
       id,
-      nlohmann::json{{"state", TakeStateName(take.state)}, {"frames", take.frames()}}.dump()));
+      JsonText(nlohmann::json{{"state", TakeStateName(take.state)}, {"frames", take.frames()}})));
   if (take.first_alignment) {
     const TakeRecord::FirstAlignment& a = *take.first_alignment;
     const Result<int64_t> revision =
@@ -298,7 +298,7 @@ Status SqliteStore::UpdateClean(const std::string& id,
   EFASE_RETURN_IF_ERROR(RecordChangeLocked(
       "take",
       id,
-      nlohmann::json{{"state", "clean"}, {"frames", frames}, {"cleaned_again", true}}.dump()));
+      JsonText(nlohmann::json{{"state", "clean"}, {"frames", frames}, {"cleaned_again", true}})));
   return txn.Commit().WithContext(context);
 }
 

@@ -47,6 +47,15 @@ ChangeFeed::ChangeFeed(std::string db,
                        EventHub& hub,
                        std::function<void(const std::string&)> on_nodes)
     : db_(std::move(db)), hub_(hub), on_nodes_(std::move(on_nodes)) {
+  // Where the log is now, before the server answers anyone: a change made from then on is
+  // published. (When the database cannot be read now, the thread starts from where it is once
+  // it can.)
+  if (auto opened = database::Store::Open(db_); opened.ok()) {
+    if (const Result<int64_t> newest = (*opened)->LastChange(); newest.ok()) {
+      store_ = std::move(*opened);
+      last_ = *newest;
+    }
+  }
   thread_ = std::thread([this] { Run(); });
 }
 
@@ -56,9 +65,21 @@ ChangeFeed::~ChangeFeed() {
 }
 
 void ChangeFeed::Run() {
+  // A change the feed cannot make into an event (out of memory, say) must not end the server:
+  // it goes on after that change.
+  while (!stop_) {
+    try {
+      Follow();
+    } catch (const std::exception&) {
+      std::this_thread::sleep_for(std::chrono::duration<double>(kWaitSeconds));
+    }
+  }
+}
+
+void ChangeFeed::Follow() {
   const std::string self = database::Store::Origin();
-  std::unique_ptr<database::Store> store;
-  int64_t last = -1;
+  std::unique_ptr<database::Store> store = std::move(store_);
+  int64_t& last = last_;  // kept across an exception: the change that threw is not met again
   const auto pause = [this] {
     for (int i = 0; i < 4 && !stop_; ++i) {
       std::this_thread::sleep_for(std::chrono::duration<double>(kWaitSeconds));
@@ -101,7 +122,7 @@ void ChangeFeed::Run() {
       const auto [name, data] = ChangeEvent(c);
       if (name.empty()) continue;
       if (name == "nodes" && on_nodes_) on_nodes_(c.subject);
-      hub_.Publish(name, data.dump());
+      hub_.Publish(name, data.dump(-1, ' ', false, json::error_handler_t::replace));
     }
   }
 }

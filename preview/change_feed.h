@@ -8,6 +8,7 @@
 
 #include <atomic>
 #include <functional>
+#include <memory>
 #include <string>
 #include <thread>
 #include <utility>
@@ -28,16 +29,19 @@ class ChangeFeed {
   // `hub`; `on_nodes(phone)` runs before a "nodes" event goes out (the server forgets that map).
   // A database it cannot reach is tried again every second.
   ChangeFeed(std::string db, EventHub& hub, std::function<void(const std::string&)> on_nodes);
-  ~ChangeFeed();  // stops within a quarter of a second
+  ~ChangeFeed();  // stops within a quarter of a second (or a connect attempt's timeout)
   ChangeFeed(const ChangeFeed&) = delete;
   ChangeFeed& operator=(const ChangeFeed&) = delete;
 
  private:
   void Run();
+  void Follow();
 
   const std::string db_;
   EventHub& hub_;
   const std::function<void(const std::string&)> on_nodes_;
+  std::unique_ptr<database::Store> store_;  // opened by the constructor, handed to the thread
+  int64_t last_ = -1;                       // the newest change then (-1: not read yet)
   std::atomic<bool> stop_{false};
   std::thread thread_;
 };

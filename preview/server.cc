@@ -274,7 +274,7 @@ RecordRequest RecordRequestOf(const json& body, bool id_required) {
 void Server::State::Routes() {
   http.Get("/api/status", Wrap([this](const httplib::Request&, httplib::Response& res) {
              json s = stage->Report();
-             s["db"] = options.db;
+             s["db"] = database::Store::Redacted(options.db);
              s["jobs"] = jobs->List();
              SendJson(res, s);
            }));
@@ -404,7 +404,7 @@ Server::~Server() { Stop(); }
 Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   EFASE_RETURN_IF_ERROR(options.Check());
   if (!database::Store::IsServer(options.db) && !fs::exists(options.db)) {
-    return Status::Error(options.db + ": no such database");
+    return Status::Error(options.db + ": no such database");  // a file: nothing to hide
   }
   {
     auto store = database::Store::Open(options.db);

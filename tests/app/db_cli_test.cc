@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <unistd.h>
 
 #include "base/clock.h"
 #include "database/isomap.h"
@@ -223,8 +224,9 @@ TEST(DbCli, CopyAndOneRebuildAtATime) {
   auto store = database::Store::Open(db.string()).value();
   {
     auto lock = store->Lock("rebuild", false).value();
-    ExpectOneErrorLine(Efase({"db", "rebuild", "--db", db.string()}),
-                       "is running (" + std::string(HostName()));
+    ExpectOneErrorLine(
+        Efase({"db", "rebuild", "--db", db.string()}),
+        "is running (efase process " + std::to_string(::getpid()) + " on " + HostName());
   }
   EXPECT_EQ(Efase({"db", "rebuild", "--db", db.string()}).exit_code, 0);
 }

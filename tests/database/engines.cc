@@ -97,6 +97,8 @@ void RawDb::Exec(const std::string& sql) {
   EXPECT_TRUE(s.ok()) << sql << ": " << s.message();
 }
 
+bool RawDb::TryExec(const std::string& sql) { return impl_->db && impl_->db->Exec(sql).ok(); }
+
 std::vector<std::string> RawDb::FirstColumn(const std::string& sql, size_t most) {
   std::vector<std::string> values;
   if (!impl_->db) {

@@ -61,6 +61,8 @@ class RawDb {
   RawDb& operator=(const RawDb&) = delete;
 
   void Exec(const std::string& sql);
+  // Exec that may fail: true when it went through.
+  bool TryExec(const std::string& sql);
   // The first column of the first row as text ("" without a row or for NULL).
   std::string Text(const std::string& sql);
   // The first column of every row as text, joined by commas.

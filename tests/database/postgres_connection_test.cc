@@ -28,6 +28,11 @@ TEST(PostgresConnection, PlaceholdersAndRedaction) {
             "postgresql://ana@db.studio:5432/efase");
   EXPECT_EQ(PostgresConnection::Redacted("postgresql:///efase?host=/tmp/x"),
             "postgresql:///efase?host=/tmp/x");
+  EXPECT_EQ(PostgresConnection::Redacted(
+                "postgresql:///efase?password=a&host=/tmp/x&sslpassword=b&pass%77ord=c&user=ana"),
+            "postgresql:///efase?host=/tmp/x&user=ana");
+  EXPECT_EQ(PostgresConnection::Redacted("postgresql://ana:x@h/db?password=y"),
+            "postgresql://ana@h/db");
 }
 
 TEST(PostgresConnection, ValuesOfEveryKindRoundTrip) {

@@ -151,7 +151,8 @@ TEST(PostgresStore, WrongCredentialsAreOneClearLineAndWriteNothing) {
 
 // The server ends the store's session while it writes a take (an administrator, a restart, a
 // network cut): the insert fails with a clear message, nothing of it is in the database, and
-// the same Store connects again for the next call.
+// the same Store connects again for the next call; ended between two calls, the next one
+// connects again and goes through.
 TEST(PostgresStore, ALostConnectionLosesOnlyItsTransaction) {
   const std::string url = testing::FreshPostgresDatabase();
   auto store = OpenPg(url);
@@ -165,8 +166,8 @@ TEST(PostgresStore, ALostConnectionLosesOnlyItsTransaction) {
   auto insert = std::async(std::launch::async, [&] { return store->InsertTake(take); });
   const std::string waiting =
       "SELECT pid FROM pg_stat_activity WHERE wait_event_type = 'Lock' AND backend_xid IS NOT "
-      "NULL AND application_name LIKE '%process " +
-      std::to_string(::getpid()) + ",%'";
+      "NULL AND application_name LIKE 'efase process " +
+      std::to_string(::getpid()) + " %'";
   int64_t backend = -1;
   for (int i = 0; i < 200 && backend < 0; ++i) {
     backend = admin.Int(waiting);
@@ -191,6 +192,15 @@ TEST(PostgresStore, ALostConnectionLosesOnlyItsTransaction) {
   EXPECT_EQ(*store->LastChange(), changes);  // the next call connects again
   ASSERT_TRUE(store->InsertTake(take).ok());
   ExpectSameRecord(take, store->LoadTake("x").value());
+  // Lost while idle (a server restart between two takes): the next write connects again and
+  // goes through.
+  EXPECT_GE(admin.Int("SELECT count(pg_terminate_backend(pid)) FROM pg_stat_activity WHERE "
+                      "datname = current_database() AND pid <> pg_backend_pid()"),
+            1);
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  const Status again = store->InsertTake(MakeCleanTake("y", 6, 4, 50, 2));
+  ASSERT_TRUE(again.ok()) << again.message();
+  EXPECT_EQ(store->ListTakes()->size(), 2u);
 }
 
 // The session ingested and rebuilt on both engines: the same takes, nodes, model and maps.

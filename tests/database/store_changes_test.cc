@@ -2,10 +2,12 @@
 // its own transaction (a refused write leaves none), and a waiter on another connection hears of
 // another process's write within a second.
 
+#include <atomic>
 #include <chrono>
 #include <future>
 #include <iostream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -103,14 +105,22 @@ TEST_P(StoreChanges, AWaiterHearsOfAnotherProcessWithinASecond) {
   EXPECT_FALSE(*store->WaitForChange(0, 0.3));
   EXPECT_GE(std::chrono::duration<double>(Clock::now() - quiet).count(), 0.29);
 
+  // Each round: the waiter waits first, then another process inserts one take.
   int64_t last = 0;
-  Writer writer({db, "takes", "w", "50", "10"});
   for (int n = 0; n < 3; ++n) {
+    std::atomic<bool> waiting{false};
     auto woke = std::async(std::launch::async, [&] {
-      const Result<bool> changed = store->WaitForChange(last, 10);
+      waiting = true;
+      const Result<bool> changed = store->WaitForChange(last, 20);
       EXPECT_TRUE(changed.ok()) << changed.message();
+      EXPECT_TRUE(changed.ok() && *changed) << "no change heard";
       return Clock::now();
     });
+    while (!waiting) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));  // it is inside the wait
+    EXPECT_EQ(woke.wait_for(std::chrono::seconds(0)), std::future_status::timeout)
+        << "the waiter woke before anything changed";
+    Writer writer({db, "takes", "w" + std::to_string(n), "50", "10", "1"});
     Clock::time_point inserted;
     while (true) {
       const std::optional<std::string> line = writer.ReadLine();
@@ -120,14 +130,17 @@ TEST_P(StoreChanges, AWaiterHearsOfAnotherProcessWithinASecond) {
         break;
       }
     }
+    std::vector<std::string> rest;
+    EXPECT_EQ(writer.Finish(&rest), 0);
     const double late_s = std::chrono::duration<double>(woke.get() - inserted).count();
     std::cout << "change " << n << " heard " << late_s * 1000 << " ms after the writer said so\n";
     EXPECT_LT(late_s, 1.0);
     const std::vector<StoreChange> changes = After(*store, last);
-    ASSERT_FALSE(changes.empty());
+    ASSERT_EQ(changes.size(), 1u);
     EXPECT_EQ(changes[0].kind, "take");
+    EXPECT_EQ(changes[0].subject, "w" + std::to_string(n) + "_0000");
     EXPECT_NE(changes[0].origin, Store::Origin());
-    last = changes.back().id;
+    last = changes[0].id;
   }
 }
 

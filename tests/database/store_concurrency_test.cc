@@ -1,6 +1,7 @@
 // Several processes on one database at once, as a studio has them: two stages ingesting the same
 // takes (in opposite orders), a linguist saving alignment revisions and rebuilds running
-// meanwhile, and one stage killed in the middle of a take. Afterwards every take and revision is
+// meanwhile, and one stage killed in the middle of a take (on PostgreSQL, held inside its
+// transaction by a lock on the frames table until the kill). Afterwards every take and revision is
 // there exactly once and whole, and the model equals a full rebuild of the same data.
 
 #include <algorithm>
@@ -39,15 +40,35 @@ bool StartsWith(const std::string& line, const std::string& word) {
   return line.rfind(word + " ", 0) == 0;
 }
 
-// On PostgreSQL: waits (up to 10 s) until the server session of process `pid` is inside a
-// transaction that has written rows; false when it never was.
-bool WaitUntilWriting(RawDb& raw, pid_t pid) {
-  const std::string sql =
-      "SELECT count(*) FROM pg_stat_activity WHERE application_name LIKE '%process " +
-      std::to_string(pid) + ",%' AND backend_xid IS NOT NULL";
+// On PostgreSQL: stops the server session of process `pid` inside a write transaction that has
+// written rows, and keeps it there: when the session holds the store's write lock but has not
+// written frames yet, `blocker` locks the frames table (the session's frames insert then
+// waits). True once the session waits so; false when that did not happen within 10 s.
+bool HoldInsideATransaction(RawDb& raw, RawDb& blocker, pid_t pid) {
+  const std::string session =
+      "SELECT pid FROM pg_stat_activity WHERE application_name LIKE "
+      "'efase process " +
+      std::to_string(pid) + " %'";
   const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(10);
   while (std::chrono::steady_clock::now() < end) {
-    if (raw.Int(sql) > 0) return true;
+    const int64_t backend = raw.Int(session);
+    const bool writing =
+        backend > 0 &&
+        raw.Int("SELECT count(*) FROM pg_locks WHERE locktype = 'advisory' AND granted AND pid = " +
+                std::to_string(backend)) > 0;
+    if (writing) {
+      if (blocker.TryExec("BEGIN; LOCK TABLE take_frames IN ACCESS EXCLUSIVE MODE NOWAIT")) {
+        for (int i = 0; i < 1000; ++i) {
+          if (raw.Int(
+                  "SELECT count(*) FROM pg_stat_activity WHERE pid = " + std::to_string(backend) +
+                  " AND wait_event_type = 'Lock' AND backend_xid IS NOT NULL") > 0) {
+            return true;
+          }
+          std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        }
+      }
+      blocker.TryExec("ROLLBACK");  // its frames were in already: the next take
+    }
     std::this_thread::sleep_for(std::chrono::microseconds(300));
   }
   return false;
@@ -80,7 +101,8 @@ TEST_P(Concurrency, TwoStagesALinguistAndRebuildsAtOnceLoseNothing) {
     Writer b({db, "ingest", session, Join(backwards)});
     Writer linguist({db, "revise", revised, std::to_string(kRevisions)});
     Writer rebuilds({db, "rebuild", "3"});
-    // Stage a is killed in its fourth take: on PostgreSQL once its transaction has written rows.
+    // Stage a is killed in its fourth take (or fifth, on PostgreSQL, when the fourth's frames
+    // were in before the lock).
     for (int started = 0; started < 4;) {
       const std::optional<std::string> line = a.ReadLine();
       ASSERT_TRUE(line) << "stage a stopped after " << a_lines.size() << " lines";
@@ -88,12 +110,16 @@ TEST_P(Concurrency, TwoStagesALinguistAndRebuildsAtOnceLoseNothing) {
       started += StartsWith(*line, "ingesting");
     }
     if (OnPostgres()) {
-      RawDb raw(db);
-      killed_writing = WaitUntilWriting(raw, a.pid());
+      // The frames table held by another session: stage a stops inside its take's transaction
+      // (with the take's row and markers written) until it is killed.
+      RawDb blocker(db), raw(db);
+      killed_writing = HoldInsideATransaction(raw, blocker, a.pid());
+      for (const std::string& line : a.Kill()) a_lines.push_back(line);
+      blocker.TryExec("ROLLBACK");
     } else {
       std::this_thread::sleep_for(std::chrono::milliseconds(30));
+      for (const std::string& line : a.Kill()) a_lines.push_back(line);
     }
-    for (const std::string& line : a.Kill()) a_lines.push_back(line);
     EXPECT_EQ(b.Finish(&b_lines), 0) << "stage b failed; see its message above";
     EXPECT_EQ(linguist.Finish(&linguist_lines), 0) << "the linguist failed";
     EXPECT_EQ(rebuilds.Finish(&rebuild_lines), 0) << "the rebuilds failed";
@@ -129,6 +155,17 @@ TEST_P(Concurrency, TwoStagesALinguistAndRebuildsAtOnceLoseNothing) {
             << std::count(rebuild_lines.begin(), rebuild_lines.end(), "rebuilt") << " of "
             << rebuild_lines.size() << " ran to the end\n";
   for (const auto& [id, times] : ingested) EXPECT_EQ(times, 1) << id << " ingested twice";
+  if (killed_writing) {
+    // The take stage a was killed in went with its transaction: stage b ingested it.
+    std::string in_flight;
+    for (const std::string& line : a_lines) {
+      if (StartsWith(line, "ingesting")) in_flight = line.substr(10);
+      if (StartsWith(line, "ingested") && line.substr(9) == in_flight) in_flight.clear();
+    }
+    ASSERT_FALSE(in_flight.empty()) << "stage a finished the take it was killed in";
+    EXPECT_NE(std::find(b_lines.begin(), b_lines.end(), "ingested " + in_flight), b_lines.end())
+        << in_flight << " was not left to stage b";
+  }
 
   auto store = OpenOrDie(db);
   ASSERT_TRUE(store);

@@ -1,8 +1,9 @@
 // A writer for the store's kill and concurrency tests: it writes to a store (a file or a server)
 // and reports on stdout each write that returned, until it is done or killed.
 //
-//   store_crash_writer <db> takes <prefix> <frames> <markers>
-//     inserts takes "<prefix>_0000", "<prefix>_0001", ... (raw and clean), printing
+//   store_crash_writer <db> takes <prefix> <frames> <markers> [<count>]
+//     inserts takes "<prefix>_0000", "<prefix>_0001", ... (raw and clean; <count> of them, else
+//     until killed), printing
 //     "inserting <id>" as it calls InsertTake and "inserted <id>" once it returned OK.
 //   store_crash_writer <db> recording <markers> <frames per append>
 //     begins a recording, prints "recording <id>", then appends frames and now and then a gap,
@@ -50,7 +51,8 @@ void Say(const std::string& line) {
   std::fflush(stdout);
 }
 
-int WriteTakes(Store& store, const std::string& prefix, int64_t frames, int markers) {
+int WriteTakes(
+    Store& store, const std::string& prefix, int64_t frames, int markers, int count = 100000) {
   if (!store.Layout()->has_value()) {
     const Status status = store.SetLayout(CrashLayout(markers));
     if (!status.ok()) return Fail(status.message());
@@ -62,7 +64,7 @@ int WriteTakes(Store& store, const std::string& prefix, int64_t frames, int mark
   take.raw.resize(static_cast<size_t>(frames) * markers * 3);
   take.clean.resize(take.raw.size());
   take.poses.resize(static_cast<size_t>(frames));
-  for (int n = 0; n < 100000; ++n) {
+  for (int n = 0; n < count; ++n) {
     take.meta.id = CrashTakeId(prefix, n);
     take.content_hash = take.meta.id;
     FillCrashTake(n, take.raw);
@@ -193,8 +195,12 @@ int Main(int argc, char** argv) {
   Result<std::unique_ptr<Store>> store = Store::Open(argv[1]);
   if (!store.ok()) return Fail(store.message());
   const std::string mode = argv[2];
-  if (mode == "takes" && argc == 6) {
-    return WriteTakes(**store, argv[3], std::atoll(argv[4]), std::atoi(argv[5]));
+  if (mode == "takes" && (argc == 6 || argc == 7)) {
+    return WriteTakes(**store,
+                      argv[3],
+                      std::atoll(argv[4]),
+                      std::atoi(argv[5]),
+                      argc == 7 ? std::atoi(argv[6]) : 100000);
   }
   if (mode == "recording" && argc == 5) {
     return WriteRecording(**store, std::atoi(argv[3]), std::atoll(argv[4]));

@@ -2,6 +2,9 @@
 
 #include <atomic>
 #include <cstdlib>
+#include <mutex>
+#include <utility>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -29,10 +32,61 @@ std::string WithDatabase(const std::string& url, const std::string& name) {
   return url.substr(0, slash + 1) + name + (end == std::string::npos ? "" : url.substr(end));
 }
 
+namespace {
+
+// The databases this process made, by the test that made them. A test's databases are dropped
+// when a later test asks for one (its own connections are closed by then) or when the process
+// ends, so a whole run does not fill the disk.
+class Made {
+ public:
+  ~Made() { DropAllBut(""); }
+
+  void Add(const std::string& server, const std::string& test, const std::string& name) {
+    std::lock_guard lock(mutex_);
+    server_ = server;
+    made_.push_back({test, name});
+  }
+
+  void DropAllBut(const std::string& test) {
+    std::lock_guard lock(mutex_);
+    if (made_.empty()) return;
+    auto admin = database::internal::PostgresConnection::Open(server_);
+    if (!admin.ok()) return;
+    std::vector<std::pair<std::string, std::string>> kept;
+    for (const auto& [owner, name] : made_) {
+      if (owner == test && !test.empty()) {
+        kept.push_back({owner, name});
+      } else {
+        (void)(*admin)->Exec("DROP DATABASE IF EXISTS " + name + " WITH (FORCE)");
+      }
+    }
+    made_ = std::move(kept);
+  }
+
+ private:
+  std::mutex mutex_;
+  std::string server_;
+  std::vector<std::pair<std::string, std::string>> made_;  // (test, database)
+};
+
+Made& MadeDatabases() {
+  static Made made;
+  return made;
+}
+
+std::string CurrentTest() {
+  const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  return info ? std::string(info->test_suite_name()) + "." + info->name() : "(no test)";
+}
+
+}  // namespace
+
 std::string FreshPostgresDatabase() {
   static std::atomic<int> counter{0};
   const std::string server = PostgresServerUrl();
   if (server.empty()) return "";
+  const std::string test = CurrentTest();
+  MadeDatabases().DropAllBut(test);
   const std::string name = "efase_t" + std::to_string(::getpid()) + "_" + std::to_string(++counter);
   auto admin = database::internal::PostgresConnection::Open(server);
   if (!admin.ok()) {
@@ -47,6 +101,7 @@ std::string FreshPostgresDatabase() {
       return "";
     }
   }
+  MadeDatabases().Add(server, test, name);
   return WithDatabase(server, name);
 }
 

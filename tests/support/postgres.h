@@ -12,7 +12,8 @@ namespace efase::testing {
 std::string PostgresServerUrl();
 
 // A fresh, empty database on that server for the running test (created now; its name made of
-// the process and a counter): its URL. Fails the test and returns "" on an error.
+// the process and a counter): its URL. Fails the test and returns "" on an error. The databases
+// of earlier tests are dropped then, and the rest when the process ends.
 std::string FreshPostgresDatabase();
 
 // `url` (a URL of the test server) with database `name` instead of its own.
