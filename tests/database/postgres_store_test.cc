@@ -28,25 +28,19 @@
 namespace efase::database {
 namespace {
 
-std::unique_ptr<Store> OpenPg(const std::string& url) {
-  auto store = Store::Open(url);
-  EXPECT_TRUE(store.ok()) << store.message();
-  return store.ok() ? std::move(*store) : nullptr;
-}
-
 TEST(PostgresStore, MakesTheSchemaAndKnowsItAgain) {
   const std::string url = testing::FreshPostgresDatabase();
   EXPECT_TRUE(Store::IsServer(url));
   EXPECT_FALSE(Store::IsServer("stage.sqlite"));
   {
-    auto store = OpenPg(url);
+    auto store = OpenOrDie(url);
     ASSERT_TRUE(store);
     EXPECT_EQ(store->schema_version(), Store::CurrentSchemaVersion());
     EXPECT_EQ(store->path(), url);
     EXPECT_TRUE(store->ListTakes().value().empty());
     EXPECT_EQ(*store->IntegrityCheck(), "ok");
   }
-  auto again = OpenPg(url);
+  auto again = OpenOrDie(url);
   ASSERT_TRUE(again);
   EXPECT_EQ(again->schema_version(), Store::CurrentSchemaVersion());
   // A newer schema is refused, and so is a database of another program.
@@ -80,7 +74,7 @@ TEST(PostgresStore, MigratesAVersion5Database) {
   RawDb raw(url);
   EXPECT_EQ(raw.Int("SELECT count(*) FROM information_schema.tables WHERE table_name = 'changes'"),
             0);
-  auto store = OpenPg(url);
+  auto store = OpenOrDie(url);
   ASSERT_TRUE(store);
   EXPECT_EQ(store->schema_version(), Store::CurrentSchemaVersion());
   EXPECT_EQ(**store->GetSetting("stage"), "B");
@@ -143,10 +137,10 @@ TEST(PostgresStore, WrongCredentialsAreOneClearLineAndWriteNothing) {
   EXPECT_EQ(Tables(url), 0);
   // Allowed to, it makes the schema and works.
   RawDb(url).Exec("GRANT CREATE, USAGE ON SCHEMA public TO efase_password");
-  auto store = OpenPg(right);
+  auto store = OpenOrDie(right);
   ASSERT_TRUE(store);
   ASSERT_TRUE(store->InsertTake(MakeRawTake("a", 3, 10)).ok());
-  EXPECT_TRUE(*OpenPg(url)->HasTake("a"));
+  EXPECT_TRUE(*OpenOrDie(url)->HasTake("a"));
 }
 
 // The server ends the store's session while it writes a take (an administrator, a restart, a
@@ -155,7 +149,7 @@ TEST(PostgresStore, WrongCredentialsAreOneClearLineAndWriteNothing) {
 // connects again and goes through.
 TEST(PostgresStore, ALostConnectionLosesOnlyItsTransaction) {
   const std::string url = testing::FreshPostgresDatabase();
-  auto store = OpenPg(url);
+  auto store = OpenOrDie(url);
   ASSERT_TRUE(store);
   ASSERT_TRUE(store->SetLayout(MakeLayout(4)).ok());
   const int64_t changes = *store->LastChange();
@@ -207,7 +201,7 @@ TEST(PostgresStore, ALostConnectionLosesOnlyItsTransaction) {
 TEST(PostgresStore, IngestAndRebuildGiveWhatSqliteGives) {
   const auto dir = TestDir();
   auto lite = OpenOrDie((dir / "stage.sqlite").string());
-  auto pg = OpenPg(testing::FreshPostgresDatabase());
+  auto pg = OpenOrDie(testing::FreshPostgresDatabase());
   ASSERT_TRUE(lite && pg);
   const auto items = ItemsFromSession((ModelSession() / "session.json").string()).value();
   for (Store* s : {lite.get(), pg.get()}) {
@@ -250,8 +244,8 @@ TEST(PostgresStore, IngestAndRebuildGiveWhatSqliteGives) {
 // refused), recordings, node edits, the watch ledger, face models.
 TEST(PostgresStore, RevisionsRecordingsEditsLedgerAndFaces) {
   const std::string url = testing::FreshPostgresDatabase();
-  auto pg = OpenPg(url);
-  auto other = OpenPg(url);
+  auto pg = OpenOrDie(url);
+  auto other = OpenOrDie(url);
   ASSERT_TRUE(pg && other);
   IngestOne(*pg, "s001_happy");
   RebuildOrDie(*pg);
@@ -331,7 +325,7 @@ TEST(PostgresStore, CopiesBetweenEnginesBothWays) {
   ASSERT_TRUE(lite->SaveAlignment(take, base, "ana", "fixed", text).ok());
 
   const std::string url = testing::FreshPostgresDatabase();
-  auto pg = OpenPg(url);
+  auto pg = OpenOrDie(url);
   ASSERT_TRUE(pg);
   const Result<CopyReport> there = lite->CopyTo(*pg);
   ASSERT_TRUE(there.ok()) << there.message();
