@@ -18,8 +18,7 @@ namespace efase::database::internal {
 namespace {
 
 // Type oids of the columns the store reads (fixed in every PostgreSQL: pg_type.dat).
-constexpr Oid kBool = 16, kBytea = 17, kInt8 = 20, kInt2 = 21, kInt4 = 23, kText = 25,
-              kFloat4 = 700, kFloat8 = 701, kVarchar = 1043;
+constexpr Oid kBool = 16, kInt8 = 20, kInt2 = 21, kInt4 = 23, kFloat4 = 700, kFloat8 = 701;
 
 // The first line of a libpq message, without its "ERROR:  " prefix.
 std::string FirstLine(const char* message) {
@@ -157,14 +156,11 @@ class PostgresQuery final : public QueryImpl {
     if (IsNull(column)) return {};
     const Oid type = PQftype(result_.get(), column);
     if (type == kInt8 || type == kInt4 || type == kInt2) return std::to_string(Int(column));
-    (void)kText;
-    (void)kVarchar;
     return std::string(PQgetvalue(result_.get(), current_, column),
                        static_cast<size_t>(PQgetlength(result_.get(), current_, column)));
   }
   std::span<const uint8_t> Blob(int column) const override {
     if (IsNull(column)) return {};
-    (void)kBytea;
     return {reinterpret_cast<const uint8_t*>(PQgetvalue(result_.get(), current_, column)),
             static_cast<size_t>(PQgetlength(result_.get(), current_, column))};
   }

@@ -67,15 +67,11 @@ Status SqliteStore::RecordChangeLocked(const char* kind,
   return db_->Notify(kChannel);
 }
 
-Result<int64_t> SqliteStore::LastChangeLocked() {
+Result<int64_t> SqliteStore::LastChange() {
+  std::lock_guard lock(mutex_);
   Query q = db_->Prepare("SELECT max(id) FROM changes");
   if (!q.Next()) return q.status().ok() ? int64_t{0} : Result<int64_t>(q.status());
   return q.IsNull(0) ? int64_t{0} : q.Int(0);
-}
-
-Result<int64_t> SqliteStore::LastChange() {
-  std::lock_guard lock(mutex_);
-  return LastChangeLocked();
 }
 
 Result<std::vector<StoreChange>> SqliteStore::ChangesSince(int64_t after, int limit) {

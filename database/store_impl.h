@@ -161,7 +161,6 @@ class SqliteStore final : public Store {
   Status RecordChangeLocked(const char* kind,
                             const std::string& subject,
                             const std::string& detail);
-  Result<int64_t> LastChangeLocked();
 
   std::mutex mutex_;
   std::unique_ptr<Connection> db_;
