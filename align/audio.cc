@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include <samplerate.h>
 #include <sndfile.h>
 
 namespace efase::align {
@@ -136,6 +137,37 @@ double Audio::seconds() const {
     return 0;
   }
   return static_cast<double>(samples.size() / channels) / rate_hz;
+}
+
+Result<std::vector<float>> MonoAt(const Audio& audio, int rate_hz) {
+  if (rate_hz <= 0 || audio.rate_hz <= 0) {
+    return Status::Error("cannot resample from " + std::to_string(audio.rate_hz) + " Hz to " +
+                         std::to_string(rate_hz) + " Hz");
+  }
+  std::vector<float> mono = audio.Mono();
+  if (audio.rate_hz == rate_hz || mono.empty()) return mono;
+  const double ratio = static_cast<double>(rate_hz) / audio.rate_hz;
+  std::vector<float> out(static_cast<size_t>(std::ceil(mono.size() * ratio)) + 16);
+  SRC_DATA data{};
+  data.data_in = mono.data();
+  data.input_frames = static_cast<long>(mono.size());
+  data.data_out = out.data();
+  data.output_frames = static_cast<long>(out.size());
+  data.src_ratio = ratio;
+  const int error = src_simple(&data, SRC_SINC_MEDIUM_QUALITY, 1);
+  if (error != 0) return Status::Error(std::string("resampling: libsamplerate: ") + src_strerror(error));
+  out.resize(static_cast<size_t>(data.output_frames_gen));
+  return out;
+}
+
+Result<AudioInfo> ProbeWav(const std::string& path) {
+  SF_INFO info{};
+  SndfilePtr file(sf_open(path.c_str(), SFM_READ, &info));
+  if (!file) return Status::Error(path + ": cannot read audio: libsndfile: " + sf_strerror(nullptr));
+  if (info.channels <= 0 || info.samplerate <= 0 || info.frames <= 0) {
+    return Status::Error(path + ": no audio frames");
+  }
+  return AudioInfo{info.samplerate, info.channels, static_cast<int64_t>(info.frames)};
 }
 
 Result<Audio> ReadWav(const std::string& path) {

@@ -31,6 +31,21 @@ Result<Audio> ReadWav(const std::string& path);
 // "<memory>".
 Result<Audio> ReadWavBytes(const std::vector<uint8_t>& bytes);
 
+// The channels averaged into one and brought to `rate_hz` by libsamplerate's band-limited
+// (sinc) converter, or as they are when the rate is already `rate_hz`. Errors: a rate that is not
+// positive, the converter failing.
+Result<std::vector<float>> MonoAt(const Audio& audio, int rate_hz);
+
+// Facts of an audio file read from its header alone (nothing decoded): for refusing a file too
+// long to handle before its samples are read. Errors as ReadWav.
+struct AudioInfo {
+  int rate_hz = 0;
+  int channels = 0;
+  int64_t frames = 0;
+  double seconds() const { return rate_hz > 0 ? static_cast<double>(frames) / rate_hz : 0; }
+};
+Result<AudioInfo> ProbeWav(const std::string& path);
+
 // `audio` as a WAV file's bytes: 16-bit PCM, its channels and rate (samples clipped to -1..1).
 std::vector<uint8_t> EncodeWav(const Audio& audio);
 

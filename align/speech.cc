@@ -1,6 +1,5 @@
 #include "align/speech.h"
 
-#include <atomic>
 #include <cctype>
 #include <cmath>
 #include <cstdio>
@@ -8,43 +7,23 @@
 #include <fstream>
 #include <sstream>
 
-#include <unistd.h>
-
 #include "align/audio.h"
 #include "align/festival_labels.h"
+#include "align/festival_process.h"
 #include "align/phone_set.h"
 #include "base/text.h"
 
 namespace efase::align {
 namespace {
 
+using internal::IsBlank;
+using internal::LastLine;
+using internal::RunFestival;
+using internal::SchemeString;
+using internal::UniqueSuffix;
+
 // How far Festival's segments may end past the WAV's last sample before Speak refuses them.
 constexpr double kEndToleranceS = 0.010;
-
-bool IsBlank(const std::string& text) {
-  for (char c : text) {
-    if (!std::isspace(static_cast<unsigned char>(c))) return false;
-  }
-  return true;
-}
-
-// A Scheme string literal. Control characters (a line break in a typed text) become spaces:
-// Festival reads them as word breaks anyway, and the script stays one request a line.
-std::string SchemeString(const std::string& text) {
-  std::string out = "\"";
-  for (char c : text) {
-    if (c == '"' || c == '\\') out += '\\';
-    out += static_cast<unsigned char>(c) < 0x20 ? ' ' : c;
-  }
-  return out + "\"";
-}
-
-// `text` in single quotes for /bin/sh, a quote inside as '\''.
-std::string ShellQuote(const std::string& text) {
-  std::string out = "'";
-  for (char c : text) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return out + "'";
-}
 
 // Festival's intonation targets are its int_lr_params list. The voice's own list is kept once,
 // after the voice is loaded, so that every request starts from it and a 0 of one request means
@@ -96,36 +75,6 @@ Status CheckRequest(const SpeechRequest& r, size_t index) {
     return Status::Error(where + "wav_path and lab_path must be given");
   }
   return Status::Ok();
-}
-
-// The last line of festival's output that says what went wrong. Festival's batch mode ends a
-// failed script with "closing a file left open: <script>", which says nothing; it is skipped.
-std::string LastLine(const std::string& output) {
-  std::string_view text = Trim(output);
-  while (!text.empty()) {
-    const size_t newline = text.find_last_of('\n');
-    const std::string_view line =
-        Trim(newline == std::string_view::npos ? text : text.substr(newline + 1));
-    if (line.rfind("closing a file left open", 0) != 0) return std::string(line);
-    text = newline == std::string_view::npos ? std::string_view() : Trim(text.substr(0, newline));
-  }
-  return "";
-}
-
-// Runs festival on the script; its exit status, its output (stdout and stderr) in `output`.
-Result<int> RunFestival(const std::string& script_path, std::string& output) {
-  const std::string command = "festival -b " + ShellQuote(script_path) + " 2>&1";
-  FILE* pipe = popen(command.c_str(), "r");
-  if (pipe == nullptr) return Status::Error("cannot start festival");
-  char buf[4096];
-  while (fgets(buf, sizeof buf, pipe) != nullptr) output += buf;
-  return pclose(pipe);
-}
-
-// A name no other Speak call of any process uses at the same time.
-std::string UniqueSuffix() {
-  static std::atomic<unsigned long> counter{0};
-  return std::to_string(getpid()) + "-" + std::to_string(counter.fetch_add(1));
 }
 
 Result<std::string> ReadText(const std::string& path) {

@@ -290,7 +290,9 @@ CommandSpec AlignCommand() {
         spectrogram->add_option("--out", *out)->required();
         spectrogram->add_option("--window", sg->window);
         spectrogram->add_option("--hop", sg->hop);
+        const SubcommandAction automatic = AddAlignAuto(cmd);
         return [=] {
+          if (automatic.command->parsed()) return automatic.run();
           if (check->parsed()) return RunCheck(*file, *tier, *json);
           if (restore->parsed()) return RunRestore(*db, *take, *revision, *author);
           if (spectrogram->parsed()) return RunSpectrogram(*wav, *db, *take, *out, *sg);

@@ -40,6 +40,15 @@ struct CommandSpec {
   std::function<std::function<int()>(CLI::App& command)> setup;
 };
 
+// A subcommand added to its group's command, and what runs it when it was given.
+struct SubcommandAction {
+  CLI::App* command = nullptr;
+  std::function<int()> run;
+};
+
+// `efase align auto` (app/align_auto.cc), a subcommand of `efase align`.
+SubcommandAction AddAlignAuto(CLI::App& align);
+
 // The commands of each group, one file per group.
 std::vector<CommandSpec> FileCommands();   // inspect, convert
 CommandSpec SimCommand();                  // sim session, sim stream

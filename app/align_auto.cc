@@ -1,0 +1,113 @@
+// efase align auto: automatic alignment of speech to its text, of a file or of stored takes.
+
+#include <filesystem>
+#include <iostream>
+
+#include <nlohmann/json.hpp>
+
+#include "align/auto_align.h"
+#include "align/formats.h"
+#include "app/commands.h"
+
+namespace efase::app {
+namespace {
+
+nlohmann::json ReportJson(const align::AutoAlignment& a) {
+  nlohmann::json phones = nlohmann::json::array(), words = nlohmann::json::array();
+  for (size_t i = 0; i < a.alignment.phones.size(); ++i) {
+    const align::Interval& p = a.alignment.phones[i];
+    phones.push_back(
+        {{"phone", p.label}, {"start", p.start}, {"end", p.end}, {"confidence", a.confidence[i]}});
+  }
+  for (const align::Interval& w : a.alignment.words) {
+    words.push_back({{"word", w.label}, {"start", w.start}, {"end", w.end}});
+  }
+  return {{"phones", phones},
+          {"words", words},
+          {"problems", a.warnings},
+          {"audio_s", a.audio_s},
+          {"match_per_frame", a.match_per_frame},
+          {"timings",
+           {{"resample_ms", a.timings.resample_ms},
+            {"features_ms", a.timings.features_ms},
+            {"scores_ms", a.timings.scores_ms},
+            {"search_ms", a.timings.search_ms},
+            {"align_ms", a.timings.total_ms}}}};
+}
+
+// The phone the aligner is least sure of, for the summary line.
+std::string LeastConfident(const align::AutoAlignment& a) {
+  size_t worst = 0;
+  for (size_t i = 1; i < a.confidence.size(); ++i) {
+    if (a.confidence[i] < a.confidence[worst]) worst = i;
+  }
+  const align::Interval& p = a.alignment.phones[worst];
+  char buf[128];
+  std::snprintf(buf,
+                sizeof buf,
+                "least confident: '%s' at %.2f s (%.2f)",
+                p.label.c_str(),
+                p.start,
+                a.confidence[worst]);
+  return buf;
+}
+
+align::AlignFormat OutFormat(const std::string& out) {
+  std::string ext = std::filesystem::path(out).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext == ".textgrid") return align::AlignFormat::kTextGrid;
+  if (ext == ".json") return align::AlignFormat::kJson;
+  if (ext == ".lab") return align::AlignFormat::kFestival;
+  if (ext == ".htk" || ext == ".mlf") return align::AlignFormat::kHtk;
+  throw UsageError{out + ": the extension does not say the format (.TextGrid, .lab, .json, .htk)"};
+}
+
+int RunFile(const std::string& wav, const std::string& text, const std::string& out, bool json) {
+  if (text.empty()) throw UsageError{"align auto: give the text that was spoken with --text"};
+  const align::AlignFormat format = OutFormat(out);
+  const align::AudioInfo info = OrFail(align::ProbeWav(wav));
+  const align::AutoAlignOptions options;
+  if (info.seconds() > options.max_audio_s) {
+    throw UsageError{wav + ": " + std::to_string(info.seconds()).substr(0, 6) +
+                     " s of audio; the aligner takes at most " +
+                     std::to_string(static_cast<int>(options.max_audio_s)) +
+                     " s at a time (one take or line): cut it at its pauses"};
+  }
+  const align::Audio audio = OrFail(align::ReadWav(wav));
+  Result<align::AutoAlignment> aligned = align::AutoAlignText(audio, text, options);
+  if (!aligned.ok()) throw UsageError{wav + ": " + aligned.message()};
+  OrFail(align::WriteAlignmentFile(out, aligned->alignment, format));
+  if (json) {
+    std::cout << ReportJson(*aligned).dump(2) << "\n";
+  } else {
+    for (const std::string& w : aligned->warnings)
+      std::cerr << "efase: " << wav << ": " << w << "\n";
+    std::cerr << "efase: align auto: " << aligned->alignment.phones.size() << " phones, "
+              << aligned->alignment.words.size() << " words in " << aligned->audio_s
+              << " s of audio; " << LeastConfident(*aligned) << "; written to " << out << " ("
+              << static_cast<int>(aligned->timings.total_ms) << " ms)\n";
+  }
+  return 0;
+}
+
+}  // namespace
+
+SubcommandAction AddAlignAuto(CLI::App& align) {
+  CLI::App* cmd = align.add_subcommand("auto", "align speech to its text automatically");
+  auto wav = std::make_shared<std::string>();
+  auto text = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>();
+  auto json = std::make_shared<bool>(false);
+  cmd->add_option("wav", *wav);
+  cmd->add_option("--text", *text);
+  cmd->add_option("--out", *out);
+  cmd->add_flag("--json", *json);
+  return {cmd, [=] {
+            if (wav->empty() || out->empty()) {
+              throw UsageError{"align auto: give WAV --text \"...\" --out FILE"};
+            }
+            return RunFile(*wav, *text, *out, *json);
+          }};
+}
+
+}  // namespace efase::app
