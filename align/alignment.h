@@ -18,6 +18,9 @@ struct Interval {
   double start = 0;
   double end = 0;
   int line = 0;  // line of the source file it came from; 0 when not from a file
+  // The automatic aligner's confidence in this phone, 0..1 (align/auto_align.h); none for
+  // intervals a person or another tool placed. Only the JSON format carries it.
+  std::optional<double> confidence = std::nullopt;
 };
 
 struct Alignment {

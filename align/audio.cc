@@ -155,7 +155,8 @@ Result<std::vector<float>> MonoAt(const Audio& audio, int rate_hz) {
   data.output_frames = static_cast<long>(out.size());
   data.src_ratio = ratio;
   const int error = src_simple(&data, SRC_SINC_MEDIUM_QUALITY, 1);
-  if (error != 0) return Status::Error(std::string("resampling: libsamplerate: ") + src_strerror(error));
+  if (error != 0)
+    return Status::Error(std::string("resampling: libsamplerate: ") + src_strerror(error));
   out.resize(static_cast<size_t>(data.output_frames_gen));
   return out;
 }
@@ -163,7 +164,8 @@ Result<std::vector<float>> MonoAt(const Audio& audio, int rate_hz) {
 Result<AudioInfo> ProbeWav(const std::string& path) {
   SF_INFO info{};
   SndfilePtr file(sf_open(path.c_str(), SFM_READ, &info));
-  if (!file) return Status::Error(path + ": cannot read audio: libsndfile: " + sf_strerror(nullptr));
+  if (!file)
+    return Status::Error(path + ": cannot read audio: libsndfile: " + sf_strerror(nullptr));
   if (info.channels <= 0 || info.samplerate <= 0 || info.frames <= 0) {
     return Status::Error(path + ": no audio frames");
   }

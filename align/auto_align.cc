@@ -307,10 +307,13 @@ Result<AutoAlignment> AutoAlign(const Audio& audio,
     if (!s.present) continue;
     const double begin = k == 0 ? 0 : starts[k];
     const double end = k + 1 == starts.size() ? out.audio_s : starts[k + 1];
-    out.alignment.phones.push_back({seq->labels[i], begin, end, 0});
     const int n = s.end_frame - s.first_frame;
     const double per_frame = (s.acoustic - (loop[s.end_frame] - loop[s.first_frame])) / n;
-    out.confidence.push_back(std::exp(std::min(0.0, per_frame) / options.confidence_scale));
+    out.alignment.phones.push_back({seq->labels[i],
+                                    begin,
+                                    end,
+                                    0,
+                                    std::exp(std::min(0.0, per_frame) / options.confidence_scale)});
     word_of.push_back(seq->slots[i].word);
     ++k;
   }
@@ -319,13 +322,43 @@ Result<AutoAlignment> AutoAlign(const Audio& audio,
     if (w < 0) continue;
     if (i == 0 || word_of[i - 1] != w) {
       out.alignment.words.push_back(
-          {pronunciation.words[w].text, out.alignment.phones[i].start, 0, 0});
+          {pronunciation.words[w].text, out.alignment.phones[i].start, 0, 0, {}});
     }
     out.alignment.words.back().end = out.alignment.phones[i].end;
   }
   EFASE_RETURN_IF_ERROR(CheckPausesAreQuiet(out.alignment, LevelsDb(*mono)));
   out.timings.total_ms = Ms(start);
   return out;
+}
+
+int LeastConfidentPhone(const Alignment& alignment) {
+  int worst = -1;
+  for (size_t i = 0; i < alignment.phones.size(); ++i) {
+    const std::optional<double>& c = alignment.phones[i].confidence;
+    if (c && (worst < 0 || *c < *alignment.phones[worst].confidence)) worst = static_cast<int>(i);
+  }
+  return worst;
+}
+
+std::string DescribeConfidence(const Alignment& alignment) {
+  const int worst = LeastConfidentPhone(alignment);
+  if (worst < 0) return "";
+  double sum = 0;
+  int n = 0;
+  for (const Interval& p : alignment.phones) {
+    if (p.confidence) sum += *p.confidence, ++n;
+  }
+  const Interval& w = alignment.phones[worst];
+  char buf[200];
+  std::snprintf(buf,
+                sizeof buf,
+                "%zu phones, mean confidence %.2f, least confident '%s' at %.2f s (%.2f)",
+                alignment.phones.size(),
+                sum / n,
+                w.label.c_str(),
+                w.start,
+                *w.confidence);
+  return buf;
 }
 
 Result<AutoAlignment> AutoAlignText(const Audio& audio,

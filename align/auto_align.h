@@ -50,10 +50,9 @@ struct AutoAlignTimings {
 };
 
 struct AutoAlignment {
-  // Festival phones ("pau" for silence) contiguous from 0 to the audio's end; words as written
-  // in the text (its tokens: "Jeff's", "42").
+  // Festival phones ("pau" for silence) contiguous from 0 to the audio's end, each with its
+  // confidence; words as written in the text (its tokens: "Jeff's", "42").
   Alignment alignment;
-  std::vector<double> confidence;  // one per phone of alignment.phones, in [0, 1]
   // Per-frame log-likelihood of the forced path minus the free phone loop's (≤ 0 mostly;
   // below −mismatch_per_frame the alignment is refused).
   double match_per_frame = 0;
@@ -78,6 +77,13 @@ Result<AutoAlignment> AutoAlign(const Audio& audio,
 Result<AutoAlignment> AutoAlignText(const Audio& audio,
                                     const std::string& text,
                                     const AutoAlignOptions& options = {});
+
+// The index of the phone with the lowest confidence, or -1 when no phone has one.
+int LeastConfidentPhone(const Alignment& alignment);
+
+// One line on an automatic alignment for a take's log and the command line: "34 phones, mean
+// confidence 0.87, least confident 'ih' at 1.20 s (0.31)"; "" when no phone has a confidence.
+std::string DescribeConfidence(const Alignment& alignment);
 
 // The acoustic model's phones for a Festival phone: itself upper-cased, or as mapped (ax→AH,
 // axr→ER, ix→IH, hv→HH, nx→N, dx→T or D, el→L, em→M, en→N, pau→SIL). Empty for a phone the

@@ -30,7 +30,15 @@ std::vector<Interval> ParseTier(const json& array,
       problems.push_back({0, where + ": expected numbers \"start\" and \"end\" (seconds)"});
       continue;
     }
-    intervals.push_back({label->get<std::string>(), start->get<double>(), end->get<double>(), 0});
+    Interval interval{label->get<std::string>(), start->get<double>(), end->get<double>(), 0, {}};
+    if (const auto c = item.find("confidence"); c != item.end() && !c->is_null()) {
+      if (!c->is_number() || !(c->get<double>() >= 0 && c->get<double>() <= 1)) {
+        problems.push_back({0, where + ": \"confidence\" must be a number in 0..1"});
+        continue;
+      }
+      interval.confidence = c->get<double>();
+    }
+    intervals.push_back(std::move(interval));
   }
   return intervals;
 }
@@ -38,7 +46,9 @@ std::vector<Interval> ParseTier(const json& array,
 json WriteTier(const std::vector<Interval>& intervals, const char* label_key) {
   json array = json::array();
   for (const Interval& it : intervals) {
-    array.push_back({{label_key, it.label}, {"start", it.start}, {"end", it.end}});
+    json item = {{label_key, it.label}, {"start", it.start}, {"end", it.end}};
+    if (it.confidence) item["confidence"] = *it.confidence;
+    array.push_back(std::move(item));
   }
   return array;
 }

@@ -16,8 +16,10 @@ nlohmann::json ReportJson(const align::AutoAlignment& a) {
   nlohmann::json phones = nlohmann::json::array(), words = nlohmann::json::array();
   for (size_t i = 0; i < a.alignment.phones.size(); ++i) {
     const align::Interval& p = a.alignment.phones[i];
-    phones.push_back(
-        {{"phone", p.label}, {"start", p.start}, {"end", p.end}, {"confidence", a.confidence[i]}});
+    phones.push_back({{"phone", p.label},
+                      {"start", p.start},
+                      {"end", p.end},
+                      {"confidence", p.confidence.value_or(0)}});
   }
   for (const align::Interval& w : a.alignment.words) {
     words.push_back({{"word", w.label}, {"start", w.start}, {"end", w.end}});
@@ -33,23 +35,6 @@ nlohmann::json ReportJson(const align::AutoAlignment& a) {
             {"scores_ms", a.timings.scores_ms},
             {"search_ms", a.timings.search_ms},
             {"align_ms", a.timings.total_ms}}}};
-}
-
-// The phone the aligner is least sure of, for the summary line.
-std::string LeastConfident(const align::AutoAlignment& a) {
-  size_t worst = 0;
-  for (size_t i = 1; i < a.confidence.size(); ++i) {
-    if (a.confidence[i] < a.confidence[worst]) worst = i;
-  }
-  const align::Interval& p = a.alignment.phones[worst];
-  char buf[128];
-  std::snprintf(buf,
-                sizeof buf,
-                "least confident: '%s' at %.2f s (%.2f)",
-                p.label.c_str(),
-                p.start,
-                a.confidence[worst]);
-  return buf;
 }
 
 align::AlignFormat OutFormat(const std::string& out) {
@@ -82,10 +67,10 @@ int RunFile(const std::string& wav, const std::string& text, const std::string& 
   } else {
     for (const std::string& w : aligned->warnings)
       std::cerr << "efase: " << wav << ": " << w << "\n";
-    std::cerr << "efase: align auto: " << aligned->alignment.phones.size() << " phones, "
-              << aligned->alignment.words.size() << " words in " << aligned->audio_s
-              << " s of audio; " << LeastConfident(*aligned) << "; written to " << out << " ("
-              << static_cast<int>(aligned->timings.total_ms) << " ms)\n";
+    std::cerr << "efase: align auto: " << aligned->alignment.words.size() << " words in "
+              << aligned->audio_s
+              << " s of audio: " << align::DescribeConfidence(aligned->alignment) << "; written to "
+              << out << " (" << static_cast<int>(aligned->timings.total_ms) << " ms)\n";
   }
   return 0;
 }

@@ -58,6 +58,12 @@ if(EFASE_TESTS)
                    ${CMAKE_BINARY_DIR}/browser/face)
   set_tests_properties(Browser.FaceModel PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
 endif()
+if(EFASE_TESTS OR EFASE_BENCHMARKS)
+  # Synthetic voices with their true phone times (festival, flite), for the aligner's tests and
+  # its benchmark.
+  add_library(efase_test_voices STATIC support/test_voices.cc)
+  target_link_libraries(efase_test_voices PUBLIC efase::align)
+endif()
 if(EFASE_BENCHMARKS)
   add_subdirectory(bench)
 endif()

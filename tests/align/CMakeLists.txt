@@ -12,5 +12,6 @@ efase_add_test(align
     audio_test.cc
     phone_features_test.cc
     speech_test.cc
-  DEPS efase::align PkgConfig::SNDFILE
+    auto_align_test.cc
+  DEPS efase::align efase_test_voices PkgConfig::SNDFILE
 )

@@ -18,7 +18,5 @@ target_compile_definitions(serve_bench PRIVATE EFASE_BINARY="$<TARGET_FILE:efase
 add_dependencies(serve_bench efase)
 add_executable(deform_bench deform_bench.cc)
 target_link_libraries(deform_bench PRIVATE efase::face benchmark::benchmark)
-add_library(efase_test_voices STATIC ${PROJECT_SOURCE_DIR}/tests/support/test_voices.cc)
-target_link_libraries(efase_test_voices PUBLIC efase::align)
 add_executable(align_bench align_bench.cc)
 target_link_libraries(align_bench PRIVATE efase::align efase::sim efase_test_voices benchmark::benchmark)

@@ -17,6 +17,13 @@ std::filesystem::path SharedDataDir() {
   return path;
 }
 
+std::optional<std::filesystem::path> SharedDataDirIfPresent() {
+  const char* dir = std::getenv("EFASE_SHARED_DATA");
+  std::filesystem::path path = dir ? dir : EFASE_SHARED_DATA_DEFAULT;
+  if (!std::filesystem::is_directory(path)) return std::nullopt;
+  return path;
+}
+
 nlohmann::json LoadExpected(const std::string& folder) {
   const std::filesystem::path path = SharedDataDir() / folder / "EXPECTED.json";
   std::ifstream in(path);

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -11,6 +12,10 @@ namespace efase::testing {
 // EFASE_SHARED_DATA environment variable, or else the folder the build was configured with.
 // Fails the test when it is not a directory.
 std::filesystem::path SharedDataDir();
+
+// The shared folder as SharedDataDir() finds it, or nullopt when it is not there (a clone of
+// the repository on its own): tests that need it skip, saying why.
+std::optional<std::filesystem::path> SharedDataDirIfPresent();
 
 // Parses `<SharedDataDir()>/<folder>/EXPECTED.json`.
 nlohmann::json LoadExpected(const std::string& folder);
