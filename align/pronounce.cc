@@ -57,68 +57,69 @@ std::string Which(size_t index, size_t count, const std::string& text) {
                     : "text " + std::to_string(index) + " (\"" + text + "\")";
 }
 
-// Parses the front end's output for `texts`.
-Result<std::vector<Pronunciation>> Parse(const std::string& output,
-                                         const std::vector<std::string>& texts) {
-  std::vector<Pronunciation> out(1);
+// Reads the front end's output: one pronunciation (or why there is none) per text sent, in
+// order; `name(k)` names the k-th text sent for messages.
+template <typename Name>
+Result<std::vector<Result<Pronunciation>>> Parse(const std::string& output,
+                                                 size_t sent,
+                                                 const Name& name) {
+  std::vector<Result<Pronunciation>> results;
+  Pronunciation current;
   std::vector<std::string> silent;  // tokens of the current text that Festival could not say
-  std::istringstream in(output);
-  std::string line;
+  std::string unknown;              // a phone the front end gave that is not Festival's
   // A token without phones is dropped; one with letters in it is remembered for the error.
   auto finish_token = [&] {
-    Pronunciation& p = out.back();
-    if (!p.words.empty() && p.words.back().phones.empty()) {
-      if (!Sayable(p.words.back().text)) silent.push_back("'" + p.words.back().text + "'");
-      p.words.pop_back();
+    if (!current.words.empty() && current.words.back().phones.empty()) {
+      if (!Sayable(current.words.back().text))
+        silent.push_back("'" + current.words.back().text + "'");
+      current.words.pop_back();
     }
   };
+  std::istringstream in(output);
+  std::string line;
   while (std::getline(in, line)) {
     const std::vector<std::string_view> f = SplitFields(line, '\t');
     if (f.empty()) continue;
-    const size_t index = out.size() - 1;
-    if (index >= texts.size())
+    if (results.size() >= sent)
       return Status::Error("festival's front end wrote more texts than asked");
     if (f[0] == "T" && f.size() == 2) {
       finish_token();
-      out.back().words.push_back({std::string(f[1]), {}, false});
-    } else if (f[0] == "P" && f.size() == 3 && !out.back().words.empty()) {
+      current.words.push_back({std::string(f[1]), {}, false});
+    } else if (f[0] == "P" && f.size() == 3 && !current.words.empty()) {
       Result<std::string> phone = MapPhone(f[1]);
       if (!phone.ok() || *phone == "pau") {
-        return Status::Error(Which(index, texts.size(), texts[index]) +
-                             ": festival's front end gave an unknown phone '" + std::string(f[1]) +
-                             "'");
+        unknown = std::string(f[1]);
+        continue;
       }
-      out.back().words.back().phones.push_back(*phone);
-      out.back().words.back().phrase_break = f[2] == "pau";
+      current.words.back().phones.push_back(*phone);
+      current.words.back().phrase_break = f[2] == "pau";
     } else if (f[0] == "E") {
       finish_token();
-      if (!silent.empty()) {
+      const std::string which = name(results.size());
+      if (!unknown.empty()) {
+        results.push_back(Status::Error(which + ": festival's front end gave an unknown phone '" +
+                                        unknown + "'"));
+      } else if (!silent.empty()) {
         std::string list;
         for (const std::string& token : silent) list += (list.empty() ? "" : ", ") + token;
-        return Status::Error(Which(index, texts.size(), texts[index]) + ": Festival cannot say " +
-                             list + " (no letters it knows; spell it in English)");
+        results.push_back(Status::Error(which + ": Festival cannot say " + list +
+                                        " (no letters it knows; spell it in English)"));
+      } else if (current.words.empty()) {
+        results.push_back(Status::Error(which + ": no word to say"));
+      } else {
+        results.push_back(std::move(current));
       }
-      if (out.back().words.empty()) {
-        return Status::Error(Which(index, texts.size(), texts[index]) + ": no word to say");
-      }
-      out.emplace_back();
+      current = {};
+      silent.clear();
+      unknown.clear();
     }
   }
-  out.pop_back();
-  if (out.size() != texts.size()) return Status::Error("festival's front end stopped early");
-  return out;
+  if (results.size() != sent) return Status::Error("festival's front end stopped early");
+  return results;
 }
 
-}  // namespace
-
-Result<std::vector<Pronunciation>> PronounceAll(const std::vector<std::string>& texts) {
-  for (size_t i = 0; i < texts.size(); ++i) {
-    if (internal::IsBlank(texts[i])) {
-      return Status::Error(texts.size() == 1 ? std::string("the text is empty; nothing to align")
-                                             : "text " + std::to_string(i) + " is empty");
-    }
-  }
-  if (texts.empty()) return std::vector<Pronunciation>{};
+// Runs the front end on `texts` (none blank); its output.
+Result<std::string> RunFrontEnd(const std::vector<std::string>& texts) {
   const std::string stem =
       (std::filesystem::temp_directory_path() / ("efase-pronounce-" + internal::UniqueSuffix()))
           .string();
@@ -126,8 +127,9 @@ Result<std::vector<Pronunciation>> PronounceAll(const std::vector<std::string>& 
   {
     std::ofstream script(script_path, std::ios::trunc);
     script << kPrelude << "(set! efase_out (fopen " << SchemeString(out_path) << " \"w\"))\n";
-    for (const std::string& text : texts)
+    for (const std::string& text : texts) {
       script << "(efase_pron efase_out " << SchemeString(text) << ")\n";
+    }
     script << "(fclose efase_out)\n";
     if (!script) return Status::Error(script_path + ": cannot write the Festival script");
   }
@@ -145,7 +147,46 @@ Result<std::vector<Pronunciation>> PronounceAll(const std::vector<std::string>& 
                          "): " + internal::LastLine(log) +
                          " (is Debian's festival with festvox-kallpc16k installed?)");
   }
-  return Parse(output.str(), texts);
+  return output.str();
+}
+
+}  // namespace
+
+Result<std::vector<Result<Pronunciation>>> PronounceEach(const std::vector<std::string>& texts) {
+  std::vector<std::string> sent;
+  std::vector<size_t> index;  // texts[index[k]] is sent[k]
+  for (size_t i = 0; i < texts.size(); ++i) {
+    if (!internal::IsBlank(texts[i])) {
+      sent.push_back(texts[i]);
+      index.push_back(i);
+    }
+  }
+  std::vector<Result<Pronunciation>> out;
+  for (size_t i = 0; i < texts.size(); ++i) {
+    out.push_back(Status::Error(texts.size() == 1
+                                    ? std::string("the text is empty; nothing to align")
+                                    : "text " + std::to_string(i) + " is empty"));
+  }
+  if (sent.empty()) return out;
+  Result<std::string> output = RunFrontEnd(sent);
+  if (!output.ok()) return output.status();
+  Result<std::vector<Result<Pronunciation>>> parsed = Parse(*output, sent.size(), [&](size_t k) {
+    return Which(index[k], texts.size(), texts[index[k]]);
+  });
+  if (!parsed.ok()) return parsed.status();
+  for (size_t k = 0; k < sent.size(); ++k) out[index[k]] = std::move((*parsed)[k]);
+  return out;
+}
+
+Result<std::vector<Pronunciation>> PronounceAll(const std::vector<std::string>& texts) {
+  Result<std::vector<Result<Pronunciation>>> each = PronounceEach(texts);
+  if (!each.ok()) return each.status();
+  std::vector<Pronunciation> out;
+  for (Result<Pronunciation>& p : *each) {
+    if (!p.ok()) return p.status();
+    out.push_back(std::move(*p));
+  }
+  return out;
 }
 
 Result<Pronunciation> Pronounce(const std::string& text) {

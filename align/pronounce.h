@@ -30,6 +30,10 @@ struct Pronunciation {
 // or failing.
 Result<std::vector<Pronunciation>> PronounceAll(const std::vector<std::string>& texts);
 
+// Every text with one Festival process, each text's result on its own: a text Festival cannot
+// say (or an empty one) fails alone. The outer error is festival missing or failing.
+Result<std::vector<Result<Pronunciation>>> PronounceEach(const std::vector<std::string>& texts);
+
 // One text; errors as PronounceAll.
 Result<Pronunciation> Pronounce(const std::string& text);
 

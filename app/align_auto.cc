@@ -8,6 +8,7 @@
 #include "align/auto_align.h"
 #include "align/formats.h"
 #include "app/commands.h"
+#include "database/auto_alignments.h"
 
 namespace efase::app {
 namespace {
@@ -75,6 +76,71 @@ int RunFile(const std::string& wav, const std::string& text, const std::string& 
   return 0;
 }
 
+const char* WhatName(database::AutoAlignOutcome::What what) {
+  switch (what) {
+    case database::AutoAlignOutcome::What::kAligned:
+      return "aligned";
+    case database::AutoAlignOutcome::What::kLeft:
+      return "left";
+    case database::AutoAlignOutcome::What::kFailed:
+      return "failed";
+  }
+  return "?";
+}
+
+int RunStore(const std::string& db,
+             const std::string& take,
+             bool all,
+             const std::string& text,
+             bool force,
+             bool json) {
+  if (take.empty() == !all) throw UsageError{"align auto: give --take ID or --all with --db"};
+  if (all && !text.empty()) throw UsageError{"align auto: --text goes with --take ID, not --all"};
+  std::unique_ptr<database::Store> store = OpenExistingStore(db);
+  std::vector<std::string> ids;
+  if (all) {
+    for (const database::TakeSummary& t : OrFail(store->ListTakes())) ids.push_back(t.meta.id);
+  } else {
+    ids.push_back(take);
+  }
+  database::AutoAlignTakesOptions options;
+  options.force = force;
+  options.text = text;
+  const database::AutoAlignReport report = OrFail(database::AutoAlignTakes(
+      *store, ids, options, [&](int done, int total, const database::AutoAlignOutcome& o) {
+        if (json) return;
+        std::cerr << "[" << done << "/" << total << "] " << o.take << ": " << WhatName(o.what);
+        if (o.what == database::AutoAlignOutcome::What::kAligned) {
+          std::cerr << " as revision " << o.revision;
+        }
+        std::cerr << ": " << o.message << "\n";
+      }));
+  if (!all && report.failed > 0) throw UsageError{take + ": " + report.takes.front().message};
+  if (json) {
+    nlohmann::json takes = nlohmann::json::array();
+    for (const database::AutoAlignOutcome& o : report.takes) {
+      nlohmann::json t = {{"take", o.take}, {"what", WhatName(o.what)}, {"message", o.message}};
+      if (o.revision > 0) t["revision"] = o.revision;
+      takes.push_back(t);
+    }
+    std::cout << nlohmann::json{{"takes", takes},
+                                {"aligned", report.aligned},
+                                {"left", report.left},
+                                {"failed", report.failed},
+                                {"timings",
+                                 {{"pronounce_s", report.pronounce_s},
+                                  {"align_s", report.align_s},
+                                  {"total_s", report.total_s}}}}
+                     .dump(2)
+              << "\n";
+  } else {
+    std::cout << "aligned " << report.aligned << " takes, left " << report.left << ", failed "
+              << report.failed << " (" << report.total_s << " s: Festival " << report.pronounce_s
+              << " s, aligning " << report.align_s << " s)\n";
+  }
+  return 0;
+}
+
 }  // namespace
 
 SubcommandAction AddAlignAuto(CLI::App& align) {
@@ -83,11 +149,25 @@ SubcommandAction AddAlignAuto(CLI::App& align) {
   auto text = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
   auto json = std::make_shared<bool>(false);
+  auto db = std::make_shared<std::string>();
+  auto take = std::make_shared<std::string>();
+  auto all = std::make_shared<bool>(false);
+  auto force = std::make_shared<bool>(false);
+  cmd->add_option("--db", *db);
+  cmd->add_option("--take", *take);
+  cmd->add_flag("--all", *all);
+  cmd->add_flag("--force", *force);
   cmd->add_option("wav", *wav);
   cmd->add_option("--text", *text);
   cmd->add_option("--out", *out);
   cmd->add_flag("--json", *json);
   return {cmd, [=] {
+            if (!db->empty()) {
+              if (!wav->empty() || !out->empty()) {
+                throw UsageError{"align auto: WAV and --out go without --db"};
+              }
+              return RunStore(*db, *take, *all, *text, *force, *json);
+            }
             if (wav->empty() || out->empty()) {
               throw UsageError{"align auto: give WAV --text \"...\" --out FILE"};
             }

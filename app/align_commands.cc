@@ -206,7 +206,7 @@ int RunSpectrogram(const std::string& wav,
 CommandSpec AlignCommand() {
   return {
       "align",
-      "phoneme alignments: check and convert files (Festival, HTK, TextGrid, JSON)",
+      "phoneme alignments: automatic alignment, files (Festival, HTK, TextGrid, JSON), revisions",
       "usage: efase align check FILE [--tier NAME] [--json]\n"
       "  parses and validates an alignment file, no database. The format (festival, htk,\n"
       "  textgrid, json) is found from the content. Phones are mapped onto Festival's US\n"
@@ -235,6 +235,17 @@ CommandSpec AlignCommand() {
       "  created, description}]\n"
       "usage: efase align restore --db DB --take ID --revision R [--author NAME]\n"
       "  saves a copy of revision R as the take's newest revision\n"
+      "usage: efase align auto WAV --text \"...\" --out FILE [--json]\n"
+      "  aligns the speech in WAV (any rate, channels, 16/24-bit or float) to its text,\n"
+      "  no database: Festival's pronunciations, the pocketsphinx-en-us acoustic model.\n"
+      "  FILE by extension (.TextGrid .lab .json .htk). JSON: phones [{phone, start, end,\n"
+      "  confidence}], words [{word, start, end}], problems, audio_s, match_per_frame,\n"
+      "  timings. A text that does not match the speech, silence or noise, audio too short or\n"
+      "  too long for the text: exit 2 with one line saying so.\n"
+      "usage: efase align auto --db DB (--take ID | --all) [--text \"...\"] [--force] [--json]\n"
+      "  aligns stored takes' speech to their texts and saves each as a new revision by\n"
+      "  \"efase align auto\"; takes whose latest revision is someone else's (a linguist's, an\n"
+      "  imported file) are left unless --force. --text: say this instead (one take).\n"
       "usage: efase align spectrogram (WAV | --db DB --take ID) --out FILE.png\n"
       "                               [--window N] [--hop N]\n"
       "  a picture of the audio's spectrogram (Hann window, default 512 samples, hop 128;\n"

@@ -107,7 +107,7 @@ CommandSpec SimCommand() {
   return {"sim",
           "the simulated capture stage: sessions of takes, a live marker stream",
           "usage: efase sim session --out DIR [--sentences N] [--sentences-per-take K]\n"
-          "                         [--emotions LIST] [--seed S]\n"
+          "                         [--emotions LIST] [--seed S] [--stage-alignment]\n"
           "  --out DIR        where session.json, takes/ and truth/ are written\n"
           "  --sentences N    sentences (paragraphs with K > 1), each spoken once in every\n"
           "                   emotion (default 4)\n"
@@ -116,9 +116,12 @@ CommandSpec SimCommand() {
           "                   (default 1; 24 make a take of about a minute)\n"
           "  --emotions LIST  comma-separated: neutral,happy,angry,sad (default all four)\n"
           "  --seed S         the same seed gives the same files (default 1)\n"
+          "  --stage-alignment also write the stage's alignment (the truth with jitter) as\n"
+          "                   takes/ID.lab and \"lab\" in session.json\n"
           "Takes: 102-marker 120 Hz C3D (raw: head motion, noise, occlusions, label swaps),\n"
-          "16 kHz WAV from Festival, and the automatic alignment; truth/ holds the clean\n"
-          "head-motion-free markers, the head pose per frame and Festival's true alignment.\n"
+          "16 kHz WAV from Festival and the text, as a real stage delivers them (ingest aligns\n"
+          "the speech itself); truth/ holds the clean head-motion-free markers, the head pose\n"
+          "per frame and Festival's true alignment.\n"
           "\n"
           "usage: efase sim stream [--port P] [--bind 127.0.0.1] [--seed S] [--faults SPEC]\n"
           "                        [--take FILE] [--duration SECONDS]\n"
@@ -135,6 +138,7 @@ CommandSpec SimCommand() {
             session->add_option("--sentences-per-take", options->sentences_per_take);
             session->add_option("--emotions", *emotions);
             session->add_option("--seed", options->seed);
+            session->add_flag("--stage-alignment", options->stage_alignment);
             CLI::App* stream = cmd.add_subcommand("stream", "send a live marker stream");
             auto stream_args = std::make_shared<StreamArgs>();
             stream_args->server.port = 8765;

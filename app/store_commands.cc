@@ -162,6 +162,9 @@ int RunIngest(const IngestArgs& a) {
           std::cerr << (tty ? "\r\033[K" : "") << "efase: " << o.path << ": " << o.message << "\n";
         } else if (o.what == ImportOutcome::What::kFailed) {
           std::cerr << (tty ? "\r\033[K" : "") << "efase: " << o.path << ": " << o.message << "\n";
+        } else if (o.alignment.rfind("not aligned", 0) == 0) {
+          std::cerr << (tty ? "\r\033[K" : "") << "efase: " << o.path << ": " << o.alignment
+                    << "\n";
         }
         const int step = std::max(1, total / 20);
         if (tty || done == total || done / step != last_shown) {
@@ -176,6 +179,7 @@ int RunIngest(const IngestArgs& a) {
       nlohmann::json t = {{"id", o.id}, {"path", o.path}, {"result", WhatName(o.what)}};
       if (!o.message.empty()) t["message"] = o.message;
       if (o.what == ImportOutcome::What::kIngested) t["clean"] = StatsJson(o.stats);
+      if (!o.alignment.empty()) t["alignment"] = o.alignment;
       takes.push_back(t);
     }
     nlohmann::json out = {{"ingested", report.ingested},
@@ -186,10 +190,13 @@ int RunIngest(const IngestArgs& a) {
                           {"rigid", report.head_model.rigid},
                           {"origin", report.head_model.origin},
                           {"created_layout", report.created_layout},
+                          {"auto_aligned", report.auto_aligned},
+                          {"not_auto_aligned", report.not_auto_aligned},
                           {"timings",
                            {{"check_s", report.check_s},
                             {"read_s", report.read_s},
                             {"clean_s", report.clean_s},
+                            {"align_s", report.align_s},
                             {"write_s", report.write_s},
                             {"total_s", report.total_s}}},
                           {"takes", takes}};
@@ -217,6 +224,14 @@ int RunIngest(const IngestArgs& a) {
               << " samples filled by spline, " << sum.neighbour_samples << " from neighbours, "
               << sum.excluded_samples << " left missing, " << sum.pose_interpolated
               << " head poses interpolated\n";
+    if (report.auto_aligned + report.not_auto_aligned > 0) {
+      std::cout << "alignment: " << report.auto_aligned
+                << " takes aligned automatically from their speech and text ("
+                << Fixed(report.align_s, 2) << " s)";
+      if (report.not_auto_aligned > 0)
+        std::cout << ", " << report.not_auto_aligned << " could not be";
+      std::cout << "\n";
+    }
   }
   return report.failed > 0 ? 2 : 0;
 }

@@ -25,6 +25,7 @@ efase_add_library(database
     importer.cc
     folder_ingest.cc
     alignments.cc
+    auto_alignments.cc
     pictures.cc
     isomap.cc
     isomap_graph.cc

@@ -103,6 +103,10 @@ struct FolderIngest::State {
         lab = c;
       } else if (EndsWithLower(c, ".textgrid")) {
         textgrid = c;
+      } else if (EndsWithLower(c, ".txt")) {
+        Result<std::string> text = ReadSentenceFile(c);
+        if (!text.ok()) return text.status();
+        if (item.tags.text.empty()) item.tags.text = *text;
       } else if (EndsWithLower(c, ".tags.json")) {
         Result<devices::TakeMetadata> tags = ReadTagsFile(c);
         if (!tags.ok()) return tags.status();

@@ -1,6 +1,7 @@
 #include "database/importer.h"
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -18,8 +19,10 @@
 #include <nlohmann/json.hpp>
 
 #include "align/formats.h"
+#include "align/pronounce.h"
 #include "base/sha256.h"
 #include "base/text.h"
+#include "database/auto_alignments.h"
 #include "devices/motion_file.h"
 
 namespace efase::database {
@@ -334,6 +337,27 @@ Result<std::vector<ImportItem>> ItemsFromSession(const std::string& session_json
   return items;
 }
 
+Result<std::string> ReadSentenceFile(const std::string& path_name) {
+  const fs::path path(path_name);
+  Result<std::vector<uint8_t>> bytes = ReadBytes(path.string());
+  if (!bytes.ok()) return bytes.status();
+  if (bytes->size() > 65536)
+    return Status::Error(path.string() + ": over 64 KiB; is it the take's sentence?");
+  std::string text;
+  bool space = false;
+  for (uint8_t b : *bytes) {
+    if (b == 0) return Status::Error(path.string() + ": not a text file (a zero byte)");
+    if (std::isspace(b)) {
+      space = !text.empty();
+      continue;
+    }
+    if (space) text += ' ';
+    space = false;
+    text += static_cast<char>(b);
+  }
+  return text;
+}
+
 Result<std::vector<ImportItem>> ItemsFromFolder(const std::string& dir) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) return Status::Error(dir + ": not a folder");
@@ -353,11 +377,17 @@ Result<std::vector<ImportItem>> ItemsFromFolder(const std::string& dir) {
   for (const fs::path& p : files) {
     ImportItem item;
     item.motion_path = p.string();
-    fs::path wav = p, lab = p;
+    fs::path wav = p, lab = p, txt = p;
     wav.replace_extension(".wav");
     lab.replace_extension(".lab");
+    txt.replace_extension(".txt");
     if (fs::is_regular_file(wav, ec)) item.audio_path = wav.string();
     if (fs::is_regular_file(lab, ec)) item.alignment_path = lab.string();
+    if (fs::is_regular_file(txt, ec)) {
+      Result<std::string> text = ReadSentenceFile(txt.string());
+      if (!text.ok()) return text.status();
+      item.tags.text = *text;
+    }
     items.push_back(std::move(item));
   }
   return items;
@@ -408,6 +438,76 @@ Result<std::vector<ImportItem>> ItemsFromPaths(const std::vector<std::string>& p
   return items;
 }
 
+namespace {
+
+// A take the aligner aligns at ingest: it has speech and no alignment file.
+bool NeedsAutoAlignment(const ImportItem& item, const ImportOptions& o) {
+  return o.auto_align && item.alignment_path.empty() && !item.audio_path.empty();
+}
+
+// The pronunciations of the takes to align (none for a take without text), all from one
+// Festival process; a take Festival cannot pronounce is ingested without an alignment, and so is
+// every take when Festival cannot run (the report says so).
+struct AutoAligning {
+  std::vector<std::optional<Result<align::Pronunciation>>> pronunciations;
+};
+
+AutoAligning PronounceForIngest(const std::vector<std::string>& texts,
+                                const ImportOptions& o,
+                                ImportReport& report) {
+  AutoAligning out;
+  out.pronunciations.resize(texts.size());
+  std::vector<std::string> asked;
+  std::vector<size_t> index;
+  for (size_t i = 0; i < texts.size(); ++i) {
+    if (!o.auto_align || texts[i].empty()) continue;
+    asked.push_back(texts[i]);
+    index.push_back(i);
+  }
+  if (asked.empty()) return out;
+  const double t = Now();
+  Result<std::vector<Result<align::Pronunciation>>> each = align::PronounceEach(asked);
+  report.align_s += Now() - t;
+  for (size_t k = 0; k < asked.size(); ++k) {
+    out.pronunciations[index[k]] =
+        each.ok() ? std::move((*each)[k]) : Result<align::Pronunciation>(each.status());
+  }
+  return out;
+}
+
+// Aligns the take's speech (its audio attachment) to `pronunciation`: the alignment, its author
+// and description for revision 1, and a line for the take's log; or only that line, saying why
+// not.
+void AlignForIngest(const Result<align::Pronunciation>& pronunciation,
+                    const TakeRecord& take,
+                    std::string& json,
+                    std::string& author,
+                    std::string& description,
+                    std::string& note) {
+  const Attachment* audio = nullptr;
+  for (const Attachment& a : take.attachments) {
+    if (a.kind == "audio") audio = &a;
+  }
+  if (audio == nullptr) return;
+  if (!pronunciation.ok()) {
+    note = "not aligned automatically: " + pronunciation.message();
+    return;
+  }
+  const double duration = take.meta.rate_hz > 0 ? take.frames() / take.meta.rate_hz : -1;
+  Result<TakeAutoAlignment> a = AlignTakeSpeech(audio->bytes, *pronunciation, duration);
+  if (!a.ok()) {
+    note = "not aligned automatically: " + a.message();
+    return;
+  }
+  json = a->json;
+  author = kAutoAlignAuthor;
+  description = a->description;
+  note = "aligned automatically (revision 1): " + align::DescribeConfidence(a->alignment);
+  for (const std::string& w : a->warnings) note += "; " + w;
+}
+
+}  // namespace
+
 Result<ImportReport> ImportTakes(Store& store,
                                  const std::vector<ImportItem>& items,
                                  const ImportOptions& o,
@@ -424,12 +524,14 @@ Result<ImportReport> ImportTakes(Store& store,
   std::set<std::string> ids;
   std::vector<std::string> ids_in_order(items.size());
   std::vector<devices::MarkerLayout> layouts(items.size());
+  std::vector<std::string> texts(items.size());  // of the takes the aligner will align
   for (size_t i = 0; i < items.size(); ++i) {
     const ImportItem& item = items[i];
     Result<devices::Take> take = ReadTake(item.motion_path);
     if (!take.ok()) return Status::Error(take.message() + "; nothing was written");
     ApplyTags(item, o, *take);
     ids_in_order[i] = take->meta.id;
+    if (NeedsAutoAlignment(item, o)) texts[i] = take->meta.text;
     if (!ids.insert(take->meta.id).second) {
       return Status::Error(item.motion_path + ": take id \"" + take->meta.id +
                            "\" is given twice; nothing was written");
@@ -491,15 +593,19 @@ Result<ImportReport> ImportTakes(Store& store,
     }
     batch_hashes[hashes[i]] = o2.id;
   }
-  // Write pass, two stages: a worker reads and cleans the takes (and reads their attachments)
-  // while this thread writes the previous ones, each in its own transaction.
+  const AutoAligning aligning = PronounceForIngest(texts, o, report);
+  // Write pass, two stages: a worker reads and cleans the takes (and reads their attachments,
+  // aligning their speech when they came without an alignment) while this thread writes the
+  // previous ones, each in its own transaction.
   struct Prepared {
     size_t index = 0;
     Result<TakeRecord> record = Status::Error("not prepared");
     ingest::CleanStats stats;
-    double read_s = 0, clean_s = 0;
+    double read_s = 0, clean_s = 0, align_s = 0;
     std::string alignment;       // the stage's alignment as JSON, when it reads and validates
     std::string alignment_note;  // why it did not, for the take's log
+    std::string alignment_author = "ingest";
+    std::string alignment_description;  // the first revision's; empty: the stage's file
   };
   std::mutex mu;
   std::condition_variable cv;
@@ -566,6 +672,16 @@ Result<ImportReport> ImportTakes(Store& store,
                 {kind, fs::path(path).filename().string(), std::move(*bytes)});
           }
         }
+        if (p.record.ok() && aligning.pronunciations[i]) {
+          const double t2 = Now();
+          AlignForIngest(*aligning.pronunciations[i],
+                         *p.record,
+                         p.alignment,
+                         p.alignment_author,
+                         p.alignment_description,
+                         p.alignment_note);
+          p.align_s = Now() - t2;
+        }
       } catch (const std::exception& e) {  // out of memory on a huge take, say
         p.record = Status::Error(item.motion_path + ": " + e.what());
       }
@@ -592,6 +708,7 @@ Result<ImportReport> ImportTakes(Store& store,
       EFASE_CHECK(p.index == i) << "prepared take " << p.index << " out of order at " << i;
       report.read_s += p.read_s;
       report.clean_s += p.clean_s;
+      report.align_s += p.align_s;
       outcome.path = items[i].motion_path;
       outcome.id = ids_in_order[i];
       outcome.stats = p.stats;
@@ -606,9 +723,11 @@ Result<ImportReport> ImportTakes(Store& store,
         if (!p.alignment.empty()) {
           // (The file's name as one printable line: a description is one line.)
           p.record->first_alignment = TakeRecord::FirstAlignment{
-              "ingest",
-              "the stage's automatic alignment (" +
-                  Printable(fs::path(items[i].alignment_path).filename().string(), 200) + ")",
+              p.alignment_author,
+              !p.alignment_description.empty()
+                  ? p.alignment_description
+                  : "the stage's automatic alignment (" +
+                        Printable(fs::path(items[i].alignment_path).filename().string(), 200) + ")",
               p.alignment};
         }
         if (!p.alignment_note.empty()) p.record->log.push_back({"", "alignment", p.alignment_note});
@@ -617,6 +736,13 @@ Result<ImportReport> ImportTakes(Store& store,
         if (written.ok()) {
           outcome.what = ImportOutcome::What::kIngested;
           report.frames += frames;
+          if (p.alignment_author == kAutoAlignAuthor) {
+            outcome.alignment = p.alignment_note;
+            ++report.auto_aligned;
+          } else if (p.alignment_note.rfind("not aligned automatically", 0) == 0) {
+            outcome.alignment = p.alignment_note;
+            ++report.not_auto_aligned;
+          }
         } else if (const auto twin = store.FindByHash(hashes[i]);
                    twin.ok() && twin->has_value() && **twin == p.record->meta.id) {
           // The commit went through but its answer was lost (a dropped connection).
@@ -708,6 +834,18 @@ Result<ImportOutcome> ImportRecording(Store& store,
       record->log.begin(),
       {"", "record", "recorded live (recording " + std::to_string(recording) + "), " + gap_text});
   for (Attachment& a : attachments) record->attachments.push_back(std::move(a));
+  // The stage's speech and the text the technician typed: the aligner's revision 1.
+  const bool has_audio = std::any_of(record->attachments.begin(),
+                                     record->attachments.end(),
+                                     [](const Attachment& a) { return a.kind == "audio"; });
+  if (o.auto_align && has_audio && !record->meta.text.empty()) {
+    std::string json, author, description, note;
+    AlignForIngest(align::Pronounce(record->meta.text), *record, json, author, description, note);
+    if (!json.empty())
+      record->first_alignment = TakeRecord::FirstAlignment{author, description, json};
+    if (!note.empty()) record->log.push_back({"", "alignment", note});
+    outcome.alignment = note;
+  }
   EFASE_RETURN_IF_ERROR(store.InsertTake(*record));
   EFASE_RETURN_IF_ERROR(store.SetRecordingState(recording, "ingested"));
   outcome.what = ImportOutcome::What::kIngested;

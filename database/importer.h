@@ -29,15 +29,23 @@ struct ImportItem {
   std::string alignment_path;  // the stage's phone alignment (Festival labels), optional
 };
 
+// (A take with audio and a text but no alignment file is aligned automatically at ingest:
+// ImportOptions::auto_align.)
+
 // The takes of a session.json (`efase sim session`'s format, CLI.md); paths relative to its
 // folder; ids, sentences, texts and emotions kept. Errors: unreadable or malformed JSON, a take
 // entry without its fields, a file it names that does not exist (all named in one message).
 Result<std::vector<ImportItem>> ItemsFromSession(const std::string& session_json);
 
-// Every .c3d and .trc file in `dir` (not recursive, sorted by name), each with <stem>.wav and
-// <stem>.lab beside it when present; id = stem. A folder holding session.json is read as that
+// Every .c3d and .trc file in `dir` (not recursive, sorted by name), each with <stem>.wav,
+// <stem>.lab and <stem>.txt (the sentence spoken, which the aligner aligns the speech to when
+// there is no .lab) beside it when present; id = stem. A folder holding session.json is read as that
 // session. Errors: not a folder, no motion files in it.
 Result<std::vector<ImportItem>> ItemsFromFolder(const std::string& dir);
+
+// The sentence in a text file beside a take (<stem>.txt): its lines joined by spaces, white space
+// collapsed. Errors: unreadable, a zero byte (not text), longer than 64 KiB.
+Result<std::string> ReadSentenceFile(const std::string& path);
 
 // Items from command-line paths: session.json files, folders, or single motion files (which get
 // `tags`; with several files, tags.id must be empty). Errors name the path.
@@ -52,6 +60,9 @@ struct ImportOptions {
   ingest::CleanOptions clean;
   std::string actor;    // recorded with every take that has none
   std::string session;  // likewise
+  // A take with speech and a text but no alignment file gets revision 1 from the automatic
+  // aligner (database/auto_alignments.h), with its confidence in the take's log.
+  bool auto_align = true;
 };
 
 // What happened to one item.
@@ -62,18 +73,24 @@ struct ImportOutcome {
   std::string id;
   std::string message;  // kSkipped/kFailed: why, one line
   ingest::CleanStats stats;
+  // What became of its alignment when it was not the stage's file: "aligned automatically
+  // (revision 1): ..." or "not aligned automatically: <why>"; empty otherwise.
+  std::string alignment;
 };
 
 struct ImportReport {
   std::vector<ImportOutcome> takes;
   int ingested = 0, skipped = 0, failed = 0;
-  int64_t frames = 0;                        // frames ingested
-  bool created_layout = false;               // this import chose the database layout and head model
+  int auto_aligned = 0;         // takes whose revision 1 is the automatic aligner's
+  int not_auto_aligned = 0;     // takes with speech and no alignment file the aligner refused
+  int64_t frames = 0;           // frames ingested
+  bool created_layout = false;  // this import chose the database layout and head model
   std::vector<ingest::MarkerStats> markers;  // when created_layout: every marker's missing share
   ingest::HeadModel head_model;
   devices::MarkerLayout layout;
-  // Seconds: reading and checking every file, cleaning, writing, all of it.
-  double check_s = 0, read_s = 0, clean_s = 0, write_s = 0, total_s = 0;
+  // Seconds: reading and checking every file, cleaning, aligning speech (Festival's
+  // pronunciations and the aligner), writing, all of it.
+  double check_s = 0, read_s = 0, clean_s = 0, align_s = 0, write_s = 0, total_s = 0;
 };
 
 // Progress: (items done, items in all, the last outcome).

@@ -30,7 +30,7 @@ struct WatchFolderOptions {
   // Files beside a reported one, named its stem and one of these endings (lower-case, matched
   // case-insensitively), that come with it: it waits for them while they are being written, and
   // they are listed with it.
-  std::vector<std::string> companions = {".wav", ".lab", ".textgrid", ".tags.json"};
+  std::vector<std::string> companions = {".wav", ".lab", ".textgrid", ".txt", ".tags.json"};
 
   Status Check() const;
 };

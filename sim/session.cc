@@ -117,8 +117,10 @@ Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
   const std::vector<HeadPose> poses = MakeHeadMotion(*controls, o.rate_hz, rng);
   std::vector<Swap> swaps;
   FloatBuffer raw = RecordStage(face, clean, poses, o.faults, rng, swaps);
-  EFASE_RETURN_IF_ERROR(WriteFestivalLabels((dir / "takes" / (plan.id + ".lab")).string(),
-                                            AutomaticAlignment(*segments, rng)));
+  if (o.stage_alignment) {  // last: the jitter's random numbers change nothing else
+    EFASE_RETURN_IF_ERROR(WriteFestivalLabels((dir / "takes" / (plan.id + ".lab")).string(),
+                                              AutomaticAlignment(*segments, rng)));
+  }
   EFASE_RETURN_IF_ERROR(
       devices::WritePoseCsv((dir / "truth" / (plan.id + ".pose.csv")).string(), poses));
   // A picture of the first sentence's mouth in every emotion, for people to look at.
@@ -134,23 +136,24 @@ Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
   return swaps;
 }
 
-nlohmann::json TakeJson(const TakePlan& p, const std::vector<Swap>& swaps) {
+nlohmann::json TakeJson(const TakePlan& p, const std::vector<Swap>& swaps, bool stage_alignment) {
   nlohmann::json swap_list = nlohmann::json::array();
   for (const Swap& s : swaps) {
     swap_list.push_back({{"a", s.a}, {"b", s.b}, {"first", s.first}, {"last", s.last}});
   }
-  return {{"id", p.id},
-          {"sentence", p.sentence_id},
-          {"text", p.text},
-          {"emotion", std::string(devices::EmotionName(p.emotion))},
-          {"c3d", "takes/" + p.id + ".c3d"},
-          {"wav", "takes/" + p.id + ".wav"},
-          {"lab", "takes/" + p.id + ".lab"},
-          {"truth",
-           {{"c3d", "truth/" + p.id + ".c3d"},
-            {"pose", "truth/" + p.id + ".pose.csv"},
-            {"lab", "truth/" + p.id + ".lab"},
-            {"swaps", swap_list}}}};
+  nlohmann::json take = {{"id", p.id},
+                         {"sentence", p.sentence_id},
+                         {"text", p.text},
+                         {"emotion", std::string(devices::EmotionName(p.emotion))},
+                         {"c3d", "takes/" + p.id + ".c3d"},
+                         {"wav", "takes/" + p.id + ".wav"},
+                         {"truth",
+                          {{"c3d", "truth/" + p.id + ".c3d"},
+                           {"pose", "truth/" + p.id + ".pose.csv"},
+                           {"lab", "truth/" + p.id + ".lab"},
+                           {"swaps", swap_list}}}};
+  if (stage_alignment) take["lab"] = "takes/" + p.id + ".lab";
+  return take;
 }
 
 double Seconds(std::chrono::steady_clock::time_point since) {
@@ -213,7 +216,7 @@ Result<SessionSummary> GenerateSession(const SessionOptions& o,
     Result<std::vector<Swap>> swaps =
         SimulateTake(o, plans[i], o.seed * 1000003u + i * 7919u + 17u, dir, frames, expected);
     if (!swaps.ok()) return swaps.status().WithContext(plans[i].id);
-    takes.push_back(TakeJson(plans[i], *swaps));
+    takes.push_back(TakeJson(plans[i], *swaps, o.stage_alignment));
     summary.frames += frames;
     summary.swaps += static_cast<int>(swaps->size());
     if (progress) progress(static_cast<int>(i + 1), static_cast<int>(plans.size()));

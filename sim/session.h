@@ -24,6 +24,10 @@ struct SessionOptions {
   uint64_t seed = 1;
   double rate_hz = 120;
   StageFaults faults;
+  // Also write the stage's own "automatic" alignment (takes/<id>.lab, "lab" in session.json):
+  // the true segment times with jitter, for tests that need motion nodes that do not depend on
+  // the aligner. Off, the stage delivers what a real one does: markers, speech and text.
+  bool stage_alignment = false;
 
   Status Check() const;
 };
@@ -38,7 +42,7 @@ struct SessionSummary {
 
 // Generates a simulated capture session into options.out_dir (CLI.md, `efase sim session`):
 // session.json; takes/<id>.c3d (102 markers, raw: head motion, noise, gaps, swaps), .wav (16 kHz)
-// and .lab (the automatic alignment); truth/<id>.c3d (clean, head-motion-free), .pose.csv
+// and, with stage_alignment, .lab (truth with jitter); truth/<id>.c3d (clean, head-motion-free), .pose.csv
 // (frame, qw, qx, qy, qz, tx, ty, tz: world_from_head), .lab (Festival's own segment times).
 // takes/EXPECTED.json holds what the generator wrote into each raw take (counts, labels and three
 // frames' samples), in the format of shared/data's EXPECTED.json, for the C3D checks.

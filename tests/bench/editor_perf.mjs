@@ -20,7 +20,7 @@ const perTake = Number(perTakeArg || 20);
 const moves = Number(movesArg || 200);
 const dir = fs.mkdtempSync(path.join(os.tmpdir(), "efase_editor_"));
 const db = path.join(dir, "editor.sqlite");
-execFileSync(efase, ["sim", "session", "--out", path.join(dir, "session"), "--sentences", "4", "--sentences-per-take", String(perTake), "--emotions", "neutral"], { stdio: "ignore" });
+execFileSync(efase, ["sim", "session", "--out", path.join(dir, "session"), "--sentences", "4", "--sentences-per-take", String(perTake), "--emotions", "neutral", "--stage-alignment"], { stdio: "ignore" });
 execFileSync(efase, ["ingest", "--db", db, path.join(dir, "session", "session.json")], { stdio: "ignore" });
 const [TAKE, OTHER, THIRD, FOURTH] = ["s001_neutral", "s002_neutral", "s003_neutral", "s004_neutral"];
 const server = await serve(efase, ["--db", db, "--device", "none"]);

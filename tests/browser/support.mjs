@@ -52,7 +52,7 @@ export function freshDatabase(efase, out, name, sentences, seed) {
   fs.mkdirSync(out, { recursive: true });
   const db = path.join(out, `${name}.sqlite`);
   const run = (...args) => execFileSync(efase, args, { stdio: "ignore" });
-  run("sim", "session", "--out", path.join(out, "session"), "--sentences", String(sentences), "--seed", String(seed));
+  run("sim", "session", "--out", path.join(out, "session"), "--sentences", String(sentences), "--seed", String(seed), "--stage-alignment");
   run("ingest", "--db", db, path.join(out, "session", "session.json"));
   run("db", "rebuild", "--db", db);
   return db;

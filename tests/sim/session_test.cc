@@ -36,12 +36,14 @@ nlohmann::json Generate(const fs::path& dir,
                         int sentences,
                         uint64_t seed,
                         std::vector<devices::Emotion> emotions = {devices::Emotion::kNeutral,
-                                                                  devices::Emotion::kSad}) {
+                                                                  devices::Emotion::kSad},
+                        bool stage_alignment = false) {
   SessionOptions o;
   o.out_dir = dir.string();
   o.sentences = sentences;
   o.seed = seed;
   o.emotions = std::move(emotions);
+  o.stage_alignment = stage_alignment;
   Result<SessionSummary> s = GenerateSession(o);
   EXPECT_TRUE(s.ok()) << s.message();
   return nlohmann::json::parse(Slurp(dir / "session.json"));
@@ -55,9 +57,12 @@ TEST(Session, Nominal) {
   ASSERT_EQ(session["takes"].size(), 4u);  // 2 sentences x 2 emotions
   for (const auto& take : session["takes"]) {
     SCOPED_TRACE(take["id"].get<std::string>());
-    for (const char* key : {"c3d", "wav", "lab"}) {
+    for (const char* key : {"c3d", "wav"}) {
       EXPECT_TRUE(fs::exists(dir / take[key].get<std::string>())) << key;
     }
+    // What a real stage delivers: markers, speech and text, no alignment.
+    EXPECT_FALSE(take.contains("lab"));
+    EXPECT_FALSE(fs::exists(dir / "takes" / (take["id"].get<std::string>() + ".lab")));
     for (const char* key : {"c3d", "pose", "lab"}) {
       EXPECT_TRUE(fs::exists(dir / take["truth"][key].get<std::string>())) << key;
     }
@@ -95,7 +100,6 @@ TEST(Session, SameSeedGivesTheSameBytes) {
   for (const auto& take : session["takes"]) {
     for (const std::string f : {take["c3d"],
                                 take["wav"],
-                                take["lab"],
                                 take["truth"]["c3d"],
                                 take["truth"]["pose"],
                                 take["truth"]["lab"]}) {
@@ -107,6 +111,24 @@ TEST(Session, SameSeedGivesTheSameBytes) {
   const nlohmann::json other = Generate(c, 1, 12);
   EXPECT_NE(Slurp(a / session["takes"][0]["c3d"].get<std::string>()),
             Slurp(c / other["takes"][0]["c3d"].get<std::string>()));
+}
+
+TEST(Session, StageAlignmentOnlyWhenAskedAndNothingElseChanges) {
+  const fs::path plain = CreateTestDir() / "plain", staged = CreateTestDir() / "staged";
+  const nlohmann::json a = Generate(plain, 1, 11);
+  const nlohmann::json b = Generate(staged, 1, 11, {devices::Emotion::kNeutral}, true);
+  const nlohmann::json& take = b["takes"][0];
+  ASSERT_TRUE(take.contains("lab"));
+  Result<std::vector<Segment>> jittered =
+      ReadFestivalLabels((staged / take["lab"].get<std::string>()).string());
+  Result<std::vector<Segment>> truth =
+      ReadFestivalLabels((staged / take["truth"]["lab"].get<std::string>()).string());
+  ASSERT_TRUE(jittered.ok() && truth.ok());
+  EXPECT_EQ(jittered->size(), truth->size());
+  // The markers, speech and truth are the same bytes with or without it.
+  for (const std::string f : {take["c3d"], take["wav"], take["truth"]["c3d"], take["truth"]["lab"]}) {
+    EXPECT_EQ(Slurp(plain / f), Slurp(staged / f)) << f;
+  }
 }
 
 TEST(Session, ParagraphTakesSpeakEverySentence) {

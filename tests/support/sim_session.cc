@@ -24,6 +24,7 @@ std::filesystem::path CachedSession(int sentences, uint64_t seed) {
   o.out_dir = scratch.string();
   o.sentences = sentences;
   o.seed = seed;
+  o.stage_alignment = true;  // the tests' motion nodes do not depend on the aligner
   const Result<sim::SessionSummary> summary = sim::GenerateSession(o);
   EXPECT_TRUE(summary.ok()) << summary.message();
   // Another process may have finished first; its copy is as good as this one.

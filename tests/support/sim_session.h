@@ -5,7 +5,8 @@
 
 namespace efase::testing {
 
-// A simulated session (sim::GenerateSession with default faults, all four emotions) of
+// A simulated session (sim::GenerateSession with default faults, all four emotions, and the
+// stage's alignment, so that its takes' motion nodes do not depend on the aligner) of
 // `sentences` sentences and `seed`, generated once per build tree and shared by every test that
 // asks for the same one (test processes may run in parallel: it is generated beside its place and
 // renamed into it). Returns the folder holding session.json; fails the test on an error.

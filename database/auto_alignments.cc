@@ -1,0 +1,174 @@
+#include "database/auto_alignments.h"
+
+#include <chrono>
+#include <map>
+#include <optional>
+
+#include "align/audio.h"
+#include "align/formats.h"
+
+namespace efase::database {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Seconds(Clock::time_point since) {
+  return std::chrono::duration<double>(Clock::now() - since).count();
+}
+
+// Cuts the alignment at `duration_s`, which must leave only silence behind.
+Status FitToTake(align::Alignment& a, double duration_s) {
+  constexpr double kTolerance = 1e-6;
+  if (a.phones.empty() || a.phones.back().end <= duration_s + kTolerance) return Status::Ok();
+  std::vector<align::Interval> kept;
+  for (const align::Interval& p : a.phones) {
+    if (p.start >= duration_s - align::kMinIntervalSeconds) {
+      if (p.label != "pau") {
+        return Status::Error("the speech goes on after the take's markers end (" +
+                             std::to_string(duration_s) + " s): '" + p.label + "' at " +
+                             std::to_string(p.start) + " s");
+      }
+      continue;
+    }
+    kept.push_back(p);
+    if (kept.back().end > duration_s) {
+      if (kept.back().label != "pau" && kept.back().end - duration_s > 0.02) {
+        return Status::Error("the speech goes on after the take's markers end (" +
+                             std::to_string(duration_s) + " s)");
+      }
+      kept.back().end = duration_s;
+    }
+  }
+  a.phones = std::move(kept);
+  for (align::Interval& w : a.words) w.end = std::min(w.end, duration_s);
+  return Status::Ok();
+}
+
+std::optional<std::vector<uint8_t>> AudioOf(const TakeRecord& take) {
+  for (const Attachment& a : take.attachments) {
+    if (a.kind == "audio") return a.bytes;
+  }
+  return std::nullopt;
+}
+
+// Saves `a` on top of the take's latest revision, unless that is the aligner's and says the same.
+AutoAlignOutcome Save(Store& store,
+                      const std::string& take,
+                      const std::optional<AlignmentRevision>& latest,
+                      const TakeAutoAlignment& a) {
+  const int64_t base = latest ? latest->revision : 0;
+  if (latest && latest->author == kAutoAlignAuthor && latest->alignment == a.json) {
+    return {
+        AutoAlignOutcome::What::kLeft, take, 0, "unchanged since revision " + std::to_string(base)};
+  }
+  Result<int64_t> saved = store.SaveAlignment(take, base, kAutoAlignAuthor, a.description, a.json);
+  if (!saved.ok()) return {AutoAlignOutcome::What::kFailed, take, 0, saved.message()};
+  AutoAlignOutcome out{AutoAlignOutcome::What::kAligned, take, *saved, a.description};
+  for (const std::string& w : a.warnings) out.message += "; " + w;
+  const Status logged = store.AppendLog(
+      take, {"", "alignment", "revision " + std::to_string(*saved) + ": " + out.message});
+  if (!logged.ok()) out.message += " (not logged: " + logged.message() + ")";
+  return out;
+}
+
+}  // namespace
+
+Result<TakeAutoAlignment> AlignTakeSpeech(const std::vector<uint8_t>& wav,
+                                          const align::Pronunciation& pronunciation,
+                                          double duration_s,
+                                          const align::AutoAlignOptions& options) {
+  Result<align::Audio> audio = align::ReadWavBytes(wav);
+  if (!audio.ok()) return audio.status();
+  Result<std::shared_ptr<const align::AcousticModel>> model = align::AcousticModel::Default();
+  if (!model.ok()) return model.status();
+  Result<align::AutoAlignment> aligned = align::AutoAlign(*audio, pronunciation, **model, options);
+  if (!aligned.ok()) return aligned.status();
+  TakeAutoAlignment out;
+  out.alignment = std::move(aligned->alignment);
+  if (duration_s > 0) EFASE_RETURN_IF_ERROR(FitToTake(out.alignment, duration_s));
+  out.json = align::WriteAlignment(out.alignment, align::AlignFormat::kJson);
+  out.description = "automatic alignment: " + align::DescribeConfidence(out.alignment);
+  out.warnings = std::move(aligned->warnings);
+  out.align_ms = aligned->timings.total_ms;
+  return out;
+}
+
+Result<AutoAlignReport> AutoAlignTakes(Store& store,
+                                       const std::vector<std::string>& takes,
+                                       const AutoAlignTakesOptions& options,
+                                       const AutoAlignProgress& progress) {
+  const Clock::time_point start = Clock::now();
+  if (!options.text.empty() && takes.size() != 1) {
+    return Status::Error("--text goes with one take (--take ID)");
+  }
+  EFASE_RETURN_IF_ERROR(options.aligner.Check());
+  // Which takes to align, and their texts, all pronounced by one Festival process.
+  AutoAlignReport report;
+  Result<std::vector<TakeSummary>> list = store.ListTakes();
+  if (!list.ok()) return list.status();
+  std::map<std::string, int64_t> frames;
+  for (const TakeSummary& t : *list) frames[t.meta.id] = t.frames;
+  std::vector<TakeRecord> records;
+  std::vector<std::string> texts;
+  for (const std::string& id : takes) {
+    LoadParts parts;
+    parts.raw = parts.clean = parts.poses = false;
+    Result<TakeRecord> take = store.LoadTake(id, parts);
+    if (!take.ok()) return take.status();
+    texts.push_back(options.text.empty() ? take->meta.text : options.text);
+    records.push_back(std::move(*take));
+  }
+  const Clock::time_point t0 = Clock::now();
+  Result<std::vector<Result<align::Pronunciation>>> pronounced = align::PronounceEach(texts);
+  if (!pronounced.ok()) return pronounced.status();
+  report.pronounce_s = Seconds(t0);
+
+  for (size_t i = 0; i < records.size(); ++i) {
+    const TakeRecord& take = records[i];
+    AutoAlignOutcome outcome;
+    outcome.take = take.meta.id;
+    outcome.what = AutoAlignOutcome::What::kLeft;
+    Result<std::optional<AlignmentRevision>> latest = store.LoadAlignment(take.meta.id);
+    if (!latest.ok()) return latest.status();
+    const std::optional<std::vector<uint8_t>> wav = AudioOf(take);
+    const int64_t base = latest->has_value() ? (*latest)->revision : 0;
+    if (!wav) {
+      outcome.message = "no speech (the take has no audio)";
+    } else if (texts[i].empty()) {
+      outcome.message = "no text (the take was recorded without its sentence)";
+    } else if (latest->has_value() && (*latest)->author != kAutoAlignAuthor && !options.force) {
+      outcome.message = "left as it is: revision " + std::to_string(base) + " is by " +
+                        (*latest)->author + " (--force aligns it again on top)";
+    } else if (!(*pronounced)[i].ok()) {
+      outcome.what = AutoAlignOutcome::What::kFailed;
+      outcome.message = (*pronounced)[i].message();
+    } else {
+      const Clock::time_point t1 = Clock::now();
+      const double duration = take.meta.rate_hz > 0
+                                  ? static_cast<double>(frames[take.meta.id]) / take.meta.rate_hz
+                                  : -1;
+      Result<TakeAutoAlignment> a =
+          AlignTakeSpeech(*wav, *(*pronounced)[i], duration, options.aligner);
+      report.align_s += Seconds(t1);
+      outcome =
+          a.ok() ? Save(store, take.meta.id, *latest, *a)
+                 : AutoAlignOutcome{AutoAlignOutcome::What::kFailed, take.meta.id, 0, a.message()};
+    }
+    switch (outcome.what) {
+      case AutoAlignOutcome::What::kAligned:
+        ++report.aligned;
+        break;
+      case AutoAlignOutcome::What::kLeft:
+        ++report.left;
+        break;
+      case AutoAlignOutcome::What::kFailed:
+        ++report.failed;
+        break;
+    }
+    report.takes.push_back(outcome);
+    if (progress) progress(static_cast<int>(i + 1), static_cast<int>(records.size()), outcome);
+  }
+  report.total_s = Seconds(start);
+  return report;
+}
+
+}  // namespace efase::database
