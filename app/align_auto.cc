@@ -108,7 +108,7 @@ int RunStore(const std::string& db,
   options.text = text;
   const database::AutoAlignReport report = OrFail(database::AutoAlignTakes(
       *store, ids, options, [&](int done, int total, const database::AutoAlignOutcome& o) {
-        if (json) return;
+        if (json || !all) return;  // one take: its outcome is the answer
         std::cerr << "[" << done << "/" << total << "] " << o.take << ": " << WhatName(o.what);
         if (o.what == database::AutoAlignOutcome::What::kAligned) {
           std::cerr << " as revision " << o.revision;
@@ -116,6 +116,13 @@ int RunStore(const std::string& db,
         std::cerr << ": " << o.message << "\n";
       }));
   if (!all && report.failed > 0) throw UsageError{take + ": " + report.takes.front().message};
+  if (!all && !json) {
+    const database::AutoAlignOutcome& o = report.takes.front();
+    std::cout << "take " << o.take << ": " << WhatName(o.what)
+              << (o.revision > 0 ? " as revision " + std::to_string(o.revision) : "") << ": "
+              << o.message << "\n";
+    return 0;
+  }
   if (json) {
     nlohmann::json takes = nlohmann::json::array();
     for (const database::AutoAlignOutcome& o : report.takes) {

@@ -21,7 +21,9 @@ using align::AlignFormat;
 nlohmann::json IntervalsJson(const std::vector<align::Interval>& intervals, const char* key) {
   nlohmann::json out = nlohmann::json::array();
   for (const align::Interval& i : intervals) {
-    out.push_back({{key, i.label}, {"start", i.start}, {"end", i.end}});
+    nlohmann::json item = {{key, i.label}, {"start", i.start}, {"end", i.end}};
+    if (i.confidence) item["confidence"] = *i.confidence;
+    out.push_back(std::move(item));
   }
   return out;
 }
@@ -231,7 +233,8 @@ CommandSpec AlignCommand() {
       "                          [--revision R]\n"
       "usage: efase align show --db DB --take ID [--revision R] [--json]\n"
       "  the revision's intervals and the take's revision history; JSON: take, revision,\n"
-      "  intervals [{phone, start, end}], words, history [{revision, parent, author,\n"
+      "  intervals [{phone, start, end, confidence (the aligner's revisions)}], words,\n"
+      "  history [{revision, parent, author,\n"
       "  created, description}]\n"
       "usage: efase align restore --db DB --take ID --revision R [--author NAME]\n"
       "  saves a copy of revision R as the take's newest revision\n"

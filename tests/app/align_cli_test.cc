@@ -1,14 +1,19 @@
 // efase align check / convert on the real files in shared/data (Festival labels, Praat TextGrids
-// in long, short and UTF-16 form, an MFA-style TextGrid), through the real binary.
+// in long, short and UTF-16 form, an MFA-style TextGrid), and efase align auto on a synthetic
+// voice's speech and on a database, through the real binary.
 
 #include <fstream>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <unistd.h>
+
+#include "align/audio.h"
 
 #include "tests/app/cli_support.h"
 #include "tests/support/sim_session.h"
 #include "tests/support/test_support.h"
+#include "tests/support/test_voices.h"
 
 namespace efase {
 namespace {
@@ -238,6 +243,116 @@ TEST(AlignCli, DrawsSpectrograms) {
       Efase(
           {"align", "spectrogram", (dir / "s01.png").string(), "--out", (dir / "x.png").string()}),
       "s01.png");
+}
+
+}  // namespace
+}  // namespace efase
+
+namespace efase {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using testing::CreateTestDir;
+using testing::Efase;
+
+constexpr const char* kLine = "Please call Stella and ask her to bring these things.";
+
+// flite's slt voice saying kLine (speech the acoustic model was not built on).
+const testing::VoiceSample& SltLine() {
+  static const testing::VoiceSample sample = [] {
+    const fs::path dir =
+        fs::temp_directory_path() / ("efase-align-cli-" + std::to_string(getpid()));
+    fs::create_directories(dir);
+    return testing::SpeakWith(testing::TestVoice::kFliteSlt, {kLine}, dir.string()).value().front();
+  }();
+  return sample;
+}
+
+TEST(AlignAutoCli, AlignsAFileWithoutADatabase) {
+  const fs::path grid = CreateTestDir() / "line.TextGrid";
+  const json report = testing::RunJson(
+      {"align", "auto", SltLine().wav_path, "--text", kLine, "--out", grid.string(), "--json"});
+  ASSERT_TRUE(report.is_object());
+  ASSERT_GT(report["phones"].size(), 30u);
+  EXPECT_EQ(report["phones"][0]["phone"], "pau");
+  for (const json& p : report["phones"]) {
+    EXPECT_GE(p["confidence"].get<double>(), 0);
+    EXPECT_LE(p["confidence"].get<double>(), 1);
+  }
+  ASSERT_EQ(report["words"].size(), 10u);
+  EXPECT_EQ(report["words"][2]["word"], "Stella");
+  EXPECT_GT(report["audio_s"].get<double>(), 2);
+  EXPECT_TRUE(report["timings"].contains("align_ms"));
+  // The file it wrote is a valid TextGrid with the same phones.
+  const json checked = testing::RunJson({"align", "check", grid.string(), "--json"});
+  ASSERT_EQ(checked["phones"].size(), report["phones"].size());
+  int words = 0;  // the words tier: the ten words, and silences between them
+  for (const json& w : checked["words"]) words += w["word"].get<std::string>().empty() ? 0 : 1;
+  EXPECT_EQ(words, 10);
+}
+
+TEST(AlignAutoCli, BadInputIsOneLineAndExitTwo) {
+  const fs::path dir = CreateTestDir();
+  const std::string out = (dir / "x.lab").string();
+  testing::ExpectOneErrorLine(Efase({"align",
+                                     "auto",
+                                     SltLine().wav_path,
+                                     "--text",
+                                     "The quick brown fox jumps over the lazy dog.",
+                                     "--out",
+                                     out}),
+                              "does not match the text");
+  testing::ExpectOneErrorLine(Efase({"align", "auto", SltLine().wav_path, "--out", out}), "--text");
+  testing::ExpectOneErrorLine(Efase({"align",
+                                     "auto",
+                                     SltLine().wav_path,
+                                     "--text",
+                                     "hello",
+                                     "--out",
+                                     (dir / "x.doc").string()}),
+                              "x.doc");
+  testing::ExpectOneErrorLine(
+      Efase({"align", "auto", SltLine().wav_path, "--text", "中文", "--out", out}), "cannot say");
+  EXPECT_FALSE(fs::exists(out));
+  // Ten minutes of audio: refused from the file's header, before it is read.
+  align::Audio long_audio{8000, 1, std::vector<float>(8000 * 600, 0.f)};
+  const std::vector<uint8_t> bytes = align::EncodeWav(long_audio);
+  const fs::path wav = dir / "ten_minutes.wav";
+  std::ofstream(wav, std::ios::binary)
+      .write(reinterpret_cast<const char*>(bytes.data()),
+             static_cast<std::streamsize>(bytes.size()));
+  testing::ExpectOneErrorLine(Efase({"align", "auto", wav.string(), "--text", kLine, "--out", out}),
+                              "at most 120 s at a time");
+}
+
+TEST(AlignAutoCli, WritesRevisionsIntoTheDatabase) {
+  const fs::path dir = CreateTestDir();
+  const std::string db = (dir / "db.sqlite").string();
+  const fs::path session = testing::CachedSession(3, 11);  // with the stage's alignments
+  ASSERT_EQ(Efase({"ingest", "--db", db, (session / "session.json").string()}).exit_code, 0);
+  // Revision 1 is the stage's ("ingest"): left unless --force.
+  const json left = testing::RunJson({"align", "auto", "--db", db, "--take", "s002_sad", "--json"});
+  EXPECT_EQ(left["left"], 1);
+  EXPECT_NE(left["takes"][0]["message"].get<std::string>().find("is by ingest"), std::string::npos);
+  const json forced =
+      testing::RunJson({"align", "auto", "--db", db, "--take", "s002_sad", "--force", "--json"});
+  EXPECT_EQ(forced["aligned"], 1);
+  EXPECT_EQ(forced["takes"][0]["revision"], 2);
+  const json shown =
+      testing::RunJson({"align", "show", "--db", db, "--take", "s002_sad", "--json"});
+  EXPECT_EQ(shown["history"][1]["author"], "efase align auto");
+  EXPECT_TRUE(shown["intervals"][1].contains("confidence"));
+  // --all leaves the stage's revisions and the unchanged one.
+  const testing::CommandRun all = Efase({"align", "auto", "--db", db, "--all"});
+  ASSERT_EQ(all.exit_code, 0) << all.err;
+  EXPECT_NE(all.out.find("aligned 0 takes, left 12"), std::string::npos) << all.out;
+  EXPECT_NE(all.err.find("[12/12]"), std::string::npos) << all.err;
+  // A text that is not what the take says: exit 2, nothing written.
+  testing::ExpectOneErrorLine(
+      Efase({"align", "auto", "--db", db, "--take", "s002_sad", "--text", kLine}),
+      "does not match");
+  testing::ExpectOneErrorLine(Efase({"align", "auto", "--db", db}), "--take ID or --all");
 }
 
 }  // namespace

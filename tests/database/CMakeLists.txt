@@ -35,6 +35,7 @@ efase_add_test(database POSTGRES
     store_model_test.cc
     folder_ingest_test.cc
     face_models_test.cc
+    auto_alignments_test.cc
   DEPS efase::database efase_test_engines efase::sim SQLite::SQLite3
 )
 # What is PostgreSQL's own: its connection, refusals, and whole sessions compared with SQLite.

@@ -1,0 +1,238 @@
+// Takes aligned automatically: at ingest (session, folder with the sentence beside each take, a
+// watch folder, a stopped recording) and on request (AutoAlignTakes, `efase align auto --db`).
+
+#include "database/auto_alignments.h"
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include "align/boundary_accuracy.h"
+#include "align/festival_labels.h"
+#include "align/formats.h"
+#include "database/alignments.h"
+#include "database/folder_ingest.h"
+#include "database/importer.h"
+#include "sim/session.h"
+
+#include "tests/support/test_support.h"
+
+namespace efase::database {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A session as a real stage delivers it (markers, speech, text; no alignment): 1 sentence in two
+// emotions, generated once for this test program.
+const fs::path& PlainSession() {
+  static const fs::path dir = [] {
+    const fs::path d =
+        fs::temp_directory_path() / ("efase-plain-session-" + std::to_string(getpid()));
+    fs::remove_all(d);
+    sim::SessionOptions o;
+    o.out_dir = d.string();
+    o.sentences = 1;
+    o.seed = 3;
+    o.emotions = {devices::Emotion::kNeutral, devices::Emotion::kHappy};
+    EXPECT_TRUE(sim::GenerateSession(o).ok());
+    return d;
+  }();
+  return dir;
+}
+
+std::unique_ptr<Store> NewStore(const std::string& name) {
+  Result<std::unique_ptr<Store>> store = Store::Open((testing::CreateTestDir() / name).string());
+  EXPECT_TRUE(store.ok()) << store.message();
+  return std::move(store).value();
+}
+
+std::vector<align::Interval> TruthOf(const std::string& take) {
+  std::ifstream in(PlainSession() / "truth" / (take + ".lab"));
+  std::stringstream text;
+  text << in.rdbuf();
+  std::vector<align::Problem> problems;
+  return align::ParseFestivalLabels(text.str(), problems).value();
+}
+
+// Revision 1 of `take` is the aligner's, with confidences, near the simulator's truth.
+void ExpectAlignedAutomatically(Store& store, const std::string& take) {
+  SCOPED_TRACE(take);
+  const std::vector<AlignmentRevision> history = store.AlignmentHistory(take).value();
+  ASSERT_EQ(history.size(), 1u);
+  EXPECT_EQ(history[0].author, kAutoAlignAuthor);
+  EXPECT_NE(history[0].description.find("mean confidence"), std::string::npos);
+  const align::Alignment a = LoadAlignmentRevision(store, take).value();
+  ASSERT_FALSE(a.phones.empty());
+  for (const align::Interval& p : a.phones) EXPECT_TRUE(p.confidence.has_value()) << p.label;
+  EXPECT_FALSE(a.words.empty());
+  align::BoundaryErrors errors;
+  align::CompareBoundaries(TruthOf(take), a.phones, errors);
+  std::vector<double> all = errors.between_phones_ms;
+  all.insert(all.end(), errors.next_to_silence_ms.begin(), errors.next_to_silence_ms.end());
+  const align::AccuracySummary s = align::Summarize(all);
+  EXPECT_GE(s.within_50, 0.85) << align::FormatSummary(s);
+  bool logged = false;
+  const std::vector<LogEntry> log = store.TakeLog(take).value();
+  for (const LogEntry& e : log) {
+    logged = logged || (e.step == "alignment" && e.message.find("aligned automatically") == 0);
+  }
+  EXPECT_TRUE(logged);
+}
+
+TEST(IngestAligns, ASessionWithSpeechAndTextButNoAlignment) {
+  std::unique_ptr<Store> store = NewStore("db.sqlite");
+  const std::vector<ImportItem> items =
+      ItemsFromSession((PlainSession() / "session.json").string()).value();
+  for (const ImportItem& item : items) EXPECT_TRUE(item.alignment_path.empty());
+  const ImportReport report = ImportTakes(*store, items, {}).value();
+  EXPECT_EQ(report.ingested, 2);
+  EXPECT_EQ(report.auto_aligned, 2);
+  EXPECT_GT(report.align_s, 0);
+  for (const ImportOutcome& o : report.takes) {
+    EXPECT_EQ(o.alignment.rfind("aligned automatically (revision 1)", 0), 0u) << o.alignment;
+    ExpectAlignedAutomatically(*store, o.id);
+  }
+}
+
+TEST(IngestAligns, AFolderWithTheSentenceBesideEachTake) {
+  const fs::path folder = testing::CreateTestDir() / "stage";
+  fs::create_directories(folder);
+  for (const char* take : {"s001_neutral", "s001_happy"}) {
+    for (const char* ext : {".c3d", ".wav"}) {
+      fs::copy_file(PlainSession() / "takes" / (std::string(take) + ext),
+                    folder / (std::string(take) + ext));
+    }
+  }
+  // One take with its sentence beside it (over two lines); the other's C3D carries its text.
+  const std::string text =
+      ItemsFromSession((PlainSession() / "session.json").string())->front().tags.text;
+  const size_t space = text.find(' ');
+  std::ofstream(folder / "s001_neutral.txt")
+      << text.substr(0, space) << "\n  " << text.substr(space + 1) << "\n";
+  const std::vector<ImportItem> items = ItemsFromFolder(folder.string()).value();
+  ASSERT_EQ(items.size(), 2u);
+  std::unique_ptr<Store> store = NewStore("db.sqlite");
+  const ImportReport report = ImportTakes(*store, items, {}).value();
+  EXPECT_EQ(report.auto_aligned, 2);
+  EXPECT_EQ(items[1].tags.text, text);  // items in name order: s001_happy, s001_neutral
+  ExpectAlignedAutomatically(*store, "s001_neutral");
+  ExpectAlignedAutomatically(*store, "s001_happy");
+}
+
+TEST(IngestAligns, ATextThatDoesNotMatchIngestsTheTakeWithoutAnAlignment) {
+  std::vector<ImportItem> items =
+      ItemsFromSession((PlainSession() / "session.json").string()).value();
+  items.resize(1);
+  items[0].tags.text =
+      "Please call Stella and ask her to bring these things with her from the store.";
+  std::unique_ptr<Store> store = NewStore("db.sqlite");
+  const ImportReport report = ImportTakes(*store, items, {}).value();
+  EXPECT_EQ(report.ingested, 1);
+  EXPECT_EQ(report.auto_aligned, 0);
+  EXPECT_EQ(report.not_auto_aligned, 1);
+  EXPECT_NE(report.takes[0].alignment.find("does not match the text"), std::string::npos)
+      << report.takes[0].alignment;
+  EXPECT_TRUE(store->AlignmentHistory(items[0].tags.id)->empty());
+  bool logged = false;
+  const std::vector<LogEntry> log = store->TakeLog(items[0].tags.id).value();
+  for (const LogEntry& e : log) {
+    logged = logged || e.message.find("not aligned automatically") == 0;
+  }
+  EXPECT_TRUE(logged);
+}
+
+TEST(IngestAligns, TheWatchFolderWithATxtCompanion) {
+  const fs::path folder = testing::CreateTestDir() / "watched";
+  fs::create_directories(folder);
+  std::unique_ptr<Store> store = NewStore("db.sqlite");
+  FolderIngestOptions options;
+  options.folder.dir = folder.string();
+  options.folder.settle_s = 0.05;
+  Result<std::unique_ptr<FolderIngest>> ingest = FolderIngest::Start(*store, options);
+  ASSERT_TRUE(ingest.ok()) << ingest.message();
+  const std::string text =
+      ItemsFromSession((PlainSession() / "session.json").string())->front().tags.text;
+  std::ofstream(folder / "take1.txt") << text << "\n";
+  fs::copy_file(PlainSession() / "takes" / "s001_neutral.wav", folder / "take1.wav");
+  fs::copy_file(PlainSession() / "takes" / "s001_neutral.c3d", folder / "take1.c3d");
+  int ingested = 0;
+  for (int round = 0; round < 20 && ingested == 0; ++round) {
+    Result<std::optional<FolderIngestEvent>> event = (*ingest)->Next(0.5);
+    ASSERT_TRUE(event.ok()) << event.message();
+    if (event->has_value() && (*event)->outcome.what == ImportOutcome::What::kIngested) {
+      ++ingested;
+      EXPECT_EQ((*event)->outcome.alignment.rfind("aligned automatically", 0), 0u)
+          << (*event)->outcome.alignment;
+    }
+  }
+  ASSERT_EQ(ingested, 1);
+  const std::vector<AlignmentRevision> history = store->AlignmentHistory("take1").value();
+  ASSERT_EQ(history.size(), 1u);
+  EXPECT_EQ(history[0].author, kAutoAlignAuthor);
+}
+
+TEST(AutoAlignTakes, LeavesAPersonsRevisionUnlessForcedAndWritesNothingUnchanged) {
+  std::unique_ptr<Store> store = NewStore("db.sqlite");
+  ASSERT_TRUE(
+      ImportTakes(*store, ItemsFromSession((PlainSession() / "session.json").string()).value(), {})
+          .ok());
+  // Again: the aligner finds what revision 1 holds, and writes nothing.
+  AutoAlignReport again = AutoAlignTakes(*store, {"s001_neutral", "s001_happy"}, {}).value();
+  EXPECT_EQ(again.aligned, 0);
+  EXPECT_EQ(again.left, 2);
+  EXPECT_EQ(again.takes[0].message, "unchanged since revision 1");
+  // A linguist's correction is left as it is ...
+  const fs::path truth = PlainSession() / "truth" / "s001_happy.lab";
+  ASSERT_TRUE(ImportAlignmentFile(*store, "s001_happy", truth.string(), "ana").ok());
+  AutoAlignReport left = AutoAlignTakes(*store, {"s001_happy"}, {}).value();
+  EXPECT_EQ(left.left, 1);
+  EXPECT_NE(left.takes[0].message.find("revision 2 is by ana"), std::string::npos)
+      << left.takes[0].message;
+  EXPECT_EQ(store->AlignmentHistory("s001_happy")->size(), 2u);
+  // ... unless forced: revision 3 by the aligner, on top of hers.
+  AutoAlignTakesOptions force;
+  force.force = true;
+  AutoAlignReport forced = AutoAlignTakes(*store, {"s001_happy"}, force).value();
+  EXPECT_EQ(forced.aligned, 1);
+  EXPECT_EQ(forced.takes[0].revision, 3);
+  const std::vector<AlignmentRevision> history = store->AlignmentHistory("s001_happy").value();
+  EXPECT_EQ(history.back().author, kAutoAlignAuthor);
+  EXPECT_EQ(history.back().parent, 2);
+  // Another text for the speech fails that take and writes nothing.
+  AutoAlignTakesOptions wrong;
+  wrong.text = "Please call Stella and ask her to bring these things with her from the store.";
+  AutoAlignReport failed = AutoAlignTakes(*store, {"s001_neutral"}, wrong).value();
+  EXPECT_EQ(failed.failed, 1);
+  EXPECT_NE(failed.takes[0].message.find("does not match"), std::string::npos);
+  EXPECT_EQ(store->AlignmentHistory("s001_neutral")->size(), 1u);
+  // --text names one take; an unknown take is an error.
+  EXPECT_FALSE(AutoAlignTakes(*store, {"s001_neutral", "s001_happy"}, wrong).ok());
+  EXPECT_FALSE(AutoAlignTakes(*store, {"nope"}, {}).ok());
+}
+
+TEST(AlignTakeSpeech, CutsTrailingSilenceAtTheTakesEndAndRefusesSpeechPastIt) {
+  std::ifstream in(PlainSession() / "takes" / "s001_neutral.wav", std::ios::binary);
+  const std::vector<uint8_t> wav((std::istreambuf_iterator<char>(in)),
+                                 std::istreambuf_iterator<char>());
+  const std::string text =
+      ItemsFromSession((PlainSession() / "session.json").string())->front().tags.text;
+  const align::Pronunciation p = align::Pronounce(text).value();
+  const std::vector<align::Interval> truth = TruthOf("s001_neutral");
+  // The take's markers end 20 ms into the final silence: the alignment ends there.
+  const double speech_end = truth[truth.size() - 2].end;
+  Result<TakeAutoAlignment> fitted = AlignTakeSpeech(wav, p, speech_end + 0.06);
+  ASSERT_TRUE(fitted.ok()) << fitted.message();
+  EXPECT_DOUBLE_EQ(fitted->alignment.phones.back().end, speech_end + 0.06);
+  // Markers that stop in the middle of the last word: refused.
+  Result<TakeAutoAlignment> cut = AlignTakeSpeech(wav, p, speech_end - 0.2);
+  ASSERT_FALSE(cut.ok());
+  EXPECT_NE(cut.message().find("goes on after the take's markers end"), std::string::npos)
+      << cut.message();
+}
+
+}  // namespace
+}  // namespace efase::database
