@@ -57,7 +57,11 @@ int RunSynth(const SynthArgs& a) {
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - load_start)
           .count();
   synth::SynthesisInput input;
-  if (!a.text.empty()) {
+  std::error_code ec;
+  if (!a.text.empty() && !a.audio.empty() && std::filesystem::exists(a.audio, ec)) {
+    // A recorded line: aligned to its text, and kept as the result's speech.
+    input = OrFail(synth::InputFromRecording(a.text, a.emotion, a.audio));
+  } else if (!a.text.empty()) {
     const std::string wav =
         a.audio.empty() ? std::filesystem::path(a.out).replace_extension(".wav").string() : a.audio;
     input = OrFail(synth::InputFromText(a.text, a.emotion, wav));
@@ -213,12 +217,14 @@ CommandSpec SynthCommand() {
       "                   --out FILE [--json] [--method best|greedy|random] [--rate HZ]\n"
       "                   [--weights NAME=V,...]\n"
       "usage: efase synth --db DB --text \"...\" [--emotion E] [--constraints FILE] --out FILE\n"
-      "                   [--audio OUT.wav] [--json]\n"
+      "                   [--audio OUT.wav | --audio LINE.wav] [--json]\n"
       "  FILE formats: phonemes as Festival labels (\"end_time phone\" lines; HTK, TextGrid and\n"
       "  JSON alignments too), emotions as \"end_time emotion\" lines (neutral, happy, angry,\n"
       "  sad; default neutral throughout), constraints as \"phone_index node_id\" lines (phone\n"
       "  indices from 0, pauses counted). --text: Festival speaks the line (into --audio, by\n"
-      "  default beside --out) and gives the phones and their timing. --out: .c3d, .trc or .csv\n"
+      "  default beside --out) and gives the phones and their timing; when --audio names a\n"
+      "  file that exists, it is a recorded line instead: the automatic aligner aligns it to\n"
+      "  the text and it stays the result's speech. --out: .c3d, .trc or .csv\n"
       "  (the database's markers, mm, head motion removed). --json: path [{index, phone, node,\n"
       "  emotion, start, end, ...}], cost {total, transition, observation, emotion, ...},\n"
       "  timings {search_ms, total_ms, ...}, candidates. --method greedy|random: baselines.\n",
@@ -231,7 +237,10 @@ CommandSpec SynthCommand() {
         cmd.add_option("--text", a->text, "a line for Festival to speak");
         cmd.add_option("--emotion", a->emotion, "the emotion of --text (default neutral)");
         cmd.add_option("--out", a->out, "the animation: .c3d, .trc or .csv")->required();
-        cmd.add_option("--audio", a->audio, "with --text: where the speech WAV goes");
+        cmd.add_option("--audio",
+                       a->audio,
+                       "with --text: a recorded line to align (when it exists), else where "
+                       "Festival's speech goes");
         cmd.add_option("--method", a->method, "best (default), greedy or random");
         cmd.add_option("--seed", a->seed, "for --method random");
         cmd.add_option("--rate", a->rate, "output frame rate (default: the database's)");

@@ -256,7 +256,7 @@ Status Rebuilder::ChopOne(TakeWork& w, std::vector<MotionNode>& fresh) {
   if (!revision->has_value()) {
     report_.warnings.push_back("take \"" + s.meta.id +
                                "\" has no alignment: its frames are in the PCA, but it has no "
-                               "motion nodes (efase align import)");
+                               "motion nodes (efase align auto --take, or efase align import)");
     return Status::Ok();
   }
   Result<align::ReadResult> read =

@@ -6,6 +6,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "align/audio.h"
+#include "align/auto_align.h"
 #include "align/emotion_modifiers.h"
 #include "align/formats.h"
 #include "align/phone_set.h"
@@ -125,6 +127,26 @@ Result<SynthesisInput> InputFromText(const std::string& text,
   input.phones = speech.value().phones;
   const double end = input.phones.empty() ? speech.value().duration_s : input.phones.back().end;
   input.emotions.push_back({emotion, 0.0, std::max(end, speech.value().duration_s)});
+  return input;
+}
+
+Result<SynthesisInput> InputFromRecording(const std::string& text,
+                                          const std::string& emotion,
+                                          const std::string& wav_path) {
+  const auto& names = align::EmotionNames();
+  if (std::find(names.begin(), names.end(), emotion) == names.end()) {
+    return Status::Error("emotion \"" + Printable(emotion) +
+                         "\": expected neutral, happy, angry or sad");
+  }
+  Result<align::Audio> audio = align::ReadWav(wav_path);
+  if (!audio.ok()) return audio.status();
+  Result<align::AutoAlignment> aligned = align::AutoAlignText(*audio, text);
+  if (!aligned.ok()) return aligned.status().WithContext(wav_path);
+  SynthesisInput input;
+  input.text = text;
+  input.audio_path = wav_path;
+  input.phones = std::move(aligned->alignment.phones);
+  input.emotions.push_back({emotion, 0.0, aligned->audio_s});
   return input;
 }
 

@@ -46,6 +46,14 @@ Result<SynthesisInput> InputFromText(const std::string& text,
                                      const std::string& emotion,
                                      const std::string& wav_path);
 
+// A recorded line (a voice actor's, say): the speech in `wav_path` aligned to `text` by the
+// automatic aligner (align/auto_align.h), `emotion` over the whole line; the recording stays the
+// input's speech (audio_path). Errors: an unknown emotion, the audio unreadable, the aligner's
+// (a text that does not match the speech, silence, ...), naming the file.
+Result<SynthesisInput> InputFromRecording(const std::string& text,
+                                          const std::string& emotion,
+                                          const std::string& wav_path);
+
 // The emotion of every phone (the modifier interval that holds its middle; the last one for
 // what lies past the end). Errors: an unknown emotion, intervals that start after 0 or leave a
 // gap, or that end before the last spoken phone does.

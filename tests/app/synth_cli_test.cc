@@ -11,9 +11,12 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "align/boundary_accuracy.h"
+
 #include "tests/app/cli_support.h"
 #include "tests/app/synth_cli_support.h"
 #include "tests/support/test_support.h"
+#include "tests/support/test_voices.h"
 
 namespace efase {
 namespace {
@@ -412,6 +415,56 @@ TEST(SynthCliTest, TextThroughFestival) {
   EXPECT_GE(spoken, 8);  // ay n ow y uw m eh n t ih t
   EXPECT_EQ(r["frames"].get<int64_t>(), FramesAt(previous_end, 120.0));
   EXPECT_TRUE(fs::exists(dir / "out.c3d"));
+}
+
+TEST(SynthCliTest, RecordedLineIsAlignedAndKeptAsTheSpeech) {
+  // A voice actor's line: flite's awb voice, not the database's speaker, nor Festival's.
+  const fs::path dir = testing::CreateTestDir();
+  const std::string text = "And so you just abandoned them?";
+  const testing::VoiceSample line =
+      testing::SpeakWith(testing::TestVoice::kFliteAwb, {text}, dir.string()).value().front();
+  const std::string before = testing::Slurp(line.wav_path);
+  const json r = RunJson({"synth",
+                          "--db",
+                          SynthDatabase().string(),
+                          "--text",
+                          text,
+                          "--audio",
+                          line.wav_path,
+                          "--emotion",
+                          "sad",
+                          "--out",
+                          (dir / "out.c3d").string(),
+                          "--json"});
+  ASSERT_TRUE(r.is_object());
+  EXPECT_EQ(testing::Slurp(line.wav_path), before);  // the recording is read, never written
+  // The phones are the aligner's on the recording's clock: they end where the recording does,
+  // and their boundaries lie near flite's own.
+  std::vector<align::Interval> phones;
+  for (const json& p : r["path"]) {
+    phones.push_back(
+        {p["phone"].get<std::string>(), p["start"].get<double>(), p["end"].get<double>()});
+  }
+  ASSERT_FALSE(phones.empty());
+  EXPECT_NEAR(phones.back().end, line.truth.back().end, 0.02);
+  align::BoundaryErrors errors;
+  align::CompareBoundaries(line.truth, phones, errors);
+  std::vector<double> all = errors.between_phones_ms;
+  all.insert(all.end(), errors.next_to_silence_ms.begin(), errors.next_to_silence_ms.end());
+  EXPECT_GE(align::Summarize(all).within_50, 0.9) << align::FormatSummary(align::Summarize(all));
+  // The wrong text for the recording: one error line, no result.
+  const fs::path out2 = dir / "wrong.c3d";
+  testing::ExpectOneErrorLine(Efase({"synth",
+                                     "--db",
+                                     SynthDatabase().string(),
+                                     "--text",
+                                     "I know you meant it, every word of it, and so did she.",
+                                     "--audio",
+                                     line.wav_path,
+                                     "--out",
+                                     out2.string()}),
+                              "does not match the text");
+  EXPECT_FALSE(fs::exists(out2));
 }
 
 TEST(SynthCliTest, BadInput) {

@@ -426,7 +426,9 @@ TEST_P(Rebuilds, ATakeWithoutAlignmentHasFramesButNoNodes) {
   auto items = ItemsFromSession((session / "session.json").string()).value();
   items.resize(3);
   items[2].alignment_path.clear();
-  ASSERT_TRUE(ImportTakes(*store, items, {}).ok());
+  ImportOptions no_aligner;
+  no_aligner.auto_align = false;  // else the aligner aligns its speech
+  ASSERT_TRUE(ImportTakes(*store, items, no_aligner).ok());
   const RebuildReport r = RebuildOrDie(*store);
   ASSERT_EQ(r.warnings.size() >= 1, true);
   const std::string id = items[2].tags.id;
@@ -434,7 +436,7 @@ TEST_P(Rebuilds, ATakeWithoutAlignmentHasFramesButNoNodes) {
                       r.warnings.end(),
                       "take \"" + id +
                           "\" has no alignment: its frames are in the PCA, but it "
-                          "has no motion nodes (efase align import)"),
+                          "has no motion nodes (efase align auto --take, or efase align import)"),
             r.warnings.end());
   int64_t frames = 0;
   const auto list7 = store->ListTakes().value();
