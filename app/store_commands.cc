@@ -246,22 +246,26 @@ std::string Clock(double seconds) {
   return buf;
 }
 
-// What came with a take: "audio, alignment, tags" (those present, in that order).
+// What came with a take: "audio, alignment, text, tags" (those present, in that order).
 std::string CompanionKinds(const std::vector<std::string>& companions) {
-  bool audio = false, alignment = false, tags = false;
+  bool audio = false, alignment = false, text = false, tags = false;
   for (const std::string& c : companions) {
     const std::string lower = Lower(std::filesystem::path(c).filename().string());
     if (lower.ends_with(".wav")) {
       audio = true;
     } else if (lower.ends_with(".tags.json")) {
       tags = true;
+    } else if (lower.ends_with(".txt")) {
+      text = true;
     } else {
       alignment = true;
     }
   }
   std::string kinds;
-  for (const auto& [present, kind] :
-       {std::pair{audio, "audio"}, std::pair{alignment, "alignment"}, std::pair{tags, "tags"}}) {
+  for (const auto& [present, kind] : {std::pair{audio, "audio"},
+                                      std::pair{alignment, "alignment"},
+                                      std::pair{text, "text"},
+                                      std::pair{tags, "tags"}}) {
     if (present) kinds += (kinds.empty() ? "" : ", ") + std::string(kind);
   }
   return kinds;
@@ -327,7 +331,8 @@ int RunWatch(const IngestArgs& a) {
             << (with.empty() ? "" : " with " + with) << ": " << o.stats.frames << " frames, "
             << o.stats.swaps_repaired << " swaps repaired, "
             << o.stats.spline_samples + o.stats.neighbour_samples << " samples filled ("
-            << Fixed(e.seconds, 2) << " s)" << std::endl;
+            << Fixed(e.seconds, 2) << " s)" << (o.alignment.empty() ? "" : "; " + o.alignment)
+            << std::endl;
       } else if (o.what == ImportOutcome::What::kSkipped) {
         out << relative << ": skipped: " << o.message << std::endl;
       } else {
