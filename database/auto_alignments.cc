@@ -1,11 +1,13 @@
 #include "database/auto_alignments.h"
 
+#include <algorithm>
 #include <chrono>
 #include <map>
 #include <optional>
 
 #include "align/audio.h"
 #include "align/formats.h"
+#include "align/json_alignment.h"
 
 namespace efase::database {
 namespace {
@@ -169,6 +171,40 @@ Result<AutoAlignReport> AutoAlignTakes(Store& store,
   }
   report.total_s = Seconds(start);
   return report;
+}
+
+Result<std::vector<ReviewEntry>> ReviewOrder(Store& store) {
+  Result<std::vector<TakeSummary>> takes = store.ListTakes();
+  if (!takes.ok()) return takes.status();
+  std::vector<ReviewEntry> out;
+  for (const TakeSummary& t : *takes) {
+    if (t.alignment_revision == 0) continue;
+    Result<std::optional<AlignmentRevision>> latest = store.LoadAlignment(t.meta.id);
+    if (!latest.ok()) return latest.status();
+    if (!latest->has_value()) continue;
+    std::vector<align::Problem> problems;
+    Result<align::Alignment> a = align::ParseJsonAlignment((*latest)->alignment, problems);
+    if (!a.ok()) return a.status().WithContext("take \"" + t.meta.id + "\"");
+    const int worst = align::LeastConfidentPhone(*a);
+    if (worst < 0) continue;
+    ReviewEntry e;
+    e.take = t.meta.id;
+    e.revision = (*latest)->revision;
+    e.author = (*latest)->author;
+    e.phone = a->phones[worst].label;
+    e.start_s = a->phones[worst].start;
+    e.confidence = *a->phones[worst].confidence;
+    double sum = 0;
+    for (const align::Interval& p : a->phones) {
+      if (p.confidence) sum += *p.confidence, ++e.phones;
+    }
+    e.mean_confidence = sum / e.phones;
+    out.push_back(std::move(e));
+  }
+  std::stable_sort(out.begin(), out.end(), [](const ReviewEntry& a, const ReviewEntry& b) {
+    return a.confidence < b.confidence;
+  });
+  return out;
 }
 
 }  // namespace efase::database

@@ -74,4 +74,20 @@ Result<AutoAlignReport> AutoAlignTakes(Store& store,
                                        const AutoAlignTakesOptions& options,
                                        const AutoAlignProgress& progress = {});
 
+// A take for the linguists to look at, by the aligner's confidence in its latest revision.
+struct ReviewEntry {
+  std::string take;
+  int64_t revision = 0;  // the latest
+  std::string author;
+  std::string phone;  // the least confident phone, its start (s) and confidence
+  double start_s = 0;
+  double confidence = 0;
+  double mean_confidence = 0;
+  int phones = 0;
+};
+
+// The takes whose latest revision carries confidences (the aligner's, or a correction saved on
+// top of it), least confident phone first. Errors: the store's, a revision that does not parse.
+Result<std::vector<ReviewEntry>> ReviewOrder(Store& store);
+
 }  // namespace efase::database

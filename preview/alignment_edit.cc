@@ -15,7 +15,9 @@ using nlohmann::json;
 json TierJson(const std::vector<align::Interval>& tier, const char* label_key) {
   json out = json::array();
   for (const align::Interval& it : tier) {
-    out.push_back({{label_key, it.label}, {"start", it.start}, {"end", it.end}});
+    json item = {{label_key, it.label}, {"start", it.start}, {"end", it.end}};
+    if (it.confidence) item["confidence"] = *it.confidence;  // the automatic aligner's
+    out.push_back(std::move(item));
   }
   return out;
 }

@@ -13,6 +13,7 @@
 #include "align/json_alignment.h"
 #include "align/phone_set.h"
 #include "base/text.h"
+#include "database/auto_alignments.h"
 #include "preview/alignment_edit.h"
 #include "preview/audio_views.h"
 #include "preview/http_common.h"
@@ -313,6 +314,57 @@ void Write(const httplib::Request& req, httplib::Response& res) {
   SendAlignmentFile(res, CheckedAlignment(body["alignment"], -1), format);
 }
 
+// The linguists' review list: takes by their least confident phone.
+void Review(Editor& editor, const httplib::Request&, httplib::Response& res) {
+  auto store = OpenStore(editor.context.db);
+  json takes = json::array();
+  for (const database::ReviewEntry& e : OrHttp(database::ReviewOrder(*store), 500)) {
+    takes.push_back({{"take", e.take},
+                     {"revision", e.revision},
+                     {"author", e.author},
+                     {"phone", e.phone},
+                     {"start", e.start_s},
+                     {"confidence", e.confidence},
+                     {"mean_confidence", e.mean_confidence},
+                     {"phones", e.phones}});
+  }
+  SendJson(res, {{"takes", takes}});
+}
+
+// "Align again": the automatic aligner on the take's speech and text, saved on top of `base`.
+void AlignAgain(Editor& editor, const httplib::Request& req, httplib::Response& res) {
+  const json body = ParseBody(req);
+  const int64_t base = BaseField(body);
+  const std::string id = TakeId(req);
+  auto store = OpenStore(editor.context.db);
+  RequireTake(*store, id);
+  const std::optional<database::AlignmentRevision> latest = Latest(*store, id);
+  if ((latest ? latest->revision : 0) != base) {
+    Refused(*store,
+            id,
+            base,
+            Status::Error(Quoted(id) + ": another revision was saved since " +
+                          std::to_string(base) + "; reload it first"));
+  }
+  database::AutoAlignTakesOptions options;
+  options.force = true;  // a person asked: on top of whoever saved last
+  const database::AutoAlignReport report =
+      OrHttp(database::AutoAlignTakes(*store, {id}, options), 500);
+  const database::AutoAlignOutcome& o = report.takes.front();
+  switch (o.what) {
+    case database::AutoAlignOutcome::What::kAligned:
+      AnswerSaved(editor.context, *store, id, base, o.revision, res);
+      return;
+    case database::AutoAlignOutcome::What::kLeft:
+      SendJson(res,
+               {{"take", id}, {"revision", base}, {"unchanged", true}, {"message", o.message}});
+      return;
+    case database::AutoAlignOutcome::What::kFailed:
+      break;
+  }
+  throw HttpError{422, Quoted(id) + ": " + o.message};
+}
+
 void Phones(const httplib::Request&, httplib::Response& res) {
   SendJson(res, {{"phones", align::FestivalPhones()}, {"silence", "pau"}});
 }
@@ -337,6 +389,8 @@ void AddEditorRoutes(httplib::Server& http, EditorContext context) {
   http.Get(TakeRoute("/alignments/(\\d+)"), on(Revision));
   http.Get(TakeRoute("/alignments/(\\d+)/export"), on(Export));
   http.Post(TakeRoute("/alignments/(\\d+)/restore"), on(Restore));
+  http.Post(TakeRoute("/align"), on(AlignAgain));
+  http.Get("/api/review", on(Review));
   http.Post("/api/align/parse", Wrap(Parse));
   http.Post("/api/align/write", Wrap(Write));
 }

@@ -14,6 +14,13 @@
 //   GET  /api/takes/ID/alignments/N/export[?format=textgrid|festival|htk|json]   the file
 //   POST /api/takes/ID/alignment                  {"base", "author", "description", "alignment"}
 //   POST /api/takes/ID/alignments/N/restore       {"base", "author"}
+//   POST /api/takes/ID/align                      {"base"}: align again (the automatic aligner on
+//                                                 the take's speech and text), saved as a save is;
+//                                                 200 {"unchanged"} when it finds the same; 422
+//                                                 when the aligner refuses the speech
+//   GET  /api/review                              {"takes": [{take, revision, author, phone,
+//                                                 start, confidence, mean_confidence, phones}]}:
+//                                                 least confident phone first
 //   POST /api/align/parse                         {"name", "text", "tier"}: a file's alignment
 //   POST /api/align/write                         {"alignment", "format"}: the file's text
 //

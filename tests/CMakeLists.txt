@@ -44,6 +44,10 @@ if(EFASE_TESTS)
            COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/editor_test.mjs $<TARGET_FILE:efase>
                    ${CMAKE_BINARY_DIR}/browser/editor)
   set_tests_properties(Browser.AlignmentEditor PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
+  add_test(NAME Browser.AlignmentReview
+           COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/align_review_test.mjs $<TARGET_FILE:efase>
+                   ${CMAKE_BINARY_DIR}/browser/align_review)
+  set_tests_properties(Browser.AlignmentReview PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
   add_test(NAME Web.EmotionTrack COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/emotion_track_test.mjs)
   add_test(NAME Browser.IsomapBrowser
            COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/isomap_test.mjs $<TARGET_FILE:efase>

@@ -46,13 +46,15 @@ export function serve(efase, args) {
 }
 
 // An emptied `out` folder with a fresh database in it (`name`.sqlite): a simulated session of
-// `sentences` sentences (seed `seed`) ingested and rebuilt. Returns the database's path.
-export function freshDatabase(efase, out, name, sentences, seed) {
+// `sentences` sentences (seed `seed`) ingested and rebuilt. Its takes come with the stage's
+// alignments unless `stageAlignment` is false (then ingest aligns their speech itself).
+// Returns the database's path.
+export function freshDatabase(efase, out, name, sentences, seed, { stageAlignment = true } = {}) {
   fs.rmSync(out, { recursive: true, force: true });
   fs.mkdirSync(out, { recursive: true });
   const db = path.join(out, `${name}.sqlite`);
   const run = (...args) => execFileSync(efase, args, { stdio: "ignore" });
-  run("sim", "session", "--out", path.join(out, "session"), "--sentences", String(sentences), "--seed", String(seed), "--stage-alignment");
+  run("sim", "session", "--out", path.join(out, "session"), "--sentences", String(sentences), "--seed", String(seed), ...(stageAlignment ? ["--stage-alignment"] : []));
   run("ingest", "--db", db, path.join(out, "session", "session.json"));
   run("db", "rebuild", "--db", db);
   return db;

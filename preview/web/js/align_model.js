@@ -39,9 +39,14 @@ export class AlignmentDoc {
     this.phoneSet = phoneSet;
   }
 
-  // From the server's alignment JSON ({phones: [{phone, start, end}], words: [{word, ...}]}).
+  // From the server's alignment JSON ({phones: [{phone, start, end, confidence?}], words:
+  // [{word, ...}]}).
   static fromJson(alignment, duration, phoneSet) {
-    const phones = alignment.phones.map((p) => ({ label: p.phone, start: p.start, end: p.end }));
+    // A phone keeps the automatic aligner's confidence until a person edits it.
+    const phones = alignment.phones.map((p) =>
+      typeof p.confidence === "number"
+        ? { label: p.phone, start: p.start, end: p.end, confidence: p.confidence }
+        : { label: p.phone, start: p.start, end: p.end });
     const end = Math.max(duration, phones.length ? phones[phones.length - 1].end : 0);
     // Without words, one empty interval: word boundaries can be added to it.
     const words = fillWords(alignment.words || [], end);
@@ -50,7 +55,10 @@ export class AlignmentDoc {
 
   // The server's alignment JSON: silent word intervals are left out.
   toJson() {
-    const phones = this.tiers.phones.map((iv) => ({ phone: iv.label, start: iv.start, end: iv.end }));
+    const phones = this.tiers.phones.map((iv) =>
+      typeof iv.confidence === "number"
+        ? { phone: iv.label, start: iv.start, end: iv.end, confidence: iv.confidence }
+        : { phone: iv.label, start: iv.start, end: iv.end });
     const words = this.tiers.words
       .filter((iv) => iv.label.trim() !== "")
       .map((iv) => ({ word: iv.label, start: iv.start, end: iv.end }));
@@ -134,6 +142,8 @@ export class AlignmentDoc {
       const copy = copyTier(other);
       copy[k - 1].end = t;
       copy[k].start = t;
+      delete copy[k - 1].confidence;  // a person placed it: no longer the aligner's guess
+      delete copy[k].confidence;
       changes[tname] = copy;
     }
     return this.with(changes);
@@ -172,6 +182,7 @@ export class AlignmentDoc {
     if (!(k >= 0 && k < tier.length)) throw new EditError(`no interval ${k} on the ${name} tier`);
     const copy = copyTier(tier);
     copy[k].label = this.checkLabel(name, label);
+    delete copy[k].confidence;
     return this.with({ [name]: copy });
   }
 

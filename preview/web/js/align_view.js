@@ -14,6 +14,14 @@ const ROWS = [
 const GRAB_PX = 5;
 export const TIERS = ["phones", "words"];
 
+// Phones the automatic aligner is less sure of than this are shaded on the phones tier.
+export const CONFIDENT = 0.8;
+// The shade of a phone of confidence c (0..1): transparent red, stronger the lower c is.
+export function confidenceShade(c) {
+  const a = Math.min(0.75, 0.15 + (CONFIDENT - Math.max(0, c)) * 0.75);
+  return `rgba(230, 70, 50, ${a.toFixed(3)})`;
+}
+
 // A dark-to-bright colour ramp for the spectrogram levels (0..255).
 function makeRamp() {
   const ramp = new Uint32Array(256);
@@ -451,6 +459,10 @@ export class AlignView {
       const x1 = this.timeToX(iv.end);
       if (sel && sel.tier === tier && sel.kind === "interval" && sel.index === k) {
         g.fillStyle = "#3d4a58";
+        g.fillRect(x0, r.top + 1, x1 - x0, r.height - 1);
+      } else if (typeof iv.confidence === "number" && iv.confidence < CONFIDENT) {
+        // The aligner's doubt, shaded: the less sure, the redder.
+        g.fillStyle = confidenceShade(iv.confidence);
         g.fillRect(x0, r.top + 1, x1 - x0, r.height - 1);
       }
       const label = iv.label;

@@ -101,6 +101,7 @@ function showWhere() {
     if (sel.kind === "interval") {
       const iv = tier[sel.index];
       text += ` · ${sel.tier} "${iv.label}" ${iv.start.toFixed(3)}–${iv.end.toFixed(3)} s (${Math.round((iv.end - iv.start) * 1000)} ms)`;
+      if (typeof iv.confidence === "number") text += ` · aligner's confidence ${iv.confidence.toFixed(2)}`;
     } else {
       text += ` · ${sel.tier} boundary at ${tier[sel.index].start.toFixed(3)} s`;
     }
@@ -540,6 +541,58 @@ async function chooseTake(id) {
 
 const saving = new Saving({ state, view, message, startDoc, edit, showDoc });
 
+// The review list: takes by the aligner's least confident phone; a row opens its take there.
+async function showReview() {
+  const body = $("review").querySelector("tbody");
+  const { takes } = await getJson("/api/review");
+  body.replaceChildren();
+  for (const t of takes) {
+    const row = document.createElement("tr");
+    row.dataset.take = t.take;
+    for (const text of [t.take, t.phone, `${t.start.toFixed(2)} s`, t.confidence.toFixed(2), t.mean_confidence.toFixed(2), `${t.revision} (${t.author})`]) {
+      const cell = document.createElement("td");
+      cell.textContent = text;
+      row.appendChild(cell);
+    }
+    row.classList.toggle("current", !!state.take && state.take.id === t.take);
+    row.addEventListener("click", () => openAtPhone(t.take, t.start));
+    body.appendChild(row);
+  }
+  if (!takes.length) {
+    const row = document.createElement("tr");
+    const cell = document.createElement("td");
+    cell.colSpan = 6;
+    cell.textContent = "no take has the aligner's confidences (takes aligned automatically show here)";
+    row.appendChild(cell);
+    body.appendChild(row);
+  }
+}
+
+// Opens `take` (unless it is open) with the phone that starts at `start` selected and in view.
+async function openAtPhone(take, start) {
+  if (!state.take || state.take.id !== take) {
+    if (state.history && state.history.dirty() && !window.confirm("Drop the unsaved edits of this take?")) return;
+    $("take").value = take;
+    await chooseTake(take);
+  }
+  const phones = state.history.doc.tiers.phones;
+  const k = phones.findIndex((iv) => Math.abs(iv.start - start) < 1e-6);
+  if (k < 0) return;
+  view.selected = { tier: "phones", kind: "interval", index: k };
+  view.cursor = phones[k].start;
+  const span = Math.max(0.5, view.t1 - view.t0);
+  view.setWindow(phones[k].start - span / 3, phones[k].start - span / 3 + span);
+  view.draw();
+  showWhere();
+}
+
+$("align-again").addEventListener("click", () => saving.alignAgain());
+$("review-toggle").addEventListener("click", () => {
+  const panel = $("review");
+  panel.hidden = !panel.hidden;
+  if (!panel.hidden) showReview().catch((e) => message(e.message));
+});
+
 async function start() {
   // The take the link names is opened while the take list loads.
   const wanted = new URL(window.location.href).searchParams.get("take");
@@ -581,7 +634,10 @@ subscribe(
   ["job", "alignment"],
   {
     job: (j) => saving.onJob(j),
-    alignment: (a) => saving.onAlignment(a),
+    alignment: (a) => {
+      saving.onAlignment(a);
+      if (!$("review").hidden) showReview().catch(() => {});
+    },
   },
   (open) => {
     $("connection").textContent = open ? "connected" : "reconnecting";

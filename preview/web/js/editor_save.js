@@ -231,6 +231,37 @@ export class Saving {
     }
   }
 
+  // "Align again": the automatic aligner's revision of the take's speech and text, on top of the
+  // one shown (someone else's save since is a conflict, as for a save).
+  async alignAgain(base = this.e.state.base) {
+    const { state, startDoc, message } = this.e;
+    if (!state.history || this.posting) return;
+    if (state.history.dirty()) {
+      message("save or undo your edits first: aligning again replaces what is shown");
+      return;
+    }
+    this.posting = true;
+    $("align-again").disabled = true;
+    message("aligning the take's speech to its text…", "warn");
+    try {
+      const r = await postJson(this.takeUrl("/align"), { base });
+      if (r.unchanged) {
+        message(`the aligner finds what revision ${r.revision} holds; nothing saved`, "ok");
+        return;
+      }
+      startDoc(AlignmentDoc.fromJson(r.alignment, state.take.duration, state.phoneSet), r.revision, null);
+      this.saved(r, `aligned again as revision ${r.revision}`);
+      $("revision").textContent = `revision ${r.revision} by efase align auto (aligned again)`;
+    } catch (err) {
+      if (err.status === 409 && err.body && err.body.latest) {
+        this.showConflict(err.body.latest, err.message, (latest) => this.alignAgain(latest.revision));
+      } else message(`not aligned: ${err.message}`);
+    } finally {
+      this.posting = false;
+      $("align-again").disabled = false;
+    }
+  }
+
   async importFile() {
     const { state, edit, message } = this.e;
     const file = $("import").files[0];
