@@ -134,9 +134,10 @@ Status AcousticModel::ReadMdef(const std::string& path) {
   const int n_ci = r.Int(), n_phone = r.Int(), n_emit = r.Int(), n_ci_sen = r.Int();
   const int n_sen = r.Int(), n_tmat = r.Int(), n_sseq = r.Int(), n_ctx = r.Int();
   const int n_tree = r.Int(), sil = r.Int();
+  // Senone ids are 16-bit in the file; every matrix belongs to at least one phone.
   if (n_emit != kStates || n_ctx != 3 || n_ci <= 0 || n_ci > 255 || n_phone < n_ci ||
-      n_sen < n_ci_sen || n_tmat <= 0 || n_sseq <= 0 || n_tree < kWordPositions || sil < 0 ||
-      sil >= n_ci) {
+      n_sen < n_ci_sen || n_sen > 32767 || n_tmat <= 0 || n_tmat > n_phone || n_sseq <= 0 ||
+      n_tree < kWordPositions || sil < 0 || sil >= n_ci) {
     return Status::Error(path + ": unexpected counts (" + std::to_string(n_emit) +
                          " states a phone, " + std::to_string(n_ctx) +
                          " phones of context); only 3-state triphone models are read");
@@ -162,6 +163,14 @@ Status AcousticModel::ReadMdef(const std::string& path) {
     node.ctx = r.Half();
     node.children = r.Half();
     node.target = r.Int();
+    // A node's children lie inside the tree; a leaf names a phone (-1: none there).
+    const bool inside = node.children == 0 ? node.target >= -1 && node.target < n_phone
+                                           : node.children > 0 && node.target >= 0 &&
+                                                 int64_t{node.target} + node.children <= n_tree;
+    if (!inside || node.ctx < 0 || node.ctx >= std::max(n_ci, kWordPositions)) {
+      return Status::Error(path + ": context tree node " + std::to_string(&node - tree_.data()) +
+                           " points outside the tree or names an unknown phone");
+    }
   }
   entries_.resize(n_phone);
   for (PhoneEntry& entry : entries_) {
@@ -192,17 +201,21 @@ Status AcousticModel::ReadMdef(const std::string& path) {
     for (int c = 0; c < position.children; ++c) {
       const TreeNode& base = tree_[position.target + c];
       // Every leaf under this base phone is one of its triphones.
-      std::vector<int> stack = {position.target + c};
+      if (base.ctx >= n_ci)
+        return Status::Error(path + ": the context tree names an unknown phone");
+      // Levels below: left context, right context (a deeper tree is not this format).
+      std::vector<std::pair<int, int>> stack = {{position.target + c, 1}};
       while (!stack.empty()) {
-        const TreeNode& n = tree_[stack.back()];
+        const auto [index, level] = stack.back();
         stack.pop_back();
+        const TreeNode& n = tree_[index];
         if (n.children == 0) {
-          if (n.target >= 0 && n.target < n_phone) {
-            for (int senone : sseq_[entries_[n.target].sseq]) senone_codebook_[senone] = base.ctx;
-          }
+          if (n.target < 0) continue;
+          for (int senone : sseq_[entries_[n.target].sseq]) senone_codebook_[senone] = base.ctx;
           continue;
         }
-        for (int k = 0; k < n.children; ++k) stack.push_back(n.target + k);
+        if (level >= 3) return Status::Error(path + ": the context tree is deeper than 4 levels");
+        for (int k = 0; k < n.children; ++k) stack.emplace_back(n.target + k, level + 1);
       }
     }
   }
@@ -231,6 +244,10 @@ Status AcousticModel::ReadGaussians(const std::string& dir) {
     const int64_t expected = int64_t{n_codebooks} * kStreams * n_densities * kStreamDims;
     if (total != expected) return Status::Error(path + ": wrong value count");
     if (!r.Has(static_cast<size_t>(total) * 4)) return r.Truncated("values");
+    if (densities_ != 0 && n_densities != densities_) {
+      return Status::Error(path + ": " + std::to_string(n_densities) +
+                           " densities a codebook, the means have " + std::to_string(densities_));
+    }
     densities_ = n_densities;
     std::vector<float>& out = std::string_view(file) == "means" ? means_ : variances_;
     out.resize(static_cast<size_t>(total));
@@ -341,6 +358,9 @@ Status AcousticModel::ReadFeatureParams(const std::string& path) {
     return Status::Ok();
   };
   EFASE_RETURN_IF_ERROR(expect("feat", "1s_c_d_dd"));
+  EFASE_RETURN_IF_ERROR(expect("ncep", "13"));
+  EFASE_RETURN_IF_ERROR(expect("samprate", "16000"));
+  EFASE_RETURN_IF_ERROR(expect("frate", "100"));
   EFASE_RETURN_IF_ERROR(expect("agc", "none"));
   EFASE_RETURN_IF_ERROR(expect("varnorm", "no"));
   return Status::Ok();

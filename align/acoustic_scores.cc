@@ -72,6 +72,7 @@ SenoneScores ScoreSenones(const AcousticModel& model,
   std::vector<int> codebooks;
   std::vector<std::vector<int>> columns(model.phone_count());
   for (int j = 0; j < n; ++j) {
+    EFASE_CHECK(senones[j] >= 0 && senones[j] < model.senone_count()) << "senone " << senones[j];
     const int cb = model.SenoneCodebook(senones[j]);
     if (columns[cb].empty()) codebooks.push_back(cb);
     columns[cb].push_back(j);
@@ -79,8 +80,12 @@ SenoneScores ScoreSenones(const AcousticModel& model,
   const int k_count = model.densities();
   for (int stream = 0; stream < AcousticModel::kStreams; ++stream) {
     const RowMatrix a = StreamRows(features, stream);
-    RowMatrix g = a * GaussianColumns(model, codebooks, stream);  // frames × (codebooks · K)
+    const Eigen::MatrixXf columns_all = GaussianColumns(model, codebooks, stream);
     for (size_t c = 0; c < codebooks.size(); ++c) {
+      // One codebook at a time: frames × K, not frames × all densities (a long take's whole
+      // matrix would be hundreds of MB).
+      const RowMatrix block =
+          a * columns_all.middleCols(static_cast<Eigen::Index>(c) * k_count, k_count);
       const std::vector<int>& cols = columns[codebooks[c]];
       Eigen::MatrixXf w(k_count, static_cast<Eigen::Index>(cols.size()));
       for (size_t j = 0; j < cols.size(); ++j) {
@@ -89,7 +94,6 @@ SenoneScores ScoreSenones(const AcousticModel& model,
             (static_cast<size_t>(senones[cols[j]]) * AcousticModel::kStreams + stream) * k_count;
         for (int k = 0; k < k_count; ++k) w(k, static_cast<Eigen::Index>(j)) = weights[k];
       }
-      auto block = g.middleCols(static_cast<Eigen::Index>(c) * k_count, k_count);
       Eigen::VectorXf best = block.rowwise().maxCoeff();
       RowMatrix e(features.frames, k_count);
       for (int t = 0; t < features.frames; ++t) {

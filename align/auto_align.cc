@@ -19,6 +19,7 @@ constexpr double kClipLevel = 0.999;       // a sample this close to full scale 
 constexpr double kClipWarnShare = 0.001;   // warn when this share of samples is clipped
 constexpr double kLoudBelowSpeechDb = 10;  // "sound" in a pause: this close to the speech level
 constexpr double kUncoveredSoundS = 0.4;   // that much sound in one pause: words not in the text
+constexpr int kMaxPhones = 4000;           // a text longer than this is not one take's
 
 using Clock = std::chrono::steady_clock;
 double Ms(Clock::time_point since) {
@@ -113,15 +114,23 @@ Status CheckPausesAreQuiet(const Alignment& alignment, const std::vector<double>
   const double loud = speech[speech.size() / 2] - kLoudBelowSpeechDb;
   for (const Interval& p : alignment.phones) {
     if (p.label != "pau") continue;
-    int count = 0;
-    double first = -1, last = -1;
+    // The longest stretch of loud frames, quiet gaps of up to kJoinGapFrames inside it (a stop's
+    // closure in an uncovered word); scattered breaths and clicks do not add up.
+    constexpr size_t kJoinGapFrames = 5;
+    double first = -1, last = -1, run_first = -1;
+    size_t previous = 0;
+    bool any = false;
     frames_of(p, [&](size_t k) {
       if (levels[k] < loud) return;
-      ++count;
-      if (first < 0) first = k / 100.0;
-      last = (k + 1) / 100.0;
+      if (!any || k - previous > kJoinGapFrames + 1) run_first = k / 100.0;
+      any = true;
+      previous = k;
+      if ((k + 1) / 100.0 - run_first > last - first) {
+        first = run_first;
+        last = (k + 1) / 100.0;
+      }
     });
-    if (count / 100.0 >= kUncoveredSoundS) {
+    if (last - first >= kUncoveredSoundS) {
       return Status::Error(
           "there is sound as loud as the speech from " + Seconds(first) + " to " + Seconds(last) +
           " s that the alignment can only call silence: does the text leave out words spoken "
@@ -258,6 +267,17 @@ Result<AutoAlignment> AutoAlign(const Audio& audio,
   if (!seq.ok()) return seq.status();
   int phones_spoken = 0;
   for (const PhoneSlot& s : seq->slots) phones_spoken += s.optional ? 0 : 1;
+  if (phones_spoken > kMaxPhones) {
+    return Status::Error("the text has " + std::to_string(phones_spoken) +
+                         " phones; the aligner takes at most " + std::to_string(kMaxPhones) +
+                         " at a time (one take or line)");
+  }
+  // Every phone takes two 10 ms frames at least: refused before any search is built.
+  if (2.0 * phones_spoken * 0.01 > out.audio_s) {
+    return Status::Error("the audio (" + Seconds(out.audio_s) +
+                         " s) is too short for the text: its " + std::to_string(phones_spoken) +
+                         " phones need at least " + Seconds(phones_spoken * 0.03) + " s");
+  }
   Result<Decoded> first = Decode(model, *mono, seq->slots, 0, true, out.timings);
   if (!first.ok() && first.message().rfind("the audio is too short", 0) != 0) return first.status();
   if (!first.ok()) {

@@ -55,9 +55,15 @@ Result<FrontEnd> MakeFrontEnd(const AcousticModel& model) {
       cmd_ln_parse_r(nullptr, fe_get_args(), static_cast<int32>(argv.size()), argv.data(), TRUE);
   if (config == nullptr)
     return Status::Error(model.dir() + "/feat.params: settings the front end refuses");
-  FrontEnd fe(fe_init_auto_r(config));  // takes the config
+  FrontEnd fe(fe_init_auto_r(config));  // keeps its own reference to the config
+  cmd_ln_free_r(config);
   if (fe == nullptr)
     return Status::Error(model.dir() + "/feat.params: the front end refuses its settings");
+  if (fe_get_output_size(fe.get()) != kCepstra) {
+    return Status::Error(model.dir() + "/feat.params: the front end makes " +
+                         std::to_string(fe_get_output_size(fe.get())) +
+                         " cepstra a frame, the model wants " + std::to_string(kCepstra));
+  }
   return fe;
 }
 

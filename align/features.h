@@ -15,7 +15,7 @@
 namespace efase::align {
 
 struct FeatureOptions {
-  // The frame grid starts this far into the audio, seconds, in [0, 0.01): the aligner decodes
+  // The frame grid starts this far into the audio, seconds, in [0, 0.01]: the aligner decodes
   // on several shifted grids to place boundaries finer than the 10 ms frame.
   double offset_s = 0;
   // Seed of the front end's dither (one least significant bit of noise, which keeps digital

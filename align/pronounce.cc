@@ -52,9 +52,9 @@ bool Sayable(const std::string& token) {
   return true;
 }
 
-std::string Which(size_t index, size_t count, const std::string& text) {
-  return count == 1 ? "text \"" + text + "\""
-                    : "text " + std::to_string(index) + " (\"" + text + "\")";
+// The text, for messages (cut at 60 bytes): "the text \"...\"".
+std::string Which(const std::string& text) {
+  return "the text \"" + (text.size() > 60 ? text.substr(0, 57) + "..." : text) + "\"";
 }
 
 // Reads the front end's output: one pronunciation (or why there is none) per text sent, in
@@ -170,9 +170,8 @@ Result<std::vector<Result<Pronunciation>>> PronounceEach(const std::vector<std::
   if (sent.empty()) return out;
   Result<std::string> output = RunFrontEnd(sent);
   if (!output.ok()) return output.status();
-  Result<std::vector<Result<Pronunciation>>> parsed = Parse(*output, sent.size(), [&](size_t k) {
-    return Which(index[k], texts.size(), texts[index[k]]);
-  });
+  Result<std::vector<Result<Pronunciation>>> parsed =
+      Parse(*output, sent.size(), [&](size_t k) { return Which(texts[index[k]]); });
   if (!parsed.ok()) return parsed.status();
   for (size_t k = 0; k < sent.size(); ++k) out[index[k]] = std::move((*parsed)[k]);
   return out;

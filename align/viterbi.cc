@@ -77,6 +77,8 @@ std::vector<StateLinks> Link(const AcousticModel& model,
   for (size_t j = 0; j < scores.senones.size(); ++j)
     column[scores.senones[j]] = static_cast<int>(j);
   std::vector<StateLinks> states(units.size() * kStates);
+  std::vector<std::vector<int>> of_slot(n_slots);  // the units of each slot
+  for (size_t u = 0; u < units.size(); ++u) of_slot[units[u].slot].push_back(static_cast<int>(u));
   for (size_t u = 0; u < units.size(); ++u) {
     const Unit& unit = units[u];
     const int t = unit.hmm.tmat;
@@ -89,20 +91,21 @@ std::vector<StateLinks> Link(const AcousticModel& model,
         if (p > kNegInf) st.in.emplace_back(static_cast<int>(u * kStates + from), p);
       }
     }
-    StateLinks& first = states[u * kStates];
-    first.entry = unit.prev_slot < 0;
-    // Ways in from the units of the slot before, through their exits.
-    for (size_t v = 0; v < units.size(); ++v) {
-      const Unit& before = units[v];
-      if (before.slot != unit.prev_slot || before.next_slot != unit.slot) continue;
-      for (int from = 1; from < kStates; ++from) {
-        const float p = model.LogTransition(before.hmm.tmat, from, kStates);
-        if (p > kNegInf) first.in.emplace_back(static_cast<int>(v * kStates + from), p);
-      }
-    }
     if (unit.next_slot >= n_slots) {
       for (int from = 1; from < kStates; ++from) {
         states[u * kStates + from].exit = model.LogTransition(t, from, kStates);
+      }
+    }
+    StateLinks& first = states[u * kStates];
+    first.entry = unit.prev_slot < 0;
+    // Ways in from the units of the slot before, through their exits.
+    if (unit.prev_slot < 0) continue;
+    for (const int v : of_slot[unit.prev_slot]) {
+      const Unit& before = units[v];
+      if (before.next_slot != unit.slot) continue;
+      for (int from = 1; from < kStates; ++from) {
+        const float p = model.LogTransition(before.hmm.tmat, from, kStates);
+        if (p > kNegInf) first.in.emplace_back(static_cast<int>(v * kStates + from), p);
       }
     }
   }
@@ -126,6 +129,7 @@ Result<ViterbiPath> ForcedAlign(const AcousticModel& model,
                                 const SenoneScores& scores,
                                 const ViterbiLimits& limits) {
   if (slots.empty()) return Status::Error("nothing to align");
+  if (scores.frames == 0) return Status::Error("the audio is too short for the text (no frames)");
   const int n_slots = static_cast<int>(slots.size());
   const std::vector<Unit> units = MakeUnits(model, slots);
   const std::vector<StateLinks> states = Link(model, units, scores, n_slots);
@@ -214,6 +218,7 @@ std::vector<double> PhoneLoop(const AcousticModel& model,
   const int phones = model.phone_count();
   const int n = phones * kStates;
   const int frames = scores.frames;
+  if (frames == 0) return {0.0};
   std::unordered_map<int, int> column;
   for (size_t j = 0; j < scores.senones.size(); ++j)
     column[scores.senones[j]] = static_cast<int>(j);

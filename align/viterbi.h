@@ -40,7 +40,7 @@ struct ViterbiPath {
 
 struct ViterbiLimits {
   // The most frames × states the search may hold (one byte each for the way back).
-  int64_t max_cells = 400'000'000;
+  int64_t max_cells = 100'000'000;
 };
 
 // The network's senones: every senone any alternative of any slot may use in any context.
@@ -58,8 +58,8 @@ Result<ViterbiPath> ForcedAlign(const AcousticModel& model,
 std::vector<int> BaseSenones(const AcousticModel& model);
 
 // The free phone loop's best path: log-likelihood of its frames from 0 up to each frame,
-// cumulative[t] for frames [0, t) (frames + 1 values), senone scores only. `insertion_penalty`
-// (natural log, ≤ 0) is paid for every phone entered.
+// cumulative[t] for frames [0, t) (frames + 1 values; {0} without frames), senone scores only.
+// `insertion_penalty` (natural log, ≤ 0) is paid for every phone entered.
 std::vector<double> PhoneLoop(const AcousticModel& model,
                               const SenoneScores& scores,
                               double insertion_penalty);

@@ -22,6 +22,7 @@ namespace {
 
 struct SynthArgs {
   std::string db, phonemes, emotions, constraints, text, emotion = "neutral", out, audio;
+  std::string recording;  // a recorded line to align (--recording, or --audio naming a file)
   std::string method = "best";
   std::string weights;
   double rate = 0;
@@ -42,8 +43,11 @@ int RunSynth(const SynthArgs& a) {
   }
   if (a.out.empty()) throw UsageError{"--out: give the file to write (.c3d, .trc or .csv)"};
   if (auto f = devices::FormatFromExtension(a.out); !f.ok()) throw UsageError{f.message()};
-  if (!a.phonemes.empty() && !a.audio.empty()) {
-    throw UsageError{"--audio: goes with --text (where Festival's speech is written)"};
+  if (!a.phonemes.empty() && (!a.audio.empty() || !a.recording.empty())) {
+    throw UsageError{"--audio and --recording go with --text"};
+  }
+  if (!a.recording.empty() && !a.audio.empty()) {
+    throw UsageError{"--recording LINE.wav is the speech: --audio goes without it"};
   }
   if (!(a.rate == 0 || (std::isfinite(a.rate) && a.rate > 0 && a.rate <= 10000))) {
     throw UsageError{"--rate " + std::to_string(a.rate) + ": expected a frame rate in Hz (> 0)"};
@@ -58,9 +62,22 @@ int RunSynth(const SynthArgs& a) {
           .count();
   synth::SynthesisInput input;
   std::error_code ec;
-  if (!a.text.empty() && !a.audio.empty() && std::filesystem::exists(a.audio, ec)) {
+  std::string recording = a.recording;
+  // --audio naming a file that exists is a recorded line too (said when it is done, and in the
+  // error when the aligner refuses it).
+  const bool audio_is_recording = recording.empty() && !a.text.empty() && !a.audio.empty() &&
+                                  std::filesystem::exists(a.audio, ec);
+  if (audio_is_recording) recording = a.audio;
+  if (!recording.empty()) {
     // A recorded line: aligned to its text, and kept as the result's speech.
-    input = OrFail(synth::InputFromRecording(a.text, a.emotion, a.audio));
+    Result<synth::SynthesisInput> aligned = synth::InputFromRecording(a.text, a.emotion, recording);
+    if (!aligned.ok()) {
+      throw UsageError{aligned.message() +
+                       (audio_is_recording ? " (--audio names a file that exists, which is read as "
+                                             "the recorded line; --recording says so)"
+                                           : "")};
+    }
+    input = std::move(aligned).value();
   } else if (!a.text.empty()) {
     const std::string wav =
         a.audio.empty() ? std::filesystem::path(a.out).replace_extension(".wav").string() : a.audio;
@@ -116,7 +133,10 @@ int RunSynth(const SynthArgs& a) {
       wall,
       a.out.c_str());
   std::cout << line << "\n";
-  if (!input.audio_path.empty()) std::cout << "speech: " << input.audio_path << "\n";
+  if (!input.audio_path.empty()) {
+    std::cout << "speech: " << input.audio_path
+              << (recording.empty() ? "" : " (the recorded line, aligned to the text)") << "\n";
+  }
   return 0;
 }
 
@@ -217,14 +237,14 @@ CommandSpec SynthCommand() {
       "                   --out FILE [--json] [--method best|greedy|random] [--rate HZ]\n"
       "                   [--weights NAME=V,...]\n"
       "usage: efase synth --db DB --text \"...\" [--emotion E] [--constraints FILE] --out FILE\n"
-      "                   [--audio OUT.wav | --audio LINE.wav] [--json]\n"
+      "                   [--audio OUT.wav | --recording LINE.wav] [--json]\n"
       "  FILE formats: phonemes as Festival labels (\"end_time phone\" lines; HTK, TextGrid and\n"
       "  JSON alignments too), emotions as \"end_time emotion\" lines (neutral, happy, angry,\n"
       "  sad; default neutral throughout), constraints as \"phone_index node_id\" lines (phone\n"
       "  indices from 0, pauses counted). --text: Festival speaks the line (into --audio, by\n"
-      "  default beside --out) and gives the phones and their timing; when --audio names a\n"
-      "  file that exists, it is a recorded line instead: the automatic aligner aligns it to\n"
-      "  the text and it stays the result's speech. --out: .c3d, .trc or .csv\n"
+      "  default beside --out) and gives the phones and their timing. --recording LINE.wav (or\n"
+      "  --audio naming a file that exists): a recorded line instead, which the automatic\n"
+      "  aligner aligns to the text and which stays the result's speech. --out: .c3d, .trc, .csv\n"
       "  (the database's markers, mm, head motion removed). --json: path [{index, phone, node,\n"
       "  emotion, start, end, ...}], cost {total, transition, observation, emotion, ...},\n"
       "  timings {search_ms, total_ms, ...}, candidates. --method greedy|random: baselines.\n",
@@ -239,8 +259,11 @@ CommandSpec SynthCommand() {
         cmd.add_option("--out", a->out, "the animation: .c3d, .trc or .csv")->required();
         cmd.add_option("--audio",
                        a->audio,
-                       "with --text: a recorded line to align (when it exists), else where "
-                       "Festival's speech goes");
+                       "with --text: where Festival's speech goes; a file that exists is read "
+                       "as a recorded line");
+        cmd.add_option("--recording",
+                       a->recording,
+                       "with --text: a recorded line (WAV) to align and keep as the speech");
         cmd.add_option("--method", a->method, "best (default), greedy or random");
         cmd.add_option("--seed", a->seed, "for --method random");
         cmd.add_option("--rate", a->rate, "output frame rate (default: the database's)");

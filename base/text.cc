@@ -43,6 +43,15 @@ std::optional<T> ParseNumber(std::string_view field) {
   return value;
 }
 
+int Base64Value(uint8_t c) {
+  if (c >= 'A' && c <= 'Z') return c - 'A';
+  if (c >= 'a' && c <= 'z') return c - 'a' + 26;
+  if (c >= '0' && c <= '9') return c - '0' + 52;
+  if (c == '+') return 62;
+  if (c == '/') return 63;
+  return -1;
+}
+
 }  // namespace
 
 std::optional<double> ParseDouble(std::string_view field) { return ParseNumber<double>(field); }
@@ -124,6 +133,26 @@ std::string Printable(std::string_view text, size_t max_chars) {
     }
   }
   return out;
+}
+
+bool DecodeBase64(std::string_view text, std::vector<uint8_t>* out) {
+  out->reserve(text.size() / 4 * 3 + 2);
+  uint32_t bits = 0;
+  int held = 0;
+  size_t i = 0;
+  for (; i < text.size() && text[i] != '='; ++i) {
+    const int v = Base64Value(static_cast<uint8_t>(text[i]));
+    if (v < 0) return false;
+    bits = (bits << 6 | static_cast<uint32_t>(v)) & 0xFFFFFF;
+    held += 6;
+    if (held >= 8) {
+      held -= 8;
+      out->push_back(static_cast<uint8_t>(bits >> held));
+    }
+  }
+  const size_t padding = text.size() - i;
+  if (padding > 2 || text.find_first_not_of('=', i) != std::string_view::npos) return false;
+  return held < 6;  // a lone sixth-bit group holds no byte
 }
 
 }  // namespace efase

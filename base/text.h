@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -39,5 +40,9 @@ bool IsPrintableAscii(std::string_view text);
 // A printable rendering of `text` for error messages: non-printable bytes become \xNN, and
 // the result is cut to at most `max_chars` characters.
 std::string Printable(std::string_view text, size_t max_chars = 40);
+
+// RFC 4648 base64 (padding optional) decoded and appended to `out`; false on any other
+// character or a broken end.
+bool DecodeBase64(std::string_view text, std::vector<uint8_t>* out);
 
 }  // namespace efase

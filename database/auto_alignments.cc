@@ -8,6 +8,7 @@
 #include "align/audio.h"
 #include "align/formats.h"
 #include "align/json_alignment.h"
+#include "base/text.h"
 
 namespace efase::database {
 namespace {
@@ -45,11 +46,16 @@ Status FitToTake(align::Alignment& a, double duration_s) {
   return Status::Ok();
 }
 
-std::optional<std::vector<uint8_t>> AudioOf(const TakeRecord& take) {
-  for (const Attachment& a : take.attachments) {
-    if (a.kind == "audio") return a.bytes;
+// The take's audio (its first "audio" attachment, as ingest aligns), read alone.
+Result<std::vector<uint8_t>> AudioOf(Store& store, const std::string& id) {
+  LoadParts parts;
+  parts.raw = parts.clean = parts.poses = false;
+  Result<TakeRecord> take = store.LoadTake(id, parts);
+  if (!take.ok()) return take.status();
+  for (Attachment& a : take->attachments) {
+    if (a.kind == "audio") return std::move(a.bytes);
   }
-  return std::nullopt;
+  return Status::Error("take \"" + id + "\" has no audio");
 }
 
 // Saves `a` on top of the take's latest revision, unless that is the aligner's and says the same.
@@ -107,17 +113,17 @@ Result<AutoAlignReport> AutoAlignTakes(Store& store,
   AutoAlignReport report;
   Result<std::vector<TakeSummary>> list = store.ListTakes();
   if (!list.ok()) return list.status();
-  std::map<std::string, int64_t> frames;
-  for (const TakeSummary& t : *list) frames[t.meta.id] = t.frames;
-  std::vector<TakeRecord> records;
+  // The summaries have what deciding needs (meta, frames, attachment kinds); each take's audio
+  // is read when it is aligned, so that a whole database's media are never held at once.
+  std::map<std::string, const TakeSummary*> by_id;
+  for (const TakeSummary& t : *list) by_id[t.meta.id] = &t;
+  std::vector<const TakeSummary*> records;
   std::vector<std::string> texts;
   for (const std::string& id : takes) {
-    LoadParts parts;
-    parts.raw = parts.clean = parts.poses = false;
-    Result<TakeRecord> take = store.LoadTake(id, parts);
-    if (!take.ok()) return take.status();
-    texts.push_back(options.text.empty() ? take->meta.text : options.text);
-    records.push_back(std::move(*take));
+    const auto it = by_id.find(id);
+    if (it == by_id.end()) return Status::Error("take \"" + id + "\": no such take");
+    records.push_back(it->second);
+    texts.push_back(options.text.empty() ? it->second->meta.text : options.text);
   }
   const Clock::time_point t0 = Clock::now();
   Result<std::vector<Result<align::Pronunciation>>> pronounced = align::PronounceEach(texts);
@@ -125,17 +131,18 @@ Result<AutoAlignReport> AutoAlignTakes(Store& store,
   report.pronounce_s = Seconds(t0);
 
   for (size_t i = 0; i < records.size(); ++i) {
-    const TakeRecord& take = records[i];
+    const TakeSummary& take = *records[i];
     AutoAlignOutcome outcome;
     outcome.take = take.meta.id;
     outcome.what = AutoAlignOutcome::What::kLeft;
     Result<std::optional<AlignmentRevision>> latest = store.LoadAlignment(take.meta.id);
     if (!latest.ok()) return latest.status();
-    const std::optional<std::vector<uint8_t>> wav = AudioOf(take);
+    const bool has_audio = std::find(take.attachments.begin(), take.attachments.end(), "audio") !=
+                           take.attachments.end();
     const int64_t base = latest->has_value() ? (*latest)->revision : 0;
-    if (!wav) {
+    if (!has_audio) {
       outcome.message = "no speech (the take has no audio)";
-    } else if (texts[i].empty()) {
+    } else if (Trim(texts[i]).empty()) {
       outcome.message = "no text (the take was recorded without its sentence)";
     } else if (latest->has_value() && (*latest)->author != kAutoAlignAuthor && !options.force) {
       outcome.message = "left as it is: revision " + std::to_string(base) + " is by " +
@@ -145,11 +152,12 @@ Result<AutoAlignReport> AutoAlignTakes(Store& store,
       outcome.message = (*pronounced)[i].message();
     } else {
       const Clock::time_point t1 = Clock::now();
-      const double duration = take.meta.rate_hz > 0
-                                  ? static_cast<double>(frames[take.meta.id]) / take.meta.rate_hz
-                                  : -1;
+      const double duration =
+          take.meta.rate_hz > 0 ? static_cast<double>(take.frames) / take.meta.rate_hz : -1;
+      Result<std::vector<uint8_t>> wav = AudioOf(store, take.meta.id);
       Result<TakeAutoAlignment> a =
-          AlignTakeSpeech(*wav, *(*pronounced)[i], duration, options.aligner);
+          wav.ok() ? AlignTakeSpeech(*wav, *(*pronounced)[i], duration, options.aligner)
+                   : Result<TakeAutoAlignment>(wav.status());
       report.align_s += Seconds(t1);
       outcome =
           a.ok() ? Save(store, take.meta.id, *latest, *a)

@@ -345,7 +345,12 @@ Result<std::string> ReadSentenceFile(const std::string& path_name) {
     return Status::Error(path.string() + ": over 64 KiB; is it the take's sentence?");
   std::string text;
   bool space = false;
-  for (uint8_t b : *bytes) {
+  // A byte-order mark (editors on Windows write one) is not part of the first word.
+  const size_t skip =
+      bytes->size() >= 3 && (*bytes)[0] == 0xEF && (*bytes)[1] == 0xBB && (*bytes)[2] == 0xBF ? 3
+                                                                                              : 0;
+  for (uint8_t b :
+       std::vector<uint8_t>(bytes->begin() + static_cast<std::ptrdiff_t>(skip), bytes->end())) {
     if (b == 0) return Status::Error(path.string() + ": not a text file (a zero byte)");
     if (std::isspace(b)) {
       space = !text.empty();
@@ -486,7 +491,7 @@ void AlignForIngest(const Result<align::Pronunciation>& pronunciation,
                     std::string& note) {
   const Attachment* audio = nullptr;
   for (const Attachment& a : take.attachments) {
-    if (a.kind == "audio") audio = &a;
+    if (a.kind == "audio" && audio == nullptr) audio = &a;  // the first, as AutoAlignTakes takes
   }
   if (audio == nullptr) return;
   if (!pronunciation.ok()) {

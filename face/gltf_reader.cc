@@ -199,36 +199,6 @@ Status CheckAsset(const json& doc) {
   return Status::Ok();
 }
 
-int Base64Value(uint8_t c) {
-  if (c >= 'A' && c <= 'Z') return c - 'A';
-  if (c >= 'a' && c <= 'z') return c - 'a' + 26;
-  if (c >= '0' && c <= '9') return c - '0' + 52;
-  if (c == '+') return 62;
-  if (c == '/') return 63;
-  return -1;
-}
-
-// RFC 4648 base64, padding optional; false on any other character.
-bool DecodeBase64(std::string_view text, std::vector<uint8_t>* out) {
-  out->reserve(text.size() / 4 * 3 + 2);
-  uint32_t bits = 0;
-  int held = 0;
-  size_t i = 0;
-  for (; i < text.size() && text[i] != '='; ++i) {
-    const int v = Base64Value(static_cast<uint8_t>(text[i]));
-    if (v < 0) return false;
-    bits = (bits << 6 | static_cast<uint32_t>(v)) & 0xFFFFFF;
-    held += 6;
-    if (held >= 8) {
-      held -= 8;
-      out->push_back(static_cast<uint8_t>(bits >> held));
-    }
-  }
-  const size_t padding = text.size() - i;
-  if (padding > 2 || text.find_first_not_of('=', i) != std::string_view::npos) return false;
-  return held < 6;  // a lone sixth-bit group holds no byte
-}
-
 // RFC 3986 section 2.1 percent-decoding; nullopt for a broken escape.
 std::optional<std::string> PercentDecode(std::string_view uri) {
   std::string out;

@@ -20,8 +20,11 @@
 //   POST /api/db/nodes/ID/restore            {author, note}: the undo of a delete
 //   GET  /api/db/edits                       every node edit, oldest first
 //
-//   POST /api/synth                          {text, emotion | phonemes | take | from, emotions,
-//                                            constraints, weights}: the report, with id, URLs;
+//   POST /api/synth                          {text, emotion [, recording] | phonemes | take |
+//                                            from, emotions, constraints, weights}: the report,
+//                                            with id, URLs; recording: a WAV's bytes (base64)
+//                                            of the text spoken, aligned and kept as the speech
+//                                            (422 when the aligner refuses it);
 //                                            with ?frames=1 the report and the frames in one
 //                                            binary answer (u32 length, JSON, float32 frames)
 //   GET  /api/synth/N/frames, /audio         a kept result's markers and speech

@@ -5,6 +5,7 @@
 #include <memory>
 #include <string>
 
+#include "base/text.h"
 #include "preview/animator_routes.h"
 #include "preview/http_common.h"
 #include "preview/map_cache.h"
@@ -30,6 +31,14 @@ void Synthesize(const AnimatorContext& c, const httplib::Request& req, httplib::
   r.emotions = StringField(body, "emotions");
   r.constraints = StringField(body, "constraints");
   r.weights = StringField(body, "weights");
+  if (body.contains("recording")) {
+    // A recorded line, as a WAV file's bytes in base64 (the page sends 16 kHz mono).
+    if (!body["recording"].is_string() ||
+        !DecodeBase64(body["recording"].get_ref<const std::string&>(), &r.recording) ||
+        r.recording.empty()) {
+      throw HttpError{400, "recording: expected a WAV file's bytes in base64"};
+    }
+  }
   if (body.contains("emotion")) {
     r.emotion = StringField(body, "emotion");
   } else if (!r.take.empty()) {

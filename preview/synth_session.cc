@@ -71,8 +71,12 @@ Status SynthSession::Phrase(const SynthRequest& request,
                     (request.from != 0);
   if (given != 1) {
     return Status::Error(
-        "give one of text (Festival speaks it), phonemes (a label file's text), take (a captured "
-        "take's alignment and speech) or from (a result's phrase)");
+        "give one of text (Festival speaks it, or a recording of it is aligned), phonemes (a "
+        "label file's text), take (a captured take's alignment and speech) or from (a result's "
+        "phrase)");
+  }
+  if (!request.recording.empty() && request.text.empty()) {
+    return Status::Error("recording: give the text that was spoken with it");
   }
   std::string emotion = request.emotion;
   if (request.from != 0) {
@@ -89,6 +93,38 @@ Status SynthSession::Phrase(const SynthRequest& request,
     out.input.text = base->input.text;
     out.input.audio_path = base->input.audio_path;
     out.speech = base->speech;
+  } else if (!request.recording.empty()) {
+    Result<std::filesystem::path> dir = Scratch();
+    if (!dir.ok()) {
+      http_status = 500;
+      return dir.status();
+    }
+    auto speech = std::make_shared<SpeechFile>();
+    speech->id = id;
+    speech->path = (*dir / ("line_" + std::to_string(id) + ".wav")).string();
+    out.speech = speech;  // removed when anything after this fails
+    {
+      std::ofstream file(speech->path, std::ios::binary);
+      file.write(reinterpret_cast<const char*>(request.recording.data()),
+                 static_cast<std::streamsize>(request.recording.size()));
+      if (!file.flush()) {
+        http_status = 500;
+        return Status::Error(speech->path + ": cannot write the recording");
+      }
+    }
+    // Festival's pronunciations and the aligner take a second or so; other requests go on.
+    lock.unlock();
+    auto aligned = synth::InputFromRecording(request.text, emotion, speech->path);
+    lock.lock();
+    if (!aligned.ok()) {
+      // The file name means nothing to the page: the message starts with the recording.
+      std::string message = aligned.message();
+      if (message.rfind(speech->path, 0) == 0)
+        message = "the recording" + message.substr(speech->path.size());
+      http_status = 422;
+      return Status::Error(message);
+    }
+    out.input = std::move(aligned).value();
   } else if (!request.text.empty()) {
     Result<std::filesystem::path> dir = Scratch();
     if (!dir.ok()) {

@@ -32,6 +32,9 @@ struct SynthRequest {
   std::string text, emotion = "neutral", phonemes, emotions, constraints, weights;
   std::string take;
   int64_t from = 0;
+  // A recorded line (WAV bytes) with `text`: the automatic aligner aligns it to the text, and it
+  // is the result's speech.
+  std::vector<uint8_t> recording;
 };
 
 // A speech file the session wrote; removed with the last result that plays it. `id`: the result

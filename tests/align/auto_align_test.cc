@@ -1,6 +1,7 @@
 #include "align/auto_align.h"
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <numbers>
@@ -35,8 +36,7 @@ std::shared_ptr<const AcousticModel> Model() { return AcousticModel::Default().v
 // One sentence of flite's rms voice (not a voice the acoustic model was built on) and its truth.
 const testing::VoiceSample& RmsSample() {
   static const testing::VoiceSample sample = [] {
-    const fs::path dir =
-        fs::temp_directory_path() / ("efase-auto-align-" + std::to_string(getpid()));
+    const fs::path dir = testing::ProcessTempDir("auto_align");
     fs::create_directories(dir);
     return testing::SpeakWith(testing::TestVoice::kFliteRms, {kSentence}, dir.string())
         .value()
@@ -116,15 +116,43 @@ TEST(AcousticModel, RefusesAMissingOrTruncatedFile) {
        {"mdef", "means", "variances", "sendump", "transition_matrices", "feat.params"}) {
     fs::copy_file(fs::path(kDefaultAcousticModelDir) / f, dir / f);
   }
+  const auto expect_refused = [&](const char* says) {
+    Result<std::shared_ptr<const AcousticModel>> m = AcousticModel::Load(dir.string());
+    ASSERT_FALSE(m.ok()) << says;
+    EXPECT_NE(m.message().find(says), std::string::npos) << m.message();
+  };
+  const auto restore = [&](const char* f) {
+    fs::copy_file(
+        fs::path(kDefaultAcousticModelDir) / f, dir / f, fs::copy_options::overwrite_existing);
+  };
+  ASSERT_TRUE(AcousticModel::Load(dir.string()).ok());
+  // Each file cut short, missing, or at odds with the others.
   fs::resize_file(dir / "means", fs::file_size(dir / "means") / 2);
-  Result<std::shared_ptr<const AcousticModel>> cut = AcousticModel::Load(dir.string());
-  ASSERT_FALSE(cut.ok());
-  EXPECT_NE(cut.message().find("means: truncated"), std::string::npos) << cut.message();
+  expect_refused("means: truncated");
+  restore("means");
+  fs::resize_file(dir / "mdef", fs::file_size(dir / "mdef") - 1000);
+  expect_refused("mdef: truncated");
+  restore("mdef");
   fs::remove(dir / "sendump");
-  Result<std::shared_ptr<const AcousticModel>> missing =
-      AcousticModel::Load((dir / "none").string());
-  ASSERT_FALSE(missing.ok());
-  EXPECT_NE(missing.message().find("mdef: cannot open"), std::string::npos) << missing.message();
+  expect_refused("sendump: cannot open");
+  restore("sendump");
+  std::ofstream(dir / "feat.params", std::ios::app) << "-ncep 20\n";
+  expect_refused("-ncep 20 is not supported");
+  restore("feat.params");
+  {
+    // A context-tree node that points past the tree: the first triphone node's target.
+    std::string bytes;
+    {
+      std::ifstream in(dir / "mdef", std::ios::binary);
+      bytes.assign(std::istreambuf_iterator<char>(in), {});
+    }
+    const size_t names = bytes.find("ZH", bytes.find("+NSN+")) + 3;
+    const size_t tree = (names + 3) / 4 * 4;
+    const int32_t far = 0x7fffff00;
+    std::memcpy(bytes.data() + tree + 4, &far, 4);  // node 0: ctx, children, then its target
+    std::ofstream(dir / "mdef", std::ios::binary | std::ios::trunc) << bytes;
+    expect_refused("points outside the tree");
+  }
 }
 
 TEST(Pronounce, FestivalsFrontEndWithTokensAsWritten) {
@@ -231,6 +259,7 @@ TEST(AutoAlign, AnyRateChannelsAndSampleFormatGiveTheSameBoundaries) {
     std::vector<double> all = errors.between_phones_ms;
     all.insert(all.end(), errors.next_to_silence_ms.begin(), errors.next_to_silence_ms.end());
     const AccuracySummary s = Summarize(all);
+    EXPECT_GE(s.boundaries, errors.reference_boundaries - 2) << v.rate;
     // 8 kHz telephone speech loses the top half of the spectrum the model hears.
     EXPECT_GE(s.within_20, v.rate == 8000 ? 0.7 : 0.95) << v.rate << ": " << FormatSummary(s);
   }
@@ -278,6 +307,9 @@ TEST(AutoAlign, RefusesSilenceAndNoise) {
   }
   Result<AutoAlignment> hiss = AutoAlign(noise, SentencePronunciation(), *Model());
   ASSERT_FALSE(hiss.ok()) << "noise was aligned";
+  EXPECT_TRUE(hiss.message().find("does not match the text") != std::string::npos ||
+              hiss.message().find("or is it noise?") != std::string::npos)
+      << hiss.message();
 }
 
 TEST(AutoAlign, WarnsOfClippingAndStillAligns) {
@@ -323,6 +355,26 @@ TEST(AutoAlign, RefusesAudioLongerThanItsLimit) {
   EXPECT_NE(a.message().find("600.00 s long; the aligner takes at most 120.00 s"),
             std::string::npos)
       << a.message();
+}
+
+TEST(AutoAlign, SeveralGridsAndPausesOnlyAtPhraseBreaks) {
+  const Audio audio = ReadWav(RmsSample().wav_path).value();
+  const AutoAlignment one = AutoAlign(audio, SentencePronunciation(), *Model()).value();
+  // Two grids 5 ms apart, averaged: the same phones, each boundary within a frame of one grid's.
+  AutoAlignOptions two;
+  two.grids = 2;
+  const AutoAlignment averaged = AutoAlign(audio, SentencePronunciation(), *Model(), two).value();
+  ASSERT_EQ(Labels(averaged.alignment.phones), Labels(one.alignment.phones));
+  for (size_t i = 1; i < one.alignment.phones.size(); ++i) {
+    EXPECT_NEAR(averaged.alignment.phones[i].start, one.alignment.phones[i].start, 0.0101) << i;
+  }
+  // Without a pause allowed between words (no phrase break in this sentence), silence only at
+  // the ends.
+  AutoAlignOptions ends;
+  ends.pauses_between_words = false;
+  const AutoAlignment closed = AutoAlign(audio, SentencePronunciation(), *Model(), ends).value();
+  const std::vector<std::string> labels = Labels(closed.alignment.phones);
+  EXPECT_EQ(std::count(labels.begin() + 1, labels.end() - 1, "pau"), 0) << labels.size();
 }
 
 TEST(AutoAlignOptions, CheckNamesTheField) {

@@ -262,7 +262,7 @@ constexpr const char* kLine = "Please call Stella and ask her to bring these thi
 const testing::VoiceSample& SltLine() {
   static const testing::VoiceSample sample = [] {
     const fs::path dir =
-        fs::temp_directory_path() / ("efase-align-cli-" + std::to_string(getpid()));
+        testing::ProcessTempDir("align_cli");
     fs::create_directories(dir);
     return testing::SpeakWith(testing::TestVoice::kFliteSlt, {kLine}, dir.string()).value().front();
   }();

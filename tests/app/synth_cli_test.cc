@@ -429,7 +429,7 @@ TEST(SynthCliTest, RecordedLineIsAlignedAndKeptAsTheSpeech) {
                           SynthDatabase().string(),
                           "--text",
                           text,
-                          "--audio",
+                          "--recording",
                           line.wav_path,
                           "--emotion",
                           "sad",
@@ -451,7 +451,24 @@ TEST(SynthCliTest, RecordedLineIsAlignedAndKeptAsTheSpeech) {
   align::CompareBoundaries(line.truth, phones, errors);
   std::vector<double> all = errors.between_phones_ms;
   all.insert(all.end(), errors.next_to_silence_ms.begin(), errors.next_to_silence_ms.end());
+  EXPECT_GE(align::Summarize(all).boundaries, errors.reference_boundaries - 2);
   EXPECT_GE(align::Summarize(all).within_50, 0.9) << align::FormatSummary(align::Summarize(all));
+  // --audio naming the recording (a file that exists) does the same, and says so.
+  const testing::CommandRun same = Efase({"synth",
+                                          "--db",
+                                          SynthDatabase().string(),
+                                          "--text",
+                                          text,
+                                          "--audio",
+                                          line.wav_path,
+                                          "--emotion",
+                                          "sad",
+                                          "--out",
+                                          (dir / "same.c3d").string()});
+  ASSERT_EQ(same.exit_code, 0) << same.err;
+  EXPECT_NE(same.out.find("(the recorded line, aligned to the text)"), std::string::npos)
+      << same.out;
+  EXPECT_EQ(testing::Slurp(line.wav_path), before);
   // The wrong text for the recording: one error line, no result.
   const fs::path out2 = dir / "wrong.c3d";
   testing::ExpectOneErrorLine(Efase({"synth",
@@ -465,6 +482,18 @@ TEST(SynthCliTest, RecordedLineIsAlignedAndKeptAsTheSpeech) {
                                      out2.string()}),
                               "does not match the text");
   EXPECT_FALSE(fs::exists(out2));
+  testing::ExpectOneErrorLine(Efase({"synth",
+                                     "--db",
+                                     SynthDatabase().string(),
+                                     "--text",
+                                     "Hello there.",
+                                     "--recording",
+                                     line.wav_path,
+                                     "--audio",
+                                     (dir / "x.wav").string(),
+                                     "--out",
+                                     out2.string()}),
+                              "--recording LINE.wav is the speech");
 }
 
 TEST(SynthCliTest, BadInput) {

@@ -8,6 +8,7 @@
 //   node tests/browser/align_review_test.mjs EFASE_BINARY OUT_DIR
 
 import { execFileSync } from "node:child_process";
+import fs from "node:fs";
 import path from "node:path";
 import { launch, serve, check, until, freshDatabase } from "./support.mjs";
 
@@ -92,6 +93,40 @@ try {
   check(after.history.length === 3 && after.history[2].author === "efase align auto" && after.history[2].parent === 2,
     `revision 3 by the aligner on top of ana's: ${JSON.stringify(after.history.map((h) => [h.revision, h.author, h.parent]))}`);
   await page.screenshot({ path: path.join(out, "aligned_again.png"), fullPage: true });
+
+  // The synthesis page takes a recorded line and its text: a voice that is neither the
+  // database's nor Festival's (flite's awb), at 16 kHz; the phones come back on its clock.
+  const line = path.join(out, "line.wav");
+  // One of the session's sentences (the small database has its phones), in another voice.
+  const sessionTakes = JSON.parse(fs.readFileSync(path.join(out, "session", "session.json"), "utf8")).takes;
+  const lineText = sessionTakes[0].text;
+  const otherText = sessionTakes.find((t) => t.text !== lineText).text;
+  const flite = execFileSync("flite", ["-voice", "awb", "-psdur", "-t", lineText, "-o", line], { encoding: "utf8" })
+    .trim().split(/\s+/).map((f) => ({ phone: f.split(":")[0], end: Number(f.split(":")[1]) }));
+  const synth = await browser.newPage({ viewport: { width: 1400, height: 900 } });
+  synth.on("pageerror", (e) => errors.push(e.message));
+  await synth.goto(new URL("/synth.html", server.url).href);
+  await until(synth, "the synthesis page", () => document.querySelector("#take").options.length > 0, null, 30000);
+  await synth.setInputFiles("#line-file", line);
+  await synth.fill("#line-text", lineText);
+  check(!(await synth.isDisabled("#use-line")), "the recorded line can be used once it has its text");
+  const answer = synth.waitForResponse((r) => r.url().includes("/api/synth") && r.request().method() === "POST", { timeout: 60000 });
+  await synth.click("#use-line");
+  const response = await answer;
+  check(response.status() === 200, `POST /api/synth with a recording: ${response.status()} ${await response.text()}`);
+  await until(synth, "the synthesized line", () => /: done/.test(document.querySelector("#message").textContent), null, 60000);
+  const report = await synth.evaluate(() => window.efase && window.efase.state && window.efase.state.result);
+  check(report && report.path && report.path.length > 10, `a synthesized path: ${report && report.path && report.path.length}`);
+  const end = report.path[report.path.length - 1].end;
+  check(Math.abs(end - flite[flite.length - 1].end) < 0.05, `the phones end with the recording: ${end} vs ${flite[flite.length - 1].end}`);
+  check(report.text === lineText && report.audio_url, `the result has the line's text and speech: ${report.text} ${report.audio_url}`);
+  const speech = await synth.evaluate(async (u) => (await fetch(u)).arrayBuffer().then((b) => b.byteLength), report.audio_url);
+  check(speech > 44 + 2 * 16000 * (end - 0.1), `the recording is the result's speech (${speech} bytes)`);
+  // The wrong text for the recording: refused with the aligner's reason, nothing synthesized.
+  await synth.fill("#line-text", otherText);
+  await synth.click("#use-line");
+  await until(synth, "the refusal", () => /does not match the text/.test(document.querySelector("#message").textContent), null, 60000);
+  await synth.screenshot({ path: path.join(out, "recorded_line.png"), fullPage: true });
   check(errors.length === 0, `page errors: ${errors.join("; ")}`);
 } finally {
   await browser.close();

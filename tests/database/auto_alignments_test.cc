@@ -17,6 +17,7 @@
 #include "database/alignments.h"
 #include "database/folder_ingest.h"
 #include "database/importer.h"
+#include "devices/c3d_reader.h"
 #include "sim/session.h"
 
 #include "tests/support/test_support.h"
@@ -30,8 +31,7 @@ namespace fs = std::filesystem;
 // emotions, generated once for this test program.
 const fs::path& PlainSession() {
   static const fs::path dir = [] {
-    const fs::path d =
-        fs::temp_directory_path() / ("efase-plain-session-" + std::to_string(getpid()));
+    const fs::path d = testing::ProcessTempDir("plain_session");
     fs::remove_all(d);
     sim::SessionOptions o;
     o.out_dir = d.string();
@@ -74,6 +74,7 @@ void ExpectAlignedAutomatically(Store& store, const std::string& take) {
   std::vector<double> all = errors.between_phones_ms;
   all.insert(all.end(), errors.next_to_silence_ms.begin(), errors.next_to_silence_ms.end());
   const align::AccuracySummary s = align::Summarize(all);
+  EXPECT_GE(s.boundaries, errors.reference_boundaries - 3) << align::FormatSummary(s);
   EXPECT_GE(s.within_50, 0.85) << align::FormatSummary(s);
   bool logged = false;
   const std::vector<LogEntry> log = store.TakeLog(take).value();
@@ -175,6 +176,53 @@ TEST(IngestAligns, TheWatchFolderWithATxtCompanion) {
   EXPECT_EQ(history[0].author, kAutoAlignAuthor);
 }
 
+TEST(IngestAligns, AStoppedRecordingWithTheSentenceTheTechnicianTyped) {
+  std::unique_ptr<Store> store = NewStore("db.sqlite");
+  devices::Take take =
+      devices::ReadC3dFile((PlainSession() / "takes" / "s001_happy.c3d").string()).value();
+  const std::string text = take.meta.text;
+  ASSERT_FALSE(text.empty());
+  devices::TakeMetadata meta;
+  meta.id = "live1";
+  meta.text = text;  // what the technician typed
+  meta.rate_hz = take.meta.rate_hz;
+  const int64_t id = store->BeginRecording(meta, take.layout).value();
+  ASSERT_TRUE(store->AppendRecordingFrames(id, take.xyz.data(), take.frames()).ok());
+  ASSERT_TRUE(store->SetRecordingState(id, "stopped").ok());
+  std::ifstream in(PlainSession() / "takes" / "s001_happy.wav", std::ios::binary);
+  std::vector<uint8_t> wav((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const ImportOutcome o = ImportRecording(*store, id, {}, {{"audio", "live1.wav", wav}}).value();
+  EXPECT_EQ(o.what, ImportOutcome::What::kIngested);
+  EXPECT_EQ(o.alignment.rfind("aligned automatically (revision 1)", 0), 0u) << o.alignment;
+  const std::vector<AlignmentRevision> history = store->AlignmentHistory("live1").value();
+  ASSERT_EQ(history.size(), 1u);
+  EXPECT_EQ(history[0].author, kAutoAlignAuthor);
+  // The review list has it, with its least confident phone.
+  const std::vector<ReviewEntry> review = ReviewOrder(*store).value();
+  ASSERT_EQ(review.size(), 1u);
+  EXPECT_EQ(review[0].take, "live1");
+  EXPECT_GT(review[0].phones, 10);
+  EXPECT_LE(review[0].confidence, review[0].mean_confidence);
+}
+
+TEST(ReviewOrder, LeastConfidentFirstAndOnlyTakesWithConfidences) {
+  std::unique_ptr<Store> store = NewStore("db.sqlite");
+  ASSERT_TRUE(
+      ImportTakes(*store, ItemsFromSession((PlainSession() / "session.json").string()).value(), {})
+          .ok());
+  std::vector<ReviewEntry> review = ReviewOrder(*store).value();
+  ASSERT_EQ(review.size(), 2u);
+  EXPECT_LE(review[0].confidence, review[1].confidence);
+  // A linguist's import (no confidences) takes its take off the list.
+  const std::string take = review[0].take;
+  ASSERT_TRUE(ImportAlignmentFile(
+                  *store, take, (PlainSession() / "truth" / (take + ".lab")).string(), "ana")
+                  .ok());
+  review = ReviewOrder(*store).value();
+  ASSERT_EQ(review.size(), 1u);
+  EXPECT_NE(review[0].take, take);
+}
+
 TEST(AutoAlignTakes, LeavesAPersonsRevisionUnlessForcedAndWritesNothingUnchanged) {
   std::unique_ptr<Store> store = NewStore("db.sqlite");
   ASSERT_TRUE(
@@ -222,7 +270,7 @@ TEST(AlignTakeSpeech, CutsTrailingSilenceAtTheTakesEndAndRefusesSpeechPastIt) {
       ItemsFromSession((PlainSession() / "session.json").string())->front().tags.text;
   const align::Pronunciation p = align::Pronounce(text).value();
   const std::vector<align::Interval> truth = TruthOf("s001_neutral");
-  // The take's markers end 20 ms into the final silence: the alignment ends there.
+  // The take's markers end 60 ms into the final silence: the alignment ends there.
   const double speech_end = truth[truth.size() - 2].end;
   Result<TakeAutoAlignment> fitted = AlignTakeSpeech(wav, p, speech_end + 0.06);
   ASSERT_TRUE(fitted.ok()) << fitted.message();

@@ -2,6 +2,7 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -29,6 +30,24 @@ nlohmann::json LoadExpected(const std::string& folder) {
   std::ifstream in(path);
   EXPECT_TRUE(in.good()) << "cannot open " << path;
   return nlohmann::json::parse(in);
+}
+
+std::filesystem::path ProcessTempDir(const std::string& name) {
+  // Removes the process's shared folders when it ends (a static's destructor runs at exit).
+  struct Folders {
+    std::vector<std::filesystem::path> paths;
+    ~Folders() {
+      std::error_code ignored;
+      for (const auto& p : paths) std::filesystem::remove_all(p, ignored);
+    }
+  };
+  static Folders folders;
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() /
+                                    ("efase_" + name + "_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  folders.paths.push_back(dir);
+  return dir;
 }
 
 std::filesystem::path CreateTestDir() {

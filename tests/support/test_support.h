@@ -20,6 +20,10 @@ std::optional<std::filesystem::path> SharedDataDirIfPresent();
 // Parses `<SharedDataDir()>/<folder>/EXPECTED.json`.
 nlohmann::json LoadExpected(const std::string& folder);
 
+// A fresh directory `name` for what several tests of this process share (a voice's sample, a
+// generated session), under the system temporary directory; removed when the process ends.
+std::filesystem::path ProcessTempDir(const std::string& name);
+
 // A fresh, empty directory for the running test alone, named after it, under the system
 // temporary directory. Each call of one test returns the same directory.
 std::filesystem::path CreateTestDir();

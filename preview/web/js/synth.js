@@ -395,6 +395,52 @@ $("audio-file").addEventListener("change", (e) => {
     player.load({ frames: state.frames.frames, rate: state.frames.rate, audioUrl: state.audio });
   }
 });
+// A recorded line as the server takes it: 16 kHz mono 16-bit WAV (the aligner's own rate; a
+// request body holds about 24 s of it), in base64. The browser decodes any format it plays and
+// resamples with its own band-limited converter.
+const LINE_RATE = 16000;
+const MAX_LINE_S = 24;
+async function lineRecording(file) {
+  const decoded = await new OfflineAudioContext(1, 1, LINE_RATE).decodeAudioData(await file.arrayBuffer());
+  if (decoded.duration > MAX_LINE_S) {
+    throw new Error(`${file.name} lasts ${decoded.duration.toFixed(1)} s: a line of at most ${MAX_LINE_S} s, please`);
+  }
+  const n = decoded.length;
+  const mono = new Float32Array(n);
+  for (let c = 0; c < decoded.numberOfChannels; ++c) {
+    const x = decoded.getChannelData(c);
+    for (let i = 0; i < n; ++i) mono[i] += x[i] / decoded.numberOfChannels;
+  }
+  const bytes = new Uint8Array(44 + 2 * n);
+  const v = new DataView(bytes.buffer);
+  const text = (at, s) => [...s].forEach((ch, k) => v.setUint8(at + k, ch.charCodeAt(0)));
+  text(0, "RIFF"); v.setUint32(4, 36 + 2 * n, true); text(8, "WAVE"); text(12, "fmt ");
+  v.setUint32(16, 16, true); v.setUint16(20, 1, true); v.setUint16(22, 1, true);
+  v.setUint32(24, LINE_RATE, true); v.setUint32(28, 2 * LINE_RATE, true); v.setUint16(32, 2, true);
+  v.setUint16(34, 16, true); text(36, "data"); v.setUint32(40, 2 * n, true);
+  for (let i = 0; i < n; ++i) v.setInt16(44 + 2 * i, Math.round(Math.max(-1, Math.min(1, mono[i])) * 32767), true);
+  let binary = "";
+  for (let i = 0; i < bytes.length; i += 0x8000) binary += String.fromCharCode(...bytes.subarray(i, i + 0x8000));
+  return btoa(binary);
+}
+const lineReady = () => {
+  $("use-line").disabled = !($("line-file").files[0] && $("line-text").value.trim());
+};
+$("line-file").addEventListener("change", () => {
+  const file = $("line-file").files[0];
+  $("line-name").textContent = file ? file.name : "";
+  lineReady();
+});
+$("line-text").addEventListener("input", lineReady);
+$("use-line").addEventListener("click", guard(async () => {
+  const file = $("line-file").files[0];
+  const text = $("line-text").value.trim();
+  if (!file || !text) return;
+  state.usedTake = null;
+  state.audioUrl = null;
+  const recording = await lineRecording(file);
+  await synthesizePhrase({ text, emotion: $("text-emotion").value, recording }, `aligning ${file.name} to its text and synthesizing`);
+}));
 $("emotion-label").addEventListener("change", (e) => {
   const k = timeline.selectedEmotion;
   if (k < 0 || !state.track) return;
