@@ -39,8 +39,8 @@ Result<std::vector<ImportItem>> ItemsFromSession(const std::string& session_json
 
 // Every .c3d and .trc file in `dir` (not recursive, sorted by name), each with <stem>.wav,
 // <stem>.lab and <stem>.txt (the sentence spoken, which the aligner aligns the speech to when
-// there is no .lab) beside it when present; id = stem. A folder holding session.json is read as that
-// session. Errors: not a folder, no motion files in it.
+// there is no .lab) beside it when present; id = stem. A folder holding session.json is read as
+// that session. Errors: not a folder, no motion files in it.
 Result<std::vector<ImportItem>> ItemsFromFolder(const std::string& dir);
 
 // The sentence in a text file beside a take (<stem>.txt): its lines joined by spaces, white space

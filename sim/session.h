@@ -42,10 +42,10 @@ struct SessionSummary {
 
 // Generates a simulated capture session into options.out_dir (CLI.md, `efase sim session`):
 // session.json; takes/<id>.c3d (102 markers, raw: head motion, noise, gaps, swaps), .wav (16 kHz)
-// and, with stage_alignment, .lab (truth with jitter); truth/<id>.c3d (clean, head-motion-free), .pose.csv
-// (frame, qw, qx, qy, qz, tx, ty, tz: world_from_head), .lab (Festival's own segment times).
-// takes/EXPECTED.json holds what the generator wrote into each raw take (counts, labels and three
-// frames' samples), in the format of shared/data's EXPECTED.json, for the C3D checks.
+// and, with stage_alignment, .lab (truth with jitter); truth/<id>.c3d (clean, head-motion-free),
+// .pose.csv (frame, qw, qx, qy, qz, tx, ty, tz: world_from_head), .lab (Festival's own segment
+// times). takes/EXPECTED.json holds what the generator wrote into each raw take (counts, labels and
+// three frames' samples), in the format of shared/data's EXPECTED.json, for the C3D checks.
 // Festival runs once for the whole session. The same options give the same bytes. `progress`
 // is called after each take with (done, total). Errors: options, Festival, file writes.
 Result<SessionSummary> GenerateSession(const SessionOptions& options,

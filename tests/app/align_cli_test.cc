@@ -261,8 +261,7 @@ constexpr const char* kLine = "Please call Stella and ask her to bring these thi
 // flite's slt voice saying kLine (speech the acoustic model was not built on).
 const testing::VoiceSample& SltLine() {
   static const testing::VoiceSample sample = [] {
-    const fs::path dir =
-        testing::ProcessTempDir("align_cli");
+    const fs::path dir = testing::ProcessTempDir("align_cli");
     fs::create_directories(dir);
     return testing::SpeakWith(testing::TestVoice::kFliteSlt, {kLine}, dir.string()).value().front();
   }();

@@ -126,7 +126,8 @@ TEST(Session, StageAlignmentOnlyWhenAskedAndNothingElseChanges) {
   ASSERT_TRUE(jittered.ok() && truth.ok());
   EXPECT_EQ(jittered->size(), truth->size());
   // The markers, speech and truth are the same bytes with or without it.
-  for (const std::string f : {take["c3d"], take["wav"], take["truth"]["c3d"], take["truth"]["lab"]}) {
+  for (const std::string f :
+       {take["c3d"], take["wav"], take["truth"]["c3d"], take["truth"]["lab"]}) {
     EXPECT_EQ(Slurp(plain / f), Slurp(staged / f)) << f;
   }
 }

@@ -42,8 +42,8 @@ std::filesystem::path ProcessTempDir(const std::string& name) {
     }
   };
   static Folders folders;
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() /
-                                    ("efase_" + name + "_" + std::to_string(::getpid()));
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("efase_" + name + "_" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   folders.paths.push_back(dir);
