@@ -38,19 +38,9 @@ nlohmann::json ReportJson(const align::AutoAlignment& a) {
             {"align_ms", a.timings.total_ms}}}};
 }
 
-align::AlignFormat OutFormat(const std::string& out) {
-  std::string ext = std::filesystem::path(out).extension().string();
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  if (ext == ".textgrid") return align::AlignFormat::kTextGrid;
-  if (ext == ".json") return align::AlignFormat::kJson;
-  if (ext == ".lab") return align::AlignFormat::kFestival;
-  if (ext == ".htk" || ext == ".mlf") return align::AlignFormat::kHtk;
-  throw UsageError{out + ": the extension does not say the format (.TextGrid, .lab, .json, .htk)"};
-}
-
 int RunFile(const std::string& wav, const std::string& text, const std::string& out, bool json) {
   if (text.empty()) throw UsageError{"align auto: give the text that was spoken with --text"};
-  const align::AlignFormat format = OutFormat(out);
+  const align::AlignFormat format = FormatFor(out, "");
   const align::AudioInfo info = OrFail(align::ProbeWav(wav));
   const align::AutoAlignOptions options;
   if (info.seconds() > options.max_audio_s) {

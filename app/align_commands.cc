@@ -60,6 +60,8 @@ int RunCheck(const std::string& path, const std::string& tier, bool json) {
   return r.problems.empty() ? 0 : 2;
 }
 
+}  // namespace
+
 AlignFormat FormatFor(const std::string& out, const std::string& format) {
   if (!format.empty()) return OrFail(align::ParseAlignFormat(format));
   std::string ext = std::filesystem::path(out).extension().string();
@@ -67,8 +69,11 @@ AlignFormat FormatFor(const std::string& out, const std::string& format) {
   if (ext == ".textgrid") return AlignFormat::kTextGrid;
   if (ext == ".json") return AlignFormat::kJson;
   if (ext == ".lab") return AlignFormat::kFestival;
+  if (ext == ".htk" || ext == ".mlf") return AlignFormat::kHtk;
   throw UsageError{out + ": give --format textgrid|festival|htk|json (the extension does not say)"};
 }
+
+namespace {
 
 int RunConvert(const std::string& in, const std::string& out, const std::string& format) {
   const AlignFormat to = FormatFor(out, format);

@@ -7,6 +7,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "align/formats.h"
 #include "base/status.h"
 #include "database/store.h"
 
@@ -45,6 +46,10 @@ struct SubcommandAction {
   CLI::App* command = nullptr;
   std::function<int()> run;
 };
+
+// The alignment format to write `out` in: `format` when given, else by the file's extension
+// (.TextGrid, .lab, .json); a UsageError when neither says (app/align_commands.cc).
+align::AlignFormat FormatFor(const std::string& out, const std::string& format);
 
 // `efase align auto` (app/align_auto.cc), a subcommand of `efase align`.
 SubcommandAction AddAlignAuto(CLI::App& align);

@@ -60,6 +60,23 @@ Result<database::Store*> SynthSession::Current(int& http_status) {
   return store_.get();
 }
 
+Result<std::shared_ptr<SpeechFile>> SynthSession::NewSpeech(const std::string& stem,
+                                                            int64_t id,
+                                                            const std::vector<uint8_t>* bytes) {
+  Result<std::filesystem::path> dir = Scratch();
+  if (!dir.ok()) return dir.status();
+  auto speech = std::make_shared<SpeechFile>();
+  speech->id = id;
+  speech->path = (*dir / (stem + "_" + std::to_string(id) + ".wav")).string();
+  if (bytes != nullptr) {
+    std::ofstream file(speech->path, std::ios::binary);
+    file.write(reinterpret_cast<const char*>(bytes->data()),
+               static_cast<std::streamsize>(bytes->size()));
+    if (!file.flush()) return Status::Error(speech->path + ": cannot write the speech");
+  }
+  return speech;
+}
+
 Status SynthSession::Phrase(const SynthRequest& request,
                             int64_t id,
                             database::Store& store,
@@ -94,50 +111,35 @@ Status SynthSession::Phrase(const SynthRequest& request,
     out.input.audio_path = base->input.audio_path;
     out.speech = base->speech;
   } else if (!request.recording.empty()) {
-    Result<std::filesystem::path> dir = Scratch();
-    if (!dir.ok()) {
+    Result<std::shared_ptr<SpeechFile>> speech = NewSpeech("line", id, &request.recording);
+    if (!speech.ok()) {
       http_status = 500;
-      return dir.status();
+      return speech.status();
     }
-    auto speech = std::make_shared<SpeechFile>();
-    speech->id = id;
-    speech->path = (*dir / ("line_" + std::to_string(id) + ".wav")).string();
-    out.speech = speech;  // removed when anything after this fails
-    {
-      std::ofstream file(speech->path, std::ios::binary);
-      file.write(reinterpret_cast<const char*>(request.recording.data()),
-                 static_cast<std::streamsize>(request.recording.size()));
-      if (!file.flush()) {
-        http_status = 500;
-        return Status::Error(speech->path + ": cannot write the recording");
-      }
-    }
+    out.speech = *speech;  // removed when anything after this fails
     // Festival's pronunciations and the aligner take a second or so; other requests go on.
     lock.unlock();
-    auto aligned = synth::InputFromRecording(request.text, emotion, speech->path);
+    auto aligned = synth::InputFromRecording(request.text, emotion, (*speech)->path);
     lock.lock();
     if (!aligned.ok()) {
       // The file name means nothing to the page: the message starts with the recording.
       std::string message = aligned.message();
-      if (message.rfind(speech->path, 0) == 0)
-        message = "the recording" + message.substr(speech->path.size());
+      if (message.rfind((*speech)->path, 0) == 0)
+        message = "the recording" + message.substr((*speech)->path.size());
       http_status = 422;
       return Status::Error(message);
     }
     out.input = std::move(aligned).value();
   } else if (!request.text.empty()) {
-    Result<std::filesystem::path> dir = Scratch();
-    if (!dir.ok()) {
+    Result<std::shared_ptr<SpeechFile>> speech = NewSpeech("synth", id);
+    if (!speech.ok()) {
       http_status = 500;
-      return dir.status();
+      return speech.status();
     }
-    auto speech = std::make_shared<SpeechFile>();
-    speech->id = id;
-    speech->path = (*dir / ("synth_" + std::to_string(id) + ".wav")).string();
-    out.speech = speech;  // removed when anything after Festival fails
+    out.speech = *speech;  // removed when anything after Festival fails
     // Festival takes a second or so: other requests (frames, speech, exports) go on meanwhile.
     lock.unlock();
-    auto spoken = synth::InputFromText(request.text, emotion, speech->path);
+    auto spoken = synth::InputFromText(request.text, emotion, (*speech)->path);
     lock.lock();
     if (!spoken.ok()) return spoken.status();
     out.input = std::move(spoken).value();
@@ -173,18 +175,12 @@ Status SynthSession::Phrase(const SynthRequest& request,
     }
     for (const database::Attachment& a : record->attachments) {
       if (a.kind != "audio") continue;
-      http_status = 500;
-      Result<std::filesystem::path> dir = Scratch();
-      if (!dir.ok()) return dir.status();
-      auto speech = std::make_shared<SpeechFile>();
-      speech->id = id;
-      speech->path = (*dir / ("take_" + std::to_string(id) + ".wav")).string();
-      out.speech = speech;
-      std::ofstream file(speech->path, std::ios::binary);
-      file.write(reinterpret_cast<const char*>(a.bytes.data()),
-                 static_cast<std::streamsize>(a.bytes.size()));
-      if (!file.flush()) return Status::Error(speech->path + ": cannot write the take's speech");
-      http_status = 400;
+      Result<std::shared_ptr<SpeechFile>> speech = NewSpeech("take", id, &a.bytes);
+      if (!speech.ok()) {
+        http_status = 500;
+        return speech.status();
+      }
+      out.speech = *speech;
     }
   }
   if (out.speech) out.input.audio_path = out.speech->path;

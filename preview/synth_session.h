@@ -93,6 +93,11 @@ class SynthSession {
   Result<database::Store*> Current(int& http_status);
   // The folder for speech and exports, made on first need. Holds mu_.
   Result<std::filesystem::path> Scratch();
+  // A speech file "<stem>_<id>.wav" in the scratch folder, holding `bytes` when given (removed
+  // with the last result that plays it). Errors: the folder or the file not written. Holds mu_.
+  Result<std::shared_ptr<SpeechFile>> NewSpeech(const std::string& stem,
+                                                int64_t id,
+                                                const std::vector<uint8_t>* bytes = nullptr);
   // The phrase of `request` (phones, text, speech). Holds mu_.
   // Festival runs with `lock` (on mu_) released.
   Status Phrase(const SynthRequest& request,

@@ -111,14 +111,24 @@ Result<std::map<int, int64_t>> ReadConstraintFile(const std::string& path) {
   return ParseConstraints(text.value(), path);
 }
 
-Result<SynthesisInput> InputFromText(const std::string& text,
-                                     const std::string& emotion,
-                                     const std::string& wav_path) {
+namespace {
+
+// An error unless `emotion` is one of the four.
+Status CheckEmotion(const std::string& emotion) {
   const auto& names = align::EmotionNames();
   if (std::find(names.begin(), names.end(), emotion) == names.end()) {
     return Status::Error("emotion \"" + Printable(emotion) +
                          "\": expected neutral, happy, angry or sad");
   }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<SynthesisInput> InputFromText(const std::string& text,
+                                     const std::string& emotion,
+                                     const std::string& wav_path) {
+  EFASE_RETURN_IF_ERROR(CheckEmotion(emotion));
   Result<align::Speech> speech = align::Speak(text, wav_path);
   if (!speech.ok()) return speech.status();
   SynthesisInput input;
@@ -133,11 +143,7 @@ Result<SynthesisInput> InputFromText(const std::string& text,
 Result<SynthesisInput> InputFromRecording(const std::string& text,
                                           const std::string& emotion,
                                           const std::string& wav_path) {
-  const auto& names = align::EmotionNames();
-  if (std::find(names.begin(), names.end(), emotion) == names.end()) {
-    return Status::Error("emotion \"" + Printable(emotion) +
-                         "\": expected neutral, happy, angry or sad");
-  }
+  EFASE_RETURN_IF_ERROR(CheckEmotion(emotion));
   Result<align::Audio> audio = align::ReadWav(wav_path);
   if (!audio.ok()) return audio.status();
   Result<align::AutoAlignment> aligned = align::AutoAlignText(*audio, text);
@@ -153,13 +159,9 @@ Result<SynthesisInput> InputFromRecording(const std::string& text,
 Result<std::vector<std::string>> PhoneEmotions(const SynthesisInput& input) {
   std::vector<std::string> out(input.phones.size(), "neutral");
   if (input.emotions.empty()) return out;
-  const auto& names = align::EmotionNames();
   double previous = 0;
   for (const align::Interval& e : input.emotions) {
-    if (std::find(names.begin(), names.end(), e.label) == names.end()) {
-      return Status::Error("emotion \"" + Printable(e.label) +
-                           "\": expected neutral, happy, angry or sad");
-    }
+    EFASE_RETURN_IF_ERROR(CheckEmotion(e.label));
     if (std::abs(e.start - previous) > kTolerance || !(e.end > e.start)) {
       return Status::Error(
           "the emotion intervals must follow one another from 0 s without a gap "

@@ -63,6 +63,7 @@ std::vector<float> StereoSine(int rate_hz, int frames) {
 }
 
 TEST(Audio, ReadsFestivalWav) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const std::filesystem::path dir = testing::SharedDataDir() / "festival";
   const Result<Audio> audio = ReadWav((dir / "s01.wav").string());
   ASSERT_TRUE(audio.ok()) << audio.message();
@@ -159,6 +160,7 @@ TEST(Audio, RejectsMissingFile) {
 }
 
 TEST(Audio, RejectsTruncatedFile) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const std::vector<uint8_t> bytes = ReadBytes(testing::SharedDataDir() / "festival" / "s01.wav");
   ASSERT_GT(bytes.size(), 1000u);
   // Inside the header.

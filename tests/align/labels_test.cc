@@ -75,6 +75,7 @@ TEST(FestivalLabels, Nominal) {
 }
 
 TEST(FestivalLabels, MatchesFestivalFiles) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const nlohmann::json expected = testing::LoadExpected("festival");
   ASSERT_FALSE(expected.empty());
   for (const auto& [file, entry] : expected.items()) {
@@ -94,6 +95,7 @@ TEST(FestivalLabels, MatchesFestivalFiles) {
 }
 
 TEST(FestivalLabels, ReadsWordsFiles) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const nlohmann::json expected = testing::LoadExpected("festival");
   for (const auto& [file, entry] : expected.items()) {
     const std::string words_file = file.substr(0, file.size() - 4) + ".words.lab";

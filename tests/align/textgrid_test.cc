@@ -154,6 +154,7 @@ TEST(TextGrid, Nominal) {
 }
 
 TEST(TextGrid, ReadsEveryRealFile) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const nlohmann::json expected = testing::LoadExpected("textgrid");
   const std::filesystem::path dir = testing::SharedDataDir() / "textgrid";
   size_t files = 0;
@@ -200,6 +201,7 @@ TEST(TextGrid, ReadsEveryRealFile) {
 }
 
 TEST(TextGrid, RoundTripsEveryRealFile) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const std::filesystem::path dir = testing::SharedDataDir() / "textgrid";
   for (const auto& entry : std::filesystem::directory_iterator(dir)) {
     if (entry.path().extension() != ".TextGrid") continue;
@@ -398,6 +400,7 @@ TEST(TextGrid, ReportsMalformedNumbers) {
 
 // Praat reads what we write and saves it in its short format, which we read back.
 TEST(TextGrid, PraatReadsWhatWeWrite) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   if (std::system("command -v praat > /dev/null 2>&1") != 0) GTEST_SKIP() << "praat not on PATH";
   const std::filesystem::path dir = testing::CreateTestDir();
   std::vector<Problem> problems;

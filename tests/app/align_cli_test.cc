@@ -44,6 +44,7 @@ void ExpectIntervals(const json& got, const json& want, const char* key, bool ma
 }
 
 TEST(AlignCli, ChecksEverySharedFile) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   int checked = 0;
   for (const char* folder : {"textgrid", "festival"}) {
     const json expected = testing::LoadExpected(folder);
@@ -63,6 +64,7 @@ TEST(AlignCli, ChecksEverySharedFile) {
 }
 
 TEST(AlignCli, ConvertsBetweenFormats) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const fs::path dir = CreateTestDir();
   const fs::path in = SharedDataDir() / "textgrid" / "s01_short.TextGrid";  // UTF-16
   const testing::CommandRun original = Efase({"align", "check", in.string(), "--json"});
@@ -211,6 +213,7 @@ TEST(AlignCli, ImportsRevisionsIntoTheDatabase) {
 }
 
 TEST(AlignCli, DrawsSpectrograms) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const fs::path dir = CreateTestDir();
   const fs::path png = dir / "s01.png";
   const testing::CommandRun run = Efase({"align",
@@ -244,17 +247,6 @@ TEST(AlignCli, DrawsSpectrograms) {
           {"align", "spectrogram", (dir / "s01.png").string(), "--out", (dir / "x.png").string()}),
       "s01.png");
 }
-
-}  // namespace
-}  // namespace efase
-
-namespace efase {
-namespace {
-
-namespace fs = std::filesystem;
-using nlohmann::json;
-using testing::CreateTestDir;
-using testing::Efase;
 
 constexpr const char* kLine = "Please call Stella and ask her to bring these things.";
 

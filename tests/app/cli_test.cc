@@ -84,6 +84,7 @@ TEST(CliInspect, EverySharedC3dFile) { CheckFolder(SharedDataDir() / "c3d", "c3d
 TEST(CliInspect, EverySharedTrcFile) { CheckFolder(SharedDataDir() / "trc", "trc"); }
 
 TEST(CliInspect, EverySimulatedTakeMatchesWhatTheSimulatorWrote) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   // The same checks as for the real files, against the generator's own record of its takes.
   const std::filesystem::path dir = CreateTestDir() / "session";
   const CommandRun run = Efase({"sim", "session", "--out", dir.string(), "--sentences", "1"});
@@ -92,6 +93,7 @@ TEST(CliInspect, EverySimulatedTakeMatchesWhatTheSimulatorWrote) {
 }
 
 TEST(CliInspect, HumanOutputNamesTheFormatAndPoints) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const CommandRun run = Efase({"inspect", (SharedDataDir() / "c3d" / "Eb015si.c3d").string()});
   ASSERT_EQ(run.exit_code, 0) << run.err;
   EXPECT_NE(run.out.find("c3d (mips, int storage)"), std::string::npos) << run.out;
@@ -113,6 +115,7 @@ TEST(CliInspect, RejectsNonAsciiLabels) {
 }
 
 TEST(CliInspect, RejectsFrameOutOfRange) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const std::string path = (SharedDataDir() / "c3d" / "pc_real.c3d").string();
   const CommandRun run = Efase({"inspect", path, "--frame", "89"});
   ExpectOneErrorLine(run, "--frame 89 is out of range");
@@ -123,6 +126,7 @@ TEST(CliInspect, RejectsMissingFile) {
 }
 
 TEST(CliConvert, C3dToTrcToC3dKeepsLabelsRateAndSamples) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const std::filesystem::path dir = CreateTestDir();
   const std::string in = (SharedDataDir() / "c3d" / "gait-pig-nz.c3d").string();
   const std::string trc = (dir / "gait.trc").string();
@@ -141,6 +145,7 @@ TEST(CliConvert, C3dToTrcToC3dKeepsLabelsRateAndSamples) {
 }
 
 TEST(CliConvert, WritesCsv) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const std::filesystem::path dir = CreateTestDir();
   const std::string csv = (dir / "knee.csv").string();
   const CommandRun run =
@@ -157,6 +162,7 @@ TEST(CliConvert, WritesCsv) {
 }
 
 TEST(CliConvert, IntegerStorageOnRequest) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const std::filesystem::path dir = CreateTestDir();
   const std::string out = (dir / "int.c3d").string();
   ASSERT_EQ(Efase({"convert", (SharedDataDir() / "c3d" / "pc_real.c3d").string(), out, "--int"})
@@ -168,12 +174,14 @@ TEST(CliConvert, IntegerStorageOnRequest) {
 }
 
 TEST(CliConvert, RejectsUnknownOutputType) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const std::string in = (SharedDataDir() / "c3d" / "pc_real.c3d").string();
   ExpectOneErrorLine(Efase({"convert", in, (CreateTestDir() / "x.fbx").string()}),
                      "unknown file type '.fbx'");
 }
 
 TEST(CliConvert, RejectsUnreadableInputAndWritesNothing) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const std::filesystem::path out = CreateTestDir() / "never.trc";
   const std::string in = (SharedDataDir() / "trc" / "Truncated.trc").string();
   ExpectOneErrorLine(Efase({"convert", in, out.string()}), "Truncated.trc");

@@ -221,6 +221,7 @@ TEST(IngestCli, IngestsASimulatedSession) {
 }
 
 TEST(IngestCli, BadInputWritesNothing) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const fs::path dir = CreateTestDir();
   const fs::path db = dir / "bad.sqlite";
   // A session.json naming a file that is not there.

@@ -36,6 +36,7 @@ void ExpectSample(const json& want, const float* got, const std::string& where) 
 class SharedC3dFile : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(SharedC3dFile, MatchesExpected) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const std::string file = GetParam();
   const json want = LoadExpected("c3d")[file];
   const std::string path = (SharedDataDir() / "c3d" / file).string();
@@ -69,6 +70,7 @@ TEST_P(SharedC3dFile, MatchesExpected) {
 
 std::vector<std::string> SharedFiles() {
   std::vector<std::string> files;
+  if (!efase::testing::SharedDataDirIfPresent()) return files;  // no case without the files
   const json expected = LoadExpected("c3d");
   for (const auto& [name, value] : expected.items()) files.push_back(name);
   return files;
@@ -80,9 +82,11 @@ std::string TestName(const ::testing::TestParamInfo<std::string>& info) {
   return name;
 }
 
+GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(SharedC3dFile);
 INSTANTIATE_TEST_SUITE_P(C3dReader, SharedC3dFile, ::testing::ValuesIn(SharedFiles()), TestName);
 
 TEST(C3dReader, EverySharedFileIsListed) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   size_t c3d_files = 0;
   for (const auto& entry : std::filesystem::directory_iterator(SharedDataDir() / "c3d")) {
     if (entry.path().extension() == ".c3d") ++c3d_files;
@@ -143,6 +147,7 @@ TEST(C3dReader, Nominal) {
 }
 
 TEST(C3dReader, ReadsAFrameRangeAloneEqualToTheWholeRead) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const std::string path = (SharedDataDir() / "c3d" / "walking2.c3d").string();
   Result<Take> whole = ReadC3dFile(path);
   ASSERT_TRUE(whole.ok()) << whole.message();
@@ -164,6 +169,7 @@ TEST(C3dReader, ReadsAFrameRangeAloneEqualToTheWholeRead) {
 }
 
 TEST(C3dReader, AnalogChannelsApplyScaleOffsetAndGenScale) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   // Vicon.c3d: 38 channels at 20 samples per frame (2000 Hz).
   Result<Take> take = ReadC3dFile((SharedDataDir() / "c3d" / "Vicon.c3d").string());
   ASSERT_TRUE(take.ok()) << take.message();
@@ -186,6 +192,7 @@ TEST(C3dReader, DecodesVaxFloats) {
 }
 
 TEST(C3dReader, TheThreeProcessorTypesGiveTheSameSamples) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   // The same trial stored by an Intel, a DEC and a MIPS machine, in both storages.
   Result<Take> ref = ReadC3dFile((SharedDataDir() / "c3d" / "Eb015pr.c3d").string());
   ASSERT_TRUE(ref.ok());

@@ -38,6 +38,7 @@ std::vector<std::string> ReadableSharedFiles() {
 }
 
 TEST(C3dWriter, FloatRoundTripKeepsEverySharedFileExactly) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   for (const std::string& file : ReadableSharedFiles()) {
     SCOPED_TRACE(file);
     Result<Take> take = ReadC3dFile((SharedDataDir() / "c3d" / file).string());
@@ -55,6 +56,7 @@ TEST(C3dWriter, FloatRoundTripKeepsEverySharedFileExactly) {
 }
 
 TEST(C3dWriter, IntRoundTripStaysWithinHalfAStep) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   for (const char* file : {"walking2.c3d", "Vicon.c3d", "Eb015pi.c3d"}) {
     SCOPED_TRACE(file);
     Result<Take> take = ReadC3dFile((SharedDataDir() / "c3d" / file).string());

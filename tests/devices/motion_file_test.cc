@@ -28,6 +28,7 @@ std::vector<std::filesystem::path> ReadableShared(const std::string& folder) {
 }
 
 TEST(MotionFile, C3dToTrcToC3dKeepsEverySample) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const std::filesystem::path dir = CreateTestDir();
   for (const auto& path : ReadableShared("c3d")) {
     SCOPED_TRACE(path.filename().string());
@@ -47,6 +48,7 @@ TEST(MotionFile, C3dToTrcToC3dKeepsEverySample) {
 }
 
 TEST(MotionFile, TrcToC3dToTrcKeepsEverySample) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const std::filesystem::path dir = CreateTestDir();
   for (const auto& path : ReadableShared("trc")) {
     SCOPED_TRACE(path.filename().string());
@@ -64,6 +66,7 @@ TEST(MotionFile, TrcToC3dToTrcKeepsEverySample) {
 }
 
 TEST(MotionFile, DetectsFormatByContent) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const std::filesystem::path dir = CreateTestDir();
   const std::filesystem::path misnamed = dir / "actually_c3d.dat";
   std::filesystem::copy_file(SharedDataDir() / "c3d" / "pc_real.c3d", misnamed);

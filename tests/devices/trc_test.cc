@@ -173,6 +173,7 @@ TEST(TrcReader, Nominal) {
 }
 
 TEST(TrcReader, ReadsEveryFileInSharedData) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const nlohmann::json expected = testing::LoadExpected("trc");
   const std::filesystem::path dir = testing::SharedDataDir() / "trc";
   size_t trc_files = 0;
@@ -673,6 +674,7 @@ TEST(TrcWriter, WritesOpenSimLayout) {
 }
 
 TEST(TrcWriter, RoundTripsEverySharedFileBitForBit) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   const nlohmann::json expected = testing::LoadExpected("trc");
   const std::filesystem::path dir = testing::CreateTestDir();
   size_t readable = 0;

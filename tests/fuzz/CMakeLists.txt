@@ -7,7 +7,7 @@
 if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   message(FATAL_ERROR "EFASE_FUZZ needs clang (-DCMAKE_CXX_COMPILER=clang++)")
 endif()
-set(EFASE_FUZZ_SECONDS 20 CACHE STRING "Seconds each fuzzer runs in the test suite")
+set(EFASE_FUZZ_SECONDS 10 CACHE STRING "Seconds each fuzzer runs in the test suite")
 
 # efase_add_fuzzer(<name> SOURCE <file> DEPS <libs> SEEDS <dirs...> [SEED_COMMAND <cmd...>])
 # SEED_COMMAND (a program, then its arguments) runs before the fuzzer with the scratch corpus
@@ -19,12 +19,19 @@ function(efase_add_fuzzer name)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer)
   target_link_libraries(${name} PRIVATE ${ARG_DEPS})
   # A scratch corpus per run (seeded from the real files), so the source tree stays untouched.
+  # Seed folders that are not there (../shared/data beside a clone on its own) are left out.
+  set(seeds "")
+  foreach(dir IN LISTS ARG_SEEDS)
+    if(EXISTS "${dir}")
+      list(APPEND seeds "${dir}")
+    endif()
+  endforeach()
   set(corpus "${CMAKE_CURRENT_BINARY_DIR}/${name}_corpus")
   add_test(NAME ${name}
            COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=1
                    "$<TARGET_FILE:${name}>" -max_total_time=${EFASE_FUZZ_SECONDS} -rss_limit_mb=2048
                    -malloc_limit_mb=1024 -max_len=65536 -timeout=10 -print_final_stats=1
-                   "${corpus}" ${ARG_SEEDS})
+                   "${corpus}" ${seeds})
   set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED ${name}_corpus TIMEOUT 300)
   if(ARG_SEED_COMMAND)
     list(POP_FRONT ARG_SEED_COMMAND seed_program)

@@ -267,6 +267,7 @@ std::string SharedTextGrid(const char* name) {
 }
 
 TEST(EditorRoutes, ParsesAndWritesAlignmentFiles) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
   auto server = StartOn(RebuiltDatabase());
   ASSERT_TRUE(server);
   httplib::Client c("127.0.0.1", server->port());

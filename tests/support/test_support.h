@@ -4,6 +4,7 @@
 #include <optional>
 #include <string>
 
+#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 namespace efase::testing {
@@ -16,6 +17,15 @@ std::filesystem::path SharedDataDir();
 // The shared folder as SharedDataDir() finds it, or nullopt when it is not there (a clone of
 // the repository on its own): tests that need it skip, saying why.
 std::optional<std::filesystem::path> SharedDataDirIfPresent();
+
+// The first line of a test that reads ../shared/data: without it (a clone of the repository on
+// its own), the test is skipped and says why.
+#define EFASE_SKIP_WITHOUT_SHARED_DATA()                                                   \
+  do {                                                                                     \
+    if (!::efase::testing::SharedDataDirIfPresent()) {                                     \
+      GTEST_SKIP() << "../shared/data is not here (a clone of the repository on its own)"; \
+    }                                                                                      \
+  } while (false)
 
 // Parses `<SharedDataDir()>/<folder>/EXPECTED.json`.
 nlohmann::json LoadExpected(const std::string& folder);
