@@ -80,11 +80,16 @@ void CheckFolder(const std::filesystem::path& dir, const std::string& format) {
   }
 }
 
-TEST(CliInspect, EverySharedC3dFile) { CheckFolder(SharedDataDir() / "c3d", "c3d"); }
-TEST(CliInspect, EverySharedTrcFile) { CheckFolder(SharedDataDir() / "trc", "trc"); }
+TEST(CliInspect, EverySharedC3dFile) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
+  CheckFolder(SharedDataDir() / "c3d", "c3d");
+}
+TEST(CliInspect, EverySharedTrcFile) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
+  CheckFolder(SharedDataDir() / "trc", "trc");
+}
 
 TEST(CliInspect, EverySimulatedTakeMatchesWhatTheSimulatorWrote) {
-  EFASE_SKIP_WITHOUT_SHARED_DATA();
   // The same checks as for the real files, against the generator's own record of its takes.
   const std::filesystem::path dir = CreateTestDir() / "session";
   const CommandRun run = Efase({"sim", "session", "--out", dir.string(), "--sentences", "1"});
