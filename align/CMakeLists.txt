@@ -29,6 +29,7 @@ efase_add_library(align
     viterbi.cc
     auto_align.cc
     boundary_accuracy.cc
+    boundary_corrections.cc
   PUBLIC_DEPS efase::base
   PRIVATE_DEPS nlohmann_json::nlohmann_json PkgConfig::SNDFILE PkgConfig::FFTW
                PkgConfig::SPHINXBASE PkgConfig::SAMPLERATE Eigen3::Eigen

@@ -346,6 +346,7 @@ Result<AutoAlignment> AutoAlign(const Audio& audio,
     }
     out.alignment.words.back().end = out.alignment.phones[i].end;
   }
+  if (options.corrections != nullptr) options.corrections->Apply(out.alignment);
   EFASE_RETURN_IF_ERROR(CheckPausesAreQuiet(out.alignment, LevelsDb(*mono)));
   out.timings.total_ms = Ms(start);
   return out;

@@ -20,6 +20,7 @@
 #include "align/acoustic_model.h"
 #include "align/alignment.h"
 #include "align/audio.h"
+#include "align/boundary_corrections.h"
 #include "align/pronounce.h"
 #include "base/status.h"
 
@@ -40,6 +41,9 @@ struct AutoAlignOptions {
   double confidence_scale = 2.0;
   // The phone loop's cost of entering a phone (natural log, ≤ 0).
   double loop_insertion_penalty = -4.0;
+  // Boundary corrections learned for this speaker (align/boundary_corrections.h), applied to
+  // the boundaries found; none when null or empty.
+  std::shared_ptr<const BoundaryCorrections> corrections;
 
   // An error naming the field and the constraint it violates.
   Status Check() const;

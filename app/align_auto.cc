@@ -83,6 +83,7 @@ int RunStore(const std::string& db,
              bool all,
              const std::string& text,
              bool force,
+             bool no_corrections,
              bool json) {
   if (take.empty() == !all) throw UsageError{"align auto: give --take ID or --all with --db"};
   if (all && !text.empty()) throw UsageError{"align auto: --text goes with --take ID, not --all"};
@@ -96,6 +97,7 @@ int RunStore(const std::string& db,
   database::AutoAlignTakesOptions options;
   options.force = force;
   options.text = text;
+  options.learn_corrections = !no_corrections;
   const database::AutoAlignReport report = OrFail(database::AutoAlignTakes(
       *store, ids, options, [&](int done, int total, const database::AutoAlignOutcome& o) {
         if (json || !all) return;  // one take: its outcome is the answer
@@ -105,6 +107,7 @@ int RunStore(const std::string& db,
         }
         std::cerr << ": " << o.message << "\n";
       }));
+  if (all && !json) std::cerr << "efase: align auto: " << report.corrections << "\n";
   if (!all && report.failed > 0) throw UsageError{take + ": " + report.takes.front().message};
   if (!all && !json) {
     const database::AutoAlignOutcome& o = report.takes.front();
@@ -124,6 +127,7 @@ int RunStore(const std::string& db,
                                 {"aligned", report.aligned},
                                 {"left", report.left},
                                 {"failed", report.failed},
+                                {"corrections", report.corrections},
                                 {"timings",
                                  {{"pronounce_s", report.pronounce_s},
                                   {"align_s", report.align_s},
@@ -150,7 +154,9 @@ SubcommandAction AddAlignAuto(CLI::App& align) {
   auto take = std::make_shared<std::string>();
   auto all = std::make_shared<bool>(false);
   auto force = std::make_shared<bool>(false);
+  auto no_corrections = std::make_shared<bool>(false);
   cmd->add_option("--db", *db);
+  cmd->add_flag("--no-corrections", *no_corrections);
   cmd->add_option("--take", *take);
   cmd->add_flag("--all", *all);
   cmd->add_flag("--force", *force);
@@ -163,11 +169,12 @@ SubcommandAction AddAlignAuto(CLI::App& align) {
               if (!wav->empty() || !out->empty()) {
                 throw UsageError{"align auto: WAV and --out go without --db"};
               }
-              return RunStore(*db, *take, *all, *text, *force, *json);
+              return RunStore(*db, *take, *all, *text, *force, *no_corrections, *json);
             }
             if (wav->empty() || out->empty()) {
               throw UsageError{"align auto: give WAV --text \"...\" --out FILE"};
             }
+            if (*no_corrections) throw UsageError{"align auto: --no-corrections goes with --db"};
             return RunFile(*wav, *text, *out, *json);
           }};
 }

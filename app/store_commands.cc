@@ -192,6 +192,7 @@ int RunIngest(const IngestArgs& a) {
                           {"created_layout", report.created_layout},
                           {"auto_aligned", report.auto_aligned},
                           {"not_auto_aligned", report.not_auto_aligned},
+                          {"alignment_corrections", report.alignment_corrections},
                           {"timings",
                            {{"check_s", report.check_s},
                             {"read_s", report.read_s},
@@ -230,6 +231,7 @@ int RunIngest(const IngestArgs& a) {
                 << Fixed(report.align_s, 2) << " s)";
       if (report.not_auto_aligned > 0)
         std::cout << ", " << report.not_auto_aligned << " could not be";
+      if (!report.alignment_corrections.empty()) std::cout << "; " << report.alignment_corrections;
       std::cout << "\n";
     }
   }

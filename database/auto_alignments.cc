@@ -78,7 +78,47 @@ AutoAlignOutcome Save(Store& store,
   return out;
 }
 
+Result<align::Alignment> ParseRevision(const AlignmentRevision& r, const std::string& take) {
+  std::vector<align::Problem> problems;
+  Result<align::Alignment> a = align::ParseJsonAlignment(r.alignment, problems);
+  if (!a.ok()) {
+    return a.status().WithContext("take \"" + take + "\" revision " + std::to_string(r.revision));
+  }
+  return a;
+}
+
 }  // namespace
+
+Result<align::BoundaryCorrections> LearnBoundaryCorrections(Store& store) {
+  Result<std::vector<TakeSummary>> takes = store.ListTakes();
+  if (!takes.ok()) return takes.status();
+  std::vector<align::BoundaryExample> examples;
+  int corrected = 0;
+  for (const TakeSummary& t : *takes) {
+    if (t.alignment_revision < 2) continue;
+    Result<std::vector<AlignmentRevision>> history = store.AlignmentHistory(t.meta.id);
+    if (!history.ok()) return history.status();
+    // The last revision by a person that follows one of the aligner's, and that one.
+    const AlignmentRevision *automatic = nullptr, *person = nullptr, *last_automatic = nullptr;
+    for (const AlignmentRevision& r : *history) {
+      if (r.author == kAutoAlignAuthor) {
+        last_automatic = &r;
+      } else if (last_automatic != nullptr) {
+        automatic = last_automatic;
+        person = &r;
+      }
+    }
+    if (person == nullptr) continue;
+    Result<align::Alignment> a = ParseRevision(*automatic, t.meta.id);
+    if (!a.ok()) return a.status();
+    Result<align::Alignment> p = ParseRevision(*person, t.meta.id);
+    if (!p.ok()) return p.status();
+    align::BoundaryCorrections::AddExamples(a->phones, p->phones, examples);
+    ++corrected;
+  }
+  if (corrected < kMinCorrectedTakes) return align::BoundaryCorrections();
+  return align::BoundaryCorrections::Learn(examples, corrected);
+}
 
 Result<TakeAutoAlignment> AlignTakeSpeech(const std::vector<uint8_t>& wav,
                                           const align::Pronunciation& pronunciation,
@@ -95,6 +135,9 @@ Result<TakeAutoAlignment> AlignTakeSpeech(const std::vector<uint8_t>& wav,
   if (duration_s > 0) EFASE_RETURN_IF_ERROR(FitToTake(out.alignment, duration_s));
   out.json = align::WriteAlignment(out.alignment, align::AlignFormat::kJson);
   out.description = "automatic alignment: " + align::DescribeConfidence(out.alignment);
+  if (options.corrections != nullptr && !options.corrections->empty()) {
+    out.description += "; " + options.corrections->Describe();
+  }
   out.warnings = std::move(aligned->warnings);
   out.align_ms = aligned->timings.total_ms;
   return out;
@@ -109,8 +152,23 @@ Result<AutoAlignReport> AutoAlignTakes(Store& store,
     return Status::Error("--text goes with one take (--take ID)");
   }
   EFASE_RETURN_IF_ERROR(options.aligner.Check());
-  // Which takes to align, and their texts, all pronounced by one Festival process.
   AutoAlignReport report;
+  align::AutoAlignOptions aligner = options.aligner;
+  if (aligner.corrections == nullptr && options.learn_corrections) {
+    Result<align::BoundaryCorrections> learned = LearnBoundaryCorrections(store);
+    if (!learned.ok()) return learned.status();
+    if (!learned->empty()) {
+      aligner.corrections = std::make_shared<const align::BoundaryCorrections>(std::move(*learned));
+    }
+  }
+  report.corrections = aligner.corrections != nullptr && !aligner.corrections->empty()
+                           ? aligner.corrections->Describe()
+                       : options.learn_corrections
+                           ? "no boundary corrections: fewer than " +
+                                 std::to_string(kMinCorrectedTakes) +
+                                 " takes were corrected by a person after the aligner"
+                           : "no boundary corrections (not asked for)";
+  // Which takes to align, and their texts, all pronounced by one Festival process.
   Result<std::vector<TakeSummary>> list = store.ListTakes();
   if (!list.ok()) return list.status();
   // The summaries have what deciding needs (meta, frames, attachment kinds); each take's audio
@@ -156,7 +214,7 @@ Result<AutoAlignReport> AutoAlignTakes(Store& store,
           take.meta.rate_hz > 0 ? static_cast<double>(take.frames) / take.meta.rate_hz : -1;
       Result<std::vector<uint8_t>> wav = AudioOf(store, take.meta.id);
       Result<TakeAutoAlignment> a =
-          wav.ok() ? AlignTakeSpeech(*wav, *(*pronounced)[i], duration, options.aligner)
+          wav.ok() ? AlignTakeSpeech(*wav, *(*pronounced)[i], duration, aligner)
                    : Result<TakeAutoAlignment>(wav.status());
       report.align_s += Seconds(t1);
       outcome =

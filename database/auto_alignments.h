@@ -38,12 +38,24 @@ Result<TakeAutoAlignment> AlignTakeSpeech(const std::vector<uint8_t>& wav,
                                           double duration_s,
                                           const align::AutoAlignOptions& options = {});
 
+// Takes a person corrected after the aligner (fewer: no corrections are learned).
+inline constexpr int kMinCorrectedTakes = 3;
+
+// Boundary corrections (align/boundary_corrections.h) learned from every take whose history has
+// a revision by someone else than the aligner saved after one of the aligner's: the last such
+// pair of each take, the aligner's boundaries against the person's. Empty when fewer than
+// kMinCorrectedTakes takes have one. Errors: the store's, a revision that does not parse.
+Result<align::BoundaryCorrections> LearnBoundaryCorrections(Store& store);
+
 struct AutoAlignTakesOptions {
   // Also align takes whose latest revision is by someone or something else than the aligner
   // (a linguist's correction, an imported file); their history keeps every revision.
   bool force = false;
   // Say this instead of the take's own text (one take only).
   std::string text;
+  // Learn boundary corrections from the takes a person corrected (LearnBoundaryCorrections) and
+  // align with them, unless `aligner` brings its own.
+  bool learn_corrections = true;
   align::AutoAlignOptions aligner;
 };
 
@@ -59,6 +71,8 @@ struct AutoAlignReport {
   std::vector<AutoAlignOutcome> takes;
   int aligned = 0, left = 0, failed = 0;
   double pronounce_s = 0, align_s = 0, total_s = 0;
+  // The boundary corrections aligned with (their Describe()), or why none were.
+  std::string corrections;
 };
 
 // Progress: (takes done, takes in all, the last outcome).

@@ -455,7 +455,21 @@ bool NeedsAutoAlignment(const ImportItem& item, const ImportOptions& o) {
 // every take when Festival cannot run (the report says so).
 struct AutoAligning {
   std::vector<std::optional<Result<align::Pronunciation>>> pronunciations;
+  align::AutoAlignOptions options;  // with the corrections the database's linguists taught
 };
+
+// The aligner's options for takes ingested into `store`: boundary corrections learned from the
+// takes a person corrected there already (a later day of the same actor, say), when there are
+// enough; the report says which.
+align::AutoAlignOptions IngestAlignerOptions(Store& store, ImportReport& report) {
+  align::AutoAlignOptions options;
+  Result<align::BoundaryCorrections> learned = LearnBoundaryCorrections(store);
+  if (learned.ok() && !learned->empty()) {
+    report.alignment_corrections = learned->Describe();
+    options.corrections = std::make_shared<const align::BoundaryCorrections>(std::move(*learned));
+  }
+  return options;
+}
 
 AutoAligning PronounceForIngest(const std::vector<std::string>& texts,
                                 const ImportOptions& o,
@@ -484,6 +498,7 @@ AutoAligning PronounceForIngest(const std::vector<std::string>& texts,
 // and description for revision 1, and a line for the take's log; or only that line, saying why
 // not.
 void AlignForIngest(const Result<align::Pronunciation>& pronunciation,
+                    const align::AutoAlignOptions& options,
                     const TakeRecord& take,
                     std::string& json,
                     std::string& author,
@@ -499,7 +514,7 @@ void AlignForIngest(const Result<align::Pronunciation>& pronunciation,
     return;
   }
   const double duration = take.meta.rate_hz > 0 ? take.frames() / take.meta.rate_hz : -1;
-  Result<TakeAutoAlignment> a = AlignTakeSpeech(audio->bytes, *pronunciation, duration);
+  Result<TakeAutoAlignment> a = AlignTakeSpeech(audio->bytes, *pronunciation, duration, options);
   if (!a.ok()) {
     note = "not aligned automatically: " + a.message();
     return;
@@ -598,7 +613,8 @@ Result<ImportReport> ImportTakes(Store& store,
     }
     batch_hashes[hashes[i]] = o2.id;
   }
-  const AutoAligning aligning = PronounceForIngest(texts, o, report);
+  AutoAligning aligning = PronounceForIngest(texts, o, report);
+  if (o.auto_align) aligning.options = IngestAlignerOptions(store, report);
   // Write pass, two stages: a worker reads and cleans the takes (and reads their attachments,
   // aligning their speech when they came without an alignment) while this thread writes the
   // previous ones, each in its own transaction.
@@ -680,6 +696,7 @@ Result<ImportReport> ImportTakes(Store& store,
         if (p.record.ok() && aligning.pronunciations[i]) {
           const double t2 = Now();
           AlignForIngest(*aligning.pronunciations[i],
+                         aligning.options,
                          *p.record,
                          p.alignment,
                          p.alignment_author,
@@ -845,7 +862,14 @@ Result<ImportOutcome> ImportRecording(Store& store,
                                      [](const Attachment& a) { return a.kind == "audio"; });
   if (o.auto_align && has_audio && !record->meta.text.empty()) {
     std::string json, author, description, note;
-    AlignForIngest(align::Pronounce(record->meta.text), *record, json, author, description, note);
+    ImportReport unused;
+    AlignForIngest(align::Pronounce(record->meta.text),
+                   IngestAlignerOptions(store, unused),
+                   *record,
+                   json,
+                   author,
+                   description,
+                   note);
     if (!json.empty())
       record->first_alignment = TakeRecord::FirstAlignment{author, description, json};
     if (!note.empty()) record->log.push_back({"", "alignment", note});

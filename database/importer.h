@@ -81,10 +81,13 @@ struct ImportOutcome {
 struct ImportReport {
   std::vector<ImportOutcome> takes;
   int ingested = 0, skipped = 0, failed = 0;
-  int auto_aligned = 0;         // takes whose revision 1 is the automatic aligner's
-  int not_auto_aligned = 0;     // takes with speech and no alignment file the aligner refused
-  int64_t frames = 0;           // frames ingested
-  bool created_layout = false;  // this import chose the database layout and head model
+  int auto_aligned = 0;      // takes whose revision 1 is the automatic aligner's
+  int not_auto_aligned = 0;  // takes with speech and no alignment file the aligner refused
+  // The boundary corrections the aligner used (learned from takes a person corrected in the
+  // database before this ingest: database/auto_alignments.h), "" for none.
+  std::string alignment_corrections;
+  int64_t frames = 0;                        // frames ingested
+  bool created_layout = false;               // this import chose the database layout and head model
   std::vector<ingest::MarkerStats> markers;  // when created_layout: every marker's missing share
   ingest::HeadModel head_model;
   devices::MarkerLayout layout;

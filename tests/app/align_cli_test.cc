@@ -346,5 +346,43 @@ TEST(AlignAutoCli, WritesRevisionsIntoTheDatabase) {
   testing::ExpectOneErrorLine(Efase({"align", "auto", "--db", db}), "--take ID or --all");
 }
 
+TEST(AlignAutoCli, LearnsBoundaryCorrectionsFromTakesAPersonCorrected) {
+  const fs::path dir = CreateTestDir();
+  const std::string db = (dir / "db.sqlite").string();
+  const fs::path session = testing::CachedSession(3, 11);  // with the stage's alignments
+  ASSERT_EQ(Efase({"ingest", "--db", db, (session / "session.json").string()}).exit_code, 0);
+  // Three takes aligned automatically (revision 2), then put back by a person (revision 3).
+  for (const char* take : {"s001_neutral", "s002_happy", "s003_sad"}) {
+    ASSERT_EQ(Efase({"align", "auto", "--db", db, "--take", take, "--force"}).exit_code, 0);
+    ASSERT_EQ(
+        Efase(
+            {"align", "restore", "--db", db, "--take", take, "--revision", "1", "--author", "ana"})
+            .exit_code,
+        0);
+  }
+  const json taught =
+      testing::RunJson({"align", "auto", "--db", db, "--take", "s002_sad", "--force", "--json"});
+  EXPECT_EQ(taught["aligned"], 1);
+  EXPECT_NE(taught["corrections"].get<std::string>().find("of 3 takes a person corrected"),
+            std::string::npos)
+      << taught.dump();
+  EXPECT_NE(taught["takes"][0]["message"].get<std::string>().find("boundary corrections"),
+            std::string::npos);
+  const json plain = testing::RunJson(
+      {"align", "auto", "--db", db, "--take", "s002_sad", "--force", "--no-corrections", "--json"});
+  EXPECT_EQ(plain["corrections"], "no boundary corrections (not asked for)");
+  EXPECT_EQ(plain["takes"][0]["message"].get<std::string>().find("boundary corrections"),
+            std::string::npos);
+  testing::ExpectOneErrorLine(Efase({"align",
+                                     "auto",
+                                     SltLine().wav_path,
+                                     "--text",
+                                     kLine,
+                                     "--out",
+                                     (dir / "x.lab").string(),
+                                     "--no-corrections"}),
+                              "--no-corrections goes with --db");
+}
+
 }  // namespace
 }  // namespace efase

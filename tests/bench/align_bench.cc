@@ -1,17 +1,22 @@
 // The automatic aligner (align/auto_align.h): its accuracy on voices the acoustic model was not
 // built on, each with its own true phone times, and its speed.
 //
-//   build/tests/bench/align_bench [--sentences N] [--grids G] [--reuse] [--boundaries FILE.csv]
-//                                 [benchmark flags]
+//   build/tests/bench/align_bench [--sentences N] [--taught N] [--grids G] [--reuse]
+//                                 [--boundaries FILE.csv] [benchmark flags]
 // --reuse: align the voices' samples of an earlier run of the same sentences again (in
-// $TMPDIR/efase-align-bench) instead of speaking them anew; --boundaries: every matched boundary
-// (voice, left, right, reference_s, found_s) as CSV, for a closer look.
+// $TMPDIR/efase-align-bench) instead of speaking them anew; --taught N (default 20; 0: none):
+// also align the test sentences with boundary corrections learned from N other sentences of the
+// same voice, their truth standing for a linguist's corrections (--shrink S: the corrections'
+// CorrectionOptions.shrink); --boundaries: every matched
+// boundary (voice, taught, left, right, reference_s, found_s) as CSV, for a closer look.
 //
 // First prints, per voice, the share of boundaries within 10/20/25/50 ms of the truth and the
-// mean error, in all and split into boundaries between two phones and next to silence; then the
+// mean error, in all and split into boundaries between two phones and next to silence (as the
+// aligner comes, then taught by the voice's corrected takes); then the
 // hand-labelled recording in shared/data/speech (word and phone tiers), when it is there; then
 // times whole takes with Google Benchmark.
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -25,6 +30,7 @@
 
 #include "align/auto_align.h"
 #include "align/boundary_accuracy.h"
+#include "align/boundary_corrections.h"
 #include "align/formats.h"
 #include "sim/sentences.h"
 
@@ -39,12 +45,13 @@ FILE* g_boundaries = nullptr;  // --boundaries FILE: every matched boundary as C
 
 align::AutoAlignOptions g_options;
 
-// The voice's samples of `texts`, spoken now, or read back from an earlier run of the same
-// texts (--reuse): <dir>/<voice>.samples holds each text's line, WAV and truth.
+// The voice's samples of `texts`, spoken now into `dir`, or read back from an earlier run of the
+// same texts (--reuse): <dir>/<voice>.samples holds each text's line, WAV and truth.
 Result<std::vector<testing::VoiceSample>> Samples(testing::TestVoice voice,
                                                   const std::vector<std::string>& texts,
+                                                  const std::string& dir,
                                                   bool reuse) {
-  const std::string index = g_dir + "/" + testing::VoiceName(voice) + ".samples";
+  const std::string index = dir + "/" + testing::VoiceName(voice) + ".samples";
   if (reuse) {
     std::ifstream in(index);
     std::vector<testing::VoiceSample> out;
@@ -64,7 +71,7 @@ Result<std::vector<testing::VoiceSample>> Samples(testing::TestVoice voice,
       if (same) return out;
     }
   }
-  Result<std::vector<testing::VoiceSample>> spoken = testing::SpeakWith(voice, texts, g_dir);
+  Result<std::vector<testing::VoiceSample>> spoken = testing::SpeakWith(voice, texts, dir);
   if (!spoken.ok()) return spoken;
   std::ofstream out(index);
   for (const testing::VoiceSample& s : *spoken) {
@@ -76,21 +83,20 @@ Result<std::vector<testing::VoiceSample>> Samples(testing::TestVoice voice,
 }
 
 bool g_reuse = false;
+int g_taught = 20;  // --taught N: corrected takes a voice's corrections are learned from
+align::CorrectionOptions g_correction_options;  // --shrink S
 
-void PrintVoice(testing::TestVoice voice) {
-  const std::vector<std::string> texts = sim::MakeSentences(g_sentences, 7);
-  Result<std::vector<testing::VoiceSample>> samples = Samples(voice, texts, g_reuse);
-  if (!samples.ok()) {
-    std::printf(
-        "%-12s skipped: %s\n", testing::VoiceName(voice).c_str(), samples.message().c_str());
-    return;
-  }
+// Aligns every sample with `options` and prints how far its boundaries lie from the truth.
+void Evaluate(testing::TestVoice voice,
+              const std::string& heading,
+              const std::vector<testing::VoiceSample>& samples,
+              const align::AutoAlignOptions& options) {
   align::BoundaryErrors errors;
   double audio_s = 0, align_ms = 0;
   int failed = 0;
-  for (const testing::VoiceSample& s : *samples) {
+  for (const testing::VoiceSample& s : samples) {
     Result<align::Audio> audio = align::ReadWav(s.wav_path);
-    Result<align::AutoAlignment> a = audio.ok() ? align::AutoAlignText(*audio, s.text, g_options)
+    Result<align::AutoAlignment> a = audio.ok() ? align::AutoAlignText(*audio, s.text, options)
                                                 : Result<align::AutoAlignment>(audio.status());
     if (!a.ok()) {
       std::printf("  %s: %s\n", s.text.c_str(), a.message().c_str());
@@ -104,8 +110,9 @@ void PrintVoice(testing::TestVoice voice) {
     for (size_t k = before; g_boundaries != nullptr && k < errors.matched.size(); ++k) {
       const align::MatchedBoundary& m = errors.matched[k];
       std::fprintf(g_boundaries,
-                   "%s,%s,%s,%.5f,%.5f\n",
+                   "%s,%d,%s,%s,%.5f,%.5f\n",
                    testing::VoiceName(voice).c_str(),
+                   options.corrections != nullptr ? 1 : 0,
                    m.left.c_str(),
                    m.right.c_str(),
                    m.reference_s,
@@ -114,9 +121,10 @@ void PrintVoice(testing::TestVoice voice) {
   }
   std::vector<double> all = errors.between_phones_ms;
   all.insert(all.end(), errors.next_to_silence_ms.begin(), errors.next_to_silence_ms.end());
-  std::printf("%-12s %d takes, %.1f s of audio, %d failed, %.0fx real time (acoustics only)\n",
+  std::printf("%-12s %s: %d takes, %.1f s of audio, %d failed, %.0fx real time (acoustics only)\n",
               testing::VoiceName(voice).c_str(),
-              static_cast<int>(samples->size()),
+              heading.c_str(),
+              static_cast<int>(samples.size()),
               audio_s,
               failed,
               align_ms > 0 ? audio_s * 1000 / align_ms : 0.0);
@@ -126,6 +134,53 @@ void PrintVoice(testing::TestVoice voice) {
   std::printf("  silence     %s\n",
               align::FormatSummary(align::Summarize(errors.next_to_silence_ms)).c_str());
   std::printf("  (of %d true boundaries, %zu matched)\n", errors.reference_boundaries, all.size());
+}
+
+void PrintVoice(testing::TestVoice voice) {
+  const std::vector<std::string> texts = sim::MakeSentences(g_sentences, 7);
+  Result<std::vector<testing::VoiceSample>> samples = Samples(voice, texts, g_dir, g_reuse);
+  if (!samples.ok()) {
+    std::printf(
+        "%-12s skipped: %s\n", testing::VoiceName(voice).c_str(), samples.message().c_str());
+    return;
+  }
+  Evaluate(voice, "as it comes", *samples, g_options);
+  if (g_taught <= 0) return;
+
+  // Other sentences of the same voice stand for the takes a linguist corrected: their truth
+  // against the aligner's boundaries teaches the corrections, which the test sentences then get.
+  std::vector<std::string> lessons;
+  for (const std::string& t : sim::MakeSentences(2 * g_taught, 29)) {
+    if (std::find(texts.begin(), texts.end(), t) == texts.end() &&
+        static_cast<int>(lessons.size()) < g_taught) {
+      lessons.push_back(t);
+    }
+  }
+  Result<std::vector<testing::VoiceSample>> taught =
+      Samples(voice, lessons, g_dir + "/taught", g_reuse);
+  if (!taught.ok()) {
+    std::printf("  taught skipped: %s\n", taught.message().c_str());
+    return;
+  }
+  std::vector<align::BoundaryExample> examples;
+  int takes = 0;
+  for (const testing::VoiceSample& s : *taught) {
+    Result<align::Audio> audio = align::ReadWav(s.wav_path);
+    Result<align::AutoAlignment> a = audio.ok() ? align::AutoAlignText(*audio, s.text, g_options)
+                                                : Result<align::AutoAlignment>(audio.status());
+    if (!a.ok()) continue;
+    align::BoundaryCorrections::AddExamples(a->alignment.phones, s.truth, examples);
+    ++takes;
+  }
+  Result<align::BoundaryCorrections> learned =
+      align::BoundaryCorrections::Learn(examples, takes, g_correction_options);
+  if (!learned.ok()) {
+    std::printf("  taught skipped: %s\n", learned.message().c_str());
+    return;
+  }
+  align::AutoAlignOptions options = g_options;
+  options.corrections = std::make_shared<const align::BoundaryCorrections>(std::move(*learned));
+  Evaluate(voice, "taught by " + std::to_string(takes) + " corrected takes", *samples, options);
 }
 
 void PrintMary() {
@@ -182,7 +237,7 @@ void PrintMary() {
 void BM_AlignTake(benchmark::State& state) {
   const std::vector<std::string> texts = sim::MakeSentences(1, 11);
   Result<std::vector<testing::VoiceSample>> samples =
-      testing::SpeakWith(testing::TestVoice::kFliteRms, texts, g_dir);
+      testing::SpeakWith(testing::TestVoice::kFliteRms, texts, g_dir + "/take");
   if (!samples.ok()) {
     state.SkipWithError(samples.message().c_str());
     return;
@@ -220,16 +275,21 @@ int main(int argc, char** argv) {
       efase::g_reuse = true;
     } else if (std::strcmp(argv[i], "--grids") == 0 && i + 1 < argc) {
       efase::g_options.grids = std::atoi(argv[++i]);
+    } else if (std::strcmp(argv[i], "--shrink") == 0 && i + 1 < argc) {
+      efase::g_correction_options.shrink = std::atof(argv[++i]);
+    } else if (std::strcmp(argv[i], "--taught") == 0 && i + 1 < argc) {
+      efase::g_taught = std::atoi(argv[++i]);
     } else if (std::strcmp(argv[i], "--boundaries") == 0 && i + 1 < argc) {
       efase::g_boundaries = std::fopen(argv[++i], "w");
       if (efase::g_boundaries != nullptr)
-        std::fprintf(efase::g_boundaries, "voice,left,right,reference_s,found_s\n");
+        std::fprintf(efase::g_boundaries, "voice,taught,left,right,reference_s,found_s\n");
     } else {
       rest.push_back(argv[i]);
     }
   }
   efase::g_dir = (std::filesystem::temp_directory_path() / "efase-align-bench").string();
-  std::filesystem::create_directories(efase::g_dir);
+  std::filesystem::create_directories(efase::g_dir + "/take");  // the timed take's own folder
+  std::filesystem::create_directories(efase::g_dir + "/taught");
   for (efase::testing::TestVoice v : efase::testing::AllTestVoices()) efase::PrintVoice(v);
   efase::PrintMary();
   if (efase::g_boundaries != nullptr) std::fclose(efase::g_boundaries);

@@ -27,20 +27,23 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// A session as a real stage delivers it (markers, speech, text; no alignment): 1 sentence in two
-// emotions, generated once for this test program.
+// A session as a real stage delivers it (markers, speech, text; no alignment) in the neutral and
+// happy emotions, generated into the test program's temporary folder `name`.
+fs::path GenerateTwoEmotionSession(const std::string& name, int sentences, uint64_t seed) {
+  const fs::path d = testing::ProcessTempDir(name);
+  fs::remove_all(d);
+  sim::SessionOptions o;
+  o.out_dir = d.string();
+  o.sentences = sentences;
+  o.seed = seed;
+  o.emotions = {devices::Emotion::kNeutral, devices::Emotion::kHappy};
+  EXPECT_TRUE(sim::GenerateSession(o).ok());
+  return d;
+}
+
+// 1 sentence in two emotions, generated once for this test program.
 const fs::path& PlainSession() {
-  static const fs::path dir = [] {
-    const fs::path d = testing::ProcessTempDir("plain_session");
-    fs::remove_all(d);
-    sim::SessionOptions o;
-    o.out_dir = d.string();
-    o.sentences = 1;
-    o.seed = 3;
-    o.emotions = {devices::Emotion::kNeutral, devices::Emotion::kHappy};
-    EXPECT_TRUE(sim::GenerateSession(o).ok());
-    return d;
-  }();
+  static const fs::path dir = GenerateTwoEmotionSession("plain_session", 1, 3);
   return dir;
 }
 
@@ -280,6 +283,93 @@ TEST(AlignTakeSpeech, CutsTrailingSilenceAtTheTakesEndAndRefusesSpeechPastIt) {
   ASSERT_FALSE(cut.ok());
   EXPECT_NE(cut.message().find("goes on after the take's markers end"), std::string::npos)
       << cut.message();
+}
+
+// Four sentences in two emotions (8 takes), generated once for this test program.
+const fs::path& TaughtSession() {
+  static const fs::path dir = GenerateTwoEmotionSession("taught_session", 4, 11);
+  return dir;
+}
+
+// Mean boundary error (ms) of revision `revision` of each take against the simulator's truth.
+double MeanErrorMs(Store& store,
+                   const fs::path& session,
+                   const std::vector<std::string>& takes,
+                   int64_t revision) {
+  align::BoundaryErrors errors;
+  for (const std::string& take : takes) {
+    std::ifstream in(session / "truth" / (take + ".lab"));
+    std::stringstream text;
+    text << in.rdbuf();
+    std::vector<align::Problem> problems;
+    const std::vector<align::Interval> truth =
+        align::ParseFestivalLabels(text.str(), problems).value();
+    align::CompareBoundaries(
+        truth, LoadAlignmentRevision(store, take, revision).value().phones, errors);
+  }
+  std::vector<double> all = errors.between_phones_ms;
+  all.insert(all.end(), errors.next_to_silence_ms.begin(), errors.next_to_silence_ms.end());
+  return align::Summarize(all).mean_ms;
+}
+
+TEST(BoundaryCorrections, LearnedFromTakesAPersonCorrectedAndUsedAtIngestAndOnRequest) {
+  std::unique_ptr<Store> store = NewStore("db.sqlite");
+  std::vector<ImportItem> neutral, happy;
+  std::vector<ImportItem> items =
+      ItemsFromSession((TaughtSession() / "session.json").string()).value();
+  for (ImportItem& item : items) {
+    (item.tags.emotion == devices::Emotion::kHappy ? happy : neutral).push_back(std::move(item));
+  }
+  ASSERT_EQ(neutral.size(), 4u);
+  ASSERT_EQ(happy.size(), 4u);
+  const ImportReport first = ImportTakes(*store, neutral, {}).value();
+  EXPECT_EQ(first.auto_aligned, 4);
+  EXPECT_EQ(first.alignment_corrections, "");  // nobody corrected anything yet
+  std::vector<std::string> corrected, others;
+  for (const ImportOutcome& o : first.takes) {
+    (corrected.size() < 3 ? corrected : others).push_back(o.id);
+  }
+
+  // Two corrected takes teach nothing yet; three do.
+  for (size_t i = 0; i < corrected.size(); ++i) {
+    EXPECT_TRUE(LearnBoundaryCorrections(*store).value().empty());
+    const fs::path truth = TaughtSession() / "truth" / (corrected[i] + ".lab");
+    ASSERT_TRUE(ImportAlignmentFile(*store, corrected[i], truth.string(), "ana").ok());
+  }
+  const align::BoundaryCorrections learned = LearnBoundaryCorrections(*store).value();
+  EXPECT_EQ(learned.takes(), 3);
+  EXPECT_GT(learned.examples(), 50);
+
+  // Ingest of the rest of the session uses them: closer to the truth than the aligner alone.
+  const ImportReport second = ImportTakes(*store, happy, {}).value();
+  EXPECT_EQ(second.auto_aligned, 4);
+  EXPECT_NE(second.alignment_corrections.find("of 3 takes a person corrected"), std::string::npos)
+      << second.alignment_corrections;
+  std::vector<std::string> happy_ids;
+  for (const ImportOutcome& o : second.takes) {
+    happy_ids.push_back(o.id);
+    EXPECT_NE(store->AlignmentHistory(o.id)->front().description.find("boundary corrections"),
+              std::string::npos);
+  }
+  AutoAlignTakesOptions plain;
+  plain.learn_corrections = false;
+  plain.force = true;
+  const AutoAlignReport untaught = AutoAlignTakes(*store, happy_ids, plain).value();
+  EXPECT_EQ(untaught.aligned, 4);
+  EXPECT_EQ(untaught.corrections, "no boundary corrections (not asked for)");
+  const double taught_ms = MeanErrorMs(*store, TaughtSession(), happy_ids, 1);
+  const double untaught_ms = MeanErrorMs(*store, TaughtSession(), happy_ids, 2);
+  EXPECT_LT(taught_ms, untaught_ms - 2) << taught_ms << " ms taught, " << untaught_ms << " ms not";
+
+  // On request: the takes a person corrected are left, the others aligned with the corrections.
+  const AutoAlignReport again = AutoAlignTakes(*store, {corrected[0], others[0]}, {}).value();
+  EXPECT_EQ(again.left, 1);
+  EXPECT_EQ(again.aligned, 1);
+  EXPECT_NE(again.corrections.find("3 takes"), std::string::npos) << again.corrections;
+  EXPECT_NE(again.takes[1].message.find("boundary corrections learned from"), std::string::npos)
+      << again.takes[1].message;
+  EXPECT_LT(MeanErrorMs(*store, TaughtSession(), {others[0]}, 2),
+            MeanErrorMs(*store, TaughtSession(), {others[0]}, 1));
 }
 
 }  // namespace
