@@ -13,6 +13,7 @@
 #include <limits>
 #include <map>
 #include <mutex>
+#include <random>
 #include <set>
 #include <thread>
 
@@ -526,6 +527,30 @@ void AlignForIngest(const Result<align::Pronunciation>& pronunciation,
   for (const std::string& w : a->warnings) note += "; " + w;
 }
 
+// A name for one ingest, written into each take's import log entry: after an insert whose answer
+// was an error, a take with the same id and content is this ingest's own (the commit went through)
+// only when its log names this run; otherwise another ingest wrote it meanwhile.
+std::string IngestRunId() {
+  std::random_device device;
+  const uint64_t bits =
+      (static_cast<uint64_t>(device()) << 32) ^ device() ^
+      static_cast<uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count());
+  char buf[24];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(bits));
+  return buf;
+}
+
+bool WrittenByRun(Store& store, const std::string& take, const std::string& run) {
+  const Result<std::vector<LogEntry>> log = store.TakeLog(take);
+  if (!log.ok()) return false;
+  for (const LogEntry& e : *log) {
+    if (e.step == "import" && e.message.find("; ingest " + run + ")") != std::string::npos) {
+      return true;
+    }
+  }
+  return false;
+}
+
 }  // namespace
 
 Result<ImportReport> ImportTakes(Store& store,
@@ -534,6 +559,7 @@ Result<ImportReport> ImportTakes(Store& store,
                                  const ImportProgress& progress) {
   EFASE_RETURN_IF_ERROR(o.clean.Check());
   ImportReport report;
+  const std::string run = IngestRunId();
   const double start = Now();
   if (items.empty()) return Status::Error("nothing to ingest");
   // Check pass: every file read and checked before anything is written.
@@ -677,7 +703,9 @@ Result<ImportReport> ImportTakes(Store& store,
         if (p.record.ok()) {
           p.record->log.insert(
               p.record->log.begin(),
-              {"", "import", "from " + item.motion_path + " (sha256 " + hashes[i] + ")"});
+              {"",
+               "import",
+               "from " + item.motion_path + " (sha256 " + hashes[i] + "; ingest " + run + ")"});
           for (const auto& [kind, path] :
                {std::pair<std::string, std::string>{"audio", item.audio_path},
                 std::pair<std::string, std::string>{"alignment", item.alignment_path}}) {
@@ -766,7 +794,8 @@ Result<ImportReport> ImportTakes(Store& store,
             ++report.not_auto_aligned;
           }
         } else if (const auto twin = store.FindByHash(hashes[i]);
-                   twin.ok() && twin->has_value() && **twin == p.record->meta.id) {
+                   twin.ok() && twin->has_value() && **twin == p.record->meta.id &&
+                   WrittenByRun(store, **twin, run)) {
           // The commit went through but its answer was lost (a dropped connection).
           outcome.what = ImportOutcome::What::kIngested;
           report.frames += frames;
