@@ -248,9 +248,8 @@ Result<std::vector<ReviewEntry>> ReviewOrder(Store& store) {
     Result<std::optional<AlignmentRevision>> latest = store.LoadAlignment(t.meta.id);
     if (!latest.ok()) return latest.status();
     if (!latest->has_value()) continue;
-    std::vector<align::Problem> problems;
-    Result<align::Alignment> a = align::ParseJsonAlignment((*latest)->alignment, problems);
-    if (!a.ok()) return a.status().WithContext("take \"" + t.meta.id + "\"");
+    Result<align::Alignment> a = ParseRevision(**latest, t.meta.id);
+    if (!a.ok()) return a.status();
     const int worst = align::LeastConfidentPhone(*a);
     if (worst < 0) continue;
     ReviewEntry e;

@@ -110,39 +110,33 @@ Status SynthSession::Phrase(const SynthRequest& request,
     out.input.text = base->input.text;
     out.input.audio_path = base->input.audio_path;
     out.speech = base->speech;
-  } else if (!request.recording.empty()) {
-    Result<std::shared_ptr<SpeechFile>> speech = NewSpeech("line", id, &request.recording);
+  } else if (!request.recording.empty() || !request.text.empty()) {
+    // A new speech file, kept as the result's speech (removed when anything after this fails):
+    // the uploaded recording aligned to its text, or the text spoken by Festival. Either takes a
+    // second or so, so other requests (frames, speech, exports) go on meanwhile.
+    const bool recorded = !request.recording.empty();
+    Result<std::shared_ptr<SpeechFile>> speech =
+        recorded ? NewSpeech("line", id, &request.recording) : NewSpeech("synth", id);
     if (!speech.ok()) {
       http_status = 500;
       return speech.status();
     }
-    out.speech = *speech;  // removed when anything after this fails
-    // Festival's pronunciations and the aligner take a second or so; other requests go on.
+    out.speech = *speech;
+    const std::string& path = (*speech)->path;
     lock.unlock();
-    auto aligned = synth::InputFromRecording(request.text, emotion, (*speech)->path);
+    Result<synth::SynthesisInput> made =
+        recorded ? synth::InputFromRecording(request.text, emotion, path)
+                 : synth::InputFromText(request.text, emotion, path);
     lock.lock();
-    if (!aligned.ok()) {
+    if (!made.ok() && recorded) {
       // The file name means nothing to the page: the message starts with the recording.
-      std::string message = aligned.message();
-      if (message.rfind((*speech)->path, 0) == 0)
-        message = "the recording" + message.substr((*speech)->path.size());
+      std::string message = made.message();
+      if (message.rfind(path, 0) == 0) message = "the recording" + message.substr(path.size());
       http_status = 422;
       return Status::Error(message);
     }
-    out.input = std::move(aligned).value();
-  } else if (!request.text.empty()) {
-    Result<std::shared_ptr<SpeechFile>> speech = NewSpeech("synth", id);
-    if (!speech.ok()) {
-      http_status = 500;
-      return speech.status();
-    }
-    out.speech = *speech;  // removed when anything after Festival fails
-    // Festival takes a second or so: other requests (frames, speech, exports) go on meanwhile.
-    lock.unlock();
-    auto spoken = synth::InputFromText(request.text, emotion, (*speech)->path);
-    lock.lock();
-    if (!spoken.ok()) return spoken.status();
-    out.input = std::move(spoken).value();
+    if (!made.ok()) return made.status();
+    out.input = std::move(made).value();
   } else if (!request.phonemes.empty()) {
     auto phones = synth::ParsePhonemes(request.phonemes, "phonemes");
     if (!phones.ok()) return phones.status();
