@@ -37,6 +37,10 @@ std::vector<std::string_view> SplitWhitespace(std::string_view line);
 // True when every byte is printable ASCII (0x20..0x7E).
 bool IsPrintableAscii(std::string_view text);
 
+// True when `text` is well-formed UTF-8: no stray continuation bytes, no overlong forms, no
+// surrogates, nothing above U+10FFFF.
+bool ValidUtf8(std::string_view text);
+
 // A printable rendering of `text` for error messages: non-printable bytes become \xNN, and
 // the result is cut to at most `max_chars` characters.
 std::string Printable(std::string_view text, size_t max_chars = 40);

@@ -1,5 +1,6 @@
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
+# The transport: Boost.Asio and Beast's HTTP parser (header-only; only http_server.cc includes
+# them).
+find_package(Boost 1.74 REQUIRED)
 efase_add_library(preview
   SOURCES
     events.cc
@@ -7,6 +8,7 @@ efase_add_library(preview
     jobs.cc
     stage.cc
     synth_session.cc
+    http_server.cc
     http_common.cc
     rebuild_job.cc
     audio_views.cc
@@ -19,7 +21,7 @@ efase_add_library(preview
     face_routes.cc
     server.cc
   PUBLIC_DEPS efase::synth efase::database efase::ingest efase::devices nlohmann_json::nlohmann_json
-  PRIVATE_DEPS efase::sim efase::align PkgConfig::HTTPLIB Threads::Threads
+  PRIVATE_DEPS efase::sim efase::align Boost::boost Threads::Threads
 )
 # The UI folder the server serves by default: this source tree's preview/web.
 set_source_files_properties(server.cc PROPERTIES

@@ -41,9 +41,9 @@
 #include "preview/events.h"
 #include "preview/jobs.h"
 
-namespace httplib {
-class Server;
-}  // namespace httplib
+namespace efase::preview::http {
+class Router;
+}  // namespace efase::preview::http
 
 namespace efase::preview {
 
@@ -60,7 +60,7 @@ struct AnimatorContext {
 };
 
 // Register the routes above on `http`; call before any catch-all route.
-void AddMapRoutes(httplib::Server& http, const AnimatorContext& context);
-void AddSynthRoutes(httplib::Server& http, const AnimatorContext& context);
+void AddMapRoutes(http::Router& http, const AnimatorContext& context);
+void AddSynthRoutes(http::Router& http, const AnimatorContext& context);
 
 }  // namespace efase::preview

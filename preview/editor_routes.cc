@@ -34,7 +34,7 @@ struct Editor {
 std::string Quoted(const std::string& id) { return "take \"" + id + "\""; }
 
 // The revision number of a route's second group; -1 when it has too many digits to be one.
-int64_t RevisionOf(const httplib::Request& req) {
+int64_t RevisionOf(const http::Request& req) {
   const std::string digits = req.matches[2];
   return digits.size() <= 18 ? std::stoll(digits) : -1;
 }
@@ -90,24 +90,21 @@ std::string AudioKey(database::Store& store, const std::string& id) {
 }
 
 // Sends the cached body itself, without a copy.
-void SendView(httplib::Response& res, std::shared_ptr<const AudioView> view, bool hit) {
+void SendView(http::Response& res, std::shared_ptr<const AudioView> view, bool hit) {
   for (const auto& [name, value] : view->headers) res.set_header(name, value);
   res.set_header("X-Efase-Cache", hit ? "hit" : "miss");
   res.set_header("Cache-Control", "no-cache");
   const size_t size = view->body.size();
-  res.set_content_provider(
-      size,
-      "application/octet-stream",
-      [view = std::move(view)](size_t offset, size_t length, httplib::DataSink& sink) {
-        return sink.write(view->body.data() + offset, length);
-      });
+  const char* data = view->body.data();
+  res.set_shared_content(
+      std::shared_ptr<const char>(std::move(view), data), size, "application/octet-stream");
 }
 
 // Serves the take's view `kind` (its parameters included) from the cache, made by `make` from the
 // take's audio when it is not there.
 void ServeView(Editor& editor,
-               const httplib::Request& req,
-               httplib::Response& res,
+               const http::Request& req,
+               http::Response& res,
                const std::string& kind,
                const std::function<AudioView(const align::Audio&)>& make) {
   const std::string id = TakeId(req);
@@ -121,7 +118,7 @@ void ServeView(Editor& editor,
 }
 
 // A number from the query, or `fallback` when absent; HttpError 400 when it is not a number.
-double NumberParam(const httplib::Request& req, const char* name, double fallback) {
+double NumberParam(const http::Request& req, const char* name, double fallback) {
   if (!req.has_param(name)) return fallback;
   const std::string text = req.get_param_value(name);
   const std::optional<double> value = ParseDouble(text);
@@ -131,13 +128,13 @@ double NumberParam(const httplib::Request& req, const char* name, double fallbac
   return *value;
 }
 
-void Waveform(Editor& editor, const httplib::Request& req, httplib::Response& res) {
+void Waveform(Editor& editor, const http::Request& req, http::Response& res) {
   ServeView(editor, req, res, "waveform", [](const align::Audio& audio) {
     return WaveformView(audio.Mono(), audio.rate_hz);
   });
 }
 
-void Spectrogram(Editor& editor, const httplib::Request& req, httplib::Response& res) {
+void Spectrogram(Editor& editor, const http::Request& req, http::Response& res) {
   SpectrogramViewOptions options;
   options.max_hz = NumberParam(req, "max_hz", options.max_hz);
   options.range_db = NumberParam(req, "range_db", options.range_db);
@@ -186,7 +183,7 @@ void AnswerSaved(const EditorContext& context,
                  const std::string& id,
                  int64_t base,
                  const Result<int64_t>& saved,
-                 httplib::Response& res) {
+                 http::Response& res) {
   if (!saved.ok()) Refused(store, id, base, saved.status());
   const database::AlignmentRevision r = *OrHttp(store.LoadAlignment(id, *saved), 500);
   context.hub->Publish("alignment",
@@ -205,7 +202,7 @@ void AnswerSaved(const EditorContext& context,
            201);
 }
 
-void Save(Editor& editor, const httplib::Request& req, httplib::Response& res) {
+void Save(Editor& editor, const http::Request& req, http::Response& res) {
   const json body = ParseBody(req);
   const int64_t base = BaseField(body);
   const std::string author = LineField(body, "author", kMaxAuthorBytes);
@@ -220,7 +217,7 @@ void Save(Editor& editor, const httplib::Request& req, httplib::Response& res) {
   AnswerSaved(editor.context, *store, id, base, saved, res);
 }
 
-void Restore(Editor& editor, const httplib::Request& req, httplib::Response& res) {
+void Restore(Editor& editor, const http::Request& req, http::Response& res) {
   const json body = ParseBody(req);
   const int64_t base = BaseField(body);
   const std::string author = LineField(body, "author", kMaxAuthorBytes);
@@ -232,7 +229,7 @@ void Restore(Editor& editor, const httplib::Request& req, httplib::Response& res
   AnswerSaved(editor.context, *store, id, base, saved, res);
 }
 
-void History(Editor& editor, const httplib::Request& req, httplib::Response& res) {
+void History(Editor& editor, const http::Request& req, http::Response& res) {
   const std::string id = TakeId(req);
   auto store = OpenStore(editor.context.db);
   RequireTake(*store, id);
@@ -245,14 +242,14 @@ void History(Editor& editor, const httplib::Request& req, httplib::Response& res
   SendJson(res, {{"take", id}, {"latest", latest}, {"revisions", revisions}});
 }
 
-void Revision(Editor& editor, const httplib::Request& req, httplib::Response& res) {
+void Revision(Editor& editor, const http::Request& req, http::Response& res) {
   const std::string id = TakeId(req);
   auto store = OpenStore(editor.context.db);
   RequireTake(*store, id);
   SendJson(res, RevisionJson(id, RequireRevision(*store, id, RevisionOf(req)), true));
 }
 
-void LatestRevision(Editor& editor, const httplib::Request& req, httplib::Response& res) {
+void LatestRevision(Editor& editor, const http::Request& req, http::Response& res) {
   const std::string id = TakeId(req);
   auto store = OpenStore(editor.context.db);
   RequireTake(*store, id);
@@ -274,13 +271,13 @@ const char* Extension(align::AlignFormat format) {
   return ".lab";
 }
 
-void SendAlignmentFile(httplib::Response& res,
+void SendAlignmentFile(http::Response& res,
                        const align::Alignment& alignment,
                        align::AlignFormat format) {
   SendBody(res, align::WriteAlignment(alignment, format), "text/plain; charset=utf-8");
 }
 
-void Export(Editor& editor, const httplib::Request& req, httplib::Response& res) {
+void Export(Editor& editor, const http::Request& req, http::Response& res) {
   const std::string name = req.has_param("format") ? req.get_param_value("format") : "textgrid";
   const align::AlignFormat format = OrHttp(align::ParseAlignFormat(name));
   const std::string id = TakeId(req);
@@ -293,7 +290,7 @@ void Export(Editor& editor, const httplib::Request& req, httplib::Response& res)
   SendAlignmentFile(res, StoredAlignment(r.alignment), format);
 }
 
-void Parse(const httplib::Request& req, httplib::Response& res) {
+void Parse(const http::Request& req, http::Response& res) {
   const json body = ParseBody(req);
   const std::string text = StringField(body, "text", true);
   align::ReadOptions options;
@@ -306,7 +303,7 @@ void Parse(const httplib::Request& req, httplib::Response& res) {
             {"problems", ProblemsJson(read.problems)}});
 }
 
-void Write(const httplib::Request& req, httplib::Response& res) {
+void Write(const http::Request& req, http::Response& res) {
   const json body = ParseBody(req);
   const std::string name = body.contains("format") ? StringField(body, "format") : "textgrid";
   const align::AlignFormat format = OrHttp(align::ParseAlignFormat(name));
@@ -315,7 +312,7 @@ void Write(const httplib::Request& req, httplib::Response& res) {
 }
 
 // The linguists' review list: takes by their least confident phone.
-void Review(Editor& editor, const httplib::Request&, httplib::Response& res) {
+void Review(Editor& editor, const http::Request&, http::Response& res) {
   auto store = OpenStore(editor.context.db);
   json takes = json::array();
   for (const database::ReviewEntry& e : OrHttp(database::ReviewOrder(*store), 500)) {
@@ -332,7 +329,7 @@ void Review(Editor& editor, const httplib::Request&, httplib::Response& res) {
 }
 
 // "Align again": the automatic aligner on the take's speech and text, saved on top of `base`.
-void AlignAgain(Editor& editor, const httplib::Request& req, httplib::Response& res) {
+void AlignAgain(Editor& editor, const http::Request& req, http::Response& res) {
   const json body = ParseBody(req);
   const int64_t base = BaseField(body);
   const std::string id = TakeId(req);
@@ -365,18 +362,18 @@ void AlignAgain(Editor& editor, const httplib::Request& req, httplib::Response& 
   throw HttpError{422, Quoted(id) + ": " + o.message};
 }
 
-void Phones(const httplib::Request&, httplib::Response& res) {
+void Phones(const http::Request&, http::Response& res) {
   SendJson(res, {{"phones", align::FestivalPhones()}, {"silence", "pau"}});
 }
 
 }  // namespace
 
-void AddEditorRoutes(httplib::Server& http, EditorContext context) {
+void AddEditorRoutes(http::Router& http, EditorContext context) {
   auto editor = std::make_shared<Editor>();
   editor->context = std::move(context);
   // A handler of the editor: the shared state, then the request.
-  auto on = [editor](void (*handler)(Editor&, const httplib::Request&, httplib::Response&)) {
-    return Wrap([editor, handler](const httplib::Request& req, httplib::Response& res) {
+  auto on = [editor](void (*handler)(Editor&, const http::Request&, http::Response&)) {
+    return Wrap([editor, handler](const http::Request& req, http::Response& res) {
       handler(*editor, req, res);
     });
   };

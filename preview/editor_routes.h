@@ -34,9 +34,9 @@
 #include "preview/events.h"
 #include "preview/jobs.h"
 
-namespace httplib {
-class Server;
-}  // namespace httplib
+namespace efase::preview::http {
+class Router;
+}  // namespace efase::preview::http
 
 namespace efase::preview {
 
@@ -49,6 +49,6 @@ struct EditorContext {
 
 // Registers the routes above on `http`; call before any catch-all route. The waveform and
 // spectrogram answers of the last few takes opened are kept in memory.
-void AddEditorRoutes(httplib::Server& http, EditorContext context);
+void AddEditorRoutes(http::Router& http, EditorContext context);
 
 }  // namespace efase::preview

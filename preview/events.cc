@@ -25,9 +25,11 @@ Subscription::~Subscription() { Close(); }
 
 void Subscription::Push(const std::shared_ptr<const std::string>& event, std::string_view name) {
   if (!names_.empty() && std::find(names_.begin(), names_.end(), name) == names_.end()) return;
+  std::function<void()> notify;
   {
     std::lock_guard lock(mu_);
     if (closed_) return;
+    notify = notify_;
     queue_.push_back(event);
     bytes_ += event->size();
     while (bytes_ > limit_bytes_ && queue_.size() > 1) {
@@ -37,6 +39,12 @@ void Subscription::Push(const std::shared_ptr<const std::string>& event, std::st
     }
   }
   ready_.notify_one();
+  if (notify) notify();
+}
+
+void Subscription::SetNotify(std::function<void()> notify) {
+  std::lock_guard lock(mu_);
+  notify_ = std::move(notify);
 }
 
 bool Subscription::Take(std::string& out, double timeout_s, size_t max_bytes) {
@@ -110,6 +118,7 @@ void EventHub::Remove(Subscription* s) {
 
 void EventHub::Close() {
   std::vector<Subscription*> all;
+  std::vector<std::function<void()>> notifies;
   {
     std::lock_guard lock(mu_);
     closed_ = true;
@@ -121,10 +130,12 @@ void EventHub::Close() {
       s->hub_ = nullptr;
       s->queue_.clear();
       s->bytes_ = 0;
+      if (s->notify_) notifies.push_back(s->notify_);
       // Under its lock: once released, the subscription may be destroyed by its owner.
       s->ready_.notify_all();
     }
   }
+  for (auto& notify : notifies) notify();
 }
 
 EventHubStats EventHub::stats() const {

@@ -9,6 +9,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -33,6 +34,9 @@ class Subscription {
   // most `max_bytes` of it; the rest stays queued). False when the hub closed or the
   // subscription was closed, with nothing appended.
   bool Take(std::string& out, double timeout_s, size_t max_bytes = size_t{1} << 20);
+  // Calls `notify` (on the publishing thread, without this subscription's lock) whenever an event
+  // is queued and when the subscription ends, so an event-driven writer knows to Take; null: none.
+  void SetNotify(std::function<void()> notify);
   // Events this subscriber lost because its queue was full.
   int64_t dropped() const;
   void Close();
@@ -49,6 +53,7 @@ class Subscription {
   mutable std::mutex mu_;
   std::condition_variable ready_;
   std::deque<std::shared_ptr<const std::string>> queue_;
+  std::function<void()> notify_;
   size_t bytes_ = 0;
   int64_t dropped_ = 0;
   bool closed_ = false;

@@ -17,7 +17,7 @@ std::string ModelRoute(const char* rest) {
   return std::string("/api/face/models/") + kModelPattern + rest;
 }
 
-void Models(const FaceContext& c, const httplib::Request&, httplib::Response& res) {
+void Models(const FaceContext& c, const http::Request&, http::Response& res) {
   std::unique_ptr<database::Store> store = OpenStore(c.db);
   json out = json::array();
   for (const database::FaceModelRecord& m : OrHttp(store->ListFaceModels(), 500)) {
@@ -34,7 +34,7 @@ void Models(const FaceContext& c, const httplib::Request&, httplib::Response& re
 
 // The request's `version`, when given, must be the model's: a page that loaded a model's rig
 // must not get the mesh or weights of another version of it.
-void CheckVersion(const httplib::Request& req, const std::string& version) {
+void CheckVersion(const http::Request& req, const std::string& version) {
   if (req.has_param("version") && req.get_param_value("version") != version) {
     throw HttpError{409, "the face model changed since its rig was loaded: load it again"};
   }
@@ -47,7 +47,7 @@ std::shared_ptr<FaceRigCache::Entry> RequireRig(const FaceContext& c, const std:
   return e;
 }
 
-void Mesh(const FaceContext& c, const httplib::Request& req, httplib::Response& res) {
+void Mesh(const FaceContext& c, const http::Request& req, http::Response& res) {
   std::unique_ptr<database::Store> store = OpenStore(c.db);
   const std::string name = req.matches[1];
   std::optional<database::FaceModelRecord> m = OrHttp(store->LoadFaceModel(name), 500);
@@ -56,7 +56,7 @@ void Mesh(const FaceContext& c, const httplib::Request& req, httplib::Response& 
   SendBody(res, std::string(m->glb.begin(), m->glb.end()), "model/gltf-binary");
 }
 
-void Rig(const FaceContext& c, const httplib::Request& req, httplib::Response& res) {
+void Rig(const FaceContext& c, const http::Request& req, http::Response& res) {
   const std::string name = req.matches[1];
   std::shared_ptr<FaceRigCache::Entry> e = RequireRig(c, name);
   const database::FaceRig& rig = *e->rig;
@@ -74,7 +74,7 @@ void Rig(const FaceContext& c, const httplib::Request& req, httplib::Response& r
             {"weights_url", "/api/face/models/" + name + "/weights" + query}});
 }
 
-void Weights(const FaceContext& c, const httplib::Request& req, httplib::Response& res) {
+void Weights(const FaceContext& c, const http::Request& req, http::Response& res) {
   std::shared_ptr<FaceRigCache::Entry> e = RequireRig(c, req.matches[1]);
   CheckVersion(req, e->version);
   const std::vector<float>& w = e->rig->deformer().weights();
@@ -87,8 +87,8 @@ void Weights(const FaceContext& c, const httplib::Request& req, httplib::Respons
 
 // The animation `animation` on the request's model in the request's format, as an attachment.
 void SendFace(const FaceContext& c,
-              const httplib::Request& req,
-              httplib::Response& res,
+              const http::Request& req,
+              http::Response& res,
               const database::MarkerAnimation& animation,
               const std::string& file_stem) {
   const std::string name = req.has_param("model") ? req.get_param_value("model") : "";
@@ -124,7 +124,7 @@ void SendFace(const FaceContext& c,
   }
 }
 
-void TakeFace(const FaceContext& c, const httplib::Request& req, httplib::Response& res) {
+void TakeFace(const FaceContext& c, const http::Request& req, http::Response& res) {
   const std::string id = TakeId(req);
   database::MarkerAnimation animation;
   {
@@ -135,7 +135,7 @@ void TakeFace(const FaceContext& c, const httplib::Request& req, httplib::Respon
   SendFace(c, req, res, animation, id);
 }
 
-void SynthFace(const FaceContext& c, const httplib::Request& req, httplib::Response& res) {
+void SynthFace(const FaceContext& c, const http::Request& req, http::Response& res) {
   const std::string digits = req.matches[1];
   const int64_t id = digits.size() <= 18 ? std::stoll(digits) : -1;
   std::shared_ptr<const SynthResult> r = c.synthesis->Find(id);
@@ -187,7 +187,7 @@ Result<std::shared_ptr<FaceRigCache::Entry>> FaceRigCache::Get(database::Store& 
   return entry;
 }
 
-void AddFaceRoutes(httplib::Server& http, const FaceContext& context) {
+void AddFaceRoutes(http::Router& http, const FaceContext& context) {
   http.Get("/api/face/models", Bound(context, Models));
   http.Get(ModelRoute("/mesh\\.glb"), Bound(context, Mesh));
   http.Get(ModelRoute("/rig"), Bound(context, Rig));

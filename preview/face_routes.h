@@ -29,9 +29,9 @@
 
 #include "database/face_models.h"
 
-namespace httplib {
-class Server;
-}  // namespace httplib
+namespace efase::preview::http {
+class Router;
+}  // namespace efase::preview::http
 
 namespace efase::preview {
 
@@ -61,6 +61,6 @@ struct FaceContext {
   SynthSession* synthesis = nullptr;
 };
 
-void AddFaceRoutes(httplib::Server& http, const FaceContext& context);
+void AddFaceRoutes(http::Router& http, const FaceContext& context);
 
 }  // namespace efase::preview

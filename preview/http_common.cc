@@ -16,36 +16,28 @@ std::string ReadFileBytes(const std::string& path) {
   return s.str();
 }
 
-void SendBody(httplib::Response& res, std::string body, const std::string& type) {
-  if (res.status >= 400 || body.empty()) {
-    res.set_content(std::move(body), type.c_str());
-    return;
-  }
-  // A provider of known length is never compressed by httplib.
-  auto shared = std::make_shared<const std::string>(std::move(body));
-  res.set_content_provider(shared->size(),
-                           type.c_str(),
-                           [shared](size_t offset, size_t length, httplib::DataSink& sink) {
-                             return sink.write(shared->data() + offset, length);
-                           });
+void SendBody(http::Response& res, std::string body, const std::string& type) {
+  res.set_content(std::move(body), type);
 }
 
-void SendJson(httplib::Response& res, const json& body, int status) {
+void SendJson(http::Response& res, const json& body, int status) {
   res.status = status;
-  SendBody(res, body.dump(), "application/json");
+  // Text that is not UTF-8 (a name from an old file, echoed in a message) is sent with U+FFFD
+  // in its place rather than failing the answer.
+  SendBody(res, body.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
 }
 
-void SendError(httplib::Response& res, int status, const std::string& message) {
+void SendError(http::Response& res, int status, const std::string& message) {
   SendJson(res, json{{"error", message}}, status);
 }
 
-void SendError(httplib::Response& res, const HttpError& error) {
+void SendError(http::Response& res, const HttpError& error) {
   json body = {{"error", error.message}};
   if (error.extra.is_object()) body.update(error.extra);
   SendJson(res, body, error.status);
 }
 
-void SendFrames(httplib::Response& res, const float* xyz, size_t values, int markers, double rate) {
+void SendFrames(http::Response& res, const float* xyz, size_t values, int markers, double rate) {
   const size_t frames = markers > 0 ? values / (3 * static_cast<size_t>(markers)) : 0;
   res.set_header("X-Efase-Frames", std::to_string(frames));
   res.set_header("X-Efase-Markers", std::to_string(markers));
@@ -55,7 +47,7 @@ void SendFrames(httplib::Response& res, const float* xyz, size_t values, int mar
            "application/octet-stream");
 }
 
-json ParseBody(const httplib::Request& req) {
+json ParseBody(const http::Request& req) {
   std::string type = req.get_header_value("Content-Type");
   std::transform(
       type.begin(), type.end(), type.begin(), [](unsigned char c) { return std::tolower(c); });
@@ -81,7 +73,7 @@ std::string StringField(const json& body, const char* name, bool required) {
   return body[name].get<std::string>();
 }
 
-std::string TakeId(const httplib::Request& req) { return std::string(req.matches[1]); }
+std::string TakeId(const http::Request& req) { return std::string(req.matches[1]); }
 
 std::unique_ptr<database::Store> OpenStore(const std::string& db) {
   return OrHttp(database::Store::Open(db), 500);

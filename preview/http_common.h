@@ -9,13 +9,11 @@
 #include <string>
 #include <utility>
 
-#include <httplib.h>
-// <resolv.h>, which httplib.h includes, defines _res: a name Eigen's headers use.
-#undef _res
 #include <nlohmann/json.hpp>
 
 #include "base/status.h"
 #include "database/store.h"
+#include "preview/http.h"
 
 namespace efase::preview {
 
@@ -28,19 +26,16 @@ struct HttpError {
 };
 
 // The answer of `error`.
-void SendError(httplib::Response& res, const HttpError& error);
+void SendError(http::Response& res, const HttpError& error);
 
-// Sets `body` as the answer, sent as it is: httplib would compress text, JSON and JavaScript for
-// clients that accept it, with Brotli at its slowest setting (two seconds for three.js's 1.3 MB
-// here), which a preview on loopback or a studio network only loses by. Error answers (400 and
-// up) are set plainly, so the server's error handler sees their body.
-void SendBody(httplib::Response& res, std::string body, const std::string& type);
+// Sets `body` as the answer with its Content-Type.
+void SendBody(http::Response& res, std::string body, const std::string& type);
 
-void SendJson(httplib::Response& res, const nlohmann::json& body, int status = 200);
-void SendError(httplib::Response& res, int status, const std::string& message);
+void SendJson(http::Response& res, const nlohmann::json& body, int status = 200);
+void SendError(http::Response& res, int status, const std::string& message);
 // Frames as float32 (frames × markers × 3), the counts in X-Efase-Frames, X-Efase-Markers and
 // X-Efase-Rate.
-void SendFrames(httplib::Response& res, const float* xyz, size_t values, int markers, double rate);
+void SendFrames(http::Response& res, const float* xyz, size_t values, int markers, double rate);
 
 // The value of `r`, or an HttpError with `status` and its message.
 template <typename T>
@@ -52,17 +47,17 @@ T OrHttp(Result<T> r, int status = 400) {
 // A POST's body: JSON only (a form or text/plain post from another site is refused, 415:
 // browsers must ask first before they send application/json elsewhere); an empty body is {}.
 // Throws HttpError 400 for text that is not a JSON object.
-nlohmann::json ParseBody(const httplib::Request& req);
+nlohmann::json ParseBody(const http::Request& req);
 
 // The string member `name` of `body`: "" when absent or null (an HttpError 400 when `required`),
 // an HttpError 400 when it is not a string.
 std::string StringField(const nlohmann::json& body, const char* name, bool required = false);
 
-// `handler` as an httplib handler whose HttpError becomes its {"error"} answer and any other
+// `handler` as a route handler whose HttpError becomes its {"error"} answer and any other
 // exception a 500.
 template <typename Handler>
-httplib::Server::Handler Wrap(Handler handler) {
-  return [handler = std::move(handler)](const httplib::Request& req, httplib::Response& res) {
+http::Handler Wrap(Handler handler) {
+  return [handler = std::move(handler)](const http::Request& req, http::Response& res) {
     try {
       handler(req, res);
     } catch (const HttpError& e) {
@@ -73,10 +68,10 @@ httplib::Server::Handler Wrap(Handler handler) {
   };
 }
 
-// `handler(context, req, res)` as a Wrap-ped httplib handler; `context` is copied into it.
+// `handler(context, req, res)` as a Wrap-ped route handler; `context` is copied into it.
 template <typename Context, typename Handler>
-httplib::Server::Handler Bound(const Context& context, Handler handler) {
-  return Wrap([context, handler](const httplib::Request& req, httplib::Response& res) {
+http::Handler Bound(const Context& context, Handler handler) {
+  return Wrap([context, handler](const http::Request& req, http::Response& res) {
     handler(context, req, res);
   });
 }
@@ -93,7 +88,7 @@ inline std::string TakeRoute(const char* rest) {
 }
 
 // The take id of a route matched with kTakeIdPattern as its first group.
-std::string TakeId(const httplib::Request& req);
+std::string TakeId(const http::Request& req);
 
 // Opens the database for one request; an HttpError 500 when it cannot.
 std::unique_ptr<database::Store> OpenStore(const std::string& db);

@@ -25,7 +25,7 @@ constexpr const char* kPhoneRoute = "/api/db/maps/([a-z]+)";
 constexpr const char* kNodeRoute = "/api/db/nodes/(\\d+)";
 
 // The phone of a map route; HttpError 400 when it is not one of the phone set.
-std::string PhoneOf(const httplib::Request& req) {
+std::string PhoneOf(const http::Request& req) {
   const std::string phone = req.matches[1];
   if (!align::IsFestivalPhone(phone) || phone == "pau") {
     throw HttpError{400, "/" + phone + "/: not a spoken phone of Festival's US English set"};
@@ -34,7 +34,7 @@ std::string PhoneOf(const httplib::Request& req) {
 }
 
 // The node id of a node route; HttpError 404 for more digits than any id has.
-int64_t NodeIdOf(const httplib::Request& req) {
+int64_t NodeIdOf(const http::Request& req) {
   const std::string digits = req.matches[1];
   if (digits.size() > 18) throw HttpError{404, "motion node " + digits + ": no such node"};
   return std::stoll(digits);
@@ -56,7 +56,7 @@ database::MotionNode RequireNode(database::Store& store, int64_t id) {
 }
 
 // A query parameter as a finite number; HttpError 400 otherwise.
-double NumberParam(const httplib::Request& req, const char* name) {
+double NumberParam(const http::Request& req, const char* name) {
   const std::string text = req.get_param_value(name);
   char* end = nullptr;
   const double v = std::strtod(text.c_str(), &end);
@@ -101,7 +101,7 @@ std::string Joined(const std::vector<T>& values) {
   return out;
 }
 
-void ListMaps(const AnimatorContext& c, const httplib::Request&, httplib::Response& res) {
+void ListMaps(const AnimatorContext& c, const http::Request&, http::Response& res) {
   auto store = OpenStore(c.db);
   json out = json::array();
   for (const database::PhonemeMapSummary& m : OrHttp(store->ListMaps(), 500)) {
@@ -117,13 +117,13 @@ void ListMaps(const AnimatorContext& c, const httplib::Request&, httplib::Respon
   SendJson(res, out);
 }
 
-void Map(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+void Map(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   std::shared_ptr<MapEntry> map = RequireMap(*c.maps, PhoneOf(req));
   res.set_header("Cache-Control", "no-cache");
   SendBody(res, map->json_text(), "application/json");
 }
 
-void Image(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+void Image(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   std::shared_ptr<MapEntry> map = RequireMap(*c.maps, PhoneOf(req));
   int width = map->view().width;
   if (req.has_param("width")) {
@@ -137,7 +137,7 @@ void Image(const AnimatorContext& c, const httplib::Request& req, httplib::Respo
   SendBody(res, OrHttp(map->Png(width), 500), "image/png");
 }
 
-void Pick(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+void Pick(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   std::shared_ptr<MapEntry> map = RequireMap(*c.maps, PhoneOf(req));
   const double x = NumberParam(req, "x");
   const double y = NumberParam(req, "y");
@@ -165,7 +165,7 @@ json Edited(const AnimatorContext& c, const std::string& kind, int64_t node, con
   return event;
 }
 
-void Draw(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+void Draw(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   const std::string phone = PhoneOf(req);
   const json body = ParseBody(req);
   database::DrawnNodeSpec spec;
@@ -209,8 +209,8 @@ void Draw(const AnimatorContext& c, const httplib::Request& req, httplib::Respon
 }
 
 void SetDeleted(const AnimatorContext& c,
-                const httplib::Request& req,
-                httplib::Response& res,
+                const http::Request& req,
+                http::Response& res,
                 bool deleted) {
   const int64_t id = NodeIdOf(req);
   const json body = ParseBody(req);
@@ -236,12 +236,12 @@ void SetDeleted(const AnimatorContext& c,
   SendJson(res, out);
 }
 
-void Node(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+void Node(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   auto store = OpenStore(c.db);
   SendJson(res, database::NodeJson(RequireNode(*store, NodeIdOf(req))));
 }
 
-void NodeFrames(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+void NodeFrames(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   auto store = OpenStore(c.db);
   const database::MotionNode node = RequireNode(*store, NodeIdOf(req));
   if (node.origin == database::NodeOrigin::kDrawn) {
@@ -268,7 +268,7 @@ void NodeFrames(const AnimatorContext& c, const httplib::Request& req, httplib::
              take.meta.rate_hz);
 }
 
-void NodeAudio(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+void NodeAudio(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   auto store = OpenStore(c.db);
   const database::MotionNode node = RequireNode(*store, NodeIdOf(req));
   const std::string name = "motion node " + std::to_string(node.id);
@@ -292,7 +292,7 @@ void NodeAudio(const AnimatorContext& c, const httplib::Request& req, httplib::R
   throw HttpError{404, name + ": take \"" + node.take + "\" has no audio"};
 }
 
-void Edits(const AnimatorContext& c, const httplib::Request&, httplib::Response& res) {
+void Edits(const AnimatorContext& c, const http::Request&, http::Response& res) {
   auto store = OpenStore(c.db);
   json out = json::array();
   for (const database::NodeEdit& e : OrHttp(store->NodeEdits(), 500)) out.push_back(EditJson(e));
@@ -301,7 +301,7 @@ void Edits(const AnimatorContext& c, const httplib::Request&, httplib::Response&
 
 }  // namespace
 
-void AddMapRoutes(httplib::Server& http, const AnimatorContext& context) {
+void AddMapRoutes(http::Router& http, const AnimatorContext& context) {
   auto on = [&context](auto handler) { return Bound(context, handler); };
   const std::string phone = kPhoneRoute, node = kNodeRoute;
   http.Get("/api/db/maps", on(ListMaps));
@@ -313,11 +313,11 @@ void AddMapRoutes(httplib::Server& http, const AnimatorContext& context) {
   http.Get(node + "/frames", on(NodeFrames));
   http.Get(node + "/audio", on(NodeAudio));
   http.Post(node + "/delete",
-            on([](const AnimatorContext& c, const httplib::Request& q, httplib::Response& r) {
+            on([](const AnimatorContext& c, const http::Request& q, http::Response& r) {
               SetDeleted(c, q, r, true);
             }));
   http.Post(node + "/restore",
-            on([](const AnimatorContext& c, const httplib::Request& q, httplib::Response& r) {
+            on([](const AnimatorContext& c, const http::Request& q, http::Response& r) {
               SetDeleted(c, q, r, false);
             }));
   http.Get("/api/db/edits", on(Edits));

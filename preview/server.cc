@@ -16,6 +16,7 @@
 #include <sys/socket.h>
 
 #include "align/phone_set.h"
+#include "base/text.h"
 #include "database/importer.h"
 #include "database/reports.h"
 #include "database/store.h"
@@ -62,7 +63,7 @@ bool SameToken(const std::string& a, const std::string& b) {
   return diff == 0;
 }
 
-std::string CookieToken(const httplib::Request& req) {
+std::string CookieToken(const http::Request& req) {
   const std::string cookies = req.get_header_value("Cookie");
   const std::string key = "efase_token=";
   size_t at = 0;
@@ -123,8 +124,8 @@ struct Server::State {
   EventHub hub;
   std::unique_ptr<Jobs> jobs;
   std::unique_ptr<Stage> stage;
-  httplib::Server http;
-  std::thread thread;
+  std::shared_ptr<http::Router> routes = std::make_shared<http::Router>();
+  std::unique_ptr<http::HttpServer> http;
   int port = 0;
   std::atomic<bool> stopped{false};
 
@@ -139,12 +140,12 @@ struct Server::State {
   std::unique_ptr<database::Store> OpenStore() const { return preview::OpenStore(options.db); }
   void Routes();
   // Whether a request may go on to its handler; otherwise the answer is set.
-  bool Admit(const httplib::Request& req, httplib::Response& res) const;
-  void ServeStatic(const httplib::Request& req, httplib::Response& res);
-  void Events(const httplib::Request& req, httplib::Response& res);
+  bool Admit(const http::Request& req, http::Response& res) const;
+  void ServeStatic(const http::Request& req, http::Response& res);
+  void Events(const http::Request& req, http::Response& res);
 };
 
-bool Server::State::Admit(const httplib::Request& req, httplib::Response& res) const {
+bool Server::State::Admit(const http::Request& req, http::Response& res) const {
   const std::string& token = options.token;
   if (token.empty()) {
     // Loopback without a token: only requests addressed to this server by a loopback name, so
@@ -170,30 +171,17 @@ bool Server::State::Admit(const httplib::Request& req, httplib::Response& res) c
       res.set_header("Set-Cookie", "efase_token=" + token + "; Path=/; HttpOnly; SameSite=Strict");
     }
   }
-  if (req.method == "POST") {
-    // Its length announced and within the limit, checked before the body is read; the body
-    // stays unread, so the connection is closed after the answer.
-    const std::string length = req.get_header_value("Content-Length");
-    const bool digits =
-        !length.empty() && length.size() < 19 &&
-        std::all_of(length.begin(), length.end(), [](char c) { return c >= '0' && c <= '9'; });
-    if (!digits || std::stoull(length) > options.max_body_bytes) {
-      res.set_header("Connection", "close");
-      if (!digits) {
-        SendError(res, 411, "a POST needs its Content-Length");
-      } else {
-        SendError(
-            res,
-            413,
-            "the request body is larger than " + std::to_string(options.max_body_bytes) + " bytes");
-      }
-      return false;
-    }
+  // A POST announces its length (the pages always do; chunks are refused); the transport holds
+  // every body of any method to the limit while it reads it.
+  if (req.method == "POST" &&
+      (!req.has_header("Content-Length") || req.has_header("Transfer-Encoding"))) {
+    SendError(res, 411, "a POST needs its Content-Length");
+    return false;
   }
   return true;
 }
 
-void Server::State::ServeStatic(const httplib::Request& req, httplib::Response& res) {
+void Server::State::ServeStatic(const http::Request& req, http::Response& res) {
   std::string path = req.path;
   if (path.empty() || path.back() == '/') path += "index.html";
   // Only plain relative paths inside the UI folder: no "..", no backslashes, no NUL.
@@ -214,7 +202,7 @@ void Server::State::ServeStatic(const httplib::Request& req, httplib::Response& 
   SendBody(res, ReadFileBytes(file.string()), ContentType(file));
 }
 
-void Server::State::Events(const httplib::Request& req, httplib::Response& res) {
+void Server::State::Events(const http::Request& req, http::Response& res) {
   std::vector<std::string> names;
   if (req.has_param("names")) {
     std::stringstream ss(req.get_param_value("names"));
@@ -222,26 +210,10 @@ void Server::State::Events(const httplib::Request& req, httplib::Response& res) 
       if (!n.empty()) names.push_back(n);
     }
   }
-  std::shared_ptr<Subscription> sub = hub.Subscribe(names);
   res.set_header("Cache-Control", "no-cache");
   res.set_header("X-Accel-Buffering", "no");
-  // The first bytes go at once (a comment), so the client knows the stream is open.
-  auto opened = std::make_shared<bool>(false);
-  res.set_chunked_content_provider(
-      "text/event-stream",
-      [sub, opened](size_t, httplib::DataSink& sink) {
-        std::string chunk;
-        if (!*opened) {
-          *opened = true;
-          chunk = ": efase events\nretry: 1000\n\n";
-        } else if (!sub->Take(chunk, 5.0, size_t{256} << 10)) {
-          sink.done();
-          return true;
-        }
-        if (chunk.empty()) chunk = ": keep-alive\n\n";
-        return sink.write(chunk.data(), chunk.size());
-      },
-      [sub](bool) { sub->Close(); });
+  // The transport writes the events as they come, without holding a worker.
+  res.set_event_stream(hub.Subscribe(names));
 }
 
 namespace {
@@ -272,22 +244,23 @@ RecordRequest RecordRequestOf(const json& body, bool id_required) {
 }  // namespace
 
 void Server::State::Routes() {
-  http.Get("/api/status", Wrap([this](const httplib::Request&, httplib::Response& res) {
+  http::Router& http = *routes;
+  http.Get("/api/status", Wrap([this](const http::Request&, http::Response& res) {
              json s = stage->Report();
              s["db"] = database::Store::Redacted(options.db);
              s["jobs"] = jobs->List();
              SendJson(res, s);
            }));
-  http.Get("/api/layout", Wrap([this](const httplib::Request&, httplib::Response& res) {
+  http.Get("/api/layout", Wrap([this](const http::Request&, http::Response& res) {
              SendJson(res, stage->Layout());
            }));
   http.Get("/api/events",
-           [this](const httplib::Request& req, httplib::Response& res) { Events(req, res); });
-  http.Get("/api/takes", Wrap([this](const httplib::Request&, httplib::Response& res) {
+           [this](const http::Request& req, http::Response& res) { Events(req, res); });
+  http.Get("/api/takes", Wrap([this](const http::Request&, http::Response& res) {
              auto store = OpenStore();
              SendJson(res, OrHttp(database::TakesJson(*store), 500));
            }));
-  http.Get(TakeRoute(""), Wrap([this](const httplib::Request& req, httplib::Response& res) {
+  http.Get(TakeRoute(""), Wrap([this](const http::Request& req, http::Response& res) {
              auto store = OpenStore();
              const std::string id = TakeId(req);
              RequireTake(*store, id);
@@ -307,7 +280,7 @@ void Server::State::Routes() {
              out["log"] = log;
              SendJson(res, out);
            }));
-  http.Get(TakeRoute("/frames"), Wrap([this](const httplib::Request& req, httplib::Response& res) {
+  http.Get(TakeRoute("/frames"), Wrap([this](const http::Request& req, http::Response& res) {
              auto store = OpenStore();
              const std::string id = TakeId(req);
              RequireTake(*store, id);
@@ -320,7 +293,7 @@ void Server::State::Routes() {
                  OrHttp(database::ExportTake(*store, id, stage_name == "clean"), 409);
              SendFrames(res, take.xyz.data(), take.xyz.size(), take.markers(), take.meta.rate_hz);
            }));
-  http.Get(TakeRoute("/audio"), Wrap([this](const httplib::Request& req, httplib::Response& res) {
+  http.Get(TakeRoute("/audio"), Wrap([this](const http::Request& req, http::Response& res) {
              auto store = OpenStore();
              const std::string id = TakeId(req);
              RequireTake(*store, id);
@@ -335,33 +308,33 @@ void Server::State::Routes() {
              }
              throw HttpError{404, "take \"" + id + "\" has no audio"};
            }));
-  http.Get("/api/recordings", Wrap([this](const httplib::Request&, httplib::Response& res) {
+  http.Get("/api/recordings", Wrap([this](const http::Request&, http::Response& res) {
              auto store = OpenStore();
              SendJson(res, OrHttp(database::RecordingsJson(*store), 500));
            }));
-  http.Post("/api/record/start", Wrap([this](const httplib::Request& req, httplib::Response& res) {
+  http.Post("/api/record/start", Wrap([this](const http::Request& req, http::Response& res) {
               const RecordRequest r = RecordRequestOf(ParseBody(req), true);
               Result<json> started = stage->StartRecording(r);
               if (!started.ok()) throw HttpError{409, started.message()};
               SendJson(res, started.value());
             }));
-  http.Post("/api/record/arm", Wrap([this](const httplib::Request& req, httplib::Response& res) {
+  http.Post("/api/record/arm", Wrap([this](const http::Request& req, http::Response& res) {
               const RecordRequest r = RecordRequestOf(ParseBody(req), false);
               stage->Arm(r);
               SendJson(res, {{"armed", r.meta.id}});
             }));
-  http.Post("/api/record/stop", Wrap([this](const httplib::Request& req, httplib::Response& res) {
+  http.Post("/api/record/stop", Wrap([this](const http::Request& req, http::Response& res) {
               (void)ParseBody(req);  // no fields, but JSON like every post
               Result<json> stopped = stage->StopRecording();
               if (!stopped.ok()) throw HttpError{409, stopped.message()};
               SendJson(res, stopped.value());
             }));
-  http.Get("/api/db/stats", Wrap([this](const httplib::Request&, httplib::Response& res) {
+  http.Get("/api/db/stats", Wrap([this](const http::Request&, http::Response& res) {
              auto store = OpenStore();
              SendJson(res, OrHttp(database::StatsJson(*store), 500));
            }));
   http.Get(
-      "/api/db/nodes", Wrap([this](const httplib::Request& req, httplib::Response& res) {
+      "/api/db/nodes", Wrap([this](const http::Request& req, http::Response& res) {
         const std::string phone = req.get_param_value("phoneme");
         if (!phone.empty() && !align::IsFestivalPhone(phone)) {
           throw HttpError{400, "phoneme " + phone + ": not a phone of Festival's US English set"};
@@ -369,7 +342,7 @@ void Server::State::Routes() {
         auto store = OpenStore();
         SendJson(res, OrHttp(database::NodesJson(*store, phone), 500));
       }));
-  http.Post("/api/db/rebuild", Wrap([this](const httplib::Request& req, httplib::Response& res) {
+  http.Post("/api/db/rebuild", Wrap([this](const http::Request& req, http::Response& res) {
               const json body = ParseBody(req);
               if (body.contains("full") && !body["full"].is_boolean()) {
                 throw HttpError{400, "full: expected true or false"};
@@ -381,7 +354,7 @@ void Server::State::Routes() {
                   SubmitRebuild(*jobs, options.db, full, full ? "full" : "incremental");
               SendJson(res, {{"job", id}}, 202);
             }));
-  http.Get("/api/jobs", Wrap([this](const httplib::Request&, httplib::Response& res) {
+  http.Get("/api/jobs", Wrap([this](const http::Request&, http::Response& res) {
              SendJson(res, jobs->List());
            }));
   AddEditorRoutes(http, {options.db, &hub, jobs.get()});
@@ -390,11 +363,11 @@ void Server::State::Routes() {
   AddSynthRoutes(http, animator);
   AddVideoRoutes(http, {options.db, stage.get(), videos.get()});
   AddFaceRoutes(http, {options.db, rigs.get(), synthesis.get()});
-  http.Get(R"(/api/.*)", [](const httplib::Request& req, httplib::Response& res) {
+  http.Get(R"(/api/.*)", [](const http::Request& req, http::Response& res) {
     SendError(res, 404, "no such endpoint: GET " + req.path);
   });
   http.Get(R"(/.*)",
-           [this](const httplib::Request& req, httplib::Response& res) { ServeStatic(req, res); });
+           [this](const http::Request& req, http::Response& res) { ServeStatic(req, res); });
 }
 
 Server::Server(std::unique_ptr<State> state) : state_(std::move(state)) {}
@@ -437,67 +410,24 @@ Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   if (!stage.ok()) return stage.status();
   s.stage = std::move(stage).value();
 
-  const int threads = options.threads;
-  s.http.new_task_queue = [threads] {
-    return new httplib::ThreadPool(static_cast<size_t>(threads));
-  };
-  s.http.set_payload_max_length(options.max_body_bytes);
-  s.http.set_read_timeout(10, 0);
-  s.http.set_write_timeout(10, 0);
-  s.http.set_keep_alive_max_count(1000);
-  // SO_REUSEADDR only (httplib's default adds SO_REUSEPORT, which would let a second server
-  // bind a port that is in use). TCP_NODELAY, which accepted sockets inherit: an answer's
-  // headers and body go as separate writes, and with Nagle's algorithm the body would wait for
-  // the client's delayed acknowledgement of the headers (tens of milliseconds a request).
-  s.http.set_tcp_nodelay(true);
-  s.http.set_socket_options([](int sock) {
-    int yes = 1;
-    setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
-    setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof yes);
-  });
-  s.http.set_pre_routing_handler(
-      [sp = state.get()](const httplib::Request& req, httplib::Response& res) {
-        return sp->Admit(req, res) ? httplib::Server::HandlerResponse::Unhandled
-                                   : httplib::Server::HandlerResponse::Handled;
-      });
-  s.http.set_error_handler([](const httplib::Request&, httplib::Response& res) {
-    if (res.body.empty()) {
-      const std::string what = res.status == 413   ? "the request body is too large"
-                               : res.status == 404 ? "not found"
-                                                   : "HTTP " + std::to_string(res.status);
-      SendError(res, res.status, what);
-    }
-  });
-  s.http.set_exception_handler(
-      [](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
-        std::string what = "internal error";
-        try {
-          if (ep) std::rethrow_exception(ep);
-        } catch (const std::exception& e) {
-          what += std::string(": ") + e.what();
-        } catch (...) {
-        }
-        SendError(res, 500, what);
-      });
   s.Routes();
-  if (options.port == 0) {
-    s.port = s.http.bind_to_any_port(options.bind);
-    if (s.port <= 0) return Status::Error("--bind " + options.bind + ": cannot listen");
-  } else {
-    if (!s.http.bind_to_port(options.bind, options.port)) {
-      return Status::Error("--port " + std::to_string(options.port) + ": cannot listen on " +
-                           options.bind + " (in use?)");
-    }
-    s.port = options.port;
-  }
+  http::HttpLimits limits;
+  limits.max_body_bytes = options.max_body_bytes;
+  limits.workers = options.threads;
   State* sp = state.get();
-  state->thread = std::thread([sp] { sp->http.listen_after_bind(); });
+  auto server = http::HttpServer::Bind(
+      options.bind,
+      options.port,
+      limits,
+      s.routes,
+      [sp](const http::Request& req, http::Response& res) { return sp->Admit(req, res); },
+      nullptr);
+  if (!server.ok()) return server.status();
+  s.http = std::move(server).value();
+  s.port = s.http->port();
+  s.http->Serve();
   s.changes = std::make_unique<ChangeFeed>(
       options.db, s.hub, [sp](const std::string& phone) { sp->maps->Drop(phone); });
-  // Until the listening loop runs, httplib's stop() would not end it: wait for it here.
-  for (int i = 0; i < 500 && !sp->http.is_running(); ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  }
   return std::unique_ptr<Server>(new Server(std::move(state)));
 }
 
@@ -514,8 +444,7 @@ void Server::Stop() {
   if (s.stopped.exchange(true)) return;
   s.changes.reset();
   s.hub.Close();  // event streams end, so their connections let go
-  s.http.stop();
-  if (s.thread.joinable()) s.thread.join();
+  if (s.http) s.http->Stop();
   s.stage.reset();
   s.jobs.reset();
   s.synthesis.reset();

@@ -16,12 +16,12 @@ namespace {
 
 using nlohmann::json;
 
-int64_t ResultIdOf(const httplib::Request& req) {
+int64_t ResultIdOf(const http::Request& req) {
   const std::string digits = req.matches[1];
   return digits.size() <= 18 ? std::stoll(digits) : -1;
 }
 
-void Synthesize(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+void Synthesize(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   const auto start = std::chrono::steady_clock::now();
   const json body = ParseBody(req);
   SynthRequest r;
@@ -88,13 +88,13 @@ std::shared_ptr<const SynthResult> RequireResult(const AnimatorContext& c, int64
   return r;
 }
 
-void Frames(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+void Frames(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   std::shared_ptr<const SynthResult> r = RequireResult(c, ResultIdOf(req));
   const devices::Take& take = r->synthesis.take;
   SendFrames(res, take.xyz.data(), take.xyz.size(), take.markers(), r->synthesis.rate_hz);
 }
 
-void Audio(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+void Audio(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   const int64_t id = ResultIdOf(req);
   std::shared_ptr<const SpeechFile> speech = c.synthesis->FindSpeech(id);
   const std::string name = "synthesis " + std::to_string(id);
@@ -107,7 +107,7 @@ void Audio(const AnimatorContext& c, const httplib::Request& req, httplib::Respo
   SendBody(res, std::move(wav), "audio/wav");
 }
 
-void Export(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+void Export(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   const int64_t id = ResultIdOf(req);
   const std::string format = req.has_param("format") ? req.get_param_value("format") : "c3d";
   int status = 400;
@@ -120,7 +120,7 @@ void Export(const AnimatorContext& c, const httplib::Request& req, httplib::Resp
            format == "c3d" ? "application/octet-stream" : "text/plain; charset=utf-8");
 }
 
-void Recommend(const AnimatorContext& c, const httplib::Request& req, httplib::Response& res) {
+void Recommend(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   const int64_t id = ResultIdOf(req);
   const json body = ParseBody(req);
   if (!body.contains("index") || !body["index"].is_number_integer()) {
@@ -185,7 +185,7 @@ void Recommend(const AnimatorContext& c, const httplib::Request& req, httplib::R
 
 }  // namespace
 
-void AddSynthRoutes(httplib::Server& http, const AnimatorContext& context) {
+void AddSynthRoutes(http::Router& http, const AnimatorContext& context) {
   auto on = [&context](auto handler) { return Bound(context, handler); };
   http.Post("/api/synth", on(Synthesize));
   http.Get(R"(/api/synth/(\d+)/frames)", on(Frames));

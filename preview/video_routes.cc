@@ -61,7 +61,7 @@ std::shared_ptr<const VideoCache::Entry> LoadVideo(const VideoContext& c, const 
   return entry;
 }
 
-void Times(const VideoContext& c, const httplib::Request& req, httplib::Response& res) {
+void Times(const VideoContext& c, const http::Request& req, http::Response& res) {
   const std::string id = TakeId(req);
   auto video = LoadVideo(c, id);
   nlohmann::json out = nlohmann::json::parse(video->times, nullptr, false);
@@ -71,7 +71,7 @@ void Times(const VideoContext& c, const httplib::Request& req, httplib::Response
   SendJson(res, out);
 }
 
-void Frame(const VideoContext& c, const httplib::Request& req, httplib::Response& res) {
+void Frame(const VideoContext& c, const http::Request& req, http::Response& res) {
   const std::string id = TakeId(req);
   auto video = LoadVideo(c, id);
   const std::string n = req.matches[2];
@@ -86,7 +86,7 @@ void Frame(const VideoContext& c, const httplib::Request& req, httplib::Response
   res.set_content(std::string(jpeg.begin(), jpeg.end()), "image/jpeg");
 }
 
-void Live(const VideoContext& c, const httplib::Request&, httplib::Response& res) {
+void Live(const VideoContext& c, const http::Request&, http::Response& res) {
   if (!c.stage) throw HttpError{404, "there is no stage"};
   const std::optional<std::vector<uint8_t>> jpeg = c.stage->CameraJpeg();
   if (!jpeg)
@@ -118,7 +118,7 @@ void VideoCache::Put(std::shared_ptr<const Entry> entry) {
   if (entries_.size() > kTakes) entries_.erase(entries_.begin());
 }
 
-void AddVideoRoutes(httplib::Server& http, const VideoContext& context) {
+void AddVideoRoutes(http::Router& http, const VideoContext& context) {
   http.Get("/api/stage/camera.jpg", Bound(context, Live));
   http.Get(TakeRoute("/video"), Bound(context, Times));
   http.Get(TakeRoute(R"(/video/(\d+)\.jpg)"), Bound(context, Frame));

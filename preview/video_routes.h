@@ -17,9 +17,9 @@
 #include <utility>
 #include <vector>
 
-namespace httplib {
-class Server;
-}  // namespace httplib
+namespace efase::preview::http {
+class Router;
+}  // namespace efase::preview::http
 
 namespace efase::preview {
 
@@ -53,6 +53,6 @@ struct VideoContext {
   VideoCache* cache = nullptr;
 };
 
-void AddVideoRoutes(httplib::Server& http, const VideoContext& context);
+void AddVideoRoutes(http::Router& http, const VideoContext& context);
 
 }  // namespace efase::preview

@@ -1,3 +1,8 @@
+# The tests' and benchmarks' HTTP client (cpp-httplib), talking to the stage server as a
+# program from elsewhere would.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
+
 if(EFASE_TESTS)
   # The test run's private PostgreSQL server: a fresh cluster in a short folder of /tmp (a Unix
   # socket's path must stay under 108 bytes), started before the tests that need it, stopped
