@@ -2,11 +2,20 @@
 
 #include <atomic>
 #include <cctype>
+#include <cerrno>
+#include <chrono>
+#include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <string_view>
 
+#include <fcntl.h>
+#include <poll.h>
+#include <spawn.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include "align/festival_limits.h"
 #include "base/text.h"
 
 namespace efase::align::internal {
@@ -46,13 +55,70 @@ std::string LastLine(const std::string& output) {
 }
 
 Result<int> RunFestival(const std::string& script_path, std::string& output) {
-  const std::string command = "festival -b " + ShellQuote(script_path) + " 2>&1";
-  FILE* pipe = popen(command.c_str(), "r");
-  if (pipe == nullptr) return Status::Error("cannot start festival");
+  const FestivalLimits& limits = CurrentFestivalLimits();
+  int out[2];
+  if (pipe2(out, O_CLOEXEC) != 0) return Status::Error("cannot start festival (no pipe)");
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_adddup2(&actions, out[1], 1);
+  posix_spawn_file_actions_adddup2(&actions, out[1], 2);
+  posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
+  posix_spawnattr_t attributes;
+  posix_spawnattr_init(&attributes);
+  // A process group of its own, so that stopping it stops all of it.
+  posix_spawnattr_setflags(&attributes, POSIX_SPAWN_SETPGROUP);
+  posix_spawnattr_setpgroup(&attributes, 0);
+  std::string program = "festival", batch = "-b", script = script_path;
+  char* argv[] = {program.data(), batch.data(), script.data(), nullptr};
+  pid_t pid = -1;
+  const int spawned = posix_spawnp(&pid, "festival", &actions, &attributes, argv, environ);
+  posix_spawn_file_actions_destroy(&actions);
+  posix_spawnattr_destroy(&attributes);
+  close(out[1]);
+  if (spawned != 0) {
+    close(out[0]);
+    return Status::Error(std::string("cannot start festival: ") + std::strerror(spawned));
+  }
+  const auto start = std::chrono::steady_clock::now();
+  std::string stopped;  // why it was stopped, if it was
   char buf[4096];
-  while (fgets(buf, sizeof buf, pipe) != nullptr) output += buf;
-  return pclose(pipe);
+  for (;;) {
+    pollfd p{out[0], POLLIN, 0};
+    const int ready = poll(&p, 1, 50);
+    if (ready > 0) {
+      const ssize_t n = read(out[0], buf, sizeof buf);
+      if (n > 0) {
+        output.append(buf, static_cast<size_t>(n));
+        continue;
+      }
+      if (n == 0 || errno != EINTR) break;  // festival closed its output: it is ending
+    } else if (ready < 0 && errno != EINTR) {
+      break;
+    }
+    const double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (limits.time_limit_s > 0 && elapsed > limits.time_limit_s) {
+      stopped = "festival stopped after " + std::to_string(static_cast<int>(limits.time_limit_s)) +
+                " s, its time limit";
+    } else if (limits.cancelled && limits.cancelled()) {
+      stopped = "festival stopped: nobody waits for its answer any more";
+    }
+    if (!stopped.empty()) {
+      kill(-pid, SIGKILL);
+      break;
+    }
+  }
+  close(out[0]);
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  if (!stopped.empty()) return Status::Error(stopped);
+  return status;
 }
+
+namespace {
+thread_local FestivalLimits g_limits;
+}  // namespace
 
 std::string UniqueSuffix() {
   static std::atomic<unsigned long> counter{0};
@@ -60,3 +126,15 @@ std::string UniqueSuffix() {
 }
 
 }  // namespace efase::align::internal
+
+namespace efase::align {
+
+ScopedFestivalLimits::ScopedFestivalLimits(FestivalLimits limits) : previous_(internal::g_limits) {
+  internal::g_limits = std::move(limits);
+}
+
+ScopedFestivalLimits::~ScopedFestivalLimits() { internal::g_limits = std::move(previous_); }
+
+const FestivalLimits& CurrentFestivalLimits() { return internal::g_limits; }
+
+}  // namespace efase::align

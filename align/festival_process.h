@@ -19,8 +19,9 @@ std::string SchemeString(const std::string& text);
 // `text` in single quotes for /bin/sh, a quote inside as '\''.
 std::string ShellQuote(const std::string& text);
 
-// Runs `festival -b SCRIPT`; its exit status, and its output (stdout and stderr) in `output`.
-// Errors: the process cannot be started.
+// Runs `festival -b SCRIPT`; its exit status (as waitpid gives it), and its output (stdout and
+// stderr) in `output`. Held to the calling thread's FestivalLimits (align/festival_limits.h).
+// Errors: the process cannot be started; it was stopped by a limit (saying which).
 Result<int> RunFestival(const std::string& script_path, std::string& output);
 
 // The last line of festival's output that says what went wrong. Festival's batch mode ends a

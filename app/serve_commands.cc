@@ -4,11 +4,14 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
+#include <fstream>
 #include <iostream>
 #include <memory>
 #include <thread>
 
 #include "app/commands.h"
+#include "base/text.h"
 #include "preview/server.h"
 
 namespace efase::app {
@@ -42,7 +45,8 @@ CommandSpec ServeCommand() {
   return {"serve",
           "the stage server: HTTP API, live event stream and the browser UI",
           "usage: efase serve --db DB [--device sim|tcp://HOST:PORT|none] [--bind 127.0.0.1]\n"
-          "                   [--port 8080] [--token TOKEN] [--web DIR] [--seconds N]\n"
+          "                   [--port 8080] [--token-file FILE | --token TOKEN] [--web DIR]\n"
+          "                   [--seconds N]\n"
           "                   [--camera none|sim|/dev/videoN] [--camera-format auto|YUYV|MJPG]\n"
           "                   [--camera-size 640x480] [--camera-fps 30]\n"
           "                   [--trigger none|sim|usb:VID:PID[,keys=K,..][,actions=A,..]]\n"
@@ -54,7 +58,10 @@ CommandSpec ServeCommand() {
           "  button 3 stops (or as actions= says: toggle, start, stop, mark); a pedal that acts\n"
           "  as a keyboard: keys= gives its keycodes. It may be plugged in and out while serving.\n"
           "  --bind: any address but loopback needs --token (16 characters or more), and every\n"
-          "  request then carries it. --port 0 picks a free port. Prints the URL to open.\n",
+          "  request then carries it. --token-file reads it from the file's first line, and\n"
+          "  without either the environment's EFASE_TOKEN is used: a --token on the command\n"
+          "  line can be read by anyone on the machine (ps). --port 0 picks a free port.\n"
+          "  Prints the URL to open.\n",
           [](CLI::App& cmd) -> std::function<int()> {
             auto o = std::make_shared<preview::ServerOptions>();
             auto seconds = std::make_shared<double>(0);
@@ -63,6 +70,8 @@ CommandSpec ServeCommand() {
             cmd.add_option("--bind", o->bind, "address to listen on (default 127.0.0.1)");
             cmd.add_option("--port", o->port, "port (default 8080; 0: any free one)");
             cmd.add_option("--token", o->token, "required on every request (needed off loopback)");
+            auto token_file = std::make_shared<std::string>();
+            cmd.add_option("--token-file", *token_file, "a file whose first line is the token");
             cmd.add_option("--web", o->web_root, "the UI folder (default: the built-in one)");
             cmd.add_option("--seed", o->seed, "the simulated stage's sentence");
             cmd.add_option("--seconds", *seconds, "stop after this long (default: until Ctrl-C)");
@@ -72,7 +81,25 @@ CommandSpec ServeCommand() {
             cmd.add_option("--camera-size", *size, "WIDTHxHEIGHT to ask the camera for");
             cmd.add_option("--camera-fps", o->camera_fps, "frames a second to ask for");
             cmd.add_option("--trigger", o->trigger, "none, sim or usb:VID:PID (default none)");
-            return [o, seconds, size] {
+            return [o, seconds, size, token_file] {
+              if (!token_file->empty() && !o->token.empty()) {
+                throw UsageError{"--token and --token-file: give one"};
+              }
+              if (!token_file->empty()) {
+                std::ifstream in(*token_file);
+                std::string line;
+                if (!in || !std::getline(in, line) || Trim(line).empty()) {
+                  throw UsageError{"--token-file " + *token_file +
+                                   ": cannot read a token from its first line"};
+                }
+                o->token = std::string(Trim(line));
+              } else if (!o->token.empty()) {
+                std::cerr << "efase: serve: warning: a --token on the command line is visible "
+                             "to every user of this machine (ps); --token-file or EFASE_TOKEN "
+                             "keep it private\n";
+              } else if (const char* env = std::getenv("EFASE_TOKEN"); env != nullptr && *env) {
+                o->token = std::string(Trim(env));
+              }
               if (!size->empty()) {
                 int w = 0, h = 0;
                 char extra = 0;

@@ -41,6 +41,9 @@ bool IsPrintableAscii(std::string_view text);
 // surrogates, nothing above U+10FFFF.
 bool ValidUtf8(std::string_view text);
 
+// The characters of UTF-8 `text` (its bytes that do not continue a character).
+size_t Utf8Length(std::string_view text);
+
 // A printable rendering of `text` for error messages: non-printable bytes become \xNN, and
 // the result is cut to at most `max_chars` characters.
 std::string Printable(std::string_view text, size_t max_chars = 40);
@@ -48,5 +51,8 @@ std::string Printable(std::string_view text, size_t max_chars = 40);
 // RFC 4648 base64 (padding optional) decoded and appended to `out`; false on any other
 // character or a broken end.
 bool DecodeBase64(std::string_view text, std::vector<uint8_t>* out);
+
+// `bytes` as RFC 4648 base64, with padding.
+std::string EncodeBase64(std::string_view bytes);
 
 }  // namespace efase

@@ -12,6 +12,7 @@
 
 #include "base/clock.h"
 #include "base/text.h"
+#include "devices/take.h"
 
 namespace efase::database {
 namespace {
@@ -31,11 +32,7 @@ std::string IdFromRelative(const std::string& relative) {
     if (!part.empty()) id += part.string() + "_";
   }
   id += p.stem().string();
-  for (char& c : id) {
-    const unsigned char u = static_cast<unsigned char>(c);
-    if (!(std::isalnum(u) || c == '-' || c == '_' || c == '.')) c = '_';
-  }
-  return id;
+  return devices::IdentifierFrom(id);
 }
 
 bool EndsWithLower(const std::string& path, const std::string& ending) {

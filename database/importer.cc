@@ -134,7 +134,7 @@ Result<devices::Take> ReadTake(const std::string& path) {
 void ApplyTags(const ImportItem& item, const ImportOptions& o, devices::Take& take) {
   devices::TakeMetadata& m = take.meta;
   const devices::TakeMetadata& t = item.tags;
-  m.id = t.id.empty() ? fs::path(item.motion_path).stem().string() : t.id;
+  m.id = t.id.empty() ? devices::IdentifierFrom(fs::path(item.motion_path).stem().string()) : t.id;
   if (!t.sentence_id.empty()) m.sentence_id = t.sentence_id;
   if (!t.text.empty()) m.text = t.text;
   if (t.emotion) m.emotion = t.emotion;
@@ -576,6 +576,13 @@ Result<ImportReport> ImportTakes(Store& store,
     Result<devices::Take> take = ReadTake(item.motion_path);
     if (!take.ok()) return Status::Error(take.message() + "; nothing was written");
     ApplyTags(item, o, *take);
+    for (Status st : {devices::CheckIdentifier("take id", take->meta.id),
+                      take->meta.sentence_id.empty()
+                          ? Status::Ok()
+                          : devices::CheckIdentifier("sentence id", take->meta.sentence_id)}) {
+      if (!st.ok())
+        return Status::Error(item.motion_path + ": " + st.message() + "; nothing was written");
+    }
     ids_in_order[i] = take->meta.id;
     if (NeedsAutoAlignment(item, o)) texts[i] = take->meta.text;
     if (!ids.insert(take->meta.id).second) {

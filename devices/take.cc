@@ -1,7 +1,11 @@
 #include "devices/take.h"
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <unordered_set>
+
+#include "base/text.h"
 
 namespace efase::devices {
 
@@ -17,6 +21,32 @@ std::string_view EmotionName(Emotion emotion) {
       return "sad";
   }
   return "neutral";
+}
+
+namespace {
+
+bool IdentifierCharacter(char c) {
+  return std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-';
+}
+
+}  // namespace
+
+Status CheckIdentifier(std::string_view kind, std::string_view id) {
+  const bool ok = !id.empty() && id.size() <= kMaxIdentifierLength && id[0] != '.' &&
+                  std::all_of(id.begin(), id.end(), IdentifierCharacter);
+  if (ok) return Status::Ok();
+  return Status::Error(std::string(kind) + " \"" + Printable(id) + "\": use 1 to " +
+                       std::to_string(kMaxIdentifierLength) +
+                       " letters, digits, '.', '_' or '-', not starting with '.'");
+}
+
+std::string IdentifierFrom(std::string_view name) {
+  std::string id(name.substr(0, kMaxIdentifierLength));
+  for (char& c : id) {
+    if (!IdentifierCharacter(c)) c = '_';
+  }
+  if (!id.empty() && id[0] == '.') id[0] = '_';
+  return id;
 }
 
 Result<Emotion> ParseEmotion(std::string_view name) {

@@ -19,6 +19,16 @@ std::string_view EmotionName(Emotion emotion);
 // Parses one of the four names (lower case); an error names the input otherwise.
 Result<Emotion> ParseEmotion(std::string_view name);
 
+// Take ids and sentence ids end up in URLs, file names and pages, so every way in (ingest,
+// recording, the server's API) holds them to one rule: 1 to 128 letters, digits, '.', '_' or
+// '-', not starting with '.' (so never "." or ".."). `kind` names the field in the error ("take
+// id").
+inline constexpr size_t kMaxIdentifierLength = 128;
+Status CheckIdentifier(std::string_view kind, std::string_view id);
+// An identifier made from a file's name: every other character becomes '_', a leading '.' too,
+// cut to the length limit ("" stays "").
+std::string IdentifierFrom(std::string_view name);
+
 // What a marker is for, where the stage knows it.
 enum class MarkerRole {
   kUnknown,     // no role given

@@ -5,6 +5,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "base/text.h"
+
 namespace efase::preview {
 
 using nlohmann::json;
@@ -48,10 +50,10 @@ void SendFrames(http::Response& res, const float* xyz, size_t values, int marker
 }
 
 json ParseBody(const http::Request& req) {
-  std::string type = req.get_header_value("Content-Type");
-  std::transform(
-      type.begin(), type.end(), type.begin(), [](unsigned char c) { return std::tolower(c); });
-  if (type.rfind("application/json", 0) != 0) {
+  // The media type itself, without its parameters (charset): application/json exactly, so
+  // that application/jsonp or application/json-seq do not pass for it.
+  const std::string type = req.get_header_value("Content-Type");
+  if (Lower(Trim(std::string_view(type).substr(0, type.find(';')))) != "application/json") {
     throw HttpError{415, "POST bodies are JSON: Content-Type: application/json"};
   }
   if (req.body.empty()) return json::object();

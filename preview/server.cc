@@ -16,6 +16,7 @@
 #include <sys/socket.h>
 
 #include "align/phone_set.h"
+#include "base/sha256.h"
 #include "base/text.h"
 #include "database/importer.h"
 #include "database/reports.h"
@@ -93,7 +94,51 @@ std::string ContentType(const fs::path& p) {
   return it == types.end() ? "application/octet-stream" : it->second;
 }
 
+// The bytes of a hex digest.
+std::string HexBytes(const std::string& hex) {
+  std::string out;
+  for (size_t i = 0; i + 1 < hex.size(); i += 2) {
+    out += static_cast<char>(std::stoi(hex.substr(i, 2), nullptr, 16));
+  }
+  return out;
+}
+
+// The Content-Security-Policy of a page: scripts only from this server and the page's own
+// inline scripts (its import map, an early fetch) by their SHA-256, so that a script that
+// reaches the page any other way (markup built from data) does not run; no plugins, no
+// framing, no form posts elsewhere.
+std::string PagePolicy(const std::string& html) {
+  std::string scripts = "'self'";
+  size_t at = 0;
+  while ((at = html.find("<script", at)) != std::string::npos) {
+    const size_t open_end = html.find('>', at);
+    if (open_end == std::string::npos) break;
+    const size_t close = html.find("</script>", open_end);
+    if (close == std::string::npos) break;
+    const std::string tag = html.substr(at, open_end - at);
+    if (tag.find(" src=") == std::string::npos) {
+      const std::string body = html.substr(open_end + 1, close - open_end - 1);
+      scripts += " 'sha256-" + EncodeBase64(HexBytes(Sha256Hex(body.data(), body.size()))) + "'";
+    }
+    at = close;
+  }
+  return "default-src 'self'; script-src " + scripts +
+         "; style-src 'self'; img-src 'self' data: blob:; media-src 'self' blob:; "
+         "connect-src 'self'; object-src 'none'; base-uri 'none'; form-action 'self'; "
+         "frame-ancestors 'none'";
+}
+
 }  // namespace
+
+void AddSecurityHeaders(http::Response& res) {
+  res.set_header("X-Content-Type-Options", "nosniff");
+  res.set_header("X-Frame-Options", "DENY");
+  res.set_header("Referrer-Policy", "no-referrer");
+  res.set_header("Cross-Origin-Resource-Policy", "same-origin");
+  if (res.get_header_value("Content-Security-Policy").empty()) {
+    res.set_header("Content-Security-Policy", "default-src 'none'; frame-ancestors 'none'");
+  }
+}
 
 std::string DefaultWebRoot() { return EFASE_WEB_ROOT; }
 
@@ -112,7 +157,9 @@ Status ServerOptions::Check() const {
                          ": an address other than loopback needs --token (16 characters or more)");
   }
   if (db.empty()) return Status::Error("--db: give the database file");
-  if (max_body_bytes == 0 || event_queue_bytes == 0 || threads < 4) {
+  if (max_body_bytes == 0 || event_queue_bytes == 0 || threads < 4 || !(request_timeout_s > 0) ||
+      max_connections < 1 || max_connections_per_address < 1 || !(synth_time_limit_s > 0) ||
+      max_synth_text_chars == 0) {
     return Status::Error("server limits must be positive (threads at least 4)");
   }
   return Status::Ok();
@@ -191,6 +238,13 @@ void Server::State::ServeStatic(const http::Request& req, http::Response& res) {
     SendError(res, 404, "not found");
     return;
   }
+  // No hidden files or folders (.git, .env, an editor's backup).
+  for (const fs::path& part : rel) {
+    if (part.string().rfind('.', 0) == 0) {
+      SendError(res, 404, "not found: " + req.path);
+      return;
+    }
+  }
   std::error_code ec;
   const fs::path file = fs::weakly_canonical(web_root / rel, ec);
   const std::string root = web_root.string() + "/";
@@ -199,7 +253,9 @@ void Server::State::ServeStatic(const http::Request& req, http::Response& res) {
     return;
   }
   res.set_header("Cache-Control", "no-cache");
-  SendBody(res, ReadFileBytes(file.string()), ContentType(file));
+  std::string bytes = ReadFileBytes(file.string());
+  if (file.extension() == ".html") res.set_header("Content-Security-Policy", PagePolicy(bytes));
+  SendBody(res, std::move(bytes), ContentType(file));
 }
 
 void Server::State::Events(const http::Request& req, http::Response& res) {
@@ -223,12 +279,17 @@ namespace {
 RecordRequest RecordRequestOf(const json& body, bool id_required) {
   RecordRequest r;
   r.meta.id = StringField(body, "id", id_required);
-  if (!std::all_of(r.meta.id.begin(), r.meta.id.end(), [](char c) {
-        return std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-';
-      })) {
-    throw HttpError{400, "id \"" + r.meta.id + "\": use letters, digits and . _ - only"};
+  if (!r.meta.id.empty()) {
+    if (Status st = devices::CheckIdentifier("id", r.meta.id); !st.ok()) {
+      throw HttpError{400, st.message()};
+    }
   }
   r.meta.sentence_id = StringField(body, "sentence");
+  if (!r.meta.sentence_id.empty()) {
+    if (Status st = devices::CheckIdentifier("sentence", r.meta.sentence_id); !st.ok()) {
+      throw HttpError{400, st.message()};
+    }
+  }
   r.meta.text = StringField(body, "text");
   r.meta.actor = StringField(body, "actor");
   r.meta.session = StringField(body, "session");
@@ -391,7 +452,10 @@ Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   if (ec || !fs::is_directory(s.web_root)) {
     return Status::Error("the UI folder " + s.web_root.string() + " is missing");
   }
-  s.synthesis = std::make_unique<SynthSession>(options.db, fs::temp_directory_path());
+  SynthLimits synth_limits;
+  synth_limits.festival_time_limit_s = options.synth_time_limit_s;
+  synth_limits.max_text_chars = options.max_synth_text_chars;
+  s.synthesis = std::make_unique<SynthSession>(options.db, fs::temp_directory_path(), synth_limits);
   s.maps = std::make_unique<MapCache>(options.db);
   s.videos = std::make_unique<VideoCache>();
   s.rigs = std::make_unique<FaceRigCache>();
@@ -414,6 +478,10 @@ Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   http::HttpLimits limits;
   limits.max_body_bytes = options.max_body_bytes;
   limits.workers = options.threads;
+  limits.header_timeout_s = options.request_timeout_s;
+  limits.body_timeout_s = 3 * options.request_timeout_s;
+  limits.max_connections = options.max_connections;
+  limits.max_connections_per_address = options.max_connections_per_address;
   State* sp = state.get();
   auto server = http::HttpServer::Bind(
       options.bind,
@@ -421,7 +489,7 @@ Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
       limits,
       s.routes,
       [sp](const http::Request& req, http::Response& res) { return sp->Admit(req, res); },
-      nullptr);
+      [](const http::Request&, http::Response& res) { AddSecurityHeaders(res); });
   if (!server.ok()) return server.status();
   s.http = std::move(server).value();
   s.port = s.http->port();

@@ -31,6 +31,7 @@ void Synthesize(const AnimatorContext& c, const http::Request& req, http::Respon
   r.emotions = StringField(body, "emotions");
   r.constraints = StringField(body, "constraints");
   r.weights = StringField(body, "weights");
+  r.cancelled = [&req] { return req.client_gone(); };
   if (body.contains("recording")) {
     // A recorded line, as a WAV file's bytes in base64 (the page sends 16 kHz mono).
     if (!body["recording"].is_string() ||
@@ -62,7 +63,7 @@ void Synthesize(const AnimatorContext& c, const http::Request& req, http::Respon
   // once): the report's length (uint32, little-endian), the report (JSON, padded with spaces to
   // a multiple of 4 bytes), then the frames as /frames sends them.
   const devices::Take& take = kept->synthesis.take;
-  std::string text = report.value().dump();
+  std::string text = report.value().dump(-1, ' ', false, json::error_handler_t::replace);
   text.append((4 - text.size() % 4) % 4, ' ');
   std::string answer(4, '\0');
   const uint32_t length = static_cast<uint32_t>(text.size());

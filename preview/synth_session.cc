@@ -6,6 +6,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "align/festival_limits.h"
+#include "base/text.h"
 #include "database/store.h"
 #include "synth/export.h"
 #include "synth/input.h"
@@ -19,8 +21,8 @@ SpeechFile::~SpeechFile() {
   if (!path.empty()) std::filesystem::remove(path, ignored);
 }
 
-SynthSession::SynthSession(std::string db, std::filesystem::path temp, size_t keep)
-    : db_(std::move(db)), temp_(std::move(temp)), keep_(keep) {}
+SynthSession::SynthSession(std::string db, std::filesystem::path temp, SynthLimits limits)
+    : db_(std::move(db)), temp_(std::move(temp)), limits_(limits) {}
 
 SynthSession::~SynthSession() {
   results_.clear();
@@ -95,6 +97,10 @@ Status SynthSession::Phrase(const SynthRequest& request,
   if (!request.recording.empty() && request.text.empty()) {
     return Status::Error("recording: give the text that was spoken with it");
   }
+  if (const size_t chars = Utf8Length(request.text); chars > limits_.max_text_chars) {
+    return Status::Error("text: " + std::to_string(chars) + " characters; at most " +
+                         std::to_string(limits_.max_text_chars) + " are spoken at once");
+  }
   std::string emotion = request.emotion;
   if (request.from != 0) {
     std::shared_ptr<const SynthResult> base;
@@ -104,7 +110,8 @@ Status SynthSession::Phrase(const SynthRequest& request,
     if (!base) {
       http_status = 404;
       return Status::Error("from: synthesis " + std::to_string(request.from) +
-                           ": no such result (the latest " + std::to_string(keep_) + " are kept)");
+                           ": no such result (the latest " + std::to_string(limits_.keep) +
+                           " are kept)");
     }
     out.input.phones = base->input.phones;
     out.input.text = base->input.text;
@@ -124,10 +131,17 @@ Status SynthSession::Phrase(const SynthRequest& request,
     out.speech = *speech;
     const std::string& path = (*speech)->path;
     lock.unlock();
-    Result<synth::SynthesisInput> made =
-        recorded ? synth::InputFromRecording(request.text, emotion, path)
-                 : synth::InputFromText(request.text, emotion, path);
+    Result<synth::SynthesisInput> made = Status::Error("");
+    {
+      align::ScopedFestivalLimits bounded({limits_.festival_time_limit_s, request.cancelled});
+      made = recorded ? synth::InputFromRecording(request.text, emotion, path)
+                      : synth::InputFromText(request.text, emotion, path);
+    }
     lock.lock();
+    if (!made.ok() && made.message().find("festival stopped") != std::string::npos) {
+      http_status = request.cancelled && request.cancelled() ? 499 : 503;
+      return made.status();
+    }
     if (!made.ok() && recorded) {
       // The file name means nothing to the page: the message starts with the recording.
       std::string message = made.message();
@@ -234,7 +248,18 @@ Result<json> SynthSession::Synthesize(const SynthRequest& request,
                             : json(nullptr);
   if (kept) *kept = result;
   results_.push_back(std::move(result));
-  while (results_.size() > keep_) results_.pop_front();
+  auto bytes = [](const SynthResult& r) {
+    std::error_code ec;
+    const auto speech = r.speech ? std::filesystem::file_size(r.speech->path, ec) : 0;
+    return r.synthesis.take.xyz.size() * sizeof(float) +
+           r.synthesis.coefficients.size() * sizeof(float) + (ec ? 0 : speech);
+  };
+  size_t held = 0;
+  for (const auto& r : results_) held += bytes(*r);
+  while (results_.size() > 1 && (results_.size() > limits_.keep || held > limits_.keep_bytes)) {
+    held -= bytes(*results_.front());
+    results_.pop_front();
+  }
   return report;
 }
 

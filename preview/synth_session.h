@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <deque>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -35,6 +36,17 @@ struct SynthRequest {
   // A recorded line (WAV bytes) with `text`: the automatic aligner aligns it to the text, and it
   // is the result's speech.
   std::vector<uint8_t> recording;
+  // Asked while Festival works: true when nobody waits for the answer any more (the client went
+  // away), which stops it.
+  std::function<bool()> cancelled;
+};
+
+// Bounds on what one request may cost and on what the session keeps.
+struct SynthLimits {
+  size_t max_text_chars = 2000;           // a text to speak or align (characters, not bytes)
+  double festival_time_limit_s = 30;      // each Festival process a request starts
+  size_t keep = 16;                       // results kept
+  size_t keep_bytes = size_t{512} << 20;  // their markers, coefficients and speech together
 };
 
 // A speech file the session wrote; removed with the last result that plays it. `id`: the result
@@ -62,16 +74,18 @@ struct Recommended {
 
 class SynthSession {
  public:
-  // Speech files go to a folder of the session's own under `temp` (removed with the session);
-  // `keep`: results kept.
-  SynthSession(std::string db, std::filesystem::path temp, size_t keep = 16);
+  // Speech files go to a folder of the session's own under `temp` (removed with the session).
+  SynthSession(std::string db, std::filesystem::path temp, SynthLimits limits = {});
   ~SynthSession();
   SynthSession(const SynthSession&) = delete;
   SynthSession& operator=(const SynthSession&) = delete;
 
   // The `efase synth --json` report with `id`, `markers`, `frames_url`, `audio_url`, `text`
-  // and `from`. On an error `http_status` says whose it is: 400 the request's, 404 an unknown
-  // result or take, 409 a database without a model, 500 the store's.
+  // and `from`. On an error `http_status` says whose it is: 400 the request's (a text longer
+  // than the limit included), 404 an unknown result or take, 409 a database without a model,
+  // 500 the store's, 503 Festival stopped by its time limit, 499 the client gone. The oldest
+  // results are dropped while more than `keep` are kept or they hold more than `keep_bytes`
+  // (the newest always stays).
   // `kept`, when given, receives the result.
   Result<nlohmann::json> Synthesize(const SynthRequest& request,
                                     int& http_status,
@@ -110,7 +124,7 @@ class SynthSession {
   std::string db_;
   std::filesystem::path temp_;
   std::filesystem::path scratch_;
-  size_t keep_;
+  SynthLimits limits_;
   mutable std::mutex mu_;
   std::unique_ptr<database::Store> store_;
   int64_t generation_ = -1;

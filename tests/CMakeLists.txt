@@ -44,6 +44,10 @@ if(EFASE_TESTS)
                    ${CMAKE_BINARY_DIR}/browser/stage)
   # One browser at a time: two Chromiums and their servers on two cores starve the live stream.
   set_tests_properties(Browser.StagePage PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
+  add_test(NAME Browser.HostileNames
+           COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/hostile_names_test.mjs $<TARGET_FILE:efase>
+                   ${CMAKE_BINARY_DIR}/browser/hostile_names)
+  set_tests_properties(Browser.HostileNames PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
   add_test(NAME Web.AlignModel COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/align_model_test.mjs)
   add_test(NAME Browser.AlignmentEditor
            COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/editor_test.mjs $<TARGET_FILE:efase>

@@ -110,5 +110,35 @@ TEST(Printable, EscapesControlBytesAndCuts) {
   EXPECT_FALSE(IsPrintableAscii("caf\xc3\xa9"));
 }
 
+TEST(ValidUtf8, AcceptsWellFormedTextAndRefusesTheRest) {
+  EXPECT_TRUE(ValidUtf8(""));
+  EXPECT_TRUE(ValidUtf8("plain ASCII"));
+  EXPECT_TRUE(ValidUtf8("caf\xc3\xa9 \xe2\x82\xac \xf0\x9f\x98\x80"));  // é € 😀
+  EXPECT_TRUE(ValidUtf8("\xf4\x8f\xbf\xbf"));                          // U+10FFFF
+  EXPECT_FALSE(ValidUtf8("\xff"));
+  EXPECT_FALSE(ValidUtf8("\x80"));              // a continuation byte alone
+  EXPECT_FALSE(ValidUtf8("\xc0\xaf"));          // an overlong '/'
+  EXPECT_FALSE(ValidUtf8("\xe0\x80\xaf"));      // the same, three bytes
+  EXPECT_FALSE(ValidUtf8("\xed\xa0\x80"));      // a surrogate
+  EXPECT_FALSE(ValidUtf8("\xf4\x90\x80\x80"));  // past U+10FFFF
+  EXPECT_FALSE(ValidUtf8("\xe2\x82"));          // cut short
+  EXPECT_FALSE(ValidUtf8("ok\xe2\x82"));
+  EXPECT_EQ(Utf8Length("caf\xc3\xa9 \xe2\x82\xac"), 6u);
+}
+
+TEST(EncodeBase64, Rfc4648Vectors) {
+  EXPECT_EQ(EncodeBase64(""), "");
+  EXPECT_EQ(EncodeBase64("f"), "Zg==");
+  EXPECT_EQ(EncodeBase64("fo"), "Zm8=");
+  EXPECT_EQ(EncodeBase64("foo"), "Zm9v");
+  EXPECT_EQ(EncodeBase64("foob"), "Zm9vYg==");
+  EXPECT_EQ(EncodeBase64("fooba"), "Zm9vYmE=");
+  EXPECT_EQ(EncodeBase64("foobar"), "Zm9vYmFy");
+  const std::string bytes("\x00\xff\xfe\x10", 4);
+  std::vector<uint8_t> back;
+  ASSERT_TRUE(DecodeBase64(EncodeBase64(bytes), &back));
+  EXPECT_EQ(std::string(back.begin(), back.end()), bytes);
+}
+
 }  // namespace
 }  // namespace efase

@@ -16,6 +16,11 @@ target_link_libraries(serve_bench PRIVATE efase::database benchmark::benchmark P
                       nlohmann_json::nlohmann_json)
 target_compile_definitions(serve_bench PRIVATE EFASE_BINARY="$<TARGET_FILE:efase>")
 add_dependencies(serve_bench efase)
+add_executable(serve_load_bench serve_load_bench.cc)
+target_link_libraries(serve_load_bench PRIVATE benchmark::benchmark PkgConfig::HTTPLIB
+                      nlohmann_json::nlohmann_json)
+target_compile_definitions(serve_load_bench PRIVATE EFASE_BINARY="$<TARGET_FILE:efase>")
+add_dependencies(serve_load_bench efase)
 add_executable(deform_bench deform_bench.cc)
 target_link_libraries(deform_bench PRIVATE efase::face benchmark::benchmark)
 add_executable(align_bench align_bench.cc)

@@ -1,5 +1,5 @@
 efase_add_test(preview POSTGRES
-  SOURCES preview_fixture.cc events_test.cc jobs_test.cc server_test.cc editor_routes_test.cc editor_audio_test.cc animator_routes_test.cc stage_trigger_test.cc face_routes_test.cc
+  SOURCES preview_fixture.cc events_test.cc jobs_test.cc server_test.cc server_security_test.cc editor_routes_test.cc editor_audio_test.cc animator_routes_test.cc stage_trigger_test.cc face_routes_test.cc
     change_feed_test.cc ../app/cli_support.cc
   DEPS efase::preview efase::align efase::sim efase_test_model efase_test_engines PkgConfig::HTTPLIB
 )

@@ -99,3 +99,18 @@ export function subscribe(names, handlers, onOpenChange = () => {}) {
   source.onerror = () => onOpenChange(false);
   return source;
 }
+
+// Replaces the options of `select` (a <select> or <datalist>) with `items`, each a string or
+// {value, label}: built as elements with their text set, so names from the database (take ids,
+// texts, marker labels) are shown as text, never read as markup.
+export function setOptions(select, items) {
+  select.replaceChildren(
+    ...items.map((item) => {
+      const o = document.createElement("option");
+      const { value, label } = typeof item === "string" ? { value: item, label: item } : item;
+      o.value = value;
+      if (label !== undefined) o.textContent = label;
+      return o;
+    }),
+  );
+}

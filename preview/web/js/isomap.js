@@ -4,7 +4,7 @@
 // node. The map is loaded again when a rebuild rewrites it (its orientation is kept by the
 // rebuild). `window.efase` exposes the page's state for tests and benchmarks.
 
-import { getJson, getBinary, getFrames, postJson, subscribe } from "./api.js";
+import { getJson, getBinary, getFrames, postJson, setOptions, subscribe } from "./api.js";
 import { MapView } from "./map_view.js";
 import { Player } from "./timeline.js";
 
@@ -132,8 +132,15 @@ function select(n) {
     ["frames", `${node.frames}${node.take ? ` from ${node.first_frame}` : ""}`],
     ["time", node.take ? `${node.start.toFixed(3)}–${node.end.toFixed(3)} s` : `${node.end.toFixed(3)} s`],
   ];
-  $("node-info").innerHTML = rows.map(([k, v]) => `<dt>${k}</dt><dd></dd>`).join("");
-  $("node-info").querySelectorAll("dd").forEach((dd, k) => (dd.textContent = rows[k][1]));
+  $("node-info").replaceChildren(
+    ...rows.flatMap(([k, v]) => {
+      const dt = document.createElement("dt");
+      const dd = document.createElement("dd");
+      dt.textContent = k;
+      dd.textContent = v;
+      return [dt, dd];
+    }),
+  );
 }
 
 async function playNode() {
@@ -282,7 +289,7 @@ async function start() {
     o.textContent = `/${m.phone}/ · ${m.points} frames`;
     select.appendChild(o);
   }
-  $("phones").innerHTML = maps.map((m) => `<option value="${m.phone}">`).join("") + '<option value="pau">';
+  setOptions($("phones"), [...maps.map((m) => ({ value: m.phone })), { value: "pau" }]);
   if (maps.length === 0) {
     message("the database has no phoneme-Isomaps yet: rebuild it (efase db rebuild)");
     return;

@@ -7,7 +7,7 @@
 // captured take; export as C3D, TRC or CSV. `window.efase` exposes the state for tests and
 // benchmarks.
 
-import { getJson, getFrames, postJson, postSynthesis, subscribe } from "./api.js";
+import { getJson, getFrames, postJson, postSynthesis, setOptions, subscribe } from "./api.js";
 import { EmotionTrack } from "./emotion_track.js";
 import { MapView, costColour } from "./map_view.js";
 import { SynthTimeline } from "./synth_timeline.js";
@@ -325,12 +325,12 @@ function constrain(index, node) {
 function fillPlotChoices(r) {
   const marker = $("plot-marker");
   const keep = marker.value;
-  marker.innerHTML = r.markers.map((m) => `<option>${m}</option>`).join("");
+  setOptions(marker, r.markers);
   marker.value = r.markers.includes(keep) ? keep : r.markers.includes("LLO_C") ? "LLO_C" : r.markers[0];
   const text = (t) => (t || "").toLowerCase().replace(/[^a-z0-9 ]/g, "").trim();
   const same = state.takes.filter((t) => text(t.text) && text(t.text) === text(r.text));
   const select = $("plot-take");
-  select.innerHTML = '<option value="">none</option>' + state.takes.map((t) => `<option value="${t.id}">${t.id}${same.includes(t) ? " (same sentence)" : ""}</option>`).join("");
+  setOptions(select, [{ value: "", label: "none" }, ...state.takes.map((t) => ({ value: t.id, label: `${t.id}${same.includes(t) ? " (same sentence)" : ""}` }))]);
   const used = state.usedTake && state.takes.some((t) => t.id === state.usedTake) ? state.usedTake : null;
   select.value = used || (same[0] ? same[0].id : "");
 }
@@ -358,7 +358,7 @@ async function drawPlot() {
 // --- inputs -----------------------------------------------------------------------------------
 async function start() {
   state.takes = await getJson("/api/takes", early["/api/takes"]);
-  $("take").innerHTML = state.takes.map((t) => `<option value="${t.id}">${t.id} — ${t.text || t.sentence || ""}</option>`).join("");
+  setOptions($("take"), state.takes.map((t) => ({ value: t.id, label: `${t.id} — ${t.text || t.sentence || ""}` })));
   state.ready = true;
 }
 
