@@ -8,6 +8,7 @@ efase_add_library(preview
     jobs.cc
     stage.cc
     synth_session.cc
+    http_text.cc
     http_server.cc
     http_common.cc
     rebuild_job.cc

@@ -155,7 +155,21 @@ class HttpServer {
   virtual HttpCounters counters() const = 0;
 };
 
+// The text of requests (http_text.cc, free of the transport's headers):
 // `s` with %XX decoded (and '+' as a space when `plus_is_space`); false when an escape is bad.
 bool PercentDecode(std::string_view s, bool plus_is_space, std::string& out);
+// A request target split into its decoded path and query parameters; "" when it is an absolute
+// path whose path and every name and value are percent-encoded UTF-8, else what is wrong.
+std::string DecodeTarget(std::string_view target,
+                         std::string& path,
+                         std::multimap<std::string, std::string>& params);
+// What a Range header asks of a body of `size` bytes: the whole body (no header, one that is
+// not a single well-formed byte range, or several ranges), bytes first..last (inclusive; within
+// the body), or a range beyond it.
+struct ByteRange {
+  enum Kind { kWhole, kPart, kUnsatisfiable } kind = kWhole;
+  size_t first = 0, last = 0;
+};
+ByteRange ParseByteRange(std::string_view header, size_t size);
 
 }  // namespace efase::preview::http

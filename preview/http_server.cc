@@ -45,34 +45,7 @@ bool SameName(std::string_view a, std::string_view b) {
          });
 }
 
-int HexValue(char c) {
-  if (c >= '0' && c <= '9') return c - '0';
-  if (c >= 'a' && c <= 'f') return c - 'a' + 10;
-  if (c >= 'A' && c <= 'F') return c - 'A' + 10;
-  return -1;
-}
-
 }  // namespace
-
-bool PercentDecode(std::string_view s, bool plus_is_space, std::string& out) {
-  out.clear();
-  out.reserve(s.size());
-  for (size_t i = 0; i < s.size(); ++i) {
-    if (s[i] == '%') {
-      if (i + 2 >= s.size()) return false;
-      const int hi = HexValue(s[i + 1]);
-      const int lo = HexValue(s[i + 2]);
-      if (hi < 0 || lo < 0) return false;
-      out += static_cast<char>(hi * 16 + lo);
-      i += 2;
-    } else if (plus_is_space && s[i] == '+') {
-      out += ' ';
-    } else {
-      out += s[i];
-    }
-  }
-  return true;
-}
 
 bool Request::has_header(std::string_view name) const {
   return std::any_of(
@@ -583,29 +556,9 @@ void Connection::OnHeader(error_code ec) {
   for (const auto& [name, value] : request_.headers) {
     if (!ValidUtf8(value)) return Refuse(400, "header " + Printable(name) + ": not UTF-8");
   }
-  // The target: an absolute path and a query, each decoded and UTF-8.
-  const std::string_view target = request_.target;
-  if (target.empty() || target[0] != '/') return Refuse(400, "the request target must be a path");
-  const size_t q = target.find('?');
-  if (!PercentDecode(target.substr(0, q), false, request_.path) || !ValidUtf8(request_.path)) {
-    return Refuse(400, "the path is not percent-encoded UTF-8");
-  }
-  if (q != std::string_view::npos) {
-    std::string_view query = target.substr(q + 1);
-    while (!query.empty()) {
-      const size_t amp = query.find('&');
-      const std::string_view pair = query.substr(0, amp);
-      query = amp == std::string_view::npos ? std::string_view() : query.substr(amp + 1);
-      if (pair.empty()) continue;
-      const size_t eq = pair.find('=');
-      std::string name, value;
-      if (!PercentDecode(pair.substr(0, eq), true, name) ||
-          (eq != std::string_view::npos && !PercentDecode(pair.substr(eq + 1), true, value)) ||
-          !ValidUtf8(name) || !ValidUtf8(value)) {
-        return Refuse(400, "the query is not percent-encoded UTF-8");
-      }
-      request_.params.emplace(std::move(name), std::move(value));
-    }
+  if (const std::string bad = DecodeTarget(request_.target, request_.path, request_.params);
+      !bad.empty()) {
+    return Refuse(400, bad);
   }
   body_expected_ = parser_->chunked() || (parser_->content_length() && *parser_->content_length());
   if (parser_->content_length() && *parser_->content_length() > server_.limits().max_body_bytes) {
@@ -699,38 +652,6 @@ void Connection::Run() {
   if (!accepted) Refuse(503, "the server is busy: try again");
 }
 
-// The single range of `header` over `size` bytes: [first, last]; false when the header is not
-// one well-formed range (it is then ignored); `unsatisfiable` when it lies beyond the body.
-bool OneRange(
-    const std::string& header, size_t size, size_t& first, size_t& last, bool& unsatisfiable) {
-  unsatisfiable = false;
-  if (header.rfind("bytes=", 0) != 0) return false;
-  const std::string spec = header.substr(6);
-  if (spec.find(',') != std::string::npos) return false;  // one range at a time
-  const size_t dash = spec.find('-');
-  if (dash == std::string::npos) return false;
-  const std::string a(Trim(spec.substr(0, dash)));
-  const std::string b(Trim(spec.substr(dash + 1)));
-  auto digits = [](const std::string& s) {
-    return !s.empty() && s.size() < 19 &&
-           std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
-  };
-  if (a.empty()) {  // the last b bytes
-    if (!digits(b)) return false;
-    const size_t n = std::stoull(b);
-    if (n == 0 || size == 0) return unsatisfiable = true, true;
-    first = size - std::min(n, size);
-    last = size - 1;
-    return true;
-  }
-  if (!digits(a) || (!b.empty() && !digits(b))) return false;
-  first = std::stoull(a);
-  last = b.empty() ? size - 1 : std::min<size_t>(std::stoull(b), size - 1);
-  if (!b.empty() && std::stoull(b) < first) return false;
-  if (first >= size) return unsatisfiable = true, true;
-  return true;
-}
-
 void Connection::Answer(Response res, bool close) {
   if (closed_) return;
   if (server_.stopped()) return Close();
@@ -750,11 +671,10 @@ void Connection::Answer(Response res, bool close) {
   int status = res.status;
   if (request_.method == "GET" && status == 200 && body_size_ > 0) {
     res.set_header("Accept-Ranges", "bytes");
-    const std::string range = request_.get_header_value("Range");
-    size_t first = 0, last = 0;
-    bool unsatisfiable = false;
-    if (!range.empty() && OneRange(range, body_size_, first, last, unsatisfiable)) {
-      if (unsatisfiable) {
+    const ByteRange range = ParseByteRange(request_.get_header_value("Range"), body_size_);
+    if (range.kind != ByteRange::kWhole) {
+      const size_t first = range.first, last = range.last;
+      if (range.kind == ByteRange::kUnsatisfiable) {
         status = 416;
         res.set_header("Content-Range", "bytes */" + std::to_string(body_size_));
         body_.reset();

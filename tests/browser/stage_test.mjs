@@ -37,8 +37,11 @@ try {
 
   // Record a take with its tags.
   await page.fill("#take-id", "browser_take");
+  // A sentence id is an identifier: one with markup in it is refused, and the page says why.
   await page.fill("#take-sentence", "s777 <i>tagged</i>");
-  await page.fill("#take-text", "Recorded from the browser.");
+  await page.waitForFunction(() => document.getElementById("message").textContent.includes("sentence"), null, { timeout: 5000 });
+  await page.fill("#take-sentence", "s777");
+  await page.fill("#take-text", "Recorded from the <i>browser</i>.");
   await page.selectOption("#take-emotion", "angry");
   // The form's tags are armed for the record trigger (the simulated pedal here).
   await page.waitForFunction(() => document.getElementById("trigger-state").textContent.includes("next take browser_take"),
@@ -59,10 +62,10 @@ try {
   const takes = await page.evaluate(async () => (await fetch("/api/takes")).json());
   const recorded = takes.find((t) => t.id === "browser_take");
   check(recorded && recorded.state === "clean", "the recorded take is in the database, cleaned");
-  check(recorded && recorded.emotion === "angry" && recorded.sentence === "s777 <i>tagged</i>", "with its tags");
+  check(recorded && recorded.emotion === "angry" && recorded.sentence === "s777" && recorded.text === "Recorded from the <i>browser</i>.", "with its tags");
   // Tags are shown as text, never as markup.
   const cell = await page.textContent('tr[data-take="browser_take"] td:nth-child(2)');
-  check(cell === "s777 <i>tagged</i>", `the sentence shows as typed (${cell})`);
+  check(cell === "s777", `the sentence shows as typed (${cell})`);
   check((await page.$$("#takes i")).length === 0, "no markup from a tag in the take list");
   const shortest = (at.stopSent - at.startDone) / 1000;
   const longest = (at.stopDone - at.startSent) / 1000;

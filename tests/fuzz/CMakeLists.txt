@@ -1,6 +1,7 @@
 # libFuzzer targets, one per reader (C3D, TRC, the marker stream, the ingest's JSON, alignments,
 # synthesis input, the stage devices' trigger specs and tags files, and the face models' glTF,
-# OBJ and marker correspondence files, and the acoustic model's files).
+# OBJ and marker correspondence files, the acoustic model's files, and the stage server's
+# request targets and byte ranges).
 # Built only with -DEFASE_FUZZ=ON and clang. Each is also a CTest test that runs the fuzzer for a
 # short bounded time on a seed corpus of real files;
 # longer runs by hand: build-fuzz/tests/fuzz/<name> -max_total_time=600 <corpus dirs>.
@@ -63,5 +64,9 @@ efase_add_fuzzer(stage_input_fuzz SOURCE stage_input_fuzz.cc DEPS efase::databas
                  SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/stage")
 efase_add_fuzzer(face_fuzz SOURCE face_fuzz.cc DEPS efase::face
                  SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/face")
+efase_add_fuzzer(http_request_fuzz SOURCE http_request_fuzz.cc DEPS efase::base
+                 SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/http")
+# Only the request-text reader, not the whole server (whose transport is Beast's parser).
+target_sources(http_request_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/preview/http_text.cc)
 efase_add_fuzzer(acoustic_model_fuzz SOURCE acoustic_model_fuzz.cc DEPS efase::align
                  SEED_COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/acoustic_model_seeds.sh")
