@@ -113,7 +113,7 @@ struct HttpLimits {
   double header_timeout_s = 10;  // from a connection's first byte (or its last answer) to the
                                  // end of the next request's header, idle time included
   double body_timeout_s = 30;    // to read a whole body
-  double write_timeout_s = 30;   // for each write; a client that stops reading is dropped
+  double write_timeout_s = 10;   // for each write; a client that stops reading is dropped
   double keep_alive_s = 15;      // an event stream's comment when nothing else was sent
   int max_connections = 4096;    // open at once, over all clients
   int max_connections_per_address = 256;  // open at once from one client address

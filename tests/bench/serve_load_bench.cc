@@ -3,8 +3,10 @@
 //   idle:      N event streams filtered to an event that never fires (N = 1,000), and
 //   slow:      M connections that send one header line every 5 s and never finish (M = 200;
 //              each is opened again when the server drops it, as an attacker would),
-// and then while 20 syntheses run at once. Each phase asks /api/status 200 times (a new
-// connection each time, as a page that just opened) and reports its latency.
+// and then while 20 syntheses run at once. Each phase asks /api/status (a new connection each
+// time, as a page that just opened; 200 times unloaded, 1,000 times held, 200 times while
+// synthesizing) and reports its latency; a server that leaves five requests in a row without
+// an answer for 10 s each is not asked more.
 //
 // Counters, per phase:
 //   status_p50_ms, status_p99_ms, status_max_ms   /api/status latency
@@ -159,8 +161,11 @@ Latency AskStatus(int port, int count) {
     const auto t0 = Clock::now();
     auto r = c.Get("/api/status");
     const double took = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-    if (!r || r->status != 200) ++l.failed;
     ms.push_back(took);
+    if (!r || r->status != 200) {
+      // A server that does not answer: five in a row say enough (each waited 10 s).
+      if (++l.failed >= 5 && l.failed == static_cast<int>(ms.size())) break;
+    }
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   std::sort(ms.begin(), ms.end());
@@ -276,7 +281,9 @@ void Held(benchmark::State& state) {
   for (auto _ : state) {
     Holders holders(server.port, g_streams, g_slow);
     std::this_thread::sleep_for(std::chrono::seconds(2));
-    const Latency l = AskStatus(server.port, 200);
+    // 1,000 requests (about 11 s): past the slow connections' deadline, when they are dropped
+    // and opened again.
+    const Latency l = AskStatus(server.port, 1000);
     Report(state, l, RssMb(server.pid), holders.held());
     holders.Stop();
   }
