@@ -63,6 +63,8 @@ Result<int> RunFestival(const std::string& script_path, std::string& output) {
   posix_spawn_file_actions_adddup2(&actions, out[1], 1);
   posix_spawn_file_actions_adddup2(&actions, out[1], 2);
   posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
+  // Nothing else of this process (a server's client sockets, a database) goes with it.
+  posix_spawn_file_actions_addclosefrom_np(&actions, 3);
   posix_spawnattr_t attributes;
   posix_spawnattr_init(&attributes);
   // A process group of its own, so that stopping it stops all of it.
@@ -79,20 +81,34 @@ Result<int> RunFestival(const std::string& script_path, std::string& output) {
     close(out[0]);
     return Status::Error(std::string("cannot start festival: ") + std::strerror(spawned));
   }
+  fcntl(out[0], F_SETFL, O_NONBLOCK);
   const auto start = std::chrono::steady_clock::now();
   std::string stopped;  // why it was stopped, if it was
+  int status = 0;
+  bool reading = true;
   char buf[4096];
-  for (;;) {
-    pollfd p{out[0], POLLIN, 0};
-    const int ready = poll(&p, 1, 50);
-    if (ready > 0) {
+  auto drain = [&] {  // what the pipe holds now; false at its end
+    for (;;) {
       const ssize_t n = read(out[0], buf, sizeof buf);
       if (n > 0) {
         output.append(buf, static_cast<size_t>(n));
+        // Its last lines say what went wrong; a process that only talks is not kept whole.
+        if (output.size() > (size_t{8} << 20)) output.erase(0, output.size() - (size_t{4} << 20));
         continue;
       }
-      if (n == 0 || errno != EINTR) break;  // festival closed its output: it is ending
-    } else if (ready < 0 && errno != EINTR) {
+      return n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR);
+    }
+  };
+  for (;;) {
+    if (reading) {
+      pollfd p{out[0], POLLIN, 0};
+      if (poll(&p, 1, 50) != 0) reading = drain();
+    } else {
+      poll(nullptr, 0, 20);
+    }
+    const pid_t done = waitpid(pid, &status, WNOHANG);
+    if (done == pid || (done < 0 && errno != EINTR)) {
+      if (reading) drain();
       break;
     }
     const double elapsed =
@@ -105,13 +121,12 @@ Result<int> RunFestival(const std::string& script_path, std::string& output) {
     }
     if (!stopped.empty()) {
       kill(-pid, SIGKILL);
+      while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+      }
       break;
     }
   }
   close(out[0]);
-  int status = 0;
-  while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-  }
   if (!stopped.empty()) return Status::Error(stopped);
   return status;
 }

@@ -18,8 +18,21 @@ std::string SseEvent(std::string_view name, int64_t id, std::string_view data) {
   return s;
 }
 
-Subscription::Subscription(EventHub* hub, std::vector<std::string> names, size_t limit_bytes)
-    : hub_(hub), names_(std::move(names)), limit_bytes_(limit_bytes) {}
+Subscription::Subscription(EventHub* hub,
+                           std::vector<std::string> names,
+                           size_t limit_bytes,
+                           std::shared_ptr<std::atomic<int64_t>> total,
+                           int64_t total_limit)
+    : hub_(hub),
+      names_(std::move(names)),
+      limit_bytes_(limit_bytes),
+      total_(std::move(total)),
+      total_limit_(total_limit) {}
+
+void Subscription::Forget(size_t bytes) {
+  bytes_ -= bytes;
+  *total_ -= static_cast<int64_t>(bytes);
+}
 
 Subscription::~Subscription() { Close(); }
 
@@ -32,8 +45,9 @@ void Subscription::Push(const std::shared_ptr<const std::string>& event, std::st
     notify = notify_;
     queue_.push_back(event);
     bytes_ += event->size();
-    while (bytes_ > limit_bytes_ && queue_.size() > 1) {
-      bytes_ -= queue_.front()->size();
+    *total_ += static_cast<int64_t>(event->size());
+    while (queue_.size() > 1 && (bytes_ > limit_bytes_ || *total_ > total_limit_)) {
+      Forget(queue_.front()->size());
       queue_.pop_front();
       ++dropped_;
     }
@@ -57,7 +71,7 @@ bool Subscription::Take(std::string& out, double timeout_s, size_t max_bytes) {
   while (!queue_.empty() && (taken == 0 || taken + queue_.front()->size() <= max_bytes)) {
     out += *queue_.front();
     taken += queue_.front()->size();
-    bytes_ -= queue_.front()->size();
+    Forget(queue_.front()->size());
     queue_.pop_front();
   }
   return true;
@@ -75,7 +89,7 @@ void Subscription::Close() {
     if (closed_ && hub_ == nullptr) return;
     closed_ = true;
     queue_.clear();
-    bytes_ = 0;
+    Forget(bytes_);
     hub = hub_;
     hub_ = nullptr;
   }
@@ -83,12 +97,14 @@ void Subscription::Close() {
   if (hub != nullptr) hub->Remove(this);
 }
 
-EventHub::EventHub(size_t queue_limit_bytes) : limit_bytes_(queue_limit_bytes) {}
+EventHub::EventHub(size_t queue_limit_bytes, size_t total_limit_bytes)
+    : limit_bytes_(queue_limit_bytes), total_limit_bytes_(total_limit_bytes) {}
 
 EventHub::~EventHub() { Close(); }
 
 std::shared_ptr<Subscription> EventHub::Subscribe(std::vector<std::string> names) {
-  std::shared_ptr<Subscription> s(new Subscription(this, std::move(names), limit_bytes_));
+  std::shared_ptr<Subscription> s(new Subscription(
+      this, std::move(names), limit_bytes_, total_, static_cast<int64_t>(total_limit_bytes_)));
   std::lock_guard lock(mu_);
   if (closed_) {
     s->hub_ = nullptr;
@@ -129,7 +145,7 @@ void EventHub::Close() {
       s->closed_ = true;
       s->hub_ = nullptr;
       s->queue_.clear();
-      s->bytes_ = 0;
+      s->Forget(s->bytes_);
       if (s->notify_) notifies.push_back(s->notify_);
       // Under its lock: once released, the subscription may be destroyed by its owner.
       s->ready_.notify_all();

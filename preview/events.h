@@ -4,8 +4,11 @@
 // device, device status, database changes, job progress) published once and fanned out to every
 // subscriber as Server-Sent Events text. Each subscriber has its own bounded queue: a client that
 // stops reading loses its own oldest events (counted) once its queue is full, and never slows
-// the publisher or the other clients. Memory is bounded by subscribers × queue limit.
+// the publisher or the other clients. Memory is bounded by the queue limit per subscriber and by
+// a limit over all of them: past that, a subscriber that receives an event loses its own oldest
+// ones.
 
+#include <atomic>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
@@ -44,12 +47,19 @@ class Subscription {
 
  private:
   friend class EventHub;
-  Subscription(EventHub* hub, std::vector<std::string> names, size_t limit_bytes);
+  Subscription(EventHub* hub,
+               std::vector<std::string> names,
+               size_t limit_bytes,
+               std::shared_ptr<std::atomic<int64_t>> total,
+               int64_t total_limit);
+  void Forget(size_t bytes);  // `bytes` leave the queue (holds mu_)
   void Push(const std::shared_ptr<const std::string>& event, std::string_view name);
 
   EventHub* hub_;
   std::vector<std::string> names_;  // the events it wants; empty: all
   size_t limit_bytes_;
+  std::shared_ptr<std::atomic<int64_t>> total_;  // queued over all subscribers
+  int64_t total_limit_;
   mutable std::mutex mu_;
   std::condition_variable ready_;
   std::deque<std::shared_ptr<const std::string>> queue_;
@@ -61,8 +71,9 @@ class Subscription {
 
 class EventHub {
  public:
-  // `queue_limit_bytes`: each subscriber's queue bound.
-  explicit EventHub(size_t queue_limit_bytes = size_t{4} << 20);
+  // `queue_limit_bytes`: each subscriber's queue bound; `total_limit_bytes`: all of them.
+  explicit EventHub(size_t queue_limit_bytes = size_t{4} << 20,
+                    size_t total_limit_bytes = size_t{256} << 20);
   ~EventHub();
   EventHub(const EventHub&) = delete;
   EventHub& operator=(const EventHub&) = delete;
@@ -82,6 +93,8 @@ class EventHub {
   void Remove(Subscription* s);
 
   size_t limit_bytes_;
+  size_t total_limit_bytes_;
+  std::shared_ptr<std::atomic<int64_t>> total_ = std::make_shared<std::atomic<int64_t>>(0);
   mutable std::mutex mu_;
   std::vector<Subscription*> subscribers_;
   int64_t published_ = 0;

@@ -5,7 +5,8 @@
 // every connection on one event-driven I/O thread (Boost.Asio and Boost.Beast's parser, inside
 // http_server.cc) and runs handlers on a bounded pool of workers. A connection holds a worker
 // only while its handler runs: reading a request, writing an answer and serving an event stream
-// hold none. Everything a client sends is bounded while it is read (see HttpLimits). A GET's
+// hold none. Everything a client sends is bounded while it is read (see HttpLimits); request
+// bodies come with a Content-Length (chunked requests are refused, 411). A GET's
 // answer honours one byte range (`Range: bytes=A-B`, `A-`, `-N`); a request for several ranges
 // gets the whole body, as HTTP allows.
 
@@ -107,16 +108,19 @@ class Router {
 };
 
 struct HttpLimits {
-  size_t max_header_bytes = size_t{32} << 10;  // the request line and header fields together
+  size_t max_header_bytes = size_t{16} << 10;  // the request line and header fields together
   int max_header_fields = 100;
-  size_t max_body_bytes = size_t{1} << 20;  // any method, Content-Length or chunked
+  size_t max_body_bytes = size_t{1} << 20;  // any method, with a Content-Length (chunks: 411)
+  size_t max_body_bytes_in_flight = size_t{64} << 20;  // bodies being read, over all clients
   double header_timeout_s = 10;  // from a connection's first byte (or its last answer) to the
                                  // end of the next request's header, idle time included
   double body_timeout_s = 30;    // to read a whole body
-  double write_timeout_s = 10;   // for each write; a client that stops reading is dropped
+  double write_timeout_s = 10;   // for each piece written (256 KiB); a client that stops
+                                 // reading is dropped
   double keep_alive_s = 15;      // an event stream's comment when nothing else was sent
   int max_connections = 4096;    // open at once, over all clients
   int max_connections_per_address = 256;  // open at once from one client address
+  int max_event_streams = 2048;           // event streams open at once
   int workers = 48;                       // handlers running at once
   int max_queued_requests = 1024;         // waiting for a worker; more: 503
 };
@@ -124,7 +128,7 @@ struct HttpLimits {
 struct HttpCounters {
   int64_t connections_open = 0;
   int64_t connections_refused = 0;  // over a connection limit
-  int64_t event_streams = 0;
+  int64_t event_streams = 0;        // open now
   int64_t requests = 0;
   int64_t timeouts = 0;  // connections dropped for a deadline
   int64_t rejected = 0;  // requests answered 4xx/5xx by the transport (limits, malformed)

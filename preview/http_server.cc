@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cctype>
+#include <cerrno>
 #include <chrono>
 #include <condition_variable>
 #include <deque>
@@ -19,6 +20,7 @@
 #include <boost/asio.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <fcntl.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
 
@@ -150,60 +152,29 @@ std::chrono::steady_clock::duration Seconds(double s) {
 }
 
 const char* Reason(int status) {
-  switch (status) {
-    case 200:
-      return "OK";
-    case 201:
-      return "Created";
-    case 202:
-      return "Accepted";
-    case 204:
-      return "No Content";
-    case 206:
-      return "Partial Content";
-    case 304:
-      return "Not Modified";
-    case 400:
-      return "Bad Request";
-    case 401:
-      return "Unauthorized";
-    case 403:
-      return "Forbidden";
-    case 404:
-      return "Not Found";
-    case 405:
-      return "Method Not Allowed";
-    case 408:
-      return "Request Timeout";
-    case 409:
-      return "Conflict";
-    case 411:
-      return "Length Required";
-    case 413:
-      return "Content Too Large";
-    case 415:
-      return "Unsupported Media Type";
-    case 416:
-      return "Range Not Satisfiable";
-    case 417:
-      return "Expectation Failed";
-    case 422:
-      return "Unprocessable Content";
-    case 429:
-      return "Too Many Requests";
-    case 431:
-      return "Request Header Fields Too Large";
-    case 500:
-      return "Internal Server Error";
-    case 501:
-      return "Not Implemented";
-    case 503:
-      return "Service Unavailable";
-    case 504:
-      return "Gateway Timeout";
-    default:
-      return "";
-  }
+  static const std::unordered_map<int, const char*> reasons = {
+      {200, "OK"},
+      {201, "Created"},
+      {202, "Accepted"},
+      {204, "No Content"},
+      {206, "Partial Content"},
+      {400, "Bad Request"},
+      {401, "Unauthorized"},
+      {403, "Forbidden"},
+      {404, "Not Found"},
+      {405, "Method Not Allowed"},
+      {409, "Conflict"},
+      {411, "Length Required"},
+      {413, "Content Too Large"},
+      {415, "Unsupported Media Type"},
+      {416, "Range Not Satisfiable"},
+      {417, "Expectation Failed"},
+      {422, "Unprocessable Content"},
+      {431, "Request Header Fields Too Large"},
+      {500, "Internal Server Error"},
+      {503, "Service Unavailable"}};
+  auto it = reasons.find(status);
+  return it == reasons.end() ? "" : it->second;
 }
 
 void ErrorAnswer(Response& res, int status, const std::string& message) {
@@ -222,7 +193,8 @@ void ErrorAnswer(Response& res, int status, const std::string& message) {
   res.set_content("{\"error\":\"" + escaped + "\"}", "application/json");
 }
 
-// A worker pool with a bounded queue.
+// A worker pool with a bounded queue. Stop discards what is still queued and waits for the
+// running tasks.
 class Workers {
  public:
   Workers(int threads, int max_queued) : max_queued_(static_cast<size_t>(max_queued)) {
@@ -239,10 +211,12 @@ class Workers {
     return true;
   }
   void Stop() {
+    std::deque<std::function<void()>> dropped;
     {
       std::lock_guard lock(mu_);
       if (stopped_) return;
       stopped_ = true;
+      dropped.swap(queue_);
     }
     ready_.notify_all();
     for (std::thread& t : threads_) t.join();
@@ -255,7 +229,7 @@ class Workers {
       {
         std::unique_lock lock(mu_);
         ready_.wait(lock, [&] { return stopped_ || !queue_.empty(); });
-        if (queue_.empty()) return;  // stopped, and what was queued is done
+        if (stopped_) return;
         task = std::move(queue_.front());
         queue_.pop_front();
       }
@@ -273,6 +247,7 @@ class Workers {
 class ServerImpl;
 
 // One connection: requests read one after another, each answered before the next is read.
+// Everything but the handler runs on the I/O thread.
 class Connection : public std::enable_shared_from_this<Connection> {
  public:
   Connection(ServerImpl& server, tcp::socket socket, std::string address);
@@ -290,11 +265,15 @@ class Connection : public std::enable_shared_from_this<Connection> {
   // connection after it.
   void Answer(Response res, bool close);
   void Refuse(int status, const std::string& message);
+  void WriteSome(bool close);
   void Written(error_code ec, bool close);
+  // Closes after an answer: the client's unread bytes are read and dropped for a moment first,
+  // so that the answer is not lost to a reset.
+  void Linger();
   void StartEvents();
   void PumpEvents();
-  void EventWritten(error_code ec);
   void KeepAlive();
+  void ReleaseBody();
 
   ServerImpl& server_;
   beast::tcp_stream stream_;
@@ -305,16 +284,20 @@ class Connection : public std::enable_shared_from_this<Connection> {
   std::vector<std::pair<std::string, std::string>> admitted_headers_;
   bool keep_alive_ = true;
   bool body_expected_ = false;
+  size_t body_reserved_ = 0;  // of the server's budget for bodies being read
   bool closed_ = false;
+  bool handler_running_ = false;      // the socket stays open (shut down only) until it returns
   std::string head_;                  // the answer's status line and header
   std::shared_ptr<const char> body_;  // what is being written
   size_t body_offset_ = 0, body_size_ = 0;
   // An event stream.
   std::shared_ptr<Subscription> events_;
+  std::shared_ptr<std::atomic<bool>> pump_posted_ = std::make_shared<std::atomic<bool>>(false);
   std::string chunk_;
   bool writing_ = false;
   std::optional<asio::steady_timer> keep_alive_timer_;
-  std::array<char, 256> sink_{};  // what a stream's client sends (nothing, until it closes)
+  std::array<char, 4096> sink_{};  // what a client sends that is not read as a request
+  size_t lingered_ = 0;
 };
 
 class ServerImpl final : public HttpServer {
@@ -328,6 +311,7 @@ class ServerImpl final : public HttpServer {
         admit_(std::move(admit)),
         finish_(std::move(finish)),
         acceptor_(io_),
+        retry_(io_),
         workers_(limits.workers, limits.max_queued_requests) {}
   ~ServerImpl() override { Stop(); }
 
@@ -346,24 +330,35 @@ class ServerImpl final : public HttpServer {
                                : "--port " + std::to_string(port) + ": cannot listen on " +
                                      address + " (" + ec.message() + ")");
     }
+    // Not inherited by the processes handlers start (Festival).
+    fcntl(acceptor_.native_handle(), F_SETFD, FD_CLOEXEC);
     port_ = acceptor_.local_endpoint().port();
     return Status::Ok();
   }
 
   void Serve() override {
-    if (thread_.joinable()) return;
+    if (stopped_ || thread_.joinable()) return;
     Accept();
-    thread_ = std::thread([this] { io_.run(); });
+    thread_ = std::thread([this] {
+      for (;;) {
+        try {
+          io_.run();
+          return;
+        } catch (const std::exception&) {
+          // A handler of the I/O thread threw: that connection is lost, the server goes on.
+        }
+      }
+    });
   }
 
   int port() const override { return port_; }
 
   void Stop() override {
     if (stopped_.exchange(true)) return;
-    std::promise<void> closed;
-    asio::post(io_, [this, &closed] {
+    auto close_all = [this] {
       error_code ignored;
       acceptor_.close(ignored);
+      retry_.cancel();
       std::vector<std::shared_ptr<Connection>> all;
       {
         std::lock_guard lock(mu_);
@@ -372,10 +367,20 @@ class ServerImpl final : public HttpServer {
         }
       }
       for (auto& c : all) c->Close();
-      closed.set_value();
-    });
-    if (thread_.joinable()) closed.get_future().wait();
-    workers_.Stop();  // running handlers finish; their answers go nowhere
+    };
+    if (thread_.joinable()) {
+      std::promise<void> closed;
+      asio::post(io_, [&] {
+        close_all();
+        closed.set_value();
+      });
+      closed.get_future().wait();
+    } else {
+      close_all();
+    }
+    // Running handlers finish (their clients are shut down, so long ones see them gone); their
+    // answers go nowhere; queued ones are dropped.
+    workers_.Stop();
     io_.stop();
     if (thread_.joinable()) thread_.join();
   }
@@ -400,7 +405,26 @@ class ServerImpl final : public HttpServer {
     counters_.*field += by;
   }
 
-  void Gone(Connection* c) {
+  // Takes `bytes` of the budget for bodies being read; false when it is spent.
+  bool ReserveBody(size_t bytes) {
+    std::lock_guard lock(mu_);
+    if (body_bytes_ + bytes > limits_.max_body_bytes_in_flight) return false;
+    body_bytes_ += bytes;
+    return true;
+  }
+  void ReleaseBody(size_t bytes) {
+    std::lock_guard lock(mu_);
+    body_bytes_ -= std::min(bytes, body_bytes_);
+  }
+  // One more event stream, unless there are as many as allowed.
+  bool OpenStream() {
+    std::lock_guard lock(mu_);
+    if (counters_.event_streams >= limits_.max_event_streams) return false;
+    ++counters_.event_streams;
+    return true;
+  }
+
+  void Gone(Connection* c, bool stream) {
     std::lock_guard lock(mu_);
     auto it = connections_.find(c);
     if (it == connections_.end()) return;
@@ -408,14 +432,22 @@ class ServerImpl final : public HttpServer {
     auto a = per_address_.find(c->address());
     if (a != per_address_.end() && --a->second == 0) per_address_.erase(a);
     --counters_.connections_open;
+    if (stream) --counters_.event_streams;
   }
 
  private:
   void Accept() {
     acceptor_.async_accept([this](error_code ec, tcp::socket socket) {
       if (ec == asio::error::operation_aborted || stopped_) return;
-      if (!ec) Accepted(std::move(socket));
-      Accept();
+      if (!ec) {
+        Accepted(std::move(socket));
+        return Accept();
+      }
+      // Out of descriptors or memory: the error would come back at once; try again shortly.
+      retry_.expires_after(std::chrono::milliseconds(200));
+      retry_.async_wait([this](error_code e) {
+        if (!e && !stopped_) Accept();
+      });
     });
   }
 
@@ -423,13 +455,17 @@ class ServerImpl final : public HttpServer {
     error_code ec;
     const auto remote = socket.remote_endpoint(ec);
     if (ec) return;
+    fcntl(socket.native_handle(), F_SETFD, FD_CLOEXEC);
     socket.set_option(tcp::no_delay(true), ec);
     const std::string address = remote.address().to_string();
-    bool over = false;
+    const char* over = nullptr;
     {
       std::lock_guard lock(mu_);
-      over = counters_.connections_open >= limits_.max_connections ||
-             per_address_[address] >= limits_.max_connections_per_address;
+      if (counters_.connections_open >= limits_.max_connections) {
+        over = "too many connections at once";
+      } else if (per_address_[address] >= limits_.max_connections_per_address) {
+        over = "too many connections from this address at once";
+      }
       if (over) {
         ++counters_.connections_refused;
         if (per_address_[address] == 0) per_address_.erase(address);
@@ -437,13 +473,14 @@ class ServerImpl final : public HttpServer {
     }
     if (over) {
       // A short answer, written without waiting: the client learns why, and nothing is held.
-      static const std::string busy =
+      const std::string body = std::string("{\"error\":\"") + over + "\"}";
+      const std::string busy =
           "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\n"
-          "Content-Length: 59\r\nConnection: close\r\nRetry-After: 1\r\n\r\n"
-          "{\"error\":\"too many connections from this address at once\"}";
+          "Content-Length: " +
+          std::to_string(body.size()) + "\r\nConnection: close\r\nRetry-After: 1\r\n\r\n" + body;
       socket.non_blocking(true, ec);
       (void)socket.send(asio::buffer(busy), 0, ec);
-      socket.shutdown(tcp::socket::shutdown_both, ec);
+      socket.shutdown(tcp::socket::shutdown_send, ec);
       return;
     }
     auto c = std::make_shared<Connection>(*this, std::move(socket), address);
@@ -462,6 +499,7 @@ class ServerImpl final : public HttpServer {
   Finish finish_;
   asio::io_context io_;
   tcp::acceptor acceptor_;
+  asio::steady_timer retry_;
   Workers workers_;
   std::thread thread_;
   int port_ = 0;
@@ -469,13 +507,23 @@ class ServerImpl final : public HttpServer {
   mutable std::mutex mu_;
   std::unordered_map<Connection*, std::weak_ptr<Connection>> connections_;
   std::unordered_map<std::string, int> per_address_;
+  size_t body_bytes_ = 0;
   HttpCounters counters_;
 };
 
 Connection::Connection(ServerImpl& server, tcp::socket socket, std::string address)
-    : server_(server), stream_(std::move(socket)), address_(std::move(address)) {}
+    : server_(server),
+      stream_(std::move(socket)),
+      address_(std::move(address)),
+      // The bytes read but not yet parsed: a header, or a chunk of body.
+      buffer_(server.limits().max_header_bytes + (size_t{64} << 10)) {}
 
 void Connection::Begin() { ReadHeader(); }
+
+void Connection::ReleaseBody() {
+  server_.ReleaseBody(body_reserved_);
+  body_reserved_ = 0;
+}
 
 void Connection::Close() {
   if (closed_) return;
@@ -487,12 +535,16 @@ void Connection::Close() {
   if (keep_alive_timer_) keep_alive_timer_->cancel();
   error_code ignored;
   stream_.socket().shutdown(tcp::socket::shutdown_both, ignored);
-  stream_.close();
-  server_.Gone(this);
+  // While a handler runs it may still ask whether the client is gone on this descriptor: it is
+  // closed once the handler returns.
+  if (!handler_running_) stream_.close();
+  ReleaseBody();
+  server_.Gone(this, events_ != nullptr);
 }
 
 void Connection::ReadHeader() {
   if (closed_) return;
+  request_ = Request();
   parser_.emplace();
   parser_->header_limit(static_cast<uint32_t>(server_.limits().max_header_bytes));
   parser_->body_limit(server_.limits().max_body_bytes);
@@ -512,6 +564,7 @@ void Connection::Refuse(int status, const std::string& message) {
 
 void Connection::OnHeader(error_code ec) {
   if (closed_) return;
+  request_.method = parser_->is_header_done() ? std::string(parser_->get().method_string()) : "";
   if (ec) {
     if (ec == beast::error::timeout) {
       // An idle keep-alive connection, or a header that came too slowly: the stream has
@@ -524,22 +577,21 @@ void Connection::OnHeader(error_code ec) {
                     "the request body is larger than " +
                         std::to_string(server_.limits().max_body_bytes) + " bytes");
     }
-    if (ec == bhttp::error::header_limit) {
+    if (ec == bhttp::error::header_limit || ec == bhttp::error::buffer_overflow) {
       return Refuse(431,
                     "the request's header is larger than " +
                         std::to_string(server_.limits().max_header_bytes) + " bytes");
     }
-    if (ec == bhttp::error::end_of_stream || ec == asio::error::eof ||
-        ec == asio::error::connection_reset || ec == asio::error::operation_aborted) {
+    if (ec == bhttp::error::end_of_stream || ec == bhttp::error::partial_message ||
+        ec == asio::error::eof || ec == asio::error::connection_reset ||
+        ec == asio::error::operation_aborted) {
       return Close();
     }
     return Refuse(400, "malformed request (" + ec.message() + ")");
   }
   server_.Count(&HttpCounters::requests);
   const auto& msg = parser_->get();
-  request_ = Request();
   request_.remote_address = address_;
-  request_.method = std::string(msg.method_string());
   request_.target = std::string(msg.target());
   keep_alive_ = msg.keep_alive();
   int fields = 0;
@@ -560,12 +612,13 @@ void Connection::OnHeader(error_code ec) {
       !bad.empty()) {
     return Refuse(400, bad);
   }
-  body_expected_ = parser_->chunked() || (parser_->content_length() && *parser_->content_length());
-  if (parser_->content_length() && *parser_->content_length() > server_.limits().max_body_bytes) {
-    return Refuse(413,
-                  "the request body is larger than " +
-                      std::to_string(server_.limits().max_body_bytes) + " bytes");
+  // A body comes with its length: chunks (whose framing no limit covers while it is read) are
+  // refused, whatever the method.
+  if (parser_->chunked() || request_.has_header("Transfer-Encoding")) {
+    return Refuse(411, "send the request body with a Content-Length, not in chunks");
   }
+  const size_t length = parser_->content_length() ? *parser_->content_length() : 0;
+  body_expected_ = length > 0;
   Response admitted;
   if (!server_.Admitted(request_, admitted)) {
     server_.Count(&HttpCounters::rejected);
@@ -577,6 +630,10 @@ void Connection::OnHeader(error_code ec) {
     return Refuse(417, "Expect: only 100-continue is understood");
   }
   if (!body_expected_) return Run();
+  // Bodies being read share one budget, so that many connections announcing large bodies
+  // cannot hold more memory than it.
+  if (!server_.ReserveBody(length)) return Refuse(503, "the server is busy: try again");
+  body_reserved_ = length;
   if (!expect.empty()) {
     // The client waits for this before it sends the body.
     static const std::string go_on = "HTTP/1.1 100 Continue\r\n\r\n";
@@ -611,8 +668,8 @@ void Connection::OnBody(error_code ec) {
                     "the request body is larger than " +
                         std::to_string(server_.limits().max_body_bytes) + " bytes");
     }
-    if (ec == bhttp::error::end_of_stream || ec == asio::error::eof ||
-        ec == asio::error::connection_reset) {
+    if (ec == bhttp::error::end_of_stream || ec == bhttp::error::partial_message ||
+        ec == asio::error::eof || ec == asio::error::connection_reset) {
       return Close();
     }
     return Refuse(400, "malformed request body (" + ec.message() + ")");
@@ -625,13 +682,16 @@ void Connection::Run() {
   stream_.expires_never();
   auto self = shared_from_this();
   const int fd = stream_.socket().native_handle();
-  // Whether the client closed its side: a peek that finds the end of the stream. The I/O
-  // thread does not read this socket while the handler runs.
+  // Whether the client closed its side (or reset it): a peek that finds the end of the stream
+  // or an error. The I/O thread does not read this socket while the handler runs, and keeps it
+  // open until the handler returns. A client that only shuts down its sending side after its
+  // request counts as gone.
   request_.gone_probe = [fd] {
     char c;
     const ssize_t n = ::recv(fd, &c, 1, MSG_PEEK | MSG_DONTWAIT);
-    return n == 0;
+    return n == 0 || (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR);
   };
+  handler_running_ = true;
   const bool accepted = server_.Submit([self] {
     Response res;
     res.headers = std::move(self->admitted_headers_);
@@ -644,27 +704,54 @@ void Connection::Run() {
         }
       }
     } catch (const std::exception& e) {
+      res = Response();
       ErrorAnswer(res, 500, std::string("internal error: ") + e.what());
+    } catch (...) {
+      res = Response();
+      ErrorAnswer(res, 500, "internal error");
     }
-    asio::post(self->server_.io(),
-               [self, res = std::move(res)]() mutable { self->Answer(std::move(res), false); });
+    asio::post(self->server_.io(), [self, res = std::move(res)]() mutable {
+      self->handler_running_ = false;
+      if (self->closed_) {
+        self->stream_.close();
+        return;
+      }
+      self->Answer(std::move(res), false);
+    });
   });
-  if (!accepted) Refuse(503, "the server is busy: try again");
+  if (!accepted) {
+    handler_running_ = false;
+    Refuse(503, "the server is busy: try again");
+  }
+}
+
+// A header value as it may be sent: no line breaks or NUL (which would split the answer).
+std::string HeaderValue(const std::string& value) {
+  std::string out = value;
+  for (char& c : out) {
+    if (c == '\r' || c == '\n' || c == '\0') c = ' ';
+  }
+  return out;
 }
 
 void Connection::Answer(Response res, bool close) {
   if (closed_) return;
   if (server_.stopped()) return Close();
+  ReleaseBody();
   server_.Finished(request_, res);
   const bool head = request_.method == "HEAD";
-  if (res.event_stream() && res.status == 200) {
+  if (res.event_stream() && res.status == 200 && !head) {
+    if (!server_.OpenStream()) {
+      res.event_stream()->Close();
+      return Refuse(503, "too many event streams at once");
+    }
     events_ = res.event_stream();
     head_ = "HTTP/1.1 200 OK\r\n";
-    for (const auto& [n, v] : res.headers) head_ += n + ": " + v + "\r\n";
+    for (const auto& [n, v] : res.headers) head_ += n + ": " + HeaderValue(v) + "\r\n";
     head_ += "Transfer-Encoding: chunked\r\nConnection: close\r\n\r\n";
-    server_.Count(&HttpCounters::event_streams);
     return StartEvents();
   }
+  if (res.event_stream()) res.event_stream()->Close();  // HEAD: the header only
   body_ = res.data();
   body_offset_ = 0;
   body_size_ = res.size();
@@ -672,37 +759,45 @@ void Connection::Answer(Response res, bool close) {
   if (request_.method == "GET" && status == 200 && body_size_ > 0) {
     res.set_header("Accept-Ranges", "bytes");
     const ByteRange range = ParseByteRange(request_.get_header_value("Range"), body_size_);
-    if (range.kind != ByteRange::kWhole) {
-      const size_t first = range.first, last = range.last;
-      if (range.kind == ByteRange::kUnsatisfiable) {
-        status = 416;
-        res.set_header("Content-Range", "bytes */" + std::to_string(body_size_));
-        body_.reset();
-        body_size_ = 0;
-      } else {
-        status = 206;
-        res.set_header("Content-Range",
-                       "bytes " + std::to_string(first) + "-" + std::to_string(last) + "/" +
-                           std::to_string(body_size_));
-        body_offset_ = first;
-        body_size_ = last - first + 1;
-      }
+    if (range.kind == ByteRange::kUnsatisfiable) {
+      status = 416;
+      res.set_header("Content-Range", "bytes */" + std::to_string(body_size_));
+      body_.reset();
+      body_size_ = 0;
+    } else if (range.kind == ByteRange::kPart) {
+      status = 206;
+      res.set_header("Content-Range",
+                     "bytes " + std::to_string(range.first) + "-" + std::to_string(range.last) +
+                         "/" + std::to_string(body_size_));
+      body_offset_ = range.first;
+      body_size_ = range.last - range.first + 1;
     }
   }
-  if (close || !keep_alive_) close = true;
-  if (res.get_header_value("Connection") == "close") close = true;
+  if (!keep_alive_ || res.get_header_value("Connection") == "close") close = true;
   head_ = "HTTP/1.1 " + std::to_string(status) + " " + Reason(status) + "\r\n";
   for (const auto& [n, v] : res.headers) {
     if (SameName(n, "Connection") || SameName(n, "Content-Length")) continue;
-    head_ += n + ": " + v + "\r\n";
+    head_ += n + ": " + HeaderValue(v) + "\r\n";
   }
   head_ += "Content-Length: " + std::to_string(body_size_) + "\r\n";
   head_ += close ? "Connection: close\r\n\r\n" : "\r\n";
   if (head) body_size_ = 0;
+  WriteSome(close);
+}
+
+// Writes the header with the first piece of the body, then the body a piece at a time, each
+// with a deadline of its own: a slow client gets its answer as long as it keeps reading.
+void Connection::WriteSome(bool close) {
+  constexpr size_t kPiece = size_t{256} << 10;
+  const size_t n = std::min(kPiece, body_size_);
   std::array<asio::const_buffer, 2> buffers = {
-      asio::buffer(head_), asio::buffer(body_ ? body_.get() + body_offset_ : nullptr, body_size_)};
+      asio::buffer(head_), asio::buffer(body_ ? body_.get() + body_offset_ : nullptr, n)};
   stream_.expires_after(Seconds(server_.limits().write_timeout_s));
-  asio::async_write(stream_, buffers, [self = shared_from_this(), close](error_code ec, size_t) {
+  asio::async_write(stream_, buffers, [self = shared_from_this(), close, n](error_code ec, size_t) {
+    self->head_.clear();
+    self->body_offset_ += n;
+    self->body_size_ -= n;
+    if (!ec && self->body_size_ > 0 && !self->closed_) return self->WriteSome(close);
     self->Written(ec, close);
   });
 }
@@ -711,8 +806,21 @@ void Connection::Written(error_code ec, bool close) {
   body_.reset();
   if (closed_) return;
   if (ec == beast::error::timeout) server_.Count(&HttpCounters::timeouts);
-  if (ec || close) return Close();
+  if (ec) return Close();
+  if (close) return Linger();
   ReadHeader();
+}
+
+void Connection::Linger() {
+  error_code ignored;
+  stream_.socket().shutdown(tcp::socket::shutdown_send, ignored);
+  stream_.expires_after(std::chrono::seconds(2));
+  stream_.async_read_some(asio::buffer(sink_),
+                          [self = shared_from_this()](error_code ec, size_t n) {
+                            self->lingered_ += n;
+                            if (ec || self->lingered_ > (size_t{1} << 20)) return self->Close();
+                            self->Linger();
+                          });
 }
 
 void Connection::StartEvents() {
@@ -722,7 +830,9 @@ void Connection::StartEvents() {
       asio::buffer(sink_), [self = shared_from_this()](error_code, size_t) { self->Close(); });
   std::weak_ptr<Connection> weak = shared_from_this();
   asio::io_context& io = server_.io();
-  events_->SetNotify([weak, &io] {
+  // One pump posted at a time, however many events come meanwhile.
+  events_->SetNotify([weak, &io, posted = pump_posted_] {
+    if (posted->exchange(true)) return;
     asio::post(io, [weak] {
       if (auto self = weak.lock()) self->PumpEvents();
     });
@@ -747,6 +857,7 @@ void Connection::KeepAlive() {
 }
 
 void Connection::PumpEvents() {
+  pump_posted_->store(false);
   if (closed_ || writing_) return;
   std::string text = std::move(chunk_);
   chunk_.clear();
@@ -770,7 +881,9 @@ void Connection::PumpEvents() {
                     asio::buffer(*buffer),
                     [self = shared_from_this(), buffer, open](error_code ec, size_t) {
                       self->writing_ = false;
-                      if (ec == beast::error::timeout) self->server_.Count(&HttpCounters::timeouts);
+                      if (ec == beast::error::timeout) {
+                        self->server_.Count(&HttpCounters::timeouts);
+                      }
                       if (ec || !open) return self->Close();
                       self->stream_.expires_never();
                       self->PumpEvents();

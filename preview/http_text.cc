@@ -97,8 +97,9 @@ ByteRange ParseByteRange(std::string_view header, size_t size) {
   }
   const std::optional<size_t> first = Count(a);
   const std::optional<size_t> last = b.empty() ? std::optional<size_t>(size - 1) : Count(b);
-  if (!first || !last || *last < *first) return whole;
+  if (!first || !last) return whole;
   if (*first >= size) return {ByteRange::kUnsatisfiable, 0, 0};
+  if (*last < *first) return whole;  // not a range at all: ignored
   r.first = *first;
   r.last = std::min(*last, size - 1);
   return r;

@@ -259,20 +259,12 @@ TEST(ServerSecurity, BodiesAreBoundedWhileReadForEveryMethodAndEncoding) {
     EXPECT_EQ(StatusOf(a), 413) << method << ": " << a;
     EXPECT_TRUE(r.ClosedWithin(2)) << method;
   }
-  // Chunks: a POST must announce its length; any other method's chunks are counted as they
-  // come, and the connection is closed once they pass the limit, long before 100 MB.
-  {
-    Raw r(port);
-    r.Send("POST /api/synth HTTP/1.1\r\n" + Host(port) +
-           "Content-Type: application/json\r\nContent-Length: 10\r\n"
-           "Transfer-Encoding: chunked\r\n\r\n");
-    const int status = StatusOf(r.Answer());
-    EXPECT_TRUE(status == 411 || status == 400) << status;
-  }
-  for (const char* method : {"PUT", "DELETE"}) {
+  // Chunks (whose framing no size limit covers while it is read) are refused for every method
+  // as soon as the header says so, whatever follows: 100 MB of them are never read.
+  for (const char* method : {"POST", "PUT", "DELETE", "GET"}) {
     Raw r(port);
     ASSERT_TRUE(r.Send(std::string(method) + " /api/takes/x HTTP/1.1\r\n" + Host(port) +
-                       "Transfer-Encoding: chunked\r\n\r\n"));
+                       "Content-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\n"));
     const std::string chunk = "400\r\n" + std::string(1024, 'a') + "\r\n";
     size_t sent = 0;
     while (sent < (size_t{100} << 20) && r.Send(chunk)) {
@@ -283,8 +275,9 @@ TEST(ServerSecurity, BodiesAreBoundedWhileReadForEveryMethodAndEncoding) {
       }
     }
     const std::string a = r.Answer(5);
-    EXPECT_EQ(StatusOf(a), 413) << method << ": " << a;
-    EXPECT_LT(sent, size_t{4} << 20) << method << ": the server read on past its limit";
+    EXPECT_EQ(StatusOf(a), 411) << method << ": " << a;
+    EXPECT_NE(a.find("Content-Length"), std::string::npos) << a;
+    EXPECT_LT(sent, size_t{8} << 20) << method << ": the server read on";
   }
   // The server is still there, and small bodies pass.
   httplib::Client c("127.0.0.1", port);
@@ -384,9 +377,13 @@ TEST(ServerSecurity, OneByteRangeAtATime) {
             "bytes " + std::to_string(full.size() - 5) + "-" + std::to_string(full.size() - 1) +
                 "/" + total);
   EXPECT_EQ(BodyOf(tail), full.substr(full.size() - 5));
-  const std::string beyond = ranged("bytes=" + total + "-");
-  EXPECT_EQ(StatusOf(beyond), 416);
-  EXPECT_EQ(HeaderOf(beyond, "Content-Range"), "bytes */" + total);
+  for (const std::string& far : {total, std::to_string(full.size() + 50)}) {
+    const std::string beyond = ranged("bytes=" + far + "-");
+    EXPECT_EQ(StatusOf(beyond), 416) << far;
+    EXPECT_EQ(HeaderOf(beyond, "Content-Range"), "bytes */" + total);
+  }
+  // A range that is not one (its end before its start) is ignored: the whole body.
+  EXPECT_EQ(StatusOf(ranged("bytes=19-10")), 200);
 }
 
 // The festival processes that are children of this process.

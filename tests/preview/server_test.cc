@@ -384,7 +384,7 @@ TEST(ServerTest, BadRequestsGetClearAnswers) {
                       "\r\nContent-Type: application/json\r\n"
                       "Transfer-Encoding: chunked\r\n\r\n");
   EXPECT_EQ(chunked.rfind("HTTP/1.1 411", 0), 0u) << chunked;
-  EXPECT_NE(chunked.find("a POST needs its Content-Length"), std::string::npos) << chunked;
+  EXPECT_NE(chunked.find("with a Content-Length, not in chunks"), std::string::npos) << chunked;
   // A request addressed to another host name (DNS rebinding) is refused.
   ExpectError(c.Get("/api/takes", {{"Host", "attacker.example:8080"}}), 403, "attacker.example");
   // The server is still there.
