@@ -32,7 +32,7 @@ struct ImportItem {
 // (A take with audio and a text but no alignment file is aligned automatically at ingest:
 // ImportOptions::auto_align.)
 
-// The takes of a session.json (`efase sim session`'s format, CLI.md); paths relative to its
+// The takes of a session.json (`efase sim session`'s format, docs/cli.md); paths relative to its
 // folder; ids, sentences, texts and emotions kept. Errors: unreadable or malformed JSON, a take
 // entry without its fields, a file it names that does not exist (all named in one message).
 Result<std::vector<ImportItem>> ItemsFromSession(const std::string& session_json);

@@ -2,7 +2,7 @@
 
 // The JSON views of the motion database that the command line (`--json`) and the stage server
 // give: the take list, the live recordings, the database statistics, the motion nodes. One
-// definition of each, so both speak the same fields (README, ../shared/CLI.md).
+// definition of each, so both speak the same fields (docs/cli.md).
 
 #include <string>
 

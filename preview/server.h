@@ -5,7 +5,7 @@
 // files (preview/web/). Handlers are thin: they parse the request, call a module function and
 // serialize its result; long work (ingest, rebuild) runs as background jobs (jobs.h).
 //
-// Security (the README's security section has the whole list): it binds to 127.0.0.1 unless
+// Security (docs/http-api.md has the whole list): it binds to 127.0.0.1 unless
 // told otherwise, and any other address needs a token,
 // which every request must then carry (an "Authorization: Bearer TOKEN" header, a "token" query
 // parameter, or the cookie the server sets when a page is opened with ?token=); without a token
@@ -16,7 +16,7 @@
 // time; body size for any method and encoding; connections per address and in all), handlers
 // run on a pool while reading, writing and event streams hold no thread (http.h); every answer
 // carries security headers, and pages a Content-Security-Policy that allows only their own
-// scripts. The API is listed in the README.
+// scripts. The API is listed in docs/http-api.md.
 
 #include <cstddef>
 #include <cstdint>

@@ -40,7 +40,7 @@ struct SessionSummary {
   double total_s = 0;
 };
 
-// Generates a simulated capture session into options.out_dir (CLI.md, `efase sim session`):
+// Generates a simulated capture session into options.out_dir (docs/cli.md, `efase sim session`):
 // session.json; takes/<id>.c3d (102 markers, raw: head motion, noise, gaps, swaps), .wav (16 kHz)
 // and, with stage_alignment, .lab (truth with jitter); truth/<id>.c3d (clean, head-motion-free),
 // .pose.csv (frame, qw, qx, qy, qz, tx, ty, tz: world_from_head), .lab (Festival's own segment

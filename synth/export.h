@@ -1,6 +1,6 @@
 #pragma once
 
-// What synthesis hands on: the markers as a motion file, and the report of ../shared/CLI.md.
+// What synthesis hands on: the markers as a motion file, and the report of docs/cli.md.
 
 #include <string>
 

@@ -4,7 +4,7 @@
 // timing, emotion modifiers over time intervals (neutral when none), motion-node constraints
 // (phone index → node id), or plain text, which Festival turns into phones, timing and speech.
 //
-// File formats (../shared/CLI.md):
+// File formats (docs/cli.md):
 //   phonemes     any alignment file align/formats.h reads: Festival labels ("end_time phone" or
 //                "end_time 100 phone" lines, the paper's Table 1 left), HTK, TextGrid, JSON;
 //   emotions     "end_time emotion" lines (Table 1 right; align/emotion_modifiers.h);
