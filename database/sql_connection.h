@@ -9,7 +9,8 @@
 //
 // SQL is written once for both engines: parameters as ?1, ?2, ... (PostgreSQL gets $1, $2, ...),
 // INSERT ... ON CONFLICT (...) DO UPDATE, RETURNING for generated ids; what differs (column
-// types, the schema version's place) is in the Dialect.
+// types, the schema version's place) is translated by engine where the schema is made
+// (store_schema.cc).
 //
 // Not thread-safe: the Store serializes its calls.
 

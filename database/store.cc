@@ -1,6 +1,7 @@
 #include "database/store.h"
 
 #include <bit>
+#include <set>
 #include <string>
 #include <utility>
 
@@ -73,7 +74,7 @@ Result<std::unique_ptr<Store>> OpenPostgres(const std::string& url) {
   if (!db.ok()) return db.status();
   const Result<int> version = internal::MigrateSchema(**db);
   if (!version.ok()) return version.status();
-  return std::unique_ptr<Store>(new internal::SqliteStore(std::move(*db), *version));
+  return std::unique_ptr<Store>(new internal::SqlStore(std::move(*db), *version));
 }
 
 }  // namespace
@@ -99,17 +100,16 @@ Result<std::unique_ptr<Store>> Store::Open(const std::string& location) {
   EFASE_RETURN_IF_ERROR(ConfigureConnection(**db));
   const Result<int> version = internal::MigrateSchema(**db);
   if (!version.ok()) return version.status();
-  return std::unique_ptr<Store>(new internal::SqliteStore(std::move(*db), *version));
+  return std::unique_ptr<Store>(new internal::SqlStore(std::move(*db), *version));
 }
 
 }  // namespace efase::database
 
 namespace efase::database::internal {
 
-Result<std::string> SqliteStore::IntegrityCheck() {
+Result<std::string> SqlStore::IntegrityCheck() {
   std::lock_guard lock(mutex_);
-  // The server keeps its own pages and enforces the foreign keys as it writes.
-  if (db_->engine() == internal::Engine::kPostgres) return std::string("ok");
+  if (db_->engine() == internal::Engine::kPostgres) return PostgresIntegrityLocked();
   std::string report;
   Query q = db_->Prepare("PRAGMA integrity_check");
   while (q.Next()) {
@@ -132,7 +132,50 @@ Result<std::string> SqliteStore::IntegrityCheck() {
   return report;
 }
 
-Result<std::optional<devices::MarkerLayout>> SqliteStore::LayoutLocked() {
+Result<std::string> SqlStore::PostgresIntegrityLocked() {
+  // The server keeps its own pages and checks every constraint as rows are written: what can
+  // still be wrong is the schema itself (a table or column dropped or renamed by hand, a
+  // migration half applied) and constraints added without being checked (NOT VALID).
+  std::vector<std::string> problems;
+  const Result<int> version = internal::CheckSchema(*db_);
+  if (!version.ok()) return version.status();
+  if (*version != schema_version_) {
+    problems.push_back("schema version " + std::to_string(*version) + ", opened as " +
+                       std::to_string(schema_version_));
+  }
+  for (const internal::SchemaTable& table : internal::SchemaTables()) {
+    Query q = db_->Prepare(
+        "SELECT column_name FROM information_schema.columns "
+        "WHERE table_schema = current_schema() AND table_name = ?1");
+    q.BindText(1, table.name);
+    std::set<std::string> columns;
+    while (q.Next()) columns.insert(q.Text(0));
+    EFASE_RETURN_IF_ERROR(q.status());
+    if (columns.empty()) {
+      problems.push_back("table " + table.name + " is missing");
+      continue;
+    }
+    for (const internal::SchemaColumn& c : table.columns) {
+      if (columns.count(c.name) == 0) {
+        problems.push_back("table " + table.name + " has no column " + c.name);
+      }
+    }
+  }
+  Query unchecked = db_->Prepare(
+      "SELECT conrelid::regclass::text, conname FROM pg_constraint "
+      "WHERE NOT convalidated AND connamespace = current_schema()::regnamespace");
+  while (unchecked.Next()) {
+    problems.push_back("constraint " + unchecked.Text(1) + " of " + unchecked.Text(0) +
+                       " was never checked against its rows (NOT VALID)");
+  }
+  EFASE_RETURN_IF_ERROR(unchecked.status());
+  if (problems.empty()) return std::string("ok");
+  std::string report;
+  for (const std::string& p : problems) report += (report.empty() ? "" : "\n") + p;
+  return report;
+}
+
+Result<std::optional<devices::MarkerLayout>> SqlStore::LayoutLocked() {
   Query q = db_->Prepare("SELECT idx, name, role FROM database_layout ORDER BY idx");
   Result<devices::MarkerLayout> layout = ReadMarkers(q, db_->path() + ": database layout");
   if (!layout.ok()) return layout.status();
@@ -140,7 +183,7 @@ Result<std::optional<devices::MarkerLayout>> SqliteStore::LayoutLocked() {
   return std::optional<devices::MarkerLayout>(std::move(*layout));
 }
 
-Result<std::optional<devices::MarkerLayout>> SqliteStore::Layout() {
+Result<std::optional<devices::MarkerLayout>> SqlStore::Layout() {
   std::lock_guard lock(mutex_);
   return LayoutLocked();
 }
@@ -176,7 +219,7 @@ Status CompareLayouts(const devices::MarkerLayout& stored, const devices::Marker
 
 }  // namespace
 
-Status SqliteStore::SetLayout(const devices::MarkerLayout& layout) {
+Status SqlStore::SetLayout(const devices::MarkerLayout& layout) {
   if (layout.names.empty()) return Status::Error("the database layout needs at least one marker");
   EFASE_RETURN_IF_ERROR(CheckLayout(layout, "database layout"));
   std::lock_guard lock(mutex_);
@@ -190,7 +233,7 @@ Status SqliteStore::SetLayout(const devices::MarkerLayout& layout) {
   return txn.Commit();
 }
 
-Result<std::optional<std::string>> SqliteStore::GetSetting(const std::string& key) {
+Result<std::optional<std::string>> SqlStore::GetSetting(const std::string& key) {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare("SELECT value FROM settings WHERE key = ?1");
   q.BindText(1, key);
@@ -199,7 +242,7 @@ Result<std::optional<std::string>> SqliteStore::GetSetting(const std::string& ke
   return std::optional<std::string>();
 }
 
-Status SqliteStore::PutSetting(const std::string& key, const std::string& value) {
+Status SqlStore::PutSetting(const std::string& key, const std::string& value) {
   if (key.empty()) return Status::Error("a setting needs a key");
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare(
@@ -209,7 +252,7 @@ Status SqliteStore::PutSetting(const std::string& key, const std::string& value)
   return q.Run().WithContext("setting \"" + key + "\"");
 }
 
-Result<std::optional<std::string>> SqliteStore::FindByHashLocked(const std::string& content_hash) {
+Result<std::optional<std::string>> SqlStore::FindByHashLocked(const std::string& content_hash) {
   if (content_hash.empty()) return std::optional<std::string>();
   Query q = db_->Prepare("SELECT id FROM takes WHERE content_hash = ?1");
   q.BindText(1, content_hash);
@@ -218,12 +261,12 @@ Result<std::optional<std::string>> SqliteStore::FindByHashLocked(const std::stri
   return std::optional<std::string>();
 }
 
-Result<std::optional<std::string>> SqliteStore::FindByHash(const std::string& content_hash) {
+Result<std::optional<std::string>> SqlStore::FindByHash(const std::string& content_hash) {
   std::lock_guard lock(mutex_);
   return FindByHashLocked(content_hash);
 }
 
-Result<bool> SqliteStore::HasTakeLocked(const std::string& id) {
+Result<bool> SqlStore::HasTakeLocked(const std::string& id) {
   Query q = db_->Prepare("SELECT 1 FROM takes WHERE id = ?1");
   q.BindText(1, id);
   if (q.Next()) return true;
@@ -231,13 +274,13 @@ Result<bool> SqliteStore::HasTakeLocked(const std::string& id) {
   return false;
 }
 
-Status SqliteStore::RequireTakeLocked(const std::string& id) {
+Status SqlStore::RequireTakeLocked(const std::string& id) {
   const Result<bool> exists = HasTakeLocked(id);
   if (!exists.ok()) return exists.status();
   return *exists ? Status::Ok() : NoSuchTake(id);
 }
 
-Result<bool> SqliteStore::HasTake(const std::string& id) {
+Result<bool> SqlStore::HasTake(const std::string& id) {
   std::lock_guard lock(mutex_);
   return HasTakeLocked(id);
 }

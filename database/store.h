@@ -1,12 +1,13 @@
 #pragma once
 
-// The motion database's store: one SQLite file (WAL mode, foreign keys on, a versioned schema
-// migrated on open). Takes keep their metadata, raw frames as captured (capture layout, mm),
-// clean frames (the database layout, head motion removed, mm), the head pose of every frame,
-// attached files (audio, the stage's alignment) and a log of what was done to them.
+// The motion database's store: one SQLite file (WAL mode, foreign keys on) or a PostgreSQL
+// database shared by a studio, with the same versioned schema, migrated on open. Takes keep their
+// metadata, raw frames as captured (capture layout, mm), clean frames (the database layout, head
+// motion removed, mm), the head pose of every frame, attached files (audio, the stage's alignment)
+// and a log of what was done to them.
 //
 // Every write is one transaction: a process killed at any moment leaves the database as it was
-// before the write or with all of it. SQLite itself is private to the store's .cc files.
+// before the write or with all of it. SQLite and libpq are private to the store's .cc files.
 //
 // A Store is thread-safe (its calls are serialized), and several Stores, in one process or in
 // several, may open the same file: writers wait for each other up to 5 s, readers never wait.
@@ -223,8 +224,10 @@ class Store {
   virtual int schema_version() const = 0;
   // The path the store was opened with.
   virtual const std::string& path() const = 0;
-  // PRAGMA integrity_check, then PRAGMA foreign_key_check: "ok", or the problems they found (one
-  // per line).
+  // "ok", or the problems found, one per line. SQLite: PRAGMA integrity_check, then PRAGMA
+  // foreign_key_check. PostgreSQL (which checks its pages and constraints as it writes): the
+  // schema version, every table and column of the schema, and no constraint left unchecked
+  // (NOT VALID).
   virtual Result<std::string> IntegrityCheck() = 0;
 
   // The database layout: the markers every clean take has, in order; nullopt until set. Set

@@ -80,7 +80,7 @@ Status NoSuchRevision(const std::string& take, int64_t revision, int64_t latest)
 
 }  // namespace
 
-Result<std::optional<AlignmentRevision>> SqliteStore::FindAlignmentLocked(const std::string& take,
+Result<std::optional<AlignmentRevision>> SqlStore::FindAlignmentLocked(const std::string& take,
                                                                           int64_t revision) {
   Query q = db_->Prepare(
       revision == 0 ? std::string("SELECT ") + kRevisionColumns +
@@ -95,7 +95,7 @@ Result<std::optional<AlignmentRevision>> SqliteStore::FindAlignmentLocked(const 
   return std::optional<AlignmentRevision>();
 }
 
-Result<int64_t> SqliteStore::SaveAlignmentLocked(const std::string& take,
+Result<int64_t> SqlStore::SaveAlignmentLocked(const std::string& take,
                                                  int64_t base,
                                                  const std::string& author,
                                                  const std::string& description,
@@ -133,7 +133,7 @@ Result<int64_t> SqliteStore::SaveAlignmentLocked(const std::string& take,
   return revision;
 }
 
-Result<int64_t> SqliteStore::SaveAlignment(const std::string& take,
+Result<int64_t> SqlStore::SaveAlignment(const std::string& take,
                                            int64_t base,
                                            const std::string& author,
                                            const std::string& description,
@@ -149,7 +149,7 @@ Result<int64_t> SqliteStore::SaveAlignment(const std::string& take,
   return revision;
 }
 
-Result<int64_t> SqliteStore::RestoreAlignment(const std::string& take,
+Result<int64_t> SqlStore::RestoreAlignment(const std::string& take,
                                               int64_t revision,
                                               int64_t base,
                                               const std::string& author) {
@@ -178,7 +178,7 @@ Result<int64_t> SqliteStore::RestoreAlignment(const std::string& take,
   return saved;
 }
 
-Result<std::vector<AlignmentRevision>> SqliteStore::AlignmentHistory(const std::string& take) {
+Result<std::vector<AlignmentRevision>> SqlStore::AlignmentHistory(const std::string& take) {
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kRead));
@@ -195,7 +195,7 @@ Result<std::vector<AlignmentRevision>> SqliteStore::AlignmentHistory(const std::
   return history;
 }
 
-Result<std::optional<AlignmentRevision>> SqliteStore::LoadAlignment(const std::string& take,
+Result<std::optional<AlignmentRevision>> SqlStore::LoadAlignment(const std::string& take,
                                                                     int64_t revision) {
   if (revision < 0) {
     return Status::Error(TakeName(take) + ": alignment revision " + std::to_string(revision) +
@@ -216,7 +216,7 @@ Result<std::optional<AlignmentRevision>> SqliteStore::LoadAlignment(const std::s
   return found;
 }
 
-Status SqliteStore::SetNodesStale(const std::string& take, bool stale) {
+Status SqlStore::SetNodesStale(const std::string& take, bool stale) {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare("UPDATE takes SET nodes_stale = ?2 WHERE id = ?1");
   q.BindText(1, take).BindInt(2, stale ? 1 : 0);

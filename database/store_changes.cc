@@ -38,7 +38,7 @@ constexpr double kPollSeconds = 0.1;
 
 }  // namespace
 
-Status SqliteStore::RecordChangeLocked(const char* kind,
+Status SqlStore::RecordChangeLocked(const char* kind,
                                        const std::string& subject,
                                        const std::string& detail) {
   EFASE_CHECK(!db_->AutoCommit()) << "a change outside a write transaction";
@@ -67,14 +67,14 @@ Status SqliteStore::RecordChangeLocked(const char* kind,
   return db_->Notify(kChannel);
 }
 
-Result<int64_t> SqliteStore::LastChange() {
+Result<int64_t> SqlStore::LastChange() {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare("SELECT max(id) FROM changes");
   if (!q.Next()) return q.status().ok() ? int64_t{0} : Result<int64_t>(q.status());
   return q.IsNull(0) ? int64_t{0} : q.Int(0);
 }
 
-Result<std::vector<StoreChange>> SqliteStore::ChangesSince(int64_t after, int limit) {
+Result<std::vector<StoreChange>> SqlStore::ChangesSince(int64_t after, int limit) {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare(
       "SELECT id, kind, subject, detail, origin, time FROM changes WHERE id > ?1 ORDER BY id "
@@ -95,7 +95,7 @@ Result<std::vector<StoreChange>> SqliteStore::ChangesSince(int64_t after, int li
   return changes;
 }
 
-Result<bool> SqliteStore::WaitForChange(int64_t after, double timeout_s) {
+Result<bool> SqlStore::WaitForChange(int64_t after, double timeout_s) {
   using Clock = std::chrono::steady_clock;
   std::lock_guard wait(wait_mutex_);
   const Clock::time_point end =

@@ -145,8 +145,8 @@ Result<TableSum> Summarize(Connection& db, const SchemaTable& t) {
 
 }  // namespace
 
-Result<CopyReport> SqliteStore::CopyTo(Store& destination, const CopyProgress& progress) {
-  auto* to_store = dynamic_cast<SqliteStore*>(&destination);
+Result<CopyReport> SqlStore::CopyTo(Store& destination, const CopyProgress& progress) {
+  auto* to_store = dynamic_cast<SqlStore*>(&destination);
   if (to_store == nullptr || to_store == this) {
     return Status::Error("copy: the destination must be another efase database");
   }

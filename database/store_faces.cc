@@ -54,7 +54,7 @@ FaceModelRecord ReadSummary(Query& q) {
 
 }  // namespace
 
-Status SqliteStore::PutFaceModel(const FaceModelRecord& model) {
+Status SqlStore::PutFaceModel(const FaceModelRecord& model) {
   EFASE_RETURN_IF_ERROR(CheckFaceModelName(model.name));
   if (model.glb.empty()) return Status::Error("face model " + model.name + " has no mesh");
   if (model.vertices <= 0 || model.blendshapes < 0) {
@@ -85,7 +85,7 @@ Status SqliteStore::PutFaceModel(const FaceModelRecord& model) {
   return q.Run().WithContext("saving face model " + model.name);
 }
 
-Result<std::vector<FaceModelRecord>> SqliteStore::ListFaceModels() {
+Result<std::vector<FaceModelRecord>> SqlStore::ListFaceModels() {
   std::lock_guard lock(mutex_);
   Query q =
       db_->Prepare(std::string("SELECT ") + kSummaryColumns + " FROM face_models ORDER BY name");
@@ -95,7 +95,7 @@ Result<std::vector<FaceModelRecord>> SqliteStore::ListFaceModels() {
   return models;
 }
 
-Result<std::optional<FaceModelRecord>> SqliteStore::LoadFaceModel(const std::string& name) {
+Result<std::optional<FaceModelRecord>> SqlStore::LoadFaceModel(const std::string& name) {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare(std::string("SELECT ") + kSummaryColumns +
                          ", glb, neutral FROM face_models WHERE name = ?1");
@@ -114,7 +114,7 @@ Result<std::optional<FaceModelRecord>> SqliteStore::LoadFaceModel(const std::str
   return std::optional<FaceModelRecord>(std::move(m));
 }
 
-Status SqliteStore::DeleteFaceModel(const std::string& name) {
+Status SqlStore::DeleteFaceModel(const std::string& name) {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare("DELETE FROM face_models WHERE name = ?1");
   q.BindText(1, name);

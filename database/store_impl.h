@@ -1,8 +1,10 @@
 #pragma once
 
-// Private to efase_database: the SQLite Store. Its methods are spread over store.cc (opening,
-// layout, settings, lookups), store_takes.cc, store_take_reads.cc, store_alignments.cc,
-// store_recordings.cc and store_watch.cc.
+// Private to efase_database: the Store over one SQL connection (sql_connection.h), the same
+// code for SQLite and PostgreSQL. Its methods are spread over store.cc (opening, layout,
+// settings, lookups), store_takes.cc, store_take_reads.cc, store_alignments.cc,
+// store_recordings.cc, store_watch.cc, store_model.cc, store_nodes.cc, store_maps.cc,
+// store_faces.cc, store_changes.cc, store_locks.cc and store_copy.cc.
 
 #include <memory>
 #include <mutex>
@@ -18,14 +20,16 @@ namespace efase::database::internal {
 
 // Thread-safe: every public call holds mutex_, so a recorder thread may append frames while
 // another thread lists takes. Methods named ...Locked expect the caller to hold it.
-class SqliteStore final : public Store {
+class SqlStore final : public Store {
  public:
-  SqliteStore(std::unique_ptr<Connection> db, int schema_version)
+  SqlStore(std::unique_ptr<Connection> db, int schema_version)
       : db_(std::move(db)), schema_version_(schema_version) {}
 
   int schema_version() const override { return schema_version_; }
   const std::string& path() const override { return db_->path(); }
   Result<std::string> IntegrityCheck() override;
+  // PostgreSQL's part of IntegrityCheck. Holds mutex_.
+  Result<std::string> PostgresIntegrityLocked();
 
   Result<std::optional<devices::MarkerLayout>> Layout() override;
   Status SetLayout(const devices::MarkerLayout& layout) override;

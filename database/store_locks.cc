@@ -71,7 +71,7 @@ Status CheckLockName(const std::string& name) {
 
 }  // namespace
 
-Result<std::unique_ptr<StoreLock>> SqliteStore::Lock(const std::string& name, bool wait) {
+Result<std::unique_ptr<StoreLock>> SqlStore::Lock(const std::string& name, bool wait) {
   EFASE_RETURN_IF_ERROR(CheckLockName(name));
   const std::string what = "the " + name + " lock of " + db_->path();
   if (db_->engine() == Engine::kPostgres) {

@@ -85,7 +85,7 @@ Status ReadView(const std::string& text, const std::string& what, MapView& v) {
 
 }  // namespace
 
-Status SqliteStore::WriteMapLocked(const PhonemeMap& map) {
+Status SqlStore::WriteMapLocked(const PhonemeMap& map) {
   const int64_t n = map.points();
   EFASE_CHECK(static_cast<int64_t>(map.frames.size()) == n && map.coordinates.rows() == n)
       << "map of " << map.phone << ": " << n << " nodes, " << map.frames.size() << " frames, "
@@ -112,7 +112,7 @@ Status SqliteStore::WriteMapLocked(const PhonemeMap& map) {
   return q.Run();
 }
 
-Result<std::vector<PhonemeMapSummary>> SqliteStore::ListMaps() {
+Result<std::vector<PhonemeMapSummary>> SqlStore::ListMaps() {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare(
       "SELECT phone, version, points, summary, built FROM phoneme_maps ORDER BY phone");
@@ -134,7 +134,7 @@ Result<std::vector<PhonemeMapSummary>> SqliteStore::ListMaps() {
   return maps;
 }
 
-Result<std::optional<PhonemeMap>> SqliteStore::LoadMap(const std::string& phone, bool with_png) {
+Result<std::optional<PhonemeMap>> SqlStore::LoadMap(const std::string& phone, bool with_png) {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare(std::string("SELECT version, basis_version, points, nodes, frames, "
                                      "coordinates, triangles, view, summary, built") +

@@ -71,7 +71,7 @@ Status ReadPca(const Query& q, const std::string& path, PcaState& pca) {
 
 }  // namespace
 
-Result<ModelState> SqliteStore::LoadModel() {
+Result<ModelState> SqlStore::LoadModel() {
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kRead));
@@ -110,7 +110,7 @@ Result<ModelState> SqliteStore::LoadModel() {
   return state;
 }
 
-Result<int64_t> SqliteStore::ModelGeneration() {
+Result<int64_t> SqlStore::ModelGeneration() {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare("SELECT generation FROM model_state WHERE id = 1");
   if (!q.Next()) {
@@ -120,7 +120,7 @@ Result<int64_t> SqliteStore::ModelGeneration() {
   return q.Int(0);
 }
 
-Result<RetiredFrames> SqliteStore::LoadRetired(const std::string& take) {
+Result<RetiredFrames> SqlStore::LoadRetired(const std::string& take) {
   std::lock_guard lock(mutex_);
   const Result<std::optional<devices::MarkerLayout>> layout = LayoutLocked();
   if (!layout.ok()) return layout.status();
@@ -147,7 +147,7 @@ Result<RetiredFrames> SqliteStore::LoadRetired(const std::string& take) {
   return retired;
 }
 
-Result<std::vector<float>> SqliteStore::LoadCoefficients(const std::string& take) {
+Result<std::vector<float>> SqlStore::LoadCoefficients(const std::string& take) {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare("SELECT coefficients FROM model_takes WHERE take_id = ?1");
   q.BindText(1, take);
@@ -161,7 +161,7 @@ Result<std::vector<float>> SqliteStore::LoadCoefficients(const std::string& take
   return values;
 }
 
-Result<int64_t> SqliteStore::ReserveNodeIds(int64_t count) {
+Result<int64_t> SqlStore::ReserveNodeIds(int64_t count) {
   EFASE_CHECK(count >= 0) << "reserving " << count << " node ids";
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
@@ -180,7 +180,7 @@ Result<int64_t> SqliteStore::ReserveNodeIds(int64_t count) {
   return first;
 }
 
-Status SqliteStore::CheckGenerationLocked(int64_t base) {
+Status SqlStore::CheckGenerationLocked(int64_t base) {
   Query q = db_->Prepare("SELECT generation FROM model_state WHERE id = 1");
   if (!q.Next())
     return q.status().ok() ? Status::Error("the model_state row is missing") : q.status();
@@ -192,11 +192,11 @@ Status SqliteStore::CheckGenerationLocked(int64_t base) {
   return Status::Ok();
 }
 
-Status SqliteStore::BumpGenerationLocked() {
+Status SqlStore::BumpGenerationLocked() {
   return db_->Exec("UPDATE model_state SET generation = generation + 1 WHERE id = 1");
 }
 
-Status SqliteStore::WritePcaLocked(const PcaState& pca) {
+Status SqlStore::WritePcaLocked(const PcaState& pca) {
   Query q = db_->Prepare(
       "UPDATE model_state SET pca_count = ?1, pca_reference = ?2, pca_sum = ?3, "
       "pca_scatter = ?4, basis_version = ?5, basis_mean = ?6, basis_components = ?7, "
@@ -221,7 +221,7 @@ Status SqliteStore::WritePcaLocked(const PcaState& pca) {
   return q.Run();
 }
 
-Status SqliteStore::WriteModelTakesLocked(const ModelCommit& commit) {
+Status SqlStore::WriteModelTakesLocked(const ModelCommit& commit) {
   EFASE_CHECK(commit.coefficients.size() == commit.takes.size())
       << commit.coefficients.size() << " coefficient blocks for " << commit.takes.size()
       << " takes";
@@ -269,7 +269,7 @@ Status SqliteStore::WriteModelTakesLocked(const ModelCommit& commit) {
   return Status::Ok();
 }
 
-Status SqliteStore::CommitModel(const ModelCommit& commit) {
+Status SqlStore::CommitModel(const ModelCommit& commit) {
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kWrite));

@@ -81,7 +81,7 @@ void AddNode(BatchInsert& rows, const MotionNode& n) {
 
 }  // namespace
 
-Status SqliteStore::InsertNodeLocked(const MotionNode& n) {
+Status SqlStore::InsertNodeLocked(const MotionNode& n) {
   BatchInsert row(*db_,
                   std::string("motion_nodes (") + kNodeColumns + ")",
                   kNodeColumnCount,
@@ -90,7 +90,7 @@ Status SqliteStore::InsertNodeLocked(const MotionNode& n) {
   return row.Finish();
 }
 
-Status SqliteStore::WriteTakeNodesLocked(const TakeNodes& nodes) {
+Status SqlStore::WriteTakeNodesLocked(const TakeNodes& nodes) {
   {
     Query q = db_->Prepare("DELETE FROM motion_nodes WHERE take_id = ?1 AND origin = 'capture'");
     q.BindText(1, nodes.take);
@@ -119,7 +119,7 @@ Status SqliteStore::WriteTakeNodesLocked(const TakeNodes& nodes) {
   return q.Run();
 }
 
-Result<std::vector<MotionNode>> SqliteStore::ListNodes(const std::string& phone) {
+Result<std::vector<MotionNode>> SqlStore::ListNodes(const std::string& phone) {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare(std::string("SELECT ") + kNodeColumns + " FROM motion_nodes" +
                          (phone.empty() ? "" : " WHERE phone = ?1") + " ORDER BY id");
@@ -130,7 +130,7 @@ Result<std::vector<MotionNode>> SqliteStore::ListNodes(const std::string& phone)
   return nodes;
 }
 
-Result<std::optional<MotionNode>> SqliteStore::FindNode(int64_t id) {
+Result<std::optional<MotionNode>> SqlStore::FindNode(int64_t id) {
   std::lock_guard lock(mutex_);
   Query q =
       db_->Prepare(std::string("SELECT ") + kNodeColumns + " FROM motion_nodes WHERE id = ?1");
@@ -142,7 +142,7 @@ Result<std::optional<MotionNode>> SqliteStore::FindNode(int64_t id) {
   return std::optional<MotionNode>(ReadNode(q));
 }
 
-Result<int64_t> SqliteStore::InsertNodeEditLocked(const NodeEdit& e) {
+Result<int64_t> SqlStore::InsertNodeEditLocked(const NodeEdit& e) {
   Query q = db_->Prepare(
       "INSERT INTO node_edits (time, kind, node_id, phone, take_id, first_frame, frames, "
       "author, note) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9) RETURNING id");
@@ -166,7 +166,7 @@ Result<int64_t> SqliteStore::InsertNodeEditLocked(const NodeEdit& e) {
   return id;
 }
 
-Result<NodeEdit> SqliteStore::SetNodeDeleted(int64_t node,
+Result<NodeEdit> SqlStore::SetNodeDeleted(int64_t node,
                                              bool deleted,
                                              const std::string& author,
                                              const std::string& note) {
@@ -209,7 +209,7 @@ Result<NodeEdit> SqliteStore::SetNodeDeleted(int64_t node,
   return edit;
 }
 
-Status SqliteStore::InsertDrawnNode(const MotionNode& node,
+Status SqlStore::InsertDrawnNode(const MotionNode& node,
                                     const DrawnFrames& frames,
                                     const std::string& author,
                                     const std::string& note) {
@@ -251,7 +251,7 @@ Status SqliteStore::InsertDrawnNode(const MotionNode& node,
   return txn.Commit();
 }
 
-Result<DrawnFrames> SqliteStore::LoadDrawnFrames(int64_t node) {
+Result<DrawnFrames> SqlStore::LoadDrawnFrames(int64_t node) {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare(
       "SELECT d.rate_hz, d.markers, d.trajectory, d.coefficients, d.basis_version, n.frames "
@@ -277,7 +277,7 @@ Result<DrawnFrames> SqliteStore::LoadDrawnFrames(int64_t node) {
   return d;
 }
 
-Result<std::vector<NodeEdit>> SqliteStore::NodeEdits() {
+Result<std::vector<NodeEdit>> SqlStore::NodeEdits() {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare(
       "SELECT id, time, kind, node_id, phone, take_id, first_frame, frames, author, note "

@@ -74,7 +74,7 @@ Status CheckTiling(std::vector<std::pair<int64_t, int64_t>> runs,
 
 }  // namespace
 
-Result<int64_t> SqliteStore::BeginRecording(const devices::TakeMetadata& meta,
+Result<int64_t> SqlStore::BeginRecording(const devices::TakeMetadata& meta,
                                             const devices::MarkerLayout& layout) {
   if (layout.names.empty()) return Status::Error("a recording needs at least one marker");
   EFASE_RETURN_IF_ERROR(CheckLayout(layout, "recording layout"));
@@ -105,7 +105,7 @@ Result<int64_t> SqliteStore::BeginRecording(const devices::TakeMetadata& meta,
   return id;
 }
 
-Status SqliteStore::AppendRecordingFrames(int64_t recording, const float* xyz, int64_t frames) {
+Status SqlStore::AppendRecordingFrames(int64_t recording, const float* xyz, int64_t frames) {
   if (frames <= 0) {
     return Status::Error(RecordingName(recording) + ": cannot append " + std::to_string(frames) +
                          " frames");
@@ -136,7 +136,7 @@ Status SqliteStore::AppendRecordingFrames(int64_t recording, const float* xyz, i
   return txn.Commit().WithContext(context);
 }
 
-Status SqliteStore::AppendRecordingGap(int64_t recording, const RecordingGap& gap) {
+Status SqlStore::AppendRecordingGap(int64_t recording, const RecordingGap& gap) {
   if (gap.frames <= 0) {
     return Status::Error(RecordingName(recording) + ": a gap of " + std::to_string(gap.frames) +
                          " frames");
@@ -161,7 +161,7 @@ Status SqliteStore::AppendRecordingGap(int64_t recording, const RecordingGap& ga
   return txn.Commit().WithContext(context);
 }
 
-Status SqliteStore::SetRecordingState(int64_t recording, const std::string& state) {
+Status SqlStore::SetRecordingState(int64_t recording, const std::string& state) {
   if (std::find(std::begin(kRecordingStates), std::end(kRecordingStates), state) ==
       std::end(kRecordingStates)) {
     return Status::Error("unknown recording state \"" + state +
@@ -174,7 +174,7 @@ Status SqliteStore::SetRecordingState(int64_t recording, const std::string& stat
   return db_->Changes() == 0 ? NoSuchRecording(recording) : Status::Ok();
 }
 
-Result<std::vector<RecordingSummary>> SqliteStore::ListRecordings() {
+Result<std::vector<RecordingSummary>> SqlStore::ListRecordings() {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare(std::string("SELECT id, take_id, ") + kMetadataColumns +
                          ", state, frames, gaps, started FROM recordings ORDER BY id");
@@ -193,7 +193,7 @@ Result<std::vector<RecordingSummary>> SqliteStore::ListRecordings() {
   return recordings;
 }
 
-Result<devices::Take> SqliteStore::LoadRecording(int64_t recording,
+Result<devices::Take> SqlStore::LoadRecording(int64_t recording,
                                                  std::vector<RecordingGap>* gaps) {
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
@@ -249,7 +249,7 @@ Result<devices::Take> SqliteStore::LoadRecording(int64_t recording,
   return take;
 }
 
-Status SqliteStore::ReadRecordingChunksLocked(int64_t recording,
+Status SqlStore::ReadRecordingChunksLocked(int64_t recording,
                                               int64_t frames,
                                               devices::Take& take,
                                               std::vector<std::pair<int64_t, int64_t>>& runs) {

@@ -21,7 +21,7 @@ Result<TakeState> ParseTakeState(const std::string& text, const std::string& wha
 
 }  // namespace
 
-Result<std::vector<TakeSummary>> SqliteStore::ListTakes() {
+Result<std::vector<TakeSummary>> SqlStore::ListTakes() {
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kRead));
@@ -67,7 +67,7 @@ Result<std::vector<TakeSummary>> SqliteStore::ListTakes() {
   return takes;
 }
 
-Status SqliteStore::LoadTakeBodyLocked(const LoadParts& parts,
+Status SqlStore::LoadTakeBodyLocked(const LoadParts& parts,
                                        int64_t frames,
                                        int raw_markers,
                                        TakeRecord& take) {
@@ -106,7 +106,7 @@ Status SqliteStore::LoadTakeBodyLocked(const LoadParts& parts,
   return Status::Ok();
 }
 
-Status SqliteStore::ReadFramesLocked(
+Status SqlStore::ReadFramesLocked(
     const std::string& id, const char* stage, int64_t frames, int markers, FloatBuffer& xyz) {
   Query q = db_->Prepare(
       "SELECT chunk, first_frame, frames, data FROM take_frames "
@@ -119,7 +119,7 @@ Status SqliteStore::ReadFramesLocked(
                     db_->path() + ": " + TakeName(id) + " " + stage + " frames");
 }
 
-Status SqliteStore::ReadPosesLocked(const std::string& id,
+Status SqlStore::ReadPosesLocked(const std::string& id,
                                     int64_t frames,
                                     std::vector<HeadPose>& poses) {
   std::vector<double> values(static_cast<size_t>(frames) * kPoseValues);
@@ -140,7 +140,7 @@ Status SqliteStore::ReadPosesLocked(const std::string& id,
   return Status::Ok();
 }
 
-Status SqliteStore::LoadEditsLocked(TakeRecord& take) {
+Status SqlStore::LoadEditsLocked(TakeRecord& take) {
   Query q = db_->Prepare(
       "SELECT kind, marker, other_marker, first_frame, last_frame FROM take_edits "
       "WHERE take_id = ?1 ORDER BY idx");
@@ -160,7 +160,7 @@ Status SqliteStore::LoadEditsLocked(TakeRecord& take) {
   return q.status();
 }
 
-Status SqliteStore::LoadAttachmentsLocked(TakeRecord& take) {
+Status SqlStore::LoadAttachmentsLocked(TakeRecord& take) {
   Query q = db_->Prepare(
       "SELECT kind, name, data FROM take_attachments WHERE take_id = ?1 ORDER BY rowid");
   q.BindText(1, take.meta.id);
@@ -174,7 +174,7 @@ Status SqliteStore::LoadAttachmentsLocked(TakeRecord& take) {
   return q.status();
 }
 
-Result<std::vector<LogEntry>> SqliteStore::TakeLogLocked(const std::string& id) {
+Result<std::vector<LogEntry>> SqlStore::TakeLogLocked(const std::string& id) {
   Query q = db_->Prepare("SELECT time, step, message FROM take_log WHERE take_id = ?1 ORDER BY id");
   q.BindText(1, id);
   std::vector<LogEntry> log;
@@ -183,7 +183,7 @@ Result<std::vector<LogEntry>> SqliteStore::TakeLogLocked(const std::string& id) 
   return log;
 }
 
-Result<std::vector<LogEntry>> SqliteStore::TakeLog(const std::string& id) {
+Result<std::vector<LogEntry>> SqlStore::TakeLog(const std::string& id) {
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kRead));
@@ -194,7 +194,7 @@ Result<std::vector<LogEntry>> SqliteStore::TakeLog(const std::string& id) {
   return log;
 }
 
-Result<TakeRecord> SqliteStore::LoadTake(const std::string& id, const LoadParts& parts) {
+Result<TakeRecord> SqlStore::LoadTake(const std::string& id, const LoadParts& parts) {
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kRead));

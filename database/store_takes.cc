@@ -102,7 +102,7 @@ Status CheckTakeRecord(const TakeRecord& take) {
 
 }  // namespace
 
-Status SqliteStore::InsertTake(const TakeRecord& take) {
+Status SqlStore::InsertTake(const TakeRecord& take) {
   EFASE_RETURN_IF_ERROR(CheckTakeRecord(take));
   const std::string& id = take.meta.id;
   std::lock_guard lock(mutex_);
@@ -144,7 +144,7 @@ Status SqliteStore::InsertTake(const TakeRecord& take) {
   return txn.Commit().WithContext(context);
 }
 
-Status SqliteStore::InsertTakeRowsLocked(const TakeRecord& take, int database_markers) {
+Status SqlStore::InsertTakeRowsLocked(const TakeRecord& take, int database_markers) {
   const std::string& id = take.meta.id;
   {
     Query q = db_->Prepare(std::string("INSERT INTO takes (id, ") + kMetadataColumns +
@@ -183,7 +183,7 @@ Status SqliteStore::InsertTakeRowsLocked(const TakeRecord& take, int database_ma
   return WriteLogLocked(id, take.log);
 }
 
-Status SqliteStore::WriteTakeFramesLocked(
+Status SqlStore::WriteTakeFramesLocked(
     const std::string& id, const char* stage, const float* xyz, int64_t frames, int markers) {
   const size_t frame_bytes = FrameBytes(markers);
   for (int64_t first = 0, chunk = 0; first < frames; first += kChunkFrames, ++chunk) {
@@ -204,7 +204,7 @@ Status SqliteStore::WriteTakeFramesLocked(
   return Status::Ok();
 }
 
-Status SqliteStore::WritePosesLocked(const std::string& id, const std::vector<HeadPose>& poses) {
+Status SqlStore::WritePosesLocked(const std::string& id, const std::vector<HeadPose>& poses) {
   const int64_t frames = static_cast<int64_t>(poses.size());
   std::vector<double> values;
   for (int64_t first = 0, chunk = 0; first < frames; first += kChunkFrames, ++chunk) {
@@ -225,7 +225,7 @@ Status SqliteStore::WritePosesLocked(const std::string& id, const std::vector<He
   return Status::Ok();
 }
 
-Status SqliteStore::WriteEditsLocked(const std::string& id, const std::vector<SampleEdit>& edits) {
+Status SqlStore::WriteEditsLocked(const std::string& id, const std::vector<SampleEdit>& edits) {
   BatchInsert rows(*db_,
                    "take_edits (take_id, idx, kind, marker, other_marker, first_frame, last_frame)",
                    7,
@@ -243,7 +243,7 @@ Status SqliteStore::WriteEditsLocked(const std::string& id, const std::vector<Sa
   return rows.Finish();
 }
 
-Status SqliteStore::WriteLogLocked(const std::string& id, const std::vector<LogEntry>& log) {
+Status SqlStore::WriteLogLocked(const std::string& id, const std::vector<LogEntry>& log) {
   std::string now;
   BatchInsert rows(*db_, "take_log (take_id, time, step, message)", 4, "log");
   for (const LogEntry& entry : log) {
@@ -253,7 +253,7 @@ Status SqliteStore::WriteLogLocked(const std::string& id, const std::vector<LogE
   return rows.Finish();
 }
 
-Status SqliteStore::UpdateClean(const std::string& id,
+Status SqlStore::UpdateClean(const std::string& id,
                                 const FloatBuffer& clean,
                                 const std::vector<HeadPose>& poses,
                                 const std::vector<SampleEdit>& edits,
@@ -302,7 +302,7 @@ Status SqliteStore::UpdateClean(const std::string& id,
   return txn.Commit().WithContext(context);
 }
 
-Status SqliteStore::DeleteTake(const std::string& id) {
+Status SqlStore::DeleteTake(const std::string& id) {
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kWrite));
@@ -318,7 +318,7 @@ Status SqliteStore::DeleteTake(const std::string& id) {
   return txn.Commit().WithContext(context);
 }
 
-Status SqliteStore::AppendLog(const std::string& id, const LogEntry& entry) {
+Status SqlStore::AppendLog(const std::string& id, const LogEntry& entry) {
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kWrite));

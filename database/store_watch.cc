@@ -29,7 +29,7 @@ WatchedFile ReadFile(Query& q) {
 
 }  // namespace
 
-Result<std::optional<WatchedFile>> SqliteStore::FindWatchedFile(const std::string& path) {
+Result<std::optional<WatchedFile>> SqlStore::FindWatchedFile(const std::string& path) {
   std::lock_guard lock(mutex_);
   Query q =
       db_->Prepare(std::string("SELECT ") + kFileColumns + " FROM watched_files WHERE path = ?1");
@@ -39,7 +39,7 @@ Result<std::optional<WatchedFile>> SqliteStore::FindWatchedFile(const std::strin
   return std::optional<WatchedFile>();
 }
 
-Status SqliteStore::RecordWatchedFile(const WatchedFile& file) {
+Status SqlStore::RecordWatchedFile(const WatchedFile& file) {
   if (file.path.empty() || file.folder.empty()) {
     return Status::Error("a watched file needs its path and folder");
   }
@@ -60,7 +60,7 @@ Status SqliteStore::RecordWatchedFile(const WatchedFile& file) {
   return q.Run().WithContext("recording watched file " + file.path);
 }
 
-Result<std::vector<WatchedFile>> SqliteStore::ListWatchedFiles(const std::string& folder) {
+Result<std::vector<WatchedFile>> SqlStore::ListWatchedFiles(const std::string& folder) {
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare(std::string("SELECT ") + kFileColumns +
                          " FROM watched_files WHERE ?1 = '' OR folder = ?1 ORDER BY path");
@@ -71,7 +71,7 @@ Result<std::vector<WatchedFile>> SqliteStore::ListWatchedFiles(const std::string
   return files;
 }
 
-Status SqliteStore::RecordWatchFolder(const WatchFolderRecord& folder) {
+Status SqlStore::RecordWatchFolder(const WatchFolderRecord& folder) {
   if (folder.folder.empty()) return Status::Error("a watch folder needs its path");
   std::lock_guard lock(mutex_);
   Query q = db_->Prepare(UpsertSql("watch_folders", kFolderColumns, "folder"));
@@ -84,7 +84,7 @@ Status SqliteStore::RecordWatchFolder(const WatchFolderRecord& folder) {
   return q.Run().WithContext("recording watch folder " + folder.folder);
 }
 
-Result<std::vector<WatchFolderRecord>> SqliteStore::ListWatchFolders() {
+Result<std::vector<WatchFolderRecord>> SqlStore::ListWatchFolders() {
   std::lock_guard lock(mutex_);
   Query q =
       db_->Prepare(std::string("SELECT ") + kFolderColumns + " FROM watch_folders ORDER BY folder");

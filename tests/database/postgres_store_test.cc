@@ -43,6 +43,21 @@ TEST(PostgresStore, MakesTheSchemaAndKnowsItAgain) {
   auto again = OpenOrDie(url);
   ASSERT_TRUE(again);
   EXPECT_EQ(again->schema_version(), Store::CurrentSchemaVersion());
+  {
+    // What the integrity check finds on a server: a column dropped by hand, a table gone, a
+    // constraint added without checking its rows.
+    auto hand = internal::PostgresConnection::Open(url).value();
+    ASSERT_TRUE(hand->Exec("ALTER TABLE take_log DROP COLUMN message").ok());
+    ASSERT_TRUE(hand->Exec("DROP TABLE watch_folders").ok());
+    ASSERT_TRUE(hand->Exec("ALTER TABLE takes ADD CONSTRAINT rate_positive CHECK (rate_hz > 0) "
+                           "NOT VALID")
+                    .ok());
+    const std::string report = again->IntegrityCheck().value();
+    EXPECT_NE(report.find("table take_log has no column message"), std::string::npos) << report;
+    EXPECT_NE(report.find("table watch_folders is missing"), std::string::npos) << report;
+    EXPECT_NE(report.find("constraint rate_positive of takes was never checked"), std::string::npos)
+        << report;
+  }
   // A newer schema is refused, and so is a database of another program.
   auto raw = internal::PostgresConnection::Open(url).value();
   ASSERT_TRUE(raw->Exec("UPDATE efase_schema SET version = 99").ok());
