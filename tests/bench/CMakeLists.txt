@@ -21,6 +21,9 @@ target_link_libraries(serve_load_bench PRIVATE benchmark::benchmark PkgConfig::H
                       nlohmann_json::nlohmann_json)
 target_compile_definitions(serve_load_bench PRIVATE EFASE_BINARY="$<TARGET_FILE:efase>")
 add_dependencies(serve_load_bench efase)
+add_executable(store_bench store_bench.cc)
+target_link_libraries(store_bench PRIVATE efase::database efase_test_engines GTest::gtest
+                      benchmark::benchmark)
 add_executable(deform_bench deform_bench.cc)
 target_link_libraries(deform_bench PRIVATE efase::face benchmark::benchmark)
 add_executable(align_bench align_bench.cc)

@@ -186,12 +186,7 @@ TEST_P(TakeStore, LongTakeSpansChunks) {
   std::unique_ptr<Store> store = OpenOrDie(path);
   ASSERT_TRUE(store->SetLayout(MakeLayout(102)).ok());
   const TakeRecord take = MakeCleanTake("long", 102, 102, 3000);
-  const auto start = std::chrono::steady_clock::now();
-  ASSERT_TRUE(store->InsertTake(take).ok());
-  const double insert_ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  std::cout << "InsertTake, 3000 frames x 102 markers, raw + clean + poses: " << insert_ms
-            << " ms\n";
+  ASSERT_TRUE(store->InsertTake(take).ok());  // its speed: build/tests/bench/store_bench
   RawDb raw(path);
   EXPECT_EQ(raw.Column("SELECT frames FROM take_frames WHERE take_id = 'long' AND stage = 'raw' "
                        "ORDER BY chunk"),
@@ -201,25 +196,6 @@ TEST_P(TakeStore, LongTakeSpansChunks) {
   const Result<TakeRecord> loaded = store->LoadTake("long");
   ASSERT_TRUE(loaded.ok()) << loaded.message();
   ExpectSameRecord(take, *loaded);
-}
-
-TEST(Store, InsertIsFast) {
-  std::unique_ptr<Store> store = OpenOrDie(DbPath());
-  ASSERT_TRUE(store->SetLayout(MakeLayout(102)).ok());
-  double best_ms = std::numeric_limits<double>::infinity();
-  for (int i = 0; i < 5; ++i) {
-    const TakeRecord take = MakeCleanTake("t" + std::to_string(i), 102, 102, 400, i);
-    const auto start = std::chrono::steady_clock::now();
-    ASSERT_TRUE(store->InsertTake(take).ok());
-    best_ms =
-        std::min(best_ms,
-                 std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-                     .count());
-  }
-  std::cout << "InsertTake, 400 frames x 102 markers, raw + clean + poses: best of 5 " << best_ms
-            << " ms\n";
-  // Generous: the figure is a few ms; a loaded machine must not fail the suite.
-  EXPECT_LT(best_ms, 250);
 }
 
 TEST_P(TakeStore, RejectsDuplicateId) {

@@ -21,7 +21,6 @@ namespace efase::ingest {
 namespace {
 
 using testing::Cut;
-using testing::LongTake;
 using testing::ReadSessionTakes;
 using testing::SessionTake;
 
@@ -375,63 +374,6 @@ TEST(GapFillAccuracy, LongGapsByNeighbours) {
   EXPECT_LT(neighbour["lips"].Rms(), 1.2);
   EXPECT_LT(neighbour["cheeks"].Rms(), 0.4);
   EXPECT_LT(neighbour["all"].Rms(), 0.6);
-}
-
-TEST(GapFillAccuracy, Speed) {
-  int markers = 0;
-  std::vector<float> xyz = LongTake(markers);
-  const int64_t frames = static_cast<int64_t>(xyz.size()) / (3 * markers);
-  std::mt19937_64 rng(5);
-  std::normal_distribution<float> noise(0.0f, 0.15f);
-  for (float& v : xyz) v += noise(rng);
-  const std::vector<float> clean = xyz;
-  // The stage's occlusions: 0.5 per second on each unreliable marker, 0.01 on the others, most
-  // of them short.
-  std::geometric_distribution<int> length(1.0 / 12.0);
-  std::uniform_int_distribution<int64_t> start(0, frames - 1);
-  int gaps = 0;
-  for (int m = 0; m < markers; ++m) {
-    const bool unreliable =
-        sim::DefaultFace().markers[static_cast<size_t>(m)].role == devices::MarkerRole::kUnreliable;
-    std::poisson_distribution<int> count(static_cast<double>(frames) / 120.0 *
-                                         (unreliable ? 0.5 : 0.01));
-    for (int g = count(rng); g > 0; --g, ++gaps) {
-      const int64_t first = start(rng);
-      Cut(xyz, markers, m, first, std::min(frames - 1, first + std::min(length(rng), 99)));
-    }
-  }
-  std::vector<int> reliable;
-  for (int m = 0; m < markers; ++m) {
-    if (sim::DefaultFace().markers[static_cast<size_t>(m)].role !=
-        devices::MarkerRole::kUnreliable) {
-      reliable.push_back(m);
-    }
-  }
-  auto time = [&](const std::vector<float>& input,
-                  const std::vector<int>& fill,
-                  std::vector<SampleEdit>& edits) {
-    std::vector<float> work = input;
-    const auto t0 = std::chrono::steady_clock::now();
-    FillGaps(work.data(), frames, markers, fill, GapFillOptions(), edits);
-    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    return static_cast<double>(frames) / s;
-  };
-  std::vector<SampleEdit> edits, reliable_edits, none;
-  const double all_rate = time(xyz, AllMarkers(markers), edits);
-  const double reliable_rate = time(xyz, reliable, reliable_edits);
-  const double clean_rate = time(clean, AllMarkers(markers), none);
-  std::printf(
-      "FillGaps, %ld frames x %d markers with the stage's %d occlusions: %.0f frames/s filling all "
-      "markers, %.0f frames/s filling the %zu face and rigid ones; %.0f frames/s without gaps\n",
-      static_cast<long>(frames),
-      markers,
-      gaps,
-      all_rate,
-      reliable_rate,
-      reliable.size(),
-      clean_rate);
-  EXPECT_FALSE(edits.empty());
-  EXPECT_TRUE(none.empty());
 }
 
 }  // namespace

@@ -21,7 +21,6 @@ namespace efase::ingest {
 namespace {
 
 using testing::Cut;
-using testing::LongTake;
 using testing::ReadSessionTakes;
 using testing::SessionTake;
 
@@ -676,57 +675,6 @@ TEST(SpikeOptions, CheckNamesTheField) {
   o = SpikeOptions();
   o.max_spike_frames = 0;
   EXPECT_EQ(o.Check().message(), "SpikeOptions.max_spike_frames must be 1..64, got 0");
-}
-
-// --- Speed -------------------------------------------------------------------------------------
-
-// One long take with the stage's noise and occlusions, its reference shape, every marker.
-struct SpeedCase {
-  int markers = 0;
-  int64_t frames = 0;
-  std::vector<float> xyz, reference;
-  std::vector<int> all;
-};
-
-SpeedCase MakeSpeedCase() {
-  SpeedCase c;
-  c.xyz = LongTake(c.markers);
-  std::mt19937_64 rng(21);
-  std::normal_distribution<float> noise(0.0f, 0.15f);
-  for (float& v : c.xyz) v += noise(rng);
-  c.frames = static_cast<int64_t>(c.xyz.size()) / (3 * c.markers);
-  CutGaps(c.xyz, c.markers, c.frames, static_cast<int>(c.frames / 60), rng);
-  c.reference = Reference(c.xyz, c.markers);
-  for (int m = 0; m < c.markers; ++m) c.all.push_back(m);
-  return c;
-}
-
-double FramesPerSecond(int64_t frames, std::chrono::steady_clock::time_point since) {
-  return static_cast<double>(frames) /
-         std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
-}
-
-TEST(SwapRepair, Speed) {
-  SpeedCase c = MakeSpeedCase();
-  std::vector<SampleEdit> edits;
-  const auto t0 = std::chrono::steady_clock::now();
-  RepairSwaps(c.xyz.data(), c.frames, c.markers, c.reference.data(), SwapOptions(), edits);
-  std::printf("RepairSwaps: %.0f frames/s (%ld frames x %d markers)\n",
-              FramesPerSecond(c.frames, t0),
-              static_cast<long>(c.frames),
-              c.markers);
-  EXPECT_TRUE(edits.empty());
-}
-
-TEST(SpikeRemoval, Speed) {
-  SpeedCase c = MakeSpeedCase();
-  std::vector<SampleEdit> edits;
-  const auto t0 = std::chrono::steady_clock::now();
-  RemoveSpikes(c.xyz.data(), c.frames, c.markers, c.all, SpikeOptions(), edits);
-  std::printf("RemoveSpikes: %.0f frames/s (%ld frames x %d markers, all checked)\n",
-              FramesPerSecond(c.frames, t0),
-              static_cast<long>(c.frames),
-              c.markers);
 }
 
 }  // namespace
