@@ -48,6 +48,8 @@ if(EFASE_TESTS)
            COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/hostile_names_test.mjs $<TARGET_FILE:efase>
                    ${CMAKE_BINARY_DIR}/browser/hostile_names)
   set_tests_properties(Browser.HostileNames PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
+  add_test(NAME Web.PagesShareTheirHead
+           COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/pages_head_test.mjs)
   add_test(NAME Web.AlignModel COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/align_model_test.mjs)
   add_test(NAME Browser.AlignmentEditor
            COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/editor_test.mjs $<TARGET_FILE:efase>

@@ -8,8 +8,8 @@ import { AlignmentDoc, EditError, History, SILENCE, nearestZeroCrossing } from "
 import { AlignView, TIERS } from "./align_view.js";
 import { Sound } from "./sound.js";
 import { Saving } from "./editor_save.js";
+import { $, message } from "./page.js";
 
-const $ = (id) => document.getElementById(id);
 const sound = new Sound();
 // The face (three.js) loads once the first take is drawn: waveform, spectrogram and tiers do
 // not wait for it, nor share the browser's connections with its modules.
@@ -32,12 +32,6 @@ const state = {
   perf: {},
 };
 window.efase = { state, face, sound };
-
-export function message(text, kind = "bad") {
-  const m = $("message");
-  m.textContent = text || "";
-  m.className = `message ${kind}`;
-}
 
 // While a boundary is dragged the face shows the boundary's frame whenever the pointer rests
 // (a tenth of a second without moving), and on release: on a machine without a GPU a face

@@ -7,8 +7,8 @@
 import { getJson, getBinary, getFrames, postJson, setOptions, subscribe } from "./api.js";
 import { MapView } from "./map_view.js";
 import { Player } from "./timeline.js";
+import { $, message } from "./page.js";
 
-const $ = (id) => document.getElementById(id);
 const early = window.efaseEarly || {};
 const state = {
   phone: null,
@@ -24,12 +24,6 @@ const state = {
 let face = null;
 let faceReady = null;
 window.efase = { state };
-
-function message(text, kind = "bad") {
-  const m = $("message");
-  m.textContent = text || "";
-  m.className = `message ${kind}`;
-}
 
 function dbState(text, kind = "") {
   const p = $("db-state");

@@ -6,17 +6,13 @@ import { getJson, postJson, getFrames, subscribe } from "./api.js";
 import { FaceView } from "./face_view.js";
 import { Player } from "./timeline.js";
 import { VideoWindow } from "./video_window.js";
+import { $, message } from "./page.js";
 
-const $ = (id) => document.getElementById(id);
 const view = new FaceView($("face"));
 const live = { received: 0, gaps: 0, last: -1, latencies: [], drawn: 0, layoutKnown: false };
 let mode = "live"; // or the id of the take being played
 let playback = null;
 window.efase = { live, view, mode: () => mode };
-
-function message(text) {
-  $("message").textContent = text || "";
-}
 
 // Live frames: each drawn picture records how long after its frame arrived it was drawn.
 view.onDraw = (tag) => {

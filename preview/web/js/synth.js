@@ -13,8 +13,8 @@ import { MapView, costColour } from "./map_view.js";
 import { SynthTimeline } from "./synth_timeline.js";
 import { TrajectoryPlot } from "./trajectory_plot.js";
 import { Player } from "./timeline.js";
+import { $, message } from "./page.js";
 
-const $ = (id) => document.getElementById(id);
 const early = window.efaseEarly || {};
 const state = {
   result: null, // the last synthesis report
@@ -45,12 +45,6 @@ function faceExports() {
     a.hidden = !model || !state.result;
     if (!a.hidden) a.href = `/api/synth/${state.result.id}/face?model=${encodeURIComponent(model)}&format=${f}`;
   }
-}
-
-function message(text, kind = "bad") {
-  const m = $("message");
-  m.textContent = text || "";
-  m.className = `message ${kind}`;
 }
 
 function loadFace() {
