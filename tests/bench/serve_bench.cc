@@ -43,6 +43,7 @@
 #include "database/store.h"
 
 #include "tests/bench/bench_flags.h"
+#include "tests/bench/serve_child.h"
 
 namespace efase {
 namespace {
@@ -51,49 +52,6 @@ namespace fs = std::filesystem;
 
 double g_duration_s = 60;
 constexpr int kClients = 10;
-
-struct Child {
-  pid_t pid = -1;
-  int port = 0;
-};
-
-// Starts `efase serve --port 0` on `db` and reads the port from the URL it prints.
-Child StartServer(const std::string& db) {
-  int out[2];
-  if (pipe(out) != 0) return {};
-  Child c;
-  c.pid = fork();
-  if (c.pid == 0) {
-    dup2(out[1], 1);
-    close(out[0]);
-    close(out[1]);
-    execl(EFASE_BINARY,
-          EFASE_BINARY,
-          "serve",
-          "--db",
-          db.c_str(),
-          "--port",
-          "0",
-          static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  close(out[1]);
-  std::string line;
-  char ch;
-  while (read(out[0], &ch, 1) == 1 && ch != '\n') line += ch;
-  close(out[0]);
-  const size_t at = line.rfind(':');
-  if (at != std::string::npos) c.port = std::atoi(line.c_str() + at + 1);
-  return c;
-}
-
-double RssMb(pid_t pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
-  for (std::string line; std::getline(in, line);) {
-    if (line.rfind("VmRSS:", 0) == 0) return std::atof(line.c_str() + 6) / 1024.0;
-  }
-  return 0;
-}
 
 struct ClientResult {
   int64_t frames = 0, gaps = 0;
@@ -146,7 +104,7 @@ void ServeEvents(benchmark::State& state) {
     }
   }
   for (auto _ : state) {
-    const Child server = StartServer(db);
+    const ServeChild server = StartServe(EFASE_BINARY, db);
     if (server.port <= 0) {
       state.SkipWithError("efase serve did not start");
       return;

@@ -48,6 +48,8 @@
 #undef _res
 #include <nlohmann/json.hpp>
 
+#include "tests/bench/serve_child.h"
+
 namespace efase {
 namespace {
 
@@ -70,48 +72,6 @@ int Run(const std::vector<std::string>& args) {
   std::string command = g_efase;
   for (const std::string& a : args) command += " '" + a + "'";
   return std::system((command + " > /dev/null 2>&1").c_str());
-}
-
-struct Child {
-  pid_t pid = -1;
-  int port = 0;
-};
-
-Child StartServer(const std::string& db) {
-  int out[2];
-  if (pipe(out) != 0) return {};
-  Child c;
-  c.pid = fork();
-  if (c.pid == 0) {
-    dup2(out[1], 1);
-    close(out[0]);
-    close(out[1]);
-    execl(g_efase.c_str(),
-          g_efase.c_str(),
-          "serve",
-          "--db",
-          db.c_str(),
-          "--port",
-          "0",
-          static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  close(out[1]);
-  std::string line;
-  char ch;
-  while (read(out[0], &ch, 1) == 1 && ch != '\n') line += ch;
-  close(out[0]);
-  const size_t at = line.rfind(':');
-  if (at != std::string::npos) c.port = std::atoi(line.c_str() + at + 1);
-  return c;
-}
-
-double RssMb(pid_t pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
-  for (std::string line; std::getline(in, line);) {
-    if (line.rfind("VmRSS:", 0) == 0) return std::atof(line.c_str() + 6) / 1024.0;
-  }
-  return 0;
 }
 
 // A connection from loopback address 127.0.1.`host`, non-blocking once connected; -1 when it
@@ -264,7 +224,7 @@ void Report(benchmark::State& state, const Latency& l, double rss, int held) {
 }
 
 void Quiet(benchmark::State& state) {
-  const Child server = StartServer(Database());
+  const ServeChild server = StartServe(g_efase, Database());
   if (server.port <= 0) return state.SkipWithError("efase serve did not start");
   for (auto _ : state) {
     std::this_thread::sleep_for(std::chrono::seconds(1));
@@ -276,7 +236,7 @@ void Quiet(benchmark::State& state) {
 }
 
 void Held(benchmark::State& state) {
-  const Child server = StartServer(Database());
+  const ServeChild server = StartServe(g_efase, Database());
   if (server.port <= 0) return state.SkipWithError("efase serve did not start");
   for (auto _ : state) {
     Holders holders(server.port, g_streams, g_slow);
@@ -292,7 +252,7 @@ void Held(benchmark::State& state) {
 }
 
 void HeldWhileSynthesizing(benchmark::State& state) {
-  const Child server = StartServer(Database());
+  const ServeChild server = StartServe(g_efase, Database());
   if (server.port <= 0) return state.SkipWithError("efase serve did not start");
   for (auto _ : state) {
     Holders holders(server.port, g_streams, g_slow);

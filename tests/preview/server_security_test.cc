@@ -90,6 +90,18 @@ class Raw {
              a.size() >= end + 4 + std::stoul(a.substr(length + 16));
     });
   }
+  // Sends `piece` up to `count` times, stopping once the server answers (looked for every
+  // `every` pieces) or closes; how many pieces went.
+  int SendUntilAnswered(const std::string& piece, int count, int every) {
+    int sent = 0;
+    while (sent < count && Send(piece)) {
+      if (++sent % every == 0 &&
+          !Receive(0.01, [](const std::string& a) { return !a.empty(); }).empty()) {
+        break;
+      }
+    }
+    return sent;
+  }
   // Whether the server closes the connection within `timeout_s`.
   bool ClosedWithin(double timeout_s) {
     Receive(timeout_s, [this](const std::string&) { return closed_; });
@@ -266,14 +278,7 @@ TEST(ServerSecurity, BodiesAreBoundedWhileReadForEveryMethodAndEncoding) {
     ASSERT_TRUE(r.Send(std::string(method) + " /api/takes/x HTTP/1.1\r\n" + Host(port) +
                        "Content-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\n"));
     const std::string chunk = "400\r\n" + std::string(1024, 'a') + "\r\n";
-    size_t sent = 0;
-    while (sent < (size_t{100} << 20) && r.Send(chunk)) {
-      sent += 1024;
-      if (sent % (64 << 10) == 0 &&
-          !r.Receive(0.01, [](const std::string& a) { return !a.empty(); }).empty()) {
-        break;
-      }
-    }
+    const size_t sent = size_t{1024} * r.SendUntilAnswered(chunk, 100 << 10, 64);
     const std::string a = r.Answer(5);
     EXPECT_EQ(StatusOf(a), 411) << method << ": " << a;
     EXPECT_NE(a.find("Content-Length"), std::string::npos) << a;
@@ -305,14 +310,7 @@ TEST(ServerSecurity, HeaderFieldsAreBoundedInCountAndSize) {
       Raw r(port);
       r.Send("GET /api/status HTTP/1.1\r\n" + Host(port));
       const std::string field = "X-Big: " + std::string(4096, 'b') + "\r\n";
-      int sent = 0;
-      while (sent < 20000 && r.Send(field)) {
-        ++sent;
-        if (sent % 16 == 0 &&
-            !r.Receive(0.01, [](const std::string& a) { return !a.empty(); }).empty()) {
-          break;
-        }
-      }
+      const int sent = r.SendUntilAnswered(field, 20000, 16);
       const std::string a = r.Answer(5);
       EXPECT_EQ(StatusOf(a), 431) << a;
       EXPECT_LT(sent, 1000);
