@@ -54,6 +54,16 @@ class Reader {
     return static_cast<int16_t>(swap_ ? __builtin_bswap16(v) : v);
   }
   float Float() { return std::bit_cast<float>(Word()); }
+  // Bytes up to a zero byte (taken too) or the end.
+  std::string CString() {
+    std::string text;
+    while (Has(1)) {
+      const char c = static_cast<char>(*Take(1));
+      if (c == '\0') break;
+      text += c;
+    }
+    return text;
+  }
   Status Truncated(const std::string& what) const {
     return Status::Error(name_ + ": truncated at byte " + std::to_string(offset_) + " (" + what +
                          ")");
@@ -143,12 +153,7 @@ Status AcousticModel::ReadMdef(const std::string& path) {
                          " phones of context); only 3-state triphone models are read");
   }
   for (int i = 0; i < n_ci; ++i) {
-    std::string name;
-    while (r.Has(1)) {
-      const char c = static_cast<char>(*r.Take(1));
-      if (c == '\0') break;
-      name += c;
-    }
+    const std::string name = r.CString();
     if (name.empty()) return r.Truncated("phone names");
     phones_.push_back(name);
     filler_.push_back(name.size() > 2 && name.front() == '+' && name.back() == '+');
@@ -190,9 +195,12 @@ Status AcousticModel::ReadMdef(const std::string& path) {
       if (senone < 0 || senone >= n_sen) return Status::Error(path + ": senone out of range");
     }
   }
-  // Every senone mixes the codebook of the base phone whose HMMs use it.
-  senone_codebook_.assign(n_sen, -1);
   log_tmat_.resize(n_tmat);
+  return AssignSenoneCodebooks(path, n_ci, n_sen);
+}
+
+Status AcousticModel::AssignSenoneCodebooks(const std::string& path, int n_ci, int n_sen) {
+  senone_codebook_.assign(n_sen, -1);
   for (int ci = 0; ci < n_ci; ++ci) {
     for (int senone : sseq_[entries_[ci].sseq]) senone_codebook_[senone] = ci;
   }

@@ -102,6 +102,9 @@ class AcousticModel {
   };
 
   Status ReadMdef(const std::string& path);
+  // ReadMdef's last step: which base phone's codebook each senone mixes (that of the base phone
+  // whose HMMs use it, found through the context tree).
+  Status AssignSenoneCodebooks(const std::string& path, int n_ci, int n_sen);
   Status ReadGaussians(const std::string& dir);
   Status ReadWeights(const std::string& path);
   Status ReadTransitions(const std::string& path);

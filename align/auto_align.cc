@@ -246,6 +246,72 @@ std::vector<std::string> ModelPhonesFor(const std::string& festival_phone) {
   return {upper};
 }
 
+namespace {
+
+// The phones' start times of `first`'s path decoded again on the later grids (shifted by a
+// fraction of a frame each), averaged with its own.
+std::vector<double> AveragedStarts(const AcousticModel& model,
+                                   const std::vector<float>& mono,
+                                   const Sequence& seq,
+                                   const Decoded& first,
+                                   const AutoAlignOptions& options,
+                                   AutoAlignTimings& timings) {
+  const Sequence taken = Taken(seq, first.path);
+  std::vector<double> starts;
+  for (const double s : first.starts) {
+    if (s >= 0) starts.push_back(s);
+  }
+  int grids = 1;
+  for (int g = 1; g < options.grids; ++g) {
+    Result<Decoded> d = Decode(model, mono, taken.slots, 0.01 * g / options.grids, false, timings);
+    if (!d.ok()) continue;  // the shifted grid is a frame shorter: it may not fit; the others count
+    for (size_t i = 0; i < starts.size(); ++i) starts[i] += d->starts[i];
+    ++grids;
+  }
+  for (double& s : starts) s /= grids;
+
+  return starts;
+}
+
+// The path's phones as intervals from `starts` (the first from 0, the last to the audio's end)
+// with their confidences against the free phone loop `loop`, and the words they make.
+void MakeIntervals(const Sequence& seq,
+                   const Decoded& first,
+                   const std::vector<double>& starts,
+                   const std::vector<double>& loop,
+                   const Pronunciation& pronunciation,
+                   const AutoAlignOptions& options,
+                   AutoAlignment& out) {
+  std::vector<int> word_of;
+  size_t k = 0;
+  for (size_t i = 0; i < seq.slots.size(); ++i) {
+    const AlignedSlot& s = first.path.slots[i];
+    if (!s.present) continue;
+    const double begin = k == 0 ? 0 : starts[k];
+    const double end = k + 1 == starts.size() ? out.audio_s : starts[k + 1];
+    const int n = s.end_frame - s.first_frame;
+    const double per_frame = (s.acoustic - (loop[s.end_frame] - loop[s.first_frame])) / n;
+    out.alignment.phones.push_back({seq.labels[i],
+                                    begin,
+                                    end,
+                                    0,
+                                    std::exp(std::min(0.0, per_frame) / options.confidence_scale)});
+    word_of.push_back(seq.slots[i].word);
+    ++k;
+  }
+  for (size_t i = 0; i < out.alignment.phones.size(); ++i) {
+    const int w = word_of[i];
+    if (w < 0) continue;
+    if (i == 0 || word_of[i - 1] != w) {
+      out.alignment.words.push_back(
+          {pronunciation.words[w].text, out.alignment.phones[i].start, 0, 0, {}});
+    }
+    out.alignment.words.back().end = out.alignment.phones[i].end;
+  }
+}
+
+}  // namespace
+
 Result<AutoAlignment> AutoAlign(const Audio& audio,
                                 const Pronunciation& pronunciation,
                                 const AcousticModel& model,
@@ -304,48 +370,10 @@ Result<AutoAlignment> AutoAlign(const Audio& audio,
   }
 
   // The same path decoded on the later grids; boundaries averaged.
-  const Sequence taken = Taken(*seq, first->path);
-  std::vector<double> starts;
-  for (const double s : first->starts) {
-    if (s >= 0) starts.push_back(s);
-  }
-  int grids = 1;
-  for (int g = 1; g < options.grids; ++g) {
-    Result<Decoded> d =
-        Decode(model, *mono, taken.slots, 0.01 * g / options.grids, false, out.timings);
-    if (!d.ok()) continue;  // the shifted grid is a frame shorter: it may not fit; the others count
-    for (size_t i = 0; i < starts.size(); ++i) starts[i] += d->starts[i];
-    ++grids;
-  }
-  for (double& s : starts) s /= grids;
-
+  const std::vector<double> starts =
+      AveragedStarts(model, *mono, *seq, *first, options, out.timings);
   // Intervals, confidences and words.
-  std::vector<int> word_of;
-  size_t k = 0;
-  for (size_t i = 0; i < seq->slots.size(); ++i) {
-    const AlignedSlot& s = first->path.slots[i];
-    if (!s.present) continue;
-    const double begin = k == 0 ? 0 : starts[k];
-    const double end = k + 1 == starts.size() ? out.audio_s : starts[k + 1];
-    const int n = s.end_frame - s.first_frame;
-    const double per_frame = (s.acoustic - (loop[s.end_frame] - loop[s.first_frame])) / n;
-    out.alignment.phones.push_back({seq->labels[i],
-                                    begin,
-                                    end,
-                                    0,
-                                    std::exp(std::min(0.0, per_frame) / options.confidence_scale)});
-    word_of.push_back(seq->slots[i].word);
-    ++k;
-  }
-  for (size_t i = 0; i < out.alignment.phones.size(); ++i) {
-    const int w = word_of[i];
-    if (w < 0) continue;
-    if (i == 0 || word_of[i - 1] != w) {
-      out.alignment.words.push_back(
-          {pronunciation.words[w].text, out.alignment.phones[i].start, 0, 0, {}});
-    }
-    out.alignment.words.back().end = out.alignment.phones[i].end;
-  }
+  MakeIntervals(*seq, *first, starts, loop, pronunciation, options, out);
   if (options.corrections != nullptr) options.corrections->Apply(out.alignment);
   EFASE_RETURN_IF_ERROR(CheckPausesAreQuiet(out.alignment, LevelsDb(*mono)));
   out.timings.total_ms = Ms(start);

@@ -8,7 +8,8 @@
 #include "align/auto_align.h"
 #include "align/formats.h"
 #include "app/commands.h"
-#include "database/auto_alignments.h"
+
+#include "pipeline/auto_alignments.h"
 
 namespace efase::app {
 namespace {
@@ -66,13 +67,13 @@ int RunFile(const std::string& wav, const std::string& text, const std::string& 
   return 0;
 }
 
-const char* WhatName(database::AutoAlignOutcome::What what) {
+const char* WhatName(pipeline::AutoAlignOutcome::What what) {
   switch (what) {
-    case database::AutoAlignOutcome::What::kAligned:
+    case pipeline::AutoAlignOutcome::What::kAligned:
       return "aligned";
-    case database::AutoAlignOutcome::What::kLeft:
+    case pipeline::AutoAlignOutcome::What::kLeft:
       return "left";
-    case database::AutoAlignOutcome::What::kFailed:
+    case pipeline::AutoAlignOutcome::What::kFailed:
       return "failed";
   }
   return "?";
@@ -87,22 +88,22 @@ int RunStore(const std::string& db,
              bool json) {
   if (take.empty() == !all) throw UsageError{"align auto: give --take ID or --all with --db"};
   if (all && !text.empty()) throw UsageError{"align auto: --text goes with --take ID, not --all"};
-  std::unique_ptr<database::Store> store = OpenExistingStore(db);
+  std::unique_ptr<store::Store> store = OpenExistingStore(db);
   std::vector<std::string> ids;
   if (all) {
-    for (const database::TakeSummary& t : OrFail(store->ListTakes())) ids.push_back(t.meta.id);
+    for (const store::TakeSummary& t : OrFail(store->ListTakes())) ids.push_back(t.meta.id);
   } else {
     ids.push_back(take);
   }
-  database::AutoAlignTakesOptions options;
+  pipeline::AutoAlignTakesOptions options;
   options.force = force;
   options.text = text;
   options.learn_corrections = !no_corrections;
-  const database::AutoAlignReport report = OrFail(database::AutoAlignTakes(
-      *store, ids, options, [&](int done, int total, const database::AutoAlignOutcome& o) {
+  const pipeline::AutoAlignReport report = OrFail(pipeline::AutoAlignTakes(
+      *store, ids, options, [&](int done, int total, const pipeline::AutoAlignOutcome& o) {
         if (json || !all) return;  // one take: its outcome is the answer
         std::cerr << "[" << done << "/" << total << "] " << o.take << ": " << WhatName(o.what);
-        if (o.what == database::AutoAlignOutcome::What::kAligned) {
+        if (o.what == pipeline::AutoAlignOutcome::What::kAligned) {
           std::cerr << " as revision " << o.revision;
         }
         std::cerr << ": " << o.message << "\n";
@@ -110,7 +111,7 @@ int RunStore(const std::string& db,
   if (all && !json) std::cerr << "efase: align auto: " << report.corrections << "\n";
   if (!all && report.failed > 0) throw UsageError{take + ": " + report.takes.front().message};
   if (!all && !json) {
-    const database::AutoAlignOutcome& o = report.takes.front();
+    const pipeline::AutoAlignOutcome& o = report.takes.front();
     std::cout << "take " << o.take << ": " << WhatName(o.what)
               << (o.revision > 0 ? " as revision " + std::to_string(o.revision) : "") << ": "
               << o.message << "\n";
@@ -118,7 +119,7 @@ int RunStore(const std::string& db,
   }
   if (json) {
     nlohmann::json takes = nlohmann::json::array();
-    for (const database::AutoAlignOutcome& o : report.takes) {
+    for (const pipeline::AutoAlignOutcome& o : report.takes) {
       nlohmann::json t = {{"take", o.take}, {"what", WhatName(o.what)}, {"message", o.message}};
       if (o.revision > 0) t["revision"] = o.revision;
       takes.push_back(t);

@@ -9,7 +9,8 @@
 
 #include "align/formats.h"
 #include "base/status.h"
-#include "database/store.h"
+
+#include "store/store.h"
 
 namespace efase::app {
 
@@ -30,7 +31,7 @@ inline void OrFail(const Status& status) {
 
 // The store at `--db` PATH, which must exist (a file) or be a server's URL; opening errors as
 // UsageError.
-std::unique_ptr<database::Store> OpenExistingStore(const std::string& path);
+std::unique_ptr<store::Store> OpenExistingStore(const std::string& path);
 
 // One subcommand: its name, a one-line summary for `efase help`, the usage lines, and how to
 // register its flags. `setup` adds options to `command` and returns the action to run.
@@ -46,6 +47,10 @@ struct SubcommandAction {
   CLI::App* command = nullptr;
   std::function<int()> run;
 };
+
+// What a command with subcommands runs: the one that was given (the command requires one;
+// app/main.cc).
+std::function<int()> RunGiven(std::vector<SubcommandAction> actions);
 
 // The alignment format to write `out` in: `format` when given, else by the file's extension
 // (.TextGrid, .lab, .json); a UsageError when neither says (app/align_commands.cc).

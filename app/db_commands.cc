@@ -15,16 +15,17 @@
 #include "app/commands.h"
 #include "base/text.h"
 #include "database/map_image.h"
-#include "database/motion_model.h"
-#include "database/rebuild.h"
-#include "database/reports.h"
-#include "database/store.h"
+
+#include "pipeline/motion_model.h"
+#include "pipeline/rebuild.h"
+#include "pipeline/reports.h"
+#include "store/store.h"
 
 namespace efase::app {
 namespace {
 
-using database::Store;
 using nlohmann::json;
+using store::Store;
 
 void WriteBytes(const std::string& path, const std::vector<uint8_t>& bytes) {
   std::ofstream out(path, std::ios::binary);
@@ -38,7 +39,7 @@ void WriteBytes(const std::string& path, const std::vector<uint8_t>& bytes) {
 // otherwise.
 class ProgressLine {
  public:
-  void operator()(const database::RebuildProgress& p) {
+  void operator()(const pipeline::RebuildProgress& p) {
     // Off a terminal (a log, CI): one line when a stage is done.
     const bool tty = isatty(2) != 0;
     if (!tty && p.done != p.total) return;
@@ -51,11 +52,11 @@ class ProgressLine {
   }
 };
 
-int RunRebuild(const std::string& db, database::RebuildOptions options, bool json_out) {
+int RunRebuild(const std::string& db, pipeline::RebuildOptions options, bool json_out) {
   std::unique_ptr<Store> store = OpenExistingStore(db);
   ProgressLine progress;
-  const database::RebuildReport r =
-      OrFail(database::Rebuild(*store, options, [&](const auto& p) { progress(p); }));
+  const pipeline::RebuildReport r =
+      OrFail(pipeline::Rebuild(*store, options, [&](const auto& p) { progress(p); }));
   for (const std::string& w : r.warnings) std::cerr << "efase: db rebuild: " << w << "\n";
   if (json_out) {
     std::cout << r.ToJson() << "\n";
@@ -95,7 +96,7 @@ int RunCopy(const std::string& from, const std::string& to, bool json_out) {
   std::unique_ptr<Store> source = OpenExistingStore(from);
   std::unique_ptr<Store> destination = OrFail(Store::Open(to));
   const bool tty = isatty(2) != 0;
-  const database::CopyReport r =
+  const store::CopyReport r =
       OrFail(source->CopyTo(*destination, [&](const std::string& table, int64_t rows) {
         if (tty) std::cerr << "\r\033[Kefase: db copy: " << table << " " << rows << std::flush;
       }));
@@ -134,13 +135,13 @@ int RunCopy(const std::string& from, const std::string& to, bool json_out) {
 
 int RunStats(const std::string& db) {
   std::unique_ptr<Store> store = OpenExistingStore(db);
-  std::cout << OrFail(database::StatsJson(*store)).dump() << "\n";
+  std::cout << OrFail(pipeline::StatsJson(*store)).dump() << "\n";
   return 0;
 }
 
 int RunExport(const std::string& db, const std::string& phone, const std::string& dir) {
   std::unique_ptr<Store> store = OpenExistingStore(db);
-  const auto rows = OrFail(database::ExportCluster(*store, phone));
+  const auto rows = OrFail(pipeline::ExportCluster(*store, phone));
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) throw UsageError{dir + ": cannot create the folder: " + ec.message()};
@@ -213,14 +214,14 @@ int RunImage(const std::string& db,
 
 int RunPick(const std::string& db, const std::string& phone, double x, double y, bool pixel) {
   std::unique_ptr<Store> store = OpenExistingStore(db);
-  auto picker = OrFail(database::MapPicker::Load(*store, phone));
+  auto picker = OrFail(pipeline::MapPicker::Load(*store, phone));
   if (pixel) {
     const database::MapView& v = picker->map().view;
     const double mx = v.MapX(x), my = v.MapY(y);
     x = mx;
     y = my;
   }
-  const database::PickedFrame f = OrFail(picker->Pick(x, y));
+  const pipeline::PickedFrame f = OrFail(picker->Pick(x, y));
   json vertices = json::array();
   for (int k = 0; k < 3; ++k) {
     if (f.pick.weights[k] == 0 && (f.pick.triangle < 0 && k > 0)) break;
@@ -253,11 +254,11 @@ int RunPick(const std::string& db, const std::string& phone, double x, double y,
 
 int RunNodes(const std::string& db, const std::string& phone) {
   std::unique_ptr<Store> store = OpenExistingStore(db);
-  std::cout << OrFail(database::NodesJson(*store, phone)).dump() << "\n";
+  std::cout << OrFail(pipeline::NodesJson(*store, phone)).dump() << "\n";
   return 0;
 }
 
-database::RebuildReport Catchup(Store& store) { return OrFail(database::Rebuild(store, {})); }
+pipeline::RebuildReport Catchup(Store& store) { return OrFail(pipeline::Rebuild(store, {})); }
 
 int RunDeleteNode(const std::string& db,
                   int64_t node,
@@ -275,7 +276,7 @@ int RunDeleteNode(const std::string& db,
   return 0;
 }
 
-int RunDrawNode(const std::string& db, database::DrawnNodeSpec spec, const std::string& points) {
+int RunDrawNode(const std::string& db, pipeline::DrawnNodeSpec spec, const std::string& points) {
   std::unique_ptr<Store> store = OpenExistingStore(db);
   for (std::string_view pair : SplitFields(points, ';')) {
     const auto xy = SplitFields(Trim(pair), ',');
@@ -284,7 +285,7 @@ int RunDrawNode(const std::string& db, database::DrawnNodeSpec spec, const std::
     if (!x || !y) throw UsageError{"--points: \"" + std::string(pair) + "\" is not X,Y"};
     spec.trajectory.push_back({*x, *y});
   }
-  const int64_t id = OrFail(database::DrawNode(*store, spec));
+  const int64_t id = OrFail(pipeline::DrawNode(*store, spec));
   Catchup(*store);
   std::cout << "drew motion node " << id << " (/" << spec.phone << "/, " << spec.emotion << ", "
             << spec.duration_s << " s)\n";
@@ -301,140 +302,203 @@ std::unique_ptr<Store> OpenExistingStore(const std::string& path) {
   return OrFail(Store::Open(path));
 }
 
-CommandSpec DbCommand() {
-  return {
-      "db",
-      "the motion database: rebuild, stats, export, image, pick, nodes, node edits",
-      "usage: efase db rebuild --db DB [--full] [--json] [--variance V | --dims N]\n"
-      "                        [--exact-limit N] [--wait]\n"
-      "  builds the motion model: motion nodes from the takes' alignments, the PCA of all\n"
-      "  clean frames (the fewest dimensions keeping V of the variance, default 0.985, or N),\n"
-      "  a phoneme-Isomap per phone with its triangulation and picture. Incremental: only what\n"
-      "  changed since the last rebuild is recomputed; --full recomputes everything.\n"
-      "  Clusters of more than N frames (default 10000) get a landmark Isomap. One rebuild of a\n"
-      "  database runs at a time: another one running is an error naming it (--wait: after it).\n"
-      "usage: efase db stats --db DB --json\n"
-      "  takes, frames, nodes, phonemes, PCA dims and variance, per-phoneme cluster sizes and\n"
-      "  maps, emotion separation (k-NN accuracy) in 2-D Isomap versus 2-D PCA, the last\n"
-      "  rebuild's report with its timings\n"
-      "usage: efase db export --db DB --phoneme P --out DIR\n"
-      "  DIR/frames.csv: node, emotion, rel_time, c0..cK-1; DIR/isomap.csv: node, x, y (the\n"
-      "  same rows: the map's points)\n"
-      "usage: efase db image --db DB --phoneme P --out FILE.png [--nodes ID,...] [--size PX]\n"
-      "                      [--no-trajectories]\n"
-      "usage: efase db pick --db DB --phoneme P --x X --y Y [--pixel] --json\n"
-      "  the frame at map point (X, Y) (--pixel: picture column and row): the covering\n"
-      "  triangle, its vertices (node, frame, weight), the interpolated PCA coefficients and\n"
-      "  markers (mm, head frame); a point outside the triangulation snaps to the nearest\n"
-      "  triangle and says so\n"
-      "usage: efase db nodes --db DB [--phoneme P] --json\n"
-      "  id, take, phoneme, prev, next (node ids), prev_phoneme, next_phoneme, emotion,\n"
-      "  first_frame, frames, start, end, deleted, ...\n"
-      "usage: efase db delete-node --db DB --node ID [--restore] [--author NAME] [--note TEXT]\n"
-      "  deletes a contaminated node (out of synthesis and the maps) or restores it\n"
-      "usage: efase db copy --from SRC --to DST [--json]\n"
-      "  every table of SRC into DST (SQLite file or postgresql:// URL either way; DST must have\n"
-      "  no takes), in one transaction checked before it commits: each table's rows and a\n"
-      "  digest of them read back the same\n"
-      "usage: efase db draw-node --db DB --phoneme P --points \"X,Y;X,Y;...\" --emotion E\n"
-      "                          [--duration S] [--prev P] [--next P] [--author NAME]\n"
-      "  a new node from a trajectory drawn on the map, S seconds long (default 0.1)\n",
-      [](CLI::App& cmd) -> std::function<int()> {
-        cmd.require_subcommand(1);
-        auto db = std::make_shared<std::string>();
-        auto phone = std::make_shared<std::string>();
-        auto out = std::make_shared<std::string>();
-        auto json_out = std::make_shared<bool>(false);
-        auto options = std::make_shared<database::RebuildOptions>();
-        auto dims = std::make_shared<int>(0);
-        CLI::App* rebuild = cmd.add_subcommand("rebuild", "build the motion model");
-        rebuild->add_option("--db", *db)->required();
-        rebuild->add_flag("--full", options->full);
-        rebuild->add_flag("--wait", options->wait_for_other);
-        rebuild->add_flag("--json", *json_out);
-        rebuild->add_option("--variance", options->pca.variance);
-        rebuild->add_option("--dims", *dims);
-        rebuild->add_option("--exact-limit", options->isomap.exact_limit);
-        CLI::App* stats = cmd.add_subcommand("stats", "the model's figures");
-        stats->add_option("--db", *db)->required();
-        stats->add_flag("--json", *json_out);
-        CLI::App* exp = cmd.add_subcommand("export", "a cluster's frames and map as CSV");
-        exp->add_option("--db", *db)->required();
-        exp->add_option("--phoneme", *phone)->required();
-        exp->add_option("--out", *out)->required();
-        CLI::App* image = cmd.add_subcommand("image", "a map's picture");
-        auto highlight = std::make_shared<std::string>();
-        auto size = std::make_shared<int>(0);
-        auto no_trajectories = std::make_shared<bool>(false);
-        image->add_option("--db", *db)->required();
-        image->add_option("--phoneme", *phone)->required();
-        image->add_option("--out", *out)->required();
-        image->add_option("--nodes", *highlight);
-        image->add_option("--size", *size)->check(CLI::Range(64, 4096));
-        image->add_flag("--no-trajectories", *no_trajectories);
-        CLI::App* pick = cmd.add_subcommand("pick", "the frame at a point of a map");
-        auto x = std::make_shared<double>(0);
-        auto y = std::make_shared<double>(0);
-        auto pixel = std::make_shared<bool>(false);
-        pick->add_option("--db", *db)->required();
-        pick->add_option("--phoneme", *phone)->required();
-        pick->add_option("--x", *x)->required();
-        pick->add_option("--y", *y)->required();
-        pick->add_flag("--pixel", *pixel);
-        pick->add_flag("--json", *json_out);
-        CLI::App* nodes = cmd.add_subcommand("nodes", "list motion nodes");
-        nodes->add_option("--db", *db)->required();
-        nodes->add_option("--phoneme", *phone);
-        nodes->add_flag("--json", *json_out);
-        auto from = std::make_shared<std::string>();
-        auto to = std::make_shared<std::string>();
-        CLI::App* copy = cmd.add_subcommand("copy", "copy a whole database to another engine");
-        copy->add_option("--from", *from)->required();
-        copy->add_option("--to", *to)->required();
-        copy->add_flag("--json", *json_out);
-        CLI::App* del = cmd.add_subcommand("delete-node", "delete or restore a node");
-        auto node = std::make_shared<int64_t>(0);
-        auto restore = std::make_shared<bool>(false);
-        auto author =
-            std::make_shared<std::string>(std::getenv("USER") ? std::getenv("USER") : "efase");
-        auto note = std::make_shared<std::string>();
-        del->add_option("--db", *db)->required();
-        del->add_option("--node", *node)->required();
-        del->add_flag("--restore", *restore);
-        del->add_option("--author", *author);
-        del->add_option("--note", *note);
-        CLI::App* draw = cmd.add_subcommand("draw-node", "a node from a drawn trajectory");
-        auto spec = std::make_shared<database::DrawnNodeSpec>();
-        auto points = std::make_shared<std::string>();
-        draw->add_option("--db", *db)->required();
-        draw->add_option("--phoneme", spec->phone)->required();
-        draw->add_option("--points", *points)->required();
-        draw->add_option("--emotion", spec->emotion)->required();
-        draw->add_option("--duration", spec->duration_s);
-        draw->add_option("--prev", spec->prev_phone);
-        draw->add_option("--next", spec->next_phone);
-        draw->add_option("--author", *author);
-        draw->add_option("--note", *note);
-        return [=] {
-          if (rebuild->parsed()) {
-            database::RebuildOptions o = *options;
+namespace {
+
+// `efase db --help`.
+constexpr const char* kDbUsage =
+    "usage: efase db rebuild --db DB [--full] [--json] [--variance V | --dims N]\n"
+    "                        [--exact-limit N] [--wait]\n"
+    "  builds the motion model: motion nodes from the takes' alignments, the PCA of all\n"
+    "  clean frames (the fewest dimensions keeping V of the variance, default 0.985, or N),\n"
+    "  a phoneme-Isomap per phone with its triangulation and picture. Incremental: only what\n"
+    "  changed since the last rebuild is recomputed; --full recomputes everything.\n"
+    "  Clusters of more than N frames (default 10000) get a landmark Isomap. One rebuild of a\n"
+    "  database runs at a time: another one running is an error naming it (--wait: after it).\n"
+    "usage: efase db stats --db DB --json\n"
+    "  takes, frames, nodes, phonemes, PCA dims and variance, per-phoneme cluster sizes and\n"
+    "  maps, emotion separation (k-NN accuracy) in 2-D Isomap versus 2-D PCA, the last\n"
+    "  rebuild's report with its timings\n"
+    "usage: efase db export --db DB --phoneme P --out DIR\n"
+    "  DIR/frames.csv: node, emotion, rel_time, c0..cK-1; DIR/isomap.csv: node, x, y (the\n"
+    "  same rows: the map's points)\n"
+    "usage: efase db image --db DB --phoneme P --out FILE.png [--nodes ID,...] [--size PX]\n"
+    "                      [--no-trajectories]\n"
+    "usage: efase db pick --db DB --phoneme P --x X --y Y [--pixel] --json\n"
+    "  the frame at map point (X, Y) (--pixel: picture column and row): the covering\n"
+    "  triangle, its vertices (node, frame, weight), the interpolated PCA coefficients and\n"
+    "  markers (mm, head frame); a point outside the triangulation snaps to the nearest\n"
+    "  triangle and says so\n"
+    "usage: efase db nodes --db DB [--phoneme P] --json\n"
+    "  id, take, phoneme, prev, next (node ids), prev_phoneme, next_phoneme, emotion,\n"
+    "  first_frame, frames, start, end, deleted, ...\n"
+    "usage: efase db delete-node --db DB --node ID [--restore] [--author NAME] [--note TEXT]\n"
+    "  deletes a contaminated node (out of synthesis and the maps) or restores it\n"
+    "usage: efase db copy --from SRC --to DST [--json]\n"
+    "  every table of SRC into DST (SQLite file or postgresql:// URL either way; DST must have\n"
+    "  no takes), in one transaction checked before it commits: each table's rows and a\n"
+    "  digest of them read back the same\n"
+    "usage: efase db draw-node --db DB --phoneme P --points \"X,Y;X,Y;...\" --emotion E\n"
+    "                          [--duration S] [--prev P] [--next P] [--author NAME]\n"
+    "  a new node from a trajectory drawn on the map, S seconds long (default 0.1)\n";
+
+// Each subcommand's options and what it runs.
+SubcommandAction AddRebuild(CLI::App& cmd) {
+  auto db = std::make_shared<std::string>();
+  auto json_out = std::make_shared<bool>(false);
+  auto options = std::make_shared<pipeline::RebuildOptions>();
+  auto dims = std::make_shared<int>(0);
+  CLI::App* rebuild = cmd.add_subcommand("rebuild", "build the motion model");
+  rebuild->add_option("--db", *db)->required();
+  rebuild->add_flag("--full", options->full);
+  rebuild->add_flag("--wait", options->wait_for_other);
+  rebuild->add_flag("--json", *json_out);
+  rebuild->add_option("--variance", options->pca.variance);
+  rebuild->add_option("--dims", *dims);
+  rebuild->add_option("--exact-limit", options->isomap.exact_limit);
+  return {rebuild, [=] {
+            pipeline::RebuildOptions o = *options;
             o.pca.fixed_dims = *dims;
             return RunRebuild(*db, o, *json_out);
-          }
-          if (stats->parsed()) return RunStats(*db);
-          if (exp->parsed()) return RunExport(*db, *phone, *out);
-          if (image->parsed())
-            return RunImage(*db, *phone, *out, *highlight, *size, *no_trajectories);
-          if (pick->parsed()) return RunPick(*db, *phone, *x, *y, *pixel);
-          if (nodes->parsed()) return RunNodes(*db, *phone);
-          if (del->parsed()) return RunDeleteNode(*db, *node, *restore, *author, *note);
-          if (copy->parsed()) return RunCopy(*from, *to, *json_out);
-          database::DrawnNodeSpec s = *spec;
-          s.author = *author;
-          s.note = *note;
-          return RunDrawNode(*db, s, *points);
-        };
-      }};
+          }};
+}
+
+SubcommandAction AddStats(CLI::App& cmd) {
+  auto db = std::make_shared<std::string>();
+  auto json_out = std::make_shared<bool>(false);
+  CLI::App* stats = cmd.add_subcommand("stats", "the model's figures");
+  stats->add_option("--db", *db)->required();
+  stats->add_flag("--json", *json_out);
+  return {stats, [=] { return RunStats(*db); }};
+}
+
+SubcommandAction AddExport(CLI::App& cmd) {
+  auto db = std::make_shared<std::string>();
+  auto phone = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>();
+  CLI::App* exp = cmd.add_subcommand("export", "a cluster's frames and map as CSV");
+  exp->add_option("--db", *db)->required();
+  exp->add_option("--phoneme", *phone)->required();
+  exp->add_option("--out", *out)->required();
+  return {exp, [=] { return RunExport(*db, *phone, *out); }};
+}
+
+SubcommandAction AddImage(CLI::App& cmd) {
+  auto db = std::make_shared<std::string>();
+  auto phone = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>();
+  auto highlight = std::make_shared<std::string>();
+  auto size = std::make_shared<int>(0);
+  auto no_trajectories = std::make_shared<bool>(false);
+  CLI::App* image = cmd.add_subcommand("image", "a map's picture");
+  image->add_option("--db", *db)->required();
+  image->add_option("--phoneme", *phone)->required();
+  image->add_option("--out", *out)->required();
+  image->add_option("--nodes", *highlight);
+  image->add_option("--size", *size)->check(CLI::Range(64, 4096));
+  image->add_flag("--no-trajectories", *no_trajectories);
+  return {image, [=] { return RunImage(*db, *phone, *out, *highlight, *size, *no_trajectories); }};
+}
+
+SubcommandAction AddPick(CLI::App& cmd) {
+  auto db = std::make_shared<std::string>();
+  auto phone = std::make_shared<std::string>();
+  auto json_out = std::make_shared<bool>(false);
+  auto x = std::make_shared<double>(0);
+  auto y = std::make_shared<double>(0);
+  auto pixel = std::make_shared<bool>(false);
+  CLI::App* pick = cmd.add_subcommand("pick", "the frame at a point of a map");
+  pick->add_option("--db", *db)->required();
+  pick->add_option("--phoneme", *phone)->required();
+  pick->add_option("--x", *x)->required();
+  pick->add_option("--y", *y)->required();
+  pick->add_flag("--pixel", *pixel);
+  pick->add_flag("--json", *json_out);
+  return {pick, [=] { return RunPick(*db, *phone, *x, *y, *pixel); }};
+}
+
+SubcommandAction AddNodes(CLI::App& cmd) {
+  auto db = std::make_shared<std::string>();
+  auto phone = std::make_shared<std::string>();
+  auto json_out = std::make_shared<bool>(false);
+  CLI::App* nodes = cmd.add_subcommand("nodes", "list motion nodes");
+  nodes->add_option("--db", *db)->required();
+  nodes->add_option("--phoneme", *phone);
+  nodes->add_flag("--json", *json_out);
+  return {nodes, [=] { return RunNodes(*db, *phone); }};
+}
+
+SubcommandAction AddCopy(CLI::App& cmd) {
+  auto from = std::make_shared<std::string>();
+  auto to = std::make_shared<std::string>();
+  auto json_out = std::make_shared<bool>(false);
+  CLI::App* copy = cmd.add_subcommand("copy", "copy a whole database to another engine");
+  copy->add_option("--from", *from)->required();
+  copy->add_option("--to", *to)->required();
+  copy->add_flag("--json", *json_out);
+  return {copy, [=] { return RunCopy(*from, *to, *json_out); }};
+}
+
+std::shared_ptr<std::string> DefaultAuthor() {
+  return std::make_shared<std::string>(std::getenv("USER") ? std::getenv("USER") : "efase");
+}
+
+SubcommandAction AddDeleteNode(CLI::App& cmd) {
+  auto db = std::make_shared<std::string>();
+  auto node = std::make_shared<int64_t>(0);
+  auto restore = std::make_shared<bool>(false);
+  auto author = DefaultAuthor();
+  auto note = std::make_shared<std::string>();
+  CLI::App* del = cmd.add_subcommand("delete-node", "delete or restore a node");
+  del->add_option("--db", *db)->required();
+  del->add_option("--node", *node)->required();
+  del->add_flag("--restore", *restore);
+  del->add_option("--author", *author);
+  del->add_option("--note", *note);
+  return {del, [=] { return RunDeleteNode(*db, *node, *restore, *author, *note); }};
+}
+
+SubcommandAction AddDrawNode(CLI::App& cmd) {
+  auto db = std::make_shared<std::string>();
+  auto spec = std::make_shared<pipeline::DrawnNodeSpec>();
+  auto points = std::make_shared<std::string>();
+  auto author = DefaultAuthor();
+  auto note = std::make_shared<std::string>();
+  CLI::App* draw = cmd.add_subcommand("draw-node", "a node from a drawn trajectory");
+  draw->add_option("--db", *db)->required();
+  draw->add_option("--phoneme", spec->phone)->required();
+  draw->add_option("--points", *points)->required();
+  draw->add_option("--emotion", spec->emotion)->required();
+  draw->add_option("--duration", spec->duration_s);
+  draw->add_option("--prev", spec->prev_phone);
+  draw->add_option("--next", spec->next_phone);
+  draw->add_option("--author", *author);
+  draw->add_option("--note", *note);
+  return {draw, [=] {
+            pipeline::DrawnNodeSpec s = *spec;
+            s.author = *author;
+            s.note = *note;
+            return RunDrawNode(*db, s, *points);
+          }};
+}
+
+}  // namespace
+
+CommandSpec DbCommand() {
+  return {"db",
+          "the motion database: rebuild, stats, export, image, pick, nodes, node edits",
+          kDbUsage,
+          [](CLI::App& cmd) -> std::function<int()> {
+            cmd.require_subcommand(1);
+            return RunGiven({AddRebuild(cmd),
+                             AddStats(cmd),
+                             AddExport(cmd),
+                             AddImage(cmd),
+                             AddPick(cmd),
+                             AddNodes(cmd),
+                             AddCopy(cmd),
+                             AddDeleteNode(cmd),
+                             AddDrawNode(cmd)});
+          }};
 }
 
 }  // namespace efase::app

@@ -17,10 +17,11 @@
 
 #include "app/commands.h"
 #include "base/clock.h"
-#include "database/store.h"
 #include "devices/camera.h"
 #include "devices/marker_source.h"
 #include "devices/trigger.h"
+
+#include "store/store.h"
 
 namespace efase::app {
 namespace {
@@ -50,7 +51,7 @@ json CameraJson(const devices::CameraInfo& c) {
 
 // A watch folder's state: watching (its process alive, its heartbeat fresh), stopped, or gone
 // silent (the process was killed).
-std::string WatchState(const database::WatchFolderRecord& f) {
+std::string WatchState(const store::WatchFolderRecord& f) {
   if (!f.stopped.empty()) return "stopped";
   const double quiet = SecondsSince(f.heartbeat);
   if (f.host == HostName() && f.pid > 0 && kill(static_cast<pid_t>(f.pid), 0) != 0 &&
@@ -93,56 +94,51 @@ struct DevicesArgs {
   bool json = false;
 };
 
-int RunDevices(const DevicesArgs& a) {
-  json cameras = json::array();
-  for (const devices::CameraInfo& c : devices::ListV4l2Cameras()) cameras.push_back(CameraJson(c));
+// The watch folders of a database, with what came of their files.
+json WatchFoldersJson(const std::string& db) {
   json folders = json::array();
-  if (!a.db.empty()) {
-    std::unique_ptr<database::Store> store = OrFail(database::Store::Open(a.db));
-    for (const database::WatchFolderRecord& f : OrFail(store->ListWatchFolders())) {
-      json counts = {{"ingested", 0}, {"skipped", 0}, {"failed", 0}};
-      for (const database::WatchedFile& w : OrFail(store->ListWatchedFiles(f.folder))) {
-        counts[w.outcome] = counts[w.outcome].get<int>() + 1;
-      }
-      folders.push_back({{"folder", f.folder},
-                         {"host", f.host},
-                         {"pid", f.pid},
-                         {"started", f.started},
-                         {"heartbeat", f.heartbeat},
-                         {"stopped", f.stopped},
-                         {"state", WatchState(f)},
-                         {"files", counts}});
+  std::unique_ptr<store::Store> store = OrFail(store::Store::Open(db));
+  for (const store::WatchFolderRecord& f : OrFail(store->ListWatchFolders())) {
+    json counts = {{"ingested", 0}, {"skipped", 0}, {"failed", 0}};
+    for (const store::WatchedFile& w : OrFail(store->ListWatchedFiles(f.folder))) {
+      const std::string name(store::WatchOutcomeName(w.outcome));
+      counts[name] = counts[name].get<int>() + 1;
     }
+    folders.push_back({{"folder", f.folder},
+                       {"host", f.host},
+                       {"pid", f.pid},
+                       {"started", f.started},
+                       {"heartbeat", f.heartbeat},
+                       {"stopped", f.stopped},
+                       {"state", WatchState(f)},
+                       {"files", counts}});
   }
-  json streams = json::array();
-  for (const std::string& s : a.streams) streams.push_back(StreamJson(s));
-  // USB HID devices: the pedals and button boxes a record trigger can be (--trigger usb:VID:PID).
+  return folders;
+}
+
+// USB HID devices: the pedals and button boxes a record trigger can be (--trigger usb:VID:PID).
+// `error`: why they could not be listed.
+json TriggersJson(std::string& error) {
   json triggers = json::array();
-  std::string usb_error;
-  if (Result<std::vector<devices::UsbDeviceInfo>> usb = devices::ListUsbDevices(); usb.ok()) {
-    for (const devices::UsbDeviceInfo& d : *usb) {
-      if (!d.hid) continue;
-      char ids[16];
-      std::snprintf(ids, sizeof ids, "%04x:%04x", d.vendor_id, d.product_id);
-      triggers.push_back({{"usb", ids},
-                          {"bus", d.bus},
-                          {"address", d.address},
-                          {"manufacturer", d.manufacturer},
-                          {"product", d.product}});
-    }
-  } else {
-    usb_error = usb.message();
+  Result<std::vector<devices::UsbDeviceInfo>> usb = devices::ListUsbDevices();
+  if (!usb.ok()) {
+    error = usb.message();
+    return triggers;
   }
-  if (a.json) {
-    std::cout << json({{"cameras", cameras},
-                       {"triggers", triggers},
-                       {"usb_error", usb_error},
-                       {"watch_folders", folders},
-                       {"streams", streams}})
-                     .dump(2)
-              << "\n";
-    return 0;
+  for (const devices::UsbDeviceInfo& d : *usb) {
+    if (!d.hid) continue;
+    char ids[16];
+    std::snprintf(ids, sizeof ids, "%04x:%04x", d.vendor_id, d.product_id);
+    triggers.push_back({{"usb", ids},
+                        {"bus", d.bus},
+                        {"address", d.address},
+                        {"manufacturer", d.manufacturer},
+                        {"product", d.product}});
   }
+  return triggers;
+}
+
+void PrintCameras(const json& cameras) {
   std::cout << "cameras (V4L2):";
   if (cameras.empty()) std::cout << " none (no /dev/videoN answers)";
   std::cout << "\n";
@@ -161,6 +157,9 @@ int RunDevices(const DevicesArgs& a) {
               : "");
     }
   }
+}
+
+void PrintTriggers(const json& triggers, const std::string& usb_error) {
   std::cout << "USB HID devices (record triggers):"
             << (!usb_error.empty() ? " unknown (" + usb_error + ")"
                 : triggers.empty() ? " none"
@@ -171,17 +170,21 @@ int RunDevices(const DevicesArgs& a) {
               << t["address"] << "  " << t["manufacturer"].get<std::string>() << " "
               << t["product"].get<std::string>() << "\n";
   }
-  if (!a.db.empty()) {
-    std::cout << "watch folders of " << database::Store::Redacted(a.db) << ":"
-              << (folders.empty() ? " none" : "") << "\n";
-    for (const json& f : folders) {
-      std::cout << "  " << f["folder"].get<std::string>() << "  " << f["state"].get<std::string>()
-                << " (process " << f["pid"] << " on " << f["host"].get<std::string>() << ", since "
-                << f["started"].get<std::string>() << "); files: " << f["files"]["ingested"]
-                << " ingested, " << f["files"]["skipped"] << " skipped, " << f["files"]["failed"]
-                << " failed\n";
-    }
+}
+
+void PrintWatchFolders(const std::string& db, const json& folders) {
+  std::cout << "watch folders of " << store::Store::Redacted(db) << ":"
+            << (folders.empty() ? " none" : "") << "\n";
+  for (const json& f : folders) {
+    std::cout << "  " << f["folder"].get<std::string>() << "  " << f["state"].get<std::string>()
+              << " (process " << f["pid"] << " on " << f["host"].get<std::string>() << ", since "
+              << f["started"].get<std::string>() << "); files: " << f["files"]["ingested"]
+              << " ingested, " << f["files"]["skipped"] << " skipped, " << f["files"]["failed"]
+              << " failed\n";
   }
+}
+
+void PrintStreams(const json& streams) {
   for (const json& s : streams) {
     std::cout << "stream " << s["address"].get<std::string>() << ": ";
     if (s["connected"].get<bool>()) {
@@ -193,6 +196,30 @@ int RunDevices(const DevicesArgs& a) {
                 << "\n";
     }
   }
+}
+
+int RunDevices(const DevicesArgs& a) {
+  json cameras = json::array();
+  for (const devices::CameraInfo& c : devices::ListV4l2Cameras()) cameras.push_back(CameraJson(c));
+  const json folders = a.db.empty() ? json::array() : WatchFoldersJson(a.db);
+  json streams = json::array();
+  for (const std::string& s : a.streams) streams.push_back(StreamJson(s));
+  std::string usb_error;
+  const json triggers = TriggersJson(usb_error);
+  if (a.json) {
+    std::cout << json({{"cameras", cameras},
+                       {"triggers", triggers},
+                       {"usb_error", usb_error},
+                       {"watch_folders", folders},
+                       {"streams", streams}})
+                     .dump(2)
+              << "\n";
+    return 0;
+  }
+  PrintCameras(cameras);
+  PrintTriggers(triggers, usb_error);
+  if (!a.db.empty()) PrintWatchFolders(a.db, folders);
+  PrintStreams(streams);
   return 0;
 }
 

@@ -12,25 +12,26 @@
 
 #include "app/commands.h"
 #include "base/text.h"
-#include "database/face_models.h"
-#include "database/store.h"
+
+#include "pipeline/face_models.h"
+#include "store/store.h"
 
 namespace efase::app {
 namespace {
 
-using database::Store;
 using nlohmann::json;
+using store::Store;
 
-int RunAdd(const std::string& db, const database::FaceModelSource& source, bool json_out) {
+int RunAdd(const std::string& db, const pipeline::FaceModelSource& source, bool json_out) {
   if (!source.correspondence_path.empty() && !source.guide_path.empty()) {
     throw UsageError{
         "face add: give --correspondence (used as it is) or --guide (for the fit), "
         "not both"};
   }
   std::unique_ptr<Store> store = OpenExistingStore(db);
-  const database::MadeFaceModel made = OrFail(database::MakeFaceModel(*store, source));
+  const pipeline::MadeFaceModel made = OrFail(pipeline::MakeFaceModel(*store, source));
   OrFail(store->PutFaceModel(made.record));
-  const database::FaceModelRecord& r = made.record;
+  const store::FaceModelRecord& r = made.record;
   if (json_out) {
     json out = {{"name", r.name},
                 {"source", r.source},
@@ -67,7 +68,7 @@ int RunAdd(const std::string& db, const database::FaceModelSource& source, bool 
 
 int RunList(const std::string& db, bool json_out) {
   std::unique_ptr<Store> store = OpenExistingStore(db);
-  const std::vector<database::FaceModelRecord> models = OrFail(store->ListFaceModels());
+  const std::vector<store::FaceModelRecord> models = OrFail(store->ListFaceModels());
   if (json_out) {
     json out = json::array();
     for (const auto& m : models) {
@@ -111,24 +112,24 @@ int RunExport(const ExportArgs& a) {
   }
   const auto start = std::chrono::steady_clock::now();
   std::unique_ptr<Store> store = OpenExistingStore(a.db);
-  std::unique_ptr<database::FaceRig> rig = OrFail(database::FaceRig::Load(*store, a.model));
-  database::MarkerAnimation animation;
+  std::unique_ptr<pipeline::FaceRig> rig = OrFail(pipeline::FaceRig::Load(*store, a.model));
+  pipeline::MarkerAnimation animation;
   if (!a.take.empty()) {
-    animation = OrFail(database::TakeAnimation(*store, a.take));
+    animation = OrFail(pipeline::TakeAnimation(*store, a.take));
   } else {
     const std::optional<devices::MarkerLayout> layout = OrFail(store->Layout());
-    animation = OrFail(database::MotionFileAnimation(a.motion, *layout));
+    animation = OrFail(pipeline::MotionFileAnimation(a.motion, *layout));
   }
   std::string bytes;
   int64_t frames = animation.frames;
   double rate = animation.rate_hz;
   if (ext == ".glb") {
-    const std::vector<uint8_t> glb = OrFail(database::ExportGlb(*rig, animation, a.rate, &frames));
+    const std::vector<uint8_t> glb = OrFail(pipeline::ExportGlb(*rig, animation, a.rate, &frames));
     bytes.assign(glb.begin(), glb.end());
     if (a.rate > 0) rate = a.rate;
   } else {
     if (a.rate > 0) throw UsageError{"face export: --rate is for glTF; the CSV keeps every frame"};
-    bytes = OrFail(database::ExportLiveLink(*rig, animation));
+    bytes = OrFail(pipeline::ExportLiveLink(*rig, animation));
   }
   std::ofstream out(a.out, std::ios::binary | std::ios::trunc);
   out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
@@ -189,7 +190,7 @@ CommandSpec FaceCommand() {
         cmd.require_subcommand(1);
         auto db = std::make_shared<std::string>();
         auto json_out = std::make_shared<bool>(false);
-        auto source = std::make_shared<database::FaceModelSource>();
+        auto source = std::make_shared<pipeline::FaceModelSource>();
         CLI::App* add = cmd.add_subcommand("add", "add or replace a face model");
         add->add_option("--db", *db)->required();
         add->add_option("--name", source->name)->required();

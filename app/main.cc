@@ -10,6 +10,19 @@
 #include "app/commands.h"
 #include "base/check.h"
 
+namespace efase::app {
+
+std::function<int()> RunGiven(std::vector<SubcommandAction> actions) {
+  return [actions = std::move(actions)] {
+    for (const SubcommandAction& a : actions) {
+      if (a.command->parsed()) return a.run();
+    }
+    return 2;
+  };
+}
+
+}  // namespace efase::app
+
 namespace {
 
 using efase::app::CommandSpec;

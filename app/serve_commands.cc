@@ -24,7 +24,7 @@ int RunServe(const preview::ServerOptions& options, double seconds) {
   std::unique_ptr<preview::Server> server = OrFail(preview::Server::Start(options));
   std::signal(SIGINT, OnServeSignal);
   std::signal(SIGTERM, OnServeSignal);
-  std::cout << "efase serve: " << database::Store::Redacted(options.db) << " (device "
+  std::cout << "efase serve: " << store::Store::Redacted(options.db) << " (device "
             << options.device << ") at " << server->url() << std::endl;
   std::cerr << "efase: serve: Ctrl-C stops\n";
   const auto start = std::chrono::steady_clock::now();

@@ -16,22 +16,23 @@
 
 #include "app/commands.h"
 #include "base/text.h"
-#include "database/folder_ingest.h"
-#include "database/importer.h"
-#include "database/pictures.h"
-#include "database/rebuild.h"
-#include "database/reports.h"
-#include "database/store.h"
-#include "database/store_recording_sink.h"
 #include "devices/head_pose.h"
 #include "devices/motion_file.h"
 #include "ingest/recorder.h"
 
+#include "pipeline/folder_ingest.h"
+#include "pipeline/importer.h"
+#include "pipeline/pictures.h"
+#include "pipeline/rebuild.h"
+#include "pipeline/reports.h"
+#include "store/store.h"
+#include "store/store_recording_sink.h"
+
 namespace efase::app {
 namespace {
 
-using database::ImportOutcome;
-using database::Store;
+using pipeline::ImportOutcome;
+using store::Store;
 
 std::unique_ptr<Store> OpenStore(const std::string& path) {
   if (path.empty()) throw UsageError{"--db: give the database file"};
@@ -96,7 +97,7 @@ const char* WhatName(ImportOutcome::What w) {
   return "?";
 }
 
-void PrintModel(const database::ImportReport& r) {
+void PrintModel(const pipeline::ImportReport& r) {
   if (!r.created_layout) return;
   std::string dropped;
   int kept = 0;
@@ -138,17 +139,81 @@ struct IngestArgs {
 
 int RunWatch(const IngestArgs& a);
 
+// `efase ingest --json`.
+nlohmann::json IngestJson(const pipeline::ImportReport& report) {
+  nlohmann::json takes = nlohmann::json::array();
+  for (const ImportOutcome& o : report.takes) {
+    nlohmann::json t = {{"id", o.id}, {"path", o.path}, {"result", WhatName(o.what)}};
+    if (!o.message.empty()) t["message"] = o.message;
+    if (o.what == ImportOutcome::What::kIngested) t["clean"] = StatsJson(o.stats);
+    if (!o.alignment.empty()) t["alignment"] = o.alignment;
+    takes.push_back(t);
+  }
+  nlohmann::json out = {{"ingested", report.ingested},
+                        {"skipped", report.skipped},
+                        {"failed", report.failed},
+                        {"frames", report.frames},
+                        {"layout", report.layout.names},
+                        {"rigid", report.head_model.rigid},
+                        {"origin", report.head_model.origin},
+                        {"created_layout", report.created_layout},
+                        {"auto_aligned", report.auto_aligned},
+                        {"not_auto_aligned", report.not_auto_aligned},
+                        {"alignment_corrections", report.alignment_corrections},
+                        {"timings",
+                         {{"check_s", report.check_s},
+                          {"read_s", report.read_s},
+                          {"clean_s", report.clean_s},
+                          {"align_s", report.align_s},
+                          {"write_s", report.write_s},
+                          {"total_s", report.total_s}}},
+                        {"takes", takes}};
+  return out;
+}
+
+// What `efase ingest` prints at the end: the model, the counts and timings, the cleaning.
+void PrintIngest(const pipeline::ImportReport& report, const std::string& db) {
+  PrintModel(report);
+  ingest::CleanStats sum;
+  for (const ImportOutcome& o : report.takes) {
+    sum.swaps_repaired += o.stats.swaps_repaired;
+    sum.spike_samples += o.stats.spike_samples;
+    sum.spline_samples += o.stats.spline_samples;
+    sum.neighbour_samples += o.stats.neighbour_samples;
+    sum.excluded_samples += o.stats.excluded_samples;
+    sum.pose_interpolated += o.stats.pose_interpolated;
+  }
+  const double fps = report.clean_s > 0 ? static_cast<double>(report.frames) / report.clean_s : 0;
+  std::cout << "ingested " << report.ingested << " takes (" << report.frames << " frames), skipped "
+            << report.skipped << ", failed " << report.failed << " into "
+            << store::Store::Redacted(db) << " in " << Fixed(report.total_s, 2) << " s (check "
+            << Fixed(report.check_s, 2) << " s, read " << Fixed(report.read_s, 2) << " s, clean "
+            << Fixed(report.clean_s, 2) << " s = " << Fixed(fps, 0) << " frames/s, write "
+            << Fixed(report.write_s, 2) << " s)\n"
+            << "cleaning: " << sum.swaps_repaired << " label swaps repaired, " << sum.spike_samples
+            << " spike samples removed, " << sum.spline_samples << " samples filled by spline, "
+            << sum.neighbour_samples << " from neighbours, " << sum.excluded_samples
+            << " left missing, " << sum.pose_interpolated << " head poses interpolated\n";
+  if (report.auto_aligned + report.not_auto_aligned > 0) {
+    std::cout << "alignment: " << report.auto_aligned
+              << " takes aligned automatically from their speech and text ("
+              << Fixed(report.align_s, 2) << " s)";
+    if (report.not_auto_aligned > 0)
+      std::cout << ", " << report.not_auto_aligned << " could not be";
+    if (!report.alignment_corrections.empty()) std::cout << "; " << report.alignment_corrections;
+    std::cout << "\n";
+  }
+}
+
 int RunIngest(const IngestArgs& a) {
   if (!a.watch.empty()) return RunWatch(a);
   if (a.paths.empty())
     throw UsageError{"nothing to ingest: give a session.json, a folder or files"};
-  const std::string& db = a.db;
   const TagArgs& tags = a.tags;
-  const bool json = a.json;
-  std::unique_ptr<Store> store = OpenStore(db);
-  const std::vector<database::ImportItem> items =
-      OrFail(database::ItemsFromPaths(a.paths, tags.Metadata(), a.audio, a.alignment));
-  database::ImportOptions options;
+  std::unique_ptr<Store> store = OpenStore(a.db);
+  const std::vector<pipeline::ImportItem> items =
+      OrFail(pipeline::ItemsFromPaths(a.paths, tags.Metadata(), a.audio, a.alignment));
+  pipeline::ImportOptions options;
   options.head.origin = a.origin;
   options.markers.max_missing_fraction = a.max_missing;
   options.markers.max_gaps_per_s = a.max_gaps;
@@ -156,7 +221,7 @@ int RunIngest(const IngestArgs& a) {
   options.session = tags.session;
   const bool tty = isatty(2) != 0;
   int last_shown = -1;
-  const database::ImportReport report = OrFail(database::ImportTakes(
+  const pipeline::ImportReport report = OrFail(pipeline::ImportTakes(
       *store, items, options, [&](int done, int total, const ImportOutcome& o) {
         if (o.what == ImportOutcome::What::kSkipped) {
           std::cerr << (tty ? "\r\033[K" : "") << "efase: " << o.path << ": " << o.message << "\n";
@@ -173,67 +238,10 @@ int RunIngest(const IngestArgs& a) {
                     << " takes (" << o.id << ")" << (tty && done < total ? "" : "\n") << std::flush;
         }
       }));
-  if (json) {
-    nlohmann::json takes = nlohmann::json::array();
-    for (const ImportOutcome& o : report.takes) {
-      nlohmann::json t = {{"id", o.id}, {"path", o.path}, {"result", WhatName(o.what)}};
-      if (!o.message.empty()) t["message"] = o.message;
-      if (o.what == ImportOutcome::What::kIngested) t["clean"] = StatsJson(o.stats);
-      if (!o.alignment.empty()) t["alignment"] = o.alignment;
-      takes.push_back(t);
-    }
-    nlohmann::json out = {{"ingested", report.ingested},
-                          {"skipped", report.skipped},
-                          {"failed", report.failed},
-                          {"frames", report.frames},
-                          {"layout", report.layout.names},
-                          {"rigid", report.head_model.rigid},
-                          {"origin", report.head_model.origin},
-                          {"created_layout", report.created_layout},
-                          {"auto_aligned", report.auto_aligned},
-                          {"not_auto_aligned", report.not_auto_aligned},
-                          {"alignment_corrections", report.alignment_corrections},
-                          {"timings",
-                           {{"check_s", report.check_s},
-                            {"read_s", report.read_s},
-                            {"clean_s", report.clean_s},
-                            {"align_s", report.align_s},
-                            {"write_s", report.write_s},
-                            {"total_s", report.total_s}}},
-                          {"takes", takes}};
-    std::cout << out.dump(2) << "\n";
+  if (a.json) {
+    std::cout << IngestJson(report).dump(2) << "\n";
   } else {
-    PrintModel(report);
-    ingest::CleanStats sum;
-    for (const ImportOutcome& o : report.takes) {
-      sum.swaps_repaired += o.stats.swaps_repaired;
-      sum.spike_samples += o.stats.spike_samples;
-      sum.spline_samples += o.stats.spline_samples;
-      sum.neighbour_samples += o.stats.neighbour_samples;
-      sum.excluded_samples += o.stats.excluded_samples;
-      sum.pose_interpolated += o.stats.pose_interpolated;
-    }
-    const double fps = report.clean_s > 0 ? static_cast<double>(report.frames) / report.clean_s : 0;
-    std::cout << "ingested " << report.ingested << " takes (" << report.frames
-              << " frames), skipped " << report.skipped << ", failed " << report.failed << " into "
-              << database::Store::Redacted(db) << " in " << Fixed(report.total_s, 2) << " s (check "
-              << Fixed(report.check_s, 2) << " s, read " << Fixed(report.read_s, 2) << " s, clean "
-              << Fixed(report.clean_s, 2) << " s = " << Fixed(fps, 0) << " frames/s, write "
-              << Fixed(report.write_s, 2) << " s)\n"
-              << "cleaning: " << sum.swaps_repaired << " label swaps repaired, "
-              << sum.spike_samples << " spike samples removed, " << sum.spline_samples
-              << " samples filled by spline, " << sum.neighbour_samples << " from neighbours, "
-              << sum.excluded_samples << " left missing, " << sum.pose_interpolated
-              << " head poses interpolated\n";
-    if (report.auto_aligned + report.not_auto_aligned > 0) {
-      std::cout << "alignment: " << report.auto_aligned
-                << " takes aligned automatically from their speech and text ("
-                << Fixed(report.align_s, 2) << " s)";
-      if (report.not_auto_aligned > 0)
-        std::cout << ", " << report.not_auto_aligned << " could not be";
-      if (!report.alignment_corrections.empty()) std::cout << "; " << report.alignment_corrections;
-      std::cout << "\n";
-    }
+    PrintIngest(report, a.db);
   }
   return report.failed > 0 ? 2 : 0;
 }
@@ -273,16 +281,8 @@ std::string CompanionKinds(const std::vector<std::string>& companions) {
   return kinds;
 }
 
-int RunWatch(const IngestArgs& a) {
-  if (!a.paths.empty()) throw UsageError{"--watch: give the folder alone, no other paths"};
-  if (!a.audio.empty() || !a.alignment.empty() || !a.tags.id.empty()) {
-    throw UsageError{
-        "--watch: --id, --audio and --alignment name one take; put <stem>.wav, "
-        "<stem>.lab and <stem>.tags.json beside each take instead"};
-  }
-  if (!(a.seconds >= 0)) throw UsageError{"--seconds: must be >= 0"};
-  std::unique_ptr<Store> store = OpenStore(a.db);
-  database::FolderIngestOptions options;
+pipeline::FolderIngestOptions WatchOptions(const IngestArgs& a) {
+  pipeline::FolderIngestOptions options;
   options.folder.dir = a.watch;
   options.folder.recursive = !a.flat;
   options.folder.settle_s = a.settle;
@@ -292,13 +292,94 @@ int RunWatch(const IngestArgs& a) {
   options.import.actor = a.tags.actor;
   options.import.session = a.tags.session;
   options.tags = a.tags.Metadata();
-  std::unique_ptr<database::FolderIngest> watch =
-      OrFail(database::FolderIngest::Start(*store, options));
+  return options;
+}
+
+// One line on `out` for what the watcher did with a file, and its entry of the JSON report;
+// a failed file's path (relative to the folder) goes to `failed`.
+nlohmann::json ReportWatchEvent(const pipeline::FolderIngestEvent& e,
+                                const std::string& folder,
+                                std::ostream& out,
+                                std::vector<std::string>& failed) {
+  const ImportOutcome& o = e.outcome;
+  const std::string relative = std::filesystem::path(o.path).lexically_relative(folder).string();
+  const std::string with = CompanionKinds(e.companions);
+  if (o.what == ImportOutcome::What::kIngested) {
+    out << "take " << o.id << " ingested from " << relative << (with.empty() ? "" : " with " + with)
+        << ": " << o.stats.frames << " frames, " << o.stats.swaps_repaired << " swaps repaired, "
+        << o.stats.spline_samples + o.stats.neighbour_samples << " samples filled ("
+        << Fixed(e.seconds, 2) << " s)" << (o.alignment.empty() ? "" : "; " + o.alignment)
+        << std::endl;
+  } else if (o.what == ImportOutcome::What::kSkipped) {
+    out << relative << ": skipped: " << o.message << std::endl;
+  } else {
+    failed.push_back(relative);
+    // The message names the file already; the line starts with it.
+    std::string why = o.message;
+    if (why.rfind(o.path + ": ", 0) == 0) why.erase(0, o.path.size() + 2);
+    out << relative << ": failed, left in place: " << why << std::endl;
+  }
+  nlohmann::json j = {{"path", o.path},
+                      {"id", o.id},
+                      {"result", WhatName(o.what)},
+                      {"companions", e.companions},
+                      {"seconds", e.seconds}};
+  if (!o.message.empty()) j["message"] = o.message;
+  if (o.what == ImportOutcome::What::kIngested) j["clean"] = StatsJson(o.stats);
+  return j;
+}
+
+// Brings the motion database up to date after new takes, saying so on `out`; true when it did.
+bool RebuildAfterWatch(Store& store, std::ostream& out) {
+  Result<pipeline::RebuildReport> r = pipeline::Rebuild(store, {});
+  if (!r.ok()) {
+    out << "rebuild failed: " << r.message() << std::endl;
+    return false;
+  }
+  out << "motion database rebuilt (" << (r->full ? "full" : "incremental") << ", "
+      << Fixed(r->seconds, 2) << " s): " << r->takes << " takes, " << r->nodes << " nodes, "
+      << r->maps << " phoneme maps" << std::endl;
+  return true;
+}
+
+// The line a watch ends with.
+std::string WatchSummary(const devices::WatchStatus& w,
+                         const pipeline::FolderIngestCounts& c,
+                         const std::vector<std::string>& failed,
+                         double seconds,
+                         std::optional<int> rebuilds) {
+  std::string summary = "watched " + w.dir + " for " + Clock(seconds) + ": " +
+                        std::to_string(c.ingested) + " takes ingested, " +
+                        std::to_string(c.skipped) + " skipped (content already there), " +
+                        std::to_string(c.failed) + " failed";
+  if (!failed.empty()) {
+    summary += " (left in place:";
+    for (size_t i = 0; i < failed.size() && i < 5; ++i) summary += " " + failed[i];
+    summary += failed.size() > 5 ? " ...)" : ")";
+  }
+  summary += "; " + std::to_string(c.done_before) + " files done before left alone";
+  if (c.failed_before > 0) summary += " (" + std::to_string(c.failed_before) + " had failed)";
+  summary += "; " + std::to_string(w.pending) + " still being written";
+  if (rebuilds) summary += "; " + std::to_string(*rebuilds) + " rebuilds";
+  return summary;
+}
+
+int RunWatch(const IngestArgs& a) {
+  if (!a.paths.empty()) throw UsageError{"--watch: give the folder alone, no other paths"};
+  if (!a.audio.empty() || !a.alignment.empty() || !a.tags.id.empty()) {
+    throw UsageError{
+        "--watch: --id, --audio and --alignment name one take; put <stem>.wav, "
+        "<stem>.lab and <stem>.tags.json beside each take instead"};
+  }
+  if (!(a.seconds >= 0)) throw UsageError{"--seconds: must be >= 0"};
+  std::unique_ptr<Store> store = OpenStore(a.db);
+  std::unique_ptr<pipeline::FolderIngest> watch =
+      OrFail(pipeline::FolderIngest::Start(*store, WatchOptions(a)));
   std::signal(SIGINT, OnStopSignal);
   std::signal(SIGTERM, OnStopSignal);
   const bool tty = isatty(2) != 0;
   std::cerr << "efase: ingest: watching " << watch->folder()
-            << (a.flat ? "" : " and its subfolders") << " into " << database::Store::Redacted(a.db)
+            << (a.flat ? "" : " and its subfolders") << " into " << store::Store::Redacted(a.db)
             << " (a file is taken " << Fixed(a.settle, 1) << " s after its last write); "
             << (a.seconds > 0 ? "stops after " + Fixed(a.seconds, 0) + " s" : "Ctrl-C stops")
             << "\n";
@@ -315,58 +396,22 @@ int RunWatch(const IngestArgs& a) {
   std::ostream& out = a.json ? std::cerr : std::cout;
   while (!g_stop && (a.seconds <= 0 || elapsed() < a.seconds)) {
     const double wait = a.seconds > 0 ? std::min(0.25, std::max(0.0, a.seconds - elapsed())) : 0.25;
-    Result<std::optional<database::FolderIngestEvent>> next = watch->Next(wait);
+    Result<std::optional<pipeline::FolderIngestEvent>> next = watch->Next(wait);
     if (!next.ok()) {
       error = next.message();
       break;
     }
     if (tty) std::cerr << "\r\033[K";
     if (next->has_value()) {
-      const database::FolderIngestEvent& e = **next;
-      const ImportOutcome& o = e.outcome;
-      const std::string relative =
-          std::filesystem::path(o.path).lexically_relative(watch->folder()).string();
-      const std::string with = CompanionKinds(e.companions);
-      if (o.what == ImportOutcome::What::kIngested) {
-        stale = true;
-        out << "take " << o.id << " ingested from " << relative
-            << (with.empty() ? "" : " with " + with) << ": " << o.stats.frames << " frames, "
-            << o.stats.swaps_repaired << " swaps repaired, "
-            << o.stats.spline_samples + o.stats.neighbour_samples << " samples filled ("
-            << Fixed(e.seconds, 2) << " s)" << (o.alignment.empty() ? "" : "; " + o.alignment)
-            << std::endl;
-      } else if (o.what == ImportOutcome::What::kSkipped) {
-        out << relative << ": skipped: " << o.message << std::endl;
-      } else {
-        failed.push_back(relative);
-        // The message names the file already; the line starts with it.
-        std::string why = o.message;
-        if (why.rfind(o.path + ": ", 0) == 0) why.erase(0, o.path.size() + 2);
-        out << relative << ": failed, left in place: " << why << std::endl;
-      }
-      nlohmann::json j = {{"path", o.path},
-                          {"id", o.id},
-                          {"result", WhatName(o.what)},
-                          {"companions", e.companions},
-                          {"seconds", e.seconds}};
-      if (!o.message.empty()) j["message"] = o.message;
-      if (o.what == ImportOutcome::What::kIngested) j["clean"] = StatsJson(o.stats);
-      events.push_back(j);
+      if ((**next).outcome.what == ImportOutcome::What::kIngested) stale = true;
+      events.push_back(ReportWatchEvent(**next, watch->folder(), out, failed));
     } else if (a.rebuild && stale) {
       // Quiet for a moment after new takes: bring the motion database up to date.
       stale = false;
-      Result<database::RebuildReport> r = database::Rebuild(*store, {});
-      if (!r.ok()) {
-        out << "rebuild failed: " << r.message() << std::endl;
-      } else {
-        ++rebuilds;
-        out << "motion database rebuilt (" << (r->full ? "full" : "incremental") << ", "
-            << Fixed(r->seconds, 2) << " s): " << r->takes << " takes, " << r->nodes << " nodes, "
-            << r->maps << " phoneme maps" << std::endl;
-      }
+      if (RebuildAfterWatch(*store, out)) ++rebuilds;
     }
     if (tty) {
-      const database::FolderIngestCounts c = watch->counts();
+      const pipeline::FolderIngestCounts c = watch->counts();
       const devices::WatchStatus w = watch->watch_status();
       std::cerr << "efase: ingest: watching " << Clock(elapsed()) << ": " << c.ingested
                 << " ingested, " << c.failed << " failed, " << w.pending << " being written"
@@ -374,22 +419,11 @@ int RunWatch(const IngestArgs& a) {
     }
   }
   if (tty) std::cerr << "\r\033[K";
-  const database::FolderIngestCounts c = watch->counts();
+  const pipeline::FolderIngestCounts c = watch->counts();
   const devices::WatchStatus w = watch->watch_status();
   watch.reset();  // the folder is marked as no longer watched
-  std::string summary = "watched " + w.dir + " for " + Clock(elapsed()) + ": " +
-                        std::to_string(c.ingested) + " takes ingested, " +
-                        std::to_string(c.skipped) + " skipped (content already there), " +
-                        std::to_string(c.failed) + " failed";
-  if (!failed.empty()) {
-    summary += " (left in place:";
-    for (size_t i = 0; i < failed.size() && i < 5; ++i) summary += " " + failed[i];
-    summary += failed.size() > 5 ? " ...)" : ")";
-  }
-  summary += "; " + std::to_string(c.done_before) + " files done before left alone";
-  if (c.failed_before > 0) summary += " (" + std::to_string(c.failed_before) + " had failed)";
-  summary += "; " + std::to_string(w.pending) + " still being written";
-  if (a.rebuild) summary += "; " + std::to_string(rebuilds) + " rebuilds";
+  const std::string summary = WatchSummary(
+      w, c, failed, elapsed(), a.rebuild ? std::optional<int>(rebuilds) : std::nullopt);
   if (a.json) {
     std::cout << nlohmann::json({{"folder", w.dir},
                                  {"seconds", elapsed()},
@@ -410,13 +444,13 @@ int RunWatch(const IngestArgs& a) {
   return c.failed > 0 ? 2 : 0;
 }
 
-std::string StateName(database::TakeState s) { return std::string(database::TakeStateName(s)); }
+std::string StateName(store::TakeState s) { return std::string(store::TakeStateName(s)); }
 
 int RunTakes(const std::string& db, bool json) {
   std::unique_ptr<Store> store = OpenStore(db);
-  const std::vector<database::TakeSummary> takes = OrFail(store->ListTakes());
+  const std::vector<store::TakeSummary> takes = OrFail(store->ListTakes());
   if (json) {
-    std::cout << OrFail(database::TakesJson(*store)).dump(2) << "\n";
+    std::cout << OrFail(pipeline::TakesJson(*store)).dump(2) << "\n";
     return 0;
   }
   std::printf("%-20s %-8s %-8s %7s %7s %-6s %8s  %s\n",
@@ -429,7 +463,7 @@ int RunTakes(const std::string& db, bool json) {
               "edited",
               "attached");
   int64_t frames = 0;
-  for (const database::TakeSummary& t : takes) {
+  for (const store::TakeSummary& t : takes) {
     std::string attached;
     for (const std::string& a : t.attachments) attached += (attached.empty() ? "" : ",") + a;
     std::printf("%-20s %-8s %-8s %7lld %7.2f %-6s %8lld  %s\n",
@@ -454,12 +488,12 @@ int RunExport(const std::string& db,
   if (stage != "raw" && stage != "clean") throw UsageError{"--stage: raw or clean, not " + stage};
   std::unique_ptr<Store> store = OpenStore(db);
   if (std::filesystem::path(out).extension() == ".png") {
-    OrFail(database::PlotCleaning(*store, id, out));
+    OrFail(pipeline::PlotCleaning(*store, id, out));
     std::cerr << "efase: export: a picture of how take " << id << " was cleaned written to " << out
               << "\n";
     return 0;
   }
-  const devices::Take take = OrFail(database::ExportTake(*store, id, stage == "clean"));
+  const devices::Take take = OrFail(pipeline::ExportTake(*store, id, stage == "clean"));
   OrFail(devices::WriteMotionFile(out, take));
   std::cerr << "efase: export: take " << id << " (" << stage << ", " << take.markers()
             << " markers, " << take.frames() << " frames) written to " << out << "\n";
@@ -471,12 +505,12 @@ int RunPose(const std::string& db,
             const std::string& out,
             const std::string& png) {
   std::unique_ptr<Store> store = OpenStore(db);
-  database::LoadParts parts;
+  store::LoadParts parts;
   parts.raw = parts.clean = parts.attachments = false;
-  const database::TakeRecord take = OrFail(store->LoadTake(id, parts));
+  const store::TakeRecord take = OrFail(store->LoadTake(id, parts));
   if (take.poses.empty()) throw UsageError{"take \"" + id + "\" has no head poses (not cleaned)"};
   OrFail(devices::WritePoseCsv(out, take.poses));
-  if (!png.empty()) OrFail(database::PlotPose(take.poses, take.edits, png));
+  if (!png.empty()) OrFail(pipeline::PlotPose(take.poses, take.edits, png));
   std::cerr << "efase: pose: " << take.poses.size() << " head poses of take " << id
             << " written to " << out << "\n";
   return 0;
@@ -530,7 +564,7 @@ int RunRecord(const RecordArgs& a) {
   }
   meta.rate_hz = recorder->rate_hz();
   const int64_t id = OrFail(store->BeginRecording(meta, recorder->layout()));
-  database::StoreRecordingSink sink(store.get(), id);
+  store::StoreRecordingSink sink(store.get(), id);
   // Stops the recorder before the sink goes, however this function ends.
   struct StopRecorder {
     ingest::Recorder& recorder;
@@ -571,16 +605,16 @@ int RunRecord(const RecordArgs& a) {
   Result<ingest::RecorderStatus> done = recorder->Stop();
   if (tty) std::cerr << "\n";
   if (!done.ok()) {
-    (void)store->SetRecordingState(id, "stopped");
+    (void)store->SetRecordingState(id, store::RecordingState::kStopped);
     throw UsageError{"record: " + done.message() +
                      " (frames up to the failure are kept in recording " + std::to_string(id) +
                      ")"};
   }
-  OrFail(store->SetRecordingState(id, "stopped"));
+  OrFail(store->SetRecordingState(id, store::RecordingState::kStopped));
   std::cerr << "efase: record: stopped " << meta.id << ": " << Fixed(done->seconds, 2) << " s, "
             << done->frames << " frames, " << done->gaps << " gaps (" << done->gap_frames
             << " frames missing)\n";
-  const ImportOutcome outcome = OrFail(database::ImportRecording(*store, id, {}));
+  const ImportOutcome outcome = OrFail(pipeline::ImportRecording(*store, id, {}));
   if (!a.notes.empty() && outcome.what == ImportOutcome::What::kIngested) {
     OrFail(store->AppendLog(outcome.id, {"", "notes", a.notes}));
   }
@@ -591,23 +625,23 @@ int RunRecord(const RecordArgs& a) {
 int RunRecordings(const std::string& db, int64_t ingest_id, bool json) {
   std::unique_ptr<Store> store = OpenStore(db);
   if (ingest_id > 0) {
-    const ImportOutcome outcome = OrFail(database::ImportRecording(*store, ingest_id, {}));
+    const ImportOutcome outcome = OrFail(pipeline::ImportRecording(*store, ingest_id, {}));
     PrintOutcome(outcome);
     return 0;
   }
-  const std::vector<database::RecordingSummary> list = OrFail(store->ListRecordings());
+  const std::vector<store::RecordingSummary> list = OrFail(store->ListRecordings());
   if (json) {
     nlohmann::json out = nlohmann::json::array();
-    for (const database::RecordingSummary& r : list) out.push_back(database::RecordingJson(r));
+    for (const store::RecordingSummary& r : list) out.push_back(pipeline::RecordingJson(r));
     std::cout << out.dump(2) << "\n";
     return 0;
   }
   std::printf("%-6s %-20s %-10s %8s %5s  %s\n", "id", "take", "state", "frames", "gaps", "started");
-  for (const database::RecordingSummary& r : list) {
+  for (const store::RecordingSummary& r : list) {
     std::printf("%-6lld %-20s %-10s %8lld %5lld  %s\n",
                 static_cast<long long>(r.id),
                 r.meta.id.c_str(),
-                r.state.c_str(),
+                std::string(store::RecordingStateName(r.state)).c_str(),
                 static_cast<long long>(r.frames),
                 static_cast<long long>(r.gaps),
                 r.started.c_str());
@@ -617,138 +651,163 @@ int RunRecordings(const std::string& db, int64_t ingest_id, bool json) {
 
 }  // namespace
 
+namespace {
+
+CommandSpec IngestCommand() {
+  return {
+      "ingest",
+      "bring takes into the database: read, clean, remove head motion, store",
+      "usage: efase ingest --db DB PATH... [--emotion E --sentence ID --text T --id ID]\n"
+      "                    [--audio WAV --alignment LAB] [--actor A --session S] [--json]\n"
+      "                    [--max-gaps PER_S] [--max-missing FRACTION] [--origin MARKER]\n"
+      "  PATH: a session.json, a folder of takes (.c3d/.trc with .wav/.lab beside), or single\n"
+      "  C3D/TRC files (tagged with the options). Every file is read and checked first; any\n"
+      "  problem stops the ingest before anything is written. Each take is then cleaned\n"
+      "  (label swaps, spikes, gaps, head motion) and stored in one transaction. Content\n"
+      "  already in the database is skipped. The first ingest chooses the database layout\n"
+      "  (markers occluded more than --max-gaps times a second, default 0.1, or missing in\n"
+      "  more than --max-missing of the frames, default 0.05, are dropped) and the head\n"
+      "  model (the rigid markers; --origin names the one at the head frame's origin,\n"
+      "  default the steadiest); later ingests keep them.\n"
+      "  Exit 2 when a take failed (the others are stored).\n"
+      "\n"
+      "       efase ingest --db DB --watch DIR [--settle S] [--flat] [--rebuild] [--seconds N]\n"
+      "                    [--sentence ID --text T --emotion E --actor A --session S] [--json]\n"
+      "  Watches DIR (and its subfolders, unless --flat) where capture software writes its\n"
+      "  takes, and ingests each .c3d/.trc once it is complete: closed after writing, or\n"
+      "  renamed into the folder, and unchanged for S seconds (default 1). <stem>.wav,\n"
+      "  <stem>.lab or <stem>.TextGrid and <stem>.tags.json ({id, sentence, text, emotion,\n"
+      "  actor, session}) beside a take come with it. Temporary names (.tmp, .part, ~, dot\n"
+      "  files) wait for their rename. A file that fails is reported and left in place; the\n"
+      "  database's ledger keeps what was done with each file, so a restart does not ingest\n"
+      "  one twice. --rebuild brings the motion database up to date whenever new takes have\n"
+      "  come and the folder is quiet. Runs until Ctrl-C (or N seconds); exit 2 when a take\n"
+      "  failed. JSON at the end: {folder, ingested, skipped, failed, done_before, pending,\n"
+      "  files: [{path, id, result, companions, message, clean}]}.\n",
+      [](CLI::App& cmd) -> std::function<int()> {
+        auto a = std::make_shared<IngestArgs>();
+        cmd.add_option("--db", a->db)->required();
+        cmd.add_option("paths", a->paths);
+        cmd.add_option("--watch", a->watch);
+        cmd.add_option("--settle", a->settle);
+        cmd.add_option("--seconds", a->seconds);
+        cmd.add_flag("--flat", a->flat);
+        cmd.add_flag("--rebuild", a->rebuild);
+        a->tags.Add(cmd);
+        cmd.add_option("--audio", a->audio);
+        cmd.add_option("--alignment", a->alignment);
+        cmd.add_option("--origin", a->origin);
+        cmd.add_option("--max-missing", a->max_missing);
+        cmd.add_option("--max-gaps", a->max_gaps);
+        cmd.add_flag("--json", a->json);
+        return [=] { return RunIngest(*a); };
+      }};
+}
+
+CommandSpec RecordCommand() {
+  return {"record",
+          "record a take from a live marker stream into the database",
+          "usage: efase record --db DB --source ADDR --id ID [--sentence S --text T --emotion E]\n"
+          "                    [--notes TEXT] [--actor A --session S] [--seconds N]\n"
+          "  ADDR: tcp://HOST:PORT (a stage's marker stream, e.g. efase sim stream) or a C3D/TRC\n"
+          "  file replayed in real time. Records until N seconds have passed, Enter (on a\n"
+          "  terminal) or Ctrl-C. Frames are appended to the database every quarter second, so a\n"
+          "  crash or a lost connection loses at most that; frames that did not come are kept as\n"
+          "  marked gaps. Then the take is cleaned and added like an ingested one.\n",
+          [](CLI::App& cmd) -> std::function<int()> {
+            auto a = std::make_shared<RecordArgs>();
+            cmd.add_option("--db", a->db)->required();
+            cmd.add_option("--source", a->source)->required();
+            cmd.add_option("--notes", a->notes);
+            cmd.add_option("--seconds", a->seconds);
+            a->tags.Add(cmd);
+            return [=] { return RunRecord(*a); };
+          }};
+}
+
+CommandSpec RecordingsCommand() {
+  return {
+      "recordings",
+      "list live recordings (also interrupted ones) and turn one into a take",
+      "usage: efase recordings --db DB [--json]\n"
+      "       efase recordings --db DB --ingest ID   # clean and add an interrupted recording\n",
+      [](CLI::App& cmd) -> std::function<int()> {
+        auto db = std::make_shared<std::string>();
+        auto id = std::make_shared<int64_t>(0);
+        auto json = std::make_shared<bool>(false);
+        cmd.add_option("--db", *db)->required();
+        cmd.add_option("--ingest", *id);
+        cmd.add_flag("--json", *json);
+        return [=] { return RunRecordings(*db, *id, *json); };
+      }};
+}
+
+CommandSpec TakesCommand() {
+  return {"takes",
+          "list the takes in the database",
+          "usage: efase takes --db DB [--json]\n"
+          "  JSON: [{id, sentence, text, emotion, actor, session, rate, frames, markers,\n"
+          "  state, edited_samples, attachments, source, content_hash,\n"
+          "  alignment_revision (0: none), nodes_stale, created}]\n",
+          [](CLI::App& cmd) -> std::function<int()> {
+            auto db = std::make_shared<std::string>();
+            auto json = std::make_shared<bool>(false);
+            cmd.add_option("--db", *db)->required();
+            cmd.add_flag("--json", *json);
+            return [=] { return RunTakes(*db, *json); };
+          }};
+}
+
+CommandSpec ExportCommand() {
+  return {"export",
+          "write a stored take's raw or clean markers to a file",
+          "usage: efase export --db DB --take ID --stage raw|clean --out FILE\n"
+          "  FILE by extension: .c3d .trc .csv; clean: the database layout, head motion\n"
+          "  removed, millimetres. FILE.png: a picture of how the take was cleaned (the\n"
+          "  markers cleaning changed most: raw light, clean dark; fills, swap repairs and\n"
+          "  spikes shaded)\n",
+          [](CLI::App& cmd) -> std::function<int()> {
+            auto db = std::make_shared<std::string>();
+            auto id = std::make_shared<std::string>();
+            auto stage = std::make_shared<std::string>("clean");
+            auto out = std::make_shared<std::string>();
+            cmd.add_option("--db", *db)->required();
+            cmd.add_option("--take", *id)->required();
+            cmd.add_option("--stage", *stage);
+            cmd.add_option("--out", *out)->required();
+            return [=] { return RunExport(*db, *id, *stage, *out); };
+          }};
+}
+
+CommandSpec PoseCommand() {
+  return {"pose",
+          "write a stored take's head pose per frame as CSV",
+          "usage: efase pose --db DB --take ID --out FILE.csv [--png FILE.png]\n"
+          "  columns: frame, qw, qx, qy, qz, tx, ty, tz (world_from_head: a clean marker x\n"
+          "  is at R(q) x + t in the capture volume, mm); --png: a picture of the head's\n"
+          "  rotation (degrees) and translation (mm) over time\n",
+          [](CLI::App& cmd) -> std::function<int()> {
+            auto db = std::make_shared<std::string>();
+            auto id = std::make_shared<std::string>();
+            auto out = std::make_shared<std::string>();
+            auto png = std::make_shared<std::string>();
+            cmd.add_option("--db", *db)->required();
+            cmd.add_option("--take", *id)->required();
+            cmd.add_option("--out", *out)->required();
+            cmd.add_option("--png", *png);
+            return [=] { return RunPose(*db, *id, *out, *png); };
+          }};
+}
+
+}  // namespace
+
 std::vector<CommandSpec> StoreCommands() {
-  std::vector<CommandSpec> all;
-  all.push_back(
-      {"ingest",
-       "bring takes into the database: read, clean, remove head motion, store",
-       "usage: efase ingest --db DB PATH... [--emotion E --sentence ID --text T --id ID]\n"
-       "                    [--audio WAV --alignment LAB] [--actor A --session S] [--json]\n"
-       "                    [--max-gaps PER_S] [--max-missing FRACTION] [--origin MARKER]\n"
-       "  PATH: a session.json, a folder of takes (.c3d/.trc with .wav/.lab beside), or single\n"
-       "  C3D/TRC files (tagged with the options). Every file is read and checked first; any\n"
-       "  problem stops the ingest before anything is written. Each take is then cleaned\n"
-       "  (label swaps, spikes, gaps, head motion) and stored in one transaction. Content\n"
-       "  already in the database is skipped. The first ingest chooses the database layout\n"
-       "  (markers occluded more than --max-gaps times a second, default 0.1, or missing in\n"
-       "  more than --max-missing of the frames, default 0.05, are dropped) and the head\n"
-       "  model (the rigid markers; --origin names the one at the head frame's origin,\n"
-       "  default the steadiest); later ingests keep them.\n"
-       "  Exit 2 when a take failed (the others are stored).\n"
-       "\n"
-       "       efase ingest --db DB --watch DIR [--settle S] [--flat] [--rebuild] [--seconds N]\n"
-       "                    [--sentence ID --text T --emotion E --actor A --session S] [--json]\n"
-       "  Watches DIR (and its subfolders, unless --flat) where capture software writes its\n"
-       "  takes, and ingests each .c3d/.trc once it is complete: closed after writing, or\n"
-       "  renamed into the folder, and unchanged for S seconds (default 1). <stem>.wav,\n"
-       "  <stem>.lab or <stem>.TextGrid and <stem>.tags.json ({id, sentence, text, emotion,\n"
-       "  actor, session}) beside a take come with it. Temporary names (.tmp, .part, ~, dot\n"
-       "  files) wait for their rename. A file that fails is reported and left in place; the\n"
-       "  database's ledger keeps what was done with each file, so a restart does not ingest\n"
-       "  one twice. --rebuild brings the motion database up to date whenever new takes have\n"
-       "  come and the folder is quiet. Runs until Ctrl-C (or N seconds); exit 2 when a take\n"
-       "  failed. JSON at the end: {folder, ingested, skipped, failed, done_before, pending,\n"
-       "  files: [{path, id, result, companions, message, clean}]}.\n",
-       [](CLI::App& cmd) -> std::function<int()> {
-         auto a = std::make_shared<IngestArgs>();
-         cmd.add_option("--db", a->db)->required();
-         cmd.add_option("paths", a->paths);
-         cmd.add_option("--watch", a->watch);
-         cmd.add_option("--settle", a->settle);
-         cmd.add_option("--seconds", a->seconds);
-         cmd.add_flag("--flat", a->flat);
-         cmd.add_flag("--rebuild", a->rebuild);
-         a->tags.Add(cmd);
-         cmd.add_option("--audio", a->audio);
-         cmd.add_option("--alignment", a->alignment);
-         cmd.add_option("--origin", a->origin);
-         cmd.add_option("--max-missing", a->max_missing);
-         cmd.add_option("--max-gaps", a->max_gaps);
-         cmd.add_flag("--json", a->json);
-         return [=] { return RunIngest(*a); };
-       }});
-  all.push_back(
-      {"record",
-       "record a take from a live marker stream into the database",
-       "usage: efase record --db DB --source ADDR --id ID [--sentence S --text T --emotion E]\n"
-       "                    [--notes TEXT] [--actor A --session S] [--seconds N]\n"
-       "  ADDR: tcp://HOST:PORT (a stage's marker stream, e.g. efase sim stream) or a C3D/TRC\n"
-       "  file replayed in real time. Records until N seconds have passed, Enter (on a\n"
-       "  terminal) or Ctrl-C. Frames are appended to the database every quarter second, so a\n"
-       "  crash or a lost connection loses at most that; frames that did not come are kept as\n"
-       "  marked gaps. Then the take is cleaned and added like an ingested one.\n",
-       [](CLI::App& cmd) -> std::function<int()> {
-         auto a = std::make_shared<RecordArgs>();
-         cmd.add_option("--db", a->db)->required();
-         cmd.add_option("--source", a->source)->required();
-         cmd.add_option("--notes", a->notes);
-         cmd.add_option("--seconds", a->seconds);
-         a->tags.Add(cmd);
-         return [=] { return RunRecord(*a); };
-       }});
-  all.push_back(
-      {"recordings",
-       "list live recordings (also interrupted ones) and turn one into a take",
-       "usage: efase recordings --db DB [--json]\n"
-       "       efase recordings --db DB --ingest ID   # clean and add an interrupted recording\n",
-       [](CLI::App& cmd) -> std::function<int()> {
-         auto db = std::make_shared<std::string>();
-         auto id = std::make_shared<int64_t>(0);
-         auto json = std::make_shared<bool>(false);
-         cmd.add_option("--db", *db)->required();
-         cmd.add_option("--ingest", *id);
-         cmd.add_flag("--json", *json);
-         return [=] { return RunRecordings(*db, *id, *json); };
-       }});
-  all.push_back({"takes",
-                 "list the takes in the database",
-                 "usage: efase takes --db DB [--json]\n"
-                 "  JSON: [{id, sentence, text, emotion, actor, session, rate, frames, markers,\n"
-                 "  state, edited_samples, attachments, source, content_hash,\n"
-                 "  alignment_revision (0: none), nodes_stale, created}]\n",
-                 [](CLI::App& cmd) -> std::function<int()> {
-                   auto db = std::make_shared<std::string>();
-                   auto json = std::make_shared<bool>(false);
-                   cmd.add_option("--db", *db)->required();
-                   cmd.add_flag("--json", *json);
-                   return [=] { return RunTakes(*db, *json); };
-                 }});
-  all.push_back({"export",
-                 "write a stored take's raw or clean markers to a file",
-                 "usage: efase export --db DB --take ID --stage raw|clean --out FILE\n"
-                 "  FILE by extension: .c3d .trc .csv; clean: the database layout, head motion\n"
-                 "  removed, millimetres. FILE.png: a picture of how the take was cleaned (the\n"
-                 "  markers cleaning changed most: raw light, clean dark; fills, swap repairs and\n"
-                 "  spikes shaded)\n",
-                 [](CLI::App& cmd) -> std::function<int()> {
-                   auto db = std::make_shared<std::string>();
-                   auto id = std::make_shared<std::string>();
-                   auto stage = std::make_shared<std::string>("clean");
-                   auto out = std::make_shared<std::string>();
-                   cmd.add_option("--db", *db)->required();
-                   cmd.add_option("--take", *id)->required();
-                   cmd.add_option("--stage", *stage);
-                   cmd.add_option("--out", *out)->required();
-                   return [=] { return RunExport(*db, *id, *stage, *out); };
-                 }});
-  all.push_back({"pose",
-                 "write a stored take's head pose per frame as CSV",
-                 "usage: efase pose --db DB --take ID --out FILE.csv [--png FILE.png]\n"
-                 "  columns: frame, qw, qx, qy, qz, tx, ty, tz (world_from_head: a clean marker x\n"
-                 "  is at R(q) x + t in the capture volume, mm); --png: a picture of the head's\n"
-                 "  rotation (degrees) and translation (mm) over time\n",
-                 [](CLI::App& cmd) -> std::function<int()> {
-                   auto db = std::make_shared<std::string>();
-                   auto id = std::make_shared<std::string>();
-                   auto out = std::make_shared<std::string>();
-                   auto png = std::make_shared<std::string>();
-                   cmd.add_option("--db", *db)->required();
-                   cmd.add_option("--take", *id)->required();
-                   cmd.add_option("--out", *out)->required();
-                   cmd.add_option("--png", *png);
-                   return [=] { return RunPose(*db, *id, *out, *png); };
-                 }});
-  return all;
+  return {IngestCommand(),
+          RecordCommand(),
+          RecordingsCommand(),
+          TakesCommand(),
+          ExportCommand(),
+          PoseCommand()};
 }
 
 }  // namespace efase::app

@@ -9,13 +9,14 @@
 
 #include "app/commands.h"
 #include "base/text.h"
-#include "database/store.h"
 #include "devices/motion_file.h"
 #include "synth/evaluate.h"
 #include "synth/export.h"
 #include "synth/input.h"
 #include "synth/library.h"
 #include "synth/synthesizer.h"
+
+#include "store/store.h"
 
 namespace efase::app {
 namespace {
@@ -37,7 +38,8 @@ synth::SearchMethod MethodOf(const std::string& name) {
   throw UsageError{"--method " + name + ": expected best, greedy or random"};
 }
 
-int RunSynth(const SynthArgs& a) {
+// Usage errors of `efase synth` that need no database.
+void CheckSynthArgs(const SynthArgs& a) {
   if (a.phonemes.empty() == a.text.empty()) {
     throw UsageError{"give either --phonemes FILE or --text \"...\""};
   }
@@ -52,17 +54,14 @@ int RunSynth(const SynthArgs& a) {
   if (!(a.rate == 0 || (std::isfinite(a.rate) && a.rate > 0 && a.rate <= 10000))) {
     throw UsageError{"--rate " + std::to_string(a.rate) + ": expected a frame rate in Hz (> 0)"};
   }
-  const auto start = std::chrono::steady_clock::now();
-  std::unique_ptr<database::Store> store = OpenExistingStore(a.db);
-  // The database first, so that a database without a model writes no speech file.
-  const auto load_start = std::chrono::steady_clock::now();
-  auto library = OrFail(synth::NodeLibrary::Load(*store));
-  const double load_ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - load_start)
-          .count();
+}
+
+// The phrase to synthesize: a recorded line aligned to its text (`recording`: its path), the
+// text spoken by Festival, or a phoneme file with its emotions.
+synth::SynthesisInput SynthInput(const SynthArgs& a, std::string& recording) {
   synth::SynthesisInput input;
   std::error_code ec;
-  std::string recording = a.recording;
+  recording = a.recording;
   // --audio naming a file that exists is a recorded line too (said when it is done, and in the
   // error when the aligner refuses it).
   const bool audio_is_recording = recording.empty() && !a.text.empty() && !a.audio.empty() &&
@@ -86,30 +85,19 @@ int RunSynth(const SynthArgs& a) {
     input.phones = OrFail(synth::ReadPhonemeFile(a.phonemes));
     if (!a.emotions.empty()) input.emotions = OrFail(synth::ReadEmotionFile(a.emotions));
   }
-  if (!a.constraints.empty()) input.constraints = OrFail(synth::ReadConstraintFile(a.constraints));
-  synth::SynthesisOptions options;
-  options.method = MethodOf(a.method);
-  options.seed = a.seed;
-  options.concat.rate_hz = a.rate;
-  if (auto w = synth::ParseCostWeights(a.weights, options.costs); !w.ok()) {
-    throw UsageError{"--weights: " + w.message()};
-  }
-  synth::Synthesizer synthesizer(library, options);
-  synth::Synthesis s = OrFail(synthesizer.Synthesize(input));
-  s.timings.load_ms = load_ms;
-  OrFail(synth::WriteSynthesis(a.out, s));
-  for (const std::string& w : s.warnings) std::cerr << "efase: synth: " << w << "\n";
-  if (a.json) {
-    std::cout << synth::SynthesisJson(s, a.out) << "\n";
-    return 0;
-  }
+  return input;
+}
+
+// The one line `efase synth` ends with.
+std::string SynthSummary(const synth::Synthesis& s,
+                         double load_ms,
+                         double wall,
+                         const std::string& out) {
   int spoken = 0, constrained = 0;
   for (const auto& c : s.path) {
     spoken += c.node != 0;
     constrained += c.constrained;
   }
-  const double wall =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   char line[512];
   std::snprintf(
       line,
@@ -131,8 +119,42 @@ int RunSynth(const SynthArgs& a) {
       s.timings.total_ms,
       load_ms,
       wall,
-      a.out.c_str());
-  std::cout << line << "\n";
+      out.c_str());
+  return line;
+}
+
+int RunSynth(const SynthArgs& a) {
+  CheckSynthArgs(a);
+  const auto start = std::chrono::steady_clock::now();
+  std::unique_ptr<store::Store> store = OpenExistingStore(a.db);
+  // The database first, so that a database without a model writes no speech file.
+  const auto load_start = std::chrono::steady_clock::now();
+  auto library = OrFail(synth::NodeLibrary::Load(*store));
+  const double load_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - load_start)
+          .count();
+  std::string recording;
+  synth::SynthesisInput input = SynthInput(a, recording);
+  if (!a.constraints.empty()) input.constraints = OrFail(synth::ReadConstraintFile(a.constraints));
+  synth::SynthesisOptions options;
+  options.method = MethodOf(a.method);
+  options.seed = a.seed;
+  options.concat.rate_hz = a.rate;
+  if (auto w = synth::ParseCostWeights(a.weights, options.costs); !w.ok()) {
+    throw UsageError{"--weights: " + w.message()};
+  }
+  synth::Synthesizer synthesizer(library, options);
+  synth::Synthesis s = OrFail(synthesizer.Synthesize(input));
+  s.timings.load_ms = load_ms;
+  OrFail(synth::WriteSynthesis(a.out, s));
+  for (const std::string& w : s.warnings) std::cerr << "efase: synth: " << w << "\n";
+  if (a.json) {
+    std::cout << synth::SynthesisJson(s, a.out) << "\n";
+    return 0;
+  }
+  const double wall =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  std::cout << SynthSummary(s, load_ms, wall, a.out) << "\n";
   if (!input.audio_path.empty()) {
     std::cout << "speech: " << input.audio_path
               << (recording.empty() ? "" : " (the recorded line, aligned to the text)") << "\n";
@@ -146,7 +168,7 @@ struct EvalArgs {
 };
 
 int RunEval(const EvalArgs& a) {
-  std::unique_ptr<database::Store> store = OpenExistingStore(a.db);
+  std::unique_ptr<store::Store> store = OpenExistingStore(a.db);
   synth::EvalOptions options;
   options.session_path = a.session;
   for (std::string_view id : SplitFields(a.takes, ',')) {

@@ -42,6 +42,11 @@ function(efase_add_test folder)
   cmake_parse_arguments(ARG "POSTGRES" "" "SOURCES;DEPS" ${ARGN})
   set(target ${folder}_test)
   add_executable(${target} ${ARG_SOURCES})
+  # The suites' own code is glue around the libraries' (which keep the build type's flags):
+  # optimizing it less halves its compile time, the suites' run time does not change.
+  if(CMAKE_BUILD_TYPE STREQUAL "Release")
+    target_compile_options(${target} PRIVATE -O1)
+  endif()
   target_link_libraries(${target} PRIVATE ${ARG_DEPS} efase_test_support GTest::gtest GTest::gtest_main)
   if(ARG_POSTGRES)
     gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60

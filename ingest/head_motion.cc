@@ -196,6 +196,282 @@ double RobustSpread(std::vector<double>& v) {
   return 1.4826 * *mid;
 }
 
+// The markers every take has, in the first take's order, and where each take has them.
+struct SharedMarkers {
+  std::vector<std::string> names;
+  std::vector<std::vector<int>> where;  // per take, per shared marker: its index in the take
+};
+
+SharedMarkers FindSharedMarkers(const std::vector<const devices::Take*>& takes) {
+  SharedMarkers shared;
+  shared.where.resize(takes.size());
+  for (const std::string& name : takes[0]->layout.names) {
+    bool everywhere = true;
+    for (const devices::Take* t : takes) everywhere = everywhere && t->layout.Find(name);
+    if (!everywhere) continue;
+    shared.names.push_back(name);
+    for (size_t k = 0; k < takes.size(); ++k) {
+      shared.where[k].push_back(*takes[k]->layout.Find(name));
+    }
+  }
+  return shared;
+}
+
+// Every `step`-th frame of all the takes (counted over the takes in order), shared markers × 3
+// floats each.
+struct Samples {
+  std::vector<float> xyz;
+  int64_t n = 0;  // frames
+  int m = 0;      // markers
+  const float* at(int64_t s, int i) const { return xyz.data() + (s * m + i) * 3; }
+};
+
+Samples SampleFrames(const std::vector<const devices::Take*>& takes,
+                     const SharedMarkers& shared,
+                     int64_t step) {
+  Samples out;
+  out.m = static_cast<int>(shared.names.size());
+  int64_t global = 0;
+  for (size_t k = 0; k < takes.size(); ++k) {
+    const devices::Take& t = *takes[k];
+    for (int64_t f = 0; f < t.frames(); ++f, ++global) {
+      if (global % step != 0) continue;
+      const float* row = t.frame(f);
+      for (int i = 0; i < out.m; ++i) {
+        const float* x = row + 3 * shared.where[k][static_cast<size_t>(i)];
+        out.xyz.insert(out.xyz.end(), x, x + 3);
+      }
+      ++out.n;
+    }
+  }
+  return out;
+}
+
+// The robust spread of every pair of markers' distance over the samples (infinite for a pair
+// seen together too rarely).
+struct PairSpreads {
+  std::vector<double> values;
+  int m = 0;
+  double operator()(int i, int j) const { return values[static_cast<size_t>(i * m + j)]; }
+};
+
+PairSpreads MeasurePairSpreads(const Samples& samples) {
+  const int m = samples.m;
+  PairSpreads spread{std::vector<double>(static_cast<size_t>(m) * static_cast<size_t>(m),
+                                         std::numeric_limits<double>::infinity()),
+                     m};
+  std::vector<double> d;
+  d.reserve(static_cast<size_t>(samples.n));
+  for (int i = 0; i < m; ++i) {
+    for (int j = i + 1; j < m; ++j) {
+      d.clear();
+      for (int64_t s = 0; s < samples.n; ++s) {
+        const float* a = samples.at(s, i);
+        const float* b = samples.at(s, j);
+        if (!Present(a) || !Present(b)) continue;
+        const double dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
+        d.push_back(std::sqrt(dx * dx + dy * dy + dz * dz));
+      }
+      const double v = RobustSpread(d);
+      spread.values[static_cast<size_t>(i * m + j)] =
+          spread.values[static_cast<size_t>(j * m + i)] = v;
+    }
+  }
+  return spread;
+}
+
+// The largest distance between two of `members` in the first sample that shows both.
+double GroupExtent(const Samples& samples, const std::vector<int>& members) {
+  double extent = 0;
+  for (int a : members) {
+    for (int b : members) {
+      for (int64_t s = 0; s < samples.n; ++s) {
+        const float* p = samples.at(s, a);
+        const float* q = samples.at(s, b);
+        if (!Present(p) || !Present(q)) continue;
+        const double dx = p[0] - q[0], dy = p[1] - q[1], dz = p[2] - q[2];
+        extent = std::max(extent, std::sqrt(dx * dx + dy * dy + dz * dz));
+        break;
+      }
+    }
+  }
+  return extent;
+}
+
+// Groups of markers that keep their distances (every pair's spread within `limit`): each grown
+// greedily from the steadiest pair of markers not yet in a group. Several can exist (cheeks that
+// a smile lifts together stay a rigid group too); the skull's is the one most markers belong to,
+// with the widest extent to break ties.
+std::vector<int> SkullGroup(const Samples& samples, const PairSpreads& pair, double limit) {
+  const int m = samples.m;
+  std::vector<char> grouped(static_cast<size_t>(m), 0);
+  std::vector<int> set;
+  double set_extent = 0;
+  for (int group = 0; group < 16; ++group) {
+    int sa = -1, sb = -1;
+    double best_pair = limit;
+    for (int i = 0; i < m; ++i) {
+      for (int j = i + 1; j < m; ++j) {
+        if (grouped[static_cast<size_t>(i)] || grouped[static_cast<size_t>(j)]) continue;
+        if (pair(i, j) <= best_pair) best_pair = pair(i, j), sa = i, sb = j;
+      }
+    }
+    if (sa < 0) break;
+    std::vector<int> members = {sa, sb};
+    for (;;) {
+      int best = -1;
+      double best_worst = std::numeric_limits<double>::infinity();
+      for (int c = 0; c < m; ++c) {
+        if (grouped[static_cast<size_t>(c)] ||
+            std::find(members.begin(), members.end(), c) != members.end()) {
+          continue;
+        }
+        double worst = 0;
+        for (int x : members) worst = std::max(worst, pair(c, x));
+        if (worst < best_worst) best_worst = worst, best = c;
+      }
+      if (best < 0 || best_worst > limit) break;
+      members.push_back(best);
+    }
+    for (int x : members) grouped[static_cast<size_t>(x)] = 1;
+    const double extent = GroupExtent(samples, members);
+    if (members.size() > set.size() || (members.size() == set.size() && extent > set_extent)) {
+      set = members;
+      set_extent = extent;
+    }
+  }
+  return set;
+}
+
+// The group's `most` most often seen markers, the steadiest first among equals.
+std::vector<int> SteadiestOf(const std::vector<int>& set,
+                             const Samples& samples,
+                             const PairSpreads& pair,
+                             int most) {
+  if (static_cast<int>(set.size()) <= most) return set;
+  std::vector<std::pair<double, int>> rank;
+  for (int i : set) {
+    int64_t missing = 0;
+    for (int64_t s = 0; s < samples.n; ++s) missing += Present(samples.at(s, i)) ? 0 : 1;
+    double total = 0;
+    for (int j : set) total += j == i ? 0 : pair(i, j);
+    // Missing in more than 1 % of the frames counts before any spread.
+    const double often =
+        static_cast<double>(missing) > 0.01 * static_cast<double>(samples.n) ? 1e6 : 0;
+    rank.push_back({often + total, i});
+  }
+  std::sort(rank.begin(), rank.end());
+  std::vector<int> kept;
+  for (int k = 0; k < most; ++k) kept.push_back(rank[static_cast<size_t>(k)].second);
+  return kept;
+}
+
+// The rigid markers' mean shape by generalized Procrustes analysis over the sampled frames that
+// see at least three of them, placed where the frame that sees most of them has them. Also the
+// number of frames used.
+Result<std::pair<std::vector<Vector3d>, int>> MeanShape(const Samples& samples,
+                                                        const std::vector<int>& set,
+                                                        const std::vector<std::string>& rigid,
+                                                        int iterations) {
+  const int64_t n = samples.n;
+  const int r = static_cast<int>(set.size());
+  std::vector<Vector3d> obs(static_cast<size_t>(n * r));
+  std::vector<char> seen(static_cast<size_t>(n * r));
+  std::vector<int64_t> usable;
+  int64_t start = -1;
+  int start_seen = 0;
+  for (int64_t s = 0; s < n; ++s) {
+    int k = 0;
+    for (int i = 0; i < r; ++i) {
+      const float* x = samples.at(s, set[static_cast<size_t>(i)]);
+      const bool ok = Present(x);
+      seen[static_cast<size_t>(s * r + i)] = ok;
+      if (ok) obs[static_cast<size_t>(s * r + i)] = Vector3d(x[0], x[1], x[2]), ++k;
+    }
+    if (k >= 3) usable.push_back(s);
+    if (k > start_seen) start_seen = k, start = s;
+  }
+  if (start_seen < r) {
+    return Status::Error("head model: no sampled frame shows all " + std::to_string(r) +
+                         " rigid markers");
+  }
+  std::vector<Vector3d> mean(obs.begin() + start * r, obs.begin() + (start + 1) * r);
+  const std::vector<Vector3d> first = mean;
+  PoseFitOptions fit;
+  std::vector<Vector3d> sum(static_cast<size_t>(r));
+  std::vector<double> weight(static_cast<size_t>(r));
+  double residual[kMaxRigid];
+  bool valid[kMaxRigid];
+  for (int it = 0; it < iterations; ++it) {
+    std::fill(sum.begin(), sum.end(), Vector3d::Zero());
+    std::fill(weight.begin(), weight.end(), 0.0);
+    for (int64_t s : usable) {
+      for (int i = 0; i < r; ++i) valid[i] = seen[static_cast<size_t>(s * r + i)];
+      Rigid pose;
+      if (!FitRobust(mean.data(),
+                     &obs[static_cast<size_t>(s * r)],
+                     valid,
+                     r,
+                     nullptr,
+                     fit,
+                     pose,
+                     residual)) {
+        continue;
+      }
+      for (int i = 0; i < r; ++i) {
+        if (!valid[i] || residual[i] > fit.outlier_mm) continue;
+        // Into the mean's coordinates.
+        sum[static_cast<size_t>(i)] +=
+            pose.r.transpose() * (obs[static_cast<size_t>(s * r + i)] - pose.t);
+        weight[static_cast<size_t>(i)] += 1;
+      }
+    }
+    std::vector<Vector3d> next(static_cast<size_t>(r));
+    for (int i = 0; i < r; ++i) {
+      if (weight[static_cast<size_t>(i)] == 0) {
+        return Status::Error("head model: rigid marker \"" + rigid[static_cast<size_t>(i)] +
+                             "\" fits no sampled frame");
+      }
+      next[static_cast<size_t>(i)] = sum[static_cast<size_t>(i)] / weight[static_cast<size_t>(i)];
+    }
+    // Keep the shape where the first frame put it (GPA fixes the shape, not its placement).
+    double ones[kMaxRigid];
+    std::fill(ones, ones + r, 1.0);
+    Rigid back;
+    if (FitWeighted(next.data(), first.data(), ones, r, back)) {
+      for (Vector3d& v : next) v = back.r * v + back.t;
+    }
+    mean = next;
+  }
+  return std::pair{std::move(mean), static_cast<int>(usable.size())};
+}
+
+// The origin among the rigid markers: the one asked for, or the steadiest (least total spread to
+// the others).
+Result<int> ChooseOrigin(const std::vector<int>& set,
+                         const std::vector<std::string>& rigid,
+                         const PairSpreads& pair,
+                         const std::string& asked) {
+  const int r = static_cast<int>(set.size());
+  if (!asked.empty()) {
+    for (int i = 0; i < r; ++i) {
+      if (rigid[static_cast<size_t>(i)] == asked) return i;
+    }
+    return Status::Error("head model: origin marker \"" + asked +
+                         "\" is not one of the rigid markers");
+  }
+  int origin = -1;
+  double best = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < r; ++i) {
+    double total_spread = 0;
+    for (int j = 0; j < r; ++j) {
+      if (j != i) total_spread += pair(set[static_cast<size_t>(i)], set[static_cast<size_t>(j)]);
+    }
+    if (total_spread < best) best = total_spread, origin = i;
+  }
+  return origin;
+}
+
 }  // namespace
 
 Status HeadModelOptions::Check() const {
@@ -268,17 +544,8 @@ Result<HeadModel> BuildHeadModel(const std::vector<const devices::Take*>& takes,
                                  const HeadModelOptions& o) {
   EFASE_RETURN_IF_ERROR(o.Check());
   if (takes.empty()) return Status::Error("head model: no takes");
-  // Markers in every take, in the first take's order, and where each take has them.
-  std::vector<std::string> names;
-  std::vector<std::vector<int>> where(takes.size());
-  for (const std::string& name : takes[0]->layout.names) {
-    bool everywhere = true;
-    for (const devices::Take* t : takes) everywhere = everywhere && t->layout.Find(name);
-    if (!everywhere) continue;
-    names.push_back(name);
-    for (size_t k = 0; k < takes.size(); ++k) where[k].push_back(*takes[k]->layout.Find(name));
-  }
-  const int m = static_cast<int>(names.size());
+  const SharedMarkers shared = FindSharedMarkers(takes);
+  const int m = static_cast<int>(shared.names.size());
   if (m < o.min_rigid) {
     return Status::Error("head model: the takes share " + std::to_string(m) +
                          " markers, fewer than the " + std::to_string(o.min_rigid) +
@@ -287,50 +554,8 @@ Result<HeadModel> BuildHeadModel(const std::vector<const devices::Take*>& takes,
   int64_t total = 0;
   for (const devices::Take* t : takes) total += t->frames();
   if (total == 0) return Status::Error("head model: the takes have no frames");
-  // Sampled frames, markers × 3 each.
-  const int64_t step = std::max<int64_t>(1, total / o.max_frames);
-  std::vector<float> samples;
-  int64_t n = 0;
-  {
-    int64_t global = 0;
-    for (size_t k = 0; k < takes.size(); ++k) {
-      const devices::Take& t = *takes[k];
-      for (int64_t f = 0; f < t.frames(); ++f, ++global) {
-        if (global % step != 0) continue;
-        const float* row = t.frame(f);
-        for (int i = 0; i < m; ++i) {
-          const float* x = row + 3 * where[k][static_cast<size_t>(i)];
-          samples.insert(samples.end(), x, x + 3);
-        }
-        ++n;
-      }
-    }
-  }
-  auto at = [&](int64_t s, int i) { return samples.data() + (s * m + i) * 3; };
-  // Spread of every pair's distance.
-  std::vector<double> spread(static_cast<size_t>(m) * static_cast<size_t>(m),
-                             std::numeric_limits<double>::infinity());
-  std::vector<double> d;
-  d.reserve(static_cast<size_t>(n));
-  for (int i = 0; i < m; ++i) {
-    for (int j = i + 1; j < m; ++j) {
-      d.clear();
-      for (int64_t s = 0; s < n; ++s) {
-        const float* a = at(s, i);
-        const float* b = at(s, j);
-        if (!Present(a) || !Present(b)) continue;
-        const double dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
-        d.push_back(std::sqrt(dx * dx + dy * dy + dz * dz));
-      }
-      const double v = RobustSpread(d);
-      spread[static_cast<size_t>(i * m + j)] = spread[static_cast<size_t>(j * m + i)] = v;
-    }
-  }
-  auto pair = [&](int i, int j) { return spread[static_cast<size_t>(i * m + j)]; };
-  // Groups of markers that keep their distances: each grown greedily from the steadiest pair of
-  // markers not yet in a group. Several can exist (cheeks that a smile lifts together stay a
-  // rigid group too); the skull's is the one most markers belong to, with the widest extent to
-  // break ties.
+  const Samples samples = SampleFrames(takes, shared, std::max<int64_t>(1, total / o.max_frames));
+  const PairSpreads pair = MeasurePairSpreads(samples);
   double seed = std::numeric_limits<double>::infinity();
   for (int i = 0; i < m; ++i) {
     for (int j = i + 1; j < m; ++j) seed = std::min(seed, pair(i, j));
@@ -339,184 +564,98 @@ Result<HeadModel> BuildHeadModel(const std::vector<const devices::Take*>& takes,
     return Status::Error("head model: no two markers are seen together often enough");
   }
   const double limit = std::min(o.max_spread_mm, std::max(o.rigid_ratio * seed, o.rigid_floor_mm));
-  std::vector<char> grouped(static_cast<size_t>(m), 0);
-  std::vector<int> set;
-  double set_extent = 0;
-  for (int group = 0; group < 16; ++group) {
-    int sa = -1, sb = -1;
-    double best_pair = limit;
-    for (int i = 0; i < m; ++i) {
-      for (int j = i + 1; j < m; ++j) {
-        if (grouped[static_cast<size_t>(i)] || grouped[static_cast<size_t>(j)]) continue;
-        if (pair(i, j) <= best_pair) best_pair = pair(i, j), sa = i, sb = j;
-      }
-    }
-    if (sa < 0) break;
-    std::vector<int> members = {sa, sb};
-    for (;;) {
-      int best = -1;
-      double best_worst = std::numeric_limits<double>::infinity();
-      for (int c = 0; c < m; ++c) {
-        if (grouped[static_cast<size_t>(c)] ||
-            std::find(members.begin(), members.end(), c) != members.end()) {
-          continue;
-        }
-        double worst = 0;
-        for (int x : members) worst = std::max(worst, pair(c, x));
-        if (worst < best_worst) best_worst = worst, best = c;
-      }
-      if (best < 0 || best_worst > limit) break;
-      members.push_back(best);
-    }
-    for (int x : members) grouped[static_cast<size_t>(x)] = 1;
-    // Extent: the largest distance between two members in the first sample that shows both.
-    double extent = 0;
-    for (int a : members) {
-      for (int b : members) {
-        for (int64_t s = 0; s < n; ++s) {
-          const float* p = at(s, a);
-          const float* q = at(s, b);
-          if (!Present(p) || !Present(q)) continue;
-          const double dx = p[0] - q[0], dy = p[1] - q[1], dz = p[2] - q[2];
-          extent = std::max(extent, std::sqrt(dx * dx + dy * dy + dz * dz));
-          break;
-        }
-      }
-    }
-    if (members.size() > set.size() || (members.size() == set.size() && extent > set_extent)) {
-      set = members;
-      set_extent = extent;
-    }
-  }
-  // The group's max_rigid most often seen markers, the steadiest first among equals.
-  if (static_cast<int>(set.size()) > o.max_rigid) {
-    std::vector<std::pair<double, int>> rank;
-    for (int i : set) {
-      int64_t missing = 0;
-      for (int64_t s = 0; s < n; ++s) missing += Present(at(s, i)) ? 0 : 1;
-      double total = 0;
-      for (int j : set) total += j == i ? 0 : pair(i, j);
-      // Missing in more than 1 % of the frames counts before any spread.
-      const double often = static_cast<double>(missing) > 0.01 * static_cast<double>(n) ? 1e6 : 0;
-      rank.push_back({often + total, i});
-    }
-    std::sort(rank.begin(), rank.end());
-    set.clear();
-    for (int k = 0; k < o.max_rigid; ++k) set.push_back(rank[static_cast<size_t>(k)].second);
-  }
+  const std::vector<int> set =
+      SteadiestOf(SkullGroup(samples, pair, limit), samples, pair, o.max_rigid);
   if (static_cast<int>(set.size()) < o.min_rigid) {
     return Status::Error("head model: only " + std::to_string(set.size()) +
                          " markers move rigidly together (distance spread within " +
                          std::to_string(limit) + " mm); a head pose needs " +
                          std::to_string(o.min_rigid));
   }
-  const int r = static_cast<int>(set.size());
   HeadModel model;
   for (int i : set) {
-    model.rigid.push_back(names[static_cast<size_t>(i)]);
+    model.rigid.push_back(shared.names[static_cast<size_t>(i)]);
     double worst = 0;
     for (int j : set) {
       if (j != i) worst = std::max(worst, pair(i, j));
     }
     model.spread_mm.push_back(worst);
   }
-  // Generalized Procrustes analysis over the sampled frames that see enough rigid markers.
-  std::vector<Vector3d> obs(static_cast<size_t>(n * r));
-  std::vector<char> seen(static_cast<size_t>(n * r));
-  std::vector<int64_t> usable;
-  int64_t start = -1;
-  int start_seen = 0;
-  for (int64_t s = 0; s < n; ++s) {
-    int k = 0;
-    for (int i = 0; i < r; ++i) {
-      const float* x = at(s, set[static_cast<size_t>(i)]);
-      const bool ok = Present(x);
-      seen[static_cast<size_t>(s * r + i)] = ok;
-      if (ok) obs[static_cast<size_t>(s * r + i)] = Vector3d(x[0], x[1], x[2]), ++k;
-    }
-    if (k >= 3) usable.push_back(s);
-    if (k > start_seen) start_seen = k, start = s;
-  }
-  if (start_seen < r) {
-    return Status::Error("head model: no sampled frame shows all " + std::to_string(r) +
-                         " rigid markers");
-  }
-  std::vector<Vector3d> mean(obs.begin() + start * r, obs.begin() + (start + 1) * r);
-  const std::vector<Vector3d> first = mean;
-  PoseFitOptions fit;
-  std::vector<Vector3d> sum(static_cast<size_t>(r));
-  std::vector<double> weight(static_cast<size_t>(r));
-  double residual[kMaxRigid];
-  bool valid[kMaxRigid];
-  for (int it = 0; it < o.gpa_iterations; ++it) {
-    std::fill(sum.begin(), sum.end(), Vector3d::Zero());
-    std::fill(weight.begin(), weight.end(), 0.0);
-    for (int64_t s : usable) {
-      for (int i = 0; i < r; ++i) valid[i] = seen[static_cast<size_t>(s * r + i)];
-      Rigid pose;
-      if (!FitRobust(mean.data(),
-                     &obs[static_cast<size_t>(s * r)],
-                     valid,
-                     r,
-                     nullptr,
-                     fit,
-                     pose,
-                     residual)) {
-        continue;
-      }
-      for (int i = 0; i < r; ++i) {
-        if (!valid[i] || residual[i] > fit.outlier_mm) continue;
-        // Into the mean's coordinates.
-        sum[static_cast<size_t>(i)] +=
-            pose.r.transpose() * (obs[static_cast<size_t>(s * r + i)] - pose.t);
-        weight[static_cast<size_t>(i)] += 1;
-      }
-    }
-    std::vector<Vector3d> next(static_cast<size_t>(r));
-    for (int i = 0; i < r; ++i) {
-      if (weight[static_cast<size_t>(i)] == 0) {
-        return Status::Error("head model: rigid marker \"" + model.rigid[static_cast<size_t>(i)] +
-                             "\" fits no sampled frame");
-      }
-      next[static_cast<size_t>(i)] = sum[static_cast<size_t>(i)] / weight[static_cast<size_t>(i)];
-    }
-    // Keep the shape where the first frame put it (GPA fixes the shape, not its placement).
-    double ones[kMaxRigid];
-    std::fill(ones, ones + r, 1.0);
-    Rigid back;
-    if (FitWeighted(next.data(), first.data(), ones, r, back)) {
-      for (Vector3d& v : next) v = back.r * v + back.t;
-    }
-    mean = next;
-  }
-  // The origin.
-  int origin = -1;
-  if (!o.origin.empty()) {
-    for (int i = 0; i < r; ++i) {
-      if (model.rigid[static_cast<size_t>(i)] == o.origin) origin = i;
-    }
-    if (origin < 0) {
-      return Status::Error("head model: origin marker \"" + o.origin +
-                           "\" is not one of the rigid markers");
-    }
-  } else {
-    double best = std::numeric_limits<double>::infinity();
-    for (int i = 0; i < r; ++i) {
-      double total_spread = 0;
-      for (int j = 0; j < r; ++j) {
-        if (j != i) total_spread += pair(set[static_cast<size_t>(i)], set[static_cast<size_t>(j)]);
-      }
-      if (total_spread < best) best = total_spread, origin = i;
-    }
-  }
-  model.origin = model.rigid[static_cast<size_t>(origin)];
-  for (int i = 0; i < r; ++i) {
-    const Vector3d v = mean[static_cast<size_t>(i)] - mean[static_cast<size_t>(origin)];
+  auto shape = MeanShape(samples, set, model.rigid, o.gpa_iterations);
+  if (!shape.ok()) return shape.status();
+  const std::vector<Vector3d>& mean = shape->first;
+  const Result<int> origin = ChooseOrigin(set, model.rigid, pair, o.origin);
+  if (!origin.ok()) return origin.status();
+  model.origin = model.rigid[static_cast<size_t>(*origin)];
+  for (size_t i = 0; i < set.size(); ++i) {
+    const Vector3d v = mean[i] - mean[static_cast<size_t>(*origin)];
     model.reference.push_back({v[0], v[1], v[2]});
   }
-  model.frames_used = static_cast<int>(usable.size());
+  model.frames_used = shape->second;
   return model;
 }
+
+namespace {
+
+// Frames without a pose of their own (`fitted` 0): interpolated between the fitted ones around
+// them, each run recorded as an edit.
+void InterpolateMissingPoses(const std::vector<char>& fitted,
+                             std::vector<HeadPose>& poses,
+                             std::vector<SampleEdit>& edits,
+                             PoseFitStats& st) {
+  const int64_t frames = static_cast<int64_t>(poses.size());
+  for (int64_t f = 0; f < frames;) {
+    if (fitted[static_cast<size_t>(f)]) {
+      ++f;
+      continue;
+    }
+    int64_t end = f;
+    while (end < frames && !fitted[static_cast<size_t>(end)]) ++end;
+    const int64_t before = f - 1;
+    for (int64_t g = f; g < end; ++g) {
+      if (before < 0) {
+        poses[static_cast<size_t>(g)] = poses[static_cast<size_t>(end)];
+      } else if (end >= frames) {
+        poses[static_cast<size_t>(g)] = poses[static_cast<size_t>(before)];
+      } else {
+        const double s = static_cast<double>(g - before) / static_cast<double>(end - before);
+        poses[static_cast<size_t>(g)] =
+            Interpolate(poses[static_cast<size_t>(before)], poses[static_cast<size_t>(end)], s);
+      }
+    }
+    edits.push_back({EditKind::kPoseInterpolated, -1, -1, f, end - 1});
+    st.interpolated += end - f;
+    f = end;
+  }
+}
+
+// Every marker of the take into head coordinates by its frame's pose (a missing one stays NaN).
+void IntoHeadCoordinates(const devices::Take& take,
+                         const std::vector<HeadPose>& poses,
+                         FloatBuffer& head) {
+  const int64_t frames = take.frames();
+  const int markers = take.markers();
+  head.resize(take.xyz.size());
+  for (int64_t f = 0; f < frames; ++f) {
+    const Rigid pose = FromPose(poses[static_cast<size_t>(f)]);
+    const Eigen::Matrix3f rt = pose.r.transpose().cast<float>();
+    const Eigen::Vector3f t = pose.t.cast<float>();
+    const float* in = take.frame(f);
+    float* out = head.data() + f * 3 * markers;
+    for (int i = 0; i < markers; ++i) {
+      const float* x = in + 3 * i;
+      float* y = out + 3 * i;
+      if (!Present(x)) {
+        y[0] = y[1] = y[2] = std::numeric_limits<float>::quiet_NaN();
+        continue;
+      }
+      const Eigen::Vector3f v = rt * (Eigen::Vector3f(x[0], x[1], x[2]) - t);
+      y[0] = v[0], y[1] = v[1], y[2] = v[2];
+    }
+  }
+}
+
+}  // namespace
 
 Result<std::vector<HeadPose>> RemoveHeadMotion(const devices::Take& take,
                                                const HeadModel& model,
@@ -543,7 +682,6 @@ Result<std::vector<HeadPose>> RemoveHeadMotion(const devices::Take& take,
     ref[i] = Vector3d(p[0], p[1], p[2]);
   }
   const int64_t frames = take.frames();
-  const int markers = take.markers();
   std::vector<HeadPose> poses(static_cast<size_t>(frames));
   std::vector<char> fitted(static_cast<size_t>(frames), 0);
   PoseFitStats st;
@@ -590,49 +728,8 @@ Result<std::vector<HeadPose>> RemoveHeadMotion(const devices::Take& take,
     return Status::Error("no frame of the take shows " + std::to_string(o.min_markers) +
                          " of the head's rigid markers");
   }
-  // Frames without a pose of their own: interpolated between the fitted ones around them.
-  for (int64_t f = 0; f < frames;) {
-    if (fitted[static_cast<size_t>(f)]) {
-      ++f;
-      continue;
-    }
-    int64_t end = f;
-    while (end < frames && !fitted[static_cast<size_t>(end)]) ++end;
-    const int64_t before = f - 1;
-    for (int64_t g = f; g < end; ++g) {
-      if (before < 0) {
-        poses[static_cast<size_t>(g)] = poses[static_cast<size_t>(end)];
-      } else if (end >= frames) {
-        poses[static_cast<size_t>(g)] = poses[static_cast<size_t>(before)];
-      } else {
-        const double s = static_cast<double>(g - before) / static_cast<double>(end - before);
-        poses[static_cast<size_t>(g)] =
-            Interpolate(poses[static_cast<size_t>(before)], poses[static_cast<size_t>(end)], s);
-      }
-    }
-    edits.push_back({EditKind::kPoseInterpolated, -1, -1, f, end - 1});
-    st.interpolated += end - f;
-    f = end;
-  }
-  // Every marker into head coordinates.
-  head.resize(take.xyz.size());
-  for (int64_t f = 0; f < frames; ++f) {
-    const Rigid pose = FromPose(poses[static_cast<size_t>(f)]);
-    const Eigen::Matrix3f rt = pose.r.transpose().cast<float>();
-    const Eigen::Vector3f t = pose.t.cast<float>();
-    const float* in = take.frame(f);
-    float* out = head.data() + f * 3 * markers;
-    for (int i = 0; i < markers; ++i) {
-      const float* x = in + 3 * i;
-      float* y = out + 3 * i;
-      if (!Present(x)) {
-        y[0] = y[1] = y[2] = std::numeric_limits<float>::quiet_NaN();
-        continue;
-      }
-      const Eigen::Vector3f v = rt * (Eigen::Vector3f(x[0], x[1], x[2]) - t);
-      y[0] = v[0], y[1] = v[1], y[2] = v[2];
-    }
-  }
+  InterpolateMissingPoses(fitted, poses, edits, st);
+  IntoHeadCoordinates(take, poses, head);
   st.rms_mm = sq_n > 0 ? std::sqrt(sq / static_cast<double>(sq_n)) : 0;
   if (stats != nullptr) *stats = st;
   return poses;

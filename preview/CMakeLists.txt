@@ -21,7 +21,7 @@ efase_add_library(preview
     synth_routes.cc
     face_routes.cc
     server.cc
-  PUBLIC_DEPS efase::synth efase::database efase::ingest efase::devices nlohmann_json::nlohmann_json
+  PUBLIC_DEPS efase::synth efase::pipeline efase::store efase::database efase::ingest efase::devices nlohmann_json::nlohmann_json
   PRIVATE_DEPS efase::sim efase::align Boost::boost Threads::Threads
 )
 # The UI folder the server serves by default: this source tree's preview/web.

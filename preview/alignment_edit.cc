@@ -91,7 +91,7 @@ align::Alignment CheckedAlignment(const json& value, double duration_s) {
 }
 
 json RevisionJson(const std::string& take,
-                  const database::AlignmentRevision& revision,
+                  const store::AlignmentRevision& revision,
                   bool take_and_alignment) {
   json out = {{"revision", revision.revision},
               {"parent", revision.parent ? json(*revision.parent) : json(nullptr)},
@@ -126,16 +126,16 @@ std::string LineField(const json& body, const char* name, size_t max_bytes) {
   return text;
 }
 
-double TakeDuration(database::Store& store, const std::string& take) {
-  database::LoadParts parts;
+double TakeDuration(store::Store& store, const std::string& take) {
+  store::LoadParts parts;
   parts.raw = parts.clean = parts.poses = false;
-  const database::TakeRecord record = OrHttp(store.LoadTake(take, parts), 500);
-  for (const database::Attachment& a : record.attachments) {
+  const store::TakeRecord record = OrHttp(store.LoadTake(take, parts), 500);
+  for (const store::Attachment& a : record.attachments) {
     if (a.kind != "audio") continue;
     Result<align::Audio> audio = align::ReadWavBytes(a.bytes);
     if (audio.ok()) return audio->seconds();
   }
-  for (const database::TakeSummary& s : OrHttp(store.ListTakes(), 500)) {
+  for (const store::TakeSummary& s : OrHttp(store.ListTakes(), 500)) {
     if (s.meta.id == take && s.meta.rate_hz > 0) {
       return static_cast<double>(s.frames) / s.meta.rate_hz;
     }

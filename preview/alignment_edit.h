@@ -11,7 +11,8 @@
 #include <nlohmann/json.hpp>
 
 #include "align/alignment.h"
-#include "database/store.h"
+
+#include "store/store.h"
 
 namespace efase::preview {
 
@@ -36,7 +37,7 @@ align::Alignment CheckedAlignment(const nlohmann::json& value, double duration_s
 // {"revision", "parent" (a number or null), "author", "created", "description"}; with
 // `take_and_alignment` also "take" and "alignment" (StoredAlignmentJson).
 nlohmann::json RevisionJson(const std::string& take,
-                            const database::AlignmentRevision& revision,
+                            const store::AlignmentRevision& revision,
                             bool take_and_alignment);
 
 // A save's "base": an integer >= 0, required; HttpError 400 otherwise.
@@ -53,6 +54,6 @@ inline constexpr size_t kMaxWordBytes = 200;
 
 // The take's duration, seconds: its audio's when it has audio that decodes, else frames / rate;
 // -1 when neither is known.
-double TakeDuration(database::Store& store, const std::string& take);
+double TakeDuration(store::Store& store, const std::string& take);
 
 }  // namespace efase::preview

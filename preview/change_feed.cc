@@ -13,25 +13,26 @@ constexpr double kWaitSeconds = 0.25;  // how soon a stop is seen
 
 }  // namespace
 
-std::pair<std::string, json> ChangeEvent(const database::StoreChange& c) {
+std::pair<std::string, json> ChangeEvent(const store::StoreChange& c) {
   json detail = json::parse(c.detail, nullptr, false);
   if (!detail.is_object()) detail = json::object();
   json data;
   std::string name;
-  if (c.kind == "take" || c.kind == "take_deleted") {
+  if (c.kind == store::ChangeKind::kTake || c.kind == store::ChangeKind::kTakeDeleted) {
     name = "takes";
-    data = {{"take", c.subject}, {"state", c.kind == "take" ? "in_database" : "deleted"}};
+    data = {{"take", c.subject},
+            {"state", c.kind == store::ChangeKind::kTake ? "in_database" : "deleted"}};
     if (detail.contains("frames")) data["frames"] = detail["frames"];
-  } else if (c.kind == "alignment") {
+  } else if (c.kind == store::ChangeKind::kAlignment) {
     name = "alignment";
     data = {{"take", c.subject},
             {"revision", detail.value("revision", 0)},
             {"author", detail.value("author", "")},
             {"description", detail.value("description", "")}};
-  } else if (c.kind == "model") {
+  } else if (c.kind == store::ChangeKind::kModel) {
     name = "model";
     data = detail;
-  } else if (c.kind == "nodes") {
+  } else if (c.kind == store::ChangeKind::kNodes) {
     name = "nodes";
     data = {{"kind", detail.value("kind", "")},
             {"node", detail.value("node", 0)},
@@ -50,7 +51,7 @@ ChangeFeed::ChangeFeed(std::string db,
   // Where the log is now, before the server answers anyone: a change made from then on is
   // published. (When the database cannot be read now, the thread starts from where it is once
   // it can.)
-  if (auto opened = database::Store::Open(db_); opened.ok()) {
+  if (auto opened = store::Store::Open(db_); opened.ok()) {
     if (const Result<int64_t> newest = (*opened)->LastChange(); newest.ok()) {
       store_ = std::move(*opened);
       last_ = *newest;
@@ -77,8 +78,8 @@ void ChangeFeed::Run() {
 }
 
 void ChangeFeed::Follow() {
-  const std::string self = database::Store::Origin();
-  std::unique_ptr<database::Store> store = std::move(store_);
+  const std::string self = store::Store::Origin();
+  std::unique_ptr<store::Store> store = std::move(store_);
   int64_t& last = last_;  // kept across an exception: the change that threw is not met again
   const auto pause = [this] {
     for (int i = 0; i < 4 && !stop_; ++i) {
@@ -87,7 +88,7 @@ void ChangeFeed::Follow() {
   };
   while (!stop_) {
     if (!store) {
-      auto opened = database::Store::Open(db_);
+      auto opened = store::Store::Open(db_);
       if (!opened.ok()) {
         pause();
         continue;
@@ -110,13 +111,13 @@ void ChangeFeed::Follow() {
       continue;
     }
     if (!*changed) continue;
-    const Result<std::vector<database::StoreChange>> changes = store->ChangesSince(last);
+    const Result<std::vector<store::StoreChange>> changes = store->ChangesSince(last);
     if (!changes.ok()) {
       store.reset();
       pause();
       continue;
     }
-    for (const database::StoreChange& c : *changes) {
+    for (const store::StoreChange& c : *changes) {
       last = c.id;
       if (c.origin == self) continue;
       const auto [name, data] = ChangeEvent(c);

@@ -15,13 +15,14 @@
 
 #include <nlohmann/json.hpp>
 
-#include "database/store.h"
 #include "preview/events.h"
+
+#include "store/store.h"
 
 namespace efase::preview {
 
 // The event the pages get for `change`: its name ("" for none) and data.
-std::pair<std::string, nlohmann::json> ChangeEvent(const database::StoreChange& change);
+std::pair<std::string, nlohmann::json> ChangeEvent(const store::StoreChange& change);
 
 class ChangeFeed {
  public:
@@ -40,8 +41,8 @@ class ChangeFeed {
   const std::string db_;
   EventHub& hub_;
   const std::function<void(const std::string&)> on_nodes_;
-  std::unique_ptr<database::Store> store_;  // opened by the constructor, handed to the thread
-  int64_t last_ = -1;                       // the newest change then (-1: not read yet)
+  std::unique_ptr<store::Store> store_;  // opened by the constructor, handed to the thread
+  int64_t last_ = -1;                    // the newest change then (-1: not read yet)
   std::atomic<bool> stop_{false};
   std::thread thread_;
 };

@@ -13,11 +13,12 @@
 #include "align/json_alignment.h"
 #include "align/phone_set.h"
 #include "base/text.h"
-#include "database/auto_alignments.h"
 #include "preview/alignment_edit.h"
 #include "preview/audio_views.h"
 #include "preview/http_common.h"
 #include "preview/rebuild_job.h"
+
+#include "pipeline/auto_alignments.h"
 
 namespace efase::preview {
 namespace {
@@ -39,15 +40,13 @@ int64_t RevisionOf(const http::Request& req) {
   return digits.size() <= 18 ? std::stoll(digits) : -1;
 }
 
-std::optional<database::AlignmentRevision> Latest(database::Store& store, const std::string& id) {
+std::optional<store::AlignmentRevision> Latest(store::Store& store, const std::string& id) {
   return OrHttp(store.LoadAlignment(id), 500);
 }
 
 // Revision `n` of the take; HttpError 404 when there is none such.
-database::AlignmentRevision RequireRevision(database::Store& store,
-                                            const std::string& id,
-                                            int64_t n) {
-  const std::optional<database::AlignmentRevision> latest = Latest(store, id);
+store::AlignmentRevision RequireRevision(store::Store& store, const std::string& id, int64_t n) {
+  const std::optional<store::AlignmentRevision> latest = Latest(store, id);
   if (n < 1 || !latest || n > latest->revision) {
     const std::string number = n < 0 ? "of that number" : std::to_string(n);
     const std::string has =
@@ -58,11 +57,11 @@ database::AlignmentRevision RequireRevision(database::Store& store,
 }
 
 // The bytes of the take's audio attachment; HttpError 404 when it has none.
-std::vector<uint8_t> AudioBytes(database::Store& store, const std::string& id) {
-  database::LoadParts parts;
+std::vector<uint8_t> AudioBytes(store::Store& store, const std::string& id) {
+  store::LoadParts parts;
   parts.raw = parts.clean = parts.poses = false;
-  database::TakeRecord take = OrHttp(store.LoadTake(id, parts), 500);
-  for (database::Attachment& a : take.attachments) {
+  store::TakeRecord take = OrHttp(store.LoadTake(id, parts), 500);
+  for (store::Attachment& a : take.attachments) {
     if (a.kind == "audio") return std::move(a.bytes);
   }
   throw HttpError{404, Quoted(id) + " has no audio"};
@@ -78,8 +77,8 @@ align::Audio DecodeAudio(const std::vector<uint8_t>& bytes, const std::string& i
 // What identifies the take's audio without reading it (a take's attachments are written with
 // it and never replaced: only a take deleted and stored again under its id has other audio, and
 // a new creation time). HttpError 404 when there is no such take or it has no audio.
-std::string AudioKey(database::Store& store, const std::string& id) {
-  for (const database::TakeSummary& s : OrHttp(store.ListTakes(), 500)) {
+std::string AudioKey(store::Store& store, const std::string& id) {
+  for (const store::TakeSummary& s : OrHttp(store.ListTakes(), 500)) {
     if (s.meta.id != id) continue;
     if (std::find(s.attachments.begin(), s.attachments.end(), "audio") == s.attachments.end()) {
       throw HttpError{404, Quoted(id) + " has no audio"};
@@ -158,11 +157,11 @@ void Spectrogram(Editor& editor, const http::Request& req, http::Response& res) 
 
 // After a refused save: 409 with the latest revision when `base` is not the latest (another
 // save came first, checked by the store in the save's own transaction), else the store's error.
-[[noreturn]] void Refused(database::Store& store,
+[[noreturn]] void Refused(store::Store& store,
                           const std::string& id,
                           int64_t base,
                           const Status& status) {
-  const std::optional<database::AlignmentRevision> latest = Latest(store, id);
+  const std::optional<store::AlignmentRevision> latest = Latest(store, id);
   if ((latest ? latest->revision : 0) != base) {
     throw HttpError{409,
                     status.message(),
@@ -179,13 +178,13 @@ int64_t RebuildAfterSave(const EditorContext& context, const std::string& id) {
 
 // Answers a save or a restore: 201 with the new revision, its event and its rebuild job.
 void AnswerSaved(const EditorContext& context,
-                 database::Store& store,
+                 store::Store& store,
                  const std::string& id,
                  int64_t base,
                  const Result<int64_t>& saved,
                  http::Response& res) {
   if (!saved.ok()) Refused(store, id, base, saved.status());
-  const database::AlignmentRevision r = *OrHttp(store.LoadAlignment(id, *saved), 500);
+  const store::AlignmentRevision r = *OrHttp(store.LoadAlignment(id, *saved), 500);
   context.hub->Publish("alignment",
                        json{{"take", id},
                             {"revision", r.revision},
@@ -235,7 +234,7 @@ void History(Editor& editor, const http::Request& req, http::Response& res) {
   RequireTake(*store, id);
   json revisions = json::array();
   int64_t latest = 0;
-  for (const database::AlignmentRevision& r : OrHttp(store->AlignmentHistory(id), 500)) {
+  for (const store::AlignmentRevision& r : OrHttp(store->AlignmentHistory(id), 500)) {
     revisions.push_back(RevisionJson(id, r, false));
     latest = r.revision;
   }
@@ -253,7 +252,7 @@ void LatestRevision(Editor& editor, const http::Request& req, http::Response& re
   const std::string id = TakeId(req);
   auto store = OpenStore(editor.context.db);
   RequireTake(*store, id);
-  const std::optional<database::AlignmentRevision> latest = Latest(*store, id);
+  const std::optional<store::AlignmentRevision> latest = Latest(*store, id);
   if (!latest) throw HttpError{404, Quoted(id) + " has no alignment"};
   SendJson(res, RevisionJson(id, *latest, true));
 }
@@ -283,7 +282,7 @@ void Export(Editor& editor, const http::Request& req, http::Response& res) {
   const std::string id = TakeId(req);
   auto store = OpenStore(editor.context.db);
   RequireTake(*store, id);
-  const database::AlignmentRevision r = RequireRevision(*store, id, RevisionOf(req));
+  const store::AlignmentRevision r = RequireRevision(*store, id, RevisionOf(req));
   res.set_header("Content-Disposition",
                  "attachment; filename=\"" + id + "_r" + std::to_string(r.revision) +
                      Extension(format) + "\"");
@@ -315,7 +314,7 @@ void Write(const http::Request& req, http::Response& res) {
 void Review(Editor& editor, const http::Request&, http::Response& res) {
   auto store = OpenStore(editor.context.db);
   json takes = json::array();
-  for (const database::ReviewEntry& e : OrHttp(database::ReviewOrder(*store), 500)) {
+  for (const pipeline::ReviewEntry& e : OrHttp(pipeline::ReviewOrder(*store), 500)) {
     takes.push_back({{"take", e.take},
                      {"revision", e.revision},
                      {"author", e.author},
@@ -335,7 +334,7 @@ void AlignAgain(Editor& editor, const http::Request& req, http::Response& res) {
   const std::string id = TakeId(req);
   auto store = OpenStore(editor.context.db);
   RequireTake(*store, id);
-  const std::optional<database::AlignmentRevision> latest = Latest(*store, id);
+  const std::optional<store::AlignmentRevision> latest = Latest(*store, id);
   if ((latest ? latest->revision : 0) != base) {
     Refused(*store,
             id,
@@ -343,20 +342,20 @@ void AlignAgain(Editor& editor, const http::Request& req, http::Response& res) {
             Status::Error(Quoted(id) + ": another revision was saved since " +
                           std::to_string(base) + "; reload it first"));
   }
-  database::AutoAlignTakesOptions options;
+  pipeline::AutoAlignTakesOptions options;
   options.force = true;  // a person asked: on top of whoever saved last
-  const database::AutoAlignReport report =
-      OrHttp(database::AutoAlignTakes(*store, {id}, options), 500);
-  const database::AutoAlignOutcome& o = report.takes.front();
+  const pipeline::AutoAlignReport report =
+      OrHttp(pipeline::AutoAlignTakes(*store, {id}, options), 500);
+  const pipeline::AutoAlignOutcome& o = report.takes.front();
   switch (o.what) {
-    case database::AutoAlignOutcome::What::kAligned:
+    case pipeline::AutoAlignOutcome::What::kAligned:
       AnswerSaved(editor.context, *store, id, base, o.revision, res);
       return;
-    case database::AutoAlignOutcome::What::kLeft:
+    case pipeline::AutoAlignOutcome::What::kLeft:
       SendJson(res,
                {{"take", id}, {"revision", base}, {"unchanged", true}, {"message", o.message}});
       return;
-    case database::AutoAlignOutcome::What::kFailed:
+    case pipeline::AutoAlignOutcome::What::kFailed:
       break;
   }
   throw HttpError{422, Quoted(id) + ": " + o.message};

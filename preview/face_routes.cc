@@ -18,9 +18,9 @@ std::string ModelRoute(const char* rest) {
 }
 
 void Models(const FaceContext& c, const http::Request&, http::Response& res) {
-  std::unique_ptr<database::Store> store = OpenStore(c.db);
+  std::unique_ptr<store::Store> store = OpenStore(c.db);
   json out = json::array();
-  for (const database::FaceModelRecord& m : OrHttp(store->ListFaceModels(), 500)) {
+  for (const store::FaceModelRecord& m : OrHttp(store->ListFaceModels(), 500)) {
     out.push_back({{"name", m.name},
                    {"source", m.source},
                    {"vertices", m.vertices},
@@ -41,16 +41,16 @@ void CheckVersion(const http::Request& req, const std::string& version) {
 }
 
 std::shared_ptr<FaceRigCache::Entry> RequireRig(const FaceContext& c, const std::string& name) {
-  std::unique_ptr<database::Store> store = OpenStore(c.db);
+  std::unique_ptr<store::Store> store = OpenStore(c.db);
   std::shared_ptr<FaceRigCache::Entry> e = OrHttp(c.rigs->Get(*store, name), 500);
   if (!e) throw HttpError{404, "no face model \"" + name + "\""};
   return e;
 }
 
 void Mesh(const FaceContext& c, const http::Request& req, http::Response& res) {
-  std::unique_ptr<database::Store> store = OpenStore(c.db);
+  std::unique_ptr<store::Store> store = OpenStore(c.db);
   const std::string name = req.matches[1];
-  std::optional<database::FaceModelRecord> m = OrHttp(store->LoadFaceModel(name), 500);
+  std::optional<store::FaceModelRecord> m = OrHttp(store->LoadFaceModel(name), 500);
   if (!m) throw HttpError{404, "no face model \"" + name + "\""};
   CheckVersion(req, m->version);
   SendBody(res, std::string(m->glb.begin(), m->glb.end()), "model/gltf-binary");
@@ -59,7 +59,7 @@ void Mesh(const FaceContext& c, const http::Request& req, http::Response& res) {
 void Rig(const FaceContext& c, const http::Request& req, http::Response& res) {
   const std::string name = req.matches[1];
   std::shared_ptr<FaceRigCache::Entry> e = RequireRig(c, name);
-  const database::FaceRig& rig = *e->rig;
+  const pipeline::FaceRig& rig = *e->rig;
   const face::Similarity& t = rig.correspondence().transform;
   const std::string query = "?version=" + e->version;
   SendJson(res,
@@ -89,7 +89,7 @@ void Weights(const FaceContext& c, const http::Request& req, http::Response& res
 void SendFace(const FaceContext& c,
               const http::Request& req,
               http::Response& res,
-              const database::MarkerAnimation& animation,
+              const pipeline::MarkerAnimation& animation,
               const std::string& file_stem) {
   const std::string name = req.has_param("model") ? req.get_param_value("model") : "";
   if (name.empty()) throw HttpError{400, "model: give the face model's name"};
@@ -112,12 +112,12 @@ void SendFace(const FaceContext& c,
   std::shared_ptr<FaceRigCache::Entry> e = RequireRig(c, name);
   std::lock_guard lock(e->deforming);
   if (format == "glb") {
-    std::vector<uint8_t> glb = OrHttp(database::ExportGlb(*e->rig, animation, rate));
+    std::vector<uint8_t> glb = OrHttp(pipeline::ExportGlb(*e->rig, animation, rate));
     res.set_header("Content-Disposition",
                    "attachment; filename=\"" + file_stem + "_" + name + ".glb\"");
     SendBody(res, std::string(glb.begin(), glb.end()), "model/gltf-binary");
   } else {
-    std::string csv = OrHttp(database::ExportLiveLink(*e->rig, animation));
+    std::string csv = OrHttp(pipeline::ExportLiveLink(*e->rig, animation));
     res.set_header("Content-Disposition",
                    "attachment; filename=\"" + file_stem + "_" + name + ".csv\"");
     SendBody(res, std::move(csv), "text/csv; charset=utf-8");
@@ -126,11 +126,11 @@ void SendFace(const FaceContext& c,
 
 void TakeFace(const FaceContext& c, const http::Request& req, http::Response& res) {
   const std::string id = TakeId(req);
-  database::MarkerAnimation animation;
+  pipeline::MarkerAnimation animation;
   {
-    std::unique_ptr<database::Store> store = OpenStore(c.db);
+    std::unique_ptr<store::Store> store = OpenStore(c.db);
     RequireTake(*store, id);
-    animation = OrHttp(database::TakeAnimation(*store, id), 409);
+    animation = OrHttp(pipeline::TakeAnimation(*store, id), 409);
   }
   SendFace(c, req, res, animation, id);
 }
@@ -141,7 +141,7 @@ void SynthFace(const FaceContext& c, const http::Request& req, http::Response& r
   std::shared_ptr<const SynthResult> r = c.synthesis->Find(id);
   if (!r) throw HttpError{404, "no synthesis result " + digits + " (results are kept for a while)"};
   const devices::Take& take = r->synthesis.take;
-  database::MarkerAnimation animation;
+  pipeline::MarkerAnimation animation;
   animation.name = "synthesis_" + digits;
   animation.rate_hz = take.meta.rate_hz;
   animation.frames = take.frames();
@@ -151,9 +151,9 @@ void SynthFace(const FaceContext& c, const http::Request& req, http::Response& r
 
 }  // namespace
 
-Result<std::shared_ptr<FaceRigCache::Entry>> FaceRigCache::Get(database::Store& store,
+Result<std::shared_ptr<FaceRigCache::Entry>> FaceRigCache::Get(store::Store& store,
                                                                const std::string& name) {
-  Result<std::vector<database::FaceModelRecord>> models = store.ListFaceModels();
+  Result<std::vector<store::FaceModelRecord>> models = store.ListFaceModels();
   if (!models.ok()) return models.status();
   const auto model =
       std::find_if(models->begin(), models->end(), [&](const auto& m) { return m.name == name; });
@@ -176,7 +176,7 @@ Result<std::shared_ptr<FaceRigCache::Entry>> FaceRigCache::Get(database::Store& 
   // One build at a time: a second request for the same rig waits and finds it.
   std::lock_guard building(building_);
   if (std::shared_ptr<Entry> e = find()) return e;
-  Result<std::unique_ptr<database::FaceRig>> rig = database::FaceRig::Load(store, name);
+  Result<std::unique_ptr<pipeline::FaceRig>> rig = pipeline::FaceRig::Load(store, name);
   if (!rig.ok()) return rig.status();
   auto entry = std::make_shared<Entry>();
   entry->name = name;

@@ -27,7 +27,7 @@
 #include <string>
 #include <vector>
 
-#include "database/face_models.h"
+#include "pipeline/face_models.h"
 
 namespace efase::preview::http {
 class Router;
@@ -42,12 +42,12 @@ class FaceRigCache {
   struct Entry {
     std::string name;
     std::string version;  // the model's (FaceModelRecord::version)
-    std::unique_ptr<database::FaceRig> rig;
+    std::unique_ptr<pipeline::FaceRig> rig;
     std::mutex deforming;  // FaceRig::Deform is one caller at a time
   };
   // The rig of model `name` as stored now, built once per version; null when there is no such
-  // model. Errors: as database::FaceRig::Load.
-  Result<std::shared_ptr<Entry>> Get(database::Store& store, const std::string& name);
+  // model. Errors: as pipeline::FaceRig::Load.
+  Result<std::shared_ptr<Entry>> Get(store::Store& store, const std::string& name);
 
  private:
   std::mutex mu_;        // guards entries_

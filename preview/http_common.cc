@@ -77,11 +77,11 @@ std::string StringField(const json& body, const char* name, bool required) {
 
 std::string TakeId(const http::Request& req) { return std::string(req.matches[1]); }
 
-std::unique_ptr<database::Store> OpenStore(const std::string& db) {
-  return OrHttp(database::Store::Open(db), 500);
+std::unique_ptr<store::Store> OpenStore(const std::string& db) {
+  return OrHttp(store::Store::Open(db), 500);
 }
 
-void RequireTake(database::Store& store, const std::string& id) {
+void RequireTake(store::Store& store, const std::string& id) {
   if (!OrHttp(store.HasTake(id), 500)) throw HttpError{404, "take \"" + id + "\": no such take"};
 }
 

@@ -12,8 +12,9 @@
 #include <nlohmann/json.hpp>
 
 #include "base/status.h"
-#include "database/store.h"
 #include "preview/http.h"
+
+#include "store/store.h"
 
 namespace efase::preview {
 
@@ -91,9 +92,9 @@ inline std::string TakeRoute(const char* rest) {
 std::string TakeId(const http::Request& req);
 
 // Opens the database for one request; an HttpError 500 when it cannot.
-std::unique_ptr<database::Store> OpenStore(const std::string& db);
+std::unique_ptr<store::Store> OpenStore(const std::string& db);
 
 // An HttpError 404 unless the store holds take `id`.
-void RequireTake(database::Store& store, const std::string& id);
+void RequireTake(store::Store& store, const std::string& id);
 
 }  // namespace efase::preview

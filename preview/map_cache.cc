@@ -7,7 +7,8 @@
 #include <nlohmann/json.hpp>
 
 #include "database/map_image.h"
-#include "database/reports.h"
+
+#include "pipeline/reports.h"
 
 namespace efase::preview {
 namespace {
@@ -22,11 +23,11 @@ double Rounded(double v, double scale) { return std::round(v * scale) / scale; }
 
 Result<std::shared_ptr<MapEntry>> MapEntry::Load(const std::string& db, const std::string& phone) {
   std::shared_ptr<MapEntry> entry(new MapEntry());
-  Result<std::unique_ptr<database::Store>> store = database::Store::Open(db);
+  Result<std::unique_ptr<store::Store>> store = store::Store::Open(db);
   if (!store.ok()) return store.status();
   entry->store_ = std::move(store).value();
-  Result<std::unique_ptr<database::MapPicker>> picker =
-      database::MapPicker::Load(*entry->store_, phone);
+  Result<std::unique_ptr<pipeline::MapPicker>> picker =
+      pipeline::MapPicker::Load(*entry->store_, phone);
   if (!picker.ok()) return picker.status();
   entry->picker_ = std::move(picker).value();
   entry->phone_ = phone;
@@ -38,7 +39,7 @@ Result<std::shared_ptr<MapEntry>> MapEntry::Load(const std::string& db, const st
 }
 
 void MapEntry::MakeJson(const std::vector<std::string>& markers) {
-  const database::PhonemeMap& map = picker_->map();
+  const store::PhonemeMap& map = picker_->map();
   const database::MapView& v = map.view;
   // A ten-thousandth of the view's extent, or finer: enough for any picture.
   const double extent = std::max(v.x1 - v.x0, v.y1 - v.y0);
@@ -54,7 +55,7 @@ void MapEntry::MakeJson(const std::vector<std::string>& markers) {
       it = index.emplace(id, static_cast<int>(nodes.size())).first;
       auto n = picker_->nodes().find(id);
       json j = n == picker_->nodes().end() ? json{{"id", id}, {"deleted", true}, {"gone", true}}
-                                           : database::NodeJson(n->second);
+                                           : pipeline::NodeJson(n->second);
       j["first_point"] = i;
       j["point_count"] = 0;
       nodes.push_back(std::move(j));
@@ -100,7 +101,7 @@ void MapEntry::MakeJson(const std::vector<std::string>& markers) {
 Result<std::string> MapEntry::Png(int width) {
   std::lock_guard lock(mu_);
   if (auto it = pngs_.find(width); it != pngs_.end()) return it->second;
-  const database::PhonemeMap& map = picker_->map();
+  const store::PhonemeMap& map = picker_->map();
   database::MapPoints points;
   std::vector<int> kept;
   for (int32_t i = 0; i < map.points(); ++i) {
@@ -129,7 +130,7 @@ Result<std::string> MapEntry::Png(int width) {
   return pngs_.emplace(width, std::string(png->begin(), png->end())).first->second;
 }
 
-Result<database::PickedFrame> MapEntry::Pick(double x, double y) {
+Result<pipeline::PickedFrame> MapEntry::Pick(double x, double y) {
   std::lock_guard lock(mu_);
   return picker_->Pick(x, y);
 }
@@ -137,7 +138,7 @@ Result<database::PickedFrame> MapEntry::Pick(double x, double y) {
 std::optional<std::array<double, 2>> MapEntry::Where(int64_t node, int frame) const {
   auto it = points_of_.find(node);
   if (it == points_of_.end()) return std::nullopt;
-  const database::PhonemeMap& map = picker_->map();
+  const store::PhonemeMap& map = picker_->map();
   auto n = picker_->nodes().find(node);
   const int64_t first =
       n != picker_->nodes().end() && n->second.origin == database::NodeOrigin::kCapture
@@ -158,14 +159,14 @@ std::optional<std::array<double, 2>> MapEntry::Where(int64_t node, int frame) co
 Result<std::shared_ptr<MapEntry>> MapCache::Get(const std::string& phone) {
   std::lock_guard lock(mu_);
   if (!probe_) {
-    Result<std::unique_ptr<database::Store>> store = database::Store::Open(db_);
+    Result<std::unique_ptr<store::Store>> store = store::Store::Open(db_);
     if (!store.ok()) return store.status();
     probe_ = std::move(store).value();
   }
-  Result<std::vector<database::PhonemeMapSummary>> maps = probe_->ListMaps();
+  Result<std::vector<store::PhonemeMapSummary>> maps = probe_->ListMaps();
   if (!maps.ok()) return maps.status();
   int64_t version = -1;
-  for (const database::PhonemeMapSummary& m : *maps) {
+  for (const store::PhonemeMapSummary& m : *maps) {
     if (m.phone == phone) version = m.version;
   }
   auto it = std::find_if(

@@ -16,8 +16,9 @@
 #include <vector>
 
 #include "base/status.h"
-#include "database/motion_model.h"
-#include "database/store.h"
+
+#include "pipeline/motion_model.h"
+#include "store/store.h"
 
 namespace efase::preview {
 
@@ -37,7 +38,7 @@ class MapEntry {
   // The density picture `width` pixels wide (the height as the view's aspect), emotion colours,
   // no trajectories (the pages draw those), deleted nodes left out. Cached per width.
   Result<std::string> Png(int width);
-  Result<database::PickedFrame> Pick(double x, double y);
+  Result<pipeline::PickedFrame> Pick(double x, double y);
   const database::MapView& view() const { return picker_->map().view; }
   // Where frame `frame` (0-based in the node) of node `node` lies on the map: the node's point
   // nearest that frame; nullopt when the node has no point here.
@@ -49,9 +50,9 @@ class MapEntry {
 
   std::string phone_;
   int64_t version_ = 0;
-  std::unique_ptr<database::Store> store_;  // the picker's
-  std::mutex mu_;                           // the picker and the pictures
-  std::unique_ptr<database::MapPicker> picker_;
+  std::unique_ptr<store::Store> store_;  // the picker's
+  std::mutex mu_;                        // the picker and the pictures
+  std::unique_ptr<pipeline::MapPicker> picker_;
   std::string json_;
   std::map<int, std::string> pngs_;
   // Per node: its first point and point count (its points are consecutive).
@@ -73,7 +74,7 @@ class MapCache {
   std::string db_;
   size_t keep_;
   std::mutex mu_;
-  std::unique_ptr<database::Store> probe_;        // reads the maps' versions
+  std::unique_ptr<store::Store> probe_;           // reads the maps' versions
   std::list<std::shared_ptr<MapEntry>> entries_;  // the last used first
 };
 

@@ -9,12 +9,13 @@
 
 #include "align/audio.h"
 #include "align/phone_set.h"
-#include "database/reports.h"
 #include "preview/alignment_edit.h"
 #include "preview/animator_routes.h"
 #include "preview/http_common.h"
 #include "preview/map_cache.h"
 #include "preview/rebuild_job.h"
+
+#include "pipeline/reports.h"
 
 namespace efase::preview {
 namespace {
@@ -49,7 +50,7 @@ std::shared_ptr<MapEntry> RequireMap(MapCache& maps, const std::string& phone) {
   return entry.value();
 }
 
-database::MotionNode RequireNode(database::Store& store, int64_t id) {
+database::MotionNode RequireNode(store::Store& store, int64_t id) {
   std::optional<database::MotionNode> node = OrHttp(store.FindNode(id), 500);
   if (!node) throw HttpError{404, "motion node " + std::to_string(id) + ": no such node"};
   return *node;
@@ -71,10 +72,10 @@ std::string OptionalLine(const json& body, const char* name, size_t max_bytes) {
   return StringField(body, name).empty() ? "" : LineField(body, name, max_bytes);
 }
 
-json EditJson(const database::NodeEdit& e) {
+json EditJson(const store::NodeEdit& e) {
   return {{"id", e.id},
           {"time", e.time},
-          {"kind", e.kind},
+          {"kind", store::NodeEditKindName(e.kind)},
           {"node", e.node},
           {"phone", e.phone},
           {"take", e.take.empty() ? json(nullptr) : json(e.take)},
@@ -104,7 +105,7 @@ std::string Joined(const std::vector<T>& values) {
 void ListMaps(const AnimatorContext& c, const http::Request&, http::Response& res) {
   auto store = OpenStore(c.db);
   json out = json::array();
-  for (const database::PhonemeMapSummary& m : OrHttp(store->ListMaps(), 500)) {
+  for (const store::PhonemeMapSummary& m : OrHttp(store->ListMaps(), 500)) {
     auto finite = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
     out.push_back({{"phone", m.phone},
                    {"version", m.version},
@@ -141,7 +142,7 @@ void Pick(const AnimatorContext& c, const http::Request& req, http::Response& re
   std::shared_ptr<MapEntry> map = RequireMap(*c.maps, PhoneOf(req));
   const double x = NumberParam(req, "x");
   const double y = NumberParam(req, "y");
-  const database::PickedFrame f = OrHttp(map->Pick(x, y), 500);
+  const pipeline::PickedFrame f = OrHttp(map->Pick(x, y), 500);
   const int vertices = f.pick.triangle < 0 ? 1 : 3;
   std::vector<int64_t> nodes(f.nodes.begin(), f.nodes.begin() + vertices);
   std::vector<int64_t> frames(f.frames.begin(), f.frames.begin() + vertices);
@@ -168,7 +169,7 @@ json Edited(const AnimatorContext& c, const std::string& kind, int64_t node, con
 void Draw(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   const std::string phone = PhoneOf(req);
   const json body = ParseBody(req);
-  database::DrawnNodeSpec spec;
+  pipeline::DrawnNodeSpec spec;
   spec.phone = phone;
   const json& line = body.contains("trajectory") ? body["trajectory"] : json();
   if (!line.is_array() || line.empty() || line.size() > 100000) {
@@ -197,14 +198,14 @@ void Draw(const AnimatorContext& c, const http::Request& req, http::Response& re
   spec.author = LineField(body, "author", kMaxAuthorBytes);
   spec.note = OptionalLine(body, "note", kMaxNoteBytes);
   auto store = OpenStore(c.db);
-  Result<int64_t> made = database::DrawNode(*store, spec);
+  Result<int64_t> made = pipeline::DrawNode(*store, spec);
   if (!made.ok()) {
     const bool no_map = made.message().find("has no phoneme-Isomap") != std::string::npos;
     throw HttpError{no_map ? 404 : 400, made.message()};
   }
   const int64_t id = made.value();
   json out = Edited(c, "draw", id, phone);
-  out["node"] = database::NodeJson(RequireNode(*store, id));
+  out["node"] = pipeline::NodeJson(RequireNode(*store, id));
   SendJson(res, out, 201);
 }
 
@@ -223,14 +224,14 @@ void SetDeleted(const AnimatorContext& c,
                     "motion node " + std::to_string(id) + " is " +
                         (deleted ? "deleted already" : "not deleted")};
   }
-  Result<database::NodeEdit> edited = store->SetNodeDeleted(id, deleted, author, note);
+  Result<store::NodeEdit> edited = store->SetNodeDeleted(id, deleted, author, note);
   if (!edited.ok()) {
     // Another request may have made the same edit since the check above.
     const bool same =
         edited.message().find(deleted ? "deleted already" : "not deleted") != std::string::npos;
     throw HttpError{same ? 409 : 500, edited.message()};
   }
-  const database::NodeEdit edit = std::move(edited).value();
+  const store::NodeEdit edit = std::move(edited).value();
   json out = Edited(c, deleted ? "delete" : "restore", id, node.phone);
   out["edit"] = EditJson(edit);
   SendJson(res, out);
@@ -238,22 +239,22 @@ void SetDeleted(const AnimatorContext& c,
 
 void Node(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   auto store = OpenStore(c.db);
-  SendJson(res, database::NodeJson(RequireNode(*store, NodeIdOf(req))));
+  SendJson(res, pipeline::NodeJson(RequireNode(*store, NodeIdOf(req))));
 }
 
 void NodeFrames(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   auto store = OpenStore(c.db);
   const database::MotionNode node = RequireNode(*store, NodeIdOf(req));
   if (node.origin == database::NodeOrigin::kDrawn) {
-    const database::DrawnFrames d = OrHttp(store->LoadDrawnFrames(node.id), 500);
+    const store::DrawnFrames d = OrHttp(store->LoadDrawnFrames(node.id), 500);
     const int markers =
         static_cast<int>(d.markers.size() / (3 * std::max<int64_t>(1, node.frames)));
     SendFrames(res, d.markers.data(), d.markers.size(), markers, d.rate_hz);
     return;
   }
-  database::LoadParts parts;
+  store::LoadParts parts;
   parts.raw = parts.poses = parts.attachments = false;
-  const database::TakeRecord take = OrHttp(store->LoadTake(node.take, parts), 500);
+  const store::TakeRecord take = OrHttp(store->LoadTake(node.take, parts), 500);
   auto layout = OrHttp(store->Layout(), 500);
   const int markers = layout ? layout->size() : 0;
   const size_t per_frame = static_cast<size_t>(markers) * 3;
@@ -273,10 +274,10 @@ void NodeAudio(const AnimatorContext& c, const http::Request& req, http::Respons
   const database::MotionNode node = RequireNode(*store, NodeIdOf(req));
   const std::string name = "motion node " + std::to_string(node.id);
   if (node.origin == database::NodeOrigin::kDrawn) throw HttpError{404, name + " was drawn"};
-  database::LoadParts parts;
+  store::LoadParts parts;
   parts.raw = parts.clean = parts.poses = false;
-  const database::TakeRecord take = OrHttp(store->LoadTake(node.take, parts), 500);
-  for (const database::Attachment& a : take.attachments) {
+  const store::TakeRecord take = OrHttp(store->LoadTake(node.take, parts), 500);
+  for (const store::Attachment& a : take.attachments) {
     if (a.kind != "audio") continue;
     align::Audio audio = OrHttp(align::ReadWavBytes(a.bytes), 500);
     const auto at = [&](double t) {
@@ -295,7 +296,7 @@ void NodeAudio(const AnimatorContext& c, const http::Request& req, http::Respons
 void Edits(const AnimatorContext& c, const http::Request&, http::Response& res) {
   auto store = OpenStore(c.db);
   json out = json::array();
-  for (const database::NodeEdit& e : OrHttp(store->NodeEdits(), 500)) out.push_back(EditJson(e));
+  for (const store::NodeEdit& e : OrHttp(store->NodeEdits(), 500)) out.push_back(EditJson(e));
   SendJson(res, out);
 }
 

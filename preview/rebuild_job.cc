@@ -1,21 +1,21 @@
 #include "preview/rebuild_job.h"
 
-#include "database/rebuild.h"
-#include "database/store.h"
+#include "pipeline/rebuild.h"
+#include "store/store.h"
 
 namespace efase::preview {
 
 int64_t SubmitRebuild(
     Jobs& jobs, const std::string& db, bool full, const std::string& what, bool reuse_queued) {
   auto run = [db, full](JobContext& c) -> Result<std::string> {
-    auto store = database::Store::Open(db);
+    auto store = store::Store::Open(db);
     if (!store.ok()) return store.status();
-    database::RebuildOptions options;
+    pipeline::RebuildOptions options;
     options.full = full;
     // A rebuild someone else started (another preview, the command line) finishes first.
     options.wait_for_other = true;
     auto report =
-        database::Rebuild(*store.value(), options, [&](const database::RebuildProgress& p) {
+        pipeline::Rebuild(*store.value(), options, [&](const pipeline::RebuildProgress& p) {
           c.progress({p.stage, p.done, p.total, p.item});
         });
     if (!report.ok()) return report.status();

@@ -18,9 +18,6 @@
 #include "align/phone_set.h"
 #include "base/sha256.h"
 #include "base/text.h"
-#include "database/importer.h"
-#include "database/reports.h"
-#include "database/store.h"
 #include "preview/animator_routes.h"
 #include "preview/change_feed.h"
 #include "preview/editor_routes.h"
@@ -33,6 +30,10 @@
 #include "preview/stage.h"
 #include "preview/synth_session.h"
 #include "preview/video_routes.h"
+
+#include "pipeline/importer.h"
+#include "pipeline/reports.h"
+#include "store/store.h"
 
 #ifndef EFASE_WEB_ROOT
 #define EFASE_WEB_ROOT "preview/web"
@@ -184,8 +185,14 @@ struct Server::State {
 
   explicit State(const ServerOptions& o) : options(o), hub(o.event_queue_bytes) {}
 
-  std::unique_ptr<database::Store> OpenStore() const { return preview::OpenStore(options.db); }
+  std::unique_ptr<store::Store> OpenStore() const { return preview::OpenStore(options.db); }
   void Routes();
+  // The routes by what they serve: the stage and its jobs, the stored takes, recording, the
+  // motion database.
+  void StageRoutes(http::Router& http);
+  void TakeRoutes(http::Router& http);
+  void RecordRoutes(http::Router& http);
+  void DatabaseRoutes(http::Router& http);
   // Whether a request may go on to its handler; otherwise the answer is set.
   bool Admit(const http::Request& req, http::Response& res) const;
   void ServeStatic(const http::Request& req, http::Response& res);
@@ -304,11 +311,10 @@ RecordRequest RecordRequestOf(const json& body, bool id_required) {
 
 }  // namespace
 
-void Server::State::Routes() {
-  http::Router& http = *routes;
+void Server::State::StageRoutes(http::Router& http) {
   http.Get("/api/status", Wrap([this](const http::Request&, http::Response& res) {
              json s = stage->Report();
-             s["db"] = database::Store::Redacted(options.db);
+             s["db"] = store::Store::Redacted(options.db);
              s["jobs"] = jobs->List();
              SendJson(res, s);
            }));
@@ -317,26 +323,32 @@ void Server::State::Routes() {
            }));
   http.Get("/api/events",
            [this](const http::Request& req, http::Response& res) { Events(req, res); });
+  http.Get("/api/jobs", Wrap([this](const http::Request&, http::Response& res) {
+             SendJson(res, jobs->List());
+           }));
+}
+
+void Server::State::TakeRoutes(http::Router& http) {
   http.Get("/api/takes", Wrap([this](const http::Request&, http::Response& res) {
              auto store = OpenStore();
-             SendJson(res, OrHttp(database::TakesJson(*store), 500));
+             SendJson(res, OrHttp(pipeline::TakesJson(*store), 500));
            }));
   http.Get(TakeRoute(""), Wrap([this](const http::Request& req, http::Response& res) {
              auto store = OpenStore();
              const std::string id = TakeId(req);
              RequireTake(*store, id);
-             database::LoadParts parts;
+             store::LoadParts parts;
              parts.raw = parts.clean = parts.poses = parts.attachments = false;
-             const database::TakeRecord t = OrHttp(store->LoadTake(id, parts), 500);
+             const store::TakeRecord t = OrHttp(store->LoadTake(id, parts), 500);
              json out;
-             for (const database::TakeSummary& s : OrHttp(store->ListTakes(), 500)) {
-               if (s.meta.id == id) out = database::TakeJson(s);
+             for (const store::TakeSummary& s : OrHttp(store->ListTakes(), 500)) {
+               if (s.meta.id == id) out = pipeline::TakeJson(s);
              }
              out["raw_markers"] = t.raw_layout.names;
              auto layout = OrHttp(store->Layout(), 500);
              out["clean_markers"] = layout ? json(layout->names) : json::array();
              json log = json::array();
-             for (const database::LogEntry& e : t.log)
+             for (const store::LogEntry& e : t.log)
                log.push_back({{"step", e.step}, {"message", e.message}});
              out["log"] = log;
              SendJson(res, out);
@@ -351,17 +363,17 @@ void Server::State::Routes() {
                throw HttpError{400, "stage " + stage_name + ": expected clean or raw"};
              }
              const devices::Take take =
-                 OrHttp(database::ExportTake(*store, id, stage_name == "clean"), 409);
+                 OrHttp(pipeline::ExportTake(*store, id, stage_name == "clean"), 409);
              SendFrames(res, take.xyz.data(), take.xyz.size(), take.markers(), take.meta.rate_hz);
            }));
   http.Get(TakeRoute("/audio"), Wrap([this](const http::Request& req, http::Response& res) {
              auto store = OpenStore();
              const std::string id = TakeId(req);
              RequireTake(*store, id);
-             database::LoadParts parts;
+             store::LoadParts parts;
              parts.raw = parts.clean = parts.poses = false;
-             const database::TakeRecord t = OrHttp(store->LoadTake(id, parts), 500);
-             for (const database::Attachment& a : t.attachments) {
+             const store::TakeRecord t = OrHttp(store->LoadTake(id, parts), 500);
+             for (const store::Attachment& a : t.attachments) {
                if (a.kind == "audio") {
                  res.set_content(std::string(a.bytes.begin(), a.bytes.end()), "audio/wav");
                  return;
@@ -369,9 +381,12 @@ void Server::State::Routes() {
              }
              throw HttpError{404, "take \"" + id + "\" has no audio"};
            }));
+}
+
+void Server::State::RecordRoutes(http::Router& http) {
   http.Get("/api/recordings", Wrap([this](const http::Request&, http::Response& res) {
              auto store = OpenStore();
-             SendJson(res, OrHttp(database::RecordingsJson(*store), 500));
+             SendJson(res, OrHttp(pipeline::RecordingsJson(*store), 500));
            }));
   http.Post("/api/record/start", Wrap([this](const http::Request& req, http::Response& res) {
               const RecordRequest r = RecordRequestOf(ParseBody(req), true);
@@ -390,9 +405,12 @@ void Server::State::Routes() {
               if (!stopped.ok()) throw HttpError{409, stopped.message()};
               SendJson(res, stopped.value());
             }));
+}
+
+void Server::State::DatabaseRoutes(http::Router& http) {
   http.Get("/api/db/stats", Wrap([this](const http::Request&, http::Response& res) {
              auto store = OpenStore();
-             SendJson(res, OrHttp(database::StatsJson(*store), 500));
+             SendJson(res, OrHttp(pipeline::StatsJson(*store), 500));
            }));
   http.Get(
       "/api/db/nodes", Wrap([this](const http::Request& req, http::Response& res) {
@@ -401,7 +419,7 @@ void Server::State::Routes() {
           throw HttpError{400, "phoneme " + phone + ": not a phone of Festival's US English set"};
         }
         auto store = OpenStore();
-        SendJson(res, OrHttp(database::NodesJson(*store, phone), 500));
+        SendJson(res, OrHttp(pipeline::NodesJson(*store, phone), 500));
       }));
   http.Post("/api/db/rebuild", Wrap([this](const http::Request& req, http::Response& res) {
               const json body = ParseBody(req);
@@ -415,9 +433,14 @@ void Server::State::Routes() {
                   SubmitRebuild(*jobs, options.db, full, full ? "full" : "incremental");
               SendJson(res, {{"job", id}}, 202);
             }));
-  http.Get("/api/jobs", Wrap([this](const http::Request&, http::Response& res) {
-             SendJson(res, jobs->List());
-           }));
+}
+
+void Server::State::Routes() {
+  http::Router& http = *routes;
+  StageRoutes(http);
+  TakeRoutes(http);
+  RecordRoutes(http);
+  DatabaseRoutes(http);
   AddEditorRoutes(http, {options.db, &hub, jobs.get()});
   const AnimatorContext animator{options.db, &hub, jobs.get(), maps.get(), synthesis.get()};
   AddMapRoutes(http, animator);
@@ -437,11 +460,11 @@ Server::~Server() { Stop(); }
 
 Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   EFASE_RETURN_IF_ERROR(options.Check());
-  if (!database::Store::IsServer(options.db) && !fs::exists(options.db)) {
+  if (!store::Store::IsServer(options.db) && !fs::exists(options.db)) {
     return Status::Error(options.db + ": no such database");  // a file: nothing to hide
   }
   {
-    auto store = database::Store::Open(options.db);
+    auto store = store::Store::Open(options.db);
     if (!store.ok()) return store.status();
   }
   auto state = std::make_unique<State>(options);

@@ -18,15 +18,16 @@
 #include "align/audio.h"
 #include "base/clock.h"
 #include "base/text.h"
-#include "database/importer.h"
-#include "database/rebuild.h"
-#include "database/store.h"
-#include "database/store_recording_sink.h"
 #include "devices/marker_source.h"
 #include "ingest/recorder.h"
 #include "ingest/take_video.h"
 #include "sim/session.h"
 #include "sim/stream_server.h"
+
+#include "pipeline/importer.h"
+#include "pipeline/rebuild.h"
+#include "store/store.h"
+#include "store/store_recording_sink.h"
 
 namespace efase::preview {
 namespace {
@@ -86,8 +87,8 @@ struct Stage::State {
   std::string address;
 
   mutable std::mutex mu;  // the recording below
-  std::unique_ptr<database::Store> store;
-  std::unique_ptr<database::StoreRecordingSink> sink;
+  std::unique_ptr<store::Store> store;
+  std::unique_ptr<store::StoreRecordingSink> sink;
   std::optional<RecordRequest> recording;
   int64_t recording_id = 0;
 
@@ -245,7 +246,8 @@ Stage::~Stage() {
     std::lock_guard lock(s.mu);
     if (s.recording && s.recorder) {
       (void)s.recorder->Stop();
-      if (s.store) (void)s.store->SetRecordingState(s.recording_id, "stopped");
+      if (s.store)
+        (void)s.store->SetRecordingState(s.recording_id, store::RecordingState::kStopped);
     }
     if (s.video && !s.video_path.empty()) {
       (void)s.video->Stop();
@@ -500,7 +502,7 @@ Result<json> Stage::StartRecording(const RecordRequest& request) {
     return Status::Error("the stage device " + s.address + " is not streaming");
   }
   if (!s.store) {
-    auto store = database::Store::Open(s.options.db);
+    auto store = store::Store::Open(s.options.db);
     if (!store.ok()) return store.status();
     s.store = std::move(store).value();
   }
@@ -510,24 +512,24 @@ Result<json> Stage::StartRecording(const RecordRequest& request) {
     return Status::Error("take \"" + request.meta.id + "\" is already in the database");
   auto recordings = s.store->ListRecordings();
   if (!recordings.ok()) return recordings.status();
-  for (const database::RecordingSummary& r : recordings.value()) {
-    if (r.meta.id == request.meta.id && r.state != "ingested") {
-      return Status::Error("take \"" + request.meta.id + "\" is already a recording (" + r.state +
-                           ")");
+  for (const store::RecordingSummary& r : recordings.value()) {
+    if (r.meta.id == request.meta.id && r.state != store::RecordingState::kIngested) {
+      return Status::Error("take \"" + request.meta.id + "\" is already a recording (" +
+                           std::string(store::RecordingStateName(r.state)) + ")");
     }
   }
   devices::TakeMetadata meta = request.meta;
   meta.rate_hz = s.recorder->rate_hz();
   auto id = s.store->BeginRecording(meta, s.recorder->layout());
   if (!id.ok()) return id.status();
-  s.sink = std::make_unique<database::StoreRecordingSink>(s.store.get(), id.value());
+  s.sink = std::make_unique<store::StoreRecordingSink>(s.store.get(), id.value());
   {
     std::lock_guard arrivals_lock(s.arrivals_mu);
     s.arrivals.clear();
     s.keep_arrivals = true;
   }
   if (efase::Status st = s.recorder->Start(*s.sink); !st.ok()) {
-    (void)s.store->SetRecordingState(id.value(), "stopped");
+    (void)s.store->SetRecordingState(id.value(), store::RecordingState::kStopped);
     s.sink.reset();
     std::lock_guard arrivals_lock(s.arrivals_mu);
     s.keep_arrivals = false;
@@ -549,6 +551,123 @@ Result<json> Stage::StartRecording(const RecordRequest& request) {
                  json{{"state", "recording"}, {"take", meta.id}, {"recording", id.value()}}.dump());
   return json{{"take", meta.id}, {"recording", id.value()}, {"rate", meta.rate_hz}};
 }
+
+namespace {
+
+// The take's clock from the arrival times of its frames (program frame index, seconds received):
+// frame 0 of the take is program frame `first_index`.
+ingest::TakeClock ClockOf(const std::vector<std::pair<int64_t, double>>& arrivals,
+                          int64_t first_index,
+                          int64_t frames,
+                          double rate_hz) {
+  ingest::TakeClock clock;
+  for (const auto& [index, received] : arrivals) {
+    const int64_t k = index - first_index;
+    if (k >= 0 && k < frames) clock.Add(k, received, rate_hz);
+  }
+  return clock;
+}
+
+// The reference video of a take as attachments (the AVI at `path` and its frame times against
+// the take's frame 0), and the line the take's log gets about it.
+std::string AttachVideo(const Result<ingest::TakeVideo>& video,
+                        const std::string& path,
+                        const ingest::TakeClock& clock,
+                        const std::string& take,
+                        double rate_hz,
+                        std::vector<store::Attachment>& attachments) {
+  if (!video.ok()) return "video: not kept: " + video.message();
+  const ingest::TakeVideo& v = video.value();
+  std::ifstream in(path, std::ios::binary);
+  std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)),
+                             std::istreambuf_iterator<char>());
+  if (!clock.known() || v.frames() == 0 || bytes.empty()) {
+    return "video: no frames were recorded" + (v.ended.empty() ? "" : " (" + v.ended + ")");
+  }
+  attachments.push_back({"video", take + ".avi", std::move(bytes)});
+  const std::string times = ingest::VideoTimesJson(v, clock.start_s(), rate_hz);
+  attachments.push_back(
+      {"video_times", take + ".video.json", std::vector<uint8_t>(times.begin(), times.end())});
+  char line[256];
+  std::snprintf(line,
+                sizeof line,
+                "video: %lld frames of %dx%d from %s, %lld dropped",
+                static_cast<long long>(v.frames()),
+                v.width,
+                v.height,
+                v.camera.c_str(),
+                static_cast<long long>(v.dropped));
+  std::string note = line;
+  if (!v.ended.empty()) {
+    std::snprintf(
+        line, sizeof line, "; the video ends at %.2f s of the take: ", v.ended_s - clock.start_s());
+    note += line + v.ended;
+  }
+  return note;
+}
+
+// The trigger's marks (seconds on the stage's clock) as lines for the take's log, in seconds of
+// the take.
+std::vector<std::string> MarkNotes(const std::vector<double>& marks,
+                                   const ingest::TakeClock& clock) {
+  std::vector<std::string> notes;
+  for (double m : marks) {
+    char line[96];
+    std::snprintf(line,
+                  sizeof line,
+                  "marked at %.2f s (the record trigger)",
+                  clock.known() ? m - clock.start_s() : 0.0);
+    notes.push_back(line);
+  }
+  return notes;
+}
+
+// What a stopped recording's job does: the recording becomes a clean take with its attachments
+// and notes, and the database is rebuilt.
+struct StoppedTake {
+  std::string db;
+  int64_t recording = 0;
+  RecordRequest request;
+  std::string video_note;
+  std::vector<std::string> mark_notes;
+  std::vector<store::Attachment> attachments;
+};
+
+Result<std::string> IngestStopped(const StoppedTake& t, JobContext& c) {
+  auto store = store::Store::Open(t.db);
+  if (!store.ok()) return store.status();
+  const std::string& take = t.request.meta.id;
+  c.progress({"clean", 0, 1, take});
+  auto outcome = pipeline::ImportRecording(*store.value(), t.recording, {}, t.attachments);
+  if (!outcome.ok()) return outcome.status();
+  if (outcome->what != pipeline::ImportOutcome::What::kIngested) {
+    return Status::Error("take \"" + take + "\": " + outcome->message);
+  }
+  if (!t.request.notes.empty()) {
+    (void)store.value()->AppendLog(outcome->id, {"", "notes", t.request.notes});
+  }
+  if (!t.video_note.empty()) {
+    (void)store.value()->AppendLog(outcome->id, {"", "video", t.video_note});
+  }
+  for (const std::string& m : t.mark_notes) {
+    (void)store.value()->AppendLog(outcome->id, {"", "mark", m});
+  }
+  c.progress({"clean", 1, 1, take});
+  c.hub->Publish("takes", json{{"take", outcome->id}, {"state", "clean"}}.dump());
+  auto report = pipeline::Rebuild(*store.value(), {}, [&](const pipeline::RebuildProgress& p) {
+    c.progress({p.stage, p.done, p.total, p.item});
+  });
+  if (!report.ok()) {
+    return std::string("take " + outcome->id +
+                       " cleaned and added; the database was not rebuilt: " + report.message());
+  }
+  c.hub->Publish("model", report->ToJson());
+  c.hub->Publish("takes", json{{"take", outcome->id}, {"state", "in_database"}}.dump());
+  return "take " + outcome->id + " cleaned and added (" + std::to_string(outcome->stats.frames) +
+         " frames); the database is up to date (" + std::to_string(report->nodes) + " nodes)";
+}
+
+}  // namespace
 
 Result<json> Stage::StopRecording() {
   State& s = *state_;
@@ -573,124 +692,35 @@ Result<json> Stage::StopRecording() {
       if (!path.empty()) std::filesystem::remove(path, ec);
     }
   } remove_video{video_path};
-  const RecordRequest request = *s.recording;
-  const int64_t id = s.recording_id;
+  StoppedTake t;
+  t.db = s.options.db;
+  t.request = *s.recording;
+  t.recording = s.recording_id;
+  const int64_t id = t.recording;
   s.recording.reset();
   s.sink.reset();
-  const efase::Status state = s.store->SetRecordingState(id, "stopped");
+  const efase::Status state = s.store->SetRecordingState(id, store::RecordingState::kStopped);
   if (!done.ok()) {
     return Status::Error(done.message() + " (frames up to the failure are kept in recording " +
                          std::to_string(id) + ")");
   }
   if (!state.ok()) return state;
-  const std::string db = s.options.db;
-  std::vector<database::Attachment> attachments;
+  const std::string take = t.request.meta.id;  // t moves into the job
   if (!s.audio.empty() && s.audio_rate_hz > 0 && s.program_frames > 0 && done->first_index >= 0) {
-    attachments.push_back(
-        {"audio", request.meta.id + ".wav", s.AudioOf(done->first_index, done->frames)});
+    t.attachments.push_back({"audio", take + ".wav", s.AudioOf(done->first_index, done->frames)});
   }
-  // The video, timed against the take's frame 0 (estimated from the frames' arrivals).
-  std::string video_note;
-  if (video && !video->ok()) {
-    video_note = "video: not kept: " + video->message();
-  } else if (video) {
-    const ingest::TakeVideo& v = video->value();
-    const double rate = s.recorder->rate_hz();
-    ingest::TakeClock clock;
-    for (const auto& [index, received] : arrivals) {
-      const int64_t k = index - done->first_index;
-      if (k >= 0 && k < done->frames) clock.Add(k, received, rate);
-    }
-    std::ifstream in(video_path, std::ios::binary);
-    std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)),
-                               std::istreambuf_iterator<char>());
-    if (clock.known() && v.frames() > 0 && !bytes.empty()) {
-      attachments.push_back({"video", request.meta.id + ".avi", std::move(bytes)});
-      const std::string times = ingest::VideoTimesJson(v, clock.start_s(), rate);
-      attachments.push_back({"video_times",
-                             request.meta.id + ".video.json",
-                             std::vector<uint8_t>(times.begin(), times.end())});
-      char line[256];
-      std::snprintf(line,
-                    sizeof line,
-                    "video: %lld frames of %dx%d from %s, %lld dropped",
-                    static_cast<long long>(v.frames()),
-                    v.width,
-                    v.height,
-                    v.camera.c_str(),
-                    static_cast<long long>(v.dropped));
-      video_note = line;
-      if (!v.ended.empty()) {
-        std::snprintf(line,
-                      sizeof line,
-                      "; the video ends at %.2f s of the take: ",
-                      v.ended_s - clock.start_s());
-        video_note += line + v.ended;
-      }
-    } else {
-      video_note = "video: no frames were recorded" + (v.ended.empty() ? "" : " (" + v.ended + ")");
-    }
-  }
-  // The trigger's marks, as seconds of the take.
-  std::vector<std::string> mark_notes;
-  {
-    const double rate = s.recorder->rate_hz();
-    ingest::TakeClock clock;
-    for (const auto& [index, received] : arrivals) {
-      const int64_t k = index - done->first_index;
-      if (k >= 0 && k < done->frames) clock.Add(k, received, rate);
-    }
-    for (double m : s.marks) {
-      char line[96];
-      std::snprintf(line,
-                    sizeof line,
-                    "marked at %.2f s (the record trigger)",
-                    clock.known() ? m - clock.start_s() : 0.0);
-      mark_notes.push_back(line);
-    }
-    s.marks.clear();
-  }
+  // The video and the trigger's marks, timed against the take's frame 0 (estimated from the
+  // frames' arrivals).
+  const double rate = s.recorder->rate_hz();
+  const ingest::TakeClock clock = ClockOf(arrivals, done->first_index, done->frames, rate);
+  if (video) t.video_note = AttachVideo(*video, video_path, clock, take, rate, t.attachments);
+  t.mark_notes = MarkNotes(s.marks, clock);
+  s.marks.clear();
+  const std::string video_note = t.video_note;
   const int64_t job = s.jobs->Submit(
-      "ingest",
-      request.meta.id,
-      [db, id, request, video_note, mark_notes, attachments = std::move(attachments)](
-          JobContext& c) -> Result<std::string> {
-        auto store = database::Store::Open(db);
-        if (!store.ok()) return store.status();
-        c.progress({"clean", 0, 1, request.meta.id});
-        auto outcome = database::ImportRecording(*store.value(), id, {}, attachments);
-        if (!outcome.ok()) return outcome.status();
-        if (outcome->what != database::ImportOutcome::What::kIngested) {
-          return Status::Error("take \"" + request.meta.id + "\": " + outcome->message);
-        }
-        if (!request.notes.empty()) {
-          (void)store.value()->AppendLog(outcome->id, {"", "notes", request.notes});
-        }
-        if (!video_note.empty())
-          (void)store.value()->AppendLog(outcome->id, {"", "video", video_note});
-        for (const std::string& m : mark_notes) {
-          (void)store.value()->AppendLog(outcome->id, {"", "mark", m});
-        }
-        c.progress({"clean", 1, 1, request.meta.id});
-        c.hub->Publish("takes", json{{"take", outcome->id}, {"state", "clean"}}.dump());
-        auto report =
-            database::Rebuild(*store.value(), {}, [&](const database::RebuildProgress& p) {
-              c.progress({p.stage, p.done, p.total, p.item});
-            });
-        if (!report.ok()) {
-          return std::string(
-              "take " + outcome->id +
-              " cleaned and added; the database was not rebuilt: " + report.message());
-        }
-        c.hub->Publish("model", report->ToJson());
-        c.hub->Publish("takes", json{{"take", outcome->id}, {"state", "in_database"}}.dump());
-        return "take " + outcome->id + " cleaned and added (" +
-               std::to_string(outcome->stats.frames) + " frames); the database is up to date (" +
-               std::to_string(report->nodes) + " nodes)";
-      });
-  s.hub->Publish("recording",
-                 json{{"state", "stopped"}, {"take", request.meta.id}, {"recording", id}}.dump());
-  return json{{"take", request.meta.id},
+      "ingest", take, [t = std::move(t)](JobContext& c) { return IngestStopped(t, c); });
+  s.hub->Publish("recording", json{{"state", "stopped"}, {"take", take}, {"recording", id}}.dump());
+  return json{{"take", take},
               {"recording", id},
               {"frames", done->frames},
               {"seconds", done->seconds},

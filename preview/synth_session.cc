@@ -8,9 +8,10 @@
 
 #include "align/festival_limits.h"
 #include "base/text.h"
-#include "database/store.h"
 #include "synth/export.h"
 #include "synth/input.h"
+
+#include "store/store.h"
 
 namespace efase::preview {
 
@@ -41,10 +42,10 @@ Result<std::filesystem::path> SynthSession::Scratch() {
   return scratch_;
 }
 
-Result<database::Store*> SynthSession::Current(int& http_status) {
+Result<store::Store*> SynthSession::Current(int& http_status) {
   http_status = 500;
   if (!store_) {
-    auto store = database::Store::Open(db_);
+    auto store = store::Store::Open(db_);
     if (!store.ok()) return store.status();
     store_ = std::move(store).value();
   }
@@ -79,9 +80,111 @@ Result<std::shared_ptr<SpeechFile>> SynthSession::NewSpeech(const std::string& s
   return speech;
 }
 
+Status SynthSession::PhraseFromResult(int64_t from, SynthResult& out, int& http_status) {
+  std::shared_ptr<const SynthResult> base;
+  for (const auto& r : results_) {
+    if (r->id == from) base = r;
+  }
+  if (!base) {
+    http_status = 404;
+    return Status::Error("from: synthesis " + std::to_string(from) +
+                         ": no such result (the latest " + std::to_string(limits_.keep) +
+                         " are kept)");
+  }
+  out.input.phones = base->input.phones;
+  out.input.text = base->input.text;
+  out.input.audio_path = base->input.audio_path;
+  out.speech = base->speech;
+  return Status::Ok();
+}
+
+Status SynthSession::PhraseFromSpeech(const SynthRequest& request,
+                                      int64_t id,
+                                      SynthResult& out,
+                                      std::unique_lock<std::mutex>& lock,
+                                      int& http_status) {
+  // A new speech file, kept as the result's speech (removed when anything after this fails): the
+  // uploaded recording aligned to its text, or the text spoken by Festival. Either takes a second
+  // or so, so other requests (frames, speech, exports) go on meanwhile.
+  const bool recorded = !request.recording.empty();
+  Result<std::shared_ptr<SpeechFile>> speech =
+      recorded ? NewSpeech("line", id, &request.recording) : NewSpeech("synth", id);
+  if (!speech.ok()) {
+    http_status = 500;
+    return speech.status();
+  }
+  out.speech = *speech;
+  const std::string& path = (*speech)->path;
+  lock.unlock();
+  Result<synth::SynthesisInput> made = Status::Error("");
+  {
+    align::ScopedFestivalLimits bounded({limits_.festival_time_limit_s, request.cancelled});
+    made = recorded ? synth::InputFromRecording(request.text, request.emotion, path)
+                    : synth::InputFromText(request.text, request.emotion, path);
+  }
+  lock.lock();
+  if (!made.ok() && made.message().find("festival stopped") != std::string::npos) {
+    http_status = request.cancelled && request.cancelled() ? 499 : 503;
+    return made.status();
+  }
+  if (!made.ok() && recorded) {
+    // The file name means nothing to the page: the message starts with the recording.
+    std::string message = made.message();
+    if (message.rfind(path, 0) == 0) message = "the recording" + message.substr(path.size());
+    http_status = 422;
+    return Status::Error(message);
+  }
+  if (!made.ok()) return made.status();
+  out.input = std::move(made).value();
+  return Status::Ok();
+}
+
+Status SynthSession::PhraseFromTake(const std::string& take,
+                                    int64_t id,
+                                    store::Store& store,
+                                    SynthResult& out,
+                                    std::string& emotion,
+                                    int& http_status) {
+  const std::string name = "take \"" + take + "\"";
+  Result<bool> has = store.HasTake(take);
+  if (!has.ok() || !*has) {
+    http_status = has.ok() ? 404 : 500;
+    return has.ok() ? Status::Error(name + ": no such take") : has.status();
+  }
+  Result<std::optional<store::AlignmentRevision>> revision = store.LoadAlignment(take);
+  if (!revision.ok() || !*revision) {
+    http_status = revision.ok() ? 409 : 500;
+    return revision.ok() ? Status::Error(name + " has no alignment") : revision.status();
+  }
+  auto phones = synth::ParsePhonemes((*revision)->alignment, name);
+  if (!phones.ok()) return phones.status();
+  out.input.phones = std::move(phones).value();
+  store::LoadParts parts;
+  parts.raw = parts.clean = parts.poses = false;
+  Result<store::TakeRecord> record = store.LoadTake(take, parts);
+  if (!record.ok()) {
+    http_status = 500;
+    return record.status();
+  }
+  out.input.text = record->meta.text;
+  if (emotion.empty() && record->meta.emotion) {
+    emotion = std::string(devices::EmotionName(*record->meta.emotion));
+  }
+  for (const store::Attachment& a : record->attachments) {
+    if (a.kind != "audio") continue;
+    Result<std::shared_ptr<SpeechFile>> speech = NewSpeech("take", id, &a.bytes);
+    if (!speech.ok()) {
+      http_status = 500;
+      return speech.status();
+    }
+    out.speech = *speech;
+  }
+  return Status::Ok();
+}
+
 Status SynthSession::Phrase(const SynthRequest& request,
                             int64_t id,
-                            database::Store& store,
+                            store::Store& store,
                             SynthResult& out,
                             std::unique_lock<std::mutex>& lock,
                             int& http_status) {
@@ -103,93 +206,15 @@ Status SynthSession::Phrase(const SynthRequest& request,
   }
   std::string emotion = request.emotion;
   if (request.from != 0) {
-    std::shared_ptr<const SynthResult> base;
-    for (const auto& r : results_) {
-      if (r->id == request.from) base = r;
-    }
-    if (!base) {
-      http_status = 404;
-      return Status::Error("from: synthesis " + std::to_string(request.from) +
-                           ": no such result (the latest " + std::to_string(limits_.keep) +
-                           " are kept)");
-    }
-    out.input.phones = base->input.phones;
-    out.input.text = base->input.text;
-    out.input.audio_path = base->input.audio_path;
-    out.speech = base->speech;
+    EFASE_RETURN_IF_ERROR(PhraseFromResult(request.from, out, http_status));
   } else if (!request.recording.empty() || !request.text.empty()) {
-    // A new speech file, kept as the result's speech (removed when anything after this fails):
-    // the uploaded recording aligned to its text, or the text spoken by Festival. Either takes a
-    // second or so, so other requests (frames, speech, exports) go on meanwhile.
-    const bool recorded = !request.recording.empty();
-    Result<std::shared_ptr<SpeechFile>> speech =
-        recorded ? NewSpeech("line", id, &request.recording) : NewSpeech("synth", id);
-    if (!speech.ok()) {
-      http_status = 500;
-      return speech.status();
-    }
-    out.speech = *speech;
-    const std::string& path = (*speech)->path;
-    lock.unlock();
-    Result<synth::SynthesisInput> made = Status::Error("");
-    {
-      align::ScopedFestivalLimits bounded({limits_.festival_time_limit_s, request.cancelled});
-      made = recorded ? synth::InputFromRecording(request.text, emotion, path)
-                      : synth::InputFromText(request.text, emotion, path);
-    }
-    lock.lock();
-    if (!made.ok() && made.message().find("festival stopped") != std::string::npos) {
-      http_status = request.cancelled && request.cancelled() ? 499 : 503;
-      return made.status();
-    }
-    if (!made.ok() && recorded) {
-      // The file name means nothing to the page: the message starts with the recording.
-      std::string message = made.message();
-      if (message.rfind(path, 0) == 0) message = "the recording" + message.substr(path.size());
-      http_status = 422;
-      return Status::Error(message);
-    }
-    if (!made.ok()) return made.status();
-    out.input = std::move(made).value();
+    EFASE_RETURN_IF_ERROR(PhraseFromSpeech(request, id, out, lock, http_status));
   } else if (!request.phonemes.empty()) {
     auto phones = synth::ParsePhonemes(request.phonemes, "phonemes");
     if (!phones.ok()) return phones.status();
     out.input.phones = std::move(phones).value();
   } else {
-    const std::string name = "take \"" + request.take + "\"";
-    Result<bool> has = store.HasTake(request.take);
-    if (!has.ok() || !*has) {
-      http_status = has.ok() ? 404 : 500;
-      return has.ok() ? Status::Error(name + ": no such take") : has.status();
-    }
-    Result<std::optional<database::AlignmentRevision>> revision = store.LoadAlignment(request.take);
-    if (!revision.ok() || !*revision) {
-      http_status = revision.ok() ? 409 : 500;
-      return revision.ok() ? Status::Error(name + " has no alignment") : revision.status();
-    }
-    auto phones = synth::ParsePhonemes((*revision)->alignment, name);
-    if (!phones.ok()) return phones.status();
-    out.input.phones = std::move(phones).value();
-    database::LoadParts parts;
-    parts.raw = parts.clean = parts.poses = false;
-    Result<database::TakeRecord> record = store.LoadTake(request.take, parts);
-    if (!record.ok()) {
-      http_status = 500;
-      return record.status();
-    }
-    out.input.text = record->meta.text;
-    if (emotion.empty() && record->meta.emotion) {
-      emotion = std::string(devices::EmotionName(*record->meta.emotion));
-    }
-    for (const database::Attachment& a : record->attachments) {
-      if (a.kind != "audio") continue;
-      Result<std::shared_ptr<SpeechFile>> speech = NewSpeech("take", id, &a.bytes);
-      if (!speech.ok()) {
-        http_status = 500;
-        return speech.status();
-      }
-      out.speech = *speech;
-    }
+    EFASE_RETURN_IF_ERROR(PhraseFromTake(request.take, id, store, out, emotion, http_status));
   }
   if (out.speech) out.input.audio_path = out.speech->path;
   out.input.emotions.clear();
@@ -220,7 +245,7 @@ Result<json> SynthSession::Synthesize(const SynthRequest& request,
     }
   }
   std::unique_lock lock(mu_);
-  Result<database::Store*> store = Current(http_status);
+  Result<store::Store*> store = Current(http_status);
   if (!store.ok()) return store.status();
   auto result = std::make_shared<SynthResult>();
   result->id = next_id_++;
@@ -289,7 +314,7 @@ Result<Recommended> SynthSession::Recommend(int64_t id,
     return Status::Error("synthesis " + std::to_string(id) + ": no such result");
   }
   std::lock_guard lock(mu_);
-  Result<database::Store*> store = Current(http_status);
+  Result<store::Store*> store = Current(http_status);
   if (!store.ok()) return store.status();
   http_status = 400;
   // Every candidate of the utterance, also when it is constrained now; the result's own weights.

@@ -18,8 +18,9 @@
 #include <nlohmann/json_fwd.hpp>
 
 #include "base/status.h"
-#include "database/store.h"
 #include "synth/synthesizer.h"
+
+#include "store/store.h"
 
 namespace efase::preview {
 
@@ -104,7 +105,7 @@ class SynthSession {
  private:
   // The session's store, with the synthesizer of the model's generation now (made again after
   // a rebuild). Holds mu_.
-  Result<database::Store*> Current(int& http_status);
+  Result<store::Store*> Current(int& http_status);
   // The folder for speech and exports, made on first need. Holds mu_.
   Result<std::filesystem::path> Scratch();
   // A speech file "<stem>_<id>.wav" in the scratch folder, holding `bytes` when given (removed
@@ -116,17 +117,32 @@ class SynthSession {
   // Festival runs with `lock` (on mu_) released.
   Status Phrase(const SynthRequest& request,
                 int64_t id,
-                database::Store& store,
+                store::Store& store,
                 SynthResult& out,
                 std::unique_lock<std::mutex>& lock,
                 int& http_status);
+  // Phrase's sources, one each: an earlier result's phrase, a new speech file (a recording
+  // aligned to its text, or the text spoken by Festival), a stored take's alignment and speech.
+  // `emotion` is the request's, or the take's when the request has none.
+  Status PhraseFromResult(int64_t from, SynthResult& out, int& http_status);
+  Status PhraseFromSpeech(const SynthRequest& request,
+                          int64_t id,
+                          SynthResult& out,
+                          std::unique_lock<std::mutex>& lock,
+                          int& http_status);
+  Status PhraseFromTake(const std::string& take,
+                        int64_t id,
+                        store::Store& store,
+                        SynthResult& out,
+                        std::string& emotion,
+                        int& http_status);
 
   std::string db_;
   std::filesystem::path temp_;
   std::filesystem::path scratch_;
   SynthLimits limits_;
   mutable std::mutex mu_;
-  std::unique_ptr<database::Store> store_;
+  std::unique_ptr<store::Store> store_;
   int64_t generation_ = -1;
   std::unique_ptr<synth::Synthesizer> synthesizer_;
   std::deque<std::shared_ptr<const SynthResult>> results_;

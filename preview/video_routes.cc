@@ -7,10 +7,11 @@
 
 #include <unistd.h>
 
-#include "database/store.h"
 #include "devices/video_codec.h"
 #include "preview/http_common.h"
 #include "preview/stage.h"
+
+#include "store/store.h"
 
 namespace efase::preview {
 namespace {
@@ -21,19 +22,19 @@ namespace fs = std::filesystem;
 std::shared_ptr<const VideoCache::Entry> LoadVideo(const VideoContext& c, const std::string& id) {
   auto store = OpenStore(c.db);
   std::string version;
-  for (const database::TakeSummary& t : OrHttp(store->ListTakes(), 500)) {
+  for (const store::TakeSummary& t : OrHttp(store->ListTakes(), 500)) {
     if (t.meta.id == id) version = t.content_hash + "@" + t.created;
   }
   if (version.empty()) throw HttpError{404, "no take \"" + id + "\" in the database"};
   if (auto hit = c.cache->Find(id, version)) return hit;
   std::lock_guard loading(c.cache->loading());
   if (auto hit = c.cache->Find(id, version)) return hit;  // decoded while this one waited
-  database::LoadParts parts;
+  store::LoadParts parts;
   parts.raw = parts.clean = parts.poses = false;
-  const database::TakeRecord t = OrHttp(store->LoadTake(id, parts), 500);
-  const database::Attachment* video = nullptr;
-  const database::Attachment* times = nullptr;
-  for (const database::Attachment& a : t.attachments) {
+  const store::TakeRecord t = OrHttp(store->LoadTake(id, parts), 500);
+  const store::Attachment* video = nullptr;
+  const store::Attachment* times = nullptr;
+  for (const store::Attachment& a : t.attachments) {
     if (a.kind == "video") video = &a;
     if (a.kind == "video_times") times = &a;
   }

@@ -9,6 +9,6 @@ efase_add_library(synth
     synthesizer.cc
     export.cc
     evaluate.cc
-  PUBLIC_DEPS efase::database efase::align efase::devices
+  PUBLIC_DEPS efase::store efase::database efase::align efase::devices
   PRIVATE_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
 )

@@ -14,8 +14,9 @@
 
 #include "align/formats.h"
 #include "base/plot.h"
-#include "database/alignments.h"
 #include "devices/motion_file.h"
+
+#include "store/alignments.h"
 
 namespace efase::synth {
 namespace {
@@ -131,22 +132,22 @@ Result<HeldOut> FromSession(const json& entry,
   return h;
 }
 
-Result<HeldOut> FromStore(database::Store& store, const database::TakeSummary& summary) {
+Result<HeldOut> FromStore(store::Store& store, const store::TakeSummary& summary) {
   HeldOut h;
   h.take = summary.meta.id;
   h.sentence = summary.meta.sentence_id;
   h.emotion =
       summary.meta.emotion ? std::string(devices::EmotionName(*summary.meta.emotion)) : "neutral";
-  Result<align::Alignment> alignment = database::LoadAlignmentRevision(store, h.take, 0);
+  Result<align::Alignment> alignment = store::LoadAlignmentRevision(store, h.take, 0);
   if (!alignment.ok()) return alignment.status();
   h.phones = alignment.value().phones;
-  database::LoadParts parts;
+  store::LoadParts parts;
   parts.raw = false;
   parts.poses = false;
   parts.attachments = false;
-  Result<database::TakeRecord> record = store.LoadTake(h.take, parts);
+  Result<store::TakeRecord> record = store.LoadTake(h.take, parts);
   if (!record.ok()) return record.status();
-  if (record.value().state != database::TakeState::kClean) {
+  if (record.value().state != store::TakeState::kClean) {
     return Status::Error("take \"" + h.take + "\" is not cleaned yet");
   }
   h.captured.assign(record.value().clean.begin(), record.value().clean.end());
@@ -295,24 +296,48 @@ json ScoreJson(const MethodScore& s) {
           {"cost", s.cost}};
 }
 
-}  // namespace
+// The methods compared: the paper's search, the search without the position-velocity cost, a
+// greedy and a random choice of nodes.
+struct Method {
+  std::string name;
+  SynthesisOptions options;
+};
 
-Result<EvalReport> Evaluate(database::Store& store, const EvalOptions& options) {
-  const auto start = std::chrono::steady_clock::now();
-  if (options.takes.empty()) return Status::Error("--takes: give the held-out takes");
-  Result<std::vector<database::TakeSummary>> summaries = store.ListTakes();
-  if (!summaries.ok()) return summaries.status();
-  std::map<std::string, database::TakeSummary> in_store;
-  for (const database::TakeSummary& s : summaries.value()) in_store[s.meta.id] = s;
+std::vector<Method> Methods(const SynthesisOptions& synthesis) {
+  std::vector<Method> methods;
+  methods.push_back({"dp", synthesis});
+  SynthesisOptions no_pvc = synthesis;
+  no_pvc.costs.position = 0;
+  no_pvc.costs.velocity = 0;
+  methods.push_back({"dp_no_pvc", no_pvc});
+  SynthesisOptions greedy = synthesis;
+  greedy.method = SearchMethod::kGreedy;
+  methods.push_back({"greedy", greedy});
+  SynthesisOptions random = synthesis;
+  random.method = SearchMethod::kRandom;
+  methods.push_back({"random", random});
+  return methods;
+}
 
-  // The sentences to leave out, first: the library is read once without them.
-  std::vector<json> entries(options.takes.size());
+// The held-out takes: the sentences they speak (which the library leaves out) and, for those not
+// in the store, their session entries.
+struct HeldOutTakes {
+  std::map<std::string, store::TakeSummary> in_store;
+  std::vector<json> entries;  // per take; null for the store's
   std::set<std::string> sentences;
+};
+
+Result<HeldOutTakes> FindHeldOut(store::Store& store, const EvalOptions& options) {
+  Result<std::vector<store::TakeSummary>> summaries = store.ListTakes();
+  if (!summaries.ok()) return summaries.status();
+  HeldOutTakes held;
+  for (const store::TakeSummary& s : summaries.value()) held.in_store[s.meta.id] = s;
+  held.entries.resize(options.takes.size());
   for (size_t i = 0; i < options.takes.size(); ++i) {
     const std::string& id = options.takes[i];
-    auto s = in_store.find(id);
-    if (s != in_store.end()) {
-      sentences.insert(s->second.meta.sentence_id);
+    auto s = held.in_store.find(id);
+    if (s != held.in_store.end()) {
+      held.sentences.insert(s->second.meta.sentence_id);
       continue;
     }
     Result<json> entry = SessionEntry(options.session_path, id);
@@ -320,11 +345,140 @@ Result<EvalReport> Evaluate(database::Store& store, const EvalOptions& options) 
     if (entry.value().is_null()) {
       return Status::Error("take \"" + id + "\" is neither in the database nor in the session");
     }
-    entries[i] = entry.value();
-    sentences.insert(entry.value().value("sentence", ""));
+    held.entries[i] = entry.value();
+    held.sentences.insert(entry.value().value("sentence", ""));
   }
+  return held;
+}
+
+// The markers a score needs: the lips', and the two whose vertical motion is correlated.
+struct ScoredMarkers {
+  std::vector<bool> lip;
+  int lip_marker = 0;
+  int cheek = 0;
+};
+
+// One held-out take against every method and the motionless average face (`average`, one
+// frame); each method's sums go to `totals`.
+Result<TakeEval> EvaluateTake(const HeldOut& h,
+                              const std::vector<Method>& methods,
+                              std::vector<std::unique_ptr<Synthesizer>>& synthesizers,
+                              const std::vector<float>& average,
+                              const ScoredMarkers& scored,
+                              const NodeLibrary& library,
+                              const std::string& plot_dir,
+                              std::vector<std::vector<Sums>>& totals) {
+  const int markers = library.layout().size();
+  TakeEval te;
+  te.take = h.take;
+  te.sentence = h.sentence;
+  te.emotion = h.emotion;
+  te.frames = h.frames;
+  SynthesisInput input;
+  input.phones = h.phones;
+  input.emotions = {{h.emotion, 0, h.phones.empty() ? 0.0 : h.phones.back().end}};
+  std::vector<float> dp_markers;
+  int64_t dp_frames = 0;
+  for (size_t m = 0; m < methods.size(); ++m) {
+    Result<Synthesis> s = synthesizers[m]->Synthesize(input);
+    if (!s.ok()) return s.status().WithContext("take \"" + h.take + "\"");
+    Sums sums;
+    MethodScore score = Score(methods[m].name,
+                              {s.value().take.xyz.begin(), s.value().take.xyz.end()},
+                              s.value().take.frames(),
+                              h,
+                              markers,
+                              scored.lip,
+                              scored.lip_marker,
+                              scored.cheek,
+                              sums);
+    score.cost = s.value().cost.total;
+    te.methods.push_back(std::move(score));
+    totals[m].push_back(std::move(sums));
+    if (m == 0) {
+      dp_markers.assign(s.value().take.xyz.begin(), s.value().take.xyz.end());
+      dp_frames = s.value().take.frames();
+    }
+  }
+  std::vector<float> still;
+  for (int64_t f = 0; f < h.frames; ++f) still.insert(still.end(), average.begin(), average.end());
+  Sums sums;
+  te.methods.push_back(Score("average_face",
+                             still,
+                             h.frames,
+                             h,
+                             markers,
+                             scored.lip,
+                             scored.lip_marker,
+                             scored.cheek,
+                             sums));
+  totals[methods.size()].push_back(std::move(sums));
+  if (!plot_dir.empty()) {
+    std::filesystem::create_directories(plot_dir);
+    te.plot = (std::filesystem::path(plot_dir) / (h.take + ".png")).string();
+    EFASE_RETURN_IF_ERROR(PlotTake(te.plot,
+                                   h,
+                                   dp_markers,
+                                   dp_frames,
+                                   markers,
+                                   scored.cheek,
+                                   scored.lip_marker,
+                                   library.rate_hz()));
+  }
+  return te;
+}
+
+// Method `m` over all takes: RMSE over every frame of every take, correlations and costs averaged
+// over takes.
+MethodScore MeanScore(size_t m,
+                      const std::vector<Sums>& totals,
+                      const std::vector<TakeEval>& takes,
+                      const std::vector<bool>& lip) {
+  const int markers = static_cast<int>(lip.size());
+  MethodScore mean;
+  mean.method = takes[0].methods[m].method;
+  mean.marker_rmse_mm.assign(markers, 0.0);
+  mean.marker_correlation.assign(markers, 0.0);
+  double all = 0, lips = 0;
+  int64_t all_n = 0, lips_n = 0;
+  for (int k = 0; k < markers; ++k) {
+    double sq = 0;
+    int64_t n = 0;
+    for (const Sums& s : totals) {
+      sq += s.squared[k];
+      n += s.count[k];
+    }
+    mean.marker_rmse_mm[k] = n > 0 ? std::sqrt(sq / n) : 0.0;
+    all += sq;
+    all_n += n;
+    if (lip[k]) {
+      lips += sq;
+      lips_n += n;
+    }
+  }
+  mean.rmse_mm = all_n > 0 ? std::sqrt(all / all_n) : 0.0;
+  mean.lip_rmse_mm = lips_n > 0 ? std::sqrt(lips / lips_n) : 0.0;
+  for (const TakeEval& te : takes) {
+    const MethodScore& s = te.methods[m];
+    const double n = static_cast<double>(takes.size());
+    mean.lip_vertical_correlation += s.lip_vertical_correlation / n;
+    mean.cheek_vertical_correlation += s.cheek_vertical_correlation / n;
+    mean.cost += s.cost / n;
+    for (int k = 0; k < markers; ++k) mean.marker_correlation[k] += s.marker_correlation[k] / n;
+  }
+  return mean;
+}
+
+}  // namespace
+
+Result<EvalReport> Evaluate(store::Store& store, const EvalOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  if (options.takes.empty()) return Status::Error("--takes: give the held-out takes");
+  // The sentences to leave out, first: the library is read once without them.
+  Result<HeldOutTakes> held = FindHeldOut(store, options);
+  if (!held.ok()) return held.status();
   LibraryOptions lib_options;
-  lib_options.exclude_sentences.assign(sentences.begin(), sentences.end());
+  lib_options.exclude_sentences.assign(held->sentences.begin(), held->sentences.end());
   Result<std::shared_ptr<const NodeLibrary>> loaded = NodeLibrary::Load(store, lib_options);
   if (!loaded.ok()) return loaded.status();
   const std::shared_ptr<const NodeLibrary> library = loaded.value();
@@ -335,10 +489,11 @@ Result<EvalReport> Evaluate(database::Store& store, const EvalOptions& options) 
   report.markers = layout.names;
   report.excluded_sentences = lib_options.exclude_sentences;
   report.library_nodes = library->candidates();
-  std::vector<bool> lip(markers);
+  ScoredMarkers scored;
+  scored.lip.resize(markers);
   for (int k = 0; k < markers; ++k) {
-    lip[k] = IsLip(layout.names[k]);
-    if (lip[k]) report.lip_markers.push_back(layout.names[k]);
+    scored.lip[k] = IsLip(layout.names[k]);
+    if (scored.lip[k]) report.lip_markers.push_back(layout.names[k]);
   }
   const std::optional<int> cheek = layout.Find(options.cheek_marker);
   const std::optional<int> lip_marker = layout.Find(options.lip_marker);
@@ -346,23 +501,10 @@ Result<EvalReport> Evaluate(database::Store& store, const EvalOptions& options) 
     return Status::Error("the database has no marker " +
                          (!cheek ? options.cheek_marker : options.lip_marker));
   }
+  scored.cheek = *cheek;
+  scored.lip_marker = *lip_marker;
 
-  struct Method {
-    std::string name;
-    SynthesisOptions options;
-  };
-  std::vector<Method> methods;
-  methods.push_back({"dp", options.synthesis});
-  SynthesisOptions no_pvc = options.synthesis;
-  no_pvc.costs.position = 0;
-  no_pvc.costs.velocity = 0;
-  methods.push_back({"dp_no_pvc", no_pvc});
-  SynthesisOptions greedy = options.synthesis;
-  greedy.method = SearchMethod::kGreedy;
-  methods.push_back({"greedy", greedy});
-  SynthesisOptions random = options.synthesis;
-  random.method = SearchMethod::kRandom;
-  methods.push_back({"random", random});
+  const std::vector<Method> methods = Methods(options.synthesis);
   std::vector<std::unique_ptr<Synthesizer>> synthesizers;
   for (const Method& m : methods) {
     synthesizers.push_back(std::make_unique<Synthesizer>(library, m.options));
@@ -374,91 +516,17 @@ Result<EvalReport> Evaluate(database::Store& store, const EvalOptions& options) 
   std::vector<std::vector<Sums>> totals(methods.size() + 1);
   for (size_t i = 0; i < options.takes.size(); ++i) {
     const std::string& id = options.takes[i];
-    Result<HeldOut> held = in_store.count(id)
-                               ? FromStore(store, in_store[id])
-                               : FromSession(entries[i], options.session_path, *library);
-    if (!held.ok()) return held.status();
-    const HeldOut& h = held.value();
-    TakeEval te;
-    te.take = h.take;
-    te.sentence = h.sentence;
-    te.emotion = h.emotion;
-    te.frames = h.frames;
-    SynthesisInput input;
-    input.phones = h.phones;
-    input.emotions = {{h.emotion, 0, h.phones.empty() ? 0.0 : h.phones.back().end}};
-    std::vector<float> dp_markers;
-    int64_t dp_frames = 0;
-    for (size_t m = 0; m < methods.size(); ++m) {
-      Result<Synthesis> s = synthesizers[m]->Synthesize(input);
-      if (!s.ok()) return s.status().WithContext("take \"" + id + "\"");
-      Sums sums;
-      MethodScore score = Score(methods[m].name,
-                                {s.value().take.xyz.begin(), s.value().take.xyz.end()},
-                                s.value().take.frames(),
-                                h,
-                                markers,
-                                lip,
-                                *lip_marker,
-                                *cheek,
-                                sums);
-      score.cost = s.value().cost.total;
-      te.methods.push_back(std::move(score));
-      totals[m].push_back(std::move(sums));
-      if (m == 0) {
-        dp_markers.assign(s.value().take.xyz.begin(), s.value().take.xyz.end());
-        dp_frames = s.value().take.frames();
-      }
-    }
-    std::vector<float> still;
-    for (int64_t f = 0; f < h.frames; ++f)
-      still.insert(still.end(), average.begin(), average.end());
-    Sums sums;
-    te.methods.push_back(
-        Score("average_face", still, h.frames, h, markers, lip, *lip_marker, *cheek, sums));
-    totals[methods.size()].push_back(std::move(sums));
-    if (!options.plot_dir.empty()) {
-      std::filesystem::create_directories(options.plot_dir);
-      te.plot = (std::filesystem::path(options.plot_dir) / (h.take + ".png")).string();
-      EFASE_RETURN_IF_ERROR(PlotTake(
-          te.plot, h, dp_markers, dp_frames, markers, *cheek, *lip_marker, library->rate_hz()));
-    }
-    report.takes.push_back(std::move(te));
+    Result<HeldOut> take = held->in_store.count(id)
+                               ? FromStore(store, held->in_store[id])
+                               : FromSession(held->entries[i], options.session_path, *library);
+    if (!take.ok()) return take.status();
+    Result<TakeEval> te = EvaluateTake(
+        *take, methods, synthesizers, average, scored, *library, options.plot_dir, totals);
+    if (!te.ok()) return te.status();
+    report.takes.push_back(std::move(*te));
   }
-  // Means: RMSE over every frame of every take, correlations and costs averaged over takes.
   for (size_t m = 0; m < totals.size(); ++m) {
-    MethodScore mean;
-    mean.method = report.takes[0].methods[m].method;
-    mean.marker_rmse_mm.assign(markers, 0.0);
-    mean.marker_correlation.assign(markers, 0.0);
-    double all = 0, lips = 0;
-    int64_t all_n = 0, lips_n = 0;
-    for (int k = 0; k < markers; ++k) {
-      double sq = 0;
-      int64_t n = 0;
-      for (const Sums& s : totals[m]) {
-        sq += s.squared[k];
-        n += s.count[k];
-      }
-      mean.marker_rmse_mm[k] = n > 0 ? std::sqrt(sq / n) : 0.0;
-      all += sq;
-      all_n += n;
-      if (lip[k]) {
-        lips += sq;
-        lips_n += n;
-      }
-    }
-    mean.rmse_mm = all_n > 0 ? std::sqrt(all / all_n) : 0.0;
-    mean.lip_rmse_mm = lips_n > 0 ? std::sqrt(lips / lips_n) : 0.0;
-    for (const TakeEval& te : report.takes) {
-      const MethodScore& s = te.methods[m];
-      const double n = static_cast<double>(report.takes.size());
-      mean.lip_vertical_correlation += s.lip_vertical_correlation / n;
-      mean.cheek_vertical_correlation += s.cheek_vertical_correlation / n;
-      mean.cost += s.cost / n;
-      for (int k = 0; k < markers; ++k) mean.marker_correlation[k] += s.marker_correlation[k] / n;
-    }
-    report.mean.push_back(std::move(mean));
+    report.mean.push_back(MeanScore(m, totals[m], report.takes, scored.lip));
   }
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return report;

@@ -16,8 +16,9 @@
 #include <vector>
 
 #include "base/status.h"
-#include "database/store.h"
 #include "synth/synthesizer.h"
+
+#include "store/store.h"
 
 namespace efase::synth {
 
@@ -61,7 +62,7 @@ struct EvalReport {
 
 // Errors: no takes, a take neither in the database nor in the session, markers the database
 // lacks, and the synthesis errors.
-Result<EvalReport> Evaluate(database::Store& store, const EvalOptions& options);
+Result<EvalReport> Evaluate(store::Store& store, const EvalOptions& options);
 
 // The report as JSON: markers, lip_markers, excluded_sentences, library_nodes, takes [{take,
 // sentence, emotion, frames, plot, methods {name: {rmse_mm, lip_rmse_mm, ...}}}], mean {...},

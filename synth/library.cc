@@ -43,17 +43,15 @@ const std::vector<int> kNone;
 
 }  // namespace
 
-Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Load(database::Store& store,
+Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Load(store::Store& store,
                                                              const LibraryOptions& options) {
-  Result<database::ModelState> model = store.LoadModel();
+  Result<store::ModelState> model = store.LoadModel();
   if (!model.ok()) return model.status();
   if (!model.value().pca || !model.value().pca->basis) {
     return Status::Error("the motion database has no model yet; run `efase db rebuild` first");
   }
   Result<std::optional<devices::MarkerLayout>> layout = store.Layout();
   if (!layout.ok()) return layout.status();
-  Result<std::vector<database::TakeSummary>> takes = store.ListTakes();
-  if (!takes.ok()) return takes.status();
   Result<std::vector<MotionNode>> nodes = store.ListNodes();
   if (!nodes.ok()) return nodes.status();
 
@@ -62,20 +60,33 @@ Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Load(database::Store& st
   lib->dims_ = lib->basis_.dims();
   lib->layout_ = layout.value().value_or(devices::MarkerLayout{});
   lib->generation_ = model.value().generation;
+  std::map<std::string, int> block_of;
+  EFASE_RETURN_IF_ERROR(lib->LoadBlocks(store, *model, *nodes, block_of));
+  EFASE_RETURN_IF_ERROR(lib->LoadNodes(store, *nodes, block_of));
+  if (lib->rate_hz_ <= 0) lib->rate_hz_ = 120;
+  EFASE_RETURN_IF_ERROR(lib->Finish(options));
+  return std::shared_ptr<const NodeLibrary>(std::move(lib));
+}
+
+Status NodeLibrary::LoadBlocks(store::Store& store,
+                               const store::ModelState& model,
+                               const std::vector<MotionNode>& nodes,
+                               std::map<std::string, int>& block_of) {
+  Result<std::vector<store::TakeSummary>> takes = store.ListTakes();
+  if (!takes.ok()) return takes.status();
   std::map<std::string, double> rates;
-  for (const database::TakeSummary& t : takes.value()) rates[t.meta.id] = t.meta.rate_hz;
+  for (const store::TakeSummary& t : takes.value()) rates[t.meta.id] = t.meta.rate_hz;
 
   // Coefficient blocks of the takes the model holds, and the rest frames between their nodes.
   std::map<std::string, std::vector<const MotionNode*>> by_take;
-  for (const MotionNode& n : nodes.value()) {
+  for (const MotionNode& n : nodes) {
     if (n.origin == database::NodeOrigin::kCapture) by_take[n.take].push_back(&n);
   }
-  std::map<std::string, int> block_of;
   std::map<std::string, std::pair<std::vector<double>, int64_t>> rest_sums;
-  const int dims = lib->dims_;
-  for (const database::ModelTake& t : model.value().takes) {
+  const int dims = dims_;
+  for (const store::ModelTake& t : model.takes) {
     if (t.frames == 0) continue;
-    if (t.basis_version != lib->basis_.version) {
+    if (t.basis_version != basis_.version) {
       return Status::Error("take \"" + t.take +
                            "\": its coefficients are in an older PCA basis than the model's; run "
                            "`efase db rebuild` first");
@@ -85,7 +96,7 @@ Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Load(database::Store& st
     if (static_cast<int64_t>(c.value().size()) != t.frames * dims) {
       return Status::Error("take \"" + t.take + "\": coefficients do not match its frames");
     }
-    if (lib->rate_hz_ == 0 && rates.count(t.take)) lib->rate_hz_ = rates[t.take];
+    if (rate_hz_ == 0 && rates.count(t.take)) rate_hz_ = rates[t.take];
     std::vector<bool> covered(t.frames, false);
     std::string emotion;
     for (const MotionNode* n : by_take[t.take]) {
@@ -101,8 +112,8 @@ Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Load(database::Store& st
       for (int d = 0; d < dims; ++d) sum[d] += row[d];
       ++count;
     }
-    block_of[t.take] = static_cast<int>(lib->blocks_.size());
-    lib->blocks_.push_back(std::move(c).value());
+    block_of[t.take] = static_cast<int>(blocks_.size());
+    blocks_.push_back(std::move(c).value());
   }
   std::vector<double> all(dims, 0.0);
   int64_t all_count = 0;
@@ -114,37 +125,42 @@ Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Load(database::Store& st
       all[d] += sc.first[d];
     }
     all_count += sc.second;
-    if (!emotion.empty()) lib->rest_.by_emotion[emotion] = std::move(mean);
+    if (!emotion.empty()) rest_.by_emotion[emotion] = std::move(mean);
   }
-  lib->rest_.overall.assign(dims, 0.0f);
+  rest_.overall.assign(dims, 0.0f);
   if (all_count > 0) {
-    for (int d = 0; d < dims; ++d) lib->rest_.overall[d] = static_cast<float>(all[d] / all_count);
+    for (int d = 0; d < dims; ++d) rest_.overall[d] = static_cast<float>(all[d] / all_count);
   }
 
-  for (const MotionNode& n : nodes.value()) {
+  return Status::Ok();
+}
+
+Status NodeLibrary::LoadNodes(store::Store& store,
+                              const std::vector<MotionNode>& nodes,
+                              const std::map<std::string, int>& block_of) {
+  const int dims = dims_;
+  for (const MotionNode& n : nodes) {
     LibraryNode ln;
     ln.node = n;
     if (n.origin == database::NodeOrigin::kCapture) {
       auto b = block_of.find(n.take);
       if (b == block_of.end()) continue;  // the model does not hold its take (yet)
-      const std::vector<float>& block = lib->blocks_[b->second];
+      const std::vector<float>& block = blocks_[b->second];
       if ((n.first_frame + n.frames) * dims > static_cast<int64_t>(block.size())) continue;
       ln.coefficients = block.data() + n.first_frame * dims;
     } else {
-      Result<database::DrawnFrames> drawn = store.LoadDrawnFrames(n.id);
+      Result<store::DrawnFrames> drawn = store.LoadDrawnFrames(n.id);
       if (!drawn.ok()) return drawn.status();
-      if (drawn.value().basis_version != lib->basis_.version ||
+      if (drawn.value().basis_version != basis_.version ||
           static_cast<int64_t>(drawn.value().coefficients.size()) != n.frames * dims) {
         continue;  // not projected into the current basis yet: the next rebuild does it
       }
-      lib->blocks_.push_back(std::move(drawn.value().coefficients));
-      ln.coefficients = lib->blocks_.back().data();
+      blocks_.push_back(std::move(drawn.value().coefficients));
+      ln.coefficients = blocks_.back().data();
     }
-    lib->nodes_.push_back(std::move(ln));
+    nodes_.push_back(std::move(ln));
   }
-  if (lib->rate_hz_ <= 0) lib->rate_hz_ = 120;
-  EFASE_RETURN_IF_ERROR(lib->Finish(options));
-  return std::shared_ptr<const NodeLibrary>(std::move(lib));
+  return Status::Ok();
 }
 
 Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Build(Source source,
@@ -193,6 +209,12 @@ Status NodeLibrary::Finish(const LibraryOptions& options) {
       return Status::Error("node id " + std::to_string(nodes_[s].node.id) + " appears twice");
     }
   }
+  MeasureScales(excluded);
+  MakeFeatures();
+  return Status::Ok();
+}
+
+void NodeLibrary::MeasureScales(const std::set<std::string>& excluded) {
   // Scales: σ² is the variance the basis keeps; σ_v² the mean squared frame velocity.
   double variance = 0;
   for (int d = 0; d < dims_ && d < basis_.eigenvalues.size(); ++d)
@@ -227,7 +249,9 @@ Status NodeLibrary::Finish(const LibraryOptions& options) {
   }
   variance_ = variance;
   velocity_variance_ = steps > 0 && velocity > 0 ? velocity / steps : variance * rate_hz_;
+}
 
+void NodeLibrary::MakeFeatures() {
   features_.assign(stride_ * nodes_.size(), 0.0f);
   by_phone_.clear();
   candidate_count_ = 0;
@@ -272,7 +296,6 @@ Status NodeLibrary::Finish(const LibraryOptions& options) {
       v_last[d] = static_cast<float>((c_last[d] - c_before_last[d]) * rate_hz_) * vel_scale;
     }
   }
-  return Status::Ok();
 }
 
 int NodeLibrary::SlotOf(int64_t id) const {

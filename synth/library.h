@@ -18,7 +18,9 @@
 // smoothing cost compares against it) but are never candidates.
 
 #include <cstdint>
+#include <map>
 #include <memory>
+#include <set>
 #include <string>
 #include <string_view>
 #include <unordered_map>
@@ -28,8 +30,9 @@
 #include "base/status.h"
 #include "database/motion_nodes.h"
 #include "database/pca.h"
-#include "database/store.h"
 #include "devices/take.h"
+
+#include "store/store.h"
 
 namespace efase::synth {
 
@@ -63,7 +66,7 @@ class NodeLibrary {
   // Reads the model from the store: the PCA basis, every node, the coefficients of every take
   // the model holds and of drawn nodes. Errors: no model yet (rebuild first), a take whose
   // coefficients are in an older basis than the model's (rebuild first), a store error.
-  static Result<std::shared_ptr<const NodeLibrary>> Load(database::Store& store,
+  static Result<std::shared_ptr<const NodeLibrary>> Load(store::Store& store,
                                                          const LibraryOptions& options = {});
 
   // A library from nodes in memory (tests, drawn databases): node i's frames are the `frames`
@@ -112,7 +115,20 @@ class NodeLibrary {
 
  private:
   NodeLibrary() = default;
+  // Load's steps: the coefficient blocks of the takes the model holds (block_of: each take's
+  // block) with the rest poses between their nodes, then the nodes on those blocks (drawn ones
+  // with blocks of their own).
+  Status LoadBlocks(store::Store& store,
+                    const store::ModelState& model,
+                    const std::vector<database::MotionNode>& nodes,
+                    std::map<std::string, int>& block_of);
+  Status LoadNodes(store::Store& store,
+                   const std::vector<database::MotionNode>& nodes,
+                   const std::map<std::string, int>& block_of);
   Status Finish(const LibraryOptions& options);
+  // Finish's steps: the cost scales (σ², σ_v²) and each node's features.
+  void MeasureScales(const std::set<std::string>& excluded);
+  void MakeFeatures();
   size_t Offset(int slot) const { return static_cast<size_t>(slot) * stride_; }
 
   int dims_ = 0;

@@ -194,6 +194,85 @@ int64_t Plan::candidates() const {
   return n;
 }
 
+namespace {
+
+// The candidates of `phone`: its nodes, or, when the library has none, those of the other phones
+// of its viseme class (with a warning for the plan). Error: neither has a node.
+Result<CandidateSet> CandidatesOf(const NodeLibrary& library,
+                                  const std::string& phone,
+                                  int index,
+                                  std::vector<std::string>& warnings) {
+  CandidateSet set;
+  set.slots = library.Candidates(phone);
+  set.key = phone;
+  if (!set.slots.empty()) return set;
+  const std::string_view viseme = align::VisemeClass(phone);
+  std::vector<std::string> used;
+  for (const std::string& other : align::VisemePhones(viseme)) {
+    const std::vector<int>& slots = library.Candidates(other);
+    if (other == phone || slots.empty()) continue;
+    set.slots.insert(set.slots.end(), slots.begin(), slots.end());
+    used.push_back("/" + other + "/");
+  }
+  if (set.slots.empty()) {
+    std::string msg = "phone " + std::to_string(index) + " /" + phone +
+                      "/: the motion database has no node of it";
+    if (!viseme.empty()) msg += " nor of its viseme class \"" + std::string(viseme) + "\"";
+    return Status::Error(msg);
+  }
+  std::sort(set.slots.begin(), set.slots.end());
+  set.key = "~" + phone;
+  set.substitute = true;
+  std::string list;
+  for (const std::string& p : used) list += (list.empty() ? "" : ", ") + p;
+  warnings.push_back("phone /" + phone + "/: the motion database has no node of it; nodes of " +
+                     list + " (viseme class " + std::string(viseme) + ") stand in");
+  return set;
+}
+
+// Pins the plan's steps to the nodes the input constrains them to.
+Status ApplyConstraints(Plan& plan, const PlanInput& input) {
+  const NodeLibrary& library = *plan.library;
+  std::map<int, int> step_of;
+  for (size_t t = 0; t < plan.steps.size(); ++t) step_of[plan.steps[t].index] = static_cast<int>(t);
+  for (const auto& [index, id] : input.constraints) {
+    const std::string where = "constraint on phone " + std::to_string(index);
+    if (index < 0 || index >= input.input_phones) {
+      return Status::Error(where + ": the input has " + std::to_string(input.input_phones) +
+                           " phones (0 to " + std::to_string(input.input_phones - 1) + ")");
+    }
+    auto s = step_of.find(index);
+    if (s == step_of.end()) {
+      return Status::Error(where + ": it is a pause, and a pause has no motion nodes");
+    }
+    PlanStep& step = plan.steps[s->second];
+    const int slot = library.SlotOf(id);
+    if (slot < 0) {
+      return Status::Error(where + ": node " + std::to_string(id) +
+                           " is not in the motion database");
+    }
+    const LibraryNode& node = library.node(slot);
+    if (node.node.deleted) {
+      return Status::Error(where + ": node " + std::to_string(id) + " is deleted");
+    }
+    if (!node.candidate) {
+      return Status::Error(where + ": node " + std::to_string(id) + " (sentence \"" +
+                           node.node.sentence + "\") is left out of this search");
+    }
+    const std::vector<int>& slots = plan.sets[step.set].slots;
+    auto it = std::lower_bound(slots.begin(), slots.end(), slot);
+    if (it == slots.end() || *it != slot) {
+      return Status::Error(where + ": node " + std::to_string(id) + " is /" + node.node.phone +
+                           "/, but phone " + std::to_string(index) + " is /" +
+                           step.utterance.phone + "/");
+    }
+    step.constrained = static_cast<int>(it - slots.begin());
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 Result<Plan> MakePlan(std::shared_ptr<const NodeLibrary> library,
                       const PlanInput& input,
                       const CostOptions& options) {
@@ -218,77 +297,17 @@ Result<Plan> MakePlan(std::shared_ptr<const NodeLibrary> library,
     if (known != set_of.end()) {
       step.set = known->second;
     } else {
-      CandidateSet set;
-      set.slots = library->Candidates(utt.phone);
-      set.key = utt.phone;
-      if (set.slots.empty()) {
-        const std::string_view viseme = align::VisemeClass(utt.phone);
-        std::vector<std::string> used;
-        for (const std::string& other : align::VisemePhones(viseme)) {
-          const std::vector<int>& slots = library->Candidates(other);
-          if (other == utt.phone || slots.empty()) continue;
-          set.slots.insert(set.slots.end(), slots.begin(), slots.end());
-          used.push_back("/" + other + "/");
-        }
-        if (set.slots.empty()) {
-          std::string msg = "phone " + std::to_string(step.index) + " /" + utt.phone +
-                            "/: the motion database has no node of it";
-          if (!viseme.empty()) msg += " nor of its viseme class \"" + std::string(viseme) + "\"";
-          return Status::Error(msg);
-        }
-        std::sort(set.slots.begin(), set.slots.end());
-        set.key = "~" + utt.phone;
-        set.substitute = true;
-        std::string list;
-        for (const std::string& p : used) list += (list.empty() ? "" : ", ") + p;
-        plan.warnings.push_back("phone /" + utt.phone +
-                                "/: the motion database has no node of it; nodes of " + list +
-                                " (viseme class " + std::string(viseme) + ") stand in");
-      }
+      Result<CandidateSet> set = CandidatesOf(*library, utt.phone, step.index, plan.warnings);
+      if (!set.ok()) return set.status();
       step.set = static_cast<int>(plan.sets.size());
-      set_of[set.key] = step.set;
-      plan.sets.push_back(std::move(set));
+      set_of[set->key] = step.set;
+      plan.sets.push_back(std::move(*set));
     }
     plan.steps.push_back(std::move(step));
   }
   plan.steps[0].starts_segment = true;
   ComputeStepCosts(plan, options);
-
-  std::map<int, int> step_of;
-  for (size_t t = 0; t < plan.steps.size(); ++t) step_of[plan.steps[t].index] = static_cast<int>(t);
-  for (const auto& [index, id] : input.constraints) {
-    const std::string where = "constraint on phone " + std::to_string(index);
-    if (index < 0 || index >= input.input_phones) {
-      return Status::Error(where + ": the input has " + std::to_string(input.input_phones) +
-                           " phones (0 to " + std::to_string(input.input_phones - 1) + ")");
-    }
-    auto s = step_of.find(index);
-    if (s == step_of.end()) {
-      return Status::Error(where + ": it is a pause, and a pause has no motion nodes");
-    }
-    PlanStep& step = plan.steps[s->second];
-    const int slot = library->SlotOf(id);
-    if (slot < 0) {
-      return Status::Error(where + ": node " + std::to_string(id) +
-                           " is not in the motion database");
-    }
-    const LibraryNode& node = library->node(slot);
-    if (node.node.deleted) {
-      return Status::Error(where + ": node " + std::to_string(id) + " is deleted");
-    }
-    if (!node.candidate) {
-      return Status::Error(where + ": node " + std::to_string(id) + " (sentence \"" +
-                           node.node.sentence + "\") is left out of this search");
-    }
-    const std::vector<int>& slots = plan.sets[step.set].slots;
-    auto it = std::lower_bound(slots.begin(), slots.end(), slot);
-    if (it == slots.end() || *it != slot) {
-      return Status::Error(where + ": node " + std::to_string(id) + " is /" + node.node.phone +
-                           "/, but phone " + std::to_string(index) + " is /" +
-                           step.utterance.phone + "/");
-    }
-    step.constrained = static_cast<int>(it - slots.begin());
-  }
+  EFASE_RETURN_IF_ERROR(ApplyConstraints(plan, input));
   return plan;
 }
 

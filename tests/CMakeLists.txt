@@ -27,6 +27,16 @@ if(EFASE_TESTS)
   target_link_libraries(efase_test_sim PUBLIC efase::sim GTest::gtest)
   target_compile_definitions(efase_test_sim
                              PRIVATE EFASE_TEST_CACHE_DIR="${CMAKE_BINARY_DIR}/test-cache")
+  # A small simulated session's motion database, shared by the store, pipeline, synthesis and
+  # preview tests.
+  add_library(efase_test_model STATIC support/model_fixture.cc)
+  target_link_libraries(efase_test_model PUBLIC efase::pipeline efase_test_sim GTest::gtest)
+  # Fresh databases on the test run's private PostgreSQL server.
+  add_library(efase_test_postgres STATIC support/postgres.cc)
+  target_link_libraries(efase_test_postgres PUBLIC efase::store GTest::gtest)
+  # The store's suites run on both engines (support/engines.h).
+  add_library(efase_test_engines STATIC support/engines.cc)
+  target_link_libraries(efase_test_engines PUBLIC efase_test_model efase_test_postgres)
   add_subdirectory(base)
   add_subdirectory(devices)
   add_subdirectory(app)
@@ -34,6 +44,8 @@ if(EFASE_TESTS)
   add_subdirectory(ingest)
   add_subdirectory(align)
   add_subdirectory(database)
+  add_subdirectory(store)
+  add_subdirectory(pipeline)
   add_subdirectory(synth)
   add_subdirectory(face)
   add_subdirectory(preview)
@@ -48,6 +60,13 @@ if(EFASE_TESTS)
            COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/hostile_names_test.mjs $<TARGET_FILE:efase>
                    ${CMAKE_BINARY_DIR}/browser/hostile_names)
   set_tests_properties(Browser.HostileNames PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
+  # The module rule: no module includes a header of a module above it (scripts/check-deps).
+  find_package(Python3 REQUIRED COMPONENTS Interpreter)
+  add_test(NAME Layout.ModulesIncludeOnlyWhatTheyMayUse
+           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check-deps ${PROJECT_SOURCE_DIR})
+  add_test(NAME Layout.CheckDepsRefusesAnIncludeFromAbove
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_deps_test.py
+                   ${PROJECT_SOURCE_DIR}/scripts/check-deps)
   add_test(NAME Web.PagesShareTheirHead
            COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/pages_head_test.mjs)
   add_test(NAME Web.AlignModel COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/align_model_test.mjs)

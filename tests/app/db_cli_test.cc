@@ -11,8 +11,8 @@
 
 #include "base/clock.h"
 #include "database/isomap.h"
-#include "database/store.h"
 
+#include "store/store.h"
 #include "tests/app/cli_support.h"
 #include "tests/support/sim_session.h"
 #include "tests/support/test_support.h"
@@ -221,7 +221,7 @@ TEST(DbCli, CopyAndOneRebuildAtATime) {
   ExpectOneErrorLine(Efase({"db", "copy", "--from", db.string(), "--to", copy}),
                      "already has takes");
   // While another process holds the rebuild lock (this test), a rebuild says who holds it.
-  auto store = database::Store::Open(db.string()).value();
+  auto store = store::Store::Open(db.string()).value();
   {
     auto lock = store->Lock("rebuild", false).value();
     ExpectOneErrorLine(

@@ -15,12 +15,12 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "database/store.h"
 #include "devices/c3d_reader.h"
 #include "devices/c3d_writer.h"
 #include "devices/head_pose.h"
 #include "sim/stream_server.h"
 
+#include "store/store.h"
 #include "tests/app/cli_support.h"
 #include "tests/support/sim_session.h"
 #include "tests/support/test_support.h"
@@ -314,7 +314,7 @@ TEST(IngestCli, FirstIngestChecksEveryTakeAgainstTheLayoutItChooses) {
   EXPECT_NE(run.err.find(lost), std::string::npos) << run.err;
   EXPECT_NE(run.err.find("nothing was written"), std::string::npos) << run.err;
   EXPECT_EQ(Takes(db).size(), 0u);
-  Result<std::unique_ptr<database::Store>> store = database::Store::Open(db.string());
+  Result<std::unique_ptr<store::Store>> store = store::Store::Open(db.string());
   ASSERT_TRUE(store.ok());
   Result<std::optional<devices::MarkerLayout>> layout = (*store)->Layout();
   ASSERT_TRUE(layout.ok());
@@ -359,16 +359,16 @@ TEST(IngestCli, TagsASingleFile) {
   EXPECT_EQ(takes[0]["actor"], "A. Actor");
   EXPECT_EQ(takes[0]["attachments"], json({"audio", "alignment"}));
   // The stored audio is the file's bytes.
-  Result<std::unique_ptr<database::Store>> store = database::Store::Open(db.string());
+  Result<std::unique_ptr<store::Store>> store = store::Store::Open(db.string());
   ASSERT_TRUE(store.ok());
-  Result<database::TakeRecord> r = (*store)->LoadTake("take7");
+  Result<store::TakeRecord> r = (*store)->LoadTake("take7");
   ASSERT_TRUE(r.ok()) << r.message();
   std::string audio;
-  for (const database::Attachment& a : r->attachments) {
+  for (const store::Attachment& a : r->attachments) {
     if (a.kind == "audio") audio.assign(a.bytes.begin(), a.bytes.end());
   }
   EXPECT_EQ(audio, testing::Slurp(Session() / "takes/s003_angry.wav"));
-  Result<std::vector<database::LogEntry>> log = (*store)->TakeLog("take7");
+  Result<std::vector<store::LogEntry>> log = (*store)->TakeLog("take7");
   ASSERT_TRUE(log.ok());
   ASSERT_GE(log->size(), 2u);
   EXPECT_EQ((*log)[0].step, "import");
@@ -388,15 +388,15 @@ TEST(IngestCli, KilledIngestLeavesWholeTakes) {
       if (line.find("efase: ingest:") != std::string::npos && ++lines >= 2 + 3 * round) break;
     }
     child.Kill();
-    Result<std::unique_ptr<database::Store>> store = database::Store::Open(db.string());
+    Result<std::unique_ptr<store::Store>> store = store::Store::Open(db.string());
     ASSERT_TRUE(store.ok()) << store.message();
     Result<std::string> integrity = (*store)->IntegrityCheck();
     ASSERT_TRUE(integrity.ok());
     EXPECT_EQ(*integrity, "ok");
-    Result<std::vector<database::TakeSummary>> takes = (*store)->ListTakes();
+    Result<std::vector<store::TakeSummary>> takes = (*store)->ListTakes();
     ASSERT_TRUE(takes.ok());
-    for (const database::TakeSummary& t : *takes) {
-      Result<database::TakeRecord> r = (*store)->LoadTake(t.meta.id);
+    for (const store::TakeSummary& t : *takes) {
+      Result<store::TakeRecord> r = (*store)->LoadTake(t.meta.id);
       ASSERT_TRUE(r.ok()) << r.message();
       EXPECT_EQ(r->frames(), t.frames);
       EXPECT_EQ(static_cast<int64_t>(r->poses.size()), t.frames);

@@ -12,7 +12,7 @@ target_link_libraries(isomap_bench PRIVATE efase::database benchmark::benchmark)
 add_executable(synth_bench synth_bench.cc)
 target_link_libraries(synth_bench PRIVATE efase::synth efase::align benchmark::benchmark)
 add_executable(serve_bench serve_bench.cc)
-target_link_libraries(serve_bench PRIVATE efase::database benchmark::benchmark PkgConfig::HTTPLIB
+target_link_libraries(serve_bench PRIVATE efase::pipeline benchmark::benchmark PkgConfig::HTTPLIB
                       nlohmann_json::nlohmann_json)
 target_compile_definitions(serve_bench PRIVATE EFASE_BINARY="$<TARGET_FILE:efase>")
 add_dependencies(serve_bench efase)
@@ -22,7 +22,7 @@ target_link_libraries(serve_load_bench PRIVATE benchmark::benchmark PkgConfig::H
 target_compile_definitions(serve_load_bench PRIVATE EFASE_BINARY="$<TARGET_FILE:efase>")
 add_dependencies(serve_load_bench efase)
 add_executable(store_bench store_bench.cc)
-target_link_libraries(store_bench PRIVATE efase::database efase_test_engines GTest::gtest
+target_link_libraries(store_bench PRIVATE efase::store efase_test_engines GTest::gtest
                       benchmark::benchmark)
 add_executable(deform_bench deform_bench.cc)
 target_link_libraries(deform_bench PRIVATE efase::face benchmark::benchmark)

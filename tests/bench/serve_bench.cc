@@ -40,8 +40,7 @@
 #undef _res
 #include <nlohmann/json.hpp>
 
-#include "database/store.h"
-
+#include "store/store.h"
 #include "tests/bench/bench_flags.h"
 #include "tests/bench/serve_child.h"
 
@@ -97,7 +96,7 @@ void ServeEvents(benchmark::State& state) {
   fs::create_directories(dir);
   const std::string db = (dir / "bench.sqlite").string();
   {
-    auto store = database::Store::Open(db);
+    auto store = store::Store::Open(db);
     if (!store.ok()) {
       state.SkipWithError(store.message().c_str());
       return;

@@ -9,11 +9,10 @@
 #include <benchmark/benchmark.h>
 #include <unistd.h>
 
-#include "database/store.h"
+#include "store/store.h"
+#include "tests/support/store_fixtures.h"
 
-#include "tests/database/store_fixtures.h"
-
-namespace efase::database {
+namespace efase::store {
 namespace {
 
 namespace fs = std::filesystem;
@@ -47,6 +46,6 @@ void BM_InsertLongTake(benchmark::State& state) { InsertTakes(state, 3000); }
 BENCHMARK(BM_InsertLongTake)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
-}  // namespace efase::database
+}  // namespace efase::store
 
 BENCHMARK_MAIN();

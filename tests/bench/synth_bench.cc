@@ -16,8 +16,9 @@
 #include <benchmark/benchmark.h>
 
 #include "align/speech.h"
-#include "database/store.h"
 #include "synth/synthesizer.h"
+
+#include "store/store.h"
 
 namespace {
 
@@ -31,7 +32,7 @@ const char* kPhrases[] = {
 };
 
 struct Fixture {
-  std::unique_ptr<database::Store> store;
+  std::unique_ptr<store::Store> store;
   std::shared_ptr<const synth::NodeLibrary> library;
   std::vector<synth::SynthesisInput> inputs;
   std::string error;
@@ -50,7 +51,7 @@ Fixture& Get() {
       f.error = path + ": no database (run scripts/bench-synth, or set EFASE_SYNTH_BENCH_DB)";
       return f;
     }
-    auto store = database::Store::Open(path);
+    auto store = store::Store::Open(path);
     if (!store.ok()) {
       f.error = store.message();
       return f;

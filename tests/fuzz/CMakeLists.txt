@@ -53,15 +53,26 @@ efase_add_fuzzer(trc_fuzz SOURCE trc_fuzz.cc DEPS efase::devices
                  SEEDS "${EFASE_SHARED_DATA}/trc" "${CMAKE_CURRENT_SOURCE_DIR}/seeds/trc")
 efase_add_fuzzer(marker_stream_fuzz SOURCE marker_stream_fuzz.cc DEPS efase::devices
                  SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/marker_stream")
-efase_add_fuzzer(session_fuzz SOURCE session_fuzz.cc DEPS efase::database
+# The readers of what an ingest is asked for, without the rest of the pipeline (and so without
+# the store and the motion database behind it).
+efase_add_fuzzer(session_fuzz SOURCE session_fuzz.cc DEPS efase::ingest
                  SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/session")
 efase_add_fuzzer(align_fuzz SOURCE align_fuzz.cc DEPS efase::align
                  SEEDS "${EFASE_SHARED_DATA}/festival" "${EFASE_SHARED_DATA}/textgrid"
                        "${CMAKE_CURRENT_SOURCE_DIR}/seeds/align")
-efase_add_fuzzer(synth_input_fuzz SOURCE synth_input_fuzz.cc DEPS efase::synth
+efase_add_fuzzer(synth_input_fuzz SOURCE synth_input_fuzz.cc DEPS efase::align
                  SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/synth" "${EFASE_SHARED_DATA}/festival")
-efase_add_fuzzer(stage_input_fuzz SOURCE stage_input_fuzz.cc DEPS efase::database
+efase_add_fuzzer(stage_input_fuzz SOURCE stage_input_fuzz.cc DEPS efase::devices
                  SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/stage")
+foreach(fuzzer session_fuzz stage_input_fuzz)
+  target_sources(${fuzzer} PRIVATE ${PROJECT_SOURCE_DIR}/pipeline/import_items.cc)
+  target_link_libraries(${fuzzer} PRIVATE nlohmann_json::nlohmann_json)
+endforeach()
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+# Only the synthesis input's readers (and the cost weights'), not the search behind them.
+target_sources(synth_input_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/synth/input.cc
+                                       ${PROJECT_SOURCE_DIR}/synth/costs.cc)
+target_link_libraries(synth_input_fuzz PRIVATE Eigen3::Eigen)
 efase_add_fuzzer(face_fuzz SOURCE face_fuzz.cc DEPS efase::face
                  SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/face")
 efase_add_fuzzer(http_request_fuzz SOURCE http_request_fuzz.cc DEPS efase::base

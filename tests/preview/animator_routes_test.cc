@@ -16,11 +16,11 @@
 
 #include "align/audio.h"
 #include "align/phone_set.h"
-#include "database/store.h"
 #include "devices/trc.h"
 
-#include "tests/database/model_fixture.h"
+#include "store/store.h"
 #include "tests/preview/preview_fixture.h"
+#include "tests/support/model_fixture.h"
 
 namespace efase::preview {
 namespace {
@@ -62,11 +62,11 @@ TEST(MapRoutes, MapMatchesTheStore) {
   httplib::Client c("127.0.0.1", server->port());
   const std::string phone = BiggestMap(c);
   const json map = Json(c.Get("/api/db/maps/" + phone));
-  auto store = database::Store::Open(RebuiltDatabase());
+  auto store = store::Store::Open(RebuiltDatabase());
   ASSERT_TRUE(store.ok());
   const auto stored = store.value()->LoadMap(phone, false);
   ASSERT_TRUE(stored.ok() && stored->has_value());
-  const database::PhonemeMap& m = **stored;
+  const store::PhonemeMap& m = **stored;
   EXPECT_EQ(map["phone"], phone);
   EXPECT_EQ(map["version"], m.version);
   ASSERT_EQ(map["points"], m.points());
@@ -181,7 +181,7 @@ TEST(MapRoutes, NodeClipAndSpeech) {
 }
 
 TEST(MapRoutes, DeleteRestoreAndDraw) {
-  const std::string db = CopyOfDatabase(database::TestDir());
+  const std::string db = CopyOfDatabase(pipeline::TestDir());
   auto server = StartOn(db);
   ASSERT_TRUE(server);
   httplib::Client c("127.0.0.1", server->port());

@@ -10,8 +10,8 @@
 #include <gtest/gtest.h>
 
 #include "tests/app/cli_support.h"
-#include "tests/database/engines.h"
 #include "tests/preview/preview_fixture.h"
+#include "tests/support/engines.h"
 #include "tests/support/test_support.h"
 
 namespace efase::preview {
@@ -20,7 +20,7 @@ namespace {
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
-class ChangeFeedPages : public database::OnEachEngine {};
+class ChangeFeedPages : public store::OnEachEngine {};
 EFASE_ON_EACH_ENGINE(ChangeFeedPages);
 
 // Runs efase `args` while `reader` listens, and returns the event it got, checking that it came
@@ -39,7 +39,7 @@ json HeardAfter(EventReader& reader, const std::vector<std::string>& args) {
             << " ms after it ended\n";
   EXPECT_LT(late_s, 1.0) << args[0];
   EXPECT_NE(data.value("from", ""), "") << data.dump();
-  EXPECT_NE(data.value("from", ""), database::Store::Origin()) << data.dump();
+  EXPECT_NE(data.value("from", ""), store::Store::Origin()) << data.dump();
   return data;
 }
 
@@ -105,9 +105,9 @@ TEST_P(ChangeFeedPages, TakesRevisionsNodesAndRebuildsFromAnotherProcess) {
 }
 
 TEST(ChangeFeed, EventsForEachKindOfChange) {
-  database::StoreChange c;
+  store::StoreChange c;
   c.origin = "stage-b process 7";
-  c.kind = "alignment";
+  c.kind = store::ChangeKind::kAlignment;
   c.subject = "s001_happy";
   c.detail = R"({"revision": 4, "author": "ana", "description": "fixed /ay/"})";
   auto [name, data] = ChangeEvent(c);
@@ -118,19 +118,17 @@ TEST(ChangeFeed, EventsForEachKindOfChange) {
                   {"author", "ana"},
                   {"description", "fixed /ay/"},
                   {"from", "stage-b process 7"}}));
-  c.kind = "take_deleted";
+  c.kind = store::ChangeKind::kTakeDeleted;
   c.detail = "{}";
   std::tie(name, data) = ChangeEvent(c);
   EXPECT_EQ(name, "takes");
   EXPECT_EQ(data["state"], "deleted");
-  c.kind = "model";
+  c.kind = store::ChangeKind::kModel;
   c.subject = "";
   c.detail = "not json";
   std::tie(name, data) = ChangeEvent(c);
   EXPECT_EQ(name, "model");
   EXPECT_EQ(data, json({{"from", "stage-b process 7"}}));
-  c.kind = "something new";
-  EXPECT_EQ(ChangeEvent(c).first, "");
 }
 
 }  // namespace

@@ -15,8 +15,8 @@
 #include "align/spectrogram.h"
 #include "preview/editor_routes.h"
 
-#include "tests/database/model_fixture.h"
 #include "tests/preview/preview_fixture.h"
+#include "tests/support/model_fixture.h"
 
 namespace efase::preview {
 namespace {
@@ -52,7 +52,7 @@ TEST(EditorRoutes, PhoneSet) {
 }
 
 TEST(EditorRoutes, WaveformHoldsThePeaksOfTheAudio) {
-  const std::string db = CopyOfDatabase(database::TestDir());
+  const std::string db = CopyOfDatabase(pipeline::TestDir());
   CopyTake(db, kTake, "silent_take", {});
   auto server = StartOn(db);
   ASSERT_TRUE(server);
@@ -165,7 +165,7 @@ TEST(EditorRoutes, SpectrogramIsTheAnalysisInBytes) {
 // A minute-long take (the editor's speed is measured by tests/bench/editor_perf.mjs): both views
 // are made once, then served from the cache unchanged.
 TEST(EditorRoutes, ALongTakeIsAnalysedOnce) {
-  const std::string db = CopyOfDatabase(database::TestDir());
+  const std::string db = CopyOfDatabase(pipeline::TestDir());
   // A minute at 16 kHz: a gliding tone over noise.
   align::Audio audio;
   audio.rate_hz = 16000;

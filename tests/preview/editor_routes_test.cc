@@ -19,11 +19,11 @@
 #include "align/formats.h"
 #include "align/json_alignment.h"
 #include "align/phone_set.h"
-#include "database/store.h"
 #include "preview/alignment_edit.h"
 
-#include "tests/database/model_fixture.h"
+#include "store/store.h"
 #include "tests/preview/preview_fixture.h"
+#include "tests/support/model_fixture.h"
 #include "tests/support/test_support.h"
 
 namespace efase::preview {
@@ -70,7 +70,7 @@ size_t MovablePhone(const json& alignment) {
 }
 
 TEST(EditorRoutes, SavesAndRestoresRevisions) {
-  const std::string db = CopyOfDatabase(database::TestDir());
+  const std::string db = CopyOfDatabase(pipeline::TestDir());
   auto server = StartOn(db);
   ASSERT_TRUE(server);
   httplib::Client c("127.0.0.1", server->port());
@@ -102,8 +102,8 @@ TEST(EditorRoutes, SavesAndRestoresRevisions) {
   EXPECT_EQ(event["description"], "moved a boundary");
   {
     // The database holds exactly what was sent.
-    auto store = database::OpenOrDie(db);
-    Result<std::optional<database::AlignmentRevision>> stored = store->LoadAlignment(kTake);
+    auto store = store::OpenOrDie(db);
+    Result<std::optional<store::AlignmentRevision>> stored = store->LoadAlignment(kTake);
     ASSERT_TRUE(stored.ok() && stored->has_value()) << stored.message();
     EXPECT_EQ((*stored)->revision, base + 1);
     EXPECT_EQ((*stored)->author, "ana");
@@ -162,7 +162,7 @@ TEST(EditorRoutes, SavesAndRestoresRevisions) {
 }
 
 TEST(EditorRoutes, RefusesBadSaves) {
-  const std::string db = CopyOfDatabase(database::TestDir());
+  const std::string db = CopyOfDatabase(pipeline::TestDir());
   CopyTake(db, kTake, "silent_take", {});
   auto server = StartOn(db);
   ASSERT_TRUE(server);

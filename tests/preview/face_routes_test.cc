@@ -9,12 +9,12 @@
 
 #include <gtest/gtest.h>
 
-#include "database/face_models.h"
 #include "sim/face_mesh.h"
 
 #include "face/gltf.h"
-#include "tests/database/model_fixture.h"
+#include "pipeline/face_models.h"
 #include "tests/preview/preview_fixture.h"
+#include "tests/support/model_fixture.h"
 
 namespace efase::preview {
 namespace {
@@ -25,12 +25,12 @@ using nlohmann::json;
 std::string DatabaseWithFace(const std::filesystem::path& dir) {
   const std::string db = CopyOfDatabase(dir);
   EXPECT_TRUE(sim::WriteDefaultFaceModel(dir.string()).ok());
-  auto store = database::OpenOrDie(db);
-  database::FaceModelSource source;
+  auto store = store::OpenOrDie(db);
+  pipeline::FaceModelSource source;
   source.name = "sim";
   source.mesh_path = (dir / "face.glb").string();
   source.guide_path = (dir / "face.correspondence.json").string();
-  Result<database::MadeFaceModel> made = database::MakeFaceModel(*store, source);
+  Result<pipeline::MadeFaceModel> made = pipeline::MakeFaceModel(*store, source);
   EXPECT_TRUE(made.ok()) << made.message();
   if (made.ok()) {
     EXPECT_TRUE(store->PutFaceModel(made->record).ok());
@@ -39,7 +39,7 @@ std::string DatabaseWithFace(const std::filesystem::path& dir) {
 }
 
 TEST(FaceRoutes, ModelRigWeightsAndExports) {
-  const auto dir = database::TestDir();
+  const auto dir = pipeline::TestDir();
   const std::string db = DatabaseWithFace(dir);
   auto server = StartOn(db);
   ASSERT_TRUE(server);
@@ -65,10 +65,10 @@ TEST(FaceRoutes, ModelRigWeightsAndExports) {
   ASSERT_EQ(weights->body.size(), sizeof(float) * vertices * markers);
 
   // What the page computes from the rig and the weights is the server's own deformation.
-  auto store = database::OpenOrDie(db);
-  std::unique_ptr<database::FaceRig> ours = database::FaceRig::Load(*store, "sim").value();
+  auto store = store::OpenOrDie(db);
+  std::unique_ptr<pipeline::FaceRig> ours = pipeline::FaceRig::Load(*store, "sim").value();
   const std::string take = store->ListTakes().value()[0].meta.id;
-  const database::MarkerAnimation a = database::TakeAnimation(*store, take).value();
+  const pipeline::MarkerAnimation a = pipeline::TakeAnimation(*store, take).value();
   const devices::MarkerLayout layout = store->Layout().value().value();
   const float* frame = a.xyz.data() + (a.frames / 2) * 3 * layout.names.size();
   std::vector<float> expected(3 * vertices);
@@ -120,12 +120,12 @@ TEST(FaceRoutes, ModelRigWeightsAndExports) {
 }
 
 TEST(FaceRoutes, BadRequests) {
-  const auto dir = database::TestDir();
+  const auto dir = pipeline::TestDir();
   const std::string db = DatabaseWithFace(dir);
   auto server = StartOn(db);
   ASSERT_TRUE(server);
   httplib::Client c("127.0.0.1", server->port());
-  auto store = database::OpenOrDie(db);
+  auto store = store::OpenOrDie(db);
   const std::string take = store->ListTakes().value()[0].meta.id;
   ExpectError(c.Get("/api/face/models/nobody/rig"), 404, "nobody");
   ExpectError(c.Get("/api/face/models/nobody/mesh.glb"), 404, "nobody");

@@ -2,10 +2,9 @@
 
 #include <unistd.h>
 
-#include "database/rebuild.h"
-#include "database/store.h"
-
-#include "tests/database/model_fixture.h"
+#include "pipeline/rebuild.h"
+#include "store/store.h"
+#include "tests/support/model_fixture.h"
 
 namespace efase::preview {
 
@@ -21,9 +20,9 @@ const std::string& RebuiltDatabase() {
       fs::create_directories(d);
       return d;
     }();
-    const std::string db = database::IngestedCopy(dir);
-    auto store = database::OpenOrDie(db);
-    database::RebuildOrDie(*store);
+    const std::string db = pipeline::IngestedCopy(dir);
+    auto store = store::OpenOrDie(db);
+    pipeline::RebuildOrDie(*store);
     return db;
   }();
   return path;
@@ -57,8 +56,8 @@ void CopyTake(const std::string& db,
               const std::string& from,
               const std::string& to,
               const std::vector<uint8_t>& audio) {
-  auto store = database::OpenOrDie(db);
-  Result<database::TakeRecord> take = store->LoadTake(from);
+  auto store = store::OpenOrDie(db);
+  Result<store::TakeRecord> take = store->LoadTake(from);
   ASSERT_TRUE(take.ok()) << take.message();
   take->meta.id = to;
   take->content_hash.clear();

@@ -20,13 +20,13 @@
 
 #include "base/sha256.h"
 #include "base/text.h"
-#include "database/importer.h"
 #include "preview/server.h"
 #include "preview/synth_session.h"
 
+#include "pipeline/importer.h"
 #include "tests/app/cli_support.h"
-#include "tests/database/model_fixture.h"
 #include "tests/preview/preview_fixture.h"
+#include "tests/support/model_fixture.h"
 
 namespace efase::preview {
 namespace {
@@ -142,7 +142,7 @@ ServerOptions Options() {
 }
 
 TEST(ServerSecurity, IdsAreHeldToOneRuleAtEveryEntrance) {
-  const fs::path dir = database::TestDir();
+  const fs::path dir = pipeline::TestDir();
   auto server = StartOrDie(Options());
   ASSERT_TRUE(server);
   httplib::Client c("127.0.0.1", server->port());
@@ -160,17 +160,17 @@ TEST(ServerSecurity, IdsAreHeldToOneRuleAtEveryEntrance) {
               400,
               "sentence");
   // Ingest: a session whose take id or sentence id breaks the rule writes nothing, saying why.
-  auto items = database::ItemsFromSession((database::ModelSession() / "session.json").string());
+  auto items = pipeline::ItemsFromSession((pipeline::ModelSession() / "session.json").string());
   ASSERT_TRUE(items.ok()) << items.message();
   const std::string db = (dir / "ids.sqlite").string();
   for (const auto& [field, value] : std::vector<std::pair<std::string, std::string>>{
            {"id", ".."}, {"id", "<img src=x onerror=alert(1)>"}, {"sentence", "s1/../x"}}) {
-    auto store = database::Store::Open(db);
+    auto store = store::Store::Open(db);
     ASSERT_TRUE(store.ok()) << store.message();
-    std::vector<database::ImportItem> one(items->begin(), items->begin() + 2);
+    std::vector<pipeline::ImportItem> one(items->begin(), items->begin() + 2);
     (field == "id" ? one[1].tags.id : one[1].tags.sentence_id) = value;
-    database::ImportOptions options;
-    Result<database::ImportReport> report = database::ImportTakes(**store, one, options);
+    pipeline::ImportOptions options;
+    Result<pipeline::ImportReport> report = pipeline::ImportTakes(**store, one, options);
     ASSERT_FALSE(report.ok()) << field << " " << value;
     EXPECT_NE(report.message().find(field == "id" ? "take id" : "sentence id"), std::string::npos)
         << report.message();
@@ -451,8 +451,8 @@ TEST(ServerSecurity, SynthesisStopsWhenTheClientGoesAway) {
 TEST(ServerSecurity, KeptResultsAreBoundedInBytes) {
   SynthLimits limits;
   limits.keep_bytes = 1;  // less than any result: only the newest stays
-  SynthSession session(RebuiltDatabase(), database::TestDir(), limits);
-  auto store = database::OpenOrDie(RebuiltDatabase());
+  SynthSession session(RebuiltDatabase(), pipeline::TestDir(), limits);
+  auto store = store::OpenOrDie(RebuiltDatabase());
   const std::string take = store->ListTakes()->front().meta.id;
   int status = 0;
   SynthRequest request;
@@ -466,7 +466,7 @@ TEST(ServerSecurity, KeptResultsAreBoundedInBytes) {
 }
 
 TEST(ServerSecurity, EveryAnswerCarriesSecurityHeadersAndPagesAllowOnlyTheirOwnScripts) {
-  const fs::path web = database::TestDir() / "web";
+  const fs::path web = pipeline::TestDir() / "web";
   fs::create_directories(web / ".git");
   const std::string inline_script = "window.early = 1;";
   std::ofstream(web / "index.html")
@@ -528,7 +528,7 @@ int FreePort() {
 }
 
 TEST(ServerSecurity, TheTokenComesFromAFileOrTheEnvironment) {
-  const fs::path dir = database::TestDir();
+  const fs::path dir = pipeline::TestDir();
   const fs::path file = dir / "token";
   std::ofstream(file) << "0123456789abcdefTOKEN\n";
   for (const bool from_file : {true, false}) {

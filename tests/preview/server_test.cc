@@ -18,8 +18,8 @@
 #undef _res
 #include <nlohmann/json.hpp>
 
-#include "tests/database/model_fixture.h"
 #include "tests/preview/preview_fixture.h"
+#include "tests/support/model_fixture.h"
 
 namespace efase::preview {
 namespace {
@@ -160,7 +160,7 @@ TEST(ServerTest, LiveFramesFromTheSimulatedStage) {
 }
 
 TEST(ServerTest, RecordsATakeIntoTheDatabase) {
-  const fs::path dir = database::TestDir();
+  const fs::path dir = pipeline::TestDir();
   ServerOptions o;
   o.db = CopyOfDatabase(dir);
   auto server = StartOrDie(o);
@@ -230,7 +230,7 @@ TEST(ServerTest, RecordsATakeIntoTheDatabase) {
 }
 
 TEST(ServerTest, RecordsTheCameraAndKeepsTheTakeWhenTheCameraIsLost) {
-  const fs::path dir = database::TestDir();
+  const fs::path dir = pipeline::TestDir();
   ServerOptions o;
   o.db = CopyOfDatabase(dir);
   o.camera = "sim:unplug=75";  // each plug-in lasts 2.5 s at 30 fps
@@ -282,7 +282,7 @@ TEST(ServerTest, RecordsTheCameraAndKeepsTheTakeWhenTheCameraIsLost) {
 }
 
 TEST(ServerTest, SynthesisAndRebuildJobs) {
-  const fs::path dir = database::TestDir();
+  const fs::path dir = pipeline::TestDir();
   ServerOptions o;
   o.db = CopyOfDatabase(dir);
   o.device = "none";
@@ -392,7 +392,7 @@ TEST(ServerTest, BadRequestsGetClearAnswers) {
 }
 
 TEST(ServerTest, ServesOnlyTheUiFolder) {
-  const fs::path dir = database::TestDir();
+  const fs::path dir = pipeline::TestDir();
   const fs::path web = dir / "web";
   fs::create_directories(web / "js");
   std::ofstream(web / "index.html") << "<!doctype html><title>stage</title>";
@@ -488,7 +488,7 @@ TEST(ServerTest, OptionsAreChecked) {
   ASSERT_FALSE(bad_device.ok());
   EXPECT_NE(bad_device.message().find("camera"), std::string::npos);
   p.device = "none";
-  p.db = (database::TestDir() / "missing.sqlite").string();
+  p.db = (pipeline::TestDir() / "missing.sqlite").string();
   auto missing = Server::Start(p);
   ASSERT_FALSE(missing.ok());
   EXPECT_NE(missing.message().find("missing.sqlite"), std::string::npos);

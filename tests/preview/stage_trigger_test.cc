@@ -7,11 +7,11 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "database/store.h"
 #include "preview/stage.h"
 
-#include "tests/database/model_fixture.h"
+#include "store/store.h"
 #include "tests/preview/preview_fixture.h"
+#include "tests/support/model_fixture.h"
 
 namespace efase::preview {
 namespace {
@@ -23,7 +23,7 @@ void Sleep(double s) { std::this_thread::sleep_for(std::chrono::duration<double>
 bool Recording(const Stage& stage) { return stage.Report()["recording"]["active"] == true; }
 
 TEST(StageTrigger, SimulatedPedalRecordsTakesAndUnpluggingKeepsTheTake) {
-  const std::string db = CopyOfDatabase(database::TestDir());
+  const std::string db = CopyOfDatabase(pipeline::TestDir());
   EventHub hub;
   Jobs jobs(hub);
   StageOptions o;
@@ -73,15 +73,15 @@ TEST(StageTrigger, SimulatedPedalRecordsTakesAndUnpluggingKeepsTheTake) {
   ASSERT_TRUE(WaitFor([&] { return !Recording(stage); }, 3));
   ASSERT_TRUE(jobs.WaitIdle(90));
 
-  auto store = database::Store::Open(db).value();
-  const database::TakeRecord take = store->LoadTake("pedal").value();
+  auto store = store::Store::Open(db).value();
+  const store::TakeRecord take = store->LoadTake("pedal").value();
   EXPECT_EQ(take.meta.sentence_id, "s700");
   ASSERT_TRUE(take.meta.emotion.has_value());
   EXPECT_EQ(*take.meta.emotion, devices::Emotion::kSad);
   EXPECT_NEAR(static_cast<double>(take.frames()) / 120, seconds, 0.6)
       << "every frame between the presses";
   std::string mark;
-  for (const database::LogEntry& e : take.log) {
+  for (const store::LogEntry& e : take.log) {
     if (e.step == "mark") mark = e.message;
   }
   ASSERT_FALSE(mark.empty());

@@ -9,7 +9,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
-#include "database/postgres_connection.h"
+#include "store/postgres_connection.h"
 
 namespace efase::testing {
 
@@ -50,7 +50,7 @@ class Made {
   void DropAllBut(const std::string& test) {
     std::lock_guard lock(mutex_);
     if (made_.empty()) return;
-    auto admin = database::internal::PostgresConnection::Open(server_);
+    auto admin = store::internal::PostgresConnection::Open(server_);
     if (!admin.ok()) return;
     std::vector<std::pair<std::string, std::string>> kept;
     for (const auto& [owner, name] : made_) {
@@ -88,7 +88,7 @@ std::string FreshPostgresDatabase() {
   const std::string test = CurrentTest();
   MadeDatabases().DropAllBut(test);
   const std::string name = "efase_t" + std::to_string(::getpid()) + "_" + std::to_string(++counter);
-  auto admin = database::internal::PostgresConnection::Open(server);
+  auto admin = store::internal::PostgresConnection::Open(server);
   if (!admin.ok()) {
     ADD_FAILURE() << admin.message();
     return "";

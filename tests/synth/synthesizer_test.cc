@@ -10,21 +10,21 @@
 
 #include <gtest/gtest.h>
 
-#include "database/alignments.h"
-#include "database/importer.h"
 #include "devices/motion_file.h"
 #include "synth/evaluate.h"
 #include "synth/export.h"
 
-#include "tests/database/model_fixture.h"
+#include "pipeline/importer.h"
+#include "store/alignments.h"
+#include "tests/support/model_fixture.h"
 #include "tests/support/sim_session.h"
 
 namespace efase::synth {
 namespace {
 
 namespace fs = std::filesystem;
-using database::OpenOrDie;
-using database::Store;
+using store::OpenOrDie;
+using store::Store;
 
 // The session's folder in this process' temporary space, removed at exit.
 struct Scratch {
@@ -44,11 +44,11 @@ const std::string& BuiltPath() {
     const std::string db = (dir / "stage.sqlite").string();
     auto store = OpenOrDie(db);
     const fs::path session = testing::CachedSession(10, 3) / "session.json";
-    auto items = database::ItemsFromSession(session.string());
+    auto items = pipeline::ItemsFromSession(session.string());
     EXPECT_TRUE(items.ok()) << items.message();
-    auto report = database::ImportTakes(*store, items.value(), {});
+    auto report = pipeline::ImportTakes(*store, items.value(), {});
     EXPECT_TRUE(report.ok()) << report.message();
-    database::RebuildOrDie(*store);
+    pipeline::RebuildOrDie(*store);
     return db;
   }();
   return path;
@@ -71,7 +71,7 @@ Built Open(const LibraryOptions& options = {}) {
 // A take's own alignment and emotion as synthesis input.
 SynthesisInput InputOf(Store& store, const std::string& take) {
   SynthesisInput in;
-  in.phones = database::LoadAlignmentRevision(store, take, 0).value().phones;
+  in.phones = store::LoadAlignmentRevision(store, take, 0).value().phones;
   const auto summaries = store.ListTakes().value();
   for (const auto& s : summaries) {
     if (s.meta.id == take && s.meta.emotion) {
@@ -82,14 +82,14 @@ SynthesisInput InputOf(Store& store, const std::string& take) {
 }
 
 std::string FirstTake(Store& store) {
-  const std::vector<database::TakeSummary> takes = store.ListTakes().value();
+  const std::vector<store::TakeSummary> takes = store.ListTakes().value();
   return takes.front().meta.id;
 }
 
 TEST(SynthesizerTest, HeldOutSentencesComeCloseToTheirCapture) {
   Built b = Open();
   // Every sentence in turn, its four takes held out.
-  const std::vector<database::TakeSummary> takes = b.store->ListTakes().value();
+  const std::vector<store::TakeSummary> takes = b.store->ListTakes().value();
   std::set<std::string> sentences;
   for (const auto& t : takes) sentences.insert(t.meta.sentence_id);
   ASSERT_GE(sentences.size(), 3u);
@@ -123,11 +123,11 @@ TEST(SynthesizerTest, ATakeOnlyInTheSessionIsMeasuredAgainstItsGroundTruth) {
   options.takes = {"s002_sad"};
   auto from_db = Evaluate(*b.store, options);
   ASSERT_TRUE(from_db.ok()) << from_db.message();
-  const fs::path dir = database::TestDir();
+  const fs::path dir = pipeline::TestDir();
   fs::copy_file(BuiltPath(), dir / "copy.sqlite");
   auto copy = OpenOrDie((dir / "copy.sqlite").string());
   ASSERT_TRUE(copy->DeleteTake("s002_sad").ok());
-  database::RebuildOrDie(*copy);
+  pipeline::RebuildOrDie(*copy);
   options.session_path = (testing::CachedSession(10, 3) / "session.json").string();
   options.plot_dir = (dir / "plots").string();
   auto from_session = Evaluate(*copy, options);
@@ -254,7 +254,7 @@ TEST(SynthesizerTest, RecommendationsRankEveryCandidateByItsBestPath) {
 }
 
 TEST(SynthesizerTest, DeletedNodesAreNeverChosen) {
-  const fs::path dir = database::TestDir();
+  const fs::path dir = pipeline::TestDir();
   const fs::path db = dir / "copy.sqlite";
   fs::copy_file(BuiltPath(), db);
   auto store = OpenOrDie(db.string());
@@ -293,7 +293,7 @@ TEST(SynthesizerTest, OutputIsTimedToThePhonesAndExports) {
   EXPECT_EQ(s.take.layout.names, b.library->layout().names);
   EXPECT_EQ(s.path.size(), in.phones.size());
   for (float v : s.take.xyz) ASSERT_TRUE(std::isfinite(v));
-  const fs::path dir = database::TestDir();
+  const fs::path dir = pipeline::TestDir();
   for (const char* ext : {".c3d", ".trc", ".csv"}) {
     const fs::path out = dir / (std::string("out") + ext);
     ASSERT_TRUE(WriteSynthesis(out.string(), s).ok());
@@ -314,7 +314,7 @@ TEST(SynthesizerTest, OutputIsTimedToThePhonesAndExports) {
 }
 
 TEST(SynthesizerTest, AnEmptyDatabaseIsAClearError) {
-  const fs::path dir = database::TestDir();
+  const fs::path dir = pipeline::TestDir();
   auto store = OpenOrDie((dir / "empty.sqlite").string());
   auto lib = NodeLibrary::Load(*store);
   ASSERT_FALSE(lib.ok());
@@ -323,7 +323,7 @@ TEST(SynthesizerTest, AnEmptyDatabaseIsAClearError) {
 
 TEST(SynthesizerTest, TextIsSpokenByFestivalAndSynthesized) {
   Built b = Open();
-  const fs::path dir = database::TestDir();
+  const fs::path dir = pipeline::TestDir();
   auto in = InputFromText("I know you meant it.", "happy", (dir / "line.wav").string());
   ASSERT_TRUE(in.ok()) << in.message();
   EXPECT_TRUE(fs::exists(dir / "line.wav"));
