@@ -192,7 +192,7 @@ int RunSpectrogram(const std::string& wav,
     const store::TakeRecord r = OrFail(store->LoadTake(take, parts));
     const store::Attachment* a = nullptr;
     for (const store::Attachment& x : r.attachments) {
-      if (x.kind == "audio") a = &x;
+      if (x.kind == store::AttachmentKind::kAudio) a = &x;
     }
     if (a == nullptr) throw UsageError{"take \"" + take + "\" has no audio"};
     audio = OrFail(align::ReadWavBytes(a->bytes));

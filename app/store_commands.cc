@@ -465,7 +465,9 @@ int RunTakes(const std::string& db, bool json) {
   int64_t frames = 0;
   for (const store::TakeSummary& t : takes) {
     std::string attached;
-    for (const std::string& a : t.attachments) attached += (attached.empty() ? "" : ",") + a;
+    for (store::AttachmentKind a : t.attachments) {
+      attached += (attached.empty() ? "" : ",") + std::string(store::AttachmentKindName(a));
+    }
     std::printf("%-20s %-8s %-8s %7lld %7.2f %-6s %8lld  %s\n",
                 t.meta.id.c_str(),
                 t.meta.sentence_id.c_str(),

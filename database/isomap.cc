@@ -21,6 +21,7 @@
 #endif
 
 #include "base/check.h"
+#include "base/names.h"
 #include "database/isomap_internal.h"
 
 // Isomap put together from its parts, split by concern: isomap_graph.cc builds the neighbour
@@ -28,6 +29,16 @@
 // isomap_tools.cc holds the small tools (Procrustes, placing new points, neighbour accuracy).
 
 namespace efase::database {
+
+namespace {
+constexpr Named<IsomapMethod> kIsomapMethods[] = {{IsomapMethod::kExact, "exact"},
+                                                  {IsomapMethod::kLandmark, "landmark"}};
+}  // namespace
+
+std::string_view IsomapMethodName(IsomapMethod method) { return NameIn(kIsomapMethods, method); }
+Result<IsomapMethod> ParseIsomapMethod(std::string_view name) {
+  return ParseIn(kIsomapMethods, name, "Isomap method");
+}
 namespace {
 
 using isomap_internal::CsrGraph;
@@ -319,10 +330,10 @@ Result<IsomapResult> Isomap(const PointMatrix& points,
   const std::vector<int32_t> order = NeighbourGraph(points, k, threads, &buffers, &summary);
   Embedding ordered;
   if (n <= options.exact_limit) {
-    summary.method = "exact";
+    summary.method = IsomapMethod::kExact;
     ordered = ExactEmbedding(buffers.ordered_graph, options, threads, &buffers, &summary);
   } else {
-    summary.method = "landmark";
+    summary.method = IsomapMethod::kLandmark;
     // The first landmark: a seeded random point (mt19937_64 is the same on every platform;
     // the standard distributions are not).
     std::mt19937_64 rng(options.seed);

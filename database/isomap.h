@@ -12,6 +12,7 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <Eigen/Core>
@@ -26,21 +27,27 @@ using PointMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::
 using Embedding = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>;
 
 struct IsomapOptions {
-  int neighbours = 12;        // k of the k-nearest-neighbour graph (the paper's 12); ≥ 1
-  int exact_limit = 10000;    // up to this many points the exact Isomap; above, landmarks; ≥ 16
-  int landmarks = 2000;       // landmark count of the landmark variant; ≥ 16, < exact_limit
-  int threads = 0;            // worker threads; 0 = the machine's hardware threads
-  uint64_t seed = 1;          // the landmark choice (deterministic for a seed)
-  Status Check() const;       // names the field and the violated constraint
+  int neighbours = 12;      // k of the k-nearest-neighbour graph (the paper's 12); ≥ 1
+  int exact_limit = 10000;  // up to this many points the exact Isomap; above, landmarks; ≥ 16
+  int landmarks = 2000;     // landmark count of the landmark variant; ≥ 16, < exact_limit
+  int threads = 0;          // worker threads; 0 = the machine's hardware threads
+  uint64_t seed = 1;        // the landmark choice (deterministic for a seed)
+  Status Check() const;     // names the field and the violated constraint
 };
+
+// Which Isomap was computed: "exact" (every point's geodesic distances) or "landmark" (L-Isomap:
+// the landmarks' distances, the other points placed by them).
+enum class IsomapMethod { kExact, kLandmark };
+std::string_view IsomapMethodName(IsomapMethod method);
+Result<IsomapMethod> ParseIsomapMethod(std::string_view name);
 
 // What Isomap did, beside the coordinates.
 struct IsomapSummary {
-  std::string method;          // "exact" or "landmark"
+  IsomapMethod method = IsomapMethod::kExact;
   int points = 0;
-  int landmarks = 0;           // 0 for exact
-  int components = 1;          // connected components of the neighbour graph as built
-  int joined_edges = 0;        // edges added to connect them (0 when connected)
+  int landmarks = 0;               // 0 for exact
+  int components = 1;              // connected components of the neighbour graph as built
+  int joined_edges = 0;            // edges added to connect them (0 when connected)
   double eigenvalues[2] = {0, 0};  // the two MDS eigenvalues (largest first)
   double seconds = 0;
 };

@@ -159,6 +159,78 @@ struct PointGrid {
 
 }  // namespace
 
+namespace {
+
+// The k nearest points to point i of groups other than i's, ordered by (distance, index) as a
+// scan in index order would find them (d2: squared distances); rings of grid cells around the
+// point's cell until no nearer point can be left. Returns how many were found (at most k).
+int NearestOfOtherGroups(const PointGrid& grid,
+                         const Embedding& coordinates,
+                         const std::vector<int>& groups,
+                         int i,
+                         int k,
+                         std::vector<double>& d2,
+                         std::vector<int>& index) {
+  const double qx = coordinates(i, 0), qy = coordinates(i, 1);
+  int count = 0;
+  auto consider = [&](int j) {
+    if (groups[j] == groups[i]) return;
+    const double d = (coordinates.row(j) - coordinates.row(i)).squaredNorm();
+    if (count == k && (d > d2[k - 1] || (d == d2[k - 1] && j > index[k - 1]))) return;
+    int at = count < k ? count++ : k - 1;
+    for (; at > 0 && (d2[at - 1] > d || (d2[at - 1] == d && index[at - 1] > j)); --at) {
+      d2[at] = d2[at - 1];
+      index[at] = index[at - 1];
+    }
+    d2[at] = d;
+    index[at] = j;
+  };
+  const int c0 = grid.Column(qx), r0 = grid.Row(qy);
+  const int max_ring = std::max(grid.columns, grid.rows);
+  for (int ring = 0; ring <= max_ring; ++ring) {
+    for (int r = r0 - ring; r <= r0 + ring; ++r) {
+      if (r < 0 || r >= grid.rows) continue;
+      const bool edge_row = r == r0 - ring || r == r0 + ring;
+      for (int c = c0 - ring; c <= c0 + ring; c += edge_row ? 1 : 2 * ring) {
+        if (c >= 0 && c < grid.columns) {
+          const int cell = grid.Cell(c, r);
+          for (int p = grid.start[cell]; p < grid.start[cell + 1]; ++p) consider(grid.points[p]);
+        }
+        if (ring == 0) break;
+      }
+    }
+    // Points beyond this ring are at least `ring` cells away.
+    const double reach = static_cast<double>(ring) * grid.cell;
+    if (count == k && d2[k - 1] < reach * reach) break;
+  }
+  return count;
+}
+
+// The label most of `index`'s first `count` points have; among equal counts the label met first,
+// i.e. the nearest's. `tally`: scratch.
+int MajorityLabel(const std::vector<int>& labels,
+                  const std::vector<int>& index,
+                  int count,
+                  std::vector<std::pair<int, int>>& tally) {
+  tally.clear();
+  for (int a = 0; a < count; ++a) {
+    auto it = std::find_if(
+        tally.begin(), tally.end(), [&](const auto& t) { return t.first == labels[index[a]]; });
+    if (it == tally.end()) {
+      tally.emplace_back(labels[index[a]], 1);
+    } else {
+      ++it->second;
+    }
+  }
+  auto winner = tally.begin();
+  for (auto it = tally.begin(); it != tally.end(); ++it) {
+    if (it->second > winner->second) winner = it;
+  }
+  return winner->first;
+}
+
+}  // namespace
+
 double NeighbourAccuracy(const Embedding& coordinates,
                          const std::vector<int>& labels,
                          const std::vector<int>& groups,
@@ -178,61 +250,10 @@ double NeighbourAccuracy(const Embedding& coordinates,
         std::vector<std::pair<int, int>> tally;  // (label, votes) in order of first vote
         const int i1 = std::min(n, static_cast<int>(task + 1) * kChunk);
         for (int i = static_cast<int>(task) * kChunk; i < i1; ++i) {
-          const double qx = coordinates(i, 0), qy = coordinates(i, 1);
-          if (!std::isfinite(qx) || !std::isfinite(qy)) continue;
-          int count = 0;
-          // The k nearest of other groups, ordered by (distance, index) as a scan in index order
-          // would find them; rings of cells around the query's cell until no nearer point can
-          // be left.
-          auto consider = [&](int j) {
-            if (groups[j] == groups[i]) return;
-            const double d = (coordinates.row(j) - coordinates.row(i)).squaredNorm();
-            if (count == k && (d > d2[k - 1] || (d == d2[k - 1] && j > index[k - 1]))) return;
-            int at = count < k ? count++ : k - 1;
-            for (; at > 0 && (d2[at - 1] > d || (d2[at - 1] == d && index[at - 1] > j)); --at) {
-              d2[at] = d2[at - 1];
-              index[at] = index[at - 1];
-            }
-            d2[at] = d;
-            index[at] = j;
-          };
-          const int c0 = grid.Column(qx), r0 = grid.Row(qy);
-          const int max_ring = std::max(grid.columns, grid.rows);
-          for (int ring = 0; ring <= max_ring; ++ring) {
-            for (int r = r0 - ring; r <= r0 + ring; ++r) {
-              if (r < 0 || r >= grid.rows) continue;
-              const bool edge_row = r == r0 - ring || r == r0 + ring;
-              for (int c = c0 - ring; c <= c0 + ring; c += edge_row ? 1 : 2 * ring) {
-                if (c >= 0 && c < grid.columns) {
-                  const int cell = grid.Cell(c, r);
-                  for (int p = grid.start[cell]; p < grid.start[cell + 1]; ++p)
-                    consider(grid.points[p]);
-                }
-                if (ring == 0) break;
-              }
-            }
-            // Points beyond this ring are at least `ring` cells away.
-            const double reach = static_cast<double>(ring) * grid.cell;
-            if (count == k && d2[k - 1] < reach * reach) break;
-          }
+          if (!std::isfinite(coordinates(i, 0)) || !std::isfinite(coordinates(i, 1))) continue;
+          const int count = NearestOfOtherGroups(grid, coordinates, groups, i, k, d2, index);
           if (count == 0) continue;
-          tally.clear();
-          for (int a = 0; a < count; ++a) {
-            auto it = std::find_if(tally.begin(), tally.end(), [&](const auto& t) {
-              return t.first == labels[index[a]];
-            });
-            if (it == tally.end()) {
-              tally.emplace_back(labels[index[a]], 1);
-            } else {
-              ++it->second;
-            }
-          }
-          // The most votes; among equal counts the label met first, i.e. the nearest.
-          auto winner = tally.begin();
-          for (auto it = tally.begin(); it != tally.end(); ++it) {
-            if (it->second > winner->second) winner = it;
-          }
-          vote[i] = winner->first == labels[i] ? 1 : 0;
+          vote[i] = MajorityLabel(labels, index, count, tally) == labels[i] ? 1 : 0;
         }
       });
   int voters = 0;

@@ -181,21 +181,8 @@ Status MakePlan(const Take& take, const C3dWriteOptions& options, Plan& plan) {
   return Status::Ok();
 }
 
-C3dParameters MakeParameters(const Take& take, const Plan& plan, int64_t data_start_block) {
-  C3dParameters p;
-  p.AddGroup("POINT", "3-D point parameters");
-  p.SetInt("POINT", "USED", {plan.points});
-  p.SetFloat("POINT", "SCALE", {plan.float_storage ? -1.0f : plan.point_scale});
-  p.SetFloat("POINT", "RATE", {static_cast<float>(take.meta.rate_hz)});
-  p.SetInt("POINT", "DATA_START", {static_cast<int>(data_start_block)});
-  // Over 65535 frames, POINT:FRAMES saturates and LONG_FRAMES (a float: exact to 2^24) and the
-  // TRIAL fields carry the count, as c3d.org describes.
-  p.SetInt("POINT", "FRAMES", {static_cast<int>(std::min<int64_t>(plan.frames, 65535))});
-  if (plan.frames >= 65535) {
-    p.SetFloat("POINT", "LONG_FRAMES", {static_cast<float>(plan.frames)});
-  }
-  SetChainedStrings(p, "POINT", "LABELS", take.layout.names);
-  p.SetStrings("POINT", "UNITS", {take.units}, /*scalar=*/true);
+// The ANALOG group: its channels, rate and scales (the channel values' storage in `plan`).
+void AddAnalogGroup(C3dParameters& p, const Take& take, const Plan& plan) {
   p.AddGroup("ANALOG", "analog data parameters");
   p.SetInt("ANALOG", "USED", {plan.channels});
   const double analog_rate =
@@ -219,35 +206,28 @@ C3dParameters MakeParameters(const Take& take, const Plan& plan, int64_t data_st
     p.SetStrings("ANALOG", "FORMAT", {"SIGNED"}, /*scalar=*/true);
     p.SetInt("ANALOG", "BITS", {16});
   }
-  if (plan.frames > 0) {
-    const int64_t first = plan.first_frame;
-    const int64_t last = plan.first_frame + plan.frames - 1;
-    auto split = [](int64_t v) {
-      return std::vector<int>{static_cast<int>(v & 0xFFFF), static_cast<int>(v >> 16)};
-    };
-    p.AddGroup("TRIAL", "trial parameters");
-    p.SetInt("TRIAL", "ACTUAL_START_FIELD", split(first));
-    p.SetInt("TRIAL", "ACTUAL_END_FIELD", split(last));
+}
+
+// The EVENT group, when the take has events.
+void AddEventGroup(C3dParameters& p, const Take& take) {
+  if (take.events.empty()) return;
+  p.AddGroup("EVENT", "events");
+  std::vector<float> times;
+  std::vector<std::string> labels, contexts;
+  for (const Event& e : take.events) {
+    times.push_back(0.0f);  // minutes
+    times.push_back(static_cast<float>(e.time_s));
+    labels.push_back(e.label);
+    contexts.push_back(e.context);
   }
-  if (!take.events.empty()) {
-    p.AddGroup("EVENT", "events");
-    std::vector<float> times;
-    std::vector<std::string> labels, contexts;
-    for (const Event& e : take.events) {
-      times.push_back(0.0f);  // minutes
-      times.push_back(static_cast<float>(e.time_s));
-      labels.push_back(e.label);
-      contexts.push_back(e.context);
-    }
-    p.SetInt("EVENT", "USED", {static_cast<int>(take.events.size())});
-    p.SetFloat("EVENT", "TIMES", times, {2, static_cast<int>(take.events.size())});
-    p.SetStrings("EVENT", "LABELS", labels);
-    p.SetStrings("EVENT", "CONTEXTS", contexts);
-  }
-  p.AddGroup("MANUFACTURER", "the software that wrote the file");
-  p.SetStrings("MANUFACTURER", "COMPANY", {"efase"}, true);
-  p.SetStrings("MANUFACTURER", "SOFTWARE", {"efase"}, true);
-  const TakeMetadata& m = take.meta;
+  p.SetInt("EVENT", "USED", {static_cast<int>(take.events.size())});
+  p.SetFloat("EVENT", "TIMES", times, {2, static_cast<int>(take.events.size())});
+  p.SetStrings("EVENT", "LABELS", labels);
+  p.SetStrings("EVENT", "CONTEXTS", contexts);
+}
+
+// The EFASE group: the take's tags, when it has any.
+void AddTagGroup(C3dParameters& p, const TakeMetadata& m) {
   const bool tagged = !m.id.empty() || !m.actor.empty() || !m.session.empty() ||
                       !m.sentence_id.empty() || !m.text.empty() || m.emotion.has_value() ||
                       !m.start_time.empty();
@@ -261,6 +241,39 @@ C3dParameters MakeParameters(const Take& take, const Plan& plan, int64_t data_st
     SetText(p, "START_TIME", m.start_time);
     if (m.emotion) SetText(p, "EMOTION", std::string(EmotionName(*m.emotion)));
   }
+}
+
+C3dParameters MakeParameters(const Take& take, const Plan& plan, int64_t data_start_block) {
+  C3dParameters p;
+  p.AddGroup("POINT", "3-D point parameters");
+  p.SetInt("POINT", "USED", {plan.points});
+  p.SetFloat("POINT", "SCALE", {plan.float_storage ? -1.0f : plan.point_scale});
+  p.SetFloat("POINT", "RATE", {static_cast<float>(take.meta.rate_hz)});
+  p.SetInt("POINT", "DATA_START", {static_cast<int>(data_start_block)});
+  // Over 65535 frames, POINT:FRAMES saturates and LONG_FRAMES (a float: exact to 2^24) and the
+  // TRIAL fields carry the count, as c3d.org describes.
+  p.SetInt("POINT", "FRAMES", {static_cast<int>(std::min<int64_t>(plan.frames, 65535))});
+  if (plan.frames >= 65535) {
+    p.SetFloat("POINT", "LONG_FRAMES", {static_cast<float>(plan.frames)});
+  }
+  SetChainedStrings(p, "POINT", "LABELS", take.layout.names);
+  p.SetStrings("POINT", "UNITS", {take.units}, /*scalar=*/true);
+  AddAnalogGroup(p, take, plan);
+  if (plan.frames > 0) {
+    const int64_t first = plan.first_frame;
+    const int64_t last = plan.first_frame + plan.frames - 1;
+    auto split = [](int64_t v) {
+      return std::vector<int>{static_cast<int>(v & 0xFFFF), static_cast<int>(v >> 16)};
+    };
+    p.AddGroup("TRIAL", "trial parameters");
+    p.SetInt("TRIAL", "ACTUAL_START_FIELD", split(first));
+    p.SetInt("TRIAL", "ACTUAL_END_FIELD", split(last));
+  }
+  AddEventGroup(p, take);
+  p.AddGroup("MANUFACTURER", "the software that wrote the file");
+  p.SetStrings("MANUFACTURER", "COMPANY", {"efase"}, true);
+  p.SetStrings("MANUFACTURER", "SOFTWARE", {"efase"}, true);
+  AddTagGroup(p, take.meta);
   return p;
 }
 

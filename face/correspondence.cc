@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <set>
 
 #include <Eigen/Dense>
@@ -96,6 +97,81 @@ std::vector<float> SurfacePositions(const Mesh& mesh, const Correspondence& c) {
   return out;
 }
 
+namespace {
+
+// The "transform" object of a correspondence file. Errors start with the file's `name`.
+Status ParseTransform(const json& t, const std::string& name, Similarity& out) {
+  const auto bad = [&](const std::string& why) { return Status::Error(name + ": " + why); };
+  const auto numbers = [&](const char* key, size_t n, double* values) -> Status {
+    if (!t.contains(key) || !t[key].is_array() || t[key].size() != n) {
+      return bad(std::string("transform.") + key + ": " + std::to_string(n) + " numbers");
+    }
+    for (size_t i = 0; i < n; ++i) {
+      if (!t[key][i].is_number() || !std::isfinite(t[key][i].get<double>())) {
+        return bad(std::string("transform.") + key + ": not a finite number");
+      }
+      values[i] = t[key][i].get<double>();
+    }
+    return Status::Ok();
+  };
+  if (!t.is_object()) return bad("transform: an object");
+  if (!t.contains("scale") || !t["scale"].is_number() || !(t["scale"].get<double>() > 0)) {
+    return bad("transform.scale: a number > 0");
+  }
+  out.scale = t["scale"].get<double>();
+  EFASE_RETURN_IF_ERROR(numbers("rotation", 9, out.rotation.data()));
+  EFASE_RETURN_IF_ERROR(numbers("translation", 3, out.translation.data()));
+  const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> r(out.rotation.data());
+  if (!(r * r.transpose()).isApprox(Eigen::Matrix3d::Identity(), 1e-4) || r.determinant() < 0) {
+    return bad("transform.rotation is not a rotation");
+  }
+  return Status::Ok();
+}
+
+// Where one marker of a correspondence file sits on the mesh: a vertex (as a corner of the first
+// triangle that has it) or a triangle and barycentric coordinates. Errors start with `what`.
+Result<SurfacePoint> ParseSurfacePoint(const json& m, const std::string& what, const Mesh& mesh) {
+  const auto bad = [&](const std::string& why) { return Status::Error(what + ": " + why); };
+  if (m.contains("vertex")) {
+    if (!m["vertex"].is_number_integer()) return bad("vertex: an integer");
+    const long long v = m["vertex"].get<long long>();
+    if (v < 0 || v >= mesh.vertex_count()) {
+      return bad("vertex " + std::to_string(v) + " is not one of the mesh's " +
+                 std::to_string(mesh.vertex_count()));
+    }
+    for (int t = 0; t < mesh.triangle_count(); ++t) {
+      for (int k = 0; k < 3; ++k) {
+        if (mesh.triangles[3 * t + k] == v) {
+          return SurfacePoint{t, k == 1 ? 1.0f : 0.0f, k == 2 ? 1.0f : 0.0f};
+        }
+      }
+    }
+    return bad("vertex " + std::to_string(v) + " is on no triangle");
+  }
+  if (!m.contains("triangle") || !m.contains("barycentric")) {
+    return bad("give a vertex, or a triangle and its barycentric [u, v]");
+  }
+  if (!m["triangle"].is_number_integer()) return bad("triangle: an integer");
+  const long long t = m["triangle"].get<long long>();
+  if (t < 0 || t >= mesh.triangle_count()) {
+    return bad("triangle " + std::to_string(t) + " is not one of the mesh's " +
+               std::to_string(mesh.triangle_count()));
+  }
+  const json& b = m["barycentric"];
+  if (!b.is_array() || b.size() != 2 || !b[0].is_number() || !b[1].is_number()) {
+    return bad("barycentric: [u, v]");
+  }
+  const double u = b[0].get<double>(), v = b[1].get<double>();
+  constexpr double kSlack = 1e-4;
+  if (!(u >= -kSlack && v >= -kSlack && u + v <= 1 + kSlack)) {
+    return bad("barycentric [" + std::to_string(u) + ", " + std::to_string(v) +
+               "] is outside its triangle: the marker would be off the mesh");
+  }
+  return SurfacePoint{static_cast<int>(t), static_cast<float>(u), static_cast<float>(v)};
+}
+
+}  // namespace
+
 Result<Correspondence> ParseCorrespondence(std::string_view text,
                                            const std::string& name,
                                            const Mesh& mesh,
@@ -109,33 +185,8 @@ Result<Correspondence> ParseCorrespondence(std::string_view text,
   }
   if (!j.contains("version") || j["version"] != 1) return bad("only version 1 is known");
   Correspondence c;
-  if (j.contains("transform")) {
-    const json& t = j["transform"];
-    const auto numbers = [&](const char* key, size_t n, double* out) -> Status {
-      if (!t.contains(key) || !t[key].is_array() || t[key].size() != n) {
-        return bad(std::string("transform.") + key + ": " + std::to_string(n) + " numbers");
-      }
-      for (size_t i = 0; i < n; ++i) {
-        if (!t[key][i].is_number() || !std::isfinite(t[key][i].get<double>())) {
-          return bad(std::string("transform.") + key + ": not a finite number");
-        }
-        out[i] = t[key][i].get<double>();
-      }
-      return Status::Ok();
-    };
-    if (!t.is_object()) return bad("transform: an object");
-    if (!t.contains("scale") || !t["scale"].is_number() || !(t["scale"].get<double>() > 0)) {
-      return bad("transform.scale: a number > 0");
-    }
-    c.transform.scale = t["scale"].get<double>();
-    EFASE_RETURN_IF_ERROR(numbers("rotation", 9, c.transform.rotation.data()));
-    EFASE_RETURN_IF_ERROR(numbers("translation", 3, c.transform.translation.data()));
-    const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> r(
-        c.transform.rotation.data());
-    if (!(r * r.transpose()).isApprox(Eigen::Matrix3d::Identity(), 1e-4) || r.determinant() < 0) {
-      return bad("transform.rotation is not a rotation");
-    }
-  }
+  if (j.contains("transform"))
+    EFASE_RETURN_IF_ERROR(ParseTransform(j["transform"], name, c.transform));
   if (!j.contains("markers") || !j["markers"].is_array()) return bad("markers: a list");
   const std::set<std::string> layout(known.begin(), known.end());
   std::set<std::string> seen;
@@ -149,47 +200,10 @@ Result<Correspondence> ParseCorrespondence(std::string_view text,
       return bad(what + " is not one of the database layout's markers");
     }
     if (!seen.insert(marker).second) return bad(what + " is given twice");
-    SurfacePoint s;
-    if (m.contains("vertex")) {
-      if (!m["vertex"].is_number_integer()) return bad(what + ": vertex: an integer");
-      const long long v = m["vertex"].get<long long>();
-      if (v < 0 || v >= mesh.vertex_count()) {
-        return bad(what + ": vertex " + std::to_string(v) + " is not one of the mesh's " +
-                   std::to_string(mesh.vertex_count()));
-      }
-      // The first triangle with that vertex, as a corner of it.
-      bool found = false;
-      for (int t = 0; t < mesh.triangle_count() && !found; ++t) {
-        for (int k = 0; k < 3 && !found; ++k) {
-          if (mesh.triangles[3 * t + k] != v) continue;
-          s = {t, k == 1 ? 1.0f : 0.0f, k == 2 ? 1.0f : 0.0f};
-          found = true;
-        }
-      }
-      if (!found) return bad(what + ": vertex " + std::to_string(v) + " is on no triangle");
-    } else if (m.contains("triangle") && m.contains("barycentric")) {
-      if (!m["triangle"].is_number_integer()) return bad(what + ": triangle: an integer");
-      const long long t = m["triangle"].get<long long>();
-      if (t < 0 || t >= mesh.triangle_count()) {
-        return bad(what + ": triangle " + std::to_string(t) + " is not one of the mesh's " +
-                   std::to_string(mesh.triangle_count()));
-      }
-      const json& b = m["barycentric"];
-      if (!b.is_array() || b.size() != 2 || !b[0].is_number() || !b[1].is_number()) {
-        return bad(what + ": barycentric: [u, v]");
-      }
-      const double u = b[0].get<double>(), v = b[1].get<double>();
-      constexpr double kSlack = 1e-4;
-      if (!(u >= -kSlack && v >= -kSlack && u + v <= 1 + kSlack)) {
-        return bad(what + ": barycentric [" + std::to_string(u) + ", " + std::to_string(v) +
-                   "] is outside its triangle: the marker would be off the mesh");
-      }
-      s = {static_cast<int>(t), static_cast<float>(u), static_cast<float>(v)};
-    } else {
-      return bad(what + ": give a vertex, or a triangle and its barycentric [u, v]");
-    }
+    Result<SurfacePoint> s = ParseSurfacePoint(m, name + ": " + what, mesh);
+    if (!s.ok()) return s.status();
     c.markers.push_back(marker);
-    c.points.push_back(s);
+    c.points.push_back(*s);
   }
   if (c.markers.size() < 4) return bad("at least 4 markers are needed to deform a face");
   return c;
@@ -260,6 +274,72 @@ Status GuessFromGuide(const Mesh& mesh,
 
 }  // namespace
 
+namespace {
+
+// One point-to-plane step's normal equations: each source point under `transform` against the
+// tangent plane at its closest point of the mesh. Returns the squared distances' sum.
+double PointToPlane(const Mesh& mesh,
+                    const Eigen::Matrix3Xd& source,
+                    const Eigen::Matrix4d& transform,
+                    bool scale,
+                    Eigen::MatrixXd& normal,
+                    Eigen::VectorXd& rhs) {
+  const int n = static_cast<int>(source.cols());
+  const int unknowns = scale ? 7 : 6;
+  normal = Eigen::MatrixXd::Zero(unknowns, unknowns);
+  rhs = Eigen::VectorXd::Zero(unknowns);
+  double sum = 0;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d q = (transform * source.col(i).homogeneous()).head<3>();
+    const float qf[3] = {
+        static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z())};
+    double d2 = 0;
+    const SurfacePoint near = Nearest(mesh, qf, &d2);
+    sum += d2;
+    const int* tri = &mesh.triangles[3 * near.triangle];
+    const Eigen::Vector3d c = At(mesh, near);
+    Eigen::Vector3d nrm = (Vertex(mesh, tri[1]) - Vertex(mesh, tri[0]))
+                              .cross(Vertex(mesh, tri[2]) - Vertex(mesh, tri[0]));
+    // On an edge or a corner (past the mesh's border, or over a ridge) the tangent plane is
+    // not where the point is pulled: the direction to the point is.
+    const bool edge = near.u <= 0 || near.v <= 0 || near.u + near.v >= 1;
+    if (edge && (q - c).norm() > 1e-6) nrm = q - c;
+    if (nrm.norm() == 0) continue;  // a degenerate triangle says nothing
+    nrm.normalize();
+    const double r = (q - c).dot(nrm);
+    Eigen::VectorXd row(unknowns);
+    const Eigen::Vector3d qxn = q.cross(nrm);
+    row.segment<3>(0) = qxn;  // rotation
+    row.segment<3>(3) = nrm;  // translation
+    if (scale) row(6) = q.dot(nrm);
+    normal += row * row.transpose();
+    rhs -= row * r;
+  }
+  return sum;
+}
+
+// The step the normal equations give (a rotation by its axis-angle, a translation, a scale), or
+// nullopt when there is none to take.
+std::optional<Eigen::Matrix4d> SolveStep(Eigen::MatrixXd& normal,
+                                         const Eigen::VectorXd& rhs,
+                                         bool scale) {
+  // A little damping: directions the surface does not pin (sliding along it, scale against
+  // depth on a patch seen from the front) stay where they are instead of running off.
+  normal.diagonal().array() += 1e-9 * normal.trace() + 1e-12;
+  const Eigen::VectorXd x = normal.ldlt().solve(rhs);
+  if (!x.allFinite() || x.norm() < 1e-10) return std::nullopt;
+  const Eigen::Vector3d w = x.segment<3>(0);
+  Eigen::Matrix4d step = Eigen::Matrix4d::Identity();
+  const double angle = w.norm();
+  const Eigen::Matrix3d rot = angle > 0 ? Eigen::AngleAxisd(angle, w / angle).toRotationMatrix()
+                                        : Eigen::Matrix3d::Identity();
+  step.topLeftCorner<3, 3>() = (scale ? 1 + x(6) : 1.0) * rot;
+  step.topRightCorner<3, 1>() = x.segment<3>(3);
+  return step;
+}
+
+}  // namespace
+
 Result<Correspondence> FitCorrespondence(const Mesh& mesh,
                                          const std::vector<std::string>& names,
                                          const std::vector<float>& neutral,
@@ -287,57 +367,19 @@ Result<Correspondence> FitCorrespondence(const Mesh& mesh,
   // converges in a few steps where point-to-point creeps along the surface.
   Eigen::Matrix4d transform = Eigen::Matrix4d::Identity();
   if (options.guide) EFASE_RETURN_IF_ERROR(GuessFromGuide(mesh, names, source, options, transform));
-  const int unknowns = options.scale ? 7 : 6;
   double last_rms = 1e300;
   int iteration = 0;
   for (; iteration < options.iterations; ++iteration) {
-    Eigen::MatrixXd normal = Eigen::MatrixXd::Zero(unknowns, unknowns);
-    Eigen::VectorXd rhs = Eigen::VectorXd::Zero(unknowns);
-    double sum = 0;
-    for (int i = 0; i < n; ++i) {
-      const Eigen::Vector3d q = (transform * source.col(i).homogeneous()).head<3>();
-      const float qf[3] = {
-          static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z())};
-      double d2 = 0;
-      const SurfacePoint near = Nearest(mesh, qf, &d2);
-      sum += d2;
-      const int* tri = &mesh.triangles[3 * near.triangle];
-      const Eigen::Vector3d c = At(mesh, near);
-      Eigen::Vector3d nrm = (Vertex(mesh, tri[1]) - Vertex(mesh, tri[0]))
-                                .cross(Vertex(mesh, tri[2]) - Vertex(mesh, tri[0]));
-      // On an edge or a corner (past the mesh's border, or over a ridge) the tangent plane is
-      // not where the point is pulled: the direction to the point is.
-      const bool edge = near.u <= 0 || near.v <= 0 || near.u + near.v >= 1;
-      if (edge && (q - c).norm() > 1e-6) nrm = q - c;
-      if (nrm.norm() == 0) continue;  // a degenerate triangle says nothing
-      nrm.normalize();
-      const double r = (q - c).dot(nrm);
-      Eigen::VectorXd row(unknowns);
-      const Eigen::Vector3d qxn = q.cross(nrm);
-      row.segment<3>(0) = qxn;  // rotation
-      row.segment<3>(3) = nrm;  // translation
-      if (options.scale) row(6) = q.dot(nrm);
-      normal += row * row.transpose();
-      rhs -= row * r;
-    }
+    Eigen::MatrixXd normal;
+    Eigen::VectorXd rhs;
+    const double sum = PointToPlane(mesh, source, transform, options.scale, normal, rhs);
     const double rms = std::sqrt(sum / n);
     // Converged: the last step changed the residual by less than a nanometre.
     if (iteration > 0 && std::abs(last_rms - rms) < 1e-6) break;
     last_rms = rms;
-    // A little damping: directions the surface does not pin (sliding along it, scale against
-    // depth on a patch seen from the front) stay where they are instead of running off.
-    normal.diagonal().array() += 1e-9 * normal.trace() + 1e-12;
-    const Eigen::VectorXd x = normal.ldlt().solve(rhs);
-    if (!x.allFinite()) break;
-    if (x.norm() < 1e-10) break;
-    const Eigen::Vector3d w = x.segment<3>(0);
-    Eigen::Matrix4d step = Eigen::Matrix4d::Identity();
-    const double angle = w.norm();
-    const Eigen::Matrix3d rot = angle > 0 ? Eigen::AngleAxisd(angle, w / angle).toRotationMatrix()
-                                          : Eigen::Matrix3d::Identity();
-    step.topLeftCorner<3, 3>() = (options.scale ? 1 + x(6) : 1.0) * rot;
-    step.topRightCorner<3, 1>() = x.segment<3>(3);
-    transform = step * transform;
+    const std::optional<Eigen::Matrix4d> step = SolveStep(normal, rhs, options.scale);
+    if (!step) break;
+    transform = *step * transform;
   }
   // The final projection under the final transform.
   Correspondence c;

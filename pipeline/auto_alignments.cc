@@ -53,7 +53,7 @@ Result<std::vector<uint8_t>> AudioOf(store::Store& store, const std::string& id)
   Result<store::TakeRecord> take = store.LoadTake(id, parts);
   if (!take.ok()) return take.status();
   for (store::Attachment& a : take->attachments) {
-    if (a.kind == "audio") return std::move(a.bytes);
+    if (a.kind == store::AttachmentKind::kAudio) return std::move(a.bytes);
   }
   return Status::Error("take \"" + id + "\" has no audio");
 }
@@ -144,6 +144,74 @@ Result<TakeAutoAlignment> AlignTakeSpeech(const std::vector<uint8_t>& wav,
   return out;
 }
 
+namespace {
+
+// The aligner's options with the boundary corrections the store's corrected takes teach (unless
+// given, or not asked for), and a line saying which.
+Result<align::AutoAlignOptions> AlignerWithCorrections(store::Store& store,
+                                                       const AutoAlignTakesOptions& options,
+                                                       std::string& said) {
+  align::AutoAlignOptions aligner = options.aligner;
+  if (aligner.corrections == nullptr && options.learn_corrections) {
+    Result<align::BoundaryCorrections> learned = LearnBoundaryCorrections(store);
+    if (!learned.ok()) return learned.status();
+    if (!learned->empty()) {
+      aligner.corrections = std::make_shared<const align::BoundaryCorrections>(std::move(*learned));
+    }
+  }
+  said = aligner.corrections != nullptr && !aligner.corrections->empty()
+             ? aligner.corrections->Describe()
+         : options.learn_corrections
+             ? "no boundary corrections: fewer than " + std::to_string(kMinCorrectedTakes) +
+                   " takes were corrected by a person after the aligner"
+             : "no boundary corrections (not asked for)";
+  return aligner;
+}
+
+// Aligns one take (or says why it is left, or failed) and saves a revision when it changed.
+Result<AutoAlignOutcome> AlignOne(store::Store& store,
+                                  const store::TakeSummary& take,
+                                  const std::string& text,
+                                  const Result<align::Pronunciation>& pronounced,
+                                  const align::AutoAlignOptions& aligner,
+                                  bool force,
+                                  double& align_s) {
+  AutoAlignOutcome outcome;
+  outcome.take = take.meta.id;
+  outcome.what = AutoAlignOutcome::What::kLeft;
+  Result<std::optional<store::AlignmentRevision>> latest = store.LoadAlignment(take.meta.id);
+  if (!latest.ok()) return latest.status();
+  const bool has_audio =
+      std::find(take.attachments.begin(), take.attachments.end(), store::AttachmentKind::kAudio) !=
+      take.attachments.end();
+  const int64_t base = latest->has_value() ? (*latest)->revision : 0;
+  if (!has_audio) {
+    outcome.message = "no speech (the take has no audio)";
+  } else if (Trim(text).empty()) {
+    outcome.message = "no text (the take was recorded without its sentence)";
+  } else if (latest->has_value() && (*latest)->author != kAutoAlignAuthor && !force) {
+    outcome.message = "left as it is: revision " + std::to_string(base) + " is by " +
+                      (*latest)->author + " (--force aligns it again on top)";
+  } else if (!pronounced.ok()) {
+    outcome.what = AutoAlignOutcome::What::kFailed;
+    outcome.message = pronounced.message();
+  } else {
+    const Clock::time_point t1 = Clock::now();
+    const double duration =
+        take.meta.rate_hz > 0 ? static_cast<double>(take.frames) / take.meta.rate_hz : -1;
+    Result<std::vector<uint8_t>> wav = AudioOf(store, take.meta.id);
+    Result<TakeAutoAlignment> a = wav.ok() ? AlignTakeSpeech(*wav, *pronounced, duration, aligner)
+                                           : Result<TakeAutoAlignment>(wav.status());
+    align_s += Seconds(t1);
+    outcome = a.ok()
+                  ? Save(store, take.meta.id, *latest, *a)
+                  : AutoAlignOutcome{AutoAlignOutcome::What::kFailed, take.meta.id, 0, a.message()};
+  }
+  return outcome;
+}
+
+}  // namespace
+
 Result<AutoAlignReport> AutoAlignTakes(store::Store& store,
                                        const std::vector<std::string>& takes,
                                        const AutoAlignTakesOptions& options,
@@ -154,21 +222,9 @@ Result<AutoAlignReport> AutoAlignTakes(store::Store& store,
   }
   EFASE_RETURN_IF_ERROR(options.aligner.Check());
   AutoAlignReport report;
-  align::AutoAlignOptions aligner = options.aligner;
-  if (aligner.corrections == nullptr && options.learn_corrections) {
-    Result<align::BoundaryCorrections> learned = LearnBoundaryCorrections(store);
-    if (!learned.ok()) return learned.status();
-    if (!learned->empty()) {
-      aligner.corrections = std::make_shared<const align::BoundaryCorrections>(std::move(*learned));
-    }
-  }
-  report.corrections = aligner.corrections != nullptr && !aligner.corrections->empty()
-                           ? aligner.corrections->Describe()
-                       : options.learn_corrections
-                           ? "no boundary corrections: fewer than " +
-                                 std::to_string(kMinCorrectedTakes) +
-                                 " takes were corrected by a person after the aligner"
-                           : "no boundary corrections (not asked for)";
+  Result<align::AutoAlignOptions> aligner =
+      AlignerWithCorrections(store, options, report.corrections);
+  if (!aligner.ok()) return aligner.status();
   // Which takes to align, and their texts, all pronounced by one Festival process.
   Result<std::vector<store::TakeSummary>> list = store.ListTakes();
   if (!list.ok()) return list.status();
@@ -191,37 +247,10 @@ Result<AutoAlignReport> AutoAlignTakes(store::Store& store,
 
   for (size_t i = 0; i < records.size(); ++i) {
     const store::TakeSummary& take = *records[i];
-    AutoAlignOutcome outcome;
-    outcome.take = take.meta.id;
-    outcome.what = AutoAlignOutcome::What::kLeft;
-    Result<std::optional<store::AlignmentRevision>> latest = store.LoadAlignment(take.meta.id);
-    if (!latest.ok()) return latest.status();
-    const bool has_audio = std::find(take.attachments.begin(), take.attachments.end(), "audio") !=
-                           take.attachments.end();
-    const int64_t base = latest->has_value() ? (*latest)->revision : 0;
-    if (!has_audio) {
-      outcome.message = "no speech (the take has no audio)";
-    } else if (Trim(texts[i]).empty()) {
-      outcome.message = "no text (the take was recorded without its sentence)";
-    } else if (latest->has_value() && (*latest)->author != kAutoAlignAuthor && !options.force) {
-      outcome.message = "left as it is: revision " + std::to_string(base) + " is by " +
-                        (*latest)->author + " (--force aligns it again on top)";
-    } else if (!(*pronounced)[i].ok()) {
-      outcome.what = AutoAlignOutcome::What::kFailed;
-      outcome.message = (*pronounced)[i].message();
-    } else {
-      const Clock::time_point t1 = Clock::now();
-      const double duration =
-          take.meta.rate_hz > 0 ? static_cast<double>(take.frames) / take.meta.rate_hz : -1;
-      Result<std::vector<uint8_t>> wav = AudioOf(store, take.meta.id);
-      Result<TakeAutoAlignment> a =
-          wav.ok() ? AlignTakeSpeech(*wav, *(*pronounced)[i], duration, aligner)
-                   : Result<TakeAutoAlignment>(wav.status());
-      report.align_s += Seconds(t1);
-      outcome =
-          a.ok() ? Save(store, take.meta.id, *latest, *a)
-                 : AutoAlignOutcome{AutoAlignOutcome::What::kFailed, take.meta.id, 0, a.message()};
-    }
+    const Result<AutoAlignOutcome> aligned =
+        AlignOne(store, take, texts[i], (*pronounced)[i], *aligner, options.force, report.align_s);
+    if (!aligned.ok()) return aligned.status();
+    const AutoAlignOutcome& outcome = *aligned;
     switch (outcome.what) {
       case AutoAlignOutcome::What::kAligned:
         ++report.aligned;

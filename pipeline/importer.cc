@@ -336,7 +336,8 @@ void AlignForIngest(const Result<align::Pronunciation>& pronunciation,
                     std::string& note) {
   const store::Attachment* audio = nullptr;
   for (const store::Attachment& a : take.attachments) {
-    if (a.kind == "audio" && audio == nullptr) audio = &a;  // the first, as AutoAlignTakes takes
+    if (a.kind == store::AttachmentKind::kAudio && audio == nullptr)
+      audio = &a;  // the first, as AutoAlignTakes takes
   }
   if (audio == nullptr) return;
   if (!pronunciation.ok()) {
@@ -552,15 +553,17 @@ Prepared PrepareTake(const ImportItem& item,
                             "from " + item.motion_path + " (sha256 " + c.checked.hashes[i] +
                                 "; ingest " + c.run + ")"});
       for (const auto& [kind, path] :
-           {std::pair<std::string, std::string>{"audio", item.audio_path},
-            std::pair<std::string, std::string>{"alignment", item.alignment_path}}) {
+           {std::pair<store::AttachmentKind, std::string>{store::AttachmentKind::kAudio,
+                                                          item.audio_path},
+            std::pair<store::AttachmentKind, std::string>{store::AttachmentKind::kAlignment,
+                                                          item.alignment_path}}) {
         if (path.empty()) continue;
         Result<std::vector<uint8_t>> bytes = ReadFileBytes(path);
         if (!bytes.ok()) {
           p.record = bytes.status();
           break;
         }
-        if (kind == "alignment")
+        if (kind == store::AttachmentKind::kAlignment)
           StageAlignment(*bytes, path, *p.record, p.alignment, p.alignment_note);
         p.record->attachments.push_back(
             {kind, fs::path(path).filename().string(), std::move(*bytes)});
@@ -760,6 +763,38 @@ Result<ImportReport> ImportTakes(store::Store& store,
   return report;
 }
 
+namespace {
+
+// The log line of a take recorded live: its recording and the gaps it has.
+std::string RecordedNote(int64_t recording, const std::vector<store::RecordingGap>& gaps) {
+  std::string gap_text = std::to_string(gaps.size()) + " gap(s)";
+  for (const store::RecordingGap& g : gaps) {
+    gap_text += "; frames " + std::to_string(g.first) + ".." +
+                std::to_string(g.first + g.frames - 1) + " missing: " + g.reason;
+  }
+  return "recorded live (recording " + std::to_string(recording) + "), " + gap_text;
+}
+
+// Aligns a recorded take's speech to the text the technician typed, as its revision 1; returns
+// the line its log gets.
+std::string AlignRecording(store::Store& store, store::TakeRecord& record) {
+  std::string json, author, description, note;
+  ImportReport unused;
+  AlignForIngest(align::Pronounce(record.meta.text),
+                 IngestAlignerOptions(store, unused),
+                 record,
+                 json,
+                 author,
+                 description,
+                 note);
+  if (!json.empty())
+    record.first_alignment = store::TakeRecord::FirstAlignment{author, description, json};
+  if (!note.empty()) record.log.push_back({"", "alignment", note});
+  return note;
+}
+
+}  // namespace
+
 Result<ImportOutcome> ImportRecording(store::Store& store,
                                       int64_t recording,
                                       const ImportOptions& o,
@@ -809,33 +844,15 @@ Result<ImportOutcome> ImportRecording(store::Store& store,
   Result<store::TakeRecord> record =
       MakeRecord(std::move(*take), hash, model, o, scratch, outcome.stats);
   if (!record.ok()) return record.status();
-  std::string gap_text = std::to_string(gaps.size()) + " gap(s)";
-  for (const store::RecordingGap& g : gaps) {
-    gap_text += "; frames " + std::to_string(g.first) + ".." +
-                std::to_string(g.first + g.frames - 1) + " missing: " + g.reason;
-  }
-  record->log.insert(
-      record->log.begin(),
-      {"", "record", "recorded live (recording " + std::to_string(recording) + "), " + gap_text});
+  record->log.insert(record->log.begin(), {"", "record", RecordedNote(recording, gaps)});
   for (store::Attachment& a : attachments) record->attachments.push_back(std::move(a));
   // The stage's speech and the text the technician typed: the aligner's revision 1.
-  const bool has_audio = std::any_of(record->attachments.begin(),
-                                     record->attachments.end(),
-                                     [](const store::Attachment& a) { return a.kind == "audio"; });
+  const bool has_audio = std::any_of(
+      record->attachments.begin(), record->attachments.end(), [](const store::Attachment& a) {
+        return a.kind == store::AttachmentKind::kAudio;
+      });
   if (o.auto_align && has_audio && !record->meta.text.empty()) {
-    std::string json, author, description, note;
-    ImportReport unused;
-    AlignForIngest(align::Pronounce(record->meta.text),
-                   IngestAlignerOptions(store, unused),
-                   *record,
-                   json,
-                   author,
-                   description,
-                   note);
-    if (!json.empty())
-      record->first_alignment = store::TakeRecord::FirstAlignment{author, description, json};
-    if (!note.empty()) record->log.push_back({"", "alignment", note});
-    outcome.alignment = note;
+    outcome.alignment = AlignRecording(store, *record);
   }
   EFASE_RETURN_IF_ERROR(store.InsertTake(*record));
   EFASE_RETURN_IF_ERROR(store.SetRecordingState(recording, store::RecordingState::kIngested));

@@ -98,6 +98,72 @@ double PcaEmotionAccuracy(const ClusterPoints& cluster) {
   return database::NeighbourAccuracy(pca2, cluster.emotions, cluster.groups);
 }
 
+namespace {
+
+// The cluster's points against the stored map's: the stored rows by point key, the points that
+// keep their stored coordinates (unchanged since) and those that are new or changed.
+struct Matched {
+  std::unordered_map<uint64_t, int> previous_rows;
+  std::vector<int> kept_rows, kept_previous, added_rows;
+};
+
+Matched MatchPoints(const ClusterPoints& cluster,
+                    const store::PhonemeMap* previous,
+                    const std::vector<uint64_t>& previous_keys) {
+  Matched m;
+  const int64_t n = static_cast<int64_t>(cluster.keys.size());
+  if (previous) {
+    for (size_t i = 0; i < previous_keys.size(); ++i) {
+      if (previous_keys[i] != kGoneKey)
+        m.previous_rows.emplace(previous_keys[i], static_cast<int>(i));
+    }
+  }
+  // Which points keep their stored coordinates.
+  for (int64_t i = 0; i < n; ++i) {
+    auto it = m.previous_rows.find(cluster.keys[i]);
+    if (it != m.previous_rows.end() && !cluster.changed[i]) {
+      m.kept_rows.push_back(static_cast<int>(i));
+      m.kept_previous.push_back(it->second);
+    } else {
+      m.added_rows.push_back(static_cast<int>(i));
+    }
+  }
+  return m;
+}
+
+// The stored map updated in place: kept points where they were, new ones placed among their
+// neighbours (no new embedding).
+void PlaceIncrementally(const ClusterPoints& cluster,
+                        const store::PhonemeMap& previous,
+                        const Matched& m,
+                        int64_t removed,
+                        const RebuildOptions& options,
+                        store::PhonemeMap& map) {
+  const int64_t n = static_cast<int64_t>(cluster.keys.size());
+  const int64_t kept = static_cast<int64_t>(m.kept_rows.size());
+  const int64_t added = static_cast<int64_t>(m.added_rows.size());
+  map.coordinates.resize(n, 2);
+  database::Embedding known(kept, 2);
+  for (int64_t i = 0; i < kept; ++i) {
+    known.row(i) = previous.coordinates.row(m.kept_previous[i]);
+    map.coordinates.row(m.kept_rows[i]) = known.row(i);
+  }
+  if (added > 0) {
+    const database::Embedding placed =
+        database::PlaceByNeighbours(Rows(cluster.coefficients, m.kept_rows),
+                                    known,
+                                    Rows(cluster.coefficients, m.added_rows),
+                                    options.isomap.neighbours);
+    for (int64_t i = 0; i < added; ++i) map.coordinates.row(m.added_rows[i]) = placed.row(i);
+  }
+  map.isomap = previous.isomap;
+  map.full_points = previous.full_points;
+  map.placed_since_full = previous.placed_since_full + added;
+  map.removed_since_full = previous.removed_since_full + removed;
+}
+
+}  // namespace
+
 Result<MapUpdate> UpdateMap(const ClusterPoints& cluster,
                             const store::PhonemeMap* previous,
                             const std::vector<uint64_t>& previous_keys,
@@ -115,24 +181,9 @@ Result<MapUpdate> UpdateMap(const ClusterPoints& cluster,
         " (it needs at least " + std::to_string(options.isomap.neighbours + 1) + "): no map";
     return update;
   }
-  std::unordered_map<uint64_t, int> previous_rows;
-  if (previous) {
-    for (size_t i = 0; i < previous_keys.size(); ++i) {
-      if (previous_keys[i] != kGoneKey)
-        previous_rows.emplace(previous_keys[i], static_cast<int>(i));
-    }
-  }
-  // Which points keep their stored coordinates.
-  std::vector<int> kept_rows, kept_previous, added_rows;
-  for (int64_t i = 0; i < n; ++i) {
-    auto it = previous_rows.find(cluster.keys[i]);
-    if (it != previous_rows.end() && !cluster.changed[i]) {
-      kept_rows.push_back(static_cast<int>(i));
-      kept_previous.push_back(it->second);
-    } else {
-      added_rows.push_back(static_cast<int>(i));
-    }
-  }
+  const Matched matched = MatchPoints(cluster, previous, previous_keys);
+  const std::vector<int>& kept_rows = matched.kept_rows;
+  const std::vector<int>& added_rows = matched.added_rows;
   const int64_t kept = static_cast<int64_t>(kept_rows.size());
   const int64_t added = static_cast<int64_t>(added_rows.size());
   const int64_t removed = previous ? previous->points() - kept : 0;
@@ -160,28 +211,11 @@ Result<MapUpdate> UpdateMap(const ClusterPoints& cluster,
     if (!isomap.ok()) return isomap.status().WithContext("the Isomap of /" + cluster.phone + "/");
     map.coordinates = std::move(isomap->coordinates);
     map.isomap = isomap->summary;
-    KeepOrientation(cluster, previous, previous_rows, map.coordinates);
+    KeepOrientation(cluster, previous, matched.previous_rows, map.coordinates);
     map.full_points = n;
     update.outcome = MapOutcome::kEmbedded;
   } else {
-    map.coordinates.resize(n, 2);
-    database::Embedding known(kept, 2);
-    for (int64_t i = 0; i < kept; ++i) {
-      known.row(i) = previous->coordinates.row(kept_previous[i]);
-      map.coordinates.row(kept_rows[i]) = known.row(i);
-    }
-    if (added > 0) {
-      const database::Embedding placed =
-          database::PlaceByNeighbours(Rows(cluster.coefficients, kept_rows),
-                                      known,
-                                      Rows(cluster.coefficients, added_rows),
-                                      options.isomap.neighbours);
-      for (int64_t i = 0; i < added; ++i) map.coordinates.row(added_rows[i]) = placed.row(i);
-    }
-    map.isomap = previous->isomap;
-    map.full_points = previous->full_points;
-    map.placed_since_full = previous->placed_since_full + added;
-    map.removed_since_full = previous->removed_since_full + removed;
+    PlaceIncrementally(cluster, *previous, matched, removed, options, map);
     update.outcome = MapOutcome::kUpdated;
   }
   if (update.outcome != MapOutcome::kEmbedded) {

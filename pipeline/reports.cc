@@ -11,6 +11,12 @@ namespace {
 
 using nlohmann::json;
 
+json AttachmentNames(const std::vector<store::AttachmentKind>& kinds) {
+  json names = json::array();
+  for (store::AttachmentKind k : kinds) names.push_back(store::AttachmentKindName(k));
+  return names;
+}
+
 json Figure(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 }  // namespace
@@ -29,7 +35,7 @@ json TakeJson(const store::TakeSummary& t) {
       {"markers", t.raw_markers},
       {"state", std::string(store::TakeStateName(t.state))},
       {"edited_samples", t.edited_samples},
-      {"attachments", t.attachments},
+      {"attachments", AttachmentNames(t.attachments)},
       {"source", t.meta.source_path},
       {"content_hash", t.content_hash},
       {"alignment_revision", t.alignment_revision},
@@ -62,6 +68,20 @@ Result<json> RecordingsJson(store::RecordingStore& store) {
   for (const store::RecordingSummary& r : list.value()) out.push_back(RecordingJson(r));
   return out;
 }
+
+namespace {
+
+// The model's PCA: dimensions, variance kept, frames summed (null before the first rebuild).
+json PcaJson(const store::ModelState& state) {
+  if (!state.pca || !state.pca->basis) return nullptr;
+  return {{"dims", state.pca->basis->dims()},
+          {"variance", state.pca->basis->variance_kept},
+          {"frame_dims", state.pca->basis->frame_dims()},
+          {"frames", state.pca->sums.count},
+          {"basis_version", state.pca->basis->version}};
+}
+
+}  // namespace
 
 Result<json> StatsJson(store::Store& store) {
   auto takes_r = store.ListTakes();
@@ -99,7 +119,7 @@ Result<json> StatsJson(store::Store& store) {
     auto m = map_of.find(phone);
     if (m != map_of.end()) {
       p["map"] = {{"points", m->second->points},
-                  {"method", m->second->method},
+                  {"method", database::IsomapMethodName(m->second->method)},
                   {"version", m->second->version},
                   {"isomap_emotion_accuracy", Figure(m->second->isomap_emotion_accuracy)},
                   {"pca_emotion_accuracy", Figure(m->second->pca_emotion_accuracy)}};
@@ -117,14 +137,7 @@ Result<json> StatsJson(store::Store& store) {
   }
   int64_t frames = 0;
   for (const auto& t : takes) frames += t.frames;
-  json pca = nullptr;
-  if (state.pca && state.pca->basis) {
-    pca = {{"dims", state.pca->basis->dims()},
-           {"variance", state.pca->basis->variance_kept},
-           {"frame_dims", state.pca->basis->frame_dims()},
-           {"frames", state.pca->sums.count},
-           {"basis_version", state.pca->basis->version}};
-  }
+  const json pca = PcaJson(state);
   json out = {
       {"takes", takes.size()},
       {"frames", frames},

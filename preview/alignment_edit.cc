@@ -131,7 +131,7 @@ double TakeDuration(store::Store& store, const std::string& take) {
   parts.raw = parts.clean = parts.poses = false;
   const store::TakeRecord record = OrHttp(store.LoadTake(take, parts), 500);
   for (const store::Attachment& a : record.attachments) {
-    if (a.kind != "audio") continue;
+    if (a.kind != store::AttachmentKind::kAudio) continue;
     Result<align::Audio> audio = align::ReadWavBytes(a.bytes);
     if (audio.ok()) return audio->seconds();
   }

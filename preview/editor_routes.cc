@@ -62,7 +62,7 @@ std::vector<uint8_t> AudioBytes(store::Store& store, const std::string& id) {
   parts.raw = parts.clean = parts.poses = false;
   store::TakeRecord take = OrHttp(store.LoadTake(id, parts), 500);
   for (store::Attachment& a : take.attachments) {
-    if (a.kind == "audio") return std::move(a.bytes);
+    if (a.kind == store::AttachmentKind::kAudio) return std::move(a.bytes);
   }
   throw HttpError{404, Quoted(id) + " has no audio"};
 }
@@ -80,7 +80,8 @@ align::Audio DecodeAudio(const std::vector<uint8_t>& bytes, const std::string& i
 std::string AudioKey(store::Store& store, const std::string& id) {
   for (const store::TakeSummary& s : OrHttp(store.ListTakes(), 500)) {
     if (s.meta.id != id) continue;
-    if (std::find(s.attachments.begin(), s.attachments.end(), "audio") == s.attachments.end()) {
+    if (std::find(s.attachments.begin(), s.attachments.end(), store::AttachmentKind::kAudio) ==
+        s.attachments.end()) {
       throw HttpError{404, Quoted(id) + " has no audio"};
     }
     return id + " " + s.created + " " + s.content_hash + " " + std::to_string(s.clean_revision);

@@ -258,6 +258,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
  private:
   void ReadHeader();
   void OnHeader(error_code ec);
+  // A header that could not be read: closed, or refused with the reason.
+  void OnHeaderError(error_code ec);
   void ReadBody();
   void OnBody(error_code ec);
   void Run();
@@ -562,33 +564,35 @@ void Connection::Refuse(int status, const std::string& message) {
   Answer(std::move(res), true);
 }
 
+void Connection::OnHeaderError(error_code ec) {
+  if (ec == beast::error::timeout) {
+    // An idle keep-alive connection, or a header that came too slowly: the stream has
+    // closed the socket already.
+    if (parser_->got_some()) server_.Count(&HttpCounters::timeouts);
+    return Close();
+  }
+  if (ec == bhttp::error::body_limit) {  // its Content-Length says so already
+    return Refuse(413,
+                  "the request body is larger than " +
+                      std::to_string(server_.limits().max_body_bytes) + " bytes");
+  }
+  if (ec == bhttp::error::header_limit || ec == bhttp::error::buffer_overflow) {
+    return Refuse(431,
+                  "the request's header is larger than " +
+                      std::to_string(server_.limits().max_header_bytes) + " bytes");
+  }
+  if (ec == bhttp::error::end_of_stream || ec == bhttp::error::partial_message ||
+      ec == asio::error::eof || ec == asio::error::connection_reset ||
+      ec == asio::error::operation_aborted) {
+    return Close();
+  }
+  return Refuse(400, "malformed request (" + ec.message() + ")");
+}
+
 void Connection::OnHeader(error_code ec) {
   if (closed_) return;
   request_.method = parser_->is_header_done() ? std::string(parser_->get().method_string()) : "";
-  if (ec) {
-    if (ec == beast::error::timeout) {
-      // An idle keep-alive connection, or a header that came too slowly: the stream has
-      // closed the socket already.
-      if (parser_->got_some()) server_.Count(&HttpCounters::timeouts);
-      return Close();
-    }
-    if (ec == bhttp::error::body_limit) {  // its Content-Length says so already
-      return Refuse(413,
-                    "the request body is larger than " +
-                        std::to_string(server_.limits().max_body_bytes) + " bytes");
-    }
-    if (ec == bhttp::error::header_limit || ec == bhttp::error::buffer_overflow) {
-      return Refuse(431,
-                    "the request's header is larger than " +
-                        std::to_string(server_.limits().max_header_bytes) + " bytes");
-    }
-    if (ec == bhttp::error::end_of_stream || ec == bhttp::error::partial_message ||
-        ec == asio::error::eof || ec == asio::error::connection_reset ||
-        ec == asio::error::operation_aborted) {
-      return Close();
-    }
-    return Refuse(400, "malformed request (" + ec.message() + ")");
-  }
+  if (ec) return OnHeaderError(ec);
   server_.Count(&HttpCounters::requests);
   const auto& msg = parser_->get();
   request_.remote_address = address_;

@@ -75,7 +75,7 @@ void MapEntry::MakeJson(const std::vector<std::string>& markers) {
       {"phone", map.phone},
       {"version", map.version},
       {"built", map.built},
-      {"method", map.isomap.method},
+      {"method", database::IsomapMethodName(map.isomap.method)},
       {"points", map.points()},
       {"isomap_emotion_accuracy",
        std::isfinite(map.isomap_emotion_accuracy) ? json(map.isomap_emotion_accuracy)

@@ -110,7 +110,7 @@ void ListMaps(const AnimatorContext& c, const http::Request&, http::Response& re
     out.push_back({{"phone", m.phone},
                    {"version", m.version},
                    {"points", m.points},
-                   {"method", m.method},
+                   {"method", database::IsomapMethodName(m.method)},
                    {"isomap_emotion_accuracy", finite(m.isomap_emotion_accuracy)},
                    {"pca_emotion_accuracy", finite(m.pca_emotion_accuracy)},
                    {"built", m.built}});
@@ -278,7 +278,7 @@ void NodeAudio(const AnimatorContext& c, const http::Request& req, http::Respons
   parts.raw = parts.clean = parts.poses = false;
   const store::TakeRecord take = OrHttp(store->LoadTake(node.take, parts), 500);
   for (const store::Attachment& a : take.attachments) {
-    if (a.kind != "audio") continue;
+    if (a.kind != store::AttachmentKind::kAudio) continue;
     align::Audio audio = OrHttp(align::ReadWavBytes(a.bytes), 500);
     const auto at = [&](double t) {
       const int64_t frames = static_cast<int64_t>(audio.samples.size()) / audio.channels;

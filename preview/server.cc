@@ -374,7 +374,7 @@ void Server::State::TakeRoutes(http::Router& http) {
              parts.raw = parts.clean = parts.poses = false;
              const store::TakeRecord t = OrHttp(store->LoadTake(id, parts), 500);
              for (const store::Attachment& a : t.attachments) {
-               if (a.kind == "audio") {
+               if (a.kind == store::AttachmentKind::kAudio) {
                  res.set_content(std::string(a.bytes.begin(), a.bytes.end()), "audio/wav");
                  return;
                }

@@ -261,13 +261,30 @@ Stage::~Stage() {
   s.sim_server.reset();
 }
 
+namespace {
+
+// What a --device names: the simulated stage ("sim"), a marker stream ("tcp://A.B.C.D:PORT",
+// the address checked when it is opened), or nothing ("none").
+enum class DeviceKind { kSimulated, kTcp, kNone };
+
+Result<DeviceKind> DeviceKindOf(const std::string& spec) {
+  if (spec == "sim") return DeviceKind::kSimulated;
+  if (spec.rfind("tcp://", 0) == 0) return DeviceKind::kTcp;
+  if (spec == "none") return DeviceKind::kNone;
+  return Status::Error("--device " + spec + ": expected sim, tcp://A.B.C.D:PORT or none");
+}
+
+}  // namespace
+
 Result<std::unique_ptr<Stage>> Stage::Open(const StageOptions& options, EventHub& hub, Jobs& jobs) {
   auto state = std::make_unique<State>();
   State& s = *state;
   s.options = options;
   s.hub = &hub;
   s.jobs = &jobs;
-  if (options.device == "sim") {
+  const Result<DeviceKind> kind = DeviceKindOf(options.device);
+  if (!kind.ok()) return kind.status();
+  if (*kind == DeviceKind::kSimulated) {
     Result<sim::LiveStage> program = sim::LiveStageTake(options.seed);
     if (!program.ok()) return Status::Error("the simulated stage: " + program.message());
     sim::StreamServerOptions so;
@@ -281,11 +298,8 @@ Result<std::unique_ptr<Stage>> Stage::Open(const StageOptions& options, EventHub
     if (!server.ok()) return Status::Error("the simulated stage: " + server.message());
     s.sim_server = std::move(server).value();
     s.address = "tcp://127.0.0.1:" + std::to_string(s.sim_server->port());
-  } else if (options.device.rfind("tcp://", 0) == 0) {
+  } else if (*kind == DeviceKind::kTcp) {
     s.address = options.device;
-  } else if (options.device != "none") {
-    return Status::Error("--device " + options.device +
-                         ": expected sim, tcp://A.B.C.D:PORT or none");
   }
   if (!s.address.empty()) {
     devices::MarkerSourceOptions mo;
@@ -584,10 +598,11 @@ std::string AttachVideo(const Result<ingest::TakeVideo>& video,
   if (!clock.known() || v.frames() == 0 || bytes.empty()) {
     return "video: no frames were recorded" + (v.ended.empty() ? "" : " (" + v.ended + ")");
   }
-  attachments.push_back({"video", take + ".avi", std::move(bytes)});
+  attachments.push_back({store::AttachmentKind::kVideo, take + ".avi", std::move(bytes)});
   const std::string times = ingest::VideoTimesJson(v, clock.start_s(), rate_hz);
-  attachments.push_back(
-      {"video_times", take + ".video.json", std::vector<uint8_t>(times.begin(), times.end())});
+  attachments.push_back({store::AttachmentKind::kVideoTimes,
+                         take + ".video.json",
+                         std::vector<uint8_t>(times.begin(), times.end())});
   char line[256];
   std::snprintf(line,
                 sizeof line,
@@ -707,7 +722,8 @@ Result<json> Stage::StopRecording() {
   if (!state.ok()) return state;
   const std::string take = t.request.meta.id;  // t moves into the job
   if (!s.audio.empty() && s.audio_rate_hz > 0 && s.program_frames > 0 && done->first_index >= 0) {
-    t.attachments.push_back({"audio", take + ".wav", s.AudioOf(done->first_index, done->frames)});
+    t.attachments.push_back(
+        {store::AttachmentKind::kAudio, take + ".wav", s.AudioOf(done->first_index, done->frames)});
   }
   // The video and the trigger's marks, timed against the take's frame 0 (estimated from the
   // frames' arrivals).

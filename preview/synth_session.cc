@@ -171,7 +171,7 @@ Status SynthSession::PhraseFromTake(const std::string& take,
     emotion = std::string(devices::EmotionName(*record->meta.emotion));
   }
   for (const store::Attachment& a : record->attachments) {
-    if (a.kind != "audio") continue;
+    if (a.kind != store::AttachmentKind::kAudio) continue;
     Result<std::shared_ptr<SpeechFile>> speech = NewSpeech("take", id, &a.bytes);
     if (!speech.ok()) {
       http_status = 500;

@@ -35,8 +35,8 @@ std::shared_ptr<const VideoCache::Entry> LoadVideo(const VideoContext& c, const 
   const store::Attachment* video = nullptr;
   const store::Attachment* times = nullptr;
   for (const store::Attachment& a : t.attachments) {
-    if (a.kind == "video") video = &a;
-    if (a.kind == "video_times") times = &a;
+    if (a.kind == store::AttachmentKind::kVideo) video = &a;
+    if (a.kind == store::AttachmentKind::kVideoTimes) times = &a;
   }
   if (!video || !times) throw HttpError{404, "take \"" + id + "\" has no video"};
   // OpenCV reads video from files only: the bytes go through a temporary one.

@@ -89,7 +89,7 @@ struct PhonemeMapSummary {
   std::string phone;
   int64_t version = 0;
   int64_t points = 0;
-  std::string method;
+  database::IsomapMethod method = database::IsomapMethod::kExact;
   double isomap_emotion_accuracy = 0;
   double pca_emotion_accuracy = 0;
   std::string built;

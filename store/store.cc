@@ -30,6 +30,10 @@ constexpr Named<WatchOutcome> kWatchOutcomes[] = {{WatchOutcome::kIngested, "ing
 constexpr Named<RecordingState> kRecordingStates[] = {{RecordingState::kRecording, "recording"},
                                                       {RecordingState::kStopped, "stopped"},
                                                       {RecordingState::kIngested, "ingested"}};
+constexpr Named<AttachmentKind> kAttachmentKinds[] = {{AttachmentKind::kAudio, "audio"},
+                                                      {AttachmentKind::kAlignment, "alignment"},
+                                                      {AttachmentKind::kVideo, "video"},
+                                                      {AttachmentKind::kVideoTimes, "video_times"}};
 constexpr Named<NodeEditKind> kNodeEditKinds[] = {{NodeEditKind::kDelete, "delete"},
                                                   {NodeEditKind::kRestore, "restore"},
                                                   {NodeEditKind::kDraw, "draw"}};
@@ -40,6 +44,10 @@ constexpr Named<ChangeKind> kChangeKinds[] = {{ChangeKind::kTake, "take"},
                                               {ChangeKind::kNodes, "nodes"}};
 }  // namespace
 
+std::string_view AttachmentKindName(AttachmentKind kind) { return NameIn(kAttachmentKinds, kind); }
+Result<AttachmentKind> ParseAttachmentKind(std::string_view name) {
+  return ParseIn(kAttachmentKinds, name, "attachment kind");
+}
 std::string_view NodeEditKindName(NodeEditKind kind) { return NameIn(kNodeEditKinds, kind); }
 Result<NodeEditKind> ParseNodeEditKind(std::string_view name) {
   return ParseIn(kNodeEditKinds, name, "node edit");

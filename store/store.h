@@ -40,9 +40,15 @@ struct LogEntry {
   std::string message;  // one line for a person
 };
 
+// What a file kept with a take is: "audio" (WAV bytes), "alignment" (the stage's label file),
+// "video" (the reference camera's MJPEG AVI), "video_times" (its frames' times, JSON).
+enum class AttachmentKind { kAudio, kAlignment, kVideo, kVideoTimes };
+std::string_view AttachmentKindName(AttachmentKind kind);
+Result<AttachmentKind> ParseAttachmentKind(std::string_view name);
+
 // A file kept with a take.
 struct Attachment {
-  std::string kind;  // "audio" (WAV bytes), "alignment" (the stage's label file)
+  AttachmentKind kind = AttachmentKind::kAudio;
   std::string name;  // the file's name where it came from ("s001_happy.wav")
   std::vector<uint8_t> bytes;
 };
@@ -81,12 +87,12 @@ struct TakeSummary {
   TakeState state = TakeState::kRaw;
   int64_t frames = 0;
   int raw_markers = 0;
-  int64_t edited_samples = 0;            // samples covered by fill, spike and swap edits
-  std::vector<std::string> attachments;  // kinds
-  std::string created;                   // ISO 8601 UTC
-  bool nodes_stale = true;               // the take's motion nodes must be rebuilt
-  int64_t alignment_revision = 0;        // the latest alignment revision; 0 when none
-  int64_t clean_revision = 1;            // grows whenever the clean frames are replaced
+  int64_t edited_samples = 0;  // samples covered by fill, spike and swap edits
+  std::vector<AttachmentKind> attachments;
+  std::string created;             // ISO 8601 UTC
+  bool nodes_stale = true;         // the take's motion nodes must be rebuilt
+  int64_t alignment_revision = 0;  // the latest alignment revision; 0 when none
+  int64_t clean_revision = 1;      // grows whenever the clean frames are replaced
 };
 
 // One saved version of a take's phoneme alignment. Revisions of a take are numbered 1, 2, 3, ...

@@ -19,7 +19,7 @@ double FigureOf(const json& j) { return j.is_number() ? j.get<double>() : std::n
 
 std::string SummaryJson(const PhonemeMap& map) {
   const database::IsomapSummary& s = map.isomap;
-  return json{{"method", s.method},
+  return json{{"method", database::IsomapMethodName(s.method)},
               {"points", s.points},
               {"landmarks", s.landmarks},
               {"components", s.components},
@@ -39,7 +39,10 @@ Status ReadSummary(const std::string& text, const std::string& what, PhonemeMap&
   if (j.is_discarded() || !j.is_object()) return Status::Error(what + ": a broken summary");
   try {
     database::IsomapSummary& s = map.isomap;
-    s.method = j.at("method").get<std::string>();
+    const Result<database::IsomapMethod> method =
+        database::ParseIsomapMethod(j.at("method").get<std::string>());
+    if (!method.ok()) return method.status().WithContext(what);
+    s.method = *method;
     s.points = j.at("points").get<int>();
     s.landmarks = j.at("landmarks").get<int>();
     s.components = j.at("components").get<int>();

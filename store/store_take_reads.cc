@@ -25,10 +25,14 @@ Result<std::vector<TakeSummary>> SqlStore::ListTakes() {
   std::lock_guard lock(mutex_);
   Transaction txn(*db_);
   EFASE_RETURN_IF_ERROR(txn.Begin(Transaction::Mode::kRead));
-  std::unordered_map<std::string, std::vector<std::string>> attachments;
+  std::unordered_map<std::string, std::vector<AttachmentKind>> attachments;
   {
     Query q = db_->Prepare("SELECT take_id, kind FROM take_attachments ORDER BY take_id, rowid");
-    while (q.Next()) attachments[q.Text(0)].push_back(q.Text(1));
+    while (q.Next()) {
+      const Result<AttachmentKind> kind = ParseAttachmentKind(q.Text(1));
+      if (!kind.ok()) return kind.status().WithContext(db_->path() + ": take " + q.Text(0));
+      attachments[q.Text(0)].push_back(*kind);
+    }
     EFASE_RETURN_IF_ERROR(q.status());
   }
   // Edits that leave a sample missing (kExcluded) or touch the pose only do not count.
@@ -166,7 +170,9 @@ Status SqlStore::LoadAttachmentsLocked(TakeRecord& take) {
   q.BindText(1, take.meta.id);
   while (q.Next()) {
     Attachment& a = take.attachments.emplace_back();
-    a.kind = q.Text(0);
+    const Result<AttachmentKind> kind = ParseAttachmentKind(q.Text(0));
+    if (!kind.ok()) return kind.status().WithContext(db_->path() + ": take " + take.meta.id);
+    a.kind = *kind;
     a.name = q.Text(1);
     const std::span<const uint8_t> bytes = q.Blob(2);
     a.bytes.assign(bytes.begin(), bytes.end());

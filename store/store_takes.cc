@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <locale>
+#include <set>
 #include <sstream>
 #include <string>
 #include <unordered_set>
@@ -87,14 +88,11 @@ Status CheckTakeRecord(const TakeRecord& take) {
     return Status::Error(name + " is raw but has clean frames or head poses");
   }
   EFASE_RETURN_IF_ERROR(CheckEdits(id, take.edits, markers, take.frames()));
-  std::unordered_set<std::string_view> kinds;
-  for (size_t i = 0; i < take.attachments.size(); ++i) {
-    const std::string& kind = take.attachments[i].kind;
-    if (kind.empty()) {
-      return Status::Error(name + ": attachment " + std::to_string(i) + " has no kind");
-    }
-    if (!kinds.insert(kind).second) {
-      return Status::Error(name + ": two attachments of kind \"" + kind + "\"");
+  std::set<AttachmentKind> kinds;
+  for (const Attachment& a : take.attachments) {
+    if (!kinds.insert(a.kind).second) {
+      return Status::Error(name + ": two attachments of kind \"" +
+                           std::string(AttachmentKindName(a.kind)) + "\"");
     }
   }
   return Status::Ok();
@@ -176,9 +174,12 @@ Status SqlStore::InsertTakeRowsLocked(const TakeRecord& take, int database_marke
   for (const Attachment& a : take.attachments) {
     Query q = db_->Prepare(
         "INSERT INTO take_attachments (take_id, kind, name, data) VALUES (?1, ?2, ?3, ?4)");
-    q.BindText(1, id).BindText(2, a.kind).BindText(3, a.name).BindBlob(
-        4, a.bytes.data(), a.bytes.size());
-    EFASE_RETURN_IF_ERROR(q.Run().WithContext("attachment \"" + a.kind + "\""));
+    q.BindText(1, id)
+        .BindText(2, std::string(AttachmentKindName(a.kind)))
+        .BindText(3, a.name)
+        .BindBlob(4, a.bytes.data(), a.bytes.size());
+    EFASE_RETURN_IF_ERROR(
+        q.Run().WithContext("attachment \"" + std::string(AttachmentKindName(a.kind)) + "\""));
   }
   return WriteLogLocked(id, take.log);
 }

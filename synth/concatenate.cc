@@ -49,13 +49,11 @@ double Smoothstep(double x) {
 
 }  // namespace
 
-std::vector<float> Concatenate(const NodeLibrary& library,
-                               const std::vector<Piece>& pieces,
-                               const ConcatOptions& options) {
-  const double rate = options.rate_hz > 0 ? options.rate_hz : library.rate_hz();
-  const int dims = library.dims();
-  if (pieces.empty()) return {};
-  // Gaps become pauses; neighbouring pauses become one.
+namespace {
+
+// The pieces with the gaps between them as pauses, neighbouring pauses joined; `end`: where the
+// last one ends.
+std::vector<Piece> WithPauses(const std::vector<Piece>& pieces, double& end) {
   std::vector<Piece> all;
   double t = 0;
   for (const Piece& p : pieces) {
@@ -67,7 +65,16 @@ std::vector<float> Concatenate(const NodeLibrary& library,
     }
     t = std::max(t, p.end_s);
   }
-  const int64_t frames = database::FramesOf(0, t, rate, std::numeric_limits<int64_t>::max()).end;
+  end = t;
+  return all;
+}
+
+// The pieces that get at least one of the `frames` output frames at `rate`, with their frames
+// and (nodes) their frames' relative times.
+std::vector<Live> LivePieces(const NodeLibrary& library,
+                             const std::vector<Piece>& all,
+                             double rate,
+                             int64_t frames) {
   std::vector<Live> live;
   for (const Piece& p : all) {
     Live l{p, database::FramesOf(p.start_s, p.end_s, rate, frames), {}};
@@ -79,6 +86,22 @@ std::vector<float> Concatenate(const NodeLibrary& library,
     }
     live.push_back(std::move(l));
   }
+  return live;
+}
+
+}  // namespace
+
+std::vector<float> Concatenate(const NodeLibrary& library,
+                               const std::vector<Piece>& pieces,
+                               const ConcatOptions& options) {
+  const double rate = options.rate_hz > 0 ? options.rate_hz : library.rate_hz();
+  const int dims = library.dims();
+  if (pieces.empty()) return {};
+  // Gaps become pauses; neighbouring pauses become one.
+  double t = 0;
+  const std::vector<Piece> all = WithPauses(pieces, t);
+  const int64_t frames = database::FramesOf(0, t, rate, std::numeric_limits<int64_t>::max()).end;
+  const std::vector<Live> live = LivePieces(library, all, rate, frames);
   std::vector<float> out(static_cast<size_t>(frames) * dims, 0.0f);
   // The value of piece i at the instant `time` (a pause: by its neighbours' boundary values).
   std::vector<float> a(dims), c(dims);

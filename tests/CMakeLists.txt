@@ -20,7 +20,7 @@ if(EFASE_TESTS)
            COMMAND ${PROJECT_SOURCE_DIR}/scripts/pg-test-server stop ${EFASE_TEST_POSTGRES_DIR})
   set_tests_properties(postgres_server_stop PROPERTIES FIXTURES_CLEANUP postgres)
   add_library(efase_test_support STATIC support/test_support.cc)
-  target_link_libraries(efase_test_support PUBLIC nlohmann_json::nlohmann_json GTest::gtest)
+  target_link_libraries(efase_test_support PUBLIC nlohmann_json::nlohmann_json GTest::gtest GTest::gmock)
   target_compile_definitions(efase_test_support
                              PRIVATE EFASE_SHARED_DATA_DEFAULT="${EFASE_SHARED_DATA}")
   add_library(efase_test_sim STATIC support/sim_session.cc)
@@ -67,6 +67,21 @@ if(EFASE_TESTS)
   add_test(NAME Layout.CheckDepsRefusesAnIncludeFromAbove
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_deps_test.py
                    ${PROJECT_SOURCE_DIR}/scripts/check-deps)
+  # No function of the modules over 80 lines (scripts/check-function-length).
+  add_test(NAME Layout.NoFunctionOver80Lines
+           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check-function-length
+                   ${PROJECT_SOURCE_DIR})
+  add_test(NAME Layout.CheckFunctionLengthNamesALongOne
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_function_length_test.py
+                   ${PROJECT_SOURCE_DIR}/scripts/check-function-length)
+  # The UI's and the browser tests' JavaScript, CSS and HTML as prettier formats them (width 100,
+  # preview/web/.prettierrc.json); `npx prettier --write` in preview/web fixes a difference.
+  add_test(NAME Web.FormattedByPrettier
+           COMMAND ${PROJECT_SOURCE_DIR}/preview/web/node_modules/.bin/prettier
+                   --config ${PROJECT_SOURCE_DIR}/preview/web/.prettierrc.json --check
+                   "preview/web/js/*.js" "preview/web/css/*.css" "preview/web/*.html"
+                   "tests/browser/*.mjs"
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   add_test(NAME Web.PagesShareTheirHead
            COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/pages_head_test.mjs)
   add_test(NAME Web.AlignModel COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/align_model_test.mjs)

@@ -4,6 +4,8 @@
 
 #include "align/phone_set.h"
 
+#include "tests/support/matchers.h"
+
 namespace efase::align {
 namespace {
 
@@ -59,7 +61,7 @@ TEST(MapPhone, Silence) {
 TEST(MapPhone, RejectsUnknownLabel) {
   const Result<std::string> mapped = MapPhone("xq");
   ASSERT_FALSE(mapped.ok());
-  EXPECT_NE(mapped.message().find("'xq'"), std::string::npos) << mapped.message();
+  EXPECT_THAT(mapped.message(), HasSubstr("'xq'")) << mapped.message();
   EXPECT_FALSE(MapPhone("AH3").ok());
   EXPECT_FALSE(MapPhone("pau1").ok());
 }
@@ -99,7 +101,7 @@ TEST(Validate, ReportsOverlapWithLine) {
   const std::vector<Problem> problems = Validate(a);
   ASSERT_EQ(problems.size(), 1u);
   EXPECT_EQ(problems[0].line, 5);
-  EXPECT_NE(problems[0].message.find("overlap"), std::string::npos) << problems[0].message;
+  EXPECT_THAT(problems[0].message, HasSubstr("overlap")) << problems[0].message;
 }
 
 TEST(Validate, ReportsNonPositiveDuration) {

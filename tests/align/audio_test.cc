@@ -15,6 +15,7 @@
 
 #include "align/spectrogram.h"
 
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::align {
@@ -141,22 +142,22 @@ TEST(Audio, RejectsJunkBytes) {
   const std::vector<uint8_t> junk(1000, 0x5a);
   const Result<Audio> audio = ReadWavBytes(junk);
   ASSERT_FALSE(audio.ok());
-  EXPECT_NE(audio.message().find("<memory>"), std::string::npos) << audio.message();
-  EXPECT_NE(audio.message().find("libsndfile"), std::string::npos) << audio.message();
+  EXPECT_THAT(audio.message(), HasSubstr("<memory>")) << audio.message();
+  EXPECT_THAT(audio.message(), HasSubstr("libsndfile")) << audio.message();
 
   const std::filesystem::path path = testing::CreateTestDir() / "junk.wav";
   std::ofstream(path, std::ios::binary) << std::string(1000, 'Z');
   const Result<Audio> file = ReadWav(path.string());
   ASSERT_FALSE(file.ok());
-  EXPECT_NE(file.message().find("junk.wav"), std::string::npos) << file.message();
-  EXPECT_NE(file.message().find("libsndfile"), std::string::npos) << file.message();
+  EXPECT_THAT(file.message(), HasSubstr("junk.wav")) << file.message();
+  EXPECT_THAT(file.message(), HasSubstr("libsndfile")) << file.message();
 }
 
 TEST(Audio, RejectsMissingFile) {
   const std::string path = (testing::CreateTestDir() / "absent.wav").string();
   const Result<Audio> audio = ReadWav(path);
   ASSERT_FALSE(audio.ok());
-  EXPECT_NE(audio.message().find("absent.wav"), std::string::npos) << audio.message();
+  EXPECT_THAT(audio.message(), HasSubstr("absent.wav")) << audio.message();
 }
 
 TEST(Audio, RejectsTruncatedFile) {
@@ -166,8 +167,8 @@ TEST(Audio, RejectsTruncatedFile) {
   // Inside the header.
   const Result<Audio> header(ReadWavBytes({bytes.begin(), bytes.begin() + 30}));
   ASSERT_FALSE(header.ok());
-  EXPECT_NE(header.message().find("libsndfile"), std::string::npos) << header.message();
-  EXPECT_NE(header.message().find("30 bytes"), std::string::npos) << header.message();
+  EXPECT_THAT(header.message(), HasSubstr("libsndfile")) << header.message();
+  EXPECT_THAT(header.message(), HasSubstr("30 bytes")) << header.message();
   // Inside the sample data.
   const std::filesystem::path path = testing::CreateTestDir() / "cut.wav";
   std::ofstream(path, std::ios::binary)
@@ -175,8 +176,8 @@ TEST(Audio, RejectsTruncatedFile) {
              static_cast<std::streamsize>(bytes.size() / 2));
   const Result<Audio> data = ReadWav(path.string());
   ASSERT_FALSE(data.ok());
-  EXPECT_NE(data.message().find("cut.wav"), std::string::npos) << data.message();
-  EXPECT_NE(data.message().find("truncated"), std::string::npos) << data.message();
+  EXPECT_THAT(data.message(), HasSubstr("cut.wav")) << data.message();
+  EXPECT_THAT(data.message(), HasSubstr("truncated")) << data.message();
 }
 
 TEST(Spectrogram, PeakOfSineAtItsFrequency) {
@@ -246,7 +247,7 @@ TEST(Spectrogram, KeepsTheBinsUpToMaxHz) {
     }
   }
   options.max_hz = -1;
-  EXPECT_NE(options.Check().message().find("max_hz"), std::string::npos);
+  EXPECT_THAT(options.Check().message(), HasSubstr("max_hz"));
 }
 
 TEST(Spectrogram, RejectsBadFftSizes) {
@@ -257,7 +258,7 @@ TEST(Spectrogram, RejectsBadFftSizes) {
   EXPECT_TRUE(options.Check().ok());
   for (const int bad : {158, 511, -2, 1 << 22}) {
     options.fft_size = bad;
-    EXPECT_NE(options.Check().message().find("fft_size"), std::string::npos) << bad;
+    EXPECT_THAT(options.Check().message(), HasSubstr("fft_size")) << bad;
   }
 }
 
@@ -276,17 +277,17 @@ TEST(Spectrogram, RejectsBadOptions) {
   EXPECT_TRUE(SpectrogramOptions{}.Check().ok());
   SpectrogramOptions options;
   options.window = 511;
-  EXPECT_NE(options.Check().message().find("window"), std::string::npos);
+  EXPECT_THAT(options.Check().message(), HasSubstr("window"));
   options.window = 8;
-  EXPECT_NE(options.Check().message().find("window"), std::string::npos);
+  EXPECT_THAT(options.Check().message(), HasSubstr("window"));
   options = {};
   options.hop = 0;
-  EXPECT_NE(options.Check().message().find("hop"), std::string::npos);
+  EXPECT_THAT(options.Check().message(), HasSubstr("hop"));
   options.hop = 513;
-  EXPECT_NE(options.Check().message().find("hop"), std::string::npos);
+  EXPECT_THAT(options.Check().message(), HasSubstr("hop"));
   options = {};
   options.floor_db = 0;
-  EXPECT_NE(options.Check().message().find("floor_db"), std::string::npos);
+  EXPECT_THAT(options.Check().message(), HasSubstr("floor_db"));
   options.hop = 0;
   const Result<Spectrogram> bad = ComputeSpectrogram(std::vector<float>(1000), 16000, options);
   EXPECT_FALSE(bad.ok());

@@ -21,6 +21,7 @@
 #include "align/phone_set.h"
 #include "align/pronounce.h"
 
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 #include "tests/support/test_voices.h"
 
@@ -119,7 +120,7 @@ TEST(AcousticModel, RefusesAMissingOrTruncatedFile) {
   const auto expect_refused = [&](const char* says) {
     Result<std::shared_ptr<const AcousticModel>> m = AcousticModel::Load(dir.string());
     ASSERT_FALSE(m.ok()) << says;
-    EXPECT_NE(m.message().find(says), std::string::npos) << m.message();
+    EXPECT_THAT(m.message(), HasSubstr(says)) << m.message();
   };
   const auto restore = [&](const char* f) {
     fs::copy_file(
@@ -170,13 +171,13 @@ TEST(Pronounce, FestivalsFrontEndWithTokensAsWritten) {
 TEST(Pronounce, RefusesEmptyTextsAndWordsItCannotSay) {
   Result<Pronunciation> empty = Pronounce("  \t");
   ASSERT_FALSE(empty.ok());
-  EXPECT_NE(empty.message().find("empty"), std::string::npos);
+  EXPECT_THAT(empty.message(), HasSubstr("empty"));
   Result<Pronunciation> chinese = Pronounce("hello 中文 there");
   ASSERT_FALSE(chinese.ok());
-  EXPECT_NE(chinese.message().find("cannot say '中文'"), std::string::npos) << chinese.message();
+  EXPECT_THAT(chinese.message(), HasSubstr("cannot say '中文'")) << chinese.message();
   Result<std::vector<Pronunciation>> several = PronounceAll({"one", "", "three"});
   ASSERT_FALSE(several.ok());
-  EXPECT_NE(several.message().find("text 1 is empty"), std::string::npos) << several.message();
+  EXPECT_THAT(several.message(), HasSubstr("text 1 is empty")) << several.message();
 }
 
 TEST(MonoAt, ResamplesWithoutMovingTheSound) {
@@ -211,7 +212,7 @@ TEST(AutoAlign, Nominal) {
     EXPECT_GE(*p.confidence, 0);
     EXPECT_LE(*p.confidence, 1);
   }
-  EXPECT_NE(DescribeConfidence(a->alignment).find("least confident"), std::string::npos);
+  EXPECT_THAT(DescribeConfidence(a->alignment), HasSubstr("least confident"));
   // The confidences survive the JSON format (the store keeps revisions as JSON).
   std::vector<Problem> problems;
   const Alignment back = ParseJsonAlignment(WriteJsonAlignment(a->alignment), problems).value();
@@ -291,14 +292,14 @@ TEST(AutoAlign, RefusesSpeechThatDoesNotMatchTheText) {
   Result<AutoAlignment> a =
       AutoAlignText(audio, "Please call Stella and ask her to bring these things.");
   ASSERT_FALSE(a.ok());
-  EXPECT_NE(a.message().find("does not match the text"), std::string::npos) << a.message();
+  EXPECT_THAT(a.message(), HasSubstr("does not match the text")) << a.message();
 }
 
 TEST(AutoAlign, RefusesSilenceAndNoise) {
   Audio silence{16000, 1, std::vector<float>(32000, 0.f)};
   Result<AutoAlignment> quiet = AutoAlign(silence, SentencePronunciation(), *Model());
   ASSERT_FALSE(quiet.ok());
-  EXPECT_NE(quiet.message().find("silent"), std::string::npos) << quiet.message();
+  EXPECT_THAT(quiet.message(), HasSubstr("silent")) << quiet.message();
   Audio noise{16000, 1, {}};
   uint32_t state = 12345;
   for (int i = 0; i < 48000; ++i) {
@@ -318,7 +319,7 @@ TEST(AutoAlign, WarnsOfClippingAndStillAligns) {
   Result<AutoAlignment> a = AutoAlign(loud, SentencePronunciation(), *Model());
   ASSERT_TRUE(a.ok()) << a.message();
   ASSERT_EQ(a->warnings.size(), 1u);
-  EXPECT_NE(a->warnings[0].find("clipped"), std::string::npos) << a->warnings[0];
+  EXPECT_THAT(a->warnings[0], HasSubstr("clipped")) << a->warnings[0];
 }
 
 TEST(AutoAlign, RefusesAudioTooShortOrTooLongForTheText) {
@@ -327,7 +328,7 @@ TEST(AutoAlign, RefusesAudioTooShortOrTooLongForTheText) {
   cut.samples.resize(audio.rate_hz / 4);  // 0.25 s for 9 words
   Result<AutoAlignment> short_audio = AutoAlign(cut, SentencePronunciation(), *Model());
   ASSERT_FALSE(short_audio.ok());
-  EXPECT_NE(short_audio.message().find("too short"), std::string::npos) << short_audio.message();
+  EXPECT_THAT(short_audio.message(), HasSubstr("too short")) << short_audio.message();
   // The take's speech said twice, with the text once: refused, as sound the text leaves out or
   // as speech that does not match it.
   Audio twice = audio;
@@ -352,8 +353,7 @@ TEST(AutoAlign, RefusesAudioLongerThanItsLimit) {
   Audio ten_minutes{8000, 1, std::vector<float>(8000 * 600, 0.1f)};
   Result<AutoAlignment> a = AutoAlign(ten_minutes, SentencePronunciation(), *Model());
   ASSERT_FALSE(a.ok());
-  EXPECT_NE(a.message().find("600.00 s long; the aligner takes at most 120.00 s"),
-            std::string::npos)
+  EXPECT_THAT(a.message(), HasSubstr("600.00 s long; the aligner takes at most 120.00 s"))
       << a.message();
 }
 
@@ -380,10 +380,10 @@ TEST(AutoAlign, SeveralGridsAndPausesOnlyAtPhraseBreaks) {
 TEST(AutoAlignOptions, CheckNamesTheField) {
   AutoAlignOptions o;
   o.grids = 0;
-  EXPECT_NE(o.Check().message().find("grids"), std::string::npos);
+  EXPECT_THAT(o.Check().message(), HasSubstr("grids"));
   o = {};
   o.mismatch_per_frame = -1;
-  EXPECT_NE(o.Check().message().find("mismatch_per_frame"), std::string::npos);
+  EXPECT_THAT(o.Check().message(), HasSubstr("mismatch_per_frame"));
   EXPECT_TRUE(AutoAlignOptions{}.Check().ok());
 }
 

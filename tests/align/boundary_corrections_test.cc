@@ -18,6 +18,7 @@
 #include "align/boundary_accuracy.h"
 #include "align/pronounce.h"
 
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 #include "tests/support/test_voices.h"
 
@@ -59,7 +60,7 @@ TEST(BoundaryCorrections, LearnsAVoicesHabitsAndLeavesWhatItHasNotSeen) {
   EXPECT_NEAR(c.Offset("T", "AA"), 0.0, 0.004);
   EXPECT_EQ(c.Offset("CH", "W"), 0.0);   // neither phone nor their classes' pair seen
   EXPECT_EQ(c.Offset("XX", "AA"), 0.0);  // not a model phone
-  EXPECT_NE(c.Describe().find("180 boundaries of 12 takes"), std::string::npos) << c.Describe();
+  EXPECT_THAT(c.Describe(), HasSubstr("180 boundaries of 12 takes")) << c.Describe();
   EXPECT_EQ(BoundaryClass("NG"), "nasal");
   EXPECT_EQ(BoundaryClass("SIL"), "silence");
   EXPECT_EQ(BoundaryClass("pau"), "");
@@ -89,8 +90,7 @@ TEST(BoundaryCorrections, FewExamplesMoveLittleAndGrossErrorsTeachNothing) {
   EXPECT_FALSE(BoundaryCorrections::Learn(examples, 4, bad).ok());
   bad = {};
   bad.min_phone_s = 0;
-  EXPECT_NE(BoundaryCorrections::Learn(examples, 4, bad).message().find("min_phone_s"),
-            std::string::npos);
+  EXPECT_THAT(BoundaryCorrections::Learn(examples, 4, bad).message(), HasSubstr("min_phone_s"));
 }
 
 TEST(BoundaryCorrections, MovesBoundariesKeepingEveryPhoneAndTheWordsWithThem) {

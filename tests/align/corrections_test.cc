@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/support/matchers.h"
+
 namespace efase::align {
 namespace {
 
@@ -39,15 +41,6 @@ bool Same(const Alignment& a, const Alignment& b) {
 }
 
 // Asserts the edit failed with a message containing every one of `parts`, on one line.
-void ExpectError(const Result<Alignment>& result, std::initializer_list<const char*> parts) {
-  ASSERT_FALSE(result.ok());
-  EXPECT_EQ(result.message().find('\n'), std::string::npos) << result.message();
-  for (const char* part : parts) {
-    EXPECT_NE(result.message().find(part), std::string::npos)
-        << "'" << part << "' not in: " << result.message();
-  }
-}
-
 void ExpectValid(const Result<Alignment>& result) {
   ASSERT_TRUE(result.ok()) << result.message();
   EXPECT_TRUE(Validate(*result).empty()) << FormatProblems("", Validate(*result));

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/support/matchers.h"
+
 namespace efase::align {
 namespace {
 
@@ -39,16 +41,16 @@ TEST(EmotionModifiers, ProblemsNameTheLine) {
   };
   Problem p = first_problem("1.0 happy\n0.5 sad\n");
   EXPECT_EQ(p.line, 2);
-  EXPECT_NE(p.message.find("does not come after"), std::string::npos) << p.message;
+  EXPECT_THAT(p.message, HasSubstr("does not come after")) << p.message;
   p = first_problem("1.0 happy\n2.0 bored\n");
   EXPECT_EQ(p.line, 2);
-  EXPECT_NE(p.message.find("bored"), std::string::npos);
+  EXPECT_THAT(p.message, HasSubstr("bored"));
   p = first_problem("x happy\n");
   EXPECT_EQ(p.line, 1);
   p = first_problem("1.0 happy extra\n");
-  EXPECT_NE(p.message.find("3 fields"), std::string::npos);
+  EXPECT_THAT(p.message, HasSubstr("3 fields"));
   p = first_problem("\n; nothing\n");
-  EXPECT_NE(p.message.find("no emotion"), std::string::npos);
+  EXPECT_THAT(p.message, HasSubstr("no emotion"));
   p = first_problem("0 happy\n");
   EXPECT_EQ(p.line, 1);  // an interval must have a length
 }

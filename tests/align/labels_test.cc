@@ -13,6 +13,7 @@
 #include "align/json_alignment.h"
 #include "align/phone_set.h"
 
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::align {
@@ -167,7 +168,7 @@ TEST(FestivalLabels, ReportsNonNumberTime) {
   ASSERT_TRUE(read.ok()) << read.message();
   ASSERT_FALSE(read->problems.empty());
   EXPECT_EQ(read->problems[0].line, 3);
-  EXPECT_NE(read->problems[0].message.find("'0,38'"), std::string::npos);
+  EXPECT_THAT(read->problems[0].message, HasSubstr("'0,38'"));
 }
 
 TEST(FestivalLabels, ReportsDecreasingTime) {
@@ -176,7 +177,7 @@ TEST(FestivalLabels, ReportsDecreasingTime) {
   ASSERT_TRUE(read.ok()) << read.message();
   ASSERT_EQ(read->problems.size(), 1u) << FormatProblems("a.lab", read->problems);
   EXPECT_EQ(read->problems[0].line, 3);
-  EXPECT_NE(read->problems[0].message.find("before the previous end"), std::string::npos);
+  EXPECT_THAT(read->problems[0].message, HasSubstr("before the previous end"));
 }
 
 TEST(FestivalLabels, ReportsMissingLabel) {
@@ -184,7 +185,7 @@ TEST(FestivalLabels, ReportsMissingLabel) {
   ASSERT_TRUE(read.ok()) << read.message();
   ASSERT_EQ(read->problems.size(), 1u) << FormatProblems("a.lab", read->problems);
   EXPECT_EQ(read->problems[0].line, 3);
-  EXPECT_NE(read->problems[0].message.find("missing label"), std::string::npos);
+  EXPECT_THAT(read->problems[0].message, HasSubstr("missing label"));
 }
 
 TEST(FestivalLabels, ReportsUnknownPhoneWithLine) {
@@ -192,7 +193,7 @@ TEST(FestivalLabels, ReportsUnknownPhoneWithLine) {
   ASSERT_TRUE(read.ok()) << read.message();
   ASSERT_EQ(read->problems.size(), 2u) << FormatProblems("a.lab", read->problems);
   EXPECT_EQ(read->problems[0].line, 3);
-  EXPECT_NE(read->problems[0].message.find("'qq'"), std::string::npos);
+  EXPECT_THAT(read->problems[0].message, HasSubstr("'qq'"));
   EXPECT_TRUE(AnyMentions(read->problems, "only silence"));
 }
 
@@ -221,7 +222,7 @@ TEST(HtkLabels, RoundingNeverMakesAnIntervalTooShort) {
     Alignment fixed;
     ASSERT_TRUE(Validate(a, {}, &fixed).empty());
     const std::string text = WriteHtkLabels(fixed.phones);
-    EXPECT_NE(text.find("100001 100101 ay"), std::string::npos) << text;
+    EXPECT_THAT(text, HasSubstr("100001 100101 ay")) << text;
     const Result<ReadResult> read = ReadAlignment(text, "a.lab");
     ASSERT_TRUE(read.ok()) << read.message();
     EXPECT_TRUE(read->problems.empty()) << FormatProblems("a.lab", read->problems) << "\n" << text;
@@ -268,7 +269,7 @@ TEST(HtkLabels, ReportsOverlapWithLine) {
   ASSERT_TRUE(read.ok()) << read.message();
   ASSERT_EQ(read->problems.size(), 1u) << FormatProblems("a.lab", read->problems);
   EXPECT_EQ(read->problems[0].line, 3);
-  EXPECT_NE(read->problems[0].message.find("overlap"), std::string::npos);
+  EXPECT_THAT(read->problems[0].message, HasSubstr("overlap"));
 }
 
 TEST(HtkLabels, ReportsMalformedLine) {
@@ -278,8 +279,10 @@ TEST(HtkLabels, ReportsMalformedLine) {
   ASSERT_TRUE(labels.ok()) << labels.message();
   ASSERT_EQ(problems.size(), 2u);
   EXPECT_EQ(problems[0].line, 2);
+  EXPECT_THAT(problems[0].message,
+              HasSubstr("integer times in 100 ns units, found '2000000 x ay'"));
   EXPECT_EQ(problems[1].line, 3);
-  EXPECT_NE(problems[1].message.find("missing label"), std::string::npos);
+  EXPECT_THAT(problems[1].message, HasSubstr("missing label"));
 }
 
 TEST(JsonAlignment, RoundTrip) {
@@ -297,10 +300,12 @@ TEST(JsonAlignment, RoundTrip) {
 }
 
 TEST(JsonAlignment, RejectsNotAnAlignment) {
-  EXPECT_FALSE(ReadAlignment("{\"phones\": 3}", "a.json").ok());
-  EXPECT_FALSE(ReadAlignment("{\"phones\": [", "a.json").ok());
+  EXPECT_THAT(ReadAlignment("{\"phones\": 3}", "a.json"),
+              FailsWith("a.json", "expected a \"phones\" array of {phone, start, end}"));
+  EXPECT_THAT(ReadAlignment("{\"phones\": [", "a.json"), FailsWith("a.json", "not valid JSON"));
   std::vector<Problem> problems;
-  EXPECT_FALSE(ParseJsonAlignment("[1, 2]", problems).ok());
+  EXPECT_THAT(ParseJsonAlignment("[1, 2]", problems),
+              FailsWith("expected a JSON object, found array"));
 }
 
 TEST(JsonAlignment, ReportsBadElement) {
@@ -309,7 +314,7 @@ TEST(JsonAlignment, ReportsBadElement) {
       "a.json");
   ASSERT_TRUE(read.ok()) << read.message();
   ASSERT_EQ(read->problems.size(), 1u) << FormatProblems("a.json", read->problems);
-  EXPECT_NE(read->problems[0].message.find("phones[1]"), std::string::npos);
+  EXPECT_THAT(read->problems[0].message, HasSubstr("phones[1]"));
 }
 
 TEST(FestivalLabels, RoundTrip) {
@@ -387,7 +392,7 @@ TEST(TextGridAlignment, ReadsMfaTiers) {
   EXPECT_EQ(read->alignment.words[0].label, "");
   EXPECT_EQ(read->alignment.words[1].label, "am");
   ASSERT_EQ(read->problems.size(), 1u) << FormatProblems("mfa.lab", read->problems);
-  EXPECT_NE(read->problems[0].message.find("'QQ'"), std::string::npos);
+  EXPECT_THAT(read->problems[0].message, HasSubstr("'QQ'"));
   EXPECT_GT(read->problems[0].line, 30);
 
   ReadOptions options;
@@ -398,7 +403,7 @@ TEST(TextGridAlignment, ReadsMfaTiers) {
   options.tier = "syllables";
   const Result<ReadResult> missing = ReadAlignment(kMfaTextGrid, "mfa.TextGrid", options);
   ASSERT_FALSE(missing.ok());
-  EXPECT_NE(missing.message().find("'syllables'"), std::string::npos) << missing.message();
+  EXPECT_THAT(missing.message(), HasSubstr("'syllables'")) << missing.message();
 }
 
 TEST(DetectAlignFormat, ByContent) {
@@ -432,7 +437,7 @@ TEST(ReadAlignment, RejectsJunkBytes) {
   for (int i = 0; i < 256; ++i) junk += static_cast<char>((i * 37 + 11) % 256);
   const Result<ReadResult> read = ReadAlignment(junk, "junk.lab");
   ASSERT_FALSE(read.ok());
-  EXPECT_NE(read.message().find("junk.lab"), std::string::npos) << read.message();
+  EXPECT_THAT(read.message(), HasSubstr("junk.lab")) << read.message();
   EXPECT_FALSE(ReadAlignment("lorem ipsum\ndolor sit\n", "junk.lab").ok());
   EXPECT_FALSE(ReadAlignment("", "empty.lab").ok());
 }
@@ -443,7 +448,7 @@ TEST(ReadAlignmentFile, RefusesLargeFile) {
   fs::resize_file(path, (64u << 20) + 1);  // sparse: nothing is written
   const Result<ReadResult> read = ReadAlignmentFile(path.string());
   ASSERT_FALSE(read.ok());
-  EXPECT_NE(read.message().find("67108865 bytes"), std::string::npos) << read.message();
+  EXPECT_THAT(read.message(), HasSubstr("67108865 bytes")) << read.message();
   EXPECT_FALSE(ReadAlignmentFile((testing::CreateTestDir() / "missing.lab").string()).ok());
 }
 

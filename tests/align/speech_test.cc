@@ -13,6 +13,7 @@
 #include "align/audio.h"
 #include "align/phone_set.h"
 
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::align {
@@ -111,8 +112,7 @@ TEST(Speak, RejectsEmptyText) {
   for (const std::string text : {"", "   ", " \t\r\n "}) {
     Result<Speech> speech = Speak(text, (dir / "empty.wav").string());
     ASSERT_FALSE(speech.ok());
-    EXPECT_NE(speech.message().find("cannot speak an empty text"), std::string::npos)
-        << speech.message();
+    EXPECT_THAT(speech.message(), HasSubstr("cannot speak an empty text")) << speech.message();
   }
   EXPECT_TRUE(fs::is_empty(dir));
 }
@@ -123,15 +123,14 @@ TEST(Speak, RejectsBadOptions) {
   options.duration_stretch = 0;
   Result<Speech> speech = Speak("Hello.", (dir / "a.wav").string(), options);
   ASSERT_FALSE(speech.ok());
-  EXPECT_NE(speech.message().find("duration_stretch must be > 0"), std::string::npos)
-      << speech.message();
+  EXPECT_THAT(speech.message(), HasSubstr("duration_stretch must be > 0")) << speech.message();
 
   options = {};
   options.f0_mean_hz = -5;
-  EXPECT_NE(options.Check().message().find("f0_mean_hz"), std::string::npos);
+  EXPECT_THAT(options.Check().message(), HasSubstr("f0_mean_hz"));
   options = {};
   options.f0_std_hz = NAN;
-  EXPECT_NE(options.Check().message().find("f0_std_hz"), std::string::npos);
+  EXPECT_THAT(options.Check().message(), HasSubstr("f0_std_hz"));
   EXPECT_TRUE(SpeechOptions().Check().ok());
 }
 
@@ -139,8 +138,7 @@ TEST(Speak, FailsWhenTheWavCannotBeWritten) {
   const fs::path dir = testing::CreateTestDir();
   Result<Speech> speech = Speak("Hello.", (dir / "missing" / "a.wav").string());
   ASSERT_FALSE(speech.ok());
-  EXPECT_NE(speech.message().find("cannot write the Festival script"), std::string::npos)
-      << speech.message();
+  EXPECT_THAT(speech.message(), HasSubstr("cannot write the Festival script")) << speech.message();
 }
 
 TEST(SpeakAll, Nominal) {
@@ -156,7 +154,7 @@ TEST(SpeakAll, Nominal) {
   EXPECT_TRUE(fs::exists(script));
   for (const SpeechRequest& r : requests) {
     EXPECT_GT(fs::file_size(r.wav_path), 1000u) << r.wav_path;
-    EXPECT_NE(ReadBytes(r.lab_path).find("pau"), std::string::npos) << r.lab_path;
+    EXPECT_THAT(ReadBytes(r.lab_path), HasSubstr("pau")) << r.lab_path;
   }
   EXPECT_NE(ReadBytes(requests[0].wav_path), ReadBytes(requests[1].wav_path));
   EXPECT_EQ(ReadBytes(requests[0].wav_path), ReadBytes(requests[2].wav_path));
@@ -169,7 +167,7 @@ TEST(SpeakAll, RejectsBlankTextByIndex) {
   requests[1] = {" ", 1.0, 0, 0, (dir / "b.wav").string(), (dir / "b.lab").string()};
   const Status status = SpeakAll(requests, (dir / "speak.scm").string());
   ASSERT_FALSE(status.ok());
-  EXPECT_NE(status.message().find("speech request 1: the text is empty"), std::string::npos)
+  EXPECT_THAT(status.message(), HasSubstr("speech request 1: the text is empty"))
       << status.message();
   EXPECT_TRUE(fs::is_empty(dir));
 }
@@ -185,10 +183,9 @@ TEST(SpeakAll, ReportsFestivalFailure) {
                                                 (dir / "missing" / "a.lab").string()}};
   const Status status = SpeakAll(requests, (dir / "speak.scm").string());
   ASSERT_FALSE(status.ok());
-  EXPECT_NE(status.message().find("festival did not speak 'Hello.'"), std::string::npos)
-      << status.message();
+  EXPECT_THAT(status.message(), HasSubstr("festival did not speak 'Hello.'")) << status.message();
   // Festival's own reason is quoted, not its closing remark about the script.
-  EXPECT_NE(status.message().find("failed to write wave"), std::string::npos) << status.message();
+  EXPECT_THAT(status.message(), HasSubstr("failed to write wave")) << status.message();
 }
 
 }  // namespace

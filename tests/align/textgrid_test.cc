@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::align {
@@ -225,9 +226,9 @@ TEST(TextGrid, WriterQuotesAndRoundTripsNumbersExactly) {
   events.items[0].end = events.items[0].start;
   grid.tiers = {words, events};
   const std::string text = WriteTextGrid(grid);
-  EXPECT_NE(text.find("name = \"say \"\"hi\"\"\""), std::string::npos) << text;
-  EXPECT_NE(text.find("class = \"TextTier\""), std::string::npos);
-  EXPECT_NE(text.find("points: size = 1"), std::string::npos);
+  EXPECT_THAT(text, HasSubstr("name = \"say \"\"hi\"\"\"")) << text;
+  EXPECT_THAT(text, HasSubstr("class = \"TextTier\""));
+  EXPECT_THAT(text, HasSubstr("points: size = 1"));
   EXPECT_EQ(text.find('\r'), std::string::npos);
   std::vector<Problem> problems;
   const TextGrid again = MustParse(text, problems);
@@ -290,13 +291,13 @@ TEST(TextGrid, RejectsBinaryJunk) {
   std::vector<Problem> problems;
   const Result<TextGrid> grid = ParseTextGrid(junk, problems);
   ASSERT_FALSE(grid.ok());
-  EXPECT_NE(grid.message().find("not a TextGrid"), std::string::npos) << grid.message();
+  EXPECT_THAT(grid.message(), HasSubstr("not a TextGrid")) << grid.message();
   EXPECT_FALSE(LooksLikeTextGrid(junk));
   EXPECT_FALSE(ParseTextGrid("", problems).ok());
   const Result<TextGrid> other =
       ParseTextGrid("File type = \"ooTextFile\"\nObject class = \"Sound 2\"\n", problems);
   ASSERT_FALSE(other.ok());
-  EXPECT_NE(other.message().find("Sound 2"), std::string::npos) << other.message();
+  EXPECT_THAT(other.message(), HasSubstr("Sound 2")) << other.message();
 }
 
 TEST(TextGrid, RejectsOddLengthUtf16) {
@@ -304,8 +305,7 @@ TEST(TextGrid, RejectsOddLengthUtf16) {
   const std::string bytes = ToUtf16(kSmall, false) + "x";
   const Result<TextGrid> grid = ParseTextGrid(bytes, problems);
   ASSERT_FALSE(grid.ok());
-  EXPECT_NE(grid.message().find("odd byte count " + std::to_string(bytes.size())),
-            std::string::npos)
+  EXPECT_THAT(grid.message(), HasSubstr("odd byte count " + std::to_string(bytes.size())))
       << grid.message();
 }
 
@@ -314,10 +314,10 @@ TEST(TextGrid, RejectsUnpairedSurrogate) {
   // BOM, 'F', then a high surrogate followed by 'i': offset 4.
   const Result<TextGrid> grid = ParseTextGrid(std::string("\xFE\xFF\0F\xD8\x01\0i", 8), problems);
   ASSERT_FALSE(grid.ok());
-  EXPECT_NE(grid.message().find("surrogate at byte offset 4"), std::string::npos) << grid.message();
+  EXPECT_THAT(grid.message(), HasSubstr("surrogate at byte offset 4")) << grid.message();
   const Result<TextGrid> low = ParseTextGrid(std::string("\xFF\xFE\x00\xDC", 4), problems);
   ASSERT_FALSE(low.ok());
-  EXPECT_NE(low.message().find("byte offset 2"), std::string::npos) << low.message();
+  EXPECT_THAT(low.message(), HasSubstr("byte offset 2")) << low.message();
 }
 
 TEST(TextGrid, ReportsTruncatedFile) {
@@ -325,12 +325,12 @@ TEST(TextGrid, ReportsTruncatedFile) {
   std::vector<Problem> problems;
   const TextGrid grid = MustParse(text.substr(0, text.find("text = \"aa")), problems);
   ASSERT_FALSE(problems.empty());
-  EXPECT_NE(Join(problems).find("truncated"), std::string::npos) << Join(problems);
+  EXPECT_THAT(Join(problems), HasSubstr("truncated")) << Join(problems);
   ASSERT_EQ(grid.tiers.size(), 1u);
   EXPECT_EQ(grid.tiers[0].items.size(), 1u);  // what could be read
   problems.clear();
   MustParse(text.substr(0, text.find("aa\"") + 1), problems);  // inside a string
-  EXPECT_NE(Join(problems).find("never closed"), std::string::npos) << Join(problems);
+  EXPECT_THAT(Join(problems), HasSubstr("never closed")) << Join(problems);
 }
 
 TEST(TextGrid, ReportsXmaxBeforeXmin) {
@@ -338,13 +338,13 @@ TEST(TextGrid, ReportsXmaxBeforeXmin) {
   const TextGrid grid = MustParse(WithLine(17, "            xmax = -1"), problems);
   ASSERT_EQ(problems.size(), 1u) << Join(problems);
   EXPECT_EQ(problems[0].line, 17);
-  EXPECT_NE(problems[0].message.find("xmax -1"), std::string::npos) << problems[0].message;
+  EXPECT_THAT(problems[0].message, HasSubstr("xmax -1")) << problems[0].message;
   EXPECT_EQ(grid.tiers.size(), 2u);  // reading went on
   problems.clear();
   MustParse(WithLine(5, "xmax = -3"), problems);
   ASSERT_FALSE(problems.empty());
   EXPECT_EQ(problems[0].line, 5);
-  EXPECT_NE(problems[0].message.find("grid"), std::string::npos);
+  EXPECT_THAT(problems[0].message, HasSubstr("grid"));
   problems.clear();
   MustParse(WithLine(13, "xmax = -3"), problems);
   ASSERT_FALSE(problems.empty());
@@ -356,7 +356,7 @@ TEST(TextGrid, ReportsCountsThatDoNotMatch) {
   TextGrid grid = MustParse(WithLine(14, "intervals: size = 999999999999"), problems);
   ASSERT_EQ(problems.size(), 1u) << Join(problems);
   EXPECT_EQ(problems[0].line, 14);
-  EXPECT_NE(problems[0].message.find("999999999999 but 2 follow"), std::string::npos);
+  EXPECT_THAT(problems[0].message, HasSubstr("999999999999 but 2 follow"));
   EXPECT_EQ(grid.tiers.size(), 2u);
   problems.clear();
   grid = MustParse(WithLine(7, "size = 3"), problems);
@@ -373,11 +373,11 @@ TEST(TextGrid, ReportsOverlapsAndIntervalsOutsideTheirTier) {
   MustParse(WithLine(20, "xmin = 0.5"), problems);
   ASSERT_EQ(problems.size(), 1u) << Join(problems);
   EXPECT_EQ(problems[0].line, 20);
-  EXPECT_NE(problems[0].message.find("overlapping"), std::string::npos);
+  EXPECT_THAT(problems[0].message, HasSubstr("overlapping"));
   problems.clear();
   MustParse(WithLine(21, "xmax = 2.5"), problems);
   ASSERT_EQ(problems.size(), 1u) << Join(problems);
-  EXPECT_NE(problems[0].message.find("outside its tier"), std::string::npos);
+  EXPECT_THAT(problems[0].message, HasSubstr("outside its tier"));
   problems.clear();
   MustParse(WithLine(30, "number = 7"), problems);
   ASSERT_EQ(problems.size(), 1u) << Join(problems);
@@ -389,13 +389,13 @@ TEST(TextGrid, ReportsMalformedNumbers) {
   const TextGrid grid = MustParse(WithLine(17, "xmax = 1,0"), problems);
   ASSERT_EQ(problems.size(), 1u) << Join(problems);
   EXPECT_EQ(problems[0].line, 17);
-  EXPECT_NE(problems[0].message.find("malformed number '1,0'"), std::string::npos);
+  EXPECT_THAT(problems[0].message, HasSubstr("malformed number '1,0'"));
   EXPECT_EQ(grid.tiers.size(), 2u);
   problems.clear();
   MustParse(WithLine(17, "xmax = <exists>"), problems);
   ASSERT_EQ(problems.size(), 1u);
   EXPECT_EQ(problems[0].line, 17);
-  EXPECT_NE(problems[0].message.find("expected a number"), std::string::npos);
+  EXPECT_THAT(problems[0].message, HasSubstr("expected a number"));
 }
 
 // Praat reads what we write and saves it in its short format, which we read back.

@@ -11,6 +11,7 @@
 #include "align/audio.h"
 
 #include "tests/app/cli_support.h"
+#include "tests/support/matchers.h"
 #include "tests/support/sim_session.h"
 #include "tests/support/test_support.h"
 #include "tests/support/test_voices.h"
@@ -96,12 +97,12 @@ TEST(AlignCli, InvalidFilesExitTwoWithTheirLines) {
   std::ofstream(dir / "bad.lab") << "#\n0.20 100 pau\n0.35 100 ay\n0.30 100 zz\n";
   const testing::CommandRun run = Efase({"align", "check", (dir / "bad.lab").string()});
   EXPECT_EQ(run.exit_code, 2);
-  EXPECT_NE(run.err.find("bad.lab:4"), std::string::npos) << run.err;
+  EXPECT_THAT(run.err, HasSubstr("bad.lab:4")) << run.err;
   std::ofstream(dir / "junk.bin", std::ios::binary)
       << std::string("\x01\x02\x7f\xff\xfe\x00garbage", 12);
   const testing::CommandRun junk = Efase({"align", "check", (dir / "junk.bin").string()});
   EXPECT_EQ(junk.exit_code, 2);
-  EXPECT_NE(junk.err.find("junk.bin"), std::string::npos) << junk.err;
+  EXPECT_THAT(junk.err, HasSubstr("junk.bin")) << junk.err;
   testing::ExpectOneErrorLine(Efase({"align", "check", (dir / "missing.lab").string()}),
                               "missing.lab");
 }
@@ -122,7 +123,7 @@ TEST(AlignCli, ImportsRevisionsIntoTheDatabase) {
   const testing::CommandRun first = Efase(
       {"align", "import", "--db", db.string(), "--take", "s001_happy", lab, "--author", "ana"});
   ASSERT_EQ(first.exit_code, 0) << first.err;
-  EXPECT_NE(first.out.find("revision 1"), std::string::npos) << first.out;
+  EXPECT_THAT(first.out, HasSubstr("revision 1")) << first.out;
   const testing::CommandRun shown =
       Efase({"align", "show", "--db", db.string(), "--take", "s001_happy", "--json"});
   ASSERT_EQ(shown.exit_code, 0) << shown.err;
@@ -325,7 +326,7 @@ TEST(AlignAutoCli, WritesRevisionsIntoTheDatabase) {
   // Revision 1 is the stage's ("ingest"): left unless --force.
   const json left = testing::RunJson({"align", "auto", "--db", db, "--take", "s002_sad", "--json"});
   EXPECT_EQ(left["left"], 1);
-  EXPECT_NE(left["takes"][0]["message"].get<std::string>().find("is by ingest"), std::string::npos);
+  EXPECT_THAT(left["takes"][0]["message"].get<std::string>(), HasSubstr("is by ingest"));
   const json forced =
       testing::RunJson({"align", "auto", "--db", db, "--take", "s002_sad", "--force", "--json"});
   EXPECT_EQ(forced["aligned"], 1);
@@ -337,8 +338,8 @@ TEST(AlignAutoCli, WritesRevisionsIntoTheDatabase) {
   // --all leaves the stage's revisions and the unchanged one.
   const testing::CommandRun all = Efase({"align", "auto", "--db", db, "--all"});
   ASSERT_EQ(all.exit_code, 0) << all.err;
-  EXPECT_NE(all.out.find("aligned 0 takes, left 12"), std::string::npos) << all.out;
-  EXPECT_NE(all.err.find("[12/12]"), std::string::npos) << all.err;
+  EXPECT_THAT(all.out, HasSubstr("aligned 0 takes, left 12")) << all.out;
+  EXPECT_THAT(all.err, HasSubstr("[12/12]")) << all.err;
   // A text that is not what the take says: exit 2, nothing written.
   testing::ExpectOneErrorLine(
       Efase({"align", "auto", "--db", db, "--take", "s002_sad", "--text", kLine}),
@@ -363,11 +364,9 @@ TEST(AlignAutoCli, LearnsBoundaryCorrectionsFromTakesAPersonCorrected) {
   const json taught =
       testing::RunJson({"align", "auto", "--db", db, "--take", "s002_sad", "--force", "--json"});
   EXPECT_EQ(taught["aligned"], 1);
-  EXPECT_NE(taught["corrections"].get<std::string>().find("of 3 takes a person corrected"),
-            std::string::npos)
+  EXPECT_THAT(taught["corrections"].get<std::string>(), HasSubstr("of 3 takes a person corrected"))
       << taught.dump();
-  EXPECT_NE(taught["takes"][0]["message"].get<std::string>().find("boundary corrections"),
-            std::string::npos);
+  EXPECT_THAT(taught["takes"][0]["message"].get<std::string>(), HasSubstr("boundary corrections"));
   const json plain = testing::RunJson(
       {"align", "auto", "--db", db, "--take", "s002_sad", "--force", "--no-corrections", "--json"});
   EXPECT_EQ(plain["corrections"], "no boundary corrections (not asked for)");

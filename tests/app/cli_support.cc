@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::testing {
@@ -46,7 +47,7 @@ void ExpectOneErrorLine(const CommandRun& run, const std::string& input) {
   EXPECT_EQ(run.exit_code, 2);
   EXPECT_TRUE(run.out.empty()) << run.out;
   EXPECT_EQ(run.err.rfind("efase: ", 0), 0u) << run.err;
-  EXPECT_NE(run.err.find(input), std::string::npos) << run.err;
+  EXPECT_THAT(run.err, HasSubstr(input)) << run.err;
   EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
 }
 

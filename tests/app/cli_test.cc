@@ -11,6 +11,7 @@
 #include "devices/c3d_writer.h"
 
 #include "tests/app/cli_support.h"
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase {
@@ -101,8 +102,8 @@ TEST(CliInspect, HumanOutputNamesTheFormatAndPoints) {
   EFASE_SKIP_WITHOUT_SHARED_DATA();
   const CommandRun run = Efase({"inspect", (SharedDataDir() / "c3d" / "Eb015si.c3d").string()});
   ASSERT_EQ(run.exit_code, 0) << run.err;
-  EXPECT_NE(run.out.find("c3d (mips, int storage)"), std::string::npos) << run.out;
-  EXPECT_NE(run.out.find("RFT1"), std::string::npos);
+  EXPECT_THAT(run.out, HasSubstr("c3d (mips, int storage)")) << run.out;
+  EXPECT_THAT(run.out, HasSubstr("RFT1"));
 }
 
 TEST(CliInspect, RejectsNonAsciiLabels) {
@@ -196,11 +197,11 @@ TEST(CliConvert, RejectsUnreadableInputAndWritesNothing) {
 TEST(CliHelp, ListsTheCommands) {
   const CommandRun run = Efase({"help"});
   EXPECT_EQ(run.exit_code, 0);
-  EXPECT_NE(run.out.find("inspect"), std::string::npos);
-  EXPECT_NE(run.out.find("convert"), std::string::npos);
+  EXPECT_THAT(run.out, HasSubstr("inspect"));
+  EXPECT_THAT(run.out, HasSubstr("convert"));
   const CommandRun one = Efase({"help", "convert"});
   EXPECT_EQ(one.exit_code, 0);
-  EXPECT_NE(one.out.find("usage: efase convert IN OUT"), std::string::npos) << one.out;
+  EXPECT_THAT(one.out, HasSubstr("usage: efase convert IN OUT")) << one.out;
 }
 
 TEST(CliHelp, RejectsUnknownCommandAndMissingArguments) {

@@ -14,6 +14,7 @@
 
 #include "store/store.h"
 #include "tests/app/cli_support.h"
+#include "tests/support/matchers.h"
 #include "tests/support/sim_session.h"
 #include "tests/support/test_support.h"
 
@@ -159,7 +160,7 @@ TEST(DbCli, ImagePickNodesDeleteAndDraw) {
       {"db", "pick", "--db", db.string(), "--phoneme", "aa", "--x", "1e6", "--y", "1e6", "--json"});
   ASSERT_EQ(far.exit_code, 0);
   EXPECT_TRUE(json::parse(far.out)["snapped"].get<bool>());
-  EXPECT_NE(far.err.find("snapped to the nearest triangle"), std::string::npos);
+  EXPECT_THAT(far.err, HasSubstr("snapped to the nearest triangle"));
   // Delete a node: gone from the map; restore: back.
   const std::string id = std::to_string(nodes[0]["id"].get<int64_t>());
   const auto del =

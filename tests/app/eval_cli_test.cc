@@ -7,6 +7,7 @@
 
 #include "tests/app/cli_support.h"
 #include "tests/app/synth_cli_support.h"
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase {
@@ -17,7 +18,7 @@ using nlohmann::json;
 using namespace testing;
 
 // The four takes of one sentence held out: the search beats the baselines on the lips.
-TEST(EvalCliTest, HeldOutSentence) {
+TEST(EvalCli, HeldOutSentence) {
   const fs::path dir = testing::CreateTestDir();
   const fs::path db = SynthDatabase();
   const std::vector<std::string> takes = TakesOf("s001");
@@ -70,7 +71,7 @@ TEST(EvalCliTest, HeldOutSentence) {
 }
 
 // Takes only in the session (not ingested) are measured against their ground truth.
-TEST(EvalCliTest, TakesOnlyInTheSession) {
+TEST(EvalCli, TakesOnlyInTheSession) {
   const fs::path db = FiveSentenceDatabase();
   const std::vector<std::string> takes = TakesOf("s006");
   ASSERT_EQ(takes.size(), 4u);
@@ -106,12 +107,12 @@ TEST(EvalCliTest, TakesOnlyInTheSession) {
   const auto lost = Efase({"eval", "--db", db.string(), "--takes", ids});
   EXPECT_EQ(lost.exit_code, 2);
   EXPECT_TRUE(lost.out.empty());
-  EXPECT_NE(lost.err.find("\"" + takes[0] + "\" is neither in the database nor in the session"),
-            std::string::npos)
+  EXPECT_THAT(lost.err,
+              HasSubstr("\"" + takes[0] + "\" is neither in the database nor in the session"))
       << lost.err;
 }
 
-TEST(EvalCliTest, BadInput) {
+TEST(EvalCli, BadInput) {
   const fs::path dir = testing::CreateTestDir();
   const std::string db = SynthDatabase().string();
   ExpectOneErrorLine(Efase({"eval", "--db", db, "--takes", "nosuch"}), "\"nosuch\"");

@@ -10,6 +10,7 @@
 
 #include "face/gltf.h"
 #include "tests/app/cli_support.h"
+#include "tests/support/matchers.h"
 #include "tests/support/sim_session.h"
 #include "tests/support/test_support.h"
 
@@ -54,8 +55,8 @@ TEST(FaceCli, AddListExportRemove) {
                                            "--guide",
                                            (face / "face.correspondence.json").string()});
   ASSERT_EQ(again.exit_code, 0) << again.err;
-  EXPECT_NE(again.out.find("23 blendshapes"), std::string::npos) << again.out;
-  EXPECT_NE(again.out.find("mm RMS from the surface"), std::string::npos) << again.out;
+  EXPECT_THAT(again.out, HasSubstr("23 blendshapes")) << again.out;
+  EXPECT_THAT(again.out, HasSubstr("mm RMS from the surface")) << again.out;
   const json list = RunJson({"face", "list", "--db", db, "--json"});
   ASSERT_EQ(list.size(), 1u);
   EXPECT_EQ(list[0]["name"], "sim");

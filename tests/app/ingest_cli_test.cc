@@ -22,6 +22,7 @@
 
 #include "store/store.h"
 #include "tests/app/cli_support.h"
+#include "tests/support/matchers.h"
 #include "tests/support/sim_session.h"
 #include "tests/support/test_support.h"
 
@@ -107,10 +108,10 @@ TEST(IngestCli, IngestsASimulatedSession) {
   const testing::CommandRun run =
       Efase({"ingest", "--db", db.string(), (Session() / "session.json").string()});
   ASSERT_EQ(run.exit_code, 0) << run.err;
-  EXPECT_NE(run.out.find("ingested 12 takes"), std::string::npos) << run.out;
-  EXPECT_NE(run.out.find("database layout: kept 90 of 102 markers"), std::string::npos) << run.out;
-  EXPECT_NE(run.out.find("head model: rigid markers"), std::string::npos) << run.out;
-  EXPECT_NE(run.err.find("12/12 takes"), std::string::npos) << run.err;  // progress
+  EXPECT_THAT(run.out, HasSubstr("ingested 12 takes")) << run.out;
+  EXPECT_THAT(run.out, HasSubstr("database layout: kept 90 of 102 markers")) << run.out;
+  EXPECT_THAT(run.out, HasSubstr("head model: rigid markers")) << run.out;
+  EXPECT_THAT(run.err, HasSubstr("12/12 takes")) << run.err;  // progress
   const json takes = Takes(db);
   const json session = SessionJson();
   ASSERT_EQ(takes.size(), session["takes"].size());
@@ -137,15 +138,15 @@ TEST(IngestCli, IngestsASimulatedSession) {
   // The same content again: reported and skipped, nothing added.
   const testing::CommandRun again = Efase({"ingest", "--db", db.string(), Session().string()});
   EXPECT_EQ(again.exit_code, 0) << again.err;
-  EXPECT_NE(again.out.find("ingested 0 takes"), std::string::npos) << again.out;
-  EXPECT_NE(again.out.find("skipped 12"), std::string::npos) << again.out;
-  EXPECT_NE(again.err.find("same content as take"), std::string::npos) << again.err;
+  EXPECT_THAT(again.out, HasSubstr("ingested 0 takes")) << again.out;
+  EXPECT_THAT(again.out, HasSubstr("skipped 12")) << again.out;
+  EXPECT_THAT(again.err, HasSubstr("same content as take")) << again.err;
   EXPECT_EQ(Takes(db).size(), 12u);
   // Human-readable list.
   const testing::CommandRun list = Efase({"takes", "--db", db.string()});
   EXPECT_EQ(list.exit_code, 0);
-  EXPECT_NE(list.out.find("s001_happy"), std::string::npos) << list.out;
-  EXPECT_NE(list.out.find("12 takes"), std::string::npos) << list.out;
+  EXPECT_THAT(list.out, HasSubstr("s001_happy")) << list.out;
+  EXPECT_THAT(list.out, HasSubstr("12 takes")) << list.out;
 
   // Export: clean markers in the database layout, raw ones as captured.
   const fs::path clean = CreateTestDir() / "clean.c3d";
@@ -265,7 +266,7 @@ TEST(IngestCli, BadInputWritesNothing) {
   const testing::CommandRun mismatch =
       Efase({"ingest", "--db", db.string(), (dir / "renamed.c3d").string()});
   ExpectOneErrorLine(mismatch, take->layout.names[40]);
-  EXPECT_NE(mismatch.err.find("nothing was written"), std::string::npos);
+  EXPECT_THAT(mismatch.err, HasSubstr("nothing was written"));
   EXPECT_EQ(Takes(db).size(), 1u);
   // A real file from another tool, with other markers.
   const fs::path trc = testing::SharedDataDir() / "trc";
@@ -311,8 +312,8 @@ TEST(IngestCli, FirstIngestChecksEveryTakeAgainstTheLayoutItChooses) {
   const testing::CommandRun run =
       Efase({"ingest", "--db", db.string(), takes.string(), "--max-missing", "0.5"});
   ExpectOneErrorLine(run, "z_renamed.c3d");
-  EXPECT_NE(run.err.find(lost), std::string::npos) << run.err;
-  EXPECT_NE(run.err.find("nothing was written"), std::string::npos) << run.err;
+  EXPECT_THAT(run.err, HasSubstr(lost)) << run.err;
+  EXPECT_THAT(run.err, HasSubstr("nothing was written")) << run.err;
   EXPECT_EQ(Takes(db).size(), 0u);
   Result<std::unique_ptr<store::Store>> store = store::Store::Open(db.string());
   ASSERT_TRUE(store.ok());
@@ -324,8 +325,8 @@ TEST(IngestCli, FirstIngestChecksEveryTakeAgainstTheLayoutItChooses) {
   fs::copy_file(takes / "s001_sad.c3d", takes / "z_copy.c3d");
   const testing::CommandRun twice = Efase({"ingest", "--db", db.string(), takes.string()});
   EXPECT_EQ(twice.exit_code, 0) << twice.err;
-  EXPECT_NE(twice.out.find("ingested 12 takes"), std::string::npos) << twice.out;
-  EXPECT_NE(twice.err.find("same content as take \"s001_sad\" in this ingest"), std::string::npos)
+  EXPECT_THAT(twice.out, HasSubstr("ingested 12 takes")) << twice.out;
+  EXPECT_THAT(twice.err, HasSubstr("same content as take \"s001_sad\" in this ingest"))
       << twice.err;
 }
 
@@ -365,7 +366,7 @@ TEST(IngestCli, TagsASingleFile) {
   ASSERT_TRUE(r.ok()) << r.message();
   std::string audio;
   for (const store::Attachment& a : r->attachments) {
-    if (a.kind == "audio") audio.assign(a.bytes.begin(), a.bytes.end());
+    if (a.kind == store::AttachmentKind::kAudio) audio.assign(a.bytes.begin(), a.bytes.end());
   }
   EXPECT_EQ(audio, testing::Slurp(Session() / "takes/s003_angry.wav"));
   Result<std::vector<store::LogEntry>> log = (*store)->TakeLog("take7");
@@ -443,7 +444,7 @@ TEST(IngestCli, RecordsFromALiveStream) {
                                          "--seconds",
                                          "1.5"});
   ASSERT_EQ(run.exit_code, 0) << run.err;
-  EXPECT_NE(run.out.find("take live1 cleaned and added"), std::string::npos) << run.out;
+  EXPECT_THAT(run.out, HasSubstr("take live1 cleaned and added")) << run.out;
   const json takes = Takes(db);
   bool found = false;
   for (const json& t : takes) {
@@ -482,7 +483,7 @@ TEST(IngestCli, KilledRecordingKeepsItsFrames) {
                        "30"});
   std::string line;
   ASSERT_TRUE(child.ReadLine(line));  // "recording crashed ..."
-  EXPECT_NE(line.find("recording crashed"), std::string::npos) << line;
+  EXPECT_THAT(line, HasSubstr("recording crashed")) << line;
   const auto started = std::chrono::steady_clock::now();
   std::this_thread::sleep_for(std::chrono::milliseconds(2000));
   child.Kill();
@@ -540,14 +541,14 @@ TEST(IngestCli, WatchesAFolderAndDoesNotIngestTwice) {
   for (const json& f : report["files"]) {
     if (f["id"] == "cut") {
       EXPECT_EQ(f["result"], "failed");
-      EXPECT_NE(f["message"].get<std::string>().find("cut.c3d"), std::string::npos) << f;
+      EXPECT_THAT(f["message"].get<std::string>(), HasSubstr("cut.c3d")) << f;
     } else {
       EXPECT_EQ(f["result"], "ingested") << f;
       EXPECT_EQ(f["companions"].size(), f["id"] == "s002_happy" ? 3u : 2u) << f;
     }
   }
-  EXPECT_NE(first.err.find("cut.c3d: failed, left in place"), std::string::npos) << first.err;
-  EXPECT_NE(first.err.find("2 takes ingested"), std::string::npos) << first.err;
+  EXPECT_THAT(first.err, HasSubstr("cut.c3d: failed, left in place")) << first.err;
+  EXPECT_THAT(first.err, HasSubstr("2 takes ingested")) << first.err;
   EXPECT_TRUE(fs::exists(dir / "cut.c3d"));
   const json takes = Takes(db);
   ASSERT_EQ(takes.size(), 2u);

@@ -15,6 +15,7 @@
 
 #include "tests/app/cli_support.h"
 #include "tests/app/synth_cli_support.h"
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 #include "tests/support/test_voices.h"
 
@@ -79,7 +80,7 @@ std::vector<std::string> CsvFields(const std::string& line) {
   return fields;
 }
 
-TEST(SynthCliTest, PhonemesWithEmotionIntervals) {
+TEST(SynthCli, PhonemesWithEmotionIntervals) {
   const fs::path dir = testing::CreateTestDir();
   const fs::path db = SynthDatabase();
   const fs::path lab = LabOf("s002_neutral");
@@ -170,7 +171,7 @@ TEST(SynthCliTest, PhonemesWithEmotionIntervals) {
 
 // Ground truth: a take's own alignment and emotion, with the take in the database, come back
 // as that take's nodes in order, observation and emotion costs zero.
-TEST(SynthCliTest, OwnAlignmentGivesBackTheTake) {
+TEST(SynthCli, OwnAlignmentGivesBackTheTake) {
   const fs::path dir = testing::CreateTestDir();
   const std::string take = "s003_sad";
   const std::vector<Phone> phones = ReadLab(LabOf(take));
@@ -198,7 +199,7 @@ TEST(SynthCliTest, OwnAlignmentGivesBackTheTake) {
   EXPECT_LT(r["cost"]["smoothing"].get<double>(), 1e-9);
 }
 
-TEST(SynthCliTest, ConstraintsPinNodes) {
+TEST(SynthCli, ConstraintsPinNodes) {
   const fs::path dir = testing::CreateTestDir();
   const fs::path db = SynthDatabase();
   const fs::path lab = LabOf("s004_angry");
@@ -267,9 +268,8 @@ TEST(SynthCliTest, ConstraintsPinNodes) {
   const auto wrong_phone =
       bad("wrong_phone.txt", std::to_string(other) + " " + std::to_string(pinned[a]) + "\n");
   ExpectOneErrorLine(wrong_phone, "is /" + phones[a].label + "/");
-  EXPECT_NE(wrong_phone.err.find("but phone " + std::to_string(other) + " is /" +
-                                 phones[other].label + "/"),
-            std::string::npos)
+  EXPECT_THAT(wrong_phone.err,
+              HasSubstr("but phone " + std::to_string(other) + " is /" + phones[other].label + "/"))
       << wrong_phone.err;
   const std::string count = std::to_string(phones.size());
   ExpectOneErrorLine(bad("range.txt", count + " " + std::to_string(pinned[a]) + "\n"),
@@ -283,7 +283,7 @@ TEST(SynthCliTest, ConstraintsPinNodes) {
   EXPECT_FALSE(fs::exists(dir / "x.c3d"));
 }
 
-TEST(SynthCliTest, WritesTrcAndCsv) {
+TEST(SynthCli, WritesTrcAndCsv) {
   const fs::path dir = testing::CreateTestDir();
   const fs::path lab = LabOf("s005_happy");
   const int64_t frames = FramesAt(ReadLab(lab).back().end_s, 120.0);
@@ -296,7 +296,7 @@ TEST(SynthCliTest, WritesTrcAndCsv) {
                             "--out",
                             (dir / name).string()});
     ASSERT_EQ(run.exit_code, 0) << run.err;
-    EXPECT_NE(run.out.find("-> " + (dir / name).string()), std::string::npos) << run.out;
+    EXPECT_THAT(run.out, HasSubstr("-> " + (dir / name).string())) << run.out;
     EXPECT_GT(fs::file_size(dir / name), 1000u) << name;
   }
   const std::string trc = testing::Slurp(dir / "out.trc");
@@ -324,7 +324,7 @@ TEST(SynthCliTest, WritesTrcAndCsv) {
   }
 }
 
-TEST(SynthCliTest, BaselinesAndRate) {
+TEST(SynthCli, BaselinesAndRate) {
   const fs::path dir = testing::CreateTestDir();
   const fs::path lab = LabOf("s001_happy");
   const double end = ReadLab(lab).back().end_s;
@@ -360,7 +360,7 @@ TEST(SynthCliTest, BaselinesAndRate) {
 }
 
 // The simulated session never says /f/: its viseme class stands in, with a warning.
-TEST(SynthCliTest, SubstitutesAMissingPhone) {
+TEST(SynthCli, SubstitutesAMissingPhone) {
   const fs::path dir = testing::CreateTestDir();
   ASSERT_EQ(RunJson({"db", "nodes", "--db", SynthDatabase().string(), "--phoneme", "f", "--json"}),
             json::array());
@@ -380,11 +380,11 @@ TEST(SynthCliTest, SubstitutesAMissingPhone) {
   EXPECT_EQ(r["path"][1]["node_phone"], "v");
   EXPECT_EQ(r["path"][3]["node_phone"], "v");
   ASSERT_EQ(r["warnings"].size(), 1u);
-  EXPECT_NE(r["warnings"][0].get<std::string>().find("/f/"), std::string::npos);
-  EXPECT_NE(run.err.find("efase: synth: phone /f/"), std::string::npos) << run.err;
+  EXPECT_THAT(r["warnings"][0].get<std::string>(), HasSubstr("/f/"));
+  EXPECT_THAT(run.err, HasSubstr("efase: synth: phone /f/")) << run.err;
 }
 
-TEST(SynthCliTest, TextThroughFestival) {
+TEST(SynthCli, TextThroughFestival) {
   const fs::path dir = testing::CreateTestDir();
   const fs::path wav = dir / "speech.wav";
   const json r = RunJson({"synth",
@@ -417,7 +417,7 @@ TEST(SynthCliTest, TextThroughFestival) {
   EXPECT_TRUE(fs::exists(dir / "out.c3d"));
 }
 
-TEST(SynthCliTest, RecordedLineIsAlignedAndKeptAsTheSpeech) {
+TEST(SynthCli, RecordedLineIsAlignedAndKeptAsTheSpeech) {
   // A voice actor's line: flite's awb voice, not the database's speaker, nor Festival's.
   const fs::path dir = testing::CreateTestDir();
   const std::string text = "And so you just abandoned them?";
@@ -466,8 +466,7 @@ TEST(SynthCliTest, RecordedLineIsAlignedAndKeptAsTheSpeech) {
                                           "--out",
                                           (dir / "same.c3d").string()});
   ASSERT_EQ(same.exit_code, 0) << same.err;
-  EXPECT_NE(same.out.find("(the recorded line, aligned to the text)"), std::string::npos)
-      << same.out;
+  EXPECT_THAT(same.out, HasSubstr("(the recorded line, aligned to the text)")) << same.out;
   EXPECT_EQ(testing::Slurp(line.wav_path), before);
   // The wrong text for the recording: one error line, no result.
   const fs::path out2 = dir / "wrong.c3d";
@@ -496,7 +495,7 @@ TEST(SynthCliTest, RecordedLineIsAlignedAndKeptAsTheSpeech) {
                               "--recording LINE.wav is the speech");
 }
 
-TEST(SynthCliTest, BadInput) {
+TEST(SynthCli, BadInput) {
   const fs::path dir = testing::CreateTestDir();
   const std::string db = SynthDatabase().string();
   const fs::path lab = LabOf("s001_neutral");

@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 #include <zlib.h>
 
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase {
@@ -93,7 +94,7 @@ TEST(Png, AnUnwritablePathIsAnError) {
   const auto dir = testing::CreateTestDir();
   const Status s = WritePng((dir / "no" / "such" / "dir.png").string(), Image(4, 4));
   ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("dir.png"), std::string::npos) << s.message();
+  EXPECT_THAT(s.message(), HasSubstr("dir.png")) << s.message();
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase {
@@ -74,14 +75,14 @@ TEST(Sha256, MissingFile) {
   const std::string path = (testing::CreateTestDir() / "absent.wav").string();
   const Result<std::string> hash = Sha256OfFile(path);
   ASSERT_FALSE(hash.ok());
-  EXPECT_NE(hash.message().find(path), std::string::npos) << hash.message();
+  EXPECT_THAT(hash.message(), HasSubstr(path)) << hash.message();
 }
 
 TEST(Sha256, DirectoryIsAnError) {
   const std::string path = testing::CreateTestDir().string();
   const Result<std::string> hash = Sha256OfFile(path);
   ASSERT_FALSE(hash.ok());
-  EXPECT_NE(hash.message().find(path), std::string::npos) << hash.message();
+  EXPECT_THAT(hash.message(), HasSubstr(path)) << hash.message();
 }
 
 }  // namespace

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/support/matchers.h"
+
 namespace efase {
 namespace {
 
@@ -47,9 +49,9 @@ TEST(Check, ThrowsWithFileAndLine) {
     FAIL() << "no throw";
   } catch (const InternalError& e) {
     const std::string what = e.what();
-    EXPECT_NE(what.find("status_test.cc:"), std::string::npos) << what;
-    EXPECT_NE(what.find("1 + 1 == 3"), std::string::npos) << what;
-    EXPECT_NE(what.find("arithmetic 42"), std::string::npos) << what;
+    EXPECT_THAT(what, HasSubstr("status_test.cc:")) << what;
+    EXPECT_THAT(what, HasSubstr("1 + 1 == 3")) << what;
+    EXPECT_THAT(what, HasSubstr("arithmetic 42")) << what;
   }
 }
 

@@ -17,14 +17,25 @@ const [efase, out] = process.argv.slice(2);
 const db = freshDatabase(efase, out, "editor", 2, 5);
 const TAKE = "s001_neutral";
 
-const efaseJson = (...args) => JSON.parse(execFileSync(efase, [...args, "--json"], { encoding: "utf8" }));
+const efaseJson = (...args) =>
+  JSON.parse(execFileSync(efase, [...args, "--json"], { encoding: "utf8" }));
 // A revision as the database holds it: {revision, phones, words, history}.
 const stored = (revision = 0) => {
-  const r = efaseJson("align", "show", "--db", db, "--take", TAKE, ...(revision ? ["--revision", String(revision)] : []));
+  const r = efaseJson(
+    "align",
+    "show",
+    "--db",
+    db,
+    "--take",
+    TAKE,
+    ...(revision ? ["--revision", String(revision)] : []),
+  );
   return { ...r, phones: r.intervals };
 };
 const near = (a, b, eps = 1e-6) => Math.abs(a - b) <= eps;
-const samePhones = (a, b) => a.length === b.length && a.every((p, i) => p.phone === b[i].phone && near(p.start, b[i].start) && near(p.end, b[i].end));
+const samePhones = (a, b) =>
+  a.length === b.length &&
+  a.every((p, i) => p.phone === b[i].phone && near(p.start, b[i].start) && near(p.end, b[i].end));
 
 // The edits as plain array operations on {phone, start, end} lists, independent of the page's
 // own edit model.
@@ -43,7 +54,8 @@ const splitAt = (phones, t) => {
 };
 const joinAt = (phones, i) => {
   const out = copy(phones);
-  const label = out[i - 1].phone === "pau" && out[i].phone !== "pau" ? out[i].phone : out[i - 1].phone;
+  const label =
+    out[i - 1].phone === "pau" && out[i].phone !== "pau" ? out[i].phone : out[i - 1].phone;
   out.splice(i - 1, 2, { phone: label, start: out[i - 1].start, end: out[i].end });
   return out;
 };
@@ -73,7 +85,9 @@ async function openEditor(context, server) {
   page.errors = [];
   page.on("pageerror", (e) => page.errors.push(e.message));
   await page.goto(new URL(`/editor.html?take=${TAKE}`, server.url).href);
-  await page.waitForFunction(() => window.efase && window.efase.state.ready, null, { timeout: 20000 });
+  await page.waitForFunction(() => window.efase && window.efase.state.ready, null, {
+    timeout: 20000,
+  });
   return page;
 }
 
@@ -92,19 +106,31 @@ try {
   const phoneSet = new Set((await (await fetch(new URL("/api/phones", server.url))).json()).phones);
   const original = stored();
   check(original.revision === 1, `the take starts at revision 1 (${original.revision})`);
-  const ctxA = await browser.newContext({ viewport: { width: 1400, height: 950 }, acceptDownloads: true });
+  const ctxA = await browser.newContext({
+    viewport: { width: 1400, height: 950 },
+    acceptDownloads: true,
+  });
   const ctxB = await browser.newContext({ viewport: { width: 1400, height: 950 } });
   const page = await openEditor(ctxA, server);
   const other = await openEditor(ctxB, server); // opened at revision 1 too
   const start = await doc(page);
   check(samePhones(start.phones, original.phones), "the editor shows the stored alignment");
-  const shown = await page.evaluate(() => ({ frames: window.efase.view.spectrogram.frames, peaks: window.efase.view.peaks.levels.length }));
-  check(shown.frames > 100 && shown.peaks === 8, `waveform and spectrogram loaded (${shown.frames} frames, ${shown.peaks} levels)`);
+  const shown = await page.evaluate(() => ({
+    frames: window.efase.view.spectrogram.frames,
+    peaks: window.efase.view.peaks.levels.length,
+  }));
+  check(
+    shown.frames > 100 && shown.peaks === 8,
+    `waveform and spectrogram loaded (${shown.frames} frames, ${shown.peaks} levels)`,
+  );
 
   // Zoom to the middle of the take, so that boundaries are far apart on screen.
   const P = start.phones;
   const mid = Math.floor(P.length / 2);
-  await page.evaluate(([a, b]) => window.efase.view.setWindow(a, b), [P[mid - 3].start, P[mid + 3].end]);
+  await page.evaluate(
+    ([a, b]) => window.efase.view.setWindow(a, b),
+    [P[mid - 3].start, P[mid + 3].end],
+  );
   let expected = start.phones;
 
   // 1. Drag boundary `mid` (between phones mid-1 and mid) a third of the way into phone mid.
@@ -112,17 +138,28 @@ try {
   await drag(page, P[mid].start, target);
   let now = await doc(page);
   const moved = now.phones[mid].start;
-  const pixel = await page.evaluate(() => (window.efase.view.t1 - window.efase.view.t0) / window.efase.view.width());
-  check(Math.abs(moved - target) <= 2 * pixel, `the dragged boundary is where it was dropped (${moved.toFixed(4)} s, aimed at ${target.toFixed(4)} s)`);
+  const pixel = await page.evaluate(
+    () => (window.efase.view.t1 - window.efase.view.t0) / window.efase.view.width(),
+  );
+  check(
+    Math.abs(moved - target) <= 2 * pixel,
+    `the dragged boundary is where it was dropped (${moved.toFixed(4)} s, aimed at ${target.toFixed(4)} s)`,
+  );
   const frameAt = await page.evaluate(() => window.efase.state.faceFrame);
-  check(frameAt === Math.floor(moved * 120), `the face shows the frame at the boundary (${frameAt})`);
+  check(
+    frameAt === Math.floor(moved * 120),
+    `the face shows the frame at the boundary (${frameAt})`,
+  );
   expected = moveAt(expected, mid, moved);
   check(samePhones(now.phones, expected), "only the dragged boundary moved");
 
   // A boundary dragged past its neighbour is refused with a message; nothing changes.
   const before = await doc(page);
   await drag(page, now.phones[mid + 1].start, now.phones[mid + 2].end + 0.01);
-  check((await messageText(page)).includes("cannot pass its neighbour"), `a drag past the neighbour is refused (${await messageText(page)})`);
+  check(
+    (await messageText(page)).includes("cannot pass its neighbour"),
+    `a drag past the neighbour is refused (${await messageText(page)})`,
+  );
   check(samePhones((await doc(page)).phones, before.phones), "and changes nothing");
 
   // 2. Add a boundary by keyboard: click inside phone mid+2 on the phones tier, Enter.
@@ -151,18 +188,28 @@ try {
   await page.keyboard.type(newLabel);
   await page.keyboard.press("Enter");
   expected = relabelAt(expected, k, newLabel);
-  check((await doc(page)).phones[k].phone === newLabel, `typing relabelled the interval as ${newLabel}`);
+  check(
+    (await doc(page)).phones[k].phone === newLabel,
+    `typing relabelled the interval as ${newLabel}`,
+  );
 
   // An unknown phone is refused with a message.
   await page.mouse.click(p.x, p.y);
   await page.keyboard.type("xq");
   await page.keyboard.press("Enter");
-  check((await messageText(page)).includes("not a phone"), `an unknown phone is refused (${await messageText(page)})`);
+  check(
+    (await messageText(page)).includes("not a phone"),
+    `an unknown phone is refused (${await messageText(page)})`,
+  );
   check((await doc(page)).phones[k].phone === newLabel, "and the label stays");
 
   // 5. Undo: one more relabel, undone with Ctrl+Z; redo and undo again.
   const j = k + 2;
-  p = await pointAt(page, ((await doc(page)).phones[j].start + (await doc(page)).phones[j].end) / 2, "phones");
+  p = await pointAt(
+    page,
+    ((await doc(page)).phones[j].start + (await doc(page)).phones[j].end) / 2,
+    "phones",
+  );
   await page.mouse.click(p.x, p.y);
   await page.keyboard.type("uw");
   await page.keyboard.press("Enter");
@@ -180,8 +227,14 @@ try {
   await page.keyboard.press("Tab");
   await page.waitForFunction(() => window.efase.view.playhead !== null, null, { timeout: 3000 });
   await page.waitForFunction((t) => window.efase.view.playhead > t + 0.15, from, { timeout: 3000 });
-  const playing = await page.evaluate(() => ({ t: window.efase.view.playhead, f: window.efase.state.faceFrame }));
-  check(Math.abs(playing.f - Math.floor(playing.t * 120)) <= 3, `the face follows the sound (frame ${playing.f} at ${playing.t.toFixed(3)} s)`);
+  const playing = await page.evaluate(() => ({
+    t: window.efase.view.playhead,
+    f: window.efase.state.faceFrame,
+  }));
+  check(
+    Math.abs(playing.f - Math.floor(playing.t * 120)) <= 3,
+    `the face follows the sound (frame ${playing.f} at ${playing.t.toFixed(3)} s)`,
+  );
   await page.keyboard.press("Escape");
 
   // 6. Save with a note; the database catches up.
@@ -189,8 +242,14 @@ try {
   await page.fill("#note", "moved, added, removed, relabelled");
   await page.click("#save");
   await page.waitForFunction(() => window.efase.state.caughtUp, null, { timeout: 120000 });
-  check(!(await page.evaluate(() => window.efase.state.caughtUp.stale)), "the take's nodes were rebuilt after the save");
-  check((await page.textContent("#db-state")).includes("caught up"), "the page says the database has caught up");
+  check(
+    !(await page.evaluate(() => window.efase.state.caughtUp.stale)),
+    "the take's nodes were rebuilt after the save",
+  );
+  check(
+    (await page.textContent("#db-state")).includes("caught up"),
+    "the page says the database has caught up",
+  );
   p = await pointAt(page, (now.phones[k].start + now.phones[k].end) / 2, "phones");
   await page.mouse.click(p.x, p.y);
   await page.click("#history-toggle");
@@ -209,7 +268,13 @@ try {
   check(samePhones(model.toJson().phones, saved.phones), "as the page's edit model makes it");
   const history = await (await fetch(new URL(`/api/takes/${TAKE}/alignments`, server.url))).json();
   const r2 = history.revisions.find((r) => r.revision === 2);
-  check(r2 && r2.parent === 1 && r2.author === "ana" && r2.description === "moved, added, removed, relabelled", "with its parent, author and note");
+  check(
+    r2 &&
+      r2.parent === 1 &&
+      r2.author === "ana" &&
+      r2.description === "moved, added, removed, relabelled",
+    "with its parent, author and note",
+  );
 
   // 7. The second browser, still at revision 1, saves an edit: conflict, both versions shown.
   await other.evaluate(([a, b]) => window.efase.view.setWindow(a, b), [0, P[4].end]);
@@ -222,14 +287,26 @@ try {
   await other.fill("#note", "relabelled phone 1");
   await other.click("#save");
   await other.waitForSelector("#conflict[open]", { timeout: 5000 });
-  check((await other.textContent("#conflict-theirs-title")).includes("revision 2 by ana"), "the conflict names the other save");
-  check((await other.$$("#conflict-theirs tr.differs")).length > 0 && (await other.$$("#conflict-mine tr.differs")).length > 0, "and shows how both versions differ");
+  check(
+    (await other.textContent("#conflict-theirs-title")).includes("revision 2 by ana"),
+    "the conflict names the other save",
+  );
+  check(
+    (await other.$$("#conflict-theirs tr.differs")).length > 0 &&
+      (await other.$$("#conflict-mine tr.differs")).length > 0,
+    "and shows how both versions differ",
+  );
   await other.screenshot({ path: path.join(out, "conflict.png") });
   await other.click("#conflict-save");
   await other.waitForFunction(() => window.efase.state.base === 3, null, { timeout: 5000 });
   const r3 = stored();
-  check(r3.revision === 3 && samePhones(r3.phones, relabelAt(start.phones, 1, otherLabel)), "saved on top: revision 3 is the second browser's version");
-  const r3about = (await (await fetch(new URL(`/api/takes/${TAKE}/alignments/3`, server.url))).json());
+  check(
+    r3.revision === 3 && samePhones(r3.phones, relabelAt(start.phones, 1, otherLabel)),
+    "saved on top: revision 3 is the second browser's version",
+  );
+  const r3about = await (
+    await fetch(new URL(`/api/takes/${TAKE}/alignments/3`, server.url))
+  ).json();
   check(r3about.parent === 2 && r3about.author === "ben", "on top of revision 2, by ben");
 
   // The first browser, at revision 2, saves too: the conflict; it reloads theirs (revision 3).
@@ -240,9 +317,16 @@ try {
   await page.fill("#note", "another relabel");
   await page.click("#save");
   await page.waitForSelector("#conflict[open]", { timeout: 5000 });
-  check((await page.textContent("#conflict-theirs-title")).includes("revision 3 by ben"), "the first browser meets revision 3");
+  check(
+    (await page.textContent("#conflict-theirs-title")).includes("revision 3 by ben"),
+    "the first browser meets revision 3",
+  );
   await page.click("#conflict-reload");
-  check(samePhones((await doc(page)).phones, r3.phones) && (await page.evaluate(() => window.efase.state.base)) === 3, "Reload theirs shows revision 3");
+  check(
+    samePhones((await doc(page)).phones, r3.phones) &&
+      (await page.evaluate(() => window.efase.state.base)) === 3,
+    "Reload theirs shows revision 3",
+  );
   check(stored().revision === 3, "and saves nothing");
 
   // Shift while dragging: the boundary lands on a zero crossing of the waveform.
@@ -258,7 +342,10 @@ try {
     const k = Math.floor(t * window.efase.state.take.rate);
     return [s[k], s[k + 1]];
   }, snapped);
-  check(snapped !== cur.phones[q].start && (crossing[0] < 0) !== (crossing[1] < 0), `Shift snapped the boundary to a zero crossing (${snapped.toFixed(5)} s: ${crossing.map((x) => x.toFixed(4))})`);
+  check(
+    snapped !== cur.phones[q].start && crossing[0] < 0 !== crossing[1] < 0,
+    `Shift snapped the boundary to a zero crossing (${snapped.toFixed(5)} s: ${crossing.map((x) => x.toFixed(4))})`,
+  );
   await page.keyboard.press("Control+z");
   check(samePhones((await doc(page)).phones, r3.phones), "and undo puts it back");
 
@@ -268,28 +355,47 @@ try {
   const file = path.join(out, `${TAKE}.TextGrid`);
   await (await downloading).saveAs(file);
   const exported = efaseJson("align", "check", file);
-  check(exported.format === "textgrid" && samePhones(exported.phones, (await doc(page)).phones), "the exported TextGrid holds the editor's alignment");
+  check(
+    exported.format === "textgrid" && samePhones(exported.phones, (await doc(page)).phones),
+    "the exported TextGrid holds the editor's alignment",
+  );
   const changedFile = path.join(out, "changed.TextGrid");
   const text = fs.readFileSync(file, "utf8");
   const firstSpeech = exported.phones.findIndex((q) => q.phone !== "pau");
-  fs.writeFileSync(changedFile, text.replace(`text = "${exported.phones[firstSpeech].phone}"`, 'text = "zh"'));
+  fs.writeFileSync(
+    changedFile,
+    text.replace(`text = "${exported.phones[firstSpeech].phone}"`, 'text = "zh"'),
+  );
   await page.setInputFiles("#import", changedFile);
-  await page.waitForFunction((i) => window.efase.state.history.doc.tiers.phones[i].label === "zh", firstSpeech, { timeout: 5000 });
+  await page.waitForFunction(
+    (i) => window.efase.state.history.doc.tiers.phones[i].label === "zh",
+    firstSpeech,
+    { timeout: 5000 },
+  );
   await page.keyboard.press("Control+z");
   check((await doc(page)).phones[firstSpeech].phone !== "zh", "an import is an edit that undoes");
 
   // 9. Restore revision 1 from the history: a new revision equal to it.
   await page.reload();
-  await page.waitForFunction(() => window.efase && window.efase.state.ready, null, { timeout: 20000 });
+  await page.waitForFunction(() => window.efase && window.efase.state.ready, null, {
+    timeout: 20000,
+  });
   await page.click("#history-toggle");
   await page.click('#history tr[data-revision="1"] button.restore');
   await page.waitForFunction(() => window.efase.state.base === 4, null, { timeout: 5000 });
   const r4 = stored();
-  check(r4.revision === 4 && samePhones(r4.phones, original.phones), "restoring revision 1 made revision 4 equal to it");
+  check(
+    r4.revision === 4 && samePhones(r4.phones, original.phones),
+    "restoring revision 1 made revision 4 equal to it",
+  );
   const r4about = r4.history.find((h) => h.revision === 4);
-  check(r4about && r4about.parent === 3 && r4about.description.startsWith("restored revision 1"), "on top of revision 3, saying what it restored");
+  check(
+    r4about && r4about.parent === 3 && r4about.description.startsWith("restored revision 1"),
+    "on top of revision 3, saying what it restored",
+  );
 
-  for (const pg of [page, other]) check(pg.errors.length === 0, `no page errors (${pg.errors.join("; ")})`);
+  for (const pg of [page, other])
+    check(pg.errors.length === 0, `no page errors (${pg.errors.join("; ")})`);
 } catch (e) {
   if (!process.exitCode) console.error(`FAIL: ${e.stack || e}`);
   process.exitCode = 1;

@@ -12,7 +12,8 @@ import path from "node:path";
 import { launch, serve, check, until } from "./support.mjs";
 
 const [efase, out] = process.argv.slice(2);
-const payload = (where) => `<img src=x onerror="window.pwned='${where}'"><script>window.pwned='${where}'</script>`;
+const payload = (where) =>
+  `<img src=x onerror="window.pwned='${where}'"><script>window.pwned='${where}'</script>`;
 const marker = `<img src=x onerror=window.pwned=1>`; // a TRC name: one field, no tabs
 
 fs.rmSync(out, { recursive: true, force: true });
@@ -54,13 +55,23 @@ const api = async (method, url, body) => {
 const browser = await launch();
 try {
   // Recorded on the stage, with hostile tags.
-  await api("POST", "/api/record/start", { id: "hostile_rec", text: payload("record"), actor: payload("actor"), notes: payload("notes") });
+  await api("POST", "/api/record/start", {
+    id: "hostile_rec",
+    text: payload("record"),
+    actor: payload("actor"),
+    notes: payload("notes"),
+  });
   await new Promise((r) => setTimeout(r, 1500));
   await api("POST", "/api/record/stop", {});
   // An alignment saved under a hostile author.
   const take = session.takes[0].id;
   const latest = await api("GET", `/api/takes/${take}/alignment`);
-  await api("POST", `/api/takes/${take}/alignment`, { base: latest.revision, author: payload("author"), description: payload("description"), alignment: latest.alignment });
+  await api("POST", `/api/takes/${take}/alignment`, {
+    base: latest.revision,
+    author: payload("author"),
+    description: payload("description"),
+    alignment: latest.alignment,
+  });
 
   const context = await browser.newContext({ viewport: { width: 1400, height: 1000 } });
   const visit = async (name, url, ready, use) => {
@@ -73,12 +84,18 @@ try {
     await page.waitForTimeout(500);
     const seen = await page.evaluate(() => ({
       pwned: window.pwned ?? null,
-      planted: document.querySelectorAll('img[src="x"], script:not([src]):not([type="importmap"])').length,
-      text: document.body.innerText + [...document.querySelectorAll("option")].map((o) => o.textContent).join("\n"),
+      planted: document.querySelectorAll('img[src="x"], script:not([src]):not([type="importmap"])')
+        .length,
+      text:
+        document.body.innerText +
+        [...document.querySelectorAll("option")].map((o) => o.textContent).join("\n"),
     }));
     await page.screenshot({ path: path.join(out, `${name}.png`) });
     check(seen.pwned === null, `${name}: no planted script ran (window.pwned = ${seen.pwned})`);
-    check(seen.planted <= (name === "editor" || name === "isomap" || name === "synth" ? 1 : 0), `${name}: no markup was made from data (${seen.planted} planted elements)`);
+    check(
+      seen.planted <= (name === "editor" || name === "isomap" || name === "synth" ? 1 : 0),
+      `${name}: no markup was made from data (${seen.planted} planted elements)`,
+    );
     check(errors.length === 0, `${name}: no page errors: ${errors.join("; ")}`);
     await page.close();
     return seen.text;
@@ -87,20 +104,44 @@ try {
   const stage = await visit("stage", "/", () => document.body.innerText.includes("hostile_rec"));
   check(stage.includes("hostile_rec"), "stage: the recorded take is listed");
 
-  const editor = await visit("editor", `/editor.html?take=${take}`, () => window.efase && window.efase.state.take && window.efase.state.history);
-  check(editor.includes("window.pwned='author'") || editor.includes(payload("ingest")), "editor: the hostile text or author is shown as text");
+  const editor = await visit(
+    "editor",
+    `/editor.html?take=${take}`,
+    () => window.efase && window.efase.state.take && window.efase.state.history,
+  );
+  check(
+    editor.includes("window.pwned='author'") || editor.includes(payload("ingest")),
+    "editor: the hostile text or author is shown as text",
+  );
 
-  const isomap = await visit("isomap", "/isomap.html", () => window.efase && window.efase.state.ready && window.efase.state.map);
+  const isomap = await visit(
+    "isomap",
+    "/isomap.html",
+    () => window.efase && window.efase.state.ready && window.efase.state.map,
+  );
   check(isomap.length > 0, "isomap: opened with its maps");
 
-  const synth = await visit("synth", "/synth.html", () => window.efase && window.efase.state.ready, async (page) => {
-    await page.selectOption("#take", take);
-    await page.click("#use-take");
-    await page.waitForFunction(() => window.efase.state.synths >= 1, null, { timeout: 60000 });
-  });
-  check(synth.includes(payload("ingest")), "synth: the take's hostile text is shown as text in the take chooser");
-  check(synth.includes(marker), "synth: the hostile marker label is shown as text in the plot's marker chooser");
-  console.log("ok: hostile names are shown as text on the stage, editor, Isomap and synthesis pages");
+  const synth = await visit(
+    "synth",
+    "/synth.html",
+    () => window.efase && window.efase.state.ready,
+    async (page) => {
+      await page.selectOption("#take", take);
+      await page.click("#use-take");
+      await page.waitForFunction(() => window.efase.state.synths >= 1, null, { timeout: 60000 });
+    },
+  );
+  check(
+    synth.includes(payload("ingest")),
+    "synth: the take's hostile text is shown as text in the take chooser",
+  );
+  check(
+    synth.includes(marker),
+    "synth: the hostile marker label is shown as text in the plot's marker chooser",
+  );
+  console.log(
+    "ok: hostile names are shown as text on the stage, editor, Isomap and synthesis pages",
+  );
 } finally {
   await browser.close();
   server.stop();

@@ -17,47 +17,89 @@ const db = freshDatabase(efase, out, "isomap", 3, 7);
 
 const server = await serve(efase, ["--db", db, "--device", "none"]);
 const api = async (p, body) => {
-  const r = await fetch(new URL(p, server.url), body === undefined ? {} : { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) });
+  const r = await fetch(
+    new URL(p, server.url),
+    body === undefined
+      ? {}
+      : {
+          method: "POST",
+          headers: { "Content-Type": "application/json" },
+          body: JSON.stringify(body),
+        },
+  );
   return { status: r.status, json: await r.json() };
 };
 
 // Page coordinates of map point (x, y).
 const onCanvas = (page, x, y) =>
-  page.evaluate(([x, y]) => {
-    const v = window.efase.mapView;
-    const [px, py] = v.toPixel(x, y);
-    const b = v.canvas.getBoundingClientRect();
-    return { x: b.left + px, y: b.top + py };
-  }, [x, y]);
-const facePositions = (page) => page.evaluate(() => Array.from(window.efase.face.points.geometry.getAttribute("position").array));
+  page.evaluate(
+    ([x, y]) => {
+      const v = window.efase.mapView;
+      const [px, py] = v.toPixel(x, y);
+      const b = v.canvas.getBoundingClientRect();
+      return { x: b.left + px, y: b.top + py };
+    },
+    [x, y],
+  );
+const facePositions = (page) =>
+  page.evaluate(() => Array.from(window.efase.face.points.geometry.getAttribute("position").array));
 
 const browser = await launch();
 try {
-  const page = await (await browser.newContext({ viewport: { width: 1400, height: 950 } })).newPage();
+  const page = await (
+    await browser.newContext({ viewport: { width: 1400, height: 950 } })
+  ).newPage();
   const errors = [];
   page.on("pageerror", (e) => errors.push(e.message));
   await page.goto(new URL("/isomap.html", server.url).href);
-  await until(page, "the page and its face view", () => window.efase && window.efase.state.ready && window.efase.face, null, 30000);
+  await until(
+    page,
+    "the page and its face view",
+    () => window.efase && window.efase.state.ready && window.efase.face,
+    null,
+    30000,
+  );
   const map = await page.evaluate(() => window.efase.state.map);
   const phone = map.phone;
   check(map.points > 50, `the biggest map is shown (/${phone}/, ${map.points} frames)`);
 
   // 1. Two points of two different nodes: two faces, each the one the server picks there.
   const a = 0;
-  const b = map.x.findIndex((x, i) => map.node[i] !== map.node[a] && Math.hypot(x - map.x[a], map.y[i] - map.y[a]) > (map.view.x1 - map.view.x0) * 0.3);
+  const b = map.x.findIndex(
+    (x, i) =>
+      map.node[i] !== map.node[a] &&
+      Math.hypot(x - map.x[a], map.y[i] - map.y[a]) > (map.view.x1 - map.view.x0) * 0.3,
+  );
   check(b > 0, "a second point far from the first");
   const faces = [];
   for (const i of [a, b]) {
     const picks = await page.evaluate(() => window.efase.state.picks);
     const at = await onCanvas(page, map.x[i], map.y[i]);
     await page.mouse.move(at.x, at.y);
-    await until(page, "the face of the hovered point", (n) => window.efase.state.picks > n && !window.efase.state.picking, picks, 10000);
+    await until(
+      page,
+      "the face of the hovered point",
+      (n) => window.efase.state.picks > n && !window.efase.state.picking,
+      picks,
+      10000,
+    );
     const shown = await facePositions(page);
-    const last = await page.evaluate(() => ({ x: window.efase.state.lastPick.x, y: window.efase.state.lastPick.y, xyz: Array.from(window.efase.state.lastPick.xyz) }));
-    const served = new Float32Array(await (await fetch(new URL(`/api/db/maps/${phone}/pick?x=${last.x}&y=${last.y}`, server.url))).arrayBuffer());
+    const last = await page.evaluate(() => ({
+      x: window.efase.state.lastPick.x,
+      y: window.efase.state.lastPick.y,
+      xyz: Array.from(window.efase.state.lastPick.xyz),
+    }));
+    const served = new Float32Array(
+      await (
+        await fetch(new URL(`/api/db/maps/${phone}/pick?x=${last.x}&y=${last.y}`, server.url))
+      ).arrayBuffer(),
+    );
     check(served.length === shown.length, "the face has the picked frame's markers");
     const off = Math.max(...shown.map((v, k) => Math.abs(v - served[k])));
-    check(off < 1e-3, `the face shows the frame the server picks at (${last.x.toFixed(2)}, ${last.y.toFixed(2)}) (off by ${off} mm)`);
+    check(
+      off < 1e-3,
+      `the face shows the frame the server picks at (${last.x.toFixed(2)}, ${last.y.toFixed(2)}) (off by ${off} mm)`,
+    );
     faces.push(shown);
   }
   const moved = Math.max(...faces[0].map((v, k) => Math.abs(v - faces[1][k])));
@@ -67,10 +109,25 @@ try {
   const target = map.nodes[map.node[b]];
   let at = await onCanvas(page, map.x[b], map.y[b]);
   await page.mouse.click(at.x, at.y);
-  await until(page, "the clicked node to be selected", (id) => window.efase.state.selected && window.efase.state.selected.id === id, target.id, 5000);
+  await until(
+    page,
+    "the clicked node to be selected",
+    (id) => window.efase.state.selected && window.efase.state.selected.id === id,
+    target.id,
+    5000,
+  );
   await page.click("#node-play");
-  await until(page, "the node's clip", (id) => window.efase.state.clip && window.efase.state.clip.node === id, target.id, 10000);
-  check((await page.evaluate(() => window.efase.state.clip.frames)) === target.frames, "the clip has the node's frames");
+  await until(
+    page,
+    "the node's clip",
+    (id) => window.efase.state.clip && window.efase.state.clip.node === id,
+    target.id,
+    10000,
+  );
+  check(
+    (await page.evaluate(() => window.efase.state.clip.frames)) === target.frames,
+    "the clip has the node's frames",
+  );
 
   // 3. Delete it: gone from the map after the rebuild, and from synthesis; then undo.
   await page.fill("#author", "ana");
@@ -79,21 +136,46 @@ try {
   await until(
     page,
     "the map without the deleted node after the rebuild",
-    ([id, n]) => window.efase.state.mapsLoaded > n && window.efase.state.map.nodes.every((x) => x.id !== id) && /up to date/.test(document.querySelector("#db-state").textContent),
+    ([id, n]) =>
+      window.efase.state.mapsLoaded > n &&
+      window.efase.state.map.nodes.every((x) => x.id !== id) &&
+      /up to date/.test(document.querySelector("#db-state").textContent),
     [target.id, loads],
     60000,
   );
   const after = await page.evaluate(() => window.efase.state.map);
-  check(after.points === map.points - target.point_count, `the map lost the node's ${target.point_count} frames (${map.points} → ${after.points})`);
+  check(
+    after.points === map.points - target.point_count,
+    `the map lost the node's ${target.point_count} frames (${map.points} → ${after.points})`,
+  );
   const synth = await api("/api/synth", { take: target.take });
   check(synth.status === 200, "the node's take still synthesizes");
   const utterance = synth.json.path.find((p) => p.phone === phone);
   const recs = await api(`/api/synth/${synth.json.id}/recommend`, { index: utterance.index });
-  check(recs.status === 200 && recs.json.nodes.length > 0 && recs.json.nodes.every((n) => n.node !== target.id), "the deleted node is not a candidate of synthesis (the others are)");
-  const refused = await api("/api/synth", { from: synth.json.id, constraints: `${utterance.index} ${target.id}` });
-  check(refused.status === 400 && /deleted/.test(refused.json.error), `a constraint on the deleted node is refused (${refused.json.error})`);
+  check(
+    recs.status === 200 &&
+      recs.json.nodes.length > 0 &&
+      recs.json.nodes.every((n) => n.node !== target.id),
+    "the deleted node is not a candidate of synthesis (the others are)",
+  );
+  const refused = await api("/api/synth", {
+    from: synth.json.id,
+    constraints: `${utterance.index} ${target.id}`,
+  });
+  check(
+    refused.status === 400 && /deleted/.test(refused.json.error),
+    `a constraint on the deleted node is refused (${refused.json.error})`,
+  );
   await page.click("#undo");
-  await until(page, "the restored node back on the map", (id) => window.efase.state.map.nodes.some((x) => x.id === id) && /up to date/.test(document.querySelector("#db-state").textContent), target.id, 60000);
+  await until(
+    page,
+    "the restored node back on the map",
+    (id) =>
+      window.efase.state.map.nodes.some((x) => x.id === id) &&
+      /up to date/.test(document.querySelector("#db-state").textContent),
+    target.id,
+    60000,
+  );
   check((await api(`/api/db/nodes/${target.id}`)).json.deleted === false, "undo restored the node");
 
   // 4. Draw a node: a drag across the map in draw mode.
@@ -103,12 +185,25 @@ try {
   const to = await onCanvas(page, map.x[b], map.y[b]);
   await page.mouse.move(from.x, from.y);
   await page.mouse.down();
-  for (let k = 1; k <= 15; ++k) await page.mouse.move(from.x + ((to.x - from.x) * k) / 15, from.y + ((to.y - from.y) * k) / 15 + 20 * Math.sin((Math.PI * k) / 15));
+  for (let k = 1; k <= 15; ++k)
+    await page.mouse.move(
+      from.x + ((to.x - from.x) * k) / 15,
+      from.y + ((to.y - from.y) * k) / 15 + 20 * Math.sin((Math.PI * k) / 15),
+    );
   await page.mouse.up();
   await until(page, "the drawn node", () => window.efase.state.drawn, null, 10000);
   const drawn = await page.evaluate(() => window.efase.state.drawn);
-  check(drawn.origin === "drawn" && drawn.emotion === "happy" && drawn.phoneme === phone, "the drawn node has the map's phone and the chosen emotion");
-  await until(page, "the drawn node on the map after the rebuild", (id) => window.efase.state.map.nodes.some((x) => x.id === id), drawn.id, 60000);
+  check(
+    drawn.origin === "drawn" && drawn.emotion === "happy" && drawn.phoneme === phone,
+    "the drawn node has the map's phone and the chosen emotion",
+  );
+  await until(
+    page,
+    "the drawn node on the map after the rebuild",
+    (id) => window.efase.state.map.nodes.some((x) => x.id === id),
+    drawn.id,
+    60000,
+  );
   await page.click("#mode-browse");
   // The drawn node selected (on the map as rebuilt: the points may have moved a little).
   const now = await page.evaluate(() => window.efase.state.map);

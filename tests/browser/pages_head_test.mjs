@@ -32,6 +32,11 @@ for (const h of heads.slice(1)) {
 for (const module of ["stage.js", "editor.js", "isomap.js", "synth.js"]) {
   const js = fs.readFileSync(path.join(web, "js", module), "utf8");
   check(js.includes('from "./page.js"'), `js/${module} uses js/page.js`);
-  check(!/^const \$ = /m.test(js) && !/^(export )?function message\(/m.test(js), `js/${module} has no $ or message of its own`);
+  check(
+    !/^const \$ = /m.test(js) && !/^(export )?function message\(/m.test(js),
+    `js/${module} has no $ or message of its own`,
+  );
 }
-console.log(`ok: ${pages.length} pages share their import map, stylesheet and icon, and js/page.js`);
+console.log(
+  `ok: ${pages.length} pages share their import map, stylesheet and icon, and js/page.js`,
+);

@@ -5,7 +5,9 @@ import { execFileSync, spawn } from "node:child_process";
 import fs from "node:fs";
 import path from "node:path";
 
-const playwright = await import(new URL("../../preview/web/node_modules/playwright-core/index.mjs", import.meta.url));
+const playwright = await import(
+  new URL("../../preview/web/node_modules/playwright-core/index.mjs", import.meta.url)
+);
 
 export { fail, check } from "./support-checks.mjs";
 
@@ -21,14 +23,21 @@ export async function until(page, what, fn, arg, timeout = 15000) {
 export async function launch() {
   return playwright.chromium.launch({
     executablePath: process.env.EFASE_CHROMIUM || "/usr/bin/chromium",
-    args: ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--autoplay-policy=no-user-gesture-required"],
+    args: [
+      "--no-sandbox",
+      "--use-angle=swiftshader",
+      "--enable-unsafe-swiftshader",
+      "--autoplay-policy=no-user-gesture-required",
+    ],
   });
 }
 
 // Starts `efase serve ARGS --port 0` and resolves with {url, stop} once it prints its URL.
 export function serve(efase, args) {
   return new Promise((resolve, reject) => {
-    const child = spawn(efase, ["serve", ...args, "--port", "0"], { stdio: ["ignore", "pipe", "pipe"] });
+    const child = spawn(efase, ["serve", ...args, "--port", "0"], {
+      stdio: ["ignore", "pipe", "pipe"],
+    });
     let out = "";
     let err = "";
     const timer = setTimeout(() => reject(new Error(`efase serve did not start: ${err}`)), 30000);
@@ -54,7 +63,17 @@ export function freshDatabase(efase, out, name, sentences, seed, { stageAlignmen
   fs.mkdirSync(out, { recursive: true });
   const db = path.join(out, `${name}.sqlite`);
   const run = (...args) => execFileSync(efase, args, { stdio: "ignore" });
-  run("sim", "session", "--out", path.join(out, "session"), "--sentences", String(sentences), "--seed", String(seed), ...(stageAlignment ? ["--stage-alignment"] : []));
+  run(
+    "sim",
+    "session",
+    "--out",
+    path.join(out, "session"),
+    "--sentences",
+    String(sentences),
+    "--seed",
+    String(seed),
+    ...(stageAlignment ? ["--stage-alignment"] : []),
+  );
   run("ingest", "--db", db, path.join(out, "session", "session.json"));
   run("db", "rebuild", "--db", db);
   return db;

@@ -20,11 +20,15 @@ const server = await serve(efase, ["--db", db, "--device", "none"]);
 const browser = await launch();
 const result = (page) => page.evaluate(() => window.efase.state.result);
 try {
-  const page = await (await browser.newContext({ viewport: { width: 1400, height: 1150 } })).newPage();
+  const page = await (
+    await browser.newContext({ viewport: { width: 1400, height: 1150 } })
+  ).newPage();
   const errors = [];
   page.on("pageerror", (e) => errors.push(e.message));
   await page.goto(new URL("/synth.html", server.url).href);
-  await page.waitForFunction(() => window.efase && window.efase.state.ready, null, { timeout: 30000 });
+  await page.waitForFunction(() => window.efase && window.efase.state.ready, null, {
+    timeout: 30000,
+  });
   const takes = await page.evaluate(() => window.efase.state.takes);
   const sentence = takes.find((t) => t.emotion === "neutral") || takes[0];
 
@@ -33,7 +37,10 @@ try {
   await page.click("#speak");
   await page.waitForFunction(() => window.efase.state.synths >= 1, null, { timeout: 60000 });
   const first = await result(page);
-  check(first.text === sentence.text && first.audio_url, "the typed sentence is synthesized with Festival's speech");
+  check(
+    first.text === sentence.text && first.audio_url,
+    "the typed sentence is synthesized with Festival's speech",
+  );
   const end = first.path[first.path.length - 1].end;
 
   // 2. Two emotion intervals: split at 45 % of the phrase, the second one angry.
@@ -44,17 +51,41 @@ try {
   await page.waitForFunction(() => window.efase.state.synths >= 2, null, { timeout: 30000 });
   const second = await result(page);
   const target = (r) => r.path.map((p) => ((p.start + p.end) / 2 < split ? "neutral" : "angry"));
-  check(second.path.every((p, i) => p.target_emotion === target(second)[i]), "the result follows the two emotion intervals");
+  check(
+    second.path.every((p, i) => p.target_emotion === target(second)[i]),
+    "the result follows the two emotion intervals",
+  );
 
   // 3. Choose an utterance after the split and click a recommended node that is not chosen.
-  const spoken = second.path.filter((p) => p.node !== null && p.node_phone === p.phone && p.start > split);
+  const spoken = second.path.filter(
+    (p) => p.node !== null && p.node_phone === p.phone && p.start > split,
+  );
   const utterance = spoken[Math.floor(spoken.length / 2)];
-  const onPhone = await page.evaluate((t) => window.efase.timeline.pointAt("phones", t), (utterance.start + utterance.end) / 2);
+  const onPhone = await page.evaluate(
+    (t) => window.efase.timeline.pointAt("phones", t),
+    (utterance.start + utterance.end) / 2,
+  );
   await page.mouse.click(onPhone.x, onPhone.y);
-  await page.waitForFunction((i) => window.efase.state.recs && window.efase.state.recs.index === i && window.efase.mapView.recommendations.length > 1, utterance.index, { timeout: 30000 });
+  await page.waitForFunction(
+    (i) =>
+      window.efase.state.recs &&
+      window.efase.state.recs.index === i &&
+      window.efase.mapView.recommendations.length > 1,
+    utterance.index,
+    { timeout: 30000 },
+  );
   const pick = await page.evaluate(() => {
     const v = window.efase.mapView;
-    const r = v.recommendations.find((q) => !q.chosen && q.x !== null && v.recommendations.every((o) => o === q || Math.hypot(...v.toPixel(o.x, o.y).map((c, k) => c - v.toPixel(q.x, q.y)[k])) > 14));
+    const r = v.recommendations.find(
+      (q) =>
+        !q.chosen &&
+        q.x !== null &&
+        v.recommendations.every(
+          (o) =>
+            o === q ||
+            Math.hypot(...v.toPixel(o.x, o.y).map((c, k) => c - v.toPixel(q.x, q.y)[k])) > 14,
+        ),
+    );
     if (!r) return null;
     const [px, py] = v.toPixel(r.x, r.y);
     const b = v.canvas.getBoundingClientRect();
@@ -62,14 +93,27 @@ try {
   });
   check(pick, "a recommended node apart from the others on the map");
   await page.mouse.click(pick.x, pick.y);
-  await page.waitForFunction(() => window.efase.state.perf.constrain.length >= 1, null, { timeout: 30000 });
+  await page.waitForFunction(() => window.efase.state.perf.constrain.length >= 1, null, {
+    timeout: 30000,
+  });
   const third = await result(page);
   const held = third.path[utterance.index];
-  check(held.node === pick.node && held.constrained, `the utterance is constrained to the clicked node ${pick.node} (${held.node})`);
-  check(third.path.every((p, i) => p.target_emotion === target(third)[i]), "the constrained result keeps the two emotions");
-  check(Math.abs(third.cost.total - pick.cost) < 1e-3 * Math.max(1, pick.cost), `its cost is the recommendation's (${third.cost.total} vs ${pick.cost})`);
+  check(
+    held.node === pick.node && held.constrained,
+    `the utterance is constrained to the clicked node ${pick.node} (${held.node})`,
+  );
+  check(
+    third.path.every((p, i) => p.target_emotion === target(third)[i]),
+    "the constrained result keeps the two emotions",
+  );
+  check(
+    Math.abs(third.cost.total - pick.cost) < 1e-3 * Math.max(1, pick.cost),
+    `its cost is the recommendation's (${third.cost.total} vs ${pick.cost})`,
+  );
   const perf = await page.evaluate(() => window.efase.state.perf.constrain[0]);
-  console.log(`click on a recommended node to the updated face: ${perf.ms.toFixed(1)} ms (request ${perf.post_ms.toFixed(1)} ms, applied at ${perf.applied_ms.toFixed(1)} ms)`);
+  console.log(
+    `click on a recommended node to the updated face: ${perf.ms.toFixed(1)} ms (request ${perf.post_ms.toFixed(1)} ms, applied at ${perf.applied_ms.toFixed(1)} ms)`,
+  );
 
   // 4. It plays: the clock runs and the face moves.
   await page.evaluate(() => {
@@ -81,45 +125,86 @@ try {
       hook(tag);
     };
   });
-  const before = await page.evaluate(() => Array.from(window.efase.face.points.geometry.getAttribute("position").array));
+  const before = await page.evaluate(() =>
+    Array.from(window.efase.face.points.geometry.getAttribute("position").array),
+  );
   await page.evaluate(() => window.efase.timeline.h.onSeek(0));
   await page.click("#player .play");
-  await page.waitForFunction(() => window.efase.state && window.drawn > 10, null, { timeout: 20000 });
-  const playing = await page.evaluate(() => ({ time: document.querySelector("#player .clock").textContent, xyz: Array.from(window.efase.face.points.geometry.getAttribute("position").array) }));
+  await page.waitForFunction(() => window.efase.state && window.drawn > 10, null, {
+    timeout: 20000,
+  });
+  const playing = await page.evaluate(() => ({
+    time: document.querySelector("#player .clock").textContent,
+    xyz: Array.from(window.efase.face.points.geometry.getAttribute("position").array),
+  }));
   const moved = Math.max(...playing.xyz.map((v, k) => Math.abs(v - before[k])));
   check(moved > 0.3, `the face moves while it plays (${moved.toFixed(2)} mm; ${playing.time})`);
 
   // 5. The trajectory plot: synthesized against the captured take of the same sentence.
   const plotted = await page.evaluate(() => window.efase.state.plotted);
   const captured = plotted && plotted.series.find((s) => s.label.startsWith("captured"));
-  check(plotted && plotted.series.length === 2 && captured && plotted.series.every((s) => s.frames > 10), `the plot has both curves (${JSON.stringify(plotted)})`);
+  check(
+    plotted &&
+      plotted.series.length === 2 &&
+      captured &&
+      plotted.series.every((s) => s.frames > 10),
+    `the plot has both curves (${JSON.stringify(plotted)})`,
+  );
   const same = takes.filter((t) => t.text === sentence.text).map((t) => t.id);
-  check(same.some((id) => captured.label.endsWith(id)), `the captured curve is a take of the same sentence (${captured.label})`);
+  check(
+    same.some((id) => captured.label.endsWith(id)),
+    `the captured curve is a take of the same sentence (${captured.label})`,
+  );
 
   // 6. Export as TRC: the result's frames.
   const href = await page.getAttribute("#export-trc", "href");
   const trc = await (await fetch(new URL(href, server.url))).text();
   const header = trc.split("\n")[2].split("\t");
-  check(Number(header[2]) === third.frames, `the TRC export has the result's ${third.frames} frames (${header[2]})`);
+  check(
+    Number(header[2]) === third.frames,
+    `the TRC export has the result's ${third.frames} frames (${header[2]})`,
+  );
 
-  await page.evaluate(() => window.efase.timeline.h.onSeek(window.efase.state.result.path[4].start));
+  await page.evaluate(() =>
+    window.efase.timeline.h.onSeek(window.efase.state.result.path[4].start),
+  );
   await page.waitForTimeout(400);
   await page.screenshot({ path: path.join(out, "synth.png"), fullPage: true });
 
   // 7. A phoneme file and its audio, loaded from files: the file's phones, the page's own sound.
   const lab = path.join(out, `${sentence.id}.lab`);
-  execFileSync(efase, ["align", "export", "--db", db, "--take", sentence.id, "--out", lab, "--format", "festival"], { stdio: "ignore" });
+  execFileSync(
+    efase,
+    ["align", "export", "--db", db, "--take", sentence.id, "--out", lab, "--format", "festival"],
+    { stdio: "ignore" },
+  );
   const wav = path.join(out, `${sentence.id}.wav`);
-  fs.writeFileSync(wav, Buffer.from(await (await fetch(new URL(`/api/takes/${sentence.id}/audio`, server.url))).arrayBuffer()));
-  const exported = JSON.parse(execFileSync(efase, ["align", "show", "--db", db, "--take", sentence.id, "--json"], { encoding: "utf8" }));
+  fs.writeFileSync(
+    wav,
+    Buffer.from(
+      await (await fetch(new URL(`/api/takes/${sentence.id}/audio`, server.url))).arrayBuffer(),
+    ),
+  );
+  const exported = JSON.parse(
+    execFileSync(efase, ["align", "show", "--db", db, "--take", sentence.id, "--json"], {
+      encoding: "utf8",
+    }),
+  );
   const count = await page.evaluate(() => window.efase.state.synths);
   await page.setInputFiles("#audio-file", wav);
   await page.setInputFiles("#phonemes-file", lab);
   await page.waitForFunction((n) => window.efase.state.synths > n, count, { timeout: 30000 });
   const fromFile = await result(page);
   const phones = exported.intervals.map((p) => p.phone);
-  check(fromFile.path.map((p) => p.phone).join(" ") === phones.join(" "), "the phoneme file's phones are synthesized");
-  check(fromFile.audio_url === null && (await page.evaluate(() => window.efase.state.audio.startsWith("blob:"))), "with the audio file loaded in the page");
+  check(
+    fromFile.path.map((p) => p.phone).join(" ") === phones.join(" "),
+    "the phoneme file's phones are synthesized",
+  );
+  check(
+    fromFile.audio_url === null &&
+      (await page.evaluate(() => window.efase.state.audio.startsWith("blob:"))),
+    "with the audio file loaded in the page",
+  );
   check(errors.length === 0, `no page errors (${errors.join("; ")})`);
 } catch (e) {
   if (!process.exitCode) console.error(`FAIL: ${e.stack || e}`);

@@ -17,6 +17,7 @@
 #include <gtest/gtest.h>
 
 #include "tests/support/face_like_cluster.h"
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::database {
@@ -107,7 +108,7 @@ TEST(Isomap, MatchesScikitLearn) {
   const Result<IsomapResult> ours_small = Isomap(small, IsomapOptions{});
   ASSERT_TRUE(ours.ok()) << ours.message();
   ASSERT_TRUE(ours_small.ok()) << ours_small.message();
-  EXPECT_EQ(ours->summary.method, "exact");
+  EXPECT_EQ(ours->summary.method, IsomapMethod::kExact);
   EXPECT_EQ(ours->summary.points, 2000);
   EXPECT_EQ(ours->summary.components, 1);
   EXPECT_EQ(ours->summary.joined_edges, 0);
@@ -170,7 +171,7 @@ TEST(Isomap, LandmarksApproximateExact) {
   options.landmarks = 400;
   const Result<IsomapResult> landmark = Isomap(points, options);
   ASSERT_TRUE(landmark.ok()) << landmark.message();
-  EXPECT_EQ(landmark->summary.method, "landmark");
+  EXPECT_EQ(landmark->summary.method, IsomapMethod::kLandmark);
   EXPECT_EQ(landmark->summary.landmarks, 400);
   ASSERT_TRUE(AllFinite(landmark->coordinates));
   const ProcrustesResult fit =
@@ -264,11 +265,11 @@ TEST(Isomap, RejectsNonFinitePoint) {
   points(17, 3) = std::numeric_limits<float>::quiet_NaN();
   const Result<IsomapResult> r = Isomap(points, IsomapOptions{});
   ASSERT_FALSE(r.ok());
-  EXPECT_NE(r.message().find("point 17, coordinate 3 is nan"), std::string::npos) << r.message();
+  EXPECT_THAT(r.message(), HasSubstr("point 17, coordinate 3 is nan")) << r.message();
   points(17, 3) = 0;
   points(40, 0) = std::numeric_limits<float>::infinity();
-  EXPECT_NE(Isomap(points, IsomapOptions{}).message().find("point 40, coordinate 0 is inf"),
-            std::string::npos);
+  EXPECT_THAT(Isomap(points, IsomapOptions{}).message(),
+              HasSubstr("point 40, coordinate 0 is inf"));
 }
 
 TEST(Isomap, RejectsBadOptions) {

@@ -292,15 +292,40 @@ TEST(MapImage, EmptyMapIsBackground) {
 }
 
 TEST(MapImage, NonFinitePointsAreNotDrawn) {
+  // Node 0: three points, its middle one not finite; node 5: one point at infinity.
   MapPoints points;
   AddCluster(&points, 0.5, 0.5, 3, 1, 0.1);
   AddCluster(&points, 0.5, 0.5, 1, 1, 0.1, 5);
-  points.coordinates(1, 0) = std::nan("");                             // breaks node 0
-  points.coordinates(3, 1) = std::numeric_limits<double>::infinity();  // all of node 5
-  MapImageOptions options;
-  options.highlight = {0, 5};
-  const Result<Image> image = RenderMap(points, UnitView(), options);
-  EXPECT_TRUE(image.ok()) << image.message();
+  const Embedding finite = points.coordinates;
+  points.coordinates(1, 0) = std::nan("");
+  points.coordinates(3, 1) = std::numeric_limits<double>::infinity();
+  // The same picture without those two points, node 0 broken where its middle point was (its
+  // first and last points each a node of their own: no line joins them).
+  MapPoints without;
+  without.coordinates.resize(2, 2);
+  without.coordinates.row(0) = finite.row(0);
+  without.coordinates.row(1) = finite.row(2);
+  without.emotion = {1, 1};
+  without.node = {0, 9};
+  for (const bool trajectories : {false, true}) {
+    MapImageOptions options;
+    options.trajectories = trajectories;
+    const Result<Image> with_them = RenderMap(points, UnitView(), options);
+    const Result<Image> expected = RenderMap(without, UnitView(), options);
+    ASSERT_TRUE(with_them.ok() && expected.ok()) << with_them.message() << expected.message();
+    EXPECT_TRUE(with_them->rgb == expected->rgb) << "trajectories " << trajectories;
+  }
+  // Highlighting node 5, which has no finite point, draws nothing.
+  MapImageOptions plain, highlighted;
+  highlighted.highlight = {5};
+  const Result<Image> a = RenderMap(points, UnitView(), plain);
+  const Result<Image> b = RenderMap(points, UnitView(), highlighted);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_TRUE(a->rgb == b->rgb);
+  // Drawn at all: the finite points are there (the picture is not the empty background).
+  const Result<Image> empty = RenderMap(MapPoints{}, UnitView(), plain);
+  ASSERT_TRUE(empty.ok()) << empty.message();
+  EXPECT_FALSE(a->rgb == empty->rgb);
 }
 
 TEST(MapImage, RejectsMismatchedSizes) {

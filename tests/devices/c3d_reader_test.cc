@@ -11,6 +11,7 @@
 #include "devices/c3d_writer.h"
 
 #include "tests/devices/take_fixtures.h"
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::devices {
@@ -43,7 +44,7 @@ TEST_P(SharedC3dFile, MatchesExpected) {
   Result<std::unique_ptr<C3dReader>> reader = C3dReader::OpenFile(path);
   if (want.value("error", false)) {
     ASSERT_FALSE(reader.ok());
-    EXPECT_NE(reader.message().find(file), std::string::npos) << reader.message();
+    EXPECT_THAT(reader.message(), HasSubstr(file)) << reader.message();
     return;
   }
   ASSERT_TRUE(reader.ok()) << reader.message();
@@ -118,8 +119,8 @@ Status OpenBytes(const std::string& bytes, const std::string& name = "bad.c3d") 
 void ExpectRejected(const std::string& bytes, const std::string& needle) {
   const Status s = OpenBytes(bytes);
   ASSERT_FALSE(s.ok()) << "expected an error containing '" << needle << "'";
-  EXPECT_NE(s.message().find("bad.c3d"), std::string::npos) << s.message();
-  EXPECT_NE(s.message().find(needle), std::string::npos) << s.message();
+  EXPECT_THAT(s.message(), HasSubstr("bad.c3d")) << s.message();
+  EXPECT_THAT(s.message(), HasSubstr(needle)) << s.message();
   EXPECT_EQ(s.message().find('\n'), std::string::npos) << "one line: " << s.message();
 }
 
@@ -331,8 +332,7 @@ TEST(C3dReader, RejectsFrameRangeOutsideTheFile) {
   FloatBuffer xyz;
   const Status s = (*reader)->ReadPoints(5, 6, xyz);
   ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("frames 5..10 requested, file has 0..9"), std::string::npos)
-      << s.message();
+  EXPECT_THAT(s.message(), HasSubstr("frames 5..10 requested, file has 0..9")) << s.message();
 }
 
 TEST(C3dReader, LockedNamesReadAsLocked) {
@@ -357,7 +357,7 @@ TEST(C3dReader, FlippedBytesNeverCrash) {
     bytes[i] = static_cast<char>(~bytes[i]);
     const Status s = OpenBytes(bytes);
     if (!s.ok()) {
-      ASSERT_NE(s.message().find("bad.c3d"), std::string::npos) << i << ": " << s.message();
+      ASSERT_THAT(s.message(), HasSubstr("bad.c3d")) << i << ": " << s.message();
       ASSERT_EQ(s.message().find('\n'), std::string::npos) << i << ": " << s.message();
     }
   }

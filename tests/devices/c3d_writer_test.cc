@@ -10,6 +10,7 @@
 #include "devices/c3d_reader.h"
 
 #include "tests/devices/take_fixtures.h"
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::devices {
@@ -96,7 +97,7 @@ TEST(C3dWriter, IntStorageRejectsCoordinateOutsideTheScale) {
   std::stringstream out;
   const Status s = WriteC3d(out, take, options, "big.c3d");
   ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("does not fit"), std::string::npos) << s.message();
+  EXPECT_THAT(s.message(), HasSubstr("does not fit")) << s.message();
 }
 
 TEST(C3dWriter, MoreThan255PointsGoToLabels2) {
@@ -135,7 +136,7 @@ TEST(C3dWriter, RejectsMoreThan255Events) {
   std::stringstream out;
   const Status s = WriteC3d(out, take, {}, "events.c3d");
   ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("256 events"), std::string::npos) << s.message();
+  EXPECT_THAT(s.message(), HasSubstr("256 events")) << s.message();
 }
 
 TEST(C3dWriter, MoreThan65535FramesUseTrialFields) {
@@ -195,8 +196,7 @@ TEST(C3dReader, PointFramesWinsOverTheHeaderRange) {
   const C3dInfo info = OpenInfo(bytes);
   EXPECT_EQ(info.frames, 200);
   ASSERT_FALSE(info.warnings.empty());
-  EXPECT_NE(info.warnings.back().find("using POINT:FRAMES"), std::string::npos)
-      << info.warnings.back();
+  EXPECT_THAT(info.warnings.back(), HasSubstr("using POINT:FRAMES")) << info.warnings.back();
 }
 
 TEST(C3dReader, ReadsInt16CountsAbove32767AsUnsigned) {
@@ -248,7 +248,7 @@ TEST(C3dWriter, RejectsNonAsciiLabels) {
   std::stringstream out;
   const Status s = WriteC3d(out, take, {}, "utf8.c3d");
   ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("not printable ASCII"), std::string::npos) << s.message();
+  EXPECT_THAT(s.message(), HasSubstr("not printable ASCII")) << s.message();
 }
 
 TEST(C3dWriter, RejectsEventsThatDoNotFitOneRecord) {
@@ -257,7 +257,7 @@ TEST(C3dWriter, RejectsEventsThatDoNotFitOneRecord) {
   std::stringstream out;
   const Status s = WriteC3d(out, take, {}, "events.c3d");
   ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("do not fit one C3D parameter"), std::string::npos) << s.message();
+  EXPECT_THAT(s.message(), HasSubstr("do not fit one C3D parameter")) << s.message();
 }
 
 TEST(C3dWriter, TagsRoundTripThroughTheEfaseGroup) {
@@ -304,7 +304,7 @@ TEST(C3dWriter, RejectsLabelLongerThan255) {
   std::stringstream out;
   const Status s = WriteC3d(out, take, {}, "long_label.c3d");
   ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("longer than 255"), std::string::npos) << s.message();
+  EXPECT_THAT(s.message(), HasSubstr("longer than 255")) << s.message();
 }
 
 TEST(C3dWriter, RejectsInconsistentTake) {
@@ -313,7 +313,7 @@ TEST(C3dWriter, RejectsInconsistentTake) {
   std::stringstream out;
   const Status s = WriteC3d(out, take, {}, "ragged.c3d");
   ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("ragged.c3d"), std::string::npos) << s.message();
+  EXPECT_THAT(s.message(), HasSubstr("ragged.c3d")) << s.message();
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::devices {
@@ -37,7 +38,7 @@ TEST(HeadPoseCsv, ErrorsNameTheLine) {
     std::ofstream(path) << text;
     Result<std::vector<HeadPose>> r = ReadPoseCsv(path);
     ASSERT_FALSE(r.ok()) << text;
-    EXPECT_NE(r.message().find(what), std::string::npos) << r.message();
+    EXPECT_THAT(r.message(), HasSubstr(what)) << r.message();
   };
   expect_error("frame,qw\n0,1\n", "bad.csv:1: expected the header");
   expect_error("frame,qw,qx,qy,qz,tx,ty,tz\n0,1,0,0,0,1,2\n", "bad.csv:2: expected 8 values");

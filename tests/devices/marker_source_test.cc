@@ -20,6 +20,7 @@
 #include "devices/motion_file.h"
 
 #include "tests/devices/take_fixtures.h"
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::devices {
@@ -43,11 +44,6 @@ MarkerSourceOptions FileOptions(const std::string& path) {
   options.kind = MarkerSourceKind::kFile;
   options.path = path;
   return options;
-}
-
-void ExpectError(const Status& status, const std::string& needle) {
-  ASSERT_FALSE(status.ok()) << "expected an error mentioning '" << needle << "'";
-  EXPECT_NE(status.message().find(needle), std::string::npos) << status.message();
 }
 
 TEST(MarkerSource, Nominal) {
@@ -174,7 +170,7 @@ TEST(MarkerSource, TcpSourceWithoutServerTimesOutAndReports) {
   EXPECT_LT(Seconds() - start, 1.5);
   const SourceStatus status = (*source)->status();
   EXPECT_FALSE(status.connected);
-  EXPECT_NE(status.last_error.find("tcp://127.0.0.1:1: cannot connect"), std::string::npos)
+  EXPECT_THAT(status.last_error, HasSubstr("tcp://127.0.0.1:1: cannot connect"))
       << status.last_error;
   EXPECT_TRUE((*source)->layout().names.empty());
 }
@@ -259,8 +255,7 @@ TEST(TcpMarkerSource, RejectsGarbageAndReconnects) {
   const SourceStatus status = source->status();
   EXPECT_GE(status.reconnects, 2);
   EXPECT_EQ(status.frames_received, 0);
-  EXPECT_NE(status.last_error.find("byte 0: bad magic 'HTTP'"), std::string::npos)
-      << status.last_error;
+  EXPECT_THAT(status.last_error, HasSubstr("byte 0: bad magic 'HTTP'")) << status.last_error;
 }
 
 // A hello with run id `run`, then frames first .. first + count - 1 of two markers.
@@ -322,7 +317,7 @@ TEST(TcpMarkerSource, IdleTimeoutClosesASilentConnection) {
   const double end = Seconds() + 2;
   while (source->status().reconnects < 1 && Seconds() < end) ASSERT_TRUE(source->Next(0.05).ok());
   EXPECT_GE(source->status().reconnects, 1);
-  EXPECT_NE(source->status().last_error.find("no data for 0.1 s"), std::string::npos)
+  EXPECT_THAT(source->status().last_error, HasSubstr("no data for 0.1 s"))
       << source->status().last_error;
 }
 

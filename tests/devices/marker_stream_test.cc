@@ -9,6 +9,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/support/matchers.h"
+
 namespace efase::devices {
 namespace {
 
@@ -40,12 +42,6 @@ void PutU32At(std::vector<uint8_t>& bytes, size_t at, uint32_t v) {
 }
 
 // The error, which must mention `needle`.
-void ExpectError(const Status& status, const std::string& needle) {
-  ASSERT_FALSE(status.ok()) << "expected an error mentioning '" << needle << "'";
-  EXPECT_NE(status.message().find(needle), std::string::npos) << status.message();
-  EXPECT_EQ(status.message().find('\n'), std::string::npos) << "one line: " << status.message();
-}
-
 TEST(MarkerStream, Nominal) {
   HelloMessage hello = MakeHello(3);
   hello.layout.roles = {MarkerRole::kFace, MarkerRole::kRigid, MarkerRole::kUnreliable};

@@ -9,6 +9,7 @@
 #include "devices/trc.h"
 
 #include "tests/devices/take_fixtures.h"
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::devices {
@@ -81,7 +82,7 @@ TEST(MotionFile, DetectsFormatByContent) {
 TEST(MotionFile, RejectsUnknownExtension) {
   Result<MotionFormat> f = FormatFromExtension("take.fbx");
   ASSERT_FALSE(f.ok());
-  EXPECT_NE(f.message().find("unknown file type '.fbx'"), std::string::npos);
+  EXPECT_THAT(f.message(), HasSubstr("unknown file type '.fbx'"));
 }
 
 TEST(MotionFile, CsvHasOneRowPerFrameAndBlankMissingSamples) {
@@ -97,8 +98,8 @@ TEST(MotionFile, CsvHasOneRowPerFrameAndBlankMissingSamples) {
   while (std::getline(lines, line)) ++rows;
   EXPECT_EQ(rows, 3);
   // Sample 3 (frame 1, marker 1) is missing in MakeTake.
-  EXPECT_NE(out.str().find("\n2,0.008333333333333333,"), std::string::npos) << out.str();
-  EXPECT_NE(out.str().find(",,,\n"), std::string::npos) << out.str();
+  EXPECT_THAT(out.str(), HasSubstr("\n2,0.008333333333333333,")) << out.str();
+  EXPECT_THAT(out.str(), HasSubstr(",,,\n")) << out.str();
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "tests/devices/take_fixtures.h"
+#include "tests/support/matchers.h"
 
 namespace efase::devices {
 namespace {
@@ -36,27 +37,26 @@ TEST(Take, RejectsUnknownUnit) {
   take.units = "furlong";
   const Status s = ConvertToMillimetres(take);
   ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("furlong"), std::string::npos);
+  EXPECT_THAT(s.message(), HasSubstr("furlong"));
 }
 
 TEST(Take, ValidateRejectsRaggedSamples) {
   Take take = MakeTake(3, 2, 0);
   take.xyz.push_back(1);
-  EXPECT_NE(Validate(take).message().find("not a multiple of 3 x 3 markers"), std::string::npos);
+  EXPECT_THAT(Validate(take).message(), HasSubstr("not a multiple of 3 x 3 markers"));
 }
 
 TEST(Take, ValidateRejectsRepeatedNames) {
   Take take = MakeTake(3, 2, 0);
   take.layout.names[2] = "M1";
   EXPECT_TRUE(CheckShape(take).ok());  // files may repeat labels
-  EXPECT_NE(Validate(take).message().find("'M1' repeats"), std::string::npos);
+  EXPECT_THAT(Validate(take).message(), HasSubstr("'M1' repeats"));
 }
 
 TEST(Take, ValidateRejectsAnalogOfTheWrongLength) {
   Take take = MakeTake(1, 5, 2);
   take.analog.samples.resize(take.analog.samples.size() - 2);
-  EXPECT_NE(Validate(take).message().find("expected 20"), std::string::npos)
-      << Validate(take).message();
+  EXPECT_THAT(Validate(take).message(), HasSubstr("expected 20")) << Validate(take).message();
 }
 
 TEST(Take, ValidateRejectsRolesOfTheWrongLength) {
@@ -71,7 +71,7 @@ TEST(Emotion, ParsesTheFourNames) {
     ASSERT_TRUE(parsed.ok());
     EXPECT_EQ(*parsed, e);
   }
-  EXPECT_NE(ParseEmotion("Happy").message().find("unknown emotion 'Happy'"), std::string::npos);
+  EXPECT_THAT(ParseEmotion("Happy").message(), HasSubstr("unknown emotion 'Happy'"));
 }
 
 }  // namespace

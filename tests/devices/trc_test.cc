@@ -19,6 +19,7 @@
 
 #include "base/text.h"
 
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::devices {
@@ -49,16 +50,6 @@ Result<Take> ReadText(const std::string& text, const std::string& name = "test.t
 }
 
 // Expects `result` to be an error whose one-line message contains every one of `parts`.
-void ExpectError(const Result<Take>& result, const std::vector<std::string>& parts) {
-  ASSERT_FALSE(result.ok()) << "the read succeeded";
-  const std::string& message = result.message();
-  EXPECT_EQ(message.find('\n'), std::string::npos) << "not one line: " << message;
-  for (const std::string& part : parts) {
-    EXPECT_NE(message.find(part), std::string::npos)
-        << "message: " << message << "\nlacks: " << part;
-  }
-}
-
 void ExpectMissing(const Take& take, int64_t frame, int marker) {
   for (int c = 0; c < 3; ++c) {
     EXPECT_TRUE(std::isnan(take.frame(frame)[3 * marker + c]))
@@ -788,7 +779,7 @@ TEST(TrcWriter, WritesTheSameUnderACommaDecimalLocale) {
   Take take = SmallTake();
   take.meta.rate_hz = 59.94;
   const std::string text = WriteText(take);
-  EXPECT_NE(text.find("59.94\t59.94\t2\t2\tmm"), std::string::npos) << text;
+  EXPECT_THAT(text, HasSubstr("59.94\t59.94\t2\t2\tmm")) << text;
   EXPECT_EQ(text.find(','), std::string::npos) << text;
   EXPECT_EQ(WriteText(SmallTake()), classic);
 }
@@ -836,7 +827,7 @@ TEST(TrcWriter, RejectsTakesTrcCannotHold) {
     const Status status = WriteTrc(out, take, "bad.trc");
     ASSERT_FALSE(status.ok());
     EXPECT_EQ(status.message().rfind("bad.trc: ", 0), 0u) << status.message();
-    EXPECT_NE(status.message().find(c.message), std::string::npos) << status.message();
+    EXPECT_THAT(status.message(), HasSubstr(c.message)) << status.message();
     EXPECT_TRUE(out.str().empty()) << "wrote before checking";
   }
 }
@@ -851,8 +842,7 @@ TEST(TrcWriter, ReportsAFailingStreamOrPath) {
   const std::string path = (testing::CreateTestDir() / "no such dir" / "out.trc").string();
   const Status file_status = WriteTrcFile(path, SmallTake());
   ASSERT_FALSE(file_status.ok());
-  EXPECT_NE(file_status.message().find(path + ": cannot create"), std::string::npos)
-      << file_status.message();
+  EXPECT_THAT(file_status.message(), HasSubstr(path + ": cannot create")) << file_status.message();
 
   // A take that cannot be written leaves no file behind.
   Take bad = SmallTake();

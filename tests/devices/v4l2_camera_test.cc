@@ -8,6 +8,8 @@
 
 #include "devices/camera.h"
 
+#include "tests/support/matchers.h"
+
 namespace efase::devices {
 namespace {
 
@@ -20,7 +22,7 @@ TEST(V4l2Camera, MissingDeviceIsAClearError) {
   o.device = "/dev/video-none";
   Result<std::unique_ptr<Camera>> camera = OpenV4l2Camera(o);
   ASSERT_FALSE(camera.ok());
-  EXPECT_NE(camera.message().find("/dev/video-none: cannot open the camera"), std::string::npos)
+  EXPECT_THAT(camera.message(), HasSubstr("/dev/video-none: cannot open the camera"))
       << camera.message();
 }
 
@@ -29,7 +31,7 @@ TEST(V4l2Camera, NonVideoDeviceIsRefused) {
   o.device = "/dev/null";
   Result<std::unique_ptr<Camera>> camera = OpenV4l2Camera(o);
   ASSERT_FALSE(camera.ok());
-  EXPECT_NE(camera.message().find("not a V4L2 device"), std::string::npos) << camera.message();
+  EXPECT_THAT(camera.message(), HasSubstr("not a V4L2 device")) << camera.message();
   EXPECT_FALSE(QueryV4l2Camera("/dev/null").ok());
 }
 

@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 #include <sys/time.h>
 
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::devices {
@@ -262,8 +263,7 @@ TEST(WatchFolder, RemovedFolderIsAnError) {
   fs::remove_all(dir);
   Result<std::optional<ReadyFile>> next = w->Next(1.0);
   ASSERT_FALSE(next.ok());
-  EXPECT_NE(next.message().find("the watched folder was removed, moved away or unmounted"),
-            std::string::npos)
+  EXPECT_THAT(next.message(), HasSubstr("the watched folder was removed, moved away or unmounted"))
       << next.message();
 }
 
@@ -272,7 +272,7 @@ TEST(WatchFolder, RejectsBadOptions) {
   options.dir = (CreateTestDir() / "missing").string();
   Result<std::unique_ptr<FolderWatcher>> w = FolderWatcher::Open(options);
   ASSERT_FALSE(w.ok());
-  EXPECT_NE(w.message().find("not a folder"), std::string::npos) << w.message();
+  EXPECT_THAT(w.message(), HasSubstr("not a folder")) << w.message();
   options.dir = CreateTestDir().string();
   options.settle_s = -1;
   EXPECT_FALSE(FolderWatcher::Open(options).ok());

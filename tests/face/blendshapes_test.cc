@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/support/matchers.h"
+
 namespace efase::face {
 namespace {
 
@@ -60,17 +62,17 @@ TEST(Blendshapes, LiveLinkFaceCsvHasTheAppsColumns) {
   std::string header, row;
   std::getline(in, header);
   EXPECT_EQ(header.rfind("Timecode,BlendShapeCount,EyeBlinkLeft,EyeLookDownLeft,", 0), 0u);
-  EXPECT_NE(header.find(",JawForward,JawRight,JawLeft,JawOpen,MouthClose,"), std::string::npos);
-  EXPECT_NE(header.find(",NoseSneerRight,TongueOut,HeadYaw,HeadPitch,HeadRoll,LeftEyeYaw,"),
-            std::string::npos);
+  EXPECT_THAT(header, HasSubstr(",JawForward,JawRight,JawLeft,JawOpen,MouthClose,"));
+  EXPECT_THAT(header,
+              HasSubstr(",NoseSneerRight,TongueOut,HeadYaw,HeadPitch,HeadRoll,LeftEyeYaw,"));
   EXPECT_EQ(std::count(header.begin(), header.end(), ','), 62) << "Timecode, count, 61 values";
   std::vector<std::string> rows;
   while (std::getline(in, row)) rows.push_back(row);
   ASSERT_EQ(rows.size(), 3u);
   EXPECT_EQ(rows[0].rfind("00:00:00:00.000,61,", 0), 0u) << rows[0];
   EXPECT_EQ(rows[2].rfind("00:00:00:02.000,61,", 0), 0u) << rows[2];
-  EXPECT_NE(rows[2].find(",0.500000,"), std::string::npos);
-  EXPECT_NE(rows[2].find(",0.100000,0.000000,0.000000"), std::string::npos);
+  EXPECT_THAT(rows[2], HasSubstr(",0.500000,"));
+  EXPECT_THAT(rows[2], HasSubstr(",0.100000,0.000000,0.000000"));
   EXPECT_EQ(std::count(rows[1].begin(), rows[1].end(), ','), 62);
   // At 120 Hz the frame field counts 120ths of a second.
   frames.resize(2);

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "tests/face/face_fixture.h"
+#include "tests/support/matchers.h"
 
 namespace efase::face {
 namespace {
@@ -104,7 +105,7 @@ TEST(FaceCorrespondence, AGuidePlacesTheLayoutFirst) {
   options.guide = &line;
   const Result<Correspondence> bad = FitCorrespondence(mesh, l.names, turned, options, &report);
   ASSERT_FALSE(bad.ok());
-  EXPECT_NE(bad.message().find("on a line"), std::string::npos) << bad.message();
+  EXPECT_THAT(bad.message(), HasSubstr("on a line")) << bad.message();
 }
 
 TEST(FaceCorrespondence, BadFilesAreRefusedWithTheReason) {
@@ -123,7 +124,7 @@ TEST(FaceCorrespondence, BadFilesAreRefusedWithTheReason) {
   const auto expect = [&](const std::string& markers, const std::string& needle) {
     const Result<Correspondence> r = parse(markers);
     ASSERT_FALSE(r.ok()) << markers;
-    EXPECT_NE(r.message().find(needle), std::string::npos) << r.message();
+    EXPECT_THAT(r.message(), HasSubstr(needle)) << r.message();
   };
   expect(four + R"(, {"name": "X", "vertex": 4})", "marker X is not one of the database layout");
   expect(four + R"(, {"name": "A", "vertex": 4})", "marker A is given twice");
@@ -141,7 +142,7 @@ TEST(FaceCorrespondence, BadFilesAreRefusedWithTheReason) {
       mesh,
       known);
   ASSERT_FALSE(turned.ok());
-  EXPECT_NE(turned.message().find("not a rotation"), std::string::npos) << turned.message();
+  EXPECT_THAT(turned.message(), HasSubstr("not a rotation")) << turned.message();
 }
 
 TEST(FaceCorrespondence, NearestPointOnATriangle) {

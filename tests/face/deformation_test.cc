@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "tests/face/face_fixture.h"
+#include "tests/support/matchers.h"
 
 namespace efase::face {
 namespace {
@@ -96,11 +97,11 @@ TEST(FeatureDeformer, RefusesTooFewOrRepeatedPoints) {
   const std::vector<float> three = {0, 0, 90, 10, 0, 90, 0, 10, 90};
   auto few = FeatureDeformer::Create(mesh, three, {true, true, true});
   ASSERT_FALSE(few.ok());
-  EXPECT_NE(few.message().find("at least 4 points"), std::string::npos) << few.message();
+  EXPECT_THAT(few.message(), HasSubstr("at least 4 points")) << few.message();
   const std::vector<float> twice = {0, 0, 90, 10, 0, 90, 0, 10, 90, 0, 0, 90};
   auto same = FeatureDeformer::Create(mesh, twice, {true, true, true, true});
   ASSERT_FALSE(same.ok());
-  EXPECT_NE(same.message().find("same place"), std::string::npos) << same.message();
+  EXPECT_THAT(same.message(), HasSubstr("same place")) << same.message();
   EXPECT_FALSE(FeatureDeformer::Create(mesh, twice, {true, true}).ok());
   DeformationOptions o;
   o.falloff_mm = -1;

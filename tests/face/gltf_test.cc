@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tests/face/face_fixture.h"
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::face {
@@ -126,7 +127,7 @@ TEST(GltfExport, RefusesWhatItCannotWrite) {
   a.vertices.assign(mesh.vertices.size(), 0);  // one frame's worth for two frames
   const Result<std::vector<uint8_t>> short_frames = WriteGlb(mesh, a);
   ASSERT_FALSE(short_frames.ok());
-  EXPECT_NE(short_frames.message().find("for 2 frames"), std::string::npos);
+  EXPECT_THAT(short_frames.message(), HasSubstr("for 2 frames"));
   a.vertices.assign(2 * mesh.vertices.size(), NAN);
   EXPECT_FALSE(WriteGlb(mesh, a).ok());
   a.vertices.assign(2 * mesh.vertices.size(), 1);
@@ -135,10 +136,9 @@ TEST(GltfExport, RefusesWhatItCannotWrite) {
   // Sizes are refused before any frame is made: too many frames, or too much for one file.
   EXPECT_TRUE(CheckGltfAnimationSize(kMaxGltfFrames, 1000).ok());
   const Status frames = CheckGltfAnimationSize(kMaxGltfFrames + 1, 1000);
-  EXPECT_NE(frames.message().find("choose a lower rate"), std::string::npos) << frames.message();
+  EXPECT_THAT(frames.message(), HasSubstr("choose a lower rate")) << frames.message();
   const Status large = CheckGltfAnimationSize(2000, 20000);
-  EXPECT_NE(large.message().find("too large for one file (at most 1118 frames of it)"),
-            std::string::npos)
+  EXPECT_THAT(large.message(), HasSubstr("too large for one file (at most 1118 frames of it)"))
       << large.message();
 }
 
@@ -236,7 +236,7 @@ void ExpectPlacedSquare(const GltfModel& m) {
 void ExpectRefused(const Result<GltfModel>& r, const std::string& file, const std::string& reason) {
   ASSERT_FALSE(r.ok()) << "expected: " << reason;
   EXPECT_EQ(r.message().rfind(file + ": ", 0), 0u) << r.message();
-  EXPECT_NE(r.message().find(reason), std::string::npos) << r.message();
+  EXPECT_THAT(r.message(), HasSubstr(reason)) << r.message();
   EXPECT_EQ(r.message().find('\n'), std::string::npos) << r.message();
 }
 
@@ -515,16 +515,15 @@ TEST(GltfImport, WriteGlbModelRefusesWhatItCannotWrite) {
   shapes.deltas.assign(3 * shapes.vertices, 0);
   Result<std::vector<uint8_t>> r = WriteGlbModel(mesh, shapes);
   ASSERT_FALSE(r.ok());
-  EXPECT_NE(r.message().find("blendshapes of 10 vertices for a mesh of 9"), std::string::npos)
-      << r.message();
+  EXPECT_THAT(r.message(), HasSubstr("blendshapes of 10 vertices for a mesh of 9")) << r.message();
   shapes.vertices = mesh.vertex_count();
   r = WriteGlbModel(mesh, shapes);
   ASSERT_FALSE(r.ok());
-  EXPECT_NE(r.message().find("30 delta values for 1 shapes"), std::string::npos) << r.message();
+  EXPECT_THAT(r.message(), HasSubstr("30 delta values for 1 shapes")) << r.message();
   shapes.deltas.assign(mesh.vertices.size(), NAN);
   r = WriteGlbModel(mesh, shapes);
   ASSERT_FALSE(r.ok());
-  EXPECT_NE(r.message().find("not finite"), std::string::npos) << r.message();
+  EXPECT_THAT(r.message(), HasSubstr("not finite")) << r.message();
   Mesh bad = mesh;
   bad.vertices[4] = INFINITY;
   EXPECT_FALSE(WriteGlbModel(bad, BlendshapeSet{}).ok());

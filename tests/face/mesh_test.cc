@@ -3,15 +3,10 @@
 #include <gtest/gtest.h>
 
 #include "tests/face/face_fixture.h"
+#include "tests/support/matchers.h"
 
 namespace efase::face {
 namespace {
-
-void ExpectError(const Result<Mesh>& r, const std::string& needle) {
-  ASSERT_FALSE(r.ok()) << "expected an error mentioning '" << needle << "'";
-  EXPECT_NE(r.message().find(needle), std::string::npos) << r.message();
-  EXPECT_EQ(r.message().find('\n'), std::string::npos) << r.message();
-}
 
 TEST(ObjMesh, ReadsVerticesAndSplitsPolygons) {
   const Result<Mesh> m = ParseObj(

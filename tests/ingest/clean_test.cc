@@ -13,6 +13,7 @@
 
 #include "tests/ingest/session_metrics.h"
 #include "tests/ingest/session_truth.h"
+#include "tests/support/matchers.h"
 #include "tests/support/sim_session.h"
 
 namespace efase::ingest {
@@ -250,12 +251,12 @@ TEST(Clean, Errors) {
   const std::string lost = s.takes[0].raw.layout.names[50];
   Result<CleanTake> mismatch = Clean(take, s.selection.layout, s.model, {});
   ASSERT_FALSE(mismatch.ok());
-  EXPECT_NE(mismatch.message().find(lost), std::string::npos) << mismatch.message();
+  EXPECT_THAT(mismatch.message(), HasSubstr(lost)) << mismatch.message();
   devices::Take empty = s.takes[0].raw;
   empty.xyz.clear();
   Result<CleanTake> none = Clean(empty, s.selection.layout, s.model, {});
   ASSERT_FALSE(none.ok());
-  EXPECT_NE(none.message().find("no frames"), std::string::npos);
+  EXPECT_THAT(none.message(), HasSubstr("no frames"));
   devices::Take metres = s.takes[0].raw;
   metres.units = "m";
   EXPECT_FALSE(Clean(metres, s.selection.layout, s.model, {}).ok());

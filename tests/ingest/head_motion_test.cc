@@ -10,6 +10,7 @@
 
 #include "tests/ingest/session_metrics.h"
 #include "tests/ingest/session_truth.h"
+#include "tests/support/matchers.h"
 #include "tests/support/sim_session.h"
 
 namespace efase::ingest {
@@ -79,7 +80,7 @@ TEST(HeadModel, JsonRoundTrip) {
     j["frames_used"] = bad;
     const Result<HeadModel> refused = HeadModel::FromJson(j.dump());
     ASSERT_FALSE(refused.ok()) << bad;
-    EXPECT_NE(refused.message().find("frames_used"), std::string::npos) << refused.message();
+    EXPECT_THAT(refused.message(), HasSubstr("frames_used")) << refused.message();
   }
 }
 
@@ -92,7 +93,7 @@ TEST(HeadModel, ChosenOrigin) {
   o.origin = "LIP_U";
   Result<HeadModel> bad = BuildHeadModel(RawTakes(), o);
   ASSERT_FALSE(bad.ok());
-  EXPECT_NE(bad.message().find("LIP_U"), std::string::npos) << bad.message();
+  EXPECT_THAT(bad.message(), HasSubstr("LIP_U")) << bad.message();
 }
 
 TEST(HeadModel, Errors) {
@@ -122,7 +123,7 @@ TEST(HeadModel, Errors) {
   }
   Result<HeadModel> none = BuildHeadModel({&only}, {});
   ASSERT_FALSE(none.ok());
-  EXPECT_NE(none.message().find("rigid"), std::string::npos) << none.message();
+  EXPECT_THAT(none.message(), HasSubstr("rigid")) << none.message();
 }
 
 struct Removed {
@@ -258,7 +259,7 @@ TEST(RemoveHeadMotion, Errors) {
   std::vector<SampleEdit> edits;
   Result<std::vector<HeadPose>> missing = RemoveHeadMotion(take, *model, {}, head, edits);
   ASSERT_FALSE(missing.ok());
-  EXPECT_NE(missing.message().find(model->rigid[0]), std::string::npos) << missing.message();
+  EXPECT_THAT(missing.message(), HasSubstr(model->rigid[0])) << missing.message();
   devices::Take blind = Session()[0].raw;
   for (float& v : blind.xyz) v = NAN;
   EXPECT_FALSE(RemoveHeadMotion(blind, *model, {}, head, edits).ok());

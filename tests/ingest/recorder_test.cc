@@ -13,6 +13,8 @@
 #include "devices/marker_source.h"
 #include "sim/stream_server.h"
 
+#include "tests/support/matchers.h"
+
 namespace efase::ingest {
 namespace {
 
@@ -183,7 +185,7 @@ TEST(Recorder, ReportsASinkFailure) {
   EXPECT_FALSE(stage.recorder->status().last_error.empty());
   Result<RecorderStatus> done = stage.recorder->Stop();
   ASSERT_FALSE(done.ok());
-  EXPECT_NE(done.message().find("disk full"), std::string::npos);
+  EXPECT_THAT(done.message(), HasSubstr("disk full"));
   EXPECT_LE(sink.frames(), 40);
   // The recorder can record again afterwards.
   MemorySink next;
@@ -206,7 +208,7 @@ TEST(Recorder, RefusesToStartBeforeTheSourceIsKnown) {
   MemorySink sink;
   const Status s = (*recorder)->Start(sink);
   ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("not announced"), std::string::npos) << s.message();
+  EXPECT_THAT(s.message(), HasSubstr("not announced")) << s.message();
   RecorderOptions bad;
   bad.flush_interval_s = 2;
   EXPECT_FALSE(Recorder::Create(**source, bad).ok());
@@ -311,7 +313,7 @@ TEST(Recorder, KeepsTheFramesBeforeASourceFailure) {
   EXPECT_FALSE((*recorder)->status().last_error.empty());
   Result<RecorderStatus> done = (*recorder)->Stop();
   ASSERT_FALSE(done.ok());
-  EXPECT_NE(done.message().find("layout changed"), std::string::npos) << done.message();
+  EXPECT_THAT(done.message(), HasSubstr("layout changed")) << done.message();
   EXPECT_EQ(sink.frames(), 5);  // the frames that came, and no gap padded after them
   EXPECT_TRUE(sink.gaps().empty());
   EXPECT_FALSE((*recorder)->Start(sink).ok());  // the source is gone for good

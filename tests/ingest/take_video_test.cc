@@ -20,6 +20,7 @@
 #include "sim/stream_server.h"
 
 #include "tests/devices/take_fixtures.h"
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::ingest {
@@ -156,7 +157,7 @@ TEST(TakeVideo, CameraUnpluggedMidTakeEndsTheVideoCleanlyAndComesBack) {
   Sleep(0.8);
   Result<TakeVideo> video = (*camera)->Stop();
   ASSERT_TRUE(video.ok()) << video.message();
-  EXPECT_NE(video->ended.find("disappeared"), std::string::npos) << video->ended;
+  EXPECT_THAT(video->ended, HasSubstr("disappeared")) << video->ended;
   EXPECT_GT(video->ended_s, video->started_s);
   EXPECT_LT(video->ended_s, video->stopped_s);
   EXPECT_GT(video->frames(), 10);
@@ -166,7 +167,7 @@ TEST(TakeVideo, CameraUnpluggedMidTakeEndsTheVideoCleanlyAndComesBack) {
   EXPECT_EQ(static_cast<int64_t>(frames->jpegs.size()), video->frames()) << "a whole file";
   const nlohmann::json times = nlohmann::json::parse(VideoTimesJson(*video, video->started_s, 120));
   EXPECT_GT(times["ended_at_s"].get<double>(), 0);
-  EXPECT_NE(times["ended"].get<std::string>().find("disappeared"), std::string::npos);
+  EXPECT_THAT(times["ended"].get<std::string>(), HasSubstr("disappeared"));
 
   // Plugged in again: the recorder opens it within about a second, and the next take has video.
   const auto start = std::chrono::steady_clock::now();

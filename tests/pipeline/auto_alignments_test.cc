@@ -20,6 +20,7 @@
 #include "pipeline/folder_ingest.h"
 #include "pipeline/importer.h"
 #include "store/alignments.h"
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::pipeline {
@@ -68,7 +69,7 @@ void ExpectAlignedAutomatically(store::Store& store, const std::string& take) {
   const std::vector<store::AlignmentRevision> history = store.AlignmentHistory(take).value();
   ASSERT_EQ(history.size(), 1u);
   EXPECT_EQ(history[0].author, kAutoAlignAuthor);
-  EXPECT_NE(history[0].description.find("mean confidence"), std::string::npos);
+  EXPECT_THAT(history[0].description, HasSubstr("mean confidence"));
   const align::Alignment a = store::LoadAlignmentRevision(store, take).value();
   ASSERT_FALSE(a.phones.empty());
   for (const align::Interval& p : a.phones) EXPECT_TRUE(p.confidence.has_value()) << p.label;
@@ -139,7 +140,7 @@ TEST(IngestAligns, ATextThatDoesNotMatchIngestsTheTakeWithoutAnAlignment) {
   EXPECT_EQ(report.ingested, 1);
   EXPECT_EQ(report.auto_aligned, 0);
   EXPECT_EQ(report.not_auto_aligned, 1);
-  EXPECT_NE(report.takes[0].alignment.find("does not match the text"), std::string::npos)
+  EXPECT_THAT(report.takes[0].alignment, HasSubstr("does not match the text"))
       << report.takes[0].alignment;
   EXPECT_TRUE(store->AlignmentHistory(items[0].tags.id)->empty());
   bool logged = false;
@@ -195,7 +196,8 @@ TEST(IngestAligns, AStoppedRecordingWithTheSentenceTheTechnicianTyped) {
   ASSERT_TRUE(store->SetRecordingState(id, store::RecordingState::kStopped).ok());
   std::ifstream in(PlainSession() / "takes" / "s001_happy.wav", std::ios::binary);
   std::vector<uint8_t> wav((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const ImportOutcome o = ImportRecording(*store, id, {}, {{"audio", "live1.wav", wav}}).value();
+  const ImportOutcome o =
+      ImportRecording(*store, id, {}, {{store::AttachmentKind::kAudio, "live1.wav", wav}}).value();
   EXPECT_EQ(o.what, ImportOutcome::What::kIngested);
   EXPECT_EQ(o.alignment.rfind("aligned automatically (revision 1)", 0), 0u) << o.alignment;
   const std::vector<store::AlignmentRevision> history = store->AlignmentHistory("live1").value();
@@ -242,8 +244,7 @@ TEST(AutoAlignTakes, LeavesAPersonsRevisionUnlessForcedAndWritesNothingUnchanged
   ASSERT_TRUE(store::ImportAlignmentFile(*store, "s001_happy", truth.string(), "ana").ok());
   AutoAlignReport left = AutoAlignTakes(*store, {"s001_happy"}, {}).value();
   EXPECT_EQ(left.left, 1);
-  EXPECT_NE(left.takes[0].message.find("revision 2 is by ana"), std::string::npos)
-      << left.takes[0].message;
+  EXPECT_THAT(left.takes[0].message, HasSubstr("revision 2 is by ana")) << left.takes[0].message;
   EXPECT_EQ(store->AlignmentHistory("s001_happy")->size(), 2u);
   // ... unless forced: revision 3 by the aligner, on top of hers.
   AutoAlignTakesOptions force;
@@ -260,7 +261,7 @@ TEST(AutoAlignTakes, LeavesAPersonsRevisionUnlessForcedAndWritesNothingUnchanged
   wrong.text = "Please call Stella and ask her to bring these things with her from the store.";
   AutoAlignReport failed = AutoAlignTakes(*store, {"s001_neutral"}, wrong).value();
   EXPECT_EQ(failed.failed, 1);
-  EXPECT_NE(failed.takes[0].message.find("does not match"), std::string::npos);
+  EXPECT_THAT(failed.takes[0].message, HasSubstr("does not match"));
   EXPECT_EQ(store->AlignmentHistory("s001_neutral")->size(), 1u);
   // --text names one take; an unknown take is an error.
   EXPECT_FALSE(AutoAlignTakes(*store, {"s001_neutral", "s001_happy"}, wrong).ok());
@@ -283,8 +284,7 @@ TEST(AlignTakeSpeech, CutsTrailingSilenceAtTheTakesEndAndRefusesSpeechPastIt) {
   // Markers that stop in the middle of the last word: refused.
   Result<TakeAutoAlignment> cut = AlignTakeSpeech(wav, p, speech_end - 0.2);
   ASSERT_FALSE(cut.ok());
-  EXPECT_NE(cut.message().find("goes on after the take's markers end"), std::string::npos)
-      << cut.message();
+  EXPECT_THAT(cut.message(), HasSubstr("goes on after the take's markers end")) << cut.message();
 }
 
 // Four sentences in two emotions (8 takes), generated once for this test program.
@@ -345,13 +345,13 @@ TEST(BoundaryCorrections, LearnedFromTakesAPersonCorrectedAndUsedAtIngestAndOnRe
   // Ingest of the rest of the session uses them: closer to the truth than the aligner alone.
   const ImportReport second = ImportTakes(*store, happy, {}).value();
   EXPECT_EQ(second.auto_aligned, 4);
-  EXPECT_NE(second.alignment_corrections.find("of 3 takes a person corrected"), std::string::npos)
+  EXPECT_THAT(second.alignment_corrections, HasSubstr("of 3 takes a person corrected"))
       << second.alignment_corrections;
   std::vector<std::string> happy_ids;
   for (const ImportOutcome& o : second.takes) {
     happy_ids.push_back(o.id);
-    EXPECT_NE(store->AlignmentHistory(o.id)->front().description.find("boundary corrections"),
-              std::string::npos);
+    EXPECT_THAT(store->AlignmentHistory(o.id)->front().description,
+                HasSubstr("boundary corrections"));
   }
   AutoAlignTakesOptions plain;
   plain.learn_corrections = false;
@@ -367,8 +367,8 @@ TEST(BoundaryCorrections, LearnedFromTakesAPersonCorrectedAndUsedAtIngestAndOnRe
   const AutoAlignReport again = AutoAlignTakes(*store, {corrected[0], others[0]}, {}).value();
   EXPECT_EQ(again.left, 1);
   EXPECT_EQ(again.aligned, 1);
-  EXPECT_NE(again.corrections.find("3 takes"), std::string::npos) << again.corrections;
-  EXPECT_NE(again.takes[1].message.find("boundary corrections learned from"), std::string::npos)
+  EXPECT_THAT(again.corrections, HasSubstr("3 takes")) << again.corrections;
+  EXPECT_THAT(again.takes[1].message, HasSubstr("boundary corrections learned from"))
       << again.takes[1].message;
   EXPECT_LT(MeanErrorMs(*store, TaughtSession(), {others[0]}, 2),
             MeanErrorMs(*store, TaughtSession(), {others[0]}, 1));

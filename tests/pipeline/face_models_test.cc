@@ -15,6 +15,7 @@
 
 #include "face/gltf.h"
 #include "store/store_schema.h"
+#include "tests/support/matchers.h"
 #include "tests/support/model_fixture.h"
 #include "tests/support/store_fixtures.h"
 #include "tests/support/test_support.h"
@@ -64,11 +65,11 @@ TEST_P(FaceModelStore, PutListLoadReplaceDelete) {
   EXPECT_FALSE(store->LoadFaceModel("nobody").value().has_value());
   ASSERT_TRUE(store->DeleteFaceModel("actor_a").ok());
   const Status gone = store->DeleteFaceModel("actor_a");
-  EXPECT_NE(gone.message().find("no face model \"actor_a\""), std::string::npos) << gone.message();
+  EXPECT_THAT(gone.message(), HasSubstr("no face model \"actor_a\"")) << gone.message();
   for (const std::string& bad : std::vector<std::string>{"", "a b", "../x", std::string(65, 'a')}) {
     const Status s = store->PutFaceModel(SmallRecord(bad));
     EXPECT_FALSE(s.ok()) << bad;
-    EXPECT_NE(s.message().find("face model name"), std::string::npos) << s.message();
+    EXPECT_THAT(s.message(), HasSubstr("face model name")) << s.message();
   }
   EXPECT_EQ(*store->IntegrityCheck(), "ok");
 }
@@ -185,8 +186,8 @@ TEST(FaceModels, SimulatorFaceFitsTheDatabaseAndDeformsItsTakes) {
   std::string header;
   std::getline(lines, header);
   EXPECT_EQ(header.rfind("Timecode,BlendShapeCount,EyeBlinkLeft,", 0), 0u) << header.substr(0, 80);
-  EXPECT_NE(header.find(",JawOpen,"), std::string::npos);
-  EXPECT_NE(header.find(",HeadYaw,HeadPitch,HeadRoll,"), std::string::npos);
+  EXPECT_THAT(header, HasSubstr(",JawOpen,"));
+  EXPECT_THAT(header, HasSubstr(",HeadYaw,HeadPitch,HeadRoll,"));
   int rows = 0;
   double jaw_max = 0;
   size_t jaw_column = 0;
@@ -215,7 +216,7 @@ TEST(FaceModels, BadInputIsRefusedWithItsReason) {
     s.name = "bad";
     const Result<MadeFaceModel> r = MakeFaceModel(*store, s);
     ASSERT_FALSE(r.ok()) << reason;
-    EXPECT_NE(r.message().find(reason), std::string::npos) << r.message();
+    EXPECT_THAT(r.message(), HasSubstr(reason)) << r.message();
     EXPECT_EQ(r.message().find('\n'), std::string::npos);
   };
   WriteText(dir / "nofaces.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n");

@@ -15,6 +15,7 @@
 #include <gtest/gtest.h>
 
 #include "store/alignments.h"
+#include "tests/support/matchers.h"
 #include "tests/support/sim_session.h"
 #include "tests/support/test_support.h"
 
@@ -109,7 +110,7 @@ TEST(FolderIngest, TakesWrittenDuringTheSessionAreIngestedOnce) {
   }
   const FolderIngestEvent& broken = *by_file.at("broken.c3d");
   EXPECT_EQ(broken.outcome.what, ImportOutcome::What::kFailed);
-  EXPECT_NE(broken.outcome.message.find("broken.c3d"), std::string::npos) << broken.outcome.message;
+  EXPECT_THAT(broken.outcome.message, HasSubstr("broken.c3d")) << broken.outcome.message;
   EXPECT_TRUE(fs::exists(dir / "broken.c3d")) << "a failed file is left where it is";
 
   const std::vector<store::TakeSummary> stored = store->ListTakes().value();
@@ -178,7 +179,7 @@ TEST(FolderIngest, BadTagsFailThatTakeOnly) {
   std::ofstream(dir / "u.tags.json") << R"({"mood": "happy"})";
   Result<devices::TakeMetadata> unknown = ReadTagsFile((dir / "u.tags.json").string());
   ASSERT_FALSE(unknown.ok());
-  EXPECT_NE(unknown.message().find("unknown tag \"mood\""), std::string::npos);
+  EXPECT_THAT(unknown.message(), HasSubstr("unknown tag \"mood\""));
   std::ofstream(dir / "v.tags.json") << R"({"id": "s9", "text": "Hello.", "emotion": "sad"})";
   Result<devices::TakeMetadata> good = ReadTagsFile((dir / "v.tags.json").string());
   ASSERT_TRUE(good.ok()) << good.message();

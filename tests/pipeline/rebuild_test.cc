@@ -17,6 +17,7 @@
 #include "pipeline/motion_model.h"
 #include "store/alignments.h"
 #include "tests/support/engines.h"
+#include "tests/support/matchers.h"
 #include "tests/support/model_fixture.h"
 
 namespace efase::pipeline {
@@ -51,7 +52,7 @@ TEST_P(Rebuilds, OneAtATimePerDatabase) {
   EXPECT_NE(refused.message().find("another rebuild of " + path + " is running ("),
             std::string::npos)
       << refused.message();
-  EXPECT_NE(refused.message().find("process " + std::to_string(::getpid())), std::string::npos)
+  EXPECT_THAT(refused.message(), HasSubstr("process " + std::to_string(::getpid())))
       << refused.message();
   EXPECT_FALSE(a->Lock("Bad name", false).ok());
   std::atomic<bool> released{false};
@@ -115,7 +116,7 @@ TEST_P(Rebuilds, FullBuildsNodesPcaAndMaps) {
     auto map = store->LoadMap(m.phone, true).value();
     ASSERT_TRUE(map.has_value());
     ExpectNoNaN(*map);
-    EXPECT_EQ(map->isomap.method, "exact");
+    EXPECT_EQ(map->isomap.method, database::IsomapMethod::kExact);
     EXPECT_GT(map->triangles.size(), 0u);
     int64_t cluster = 0;
     for (const auto& n : nodes) cluster += n.phone == m.phone ? n.frames : 0;

@@ -20,6 +20,7 @@
 
 #include "store/store.h"
 #include "tests/preview/preview_fixture.h"
+#include "tests/support/matchers.h"
 #include "tests/support/model_fixture.h"
 
 namespace efase::preview {
@@ -332,7 +333,7 @@ TEST(SynthRoutes, RecommendationsConstrainAndExport) {
   ASSERT_TRUE(separate && separate->status == 200);
   EXPECT_EQ(both->body.substr(4 + length), separate->body);
   EXPECT_EQ(both->get_header_value("X-Efase-Frames"), std::to_string(report["frames"].get<int>()));
-  EXPECT_NE(both->get_header_value("Server-Timing").find("synth;dur="), std::string::npos);
+  EXPECT_THAT(both->get_header_value("Server-Timing"), HasSubstr("synth;dur="));
 
   // The recommendations of a spoken phone: cheapest first, the chosen one at the best cost,
   // those of its own phone placed on its map.
@@ -382,7 +383,7 @@ TEST(SynthRoutes, RecommendationsConstrainAndExport) {
   auto trc =
       c.Get("/api/synth/" + std::to_string(third["id"].get<int64_t>()) + "/export?format=trc");
   ASSERT_TRUE(trc && trc->status == 200);
-  EXPECT_NE(trc->get_header_value("Content-Disposition").find(".trc"), std::string::npos);
+  EXPECT_THAT(trc->get_header_value("Content-Disposition"), HasSubstr(".trc"));
   std::istringstream trc_text(trc->body);
   auto read = devices::ReadTrc(trc_text, "synthesis.trc");
   ASSERT_TRUE(read.ok()) << read.message();

@@ -23,6 +23,7 @@
 
 #include "store/store.h"
 #include "tests/preview/preview_fixture.h"
+#include "tests/support/matchers.h"
 #include "tests/support/model_fixture.h"
 #include "tests/support/test_support.h"
 
@@ -141,7 +142,7 @@ TEST(EditorRoutes, SavesAndRestoresRevisions) {
   const json latest = Json(c.Get(take + "/alignment"));
   EXPECT_EQ(latest["revision"], base + 2);
   EXPECT_EQ(latest["alignment"], first["alignment"]);
-  EXPECT_NE(latest["description"].get<std::string>().find("restored revision"), std::string::npos);
+  EXPECT_THAT(latest["description"].get<std::string>(), HasSubstr("restored revision"));
   ExpectError(PostJson(c,
                        take + "/alignments/" + std::to_string(base) + "/restore",
                        {{"base", base + 1}, {"author", "ana"}}),
@@ -217,7 +218,7 @@ TEST(EditorRoutes, RefusesBadSaves) {
   ExpectError(r, 422, "problem");
   const json problems = json::parse(r->body)["problems"];
   ASSERT_FALSE(problems.empty());
-  EXPECT_NE(problems[0]["message"].get<std::string>().find("'qq'"), std::string::npos) << r->body;
+  EXPECT_THAT(problems[0]["message"].get<std::string>(), HasSubstr("'qq'")) << r->body;
   json past = first["alignment"];
   const size_t k = MovablePhone(past);
   const double after = past["phones"][k + 1]["end"].get<double>() + 0.01;

@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/support/matchers.h"
+
 namespace efase::preview {
 namespace {
 
@@ -16,7 +18,7 @@ int CountEvents(const std::string& text) {
   return n;
 }
 
-TEST(EventHubTest, FansOutInOrderAndFilters) {
+TEST(EventHub, FansOutInOrderAndFilters) {
   EventHub hub;
   auto all = hub.Subscribe();
   auto frames = hub.Subscribe({"frame"});
@@ -34,7 +36,7 @@ TEST(EventHubTest, FansOutInOrderAndFilters) {
   EXPECT_EQ(hub.stats().published, 6);
 }
 
-TEST(EventHubTest, AFullQueueDropsItsOwnOldestEvents) {
+TEST(EventHub, AFullQueueDropsItsOwnOldestEvents) {
   EventHub hub(1000);
   auto slow = hub.Subscribe();
   auto fast = hub.Subscribe();
@@ -50,11 +52,11 @@ TEST(EventHubTest, AFullQueueDropsItsOwnOldestEvents) {
   ASSERT_TRUE(slow->Take(late, 0.0));
   EXPECT_LE(late.size(), 1000u);
   EXPECT_EQ(slow->dropped() + CountEvents(late), 100);
-  EXPECT_NE(late.find("id: 100\n"), std::string::npos);  // the newest are kept
+  EXPECT_THAT(late, HasSubstr("id: 100\n"));  // the newest are kept
   EXPECT_EQ(hub.stats().dropped, slow->dropped());
 }
 
-TEST(EventHubTest, CloseEndsWaitsAndSubscriptionsLeave) {
+TEST(EventHub, CloseEndsWaitsAndSubscriptionsLeave) {
   EventHub hub;
   auto sub = hub.Subscribe();
   std::thread waiter([&] {

@@ -14,6 +14,7 @@
 #include "face/gltf.h"
 #include "pipeline/face_models.h"
 #include "tests/preview/preview_fixture.h"
+#include "tests/support/matchers.h"
 #include "tests/support/model_fixture.h"
 
 namespace efase::preview {
@@ -99,8 +100,7 @@ TEST(FaceRoutes, ModelRigWeightsAndExports) {
 
   const auto exported = c.Get("/api/takes/" + take + "/face?model=sim&format=glb&rate=24");
   ASSERT_TRUE(exported && exported->status == 200) << (exported ? exported->body : "");
-  EXPECT_NE(exported->get_header_value("Content-Disposition").find(take + "_sim.glb"),
-            std::string::npos);
+  EXPECT_THAT(exported->get_header_value("Content-Disposition"), HasSubstr(take + "_sim.glb"));
   const face::GltfModel animation =
       face::ParseGltf(
           std::vector<uint8_t>(exported->body.begin(), exported->body.end()), "take", "")

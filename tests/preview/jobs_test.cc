@@ -14,7 +14,7 @@
 namespace efase::preview {
 namespace {
 
-TEST(JobsTest, SubmitUnlessQueuedSharesAJobNotStarted) {
+TEST(Jobs, SubmitUnlessQueuedSharesAJobNotStarted) {
   EventHub hub;
   Jobs jobs(hub);
   std::promise<void> release;

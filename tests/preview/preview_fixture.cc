@@ -4,6 +4,7 @@
 
 #include "pipeline/rebuild.h"
 #include "store/store.h"
+#include "tests/support/matchers.h"
 #include "tests/support/model_fixture.h"
 
 namespace efase::preview {
@@ -62,7 +63,8 @@ void CopyTake(const std::string& db,
   take->meta.id = to;
   take->content_hash.clear();
   take->attachments.clear();
-  if (!audio.empty()) take->attachments.push_back({"audio", to + ".wav", audio});
+  if (!audio.empty())
+    take->attachments.push_back({store::AttachmentKind::kAudio, to + ".wav", audio});
   const Status inserted = store->InsertTake(*take);
   ASSERT_TRUE(inserted.ok()) << inserted.message();
 }
@@ -81,7 +83,7 @@ void ExpectError(const httplib::Result& r, int status, const std::string& what) 
   const json body = json::parse(r->body, nullptr, false);
   ASSERT_TRUE(body.is_object()) << r->body;
   ASSERT_TRUE(body.contains("error")) << r->body;
-  EXPECT_NE(body["error"].get<std::string>().find(what), std::string::npos) << r->body;
+  EXPECT_THAT(body["error"].get<std::string>(), HasSubstr(what)) << r->body;
 }
 
 EventReader::EventReader(int port, const std::string& name) : name_(name) {

@@ -26,6 +26,7 @@
 #include "pipeline/importer.h"
 #include "tests/app/cli_support.h"
 #include "tests/preview/preview_fixture.h"
+#include "tests/support/matchers.h"
 #include "tests/support/model_fixture.h"
 
 namespace efase::preview {
@@ -172,9 +173,9 @@ TEST(ServerSecurity, IdsAreHeldToOneRuleAtEveryEntrance) {
     pipeline::ImportOptions options;
     Result<pipeline::ImportReport> report = pipeline::ImportTakes(**store, one, options);
     ASSERT_FALSE(report.ok()) << field << " " << value;
-    EXPECT_NE(report.message().find(field == "id" ? "take id" : "sentence id"), std::string::npos)
+    EXPECT_THAT(report.message(), HasSubstr(field == "id" ? "take id" : "sentence id"))
         << report.message();
-    EXPECT_NE(report.message().find("nothing was written"), std::string::npos);
+    EXPECT_THAT(report.message(), HasSubstr("nothing was written"));
     EXPECT_TRUE((*store)->ListTakes()->empty());
   }
   // A file's name becomes an id by the same rule.
@@ -249,7 +250,7 @@ TEST(ServerSecurity, ConnectionsAreBoundedPerAddress) {
   Raw ninth(port, "127.0.0.2");
   const std::string refused = ninth.Answer(5);
   EXPECT_EQ(StatusOf(refused), 503) << refused;
-  EXPECT_NE(refused.find("too many connections"), std::string::npos);
+  EXPECT_THAT(refused, HasSubstr("too many connections"));
   // Another address is served meanwhile.
   Raw other(port, "127.0.0.3");
   other.Send("GET /api/status HTTP/1.1\r\n" + Host(port) + "\r\n");
@@ -281,7 +282,7 @@ TEST(ServerSecurity, BodiesAreBoundedWhileReadForEveryMethodAndEncoding) {
     const size_t sent = size_t{1024} * r.SendUntilAnswered(chunk, 100 << 10, 64);
     const std::string a = r.Answer(5);
     EXPECT_EQ(StatusOf(a), 411) << method << ": " << a;
-    EXPECT_NE(a.find("Content-Length"), std::string::npos) << a;
+    EXPECT_THAT(a, HasSubstr("Content-Length")) << a;
     EXPECT_LT(sent, size_t{8} << 20) << method << ": the server read on";
   }
   // The server is still there, and small bodies pass.
@@ -303,7 +304,7 @@ TEST(ServerSecurity, HeaderFieldsAreBoundedInCountAndSize) {
       r.Send(many + "\r\n");
       const std::string a = r.Answer();
       EXPECT_EQ(StatusOf(a), 431) << a;
-      EXPECT_NE(a.find("more than 100 header fields"), std::string::npos) << a;
+      EXPECT_THAT(a, HasSubstr("more than 100 header fields")) << a;
     }
     {
       // 20,000 fields of 4 KB: refused once the header passes its size, the rest unread.
@@ -485,8 +486,7 @@ TEST(ServerSecurity, EveryAnswerCarriesSecurityHeadersAndPagesAllowOnlyTheirOwnS
     ASSERT_TRUE(r) << path;
     EXPECT_EQ(r->get_header_value("X-Frame-Options"), "DENY") << path;
     EXPECT_EQ(r->get_header_value("X-Content-Type-Options"), "nosniff") << path;
-    EXPECT_NE(r->get_header_value("Content-Security-Policy").find("frame-ancestors 'none'"),
-              std::string::npos)
+    EXPECT_THAT(r->get_header_value("Content-Security-Policy"), HasSubstr("frame-ancestors 'none'"))
         << path;
   }
   // The page's policy: scripts from the server and its two inline ones by their hashes.
@@ -499,8 +499,7 @@ TEST(ServerSecurity, EveryAnswerCarriesSecurityHeadersAndPagesAllowOnlyTheirOwnS
     }
     return "'sha256-" + EncodeBase64(bytes) + "'";
   };
-  EXPECT_NE(policy.find("script-src 'self' " + hash("{}") + " " + hash(inline_script)),
-            std::string::npos)
+  EXPECT_THAT(policy, HasSubstr("script-src 'self' " + hash("{}") + " " + hash(inline_script)))
       << policy;
   EXPECT_EQ(policy.find("unsafe-inline"), std::string::npos) << policy;
   EXPECT_EQ(policy.find("unsafe-eval"), std::string::npos) << policy;
@@ -572,7 +571,7 @@ TEST(ServerSecurity, TheTokenComesFromAFileOrTheEnvironment) {
                                                     "--seconds",
                                                     "0.5"});
   EXPECT_EQ(shown.exit_code, 0) << shown.err;
-  EXPECT_NE(shown.err.find("visible to every user"), std::string::npos) << shown.err;
+  EXPECT_THAT(shown.err, HasSubstr("visible to every user")) << shown.err;
   const testing::CommandRun missing =
       testing::Efase({"serve", "--db", RebuiltDatabase(), "--token-file", (dir / "none").string()});
   testing::ExpectOneErrorLine(missing, "--token-file");

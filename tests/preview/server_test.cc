@@ -19,6 +19,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tests/preview/preview_fixture.h"
+#include "tests/support/matchers.h"
 #include "tests/support/model_fixture.h"
 
 namespace efase::preview {
@@ -56,7 +57,7 @@ std::string RawExchange(int port, const std::string& request) {
   return answer;
 }
 
-TEST(ServerTest, TakesAndTheDatabase) {
+TEST(Server, TakesAndTheDatabase) {
   ServerOptions o;
   o.db = RebuiltDatabase();
   o.device = "none";
@@ -118,7 +119,7 @@ TEST(ServerTest, TakesAndTheDatabase) {
   ExpectError(c.Post("/api/record/stop", "", "application/json"), 409, "not recording");
 }
 
-TEST(ServerTest, LiveFramesFromTheSimulatedStage) {
+TEST(Server, LiveFramesFromTheSimulatedStage) {
   ServerOptions o;
   o.db = RebuiltDatabase();
   auto server = StartOrDie(o);
@@ -159,7 +160,7 @@ TEST(ServerTest, LiveFramesFromTheSimulatedStage) {
   EXPECT_EQ(layout["frame"].size(), 102u * 3);
 }
 
-TEST(ServerTest, RecordsATakeIntoTheDatabase) {
+TEST(Server, RecordsATakeIntoTheDatabase) {
   const fs::path dir = pipeline::TestDir();
   ServerOptions o;
   o.db = CopyOfDatabase(dir);
@@ -229,7 +230,7 @@ TEST(ServerTest, RecordsATakeIntoTheDatabase) {
               "already in the database");
 }
 
-TEST(ServerTest, RecordsTheCameraAndKeepsTheTakeWhenTheCameraIsLost) {
+TEST(Server, RecordsTheCameraAndKeepsTheTakeWhenTheCameraIsLost) {
   const fs::path dir = pipeline::TestDir();
   ServerOptions o;
   o.db = CopyOfDatabase(dir);
@@ -251,7 +252,7 @@ TEST(ServerTest, RecordsTheCameraAndKeepsTheTakeWhenTheCameraIsLost) {
   std::this_thread::sleep_for(std::chrono::milliseconds(2500));  // the camera is lost meanwhile
   const json stopped = Json(c.Post("/api/record/stop", "", "application/json"));
   EXPECT_NEAR(stopped["frames"].get<double>(), 300, 40) << "the take keeps its markers";
-  EXPECT_NE(stopped["video"].get<std::string>().find("the video ends at"), std::string::npos)
+  EXPECT_THAT(stopped["video"].get<std::string>(), HasSubstr("the video ends at"))
       << stopped.dump();
   ASSERT_TRUE(JobsFinish(c, 60));
   const json times = Json(c.Get("/api/takes/cam_001/video"));
@@ -260,7 +261,7 @@ TEST(ServerTest, RecordsTheCameraAndKeepsTheTakeWhenTheCameraIsLost) {
   EXPECT_GT(frames, 10);
   EXPECT_LT(frames, 60);
   EXPECT_EQ(times["decoded_frames"], frames) << "the video file ends cleanly";
-  EXPECT_NE(times["ended"].get<std::string>().find("disappeared"), std::string::npos);
+  EXPECT_THAT(times["ended"].get<std::string>(), HasSubstr("disappeared"));
   const double ended_at = times["ended_at_s"];
   EXPECT_GT(ended_at, 0.2);
   EXPECT_LT(ended_at, 2.4);
@@ -281,7 +282,7 @@ TEST(ServerTest, RecordsTheCameraAndKeepsTheTakeWhenTheCameraIsLost) {
   ExpectError(c.Get("/api/takes/s001_happy/video"), 404, "has no video");
 }
 
-TEST(ServerTest, SynthesisAndRebuildJobs) {
+TEST(Server, SynthesisAndRebuildJobs) {
   const fs::path dir = pipeline::TestDir();
   ServerOptions o;
   o.db = CopyOfDatabase(dir);
@@ -346,7 +347,7 @@ TEST(ServerTest, SynthesisAndRebuildJobs) {
       120));
 }
 
-TEST(ServerTest, BadRequestsGetClearAnswers) {
+TEST(Server, BadRequestsGetClearAnswers) {
   ServerOptions o;
   o.db = RebuiltDatabase();
   o.device = "none";
@@ -384,14 +385,14 @@ TEST(ServerTest, BadRequestsGetClearAnswers) {
                       "\r\nContent-Type: application/json\r\n"
                       "Transfer-Encoding: chunked\r\n\r\n");
   EXPECT_EQ(chunked.rfind("HTTP/1.1 411", 0), 0u) << chunked;
-  EXPECT_NE(chunked.find("with a Content-Length, not in chunks"), std::string::npos) << chunked;
+  EXPECT_THAT(chunked, HasSubstr("with a Content-Length, not in chunks")) << chunked;
   // A request addressed to another host name (DNS rebinding) is refused.
   ExpectError(c.Get("/api/takes", {{"Host", "attacker.example:8080"}}), 403, "attacker.example");
   // The server is still there.
   EXPECT_EQ(Json(c.Get("/api/takes")).size(), 24u);
 }
 
-TEST(ServerTest, ServesOnlyTheUiFolder) {
+TEST(Server, ServesOnlyTheUiFolder) {
   const fs::path dir = pipeline::TestDir();
   const fs::path web = dir / "web";
   fs::create_directories(web / "js");
@@ -437,14 +438,14 @@ TEST(ServerTest, ServesOnlyTheUiFolder) {
   EXPECT_EQ(link->status, 404);
 }
 
-TEST(ServerTest, ATokenGuardsEveryRequest) {
+TEST(Server, ATokenGuardsEveryRequest) {
   ServerOptions o;
   o.db = RebuiltDatabase();
   o.device = "none";
   o.token = "0123456789abcdefXYZ";
   auto server = StartOrDie(o);
   ASSERT_TRUE(server);
-  EXPECT_NE(server->url().find("?token=0123456789abcdefXYZ"), std::string::npos);
+  EXPECT_THAT(server->url(), HasSubstr("?token=0123456789abcdefXYZ"));
   httplib::Client c("127.0.0.1", server->port());
   ExpectError(c.Get("/api/takes"), 401, "token");
   ExpectError(c.Get("/"), 401, "token");
@@ -456,42 +457,42 @@ TEST(ServerTest, ATokenGuardsEveryRequest) {
   ASSERT_TRUE(with_query);
   EXPECT_EQ(with_query->status, 200);
   const std::string cookie = with_query->get_header_value("Set-Cookie");
-  EXPECT_NE(cookie.find("efase_token=0123456789abcdefXYZ"), std::string::npos);
-  EXPECT_NE(cookie.find("HttpOnly"), std::string::npos);
+  EXPECT_THAT(cookie, HasSubstr("efase_token=0123456789abcdefXYZ"));
+  EXPECT_THAT(cookie, HasSubstr("HttpOnly"));
   auto with_cookie = c.Get("/api/takes", {{"Cookie", "efase_token=0123456789abcdefXYZ"}});
   ASSERT_TRUE(with_cookie);
   EXPECT_EQ(with_cookie->status, 200);
 }
 
-TEST(ServerTest, OptionsAreChecked) {
+TEST(Server, OptionsAreChecked) {
   ServerOptions o;
   o.db = RebuiltDatabase();
   o.device = "none";
   o.bind = "0.0.0.0";
-  EXPECT_NE(o.Check().message().find("--token"), std::string::npos);
+  EXPECT_THAT(o.Check().message(), HasSubstr("--token"));
   o.token = "short";
-  EXPECT_NE(o.Check().message().find("--token"), std::string::npos);
+  EXPECT_THAT(o.Check().message(), HasSubstr("--token"));
   o.token = "0123456789abcdef";
   EXPECT_TRUE(o.Check().ok());
   o.token = "0123456789abcdef/";
-  EXPECT_NE(o.Check().message().find("--token"), std::string::npos);
+  EXPECT_THAT(o.Check().message(), HasSubstr("--token"));
   ServerOptions p;
   p.db = RebuiltDatabase();
   p.bind = "localhost";
-  EXPECT_NE(p.Check().message().find("--bind localhost"), std::string::npos);
+  EXPECT_THAT(p.Check().message(), HasSubstr("--bind localhost"));
   p.bind = "127.0.0.1";
   p.port = 70000;
-  EXPECT_NE(p.Check().message().find("--port"), std::string::npos);
+  EXPECT_THAT(p.Check().message(), HasSubstr("--port"));
   p.port = 0;
   p.device = "camera";
   auto bad_device = Server::Start(p);
   ASSERT_FALSE(bad_device.ok());
-  EXPECT_NE(bad_device.message().find("camera"), std::string::npos);
+  EXPECT_THAT(bad_device.message(), HasSubstr("camera"));
   p.device = "none";
   p.db = (pipeline::TestDir() / "missing.sqlite").string();
   auto missing = Server::Start(p);
   ASSERT_FALSE(missing.ok());
-  EXPECT_NE(missing.message().find("missing.sqlite"), std::string::npos);
+  EXPECT_THAT(missing.message(), HasSubstr("missing.sqlite"));
   // A port in use.
   ServerOptions q;
   q.db = RebuiltDatabase();
@@ -501,7 +502,7 @@ TEST(ServerTest, OptionsAreChecked) {
   q.port = first->port();
   auto second = Server::Start(q);
   ASSERT_FALSE(second.ok());
-  EXPECT_NE(second.message().find(std::to_string(first->port())), std::string::npos);
+  EXPECT_THAT(second.message(), HasSubstr(std::to_string(first->port())));
 }
 
 }  // namespace

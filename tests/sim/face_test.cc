@@ -10,6 +10,8 @@
 #include "sim/articulation.h"
 #include "sim/stage.h"
 
+#include "tests/support/matchers.h"
+
 namespace efase::sim {
 namespace {
 
@@ -138,7 +140,7 @@ TEST(Articulation, RejectsUnknownPhones) {
   std::mt19937_64 rng(1);
   Result<std::vector<FaceControls>> c = Articulate({{"qq", 0, 0.1}}, 12, {}, rng);
   ASSERT_FALSE(c.ok());
-  EXPECT_NE(c.message().find("'qq'"), std::string::npos);
+  EXPECT_THAT(c.message(), HasSubstr("'qq'"));
 }
 
 }  // namespace

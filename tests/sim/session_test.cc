@@ -17,6 +17,7 @@
 #include "sim/phones.h"
 #include "sim/stage.h"
 
+#include "tests/support/matchers.h"
 #include "tests/support/test_support.h"
 
 namespace efase::sim {
@@ -175,9 +176,9 @@ TEST(Session, ParagraphTakesSpeakEverySentence) {
     EXPECT_NEAR((static_cast<double>(wav_bytes) - 44) / 32000.0, truth->back().end_s, 0.05);
   }
   o.sentences_per_take = 0;
-  EXPECT_NE(o.Check().message().find("sentences_per_take"), std::string::npos);
+  EXPECT_THAT(o.Check().message(), HasSubstr("sentences_per_take"));
   o.sentences_per_take = 101;
-  EXPECT_NE(o.Check().message().find("sentences_per_take"), std::string::npos);
+  EXPECT_THAT(o.Check().message(), HasSubstr("sentences_per_take"));
 }
 
 TEST(Session, EveryPhoneOccursInASixteenSentenceSession) {

@@ -21,6 +21,7 @@
 #include "devices/marker_source.h"
 
 #include "tests/devices/take_fixtures.h"
+#include "tests/support/matchers.h"
 
 namespace efase::sim {
 namespace {
@@ -124,7 +125,7 @@ TEST(StreamServer, Nominal) {
   const StreamServerStats stats = server->stats();
   EXPECT_GE(stats.frames_sent, 30);
   EXPECT_EQ(stats.clients_accepted, 1);
-  EXPECT_NE(FormatStats(stats, 120).find("frames sent"), std::string::npos);
+  EXPECT_THAT(FormatStats(stats, 120), HasSubstr("frames sent"));
 }
 
 TEST(StreamServer, LoopsOverTheTake) {
@@ -187,8 +188,7 @@ TEST(StreamServer, SurvivesDroppedConnections) {
   EXPECT_GE(status.reconnects, 1);
   EXPECT_GT(Gaps(frames), 0) << "a dropped connection loses the frames sent meanwhile";
   EXPECT_EQ(status.frames_lost, Gaps(frames));
-  EXPECT_NE(status.last_error.find("closed the connection"), std::string::npos)
-      << status.last_error;
+  EXPECT_THAT(status.last_error, HasSubstr("closed the connection")) << status.last_error;
   EXPECT_GE(server->stats().drops, 1);
   EXPECT_GE(server->stats().connections_dropped, 1);
   for (const StreamFrame& frame : frames) ExpectSameSamples(take, frame);
@@ -310,20 +310,20 @@ TEST(StreamServer, RejectsPortInUse) {
   options.port = first->port();
   Result<std::unique_ptr<StreamServer>> second = StreamServer::Start(options, MakeTake(1, 10, 0));
   ASSERT_FALSE(second.ok());
-  EXPECT_NE(second.message().find("cannot listen on 127.0.0.1:" + std::to_string(first->port())),
-            std::string::npos)
+  EXPECT_THAT(second.message(),
+              HasSubstr("cannot listen on 127.0.0.1:" + std::to_string(first->port())))
       << second.message();
 }
 
 TEST(StreamServer, RejectsTakesItCannotStream) {
   Take empty = MakeTake(2, 0, 0);
-  EXPECT_NE(StreamServer::Start({}, empty).message().find("0 frames"), std::string::npos);
+  EXPECT_THAT(StreamServer::Start({}, empty).message(), HasSubstr("0 frames"));
   Take no_rate = MakeTake(2, 3, 0);
   no_rate.meta.rate_hz = 0;
-  EXPECT_NE(StreamServer::Start({}, no_rate).message().find("at 0 Hz"), std::string::npos);
+  EXPECT_THAT(StreamServer::Start({}, no_rate).message(), HasSubstr("at 0 Hz"));
   Take repeated = MakeTake(2, 3, 0);
   repeated.layout.names[1] = "M1";
-  EXPECT_NE(StreamServer::Start({}, repeated).message().find("repeated"), std::string::npos);
+  EXPECT_THAT(StreamServer::Start({}, repeated).message(), HasSubstr("repeated"));
 }
 
 TEST(StreamServer, RunStopsWhenAsked) {
@@ -384,8 +384,7 @@ TEST(TcpMarkerSource, FailsWhenTheLayoutChanges) {
     if (!frame.ok()) error = frame.status();
   }
   ASSERT_FALSE(error.ok());
-  EXPECT_NE(error.message().find("layout changed on reconnect: 3 markers before, 4 now"),
-            std::string::npos)
+  EXPECT_THAT(error.message(), HasSubstr("layout changed on reconnect: 3 markers before, 4 now"))
       << error.message();
   EXPECT_EQ(source->layout().size(), 3);
 }
@@ -428,7 +427,7 @@ TEST(FaultSpec, EmptyAndNoneMeanNoFaults) {
 void ExpectSpecError(const std::string& spec, const std::string& needle) {
   Result<FaultSpec> f = ParseFaultSpec(spec);
   ASSERT_FALSE(f.ok()) << spec;
-  EXPECT_NE(f.message().find(needle), std::string::npos) << f.message();
+  EXPECT_THAT(f.message(), HasSubstr(needle)) << f.message();
 }
 
 TEST(FaultSpec, RejectsBadTokensByName) {
@@ -451,17 +450,16 @@ TEST(StreamServerOptions, RejectsBadOptions) {
   StreamServerOptions options;
   EXPECT_TRUE(options.Check().ok());
   options.bind_address = "localhost";
-  EXPECT_NE(options.Check().message().find("StreamServerOptions.bind_address"), std::string::npos);
+  EXPECT_THAT(options.Check().message(), HasSubstr("StreamServerOptions.bind_address"));
   options.bind_address = "127.0.0.1";
   options.port = 70000;
-  EXPECT_NE(options.Check().message().find("StreamServerOptions.port"), std::string::npos);
+  EXPECT_THAT(options.Check().message(), HasSubstr("StreamServerOptions.port"));
   options.port = 0;
   options.max_clients = 0;
-  EXPECT_NE(options.Check().message().find("max_clients"), std::string::npos);
+  EXPECT_THAT(options.Check().message(), HasSubstr("max_clients"));
   options.max_clients = 1;
   options.faults.stall_s = 20;
-  EXPECT_NE(options.Check().message().find("FaultSpec: stall of 20 s must be shorter"),
-            std::string::npos);
+  EXPECT_THAT(options.Check().message(), HasSubstr("FaultSpec: stall of 20 s must be shorter"));
 }
 
 }  // namespace

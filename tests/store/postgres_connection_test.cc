@@ -10,6 +10,7 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/support/matchers.h"
 #include "tests/support/postgres.h"
 
 namespace efase::store::internal {
@@ -120,16 +121,16 @@ TEST(PostgresConnection, ClearErrors) {
   auto unreachable =
       PostgresConnection::Open("postgresql:///efase?host=/nonexistent/socket&connect_timeout=2");
   ASSERT_FALSE(unreachable.ok());
-  EXPECT_NE(unreachable.message().find("cannot connect to postgresql:///efase"), std::string::npos)
+  EXPECT_THAT(unreachable.message(), HasSubstr("cannot connect to postgresql:///efase"))
       << unreachable.message();
   EXPECT_EQ(unreachable.message().find('\n'), std::string::npos);
   auto no_db = PostgresConnection::Open(testing::WithDatabase(server, "no_such_database"));
   ASSERT_FALSE(no_db.ok());
-  EXPECT_NE(no_db.message().find("no_such_database"), std::string::npos) << no_db.message();
+  EXPECT_THAT(no_db.message(), HasSubstr("no_such_database")) << no_db.message();
   const std::string stranger = server.substr(0, server.find("user=")) + "user=nobody_here";
   auto no_role = PostgresConnection::Open(stranger);
   ASSERT_FALSE(no_role.ok());
-  EXPECT_NE(no_role.message().find("nobody_here"), std::string::npos) << no_role.message();
+  EXPECT_THAT(no_role.message(), HasSubstr("nobody_here")) << no_role.message();
   auto secret = PostgresConnection::Open("postgresql://ana:hunter2@/efase?host=/nonexistent");
   ASSERT_FALSE(secret.ok());
   EXPECT_EQ(secret.message().find("hunter2"), std::string::npos) << "no password in messages";
@@ -138,11 +139,10 @@ TEST(PostgresConnection, ClearErrors) {
   ASSERT_TRUE(db);
   Query bad = db->Prepare("SELEKT 1");
   EXPECT_FALSE(bad.Next());
-  EXPECT_NE(bad.status().message().find("syntax error"), std::string::npos)
-      << bad.status().message();
+  EXPECT_THAT(bad.status().message(), HasSubstr("syntax error")) << bad.status().message();
   Query missing = db->Prepare("SELECT x FROM no_table WHERE y = ?1");
   EXPECT_FALSE(missing.status().ok());
-  EXPECT_NE(missing.status().message().find("no_table"), std::string::npos);
+  EXPECT_THAT(missing.status().message(), HasSubstr("no_table"));
 }
 
 }  // namespace

@@ -20,6 +20,7 @@
 #include "store/postgres_connection.h"
 #include "store/store.h"
 #include "store/store_schema.h"
+#include "tests/support/matchers.h"
 #include "tests/support/model_fixture.h"
 #include "tests/support/postgres.h"
 #include "tests/support/store_fixtures.h"
@@ -52,17 +53,16 @@ TEST(PostgresStore, MakesTheSchemaAndKnowsItAgain) {
                            "NOT VALID")
                     .ok());
     const std::string report = again->IntegrityCheck().value();
-    EXPECT_NE(report.find("table take_log has no column message"), std::string::npos) << report;
-    EXPECT_NE(report.find("table watch_folders is missing"), std::string::npos) << report;
-    EXPECT_NE(report.find("constraint rate_positive of takes was never checked"), std::string::npos)
-        << report;
+    EXPECT_THAT(report, HasSubstr("table take_log has no column message")) << report;
+    EXPECT_THAT(report, HasSubstr("table watch_folders is missing")) << report;
+    EXPECT_THAT(report, HasSubstr("constraint rate_positive of takes was never checked")) << report;
   }
   // A newer schema is refused, and so is a database of another program.
   auto raw = internal::PostgresConnection::Open(url).value();
   ASSERT_TRUE(raw->Exec("UPDATE efase_schema SET version = 99").ok());
   auto newer = Store::Open(url);
   ASSERT_FALSE(newer.ok());
-  EXPECT_NE(newer.message().find("schema version 99, newer than this program's"), std::string::npos)
+  EXPECT_THAT(newer.message(), HasSubstr("schema version 99, newer than this program's"))
       << newer.message();
   const std::string other = testing::FreshPostgresDatabase();
   ASSERT_TRUE(internal::PostgresConnection::Open(other)
@@ -71,8 +71,7 @@ TEST(PostgresStore, MakesTheSchemaAndKnowsItAgain) {
                   .ok());
   auto foreign = Store::Open(other);
   ASSERT_FALSE(foreign.ok());
-  EXPECT_NE(foreign.message().find("is not an efase database"), std::string::npos)
-      << foreign.message();
+  EXPECT_THAT(foreign.message(), HasSubstr("is not an efase database")) << foreign.message();
 }
 
 // A database of schema version 5 (before the change log) on the server, with a row, opened by
@@ -101,7 +100,7 @@ TEST(PostgresStore, MigratesAVersion5Database) {
 TEST(PostgresStore, UnreachableServerIsOneClearLine) {
   auto store = Store::Open("postgresql://ana:secret@/efase?host=/nonexistent&connect_timeout=2");
   ASSERT_FALSE(store.ok());
-  EXPECT_NE(store.message().find("cannot connect to postgresql://ana@/efase"), std::string::npos)
+  EXPECT_THAT(store.message(), HasSubstr("cannot connect to postgresql://ana@/efase"))
       << store.message();
   EXPECT_EQ(store.message().find('\n'), std::string::npos);
 }
@@ -127,8 +126,8 @@ TEST(PostgresStore, WrongCredentialsAreOneClearLineAndWriteNothing) {
   const std::string wrong = AsPasswordRole(url, "not-the-password");
   Result<std::unique_ptr<Store>> refused = Store::Open(wrong);
   ASSERT_FALSE(refused.ok());
-  EXPECT_NE(refused.message().find("password authentication failed for user \"efase_password\""),
-            std::string::npos)
+  EXPECT_THAT(refused.message(),
+              HasSubstr("password authentication failed for user \"efase_password\""))
       << refused.message();
   EXPECT_EQ(refused.message().find("not-the-password"), std::string::npos) << refused.message();
   EXPECT_EQ(refused.message().find('\n'), std::string::npos);
@@ -139,7 +138,7 @@ TEST(PostgresStore, WrongCredentialsAreOneClearLineAndWriteNothing) {
   refused =
       Store::Open("postgresql://efase_password:not-the-password@/" + database + "?host=" + dir);
   ASSERT_FALSE(refused.ok());
-  EXPECT_NE(refused.message().find("postgresql://efase_password@/" + database), std::string::npos)
+  EXPECT_THAT(refused.message(), HasSubstr("postgresql://efase_password@/" + database))
       << refused.message();
   EXPECT_EQ(refused.message().find("not-the-password"), std::string::npos) << refused.message();
   EXPECT_EQ(Tables(url), 0);
@@ -147,7 +146,7 @@ TEST(PostgresStore, WrongCredentialsAreOneClearLineAndWriteNothing) {
   const std::string right = AsPasswordRole(url, "efase-test-password");
   refused = Store::Open(right);
   ASSERT_FALSE(refused.ok());
-  EXPECT_NE(refused.message().find("permission denied"), std::string::npos) << refused.message();
+  EXPECT_THAT(refused.message(), HasSubstr("permission denied")) << refused.message();
   EXPECT_EQ(Tables(url), 0);
   // Allowed to, it makes the schema and works.
   RawDb(url).Exec("GRANT CREATE, USAGE ON SCHEMA public TO efase_password");
@@ -189,7 +188,7 @@ TEST(PostgresStore, ALostConnectionLosesOnlyItsTransaction) {
   blocker.Exec("ROLLBACK");
   ASSERT_FALSE(lost.ok());
   std::cout << "the insert said: " << lost.message() << "\n";
-  EXPECT_NE(lost.message().find("inserting take \"x\""), std::string::npos) << lost.message();
+  EXPECT_THAT(lost.message(), HasSubstr("inserting take \"x\"")) << lost.message();
   EXPECT_EQ(lost.message().find('\n'), std::string::npos) << lost.message();
   for (const char* table : {"takes", "take_markers", "take_frames", "take_log"}) {
     const std::string key = std::string(table) == "takes" ? "id" : "take_id";
@@ -270,7 +269,7 @@ TEST(PostgresStore, RevisionsRecordingsEditsLedgerAndFaces) {
   ASSERT_TRUE(pg->SaveAlignment("s001_happy", base, "ana", "moved a boundary", text).ok());
   const Result<int64_t> late = other->SaveAlignment("s001_happy", base, "ben", "late", text);
   ASSERT_FALSE(late.ok());
-  EXPECT_NE(late.message().find("ana"), std::string::npos) << late.message();
+  EXPECT_THAT(late.message(), HasSubstr("ana")) << late.message();
   EXPECT_EQ(other->AlignmentHistory("s001_happy").value().size(), 2u);
 
   // A recording with a gap, read back.
@@ -299,10 +298,12 @@ TEST(PostgresStore, RevisionsRecordingsEditsLedgerAndFaces) {
   EXPECT_EQ(pg->NodeEdits().value().size(), 2u);
 
   // The watch ledger and face models.
-  ASSERT_TRUE(
-      pg->RecordWatchedFile({"/stage/a.c3d", "/stage", 10, 20, WatchOutcome::kFailed, "", "cut", ""}).ok());
-  ASSERT_TRUE(
-      pg->RecordWatchedFile({"/stage/a.c3d", "/stage", 11, 21, WatchOutcome::kIngested, "a", "", ""}).ok());
+  ASSERT_TRUE(pg->RecordWatchedFile(
+                    {"/stage/a.c3d", "/stage", 10, 20, WatchOutcome::kFailed, "", "cut", ""})
+                  .ok());
+  ASSERT_TRUE(pg->RecordWatchedFile(
+                    {"/stage/a.c3d", "/stage", 11, 21, WatchOutcome::kIngested, "a", "", ""})
+                  .ok());
   const auto files = other->ListWatchedFiles("/stage").value();
   ASSERT_EQ(files.size(), 1u);
   EXPECT_EQ(files[0].outcome, WatchOutcome::kIngested);
@@ -369,7 +370,7 @@ TEST(PostgresStore, CopiesBetweenEnginesBothWays) {
   // Into a database that has takes: refused, nothing written.
   const Result<CopyReport> again = lite->CopyTo(*pg);
   ASSERT_FALSE(again.ok());
-  EXPECT_NE(again.message().find("already has takes"), std::string::npos) << again.message();
+  EXPECT_THAT(again.message(), HasSubstr("already has takes")) << again.message();
 }
 
 }  // namespace

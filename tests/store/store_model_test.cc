@@ -201,7 +201,7 @@ TEST_P(ModelStore, MapsRoundTrip) {
   map.view.x0 = -1;
   map.view.width = 256;
   map.png = {1, 2, 3};
-  map.isomap.method = "exact";
+  map.isomap.method = database::IsomapMethod::kExact;
   map.isomap.points = 3;
   map.full_points = 3;
   map.isomap_emotion_accuracy = 0.75;
@@ -217,7 +217,7 @@ TEST_P(ModelStore, MapsRoundTrip) {
   EXPECT_EQ(back.view.x0, -1);
   EXPECT_EQ(back.view.width, 256);
   EXPECT_EQ(back.png, map.png);
-  EXPECT_EQ(back.isomap.method, "exact");
+  EXPECT_EQ(back.isomap.method, database::IsomapMethod::kExact);
   EXPECT_EQ(back.isomap_emotion_accuracy, 0.75);
   EXPECT_TRUE(std::isnan(back.pca_emotion_accuracy));
   EXPECT_TRUE(store->LoadMap("ay", false).value()->png.empty());

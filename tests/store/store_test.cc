@@ -289,7 +289,7 @@ TEST_P(TakeStore, RejectsBadTakes) {
        "take \"x\" is raw but has clean frames or head poses"},
       {"attachments",
        [](TakeRecord& t) {
-         t.attachments.push_back({"audio", "again.wav", {}});
+         t.attachments.push_back({AttachmentKind::kAudio, "again.wav", {}});
        },
        "take \"x\": two attachments of kind \"audio\""},
   };
@@ -443,7 +443,7 @@ TEST_P(TakeStore, ListTakes) {
   EXPECT_EQ(sa.raw_markers, 5);
   // spline fill of frames 0..2 and swap of 1..3.
   EXPECT_EQ(sa.edited_samples, 3 + 3);
-  EXPECT_EQ(sa.attachments, std::vector<std::string>{"alignment"});
+  EXPECT_EQ(sa.attachments, std::vector<AttachmentKind>{AttachmentKind::kAlignment});
   EXPECT_EQ(sa.created.size(), 20u);
   EXPECT_EQ(sa.created.back(), 'Z');
 
@@ -453,7 +453,8 @@ TEST_P(TakeStore, ListTakes) {
   EXPECT_EQ(sb.raw_markers, 6);
   // Excluded and pose-interpolated edits do not count.
   EXPECT_EQ(sb.edited_samples, 3 + 3);
-  EXPECT_EQ(sb.attachments, (std::vector<std::string>{"alignment", "audio"}));
+  EXPECT_EQ(sb.attachments,
+            (std::vector<AttachmentKind>{AttachmentKind::kAlignment, AttachmentKind::kAudio}));
 }
 
 TEST_P(TakeStore, Logs) {

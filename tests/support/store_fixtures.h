@@ -77,7 +77,8 @@ inline TakeRecord MakeRawTake(const std::string& id,
     take.edits.push_back({EditKind::kSplineFill, 1, -1, 0, 2});
     take.edits.push_back({EditKind::kSwapRepaired, 0, 1, 1, 3});
   }
-  take.attachments.push_back({"alignment", id + ".lab", {'0', ' ', 'p', 'a', 'u', '\n', 0, 255}});
+  take.attachments.push_back(
+      {AttachmentKind::kAlignment, id + ".lab", {'0', ' ', 'p', 'a', 'u', '\n', 0, 255}});
   take.log.push_back({"2026-12-13T10:16:00Z", "import", "read " + id + ".c3d"});
   take.log.push_back({"", "note", "no time given"});
   return take;
@@ -98,7 +99,7 @@ inline TakeRecord MakeCleanTake(
   }
   take.edits.push_back({EditKind::kExcluded, 0, -1, 0, 0});
   take.edits.push_back({EditKind::kPoseInterpolated, -1, -1, 1, 2});
-  take.attachments.push_back({"audio", id + ".wav", {}});
+  take.attachments.push_back({AttachmentKind::kAudio, id + ".wav", {}});
   return take;
 }
 

@@ -22,7 +22,7 @@ double MaxStep(const std::vector<float>& c, int dims, int64_t from, int64_t to) 
   return worst;
 }
 
-TEST(ConcatenateTest, ANodeOnItsOwnIntervalIsItsOwnFrames) {
+TEST(Concatenate, ANodeOnItsOwnIntervalIsItsOwnFrames) {
   auto lib = SmallLibrary();
   ConcatOptions o;
   o.blend_s = 0;
@@ -40,7 +40,7 @@ TEST(ConcatenateTest, ANodeOnItsOwnIntervalIsItsOwnFrames) {
   }
 }
 
-TEST(ConcatenateTest, NodesAreWarpedToTheirPhonesAndJunctionsBlended) {
+TEST(Concatenate, NodesAreWarpedToTheirPhonesAndJunctionsBlended) {
   auto lib = SmallLibrary();
   const int dims = lib->dims();
   // Two unrelated nodes, the second stretched to twice its length.

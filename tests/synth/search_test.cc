@@ -8,6 +8,7 @@
 
 #include "synth/input.h"
 
+#include "tests/support/matchers.h"
 #include "tests/synth/small_library.h"
 
 namespace efase::synth {
@@ -73,7 +74,7 @@ Enumerated Enumerate(const Plan& plan, const CostOptions& o, int free_step = -1)
   return e;
 }
 
-TEST(SearchTest, MatchesBruteForceOnSmallDatabases) {
+TEST(Search, MatchesBruteForceOnSmallDatabases) {
   for (uint64_t seed = 1; seed <= 12; ++seed) {
     SmallLibrarySpec spec;
     spec.seed = seed;
@@ -102,7 +103,7 @@ TEST(SearchTest, MatchesBruteForceOnSmallDatabases) {
   }
 }
 
-TEST(SearchTest, ConstraintsHoldAndMarginalsIgnoreTheirOwnStep) {
+TEST(Search, ConstraintsHoldAndMarginalsIgnoreTheirOwnStep) {
   auto lib = SmallLibrary();
   SynthesisInput in = Phrase({"pau", "ay", "n", "ow", "m", "n", "pau"});
   CostOptions o;
@@ -131,7 +132,7 @@ TEST(SearchTest, ConstraintsHoldAndMarginalsIgnoreTheirOwnStep) {
   EXPECT_NEAR(m[other], path.cost.total, 1e-4 * (1 + m[other]));
 }
 
-TEST(SearchTest, CapturedSuccessionHasNoSmoothingCost) {
+TEST(Search, CapturedSuccessionHasNoSmoothingCost) {
   auto lib = SmallLibrary();
   CostOptions o;
   for (int s = 0; s < lib->size(); ++s) {
@@ -149,7 +150,7 @@ TEST(SearchTest, CapturedSuccessionHasNoSmoothingCost) {
   }
 }
 
-TEST(SearchTest, TransitionMatrixMatchesTheScalarCost) {
+TEST(Search, TransitionMatrixMatchesTheScalarCost) {
   SmallLibrarySpec spec;
   spec.phones = {{"ay", 9}, {"n", 11}};
   spec.takes = 4;
@@ -177,7 +178,7 @@ TEST(SearchTest, TransitionMatrixMatchesTheScalarCost) {
   }
 }
 
-TEST(SearchTest, BadPlansAreClearErrors) {
+TEST(Search, BadPlansAreClearErrors) {
   SmallLibrarySpec spec;
   spec.deleted = {2};
   auto lib = SmallLibrary(spec);
@@ -211,15 +212,15 @@ TEST(SearchTest, BadPlansAreClearErrors) {
   ASSERT_TRUE(plan.ok()) << plan.message();
   EXPECT_TRUE(plan->sets[plan->steps[0].set].substitute);
   ASSERT_EQ(plan->warnings.size(), 1u);
-  EXPECT_NE(plan->warnings[0].find("/m/"), std::string::npos) << plan->warnings[0];
+  EXPECT_THAT(plan->warnings[0], HasSubstr("/m/")) << plan->warnings[0];
   // /k/: nothing of its class (velar) at all.
   in = Phrase({"pau", "k", "ay", "pau"});
   EXPECT_EQ(plan_error(in),
             "phone 1 /k/: the motion database has no node of it nor of its "
             "viseme class \"velar\"");
   in = Phrase({"pau", "ay", "pau"}, {{"sad", 0, 0.1}});
-  EXPECT_NE(plan_error(in).find("the emotion intervals end at 0.1 s, but the phrase speaks until"),
-            std::string::npos)
+  EXPECT_THAT(plan_error(in),
+              HasSubstr("the emotion intervals end at 0.1 s, but the phrase speaks until"))
       << plan_error(in);
   in = Phrase({"pau", "pau"});
   EXPECT_EQ(plan_error(in), "the input has only pauses, no phone to speak");

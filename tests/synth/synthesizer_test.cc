@@ -16,6 +16,7 @@
 
 #include "pipeline/importer.h"
 #include "store/alignments.h"
+#include "tests/support/matchers.h"
 #include "tests/support/model_fixture.h"
 #include "tests/support/sim_session.h"
 
@@ -86,7 +87,7 @@ std::string FirstTake(Store& store) {
   return takes.front().meta.id;
 }
 
-TEST(SynthesizerTest, HeldOutSentencesComeCloseToTheirCapture) {
+TEST(Synthesizer, HeldOutSentencesComeCloseToTheirCapture) {
   Built b = Open();
   // Every sentence in turn, its four takes held out.
   const std::vector<store::TakeSummary> takes = b.store->ListTakes().value();
@@ -115,7 +116,7 @@ TEST(SynthesizerTest, HeldOutSentencesComeCloseToTheirCapture) {
   }
 }
 
-TEST(SynthesizerTest, ATakeOnlyInTheSessionIsMeasuredAgainstItsGroundTruth) {
+TEST(Synthesizer, ATakeOnlyInTheSessionIsMeasuredAgainstItsGroundTruth) {
   // The same take evaluated from the database and, with the take deleted from a copy, from
   // the session's ground truth (brought into the database's head frame): the figures agree.
   Built b = Open();
@@ -145,7 +146,7 @@ TEST(SynthesizerTest, ATakeOnlyInTheSessionIsMeasuredAgainstItsGroundTruth) {
   EXPECT_EQ(missing.message(), "take \"nosuch\" is neither in the database nor in the session");
 }
 
-TEST(SynthesizerTest, ConstraintsAppearAtTheirIndexAndReuseTheMatrices) {
+TEST(Synthesizer, ConstraintsAppearAtTheirIndexAndReuseTheMatrices) {
   Built b = Open();
   SynthesisInput in = InputOf(*b.store, FirstTake(*b.store));
   Synthesizer synth(b.library);
@@ -183,11 +184,11 @@ TEST(SynthesizerTest, ConstraintsAppearAtTheirIndexAndReuseTheMatrices) {
   }
   auto wrong = synth.Synthesize(in);
   ASSERT_FALSE(wrong.ok());
-  EXPECT_NE(wrong.message().find("but phone " + std::to_string(index) + " is /"), std::string::npos)
+  EXPECT_THAT(wrong.message(), HasSubstr("but phone " + std::to_string(index) + " is /"))
       << wrong.message();
 }
 
-TEST(SynthesizerTest, EmotionModifiersChooseNodesOfTheirEmotion) {
+TEST(Synthesizer, EmotionModifiersChooseNodesOfTheirEmotion) {
   Built b = Open();
   SynthesisInput in = InputOf(*b.store, FirstTake(*b.store));
   const double end = in.phones.back().end;
@@ -213,10 +214,10 @@ TEST(SynthesizerTest, EmotionModifiersChooseNodesOfTheirEmotion) {
   in.emotions = {{"happy", 0, end / 2}};
   auto short_intervals = synth.Synthesize(in);
   ASSERT_FALSE(short_intervals.ok());
-  EXPECT_NE(short_intervals.message().find("extend the last interval"), std::string::npos);
+  EXPECT_THAT(short_intervals.message(), HasSubstr("extend the last interval"));
 }
 
-TEST(SynthesizerTest, RecommendationsRankEveryCandidateByItsBestPath) {
+TEST(Synthesizer, RecommendationsRankEveryCandidateByItsBestPath) {
   Built b = Open();
   SynthesisInput in = InputOf(*b.store, FirstTake(*b.store));
   Synthesizer synth(b.library);
@@ -253,7 +254,7 @@ TEST(SynthesizerTest, RecommendationsRankEveryCandidateByItsBestPath) {
   EXPECT_FALSE(synth.Recommend(in, 0, 0.5).ok());  // a pause
 }
 
-TEST(SynthesizerTest, DeletedNodesAreNeverChosen) {
+TEST(Synthesizer, DeletedNodesAreNeverChosen) {
   const fs::path dir = pipeline::TestDir();
   const fs::path db = dir / "copy.sqlite";
   fs::copy_file(BuiltPath(), db);
@@ -280,10 +281,10 @@ TEST(SynthesizerTest, DeletedNodesAreNeverChosen) {
   in.constraints = {{index, *gone.begin()}};
   auto refused = again.Synthesize(in);
   ASSERT_FALSE(refused.ok());
-  EXPECT_NE(refused.message().find("is deleted"), std::string::npos) << refused.message();
+  EXPECT_THAT(refused.message(), HasSubstr("is deleted")) << refused.message();
 }
 
-TEST(SynthesizerTest, OutputIsTimedToThePhonesAndExports) {
+TEST(Synthesizer, OutputIsTimedToThePhonesAndExports) {
   Built b = Open();
   SynthesisInput in = InputOf(*b.store, FirstTake(*b.store));
   Synthesizer synth(b.library);
@@ -313,15 +314,15 @@ TEST(SynthesizerTest, OutputIsTimedToThePhonesAndExports) {
   EXPECT_EQ(s60.path.size(), s.path.size());
 }
 
-TEST(SynthesizerTest, AnEmptyDatabaseIsAClearError) {
+TEST(Synthesizer, AnEmptyDatabaseIsAClearError) {
   const fs::path dir = pipeline::TestDir();
   auto store = OpenOrDie((dir / "empty.sqlite").string());
   auto lib = NodeLibrary::Load(*store);
   ASSERT_FALSE(lib.ok());
-  EXPECT_NE(lib.message().find("efase db rebuild"), std::string::npos) << lib.message();
+  EXPECT_THAT(lib.message(), HasSubstr("efase db rebuild")) << lib.message();
 }
 
-TEST(SynthesizerTest, TextIsSpokenByFestivalAndSynthesized) {
+TEST(Synthesizer, TextIsSpokenByFestivalAndSynthesized) {
   Built b = Open();
   const fs::path dir = pipeline::TestDir();
   auto in = InputFromText("I know you meant it.", "happy", (dir / "line.wav").string());

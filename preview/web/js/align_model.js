@@ -46,7 +46,8 @@ export class AlignmentDoc {
     const phones = alignment.phones.map((p) =>
       typeof p.confidence === "number"
         ? { label: p.phone, start: p.start, end: p.end, confidence: p.confidence }
-        : { label: p.phone, start: p.start, end: p.end });
+        : { label: p.phone, start: p.start, end: p.end },
+    );
     const end = Math.max(duration, phones.length ? phones[phones.length - 1].end : 0);
     // Without words, one empty interval: word boundaries can be added to it.
     const words = fillWords(alignment.words || [], end);
@@ -58,7 +59,8 @@ export class AlignmentDoc {
     const phones = this.tiers.phones.map((iv) =>
       typeof iv.confidence === "number"
         ? { phone: iv.label, start: iv.start, end: iv.end, confidence: iv.confidence }
-        : { phone: iv.label, start: iv.start, end: iv.end });
+        : { phone: iv.label, start: iv.start, end: iv.end },
+    );
     const words = this.tiers.words
       .filter((iv) => iv.label.trim() !== "")
       .map((iv) => ({ word: iv.label, start: iv.start, end: iv.end }));
@@ -97,7 +99,9 @@ export class AlignmentDoc {
     if (name !== "phones") return text;
     const phone = text.toLowerCase();
     if (!this.phoneSet.has(phone)) {
-      throw new EditError(`"${text}" is not a phone of Festival's US English set (${[...this.phoneSet].join(" ")})`);
+      throw new EditError(
+        `"${text}" is not a phone of Festival's US English set (${[...this.phoneSet].join(" ")})`,
+      );
     }
     return phone;
   }
@@ -129,20 +133,27 @@ export class AlignmentDoc {
     const old = tier[i].start;
     const changes = {};
     for (const [tname, other] of Object.entries(this.tiers)) {
-      const k = tname === name ? i : other.findIndex((iv, j) => j > 0 && Math.abs(iv.start - old) <= SAME_TIME_S);
+      const k =
+        tname === name
+          ? i
+          : other.findIndex((iv, j) => j > 0 && Math.abs(iv.start - old) <= SAME_TIME_S);
       if (k < 1) continue;
       const prev = other[k - 1];
       const next = other[k];
       if (t < prev.start + MIN_INTERVAL_S) {
-        throw new EditError(`the boundary cannot pass its neighbour at ${fmt(prev.start)} (${tname} "${prev.label}" would vanish)`);
+        throw new EditError(
+          `the boundary cannot pass its neighbour at ${fmt(prev.start)} (${tname} "${prev.label}" would vanish)`,
+        );
       }
       if (t > next.end - MIN_INTERVAL_S) {
-        throw new EditError(`the boundary cannot pass its neighbour at ${fmt(next.end)} (${tname} "${next.label}" would vanish)`);
+        throw new EditError(
+          `the boundary cannot pass its neighbour at ${fmt(next.end)} (${tname} "${next.label}" would vanish)`,
+        );
       }
       const copy = copyTier(other);
       copy[k - 1].end = t;
       copy[k].start = t;
-      delete copy[k - 1].confidence;  // a person placed it: no longer the aligner's guess
+      delete copy[k - 1].confidence; // a person placed it: no longer the aligner's guess
       delete copy[k].confidence;
       changes[tname] = copy;
     }
@@ -156,10 +167,17 @@ export class AlignmentDoc {
     const k = this.intervalAt(name, t);
     if (k < 0) throw new EditError(`${fmt(t)} is outside the ${name} tier`);
     const iv = tier[k];
-    if (t - iv.start < 1e-4 || iv.end - t < 1e-4) throw new EditError(`there is a boundary at ${fmt(t)} already`);
-    const right = label === null ? (name === "phones" ? iv.label : "") : this.checkLabel(name, label);
+    if (t - iv.start < 1e-4 || iv.end - t < 1e-4)
+      throw new EditError(`there is a boundary at ${fmt(t)} already`);
+    const right =
+      label === null ? (name === "phones" ? iv.label : "") : this.checkLabel(name, label);
     const copy = copyTier(tier);
-    copy.splice(k, 1, { label: iv.label, start: iv.start, end: t }, { label: right, start: t, end: iv.end });
+    copy.splice(
+      k,
+      1,
+      { label: iv.label, start: iv.start, end: t },
+      { label: right, start: t, end: iv.end },
+    );
     return this.with({ [name]: copy });
   }
 
@@ -196,7 +214,8 @@ export class AlignmentDoc {
 
   // Merges interval k with the next one.
   merge(name, k) {
-    if (k + 1 >= this.tier(name).length) throw new EditError(`the last ${name} interval has no next one to merge with`);
+    if (k + 1 >= this.tier(name).length)
+      throw new EditError(`the last ${name} interval has no next one to merge with`);
     return this.removeBoundary(name, k + 1);
   }
 }

@@ -154,7 +154,8 @@ export class AlignView {
     return this.t0 + (x / this.width()) * (this.t1 - this.t0);
   }
   rowAt(y) {
-    for (const [name, r] of Object.entries(this.rows)) if (y >= r.top && y < r.top + r.height) return name;
+    for (const [name, r] of Object.entries(this.rows))
+      if (y >= r.top && y < r.top + r.height) return name;
     return null;
   }
   // Where interval k of a tier is on the canvas (CSS pixels), for the label editor.
@@ -200,7 +201,14 @@ export class AlignView {
       if (b >= 1) {
         this.selected = { tier: row, kind: "boundary", index: b };
         this.cursor = this.doc.tiers[row][b].start;
-        this.drag = { kind: "boundary", tier: row, index: b, t: this.cursor, from: this.cursor, moved: false };
+        this.drag = {
+          kind: "boundary",
+          tier: row,
+          index: b,
+          t: this.cursor,
+          from: this.cursor,
+          moved: false,
+        };
         this.perf.dragFrames = [];
         this.perf.dragDrawMs = [];
         this.perf.pendingSince = null;
@@ -236,7 +244,8 @@ export class AlignView {
       this.handlers.onCursor(t);
     } else {
       this.drag.t = e.shiftKey ? this.handlers.snap(t) : t;
-      this.drag.moved = this.drag.moved || Math.abs(this.timeToX(this.drag.t) - this.timeToX(this.drag.from)) >= 1;
+      this.drag.moved =
+        this.drag.moved || Math.abs(this.timeToX(this.drag.t) - this.timeToX(this.drag.from)) >= 1;
       if (this.perf.pendingSince === null) this.perf.pendingSince = e.timeStamp;
       this.cursor = this.drag.t;
       this.handlers.onCursor(this.drag.t);
@@ -413,7 +422,8 @@ export class AlignView {
   // loudest of up to 8 frames under it, rows interpolated between bins.
   spectrumImage(w, h) {
     const s = this.spectrogram;
-    if (!this.image || this.image.width !== w || this.image.height !== h) this.image = new ImageData(w, h);
+    if (!this.image || this.image.width !== w || this.image.height !== h)
+      this.image = new ImageData(w, h);
     const img = this.image;
     const px = new Uint32Array(img.data.buffer);
     const perCol = (this.t1 - this.t0) / w / s.hop;
@@ -453,7 +463,11 @@ export class AlignView {
     g.textAlign = "center";
     g.textBaseline = "middle";
     const sel = this.selected;
-    for (let k = Math.max(0, this.firstVisible(ivs) - 1); k < ivs.length && ivs[k].start <= this.t1; ++k) {
+    for (
+      let k = Math.max(0, this.firstVisible(ivs) - 1);
+      k < ivs.length && ivs[k].start <= this.t1;
+      ++k
+    ) {
       const iv = ivs[k];
       const x0 = this.timeToX(iv.start);
       const x1 = this.timeToX(iv.end);
@@ -473,11 +487,13 @@ export class AlignView {
       }
     }
     // The boundaries in one path; the selected or dragged one on top, wider.
-    const dragging = this.drag && this.drag.kind === "boundary" && this.drag.tier === tier ? this.drag.index : -1;
+    const dragging =
+      this.drag && this.drag.kind === "boundary" && this.drag.tier === tier ? this.drag.index : -1;
     const chosen = sel && sel.tier === tier && sel.kind === "boundary" ? sel.index : -1;
     g.beginPath();
     for (let i = this.firstVisible(ivs); i < ivs.length && ivs[i].start <= this.t1; ++i) {
-      if (i !== dragging && i !== chosen) g.rect(Math.round(this.timeToX(ivs[i].start)), r.top + 1, 1, r.height - 1);
+      if (i !== dragging && i !== chosen)
+        g.rect(Math.round(this.timeToX(ivs[i].start)), r.top + 1, 1, r.height - 1);
     }
     g.fillStyle = "#9aa6b2";
     g.fill();
@@ -513,7 +529,10 @@ export class AlignView {
     if (!this.doc) return;
     const ivs = this.doc.tiers[this.activeTier];
     const bottom = this.rows.phones.top;
-    const drag = this.drag && this.drag.kind === "boundary" && this.drag.tier === this.activeTier ? this.drag : null;
+    const drag =
+      this.drag && this.drag.kind === "boundary" && this.drag.tier === this.activeTier
+        ? this.drag
+        : null;
     g.beginPath();
     for (let i = this.firstVisible(ivs); i < ivs.length && ivs[i].start <= this.t1; ++i) {
       if (!drag || drag.index !== i) g.rect(Math.round(this.timeToX(ivs[i].start)), 0, 1, bottom);

@@ -13,7 +13,11 @@ async function answer(response) {
   const type = response.headers.get("Content-Type") || "";
   const body = type.startsWith("application/json") ? await response.json() : await response.text();
   if (!response.ok) {
-    throw new ApiError(response.status, body && body.error ? body.error : `HTTP ${response.status}`, body);
+    throw new ApiError(
+      response.status,
+      body && body.error ? body.error : `HTTP ${response.status}`,
+      body,
+    );
   }
   return body;
 }

@@ -8,21 +8,16 @@ import { AlignmentDoc, EditError, History, SILENCE, nearestZeroCrossing } from "
 import { AlignView, TIERS } from "./align_view.js";
 import { Sound } from "./sound.js";
 import { Saving } from "./editor_save.js";
-import { $, message } from "./page.js";
+import { $, lazyFaceView, message, showConnection } from "./page.js";
 
 const sound = new Sound();
 // The face (three.js) loads once the first take is drawn: waveform, spectrogram and tiers do
 // not wait for it, nor share the browser's connections with its modules.
 let face = null;
-let faceReady = null;
-function loadFace() {
-  faceReady ??= import("./face_view.js").then(({ FaceView }) => {
-    face = new FaceView($("face"));
-    window.efase.face = face;
-  });
-  faceReady.catch((e) => message(`the face view: ${e.message}`));
-  return faceReady;
-}
+const loadFace = lazyFaceView((f) => {
+  face = f;
+  window.efase.face = face;
+});
 const state = {
   take: null, // {id, info, duration, frames, names}
   history: null,
@@ -50,7 +45,8 @@ function followCursor(t) {
 const view = new AlignView($("align"), {
   onCursor: (t) => followCursor(t),
   snap: (t) => (state.samples ? nearestZeroCrossing(state.samples, state.take.rate, t) : t),
-  onMoveBoundary: (tier, i, t) => edit((d) => d.moveBoundary(tier, i, t), `moved a ${tier} boundary to ${t.toFixed(3)} s`),
+  onMoveBoundary: (tier, i, t) =>
+    edit((d) => d.moveBoundary(tier, i, t), `moved a ${tier} boundary to ${t.toFixed(3)} s`),
   onEditLabel: (tier, k, initial) => openLabelEditor(tier, k, initial),
 });
 window.efase.view = view;
@@ -95,7 +91,8 @@ function showWhere() {
     if (sel.kind === "interval") {
       const iv = tier[sel.index];
       text += ` · ${sel.tier} "${iv.label}" ${iv.start.toFixed(3)}–${iv.end.toFixed(3)} s (${Math.round((iv.end - iv.start) * 1000)} ms)`;
-      if (typeof iv.confidence === "number") text += ` · aligner's confidence ${iv.confidence.toFixed(2)}`;
+      if (typeof iv.confidence === "number")
+        text += ` · aligner's confidence ${iv.confidence.toFixed(2)}`;
     } else {
       text += ` · ${sel.tier} boundary at ${tier[sel.index].start.toFixed(3)} s`;
     }
@@ -140,7 +137,12 @@ function removeBoundary() {
     return;
   }
   const t = state.history.doc.tiers[sel.tier][sel.index].start;
-  if (edit((d) => d.removeBoundary(sel.tier, sel.index), `removed the ${sel.tier} boundary at ${t.toFixed(3)} s`)) {
+  if (
+    edit(
+      (d) => d.removeBoundary(sel.tier, sel.index),
+      `removed the ${sel.tier} boundary at ${t.toFixed(3)} s`,
+    )
+  ) {
     view.selected = null;
     showDoc();
   }
@@ -205,7 +207,10 @@ function closeLabelEditor(keep, refocus) {
   const k = Number(input.dataset.index);
   const old = state.history.doc.tiers[tier][k].label;
   if (keep && input.value.trim() !== old) {
-    const ok = edit((d) => d.relabel(tier, k, input.value), `relabelled ${tier} "${old}" as "${input.value.trim()}"`);
+    const ok = edit(
+      (d) => d.relabel(tier, k, input.value),
+      `relabelled ${tier} "${old}" as "${input.value.trim()}"`,
+    );
     if (!ok && refocus) return;
   }
   input.hidden = true;
@@ -277,7 +282,8 @@ function moveToBoundary(step) {
   const tier = doc.tiers[view.activeTier];
   const times = tier.slice(1).map((iv) => iv.start);
   const t = view.cursor;
-  const i = step > 0 ? times.findIndex((x) => x > t + 1e-6) : times.findLastIndex((x) => x < t - 1e-6);
+  const i =
+    step > 0 ? times.findIndex((x) => x > t + 1e-6) : times.findLastIndex((x) => x < t - 1e-6);
   if (i < 0) return;
   view.cursor = times[i];
   view.selected = { tier: view.activeTier, kind: "boundary", index: i + 1 };
@@ -365,7 +371,12 @@ document.addEventListener("keydown", (e) => {
     return;
   }
   // Typing relabels the selected interval.
-  if (e.key.length === 1 && /[\p{L}\p{N}_'.]/u.test(e.key) && view.selected && view.selected.kind === "interval") {
+  if (
+    e.key.length === 1 &&
+    /[\p{L}\p{N}_'.]/u.test(e.key) &&
+    view.selected &&
+    view.selected.kind === "interval"
+  ) {
     e.preventDefault();
     openLabelEditor(view.selected.tier, view.selected.index, e.key);
   }
@@ -393,7 +404,11 @@ function parsePeaks({ headers, bytes }) {
   let at = 0;
   for (const spp of headers.levels.split(",").map(Number)) {
     const count = Math.ceil(samples / spp);
-    levels.push({ spp, min: all.subarray(at, at + count), max: all.subarray(at + count, at + 2 * count) });
+    levels.push({
+      spp,
+      min: all.subarray(at, at + count),
+      max: all.subarray(at + count, at + 2 * count),
+    });
     at += 2 * count;
   }
   return { rate: Number(headers.rate), samples, levels, raw: null };
@@ -412,8 +427,16 @@ function parseSpectrogram({ headers, bytes }) {
 
 // The take's latest alignment, or one silent interval when it has none yet.
 function alignedDoc(a, duration) {
-  if (a) return { revision: a.revision, doc: AlignmentDoc.fromJson(a.alignment, duration, state.phoneSet), about: a };
-  const doc = new AlignmentDoc({ phones: [{ label: SILENCE, start: 0, end: duration }], words: [] }, state.phoneSet);
+  if (a)
+    return {
+      revision: a.revision,
+      doc: AlignmentDoc.fromJson(a.alignment, duration, state.phoneSet),
+      about: a,
+    };
+  const doc = new AlignmentDoc(
+    { phones: [{ label: SILENCE, start: 0, end: duration }], words: [] },
+    state.phoneSet,
+  );
   return { revision: 0, doc, about: null };
 }
 
@@ -477,7 +500,14 @@ async function openTake(id) {
   const aligned = alignedDoc(alignment, duration0);
   state.perf.fetchedMs = performance.now() - started;
   const duration = peaks ? Math.max(peaks.samples / peaks.rate, duration0) : duration0;
-  state.take = { id, info, rate: peaks ? peaks.rate : rate, duration, frames: null, names: info.clean_markers };
+  state.take = {
+    id,
+    info,
+    rate: peaks ? peaks.rate : rate,
+    duration,
+    frames: null,
+    names: info.clean_markers,
+  };
   state.samples = null;
   view.selected = null;
   view.selection = null;
@@ -498,17 +528,22 @@ async function openTake(id) {
   saving.openTake(id);
   loadFace();
   const clean = info.state === "clean";
-  const fine = spectrogram ? getBinary(`/api/takes/${enc}/spectrogram?hop_ms=2`).then(parseSpectrogram) : null;
+  const fine = spectrogram
+    ? getBinary(`/api/takes/${enc}/spectrogram?hop_ms=2`).then(parseSpectrogram)
+    : null;
   if (fine) {
     fine.then((s) => current() && view.setSpectrogram(s)).catch((e) => message(e.message));
   }
   const [frames, , samples] = await Promise.all([
     getFrames(`/api/takes/${enc}/frames?stage=${clean ? "clean" : "raw"}`),
     fine && fine.catch(() => null),
-    hasAudio ? sound.load(`/api/takes/${enc}/audio`, state.take.rate, current).catch(() => null) : null,
+    hasAudio
+      ? sound.load(`/api/takes/${enc}/audio`, state.take.rate, current).catch(() => null)
+      : null,
   ]);
   if (!current()) return;
-  if (hasAudio && !samples) message("the take's audio could not be decoded: it shows but does not play");
+  if (hasAudio && !samples)
+    message("the take's audio could not be decoded: it shows but does not play");
   state.take.names = clean ? info.clean_markers : info.raw_markers;
   state.take.frames = frames;
   state.samples = samples;
@@ -516,7 +551,9 @@ async function openTake(id) {
   view.layerKey = "";
   await loadFace();
   if (!current()) return;
-  face.setLayout(state.take.names, frames.xyz.subarray(0, state.take.names.length * 3), { headFrame: clean });
+  face.setLayout(state.take.names, frames.xyz.subarray(0, state.take.names.length * 3), {
+    headFrame: clean,
+  });
   showFace(view.cursor);
   state.ready = true;
 }
@@ -543,7 +580,14 @@ async function showReview() {
   for (const t of takes) {
     const row = document.createElement("tr");
     row.dataset.take = t.take;
-    for (const text of [t.take, t.phone, `${t.start.toFixed(2)} s`, t.confidence.toFixed(2), t.mean_confidence.toFixed(2), `${t.revision} (${t.author})`]) {
+    for (const text of [
+      t.take,
+      t.phone,
+      `${t.start.toFixed(2)} s`,
+      t.confidence.toFixed(2),
+      t.mean_confidence.toFixed(2),
+      `${t.revision} (${t.author})`,
+    ]) {
       const cell = document.createElement("td");
       cell.textContent = text;
       row.appendChild(cell);
@@ -556,7 +600,8 @@ async function showReview() {
     const row = document.createElement("tr");
     const cell = document.createElement("td");
     cell.colSpan = 6;
-    cell.textContent = "no take has the aligner's confidences (takes aligned automatically show here)";
+    cell.textContent =
+      "no take has the aligner's confidences (takes aligned automatically show here)";
     row.appendChild(cell);
     body.appendChild(row);
   }
@@ -565,7 +610,12 @@ async function showReview() {
 // Opens `take` (unless it is open) with the phone that starts at `start` selected and in view.
 async function openAtPhone(take, start) {
   if (!state.take || state.take.id !== take) {
-    if (state.history && state.history.dirty() && !window.confirm("Drop the unsaved edits of this take?")) return;
+    if (
+      state.history &&
+      state.history.dirty() &&
+      !window.confirm("Drop the unsaved edits of this take?")
+    )
+      return;
     $("take").value = take;
     await chooseTake(take);
   }
@@ -600,7 +650,11 @@ async function start() {
     select.appendChild(o);
   }
   select.addEventListener("change", () => {
-    if (state.history && state.history.dirty() && !window.confirm("Drop the unsaved edits of this take?")) {
+    if (
+      state.history &&
+      state.history.dirty() &&
+      !window.confirm("Drop the unsaved edits of this take?")
+    ) {
       select.value = state.take.id;
       return;
     }
@@ -609,7 +663,8 @@ async function start() {
   window.addEventListener("beforeunload", (e) => {
     if (state.history && state.history.dirty()) e.preventDefault();
   });
-  const first = takes.find((t) => t.id === wanted) || takes.find((t) => t.alignment_revision > 0) || takes[0];
+  const first =
+    takes.find((t) => t.id === wanted) || takes.find((t) => t.alignment_revision > 0) || takes[0];
   if (!first) {
     message("the database has no takes yet");
     return;
@@ -633,9 +688,6 @@ subscribe(
       if (!$("review").hidden) showReview().catch(() => {});
     },
   },
-  (open) => {
-    $("connection").textContent = open ? "connected" : "reconnecting";
-    $("connection").className = `pill ${open ? "on" : "off"}`;
-  },
+  showConnection,
 );
 start().catch((e) => message(e.message));

@@ -19,15 +19,19 @@ function cell(tr, text) {
 function fillVersion(table, doc, other) {
   table.replaceChildren();
   const head = document.createElement("tr");
-  for (const h of ["phone", "start", "end"]) head.appendChild(document.createElement("th")).textContent = h;
+  for (const h of ["phone", "start", "end"])
+    head.appendChild(document.createElement("th")).textContent = h;
   table.appendChild(head);
-  const theirs = new Set(other.tiers.phones.map((iv) => `${iv.label}|${iv.start.toFixed(4)}|${iv.end.toFixed(4)}`));
+  const theirs = new Set(
+    other.tiers.phones.map((iv) => `${iv.label}|${iv.start.toFixed(4)}|${iv.end.toFixed(4)}`),
+  );
   for (const iv of doc.tiers.phones) {
     const tr = document.createElement("tr");
     cell(tr, iv.label);
     cell(tr, iv.start.toFixed(3));
     cell(tr, iv.end.toFixed(3));
-    if (!theirs.has(`${iv.label}|${iv.start.toFixed(4)}|${iv.end.toFixed(4)}`)) tr.classList.add("differs");
+    if (!theirs.has(`${iv.label}|${iv.start.toFixed(4)}|${iv.end.toFixed(4)}`))
+      tr.classList.add("differs");
     table.appendChild(tr);
   }
 }
@@ -35,7 +39,12 @@ function fillVersion(table, doc, other) {
 // A text file's bytes as text: UTF-16 (as Praat often writes) by its byte-order mark, else UTF-8.
 function decodeText(bytes) {
   const b = new Uint8Array(bytes);
-  const encoding = b[0] === 0xff && b[1] === 0xfe ? "utf-16le" : b[0] === 0xfe && b[1] === 0xff ? "utf-16be" : "utf-8";
+  const encoding =
+    b[0] === 0xff && b[1] === 0xfe
+      ? "utf-16le"
+      : b[0] === 0xfe && b[1] === 0xff
+        ? "utf-16be"
+        : "utf-8";
   return new TextDecoder(encoding).decode(bytes);
 }
 
@@ -55,7 +64,9 @@ export class Saving {
     this.job = null; // {id, revision, take} of the rebuild after the last save
     this.conflict = null; // the latest revision a refused save met
     $("author").value = localStorage.getItem("efase.author") || "";
-    $("author").addEventListener("change", () => localStorage.setItem("efase.author", $("author").value.trim()));
+    $("author").addEventListener("change", () =>
+      localStorage.setItem("efase.author", $("author").value.trim()),
+    );
     $("save-form").addEventListener("submit", (ev) => {
       ev.preventDefault();
       this.save();
@@ -77,7 +88,12 @@ export class Saving {
 
   openTake() {
     const info = this.e.state.take.info;
-    this.dbState(info.nodes_stale ? "the take's motion nodes are not rebuilt from its latest alignment yet" : "the take's motion nodes are up to date", info.nodes_stale ? "stale" : "good");
+    this.dbState(
+      info.nodes_stale
+        ? "the take's motion nodes are not rebuilt from its latest alignment yet"
+        : "the take's motion nodes are up to date",
+      info.nodes_stale ? "stale" : "good",
+    );
     if (!$("history").hidden) this.showHistory();
   }
 
@@ -98,7 +114,11 @@ export class Saving {
     const author = this.author();
     const note = $("note").value.trim();
     if (!author || !note) {
-      message(!author ? "give your name as the author before saving" : "say in the note what you corrected");
+      message(
+        !author
+          ? "give your name as the author before saving"
+          : "say in the note what you corrected",
+      );
       $(!author ? "author" : "note").focus();
       return;
     }
@@ -108,14 +128,18 @@ export class Saving {
     this.posting = true;
     $("save").disabled = true;
     try {
-      const r = await postJson(this.takeUrl("/alignment"), { base, author, description: note, alignment: entry.doc.toJson() });
+      const r = await postJson(this.takeUrl("/alignment"), {
+        base,
+        author,
+        description: note,
+        alignment: entry.doc.toJson(),
+      });
       this.saved(r, `saved revision ${r.revision}`, entry);
       $("note").value = "";
     } catch (err) {
       if (err.status === 409 && err.body && err.body.latest) {
         this.showConflict(err.body.latest, err.message, (latest) => this.save(latest.revision));
-      }
-      else if (err.status === 422 && err.body && err.body.problems) {
+      } else if (err.status === 422 && err.body && err.body.problems) {
         message(`not saved: ${err.body.problems.map((p) => p.message).join("; ")}`);
       } else message(`not saved: ${err.message}`);
     } finally {
@@ -153,7 +177,8 @@ export class Saving {
     const theirs = AlignmentDoc.fromJson(latest.alignment, state.take.duration, state.phoneSet);
     const mine = state.history.doc;
     $("conflict-what").textContent = why;
-    $("conflict-theirs-title").textContent = `Theirs: revision ${latest.revision} by ${latest.author}, ${latest.created} — ${latest.description}`;
+    $("conflict-theirs-title").textContent =
+      `Theirs: revision ${latest.revision} by ${latest.author}, ${latest.created} — ${latest.description}`;
     fillVersion($("conflict-theirs"), theirs, mine);
     fillVersion($("conflict-mine"), mine, theirs);
     $("conflict").showModal();
@@ -163,8 +188,15 @@ export class Saving {
     const { latest } = this.conflict;
     $("conflict").close();
     const { state, startDoc, message } = this.e;
-    startDoc(AlignmentDoc.fromJson(latest.alignment, state.take.duration, state.phoneSet), latest.revision, latest);
-    message(`reloaded revision ${latest.revision} by ${latest.author}; your edits were dropped`, "ok");
+    startDoc(
+      AlignmentDoc.fromJson(latest.alignment, state.take.duration, state.phoneSet),
+      latest.revision,
+      latest,
+    );
+    message(
+      `reloaded revision ${latest.revision} by ${latest.author}; your edits were dropped`,
+      "ok",
+    );
   }
 
   async saveOnTop() {
@@ -222,11 +254,17 @@ export class Saving {
     }
     try {
       const r = await postJson(this.takeUrl(`/alignments/${revision}/restore`), { base, author });
-      startDoc(AlignmentDoc.fromJson(r.alignment, state.take.duration, state.phoneSet), r.revision, null);
+      startDoc(
+        AlignmentDoc.fromJson(r.alignment, state.take.duration, state.phoneSet),
+        r.revision,
+        null,
+      );
       this.saved(r, `restored revision ${revision} as revision ${r.revision}`);
     } catch (err) {
       if (err.status === 409 && err.body && err.body.latest) {
-        this.showConflict(err.body.latest, err.message, (latest) => this.restore(revision, latest.revision));
+        this.showConflict(err.body.latest, err.message, (latest) =>
+          this.restore(revision, latest.revision),
+        );
       } else message(`not restored: ${err.message}`);
     }
   }
@@ -249,12 +287,18 @@ export class Saving {
         message(`the aligner finds what revision ${r.revision} holds; nothing saved`, "ok");
         return;
       }
-      startDoc(AlignmentDoc.fromJson(r.alignment, state.take.duration, state.phoneSet), r.revision, null);
+      startDoc(
+        AlignmentDoc.fromJson(r.alignment, state.take.duration, state.phoneSet),
+        r.revision,
+        null,
+      );
       this.saved(r, `aligned again as revision ${r.revision}`);
       $("revision").textContent = `revision ${r.revision} by efase align auto (aligned again)`;
     } catch (err) {
       if (err.status === 409 && err.body && err.body.latest) {
-        this.showConflict(err.body.latest, err.message, (latest) => this.alignAgain(latest.revision));
+        this.showConflict(err.body.latest, err.message, (latest) =>
+          this.alignAgain(latest.revision),
+        );
       } else message(`not aligned: ${err.message}`);
     } finally {
       this.posting = false;
@@ -268,15 +312,25 @@ export class Saving {
     $("import").value = "";
     if (!file || !state.history) return;
     try {
-      const r = await postJson("/api/align/parse", { name: file.name, text: decodeText(await file.arrayBuffer()) });
+      const r = await postJson("/api/align/parse", {
+        name: file.name,
+        text: decodeText(await file.arrayBuffer()),
+      });
       if (r.problems.length) {
-        const shown = r.problems.slice(0, 3).map((p) => (p.line ? `line ${p.line}: ${p.message}` : p.message));
-        message(`not imported: ${file.name} has ${r.problems.length} problem(s): ${shown.join("; ")}`);
+        const shown = r.problems
+          .slice(0, 3)
+          .map((p) => (p.line ? `line ${p.line}: ${p.message}` : p.message));
+        message(
+          `not imported: ${file.name} has ${r.problems.length} problem(s): ${shown.join("; ")}`,
+        );
         return;
       }
       const doc = AlignmentDoc.fromJson(r.alignment, state.take.duration, state.phoneSet);
       this.e.view.canvas.focus(); // the editor's keys (undo) act on the import at once
-      edit(() => doc.checked(state.take.duration), `imported ${file.name} (${r.format}, ${doc.tiers.phones.length} phones)`);
+      edit(
+        () => doc.checked(state.take.duration),
+        `imported ${file.name} (${r.format}, ${doc.tiers.phones.length} phones)`,
+      );
     } catch (err) {
       message(`not imported: ${err.message}`);
     }
@@ -286,7 +340,10 @@ export class Saving {
     const { state, message } = this.e;
     if (!state.history) return;
     try {
-      const text = await postForText("/api/align/write", { alignment: state.history.doc.toJson(), format: "textgrid" });
+      const text = await postForText("/api/align/write", {
+        alignment: state.history.doc.toJson(),
+        format: "textgrid",
+      });
       download(`${state.take.id}.TextGrid`, text);
       message(`exported ${state.take.id}.TextGrid`, "ok");
     } catch (err) {
@@ -304,7 +361,10 @@ export class Saving {
       this.confirmCaughtUp(job);
     } else {
       const step = p.total > 0 ? ` (${p.stage} ${p.done}/${p.total})` : "";
-      this.dbState(`revision ${job.revision} saved; rebuilding the take's motion nodes${step}…`, "busy");
+      this.dbState(
+        `revision ${job.revision} saved; rebuilding the take's motion nodes${step}…`,
+        "busy",
+      );
     }
   }
 
@@ -314,11 +374,20 @@ export class Saving {
       const info = await getJson(`/api/takes/${encodeURIComponent(job.take)}`);
       if (this.e.state.take.id !== job.take) return;
       if (!info.nodes_stale && info.alignment_revision === job.revision) {
-        this.dbState(`the database has caught up: the take's motion nodes are rebuilt from revision ${job.revision}`, "good");
+        this.dbState(
+          `the database has caught up: the take's motion nodes are rebuilt from revision ${job.revision}`,
+          "good",
+        );
       } else if (info.alignment_revision !== job.revision) {
-        this.dbState(`the database holds revision ${info.alignment_revision} now (saved after yours)`, "stale");
+        this.dbState(
+          `the database holds revision ${info.alignment_revision} now (saved after yours)`,
+          "stale",
+        );
       } else {
-        this.dbState("the rebuild finished but the take's nodes are still stale; rebuild again from the stage", "stale");
+        this.dbState(
+          "the rebuild finished but the take's nodes are still stale; rebuild again from the stage",
+          "stale",
+        );
       }
       this.e.state.caughtUp = { revision: job.revision, stale: info.nodes_stale };
     } catch (err) {
@@ -331,6 +400,9 @@ export class Saving {
     const { state, message } = this.e;
     if (this.posting || !state.take || a.take !== state.take.id || a.revision <= state.base) return;
     if (this.job && this.job.revision === a.revision) return;
-    message(`revision ${a.revision} was just saved by ${a.author} (${a.description}); saving now will show both versions`, "warn");
+    message(
+      `revision ${a.revision} was just saved by ${a.author} (${a.description}); saving now will show both versions`,
+      "warn",
+    );
   }
 }

@@ -31,7 +31,9 @@ export class EmotionTrack {
     const k = this.indexAt(t);
     const iv = this.intervals[k];
     if (!(t - iv.start >= MIN_INTERVAL && iv.end - t >= MIN_INTERVAL)) {
-      throw new Error(`a split at ${t.toFixed(3)} s would leave an interval shorter than ${MIN_INTERVAL * 1000} ms`);
+      throw new Error(
+        `a split at ${t.toFixed(3)} s would leave an interval shorter than ${MIN_INTERVAL * 1000} ms`,
+      );
     }
     const out = this.intervals.map((x) => ({ ...x }));
     out.splice(k, 1, { ...iv, end: t }, { ...iv, start: t });
@@ -44,7 +46,9 @@ export class EmotionTrack {
     const lo = this.intervals[k - 1].start + MIN_INTERVAL;
     const hi = this.intervals[k].end - MIN_INTERVAL;
     if (!(t >= lo && t <= hi)) {
-      throw new Error(`the boundary cannot pass its neighbours (${lo.toFixed(3)}–${hi.toFixed(3)} s)`);
+      throw new Error(
+        `the boundary cannot pass its neighbours (${lo.toFixed(3)}–${hi.toFixed(3)} s)`,
+      );
     }
     const out = this.intervals.map((x) => ({ ...x }));
     out[k - 1].end = t;
@@ -54,7 +58,8 @@ export class EmotionTrack {
 
   // The interval `k` with emotion `label`.
   label(k, label) {
-    if (!EMOTIONS.includes(label)) throw new Error(`"${label}" is not one of ${EMOTIONS.join(", ")}`);
+    if (!EMOTIONS.includes(label))
+      throw new Error(`"${label}" is not one of ${EMOTIONS.join(", ")}`);
     const out = this.intervals.map((x) => ({ ...x }));
     out[k].label = label;
     return new EmotionTrack(out);
@@ -62,7 +67,8 @@ export class EmotionTrack {
 
   // Interval k joined with the next (the joined one keeps k's emotion).
   mergeNext(k) {
-    if (k < 0 || k + 1 >= this.intervals.length) throw new Error("the last interval has nothing after it to merge with");
+    if (k < 0 || k + 1 >= this.intervals.length)
+      throw new Error("the last interval has nothing after it to merge with");
     const out = this.intervals.map((x) => ({ ...x }));
     out.splice(k, 2, { ...out[k], end: out[k + 1].end });
     return new EmotionTrack(out);
@@ -71,14 +77,21 @@ export class EmotionTrack {
   // The same intervals stretched to end at `end` (another phrase length).
   fitTo(end) {
     const scale = this.end() > 0 ? end / this.end() : 1;
-    return new EmotionTrack(this.intervals.map((iv) => ({ ...iv, start: iv.start * scale, end: iv.end * scale })));
+    return new EmotionTrack(
+      this.intervals.map((iv) => ({ ...iv, start: iv.start * scale, end: iv.end * scale })),
+    );
   }
 
   // The modifiers file: "end_time emotion" lines (the last one past the phrase's end a little,
   // so rounding never leaves the last phone uncovered).
   text() {
-    return this.intervals
-      .map((iv, k) => `${(k === this.intervals.length - 1 ? iv.end + 0.05 : iv.end).toFixed(4)} ${iv.label}`)
-      .join("\n") + "\n";
+    return (
+      this.intervals
+        .map(
+          (iv, k) =>
+            `${(k === this.intervals.length - 1 ? iv.end + 0.05 : iv.end).toFixed(4)} ${iv.label}`,
+        )
+        .join("\n") + "\n"
+    );
   }
 }

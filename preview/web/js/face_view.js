@@ -51,18 +51,39 @@ async function loadModel(name) {
   // Head frame -> mesh is p' = s R p + t; the mesh goes into the head frame by its inverse.
   const { scale, rotation: r, translation: t } = rig.transform;
   const to = new THREE.Matrix4().set(
-    scale * r[0], scale * r[1], scale * r[2], t[0],
-    scale * r[3], scale * r[4], scale * r[5], t[1],
-    scale * r[6], scale * r[7], scale * r[8], t[2],
-    0, 0, 0, 1,
+    scale * r[0],
+    scale * r[1],
+    scale * r[2],
+    t[0],
+    scale * r[3],
+    scale * r[4],
+    scale * r[5],
+    t[1],
+    scale * r[6],
+    scale * r[7],
+    scale * r[8],
+    t[2],
+    0,
+    0,
+    0,
+    1,
   );
   const group = new THREE.Group();
   group.matrixAutoUpdate = false;
   group.matrix.copy(to).invert();
   group.add(mesh);
   return {
-    name, rig, weights, vertices, neutralMesh, mesh, group, geometry,
-    points: rig.markers.length, index: null, displacement: new Float32Array(rig.markers.length * 3),
+    name,
+    rig,
+    weights,
+    vertices,
+    neutralMesh,
+    mesh,
+    group,
+    geometry,
+    points: rig.markers.length,
+    index: null,
+    displacement: new Float32Array(rig.markers.length * 3),
   };
 }
 
@@ -77,14 +98,21 @@ function deformModel(model, xyz) {
       d[3 * p] = d[3 * p + 1] = d[3 * p + 2] = 0;
       continue;
     }
-    const e = [x[0] - rig.neutral[3 * p], x[1] - rig.neutral[3 * p + 1], x[2] - rig.neutral[3 * p + 2]];
-    for (let c = 0; c < 3; ++c) d[3 * p + c] = scale * (r[3 * c] * e[0] + r[3 * c + 1] * e[1] + r[3 * c + 2] * e[2]);
+    const e = [
+      x[0] - rig.neutral[3 * p],
+      x[1] - rig.neutral[3 * p + 1],
+      x[2] - rig.neutral[3 * p + 2],
+    ];
+    for (let c = 0; c < 3; ++c)
+      d[3 * p + c] = scale * (r[3 * c] * e[0] + r[3 * c + 1] * e[1] + r[3 * c + 2] * e[2]);
   }
   const position = model.geometry.getAttribute("position");
   const out = position.array;
   const base = model.neutralMesh;
   for (let v = 0; v < vertices; ++v) {
-    let x = 0, y = 0, z = 0;
+    let x = 0,
+      y = 0,
+      z = 0;
     const row = v * points;
     for (let p = 0; p < points; ++p) {
       const w = weights[row + p];
@@ -106,9 +134,14 @@ function frontalProjection(points) {
   const n = points.length;
   const mean = [0, 0, 0];
   for (const p of points) for (let k = 0; k < 3; ++k) mean[k] += p[k] / n;
-  const c = [[0, 0, 0], [0, 0, 0], [0, 0, 0]];
+  const c = [
+    [0, 0, 0],
+    [0, 0, 0],
+    [0, 0, 0],
+  ];
   for (const p of points) {
-    for (let i = 0; i < 3; ++i) for (let j = 0; j < 3; ++j) c[i][j] += (p[i] - mean[i]) * (p[j] - mean[j]);
+    for (let i = 0; i < 3; ++i)
+      for (let j = 0; j < 3; ++j) c[i][j] += (p[i] - mean[i]) * (p[j] - mean[j]);
   }
   // Power iteration for the two largest axes.
   const axis = (deflate) => {
@@ -133,7 +166,10 @@ export class FaceView {
   constructor(container) {
     this.container = container;
     // No multisampling: a live view redraws up to the display's rate, on software GL too.
-    this.renderer = new THREE.WebGLRenderer({ antialias: false, powerPreference: "high-performance" });
+    this.renderer = new THREE.WebGLRenderer({
+      antialias: false,
+      powerPreference: "high-performance",
+    });
     this.renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
     container.appendChild(this.renderer.domElement);
     this.scene = new THREE.Scene();
@@ -265,7 +301,8 @@ export class FaceView {
   // What is drawn: the mesh when a model is chosen and the frames are in the head frame (a live
   // stream or a raw take carries head motion a mesh cannot show), else the marker surface.
   showParts() {
-    const onMesh = !!this.model && this.headFrame && !!this.model.index && this.model.index.some((k) => k >= 0);
+    const onMesh =
+      !!this.model && this.headFrame && !!this.model.index && this.model.index.some((k) => k >= 0);
     if (this.model) this.model.group.visible = onMesh;
     if (this.surface) this.surface.visible = !onMesh;
     if (this.points) this.points.visible = !onMesh || this.chooser.check.checked;
@@ -297,7 +334,10 @@ export class FaceView {
     const positions = new Float32Array(this.markers * 3);
     const geometry = new THREE.BufferGeometry();
     geometry.setAttribute("position", new THREE.BufferAttribute(positions, 3));
-    this.points = new THREE.Points(geometry, new THREE.PointsMaterial({ color: 0xffd54a, size: 4, sizeAttenuation: false }));
+    this.points = new THREE.Points(
+      geometry,
+      new THREE.PointsMaterial({ color: 0xffd54a, size: 4, sizeAttenuation: false }),
+    );
     this.points.frustumCulled = false;
     this.scene.add(this.points);
     if (seen.length >= 3) {
@@ -318,24 +358,39 @@ export class FaceView {
       const triangles = [];
       for (let t = 0; t < del.triangles.length; t += 3) {
         if (edges[t / 3] > limit) continue;
-        triangles.push(index[del.triangles[t]], index[del.triangles[t + 1]], index[del.triangles[t + 2]]);
+        triangles.push(
+          index[del.triangles[t]],
+          index[del.triangles[t + 1]],
+          index[del.triangles[t + 2]],
+        );
       }
       const sg = new THREE.BufferGeometry();
       sg.setAttribute("position", geometry.getAttribute("position"));
       sg.setIndex(triangles);
       this.surface = new THREE.Mesh(
         sg,
-        new THREE.MeshStandardMaterial({ color: 0xc99a82, roughness: 0.8, side: THREE.DoubleSide, flatShading: true }),
+        new THREE.MeshStandardMaterial({
+          color: 0xc99a82,
+          roughness: 0.8,
+          side: THREE.DoubleSide,
+          flatShading: true,
+        }),
       );
       this.surface.frustumCulled = false;
       this.triangles = triangles.length / 3;
       this.scene.add(this.surface);
       // The camera looks at the face from its front (the side the nose tip is on), the forehead
       // up, at a distance that shows all of it; without those markers, along the least spread.
-      let normal = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
+      let normal = [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+      ];
       const at = (name) => {
         const k = names.indexOf(name);
-        return k >= 0 && index.includes(k) ? [rest[3 * k] - mean[0], rest[3 * k + 1] - mean[1], rest[3 * k + 2] - mean[2]] : null;
+        return k >= 0 && index.includes(k)
+          ? [rest[3 * k] - mean[0], rest[3 * k + 1] - mean[1], rest[3 * k + 2] - mean[2]]
+          : null;
       };
       const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
       const nose = at("NOSE_TIP");
@@ -349,7 +404,11 @@ export class FaceView {
       }
       const radius = Math.max(...flat.map((p) => Math.hypot(p[0], p[1])));
       const distance = (radius / Math.tan((this.camera.fov * Math.PI) / 360)) * 1.3;
-      this.camera.position.set(mean[0] + normal[0] * distance, mean[1] + normal[1] * distance, mean[2] + normal[2] * distance);
+      this.camera.position.set(
+        mean[0] + normal[0] * distance,
+        mean[1] + normal[1] * distance,
+        mean[2] + normal[2] * distance,
+      );
       this.camera.up.set(up[0], up[1], up[2]);
       this.controls.target.set(mean[0], mean[1], mean[2]);
       this.controls.update();

@@ -7,7 +7,7 @@
 import { getJson, getBinary, getFrames, postJson, setOptions, subscribe } from "./api.js";
 import { MapView } from "./map_view.js";
 import { Player } from "./timeline.js";
-import { $, message } from "./page.js";
+import { $, lazyFaceView, message, showConnection } from "./page.js";
 
 const early = window.efaseEarly || {};
 const state = {
@@ -22,7 +22,6 @@ const state = {
   mapsLoaded: 0,
 };
 let face = null;
-let faceReady = null;
 window.efase = { state };
 
 function dbState(text, kind = "") {
@@ -32,14 +31,10 @@ function dbState(text, kind = "") {
 }
 
 // The face (three.js) loads after the first map is drawn.
-function loadFace() {
-  faceReady ??= import("./face_view.js").then(({ FaceView }) => {
-    face = new FaceView($("face"));
-    window.efase.face = face;
-  });
-  faceReady.catch((e) => message(`the face view: ${e.message}`));
-  return faceReady;
-}
+const loadFace = lazyFaceView((f) => {
+  face = f;
+  window.efase.face = face;
+});
 
 function showFace(xyz, tag) {
   if (!face) return;
@@ -81,8 +76,12 @@ async function pick(x, y) {
     showFace(xyz, { pick: state.picks });
     const share = new Map();
     nodes.forEach((n, k) => share.set(n, (share.get(n) || 0) + weights[k]));
-    const mix = [...share].filter(([, w]) => w >= 0.005).map(([n, w]) => `${Math.round(w * 100)} % node ${n}`).join(", ");
-    $("face-what").textContent = `(${x.toFixed(2)}, ${y.toFixed(2)}): ${mix}${state.lastPick.snapped ? " (nearest point of the map)" : ""}`;
+    const mix = [...share]
+      .filter(([, w]) => w >= 0.005)
+      .map(([n, w]) => `${Math.round(w * 100)} % node ${n}`)
+      .join(", ");
+    $("face-what").textContent =
+      `(${x.toFixed(2)}, ${y.toFixed(2)}): ${mix}${state.lastPick.snapped ? " (nearest point of the map)" : ""}`;
   } catch (e) {
     message(`pick: ${e.message}`);
   } finally {
@@ -124,7 +123,10 @@ function select(n) {
     ["emotion", node.emotion],
     ["context", `/${node.prev_phoneme}/ ${state.phone} /${node.next_phoneme}/`],
     ["frames", `${node.frames}${node.take ? ` from ${node.first_frame}` : ""}`],
-    ["time", node.take ? `${node.start.toFixed(3)}–${node.end.toFixed(3)} s` : `${node.end.toFixed(3)} s`],
+    [
+      "time",
+      node.take ? `${node.start.toFixed(3)}–${node.end.toFixed(3)} s` : `${node.end.toFixed(3)} s`,
+    ],
   ];
   $("node-info").replaceChildren(
     ...rows.flatMap(([k, v]) => {
@@ -144,7 +146,11 @@ async function playNode() {
     const f = await getFrames(`/api/db/nodes/${node.id}/frames`);
     await loadFace();
     state.clip = { node: node.id, ...f };
-    player.load({ frames: f.frames, rate: f.rate, audioUrl: node.take ? `/api/db/nodes/${node.id}/audio` : null });
+    player.load({
+      frames: f.frames,
+      rate: f.rate,
+      audioUrl: node.take ? `/api/db/nodes/${node.id}/audio` : null,
+    });
     player.play();
   } catch (e) {
     message(`play: ${e.message}`);
@@ -212,7 +218,10 @@ async function drawNode(line) {
     });
     state.drawn = r.node;
     state.job = r.job;
-    message(`drew node ${r.node.id} (${r.node.frames} frames); it joins the map after the rebuild`, "ok");
+    message(
+      `drew node ${r.node.id} (${r.node.frames} frames); it joins the map after the rebuild`,
+      "ok",
+    );
     dbState("rebuilding the map with the new node…", "busy");
     showEdits();
   } catch (e) {
@@ -236,7 +245,10 @@ async function showEdits() {
     if (e.kind === "delete" && last.get(e.node) === "delete") {
       const b = document.createElement("button");
       b.textContent = "Restore";
-      b.onclick = () => setDeleted(e.node, false).then(showEdits).catch((err) => message(err.message));
+      b.onclick = () =>
+        setDeleted(e.node, false)
+          .then(showEdits)
+          .catch((err) => message(err.message));
       act.appendChild(b);
     }
     body.appendChild(tr);
@@ -254,17 +266,26 @@ async function loadMap(phone, keepSelection = false) {
   const request = ++mapRequest;
   const map = await getJson(url, pending);
   if (request !== mapRequest) return;
-  const width = Math.min(2048, Math.max(256, Math.round(($("map").clientWidth || 512) * (window.devicePixelRatio || 1))));
+  const width = Math.min(
+    2048,
+    Math.max(256, Math.round(($("map").clientWidth || 512) * (window.devicePixelRatio || 1))),
+  );
   const keep = keepSelection && state.selected ? state.selected.id : null;
-  const shown = await mapView.setMap(map, `${url}/image.png?width=${width}&v=${map.version}.${request}`);
+  const shown = await mapView.setMap(
+    map,
+    `${url}/image.png?width=${width}&v=${map.version}.${request}`,
+  );
   if (!shown || request !== mapRequest) return;
   // The page's state changes only with the map on the canvas (picks and clicks use both).
   state.phone = phone;
   state.map = map;
   mapView.hide(map.nodes.filter((n) => n.deleted).map((n) => n.id));
   const deleted = map.nodes.filter((n) => n.deleted).length;
-  $("map-info").textContent = `${map.points} frames of ${map.nodes.length - deleted} nodes · version ${map.version} · ${map.method}` +
-    (map.isomap_emotion_accuracy !== null ? ` · emotion separation ${(map.isomap_emotion_accuracy * 100).toFixed(0)} % (PCA ${(map.pca_emotion_accuracy * 100).toFixed(0)} %)` : "");
+  $("map-info").textContent =
+    `${map.points} frames of ${map.nodes.length - deleted} nodes · version ${map.version} · ${map.method}` +
+    (map.isomap_emotion_accuracy !== null
+      ? ` · emotion separation ${(map.isomap_emotion_accuracy * 100).toFixed(0)} % (PCA ${(map.pca_emotion_accuracy * 100).toFixed(0)} %)`
+      : "");
   select(keep === null ? -1 : map.nodes.findIndex((n) => n.id === keep));
   const option = [...$("phone").options].find((o) => o.value === phone);
   if (option) option.textContent = `/${phone}/ · ${map.points} frames`;
@@ -289,7 +310,9 @@ async function start() {
     return;
   }
   const asked = new URL(location.href).searchParams.get("phone");
-  const phone = maps.some((m) => m.phone === asked) ? asked : maps.reduce((a, b) => (b.points > a.points ? b : a)).phone;
+  const phone = maps.some((m) => m.phone === asked)
+    ? asked
+    : maps.reduce((a, b) => (b.points > a.points ? b : a)).phone;
   select.value = phone;
   await loadMap(phone);
   state.ready = true;
@@ -297,7 +320,9 @@ async function start() {
   showEdits().catch(() => {});
 }
 
-$("phone").addEventListener("change", (e) => loadMap(e.target.value).catch((err) => message(err.message)));
+$("phone").addEventListener("change", (e) =>
+  loadMap(e.target.value).catch((err) => message(err.message)),
+);
 $("node-play").addEventListener("click", playNode);
 $("node-delete").addEventListener("click", deleteSelected);
 $("undo").addEventListener("click", undo);
@@ -317,7 +342,11 @@ subscribe(
     job: (j) => {
       if (j.id !== state.job) return;
       if (j.state === "failed") dbState(`the rebuild failed: ${j.message}`, "bad");
-      else if (j.state !== "done") dbState(`rebuilding${j.progress && j.progress.total ? ` (${j.progress.stage} ${j.progress.done}/${j.progress.total})` : ""}…`, "busy");
+      else if (j.state !== "done")
+        dbState(
+          `rebuilding${j.progress && j.progress.total ? ` (${j.progress.stage} ${j.progress.done}/${j.progress.total})` : ""}…`,
+          "busy",
+        );
     },
     model: () => {
       if (!state.phone) return;
@@ -329,9 +358,6 @@ subscribe(
       if (e.phone === state.phone && e.kind !== "draw") loadMap(state.phone, true).catch(() => {});
     },
   },
-  (open) => {
-    $("connection").textContent = open ? "connected" : "reconnecting";
-    $("connection").className = `pill ${open ? "on" : "off"}`;
-  },
+  showConnection,
 );
 start().catch((e) => message(e.message));

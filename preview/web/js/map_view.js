@@ -22,7 +22,10 @@ export function costColour(share) {
 
 export class MapView {
   // `hover`: mark the point under the pointer (the Isomap browser's face follows it).
-  constructor(container, { onHover = () => {}, onClick = () => {}, onDrawn = () => {}, hover = true } = {}) {
+  constructor(
+    container,
+    { onHover = () => {}, onClick = () => {}, onDrawn = () => {}, hover = true } = {},
+  ) {
     this.container = container;
     this.showHover = hover;
     this.onHover = onHover;
@@ -84,12 +87,18 @@ export class MapView {
   // Map coordinates ↔ canvas CSS pixels.
   toPixel(x, y) {
     const v = this.map.view;
-    return [((x - v.x0) / (v.x1 - v.x0)) * this.cssWidth, ((v.y1 - y) / (v.y1 - v.y0)) * this.cssHeight];
+    return [
+      ((x - v.x0) / (v.x1 - v.x0)) * this.cssWidth,
+      ((v.y1 - y) / (v.y1 - v.y0)) * this.cssHeight,
+    ];
   }
 
   toMap(px, py) {
     const v = this.map.view;
-    return [v.x0 + (px / this.cssWidth) * (v.x1 - v.x0), v.y1 - (py / this.cssHeight) * (v.y1 - v.y0)];
+    return [
+      v.x0 + (px / this.cssWidth) * (v.x1 - v.x0),
+      v.y1 - (py / this.cssHeight) * (v.y1 - v.y0),
+    ];
   }
 
   // The node index nearest canvas point (px, py) within `radius` pixels, or -1.
@@ -168,7 +177,8 @@ export class MapView {
       g.arc(px, py, width + 1.5, 0, 2 * Math.PI);
       g.fill();
     };
-    for (const n of this.highlight) bold(n, EMOTION_COLOURS[this.map.nodes[n].emotion] || "#fff", 2.5);
+    for (const n of this.highlight)
+      bold(n, EMOTION_COLOURS[this.map.nodes[n].emotion] || "#fff", 2.5);
     if (this.selected >= 0) bold(this.selected, "#ffffff", 3);
     for (const r of this.recommendations) {
       if (r.x === null || r.y === null) continue;

@@ -6,7 +6,7 @@ import { getJson, postJson, getFrames, subscribe } from "./api.js";
 import { FaceView } from "./face_view.js";
 import { Player } from "./timeline.js";
 import { VideoWindow } from "./video_window.js";
-import { $, message } from "./page.js";
+import { $, message, showConnection } from "./page.js";
 
 const view = new FaceView($("face"));
 const live = { received: 0, gaps: 0, last: -1, latencies: [], drawn: 0, layoutKnown: false };
@@ -51,8 +51,14 @@ function onFrame(f) {
 function showStatus(s) {
   const d = s.device;
   $("device-kind").textContent = d.address ? `${d.kind} (${d.address})` : d.kind;
-  $("device-state").textContent = d.connected ? "streaming" : d.kind === "none" ? "no device" : "not connected";
-  $("device-rate").textContent = d.connected ? `${d.rate_hz.toFixed(1)} Hz (nominal ${d.nominal_rate_hz} Hz)` : "–";
+  $("device-state").textContent = d.connected
+    ? "streaming"
+    : d.kind === "none"
+      ? "no device"
+      : "not connected";
+  $("device-rate").textContent = d.connected
+    ? `${d.rate_hz.toFixed(1)} Hz (nominal ${d.nominal_rate_hz} Hz)`
+    : "–";
   $("device-markers").textContent = d.markers ?? "–";
   $("device-missing").textContent = d.missing_markers ?? "–";
   $("device-dropped").textContent =
@@ -97,7 +103,8 @@ $("record-form").addEventListener("input", () => {
   clearTimeout(armTimer);
   armTimer = setTimeout(() => {
     const tags = formTags();
-    if (/^[A-Za-z0-9._-]*$/.test(tags.id)) postJson("/api/record/arm", tags).catch((e) => message(e.message));
+    if (/^[A-Za-z0-9._-]*$/.test(tags.id))
+      postJson("/api/record/arm", tags).catch((e) => message(e.message));
   }, 300);
 });
 
@@ -111,15 +118,32 @@ function takeState(t) {
   return t.nodes_stale ? "aligned" : "in_database";
 }
 
-const STATE_LABEL = { recorded: "recorded", cleaned: "cleaned", aligned: "aligned", in_database: "in the database" };
+const STATE_LABEL = {
+  recorded: "recorded",
+  cleaned: "cleaned",
+  aligned: "aligned",
+  in_database: "in the database",
+};
 
 async function refreshTakes() {
-  const [takes, recordings] = await Promise.all([getJson("/api/takes"), getJson("/api/recordings")]);
+  const [takes, recordings] = await Promise.all([
+    getJson("/api/takes"),
+    getJson("/api/recordings"),
+  ]);
   const body = $("takes").querySelector("tbody");
   body.replaceChildren();
   const rows = takes.map((t) => ({ ...t, shown: takeState(t) }));
   for (const r of recordings) {
-    if (r.state !== "ingested") rows.push({ id: r.take, sentence: "", emotion: null, frames: r.frames, rate: r.rate, shown: "recorded", recording: true });
+    if (r.state !== "ingested")
+      rows.push({
+        id: r.take,
+        sentence: "",
+        emotion: null,
+        frames: r.frames,
+        rate: r.rate,
+        shown: "recorded",
+        recording: true,
+      });
   }
   for (const t of rows) {
     const tr = document.createElement("tr");
@@ -165,7 +189,9 @@ async function playTake(id) {
   try {
     const info = await getJson(`/api/takes/${encodeURIComponent(id)}`);
     const clean = info.state === "clean";
-    const frames = await getFrames(`/api/takes/${encodeURIComponent(id)}/frames?stage=${clean ? "clean" : "raw"}`);
+    const frames = await getFrames(
+      `/api/takes/${encodeURIComponent(id)}/frames?stage=${clean ? "clean" : "raw"}`,
+    );
     const names = clean ? info.clean_markers : info.raw_markers;
     let intervals = [];
     try {
@@ -184,11 +210,17 @@ async function playTake(id) {
     player.load({
       frames: frames.frames,
       rate: frames.rate,
-      audioUrl: info.attachments.includes("audio") ? `/api/takes/${encodeURIComponent(id)}/audio` : null,
+      audioUrl: info.attachments.includes("audio")
+        ? `/api/takes/${encodeURIComponent(id)}/audio`
+        : null,
       intervals,
     });
-    const extras = [info.attachments.includes("audio") ? "its audio" : "", withVideo ? "its video" : ""].filter(Boolean);
-    $("mode").textContent = `playing ${id}` + (extras.length ? ` with ${extras.join(" and ")}` : "");
+    const extras = [
+      info.attachments.includes("audio") ? "its audio" : "",
+      withVideo ? "its video" : "",
+    ].filter(Boolean);
+    $("mode").textContent =
+      `playing ${id}` + (extras.length ? ` with ${extras.join(" and ")}` : "");
     $("back-to-live").hidden = false;
     refreshTakes();
     player.play();
@@ -247,7 +279,10 @@ $("record-stop").addEventListener("click", async () => {
 function showJob(j) {
   const p = j.progress;
   const progress = p.total > 0 ? ` ${p.stage} ${p.done}/${p.total}` : "";
-  $("jobs").textContent = j.state === "done" || j.state === "failed" ? `${j.kind} ${j.what}: ${j.message}` : `${j.kind} ${j.what}: ${j.state}${progress}`;
+  $("jobs").textContent =
+    j.state === "done" || j.state === "failed"
+      ? `${j.kind} ${j.what}: ${j.message}`
+      : `${j.kind} ${j.what}: ${j.state}${progress}`;
   if (j.state === "done" || j.state === "failed") refreshTakes();
 }
 
@@ -256,17 +291,17 @@ subscribe(
   {
     frame: onFrame,
     trigger: (e) => {
-      if (e.result) $("jobs").textContent = `trigger button ${e.button + 1} (${e.action}): ${e.result}`;
+      if (e.result)
+        $("jobs").textContent = `trigger button ${e.button + 1} (${e.action}): ${e.result}`;
     },
     status: showStatus,
     job: showJob,
     takes: () => refreshTakes(),
     recording: () => refreshTakes(),
   },
-  (open) => {
-    $("connection").textContent = open ? "connected" : "reconnecting";
-    $("connection").className = `pill ${open ? "on" : "off"}`;
-  },
+  showConnection,
 );
-getJson("/api/status").then(showStatus).catch((e) => message(e.message));
+getJson("/api/status")
+  .then(showStatus)
+  .catch((e) => message(e.message));
 refreshTakes().catch((e) => message(e.message));

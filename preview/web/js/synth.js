@@ -13,7 +13,7 @@ import { MapView, costColour } from "./map_view.js";
 import { SynthTimeline } from "./synth_timeline.js";
 import { TrajectoryPlot } from "./trajectory_plot.js";
 import { Player } from "./timeline.js";
-import { $, message } from "./page.js";
+import { $, lazyFaceView, message, showConnection } from "./page.js";
 
 const early = window.efaseEarly || {};
 const state = {
@@ -35,7 +35,6 @@ const state = {
 };
 window.efase = { state };
 let face = null;
-let faceReady = null;
 
 // The result on the face model the face view shows, as glTF and Live Link Face CSV.
 function faceExports() {
@@ -43,21 +42,18 @@ function faceExports() {
   for (const f of ["glb", "livelink"]) {
     const a = $(`export-${f}`);
     a.hidden = !model || !state.result;
-    if (!a.hidden) a.href = `/api/synth/${state.result.id}/face?model=${encodeURIComponent(model)}&format=${f}`;
+    if (!a.hidden)
+      a.href = `/api/synth/${state.result.id}/face?model=${encodeURIComponent(model)}&format=${f}`;
   }
 }
 
-function loadFace() {
-  faceReady ??= import("./face_view.js").then(({ FaceView }) => {
-    face = new FaceView($("face"));
-    face.onDraw = (tag) => faceDrawn(tag);
-    face.onModel = () => faceExports();
-    window.efase.face = face;
-    if (state.frames) showFrame(player.lastFrame >= 0 ? player.lastFrame : 0);
-  });
-  faceReady.catch((e) => message(`the face view: ${e.message}`));
-  return faceReady;
-}
+const loadFace = lazyFaceView((f) => {
+  face = f;
+  face.onDraw = (tag) => faceDrawn(tag);
+  face.onModel = () => faceExports();
+  window.efase.face = face;
+  if (state.frames) showFrame(player.lastFrame >= 0 ? player.lastFrame : 0);
+});
 
 // A constraint click is done when the face shows a frame of its result.
 function faceDrawn(tag) {
@@ -65,7 +61,14 @@ function faceDrawn(tag) {
   if (!p || !tag || tag.result !== p.result) return;
   state.pendingPerf = null;
   const ms = performance.now() - p.t0;
-  state.perf.constrain.push({ ms, post_ms: p.post_ms, server_ms: p.server_ms, handler_ms: p.handler_ms, headers_ms: p.headers_ms, applied_ms: p.applied_ms });
+  state.perf.constrain.push({
+    ms,
+    post_ms: p.post_ms,
+    server_ms: p.server_ms,
+    handler_ms: p.handler_ms,
+    headers_ms: p.headers_ms,
+    applied_ms: p.applied_ms,
+  });
   $("summary").textContent += ` · updated on screen in ${ms.toFixed(0)} ms`;
 }
 
@@ -83,8 +86,12 @@ const player = new Player($("player"), {
     showFrame(i);
     timeline.time = i / (state.frames ? state.frames.rate : 120);
     timeline.draw();
-    const p = state.result && state.result.path.find((q) => timeline.time >= q.start && timeline.time < q.end);
-    $("face-what").textContent = p ? `${timeline.time.toFixed(2)} s · /${p.phone}/${p.node !== null ? ` node ${p.node} (${p.emotion})` : ""}` : "–";
+    const p =
+      state.result &&
+      state.result.path.find((q) => timeline.time >= q.start && timeline.time < q.end);
+    $("face-what").textContent = p
+      ? `${timeline.time.toFixed(2)} s · /${p.phone}/${p.node !== null ? ` node ${p.node} (${p.emotion})` : ""}`
+      : "–";
   },
 });
 
@@ -149,7 +156,16 @@ async function resynthesize(what, perf = null) {
   try {
     const t1 = performance.now();
     const n = ++synthRequest;
-    const { report: r, frames, serverMs, headersMs } = await postSynthesis({ from: state.result.id, emotions: state.track.text(), constraints: constraintsText() });
+    const {
+      report: r,
+      frames,
+      serverMs,
+      headersMs,
+    } = await postSynthesis({
+      from: state.result.id,
+      emotions: state.track.text(),
+      constraints: constraintsText(),
+    });
     if (n !== synthRequest) return;
     if (perf) {
       perf.post_ms = performance.now() - t1;
@@ -184,8 +200,10 @@ function show(r, frames, fresh, perf = null) {
   timeline.chosen = state.chosen ? state.chosen.index : -1;
   timeline.set({ path: r.path, track: state.track, duration: frames.frames / frames.rate });
   const spoken = r.path.filter((p) => p.node !== null).length;
-  $("summary").textContent = `${r.path.length} phones, ${spoken} with nodes, ${state.constraints.size} constrained · cost ${r.cost.total.toFixed(3)} · search ${r.timings.search_ms.toFixed(1)} ms, synthesis ${r.timings.total_ms.toFixed(1)} ms`;
-  for (const f of ["c3d", "trc", "csv"]) $(`export-${f}`).href = `/api/synth/${r.id}/export?format=${f}`;
+  $("summary").textContent =
+    `${r.path.length} phones, ${spoken} with nodes, ${state.constraints.size} constrained · cost ${r.cost.total.toFixed(3)} · search ${r.timings.search_ms.toFixed(1)} ms, synthesis ${r.timings.total_ms.toFixed(1)} ms`;
+  for (const f of ["c3d", "trc", "csv"])
+    $(`export-${f}`).href = `/api/synth/${r.id}/export?format=${f}`;
   faceExports();
   showConstraints();
   if (fresh) fillPlotChoices(r);
@@ -245,7 +263,10 @@ async function recommend() {
   if (!state.map || state.map.phone !== recs.phone || state.map.version !== recs.map_version) {
     const map = await getJson(`/api/db/maps/${recs.phone}`);
     const width = Math.round(($("map").clientWidth || 480) * (window.devicePixelRatio || 1));
-    const shown = await mapView.setMap(map, `/api/db/maps/${recs.phone}/image.png?width=${Math.min(2048, Math.max(256, width))}&v=${map.version}`);
+    const shown = await mapView.setMap(
+      map,
+      `/api/db/maps/${recs.phone}/image.png?width=${Math.min(2048, Math.max(256, width))}&v=${map.version}`,
+    );
     if (!shown || n !== recRequest) return;
     state.map = map;
   }
@@ -262,11 +283,15 @@ async function recommend() {
     chosen: constrained !== undefined ? n.node === constrained : n.chosen,
   }));
   const indexOf = new Map(state.map.nodes.map((n, k) => [n.id, k]));
-  mapView.highlight = new Set(own.filter((n) => n.context_correct && indexOf.has(n.node)).map((n) => indexOf.get(n.node)));
-  mapView.selected = constrained !== undefined && indexOf.has(constrained) ? indexOf.get(constrained) : -1;
+  mapView.highlight = new Set(
+    own.filter((n) => n.context_correct && indexOf.has(n.node)).map((n) => indexOf.get(n.node)),
+  );
+  mapView.selected =
+    constrained !== undefined && indexOf.has(constrained) ? indexOf.get(constrained) : -1;
   mapView.draw();
   const p = state.result.path[index];
-  $("map-title").textContent = `Recommendations for #${index} /${p.phone}/ at ${(relative_time * 100).toFixed(0)} % of it (${recs.nodes.length} candidates)`;
+  $("map-title").textContent =
+    `Recommendations for #${index} /${p.phone}/ at ${(relative_time * 100).toFixed(0)} % of it (${recs.nodes.length} candidates)`;
   showRecommendations(recs, span, constrained);
 }
 
@@ -283,7 +308,9 @@ function showRecommendations(recs, span, constrained) {
     cost.textContent = n.cost.toFixed(3);
     cost.style.color = costColour((n.cost - recs.best_cost) / span);
     emotion.textContent = n.emotion;
-    context.textContent = node ? `${node.prev_phoneme}–${node.next_phoneme}${n.context_correct ? " ✓" : ""}` : n.phone;
+    context.textContent = node
+      ? `${node.prev_phoneme}–${node.next_phoneme}${n.context_correct ? " ✓" : ""}`
+      : n.phone;
     const use = document.createElement("button");
     const on = constrained === n.node;
     use.textContent = on ? "constrained" : n.chosen && constrained === undefined ? "chosen" : "Use";
@@ -320,12 +347,27 @@ function fillPlotChoices(r) {
   const marker = $("plot-marker");
   const keep = marker.value;
   setOptions(marker, r.markers);
-  marker.value = r.markers.includes(keep) ? keep : r.markers.includes("LLO_C") ? "LLO_C" : r.markers[0];
-  const text = (t) => (t || "").toLowerCase().replace(/[^a-z0-9 ]/g, "").trim();
+  marker.value = r.markers.includes(keep)
+    ? keep
+    : r.markers.includes("LLO_C")
+      ? "LLO_C"
+      : r.markers[0];
+  const text = (t) =>
+    (t || "")
+      .toLowerCase()
+      .replace(/[^a-z0-9 ]/g, "")
+      .trim();
   const same = state.takes.filter((t) => text(t.text) && text(t.text) === text(r.text));
   const select = $("plot-take");
-  setOptions(select, [{ value: "", label: "none" }, ...state.takes.map((t) => ({ value: t.id, label: `${t.id}${same.includes(t) ? " (same sentence)" : ""}` }))]);
-  const used = state.usedTake && state.takes.some((t) => t.id === state.usedTake) ? state.usedTake : null;
+  setOptions(select, [
+    { value: "", label: "none" },
+    ...state.takes.map((t) => ({
+      value: t.id,
+      label: `${t.id}${same.includes(t) ? " (same sentence)" : ""}`,
+    })),
+  ]);
+  const used =
+    state.usedTake && state.takes.some((t) => t.id === state.usedTake) ? state.usedTake : null;
   select.value = used || (same[0] ? same[0].id : "");
 }
 
@@ -338,46 +380,80 @@ async function drawPlot() {
   const series = [];
   const take = $("plot-take").value;
   if (take) {
-    if (!state.captured.has(take)) state.captured.set(take, await getFrames(`/api/takes/${encodeURIComponent(take)}/frames`));
+    if (!state.captured.has(take))
+      state.captured.set(take, await getFrames(`/api/takes/${encodeURIComponent(take)}/frames`));
     const c = state.captured.get(take);
-    series.push({ label: `captured ${take}`, colour: "#9aa3ab", rate: c.rate, values: TrajectoryPlot.values(c.xyz, c.markers, k, axis) });
+    series.push({
+      label: `captured ${take}`,
+      colour: "#9aa3ab",
+      rate: c.rate,
+      values: TrajectoryPlot.values(c.xyz, c.markers, k, axis),
+    });
   }
-  series.push({ label: "synthesized", colour: "#ff6b57", width: 2, rate: f.rate, values: TrajectoryPlot.values(f.xyz, f.markers, k, axis) });
+  series.push({
+    label: "synthesized",
+    colour: "#ff6b57",
+    width: 2,
+    rate: f.rate,
+    values: TrajectoryPlot.values(f.xyz, f.markers, k, axis),
+  });
   const boundaries = state.result.path.slice(1).map((p) => p.start);
   plot.set({ series, boundaries, title: `${$("plot-marker").value} ${"xyz"[axis]} (mm)` });
-  state.plotted = { marker: $("plot-marker").value, axis, series: series.map((s) => ({ label: s.label, frames: s.values.length })) };
+  state.plotted = {
+    marker: $("plot-marker").value,
+    axis,
+    series: series.map((s) => ({ label: s.label, frames: s.values.length })),
+  };
   $("plot-info").textContent = take ? "" : "choose a captured take to compare";
 }
 
 // --- inputs -----------------------------------------------------------------------------------
 async function start() {
   state.takes = await getJson("/api/takes", early["/api/takes"]);
-  setOptions($("take"), state.takes.map((t) => ({ value: t.id, label: `${t.id} — ${t.text || t.sentence || ""}` })));
+  setOptions(
+    $("take"),
+    state.takes.map((t) => ({ value: t.id, label: `${t.id} — ${t.text || t.sentence || ""}` })),
+  );
   state.ready = true;
 }
 
-const guard = (f) => (...a) => f(...a).catch((e) => message(e.message));
-$("text-form").addEventListener("submit", guard(async (e) => {
-  e.preventDefault();
-  const text = $("text").value.trim();
-  if (!text) throw new Error("type a sentence first");
-  state.usedTake = null;
-  state.audioUrl = null;
-  await synthesizePhrase({ text, emotion: $("text-emotion").value }, `speaking and synthesizing "${text}"`);
-}));
-$("use-take").addEventListener("click", guard(async () => {
-  const take = $("take").value;
-  state.usedTake = take;
-  state.audioUrl = null;
-  await synthesizePhrase({ take }, `synthesizing the sentence of ${take}`);
-}));
-$("phonemes-file").addEventListener("change", guard(async (e) => {
-  const file = e.target.files[0];
-  if (!file) return;
-  state.usedTake = null;
-  $("files").textContent = file.name + (state.audioUrl ? " with audio" : "");
-  await synthesizePhrase({ phonemes: await file.text() }, `synthesizing ${file.name}`);
-}));
+const guard =
+  (f) =>
+  (...a) =>
+    f(...a).catch((e) => message(e.message));
+$("text-form").addEventListener(
+  "submit",
+  guard(async (e) => {
+    e.preventDefault();
+    const text = $("text").value.trim();
+    if (!text) throw new Error("type a sentence first");
+    state.usedTake = null;
+    state.audioUrl = null;
+    await synthesizePhrase(
+      { text, emotion: $("text-emotion").value },
+      `speaking and synthesizing "${text}"`,
+    );
+  }),
+);
+$("use-take").addEventListener(
+  "click",
+  guard(async () => {
+    const take = $("take").value;
+    state.usedTake = take;
+    state.audioUrl = null;
+    await synthesizePhrase({ take }, `synthesizing the sentence of ${take}`);
+  }),
+);
+$("phonemes-file").addEventListener(
+  "change",
+  guard(async (e) => {
+    const file = e.target.files[0];
+    if (!file) return;
+    state.usedTake = null;
+    $("files").textContent = file.name + (state.audioUrl ? " with audio" : "");
+    await synthesizePhrase({ phonemes: await file.text() }, `synthesizing ${file.name}`);
+  }),
+);
 $("audio-file").addEventListener("change", (e) => {
   const file = e.target.files[0];
   if (!file) return;
@@ -395,9 +471,13 @@ $("audio-file").addEventListener("change", (e) => {
 const LINE_RATE = 16000;
 const MAX_LINE_S = 24;
 async function lineRecording(file) {
-  const decoded = await new OfflineAudioContext(1, 1, LINE_RATE).decodeAudioData(await file.arrayBuffer());
+  const decoded = await new OfflineAudioContext(1, 1, LINE_RATE).decodeAudioData(
+    await file.arrayBuffer(),
+  );
   if (decoded.duration > MAX_LINE_S) {
-    throw new Error(`${file.name} lasts ${decoded.duration.toFixed(1)} s: a line of at most ${MAX_LINE_S} s, please`);
+    throw new Error(
+      `${file.name} lasts ${decoded.duration.toFixed(1)} s: a line of at most ${MAX_LINE_S} s, please`,
+    );
   }
   const n = decoded.length;
   const mono = new Float32Array(n);
@@ -408,13 +488,24 @@ async function lineRecording(file) {
   const bytes = new Uint8Array(44 + 2 * n);
   const v = new DataView(bytes.buffer);
   const text = (at, s) => [...s].forEach((ch, k) => v.setUint8(at + k, ch.charCodeAt(0)));
-  text(0, "RIFF"); v.setUint32(4, 36 + 2 * n, true); text(8, "WAVE"); text(12, "fmt ");
-  v.setUint32(16, 16, true); v.setUint16(20, 1, true); v.setUint16(22, 1, true);
-  v.setUint32(24, LINE_RATE, true); v.setUint32(28, 2 * LINE_RATE, true); v.setUint16(32, 2, true);
-  v.setUint16(34, 16, true); text(36, "data"); v.setUint32(40, 2 * n, true);
-  for (let i = 0; i < n; ++i) v.setInt16(44 + 2 * i, Math.round(Math.max(-1, Math.min(1, mono[i])) * 32767), true);
+  text(0, "RIFF");
+  v.setUint32(4, 36 + 2 * n, true);
+  text(8, "WAVE");
+  text(12, "fmt ");
+  v.setUint32(16, 16, true);
+  v.setUint16(20, 1, true);
+  v.setUint16(22, 1, true);
+  v.setUint32(24, LINE_RATE, true);
+  v.setUint32(28, 2 * LINE_RATE, true);
+  v.setUint16(32, 2, true);
+  v.setUint16(34, 16, true);
+  text(36, "data");
+  v.setUint32(40, 2 * n, true);
+  for (let i = 0; i < n; ++i)
+    v.setInt16(44 + 2 * i, Math.round(Math.max(-1, Math.min(1, mono[i])) * 32767), true);
   let binary = "";
-  for (let i = 0; i < bytes.length; i += 0x8000) binary += String.fromCharCode(...bytes.subarray(i, i + 0x8000));
+  for (let i = 0; i < bytes.length; i += 0x8000)
+    binary += String.fromCharCode(...bytes.subarray(i, i + 0x8000));
   return btoa(binary);
 }
 const lineReady = () => {
@@ -426,15 +517,21 @@ $("line-file").addEventListener("change", () => {
   lineReady();
 });
 $("line-text").addEventListener("input", lineReady);
-$("use-line").addEventListener("click", guard(async () => {
-  const file = $("line-file").files[0];
-  const text = $("line-text").value.trim();
-  if (!file || !text) return;
-  state.usedTake = null;
-  state.audioUrl = null;
-  const recording = await lineRecording(file);
-  await synthesizePhrase({ text, emotion: $("text-emotion").value, recording }, `aligning ${file.name} to its text and synthesizing`);
-}));
+$("use-line").addEventListener(
+  "click",
+  guard(async () => {
+    const file = $("line-file").files[0];
+    const text = $("line-text").value.trim();
+    if (!file || !text) return;
+    state.usedTake = null;
+    state.audioUrl = null;
+    const recording = await lineRecording(file);
+    await synthesizePhrase(
+      { text, emotion: $("text-emotion").value, recording },
+      `aligning ${file.name} to its text and synthesizing`,
+    );
+  }),
+);
 $("emotion-label").addEventListener("change", (e) => {
   const k = timeline.selectedEmotion;
   if (k < 0 || !state.track) return;
@@ -450,7 +547,10 @@ $("emotion-split").addEventListener("click", () => {
     timeline.set({ track: state.track });
     $("emotion-label").disabled = false;
     $("emotion-label").value = state.track.intervals[timeline.selectedEmotion].label;
-    message(`split the emotion track at ${player.time.toFixed(2)} s: choose the second interval's emotion`, "ok");
+    message(
+      `split the emotion track at ${player.time.toFixed(2)} s: choose the second interval's emotion`,
+      "ok",
+    );
   } catch (e) {
     message(`refused: ${e.message}`);
   }
@@ -466,10 +566,12 @@ $("emotion-merge").addEventListener("click", () => {
     message(`refused: ${e.message}`);
   }
 });
-for (const id of ["plot-marker", "plot-axis", "plot-take"]) $(id).addEventListener("change", () => drawPlot().catch((e) => message(e.message)));
+for (const id of ["plot-marker", "plot-axis", "plot-take"])
+  $(id).addEventListener("change", () => drawPlot().catch((e) => message(e.message)));
 
-subscribe(["model"], { model: () => state.result && resynthesize("the database was rebuilt: synthesized again") }, (open) => {
-  $("connection").textContent = open ? "connected" : "reconnecting";
-  $("connection").className = `pill ${open ? "on" : "off"}`;
-});
+subscribe(
+  ["model"],
+  { model: () => state.result && resynthesize("the database was rebuilt: synthesized again") },
+  showConnection,
+);
 start().catch((e) => message(e.message));

@@ -65,7 +65,8 @@ export class SynthTimeline {
   }
 
   row(y) {
-    for (const [name, r] of Object.entries(ROWS)) if (y >= r.top && y < r.top + r.height + 2) return name;
+    for (const [name, r] of Object.entries(ROWS))
+      if (y >= r.top && y < r.top + r.height + 2) return name;
     return null;
   }
 
@@ -114,14 +115,16 @@ export class SynthTimeline {
     c.addEventListener("pointermove", (e) => {
       const [x, y] = this.local(e);
       if (!this.drag) {
-        c.style.cursor = this.row(y) === "emotions" && this.boundaryAt(x) > 0 ? "ew-resize" : "pointer";
+        c.style.cursor =
+          this.row(y) === "emotions" && this.boundaryAt(x) > 0 ? "ew-resize" : "pointer";
         return;
       }
       if (this.drag.seek) this.h.onSeek(this.t(x));
       else this.h.onMoveBoundary(this.drag.k, this.t(x), false);
     });
     c.addEventListener("pointerup", (e) => {
-      if (this.drag && !this.drag.seek) this.h.onMoveBoundary(this.drag.k, this.t(this.local(e)[0]), true);
+      if (this.drag && !this.drag.seek)
+        this.h.onMoveBoundary(this.drag.k, this.t(this.local(e)[0]), true);
       this.drag = null;
     });
   }

@@ -31,7 +31,9 @@ export class Player {
       seek(e);
       const move = (m) => seek(m);
       window.addEventListener("pointermove", move);
-      window.addEventListener("pointerup", () => window.removeEventListener("pointermove", move), { once: true });
+      window.addEventListener("pointerup", () => window.removeEventListener("pointermove", move), {
+        once: true,
+      });
     });
     this.audio.addEventListener("ended", () => this.pause());
     const loop = () => {
@@ -99,7 +101,12 @@ export class Player {
     if (this.playing) {
       const now = performance.now();
       let t = (now - this.started) / 1000;
-      if (this.hasAudio && !this.audio.paused && this.audio.readyState < 3 && now - this.playedAt < 1000) {
+      if (
+        this.hasAudio &&
+        !this.audio.paused &&
+        this.audio.readyState < 3 &&
+        now - this.playedAt < 1000
+      ) {
         // The sound is still loading: face and sound start together (for up to a second).
         t = this.time;
         this.started = now - t * 1000;

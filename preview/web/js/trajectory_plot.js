@@ -41,9 +41,13 @@ export class TrajectoryPlot {
     g.fillRect(0, 0, w, h);
     const finite = this.series.flatMap((s) => Array.from(s.values).filter(Number.isFinite));
     if (!finite.length) return;
-    const left = 48, right = 8, top = 22, bottom = 22;
+    const left = 48,
+      right = 8,
+      top = 22,
+      bottom = 22;
     const duration = Math.max(...this.series.map((s) => s.values.length / s.rate));
-    let lo = Math.min(...finite), hi = Math.max(...finite);
+    let lo = Math.min(...finite),
+      hi = Math.max(...finite);
     if (hi - lo < 1e-6) [lo, hi] = [lo - 1, hi + 1];
     const pad = (hi - lo) * 0.08;
     lo -= pad;
@@ -64,7 +68,8 @@ export class TrajectoryPlot {
     g.fillStyle = "#8b949e";
     for (const v of [lo + pad, (lo + hi) / 2, hi - pad]) g.fillText(`${v.toFixed(1)}`, 4, Y(v) + 4);
     const step = duration > 5 ? 1 : 0.5;
-    for (let t = 0; t <= duration + 1e-9; t += step) g.fillText(`${t.toFixed(1)} s`, X(t) - 8, h - 6);
+    for (let t = 0; t <= duration + 1e-9; t += step)
+      g.fillText(`${t.toFixed(1)} s`, X(t) - 8, h - 6);
     let lx = w - right - 8;
     for (const s of [...this.series].reverse()) {
       g.strokeStyle = s.colour;
@@ -76,7 +81,8 @@ export class TrajectoryPlot {
           pen = false;
           return;
         }
-        const x = X(f / s.rate), y = Y(v);
+        const x = X(f / s.rate),
+          y = Y(v);
         if (pen) g.lineTo(x, y);
         else g.moveTo(x, y);
         pen = true;
