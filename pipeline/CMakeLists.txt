@@ -4,6 +4,7 @@
 efase_add_library(pipeline
   SOURCES
     import_items.cc
+    take_steps.cc
     importer.cc
     folder_ingest.cc
     auto_alignments.cc

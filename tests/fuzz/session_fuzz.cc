@@ -44,11 +44,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     std::ofstream out(SessionPath(), std::ios::binary | std::ios::trunc);
     out << text;
   }
-  efase::Result<std::vector<pipeline::ImportItem>> items =
-      pipeline::ItemsFromSession(SessionPath());
+  efase::Result<std::vector<efase::pipeline::ImportItem>> items =
+      efase::pipeline::ItemsFromSession(SessionPath());
   if (items.ok()) {
     Require(!items->empty(), "a session has takes");
-    for (const pipeline::ImportItem& item : *items) {
+    for (const efase::pipeline::ImportItem& item : *items) {
       Require(!item.motion_path.empty(), "every take names its motion file");
       Require(std::filesystem::is_regular_file(item.motion_path), "the motion file exists");
     }
