@@ -6,6 +6,7 @@
 #include "store/store.h"
 #include "tests/support/matchers.h"
 #include "tests/support/model_fixture.h"
+#include "tests/support/test_support.h"
 
 namespace efase::preview {
 
@@ -19,6 +20,7 @@ const std::string& RebuiltDatabase() {
           fs::temp_directory_path() / ("efase_preview_test_" + std::to_string(::getpid()));
       fs::remove_all(d);
       fs::create_directories(d);
+      testing::RemoveWhenAllPassed(d);
       return d;
     }();
     const std::string db = pipeline::IngestedCopy(dir);

@@ -12,6 +12,7 @@
 #include "pipeline/importer.h"
 #include "pipeline/motion_model.h"
 #include "tests/support/sim_session.h"
+#include "tests/support/test_support.h"
 
 namespace efase::pipeline {
 namespace {
@@ -37,6 +38,7 @@ std::filesystem::path TestDir() {
                                                 info->test_suite_name() + "_" + info->name());
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
+  testing::RemoveWhenAllPassed(dir);
   return dir;
 }
 

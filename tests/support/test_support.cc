@@ -50,6 +50,21 @@ std::filesystem::path ProcessTempDir(const std::string& name) {
   return dir;
 }
 
+void RemoveWhenAllPassed(const std::filesystem::path& dir) {
+  struct Folders {
+    pid_t owner = ::getpid();
+    std::vector<std::filesystem::path> paths;
+    ~Folders() {
+      const ::testing::UnitTest* unit = ::testing::UnitTest::GetInstance();
+      if (::getpid() != owner || unit == nullptr || unit->Failed()) return;
+      std::error_code ignored;
+      for (const auto& p : paths) std::filesystem::remove_all(p, ignored);
+    }
+  };
+  static Folders folders;
+  folders.paths.push_back(dir);
+}
+
 std::filesystem::path CreateTestDir() {
   const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
   std::string name = info ? std::string(info->test_suite_name()) + "." + info->name() : "efase";
@@ -63,6 +78,7 @@ std::filesystem::path CreateTestDir() {
                               ("efase_test_" + std::to_string(::getpid()) + "_" + name);
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
+  RemoveWhenAllPassed(dir);
   last_name = name;
   last_dir = dir;
   return dir;

@@ -38,4 +38,9 @@ std::filesystem::path ProcessTempDir(const std::string& name);
 // temporary directory. Each call of one test returns the same directory.
 std::filesystem::path CreateTestDir();
 
+// Removes `dir` (and all in it) when the test program ends, if every test it ran passed; a
+// failed run keeps it, to be looked at. Only the process that asked removes it (not a child
+// forked from it).
+void RemoveWhenAllPassed(const std::filesystem::path& dir);
+
 }  // namespace efase::testing
