@@ -7,6 +7,7 @@
 
 #include "tests/app/cli_support.h"
 #include "tests/support/sim_session.h"
+#include "tests/support/test_support.h"
 
 namespace efase::testing {
 namespace {
@@ -22,6 +23,7 @@ fs::path SharedDir() {
                        ("efase_test_" + std::to_string(::getpid()) + "_SynthCli.shared");
     fs::remove_all(d);
     fs::create_directories(d);
+    testing::RemoveWhenAllPassed(d);
     return d;
   }();
   return dir;

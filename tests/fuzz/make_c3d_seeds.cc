@@ -2,7 +2,10 @@
 // first few frames, with the header's last-frame word patched to match. Small seeds keep the
 // fuzzer fast while covering every processor type and storage the real files have.
 //
-//   make_c3d_seeds OUT_DIR FILE.c3d...
+//   make_c3d_seeds OUT_DIR [FILE.c3d...]
+//
+// With no file (a clone without ../shared/data beside it) it only makes OUT_DIR, and says so: the
+// fuzzer then starts from the seeds kept in tests/fuzz/seeds/c3d.
 
 #include <filesystem>
 #include <fstream>
@@ -13,9 +16,14 @@
 
 int main(int argc, char** argv) {
   using namespace efase::devices;
-  if (argc < 3) {
-    std::cerr << "usage: make_c3d_seeds OUT_DIR FILE.c3d...\n";
+  if (argc < 2) {
+    std::cerr << "usage: make_c3d_seeds OUT_DIR [FILE.c3d...]\n";
     return 2;
+  }
+  if (argc == 2) {
+    std::filesystem::create_directories(argv[1]);
+    std::cout << "make_c3d_seeds: no C3D files given (no shared data): no seeds made from them\n";
+    return 0;
   }
   const std::filesystem::path out_dir = argv[1];
   std::filesystem::create_directories(out_dir);
