@@ -22,7 +22,12 @@ struct Image {
   void Line(double x0, double y0, double x1, double y1, uint8_t r, uint8_t g, uint8_t b);
 };
 
-// Writes `image` as a PNG file (8-bit RGB, deflate-compressed by zlib).
+// `image` as a PNG file's bytes: 8-bit RGB, each row filtered the way that suits it, deflated by
+// zlib at `level` (0-9; 1 is fast and nearly as small on smooth pictures). Errors: an empty or
+// inconsistent picture, zlib failing.
+Result<std::vector<uint8_t>> EncodePng(const Image& image, int level = 6);
+
+// Writes `image` as a PNG file (EncodePng at level 6).
 Status WritePng(const std::string& path, const Image& image);
 
 }  // namespace efase

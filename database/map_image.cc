@@ -8,7 +8,6 @@
 #include <sstream>
 
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 namespace efase::database {
@@ -374,16 +373,12 @@ Result<Image> RenderMap(const MapPoints& points,
 Result<std::vector<uint8_t>> RenderMapPng(const MapPoints& points,
                                           const MapView& view,
                                           const MapImageOptions& options) {
-  Result<cv::Mat> bgr = RenderBgr(points, view, options);
-  if (!bgr.ok()) return bgr.status();
-  std::vector<uint8_t> png;
-  try {
-    // Level 1: the map is mostly smooth gradients; higher levels cost time for a few percent.
-    if (cv::imencode(".png", *bgr, png, {cv::IMWRITE_PNG_COMPRESSION, 1})) return png;
-  } catch (const cv::Exception& e) {
-    return Status::Error(std::string("map image: PNG encoding failed: ") + e.what());
-  }
-  return Status::Error("map image: PNG encoding failed");
+  Result<Image> image = RenderMap(points, view, options);
+  if (!image.ok()) return image.status();
+  // Level 1: the map is mostly smooth gradients; higher levels cost time for a few percent.
+  Result<std::vector<uint8_t>> png = EncodePng(*image, 1);
+  if (!png.ok()) return png.status().WithContext("map image");
+  return png;
 }
 
 }  // namespace efase::database

@@ -1,5 +1,6 @@
 find_package(EfaseOpenCV REQUIRED)
 find_package(PkgConfig REQUIRED)
+pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
 pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
 efase_add_library(devices
   SOURCES
@@ -18,9 +19,10 @@ efase_add_library(devices
     watch_folder.cc
     camera.cc
     v4l2_camera.cc
+    avi.cc
     video_codec.cc
     trigger.cc
     usb_trigger.cc
   PUBLIC_DEPS efase::base
-  PRIVATE_DEPS Threads::Threads EfaseOpenCV::videoio PkgConfig::LIBUSB
+  PRIVATE_DEPS Threads::Threads EfaseOpenCV::opencv PkgConfig::TURBOJPEG PkgConfig::LIBUSB
 )

@@ -84,28 +84,35 @@ struct TakeVideoRecorder::State {
     }
   }
 
+  // The frame into the take's video: a camera's JPEG as it came, YUYV pixels made a JPEG.
+  void Record() {
+    int w = frame.width, h = frame.height;
+    if (frame.fourcc == "MJPG") {
+      // A corrupt JPEG from the device is skipped; the video goes on with the next frame.
+      if (!devices::JpegSize(frame.data, w, h).ok()) return;
+      write_error = writer->AddJpeg(frame.data, w, h);
+    } else if (frame.data.size() >= static_cast<size_t>(frame.width) * frame.height * 2) {
+      devices::YuyvToBgr(frame.data.data(), frame.width, frame.height, bgr);
+      write_error = writer->Add(bgr.data(), w, h);
+    } else {
+      return;  // a short YUYV frame
+    }
+    if (write_error.ok()) {
+      take->times_s.push_back(frame.time_s);
+    } else if (writer->full()) {  // the file can hold no more: the video ends, the take goes on
+      take->ended = write_error.message();
+      take->ended_s = Monotonic();
+      write_error = Status::Ok();
+    }
+  }
+
   // A frame arrived: the latest for the live view and, while recording, into the video.
   void Deliver() {
     std::lock_guard lock(mu);
     status = camera->status();
     status.dropped += dropped_before;
     // After the camera was lost mid-take the video stays ended: the take's gap runs to its end.
-    if (take && take->ended.empty() && writer && write_error.ok()) {
-      Status decoded = Status::Ok();
-      int w = frame.width, h = frame.height;
-      if (frame.fourcc == "MJPG") {
-        decoded = devices::DecodeJpeg(frame.data, bgr, w, h);
-      } else if (frame.data.size() >= static_cast<size_t>(frame.width) * frame.height * 2) {
-        devices::YuyvToBgr(frame.data.data(), frame.width, frame.height, bgr);
-      } else {
-        decoded = Status::Error("a short YUYV frame");
-      }
-      // A corrupt JPEG from the device is skipped; the video goes on with the next frame.
-      if (decoded.ok()) {
-        write_error = writer->Add(bgr.data(), w, h);
-        if (write_error.ok()) take->times_s.push_back(frame.time_s);
-      }
-    }
+    if (take && take->ended.empty() && writer && write_error.ok()) Record();
     if (!latest) latest.emplace();
     std::swap(*latest, frame);
   }

@@ -7,6 +7,7 @@ efase_add_library(store
     sql_connection.cc
     sqlite_connection.cc
     postgres_connection.cc
+    libpq.cc
     store.cc
     store_rows.cc
     store_schema.cc
@@ -26,5 +27,8 @@ efase_add_library(store
     store_maps.cc
     alignments.cc
   PUBLIC_DEPS efase::database efase::ingest efase::align efase::devices nlohmann_json::nlohmann_json
-  PRIVATE_DEPS SQLite::SQLite3 PostgreSQL::PostgreSQL Threads::Threads
+  PRIVATE_DEPS SQLite::SQLite3 Threads::Threads ${CMAKE_DL_LIBS}
 )
+# libpq's headers only: the library is loaded when a PostgreSQL database is first opened
+# (store/libpq.h), so commands that never use one do not pay for it.
+target_include_directories(efase_store SYSTEM PRIVATE ${PostgreSQL_INCLUDE_DIRS})

@@ -7,12 +7,13 @@
 #include <cstring>
 #include <utility>
 
-#include <libpq-fe.h>
 #include <poll.h>
 #include <unistd.h>
 
 #include "base/check.h"
 #include "base/clock.h"
+
+#include "store/libpq.h"
 
 namespace efase::store::internal {
 namespace {
@@ -37,7 +38,7 @@ uint64_t BigEndian(const char* p, int bytes) {
 }
 
 struct ResultDeleter {
-  void operator()(PGresult* r) const { PQclear(r); }
+  void operator()(PGresult* r) const { Pq().PQclear(r); }
 };
 using ResultPtr = std::unique_ptr<PGresult, ResultDeleter>;
 
@@ -88,23 +89,23 @@ class PostgresQuery final : public QueryImpl {
       for (size_t i = 0; i < values_.size(); ++i) {
         values[i] = null_[i] ? nullptr : blob_[i] != nullptr ? blob_[i] : values_[i].c_str();
       }
-      result_.reset(PQexecPrepared(db_->handle(),
-                                   statement_->c_str(),
-                                   static_cast<int>(values.size()),
-                                   values.data(),
-                                   lengths_.data(),
-                                   formats_.data(),
-                                   /*resultFormat=*/1));
-      const ExecStatusType s = result_ ? PQresultStatus(result_.get()) : PGRES_FATAL_ERROR;
+      result_.reset(Pq().PQexecPrepared(db_->handle(),
+                                        statement_->c_str(),
+                                        static_cast<int>(values.size()),
+                                        values.data(),
+                                        lengths_.data(),
+                                        formats_.data(),
+                                        /*resultFormat=*/1));
+      const ExecStatusType s = result_ ? Pq().PQresultStatus(result_.get()) : PGRES_FATAL_ERROR;
       if (s != PGRES_COMMAND_OK && s != PGRES_TUPLES_OK) {
-        const std::string message = FirstLine(result_ ? PQresultErrorMessage(result_.get())
-                                                      : PQerrorMessage(db_->handle()));
+        const std::string message = FirstLine(result_ ? Pq().PQresultErrorMessage(result_.get())
+                                                      : Pq().PQerrorMessage(db_->handle()));
         *row = false;
         return Status::Error(db_->path() + ": " + message);
       }
-      const char* changed = PQcmdTuples(result_.get());
+      const char* changed = Pq().PQcmdTuples(result_.get());
       db_->set_changes(changed != nullptr && *changed ? std::atoll(changed) : 0);
-      rows_ = PQntuples(result_.get());
+      rows_ = Pq().PQntuples(result_.get());
       next_ = 0;
     }
     *row = next_ < rows_;
@@ -112,11 +113,13 @@ class PostgresQuery final : public QueryImpl {
     return Status::Ok();
   }
 
-  bool IsNull(int column) const override { return PQgetisnull(result_.get(), current_, column); }
+  bool IsNull(int column) const override {
+    return Pq().PQgetisnull(result_.get(), current_, column);
+  }
   int64_t Int(int column) const override {
     if (IsNull(column)) return 0;
-    const char* p = PQgetvalue(result_.get(), current_, column);
-    switch (PQftype(result_.get(), column)) {
+    const char* p = Pq().PQgetvalue(result_.get(), current_, column);
+    switch (Pq().PQftype(result_.get(), column)) {
       case kInt8:
         return static_cast<int64_t>(BigEndian(p, 8));
       case kInt4:
@@ -134,8 +137,8 @@ class PostgresQuery final : public QueryImpl {
   }
   double Double(int column) const override {
     if (IsNull(column)) return 0;
-    const char* p = PQgetvalue(result_.get(), current_, column);
-    switch (PQftype(result_.get(), column)) {
+    const char* p = Pq().PQgetvalue(result_.get(), current_, column);
+    switch (Pq().PQftype(result_.get(), column)) {
       case kFloat8: {
         const uint64_t bits = BigEndian(p, 8);
         double d;
@@ -154,15 +157,15 @@ class PostgresQuery final : public QueryImpl {
   }
   std::string Text(int column) const override {
     if (IsNull(column)) return {};
-    const Oid type = PQftype(result_.get(), column);
+    const Oid type = Pq().PQftype(result_.get(), column);
     if (type == kInt8 || type == kInt4 || type == kInt2) return std::to_string(Int(column));
-    return std::string(PQgetvalue(result_.get(), current_, column),
-                       static_cast<size_t>(PQgetlength(result_.get(), current_, column)));
+    return std::string(Pq().PQgetvalue(result_.get(), current_, column),
+                       static_cast<size_t>(Pq().PQgetlength(result_.get(), current_, column)));
   }
   std::span<const uint8_t> Blob(int column) const override {
     if (IsNull(column)) return {};
-    return {reinterpret_cast<const uint8_t*>(PQgetvalue(result_.get(), current_, column)),
-            static_cast<size_t>(PQgetlength(result_.get(), current_, column))};
+    return {reinterpret_cast<const uint8_t*>(Pq().PQgetvalue(result_.get(), current_, column)),
+            static_cast<size_t>(Pq().PQgetlength(result_.get(), current_, column))};
   }
 
  private:
@@ -260,11 +263,13 @@ Result<std::unique_ptr<PostgresConnection>> PostgresConnection::Open(const std::
     url += (url.find('?') == std::string::npos ? "?" : "&") + std::string("connect_timeout=10");
   }
   const std::string name = Redacted(given);
-  PGconn* conn = PQconnectdb(url.c_str());
+  Result<const Libpq*> libpq = LoadLibpq();
+  if (!libpq.ok()) return libpq.status().WithContext("cannot connect to " + name);
+  PGconn* conn = Pq().PQconnectdb(url.c_str());
   if (conn == nullptr) return Status::Error("cannot connect to " + name + ": out of memory");
-  if (PQstatus(conn) != CONNECTION_OK) {
-    const std::string message = FirstLine(PQerrorMessage(conn));
-    PQfinish(conn);
+  if (Pq().PQstatus(conn) != CONNECTION_OK) {
+    const std::string message = FirstLine(Pq().PQerrorMessage(conn));
+    Pq().PQfinish(conn);
     return Status::Error("cannot connect to " + name + ": " + message);
   }
   auto db = std::unique_ptr<PostgresConnection>(new PostgresConnection(url, name, conn));
@@ -288,7 +293,7 @@ Status PostgresConnection::Setup() {
 }
 
 Status PostgresConnection::EnsureConnected() {
-  if (PQstatus(conn_) == CONNECTION_OK && (set_up_ || setting_up_)) return Status::Ok();
+  if (Pq().PQstatus(conn_) == CONNECTION_OK && (set_up_ || setting_up_)) return Status::Ok();
   if (in_transaction_) {
     return Status::Error(name_ +
                          ": the connection to the server was lost in a transaction; "
@@ -305,10 +310,10 @@ Status PostgresConnection::EnsureConnected() {
     }
   }
   cache_.clear();  // the server forgot them
-  if (PQstatus(conn_) != CONNECTION_OK) PQreset(conn_);
-  if (PQstatus(conn_) != CONNECTION_OK) {
+  if (Pq().PQstatus(conn_) != CONNECTION_OK) Pq().PQreset(conn_);
+  if (Pq().PQstatus(conn_) != CONNECTION_OK) {
     return Status::Error("cannot connect to " + name_ +
-                         " again: " + FirstLine(PQerrorMessage(conn_)));
+                         " again: " + FirstLine(Pq().PQerrorMessage(conn_)));
   }
   setting_up_ = true;
   const Status set_up = Setup();
@@ -316,10 +321,10 @@ Status PostgresConnection::EnsureConnected() {
   return set_up;
 }
 
-PostgresConnection::~PostgresConnection() { PQfinish(conn_); }
+PostgresConnection::~PostgresConnection() { Pq().PQfinish(conn_); }
 
 Status PostgresConnection::Error(const std::string& what) const {
-  return Status::Error(name_ + ": " + what + ": " + FirstLine(PQerrorMessage(conn_)));
+  return Status::Error(name_ + ": " + what + ": " + FirstLine(Pq().PQerrorMessage(conn_)));
 }
 
 Query PostgresConnection::Prepare(const std::string& sql) {
@@ -341,10 +346,10 @@ Query PostgresConnection::Prepare(const std::string& sql) {
     auto cached = std::make_unique<Cached>();
     cached->statement = "efase_" + std::to_string(cache_.size() + 1);
     cached->params = params;
-    ResultPtr r(PQprepare(conn_, cached->statement.c_str(), text.c_str(), 0, nullptr));
-    if (!r || PQresultStatus(r.get()) != PGRES_COMMAND_OK) {
+    ResultPtr r(Pq().PQprepare(conn_, cached->statement.c_str(), text.c_str(), 0, nullptr));
+    if (!r || Pq().PQresultStatus(r.get()) != PGRES_COMMAND_OK) {
       const std::string message =
-          FirstLine(r ? PQresultErrorMessage(r.get()) : PQerrorMessage(conn_));
+          FirstLine(r ? Pq().PQresultErrorMessage(r.get()) : Pq().PQerrorMessage(conn_));
       return Query(nullptr, Status::Error(name_ + ": " + message));
     }
     it = cache_.emplace(sql, std::move(cached)).first;
@@ -359,16 +364,19 @@ Query PostgresConnection::Prepare(const std::string& sql) {
 
 Status PostgresConnection::Exec(const std::string& sql) {
   EFASE_RETURN_IF_ERROR(EnsureConnected());
-  ResultPtr r(PQexec(conn_, sql.c_str()));
-  const ExecStatusType s = r ? PQresultStatus(r.get()) : PGRES_FATAL_ERROR;
+  ResultPtr r(Pq().PQexec(conn_, sql.c_str()));
+  const ExecStatusType s = r ? Pq().PQresultStatus(r.get()) : PGRES_FATAL_ERROR;
   if (s != PGRES_COMMAND_OK && s != PGRES_TUPLES_OK) {
-    return Status::Error(name_ + ": " +
-                         FirstLine(r ? PQresultErrorMessage(r.get()) : PQerrorMessage(conn_)));
+    return Status::Error(
+        name_ + ": " +
+        FirstLine(r ? Pq().PQresultErrorMessage(r.get()) : Pq().PQerrorMessage(conn_)));
   }
   return Status::Ok();
 }
 
-bool PostgresConnection::AutoCommit() const { return PQtransactionStatus(conn_) == PQTRANS_IDLE; }
+bool PostgresConnection::AutoCommit() const {
+  return Pq().PQtransactionStatus(conn_) == PQTRANS_IDLE;
+}
 
 Status PostgresConnection::Begin(Mode mode) {
   const std::string begin = mode == Mode::kRead ? "BEGIN ISOLATION LEVEL REPEATABLE READ"
@@ -383,7 +391,7 @@ Status PostgresConnection::Begin(Mode mode) {
       return begun;
     }
     in_transaction_ = false;
-    if (PQstatus(conn_) == CONNECTION_OK) {
+    if (Pq().PQstatus(conn_) == CONNECTION_OK) {
       if (!AutoCommit()) (void)Exec("ROLLBACK");  // the lock's wait failed, say
       return begun;
     }
@@ -392,14 +400,14 @@ Status PostgresConnection::Begin(Mode mode) {
 }
 
 Status PostgresConnection::Commit() {
-  if (PQstatus(conn_) != CONNECTION_OK) {
+  if (Pq().PQstatus(conn_) != CONNECTION_OK) {
     in_transaction_ = false;
     return Status::Error(name_ +
                          ": the connection to the server was lost before the commit; "
                          "nothing of the transaction was written");
   }
   const Status committed = Exec("COMMIT");
-  if (!committed.ok() && PQstatus(conn_) != CONNECTION_OK) {
+  if (!committed.ok() && Pq().PQstatus(conn_) != CONNECTION_OK) {
     in_transaction_ = false;
     return Status::Error(name_ +
                          ": the connection to the server was lost during the commit; the "
@@ -410,7 +418,7 @@ Status PostgresConnection::Commit() {
 }
 
 Status PostgresConnection::Rollback() {
-  if (PQstatus(conn_) != CONNECTION_OK || AutoCommit()) {
+  if (Pq().PQstatus(conn_) != CONNECTION_OK || AutoCommit()) {
     in_transaction_ = false;  // a lost connection's transaction the server rolled back
     return Status::Ok();
   }
@@ -448,21 +456,21 @@ Result<std::unique_ptr<Connection>> PostgresConnection::OpenListener(const std::
 Result<bool> PostgresConnection::WaitForNotification(double timeout_s) {
   const auto take_all = [&] {
     bool any = false;
-    while (PGnotify* n = PQnotifies(conn_)) {
+    while (PGnotify* n = Pq().PQnotifies(conn_)) {
       any = true;
-      PQfreemem(n);
+      Pq().PQfreemem(n);
     }
     return any;
   };
-  if (PQconsumeInput(conn_) == 0) return Error("waiting for notifications");
+  if (Pq().PQconsumeInput(conn_) == 0) return Error("waiting for notifications");
   if (take_all()) return true;
-  pollfd p{PQsocket(conn_), POLLIN, 0};
+  pollfd p{Pq().PQsocket(conn_), POLLIN, 0};
   const int ready = ::poll(&p, 1, static_cast<int>(std::max(0.0, timeout_s) * 1000));
   if (ready < 0 && errno != EINTR) {
     return Status::Error(name_ + ": waiting for notifications: " + std::strerror(errno));
   }
   if (ready <= 0) return false;
-  if (PQconsumeInput(conn_) == 0) return Error("waiting for notifications");
+  if (Pq().PQconsumeInput(conn_) == 0) return Error("waiting for notifications");
   return take_all();
 }
 

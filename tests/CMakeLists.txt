@@ -2,6 +2,13 @@
 # program from elsewhere would.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
+# Readers and writers of pictures and video that are not ours (libpng, libjpeg and OpenCV's AVI
+# code, through OpenCV's imgcodecs and videoio): the tests check the project's files with them.
+find_package(EfaseOpenCV REQUIRED)
+if(NOT TARGET EfaseOpenCV::imgcodecs OR NOT TARGET EfaseOpenCV::videoio)
+  message(FATAL_ERROR "the tests need OpenCV's imgcodecs and videoio (libopencv-imgcodecs-dev, "
+                      "libopencv-videoio-dev)")
+endif()
 
 if(EFASE_TESTS)
   # The test run's private PostgreSQL server: a fresh cluster in a short folder of /tmp (a Unix

@@ -10,5 +10,6 @@ efase_add_test(devices
     marker_source_test.cc
     watch_folder_test.cc
     v4l2_camera_test.cc
-  DEPS efase::devices
+    avi_test.cc
+  DEPS efase::devices EfaseOpenCV::videoio
 )
