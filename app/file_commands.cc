@@ -87,6 +87,7 @@ Summary Inspect(const std::string& path, int64_t frame) {
   s.rate_hz = take.meta.rate_hz;
   s.units = take.units;
   s.labels = take.layout.names;
+  s.warnings = take.warnings;
   check_frame(take.frames());
   if (take.frames() > 0) s.xyz.assign(take.frame(frame), take.frame(frame) + 3 * take.markers());
   return s;
@@ -209,8 +210,14 @@ CommandSpec ConvertCommand() {
             return [=] {
               OrFail(devices::FormatFromExtension(*out).status());
               const Take take = OrFail(devices::ReadMotionFile(*in));
+              for (const std::string& w : take.warnings) {
+                std::cerr << "efase: " << *in << ": " << w << "\n";
+              }
               options->float_storage = !*int_storage;
-              OrFail(devices::WriteMotionFile(*out, take, *options));
+              std::vector<std::string> notes;
+              OrFail(devices::WriteMotionFile(*out, take, *options, &notes));
+              for (const std::string& n : notes)
+                std::cerr << "efase: " << *out << ": " << n << "\n";
               std::cerr << "efase: wrote " << *out << " (" << take.markers() << " markers, "
                         << take.frames() << " frames, " << take.analog.channels()
                         << " analog channels)\n";

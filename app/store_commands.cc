@@ -147,6 +147,7 @@ nlohmann::json IngestJson(const pipeline::ImportReport& report) {
     if (!o.message.empty()) t["message"] = o.message;
     if (o.what == ImportOutcome::What::kIngested) t["clean"] = StatsJson(o.stats);
     if (!o.alignment.empty()) t["alignment"] = o.alignment;
+    if (!o.notes.empty()) t["notes"] = o.notes;
     takes.push_back(t);
   }
   nlohmann::json out = {{"ingested", report.ingested},
@@ -223,6 +224,9 @@ int RunIngest(const IngestArgs& a) {
   int last_shown = -1;
   const pipeline::ImportReport report = OrFail(pipeline::ImportTakes(
       *store, items, options, [&](int done, int total, const ImportOutcome& o) {
+        for (const std::string& note : o.notes) {
+          std::cerr << (tty ? "\r\033[K" : "") << "efase: " << o.path << ": note: " << note << "\n";
+        }
         if (o.what == ImportOutcome::What::kSkipped) {
           std::cerr << (tty ? "\r\033[K" : "") << "efase: " << o.path << ": " << o.message << "\n";
         } else if (o.what == ImportOutcome::What::kFailed) {
@@ -310,6 +314,7 @@ nlohmann::json ReportWatchEvent(const pipeline::FolderIngestEvent& e,
         << o.stats.spline_samples + o.stats.neighbour_samples << " samples filled ("
         << Fixed(e.seconds, 2) << " s)" << (o.alignment.empty() ? "" : "; " + o.alignment)
         << std::endl;
+    for (const std::string& note : o.notes) out << "  note: " << note << std::endl;
   } else if (o.what == ImportOutcome::What::kSkipped) {
     out << relative << ": skipped: " << o.message << std::endl;
   } else {
@@ -326,6 +331,7 @@ nlohmann::json ReportWatchEvent(const pipeline::FolderIngestEvent& e,
                       {"seconds", e.seconds}};
   if (!o.message.empty()) j["message"] = o.message;
   if (o.what == ImportOutcome::What::kIngested) j["clean"] = StatsJson(o.stats);
+  if (!o.notes.empty()) j["notes"] = o.notes;
   return j;
 }
 

@@ -116,14 +116,16 @@ std::optional<int64_t> TrialField(const C3dParameters& p, std::string_view name)
   return *param->Unsigned(0) + (*param->Unsigned(1) << 16);
 }
 
-std::vector<Event> EventsFromGroup(const C3dParameters& p) {
+// The events of group `group` (EVENT, or EVENTS as a vendor names it): LABELS, CONTEXTS, TIMES
+// and USED.
+std::vector<Event> EventsFromGroup(const C3dParameters& p, std::string_view group) {
   std::vector<Event> events;
-  const C3dParameter* times = p.Find("EVENT", "TIMES");
+  const C3dParameter* times = p.Find(group, "TIMES");
   if (times == nullptr || times->type != C3dType::kFloat) return events;
-  const std::vector<std::string> labels = p.Strings("EVENT", "LABELS");
-  const std::vector<std::string> contexts = p.Strings("EVENT", "CONTEXTS");
+  const std::vector<std::string> labels = p.Strings(group, "LABELS");
+  const std::vector<std::string> contexts = p.Strings(group, "CONTEXTS");
   int64_t used = static_cast<int64_t>(times->values.size()) / 2;
-  if (const std::optional<int64_t> n = CountParameter(p, "EVENT", "USED")) {
+  if (const std::optional<int64_t> n = CountParameter(p, group, "USED")) {
     used = std::min(used, *n);
   }
   // TIMES is 2 × n: minutes, then seconds, per event.
@@ -337,15 +339,12 @@ Status AnalogLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
   return Status::Ok();
 }
 
-// Fills the point layout of `info` from the header and the POINT group.
+// Fills the point layout of `info` from the header and the POINT group. The point count is
+// POINT:USED's where it has one; DataLayout may take header word 2's instead.
 Status PointLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
   auto& warnings = info.warnings;
   info.points = h.points;
   if (const std::optional<int64_t> used = CountParameter(p, "POINT", "USED")) {
-    if (*used != h.points) {
-      warnings.push_back("POINT:USED is " + std::to_string(*used) + ", header word 2 is " +
-                         std::to_string(h.points) + "; using POINT:USED");
-    }
     if (*used > 65535) {
       return Status::Error("POINT:USED is " + std::to_string(*used) +
                            "; a C3D file holds at most 65535 points");
@@ -369,10 +368,15 @@ Status PointLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
   }
   info.units = p.String("POINT", "UNITS");
   if (info.units.empty()) info.units = "mm";
+  return Status::Ok();
+}
+
+// The points' names and descriptions, once their count is settled.
+Status PointNames(const C3dParameters& p, C3dInfo& info) {
   info.labels = ChainedStrings(p, "POINT", "LABELS");
   if (static_cast<int>(info.labels.size()) < info.points) {
-    warnings.push_back("POINT:LABELS names " + std::to_string(info.labels.size()) + " of " +
-                       std::to_string(info.points) + " points; the rest named Point<N>");
+    info.warnings.push_back("POINT:LABELS names " + std::to_string(info.labels.size()) + " of " +
+                            std::to_string(info.points) + " points; the rest named Point<N>");
   }
   FillNames(info.labels, info.points, "Point");
   EFASE_RETURN_IF_ERROR(CheckLabels(info.labels, "POINT:LABELS"));
@@ -381,34 +385,101 @@ Status PointLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
   return Status::Ok();
 }
 
-Status DataLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
-  int64_t data_block = h.data_start_block;
+int64_t FrameBytes(const C3dInfo& info, int64_t points) {
+  const int64_t word = info.float_storage ? 4 : 2;
+  return word * (4 * points + int64_t{info.analog_channels} * info.analog_samples_per_frame);
+}
+
+// How `frames` frames of `frame_bytes` from block `data_block` fit a file of `file_bytes`: 2 when
+// they end in its last 512-byte block (the data section is exactly that long), 1 when more of
+// the file follows them, 0 when they do not fit.
+int Fit(int64_t data_block, int64_t frame_bytes, int64_t frames, int64_t file_bytes) {
+  const int64_t start = (data_block - 1) * kBlock;
+  if (frame_bytes > 0 && frames > (file_bytes - start) / frame_bytes) return 0;
+  const int64_t left = file_bytes - start - frames * frame_bytes;
+  if (left < 0) return 0;
+  return left < kBlock ? 2 : 1;
+}
+
+// Where the data starts and how many points a frame has, when the header and the POINT group
+// disagree: POINT:DATA_START and POINT:USED win, unless the declared frames fit the file from
+// header words 9 and 2 and not from them, or fit it exactly from them and not from the
+// parameters (a file rewritten by a tool that left a parameter stale). Says which it took.
+struct DataChoice {
+  int64_t data_block = 0;
+  int points = 0;
+};
+Result<DataChoice> ChooseDataLayout(const Header& h,
+                                    const C3dParameters& p,
+                                    int64_t declared,
+                                    C3dInfo& info) {
   const std::optional<int64_t> ds = CountParameter(p, "POINT", "DATA_START");
-  if (ds && *ds <= h.parameter_block && data_block > h.parameter_block) {
-    info.warnings.push_back("POINT:DATA_START is " + std::to_string(*ds) +
-                            ", not after the parameters; using header word 9 (" +
-                            std::to_string(data_block) + ")");
-  } else if (ds) {
-    if (*ds != data_block) {
-      info.warnings.push_back("POINT:DATA_START is " + std::to_string(*ds) + ", header word 9 is " +
-                              std::to_string(data_block) + "; using POINT:DATA_START");
-    }
-    data_block = *ds;
-  }
-  if (data_block <= h.parameter_block) {
-    return Status::Error("data start block " + std::to_string(data_block) +
+  const std::optional<int64_t> used = CountParameter(p, "POINT", "USED");
+  const int64_t word9 = h.data_start_block;
+  std::vector<int64_t> blocks;
+  if (ds && *ds > h.parameter_block) blocks.push_back(*ds);
+  if (word9 > h.parameter_block && (blocks.empty() || blocks[0] != word9)) blocks.push_back(word9);
+  if (blocks.empty()) {
+    const int64_t given = ds ? *ds : word9;
+    return Status::Error("data start block " + std::to_string(given) +
                          " is not after the parameter block " + std::to_string(h.parameter_block));
   }
-  info.data_start = (data_block - 1) * kBlock;
-  const int64_t word = info.float_storage ? 4 : 2;
-  info.frame_bytes = word * (4 * int64_t{info.points} +
-                             int64_t{info.analog_channels} * info.analog_samples_per_frame);
+  std::vector<int> counts = {info.points};
+  if (used && h.points != info.points) counts.push_back(h.points);
+  // Where the fit does not decide (a short take fits the last block's padding either way), the
+  // count that POINT:LABELS names wins.
+  const size_t labels = ChainedStrings(p, "POINT", "LABELS").size();
+  DataChoice best{blocks[0], counts[0]};
+  int best_score = -1;
+  for (const int points : counts) {
+    for (const int64_t block : blocks) {
+      const int score = 2 * Fit(block, FrameBytes(info, points), declared, info.file_bytes) +
+                        (labels == static_cast<size_t>(points) ? 1 : 0);
+      if (score > best_score) {
+        best_score = score;
+        best = {block, points};
+      }
+    }
+  }
+  auto& warnings = info.warnings;
+  const std::string frames = "the declared " + std::to_string(declared) + " frames";
+  if (ds && *ds <= h.parameter_block) {
+    warnings.push_back("POINT:DATA_START is " + std::to_string(*ds) +
+                       ", not after the parameters; using header word 9 (" + std::to_string(word9) +
+                       ")");
+  } else if (ds && best.data_block != *ds) {
+    warnings.push_back("POINT:DATA_START is " + std::to_string(*ds) + ", header word 9 is " +
+                       std::to_string(word9) + "; " + frames + " fit the file from block " +
+                       std::to_string(word9) + ", not from " + std::to_string(*ds) +
+                       ": using header word 9");
+  } else if (ds && *ds != word9) {
+    warnings.push_back("POINT:DATA_START is " + std::to_string(*ds) + ", header word 9 is " +
+                       std::to_string(word9) + "; using POINT:DATA_START");
+  }
+  if (used && best.points != *used) {
+    warnings.push_back("POINT:USED is " + std::to_string(*used) + ", header word 2 is " +
+                       std::to_string(h.points) + "; " + frames + " fill the data section with " +
+                       std::to_string(h.points) + " points, not " + std::to_string(*used) +
+                       ": using header word 2");
+  } else if (used && *used != h.points) {
+    warnings.push_back("POINT:USED is " + std::to_string(*used) + ", header word 2 is " +
+                       std::to_string(h.points) + "; using POINT:USED");
+  }
+  return best;
+}
+
+Status DataLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
+  const std::vector<FrameCount> candidates = FrameCandidates(h, p);
+  Result<DataChoice> choice = ChooseDataLayout(h, p, candidates.front().frames, info);
+  if (!choice.ok()) return choice.status();
+  info.points = choice->points;
+  info.data_start = (choice->data_block - 1) * kBlock;
+  info.frame_bytes = FrameBytes(info, info.points);
   const int64_t available = std::max<int64_t>(0, info.file_bytes - info.data_start);
   const int64_t whole =
       info.frame_bytes > 0 ? available / info.frame_bytes : std::numeric_limits<int64_t>::max();
   // The most authoritative count that the file holds; where that is not the first one, or
   // disagrees with the header, say so.
-  const std::vector<FrameCount> candidates = FrameCandidates(h, p);
   const FrameCount& best = candidates.front();
   for (const FrameCount& c : candidates) {
     if (c.frames > whole) continue;
@@ -434,6 +505,44 @@ Status DataLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
                        " analog channels) from byte " + std::to_string(info.data_start) +
                        ", but the file has room for " + std::to_string(whole) +
                        "; truncated file?");
+}
+
+// The groups of a file that hold data of their own beyond points and analog channels (a
+// vendor's ROTATION, say): those with a USED or DATA_START parameter that are not the spec's.
+std::vector<std::string> OtherDataGroups(const C3dParameters& p) {
+  static constexpr std::string_view kKnown[] = {"POINT",
+                                                "ANALOG",
+                                                "TRIAL",
+                                                "EVENT",
+                                                "EVENTS",
+                                                "EVENT_CONTEXT",
+                                                "SUBJECTS",
+                                                "FORCE_PLATFORM",
+                                                "MANUFACTURER",
+                                                "SEG",
+                                                "PROCESSING",
+                                                "ANALYSIS",
+                                                "EFASE"};
+  std::vector<std::string> out;
+  for (const C3dGroup& g : p.groups()) {
+    bool known = false;
+    for (const std::string_view k : kKnown) known = known || p.FindGroup(k) == &g;
+    if (!known && (p.Find(g.name, "USED") != nullptr || p.Find(g.name, "DATA_START") != nullptr)) {
+      out.push_back(g.name);
+    }
+  }
+  return out;
+}
+
+// Frames with neither points nor analog channels: what they hold, for the messages.
+std::string NothingEfaseCarries(const C3dInfo& info, const C3dParameters& p) {
+  std::string what = std::to_string(info.frames) + " frames with no points and no analog channels";
+  const std::vector<std::string> groups = OtherDataGroups(p);
+  for (size_t i = 0; i < groups.size(); ++i) {
+    what += (i == 0 ? "; their data is in group " : ", ") + groups[i];
+  }
+  if (!groups.empty()) what += ", which efase does not carry";
+  return what;
 }
 
 }  // namespace
@@ -490,9 +599,23 @@ Result<std::unique_ptr<C3dReader>> C3dReader::Open(std::istream& in, const std::
   Status layout = PointLayout(header, p, info);
   if (layout.ok()) layout = AnalogLayout(header, p, info);
   if (layout.ok()) layout = DataLayout(header, p, info);
+  if (layout.ok()) layout = PointNames(p, info);
   if (!layout.ok()) return layout.WithContext(name);
-  // The EVENT group, where the file has one, is the full list (even when it says none).
-  info.events = p.Find("EVENT", "USED") != nullptr ? EventsFromGroup(p) : header.events;
+  if (info.points == 0 && info.analog_channels == 0 && info.frames > 0) {
+    info.warnings.push_back(NothingEfaseCarries(info, p));
+  }
+  // The EVENT group, where the file has one, is the full list (even when it says none); a group
+  // named EVENTS with the same parameters is a vendor's spelling of it.
+  if (p.Find("EVENT", "USED") != nullptr) {
+    info.events = EventsFromGroup(p, "EVENT");
+  } else if (p.FindGroup("EVENT") == nullptr && p.Find("EVENTS", "TIMES") != nullptr) {
+    info.events = EventsFromGroup(p, "EVENTS");
+    info.warnings.push_back(
+        "events read from group EVENTS (EVENT, as the C3D spec names it, is "
+        "not there)");
+  } else {
+    info.events = header.events;
+  }
   return r;
 }
 
@@ -606,6 +729,10 @@ void ReadTakeTags(const C3dParameters& p, TakeMetadata& meta) {
 
 Result<Take> ReadWholeTake(C3dReader& reader) {
   const C3dInfo& info = reader.info();
+  if (info.points == 0 && info.analog_channels == 0 && info.frames > 0) {
+    return Status::Error(reader.name() + ": " + NothingEfaseCarries(info, reader.parameters()) +
+                         "; nothing to read");
+  }
   Take take;
   take.layout.names = info.labels;
   take.units = info.units;
@@ -621,6 +748,7 @@ Result<Take> ReadWholeTake(C3dReader& reader) {
     EFASE_RETURN_IF_ERROR(reader.ReadAnalog(0, info.frames, take.analog.samples));
   }
   take.events = info.events;
+  take.warnings = info.warnings;
   return take;
 }
 

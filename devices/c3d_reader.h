@@ -71,6 +71,9 @@ class C3dReader {
   C3dReader(const C3dReader&) = delete;
   C3dReader& operator=(const C3dReader&) = delete;
 
+  // The name messages start with (the path, for OpenFile).
+  const std::string& name() const { return name_; }
+
  private:
   C3dReader(std::istream& in, std::string name);
   Status ReadChunk(int64_t first, int64_t count);

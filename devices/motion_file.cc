@@ -83,14 +83,17 @@ Result<Take> ReadMotionFile(const std::string& path) {
   return Status::Error(path + ": CSV is an export format; read C3D or TRC files");
 }
 
-Status WriteMotionFile(const std::string& path, const Take& take, const C3dWriteOptions& c3d) {
+Status WriteMotionFile(const std::string& path,
+                       const Take& take,
+                       const C3dWriteOptions& c3d,
+                       std::vector<std::string>* notes) {
   Result<MotionFormat> format = FormatFromExtension(path);
   if (!format.ok()) return format.status();
   switch (*format) {
     case MotionFormat::kC3d:
       return WriteC3dFile(path, take, c3d);
     case MotionFormat::kTrc:
-      return WriteTrcFile(path, take);
+      return WriteTrcFile(path, take, notes);
     case MotionFormat::kCsv:
       break;
   }

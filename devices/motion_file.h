@@ -2,6 +2,7 @@
 
 #include <ostream>
 #include <string>
+#include <vector>
 
 #include "base/status.h"
 #include "devices/c3d_writer.h"
@@ -26,8 +27,12 @@ Result<MotionFormat> DetectMotionFormat(const std::string& path);
 // Reads a C3D or TRC file whole, in the file's units (see Take::units).
 Result<Take> ReadMotionFile(const std::string& path);
 
-// Writes `take` in the format of `path`'s extension. `c3d` applies to .c3d only.
-Status WriteMotionFile(const std::string& path, const Take& take, const C3dWriteOptions& c3d = {});
+// Writes `take` in the format of `path`'s extension. `c3d` applies to .c3d only. What the writer
+// had to change (repeated names made unique for TRC) goes to `notes`.
+Status WriteMotionFile(const std::string& path,
+                       const Take& take,
+                       const C3dWriteOptions& c3d = {},
+                       std::vector<std::string>* notes = nullptr);
 
 // CSV for spreadsheets and plotting: a header `frame,time_s,<name>_x,<name>_y,<name>_z,...`,
 // one row per frame (frame number from take.first_frame, time (frame - first_frame) / rate),

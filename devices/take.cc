@@ -135,6 +135,35 @@ Status CheckShape(const Take& take) {
 
 namespace efase::devices {
 
+std::vector<std::string> MakeNamesUnique(std::vector<std::string>& names) {
+  std::unordered_set<std::string> taken(names.begin(), names.end());
+  std::unordered_set<std::string> seen;
+  std::vector<std::string> notes;
+  std::vector<std::pair<std::string, std::vector<std::string>>> renamed;  // name, what it became
+  for (size_t i = 0; i < names.size(); ++i) {
+    if (names[i].empty() || seen.insert(names[i]).second) continue;
+    const std::string name = names[i];
+    std::string unique;
+    for (int k = 2;; ++k) {
+      unique = name + "_" + std::to_string(k);
+      if (!taken.count(unique)) break;
+    }
+    taken.insert(unique);
+    seen.insert(unique);
+    names[i] = unique;
+    auto it = std::find_if(
+        renamed.begin(), renamed.end(), [&](const auto& r) { return r.first == name; });
+    if (it == renamed.end()) it = renamed.insert(renamed.end(), {name, {}});
+    it->second.push_back("marker " + std::to_string(i + 1) + " is '" + unique + "'");
+  }
+  for (const auto& [name, became] : renamed) {
+    std::string line = "marker name '" + name + "' repeats; ";
+    for (size_t k = 0; k < became.size(); ++k) line += (k ? ", " : "") + became[k];
+    notes.push_back(line);
+  }
+  return notes;
+}
+
 Status Validate(const Take& take) {
   EFASE_RETURN_IF_ERROR(CheckShape(take));
   std::unordered_set<std::string> seen;

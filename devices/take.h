@@ -98,6 +98,9 @@ struct Take {
   FloatBuffer xyz;
   AnalogData analog;
   std::vector<Event> events;
+  // What the reader tolerated or changed to read the file (a header field that disagreed, rows
+  // fewer than declared, names made unique), one line each, for the user to see.
+  std::vector<std::string> warnings;
 
   int markers() const { return layout.size(); }
   // Frames: from the samples, or from the analog samples when there are no markers (a
@@ -110,6 +113,12 @@ struct Take {
   const float* frame(int64_t f) const { return xyz.data() + f * 3 * markers(); }
   float* frame(int64_t f) { return xyz.data() + f * 3 * markers(); }
 };
+
+// Makes repeated marker names unique, as real C3D files have them (two markers labelled "RKNE"):
+// the first keeps its name, the next ones get "_2", "_3", ... ("RKNE", "RKNE_2"), skipping a
+// suffix another marker has already. Returns one line per name that repeated, saying what it
+// became; nothing when the names were unique.
+std::vector<std::string> MakeNamesUnique(std::vector<std::string>& names);
 
 // Millimetres per one `units` ("mm" 1, "cm" 10, "m" 1000, "in" 25.4); nullopt for an unknown unit.
 std::optional<double> MillimetresPerUnit(std::string_view units);

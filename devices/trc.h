@@ -24,15 +24,19 @@
 // - A row may leave off whole trailing markers (a writer that strips trailing blank fields);
 //   those read as missing. A row that stops inside a marker, has more values than the markers,
 //   or is the last line of the file, short and without its newline (a cut file), is an error.
-// - NumFrames is not trusted: the rows present are the frames. Frame numbers must be consecutive
-//   integers; the Time column must be numeric but is otherwise ignored (time follows from
-//   first_frame and DataRate).
+// - NumFrames is not trusted: the rows present are the frames (a warning when they are fewer or
+//   more). Frame numbers must be consecutive integers; the Time column must be numeric but is
+//   otherwise ignored (time follows from first_frame and DataRate).
+// - An empty coordinate labels line (line 5) when the names and the rows agree (a warning).
+// - A file saved as comma-separated values ("PathFileType,4,..."): commas separate the fields
+//   as tabs do (a warning).
 //
 // Every error is one line: "<name>:<line>: <what is wrong, expected versus found>[; hint]".
 
 #include <istream>
 #include <ostream>
 #include <string>
+#include <vector>
 
 #include "base/status.h"
 #include "devices/take.h"
@@ -42,8 +46,8 @@ namespace efase::devices {
 // Reads a TRC file from `in`. `name` (the file name) starts every error message. Fills
 // layout.names, units (as the header writes them, not converted: "mm", "m", ...), meta.rate_hz
 // (DataRate, Hz), first_frame (the Frame# of the first row; 1 when there are no rows) and xyz
-// (frames × markers × 3 floats, in `units`; NaN for a missing sample). No analog data, no events,
-// no roles. Errors: not a TRC file, an incomplete or inconsistent header, a malformed row (see
+// (frames × markers × 3 floats, in `units`; NaN for a missing sample), and warnings for what
+// was tolerated. No analog data, no events, no roles. Errors: not a TRC file, an incomplete or inconsistent header, a malformed row (see
 // the file comment). Memory use is bounded by the bytes actually read, whatever the header says.
 Result<Take> ReadTrc(std::istream& in, const std::string& name);
 
@@ -57,13 +61,20 @@ Result<Take> ReadTrcFile(const std::string& path);
 // Each coordinate is written in the shortest form that reads back as the same float, so
 // ReadTrc gives every sample back bit for bit; a missing sample (any NaN coordinate) is three
 // empty fields. Units are written as take.units, unconverted. Analog data and events are not
-// written (TRC has no place for them). Errors: a take that fails Validate(), has no markers, a
-// non-positive or non-finite rate, a marker name or unit TRC cannot hold (empty, tab, line
-// break, outer spaces), an infinite coordinate, or a failing stream.
-Status WriteTrc(std::ostream& out, const Take& take, const std::string& name);
+// written (TRC has no place for them). TRC readers need unique marker names: repeated ones (as
+// C3D files have them) are written made unique by MakeNamesUnique ("RKNE", "RKNE_2"), and what
+// became of each goes to `notes`. Errors: a take whose sizes disagree (CheckShape), with no
+// markers, a non-positive or non-finite rate, a marker name or unit TRC cannot hold (empty,
+// tab, line break, outer spaces), an infinite coordinate, or a failing stream.
+Status WriteTrc(std::ostream& out,
+                const Take& take,
+                const std::string& name,
+                std::vector<std::string>* notes = nullptr);
 
 // Writes `take` to `path` with WriteTrc (line 1 names the file's last path component).
 // Errors: the file cannot be created or written, or any error of WriteTrc.
-Status WriteTrcFile(const std::string& path, const Take& take);
+Status WriteTrcFile(const std::string& path,
+                    const Take& take,
+                    std::vector<std::string>* notes = nullptr);
 
 }  // namespace efase::devices

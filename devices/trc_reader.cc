@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
@@ -47,8 +48,11 @@ class LineReader {
     terminated_ = !in_.eof();
     bytes_ += static_cast<int64_t>(line_.size()) + (terminated_ ? 1 : 0);
     if (!line_.empty() && line_.back() == '\r') line_.pop_back();
+    if (commas_) std::replace(line_.begin(), line_.end(), ',', '\t');
     return true;
   }
+  // From the next line on, commas separate fields as tabs do (a comma-separated TRC file).
+  void CommasSeparate() { commas_ = true; }
   std::string_view line() const { return line_; }
   int64_t number() const { return number_; }       // of the current line; 0 before the first
   int64_t bytes() const { return bytes_; }         // read so far
@@ -61,6 +65,7 @@ class LineReader {
   int64_t number_ = 0;
   int64_t bytes_ = 0;
   bool terminated_ = false;
+  bool commas_ = false;
 };
 
 Status LineError(const std::string& name, int64_t line, const std::string& what) {
@@ -100,11 +105,14 @@ struct TrcHeader {
   long long num_frames = 0;
   long long num_markers = 0;
   std::vector<std::string> names;
+  std::vector<std::string> warnings;  // what was tolerated, for Take::warnings
 };
 
 // Line 1: "PathFileType  4  (X/Y/Z)  <file name>". Only the first word is required: the rest
 // varies between writers (markers_walk.trc has a path with spaces where the file name goes).
-Status ReadFirstLine(LineReader& reader, const std::string& name) {
+// A first line "PathFileType,4,..." is a file saved as comma-separated values (a spreadsheet):
+// it is read with commas as the separator.
+Status ReadFirstLine(LineReader& reader, const std::string& name, TrcHeader& header) {
   const std::string expected = "a TRC header line starting with 'PathFileType'";
   if (!reader.Next()) {
     if (reader.bad()) return LineError(name, 1, "read error");
@@ -112,6 +120,13 @@ Status ReadFirstLine(LineReader& reader, const std::string& name) {
   }
   std::string_view line = reader.line();
   if (line.starts_with(kUtf8Bom)) line.remove_prefix(kUtf8Bom.size());
+  if (line.starts_with("PathFileType,")) {
+    reader.CommasSeparate();
+    header.warnings.push_back(
+        "the file is comma-separated (TRC separates fields by tabs); read with commas as the "
+        "separator");
+    line = line.substr(0, line.find(','));
+  }
   const std::vector<std::string_view> words = SplitWhitespace(line);
   if (words.empty() || words[0] != "PathFileType") {
     return LineError(
@@ -244,6 +259,10 @@ Status ReadCoordinateLabels(LineReader& reader, const std::string& name, TrcHead
       NextHeaderLine(reader, name, "the coordinate labels line (X1 Y1 Z1 ...)", false));
   const size_t found = SplitWhitespace(reader.line()).size();
   const size_t expected = 3 * header.names.size();
+  if (found == 0) {  // the labels say nothing the names and the rows do not
+    header.warnings.push_back("line 5 has no coordinate labels (X1 Y1 Z1 ...); read without them");
+    return Status::Ok();
+  }
   if (found != expected) {
     return LineError(name,
                      5,
@@ -256,7 +275,7 @@ Status ReadCoordinateLabels(LineReader& reader, const std::string& name, TrcHead
 
 Result<TrcHeader> ReadHeader(LineReader& reader, const std::string& name) {
   TrcHeader header;
-  EFASE_RETURN_IF_ERROR(ReadFirstLine(reader, name));
+  EFASE_RETURN_IF_ERROR(ReadFirstLine(reader, name, header));
   EFASE_RETURN_IF_ERROR(ReadHeaderValues(reader, name, header));
   EFASE_RETURN_IF_ERROR(ReadMarkerNames(reader, name, header));
   EFASE_RETURN_IF_ERROR(ReadCoordinateLabels(reader, name, header));
@@ -452,7 +471,7 @@ Status RowReader::ParseSample(const std::vector<std::string_view>& fields,
   return Status::Ok();
 }
 
-Status ReadRows(LineReader& reader, const std::string& name, const TrcHeader& header, Take& take) {
+Status ReadRows(LineReader& reader, const std::string& name, TrcHeader& header, Take& take) {
   RowReader rows(name, take);
   while (reader.Next()) {
     if (Trim(reader.line()).empty()) continue;  // OpenSim writes an empty line 6
@@ -468,6 +487,11 @@ Status ReadRows(LineReader& reader, const std::string& name, const TrcHeader& he
                            " but no data rows follow the header; "
                            "truncated file?");
     }
+  } else if (rows.rows() != header.num_frames) {
+    header.warnings.push_back("NumFrames says " + std::to_string(header.num_frames) +
+                              " but the file has " + std::to_string(rows.rows()) +
+                              " rows; read the " + std::to_string(rows.rows()) +
+                              (rows.rows() < header.num_frames ? " there (a cut file?)" : ""));
   }
   return Status::Ok();
 }
@@ -485,6 +509,7 @@ Result<Take> ReadTrc(std::istream& in, const std::string& name) {
   take.units = header->units;
   take.meta.rate_hz = header->rate_hz;
   EFASE_RETURN_IF_ERROR(ReadRows(reader, name, *header, take));
+  take.warnings = std::move(header->warnings);
   return take;
 }
 

@@ -73,7 +73,7 @@ Status CheckNamesAndUnits(const Take& take) {
 
 // Everything WriteTrc requires of a take, checked before a byte is written.
 Status CheckWritable(const Take& take) {
-  EFASE_RETURN_IF_ERROR(Validate(take));
+  EFASE_RETURN_IF_ERROR(CheckShape(take));
   EFASE_RETURN_IF_ERROR(CheckNamesAndUnits(take));
   const double rate = take.meta.rate_hz;
   if (!std::isfinite(rate) || rate <= 0) {
@@ -97,14 +97,16 @@ Status CheckWritable(const Take& take) {
 
 // Lines 1 to 6 in OpenSim's layout, as its exampleFormat.trc has it: each name heads three
 // columns and the last is followed by two tabs, so that line 4 has as many fields as a row.
-std::string HeaderText(const Take& take, const std::string& file_name) {
+std::string HeaderText(const Take& take,
+                       const std::vector<std::string>& names,
+                       const std::string& file_name) {
   std::string text = "PathFileType\t4\t(X/Y/Z)\t" + file_name + "\n" + HeaderKeys('\t') + "\n";
   const std::string rate = NumberText(take.meta.rate_hz);
   const std::string frames = std::to_string(take.frames());
   text += rate + '\t' + rate + '\t' + frames + '\t' + std::to_string(take.markers()) + '\t' +
           take.units + '\t' + rate + '\t' + std::to_string(take.first_frame) + '\t' + frames + '\n';
   text += "Frame#\tTime";
-  for (const std::string& label : take.layout.names) {
+  for (const std::string& label : names) {
     text += '\t';
     text += label;
     text += "\t\t";
@@ -146,9 +148,16 @@ void AppendRow(std::string& out, const Take& take, int64_t f) {
 // The system's description of errno, as std::strerror gives it but safe across threads.
 
 // Writes a take that passed CheckWritable().
-Status WriteChecked(std::ostream& out, const Take& take, const std::string& file_name) {
+// Repeated names are made unique (MakeNamesUnique); what became of them goes to `notes`.
+Status WriteChecked(std::ostream& out,
+                    const Take& take,
+                    const std::string& file_name,
+                    std::vector<std::string>* notes) {
   constexpr size_t kFlushBytes = 1 << 16;
-  std::string buffer = HeaderText(take, file_name);
+  std::vector<std::string> names = take.layout.names;
+  std::vector<std::string> renamed = MakeNamesUnique(names);
+  if (notes) notes->insert(notes->end(), renamed.begin(), renamed.end());
+  std::string buffer = HeaderText(take, names, file_name);
   const int64_t frames = take.frames();
   for (int64_t f = 0; f < frames; ++f) {
     AppendRow(buffer, take, f);
@@ -164,15 +173,18 @@ Status WriteChecked(std::ostream& out, const Take& take, const std::string& file
 
 }  // namespace
 
-Status WriteTrc(std::ostream& out, const Take& take, const std::string& name) {
+Status WriteTrc(std::ostream& out,
+                const Take& take,
+                const std::string& name,
+                std::vector<std::string>* notes) {
   if (name.find_first_of("\r\n") != std::string::npos) {
     return Status::Error(Printable(name) + ": file name has a line break");
   }
   EFASE_RETURN_IF_ERROR(CheckWritable(take).WithContext(name));
-  return WriteChecked(out, take, name).WithContext(name);
+  return WriteChecked(out, take, name, notes).WithContext(name);
 }
 
-Status WriteTrcFile(const std::string& path, const Take& take) {
+Status WriteTrcFile(const std::string& path, const Take& take, std::vector<std::string>* notes) {
   const std::string file_name = std::filesystem::path(path).filename().string();
   if (file_name.find_first_of("\r\n") != std::string::npos) {
     return Status::Error(Printable(path) + ": file name has a line break");
@@ -180,7 +192,7 @@ Status WriteTrcFile(const std::string& path, const Take& take) {
   EFASE_RETURN_IF_ERROR(CheckWritable(take).WithContext(path));
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   if (!out) return Status::Error(path + ": cannot create: " + ErrnoText());
-  EFASE_RETURN_IF_ERROR(WriteChecked(out, take, file_name).WithContext(path));
+  EFASE_RETURN_IF_ERROR(WriteChecked(out, take, file_name, notes).WithContext(path));
   out.close();
   if (!out) return Status::Error(path + ": write failed on close");
   return Status::Ok();

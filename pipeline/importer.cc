@@ -201,6 +201,7 @@ struct Prepared {
   std::string alignment_note;  // why it did not, for the take's log
   std::string alignment_author = "ingest";
   std::string alignment_description;  // the first revision's; empty: the stage's file
+  std::vector<std::string> notes;     // what reading the file tolerated or changed
 };
 
 // What every take of one ingest is prepared with.
@@ -233,6 +234,7 @@ Prepared PrepareTake(const ImportItem& item,
     if (!take.ok()) {
       p.record = take.status();
     } else {
+      p.notes = take->warnings;
       ApplyTags(item, c.options, *take);
       p.record =
           MakeRecord(std::move(*take), c.checked.hashes[i], c.model, c.options, scratch, p.stats);
@@ -245,6 +247,10 @@ Prepared PrepareTake(const ImportItem& item,
                             "import",
                             "from " + item.motion_path + " (sha256 " + c.checked.hashes[i] +
                                 "; ingest " + c.run + ")"});
+      for (size_t k = 0; k < p.notes.size(); ++k) {
+        p.record->log.insert(p.record->log.begin() + 1 + static_cast<long>(k),
+                             {"", "read", p.notes[k]});
+      }
       for (const auto& [kind, path] :
            {std::pair<store::AttachmentKind, std::string>{store::AttachmentKind::kAudio,
                                                           item.audio_path},
@@ -289,6 +295,7 @@ ImportOutcome WriteTake(store::Store& store,
   ImportOutcome outcome;
   outcome.path = item.motion_path;
   outcome.stats = p.stats;
+  outcome.notes = p.notes;
   if (!p.record.ok()) {
     outcome.what = ImportOutcome::What::kFailed;
     outcome.message = p.record.message();

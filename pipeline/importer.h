@@ -46,6 +46,9 @@ struct ImportOutcome {
   // What became of its alignment when it was not the stage's file: "aligned automatically
   // (revision 1): ..." or "not aligned automatically: <why>"; empty otherwise.
   std::string alignment;
+  // What reading the file tolerated or changed (a stale header field, fewer rows than declared,
+  // repeated marker names made unique), one line each; also in the take's log ("read").
+  std::vector<std::string> notes;
 };
 
 struct ImportReport {

@@ -60,6 +60,10 @@ Result<devices::Take> ReadTake(const std::string& path) {
   Result<devices::Take> take = devices::ReadMotionFile(path);
   if (!take.ok()) return take.status().WithContext(path);
   EFASE_RETURN_IF_ERROR(devices::ConvertToMillimetres(*take).WithContext(path));
+  // Repeated labels (common in C3D files) get unique names; the take's log says which.
+  for (std::string& note : devices::MakeNamesUnique(take->layout.names)) {
+    take->warnings.push_back(std::move(note));
+  }
   EFASE_RETURN_IF_ERROR(devices::Validate(*take).WithContext(path));
   if (take->markers() == 0) return Status::Error(path + ": the file has no markers");
   if (take->frames() == 0) return Status::Error(path + ": the take has no frames");

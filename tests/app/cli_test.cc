@@ -120,6 +120,49 @@ TEST(CliInspect, RejectsNonAsciiLabels) {
   ExpectOneErrorLine(Efase({"inspect", path, "--json"}), "POINT:LABELS entry 2 'joue\\xE9'");
 }
 
+TEST(CliInspect, SaysWhatItToleratedInATrcFile) {
+  // 900 frames declared, 3 rows there: read, with a note.
+  const std::filesystem::path dir = CreateTestDir();
+  const std::string path = (dir / "short.trc").string();
+  std::ofstream(path) << "PathFileType\t4\t(X/Y/Z)\tshort.trc\n"
+                         "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\t"
+                         "OrigDataStartFrame\tOrigNumFrames\n"
+                         "100\t100\t900\t1\tmm\t100\t1\t900\n"
+                         "Frame#\tTime\tLKNE\t\t\n"
+                         "\t\tX1\tY1\tZ1\n"
+                         "\n"
+                         "1\t0\t1\t2\t3\n"
+                         "2\t0.01\t1\t2\t3\n"
+                         "3\t0.02\t1\t2\t3\n";
+  const json j = testing::RunJson({"inspect", path, "--json"});
+  EXPECT_EQ(j["frames"], 3);
+  EXPECT_EQ(j["warnings"],
+            json({"NumFrames says 900 but the file has 3 rows; read the 3 there "
+                  "(a cut file?)"}));
+  const CommandRun human = Efase({"inspect", path});
+  ASSERT_EQ(human.exit_code, 0) << human.err;
+  EXPECT_THAT(human.out, HasSubstr("note       NumFrames says 900"));
+}
+
+TEST(CliConvert, RefusesAFileWithNothingEfaseCarries) {
+  devices::Take take;
+  take.meta.rate_hz = 120;
+  take.layout.names = {"A"};
+  take.xyz.assign(3 * 5, 1.0f);
+  const std::filesystem::path dir = CreateTestDir();
+  const std::string path = (dir / "empty.c3d").string();
+  ASSERT_TRUE(devices::WriteC3dFile(path, take).ok());
+  std::string bytes = Slurp(path);
+  bytes[2] = 0;                                 // header word 2: no points
+  const size_t used = bytes.find("USED", 512);  // POINT:USED, the first USED written
+  ASSERT_NE(used, std::string::npos);
+  bytes[used + 4 + 2 + 2] = 0;
+  std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+  const std::string out = (dir / "out.c3d").string();
+  ExpectOneErrorLine(Efase({"convert", path, out}), "5 frames with no points and no analog");
+  EXPECT_FALSE(std::filesystem::exists(out));
+}
+
 TEST(CliInspect, RejectsFrameOutOfRange) {
   EFASE_SKIP_WITHOUT_SHARED_DATA();
   const std::string path = (SharedDataDir() / "c3d" / "pc_real.c3d").string();

@@ -376,6 +376,41 @@ TEST(IngestCli, TagsASingleFile) {
   EXPECT_EQ((*log)[1].step, "clean");
 }
 
+TEST(IngestCli, SaysWhatItDidWithRepeatedMarkerNames) {
+  // A take whose file labels two markers alike, as real C3D files often do.
+  const fs::path dir = CreateTestDir();
+  Result<devices::Take> take = devices::ReadC3dFile((Session() / "takes/s003_angry.c3d").string());
+  ASSERT_TRUE(take.ok()) << take.message();
+  std::vector<std::string>& names = take->layout.names;
+  ASSERT_EQ(names[12], "BR1_L");  // brows: face markers the database keeps
+  const std::string repeated = names[12];
+  names[13] = repeated;
+  const fs::path file = dir / "repeats.c3d";
+  ASSERT_TRUE(devices::WriteC3dFile(file.string(), *take).ok());
+  const std::string note =
+      "marker name '" + repeated + "' repeats; marker 14 is '" + repeated + "_2'";
+  const fs::path db = dir / "repeats.sqlite";
+  const testing::CommandRun run =
+      Efase({"ingest", "--db", db.string(), file.string(), "--id", "rep", "--json"});
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_THAT(run.err, HasSubstr(file.string() + ": note: " + note)) << run.err;
+  const json report = json::parse(run.out);
+  EXPECT_EQ(report["takes"][0]["notes"], json({note}));
+  EXPECT_THAT(report["layout"].get<std::vector<std::string>>(),
+              ::testing::Contains(repeated + "_2"));
+  Result<std::unique_ptr<store::Store>> store = store::Store::Open(db.string());
+  ASSERT_TRUE(store.ok());
+  Result<std::vector<store::LogEntry>> log = (*store)->TakeLog("rep");
+  ASSERT_TRUE(log.ok());
+  ASSERT_GE(log->size(), 2u);
+  EXPECT_EQ((*log)[1].step, "read");
+  EXPECT_EQ((*log)[1].message, note);
+  // Exported as TRC, the names stay unique; as C3D they are the stored ones.
+  const testing::CommandRun trc = Efase({"convert", file.string(), (dir / "repeats.trc").string()});
+  ASSERT_EQ(trc.exit_code, 0) << trc.err;
+  EXPECT_THAT(trc.err, HasSubstr("repeats.trc: marker name '" + repeated + "' repeats"));
+}
+
 TEST(IngestCli, KilledIngestLeavesWholeTakes) {
   const fs::path db = CreateTestDir() / "killed.sqlite";
   const std::vector<std::string> args = {

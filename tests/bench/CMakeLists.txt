@@ -28,3 +28,17 @@ add_executable(deform_bench deform_bench.cc)
 target_link_libraries(deform_bench PRIVATE efase::face benchmark::benchmark)
 add_executable(align_bench align_bench.cc)
 target_link_libraries(align_bench PRIVATE efase::align efase::sim efase_test_voices benchmark::benchmark)
+# Start-up cost of a command, against programs that do nothing (one linked with the libraries
+# efase used to load at start).
+find_package(PostgreSQL REQUIRED)
+add_executable(startup_bare startup_peer.cc)
+add_executable(startup_old_links startup_peer.cc)
+target_link_libraries(startup_old_links PRIVATE EfaseOpenCV::videoio EfaseOpenCV::imgcodecs
+                      PostgreSQL::PostgreSQL)
+target_link_options(startup_old_links PRIVATE -Wl,--no-as-needed)
+add_executable(startup_bench startup_bench.cc)
+target_link_libraries(startup_bench PRIVATE efase::devices benchmark::benchmark)
+target_compile_definitions(startup_bench PRIVATE EFASE_BINARY="$<TARGET_FILE:efase>"
+                           STARTUP_BARE="$<TARGET_FILE:startup_bare>"
+                           STARTUP_OLD_LINKS="$<TARGET_FILE:startup_old_links>")
+add_dependencies(startup_bench efase startup_bare startup_old_links)

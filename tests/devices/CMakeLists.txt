@@ -11,5 +11,6 @@ efase_add_test(devices
     watch_folder_test.cc
     v4l2_camera_test.cc
     avi_test.cc
+    other_labs_test.cc
   DEPS efase::devices EfaseOpenCV::videoio
 )
