@@ -8,6 +8,8 @@
 #include <numeric>
 #include <vector>
 
+#include "base/check.h"
+
 namespace efase::devices {
 namespace {
 
@@ -152,6 +154,7 @@ Result<std::unique_ptr<AviWriter>> AviWriter::Create(
   state->file = std::fopen(path.c_str(), "wb");
   if (!state->file) return Status::Error(path + ": cannot create the video file");
   const std::vector<uint8_t> headers = Headers(width, height, fps);
+  EFASE_CHECK(headers.size() == static_cast<size_t>(kFramesAt)) << headers.size();
   if (std::fwrite(headers.data(), 1, headers.size(), state->file) != headers.size()) {
     return state->Fail("cannot write the video file");
   }

@@ -1,4 +1,4 @@
-# libFuzzer targets, one per reader (C3D, TRC, the marker stream, the ingest's JSON, alignments,
+# libFuzzer targets, one per reader (C3D, TRC, the camera's AVI files, the marker stream, the ingest's JSON, alignments,
 # synthesis input, the stage devices' trigger specs and tags files, and the face models' glTF,
 # OBJ and marker correspondence files, the acoustic model's files, and the stage server's
 # request targets and byte ranges).
@@ -51,6 +51,8 @@ efase_add_fuzzer(c3d_fuzz SOURCE c3d_fuzz.cc DEPS efase::devices
                  SEED_COMMAND "$<TARGET_FILE:make_c3d_seeds>" ${shared_c3d_files})
 efase_add_fuzzer(trc_fuzz SOURCE trc_fuzz.cc DEPS efase::devices
                  SEEDS "${EFASE_SHARED_DATA}/trc" "${CMAKE_CURRENT_SOURCE_DIR}/seeds/trc")
+efase_add_fuzzer(avi_fuzz SOURCE avi_fuzz.cc DEPS efase::devices
+                 SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/avi")
 efase_add_fuzzer(marker_stream_fuzz SOURCE marker_stream_fuzz.cc DEPS efase::devices
                  SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/marker_stream")
 # The readers of what an ingest is asked for, without the rest of the pipeline (and so without
