@@ -47,8 +47,9 @@ namespace efase::devices {
 // layout.names, units (as the header writes them, not converted: "mm", "m", ...), meta.rate_hz
 // (DataRate, Hz), first_frame (the Frame# of the first row; 1 when there are no rows) and xyz
 // (frames × markers × 3 floats, in `units`; NaN for a missing sample), and warnings for what
-// was tolerated. No analog data, no events, no roles. Errors: not a TRC file, an incomplete or inconsistent header, a malformed row (see
-// the file comment). Memory use is bounded by the bytes actually read, whatever the header says.
+// was tolerated. No analog data, no events, no roles. Errors: not a TRC file, an incomplete or
+// inconsistent header, a malformed row (see the file comment). Memory use is bounded by the
+// bytes actually read, whatever the header says.
 Result<Take> ReadTrc(std::istream& in, const std::string& name);
 
 // Opens `path` and reads it with ReadTrc (messages start with `path`); also sets
