@@ -114,7 +114,7 @@ TEST(ValidUtf8, AcceptsWellFormedTextAndRefusesTheRest) {
   EXPECT_TRUE(ValidUtf8(""));
   EXPECT_TRUE(ValidUtf8("plain ASCII"));
   EXPECT_TRUE(ValidUtf8("caf\xc3\xa9 \xe2\x82\xac \xf0\x9f\x98\x80"));  // é € 😀
-  EXPECT_TRUE(ValidUtf8("\xf4\x8f\xbf\xbf"));                          // U+10FFFF
+  EXPECT_TRUE(ValidUtf8("\xf4\x8f\xbf\xbf"));                           // U+10FFFF
   EXPECT_FALSE(ValidUtf8("\xff"));
   EXPECT_FALSE(ValidUtf8("\x80"));              // a continuation byte alone
   EXPECT_FALSE(ValidUtf8("\xc0\xaf"));          // an overlong '/'

@@ -57,7 +57,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     std::ofstream out(TagsPath(), std::ios::binary | std::ios::trunc);
     out.write(text.data(), static_cast<std::streamsize>(text.size()));
   }
-  const efase::Result<efase::devices::TakeMetadata> tags = efase::pipeline::ReadTagsFile(TagsPath());
+  const efase::Result<efase::devices::TakeMetadata> tags =
+      efase::pipeline::ReadTagsFile(TagsPath());
   if (!tags.ok()) {
     Require(!tags.message().empty(), "an error says what is wrong");
     Require(tags.message().find('\n') == std::string::npos, "one-line error");
