@@ -103,7 +103,7 @@ std::vector<uint8_t> Headers(int width, int height, double fps) {
   Put16(h, 1);   // planes
   Put16(h, 24);  // bits a pixel once decoded
   PutId(h, "MJPG");
-  Put32(h, static_cast<uint32_t>(width * height * 3));
+  Put32(h, static_cast<uint32_t>(uint64_t{static_cast<uint32_t>(width)} * height * 3));
   for (int i = 0; i < 4; ++i) Put32(h, 0);
   PutId(h, "LIST");
   Put32(h, 0);

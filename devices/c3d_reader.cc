@@ -429,18 +429,22 @@ Result<DataChoice> ChooseDataLayout(const Header& h,
   // Where the fit does not decide (a short take fits the last block's padding either way), the
   // count that POINT:LABELS names wins.
   const size_t labels = ChainedStrings(p, "POINT", "LABELS").size();
+  const auto fit = [&](int64_t block, int points) {
+    return Fit(block, FrameBytes(info, points), declared, info.file_bytes);
+  };
   DataChoice best{blocks[0], counts[0]};
   int best_score = -1;
   for (const int points : counts) {
     for (const int64_t block : blocks) {
-      const int score = 2 * Fit(block, FrameBytes(info, points), declared, info.file_bytes) +
-                        (labels == static_cast<size_t>(points) ? 1 : 0);
+      const int score = 2 * fit(block, points) + (labels == static_cast<size_t>(points) ? 1 : 0);
       if (score > best_score) {
         best_score = score;
         best = {block, points};
       }
     }
   }
+  // Whether the data itself decided against POINT:USED (or only the labels did).
+  const bool data_decided = fit(best.data_block, best.points) > fit(best.data_block, counts[0]);
   auto& warnings = info.warnings;
   const std::string frames = "the declared " + std::to_string(declared) + " frames";
   if (ds && *ds <= h.parameter_block) {
@@ -457,10 +461,13 @@ Result<DataChoice> ChooseDataLayout(const Header& h,
                        std::to_string(word9) + "; using POINT:DATA_START");
   }
   if (used && best.points != *used) {
+    const std::string why = data_decided ? frames + " fill the data section with " +
+                                               std::to_string(h.points) + " points, not " +
+                                               std::to_string(*used)
+                                         : "POINT:LABELS names " + std::to_string(h.points) +
+                                               " points and the data fits either count";
     warnings.push_back("POINT:USED is " + std::to_string(*used) + ", header word 2 is " +
-                       std::to_string(h.points) + "; " + frames + " fill the data section with " +
-                       std::to_string(h.points) + " points, not " + std::to_string(*used) +
-                       ": using header word 2");
+                       std::to_string(h.points) + "; " + why + ": using header word 2");
   } else if (used && *used != h.points) {
     warnings.push_back("POINT:USED is " + std::to_string(*used) + ", header word 2 is " +
                        std::to_string(h.points) + "; using POINT:USED");
@@ -494,9 +501,6 @@ Status DataLayout(const Header& h, const C3dParameters& p, C3dInfo& info) {
     }
     info.frames = c.frames;
     info.first_frame = c.first_frame;
-    if (info.frame_bytes == 0 && info.frames > 0) {
-      info.warnings.push_back("frames carry neither points nor analog");
-    }
     return Status::Ok();
   }
   return Status::Error(best.source + " gives " + std::to_string(best.frames) + " frames of " +
@@ -608,7 +612,9 @@ Result<std::unique_ptr<C3dReader>> C3dReader::Open(std::istream& in, const std::
   // named EVENTS with the same parameters is a vendor's spelling of it.
   if (p.Find("EVENT", "USED") != nullptr) {
     info.events = EventsFromGroup(p, "EVENT");
-  } else if (p.FindGroup("EVENT") == nullptr && p.Find("EVENTS", "TIMES") != nullptr) {
+  } else if (const C3dParameter* times = p.Find("EVENTS", "TIMES");
+             p.FindGroup("EVENT") == nullptr && times != nullptr &&
+             times->type == C3dType::kFloat) {
     info.events = EventsFromGroup(p, "EVENTS");
     info.warnings.push_back(
         "events read from group EVENTS (EVENT, as the C3D spec names it, is "

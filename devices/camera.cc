@@ -113,6 +113,10 @@ class SimulatedCamera final : public Camera {
           EncodeJpeg(bgr_.data(), options_.width, options_.height, 90);
       if (!jpeg.ok()) return jpeg.status();
       frame.data = std::move(jpeg).value();
+      if (options_.omit_huffman_tables) StripHuffmanTables(frame.data);
+      if (options_.damage_every > 0 && next_ % options_.damage_every == options_.damage_every - 1) {
+        std::fill(frame.data.begin(), frame.data.begin() + 4, uint8_t{0});
+      }
     } else {
       BgrToYuyv(bgr_.data(), options_.width, options_.height, frame.data);
     }

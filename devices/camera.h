@@ -91,6 +91,10 @@ struct SimulatedCameraOptions {
   // The camera is unplugged after this many frames (-1: never): Next fails as a V4L2 device that
   // disappears does.
   int64_t unplug_after_frames = -1;
+  // MJPG frames without their Huffman tables, as many UVC cameras send them.
+  bool omit_huffman_tables = false;
+  // Every Nth frame (0: none) arrives damaged: its first bytes are not a JPEG's.
+  int64_t damage_every = 0;
 };
 
 // Opens a V4L2 capture device: queries it, negotiates the format nearest the options (the

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <unordered_map>
 #include <unordered_set>
 
 #include "base/text.h"
@@ -138,28 +139,27 @@ namespace efase::devices {
 std::vector<std::string> MakeNamesUnique(std::vector<std::string>& names) {
   std::unordered_set<std::string> taken(names.begin(), names.end());
   std::unordered_set<std::string> seen;
+  std::unordered_map<std::string, int> next_suffix;  // per repeated name, the next one to try
+  std::unordered_map<std::string, size_t> line_of;   // per repeated name, its line in `notes`
   std::vector<std::string> notes;
-  std::vector<std::pair<std::string, std::vector<std::string>>> renamed;  // name, what it became
   for (size_t i = 0; i < names.size(); ++i) {
     if (names[i].empty() || seen.insert(names[i]).second) continue;
     const std::string name = names[i];
+    int& k = next_suffix.try_emplace(name, 2).first->second;
     std::string unique;
-    for (int k = 2;; ++k) {
-      unique = name + "_" + std::to_string(k);
-      if (!taken.count(unique)) break;
-    }
+    do {
+      unique = name + "_" + std::to_string(k++);
+    } while (taken.count(unique));
     taken.insert(unique);
     seen.insert(unique);
     names[i] = unique;
-    auto it = std::find_if(
-        renamed.begin(), renamed.end(), [&](const auto& r) { return r.first == name; });
-    if (it == renamed.end()) it = renamed.insert(renamed.end(), {name, {}});
-    it->second.push_back("marker " + std::to_string(i + 1) + " is '" + unique + "'");
-  }
-  for (const auto& [name, became] : renamed) {
-    std::string line = "marker name '" + name + "' repeats; ";
-    for (size_t k = 0; k < became.size(); ++k) line += (k ? ", " : "") + became[k];
-    notes.push_back(line);
+    const auto [line, added] = line_of.try_emplace(name, notes.size());
+    if (added) {
+      notes.push_back("marker name '" + name + "' repeats; ");
+    } else {
+      notes[line->second] += ", ";
+    }
+    notes[line->second] += "marker " + std::to_string(i + 1) + " is '" + unique + "'";
   }
   return notes;
 }

@@ -9,7 +9,7 @@
 namespace efase::devices {
 namespace {
 
-constexpr int kMaxSide = 16384;
+constexpr int kMaxSide = 8192;  // what the video writer takes
 constexpr int kVideoQuality = 90;
 
 // A libjpeg-turbo handle per thread and direction, made when first needed.
@@ -137,6 +137,20 @@ bool JpegHasHuffmanTables(const uint8_t* jpeg, size_t size) {
   return false;
 }
 
+void StripHuffmanTables(std::vector<uint8_t>& jpeg) {
+  size_t at = 2;
+  while (at + 4 <= jpeg.size() && jpeg[at] == 0xFF && jpeg[at + 1] != 0xDA) {
+    const size_t length = 2 + (size_t{jpeg[at + 2]} << 8 | jpeg[at + 3]);
+    if (at + length > jpeg.size()) return;
+    if (jpeg[at + 1] == 0xC4) {
+      jpeg.erase(jpeg.begin() + static_cast<long>(at),
+                 jpeg.begin() + static_cast<long>(at + length));
+    } else {
+      at += length;
+    }
+  }
+}
+
 Result<std::unique_ptr<VideoFileWriter>> VideoFileWriter::Create(const std::string& path,
                                                                  int width,
                                                                  int height,
@@ -163,7 +177,11 @@ Result<VideoFrames> ReadVideoFrames(const std::string& path, int quality) {
     }
     jpeg.assign(data, data + size);
     int w = 0, h = 0;
-    if (!DecodeJpeg(jpeg, bgr, w, h).ok()) return Status::Ok();  // a damaged frame: left out
+    if (!DecodeJpeg(jpeg, bgr, w, h).ok()) {
+      // A damaged frame shows the one before, so that later frames keep their times.
+      if (!out.jpegs.empty()) out.jpegs.push_back(out.jpegs.back());
+      return Status::Ok();
+    }
     Result<std::vector<uint8_t>> again = EncodeJpeg(bgr.data(), w, h, quality);
     if (!again.ok()) return again.status().WithContext(path + ": re-encoding a frame");
     out.jpegs.push_back(std::move(again).value());

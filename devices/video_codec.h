@@ -28,6 +28,8 @@ Status JpegSize(const std::vector<uint8_t>& jpeg, int& width, int& height);
 // Whether a JPEG carries its Huffman tables. Many cameras' MJPEG frames leave them out (the
 // standard ones are meant); decoders cope, browsers do not show such a picture.
 bool JpegHasHuffmanTables(const uint8_t* jpeg, size_t size);
+// Takes a JPEG's Huffman tables out (what such a camera sends); a decoder uses the standard ones.
+void StripHuffmanTables(std::vector<uint8_t>& jpeg);
 
 // Writes an MJPEG AVI file a frame at a time.
 class VideoFileWriter {

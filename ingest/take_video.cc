@@ -90,7 +90,13 @@ struct TakeVideoRecorder::State {
     if (frame.fourcc == "MJPG") {
       // A corrupt JPEG from the device is skipped; the video goes on with the next frame.
       if (!devices::JpegSize(frame.data, w, h).ok()) return;
-      write_error = writer->AddJpeg(frame.data, w, h);
+      if (w == take->width && h == take->height &&
+          devices::JpegHasHuffmanTables(frame.data.data(), frame.data.size())) {
+        write_error = writer->AddJpeg(frame.data, w, h);  // stored as it came
+      } else {
+        if (!devices::DecodeJpeg(frame.data, bgr, w, h).ok()) return;
+        write_error = writer->Add(bgr.data(), w, h);
+      }
     } else if (frame.data.size() >= static_cast<size_t>(frame.width) * frame.height * 2) {
       devices::YuyvToBgr(frame.data.data(), frame.width, frame.height, bgr);
       write_error = writer->Add(bgr.data(), w, h);

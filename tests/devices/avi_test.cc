@@ -234,18 +234,8 @@ TEST(Avi, RefusesWhatIsNotAnMjpegAvi) {
               FailsWith("cannot open the video file"));
 }
 
-// A JPEG without its Huffman tables, as many cameras send MJPEG: the segment is taken out.
 std::vector<uint8_t> WithoutHuffmanTables(std::vector<uint8_t> jpeg) {
-  size_t at = 2;
-  while (at + 4 <= jpeg.size() && jpeg[at + 1] != 0xDA) {
-    const size_t length = 2 + (size_t{jpeg[at + 2]} << 8 | jpeg[at + 3]);
-    if (jpeg[at + 1] == 0xC4) {
-      jpeg.erase(jpeg.begin() + static_cast<long>(at),
-                 jpeg.begin() + static_cast<long>(at + length));
-    } else {
-      at += length;
-    }
-  }
+  StripHuffmanTables(jpeg);
   return jpeg;
 }
 

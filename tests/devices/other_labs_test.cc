@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -188,6 +189,12 @@ TEST(OtherLabs, RepeatedLabelsAreWrittenToTrcUnique) {
   EXPECT_EQ(MakeNamesUnique(names),
             (std::vector<std::string>{"marker name 'RKNE' repeats; marker 3 is 'RKNE_3'"}));
   EXPECT_EQ(names, (std::vector<std::string>{"RKNE", "LKNE", "RKNE_3", "RKNE_2"}));
+  // As many repeats as a C3D file can label, made unique in one pass.
+  std::vector<std::string> many(65535, "M");
+  ASSERT_EQ(MakeNamesUnique(many).size(), 1u);
+  EXPECT_EQ(std::set<std::string>(many.begin(), many.end()).size(), many.size());
+  EXPECT_EQ(many[1], "M_2");
+  EXPECT_EQ(many.back(), "M_65535");
 
   // A C3D file with the repeat, as 14 of the files tried had: C3D keeps it, TRC makes it unique.
   std::istringstream in(Bytes(take), std::ios::binary);

@@ -186,6 +186,43 @@ TEST(TakeVideo, CameraUnpluggedMidTakeEndsTheVideoCleanlyAndComesBack) {
   ASSERT_TRUE((*camera)->LatestJpeg().has_value());
 }
 
+TEST(TakeVideo, CameraJpegsWithoutTablesOrDamagedKeepTheVideoGoing) {
+  // A UVC camera's MJPEG: no Huffman tables in any frame, and every fifth frame damaged.
+  devices::SimulatedCameraOptions co;
+  co.width = 256;
+  co.height = 64;
+  co.fps = 50;
+  co.omit_huffman_tables = true;
+  co.damage_every = 5;
+  auto camera = TakeVideoRecorder::Create(SimCamera(co));
+  ASSERT_TRUE(camera.ok()) << camera.message();
+  const fs::path avi = testing::CreateTestDir() / "uvc.avi";
+  ASSERT_TRUE((*camera)->Start(avi.string()).ok());
+  Sleep(0.6);
+  Result<TakeVideo> video = (*camera)->Stop();
+  ASSERT_TRUE(video.ok()) << video.message();
+  EXPECT_TRUE(video->ended.empty()) << video->ended;
+  ASSERT_GE(video->frames(), 10);
+  Result<devices::VideoFrames> frames = devices::ReadVideoFrames(avi.string());
+  ASSERT_TRUE(frames.ok()) << frames.message();
+  ASSERT_EQ(static_cast<int64_t>(frames->jpegs.size()), video->frames());
+  // Each stored frame is whole, shows its camera frame, and no damaged one (4, 9, 14, ...) is in.
+  std::vector<uint8_t> bgr;
+  std::optional<uint32_t> last;
+  for (const std::vector<uint8_t>& jpeg : frames->jpegs) {
+    EXPECT_TRUE(devices::JpegHasHuffmanTables(jpeg.data(), jpeg.size()));
+    int w = 0, h = 0;
+    ASSERT_TRUE(devices::DecodeJpeg(jpeg, bgr, w, h).ok());
+    const std::optional<uint32_t> code = devices::ReadFrameCode(bgr.data(), w, h);
+    ASSERT_TRUE(code.has_value());
+    EXPECT_NE(*code % 5, 4u) << "damaged frame " << *code << " was stored";
+    if (last) {
+      EXPECT_GT(*code, *last);
+    }
+    last = code;
+  }
+}
+
 TEST(TakeVideo, FrameCodeSurvivesJpeg) {
   std::vector<uint8_t> bgr(320 * 32 * 3, 30);
   devices::DrawFrameCode(0xA5C3F00Du, 320, 32, bgr.data());
