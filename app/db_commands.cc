@@ -68,7 +68,7 @@ int RunRebuild(const std::string& db, pipeline::RebuildOptions options, bool jso
                 "%s rebuild in %.2f s: %d takes (%d added, %d removed, %d chopped), %lld frames, "
                 "%lld nodes (%lld deleted, %lld drawn); PCA %d dims keeping %.2f %% of the "
                 "variance (basis %s); %d maps (%d embedded, %d updated, %d relabelled, %d "
-                "unchanged, %d dropped)",
+                "unchanged, %d dropped); peak memory %.0f MB",
                 r.full ? "full" : "incremental",
                 r.seconds,
                 r.takes,
@@ -87,7 +87,8 @@ int RunRebuild(const std::string& db, pipeline::RebuildOptions options, bool jso
                 r.maps_updated,
                 r.maps_relabelled,
                 r.maps_unchanged,
-                r.maps_dropped);
+                r.maps_dropped,
+                r.peak_rss_mb);
   std::cout << line << "\n";
   return 0;
 }

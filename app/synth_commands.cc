@@ -104,7 +104,8 @@ std::string SynthSummary(const synth::Synthesis& s,
       sizeof line,
       "synthesized %zu phones (%d with motion nodes, %d constrained; %lld candidates): "
       "%lld frames at %g Hz, cost %.3f (transition %.3f, observation %.3f, emotion "
-      "%.3f); search %.1f ms, synthesis %.1f ms, database load %.0f ms, all %.0f ms -> %s",
+      "%.3f); search %.1f ms, synthesis %.1f ms, database load %.0f ms, all %.0f ms, peak "
+      "memory %.0f MB -> %s",
       s.path.size(),
       spoken,
       constrained,
@@ -119,6 +120,7 @@ std::string SynthSummary(const synth::Synthesis& s,
       s.timings.total_ms,
       load_ms,
       wall,
+      s.timings.peak_rss_mb,
       out.c_str());
   return line;
 }

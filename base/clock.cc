@@ -2,6 +2,7 @@
 
 #include <ctime>
 
+#include <sys/resource.h>
 #include <unistd.h>
 
 namespace efase {
@@ -19,6 +20,12 @@ std::string HostName() {
   char name[256] = {};
   if (gethostname(name, sizeof name - 1) != 0) return "";
   return name;
+}
+
+double PeakResidentMegabytes() {
+  rusage usage{};
+  if (getrusage(RUSAGE_SELF, &usage) != 0) return 0;
+  return static_cast<double>(usage.ru_maxrss) / 1024.0;  // KiB on Linux
 }
 
 }  // namespace efase

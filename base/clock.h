@@ -1,6 +1,6 @@
 #pragma once
 
-// The wall clock and the machine, as text for records and names.
+// The wall clock and the machine, as text for records and names; the process's peak memory.
 
 #include <string>
 
@@ -12,5 +12,8 @@ std::string UtcNow(const char* format = "%Y-%m-%dT%H:%M:%SZ");
 
 // This machine's host name; empty when it cannot be read.
 std::string HostName();
+
+// The most memory this process has held resident so far, in MB (getrusage's ru_maxrss).
+double PeakResidentMegabytes();
 
 }  // namespace efase

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "align/formats.h"
+#include "base/clock.h"
 
 #include "pipeline/rebuild_internal.h"
 
@@ -572,6 +573,7 @@ Result<RebuildReport> Rebuilder::Run() {
   EFASE_RETURN_IF_ERROR(store_.CommitModel(commit_));
   report_.timings.push_back({"commit", lap_.Lap()});
   report_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  report_.peak_rss_mb = PeakResidentMegabytes();
   return report_;
 }
 
@@ -621,7 +623,8 @@ std::string RebuildReport::ToJson() const {
                         {"maps_dropped", maps_dropped},
                         {"warnings", warnings},
                         {"timings", timing},
-                        {"seconds", seconds}}
+                        {"seconds", seconds},
+                        {"peak_rss_mb", peak_rss_mb}}
       .dump();
 }
 

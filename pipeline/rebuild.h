@@ -94,6 +94,7 @@ struct RebuildReport {
   };
   std::vector<Timing> timings;
   double seconds = 0;
+  double peak_rss_mb = 0;  // the process's peak resident memory when the rebuild ended
 
   std::string ToJson() const;
 };

@@ -52,6 +52,7 @@ std::string SynthesisJson(const Synthesis& s, const std::string& out_path) {
                          {"search_ms", s.timings.search_ms},
                          {"concat_ms", s.timings.concat_ms},
                          {"total_ms", s.timings.total_ms}}},
+                       {"peak_rss_mb", s.timings.peak_rss_mb},
                        {"candidates", s.candidates},
                        {"frames", s.take.frames()},
                        {"rate", s.rate_hz},

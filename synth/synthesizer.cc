@@ -4,6 +4,8 @@
 #include <chrono>
 #include <cmath>
 
+#include "base/clock.h"
+
 namespace efase::synth {
 namespace {
 
@@ -118,6 +120,7 @@ Result<Synthesis> Synthesizer::Synthesize(const SynthesisInput& input) {
   out.take.meta.id = "synthesized";
   out.timings.concat_ms = MillisecondsSince(concat_start);
   out.timings.total_ms = MillisecondsSince(start);
+  out.timings.peak_rss_mb = PeakResidentMegabytes();
   return out;
 }
 

@@ -57,6 +57,7 @@ struct SynthesisTimings {
   double concat_ms = 0;    // concatenation and markers
   double total_ms = 0;
   int matrices_computed = 0;
+  double peak_rss_mb = 0;  // the process's peak resident memory when the synthesis ended
 };
 
 struct Synthesis {

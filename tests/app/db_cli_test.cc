@@ -66,6 +66,7 @@ TEST(DbCli, RebuildStatsExportAndScikitLearn) {
   EXPECT_TRUE(r["full"].get<bool>());
   EXPECT_EQ(r["takes"], 24);
   EXPECT_GE(r["pca_variance"].get<double>(), 0.985);
+  EXPECT_GT(r["peak_rss_mb"].get<double>(), 10.0);  // the process's peak, frames and maps held
   const json stats = RunJson({"db", "stats", "--db", db.string(), "--json"});
   EXPECT_EQ(stats["takes"], 24);
   EXPECT_EQ(stats["nodes"], r["nodes"]);

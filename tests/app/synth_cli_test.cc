@@ -159,6 +159,8 @@ TEST(SynthCli, PhonemesWithEmotionIntervals) {
   EXPECT_TRUE(r["warnings"].empty()) << r["warnings"].dump();
   EXPECT_GE(r["timings"]["search_ms"].get<double>(), 0);
   EXPECT_GE(r["timings"]["total_ms"].get<double>(), r["timings"]["search_ms"].get<double>());
+  // The process's peak memory: at least the library it held.
+  EXPECT_GT(r["peak_rss_mb"].get<double>(), 10.0);
   // The animation: the database's 90 markers, every frame.
   ASSERT_TRUE(fs::exists(out));
   const json c3d = RunJson({"inspect", out.string(), "--json"});
