@@ -4,6 +4,7 @@ efase_add_library(synth
     library.cc
     costs.cc
     search.cc
+    pruned_search.cc
     input.cc
     concatenate.cc
     synthesizer.cc

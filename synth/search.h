@@ -135,6 +135,18 @@ Path SearchBest(const Plan& plan, const TransitionCache& cache, const CostOption
 Path SearchGreedy(const Plan& plan, const TransitionCache& cache, const CostOptions& options);
 Path ChooseRandom(const Plan& plan, uint64_t seed, const CostOptions& options);
 
+// What SearchBestPruned touched: of the dense pairs Σ N_t−1 · N_t, the ones it scanned (took in
+// order of their source's cost) and the ones it computed exactly (no bound ruled them out).
+struct PrunedStats {
+  int64_t pairs = 0, scanned = 0, exact = 0;
+};
+
+// The optimum of SearchBest (the same path and cost, to float rounding) without the dense
+// transition matrices: per step, the sources are taken in increasing cost and each pair is
+// ruled out by bounds (every transition cost is ≥ 0; it is a squared distance, so the triangle
+// inequality against a few pivot nodes bounds it) before it is computed (synth/pruned_search.cc).
+Path SearchBestPruned(const Plan& plan, const CostOptions& options, PrunedStats* stats = nullptr);
+
 // For every candidate of `step`: the cost of the best complete path through it (a
 // min-marginal, by a forward and a backward pass), keeping the other steps' constraints and
 // ignoring the step's own, so a constraint's effect shows before it is set.

@@ -4,7 +4,8 @@
 //                (the database is loaded once, outside the timing: BM_LoadDatabase times it);
 //   emotions     synthesized again with other emotion modifiers (matrices cached);
 //   constraint   synthesized again with a new motion-node constraint;
-//   recommend    the min-marginal costs of every candidate of one utterance.
+//   recommend    the min-marginal costs of every candidate of one utterance;
+//   cold pruned  the search alone without the dense matrices (SearchBestPruned).
 // The database is EFASE_SYNTH_BENCH_DB (default build/bench-rebuild/stage.sqlite).
 
 #include <cstdlib>
@@ -171,7 +172,34 @@ void BM_LoadDatabase(benchmark::State& state) {
   }
 }
 
+// The search alone, cold, without the dense matrices (SearchBestPruned) beside the dynamic
+// programming over them (BM_Cold's search): the plan is made once; the path must be the same.
+void BM_ColdPruned(benchmark::State& state) {
+  if (!Ready(state)) return;
+  const synth::SynthesisInput& in = Get().inputs[state.range(0)];
+  synth::Synthesizer synthesizer(Get().library);
+  auto searched = synthesizer.Search(in, nullptr);
+  if (!searched.ok()) {
+    state.SkipWithError(searched.message().c_str());
+    return;
+  }
+  const auto& [plan, best] = *searched;
+  synth::PrunedStats stats;
+  synth::Path pruned;
+  for (auto _ : state) {
+    stats = {};
+    pruned = synth::SearchBestPruned(plan, synthesizer.options().costs, &stats);
+    benchmark::DoNotOptimize(pruned.choice.data());
+  }
+  if (pruned.choice != best.choice) state.SkipWithError("the pruned search found another path");
+  state.counters["candidates"] = static_cast<double>(plan.candidates());
+  state.counters["scanned_pct"] = 100.0 * static_cast<double>(stats.scanned) / stats.pairs;
+  state.counters["exact_pct"] = 100.0 * static_cast<double>(stats.exact) / stats.pairs;
+  state.SetLabel(in.text);
+}
+
 BENCHMARK(BM_LoadDatabase)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_ColdPruned)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Cold)->DenseRange(0, 3)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK(BM_WarmEmotions)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_WarmConstraint)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);

@@ -103,6 +103,42 @@ TEST(Search, MatchesBruteForceOnSmallDatabases) {
   }
 }
 
+TEST(Search, PrunedSearchFindsTheSameOptimum) {
+  // Many random libraries, larger than brute force can check, with pauses, emotions,
+  // constraints and deleted nodes: the pruned search gives SearchBest's path and cost.
+  int64_t pairs = 0, exact = 0;
+  for (uint64_t seed = 1; seed <= 40; ++seed) {
+    SmallLibrarySpec spec;
+    spec.seed = seed;
+    spec.dims = 2 + static_cast<int>(seed % 5);
+    spec.takes = 6 + static_cast<int>(seed % 7);
+    spec.phones = {{"ay", 9}, {"n", 12}, {"ow", 7}, {"m", 10}, {"iy", 8}};
+    if (seed % 3 == 0) spec.deleted = {2, 5, 11};
+    auto lib = SmallLibrary(spec);
+    const SynthesisInput in = Phrase(
+        {"pau", "ay", "n", "ow", "m", "iy", "n", "pau", "m", "ay", "n", "iy", "ow", "m", "pau"},
+        {{"happy", 0, 0.5}, {seed % 2 ? "sad" : "angry", 0.5, 3.0}});
+    CostOptions o;
+    o.velocity = 0.05 * static_cast<double>(seed % 4);
+    o.no_predecessor_cost = 0.5 + 0.1 * static_cast<double>(seed % 5);
+    Plan plan = PlanOf(lib, in, o);
+    if (seed % 4 == 1)
+      plan.steps[3].constrained = static_cast<int>(seed % plan.set(3).slots.size());
+    TransitionCache cache(lib, o);
+    cache.Prepare(plan);
+    const Path best = SearchBest(plan, cache, o);
+    PrunedStats stats;
+    const Path pruned = SearchBestPruned(plan, o, &stats);
+    EXPECT_EQ(pruned.choice, best.choice) << "seed " << seed;
+    EXPECT_NEAR(pruned.cost.total, best.cost.total, 1e-5 * (1 + best.cost.total))
+        << "seed " << seed;
+    pairs += stats.pairs;
+    exact += stats.exact;
+  }
+  // It computes fewer pairs than the matrices hold (far fewer on a real database).
+  EXPECT_LT(exact, pairs);
+}
+
 TEST(Search, ConstraintsHoldAndMarginalsIgnoreTheirOwnStep) {
   auto lib = SmallLibrary();
   SynthesisInput in = Phrase({"pau", "ay", "n", "ow", "m", "n", "pau"});
