@@ -14,8 +14,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <numeric>
+#include <thread>
 #include <vector>
 
 #include "base/check.h"
@@ -95,6 +97,7 @@ void PrunedStep(const Rows& x,
                 float no_predecessor,
                 std::vector<float>& next,
                 int32_t* arg,
+                int max_threads,
                 PrunedStats* stats) {
   const size_t rows = phi.size(), cols = unary.size();
   std::vector<int> order;
@@ -114,45 +117,70 @@ void PrunedStep(const Rows& x,
     }
   }
   next.assign(cols, kInf);
-  std::vector<float> dy(pivots);
-  for (size_t b = 0; b < cols; ++b) {
-    if (unary[b] == kInf) continue;  // constrained away: never on the path
-    const float* yb = y.row(b);
-    const bool full = y.has_pre[b] != 0;
-    const int begin = full ? 0 : x.signature;
-    const float constant = full ? 0.0f : no_predecessor;
-    for (int q = 0; full && q < pivots; ++q) {
-      dy[q] = std::sqrt(SquaredDistance(yb, pivot[q], 0, x.width));
-    }
-    float best = kInf;
-    int best_a = -1;
-    for (const int a : order) {
-      if (phi[a] + constant > best) break;
-      if (stats) ++stats->scanned;
-      if (full) {
-        float bound = 0;
-        for (int q = 0; q < pivots; ++q)
-          bound = std::max(bound, std::abs(dx[a * pivots + q] - dy[q]));
-        // A margin for the rounding of the distances: a pair within it is computed.
-        if (phi[a] + bound * bound * 0.9999f > best) continue;
+  // The targets are independent: split among the threads, each with its own counts.
+  const auto targets = [&](size_t from, size_t to, PrunedStats& counts) {
+    std::vector<float> dy(pivots);
+    for (size_t b = from; b < to; ++b) {
+      if (unary[b] == kInf) continue;  // constrained away: never on the path
+      const float* yb = y.row(b);
+      const bool full = y.has_pre[b] != 0;
+      const int begin = full ? 0 : x.signature;
+      const float constant = full ? 0.0f : no_predecessor;
+      for (int q = 0; full && q < pivots; ++q) {
+        dy[q] = std::sqrt(SquaredDistance(yb, pivot[q], 0, x.width));
       }
-      if (stats) ++stats->exact;
-      const float v = phi[a] + constant + SquaredDistance(x.row(a), yb, begin, x.width);
-      if (v < best || (v == best && a < best_a)) {
-        best = v;
-        best_a = a;
+      float best = kInf;
+      int best_a = -1;
+      for (const int a : order) {
+        if (phi[a] + constant > best) break;
+        ++counts.scanned;
+        if (full) {
+          float bound = 0;
+          for (int q = 0; q < pivots; ++q) {
+            bound = std::max(bound, std::abs(dx[a * pivots + q] - dy[q]));
+          }
+          // A margin for the rounding of the distances: a pair within it is computed.
+          if (phi[a] + bound * bound * 0.9999f > best) continue;
+        }
+        ++counts.exact;
+        const float v = phi[a] + constant + SquaredDistance(x.row(a), yb, begin, x.width);
+        if (v < best || (v == best && a < best_a)) {
+          best = v;
+          best_a = a;
+        }
       }
+      next[b] = best + unary[b];
+      if (arg != nullptr) arg[b] = best_a;
     }
-    next[b] = best + unary[b];
-    if (arg != nullptr) arg[b] = best_a;
+  };
+  // Threads only where a step is large enough to pay for starting them.
+  const size_t work = order.size() * cols;
+  const int threads =
+      work < (size_t{1} << 16) ? 1 : std::max(1, std::min(max_threads, static_cast<int>(cols)));
+  std::vector<PrunedStats> counts(threads);
+  std::vector<std::thread> pool;
+  for (int i = 1; i < threads; ++i) {
+    pool.emplace_back(targets, cols * i / threads, cols * (i + 1) / threads, std::ref(counts[i]));
+  }
+  targets(0, cols / threads, counts[0]);
+  for (std::thread& t : pool) t.join();
+  if (stats) {
+    for (const PrunedStats& c : counts) {
+      stats->scanned += c.scanned;
+      stats->exact += c.exact;
+    }
   }
   if (stats) stats->pairs += static_cast<int64_t>(rows * cols);
 }
 
 }  // namespace
 
-Path SearchBestPruned(const Plan& plan, const CostOptions& options, PrunedStats* stats) {
+Path SearchBestPruned(const Plan& plan,
+                      const CostOptions& options,
+                      PrunedStats* stats,
+                      int threads) {
   const NodeLibrary& lib = *plan.library;
+  if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   Path path;
   path.choice.assign(plan.steps.size(), 0);
   const float no_predecessor = static_cast<float>(options.smoothing * options.no_predecessor_cost);
@@ -176,7 +204,7 @@ Path SearchBestPruned(const Plan& plan, const CostOptions& options, PrunedStats*
       arg[t].assign(unary.size(), 0);
       const Rows x = SourceRows(lib, plan.set(t - 1).slots, options);
       const Rows y = TargetRows(lib, plan.set(t).slots, options);
-      PrunedStep(x, y, phi, unary, no_predecessor, next, arg[t].data(), stats);
+      PrunedStep(x, y, phi, unary, no_predecessor, next, arg[t].data(), threads, stats);
       phi.swap(next);
     }
     int j = static_cast<int>(std::min_element(phi.begin(), phi.end()) - phi.begin());

@@ -144,8 +144,12 @@ struct PrunedStats {
 // The optimum of SearchBest (the same path and cost, to float rounding) without the dense
 // transition matrices: per step, the sources are taken in increasing cost and each pair is
 // ruled out by bounds (every transition cost is ≥ 0; it is a squared distance, so the triangle
-// inequality against a few pivot nodes bounds it) before it is computed (synth/pruned_search.cc).
-Path SearchBestPruned(const Plan& plan, const CostOptions& options, PrunedStats* stats = nullptr);
+// inequality against a few pivot nodes bounds it) before it is computed (synth/pruned_search.cc);
+// a step's targets are shared among `threads` threads (0: the machine's cores).
+Path SearchBestPruned(const Plan& plan,
+                      const CostOptions& options,
+                      PrunedStats* stats = nullptr,
+                      int threads = 0);
 
 // For every candidate of `step`: the cost of the best complete path through it (a
 // min-marginal, by a forward and a backward pass), keeping the other steps' constraints and

@@ -113,6 +113,8 @@ TEST(Search, PrunedSearchFindsTheSameOptimum) {
     spec.dims = 2 + static_cast<int>(seed % 5);
     spec.takes = 6 + static_cast<int>(seed % 7);
     spec.phones = {{"ay", 9}, {"n", 12}, {"ow", 7}, {"m", 10}, {"iy", 8}};
+    // A few large enough for the steps to be shared among threads.
+    if (seed > 36) spec.phones = {{"ay", 400}, {"n", 420}, {"ow", 380}, {"m", 410}, {"iy", 390}};
     if (seed % 3 == 0) spec.deleted = {2, 5, 11};
     auto lib = SmallLibrary(spec);
     const SynthesisInput in = Phrase(
