@@ -79,14 +79,115 @@ Rows TargetRows(const NodeLibrary& lib, const std::vector<int>& slots, const Cos
   return r;
 }
 
-// Σ (x − y)² over [from, to).
+// Σ (x − y)² over [from, to), in eight independent lanes so that the compiler vectorizes it
+// (one running sum would need reassociation, which it may not do).
 inline float SquaredDistance(const float* x, const float* y, int from, int to) {
-  float sum = 0;
-  for (int d = from; d < to; ++d) {
+  float lane[8] = {};
+  int d = from;
+  for (; d + 8 <= to; d += 8) {
+    for (int l = 0; l < 8; ++l) {
+      const float e = x[d + l] - y[d + l];
+      lane[l] += e * e;
+    }
+  }
+  float sum =
+      ((lane[0] + lane[4]) + (lane[1] + lane[5])) + ((lane[2] + lane[6]) + (lane[3] + lane[7]));
+  for (; d < to; ++d) {
     const float e = x[d] - y[d];
     sum += e * e;
   }
   return sum;
+}
+
+constexpr int kBlock = 8;  // sources bounded at a time (one vector of floats)
+
+// The sources of one step in increasing cost: their costs, rows and distances to the pivots
+// laid out in that order (padded to whole blocks), so that a target's scan reads them in
+// sequence and bounds a block of them at once.
+struct Sources {
+  int width = 0, signature = 0;
+  std::vector<int> order;           // k-th cheapest → source index
+  std::vector<float> phi;           // by k; +inf in the padding
+  std::vector<float> rows;          // by k, `width` floats each
+  std::vector<const float*> pivot;  // rows of the pivots
+  std::vector<float> dx;            // pivot q's distances at [q · padded + k]
+  size_t padded = 0;
+
+  Sources(const Rows& x, const std::vector<float>& costs) : width(x.width), signature(x.signature) {
+    for (size_t a = 0; a < costs.size(); ++a) {
+      if (costs[a] != kInf) order.push_back(static_cast<int>(a));
+    }
+    std::stable_sort(order.begin(), order.end(), [&](int i, int j) { return costs[i] < costs[j]; });
+    const size_t n = order.size();
+    padded = (n + kBlock - 1) / kBlock * kBlock;
+    phi.assign(padded, kInf);
+    rows.resize(n * width);
+    for (size_t k = 0; k < n; ++k) {
+      phi[k] = costs[order[k]];
+      std::copy(x.row(order[k]), x.row(order[k]) + width, rows.begin() + k * width);
+    }
+    // Pivots spread over the order, the cheapest first.
+    const int pivots = std::min<int>(kPivots, static_cast<int>(n));
+    for (int q = 0; q < pivots; ++q) pivot.push_back(row(q * n / pivots));
+    dx.assign(pivots * padded, 0.0f);
+    for (int q = 0; q < pivots; ++q) {
+      for (size_t k = 0; k < n; ++k) {
+        dx[q * padded + k] = std::sqrt(SquaredDistance(row(k), pivot[q], 0, width));
+      }
+    }
+  }
+  const float* row(size_t k) const { return rows.data() + k * width; }
+  int pivots() const { return static_cast<int>(pivot.size()); }
+};
+
+// The best source of target row `yb`: its cost φ(a) + TC(a, b) and a (−1 when none).
+std::pair<float, int> BestSource(const Sources& s,
+                                 const float* yb,
+                                 bool has_pre,
+                                 float no_predecessor,
+                                 std::vector<float>& dy,
+                                 PrunedStats& counts) {
+  const int pivots = s.pivots(), width = s.width;
+  const int begin = has_pre ? 0 : s.signature;
+  const float constant = has_pre ? 0.0f : no_predecessor;
+  for (int q = 0; has_pre && q < pivots; ++q) {
+    dy[q] = std::sqrt(SquaredDistance(yb, s.pivot[q], 0, width));
+  }
+  float best = kInf;
+  int best_a = -1;
+  float bound[kBlock];
+  for (size_t k0 = 0; k0 < s.order.size(); k0 += kBlock) {
+    if (s.phi[k0] + constant > best) break;
+    // The triangle bound of the whole block, pivot by pivot.
+    std::fill(bound, bound + kBlock, 0.0f);
+    for (int q = 0; has_pre && q < pivots; ++q) {
+      const float* d = &s.dx[q * s.padded + k0];
+      for (int j = 0; j < kBlock; ++j) bound[j] = std::max(bound[j], std::abs(d[j] - dy[q]));
+    }
+    // Which of the block need computing, against the best so far (a later, lower best only
+    // makes a computed pair unnecessary, never a skipped one necessary): a mask, so that the
+    // decision costs no branch per source.
+    const size_t k1 = std::min(k0 + kBlock, s.order.size());
+    unsigned need = 0;
+    for (int j = 0; j < kBlock; ++j) {
+      const float phi = s.phi[k0 + j];
+      // A margin for the rounding of the distances: a pair within it is computed.
+      const bool alive = (phi + constant <= best) & (k0 + j < k1);
+      need |= static_cast<unsigned>(alive & (phi + bound[j] * bound[j] * 0.9999f <= best)) << j;
+      counts.scanned += alive;
+    }
+    for (; need != 0; need &= need - 1) {
+      const size_t k = k0 + static_cast<size_t>(__builtin_ctz(need));
+      ++counts.exact;
+      const float v = s.phi[k] + constant + SquaredDistance(s.row(k), yb, begin, width);
+      const int a = s.order[k];
+      if (v < best || (v == best && a < best_a)) {
+        best = v;
+        best_a = a;
+      }
+    }
+  }
+  return {best, best_a};
 }
 
 // One step: next[b] = min_a (phi[a] + TC(a, b)) + unary[b], arg[b] its a.
@@ -99,78 +200,39 @@ void PrunedStep(const Rows& x,
                 int32_t* arg,
                 int max_threads,
                 PrunedStats* stats) {
-  const size_t rows = phi.size(), cols = unary.size();
-  std::vector<int> order;
-  for (size_t a = 0; a < rows; ++a) {
-    if (phi[a] != kInf) order.push_back(static_cast<int>(a));
-  }
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return phi[a] < phi[b]; });
-  // Pivots: sources spread over the order (the cheapest first), and every source's distance
-  // to them.
-  const int pivots = std::min<int>(kPivots, static_cast<int>(order.size()));
-  std::vector<const float*> pivot(pivots);
-  for (int q = 0; q < pivots; ++q) pivot[q] = x.row(order[q * order.size() / pivots]);
-  std::vector<float> dx(rows * pivots, 0.0f);
-  for (const int a : order) {
-    for (int q = 0; q < pivots; ++q) {
-      dx[a * pivots + q] = std::sqrt(SquaredDistance(x.row(a), pivot[q], 0, x.width));
-    }
-  }
+  const size_t cols = unary.size();
+  const Sources sources(x, phi);
   next.assign(cols, kInf);
-  // The targets are independent: split among the threads, each with its own counts.
-  const auto targets = [&](size_t from, size_t to, PrunedStats& counts) {
-    std::vector<float> dy(pivots);
-    for (size_t b = from; b < to; ++b) {
+  // The targets are independent: thread i takes every `step`-th from i (their costs vary
+  // along the set), each with its own counts.
+  const auto targets = [&](size_t first, size_t step, PrunedStats& counts) {
+    std::vector<float> dy(sources.pivots());
+    for (size_t b = first; b < cols; b += step) {
       if (unary[b] == kInf) continue;  // constrained away: never on the path
-      const float* yb = y.row(b);
-      const bool full = y.has_pre[b] != 0;
-      const int begin = full ? 0 : x.signature;
-      const float constant = full ? 0.0f : no_predecessor;
-      for (int q = 0; full && q < pivots; ++q) {
-        dy[q] = std::sqrt(SquaredDistance(yb, pivot[q], 0, x.width));
-      }
-      float best = kInf;
-      int best_a = -1;
-      for (const int a : order) {
-        if (phi[a] + constant > best) break;
-        ++counts.scanned;
-        if (full) {
-          float bound = 0;
-          for (int q = 0; q < pivots; ++q) {
-            bound = std::max(bound, std::abs(dx[a * pivots + q] - dy[q]));
-          }
-          // A margin for the rounding of the distances: a pair within it is computed.
-          if (phi[a] + bound * bound * 0.9999f > best) continue;
-        }
-        ++counts.exact;
-        const float v = phi[a] + constant + SquaredDistance(x.row(a), yb, begin, x.width);
-        if (v < best || (v == best && a < best_a)) {
-          best = v;
-          best_a = a;
-        }
-      }
+      const auto [best, a] =
+          BestSource(sources, y.row(b), y.has_pre[b] != 0, no_predecessor, dy, counts);
       next[b] = best + unary[b];
-      if (arg != nullptr) arg[b] = best_a;
+      if (arg != nullptr) arg[b] = a;
     }
   };
   // Threads only where a step is large enough to pay for starting them.
-  const size_t work = order.size() * cols;
+  const size_t work = sources.order.size() * cols;
   const int threads =
       work < (size_t{1} << 16) ? 1 : std::max(1, std::min(max_threads, static_cast<int>(cols)));
   std::vector<PrunedStats> counts(threads);
   std::vector<std::thread> pool;
   for (int i = 1; i < threads; ++i) {
-    pool.emplace_back(targets, cols * i / threads, cols * (i + 1) / threads, std::ref(counts[i]));
+    pool.emplace_back(
+        targets, static_cast<size_t>(i), static_cast<size_t>(threads), std::ref(counts[i]));
   }
-  targets(0, cols / threads, counts[0]);
+  targets(0, static_cast<size_t>(threads), counts[0]);
   for (std::thread& t : pool) t.join();
-  if (stats) {
-    for (const PrunedStats& c : counts) {
-      stats->scanned += c.scanned;
-      stats->exact += c.exact;
-    }
+  if (stats == nullptr) return;
+  for (const PrunedStats& c : counts) {
+    stats->scanned += c.scanned;
+    stats->exact += c.exact;
   }
-  if (stats) stats->pairs += static_cast<int64_t>(rows * cols);
+  stats->pairs += static_cast<int64_t>(phi.size() * cols);
 }
 
 }  // namespace
