@@ -20,7 +20,6 @@
 #include <thread>
 #include <vector>
 
-#include "base/check.h"
 #include "synth/search.h"
 
 namespace efase::synth {
@@ -34,30 +33,16 @@ struct Rows {
   int width = 0;
   int signature = 0;  // the leading floats that are the signature part
   std::vector<float> values;
-  std::vector<uint8_t> has_pre;  // targets: whether the signature part counts
+  std::vector<uint8_t>
+      has_pre;  // per row: a captured predecessor (for targets, the signature part counts)
   const float* row(size_t i) const { return values.data() + i * width; }
 };
 
-Rows SourceRows(const NodeLibrary& lib, const std::vector<int>& slots, const CostOptions& o) {
-  Rows r;
-  const int s = lib.signature_size(), k = lib.dims();
-  r.width = s + 2 * k;
-  r.signature = s;
-  r.values.resize(slots.size() * r.width);
-  const float ws = static_cast<float>(std::sqrt(o.smoothing));
-  const float wp = static_cast<float>(std::sqrt(o.position));
-  const float wv = static_cast<float>(std::sqrt(o.velocity));
-  for (size_t i = 0; i < slots.size(); ++i) {
-    float* row = r.values.data() + i * r.width;
-    const int a = slots[i];
-    for (int d = 0; d < s; ++d) row[d] = ws * lib.signature(a)[d];
-    for (int d = 0; d < k; ++d) row[s + d] = wp * lib.predicted(a)[d];
-    for (int d = 0; d < k; ++d) row[s + k + d] = wv * lib.last_velocity(a)[d];
-  }
-  return r;
-}
-
-Rows TargetRows(const NodeLibrary& lib, const std::vector<int>& slots, const CostOptions& o) {
+// The rows of `slots`: as sources X, or as targets Y (`target`), with has_pre filled in.
+Rows FeatureRows(const NodeLibrary& lib,
+                 const std::vector<int>& slots,
+                 const CostOptions& o,
+                 bool target) {
   Rows r;
   const int s = lib.signature_size(), k = lib.dims();
   r.width = s + 2 * k;
@@ -69,12 +54,15 @@ Rows TargetRows(const NodeLibrary& lib, const std::vector<int>& slots, const Cos
   const float wv = static_cast<float>(std::sqrt(o.velocity));
   for (size_t i = 0; i < slots.size(); ++i) {
     float* row = r.values.data() + i * r.width;
-    const int b = slots[i];
-    const int pre = lib.node(b).predecessor;
+    const int slot = slots[i];
+    const int pre = lib.node(slot).predecessor;
     r.has_pre[i] = pre >= 0;
-    for (int d = 0; d < s; ++d) row[d] = pre >= 0 ? ws * lib.signature(pre)[d] : 0.0f;
-    for (int d = 0; d < k; ++d) row[s + d] = wp * lib.first(b)[d];
-    for (int d = 0; d < k; ++d) row[s + k + d] = wv * lib.first_velocity(b)[d];
+    const float* sig = target ? (pre >= 0 ? lib.signature(pre) : nullptr) : lib.signature(slot);
+    const float* junction = target ? lib.first(slot) : lib.predicted(slot);
+    const float* velocity = target ? lib.first_velocity(slot) : lib.last_velocity(slot);
+    for (int d = 0; d < s; ++d) row[d] = sig != nullptr ? ws * sig[d] : 0.0f;
+    for (int d = 0; d < k; ++d) row[s + d] = wp * junction[d];
+    for (int d = 0; d < k; ++d) row[s + k + d] = wv * velocity[d];
   }
   return r;
 }
@@ -108,12 +96,15 @@ struct Sources {
   int width = 0, signature = 0;
   std::vector<int> order;           // k-th cheapest → source index
   std::vector<float> phi;           // by k; +inf in the padding
-  std::vector<float> rows;          // by k, `width` floats each
+  Rows rows;                        // by k
   std::vector<const float*> pivot;  // rows of the pivots
   std::vector<float> dx;            // pivot q's distances at [q · padded + k]
   size_t padded = 0;
 
-  Sources(const Rows& x, const std::vector<float>& costs) : width(x.width), signature(x.signature) {
+  Sources(const NodeLibrary& lib,
+          const std::vector<int>& slots,
+          const std::vector<float>& costs,
+          const CostOptions& o) {
     for (size_t a = 0; a < costs.size(); ++a) {
       if (costs[a] != kInf) order.push_back(static_cast<int>(a));
     }
@@ -121,11 +112,14 @@ struct Sources {
     const size_t n = order.size();
     padded = (n + kBlock - 1) / kBlock * kBlock;
     phi.assign(padded, kInf);
-    rows.resize(n * width);
+    std::vector<int> sorted(n);
     for (size_t k = 0; k < n; ++k) {
       phi[k] = costs[order[k]];
-      std::copy(x.row(order[k]), x.row(order[k]) + width, rows.begin() + k * width);
+      sorted[k] = slots[order[k]];
     }
+    rows = FeatureRows(lib, sorted, o, false);
+    width = rows.width;
+    signature = rows.signature;
     // Pivots spread over the order, the cheapest first.
     const int pivots = std::min<int>(kPivots, static_cast<int>(n));
     for (int q = 0; q < pivots; ++q) pivot.push_back(row(q * n / pivots));
@@ -136,7 +130,7 @@ struct Sources {
       }
     }
   }
-  const float* row(size_t k) const { return rows.data() + k * width; }
+  const float* row(size_t k) const { return rows.row(k); }
   int pivots() const { return static_cast<int>(pivot.size()); }
 };
 
@@ -191,7 +185,7 @@ std::pair<float, int> BestSource(const Sources& s,
 }
 
 // One step: next[b] = min_a (phi[a] + TC(a, b)) + unary[b], arg[b] its a.
-void PrunedStep(const Rows& x,
+void PrunedStep(const Sources& sources,
                 const Rows& y,
                 const std::vector<float>& phi,
                 const std::vector<float>& unary,
@@ -201,7 +195,6 @@ void PrunedStep(const Rows& x,
                 int max_threads,
                 PrunedStats* stats) {
   const size_t cols = unary.size();
-  const Sources sources(x, phi);
   next.assign(cols, kInf);
   // The targets are independent: thread i takes every `step`-th from i (their costs vary
   // along the set), each with its own counts.
@@ -264,9 +257,9 @@ Path SearchBestPruned(const Plan& plan,
     for (int t = first + 1; t < end; ++t) {
       fill(plan.steps[t], unary);
       arg[t].assign(unary.size(), 0);
-      const Rows x = SourceRows(lib, plan.set(t - 1).slots, options);
-      const Rows y = TargetRows(lib, plan.set(t).slots, options);
-      PrunedStep(x, y, phi, unary, no_predecessor, next, arg[t].data(), threads, stats);
+      const Sources sources(lib, plan.set(t - 1).slots, phi, options);
+      const Rows y = FeatureRows(lib, plan.set(t).slots, options, true);
+      PrunedStep(sources, y, phi, unary, no_predecessor, next, arg[t].data(), threads, stats);
       phi.swap(next);
     }
     int j = static_cast<int>(std::min_element(phi.begin(), phi.end()) - phi.begin());
