@@ -251,9 +251,6 @@ AutoAligning PronounceForIngest(const std::vector<std::string>& texts,
   return out;
 }
 
-// Aligns the take's speech (its audio attachment) to `pronunciation`: the alignment, its author
-// and description for revision 1, and a line for the take's log; or only that line, saying why
-// not.
 void AlignForIngest(const Result<align::Pronunciation>& pronunciation,
                     const align::AutoAlignOptions& options,
                     const store::TakeRecord& take,

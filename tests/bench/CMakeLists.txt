@@ -42,6 +42,3 @@ target_compile_definitions(startup_bench PRIVATE EFASE_BINARY="$<TARGET_FILE:efa
                            STARTUP_BARE="$<TARGET_FILE:startup_bare>"
                            STARTUP_OLD_LINKS="$<TARGET_FILE:startup_old_links>")
 add_dependencies(startup_bench efase startup_bare startup_old_links)
-# How much of the transition matrices an exact pruned search needs (a measurement).
-add_executable(synth_prune_probe synth_prune_probe.cc)
-target_link_libraries(synth_prune_probe PRIVATE efase::synth efase::align)
