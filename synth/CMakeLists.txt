@@ -5,6 +5,7 @@ efase_add_library(synth
     costs.cc
     search.cc
     pruned_search.cc
+    passes.cc
     input.cc
     concatenate.cc
     synthesizer.cc

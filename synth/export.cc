@@ -49,6 +49,8 @@ std::string SynthesisJson(const Synthesis& s, const std::string& out_path) {
                          {"plan_ms", s.timings.plan_ms},
                          {"matrices_ms", s.timings.matrices_ms},
                          {"matrices_computed", s.timings.matrices_computed},
+                         {"search", s.timings.search},
+                         {"steps_computed", s.timings.steps_computed},
                          {"search_ms", s.timings.search_ms},
                          {"concat_ms", s.timings.concat_ms},
                          {"total_ms", s.timings.total_ms}}},

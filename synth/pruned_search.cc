@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "synth/search.h"
+#include "synth/search_steps.h"
 
 namespace efase::synth {
 namespace {
@@ -87,24 +88,30 @@ inline float SquaredDistance(const float* x, const float* y, int from, int to) {
   return sum;
 }
 
-constexpr int kBlock = 8;  // sources bounded at a time (one vector of floats)
+constexpr int kBlock = 8;  // rows bounded at a time (one vector of floats)
 
-// The sources of one step in increasing cost: their costs, rows and distances to the pivots
-// laid out in that order (padded to whole blocks), so that a target's scan reads them in
-// sequence and bounds a block of them at once.
+// The candidates of one side of a step in increasing cost (the sources of a forward step, or
+// the targets of a backward one): their costs, rows and distances to the pivots over the
+// floats [begin, width) laid out in that order (padded to whole blocks), so that a query's
+// scan reads them in sequence and bounds a block of them at once. Candidates of infinite cost
+// are left out.
 struct Sources {
-  int width = 0, signature = 0;
-  std::vector<int> order;           // k-th cheapest → source index
+  int width = 0, signature = 0, begin = 0;
+  std::vector<int> order;           // k-th cheapest → candidate index
   std::vector<float> phi;           // by k; +inf in the padding
   Rows rows;                        // by k
   std::vector<const float*> pivot;  // rows of the pivots
   std::vector<float> dx;            // pivot q's distances at [q · padded + k]
   size_t padded = 0;
 
+  // `target`: the rows are targets' (Y), else sources' (X); `from_float`: the first float the
+  // pivot distances are measured from.
   Sources(const NodeLibrary& lib,
           const std::vector<int>& slots,
           const std::vector<float>& costs,
-          const CostOptions& o) {
+          const CostOptions& o,
+          bool target,
+          int from_float) {
     for (size_t a = 0; a < costs.size(); ++a) {
       if (costs[a] != kInf) order.push_back(static_cast<int>(a));
     }
@@ -117,16 +124,17 @@ struct Sources {
       phi[k] = costs[order[k]];
       sorted[k] = slots[order[k]];
     }
-    rows = FeatureRows(lib, sorted, o, false);
+    rows = FeatureRows(lib, sorted, o, target);
     width = rows.width;
     signature = rows.signature;
+    begin = from_float;
     // Pivots spread over the order, the cheapest first.
     const int pivots = std::min<int>(kPivots, static_cast<int>(n));
     for (int q = 0; q < pivots; ++q) pivot.push_back(row(q * n / pivots));
     dx.assign(pivots * padded, 0.0f);
     for (int q = 0; q < pivots; ++q) {
       for (size_t k = 0; k < n; ++k) {
-        dx[q * padded + k] = std::sqrt(SquaredDistance(row(k), pivot[q], 0, width));
+        dx[q * padded + k] = std::sqrt(SquaredDistance(row(k), pivot[q], begin, width));
       }
     }
   }
@@ -134,33 +142,34 @@ struct Sources {
   int pivots() const { return static_cast<int>(pivot.size()); }
 };
 
-// The best source of target row `yb`: its cost φ(a) + TC(a, b) and a (−1 when none).
-std::pair<float, int> BestSource(const Sources& s,
-                                 const float* yb,
-                                 bool has_pre,
-                                 float no_predecessor,
-                                 std::vector<float>& dy,
-                                 PrunedStats& counts) {
-  const int pivots = s.pivots(), width = s.width;
-  const int begin = has_pre ? 0 : s.signature;
-  const float constant = has_pre ? 0.0f : no_predecessor;
-  for (int q = 0; has_pre && q < pivots; ++q) {
-    dy[q] = std::sqrt(SquaredDistance(yb, s.pivot[q], 0, width));
+// The best of `s` for the query row `yb`: min over k of φ(k) + constant + |row(k) − yb|² over
+// the floats [begin, width), lowering `best` and `best_a` (a candidate index; ties go to the
+// lower index). The pivots bound the distance only where they were measured over the same floats.
+void BestOf(const Sources& s,
+            const float* yb,
+            int begin,
+            float constant,
+            std::vector<float>& dy,
+            PrunedStats& counts,
+            float& best,
+            int& best_a) {
+  const int width = s.width;
+  const int pivots = begin == s.begin ? s.pivots() : 0;
+  for (int q = 0; q < pivots; ++q) {
+    dy[q] = std::sqrt(SquaredDistance(yb, s.pivot[q], begin, width));
   }
-  float best = kInf;
-  int best_a = -1;
   float bound[kBlock];
   for (size_t k0 = 0; k0 < s.order.size(); k0 += kBlock) {
     if (s.phi[k0] + constant > best) break;
     // The triangle bound of the whole block, pivot by pivot.
     std::fill(bound, bound + kBlock, 0.0f);
-    for (int q = 0; has_pre && q < pivots; ++q) {
+    for (int q = 0; q < pivots; ++q) {
       const float* d = &s.dx[q * s.padded + k0];
       for (int j = 0; j < kBlock; ++j) bound[j] = std::max(bound[j], std::abs(d[j] - dy[q]));
     }
     // Which of the block need computing, against the best so far (a later, lower best only
     // makes a computed pair unnecessary, never a skipped one necessary): a mask, so that the
-    // decision costs no branch per source.
+    // decision costs no branch per candidate.
     const size_t k1 = std::min(k0 + kBlock, s.order.size());
     unsigned need = 0;
     for (int j = 0; j < kBlock; ++j) {
@@ -181,54 +190,128 @@ std::pair<float, int> BestSource(const Sources& s,
       }
     }
   }
-  return {best, best_a};
 }
 
-// One step: next[b] = min_a (phi[a] + TC(a, b)) + unary[b], arg[b] its a.
-void PrunedStep(const Sources& sources,
-                const Rows& y,
-                const std::vector<float>& phi,
-                const std::vector<float>& unary,
-                float no_predecessor,
-                std::vector<float>& next,
-                int32_t* arg,
-                int max_threads,
-                PrunedStats* stats) {
-  const size_t cols = unary.size();
-  next.assign(cols, kInf);
-  // The targets are independent: thread i takes every `step`-th from i (their costs vary
-  // along the set), each with its own counts.
-  const auto targets = [&](size_t first, size_t step, PrunedStats& counts) {
-    std::vector<float> dy(sources.pivots());
-    for (size_t b = first; b < cols; b += step) {
-      if (unary[b] == kInf) continue;  // constrained away: never on the path
-      const auto [best, a] =
-          BestSource(sources, y.row(b), y.has_pre[b] != 0, no_predecessor, dy, counts);
-      next[b] = best + unary[b];
-      if (arg != nullptr) arg[b] = a;
-    }
-  };
-  // Threads only where a step is large enough to pay for starting them.
-  const size_t work = sources.order.size() * cols;
+// Runs `one(query, counts)` for every query in [0, queries), shared among up to `max_threads`
+// threads where the step (`work` pairs) is large enough to pay for starting them; thread i
+// takes every threads-th query from i (their costs vary along a set), each with its own counts.
+template <typename One>
+void ForEachQuery(size_t queries, size_t work, int max_threads, PrunedStats* stats, One one) {
   const int threads =
-      work < (size_t{1} << 16) ? 1 : std::max(1, std::min(max_threads, static_cast<int>(cols)));
+      work < (size_t{1} << 16) ? 1 : std::max(1, std::min(max_threads, static_cast<int>(queries)));
   std::vector<PrunedStats> counts(threads);
+  const auto run = [&](size_t first, PrunedStats& c) {
+    for (size_t q = first; q < queries; q += static_cast<size_t>(threads)) one(q, c);
+  };
   std::vector<std::thread> pool;
-  for (int i = 1; i < threads; ++i) {
-    pool.emplace_back(
-        targets, static_cast<size_t>(i), static_cast<size_t>(threads), std::ref(counts[i]));
-  }
-  targets(0, static_cast<size_t>(threads), counts[0]);
+  for (int i = 1; i < threads; ++i)
+    pool.emplace_back(run, static_cast<size_t>(i), std::ref(counts[i]));
+  run(0, counts[0]);
   for (std::thread& t : pool) t.join();
   if (stats == nullptr) return;
   for (const PrunedStats& c : counts) {
     stats->scanned += c.scanned;
     stats->exact += c.exact;
   }
-  stats->pairs += static_cast<int64_t>(phi.size() * cols);
 }
 
 }  // namespace
+
+void steps::PrunedIncoming(const NodeLibrary& lib,
+                           const std::vector<int>& from,
+                           const std::vector<float>& prev,
+                           const std::vector<int>& to,
+                           const CostOptions& options,
+                           std::vector<float>& in,
+                           int32_t* arg,
+                           int threads,
+                           PrunedStats* stats) {
+  const Sources sources(lib, from, prev, options, false, 0);
+  const Rows y = FeatureRows(lib, to, options, true);
+  const float no_predecessor = static_cast<float>(options.smoothing * options.no_predecessor_cost);
+  in.assign(to.size(), kInf);
+  ForEachQuery(to.size(),
+               sources.order.size() * to.size(),
+               threads,
+               stats,
+               [&](size_t b, PrunedStats& counts) {
+                 thread_local std::vector<float> dy;
+                 dy.resize(kPivots);
+                 const bool pre = y.has_pre[b] != 0;
+                 float best = kInf;
+                 int best_a = -1;
+                 BestOf(sources,
+                        y.row(b),
+                        pre ? 0 : y.signature,
+                        pre ? 0.0f : no_predecessor,
+                        dy,
+                        counts,
+                        best,
+                        best_a);
+                 in[b] = best;
+                 if (arg != nullptr) arg[b] = best_a;
+               });
+  if (stats != nullptr) stats->pairs += static_cast<int64_t>(prev.size() * to.size());
+}
+
+void steps::PrunedOutgoing(const NodeLibrary& lib,
+                           const std::vector<int>& from,
+                           const std::vector<int>& to,
+                           const std::vector<float>& w,
+                           const CostOptions& options,
+                           std::vector<float>& out,
+                           int threads,
+                           PrunedStats* stats) {
+  // The targets in two groups: with a captured predecessor (every float counts) and without
+  // (the signature part left out, a constant added instead).
+  std::vector<float> with(w), without(w);
+  for (size_t b = 0; b < to.size(); ++b) {
+    (lib.node(to[b]).predecessor >= 0 ? without : with)[b] = kInf;
+  }
+  const Sources pre(lib, to, with, options, true, 0);
+  const Sources none(lib, to, without, options, true, lib.signature_size());
+  const Rows x = FeatureRows(lib, from, options, false);
+  const float no_predecessor = static_cast<float>(options.smoothing * options.no_predecessor_cost);
+  out.assign(from.size(), kInf);
+  ForEachQuery(from.size(),
+               (pre.order.size() + none.order.size()) * from.size(),
+               threads,
+               stats,
+               [&](size_t a, PrunedStats& counts) {
+                 thread_local std::vector<float> dy;
+                 dy.resize(kPivots);
+                 float best = kInf;
+                 int best_b = -1;
+                 BestOf(pre, x.row(a), 0, 0.0f, dy, counts, best, best_b);
+                 BestOf(none, x.row(a), none.begin, no_predecessor, dy, counts, best, best_b);
+                 out[a] = best;
+               });
+  if (stats != nullptr) stats->pairs += static_cast<int64_t>(from.size() * to.size());
+}
+
+int steps::BestNext(const NodeLibrary& lib,
+                    int a,
+                    const std::vector<int>& to,
+                    const std::vector<float>& w,
+                    const CostOptions& options) {
+  // Every transition cost is ≥ 0: only a target whose w is below the best so far can win.
+  int best_b = -1;
+  double best = std::numeric_limits<double>::infinity();
+  const auto consider = [&](size_t b) {
+    const double v = double(w[b]) + TransitionCost(lib, a, to[b], options);
+    if (v < best) {
+      best = v;
+      best_b = static_cast<int>(b);
+    }
+  };
+  const size_t first = std::min_element(w.begin(), w.end()) - w.begin();
+  if (first == w.size() || w[first] == kInf) return -1;
+  consider(first);
+  for (size_t b = 0; b < w.size(); ++b) {
+    if (b != first && w[b] < best) consider(b);
+  }
+  return best_b;
+}
 
 Path SearchBestPruned(const Plan& plan,
                       const CostOptions& options,
@@ -238,14 +321,13 @@ Path SearchBestPruned(const Plan& plan,
   if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   Path path;
   path.choice.assign(plan.steps.size(), 0);
-  const float no_predecessor = static_cast<float>(options.smoothing * options.no_predecessor_cost);
-  std::vector<float> phi, next, unary;
+  std::vector<float> phi, in;
   std::vector<std::vector<int32_t>> arg(plan.steps.size());
-  const auto fill = [&](const PlanStep& s, std::vector<float>& out) {
-    out.resize(s.observation.size());
+  const auto add = [](const PlanStep& s, std::vector<float>& out) {
+    out.resize(s.observation.size(), 0.0f);
     for (size_t j = 0; j < out.size(); ++j) {
       const bool away = s.constrained >= 0 && static_cast<int>(j) != s.constrained;
-      out[j] = away ? kInf : s.observation[j] + s.emotion[j];
+      out[j] = away ? kInf : out[j] + s.observation[j] + s.emotion[j];
     }
   };
   const int steps = static_cast<int>(plan.steps.size());
@@ -253,14 +335,21 @@ Path SearchBestPruned(const Plan& plan,
   while (first < steps) {
     int end = first + 1;
     while (end < steps && !plan.steps[end].starts_segment) ++end;
-    fill(plan.steps[first], phi);
+    phi.clear();
+    add(plan.steps[first], phi);
     for (int t = first + 1; t < end; ++t) {
-      fill(plan.steps[t], unary);
-      arg[t].assign(unary.size(), 0);
-      const Sources sources(lib, plan.set(t - 1).slots, phi, options);
-      const Rows y = FeatureRows(lib, plan.set(t).slots, options, true);
-      PrunedStep(sources, y, phi, unary, no_predecessor, next, arg[t].data(), threads, stats);
-      phi.swap(next);
+      arg[t].assign(plan.set(t).slots.size(), 0);
+      steps::PrunedIncoming(lib,
+                            plan.set(t - 1).slots,
+                            phi,
+                            plan.set(t).slots,
+                            options,
+                            in,
+                            arg[t].data(),
+                            threads,
+                            stats);
+      add(plan.steps[t], in);
+      phi.swap(in);
     }
     int j = static_cast<int>(std::min_element(phi.begin(), phi.end()) - phi.begin());
     for (int t = end - 1; t >= first; --t) {

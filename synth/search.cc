@@ -11,6 +11,7 @@
 #include "align/phone_features.h"
 #include "base/check.h"
 #include "base/frame_buffer.h"
+#include "synth/search_steps.h"
 
 namespace efase::synth {
 namespace {
@@ -187,6 +188,21 @@ std::string PairKey(const CandidateSet& from, const CandidateSet& to) {
 }
 
 }  // namespace
+
+void steps::DenseIncoming(const std::vector<float>& prev,
+                          const float* m,
+                          int cols,
+                          std::vector<float>& in,
+                          int32_t* arg) {
+  MinPlus(prev, m, std::vector<float>(cols, 0.0f), in, arg);
+}
+
+void steps::DenseOutgoing(const float* m,
+                          int rows,
+                          const std::vector<float>& w,
+                          std::vector<float>& out) {
+  MinPlusBack(m, rows, w, out);
+}
 
 int64_t Plan::candidates() const {
   int64_t n = 0;

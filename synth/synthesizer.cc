@@ -23,6 +23,25 @@ Synthesizer::Synthesizer(std::shared_ptr<const NodeLibrary> library,
 void Synthesizer::SetOptions(const SynthesisOptions& options) {
   options_ = options;
   cache_.SetOptions(options.costs);
+  passes_.reset();
+}
+
+SearchPasses& Synthesizer::PassesFor(const Plan& plan, int* matrices) {
+  int64_t pairs = 0;
+  for (size_t t = 1; t < plan.steps.size(); ++t) {
+    if (plan.steps[t].starts_segment) continue;
+    pairs += static_cast<int64_t>(plan.set(static_cast<int>(t) - 1).slots.size()) *
+             static_cast<int64_t>(plan.set(static_cast<int>(t)).slots.size());
+  }
+  const bool dense = pairs <= options_.dense_pairs;
+  const auto start = std::chrono::steady_clock::now();
+  *matrices = dense ? cache_.Prepare(plan, options_.threads) : 0;
+  matrices_ms_ = MillisecondsSince(start);
+  if (passes_ == nullptr || passes_->dense() != dense || !passes_->SameCandidates(plan)) {
+    passes_ = std::make_unique<SearchPasses>(
+        plan, options_.costs, dense ? &cache_ : nullptr, options_.threads);
+  }
+  return *passes_;
 }
 
 Result<std::pair<Plan, Path>> Synthesizer::Search(const SynthesisInput& input,
@@ -33,14 +52,21 @@ Result<std::pair<Plan, Path>> Synthesizer::Search(const SynthesisInput& input,
   Result<Plan> plan = MakePlan(library_, plan_input.value(), options_.costs);
   if (!plan.ok()) return plan.status();
   const auto planned = std::chrono::steady_clock::now();
-  const int computed = cache_.Prepare(plan.value(), options_.threads);
-  const double matrices_ms = MillisecondsSince(planned);
+  int computed = 0;
   Path path;
+  std::string search;
+  int steps_computed = 0;
   switch (options_.method) {
-    case SearchMethod::kBest:
-      path = SearchBest(plan.value(), cache_, options_.costs);
+    case SearchMethod::kBest: {
+      SearchPasses& passes = PassesFor(plan.value(), &computed);
+      path = passes.Best(plan.value());
+      search = passes.dense() ? "dense" : "pruned";
+      steps_computed = passes.steps_computed();
       break;
+    }
     case SearchMethod::kGreedy:
+      computed = cache_.Prepare(plan.value(), options_.threads);
+      matrices_ms_ = MillisecondsSince(planned);
       path = SearchGreedy(plan.value(), cache_, options_.costs);
       break;
     case SearchMethod::kRandom:
@@ -49,8 +75,10 @@ Result<std::pair<Plan, Path>> Synthesizer::Search(const SynthesisInput& input,
   }
   if (timings != nullptr) {
     timings->plan_ms = std::chrono::duration<double, std::milli>(planned - start).count();
-    timings->matrices_ms = computed > 0 ? matrices_ms : 0.0;
+    timings->matrices_ms = computed > 0 ? matrices_ms_ : 0.0;
     timings->matrices_computed = computed;
+    timings->search = search;
+    timings->steps_computed = steps_computed;
     timings->search_ms = MillisecondsSince(planned);
   }
   return std::make_pair(std::move(plan).value(), std::move(path));
@@ -142,7 +170,8 @@ Result<Recommendations> Synthesizer::Recommend(const SynthesisInput& input,
                          "of range)");
   }
   const double r = std::clamp(relative_time, 0.0, 1.0);
-  const std::vector<double> costs = MinMarginals(plan, cache_, step);
+  int matrices = 0;
+  const std::vector<double> costs = PassesFor(plan, &matrices).MinMarginals(plan, step);
   const PlanStep& s = plan.steps[step];
   const CandidateSet& set = plan.set(step);
   Recommendations out;

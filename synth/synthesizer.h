@@ -15,6 +15,7 @@
 #include "synth/costs.h"
 #include "synth/input.h"
 #include "synth/library.h"
+#include "synth/passes.h"
 #include "synth/search.h"
 
 namespace efase::synth {
@@ -30,7 +31,11 @@ struct SynthesisOptions {
   ConcatOptions concat;
   SearchMethod method = SearchMethod::kBest;
   uint64_t seed = 1;  // kRandom
-  int threads = 0;    // for the transition matrices; 0: the machine's cores
+  int threads = 0;    // for the transition costs; 0: the machine's cores
+  // A plan with at most this many transitions (Σ N_t−1 · N_t) is searched over dense transition
+  // matrices, kept in a cache; a bigger one with the pruned search, which computes a few
+  // percent of them (synth/passes.h). Both find the same path.
+  int64_t dense_pairs = int64_t{64} << 20;
 };
 
 // One phone of the result.
@@ -57,6 +62,8 @@ struct SynthesisTimings {
   double concat_ms = 0;    // concatenation and markers
   double total_ms = 0;
   int matrices_computed = 0;
+  std::string search;      // "dense" or "pruned" (kBest), "" for a baseline
+  int steps_computed = 0;  // steps of the passes computed (0: the passes kept answered)
   double peak_rss_mb = 0;  // the process's peak resident memory when the synthesis ended
 };
 
@@ -109,9 +116,15 @@ class Synthesizer {
   const TransitionCache& cache() const { return cache_; }
 
  private:
+  // The passes of `plan`'s candidates, kept from the last search when it had the same ones;
+  // `matrices` counts the dense matrices computed for them.
+  SearchPasses& PassesFor(const Plan& plan, int* matrices);
+
   std::shared_ptr<const NodeLibrary> library_;
   SynthesisOptions options_;
   TransitionCache cache_;
+  std::unique_ptr<SearchPasses> passes_;
+  double matrices_ms_ = 0;  // the last Prepare's time
 };
 
 }  // namespace efase::synth

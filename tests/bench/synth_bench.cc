@@ -6,10 +6,13 @@
 //   constraint   synthesized again with a new motion-node constraint;
 //   recommend    the min-marginal costs of every candidate of one utterance;
 //   cold pruned  the search alone without the dense matrices (SearchBestPruned).
+// The second argument of the first four: 0 the synthesizer as it is (dense matrices for a small
+// plan, the pruned search with kept passes for a big one), 1 dense matrices for every plan.
 // The database is EFASE_SYNTH_BENCH_DB (default build/bench-rebuild/stage.sqlite).
 
 #include <cstdlib>
 #include <filesystem>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -94,7 +97,14 @@ bool Ready(benchmark::State& state) {
 void Label(benchmark::State& state, const synth::Synthesis& s, const synth::SynthesisInput& in) {
   state.counters["phones"] = static_cast<double>(in.phones.size());
   state.counters["candidates"] = static_cast<double>(s.candidates);
-  state.SetLabel(in.text);
+  state.counters["steps_computed"] = s.timings.steps_computed;
+  state.SetLabel(s.timings.search + ": " + in.text);
+}
+
+synth::SynthesisOptions Options(benchmark::State& state) {
+  synth::SynthesisOptions o;
+  if (state.range(1) == 1) o.dense_pairs = std::numeric_limits<int64_t>::max();
+  return o;
 }
 
 void BM_Cold(benchmark::State& state) {
@@ -102,7 +112,7 @@ void BM_Cold(benchmark::State& state) {
   const synth::SynthesisInput& in = Get().inputs[state.range(0)];
   synth::Synthesis s;
   for (auto _ : state) {
-    synth::Synthesizer synthesizer(Get().library);
+    synth::Synthesizer synthesizer(Get().library, Options(state));
     s = synthesizer.Synthesize(in).value();
     benchmark::DoNotOptimize(s.coefficients.data());
   }
@@ -114,7 +124,7 @@ void BM_Cold(benchmark::State& state) {
 void BM_WarmEmotions(benchmark::State& state) {
   if (!Ready(state)) return;
   synth::SynthesisInput in = Get().inputs[state.range(0)];
-  synth::Synthesizer synthesizer(Get().library);
+  synth::Synthesizer synthesizer(Get().library, Options(state));
   synth::Synthesis s = synthesizer.Synthesize(in).value();
   const double end = in.phones.back().end;
   int k = 0;
@@ -134,7 +144,7 @@ void BM_WarmEmotions(benchmark::State& state) {
 void BM_WarmConstraint(benchmark::State& state) {
   if (!Ready(state)) return;
   synth::SynthesisInput in = Get().inputs[state.range(0)];
-  synth::Synthesizer synthesizer(Get().library);
+  synth::Synthesizer synthesizer(Get().library, Options(state));
   synth::Synthesis s = synthesizer.Synthesize(in).value();
   int index = static_cast<int>(in.phones.size()) / 2;
   while (in.phones[index].label == "pau") ++index;
@@ -152,7 +162,7 @@ void BM_WarmConstraint(benchmark::State& state) {
 void BM_Recommend(benchmark::State& state) {
   if (!Ready(state)) return;
   const synth::SynthesisInput& in = Get().inputs[state.range(0)];
-  synth::Synthesizer synthesizer(Get().library);
+  synth::Synthesizer synthesizer(Get().library, Options(state));
   synth::Synthesis s = synthesizer.Synthesize(in).value();
   int index = static_cast<int>(in.phones.size()) / 2;
   while (in.phones[index].label == "pau") ++index;
@@ -200,10 +210,13 @@ void BM_ColdPruned(benchmark::State& state) {
 
 BENCHMARK(BM_LoadDatabase)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_ColdPruned)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Cold)->DenseRange(0, 3)->Unit(benchmark::kMillisecond)->MinTime(1.0);
-BENCHMARK(BM_WarmEmotions)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_WarmConstraint)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Recommend)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Cold)
+    ->ArgsProduct({{0, 1, 2, 3}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(1.0);
+BENCHMARK(BM_WarmEmotions)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_WarmConstraint)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Recommend)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

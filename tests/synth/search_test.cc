@@ -3,10 +3,12 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <random>
 
 #include <gtest/gtest.h>
 
 #include "synth/input.h"
+#include "synth/passes.h"
 
 #include "tests/support/matchers.h"
 #include "tests/synth/small_library.h"
@@ -139,6 +141,104 @@ TEST(Search, PrunedSearchFindsTheSameOptimum) {
   }
   // It computes fewer pairs than the matrices hold (far fewer on a real database).
   EXPECT_LT(exact, pairs);
+}
+
+TEST(Search, KeptPassesFollowEveryEditExactly) {
+  // An animator's session on random libraries: constraints set, moved and cleared, emotions
+  // changed over part of the phrase, recommendations asked for. After every edit the kept
+  // passes, dense and pruned, give the optimum and the min-marginals a search from scratch gives.
+  for (uint64_t seed = 1; seed <= 12; ++seed) {
+    SmallLibrarySpec spec;
+    spec.seed = seed;
+    spec.dims = 2 + static_cast<int>(seed % 4);
+    spec.takes = 6 + static_cast<int>(seed % 5);
+    spec.phones = {{"ay", 9}, {"n", 12}, {"ow", 7}, {"m", 10}, {"iy", 8}};
+    if (seed > 10) spec.phones = {{"ay", 300}, {"n", 320}, {"ow", 280}, {"m", 310}, {"iy", 290}};
+    auto lib = SmallLibrary(spec);
+    const SynthesisInput in = Phrase(
+        {"pau", "ay", "n", "ow", "m", "iy", "n", "pau", "m", "ay", "n", "iy", "ow", "m", "pau"},
+        {{"happy", 0, 3.0}});
+    CostOptions o;
+    o.velocity = 0.05 * static_cast<double>(seed % 3);
+    Plan plan = PlanOf(lib, in, o);
+    TransitionCache cache(lib, o);
+    cache.Prepare(plan);
+    // The third keeps almost nothing between searches (a budget of a few steps' passes).
+    SearchPasses dense(plan, o, &cache), pruned(plan, o, nullptr), small(plan, o, nullptr, 1, 4096);
+    std::mt19937 rng(static_cast<unsigned>(seed));
+    const int steps = static_cast<int>(plan.steps.size());
+    for (int edit = 0; edit < 16; ++edit) {
+      const int t = static_cast<int>(rng() % steps);
+      const char* emotions[] = {"neutral", "happy", "sad", "angry"};
+      switch (rng() % 4) {
+        case 0:
+        case 1:  // a constraint set or moved
+          plan.steps[t].constrained = static_cast<int>(rng() % plan.set(t).slots.size());
+          break;
+        case 2:  // cleared
+          plan.steps[t].constrained = -1;
+          break;
+        case 3:  // an emotion over a few steps
+          for (int k = t; k < std::min(steps, t + 1 + static_cast<int>(rng() % 4)); ++k) {
+            plan.steps[k].utterance.emotion = emotions[rng() % 4];
+          }
+          ComputeStepCosts(plan, o);
+          break;
+      }
+      const Path want = SearchBest(plan, cache, o);
+      for (SearchPasses* passes : {&dense, &pruned, &small}) {
+        const std::string what = std::string(passes->dense() ? "dense" : "pruned") + ", seed " +
+                                 std::to_string(seed) + ", edit " + std::to_string(edit);
+        const Path got = passes->Best(plan);
+        EXPECT_EQ(got.choice, want.choice) << what;
+        EXPECT_NEAR(got.cost.total, want.cost.total, 1e-5 * (1 + want.cost.total)) << what;
+        const int r = static_cast<int>(rng() % steps);
+        if (edit % 2 == 0) {
+          const std::vector<double> m = passes->MinMarginals(plan, r);
+          const std::vector<double> m_want = MinMarginals(plan, cache, r);
+          ASSERT_EQ(m.size(), m_want.size()) << what;
+          for (size_t j = 0; j < m.size(); ++j) {
+            EXPECT_NEAR(m[j], m_want[j], 1e-4 * (1 + m_want[j])) << what << " step " << r;
+          }
+        }
+      }
+    }
+  }
+}
+
+TEST(Search, KeptPassesAnswerAnEditAtOneStepWithoutSearching) {
+  auto lib = SmallLibrary();
+  const SynthesisInput in = Phrase({"pau", "ay", "n", "ow", "m", "n", "ay", "m", "pau"});
+  CostOptions o;
+  Plan plan = PlanOf(lib, in, o);
+  SearchPasses passes(plan, o, nullptr);
+  passes.Best(plan);
+  EXPECT_EQ(passes.steps_computed(), static_cast<int>(plan.steps.size()) - 1);  // forward
+  // The recommendations of step 2 need the backward pass from the end down to it ...
+  passes.MinMarginals(plan, 2);
+  EXPECT_EQ(passes.steps_computed(), static_cast<int>(plan.steps.size()) - 3);
+  // ... and then every constraint at step 2 (and the recommendations again) is read off.
+  for (int j = 0; j < static_cast<int>(plan.set(2).slots.size()); ++j) {
+    plan.steps[2].constrained = j;
+    EXPECT_EQ(passes.Best(plan).choice[2], j);
+    EXPECT_EQ(passes.steps_computed(), 0);
+    passes.MinMarginals(plan, 2);
+    EXPECT_EQ(passes.steps_computed(), 0);
+  }
+  // A constraint elsewhere as well: the forward pass between the two steps only.
+  plan.steps[4].constrained = 0;
+  passes.Best(plan);
+  EXPECT_EQ(passes.steps_computed(), 2);
+  // Another emotion for the whole phrase is a new search; back again, and once more, none.
+  const Plan before = plan;
+  for (PlanStep& s : plan.steps) s.utterance.emotion = "sad";
+  ComputeStepCosts(plan, o);
+  const Path sad = passes.Best(plan);
+  EXPECT_GT(passes.steps_computed(), 0);
+  passes.Best(before);
+  EXPECT_EQ(passes.steps_computed(), 0);
+  EXPECT_EQ(passes.Best(plan).choice, sad.choice);
+  EXPECT_EQ(passes.steps_computed(), 0);
 }
 
 TEST(Search, ConstraintsHoldAndMarginalsIgnoreTheirOwnStep) {

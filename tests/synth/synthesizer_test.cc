@@ -254,6 +254,43 @@ TEST(Synthesizer, RecommendationsRankEveryCandidateByItsBestPath) {
   EXPECT_FALSE(synth.Recommend(in, 0, 0.5).ok());  // a pause
 }
 
+TEST(Synthesizer, ThePrunedSearchChoosesWhatTheDenseOneDoes) {
+  // The same session twice, over dense matrices and with the pruned search (as a library too
+  // big for the matrices is searched): the same nodes, costs and recommendations.
+  Built b = Open();
+  SynthesisInput in = InputOf(*b.store, FirstTake(*b.store));
+  SynthesisOptions pruned_options;
+  pruned_options.dense_pairs = 0;
+  Synthesizer dense(b.library), pruned(b.library, pruned_options);
+  const auto nodes = [](const Synthesis& s) {
+    std::vector<int64_t> out;
+    for (const ChosenNode& c : s.path) out.push_back(c.node);
+    return out;
+  };
+  for (int round = 0; round < 3; ++round) {
+    auto d = dense.Synthesize(in);
+    auto p = pruned.Synthesize(in);
+    ASSERT_TRUE(d.ok() && p.ok());
+    EXPECT_EQ(d->timings.search, "dense");
+    EXPECT_EQ(p->timings.search, "pruned");
+    EXPECT_EQ(p->timings.matrices_computed, 0);
+    EXPECT_EQ(nodes(*p), nodes(*d)) << "round " << round;
+    EXPECT_NEAR(p->cost.total, d->cost.total, 1e-4 * (1 + d->cost.total));
+    int index = static_cast<int>(in.phones.size()) / 2 + round;
+    while (d->path[index].node == 0) ++index;
+    auto rd = dense.Recommend(in, index, 0.5);
+    auto rp = pruned.Recommend(in, index, 0.5);
+    ASSERT_TRUE(rd.ok() && rp.ok());
+    ASSERT_EQ(rp->nodes.size(), rd->nodes.size());
+    for (size_t i = 0; i < rd->nodes.size(); ++i) {
+      EXPECT_NEAR(rp->nodes[i].cost, rd->nodes[i].cost, 1e-3 * (1 + rd->nodes[i].cost));
+    }
+    // The next round: the third recommendation constrained, the emotion changed.
+    in.constraints[index] = rd->nodes[2].node;
+    in.emotions = {{round % 2 ? "sad" : "angry", 0, in.phones.back().end}};
+  }
+}
+
 TEST(Synthesizer, DeletedNodesAreNeverChosen) {
   const fs::path dir = pipeline::TestDir();
   const fs::path db = dir / "copy.sqlite";

@@ -1,0 +1,322 @@
+#include "synth/passes.h"
+
+#include <algorithm>
+#include <cstring>
+#include <limits>
+#include <thread>
+
+#include "base/check.h"
+#include "synth/search_steps.h"
+
+namespace efase::synth {
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+// A 64-bit finalizer (splitmix64's): every input bit reaches every output bit.
+inline uint64_t Mix(uint64_t x) {
+  x += 0x9e3779b97f4a7c15ULL;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+
+// Two independent 64-bit chains over the words: a 128-bit digest.
+inline void Absorb(SearchPasses::Key& k, uint64_t word) {
+  k.a = Mix(k.a ^ word);
+  k.b = Mix(k.b + word * 0xd6e8feb86659fd93ULL);
+}
+
+void AbsorbFloats(SearchPasses::Key& k, const std::vector<float>& v) {
+  size_t i = 0;
+  for (; i + 2 <= v.size(); i += 2) {
+    uint64_t word;
+    std::memcpy(&word, &v[i], sizeof word);
+    Absorb(k, word);
+  }
+  if (i < v.size()) {
+    uint32_t last;
+    std::memcpy(&last, &v[i], sizeof last);
+    Absorb(k, last);
+  }
+  Absorb(k, v.size());
+}
+
+// The costs of step t: what a pass through it depends on.
+SearchPasses::Key DigestOf(const PlanStep& s, int t) {
+  SearchPasses::Key k{Mix(static_cast<uint64_t>(t)), Mix(~static_cast<uint64_t>(t))};
+  AbsorbFloats(k, s.observation);
+  AbsorbFloats(k, s.emotion);
+  Absorb(k, static_cast<uint64_t>(static_cast<int64_t>(s.constrained)));
+  return k;
+}
+
+SearchPasses::Key Chain(SearchPasses::Key k, const SearchPasses::Key& step) {
+  Absorb(k, step.a);
+  Absorb(k, step.b);
+  return k;
+}
+
+}  // namespace
+
+SearchPasses::SearchPasses(const Plan& plan,
+                           const CostOptions& options,
+                           const TransitionCache* dense,
+                           int threads,
+                           size_t budget_bytes)
+    : plan_(plan), options_(options), dense_(dense), threads_(threads), budget_(budget_bytes) {
+  if (threads_ <= 0) threads_ = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int steps = static_cast<int>(plan_.steps.size());
+  zeros_.resize(steps);
+  for (int t = 0; t < steps; ++t) {
+    if (t == 0 || plan_.steps[t].starts_segment) segments_.push_back({t, t});
+    segments_.back().end = t + 1;
+  }
+  for (const Segment& seg : segments_) {
+    zeros_[seg.first].assign(plan_.set(seg.first).slots.size(), 0.0f);
+    zeros_[seg.end - 1].assign(plan_.set(seg.end - 1).slots.size(), 0.0f);
+  }
+}
+
+bool SearchPasses::SameCandidates(const Plan& plan) const {
+  if (plan.library != plan_.library || plan.steps.size() != plan_.steps.size()) return false;
+  for (size_t t = 0; t < plan.steps.size(); ++t) {
+    const int i = static_cast<int>(t);
+    if (plan.steps[t].starts_segment != plan_.steps[t].starts_segment ||
+        plan.set(i).key != plan_.set(i).key || plan.set(i).slots != plan_.set(i).slots) {
+      return false;
+    }
+  }
+  return true;
+}
+
+void SearchPasses::Update(const Plan& plan) {
+  EFASE_CHECK(SameCandidates(plan)) << "a plan with other candidates";
+  const int steps = static_cast<int>(plan.steps.size());
+  std::vector<Key> digest(steps);
+  for (int t = 0; t < steps; ++t) digest[t] = DigestOf(plan.steps[t], t);
+  prefix_.assign(steps, {});
+  suffix_.assign(steps, {});
+  changed_.assign(segments_.size(), -1);
+  for (size_t i = 0; i < segments_.size(); ++i) {
+    const Segment& seg = segments_[i];
+    for (int t = seg.first; t < seg.end && !digest_.empty(); ++t) {
+      if (digest[t] == digest_[t]) continue;
+      changed_[i] = t;
+      break;
+    }
+    for (int t = seg.first + 1; t < seg.end; ++t) prefix_[t] = Chain(prefix_[t - 1], digest[t - 1]);
+    for (int t = seg.end - 2; t >= seg.first; --t)
+      suffix_[t] = Chain(suffix_[t + 1], digest[t + 1]);
+  }
+  digest_ = std::move(digest);
+  plan_.steps = plan.steps;
+  computed_ = 0;
+  ++clock_;
+}
+
+const SearchPasses::Entry* SearchPasses::Find(bool forward, int t) {
+  Table& table = forward ? forward_ : backward_;
+  auto it = table.find(forward ? prefix_[t] : suffix_[t]);
+  if (it == table.end()) return nullptr;
+  it->second.used = clock_;
+  return &it->second;
+}
+
+std::pair<int, int> SearchPasses::Reach(const Segment& seg) {
+  int f = seg.first, b = seg.end - 1;
+  while (f + 1 < seg.end && Find(true, f + 1) != nullptr) ++f;
+  while (b - 1 >= seg.first && Find(false, b - 1) != nullptr) --b;
+  return {f, b};
+}
+
+void SearchPasses::Unary(int step, bool free, std::vector<float>& out) const {
+  const PlanStep& s = plan_.steps[step];
+  out.resize(s.observation.size());
+  for (size_t j = 0; j < out.size(); ++j) {
+    const bool away = !free && s.constrained >= 0 && static_cast<int>(j) != s.constrained;
+    out[j] = away ? kInf : s.observation[j] + s.emotion[j];
+  }
+}
+
+void SearchPasses::Forward(int from, int to) {
+  std::vector<float> prev;
+  for (int t = from + 1; t <= to; ++t) {
+    Unary(t - 1, false, prev);
+    const std::vector<float>& g =
+        plan_.steps[t - 1].starts_segment || t - 1 == 0 ? zeros_[t - 1] : Find(true, t - 1)->values;
+    for (size_t a = 0; a < prev.size(); ++a) prev[a] += g[a];
+    Entry e;
+    const std::vector<int>& to_slots = plan_.set(t).slots;
+    e.arg.assign(to_slots.size(), 0);
+    if (dense_ != nullptr) {
+      steps::DenseIncoming(prev,
+                           dense_->Get(plan_.set(t - 1), plan_.set(t)),
+                           static_cast<int>(to_slots.size()),
+                           e.values,
+                           e.arg.data());
+    } else {
+      steps::PrunedIncoming(*plan_.library,
+                            plan_.set(t - 1).slots,
+                            prev,
+                            to_slots,
+                            options_,
+                            e.values,
+                            e.arg.data(),
+                            threads_,
+                            nullptr);
+    }
+    e.used = clock_;
+    Entry& slot = forward_[prefix_[t]];
+    bytes_ += (e.values.size() + e.arg.size()) * sizeof(float);
+    bytes_ -= (slot.values.size() + slot.arg.size()) * sizeof(float);
+    slot = std::move(e);
+    ++computed_;
+  }
+}
+
+void SearchPasses::Backward(int from, int to) {
+  std::vector<float> w;
+  for (int t = from; t > to; --t) {
+    Unary(t, false, w);
+    const bool last =
+        t + 1 == static_cast<int>(plan_.steps.size()) || plan_.steps[t + 1].starts_segment;
+    const std::vector<float>& beta = last ? zeros_[t] : Find(false, t)->values;
+    for (size_t b = 0; b < w.size(); ++b) w[b] += beta[b];
+    Entry e;
+    const std::vector<int>& from_slots = plan_.set(t - 1).slots;
+    if (dense_ != nullptr) {
+      steps::DenseOutgoing(dense_->Get(plan_.set(t - 1), plan_.set(t)),
+                           static_cast<int>(from_slots.size()),
+                           w,
+                           e.values);
+    } else {
+      steps::PrunedOutgoing(
+          *plan_.library, from_slots, plan_.set(t).slots, w, options_, e.values, threads_, nullptr);
+    }
+    e.used = clock_;
+    Entry& slot = backward_[suffix_[t - 1]];
+    bytes_ += e.values.size() * sizeof(float);
+    bytes_ -= slot.values.size() * sizeof(float);
+    slot = std::move(e);
+    ++computed_;
+  }
+}
+
+int SearchPasses::Meet(const Segment& seg) {
+  const auto [f, b] = Reach(seg);
+  if (f >= b) return f;
+  const int changed = changed_[&seg - segments_.data()];
+  const int meet = changed >= 0 ? std::clamp(changed, f, b) : b;
+  Forward(f, meet);
+  Backward(b, meet);
+  return meet;
+}
+
+std::pair<int, double> SearchPasses::BestAt(int step) {
+  std::vector<float> u;
+  Unary(step, false, u);
+  const bool first = step == 0 || plan_.steps[step].starts_segment;
+  const bool last =
+      step + 1 == static_cast<int>(plan_.steps.size()) || plan_.steps[step + 1].starts_segment;
+  const std::vector<float>& g = first ? zeros_[step] : Find(true, step)->values;
+  const std::vector<float>& beta = last ? zeros_[step] : Find(false, step)->values;
+  int best_j = 0;
+  double best = std::numeric_limits<double>::infinity();
+  for (size_t j = 0; j < u.size(); ++j) {
+    const double v = double(g[j]) + u[j] + beta[j];
+    if (v < best) {
+      best = v;
+      best_j = static_cast<int>(j);
+    }
+  }
+  return {best_j, best};
+}
+
+Path SearchPasses::Best(const Plan& plan) {
+  Update(plan);
+  Path path;
+  path.choice.assign(plan_.steps.size(), 0);
+  std::vector<float> w;
+  for (const Segment& seg : segments_) {
+    const int c = Meet(seg);
+    path.choice[c] = BestAt(c).first;
+    for (int t = c; t > seg.first; --t) path.choice[t - 1] = Find(true, t)->arg[path.choice[t]];
+    for (int t = c + 1; t < seg.end; ++t) {
+      Unary(t, false, w);
+      if (t + 1 < seg.end) {
+        const std::vector<float>& beta = Find(false, t)->values;
+        for (size_t b = 0; b < w.size(); ++b) w[b] += beta[b];
+      }
+      const int a = path.choice[t - 1];
+      if (dense_ != nullptr) {
+        const float* row = dense_->Get(plan_.set(t - 1), plan_.set(t)) + size_t(a) * w.size();
+        int best = 0;
+        for (size_t b = 1; b < w.size(); ++b) {
+          if (row[b] + w[b] < row[best] + w[best]) best = static_cast<int>(b);
+        }
+        path.choice[t] = best;
+      } else {
+        path.choice[t] = steps::BestNext(
+            *plan_.library, plan_.set(t - 1).slots[a], plan_.set(t).slots, w, options_);
+      }
+    }
+  }
+  Evict();
+  path.cost = CostOf(plan_, path.choice, options_);
+  return path;
+}
+
+std::vector<double> SearchPasses::MinMarginals(const Plan& plan, int step) {
+  EFASE_CHECK(step >= 0 && step < static_cast<int>(plan.steps.size())) << "step " << step;
+  Update(plan);
+  double others = 0;
+  const Segment* mine = nullptr;
+  for (const Segment& seg : segments_) {
+    if (step >= seg.first && step < seg.end) {
+      mine = &seg;
+    } else {
+      others += BestAt(Meet(seg)).second;
+    }
+  }
+  const auto [f, b] = Reach(*mine);
+  if (f < step) Forward(f, step);
+  if (b > step) Backward(b, step);
+  std::vector<float> u;
+  Unary(step, true, u);
+  const bool last = step + 1 == mine->end;
+  const std::vector<float>& g = step == mine->first ? zeros_[step] : Find(true, step)->values;
+  const std::vector<float>& beta = last ? zeros_[step] : Find(false, step)->values;
+  std::vector<double> out(u.size());
+  for (size_t j = 0; j < u.size(); ++j) out[j] = double(g[j]) + u[j] + beta[j] + others;
+  Evict();
+  return out;
+}
+
+void SearchPasses::Evict() {
+  if (bytes_ <= budget_) return;
+  // The least recently used first, down to three quarters of the budget; never what this
+  // search used.
+  struct Old {
+    uint64_t used;
+    bool forward;
+    Key key;
+  };
+  std::vector<Old> old;
+  for (const auto& [key, e] : forward_) {
+    if (e.used < clock_) old.push_back({e.used, true, key});
+  }
+  for (const auto& [key, e] : backward_) {
+    if (e.used < clock_) old.push_back({e.used, false, key});
+  }
+  std::sort(old.begin(), old.end(), [](const Old& x, const Old& y) { return x.used < y.used; });
+  for (const Old& o : old) {
+    if (bytes_ <= budget_ / 4 * 3) break;
+    Table& table = o.forward ? forward_ : backward_;
+    auto it = table.find(o.key);
+    bytes_ -= (it->second.values.size() + it->second.arg.size()) * sizeof(float);
+    table.erase(it);
+  }
+}
+
+}  // namespace efase::synth
