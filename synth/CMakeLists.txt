@@ -2,6 +2,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 efase_add_library(synth
   SOURCES
     library.cc
+    library_snapshot.cc
     costs.cc
     search.cc
     pruned_search.cc

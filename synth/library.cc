@@ -52,19 +52,35 @@ Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Load(store::Store& store
   }
   Result<std::optional<devices::MarkerLayout>> layout = store.Layout();
   if (!layout.ok()) return layout.status();
+  const devices::MarkerLayout marker_layout = layout.value().value_or(devices::MarkerLayout{});
+  const bool plain = options.exclude_sentences.empty() &&
+                     options.signature_samples == LibraryOptions{}.signature_samples;
+  const std::string snapshot = plain ? SnapshotPath(store.path()) : "";
+  const Digest digest = DigestOf(*model, marker_layout);
+  if (!snapshot.empty()) {
+    std::shared_ptr<NodeLibrary> lib = ReadSnapshot(snapshot, digest);
+    if (lib != nullptr) {
+      lib->basis_ = *model.value().pca->basis;
+      lib->layout_ = marker_layout;
+      lib->generation_ = model.value().generation;
+      return std::shared_ptr<const NodeLibrary>(std::move(lib));
+    }
+  }
   Result<std::vector<MotionNode>> nodes = store.ListNodes();
   if (!nodes.ok()) return nodes.status();
 
   std::shared_ptr<NodeLibrary> lib(new NodeLibrary());
   lib->basis_ = *model.value().pca->basis;
   lib->dims_ = lib->basis_.dims();
-  lib->layout_ = layout.value().value_or(devices::MarkerLayout{});
+  lib->layout_ = marker_layout;
   lib->generation_ = model.value().generation;
   std::map<std::string, int> block_of;
   EFASE_RETURN_IF_ERROR(lib->LoadBlocks(store, *model, *nodes, block_of));
   EFASE_RETURN_IF_ERROR(lib->LoadNodes(store, *nodes, block_of));
   if (lib->rate_hz_ <= 0) lib->rate_hz_ = 120;
   EFASE_RETURN_IF_ERROR(lib->Finish(options));
+  // Not being able to keep the snapshot costs the next reader time, nothing else.
+  if (!snapshot.empty()) (void)lib->WriteSnapshot(snapshot, digest);
   return std::shared_ptr<const NodeLibrary>(std::move(lib));
 }
 
@@ -203,10 +219,11 @@ Status NodeLibrary::Finish(const LibraryOptions& options) {
   std::sort(nodes_.begin(), nodes_.end(), [](const LibraryNode& a, const LibraryNode& b) {
     return a.node.id < b.node.id;
   });
-  slots_.clear();
+  ids_.resize(nodes_.size());
   for (int s = 0; s < size(); ++s) {
-    if (!slots_.emplace(nodes_[s].node.id, s).second) {
-      return Status::Error("node id " + std::to_string(nodes_[s].node.id) + " appears twice");
+    ids_[s] = nodes_[s].node.id;
+    if (s > 0 && ids_[s] == ids_[s - 1]) {
+      return Status::Error("node id " + std::to_string(ids_[s]) + " appears twice");
     }
   }
   MeasureScales(excluded);
@@ -252,7 +269,8 @@ void NodeLibrary::MeasureScales(const std::set<std::string>& excluded) {
 }
 
 void NodeLibrary::MakeFeatures() {
-  features_.assign(stride_ * nodes_.size(), 0.0f);
+  owned_features_.assign(stride_ * nodes_.size(), 0.0f);
+  features_ = owned_features_.data();
   by_phone_.clear();
   candidate_count_ = 0;
   const float sig_scale = static_cast<float>(1.0 / std::sqrt(samples_ * variance_));
@@ -261,8 +279,7 @@ void NodeLibrary::MakeFeatures() {
   std::vector<double> times;
   for (int s = 0; s < size(); ++s) {
     LibraryNode& n = nodes_[s];
-    auto pred = n.node.pred != 0 ? slots_.find(n.node.pred) : slots_.end();
-    n.predecessor = pred != slots_.end() ? pred->second : -1;
+    n.predecessor = n.node.pred != 0 ? SlotOf(n.node.pred) : -1;
     n.prev_phone = PhoneIndex(n.node.prev_phone);
     n.next_phone = PhoneIndex(n.node.next_phone);
     if (n.candidate) {
@@ -273,7 +290,7 @@ void NodeLibrary::MakeFeatures() {
     times.resize(n.node.frames);
     for (int64_t j = 0; j < n.node.frames; ++j)
       times[j] = database::RelativeTime(n.node, j, rate_hz_);
-    float* sig = &features_[Offset(s)];
+    float* sig = &owned_features_[Offset(s)];
     for (int k = 0; k < samples_; ++k) {
       SampleAt(n, times, (k + 0.5) / samples_, dims_, sig + k * dims_);
     }
@@ -299,8 +316,8 @@ void NodeLibrary::MakeFeatures() {
 }
 
 int NodeLibrary::SlotOf(int64_t id) const {
-  auto it = slots_.find(id);
-  return it == slots_.end() ? -1 : it->second;
+  auto it = std::lower_bound(ids_.begin(), ids_.end(), id);
+  return it != ids_.end() && *it == id ? static_cast<int>(it - ids_.begin()) : -1;
 }
 
 const std::vector<int>& NodeLibrary::Candidates(std::string_view phone) const {

@@ -66,8 +66,19 @@ class NodeLibrary {
   // Reads the model from the store: the PCA basis, every node, the coefficients of every take
   // the model holds and of drawn nodes. Errors: no model yet (rebuild first), a take whose
   // coefficients are in an older basis than the model's (rebuild first), a store error.
+  //
+  // With the default options it keeps what it read in a snapshot beside the database file
+  // (DB-library: the nodes, their frames and features in one file, mapped into memory when read)
+  // and reads that instead while it is the model's: it carries a digest of the model's
+  // generation, basis, takes and layout, and is ignored (and written again) when that differs,
+  // or when it cannot be read whole. Where the snapshot cannot be written (a read-only folder),
+  // the library is read from the store each time.
   static Result<std::shared_ptr<const NodeLibrary>> Load(store::Store& store,
                                                          const LibraryOptions& options = {});
+  // Whether the last Load in this process read a snapshot (for reports and tests).
+  bool from_snapshot() const { return mapping_ != nullptr; }
+  // The snapshot file of a database file.
+  static std::string SnapshotPath(const std::string& database);
 
   // A library from nodes in memory (tests, drawn databases): node i's frames are the `frames`
   // rows of `coefficients[i]`. Node ids must be unique and pred ids refer to ids in `nodes`.
@@ -106,7 +117,7 @@ class NodeLibrary {
 
   // Features, scaled as the header says: signature (S · dims), first and last frame, predicted
   // next frame, first and last velocity (dims each).
-  const float* signature(int slot) const { return &features_[Offset(slot)]; }
+  const float* signature(int slot) const { return features_ + Offset(slot); }
   const float* first(int slot) const { return signature(slot) + signature_size(); }
   const float* last(int slot) const { return first(slot) + dims_; }
   const float* predicted(int slot) const { return last(slot) + dims_; }
@@ -129,6 +140,14 @@ class NodeLibrary {
   // Finish's steps: the cost scales (σ², σ_v²) and each node's features.
   void MeasureScales(const std::set<std::string>& excluded);
   void MakeFeatures();
+  // The snapshot (synth/library_snapshot.cc): read, when it is there and its digest is
+  // `digest`; written from a library read from the store (errors: the file's).
+  struct Digest {
+    uint64_t a = 0, b = 0;
+  };
+  static Digest DigestOf(const store::ModelState& model, const devices::MarkerLayout& layout);
+  static std::shared_ptr<NodeLibrary> ReadSnapshot(const std::string& path, const Digest& digest);
+  Status WriteSnapshot(const std::string& path, const Digest& digest) const;
   size_t Offset(int slot) const { return static_cast<size_t>(slot) * stride_; }
 
   int dims_ = 0;
@@ -142,11 +161,13 @@ class NodeLibrary {
   PcaBasis basis_;
   devices::MarkerLayout layout_;
   RestPoses rest_;
-  std::vector<LibraryNode> nodes_;
+  std::vector<LibraryNode, SampleAllocator<LibraryNode>> nodes_;
   std::vector<std::vector<float>> blocks_;  // coefficient storage the nodes point into
-  std::unordered_map<int64_t, int> slots_;
+  std::vector<int64_t> ids_;                // per slot: its node's id (increasing)
   std::unordered_map<std::string, std::vector<int>> by_phone_;
-  FloatBuffer features_;
+  FloatBuffer owned_features_;
+  const float* features_ = nullptr;      // owned_features_, or in the snapshot
+  std::shared_ptr<const void> mapping_;  // the snapshot's pages, when read from one
 };
 
 }  // namespace efase::synth

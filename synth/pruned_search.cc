@@ -20,6 +20,10 @@
 #include <thread>
 #include <vector>
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 #include "synth/search.h"
 #include "synth/search_steps.h"
 
@@ -145,14 +149,14 @@ struct Sources {
 // The best of `s` for the query row `yb`: min over k of φ(k) + constant + |row(k) − yb|² over
 // the floats [begin, width), lowering `best` and `best_a` (a candidate index; ties go to the
 // lower index). The pivots bound the distance only where they were measured over the same floats.
-void BestOf(const Sources& s,
-            const float* yb,
-            int begin,
-            float constant,
-            std::vector<float>& dy,
-            PrunedStats& counts,
-            float& best,
-            int& best_a) {
+void BestOfGeneric(const Sources& s,
+                   const float* yb,
+                   int begin,
+                   float constant,
+                   std::vector<float>& dy,
+                   PrunedStats& counts,
+                   float& best,
+                   int& best_a) {
   const int width = s.width;
   const int pivots = begin == s.begin ? s.pivots() : 0;
   for (int q = 0; q < pivots; ++q) {
@@ -176,7 +180,8 @@ void BestOf(const Sources& s,
       const float phi = s.phi[k0 + j];
       // A margin for the rounding of the distances: a pair within it is computed.
       const bool alive = (phi + constant <= best) & (k0 + j < k1);
-      need |= static_cast<unsigned>(alive & (phi + bound[j] * bound[j] * 0.9999f <= best)) << j;
+      const float lower = phi + constant + bound[j] * bound[j] * 0.9999f;
+      need |= static_cast<unsigned>(alive & (lower <= best)) << j;
       counts.scanned += alive;
     }
     for (; need != 0; need &= need - 1) {
@@ -190,6 +195,96 @@ void BestOf(const Sources& s,
       }
     }
   }
+}
+
+#if defined(__x86_64__)
+// Σ (x − y)² over [from, to) with the lanes of SquaredDistance in one AVX register: the same
+// sums in the same order, so the same result.
+__attribute__((target("avx2"))) inline float SquaredDistanceAvx2(const float* x,
+                                                                 const float* y,
+                                                                 int from,
+                                                                 int to) {
+  __m256 acc = _mm256_setzero_ps();
+  int d = from;
+  for (; d + 8 <= to; d += 8) {
+    const __m256 e = _mm256_sub_ps(_mm256_loadu_ps(x + d), _mm256_loadu_ps(y + d));
+    acc = _mm256_add_ps(acc, _mm256_mul_ps(e, e));
+  }
+  // (l0 + l4, l1 + l5, l2 + l6, l3 + l7), then ((·0 + ·1) + (·2 + ·3)).
+  const __m128 half = _mm_add_ps(_mm256_castps256_ps128(acc), _mm256_extractf128_ps(acc, 1));
+  alignas(16) float h[4];
+  _mm_store_ps(h, half);
+  float sum = (h[0] + h[1]) + (h[2] + h[3]);
+  for (; d < to; ++d) {
+    const float e = x[d] - y[d];
+    sum += e * e;
+  }
+  return sum;
+}
+
+// BestOfGeneric with a block's bounds and decisions in AVX registers.
+__attribute__((target("avx2"))) void BestOfAvx2(const Sources& s,
+                                                const float* yb,
+                                                int begin,
+                                                float constant,
+                                                std::vector<float>& dy,
+                                                PrunedStats& counts,
+                                                float& best,
+                                                int& best_a) {
+  const int width = s.width;
+  const int pivots = begin == s.begin ? s.pivots() : 0;
+  for (int q = 0; q < pivots; ++q) {
+    dy[q] = std::sqrt(SquaredDistanceAvx2(yb, s.pivot[q], begin, width));
+  }
+  const __m256 sign = _mm256_set1_ps(-0.0f);
+  const __m256 lane = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256 margin = _mm256_set1_ps(0.9999f);
+  const __m256 add = _mm256_set1_ps(constant);
+  const size_t n = s.order.size();
+  for (size_t k0 = 0; k0 < n; k0 += kBlock) {
+    if (s.phi[k0] + constant > best) break;
+    __m256 bound = _mm256_setzero_ps();
+    for (int q = 0; q < pivots; ++q) {
+      const __m256 d =
+          _mm256_sub_ps(_mm256_loadu_ps(&s.dx[q * s.padded + k0]), _mm256_set1_ps(dy[q]));
+      bound = _mm256_max_ps(bound, _mm256_andnot_ps(sign, d));
+    }
+    const __m256 limit = _mm256_set1_ps(best);
+    const __m256 phi = _mm256_add_ps(_mm256_loadu_ps(&s.phi[k0]), add);
+    const __m256 inside = _mm256_cmp_ps(lane, _mm256_set1_ps(float(n - k0)), _CMP_LT_OQ);
+    const __m256 alive = _mm256_and_ps(_mm256_cmp_ps(phi, limit, _CMP_LE_OQ), inside);
+    const __m256 lower = _mm256_add_ps(phi, _mm256_mul_ps(_mm256_mul_ps(bound, bound), margin));
+    unsigned need = static_cast<unsigned>(
+        _mm256_movemask_ps(_mm256_and_ps(alive, _mm256_cmp_ps(lower, limit, _CMP_LE_OQ))));
+    counts.scanned += __builtin_popcount(static_cast<unsigned>(_mm256_movemask_ps(alive)));
+    for (; need != 0; need &= need - 1) {
+      const size_t k = k0 + static_cast<size_t>(__builtin_ctz(need));
+      ++counts.exact;
+      const float v = s.phi[k] + constant + SquaredDistanceAvx2(s.row(k), yb, begin, width);
+      const int a = s.order[k];
+      if (v < best || (v == best && a < best_a)) {
+        best = v;
+        best_a = a;
+      }
+    }
+  }
+}
+#endif
+
+// The best of `s` for the query row `yb` (BestOfGeneric), with the machine's widest vectors.
+void BestOf(const Sources& s,
+            const float* yb,
+            int begin,
+            float constant,
+            std::vector<float>& dy,
+            PrunedStats& counts,
+            float& best,
+            int& best_a) {
+#if defined(__x86_64__)
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  if (avx2) return BestOfAvx2(s, yb, begin, constant, dy, counts, best, best_a);
+#endif
+  BestOfGeneric(s, yb, begin, constant, dy, counts, best, best_a);
 }
 
 // Runs `one(query, counts)` for every query in [0, queries), shared among up to `max_threads`

@@ -2,7 +2,8 @@
 // scripts/bench-synth builds it), for the four phrases of the paper's Table 2:
 //   cold         a new synthesizer for every iteration: no transition matrix computed yet
 //                (the database is loaded once, outside the timing: BM_LoadDatabase times it);
-//   emotions     synthesized again with other emotion modifiers (matrices cached);
+//   emotions     synthesized again with an emotion not searched with before (matrices cached);
+//   emotions again  back and forth among emotion assignments searched before;
 //   constraint   synthesized again with a new motion-node constraint;
 //   recommend    the min-marginal costs of every candidate of one utterance;
 //   cold pruned  the search alone without the dense matrices (SearchBestPruned).
@@ -120,19 +121,54 @@ void BM_Cold(benchmark::State& state) {
   Label(state, s, in);
 }
 
-// Emotion intervals alternate between two splits of the phrase.
+// Two emotions over the phrase, split at one of four places: the k-th of eight assignments.
+void Emotions(synth::SynthesisInput& in, int k) {
+  const double end = in.phones.back().end;
+  const char* a = (k & 1) ? "angry" : "sad";
+  const char* b = (k & 1) ? "happy" : "neutral";
+  const double split = end * (0.3 + 0.1 * (k / 2 % 4));
+  in.emotions = {{a, 0, split}, {b, split, end}};
+}
+
+// Emotions the synthesizer has not searched with before: a new synthesizer has searched the
+// phrase as neutral (outside the timing), then the whole phrase gets another emotion.
 void BM_WarmEmotions(benchmark::State& state) {
   if (!Ready(state)) return;
   synth::SynthesisInput in = Get().inputs[state.range(0)];
-  synth::Synthesizer synthesizer(Get().library, Options(state));
-  synth::Synthesis s = synthesizer.Synthesize(in).value();
-  const double end = in.phones.back().end;
+  synth::Synthesis s;
   int k = 0;
   for (auto _ : state) {
-    const char* a = (k & 1) ? "angry" : "sad";
-    const char* b = (k & 1) ? "happy" : "neutral";
-    in.emotions = {{a, 0, end * (0.3 + 0.1 * (k % 4))}, {b, end * (0.3 + 0.1 * (k % 4)), end}};
-    ++k;
+    state.PauseTiming();
+    auto synthesizer = std::make_unique<synth::Synthesizer>(Get().library, Options(state));
+    in.emotions = {{"neutral", 0, in.phones.back().end}};
+    synthesizer->Synthesize(in).value();
+    const char* other[] = {"happy", "sad", "angry"};
+    in.emotions = {{other[k++ % 3], 0, in.phones.back().end}};
+    state.ResumeTiming();
+    s = synthesizer->Synthesize(in).value();
+    benchmark::DoNotOptimize(s.coefficients.data());
+    state.PauseTiming();
+    synthesizer.reset();
+    state.ResumeTiming();
+  }
+  state.counters["matrices_computed"] = s.timings.matrices_computed;
+  Label(state, s, in);
+}
+
+// Going back and forth among emotion assignments tried before (eight: two pairs of emotions,
+// split at four places, each searched once outside the timing).
+void BM_WarmEmotionsAgain(benchmark::State& state) {
+  if (!Ready(state)) return;
+  synth::SynthesisInput in = Get().inputs[state.range(0)];
+  synth::Synthesizer synthesizer(Get().library, Options(state));
+  for (int k = 0; k < 8; ++k) {
+    Emotions(in, k);
+    synthesizer.Synthesize(in).value();
+  }
+  synth::Synthesis s;
+  int k = 0;
+  for (auto _ : state) {
+    Emotions(in, k++ % 8);
     s = synthesizer.Synthesize(in).value();
     benchmark::DoNotOptimize(s.coefficients.data());
   }
@@ -215,6 +251,7 @@ BENCHMARK(BM_Cold)
     ->Unit(benchmark::kMillisecond)
     ->MinTime(1.0);
 BENCHMARK(BM_WarmEmotions)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_WarmEmotionsAgain)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_WarmConstraint)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Recommend)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond);
 

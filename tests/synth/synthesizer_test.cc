@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <set>
+#include <tuple>
 
 #include <gtest/gtest.h>
 
@@ -319,6 +320,109 @@ TEST(Synthesizer, DeletedNodesAreNeverChosen) {
   auto refused = again.Synthesize(in);
   ASSERT_FALSE(refused.ok());
   EXPECT_THAT(refused.message(), HasSubstr("is deleted")) << refused.message();
+}
+
+int SlotOfCheck(const NodeLibrary& lib, int64_t id) { return lib.SlotOf(id); }
+
+// Every node, frame, feature and rest pose of two libraries, and what they were read from.
+void ExpectSameLibrary(const NodeLibrary& a, const NodeLibrary& b) {
+  ASSERT_EQ(a.size(), b.size());
+  ASSERT_EQ(a.dims(), b.dims());
+  EXPECT_EQ(a.rate_hz(), b.rate_hz());
+  EXPECT_EQ(a.variance(), b.variance());
+  EXPECT_EQ(a.velocity_variance(), b.velocity_variance());
+  EXPECT_EQ(a.generation(), b.generation());
+  EXPECT_EQ(a.candidates(), b.candidates());
+  EXPECT_EQ(a.Phones(), b.Phones());
+  for (const std::string& phone : a.Phones()) EXPECT_EQ(a.Candidates(phone), b.Candidates(phone));
+  const int stride = a.signature_size() + 5 * a.dims();
+  for (int s = 0; s < a.size(); ++s) {
+    const LibraryNode& x = a.node(s);
+    const LibraryNode& y = b.node(s);
+    EXPECT_EQ(x.node.id, y.node.id);
+    EXPECT_EQ(std::tie(x.node.take,
+                       x.node.sentence,
+                       x.node.phone,
+                       x.node.prev_phone,
+                       x.node.next_phone,
+                       x.node.emotion),
+              std::tie(y.node.take,
+                       y.node.sentence,
+                       y.node.phone,
+                       y.node.prev_phone,
+                       y.node.next_phone,
+                       y.node.emotion));
+    EXPECT_EQ(std::tie(x.node.first_frame,
+                       x.node.frames,
+                       x.node.pred,
+                       x.node.succ,
+                       x.node.start_s,
+                       x.node.end_s,
+                       x.node.sub_sentence,
+                       x.node.position,
+                       x.node.deleted,
+                       x.node.alignment_revision),
+              std::tie(y.node.first_frame,
+                       y.node.frames,
+                       y.node.pred,
+                       y.node.succ,
+                       y.node.start_s,
+                       y.node.end_s,
+                       y.node.sub_sentence,
+                       y.node.position,
+                       y.node.deleted,
+                       y.node.alignment_revision));
+    EXPECT_EQ(std::tie(x.predecessor, x.prev_phone, x.next_phone, x.candidate),
+              std::tie(y.predecessor, y.prev_phone, y.next_phone, y.candidate));
+    ASSERT_EQ(SlotOfCheck(a, x.node.id), s);
+    EXPECT_TRUE(
+        std::equal(x.coefficients, x.coefficients + x.node.frames * a.dims(), y.coefficients));
+    EXPECT_TRUE(std::equal(a.signature(s), a.signature(s) + stride, b.signature(s)));
+  }
+  EXPECT_EQ(a.rest().overall, b.rest().overall);
+  EXPECT_EQ(a.rest().by_emotion, b.rest().by_emotion);
+}
+
+TEST(Synthesizer, TheLibrarySnapshotHoldsWhatTheStoreDoes) {
+  const fs::path dir = pipeline::TestDir();
+  const fs::path db = dir / "copy.sqlite";
+  fs::copy_file(BuiltPath(), db);
+  const fs::path snapshot = NodeLibrary::SnapshotPath(db.string());
+  EXPECT_EQ(snapshot, fs::path(db.string() + "-library"));
+  auto store = OpenOrDie(db.string());
+  // The first reader reads the store and leaves the snapshot; the next one reads that.
+  auto from_store = NodeLibrary::Load(*store).value();
+  EXPECT_FALSE(from_store->from_snapshot());
+  ASSERT_TRUE(fs::exists(snapshot));
+  auto mapped = NodeLibrary::Load(*store).value();
+  EXPECT_TRUE(mapped->from_snapshot());
+  ExpectSameLibrary(*from_store, *mapped);
+  // The same synthesis from either.
+  const SynthesisInput in = InputOf(*store, FirstTake(*store));
+  Synthesizer a(from_store), b(mapped);
+  EXPECT_EQ(a.Synthesize(in)->coefficients, b.Synthesize(in)->coefficients);
+  // Options other than the defaults read the store.
+  LibraryOptions other;
+  other.signature_samples = 3;
+  EXPECT_FALSE(NodeLibrary::Load(*store, other).value()->from_snapshot());
+  // A cut file, or one of another database, is read around and written again.
+  const auto bytes = fs::file_size(snapshot);
+  fs::resize_file(snapshot, bytes / 2);
+  auto after_cut = NodeLibrary::Load(*store).value();
+  EXPECT_FALSE(after_cut->from_snapshot());
+  ExpectSameLibrary(*from_store, *after_cut);
+  EXPECT_EQ(fs::file_size(snapshot), bytes);
+  EXPECT_TRUE(NodeLibrary::Load(*store).value()->from_snapshot());
+  // A node deleted moves the model's generation: the snapshot is stale until read again.
+  const int64_t gone = from_store->node(from_store->Candidates("ay").front()).node.id;
+  ASSERT_TRUE(store->SetNodeDeleted(gone, true, "test", "contaminated").ok());
+  auto fresh = NodeLibrary::Load(*store).value();
+  EXPECT_FALSE(fresh->from_snapshot());
+  EXPECT_TRUE(fresh->node(fresh->SlotOf(gone)).node.deleted);
+  auto again = NodeLibrary::Load(*store).value();
+  EXPECT_TRUE(again->from_snapshot());
+  ExpectSameLibrary(*fresh, *again);
+  EXPECT_FALSE(again->node(again->SlotOf(gone)).candidate);
 }
 
 TEST(Synthesizer, OutputIsTimedToThePhonesAndExports) {

@@ -1,0 +1,362 @@
+// The node library's snapshot (synth/library.h): one file beside the database with everything
+// Load derives from the store — the nodes in slot order, their frames' coefficients, their cost
+// features, the rest poses — so that a reader maps it instead of reading 70,000 nodes and their
+// takes and computing their features again.
+//
+// Layout (native byte order and sizes, checked by the header; every section starts on a
+// 64-byte boundary): Header, the string table, one Record per node, the coefficients (each
+// node's frames × dims floats), the features (stride floats per node), the rest poses (count
+// string references, count × dims floats, then dims floats for the overall pose).
+
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <unordered_map>
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "synth/library.h"
+
+namespace efase::synth {
+namespace {
+
+constexpr char kMagic[8] = {'E', 'F', 'A', 'S', 'E', 'L', 'I', 'B'};
+constexpr uint32_t kFormat = 1;
+constexpr uint32_t kByteOrder = 0x01020304;
+constexpr uint64_t kAlign = 64;
+
+struct Header {
+  char magic[8];
+  uint32_t format;
+  uint32_t byte_order;
+  uint64_t digest_a, digest_b;
+  int32_t dims, samples;
+  int32_t record_bytes, header_bytes;
+  double rate_hz, variance, velocity_variance;
+  uint64_t nodes, rest_poses;
+  uint64_t strings_offset, strings_bytes;
+  uint64_t records_offset;
+  uint64_t coefficients_offset, coefficient_floats;
+  uint64_t features_offset, feature_floats;
+  uint64_t rest_offset;
+  uint64_t file_bytes;
+};
+
+struct Text {
+  uint32_t offset = 0, length = 0;
+};
+
+struct Record {
+  int64_t id, first_frame, frames, pred, succ, alignment_revision;
+  double start_s, end_s;
+  uint64_t coefficients;  // float offset into the coefficients
+  int32_t sub_sentence, position, origin, flags;
+  int32_t predecessor, prev_phone, next_phone, unused;
+  Text take, sentence, phone, prev, next, emotion;
+};
+constexpr int32_t kDeleted = 1, kCandidate = 2;
+
+uint64_t Mix(uint64_t x) {
+  x += 0x9e3779b97f4a7c15ULL;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+
+struct Hasher {
+  uint64_t a = 0x243f6a8885a308d3ULL, b = 0x13198a2e03707344ULL;
+  void Word(uint64_t w) {
+    a = Mix(a ^ w);
+    b = Mix(b + w * 0xd6e8feb86659fd93ULL);
+  }
+  void Bytes(const void* p, size_t n) {
+    const auto* c = static_cast<const unsigned char*>(p);
+    size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+      uint64_t w;
+      std::memcpy(&w, c + i, 8);
+      Word(w);
+    }
+    uint64_t tail = 0;
+    std::memcpy(&tail, c + i, n - i);
+    Word(tail ^ (static_cast<uint64_t>(n) << 56));
+  }
+  void String(const std::string& s) { Bytes(s.data(), s.size()); }
+  void Number(int64_t v) { Word(static_cast<uint64_t>(v)); }
+};
+
+uint64_t Aligned(uint64_t offset) { return (offset + kAlign - 1) / kAlign * kAlign; }
+
+// A file written in sections, each at an aligned offset.
+class Writer {
+ public:
+  explicit Writer(std::FILE* f) : f_(f) {}
+  uint64_t Start() {
+    const uint64_t to = Aligned(at_);
+    static const char zeros[kAlign] = {};
+    Put(zeros, to - at_);
+    return at_;
+  }
+  void Put(const void* p, size_t n) {
+    if (n > 0 && std::fwrite(p, 1, n, f_) != n) ok_ = false;
+    at_ += n;
+  }
+  bool ok() const { return ok_; }
+  uint64_t at() const { return at_; }
+
+ private:
+  std::FILE* f_;
+  uint64_t at_ = 0;
+  bool ok_ = true;
+};
+
+// Strings of the nodes, each kept once.
+class Strings {
+ public:
+  Text Add(const std::string& s) {
+    auto [it, fresh] = index_.emplace(s, Text{});
+    if (fresh) {
+      it->second = {static_cast<uint32_t>(bytes_.size()), static_cast<uint32_t>(s.size())};
+      bytes_ += s;
+    }
+    return it->second;
+  }
+  const std::string& bytes() const { return bytes_; }
+
+ private:
+  std::unordered_map<std::string, Text> index_;
+  std::string bytes_;
+};
+
+}  // namespace
+
+std::string NodeLibrary::SnapshotPath(const std::string& database) {
+  std::error_code ec;
+  if (database.empty() || !std::filesystem::is_regular_file(database, ec)) return "";
+  return database + "-library";
+}
+
+NodeLibrary::Digest NodeLibrary::DigestOf(const store::ModelState& model,
+                                          const devices::MarkerLayout& layout) {
+  Hasher h;
+  h.Number(model.generation);
+  const PcaBasis& basis = *model.pca->basis;
+  h.Number(basis.version);
+  h.Bytes(basis.mean.data(), sizeof(double) * basis.mean.size());
+  h.Bytes(basis.components.data(), sizeof(double) * basis.components.size());
+  h.Bytes(basis.eigenvalues.data(), sizeof(double) * basis.eigenvalues.size());
+  for (const store::ModelTake& t : model.takes) {
+    h.String(t.take);
+    h.Number(t.clean_revision);
+    h.Number(t.frames);
+    h.Number(t.basis_version);
+    h.Number(t.alignment_revision);
+  }
+  for (const std::string& name : layout.names) h.String(name);
+  return {h.a, h.b};
+}
+
+Status NodeLibrary::WriteSnapshot(const std::string& path, const Digest& digest) const {
+  Strings strings;
+  std::vector<Record> records(nodes_.size());
+  uint64_t floats = 0;
+  for (size_t s = 0; s < nodes_.size(); ++s) {
+    const LibraryNode& ln = nodes_[s];
+    const MotionNode& n = ln.node;
+    Record& r = records[s];
+    r = {n.id,
+         n.first_frame,
+         n.frames,
+         n.pred,
+         n.succ,
+         n.alignment_revision,
+         n.start_s,
+         n.end_s,
+         floats,
+         n.sub_sentence,
+         n.position,
+         static_cast<int32_t>(n.origin),
+         (n.deleted ? kDeleted : 0) | (ln.candidate ? kCandidate : 0),
+         ln.predecessor,
+         ln.prev_phone,
+         ln.next_phone,
+         0,
+         strings.Add(n.take),
+         strings.Add(n.sentence),
+         strings.Add(n.phone),
+         strings.Add(n.prev_phone),
+         strings.Add(n.next_phone),
+         strings.Add(n.emotion)};
+    floats += static_cast<uint64_t>(n.frames) * dims_;
+  }
+  std::vector<Text> rest_names;
+  for (const auto& [emotion, pose] : rest_.by_emotion) rest_names.push_back(strings.Add(emotion));
+
+  const std::string temp = path + ".tmp" + std::to_string(::getpid());
+  std::FILE* f = std::fopen(temp.c_str(), "wb");
+  if (f == nullptr) return Status::Error(temp + ": " + std::strerror(errno));
+  Header h;
+  std::memset(&h, 0, sizeof h);
+  std::memcpy(h.magic, kMagic, sizeof kMagic);
+  h.format = kFormat;
+  h.byte_order = kByteOrder;
+  h.digest_a = digest.a;
+  h.digest_b = digest.b;
+  h.dims = dims_;
+  h.samples = samples_;
+  h.record_bytes = sizeof(Record);
+  h.header_bytes = sizeof(Header);
+  h.rate_hz = rate_hz_;
+  h.variance = variance_;
+  h.velocity_variance = velocity_variance_;
+  h.nodes = nodes_.size();
+  h.rest_poses = rest_names.size();
+  Writer w(f);
+  w.Put(&h, sizeof h);  // again at the end, with the offsets
+  h.strings_offset = w.Start();
+  h.strings_bytes = strings.bytes().size();
+  w.Put(strings.bytes().data(), strings.bytes().size());
+  h.records_offset = w.Start();
+  w.Put(records.data(), records.size() * sizeof(Record));
+  h.coefficients_offset = w.Start();
+  h.coefficient_floats = floats;
+  for (const LibraryNode& ln : nodes_) {
+    w.Put(ln.coefficients, static_cast<size_t>(ln.node.frames) * dims_ * sizeof(float));
+  }
+  h.features_offset = w.Start();
+  h.feature_floats = stride_ * nodes_.size();
+  w.Put(features_, h.feature_floats * sizeof(float));
+  h.rest_offset = w.Start();
+  w.Put(rest_names.data(), rest_names.size() * sizeof(Text));
+  for (const auto& [emotion, pose] : rest_.by_emotion) w.Put(pose.data(), dims_ * sizeof(float));
+  w.Put(rest_.overall.data(), dims_ * sizeof(float));
+  h.file_bytes = w.at();
+  const bool written = w.ok() && std::fseek(f, 0, SEEK_SET) == 0 &&
+                       std::fwrite(&h, sizeof h, 1, f) == 1 && std::fflush(f) == 0;
+  const bool closed = std::fclose(f) == 0;
+  std::error_code ec;
+  if (!written || !closed) {
+    std::filesystem::remove(temp, ec);
+    return Status::Error(temp + ": could not be written");
+  }
+  std::filesystem::rename(temp, path, ec);
+  if (ec) {
+    std::filesystem::remove(temp, ec);
+    return Status::Error(path + ": " + ec.message());
+  }
+  return Status::Ok();
+}
+
+std::shared_ptr<NodeLibrary> NodeLibrary::ReadSnapshot(const std::string& path,
+                                                       const Digest& digest) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return nullptr;
+  struct stat st;
+  void* base = MAP_FAILED;
+  if (::fstat(fd, &st) == 0 && static_cast<size_t>(st.st_size) >= sizeof(Header)) {
+    base = ::mmap(nullptr, st.st_size, PROT_READ, MAP_PRIVATE, fd, 0);
+  }
+  ::close(fd);
+  if (base == MAP_FAILED) return nullptr;
+  const size_t size = st.st_size;
+  std::shared_ptr<const void> mapping(
+      base, [size](const void* p) { ::munmap(const_cast<void*>(p), size); });
+  const auto* bytes = static_cast<const unsigned char*>(base);
+  Header h;
+  std::memcpy(&h, bytes, sizeof h);
+  // Everything checked before anything is believed: a stale, cut or foreign file is ignored.
+  const auto within = [&](uint64_t offset, uint64_t count, uint64_t each) {
+    return offset <= size && count <= (size - offset) / each;
+  };
+  if (std::memcmp(h.magic, kMagic, sizeof kMagic) != 0 || h.format != kFormat ||
+      h.byte_order != kByteOrder || h.record_bytes != sizeof(Record) ||
+      h.header_bytes != sizeof(Header) || h.digest_a != digest.a || h.digest_b != digest.b ||
+      h.file_bytes != size || h.dims < 1 || h.samples < 1 ||
+      !within(h.strings_offset, h.strings_bytes, 1) ||
+      !within(h.records_offset, h.nodes, sizeof(Record)) ||
+      !within(h.coefficients_offset, h.coefficient_floats, sizeof(float)) ||
+      !within(h.features_offset, h.feature_floats, sizeof(float)) ||
+      !within(h.rest_offset, h.rest_poses, sizeof(Text) + h.dims * sizeof(float)) ||
+      h.feature_floats != static_cast<uint64_t>(h.samples + 5) * h.dims * h.nodes ||
+      h.coefficients_offset % alignof(float) != 0 || h.features_offset % alignof(float) != 0) {
+    return nullptr;
+  }
+  const char* strings = reinterpret_cast<const char*>(bytes + h.strings_offset);
+  bool bad = false;
+  const auto text = [&](const Text& t) {
+    if (t.offset > h.strings_bytes || t.length > h.strings_bytes - t.offset) {
+      bad = true;
+      return std::string();
+    }
+    return std::string(strings + t.offset, t.length);
+  };
+  std::shared_ptr<NodeLibrary> lib(new NodeLibrary());
+  lib->dims_ = h.dims;
+  lib->samples_ = h.samples;
+  lib->stride_ = static_cast<size_t>(h.samples + 5) * h.dims;
+  lib->rate_hz_ = h.rate_hz;
+  lib->variance_ = h.variance;
+  lib->velocity_variance_ = h.velocity_variance;
+  const auto* coefficients = reinterpret_cast<const float*>(bytes + h.coefficients_offset);
+  lib->nodes_.resize(h.nodes);
+  lib->ids_.resize(h.nodes);
+  for (uint64_t s = 0; s < h.nodes && !bad; ++s) {
+    Record r;
+    std::memcpy(&r, bytes + h.records_offset + s * sizeof(Record), sizeof r);
+    LibraryNode& ln = lib->nodes_[s];
+    MotionNode& n = ln.node;
+    n.id = r.id;
+    n.origin = static_cast<database::NodeOrigin>(r.origin);
+    n.take = text(r.take);
+    n.sentence = text(r.sentence);
+    n.phone = text(r.phone);
+    n.prev_phone = text(r.prev);
+    n.next_phone = text(r.next);
+    n.emotion = text(r.emotion);
+    n.first_frame = r.first_frame;
+    n.frames = r.frames;
+    n.start_s = r.start_s;
+    n.end_s = r.end_s;
+    n.sub_sentence = r.sub_sentence;
+    n.position = r.position;
+    n.pred = r.pred;
+    n.succ = r.succ;
+    n.deleted = (r.flags & kDeleted) != 0;
+    n.alignment_revision = r.alignment_revision;
+    ln.candidate = (r.flags & kCandidate) != 0;
+    ln.predecessor = r.predecessor;
+    ln.prev_phone = r.prev_phone;
+    ln.next_phone = r.next_phone;
+    bad |= r.frames < 1 || r.predecessor < -1 || r.predecessor >= static_cast<int64_t>(h.nodes) ||
+           r.coefficients > h.coefficient_floats ||
+           static_cast<uint64_t>(r.frames) * h.dims > h.coefficient_floats - r.coefficients;
+    if (bad) break;
+    ln.coefficients = coefficients + r.coefficients;
+    lib->ids_[s] = n.id;
+    bad |= s > 0 && lib->ids_[s - 1] >= n.id;  // slots in increasing id
+    if (ln.candidate) {
+      lib->by_phone_[n.phone].push_back(static_cast<int>(s));
+      ++lib->candidate_count_;
+    }
+  }
+  if (bad) return nullptr;
+  const auto* names = reinterpret_cast<const Text*>(bytes + h.rest_offset);
+  const auto* poses = reinterpret_cast<const float*>(names + h.rest_poses);
+  for (uint64_t i = 0; i < h.rest_poses; ++i) {
+    lib->rest_.by_emotion[text(names[i])].assign(poses + i * h.dims, poses + (i + 1) * h.dims);
+  }
+  const float* overall = poses + h.rest_poses * h.dims;
+  if (bad ||
+      !within(reinterpret_cast<const unsigned char*>(overall) - bytes, h.dims, sizeof(float))) {
+    return nullptr;
+  }
+  lib->rest_.overall.assign(overall, overall + h.dims);
+  lib->features_ = reinterpret_cast<const float*>(bytes + h.features_offset);
+  lib->mapping_ = std::move(mapping);
+  return lib;
+}
+
+}  // namespace efase::synth
