@@ -122,11 +122,14 @@ Embedding PlaceByNeighbours(const PointMatrix& known,
 // each point's label is voted by its k nearest points whose group differs from its own (frames
 // of the same take are excluded, or neighbouring frames would vote for each other). Ties go to
 // the nearest of the tied labels. Points with no eligible neighbour are skipped. Returns the
-// share of correctly voted points (0…1), or NaN when no point could vote. Brute force,
-// O(n²) over the hardware threads.
+// share of correctly voted points (0…1), or NaN when no point could vote. The neighbours are
+// found on a grid, over the hardware threads. With `max_voters` > 0 at most that many points
+// vote, evenly spread over the rows (every ⌈n / max_voters⌉-th from the first), while every
+// point can be a neighbour: an estimate whose standard error is at most 0.5 / √max_voters.
 double NeighbourAccuracy(const Embedding& coordinates,
                          const std::vector<int>& labels,
                          const std::vector<int>& groups,
-                         int k = 5);
+                         int k = 5,
+                         int max_voters = 0);
 
 }  // namespace efase::database

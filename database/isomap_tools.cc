@@ -234,26 +234,30 @@ int MajorityLabel(const std::vector<int>& labels,
 double NeighbourAccuracy(const Embedding& coordinates,
                          const std::vector<int>& labels,
                          const std::vector<int>& groups,
-                         int k) {
+                         int k,
+                         int max_voters) {
   const int n = static_cast<int>(coordinates.rows());
   EFASE_CHECK(static_cast<int>(labels.size()) == n && static_cast<int>(groups.size()) == n)
       << n << " points, " << labels.size() << " labels, " << groups.size() << " groups";
   EFASE_CHECK(k >= 1) << "k = " << k;
   const PointGrid grid(coordinates);
-  // vote[i]: 1 voted right, 0 voted wrong, −1 no eligible neighbour.
-  std::vector<int8_t> vote(n, -1);
+  const int every = max_voters > 0 && n > max_voters ? (n + max_voters - 1) / max_voters : 1;
+  const int voters_asked = (n + every - 1) / every;
+  // vote[v]: voter v (row v · every) voted right (1), wrong (0), had no eligible neighbour (−1).
+  std::vector<int8_t> vote(voters_asked, -1);
   constexpr int kChunk = 256;
   isomap_internal::ParallelFor(
-      HardwareThreads(), (n + kChunk - 1) / kChunk, [&](int64_t task, int) {
+      HardwareThreads(), (voters_asked + kChunk - 1) / kChunk, [&](int64_t task, int) {
         std::vector<double> d2(k);
         std::vector<int> index(k);
         std::vector<std::pair<int, int>> tally;  // (label, votes) in order of first vote
-        const int i1 = std::min(n, static_cast<int>(task + 1) * kChunk);
-        for (int i = static_cast<int>(task) * kChunk; i < i1; ++i) {
+        const int v1 = std::min(voters_asked, static_cast<int>(task + 1) * kChunk);
+        for (int v = static_cast<int>(task) * kChunk; v < v1; ++v) {
+          const int i = v * every;
           if (!std::isfinite(coordinates(i, 0)) || !std::isfinite(coordinates(i, 1))) continue;
           const int count = NearestOfOtherGroups(grid, coordinates, groups, i, k, d2, index);
           if (count == 0) continue;
-          vote[i] = MajorityLabel(labels, index, count, tally) == labels[i] ? 1 : 0;
+          vote[v] = MajorityLabel(labels, index, count, tally) == labels[i] ? 1 : 0;
         }
       });
   int voters = 0;

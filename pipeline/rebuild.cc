@@ -3,8 +3,13 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <deque>
+#include <future>
 #include <map>
+#include <memory>
+#include <optional>
 #include <set>
+#include <thread>
 #include <unordered_map>
 
 #include <nlohmann/json.hpp>
@@ -77,6 +82,12 @@ class Rebuilder {
   Result<internal::ClusterPoints> Cluster(const std::string& phone,
                                           std::vector<const database::MotionNode*>& nodes,
                                           const MapIndex& index);
+  // Whether a stored map is what its phone's `nodes` (sorted as Cluster sorts them) would make
+  // of it again: the same basis, no take of theirs projected again, and its points exactly
+  // every frame of those nodes in order. (A node with a frame missing a sample never passes:
+  // the map lacks that frame.) Then the map is unchanged without reading any coefficient.
+  bool StillCurrent(const store::PhonemeMap& map,
+                    const std::vector<const database::MotionNode*>& nodes) const;
   // The point keys of a stored map (~0 for a point whose node is gone).
   std::vector<uint64_t> PreviousKeys(const store::PhonemeMap& map, const MapIndex& index) const;
   // Counts what came of one phone's map in the report and the commit.
@@ -302,7 +313,7 @@ Status Rebuilder::ChopOne(TakeWork& w, std::vector<database::MotionNode>& fresh)
 }
 
 Status Rebuilder::Chop() {
-  std::map<std::string, std::vector<const database::MotionNode*>> old_by_take;
+  std::unordered_map<std::string, std::vector<const database::MotionNode*>> old_by_take;
   for (const database::MotionNode& n : old_nodes_) {
     if (n.origin == database::NodeOrigin::kCapture) old_by_take[n.take].push_back(&n);
   }
@@ -323,10 +334,16 @@ Status Rebuilder::Chop() {
     ++report_.takes_chopped;
     Progress("nodes", ++done, total, id);
   }
-  for (const database::MotionNode& n : old_nodes_) {
-    const bool rechopped = n.origin == database::NodeOrigin::kCapture &&
-                           (takes_.count(n.take) == 0 || takes_.at(n.take).chop);
-    if (!rechopped) nodes_.push_back(n);
+  // The nodes kept, take by take (a take's nodes are found once, not once per node).
+  nodes_.reserve(old_nodes_.size() + 64);
+  std::vector<bool> keep(old_nodes_.size(), true);
+  for (const auto& [take, nodes] : old_by_take) {
+    auto w = takes_.find(take);
+    if (w != takes_.end() && !w->second.chop) continue;
+    for (const database::MotionNode* n : nodes) keep[n - old_nodes_.data()] = false;
+  }
+  for (size_t i = 0; i < old_nodes_.size(); ++i) {
+    if (keep[i]) nodes_.push_back(old_nodes_[i]);
   }
   EFASE_RETURN_IF_ERROR(AssignIds());
   for (store::TakeNodes& t : commit_.nodes)
@@ -375,6 +392,39 @@ Result<const std::vector<float>*> Rebuilder::Coefficients(const std::string& tak
   return &w.coefficients;
 }
 
+// The order of a cluster's nodes: captured ones by take and first frame, then drawn ones by id.
+void SortForCluster(std::vector<const database::MotionNode*>& nodes) {
+  std::sort(
+      nodes.begin(), nodes.end(), [](const database::MotionNode* a, const database::MotionNode* b) {
+        if ((a->origin == database::NodeOrigin::kDrawn) !=
+            (b->origin == database::NodeOrigin::kDrawn)) {
+          return b->origin == database::NodeOrigin::kDrawn;
+        }
+        if (a->take != b->take) return a->take < b->take;
+        return a->origin == database::NodeOrigin::kDrawn ? a->id < b->id
+                                                         : a->first_frame < b->first_frame;
+      });
+}
+
+bool Rebuilder::StillCurrent(const store::PhonemeMap& map,
+                             const std::vector<const database::MotionNode*>& nodes) const {
+  if (report_.basis_changed || map.basis_version != pca_.basis->version) return false;
+  size_t at = 0;
+  for (const database::MotionNode* n : nodes) {
+    const bool drawn = n->origin == database::NodeOrigin::kDrawn;
+    if (!drawn) {
+      auto w = takes_.find(n->take);
+      if (w == takes_.end() || w->second.project) return false;
+    }
+    const int64_t first = drawn ? 0 : n->first_frame;
+    if (at + static_cast<size_t>(n->frames) > map.nodes.size()) return false;
+    for (int64_t j = 0; j < n->frames; ++j, ++at) {
+      if (map.nodes[at] != n->id || map.frames[at] != first + j) return false;
+    }
+  }
+  return at == map.nodes.size();
+}
+
 Rebuilder::MapIndex Rebuilder::MakeMapIndex() const {
   MapIndex index;
   for (const store::TakeSummary& t : summaries_) index.take_index.emplace(t.meta.id, 0);
@@ -392,16 +442,7 @@ Result<internal::ClusterPoints> Rebuilder::Cluster(const std::string& phone,
                                                    std::vector<const database::MotionNode*>& nodes,
                                                    const MapIndex& index) {
   const int dims = pca_.basis->dims();
-  std::sort(
-      nodes.begin(), nodes.end(), [](const database::MotionNode* a, const database::MotionNode* b) {
-        if ((a->origin == database::NodeOrigin::kDrawn) !=
-            (b->origin == database::NodeOrigin::kDrawn)) {
-          return b->origin == database::NodeOrigin::kDrawn;
-        }
-        if (a->take != b->take) return a->take < b->take;
-        return a->origin == database::NodeOrigin::kDrawn ? a->id < b->id
-                                                         : a->first_frame < b->first_frame;
-      });
+  SortForCluster(nodes);
   internal::ClusterPoints cluster;
   cluster.phone = phone;
   std::vector<const float*> rows;
@@ -512,27 +553,76 @@ Status Rebuilder::Maps() {
   for (const store::PhonemeMapSummary& m : *stored)
     by_phone[m.phone];  // phones that may lose a map
 
-  database::IsomapWorkspace workspace;
+  // The maps are computed two (the machine's cores) at a time while the next cluster is read,
+  // and counted in phone order.
+  struct Pending {
+    std::string phone;
+    bool had_map = false;
+    std::optional<internal::MapUpdate> ready;  // an unchanged map
+    std::future<Result<internal::MapUpdate>> update;
+    int workspace = -1;
+  };
+  const int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  std::vector<database::IsomapWorkspace> workspaces(threads);
+  std::vector<int> free_workspaces;
+  for (int i = 0; i < threads; ++i) free_workspaces.push_back(i);
+  std::deque<Pending> pending;
   int64_t done = 0;
+  const auto total = static_cast<int64_t>(by_phone.size());
+  const auto finish_oldest = [&]() -> Status {
+    Pending p = std::move(pending.front());
+    pending.pop_front();
+    if (!p.ready) {
+      Result<internal::MapUpdate> update = p.update.get();
+      free_workspaces.push_back(p.workspace);
+      if (!update.ok()) return update.status();
+      p.ready = std::move(*update);
+    }
+    CountMap(p.phone, p.had_map, *p.ready);
+    Progress("maps", ++done, total, p.phone);
+    return Status::Ok();
+  };
   for (auto& [phone, nodes] : by_phone) {
-    Result<internal::ClusterPoints> cluster = Cluster(phone, nodes, index);
-    if (!cluster.ok()) return cluster.status();
     Result<std::optional<store::PhonemeMap>> previous = store_.LoadMap(phone, false);
     if (!previous.ok()) return previous.status();
-    const std::vector<uint64_t> previous_keys =
-        previous->has_value() ? PreviousKeys(**previous, index) : std::vector<uint64_t>();
-    Result<internal::MapUpdate> update =
-        internal::UpdateMap(*cluster,
-                            previous->has_value() ? &**previous : nullptr,
-                            previous_keys,
-                            report_.basis_changed,
-                            pca_.basis->version,
-                            options_,
-                            workspace);
-    if (!update.ok()) return update.status();
-    CountMap(phone, previous->has_value(), *update);
-    Progress("maps", ++done, static_cast<int64_t>(by_phone.size()), phone);
+    SortForCluster(nodes);
+    Pending& p = pending.emplace_back();
+    p.phone = phone;
+    p.had_map = previous->has_value();
+    if (previous->has_value() && StillCurrent(**previous, nodes)) {
+      p.ready.emplace();
+      continue;
+    }
+    Result<internal::ClusterPoints> cluster = Cluster(phone, nodes, index);
+    if (!cluster.ok()) return cluster.status();
+    auto keys = std::make_shared<std::vector<uint64_t>>(
+        previous->has_value() ? PreviousKeys(**previous, index) : std::vector<uint64_t>());
+    auto points = std::make_shared<internal::ClusterPoints>(std::move(*cluster));
+    auto before = std::make_shared<std::optional<store::PhonemeMap>>(std::move(*previous));
+    while (free_workspaces.empty()) {
+      // Only the oldest maps still running hold the workspaces; this one waits for one.
+      Pending mine = std::move(pending.back());
+      pending.pop_back();
+      EFASE_RETURN_IF_ERROR(finish_oldest());
+      pending.push_back(std::move(mine));
+    }
+    Pending& q = pending.back();
+    q.workspace = free_workspaces.back();
+    free_workspaces.pop_back();
+    database::IsomapWorkspace* workspace = &workspaces[q.workspace];
+    const bool basis_changed = report_.basis_changed;
+    const int64_t version = pca_.basis->version;
+    q.update = std::async(std::launch::async, [=, this] {
+      return internal::UpdateMap(*points,
+                                 before->has_value() ? &**before : nullptr,
+                                 *keys,
+                                 basis_changed,
+                                 version,
+                                 options_,
+                                 *workspace);
+    });
   }
+  while (!pending.empty()) EFASE_RETURN_IF_ERROR(finish_oldest());
   if (disconnected_ > 0) {
     report_.warnings.push_back(
         std::to_string(disconnected_) +
@@ -593,6 +683,9 @@ Status RebuildOptions::Check() const {
   }
   if (image_size < 64 || image_size > 4096) {
     return Status::Error("image_size " + std::to_string(image_size) + " is not in 64 … 4096");
+  }
+  if (accuracy_voters < 0) {
+    return Status::Error("accuracy_voters " + std::to_string(accuracy_voters) + " is negative");
   }
   return Status::Ok();
 }

@@ -48,6 +48,9 @@ struct RebuildOptions {
   double incremental_share = 0.05;   // of a map's points changed before it is re-embedded; [0, 1]
   int64_t always_full_below = 2000;  // clusters up to this size are re-embedded at any change
   int image_size = 512;              // map pictures are image_size² pixels; 64 … 4096
+  // A map's emotion separation (5-NN accuracy in 2-D, Isomap and PCA) is estimated from at
+  // most this many of its frames, evenly spread (standard error ≤ 0.8 %); 0: from all.
+  int accuracy_voters = 4096;
   // Another process rebuilding the same database: wait for it (true), or fail saying who it is.
   bool wait_for_other = false;
   database::MapImageOptions image;

@@ -57,7 +57,8 @@ Result<MapUpdate> UpdateMap(const ClusterPoints& cluster,
                             const RebuildOptions& options,
                             database::IsomapWorkspace& workspace);
 
-// The leave-one-take-out k-NN emotion accuracy of the cluster's own 2-D PCA.
-double PcaEmotionAccuracy(const ClusterPoints& cluster);
+// The leave-one-take-out k-NN emotion accuracy of the cluster's own 2-D PCA (from at most
+// `max_voters` of its points, 0: all).
+double PcaEmotionAccuracy(const ClusterPoints& cluster, int max_voters = 0);
 
 }  // namespace efase::pipeline::internal

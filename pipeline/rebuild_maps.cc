@@ -76,15 +76,15 @@ Status Picture(const ClusterPoints& cluster,
   Result<std::vector<uint8_t>> png = database::RenderMapPng(points, map.view, options.image);
   if (!png.ok()) return png.status().WithContext("the picture of /" + cluster.phone + "/");
   map.png = std::move(*png);
-  map.isomap_emotion_accuracy =
-      database::NeighbourAccuracy(map.coordinates, cluster.emotions, cluster.groups);
-  map.pca_emotion_accuracy = PcaEmotionAccuracy(cluster);
+  map.isomap_emotion_accuracy = database::NeighbourAccuracy(
+      map.coordinates, cluster.emotions, cluster.groups, 5, options.accuracy_voters);
+  map.pca_emotion_accuracy = PcaEmotionAccuracy(cluster, options.accuracy_voters);
   return Status::Ok();
 }
 
 }  // namespace
 
-double PcaEmotionAccuracy(const ClusterPoints& cluster) {
+double PcaEmotionAccuracy(const ClusterPoints& cluster, int max_voters) {
   const Eigen::Index n = cluster.coefficients.rows();
   if (n < 3) return std::nan("");
   const Eigen::MatrixXd x = cluster.coefficients.cast<double>();
@@ -95,7 +95,7 @@ double PcaEmotionAccuracy(const ClusterPoints& cluster) {
   pca2.col(0) = centred * solver.eigenvectors().col(d - 1);
   pca2.col(1) = d > 1 ? Eigen::VectorXd(centred * solver.eigenvectors().col(d - 2))
                       : Eigen::VectorXd::Zero(n);
-  return database::NeighbourAccuracy(pca2, cluster.emotions, cluster.groups);
+  return database::NeighbourAccuracy(pca2, cluster.emotions, cluster.groups, 5, max_voters);
 }
 
 namespace {

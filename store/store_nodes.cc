@@ -126,6 +126,12 @@ Result<std::vector<database::MotionNode>> SqlStore::ListNodes(const std::string&
                          (phone.empty() ? "" : " WHERE phone = ?1") + " ORDER BY id");
   if (!phone.empty()) q.BindText(1, phone);
   std::vector<database::MotionNode> nodes;
+  if (phone.empty()) {
+    // Counted first, so that 70,000 nodes are not copied into ever larger fresh memory.
+    Query count = db_->Prepare("SELECT count(*) FROM motion_nodes");
+    if (count.Next()) nodes.reserve(static_cast<size_t>(count.Int(0)));
+    EFASE_RETURN_IF_ERROR(count.status());
+  }
   while (q.Next()) nodes.push_back(ReadNode(q));
   EFASE_RETURN_IF_ERROR(q.status());
   return nodes;

@@ -396,6 +396,29 @@ TEST(NeighbourAccuracy, SeparableLabelsScoreOne) {
   EXPECT_LT(NeighbourAccuracy(e, shuffled, groups, 5), 0.75);
 }
 
+TEST(NeighbourAccuracy, AFewVotersEstimateTheWholeAccuracy) {
+  // Two overlapping clouds of 20,000 points in takes of 50: the accuracy of every point against
+  // that of every 8th (max_voters 2,500), which must be within a few standard errors of it.
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> normal(0, 1);
+  const int n = 20000;
+  Embedding e(n, 2);
+  std::vector<int> labels(n), groups(n);
+  for (int i = 0; i < n; ++i) {
+    groups[i] = i / 50;
+    labels[i] = groups[i] % 2;
+    e.row(i) << normal(rng) + 1.2 * labels[i], normal(rng);
+  }
+  const double all = NeighbourAccuracy(e, labels, groups, 5);
+  EXPECT_GT(all, 0.6);
+  EXPECT_LT(all, 0.9);
+  const double some = NeighbourAccuracy(e, labels, groups, 5, 2500);
+  EXPECT_NE(some, all);                                 // another set of voters ...
+  EXPECT_NEAR(some, all, 4 * 0.5 / std::sqrt(2500.0));  // ... with about the same share
+  // As many voters allowed as there are points: every point votes.
+  EXPECT_EQ(NeighbourAccuracy(e, labels, groups, 5, n), all);
+}
+
 TEST(NeighbourAccuracy, ExcludesOwnGroup) {
   // Four takes of two nearly equal frames each, at the corners of a unit square, labels
   // alternating around it: a frame's nearest frame of another take has the other label.
