@@ -553,8 +553,10 @@ Status Rebuilder::Maps() {
   for (const store::PhonemeMapSummary& m : *stored)
     by_phone[m.phone];  // phones that may lose a map
 
-  // The maps are computed two (the machine's cores) at a time while the next cluster is read,
-  // and counted in phone order.
+  // The maps are computed while the next cluster is read, and counted in phone order; two (the
+  // machine's cores) at a time where they are updated, one at a time where every map is
+  // embedded again (a full embedding is spread over the cores already, and holds the most
+  // memory).
   struct Pending {
     std::string phone;
     bool had_map = false;
@@ -562,7 +564,9 @@ Status Rebuilder::Maps() {
     std::future<Result<internal::MapUpdate>> update;
     int workspace = -1;
   };
-  const int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int threads = options_.full || report_.basis_changed
+                          ? 1
+                          : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   std::vector<database::IsomapWorkspace> workspaces(threads);
   std::vector<int> free_workspaces;
   for (int i = 0; i < threads; ++i) free_workspaces.push_back(i);

@@ -21,9 +21,13 @@ Synthesizer::Synthesizer(std::shared_ptr<const NodeLibrary> library,
     : library_(std::move(library)), options_(options), cache_(library_, options.costs) {}
 
 void Synthesizer::SetOptions(const SynthesisOptions& options) {
+  // The kept passes hold transition costs; the other costs are in each search's plan.
+  if (!options.costs.SameTransitions(options_.costs) || options.threads != options_.threads ||
+      options.dense_pairs != options_.dense_pairs) {
+    passes_.reset();
+  }
   options_ = options;
   cache_.SetOptions(options.costs);
-  passes_.reset();
 }
 
 SearchPasses& Synthesizer::PassesFor(const Plan& plan, int* matrices) {

@@ -290,6 +290,15 @@ TEST(Synthesizer, ThePrunedSearchChoosesWhatTheDenseOneDoes) {
     in.constraints[index] = rd->nodes[2].node;
     in.emotions = {{round % 2 ? "sad" : "angry", 0, in.phones.back().end}};
   }
+  // Options set again (as a server does with every request) keep the passes; other transition
+  // weights drop them.
+  ASSERT_TRUE(pruned.Synthesize(in).ok());
+  pruned.SetOptions(pruned_options);
+  EXPECT_EQ(pruned.Synthesize(in)->timings.steps_computed, 0);
+  SynthesisOptions smoother = pruned_options;
+  smoother.costs.smoothing = 2;
+  pruned.SetOptions(smoother);
+  EXPECT_GT(pruned.Synthesize(in)->timings.steps_computed, 0);
 }
 
 TEST(Synthesizer, DeletedNodesAreNeverChosen) {
