@@ -18,6 +18,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "base/digest.h"
 #include "synth/library.h"
 
 namespace efase::synth {
@@ -59,33 +60,11 @@ struct Record {
 };
 constexpr int32_t kDeleted = 1, kCandidate = 2;
 
-uint64_t Mix(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
-
-struct Hasher {
-  uint64_t a = 0x243f6a8885a308d3ULL, b = 0x13198a2e03707344ULL;
-  void Word(uint64_t w) {
-    a = Mix(a ^ w);
-    b = Mix(b + w * 0xd6e8feb86659fd93ULL);
-  }
-  void Bytes(const void* p, size_t n) {
-    const auto* c = static_cast<const unsigned char*>(p);
-    size_t i = 0;
-    for (; i + 8 <= n; i += 8) {
-      uint64_t w;
-      std::memcpy(&w, c + i, 8);
-      Word(w);
-    }
-    uint64_t tail = 0;
-    std::memcpy(&tail, c + i, n - i);
-    Word(tail ^ (static_cast<uint64_t>(n) << 56));
-  }
-  void String(const std::string& s) { Bytes(s.data(), s.size()); }
-  void Number(int64_t v) { Word(static_cast<uint64_t>(v)); }
+// A digest with strings and numbers.
+struct Hasher : Digest128 {
+  void String(const std::string& s) { AddBytes(s.data(), s.size()); }
+  void Number(int64_t v) { Add(static_cast<uint64_t>(v)); }
+  void Bytes(const void* p, size_t n) { AddBytes(p, n); }
 };
 
 uint64_t Aligned(uint64_t offset) { return (offset + kAlign - 1) / kAlign * kAlign; }

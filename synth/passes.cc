@@ -1,7 +1,6 @@
 #include "synth/passes.h"
 
 #include <algorithm>
-#include <cstring>
 #include <limits>
 #include <thread>
 
@@ -13,47 +12,19 @@ namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
-// A 64-bit finalizer (splitmix64's): every input bit reaches every output bit.
-inline uint64_t Mix(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
-
-// Two independent 64-bit chains over the words: a 128-bit digest.
-inline void Absorb(SearchPasses::Key& k, uint64_t word) {
-  k.a = Mix(k.a ^ word);
-  k.b = Mix(k.b + word * 0xd6e8feb86659fd93ULL);
-}
-
-void AbsorbFloats(SearchPasses::Key& k, const std::vector<float>& v) {
-  size_t i = 0;
-  for (; i + 2 <= v.size(); i += 2) {
-    uint64_t word;
-    std::memcpy(&word, &v[i], sizeof word);
-    Absorb(k, word);
-  }
-  if (i < v.size()) {
-    uint32_t last;
-    std::memcpy(&last, &v[i], sizeof last);
-    Absorb(k, last);
-  }
-  Absorb(k, v.size());
-}
-
 // The costs of step t: what a pass through it depends on.
 SearchPasses::Key DigestOf(const PlanStep& s, int t) {
-  SearchPasses::Key k{Mix(static_cast<uint64_t>(t)), Mix(~static_cast<uint64_t>(t))};
-  AbsorbFloats(k, s.observation);
-  AbsorbFloats(k, s.emotion);
-  Absorb(k, static_cast<uint64_t>(static_cast<int64_t>(s.constrained)));
+  SearchPasses::Key k;
+  k.Add(static_cast<uint64_t>(t));
+  k.AddBytes(s.observation.data(), s.observation.size() * sizeof(float));
+  k.AddBytes(s.emotion.data(), s.emotion.size() * sizeof(float));
+  k.Add(static_cast<uint64_t>(static_cast<int64_t>(s.constrained)));
   return k;
 }
 
 SearchPasses::Key Chain(SearchPasses::Key k, const SearchPasses::Key& step) {
-  Absorb(k, step.a);
-  Absorb(k, step.b);
+  k.Add(step.a);
+  k.Add(step.b);
   return k;
 }
 

@@ -24,6 +24,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "base/digest.h"
 #include "synth/costs.h"
 #include "synth/search.h"
 
@@ -54,10 +55,7 @@ class SearchPasses {
   int steps_computed() const { return computed_; }
   size_t bytes() const { return bytes_; }
 
-  struct Key {
-    uint64_t a = 0, b = 0;
-    bool operator==(const Key& o) const { return a == o.a && b == o.b; }
-  };
+  using Key = Digest128;
 
  private:
   struct KeyHash {
