@@ -1,5 +1,6 @@
 #include "preview/synth_session.h"
 
+#include <chrono>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
@@ -23,12 +24,53 @@ SpeechFile::~SpeechFile() {
 }
 
 SynthSession::SynthSession(std::string db, std::filesystem::path temp, SynthLimits limits)
-    : db_(std::move(db)), temp_(std::move(temp)), limits_(limits) {}
+    : db_(std::move(db)), temp_(std::move(temp)), limits_(limits) {
+  preparer_ = std::thread([this] { Prepare(); });
+}
 
 SynthSession::~SynthSession() {
+  {
+    const std::unique_lock lock = Lock();
+    stopping_ = true;
+  }
+  prepare_cv_.notify_all();
+  preparer_.join();
   results_.clear();
   std::error_code ignored;
   if (!scratch_.empty()) std::filesystem::remove_all(scratch_, ignored);
+}
+
+std::unique_lock<std::mutex> SynthSession::Lock() const {
+  ++waiting_;
+  std::unique_lock lock(mu_);
+  --waiting_;
+  return lock;
+}
+
+void SynthSession::Relock(std::unique_lock<std::mutex>& lock) const {
+  ++waiting_;
+  lock.lock();
+  --waiting_;
+}
+
+void SynthSession::Prepare() {
+  std::unique_lock lock(mu_);
+  while (true) {
+    prepare_cv_.wait(lock, [&] { return stopping_ || to_prepare_.has_value(); });
+    if (stopping_) return;
+    const synth::SynthesisInput input = std::move(*to_prepare_);
+    to_prepare_.reset();
+    const std::shared_ptr<synth::Synthesizer> synthesizer = synthesizer_;
+    if (synthesizer == nullptr) continue;
+    preparing_ = true;
+    steps_prepared_ += synthesizer->PrepareEmotions(input, [&] {
+      lock.unlock();
+      while (waiting_.load() > 0) std::this_thread::sleep_for(std::chrono::microseconds(200));
+      lock.lock();
+      return !stopping_ && !to_prepare_.has_value() && synthesizer_ == synthesizer;
+    });
+    preparing_ = to_prepare_.has_value();
+  }
 }
 
 Result<std::filesystem::path> SynthSession::Scratch() {
@@ -57,7 +99,7 @@ Result<store::Store*> SynthSession::Current(int& http_status) {
       http_status = 409;
       return library.status();
     }
-    synthesizer_ = std::make_unique<synth::Synthesizer>(library.value());
+    synthesizer_ = std::make_shared<synth::Synthesizer>(library.value());
     generation_ = library.value()->generation();
   }
   return store_.get();
@@ -122,7 +164,7 @@ Status SynthSession::PhraseFromSpeech(const SynthRequest& request,
     made = recorded ? synth::InputFromRecording(request.text, request.emotion, path)
                     : synth::InputFromText(request.text, request.emotion, path);
   }
-  lock.lock();
+  Relock(lock);
   if (!made.ok() && made.message().find("festival stopped") != std::string::npos) {
     http_status = request.cancelled && request.cancelled() ? 499 : 503;
     return made.status();
@@ -239,12 +281,13 @@ Result<json> SynthSession::Synthesize(const SynthRequest& request,
                                       std::shared_ptr<const SynthResult>* kept) {
   http_status = 400;
   synth::SynthesisOptions options;
+  options.dense_pairs = limits_.dense_pairs;
   if (!request.weights.empty()) {
     if (Status s = synth::ParseCostWeights(request.weights, options.costs); !s.ok()) {
       return Status::Error("weights: " + s.message());
     }
   }
-  std::unique_lock lock(mu_);
+  std::unique_lock lock = Lock();
   Result<store::Store*> store = Current(http_status);
   if (!store.ok()) return store.status();
   auto result = std::make_shared<SynthResult>();
@@ -259,6 +302,11 @@ Result<json> SynthSession::Synthesize(const SynthRequest& request,
   Result<synth::Synthesis> s = synthesizer_->Synthesize(result->input);
   if (!s.ok()) return s.status();
   result->synthesis = std::move(s).value();
+  if (result->synthesis.timings.search == "pruned") {
+    to_prepare_ = result->input;
+    preparing_ = true;
+    prepare_cv_.notify_one();
+  }
   json report = json::parse(synth::SynthesisJson(result->synthesis, ""));
   report.erase("out");
   const std::string url = "/api/synth/" + std::to_string(result->id);
@@ -289,7 +337,7 @@ Result<json> SynthSession::Synthesize(const SynthRequest& request,
 }
 
 std::shared_ptr<const SynthResult> SynthSession::Find(int64_t id) const {
-  std::lock_guard lock(mu_);
+  const std::unique_lock lock = Lock();
   for (const auto& r : results_) {
     if (r->id == id) return r;
   }
@@ -297,7 +345,7 @@ std::shared_ptr<const SynthResult> SynthSession::Find(int64_t id) const {
 }
 
 std::shared_ptr<const SpeechFile> SynthSession::FindSpeech(int64_t id) const {
-  std::lock_guard lock(mu_);
+  const std::unique_lock lock = Lock();
   for (const auto& r : results_) {
     if (r->speech && r->speech->id == id) return r->speech;
   }
@@ -313,7 +361,7 @@ Result<Recommended> SynthSession::Recommend(int64_t id,
     http_status = 404;
     return Status::Error("synthesis " + std::to_string(id) + ": no such result");
   }
-  std::lock_guard lock(mu_);
+  const std::unique_lock lock = Lock();
   Result<store::Store*> store = Current(http_status);
   if (!store.ok()) return store.status();
   http_status = 400;
@@ -344,7 +392,7 @@ Result<std::string> SynthSession::Export(int64_t id, const std::string& format, 
   // A folder per export, so the file has a plain name (a TRC writes it into its header).
   std::filesystem::path folder;
   {
-    std::lock_guard lock(mu_);
+    const std::unique_lock lock = Lock();
     Result<std::filesystem::path> dir = Scratch();
     http_status = 500;
     if (!dir.ok()) return dir.status();

@@ -6,13 +6,17 @@
 // input, for the pages to fetch their frames and speech, ask for recommendations, synthesize
 // again from them with other emotions or constraints, and export them.
 
+#include <atomic>
+#include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <filesystem>
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <nlohmann/json_fwd.hpp>
@@ -48,6 +52,9 @@ struct SynthLimits {
   double festival_time_limit_s = 30;      // each Festival process a request starts
   size_t keep = 16;                       // results kept
   size_t keep_bytes = size_t{512} << 20;  // their markers, coefficients and speech together
+  // Plans of more transitions than this are searched with the pruned search
+  // (synth::SynthesisOptions::dense_pairs), and their other emotions prepared after them.
+  int64_t dense_pairs = synth::SynthesisOptions{}.dense_pairs;
 };
 
 // A speech file the session wrote; removed with the last result that plays it. `id`: the result
@@ -101,6 +108,10 @@ class SynthSession {
   Result<Recommended> Recommend(int64_t id, int index, double relative_time, int& http_status);
   // The result's markers as a motion file of `format` ("c3d", "trc", "csv"): its bytes.
   Result<std::string> Export(int64_t id, const std::string& format, int& http_status);
+  // Steps of the search's passes computed ahead for other emotions so far, and whether that is
+  // going on (for tests and the server's status).
+  int64_t steps_prepared() const { return steps_prepared_.load(); }
+  bool preparing() const { return preparing_.load(); }
 
  private:
   // The session's store, with the synthesizer of the model's generation now (made again after
@@ -137,17 +148,33 @@ class SynthSession {
                         std::string& emotion,
                         int& http_status);
 
+  // mu_ for a request: requests waiting for it go before the preparer's next step.
+  std::unique_lock<std::mutex> Lock() const;
+  void Relock(std::unique_lock<std::mutex>& lock) const;
+  // The preparer: after a phrase searched with the pruned search, its passes in the other
+  // emotions (synth::Synthesizer::PrepareEmotions), one step at a time under mu_, so that the
+  // animator's next emotion is read off them; a new phrase, a request waiting or the end of
+  // the session stops it between steps.
+  void Prepare();
+
   std::string db_;
   std::filesystem::path temp_;
   std::filesystem::path scratch_;
   SynthLimits limits_;
   mutable std::mutex mu_;
+  mutable std::atomic<int> waiting_{0};  // requests waiting for mu_
+  std::atomic<int64_t> steps_prepared_{0};
+  std::atomic<bool> preparing_{false};
+  std::condition_variable prepare_cv_;
+  std::optional<synth::SynthesisInput> to_prepare_;  // under mu_
+  bool stopping_ = false;                            // under mu_
   std::unique_ptr<store::Store> store_;
   int64_t generation_ = -1;
-  std::unique_ptr<synth::Synthesizer> synthesizer_;
+  std::shared_ptr<synth::Synthesizer> synthesizer_;
   std::deque<std::shared_ptr<const SynthResult>> results_;
   int64_t next_id_ = 1;
   int64_t next_export_ = 1;
+  std::thread preparer_;  // last: it starts once everything else is there
 };
 
 }  // namespace efase::preview

@@ -61,24 +61,32 @@ bool SearchPasses::SameCandidates(const Plan& plan) const {
   return true;
 }
 
+void SearchPasses::KeysOf(const std::vector<PlanStep>& steps,
+                          std::vector<Key>& digest,
+                          std::vector<Key>& prefix,
+                          std::vector<Key>& suffix) const {
+  const int n = static_cast<int>(steps.size());
+  digest.resize(n);
+  for (int t = 0; t < n; ++t) digest[t] = DigestOf(steps[t], t);
+  prefix.assign(n, {});
+  suffix.assign(n, {});
+  for (const Segment& seg : segments_) {
+    for (int t = seg.first + 1; t < seg.end; ++t) prefix[t] = Chain(prefix[t - 1], digest[t - 1]);
+    for (int t = seg.end - 2; t >= seg.first; --t) suffix[t] = Chain(suffix[t + 1], digest[t + 1]);
+  }
+}
+
 void SearchPasses::Update(const Plan& plan) {
   EFASE_CHECK(SameCandidates(plan)) << "a plan with other candidates";
-  const int steps = static_cast<int>(plan.steps.size());
-  std::vector<Key> digest(steps);
-  for (int t = 0; t < steps; ++t) digest[t] = DigestOf(plan.steps[t], t);
-  prefix_.assign(steps, {});
-  suffix_.assign(steps, {});
+  std::vector<Key> digest;
+  KeysOf(plan.steps, digest, prefix_, suffix_);
   changed_.assign(segments_.size(), -1);
-  for (size_t i = 0; i < segments_.size(); ++i) {
-    const Segment& seg = segments_[i];
-    for (int t = seg.first; t < seg.end && !digest_.empty(); ++t) {
+  for (size_t i = 0; i < segments_.size() && !digest_.empty(); ++i) {
+    for (int t = segments_[i].first; t < segments_[i].end; ++t) {
       if (digest[t] == digest_[t]) continue;
       changed_[i] = t;
       break;
     }
-    for (int t = seg.first + 1; t < seg.end; ++t) prefix_[t] = Chain(prefix_[t - 1], digest[t - 1]);
-    for (int t = seg.end - 2; t >= seg.first; --t)
-      suffix_[t] = Chain(suffix_[t + 1], digest[t + 1]);
   }
   digest_ = std::move(digest);
   plan_.steps = plan.steps;
@@ -86,23 +94,31 @@ void SearchPasses::Update(const Plan& plan) {
   ++clock_;
 }
 
-const SearchPasses::Entry* SearchPasses::Find(bool forward, int t) {
+const SearchPasses::Entry* SearchPasses::Find(const View& v, bool forward, int t) {
   Table& table = forward ? forward_ : backward_;
-  auto it = table.find(forward ? prefix_[t] : suffix_[t]);
+  auto it = table.find(forward ? (*v.prefix)[t] : (*v.suffix)[t]);
   if (it == table.end()) return nullptr;
   it->second.used = clock_;
   return &it->second;
 }
 
-std::pair<int, int> SearchPasses::Reach(const Segment& seg) {
+const std::vector<float>& SearchPasses::G(const View& v, int t) {
+  return First(t) ? zeros_[t] : Find(v, true, t)->values;
+}
+
+const std::vector<float>& SearchPasses::Beta(const View& v, int t) {
+  return Last(t) ? zeros_[t] : Find(v, false, t)->values;
+}
+
+std::pair<int, int> SearchPasses::Reach(const View& v, const Segment& seg) {
   int f = seg.first, b = seg.end - 1;
-  while (f + 1 < seg.end && Find(true, f + 1) != nullptr) ++f;
-  while (b - 1 >= seg.first && Find(false, b - 1) != nullptr) --b;
+  while (f + 1 < seg.end && Find(v, true, f + 1) != nullptr) ++f;
+  while (b - 1 >= seg.first && Find(v, false, b - 1) != nullptr) --b;
   return {f, b};
 }
 
-void SearchPasses::Unary(int step, bool free, std::vector<float>& out) const {
-  const PlanStep& s = plan_.steps[step];
+void SearchPasses::Unary(const View& v, int step, bool free, std::vector<float>& out) const {
+  const PlanStep& s = (*v.steps)[step];
   out.resize(s.observation.size());
   for (size_t j = 0; j < out.size(); ++j) {
     const bool away = !free && s.constrained >= 0 && static_cast<int>(j) != s.constrained;
@@ -110,12 +126,11 @@ void SearchPasses::Unary(int step, bool free, std::vector<float>& out) const {
   }
 }
 
-void SearchPasses::Forward(int from, int to) {
+void SearchPasses::Forward(const View& v, int from, int to) {
   std::vector<float> prev;
   for (int t = from + 1; t <= to; ++t) {
-    Unary(t - 1, false, prev);
-    const std::vector<float>& g =
-        plan_.steps[t - 1].starts_segment || t - 1 == 0 ? zeros_[t - 1] : Find(true, t - 1)->values;
+    Unary(v, t - 1, false, prev);
+    const std::vector<float>& g = G(v, t - 1);
     for (size_t a = 0; a < prev.size(); ++a) prev[a] += g[a];
     Entry e;
     const std::vector<int>& to_slots = plan_.set(t).slots;
@@ -138,7 +153,7 @@ void SearchPasses::Forward(int from, int to) {
                             nullptr);
     }
     e.used = clock_;
-    Entry& slot = forward_[prefix_[t]];
+    Entry& slot = forward_[(*v.prefix)[t]];
     bytes_ += (e.values.size() + e.arg.size()) * sizeof(float);
     bytes_ -= (slot.values.size() + slot.arg.size()) * sizeof(float);
     slot = std::move(e);
@@ -146,13 +161,11 @@ void SearchPasses::Forward(int from, int to) {
   }
 }
 
-void SearchPasses::Backward(int from, int to) {
+void SearchPasses::Backward(const View& v, int from, int to) {
   std::vector<float> w;
   for (int t = from; t > to; --t) {
-    Unary(t, false, w);
-    const bool last =
-        t + 1 == static_cast<int>(plan_.steps.size()) || plan_.steps[t + 1].starts_segment;
-    const std::vector<float>& beta = last ? zeros_[t] : Find(false, t)->values;
+    Unary(v, t, false, w);
+    const std::vector<float>& beta = Beta(v, t);
     for (size_t b = 0; b < w.size(); ++b) w[b] += beta[b];
     Entry e;
     const std::vector<int>& from_slots = plan_.set(t - 1).slots;
@@ -166,7 +179,7 @@ void SearchPasses::Backward(int from, int to) {
           *plan_.library, from_slots, plan_.set(t).slots, w, options_, e.values, threads_, nullptr);
     }
     e.used = clock_;
-    Entry& slot = backward_[suffix_[t - 1]];
+    Entry& slot = backward_[(*v.suffix)[t - 1]];
     bytes_ += e.values.size() * sizeof(float);
     bytes_ -= slot.values.size() * sizeof(float);
     slot = std::move(e);
@@ -175,50 +188,72 @@ void SearchPasses::Backward(int from, int to) {
 }
 
 int SearchPasses::Meet(const Segment& seg) {
-  const auto [f, b] = Reach(seg);
+  const View v = Current();
+  const auto [f, b] = Reach(v, seg);
   if (f >= b) return f;
   const int changed = changed_[&seg - segments_.data()];
   const int meet = changed >= 0 ? std::clamp(changed, f, b) : b;
-  Forward(f, meet);
-  Backward(b, meet);
+  Forward(v, f, meet);
+  Backward(v, b, meet);
   return meet;
 }
 
 std::pair<int, double> SearchPasses::BestAt(int step) {
+  const View v = Current();
   std::vector<float> u;
-  Unary(step, false, u);
-  const bool first = step == 0 || plan_.steps[step].starts_segment;
-  const bool last =
-      step + 1 == static_cast<int>(plan_.steps.size()) || plan_.steps[step + 1].starts_segment;
-  const std::vector<float>& g = first ? zeros_[step] : Find(true, step)->values;
-  const std::vector<float>& beta = last ? zeros_[step] : Find(false, step)->values;
+  Unary(v, step, false, u);
+  const std::vector<float>& g = G(v, step);
+  const std::vector<float>& beta = Beta(v, step);
   int best_j = 0;
   double best = std::numeric_limits<double>::infinity();
   for (size_t j = 0; j < u.size(); ++j) {
-    const double v = double(g[j]) + u[j] + beta[j];
-    if (v < best) {
-      best = v;
+    const double value = double(g[j]) + u[j] + beta[j];
+    if (value < best) {
+      best = value;
       best_j = static_cast<int>(j);
     }
   }
   return {best_j, best};
 }
 
+bool SearchPasses::Prepare(const Plan& plan, const std::function<bool()>& go_on) {
+  EFASE_CHECK(SameCandidates(plan)) << "a plan with other candidates";
+  std::vector<Key> digest, prefix, suffix;
+  KeysOf(plan.steps, digest, prefix, suffix);
+  const View v{&plan.steps, &prefix, &suffix};
+  prepared_ = 0;
+  const int saved = computed_;
+  for (const Segment& seg : segments_) {
+    auto [f, b] = Reach(v, seg);
+    for (; f + 1 < seg.end; ++f) {
+      if (!go_on()) return false;
+      Forward(v, f, f + 1);
+      ++prepared_;
+    }
+    for (; b > seg.first; --b) {
+      if (!go_on()) return false;
+      Backward(v, b, b - 1);
+      ++prepared_;
+    }
+  }
+  computed_ = saved;
+  return true;
+}
+
 Path SearchPasses::Best(const Plan& plan) {
   Update(plan);
+  const View v = Current();
   Path path;
   path.choice.assign(plan_.steps.size(), 0);
   std::vector<float> w;
   for (const Segment& seg : segments_) {
     const int c = Meet(seg);
     path.choice[c] = BestAt(c).first;
-    for (int t = c; t > seg.first; --t) path.choice[t - 1] = Find(true, t)->arg[path.choice[t]];
+    for (int t = c; t > seg.first; --t) path.choice[t - 1] = Find(v, true, t)->arg[path.choice[t]];
     for (int t = c + 1; t < seg.end; ++t) {
-      Unary(t, false, w);
-      if (t + 1 < seg.end) {
-        const std::vector<float>& beta = Find(false, t)->values;
-        for (size_t b = 0; b < w.size(); ++b) w[b] += beta[b];
-      }
+      Unary(v, t, false, w);
+      const std::vector<float>& beta = Beta(v, t);
+      for (size_t b = 0; b < w.size(); ++b) w[b] += beta[b];
       const int a = path.choice[t - 1];
       if (dense_ != nullptr) {
         const float* row = dense_->Get(plan_.set(t - 1), plan_.set(t)) + size_t(a) * w.size();
@@ -241,6 +276,7 @@ Path SearchPasses::Best(const Plan& plan) {
 std::vector<double> SearchPasses::MinMarginals(const Plan& plan, int step) {
   EFASE_CHECK(step >= 0 && step < static_cast<int>(plan.steps.size())) << "step " << step;
   Update(plan);
+  const View v = Current();
   double others = 0;
   const Segment* mine = nullptr;
   for (const Segment& seg : segments_) {
@@ -250,14 +286,13 @@ std::vector<double> SearchPasses::MinMarginals(const Plan& plan, int step) {
       others += BestAt(Meet(seg)).second;
     }
   }
-  const auto [f, b] = Reach(*mine);
-  if (f < step) Forward(f, step);
-  if (b > step) Backward(b, step);
+  const auto [f, b] = Reach(v, *mine);
+  if (f < step) Forward(v, f, step);
+  if (b > step) Backward(v, b, step);
   std::vector<float> u;
-  Unary(step, true, u);
-  const bool last = step + 1 == mine->end;
-  const std::vector<float>& g = step == mine->first ? zeros_[step] : Find(true, step)->values;
-  const std::vector<float>& beta = last ? zeros_[step] : Find(false, step)->values;
+  Unary(v, step, true, u);
+  const std::vector<float>& g = G(v, step);
+  const std::vector<float>& beta = Beta(v, step);
   std::vector<double> out(u.size());
   for (size_t j = 0; j < u.size(); ++j) out[j] = double(g[j]) + u[j] + beta[j] + others;
   Evict();

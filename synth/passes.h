@@ -21,6 +21,7 @@
 // pruned search of synth/pruned_search.cc): the same optimum either way, to float rounding.
 
 #include <cstdint>
+#include <functional>
 #include <unordered_map>
 #include <vector>
 
@@ -50,6 +51,13 @@ class SearchPasses {
   // own constraint ignored (as MinMarginals in search.h).
   std::vector<double> MinMarginals(const Plan& plan, int step);
 
+  // Computes and keeps both passes of `plan` (same candidates) step by step, asking `go_on`
+  // before each step and stopping when it says no; the steps done stay kept. For a search the
+  // caller expects to be asked for next (the phrase in another emotion); `go_on` may let other
+  // calls run meanwhile. Returns whether it finished.
+  bool Prepare(const Plan& plan, const std::function<bool()>& go_on);
+  int steps_prepared() const { return prepared_; }
+
   bool dense() const { return dense_ != nullptr; }
   // Steps of either pass computed by the last call (0: it only read kept ones).
   int steps_computed() const { return computed_; }
@@ -71,20 +79,40 @@ class SearchPasses {
     int first = 0, end = 0;  // steps [first, end)
   };
 
+  // The costs a pass is computed for and the keys of its steps: the last search's, or those of
+  // a plan being prepared.
+  struct View {
+    const std::vector<PlanStep>* steps;
+    const std::vector<Key>* prefix;  // per step: what g_t depends on
+    const std::vector<Key>* suffix;  // per step: what β_t depends on
+  };
+  View Current() const { return {&plan_.steps, &prefix_, &suffix_}; }
+  // The keys of `steps`' passes.
+  void KeysOf(const std::vector<PlanStep>& steps,
+              std::vector<Key>& digest,
+              std::vector<Key>& prefix,
+              std::vector<Key>& suffix) const;
   // Takes `plan`'s costs: the digests of the passes they need, and the first step changed.
   void Update(const Plan& plan);
-  // The kept g_t (forward) or β_t (backward) for the current costs, or null.
-  const Entry* Find(bool forward, int t);
+  // The kept g_t (forward) or β_t (backward) for the view's costs, or null.
+  const Entry* Find(const View& v, bool forward, int t);
+  // g_t and β_t, also at a segment's ends (zeros); they must be known.
+  const std::vector<float>& G(const View& v, int t);
+  const std::vector<float>& Beta(const View& v, int t);
   // How far the kept passes reach in `seg`: g known for t ≤ forward, β for t ≥ backward.
-  std::pair<int, int> Reach(const Segment& seg);
-  // Computes g from step `from` + 1 to `to` and β from `from_back` − 1 down to `to_back`.
-  void Forward(int from, int to);
-  void Backward(int from, int to);
+  std::pair<int, int> Reach(const View& v, const Segment& seg);
+  // Computes g from step `from` + 1 to `to`, or β from `from` − 1 down to `to`.
+  void Forward(const View& v, int from, int to);
+  void Backward(const View& v, int from, int to);
   // Makes both passes known at some step of `seg` and returns it.
   int Meet(const Segment& seg);
   // The best candidate of `seg` at a step where both passes are known, and its total.
   std::pair<int, double> BestAt(int step);
-  void Unary(int step, bool free, std::vector<float>& out) const;
+  void Unary(const View& v, int step, bool free, std::vector<float>& out) const;
+  bool First(int t) const { return t == 0 || plan_.steps[t].starts_segment; }
+  bool Last(int t) const {
+    return t + 1 == static_cast<int>(plan_.steps.size()) || plan_.steps[t + 1].starts_segment;
+  }
   void Evict();
 
   Plan plan_;
@@ -101,6 +129,7 @@ class SearchPasses {
   size_t bytes_ = 0;
   uint64_t clock_ = 0;
   int computed_ = 0;
+  int prepared_ = 0;
 };
 
 }  // namespace efase::synth

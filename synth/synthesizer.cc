@@ -42,10 +42,28 @@ SearchPasses& Synthesizer::PassesFor(const Plan& plan, int* matrices) {
   *matrices = dense ? cache_.Prepare(plan, options_.threads) : 0;
   matrices_ms_ = MillisecondsSince(start);
   if (passes_ == nullptr || passes_->dense() != dense || !passes_->SameCandidates(plan)) {
-    passes_ = std::make_unique<SearchPasses>(
+    passes_ = std::make_shared<SearchPasses>(
         plan, options_.costs, dense ? &cache_ : nullptr, options_.threads);
   }
   return *passes_;
+}
+
+int Synthesizer::PrepareEmotions(const SynthesisInput& input, const std::function<bool()>& go_on) {
+  const std::shared_ptr<SearchPasses> passes = passes_;
+  if (passes == nullptr || passes->dense() || input.phones.empty()) return 0;
+  int steps = 0;
+  for (const char* emotion : {"neutral", "happy", "angry", "sad"}) {
+    SynthesisInput in = input;
+    in.emotions = {{emotion, 0, input.phones.back().end}};
+    Result<PlanInput> plan_input = ToPlanInput(in);
+    if (!plan_input.ok()) return steps;
+    Result<Plan> plan = MakePlan(library_, plan_input.value(), options_.costs);
+    if (!plan.ok() || !passes->SameCandidates(*plan)) return steps;
+    const bool done = passes->Prepare(*plan, [&] { return go_on() && passes_ == passes; });
+    steps += passes->steps_prepared();
+    if (!done) break;
+  }
+  return steps;
 }
 
 Result<std::pair<Plan, Path>> Synthesizer::Search(const SynthesisInput& input,

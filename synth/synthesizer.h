@@ -5,6 +5,7 @@
 // only searches again; and the recommendations of paper section 6.1 for a phone utterance.
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -113,6 +114,15 @@ class Synthesizer {
   // Errors: the input's, an index that is not an utterance.
   Result<Recommendations> Recommend(const SynthesisInput& input, int index, double relative_time);
 
+  // After a search with the pruned search (synth/passes.h): computes the passes of the same
+  // phrase with the same constraints in each emotion over the whole of it, so that a change to
+  // any of them is read off the kept passes instead of searched. Asks `go_on` before every step
+  // (which may let other calls of this synthesizer run meanwhile) and stops when it says no, or
+  // when the synthesizer has dropped those passes meanwhile. Does nothing for a phrase searched
+  // over dense matrices (its search in another emotion takes milliseconds) or not the last one
+  // searched. Returns the steps computed.
+  int PrepareEmotions(const SynthesisInput& input, const std::function<bool()>& go_on);
+
   const TransitionCache& cache() const { return cache_; }
 
  private:
@@ -123,7 +133,7 @@ class Synthesizer {
   std::shared_ptr<const NodeLibrary> library_;
   SynthesisOptions options_;
   TransitionCache cache_;
-  std::unique_ptr<SearchPasses> passes_;
+  std::shared_ptr<SearchPasses> passes_;
   double matrices_ms_ = 0;  // the last Prepare's time
 };
 

@@ -3,6 +3,7 @@
 //   cold         a new synthesizer for every iteration: no transition matrix computed yet
 //                (the database is loaded once, outside the timing: BM_LoadDatabase times it);
 //   emotions     synthesized again with an emotion not searched with before (matrices cached);
+//   emotions prepared  the same after the synthesizer prepared the other emotions;
 //   emotions again  back and forth among emotion assignments searched before;
 //   constraint   synthesized again with a new motion-node constraint;
 //   recommend    the min-marginal costs of every candidate of one utterance;
@@ -155,6 +156,34 @@ void BM_WarmEmotions(benchmark::State& state) {
   Label(state, s, in);
 }
 
+// As BM_WarmEmotions, after the synthesizer prepared the phrase's other emotions (as the
+// preview server does between requests after a search with the pruned search; outside the
+// timing): the time a change of emotion takes when the animator makes it a moment later.
+void BM_WarmEmotionsPrepared(benchmark::State& state) {
+  if (!Ready(state)) return;
+  synth::SynthesisInput in = Get().inputs[state.range(0)];
+  synth::Synthesis s;
+  int k = 0;
+  double prepared = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    auto synthesizer = std::make_unique<synth::Synthesizer>(Get().library, Options(state));
+    in.emotions = {{"neutral", 0, in.phones.back().end}};
+    synthesizer->Synthesize(in).value();
+    prepared = synthesizer->PrepareEmotions(in, [] { return true; });
+    const char* other[] = {"happy", "sad", "angry"};
+    in.emotions = {{other[k++ % 3], 0, in.phones.back().end}};
+    state.ResumeTiming();
+    s = synthesizer->Synthesize(in).value();
+    benchmark::DoNotOptimize(s.coefficients.data());
+    state.PauseTiming();
+    synthesizer.reset();
+    state.ResumeTiming();
+  }
+  state.counters["steps_prepared"] = prepared;
+  Label(state, s, in);
+}
+
 // Going back and forth among emotion assignments tried before (eight: two pairs of emotions,
 // split at four places, each searched once outside the timing).
 void BM_WarmEmotionsAgain(benchmark::State& state) {
@@ -251,6 +280,7 @@ BENCHMARK(BM_Cold)
     ->Unit(benchmark::kMillisecond)
     ->MinTime(1.0);
 BENCHMARK(BM_WarmEmotions)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_WarmEmotionsPrepared)->ArgsProduct({{0, 1, 2, 3}, {0}})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_WarmEmotionsAgain)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_WarmConstraint)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Recommend)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond);

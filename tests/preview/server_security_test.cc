@@ -466,6 +466,35 @@ TEST(ServerSecurity, KeptResultsAreBoundedInBytes) {
   EXPECT_NE(session.Find((*second)["id"].get<int64_t>()), nullptr);
 }
 
+TEST(ServerSecurity, OtherEmotionsArePreparedAfterAPrunedSearchAndRequestsGoFirst) {
+  SynthLimits limits;
+  limits.dense_pairs = 0;  // the pruned search, as for a whole capture day
+  SynthSession session(RebuiltDatabase(), pipeline::TestDir(), limits);
+  auto store = store::OpenOrDie(RebuiltDatabase());
+  int status = 0;
+  SynthRequest request;
+  request.take = store->ListTakes()->front().meta.id;
+  request.emotion = "neutral";
+  auto first = session.Synthesize(request, status);
+  ASSERT_TRUE(first.ok()) << first.message();
+  EXPECT_EQ((*first)["timings"]["search"], "pruned");
+  // Requests meanwhile are answered (the preparer yields between its steps).
+  const int64_t id = (*first)["id"].get<int64_t>();
+  for (int i = 0; i < 5; ++i) EXPECT_NE(session.Find(id), nullptr);
+  ASSERT_TRUE(WaitFor([&] { return !session.preparing(); }, 30));
+  EXPECT_GT(session.steps_prepared(), 0);
+  // The phrase in another emotion is read off what was prepared.
+  for (const char* emotion : {"happy", "sad"}) {
+    SynthRequest again;
+    again.from = id;
+    again.emotion = emotion;
+    auto other = session.Synthesize(again, status);
+    ASSERT_TRUE(other.ok()) << other.message();
+    EXPECT_EQ((*other)["timings"]["steps_computed"], 0) << emotion;
+    ASSERT_TRUE(WaitFor([&] { return !session.preparing(); }, 30));
+  }
+}
+
 TEST(ServerSecurity, EveryAnswerCarriesSecurityHeadersAndPagesAllowOnlyTheirOwnScripts) {
   const fs::path web = pipeline::TestDir() / "web";
   fs::create_directories(web / ".git");

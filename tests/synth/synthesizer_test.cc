@@ -301,6 +301,33 @@ TEST(Synthesizer, ThePrunedSearchChoosesWhatTheDenseOneDoes) {
   EXPECT_GT(pruned.Synthesize(in)->timings.steps_computed, 0);
 }
 
+TEST(Synthesizer, EmotionsPreparedAheadAreReadOffTheKeptPasses) {
+  Built b = Open();
+  SynthesisInput in = InputOf(*b.store, FirstTake(*b.store));
+  SynthesisOptions pruned_options;
+  pruned_options.dense_pairs = 0;
+  Synthesizer dense(b.library), pruned(b.library, pruned_options);
+  in.emotions = {{"neutral", 0, in.phones.back().end}};
+  ASSERT_TRUE(pruned.Synthesize(in).ok());
+  // Stopped after three steps: three steps done, kept.
+  int asked = 0;
+  EXPECT_EQ(pruned.PrepareEmotions(in, [&] { return ++asked <= 3; }), 3);
+  // Then all of them; the neutral passes were there already.
+  EXPECT_GT(pruned.PrepareEmotions(in, [] { return true; }), 0);
+  EXPECT_EQ(pruned.PrepareEmotions(in, [] { return true; }), 0);
+  for (const char* emotion : {"happy", "angry", "sad", "neutral"}) {
+    in.emotions = {{emotion, 0, in.phones.back().end}};
+    auto p = pruned.Synthesize(in);
+    auto d = dense.Synthesize(in);
+    ASSERT_TRUE(p.ok() && d.ok());
+    EXPECT_EQ(p->timings.steps_computed, 0) << emotion;
+    EXPECT_NEAR(p->cost.total, d->cost.total, 1e-4 * (1 + d->cost.total)) << emotion;
+    for (size_t i = 0; i < p->path.size(); ++i) EXPECT_EQ(p->path[i].node, d->path[i].node);
+  }
+  // Over dense matrices there is nothing to prepare.
+  EXPECT_EQ(dense.PrepareEmotions(in, [] { return true; }), 0);
+}
+
 TEST(Synthesizer, DeletedNodesAreNeverChosen) {
   const fs::path dir = pipeline::TestDir();
   const fs::path db = dir / "copy.sqlite";
