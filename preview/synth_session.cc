@@ -60,6 +60,13 @@ void SynthSession::Prepare() {
     if (stopping_) return;
     const synth::SynthesisInput input = std::move(*to_prepare_);
     to_prepare_.reset();
+    // Once the requests pause: while the animator clicks through a map, each click's search
+    // would make this one's work moot (and take the cores the page draws with).
+    if (prepare_cv_.wait_for(lock, std::chrono::milliseconds(400), [&] {
+          return stopping_ || to_prepare_.has_value();
+        })) {
+      continue;
+    }
     const std::shared_ptr<synth::Synthesizer> synthesizer = synthesizer_;
     if (synthesizer == nullptr) continue;
     preparing_ = true;

@@ -151,10 +151,10 @@ class SynthSession {
   // mu_ for a request: requests waiting for it go before the preparer's next step.
   std::unique_lock<std::mutex> Lock() const;
   void Relock(std::unique_lock<std::mutex>& lock) const;
-  // The preparer: after a phrase searched with the pruned search, its passes in the other
-  // emotions (synth::Synthesizer::PrepareEmotions), one step at a time under mu_, so that the
-  // animator's next emotion is read off them; a new phrase, a request waiting or the end of
-  // the session stops it between steps.
+  // The preparer: after a phrase searched with the pruned search and 0.4 s without another
+  // search, its passes in the other emotions (synth::Synthesizer::PrepareEmotions), one step
+  // at a time under mu_, so that the animator's next emotion is read off them; a request
+  // waiting goes first, and a new search or the end of the session stops it between steps.
   void Prepare();
 
   std::string db_;
