@@ -110,19 +110,29 @@ void Splat(double px, double py, double sigma, const std::array<float, 3>& colou
   if (c0 > c1 || r0 > r1) return;
   const double inv = -0.5 / (sigma * sigma);
   const double reach2 = reach * reach;
-  thread_local std::vector<float> wx;
-  wx.resize(c1 - c0 + 1);
+  // The Gaussian along each axis by recurrence, g(d + 1) = g(d) · exp(inv · (2d + 1)) with that
+  // factor growing by exp(2 inv) each pixel: three exponentials an axis instead of one a pixel.
+  thread_local std::vector<float> wx, wy;
+  thread_local std::vector<double> dx2;
+  const auto weights = [&](int lo, int hi, double centre, std::vector<float>& out) {
+    out.resize(hi - lo + 1);
+    const double d = lo + 0.5 - centre;
+    double g = std::exp(inv * d * d);
+    double step = std::exp(inv * (2 * d + 1));
+    const double growth = std::exp(2 * inv);
+    for (int i = 0; i <= hi - lo; ++i, g *= step, step *= growth) out[i] = static_cast<float>(g);
+  };
+  weights(c0, c1, px, wx);
+  weights(r0, r1, py, wy);
   const auto square = [](double v) { return v * v; };
-  for (int c = c0; c <= c1; ++c) {
-    wx[c - c0] = static_cast<float>(std::exp(inv * square(c + 0.5 - px)));
-  }
+  dx2.resize(c1 - c0 + 1);
+  for (int c = c0; c <= c1; ++c) dx2[c - c0] = square(c + 0.5 - px);
   for (int r = r0; r <= r1; ++r) {
     const double dy2 = square(r + 0.5 - py);
-    const auto wy = static_cast<float>(std::exp(inv * dy2));
     float* row = &a->sums[(static_cast<size_t>(r) * a->width) * 4];
     for (int c = c0; c <= c1; ++c) {
-      if (dy2 + square(c + 0.5 - px) > reach2) continue;  // a round kernel, not a box
-      const float w = wx[c - c0] * wy;
+      if (dy2 + dx2[c - c0] > reach2) continue;  // a round kernel, not a box
+      const float w = wx[c - c0] * wy[r - r0];
       float* p = row + static_cast<size_t>(c) * 4;
       p[0] += w;
       p[1] += w * colour[0];
