@@ -3,6 +3,7 @@ efase_add_library(synth
   SOURCES
     library.cc
     library_snapshot.cc
+    library_format.cc
     costs.cc
     search.cc
     pruned_search.cc

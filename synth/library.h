@@ -77,8 +77,21 @@ class NodeLibrary {
                                                          const LibraryOptions& options = {});
   // Whether the last Load in this process read a snapshot (for reports and tests).
   bool from_snapshot() const { return mapping_ != nullptr; }
-  // The snapshot file of a database file.
+  // The snapshot file of a database file ("" for a database that is not a file).
   static std::string SnapshotPath(const std::string& database);
+  // The snapshot (synth/library_snapshot.cc), for Load, tools and fuzzing: written to `path`
+  // (by a temporary file renamed into place; errors: the file's), and read from bytes in
+  // memory (64-byte aligned; `owner` keeps them alive): null unless they are a whole,
+  // consistent snapshot whose digest is `digest` (any, when null). The library's basis and
+  // layout are not in it (Load sets them from the store).
+  struct Digest {
+    uint64_t a = 0, b = 0;
+  };
+  Status WriteSnapshot(const std::string& path, const Digest& digest) const;
+  static std::shared_ptr<NodeLibrary> FromSnapshot(std::shared_ptr<const void> owner,
+                                                   const uint8_t* bytes,
+                                                   size_t size,
+                                                   const Digest* digest);
 
   // A library from nodes in memory (tests, drawn databases): node i's frames are the `frames`
   // rows of `coefficients[i]`. Node ids must be unique and pred ids refer to ids in `nodes`.
@@ -140,14 +153,8 @@ class NodeLibrary {
   // Finish's steps: the cost scales (σ², σ_v²) and each node's features.
   void MeasureScales(const std::set<std::string>& excluded);
   void MakeFeatures();
-  // The snapshot (synth/library_snapshot.cc): read, when it is there and its digest is
-  // `digest`; written from a library read from the store (errors: the file's).
-  struct Digest {
-    uint64_t a = 0, b = 0;
-  };
   static Digest DigestOf(const store::ModelState& model, const devices::MarkerLayout& layout);
   static std::shared_ptr<NodeLibrary> ReadSnapshot(const std::string& path, const Digest& digest);
-  Status WriteSnapshot(const std::string& path, const Digest& digest) const;
   size_t Offset(int slot) const { return static_cast<size_t>(slot) * stride_; }
 
   int dims_ = 0;

@@ -3,10 +3,7 @@
 // features, the rest poses — so that a reader maps it instead of reading 70,000 nodes and their
 // takes and computing their features again.
 //
-// Layout (native byte order and sizes, checked by the header; every section starts on a
-// 64-byte boundary): Header, the string table, one Record per node, the coefficients (each
-// node's frames × dims floats), the features (stride floats per node), the rest poses (count
-// string references, count × dims floats, then dims floats for the overall pose).
+// The file's layout and its check are in synth/library_format.h.
 
 #include <cstdio>
 #include <cstring>
@@ -19,46 +16,17 @@
 #include <unistd.h>
 
 #include "base/digest.h"
+#include "synth/costs.h"
 #include "synth/library.h"
+#include "synth/library_format.h"
 
 namespace efase::synth {
 namespace {
 
-constexpr char kMagic[8] = {'E', 'F', 'A', 'S', 'E', 'L', 'I', 'B'};
-constexpr uint32_t kFormat = 1;
-constexpr uint32_t kByteOrder = 0x01020304;
-constexpr uint64_t kAlign = 64;
-
-struct Header {
-  char magic[8];
-  uint32_t format;
-  uint32_t byte_order;
-  uint64_t digest_a, digest_b;
-  int32_t dims, samples;
-  int32_t record_bytes, header_bytes;
-  double rate_hz, variance, velocity_variance;
-  uint64_t nodes, rest_poses;
-  uint64_t strings_offset, strings_bytes;
-  uint64_t records_offset;
-  uint64_t coefficients_offset, coefficient_floats;
-  uint64_t features_offset, feature_floats;
-  uint64_t rest_offset;
-  uint64_t file_bytes;
-};
-
-struct Text {
-  uint32_t offset = 0, length = 0;
-};
-
-struct Record {
-  int64_t id, first_frame, frames, pred, succ, alignment_revision;
-  double start_s, end_s;
-  uint64_t coefficients;  // float offset into the coefficients
-  int32_t sub_sentence, position, origin, flags;
-  int32_t predecessor, prev_phone, next_phone, unused;
-  Text take, sentence, phone, prev, next, emotion;
-};
-constexpr int32_t kDeleted = 1, kCandidate = 2;
+using format::Header;
+using format::kAlign;
+using format::Record;
+using format::Text;
 
 // A digest with strings and numbers.
 struct Hasher : Digest128 {
@@ -157,12 +125,10 @@ Status NodeLibrary::WriteSnapshot(const std::string& path, const Digest& digest)
          floats,
          n.sub_sentence,
          n.position,
-         static_cast<int32_t>(n.origin),
-         (n.deleted ? kDeleted : 0) | (ln.candidate ? kCandidate : 0),
+         n.origin == database::NodeOrigin::kDrawn ? format::kDrawn : format::kCaptured,
+         (n.deleted ? format::kDeleted : 0) | (ln.candidate ? format::kCandidate : 0),
          ln.predecessor,
-         ln.prev_phone,
-         ln.next_phone,
-         0,
+         {0, 0, 0},
          strings.Add(n.take),
          strings.Add(n.sentence),
          strings.Add(n.phone),
@@ -179,9 +145,9 @@ Status NodeLibrary::WriteSnapshot(const std::string& path, const Digest& digest)
   if (f == nullptr) return Status::Error(temp + ": " + std::strerror(errno));
   Header h;
   std::memset(&h, 0, sizeof h);
-  std::memcpy(h.magic, kMagic, sizeof kMagic);
-  h.format = kFormat;
-  h.byte_order = kByteOrder;
+  std::memcpy(h.magic, format::kMagic, sizeof format::kMagic);
+  h.format = format::kFormat;
+  h.byte_order = format::kByteOrder;
   h.digest_a = digest.a;
   h.digest_b = digest.b;
   h.dims = dims_;
@@ -243,35 +209,18 @@ std::shared_ptr<NodeLibrary> NodeLibrary::ReadSnapshot(const std::string& path,
   const size_t size = st.st_size;
   std::shared_ptr<const void> mapping(
       base, [size](const void* p) { ::munmap(const_cast<void*>(p), size); });
-  const auto* bytes = static_cast<const unsigned char*>(base);
-  Header h;
-  std::memcpy(&h, bytes, sizeof h);
+  return FromSnapshot(std::move(mapping), static_cast<const uint8_t*>(base), size, &digest);
+}
+
+std::shared_ptr<NodeLibrary> NodeLibrary::FromSnapshot(std::shared_ptr<const void> owner,
+                                                       const uint8_t* bytes,
+                                                       size_t size,
+                                                       const Digest* digest) {
   // Everything checked before anything is believed: a stale, cut or foreign file is ignored.
-  const auto within = [&](uint64_t offset, uint64_t count, uint64_t each) {
-    return offset <= size && count <= (size - offset) / each;
-  };
-  if (std::memcmp(h.magic, kMagic, sizeof kMagic) != 0 || h.format != kFormat ||
-      h.byte_order != kByteOrder || h.record_bytes != sizeof(Record) ||
-      h.header_bytes != sizeof(Header) || h.digest_a != digest.a || h.digest_b != digest.b ||
-      h.file_bytes != size || h.dims < 1 || h.samples < 1 ||
-      !within(h.strings_offset, h.strings_bytes, 1) ||
-      !within(h.records_offset, h.nodes, sizeof(Record)) ||
-      !within(h.coefficients_offset, h.coefficient_floats, sizeof(float)) ||
-      !within(h.features_offset, h.feature_floats, sizeof(float)) ||
-      !within(h.rest_offset, h.rest_poses, sizeof(Text) + h.dims * sizeof(float)) ||
-      h.feature_floats != static_cast<uint64_t>(h.samples + 5) * h.dims * h.nodes ||
-      h.coefficients_offset % alignof(float) != 0 || h.features_offset % alignof(float) != 0) {
-    return nullptr;
-  }
-  const char* strings = reinterpret_cast<const char*>(bytes + h.strings_offset);
-  bool bad = false;
-  const auto text = [&](const Text& t) {
-    if (t.offset > h.strings_bytes || t.length > h.strings_bytes - t.offset) {
-      bad = true;
-      return std::string();
-    }
-    return std::string(strings + t.offset, t.length);
-  };
+  const std::optional<format::View> view =
+      format::Check(bytes, size, digest != nullptr, digest ? digest->a : 0, digest ? digest->b : 0);
+  if (!view) return nullptr;
+  const Header& h = view->header;
   std::shared_ptr<NodeLibrary> lib(new NodeLibrary());
   lib->dims_ = h.dims;
   lib->samples_ = h.samples;
@@ -279,22 +228,21 @@ std::shared_ptr<NodeLibrary> NodeLibrary::ReadSnapshot(const std::string& path,
   lib->rate_hz_ = h.rate_hz;
   lib->variance_ = h.variance;
   lib->velocity_variance_ = h.velocity_variance;
-  const auto* coefficients = reinterpret_cast<const float*>(bytes + h.coefficients_offset);
   lib->nodes_.resize(h.nodes);
   lib->ids_.resize(h.nodes);
-  for (uint64_t s = 0; s < h.nodes && !bad; ++s) {
-    Record r;
-    std::memcpy(&r, bytes + h.records_offset + s * sizeof(Record), sizeof r);
+  for (uint64_t s = 0; s < h.nodes; ++s) {
+    const Record r = view->record(s);
     LibraryNode& ln = lib->nodes_[s];
     MotionNode& n = ln.node;
     n.id = r.id;
-    n.origin = static_cast<database::NodeOrigin>(r.origin);
-    n.take = text(r.take);
-    n.sentence = text(r.sentence);
-    n.phone = text(r.phone);
-    n.prev_phone = text(r.prev);
-    n.next_phone = text(r.next);
-    n.emotion = text(r.emotion);
+    n.origin =
+        r.origin == format::kDrawn ? database::NodeOrigin::kDrawn : database::NodeOrigin::kCapture;
+    n.take = view->text(r.take);
+    n.sentence = view->text(r.sentence);
+    n.phone = view->text(r.phone);
+    n.prev_phone = view->text(r.prev);
+    n.next_phone = view->text(r.next);
+    n.emotion = view->text(r.emotion);
     n.first_frame = r.first_frame;
     n.frames = r.frames;
     n.start_s = r.start_s;
@@ -303,38 +251,27 @@ std::shared_ptr<NodeLibrary> NodeLibrary::ReadSnapshot(const std::string& path,
     n.position = r.position;
     n.pred = r.pred;
     n.succ = r.succ;
-    n.deleted = (r.flags & kDeleted) != 0;
+    n.deleted = (r.flags & format::kDeleted) != 0;
     n.alignment_revision = r.alignment_revision;
-    ln.candidate = (r.flags & kCandidate) != 0;
+    ln.coefficients = view->coefficients + r.coefficients;
+    ln.candidate = (r.flags & format::kCandidate) != 0;
     ln.predecessor = r.predecessor;
-    ln.prev_phone = r.prev_phone;
-    ln.next_phone = r.next_phone;
-    bad |= r.frames < 1 || r.predecessor < -1 || r.predecessor >= static_cast<int64_t>(h.nodes) ||
-           r.coefficients > h.coefficient_floats ||
-           static_cast<uint64_t>(r.frames) * h.dims > h.coefficient_floats - r.coefficients;
-    if (bad) break;
-    ln.coefficients = coefficients + r.coefficients;
+    ln.prev_phone = PhoneIndex(n.prev_phone);
+    ln.next_phone = PhoneIndex(n.next_phone);
     lib->ids_[s] = n.id;
-    bad |= s > 0 && lib->ids_[s - 1] >= n.id;  // slots in increasing id
     if (ln.candidate) {
       lib->by_phone_[n.phone].push_back(static_cast<int>(s));
       ++lib->candidate_count_;
     }
   }
-  if (bad) return nullptr;
-  const auto* names = reinterpret_cast<const Text*>(bytes + h.rest_offset);
-  const auto* poses = reinterpret_cast<const float*>(names + h.rest_poses);
   for (uint64_t i = 0; i < h.rest_poses; ++i) {
-    lib->rest_.by_emotion[text(names[i])].assign(poses + i * h.dims, poses + (i + 1) * h.dims);
+    const float* pose = view->rest_poses + i * h.dims;
+    lib->rest_.by_emotion[view->text(view->rest_names[i])].assign(pose, pose + h.dims);
   }
-  const float* overall = poses + h.rest_poses * h.dims;
-  if (bad ||
-      !within(reinterpret_cast<const unsigned char*>(overall) - bytes, h.dims, sizeof(float))) {
-    return nullptr;
-  }
+  const float* overall = view->rest_poses + h.rest_poses * h.dims;
   lib->rest_.overall.assign(overall, overall + h.dims);
-  lib->features_ = reinterpret_cast<const float*>(bytes + h.features_offset);
-  lib->mapping_ = std::move(mapping);
+  lib->features_ = view->features;
+  lib->mapping_ = std::move(owner);
   return lib;
 }
 

@@ -1,4 +1,4 @@
-# libFuzzer targets, one per reader (C3D, TRC, the camera's AVI files, the marker stream, the ingest's JSON, alignments,
+# libFuzzer targets, one per reader (C3D, TRC, the camera's AVI files, the marker stream, the ingest's JSON, alignments, the node library's snapshot,
 # synthesis input, the stage devices' trigger specs and tags files, and the face models' glTF,
 # OBJ and marker correspondence files, the acoustic model's files, and the stage server's
 # request targets and byte ranges).
@@ -83,3 +83,7 @@ efase_add_fuzzer(http_request_fuzz SOURCE http_request_fuzz.cc DEPS efase::base
 target_sources(http_request_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/preview/http_text.cc)
 efase_add_fuzzer(acoustic_model_fuzz SOURCE acoustic_model_fuzz.cc DEPS efase::align
                  SEED_COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/acoustic_model_seeds.sh")
+# The snapshot's format check alone (synth/library_format.cc depends on nothing else).
+efase_add_fuzzer(library_snapshot_fuzz SOURCE library_snapshot_fuzz.cc DEPS efase::base
+                 SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/library")
+target_sources(library_snapshot_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/synth/library_format.cc)

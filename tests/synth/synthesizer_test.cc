@@ -5,7 +5,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <set>
 #include <tuple>
 
@@ -437,6 +441,24 @@ TEST(Synthesizer, TheLibrarySnapshotHoldsWhatTheStoreDoes) {
   const SynthesisInput in = InputOf(*store, FirstTake(*store));
   Synthesizer a(from_store), b(mapped);
   EXPECT_EQ(a.Synthesize(in)->coefficients, b.Synthesize(in)->coefficients);
+  // The bytes in memory: read with their digest or with none, refused with another one or
+  // with a header that is not a snapshot's.
+  {
+    std::ifstream file(snapshot, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(file)), {});
+    std::shared_ptr<unsigned char> copy(
+        static_cast<unsigned char*>(std::aligned_alloc(64, (bytes.size() + 63) / 64 * 64)),
+        std::free);
+    std::memcpy(copy.get(), bytes.data(), bytes.size());
+    auto any = NodeLibrary::FromSnapshot(copy, copy.get(), bytes.size(), nullptr);
+    ASSERT_NE(any, nullptr);
+    EXPECT_EQ(any->size(), from_store->size());
+    const NodeLibrary::Digest wrong{1, 2};
+    EXPECT_EQ(NodeLibrary::FromSnapshot(copy, copy.get(), bytes.size(), &wrong), nullptr);
+    EXPECT_EQ(NodeLibrary::FromSnapshot(copy, copy.get(), bytes.size() - 1, nullptr), nullptr);
+    copy.get()[12] ^= 1;  // the byte order
+    EXPECT_EQ(NodeLibrary::FromSnapshot(copy, copy.get(), bytes.size(), nullptr), nullptr);
+  }
   // Options other than the defaults read the store.
   LibraryOptions other;
   other.signature_samples = 3;
