@@ -13,6 +13,7 @@
 // in SearchBest.
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -93,6 +94,8 @@ inline float SquaredDistance(const float* x, const float* y, int from, int to) {
 }
 
 constexpr int kBlock = 8;  // rows bounded at a time (one vector of floats)
+
+std::atomic<bool> generic_kernels{false};
 
 // The candidates of one side of a step in increasing cost (the sources of a forward step, or
 // the targets of a backward one): their costs, rows and distances to the pivots over the
@@ -282,7 +285,9 @@ void BestOf(const Sources& s,
             int& best_a) {
 #if defined(__x86_64__)
   static const bool avx2 = __builtin_cpu_supports("avx2");
-  if (avx2) return BestOfAvx2(s, yb, begin, constant, dy, counts, best, best_a);
+  if (avx2 && !generic_kernels.load(std::memory_order_relaxed)) {
+    return BestOfAvx2(s, yb, begin, constant, dy, counts, best, best_a);
+  }
 #endif
   BestOfGeneric(s, yb, begin, constant, dy, counts, best, best_a);
 }
@@ -311,6 +316,8 @@ void ForEachQuery(size_t queries, size_t work, int max_threads, PrunedStats* sta
 }
 
 }  // namespace
+
+void steps::UseGenericKernels(bool generic) { generic_kernels = generic; }
 
 void steps::PrunedIncoming(const NodeLibrary& lib,
                            const std::vector<int>& from,

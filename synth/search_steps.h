@@ -50,4 +50,8 @@ int BestNext(const NodeLibrary& library,
              const std::vector<float>& w,
              const CostOptions& options);
 
+// The pruned steps' kernels without AVX2 even where the machine has it (for tests: both must
+// give the same answers).
+void UseGenericKernels(bool generic);
+
 }  // namespace efase::synth::steps

@@ -9,6 +9,7 @@
 
 #include "synth/input.h"
 #include "synth/passes.h"
+#include "synth/search_steps.h"
 
 #include "tests/support/matchers.h"
 #include "tests/synth/small_library.h"
@@ -136,6 +137,12 @@ TEST(Search, PrunedSearchFindsTheSameOptimum) {
     EXPECT_EQ(pruned.choice, best.choice) << "seed " << seed;
     EXPECT_NEAR(pruned.cost.total, best.cost.total, 1e-5 * (1 + best.cost.total))
         << "seed " << seed;
+    // The same without AVX2 (as on a machine that lacks it).
+    steps::UseGenericKernels(true);
+    PrunedStats generic_stats;
+    EXPECT_EQ(SearchBestPruned(plan, o, &generic_stats).choice, best.choice) << "seed " << seed;
+    steps::UseGenericKernels(false);
+    EXPECT_EQ(generic_stats.exact, stats.exact) << "seed " << seed;
     pairs += stats.pairs;
     exact += stats.exact;
   }
