@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <functional>
 #include <future>
 #include <map>
 #include <memory>
@@ -49,6 +50,67 @@ struct TakeWork {
   std::vector<float> coefficients;           // current basis; loaded or computed
   int64_t frames_summed = 0;
   int64_t alignment_revision = 0;
+};
+
+// Maps computed on threads of their own while the next cluster is read, and counted (by
+// `count`) in the order they were added.
+class MapQueue {
+ public:
+  using Count = std::function<void(const std::string&, bool, internal::MapUpdate&)>;
+  using Work = std::function<Result<internal::MapUpdate>(database::IsomapWorkspace&)>;
+  MapQueue(int threads, Count count) : workspaces_(threads), count_(std::move(count)) {
+    for (int i = 0; i < threads; ++i) free_.push_back(i);
+  }
+  // An unchanged map, counted in its turn.
+  void AddUnchanged(const std::string& phone) {
+    Pending& p = pending_.emplace_back();
+    p.phone = phone;
+    p.had_map = true;
+    p.ready.emplace();
+  }
+  // A map `work` computes, once a workspace is free (the oldest maps still running hold them).
+  Status Add(const std::string& phone, bool had_map, Work work) {
+    while (free_.empty()) EFASE_RETURN_IF_ERROR(FinishOldest());
+    Pending& p = pending_.emplace_back();
+    p.phone = phone;
+    p.had_map = had_map;
+    p.workspace = free_.back();
+    free_.pop_back();
+    database::IsomapWorkspace* workspace = &workspaces_[p.workspace];
+    p.update = std::async(std::launch::async,
+                          [work = std::move(work), workspace] { return work(*workspace); });
+    return Status::Ok();
+  }
+  Status Finish() {
+    while (!pending_.empty()) EFASE_RETURN_IF_ERROR(FinishOldest());
+    return Status::Ok();
+  }
+
+ private:
+  struct Pending {
+    std::string phone;
+    bool had_map = false;
+    std::optional<internal::MapUpdate> ready;  // an unchanged map
+    std::future<Result<internal::MapUpdate>> update;
+    int workspace = -1;
+  };
+  Status FinishOldest() {
+    Pending p = std::move(pending_.front());
+    pending_.pop_front();
+    if (!p.ready) {
+      Result<internal::MapUpdate> update = p.update.get();
+      free_.push_back(p.workspace);
+      if (!update.ok()) return update.status();
+      p.ready = std::move(*update);
+    }
+    count_(p.phone, p.had_map, *p.ready);
+    return Status::Ok();
+  }
+
+  std::vector<database::IsomapWorkspace> workspaces_;
+  std::vector<int> free_;
+  Count count_;
+  std::deque<Pending> pending_;  // last: its maps still running are waited for first
 };
 
 class Rebuilder {
@@ -553,48 +615,24 @@ Status Rebuilder::Maps() {
   for (const store::PhonemeMapSummary& m : *stored)
     by_phone[m.phone];  // phones that may lose a map
 
-  // The maps are computed while the next cluster is read, and counted in phone order; two (the
-  // machine's cores) at a time where they are updated, one at a time where every map is
-  // embedded again (a full embedding is spread over the cores already, and holds the most
-  // memory).
-  struct Pending {
-    std::string phone;
-    bool had_map = false;
-    std::optional<internal::MapUpdate> ready;  // an unchanged map
-    std::future<Result<internal::MapUpdate>> update;
-    int workspace = -1;
-  };
+  // Two maps (the machine's cores) at a time where they are updated, one at a time where every
+  // map is embedded again (a full embedding is spread over the cores already, and holds the
+  // most memory).
   const int threads = options_.full || report_.basis_changed
                           ? 1
                           : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  std::vector<database::IsomapWorkspace> workspaces(threads);
-  std::vector<int> free_workspaces;
-  for (int i = 0; i < threads; ++i) free_workspaces.push_back(i);
-  std::deque<Pending> pending;
   int64_t done = 0;
   const auto total = static_cast<int64_t>(by_phone.size());
-  const auto finish_oldest = [&]() -> Status {
-    Pending p = std::move(pending.front());
-    pending.pop_front();
-    if (!p.ready) {
-      Result<internal::MapUpdate> update = p.update.get();
-      free_workspaces.push_back(p.workspace);
-      if (!update.ok()) return update.status();
-      p.ready = std::move(*update);
-    }
-    CountMap(p.phone, p.had_map, *p.ready);
-    Progress("maps", ++done, total, p.phone);
-    return Status::Ok();
-  };
+  MapQueue queue(threads, [&](const std::string& phone, bool had_map, internal::MapUpdate& u) {
+    CountMap(phone, had_map, u);
+    Progress("maps", ++done, total, phone);
+  });
   for (auto& [phone, nodes] : by_phone) {
     Result<std::optional<store::PhonemeMap>> previous = store_.LoadMap(phone, false);
     if (!previous.ok()) return previous.status();
     SortForCluster(nodes);
-    Pending& p = pending.emplace_back();
-    p.phone = phone;
-    p.had_map = previous->has_value();
     if (previous->has_value() && StillCurrent(**previous, nodes)) {
-      p.ready.emplace();
+      queue.AddUnchanged(phone);
       continue;
     }
     Result<internal::ClusterPoints> cluster = Cluster(phone, nodes, index);
@@ -603,30 +641,20 @@ Status Rebuilder::Maps() {
         previous->has_value() ? PreviousKeys(**previous, index) : std::vector<uint64_t>());
     auto points = std::make_shared<internal::ClusterPoints>(std::move(*cluster));
     auto before = std::make_shared<std::optional<store::PhonemeMap>>(std::move(*previous));
-    while (free_workspaces.empty()) {
-      // Only the oldest maps still running hold the workspaces; this one waits for one.
-      Pending mine = std::move(pending.back());
-      pending.pop_back();
-      EFASE_RETURN_IF_ERROR(finish_oldest());
-      pending.push_back(std::move(mine));
-    }
-    Pending& q = pending.back();
-    q.workspace = free_workspaces.back();
-    free_workspaces.pop_back();
-    database::IsomapWorkspace* workspace = &workspaces[q.workspace];
     const bool basis_changed = report_.basis_changed;
     const int64_t version = pca_.basis->version;
-    q.update = std::async(std::launch::async, [=, this] {
-      return internal::UpdateMap(*points,
-                                 before->has_value() ? &**before : nullptr,
-                                 *keys,
-                                 basis_changed,
-                                 version,
-                                 options_,
-                                 *workspace);
-    });
+    EFASE_RETURN_IF_ERROR(
+        queue.Add(phone, before->has_value(), [=, this](database::IsomapWorkspace& workspace) {
+          return internal::UpdateMap(*points,
+                                     before->has_value() ? &**before : nullptr,
+                                     *keys,
+                                     basis_changed,
+                                     version,
+                                     options_,
+                                     workspace);
+        }));
   }
-  while (!pending.empty()) EFASE_RETURN_IF_ERROR(finish_oldest());
+  EFASE_RETURN_IF_ERROR(queue.Finish());
   if (disconnected_ > 0) {
     report_.warnings.push_back(
         std::to_string(disconnected_) +

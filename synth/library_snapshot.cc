@@ -106,36 +106,43 @@ NodeLibrary::Digest NodeLibrary::DigestOf(const store::ModelState& model,
   return {h.a, h.b};
 }
 
+namespace {
+
+// A node's record, its strings added to `strings`, its frames at float `coefficients`.
+Record RecordOf(const LibraryNode& ln, uint64_t coefficients, Strings& strings) {
+  const MotionNode& n = ln.node;
+  return {n.id,
+          n.first_frame,
+          n.frames,
+          n.pred,
+          n.succ,
+          n.alignment_revision,
+          n.start_s,
+          n.end_s,
+          coefficients,
+          n.sub_sentence,
+          n.position,
+          n.origin == database::NodeOrigin::kDrawn ? format::kDrawn : format::kCaptured,
+          (n.deleted ? format::kDeleted : 0) | (ln.candidate ? format::kCandidate : 0),
+          ln.predecessor,
+          {0, 0, 0},
+          strings.Add(n.take),
+          strings.Add(n.sentence),
+          strings.Add(n.phone),
+          strings.Add(n.prev_phone),
+          strings.Add(n.next_phone),
+          strings.Add(n.emotion)};
+}
+
+}  // namespace
+
 Status NodeLibrary::WriteSnapshot(const std::string& path, const Digest& digest) const {
   Strings strings;
   std::vector<Record> records(nodes_.size());
   uint64_t floats = 0;
   for (size_t s = 0; s < nodes_.size(); ++s) {
-    const LibraryNode& ln = nodes_[s];
-    const MotionNode& n = ln.node;
-    Record& r = records[s];
-    r = {n.id,
-         n.first_frame,
-         n.frames,
-         n.pred,
-         n.succ,
-         n.alignment_revision,
-         n.start_s,
-         n.end_s,
-         floats,
-         n.sub_sentence,
-         n.position,
-         n.origin == database::NodeOrigin::kDrawn ? format::kDrawn : format::kCaptured,
-         (n.deleted ? format::kDeleted : 0) | (ln.candidate ? format::kCandidate : 0),
-         ln.predecessor,
-         {0, 0, 0},
-         strings.Add(n.take),
-         strings.Add(n.sentence),
-         strings.Add(n.phone),
-         strings.Add(n.prev_phone),
-         strings.Add(n.next_phone),
-         strings.Add(n.emotion)};
-    floats += static_cast<uint64_t>(n.frames) * dims_;
+    records[s] = RecordOf(nodes_[s], floats, strings);
+    floats += static_cast<uint64_t>(nodes_[s].node.frames) * dims_;
   }
   std::vector<Text> rest_names;
   for (const auto& [emotion, pose] : rest_.by_emotion) rest_names.push_back(strings.Add(emotion));
