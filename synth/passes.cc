@@ -216,13 +216,12 @@ std::pair<int, double> SearchPasses::BestAt(int step) {
   return {best_j, best};
 }
 
-bool SearchPasses::Prepare(const Plan& plan, const std::function<bool()>& go_on) {
+bool SearchPasses::Prepare(const Plan& plan, const std::function<bool()>& go_on, bool backward) {
   EFASE_CHECK(SameCandidates(plan)) << "a plan with other candidates";
   std::vector<Key> digest, prefix, suffix;
   KeysOf(plan.steps, digest, prefix, suffix);
   const View v{&plan.steps, &prefix, &suffix};
   prepared_ = 0;
-  const int saved = computed_;
   for (const Segment& seg : segments_) {
     auto [f, b] = Reach(v, seg);
     for (; f + 1 < seg.end; ++f) {
@@ -230,13 +229,12 @@ bool SearchPasses::Prepare(const Plan& plan, const std::function<bool()>& go_on)
       Forward(v, f, f + 1);
       ++prepared_;
     }
-    for (; b > seg.first; --b) {
+    for (; backward && b > seg.first; --b) {
       if (!go_on()) return false;
       Backward(v, b, b - 1);
       ++prepared_;
     }
   }
-  computed_ = saved;
   return true;
 }
 

@@ -51,11 +51,13 @@ class SearchPasses {
   // own constraint ignored (as MinMarginals in search.h).
   std::vector<double> MinMarginals(const Plan& plan, int step);
 
-  // Computes and keeps both passes of `plan` (same candidates) step by step, asking `go_on`
-  // before each step and stopping when it says no; the steps done stay kept. For a search the
-  // caller expects to be asked for next (the phrase in another emotion); `go_on` may let other
-  // calls run meanwhile. Returns whether it finished.
-  bool Prepare(const Plan& plan, const std::function<bool()>& go_on);
+  // Computes and keeps the forward pass of `plan` (same candidates), then its backward pass
+  // (when `backward`), step by step, asking `go_on` before each step and stopping when it says
+  // no; the steps done stay kept. For a search the caller expects to be asked for next (the
+  // phrase in another emotion); `go_on` may let other calls run meanwhile. The forward pass
+  // alone answers the search; the backward one, recommendations and changes to part of the
+  // phrase. Returns whether it finished.
+  bool Prepare(const Plan& plan, const std::function<bool()>& go_on, bool backward = true);
   int steps_prepared() const { return prepared_; }
 
   bool dense() const { return dense_ != nullptr; }

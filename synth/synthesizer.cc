@@ -51,17 +51,26 @@ SearchPasses& Synthesizer::PassesFor(const Plan& plan, int* matrices) {
 int Synthesizer::PrepareEmotions(const SynthesisInput& input, const std::function<bool()>& go_on) {
   const std::shared_ptr<SearchPasses> passes = passes_;
   if (passes == nullptr || passes->dense() || input.phones.empty()) return 0;
-  int steps = 0;
+  std::vector<Plan> plans;
   for (const char* emotion : {"neutral", "happy", "angry", "sad"}) {
     SynthesisInput in = input;
     in.emotions = {{emotion, 0, input.phones.back().end}};
     Result<PlanInput> plan_input = ToPlanInput(in);
-    if (!plan_input.ok()) return steps;
+    if (!plan_input.ok()) return 0;
     Result<Plan> plan = MakePlan(library_, plan_input.value(), options_.costs);
-    if (!plan.ok() || !passes->SameCandidates(*plan)) return steps;
-    const bool done = passes->Prepare(*plan, [&] { return go_on() && passes_ == passes; });
-    steps += passes->steps_prepared();
-    if (!done) break;
+    if (!plan.ok() || !passes->SameCandidates(*plan)) return 0;
+    plans.push_back(std::move(plan).value());
+  }
+  // Every emotion's forward pass first (each answers a search in that emotion), then the
+  // backward ones.
+  int steps = 0;
+  const auto go = [&] { return go_on() && passes_ == passes; };
+  for (const bool backward : {false, true}) {
+    for (const Plan& plan : plans) {
+      const bool done = passes->Prepare(plan, go, backward);
+      steps += passes->steps_prepared();
+      if (!done) return steps;
+    }
   }
   return steps;
 }
