@@ -222,15 +222,23 @@ bool SearchPasses::Prepare(const Plan& plan, const std::function<bool()>& go_on,
   KeysOf(plan.steps, digest, prefix, suffix);
   const View v{&plan.steps, &prefix, &suffix};
   prepared_ = 0;
+  // At most twice the steps of both passes: should the calls go_on lets run keep dropping
+  // what this computed (a budget too small for both), it gives up rather than go round.
+  const int most = 4 * static_cast<int>(plan.steps.size());
   for (const Segment& seg : segments_) {
-    auto [f, b] = Reach(v, seg);
-    for (; f + 1 < seg.end; ++f) {
-      if (!go_on()) return false;
+    // How far the passes reach is asked again after go_on: the calls it lets run may have
+    // computed some of them, or dropped some to keep the budget.
+    while (Reach(v, seg).first + 1 < seg.end) {
+      if (prepared_ >= most || !go_on()) return false;
+      const int f = Reach(v, seg).first;
+      if (f + 1 >= seg.end) break;
       Forward(v, f, f + 1);
       ++prepared_;
     }
-    for (; backward && b > seg.first; --b) {
-      if (!go_on()) return false;
+    while (backward && Reach(v, seg).second > seg.first) {
+      if (prepared_ >= most || !go_on()) return false;
+      const int b = Reach(v, seg).second;
+      if (b <= seg.first) break;
       Backward(v, b, b - 1);
       ++prepared_;
     }

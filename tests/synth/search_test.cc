@@ -248,6 +248,37 @@ TEST(Search, KeptPassesAnswerAnEditAtOneStepWithoutSearching) {
   EXPECT_EQ(passes.steps_computed(), 0);
 }
 
+TEST(Search, PreparingSurvivesOtherSearchesBetweenItsSteps) {
+  // Between every two steps of a preparation another search runs (as requests do in the
+  // preview server), with a budget so small that it drops what the preparation computed: the
+  // preparation ends, and every answer is still the optimum.
+  auto lib = SmallLibrary();
+  const SynthesisInput in = Phrase({"pau", "ay", "n", "ow", "m", "n", "ay", "m", "pau"});
+  CostOptions o;
+  const Plan plan = PlanOf(lib, in, o);
+  TransitionCache cache(lib, o);
+  cache.Prepare(plan);
+  for (const size_t budget : {size_t{64}, size_t{256} << 20}) {
+    SearchPasses passes(plan, o, nullptr, 1, budget);
+    passes.Best(plan);
+    Plan sad = plan;
+    for (PlanStep& s : sad.steps) s.utterance.emotion = "sad";
+    ComputeStepCosts(sad, o);
+    int calls = 0;
+    const bool done = passes.Prepare(sad, [&] {
+      Plan other = plan;
+      other.steps[calls % other.steps.size()].constrained = 0;
+      EXPECT_EQ(passes.Best(other).choice, SearchBest(other, cache, o).choice);
+      return ++calls < 1000;
+    });
+    EXPECT_LT(calls, 1000) << "budget " << budget;
+    if (budget > 1000) {
+      EXPECT_TRUE(done);
+    }
+    EXPECT_EQ(passes.Best(sad).choice, SearchBest(sad, cache, o).choice) << "budget " << budget;
+  }
+}
+
 TEST(Search, ConstraintsHoldAndMarginalsIgnoreTheirOwnStep) {
   auto lib = SmallLibrary();
   SynthesisInput in = Phrase({"pau", "ay", "n", "ow", "m", "n", "pau"});
