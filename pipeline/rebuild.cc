@@ -71,14 +71,15 @@ class MapQueue {
   // A map `work` computes, once a workspace is free (the oldest maps still running hold them).
   Status Add(const std::string& phone, bool had_map, Work work) {
     while (free_.empty()) EFASE_RETURN_IF_ERROR(FinishOldest());
-    Pending& p = pending_.emplace_back();
+    Pending p;
     p.phone = phone;
     p.had_map = had_map;
     p.workspace = free_.back();
-    free_.pop_back();
     database::IsomapWorkspace* workspace = &workspaces_[p.workspace];
     p.update = std::async(std::launch::async,
                           [work = std::move(work), workspace] { return work(*workspace); });
+    free_.pop_back();  // once its map is running
+    pending_.push_back(std::move(p));
     return Status::Ok();
   }
   Status Finish() {
@@ -471,6 +472,8 @@ void SortForCluster(std::vector<const database::MotionNode*>& nodes) {
 bool Rebuilder::StillCurrent(const store::PhonemeMap& map,
                              const std::vector<const database::MotionNode*>& nodes) const {
   if (report_.basis_changed || map.basis_version != pca_.basis->version) return false;
+  // Too few points for a map with the neighbours asked for now: UpdateMap drops it.
+  if (map.nodes.size() < static_cast<size_t>(options_.isomap.neighbours) + 1) return false;
   size_t at = 0;
   for (const database::MotionNode* n : nodes) {
     const bool drawn = n->origin == database::NodeOrigin::kDrawn;
@@ -615,12 +618,13 @@ Status Rebuilder::Maps() {
   for (const store::PhonemeMapSummary& m : *stored)
     by_phone[m.phone];  // phones that may lose a map
 
-  // Two maps (the machine's cores) at a time where they are updated, one at a time where every
-  // map is embedded again (a full embedding is spread over the cores already, and holds the
-  // most memory).
-  const int threads = options_.full || report_.basis_changed
-                          ? 1
-                          : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  // Two maps at a time where they are updated (fewer on a machine with one core), one at a time
+  // where every map is embedded again: each map's own work, its Isomap above all, is spread
+  // over the cores already, and more at a time would only multiply threads and memory.
+  const int threads =
+      options_.full || report_.basis_changed
+          ? 1
+          : static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 2u));
   int64_t done = 0;
   const auto total = static_cast<int64_t>(by_phone.size());
   MapQueue queue(threads, [&](const std::string& phone, bool had_map, internal::MapUpdate& u) {

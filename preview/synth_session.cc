@@ -40,17 +40,25 @@ SynthSession::~SynthSession() {
   if (!scratch_.empty()) std::filesystem::remove_all(scratch_, ignored);
 }
 
+namespace {
+
+// Counts a request waiting for the session's lock while it lives.
+struct Waiting {
+  explicit Waiting(std::atomic<int>& count) : count(count) { ++count; }
+  ~Waiting() { --count; }
+  std::atomic<int>& count;
+};
+
+}  // namespace
+
 std::unique_lock<std::mutex> SynthSession::Lock() const {
-  ++waiting_;
-  std::unique_lock lock(mu_);
-  --waiting_;
-  return lock;
+  const Waiting waiting(waiting_);
+  return std::unique_lock(mu_);
 }
 
 void SynthSession::Relock(std::unique_lock<std::mutex>& lock) const {
-  ++waiting_;
+  const Waiting waiting(waiting_);
   lock.lock();
-  --waiting_;
 }
 
 void SynthSession::Prepare() {

@@ -59,7 +59,7 @@ Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Load(store::Store& store
   const Digest digest = DigestOf(*model, marker_layout);
   if (!snapshot.empty()) {
     std::shared_ptr<NodeLibrary> lib = ReadSnapshot(snapshot, digest);
-    if (lib != nullptr) {
+    if (lib != nullptr && lib->dims_ == model.value().pca->basis->dims()) {
       lib->basis_ = *model.value().pca->basis;
       lib->layout_ = marker_layout;
       lib->generation_ = model.value().generation;

@@ -1,5 +1,6 @@
 #include "synth/library_format.h"
 
+#include <cmath>
 #include <cstring>
 
 namespace efase::synth::format {
@@ -24,7 +25,9 @@ std::optional<View> Check(const unsigned char* bytes,
   };
   uint64_t features = 0;
   const bool sized =
-      h.dims >= 1 && h.samples >= 1 &&
+      h.dims >= 1 && h.dims <= (1 << 16) && h.samples >= 1 && h.samples <= (1 << 16) &&
+      std::isfinite(h.rate_hz) && h.rate_hz > 0 && std::isfinite(h.variance) && h.variance > 0 &&
+      std::isfinite(h.velocity_variance) && h.velocity_variance > 0 &&
       !__builtin_mul_overflow(
           static_cast<uint64_t>(h.samples) + 5, static_cast<uint64_t>(h.dims), &features) &&
       !__builtin_mul_overflow(features, h.nodes, &features);

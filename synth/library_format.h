@@ -68,7 +68,8 @@ struct View {
 };
 
 // The view of `bytes` (64-byte aligned), or nullopt unless they are a whole, consistent
-// snapshot whose digest is (digest_a, digest_b) (any, when `check_digest` is false).
+// snapshot whose digest is (digest_a, digest_b) (any, when `check_digest` is false): sizes
+// within bounds (dims and samples at most 65,536), the rate and scales finite and positive.
 std::optional<View> Check(const unsigned char* bytes,
                           size_t size,
                           bool check_digest,
