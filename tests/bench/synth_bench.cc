@@ -132,34 +132,11 @@ void Emotions(synth::SynthesisInput& in, int k) {
 }
 
 // Emotions the synthesizer has not searched with before: a new synthesizer has searched the
-// phrase as neutral (outside the timing), then the whole phrase gets another emotion.
-void BM_WarmEmotions(benchmark::State& state) {
-  if (!Ready(state)) return;
-  synth::SynthesisInput in = Get().inputs[state.range(0)];
-  synth::Synthesis s;
-  int k = 0;
-  for (auto _ : state) {
-    state.PauseTiming();
-    auto synthesizer = std::make_unique<synth::Synthesizer>(Get().library, Options(state));
-    in.emotions = {{"neutral", 0, in.phones.back().end}};
-    synthesizer->Synthesize(in).value();
-    const char* other[] = {"happy", "sad", "angry"};
-    in.emotions = {{other[k++ % 3], 0, in.phones.back().end}};
-    state.ResumeTiming();
-    s = synthesizer->Synthesize(in).value();
-    benchmark::DoNotOptimize(s.coefficients.data());
-    state.PauseTiming();
-    synthesizer.reset();
-    state.ResumeTiming();
-  }
-  state.counters["matrices_computed"] = s.timings.matrices_computed;
-  Label(state, s, in);
-}
-
-// As BM_WarmEmotions, after the synthesizer prepared the phrase's other emotions (as the
-// preview server does between requests after a search with the pruned search; outside the
-// timing): the time a change of emotion takes when the animator makes it a moment later.
-void BM_WarmEmotionsPrepared(benchmark::State& state) {
+// phrase as neutral (outside the timing), then the whole phrase gets another emotion. With
+// `prepare`, the synthesizer has first prepared the phrase's other emotions (as the preview
+// server does between requests after a search with the pruned search; outside the timing):
+// the time a change of emotion takes when the animator makes it a moment later.
+void NewEmotion(benchmark::State& state, bool prepare) {
   if (!Ready(state)) return;
   synth::SynthesisInput in = Get().inputs[state.range(0)];
   synth::Synthesis s;
@@ -170,7 +147,7 @@ void BM_WarmEmotionsPrepared(benchmark::State& state) {
     auto synthesizer = std::make_unique<synth::Synthesizer>(Get().library, Options(state));
     in.emotions = {{"neutral", 0, in.phones.back().end}};
     synthesizer->Synthesize(in).value();
-    prepared = synthesizer->PrepareEmotions(in, [] { return true; });
+    if (prepare) prepared = synthesizer->PrepareEmotions(in, [] { return true; });
     const char* other[] = {"happy", "sad", "angry"};
     in.emotions = {{other[k++ % 3], 0, in.phones.back().end}};
     state.ResumeTiming();
@@ -180,9 +157,13 @@ void BM_WarmEmotionsPrepared(benchmark::State& state) {
     synthesizer.reset();
     state.ResumeTiming();
   }
-  state.counters["steps_prepared"] = prepared;
+  state.counters[prepare ? "steps_prepared" : "matrices_computed"] =
+      prepare ? prepared : s.timings.matrices_computed;
   Label(state, s, in);
 }
+
+void BM_WarmEmotions(benchmark::State& state) { NewEmotion(state, false); }
+void BM_WarmEmotionsPrepared(benchmark::State& state) { NewEmotion(state, true); }
 
 // Going back and forth among emotion assignments tried before (eight: two pairs of emotions,
 // split at four places, each searched once outside the timing).
