@@ -27,6 +27,7 @@ efase_add_library(align
     features.cc
     acoustic_scores.cc
     viterbi.cc
+    silence_edges.cc
     auto_align.cc
     boundary_accuracy.cc
     boundary_corrections.cc

@@ -374,6 +374,8 @@ Result<AutoAlignment> AutoAlign(const Audio& audio,
       AveragedStarts(model, *mono, *seq, *first, options, out.timings);
   // Intervals, confidences and words.
   MakeIntervals(*seq, *first, starts, loop, pronunciation, options, out);
+  if (options.refine_silence_edges)
+    RefineSilenceEdges(*mono, kRate, out.alignment, options.silence_edges);
   if (options.corrections != nullptr) options.corrections->Apply(out.alignment);
   EFASE_RETURN_IF_ERROR(CheckPausesAreQuiet(out.alignment, LevelsDb(*mono)));
   out.timings.total_ms = Ms(start);

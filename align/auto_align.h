@@ -22,6 +22,7 @@
 #include "align/audio.h"
 #include "align/boundary_corrections.h"
 #include "align/pronounce.h"
+#include "align/silence_edges.h"
 #include "base/status.h"
 
 namespace efase::align {
@@ -41,6 +42,9 @@ struct AutoAlignOptions {
   double confidence_scale = 2.0;
   // The phone loop's cost of entering a phone (natural log, ≤ 0).
   double loop_insertion_penalty = -4.0;
+  // Boundaries next to pauses placed on the signal's loudness (align/silence_edges.h).
+  bool refine_silence_edges = true;
+  SilenceEdgeOptions silence_edges;
   // Boundary corrections learned for this speaker (align/boundary_corrections.h), applied to
   // the boundaries found; none when null or empty.
   std::shared_ptr<const BoundaryCorrections> corrections;

@@ -13,6 +13,7 @@ efase_add_test(align
     phone_features_test.cc
     speech_test.cc
     auto_align_test.cc
+    silence_edges_test.cc
     boundary_corrections_test.cc
   DEPS efase::align efase_test_voices PkgConfig::SNDFILE
 )

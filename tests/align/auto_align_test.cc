@@ -231,6 +231,25 @@ TEST(AutoAlign, Nominal) {
   EXPECT_LT(s.mean_ms, 20) << FormatSummary(s);
 }
 
+TEST(AutoAlign, BoundariesNextToPausesLieWhereTheSoundStartsAndStops) {
+  // Against flite's segment times, the boundaries next to the sentence's pauses: placed on the
+  // loudness, nearer than where the frames put them.
+  const testing::VoiceSample& sample = RmsSample();
+  const Audio audio = ReadWav(sample.wav_path).value();
+  AutoAlignOptions frames_only;
+  frames_only.refine_silence_edges = false;
+  auto silence_error = [&](const AutoAlignOptions& options) {
+    const AutoAlignment a = AutoAlign(audio, SentencePronunciation(), *Model(), options).value();
+    BoundaryErrors errors;
+    CompareBoundaries(sample.truth, a.alignment.phones, errors);
+    EXPECT_GE(errors.next_to_silence_ms.size(), 2u);
+    return Summarize(errors.next_to_silence_ms).mean_ms;
+  };
+  const double refined = silence_error({}), framed = silence_error(frames_only);
+  EXPECT_LT(refined, framed);
+  EXPECT_LT(refined, 10) << "frames alone: " << framed << " ms";
+}
+
 TEST(AutoAlign, AnyRateChannelsAndSampleFormatGiveTheSameBoundaries) {
   const testing::VoiceSample& sample = RmsSample();
   const Audio audio = ReadWav(sample.wav_path).value();

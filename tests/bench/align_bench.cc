@@ -2,12 +2,14 @@
 // built on, each with its own true phone times, and its speed.
 //
 //   build/tests/bench/align_bench [--sentences N] [--taught N] [--grids G] [--reuse]
-//                                 [--boundaries FILE.csv] [benchmark flags]
+//                                 [--voices a,b] [--no-silence-edges] [--rise R] [--fall F]
+//                                 [--contrast DB] [--boundaries FILE.csv] [benchmark flags]
 // --reuse: align the voices' samples of an earlier run of the same sentences again (in
 // $TMPDIR/efase-align-bench) instead of speaking them anew; --taught N (default 20; 0: none):
 // also align the test sentences with boundary corrections learned from N other sentences of the
 // same voice, their truth standing for a linguist's corrections (--shrink S: the corrections'
-// CorrectionOptions.shrink); --boundaries: every matched
+// CorrectionOptions.shrink); --no-silence-edges: the frames' own boundaries next to pauses,
+// --rise/--fall/--contrast: align/silence_edges.h's settings; --boundaries: every matched
 // boundary (voice, taught, left, right, reference_s, found_s) as CSV, for a closer look.
 //
 // First prints, per voice, the share of boundaries within 10/20/25/50 ms of the truth and the
@@ -32,6 +34,7 @@
 #include "align/boundary_accuracy.h"
 #include "align/boundary_corrections.h"
 #include "align/formats.h"
+#include "base/text.h"
 #include "sim/sentences.h"
 
 #include "tests/support/test_voices.h"
@@ -83,6 +86,9 @@ Result<std::vector<testing::VoiceSample>> Samples(testing::TestVoice voice,
 }
 
 bool g_reuse = false;
+// --voices a,b: the voices measured (default the test voices; ked_diphone is the development
+// voice the aligner's settings are chosen on).
+std::vector<testing::TestVoice> g_voices = testing::AllTestVoices();
 int g_taught = 20;  // --taught N: corrected takes a voice's corrections are learned from
 align::CorrectionOptions g_correction_options;  // --shrink S
 
@@ -279,6 +285,25 @@ int main(int argc, char** argv) {
       efase::g_correction_options.shrink = std::atof(argv[++i]);
     } else if (std::strcmp(argv[i], "--taught") == 0 && i + 1 < argc) {
       efase::g_taught = std::atoi(argv[++i]);
+    } else if (std::strcmp(argv[i], "--no-silence-edges") == 0) {
+      efase::g_options.refine_silence_edges = false;
+    } else if (std::strcmp(argv[i], "--rise") == 0 && i + 1 < argc) {
+      efase::g_options.silence_edges.rise = std::atof(argv[++i]);
+    } else if (std::strcmp(argv[i], "--fall") == 0 && i + 1 < argc) {
+      efase::g_options.silence_edges.fall = std::atof(argv[++i]);
+    } else if (std::strcmp(argv[i], "--contrast") == 0 && i + 1 < argc) {
+      efase::g_options.silence_edges.min_contrast_db = std::atof(argv[++i]);
+    } else if (std::strcmp(argv[i], "--voices") == 0 && i + 1 < argc) {
+      efase::g_voices.clear();
+      for (std::string_view name : efase::SplitFields(argv[++i], ',')) {
+        std::optional<efase::testing::TestVoice> v = efase::testing::VoiceNamed(std::string(name));
+        if (!v) {
+          std::fprintf(
+              stderr, "align_bench: no voice '%.*s'\n", static_cast<int>(name.size()), name.data());
+          return 2;
+        }
+        efase::g_voices.push_back(*v);
+      }
     } else if (std::strcmp(argv[i], "--boundaries") == 0 && i + 1 < argc) {
       efase::g_boundaries = std::fopen(argv[++i], "w");
       if (efase::g_boundaries != nullptr)
@@ -290,7 +315,7 @@ int main(int argc, char** argv) {
   efase::g_dir = (std::filesystem::temp_directory_path() / "efase-align-bench").string();
   std::filesystem::create_directories(efase::g_dir + "/take");  // the timed take's own folder
   std::filesystem::create_directories(efase::g_dir + "/taught");
-  for (efase::testing::TestVoice v : efase::testing::AllTestVoices()) efase::PrintVoice(v);
+  for (efase::testing::TestVoice v : efase::g_voices) efase::PrintVoice(v);
   efase::PrintMary();
   if (efase::g_boundaries != nullptr) std::fclose(efase::g_boundaries);
   int n = static_cast<int>(rest.size());

@@ -129,8 +129,22 @@ std::string VoiceName(TestVoice voice) {
       return "flite_slt";
     case TestVoice::kFliteAwb:
       return "flite_awb";
+    case TestVoice::kKedDiphone:
+      return "ked_diphone";
   }
   return "?";
+}
+
+std::optional<TestVoice> VoiceNamed(const std::string& name) {
+  for (TestVoice v : {TestVoice::kKalDiphone,
+                      TestVoice::kSltHts,
+                      TestVoice::kFliteRms,
+                      TestVoice::kFliteSlt,
+                      TestVoice::kFliteAwb,
+                      TestVoice::kKedDiphone}) {
+    if (VoiceName(v) == name) return v;
+  }
+  return std::nullopt;
 }
 
 Result<std::vector<VoiceSample>> SpeakWith(TestVoice voice,
@@ -147,6 +161,8 @@ Result<std::vector<VoiceSample>> SpeakWith(TestVoice voice,
       return Flite(voice, "slt", texts, dir);
     case TestVoice::kFliteAwb:
       return Flite(voice, "awb", texts, dir);
+    case TestVoice::kKedDiphone:
+      return Festival(voice, "voice_ked_diphone", texts, dir);
   }
   return Status::Error("unknown voice");
 }

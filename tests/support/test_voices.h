@@ -6,6 +6,7 @@
 // (Debian's flite, its -psdur segment times). Each writes a WAV and returns the segments the
 // synthesizer placed, phones as the synthesizer names them ("pau" for silence).
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -14,10 +15,15 @@
 
 namespace efase::testing {
 
-enum class TestVoice { kKalDiphone, kSltHts, kFliteRms, kFliteSlt, kFliteAwb };
+enum class TestVoice { kKalDiphone, kSltHts, kFliteRms, kFliteSlt, kFliteAwb, kKedDiphone };
+
+// The voices the aligner is measured on. Festival's ked_diphone (Debian's festvox-kdlpc16k) is
+// left out: it is the voice the aligner's own settings are chosen on, so it measures nothing.
 
 const std::vector<TestVoice>& AllTestVoices();
 std::string VoiceName(TestVoice voice);  // "kal_diphone", "slt_hts", "flite_rms", ...
+// The voice of that name, or none.
+std::optional<TestVoice> VoiceNamed(const std::string& name);
 
 struct VoiceSample {
   std::string text;
