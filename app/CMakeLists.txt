@@ -1,2 +1,2 @@
-add_executable(efase main.cc file_commands.cc device_commands.cc sim_commands.cc store_commands.cc align_commands.cc align_auto.cc db_commands.cc synth_commands.cc serve_commands.cc face_commands.cc)
+add_executable(efase main.cc file_commands.cc device_commands.cc stream_commands.cc sim_commands.cc store_commands.cc align_commands.cc align_auto.cc db_commands.cc synth_commands.cc serve_commands.cc face_commands.cc)
 target_link_libraries(efase PRIVATE efase::devices efase::sim efase::pipeline efase::store efase::database efase::ingest efase::align efase::synth efase::face efase::preview CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)

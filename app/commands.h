@@ -69,6 +69,7 @@ CommandSpec SynthCommand();                // synth
 CommandSpec EvalCommand();                 // eval
 CommandSpec ServeCommand();                // serve
 CommandSpec DevicesCommand();              // devices
+CommandSpec StreamCommand();               // stream decode
 CommandSpec FaceCommand();                 // face add, list, remove, export
 
 }  // namespace efase::app

@@ -64,11 +64,11 @@ std::string WatchState(const store::WatchFolderRecord& f) {
 
 json StreamJson(const std::string& address) {
   json out = {{"address", address}};
-  devices::MarkerSourceOptions o;
-  o.kind = devices::MarkerSourceKind::kTcp;
-  o.address = address;
-  o.connect_timeout_s = 1.0;
-  Result<std::unique_ptr<devices::MarkerSource>> source = devices::CreateMarkerSource(o);
+  Result<devices::MarkerSourceOptions> o = devices::SourceOptionsFor(address);
+  if (o.ok()) o->connect_timeout_s = 1.0;
+  Result<std::unique_ptr<devices::MarkerSource>> source =
+      o.ok() ? devices::CreateMarkerSource(*o)
+             : Result<std::unique_ptr<devices::MarkerSource>>(o.status());
   if (!source.ok()) {
     out["connected"] = false;
     out["error"] = source.message();
@@ -85,6 +85,9 @@ json StreamJson(const std::string& address) {
   out["rate_hz"] = st.nominal_rate_hz;
   out["frames_received"] = st.frames_received;
   out["error"] = st.last_error;
+  out["protocol"] = st.protocol;
+  out["server"] = st.server;
+  out["models"] = st.models;
   return out;
 }
 
@@ -188,7 +191,12 @@ void PrintStreams(const json& streams) {
   for (const json& s : streams) {
     std::cout << "stream " << s["address"].get<std::string>() << ": ";
     if (s["connected"].get<bool>()) {
-      std::cout << "streaming, " << s["markers"] << " markers at " << s["rate_hz"] << " Hz\n";
+      std::cout << "streaming " << s["protocol"].get<std::string>()
+                << (s["server"].get<std::string>().empty()
+                        ? ""
+                        : " from " + s["server"].get<std::string>())
+                << ", " << s["markers"] << " markers at " << s["rate_hz"] << " Hz\n";
+      for (const json& m : s["models"]) std::cout << "  model " << m.get<std::string>() << "\n";
     } else {
       std::cout << "not connected"
                 << (s["error"].get<std::string>().empty() ? ""
@@ -229,17 +237,18 @@ CommandSpec DevicesCommand() {
   return {
       "devices",
       "list the stage's devices: cameras, USB triggers, watch folders, streams, and their state",
-      "usage: efase devices [--db DB] [--stream tcp://HOST:PORT ...] [--json]\n"
+      "usage: efase devices [--db DB] [--stream SOURCE ...] [--json]\n"
       "  Cameras: every /dev/videoN that answers, with its formats (pixel format, size,\n"
       "  largest rate). USB HID devices: what --trigger usb:VID:PID can name. --db: the\n"
       "  database's watch folders (efase ingest --watch): watching, stopped or not\n"
       "  responding, and what came of their files. --stream: connects to a marker stream\n"
-      "  for up to 2 s and says what it sends.\n"
+      "  (tcp://HOST:PORT, natnet://HOST[:PORT], replay:FILE.pcapng) for up to 2 s and says\n"
+      "  what it sends: protocol, server, models, markers, rate.\n"
       "  JSON: {cameras: [{path, name, driver, bus, capture, formats: [{fourcc, width,\n"
       "  height, fps}]}], triggers: [{usb, bus, address, manufacturer, product}],\n"
       "  usb_error, watch_folders: [{folder, host, pid, started, heartbeat, stopped,\n"
       "  state, files: {ingested, skipped, failed}}], streams: [{address, connected,\n"
-      "  markers, rate_hz, frames_received, error}]}\n",
+      "  markers, rate_hz, frames_received, error, protocol, server, models}]}\n",
       [](CLI::App& cmd) -> std::function<int()> {
         auto a = std::make_shared<DevicesArgs>();
         cmd.add_option("--db", a->db);

@@ -39,6 +39,7 @@ std::vector<CommandSpec> AllCommands() {
   all.push_back(efase::app::EvalCommand());
   all.push_back(efase::app::ServeCommand());
   all.push_back(efase::app::DevicesCommand());
+  all.push_back(efase::app::StreamCommand());
   return all;
 }
 

@@ -550,6 +550,39 @@ struct RecordArgs {
   double seconds = 0;
 };
 
+// Waits while recording until --seconds, Enter, Ctrl-C, an error or the end of a replayed file,
+// printing the take's progress every second.
+void RecordUntilStopped(const RecordArgs& a,
+                        const std::string& take,
+                        const ingest::Recorder& recorder,
+                        const devices::MarkerSource& source) {
+  const bool tty = isatty(2) != 0;
+  const auto start = std::chrono::steady_clock::now();
+  auto next_report = start + std::chrono::seconds(1);
+  while (!g_stop) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    const auto now = std::chrono::steady_clock::now();
+    if (a.seconds > 0 && now - start >= std::chrono::duration<double>(a.seconds)) break;
+    if (EnterPressed()) break;
+    if (!recorder.status().last_error.empty()) break;  // Stop reports it
+    if (source.status().ended) {                       // a file or a capture played to its end
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the recorder drains it
+      break;
+    }
+    if (now >= next_report) {
+      const ingest::RecorderStatus st = recorder.status();
+      const devices::SourceStatus ss = source.status();
+      std::cerr << (tty ? "\r\033[K" : "") << "efase: record: " << take << ": "
+                << Fixed(st.seconds, 1) << " s, " << st.frames << " frames (" << st.gaps
+                << " gaps, " << st.gap_frames << " frames missing), " << Fixed(ss.rate_hz, 1)
+                << " Hz, " << (ss.connected ? "connected" : "disconnected") << (tty ? "" : "\n")
+                << std::flush;
+      next_report += std::chrono::seconds(1);
+    }
+  }
+  if (tty) std::cerr << "\n";
+}
+
 int RunRecord(const RecordArgs& a) {
   std::unique_ptr<Store> store = OpenStore(a.db);
   devices::TakeMetadata meta = a.tags.Metadata();
@@ -557,21 +590,21 @@ int RunRecord(const RecordArgs& a) {
   if (OrFail(store->HasTake(meta.id))) {
     throw UsageError{"take \"" + meta.id + "\" is already in the database"};
   }
-  devices::MarkerSourceOptions so;
-  if (a.source.rfind("tcp://", 0) == 0) {
-    so.kind = devices::MarkerSourceKind::kTcp;
-    so.address = a.source;
-  } else {
-    so.kind = devices::MarkerSourceKind::kFile;
-    so.path = a.source;
-  }
+  const devices::MarkerSourceOptions so = OrFail(devices::SourceOptionsFor(a.source));
   std::unique_ptr<devices::MarkerSource> source = OrFail(devices::CreateMarkerSource(so));
+  // A file or a capture knows its markers before it plays: the recording is opened first, so
+  // that the recorder (whose first read starts playback) takes every frame from the first.
+  std::optional<int64_t> opened;
+  if (!source->layout().names.empty() && source->status().nominal_rate_hz > 0) {
+    meta.rate_hz = source->status().nominal_rate_hz;
+    opened = OrFail(store->BeginRecording(meta, source->layout()));
+  }
   std::unique_ptr<ingest::Recorder> recorder = OrFail(ingest::Recorder::Create(*source));
   if (!recorder->WaitForLayout(10)) {
     throw UsageError{a.source + ": no marker stream came within 10 s"};
   }
   meta.rate_hz = recorder->rate_hz();
-  const int64_t id = OrFail(store->BeginRecording(meta, recorder->layout()));
+  const int64_t id = opened ? *opened : OrFail(store->BeginRecording(meta, recorder->layout()));
   store::StoreRecordingSink sink(store.get(), id);
   // Stops the recorder before the sink goes, however this function ends.
   struct StopRecorder {
@@ -583,35 +616,14 @@ int RunRecord(const RecordArgs& a) {
   std::signal(SIGINT, OnStopSignal);
   std::signal(SIGTERM, OnStopSignal);
   OrFail(recorder->Start(sink));
-  const bool tty = isatty(2) != 0;
   std::cerr << "efase: record: recording " << meta.id << " (recording " << id << ", "
             << recorder->layout().size() << " markers at " << meta.rate_hz << " Hz) from "
             << a.source << "; "
             << (a.seconds > 0 ? "stops after " + Fixed(a.seconds, 1) + " s"
                               : std::string(isatty(0) ? "Enter or Ctrl-C stops" : "Ctrl-C stops"))
             << "\n";
-  const auto start = std::chrono::steady_clock::now();
-  auto next_report = start + std::chrono::seconds(1);
-  while (!g_stop) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    const auto now = std::chrono::steady_clock::now();
-    if (a.seconds > 0 && now - start >= std::chrono::duration<double>(a.seconds)) break;
-    if (EnterPressed()) break;
-    if (!recorder->status().last_error.empty()) break;  // Stop reports it
-    if (source->status().ended) break;                  // a file source played to its end
-    if (now >= next_report) {
-      const ingest::RecorderStatus st = recorder->status();
-      const devices::SourceStatus ss = source->status();
-      std::cerr << (tty ? "\r\033[K" : "") << "efase: record: " << meta.id << ": "
-                << Fixed(st.seconds, 1) << " s, " << st.frames << " frames (" << st.gaps
-                << " gaps, " << st.gap_frames << " frames missing), " << Fixed(ss.rate_hz, 1)
-                << " Hz, " << (ss.connected ? "connected" : "disconnected") << (tty ? "" : "\n")
-                << std::flush;
-      next_report += std::chrono::seconds(1);
-    }
-  }
+  RecordUntilStopped(a, meta.id, *recorder, *source);
   Result<ingest::RecorderStatus> done = recorder->Stop();
-  if (tty) std::cerr << "\n";
   if (!done.ok()) {
     (void)store->SetRecordingState(id, store::RecordingState::kStopped);
     throw UsageError{"record: " + done.message() +
@@ -717,7 +729,9 @@ CommandSpec RecordCommand() {
           "record a take from a live marker stream into the database",
           "usage: efase record --db DB --source ADDR --id ID [--sentence S --text T --emotion E]\n"
           "                    [--notes TEXT] [--actor A --session S] [--seconds N]\n"
-          "  ADDR: tcp://HOST:PORT (a stage's marker stream, e.g. efase sim stream) or a C3D/TRC\n"
+          "  ADDR: tcp://HOST:PORT (a stage's marker stream, e.g. efase sim stream),\n"
+          "  natnet://HOST[:PORT] (OptiTrack Motive), replay:FILE.pcapng (a capture of a NatNet\n"
+          "  stream played at its recorded times) or a C3D/TRC\n"
           "  file replayed in real time. Records until N seconds have passed, Enter (on a\n"
           "  terminal) or Ctrl-C. Frames are appended to the database every quarter second, so a\n"
           "  crash or a lost connection loses at most that; frames that did not come are kept as\n"

@@ -14,8 +14,13 @@ efase_add_library(devices
     trc_writer.cc
     motion_file.cc
     marker_stream.cc
+    natnet.cc
+    packet_capture.cc
     marker_source.cc
+    frame_queue.cc
     tcp_marker_source.cc
+    natnet_receiver.cc
+    natnet_marker_source.cc
     watch_folder.cc
     camera.cc
     v4l2_camera.cc

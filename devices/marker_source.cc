@@ -67,6 +67,7 @@ class FileMarkerSource : public MarkerSource {
       : take_(std::move(take)), loop_(options.loop), queue_frames_(options.queue_frames) {
     status_.connected = true;
     status_.nominal_rate_hz = take_.meta.rate_hz;
+    status_.protocol = "file";
   }
 
   const MarkerLayout& layout() const override { return take_.layout; }
@@ -150,6 +151,10 @@ std::string_view MarkerSourceKindName(MarkerSourceKind kind) {
       return "file";
     case MarkerSourceKind::kTcp:
       return "tcp";
+    case MarkerSourceKind::kNatNet:
+      return "natnet";
+    case MarkerSourceKind::kReplay:
+      return "replay";
   }
   return "tcp";
 }
@@ -159,28 +164,43 @@ Status MarkerSourceOptions::Check() const {
     return Status::Error(OptionError(
         "queue_frames", "must be 1 to 1000000 frames, got " + std::to_string(queue_frames)));
   }
-  if (kind == MarkerSourceKind::kFile) {
+  if (kind == MarkerSourceKind::kFile || kind == MarkerSourceKind::kReplay) {
     if (path.empty()) return Status::Error(OptionError("path", "a file source needs a path"));
     return Status::Ok();
   }
-  Result<TcpEndpoint> endpoint = ParseTcpAddress(address);
+  Result<TcpEndpoint> endpoint =
+      kind == MarkerSourceKind::kNatNet ? ParseNatNetAddress(address) : ParseTcpAddress(address);
   if (!endpoint.ok()) return Status::Error(OptionError("address", endpoint.message()));
+  if (kind == MarkerSourceKind::kNatNet) {
+    if (!multicast_group.empty() && !IsIpv4(multicast_group)) {
+      return Status::Error(OptionError(
+          "multicast_group", "'" + Printable(multicast_group) + "' is not a numeric IPv4 address"));
+    }
+    if (data_port < 1 || data_port > 65535) {
+      return Status::Error(
+          OptionError("data_port", "must be 1 to 65535, got " + std::to_string(data_port)));
+    }
+  }
   EFASE_RETURN_IF_ERROR(CheckSeconds("reconnect_interval_s", reconnect_interval_s, false));
   EFASE_RETURN_IF_ERROR(CheckSeconds("connect_timeout_s", connect_timeout_s, false));
   EFASE_RETURN_IF_ERROR(CheckSeconds("idle_timeout_s", idle_timeout_s, true));
   return Status::Ok();
 }
 
-Result<TcpEndpoint> ParseTcpAddress(std::string_view address) {
+namespace {
+
+// "<scheme>A.B.C.D:PORT", the port optional when `default_port` is not 0.
+Result<TcpEndpoint> ParseEndpoint(std::string_view address,
+                                  std::string_view scheme,
+                                  int default_port) {
   const std::string quoted = "'" + Printable(address, 80) + "'";
-  constexpr std::string_view kScheme = "tcp://";
-  if (address.substr(0, kScheme.size()) != kScheme) {
-    return Status::Error(quoted + ": expected tcp://A.B.C.D:PORT");
-  }
-  const std::string_view rest = address.substr(kScheme.size());
+  const std::string expected =
+      "expected " + std::string(scheme) + "A.B.C.D" + (default_port != 0 ? "[:PORT]" : ":PORT");
+  if (address.substr(0, scheme.size()) != scheme) return Status::Error(quoted + ": " + expected);
+  const std::string_view rest = address.substr(scheme.size());
   const size_t colon = rest.rfind(':');
-  if (colon == std::string_view::npos) {
-    return Status::Error(quoted + ": no port; expected tcp://A.B.C.D:PORT");
+  if (colon == std::string_view::npos && default_port == 0) {
+    return Status::Error(quoted + ": no port; " + expected);
   }
   TcpEndpoint endpoint;
   endpoint.host = std::string(rest.substr(0, colon));
@@ -188,6 +208,10 @@ Result<TcpEndpoint> ParseTcpAddress(std::string_view address) {
   if (!IsIpv4(endpoint.host)) {
     return Status::Error(quoted + ": host '" + Printable(endpoint.host) +
                          "' is not a numeric IPv4 address such as 127.0.0.1");
+  }
+  if (colon == std::string_view::npos) {
+    endpoint.port = default_port;
+    return endpoint;
   }
   const std::optional<long long> port = ParseDigits(rest.substr(colon + 1), 5);
   if (!port || *port < 1 || *port > 65535) {
@@ -198,6 +222,39 @@ Result<TcpEndpoint> ParseTcpAddress(std::string_view address) {
   return endpoint;
 }
 
+}  // namespace
+
+Result<TcpEndpoint> ParseTcpAddress(std::string_view address) {
+  return ParseEndpoint(address, "tcp://", 0);
+}
+
+Result<TcpEndpoint> ParseNatNetAddress(std::string_view address) {
+  return ParseEndpoint(address, "natnet://", 1510);
+}
+
+Result<MarkerSourceOptions> SourceOptionsFor(std::string_view spec) {
+  MarkerSourceOptions o;
+  if (spec.rfind("tcp://", 0) == 0) {
+    o.kind = MarkerSourceKind::kTcp;
+    o.address = std::string(spec);
+  } else if (spec.rfind("natnet://", 0) == 0) {
+    o.kind = MarkerSourceKind::kNatNet;
+    o.address = std::string(spec);
+  } else if (spec.rfind("replay:", 0) == 0) {
+    o.kind = MarkerSourceKind::kReplay;
+    o.path = std::string(spec.substr(7));
+  } else if (spec.find("://") != std::string_view::npos) {
+    return Status::Error("'" + Printable(spec, 80) +
+                         "': expected tcp://A.B.C.D:PORT, natnet://A.B.C.D[:PORT], "
+                         "replay:FILE.pcapng or a C3D / TRC file");
+  } else {
+    o.kind = MarkerSourceKind::kFile;
+    o.path = std::string(spec);
+  }
+  EFASE_RETURN_IF_ERROR(o.Check());
+  return o;
+}
+
 Result<std::unique_ptr<MarkerSource>> CreateMarkerSource(const MarkerSourceOptions& options) {
   EFASE_RETURN_IF_ERROR(options.Check());
   switch (options.kind) {
@@ -205,6 +262,10 @@ Result<std::unique_ptr<MarkerSource>> CreateMarkerSource(const MarkerSourceOptio
       return internal::CreateFileMarkerSource(options);
     case MarkerSourceKind::kTcp:
       return internal::CreateTcpMarkerSource(options);
+    case MarkerSourceKind::kNatNet:
+      return internal::CreateNatNetMarkerSource(options);
+    case MarkerSourceKind::kReplay:
+      return internal::CreateReplayMarkerSource(options);
   }
   return Status::Error("unknown marker source kind");
 }

@@ -1,7 +1,9 @@
 #pragma once
 
-// A live source of marker frames: a file replayed in real time, or a network stream (the wire
-// format is in devices/marker_stream.h and devices/STREAM.md).
+// A live source of marker frames: a file replayed in real time, efase's own network stream (the
+// wire format is in devices/marker_stream.h and devices/STREAM.md), OptiTrack Motive's NatNet
+// stream (devices/natnet.h, devices/NATNET.md), or a packet capture of a NatNet stream played
+// back at its recorded times.
 //
 // How to add a kind of source:
 //   1. Add a value to MarkerSourceKind and its name to MarkerSourceKindName.
@@ -16,6 +18,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "base/frame_buffer.h"
 #include "base/status.h"
@@ -46,6 +49,12 @@ struct SourceStatus {
   double nominal_rate_hz = 0;     // the sender's announced rate (the take's rate for a file)
   double rate_hz = 0;             // measured arrival rate over the last second, Hz
   std::string last_error;         // the latest connection or decoding problem; empty if none
+  // What is streaming: "efase 2" (efase's own stream and its version), "NatNet 3.0.0.0", "file";
+  // the sending application when it says ("Motive 2.1.0.0"), and its models, one line each
+  // ("RigidBody (rigid body 2, 5 markers)"); empty until known.
+  std::string protocol;
+  std::string server;
+  std::vector<std::string> models;
 };
 
 // A source of frames. Next() and layout() are for one consumer thread; status() may be called
@@ -68,19 +77,29 @@ class MarkerSource {
 };
 
 enum class MarkerSourceKind {
-  kFile,  // replays a C3D or TRC file at its rate, in real time
-  kTcp,   // receives the marker stream from a server over TCP, reconnecting when it drops
+  kFile,    // replays a C3D or TRC file at its rate, in real time
+  kTcp,     // receives the marker stream from a server over TCP, reconnecting when it drops
+  kNatNet,  // receives OptiTrack NatNet from Motive (command port, multicast or unicast data)
+  kReplay,  // plays a .pcap / .pcapng capture of a NatNet stream at its recorded times
 };
 
-// "file", "tcp".
+// "file", "tcp", "natnet", "replay".
 std::string_view MarkerSourceKindName(MarkerSourceKind kind);
 
 struct MarkerSourceOptions {
   MarkerSourceKind kind = MarkerSourceKind::kTcp;
 
   // kTcp: "tcp://A.B.C.D:PORT", a numeric IPv4 address ("localhost" means 127.0.0.1) and a
-  // port 1 to 65535.
+  // port 1 to 65535. kNatNet: "natnet://A.B.C.D[:PORT]", the server's command port (default
+  // 1510).
   std::string address;
+  // kNatNet: the multicast group the server sends frames to; empty: unicast (frames come to
+  // the command socket). kNatNet: the local data port the group sends to.
+  std::string multicast_group = "239.255.42.99";
+  int data_port = 1511;
+  // kNatNet, kReplay: the NatNet version to read frames with until the server says its own
+  // ("3.0"); empty: wait for the server's.
+  std::string natnet_version;
   // kTcp: seconds between the end of a connection (or a failed attempt) and the next attempt.
   double reconnect_interval_s = 0.2;
   // kTcp: seconds a connection attempt may take.
@@ -91,9 +110,10 @@ struct MarkerSourceOptions {
   // SourceStatus::frames_overflowed). Default 2 s at 120 Hz.
   int queue_frames = 240;
 
-  // kFile: a .c3d or .trc file.
+  // kFile: a .c3d or .trc file; kReplay: a .pcap or .pcapng file.
   std::string path;
-  // kFile: start again from the first frame after the last (the index keeps counting).
+  // kFile, kReplay: start again from the first frame after the last (the index keeps counting
+  // for a file; a replayed capture starts its frame numbers again, a restart).
   bool loop = false;
 
   // Names the first field that is out of range for `kind`; fields of other kinds are ignored.
@@ -109,6 +129,14 @@ struct TcpEndpoint {
 // Parses "tcp://A.B.C.D:PORT" (see MarkerSourceOptions::address). The error names the address
 // and what is wrong with it.
 Result<TcpEndpoint> ParseTcpAddress(std::string_view address);
+
+// The options a command line's source names: "tcp://A.B.C.D:PORT", "natnet://A.B.C.D[:PORT]",
+// "replay:FILE.pcapng" (or .pcap), or a C3D / TRC file's path. Errors: a scheme it does not know,
+// a bad address.
+Result<MarkerSourceOptions> SourceOptionsFor(std::string_view spec);
+
+// Parses "natnet://A.B.C.D[:PORT]"; the port defaults to 1510.
+Result<TcpEndpoint> ParseNatNetAddress(std::string_view address);
 
 // Creates the source `options` describe; checks the options first. A file source reads its file
 // here (errors: unreadable, no markers, no frames, no rate); a TCP source starts connecting in
@@ -133,6 +161,8 @@ class ArrivalCounter {
 // Backends of CreateMarkerSource; `options` are already checked.
 Result<std::unique_ptr<MarkerSource>> CreateFileMarkerSource(const MarkerSourceOptions& options);
 Result<std::unique_ptr<MarkerSource>> CreateTcpMarkerSource(const MarkerSourceOptions& options);
+Result<std::unique_ptr<MarkerSource>> CreateNatNetMarkerSource(const MarkerSourceOptions& options);
+Result<std::unique_ptr<MarkerSource>> CreateReplayMarkerSource(const MarkerSourceOptions& options);
 }  // namespace internal
 
 }  // namespace efase::devices

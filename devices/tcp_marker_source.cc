@@ -11,9 +11,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cmath>
-#include <condition_variable>
 #include <cstdio>
-#include <deque>
 #include <exception>
 #include <mutex>
 #include <system_error>
@@ -26,6 +24,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include "devices/frame_queue.h"
 #include "devices/marker_source.h"
 #include "devices/marker_stream.h"
 
@@ -64,22 +63,19 @@ class TcpMarkerSource : public MarkerSource {
  public:
   TcpMarkerSource(const MarkerSourceOptions& options,
                   TcpEndpoint endpoint,
-                  int wake_read,
-                  int wake_write)
+                  std::unique_ptr<internal::WakePipe> wake)
       : options_(options),
         endpoint_(std::move(endpoint)),
-        wake_read_(wake_read),
-        wake_write_(wake_write) {
+        wake_(std::move(wake)),
+        wake_read_(wake_->fd()),
+        queue_(options.queue_frames) {
     thread_ = std::thread([this] { Run(); });
   }
 
   ~TcpMarkerSource() override {
     stop_ = true;
-    const char byte = 1;
-    [[maybe_unused]] const ssize_t n = write(wake_write_, &byte, 1);
+    wake_->Wake();
     thread_.join();
-    close(wake_read_);
-    close(wake_write_);
   }
 
   TcpMarkerSource(const TcpMarkerSource&) = delete;
@@ -88,28 +84,15 @@ class TcpMarkerSource : public MarkerSource {
   const MarkerLayout& layout() const override { return layout_; }
 
   Result<std::optional<StreamFrame>> Next(double timeout_s) override {
-    const auto deadline =
-        Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
-                           timeout_s > 0 ? std::min(timeout_s, 3600.0) : 0.0));
-    std::unique_lock<std::mutex> lock(mutex_);
-    cv_.wait_until(lock, deadline, [&] { return !queue_.empty() || fatal_.has_value(); });
-    if (layout_.names.empty() && known_layout_) layout_ = *known_layout_;
-    if (!queue_.empty()) {
-      StreamFrame frame = std::move(queue_.front());
-      queue_.pop_front();
-      return std::optional<StreamFrame>(std::move(frame));
+    Result<std::optional<StreamFrame>> frame = queue_.Pop(timeout_s);
+    if (layout_.names.empty()) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (known_layout_) layout_ = *known_layout_;
     }
-    if (fatal_) return *fatal_;
-    return std::optional<StreamFrame>();
+    return frame;
   }
 
-  SourceStatus status() const override {
-    std::lock_guard<std::mutex> lock(mutex_);
-    SourceStatus s = status_;
-    const double now = NowSeconds();
-    s.rate_hz = arrivals_.PerSecond(now);
-    return s;
-  }
+  SourceStatus status() const override { return queue_.status(); }
 
  private:
   // Thread entry: nothing may escape it.
@@ -117,9 +100,9 @@ class TcpMarkerSource : public MarkerSource {
     try {
       Loop();
     } catch (const std::exception& e) {
-      SetFatal(Status::Error(Name() + ": receiver thread failed: " + e.what()));
+      queue_.Fail(Status::Error(Name() + ": receiver thread failed: " + e.what()));
     } catch (...) {
-      SetFatal(Status::Error(Name() + ": receiver thread failed"));
+      queue_.Fail(Status::Error(Name() + ": receiver thread failed"));
     }
   }
 
@@ -167,16 +150,16 @@ class TcpMarkerSource : public MarkerSource {
         return Fail(fd, "cannot connect: " + ErrnoText(error));
       }
     }
-    std::lock_guard<std::mutex> lock(mutex_);
-    status_.connected = true;
-    if (++status_.connections > 1) ++status_.reconnects;
+    queue_.Update([](SourceStatus& s) {
+      s.connected = true;
+      if (++s.connections > 1) ++s.reconnects;
+    });
     return fd;
   }
 
   int Fail(int fd, const std::string& message) {
     if (fd >= 0) close(fd);
-    std::lock_guard<std::mutex> lock(mutex_);
-    status_.last_error = Name() + ": " + message;
+    queue_.Update([&](SourceStatus& s) { s.last_error = Name() + ": " + message; });
     return -1;
   }
 
@@ -231,18 +214,22 @@ class TcpMarkerSource : public MarkerSource {
   }
 
   bool AcceptHello(const HelloMessage& hello) {
-    std::lock_guard<std::mutex> lock(mutex_);
+    std::unique_lock<std::mutex> lock(mutex_);
     if (known_layout_ && !SameLayout(*known_layout_, hello.layout)) {
-      fatal_ = Status::Error(
+      const Status changed = Status::Error(
           Name() + ": the layout changed on reconnect: " + std::to_string(known_layout_->size()) +
           " markers before, " + std::to_string(hello.layout.size()) +
           " now (or other names); create a new source");
-      status_.last_error = fatal_->message();
-      cv_.notify_all();
+      lock.unlock();
+      queue_.Fail(changed);
       return false;
     }
     if (!known_layout_) known_layout_ = hello.layout;
-    status_.nominal_rate_hz = hello.rate_hz;
+    lock.unlock();
+    queue_.Update([&](SourceStatus& s) {
+      s.nominal_rate_hz = hello.rate_hz;
+      s.protocol = "efase " + std::to_string(kStreamVersion);
+    });
     // Another run id than the last connection's: the sender started counting from 0 again, so
     // its first frame is a new baseline, not a gap, even when it has counted past the old index.
     // (Two senders that both say 0, "not known", leave only a decreasing index to tell.)
@@ -261,49 +248,27 @@ class TcpMarkerSource : public MarkerSource {
     const int64_t lost =
         last_index_ && frame.index > *last_index_ ? frame.index - *last_index_ - 1 : 0;
     last_index_ = frame.index;
-    std::lock_guard<std::mutex> lock(mutex_);
-    status_.frames_lost += lost;
-    ++status_.frames_received;
-    if (static_cast<int>(queue_.size()) >= options_.queue_frames) {
-      queue_.pop_front();
-      ++status_.frames_overflowed;
-    }
-    queue_.push_back(std::move(frame));
-    arrivals_.Add(received_s);
-    cv_.notify_one();
+    queue_.Push(std::move(frame), lost);
   }
 
   void SetConnected(bool connected) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    status_.connected = connected;
-  }
-
-  void SetFatal(const Status& error) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    fatal_ = error;
-    status_.last_error = error.message();
-    status_.connected = false;
-    cv_.notify_all();
+    queue_.Update([&](SourceStatus& s) { s.connected = connected; });
   }
 
   const MarkerSourceOptions options_;
   const TcpEndpoint endpoint_;
-  const int wake_read_;   // the thread polls it; readable = stop
-  const int wake_write_;  // the destructor writes one byte to it
+  const std::unique_ptr<internal::WakePipe> wake_;  // the destructor wakes the thread
+  const int wake_read_;                             // the thread polls it; readable = stop
   std::atomic<bool> stop_{false};
 
   // Receiver thread only.
   std::optional<int64_t> last_index_;
   uint64_t run_id_ = 0;  // from the last hello
 
-  // Shared between the receiver thread and the consumer; guarded by mutex_.
-  mutable std::mutex mutex_;
-  std::condition_variable cv_;  // a frame was queued, or fatal_ was set
-  std::deque<StreamFrame> queue_;
-  internal::ArrivalCounter arrivals_;  // receive times of the last second
-  SourceStatus status_;
+  // Shared between the receiver thread and the consumer.
+  internal::FrameQueue queue_;
+  mutable std::mutex mutex_;                  // guards known_layout_
   std::optional<MarkerLayout> known_layout_;  // from the first hello
-  std::optional<Status> fatal_;
 
   // Consumer thread only.
   MarkerLayout layout_;
@@ -318,12 +283,10 @@ namespace internal {
 Result<std::unique_ptr<MarkerSource>> CreateTcpMarkerSource(const MarkerSourceOptions& options) {
   Result<TcpEndpoint> endpoint = ParseTcpAddress(options.address);
   if (!endpoint.ok()) return endpoint.status();
-  int wake[2];
-  if (pipe2(wake, O_CLOEXEC | O_NONBLOCK) != 0) {
-    return Status::Error("cannot create the receiver's wake pipe: " + ErrnoText(errno));
-  }
-  return std::unique_ptr<MarkerSource>(
-      std::make_unique<TcpMarkerSource>(options, std::move(endpoint).value(), wake[0], wake[1]));
+  Result<std::unique_ptr<internal::WakePipe>> wake = internal::WakePipe::Create();
+  if (!wake.ok()) return wake.status();
+  return std::unique_ptr<MarkerSource>(std::make_unique<TcpMarkerSource>(
+      options, std::move(endpoint).value(), std::move(wake).value()));
 }
 
 }  // namespace internal

@@ -264,14 +264,20 @@ Stage::~Stage() {
 namespace {
 
 // What a --device names: the simulated stage ("sim"), a marker stream ("tcp://A.B.C.D:PORT",
-// the address checked when it is opened), or nothing ("none").
-enum class DeviceKind { kSimulated, kTcp, kNone };
+// "natnet://A.B.C.D[:PORT]", "replay:FILE.pcapng"; checked when it is opened), or nothing
+// ("none").
+enum class DeviceKind { kSimulated, kStream, kNone };
 
 Result<DeviceKind> DeviceKindOf(const std::string& spec) {
   if (spec == "sim") return DeviceKind::kSimulated;
-  if (spec.rfind("tcp://", 0) == 0) return DeviceKind::kTcp;
+  if (spec.rfind("tcp://", 0) == 0 || spec.rfind("natnet://", 0) == 0 ||
+      spec.rfind("replay:", 0) == 0) {
+    return DeviceKind::kStream;
+  }
   if (spec == "none") return DeviceKind::kNone;
-  return Status::Error("--device " + spec + ": expected sim, tcp://A.B.C.D:PORT or none");
+  return Status::Error("--device " + spec +
+                       ": expected sim, tcp://A.B.C.D:PORT, natnet://A.B.C.D[:PORT], "
+                       "replay:FILE.pcapng or none");
 }
 
 }  // namespace
@@ -298,14 +304,15 @@ Result<std::unique_ptr<Stage>> Stage::Open(const StageOptions& options, EventHub
     if (!server.ok()) return Status::Error("the simulated stage: " + server.message());
     s.sim_server = std::move(server).value();
     s.address = "tcp://127.0.0.1:" + std::to_string(s.sim_server->port());
-  } else if (*kind == DeviceKind::kTcp) {
+  } else if (*kind == DeviceKind::kStream) {
     s.address = options.device;
   }
   if (!s.address.empty()) {
-    devices::MarkerSourceOptions mo;
-    mo.kind = devices::MarkerSourceKind::kTcp;
-    mo.address = s.address;
-    auto source = devices::CreateMarkerSource(mo);
+    Result<devices::MarkerSourceOptions> mo = devices::SourceOptionsFor(s.address);
+    if (!mo.ok()) return Status::Error("--device " + options.device + ": " + mo.message());
+    // A replayed capture plays again and again, as a stage would stream on.
+    if (mo->kind == devices::MarkerSourceKind::kReplay) mo->loop = true;
+    auto source = devices::CreateMarkerSource(*mo);
     if (!source.ok()) return Status::Error("--device " + options.device + ": " + source.message());
     s.source = std::move(source).value();
     ingest::RecorderOptions ro;
@@ -372,7 +379,10 @@ json Stage::Report() const {
                    {"reconnects", ss.reconnects},
                    {"markers", markers},
                    {"missing_markers", missing},
-                   {"last_error", ss.last_error}});
+                   {"last_error", ss.last_error},
+                   {"protocol", ss.protocol},
+                   {"server", ss.server},
+                   {"models", ss.models}});
   } else {
     device.update({{"connected", false}, {"markers", 0}});
   }

@@ -12,6 +12,7 @@ efase_add_library(sim
     stage.cc
     fault_spec.cc
     stream_server.cc
+    natnet_server.cc
   PUBLIC_DEPS efase::devices efase::face
   PRIVATE_DEPS efase::align Eigen3::Eigen nlohmann_json::nlohmann_json
 )

@@ -63,6 +63,15 @@ if(EFASE_TESTS)
                    ${CMAKE_BINARY_DIR}/browser/stage)
   # One browser at a time: two Chromiums and their servers on two cores starve the live stream.
   set_tests_properties(Browser.StagePage PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
+  # The stage page on a replayed Motive session (needs ../shared/data/natnet).
+  if(EXISTS "${EFASE_SHARED_DATA}/natnet/motive-2.1/traffic.pcapng")
+    add_test(NAME Browser.StagePageOnNatNet
+             COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/stage_natnet_test.mjs $<TARGET_FILE:efase>
+                     ${CMAKE_BINARY_DIR}/browser/stage_natnet
+                     ${EFASE_SHARED_DATA}/natnet/motive-2.1/traffic.pcapng
+                     ${EFASE_SHARED_DATA}/trc/Knee.trc)
+    set_tests_properties(Browser.StagePageOnNatNet PROPERTIES TIMEOUT 300 RESOURCE_LOCK browser)
+  endif()
   add_test(NAME Browser.HostileNames
            COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/browser/hostile_names_test.mjs $<TARGET_FILE:efase>
                    ${CMAKE_BINARY_DIR}/browser/hostile_names)

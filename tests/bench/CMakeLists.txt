@@ -42,3 +42,5 @@ target_compile_definitions(startup_bench PRIVATE EFASE_BINARY="$<TARGET_FILE:efa
                            STARTUP_BARE="$<TARGET_FILE:startup_bare>"
                            STARTUP_OLD_LINKS="$<TARGET_FILE:startup_old_links>")
 add_dependencies(startup_bench efase startup_bare startup_old_links)
+add_executable(natnet_bench natnet_bench.cc)
+target_link_libraries(natnet_bench PRIVATE efase::sim efase::ingest efase::devices benchmark::benchmark)

@@ -7,6 +7,8 @@ efase_add_test(devices
     trc_test.cc
     motion_file_test.cc
     marker_stream_test.cc
+    natnet_test.cc
+    packet_capture_test.cc
     marker_source_test.cc
     watch_folder_test.cc
     v4l2_camera_test.cc

@@ -1,4 +1,5 @@
-# libFuzzer targets, one per reader (C3D, TRC, the camera's AVI files, the marker stream, the ingest's JSON, alignments, the node library's snapshot,
+# libFuzzer targets, one per reader (C3D, TRC, the camera's AVI files, the marker stream, NatNet packets
+# and packet captures, the ingest's JSON, alignments, the node library's snapshot,
 # synthesis input, the stage devices' trigger specs and tags files, and the face models' glTF,
 # OBJ and marker correspondence files, the acoustic model's files, and the stage server's
 # request targets and byte ranges).
@@ -87,3 +88,9 @@ efase_add_fuzzer(acoustic_model_fuzz SOURCE acoustic_model_fuzz.cc DEPS efase::a
 efase_add_fuzzer(library_snapshot_fuzz SOURCE library_snapshot_fuzz.cc DEPS efase::base
                  SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/library")
 target_sources(library_snapshot_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/synth/library_format.cc)
+# The NatNet decoder and the capture reader on the same bytes. Seeds: the Motive 1.5 / 1.7
+# packets of ../shared/data, and single packets and the first blocks of the Motive 2.1 capture
+# there (mje-nz/python_natnet test data, BSD-3-Clause), small enough for -max_len.
+efase_add_fuzzer(natnet_fuzz SOURCE natnet_fuzz.cc DEPS efase::devices
+                 SEEDS "${EFASE_SHARED_DATA}/natnet/motive-1.5-1.7"
+                       "${CMAKE_CURRENT_SOURCE_DIR}/seeds/natnet")

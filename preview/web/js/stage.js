@@ -50,12 +50,17 @@ function onFrame(f) {
 
 function showStatus(s) {
   const d = s.device;
-  $("device-kind").textContent = d.address ? `${d.kind} (${d.address})` : d.kind;
+  $("device-kind").textContent =
+    d.address && d.address !== d.kind ? `${d.kind} (${d.address})` : d.kind;
   $("device-state").textContent = d.connected
     ? "streaming"
     : d.kind === "none"
       ? "no device"
       : "not connected";
+  $("device-protocol").textContent = d.protocol
+    ? d.protocol + (d.server ? ` from ${d.server}` : "")
+    : "–";
+  $("device-models").textContent = d.models && d.models.length ? d.models.join("; ") : "–";
   $("device-rate").textContent = d.connected
     ? `${d.rate_hz.toFixed(1)} Hz (nominal ${d.nominal_rate_hz} Hz)`
     : "–";

@@ -1,0 +1,245 @@
+#include "devices/natnet_receiver.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <set>
+#include <utility>
+
+namespace efase::devices {
+namespace {
+
+constexpr size_t kRateSteps = 32;  // timestamp steps the rate is the median of
+constexpr float kMetresToMm = 1000.0f;
+
+const natnet::MarkerSetDescription* SetNamed(const natnet::ModelDefinitions& d,
+                                             const std::string& name) {
+  for (const natnet::MarkerSetDescription& s : d.marker_sets) {
+    if (s.name == name) return &s;
+  }
+  return nullptr;
+}
+
+// A model's marker names: its marker set's (NatNet 3 and earlier), else its own (4.x), else
+// numbers; `count` markers.
+std::vector<std::string> MarkerNames(const natnet::ModelDefinitions& d,
+                                     const std::string& model,
+                                     const std::vector<std::string>& own,
+                                     size_t count) {
+  std::vector<std::string> names;
+  const natnet::MarkerSetDescription* set = SetNamed(d, model);
+  for (size_t i = 0; i < count; ++i) {
+    std::string name;
+    if (set != nullptr && i < set->marker_names.size()) name = set->marker_names[i];
+    if (name.empty() && i < own.size()) name = own[i];
+    if (name.empty()) name = std::to_string(i + 1);
+    // Motive names a model's markers "<model>_<n>" already.
+    if (name.rfind(model + "_", 0) != 0) name = model + "_" + name;
+    names.push_back(std::move(name));
+  }
+  return names;
+}
+
+std::string Plural(size_t n, const char* one) {
+  return std::to_string(n) + " " + one + (n == 1 ? "" : "s");
+}
+
+}  // namespace
+
+NatNetReceiver::NatNetReceiver(std::optional<natnet::Version> version) : forced_version_(version) {}
+
+std::optional<natnet::Version> NatNetReceiver::version() const {
+  if (server_) return server_->natnet_version;
+  return forced_version_;
+}
+
+std::string NatNetReceiver::ServerName() const {
+  if (!server_) return "";
+  return server_->app_name + " " + server_->app_version.ToString();
+}
+
+std::string NatNetReceiver::LabelledName(uint32_t id) const {
+  for (size_t i = 0; i < slots_.size(); ++i) {
+    if (slots_[i] && slots_[i]->labelled && slots_[i]->id == id) return layout_.names[i];
+  }
+  return "";
+}
+
+NatNetReceiver::Definitions NatNetReceiver::Describe(const natnet::ModelDefinitions& d) {
+  Definitions out;
+  std::set<std::string> models;
+  auto add_model = [&](const std::string& kind,
+                       const std::string& name,
+                       int32_t id,
+                       const std::vector<std::string>& own,
+                       size_t count) {
+    models.insert(name);
+    const std::vector<std::string> names = MarkerNames(d, name, own, count);
+    for (size_t i = 0; i < names.size(); ++i) {
+      out.names.push_back(names[i]);
+      out.slots.push_back(
+          {true, (static_cast<uint32_t>(id) << 16) | static_cast<uint32_t>(i + 1), "", 0});
+    }
+    out.models.push_back(name + " (" + kind + " " + std::to_string(id) + ", " +
+                         Plural(count, "marker") + ")");
+  };
+  for (const natnet::RigidBodyDescription& rb : d.rigid_bodies) {
+    std::vector<std::string> own;
+    for (const natnet::RigidBodyMarkerDescription& m : rb.markers) own.push_back(m.name);
+    const natnet::MarkerSetDescription* set = SetNamed(d, rb.name);
+    const size_t count = set != nullptr ? set->marker_names.size() : rb.markers.size();
+    add_model("rigid body", rb.name, rb.id, own, count);
+  }
+  for (const natnet::SkeletonDescription& s : d.skeletons) {
+    const natnet::MarkerSetDescription* set = SetNamed(d, s.name);
+    add_model("skeleton", s.name, s.id, {}, set != nullptr ? set->marker_names.size() : 0);
+  }
+  for (const natnet::AssetDescription& a : d.assets) {
+    std::vector<std::string> own;
+    for (const natnet::AssetMarkerDescription& m : a.markers) own.push_back(m.name);
+    add_model("asset", a.name, a.id, own, a.markers.size());
+  }
+  // Marker sets of no model, but not "all" (every labelled marker again).
+  for (const natnet::MarkerSetDescription& s : d.marker_sets) {
+    if (models.count(s.name) != 0 || s.name == "all") continue;
+    for (size_t i = 0; i < s.marker_names.size(); ++i) {
+      out.names.push_back(s.name + "_" + s.marker_names[i]);
+      out.slots.push_back({false, 0, s.name, i});
+    }
+    out.models.push_back(s.name + " (marker set, " + Plural(s.marker_names.size(), "marker") + ")");
+  }
+  // Unique names: a repeated one gets its place.
+  std::map<std::string, int> seen;
+  for (size_t i = 0; i < out.names.size(); ++i) {
+    if (seen[out.names[i]]++ > 0) out.names[i] += "#" + std::to_string(i + 1);
+  }
+  return out;
+}
+
+void NatNetReceiver::AcceptDefinitions(const natnet::ModelDefinitions& definitions,
+                                       Update& update) {
+  asked_for_definitions_ = false;
+  Definitions d = Describe(definitions);
+  models_ = d.models;
+  if (layout_.names.empty()) {
+    if (d.names.empty()) {
+      update.problem = "the model definitions define no markers";
+      return;
+    }
+    layout_.names = d.names;
+    slots_.assign(d.slots.begin(), d.slots.end());
+    return;
+  }
+  // Later definitions: the layout stays; its markers are found again by name.
+  std::vector<std::optional<Slot>> slots(layout_.names.size());
+  int unknown = 0;
+  for (size_t i = 0; i < d.names.size(); ++i) {
+    const std::optional<int> at = layout_.Find(d.names[i]);
+    if (at)
+      slots[*at] = d.slots[i];
+    else
+      ++unknown;
+  }
+  slots_ = std::move(slots);
+  if (unknown > 0) {
+    update.problem = "the models changed: " + Plural(unknown, "marker") +
+                     " not in the take's layout, not streamed";
+  }
+}
+
+void NatNetReceiver::AcceptFrame(const natnet::FrameOfData& f, double received_s, Update& update) {
+  if (f.tracked_models_changed && !asked_for_definitions_) {
+    update.wants_definitions = asked_for_definitions_ = true;
+  }
+  if (layout_.names.empty()) {
+    if (!asked_for_definitions_) update.wants_definitions = asked_for_definitions_ = true;
+    update.problem = "a frame before the model definitions: dropped";
+    return;
+  }
+  if (last_frame_ && f.frame_number > *last_frame_) update.lost = f.frame_number - *last_frame_ - 1;
+  update.restarted = last_frame_ && f.frame_number <= *last_frame_;
+  last_frame_ = f.frame_number;
+  if (f.timestamp_s) {
+    if (last_timestamp_s_ && *f.timestamp_s > *last_timestamp_s_ && !update.restarted) {
+      const double step =
+          (*f.timestamp_s - *last_timestamp_s_) / static_cast<double>(update.lost + 1);
+      steps_s_.push_back(step);
+      if (steps_s_.size() > kRateSteps) steps_s_.erase(steps_s_.begin());
+      std::vector<double> sorted = steps_s_;
+      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+      rate_hz_ = 1.0 / sorted[sorted.size() / 2];
+      // Motive's clock counts whole frames: 119.99997 Hz is 120.
+      if (std::fabs(rate_hz_ - std::round(rate_hz_)) < 0.01) rate_hz_ = std::round(rate_hz_);
+    }
+    last_timestamp_s_ = f.timestamp_s;
+  }
+  StreamFrame frame;
+  frame.index = f.frame_number;
+  frame.time_s = f.timestamp_s.value_or(rate_hz_ > 0 ? f.frame_number / rate_hz_ : 0);
+  frame.received_s = received_s;
+  frame.xyz.assign(3 * layout_.names.size(), std::numeric_limits<float>::quiet_NaN());
+  std::map<uint32_t, const natnet::LabeledMarker*> labelled;
+  for (const natnet::LabeledMarker& m : f.labeled_markers) labelled[m.id] = &m;
+  for (size_t i = 0; i < slots_.size(); ++i) {
+    if (!slots_[i]) continue;
+    const Slot& s = *slots_[i];
+    const std::array<float, 3>* p = nullptr;
+    if (s.labelled) {
+      auto it = labelled.find(s.id);
+      if (it != labelled.end() && !it->second->occluded) p = &it->second->position_m;
+    } else {
+      for (const natnet::MarkerSetData& set : f.marker_sets) {
+        if (set.name == s.set && s.index < set.positions_m.size()) p = &set.positions_m[s.index];
+      }
+    }
+    if (p == nullptr || !std::isfinite((*p)[0]) || !std::isfinite((*p)[1]) ||
+        !std::isfinite((*p)[2])) {
+      continue;
+    }
+    for (int k = 0; k < 3; ++k) frame.xyz[3 * i + k] = (*p)[k] * kMetresToMm;
+  }
+  update.frame = std::move(frame);
+}
+
+NatNetReceiver::Update NatNetReceiver::Accept(std::span<const uint8_t> datagram,
+                                              double received_s) {
+  Update update;
+  Result<natnet::PacketHeader> header = natnet::DecodeHeader(datagram);
+  if (!header.ok()) {
+    update.problem = header.message();
+    return update;
+  }
+  const auto id = static_cast<natnet::MessageId>(header->message_id);
+  if (id == natnet::MessageId::kServerInfo) {
+    Result<natnet::ServerInfo> info = natnet::DecodeServerInfo(datagram);
+    if (!info.ok())
+      update.problem = info.message();
+    else
+      server_ = std::move(*info);
+    return update;
+  }
+  if (id != natnet::MessageId::kModelDef && id != natnet::MessageId::kFrameOfData) return update;
+  const std::optional<natnet::Version> v = version();
+  if (!v) {
+    update.problem = "a " + std::string(natnet::MessageName(id)) +
+                     " before the server said its NatNet version (give one)";
+    return update;
+  }
+  if (id == natnet::MessageId::kModelDef) {
+    Result<natnet::ModelDefinitions> d = natnet::DecodeModelDefinitions(datagram, *v);
+    if (!d.ok())
+      update.problem = d.message();
+    else
+      AcceptDefinitions(*d, update);
+    return update;
+  }
+  Result<natnet::FrameOfData> f = natnet::DecodeFrameOfData(datagram, *v);
+  if (!f.ok())
+    update.problem = f.message();
+  else
+    AcceptFrame(*f, received_s, update);
+  return update;
+}
+
+}  // namespace efase::devices
