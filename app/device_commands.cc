@@ -88,6 +88,7 @@ json StreamJson(const std::string& address) {
   out["protocol"] = st.protocol;
   out["server"] = st.server;
   out["models"] = st.models;
+  out["round_trip_ms"] = st.round_trip_ms;
   return out;
 }
 
@@ -248,7 +249,8 @@ CommandSpec DevicesCommand() {
       "  height, fps}]}], triggers: [{usb, bus, address, manufacturer, product}],\n"
       "  usb_error, watch_folders: [{folder, host, pid, started, heartbeat, stopped,\n"
       "  state, files: {ingested, skipped, failed}}], streams: [{address, connected,\n"
-      "  markers, rate_hz, frames_received, error, protocol, server, models}]}\n",
+      "  markers, rate_hz, frames_received, error, protocol, server, models,\n"
+      "  round_trip_ms}]}\n",
       [](CLI::App& cmd) -> std::function<int()> {
         auto a = std::make_shared<DevicesArgs>();
         cmd.add_option("--db", a->db);

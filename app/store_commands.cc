@@ -599,6 +599,14 @@ int RunRecord(const RecordArgs& a) {
     meta.rate_hz = source->status().nominal_rate_hz;
     opened = OrFail(store->BeginRecording(meta, source->layout()));
   }
+  // A recording opened first and never started is marked stopped, however this function ends.
+  struct StopUnstarted {
+    Store& store;
+    std::optional<int64_t> id;
+    ~StopUnstarted() {
+      if (id) (void)store.SetRecordingState(*id, store::RecordingState::kStopped);
+    }
+  } stop_unstarted{*store, opened};
   std::unique_ptr<ingest::Recorder> recorder = OrFail(ingest::Recorder::Create(*source));
   if (!recorder->WaitForLayout(10)) {
     throw UsageError{a.source + ": no marker stream came within 10 s"};
@@ -616,6 +624,7 @@ int RunRecord(const RecordArgs& a) {
   std::signal(SIGINT, OnStopSignal);
   std::signal(SIGTERM, OnStopSignal);
   OrFail(recorder->Start(sink));
+  stop_unstarted.id.reset();
   std::cerr << "efase: record: recording " << meta.id << " (recording " << id << ", "
             << recorder->layout().size() << " markers at " << meta.rate_hz << " Hz) from "
             << a.source << "; "

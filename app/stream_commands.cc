@@ -1,5 +1,5 @@
-// efase stream decode: a vendor stream's packets as a person (or a script) can read them, for
-// debugging a stage: one packet, or every UDP datagram of a packet capture.
+// efase stream decode: a vendor stream's packets as text or JSON: one packet, or every UDP
+// datagram of a packet capture.
 
 #include <cmath>
 #include <fstream>

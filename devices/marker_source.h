@@ -55,6 +55,9 @@ struct SourceStatus {
   std::string protocol;
   std::string server;
   std::vector<std::string> models;
+  // NatNet: the round trip of the last echo request to the server (one a second), ms; 0 before
+  // any answer.
+  double round_trip_ms = 0;
 };
 
 // A source of frames. Next() and layout() are for one consumer thread; status() may be called
@@ -100,11 +103,13 @@ struct MarkerSourceOptions {
   // kNatNet, kReplay: the NatNet version to read frames with until the server says its own
   // ("3.0"); empty: wait for the server's.
   std::string natnet_version;
-  // kTcp: seconds between the end of a connection (or a failed attempt) and the next attempt.
+  // kTcp: seconds between the end of a connection (or a failed attempt) and the next attempt;
+  // kNatNet: between connect requests until the server answers.
   double reconnect_interval_s = 0.2;
   // kTcp: seconds a connection attempt may take.
   double connect_timeout_s = 1.0;
-  // kTcp: a connection that delivers no byte for this long is closed and reopened; 0: never.
+  // kTcp: a connection that delivers no byte for this long is closed and reopened; kNatNet: no
+  // datagram for this long is a lost connection (connect again); 0: never.
   double idle_timeout_s = 5.0;
   // Frames kept for a consumer that falls behind; beyond it the oldest are dropped (counted in
   // SourceStatus::frames_overflowed). Default 2 s at 120 Hz.

@@ -18,6 +18,7 @@
 #include <mutex>
 #include <system_error>
 #include <thread>
+#include <variant>
 
 #include <arpa/inet.h>
 #include <fcntl.h>
@@ -39,8 +40,8 @@ namespace {
 using internal::MonotonicSeconds;
 
 constexpr size_t kDatagramBytes = 65536;  // the largest UDP payload, and then some
-constexpr double kKeepAliveS = 1.0;       // unicast keep-alive period
-constexpr double kReplayLeadS = 0.2;      // a replay's first packet after its first Next()
+constexpr double kKeepAliveS = 1.0;       // unicast keep-alive and echo period
+constexpr double kReplayLeadS = 0.5;      // a replay's first packet after its first Next()
 
 std::string ErrnoText(int error) { return std::system_category().message(error); }
 
@@ -69,12 +70,14 @@ class Feed {
       if (receiver_.rate_hz() > 0) s.nominal_rate_hz = receiver_.rate_hz();
       if (!u.problem.empty()) s.last_error = u.problem;
     });
-    // The layout shows once the rate is known too (a recorder takes both at once).
-    if (u.frame && receiver_.rate_hz() > 0) {
+    // The layout shows once the rate is known too (a recorder takes both at once), and no frame
+    // comes before it.
+    if (!published_ && receiver_.rate_hz() > 0 && !receiver_.layout().names.empty()) {
       std::lock_guard<std::mutex> lock(layout_mutex_);
-      if (layout_.names.empty()) layout_ = receiver_.layout();
+      layout_ = receiver_.layout();
+      published_ = true;
     }
-    if (u.frame) queue_.Push(std::move(*u.frame), u.restarted ? 0 : u.lost);
+    if (u.frame && published_) queue_.Push(std::move(*u.frame), u.restarted ? 0 : u.lost);
     return u;
   }
 
@@ -89,6 +92,7 @@ class Feed {
  private:
   NatNetReceiver receiver_;
   internal::FrameQueue& queue_;
+  bool published_ = false;  // receiver thread only
   mutable std::mutex layout_mutex_;
   MarkerLayout layout_;
 };
@@ -121,6 +125,29 @@ class NatNetSourceBase : public MarkerSource {
 
 // ---- Live ----
 
+// A file descriptor, closed with its owner.
+class Fd {
+ public:
+  Fd() = default;
+  explicit Fd(int fd) : fd_(fd) {}
+  ~Fd() { Reset(); }
+  Fd(const Fd&) = delete;
+  Fd& operator=(const Fd&) = delete;
+  int get() const { return fd_; }
+  int Release() {
+    const int fd = fd_;
+    fd_ = -1;
+    return fd;
+  }
+  void Reset(int fd = -1) {
+    if (fd_ >= 0) close(fd_);
+    fd_ = fd;
+  }
+
+ private:
+  int fd_ = -1;
+};
+
 class NatNetMarkerSource : public NatNetSourceBase {
  public:
   NatNetMarkerSource(const MarkerSourceOptions& options,
@@ -130,8 +157,10 @@ class NatNetMarkerSource : public NatNetSourceBase {
       : NatNetSourceBase(options, version),
         options_(options),
         server_(std::move(server)),
-        wake_(std::move(wake)),
-        wake_read_(wake_->fd()) {
+        wake_(std::move(wake)) {
+    server_addr_.sin_family = AF_INET;
+    server_addr_.sin_port = htons(static_cast<uint16_t>(server_.port));
+    inet_pton(AF_INET, server_.host.c_str(), &server_addr_.sin_addr);
     thread_ = std::thread([this] { Run(); });
   }
 
@@ -151,11 +180,7 @@ class NatNetMarkerSource : public NatNetSourceBase {
 
   void Run() {
     try {
-      const int command = CommandSocket();
-      const int data = command >= 0 && !options_.multicast_group.empty() ? DataSocket() : -1;
-      if (command >= 0) Loop(command, data);
-      if (command >= 0) close(command);
-      if (data >= 0) close(data);
+      Loop();
     } catch (const std::exception& e) {
       queue_.Fail(Status::Error(Name() + ": receiver thread failed: " + e.what()));
     }
@@ -165,28 +190,41 @@ class NatNetMarkerSource : public NatNetSourceBase {
     queue_.Update([&](SourceStatus& s) { s.last_error = Name() + ": " + message; });
   }
 
-  int CommandSocket() {
-    const int fd = socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
-    if (fd < 0) {
-      queue_.Fail(Status::Error(Name() + ": cannot create a socket: " + ErrnoText(errno)));
-      return -1;
-    }
-    sockaddr_in addr{};
-    addr.sin_family = AF_INET;
-    addr.sin_port = htons(static_cast<uint16_t>(server_.port));
-    inet_pton(AF_INET, server_.host.c_str(), &addr.sin_addr);
-    if (connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof(addr)) != 0) {
-      queue_.Fail(Status::Error(Name() + ": cannot connect: " + ErrnoText(errno)));
-      close(fd);
-      return -1;
-    }
-    return fd;
+  // True when woken (stop), false after `seconds`.
+  bool WaitForWake(double seconds) {
+    pollfd p{wake_->fd(), POLLIN, 0};
+    return poll(&p, 1, static_cast<int>(std::ceil(seconds * 1000))) > 0;
   }
 
-  // A socket on the data port in the multicast group, or -1 (the status says why; unicast frames
-  // still come to the command socket).
-  int DataSocket() {
-    const int fd = socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+  // The command socket (unconnected: Motive answers from its command port and, in unicast, sends
+  // frames from its data port), and the local address the server is reached from.
+  bool OpenCommand() {
+    Fd fd(socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0));
+    sockaddr_in any{};
+    any.sin_family = AF_INET;
+    any.sin_addr.s_addr = htonl(INADDR_ANY);
+    if (fd.get() < 0 || bind(fd.get(), reinterpret_cast<const sockaddr*>(&any), sizeof(any)) != 0) {
+      Problem("cannot open a UDP socket: " + ErrnoText(errno) + "; trying again");
+      return false;
+    }
+    // The interface the route to the server leaves by: the one to join the group on.
+    Fd probe(socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0));
+    sockaddr_in local{};
+    socklen_t length = sizeof(local);
+    if (probe.get() >= 0 &&
+        connect(probe.get(),
+                reinterpret_cast<const sockaddr*>(&server_addr_),
+                sizeof(server_addr_)) == 0 &&
+        getsockname(probe.get(), reinterpret_cast<sockaddr*>(&local), &length) == 0) {
+      interface_ = local.sin_addr;
+    }
+    command_.Reset(fd.Release());
+    return true;
+  }
+
+  // Joins the multicast group on the data port; the status says why not (tried again later).
+  void JoinGroup() {
+    Fd fd(socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0));
     const int one = 1;
     sockaddr_in addr{};
     addr.sin_family = AF_INET;
@@ -194,46 +232,83 @@ class NatNetMarkerSource : public NatNetSourceBase {
     addr.sin_addr.s_addr = htonl(INADDR_ANY);
     ip_mreq group{};
     inet_pton(AF_INET, options_.multicast_group.c_str(), &group.imr_multiaddr);
-    group.imr_interface.s_addr = htonl(INADDR_ANY);
-    if (fd < 0 || setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof(one)) != 0 ||
-        bind(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof(addr)) != 0 ||
-        setsockopt(fd, IPPROTO_IP, IP_ADD_MEMBERSHIP, &group, sizeof(group)) != 0) {
+    group.imr_interface = interface_;
+    if (fd.get() < 0 || setsockopt(fd.get(), SOL_SOCKET, SO_REUSEADDR, &one, sizeof(one)) != 0 ||
+        bind(fd.get(), reinterpret_cast<const sockaddr*>(&addr), sizeof(addr)) != 0 ||
+        setsockopt(fd.get(), IPPROTO_IP, IP_ADD_MEMBERSHIP, &group, sizeof(group)) != 0) {
       Problem("cannot join " + options_.multicast_group + ":" + std::to_string(options_.data_port) +
-              ": " + ErrnoText(errno));
-      if (fd >= 0) close(fd);
-      return -1;
+              ": " + ErrnoText(errno) + "; trying again");
+      return;
     }
-    return fd;
+    data_.Reset(fd.Release());
   }
 
-  void Send(int fd, const std::vector<uint8_t>& packet) {
-    if (send(fd, packet.data(), packet.size(), 0) < 0 && errno != EAGAIN) {
+  void Send(const std::vector<uint8_t>& packet) {
+    if (sendto(command_.get(),
+               packet.data(),
+               packet.size(),
+               0,
+               reinterpret_cast<const sockaddr*>(&server_addr_),
+               sizeof(server_addr_)) < 0 &&
+        errno != EAGAIN) {
       Problem("send: " + ErrnoText(errno));
     }
   }
 
-  // One datagram from `fd` into the feed; false when none was there.
-  bool ReceiveFrom(int fd, int command) {
-    const ssize_t n = recv(fd, buffer_.data(), buffer_.size(), 0);
+  // One datagram from `fd` into the feed (one from another host is ignored); false when none
+  // was there.
+  bool ReceiveFrom(int fd) {
+    sockaddr_in from{};
+    socklen_t length = sizeof(from);
+    const ssize_t n = recvfrom(
+        fd, buffer_.data(), buffer_.size(), 0, reinterpret_cast<sockaddr*>(&from), &length);
     if (n < 0) {
-      // A connected UDP socket reports the server's port unreachable here: nobody is there yet.
       if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR && errno != ECONNREFUSED) {
         Problem("receive: " + ErrnoText(errno));
       }
       return false;
     }
+    if (from.sin_addr.s_addr != server_addr_.sin_addr.s_addr) return true;
     last_datagram_s_ = MonotonicSeconds();
     any_datagram_ = true;
-    const NatNetReceiver::Update u = feed_.Accept(
-        std::span<const uint8_t>(buffer_.data(), static_cast<size_t>(n)), last_datagram_s_);
-    // The server answered a connect: ask for its models.
+    const std::span<const uint8_t> datagram(buffer_.data(), static_cast<size_t>(n));
+    EchoAnswered(datagram);
+    const NatNetReceiver::Update u = feed_.Accept(datagram, last_datagram_s_);
+    // The server answered a connect: ask for its models and its rate.
     const bool answered = feed_.receiver().server_infos() != server_infos_;
     server_infos_ = feed_.receiver().server_infos();
-    if (answered) answered_ = true;
+    if (answered) {
+      answered_ = true;
+      const std::vector<uint8_t> rate = natnet::EncodeRequest("FrameRate");
+      feed_.Accept(rate, last_datagram_s_);  // so that the receiver reads the answer as a rate
+      Send(rate);
+    }
     if (answered || u.wants_definitions) {
-      Send(command, natnet::EncodePacket(natnet::MessageId::kRequestModelDef, {}));
+      Send(natnet::EncodePacket(natnet::MessageId::kRequestModelDef, {}));
     }
     return true;
+  }
+
+  // The server's answer to an echo request: its round trip into the status.
+  void EchoAnswered(std::span<const uint8_t> datagram) {
+    if (datagram.size() < 2 ||
+        datagram[0] != static_cast<uint8_t>(natnet::MessageId::kEchoResponse) || datagram[1] != 0) {
+      return;
+    }
+    Result<natnet::Packet> p = natnet::DecodePacket(datagram, natnet::kNewestKnownVersion);
+    if (!p.ok()) return;
+    const auto* echo = std::get_if<natnet::EchoResponse>(&p->message);
+    const uint64_t now = EchoClock();
+    if (echo == nullptr || echo->client_timestamp > now) return;
+    const double ms = static_cast<double>(now - echo->client_timestamp) / 1e6;
+    queue_.Update([&](SourceStatus& s) { s.round_trip_ms = ms; });
+  }
+
+  // Nanoseconds on the steady clock: what an echo request carries.
+  static uint64_t EchoClock() {
+    return static_cast<uint64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                     std::chrono::steady_clock::now().time_since_epoch())
+                                     .count());
   }
 
   // Connected while datagrams come (within the idle timeout); counts connections and says why
@@ -248,38 +323,54 @@ class NatNetMarkerSource : public NatNetSourceBase {
       s.connected = alive;
       if (alive && ++s.connections > 1) ++s.reconnects;
       if (!alive) {
-        s.last_error = Name() + ": nothing from the server for " +
-                       std::to_string(options_.idle_timeout_s) + " s; connecting again";
+        char seconds[32];
+        std::snprintf(seconds, sizeof(seconds), "%g", options_.idle_timeout_s);
+        s.last_error = Name() + ": nothing from the server for " + seconds + " s; connecting again";
       }
     });
   }
 
-  void Loop(int command, int data) {
+  // What is due now: a connect until the server answers, then a keep-alive (unicast) and an echo
+  // every second; the group joined when it is not yet.
+  void SendDue(double now) {
+    if (!options_.multicast_group.empty() && data_.get() < 0 && now - last_join_s_ >= 1.0) {
+      JoinGroup();
+      last_join_s_ = now;
+    }
+    if (!answered_ && now - last_connect_s_ >= options_.reconnect_interval_s) {
+      Send(natnet::EncodeSender(natnet::MessageId::kConnect, "efase", {1, 0, 0, 0}, {3, 0, 0, 0}));
+      last_connect_s_ = now;
+    }
+    if (answered_ && now - last_keep_alive_s_ >= kKeepAliveS) {
+      if (options_.multicast_group.empty()) {
+        Send(natnet::EncodePacket(natnet::MessageId::kKeepAlive, {}));
+      }
+      Send(natnet::EncodeEchoRequest(EchoClock()));
+      last_keep_alive_s_ = now;
+    }
+  }
+
+  void Loop() {
     buffer_.resize(kDatagramBytes);
-    double last_connect_s = -1e9, last_keep_alive_s = -1e9;
     while (!stop_) {
+      if (command_.get() < 0 && !OpenCommand()) {
+        if (WaitForWake(options_.reconnect_interval_s)) return;
+        continue;
+      }
       const double now = MonotonicSeconds();
       TrackConnection(now);
-      if (!answered_ && now - last_connect_s >= options_.reconnect_interval_s) {
-        Send(
-            command,
-            natnet::EncodeSender(natnet::MessageId::kConnect, "efase", {1, 0, 0, 0}, {3, 0, 0, 0}));
-        last_connect_s = now;
-      }
-      if (answered_ && options_.multicast_group.empty() && now - last_keep_alive_s >= kKeepAliveS) {
-        Send(command, natnet::EncodePacket(natnet::MessageId::kKeepAlive, {}));
-        last_keep_alive_s = now;
-      }
-      pollfd p[3] = {{wake_read_, POLLIN, 0}, {command, POLLIN, 0}, {data, POLLIN, 0}};
-      const int ready = poll(p, data >= 0 ? 3 : 2, 50);
+      SendDue(now);
+      pollfd p[3] = {
+          {wake_->fd(), POLLIN, 0}, {command_.get(), POLLIN, 0}, {data_.get(), POLLIN, 0}};
+      const int ready = poll(p, data_.get() >= 0 ? 3 : 2, 50);
       if (ready <= 0) continue;
       if (p[0].revents & POLLIN) return;
       if (p[1].revents & (POLLIN | POLLERR)) {
-        while (ReceiveFrom(command, command)) {
+        while (ReceiveFrom(command_.get())) {
         }
       }
-      if (data >= 0 && (p[2].revents & POLLIN)) {
-        while (ReceiveFrom(data, command)) {
+      if (data_.get() >= 0 && (p[2].revents & POLLIN)) {
+        while (ReceiveFrom(data_.get())) {
         }
       }
     }
@@ -288,11 +379,14 @@ class NatNetMarkerSource : public NatNetSourceBase {
   const MarkerSourceOptions options_;
   const TcpEndpoint server_;
   const std::unique_ptr<internal::WakePipe> wake_;
-  const int wake_read_;
   std::atomic<bool> stop_{false};
   // Receiver thread only.
+  sockaddr_in server_addr_{};
+  in_addr interface_{htonl(INADDR_ANY)};
+  Fd command_, data_;
   std::vector<uint8_t> buffer_;
-  double last_datagram_s_ = 0;
+  double last_datagram_s_ = 0, last_connect_s_ = -1e9, last_keep_alive_s_ = -1e9,
+         last_join_s_ = -1e9;
   bool any_datagram_ = false;
   bool connected_ = false;
   bool answered_ = false;  // the server answered the last connect with its info
@@ -358,6 +452,10 @@ class ReplayMarkerSource : public NatNetSourceBase {
   ReplayMarkerSource(const ReplayMarkerSource&) = delete;
   ReplayMarkerSource& operator=(const ReplayMarkerSource&) = delete;
 
+  void Note(const std::string& problem) {
+    queue_.Update([&](SourceStatus& s) { s.last_error = problem; });
+  }
+
  private:
   // Playback starts at the first Next(), after a lead-in that lets a recorder started with the
   // source catch the first frame.
@@ -376,8 +474,15 @@ class ReplayMarkerSource : public NatNetSourceBase {
 
   void Run() {
     double start_s = MonotonicSeconds() + kReplayLeadS;
+    // The first packet time there is (a simple packet block has none: it keeps the last one's).
+    double first_s = 0;
+    for (const UdpDatagram& d : datagrams_) {
+      if (std::isfinite(d.time_s)) {
+        first_s = d.time_s;
+        break;
+      }
+    }
     do {
-      const double first_s = datagrams_.front().time_s;
       double offset = 0;
       for (const UdpDatagram& d : datagrams_) {
         if (std::isfinite(d.time_s)) offset = std::max(offset, d.time_s - first_s);
@@ -421,13 +526,27 @@ Result<std::unique_ptr<MarkerSource>> CreateReplayMarkerSource(const MarkerSourc
   Result<std::optional<natnet::Version>> version = VersionOption(options.natnet_version);
   if (!version.ok()) return version.status();
   PacketCapture capture = ReadPacketCaptureFile(options.path);
-  if (!capture.status.ok()) return capture.status;
   if (capture.datagrams.empty()) {
+    if (!capture.status.ok()) return capture.status;
     return Status::Error(options.path + ": the capture holds no UDP datagrams (" +
                          std::to_string(capture.packets) + " packets)");
   }
-  return std::unique_ptr<MarkerSource>(
-      std::make_unique<ReplayMarkerSource>(options, *version, std::move(capture.datagrams)));
+  const bool timed = std::any_of(capture.datagrams.begin(),
+                                 capture.datagrams.end(),
+                                 [](const UdpDatagram& d) { return std::isfinite(d.time_s); });
+  if (!timed) {
+    return Status::Error(options.path +
+                         ": no packet of the capture has a time (simple packet blocks), so it "
+                         "cannot be played at its pace");
+  }
+  auto source =
+      std::make_unique<ReplayMarkerSource>(options, *version, std::move(capture.datagrams));
+  // A capture cut short plays what it has; the status says where it stopped.
+  if (!capture.status.ok()) {
+    const std::string why = capture.status.message();
+    source->Note(why);
+  }
+  return std::unique_ptr<MarkerSource>(std::move(source));
 }
 
 }  // namespace internal

@@ -2,16 +2,26 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <map>
 #include <set>
 #include <utility>
+#include <variant>
 
 namespace efase::devices {
 namespace {
 
 constexpr size_t kRateSteps = 32;  // timestamp steps the rate is the median of
 constexpr float kMetresToMm = 1000.0f;
+constexpr double kAskAgainS = 1.0;  // definitions asked for at most this often
+// Before the rate is known, a frame number this far behind the last is late, not a restart.
+constexpr int64_t kLateFramesUnknownRate = 240;
+
+// Motive's clock counts whole frames: 119.99997 Hz is 120.
+double RoundRate(double hz) {
+  return std::fabs(hz - std::round(hz)) < 0.01 * std::max(1.0, hz / 100) ? std::round(hz) : hz;
+}
 
 const natnet::MarkerSetDescription* SetNamed(const natnet::ModelDefinitions& d,
                                              const std::string& name) {
@@ -119,7 +129,7 @@ NatNetReceiver::Definitions NatNetReceiver::Describe(const natnet::ModelDefiniti
 
 void NatNetReceiver::AcceptDefinitions(const natnet::ModelDefinitions& definitions,
                                        Update& update) {
-  asked_for_definitions_ = false;
+  definitions_wanted_ = false;
   Definitions d = Describe(definitions);
   models_ = d.models;
   if (layout_.names.empty()) {
@@ -148,35 +158,63 @@ void NatNetReceiver::AcceptDefinitions(const natnet::ModelDefinitions& definitio
   }
 }
 
-void NatNetReceiver::AcceptFrame(const natnet::FrameOfData& f, double received_s, Update& update) {
-  if (f.tracked_models_changed && !asked_for_definitions_) {
-    update.wants_definitions = asked_for_definitions_ = true;
+void NatNetReceiver::Ask(double received_s, Update& update) {
+  if (last_ask_s_ && received_s >= *last_ask_s_ && received_s - *last_ask_s_ < kAskAgainS) return;
+  last_ask_s_ = received_s;
+  update.wants_definitions = true;
+}
+
+void NatNetReceiver::LearnRate(const natnet::FrameOfData& f, double received_s, int64_t step) {
+  // Motive's timestamps, or (NatNet 2.5 has none) the arrival times.
+  std::optional<double> t = f.timestamp_s;
+  if (!t && received_s > 0) t = received_s;
+  if (!t || !std::isfinite(*t)) return;
+  if (last_time_s_ && *t > *last_time_s_ && step > 0 && !rate_from_server_) {
+    steps_s_.push_back((*t - *last_time_s_) / static_cast<double>(step));
+    if (steps_s_.size() > kRateSteps) steps_s_.erase(steps_s_.begin());
+    std::vector<double> sorted = steps_s_;
+    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+    rate_hz_ = RoundRate(1.0 / sorted[sorted.size() / 2]);
   }
+  last_time_s_ = t;
+}
+
+void NatNetReceiver::AcceptFrame(const natnet::FrameOfData& f, double received_s, Update& update) {
+  if (f.tracked_models_changed) definitions_wanted_ = true;
+  if (layout_.names.empty() || definitions_wanted_) Ask(received_s, update);
   if (layout_.names.empty()) {
-    if (!asked_for_definitions_) update.wants_definitions = asked_for_definitions_ = true;
     update.problem = "a frame before the model definitions: dropped";
     return;
   }
-  if (last_frame_ && f.frame_number > *last_frame_) update.lost = f.frame_number - *last_frame_ - 1;
-  update.restarted = last_frame_ && f.frame_number <= *last_frame_;
-  last_frame_ = f.frame_number;
-  if (f.timestamp_s) {
-    if (last_timestamp_s_ && *f.timestamp_s > *last_timestamp_s_ && !update.restarted) {
-      const double step =
-          (*f.timestamp_s - *last_timestamp_s_) / static_cast<double>(update.lost + 1);
-      steps_s_.push_back(step);
-      if (steps_s_.size() > kRateSteps) steps_s_.erase(steps_s_.begin());
-      std::vector<double> sorted = steps_s_;
-      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-      rate_hz_ = 1.0 / sorted[sorted.size() / 2];
-      // Motive's clock counts whole frames: 119.99997 Hz is 120.
-      if (std::fabs(rate_hz_ - std::round(rate_hz_)) < 0.01) rate_hz_ = std::round(rate_hz_);
+  const int64_t number = f.frame_number;
+  int64_t step = 1;
+  if (last_frame_) {
+    step = number - *last_frame_;
+    // Up to a second behind: a datagram that came late or twice. Further: Motive started over.
+    const int64_t late = rate_hz_ > 0 ? std::llround(rate_hz_) : kLateFramesUnknownRate;
+    if (step <= 0 && step >= -late) {
+      update.problem = "frame " + std::to_string(number) + " came late or twice: dropped";
+      return;
     }
-    last_timestamp_s_ = f.timestamp_s;
+    if (step < 0) {
+      update.restarted = true;
+      definitions_wanted_ = true;  // its model ids may mean other markers now
+      Ask(received_s, update);
+    } else {
+      update.lost = step - 1;
+    }
   }
+  last_frame_ = number;
+  LearnRate(f, received_s, update.restarted ? 0 : step);
+  update.frame = Place(f, received_s);
+}
+
+StreamFrame NatNetReceiver::Place(const natnet::FrameOfData& f, double received_s) const {
   StreamFrame frame;
   frame.index = f.frame_number;
-  frame.time_s = f.timestamp_s.value_or(rate_hz_ > 0 ? f.frame_number / rate_hz_ : 0);
+  frame.time_s = f.timestamp_s && std::isfinite(*f.timestamp_s)
+                     ? *f.timestamp_s
+                     : (rate_hz_ > 0 ? f.frame_number / rate_hz_ : 0);
   frame.received_s = received_s;
   frame.xyz.assign(3 * layout_.names.size(), std::numeric_limits<float>::quiet_NaN());
   std::map<uint32_t, const natnet::LabeledMarker*> labelled;
@@ -199,7 +237,27 @@ void NatNetReceiver::AcceptFrame(const natnet::FrameOfData& f, double received_s
     }
     for (int k = 0; k < 3; ++k) frame.xyz[3 * i + k] = (*p)[k] * kMetresToMm;
   }
-  update.frame = std::move(frame);
+  return frame;
+}
+
+// A request the client sent, or its answer: the answer to "FrameRate" is the rate.
+void NatNetReceiver::AcceptText(natnet::MessageId id, std::span<const uint8_t> datagram) {
+  Result<natnet::Packet> p = natnet::DecodePacket(datagram, natnet::kNewestKnownVersion);
+  if (!p.ok()) return;
+  const auto* text = std::get_if<natnet::TextMessage>(&p->message);
+  if (text == nullptr) return;
+  if (id == natnet::MessageId::kRequest) {
+    frame_rate_asked_ = text->text == "FrameRate";
+    return;
+  }
+  if (!frame_rate_asked_ || text->payload.size() != 4) return;
+  frame_rate_asked_ = false;
+  float rate = 0;
+  std::memcpy(&rate, text->payload.data(), 4);
+  if (std::isfinite(rate) && rate > 0 && rate <= 100000) {
+    rate_hz_ = RoundRate(rate);
+    rate_from_server_ = true;
+  }
 }
 
 NatNetReceiver::Update NatNetReceiver::Accept(std::span<const uint8_t> datagram,
@@ -213,10 +271,16 @@ NatNetReceiver::Update NatNetReceiver::Accept(std::span<const uint8_t> datagram,
   const auto id = static_cast<natnet::MessageId>(header->message_id);
   if (id == natnet::MessageId::kServerInfo) {
     Result<natnet::ServerInfo> info = natnet::DecodeServerInfo(datagram);
-    if (!info.ok())
+    if (!info.ok()) {
       update.problem = info.message();
-    else
+    } else {
       server_ = std::move(*info);
+      ++server_infos_;
+    }
+    return update;
+  }
+  if (id == natnet::MessageId::kRequest || id == natnet::MessageId::kResponse) {
+    AcceptText(id, datagram);
     return update;
   }
   if (id != natnet::MessageId::kModelDef && id != natnet::MessageId::kFrameOfData) return update;

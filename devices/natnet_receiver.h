@@ -15,8 +15,14 @@
 // The layout is fixed by the first definitions. Definitions that change later (a marker added to
 // a model, a model removed) are matched by name: a marker the layout lacks is not streamed (and
 // reported), one the server no longer defines is missing. Frames before any definitions are
-// dropped, and the receiver asks for definitions; it asks again when a frame says the tracked
-// models changed. Frame numbers give lost frames (a gap) and restarts (a decrease).
+// dropped, and the receiver asks for definitions (again after a second when none came); it asks
+// again when a frame says the tracked models changed, and after a restart. Frame numbers give
+// lost frames (a gap) and restarts (a number more than a second of frames behind the last); a
+// number up to a second behind is a datagram that came late or twice, and is dropped.
+//
+// The rate is the server's answer to a "FrameRate" request when one passed through (the client's
+// request and the server's response, as a capture holds them), else the median step of the
+// frames' timestamps (their arrival times for NatNet 2.5, which has none).
 
 #include <cstdint>
 #include <optional>
@@ -68,6 +74,10 @@ class NatNetReceiver {
  private:
   void AcceptDefinitions(const natnet::ModelDefinitions& definitions, Update& update);
   void AcceptFrame(const natnet::FrameOfData& frame, double received_s, Update& update);
+  void AcceptText(natnet::MessageId id, std::span<const uint8_t> datagram);
+  void Ask(double received_s, Update& update);
+  void LearnRate(const natnet::FrameOfData& frame, double received_s, int64_t step);
+  StreamFrame Place(const natnet::FrameOfData& frame, double received_s) const;
 
   // Where a marker of the layout comes from in a frame.
   struct Slot {
@@ -88,11 +98,14 @@ class NatNetReceiver {
   MarkerLayout layout_;
   std::vector<std::optional<Slot>> slots_;  // per layout marker; none: no longer defined
   std::vector<std::string> models_;
-  std::optional<int32_t> last_frame_;
+  std::optional<int64_t> last_frame_;
   std::vector<double> steps_s_;  // the last timestamp steps
-  std::optional<double> last_timestamp_s_;
+  std::optional<double> last_time_s_;
   double rate_hz_ = 0;
-  bool asked_for_definitions_ = false;
+  bool rate_from_server_ = false;  // the answer to "FrameRate"
+  bool frame_rate_asked_ = false;  // a "FrameRate" request passed, unanswered
+  bool definitions_wanted_ = false;
+  std::optional<double> last_ask_s_;
   int64_t server_infos_ = 0;
 };
 

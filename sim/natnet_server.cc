@@ -21,7 +21,7 @@ namespace efase::sim {
 namespace {
 
 constexpr uint16_t kServerInfo = 1, kConnect = 0, kRequestModelDef = 4, kModelDef = 5,
-                   kFrameOfData = 7;
+                   kFrameOfData = 7, kKeepAlive = 10, kEchoRequest = 12, kEchoResponse = 13;
 // The frame's params word lies before the 4-byte end-of-data marker that ends a frame.
 constexpr size_t kParamsFromEnd = 6;
 constexpr uint8_t kModelsChangedBit = 0x02;
@@ -39,13 +39,14 @@ uint16_t MessageId(const std::vector<uint8_t>& p) {
 
 struct NatNetServer::State {
   NatNetServerOptions options;
-  int fd = -1;
+  int fd = -1;       // the command port
+  int data_fd = -1;  // frames are sent from another port, as Motive's come from its data port
   int port = 0;
   std::vector<uint8_t> server_info;
   std::vector<std::vector<uint8_t>> frames;
   std::vector<double> frame_times;  // seconds after the first frame
   std::atomic<bool> stop{false};
-  std::atomic<int64_t> frames_sent{0}, connects{0};
+  std::atomic<int64_t> frames_sent{0}, connects{0}, keep_alives{0};
   mutable std::mutex mu;  // guards definitions and changed_frames
   std::vector<uint8_t> definitions;
   int changed_frames = 0;
@@ -64,7 +65,7 @@ struct NatNetServer::State {
         --changed_frames;
       }
     }
-    sendto(fd,
+    sendto(data_fd,
            packet.data(),
            packet.size(),
            0,
@@ -91,6 +92,15 @@ struct NatNetServer::State {
     } else if (id == kRequestModelDef) {
       std::lock_guard<std::mutex> lock(mu);
       Answer(from, length, definitions);
+    } else if (id == kKeepAlive) {
+      ++keep_alives;
+    } else if (id == kEchoRequest && buffer.size() == 12) {
+      // The one answer not from the capture: the request's timestamp back, and the server's.
+      std::vector<uint8_t> echo = {kEchoResponse, 0, 16, 0};
+      echo.insert(echo.end(), buffer.begin() + 4, buffer.end());
+      const auto ticks = static_cast<uint64_t>(Now() * 1e7);
+      for (int k = 0; k < 8; ++k) echo.push_back(static_cast<uint8_t>(ticks >> (8 * k)));
+      Answer(from, length, echo);
     }
     return true;
   }
@@ -158,6 +168,17 @@ Result<std::unique_ptr<NatNetServer>> NatNetServer::Start(const NatNetServerOpti
                          why);
   }
   s->port = ntohs(addr.sin_port);
+  s->data_fd = socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  sockaddr_in data{};
+  data.sin_family = AF_INET;
+  data.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (s->data_fd < 0 ||
+      bind(s->data_fd, reinterpret_cast<const sockaddr*>(&data), sizeof(data)) != 0) {
+    const std::string why = std::system_category().message(errno);
+    close(s->fd);
+    if (s->data_fd >= 0) close(s->data_fd);
+    return Status::Error("NatNet server: cannot open its data socket: " + why);
+  }
   State* state = s.get();
   s->thread = std::thread([state] { state->Run(); });
   return std::unique_ptr<NatNetServer>(new NatNetServer(std::move(s)));
@@ -169,6 +190,7 @@ NatNetServer::~NatNetServer() {
   state_->stop = true;
   state_->thread.join();
   close(state_->fd);
+  close(state_->data_fd);
 }
 
 int NatNetServer::port() const { return state_->port; }
@@ -186,5 +208,6 @@ std::vector<uint8_t> NatNetServer::definitions() const {
 
 int64_t NatNetServer::frames_sent() const { return state_->frames_sent; }
 int64_t NatNetServer::connects() const { return state_->connects; }
+int64_t NatNetServer::keep_alives() const { return state_->keep_alives; }
 
 }  // namespace efase::sim

@@ -3,8 +3,9 @@
 // A stand-in for Motive on the command port: a UDP server that answers a NatNet client with
 // packets recorded from the real Motive (a packet capture's server info and model definitions)
 // and streams the capture's frames of data to it at their recorded pace, unicast. It speaks no
-// layout of its own: every byte it sends came from the capture, so a receiver tested against it
-// is tested against the vendor's packets. Tests can drop frames, stop and start it again (a
+// layout of its own: every byte it sends came from the capture (but for the answer to an echo
+// request, which must carry the client's timestamp back), so a receiver tested against it is
+// tested against the vendor's packets. Tests can drop frames, stop and start it again (a
 // restarted server: the frames start over) and swap the model definitions mid-session.
 
 #include <cstdint>
@@ -41,9 +42,11 @@ class NatNetServer {
   void ReplaceDefinitions(std::vector<uint8_t> packet);
   // The model-definitions packet it answers with (the capture's, until replaced).
   std::vector<uint8_t> definitions() const;
-  // Frames sent so far, and connect requests answered.
+  // Frames sent so far (from a port of their own, as Motive's come from its data port), connect
+  // requests answered, keep-alives received.
   int64_t frames_sent() const;
   int64_t connects() const;
+  int64_t keep_alives() const;
 
   struct State;
 

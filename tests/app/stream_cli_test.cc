@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "devices/packet_capture.h"
+#include "sim/natnet_server.h"
 
 #include "tests/app/cli_support.h"
 #include "tests/support/test_support.h"
@@ -130,6 +131,26 @@ TEST(StreamCli, ACutPacketIsAProblemLineNotACrash) {
   EXPECT_THAT(run.out, HasSubstr("byte "));
   testing::ExpectOneErrorLine(
       Efase({"stream", "decode", "--protocol", "vicon", (dir / "cut.bin").string()}), "vicon");
+}
+
+TEST(StreamCli, DevicesSaysWhatMotiveSends) {
+  EFASE_SKIP_WITHOUT_SHARED_DATA();
+  sim::NatNetServerOptions so;
+  so.capture = Capture().string();
+  std::unique_ptr<sim::NatNetServer> server = sim::NatNetServer::Start(so).value();
+  const std::string address = "natnet://127.0.0.1:" + std::to_string(server->port());
+  const json d = RunJson({"devices", "--stream", address, "--json"});
+  ASSERT_EQ(d["streams"].size(), 1u);
+  const json& s = d["streams"][0];
+  EXPECT_EQ(s["connected"], true);
+  EXPECT_EQ(s["markers"], 5);
+  EXPECT_EQ(s["rate_hz"], 120);
+  EXPECT_EQ(s["protocol"], "NatNet 3.0.0.0");
+  EXPECT_EQ(s["server"], "Motive 2.1.0.0");
+  EXPECT_EQ(s["models"], json::array({"RaceQuad (rigid body 2, 5 markers)"}));
+  const testing::CommandRun text = Efase({"devices", "--stream", address});
+  EXPECT_THAT(text.out,
+              HasSubstr("streaming NatNet 3.0.0.0 from Motive 2.1.0.0, 5 markers at 120"));
 }
 
 json RecordingOf(const fs::path& db) {

@@ -2,7 +2,8 @@
 // decoded as a packet of every NatNet version from 2.5 to 4.1 (and a later 4.x), and as the
 // payload of a server-info, model-definitions and frame packet, the bytes give a packet whose
 // contents fit in the bytes, or a one-line error naming a byte offset; read as a capture, they
-// give datagrams that fit in the file, and an error that counts the datagrams read before it.
+// give datagrams that fit in the file, and an error that counts the datagrams read before it;
+// cut into datagrams, they go through the receiver that makes frames of them.
 
 #include <algorithm>
 #include <cstddef>
@@ -16,6 +17,7 @@
 
 #include "base/status.h"
 #include "devices/natnet.h"
+#include "devices/natnet_receiver.h"
 #include "devices/packet_capture.h"
 
 namespace {
@@ -135,6 +137,31 @@ void ReadAsCapture(const uint8_t* data, size_t size) {
 
 }  // namespace
 
+// The bytes through the receiver that turns packets into frames, split into datagrams at every
+// 0x07 0x00 (a frame's id), after the real session's definitions would have come: frame numbers
+// anywhere in int32 (restarts, late frames, gaps near the limits) never overflow or crash, and a
+// frame fits its layout.
+void ReceiveAsStream(std::span<const uint8_t> bytes) {
+  for (const natnet::Version& v : {natnet::Version{3, 0, 0, 0}, natnet::Version{2, 5, 0, 0}}) {
+    efase::devices::NatNetReceiver r(v);
+    size_t start = 0;
+    double t = 0;
+    for (size_t i = 1; i <= bytes.size(); ++i) {
+      if (i < bytes.size() && !(bytes[i] == 0x07 && i + 1 < bytes.size() && bytes[i + 1] == 0)) {
+        continue;
+      }
+      const efase::devices::NatNetReceiver::Update u = r.Accept(bytes.subspan(start, i - start), t);
+      if (u.frame) {
+        Require(u.frame->xyz.size() == 3 * r.layout().names.size(), "a frame fits its layout");
+      }
+      Require(u.lost >= 0, "lost frames are never negative");
+      CheckOneLine(u.problem);
+      start = i;
+      t += 1.0 / 120;
+    }
+  }
+}
+
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::span<const uint8_t> bytes(data, size);
   DecodeEveryVersion(bytes);
@@ -150,5 +177,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     }
   }
   ReadAsCapture(data, size);
+  ReceiveAsStream(bytes);
   return 0;
 }

@@ -125,10 +125,17 @@ TEST(NatNetReceiver, GapsRestartsAndChangedModels) {
   for (size_t i = 0; i < payloads.size(); ++i) {
     if (IdOf(payloads[i]) == 7) frame_packets.push_back(i);
   }
-  NatNetReceiver::Update again = r.Accept(payloads[frame_packets[0]], 0);
+  // The last frame again, and one a little behind: late or repeated datagrams, dropped.
+  NatNetReceiver::Update twice = r.Accept(payloads[frame_packets.back()], 0);
+  EXPECT_FALSE(twice.frame.has_value());
+  EXPECT_NE(twice.problem.find("came late or twice"), std::string::npos) << twice.problem;
+  EXPECT_FALSE(r.Accept(payloads[frame_packets[frame_packets.size() - 10]], 0).frame.has_value());
+  NatNetReceiver::Update again = r.Accept(payloads[frame_packets[0]], 10);
   EXPECT_TRUE(again.restarted);
   EXPECT_EQ(again.lost, 0);
   ASSERT_TRUE(again.frame);
+  // After a restart the receiver asks for the models again (at most once a second).
+  EXPECT_TRUE(again.wants_definitions);
   // A marker added to the model: the layout stays, the new marker is reported and not streamed.
   NatNetReceiver::Update changed = r.Accept(WithAMarkerAdded(definitions), 0);
   EXPECT_NE(changed.problem.find("1 marker not in the take's layout"), std::string::npos)
@@ -215,6 +222,12 @@ TEST(NatNetSource, ConnectsToMotiveAndStreamsItsFrames) {
   EXPECT_EQ(s.protocol, "NatNet 3.0.0.0");
   EXPECT_EQ(s.models, (std::vector<std::string>{"RaceQuad (rigid body 2, 5 markers)"}));
   EXPECT_DOUBLE_EQ(s.nominal_rate_hz, 120);
+  // One connect answered; then a keep-alive every second keeps the unicast frames coming.
+  EXPECT_EQ(server->connects(), 1);
+  EXPECT_GE(server->keep_alives(), 2);
+  // The echo of a second ago came back on the loopback.
+  EXPECT_GT(s.round_trip_ms, 0);
+  EXPECT_LT(s.round_trip_ms, 500);
   for (float v : frames.back().xyz) EXPECT_FALSE(std::isnan(v));
 }
 
@@ -227,7 +240,7 @@ TEST(NatNetSource, SurvivesARestartedServerAndChangedModels) {
   devices::MarkerSourceOptions o =
       devices::SourceOptionsFor("natnet://127.0.0.1:" + std::to_string(so.port)).value();
   o.multicast_group.clear();
-  o.idle_timeout_s = 0.3;
+  o.idle_timeout_s = 1.0;
   std::unique_ptr<devices::MarkerSource> source = devices::CreateMarkerSource(o).value();
   ASSERT_EQ(Collect(*source, 60, 10).size(), 60u);
   // A marker added in Motive: the frames say so, the source asks again, the layout stays.
@@ -241,16 +254,16 @@ TEST(NatNetSource, SurvivesARestartedServerAndChangedModels) {
   // Motive quits and starts again on the same port: the source connects again; the frame
   // numbers start over, which is a restart, not a loss.
   server.reset();
-  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1600));
   EXPECT_FALSE(source->status().connected);
   server = sim::NatNetServer::Start(so).value();
   const std::vector<StreamFrame> after = Collect(*source, 60, 10);
   ASSERT_EQ(after.size(), 60u);
   const devices::SourceStatus s = source->status();
   EXPECT_TRUE(s.connected);
-  EXPECT_EQ(s.reconnects, 1);
+  EXPECT_GE(s.reconnects, 1);
   EXPECT_EQ(s.frames_lost, 0);
-  EXPECT_GE(server->connects(), 1);
+  EXPECT_EQ(server->connects(), 1);
 }
 
 }  // namespace
