@@ -132,8 +132,18 @@ void BM_ReceiveFrame100(benchmark::State& state) {
     state.SkipWithError("the 100-marker definitions did not give 100 markers");
     return;
   }
+  // Each frame the next one (a frame number repeated is dropped as a late datagram).
+  std::vector<uint8_t> frame = p.frame;
+  int32_t number = 0;
+  std::memcpy(&number, &frame[natnet::kHeaderBytes], 4);
   for (auto _ : state) {
-    devices::NatNetReceiver::Update u = r.Accept(p.frame, 0);
+    ++number;
+    std::memcpy(&frame[natnet::kHeaderBytes], &number, 4);
+    devices::NatNetReceiver::Update u = r.Accept(frame, 0);
+    if (!u.frame) {
+      state.SkipWithError("a frame was not placed");
+      break;
+    }
     benchmark::DoNotOptimize(u);
   }
   state.counters["frames_per_s"] =
