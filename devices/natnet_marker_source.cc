@@ -21,7 +21,6 @@
 #include <variant>
 
 #include <arpa/inet.h>
-#include <fcntl.h>
 #include <netinet/in.h>
 #include <poll.h>
 #include <sys/socket.h>
@@ -61,15 +60,22 @@ class Feed {
 
   NatNetReceiver::Update Accept(std::span<const uint8_t> datagram, double received_s) {
     NatNetReceiver::Update u = receiver_.Accept(datagram, received_s);
-    queue_.Update([&](SourceStatus& s) {
-      if (const std::optional<natnet::Version> v = receiver_.version()) {
-        s.protocol = "NatNet " + v->ToString();
-      }
-      s.server = receiver_.ServerName();
-      s.models = receiver_.models();
-      if (receiver_.rate_hz() > 0) s.nominal_rate_hz = receiver_.rate_hz();
-      if (!u.problem.empty()) s.last_error = u.problem;
-    });
+    // The status's copy of the server and its models changes with them, not with every frame.
+    const bool described = receiver_.generation() != generation_;
+    const bool rate = receiver_.rate_hz() != rate_hz_;
+    if (described || rate || !u.problem.empty()) {
+      generation_ = receiver_.generation();
+      rate_hz_ = receiver_.rate_hz();
+      queue_.Update([&](SourceStatus& s) {
+        if (const std::optional<natnet::Version> v = receiver_.version()) {
+          s.protocol = "NatNet " + v->ToString();
+        }
+        s.server = receiver_.ServerName();
+        s.models = receiver_.models();
+        if (rate_hz_ > 0) s.nominal_rate_hz = rate_hz_;
+        if (!u.problem.empty()) s.last_error = u.problem;
+      });
+    }
     // The layout shows once the rate is known too (a recorder takes both at once), and no frame
     // comes before it.
     if (!published_ && receiver_.rate_hz() > 0 && !receiver_.layout().names.empty()) {
@@ -92,7 +98,10 @@ class Feed {
  private:
   NatNetReceiver receiver_;
   internal::FrameQueue& queue_;
-  bool published_ = false;  // receiver thread only
+  // Receiver thread only.
+  bool published_ = false;
+  int64_t generation_ = -1;  // the receiver's, when the status was last told
+  double rate_hz_ = 0;
   mutable std::mutex layout_mutex_;
   MarkerLayout layout_;
 };

@@ -70,10 +70,16 @@ std::string NatNetReceiver::ServerName() const {
 }
 
 std::string NatNetReceiver::LabelledName(uint32_t id) const {
+  auto it = labelled_slot_.find(id);
+  return it == labelled_slot_.end() ? "" : layout_.names[it->second];
+}
+
+void NatNetReceiver::IndexSlots() {
+  labelled_slot_.clear();
   for (size_t i = 0; i < slots_.size(); ++i) {
-    if (slots_[i] && slots_[i]->labelled && slots_[i]->id == id) return layout_.names[i];
+    if (slots_[i] && slots_[i]->labelled) labelled_slot_[slots_[i]->id] = i;
   }
-  return "";
+  ++generation_;
 }
 
 NatNetReceiver::Definitions NatNetReceiver::Describe(const natnet::ModelDefinitions& d) {
@@ -139,6 +145,7 @@ void NatNetReceiver::AcceptDefinitions(const natnet::ModelDefinitions& definitio
     }
     layout_.names = d.names;
     slots_.assign(d.slots.begin(), d.slots.end());
+    IndexSlots();
     return;
   }
   // Later definitions: the layout stays; its markers are found again by name.
@@ -152,6 +159,7 @@ void NatNetReceiver::AcceptDefinitions(const natnet::ModelDefinitions& definitio
       ++unknown;
   }
   slots_ = std::move(slots);
+  IndexSlots();
   if (unknown > 0) {
     update.problem = "the models changed: " + Plural(unknown, "marker") +
                      " not in the take's layout, not streamed";
@@ -217,25 +225,25 @@ StreamFrame NatNetReceiver::Place(const natnet::FrameOfData& f, double received_
                      : (rate_hz_ > 0 ? f.frame_number / rate_hz_ : 0);
   frame.received_s = received_s;
   frame.xyz.assign(3 * layout_.names.size(), std::numeric_limits<float>::quiet_NaN());
-  std::map<uint32_t, const natnet::LabeledMarker*> labelled;
-  for (const natnet::LabeledMarker& m : f.labeled_markers) labelled[m.id] = &m;
+  auto put = [&](size_t i, const std::array<float, 3>& p, bool missing) {
+    const bool finite = std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
+    for (int k = 0; k < 3; ++k) {
+      frame.xyz[3 * i + k] =
+          missing || !finite ? std::numeric_limits<float>::quiet_NaN() : p[k] * kMetresToMm;
+    }
+  };
+  for (const natnet::LabeledMarker& m : f.labeled_markers) {
+    auto it = labelled_slot_.find(m.id);
+    if (it != labelled_slot_.end()) put(it->second, m.position_m, m.occluded);
+  }
   for (size_t i = 0; i < slots_.size(); ++i) {
-    if (!slots_[i]) continue;
+    if (!slots_[i] || slots_[i]->labelled) continue;
     const Slot& s = *slots_[i];
-    const std::array<float, 3>* p = nullptr;
-    if (s.labelled) {
-      auto it = labelled.find(s.id);
-      if (it != labelled.end() && !it->second->occluded) p = &it->second->position_m;
-    } else {
-      for (const natnet::MarkerSetData& set : f.marker_sets) {
-        if (set.name == s.set && s.index < set.positions_m.size()) p = &set.positions_m[s.index];
+    for (const natnet::MarkerSetData& set : f.marker_sets) {
+      if (set.name == s.set && s.index < set.positions_m.size()) {
+        put(i, set.positions_m[s.index], false);
       }
     }
-    if (p == nullptr || !std::isfinite((*p)[0]) || !std::isfinite((*p)[1]) ||
-        !std::isfinite((*p)[2])) {
-      continue;
-    }
-    for (int k = 0; k < 3; ++k) frame.xyz[3 * i + k] = (*p)[k] * kMetresToMm;
   }
   return frame;
 }
@@ -276,6 +284,7 @@ NatNetReceiver::Update NatNetReceiver::Accept(std::span<const uint8_t> datagram,
     } else {
       server_ = std::move(*info);
       ++server_infos_;
+      ++generation_;
     }
     return update;
   }

@@ -28,6 +28,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "devices/marker_source.h"
@@ -68,6 +69,8 @@ class NatNetReceiver {
   // The layout's name of the labelled marker `id` (model id << 16 | marker id) by the latest
   // definitions; "" when they do not define it.
   std::string LabelledName(uint32_t id) const;
+  // Changes whenever the server info or the definitions do (what a status shows of them).
+  int64_t generation() const { return generation_; }
   // Server-info packets accepted so far (each answers a connect).
   int64_t server_infos() const { return server_infos_; }
 
@@ -78,6 +81,7 @@ class NatNetReceiver {
   void Ask(double received_s, Update& update);
   void LearnRate(const natnet::FrameOfData& frame, double received_s, int64_t step);
   StreamFrame Place(const natnet::FrameOfData& frame, double received_s) const;
+  void IndexSlots();  // labelled_slot_ from slots_
 
   // Where a marker of the layout comes from in a frame.
   struct Slot {
@@ -97,6 +101,7 @@ class NatNetReceiver {
   std::optional<natnet::ServerInfo> server_;
   MarkerLayout layout_;
   std::vector<std::optional<Slot>> slots_;  // per layout marker; none: no longer defined
+  std::unordered_map<uint32_t, size_t> labelled_slot_;  // labelled marker id → layout marker
   std::vector<std::string> models_;
   std::optional<int64_t> last_frame_;
   std::vector<double> steps_s_;  // the last timestamp steps
@@ -107,6 +112,7 @@ class NatNetReceiver {
   bool definitions_wanted_ = false;
   std::optional<double> last_ask_s_;
   int64_t server_infos_ = 0;
+  int64_t generation_ = 0;
 };
 
 }  // namespace efase::devices
