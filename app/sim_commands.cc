@@ -107,7 +107,8 @@ CommandSpec SimCommand() {
   return {"sim",
           "the simulated capture stage: sessions of takes, a live marker stream",
           "usage: efase sim session --out DIR [--sentences N] [--sentences-per-take K]\n"
-          "                         [--emotions LIST] [--seed S] [--stage-alignment]\n"
+          "                         [--emotions LIST] [--repetitions R] [--actors A]\n"
+          "                         [--seed S] [--stage-alignment]\n"
           "  --out DIR        where session.json, takes/ and truth/ are written\n"
           "  --sentences N    sentences (paragraphs with K > 1), each spoken once in every\n"
           "                   emotion (default 4)\n"
@@ -115,6 +116,12 @@ CommandSpec SimCommand() {
           "                   generated sentences a take speaks as one paragraph, 1..100\n"
           "                   (default 1; 24 make a take of about a minute)\n"
           "  --emotions LIST  comma-separated: neutral,happy,angry,sad (default all four)\n"
+          "  --repetitions R  each sentence spoken R times in each emotion, each time a little\n"
+          "                   differently (pace, amplitude, targets), 1..20 (default 1);\n"
+          "                   above 1 take ids end in _r1, _r2, ...\n"
+          "  --actors A       actors with faces, speaking styles and resting expressions of\n"
+          "                   their own, each speaking every take, 1..10 (default 1); above 1\n"
+          "                   take ids start with a1_, a2_, ... and each take names its actor\n"
           "  --seed S         the same seed gives the same files (default 1)\n"
           "  --stage-alignment also write the stage's alignment (the truth with jitter) as\n"
           "                   takes/ID.lab and \"lab\" in session.json\n"
@@ -137,6 +144,8 @@ CommandSpec SimCommand() {
             session->add_option("--sentences", options->sentences);
             session->add_option("--sentences-per-take", options->sentences_per_take);
             session->add_option("--emotions", *emotions);
+            session->add_option("--repetitions", options->repetitions);
+            session->add_option("--actors", options->actors);
             session->add_option("--seed", options->seed);
             session->add_flag("--stage-alignment", options->stage_alignment);
             CLI::App* stream = cmd.add_subcommand("stream", "send a live marker stream");

@@ -196,19 +196,36 @@ int RunEval(const EvalArgs& a) {
               r.excluded_sentences.size(),
               static_cast<long long>(r.library_nodes),
               r.seconds);
-  std::printf("%-13s %10s %12s %14s %16s\n",
+  std::printf("%-13s %9s %9s %9s %8s %12s %14s %16s\n",
               "method",
               "rmse mm",
+              "speech",
+              "pauses",
+              "x floor",
               "lip rmse mm",
               "lip vert corr",
               "cheek vert corr");
-  for (const synth::MethodScore& s : r.mean) {
-    std::printf("%-13s %10.3f %12.3f %14.3f %16.3f\n",
+  auto row = [](const synth::MethodScore& s, bool floor) {
+    char ratio[16] = "-";
+    if (floor) std::snprintf(ratio, sizeof ratio, "%.2f", s.floor_ratio);
+    std::printf("%-13s %9.3f %9.3f %9.3f %8s %12.3f %14.3f %16.3f\n",
                 s.method.c_str(),
                 s.rmse_mm,
+                s.speech_rmse_mm,
+                s.pause_rmse_mm,
+                ratio,
                 s.lip_rmse_mm,
                 s.lip_vertical_correlation,
                 s.cheek_vertical_correlation);
+  };
+  for (const synth::MethodScore& s : r.mean) row(s, r.floor.has_value());
+  if (r.floor) {
+    row(*r.floor, false);
+    std::printf(
+        "floor: another capture of the same line (sentence, emotion, actor) on the take's phone "
+        "times, over the %d takes that have one; x floor: each method's rmse over those takes "
+        "as a multiple of it\n",
+        r.floor_takes);
   }
   bool plots = false;
   for (const synth::TakeEval& t : r.takes) {

@@ -52,6 +52,7 @@ Result<std::vector<ImportItem>> ItemsFromSession(const std::string& session_json
       item.tags.id = t.at("id").get<std::string>();
       item.tags.sentence_id = t.value("sentence", "");
       item.tags.text = t.value("text", "");
+      item.tags.actor = t.value("actor", "");
       if (t.contains("emotion")) {
         Result<devices::Emotion> e = devices::ParseEmotion(t.at("emotion").get<std::string>());
         if (!e.ok()) return e.status().WithContext(session_json + ": take " + item.tags.id);

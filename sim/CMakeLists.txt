@@ -9,6 +9,7 @@ efase_add_library(sim
     plot.cc
     sentences.cc
     session.cc
+    actors.cc
     stage.cc
     fault_spec.cc
     stream_server.cc

@@ -14,6 +14,7 @@
 #include "align/audio.h"
 #include "devices/c3d_writer.h"
 #include "devices/motion_file.h"
+#include "sim/actors.h"
 #include "sim/face_mesh.h"
 #include "sim/festival.h"
 #include "sim/plot.h"
@@ -28,38 +29,50 @@ using devices::Emotion;
 struct TakePlan {
   std::string id, sentence_id, text;
   Emotion emotion = Emotion::kNeutral;
+  int actor = 0;       // index into the session's actors
+  int repetition = 1;  // 1..repetitions
 };
 
+// Every actor speaks every sentence in every emotion `repetitions` times.
 std::vector<TakePlan> PlanTakes(const SessionOptions& o) {
   const int per_take = o.sentences_per_take;
   const std::vector<std::string> sentences = MakeSentences(o.sentences * per_take, o.seed);
   std::vector<TakePlan> plans;
-  for (int s = 0; s < o.sentences; ++s) {
-    char sid[16];
-    std::snprintf(sid, sizeof sid, "s%03d", s + 1);
-    std::string text;
-    for (int k = 0; k < per_take; ++k) {
-      if (k > 0) text += ' ';
-      text += sentences[static_cast<size_t>(s * per_take + k)];
-    }
-    for (Emotion e : o.emotions) {
-      plans.push_back(
-          {std::string(sid) + "_" + std::string(devices::EmotionName(e)), sid, text, e});
+  for (int a = 0; a < o.actors; ++a) {
+    const std::string actor = o.actors > 1 ? "a" + std::to_string(a + 1) + "_" : "";
+    for (int s = 0; s < o.sentences; ++s) {
+      char sid[16];
+      std::snprintf(sid, sizeof sid, "s%03d", s + 1);
+      std::string text;
+      for (int k = 0; k < per_take; ++k) {
+        if (k > 0) text += ' ';
+        text += sentences[static_cast<size_t>(s * per_take + k)];
+      }
+      for (Emotion e : o.emotions) {
+        for (int r = 1; r <= o.repetitions; ++r) {
+          const std::string rep = o.repetitions > 1 ? "_r" + std::to_string(r) : "";
+          plans.push_back(
+              {actor + sid + "_" + std::string(devices::EmotionName(e)) + rep, sid, text, e, a, r});
+        }
+      }
     }
   }
   return plans;
 }
 
-devices::Take MakeTake(const TakePlan& plan, double rate_hz, FloatBuffer xyz) {
+devices::Take MakeTake(const TakePlan& plan,
+                       const SimulatedActor& actor,
+                       double rate_hz,
+                       FloatBuffer xyz) {
   devices::Take take;
   take.meta.id = plan.id;
   take.meta.sentence_id = plan.sentence_id;
   take.meta.text = plan.text;
   take.meta.emotion = plan.emotion;
-  take.meta.actor = "simulated actor";
+  take.meta.actor = actor.name;
   take.meta.session = "sim";
   take.meta.rate_hz = rate_hz;
-  take.layout = DefaultFace().Layout();
+  take.layout = actor.face.Layout();
   take.xyz = std::move(xyz);
   return take;
 }
@@ -93,6 +106,7 @@ nlohmann::json ExpectedEntry(const FloatBuffer& raw, int64_t frames, double rate
 
 Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
                                        const TakePlan& plan,
+                                       const SimulatedActor& actor,
                                        uint64_t take_seed,
                                        const fs::path& dir,
                                        int64_t& frames,
@@ -104,11 +118,15 @@ Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
   frames = static_cast<int64_t>(std::ceil(segments->back().end_s * o.rate_hz));
   ArticulationOptions articulation;
   articulation.rate_hz = o.rate_hz;
-  articulation.amplitude = StyleFor(plan.emotion).amplitude;
+  // The emotion's amplitude, the actor's, and this repetition's own within a few per cent.
+  std::normal_distribution<double> repetition(1.0, 0.04);
+  articulation.amplitude =
+      StyleFor(plan.emotion).amplitude * actor.amplitude * std::clamp(repetition(rng), 0.9, 1.1);
+  articulation.decay_per_s = actor.decay_per_s;
   Result<std::vector<FaceControls>> controls = Articulate(*segments, frames, articulation, rng);
   if (!controls.ok()) return controls.status();
-  AddExpression(plan.emotion, o.rate_hz, *controls, rng);
-  const FaceModel& face = DefaultFace();
+  AddExpression(plan.emotion, o.rate_hz, *controls, rng, actor.rest);
+  const FaceModel& face = actor.face;
   const size_t per_frame = 3 * face.markers.size();
   FloatBuffer clean(static_cast<size_t>(frames) * per_frame);
   for (int64_t f = 0; f < frames; ++f) {
@@ -129,14 +147,17 @@ Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
         PlotMouth((dir / "preview" / (plan.id + ".png")).string(), clean, *segments, o.rate_hz));
   }
   EFASE_RETURN_IF_ERROR(devices::WriteC3dFile((dir / "truth" / (plan.id + ".c3d")).string(),
-                                              MakeTake(plan, o.rate_hz, std::move(clean))));
+                                              MakeTake(plan, actor, o.rate_hz, std::move(clean))));
   expected[plan.id + ".c3d"] = ExpectedEntry(raw, frames, o.rate_hz);
   EFASE_RETURN_IF_ERROR(devices::WriteC3dFile((dir / "takes" / (plan.id + ".c3d")).string(),
-                                              MakeTake(plan, o.rate_hz, std::move(raw))));
+                                              MakeTake(plan, actor, o.rate_hz, std::move(raw))));
   return swaps;
 }
 
-nlohmann::json TakeJson(const TakePlan& p, const std::vector<Swap>& swaps, bool stage_alignment) {
+nlohmann::json TakeJson(const TakePlan& p,
+                        const std::string& actor,
+                        const std::vector<Swap>& swaps,
+                        bool stage_alignment) {
   nlohmann::json swap_list = nlohmann::json::array();
   for (const Swap& s : swaps) {
     swap_list.push_back({{"a", s.a}, {"b", s.b}, {"first", s.first}, {"last", s.last}});
@@ -145,6 +166,8 @@ nlohmann::json TakeJson(const TakePlan& p, const std::vector<Swap>& swaps, bool 
                          {"sentence", p.sentence_id},
                          {"text", p.text},
                          {"emotion", std::string(devices::EmotionName(p.emotion))},
+                         {"actor", actor},
+                         {"repetition", p.repetition},
                          {"c3d", "takes/" + p.id + ".c3d"},
                          {"wav", "takes/" + p.id + ".wav"},
                          {"truth",
@@ -178,7 +201,20 @@ Status SessionOptions::Check() const {
         "got " +
         std::to_string(static_cast<int64_t>(sentences) * sentences_per_take));
   }
+  if (repetitions < 1 || repetitions > 20) {
+    return Status::Error("SessionOptions.repetitions must be 1..20, got " +
+                         std::to_string(repetitions));
+  }
+  if (actors < 1 || actors > 10) {
+    return Status::Error("SessionOptions.actors must be 1..10, got " + std::to_string(actors));
+  }
   if (emotions.empty()) return Status::Error("SessionOptions.emotions is empty");
+  const int64_t takes =
+      int64_t{sentences} * repetitions * actors * static_cast<int64_t>(emotions.size());
+  if (takes > 20000) {
+    return Status::Error("SessionOptions: sentences × emotions × repetitions × actors is " +
+                         std::to_string(takes) + " takes; a simulated session holds at most 20000");
+  }
   if (!(rate_hz > 0)) return Status::Error("SessionOptions.rate_hz must be > 0");
   return Status::Ok();
 }
@@ -194,6 +230,7 @@ Result<SessionSummary> GenerateSession(const SessionOptions& o,
   fs::create_directories(dir / "preview", ec);
   if (ec) return Status::Error(o.out_dir + ": cannot create: " + ec.message());
   const std::vector<TakePlan> plans = PlanTakes(o);
+  const std::vector<SimulatedActor> actors = MakeActors(o.actors, o.seed);
   std::vector<SpeechRequest> speech;
   // Each repetition has its own pace, within a few percent.
   std::mt19937_64 tempo_rng(o.seed ^ 0x7e3a5c1du);
@@ -201,7 +238,7 @@ Result<SessionSummary> GenerateSession(const SessionOptions& o,
   for (const TakePlan& p : plans) {
     speech.push_back({p.text,
                       p.emotion,
-                      std::clamp(tempo(tempo_rng), 0.92, 1.08),
+                      actors[p.actor].tempo * std::clamp(tempo(tempo_rng), 0.92, 1.08),
                       (dir / "takes" / (p.id + ".wav")).string(),
                       (dir / "truth" / (p.id + ".lab")).string()});
   }
@@ -213,10 +250,11 @@ Result<SessionSummary> GenerateSession(const SessionOptions& o,
   for (size_t i = 0; i < plans.size(); ++i) {
     int64_t frames = 0;
     // Each take's randomness depends on the seed and its place only: same seed, same bytes.
-    Result<std::vector<Swap>> swaps =
-        SimulateTake(o, plans[i], o.seed * 1000003u + i * 7919u + 17u, dir, frames, expected);
+    const SimulatedActor& actor = actors[plans[i].actor];
+    Result<std::vector<Swap>> swaps = SimulateTake(
+        o, plans[i], actor, o.seed * 1000003u + i * 7919u + 17u, dir, frames, expected);
     if (!swaps.ok()) return swaps.status().WithContext(plans[i].id);
-    takes.push_back(TakeJson(plans[i], *swaps, o.stage_alignment));
+    takes.push_back(TakeJson(plans[i], actor.name, *swaps, o.stage_alignment));
     summary.frames += frames;
     summary.swaps += static_cast<int>(swaps->size());
     if (progress) progress(static_cast<int>(i + 1), static_cast<int>(plans.size()));

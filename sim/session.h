@@ -13,7 +13,13 @@ namespace efase::sim {
 
 struct SessionOptions {
   std::string out_dir;  // created when missing
-  int sentences = 4;    // each spoken once in every emotion
+  int sentences = 4;    // each spoken `repetitions` times in every emotion by every actor
+  // Times each sentence is spoken in each emotion, each time a little differently (pace,
+  // amplitude, targets): 1..20. Above 1, take ids end in _r1, _r2, ...
+  int repetitions = 1;
+  // Actors, each with a face, a speaking style and a resting expression of their own
+  // (sim/actors.h): 1..10. Above 1, take ids start with a1_, a2_, ...
+  int actors = 1;
   // Generated sentences a take speaks, joined by a space into one paragraph: 1..100 (24 make
   // a take of about a minute).
   int sentences_per_take = 1;
@@ -41,7 +47,8 @@ struct SessionSummary {
 };
 
 // Generates a simulated capture session into options.out_dir (docs/cli.md, `efase sim session`):
-// session.json; takes/<id>.c3d (102 markers, raw: head motion, noise, gaps, swaps), .wav (16 kHz)
+// session.json (each take with its sentence, text, emotion, actor and repetition);
+// takes/<id>.c3d (102 markers, raw: head motion, noise, gaps, swaps), .wav (16 kHz)
 // and, with stage_alignment, .lab (truth with jitter); truth/<id>.c3d (clean, head-motion-free),
 // .pose.csv (frame, qw, qx, qy, qz, tx, ty, tz: world_from_head), .lab (Festival's own segment
 // times). takes/EXPECTED.json holds what the generator wrote into each raw take (counts, labels and

@@ -6,33 +6,9 @@
 #include <Eigen/Geometry>
 
 #include "sim/phones.h"
+#include "sim/smooth_signal.h"
 
 namespace efase::sim {
-namespace {
-
-// A smooth random signal: three sinusoids of 0.08..0.7 Hz whose amplitudes add up to `peak`.
-class SmoothSignal {
- public:
-  SmoothSignal(double peak, std::mt19937_64& rng) {
-    std::uniform_real_distribution<double> freq(0.08, 0.7), phase(0, 2 * M_PI), share(0.2, 1.0);
-    double total = 0;
-    for (auto& c : parts_) {
-      c = {freq(rng), phase(rng), share(rng)};
-      total += c[2];
-    }
-    for (auto& c : parts_) c[2] *= peak / total;
-  }
-  double At(double t) const {
-    double v = 0;
-    for (const auto& c : parts_) v += c[2] * std::sin(2 * M_PI * c[0] * t + c[1]);
-    return v;
-  }
-
- private:
-  std::array<std::array<double, 3>, 3> parts_{};
-};
-
-}  // namespace
 
 EmotionStyle StyleFor(devices::Emotion emotion) {
   EmotionStyle s;
@@ -61,7 +37,8 @@ EmotionStyle StyleFor(devices::Emotion emotion) {
 void AddExpression(devices::Emotion emotion,
                    double rate_hz,
                    std::vector<FaceControls>& controls,
-                   std::mt19937_64& rng) {
+                   std::mt19937_64& rng,
+                   const FaceControls& actor_rest) {
   const EmotionStyle style = StyleFor(emotion);
   std::normal_distribution<double> vary(1.0, 0.1);
   const double k = std::max(0.0, vary(rng));
@@ -79,12 +56,12 @@ void AddExpression(devices::Emotion emotion,
   }
   for (size_t f = 0; f < controls.size(); ++f) {
     FaceControls& c = controls[f];
-    c.smile = k * style.rest.smile;
-    c.cheek_raise = k * style.rest.cheek_raise;
-    c.brow_lower = k * style.rest.brow_lower;
-    c.lip_press = k * style.rest.lip_press;
-    c.inner_brow_raise = k * style.rest.inner_brow_raise;
-    c.corner_depress = k * style.rest.corner_depress;
+    c.smile = k * style.rest.smile + actor_rest.smile;
+    c.cheek_raise = k * style.rest.cheek_raise + actor_rest.cheek_raise;
+    c.brow_lower = k * style.rest.brow_lower + actor_rest.brow_lower;
+    c.lip_press = k * style.rest.lip_press + actor_rest.lip_press;
+    c.inner_brow_raise = k * style.rest.inner_brow_raise + actor_rest.inner_brow_raise;
+    c.corner_depress = k * style.rest.corner_depress + actor_rest.corner_depress;
     c.blink = blink[f];
   }
 }

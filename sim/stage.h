@@ -24,11 +24,13 @@ struct EmotionStyle {
 };
 EmotionStyle StyleFor(devices::Emotion emotion);
 
-// Adds the emotion's resting expression (varied a little per take) and blinks to `controls`.
+// Adds the emotion's resting expression (varied a little per take) plus the actor's own
+// (`actor_rest`'s expression fields) and blinks to `controls`.
 void AddExpression(devices::Emotion emotion,
                    double rate_hz,
                    std::vector<FaceControls>& controls,
-                   std::mt19937_64& rng);
+                   std::mt19937_64& rng,
+                   const FaceControls& actor_rest = {});
 
 // Smooth head motion: rotations within about ±15°, translations within about ±30 mm around a
 // seated actor's head, with nods tied to the jaw (speech). One pose per frame.

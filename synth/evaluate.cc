@@ -25,11 +25,54 @@ using nlohmann::json;
 
 // A held-out take: what synthesis gets and what it is measured against.
 struct HeldOut {
-  std::string take, sentence, emotion;
+  std::string take, sentence, emotion, actor;
   std::vector<align::Interval> phones;
   std::vector<float> captured;  // frames × database markers × 3, mm, database head frame
   int64_t frames = 0;
+  std::vector<bool> pause;  // per frame: inside a pause
 };
+
+// Marks the frames of `h` (at `rate` Hz) that lie inside its pauses.
+void MarkPauses(HeldOut& h, double rate) {
+  h.pause.assign(static_cast<size_t>(h.frames), false);
+  for (const align::Interval& p : h.phones) {
+    if (p.label != "pau") continue;
+    const auto a = std::max<int64_t>(0, static_cast<int64_t>(std::ceil(p.start * rate)));
+    const auto b = std::min<int64_t>(h.frames, static_cast<int64_t>(std::ceil(p.end * rate)));
+    for (int64_t f = a; f < b; ++f) h.pause[static_cast<size_t>(f)] = true;
+  }
+}
+
+// `other`'s frames on `h`'s timeline: each of h's phones takes the frames of the phone in the
+// same place of `other`, stretched to its length (linear between frames). Empty unless both have
+// as many phones with their pauses in the same places (an alignment may call one phone by a
+// look-alike's name; it is still the same place in the line).
+std::vector<float> OnTimeline(const HeldOut& h, const HeldOut& other, int markers, double rate) {
+  if (h.phones.size() != other.phones.size() || other.frames < 2) return {};
+  for (size_t i = 0; i < h.phones.size(); ++i) {
+    if ((h.phones[i].label == "pau") != (other.phones[i].label == "pau")) return {};
+  }
+  const size_t per_frame = static_cast<size_t>(markers) * 3;
+  std::vector<float> out(static_cast<size_t>(h.frames) * per_frame);
+  size_t i = 0;
+  for (int64_t f = 0; f < h.frames; ++f) {
+    const double t = static_cast<double>(f) / rate;
+    while (i + 1 < h.phones.size() && t >= h.phones[i].end) ++i;
+    const align::Interval& a = h.phones[i];
+    const align::Interval& b = other.phones[i];
+    const double u = a.end > a.start ? std::clamp((t - a.start) / (a.end - a.start), 0.0, 1.0) : 0;
+    const double x = std::clamp(
+        (b.start + u * (b.end - b.start)) * rate, 0.0, static_cast<double>(other.frames - 1));
+    const auto f0 = std::min<int64_t>(static_cast<int64_t>(x), other.frames - 2);
+    const double w = x - static_cast<double>(f0);
+    const float* p = other.captured.data() + static_cast<size_t>(f0) * per_frame;
+    float* q = out.data() + static_cast<size_t>(f) * per_frame;
+    for (size_t k = 0; k < per_frame; ++k) {
+      q[k] = static_cast<float>((1 - w) * p[k] + w * p[k + per_frame]);
+    }
+  }
+  return out;
+}
 
 bool IsLip(const std::string& name) {
   return name.rfind("ULO", 0) == 0 || name.rfind("LLO", 0) == 0 || name.rfind("LC", 0) == 0;
@@ -77,6 +120,7 @@ Result<HeldOut> FromSession(const json& entry,
   h.take = entry.value("id", "");
   h.sentence = entry.value("sentence", "");
   h.emotion = entry.value("emotion", "neutral");
+  h.actor = entry.value("actor", "");
   const std::filesystem::path dir = std::filesystem::path(session_path).parent_path();
   const json truth = entry.value("truth", json::object());
   const std::string lab = truth.value("lab", entry.value("lab", ""));
@@ -138,6 +182,7 @@ Result<HeldOut> FromStore(store::Store& store, const store::TakeSummary& summary
   h.sentence = summary.meta.sentence_id;
   h.emotion =
       summary.meta.emotion ? std::string(devices::EmotionName(*summary.meta.emotion)) : "neutral";
+  h.actor = summary.meta.actor;
   Result<align::Alignment> alignment = store::LoadAlignmentRevision(store, h.take, 0);
   if (!alignment.ok()) return alignment.status();
   h.phones = alignment.value().phones;
@@ -174,10 +219,35 @@ double Correlation(const std::vector<double>& a, const std::vector<double>& b) {
   return saa > 0 && sbb > 0 ? sab / std::sqrt(saa * sbb) : 0.0;
 }
 
+// Correlation of two 3-D trajectories (flattened x, y, z per sample) about their own means, per
+// coordinate, pooled.
+double TrajectoryCorrelation(const std::vector<double>& a, const std::vector<double>& b) {
+  double sab = 0, saa = 0, sbb = 0;
+  const size_t n = a.size() / 3;
+  if (n == 0) return 0.0;
+  for (int c = 0; c < 3; ++c) {
+    double ma = 0, mb = 0;
+    for (size_t i = 0; i < n; ++i) {
+      ma += a[3 * i + c];
+      mb += b[3 * i + c];
+    }
+    ma /= n;
+    mb /= n;
+    for (size_t i = 0; i < n; ++i) {
+      sab += (a[3 * i + c] - ma) * (b[3 * i + c] - mb);
+      saa += (a[3 * i + c] - ma) * (a[3 * i + c] - ma);
+      sbb += (b[3 * i + c] - mb) * (b[3 * i + c] - mb);
+    }
+  }
+  return saa > 0 && sbb > 0 ? sab / std::sqrt(saa * sbb) : 0.0;
+}
+
 // Squared-error sums, kept so that means over takes weigh every frame alike.
 struct Sums {
-  std::vector<double> squared;  // per marker
-  std::vector<int64_t> count;   // per marker
+  std::vector<double> squared;                   // per marker
+  std::vector<int64_t> count;                    // per marker
+  double speech_squared = 0, pause_squared = 0;  // over all markers
+  int64_t speech_count = 0, pause_count = 0;
 };
 
 MethodScore Score(const std::string& method,
@@ -209,6 +279,13 @@ MethodScore Score(const std::string& method,
       for (int c = 0; c < 3; ++c) d2 += (double(p[c]) - q[c]) * (double(p[c]) - q[c]);
       sums.squared[k] += d2;
       ++sums.count[k];
+      if (static_cast<size_t>(f) < h.pause.size() && h.pause[static_cast<size_t>(f)]) {
+        sums.pause_squared += d2;
+        ++sums.pause_count;
+      } else {
+        sums.speech_squared += d2;
+        ++sums.speech_count;
+      }
       for (int c = 0; c < 3; ++c) {
         a.push_back(p[c]);
         b.push_back(q[c]);
@@ -222,25 +299,7 @@ MethodScore Score(const std::string& method,
         cheek_cap.push_back(q[1]);
       }
     }
-    // Correlation of the 3-D trajectory about its own mean (per coordinate, pooled).
-    double sab = 0, saa = 0, sbb = 0;
-    for (int c = 0; c < 3; ++c) {
-      double ma = 0, mb = 0;
-      const size_t n = a.size() / 3;
-      for (size_t i = 0; i < n; ++i) {
-        ma += a[3 * i + c];
-        mb += b[3 * i + c];
-      }
-      if (n == 0) break;
-      ma /= n;
-      mb /= n;
-      for (size_t i = 0; i < n; ++i) {
-        sab += (a[3 * i + c] - ma) * (b[3 * i + c] - mb);
-        saa += (a[3 * i + c] - ma) * (a[3 * i + c] - ma);
-        sbb += (b[3 * i + c] - mb) * (b[3 * i + c] - mb);
-      }
-    }
-    s.marker_correlation[k] = saa > 0 && sbb > 0 ? sab / std::sqrt(saa * sbb) : 0.0;
+    s.marker_correlation[k] = TrajectoryCorrelation(a, b);
     s.marker_rmse_mm[k] = sums.count[k] > 0 ? std::sqrt(sums.squared[k] / sums.count[k]) : 0.0;
     all += sums.squared[k];
     all_n += sums.count[k];
@@ -251,6 +310,8 @@ MethodScore Score(const std::string& method,
   }
   s.rmse_mm = all_n > 0 ? std::sqrt(all / all_n) : 0.0;
   s.lip_rmse_mm = lips_n > 0 ? std::sqrt(lips / lips_n) : 0.0;
+  s.speech_rmse_mm = sums.speech_count > 0 ? std::sqrt(sums.speech_squared / sums.speech_count) : 0;
+  s.pause_rmse_mm = sums.pause_count > 0 ? std::sqrt(sums.pause_squared / sums.pause_count) : 0;
   s.lip_vertical_correlation = Correlation(lip_syn, lip_cap);
   s.cheek_vertical_correlation = Correlation(cheek_syn, cheek_cap);
   return s;
@@ -290,6 +351,9 @@ Status PlotTake(const std::string& path,
 
 json ScoreJson(const MethodScore& s) {
   return {{"rmse_mm", s.rmse_mm},
+          {"speech_rmse_mm", s.speech_rmse_mm},
+          {"pause_rmse_mm", s.pause_rmse_mm},
+          {"floor_ratio", s.floor_ratio},
           {"lip_rmse_mm", s.lip_rmse_mm},
           {"lip_vertical_correlation", s.lip_vertical_correlation},
           {"cheek_vertical_correlation", s.cheek_vertical_correlation},
@@ -325,6 +389,7 @@ struct HeldOutTakes {
   std::map<std::string, store::TakeSummary> in_store;
   std::vector<json> entries;  // per take; null for the store's
   std::set<std::string> sentences;
+  std::vector<json> session_takes;  // every take of the session, when there is one
 };
 
 Result<HeldOutTakes> FindHeldOut(store::Store& store, const EvalOptions& options) {
@@ -348,7 +413,69 @@ Result<HeldOutTakes> FindHeldOut(store::Store& store, const EvalOptions& options
     held.entries[i] = entry.value();
     held.sentences.insert(entry.value().value("sentence", ""));
   }
+  if (!options.session_path.empty()) {
+    std::ifstream in(options.session_path);
+    try {
+      const json session = json::parse(in);
+      if (session.contains("takes") && session["takes"].is_array()) {
+        held.session_takes.assign(session["takes"].begin(), session["takes"].end());
+      }
+    } catch (const json::exception& e) {
+      return Status::Error(options.session_path + ": not JSON (" + std::string(e.what()) + ")");
+    }
+  }
   return held;
+}
+
+// The other captures of `h`'s line (the same sentence, emotion and actor), from where `h` came:
+// the database's cleaned takes, or the session's.
+Result<std::vector<HeldOut>> OtherCaptures(store::Store& store,
+                                           const HeldOutTakes& held,
+                                           const HeldOut& h,
+                                           bool from_store,
+                                           const std::string& session_path,
+                                           const NodeLibrary& library) {
+  std::vector<HeldOut> out;
+  if (h.sentence.empty()) return out;
+  if (from_store) {
+    for (const auto& [id, summary] : held.in_store) {
+      const std::string emotion = summary.meta.emotion
+                                      ? std::string(devices::EmotionName(*summary.meta.emotion))
+                                      : "neutral";
+      if (id == h.take || summary.meta.sentence_id != h.sentence || emotion != h.emotion ||
+          summary.meta.actor != h.actor) {
+        continue;
+      }
+      Result<HeldOut> other = FromStore(store, summary);
+      if (other.ok()) out.push_back(std::move(*other));  // one not cleaned yet is no capture
+    }
+    return out;
+  }
+  for (const json& e : held.session_takes) {
+    if (e.value("id", "") == h.take || e.value("sentence", "") != h.sentence ||
+        e.value("emotion", "neutral") != h.emotion || e.value("actor", "") != h.actor) {
+      continue;
+    }
+    Result<HeldOut> other = FromSession(e, session_path, library);
+    if (!other.ok()) return other.status();
+    out.push_back(std::move(*other));
+  }
+  return out;
+}
+
+void AddSums(Sums& into, const Sums& s) {
+  if (into.squared.empty()) {
+    into = s;
+    return;
+  }
+  for (size_t k = 0; k < s.squared.size(); ++k) {
+    into.squared[k] += s.squared[k];
+    into.count[k] += s.count[k];
+  }
+  into.speech_squared += s.speech_squared;
+  into.speech_count += s.speech_count;
+  into.pause_squared += s.pause_squared;
+  into.pause_count += s.pause_count;
 }
 
 // The markers a score needs: the lips', and the two whose vertical motion is correlated.
@@ -428,6 +555,82 @@ Result<TakeEval> EvaluateTake(const HeldOut& h,
   return te;
 }
 
+// The RMS errors of the frames of all of `sums` together: over everything, the lips, speech and
+// pauses, and per marker, into `out`.
+void PoolErrors(const std::vector<const Sums*>& sums,
+                const std::vector<bool>& lip,
+                MethodScore& out) {
+  const int markers = static_cast<int>(lip.size());
+  out.marker_rmse_mm.assign(markers, 0.0);
+  double all = 0, lips = 0, speech = 0, pause = 0;
+  int64_t all_n = 0, lips_n = 0, speech_n = 0, pause_n = 0;
+  for (const Sums* s : sums) {
+    speech += s->speech_squared;
+    speech_n += s->speech_count;
+    pause += s->pause_squared;
+    pause_n += s->pause_count;
+  }
+  for (int k = 0; k < markers; ++k) {
+    double sq = 0;
+    int64_t n = 0;
+    for (const Sums* s : sums) {
+      sq += s->squared[k];
+      n += s->count[k];
+    }
+    out.marker_rmse_mm[k] = n > 0 ? std::sqrt(sq / n) : 0.0;
+    all += sq;
+    all_n += n;
+    if (lip[k]) {
+      lips += sq;
+      lips_n += n;
+    }
+  }
+  auto rms = [](double sq, int64_t n) { return n > 0 ? std::sqrt(sq / n) : 0.0; };
+  out.rmse_mm = rms(all, all_n);
+  out.lip_rmse_mm = rms(lips, lips_n);
+  out.speech_rmse_mm = rms(speech, speech_n);
+  out.pause_rmse_mm = rms(pause, pause_n);
+}
+
+std::vector<const Sums*> Pointers(const std::vector<Sums>& sums) {
+  std::vector<const Sums*> out;
+  for (const Sums& s : sums) out.push_back(&s);
+  return out;
+}
+
+// The repetition floor of `h`: its other captures on its timeline, scored together (correlations
+// averaged over them); none when no capture has its phones. The pooled sums go to `sums`, the
+// number of captures used to `used`.
+std::optional<MethodScore> Floor(const HeldOut& h,
+                                 const std::vector<HeldOut>& others,
+                                 const ScoredMarkers& scored,
+                                 const NodeLibrary& library,
+                                 Sums& sums,
+                                 int& used) {
+  const int markers = library.layout().size();
+  MethodScore floor;
+  floor.method = "floor";
+  floor.marker_correlation.assign(markers, 0.0);
+  std::vector<MethodScore> each;
+  for (const HeldOut& other : others) {
+    const std::vector<float> warped = OnTimeline(h, other, markers, library.rate_hz());
+    if (warped.empty()) continue;
+    Sums s;
+    each.push_back(Score(
+        "floor", warped, h.frames, h, markers, scored.lip, scored.lip_marker, scored.cheek, s));
+    AddSums(sums, s);
+  }
+  used = static_cast<int>(each.size());
+  if (each.empty()) return std::nullopt;
+  PoolErrors({&sums}, scored.lip, floor);
+  for (const MethodScore& e : each) {
+    floor.lip_vertical_correlation += e.lip_vertical_correlation / used;
+    floor.cheek_vertical_correlation += e.cheek_vertical_correlation / used;
+    for (int k = 0; k < markers; ++k) floor.marker_correlation[k] += e.marker_correlation[k] / used;
+  }
+  return floor;
+}
+
 // Method `m` over all takes: RMSE over every frame of every take, correlations and costs averaged
 // over takes.
 MethodScore MeanScore(size_t m,
@@ -437,27 +640,8 @@ MethodScore MeanScore(size_t m,
   const int markers = static_cast<int>(lip.size());
   MethodScore mean;
   mean.method = takes[0].methods[m].method;
-  mean.marker_rmse_mm.assign(markers, 0.0);
   mean.marker_correlation.assign(markers, 0.0);
-  double all = 0, lips = 0;
-  int64_t all_n = 0, lips_n = 0;
-  for (int k = 0; k < markers; ++k) {
-    double sq = 0;
-    int64_t n = 0;
-    for (const Sums& s : totals) {
-      sq += s.squared[k];
-      n += s.count[k];
-    }
-    mean.marker_rmse_mm[k] = n > 0 ? std::sqrt(sq / n) : 0.0;
-    all += sq;
-    all_n += n;
-    if (lip[k]) {
-      lips += sq;
-      lips_n += n;
-    }
-  }
-  mean.rmse_mm = all_n > 0 ? std::sqrt(all / all_n) : 0.0;
-  mean.lip_rmse_mm = lips_n > 0 ? std::sqrt(lips / lips_n) : 0.0;
+  PoolErrors(Pointers(totals), lip, mean);
   for (const TakeEval& te : takes) {
     const MethodScore& s = te.methods[m];
     const double n = static_cast<double>(takes.size());
@@ -467,6 +651,40 @@ MethodScore MeanScore(size_t m,
     for (int k = 0; k < markers; ++k) mean.marker_correlation[k] += s.marker_correlation[k] / n;
   }
   return mean;
+}
+
+// Over the takes that have a repetition floor: the floor pooled, and each method's error over the
+// same takes as a multiple of it.
+void MeanFloor(const std::vector<std::vector<Sums>>& totals,
+               const std::vector<Sums>& floor_sums,
+               const std::vector<bool>& lip,
+               EvalReport& report) {
+  std::vector<const Sums*> floors;
+  std::vector<size_t> takes;
+  MethodScore floor;
+  floor.method = "floor";
+  for (size_t i = 0; i < report.takes.size(); ++i) {
+    const std::optional<MethodScore>& f = report.takes[i].floor;
+    if (!f) continue;
+    floors.push_back(&floor_sums[i]);
+    takes.push_back(i);
+  }
+  if (takes.empty()) return;
+  PoolErrors(floors, lip, floor);
+  for (const size_t i : takes) {
+    const double n = static_cast<double>(takes.size());
+    floor.lip_vertical_correlation += report.takes[i].floor->lip_vertical_correlation / n;
+    floor.cheek_vertical_correlation += report.takes[i].floor->cheek_vertical_correlation / n;
+  }
+  for (size_t m = 0; m < totals.size(); ++m) {
+    std::vector<const Sums*> same;
+    for (const size_t i : takes) same.push_back(&totals[m][i]);
+    MethodScore over_same;
+    PoolErrors(same, lip, over_same);
+    if (floor.rmse_mm > 0) report.mean[m].floor_ratio = over_same.rmse_mm / floor.rmse_mm;
+  }
+  report.floor = floor;
+  report.floor_takes = static_cast<int>(takes.size());
 }
 
 }  // namespace
@@ -514,20 +732,30 @@ Result<EvalReport> Evaluate(store::Store& store, const EvalOptions& options) {
   for (int i = 0; i < markers * 3; ++i) average[i] = static_cast<float>(library->basis().mean[i]);
 
   std::vector<std::vector<Sums>> totals(methods.size() + 1);
+  std::vector<Sums> floor_sums(options.takes.size());
   for (size_t i = 0; i < options.takes.size(); ++i) {
     const std::string& id = options.takes[i];
-    Result<HeldOut> take = held->in_store.count(id)
-                               ? FromStore(store, held->in_store[id])
-                               : FromSession(held->entries[i], options.session_path, *library);
+    const bool in_store = held->in_store.count(id) > 0;
+    Result<HeldOut> take = in_store ? FromStore(store, held->in_store[id])
+                                    : FromSession(held->entries[i], options.session_path, *library);
     if (!take.ok()) return take.status();
+    MarkPauses(*take, library->rate_hz());
     Result<TakeEval> te = EvaluateTake(
         *take, methods, synthesizers, average, scored, *library, options.plot_dir, totals);
     if (!te.ok()) return te.status();
+    Result<std::vector<HeldOut>> others =
+        OtherCaptures(store, *held, *take, in_store, options.session_path, *library);
+    if (!others.ok()) return others.status();
+    te->floor = Floor(*take, *others, scored, *library, floor_sums[i], te->floor_captures);
+    for (MethodScore& m : te->methods) {
+      if (te->floor && te->floor->rmse_mm > 0) m.floor_ratio = m.rmse_mm / te->floor->rmse_mm;
+    }
     report.takes.push_back(std::move(*te));
   }
   for (size_t m = 0; m < totals.size(); ++m) {
     report.mean.push_back(MeanScore(m, totals[m], report.takes, scored.lip));
   }
+  MeanFloor(totals, floor_sums, scored.lip, report);
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return report;
 }
@@ -542,7 +770,9 @@ std::string EvalJson(const EvalReport& r) {
                      {"emotion", t.emotion},
                      {"frames", t.frames},
                      {"plot", t.plot.empty() ? json(nullptr) : json(t.plot)},
-                     {"methods", methods}});
+                     {"methods", methods},
+                     {"floor", t.floor ? ScoreJson(*t.floor) : json(nullptr)},
+                     {"floor_captures", t.floor_captures}});
   }
   json mean = json::object();
   for (const MethodScore& s : r.mean) mean[s.method] = ScoreJson(s);
@@ -561,6 +791,8 @@ std::string EvalJson(const EvalReport& r) {
               {"library_nodes", r.library_nodes},
               {"takes", takes},
               {"mean", mean},
+              {"floor", r.floor ? ScoreJson(*r.floor) : json(nullptr)},
+              {"floor_takes", r.floor_takes},
               {"per_marker", per_marker},
               {"seconds", r.seconds}}
       .dump();

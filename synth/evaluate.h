@@ -6,12 +6,20 @@
 // each part is worth: greedy search, random nodes, the search without the position-velocity
 // cost, and a motionless average face.
 //
+// The repetition floor: where a held-out take's line was captured again (the same sentence,
+// emotion and actor), the other capture, stretched phone by phone onto the take's own phone
+// times, is scored against the take like a method ("floor"): the error two performances of one
+// line have between them, which no synthesis can be expected to beat; each method's error is
+// also given as a multiple of it (floor_ratio). Errors are also split into the frames inside
+// pauses and the rest (speech).
+//
 // A take the database holds is read from it (its latest alignment, its clean frames); a take
 // only in the session file is read from there (its stage alignment, its ground-truth clean
 // markers, brought into the database's head frame by the rigid fit of their mean shape onto the
 // database's mean face).
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -35,10 +43,13 @@ struct EvalOptions {
 struct MethodScore {
   std::string method;                      // "dp", "dp_no_pvc", "greedy", "random", "average_face"
   double rmse_mm = 0;                      // RMS over markers and frames of the 3-D distance
+  double speech_rmse_mm = 0;               // the same over the frames outside pauses
+  double pause_rmse_mm = 0;                // and inside them (0 without pauses)
   double lip_rmse_mm = 0;                  // the same over the lip markers (ULO*, LLO*, LC*)
   double lip_vertical_correlation = 0;     // of the lip marker's vertical trajectory
   double cheek_vertical_correlation = 0;   // of the cheek marker's
   double cost = 0;                         // the path's cost (0 for the average face)
+  double floor_ratio = 0;                  // rmse_mm / the repetition floor's (0: no floor)
   std::vector<double> marker_rmse_mm;      // per database marker
   std::vector<double> marker_correlation;  // per marker: of its 3-D trajectory about its mean
 };
@@ -48,6 +59,10 @@ struct TakeEval {
   int64_t frames = 0;
   std::string plot;  // the PNG written, if any
   std::vector<MethodScore> methods;
+  // The repetition floor ("floor"), scored over the other captures of the line; none when the
+  // line was captured once.
+  std::optional<MethodScore> floor;
+  int floor_captures = 0;  // the other captures it was measured on
 };
 
 struct EvalReport {
@@ -57,6 +72,10 @@ struct EvalReport {
   int64_t library_nodes = 0;  // candidates left after leaving the sentences out
   std::vector<TakeEval> takes;
   std::vector<MethodScore> mean;  // per method, over the takes' frames
+  // Over the takes that have one: the floor, and each method's error over the same takes as a
+  // multiple of it (in mean[m].floor_ratio).
+  std::optional<MethodScore> floor;
+  int floor_takes = 0;
   double seconds = 0;
 };
 
@@ -65,8 +84,10 @@ struct EvalReport {
 Result<EvalReport> Evaluate(store::Store& store, const EvalOptions& options);
 
 // The report as JSON: markers, lip_markers, excluded_sentences, library_nodes, takes [{take,
-// sentence, emotion, frames, plot, methods {name: {rmse_mm, lip_rmse_mm, ...}}}], mean {...},
-// per_marker [{marker, rmse_mm {method: v}, correlation {method: v}}], seconds.
+// sentence, emotion, frames, plot, methods {name: {rmse_mm, speech_rmse_mm, pause_rmse_mm,
+// lip_rmse_mm, ..., floor_ratio}}, floor {...} or null, floor_captures}], mean {...}, floor
+// {...} or null, floor_takes, per_marker [{marker, rmse_mm {method: v}, correlation {method:
+// v}}], seconds.
 std::string EvalJson(const EvalReport& report);
 
 }  // namespace efase::synth

@@ -4,6 +4,7 @@ efase_add_test(synth
     search_test.cc
     concatenate_test.cc
     synthesizer_test.cc
+    repetition_floor_test.cc
   DEPS efase::synth efase_test_model
 )
 

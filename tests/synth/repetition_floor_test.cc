@@ -1,0 +1,150 @@
+// The repetition floor of `efase eval`: a session whose lines were each captured three times,
+// ingested and rebuilt; every held-out take is measured against its other captures too.
+
+#include <cmath>
+#include <filesystem>
+#include <map>
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include "sim/session.h"
+#include "synth/evaluate.h"
+
+#include "pipeline/importer.h"
+#include "tests/support/model_fixture.h"
+
+namespace efase::synth {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Repeated {
+  fs::path dir;
+  std::string db;
+};
+
+// A folder of this process, removed at exit.
+struct Scratch {
+  fs::path dir = fs::temp_directory_path() / ("efase_floor_" + std::to_string(::getpid()));
+  Scratch() { fs::create_directories(dir); }
+  ~Scratch() {
+    std::error_code ignored;
+    fs::remove_all(dir, ignored);
+  }
+};
+
+// Five sentences, neutral, three captures each, with the stage's alignment; built once per
+// process in its own folder, removed at exit.
+const Repeated& Built() {
+  static const Scratch scratch;
+  static const Repeated built = [] {
+    Repeated r;
+    r.dir = scratch.dir;
+    sim::SessionOptions o;
+    o.out_dir = (r.dir / "session").string();
+    o.sentences = 5;
+    o.emotions = {devices::Emotion::kNeutral};
+    o.repetitions = 3;
+    o.stage_alignment = true;
+    o.seed = 4;
+    Result<sim::SessionSummary> summary = sim::GenerateSession(o);
+    EXPECT_TRUE(summary.ok()) << summary.message();
+    r.db = (r.dir / "db.sqlite").string();
+    auto store = store::OpenOrDie(r.db);
+    auto items = pipeline::ItemsFromSession((r.dir / "session" / "session.json").string());
+    EXPECT_TRUE(items.ok()) << items.message();
+    for (const pipeline::ImportItem& item : *items) EXPECT_EQ(item.tags.actor, "simulated actor");
+    auto report = pipeline::ImportTakes(*store, items.value(), {});
+    EXPECT_TRUE(report.ok()) << report.message();
+    pipeline::RebuildOrDie(*store);
+    return r;
+  }();
+  return built;
+}
+
+std::map<std::string, MethodScore> ByMethod(const std::vector<MethodScore>& scores) {
+  std::map<std::string, MethodScore> m;
+  for (const MethodScore& s : scores) m[s.method] = s;
+  return m;
+}
+
+TEST(RepetitionFloor, EveryHeldOutTakeIsMeasuredAgainstItsOtherCaptures) {
+  const Repeated& r = Built();
+  auto store = store::OpenOrDie(r.db);
+  EvalOptions options;
+  options.takes = {"s001_neutral_r1", "s002_neutral_r2"};
+  Result<EvalReport> report = Evaluate(*store, options);
+  ASSERT_TRUE(report.ok()) << report.message();
+  ASSERT_EQ(report->takes.size(), 2u);
+  for (const TakeEval& t : report->takes) {
+    SCOPED_TRACE(t.take);
+    ASSERT_TRUE(t.floor.has_value());
+    EXPECT_EQ(t.floor_captures, 2);  // the line's two other captures
+    const std::map<std::string, MethodScore> m = ByMethod(t.methods);
+    // Two performances of one line are closer than any synthesis from other lines.
+    EXPECT_GT(t.floor->rmse_mm, 0.05);
+    EXPECT_LT(t.floor->rmse_mm, m.at("dp").rmse_mm);
+    EXPECT_LT(t.floor->rmse_mm, 0.5 * m.at("average_face").rmse_mm);
+    EXPECT_GT(t.floor->lip_vertical_correlation, 0.9);
+    for (const auto& [name, s] : m) {
+      EXPECT_NEAR(s.floor_ratio, s.rmse_mm / t.floor->rmse_mm, 1e-9) << name;
+      EXPECT_GT(s.floor_ratio, 1.0) << name;
+    }
+    // Speech and pauses split the frames: the whole lies between its parts.
+    const MethodScore& dp = m.at("dp");
+    EXPECT_GT(dp.pause_rmse_mm, 0);
+    EXPECT_LE(dp.rmse_mm, std::max(dp.speech_rmse_mm, dp.pause_rmse_mm) + 1e-9);
+    EXPECT_GE(dp.rmse_mm, std::min(dp.speech_rmse_mm, dp.pause_rmse_mm) - 1e-9);
+  }
+  ASSERT_TRUE(report->floor.has_value());
+  EXPECT_EQ(report->floor_takes, 2);
+  const std::map<std::string, MethodScore> mean = ByMethod(report->mean);
+  EXPECT_NEAR(mean.at("dp").floor_ratio, mean.at("dp").rmse_mm / report->floor->rmse_mm, 1e-9);
+  EXPECT_LT(mean.at("dp").floor_ratio, mean.at("average_face").floor_ratio);
+  const std::string json = EvalJson(*report);
+  EXPECT_NE(json.find("\"floor_takes\":2"), std::string::npos);
+  EXPECT_NE(json.find("\"floor_captures\":2"), std::string::npos);
+  EXPECT_NE(json.find("\"pause_rmse_mm\""), std::string::npos);
+}
+
+TEST(RepetitionFloor, ALineCapturedOnceHasNone) {
+  // The same session's takes, one capture of each line kept.
+  const Repeated& r = Built();
+  const fs::path dir = pipeline::TestDir();
+  fs::copy_file(r.db, dir / "once.sqlite");
+  auto store = store::OpenOrDie((dir / "once.sqlite").string());
+  for (const char* id : {"s001_neutral_r2", "s001_neutral_r3"}) {
+    ASSERT_TRUE(store->DeleteTake(id).ok());
+  }
+  pipeline::RebuildOrDie(*store);
+  EvalOptions options;
+  options.takes = {"s001_neutral_r1", "s003_neutral_r1"};
+  Result<EvalReport> report = Evaluate(*store, options);
+  ASSERT_TRUE(report.ok()) << report.message();
+  EXPECT_FALSE(report->takes[0].floor.has_value());
+  EXPECT_EQ(report->takes[0].floor_captures, 0);
+  EXPECT_EQ(report->takes[0].methods[0].floor_ratio, 0);
+  ASSERT_TRUE(report->takes[1].floor.has_value());
+  EXPECT_EQ(report->floor_takes, 1);  // the mean's floor is over the take that has one
+}
+
+TEST(RepetitionFloor, TheSessionsOwnCapturesCountForATakeOnlyInTheSession) {
+  const Repeated& r = Built();
+  const fs::path dir = pipeline::TestDir();
+  fs::copy_file(r.db, dir / "copy.sqlite");
+  auto store = store::OpenOrDie((dir / "copy.sqlite").string());
+  ASSERT_TRUE(store->DeleteTake("s004_neutral_r1").ok());
+  pipeline::RebuildOrDie(*store);
+  EvalOptions options;
+  options.takes = {"s004_neutral_r1"};
+  options.session_path = (r.dir / "session" / "session.json").string();
+  Result<EvalReport> report = Evaluate(*store, options);
+  ASSERT_TRUE(report.ok()) << report.message();
+  ASSERT_TRUE(report->takes[0].floor.has_value());
+  EXPECT_EQ(report->takes[0].floor_captures, 2);  // r2 and r3, from the session's truth
+  EXPECT_LT(report->takes[0].floor->rmse_mm, report->takes[0].methods[0].rmse_mm);
+}
+
+}  // namespace
+}  // namespace efase::synth
