@@ -108,7 +108,7 @@ CommandSpec SimCommand() {
           "the simulated capture stage: sessions of takes, a live marker stream",
           "usage: efase sim session --out DIR [--sentences N] [--sentences-per-take K]\n"
           "                         [--emotions LIST] [--repetitions R] [--actors A]\n"
-          "                         [--seed S] [--stage-alignment]\n"
+          "                         [--nonspeech] [--seed S] [--stage-alignment]\n"
           "  --out DIR        where session.json, takes/ and truth/ are written\n"
           "  --sentences N    sentences (paragraphs with K > 1), each spoken once in every\n"
           "                   emotion (default 4)\n"
@@ -122,6 +122,9 @@ CommandSpec SimCommand() {
           "  --actors A       actors with faces, speaking styles and resting expressions of\n"
           "                   their own, each speaking every take, 1..10 (default 1); above 1\n"
           "                   take ids start with a1_, a2_, ... and each take names its actor\n"
+          "  --nonspeech      every actor also smiles, sighs, yawns and listens without words:\n"
+          "                   takes ns_smile, ns_sigh, ns_yawn, ns_listening, tagged\n"
+          "                   \"nonspeech\" in session.json, with their sound and no text\n"
           "  --seed S         the same seed gives the same files (default 1)\n"
           "  --stage-alignment also write the stage's alignment (the truth with jitter) as\n"
           "                   takes/ID.lab and \"lab\" in session.json\n"
@@ -146,6 +149,7 @@ CommandSpec SimCommand() {
             session->add_option("--emotions", *emotions);
             session->add_option("--repetitions", options->repetitions);
             session->add_option("--actors", options->actors);
+            session->add_flag("--nonspeech", options->nonspeech);
             session->add_option("--seed", options->seed);
             session->add_flag("--stage-alignment", options->stage_alignment);
             CLI::App* stream = cmd.add_subcommand("stream", "send a live marker stream");

@@ -10,6 +10,7 @@ efase_add_library(sim
     sentences.cc
     session.cc
     actors.cc
+    nonspeech.cc
     stage.cc
     fault_spec.cc
     stream_server.cc

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 
 #include <nlohmann/json.hpp>
 #include <unistd.h>
@@ -17,6 +18,7 @@
 #include "sim/actors.h"
 #include "sim/face_mesh.h"
 #include "sim/festival.h"
+#include "sim/nonspeech.h"
 #include "sim/plot.h"
 #include "sim/sentences.h"
 
@@ -29,9 +31,24 @@ using devices::Emotion;
 struct TakePlan {
   std::string id, sentence_id, text;
   Emotion emotion = Emotion::kNeutral;
-  int actor = 0;       // index into the session's actors
-  int repetition = 1;  // 1..repetitions
+  int actor = 0;                       // index into the session's actors
+  int repetition = 1;                  // 1..repetitions
+  std::optional<NonSpeech> nonspeech;  // a performance without words, not a sentence
 };
+
+// The actor's non-speech takes (SessionOptions.nonspeech), each `repetitions` times, neutral.
+void PlanNonSpeech(const SessionOptions& o,
+                   int actor,
+                   const std::string& prefix,
+                   std::vector<TakePlan>& plans) {
+  for (NonSpeech kind : AllNonSpeech()) {
+    const std::string name = "ns_" + std::string(NonSpeechName(kind));
+    for (int r = 1; r <= o.repetitions; ++r) {
+      const std::string rep = o.repetitions > 1 ? "_r" + std::to_string(r) : "";
+      plans.push_back({prefix + name + rep, name, "", Emotion::kNeutral, actor, r, kind});
+    }
+  }
+}
 
 // Every actor speaks every sentence in every emotion `repetitions` times.
 std::vector<TakePlan> PlanTakes(const SessionOptions& o) {
@@ -51,11 +68,17 @@ std::vector<TakePlan> PlanTakes(const SessionOptions& o) {
       for (Emotion e : o.emotions) {
         for (int r = 1; r <= o.repetitions; ++r) {
           const std::string rep = o.repetitions > 1 ? "_r" + std::to_string(r) : "";
-          plans.push_back(
-              {actor + sid + "_" + std::string(devices::EmotionName(e)) + rep, sid, text, e, a, r});
+          plans.push_back({actor + sid + "_" + std::string(devices::EmotionName(e)) + rep,
+                           sid,
+                           text,
+                           e,
+                           a,
+                           r,
+                           std::nullopt});
         }
       }
     }
+    if (o.nonspeech) PlanNonSpeech(o, a, actor, plans);
   }
   return plans;
 }
@@ -104,6 +127,26 @@ nlohmann::json ExpectedEntry(const FloatBuffer& raw, int64_t frames, double rate
           {"samples", samples}};
 }
 
+// A non-speech take's timing, written as its true alignment, and its sound.
+Result<std::vector<Segment>> NonSpeechTiming(NonSpeech kind,
+                                             const std::string& id,
+                                             const fs::path& dir,
+                                             std::mt19937_64& rng) {
+  std::vector<Segment> segments = NonSpeechSegments(kind, rng);
+  EFASE_RETURN_IF_ERROR(WriteFestivalLabels((dir / "truth" / (id + ".lab")).string(), segments));
+  align::Audio audio;
+  audio.rate_hz = 16000;
+  audio.channels = 1;
+  audio.samples = NonSpeechAudio(kind, segments[1], segments.back().end_s, rng);
+  const std::vector<uint8_t> bytes = align::EncodeWav(audio);
+  const fs::path wav = dir / "takes" / (id + ".wav");
+  std::ofstream out(wav, std::ios::binary | std::ios::trunc);
+  out.write(reinterpret_cast<const char*>(bytes.data()),
+            static_cast<std::streamsize>(bytes.size()));
+  if (!out) return Status::Error(wav.string() + ": write failed");
+  return segments;
+}
+
 Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
                                        const TakePlan& plan,
                                        const SimulatedActor& actor,
@@ -113,7 +156,9 @@ Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
                                        nlohmann::json& expected) {
   std::mt19937_64 rng(take_seed);
   const std::string truth_lab = (dir / "truth" / (plan.id + ".lab")).string();
-  Result<std::vector<Segment>> segments = ReadFestivalLabels(truth_lab);
+  Result<std::vector<Segment>> segments = plan.nonspeech
+                                              ? NonSpeechTiming(*plan.nonspeech, plan.id, dir, rng)
+                                              : ReadFestivalLabels(truth_lab);
   if (!segments.ok()) return segments.status();
   frames = static_cast<int64_t>(std::ceil(segments->back().end_s * o.rate_hz));
   ArticulationOptions articulation;
@@ -123,9 +168,13 @@ Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
   articulation.amplitude =
       StyleFor(plan.emotion).amplitude * actor.amplitude * std::clamp(repetition(rng), 0.9, 1.1);
   articulation.decay_per_s = actor.decay_per_s;
-  Result<std::vector<FaceControls>> controls = Articulate(*segments, frames, articulation, rng);
+  // A performance without words rests while it happens; it is added to the expression after.
+  std::vector<Segment> spoken = *segments;
+  if (plan.nonspeech) spoken = {{"pau", 0, segments->back().end_s}};
+  Result<std::vector<FaceControls>> controls = Articulate(spoken, frames, articulation, rng);
   if (!controls.ok()) return controls.status();
   AddExpression(plan.emotion, o.rate_hz, *controls, rng, actor.rest);
+  if (plan.nonspeech) AddNonSpeech(*plan.nonspeech, (*segments)[1], o.rate_hz, *controls);
   const FaceModel& face = actor.face;
   const size_t per_frame = 3 * face.markers.size();
   FloatBuffer clean(static_cast<size_t>(frames) * per_frame);
@@ -135,7 +184,7 @@ Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
   const std::vector<HeadPose> poses = MakeHeadMotion(*controls, o.rate_hz, rng);
   std::vector<Swap> swaps;
   FloatBuffer raw = RecordStage(face, clean, poses, o.faults, rng, swaps);
-  if (o.stage_alignment) {  // last: the jitter's random numbers change nothing else
+  if (o.stage_alignment && !plan.nonspeech) {  // last: its random numbers change nothing else
     EFASE_RETURN_IF_ERROR(WriteFestivalLabels((dir / "takes" / (plan.id + ".lab")).string(),
                                               AutomaticAlignment(*segments, rng)));
   }
@@ -164,7 +213,6 @@ nlohmann::json TakeJson(const TakePlan& p,
   }
   nlohmann::json take = {{"id", p.id},
                          {"sentence", p.sentence_id},
-                         {"text", p.text},
                          {"emotion", std::string(devices::EmotionName(p.emotion))},
                          {"actor", actor},
                          {"repetition", p.repetition},
@@ -175,7 +223,12 @@ nlohmann::json TakeJson(const TakePlan& p,
                            {"pose", "truth/" + p.id + ".pose.csv"},
                            {"lab", "truth/" + p.id + ".lab"},
                            {"swaps", swap_list}}}};
-  if (stage_alignment) take["lab"] = "takes/" + p.id + ".lab";
+  if (p.nonspeech) {
+    take["nonspeech"] = std::string(NonSpeechName(*p.nonspeech));
+  } else {
+    take["text"] = p.text;
+  }
+  if (stage_alignment && !p.nonspeech) take["lab"] = "takes/" + p.id + ".lab";
   return take;
 }
 
@@ -210,10 +263,12 @@ Status SessionOptions::Check() const {
   }
   if (emotions.empty()) return Status::Error("SessionOptions.emotions is empty");
   const int64_t takes =
-      int64_t{sentences} * repetitions * actors * static_cast<int64_t>(emotions.size());
+      (int64_t{sentences} * static_cast<int64_t>(emotions.size()) + (nonspeech ? 4 : 0)) *
+      repetitions * actors;
   if (takes > 20000) {
-    return Status::Error("SessionOptions: sentences × emotions × repetitions × actors is " +
-                         std::to_string(takes) + " takes; a simulated session holds at most 20000");
+    return Status::Error(
+        "SessionOptions: (sentences × emotions + non-speech takes) × repetitions × actors is " +
+        std::to_string(takes) + " takes; a simulated session holds at most 20000");
   }
   if (!(rate_hz > 0)) return Status::Error("SessionOptions.rate_hz must be > 0");
   return Status::Ok();
@@ -236,6 +291,7 @@ Result<SessionSummary> GenerateSession(const SessionOptions& o,
   std::mt19937_64 tempo_rng(o.seed ^ 0x7e3a5c1du);
   std::normal_distribution<double> tempo(1.0, 0.03);
   for (const TakePlan& p : plans) {
+    if (p.nonspeech) continue;  // no words: its sound is made with its motion
     speech.push_back({p.text,
                       p.emotion,
                       actors[p.actor].tempo * std::clamp(tempo(tempo_rng), 0.92, 1.08),

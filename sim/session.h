@@ -20,6 +20,10 @@ struct SessionOptions {
   // Actors, each with a face, a speaking style and a resting expression of their own
   // (sim/actors.h): 1..10. Above 1, take ids start with a1_, a2_, ...
   int actors = 1;
+  // Every actor also performs without words, each `repetitions` times, neutral: a smile, a sigh,
+  // a yawn and listening (sim/nonspeech.h), takes ns_smile, ns_sigh, ns_yawn, ns_listening
+  // tagged "nonspeech" in session.json, with their sound and no text.
+  bool nonspeech = false;
   // Generated sentences a take speaks, joined by a space into one paragraph: 1..100 (24 make
   // a take of about a minute).
   int sentences_per_take = 1;

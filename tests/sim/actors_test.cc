@@ -14,6 +14,7 @@
 #include "devices/c3d_reader.h"
 #include "sim/articulation.h"
 #include "sim/festival.h"
+#include "sim/nonspeech.h"
 #include "sim/session.h"
 
 #include "tests/support/test_support.h"
@@ -173,6 +174,113 @@ TEST(Session, RepetitionsAndActorsAreChecked) {
   EXPECT_NE(o.Check().message().find("at most 20000"), std::string::npos);
   o.sentences = 25;
   EXPECT_TRUE(o.Check().ok()) << o.Check().message();
+}
+
+TEST(NonSpeech, EachPerformanceMovesTheFaceItsOwnWay) {
+  std::mt19937_64 rng(5);
+  for (NonSpeech kind : AllNonSpeech()) {
+    SCOPED_TRACE(std::string(NonSpeechName(kind)));
+    EXPECT_EQ(ParseNonSpeech(NonSpeechName(kind)), kind);
+    const std::vector<Segment> segments = NonSpeechSegments(kind, rng);
+    ASSERT_EQ(segments.size(), 3u);
+    EXPECT_EQ(segments[0].phone, "pau");
+    EXPECT_EQ(segments[1].phone, NonSpeechName(kind));
+    EXPECT_EQ(segments[2].phone, "pau");
+    EXPECT_GE(segments[1].end_s - segments[1].start_s, 1.6);
+    const auto frames = static_cast<size_t>(segments.back().end_s * 120);
+    std::vector<FaceControls> c(frames);
+    AddNonSpeech(kind, segments[1], 120, c);
+    // At rest before and after, nothing happens.
+    EXPECT_EQ(c[10].jaw_deg, 0);
+    EXPECT_EQ(c[10].smile, 0);
+    EXPECT_EQ(c[frames - 5].jaw_deg, 0);
+    auto at = [&](double u) -> const FaceControls& {
+      const double t = segments[1].start_s + u * (segments[1].end_s - segments[1].start_s);
+      return c[static_cast<size_t>(t * 120)];
+    };
+    switch (kind) {
+      case NonSpeech::kSmile:
+        EXPECT_GT(at(0.5).smile, 0.7);
+        EXPECT_GT(at(0.5).cheek_raise, 0.5);
+        break;
+      case NonSpeech::kSigh:
+        EXPECT_GT(at(0.2).jaw_deg, 3.5);  // the breath in
+        EXPECT_GT(at(0.6).round, 0.1);    // the long breath out
+        EXPECT_GT(at(0.5).inner_brow_raise, 0.3);
+        break;
+      case NonSpeech::kYawn:
+        EXPECT_GT(at(0.5).jaw_deg, 20);
+        EXPECT_GT(at(0.5).blink, 0.8);
+        break;
+      case NonSpeech::kListening:
+        EXPECT_GT(at(0.5).closure, 0.25);
+        EXPECT_GT(at(0.3).inner_brow_raise, 0.2);
+        EXPECT_LT(at(0.5).jaw_deg, 0.5);
+        break;
+    }
+  }
+  EXPECT_FALSE(ParseNonSpeech("cough").has_value());
+}
+
+double Rms(const std::vector<float>& x, size_t a, size_t b) {
+  double sum = 0;
+  for (size_t i = a; i < b; ++i) sum += double{x[i]} * x[i];
+  return std::sqrt(sum / static_cast<double>(b - a));
+}
+
+TEST(NonSpeech, ASighIsHeardAndASmileIsNot) {
+  std::mt19937_64 rng(9);
+  const Segment event{"sigh", 0.4, 2.4};
+  const std::vector<float> sigh = NonSpeechAudio(NonSpeech::kSigh, event, 2.8, rng);
+  const std::vector<float> smile = NonSpeechAudio(NonSpeech::kSmile, event, 2.8, rng);
+  ASSERT_EQ(sigh.size(), 2.8 * 16000);
+  const size_t out = static_cast<size_t>((0.4 + 0.6 * 2.0) * 16000);  // the breath out
+  EXPECT_GT(Rms(sigh, out - 800, out + 800), 20 * Rms(sigh, 0, 4000));
+  EXPECT_LT(Rms(smile, 0, smile.size()), 1e-3);
+  EXPECT_GT(Rms(smile, 0, smile.size()), 0);  // the room, not digital silence
+}
+
+TEST(Session, NonSpeechTakesAreTaggedAndHaveTheirTimingAndSound) {
+  const fs::path dir = CreateTestDir() / "session";
+  SessionOptions o;
+  o.out_dir = dir.string();
+  o.sentences = 1;
+  o.emotions = {devices::Emotion::kNeutral};
+  o.nonspeech = true;
+  o.stage_alignment = true;
+  Result<SessionSummary> summary = GenerateSession(o);
+  ASSERT_TRUE(summary.ok()) << summary.message();
+  const nlohmann::json session = nlohmann::json::parse(Slurp(dir / "session.json"));
+  ASSERT_EQ(session["takes"].size(), 5u);
+  EXPECT_TRUE(session["takes"][0].contains("text"));
+  for (size_t i = 1; i < 5; ++i) {
+    const nlohmann::json& t = session["takes"][i];
+    const std::string kind = std::string(NonSpeechName(AllNonSpeech()[i - 1]));
+    SCOPED_TRACE(kind);
+    EXPECT_EQ(t["id"], "ns_" + kind);
+    EXPECT_EQ(t["nonspeech"], kind);
+    EXPECT_EQ(t["sentence"], "ns_" + kind);
+    EXPECT_FALSE(t.contains("text"));  // no words
+    EXPECT_FALSE(t.contains("lab"));   // nothing to align
+    Result<std::vector<Segment>> truth =
+        ReadFestivalLabels((dir / t["truth"]["lab"].get<std::string>()).string());
+    ASSERT_TRUE(truth.ok()) << truth.message();
+    ASSERT_EQ(truth->size(), 3u);
+    EXPECT_EQ((*truth)[1].phone, kind);
+    Result<devices::Take> take =
+        devices::ReadC3dFile((dir / t["truth"]["c3d"].get<std::string>()).string());
+    ASSERT_TRUE(take.ok()) << take.message();
+    EXPECT_NEAR(static_cast<double>(take->frames()) / 120, truth->back().end_s, 1.0 / 120);
+    const auto wav_bytes = fs::file_size(dir / t["wav"].get<std::string>());
+    EXPECT_NEAR((static_cast<double>(wav_bytes) - 44) / 32000.0, truth->back().end_s, 0.01);
+    if (kind == "yawn") {  // the chin drops far, in the middle of the yawn
+      const int chin = DefaultFace().Index("CHIN_C");
+      const double mid = 0.5 * ((*truth)[1].start_s + (*truth)[1].end_s);
+      const float* rest = take->frame(5) + 3 * chin;
+      const float* open = take->frame(static_cast<int64_t>(mid * 120)) + 3 * chin;
+      EXPECT_GT(rest[1] - open[1], 10.0f);
+    }
+  }
 }
 
 }  // namespace
