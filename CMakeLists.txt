@@ -33,6 +33,7 @@ find_package(spdlog REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(ZLIB REQUIRED)
+find_package(Freetype REQUIRED)
 
 include_directories("${PROJECT_SOURCE_DIR}")
 

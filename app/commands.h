@@ -29,6 +29,10 @@ inline void OrFail(const Status& status) {
   if (!status.ok()) throw UsageError{status.message()};
 }
 
+// Warns on stderr ("efase: COMMAND: warning: ...") when the plots it writes will have no text,
+// the plot font being missing (base/plot.h); the plots are written all the same.
+void WarnIfPlotsHaveNoText(const std::string& command);
+
 // The store at `--db` PATH, which must exist (a file) or be a server's URL; opening errors as
 // UsageError.
 std::unique_ptr<store::Store> OpenExistingStore(const std::string& path);

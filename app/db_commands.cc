@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include "app/commands.h"
+#include "base/plot.h"
 #include "base/text.h"
 #include "database/map_image.h"
 
@@ -294,6 +295,11 @@ int RunDrawNode(const std::string& db, pipeline::DrawnNodeSpec spec, const std::
 }
 
 }  // namespace
+
+void WarnIfPlotsHaveNoText(const std::string& command) {
+  if (const Status font = CheckPlotFont(); !font.ok())
+    std::cerr << "efase: " << command << ": warning: " << font.message() << "\n";
+}
 
 std::unique_ptr<Store> OpenExistingStore(const std::string& path) {
   if (path.empty()) throw UsageError{"--db: give the database file"};

@@ -30,6 +30,7 @@ std::vector<devices::Emotion> ParseEmotions(const std::string& list) {
 }
 
 int RunSession(const sim::SessionOptions& options) {
+  WarnIfPlotsHaveNoText("sim session");  // the preview pictures of the mouth
   const bool tty = isatty(2) != 0;
   Result<sim::SessionSummary> summary = sim::GenerateSession(options, [&](int done, int total) {
     if (tty || done == total || done % 20 == 0) {

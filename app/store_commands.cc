@@ -496,6 +496,7 @@ int RunExport(const std::string& db,
   if (stage != "raw" && stage != "clean") throw UsageError{"--stage: raw or clean, not " + stage};
   std::unique_ptr<Store> store = OpenStore(db);
   if (std::filesystem::path(out).extension() == ".png") {
+    WarnIfPlotsHaveNoText("export");
     OrFail(pipeline::PlotCleaning(*store, id, out));
     std::cerr << "efase: export: a picture of how take " << id << " was cleaned written to " << out
               << "\n";
@@ -518,7 +519,10 @@ int RunPose(const std::string& db,
   const store::TakeRecord take = OrFail(store->LoadTake(id, parts));
   if (take.poses.empty()) throw UsageError{"take \"" + id + "\" has no head poses (not cleaned)"};
   OrFail(devices::WritePoseCsv(out, take.poses));
-  if (!png.empty()) OrFail(pipeline::PlotPose(take.poses, take.edits, png));
+  if (!png.empty()) {
+    WarnIfPlotsHaveNoText("pose");
+    OrFail(pipeline::PlotPose(take.poses, take.edits, take.meta.rate_hz, id, png));
+  }
   std::cerr << "efase: pose: " << take.poses.size() << " head poses of take " << id
             << " written to " << out << "\n";
   return 0;

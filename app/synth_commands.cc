@@ -183,6 +183,7 @@ int RunEval(const EvalArgs& a) {
     options.lip_marker = std::string(Trim(m[1]));
   }
   options.plot_dir = a.plot;
+  if (!a.plot.empty()) WarnIfPlotsHaveNoText("eval");
   if (auto w = synth::ParseCostWeights(a.weights, options.synthesis.costs); !w.ok()) {
     throw UsageError{"--weights: " + w.message()};
   }
@@ -234,8 +235,9 @@ int RunEval(const EvalArgs& a) {
   }
   if (plots) {
     std::printf(
-        "plots: vertical trajectories of %s (top) and %s (bottom), captured in gray, "
-        "synthesized (dp) in red; pauses shaded, phone boundaries as lines\n",
+        "plots: vertical trajectories of %s (top) and %s (bottom) in mm over seconds, captured "
+        "in gray, synthesized (dp) in red, as each picture's legend says; pauses shaded, phone "
+        "starts as lines\n",
         options.cheek_marker.c_str(),
         options.lip_marker.c_str());
   }

@@ -49,6 +49,60 @@ PlotColor EditColor(ingest::EditKind kind) {
   return {230, 230, 230};
 }
 
+// "spline fill" for kSplineFill: the legend's name of an edit.
+std::string EditLabel(ingest::EditKind kind) {
+  std::string name(ingest::EditKindName(kind));
+  std::replace(name.begin(), name.end(), '_', ' ');
+  return name;
+}
+
+const char* const kAxisName[3] = {"x", "y", "z"};
+
+// Raw marker `m` of take `r` (clean marker `c`) in head coordinates, x y z, raw samples light and
+// clean ones dark, each axis around its clean median; shaded where cleaning changed it.
+PlotBand CleaningBand(const store::TakeRecord& r, int m, int c, int clean_markers) {
+  const std::string& name = r.raw_layout.names[static_cast<size_t>(m)];
+  const int64_t frames = r.frames();
+  PlotBand band;
+  band.label = name;
+  band.unit = "mm";
+  band.min_range = 4;  // mm: a still marker shows its noise small
+  for (int axis = 0; axis < 3; ++axis) {
+    PlotTrace raw{{}, kLight[axis], "raw " + name + " " + kAxisName[axis]};
+    PlotTrace clean{{}, kAxis[axis], "clean " + name + " " + kAxisName[axis]};
+    for (int64_t f = 0; f < frames; ++f) {
+      const float* x = r.raw.data() + (f * r.raw_layout.size() + m) * 3;
+      raw.values.push_back(std::isnan(x[0]) ? NAN
+                                            : ToHead(r.poses[static_cast<size_t>(f)], x)[axis]);
+      clean.values.push_back(r.clean[static_cast<size_t>((f * clean_markers + c) * 3 + axis)]);
+    }
+    // Around the clean trace's median, so that the three axes share one scale of motion.
+    std::vector<double> sorted;
+    for (double v : clean.values) {
+      if (std::isfinite(v)) sorted.push_back(v);
+    }
+    if (!sorted.empty()) {
+      std::nth_element(sorted.begin(),
+                       sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2),
+                       sorted.end());
+      const double median = sorted[sorted.size() / 2];
+      for (double& v : raw.values) v -= median;
+      for (double& v : clean.values) v -= median;
+    }
+    band.traces.push_back(std::move(raw));
+    band.traces.push_back(std::move(clean));
+  }
+  for (const ingest::SampleEdit& e : r.edits) {
+    if (e.marker == m || e.other_marker == m) {
+      band.spans.push_back({static_cast<double>(e.first),
+                            static_cast<double>(e.last),
+                            EditColor(e.kind),
+                            EditLabel(e.kind)});
+    }
+  }
+  return band;
+}
+
 }  // namespace
 
 Status PlotCleaning(store::Store& store,
@@ -80,56 +134,30 @@ Status PlotCleaning(store::Store& store,
   if (order.empty()) order.push_back({0, *raw_layout.Find(db.names[0])});
   Plot plot;
   plot.samples = static_cast<double>(frames);
-  const int raw_markers = raw_layout.size();
+  plot.sample_rate = r->meta.rate_hz;
+  plot.title = "take " + id + ": how cleaning changed its markers (head frame, mm around the " +
+               "clean median)";
   for (size_t k = 0; k < order.size() && static_cast<int>(k) < markers; ++k) {
     const int m = order[k].second;
     const int c = *db.Find(raw_layout.names[static_cast<size_t>(m)]);
-    PlotBand band;
-    band.min_range = 4;  // mm: a still marker shows its noise small
-    for (int axis = 0; axis < 3; ++axis) {
-      PlotTrace raw{{}, kLight[axis]}, clean{{}, kAxis[axis]};
-      for (int64_t f = 0; f < frames; ++f) {
-        const float* x = r->raw.data() + (f * raw_markers + m) * 3;
-        raw.values.push_back(std::isnan(x[0]) ? NAN
-                                              : ToHead(r->poses[static_cast<size_t>(f)], x)[axis]);
-        clean.values.push_back(r->clean[static_cast<size_t>((f * db.size() + c) * 3 + axis)]);
-      }
-      // Around the clean trace's median, so that the three axes share one scale of motion.
-      std::vector<double> sorted;
-      for (double v : clean.values) {
-        if (std::isfinite(v)) sorted.push_back(v);
-      }
-      if (!sorted.empty()) {
-        std::nth_element(sorted.begin(),
-                         sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2),
-                         sorted.end());
-        const double median = sorted[sorted.size() / 2];
-        for (double& v : raw.values) v -= median;
-        for (double& v : clean.values) v -= median;
-      }
-      band.traces.push_back(std::move(raw));
-      band.traces.push_back(std::move(clean));
-    }
-    for (const ingest::SampleEdit& e : r->edits) {
-      if (e.marker == m || e.other_marker == m) {
-        band.spans.push_back(
-            {static_cast<double>(e.first), static_cast<double>(e.last), EditColor(e.kind)});
-      }
-    }
-    plot.bands.push_back(std::move(band));
+    plot.bands.push_back(CleaningBand(*r, m, c, db.size()));
   }
   return WritePlot(path, plot);
 }
 
 Status PlotPose(const std::vector<ingest::HeadPose>& poses,
                 const std::vector<ingest::SampleEdit>& edits,
+                double rate_hz,
+                const std::string& take_id,
                 const std::string& path) {
   if (poses.size() < 2) return Status::Error(path + ": fewer than two head poses");
   Plot plot;
-  PlotBand rotation, translation;
+  plot.sample_rate = rate_hz;
+  plot.title = "take " + take_id + ": head motion relative to the first frame";
+  PlotBand rotation{{}, {}, 0, "rotation", "°"}, translation{{}, {}, 0, "translation", "mm"};
   for (int axis = 0; axis < 3; ++axis) {
-    rotation.traces.push_back({{}, kAxis[axis]});
-    translation.traces.push_back({{}, kAxis[axis]});
+    rotation.traces.push_back({{}, kAxis[axis], std::string("rotation ") + kAxisName[axis]});
+    translation.traces.push_back({{}, kAxis[axis], std::string("translation ") + kAxisName[axis]});
   }
   const Quat first_inverse = Conjugate(poses[0].q);
   for (const ingest::HeadPose& p : poses) {
@@ -146,8 +174,10 @@ Status PlotPose(const std::vector<ingest::HeadPose>& poses,
   }
   for (const ingest::SampleEdit& e : edits) {
     if (e.kind != ingest::EditKind::kPoseInterpolated) continue;
-    plot.spans.push_back(
-        {static_cast<double>(e.first), static_cast<double>(e.last), EditColor(e.kind)});
+    plot.spans.push_back({static_cast<double>(e.first),
+                          static_cast<double>(e.last),
+                          EditColor(e.kind),
+                          EditLabel(e.kind)});
   }
   plot.bands = {std::move(rotation), std::move(translation)};
   return WritePlot(path, plot);

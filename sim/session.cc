@@ -192,8 +192,8 @@ Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
       devices::WritePoseCsv((dir / "truth" / (plan.id + ".pose.csv")).string(), poses));
   // A picture of the first sentence's mouth in every emotion, for people to look at.
   if (plan.sentence_id == "s001") {
-    EFASE_RETURN_IF_ERROR(
-        PlotMouth((dir / "preview" / (plan.id + ".png")).string(), clean, *segments, o.rate_hz));
+    EFASE_RETURN_IF_ERROR(PlotMouth(
+        (dir / "preview" / (plan.id + ".png")).string(), plan.id, clean, *segments, o.rate_hz));
   }
   EFASE_RETURN_IF_ERROR(devices::WriteC3dFile((dir / "truth" / (plan.id + ".c3d")).string(),
                                               MakeTake(plan, actor, o.rate_hz, std::move(clean))));

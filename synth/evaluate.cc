@@ -317,20 +317,31 @@ MethodScore Score(const std::string& method,
   return s;
 }
 
+// The vertical (y) trajectories of the cheek and lip markers, captured against the search's.
 Status PlotTake(const std::string& path,
                 const HeldOut& h,
                 const std::vector<float>& synthesized,
                 int64_t synth_frames,
-                int markers,
+                const std::vector<std::string>& names,
                 int cheek,
                 int lip,
                 double rate) {
+  const int markers = static_cast<int>(names.size());
   Plot plot;
   plot.width = 1200;
+  plot.sample_rate = rate;
+  plot.title = "take " + h.take + (h.emotion.empty() ? "" : " (" + h.emotion + ")") + ": " +
+               names[static_cast<size_t>(cheek)] + " and " + names[static_cast<size_t>(lip)] +
+               " y, captured vs synthesized (dp)";
+  plot.marks_name = "phone starts";
   const int64_t frames = std::min(synth_frames, h.frames);
   for (int k : {cheek, lip}) {
+    const std::string& name = names[static_cast<size_t>(k)];
     PlotBand band;
-    PlotTrace captured{{}, {90, 90, 90}}, synth{{}, {200, 40, 40}};
+    band.label = name + " y";
+    band.unit = "mm";
+    PlotTrace captured{{}, {90, 90, 90}, "captured " + name + " y"};
+    PlotTrace synth{{}, {200, 40, 40}, "synthesized (dp) " + name + " y"};
     for (int64_t f = 0; f < frames; ++f) {
       captured.values.push_back(h.captured[(static_cast<size_t>(f) * markers + k) * 3 + 1]);
       synth.values.push_back(synthesized[(static_cast<size_t>(f) * markers + k) * 3 + 1]);
@@ -341,7 +352,7 @@ Status PlotTake(const std::string& path,
   }
   for (const align::Interval& p : h.phones) {
     if (p.label == "pau") {
-      plot.spans.push_back({p.start * rate, p.end * rate, {235, 235, 235}});
+      plot.spans.push_back({p.start * rate, p.end * rate, {235, 235, 235}, "pause"});
     } else {
       plot.marks.push_back(p.start * rate);
     }
@@ -547,7 +558,7 @@ Result<TakeEval> EvaluateTake(const HeldOut& h,
                                    h,
                                    dp_markers,
                                    dp_frames,
-                                   markers,
+                                   library.layout().names,
                                    scored.cheek,
                                    scored.lip_marker,
                                    library.rate_hz()));

@@ -152,8 +152,51 @@ try {
   );
   const same = takes.filter((t) => t.text === sentence.text).map((t) => t.id);
   check(
-    same.some((id) => captured.label.endsWith(id)),
+    same.some((id) => captured.label.endsWith(`(${id})`)),
     `the captured curve is a take of the same sentence (${captured.label})`,
+  );
+  // Its title, legend and axes: what was drawn, and the pixels of each curve's legend swatch.
+  const drawn = plotted.drawn;
+  const shown = `${plotted.marker} ${"xyz"[plotted.axis]}`;
+  check(
+    drawn.title.includes(shown) && drawn.title.includes(captured.label.match(/\((.*)\)$/)[1]),
+    `the plot's title names the marker, the axis and the captured take (${drawn.title})`,
+  );
+  check(
+    drawn.legend.length === 2 &&
+      drawn.legend.every((l, i) => l === plotted.series[i].label && l.includes(shown)) &&
+      drawn.legend.some((l) => l.startsWith("synthesized")),
+    `the legend names both curves with the marker and axis (${drawn.legend.join(" | ")})`,
+  );
+  check(
+    drawn.xLabel === "time (s)" && drawn.yLabel === `${shown} (mm)`,
+    `the axes are labelled with their units (${drawn.xLabel}; ${drawn.yLabel})`,
+  );
+  const round = (values) => {
+    const step = values[1] - values[0];
+    return values.every((v) => Math.abs(v / step - Math.round(v / step)) < 1e-6);
+  };
+  check(
+    drawn.xTicks.length >= 2 && drawn.xTicks[0] === 0 && round(drawn.xTicks),
+    `the time ticks fall on round seconds (${drawn.xTicks.join(", ")})`,
+  );
+  check(
+    drawn.yTicks.length >= 2 && round(drawn.yTicks),
+    `the value ticks fall on round millimetres (${drawn.yTicks.join(", ")})`,
+  );
+  const swatches = await page.evaluate(() => {
+    const c = document.querySelector("#plot canvas");
+    const ratio = c.width / c.clientWidth;
+    const px = c
+      .getContext("2d")
+      .getImageData(0, Math.round(22 * ratio), c.width, Math.round(16 * ratio)).data;
+    const found = new Set();
+    for (let i = 0; i < px.length; i += 4) found.add(`${px[i]},${px[i + 1]},${px[i + 2]}`);
+    return { captured: found.has("154,163,171"), synthesized: found.has("255,107,87") };
+  });
+  check(
+    swatches.captured && swatches.synthesized,
+    `the legend row shows a swatch of each curve's colour (${JSON.stringify(swatches)})`,
   );
 
   // 6. Export as TRC: the result's frames.

@@ -30,7 +30,7 @@ const state = {
   synths: 0,
   perf: { constrain: [] }, // per constraint click: ms to the updated face on screen
   pendingPerf: null,
-  plotted: null, // {series: [{label, frames}]}
+  plotted: null, // {marker, axis, series: [{label, frames}], drawn: TrajectoryPlot.drawn}
   ready: false,
 };
 window.efase = { state };
@@ -379,30 +379,36 @@ async function drawPlot() {
   if (k < 0) return;
   const series = [];
   const take = $("plot-take").value;
+  const marker = $("plot-marker").value;
+  const shown = `${marker} ${"xyz"[axis]}`;
   if (take) {
     if (!state.captured.has(take))
       state.captured.set(take, await getFrames(`/api/takes/${encodeURIComponent(take)}/frames`));
     const c = state.captured.get(take);
     series.push({
-      label: `captured ${take}`,
+      label: `captured ${shown} (${take})`,
       colour: "#9aa3ab",
       rate: c.rate,
       values: TrajectoryPlot.values(c.xyz, c.markers, k, axis),
     });
   }
   series.push({
-    label: "synthesized",
+    label: `synthesized ${shown}`,
     colour: "#ff6b57",
     width: 2,
     rate: f.rate,
     values: TrajectoryPlot.values(f.xyz, f.markers, k, axis),
   });
   const boundaries = state.result.path.slice(1).map((p) => p.start);
-  plot.set({ series, boundaries, title: `${$("plot-marker").value} ${"xyz"[axis]} (mm)` });
+  const title = take
+    ? `Trajectory of ${shown}: synthesized against captured take ${take}`
+    : `Trajectory of ${shown}: synthesized`;
+  plot.set({ series, boundaries, title, yLabel: `${shown} (mm)` });
   state.plotted = {
-    marker: $("plot-marker").value,
+    marker,
     axis,
     series: series.map((s) => ({ label: s.label, frames: s.values.length })),
+    drawn: plot.drawn,
   };
   $("plot-info").textContent = take ? "" : "choose a captured take to compare";
 }
