@@ -35,7 +35,11 @@ Status CostOptions::Check() const {
                                                     {"context", context},
                                                     {"duration", duration},
                                                     {"substitute", substitute},
-                                                    {"emotion", emotion}};
+                                                    {"emotion", emotion},
+                                                    {"lips", lips},
+                                                    {"jaw", jaw},
+                                                    {"cheeks", cheeks},
+                                                    {"brows", brows}};
   for (const auto& [name, w] : weights) {
     if (!std::isfinite(w) || w < 0) {
       char buf[160];
@@ -49,7 +53,38 @@ Status CostOptions::Check() const {
 
 bool CostOptions::SameTransitions(const CostOptions& other) const {
   return smoothing == other.smoothing && no_predecessor_cost == other.no_predecessor_cost &&
-         position == other.position && velocity == other.velocity;
+         position == other.position && velocity == other.velocity && SameMarkerWeights(other);
+}
+
+bool CostOptions::HasMarkerWeights() const {
+  return lips != 1.0 || jaw != 1.0 || cheeks != 1.0 || brows != 1.0;
+}
+
+bool CostOptions::SameMarkerWeights(const CostOptions& other) const {
+  return lips == other.lips && jaw == other.jaw && cheeks == other.cheeks && brows == other.brows;
+}
+
+std::vector<double> CostOptions::MarkerWeights(const devices::MarkerLayout& layout) const {
+  const std::pair<const char*, double> regions[] = {{"ULO", lips},
+                                                    {"ULI", lips},
+                                                    {"LLO", lips},
+                                                    {"LLI", lips},
+                                                    {"LC", lips},
+                                                    {"CHIN", jaw},
+                                                    {"JAW", jaw},
+                                                    {"ML", jaw},
+                                                    {"CHK", cheeks},
+                                                    {"NL", cheeks},
+                                                    {"BR", brows}};
+  std::vector<double> out;
+  for (const std::string& name : layout.names) {
+    double w = 1.0;
+    for (const auto& [prefix, weight] : regions) {
+      if (name.rfind(prefix, 0) == 0) w = weight;
+    }
+    out.push_back(w);
+  }
+  return out;
 }
 
 Status ParseCostWeights(std::string_view spec, CostOptions& options) {
@@ -61,7 +96,11 @@ Status ParseCostWeights(std::string_view spec, CostOptions& options) {
                                                     {"context", &o.context},
                                                     {"duration", &o.duration},
                                                     {"substitute", &o.substitute},
-                                                    {"emotion", &o.emotion}};
+                                                    {"emotion", &o.emotion},
+                                                    {"lips", &o.lips},
+                                                    {"jaw", &o.jaw},
+                                                    {"cheeks", &o.cheeks},
+                                                    {"brows", &o.brows}};
   for (std::string_view item : SplitFields(spec, ',')) {
     item = Trim(item);
     if (item.empty()) continue;
@@ -76,7 +115,8 @@ Status ParseCostWeights(std::string_view spec, CostOptions& options) {
     if (field == nullptr) {
       return Status::Error("cost weight \"" + Printable(name) +
                            "\": expected smoothing, no_predecessor_cost, position, velocity, "
-                           "context, duration, substitute or emotion");
+                           "context, duration, substitute, emotion, lips, jaw, cheeks or "
+                           "brows");
     }
     if (!value) return Status::Error("cost weight " + std::string(name) + ": expected =NUMBER");
     *field = *value;

@@ -43,15 +43,26 @@ struct CostOptions {
   double substitute = 2.0;  // a node of another phone of the same viseme class
   // Emotion mismatch penalty.
   double emotion = 3.0;
+  // Marker weights in the transition costs: how much each region's markers count in the
+  // distances between frames (NodeLibrary::Weighted); markers of no region count 1. All 1: every
+  // marker alike, as the paper. Regions by marker name: lips ULO*, ULI*, LLO*, LLI*, LC*; jaw
+  // CHIN*, JAW*, ML*; cheeks CHK*, NL*; brows BR*.
+  double lips = 1.0, jaw = 1.0, cheeks = 1.0, brows = 1.0;
 
   // Each weight is finite and ≥ 0.
   Status Check() const;
   // Whether two options give the same transition costs (so cached matrices stay valid).
   bool SameTransitions(const CostOptions& other) const;
+  // Whether any region's marker weight is not 1.
+  bool HasMarkerWeights() const;
+  bool SameMarkerWeights(const CostOptions& other) const;
+  // The weight of every marker of `layout`, by its region.
+  std::vector<double> MarkerWeights(const devices::MarkerLayout& layout) const;
 };
 
 // Sets weights from "name=value,name=value" (names as the fields above: smoothing,
-// no_predecessor_cost, position, velocity, context, duration, substitute, emotion). Errors: an
+// no_predecessor_cost, position, velocity, context, duration, substitute, emotion, lips, jaw,
+// cheeks, brows). Errors: an
 // unknown name, a value that is not a number, a weight that fails Check().
 Status ParseCostWeights(std::string_view spec, CostOptions& options);
 

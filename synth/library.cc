@@ -5,6 +5,8 @@
 #include <map>
 #include <set>
 
+#include <Eigen/Eigenvalues>
+
 #include "base/check.h"
 #include "synth/costs.h"
 
@@ -330,6 +332,74 @@ std::vector<std::string> NodeLibrary::Phones() const {
   for (const auto& [phone, slots] : by_phone_) phones.push_back(phone);
   std::sort(phones.begin(), phones.end());
   return phones;
+}
+
+}  // namespace efase::synth
+
+namespace efase::synth {
+
+Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Weighted(
+    std::shared_ptr<const NodeLibrary> base, const std::vector<double>& marker_weights) {
+  const int markers = base->layout_.size();
+  if (static_cast<int>(marker_weights.size()) != markers) {
+    return Status::Error("marker weights: " + std::to_string(marker_weights.size()) +
+                         " weights for " + std::to_string(markers) + " markers");
+  }
+  for (const double w : marker_weights) {
+    if (!std::isfinite(w) || w < 0) {
+      return Status::Error("marker weights must be finite and not negative");
+    }
+  }
+  const Eigen::MatrixXd& c = base->basis_.components;  // K × D
+  const int k = base->dims_;
+  if (c.rows() != k || c.cols() != 3 * markers || base->basis_.eigenvalues.size() < k) {
+    return Status::Error("marker weights: the library's basis does not match its layout");
+  }
+  Eigen::VectorXd per_coordinate(c.cols());
+  for (int i = 0; i < c.cols(); ++i) per_coordinate[i] = marker_weights[i / 3];
+  Eigen::MatrixXd metric = c * per_coordinate.asDiagonal() * c.transpose();
+  // The same mean squared distance over the model's spread as without weights.
+  double kept = 0, weighted = 0;
+  for (int i = 0; i < k; ++i) {
+    kept += base->basis_.eigenvalues[i];
+    weighted += metric(i, i) * base->basis_.eigenvalues[i];
+  }
+  if (!(weighted > 0) || !(kept > 0)) {
+    return Status::Error("marker weights: the weighted markers do not move in the model");
+  }
+  metric *= kept / weighted;
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(metric);
+  const Eigen::MatrixXf t = (eigen.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal() *
+                             eigen.eigenvectors().transpose())
+                                .cast<float>();
+
+  auto out = std::shared_ptr<NodeLibrary>(new NodeLibrary());
+  out->dims_ = base->dims_;
+  out->samples_ = base->samples_;
+  out->stride_ = base->stride_;
+  out->rate_hz_ = base->rate_hz_;
+  out->variance_ = base->variance_;
+  out->velocity_variance_ = base->velocity_variance_;
+  out->generation_ = base->generation_;
+  out->candidate_count_ = base->candidate_count_;
+  out->basis_ = base->basis_;
+  out->layout_ = base->layout_;
+  out->rest_ = base->rest_;
+  out->nodes_ = base->nodes_;
+  out->ids_ = base->ids_;
+  out->by_phone_ = base->by_phone_;
+  out->owned_features_.assign(base->stride_ * base->nodes_.size(), 0.0f);
+  const int blocks = base->samples_ + 5;  // signature samples, first, last, predicted, v, v
+  for (int slot = 0; slot < base->size(); ++slot) {
+    for (int b = 0; b < blocks; ++b) {
+      const size_t at = base->Offset(slot) + static_cast<size_t>(b) * k;
+      Eigen::Map<const Eigen::VectorXf> from(base->features_ + at, k);
+      Eigen::Map<Eigen::VectorXf>(&out->owned_features_[at], k) = t * from;
+    }
+  }
+  out->features_ = out->owned_features_.data();
+  out->base_ = std::move(base);
+  return std::shared_ptr<const NodeLibrary>(out);
 }
 
 }  // namespace efase::synth

@@ -75,6 +75,16 @@ class NodeLibrary {
   // the library is read from the store each time.
   static Result<std::shared_ptr<const NodeLibrary>> Load(store::Store& store,
                                                          const LibraryOptions& options = {});
+  // `base` with its transition features measuring frames by a marker-weighted distance: with W
+  // the weight of each marker (on its three coordinates) and C the basis (K × D), every feature
+  // block of every node is transformed by T, TᵀT = C W Cᵀ, scaled so that the mean squared
+  // distance over the model's variance (its eigenvalues) stays what it was; |T a − T b|² is then
+  // the weighted squared distance of the frames a and b. Nodes, frames and all else are base's
+  // (kept alive by the result). Errors: not one weight per marker, a weight negative or not
+  // finite, weights on markers that do not move in the model.
+  static Result<std::shared_ptr<const NodeLibrary>> Weighted(
+      std::shared_ptr<const NodeLibrary> base, const std::vector<double>& marker_weights);
+
   // Whether the last Load in this process read a snapshot (for reports and tests).
   bool from_snapshot() const { return mapping_ != nullptr; }
   // The snapshot file of a database file ("" for a database that is not a file).
@@ -173,8 +183,9 @@ class NodeLibrary {
   std::vector<int64_t> ids_;                // per slot: its node's id (increasing)
   std::unordered_map<std::string, std::vector<int>> by_phone_;
   FloatBuffer owned_features_;
-  const float* features_ = nullptr;      // owned_features_, or in the snapshot
-  std::shared_ptr<const void> mapping_;  // the snapshot's pages, when read from one
+  const float* features_ = nullptr;          // owned_features_, or in the snapshot
+  std::shared_ptr<const void> mapping_;      // the snapshot's pages, when read from one
+  std::shared_ptr<const NodeLibrary> base_;  // a Weighted library's frames and nodes
 };
 
 }  // namespace efase::synth

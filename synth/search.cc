@@ -373,6 +373,11 @@ void TransitionCache::SetOptions(const CostOptions& options) {
   options_ = options;
 }
 
+void TransitionCache::SetLibrary(std::shared_ptr<const NodeLibrary> library) {
+  Clear();
+  library_ = std::move(library);
+}
+
 void TransitionCache::Clear() {
   index_.clear();
   for (auto& slab : slabs_) slab->used = 0;

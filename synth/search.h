@@ -86,6 +86,8 @@ class TransitionCache {
 
   // New transition weights: the matrices are dropped when they change the transition costs.
   void SetOptions(const CostOptions& options);
+  // Another library (the same nodes measured otherwise): every matrix is dropped.
+  void SetLibrary(std::shared_ptr<const NodeLibrary> library);
   // Computes the matrices between consecutive steps of `plan` that are not there yet, on
   // `threads` threads (0: the machine's cores). Returns how many it computed.
   int Prepare(const Plan& plan, int threads = 0);

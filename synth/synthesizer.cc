@@ -14,11 +14,23 @@ double MillisecondsSince(std::chrono::steady_clock::time_point start) {
       .count();
 }
 
+// The library the costs measure: `given`, or given with the costs' marker weights.
+std::shared_ptr<const NodeLibrary> CostLibrary(std::shared_ptr<const NodeLibrary> given,
+                                               const CostOptions& costs) {
+  if (!costs.HasMarkerWeights()) return given;
+  Result<std::shared_ptr<const NodeLibrary>> weighted =
+      NodeLibrary::Weighted(given, costs.MarkerWeights(given->layout()));
+  return weighted.ok() ? *weighted : given;
+}
+
 }  // namespace
 
 Synthesizer::Synthesizer(std::shared_ptr<const NodeLibrary> library,
                          const SynthesisOptions& options)
-    : library_(std::move(library)), options_(options), cache_(library_, options.costs) {}
+    : given_(library),
+      library_(CostLibrary(std::move(library), options.costs)),
+      options_(options),
+      cache_(library_, options.costs) {}
 
 void Synthesizer::SetOptions(const SynthesisOptions& options) {
   // The kept passes hold transition costs; the other costs are in each search's plan.
@@ -26,7 +38,12 @@ void Synthesizer::SetOptions(const SynthesisOptions& options) {
       options.dense_pairs != options_.dense_pairs) {
     passes_.reset();
   }
+  const bool reweigh = !options.costs.SameMarkerWeights(options_.costs);
   options_ = options;
+  if (reweigh) {
+    library_ = CostLibrary(given_, options.costs);
+    cache_.SetLibrary(library_);
+  }
   cache_.SetOptions(options.costs);
 }
 

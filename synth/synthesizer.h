@@ -104,6 +104,9 @@ class Synthesizer {
 
   void SetOptions(const SynthesisOptions& options);
   const SynthesisOptions& options() const { return options_; }
+  // The library searched: the one given, measured with the costs' marker weights when they
+  // have any (NodeLibrary::Weighted; a library whose markers cannot be weighted is searched
+  // unweighted).
   const NodeLibrary& library() const { return *library_; }
 
   // Errors: bad input (input.h, search.h), with a message that names it.
@@ -130,7 +133,8 @@ class Synthesizer {
   // `matrices` counts the dense matrices computed for them.
   SearchPasses& PassesFor(const Plan& plan, int* matrices);
 
-  std::shared_ptr<const NodeLibrary> library_;
+  std::shared_ptr<const NodeLibrary> given_;    // the library as it was given
+  std::shared_ptr<const NodeLibrary> library_;  // given_, or given_ with marker weights
   SynthesisOptions options_;
   TransitionCache cache_;
   std::shared_ptr<SearchPasses> passes_;

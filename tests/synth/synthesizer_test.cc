@@ -513,6 +513,109 @@ TEST(Synthesizer, OutputIsTimedToThePhonesAndExports) {
   EXPECT_EQ(s60.path.size(), s.path.size());
 }
 
+TEST(MarkerWeights, RegionsAreFoundByTheMarkersNames) {
+  CostOptions o;
+  EXPECT_FALSE(o.HasMarkerWeights());
+  ASSERT_TRUE(ParseCostWeights("lips=3, jaw=2,cheeks=0.5,brows=0", o).ok());
+  EXPECT_TRUE(o.HasMarkerWeights());
+  devices::MarkerLayout layout;
+  layout.names = {"ULO_C",
+                  "LLI_C",
+                  "LC_L",
+                  "CHIN_C",
+                  "JAW_R",
+                  "ML_C",
+                  "CHK3a_R",
+                  "NL1_L",
+                  "BR2_L",
+                  "NOSE_TIP",
+                  "FH_C"};
+  EXPECT_EQ(o.MarkerWeights(layout), (std::vector<double>{3, 3, 3, 2, 2, 2, 0.5, 0.5, 0, 1, 1}));
+  Status bad = ParseCostWeights("lip=2", o);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("lips, jaw, cheeks or brows"), std::string::npos);
+  EXPECT_FALSE(ParseCostWeights("lips=-1", o).ok());
+  CostOptions a, b;
+  b.lips = 2;
+  EXPECT_FALSE(a.SameTransitions(b));  // kept matrices are measured with the weights
+  EXPECT_FALSE(a.SameMarkerWeights(b));
+}
+
+TEST(MarkerWeights, FeaturesMeasureTheWeightedDistanceOfTheMarkers) {
+  Built b = Open();
+  const NodeLibrary& base = *b.library;
+  const int markers = base.layout().size(), k = base.dims();
+  // All ones: the features are the library's own (the transform is a rotation at most).
+  auto same = NodeLibrary::Weighted(b.library, std::vector<double>(markers, 1.0));
+  ASSERT_TRUE(same.ok()) << same.message();
+  auto squared = [k](const float* x, const float* y) {
+    double d = 0;
+    for (int i = 0; i < k; ++i) d += (double(x[i]) - y[i]) * (double(x[i]) - y[i]);
+    return d;
+  };
+  const int u = 3, v = base.size() / 2;
+  EXPECT_NEAR(squared((*same)->first(u), (*same)->first(v)),
+              squared(base.first(u), base.first(v)),
+              1e-4 * squared(base.first(u), base.first(v)));
+  // Lips three times: the distance of two first frames is their markers' weighted distance,
+  // scaled as the model's spread is.
+  CostOptions o;
+  o.lips = 3;
+  const std::vector<double> w = o.MarkerWeights(base.layout());
+  auto lips = NodeLibrary::Weighted(b.library, w);
+  ASSERT_TRUE(lips.ok()) << lips.message();
+  const Eigen::MatrixXd& c = base.basis().components;
+  Eigen::VectorXd dc(k);
+  const double sigma = std::sqrt(base.variance());
+  for (int i = 0; i < k; ++i) dc[i] = (double(base.first(u)[i]) - base.first(v)[i]) * sigma;
+  const Eigen::VectorXd dx = c.transpose() * dc;
+  double weighted = 0, kept = 0, trace = 0;
+  for (int m = 0; m < markers; ++m) weighted += w[m] * dx.segment<3>(3 * m).squaredNorm();
+  for (int i = 0; i < k; ++i) {
+    double mii = 0;
+    for (int j = 0; j < c.cols(); ++j) mii += c(i, j) * c(i, j) * w[j / 3];
+    kept += base.basis().eigenvalues[i];
+    trace += mii * base.basis().eigenvalues[i];
+  }
+  const double expected = weighted * (kept / trace) / base.variance();
+  EXPECT_NEAR(squared((*lips)->first(u), (*lips)->first(v)), expected, 1e-3 * expected);
+  EXPECT_GT(std::fabs(expected - squared(base.first(u), base.first(v))), 1e-3 * expected);
+  // Everything but the features is the library's.
+  EXPECT_EQ((*lips)->size(), base.size());
+  EXPECT_EQ((*lips)->node(v).coefficients, base.node(v).coefficients);
+  EXPECT_EQ((*lips)->Candidates("aa"), base.Candidates("aa"));
+  // Bad weights.
+  EXPECT_FALSE(NodeLibrary::Weighted(b.library, {1.0, 2.0}).ok());
+  EXPECT_FALSE(NodeLibrary::Weighted(b.library, std::vector<double>(markers, -1.0)).ok());
+  auto none = NodeLibrary::Weighted(b.library, std::vector<double>(markers, 0.0));
+  ASSERT_FALSE(none.ok());
+  EXPECT_EQ(none.message(), "marker weights: the weighted markers do not move in the model");
+}
+
+TEST(MarkerWeights, TheSynthesizerSearchesWithThemAndDropsThemAgain) {
+  Built b = Open();
+  SynthesisOptions options;
+  options.costs.lips = 4;
+  Synthesizer weighted(b.library, options);
+  EXPECT_NE(&weighted.library(), b.library.get());
+  const SynthesisInput in = InputOf(*b.store, FirstTake(*b.store));
+  auto with = weighted.Synthesize(in);
+  ASSERT_TRUE(with.ok()) << with.message();
+  Synthesizer plain(b.library);
+  auto without = plain.Synthesize(in);
+  ASSERT_TRUE(without.ok()) << without.message();
+  EXPECT_EQ(&plain.library(), b.library.get());
+  // Back to no weights: the library given, and the plain search's result.
+  weighted.SetOptions(SynthesisOptions{});
+  EXPECT_EQ(&weighted.library(), b.library.get());
+  auto again = weighted.Synthesize(in);
+  ASSERT_TRUE(again.ok()) << again.message();
+  ASSERT_EQ(again->path.size(), without->path.size());
+  for (size_t i = 0; i < again->path.size(); ++i)
+    EXPECT_EQ(again->path[i].node, without->path[i].node);
+  EXPECT_NEAR(again->cost.total, without->cost.total, 1e-9);
+}
+
 TEST(Synthesizer, AnEmptyDatabaseIsAClearError) {
   const fs::path dir = pipeline::TestDir();
   auto store = OpenOrDie((dir / "empty.sqlite").string());
