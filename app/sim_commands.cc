@@ -126,6 +126,8 @@ CommandSpec SimCommand() {
           "  --nonspeech      every actor also smiles, sighs, yawns and listens without words:\n"
           "                   takes ns_smile, ns_sigh, ns_yawn, ns_listening, tagged\n"
           "                   \"nonspeech\" in session.json, with their sound and no text\n"
+          "  a session holds at most 20000 takes ((sentences x emotions + non-speech takes)\n"
+          "  x repetitions x actors)\n"
           "  --seed S         the same seed gives the same files (default 1)\n"
           "  --stage-alignment also write the stage's alignment (the truth with jitter) as\n"
           "                   takes/ID.lab and \"lab\" in session.json\n"

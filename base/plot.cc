@@ -68,7 +68,8 @@ class Font {
     const FT_Error e = FT_New_Face(font->library_, path.c_str(), 0, &font->face_);
     if (e != 0) {
       font->face_ = nullptr;
-      error = path + (std::filesystem::exists(path)
+      std::error_code ec;
+      error = path + (std::filesystem::exists(path, ec)
                           ? ": FreeType cannot read the font (error " + std::to_string(e) + ")"
                           : ": no such font file");
       return nullptr;
@@ -94,7 +95,7 @@ Mask Font::Render(const std::string& text, int px) const {
   Mask m;
   if (FT_Set_Pixel_Sizes(face_, 0, static_cast<FT_UInt>(px)) != 0) return m;
   const int ascender = static_cast<int>(face_->size->metrics.ascender >> 6);
-  m.height = ascender - static_cast<int>(face_->size->metrics.descender >> 6);
+  m.height = std::max(0, ascender - static_cast<int>(face_->size->metrics.descender >> 6));
   struct Glyph {
     int x = 0, y = 0, w = 0, h = 0;
     std::vector<uint8_t> bits;
@@ -109,16 +110,28 @@ Mask Font::Render(const std::string& text, int px) const {
       if (FT_Get_Kerning(face_, previous, index, FT_KERNING_DEFAULT, &k) == 0) pen += k.x;
     }
     previous = index;
-    if (FT_Load_Glyph(face_, index, FT_LOAD_RENDER) != 0) continue;
+    // Outlines only, rendered as 8-bit coverage: a font's embedded bitmaps may be 1-bit or
+    // colour, which this mask does not read.
+    if (FT_Load_Glyph(face_, index, FT_LOAD_RENDER | FT_LOAD_NO_BITMAP | FT_LOAD_TARGET_NORMAL) !=
+        0) {
+      continue;
+    }
     const FT_GlyphSlot slot = face_->glyph;
     const FT_Bitmap& b = slot->bitmap;
+    if (b.pixel_mode != FT_PIXEL_MODE_GRAY) {
+      pen += slot->advance.x;
+      continue;
+    }
     Glyph g{static_cast<int>(pen >> 6) + slot->bitmap_left,
             ascender - slot->bitmap_top,
             static_cast<int>(b.width),
             static_cast<int>(b.rows),
             {}};
     for (int y = 0; y < g.h; ++y) {
-      const unsigned char* row = b.buffer + static_cast<ptrdiff_t>(y) * b.pitch;
+      // Rows run downwards whatever the sign of the pitch (upwards-flowing bitmaps start at the
+      // last row).
+      const ptrdiff_t pitch = std::abs(b.pitch);
+      const unsigned char* row = b.buffer + (b.pitch >= 0 ? y : g.h - 1 - y) * pitch;
       g.bits.insert(g.bits.end(), row, row + g.w);
     }
     m.width = std::max(m.width, g.x + g.w);
@@ -308,7 +321,10 @@ void DrawBand(Canvas& canvas, const Plot& plot, const Layout& at, size_t k) {
     return top + plot.band_height * 0.9 - (v - lo) / span * plot.band_height * 0.8;
   };
   const double step = NiceStep(span / 4);
-  for (double v = std::ceil((lo - 0.1 * span) / step) * step; v <= hi + 0.1 * span; v += step) {
+  // Counted, not stepped: a step too small to change a large value would never end the loop.
+  const double first = std::ceil((lo - 0.1 * span) / step) * step;
+  for (int i = 0; i < 64 && first + i * step <= hi + 0.1 * span; ++i) {
+    const double v = first + i * step;
     const double y = y_of(v);
     if (y < top + 7 || y > bottom - 7) continue;
     canvas.Line(at.left - 4, y, at.left, y, kFrame);

@@ -92,7 +92,7 @@ class PauseMotion {
     double breath = 0, closing = 0;
     for (const Event& e : breaths_) breath += e.depth * Bump(t, e.center, e.half_width);
     for (const Event& e : closings_) closing += e.depth * Bump(t, e.center, e.half_width);
-    value[0] += share * (3.0 * breath - 0.5 * closing + jaw_drift_.At(t));
+    value[0] = std::max(0.0, value[0] + share * (3.0 * breath - 0.5 * closing + jaw_drift_.At(t)));
     value[1] = std::max(0.0, value[1] + share * (0.18 * breath + open_drift_.At(t)));
     value[4] = std::min(1.0, value[4] + share * 0.5 * closing * (1 - std::min(1.0, breath)));
   }

@@ -2,8 +2,9 @@
 
 // What an actor's face does when it is not speaking: a smile, a sigh, a yawn, listening. Each
 // is one take: a short rest, the performance, a short rest. Its timing is given as segments
-// (pau, the performance's name, pau), like a spoken take's phones, so that the performance can
-// be cut out as a motion node of its own.
+// (pau, the performance's name, pau), like a spoken take's phones: the session's truth of when
+// the performance happens. (Ingest stores these takes without an alignment, so they give no
+// motion nodes yet.)
 
 #include <cstdint>
 #include <optional>

@@ -143,6 +143,7 @@ Result<std::vector<Segment>> NonSpeechTiming(NonSpeech kind,
   std::ofstream out(wav, std::ios::binary | std::ios::trunc);
   out.write(reinterpret_cast<const char*>(bytes.data()),
             static_cast<std::streamsize>(bytes.size()));
+  out.close();
   if (!out) return Status::Error(wav.string() + ": write failed");
   return segments;
 }

@@ -48,7 +48,7 @@ void MarkPauses(HeldOut& h, double rate) {
 // as many phones with their pauses in the same places (an alignment may call one phone by a
 // look-alike's name; it is still the same place in the line).
 std::vector<float> OnTimeline(const HeldOut& h, const HeldOut& other, int markers, double rate) {
-  if (h.phones.size() != other.phones.size() || other.frames < 2) return {};
+  if (h.phones.empty() || h.phones.size() != other.phones.size() || other.frames < 2) return {};
   for (size_t i = 0; i < h.phones.size(); ++i) {
     if ((h.phones[i].label == "pau") != (other.phones[i].label == "pau")) return {};
   }
@@ -242,12 +242,22 @@ double TrajectoryCorrelation(const std::vector<double>& a, const std::vector<dou
   return saa > 0 && sbb > 0 ? sab / std::sqrt(saa * sbb) : 0.0;
 }
 
-// Squared-error sums, kept so that means over takes weigh every frame alike.
+// Squared-error sums, kept so that means over takes weigh every frame alike. The counts are of
+// samples, fractional where several captures' sums were averaged into one take's (Scale).
 struct Sums {
   std::vector<double> squared;                   // per marker
-  std::vector<int64_t> count;                    // per marker
+  std::vector<double> count;                     // per marker
   double speech_squared = 0, pause_squared = 0;  // over all markers
-  int64_t speech_count = 0, pause_count = 0;
+  double speech_count = 0, pause_count = 0;
+
+  void Scale(double f) {
+    for (double& x : squared) x *= f;
+    for (double& x : count) x *= f;
+    speech_squared *= f;
+    pause_squared *= f;
+    speech_count *= f;
+    pause_count *= f;
+  }
 };
 
 MethodScore Score(const std::string& method,
@@ -266,8 +276,7 @@ MethodScore Score(const std::string& method,
   s.marker_correlation.assign(markers, 0.0);
   sums.squared.assign(markers, 0.0);
   sums.count.assign(markers, 0);
-  double all = 0, lips = 0;
-  int64_t all_n = 0, lips_n = 0;
+  double all = 0, lips = 0, all_n = 0, lips_n = 0;
   std::vector<double> lip_syn, lip_cap, cheek_syn, cheek_cap;
   for (int k = 0; k < markers; ++k) {
     std::vector<double> a, b;  // 3-D trajectories about their means, flattened
@@ -426,6 +435,7 @@ Result<HeldOutTakes> FindHeldOut(store::Store& store, const EvalOptions& options
   }
   if (!options.session_path.empty()) {
     std::ifstream in(options.session_path);
+    if (!in) return Status::Error(options.session_path + ": cannot open");
     try {
       const json session = json::parse(in);
       if (session.contains("takes") && session["takes"].is_array()) {
@@ -468,8 +478,7 @@ Result<std::vector<HeldOut>> OtherCaptures(store::Store& store,
       continue;
     }
     Result<HeldOut> other = FromSession(e, session_path, library);
-    if (!other.ok()) return other.status();
-    out.push_back(std::move(*other));
+    if (other.ok()) out.push_back(std::move(*other));  // one without its truth is no capture
   }
   return out;
 }
@@ -574,7 +583,7 @@ void PoolErrors(const std::vector<const Sums*>& sums,
   const int markers = static_cast<int>(lip.size());
   out.marker_rmse_mm.assign(markers, 0.0);
   double all = 0, lips = 0, speech = 0, pause = 0;
-  int64_t all_n = 0, lips_n = 0, speech_n = 0, pause_n = 0;
+  double all_n = 0, lips_n = 0, speech_n = 0, pause_n = 0;
   for (const Sums* s : sums) {
     speech += s->speech_squared;
     speech_n += s->speech_count;
@@ -582,8 +591,7 @@ void PoolErrors(const std::vector<const Sums*>& sums,
     pause_n += s->pause_count;
   }
   for (int k = 0; k < markers; ++k) {
-    double sq = 0;
-    int64_t n = 0;
+    double sq = 0, n = 0;
     for (const Sums* s : sums) {
       sq += s->squared[k];
       n += s->count[k];
@@ -596,7 +604,7 @@ void PoolErrors(const std::vector<const Sums*>& sums,
       lips_n += n;
     }
   }
-  auto rms = [](double sq, int64_t n) { return n > 0 ? std::sqrt(sq / n) : 0.0; };
+  auto rms = [](double sq, double n) { return n > 0 ? std::sqrt(sq / n) : 0.0; };
   out.rmse_mm = rms(all, all_n);
   out.lip_rmse_mm = rms(lips, lips_n);
   out.speech_rmse_mm = rms(speech, speech_n);
@@ -610,8 +618,8 @@ std::vector<const Sums*> Pointers(const std::vector<Sums>& sums) {
 }
 
 // The repetition floor of `h`: its other captures on its timeline, scored together (correlations
-// averaged over them); none when no capture has its phones. The pooled sums go to `sums`, the
-// number of captures used to `used`.
+// averaged over them); none when no capture has its phones. The pooled sums, averaged over the
+// captures, go to `sums`, the number of captures used to `used`.
 std::optional<MethodScore> Floor(const HeldOut& h,
                                  const std::vector<HeldOut>& others,
                                  const ScoredMarkers& scored,
@@ -634,6 +642,8 @@ std::optional<MethodScore> Floor(const HeldOut& h,
   used = static_cast<int>(each.size());
   if (each.empty()) return std::nullopt;
   PoolErrors({&sums}, scored.lip, floor);
+  // One take's frames count once in a mean over takes, however many captures measured them.
+  sums.Scale(1.0 / used);
   for (const MethodScore& e : each) {
     floor.lip_vertical_correlation += e.lip_vertical_correlation / used;
     floor.cheek_vertical_correlation += e.cheek_vertical_correlation / used;

@@ -340,6 +340,7 @@ namespace efase::synth {
 
 Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Weighted(
     std::shared_ptr<const NodeLibrary> base, const std::vector<double>& marker_weights) {
+  if (base->base_ != nullptr) base = base->base_;  // weights apply to the frames as captured
   const int markers = base->layout_.size();
   if (static_cast<int>(marker_weights.size()) != markers) {
     return Status::Error("marker weights: " + std::to_string(marker_weights.size()) +
@@ -390,11 +391,26 @@ Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Weighted(
   out->by_phone_ = base->by_phone_;
   out->owned_features_.assign(base->stride_ * base->nodes_.size(), 0.0f);
   const int blocks = base->samples_ + 5;  // signature samples, first, last, predicted, v, v
+  double velocity_before = 0, velocity_after = 0;
   for (int slot = 0; slot < base->size(); ++slot) {
     for (int b = 0; b < blocks; ++b) {
       const size_t at = base->Offset(slot) + static_cast<size_t>(b) * k;
       Eigen::Map<const Eigen::VectorXf> from(base->features_ + at, k);
-      Eigen::Map<Eigen::VectorXf>(&out->owned_features_[at], k) = t * from;
+      Eigen::Map<Eigen::VectorXf> to(&out->owned_features_[at], k);
+      to = t * from;
+      if (b >= blocks - 2 && from.allFinite()) {
+        velocity_before += from.squaredNorm();
+        velocity_after += to.squaredNorm();
+      }
+    }
+  }
+  // Velocities keep their own mean square too: the lips move faster than the brows, so the
+  // positions' scale would weigh the velocity term more than it was.
+  if (velocity_after > 0 && velocity_before > 0) {
+    const auto scale = static_cast<float>(std::sqrt(velocity_before / velocity_after));
+    for (int slot = 0; slot < base->size(); ++slot) {
+      float* v = &out->owned_features_[base->Offset(slot) + static_cast<size_t>(blocks - 2) * k];
+      for (int i = 0; i < 2 * k; ++i) v[i] *= scale;
     }
   }
   out->features_ = out->owned_features_.data();

@@ -79,9 +79,11 @@ class NodeLibrary {
   // the weight of each marker (on its three coordinates) and C the basis (K × D), every feature
   // block of every node is transformed by T, TᵀT = C W Cᵀ, scaled so that the mean squared
   // distance over the model's variance (its eigenvalues) stays what it was; |T a − T b|² is then
-  // the weighted squared distance of the frames a and b. Nodes, frames and all else are base's
-  // (kept alive by the result). Errors: not one weight per marker, a weight negative or not
-  // finite, weights on markers that do not move in the model.
+  // the weighted squared distance of the frames a and b. The velocity blocks are scaled again to
+  // keep their mean square over the nodes. Nodes, frames and all else are base's (kept alive by
+  // the result); a weighted `base` is weighted anew from its own base. Errors: not one weight
+  // per marker, a weight negative or not finite, weights on markers that do not move in the
+  // model.
   static Result<std::shared_ptr<const NodeLibrary>> Weighted(
       std::shared_ptr<const NodeLibrary> base, const std::vector<double>& marker_weights);
 

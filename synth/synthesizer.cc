@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <mutex>
+#include <tuple>
 
 #include "base/clock.h"
 
@@ -14,23 +16,44 @@ double MillisecondsSince(std::chrono::steady_clock::time_point start) {
       .count();
 }
 
-// The library the costs measure: `given`, or given with the costs' marker weights.
-std::shared_ptr<const NodeLibrary> CostLibrary(std::shared_ptr<const NodeLibrary> given,
-                                               const CostOptions& costs) {
-  if (!costs.HasMarkerWeights()) return given;
-  Result<std::shared_ptr<const NodeLibrary>> weighted =
-      NodeLibrary::Weighted(given, costs.MarkerWeights(given->layout()));
-  return weighted.ok() ? *weighted : given;
+// The library the costs measure: `given`, or given with the costs' marker weights, and why not
+// when they cannot apply. Weighted libraries are kept while in use, so that synthesizers of one
+// library with the same weights (an evaluation's methods, a page's requests) share one.
+std::pair<std::shared_ptr<const NodeLibrary>, std::string> CostLibrary(
+    std::shared_ptr<const NodeLibrary> given, const CostOptions& costs) {
+  if (!costs.HasMarkerWeights()) return {given, ""};
+  const std::vector<double> weights = costs.MarkerWeights(given->layout());
+  if (std::all_of(weights.begin(), weights.end(), [](double w) { return w == 1.0; })) {
+    return {given,
+            "marker weights: no marker of the database is in a weighted region (lips ULO*, ULI*, "
+            "LLO*, LLI*, LC*; jaw CHIN*, JAW*, ML*; cheeks CHK*, NL*; brows BR*): every marker "
+            "counts alike"};
+  }
+  struct Kept {
+    std::weak_ptr<const NodeLibrary> given, weighted;
+    std::vector<double> weights;
+  };
+  static std::mutex mutex;
+  static std::vector<Kept> kept;
+  std::lock_guard<std::mutex> lock(mutex);
+  std::erase_if(kept, [](const Kept& k) { return k.weighted.expired() || k.given.expired(); });
+  for (const Kept& k : kept) {
+    if (k.given.lock() == given && k.weights == weights) return {k.weighted.lock(), ""};
+  }
+  Result<std::shared_ptr<const NodeLibrary>> weighted = NodeLibrary::Weighted(given, weights);
+  if (!weighted.ok()) return {given, weighted.message() + ": every marker counts alike"};
+  kept.push_back({given, *weighted, weights});
+  return {*weighted, ""};
 }
 
 }  // namespace
 
 Synthesizer::Synthesizer(std::shared_ptr<const NodeLibrary> library,
                          const SynthesisOptions& options)
-    : given_(library),
-      library_(CostLibrary(std::move(library), options.costs)),
-      options_(options),
-      cache_(library_, options.costs) {}
+    : given_(library), options_(options), cache_(given_, options.costs) {
+  std::tie(library_, weights_warning_) = CostLibrary(given_, options.costs);
+  if (library_ != given_) cache_.SetLibrary(library_);
+}
 
 void Synthesizer::SetOptions(const SynthesisOptions& options) {
   // The kept passes hold transition costs; the other costs are in each search's plan.
@@ -41,7 +64,7 @@ void Synthesizer::SetOptions(const SynthesisOptions& options) {
   const bool reweigh = !options.costs.SameMarkerWeights(options_.costs);
   options_ = options;
   if (reweigh) {
-    library_ = CostLibrary(given_, options.costs);
+    std::tie(library_, weights_warning_) = CostLibrary(given_, options.costs);
     cache_.SetLibrary(library_);
   }
   cache_.SetOptions(options.costs);
@@ -143,6 +166,7 @@ Result<Synthesis> Synthesizer::Synthesize(const SynthesisInput& input) {
   out.cost = path.cost;
   out.candidates = plan.candidates();
   out.warnings = plan.warnings;
+  if (!weights_warning_.empty()) out.warnings.push_back(weights_warning_);
   out.rate_hz = options_.concat.rate_hz > 0 ? options_.concat.rate_hz : library_->rate_hz();
 
   Result<std::vector<std::string>> emotions = PhoneEmotions(input);

@@ -106,7 +106,7 @@ class Synthesizer {
   const SynthesisOptions& options() const { return options_; }
   // The library searched: the one given, measured with the costs' marker weights when they
   // have any (NodeLibrary::Weighted; a library whose markers cannot be weighted is searched
-  // unweighted).
+  // unweighted, and every result says so in its warnings).
   const NodeLibrary& library() const { return *library_; }
 
   // Errors: bad input (input.h, search.h), with a message that names it.
@@ -137,6 +137,7 @@ class Synthesizer {
   std::shared_ptr<const NodeLibrary> library_;  // given_, or given_ with marker weights
   SynthesisOptions options_;
   TransitionCache cache_;
+  std::string weights_warning_;  // why the marker weights do not apply, when they do not
   std::shared_ptr<SearchPasses> passes_;
   double matrices_ms_ = 0;  // the last Prepare's time
 };

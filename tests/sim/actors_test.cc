@@ -88,9 +88,9 @@ TEST(Actors, TheFirstIsTheDefaultFaceTheOthersTheirOwn) {
       const auto& q = base.markers[m].neutral;
       moved += std::hypot(p[0] - q[0], p[1] - q[1], p[2] - q[2]) / base.markers.size();
     }
-    EXPECT_GT(moved, 0.5);   // mm: a face of its own
-    EXPECT_LT(moved, 15.0);  // and still a face
-    EXPECT_GT(std::fabs(MouthWidth(actor.face) - MouthWidth(base)), 0.05);
+    EXPECT_GT(moved, 0.5);                                                 // mm: a face of its own
+    EXPECT_LT(moved, 15.0);                                                // and still a face
+    EXPECT_GT(std::fabs(MouthWidth(actor.face) - MouthWidth(base)), 0.5);  // mm
     EXPECT_NE(actor.amplitude, 1.0);
     EXPECT_NE(actor.decay_per_s, 28.0);
   }
@@ -143,6 +143,7 @@ TEST(Session, RepetitionsAndActorsEachTakeTheirOwn) {
     ASSERT_EQ(truth[i].size(), truth[0].size());
     for (size_t k = 0; k < truth[0].size(); ++k) EXPECT_EQ(truth[i][k].phone, truth[0][k].phone);
     EXPECT_NEAR(truth[i].back().end_s, truth[0].back().end_s, 0.2 * truth[0].back().end_s);
+    EXPECT_NE(truth[i].back().end_s, truth[0].back().end_s);  // each at its own pace
     EXPECT_NE(Slurp(dir / takes[i]["truth"]["c3d"].get<std::string>()),
               Slurp(dir / takes[0]["truth"]["c3d"].get<std::string>()));
   }
@@ -157,7 +158,7 @@ TEST(Session, RepetitionsAndActorsEachTakeTheirOwn) {
     return std::hypot(p[0] - q[0], p[1] - q[1], p[2] - q[2]);
   };
   EXPECT_NEAR(first_frame_width(0), first_frame_width(1), 1.5);
-  EXPECT_GT(std::fabs(first_frame_width(2) - first_frame_width(0)), 0.05);
+  EXPECT_GT(std::fabs(first_frame_width(2) - first_frame_width(0)), 0.5);
 }
 
 TEST(Session, RepetitionsAndActorsAreChecked) {

@@ -34,8 +34,8 @@ struct Scratch {
   }
 };
 
-// Five sentences, neutral, three captures each, with the stage's alignment; built once per
-// process in its own folder, removed at exit.
+// Five sentences, neutral and happy, three captures each, with the stage's alignment; built
+// once per process in its own folder, removed at exit.
 const Repeated& Built() {
   static const Scratch scratch;
   static const Repeated built = [] {
@@ -44,7 +44,7 @@ const Repeated& Built() {
     sim::SessionOptions o;
     o.out_dir = (r.dir / "session").string();
     o.sentences = 5;
-    o.emotions = {devices::Emotion::kNeutral};
+    o.emotions = {devices::Emotion::kNeutral, devices::Emotion::kHappy};
     o.repetitions = 3;
     o.stage_alignment = true;
     o.seed = 4;
@@ -80,7 +80,7 @@ TEST(RepetitionFloor, EveryHeldOutTakeIsMeasuredAgainstItsOtherCaptures) {
   for (const TakeEval& t : report->takes) {
     SCOPED_TRACE(t.take);
     ASSERT_TRUE(t.floor.has_value());
-    EXPECT_EQ(t.floor_captures, 2);  // the line's two other captures
+    EXPECT_EQ(t.floor_captures, 2);  // the line's two other captures, not the other emotion's
     const std::map<std::string, MethodScore> m = ByMethod(t.methods);
     // Two performances of one line are closer than any synthesis from other lines.
     EXPECT_GT(t.floor->rmse_mm, 0.05);
@@ -127,6 +127,31 @@ TEST(RepetitionFloor, ALineCapturedOnceHasNone) {
   EXPECT_EQ(report->takes[0].methods[0].floor_ratio, 0);
   ASSERT_TRUE(report->takes[1].floor.has_value());
   EXPECT_EQ(report->floor_takes, 1);  // the mean's floor is over the take that has one
+}
+
+TEST(RepetitionFloor, EveryTakeCountsOnceInTheMeanHoweverManyCapturesItHas) {
+  // s001 keeps its two other captures, s005 one.
+  const Repeated& r = Built();
+  const fs::path dir = pipeline::TestDir();
+  fs::copy_file(r.db, dir / "fewer.sqlite");
+  auto store = store::OpenOrDie((dir / "fewer.sqlite").string());
+  ASSERT_TRUE(store->DeleteTake("s005_neutral_r3").ok());
+  pipeline::RebuildOrDie(*store);
+  EvalOptions options;
+  options.takes = {"s001_neutral_r1", "s005_neutral_r1"};
+  Result<EvalReport> report = Evaluate(*store, options);
+  ASSERT_TRUE(report.ok()) << report.message();
+  const TakeEval& a = report->takes[0];
+  const TakeEval& b = report->takes[1];
+  ASSERT_TRUE(a.floor && b.floor && report->floor);
+  EXPECT_EQ(a.floor_captures, 2);
+  EXPECT_EQ(b.floor_captures, 1);
+  // The mean floor weighs each take by its frames (every marker of every frame is there).
+  const double fa = static_cast<double>(a.frames), fb = static_cast<double>(b.frames);
+  const double expected = std::sqrt(
+      (fa * a.floor->rmse_mm * a.floor->rmse_mm + fb * b.floor->rmse_mm * b.floor->rmse_mm) /
+      (fa + fb));
+  EXPECT_NEAR(report->floor->rmse_mm, expected, 0.01 * expected);
 }
 
 TEST(RepetitionFloor, TheSessionsOwnCapturesCountForATakeOnlyInTheSession) {

@@ -580,6 +580,14 @@ TEST(MarkerWeights, FeaturesMeasureTheWeightedDistanceOfTheMarkers) {
   const double expected = weighted * (kept / trace) / base.variance();
   EXPECT_NEAR(squared((*lips)->first(u), (*lips)->first(v)), expected, 1e-3 * expected);
   EXPECT_GT(std::fabs(expected - squared(base.first(u), base.first(v))), 1e-3 * expected);
+  // The velocities keep their mean square over the nodes.
+  double v_base = 0, v_lips = 0;
+  for (int slot = 0; slot < base.size(); ++slot) {
+    const std::vector<float> zero(k, 0.0f);
+    v_base += squared(base.first_velocity(slot), zero.data());
+    v_lips += squared((*lips)->first_velocity(slot), zero.data());
+  }
+  EXPECT_NEAR(v_lips, v_base, 0.05 * v_base);
   // Everything but the features is the library's.
   EXPECT_EQ((*lips)->size(), base.size());
   EXPECT_EQ((*lips)->node(v).coefficients, base.node(v).coefficients);
@@ -605,6 +613,12 @@ TEST(MarkerWeights, TheSynthesizerSearchesWithThemAndDropsThemAgain) {
   auto without = plain.Synthesize(in);
   ASSERT_TRUE(without.ok()) << without.message();
   EXPECT_EQ(&plain.library(), b.library.get());
+  // The weighted search measured its transitions otherwise.
+  EXPECT_NE(with->cost.transition, without->cost.transition);
+  EXPECT_TRUE(with->warnings.empty());
+  // Two synthesizers with the same weights share one weighted library.
+  Synthesizer twin(b.library, options);
+  EXPECT_EQ(&twin.library(), &weighted.library());
   // Back to no weights: the library given, and the plain search's result.
   weighted.SetOptions(SynthesisOptions{});
   EXPECT_EQ(&weighted.library(), b.library.get());
