@@ -60,12 +60,6 @@ Result<std::vector<Gesture>> MakeGestures(const std::vector<Segment>& segments,
   return gestures;
 }
 
-// A smooth bump: 1 at `center`, falling to 0 at `half_width` either side (raised cosine).
-double Bump(double t, double center, double half_width) {
-  const double x = (t - center) / half_width;
-  return std::fabs(x) >= 1 ? 0.0 : 0.5 * (1 + std::cos(M_PI * x));
-}
-
 // What a pause adds to the articulation at time t, before its share is applied: a breath in
 // before speech resumes (lips part, jaw drops), the lips closing after speech stops, and drift.
 class PauseMotion {

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "sim/smooth_signal.h"
+
 namespace efase::sim {
 namespace {
 
@@ -14,12 +16,6 @@ double Envelope(double u, double ramp) {
   if (u <= 0 || u >= 1) return 0;
   const double x = std::min({1.0, u / ramp, (1 - u) / ramp});
   return x * x * (3 - 2 * x);
-}
-
-// A smooth bump of the event's fraction u: 1 at `center`, 0 beyond `half_width` either side.
-double Bump(double u, double center, double half_width) {
-  const double x = (u - center) / half_width;
-  return std::fabs(x) >= 1 ? 0.0 : 0.5 * (1 + std::cos(M_PI * x));
 }
 
 void Perform(NonSpeech kind, double u, FaceControls& c) {

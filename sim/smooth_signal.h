@@ -30,4 +30,10 @@ class SmoothSignal {
   std::array<std::array<double, 3>, 3> parts_{};
 };
 
+// A smooth bump: 1 at `center`, falling to 0 at `half_width` either side (a raised cosine).
+inline double Bump(double t, double center, double half_width) {
+  const double x = (t - center) / half_width;
+  return std::fabs(x) >= 1 ? 0.0 : 0.5 * (1 + std::cos(M_PI * x));
+}
+
 }  // namespace efase::sim
