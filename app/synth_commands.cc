@@ -29,6 +29,7 @@ struct SynthArgs {
   double rate = 0;
   uint64_t seed = 1;
   bool json = false;
+  bool pause_nodes = false;
 };
 
 synth::SearchMethod MethodOf(const std::string& name) {
@@ -140,6 +141,7 @@ int RunSynth(const SynthArgs& a) {
   if (!a.constraints.empty()) input.constraints = OrFail(synth::ReadConstraintFile(a.constraints));
   synth::SynthesisOptions options;
   options.method = MethodOf(a.method);
+  options.pause_nodes = a.pause_nodes;
   options.seed = a.seed;
   options.concat.rate_hz = a.rate;
   if (auto w = synth::ParseCostWeights(a.weights, options.costs); !w.ok()) {
@@ -278,7 +280,7 @@ CommandSpec SynthCommand() {
       "synthesize facial animation from phonemes or text, emotions and node constraints",
       "usage: efase synth --db DB --phonemes FILE [--emotions FILE] [--constraints FILE]\n"
       "                   --out FILE [--json] [--method best|greedy|random] [--rate HZ]\n"
-      "                   [--weights NAME=V,...]\n"
+      "                   [--weights NAME=V,...] [--pause-nodes]\n"
       "usage: efase synth --db DB --text \"...\" [--emotion E] [--constraints FILE] --out FILE\n"
       "                   [--audio OUT.wav | --recording LINE.wav] [--json]\n"
       "  FILE formats: phonemes as Festival labels (\"end_time phone\" lines; HTK, TextGrid and\n"
@@ -290,7 +292,9 @@ CommandSpec SynthCommand() {
       "  aligner aligns to the text and which stays the result's speech. --out: .c3d, .trc, .csv\n"
       "  (the database's markers, mm, head motion removed). --json: path [{index, phone, node,\n"
       "  emotion, start, end, ...}], cost {total, transition, observation, emotion, ...},\n"
-      "  timings {search_ms, total_ms, ...}, candidates. --method greedy|random: baselines.\n",
+      "  timings {search_ms, total_ms, ...}, candidates. --method greedy|random: baselines.\n"
+      "  --pause-nodes: pauses searched among the database's captured pauses (nodes with\n"
+      "  negative ids) instead of relaxing towards the rest pose.\n",
       [](CLI::App& cmd) -> std::function<int()> {
         auto a = std::make_shared<SynthArgs>();
         cmd.add_option("--db", a->db, "the motion database")->required();
@@ -311,6 +315,7 @@ CommandSpec SynthCommand() {
         cmd.add_option("--seed", a->seed, "for --method random");
         cmd.add_option("--rate", a->rate, "output frame rate (default: the database's)");
         cmd.add_option("--weights", a->weights, "cost weights: name=value,... (synth/costs.h)");
+        cmd.add_flag("--pause-nodes", a->pause_nodes, "search pauses among captured ones");
         cmd.add_flag("--json", a->json, "print the report as JSON");
         return [a] { return RunSynth(*a); };
       }};

@@ -38,7 +38,7 @@ struct MotionNode {
   NodeOrigin origin = NodeOrigin::kCapture;
   std::string take;         // the take it was chopped from; empty for a drawn node
   std::string sentence;     // the take's sentence id
-  std::string phone;        // Festival phone, never "pau"
+  std::string phone;        // Festival phone, never "pau" (but a synthesis library's pauses)
   std::string prev_phone;   // the phone before it in the alignment ("pau" at the start)
   std::string next_phone;   // the phone after it ("pau" at the end)
   std::string emotion;      // "neutral", "happy", "angry", "sad"; empty when the take has none

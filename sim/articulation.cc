@@ -118,7 +118,8 @@ Result<std::vector<FaceControls>> Articulate(const std::vector<Segment>& segment
   if (!gestures.ok()) return gestures.status();
   std::vector<FaceControls> out(static_cast<size_t>(std::max<int64_t>(frames, 0)));
   std::optional<PauseMotion> pause_motion;
-  if (options.pause_motion) pause_motion.emplace(segments, rng);
+  std::mt19937_64 pause_rng(options.pause_seed);
+  if (options.pause_motion) pause_motion.emplace(segments, pause_rng);
   for (int64_t f = 0; f < frames; ++f) {
     const double t = static_cast<double>(f) / options.rate_hz;
     std::array<double, kControls> sum{}, weight{};

@@ -26,6 +26,9 @@ struct ArticulationOptions {
   // drops for a breath; after it stops the lips close and the jaw settles; and the face drifts
   // a little all the while. False: a pause only relaxes towards the rest pose.
   bool pause_motion = true;
+  // The pause motion's own random numbers (breath depths, drift) come from this seed, not from
+  // the take's generator, so that adding it changed nothing else a take draws.
+  uint64_t pause_seed = 1;
 
   Status Check() const;
 };

@@ -165,9 +165,13 @@ Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
   ArticulationOptions articulation;
   articulation.rate_hz = o.rate_hz;
   // The emotion's amplitude, the actor's, and this repetition's own within a few per cent.
+  // Drawn from a generator of its own, as the pause motion is, so that the take's other draws
+  // (targets, expression, head motion, the stage's faults) are what they were before either.
+  std::mt19937_64 performance(take_seed ^ 0x9e3779b97f4a7c15ULL);
+  articulation.pause_seed = performance();
   std::normal_distribution<double> repetition(1.0, 0.04);
   articulation.amplitude =
-      StyleFor(plan.emotion).amplitude * actor.amplitude * std::clamp(repetition(rng), 0.9, 1.1);
+      StyleFor(plan.emotion).amplitude * actor.amplitude * std::clamp(repetition(performance), 0.9, 1.1);
   articulation.decay_per_s = actor.decay_per_s;
   // A performance without words rests while it happens; it is added to the expression after.
   std::vector<Segment> spoken = *segments;

@@ -36,6 +36,7 @@ Status CostOptions::Check() const {
                                                     {"duration", duration},
                                                     {"substitute", substitute},
                                                     {"emotion", emotion},
+                                                    {"pause_place", pause_place},
                                                     {"lips", lips},
                                                     {"jaw", jaw},
                                                     {"cheeks", cheeks},
@@ -97,6 +98,7 @@ Status ParseCostWeights(std::string_view spec, CostOptions& options) {
                                                     {"duration", &o.duration},
                                                     {"substitute", &o.substitute},
                                                     {"emotion", &o.emotion},
+                                                    {"pause_place", &o.pause_place},
                                                     {"lips", &o.lips},
                                                     {"jaw", &o.jaw},
                                                     {"cheeks", &o.cheeks},
@@ -115,8 +117,8 @@ Status ParseCostWeights(std::string_view spec, CostOptions& options) {
     if (field == nullptr) {
       return Status::Error("cost weight \"" + Printable(name) +
                            "\": expected smoothing, no_predecessor_cost, position, velocity, "
-                           "context, duration, substitute, emotion, lips, jaw, cheeks or "
-                           "brows");
+                           "context, duration, substitute, emotion, pause_place, lips, jaw, "
+                           "cheeks or brows");
     }
     if (!value) return Status::Error("cost weight " + std::string(name) + ": expected =NUMBER");
     *field = *value;
@@ -192,6 +194,14 @@ double ObservationCost(const Utterance& u,
                        bool substitute,
                        const CostOptions& o) {
   double cost = substitute ? o.substitute : 0.0;
+  if (node.phone == "pau") {
+    // A pause's place in the sentence: at its start (nothing before), its end (nothing after),
+    // or between words. A breath before the next phrase is not how a sentence ends.
+    static const int kPause = PhoneIndex("pau");
+    const int place_u = (u_prev == kPause ? 1 : 0) + (u_next == kPause ? 2 : 0);
+    const int place_node = (node_prev == kPause ? 1 : 0) + (node_next == kPause ? 2 : 0);
+    if (place_u != place_node) cost += o.pause_place;
+  }
   cost += o.context *
           ((1.0 - PhoneSimilarity(u_prev, node_prev)) + (1.0 - PhoneSimilarity(u_next, node_next)));
   const double target = u.end_s - u.start_s;

@@ -19,7 +19,8 @@
 //        carries its last frame one frame on.
 // Observation cost OC(P, o) = substitute (when o is not of phone P but of its viseme class, for
 //   a phone the database has no node of) + context · Σ over both sides (1 − similarity of the
-//   utterance's neighbour and the node's, align/phone_features.h) + duration · ln(d_P / d_o)².
+//   utterance's neighbour and the node's, align/phone_features.h) + duration · ln(d_P / d_o)²
+//   (+ pause_place for a pause node from another place in the sentence than the pause's).
 // Emotion mismatch penalty EMP(E, o) = 0 when o's emotion is E, `emotion` otherwise.
 
 #include <string>
@@ -41,6 +42,9 @@ struct CostOptions {
   double context = 1.0;     // per side, times (1 − phone similarity)
   double duration = 0.5;    // times ln(target / node duration)²
   double substitute = 2.0;  // a node of another phone of the same viseme class
+  // A pause node from another place in its sentence than the pause it stands for (start, end,
+  // between words; SynthesisOptions.pause_nodes).
+  double pause_place = 4.0;
   // Emotion mismatch penalty.
   double emotion = 3.0;
   // Marker weights in the transition costs: how much each region's markers count in the
@@ -61,8 +65,8 @@ struct CostOptions {
 };
 
 // Sets weights from "name=value,name=value" (names as the fields above: smoothing,
-// no_predecessor_cost, position, velocity, context, duration, substitute, emotion, lips, jaw,
-// cheeks, brows). Errors: an
+// no_predecessor_cost, position, velocity, context, duration, substitute, emotion, pause_place,
+// lips, jaw, cheeks, brows). Errors: an
 // unknown name, a value that is not a number, a weight that fails Check().
 Status ParseCostWeights(std::string_view spec, CostOptions& options);
 

@@ -390,6 +390,9 @@ struct Method {
 std::vector<Method> Methods(const SynthesisOptions& synthesis) {
   std::vector<Method> methods;
   methods.push_back({"dp", synthesis});
+  SynthesisOptions pauses = synthesis;
+  pauses.pause_nodes = true;
+  methods.push_back({"dp_pauses", pauses});
   SynthesisOptions no_pvc = synthesis;
   no_pvc.costs.position = 0;
   no_pvc.costs.velocity = 0;

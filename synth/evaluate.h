@@ -41,11 +41,11 @@ struct EvalOptions {
 
 // How one method did on one take (or on average).
 struct MethodScore {
-  std::string method;                      // "dp", "dp_no_pvc", "greedy", "random", "average_face"
-  double rmse_mm = 0;                      // RMS over markers and frames of the 3-D distance
-  double speech_rmse_mm = 0;               // the same over the frames outside pauses
-  double pause_rmse_mm = 0;                // and inside them (0 without pauses)
-  double lip_rmse_mm = 0;                  // the same over the lip markers (ULO*, LLO*, LC*)
+  std::string method;         // "dp", "dp_pauses", "dp_no_pvc", "greedy", "random", "average_face"
+  double rmse_mm = 0;         // RMS over markers and frames of the 3-D distance
+  double speech_rmse_mm = 0;  // the same over the frames outside pauses
+  double pause_rmse_mm = 0;   // and inside them (0 without pauses)
+  double lip_rmse_mm = 0;     // the same over the lip markers (ULO*, LLO*, LC*)
   double lip_vertical_correlation = 0;     // of the lip marker's vertical trajectory
   double cheek_vertical_correlation = 0;   // of the cheek marker's
   double cost = 0;                         // the path's cost (0 for the average face)

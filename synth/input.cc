@@ -193,7 +193,7 @@ Result<std::vector<std::string>> PhoneEmotions(const SynthesisInput& input) {
   return out;
 }
 
-Result<PlanInput> ToPlanInput(const SynthesisInput& input) {
+Result<PlanInput> ToPlanInput(const SynthesisInput& input, bool pause_nodes) {
   if (input.phones.empty()) return Status::Error("the input has no phones");
   for (size_t i = 0; i < input.phones.size(); ++i) {
     const align::Interval& p = input.phones[i];
@@ -214,7 +214,7 @@ Result<PlanInput> ToPlanInput(const SynthesisInput& input) {
   bool after_pause = true;
   for (size_t i = 0; i < input.phones.size(); ++i) {
     const align::Interval& p = input.phones[i];
-    if (p.label == "pau") {
+    if (p.label == "pau" && !pause_nodes) {
       after_pause = true;
       continue;
     }

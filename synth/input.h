@@ -59,9 +59,10 @@ Result<SynthesisInput> InputFromRecording(const std::string& text,
 // gap, or that end before the last spoken phone does.
 Result<std::vector<std::string>> PhoneEmotions(const SynthesisInput& input);
 
-// The search's view of the input: its utterances (the phones that are not pauses) with their
+// The search's view of the input: its utterances (the phones that are not pauses, and with
+// `pause_nodes` the pauses too, as utterances of "pau" searched like any phone) with their
 // context, timing and emotion. Errors: no phones, an unknown phone, overlapping or unordered
 // phones, no phone but pauses, the emotion errors above.
-Result<PlanInput> ToPlanInput(const SynthesisInput& input);
+Result<PlanInput> ToPlanInput(const SynthesisInput& input, bool pause_nodes = false);
 
 }  // namespace efase::synth

@@ -132,6 +132,7 @@ Status NodeLibrary::LoadBlocks(store::Store& store,
     }
     block_of[t.take] = static_cast<int>(blocks_.size());
     blocks_.push_back(std::move(c).value());
+    AddPauseNodes(t.take, t.frames, by_take[t.take], covered);
   }
   std::vector<double> all(dims, 0.0);
   int64_t all_count = 0;
@@ -151,6 +152,50 @@ Status NodeLibrary::LoadBlocks(store::Store& store,
   }
 
   return Status::Ok();
+}
+
+void NodeLibrary::AddPauseNodes(const std::string& take,
+                                int64_t frames,
+                                std::vector<const MotionNode*> nodes,
+                                const std::vector<bool>& covered) {
+  if (nodes.empty()) return;  // a take without an alignment has no pauses to tell
+  std::sort(nodes.begin(), nodes.end(), [](const MotionNode* a, const MotionNode* b) {
+    return a->first_frame < b->first_frame;
+  });
+  const float* block = blocks_.back().data();
+  const double rate = rate_hz_ > 0 ? rate_hz_ : 120;
+  size_t next = 0;  // the first node starting at or after the run
+  for (int64_t a = 0; a < frames;) {
+    if (covered[a]) {
+      ++a;
+      continue;
+    }
+    int64_t b = a;
+    while (b < frames && !covered[b]) ++b;
+    while (next < nodes.size() && nodes[next]->first_frame < b) ++next;
+    if (b - a >= kMinPauseFrames) {
+      const MotionNode* before = next > 0 ? nodes[next - 1] : nullptr;
+      const MotionNode* after = next < nodes.size() ? nodes[next] : nullptr;
+      LibraryNode ln;
+      MotionNode& n = ln.node;
+      n.id = --last_pause_id_;
+      n.take = take;
+      n.sentence = nodes.front()->sentence;
+      n.phone = "pau";
+      n.prev_phone = before != nullptr ? before->phone : "pau";
+      n.next_phone = after != nullptr ? after->phone : "pau";
+      n.emotion = nodes.front()->emotion;
+      n.first_frame = a;
+      n.frames = b - a;
+      n.start_s = static_cast<double>(a) / rate;
+      n.end_s = static_cast<double>(b) / rate;
+      n.pred = before != nullptr ? before->id : 0;
+      n.succ = after != nullptr ? after->id : 0;
+      ln.coefficients = block + a * dims_;
+      nodes_.push_back(std::move(ln));
+    }
+    a = b;
+  }
 }
 
 Status NodeLibrary::LoadNodes(store::Store& store,
@@ -244,7 +289,7 @@ void NodeLibrary::MeasureScales(const std::set<std::string>& excluded) {
     const size_t values = static_cast<size_t>(n.node.frames) * dims_;
     const bool finite = AllFinite(n.coefficients, values);
     n.candidate = !n.node.deleted && finite && !excluded.count(n.node.sentence);
-    if (!finite) continue;
+    if (!finite || n.node.phone == "pau") continue;  // the scales are the phones' own
     for (int64_t f = 1; f < n.node.frames; ++f) {
       const float* a = n.coefficients + (f - 1) * dims_;
       for (int d = 0; d < dims_; ++d) {
@@ -259,6 +304,7 @@ void NodeLibrary::MeasureScales(const std::set<std::string>& excluded) {
     double sum = 0;
     int64_t count = 0;
     for (const LibraryNode& n : nodes_) {
+      if (n.node.phone == "pau") continue;
       for (int64_t i = 0; i < n.node.frames * dims_; ++i) {
         if (std::isfinite(n.coefficients[i])) sum += double(n.coefficients[i]) * n.coefficients[i];
       }
@@ -286,7 +332,7 @@ void NodeLibrary::MakeFeatures() {
     n.next_phone = PhoneIndex(n.node.next_phone);
     if (n.candidate) {
       by_phone_[n.node.phone].push_back(s);
-      ++candidate_count_;
+      if (n.node.phone != "pau") ++candidate_count_;
     }
     if (!AllFinite(n.coefficients, static_cast<size_t>(n.node.frames) * dims_)) continue;
     times.resize(n.node.frames);
@@ -329,7 +375,9 @@ const std::vector<int>& NodeLibrary::Candidates(std::string_view phone) const {
 
 std::vector<std::string> NodeLibrary::Phones() const {
   std::vector<std::string> phones;
-  for (const auto& [phone, slots] : by_phone_) phones.push_back(phone);
+  for (const auto& [phone, slots] : by_phone_) {
+    if (phone != "pau") phones.push_back(phone);
+  }
   std::sort(phones.begin(), phones.end());
   return phones;
 }

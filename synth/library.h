@@ -16,6 +16,13 @@
 //
 // Deleted nodes are kept (a kept node's captured predecessor may be one, and the direct
 // smoothing cost compares against it) but are never candidates.
+//
+// Pauses are nodes too, made here and not stored: every run of at least kMinPauseFrames frames
+// of a captured take that no node covers (before the first phone, between words, after the
+// last) is a node of phone "pau" with a negative id, its take's sentence and emotion, the phones
+// either side as its context ("pau" at the take's ends) and the node before it as its
+// predecessor. They are candidates of "pau" only (Candidates("pau")), for a synthesis that
+// searches pauses (SynthesisOptions.pause_nodes); candidates() and Phones() leave them out.
 
 #include <cstdint>
 #include <map>
@@ -38,6 +45,9 @@ namespace efase::synth {
 
 using database::MotionNode;
 using database::PcaBasis;
+
+// The shortest pause that is a node (25 ms at 120 Hz).
+inline constexpr int64_t kMinPauseFrames = 3;
 
 struct LibraryOptions {
   // Nodes of these sentences (sentence ids) are left out (evaluation on held-out sentences).
@@ -169,8 +179,16 @@ class NodeLibrary {
   static std::shared_ptr<NodeLibrary> ReadSnapshot(const std::string& path, const Digest& digest);
   size_t Offset(int slot) const { return static_cast<size_t>(slot) * stride_; }
 
+  // LoadBlocks' step: the pause nodes of the take whose block was just added (`covered`: its
+  // frames in a node).
+  void AddPauseNodes(const std::string& take,
+                     int64_t frames,
+                     std::vector<const MotionNode*> nodes,
+                     const std::vector<bool>& covered);
+
   int dims_ = 0;
   int samples_ = 0;
+  int64_t last_pause_id_ = 0;  // pause nodes are numbered −1, −2, ...
   size_t stride_ = 0;
   double rate_hz_ = 0;
   double variance_ = 1;

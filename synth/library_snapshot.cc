@@ -89,6 +89,8 @@ std::string NodeLibrary::SnapshotPath(const std::string& database) {
 NodeLibrary::Digest NodeLibrary::DigestOf(const store::ModelState& model,
                                           const devices::MarkerLayout& layout) {
   Hasher h;
+  h.String("phone and pause nodes");  // what a snapshot holds: one written before pauses were
+                                      // nodes is not this library's
   h.Number(model.generation);
   const PcaBasis& basis = *model.pca->basis;
   h.Number(basis.version);
@@ -268,7 +270,7 @@ std::shared_ptr<NodeLibrary> NodeLibrary::FromSnapshot(std::shared_ptr<const voi
     lib->ids_[s] = n.id;
     if (ln.candidate) {
       lib->by_phone_[n.phone].push_back(static_cast<int>(s));
-      ++lib->candidate_count_;
+      if (n.phone != "pau") ++lib->candidate_count_;  // as MakeFeatures counts
     }
   }
   for (uint64_t i = 0; i < h.rest_poses; ++i) {

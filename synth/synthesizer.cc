@@ -70,6 +70,10 @@ void Synthesizer::SetOptions(const SynthesisOptions& options) {
   cache_.SetOptions(options.costs);
 }
 
+bool Synthesizer::SearchesPauses() const {
+  return options_.pause_nodes && !library_->Candidates("pau").empty();
+}
+
 SearchPasses& Synthesizer::PassesFor(const Plan& plan, int* matrices) {
   int64_t pairs = 0;
   for (size_t t = 1; t < plan.steps.size(); ++t) {
@@ -95,7 +99,7 @@ int Synthesizer::PrepareEmotions(const SynthesisInput& input, const std::functio
   for (const char* emotion : {"neutral", "happy", "angry", "sad"}) {
     SynthesisInput in = input;
     in.emotions = {{emotion, 0, input.phones.back().end}};
-    Result<PlanInput> plan_input = ToPlanInput(in);
+    Result<PlanInput> plan_input = ToPlanInput(in, SearchesPauses());
     if (!plan_input.ok()) return 0;
     Result<Plan> plan = MakePlan(library_, plan_input.value(), options_.costs);
     if (!plan.ok() || !passes->SameCandidates(*plan)) return 0;
@@ -118,7 +122,7 @@ int Synthesizer::PrepareEmotions(const SynthesisInput& input, const std::functio
 Result<std::pair<Plan, Path>> Synthesizer::Search(const SynthesisInput& input,
                                                   SynthesisTimings* timings) {
   const auto start = std::chrono::steady_clock::now();
-  Result<PlanInput> plan_input = ToPlanInput(input);
+  Result<PlanInput> plan_input = ToPlanInput(input, SearchesPauses());
   if (!plan_input.ok()) return plan_input.status();
   Result<Plan> plan = MakePlan(library_, plan_input.value(), options_.costs);
   if (!plan.ok()) return plan.status();

@@ -37,6 +37,9 @@ struct SynthesisOptions {
   // matrices, kept in a cache; a bigger one with the pruned search, which computes a few
   // percent of them (synth/passes.h). Both find the same path.
   int64_t dense_pairs = int64_t{64} << 20;
+  // Pauses searched like phones, among the library's pause nodes (synth/library.h), instead of
+  // relaxing towards the rest pose; a library without pause nodes relaxes as before.
+  bool pause_nodes = false;
 };
 
 // One phone of the result.
@@ -45,7 +48,7 @@ struct ChosenNode {
   std::string phone;
   double start_s = 0, end_s = 0;
   std::string target_emotion;
-  int64_t node = 0;        // the node chosen (0 for a pause)
+  int64_t node = 0;        // the node chosen (0 for a pause, < 0 a pause node)
   std::string node_phone;  // its phone (another one for a substitute)
   std::string emotion;     // its emotion
   std::string take;        // where it was captured ("" for drawn)
@@ -132,6 +135,8 @@ class Synthesizer {
   // The passes of `plan`'s candidates, kept from the last search when it had the same ones;
   // `matrices` counts the dense matrices computed for them.
   SearchPasses& PassesFor(const Plan& plan, int* matrices);
+  // Whether pauses are searched: asked for, and the library has pause nodes.
+  bool SearchesPauses() const;
 
   std::shared_ptr<const NodeLibrary> given_;    // the library as it was given
   std::shared_ptr<const NodeLibrary> library_;  // given_, or given_ with marker weights

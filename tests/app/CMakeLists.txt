@@ -4,3 +4,6 @@ efase_add_test(app
   DEPS efase::devices efase::pipeline efase::face efase_test_sim efase_test_voices)
 target_compile_definitions(app_test PRIVATE EFASE_BINARY="$<TARGET_FILE:efase>")
 add_dependencies(app_test efase)
+# The folder of the scripts beside the test (scikit-learn's Isomap), as an absolute path.
+set_source_files_properties(db_cli_test.cc PROPERTIES
+  COMPILE_DEFINITIONS EFASE_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

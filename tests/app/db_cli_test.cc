@@ -100,7 +100,7 @@ TEST(DbCli, RebuildStatsExportAndScikitLearn) {
   EXPECT_EQ(frames[0][2], "rel_time");
   EXPECT_EQ(frames[0].size(), 3u + r["pca_dims"].get<size_t>());
   EXPECT_EQ(isomap[0], (std::vector<std::string>{"node", "x", "y"}));
-  const std::string script = fs::path(__FILE__).parent_path() / "sklearn_isomap_csv.py";
+  const std::string script = fs::path(EFASE_TEST_SOURCE_DIR) / "sklearn_isomap_csv.py";
   const std::string command = "/usr/bin/python3 " + testing::Quote(script) + " " +
                               testing::Quote((out / "frames.csv").string()) + " " +
                               testing::Quote((out / "sklearn.csv").string());

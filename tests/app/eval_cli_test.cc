@@ -51,7 +51,7 @@ TEST(EvalCli, HeldOutSentence) {
     const json& t = r["takes"][i];
     EXPECT_EQ(t["take"], takes[i]);
     EXPECT_EQ(t["sentence"], "s001");
-    for (const char* m : {"dp", "dp_no_pvc", "greedy", "random", "average_face"}) {
+    for (const char* m : {"dp", "dp_pauses", "dp_no_pvc", "greedy", "random", "average_face"}) {
       EXPECT_TRUE(t["methods"].contains(m)) << m;
     }
     const fs::path png = dir / "plots" / (takes[i] + ".png");

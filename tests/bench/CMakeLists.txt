@@ -44,3 +44,6 @@ target_compile_definitions(startup_bench PRIVATE EFASE_BINARY="$<TARGET_FILE:efa
 add_dependencies(startup_bench efase startup_bare startup_old_links)
 add_executable(natnet_bench natnet_bench.cc)
 target_link_libraries(natnet_bench PRIVATE efase::sim efase::ingest efase::devices benchmark::benchmark)
+# The folder of the script beside the benchmark (scikit-learn's Isomap), as an absolute path.
+set_source_files_properties(isomap_bench.cc PROPERTIES
+  COMPILE_DEFINITIONS EFASE_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

@@ -67,7 +67,7 @@ double SklearnSeconds(int n) {
   const std::filesystem::path out = dir / "seconds.txt";
   WriteNpy(in, Points(n));
   const std::filesystem::path script =
-      std::filesystem::path(__FILE__).parent_path() / "sklearn_isomap_time.py";
+      std::filesystem::path(EFASE_TEST_SOURCE_DIR) / "sklearn_isomap_time.py";
   const std::string command =
       "/usr/bin/python3 '" + script.string() + "' '" + in.string() + "' > '" + out.string() + "'";
   double seconds = std::nan("");

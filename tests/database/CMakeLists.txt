@@ -9,3 +9,7 @@ efase_add_test(database
     pca_test.cc
   DEPS efase::database
 )
+# The folder of the scripts beside the test (scikit-learn's Isomap), as an absolute path: the
+# test runs in the build tree, and __FILE__ may be relative to where it was compiled.
+set_source_files_properties(isomap_test.cc PROPERTIES
+  COMPILE_DEFINITIONS EFASE_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

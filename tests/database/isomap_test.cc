@@ -82,7 +82,7 @@ Embedding ReadCsv(const std::filesystem::path& path) {
 std::vector<Embedding> SklearnIsomap(const std::vector<PointMatrix>& clouds) {
   const std::filesystem::path dir = testing::CreateTestDir();
   const std::filesystem::path script =
-      std::filesystem::path(__FILE__).parent_path() / "sklearn_isomap.py";
+      std::filesystem::path(EFASE_TEST_SOURCE_DIR) / "sklearn_isomap.py";
   std::string command = "/usr/bin/python3 '" + script.string() + "'";
   for (size_t c = 0; c < clouds.size(); ++c) {
     const std::filesystem::path in = dir / ("points" + std::to_string(c) + ".npy");

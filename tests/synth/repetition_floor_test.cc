@@ -96,6 +96,8 @@ TEST(RepetitionFloor, EveryHeldOutTakeIsMeasuredAgainstItsOtherCaptures) {
     EXPECT_GT(dp.pause_rmse_mm, 0);
     EXPECT_LE(dp.rmse_mm, std::max(dp.speech_rmse_mm, dp.pause_rmse_mm) + 1e-9);
     EXPECT_GE(dp.rmse_mm, std::min(dp.speech_rmse_mm, dp.pause_rmse_mm) - 1e-9);
+    // Pauses searched among the captured ones come closer to the capture than relaxing.
+    EXPECT_LT(m.at("dp_pauses").pause_rmse_mm, dp.pause_rmse_mm);
   }
   ASSERT_TRUE(report->floor.has_value());
   EXPECT_EQ(report->floor_takes, 2);

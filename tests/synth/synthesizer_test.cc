@@ -144,7 +144,8 @@ TEST(Synthesizer, ATakeOnlyInTheSessionIsMeasuredAgainstItsGroundTruth) {
   ASSERT_EQ(a.method, "dp");
   EXPECT_NEAR(c.lip_rmse_mm, a.lip_rmse_mm, 0.2 * a.lip_rmse_mm);
   EXPECT_NEAR(c.lip_vertical_correlation, a.lip_vertical_correlation, 0.05);
-  EXPECT_LT(c.lip_rmse_mm, 0.6 * from_session->mean[4].lip_rmse_mm);  // the average face
+  ASSERT_EQ(from_session->mean.back().method, "average_face");
+  EXPECT_LT(c.lip_rmse_mm, 0.6 * from_session->mean.back().lip_rmse_mm);
   options.takes = {"nosuch"};
   auto missing = Evaluate(*copy, options);
   ASSERT_FALSE(missing.ok());
@@ -628,6 +629,79 @@ TEST(MarkerWeights, TheSynthesizerSearchesWithThemAndDropsThemAgain) {
   for (size_t i = 0; i < again->path.size(); ++i)
     EXPECT_EQ(again->path[i].node, without->path[i].node);
   EXPECT_NEAR(again->cost.total, without->cost.total, 1e-9);
+}
+
+TEST(PauseNodes, TheLibraryMakesThemOfTheFramesBetweenNodes) {
+  Built b = Open();
+  const NodeLibrary& lib = *b.library;
+  const std::vector<int>& pauses = lib.Candidates("pau");
+  ASSERT_GT(pauses.size(), 20u);  // every take starts and ends with one
+  int between = 0;
+  for (const int slot : pauses) {
+    const MotionNode& n = lib.node(slot).node;
+    SCOPED_TRACE(n.id);
+    EXPECT_LT(n.id, 0);
+    EXPECT_EQ(n.phone, "pau");
+    EXPECT_GE(n.frames, kMinPauseFrames);
+    EXPECT_FALSE(n.take.empty());
+    // The phones either side end and start where the pause does.
+    if (n.pred != 0) {
+      const MotionNode& before = lib.node(lib.SlotOf(n.pred)).node;
+      EXPECT_EQ(before.take, n.take);
+      EXPECT_EQ(before.first_frame + before.frames, n.first_frame);
+      EXPECT_EQ(before.phone, n.prev_phone);
+    } else {
+      EXPECT_EQ(n.prev_phone, "pau");
+    }
+    if (n.succ != 0) {
+      const MotionNode& after = lib.node(lib.SlotOf(n.succ)).node;
+      EXPECT_EQ(after.first_frame, n.first_frame + n.frames);
+      EXPECT_EQ(after.phone, n.next_phone);
+    } else {
+      EXPECT_EQ(n.next_phone, "pau");
+    }
+    between += n.pred != 0 && n.succ != 0 ? 1 : 0;
+  }
+  EXPECT_GT(between, 0);  // pauses between words too
+  // They are not phones: not counted, not listed.
+  int64_t phones = 0;
+  for (const std::string& p : lib.Phones()) {
+    EXPECT_NE(p, "pau");
+    phones += static_cast<int64_t>(lib.Candidates(p).size());
+  }
+  EXPECT_EQ(phones, lib.candidates());
+}
+
+TEST(PauseNodes, ASynthesisSearchesThemInPausesWhenAsked) {
+  Built b = Open();
+  const SynthesisInput in = InputOf(*b.store, FirstTake(*b.store));
+  Synthesizer relaxed(b.library);
+  SynthesisOptions options;
+  options.pause_nodes = true;
+  Synthesizer searched(b.library, options);
+  auto a = relaxed.Synthesize(in);
+  auto c = searched.Synthesize(in);
+  ASSERT_TRUE(a.ok() && c.ok());
+  ASSERT_EQ(a->path.size(), c->path.size());
+  int pauses = 0;
+  for (size_t i = 0; i < c->path.size(); ++i) {
+    if (c->path[i].phone != "pau") continue;
+    ++pauses;
+    EXPECT_EQ(a->path[i].node, 0);  // relaxing, as the paper
+    EXPECT_LT(c->path[i].node, 0);  // a pause node of the library
+    EXPECT_EQ(c->path[i].node_phone, "pau");
+    EXPECT_GT(c->path[i].frames, 0);
+  }
+  ASSERT_GE(pauses, 2);
+  EXPECT_NE(a->cost.total, c->cost.total);
+  // The first pause moves as a captured one did, not as a relaxation: its frames differ.
+  ASSERT_EQ(a->take.frames(), c->take.frames());
+  const int64_t f = static_cast<int64_t>(0.5 * in.phones[0].end * a->rate_hz);
+  double moved = 0;
+  for (int k = 0; k < a->take.markers() * 3; ++k) {
+    moved = std::max(moved, std::fabs(double(a->take.frame(f)[k]) - c->take.frame(f)[k]));
+  }
+  EXPECT_GT(moved, 0.01);  // mm
 }
 
 TEST(Synthesizer, AnEmptyDatabaseIsAClearError) {
