@@ -201,6 +201,11 @@ double ObservationCost(const Utterance& u,
     const int place_u = (u_prev == kPause ? 1 : 0) + (u_next == kPause ? 2 : 0);
     const int place_node = (node_prev == kPause ? 1 : 0) + (node_next == kPause ? 2 : 0);
     if (place_u != place_node) cost += o.pause_place;
+    // Stretched or squeezed past twice or half its length, a pause moves unlike one.
+    const double target = u.end_s - u.start_s, have = node.end_s - node.start_s;
+    if (target > 0 && have > 0 && std::fabs(std::log(target / have)) > std::log(2.0)) {
+      cost += o.pause_place;
+    }
   }
   cost += o.context *
           ((1.0 - PhoneSimilarity(u_prev, node_prev)) + (1.0 - PhoneSimilarity(u_next, node_next)));

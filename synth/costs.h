@@ -20,7 +20,8 @@
 // Observation cost OC(P, o) = substitute (when o is not of phone P but of its viseme class, for
 //   a phone the database has no node of) + context · Σ over both sides (1 − similarity of the
 //   utterance's neighbour and the node's, align/phone_features.h) + duration · ln(d_P / d_o)²
-//   (+ pause_place for a pause node from another place in the sentence than the pause's).
+//   (+ pause_place for a pause node from another place in the sentence than the pause's, and
+//   again for one more than twice or less than half the pause's length).
 // Emotion mismatch penalty EMP(E, o) = 0 when o's emotion is E, `emotion` otherwise.
 
 #include <string>
@@ -43,7 +44,8 @@ struct CostOptions {
   double duration = 0.5;    // times ln(target / node duration)²
   double substitute = 2.0;  // a node of another phone of the same viseme class
   // A pause node from another place in its sentence than the pause it stands for (start, end,
-  // between words; SynthesisOptions.pause_nodes).
+  // between words; SynthesisOptions.pause_nodes), and again one stretched or squeezed past
+  // twice or half its length.
   double pause_place = 4.0;
   // Emotion mismatch penalty.
   double emotion = 3.0;

@@ -672,6 +672,38 @@ TEST(PauseNodes, TheLibraryMakesThemOfTheFramesBetweenNodes) {
   EXPECT_EQ(phones, lib.candidates());
 }
 
+TEST(PauseNodes, APauseFromAnotherPlaceOrFarFromItsLengthCostsMore) {
+  CostOptions o;
+  Utterance end;  // the pause that ends a sentence
+  end.phone = "pau";
+  end.prev = "er";
+  end.next = "pau";
+  end.start_s = 1.0;
+  end.end_s = 1.4;
+  MotionNode n;
+  n.phone = "pau";
+  n.prev_phone = "er";
+  n.next_phone = "pau";
+  n.start_s = 2.0;
+  n.end_s = 2.4;
+  const double same = ObservationCost(end, n, false, o);
+  EXPECT_NEAR(same, 0.0, 1e-12);
+  MotionNode between = n;  // a breath between words
+  between.next_phone = "dh";
+  EXPECT_NEAR(
+      ObservationCost(end, between, false, o) - same,
+      o.pause_place + o.context * (1 - PhoneSimilarity(PhoneIndex("pau"), PhoneIndex("dh"))),
+      1e-9);
+  MotionNode short_one = n;  // a quarter of the length: stretched past twice
+  short_one.end_s = 2.1;
+  const double r = std::log(4.0);
+  EXPECT_NEAR(ObservationCost(end, short_one, false, o), o.duration * r * r + o.pause_place, 1e-9);
+  MotionNode near = n;  // two thirds of the length: within the limits
+  near.end_s = 2.0 + 0.4 * 2 / 3;
+  const double q = std::log(1.5);
+  EXPECT_NEAR(ObservationCost(end, near, false, o), o.duration * q * q, 1e-9);
+}
+
 TEST(PauseNodes, ASynthesisSearchesThemInPausesWhenAsked) {
   Built b = Open();
   const SynthesisInput in = InputOf(*b.store, FirstTake(*b.store));
