@@ -249,29 +249,30 @@ int RunEval(const EvalArgs& a) {
 }  // namespace
 
 CommandSpec EvalCommand() {
-  return {
-      "eval",
-      "synthesize held-out takes and measure them against their captured motion",
-      "usage: efase eval --db DB --takes ID,ID,... [--session session.json] [--plot DIR]\n"
-      "                  [--markers CHEEK,LIP] [--weights NAME=V,...] [--json]\n"
-      "  each take is synthesized from its own alignment and emotion with a database that\n"
-      "  leaves out the takes' sentences, and compared with its captured motion (the clean\n"
-      "  frames in the database; for a take only in the session, its ground truth): RMSE per\n"
-      "  marker and over the lip markers, correlation of the lip and cheek markers' vertical\n"
-      "  trajectories, for the search (dp) and the baselines dp_no_pvc (without the position-\n"
-      "  velocity cost), greedy, random and average_face (motionless). --plot: a PNG per take\n"
-      "  of the cheek and lip markers (default CHK3a_R, LLO_C), synthesized against captured.\n",
-      [](CLI::App& cmd) -> std::function<int()> {
-        auto a = std::make_shared<EvalArgs>();
-        cmd.add_option("--db", a->db, "the motion database")->required();
-        cmd.add_option("--session", a->session, "session.json (for takes not in the database)");
-        cmd.add_option("--takes", a->takes, "held-out take ids, comma-separated")->required();
-        cmd.add_option("--plot", a->plot, "folder for one trajectory PNG per take");
-        cmd.add_option("--markers", a->markers, "the plotted cheek and lip markers");
-        cmd.add_option("--weights", a->weights, "cost weights: name=value,... (synth/costs.h)");
-        cmd.add_flag("--json", a->json, "print the report as JSON");
-        return [a] { return RunEval(*a); };
-      }};
+  return {"eval",
+          "synthesize held-out takes and measure them against their captured motion",
+          "usage: efase eval --db DB --takes ID,ID,... [--session session.json] [--plot DIR]\n"
+          "                  [--markers CHEEK,LIP] [--weights NAME=V,...] [--json]\n"
+          "  each take is synthesized from its own alignment and emotion with a database that\n"
+          "  leaves out the takes' sentences, and compared with its captured motion (the clean\n"
+          "  frames in the database; for a take only in the session, its ground truth): RMSE per\n"
+          "  marker and over the lip markers, correlation of the lip and cheek markers' vertical\n"
+          "  trajectories, for the search (dp), the search with pause nodes (dp_pauses) and the\n"
+          "  baselines dp_no_pvc (without the position-velocity cost), greedy, random and\n"
+          "  average_face (motionless); over speech and pauses; and against the repetition floor\n"
+          "  (the line's other captures) where there is one. --plot: a PNG per take of the cheek\n"
+          "  and lip markers (default CHK3a_R, LLO_C), synthesized against captured.\n",
+          [](CLI::App& cmd) -> std::function<int()> {
+            auto a = std::make_shared<EvalArgs>();
+            cmd.add_option("--db", a->db, "the motion database")->required();
+            cmd.add_option("--session", a->session, "session.json (for takes not in the database)");
+            cmd.add_option("--takes", a->takes, "held-out take ids, comma-separated")->required();
+            cmd.add_option("--plot", a->plot, "folder for one trajectory PNG per take");
+            cmd.add_option("--markers", a->markers, "the plotted cheek and lip markers");
+            cmd.add_option("--weights", a->weights, "cost weights: name=value,... (synth/costs.h)");
+            cmd.add_flag("--json", a->json, "print the report as JSON");
+            return [a] { return RunEval(*a); };
+          }};
 }
 
 CommandSpec SynthCommand() {

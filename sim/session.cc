@@ -170,8 +170,8 @@ Result<std::vector<Swap>> SimulateTake(const SessionOptions& o,
   std::mt19937_64 performance(take_seed ^ 0x9e3779b97f4a7c15ULL);
   articulation.pause_seed = performance();
   std::normal_distribution<double> repetition(1.0, 0.04);
-  articulation.amplitude =
-      StyleFor(plan.emotion).amplitude * actor.amplitude * std::clamp(repetition(performance), 0.9, 1.1);
+  articulation.amplitude = StyleFor(plan.emotion).amplitude * actor.amplitude *
+                           std::clamp(repetition(performance), 0.9, 1.1);
   articulation.decay_per_s = actor.decay_per_s;
   // A performance without words rests while it happens; it is added to the expression after.
   std::vector<Segment> spoken = *segments;

@@ -380,8 +380,8 @@ json ScoreJson(const MethodScore& s) {
           {"cost", s.cost}};
 }
 
-// The methods compared: the paper's search, the search without the position-velocity cost, a
-// greedy and a random choice of nodes.
+// The methods compared: the paper's search, the search with pause nodes, the search without the
+// position-velocity cost, a greedy and a random choice of nodes.
 struct Method {
   std::string name;
   SynthesisOptions options;

@@ -222,6 +222,21 @@ Result<PlanInput> ToPlanInput(const SynthesisInput& input, bool pause_nodes) {
     u.phone = p.label;
     u.prev = i > 0 ? input.phones[i - 1].label : "pau";
     u.next = i + 1 < input.phones.size() ? input.phones[i + 1].label : "pau";
+    if (p.label == "pau") {  // a pause's context: the nearest phones, past other pauses
+      u.prev = u.next = "pau";
+      for (size_t j = i; j-- > 0;) {
+        if (input.phones[j].label != "pau") {
+          u.prev = input.phones[j].label;
+          break;
+        }
+      }
+      for (size_t j = i + 1; j < input.phones.size(); ++j) {
+        if (input.phones[j].label != "pau") {
+          u.next = input.phones[j].label;
+          break;
+        }
+      }
+    }
     u.start_s = p.start;
     u.end_s = p.end;
     u.emotion = emotions.value()[i];
@@ -230,7 +245,10 @@ Result<PlanInput> ToPlanInput(const SynthesisInput& input, bool pause_nodes) {
     plan.after_pause.push_back(after_pause);
     after_pause = false;
   }
-  if (plan.utterances.empty()) return Status::Error("the input has only pauses, no phone to speak");
+  const bool spoken = std::any_of(plan.utterances.begin(),
+                                  plan.utterances.end(),
+                                  [](const Utterance& u) { return u.phone != "pau"; });
+  if (!spoken) return Status::Error("the input has only pauses, no phone to speak");
   return plan;
 }
 

@@ -173,9 +173,13 @@ void NodeLibrary::AddPauseNodes(const std::string& take,
     int64_t b = a;
     while (b < frames && !covered[b]) ++b;
     while (next < nodes.size() && nodes[next]->first_frame < b) ++next;
-    if (b - a >= kMinPauseFrames) {
-      const MotionNode* before = next > 0 ? nodes[next - 1] : nullptr;
-      const MotionNode* after = next < nodes.size() ? nodes[next] : nullptr;
+    const MotionNode* before = next > 0 ? nodes[next - 1] : nullptr;
+    const MotionNode* after =
+        next < nodes.size() && nodes[next]->first_frame < frames ? nodes[next] : nullptr;
+    // A pause between deleted nodes (a contaminated stretch of a take) is left out with them.
+    const bool gone =
+        (before == nullptr || before->deleted) && (after == nullptr || after->deleted);
+    if (b - a >= kMinPauseFrames && !gone) {
       LibraryNode ln;
       MotionNode& n = ln.node;
       n.id = --last_pause_id_;
@@ -446,7 +450,7 @@ Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Weighted(
       Eigen::Map<const Eigen::VectorXf> from(base->features_ + at, k);
       Eigen::Map<Eigen::VectorXf> to(&out->owned_features_[at], k);
       to = t * from;
-      if (b >= blocks - 2 && from.allFinite()) {
+      if (b >= blocks - 2 && from.allFinite() && base->nodes_[slot].node.phone != "pau") {
         velocity_before += from.squaredNorm();
         velocity_after += to.squaredNorm();
       }

@@ -21,8 +21,11 @@
 // of a captured take that no node covers (before the first phone, between words, after the
 // last) is a node of phone "pau" with a negative id, its take's sentence and emotion, the phones
 // either side as its context ("pau" at the take's ends) and the node before it as its
-// predecessor. They are candidates of "pau" only (Candidates("pau")), for a synthesis that
-// searches pauses (SynthesisOptions.pause_nodes); candidates() and Phones() leave them out.
+// predecessor (the phone after a pause keeps none, as in the store: a pause followed by a phone
+// costs no_predecessor_cost in the direct smoothing term, whichever pause it is). A pause whose
+// neighbours are all deleted is left out. They are candidates of "pau" only (Candidates("pau")),
+// for a synthesis that searches pauses (SynthesisOptions.pause_nodes); candidates(), Phones()
+// and the cost scales leave them out.
 
 #include <cstdint>
 #include <map>

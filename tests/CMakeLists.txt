@@ -34,6 +34,16 @@ if(EFASE_TESTS)
   target_link_libraries(efase_test_sim PUBLIC efase::sim GTest::gtest)
   target_compile_definitions(efase_test_sim
                              PRIVATE EFASE_TEST_CACHE_DIR="${CMAKE_BINARY_DIR}/test-cache")
+  # The sessions kept there are made by the simulator and what it writes with: when any of those
+  # libraries is built anew, the kept sessions are dropped (and made again when asked for).
+  add_custom_command(
+    OUTPUT "${CMAKE_BINARY_DIR}/test-cache.stamp"
+    COMMAND ${CMAKE_COMMAND} -E rm -rf "${CMAKE_BINARY_DIR}/test-cache"
+    COMMAND ${CMAKE_COMMAND} -E touch "${CMAKE_BINARY_DIR}/test-cache.stamp"
+    DEPENDS efase_sim efase_face efase_devices efase_align efase_base
+    COMMENT "the simulator changed: dropping the tests' kept sessions")
+  add_custom_target(efase_test_cache DEPENDS "${CMAKE_BINARY_DIR}/test-cache.stamp")
+  add_dependencies(efase_test_sim efase_test_cache)
   # A small simulated session's motion database, shared by the store, pipeline, synthesis and
   # preview tests.
   add_library(efase_test_model STATIC support/model_fixture.cc)

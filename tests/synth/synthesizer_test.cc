@@ -704,6 +704,36 @@ TEST(PauseNodes, APauseFromAnotherPlaceOrFarFromItsLengthCostsMore) {
   EXPECT_NEAR(ObservationCost(end, near, false, o), o.duration * q * q, 1e-9);
 }
 
+TEST(PauseNodes, PausesAreUtterancesWithTheirNearestPhonesAsContext) {
+  SynthesisInput in;
+  in.phones = {{"pau", 0.0, 0.2},
+               {"aa", 0.2, 0.4},
+               {"pau", 0.4, 0.5},
+               {"pau", 0.5, 0.6},
+               {"b", 0.6, 0.8},
+               {"pau", 0.8, 1.0}};
+  Result<PlanInput> plain = ToPlanInput(in);
+  ASSERT_TRUE(plain.ok()) << plain.message();
+  EXPECT_EQ(plain->utterances.size(), 2u);
+  Result<PlanInput> paused = ToPlanInput(in, true);
+  ASSERT_TRUE(paused.ok()) << paused.message();
+  ASSERT_EQ(paused->utterances.size(), 6u);
+  // A phone's neighbours are as they were (a pause next to it is "pau"); a pause's are the
+  // nearest phones either side, past the other pause.
+  const std::vector<std::pair<std::string, std::string>> context = {
+      {"pau", "aa"}, {"pau", "pau"}, {"aa", "b"}, {"aa", "b"}, {"pau", "pau"}, {"b", "pau"}};
+  for (size_t i = 0; i < 6; ++i) {
+    SCOPED_TRACE(i);
+    EXPECT_EQ(paused->utterances[i].prev, context[i].first);
+    EXPECT_EQ(paused->utterances[i].next, context[i].second);
+    EXPECT_FALSE(paused->after_pause[i] && i > 0);  // one segment: pauses join the phrase
+  }
+  in.phones = {{"pau", 0.0, 0.5}};
+  Result<PlanInput> only = ToPlanInput(in, true);
+  ASSERT_FALSE(only.ok());
+  EXPECT_EQ(only.message(), "the input has only pauses, no phone to speak");
+}
+
 TEST(PauseNodes, ASynthesisSearchesThemInPausesWhenAsked) {
   Built b = Open();
   const SynthesisInput in = InputOf(*b.store, FirstTake(*b.store));
