@@ -194,6 +194,9 @@ double ObservationCost(const Utterance& u,
                        bool substitute,
                        const CostOptions& o) {
   double cost = substitute ? o.substitute : 0.0;
+  const double target = u.end_s - u.start_s;
+  const double have = node.end_s - node.start_s;
+  const double r = target > 0 && have > 0 ? std::log(target / have) : 0.0;
   if (node.phone == "pau") {
     // A pause's place in the sentence: at its start (nothing before), its end (nothing after),
     // or between words. A breath before the next phrase is not how a sentence ends.
@@ -202,20 +205,11 @@ double ObservationCost(const Utterance& u,
     const int place_node = (node_prev == kPause ? 1 : 0) + (node_next == kPause ? 2 : 0);
     if (place_u != place_node) cost += o.pause_place;
     // Stretched or squeezed past twice or half its length, a pause moves unlike one.
-    const double target = u.end_s - u.start_s, have = node.end_s - node.start_s;
-    if (target > 0 && have > 0 && std::fabs(std::log(target / have)) > std::log(2.0)) {
-      cost += o.pause_place;
-    }
+    if (std::fabs(r) > std::log(2.0)) cost += o.pause_place;
   }
   cost += o.context *
           ((1.0 - PhoneSimilarity(u_prev, node_prev)) + (1.0 - PhoneSimilarity(u_next, node_next)));
-  const double target = u.end_s - u.start_s;
-  const double have = node.end_s - node.start_s;
-  if (target > 0 && have > 0) {
-    const double r = std::log(target / have);
-    cost += o.duration * r * r;
-  }
-  return cost;
+  return cost + o.duration * r * r;
 }
 
 double EmotionPenalty(const Utterance& u, const MotionNode& node, const CostOptions& o) {

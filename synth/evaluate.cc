@@ -78,9 +78,9 @@ bool IsLip(const std::string& name) {
   return name.rfind("ULO", 0) == 0 || name.rfind("LLO", 0) == 0 || name.rfind("LC", 0) == 0;
 }
 
-// The session's entry for a take, or null.
-Result<json> SessionEntry(const std::string& session_path, const std::string& take) {
-  if (session_path.empty()) return json();
+// Every take of the session file (none without one), read once.
+Result<std::vector<json>> SessionTakes(const std::string& session_path) {
+  if (session_path.empty()) return std::vector<json>();
   std::ifstream in(session_path);
   if (!in) return Status::Error(session_path + ": cannot open");
   json session;
@@ -92,10 +92,11 @@ Result<json> SessionEntry(const std::string& session_path, const std::string& ta
   if (!session.contains("takes") || !session["takes"].is_array()) {
     return Status::Error(session_path + ": no \"takes\" list");
   }
-  for (const json& t : session["takes"]) {
-    if (t.value("id", "") == take) return t;
-  }
-  return json();
+  return std::vector<json>(session["takes"].begin(), session["takes"].end());
+}
+
+std::string EmotionOf(const devices::TakeMetadata& meta) {
+  return meta.emotion ? std::string(devices::EmotionName(*meta.emotion)) : "neutral";
 }
 
 // The rigid motion (R, t) that best maps `from` onto `to` (points × 3, rows), Kabsch.
@@ -180,8 +181,7 @@ Result<HeldOut> FromStore(store::Store& store, const store::TakeSummary& summary
   HeldOut h;
   h.take = summary.meta.id;
   h.sentence = summary.meta.sentence_id;
-  h.emotion =
-      summary.meta.emotion ? std::string(devices::EmotionName(*summary.meta.emotion)) : "neutral";
+  h.emotion = EmotionOf(summary.meta);
   h.actor = summary.meta.actor;
   Result<align::Alignment> alignment = store::LoadAlignmentRevision(store, h.take, 0);
   if (!alignment.ok()) return alignment.status();
@@ -420,6 +420,9 @@ Result<HeldOutTakes> FindHeldOut(store::Store& store, const EvalOptions& options
   if (!summaries.ok()) return summaries.status();
   HeldOutTakes held;
   for (const store::TakeSummary& s : summaries.value()) held.in_store[s.meta.id] = s;
+  Result<std::vector<json>> session = SessionTakes(options.session_path);
+  if (!session.ok()) return session.status();
+  held.session_takes = std::move(session).value();
   held.entries.resize(options.takes.size());
   for (size_t i = 0; i < options.takes.size(); ++i) {
     const std::string& id = options.takes[i];
@@ -428,46 +431,32 @@ Result<HeldOutTakes> FindHeldOut(store::Store& store, const EvalOptions& options
       held.sentences.insert(s->second.meta.sentence_id);
       continue;
     }
-    Result<json> entry = SessionEntry(options.session_path, id);
-    if (!entry.ok()) return entry.status();
-    if (entry.value().is_null()) {
+    auto entry = std::find_if(held.session_takes.begin(),
+                              held.session_takes.end(),
+                              [&](const json& t) { return t.value("id", "") == id; });
+    if (entry == held.session_takes.end()) {
       return Status::Error("take \"" + id + "\" is neither in the database nor in the session");
     }
-    held.entries[i] = entry.value();
-    held.sentences.insert(entry.value().value("sentence", ""));
-  }
-  if (!options.session_path.empty()) {
-    std::ifstream in(options.session_path);
-    if (!in) return Status::Error(options.session_path + ": cannot open");
-    try {
-      const json session = json::parse(in);
-      if (session.contains("takes") && session["takes"].is_array()) {
-        held.session_takes.assign(session["takes"].begin(), session["takes"].end());
-      }
-    } catch (const json::exception& e) {
-      return Status::Error(options.session_path + ": not JSON (" + std::string(e.what()) + ")");
-    }
+    held.entries[i] = *entry;
+    held.sentences.insert(entry->value("sentence", ""));
   }
   return held;
 }
 
 // The other captures of `h`'s line (the same sentence, emotion and actor), from where `h` came:
 // the database's cleaned takes, or the session's.
-Result<std::vector<HeldOut>> OtherCaptures(store::Store& store,
-                                           const HeldOutTakes& held,
-                                           const HeldOut& h,
-                                           bool from_store,
-                                           const std::string& session_path,
-                                           const NodeLibrary& library) {
+std::vector<HeldOut> OtherCaptures(store::Store& store,
+                                   const HeldOutTakes& held,
+                                   const HeldOut& h,
+                                   bool from_store,
+                                   const std::string& session_path,
+                                   const NodeLibrary& library) {
   std::vector<HeldOut> out;
   if (h.sentence.empty()) return out;
   if (from_store) {
     for (const auto& [id, summary] : held.in_store) {
-      const std::string emotion = summary.meta.emotion
-                                      ? std::string(devices::EmotionName(*summary.meta.emotion))
-                                      : "neutral";
-      if (id == h.take || summary.meta.sentence_id != h.sentence || emotion != h.emotion ||
-          summary.meta.actor != h.actor) {
+      if (id == h.take || summary.meta.sentence_id != h.sentence ||
+          EmotionOf(summary.meta) != h.emotion || summary.meta.actor != h.actor) {
         continue;
       }
       Result<HeldOut> other = FromStore(store, summary);
@@ -767,10 +756,9 @@ Result<EvalReport> Evaluate(store::Store& store, const EvalOptions& options) {
     Result<TakeEval> te = EvaluateTake(
         *take, methods, synthesizers, average, scored, *library, options.plot_dir, totals);
     if (!te.ok()) return te.status();
-    Result<std::vector<HeldOut>> others =
+    const std::vector<HeldOut> others =
         OtherCaptures(store, *held, *take, in_store, options.session_path, *library);
-    if (!others.ok()) return others.status();
-    te->floor = Floor(*take, *others, scored, *library, floor_sums[i], te->floor_captures);
+    te->floor = Floor(*take, others, scored, *library, floor_sums[i], te->floor_captures);
     for (MethodScore& m : te->methods) {
       if (te->floor && te->floor->rmse_mm > 0) m.floor_ratio = m.rmse_mm / te->floor->rmse_mm;
     }
