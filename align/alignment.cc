@@ -62,8 +62,13 @@ void CheckTier(const char* kind,
   for (size_t i = 0; i < tier.size(); ++i) {
     const Interval& it = tier[i];
     const std::string name = Name(kind, i, it);
-    if (std::string_view(kind) == "phone" && !IsFestivalPhone(it.label)) {
-      Add(problems, it, name + ": unknown phone (not in Festival's US English phone set)");
+    if (std::string_view(kind) == "phone" && !IsFestivalPhone(it.label) &&
+        !IsNonSpeechLabel(it.label)) {
+      Add(problems,
+          it,
+          name +
+              ": unknown phone (not in Festival's US English phone set, nor a non-speech "
+              "label such as ns_smile)");
     }
     if (!std::isfinite(it.start) || !std::isfinite(it.end)) {
       Add(problems, it, name + ": times must be finite numbers");
@@ -146,7 +151,9 @@ std::vector<Problem> Validate(const Alignment& alignment,
   CheckTier("phone", alignment.phones, options, problems);
   bool any_speech = false;
   for (const Interval& it : alignment.phones) {
-    if (it.label != "pau" && IsFestivalPhone(it.label)) any_speech = true;
+    if (it.label != "pau" && (IsFestivalPhone(it.label) || IsNonSpeechLabel(it.label))) {
+      any_speech = true;
+    }
   }
   if (alignment.phones.empty()) {
     problems.push_back({0, "no phones"});

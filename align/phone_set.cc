@@ -32,10 +32,20 @@ bool IsFestivalPhone(std::string_view phone) {
   return std::find(phones.begin(), phones.end(), phone) != phones.end();
 }
 
+bool IsNonSpeechLabel(std::string_view label) {
+  if (label.size() <= kNonSpeechPrefix.size() || label.size() > kNonSpeechPrefix.size() + 24 ||
+      label.substr(0, kNonSpeechPrefix.size()) != kNonSpeechPrefix) {
+    return false;
+  }
+  return std::all_of(label.begin() + kNonSpeechPrefix.size(), label.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_';
+  });
+}
+
 Result<std::string> MapPhone(std::string_view label) {
   std::string lower = Lower(Trim(label));
   if (IsSilenceLabel(lower)) return std::string("pau");
-  if (IsFestivalPhone(lower)) return lower;
+  if (IsFestivalPhone(lower) || IsNonSpeechLabel(lower)) return lower;
   // ARPAbet as CMUdict and the Montreal Forced Aligner write it: a vowel carries its stress,
   // 0 (none), 1 (primary) or 2 (secondary), as a trailing digit.
   if (lower.size() > 1 && lower.back() >= '0' && lower.back() <= '2') {
@@ -43,7 +53,8 @@ Result<std::string> MapPhone(std::string_view label) {
     if (lower != "pau" && IsFestivalPhone(lower)) return lower;
   }
   return Status::Error("unknown phone label '" + Printable(label) +
-                       "': not in Festival's US English phone set, ARPAbet or a silence label");
+                       "': not in Festival's US English phone set, ARPAbet, a silence label or a "
+                       "non-speech label (ns_smile, say)");
 }
 
 }  // namespace efase::align

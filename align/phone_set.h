@@ -16,9 +16,16 @@ namespace efase::align {
 const std::vector<std::string>& FestivalPhones();
 bool IsFestivalPhone(std::string_view phone);
 
+// A performance without words (a smile, a sigh, a yawn, listening) takes the place of phones in
+// an alignment as one interval labelled "ns_" and its kind: "ns_smile". Its kind is 1 to 24
+// lower-case letters, digits or underscores. Such an interval makes a motion node like a phone's
+// (beyond the paper, whose database has phones only).
+bool IsNonSpeechLabel(std::string_view label);
+inline constexpr std::string_view kNonSpeechPrefix = "ns_";
+
 // The Festival phone for a label from a file: itself when it is one; ARPAbet ("AH0", "ih1",
 // "HH") without its stress digit and in lower case; "" / "sil" / "sp" / "spn" / "<sil>" / "h#"
-// (any case) as "pau". An error names the label otherwise.
+// (any case) as "pau"; a non-speech label in lower case. An error names the label otherwise.
 Result<std::string> MapPhone(std::string_view label);
 
 }  // namespace efase::align

@@ -10,6 +10,7 @@
 #include "app/commands.h"
 #include "base/text.h"
 #include "devices/motion_file.h"
+#include "synth/actors.h"
 #include "synth/evaluate.h"
 #include "synth/export.h"
 #include "synth/input.h"
@@ -26,6 +27,7 @@ struct SynthArgs {
   std::string recording;  // a recorded line to align (--recording, or --audio naming a file)
   std::string method = "best";
   std::string weights;
+  std::string actor, library = "own", with;
   double rate = 0;
   uint64_t seed = 1;
   bool json = false;
@@ -37,6 +39,47 @@ synth::SearchMethod MethodOf(const std::string& name) {
   if (name == "greedy") return synth::SearchMethod::kGreedy;
   if (name == "random") return synth::SearchMethod::kRandom;
   throw UsageError{"--method " + name + ": expected best, greedy or random"};
+}
+
+// Whose nodes synthesize: --actor, --library own|combined|others and --with A,B. `held_out`:
+// for eval, where the target is the held-out takes' actor unless --actor says.
+synth::ActorChoice ActorChoiceOf(const std::string& actor,
+                                 const std::string& library,
+                                 const std::string& with,
+                                 bool held_out = false) {
+  synth::ActorChoice choice;
+  choice.actor = actor;
+  if (library == "combined" || library == "others") {
+    choice.combined = true;
+    choice.own = library == "combined";
+  } else if (library != "own") {
+    throw UsageError{"--library " + library + ": expected own, combined or others"};
+  }
+  if (!with.empty() && !choice.combined) {
+    throw UsageError{"--with names the other actors of --library combined or others"};
+  }
+  if (choice.combined && actor.empty() && !held_out) {
+    throw UsageError{"--library " + library + ": give the target actor with --actor"};
+  }
+  for (std::string_view name : SplitFields(with, ',')) {
+    if (!Trim(name).empty()) choice.others.emplace_back(Trim(name));
+  }
+  return choice;
+}
+
+// What a library of several actors holds, for the summary ("" in a database of one actor).
+std::string LibraryLine(const synth::ActorLibrary& l) {
+  if (l.actors.size() <= 1) return "";
+  std::string line = "library: " + std::to_string(l.library->candidates()) + " nodes of actor " +
+                     l.actor + (l.own ? "" : "'s face alone");
+  if (l.others.empty()) {
+    return line + " (of " + std::to_string(l.actors.size()) +
+           " actors in the database; --library combined adds the others' nodes)";
+  }
+  std::string names;
+  for (const std::string& o : l.others) names += (names.empty() ? "" : ", ") + o;
+  return line + (l.own ? " with " : ": ") + "the nodes of " + names + " retargeted into " +
+         l.actor + "'s face";
 }
 
 // Usage errors of `efase synth` that need no database.
@@ -132,7 +175,9 @@ int RunSynth(const SynthArgs& a) {
   std::unique_ptr<store::Store> store = OpenExistingStore(a.db);
   // The database first, so that a database without a model writes no speech file.
   const auto load_start = std::chrono::steady_clock::now();
-  auto library = OrFail(synth::NodeLibrary::Load(*store));
+  const synth::ActorLibrary actors =
+      OrFail(synth::LoadActorLibrary(*store, ActorChoiceOf(a.actor, a.library, a.with)));
+  const std::shared_ptr<const synth::NodeLibrary> library = actors.library;
   const double load_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - load_start)
           .count();
@@ -159,6 +204,7 @@ int RunSynth(const SynthArgs& a) {
   const double wall =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   std::cout << SynthSummary(s, load_ms, wall, a.out) << "\n";
+  if (const std::string line = LibraryLine(actors); !line.empty()) std::cout << line << "\n";
   if (!input.audio_path.empty()) {
     std::cout << "speech: " << input.audio_path
               << (recording.empty() ? "" : " (the recorded line, aligned to the text)") << "\n";
@@ -168,8 +214,25 @@ int RunSynth(const SynthArgs& a) {
 
 struct EvalArgs {
   std::string db, session, takes, plot, markers, weights;
+  std::string actor, library = "own", with;
+  double own_share = 1;
   bool json = false;
 };
+
+// Which actors' nodes an evaluation drew on, when that is not simply the database's.
+void PrintEvalLibrary(const synth::EvalReport& r) {
+  if (r.others.empty() && r.own_sentences >= r.own_sentences_total) return;
+  std::string others;
+  for (const std::string& o : r.others) others += (others.empty() ? "" : ", ") + o;
+  std::printf("library: %s%s%s%s; own data: %d of %d sentences (%lld nodes)\n",
+              r.actor.c_str(),
+              r.own ? "'s own nodes" : "'s face",
+              others.empty() ? "" : (r.own ? " and the nodes of " : " with the nodes of "),
+              others.empty() ? "" : (others + " retargeted into it").c_str(),
+              r.own_sentences,
+              r.own_sentences_total,
+              static_cast<long long>(r.own_nodes));
+}
 
 int RunEval(const EvalArgs& a) {
   std::unique_ptr<store::Store> store = OpenExistingStore(a.db);
@@ -185,6 +248,11 @@ int RunEval(const EvalArgs& a) {
     options.lip_marker = std::string(Trim(m[1]));
   }
   options.plot_dir = a.plot;
+  options.actors = ActorChoiceOf(a.actor, a.library, a.with, /*held_out=*/true);
+  options.own_share = a.own_share;
+  if (!(a.own_share > 0 && a.own_share <= 1)) {
+    throw UsageError{"--own-share: expected a share of the actor's data in (0, 1]"};
+  }
   if (!a.plot.empty()) WarnIfPlotsHaveNoText("eval");
   if (auto w = synth::ParseCostWeights(a.weights, options.synthesis.costs); !w.ok()) {
     throw UsageError{"--weights: " + w.message()};
@@ -199,6 +267,7 @@ int RunEval(const EvalArgs& a) {
               r.excluded_sentences.size(),
               static_cast<long long>(r.library_nodes),
               r.seconds);
+  PrintEvalLibrary(r);
   std::printf("%-13s %9s %9s %9s %8s %12s %14s %16s\n",
               "method",
               "rmse mm",
@@ -253,6 +322,8 @@ CommandSpec EvalCommand() {
           "synthesize held-out takes and measure them against their captured motion",
           "usage: efase eval --db DB --takes ID,ID,... [--session session.json] [--plot DIR]\n"
           "                  [--markers CHEEK,LIP] [--weights NAME=V,...] [--json]\n"
+          "                  [--actor NAME] [--library own|combined|others] [--with A,B]\n"
+          "                  [--own-share F]\n"
           "  each take is synthesized from its own alignment and emotion with a database that\n"
           "  leaves out the takes' sentences, and compared with its captured motion (the clean\n"
           "  frames in the database; for a take only in the session, its ground truth): RMSE per\n"
@@ -261,7 +332,11 @@ CommandSpec EvalCommand() {
           "  baselines dp_no_pvc (without the position-velocity cost), greedy, random and\n"
           "  average_face (motionless); over speech and pauses; and against the repetition floor\n"
           "  (the line's other captures) where there is one. --plot: a PNG per take of the cheek\n"
-          "  and lip markers (default CHK3a_R, LLO_C), synthesized against captured.\n",
+          "  and lip markers (default CHK3a_R, LLO_C), synthesized against captured.\n"
+          "  Several actors: the held-out takes' actor's own nodes (--library own), with every\n"
+          "  other actor's retargeted into that face (combined), or the others' alone (others);\n"
+          "  --with limits the others; --own-share F keeps the first F of the actor's other\n"
+          "  sentences.\n",
           [](CLI::App& cmd) -> std::function<int()> {
             auto a = std::make_shared<EvalArgs>();
             cmd.add_option("--db", a->db, "the motion database")->required();
@@ -270,6 +345,10 @@ CommandSpec EvalCommand() {
             cmd.add_option("--plot", a->plot, "folder for one trajectory PNG per take");
             cmd.add_option("--markers", a->markers, "the plotted cheek and lip markers");
             cmd.add_option("--weights", a->weights, "cost weights: name=value,... (synth/costs.h)");
+            cmd.add_option("--actor", a->actor, "the target actor (default: the takes')");
+            cmd.add_option("--library", a->library, "own (default), combined or others");
+            cmd.add_option("--with", a->with, "the other actors of combined/others (default all)");
+            cmd.add_option("--own-share", a->own_share, "share of the actor's own sentences kept");
             cmd.add_flag("--json", a->json, "print the report as JSON");
             return [a] { return RunEval(*a); };
           }};
@@ -282,6 +361,7 @@ CommandSpec SynthCommand() {
       "usage: efase synth --db DB --phonemes FILE [--emotions FILE] [--constraints FILE]\n"
       "                   --out FILE [--json] [--method best|greedy|random] [--rate HZ]\n"
       "                   [--weights NAME=V,...] [--pause-nodes]\n"
+      "                   [--actor NAME] [--library own|combined|others] [--with A,B]\n"
       "usage: efase synth --db DB --text \"...\" [--emotion E] [--constraints FILE] --out FILE\n"
       "                   [--audio OUT.wav | --recording LINE.wav] [--json]\n"
       "  FILE formats: phonemes as Festival labels (\"end_time phone\" lines; HTK, TextGrid and\n"
@@ -295,7 +375,9 @@ CommandSpec SynthCommand() {
       "  emotion, start, end, ...}], cost {total, transition, observation, emotion, ...},\n"
       "  timings {search_ms, total_ms, ...}, candidates. --method greedy|random: baselines.\n"
       "  --pause-nodes: pauses searched among the database's captured pauses (nodes with\n"
-      "  negative ids) instead of relaxing towards the rest pose.\n",
+      "  negative ids) instead of relaxing towards the rest pose. A database of several actors:\n"
+      "  --actor chooses whose nodes synthesize; --library combined adds the other actors'\n"
+      "  (--with: some of them) retargeted into that actor's face, others uses theirs alone.\n",
       [](CLI::App& cmd) -> std::function<int()> {
         auto a = std::make_shared<SynthArgs>();
         cmd.add_option("--db", a->db, "the motion database")->required();
@@ -317,6 +399,9 @@ CommandSpec SynthCommand() {
         cmd.add_option("--rate", a->rate, "output frame rate (default: the database's)");
         cmd.add_option("--weights", a->weights, "cost weights: name=value,... (synth/costs.h)");
         cmd.add_flag("--pause-nodes", a->pause_nodes, "search pauses among captured ones");
+        cmd.add_option("--actor", a->actor, "whose nodes (a database of several actors)");
+        cmd.add_option("--library", a->library, "own (default), combined or others");
+        cmd.add_option("--with", a->with, "the other actors of combined/others (default all)");
         cmd.add_flag("--json", a->json, "print the report as JSON");
         return [a] { return RunSynth(*a); };
       }};

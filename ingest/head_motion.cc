@@ -511,6 +511,7 @@ std::string HeadModel::ToJson() const {
   j["spread_mm"] = spread_mm;
   j["origin"] = origin;
   j["frames_used"] = frames_used;
+  if (!actors.empty()) j["actors"] = actors;
   return j.dump();
 }
 
@@ -534,11 +535,97 @@ Result<HeadModel> HeadModel::FromJson(const std::string& text) {
       return Status::Error("head model: needs 3 to " + std::to_string(kMaxRigid) +
                            " rigid markers, each with a reference position and a spread");
     }
+    if (j.contains("actors")) {
+      m.actors = j.at("actors").get<std::map<std::string, std::vector<std::array<double, 3>>>>();
+      for (const auto& [actor, shape] : m.actors) {
+        if (shape.size() != m.rigid.size()) {
+          return Status::Error("head model: actor \"" + actor + "\" has " +
+                               std::to_string(shape.size()) + " reference positions for " +
+                               std::to_string(m.rigid.size()) + " rigid markers");
+        }
+      }
+    }
     return m;
   } catch (const nlohmann::json::exception& e) {
     return Status::Error(std::string("head model: ") + e.what());
   }
 }
+
+namespace {
+
+// The takes by actor, in the order each actor first appears.
+std::vector<std::vector<const devices::Take*>> ByActor(
+    const std::vector<const devices::Take*>& takes) {
+  std::vector<std::string> names;
+  std::vector<std::vector<const devices::Take*>> groups;
+  for (const devices::Take* t : takes) {
+    auto at = std::find(names.begin(), names.end(), t->meta.actor);
+    if (at == names.end()) {
+      names.push_back(t->meta.actor);
+      groups.emplace_back();
+      at = names.end() - 1;
+    }
+    groups[static_cast<size_t>(at - names.begin())].push_back(t);
+  }
+  return groups;
+}
+
+// The markers of `takes` of their own, as SharedMarkers over `names` (a subset of `shared`).
+SharedMarkers Subset(const SharedMarkers& shared,
+                     const std::vector<const devices::Take*>& all,
+                     const std::vector<const devices::Take*>& takes) {
+  SharedMarkers out;
+  out.names = shared.names;
+  for (const devices::Take* t : takes) {
+    const size_t k = static_cast<size_t>(std::find(all.begin(), all.end(), t) - all.begin());
+    out.where.push_back(shared.where[k]);
+  }
+  return out;
+}
+
+// Per pair, the largest of the groups' spreads (a pair a group sees too rarely counts where
+// others see it): rigid only where it is rigid on every face.
+PairSpreads LargestSpreads(const std::vector<PairSpreads>& groups) {
+  PairSpreads out = groups.front();
+  for (size_t v = 0; v < out.values.size(); ++v) {
+    double worst = -1;
+    for (const PairSpreads& g : groups) {
+      if (std::isfinite(g.values[v])) worst = std::max(worst, g.values[v]);
+    }
+    out.values[v] = worst >= 0 ? worst : std::numeric_limits<double>::infinity();
+  }
+  return out;
+}
+
+// `shape` turned and moved rigidly onto `onto` (the same markers), then shifted so that marker
+// `origin` is at (0, 0, 0).
+std::vector<std::array<double, 3>> PlacedOnto(std::vector<Vector3d> shape,
+                                              const std::vector<Vector3d>* onto,
+                                              size_t origin) {
+  const int r = static_cast<int>(shape.size());
+  if (onto != nullptr) {
+    double ones[kMaxRigid];
+    std::fill(ones, ones + r, 1.0);
+    Rigid fit;
+    if (FitWeighted(shape.data(), onto->data(), ones, r, fit)) {
+      for (Vector3d& v : shape) v = fit.r * v + fit.t;
+    }
+  }
+  std::vector<std::array<double, 3>> out;
+  for (const Vector3d& x : shape) {
+    const Vector3d v = x - shape[origin];
+    out.push_back({v[0], v[1], v[2]});
+  }
+  return out;
+}
+
+std::vector<Vector3d> Points(const std::vector<std::array<double, 3>>& shape) {
+  std::vector<Vector3d> out;
+  for (const auto& p : shape) out.emplace_back(p[0], p[1], p[2]);
+  return out;
+}
+
+}  // namespace
 
 Result<HeadModel> BuildHeadModel(const std::vector<const devices::Take*>& takes,
                                  const HeadModelOptions& o) {
@@ -554,8 +641,18 @@ Result<HeadModel> BuildHeadModel(const std::vector<const devices::Take*>& takes,
   int64_t total = 0;
   for (const devices::Take* t : takes) total += t->frames();
   if (total == 0) return Status::Error("head model: the takes have no frames");
-  const Samples samples = SampleFrames(takes, shared, std::max<int64_t>(1, total / o.max_frames));
-  const PairSpreads pair = MeasurePairSpreads(samples);
+  const int64_t step = std::max<int64_t>(1, total / o.max_frames);
+  const Samples samples = SampleFrames(takes, shared, step);
+  // Each actor's frames apart: distances within one face, and a shape of their own.
+  const std::vector<std::vector<const devices::Take*>> actors = ByActor(takes);
+  std::vector<Samples> own;
+  std::vector<PairSpreads> spreads;
+  for (const std::vector<const devices::Take*>& group : actors) {
+    own.push_back(actors.size() == 1 ? samples
+                                     : SampleFrames(group, Subset(shared, takes, group), step));
+    spreads.push_back(MeasurePairSpreads(own.back()));
+  }
+  const PairSpreads pair = LargestSpreads(spreads);
   double seed = std::numeric_limits<double>::infinity();
   for (int i = 0; i < m; ++i) {
     for (int j = i + 1; j < m; ++j) seed = std::min(seed, pair(i, j));
@@ -581,18 +678,69 @@ Result<HeadModel> BuildHeadModel(const std::vector<const devices::Take*>& takes,
     }
     model.spread_mm.push_back(worst);
   }
-  auto shape = MeanShape(samples, set, model.rigid, o.gpa_iterations);
-  if (!shape.ok()) return shape.status();
-  const std::vector<Vector3d>& mean = shape->first;
   const Result<int> origin = ChooseOrigin(set, model.rigid, pair, o.origin);
   if (!origin.ok()) return origin.status();
   model.origin = model.rigid[static_cast<size_t>(*origin)];
-  for (size_t i = 0; i < set.size(); ++i) {
-    const Vector3d v = mean[i] - mean[static_cast<size_t>(*origin)];
-    model.reference.push_back({v[0], v[1], v[2]});
+  // The first actor's shape is the head frame; every other actor's is turned onto it.
+  std::vector<Vector3d> first;
+  for (size_t g = 0; g < actors.size(); ++g) {
+    auto shape = MeanShape(own[g], set, model.rigid, o.gpa_iterations);
+    if (!shape.ok()) {
+      return actors.size() == 1
+                 ? shape.status()
+                 : shape.status().WithContext("actor \"" + actors[g].front()->meta.actor + "\"");
+    }
+    if (g == 0) first = shape->first;
+    std::vector<std::array<double, 3>> placed =
+        PlacedOnto(shape->first, g == 0 ? nullptr : &first, static_cast<size_t>(*origin));
+    if (g == 0) model.reference = placed;
+    model.actors[actors[g].front()->meta.actor] = std::move(placed);
+    model.frames_used += shape->second;
   }
-  model.frames_used = shape->second;
   return model;
+}
+
+Status AddActorShape(HeadModel& model,
+                     const std::string& actor,
+                     const std::vector<const devices::Take*>& takes,
+                     const HeadModelOptions& o) {
+  EFASE_RETURN_IF_ERROR(o.Check());
+  const int r = static_cast<int>(model.rigid.size());
+  if (takes.empty() || r < 3 || model.reference.size() != model.rigid.size()) {
+    return Status::Error("head model: no takes, or a model without its rigid markers");
+  }
+  SharedMarkers rigid;
+  rigid.names = model.rigid;
+  int64_t total = 0;
+  for (const devices::Take* t : takes) {
+    std::vector<int> where;
+    for (const std::string& name : model.rigid) {
+      const std::optional<int> at = t->layout.Find(name);
+      if (!at) {
+        return Status::Error("actor \"" + actor + "\": rigid marker \"" + name +
+                             "\" of the head model is not in take \"" + t->meta.id + "\"");
+      }
+      where.push_back(*at);
+    }
+    rigid.where.push_back(std::move(where));
+    total += t->frames();
+  }
+  const Samples samples = SampleFrames(takes, rigid, std::max<int64_t>(1, total / o.max_frames));
+  std::vector<int> set(static_cast<size_t>(r));
+  std::iota(set.begin(), set.end(), 0);
+  auto shape = MeanShape(samples, set, model.rigid, o.gpa_iterations);
+  if (!shape.ok()) return shape.status().WithContext("actor \"" + actor + "\"");
+  const size_t origin = static_cast<size_t>(
+      std::find(model.rigid.begin(), model.rigid.end(), model.origin) - model.rigid.begin());
+  if (origin >= model.rigid.size()) return Status::Error("head model: its origin is not rigid");
+  const std::vector<Vector3d> onto = Points(model.reference);
+  model.actors[actor] = PlacedOnto(shape->first, &onto, origin);
+  return Status::Ok();
+}
+
+const std::vector<std::array<double, 3>>& HeadModel::ReferenceOf(const std::string& actor) const {
+  auto it = actors.find(actor);
+  return it != actors.end() ? it->second : reference;
 }
 
 namespace {
@@ -665,7 +813,8 @@ Result<std::vector<HeadPose>> RemoveHeadMotion(const devices::Take& take,
                                                PoseFitStats* stats) {
   EFASE_RETURN_IF_ERROR(o.Check());
   const int r = static_cast<int>(model.rigid.size());
-  if (r < 3 || r > kMaxRigid || model.reference.size() != model.rigid.size()) {
+  const std::vector<std::array<double, 3>>& reference = model.ReferenceOf(take.meta.actor);
+  if (r < 3 || r > kMaxRigid || reference.size() != model.rigid.size()) {
     return Status::Error("head model: needs 3 to " + std::to_string(kMaxRigid) +
                          " rigid markers with reference positions");
   }
@@ -678,7 +827,7 @@ Result<std::vector<HeadPose>> RemoveHeadMotion(const devices::Take& take,
                            "\" of the head model is not in the take");
     }
     index[i] = *at;
-    const auto& p = model.reference[static_cast<size_t>(i)];
+    const auto& p = reference[static_cast<size_t>(i)];
     ref[i] = Vector3d(p[0], p[1], p[2]);
   }
   const int64_t frames = take.frames();

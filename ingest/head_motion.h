@@ -2,7 +2,10 @@
 
 // Head-motion removal by statistical shape analysis. Over a session, the markers that move
 // rigidly with the skull are found automatically (those whose distances to each other vary
-// least), and their reference shape is estimated by generalized Procrustes analysis. Each frame
+// least), and their reference shape is estimated by generalized Procrustes analysis. With
+// several actors (the takes' meta.actor), distances are measured within each actor's takes (two
+// faces of different sizes would make every distance vary) and each actor gets a reference
+// shape of their own, of the same markers. Each frame
 // is then fitted to the reference by a robust weighted Procrustes fit (iteratively reweighted,
 // Cauchy weights), which tolerates missing and swapped markers; the inverse of the fitted pose
 // takes every marker of the frame into the head's own coordinates. As in the paper, the head
@@ -10,6 +13,7 @@
 
 #include <array>
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -47,9 +51,15 @@ struct HeadModelOptions {
 struct HeadModel {
   std::vector<std::string> rigid;                // rigid markers, by name
   std::vector<std::array<double, 3>> reference;  // their shape in head coordinates, mm
-  std::vector<double> spread_mm;                 // each one's largest distance spread
-  std::string origin;                            // the marker at (0, 0, 0)
-  int frames_used = 0;                           // frames the shape was estimated from
+  // Each actor's own shape of the same markers (same order and origin), by actor name; an actor
+  // without one (a model stored before actors had shapes) is fitted to `reference`.
+  std::map<std::string, std::vector<std::array<double, 3>>> actors;
+  std::vector<double> spread_mm;  // each one's largest distance spread
+  std::string origin;             // the marker at (0, 0, 0)
+  int frames_used = 0;            // frames the shape was estimated from
+
+  // The reference shape of `actor`'s takes.
+  const std::vector<std::array<double, 3>>& ReferenceOf(const std::string& actor) const;
 
   // JSON text for the database's settings, and back.
   std::string ToJson() const;
@@ -61,6 +71,14 @@ struct HeadModel {
 // rigidly together, an origin marker that is not among them.
 Result<HeadModel> BuildHeadModel(const std::vector<const devices::Take*>& takes,
                                  const HeadModelOptions& options);
+
+// Adds the reference shape of `actor`, from `takes` (theirs), to a model built before: its rigid
+// markers by generalized Procrustes analysis, with the model's origin. Errors: a rigid marker
+// missing from a take, no frame that shows them all.
+Status AddActorShape(HeadModel& model,
+                     const std::string& actor,
+                     const std::vector<const devices::Take*>& takes,
+                     const HeadModelOptions& options);
 
 struct PoseFitOptions {
   // Cauchy scale of the robust fit: residuals well beyond it count little.

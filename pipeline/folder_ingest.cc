@@ -69,7 +69,7 @@ struct FolderIngest::State {
         if (!text.ok()) return text.status();
         if (item.tags.text.empty()) item.tags.text = *text;
       } else if (EndsWithLower(c, ".tags.json")) {
-        Result<devices::TakeMetadata> tags = ReadTagsFile(c);
+        Result<devices::TakeMetadata> tags = ReadTagsFile(c, &item.nonspeech);
         if (!tags.ok()) return tags.status();
         const devices::TakeMetadata& t = *tags;
         if (!t.id.empty()) item.tags.id = t.id;

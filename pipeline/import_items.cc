@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "align/phone_set.h"
 #include "base/text.h"
 
 namespace efase::pipeline {
@@ -53,6 +54,12 @@ Result<std::vector<ImportItem>> ItemsFromSession(const std::string& session_json
       item.tags.sentence_id = t.value("sentence", "");
       item.tags.text = t.value("text", "");
       item.tags.actor = t.value("actor", "");
+      item.nonspeech = t.value("nonspeech", "");
+      if (!item.nonspeech.empty() && !IsNonSpeechKind(item.nonspeech)) {
+        return Status::Error(session_json + ": take " + item.tags.id + ": non-speech kind \"" +
+                             Printable(item.nonspeech, 40) +
+                             "\" is not 1 to 24 lower-case letters, digits or underscores");
+      }
       if (t.contains("emotion")) {
         Result<devices::Emotion> e = devices::ParseEmotion(t.at("emotion").get<std::string>());
         if (!e.ok()) return e.status().WithContext(session_json + ": take " + item.tags.id);
@@ -193,7 +200,11 @@ Result<std::vector<ImportItem>> ItemsFromPaths(const std::vector<std::string>& p
   return items;
 }
 
-Result<devices::TakeMetadata> ReadTagsFile(const std::string& path) {
+bool IsNonSpeechKind(const std::string& kind) {
+  return align::IsNonSpeechLabel(std::string(align::kNonSpeechPrefix) + kind);
+}
+
+Result<devices::TakeMetadata> ReadTagsFile(const std::string& path, std::string* nonspeech) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return Status::Error(path + ": cannot read the tags");
   std::stringstream text;
@@ -221,9 +232,15 @@ Result<devices::TakeMetadata> ReadTagsFile(const std::string& path) {
       Result<devices::Emotion> e = devices::ParseEmotion(v);
       if (!e.ok()) return Status::Error(path + ": " + Printable(e.message(), 120));
       m.emotion = *e;
+    } else if (key == "nonspeech") {
+      if (!IsNonSpeechKind(v)) {
+        return Status::Error(path + ": non-speech kind \"" + Printable(v, 40) +
+                             "\" is not 1 to 24 lower-case letters, digits or underscores");
+      }
+      if (nonspeech != nullptr) *nonspeech = v;
     } else {
       return Status::Error(path + ": unknown tag \"" + Printable(key) +
-                           "\" (known: id, sentence, text, emotion, actor, session)");
+                           "\" (known: id, sentence, text, emotion, actor, session, nonspeech)");
     }
   }
   return m;

@@ -20,6 +20,10 @@ struct ImportItem {
   devices::TakeMetadata tags;  // id, sentence, text, emotion, actor, session; id empty: the stem
   std::string audio_path;      // .wav, optional
   std::string alignment_path;  // the stage's phone alignment (Festival labels), optional
+  // A performance without words ("smile", "sigh", ...; session.json's or the tags' "nonspeech"):
+  // without an alignment file its first revision is one interval "ns_<kind>" over the whole
+  // take, which makes it one motion node (align/phone_set.h).
+  std::string nonspeech;
 };
 
 // (A take with audio and a text but no alignment file is aligned automatically at ingest:
@@ -47,9 +51,14 @@ Result<std::vector<ImportItem>> ItemsFromPaths(const std::vector<std::string>& p
                                                const std::string& audio_path,
                                                const std::string& alignment_path);
 
-// The tags of a <stem>.tags.json file. Errors: unreadable, not a JSON object, a field that is
-// not a string, an unknown emotion or field.
-Result<devices::TakeMetadata> ReadTagsFile(const std::string& path);
+// The tags of a <stem>.tags.json file; its "nonspeech" kind, if any, into `nonspeech`. Errors:
+// unreadable, not a JSON object, a field that is not a string, an unknown emotion or field, a
+// non-speech kind that is not 1 to 24 lower-case letters, digits or underscores.
+Result<devices::TakeMetadata> ReadTagsFile(const std::string& path,
+                                           std::string* nonspeech = nullptr);
+
+// Whether `kind` names a non-speech performance ("smile"): "ns_" + kind is a non-speech label.
+bool IsNonSpeechKind(const std::string& kind);
 
 // A whole file's bytes. Errors: cannot open, a read error (both name the path).
 Result<std::vector<uint8_t>> ReadFileBytes(const std::string& path);

@@ -43,6 +43,7 @@ using internal::FrameSample;
 using internal::IngestAlignerOptions;
 using internal::MakeRecord;
 using internal::NeedsAutoAlignment;
+using internal::NonSpeechAlignment;
 using internal::Now;
 using internal::PronounceForIngest;
 using internal::ReadTake;
@@ -81,7 +82,7 @@ struct CheckedItems {
   std::vector<std::pair<uintmax_t, fs::file_time_type>> stamps;
   std::vector<devices::MarkerLayout> layouts;
   std::vector<std::string> texts;  // of the takes the aligner will align; empty otherwise
-  FrameSample sample;
+  std::map<std::string, FrameSample> samples;  // by actor
   ingest::MarkerCounter counter;
 };
 
@@ -125,7 +126,7 @@ Result<CheckedItems> CheckItems(const std::vector<ImportItem>& items, const Impo
     if (!hash.ok()) return hash.status();
     c.hashes[i] = *hash;
     c.stamps[i] = Stamp(item.motion_path);
-    c.sample.Add(*take);
+    c.samples[take->meta.actor].Add(*take);
     c.counter.Add(*take);
   }
   return c;
@@ -138,7 +139,8 @@ Status FitModel(store::Store& store,
                 const CheckedItems& checked,
                 const ImportOptions& o,
                 ImportReport& report) {
-  std::vector<const devices::Take*> sample = {&checked.sample.take()};
+  std::vector<const devices::Take*> sample;  // one sample of frames per actor
+  for (const auto& [actor, frames] : checked.samples) sample.push_back(&frames.take());
   bool save_model = false;
   {
     const Status s = ChooseModel(store, sample, checked.counter, o, report, save_model);
@@ -267,6 +269,11 @@ Prepared PrepareTake(const ImportItem& item,
         p.record->attachments.push_back(
             {kind, fs::path(path).filename().string(), std::move(*bytes)});
       }
+    }
+    if (p.record.ok() && p.alignment.empty() && item.alignment_path.empty() &&
+        !item.nonspeech.empty()) {
+      NonSpeechAlignment(
+          item.nonspeech, *p.record, p.alignment, p.alignment_description, p.alignment_note);
     }
     if (p.record.ok() && c.aligning.pronunciations[i]) {
       const double t2 = Now();

@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include "align/formats.h"
+#include "align/phone_set.h"
 #include "base/text.h"
 #include "devices/motion_file.h"
 
@@ -111,6 +112,15 @@ Status ChooseModel(store::Store& store,
     Result<HeadModel> model = HeadModel::FromJson(**model_json);
     if (!model.ok()) return model.status().WithContext(store.path());
     report.head_model = std::move(*model);
+    // An actor new to a model that keeps each actor's shape gets theirs (a model stored before
+    // actors had shapes fits everyone to its one shape, as it always did).
+    for (const devices::Take* t : sample) {
+      if (report.head_model.actors.empty() || report.head_model.actors.count(t->meta.actor)) {
+        continue;
+      }
+      EFASE_RETURN_IF_ERROR(ingest::AddActorShape(report.head_model, t->meta.actor, {t}, o.head));
+      save = true;
+    }
   } else {
     Result<HeadModel> model = ingest::BuildHeadModel(sample, o.head);
     if (!model.ok()) return model.status();
@@ -185,6 +195,25 @@ void StageAlignment(const std::vector<uint8_t>& bytes,
   }
 }
 
+void NonSpeechAlignment(const std::string& kind,
+                        const store::TakeRecord& take,
+                        std::string& json,
+                        std::string& description,
+                        std::string& note) {
+  const std::string label = std::string(align::kNonSpeechPrefix) + kind;
+  if (!align::IsNonSpeechLabel(label) || !(take.meta.rate_hz > 0) || take.frames() == 0) {
+    note = "non-speech take \"" + kind + "\": no alignment (not a non-speech kind, or no frames)";
+    return;
+  }
+  const double end = static_cast<double>(take.frames()) / take.meta.rate_hz;
+  align::Alignment a;
+  a.phones = {{label, 0, end}};
+  a.words = {{"(" + kind + ")", 0, end}};
+  json = align::WriteAlignment(a, align::AlignFormat::kJson);
+  description = "a non-speech take (" + kind + "): one node over the whole take";
+  note = "non-speech take: /" + label + "/ over the whole take (revision 1)";
+}
+
 // Cleans a take and makes its record.
 Result<store::TakeRecord> MakeRecord(devices::Take take,
                                      const std::string& hash,
@@ -212,7 +241,8 @@ Result<store::TakeRecord> MakeRecord(devices::Take take,
 
 // A take the aligner aligns at ingest: it has speech and no alignment file.
 bool NeedsAutoAlignment(const ImportItem& item, const ImportOptions& o) {
-  return o.auto_align && item.alignment_path.empty() && !item.audio_path.empty();
+  return o.auto_align && item.alignment_path.empty() && !item.audio_path.empty() &&
+         item.nonspeech.empty();
 }
 
 // The aligner's options for takes ingested into `store`: boundary corrections learned from the

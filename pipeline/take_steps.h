@@ -37,6 +37,7 @@ class FrameSample {
     if (sample_.layout.names.empty()) {
       sample_.layout = take.layout;
       sample_.meta.rate_hz = take.meta.rate_hz;
+      sample_.meta.actor = take.meta.actor;
     }
     const int m = sample_.layout.size();
     std::vector<int> where(static_cast<size_t>(m), -1);
@@ -112,6 +113,14 @@ void StageAlignment(const std::vector<uint8_t>& bytes,
                     std::string& json,
                     std::string& note);
 
+// A non-speech take's first revision (ImportItem::nonspeech): one interval "ns_<kind>" over
+// the whole take, as JSON, with its description and a line for the take's log.
+void NonSpeechAlignment(const std::string& kind,
+                        const store::TakeRecord& take,
+                        std::string& json,
+                        std::string& description,
+                        std::string& note);
+
 // Cleans a take and makes its record.
 Result<store::TakeRecord> MakeRecord(devices::Take take,
                                      const std::string& hash,
@@ -120,7 +129,7 @@ Result<store::TakeRecord> MakeRecord(devices::Take take,
                                      ingest::CleanScratch& scratch,
                                      ingest::CleanStats& stats);
 
-// A take the aligner aligns at ingest: it has speech and no alignment file.
+// A take the aligner aligns at ingest: it has speech and no alignment file, and words.
 bool NeedsAutoAlignment(const ImportItem& item, const ImportOptions& o);
 
 // The pronunciations of the takes to align (none for a take without text), all from one

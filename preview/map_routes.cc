@@ -22,14 +22,18 @@ namespace {
 
 using nlohmann::json;
 
-constexpr const char* kPhoneRoute = "/api/db/maps/([a-z]+)";
+constexpr const char* kPhoneRoute = "/api/db/maps/([a-z0-9_]+)";
 constexpr const char* kNodeRoute = "/api/db/nodes/(\\d+)";
 
-// The phone of a map route; HttpError 400 when it is not one of the phone set.
+// The phone of a map route; HttpError 400 when it is neither one of the phone set nor a
+// non-speech label.
 std::string PhoneOf(const http::Request& req) {
   const std::string phone = req.matches[1];
-  if (!align::IsFestivalPhone(phone) || phone == "pau") {
-    throw HttpError{400, "/" + phone + "/: not a spoken phone of Festival's US English set"};
+  if ((!align::IsFestivalPhone(phone) && !align::IsNonSpeechLabel(phone)) || phone == "pau") {
+    throw HttpError{400,
+                    "/" + phone +
+                        "/: not a spoken phone of Festival's US English set, nor a non-speech "
+                        "label (ns_smile, say)"};
   }
   return phone;
 }

@@ -31,6 +31,13 @@ void Synthesize(const AnimatorContext& c, const http::Request& req, http::Respon
   r.emotions = StringField(body, "emotions");
   r.constraints = StringField(body, "constraints");
   r.weights = StringField(body, "weights");
+  r.nodes.actor = StringField(body, "actor");
+  if (body.contains("library")) r.nodes.library = StringField(body, "library");
+  if (body.contains("pause_nodes")) {
+    if (!body["pause_nodes"].is_boolean())
+      throw HttpError{400, "pause_nodes: expected true or false"};
+    r.pause_nodes = body["pause_nodes"].get<bool>();
+  }
   r.cancelled = [&req] { return req.client_gone(); };
   if (body.contains("recording")) {
     // A recorded line, as a WAV file's bytes in base64 (the page sends 16 kHz mono).
@@ -184,11 +191,24 @@ void Recommend(const AnimatorContext& c, const http::Request& req, http::Respons
             {"nodes", std::move(nodes)}});
 }
 
+// GET /api/synth/library?actor=A&library=own|combined|others: the actors and what the choice's
+// library holds, its non-speech nodes listed.
+void Library(const AnimatorContext& c, const http::Request& req, http::Response& res) {
+  LibraryChoice choice;
+  choice.actor = req.get_param_value("actor");
+  if (req.has_param("library")) choice.library = req.get_param_value("library");
+  int status = 400;
+  Result<json> library = c.synthesis->Library(choice, status);
+  if (!library.ok()) throw HttpError{status, library.message()};
+  SendJson(res, library.value());
+}
+
 }  // namespace
 
 void AddSynthRoutes(http::Router& http, const AnimatorContext& context) {
   auto on = [&context](auto handler) { return Bound(context, handler); };
   http.Post("/api/synth", on(Synthesize));
+  http.Get("/api/synth/library", on(Library));
   http.Get(R"(/api/synth/(\d+)/frames)", on(Frames));
   http.Get(R"(/api/synth/(\d+)/audio)", on(Audio));
   http.Get(R"(/api/synth/(\d+)/export)", on(Export));

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "align/festival_limits.h"
+#include "align/phone_set.h"
 #include "base/text.h"
 #include "synth/export.h"
 #include "synth/input.h"
@@ -99,7 +100,7 @@ Result<std::filesystem::path> SynthSession::Scratch() {
   return scratch_;
 }
 
-Result<store::Store*> SynthSession::Current(int& http_status) {
+Result<store::Store*> SynthSession::Current(const LibraryChoice& choice, int& http_status) {
   http_status = 500;
   if (!store_) {
     auto store = store::Store::Open(db_);
@@ -108,16 +109,78 @@ Result<store::Store*> SynthSession::Current(int& http_status) {
   }
   Result<int64_t> generation = store_->ModelGeneration();
   if (!generation.ok()) return generation.status();
-  if (!synthesizer_ || generation_ != *generation) {
-    auto library = synth::NodeLibrary::Load(*store_);
-    if (!library.ok()) {
+  if (!synthesizer_ || generation_ != *generation || !(choice_ == choice)) {
+    synth::ActorChoice actors;
+    actors.actor = choice.actor;
+    if (choice.library == "combined" || choice.library == "others") {
+      actors.combined = true;
+      actors.own = choice.library == "combined";
+    } else if (choice.library != "own") {
+      http_status = 400;
+      return Status::Error("library " + choice.library + ": expected own, combined or others");
+    }
+    Result<store::ModelState> model = store_->LoadModel();
+    if (!model.ok()) return model.status();
+    if (!model->pca || !model->pca->basis) {
       http_status = 409;
+      return Status::Error("the motion database has no model yet; run `efase db rebuild` first");
+    }
+    auto library = synth::LoadActorLibrary(*store_, actors);
+    if (!library.ok()) {
+      http_status = 400;
       return library.status();
     }
-    synthesizer_ = std::make_shared<synth::Synthesizer>(library.value());
-    generation_ = library.value()->generation();
+    library_ = std::move(library).value();
+    synthesizer_ = std::make_shared<synth::Synthesizer>(library_.library);
+    generation_ = library_.library->generation();
+    choice_ = choice;
   }
   return store_.get();
+}
+
+Result<json> SynthSession::Library(const LibraryChoice& choice, int& http_status) {
+  const std::unique_lock lock = Lock();
+  if (!store_) {
+    auto opened = store::Store::Open(db_);
+    if (!opened.ok()) {
+      http_status = 500;
+      return opened.status();
+    }
+    store_ = std::move(opened).value();
+  }
+  if (choice.actor.empty()) {
+    // Several actors and none chosen: their names, for the page to offer.
+    Result<std::vector<std::string>> actors = synth::ModelActors(*store_);
+    if (actors.ok() && actors->size() > 1) {
+      return json{{"actors", *actors},
+                  {"actor", nullptr},
+                  {"others", json::array()},
+                  {"own", true},
+                  {"candidates", 0},
+                  {"nonspeech", json::array()}};
+    }
+  }
+  Result<store::Store*> store = Current(choice, http_status);
+  if (!store.ok()) return store.status();
+  const synth::NodeLibrary& lib = *library_.library;
+  json nonspeech = json::array();
+  for (const std::string& phone : lib.Phones()) {
+    if (!align::IsNonSpeechLabel(phone)) continue;
+    for (const int slot : lib.Candidates(phone)) {
+      const database::MotionNode& n = lib.node(slot).node;
+      nonspeech.push_back({{"id", n.id},
+                           {"phone", n.phone},
+                           {"take", n.take},
+                           {"emotion", n.emotion},
+                           {"seconds", n.end_s - n.start_s}});
+    }
+  }
+  return json{{"actors", library_.actors},
+              {"actor", library_.actor},
+              {"others", library_.others},
+              {"own", library_.own},
+              {"candidates", lib.candidates()},
+              {"nonspeech", nonspeech}};
 }
 
 Result<std::shared_ptr<SpeechFile>> SynthSession::NewSpeech(const std::string& stem,
@@ -302,15 +365,17 @@ Result<json> SynthSession::Synthesize(const SynthRequest& request,
       return Status::Error("weights: " + s.message());
     }
   }
+  options.pause_nodes = request.pause_nodes;
   std::unique_lock lock = Lock();
-  Result<store::Store*> store = Current(http_status);
+  Result<store::Store*> store = Current(request.nodes, http_status);
   if (!store.ok()) return store.status();
   auto result = std::make_shared<SynthResult>();
   result->id = next_id_++;
   result->options = options;
+  result->nodes = request.nodes;
   EFASE_RETURN_IF_ERROR(Phrase(request, result->id, **store, *result, lock, http_status));
-  // Festival ran without the lock: a rebuild may have moved the model on meanwhile.
-  store = Current(http_status);
+  // Festival ran without the lock: a rebuild (or another request's library) may have moved on.
+  store = Current(request.nodes, http_status);
   if (!store.ok()) return store.status();
   http_status = 400;
   synthesizer_->SetOptions(options);
@@ -377,7 +442,7 @@ Result<Recommended> SynthSession::Recommend(int64_t id,
     return Status::Error("synthesis " + std::to_string(id) + ": no such result");
   }
   const std::unique_lock lock = Lock();
-  Result<store::Store*> store = Current(http_status);
+  Result<store::Store*> store = Current(result->nodes, http_status);
   if (!store.ok()) return store.status();
   http_status = 400;
   // Every candidate of the utterance, also when it is constrained now; the result's own weights.

@@ -22,6 +22,7 @@
 #include <nlohmann/json_fwd.hpp>
 
 #include "base/status.h"
+#include "synth/actors.h"
 #include "synth/synthesizer.h"
 
 #include "store/store.h"
@@ -34,9 +35,19 @@ namespace efase::preview {
 // `constraints` are their files' text, `weights` as `efase synth --weights` takes them. Without
 // `emotions`, `emotion` holds over the whole phrase (for a take, its own emotion when `emotion`
 // is empty).
+// Whose nodes synthesize, in a database of several actors (synth/actors.h): `actor` (empty: the
+// database's only one), `library` "own", "combined" or "others".
+struct LibraryChoice {
+  std::string actor;
+  std::string library = "own";
+  bool operator==(const LibraryChoice&) const = default;
+};
+
 struct SynthRequest {
   std::string text, emotion = "neutral", phonemes, emotions, constraints, weights;
   std::string take;
+  LibraryChoice nodes;
+  bool pause_nodes = false;  // pauses searched among the captured ones (efase synth --pause-nodes)
   int64_t from = 0;
   // A recorded line (WAV bytes) with `text`: the automatic aligner aligns it to the text, and it
   // is the result's speech.
@@ -72,6 +83,7 @@ struct SynthResult {
   std::shared_ptr<const SpeechFile> speech;
   synth::Synthesis synthesis;       // take: the markers (frames × markers × 3, mm, head frame)
   synth::SynthesisOptions options;  // its cost weights, for its recommendations
+  LibraryChoice nodes;              // whose nodes, for its recommendations
 };
 
 // Recommendations with the phone of every candidate (a substitute may have another).
@@ -98,6 +110,11 @@ class SynthSession {
   Result<nlohmann::json> Synthesize(const SynthRequest& request,
                                     int& http_status,
                                     std::shared_ptr<const SynthResult>* kept = nullptr);
+  // The library a choice gives, as JSON: `actors` (the database's), `actor`, `others`, `own`,
+  // `candidates`, and `nonspeech` [{id, phone, take, emotion, seconds}] (its non-speech nodes,
+  // which a page places into pauses); with several actors and none chosen, only `actors` (and
+  // `actor` null). Errors as Synthesize's (400 for an actor the database does not hold).
+  Result<nlohmann::json> Library(const LibraryChoice& choice, int& http_status);
   // A kept result, or null.
   std::shared_ptr<const SynthResult> Find(int64_t id) const;
   // The speech made by result `id`, while a kept result plays it; null otherwise.
@@ -116,7 +133,7 @@ class SynthSession {
  private:
   // The session's store, with the synthesizer of the model's generation now (made again after
   // a rebuild). Holds mu_.
-  Result<store::Store*> Current(int& http_status);
+  Result<store::Store*> Current(const LibraryChoice& choice, int& http_status);
   // The folder for speech and exports, made on first need. Holds mu_.
   Result<std::filesystem::path> Scratch();
   // A speech file "<stem>_<id>.wav" in the scratch folder, holding `bytes` when given (removed
@@ -171,6 +188,8 @@ class SynthSession {
   std::unique_ptr<store::Store> store_;
   int64_t generation_ = -1;
   std::shared_ptr<synth::Synthesizer> synthesizer_;
+  LibraryChoice choice_;         // the synthesizer's
+  synth::ActorLibrary library_;  // its library, as LoadActorLibrary gave it
   std::deque<std::shared_ptr<const SynthResult>> results_;
   int64_t next_id_ = 1;
   int64_t next_export_ = 1;

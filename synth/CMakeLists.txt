@@ -13,6 +13,7 @@ efase_add_library(synth
     synthesizer.cc
     export.cc
     evaluate.cc
+    actors.cc
   PUBLIC_DEPS efase::store efase::database efase::align efase::devices
   PRIVATE_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
 )

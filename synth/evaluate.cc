@@ -412,6 +412,7 @@ struct HeldOutTakes {
   std::map<std::string, store::TakeSummary> in_store;
   std::vector<json> entries;  // per take; null for the store's
   std::set<std::string> sentences;
+  std::set<std::string> actors;     // the held-out takes'
   std::vector<json> session_takes;  // every take of the session, when there is one
 };
 
@@ -429,6 +430,7 @@ Result<HeldOutTakes> FindHeldOut(store::Store& store, const EvalOptions& options
     auto s = held.in_store.find(id);
     if (s != held.in_store.end()) {
       held.sentences.insert(s->second.meta.sentence_id);
+      held.actors.insert(s->second.meta.actor);
       continue;
     }
     auto entry = std::find_if(held.session_takes.begin(),
@@ -439,6 +441,7 @@ Result<HeldOutTakes> FindHeldOut(store::Store& store, const EvalOptions& options
     }
     held.entries[i] = *entry;
     held.sentences.insert(entry->value("sentence", ""));
+    held.actors.insert(entry->value("actor", ""));
   }
   return held;
 }
@@ -700,6 +703,79 @@ void MeanFloor(const std::vector<std::vector<Sums>>& totals,
   report.floor_takes = static_cast<int>(takes.size());
 }
 
+// The library `options` ask for, without the held-out sentences: the held-out takes' actor by
+// default where the database has several, the target's own nodes cut to `own_share` of its
+// sentences.
+Result<ActorLibrary> EvalLibrary(store::Store& store,
+                                 const EvalOptions& options,
+                                 const HeldOutTakes& held,
+                                 EvalReport& report) {
+  if (!(options.own_share > 0 && options.own_share <= 1)) {
+    return Status::Error("the share of the actor's own data must be in (0, 1]");
+  }
+  Result<std::vector<std::string>> actors = ModelActors(store);
+  if (!actors.ok()) return actors.status();
+  ActorChoice choice = options.actors;
+  if (choice.actor.empty() && actors->size() > 1) {
+    if (held.actors.size() != 1) {
+      return Status::Error("the held-out takes are of several actors: evaluate one at a time");
+    }
+    choice.actor = *held.actors.begin();
+  }
+  // The target's sentences besides the held-out ones; those past the share are left out.
+  std::set<std::string> own;
+  for (const auto& [id, summary] : held.in_store) {
+    const bool target = choice.actor.empty() || summary.meta.actor == choice.actor;
+    if (target && !held.sentences.count(summary.meta.sentence_id)) {
+      own.insert(summary.meta.sentence_id);
+    }
+  }
+  const auto keep = std::max<size_t>(
+      1, static_cast<size_t>(std::ceil(options.own_share * static_cast<double>(own.size()))));
+  report.own_sentences_total = static_cast<int>(own.size());
+  report.own_sentences = static_cast<int>(std::min(keep, own.size()));
+  size_t i = 0;
+  for (const std::string& sentence : own) {
+    if (i++ >= keep) choice.exclude_own.push_back(sentence);
+  }
+  LibraryOptions lib_options;
+  lib_options.exclude_sentences.assign(held.sentences.begin(), held.sentences.end());
+  Result<ActorLibrary> loaded = LoadActorLibrary(store, choice, lib_options);
+  if (!loaded.ok()) return loaded.status();
+  report.excluded_sentences = lib_options.exclude_sentences;
+  report.actor = loaded->actor;
+  report.others = loaded->others;
+  report.own = choice.own;
+  report.own_nodes = choice.own ? loaded->own_candidates : 0;
+  report.library_nodes = loaded->library->candidates();
+  return loaded;
+}
+
+// The motionless average face: the database's mean frame, or with several actors the mean of
+// the target's own frames.
+std::vector<float> AverageFace(const ActorLibrary& loaded) {
+  const NodeLibrary& lib = *loaded.library;
+  const PcaBasis& basis = lib.basis();
+  Eigen::VectorXd c = Eigen::VectorXd::Zero(basis.dims());
+  if (loaded.actors.size() > 1 && loaded.own_library != nullptr) {
+    const NodeLibrary& own = *loaded.own_library;
+    int64_t frames = 0;
+    for (int s = 0; s < own.size(); ++s) {
+      const LibraryNode& n = own.node(s);
+      if (!n.candidate) continue;
+      for (int64_t f = 0; f < n.node.frames; ++f) {
+        for (int d = 0; d < basis.dims(); ++d) c[d] += n.coefficients[f * basis.dims() + d];
+      }
+      frames += n.node.frames;
+    }
+    if (frames > 0) c /= static_cast<double>(frames);
+  }
+  const Eigen::VectorXd x = basis.mean + basis.components.transpose() * c;
+  std::vector<float> average(x.size());
+  for (int i = 0; i < x.size(); ++i) average[i] = static_cast<float>(x[i]);
+  return average;
+}
+
 }  // namespace
 
 Result<EvalReport> Evaluate(store::Store& store, const EvalOptions& options) {
@@ -708,18 +784,13 @@ Result<EvalReport> Evaluate(store::Store& store, const EvalOptions& options) {
   // The sentences to leave out, first: the library is read once without them.
   Result<HeldOutTakes> held = FindHeldOut(store, options);
   if (!held.ok()) return held.status();
-  LibraryOptions lib_options;
-  lib_options.exclude_sentences.assign(held->sentences.begin(), held->sentences.end());
-  Result<std::shared_ptr<const NodeLibrary>> loaded = NodeLibrary::Load(store, lib_options);
+  EvalReport report;
+  Result<ActorLibrary> loaded = EvalLibrary(store, options, *held, report);
   if (!loaded.ok()) return loaded.status();
-  const std::shared_ptr<const NodeLibrary> library = loaded.value();
+  const std::shared_ptr<const NodeLibrary> library = loaded->library;
   const devices::MarkerLayout& layout = library->layout();
   const int markers = layout.size();
-
-  EvalReport report;
   report.markers = layout.names;
-  report.excluded_sentences = lib_options.exclude_sentences;
-  report.library_nodes = library->candidates();
   ScoredMarkers scored;
   scored.lip.resize(markers);
   for (int k = 0; k < markers; ++k) {
@@ -740,9 +811,7 @@ Result<EvalReport> Evaluate(store::Store& store, const EvalOptions& options) {
   for (const Method& m : methods) {
     synthesizers.push_back(std::make_unique<Synthesizer>(library, m.options));
   }
-  // The motionless average face: the database's mean frame.
-  std::vector<float> average(static_cast<size_t>(markers) * 3);
-  for (int i = 0; i < markers * 3; ++i) average[i] = static_cast<float>(library->basis().mean[i]);
+  const std::vector<float> average = AverageFace(*loaded);
 
   std::vector<std::vector<Sums>> totals(methods.size() + 1);
   std::vector<Sums> floor_sums(options.takes.size());
@@ -801,6 +870,13 @@ std::string EvalJson(const EvalReport& r) {
               {"lip_markers", r.lip_markers},
               {"excluded_sentences", r.excluded_sentences},
               {"library_nodes", r.library_nodes},
+              {"library",
+               {{"actor", r.actor},
+                {"others", r.others},
+                {"own", r.own},
+                {"own_nodes", r.own_nodes},
+                {"own_sentences", r.own_sentences},
+                {"own_sentences_total", r.own_sentences_total}}},
               {"takes", takes},
               {"mean", mean},
               {"floor", r.floor ? ScoreJson(*r.floor) : json(nullptr)},

@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "base/status.h"
+#include "synth/actors.h"
 #include "synth/synthesizer.h"
 
 #include "store/store.h"
@@ -37,6 +38,13 @@ struct EvalOptions {
   std::string cheek_marker = "CHK3a_R";  // the plotted markers (the paper's #48 and #79)
   std::string lip_marker = "LLO_C";
   std::string plot_dir;  // one PNG per take when not empty
+  // Whose nodes synthesize (synth/actors.h). In a database of several actors, an empty actor is
+  // the held-out takes' own (they must all be one actor's).
+  ActorChoice actors;
+  // The share of the target actor's other sentences (sorted by id, the first ones kept) that
+  // its own nodes keep, (0, 1]: how a library does as the actor's own data shrinks. The others'
+  // nodes keep every sentence but the held-out ones.
+  double own_share = 1;
 };
 
 // How one method did on one take (or on average).
@@ -69,7 +77,13 @@ struct EvalReport {
   std::vector<std::string> markers;
   std::vector<std::string> lip_markers;
   std::vector<std::string> excluded_sentences;
-  int64_t library_nodes = 0;  // candidates left after leaving the sentences out
+  int64_t library_nodes = 0;        // candidates left after leaving the sentences out
+  std::string actor;                // the target actor ("" in a database of one unnamed actor)
+  std::vector<std::string> others;  // other actors whose retargeted nodes the library holds
+  bool own = true;                  // whether it holds the target's own nodes
+  int64_t own_nodes = 0;            // candidates of the target's own
+  int own_sentences = 0;            // the target's sentences its own nodes keep
+  int own_sentences_total = 0;      // of its sentences that are not held out
   std::vector<TakeEval> takes;
   std::vector<MethodScore> mean;  // per method, over the takes' frames
   // Over the takes that have one: the floor, and each method's error over the same takes as a
@@ -80,10 +94,13 @@ struct EvalReport {
 };
 
 // Errors: no takes, a take neither in the database nor in the session, markers the database
-// lacks, and the synthesis errors.
+// lacks, held-out takes of several actors in a database of several actors (with no actor
+// chosen), an own_share outside (0, 1], the library's errors (synth/actors.h) and the synthesis
+// errors.
 Result<EvalReport> Evaluate(store::Store& store, const EvalOptions& options);
 
-// The report as JSON: markers, lip_markers, excluded_sentences, library_nodes, takes [{take,
+// The report as JSON: markers, lip_markers, excluded_sentences, library_nodes, library {actor,
+// others, own, own_nodes, own_sentences, own_sentences_total}, takes [{take,
 // sentence, emotion, frames, plot, methods {name: {rmse_mm, speech_rmse_mm, pause_rmse_mm,
 // lip_rmse_mm, ..., floor_ratio}}, floor {...} or null, floor_captures}], mean {...}, floor
 // {...} or null, floor_takes, per_marker [{marker, rmse_mm {method: v}, correlation {method:

@@ -198,8 +198,10 @@ Result<PlanInput> ToPlanInput(const SynthesisInput& input, bool pause_nodes) {
   for (size_t i = 0; i < input.phones.size(); ++i) {
     const align::Interval& p = input.phones[i];
     const std::string where = "phone " + std::to_string(i) + " /" + Printable(p.label) + "/";
-    if (!align::IsFestivalPhone(p.label)) {
-      return Status::Error(where + ": not a phone of Festival's US English set");
+    if (!align::IsFestivalPhone(p.label) && !align::IsNonSpeechLabel(p.label)) {
+      return Status::Error(where +
+                           ": not a phone of Festival's US English set, nor a non-speech "
+                           "label (ns_smile, say)");
     }
     if (!(p.end > p.start) || (i > 0 && p.start + 1e-9 < input.phones[i - 1].end)) {
       return Status::Error(where + ": its interval " + Seconds(p.start) + "–" + Seconds(p.end) +

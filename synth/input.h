@@ -10,6 +10,10 @@
 //   emotions     "end_time emotion" lines (Table 1 right; align/emotion_modifiers.h);
 //   constraints  "phone_index node_id" lines; phone indices count every phone of the phoneme
 //                file from 0, pauses included; '#' starts a comment.
+//
+// Non-speech: a phone may be a non-speech label ("ns_smile", align/phone_set.h), searched among
+// the nodes of non-speech takes; and a pause constrained to a non-speech node becomes an
+// interval of that node's label, held to it: a smile placed between two lines.
 
 #include <cstdint>
 #include <map>
@@ -24,7 +28,8 @@
 namespace efase::synth {
 
 struct SynthesisInput {
-  std::vector<align::Interval> phones;    // Festival set, "pau" included, contiguous, in order
+  std::vector<align::Interval> phones;    // Festival set, "pau" and non-speech labels included,
+                                          // contiguous, in order
   std::vector<align::Interval> emotions;  // label: the emotion; empty: neutral throughout
   std::map<int, int64_t> constraints;     // phone index → node id
   std::string text;                       // the sentence, when known

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <set>
 
@@ -43,6 +44,36 @@ bool AllFinite(const float* p, size_t count) {
 
 const std::vector<int> kNone;
 
+// Leaves in `model` only the takes of `actors`. Errors: none of theirs, a store error.
+Status KeepActors(store::Store& store,
+                  const std::vector<std::string>& actors,
+                  store::ModelState& model) {
+  Result<std::vector<store::TakeSummary>> takes = store.ListTakes();
+  if (!takes.ok()) return takes.status();
+  const std::set<std::string> wanted(actors.begin(), actors.end());
+  std::set<std::string> keep, known;
+  for (const store::TakeSummary& t : takes.value()) {
+    known.insert(t.meta.actor);
+    if (wanted.count(t.meta.actor)) keep.insert(t.meta.id);
+  }
+  std::erase_if(model.takes, [&](const store::ModelTake& t) { return !keep.count(t.take); });
+  if (model.takes.empty()) {
+    std::string names;
+    for (const std::string& a : known) names += (names.empty() ? "" : ", ") + a;
+    return Status::Error("the motion database holds no take of " + actors.front() +
+                         (actors.size() > 1 ? " and the others asked for" : "") +
+                         (names.empty() ? "" : " (its actors: " + names + ")"));
+  }
+  return Status::Ok();
+}
+
+// A short tag of a library's actors for its snapshot's file name.
+std::string ActorsTag(const NodeLibrary::Digest& digest) {
+  char tag[17];
+  std::snprintf(tag, sizeof tag, "%016llx", static_cast<unsigned long long>(digest.b));
+  return tag;
+}
+
 }  // namespace
 
 Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Load(store::Store& store,
@@ -55,10 +86,12 @@ Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Load(store::Store& store
   Result<std::optional<devices::MarkerLayout>> layout = store.Layout();
   if (!layout.ok()) return layout.status();
   const devices::MarkerLayout marker_layout = layout.value().value_or(devices::MarkerLayout{});
+  if (!options.actors.empty()) EFASE_RETURN_IF_ERROR(KeepActors(store, options.actors, *model));
   const bool plain = options.exclude_sentences.empty() &&
                      options.signature_samples == LibraryOptions{}.signature_samples;
-  const std::string snapshot = plain ? SnapshotPath(store.path()) : "";
-  const Digest digest = DigestOf(*model, marker_layout);
+  std::string snapshot = plain ? SnapshotPath(store.path()) : "";
+  const Digest digest = DigestOf(*model, marker_layout, options.actors);
+  if (!snapshot.empty() && !options.actors.empty()) snapshot += "-" + ActorsTag(digest);
   if (!snapshot.empty()) {
     std::shared_ptr<NodeLibrary> lib = ReadSnapshot(snapshot, digest);
     if (lib != nullptr && lib->dims_ == model.value().pca->basis->dims()) {
@@ -242,6 +275,7 @@ Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Build(Source source,
   lib->layout_ = std::move(source.layout);
   lib->rate_hz_ = source.rate_hz;
   lib->rest_ = std::move(source.rest);
+  lib->generation_ = source.generation;
   if (lib->rest_.overall.empty()) lib->rest_.overall.assign(lib->dims_, 0.0f);
   lib->blocks_ = std::move(source.coefficients);
   for (size_t i = 0; i < source.nodes.size(); ++i) {

@@ -55,6 +55,9 @@ inline constexpr int64_t kMinPauseFrames = 3;
 struct LibraryOptions {
   // Nodes of these sentences (sentence ids) are left out (evaluation on held-out sentences).
   std::vector<std::string> exclude_sentences;
+  // Only the nodes of these actors' takes (synth/actors.h); empty: every take's. Drawn nodes,
+  // which belong to no take, are in every library.
+  std::vector<std::string> actors;
   int signature_samples = 5;  // S, ≥ 1
 };
 
@@ -77,15 +80,17 @@ struct RestPoses {
 class NodeLibrary {
  public:
   // Reads the model from the store: the PCA basis, every node, the coefficients of every take
-  // the model holds and of drawn nodes. Errors: no model yet (rebuild first), a take whose
+  // the model holds and of drawn nodes. Errors: no model yet (rebuild first), no take of the
+  // actors asked for, a take whose
   // coefficients are in an older basis than the model's (rebuild first), a store error.
   //
   // With the default options it keeps what it read in a snapshot beside the database file
-  // (DB-library: the nodes, their frames and features in one file, mapped into memory when read)
+  // (DB-library, or DB-library-<actors' digest> for a library of some actors: the nodes, their
+  // frames and features in one file, mapped into memory when read)
   // and reads that instead while it is the model's: it carries a digest of the model's
-  // generation, basis, takes and layout, and is ignored (and written again) when that differs,
-  // or when it cannot be read whole. Where the snapshot cannot be written (a read-only folder),
-  // the library is read from the store each time.
+  // generation, basis, takes, layout and actors, and is ignored (and written again) when that
+  // differs, or when it cannot be read whole. Where the snapshot cannot be written (a read-only
+  // folder), the library is read from the store each time.
   static Result<std::shared_ptr<const NodeLibrary>> Load(store::Store& store,
                                                          const LibraryOptions& options = {});
   // `base` with its transition features measuring frames by a marker-weighted distance: with W
@@ -127,6 +132,7 @@ class NodeLibrary {
     std::vector<MotionNode> nodes;
     std::vector<std::vector<float>> coefficients;  // per node: frames × dims
     RestPoses rest;                                // empty: the basis mean (zero coefficients)
+    int64_t generation = 0;                        // the model generation it stands for
   };
   static Result<std::shared_ptr<const NodeLibrary>> Build(Source source,
                                                           const LibraryOptions& options = {});
@@ -178,7 +184,9 @@ class NodeLibrary {
   // Finish's steps: the cost scales (σ², σ_v²) and each node's features.
   void MeasureScales(const std::set<std::string>& excluded);
   void MakeFeatures();
-  static Digest DigestOf(const store::ModelState& model, const devices::MarkerLayout& layout);
+  static Digest DigestOf(const store::ModelState& model,
+                         const devices::MarkerLayout& layout,
+                         const std::vector<std::string>& actors);
   static std::shared_ptr<NodeLibrary> ReadSnapshot(const std::string& path, const Digest& digest);
   size_t Offset(int slot) const { return static_cast<size_t>(slot) * stride_; }
 

@@ -87,10 +87,12 @@ std::string NodeLibrary::SnapshotPath(const std::string& database) {
 }
 
 NodeLibrary::Digest NodeLibrary::DigestOf(const store::ModelState& model,
-                                          const devices::MarkerLayout& layout) {
+                                          const devices::MarkerLayout& layout,
+                                          const std::vector<std::string>& actors) {
   Hasher h;
   h.String("phone and pause nodes");  // what a snapshot holds: one written before pauses were
                                       // nodes is not this library's
+  for (const std::string& actor : actors) h.String("actor " + actor);
   h.Number(model.generation);
   const PcaBasis& basis = *model.pca->basis;
   h.Number(basis.version);

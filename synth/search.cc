@@ -259,7 +259,9 @@ Status ApplyConstraints(Plan& plan, const PlanInput& input) {
     }
     auto s = step_of.find(index);
     if (s == step_of.end()) {
-      return Status::Error(where + ": it is a pause, and a pause has no motion nodes");
+      return Status::Error(where +
+                           ": it is a pause, and a pause has no motion nodes (a non-speech node "
+                           "can be placed there)");
     }
     PlanStep& step = plan.steps[s->second];
     const int slot = library.SlotOf(id);

@@ -6,10 +6,26 @@
 #include <mutex>
 #include <tuple>
 
+#include "align/phone_set.h"
 #include "base/clock.h"
 
 namespace efase::synth {
 namespace {
+
+// `input` with every pause constrained to a non-speech node (a smile placed between two lines)
+// turned into an interval of that node's label, so that it is searched, and held, like a phone.
+SynthesisInput WithNonSpeech(const SynthesisInput& input, const NodeLibrary& library) {
+  SynthesisInput out = input;
+  for (const auto& [index, id] : input.constraints) {
+    if (index < 0 || index >= static_cast<int>(out.phones.size())) continue;
+    align::Interval& p = out.phones[static_cast<size_t>(index)];
+    const int slot = library.SlotOf(id);
+    if (p.label == "pau" && slot >= 0 && align::IsNonSpeechLabel(library.node(slot).node.phone)) {
+      p.label = library.node(slot).node.phone;
+    }
+  }
+  return out;
+}
 
 double MillisecondsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
@@ -97,7 +113,7 @@ int Synthesizer::PrepareEmotions(const SynthesisInput& input, const std::functio
   if (passes == nullptr || passes->dense() || input.phones.empty()) return 0;
   std::vector<Plan> plans;
   for (const char* emotion : {"neutral", "happy", "angry", "sad"}) {
-    SynthesisInput in = input;
+    SynthesisInput in = WithNonSpeech(input, *library_);
     in.emotions = {{emotion, 0, input.phones.back().end}};
     Result<PlanInput> plan_input = ToPlanInput(in, SearchesPauses());
     if (!plan_input.ok()) return 0;
@@ -159,8 +175,9 @@ Result<std::pair<Plan, Path>> Synthesizer::Search(const SynthesisInput& input,
   return std::make_pair(std::move(plan).value(), std::move(path));
 }
 
-Result<Synthesis> Synthesizer::Synthesize(const SynthesisInput& input) {
+Result<Synthesis> Synthesizer::Synthesize(const SynthesisInput& given) {
   const auto start = std::chrono::steady_clock::now();
+  const SynthesisInput input = WithNonSpeech(given, *library_);
   Synthesis out;
   Result<std::pair<Plan, Path>> searched = Search(input, &out.timings);
   if (!searched.ok()) return searched.status();
@@ -232,7 +249,7 @@ Result<Recommendations> Synthesizer::Recommend(const SynthesisInput& input,
                                                int index,
                                                double relative_time) {
   SynthesisTimings timings;
-  Result<std::pair<Plan, Path>> searched = Search(input, &timings);
+  Result<std::pair<Plan, Path>> searched = Search(WithNonSpeech(input, *library_), &timings);
   if (!searched.ok()) return searched.status();
   const Plan& plan = searched.value().first;
   const Path& path = searched.value().second;

@@ -585,3 +585,93 @@ TEST(SynthCli, BadInput) {
 
 }  // namespace
 }  // namespace efase
+
+namespace efase {
+namespace {
+
+// A database of two actors, by the command line as a stage's scripts would make it.
+const fs::path& TwoActors() {
+  static const fs::path db = [] {
+    const fs::path dir = testing::CreateTestDir();
+    const fs::path session = dir / "session";
+    for (const std::vector<std::string>& args :
+         {std::vector<std::string>{"sim",
+                                   "session",
+                                   "--out",
+                                   session.string(),
+                                   "--sentences",
+                                   "3",
+                                   "--actors",
+                                   "2",
+                                   "--emotions",
+                                   "neutral",
+                                   "--seed",
+                                   "4",
+                                   "--stage-alignment"},
+          std::vector<std::string>{
+              "ingest", "--db", (dir / "db.sqlite").string(), (session / "session.json").string()},
+          std::vector<std::string>{"db", "rebuild", "--db", (dir / "db.sqlite").string()}}) {
+      const CommandRun run = Efase(args);
+      EXPECT_EQ(run.exit_code, 0) << args[0] << ": " << run.err;
+    }
+    return dir / "db.sqlite";
+  }();
+  return db;
+}
+
+TEST(SynthCli, ADatabaseOfSeveralActorsSynthesizesOneOfThemUnlessAsked) {
+  const fs::path dir = testing::CreateTestDir();
+  const std::string out = (dir / "out.c3d").string();
+  const std::vector<std::string> line = {
+      "synth",
+      "--db",
+      TwoActors().string(),
+      "--phonemes",
+      (TwoActors().parent_path() / "session" / "takes" / "a1_s001_neutral.lab").string(),
+      "--out",
+      out};
+  // Which actor is asked.
+  const CommandRun none = Efase(line);
+  ExpectOneErrorLine(none, "--actor");
+  EXPECT_NE(none.err.find("actor 1, actor 2"), std::string::npos) << none.err;
+  // One actor's own nodes: every node of the path is theirs.
+  std::vector<std::string> own = line;
+  own.insert(own.end(), {"--actor", "actor 2", "--json"});
+  const json r = RunJson(own);
+  for (const json& p : r["path"]) {
+    if (!p["node"].is_null() && p["node"].get<int64_t>() > 0) {
+      EXPECT_EQ(p["take"].get<std::string>().rfind("a2_", 0), 0u) << p.dump();
+    }
+  }
+  // The other actor's nodes in this one's face, said on the summary line.
+  std::vector<std::string> others = line;
+  others.insert(others.end(), {"--actor", "actor 2", "--library", "others"});
+  const CommandRun o = Efase(others);
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  EXPECT_NE(o.out.find("actor 2's face alone: the nodes of actor 1 retargeted"), std::string::npos)
+      << o.out;
+  std::vector<std::string> bad = line;
+  bad.insert(bad.end(), {"--library", "combined"});
+  ExpectOneErrorLine(Efase(bad), "--actor");
+  // eval: the held-out take's actor by default, the library and the share said.
+  const CommandRun e = Efase({"eval",
+                              "--db",
+                              TwoActors().string(),
+                              "--takes",
+                              "a1_s001_neutral",
+                              "--library",
+                              "combined",
+                              "--own-share",
+                              "0.5"});
+  ASSERT_EQ(e.exit_code, 0) << e.err;
+  EXPECT_NE(e.out.find("library: actor 1's own nodes and the nodes of actor 2"), std::string::npos)
+      << e.out;
+  EXPECT_NE(e.out.find("own data: 1 of 2 sentences"), std::string::npos) << e.out;
+  ExpectOneErrorLine(
+      Efase(
+          {"eval", "--db", TwoActors().string(), "--takes", "a1_s001_neutral", "--own-share", "2"}),
+      "--own-share");
+}
+
+}  // namespace
+}  // namespace efase

@@ -3,10 +3,15 @@
 #include "ingest/head_motion.h"
 
 #include <cmath>
+#include <filesystem>
+#include <map>
 #include <set>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <unistd.h>
+
+#include "sim/session.h"
 
 #include "tests/ingest/session_metrics.h"
 #include "tests/ingest/session_truth.h"
@@ -206,6 +211,130 @@ TEST(RemoveHeadMotion, HeadFrameMarkersMatchTruth) {
               errors.size(),
               rms);
   EXPECT_LT(rms, 0.5);
+}
+
+// Three actors of different face shapes, two sentences each: generated once.
+const std::vector<SessionTake>& ThreeActors() {
+  static const std::vector<SessionTake> takes = [] {
+    const std::filesystem::path dir = std::filesystem::temp_directory_path() /
+                                      ("efase_head_actors_" + std::to_string(::getpid()));
+    sim::SessionOptions o;
+    o.out_dir = dir.string();
+    o.sentences = 2;
+    o.emotions = {devices::Emotion::kNeutral, devices::Emotion::kHappy};
+    o.actors = 3;
+    o.seed = 5;
+    Result<sim::SessionSummary> made = sim::GenerateSession(o);
+    EXPECT_TRUE(made.ok()) << made.message();
+    std::vector<SessionTake> read = ReadSessionTakes(dir);
+    std::error_code ignored;
+    std::filesystem::remove_all(dir, ignored);
+    return read;
+  }();
+  return takes;
+}
+
+// Per actor, the median and 99th percentile of the head rotation error (degrees).
+std::map<std::string, std::pair<double, double>> RotationErrorsByActor(const HeadModel& model) {
+  std::map<std::string, std::vector<std::vector<HeadPose>>> poses;
+  std::map<std::string, std::vector<const std::vector<HeadPose>*>> truth;
+  for (const SessionTake& t : ThreeActors()) {
+    FloatBuffer head;
+    std::vector<SampleEdit> edits;
+    Result<std::vector<HeadPose>> p = RemoveHeadMotion(t.raw, model, {}, head, edits);
+    EXPECT_TRUE(p.ok()) << p.message();
+    if (!p.ok()) continue;
+    poses[t.raw.meta.actor].push_back(std::move(*p));
+    truth[t.raw.meta.actor].push_back(&t.poses);
+  }
+  std::map<std::string, std::pair<double, double>> out;
+  for (auto& [actor, est] : poses) {
+    std::vector<const std::vector<HeadPose>*> e;
+    for (const std::vector<HeadPose>& p : est) e.push_back(&p);
+    const std::vector<double> errors = testing::RotationErrorsDeg(e, truth[actor]);
+    out[actor] = {Percentile(errors, 50), Percentile(errors, 99)};
+  }
+  return out;
+}
+
+TEST(HeadModel, EachActorIsMeasuredOnTheirOwnFace) {
+  std::vector<const devices::Take*> raw;
+  for (const SessionTake& t : ThreeActors()) raw.push_back(&t.raw);
+  ASSERT_EQ(raw.size(), 12u);
+  Result<HeadModel> model = BuildHeadModel(raw, {});
+  ASSERT_TRUE(model.ok()) << model.message();
+  // Every actor has a shape of the same rigid markers; the faces differ, so the shapes do.
+  ASSERT_EQ(model->actors.size(), 3u);
+  EXPECT_EQ(model->ReferenceOf("actor 1"), model->reference);
+  double apart = 0;
+  for (size_t i = 0; i < model->rigid.size(); ++i) {
+    for (int k = 0; k < 3; ++k) {
+      apart = std::max(
+          apart, std::abs(model->actors.at("actor 1")[i][k] - model->actors.at("actor 3")[i][k]));
+    }
+  }
+  EXPECT_GT(apart, 1.0);
+  // Only markers that stay still in every actor's head frame are rigid ones.
+  for (const std::string& name : model->rigid) {
+    double worst = 0;
+    for (const SessionTake& t : ThreeActors()) {
+      const int i = *t.truth.layout.Find(name);
+      for (int k = 0; k < 3; ++k) {
+        double lo = 1e9, hi = -1e9;
+        for (int64_t f = 0; f < t.truth.frames(); ++f) {
+          lo = std::min<double>(lo, t.truth.frame(f)[3 * i + k]);
+          hi = std::max<double>(hi, t.truth.frame(f)[3 * i + k]);
+        }
+        worst = std::max(worst, hi - lo);
+      }
+    }
+    EXPECT_LT(worst, 0.5) << name;
+  }
+  // Pooled as one face, the distances vary with the face and the poses come out worse.
+  std::vector<devices::Take> pooled;
+  for (const devices::Take* t : raw) pooled.push_back(*t), pooled.back().meta.actor = "";
+  std::vector<const devices::Take*> pooled_takes;
+  for (const devices::Take& t : pooled) pooled_takes.push_back(&t);
+  Result<HeadModel> one = BuildHeadModel(pooled_takes, {});
+  ASSERT_TRUE(one.ok()) << one.message();
+  one->actors.clear();
+  const auto pooled_errors = RotationErrorsByActor(*one);
+  for (const auto& [actor, e] : RotationErrorsByActor(*model)) {
+    std::printf("%s: head rotation error median %.4f deg, p99 %.4f deg (pooled: %.4f, %.4f)\n",
+                actor.c_str(),
+                e.first,
+                e.second,
+                pooled_errors.at(actor).first,
+                pooled_errors.at(actor).second);
+    EXPECT_LT(e.first, 0.3) << actor;
+    EXPECT_LT(e.second, 1.0) << actor;
+    EXPECT_GT(pooled_errors.at(actor).first, 2 * e.first) << actor;
+  }
+  // The shapes survive the database's settings.
+  Result<HeadModel> back = HeadModel::FromJson(model->ToJson());
+  ASSERT_TRUE(back.ok()) << back.message();
+  EXPECT_EQ(back->actors, model->actors);
+}
+
+TEST(HeadModel, AnActorWhoComesLaterGetsTheirShape) {
+  std::vector<const devices::Take*> first, later;
+  for (const SessionTake& t : ThreeActors()) {
+    (t.raw.meta.actor == "actor 2" ? later : first).push_back(&t.raw);
+  }
+  Result<HeadModel> model = BuildHeadModel(first, {});
+  ASSERT_TRUE(model.ok()) << model.message();
+  ASSERT_EQ(model->actors.size(), 2u);
+  ASSERT_TRUE(AddActorShape(*model, "actor 2", later, {}).ok());
+  ASSERT_EQ(model->actors.size(), 3u);
+  const auto errors = RotationErrorsByActor(*model);
+  EXPECT_LT(errors.at("actor 2").first, 0.3);
+  EXPECT_LT(errors.at("actor 2").second, 1.0);
+  // A take without the rigid markers is refused, and names the marker.
+  devices::Take bare = *later.front();
+  bare.layout.names[static_cast<size_t>(*bare.layout.Find(model->rigid.front()))] = "X";
+  const Status missing = AddActorShape(*model, "actor 4", {&bare}, {});
+  EXPECT_FALSE(missing.ok());
+  EXPECT_NE(missing.message().find(model->rigid.front()), std::string::npos);
 }
 
 TEST(RemoveHeadMotion, ToleratesMissingAndSwappedRigidMarkers) {

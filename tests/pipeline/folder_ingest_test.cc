@@ -186,6 +186,15 @@ TEST(FolderIngest, BadTagsFailThatTakeOnly) {
   EXPECT_EQ(good->id, "s9");
   EXPECT_EQ(good->text, "Hello.");
   EXPECT_EQ(*good->emotion, devices::Emotion::kSad);
+  // A take without words says its kind; one that is not a label is refused.
+  std::ofstream(dir / "w.tags.json") << R"({"id": "ns_laugh", "nonspeech": "laugh"})";
+  std::string kind;
+  ASSERT_TRUE(ReadTagsFile((dir / "w.tags.json").string(), &kind).ok());
+  EXPECT_EQ(kind, "laugh");
+  std::ofstream(dir / "x.tags.json") << R"({"nonspeech": "Big Laugh!"})";
+  Result<devices::TakeMetadata> bad_kind = ReadTagsFile((dir / "x.tags.json").string(), &kind);
+  ASSERT_FALSE(bad_kind.ok());
+  EXPECT_THAT(bad_kind.message(), HasSubstr("non-speech kind"));
 }
 
 }  // namespace

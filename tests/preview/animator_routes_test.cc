@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -17,7 +18,9 @@
 #include "align/audio.h"
 #include "align/phone_set.h"
 #include "devices/trc.h"
+#include "sim/session.h"
 
+#include "pipeline/importer.h"
 #include "store/store.h"
 #include "tests/preview/preview_fixture.h"
 #include "tests/support/matchers.h"
@@ -403,6 +406,111 @@ TEST(SynthRoutes, RecommendationsConstrainAndExport) {
   ExpectError(PostJson(c, "/api/synth", {{"from", "x"}}), 400, "from");
   ExpectError(PostJson(c, "/api/synth", {{"take", "nope"}}), 404, "no such take");
   ExpectError(PostJson(c, "/api/synth", {{"take", take}, {"text", "hello"}}), 400, "one of");
+}
+
+}  // namespace
+}  // namespace efase::preview
+
+namespace efase::preview {
+namespace {
+
+// Two actors, two sentences each, and the non-speech performances: ingested and rebuilt once.
+const std::string& TwoActorsDatabase() {
+  static const std::string db = [] {
+    const std::filesystem::path dir = pipeline::TestDir();
+    sim::SessionOptions o;
+    o.out_dir = (dir / "session").string();
+    o.sentences = 2;
+    o.emotions = {devices::Emotion::kNeutral};
+    o.actors = 2;
+    o.nonspeech = true;
+    o.stage_alignment = true;
+    o.seed = 6;
+    Result<sim::SessionSummary> made = sim::GenerateSession(o);
+    EXPECT_TRUE(made.ok()) << made.message();
+    const std::string path = (dir / "actors.sqlite").string();
+    auto store = store::OpenOrDie(path);
+    auto items = pipeline::ItemsFromSession((dir / "session" / "session.json").string());
+    EXPECT_TRUE(items.ok()) << items.message();
+    EXPECT_TRUE(pipeline::ImportTakes(*store, items.value(), {}).ok());
+    pipeline::RebuildOrDie(*store);
+    return path;
+  }();
+  return db;
+}
+
+TEST(SynthRoutes, ActorsPauseNodesAndANonSpeechNodePlacedInAPause) {
+  auto server = StartOn(TwoActorsDatabase());
+  ASSERT_TRUE(server);
+  httplib::Client c("127.0.0.1", server->port());
+  // Several actors and none chosen: their names only; a synthesis asks which.
+  const json none = Json(c.Get("/api/synth/library"));
+  EXPECT_EQ(none["actors"], json({"actor 1", "actor 2"}));
+  EXPECT_TRUE(none["actor"].is_null());
+  const std::string take = "a2_s001_neutral";
+  auto refused = PostJson(c, "/api/synth", {{"take", take}});
+  ASSERT_TRUE(refused);
+  EXPECT_EQ(refused->status, 400);
+  EXPECT_NE(refused->body.find("--actor"), std::string::npos) << refused->body;
+  // One actor's library: their nodes only, and their non-speech nodes listed.
+  const json lib = Json(c.Get("/api/synth/library?actor=actor%202"));
+  EXPECT_EQ(lib["actor"], "actor 2");
+  ASSERT_EQ(lib["nonspeech"].size(), 4u);
+  int64_t smile = 0;
+  for (const json& n : lib["nonspeech"]) {
+    EXPECT_EQ(n["take"].get<std::string>().rfind("a2_ns_", 0), 0u) << n.dump();
+    if (n["phone"] == "ns_smile") smile = n["id"];
+  }
+  ASSERT_NE(smile, 0);
+  const json own = Json(PostJson(c, "/api/synth", {{"take", take}, {"actor", "actor 2"}}));
+  for (const json& p : own["path"]) {
+    if (p["node"].is_number() && p["node"].get<int64_t>() > 0) {
+      EXPECT_EQ(p["take"].get<std::string>().rfind("a2_", 0), 0u) << p.dump();
+    }
+  }
+  // The take's last pause, searched among the captured pauses, then holding the smile.
+  size_t pause = 0;
+  for (size_t i = 0; i < own["path"].size(); ++i) {
+    if (own["path"][i]["phone"] == "pau") pause = i;
+  }
+  ASSERT_GT(pause, 0u);
+  EXPECT_TRUE(own["path"][pause]["node"].is_null());
+  const json searched = Json(PostJson(
+      c, "/api/synth", {{"from", own["id"]}, {"actor", "actor 2"}, {"pause_nodes", true}}));
+  EXPECT_LT(searched["path"][pause]["node"].get<int64_t>(), 0);  // a pause node
+  const json placed =
+      Json(PostJson(c,
+                    "/api/synth",
+                    {{"from", own["id"]},
+                     {"actor", "actor 2"},
+                     {"constraints", std::to_string(pause) + " " + std::to_string(smile)}}));
+  EXPECT_EQ(placed["path"][pause]["phone"], "ns_smile");
+  EXPECT_EQ(placed["path"][pause]["node"], smile);
+  EXPECT_EQ(placed["path"][pause]["constrained"], true);
+  // Recommendations of a result come from its own library.
+  const json recs =
+      Json(PostJson(c,
+                    "/api/synth/" + std::to_string(placed["id"].get<int64_t>()) + "/recommend",
+                    {{"index", 1}, {"relative_time", 0.5}}));
+  std::map<int64_t, std::string> take_of;
+  for (const json& n : Json(c.Get("/api/db/nodes"))) {
+    if (n["take"].is_string()) take_of[n["id"].get<int64_t>()] = n["take"];
+  }
+  ASSERT_FALSE(recs["nodes"].empty());
+  for (const json& n : recs["nodes"]) {
+    EXPECT_EQ(take_of[n["node"].get<int64_t>()].rfind("a2_", 0), 0u) << n.dump();
+  }
+  // The combined library holds both actors' nodes; a bad choice is the request's error.
+  const json combined = Json(c.Get("/api/synth/library?actor=actor%202&library=combined"));
+  EXPECT_EQ(combined["others"], json({"actor 1"}));
+  EXPECT_GT(combined["candidates"].get<int64_t>(), lib["candidates"].get<int64_t>());
+  auto bad = c.Get("/api/synth/library?actor=actor%209");
+  ASSERT_TRUE(bad);
+  EXPECT_EQ(bad->status, 400);
+  auto wrong =
+      PostJson(c, "/api/synth", {{"take", take}, {"actor", "actor 2"}, {"pause_nodes", 1}});
+  ASSERT_TRUE(wrong);
+  EXPECT_EQ(wrong->status, 400);
 }
 
 }  // namespace

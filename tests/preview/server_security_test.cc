@@ -413,7 +413,7 @@ std::string LongText(size_t chars) {
 
 TEST(ServerSecurity, SynthesisIsBoundedInTextTimeAndWhatIsKept) {
   ServerOptions o = Options();
-  o.synth_time_limit_s = 0.5;
+  o.synth_time_limit_s = 0.05;  // far less than any Festival run of 1,900 characters
   auto server = StartOrDie(o);
   ASSERT_TRUE(server);
   const int port = server->port();

@@ -5,6 +5,8 @@ efase_add_test(synth
     concatenate_test.cc
     synthesizer_test.cc
     repetition_floor_test.cc
+    actors_test.cc
+    nonspeech_test.cc
   DEPS efase::synth efase_test_model
 )
 

@@ -370,7 +370,8 @@ TEST(Search, BadPlansAreClearErrors) {
   EXPECT_EQ(plan_error(in), "constraint on phone 7: the input has 4 phones (0 to 3)");
   in.constraints = {{0, 1}};
   EXPECT_EQ(plan_error(in),
-            "constraint on phone 0: it is a pause, and a pause has no motion nodes");
+            "constraint on phone 0: it is a pause, and a pause has no motion nodes (a non-speech "
+            "node can be placed there)");
   in.constraints = {{1, 9999}};
   EXPECT_EQ(plan_error(in), "constraint on phone 1: node 9999 is not in the motion database");
   in.constraints = {{1, 2}};
@@ -401,7 +402,9 @@ TEST(Search, BadPlansAreClearErrors) {
   in = Phrase({"pau", "pau"});
   EXPECT_EQ(plan_error(in), "the input has only pauses, no phone to speak");
   in = Phrase({"pau", "xx", "pau"});
-  EXPECT_EQ(plan_error(in), "phone 1 /xx/: not a phone of Festival's US English set");
+  EXPECT_EQ(plan_error(in),
+            "phone 1 /xx/: not a phone of Festival's US English set, nor a non-speech label "
+            "(ns_smile, say)");
 }
 
 }  // namespace
