@@ -58,7 +58,14 @@ export function serve(efase, args) {
 // `sentences` sentences (seed `seed`) ingested and rebuilt. Its takes come with the stage's
 // alignments unless `stageAlignment` is false (then ingest aligns their speech itself).
 // Returns the database's path.
-export function freshDatabase(efase, out, name, sentences, seed, { stageAlignment = true } = {}) {
+export function freshDatabase(
+  efase,
+  out,
+  name,
+  sentences,
+  seed,
+  { stageAlignment = true, extra = [] } = {},
+) {
   fs.rmSync(out, { recursive: true, force: true });
   fs.mkdirSync(out, { recursive: true });
   const db = path.join(out, `${name}.sqlite`);
@@ -73,6 +80,7 @@ export function freshDatabase(efase, out, name, sentences, seed, { stageAlignmen
     "--seed",
     String(seed),
     ...(stageAlignment ? ["--stage-alignment"] : []),
+    ...extra,
   );
   run("ingest", "--db", db, path.join(out, "session", "session.json"));
   run("db", "rebuild", "--db", db);

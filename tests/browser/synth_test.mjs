@@ -5,7 +5,9 @@
 // clicked on the map: the result holds the constraint and the two emotions, its cost is the
 // recommendation's, and it plays with the face moving; the trajectory plot shows the synthesized
 // and the captured curve; the TRC export has the result's frames; a phoneme file and its audio
-// loaded from files are synthesized with the page's own sound. Saves a screenshot.
+// loaded from files are synthesized with the page's own sound; pauses are searched among the
+// captured ones, and a smile (a non-speech take of the session) is placed into a pause and held
+// there. Saves a screenshot.
 //   node tests/browser/synth_test.mjs EFASE_BINARY OUT_DIR
 
 import { execFileSync } from "node:child_process";
@@ -14,7 +16,7 @@ import path from "node:path";
 import { launch, serve, check, freshDatabase } from "./support.mjs";
 
 const [efase, out] = process.argv.slice(2);
-const db = freshDatabase(efase, out, "synth", 4, 11);
+const db = freshDatabase(efase, out, "synth", 4, 11, { extra: ["--nonspeech"] });
 
 const server = await serve(efase, ["--db", db, "--device", "none"]);
 const browser = await launch();
@@ -30,7 +32,7 @@ try {
     timeout: 30000,
   });
   const takes = await page.evaluate(() => window.efase.state.takes);
-  const sentence = takes.find((t) => t.emotion === "neutral") || takes[0];
+  const sentence = takes.find((t) => t.emotion === "neutral" && t.text) || takes[0];
 
   // 1. Type a sentence: Festival speaks it, the page synthesizes it.
   await page.fill("#text", sentence.text);
@@ -247,6 +249,40 @@ try {
     fromFile.audio_url === null &&
       (await page.evaluate(() => window.efase.state.audio.startsWith("blob:"))),
     "with the audio file loaded in the page",
+  );
+
+  // 8. Pauses searched among the captured ones: every pause takes a pause node.
+  const synths = () => page.evaluate(() => window.efase.state.synths);
+  let waited = await synths();
+  await page.check("#pause-nodes");
+  await page.waitForFunction((n) => window.efase.state.synths > n, waited, { timeout: 30000 });
+  const searched = await result(page);
+  const pauses = searched.path.filter((p) => p.phone === "pau");
+  check(
+    pauses.length > 0 && pauses.every((p) => p.node !== null && p.node < 0),
+    `with the switch on, each of the ${pauses.length} pauses takes a captured pause`,
+  );
+
+  // 9. A smile placed into the last pause, like a constraint: held there.
+  await page.waitForSelector("#nonspeech-box:not([hidden])", { timeout: 10000 });
+  const smile = await page.evaluate(() =>
+    window.efase.state.library.nonspeech.find((n) => n.phone === "ns_smile"),
+  );
+  check(smile, "the session's smile is offered");
+  const last = pauses[pauses.length - 1];
+  await page.selectOption("#nonspeech", String(smile.id));
+  await page.selectOption("#nonspeech-pause", String(last.index));
+  waited = await synths();
+  await page.click("#place-nonspeech");
+  await page.waitForFunction((n) => window.efase.state.synths > n, waited, { timeout: 30000 });
+  const placed = (await result(page)).path[last.index];
+  check(
+    placed.phone === "ns_smile" && placed.node === smile.id && placed.constrained,
+    `pause #${last.index} holds the smile (${JSON.stringify(placed).slice(0, 120)})`,
+  );
+  check(
+    (await page.textContent("#constraints")).includes(String(smile.id)),
+    "the placement is listed with the constraints",
   );
   check(errors.length === 0, `no page errors (${errors.join("; ")})`);
 } catch (e) {

@@ -31,6 +31,7 @@ const state = {
   perf: { constrain: [] }, // per constraint click: ms to the updated face on screen
   pendingPerf: null,
   plotted: null, // {marker, axis, series: [{label, frames}], drawn: TrajectoryPlot.drawn}
+  library: null, // /api/synth/library: the actors, whose nodes, the non-speech nodes
   ready: false,
 };
 window.efase = { state };
@@ -125,6 +126,15 @@ window.efase.mapView = mapView;
 const plot = new TrajectoryPlot($("plot"));
 
 // --- synthesis --------------------------------------------------------------------------------
+// Whose nodes every request synthesizes from, and whether pauses are searched.
+function nodesFields() {
+  const several = state.library && state.library.actors.length > 1;
+  return {
+    ...(several ? { actor: $("actor").value, library: $("library").value } : {}),
+    pause_nodes: $("pause-nodes").checked,
+  };
+}
+
 function constraintsText() {
   return [...state.constraints].map(([i, n]) => `${i} ${n}`).join("\n");
 }
@@ -136,7 +146,7 @@ let synthRequest = 0;
 async function synthesizePhrase(input, what) {
   message(`${what}…`, "warn");
   const n = ++synthRequest;
-  const { report: r, frames } = await postSynthesis(input);
+  const { report: r, frames } = await postSynthesis({ ...input, ...nodesFields() });
   if (n !== synthRequest) return;
   state.constraints = new Map();
   state.chosen = null;
@@ -165,6 +175,7 @@ async function resynthesize(what, perf = null) {
       from: state.result.id,
       emotions: state.track.text(),
       constraints: constraintsText(),
+      ...nodesFields(),
     });
     if (n !== synthRequest) return;
     if (perf) {
@@ -206,6 +217,7 @@ function show(r, frames, fresh, perf = null) {
     $(`export-${f}`).href = `/api/synth/${r.id}/export?format=${f}`;
   faceExports();
   showConstraints();
+  showNonSpeech(r);
   if (fresh) fillPlotChoices(r);
   loadFace();
   if (perf) perf.applied_ms = performance.now() - perf.t0;
@@ -239,6 +251,68 @@ function showConstraints() {
     chip.appendChild(x);
     box.appendChild(chip);
   }
+}
+
+// --- non-speech nodes (a smile between two lines) ----------------------------------------------
+// The library's non-speech nodes and the result's pauses, for placing one into the other.
+function showNonSpeech(r) {
+  const nodes = state.library ? state.library.nonspeech : [];
+  const pauses = r.path.filter((p) => p.phone === "pau");
+  $("nonspeech-box").hidden = nodes.length === 0 || pauses.length === 0;
+  setOptions(
+    $("nonspeech"),
+    nodes.map((n) => ({
+      value: String(n.id),
+      label: `${n.phone.slice(3)} · ${n.seconds.toFixed(1)} s (node ${n.id}, ${n.take})`,
+    })),
+  );
+  setOptions(
+    $("nonspeech-pause"),
+    pauses.map((p) => ({
+      value: String(p.index),
+      label: `pause #${p.index} at ${p.start.toFixed(2)}–${p.end.toFixed(2)} s`,
+    })),
+  );
+}
+
+function placeNonSpeech() {
+  const node = Number($("nonspeech").value);
+  const index = Number($("nonspeech-pause").value);
+  const n = state.library.nonspeech.find((x) => x.id === node);
+  state.constraints.set(index, node);
+  return resynthesize(`placed ${n ? n.phone : "node"} (node ${node}) in pause #${index}`);
+}
+
+// The library of the actor and nodes chosen: its actors offered, its non-speech nodes listed.
+async function loadLibrary() {
+  const params = new URLSearchParams();
+  if (state.library && state.library.actors.length > 1) {
+    params.set("actor", $("actor").value);
+    params.set("library", $("library").value);
+  }
+  let lib = await getJson(`/api/synth/library?${params}`);
+  if (lib.actor === null && lib.actors.length > 1) {
+    // Several actors and none chosen yet: the first, until the animator picks another.
+    setOptions($("actor"), lib.actors);
+    lib = await getJson(
+      `/api/synth/library?actor=${encodeURIComponent(lib.actors[0])}&library=${$("library").value}`,
+    );
+  }
+  state.library = lib;
+  const several = lib.actors.length > 1;
+  $("actor-choice").hidden = !several;
+  $("library-choice").hidden = !several;
+  $("library-info").textContent = several
+    ? `${lib.candidates} nodes${lib.others.length ? ` (with ${lib.others.join(", ")})` : ""}`
+    : "";
+  if (state.result) showNonSpeech(state.result);
+}
+
+// Another actor or library: the nodes of the old one do not hold, so their constraints go.
+async function changeLibrary(what) {
+  await loadLibrary();
+  state.constraints = new Map();
+  if (state.result) await resynthesize(what);
 }
 
 // --- recommendations --------------------------------------------------------------------------
@@ -415,6 +489,7 @@ async function drawPlot() {
 
 // --- inputs -----------------------------------------------------------------------------------
 async function start() {
+  await loadLibrary().catch((e) => message(`library: ${e.message}`));
   state.takes = await getJson("/api/takes", early["/api/takes"]);
   setOptions(
     $("take"),
@@ -450,6 +525,22 @@ $("use-take").addEventListener(
     await synthesizePhrase({ take }, `synthesizing the sentence of ${take}`);
   }),
 );
+$("actor").addEventListener(
+  "change",
+  guard(() => changeLibrary(`now the nodes of ${$("actor").value}`)),
+);
+$("library").addEventListener(
+  "change",
+  guard(() => changeLibrary(`now ${$("library").selectedOptions[0].textContent} nodes`)),
+);
+$("pause-nodes").addEventListener(
+  "change",
+  guard(async () => {
+    if (state.result)
+      await resynthesize($("pause-nodes").checked ? "pauses searched" : "pauses relaxed");
+  }),
+);
+$("place-nonspeech").addEventListener("click", guard(placeNonSpeech));
 $("phonemes-file").addEventListener(
   "change",
   guard(async (e) => {
@@ -577,7 +668,12 @@ for (const id of ["plot-marker", "plot-axis", "plot-take"])
 
 subscribe(
   ["model"],
-  { model: () => state.result && resynthesize("the database was rebuilt: synthesized again") },
+  {
+    model: () =>
+      loadLibrary()
+        .then(() => state.result && resynthesize("the database was rebuilt: synthesized again"))
+        .catch((e) => message(e.message)),
+  },
   showConnection,
 );
 start().catch((e) => message(e.message));
