@@ -70,16 +70,15 @@ synth::ActorChoice ActorChoiceOf(const std::string& actor,
 // What a library of several actors holds, for the summary ("" in a database of one actor).
 std::string LibraryLine(const synth::ActorLibrary& l) {
   if (l.actors.size() <= 1) return "";
-  std::string line = "library: " + std::to_string(l.library->candidates()) + " nodes of actor " +
-                     l.actor + (l.own ? "" : "'s face alone");
+  const std::string count = std::to_string(l.library->candidates()) + " nodes";
   if (l.others.empty()) {
-    return line + " (of " + std::to_string(l.actors.size()) +
-           " actors in the database; --library combined adds the others' nodes)";
+    return "library: " + l.actor + "'s own " + count + " (" + std::to_string(l.actors.size()) +
+           " actors in the database; --library combined adds the others')";
   }
   std::string names;
   for (const std::string& o : l.others) names += (names.empty() ? "" : ", ") + o;
-  return line + (l.own ? " with " : ": ") + "the nodes of " + names + " retargeted into " +
-         l.actor + "'s face";
+  return "library: " + (l.own ? l.actor + "'s own nodes and those of " : "the nodes of ") + names +
+         " retargeted into " + l.actor + "'s face (" + count + ")";
 }
 
 // Usage errors of `efase synth` that need no database.
@@ -224,11 +223,13 @@ void PrintEvalLibrary(const synth::EvalReport& r) {
   if (r.others.empty() && r.own_sentences >= r.own_sentences_total) return;
   std::string others;
   for (const std::string& o : r.others) others += (others.empty() ? "" : ", ") + o;
-  std::printf("library: %s%s%s%s; own data: %d of %d sentences (%lld nodes)\n",
-              r.actor.c_str(),
-              r.own ? "'s own nodes" : "'s face",
-              others.empty() ? "" : (r.own ? " and the nodes of " : " with the nodes of "),
-              others.empty() ? "" : (others + " retargeted into it").c_str(),
+  std::string what = r.own ? r.actor + "'s own nodes" : "";
+  if (!others.empty()) {
+    what += (r.own ? " and the nodes of " : "the nodes of ") + others + " retargeted into " +
+            r.actor + "'s face";
+  }
+  std::printf("library: %s; own data: %d of %d sentences (%lld nodes)\n",
+              what.c_str(),
               r.own_sentences,
               r.own_sentences_total,
               static_cast<long long>(r.own_nodes));

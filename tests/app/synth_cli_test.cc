@@ -648,7 +648,7 @@ TEST(SynthCli, ADatabaseOfSeveralActorsSynthesizesOneOfThemUnlessAsked) {
   others.insert(others.end(), {"--actor", "actor 2", "--library", "others"});
   const CommandRun o = Efase(others);
   ASSERT_EQ(o.exit_code, 0) << o.err;
-  EXPECT_NE(o.out.find("actor 2's face alone: the nodes of actor 1 retargeted"), std::string::npos)
+  EXPECT_NE(o.out.find("library: the nodes of actor 1 retargeted into actor 2's face"), std::string::npos)
       << o.out;
   std::vector<std::string> bad = line;
   bad.insert(bad.end(), {"--library", "combined"});
