@@ -33,24 +33,31 @@ std::vector<const devices::Take*> RawTakes() {
   return out;
 }
 
+// How far marker `name`'s true head-frame position ranges over the takes, the largest of its
+// three coordinates' ranges (mm).
+double TrueRange(const std::vector<SessionTake>& takes, const std::string& name) {
+  double worst = 0;
+  for (const SessionTake& t : takes) {
+    const int i = *t.truth.layout.Find(name);
+    for (int k = 0; k < 3; ++k) {
+      double lo = 1e9, hi = -1e9;
+      for (int64_t f = 0; f < t.truth.frames(); ++f) {
+        lo = std::min<double>(lo, t.truth.frame(f)[3 * i + k]);
+        hi = std::max<double>(hi, t.truth.frame(f)[3 * i + k]);
+      }
+      worst = std::max(worst, hi - lo);
+    }
+  }
+  return worst;
+}
+
 TEST(HeadModel, FindsTheSkullMarkers) {
   Result<HeadModel> model = BuildHeadModel(RawTakes(), {});
   ASSERT_TRUE(model.ok()) << model.message();
   // Every chosen marker really is still in the head's frame: its true position varies little.
   EXPECT_GE(model->rigid.size(), 4u);
   for (const std::string& name : model->rigid) {
-    double worst = 0;
-    for (const SessionTake& t : Session()) {
-      const int i = *t.truth.layout.Find(name);
-      for (int k = 0; k < 3; ++k) {
-        double lo = 1e9, hi = -1e9;
-        for (int64_t f = 0; f < t.truth.frames(); ++f) {
-          lo = std::min<double>(lo, t.truth.frame(f)[3 * i + k]);
-          hi = std::max<double>(hi, t.truth.frame(f)[3 * i + k]);
-        }
-        worst = std::max(worst, hi - lo);
-      }
-    }
+    const double worst = TrueRange(Session(), name);
     std::printf("rigid marker %s: true range %.3f mm\n", name.c_str(), worst);
     EXPECT_LT(worst, 0.5) << name;
   }
@@ -275,21 +282,8 @@ TEST(HeadModel, EachActorIsMeasuredOnTheirOwnFace) {
   }
   EXPECT_GT(apart, 1.0);
   // Only markers that stay still in every actor's head frame are rigid ones.
-  for (const std::string& name : model->rigid) {
-    double worst = 0;
-    for (const SessionTake& t : ThreeActors()) {
-      const int i = *t.truth.layout.Find(name);
-      for (int k = 0; k < 3; ++k) {
-        double lo = 1e9, hi = -1e9;
-        for (int64_t f = 0; f < t.truth.frames(); ++f) {
-          lo = std::min<double>(lo, t.truth.frame(f)[3 * i + k]);
-          hi = std::max<double>(hi, t.truth.frame(f)[3 * i + k]);
-        }
-        worst = std::max(worst, hi - lo);
-      }
-    }
-    EXPECT_LT(worst, 0.5) << name;
-  }
+  for (const std::string& name : model->rigid)
+    EXPECT_LT(TrueRange(ThreeActors(), name), 0.5) << name;
   // Pooled as one face, the distances vary with the face and the poses come out worse.
   std::vector<devices::Take> pooled;
   for (const devices::Take* t : raw) pooled.push_back(*t), pooled.back().meta.actor = "";

@@ -1,6 +1,7 @@
 efase_add_test(synth
   SOURCES
     small_library.cc
+    session_database.cc
     search_test.cc
     concatenate_test.cc
     synthesizer_test.cc

@@ -11,51 +11,28 @@
 
 #include <Eigen/Dense>
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include "sim/session.h"
 #include "synth/evaluate.h"
 
-#include "pipeline/importer.h"
-#include "tests/support/model_fixture.h"
+#include "store/store.h"
+#include "tests/support/store_fixtures.h"
+#include "tests/synth/session_database.h"
 
 namespace efase::synth {
 namespace {
 
-namespace fs = std::filesystem;
-
-// A folder of this process, removed at exit.
-struct Scratch {
-  fs::path dir = fs::temp_directory_path() / ("efase_actors_" + std::to_string(::getpid()));
-  Scratch() { fs::create_directories(dir); }
-  ~Scratch() {
-    std::error_code ignored;
-    fs::remove_all(dir, ignored);
-  }
-};
-
 // Three actors, six sentences, neutral and happy, with the stage's alignment; ingested and
 // rebuilt once per process.
 const std::string& Database() {
-  static const Scratch scratch;
   static const std::string db = [] {
     sim::SessionOptions o;
-    o.out_dir = (scratch.dir / "session").string();
     o.sentences = 6;
     o.emotions = {devices::Emotion::kNeutral, devices::Emotion::kHappy};
     o.actors = 3;
     o.stage_alignment = true;
     o.seed = 11;
-    Result<sim::SessionSummary> summary = sim::GenerateSession(o);
-    EXPECT_TRUE(summary.ok()) << summary.message();
-    const std::string path = (scratch.dir / "db.sqlite").string();
-    auto store = store::OpenOrDie(path);
-    auto items = pipeline::ItemsFromSession((scratch.dir / "session" / "session.json").string());
-    EXPECT_TRUE(items.ok()) << items.message();
-    auto report = pipeline::ImportTakes(*store, items.value(), {});
-    EXPECT_TRUE(report.ok()) << report.message();
-    pipeline::RebuildOrDie(*store);
-    return path;
+    return (testing::IngestedSession(o, "actors") / "db.sqlite").string();
   }();
   return db;
 }

@@ -7,55 +7,29 @@
 #include <filesystem>
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include "align/phone_set.h"
 #include "sim/session.h"
 #include "synth/library.h"
 #include "synth/synthesizer.h"
 
-#include "pipeline/importer.h"
 #include "store/alignments.h"
-#include "tests/support/model_fixture.h"
+#include "tests/support/store_fixtures.h"
+#include "tests/synth/session_database.h"
 
 namespace efase::synth {
 namespace {
 
-namespace fs = std::filesystem;
-
-struct Scratch {
-  fs::path dir = fs::temp_directory_path() / ("efase_nonspeech_" + std::to_string(::getpid()));
-  Scratch() { fs::create_directories(dir); }
-  ~Scratch() {
-    std::error_code ignored;
-    fs::remove_all(dir, ignored);
-  }
-};
-
 // Four sentences and the four non-speech performances, ingested and rebuilt once.
 const std::string& Database() {
-  static const Scratch scratch;
   static const std::string db = [] {
     sim::SessionOptions o;
-    o.out_dir = (scratch.dir / "session").string();
     o.sentences = 4;
     o.emotions = {devices::Emotion::kNeutral, devices::Emotion::kHappy};
     o.nonspeech = true;
     o.stage_alignment = true;
     o.seed = 8;
-    Result<sim::SessionSummary> summary = sim::GenerateSession(o);
-    EXPECT_TRUE(summary.ok()) << summary.message();
-    const std::string path = (scratch.dir / "db.sqlite").string();
-    auto store = store::OpenOrDie(path);
-    auto items = pipeline::ItemsFromSession((scratch.dir / "session" / "session.json").string());
-    EXPECT_TRUE(items.ok()) << items.message();
-    int nonspeech = 0;
-    for (const pipeline::ImportItem& item : *items) nonspeech += !item.nonspeech.empty();
-    EXPECT_EQ(nonspeech, 4);
-    auto report = pipeline::ImportTakes(*store, items.value(), {});
-    EXPECT_TRUE(report.ok()) << report.message();
-    pipeline::RebuildOrDie(*store);
-    return path;
+    return (testing::IngestedSession(o, "nonspeech") / "db.sqlite").string();
   }();
   return db;
 }

@@ -6,13 +6,12 @@
 #include <map>
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include "sim/session.h"
 #include "synth/evaluate.h"
 
-#include "pipeline/importer.h"
 #include "tests/support/model_fixture.h"
+#include "tests/synth/session_database.h"
 
 namespace efase::synth {
 namespace {
@@ -24,40 +23,19 @@ struct Repeated {
   std::string db;
 };
 
-// A folder of this process, removed at exit.
-struct Scratch {
-  fs::path dir = fs::temp_directory_path() / ("efase_floor_" + std::to_string(::getpid()));
-  Scratch() { fs::create_directories(dir); }
-  ~Scratch() {
-    std::error_code ignored;
-    fs::remove_all(dir, ignored);
-  }
-};
-
 // Five sentences, neutral and happy, three captures each, with the stage's alignment; built
 // once per process in its own folder, removed at exit.
 const Repeated& Built() {
-  static const Scratch scratch;
   static const Repeated built = [] {
-    Repeated r;
-    r.dir = scratch.dir;
     sim::SessionOptions o;
-    o.out_dir = (r.dir / "session").string();
     o.sentences = 5;
     o.emotions = {devices::Emotion::kNeutral, devices::Emotion::kHappy};
     o.repetitions = 3;
     o.stage_alignment = true;
     o.seed = 4;
-    Result<sim::SessionSummary> summary = sim::GenerateSession(o);
-    EXPECT_TRUE(summary.ok()) << summary.message();
+    Repeated r;
+    r.dir = testing::IngestedSession(o, "floor");
     r.db = (r.dir / "db.sqlite").string();
-    auto store = store::OpenOrDie(r.db);
-    auto items = pipeline::ItemsFromSession((r.dir / "session" / "session.json").string());
-    EXPECT_TRUE(items.ok()) << items.message();
-    for (const pipeline::ImportItem& item : *items) EXPECT_EQ(item.tags.actor, "simulated actor");
-    auto report = pipeline::ImportTakes(*store, items.value(), {});
-    EXPECT_TRUE(report.ok()) << report.message();
-    pipeline::RebuildOrDie(*store);
     return r;
   }();
   return built;
