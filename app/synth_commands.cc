@@ -218,15 +218,21 @@ struct EvalArgs {
   bool json = false;
 };
 
-// Which actors' nodes an evaluation drew on, when that is not simply the database's.
+// Which nodes an evaluation drew on, when that is not simply the whole database's: other
+// actors' nodes, or a share of the actor's own.
 void PrintEvalLibrary(const synth::EvalReport& r) {
   if (r.others.empty() && r.own_sentences >= r.own_sentences_total) return;
+  const std::string actor = r.actor.empty() ? "the actor" : r.actor;
   std::string others;
   for (const std::string& o : r.others) others += (others.empty() ? "" : ", ") + o;
-  std::string what = r.own ? r.actor + "'s own nodes" : "";
+  std::string what = r.own ? actor + "'s own nodes" : "";
   if (!others.empty()) {
     what += (r.own ? " and the nodes of " : "the nodes of ") + others + " retargeted into " +
-            r.actor + "'s face";
+            actor + "'s face";
+  }
+  if (!r.own) {
+    std::printf("library: %s\n", what.c_str());
+    return;
   }
   std::printf("library: %s; own data: %d of %d sentences (%lld nodes)\n",
               what.c_str(),

@@ -553,19 +553,23 @@ Result<HeadModel> HeadModel::FromJson(const std::string& text) {
 
 namespace {
 
-// The takes by actor, in the order each actor first appears.
+// The takes by actor, in the order each named actor first appears; takes of no actor ("") go
+// with the first named one's (or make the one group when no take names its actor). `names`:
+// each group's actor.
 std::vector<std::vector<const devices::Take*>> ByActor(
-    const std::vector<const devices::Take*>& takes) {
-  std::vector<std::string> names;
-  std::vector<std::vector<const devices::Take*>> groups;
+    const std::vector<const devices::Take*>& takes, std::vector<std::string>& names) {
+  names.clear();
   for (const devices::Take* t : takes) {
-    auto at = std::find(names.begin(), names.end(), t->meta.actor);
-    if (at == names.end()) {
+    if (!t->meta.actor.empty() &&
+        std::find(names.begin(), names.end(), t->meta.actor) == names.end()) {
       names.push_back(t->meta.actor);
-      groups.emplace_back();
-      at = names.end() - 1;
     }
-    groups[static_cast<size_t>(at - names.begin())].push_back(t);
+  }
+  if (names.empty()) names.push_back("");
+  std::vector<std::vector<const devices::Take*>> groups(names.size());
+  for (const devices::Take* t : takes) {
+    const auto at = std::find(names.begin(), names.end(), t->meta.actor);
+    groups[at == names.end() ? 0 : static_cast<size_t>(at - names.begin())].push_back(t);
   }
   return groups;
 }
@@ -644,7 +648,8 @@ Result<HeadModel> BuildHeadModel(const std::vector<const devices::Take*>& takes,
   const int64_t step = std::max<int64_t>(1, total / o.max_frames);
   const Samples samples = SampleFrames(takes, shared, step);
   // Each actor's frames apart: distances within one face, and a shape of their own.
-  const std::vector<std::vector<const devices::Take*>> actors = ByActor(takes);
+  std::vector<std::string> names;
+  const std::vector<std::vector<const devices::Take*>> actors = ByActor(takes, names);
   std::vector<Samples> own;
   std::vector<PairSpreads> spreads;
   for (const std::vector<const devices::Take*>& group : actors) {
@@ -681,20 +686,23 @@ Result<HeadModel> BuildHeadModel(const std::vector<const devices::Take*>& takes,
   const Result<int> origin = ChooseOrigin(set, model.rigid, pair, o.origin);
   if (!origin.ok()) return origin.status();
   model.origin = model.rigid[static_cast<size_t>(*origin)];
-  // The first actor's shape is the head frame; every other actor's is turned onto it.
+  // The first actor's shape is the head frame; every other actor's is turned onto it. An actor
+  // whose frames never show every rigid marker at once keeps to the first one's shape.
   std::vector<Vector3d> first;
   for (size_t g = 0; g < actors.size(); ++g) {
     auto shape = MeanShape(own[g], set, model.rigid, o.gpa_iterations);
     if (!shape.ok()) {
-      return actors.size() == 1
-                 ? shape.status()
-                 : shape.status().WithContext("actor \"" + actors[g].front()->meta.actor + "\"");
+      if (g == 0) {
+        return names[0].empty() ? shape.status()
+                                : shape.status().WithContext("actor \"" + names[0] + "\"");
+      }
+      continue;
     }
     if (g == 0) first = shape->first;
     std::vector<std::array<double, 3>> placed =
         PlacedOnto(shape->first, g == 0 ? nullptr : &first, static_cast<size_t>(*origin));
     if (g == 0) model.reference = placed;
-    model.actors[actors[g].front()->meta.actor] = std::move(placed);
+    if (!names[g].empty()) model.actors[names[g]] = std::move(placed);
     model.frames_used += shape->second;
   }
   return model;

@@ -51,8 +51,10 @@ struct HeadModelOptions {
 struct HeadModel {
   std::vector<std::string> rigid;                // rigid markers, by name
   std::vector<std::array<double, 3>> reference;  // their shape in head coordinates, mm
-  // Each actor's own shape of the same markers (same order and origin), by actor name; an actor
-  // without one (a model stored before actors had shapes) is fitted to `reference`.
+  // Each named actor's own shape of the same markers (same order and origin), by actor name;
+  // the first actor's (in the order the takes came) is `reference`. Takes of no actor, of an
+  // actor without one (whose frames never showed every rigid marker at once) and every take of
+  // a model stored before actors had shapes are fitted to `reference`.
   std::map<std::string, std::vector<std::array<double, 3>>> actors;
   std::vector<double> spread_mm;  // each one's largest distance spread
   std::string origin;             // the marker at (0, 0, 0)

@@ -115,11 +115,12 @@ Status ChooseModel(store::Store& store,
     // An actor new to a model that keeps each actor's shape gets theirs (a model stored before
     // actors had shapes fits everyone to its one shape, as it always did).
     for (const devices::Take* t : sample) {
-      if (report.head_model.actors.empty() || report.head_model.actors.count(t->meta.actor)) {
+      if (report.head_model.actors.empty() || t->meta.actor.empty() ||
+          report.head_model.actors.count(t->meta.actor)) {
         continue;
       }
-      EFASE_RETURN_IF_ERROR(ingest::AddActorShape(report.head_model, t->meta.actor, {t}, o.head));
-      save = true;
+      // One whose frames never show every rigid marker at once keeps to the model's one shape.
+      if (ingest::AddActorShape(report.head_model, t->meta.actor, {t}, o.head).ok()) save = true;
     }
   } else {
     Result<HeadModel> model = ingest::BuildHeadModel(sample, o.head);

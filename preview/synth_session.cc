@@ -1,5 +1,6 @@
 #include "preview/synth_session.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <fstream>
@@ -100,6 +101,36 @@ Result<std::filesystem::path> SynthSession::Scratch() {
   return scratch_;
 }
 
+namespace {
+
+// Checks a choice against the database's actors: 400 for an unknown library or actor, or no
+// actor where there are several.
+Status CheckChoice(const LibraryChoice& choice,
+                   const std::vector<std::string>& actors,
+                   synth::ActorChoice& out) {
+  out.actor = choice.actor;
+  if (choice.library == "combined" || choice.library == "others") {
+    out.combined = true;
+    out.own = choice.library == "combined";
+  } else if (choice.library != "own") {
+    return Status::Error("library " + choice.library + ": expected own, combined or others");
+  }
+  std::string names;
+  for (const std::string& a : actors) names += (names.empty() ? "" : ", ") + a;
+  if (choice.actor.empty() && actors.size() > 1) {
+    return Status::Error("the motion database holds " + std::to_string(actors.size()) +
+                         " actors (" + names + "): say whose nodes synthesize (\"actor\")");
+  }
+  if (!choice.actor.empty() &&
+      std::find(actors.begin(), actors.end(), choice.actor) == actors.end()) {
+    return Status::Error("actor \"" + choice.actor + "\": the motion database has no such actor" +
+                         (names.empty() ? "" : " (its actors: " + names + ")"));
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 Result<store::Store*> SynthSession::Current(const LibraryChoice& choice, int& http_status) {
   http_status = 500;
   if (!store_) {
@@ -109,32 +140,40 @@ Result<store::Store*> SynthSession::Current(const LibraryChoice& choice, int& ht
   }
   Result<int64_t> generation = store_->ModelGeneration();
   if (!generation.ok()) return generation.status();
-  if (!synthesizer_ || generation_ != *generation || !(choice_ == choice)) {
-    synth::ActorChoice actors;
-    actors.actor = choice.actor;
-    if (choice.library == "combined" || choice.library == "others") {
-      actors.combined = true;
-      actors.own = choice.library == "combined";
-    } else if (choice.library != "own") {
+  if (generation_ != *generation) {  // a rebuild: every library goes
+    loaded_.clear();
+    synthesizer_.reset();
+    current_ = nullptr;
+    generation_ = *generation;
+  }
+  const std::string key = choice.actor + "\n" + choice.library;
+  auto it = loaded_.find(key);
+  if (it == loaded_.end()) {
+    Result<std::vector<std::string>> actors = synth::ModelActors(*store_);
+    if (!actors.ok()) return actors.status();
+    synth::ActorChoice actor_choice;
+    if (Status s = CheckChoice(choice, *actors, actor_choice); !s.ok()) {
       http_status = 400;
-      return Status::Error("library " + choice.library + ": expected own, combined or others");
+      return s;
     }
-    Result<store::ModelState> model = store_->LoadModel();
-    if (!model.ok()) return model.status();
-    if (!model->pca || !model->pca->basis) {
-      http_status = 409;
-      return Status::Error("the motion database has no model yet; run `efase db rebuild` first");
-    }
-    auto library = synth::LoadActorLibrary(*store_, actors);
+    auto library = synth::LoadActorLibrary(*store_, actor_choice);
     if (!library.ok()) {
-      http_status = 400;
+      http_status = 409;  // no model yet, or one to rebuild
       return library.status();
     }
-    library_ = std::move(library).value();
-    synthesizer_ = std::make_shared<synth::Synthesizer>(library_.library);
-    generation_ = library_.library->generation();
-    choice_ = choice;
+    // A few libraries are kept (two pages on two actors, say); the oldest other goes first.
+    while (loaded_.size() >= 4) {
+      auto old = loaded_.begin();
+      if (&old->second == current_) ++old;
+      loaded_.erase(old);
+    }
+    Loaded entry;
+    entry.library = std::move(library).value();
+    entry.synthesizer = std::make_shared<synth::Synthesizer>(entry.library.library);
+    it = loaded_.emplace(key, std::move(entry)).first;
   }
+  current_ = &it->second;
+  synthesizer_ = current_->synthesizer;
   return store_.get();
 }
 
@@ -162,7 +201,7 @@ Result<json> SynthSession::Library(const LibraryChoice& choice, int& http_status
   }
   Result<store::Store*> store = Current(choice, http_status);
   if (!store.ok()) return store.status();
-  const synth::NodeLibrary& lib = *library_.library;
+  const synth::NodeLibrary& lib = *current_->library.library;
   json nonspeech = json::array();
   for (const std::string& phone : lib.Phones()) {
     if (!align::IsNonSpeechLabel(phone)) continue;
@@ -175,10 +214,11 @@ Result<json> SynthSession::Library(const LibraryChoice& choice, int& http_status
                            {"seconds", n.end_s - n.start_s}});
     }
   }
-  return json{{"actors", library_.actors},
-              {"actor", library_.actor},
-              {"others", library_.others},
-              {"own", library_.own},
+  const synth::ActorLibrary& loaded = current_->library;
+  return json{{"actors", loaded.actors},
+              {"actor", loaded.actor},
+              {"others", loaded.others},
+              {"own", loaded.own},
               {"candidates", lib.candidates()},
               {"nonspeech", nonspeech}};
 }

@@ -12,6 +12,7 @@
 #include <deque>
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -112,8 +113,9 @@ class SynthSession {
                                     std::shared_ptr<const SynthResult>* kept = nullptr);
   // The library a choice gives, as JSON: `actors` (the database's), `actor`, `others`, `own`,
   // `candidates`, and `nonspeech` [{id, phone, take, emotion, seconds}] (its non-speech nodes,
-  // which a page places into pauses); with several actors and none chosen, only `actors` (and
-  // `actor` null). Errors as Synthesize's (400 for an actor the database does not hold).
+  // which a page places into pauses); with several actors and none chosen, `actor` is null and
+  // the library empty (no `others`, 0 candidates, no `nonspeech`). Errors as Synthesize's (400
+  // for an actor the database does not hold).
   Result<nlohmann::json> Library(const LibraryChoice& choice, int& http_status);
   // A kept result, or null.
   std::shared_ptr<const SynthResult> Find(int64_t id) const;
@@ -131,8 +133,9 @@ class SynthSession {
   bool preparing() const { return preparing_.load(); }
 
  private:
-  // The session's store, with the synthesizer of the model's generation now (made again after
-  // a rebuild). Holds mu_.
+  // The session's store, with the synthesizer of `choice` for the model's generation now (made
+  // again after a rebuild; kept for a few choices). Errors: 400 a bad choice, 409 no model (or
+  // one to rebuild), 500 the store's. Holds mu_.
   Result<store::Store*> Current(const LibraryChoice& choice, int& http_status);
   // The folder for speech and exports, made on first need. Holds mu_.
   Result<std::filesystem::path> Scratch();
@@ -188,8 +191,14 @@ class SynthSession {
   std::unique_ptr<store::Store> store_;
   int64_t generation_ = -1;
   std::shared_ptr<synth::Synthesizer> synthesizer_;
-  LibraryChoice choice_;         // the synthesizer's
-  synth::ActorLibrary library_;  // its library, as LoadActorLibrary gave it
+  // The libraries of the generation now, by choice, each with its synthesizer (whose transition
+  // matrices are kept while it is); `current_` the last one asked for.
+  struct Loaded {
+    synth::ActorLibrary library;
+    std::shared_ptr<synth::Synthesizer> synthesizer;
+  };
+  std::map<std::string, Loaded> loaded_;
+  const Loaded* current_ = nullptr;
   std::deque<std::shared_ptr<const SynthResult>> results_;
   int64_t next_id_ = 1;
   int64_t next_export_ = 1;

@@ -139,7 +139,7 @@ Result<std::vector<std::string>> ModelActors(store::Store& store) {
   for (const store::ModelTake& t : model->takes) in_model.insert(t.take);
   std::set<std::string> actors;
   for (const store::TakeSummary& t : takes.value()) {
-    if (in_model.count(t.meta.id)) actors.insert(t.meta.actor);
+    if (in_model.count(t.meta.id) && !t.meta.actor.empty()) actors.insert(t.meta.actor);
   }
   return std::vector<std::string>(actors.begin(), actors.end());
 }
@@ -260,18 +260,20 @@ Result<std::shared_ptr<const NodeLibrary>> CombineLibraries(
   source.rate_hz = t.rate_hz();
   source.rest = t.rest();
   source.generation = t.generation();
+  // The target's pause nodes keep their ids (a constraint names them); the others' are numbered
+  // on below them.
   int64_t pause_id = 0;
-  auto add = [&](const LibraryNode& ln, std::vector<float> coefficients) {
+  for (int s = 0; s < t.size(); ++s) pause_id = std::min(pause_id, t.node(s).node.id);
+  auto add = [&](const LibraryNode& ln, std::vector<float> coefficients, bool renumber) {
     source.nodes.push_back(ln.node);
-    if (ln.node.phone == "pau") source.nodes.back().id = --pause_id;
+    if (renumber && ln.node.phone == "pau") source.nodes.back().id = --pause_id;
     source.coefficients.push_back(std::move(coefficients));
   };
-  if (own) {
-    for (int s = 0; s < t.size(); ++s) {
-      const LibraryNode& ln = t.node(s);
-      if (!Carried(ln)) continue;
-      add(ln, std::vector<float>(ln.coefficients, ln.coefficients + ln.node.frames * dims));
-    }
+  for (int s = 0; s < t.size(); ++s) {
+    const LibraryNode& ln = t.node(s);
+    // Drawn nodes belong to no actor: they stay in the others' library too.
+    if (!Carried(ln) || (!own && ln.node.origin != database::NodeOrigin::kDrawn)) continue;
+    add(ln, std::vector<float>(ln.coefficients, ln.coefficients + ln.node.frames * dims), false);
   }
   const std::vector<float> neutral = NeutralFace(t);
   const Eigen::MatrixXf components = basis.components.cast<float>();  // K × D
@@ -298,7 +300,7 @@ Result<std::shared_ptr<const NodeLibrary>> CombineLibraries(
         retarget->Apply(x.data(), x.data());
         Eigen::Map<Eigen::VectorXf>(c.data() + f * dims, dims) = components * (x - mean);
       }
-      add(ln, std::move(c));
+      add(ln, std::move(c), true);
     }
   }
   if (source.nodes.empty()) return Status::Error("the combined library has no nodes");

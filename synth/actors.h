@@ -61,7 +61,9 @@ class FaceRetarget {
 // markers (markers × 3, mm).
 std::vector<float> NeutralFace(const NodeLibrary& library);
 
-// The distinct actors of the takes in the database's model, sorted.
+// The distinct actors of the takes in the database's model, sorted; takes that name no actor
+// (a stage recording, a file without one) are no actor's. With one actor or none, every take
+// is that actor's; with several, the takes of none are in no actor's library.
 Result<std::vector<std::string>> ModelActors(store::Store& store);
 
 // Which actors' nodes a synthesis draws on.
@@ -102,8 +104,9 @@ Result<ActorLibrary> LoadActorLibrary(store::Store& store,
 // `target`'s nodes (when `own`) and every node of `others` with its frames retargeted from that
 // library's neutral face into `target`'s, in one library with `target`'s basis, layout, rate,
 // rest poses and generation. Nodes the sources leave out (their sentences excluded) stay out;
-// pause nodes are numbered anew; drawn nodes come from `target` only. Errors: libraries of
-// different bases or layouts, the retargeting errors.
+// the target's pause nodes keep their ids and the others' are numbered on below them; drawn
+// nodes come from `target` only, and are kept without `own` too (they belong to no actor).
+// Errors: libraries of different bases or layouts, the retargeting errors.
 Result<std::shared_ptr<const NodeLibrary>> CombineLibraries(
     const std::shared_ptr<const NodeLibrary>& target,
     const std::vector<std::shared_ptr<const NodeLibrary>>& others,

@@ -722,11 +722,17 @@ Result<ActorLibrary> EvalLibrary(store::Store& store,
     }
     choice.actor = *held.actors.begin();
   }
-  // The target's sentences besides the held-out ones; those past the share are left out.
+  // The target's spoken sentences (of takes in the model that have a text: not a smile or a
+  // sigh) besides the held-out ones; those past the share are left out.
+  Result<store::ModelState> model = store.LoadModel();
+  if (!model.ok()) return model.status();
+  std::set<std::string> in_model;
+  for (const store::ModelTake& t : model->takes) in_model.insert(t.take);
   std::set<std::string> own;
   for (const auto& [id, summary] : held.in_store) {
     const bool target = choice.actor.empty() || summary.meta.actor == choice.actor;
-    if (target && !held.sentences.count(summary.meta.sentence_id)) {
+    if (target && in_model.count(id) && !summary.meta.text.empty() &&
+        !held.sentences.count(summary.meta.sentence_id)) {
       own.insert(summary.meta.sentence_id);
     }
   }

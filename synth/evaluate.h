@@ -41,9 +41,10 @@ struct EvalOptions {
   // Whose nodes synthesize (synth/actors.h). In a database of several actors, an empty actor is
   // the held-out takes' own (they must all be one actor's).
   ActorChoice actors;
-  // The share of the target actor's other sentences (sorted by id, the first ones kept) that
-  // its own nodes keep, (0, 1]: how a library does as the actor's own data shrinks. The others'
-  // nodes keep every sentence but the held-out ones.
+  // The share of the target actor's other spoken sentences (of takes in the model with a text,
+  // sorted by id, the first ones kept) that its own nodes keep, (0, 1]: how a library does as
+  // the actor's own data shrinks. The others' nodes keep every sentence but the held-out ones;
+  // takes without a text (non-speech) are kept whatever the share.
   double own_share = 1;
 };
 

@@ -9,6 +9,7 @@
 #include <Eigen/Eigenvalues>
 
 #include "base/check.h"
+#include "base/digest.h"
 #include "synth/costs.h"
 
 namespace efase::synth {
@@ -67,10 +68,16 @@ Status KeepActors(store::Store& store,
   return Status::Ok();
 }
 
-// A short tag of a library's actors for its snapshot's file name.
-std::string ActorsTag(const NodeLibrary::Digest& digest) {
+// A short tag of a library's actors for its snapshot's file name: the same actors always name
+// the same file, which each rebuild overwrites (the digest inside says whose model it holds).
+std::string ActorsTag(const std::vector<std::string>& actors) {
+  Digest128 h;
+  for (const std::string& a : actors) {
+    h.AddBytes(a.data(), a.size());
+    h.Add(a.size());
+  }
   char tag[17];
-  std::snprintf(tag, sizeof tag, "%016llx", static_cast<unsigned long long>(digest.b));
+  std::snprintf(tag, sizeof tag, "%016llx", static_cast<unsigned long long>(h.b));
   return tag;
 }
 
@@ -91,7 +98,7 @@ Result<std::shared_ptr<const NodeLibrary>> NodeLibrary::Load(store::Store& store
                      options.signature_samples == LibraryOptions{}.signature_samples;
   std::string snapshot = plain ? SnapshotPath(store.path()) : "";
   const Digest digest = DigestOf(*model, marker_layout, options.actors);
-  if (!snapshot.empty() && !options.actors.empty()) snapshot += "-" + ActorsTag(digest);
+  if (!snapshot.empty() && !options.actors.empty()) snapshot += "-" + ActorsTag(options.actors);
   if (!snapshot.empty()) {
     std::shared_ptr<NodeLibrary> lib = ReadSnapshot(snapshot, digest);
     if (lib != nullptr && lib->dims_ == model.value().pca->basis->dims()) {

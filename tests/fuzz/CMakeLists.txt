@@ -68,7 +68,9 @@ efase_add_fuzzer(synth_input_fuzz SOURCE synth_input_fuzz.cc DEPS efase::align
 efase_add_fuzzer(stage_input_fuzz SOURCE stage_input_fuzz.cc DEPS efase::devices
                  SEEDS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/stage")
 foreach(fuzzer session_fuzz stage_input_fuzz)
-  target_sources(${fuzzer} PRIVATE ${PROJECT_SOURCE_DIR}/pipeline/import_items.cc)
+  # The items' reader, and the phone set it checks non-speech kinds against.
+  target_sources(${fuzzer} PRIVATE ${PROJECT_SOURCE_DIR}/pipeline/import_items.cc
+                                   ${PROJECT_SOURCE_DIR}/align/phone_set.cc)
   target_link_libraries(${fuzzer} PRIVATE nlohmann_json::nlohmann_json)
 endforeach()
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)

@@ -310,6 +310,27 @@ TEST(HeadModel, EachActorIsMeasuredOnTheirOwnFace) {
   EXPECT_EQ(back->actors, model->actors);
 }
 
+TEST(HeadModel, TakesOfNoActorGoWithTheFirstActor) {
+  std::vector<devices::Take> takes;
+  for (const SessionTake& t : ThreeActors()) {
+    takes.push_back(t.raw);
+    if (takes.back().meta.actor == "actor 3") takes.back().meta.actor = "";
+  }
+  std::vector<const devices::Take*> raw;
+  for (const devices::Take& t : takes) raw.push_back(&t);
+  Result<HeadModel> model = BuildHeadModel(raw, {});
+  ASSERT_TRUE(model.ok()) << model.message();
+  EXPECT_EQ(model->actors.size(), 2u);
+  EXPECT_FALSE(model->actors.count(""));
+  EXPECT_EQ(model->ReferenceOf(""), model->reference);
+  // With no actor named at all, one shape for all, as before actors had any.
+  for (devices::Take& t : takes) t.meta.actor = "";
+  Result<HeadModel> none = BuildHeadModel(raw, {});
+  ASSERT_TRUE(none.ok()) << none.message();
+  EXPECT_TRUE(none->actors.empty());
+  EXPECT_FALSE(HeadModel::FromJson(none->ToJson())->actors.size());
+}
+
 TEST(HeadModel, AnActorWhoComesLaterGetsTheirShape) {
   std::vector<const devices::Take*> first, later;
   for (const SessionTake& t : ThreeActors()) {

@@ -451,7 +451,7 @@ TEST(SynthRoutes, ActorsPauseNodesAndANonSpeechNodePlacedInAPause) {
   auto refused = PostJson(c, "/api/synth", {{"take", take}});
   ASSERT_TRUE(refused);
   EXPECT_EQ(refused->status, 400);
-  EXPECT_NE(refused->body.find("--actor"), std::string::npos) << refused->body;
+  EXPECT_NE(refused->body.find("say whose nodes synthesize"), std::string::npos) << refused->body;
   // One actor's library: their nodes only, and their non-speech nodes listed.
   const json lib = Json(c.Get("/api/synth/library?actor=actor%202"));
   EXPECT_EQ(lib["actor"], "actor 2");

@@ -179,6 +179,18 @@ TEST(Actors, RetargetingCarriesAnExpressionIntoTheOtherFace) {
   }
   EXPECT_LT(mapped, 0.2 * raw);
   EXPECT_LE(mapped, offset);
+  // A face a hundredth of a millimetre off: every map is near the identity, and a frame
+  // hardly moves (the maps are fitted, not short-cut).
+  std::vector<float> near(a);
+  for (size_t i = 0; i < near.size(); ++i)
+    near[i] += 0.01f * static_cast<float>((i * 7919) % 3) - 0.01f;
+  Result<FaceRetarget> close = FaceRetarget::Create(a, near);
+  ASSERT_TRUE(close.ok());
+  for (int k = 0; k < close->markers(); ++k) {
+    for (int i = 0; i < 9; ++i) ASSERT_NEAR(close->map(k)[i], i % 4 == 0 ? 1.0 : 0.0, 0.01) << k;
+  }
+  close->Apply(happy_a.data(), out.data());
+  for (size_t i = 0; i < a.size(); ++i) ASSERT_NEAR(out[i], happy_a[i], 0.05) << i;
   // A face 10 % larger scales every motion by 10 %.
   std::vector<float> larger(a);
   for (float& v : larger) v *= 1.1f;

@@ -10,6 +10,8 @@
 
 #include "align/phone_set.h"
 #include "sim/session.h"
+#include "synth/actors.h"
+#include "synth/evaluate.h"
 #include "synth/library.h"
 #include "synth/synthesizer.h"
 
@@ -123,6 +125,30 @@ TEST(NonSpeech, ASmilePlacedInAPauseIsHeld) {
   Result<Synthesis> refused = synthesizer.Synthesize(wrong);
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.message().find("non-speech node can be placed there"), std::string::npos);
+}
+
+TEST(NonSpeech, ADatabaseOfOneActorIsTheirsAndItsShareCountsSpokenSentencesOnly) {
+  auto store = store::OpenOrDie(Database());
+  // One actor: the plain library, whoever is asked for by no name.
+  Result<ActorLibrary> lib = LoadActorLibrary(*store, {});
+  ASSERT_TRUE(lib.ok()) << lib.message();
+  EXPECT_EQ(lib->actors, std::vector<std::string>{"simulated actor"});
+  Result<std::shared_ptr<const NodeLibrary>> plain = NodeLibrary::Load(*store);
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(lib->library->candidates(), plain.value()->candidates());
+  ActorChoice combined;
+  combined.actor = "simulated actor";
+  combined.combined = true;
+  EXPECT_FALSE(LoadActorLibrary(*store, combined).ok());
+  // Half of the actor's other sentences: the smile and the sigh are no sentences to count.
+  EvalOptions options;
+  options.takes = {"s001_neutral", "s001_happy"};
+  options.own_share = 0.5;
+  Result<EvalReport> half = Evaluate(*store, options);
+  ASSERT_TRUE(half.ok()) << half.message();
+  EXPECT_EQ(half->own_sentences_total, 3);  // s002, s003, s004
+  EXPECT_EQ(half->own_sentences, 2);
+  EXPECT_EQ(half->actor, "simulated actor");
 }
 
 }  // namespace

@@ -300,6 +300,12 @@ async function loadLibrary() {
   }
   state.library = lib;
   const several = lib.actors.length > 1;
+  if (several) {
+    // The database's actors now (a rebuild may have brought one), the chosen one kept.
+    const keep = lib.actor;
+    setOptions($("actor"), lib.actors);
+    $("actor").value = keep;
+  }
   $("actor-choice").hidden = !several;
   $("library-choice").hidden = !several;
   $("library-info").textContent = several
