@@ -17,6 +17,7 @@
 #include "base/text.h"
 #include "database/map_image.h"
 
+#include "pipeline/actor_maps.h"
 #include "pipeline/motion_model.h"
 #include "pipeline/rebuild.h"
 #include "pipeline/reports.h"
@@ -183,12 +184,15 @@ std::vector<int64_t> ParseIds(const std::string& list, const std::string& flag) 
 
 int RunImage(const std::string& db,
              const std::string& phone,
+             const std::string& actor,
              const std::string& out,
              const std::string& highlight,
              int size,
              bool no_trajectories) {
   std::unique_ptr<Store> store = OpenExistingStore(db);
-  auto map = OrFail(store->LoadMap(phone, true));
+  // The stored map, or one actor's own made now.
+  auto map = actor.empty() ? OrFail(store->LoadMap(phone, true))
+                           : std::optional(OrFail(pipeline::ActorMap(*store, phone, actor)));
   if (!map) throw UsageError{"/" + phone + "/ has no phoneme-Isomap (efase db rebuild first)"};
   if (highlight.empty() && size == 0 && !no_trajectories) {
     WriteBytes(out, map->png);
@@ -209,8 +213,8 @@ int RunImage(const std::string& db,
         size > 0 ? database::FitView(map->coordinates, size, size) : map->view;
     WriteBytes(out, OrFail(database::RenderMapPng(points, view, options)));
   }
-  std::cout << "wrote the map of /" << phone << "/ (" << map->points() << " frames) to " << out
-            << "\n";
+  std::cout << "wrote the map of /" << phone << "/" << (actor.empty() ? "" : " of " + actor) << " ("
+            << map->points() << " frames) to " << out << "\n";
   return 0;
 }
 
@@ -329,7 +333,8 @@ constexpr const char* kDbUsage =
     "  DIR/frames.csv: node, emotion, rel_time, c0..cK-1; DIR/isomap.csv: node, x, y (the\n"
     "  same rows: the map's points)\n"
     "usage: efase db image --db DB --phoneme P --out FILE.png [--nodes ID,...] [--size PX]\n"
-    "                      [--no-trajectories]\n"
+    "                      [--no-trajectories] [--actor A]\n"
+    "  --actor: that actor's own map of the phone, made now (a database of several actors)\n"
     "usage: efase db pick --db DB --phoneme P --x X --y Y [--pixel] --json\n"
     "  the frame at map point (X, Y) (--pixel: picture column and row): the covering\n"
     "  triangle, its vertices (node, frame, weight), the interpolated PCA coefficients and\n"
@@ -396,6 +401,7 @@ SubcommandAction AddImage(CLI::App& cmd) {
   auto highlight = std::make_shared<std::string>();
   auto size = std::make_shared<int>(0);
   auto no_trajectories = std::make_shared<bool>(false);
+  auto actor = std::make_shared<std::string>();
   CLI::App* image = cmd.add_subcommand("image", "a map's picture");
   image->add_option("--db", *db)->required();
   image->add_option("--phoneme", *phone)->required();
@@ -403,7 +409,9 @@ SubcommandAction AddImage(CLI::App& cmd) {
   image->add_option("--nodes", *highlight);
   image->add_option("--size", *size)->check(CLI::Range(64, 4096));
   image->add_flag("--no-trajectories", *no_trajectories);
-  return {image, [=] { return RunImage(*db, *phone, *out, *highlight, *size, *no_trajectories); }};
+  image->add_option("--actor", *actor, "that actor's own map, made now");
+  return {image,
+          [=] { return RunImage(*db, *phone, *actor, *out, *highlight, *size, *no_trajectories); }};
 }
 
 SubcommandAction AddPick(CLI::App& cmd) {

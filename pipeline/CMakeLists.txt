@@ -10,6 +10,7 @@ efase_add_library(pipeline
     auto_alignments.cc
     rebuild.cc
     rebuild_maps.cc
+    actor_maps.cc
     motion_model.cc
     face_models.cc
     pictures.cc

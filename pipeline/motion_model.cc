@@ -47,12 +47,17 @@ Result<std::unique_ptr<MapPicker>> MapPicker::Load(store::Store& store, const st
   Result<std::optional<store::PhonemeMap>> map = store.LoadMap(phone, false);
   if (!map.ok()) return map.status();
   if (!map->has_value()) return NoMap(phone);
+  return FromMap(store, std::move(**map));
+}
+
+Result<std::unique_ptr<MapPicker>> MapPicker::FromMap(store::Store& store, store::PhonemeMap map) {
+  const std::string phone = map.phone;
   Result<std::optional<devices::MarkerLayout>> layout = store.Layout();
   if (!layout.ok()) return layout.status();
   Result<store::ModelState> state = store.LoadModel();
   if (!state.ok()) return state.status();
   if (!layout->has_value() || !state->pca || !state->pca->basis) return NoMap(phone);
-  std::unique_ptr<MapPicker> picker(new MapPicker(store, std::move(**map)));
+  std::unique_ptr<MapPicker> picker(new MapPicker(store, std::move(map)));
   MapPicker& p = *picker;
   p.dims_ = state->pca->basis->dims();
   p.markers_ = (*layout)->size();

@@ -37,6 +37,8 @@ class MapPicker {
  public:
   // Errors: no map for the phone (with a hint to rebuild), a store error.
   static Result<std::unique_ptr<MapPicker>> Load(store::Store& store, const std::string& phone);
+  // A picker of a map not stored (pipeline/actor_maps.h) over `store`'s nodes and frames.
+  static Result<std::unique_ptr<MapPicker>> FromMap(store::Store& store, store::PhonemeMap map);
   ~MapPicker();
   // The frame at map point (x, y) (map coordinates, PhonemeMap::view converts from pixels).
   Result<PickedFrame> Pick(double x, double y);

@@ -8,6 +8,7 @@
 
 #include "database/map_image.h"
 
+#include "pipeline/actor_maps.h"
 #include "pipeline/reports.h"
 
 namespace efase::preview {
@@ -21,16 +22,25 @@ double Rounded(double v, double scale) { return std::round(v * scale) / scale; }
 
 }  // namespace
 
-Result<std::shared_ptr<MapEntry>> MapEntry::Load(const std::string& db, const std::string& phone) {
+Result<std::shared_ptr<MapEntry>> MapEntry::Load(const std::string& db,
+                                                 const std::string& phone,
+                                                 const std::string& actor) {
   std::shared_ptr<MapEntry> entry(new MapEntry());
   Result<std::unique_ptr<store::Store>> store = store::Store::Open(db);
   if (!store.ok()) return store.status();
   entry->store_ = std::move(store).value();
-  Result<std::unique_ptr<pipeline::MapPicker>> picker =
-      pipeline::MapPicker::Load(*entry->store_, phone);
+  Result<std::unique_ptr<pipeline::MapPicker>> picker = Status::Error("");
+  if (actor.empty()) {
+    picker = pipeline::MapPicker::Load(*entry->store_, phone);
+  } else {
+    Result<store::PhonemeMap> map = pipeline::ActorMap(*entry->store_, phone, actor);
+    if (!map.ok()) return map.status();
+    picker = pipeline::MapPicker::FromMap(*entry->store_, std::move(map).value());
+  }
   if (!picker.ok()) return picker.status();
   entry->picker_ = std::move(picker).value();
   entry->phone_ = phone;
+  entry->actor_ = actor;
   entry->version_ = entry->picker_->map().version;
   Result<std::optional<devices::MarkerLayout>> layout = entry->store_->Layout();
   if (!layout.ok()) return layout.status();
@@ -73,6 +83,7 @@ void MapEntry::MakeJson(const std::vector<std::string>& markers) {
   }
   json out = {
       {"phone", map.phone},
+      {"actor", actor_.empty() ? json(nullptr) : json(actor_)},
       {"version", map.version},
       {"built", map.built},
       {"method", database::IsomapMethodName(map.isomap.method)},
@@ -156,21 +167,29 @@ std::optional<std::array<double, 2>> MapEntry::Where(int64_t node, int frame) co
   return std::array<double, 2>{map.coordinates(best, 0), map.coordinates(best, 1)};
 }
 
-Result<std::shared_ptr<MapEntry>> MapCache::Get(const std::string& phone) {
+Result<std::shared_ptr<MapEntry>> MapCache::Get(const std::string& phone,
+                                                const std::string& actor) {
   std::lock_guard lock(mu_);
   if (!probe_) {
     Result<std::unique_ptr<store::Store>> store = store::Store::Open(db_);
     if (!store.ok()) return store.status();
     probe_ = std::move(store).value();
   }
-  Result<std::vector<store::PhonemeMapSummary>> maps = probe_->ListMaps();
-  if (!maps.ok()) return maps.status();
   int64_t version = -1;
-  for (const store::PhonemeMapSummary& m : *maps) {
-    if (m.phone == phone) version = m.version;
+  if (actor.empty()) {
+    Result<std::vector<store::PhonemeMapSummary>> maps = probe_->ListMaps();
+    if (!maps.ok()) return maps.status();
+    for (const store::PhonemeMapSummary& m : *maps) {
+      if (m.phone == phone) version = m.version;
+    }
+  } else {
+    Result<int64_t> generation = probe_->ModelGeneration();  // an actor's map is of the model now
+    if (!generation.ok()) return generation.status();
+    version = *generation;
   }
-  auto it = std::find_if(
-      entries_.begin(), entries_.end(), [&](const auto& e) { return e->phone() == phone; });
+  auto it = std::find_if(entries_.begin(), entries_.end(), [&](const auto& e) {
+    return e->phone() == phone && e->actor() == actor;
+  });
   if (it != entries_.end()) {
     if ((*it)->version() == version) {
       entries_.splice(entries_.begin(), entries_, it);
@@ -179,7 +198,7 @@ Result<std::shared_ptr<MapEntry>> MapCache::Get(const std::string& phone) {
     entries_.erase(it);
   }
   // Loaded under the lock: two requests for a map not loaded yet load it once.
-  Result<std::shared_ptr<MapEntry>> entry = MapEntry::Load(db_, phone);
+  Result<std::shared_ptr<MapEntry>> entry = MapEntry::Load(db_, phone, actor);
   if (!entry.ok()) return entry.status();
   entries_.push_front(entry.value());
   while (entries_.size() > keep_) entries_.pop_back();

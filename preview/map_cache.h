@@ -25,15 +25,19 @@ namespace efase::preview {
 // One map loaded. Thread-safe.
 class MapEntry {
  public:
+  // The stored map of `phone`, or with `actor` that actor's own (pipeline/actor_maps.h).
   // Errors: no map for the phone (its message says how to get one), the store's.
-  static Result<std::shared_ptr<MapEntry>> Load(const std::string& db, const std::string& phone);
+  static Result<std::shared_ptr<MapEntry>> Load(const std::string& db,
+                                                const std::string& phone,
+                                                const std::string& actor = "");
 
   const std::string& phone() const { return phone_; }
+  const std::string& actor() const { return actor_; }  // "" for the stored map
   int64_t version() const { return version_; }
-  // The map as the pages draw it: {phone, version, built, method, points, accuracies, view,
-  // markers (the database layout's names, as a picked frame has them), x, y (map coordinates
-  // per point), node (index into nodes per point), frame (the point's frame in its node,
-  // 0-based), nodes [node JSON with "first_point" and "point_count"]}.
+  // The map as the pages draw it: {phone, actor (null for the stored map), version, built, method,
+  // points, accuracies, view, markers (the database layout's names, as a picked frame has them), x,
+  // y (map coordinates per point), node (index into nodes per point), frame (the point's frame in
+  // its node, 0-based), nodes [node JSON with "first_point" and "point_count"]}.
   const std::string& json_text() const { return json_; }
   // The density picture `width` pixels wide (the height as the view's aspect), emotion colours,
   // no trajectories (the pages draw those), deleted nodes left out. Cached per width.
@@ -49,6 +53,7 @@ class MapEntry {
   void MakeJson(const std::vector<std::string>& markers);
 
   std::string phone_;
+  std::string actor_;
   int64_t version_ = 0;
   std::unique_ptr<store::Store> store_;  // the picker's
   std::mutex mu_;                        // the picker and the pictures
@@ -64,9 +69,10 @@ class MapCache {
  public:
   explicit MapCache(std::string db, size_t keep = 6) : db_(std::move(db)), keep_(keep) {}
 
-  // The phone's map as stored now (loaded again when its version moved or it was dropped).
+  // The phone's map as stored now (loaded again when its version moved or it was dropped); with
+  // `actor`, that actor's map of the model now (made again after a rebuild or a node edit).
   // Errors: no map (404 by the routes), the store's.
-  Result<std::shared_ptr<MapEntry>> Get(const std::string& phone);
+  Result<std::shared_ptr<MapEntry>> Get(const std::string& phone, const std::string& actor = "");
   // Forgets the phone's map (its nodes changed); every map when `phone` is empty.
   void Drop(const std::string& phone = "");
 

@@ -45,8 +45,11 @@ int64_t NodeIdOf(const http::Request& req) {
   return std::stoll(digits);
 }
 
-std::shared_ptr<MapEntry> RequireMap(MapCache& maps, const std::string& phone) {
-  Result<std::shared_ptr<MapEntry>> entry = maps.Get(phone);
+// The map a route names: the stored one, or with ?actor=NAME that actor's own.
+std::shared_ptr<MapEntry> RequireMap(MapCache& maps,
+                                     const std::string& phone,
+                                     const http::Request& req) {
+  Result<std::shared_ptr<MapEntry>> entry = maps.Get(phone, req.get_param_value("actor"));
   if (!entry.ok()) {
     const bool missing = entry.message().find("has no phoneme-Isomap") != std::string::npos;
     throw HttpError{missing ? 404 : 500, entry.message()};
@@ -123,13 +126,13 @@ void ListMaps(const AnimatorContext& c, const http::Request&, http::Response& re
 }
 
 void Map(const AnimatorContext& c, const http::Request& req, http::Response& res) {
-  std::shared_ptr<MapEntry> map = RequireMap(*c.maps, PhoneOf(req));
+  std::shared_ptr<MapEntry> map = RequireMap(*c.maps, PhoneOf(req), req);
   res.set_header("Cache-Control", "no-cache");
   SendBody(res, map->json_text(), "application/json");
 }
 
 void Image(const AnimatorContext& c, const http::Request& req, http::Response& res) {
-  std::shared_ptr<MapEntry> map = RequireMap(*c.maps, PhoneOf(req));
+  std::shared_ptr<MapEntry> map = RequireMap(*c.maps, PhoneOf(req), req);
   int width = map->view().width;
   if (req.has_param("width")) {
     const double w = NumberParam(req, "width");
@@ -143,7 +146,7 @@ void Image(const AnimatorContext& c, const http::Request& req, http::Response& r
 }
 
 void Pick(const AnimatorContext& c, const http::Request& req, http::Response& res) {
-  std::shared_ptr<MapEntry> map = RequireMap(*c.maps, PhoneOf(req));
+  std::shared_ptr<MapEntry> map = RequireMap(*c.maps, PhoneOf(req), req);
   const double x = NumberParam(req, "x");
   const double y = NumberParam(req, "y");
   const pipeline::PickedFrame f = OrHttp(map->Pick(x, y), 500);
@@ -172,6 +175,11 @@ json Edited(const AnimatorContext& c, const std::string& kind, int64_t node, con
 
 void Draw(const AnimatorContext& c, const http::Request& req, http::Response& res) {
   const std::string phone = PhoneOf(req);
+  if (!req.get_param_value("actor").empty()) {
+    throw HttpError{400,
+                    "a node is drawn on the stored map of /" + phone +
+                        "/ (without ?actor=): an actor's map is made for viewing"};
+  }
   const json body = ParseBody(req);
   pipeline::DrawnNodeSpec spec;
   spec.phone = phone;

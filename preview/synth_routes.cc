@@ -155,7 +155,7 @@ void Recommend(const AnimatorContext& c, const http::Request& req, http::Respons
   auto map_of = [&](const std::string& phone) -> MapEntry* {
     auto it = maps.find(phone);
     if (it == maps.end()) {
-      Result<std::shared_ptr<MapEntry>> m = c.maps->Get(phone);
+      Result<std::shared_ptr<MapEntry>> m = c.maps->Get(phone, recommended->map_actor);
       it = maps.emplace(phone, m.ok() ? m.value() : nullptr).first;
     }
     return it->second.get();
@@ -182,13 +182,15 @@ void Recommend(const AnimatorContext& c, const http::Request& req, http::Respons
     nodes.push_back(std::move(j));
   }
   MapEntry* own = map_of(r->phone);
-  SendJson(res,
-           {{"index", r->index},
-            {"phone", r->phone},
-            {"relative_time", r->relative_time},
-            {"best_cost", r->best_cost},
-            {"map_version", own ? json(own->version()) : json(nullptr)},
-            {"nodes", std::move(nodes)}});
+  SendJson(
+      res,
+      {{"index", r->index},
+       {"phone", r->phone},
+       {"relative_time", r->relative_time},
+       {"best_cost", r->best_cost},
+       {"map_version", own ? json(own->version()) : json(nullptr)},
+       {"map_actor", recommended->map_actor.empty() ? json(nullptr) : json(recommended->map_actor)},
+       {"nodes", std::move(nodes)}});
 }
 
 // GET /api/synth/library?actor=A&library=own|combined|others: the actors and what the choice's

@@ -498,6 +498,8 @@ Result<Recommended> SynthSession::Recommend(int64_t id,
     const int slot = library.SlotOf(n.node);
     out.phones.push_back(slot < 0 ? "" : library.node(slot).node.phone);
   }
+  const synth::ActorLibrary& loaded = current_->library;
+  if (loaded.actors.size() > 1 && loaded.others.empty()) out.map_actor = loaded.actor;
   return out;
 }
 

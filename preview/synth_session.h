@@ -91,6 +91,9 @@ struct SynthResult {
 struct Recommended {
   synth::Recommendations recommendations;
   std::vector<std::string> phones;  // per recommendations.nodes entry
+  // The actor whose own map shows them (a result of one actor's own nodes in a database of
+  // several); "" for the stored map.
+  std::string map_actor;
 };
 
 class SynthSession {

@@ -500,6 +500,31 @@ TEST(SynthRoutes, ActorsPauseNodesAndANonSpeechNodePlacedInAPause) {
   for (const json& n : recs["nodes"]) {
     EXPECT_EQ(take_of[n["node"].get<int64_t>()].rfind("a2_", 0), 0u) << n.dump();
   }
+  // Recommendations of one actor's own nodes show on that actor's own map.
+  EXPECT_EQ(recs["map_actor"], "actor 2");
+  const std::string phone = recs["phone"];
+  const json own_map = Json(c.Get("/api/db/maps/" + phone + "?actor=actor%202"));
+  EXPECT_EQ(own_map["actor"], "actor 2");
+  for (const json& n : own_map["nodes"]) {
+    EXPECT_EQ(n["take"].get<std::string>().rfind("a2_", 0), 0u) << n.dump();
+  }
+  const json all_map = Json(c.Get("/api/db/maps/" + phone));
+  EXPECT_TRUE(all_map["actor"].is_null());
+  EXPECT_LT(own_map["points"].get<int64_t>(), all_map["points"].get<int64_t>());
+  auto png = c.Get("/api/db/maps/" + phone + "/image.png?width=256&actor=actor%202");
+  ASSERT_TRUE(png && png->status == 200);
+  EXPECT_EQ(png->body.substr(1, 3), "PNG");
+  auto pick = c.Get("/api/db/maps/" + phone + "/pick?x=0&y=0&actor=actor%202");
+  ASSERT_TRUE(pick && pick->status == 200);
+  EXPECT_EQ(take_of[std::stoll(pick->get_header_value("X-Efase-Nodes"))].rfind("a2_", 0), 0u);
+  auto draw = PostJson(c,
+                       "/api/db/maps/" + phone + "/draw?actor=actor%202",
+                       {{"trajectory", {{0, 0}, {1, 1}}}, {"duration_s", 0.1}});
+  ASSERT_TRUE(draw);
+  EXPECT_EQ(draw->status, 400);
+  auto nobody = c.Get("/api/db/maps/" + phone + "?actor=actor%209");
+  ASSERT_TRUE(nobody);
+  EXPECT_EQ(nobody->status, 404);
   // The combined library holds both actors' nodes; a bad choice is the request's error.
   const json combined = Json(c.Get("/api/synth/library?actor=actor%202&library=combined"));
   EXPECT_EQ(combined["others"], json({"actor 1"}));

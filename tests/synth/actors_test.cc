@@ -15,6 +15,8 @@
 #include "sim/session.h"
 #include "synth/evaluate.h"
 
+#include "pipeline/actor_maps.h"
+
 #include "store/store.h"
 #include "tests/support/store_fixtures.h"
 #include "tests/synth/session_database.h"
@@ -261,6 +263,42 @@ TEST(Actors, TheCombinedLibraryHoldsEveryActorsNodesInTheTargetsFace) {
   Result<ActorLibrary> others = LoadActorLibrary(*store, choice);
   ASSERT_TRUE(others.ok()) << others.message();
   EXPECT_EQ(ActorsIn(*others->library), std::set<std::string>{"actor 3"});
+}
+
+TEST(Actors, EachActorHasAMapOfTheirOwn) {
+  auto store = store::OpenOrDie(Database());
+  // The phone with the most frames.
+  Result<std::vector<store::PhonemeMapSummary>> maps = store->ListMaps();
+  ASSERT_TRUE(maps.ok() && !maps->empty());
+  const std::string phone =
+      std::max_element(maps->begin(), maps->end(), [](const auto& a, const auto& b) {
+        return a.points < b.points;
+      })->phone;
+  Result<std::optional<store::PhonemeMap>> stored = store->LoadMap(phone, false);
+  ASSERT_TRUE(stored.ok() && stored->has_value());
+  Result<store::PhonemeMap> own = pipeline::ActorMap(*store, phone, "actor 2");
+  ASSERT_TRUE(own.ok()) << own.message();
+  std::printf("/%s/: stored map %lld frames in %d parts; actor 2's %lld frames in %d parts\n",
+              phone.c_str(),
+              static_cast<long long>((*stored)->points()),
+              (*stored)->isomap.components,
+              static_cast<long long>(own->points()),
+              own->isomap.components);
+  // Only the actor's frames, about a third of the stored map's, and not the islands of three
+  // faces.
+  std::map<int64_t, std::string> take_of;
+  Result<std::vector<MotionNode>> nodes = store->ListNodes(phone);
+  ASSERT_TRUE(nodes.ok()) << nodes.message();
+  for (const MotionNode& n : *nodes) take_of[n.id] = n.take;
+  for (int64_t id : own->nodes) ASSERT_EQ(take_of.at(id).rfind("a2_", 0), 0u) << id;
+  EXPECT_LT(own->points(), (*stored)->points() / 2);
+  EXPECT_GE((*stored)->isomap.components, 3);
+  EXPECT_LT(own->isomap.components, (*stored)->isomap.components);
+  EXPECT_FALSE(own->png.empty());
+  EXPECT_EQ(own->version, store->ModelGeneration().value());
+  Result<store::PhonemeMap> none = pipeline::ActorMap(*store, phone, "actor 9");
+  ASSERT_FALSE(none.ok());
+  EXPECT_NE(none.message().find("has no phoneme-Isomap"), std::string::npos);
 }
 
 std::map<std::string, MethodScore> ByMethod(const std::vector<MethodScore>& scores) {

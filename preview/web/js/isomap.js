@@ -65,7 +65,7 @@ async function pick(x, y) {
   state.picking = true;
   try {
     const phone = state.phone;
-    const r = await getBinary(`/api/db/maps/${phone}/pick?x=${x}&y=${y}`);
+    const r = await getBinary(`/api/db/maps/${phone}/pick?x=${x}&y=${y}${actorParam("&")}`);
     if (phone !== state.phone) return;
     const xyz = new Float32Array(r.bytes);
     const nodes = r.headers.nodes.split(",").map(Number);
@@ -259,8 +259,16 @@ async function showEdits() {
 // Loads the phone's map; of loads that overlap (a node edit's and its rebuild's) the last one
 // asked for wins.
 let mapRequest = 0;
+
+// The actor whose own map is shown ("" for the stored map of every actor), as a query.
+function actorParam(prefix) {
+  const actor = $("map-actor").value;
+  return actor ? `${prefix}actor=${encodeURIComponent(actor)}` : "";
+}
+
 async function loadMap(phone, keepSelection = false) {
-  const url = `/api/db/maps/${phone}`;
+  const base = `/api/db/maps/${phone}`;
+  const url = base + actorParam("?");
   const pending = early[url];
   delete early[url];
   const request = ++mapRequest;
@@ -273,12 +281,15 @@ async function loadMap(phone, keepSelection = false) {
   const keep = keepSelection && state.selected ? state.selected.id : null;
   const shown = await mapView.setMap(
     map,
-    `${url}/image.png?width=${width}&v=${map.version}.${request}`,
+    `${base}/image.png?width=${width}&v=${map.version}.${request}${actorParam("&")}`,
   );
   if (!shown || request !== mapRequest) return;
   // The page's state changes only with the map on the canvas (picks and clicks use both).
   state.phone = phone;
   state.map = map;
+  // Nodes are drawn on the stored map (an actor's own is made for viewing).
+  $("mode-draw").disabled = map.actor !== null;
+  if (map.actor !== null && mapView.drawMode) mode(false);
   mapView.hide(map.nodes.filter((n) => n.deleted).map((n) => n.id));
   const deleted = map.nodes.filter((n) => n.deleted).length;
   $("map-info").textContent =
@@ -293,8 +304,20 @@ async function loadMap(phone, keepSelection = false) {
   history.replaceState(null, "", `?phone=${phone}`);
 }
 
+// In a database of several actors: each one's own map, the first by default, or the stored one.
+async function offerActors() {
+  const lib = await getJson("/api/synth/library");
+  const several = lib.actors.length > 1;
+  $("map-actor-choice").hidden = !several;
+  setOptions($("map-actor"), [
+    ...(several ? lib.actors : []),
+    { value: "", label: several ? "all (the stored map)" : "" },
+  ]);
+}
+
 async function start() {
   $("author").value = localStorage.getItem("efase.author") || "";
+  await offerActors().catch(() => {});
   const pending = early["/api/db/maps"];
   const maps = await getJson("/api/db/maps", pending);
   const select = $("phone");
@@ -322,6 +345,9 @@ async function start() {
 
 $("phone").addEventListener("change", (e) =>
   loadMap(e.target.value).catch((err) => message(err.message)),
+);
+$("map-actor").addEventListener("change", () =>
+  loadMap(state.phone).catch((err) => message(err.message)),
 );
 $("node-play").addEventListener("click", playNode);
 $("node-delete").addEventListener("click", deleteSelected);

@@ -340,12 +340,19 @@ async function recommend() {
   const n = ++recRequest;
   const recs = await postJson(`/api/synth/${state.result.id}/recommend`, { index, relative_time });
   if (n !== recRequest) return;
-  if (!state.map || state.map.phone !== recs.phone || state.map.version !== recs.map_version) {
-    const map = await getJson(`/api/db/maps/${recs.phone}`);
+  if (
+    !state.map ||
+    state.map.phone !== recs.phone ||
+    state.map.version !== recs.map_version ||
+    state.map.actor !== recs.map_actor
+  ) {
+    // One actor's own nodes show on that actor's own map.
+    const actor = recs.map_actor ? `actor=${encodeURIComponent(recs.map_actor)}` : "";
+    const map = await getJson(`/api/db/maps/${recs.phone}${actor ? `?${actor}` : ""}`);
     const width = Math.round(($("map").clientWidth || 480) * (window.devicePixelRatio || 1));
     const shown = await mapView.setMap(
       map,
-      `/api/db/maps/${recs.phone}/image.png?width=${Math.min(2048, Math.max(256, width))}&v=${map.version}`,
+      `/api/db/maps/${recs.phone}/image.png?width=${Math.min(2048, Math.max(256, width))}&v=${map.version}${actor ? `&${actor}` : ""}`,
     );
     if (!shown || n !== recRequest) return;
     state.map = map;

@@ -1,0 +1,94 @@
+#include "pipeline/actor_maps.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <set>
+
+#include "database/map_image.h"
+
+#include "pipeline/rebuild_internal.h"
+
+namespace efase::pipeline {
+
+Result<store::PhonemeMap> ActorMap(store::Store& store,
+                                   const std::string& phone,
+                                   const std::string& actor,
+                                   const RebuildOptions& options) {
+  EFASE_RETURN_IF_ERROR(options.Check());
+  Result<store::ModelState> model = store.LoadModel();
+  if (!model.ok()) return model.status();
+  if (!model->pca || !model->pca->basis) {
+    return Status::Error("the motion database has no model yet; run `efase db rebuild` first");
+  }
+  const int dims = model->pca->basis->dims();
+  Result<std::vector<store::TakeSummary>> takes = store.ListTakes();
+  if (!takes.ok()) return takes.status();
+  std::set<std::string> theirs;
+  for (const store::TakeSummary& t : *takes) {
+    if (t.meta.actor == actor) theirs.insert(t.meta.id);
+  }
+  Result<std::vector<database::MotionNode>> nodes = store.ListNodes(phone);
+  if (!nodes.ok()) return nodes.status();
+  std::vector<const database::MotionNode*> kept;
+  for (const database::MotionNode& n : *nodes) {
+    if (!n.deleted && n.origin == database::NodeOrigin::kCapture && theirs.count(n.take)) {
+      kept.push_back(&n);
+    }
+  }
+  if (kept.empty()) {
+    return Status::Error("/" + phone + "/ has no phoneme-Isomap for " + actor +
+                         ": the actor has no node of it");
+  }
+  // Captured frames by take and frame, as the rebuild orders a cluster.
+  std::sort(kept.begin(), kept.end(), [](const database::MotionNode* a, const auto* b) {
+    return a->take != b->take ? a->take < b->take : a->first_frame < b->first_frame;
+  });
+  internal::ClusterPoints cluster;
+  cluster.phone = phone;
+  std::map<std::string, std::vector<float>> coefficients;
+  std::vector<const float*> rows;
+  for (const database::MotionNode* n : kept) {
+    auto c = coefficients.find(n->take);
+    if (c == coefficients.end()) {
+      Result<std::vector<float>> loaded = store.LoadCoefficients(n->take);
+      if (!loaded.ok()) return loaded.status();
+      c = coefficients.emplace(n->take, std::move(loaded).value()).first;
+    }
+    const auto group = static_cast<int>(std::distance(coefficients.begin(), c));
+    for (int64_t j = 0; j < n->frames; ++j) {
+      const int64_t frame = n->first_frame + j;
+      if ((frame + 1) * dims > static_cast<int64_t>(c->second.size())) break;
+      const float* row = c->second.data() + frame * dims;
+      if (!std::isfinite(row[0])) continue;  // a frame with a missing sample
+      cluster.keys.push_back(
+          internal::CapturedKey(static_cast<uint32_t>(group), static_cast<uint32_t>(frame)));
+      cluster.nodes.push_back(n->id);
+      cluster.frames.push_back(static_cast<int32_t>(frame));
+      cluster.emotions.push_back(database::EmotionIndex(n->emotion));
+      cluster.groups.push_back(group);
+      cluster.changed.push_back(true);
+      cluster.has_position.push_back(false);
+      rows.push_back(row);
+    }
+  }
+  cluster.coefficients.resize(static_cast<Eigen::Index>(rows.size()), dims);
+  for (size_t i = 0; i < rows.size(); ++i) {
+    cluster.coefficients.row(static_cast<Eigen::Index>(i)) =
+        Eigen::Map<const Eigen::RowVectorXf>(rows[i], dims);
+  }
+  cluster.positions = database::Embedding::Zero(static_cast<Eigen::Index>(rows.size()), 2);
+  database::IsomapWorkspace workspace;
+  Result<internal::MapUpdate> update = internal::UpdateMap(
+      cluster, nullptr, {}, true, model->pca->basis->version, options, workspace);
+  if (!update.ok()) return update.status();
+  if (!update->map) {
+    return Status::Error("/" + phone + "/ has no phoneme-Isomap for " + actor + ": " +
+                         update->warning);
+  }
+  store::PhonemeMap map = std::move(*update->map);
+  map.version = model->generation;
+  return map;
+}
+
+}  // namespace efase::pipeline
