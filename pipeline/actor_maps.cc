@@ -44,8 +44,7 @@ Result<store::PhonemeMap> ActorMap(store::Store& store,
   std::sort(kept.begin(), kept.end(), [](const database::MotionNode* a, const auto* b) {
     return a->take != b->take ? a->take < b->take : a->first_frame < b->first_frame;
   });
-  internal::ClusterPoints cluster;
-  cluster.phone = phone;
+  MapFrames points;
   std::map<std::string, std::vector<float>> coefficients;
   std::vector<const float*> rows;
   for (const database::MotionNode* n : kept) {
@@ -55,39 +54,59 @@ Result<store::PhonemeMap> ActorMap(store::Store& store,
       if (!loaded.ok()) return loaded.status();
       c = coefficients.emplace(n->take, std::move(loaded).value()).first;
     }
-    const auto group = static_cast<int>(std::distance(coefficients.begin(), c));
+    const auto take = static_cast<int>(std::distance(coefficients.begin(), c));
     for (int64_t j = 0; j < n->frames; ++j) {
       const int64_t frame = n->first_frame + j;
       if ((frame + 1) * dims > static_cast<int64_t>(c->second.size())) break;
       const float* row = c->second.data() + frame * dims;
       if (!std::isfinite(row[0])) continue;  // a frame with a missing sample
-      cluster.keys.push_back(
-          internal::CapturedKey(static_cast<uint32_t>(group), static_cast<uint32_t>(frame)));
-      cluster.nodes.push_back(n->id);
-      cluster.frames.push_back(static_cast<int32_t>(frame));
-      cluster.emotions.push_back(database::EmotionIndex(n->emotion));
-      cluster.groups.push_back(group);
-      cluster.changed.push_back(true);
-      cluster.has_position.push_back(false);
+      points.nodes.push_back(n->id);
+      points.frames.push_back(static_cast<int32_t>(frame));
+      points.emotions.push_back(database::EmotionIndex(n->emotion));
+      points.takes.push_back(take);
       rows.push_back(row);
     }
   }
-  cluster.coefficients.resize(static_cast<Eigen::Index>(rows.size()), dims);
+  points.coefficients.resize(static_cast<Eigen::Index>(rows.size()), dims);
   for (size_t i = 0; i < rows.size(); ++i) {
-    cluster.coefficients.row(static_cast<Eigen::Index>(i)) =
+    points.coefficients.row(static_cast<Eigen::Index>(i)) =
         Eigen::Map<const Eigen::RowVectorXf>(rows[i], dims);
   }
-  cluster.positions = database::Embedding::Zero(static_cast<Eigen::Index>(rows.size()), 2);
-  database::IsomapWorkspace workspace;
-  Result<internal::MapUpdate> update = internal::UpdateMap(
-      cluster, nullptr, {}, true, model->pca->basis->version, options, workspace);
-  if (!update.ok()) return update.status();
-  if (!update->map) {
-    return Status::Error("/" + phone + "/ has no phoneme-Isomap for " + actor + ": " +
-                         update->warning);
+  Result<store::PhonemeMap> map =
+      EmbedFrames(phone, points, model->pca->basis->version, model->generation, options);
+  if (!map.ok()) return map.status().WithContext("for " + actor);
+  return map;
+}
+
+Result<store::PhonemeMap> EmbedFrames(const std::string& phone,
+                                      const MapFrames& frames,
+                                      int64_t basis_version,
+                                      int64_t version,
+                                      const RebuildOptions& options) {
+  EFASE_RETURN_IF_ERROR(options.Check());
+  internal::ClusterPoints cluster;
+  cluster.phone = phone;
+  const size_t n = frames.nodes.size();
+  for (size_t i = 0; i < n; ++i) {
+    cluster.keys.push_back(internal::CapturedKey(static_cast<uint32_t>(frames.takes[i]),
+                                                 static_cast<uint32_t>(frames.frames[i])));
   }
+  cluster.nodes = frames.nodes;
+  cluster.frames = frames.frames;
+  cluster.emotions = frames.emotions;
+  cluster.groups = frames.takes;
+  cluster.changed.assign(n, true);
+  cluster.has_position.assign(n, false);
+  cluster.coefficients = frames.coefficients;
+  cluster.positions = database::Embedding::Zero(static_cast<Eigen::Index>(n), 2);
+  database::IsomapWorkspace workspace;
+  Result<internal::MapUpdate> update =
+      internal::UpdateMap(cluster, nullptr, {}, true, basis_version, options, workspace);
+  if (!update.ok()) return update.status();
+  if (!update->map)
+    return Status::Error("/" + phone + "/ has no phoneme-Isomap: " + update->warning);
   store::PhonemeMap map = std::move(*update->map);
-  map.version = model->generation;
+  map.version = version;
   return map;
 }
 

@@ -6,8 +6,10 @@
 // a map afresh, from that actor's captured nodes of the phone alone; it is not stored.
 
 #include <string>
+#include <vector>
 
 #include "base/status.h"
+#include "database/isomap.h"
 
 #include "pipeline/rebuild.h"
 #include "store/store.h"
@@ -22,5 +24,25 @@ Result<store::PhonemeMap> ActorMap(store::Store& store,
                                    const std::string& phone,
                                    const std::string& actor,
                                    const RebuildOptions& options = {});
+
+// Frames to embed as one map, in the rebuild's order (by take, then frame): per point its node,
+// its frame in the node's take, its emotion (database::EmotionIndex), the take it comes from (an
+// index, the same for a take's frames) and its coefficients (points × basis dims).
+struct MapFrames {
+  std::vector<int64_t> nodes;
+  std::vector<int32_t> frames;
+  std::vector<int> emotions;
+  std::vector<int> takes;
+  database::PointMatrix coefficients;
+};
+
+// The map of `frames` as the rebuild embeds one afresh (Isomap, triangulation, picture), for the
+// maps that are made on demand (an actor's, the pauses'), with `version`. Errors: too few frames
+// for an Isomap with the options' neighbours (the message says "has no phoneme-Isomap").
+Result<store::PhonemeMap> EmbedFrames(const std::string& phone,
+                                      const MapFrames& frames,
+                                      int64_t basis_version,
+                                      int64_t version,
+                                      const RebuildOptions& options = {});
 
 }  // namespace efase::pipeline

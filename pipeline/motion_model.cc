@@ -50,7 +50,9 @@ Result<std::unique_ptr<MapPicker>> MapPicker::Load(store::Store& store, const st
   return FromMap(store, std::move(**map));
 }
 
-Result<std::unique_ptr<MapPicker>> MapPicker::FromMap(store::Store& store, store::PhonemeMap map) {
+Result<std::unique_ptr<MapPicker>> MapPicker::FromMap(store::Store& store,
+                                                      store::PhonemeMap map,
+                                                      std::vector<database::MotionNode> extra) {
   const std::string phone = map.phone;
   Result<std::optional<devices::MarkerLayout>> layout = store.Layout();
   if (!layout.ok()) return layout.status();
@@ -64,6 +66,7 @@ Result<std::unique_ptr<MapPicker>> MapPicker::FromMap(store::Store& store, store
   Result<std::vector<database::MotionNode>> nodes = store.ListNodes(phone);
   if (!nodes.ok()) return nodes.status();
   for (database::MotionNode& n : *nodes) p.nodes_.emplace(n.id, std::move(n));
+  for (database::MotionNode& n : extra) p.nodes_.emplace(n.id, std::move(n));
   const size_t points = static_cast<size_t>(p.map_.points());
   std::unordered_map<std::string, int32_t> source_of;
   p.point_source_.assign(points, -1);

@@ -37,8 +37,11 @@ class MapPicker {
  public:
   // Errors: no map for the phone (with a hint to rebuild), a store error.
   static Result<std::unique_ptr<MapPicker>> Load(store::Store& store, const std::string& phone);
-  // A picker of a map not stored (pipeline/actor_maps.h) over `store`'s nodes and frames.
-  static Result<std::unique_ptr<MapPicker>> FromMap(store::Store& store, store::PhonemeMap map);
+  // A picker of a map not stored (pipeline/actor_maps.h) over `store`'s nodes and frames, and
+  // `extra` nodes not stored (the pauses a library makes) with their takes' frames.
+  static Result<std::unique_ptr<MapPicker>> FromMap(store::Store& store,
+                                                    store::PhonemeMap map,
+                                                    std::vector<database::MotionNode> extra = {});
   ~MapPicker();
   // The frame at map point (x, y) (map coordinates, PhonemeMap::view converts from pixels).
   Result<PickedFrame> Pick(double x, double y);

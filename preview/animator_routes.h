@@ -5,7 +5,9 @@
 // with the HTTP status listed; P is a phone of Festival's set, ID a number.
 //
 //   GET  /api/db/maps                        [{phone, version, points, method, accuracies}]
-//   GET  /api/db/maps/P                      the map: view, points (x, y, node, frame), nodes
+//   GET  /api/db/maps/P[?actor=A]            the map: view, points (x, y, node, frame), nodes;
+//                                            with actor, that actor's own; P "pau": the pause
+//                                            nodes' (made on demand, like an actor's)
 //   GET  /api/db/maps/P/image.png[?width=W]  the density picture (W 64-2048; default the
 //                                            width of the map's stored view)
 //   GET  /api/db/maps/P/pick?x=&y=           the frame at that map point: float32 markers × 3,
@@ -36,8 +38,10 @@
 // rebuild (or names one queued and not started), after which the maps show it; the answer
 // carries the job's id.
 
+#include <memory>
 #include <string>
 
+#include "base/status.h"
 #include "preview/events.h"
 #include "preview/jobs.h"
 
@@ -48,6 +52,7 @@ class Router;
 namespace efase::preview {
 
 class MapCache;
+class MapEntry;
 class SynthSession;
 
 // What the handlers use; everything outlives the server's routes.
@@ -58,6 +63,13 @@ struct AnimatorContext {
   MapCache* maps = nullptr;
   SynthSession* synthesis = nullptr;
 };
+
+// The map of `phone` for `actor` ("" the stored one): a stored phone's, an actor's own made on
+// demand, or for "pau" the pause nodes' of that actor's library. Errors: no such map (its
+// message says "has no phoneme-Isomap"), a bad actor, the store's.
+Result<std::shared_ptr<MapEntry>> MapFor(const AnimatorContext& c,
+                                         const std::string& phone,
+                                         const std::string& actor);
 
 // Register the routes above on `http`; call before any catch-all route.
 void AddMapRoutes(http::Router& http, const AnimatorContext& context);

@@ -39,13 +39,34 @@ Result<std::shared_ptr<MapEntry>> MapEntry::Load(const std::string& db,
   }
   if (!picker.ok()) return picker.status();
   entry->picker_ = std::move(picker).value();
-  entry->phone_ = phone;
-  entry->actor_ = actor;
-  entry->version_ = entry->picker_->map().version;
-  Result<std::optional<devices::MarkerLayout>> layout = entry->store_->Layout();
-  if (!layout.ok()) return layout.status();
-  entry->MakeJson(*layout ? (*layout)->names : std::vector<std::string>());
+  EFASE_RETURN_IF_ERROR(entry->Finish(phone, actor));
   return entry;
+}
+
+Result<std::shared_ptr<MapEntry>> MapEntry::FromMade(const std::string& db,
+                                                     Made made,
+                                                     const std::string& actor) {
+  std::shared_ptr<MapEntry> entry(new MapEntry());
+  Result<std::unique_ptr<store::Store>> store = store::Store::Open(db);
+  if (!store.ok()) return store.status();
+  entry->store_ = std::move(store).value();
+  const std::string phone = made.map.phone;
+  Result<std::unique_ptr<pipeline::MapPicker>> picker =
+      pipeline::MapPicker::FromMap(*entry->store_, std::move(made.map), std::move(made.nodes));
+  if (!picker.ok()) return picker.status();
+  entry->picker_ = std::move(picker).value();
+  EFASE_RETURN_IF_ERROR(entry->Finish(phone, actor));
+  return entry;
+}
+
+Status MapEntry::Finish(const std::string& phone, const std::string& actor) {
+  phone_ = phone;
+  actor_ = actor;
+  version_ = picker_->map().version;
+  Result<std::optional<devices::MarkerLayout>> layout = store_->Layout();
+  if (!layout.ok()) return layout.status();
+  MakeJson(*layout ? (*layout)->names : std::vector<std::string>());
+  return Status::Ok();
 }
 
 void MapEntry::MakeJson(const std::vector<std::string>& markers) {
@@ -167,8 +188,10 @@ std::optional<std::array<double, 2>> MapEntry::Where(int64_t node, int frame) co
   return std::array<double, 2>{map.coordinates(best, 0), map.coordinates(best, 1)};
 }
 
-Result<std::shared_ptr<MapEntry>> MapCache::Get(const std::string& phone,
-                                                const std::string& actor) {
+Result<std::shared_ptr<MapEntry>> MapCache::Get(
+    const std::string& phone,
+    const std::string& actor,
+    const std::function<Result<MapEntry::Made>()>& make) {
   std::lock_guard lock(mu_);
   if (!probe_) {
     Result<std::unique_ptr<store::Store>> store = store::Store::Open(db_);
@@ -176,7 +199,7 @@ Result<std::shared_ptr<MapEntry>> MapCache::Get(const std::string& phone,
     probe_ = std::move(store).value();
   }
   int64_t version = -1;
-  if (actor.empty()) {
+  if (actor.empty() && !make) {
     Result<std::vector<store::PhonemeMapSummary>> maps = probe_->ListMaps();
     if (!maps.ok()) return maps.status();
     for (const store::PhonemeMapSummary& m : *maps) {
@@ -198,7 +221,14 @@ Result<std::shared_ptr<MapEntry>> MapCache::Get(const std::string& phone,
     entries_.erase(it);
   }
   // Loaded under the lock: two requests for a map not loaded yet load it once.
-  Result<std::shared_ptr<MapEntry>> entry = MapEntry::Load(db_, phone, actor);
+  Result<std::shared_ptr<MapEntry>> entry = Status::Error("");
+  if (make) {
+    Result<MapEntry::Made> made = make();
+    if (!made.ok()) return made.status();
+    entry = MapEntry::FromMade(db_, std::move(made).value(), actor);
+  } else {
+    entry = MapEntry::Load(db_, phone, actor);
+  }
   if (!entry.ok()) return entry.status();
   entries_.push_front(entry.value());
   while (entries_.size() > keep_) entries_.pop_back();

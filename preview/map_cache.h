@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <list>
 #include <map>
 #include <memory>
@@ -30,6 +31,15 @@ class MapEntry {
   static Result<std::shared_ptr<MapEntry>> Load(const std::string& db,
                                                 const std::string& phone,
                                                 const std::string& actor = "");
+  // A map made elsewhere (the pauses' of a library), with the nodes it names that the store
+  // does not hold.
+  struct Made {
+    store::PhonemeMap map;
+    std::vector<database::MotionNode> nodes;
+  };
+  static Result<std::shared_ptr<MapEntry>> FromMade(const std::string& db,
+                                                    Made made,
+                                                    const std::string& actor);
 
   const std::string& phone() const { return phone_; }
   const std::string& actor() const { return actor_; }  // "" for the stored map
@@ -50,6 +60,8 @@ class MapEntry {
 
  private:
   MapEntry() = default;
+  // The rest of loading, once the picker is there.
+  Status Finish(const std::string& phone, const std::string& actor);
   void MakeJson(const std::vector<std::string>& markers);
 
   std::string phone_;
@@ -72,7 +84,11 @@ class MapCache {
   // The phone's map as stored now (loaded again when its version moved or it was dropped); with
   // `actor`, that actor's map of the model now (made again after a rebuild or a node edit).
   // Errors: no map (404 by the routes), the store's.
-  Result<std::shared_ptr<MapEntry>> Get(const std::string& phone, const std::string& actor = "");
+  // `make`, when given, makes a map the store does not hold (the pauses'), of the model now.
+  Result<std::shared_ptr<MapEntry>> Get(
+      const std::string& phone,
+      const std::string& actor = "",
+      const std::function<Result<MapEntry::Made>()>& make = nullptr);
   // Forgets the phone's map (its nodes changed); every map when `phone` is empty.
   void Drop(const std::string& phone = "");
 

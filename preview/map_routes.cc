@@ -13,6 +13,7 @@
 #include "preview/animator_routes.h"
 #include "preview/http_common.h"
 #include "preview/map_cache.h"
+#include "preview/synth_session.h"
 #include "preview/rebuild_job.h"
 
 #include "pipeline/reports.h"
@@ -26,9 +27,10 @@ constexpr const char* kPhoneRoute = "/api/db/maps/([a-z0-9_]+)";
 constexpr const char* kNodeRoute = "/api/db/nodes/(\\d+)";
 
 // The phone of a map route; HttpError 400 when it is neither one of the phone set nor a
-// non-speech label.
-std::string PhoneOf(const http::Request& req) {
+// non-speech label (nor "pau", whose map is the pause nodes', where `pauses` allows it).
+std::string PhoneOf(const http::Request& req, bool pauses = false) {
   const std::string phone = req.matches[1];
+  if (pauses && phone == "pau") return phone;
   if ((!align::IsFestivalPhone(phone) && !align::IsNonSpeechLabel(phone)) || phone == "pau") {
     throw HttpError{400,
                     "/" + phone +
@@ -46,13 +48,17 @@ int64_t NodeIdOf(const http::Request& req) {
 }
 
 // The map a route names: the stored one, or with ?actor=NAME that actor's own.
-std::shared_ptr<MapEntry> RequireMap(MapCache& maps,
+std::shared_ptr<MapEntry> RequireMap(const AnimatorContext& c,
                                      const std::string& phone,
                                      const http::Request& req) {
-  Result<std::shared_ptr<MapEntry>> entry = maps.Get(phone, req.get_param_value("actor"));
+  Result<std::shared_ptr<MapEntry>> entry = MapFor(c, phone, req.get_param_value("actor"));
   if (!entry.ok()) {
-    const bool missing = entry.message().find("has no phoneme-Isomap") != std::string::npos;
-    throw HttpError{missing ? 404 : 500, entry.message()};
+    const std::string& why = entry.message();
+    const bool missing = why.find("has no phoneme-Isomap") != std::string::npos;
+    // The pauses' map of no actor, or of one the database does not hold: the request's.
+    const bool asked = why.find("say whose nodes") != std::string::npos ||
+                       why.find("no such actor") != std::string::npos;
+    throw HttpError{missing ? 404 : asked ? 400 : 500, why};
   }
   return entry.value();
 }
@@ -126,13 +132,13 @@ void ListMaps(const AnimatorContext& c, const http::Request&, http::Response& re
 }
 
 void Map(const AnimatorContext& c, const http::Request& req, http::Response& res) {
-  std::shared_ptr<MapEntry> map = RequireMap(*c.maps, PhoneOf(req), req);
+  std::shared_ptr<MapEntry> map = RequireMap(c, PhoneOf(req, true), req);
   res.set_header("Cache-Control", "no-cache");
   SendBody(res, map->json_text(), "application/json");
 }
 
 void Image(const AnimatorContext& c, const http::Request& req, http::Response& res) {
-  std::shared_ptr<MapEntry> map = RequireMap(*c.maps, PhoneOf(req), req);
+  std::shared_ptr<MapEntry> map = RequireMap(c, PhoneOf(req, true), req);
   int width = map->view().width;
   if (req.has_param("width")) {
     const double w = NumberParam(req, "width");
@@ -146,7 +152,7 @@ void Image(const AnimatorContext& c, const http::Request& req, http::Response& r
 }
 
 void Pick(const AnimatorContext& c, const http::Request& req, http::Response& res) {
-  std::shared_ptr<MapEntry> map = RequireMap(*c.maps, PhoneOf(req), req);
+  std::shared_ptr<MapEntry> map = RequireMap(c, PhoneOf(req, true), req);
   const double x = NumberParam(req, "x");
   const double y = NumberParam(req, "y");
   const pipeline::PickedFrame f = OrHttp(map->Pick(x, y), 500);
@@ -313,6 +319,21 @@ void Edits(const AnimatorContext& c, const http::Request&, http::Response& res) 
 }
 
 }  // namespace
+
+Result<std::shared_ptr<MapEntry>> MapFor(const AnimatorContext& c,
+                                         const std::string& phone,
+                                         const std::string& actor) {
+  if (phone != "pau") return c.maps->Get(phone, actor);
+  // The pauses' map, of the library of the actor's own nodes.
+  LibraryChoice choice;
+  choice.actor = actor;
+  return c.maps->Get(phone, actor, [&]() -> Result<MapEntry::Made> {
+    int status = 500;
+    Result<SynthSession::PauseMap> pauses = c.synthesis->Pauses(choice, status);
+    if (!pauses.ok()) return pauses.status();
+    return MapEntry::Made{std::move(pauses->map), std::move(pauses->nodes)};
+  });
+}
 
 void AddMapRoutes(http::Router& http, const AnimatorContext& context) {
   auto on = [&context](auto handler) { return Bound(context, handler); };

@@ -155,7 +155,7 @@ void Recommend(const AnimatorContext& c, const http::Request& req, http::Respons
   auto map_of = [&](const std::string& phone) -> MapEntry* {
     auto it = maps.find(phone);
     if (it == maps.end()) {
-      Result<std::shared_ptr<MapEntry>> m = c.maps->Get(phone, recommended->map_actor);
+      Result<std::shared_ptr<MapEntry>> m = MapFor(c, phone, recommended->map_actor);
       it = maps.emplace(phone, m.ok() ? m.value() : nullptr).first;
     }
     return it->second.get();

@@ -11,9 +11,11 @@
 #include "align/festival_limits.h"
 #include "align/phone_set.h"
 #include "base/text.h"
+#include "database/map_image.h"
 #include "synth/export.h"
 #include "synth/input.h"
 
+#include "pipeline/actor_maps.h"
 #include "store/store.h"
 
 namespace efase::preview {
@@ -175,6 +177,52 @@ Result<store::Store*> SynthSession::Current(const LibraryChoice& choice, int& ht
   current_ = &it->second;
   synthesizer_ = current_->synthesizer;
   return store_.get();
+}
+
+Result<SynthSession::PauseMap> SynthSession::Pauses(const LibraryChoice& choice, int& http_status) {
+  const std::unique_lock lock = Lock();
+  Result<store::Store*> store = Current(choice, http_status);
+  if (!store.ok()) return store.status();
+  const synth::NodeLibrary& lib = *current_->library.own_library;
+  const int dims = lib.dims();
+  PauseMap out;
+  pipeline::MapFrames frames;
+  std::map<std::string, int> take_index;
+  std::vector<const float*> rows;
+  std::vector<int> slots = lib.Candidates("pau");
+  std::sort(slots.begin(), slots.end(), [&](int a, int b) {
+    const database::MotionNode& x = lib.node(a).node;
+    const database::MotionNode& y = lib.node(b).node;
+    return x.take != y.take ? x.take < y.take : x.first_frame < y.first_frame;
+  });
+  for (const int slot : slots) {
+    const synth::LibraryNode& ln = lib.node(slot);
+    const int take =
+        take_index.emplace(ln.node.take, static_cast<int>(take_index.size())).first->second;
+    for (int64_t j = 0; j < ln.node.frames; ++j) {
+      const float* row = ln.coefficients + j * dims;
+      if (!std::isfinite(row[0])) continue;
+      frames.nodes.push_back(ln.node.id);
+      frames.frames.push_back(static_cast<int32_t>(ln.node.first_frame + j));
+      frames.emotions.push_back(database::EmotionIndex(ln.node.emotion));
+      frames.takes.push_back(take);
+      rows.push_back(row);
+    }
+    out.nodes.push_back(ln.node);
+  }
+  frames.coefficients.resize(static_cast<Eigen::Index>(rows.size()), dims);
+  for (size_t i = 0; i < rows.size(); ++i) {
+    frames.coefficients.row(static_cast<Eigen::Index>(i)) =
+        Eigen::Map<const Eigen::RowVectorXf>(rows[i], dims);
+  }
+  Result<store::PhonemeMap> map =
+      pipeline::EmbedFrames("pau", frames, lib.basis().version, generation_);
+  if (!map.ok()) {
+    http_status = 404;
+    return map.status();
+  }
+  out.map = std::move(map).value();
+  return out;
 }
 
 Result<json> SynthSession::Library(const LibraryChoice& choice, int& http_status) {

@@ -120,6 +120,14 @@ class SynthSession {
   // the library empty (no `others`, 0 candidates, no `nonspeech`). Errors as Synthesize's (400
   // for an actor the database does not hold).
   Result<nlohmann::json> Library(const LibraryChoice& choice, int& http_status);
+  // The phoneme-Isomap of the pause nodes of a choice's library (its own actor's pauses; they
+  // are made when a library is read, so the rebuild has no map of them), with those nodes.
+  // Errors as Library's, and 404 when there are too few pause frames for a map.
+  struct PauseMap {
+    store::PhonemeMap map;
+    std::vector<database::MotionNode> nodes;
+  };
+  Result<PauseMap> Pauses(const LibraryChoice& choice, int& http_status);
   // A kept result, or null.
   std::shared_ptr<const SynthResult> Find(int64_t id) const;
   // The speech made by result `id`, while a kept result plays it; null otherwise.

@@ -214,6 +214,21 @@ try {
   await until(page, "the drawn node to be selected", () => window.efase.state.selected, null, 5000);
   await page.waitForTimeout(500);
   await page.screenshot({ path: path.join(out, "isomap.png") });
+
+  // The pauses' map: the pause nodes the library makes (negative ids), viewed, not drawn on.
+  const before = await page.evaluate(() => window.efase.state.mapsLoaded);
+  await page.selectOption("#phone", "pau");
+  await page.waitForFunction(
+    (n) => window.efase.state.mapsLoaded > n && window.efase.state.phone === "pau",
+    before,
+    { timeout: 30000 },
+  );
+  const pauses = await page.evaluate(() => window.efase.state.map);
+  check(
+    pauses.points > 50 && pauses.nodes.every((n) => n.id < 0 && n.phoneme === "pau"),
+    `the pauses' map shows ${pauses.points} frames of ${pauses.nodes.length} pause nodes`,
+  );
+  check(await page.isDisabled("#mode-draw"), "no node is drawn on the pauses' map");
   check(errors.length === 0, `no page errors (${errors.join("; ")})`);
 } catch (e) {
   if (!process.exitCode) console.error(`FAIL: ${e.stack || e}`);

@@ -478,6 +478,31 @@ TEST(SynthRoutes, ActorsPauseNodesAndANonSpeechNodePlacedInAPause) {
   const json searched = Json(PostJson(
       c, "/api/synth", {{"from", own["id"]}, {"actor", "actor 2"}, {"pause_nodes", true}}));
   EXPECT_LT(searched["path"][pause]["node"].get<int64_t>(), 0);  // a pause node
+  // The pause nodes have a map of their own, the actor's, and the pause's recommendations lie
+  // on it.
+  const json pauses = Json(c.Get("/api/db/maps/pau?actor=actor%202"));
+  EXPECT_EQ(pauses["phone"], "pau");
+  EXPECT_EQ(pauses["actor"], "actor 2");
+  ASSERT_FALSE(pauses["nodes"].empty());
+  for (const json& n : pauses["nodes"]) {
+    EXPECT_LT(n["id"].get<int64_t>(), 0);
+    EXPECT_EQ(n["take"].get<std::string>().rfind("a2_", 0), 0u) << n.dump();
+  }
+  const json pause_recs =
+      Json(PostJson(c,
+                    "/api/synth/" + std::to_string(searched["id"].get<int64_t>()) + "/recommend",
+                    {{"index", static_cast<int>(pause)}, {"relative_time", 0.5}}));
+  EXPECT_EQ(pause_recs["phone"], "pau");
+  ASSERT_FALSE(pause_recs["nodes"].empty());
+  for (const json& n : pause_recs["nodes"]) EXPECT_TRUE(n["x"].is_number()) << n.dump();
+  auto pause_png = c.Get("/api/db/maps/pau/image.png?width=256&actor=actor%202");
+  ASSERT_TRUE(pause_png && pause_png->status == 200);
+  auto no_actor = c.Get("/api/db/maps/pau");
+  ASSERT_TRUE(no_actor);
+  EXPECT_EQ(no_actor->status, 400) << no_actor->body;
+  auto draw_pause = PostJson(c, "/api/db/maps/pau/draw", {{"trajectory", {{0, 0}}}});
+  ASSERT_TRUE(draw_pause);
+  EXPECT_EQ(draw_pause->status, 400);
   const json placed =
       Json(PostJson(c,
                     "/api/synth",

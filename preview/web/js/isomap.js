@@ -288,8 +288,8 @@ async function loadMap(phone, keepSelection = false) {
   state.phone = phone;
   state.map = map;
   // Nodes are drawn on the stored map (an actor's own is made for viewing).
-  $("mode-draw").disabled = map.actor !== null;
-  if (map.actor !== null && mapView.drawMode) mode(false);
+  $("mode-draw").disabled = map.actor !== null || phone === "pau";
+  if ($("mode-draw").disabled && mapView.drawMode) mode(false);
   mapView.hide(map.nodes.filter((n) => n.deleted).map((n) => n.id));
   const deleted = map.nodes.filter((n) => n.deleted).length;
   $("map-info").textContent =
@@ -325,6 +325,13 @@ async function start() {
     const o = document.createElement("option");
     o.value = m.phone;
     o.textContent = `/${m.phone}/ · ${m.points} frames`;
+    select.appendChild(o);
+  }
+  // The pauses between words, whose nodes the library makes: their map is made when asked for.
+  if (maps.length > 0) {
+    const o = document.createElement("option");
+    o.value = "pau";
+    o.textContent = "/pau/ · the pauses";
     select.appendChild(o);
   }
   setOptions($("phones"), [...maps.map((m) => ({ value: m.phone })), { value: "pau" }]);
