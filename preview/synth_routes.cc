@@ -152,10 +152,13 @@ void Recommend(const AnimatorContext& c, const http::Request& req, http::Respons
   // Where each candidate's time-correct frame lies on its phone's map (a substitute of another
   // phone lies on that phone's map).
   std::map<std::string, std::shared_ptr<MapEntry>> maps;
+  // The actor's own map, or the stored one where the actor's cannot be made (too few frames).
+  std::string map_actor = recommended->map_actor;
+  if (!map_actor.empty() && !MapFor(c, r->phone, map_actor).ok()) map_actor.clear();
   auto map_of = [&](const std::string& phone) -> MapEntry* {
     auto it = maps.find(phone);
     if (it == maps.end()) {
-      Result<std::shared_ptr<MapEntry>> m = MapFor(c, phone, recommended->map_actor);
+      Result<std::shared_ptr<MapEntry>> m = MapFor(c, phone, map_actor);
       it = maps.emplace(phone, m.ok() ? m.value() : nullptr).first;
     }
     return it->second.get();
@@ -182,15 +185,14 @@ void Recommend(const AnimatorContext& c, const http::Request& req, http::Respons
     nodes.push_back(std::move(j));
   }
   MapEntry* own = map_of(r->phone);
-  SendJson(
-      res,
-      {{"index", r->index},
-       {"phone", r->phone},
-       {"relative_time", r->relative_time},
-       {"best_cost", r->best_cost},
-       {"map_version", own ? json(own->version()) : json(nullptr)},
-       {"map_actor", recommended->map_actor.empty() ? json(nullptr) : json(recommended->map_actor)},
-       {"nodes", std::move(nodes)}});
+  SendJson(res,
+           {{"index", r->index},
+            {"phone", r->phone},
+            {"relative_time", r->relative_time},
+            {"best_cost", r->best_cost},
+            {"map_version", own ? json(own->version()) : json(nullptr)},
+            {"map_actor", map_actor.empty() ? json(nullptr) : json(map_actor)},
+            {"nodes", std::move(nodes)}});
 }
 
 // GET /api/synth/library?actor=A&library=own|combined|others: the actors and what the choice's

@@ -180,10 +180,17 @@ Result<store::Store*> SynthSession::Current(const LibraryChoice& choice, int& ht
 }
 
 Result<SynthSession::PauseMap> SynthSession::Pauses(const LibraryChoice& choice, int& http_status) {
-  const std::unique_lock lock = Lock();
-  Result<store::Store*> store = Current(choice, http_status);
-  if (!store.ok()) return store.status();
-  const synth::NodeLibrary& lib = *current_->library.own_library;
+  // The library under the lock; the embedding after it (synthesis does not wait for a map).
+  std::shared_ptr<const synth::NodeLibrary> library;
+  int64_t generation = 0;
+  {
+    const std::unique_lock lock = Lock();
+    Result<store::Store*> store = Current(choice, http_status);
+    if (!store.ok()) return store.status();
+    library = current_->library.own_library;
+    generation = generation_;
+  }
+  const synth::NodeLibrary& lib = *library;
   const int dims = lib.dims();
   PauseMap out;
   pipeline::MapFrames frames;
@@ -216,7 +223,7 @@ Result<SynthSession::PauseMap> SynthSession::Pauses(const LibraryChoice& choice,
         Eigen::Map<const Eigen::RowVectorXf>(rows[i], dims);
   }
   Result<store::PhonemeMap> map =
-      pipeline::EmbedFrames("pau", frames, lib.basis().version, generation_);
+      pipeline::EmbedFrames("pau", frames, lib.basis().version, generation);
   if (!map.ok()) {
     http_status = 404;
     return map.status();

@@ -104,7 +104,12 @@ TEST(MapRoutes, MapMatchesTheStore) {
 
   ExpectError(c.Get("/api/db/maps/" + phone + "/image.png?width=20"), 400, "64 to 2048");
   ExpectError(c.Get("/api/db/maps/" + phone + "/image.png?width=x"), 400, "width");
-  ExpectError(c.Get("/api/db/maps/pau"), 400, "spoken phone");
+  // /pau/ is the pause nodes' map, made on demand; drawing on it is refused.
+  const json pauses = Json(c.Get("/api/db/maps/pau"));
+  EXPECT_EQ(pauses["phone"], "pau");
+  EXPECT_GT(pauses["points"].get<int64_t>(), 0);
+  ExpectError(
+      PostJson(c, "/api/db/maps/pau/draw", {{"trajectory", {{0, 0}}}}), 400, "spoken phone");
   ExpectError(c.Get("/api/db/maps/qq"), 400, "qq");
   std::string unmapped;
   const json maps = Json(c.Get("/api/db/maps"));

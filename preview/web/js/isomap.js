@@ -117,6 +117,11 @@ function select(n) {
   $("node-panel").hidden = !node;
   if (!node) return;
   $("node-id").textContent = node.id;
+  // A pause node is made when the library is read, not stored: there is no clip of it to play
+  // and nothing to delete.
+  const pause = node.id < 0;
+  $("node-play").disabled = pause;
+  $("node-delete").disabled = pause;
   const rows = [
     ["take", node.take ?? "drawn"],
     ["sentence", node.sentence || "–"],
@@ -271,6 +276,7 @@ async function loadMap(phone, keepSelection = false) {
   const url = base + actorParam("?");
   const pending = early[url];
   delete early[url];
+  delete early[base]; // a prefetch of the stored map, once any map is shown, is out of date
   const request = ++mapRequest;
   const map = await getJson(url, pending);
   if (request !== mapRequest) return;
