@@ -11,10 +11,19 @@
 
 namespace efase::pipeline {
 
+uint64_t FrameKey(const std::string& take, int32_t frame) {
+  // FNV-1a of the take's id, 31 bits (a captured key's top bit is clear).
+  uint32_t h = 2166136261u;
+  for (const char c : take) h = (h ^ static_cast<uint8_t>(c)) * 16777619u;
+  return internal::CapturedKey(h & 0x7fffffffu, static_cast<uint32_t>(frame));
+}
+
 Result<store::PhonemeMap> ActorMap(store::Store& store,
                                    const std::string& phone,
                                    const std::string& actor,
-                                   const RebuildOptions& options) {
+                                   const RebuildOptions& options,
+                                   const store::PhonemeMap* previous,
+                                   const std::vector<uint64_t>& previous_keys) {
   EFASE_RETURN_IF_ERROR(options.Check());
   Result<store::ModelState> model = store.LoadModel();
   if (!model.ok()) return model.status();
@@ -60,6 +69,7 @@ Result<store::PhonemeMap> ActorMap(store::Store& store,
       if ((frame + 1) * dims > static_cast<int64_t>(c->second.size())) break;
       const float* row = c->second.data() + frame * dims;
       if (!std::isfinite(row[0])) continue;  // a frame with a missing sample
+      points.keys.push_back(FrameKey(n->take, static_cast<int32_t>(frame)));
       points.nodes.push_back(n->id);
       points.frames.push_back(static_cast<int32_t>(frame));
       points.emotions.push_back(database::EmotionIndex(n->emotion));
@@ -72,8 +82,13 @@ Result<store::PhonemeMap> ActorMap(store::Store& store,
     points.coefficients.row(static_cast<Eigen::Index>(i)) =
         Eigen::Map<const Eigen::RowVectorXf>(rows[i], dims);
   }
-  Result<store::PhonemeMap> map =
-      EmbedFrames(phone, points, model->pca->basis->version, model->generation, options);
+  Result<store::PhonemeMap> map = EmbedFrames(phone,
+                                              points,
+                                              model->pca->basis->version,
+                                              model->generation,
+                                              options,
+                                              previous,
+                                              previous_keys);
   if (!map.ok()) return map.status().WithContext("for " + actor);
   return map;
 }
@@ -82,29 +97,40 @@ Result<store::PhonemeMap> EmbedFrames(const std::string& phone,
                                       const MapFrames& frames,
                                       int64_t basis_version,
                                       int64_t version,
-                                      const RebuildOptions& options) {
+                                      const RebuildOptions& options,
+                                      const store::PhonemeMap* previous,
+                                      const std::vector<uint64_t>& previous_keys) {
   EFASE_RETURN_IF_ERROR(options.Check());
   internal::ClusterPoints cluster;
   cluster.phone = phone;
   const size_t n = frames.nodes.size();
-  for (size_t i = 0; i < n; ++i) {
-    cluster.keys.push_back(internal::CapturedKey(static_cast<uint32_t>(frames.takes[i]),
-                                                 static_cast<uint32_t>(frames.frames[i])));
+  if (frames.keys.size() != n) return Status::Error("map frames: a key for every point");
+  cluster.keys = frames.keys;
+  // In the basis of the map it replaces, a point it shares stays where it was.
+  if (previous != nullptr && previous_keys.size() != static_cast<size_t>(previous->points())) {
+    previous = nullptr;
   }
+  const bool basis_changed = previous == nullptr || previous->basis_version != basis_version;
   cluster.nodes = frames.nodes;
   cluster.frames = frames.frames;
   cluster.emotions = frames.emotions;
   cluster.groups = frames.takes;
-  cluster.changed.assign(n, true);
+  cluster.changed.assign(n, basis_changed);
   cluster.has_position.assign(n, false);
   cluster.coefficients = frames.coefficients;
   cluster.positions = database::Embedding::Zero(static_cast<Eigen::Index>(n), 2);
   database::IsomapWorkspace workspace;
-  Result<internal::MapUpdate> update =
-      internal::UpdateMap(cluster, nullptr, {}, true, basis_version, options, workspace);
+  Result<internal::MapUpdate> update = internal::UpdateMap(
+      cluster, previous, previous_keys, basis_changed, basis_version, options, workspace);
   if (!update.ok()) return update.status();
-  if (!update->map)
+  if (update->outcome == internal::MapOutcome::kUnchanged && previous != nullptr) {
+    store::PhonemeMap same = *previous;  // nothing moved: the same map, of the model now
+    same.version = version;
+    return same;
+  }
+  if (!update->map) {
     return Status::Error("/" + phone + "/ has no phoneme-Isomap: " + update->warning);
+  }
   store::PhonemeMap map = std::move(*update->map);
   map.version = version;
   return map;

@@ -20,15 +20,25 @@ namespace efase::pipeline {
 // actor, stay on the stored map). Its version is the model's generation, so that it changes
 // with every rebuild. Errors: no model yet, no node of the actor's for the phone, too few frames
 // for an Isomap, the store's.
+//
+// Made again (after a rebuild or a node edit), a map keeps its users' orientation: `previous`,
+// the map it replaces, with `previous_keys` (FrameKey of each of its points), places the points
+// it shares where they were, as the rebuild updates a stored map.
 Result<store::PhonemeMap> ActorMap(store::Store& store,
                                    const std::string& phone,
                                    const std::string& actor,
-                                   const RebuildOptions& options = {});
+                                   const RebuildOptions& options = {},
+                                   const store::PhonemeMap* previous = nullptr,
+                                   const std::vector<uint64_t>& previous_keys = {});
+
+// A frame's identity across maps made at different times: frame `frame` of take `take`.
+uint64_t FrameKey(const std::string& take, int32_t frame);
 
 // Frames to embed as one map, in the rebuild's order (by take, then frame): per point its node,
 // its frame in the node's take, its emotion (database::EmotionIndex), the take it comes from (an
 // index, the same for a take's frames) and its coefficients (points × basis dims).
 struct MapFrames {
+  std::vector<uint64_t> keys;  // FrameKey of each point
   std::vector<int64_t> nodes;
   std::vector<int32_t> frames;
   std::vector<int> emotions;
@@ -43,6 +53,8 @@ Result<store::PhonemeMap> EmbedFrames(const std::string& phone,
                                       const MapFrames& frames,
                                       int64_t basis_version,
                                       int64_t version,
-                                      const RebuildOptions& options = {});
+                                      const RebuildOptions& options = {},
+                                      const store::PhonemeMap* previous = nullptr,
+                                      const std::vector<uint64_t>& previous_keys = {});
 
 }  // namespace efase::pipeline

@@ -24,7 +24,8 @@ double Rounded(double v, double scale) { return std::round(v * scale) / scale; }
 
 Result<std::shared_ptr<MapEntry>> MapEntry::Load(const std::string& db,
                                                  const std::string& phone,
-                                                 const std::string& actor) {
+                                                 const std::string& actor,
+                                                 const MapEntry* previous) {
   std::shared_ptr<MapEntry> entry(new MapEntry());
   Result<std::unique_ptr<store::Store>> store = store::Store::Open(db);
   if (!store.ok()) return store.status();
@@ -33,7 +34,11 @@ Result<std::shared_ptr<MapEntry>> MapEntry::Load(const std::string& db,
   if (actor.empty()) {
     picker = pipeline::MapPicker::Load(*entry->store_, phone);
   } else {
-    Result<store::PhonemeMap> map = pipeline::ActorMap(*entry->store_, phone, actor);
+    Result<store::PhonemeMap> map =
+        previous != nullptr
+            ? pipeline::ActorMap(
+                  *entry->store_, phone, actor, {}, &previous->map(), previous->Keys())
+            : pipeline::ActorMap(*entry->store_, phone, actor);
     if (!map.ok()) return map.status();
     picker = pipeline::MapPicker::FromMap(*entry->store_, std::move(map).value());
   }
@@ -57,6 +62,18 @@ Result<std::shared_ptr<MapEntry>> MapEntry::FromMade(const std::string& db,
   entry->picker_ = std::move(picker).value();
   EFASE_RETURN_IF_ERROR(entry->Finish(phone, actor));
   return entry;
+}
+
+std::vector<uint64_t> MapEntry::Keys() const {
+  const store::PhonemeMap& m = picker_->map();
+  std::vector<uint64_t> keys(static_cast<size_t>(m.points()), ~uint64_t{0});
+  for (int32_t i = 0; i < m.points(); ++i) {
+    auto n = picker_->nodes().find(m.nodes[i]);
+    if (n != picker_->nodes().end() && !n->second.take.empty()) {
+      keys[i] = pipeline::FrameKey(n->second.take, m.frames[i]);
+    }
+  }
+  return keys;
 }
 
 Status MapEntry::Finish(const std::string& phone, const std::string& actor) {
@@ -188,10 +205,9 @@ std::optional<std::array<double, 2>> MapEntry::Where(int64_t node, int frame) co
   return std::array<double, 2>{map.coordinates(best, 0), map.coordinates(best, 1)};
 }
 
-Result<std::shared_ptr<MapEntry>> MapCache::Get(
-    const std::string& phone,
-    const std::string& actor,
-    const std::function<Result<MapEntry::Made>()>& make) {
+Result<std::shared_ptr<MapEntry>> MapCache::Get(const std::string& phone,
+                                                const std::string& actor,
+                                                const MakeMap& make) {
   std::lock_guard lock(mu_);
   if (!probe_) {
     Result<std::unique_ptr<store::Store>> store = store::Store::Open(db_);
@@ -213,21 +229,25 @@ Result<std::shared_ptr<MapEntry>> MapCache::Get(
   auto it = std::find_if(entries_.begin(), entries_.end(), [&](const auto& e) {
     return e->phone() == phone && e->actor() == actor;
   });
+  // A map made here again keeps the orientation of the one it replaces.
+  std::shared_ptr<MapEntry> old;
   if (it != entries_.end()) {
     if ((*it)->version() == version) {
       entries_.splice(entries_.begin(), entries_, it);
       return entries_.front();
     }
+    if (make || !actor.empty()) old = *it;
     entries_.erase(it);
   }
   // Loaded under the lock: two requests for a map not loaded yet load it once.
   Result<std::shared_ptr<MapEntry>> entry = Status::Error("");
   if (make) {
-    Result<MapEntry::Made> made = make();
+    Result<MapEntry::Made> made =
+        old ? make(&old->map(), old->Keys()) : make(nullptr, std::vector<uint64_t>());
     if (!made.ok()) return made.status();
     entry = MapEntry::FromMade(db_, std::move(made).value(), actor);
   } else {
-    entry = MapEntry::Load(db_, phone, actor);
+    entry = MapEntry::Load(db_, phone, actor, old.get());
   }
   if (!entry.ok()) return entry.status();
   entries_.push_front(entry.value());

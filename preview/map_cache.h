@@ -28,9 +28,11 @@ class MapEntry {
  public:
   // The stored map of `phone`, or with `actor` that actor's own (pipeline/actor_maps.h).
   // Errors: no map for the phone (its message says how to get one), the store's.
+  // An actor's map made again keeps the orientation of `previous` (the one it replaces).
   static Result<std::shared_ptr<MapEntry>> Load(const std::string& db,
                                                 const std::string& phone,
-                                                const std::string& actor = "");
+                                                const std::string& actor = "",
+                                                const MapEntry* previous = nullptr);
   // A map made elsewhere (the pauses' of a library), with the nodes it names that the store
   // does not hold.
   struct Made {
@@ -42,6 +44,10 @@ class MapEntry {
                                                     const std::string& actor);
 
   const std::string& phone() const { return phone_; }
+  const store::PhonemeMap& map() const { return picker_->map(); }
+  // Each point's identity across maps made at different times (pipeline::FrameKey; ~0 for a
+  // point whose node is gone).
+  std::vector<uint64_t> Keys() const;
   const std::string& actor() const { return actor_; }  // "" for the stored map
   int64_t version() const { return version_; }
   // The map as the pages draw it: {phone, actor (null for the stored map), version, built, method,
@@ -84,11 +90,14 @@ class MapCache {
   // The phone's map as stored now (loaded again when its version moved or it was dropped); with
   // `actor`, that actor's map of the model now (made again after a rebuild or a node edit).
   // Errors: no map (404 by the routes), the store's.
-  // `make`, when given, makes a map the store does not hold (the pauses'), of the model now.
-  Result<std::shared_ptr<MapEntry>> Get(
-      const std::string& phone,
-      const std::string& actor = "",
-      const std::function<Result<MapEntry::Made>()>& make = nullptr);
+  // `make`, when given, makes a map the store does not hold (the pauses'), of the model now,
+  // given the map it replaces (null the first time) and that map's Keys(), whose orientation
+  // it keeps.
+  using MakeMap = std::function<Result<MapEntry::Made>(const store::PhonemeMap* previous,
+                                                       const std::vector<uint64_t>& keys)>;
+  Result<std::shared_ptr<MapEntry>> Get(const std::string& phone,
+                                        const std::string& actor = "",
+                                        const MakeMap& make = nullptr);
   // Forgets the phone's map (its nodes changed); every map when `phone` is empty.
   void Drop(const std::string& phone = "");
 

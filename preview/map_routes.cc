@@ -13,8 +13,8 @@
 #include "preview/animator_routes.h"
 #include "preview/http_common.h"
 #include "preview/map_cache.h"
-#include "preview/synth_session.h"
 #include "preview/rebuild_job.h"
+#include "preview/synth_session.h"
 
 #include "pipeline/reports.h"
 
@@ -327,12 +327,16 @@ Result<std::shared_ptr<MapEntry>> MapFor(const AnimatorContext& c,
   // The pauses' map, of the library of the actor's own nodes.
   LibraryChoice choice;
   choice.actor = actor;
-  return c.maps->Get(phone, actor, [&]() -> Result<MapEntry::Made> {
-    int status = 500;
-    Result<SynthSession::PauseMap> pauses = c.synthesis->Pauses(choice, status);
-    if (!pauses.ok()) return pauses.status();
-    return MapEntry::Made{std::move(pauses->map), std::move(pauses->nodes)};
-  });
+  return c.maps->Get(phone,
+                     actor,
+                     [&](const store::PhonemeMap* previous,
+                         const std::vector<uint64_t>& keys) -> Result<MapEntry::Made> {
+                       int status = 500;
+                       Result<SynthSession::PauseMap> pauses =
+                           c.synthesis->Pauses(choice, status, previous, keys);
+                       if (!pauses.ok()) return pauses.status();
+                       return MapEntry::Made{std::move(pauses->map), std::move(pauses->nodes)};
+                     });
 }
 
 void AddMapRoutes(http::Router& http, const AnimatorContext& context) {

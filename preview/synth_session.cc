@@ -179,7 +179,10 @@ Result<store::Store*> SynthSession::Current(const LibraryChoice& choice, int& ht
   return store_.get();
 }
 
-Result<SynthSession::PauseMap> SynthSession::Pauses(const LibraryChoice& choice, int& http_status) {
+Result<SynthSession::PauseMap> SynthSession::Pauses(const LibraryChoice& choice,
+                                                    int& http_status,
+                                                    const store::PhonemeMap* previous,
+                                                    const std::vector<uint64_t>& previous_keys) {
   // The library under the lock; the embedding after it (synthesis does not wait for a map).
   std::shared_ptr<const synth::NodeLibrary> library;
   int64_t generation = 0;
@@ -209,6 +212,8 @@ Result<SynthSession::PauseMap> SynthSession::Pauses(const LibraryChoice& choice,
     for (int64_t j = 0; j < ln.node.frames; ++j) {
       const float* row = ln.coefficients + j * dims;
       if (!std::isfinite(row[0])) continue;
+      frames.keys.push_back(
+          pipeline::FrameKey(ln.node.take, static_cast<int32_t>(ln.node.first_frame + j)));
       frames.nodes.push_back(ln.node.id);
       frames.frames.push_back(static_cast<int32_t>(ln.node.first_frame + j));
       frames.emotions.push_back(database::EmotionIndex(ln.node.emotion));
@@ -222,8 +227,8 @@ Result<SynthSession::PauseMap> SynthSession::Pauses(const LibraryChoice& choice,
     frames.coefficients.row(static_cast<Eigen::Index>(i)) =
         Eigen::Map<const Eigen::RowVectorXf>(rows[i], dims);
   }
-  Result<store::PhonemeMap> map =
-      pipeline::EmbedFrames("pau", frames, lib.basis().version, generation);
+  Result<store::PhonemeMap> map = pipeline::EmbedFrames(
+      "pau", frames, lib.basis().version, generation, {}, previous, previous_keys);
   if (!map.ok()) {
     http_status = 404;
     return map.status();

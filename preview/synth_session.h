@@ -127,7 +127,11 @@ class SynthSession {
     store::PhonemeMap map;
     std::vector<database::MotionNode> nodes;
   };
-  Result<PauseMap> Pauses(const LibraryChoice& choice, int& http_status);
+  // Made again, it keeps the orientation of `previous` (with its points' keys, FrameKey).
+  Result<PauseMap> Pauses(const LibraryChoice& choice,
+                          int& http_status,
+                          const store::PhonemeMap* previous = nullptr,
+                          const std::vector<uint64_t>& previous_keys = {});
   // A kept result, or null.
   std::shared_ptr<const SynthResult> Find(int64_t id) const;
   // The speech made by result `id`, while a kept result plays it; null otherwise.

@@ -4,6 +4,7 @@
 #include "synth/actors.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <map>
@@ -16,8 +17,8 @@
 #include "synth/evaluate.h"
 
 #include "pipeline/actor_maps.h"
-
 #include "store/store.h"
+#include "tests/support/model_fixture.h"
 #include "tests/support/store_fixtures.h"
 #include "tests/synth/session_database.h"
 
@@ -296,6 +297,34 @@ TEST(Actors, EachActorHasAMapOfTheirOwn) {
   EXPECT_LT(own->isomap.components, (*stored)->isomap.components);
   EXPECT_FALSE(own->png.empty());
   EXPECT_EQ(own->version, store->ModelGeneration().value());
+  // Made again, it keeps where its points were: unchanged, the same map; with a node deleted
+  // (on a copy of the database), the others stay put.
+  std::vector<uint64_t> keys;
+  for (size_t i = 0; i < own->nodes.size(); ++i) {
+    keys.push_back(pipeline::FrameKey(take_of.at(own->nodes[i]), own->frames[i]));
+  }
+  Result<store::PhonemeMap> again = pipeline::ActorMap(*store, phone, "actor 2", {}, &*own, keys);
+  ASSERT_TRUE(again.ok()) << again.message();
+  EXPECT_EQ(again->coordinates, own->coordinates);
+  const std::filesystem::path copy = pipeline::TestDir() / "edited.sqlite";
+  std::filesystem::copy_file(Database(), copy);
+  auto edited = store::OpenOrDie(copy.string());
+  ASSERT_TRUE(edited->SetNodeDeleted(own->nodes.front(), true, "test", "").ok());
+  Result<store::PhonemeMap> after = pipeline::ActorMap(*edited, phone, "actor 2", {}, &*own, keys);
+  ASSERT_TRUE(after.ok()) << after.message();
+  ASSERT_LT(after->points(), own->points());
+  std::map<std::pair<int64_t, int32_t>, std::array<double, 2>> was;
+  for (int64_t i = 0; i < own->points(); ++i) {
+    was[{own->nodes[i], own->frames[i]}] = {own->coordinates(i, 0), own->coordinates(i, 1)};
+  }
+  const double extent = own->view.x1 - own->view.x0;
+  double moved = 0;
+  for (int64_t i = 0; i < after->points(); ++i) {
+    const auto& p = was.at({after->nodes[i], after->frames[i]});
+    moved = std::max(moved,
+                     std::hypot(after->coordinates(i, 0) - p[0], after->coordinates(i, 1) - p[1]));
+  }
+  EXPECT_LT(moved, 0.1 * extent) << "the map turned or jumped";
   Result<store::PhonemeMap> none = pipeline::ActorMap(*store, phone, "actor 9");
   ASSERT_FALSE(none.ok());
   EXPECT_NE(none.message().find("has no phoneme-Isomap"), std::string::npos);
