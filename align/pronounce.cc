@@ -100,9 +100,7 @@ Result<std::vector<Result<Pronunciation>>> Parse(const std::string& output,
         results.push_back(Status::Error(which + ": festival's front end gave an unknown phone '" +
                                         unknown + "'"));
       } else if (!silent.empty()) {
-        std::string list;
-        for (const std::string& token : silent) list += (list.empty() ? "" : ", ") + token;
-        results.push_back(Status::Error(which + ": Festival cannot say " + list +
+        results.push_back(Status::Error(which + ": Festival cannot say " + Join(silent, ", ") +
                                         " (no letters it knows; spell it in English)"));
       } else if (current.words.empty()) {
         results.push_back(Status::Error(which + ": no word to say"));

@@ -22,12 +22,23 @@
 namespace efase::app {
 namespace {
 
+// Whose nodes synthesize, as synth and eval take it: --actor, --library, --with.
+struct ActorArgs {
+  std::string actor, library = "own", with;
+};
+
+void AddActorOptions(CLI::App& cmd, ActorArgs& a, const char* actor_help) {
+  cmd.add_option("--actor", a.actor, actor_help);
+  cmd.add_option("--library", a.library, "own (default), combined or others");
+  cmd.add_option("--with", a.with, "the other actors of combined/others (default all)");
+}
+
 struct SynthArgs {
   std::string db, phonemes, emotions, constraints, text, emotion = "neutral", out, audio;
   std::string recording;  // a recorded line to align (--recording, or --audio naming a file)
   std::string method = "best";
   std::string weights;
-  std::string actor, library = "own", with;
+  ActorArgs nodes;
   double rate = 0;
   uint64_t seed = 1;
   bool json = false;
@@ -43,25 +54,19 @@ synth::SearchMethod MethodOf(const std::string& name) {
 
 // Whose nodes synthesize: --actor, --library own|combined|others and --with A,B. `held_out`:
 // for eval, where the target is the held-out takes' actor unless --actor says.
-synth::ActorChoice ActorChoiceOf(const std::string& actor,
-                                 const std::string& library,
-                                 const std::string& with,
-                                 bool held_out = false) {
+synth::ActorChoice ActorChoiceOf(const ActorArgs& a, bool held_out = false) {
   synth::ActorChoice choice;
-  choice.actor = actor;
-  if (library == "combined" || library == "others") {
-    choice.combined = true;
-    choice.own = library == "combined";
-  } else if (library != "own") {
-    throw UsageError{"--library " + library + ": expected own, combined or others"};
+  choice.actor = a.actor;
+  if (Status s = synth::ParseLibraryKind(a.library, choice); !s.ok()) {
+    throw UsageError{"--library " + s.message()};
   }
-  if (!with.empty() && !choice.combined) {
+  if (!a.with.empty() && !choice.combined) {
     throw UsageError{"--with names the other actors of --library combined or others"};
   }
-  if (choice.combined && actor.empty() && !held_out) {
-    throw UsageError{"--library " + library + ": give the target actor with --actor"};
+  if (choice.combined && a.actor.empty() && !held_out) {
+    throw UsageError{"--library " + a.library + ": give the target actor with --actor"};
   }
-  for (std::string_view name : SplitFields(with, ',')) {
+  for (std::string_view name : SplitFields(a.with, ',')) {
     if (!Trim(name).empty()) choice.others.emplace_back(Trim(name));
   }
   return choice;
@@ -75,10 +80,8 @@ std::string LibraryLine(const synth::ActorLibrary& l) {
     return "library: " + l.actor + "'s own " + count + " (" + std::to_string(l.actors.size()) +
            " actors in the database; --library combined adds the others')";
   }
-  std::string names;
-  for (const std::string& o : l.others) names += (names.empty() ? "" : ", ") + o;
-  return "library: " + (l.own ? l.actor + "'s own nodes and those of " : "the nodes of ") + names +
-         " retargeted into " + l.actor + "'s face (" + count + ")";
+  return "library: " + (l.own ? l.actor + "'s own nodes and those of " : "the nodes of ") +
+         Join(l.others, ", ") + " retargeted into " + l.actor + "'s face (" + count + ")";
 }
 
 // Usage errors of `efase synth` that need no database.
@@ -175,7 +178,7 @@ int RunSynth(const SynthArgs& a) {
   // The database first, so that a database without a model writes no speech file.
   const auto load_start = std::chrono::steady_clock::now();
   const synth::ActorLibrary actors =
-      OrFail(synth::LoadActorLibrary(*store, ActorChoiceOf(a.actor, a.library, a.with)));
+      OrFail(synth::LoadActorLibrary(*store, ActorChoiceOf(a.nodes)));
   const std::shared_ptr<const synth::NodeLibrary> library = actors.library;
   const double load_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - load_start)
@@ -213,7 +216,7 @@ int RunSynth(const SynthArgs& a) {
 
 struct EvalArgs {
   std::string db, session, takes, plot, markers, weights;
-  std::string actor, library = "own", with;
+  ActorArgs nodes;
   double own_share = 1;
   bool json = false;
 };
@@ -223,8 +226,7 @@ struct EvalArgs {
 void PrintEvalLibrary(const synth::EvalReport& r) {
   if (r.others.empty() && r.own_sentences >= r.own_sentences_total) return;
   const std::string actor = r.actor.empty() ? "the actor" : r.actor;
-  std::string others;
-  for (const std::string& o : r.others) others += (others.empty() ? "" : ", ") + o;
+  const std::string others = Join(r.others, ", ");
   std::string what = r.own ? actor + "'s own nodes" : "";
   if (!others.empty()) {
     what += (r.own ? " and the nodes of " : "the nodes of ") + others + " retargeted into " +
@@ -255,7 +257,7 @@ int RunEval(const EvalArgs& a) {
     options.lip_marker = std::string(Trim(m[1]));
   }
   options.plot_dir = a.plot;
-  options.actors = ActorChoiceOf(a.actor, a.library, a.with, /*held_out=*/true);
+  options.actors = ActorChoiceOf(a.nodes, /*held_out=*/true);
   options.own_share = a.own_share;
   if (!(a.own_share > 0 && a.own_share <= 1)) {
     throw UsageError{"--own-share: expected a share of the actor's data in (0, 1]"};
@@ -352,9 +354,7 @@ CommandSpec EvalCommand() {
             cmd.add_option("--plot", a->plot, "folder for one trajectory PNG per take");
             cmd.add_option("--markers", a->markers, "the plotted cheek and lip markers");
             cmd.add_option("--weights", a->weights, "cost weights: name=value,... (synth/costs.h)");
-            cmd.add_option("--actor", a->actor, "the target actor (default: the takes')");
-            cmd.add_option("--library", a->library, "own (default), combined or others");
-            cmd.add_option("--with", a->with, "the other actors of combined/others (default all)");
+            AddActorOptions(cmd, a->nodes, "the target actor (default: the takes')");
             cmd.add_option("--own-share", a->own_share, "share of the actor's own sentences kept");
             cmd.add_flag("--json", a->json, "print the report as JSON");
             return [a] { return RunEval(*a); };
@@ -406,9 +406,7 @@ CommandSpec SynthCommand() {
         cmd.add_option("--rate", a->rate, "output frame rate (default: the database's)");
         cmd.add_option("--weights", a->weights, "cost weights: name=value,... (synth/costs.h)");
         cmd.add_flag("--pause-nodes", a->pause_nodes, "search pauses among captured ones");
-        cmd.add_option("--actor", a->actor, "whose nodes (a database of several actors)");
-        cmd.add_option("--library", a->library, "own (default), combined or others");
-        cmd.add_option("--with", a->with, "the other actors of combined/others (default all)");
+        AddActorOptions(cmd, a->nodes, "whose nodes (a database of several actors)");
         cmd.add_flag("--json", a->json, "print the report as JSON");
         return [a] { return RunSynth(*a); };
       }};

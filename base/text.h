@@ -31,6 +31,17 @@ std::string_view Trim(std::string_view text);
 // Splits at every `separator`, keeping empty fields ("a\t\tb" gives "a", "", "b").
 std::vector<std::string_view> SplitFields(std::string_view line, char separator);
 
+// The parts with `separator` between them ("a, b, c" from {a, b, c} and ", ").
+template <typename Strings>
+std::string Join(const Strings& parts, std::string_view separator) {
+  std::string out;
+  for (const auto& part : parts) {
+    if (!out.empty()) out += separator;
+    out += part;
+  }
+  return out;
+}
+
 // Splits at runs of spaces and tabs, dropping empty fields.
 std::vector<std::string_view> SplitWhitespace(std::string_view line);
 

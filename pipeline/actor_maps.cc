@@ -11,6 +11,15 @@
 
 namespace efase::pipeline {
 
+void MapFrames::Add(const database::MotionNode& node, int64_t frame, const float* row) {
+  if (!std::isfinite(row[0])) return;  // a frame with a missing sample
+  keys.push_back(FrameKey(node.take, static_cast<int32_t>(frame)));
+  nodes.push_back(node.id);
+  frames.push_back(static_cast<int32_t>(frame));
+  emotions.push_back(database::EmotionIndex(node.emotion));
+  rows.push_back(row);
+}
+
 uint64_t FrameKey(const std::string& take, int32_t frame) {
   // FNV-1a of the take's id, 31 bits (a captured key's top bit is clear).
   uint32_t h = 2166136261u;
@@ -49,13 +58,9 @@ Result<store::PhonemeMap> ActorMap(store::Store& store,
     return Status::Error("/" + phone + "/ has no phoneme-Isomap for " + actor +
                          ": the actor has no node of it");
   }
-  // Captured frames by take and frame, as the rebuild orders a cluster.
-  std::sort(kept.begin(), kept.end(), [](const database::MotionNode* a, const auto* b) {
-    return a->take != b->take ? a->take < b->take : a->first_frame < b->first_frame;
-  });
-  MapFrames points;
+  internal::SortForCluster(kept);  // by take and frame, as the rebuild orders a cluster
+  MapFrames points(dims);
   std::map<std::string, std::vector<float>> coefficients;
-  std::vector<const float*> rows;
   for (const database::MotionNode* n : kept) {
     auto c = coefficients.find(n->take);
     if (c == coefficients.end()) {
@@ -63,24 +68,10 @@ Result<store::PhonemeMap> ActorMap(store::Store& store,
       if (!loaded.ok()) return loaded.status();
       c = coefficients.emplace(n->take, std::move(loaded).value()).first;
     }
-    const auto take = static_cast<int>(std::distance(coefficients.begin(), c));
-    for (int64_t j = 0; j < n->frames; ++j) {
-      const int64_t frame = n->first_frame + j;
+    for (int64_t frame = n->first_frame; frame < n->first_frame + n->frames; ++frame) {
       if ((frame + 1) * dims > static_cast<int64_t>(c->second.size())) break;
-      const float* row = c->second.data() + frame * dims;
-      if (!std::isfinite(row[0])) continue;  // a frame with a missing sample
-      points.keys.push_back(FrameKey(n->take, static_cast<int32_t>(frame)));
-      points.nodes.push_back(n->id);
-      points.frames.push_back(static_cast<int32_t>(frame));
-      points.emotions.push_back(database::EmotionIndex(n->emotion));
-      points.takes.push_back(take);
-      rows.push_back(row);
+      points.Add(*n, frame, c->second.data() + frame * dims);
     }
-  }
-  points.coefficients.resize(static_cast<Eigen::Index>(rows.size()), dims);
-  for (size_t i = 0; i < rows.size(); ++i) {
-    points.coefficients.row(static_cast<Eigen::Index>(i)) =
-        Eigen::Map<const Eigen::RowVectorXf>(rows[i], dims);
   }
   Result<store::PhonemeMap> map = EmbedFrames(phone,
                                               points,
@@ -104,7 +95,6 @@ Result<store::PhonemeMap> EmbedFrames(const std::string& phone,
   internal::ClusterPoints cluster;
   cluster.phone = phone;
   const size_t n = frames.nodes.size();
-  if (frames.keys.size() != n) return Status::Error("map frames: a key for every point");
   cluster.keys = frames.keys;
   // In the basis of the map it replaces, a point it shares stays where it was.
   if (previous != nullptr && previous_keys.size() != static_cast<size_t>(previous->points())) {
@@ -114,10 +104,16 @@ Result<store::PhonemeMap> EmbedFrames(const std::string& phone,
   cluster.nodes = frames.nodes;
   cluster.frames = frames.frames;
   cluster.emotions = frames.emotions;
-  cluster.groups = frames.takes;
+  // A point's take, for the maps' leave-one-take-out accuracies: its key's upper half.
+  cluster.groups.reserve(n);
+  for (const uint64_t key : frames.keys) cluster.groups.push_back(static_cast<int>(key >> 32));
   cluster.changed.assign(n, basis_changed);
   cluster.has_position.assign(n, false);
-  cluster.coefficients = frames.coefficients;
+  cluster.coefficients.resize(static_cast<Eigen::Index>(n), frames.dims);
+  for (size_t i = 0; i < n; ++i) {
+    cluster.coefficients.row(static_cast<Eigen::Index>(i)) =
+        Eigen::Map<const Eigen::RowVectorXf>(frames.rows[i], frames.dims);
+  }
   cluster.positions = database::Embedding::Zero(static_cast<Eigen::Index>(n), 2);
   database::IsomapWorkspace workspace;
   Result<internal::MapUpdate> update = internal::UpdateMap(

@@ -34,16 +34,19 @@ Result<store::PhonemeMap> ActorMap(store::Store& store,
 // A frame's identity across maps made at different times: frame `frame` of take `take`.
 uint64_t FrameKey(const std::string& take, int32_t frame);
 
-// Frames to embed as one map, in the rebuild's order (by take, then frame): per point its node,
-// its frame in the node's take, its emotion (database::EmotionIndex), the take it comes from (an
-// index, the same for a take's frames) and its coefficients (points × basis dims).
+// Frames to embed as one map, added in the rebuild's order (by take, then frame).
 struct MapFrames {
-  std::vector<uint64_t> keys;  // FrameKey of each point
+  explicit MapFrames(int dims) : dims(dims) {}
+  // Frame `frame` (in its take) of `node`, whose coefficients are `row` (dims floats, alive
+  // until the map is embedded). A frame with a missing value is left out.
+  void Add(const database::MotionNode& node, int64_t frame, const float* row);
+
+  int dims;
+  std::vector<uint64_t> keys;  // per point: FrameKey of its take and frame
   std::vector<int64_t> nodes;
   std::vector<int32_t> frames;
-  std::vector<int> emotions;
-  std::vector<int> takes;
-  database::PointMatrix coefficients;
+  std::vector<int> emotions;  // database::EmotionIndex
+  std::vector<const float*> rows;
 };
 
 // The map of `frames` as the rebuild embeds one afresh (Isomap, triangulation, picture), for the

@@ -25,6 +25,7 @@ namespace {
 
 using internal::ClusterPoints;
 using internal::MapOutcome;
+using internal::SortForCluster;
 
 class Stopwatch {
  public:
@@ -453,20 +454,6 @@ Result<const std::vector<float>*> Rebuilder::Coefficients(const std::string& tak
     }
   }
   return &w.coefficients;
-}
-
-// The order of a cluster's nodes: captured ones by take and first frame, then drawn ones by id.
-void SortForCluster(std::vector<const database::MotionNode*>& nodes) {
-  std::sort(
-      nodes.begin(), nodes.end(), [](const database::MotionNode* a, const database::MotionNode* b) {
-        if ((a->origin == database::NodeOrigin::kDrawn) !=
-            (b->origin == database::NodeOrigin::kDrawn)) {
-          return b->origin == database::NodeOrigin::kDrawn;
-        }
-        if (a->take != b->take) return a->take < b->take;
-        return a->origin == database::NodeOrigin::kDrawn ? a->id < b->id
-                                                         : a->first_frame < b->first_frame;
-      });
 }
 
 bool Rebuilder::StillCurrent(const store::PhonemeMap& map,

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "database/isomap.h"
+#include "database/motion_nodes.h"
 
 #include "pipeline/rebuild.h"
 #include "store/model_types.h"
@@ -38,6 +39,9 @@ inline uint64_t CapturedKey(uint32_t take_index, uint32_t frame) {
 inline uint64_t DrawnKey(int64_t node, uint32_t frame) {
   return (uint64_t{1} << 63) | (static_cast<uint64_t>(node) << 20) | frame;
 }
+
+// The order of a cluster's nodes: captured ones by take and first frame, then drawn ones by id.
+void SortForCluster(std::vector<const database::MotionNode*>& nodes);
 
 enum class MapOutcome { kEmbedded, kUpdated, kRelabelled, kUnchanged, kDropped };
 

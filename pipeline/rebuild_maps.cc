@@ -164,6 +164,21 @@ void PlaceIncrementally(const ClusterPoints& cluster,
 
 }  // namespace
 
+// The order of a cluster's nodes (rebuild_internal.h): captured ones by take and first frame, then
+// drawn ones by id.
+void SortForCluster(std::vector<const database::MotionNode*>& nodes) {
+  std::sort(
+      nodes.begin(), nodes.end(), [](const database::MotionNode* a, const database::MotionNode* b) {
+        if ((a->origin == database::NodeOrigin::kDrawn) !=
+            (b->origin == database::NodeOrigin::kDrawn)) {
+          return b->origin == database::NodeOrigin::kDrawn;
+        }
+        if (a->take != b->take) return a->take < b->take;
+        return a->origin == database::NodeOrigin::kDrawn ? a->id < b->id
+                                                         : a->first_frame < b->first_frame;
+      });
+}
+
 Result<MapUpdate> UpdateMap(const ClusterPoints& cluster,
                             const store::PhonemeMap* previous,
                             const std::vector<uint64_t>& previous_keys,

@@ -111,14 +111,10 @@ Status CheckChoice(const LibraryChoice& choice,
                    const std::vector<std::string>& actors,
                    synth::ActorChoice& out) {
   out.actor = choice.actor;
-  if (choice.library == "combined" || choice.library == "others") {
-    out.combined = true;
-    out.own = choice.library == "combined";
-  } else if (choice.library != "own") {
-    return Status::Error("library " + choice.library + ": expected own, combined or others");
+  if (Status s = synth::ParseLibraryKind(choice.library, out); !s.ok()) {
+    return Status::Error("library " + s.message());
   }
-  std::string names;
-  for (const std::string& a : actors) names += (names.empty() ? "" : ", ") + a;
+  const std::string names = Join(actors, ", ");
   if (choice.actor.empty() && actors.size() > 1) {
     return Status::Error("the motion database holds " + std::to_string(actors.size()) +
                          " actors (" + names + "): say whose nodes synthesize (\"actor\")");
@@ -196,9 +192,7 @@ Result<SynthSession::PauseMap> SynthSession::Pauses(const LibraryChoice& choice,
   const synth::NodeLibrary& lib = *library;
   const int dims = lib.dims();
   PauseMap out;
-  pipeline::MapFrames frames;
-  std::map<std::string, int> take_index;
-  std::vector<const float*> rows;
+  pipeline::MapFrames frames(dims);
   std::vector<int> slots = lib.Candidates("pau");
   std::sort(slots.begin(), slots.end(), [&](int a, int b) {
     const database::MotionNode& x = lib.node(a).node;
@@ -207,25 +201,10 @@ Result<SynthSession::PauseMap> SynthSession::Pauses(const LibraryChoice& choice,
   });
   for (const int slot : slots) {
     const synth::LibraryNode& ln = lib.node(slot);
-    const int take =
-        take_index.emplace(ln.node.take, static_cast<int>(take_index.size())).first->second;
     for (int64_t j = 0; j < ln.node.frames; ++j) {
-      const float* row = ln.coefficients + j * dims;
-      if (!std::isfinite(row[0])) continue;
-      frames.keys.push_back(
-          pipeline::FrameKey(ln.node.take, static_cast<int32_t>(ln.node.first_frame + j)));
-      frames.nodes.push_back(ln.node.id);
-      frames.frames.push_back(static_cast<int32_t>(ln.node.first_frame + j));
-      frames.emotions.push_back(database::EmotionIndex(ln.node.emotion));
-      frames.takes.push_back(take);
-      rows.push_back(row);
+      frames.Add(ln.node, ln.node.first_frame + j, ln.coefficients + j * dims);
     }
     out.nodes.push_back(ln.node);
-  }
-  frames.coefficients.resize(static_cast<Eigen::Index>(rows.size()), dims);
-  for (size_t i = 0; i < rows.size(); ++i) {
-    frames.coefficients.row(static_cast<Eigen::Index>(i)) =
-        Eigen::Map<const Eigen::RowVectorXf>(rows[i], dims);
   }
   Result<store::PhonemeMap> map = pipeline::EmbedFrames(
       "pau", frames, lib.basis().version, generation, {}, previous, previous_keys);

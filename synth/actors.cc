@@ -7,6 +7,8 @@
 
 #include <Eigen/Dense>
 
+#include "base/text.h"
+
 namespace efase::synth {
 namespace {
 
@@ -121,12 +123,10 @@ std::vector<float> NeutralFace(const NodeLibrary& library) {
   auto neutral = rest.by_emotion.find("neutral");
   const std::vector<float>& pose =
       neutral != rest.by_emotion.end() ? neutral->second : rest.overall;
-  const PcaBasis& basis = library.basis();
-  Eigen::VectorXd c = Eigen::VectorXd::Zero(basis.dims());
-  for (int d = 0; d < basis.dims() && d < static_cast<int>(pose.size()); ++d) c[d] = pose[d];
-  const Eigen::VectorXd x = basis.mean + basis.components.transpose() * c;
-  std::vector<float> face(x.size());
-  for (int i = 0; i < x.size(); ++i) face[i] = static_cast<float>(x[i]);
+  std::vector<float> c(static_cast<size_t>(library.dims()), 0.0f);
+  std::copy_n(pose.begin(), std::min(pose.size(), c.size()), c.begin());
+  std::vector<float> face;
+  database::Reconstruct(library.basis(), c.data(), 1, face);
   return face;
 }
 
@@ -146,12 +146,6 @@ Result<std::vector<std::string>> ModelActors(store::Store& store) {
 
 namespace {
 
-std::string Names(const std::vector<std::string>& names) {
-  std::string out;
-  for (const std::string& n : names) out += (out.empty() ? "" : ", ") + n;
-  return out;
-}
-
 // The other actors `choice` asks for, checked against the database's.
 Result<std::vector<std::string>> OthersOf(const ActorChoice& choice,
                                           const std::vector<std::string>& actors) {
@@ -160,7 +154,7 @@ Result<std::vector<std::string>> OthersOf(const ActorChoice& choice,
     if (std::find(actors.begin(), actors.end(), a) == actors.end()) {
       return Status::Error(
           "actor \"" + a +
-          "\": the motion database has no such actor (its actors: " + Names(actors) + ")");
+          "\": the motion database has no such actor (its actors: " + Join(actors, ", ") + ")");
     }
     if (a == choice.actor) {
       if (!choice.others.empty()) {
@@ -176,6 +170,15 @@ Result<std::vector<std::string>> OthersOf(const ActorChoice& choice,
 
 }  // namespace
 
+Status ParseLibraryKind(const std::string& name, ActorChoice& choice) {
+  if (name != "own" && name != "combined" && name != "others") {
+    return Status::Error(name + ": expected own, combined or others");
+  }
+  choice.combined = name != "own";
+  choice.own = name != "others";
+  return Status::Ok();
+}
+
 Result<ActorLibrary> LoadActorLibrary(store::Store& store,
                                       const ActorChoice& choice,
                                       const LibraryOptions& options) {
@@ -188,7 +191,7 @@ Result<ActorLibrary> LoadActorLibrary(store::Store& store,
   if (!choice.actor.empty() && !known) {
     return Status::Error(
         "actor \"" + choice.actor +
-        "\": the motion database has no such actor (its actors: " + Names(out.actors) + ")");
+        "\": the motion database has no such actor (its actors: " + Join(out.actors, ", ") + ")");
   }
   LibraryOptions own = options;
   own.exclude_sentences.insert(
@@ -206,7 +209,7 @@ Result<ActorLibrary> LoadActorLibrary(store::Store& store,
   }
   if (choice.actor.empty()) {
     return Status::Error("the motion database holds " + std::to_string(out.actors.size()) +
-                         " actors (" + Names(out.actors) +
+                         " actors (" + Join(out.actors, ", ") +
                          "): choose the one to synthesize with --actor");
   }
   out.actor = choice.actor;

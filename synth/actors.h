@@ -82,6 +82,10 @@ struct ActorChoice {
   RetargetOptions retarget;
 };
 
+// Sets `choice`'s combined and own from a library's name: "own", "combined" (the others' nodes
+// too) or "others" (theirs alone). Errors: another name.
+Status ParseLibraryKind(const std::string& name, ActorChoice& choice);
+
 // What LoadActorLibrary read.
 struct ActorLibrary {
   std::shared_ptr<const NodeLibrary> library;

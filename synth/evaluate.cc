@@ -762,7 +762,7 @@ Result<ActorLibrary> EvalLibrary(store::Store& store,
 std::vector<float> AverageFace(const ActorLibrary& loaded) {
   const NodeLibrary& lib = *loaded.library;
   const PcaBasis& basis = lib.basis();
-  Eigen::VectorXd c = Eigen::VectorXd::Zero(basis.dims());
+  std::vector<double> c(static_cast<size_t>(basis.dims()), 0.0);
   if (loaded.actors.size() > 1 && loaded.own_library != nullptr) {
     const NodeLibrary& own = *loaded.own_library;
     int64_t frames = 0;
@@ -774,11 +774,11 @@ std::vector<float> AverageFace(const ActorLibrary& loaded) {
       }
       frames += n.node.frames;
     }
-    if (frames > 0) c /= static_cast<double>(frames);
+    for (double& v : c) v /= static_cast<double>(std::max<int64_t>(frames, 1));
   }
-  const Eigen::VectorXd x = basis.mean + basis.components.transpose() * c;
-  std::vector<float> average(x.size());
-  for (int i = 0; i < x.size(); ++i) average[i] = static_cast<float>(x[i]);
+  const std::vector<float> mean(c.begin(), c.end());
+  std::vector<float> average;
+  database::Reconstruct(basis, mean.data(), 1, average);
   return average;
 }
 

@@ -10,6 +10,7 @@
 
 #include "base/check.h"
 #include "base/digest.h"
+#include "base/text.h"
 #include "synth/costs.h"
 
 namespace efase::synth {
@@ -59,8 +60,7 @@ Status KeepActors(store::Store& store,
   }
   std::erase_if(model.takes, [&](const store::ModelTake& t) { return !keep.count(t.take); });
   if (model.takes.empty()) {
-    std::string names;
-    for (const std::string& a : known) names += (names.empty() ? "" : ", ") + a;
+    const std::string names = Join(known, ", ");
     return Status::Error("the motion database holds no take of " + actors.front() +
                          (actors.size() > 1 ? " and the others asked for" : "") +
                          (names.empty() ? "" : " (its actors: " + names + ")"));

@@ -11,6 +11,7 @@
 #include "align/phone_features.h"
 #include "base/check.h"
 #include "base/frame_buffer.h"
+#include "base/text.h"
 #include "synth/search_steps.h"
 
 namespace efase::synth {
@@ -239,10 +240,8 @@ Result<CandidateSet> CandidatesOf(const NodeLibrary& library,
   std::sort(set.slots.begin(), set.slots.end());
   set.key = "~" + phone;
   set.substitute = true;
-  std::string list;
-  for (const std::string& p : used) list += (list.empty() ? "" : ", ") + p;
   warnings.push_back("phone /" + phone + "/: the motion database has no node of it; nodes of " +
-                     list + " (viseme class " + std::string(viseme) + ") stand in");
+                     Join(used, ", ") + " (viseme class " + std::string(viseme) + ") stand in");
   return set;
 }
 
