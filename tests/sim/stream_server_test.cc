@@ -122,7 +122,12 @@ TEST(StreamServer, Nominal) {
   EXPECT_EQ(status.connections, 1);
   EXPECT_EQ(status.reconnects, 0);
   EXPECT_GT(status.rate_hz, 0);
-  const StreamServerStats stats = server->stats();
+  // The server counts a frame once its send returns, which may be after the client read it.
+  StreamServerStats stats = server->stats();
+  for (int i = 0; i < 200 && stats.frames_sent < 30; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    stats = server->stats();
+  }
   EXPECT_GE(stats.frames_sent, 30);
   EXPECT_EQ(stats.clients_accepted, 1);
   EXPECT_THAT(FormatStats(stats, 120), HasSubstr("frames sent"));
