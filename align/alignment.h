@@ -21,6 +21,11 @@ struct Interval {
   // The automatic aligner's confidence in this phone, 0..1 (align/auto_align.h); none for
   // intervals a person or another tool placed. Only the JSON format carries it.
   std::optional<double> confidence = std::nullopt;
+  // Where the automatic aligner's frames put this phone's start, when its start was moved
+  // after the search (next to a pause, onto the loudness; or by learned boundary corrections);
+  // what corrections are learned against (align/boundary_corrections.h). Only the JSON format
+  // carries it.
+  std::optional<double> frames_start = std::nullopt;
 };
 
 struct Alignment {

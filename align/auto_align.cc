@@ -310,6 +310,23 @@ void MakeIntervals(const Sequence& seq,
   }
 }
 
+// Moves the boundaries the frames found: taught by a person's corrections, every boundary (those
+// next to pauses too) by what the corrections say; otherwise those next to pauses onto the
+// loudness. A phone whose start moved keeps the frames' start.
+void MoveFramesBoundaries(const std::vector<float>& mono,
+                          const AutoAlignOptions& options,
+                          Alignment& alignment) {
+  const std::vector<Interval> found = alignment.phones;
+  const bool taught = options.corrections != nullptr && !options.corrections->empty();
+  if (options.refine_silence_edges && !taught)
+    RefineSilenceEdges(mono, kRate, alignment, options.silence_edges);
+  if (taught) options.corrections->Apply(alignment);
+  for (size_t i = 0; i < found.size() && i < alignment.phones.size(); ++i) {
+    if (std::fabs(alignment.phones[i].start - found[i].start) > 1e-9)
+      alignment.phones[i].frames_start = found[i].start;
+  }
+}
+
 }  // namespace
 
 Result<AutoAlignment> AutoAlign(const Audio& audio,
@@ -374,9 +391,7 @@ Result<AutoAlignment> AutoAlign(const Audio& audio,
       AveragedStarts(model, *mono, *seq, *first, options, out.timings);
   // Intervals, confidences and words.
   MakeIntervals(*seq, *first, starts, loop, pronunciation, options, out);
-  if (options.refine_silence_edges)
-    RefineSilenceEdges(*mono, kRate, out.alignment, options.silence_edges);
-  if (options.corrections != nullptr) options.corrections->Apply(out.alignment);
+  MoveFramesBoundaries(*mono, options, out.alignment);
   EFASE_RETURN_IF_ERROR(CheckPausesAreQuiet(out.alignment, LevelsDb(*mono)));
   out.timings.total_ms = Ms(start);
   return out;

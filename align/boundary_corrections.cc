@@ -78,8 +78,15 @@ Status CorrectionOptions::Check() const {
 void BoundaryCorrections::AddExamples(const std::vector<Interval>& automatic,
                                       const std::vector<Interval>& corrected,
                                       std::vector<BoundaryExample>& out) {
+  // The aligner's own boundaries: where its frames put them, before anything moved them.
+  std::vector<Interval> frames = automatic;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    if (!frames[i].frames_start) continue;
+    frames[i].start = *frames[i].frames_start;
+    if (i > 0) frames[i - 1].end = frames[i].start;
+  }
   BoundaryErrors errors;
-  CompareBoundaries(corrected, automatic, errors);
+  CompareBoundaries(corrected, frames, errors);
   for (const MatchedBoundary& m : errors.matched) {
     out.push_back({m.left, m.right, m.found_s, m.reference_s});
   }

@@ -45,7 +45,10 @@ class BoundaryCorrections {
   BoundaryCorrections() = default;
 
   // The boundaries `automatic` and `corrected` (one take's phones) have in common, matched as
-  // align/boundary_accuracy.h matches them, appended to `out`.
+  // align/boundary_accuracy.h matches them, appended to `out`. An automatic phone's start is
+  // taken where the frames put it (Interval::frames_start, when it has one), so that what is
+  // learned is the same whether the revision a person corrected was placed on the loudness,
+  // moved by earlier corrections, or neither.
   static void AddExamples(const std::vector<Interval>& automatic,
                           const std::vector<Interval>& corrected,
                           std::vector<BoundaryExample>& out);

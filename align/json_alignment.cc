@@ -1,5 +1,7 @@
 #include "align/json_alignment.h"
 
+#include <cmath>
+
 #include <nlohmann/json.hpp>
 
 namespace efase::align {
@@ -38,6 +40,13 @@ std::vector<Interval> ParseTier(const json& array,
       }
       interval.confidence = c->get<double>();
     }
+    if (const auto f = item.find("frames_start"); f != item.end() && !f->is_null()) {
+      if (!f->is_number() || !std::isfinite(f->get<double>())) {
+        problems.push_back({0, where + ": \"frames_start\" must be a number (seconds)"});
+        continue;
+      }
+      interval.frames_start = f->get<double>();
+    }
     intervals.push_back(std::move(interval));
   }
   return intervals;
@@ -48,6 +57,7 @@ json WriteTier(const std::vector<Interval>& intervals, const char* label_key) {
   for (const Interval& it : intervals) {
     json item = {{label_key, it.label}, {"start", it.start}, {"end", it.end}};
     if (it.confidence) item["confidence"] = *it.confidence;
+    if (it.frames_start) item["frames_start"] = *it.frames_start;
     array.push_back(std::move(item));
   }
   return array;

@@ -16,6 +16,7 @@
 #include "align/acoustic_model.h"
 #include "align/audio.h"
 #include "align/boundary_accuracy.h"
+#include "align/boundary_corrections.h"
 #include "align/formats.h"
 #include "align/json_alignment.h"
 #include "align/phone_set.h"
@@ -248,6 +249,69 @@ TEST(AutoAlign, BoundariesNextToPausesLieWhereTheSoundStartsAndStops) {
   const double refined = silence_error({}), framed = silence_error(frames_only);
   EXPECT_LT(refined, framed);
   EXPECT_LT(refined, 10) << "frames alone: " << framed << " ms";
+}
+
+TEST(AutoAlign, KeepsTheFramesStartOfEveryPhoneItMovesAndIsTaughtOnTheFrames) {
+  const testing::VoiceSample& sample = RmsSample();
+  const Audio audio = ReadWav(sample.wav_path).value();
+  AutoAlignOptions frames_only;
+  frames_only.refine_silence_edges = false;
+  const Alignment frames =
+      AutoAlign(audio, SentencePronunciation(), *Model(), frames_only).value().alignment;
+  const Alignment refined = AutoAlign(audio, SentencePronunciation(), *Model()).value().alignment;
+  ASSERT_EQ(refined.phones.size(), frames.phones.size());
+  int moved = 0;
+  for (size_t i = 0; i < frames.phones.size(); ++i) {
+    EXPECT_FALSE(frames.phones[i].frames_start.has_value()) << i;
+    if (refined.phones[i].start == frames.phones[i].start) {
+      EXPECT_FALSE(refined.phones[i].frames_start.has_value()) << i;
+      continue;
+    }
+    ++moved;
+    ASSERT_TRUE(refined.phones[i].frames_start.has_value()) << i << " " << frames.phones[i].label;
+    EXPECT_DOUBLE_EQ(*refined.phones[i].frames_start, frames.phones[i].start);
+  }
+  EXPECT_GE(moved, 2);  // the sentence's first phone and its last pause, on the loudness
+  // The frames' starts survive the JSON format (the store keeps revisions as JSON).
+  std::vector<Problem> problems;
+  const Alignment back = ParseJsonAlignment(WriteJsonAlignment(refined), problems).value();
+  EXPECT_TRUE(problems.empty());
+  for (size_t i = 0; i < back.phones.size(); ++i)
+    EXPECT_EQ(back.phones[i].frames_start, refined.phones[i].frames_start) << i;
+  // What a person corrects teaches against the frames: the refined revision left as it was
+  // teaches exactly the moves the loudness made, and an aligner taught by corrections that move
+  // nothing gives the frames' own boundaries, pauses included.
+  std::vector<BoundaryExample> examples;
+  BoundaryCorrections::AddExamples(refined.phones, refined.phones, examples);
+  int taught_moves = 0;
+  for (const BoundaryExample& e : examples) taught_moves += e.corrected_s != e.automatic_s;
+  EXPECT_EQ(taught_moves, moved);
+  std::vector<BoundaryExample> still;
+  BoundaryCorrections::AddExamples(frames.phones, frames.phones, still);
+  AutoAlignOptions taught;
+  taught.corrections =
+      std::make_shared<const BoundaryCorrections>(BoundaryCorrections::Learn(still, 3).value());
+  ASSERT_FALSE(taught.corrections->empty());
+  const Alignment a = AutoAlign(audio, SentencePronunciation(), *Model(), taught).value().alignment;
+  ASSERT_EQ(a.phones.size(), frames.phones.size());
+  for (size_t i = 0; i < a.phones.size(); ++i) {
+    EXPECT_DOUBLE_EQ(a.phones[i].start, frames.phones[i].start) << i;
+    EXPECT_FALSE(a.phones[i].frames_start.has_value()) << i;
+  }
+}
+
+TEST(JsonAlignment, RefusesAFramesStartThatIsNotANumber) {
+  std::vector<Problem> problems;
+  const Alignment a =
+      ParseJsonAlignment(
+          R"({"phones": [{"phone": "pau", "start": 0, "end": 0.5, "frames_start": "early"},
+                         {"phone": "a", "start": 0.5, "end": 1, "frames_start": 0.48}]})",
+          problems)
+          .value();
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_THAT(problems[0].message, HasSubstr("phones[0]: \"frames_start\" must be a number"));
+  ASSERT_EQ(a.phones.size(), 1u);
+  EXPECT_EQ(a.phones[0].frames_start, 0.48);
 }
 
 TEST(AutoAlign, AnyRateChannelsAndSampleFormatGiveTheSameBoundaries) {

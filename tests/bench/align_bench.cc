@@ -10,7 +10,7 @@
 // same voice, their truth standing for a linguist's corrections (--shrink S: the corrections'
 // CorrectionOptions.shrink); --no-silence-edges: the frames' own boundaries next to pauses,
 // --rise/--fall/--contrast: align/silence_edges.h's settings; --boundaries: every matched
-// boundary (voice, taught, left, right, reference_s, found_s) as CSV, for a closer look.
+// boundary (voice, taught, wav, left, right, reference_s, found_s) as CSV, for a closer look.
 //
 // First prints, per voice, the share of boundaries within 10/20/25/50 ms of the truth and the
 // mean error, in all and split into boundaries between two phones and next to silence (as the
@@ -116,9 +116,10 @@ void Evaluate(testing::TestVoice voice,
     for (size_t k = before; g_boundaries != nullptr && k < errors.matched.size(); ++k) {
       const align::MatchedBoundary& m = errors.matched[k];
       std::fprintf(g_boundaries,
-                   "%s,%d,%s,%s,%.5f,%.5f\n",
+                   "%s,%d,%s,%s,%s,%.5f,%.5f\n",
                    testing::VoiceName(voice).c_str(),
                    options.corrections != nullptr ? 1 : 0,
+                   s.wav_path.c_str(),
                    m.left.c_str(),
                    m.right.c_str(),
                    m.reference_s,
@@ -307,7 +308,7 @@ int main(int argc, char** argv) {
     } else if (std::strcmp(argv[i], "--boundaries") == 0 && i + 1 < argc) {
       efase::g_boundaries = std::fopen(argv[++i], "w");
       if (efase::g_boundaries != nullptr)
-        std::fprintf(efase::g_boundaries, "voice,taught,left,right,reference_s,found_s\n");
+        std::fprintf(efase::g_boundaries, "voice,taught,wav,left,right,reference_s,found_s\n");
     } else {
       rest.push_back(argv[i]);
     }
