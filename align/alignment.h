@@ -21,10 +21,10 @@ struct Interval {
   // The automatic aligner's confidence in this phone, 0..1 (align/auto_align.h); none for
   // intervals a person or another tool placed. Only the JSON format carries it.
   std::optional<double> confidence = std::nullopt;
-  // Where the automatic aligner's frames put this phone's start, when its start was moved
-  // after the search (next to a pause, onto the loudness; or by learned boundary corrections);
-  // what corrections are learned against (align/boundary_corrections.h). Only the JSON format
-  // carries it.
+  // Where the automatic aligner's search put this phone's start, before anything moved it (next
+  // to a pause, onto the loudness; learned boundary corrections): what corrections are learned
+  // against (align/boundary_corrections.h). Every phone the aligner places has one; none for
+  // intervals a person or another tool placed. Only the JSON format carries it.
   std::optional<double> frames_start = std::nullopt;
 };
 

@@ -310,21 +310,17 @@ void MakeIntervals(const Sequence& seq,
   }
 }
 
-// Moves the boundaries the frames found: taught by a person's corrections, every boundary (those
-// next to pauses too) by what the corrections say; otherwise those next to pauses onto the
-// loudness. A phone whose start moved keeps the frames' start.
+// Moves the boundaries the search found: those next to pauses onto the loudness, unless the
+// corrections teach pauses; then every boundary by the corrections. Every phone keeps the
+// search's start in frames_start.
 void MoveFramesBoundaries(const std::vector<float>& mono,
                           const AutoAlignOptions& options,
                           Alignment& alignment) {
-  const std::vector<Interval> found = alignment.phones;
+  for (Interval& p : alignment.phones) p.frames_start = p.start;
   const bool taught = options.corrections != nullptr && !options.corrections->empty();
-  if (options.refine_silence_edges && !taught)
+  if (options.refine_silence_edges && !(taught && options.corrections->TeachesPauses()))
     RefineSilenceEdges(mono, kRate, alignment, options.silence_edges);
   if (taught) options.corrections->Apply(alignment);
-  for (size_t i = 0; i < found.size() && i < alignment.phones.size(); ++i) {
-    if (std::fabs(alignment.phones[i].start - found[i].start) > 1e-9)
-      alignment.phones[i].frames_start = found[i].start;
-  }
 }
 
 }  // namespace

@@ -42,15 +42,15 @@ struct AutoAlignOptions {
   double confidence_scale = 2.0;
   // The phone loop's cost of entering a phone (natural log, ≤ 0).
   double loop_insertion_penalty = -4.0;
-  // Boundaries next to pauses placed on the signal's loudness (align/silence_edges.h), when no
-  // corrections are given.
+  // Boundaries next to pauses placed on the signal's loudness (align/silence_edges.h), unless
+  // the corrections teach them (BoundaryCorrections::TeachesPauses).
   bool refine_silence_edges = true;
   SilenceEdgeOptions silence_edges;
   // Boundary corrections learned for this speaker (align/boundary_corrections.h), applied to
-  // the boundaries the frames found, those next to pauses included (a person's corrections of a
-  // speaker place them better than the loudness: on five synthetic voices, taught by 20 takes,
-  // 0–2.2 points more within 20 ms); none when null or empty. Either way every phone whose start
-  // moved after the search keeps the frames' start in Interval::frames_start.
+  // the boundaries the search found, those next to pauses too when the corrections teach them
+  // (a person's corrections of a speaker place them better than the loudness: on five synthetic
+  // voices, taught by 20 takes, 0–2.2 points more within 20 ms); none when null or empty.
+  // Either way every phone keeps the search's start in Interval::frames_start.
   std::shared_ptr<const BoundaryCorrections> corrections;
 
   // An error naming the field and the constraint it violates.

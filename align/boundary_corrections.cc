@@ -72,6 +72,9 @@ Status CorrectionOptions::Check() const {
   if (!(max_offset_s > 0)) return Status::Error("CorrectionOptions.max_offset_s must be > 0");
   if (!(max_example_s > 0)) return Status::Error("CorrectionOptions.max_example_s must be > 0");
   if (!(min_phone_s > 0)) return Status::Error("CorrectionOptions.min_phone_s must be > 0");
+  if (min_pause_examples < 1) {
+    return Status::Error("CorrectionOptions.min_pause_examples must be >= 1");
+  }
   return Status::Ok();
 }
 
@@ -80,14 +83,19 @@ void BoundaryCorrections::AddExamples(const std::vector<Interval>& automatic,
                                       std::vector<BoundaryExample>& out) {
   // The aligner's own boundaries: where its frames put them, before anything moved them.
   std::vector<Interval> frames = automatic;
+  bool kept_frames = false;
   for (size_t i = 0; i < frames.size(); ++i) {
     if (!frames[i].frames_start) continue;
+    kept_frames = true;
     frames[i].start = *frames[i].frames_start;
     if (i > 0) frames[i - 1].end = frames[i].start;
   }
   BoundaryErrors errors;
   CompareBoundaries(corrected, frames, errors);
   for (const MatchedBoundary& m : errors.matched) {
+    const bool next_to_pause =
+        BoundaryClass(m.left) == "silence" || BoundaryClass(m.right) == "silence";
+    if (next_to_pause && !kept_frames) continue;
     out.push_back({m.left, m.right, m.found_s, m.reference_s});
   }
 }
@@ -99,14 +107,23 @@ Result<BoundaryCorrections> BoundaryCorrections::Learn(const std::vector<Boundar
   BoundaryCorrections out;
   out.options_ = options;
   out.takes_ = takes;
+  auto teaches = [&](const BoundaryExample& e) {
+    const double d = e.corrected_s - e.automatic_s;
+    return std::isfinite(d) && std::fabs(d) <= options.max_example_s &&
+           !BoundaryClass(e.left).empty() && !BoundaryClass(e.right).empty();
+  };
+  auto next_to_pause = [](const BoundaryExample& e) {
+    return BoundaryClass(e.left) == "silence" || BoundaryClass(e.right) == "silence";
+  };
+  int pauses = 0;
+  for (const BoundaryExample& e : examples) pauses += teaches(e) && next_to_pause(e);
+  if (pauses >= options.min_pause_examples) out.pause_examples_ = pauses;
   std::vector<std::array<std::string, 3>> keys;
   std::vector<double> residual;
   for (const BoundaryExample& e : examples) {
-    const double d = e.corrected_s - e.automatic_s;
-    if (!std::isfinite(d) || std::fabs(d) > options.max_example_s) continue;
-    if (BoundaryClass(e.left).empty() || BoundaryClass(e.right).empty()) continue;
+    if (!teaches(e) || (next_to_pause(e) && out.pause_examples_ == 0)) continue;
     keys.push_back(Keys(e.left, e.right));
-    residual.push_back(d);
+    residual.push_back(e.corrected_s - e.automatic_s);
   }
   out.examples_ = static_cast<int>(residual.size());
   std::map<std::string, double> offset;

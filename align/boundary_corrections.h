@@ -36,6 +36,8 @@ struct CorrectionOptions {
   double max_offset_s = 0.05;   // |offset| at most this; > 0
   double max_example_s = 0.08;  // examples further apart than this are left out; > 0
   double min_phone_s = 0.01;    // a phone keeps at least this long when boundaries move; > 0
+  // Fewer examples next to a pause than this teach nothing about pauses (TeachesPauses); ≥ 1.
+  int min_pause_examples = 3;
 
   Status Check() const;
 };
@@ -48,7 +50,8 @@ class BoundaryCorrections {
   // align/boundary_accuracy.h matches them, appended to `out`. An automatic phone's start is
   // taken where the frames put it (Interval::frames_start, when it has one), so that what is
   // learned is the same whether the revision a person corrected was placed on the loudness,
-  // moved by earlier corrections, or neither.
+  // moved by earlier corrections, or neither. When no phone of `automatic` has one, its
+  // boundaries next to pauses are left out (see TeachesPauses).
   static void AddExamples(const std::vector<Interval>& automatic,
                           const std::vector<Interval>& corrected,
                           std::vector<BoundaryExample>& out);
@@ -61,6 +64,11 @@ class BoundaryCorrections {
 
   bool empty() const { return examples_ == 0; }
   int examples() const { return examples_; }
+  // Whether the boundaries next to pauses were taught: at least min_pause_examples of the
+  // examples lie next to a pause (fewer are left out). An automatic alignment that kept no
+  // frames' starts (made before the aligner kept them, its pause boundaries perhaps moved on the
+  // loudness) gives no such examples.
+  bool TeachesPauses() const { return pause_examples_ > 0; }
   int takes() const { return takes_; }
 
   // Seconds to add to an automatic boundary between model phones `left` and `right`.
@@ -81,7 +89,7 @@ class BoundaryCorrections {
   };
   std::vector<Term> terms_;  // sorted by key
   double TermOffset(const std::string& key) const;
-  int examples_ = 0, takes_ = 0;
+  int examples_ = 0, pause_examples_ = 0, takes_ = 0;
   CorrectionOptions options_;
 };
 

@@ -3,8 +3,9 @@
 // Alignments as JSON, the shape `efase align check --json` prints:
 //   {"phones": [{"phone": "ay", "start": 0.22, "end": 0.3819, "confidence": 0.93}, ...],
 //    "words":  [{"word": "I", "start": 0.22, "end": 0.3819}, ...]}
-// times in seconds; "words" is optional, and so is an interval's "confidence" (0..1, the
-// automatic aligner's); other members (such as "format" and "problems") are ignored.
+// times in seconds; "words" is optional, and so are an interval's "confidence" (0..1, the
+// automatic aligner's) and "frames_start" (seconds: where the aligner's search put the phone's
+// start, Interval::frames_start); other members (such as "format" and "problems") are ignored.
 
 #include <string>
 #include <string_view>

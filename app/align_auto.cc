@@ -22,6 +22,7 @@ nlohmann::json ReportJson(const align::AutoAlignment& a) {
                       {"start", p.start},
                       {"end", p.end},
                       {"confidence", p.confidence.value_or(0)}});
+    if (p.frames_start) phones.back()["frames_start"] = *p.frames_start;
   }
   for (const align::Interval& w : a.alignment.words) {
     words.push_back({{"word", w.label}, {"start", w.start}, {"end", w.end}});

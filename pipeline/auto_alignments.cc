@@ -112,6 +112,13 @@ Result<align::BoundaryCorrections> LearnBoundaryCorrections(store::Store& store)
     if (person == nullptr) continue;
     Result<align::Alignment> a = ParseRevision(*automatic, t.meta.id);
     if (!a.ok()) return a.status();
+    // A revision that corrections moved, made before the aligner kept its search's starts,
+    // would teach only what those corrections left over.
+    const bool kept = std::any_of(a->phones.begin(), a->phones.end(), [](const align::Interval& i) {
+      return i.frames_start.has_value();
+    });
+    if (!kept && automatic->description.find("boundary corrections learned") != std::string::npos)
+      continue;
     Result<align::Alignment> p = ParseRevision(*person, t.meta.id);
     if (!p.ok()) return p.status();
     align::BoundaryCorrections::AddExamples(a->phones, p->phones, examples);

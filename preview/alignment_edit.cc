@@ -71,6 +71,7 @@ align::Alignment CheckedAlignment(const json& value, double duration_s) {
   for (align::Interval& it : parsed->phones) {
     Result<std::string> phone = align::MapPhone(it.label);
     if (phone.ok()) it.label = std::move(phone).value();
+    it.frames_start.reset();  // what a client sends is a person's, not the aligner's search
   }
   // Word labels go into every file format and event as they are: one line, of a word's length.
   for (size_t i = 0; i < parsed->words.size(); ++i) {

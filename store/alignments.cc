@@ -36,6 +36,9 @@ Result<int64_t> ImportAlignmentFile(Store& store,
   Result<std::optional<AlignmentRevision>> latest = store.LoadAlignment(take);
   if (!latest.ok()) return latest.status();
   const int64_t base = latest->has_value() ? (*latest)->revision : 0;
+  // A file's times are a person's (or another tool's), whatever an earlier export said the
+  // aligner's search found.
+  for (align::Interval& p : read->alignment.phones) p.frames_start.reset();
   const std::string text = align::WriteAlignment(read->alignment, align::AlignFormat::kJson);
   return store.SaveAlignment(take,
                              base,

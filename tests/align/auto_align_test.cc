@@ -251,7 +251,7 @@ TEST(AutoAlign, BoundariesNextToPausesLieWhereTheSoundStartsAndStops) {
   EXPECT_LT(refined, 10) << "frames alone: " << framed << " ms";
 }
 
-TEST(AutoAlign, KeepsTheFramesStartOfEveryPhoneItMovesAndIsTaughtOnTheFrames) {
+TEST(AutoAlign, KeepsTheSearchsStartOfEveryPhoneAndIsTaughtAgainstIt) {
   const testing::VoiceSample& sample = RmsSample();
   const Audio audio = ReadWav(sample.wav_path).value();
   AutoAlignOptions frames_only;
@@ -262,56 +262,64 @@ TEST(AutoAlign, KeepsTheFramesStartOfEveryPhoneItMovesAndIsTaughtOnTheFrames) {
   ASSERT_EQ(refined.phones.size(), frames.phones.size());
   int moved = 0;
   for (size_t i = 0; i < frames.phones.size(); ++i) {
-    EXPECT_FALSE(frames.phones[i].frames_start.has_value()) << i;
-    if (refined.phones[i].start == frames.phones[i].start) {
-      EXPECT_FALSE(refined.phones[i].frames_start.has_value()) << i;
-      continue;
-    }
-    ++moved;
-    ASSERT_TRUE(refined.phones[i].frames_start.has_value()) << i << " " << frames.phones[i].label;
-    EXPECT_DOUBLE_EQ(*refined.phones[i].frames_start, frames.phones[i].start);
+    ASSERT_TRUE(frames.phones[i].frames_start.has_value()) << i;
+    ASSERT_TRUE(refined.phones[i].frames_start.has_value()) << i;
+    EXPECT_EQ(*frames.phones[i].frames_start, frames.phones[i].start) << i;
+    EXPECT_EQ(*refined.phones[i].frames_start, frames.phones[i].start) << i;
+    moved += refined.phones[i].start != frames.phones[i].start;
   }
   EXPECT_GE(moved, 2);  // the sentence's first phone and its last pause, on the loudness
-  // The frames' starts survive the JSON format (the store keeps revisions as JSON).
+  // The search's starts survive the JSON format (the store keeps revisions as JSON).
   std::vector<Problem> problems;
   const Alignment back = ParseJsonAlignment(WriteJsonAlignment(refined), problems).value();
   EXPECT_TRUE(problems.empty());
   for (size_t i = 0; i < back.phones.size(); ++i)
     EXPECT_EQ(back.phones[i].frames_start, refined.phones[i].frames_start) << i;
-  // What a person corrects teaches against the frames: the refined revision left as it was
-  // teaches exactly the moves the loudness made, and an aligner taught by corrections that move
-  // nothing gives the frames' own boundaries, pauses included.
+
+  // What a person corrects teaches against the search: the refined revision left as it was
+  // teaches exactly the moves the loudness made.
   std::vector<BoundaryExample> examples;
   BoundaryCorrections::AddExamples(refined.phones, refined.phones, examples);
   int taught_moves = 0;
   for (const BoundaryExample& e : examples) taught_moves += e.corrected_s != e.automatic_s;
   EXPECT_EQ(taught_moves, moved);
-  std::vector<BoundaryExample> still;
-  BoundaryCorrections::AddExamples(frames.phones, frames.phones, still);
-  AutoAlignOptions taught;
-  taught.corrections =
-      std::make_shared<const BoundaryCorrections>(BoundaryCorrections::Learn(still, 3).value());
-  ASSERT_FALSE(taught.corrections->empty());
-  const Alignment a = AutoAlign(audio, SentencePronunciation(), *Model(), taught).value().alignment;
-  ASSERT_EQ(a.phones.size(), frames.phones.size());
-  for (size_t i = 0; i < a.phones.size(); ++i) {
-    EXPECT_DOUBLE_EQ(a.phones[i].start, frames.phones[i].start) << i;
-    EXPECT_FALSE(a.phones[i].frames_start.has_value()) << i;
-  }
-}
-
-TEST(JsonAlignment, RefusesAFramesStartThatIsNotANumber) {
-  std::vector<Problem> problems;
-  const Alignment a =
-      ParseJsonAlignment(
-          R"({"phones": [{"phone": "pau", "start": 0, "end": 0.5, "frames_start": "early"},
-                         {"phone": "a", "start": 0.5, "end": 1, "frames_start": 0.48}]})",
-          problems)
-          .value();
-  ASSERT_EQ(problems.size(), 1u);
-  EXPECT_THAT(problems[0].message, HasSubstr("phones[0]: \"frames_start\" must be a number"));
-  ASSERT_EQ(a.phones.size(), 1u);
-  EXPECT_EQ(a.phones[0].frames_start, 0.48);
+  // Corrections that say "15 ms later than the search" (as from two takes): every boundary is
+  // the search's moved by them, pauses too, and never placed on the loudness first.
+  std::vector<BoundaryExample> later;
+  for (int take = 0; take < 2; ++take)
+    BoundaryCorrections::AddExamples(refined.phones, frames.phones, later);
+  for (BoundaryExample& e : later) e.corrected_s += 0.015;
+  auto taught_by = [&](const std::vector<BoundaryExample>& lessons, const Alignment& moved_from) {
+    const auto c =
+        std::make_shared<const BoundaryCorrections>(BoundaryCorrections::Learn(lessons, 2).value());
+    Alignment expected = moved_from;
+    c->Apply(expected);
+    AutoAlignOptions taught;
+    taught.corrections = c;
+    const Alignment a =
+        AutoAlign(audio, SentencePronunciation(), *Model(), taught).value().alignment;
+    ASSERT_EQ(a.phones.size(), expected.phones.size());
+    int shifted = 0;
+    for (size_t i = 0; i < a.phones.size(); ++i) {
+      EXPECT_DOUBLE_EQ(a.phones[i].start, expected.phones[i].start) << i;
+      EXPECT_EQ(a.phones[i].frames_start, frames.phones[i].start) << i;
+      shifted += a.phones[i].start > moved_from.phones[i].start + 0.005;
+    }
+    EXPECT_GT(shifted, static_cast<int>(a.phones.size()) / 2);
+  };
+  ASSERT_TRUE(BoundaryCorrections::Learn(later, 2)->TeachesPauses());
+  taught_by(later, frames);
+  // A revision that kept no search's starts (made before the aligner kept them) teaches nothing
+  // about pauses, so pauses are placed on the loudness first, then moved by the corrections.
+  Alignment old_revision = refined;
+  for (Interval& p : old_revision.phones) p.frames_start.reset();
+  std::vector<BoundaryExample> old;
+  for (int take = 0; take < 2; ++take)
+    BoundaryCorrections::AddExamples(old_revision.phones, frames.phones, old);
+  for (const BoundaryExample& e : old) EXPECT_TRUE(e.left != "SIL" && e.right != "SIL");
+  for (BoundaryExample& e : old) e.corrected_s += 0.015;
+  ASSERT_FALSE(BoundaryCorrections::Learn(old, 2)->TeachesPauses());
+  taught_by(old, refined);
 }
 
 TEST(AutoAlign, AnyRateChannelsAndSampleFormatGiveTheSameBoundaries) {

@@ -93,6 +93,31 @@ TEST(BoundaryCorrections, FewExamplesMoveLittleAndGrossErrorsTeachNothing) {
   EXPECT_THAT(BoundaryCorrections::Learn(examples, 4, bad).message(), HasSubstr("min_phone_s"));
 }
 
+TEST(BoundaryCorrections, PausesAreTaughtByEnoughExamplesNextToThem) {
+  // Vowel → fricative boundaries, and boundaries into a pause 20 ms late, from two and then
+  // three examples (one more 90 ms off: a gross error, which does not count).
+  std::vector<BoundaryExample> examples;
+  for (int i = 0; i < 20; ++i) examples.push_back({"AA", "S", i + 0.0, i + 0.0});
+  examples.push_back({"S", "SIL", 30.0, 30.09});
+  for (int i = 0; i < 2; ++i) examples.push_back({"S", "SIL", 40.0 + i, 40.02 + i});
+  const BoundaryCorrections two = BoundaryCorrections::Learn(examples, 3).value();
+  EXPECT_FALSE(two.TeachesPauses());
+  EXPECT_EQ(two.Offset("S", "SIL"), 0.0);  // left out, not learned a little
+  EXPECT_EQ(two.examples(), 20);
+  examples.push_back({"Z", "SIL", 50.0, 50.02});
+  const BoundaryCorrections three = BoundaryCorrections::Learn(examples, 3).value();
+  EXPECT_TRUE(three.TeachesPauses());
+  EXPECT_GT(three.Offset("S", "SIL"), 0.005);
+  CorrectionOptions fewer;
+  fewer.min_pause_examples = 2;
+  EXPECT_TRUE(BoundaryCorrections::Learn(
+                  std::vector<BoundaryExample>(examples.begin(), examples.end() - 1), 3, fewer)
+                  ->TeachesPauses());
+  fewer.min_pause_examples = 0;
+  EXPECT_THAT(BoundaryCorrections::Learn(examples, 3, fewer).message(),
+              HasSubstr("min_pause_examples"));
+}
+
 TEST(BoundaryCorrections, MovesBoundariesKeepingEveryPhoneAndTheWordsWithThem) {
   std::vector<BoundaryExample> examples;
   for (int i = 0; i < 100; ++i) {
@@ -128,10 +153,21 @@ TEST(BoundaryCorrections, MovesBoundariesKeepingEveryPhoneAndTheWordsWithThem) {
   Alignment corrected = a;
   corrected.phones[2].start = corrected.phones[1].end = 0.23;
   BoundaryCorrections::AddExamples(a.phones, corrected.phones, pairs);
+  // Phones that kept no frames' starts (an alignment made before the aligner kept them): the
+  // boundaries next to pauses, which the loudness may have moved, teach nothing.
+  ASSERT_EQ(pairs.size(), 2u);
+  EXPECT_EQ(pairs[0].left, "M");
+  EXPECT_EQ(pairs[0].right, "AA");
+  EXPECT_NEAR(pairs[0].corrected_s - pairs[0].automatic_s, 0.02, 1e-9);
+  // Phones that did: every boundary, each from where the frames put it.
+  a.phones[2].frames_start = 0.205;
+  pairs.clear();
+  BoundaryCorrections::AddExamples(a.phones, corrected.phones, pairs);
   ASSERT_EQ(pairs.size(), 4u);
   EXPECT_EQ(pairs[1].left, "M");
   EXPECT_EQ(pairs[1].right, "AA");
-  EXPECT_NEAR(pairs[1].corrected_s - pairs[1].automatic_s, 0.02, 1e-9);
+  EXPECT_NEAR(pairs[1].corrected_s - pairs[1].automatic_s, 0.025, 1e-9);
+  EXPECT_EQ(pairs[0].left, "SIL");
 }
 
 // Mean boundary error (ms) of the aligner on `samples` with `options`.

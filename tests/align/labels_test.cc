@@ -299,6 +299,23 @@ TEST(JsonAlignment, RoundTrip) {
   ExpectSamePhones(sample.words, read->alignment.words, 0);
 }
 
+TEST(JsonAlignment, KeepsTheSearchsStartsAndRefusesOnesThatAreNotNumbers) {
+  std::vector<Problem> problems;
+  const Alignment a =
+      ParseJsonAlignment(
+          R"({"phones": [{"phone": "pau", "start": 0, "end": 0.5, "frames_start": "early"},
+                         {"phone": "a", "start": 0.5, "end": 0.8, "frames_start": 0.48},
+                         {"phone": "b", "start": 0.8, "end": 1, "frames_start": null}]})",
+          problems)
+          .value();
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_THAT(problems[0].message, HasSubstr("phones[0]: \"frames_start\" must be a number"));
+  ASSERT_EQ(a.phones.size(), 2u);
+  EXPECT_EQ(a.phones[0].frames_start, 0.48);
+  EXPECT_FALSE(a.phones[1].frames_start.has_value());  // null: none
+  EXPECT_THAT(WriteJsonAlignment(a), HasSubstr("\"frames_start\": 0.48"));
+}
+
 TEST(JsonAlignment, RejectsNotAnAlignment) {
   EXPECT_THAT(ReadAlignment("{\"phones\": 3}", "a.json"),
               FailsWith("a.json", "expected a \"phones\" array of {phone, start, end}"));

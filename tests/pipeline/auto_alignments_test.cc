@@ -3,6 +3,7 @@
 
 #include "pipeline/auto_alignments.h"
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -55,8 +56,9 @@ std::unique_ptr<store::Store> NewStore(const std::string& name) {
   return std::move(store).value();
 }
 
-std::vector<align::Interval> TruthOf(const std::string& take) {
-  std::ifstream in(PlainSession() / "truth" / (take + ".lab"));
+std::vector<align::Interval> TruthOf(const std::string& take,
+                                     const fs::path& session = PlainSession()) {
+  std::ifstream in(session / "truth" / (take + ".lab"));
   std::stringstream text;
   text << in.rdbuf();
   std::vector<align::Problem> problems;
@@ -372,6 +374,52 @@ TEST(BoundaryCorrections, LearnedFromTakesAPersonCorrectedAndUsedAtIngestAndOnRe
       << again.takes[1].message;
   EXPECT_LT(MeanErrorMs(*store, TaughtSession(), {others[0]}, 2),
             MeanErrorMs(*store, TaughtSession(), {others[0]}, 1));
+}
+
+TEST(BoundaryCorrections, APersonCorrectingTaughtRevisionsTeachesTheWholeOffset) {
+  // Half the session aligned as the aligner comes and three of its takes corrected; the other
+  // half aligned with what those teach and three of its takes corrected too. The taught
+  // revisions were moved by the corrections, so what their correction teaches is taken from
+  // where the frames put each boundary: the same habits again, not what the first corrections
+  // left over.
+  std::unique_ptr<store::Store> store = NewStore("db.sqlite");
+  std::vector<ImportItem> neutral, happy;
+  std::vector<ImportItem> items =
+      ItemsFromSession((TaughtSession() / "session.json").string()).value();
+  for (ImportItem& item : items)
+    (item.tags.emotion == devices::Emotion::kHappy ? happy : neutral).push_back(std::move(item));
+  auto correct_three = [&](const ImportReport& report) {
+    for (size_t i = 0; i < 3; ++i) {
+      const std::string& take = report.takes[i].id;
+      const fs::path truth = TaughtSession() / "truth" / (take + ".lab");
+      ASSERT_TRUE(store::ImportAlignmentFile(*store, take, truth.string(), "ana").ok());
+    }
+  };
+  correct_three(ImportTakes(*store, neutral, {}).value());
+  const align::BoundaryCorrections first = LearnBoundaryCorrections(*store).value();
+  ASSERT_EQ(first.takes(), 3);
+  EXPECT_TRUE(first.TeachesPauses());
+  const ImportReport taught = ImportTakes(*store, happy, {}).value();
+  ASSERT_THAT(taught.alignment_corrections, HasSubstr("of 3 takes"))
+      << taught.alignment_corrections;
+  correct_three(taught);
+  const align::BoundaryCorrections both = LearnBoundaryCorrections(*store).value();
+  ASSERT_EQ(both.takes(), 6);
+  // Over the boundaries of the corrected takes, the offsets learned from all six stay near those
+  // learned from the first three (the taught takes alone would teach about nothing otherwise).
+  double size = 0, change = 0;
+  for (const ImportOutcome& o : taught.takes) {
+    std::vector<align::BoundaryExample> pairs;
+    const std::vector<align::Interval> truth = TruthOf(o.id, TaughtSession());
+    align::BoundaryCorrections::AddExamples(
+        store::LoadAlignmentRevision(*store, o.id, 1).value().phones, truth, pairs);
+    for (const align::BoundaryExample& e : pairs) {
+      size += std::fabs(first.Offset(e.left, e.right));
+      change += std::fabs(both.Offset(e.left, e.right) - first.Offset(e.left, e.right));
+    }
+  }
+  EXPECT_GT(size, 0);
+  EXPECT_LT(change, 0.35 * size) << change << " s changed of " << size << " s";
 }
 
 }  // namespace
