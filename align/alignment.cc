@@ -62,8 +62,7 @@ void CheckTier(const char* kind,
   for (size_t i = 0; i < tier.size(); ++i) {
     const Interval& it = tier[i];
     const std::string name = Name(kind, i, it);
-    if (std::string_view(kind) == "phone" && !IsFestivalPhone(it.label) &&
-        !IsNonSpeechLabel(it.label)) {
+    if (std::string_view(kind) == "phone" && !IsPhoneLabel(it.label)) {
       Add(problems,
           it,
           name +
@@ -151,7 +150,7 @@ std::vector<Problem> Validate(const Alignment& alignment,
   CheckTier("phone", alignment.phones, options, problems);
   bool any_speech = false;
   for (const Interval& it : alignment.phones) {
-    if (it.label != "pau" && (IsFestivalPhone(it.label) || IsNonSpeechLabel(it.label))) {
+    if (it.label != "pau" && IsPhoneLabel(it.label)) {
       any_speech = true;
     }
   }

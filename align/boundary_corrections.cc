@@ -27,6 +27,12 @@ std::array<std::string, 3> Keys(const std::string& left, const std::string& righ
       "pair:" + BoundaryClass(left) + "-" + BoundaryClass(right), "left:" + left, "right:" + right};
 }
 
+bool NextToPause(const std::string& left, const std::string& right) {
+  return BoundaryClass(left) == "silence" || BoundaryClass(right) == "silence";
+}
+
+constexpr char kDescription[] = "boundary corrections learned from";
+
 std::string ModelPhone(const std::string& festival_label) {
   const std::vector<std::string> phones = ModelPhonesFor(festival_label);
   return phones.empty() ? festival_label : phones.front();
@@ -81,21 +87,18 @@ Status CorrectionOptions::Check() const {
 void BoundaryCorrections::AddExamples(const std::vector<Interval>& automatic,
                                       const std::vector<Interval>& corrected,
                                       std::vector<BoundaryExample>& out) {
-  // The aligner's own boundaries: where its frames put them, before anything moved them.
+  // The aligner's own boundaries: where its search put them, before anything moved them.
   std::vector<Interval> frames = automatic;
-  bool kept_frames = false;
+  const bool kept_frames = KeptSearchStarts(automatic);
   for (size_t i = 0; i < frames.size(); ++i) {
     if (!frames[i].frames_start) continue;
-    kept_frames = true;
     frames[i].start = *frames[i].frames_start;
     if (i > 0) frames[i - 1].end = frames[i].start;
   }
   BoundaryErrors errors;
   CompareBoundaries(corrected, frames, errors);
   for (const MatchedBoundary& m : errors.matched) {
-    const bool next_to_pause =
-        BoundaryClass(m.left) == "silence" || BoundaryClass(m.right) == "silence";
-    if (next_to_pause && !kept_frames) continue;
+    if (NextToPause(m.left, m.right) && !kept_frames) continue;
     out.push_back({m.left, m.right, m.found_s, m.reference_s});
   }
 }
@@ -112,16 +115,13 @@ Result<BoundaryCorrections> BoundaryCorrections::Learn(const std::vector<Boundar
     return std::isfinite(d) && std::fabs(d) <= options.max_example_s &&
            !BoundaryClass(e.left).empty() && !BoundaryClass(e.right).empty();
   };
-  auto next_to_pause = [](const BoundaryExample& e) {
-    return BoundaryClass(e.left) == "silence" || BoundaryClass(e.right) == "silence";
-  };
   int pauses = 0;
-  for (const BoundaryExample& e : examples) pauses += teaches(e) && next_to_pause(e);
+  for (const BoundaryExample& e : examples) pauses += teaches(e) && NextToPause(e.left, e.right);
   if (pauses >= options.min_pause_examples) out.pause_examples_ = pauses;
   std::vector<std::array<std::string, 3>> keys;
   std::vector<double> residual;
   for (const BoundaryExample& e : examples) {
-    if (!teaches(e) || (next_to_pause(e) && out.pause_examples_ == 0)) continue;
+    if (!teaches(e) || (NextToPause(e.left, e.right) && out.pause_examples_ == 0)) continue;
     keys.push_back(Keys(e.left, e.right));
     residual.push_back(e.corrected_s - e.automatic_s);
   }
@@ -201,11 +201,22 @@ void BoundaryCorrections::Apply(Alignment& alignment) const {
   }
 }
 
+bool BoundaryCorrections::Described(const std::string& text) {
+  return text.find(kDescription) != std::string::npos;
+}
+
+bool KeptSearchStarts(const std::vector<Interval>& automatic) {
+  return std::any_of(automatic.begin(), automatic.end(), [](const Interval& i) {
+    return i.frames_start.has_value();
+  });
+}
+
 std::string BoundaryCorrections::Describe() const {
   char buf[160];
   std::snprintf(buf,
                 sizeof buf,
-                "boundary corrections learned from %d boundaries of %d take%s a person corrected",
+                "%s %d boundaries of %d take%s a person corrected",
+                kDescription,
                 examples_,
                 takes_,
                 takes_ == 1 ? "" : "s");

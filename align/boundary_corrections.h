@@ -81,6 +81,8 @@ class BoundaryCorrections {
 
   // "boundary corrections learned from 412 boundaries of 20 takes a person corrected"
   std::string Describe() const;
+  // Whether `text` (a revision's description, say) names corrections as Describe does.
+  static bool Described(const std::string& text);
 
  private:
   struct Term {
@@ -92,6 +94,10 @@ class BoundaryCorrections {
   int examples_ = 0, pause_examples_ = 0, takes_ = 0;
   CorrectionOptions options_;
 };
+
+// Whether any phone of an automatic alignment kept the search's start (Interval::frames_start):
+// none for one made before the aligner kept them.
+bool KeptSearchStarts(const std::vector<Interval>& automatic);
 
 // The class of a model phone: "vowel", "nasal", "stop", "fricative", "affricate", "approximant",
 // "silence" (SIL and the noise phones), "" for a label the model does not have.

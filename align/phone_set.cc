@@ -42,10 +42,14 @@ bool IsNonSpeechLabel(std::string_view label) {
   });
 }
 
+bool IsPhoneLabel(std::string_view label) {
+  return IsFestivalPhone(label) || IsNonSpeechLabel(label);
+}
+
 Result<std::string> MapPhone(std::string_view label) {
   std::string lower = Lower(Trim(label));
   if (IsSilenceLabel(lower)) return std::string("pau");
-  if (IsFestivalPhone(lower) || IsNonSpeechLabel(lower)) return lower;
+  if (IsPhoneLabel(lower)) return lower;
   // ARPAbet as CMUdict and the Montreal Forced Aligner write it: a vowel carries its stress,
   // 0 (none), 1 (primary) or 2 (secondary), as a trailing digit.
   if (lower.size() > 1 && lower.back() >= '0' && lower.back() <= '2') {

@@ -22,6 +22,9 @@ bool IsFestivalPhone(std::string_view phone);
 // (beyond the paper, whose database has phones only).
 bool IsNonSpeechLabel(std::string_view label);
 inline constexpr std::string_view kNonSpeechPrefix = "ns_";
+// A label that makes motion nodes or pauses: a Festival phone ("pau" included) or a non-speech
+// label.
+bool IsPhoneLabel(std::string_view label);
 
 // The Festival phone for a label from a file: itself when it is one; ARPAbet ("AH0", "ih1",
 // "HH") without its stress digit and in lower case; "" / "sil" / "sp" / "spn" / "<sil>" / "h#"

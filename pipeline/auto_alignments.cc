@@ -114,11 +114,10 @@ Result<align::BoundaryCorrections> LearnBoundaryCorrections(store::Store& store)
     if (!a.ok()) return a.status();
     // A revision that corrections moved, made before the aligner kept its search's starts,
     // would teach only what those corrections left over.
-    const bool kept = std::any_of(a->phones.begin(), a->phones.end(), [](const align::Interval& i) {
-      return i.frames_start.has_value();
-    });
-    if (!kept && automatic->description.find("boundary corrections learned") != std::string::npos)
+    if (!align::KeptSearchStarts(a->phones) &&
+        align::BoundaryCorrections::Described(automatic->description)) {
       continue;
+    }
     Result<align::Alignment> p = ParseRevision(*person, t.meta.id);
     if (!p.ok()) return p.status();
     align::BoundaryCorrections::AddExamples(a->phones, p->phones, examples);

@@ -55,10 +55,9 @@ Result<std::vector<ImportItem>> ItemsFromSession(const std::string& session_json
       item.tags.text = t.value("text", "");
       item.tags.actor = t.value("actor", "");
       item.nonspeech = t.value("nonspeech", "");
-      if (!item.nonspeech.empty() && !IsNonSpeechKind(item.nonspeech)) {
-        return Status::Error(session_json + ": take " + item.tags.id + ": non-speech kind \"" +
-                             Printable(item.nonspeech, 40) +
-                             "\" is not 1 to 24 lower-case letters, digits or underscores");
+      if (!item.nonspeech.empty()) {
+        EFASE_RETURN_IF_ERROR(CheckNonSpeechKind(item.nonspeech)
+                                  .WithContext(session_json + ": take " + item.tags.id));
       }
       if (t.contains("emotion")) {
         Result<devices::Emotion> e = devices::ParseEmotion(t.at("emotion").get<std::string>());
@@ -200,8 +199,10 @@ Result<std::vector<ImportItem>> ItemsFromPaths(const std::vector<std::string>& p
   return items;
 }
 
-bool IsNonSpeechKind(const std::string& kind) {
-  return align::IsNonSpeechLabel(std::string(align::kNonSpeechPrefix) + kind);
+Status CheckNonSpeechKind(const std::string& kind) {
+  if (align::IsNonSpeechLabel(std::string(align::kNonSpeechPrefix) + kind)) return Status::Ok();
+  return Status::Error("non-speech kind \"" + Printable(kind, 40) +
+                       "\" is not 1 to 24 lower-case letters, digits or underscores");
 }
 
 Result<devices::TakeMetadata> ReadTagsFile(const std::string& path, std::string* nonspeech) {
@@ -233,10 +234,7 @@ Result<devices::TakeMetadata> ReadTagsFile(const std::string& path, std::string*
       if (!e.ok()) return Status::Error(path + ": " + Printable(e.message(), 120));
       m.emotion = *e;
     } else if (key == "nonspeech") {
-      if (!IsNonSpeechKind(v)) {
-        return Status::Error(path + ": non-speech kind \"" + Printable(v, 40) +
-                             "\" is not 1 to 24 lower-case letters, digits or underscores");
-      }
+      EFASE_RETURN_IF_ERROR(CheckNonSpeechKind(v).WithContext(path));
       if (nonspeech != nullptr) *nonspeech = v;
     } else {
       return Status::Error(path + ": unknown tag \"" + Printable(key) +

@@ -57,8 +57,9 @@ Result<std::vector<ImportItem>> ItemsFromPaths(const std::vector<std::string>& p
 Result<devices::TakeMetadata> ReadTagsFile(const std::string& path,
                                            std::string* nonspeech = nullptr);
 
-// Whether `kind` names a non-speech performance ("smile"): "ns_" + kind is a non-speech label.
-bool IsNonSpeechKind(const std::string& kind);
+// Whether `kind` names a non-speech performance ("smile"): "ns_" + kind is a non-speech label;
+// otherwise an error that says what a kind is.
+Status CheckNonSpeechKind(const std::string& kind);
 
 // A whole file's bytes. Errors: cannot open, a read error (both name the path).
 Result<std::vector<uint8_t>> ReadFileBytes(const std::string& path);

@@ -66,10 +66,12 @@ struct AnimatorContext {
 
 // The map of `phone` for `actor` ("" the stored one): a stored phone's, an actor's own made on
 // demand, or for "pau" the pause nodes' of that actor's library. Errors: no such map (its
-// message says "has no phoneme-Isomap"), a bad actor, the store's.
+// message says "has no phoneme-Isomap"), a bad actor (`status`, when given, says 400), the
+// store's.
 Result<std::shared_ptr<MapEntry>> MapFor(const AnimatorContext& c,
                                          const std::string& phone,
-                                         const std::string& actor);
+                                         const std::string& actor,
+                                         int* status = nullptr);
 
 // Register the routes above on `http`; call before any catch-all route.
 void AddMapRoutes(http::Router& http, const AnimatorContext& context);

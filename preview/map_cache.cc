@@ -22,29 +22,16 @@ double Rounded(double v, double scale) { return std::round(v * scale) / scale; }
 
 }  // namespace
 
-Result<std::shared_ptr<MapEntry>> MapEntry::Load(const std::string& db,
-                                                 const std::string& phone,
-                                                 const std::string& actor,
-                                                 const MapEntry* previous) {
+Result<std::shared_ptr<MapEntry>> MapEntry::Load(const std::string& db, const std::string& phone) {
   std::shared_ptr<MapEntry> entry(new MapEntry());
   Result<std::unique_ptr<store::Store>> store = store::Store::Open(db);
   if (!store.ok()) return store.status();
   entry->store_ = std::move(store).value();
-  Result<std::unique_ptr<pipeline::MapPicker>> picker = Status::Error("");
-  if (actor.empty()) {
-    picker = pipeline::MapPicker::Load(*entry->store_, phone);
-  } else {
-    Result<store::PhonemeMap> map =
-        previous != nullptr
-            ? pipeline::ActorMap(
-                  *entry->store_, phone, actor, {}, &previous->map(), previous->Keys())
-            : pipeline::ActorMap(*entry->store_, phone, actor);
-    if (!map.ok()) return map.status();
-    picker = pipeline::MapPicker::FromMap(*entry->store_, std::move(map).value());
-  }
+  Result<std::unique_ptr<pipeline::MapPicker>> picker =
+      pipeline::MapPicker::Load(*entry->store_, phone);
   if (!picker.ok()) return picker.status();
   entry->picker_ = std::move(picker).value();
-  EFASE_RETURN_IF_ERROR(entry->Finish(phone, actor));
+  EFASE_RETURN_IF_ERROR(entry->Finish(phone, ""));
   return entry;
 }
 
@@ -214,8 +201,16 @@ Result<std::shared_ptr<MapEntry>> MapCache::Get(const std::string& phone,
     if (!store.ok()) return store.status();
     probe_ = std::move(store).value();
   }
+  // An actor's own map of a phone, made here (pipeline/actor_maps.h).
+  const MakeMap actor_map = [&](const store::PhonemeMap* previous,
+                                const std::vector<uint64_t>& keys) -> Result<MapEntry::Made> {
+    Result<store::PhonemeMap> map = pipeline::ActorMap(*probe_, phone, actor, {}, previous, keys);
+    if (!map.ok()) return map.status();
+    return MapEntry::Made{std::move(map).value(), {}};
+  };
+  const MakeMap& maker = make || actor.empty() ? make : actor_map;
   int64_t version = -1;
-  if (actor.empty() && !make) {
+  if (!maker) {
     Result<std::vector<store::PhonemeMapSummary>> maps = probe_->ListMaps();
     if (!maps.ok()) return maps.status();
     for (const store::PhonemeMapSummary& m : *maps) {
@@ -236,18 +231,18 @@ Result<std::shared_ptr<MapEntry>> MapCache::Get(const std::string& phone,
       entries_.splice(entries_.begin(), entries_, it);
       return entries_.front();
     }
-    if (make || !actor.empty()) old = *it;
+    if (maker) old = *it;
     entries_.erase(it);
   }
   // Loaded under the lock: two requests for a map not loaded yet load it once.
   Result<std::shared_ptr<MapEntry>> entry = Status::Error("");
-  if (make) {
+  if (maker) {
     Result<MapEntry::Made> made =
-        old ? make(&old->map(), old->Keys()) : make(nullptr, std::vector<uint64_t>());
+        old ? maker(&old->map(), old->Keys()) : maker(nullptr, std::vector<uint64_t>());
     if (!made.ok()) return made.status();
     entry = MapEntry::FromMade(db_, std::move(made).value(), actor);
   } else {
-    entry = MapEntry::Load(db_, phone, actor, old.get());
+    entry = MapEntry::Load(db_, phone);
   }
   if (!entry.ok()) return entry.status();
   entries_.push_front(entry.value());

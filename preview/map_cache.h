@@ -26,15 +26,11 @@ namespace efase::preview {
 // One map loaded. Thread-safe.
 class MapEntry {
  public:
-  // The stored map of `phone`, or with `actor` that actor's own (pipeline/actor_maps.h).
-  // Errors: no map for the phone (its message says how to get one), the store's.
-  // An actor's map made again keeps the orientation of `previous` (the one it replaces).
-  static Result<std::shared_ptr<MapEntry>> Load(const std::string& db,
-                                                const std::string& phone,
-                                                const std::string& actor = "",
-                                                const MapEntry* previous = nullptr);
-  // A map made elsewhere (the pauses' of a library), with the nodes it names that the store
-  // does not hold.
+  // The stored map of `phone`. Errors: no map for the phone (its message says how to get one),
+  // the store's.
+  static Result<std::shared_ptr<MapEntry>> Load(const std::string& db, const std::string& phone);
+  // A map made elsewhere (an actor's own, pipeline/actor_maps.h; the pauses' of a library),
+  // with the nodes it names that the store does not hold.
   struct Made {
     store::PhonemeMap map;
     std::vector<database::MotionNode> nodes;

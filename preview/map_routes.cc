@@ -31,7 +31,7 @@ constexpr const char* kNodeRoute = "/api/db/nodes/(\\d+)";
 std::string PhoneOf(const http::Request& req, bool pauses = false) {
   const std::string phone = req.matches[1];
   if (pauses && phone == "pau") return phone;
-  if ((!align::IsFestivalPhone(phone) && !align::IsNonSpeechLabel(phone)) || phone == "pau") {
+  if (!align::IsPhoneLabel(phone) || phone == "pau") {
     throw HttpError{400,
                     "/" + phone +
                         "/: not a spoken phone of Festival's US English set, nor a non-speech "
@@ -51,14 +51,13 @@ int64_t NodeIdOf(const http::Request& req) {
 std::shared_ptr<MapEntry> RequireMap(const AnimatorContext& c,
                                      const std::string& phone,
                                      const http::Request& req) {
-  Result<std::shared_ptr<MapEntry>> entry = MapFor(c, phone, req.get_param_value("actor"));
+  int status = 500;
+  Result<std::shared_ptr<MapEntry>> entry = MapFor(c, phone, req.get_param_value("actor"), &status);
   if (!entry.ok()) {
     const std::string& why = entry.message();
     const bool missing = why.find("has no phoneme-Isomap") != std::string::npos;
     // The pauses' map of no actor, or of one the database does not hold: the request's.
-    const bool asked = why.find("say whose nodes") != std::string::npos ||
-                       why.find("no such actor") != std::string::npos;
-    throw HttpError{missing ? 404 : asked ? 400 : 500, why};
+    throw HttpError{missing ? 404 : status == 400 ? 400 : 500, why};
   }
   return entry.value();
 }
@@ -322,7 +321,8 @@ void Edits(const AnimatorContext& c, const http::Request&, http::Response& res) 
 
 Result<std::shared_ptr<MapEntry>> MapFor(const AnimatorContext& c,
                                          const std::string& phone,
-                                         const std::string& actor) {
+                                         const std::string& actor,
+                                         int* status) {
   if (phone != "pau") return c.maps->Get(phone, actor);
   // The pauses' map, of the library of the actor's own nodes.
   LibraryChoice choice;
@@ -331,9 +331,10 @@ Result<std::shared_ptr<MapEntry>> MapFor(const AnimatorContext& c,
                      actor,
                      [&](const store::PhonemeMap* previous,
                          const std::vector<uint64_t>& keys) -> Result<MapEntry::Made> {
-                       int status = 500;
+                       int pauses_status = 500;
                        Result<SynthSession::PauseMap> pauses =
-                           c.synthesis->Pauses(choice, status, previous, keys);
+                           c.synthesis->Pauses(choice, pauses_status, previous, keys);
+                       if (status != nullptr) *status = pauses_status;
                        if (!pauses.ok()) return pauses.status();
                        return MapEntry::Made{std::move(pauses->map), std::move(pauses->nodes)};
                      });

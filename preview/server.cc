@@ -412,17 +412,17 @@ void Server::State::DatabaseRoutes(http::Router& http) {
              auto store = OpenStore();
              SendJson(res, OrHttp(pipeline::StatsJson(*store), 500));
            }));
-  http.Get(
-      "/api/db/nodes", Wrap([this](const http::Request& req, http::Response& res) {
-        const std::string phone = req.get_param_value("phoneme");
-        if (!phone.empty() && !align::IsFestivalPhone(phone) && !align::IsNonSpeechLabel(phone)) {
-          throw HttpError{400,
-                          "phoneme " + phone +
-                              ": not a phone of Festival's US English set, nor a non-speech label"};
-        }
-        auto store = OpenStore();
-        SendJson(res, OrHttp(pipeline::NodesJson(*store, phone), 500));
-      }));
+  http.Get("/api/db/nodes", Wrap([this](const http::Request& req, http::Response& res) {
+             const std::string phone = req.get_param_value("phoneme");
+             if (!phone.empty() && !align::IsPhoneLabel(phone)) {
+               throw HttpError{
+                   400,
+                   "phoneme " + phone +
+                       ": not a phone of Festival's US English set, nor a non-speech label"};
+             }
+             auto store = OpenStore();
+             SendJson(res, OrHttp(pipeline::NodesJson(*store, phone), 500));
+           }));
   http.Post("/api/db/rebuild", Wrap([this](const http::Request& req, http::Response& res) {
               const json body = ParseBody(req);
               if (body.contains("full") && !body["full"].is_boolean()) {

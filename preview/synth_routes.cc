@@ -154,7 +154,14 @@ void Recommend(const AnimatorContext& c, const http::Request& req, http::Respons
   std::map<std::string, std::shared_ptr<MapEntry>> maps;
   // The actor's own map, or the stored one where the actor's cannot be made (too few frames).
   std::string map_actor = recommended->map_actor;
-  if (!map_actor.empty() && !MapFor(c, r->phone, map_actor).ok()) map_actor.clear();
+  if (!map_actor.empty()) {
+    Result<std::shared_ptr<MapEntry>> own = MapFor(c, r->phone, map_actor);
+    if (own.ok()) {
+      maps.emplace(r->phone, own.value());
+    } else {
+      map_actor.clear();
+    }
+  }
   auto map_of = [&](const std::string& phone) -> MapEntry* {
     auto it = maps.find(phone);
     if (it == maps.end()) {

@@ -119,12 +119,7 @@ Status CheckChoice(const LibraryChoice& choice,
     return Status::Error("the motion database holds " + std::to_string(actors.size()) +
                          " actors (" + names + "): say whose nodes synthesize (\"actor\")");
   }
-  if (!choice.actor.empty() &&
-      std::find(actors.begin(), actors.end(), choice.actor) == actors.end()) {
-    return Status::Error("actor \"" + choice.actor + "\": the motion database has no such actor" +
-                         (names.empty() ? "" : " (its actors: " + names + ")"));
-  }
-  return Status::Ok();
+  return synth::CheckActor(choice.actor, actors);
 }
 
 }  // namespace
@@ -159,7 +154,8 @@ Result<store::Store*> SynthSession::Current(const LibraryChoice& choice, int& ht
       http_status = 409;  // no model yet, or one to rebuild
       return library.status();
     }
-    // A few libraries are kept (two pages on two actors, say); the oldest other goes first.
+    // A few libraries are kept (two pages on two actors, say); past four, the first other by
+    // actor and library goes.
     while (loaded_.size() >= 4) {
       auto old = loaded_.begin();
       if (&old->second == current_) ++old;
@@ -218,28 +214,19 @@ Result<SynthSession::PauseMap> SynthSession::Pauses(const LibraryChoice& choice,
 
 Result<json> SynthSession::Library(const LibraryChoice& choice, int& http_status) {
   const std::unique_lock lock = Lock();
-  if (!store_) {
-    auto opened = store::Store::Open(db_);
-    if (!opened.ok()) {
-      http_status = 500;
-      return opened.status();
-    }
-    store_ = std::move(opened).value();
-  }
-  if (choice.actor.empty()) {
-    // Several actors and none chosen: their names, for the page to offer.
-    Result<std::vector<std::string>> actors = synth::ModelActors(*store_);
-    if (actors.ok() && actors->size() > 1) {
-      return json{{"actors", *actors},
-                  {"actor", nullptr},
-                  {"others", json::array()},
-                  {"own", true},
-                  {"candidates", 0},
-                  {"nonspeech", json::array()}};
-    }
-  }
   Result<store::Store*> store = Current(choice, http_status);
-  if (!store.ok()) return store.status();
+  if (!store.ok()) {
+    // Several actors and none chosen: their names, for the page to offer.
+    if (http_status != 400 || !choice.actor.empty() || !store_) return store.status();
+    Result<std::vector<std::string>> actors = synth::ModelActors(*store_);
+    if (!actors.ok() || actors->size() <= 1) return store.status();
+    return json{{"actors", *actors},
+                {"actor", nullptr},
+                {"others", json::array()},
+                {"own", true},
+                {"candidates", 0},
+                {"nonspeech", json::array()}};
+  }
   const synth::NodeLibrary& lib = *current_->library.library;
   json nonspeech = json::array();
   for (const std::string& phone : lib.Phones()) {

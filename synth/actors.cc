@@ -151,11 +151,7 @@ Result<std::vector<std::string>> OthersOf(const ActorChoice& choice,
                                           const std::vector<std::string>& actors) {
   std::vector<std::string> others;
   for (const std::string& a : choice.others.empty() ? actors : choice.others) {
-    if (std::find(actors.begin(), actors.end(), a) == actors.end()) {
-      return Status::Error(
-          "actor \"" + a +
-          "\": the motion database has no such actor (its actors: " + Join(actors, ", ") + ")");
-    }
+    EFASE_RETURN_IF_ERROR(CheckActor(a, actors));
     if (a == choice.actor) {
       if (!choice.others.empty()) {
         return Status::Error("actor \"" + a + "\" is the target: the others are other actors");
@@ -169,6 +165,13 @@ Result<std::vector<std::string>> OthersOf(const ActorChoice& choice,
 }
 
 }  // namespace
+
+Status CheckActor(const std::string& actor, const std::vector<std::string>& actors) {
+  if (actor.empty() || std::find(actors.begin(), actors.end(), actor) != actors.end())
+    return Status::Ok();
+  return Status::Error("actor \"" + actor + "\": the motion database has no such actor" +
+                       (actors.empty() ? "" : " (its actors: " + Join(actors, ", ") + ")"));
+}
 
 Status ParseLibraryKind(const std::string& name, ActorChoice& choice) {
   if (name != "own" && name != "combined" && name != "others") {
@@ -186,13 +189,7 @@ Result<ActorLibrary> LoadActorLibrary(store::Store& store,
   if (!actors.ok()) return actors.status();
   ActorLibrary out;
   out.actors = actors.value();
-  const bool known =
-      std::find(out.actors.begin(), out.actors.end(), choice.actor) != out.actors.end();
-  if (!choice.actor.empty() && !known) {
-    return Status::Error(
-        "actor \"" + choice.actor +
-        "\": the motion database has no such actor (its actors: " + Join(out.actors, ", ") + ")");
-  }
+  EFASE_RETURN_IF_ERROR(CheckActor(choice.actor, out.actors));
   LibraryOptions own = options;
   own.exclude_sentences.insert(
       own.exclude_sentences.end(), choice.exclude_own.begin(), choice.exclude_own.end());
@@ -290,16 +287,14 @@ Result<std::shared_ptr<const NodeLibrary>> CombineLibraries(
     }
     Result<FaceRetarget> retarget = FaceRetarget::Create(NeutralFace(o), neutral, options);
     if (!retarget.ok()) return retarget.status();
-    // Frames from the other library's basis, into the target's.
-    const Eigen::MatrixXf from_components = o.basis().components.cast<float>();
-    const Eigen::VectorXf from_mean = o.basis().mean.cast<float>();
+    // Frames out of the basis (the same for every library of one model), retargeted, and back.
     for (int s = 0; s < o.size(); ++s) {
       const LibraryNode& ln = o.node(s);
       if (!Carried(ln) || ln.node.origin == database::NodeOrigin::kDrawn) continue;
       std::vector<float> c(static_cast<size_t>(ln.node.frames) * dims);
       for (int64_t f = 0; f < ln.node.frames; ++f) {
         Eigen::Map<const Eigen::VectorXf> from(ln.coefficients + f * dims, dims);
-        x = from_mean + from_components.transpose() * from;
+        x = mean + components.transpose() * from;
         retarget->Apply(x.data(), x.data());
         Eigen::Map<Eigen::VectorXf>(c.data() + f * dims, dims) = components * (x - mean);
       }

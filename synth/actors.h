@@ -86,6 +86,10 @@ struct ActorChoice {
 // too) or "others" (theirs alone). Errors: another name.
 Status ParseLibraryKind(const std::string& name, ActorChoice& choice);
 
+// An error naming `actor` (and the database's `actors`) when `actors` do not include it; "" is
+// no actor, always fine.
+Status CheckActor(const std::string& actor, const std::vector<std::string>& actors);
+
 // What LoadActorLibrary read.
 struct ActorLibrary {
   std::shared_ptr<const NodeLibrary> library;

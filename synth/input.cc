@@ -198,7 +198,7 @@ Result<PlanInput> ToPlanInput(const SynthesisInput& input, bool pause_nodes) {
   for (size_t i = 0; i < input.phones.size(); ++i) {
     const align::Interval& p = input.phones[i];
     const std::string where = "phone " + std::to_string(i) + " /" + Printable(p.label) + "/";
-    if (!align::IsFestivalPhone(p.label) && !align::IsNonSpeechLabel(p.label)) {
+    if (!align::IsPhoneLabel(p.label)) {
       return Status::Error(where +
                            ": not a phone of Festival's US English set, nor a non-speech "
                            "label (ns_smile, say)");
